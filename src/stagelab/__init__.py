@@ -1,0 +1,38 @@
+"""stagelab: model, simulate, design and control precision linear stages.
+
+Two systems are its first citizens:
+
+- :mod:`stagelab.lmstage` -- the offset-driven platform on LM guides of [Cho2022]
+  (yaw dynamics, design studies, balancing weight, repeatability);
+- :mod:`stagelab.dualstage` -- the 3-DoF dual-stage metrology positioner of
+  [Pechgraber2025] (Euler-Lagrange model, friction regimes, identification,
+  modal decoupling, PID + notch control at 10 kHz, measurement error).
+
+The shared parts live beside them: :mod:`stagelab.units`, :mod:`stagelab.config`,
+:mod:`stagelab.guides`, :mod:`stagelab.profiles`, :mod:`stagelab.friction`,
+:mod:`stagelab.signals`, :mod:`stagelab.control`, :mod:`stagelab.sweep`.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .config import Reader, StageDocument, bundled_stages, load_stage
+from .errors import ModelError, SimulationError, StageConfigError, StagelabError
+
+try:
+    __version__ = version("stagelab")
+except PackageNotFoundError:  # running from a source tree
+    __version__ = "0.0.0+src"
+
+__all__ = [
+    "__version__",
+    "load_stage",
+    "bundled_stages",
+    "StageDocument",
+    "Reader",
+    "StagelabError",
+    "StageConfigError",
+    "ModelError",
+    "SimulationError",
+]

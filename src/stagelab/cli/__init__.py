@@ -1,0 +1,60 @@
+"""The ``stagelab`` command line: a Typer app.
+
+Command groups live in their own modules and are registered here:
+``stage`` (bundled stage files), ``reproduce`` (paper tables), the LM-guide
+commands (``yaw``, ``sweep``, ``design``, ``repeatability``) and the
+``dualstage`` group.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import typer
+
+from .. import __version__
+from . import reproduce as _reproduce
+from . import stage as _stage
+
+app = typer.Typer(
+    name="stagelab",
+    help="Model, simulate, design and control precision linear stages ([Cho2022], [Pechgraber2025]).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+app.add_typer(_stage.app, name="stage")
+app.command("reproduce")(_reproduce.reproduce)
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        typer.echo(f"stagelab {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version_callback, is_eager=True, help="Print the version."),
+) -> None:
+    """stagelab command line."""
+
+
+# Command modules of the two systems. Each exposes ``register(app)``.
+_COMMAND_MODULES = (
+    "stagelab.cli.lmstage",
+    "stagelab.cli.dualstage",
+)
+for _name in _COMMAND_MODULES:
+    try:
+        _module = importlib.import_module(_name)
+    except ModuleNotFoundError as _exc:  # a command group not written yet
+        if _exc.name != _name:
+            raise
+        continue
+    _module.register(app)
+
+
+def main() -> None:
+    """Entry point of the ``stagelab`` console script."""
+    app()

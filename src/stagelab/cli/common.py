@@ -1,0 +1,134 @@
+"""Shared pieces of the command-line interface.
+
+The CLI only parses arguments, calls the public API and prints or writes
+results; these helpers keep the commands uniform: ``--set`` overrides,
+``--json PATH`` output (written atomically), rich tables, and errors shown
+as one clear line with exit code 2.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from ..errors import StagelabError
+
+__all__ = [
+    "console",
+    "SetOption",
+    "JsonOption",
+    "PlotOption",
+    "write_json",
+    "atomic_write_bytes",
+    "to_jsonable",
+    "print_table",
+    "handle_errors",
+]
+
+console = Console()
+err_console = Console(stderr=True)
+
+SetOption = typer.Option(
+    None,
+    "--set",
+    help="Override a stage-file entry, e.g. --set platform.mass='97.5 kg' (repeatable; validated like the file).",
+    metavar="KEY=VALUE",
+)
+JsonOption = typer.Option(None, "--json", help="Write the numbers to this JSON file.", metavar="PATH")
+PlotOption = typer.Option(None, "--plot", help="Write a figure (PNG) to this path.", metavar="PATH")
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Convert numpy scalars/arrays, Paths and dataclasses to JSON types.
+
+    Non-finite floats become ``None`` (JSON has no NaN).
+    """
+    import dataclasses
+
+    import numpy as np
+
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return to_jsonable(dataclasses.asdict(obj))
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return to_jsonable(obj.item())
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (temporary file, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_json(path: str | os.PathLike, payload: Any) -> Path:
+    """Write ``payload`` as indented JSON to ``path`` atomically."""
+    text = json.dumps(to_jsonable(payload), indent=2, sort_keys=False) + "\n"
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def print_table(title: str, columns: list[str], rows: list[list[Any]], caption: str | None = None) -> None:
+    """Print a rich table for people."""
+    table = Table(title=title, caption=caption)
+    for col in columns:
+        table.add_column(col, justify="right" if col not in ("", "status", "name", "key") else "left")
+    for row in rows:
+        table.add_row(*[_fmt(v) for v in row])
+    console.print(table)
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return "-"
+        return f"{value:.4g}"
+    return str(value)
+
+
+def handle_errors(func: Callable) -> Callable:
+    """Decorator: show stagelab errors as one line and exit with code 2."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except StagelabError as exc:
+            err_console.print(f"[bold red]error:[/] {exc}")
+            raise typer.Exit(code=2) from None
+
+    return wrapper
+
+
+def optional_path(value: Optional[Path]) -> Optional[Path]:
+    """Normalise an optional path argument."""
+    return Path(value) if value is not None else None

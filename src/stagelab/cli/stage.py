@@ -1,0 +1,30 @@
+"""``stagelab stage list|show``: the bundled stage files."""
+
+from __future__ import annotations
+
+import tomllib
+
+import typer
+
+from ..config import bundled_stages, stage_text
+from .common import console, handle_errors, print_table
+
+app = typer.Typer(help="List the bundled stage files, or print one to copy as a template.", no_args_is_help=True)
+
+
+@app.command("list")
+@handle_errors
+def list_stages() -> None:
+    """Name the bundled stages with their kind and description."""
+    rows = []
+    for name, path in bundled_stages().items():
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        rows.append([name, data.get("kind", "?"), data.get("description", "")])
+    print_table("bundled stages", ["name", "kind", "description"], rows)
+
+
+@app.command("show")
+@handle_errors
+def show(name: str = typer.Argument(..., help="Bundled stage name (see `stagelab stage list`).")) -> None:
+    """Print a bundled stage file (redirect it to a file to start your own)."""
+    console.print(stage_text(name), markup=False, highlight=False, soft_wrap=True)

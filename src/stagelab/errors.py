@@ -1,0 +1,44 @@
+"""Exception types of stagelab.
+
+Every error says what was received, what was expected and, where it helps,
+what to do. Configuration errors carry the dotted key path of the offending
+entry (``blocks[3].x``) so that a user can find it in the stage file.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "StagelabError",
+    "StageConfigError",
+    "ModelError",
+    "SimulationError",
+]
+
+
+class StagelabError(Exception):
+    """Base class of every error raised on purpose by stagelab."""
+
+
+class StageConfigError(StagelabError, ValueError):
+    """A stage file, an override or a parameter value is invalid.
+
+    Parameters
+    ----------
+    message : str
+        What was received and what was expected.
+    key : str, optional
+        Dotted key path of the offending entry, e.g. ``"blocks[3].x"``.
+    """
+
+    def __init__(self, message: str, key: str | None = None) -> None:
+        self.key = key or None
+        self.message = message
+        super().__init__(f"{key}: {message}" if key else message)
+
+
+class ModelError(StagelabError, ValueError):
+    """A model cannot be built or evaluated for the given parameters."""
+
+
+class SimulationError(StagelabError, RuntimeError):
+    """A simulation failed (diverged, saturated, produced non-finite values)."""

@@ -1,0 +1,130 @@
+"""Quantities with units at the edges of stagelab (config files, CLI, plots).
+
+Inside stagelab every number is an SI float. This module turns the strings
+engineers write (``"250 kN/mm"``, ``"10 N*s/mm"``, ``"1 g"``, ``"80 %"``) into
+SI floats and back. It is the only module that imports pint, and only the
+config loader, the CLI and the plots call it.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from functools import lru_cache
+from typing import Any
+
+from .errors import StageConfigError
+
+__all__ = ["parse_quantity", "format_quantity", "to_unit"]
+
+
+@lru_cache(maxsize=1)
+def _registry():
+    import pint
+
+    ureg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+    # "g" is gram in pint; engineers writing an acceleration mean standard gravity.
+    # Both meanings are kept: "1 g" is resolved against the expected dimension.
+    ureg.define("percent_ = 0.01 = pct")
+    ureg.define("revolution_per_second = revolution / second = rps")
+    return ureg
+
+
+_PERCENT = re.compile(r"^\s*([-+0-9.eE]+)\s*%\s*$")
+
+
+def _is_acceleration(ureg, unit: str) -> bool:
+    try:
+        return ureg.Quantity(1.0, unit).dimensionality == ureg.Quantity(1.0, "m/s**2").dimensionality
+    except Exception:  # pragma: no cover - unit strings are ours
+        return False
+
+
+def parse_quantity(value: Any, unit: str, key: str = "") -> float:
+    """Convert a number or a unit string to an SI float in ``unit``.
+
+    Parameters
+    ----------
+    value : float, int or str
+        A bare number (taken to be in ``unit`` already, i.e. SI) or a string
+        such as ``"250 kN/mm"``, ``"10 N*s/mm"``, ``"1 g"`` or ``"80 %"``.
+    unit : str
+        The SI target unit, e.g. ``"N/m"``, ``"kg"``, ``"m/s**2"``; ``"1"`` for
+        a dimensionless number (then ``"80 %"`` gives 0.8).
+    key : str, optional
+        Dotted key path used in error messages.
+
+    Returns
+    -------
+    float
+        The value in ``unit`` [SI].
+
+    Raises
+    ------
+    StageConfigError
+        If the value is not a number or a quantity string, has an unknown
+        unit, the wrong dimension, or is not finite.
+    """
+    if isinstance(value, bool):
+        raise StageConfigError(f"expected a quantity in {unit}, got the boolean {value!r}", key)
+    if isinstance(value, (int, float)):
+        out = float(value)
+    elif isinstance(value, str):
+        text = value.strip()
+        if not text:
+            raise StageConfigError(f"expected a quantity in {unit}, got an empty string", key)
+        m = _PERCENT.match(text)
+        if m and unit in ("1", "", "dimensionless"):
+            out = float(m.group(1)) / 100.0
+        else:
+            out = _parse_with_pint(text, unit, key)
+    else:
+        raise StageConfigError(
+            f"expected a number or a string with units (e.g. '1.5 {unit}'), got {type(value).__name__} {value!r}",
+            key,
+        )
+    if not math.isfinite(out):
+        raise StageConfigError(f"expected a finite quantity in {unit}, got {value!r}", key)
+    return out
+
+
+def _parse_with_pint(text: str, unit: str, key: str) -> float:
+    import pint
+
+    ureg = _registry()
+    target = "dimensionless" if unit in ("1", "") else unit
+    try:
+        # A lone "g" (or "<number> g") asked for as an acceleration is standard gravity.
+        if _is_acceleration(ureg, target):
+            text = re.sub(r"(?<![A-Za-z_])g(?![A-Za-z_])", "standard_gravity", text)
+        q = ureg.Quantity(text)
+    except (pint.errors.UndefinedUnitError, pint.errors.DefinitionSyntaxError) as exc:
+        raise StageConfigError(f"unknown unit in {text!r} ({exc}); expected a quantity in {unit}", key) from None
+    except Exception as exc:  # tokenizer errors and the like
+        raise StageConfigError(f"cannot read {text!r} as a quantity ({exc}); expected e.g. '1.5 {unit}'", key) from None
+    if not isinstance(q, ureg.Quantity):  # a bare number in a string
+        return float(q)
+    try:
+        return float(q.to(target).magnitude)
+    except pint.errors.DimensionalityError:
+        raise StageConfigError(
+            f"{text!r} has dimension {q.dimensionality}, expected a quantity in {unit}", key
+        ) from None
+
+
+def to_unit(value: float, si_unit: str, unit: str) -> float:
+    """Convert an SI float ``value`` in ``si_unit`` to ``unit`` (for output)."""
+    ureg = _registry()
+    return float(ureg.Quantity(value, si_unit).to(unit).magnitude)
+
+
+def format_quantity(value: float, si_unit: str, unit: str | None = None, precision: int = 4) -> str:
+    """Format an SI float for people, optionally converted to ``unit``.
+
+    Examples
+    --------
+    >>> format_quantity(2.5e8, "N/m", "kN/mm")
+    '250 kN/mm'
+    """
+    shown = value if unit is None else to_unit(value, si_unit, unit)
+    return f"{shown:.{precision}g} {unit or si_unit}"

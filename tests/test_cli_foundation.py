@@ -1,0 +1,38 @@
+"""The CLI foundation: stage listing, errors as one line with exit code 2."""
+
+import json
+
+from typer.testing import CliRunner
+
+from stagelab.cli import app
+from stagelab.cli.common import to_jsonable, write_json
+
+runner = CliRunner()
+
+
+def test_version():
+    result = runner.invoke(app, ["--version"])
+    assert result.exit_code == 0 and "stagelab" in result.stdout
+
+
+def test_stage_list_and_unknown_show():
+    result = runner.invoke(app, ["stage", "list"])
+    assert result.exit_code == 0
+    bad = runner.invoke(app, ["stage", "show", "no-such-stage"])
+    assert bad.exit_code == 2
+    assert "unknown stage 'no-such-stage'" in bad.output
+
+
+def test_reproduce_unknown_paper():
+    result = runner.invoke(app, ["reproduce", "nobody2099"])
+    assert result.exit_code == 2
+    assert "unknown paper" in result.output
+
+
+def test_write_json_atomic_and_nan(tmp_path):
+    import numpy as np
+
+    path = write_json(tmp_path / "sub" / "x.json", {"a": np.arange(3), "b": float("nan"), "c": np.float64(2.5)})
+    assert json.loads(path.read_text()) == {"a": [0, 1, 2], "b": None, "c": 2.5}
+    assert not list((tmp_path / "sub").glob("*.tmp"))
+    assert to_jsonable((1, 2)) == [1, 2]

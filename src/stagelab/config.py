@@ -55,6 +55,8 @@ def bundled_stages() -> dict[str, Path]:
     """
     root = resources.files("stagelab") / "data" / "stages"
     out = {}
+    if not root.is_dir():
+        return out
     for entry in root.iterdir():
         if entry.name.endswith(".toml"):
             out[entry.name[: -len(".toml")]] = Path(str(entry))

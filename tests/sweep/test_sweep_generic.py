@@ -1,0 +1,164 @@
+"""The generic sweep machinery on a synthetic, analytic evaluation function."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from stagelab.errors import StageConfigError
+from stagelab.sweep import (
+    Grid,
+    Parameter,
+    RandomDesign,
+    SweepError,
+    SyntheticEvaluator,
+    parse_grid_spec,
+    parse_random_spec,
+    read_netcdf,
+    run_sweep,
+)
+
+PARAMS = {
+    "x": Parameter("x", "1", minimum=-10, maximum=10),
+    "y": Parameter("y", "m"),
+    "k": Parameter("k", choices=("a", "b", "c")),
+}
+
+
+def _grid(*specs: str) -> Grid:
+    return Grid(tuple(parse_grid_spec(s, PARAMS) for s in specs))
+
+
+def test_list_and_inclusive_range():
+    assert parse_grid_spec("x=0,0.2,0.4", PARAMS).values == (0.0, 0.2, 0.4)
+    assert parse_grid_spec("x=0:1:0.2", PARAMS).values == (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+    assert parse_grid_spec("x=0:100%:20%", PARAMS).values == (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+    assert parse_grid_spec("x=1:0:-0.5", PARAMS).values == (1.0, 0.5, 0.0)
+
+
+def test_units_in_spec():
+    axis = parse_grid_spec("y=0:20um:5um", PARAMS)
+    np.testing.assert_allclose(axis.values, [0, 5e-6, 10e-6, 15e-6, 20e-6])
+    assert axis.unit == "m"
+
+
+def test_categorical_spec():
+    assert parse_grid_spec("k=a,c", PARAMS).values == ("a", "c")
+
+
+@pytest.mark.parametrize(
+    "spec, words",
+    [
+        ("x=abc", ["x=abc", "abc"]),
+        ("x=1:0:0.2", ["x=1:0:0.2", "empty range"]),
+        ("z=1,2", ["'z'", "unknown sweep parameter", "x, y"]),
+        ("x=", ["'x='", "no values"]),
+        ("x=0:1", ["x=0:1", "start:stop:step"]),
+        ("x=0:1:0", ["x=0:1:0", "non-zero"]),
+        ("x=0,0", ["x=0,0", "repeats"]),
+        ("x=0,,1", ["x=0,,1", "empty value"]),
+        ("x=11", ["x=11", "maximum"]),
+        ("y=3 kg", ["y=3 kg", "dimension"]),
+        ("k=d", ["k=d", "not a choice"]),
+        ("cm0.2", ["cm0.2", "NAME=VALUES"]),
+    ],
+)
+def test_bad_grid_spec_names_it(spec, words):
+    with pytest.raises(StageConfigError) as info:
+        parse_grid_spec(spec, PARAMS)
+    for w in words:
+        assert w in str(info.value)
+
+
+def test_grid_result_is_the_function_cell_by_cell():
+    grid = _grid("x=0:1:0.25", "y=0,1,2", "k=a,b")
+    ds = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=7, progress=False)
+    assert ds.f.dims == ("x", "y", "k")
+    for x in ds.x.values:
+        for y in ds.y.values:
+            expected = x + 2 * y**2
+            assert ds.f.sel(x=x, y=y).values.tolist() == [expected, expected]
+
+
+def test_chunking_does_not_change_results():
+    grid = _grid("x=0:1:0.1", "y=0:2:0.5")
+    a = run_sweep(SyntheticEvaluator(), grid, ["f"], chunk_size=1, progress=False)
+    b = run_sweep(SyntheticEvaluator(), grid, ["f"], chunk_size=1000, progress=False)
+    np.testing.assert_array_equal(a.f.values, b.f.values)
+
+
+def test_netcdf_round_trip(tmp_path):
+    out = tmp_path / "s.nc"
+    grid = _grid("x=0:1:0.5", "y=0:2um:1um", "k=a,b,c")
+    ds = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], out=out, progress=False,
+                   attrs={"stage": "synthetic", "flag": True, "extra": {"a": 1}},
+                   metric_attrs={"f": {"units": "1"}})
+    back = read_netcdf(out)
+    xr.testing.assert_identical(back, ds)
+    assert back.attrs["stage"] == "synthetic"
+    assert back.y.attrs["units"] == "m"
+    assert not (tmp_path / "s.nc.parts").exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["s.nc"]  # no temporary files left
+
+
+def test_interrupted_sweep_resumes_to_the_same_file(tmp_path):
+    grid = _grid("x=0:1:0.1", "y=0:1:0.25")  # 55 points
+    ref_path = tmp_path / "ref.nc"
+    ref = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=ref_path, progress=False)
+
+    out = tmp_path / "run.nc"
+    with pytest.raises(RuntimeError, match="synthetic failure"):
+        run_sweep(SyntheticEvaluator(fail_after=4), grid, ["f", "g"], chunk_size=5, out=out, progress=False)
+    assert not out.exists()
+    parts = sorted(p.name for p in (tmp_path / "run.nc.parts").glob("chunk_*.npz"))
+    assert len(parts) == 4
+
+    ds, stats = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=out, resume=True,
+                          progress=False, return_stats=True)
+    assert stats.loaded_chunks == 4 and stats.computed_chunks == stats.n_chunks - 4
+    xr.testing.assert_identical(read_netcdf(out), read_netcdf(ref_path))
+    xr.testing.assert_identical(ds, ref)
+
+    # resuming a finished sweep computes nothing
+    _, stats = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=out, resume=True,
+                         progress=False, return_stats=True)
+    assert stats.computed_chunks == 0
+
+
+def test_resume_refuses_chunks_of_another_sweep(tmp_path):
+    out = tmp_path / "run.nc"
+    grid = _grid("x=0:1:0.1")
+    with pytest.raises(RuntimeError):
+        run_sweep(SyntheticEvaluator(fail_after=1), grid, ["f"], chunk_size=2, out=out, progress=False)
+    with pytest.raises(SweepError, match="different sweep"):
+        run_sweep(SyntheticEvaluator(a=3.0), grid, ["f"], chunk_size=2, out=out, resume=True, progress=False)
+
+
+def test_random_design_is_seeded_and_chunk_independent():
+    ranges = tuple(parse_random_spec(s, PARAMS) for s in ("x=0:1", "y=0,1,2", "k=a,b"))
+    a = run_sweep(SyntheticEvaluator(), RandomDesign(ranges, 200, seed=7), ["f"], chunk_size=13, progress=False)
+    b = run_sweep(SyntheticEvaluator(), RandomDesign(ranges, 200, seed=7), ["f"], chunk_size=200, progress=False)
+    c = run_sweep(SyntheticEvaluator(), RandomDesign(ranges, 200, seed=8), ["f"], progress=False)
+    xr.testing.assert_equal(a.f, b.f)
+    assert not np.array_equal(a.f.values, c.f.values)
+    assert a.f.dims == ("design",)
+    assert set(np.unique(a.y.values)) <= {0.0, 1.0, 2.0}
+    np.testing.assert_allclose(a.f.values, a.x.values + 2 * a.y.values**2)
+
+
+def test_metric_missing_from_evaluation_is_an_error():
+    with pytest.raises(SweepError, match="no metric 'h'"):
+        run_sweep(SyntheticEvaluator(), _grid("x=0,1"), ["h"], progress=False)
+
+
+def test_dask_local_cluster_equals_in_process(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    grid = _grid("x=0:1:0.25", "y=0,1,2", "k=a,b")
+    local = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=4, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        remote = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=4, progress=False,
+                           scheduler=cluster.scheduler_address, out=tmp_path / "d.nc")
+    xr.testing.assert_identical(local.drop_attrs(), remote.drop_attrs())
+    np.testing.assert_array_equal(local.f.values, read_netcdf(tmp_path / "d.nc").f.values)

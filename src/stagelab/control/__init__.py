@@ -1,0 +1,56 @@
+"""Shared control library: PID + notch cascades as SOS, discretisation, margins, tuning, export.
+
+Implements [Pechgraber2025] Eqs. (31)-(33) generically (nothing here knows
+about a particular stage).
+"""
+
+from .cascade import Controller, DiscreteController
+from .export import controller_document, read_json, write_c_header, write_json
+from .interop import sos_to_control, to_control
+from .margins import LoopMargins, frequency_grid, loop_margins
+from .notch import Notch
+from .pid import PID
+from .sos import (
+    as_sos,
+    delay_section,
+    freqresp_continuous,
+    freqresp_discrete,
+    sos_filter,
+    sos_gain,
+    sos_step,
+    sos_step_py,
+    tustin,
+    zoh,
+)
+from .tuning import TuningResult, place_notches, plant_response, series_to_parallel, tune
+
+__all__ = [
+    "PID",
+    "Notch",
+    "Controller",
+    "DiscreteController",
+    "LoopMargins",
+    "loop_margins",
+    "frequency_grid",
+    "tune",
+    "TuningResult",
+    "place_notches",
+    "plant_response",
+    "series_to_parallel",
+    "as_sos",
+    "tustin",
+    "zoh",
+    "delay_section",
+    "freqresp_continuous",
+    "freqresp_discrete",
+    "sos_step",
+    "sos_step_py",
+    "sos_filter",
+    "sos_gain",
+    "to_control",
+    "sos_to_control",
+    "controller_document",
+    "write_json",
+    "write_c_header",
+    "read_json",
+]

@@ -1,0 +1,413 @@
+"""PID tuning for a target crossover and phase margin; automatic notch placement.
+
+:func:`tune` is the loop-shaping rule behind MATLAB's ``pidtune(G, 'PIDF', wc,
+opts)`` with a phase-margin target: the loop ``L = C_pid N P`` (notches
+``N`` included) is made to cross 0 dB exactly at ``fc`` with exactly the
+requested phase margin. The PID of [Pechgraber2025] Eq. (31) is placed in
+its series ("tamed") form
+
+.. math::
+
+    C(s) = k \\left(1 + \\frac{\\omega_i}{s}\\right)
+           \\frac{1 + s/\\omega_z}{1 + s/\\omega_p},
+    \\qquad \\omega_z = \\omega_c / \\alpha, \\quad \\omega_p = \\alpha \\omega_c,
+    \\quad \\omega_i = \\omega_c / r_i,
+
+whose lead is centred on the crossover (largest lead for the least
+high-frequency gain). The phase needed at :math:`\\omega_c` fixes
+:math:`2\\arctan\\alpha - 90^\\circ - \\arctan(1/r_i)`, the loop gain fixes
+:math:`k`. The series form is then rewritten exactly in the parallel form
+of Eq. (31)::
+
+    ki = k wi,   tf = 1/wp,   kp = k (1 + wi/wz) - ki tf,   kd = k/wz - kp tf
+
+(all > 0 whenever ``wi < wz < wp``). For a discrete loop the continuous
+design is corrected by a fixed-point iteration on the phase and gain the
+discretisation (Tustin controller, ZOH plant, optional delay) adds at
+``fc``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from ..errors import ModelError, StageConfigError
+from .cascade import Controller, DiscreteController
+from .margins import LoopMargins, loop_margins
+from .notch import Notch
+from .pid import PID
+from .sos import freqresp_discrete, zoh
+
+__all__ = ["TuningResult", "tune", "place_notches", "plant_response", "series_to_parallel"]
+
+
+@dataclass(frozen=True, eq=False)
+class TuningResult:
+    """Outcome of :func:`tune`.
+
+    Attributes
+    ----------
+    controller : Controller
+        The continuous controller (PID + the given notches).
+    discrete : DiscreteController or None
+        Its discretisation when ``fs`` was given.
+    margins : LoopMargins
+        Margins of the achieved loop (discrete loop when ``fs`` was given).
+    fc_target, phase_margin_target : float
+        The request [Hz], [deg].
+    alpha : float
+        Lead ratio ``wp/wc = wc/wz`` [-].
+    """
+
+    controller: Controller
+    discrete: DiscreteController | None
+    margins: LoopMargins
+    fc_target: float
+    phase_margin_target: float
+    alpha: float
+
+    @property
+    def pid(self) -> PID:
+        """The tuned PID."""
+        return self.controller.pid
+
+
+def series_to_parallel(k: float, wi: float, wz: float, wp: float) -> PID:
+    """``k (1 + wi/s)(1 + s/wz)/(1 + s/wp)`` as the parallel PID of Eq. (31).
+
+    Raises
+    ------
+    ModelError
+        If the result would have a negative gain (needs ``wi < wp`` and
+        ``wz < wp``).
+    """
+    tf = 1.0 / wp
+    ki = k * wi
+    kp = k * (1.0 + wi / wz) - ki * tf
+    kd = k / wz - kp * tf  # = k (1/wz - tf)(1 - wi tf)
+    if min(kp, ki, kd) < 0:
+        raise ModelError(
+            f"series PID (k={k:g}, wi={wi:g}, wz={wz:g}, wp={wp:g} rad/s) gives negative parallel gains "
+            f"kp={kp:g}, ki={ki:g}, kd={kd:g}; expected wi < wz < wp"
+        )
+    return PID(kp=kp, ki=ki, kd=kd, tf=tf)
+
+
+def _is_lti(plant) -> bool:
+    try:
+        import control as ct
+    except ImportError:  # pragma: no cover
+        return False
+    return isinstance(plant, ct.LTI)
+
+
+def plant_response(plant, fs: float | None = None):
+    """A callable ``f_hz -> P`` for a plant given as callable or python-control LTI.
+
+    A continuous LTI plant is discretised with ZOH (:func:`stagelab.control.zoh`)
+    when ``fs`` is given; a discrete LTI plant must have ``dt == 1/fs``. A
+    callable is used as is (for ``fs`` it must already be the sampled plant).
+    """
+    if _is_lti(plant):
+        import control as ct
+
+        if plant.ninputs != 1 or plant.noutputs != 1:
+            raise StageConfigError(
+                f"expected a SISO plant, received {plant.noutputs} outputs x {plant.ninputs} inputs", key="plant"
+            )
+        sys = ct.ss(plant)
+        if sys.isctime():
+            if fs is None:
+                A, B, C, D = sys.A, sys.B, sys.C, sys.D
+                return lambda f: _ss_freqresp(A, B, C, D, 2j * np.pi * np.asarray(f, float))
+            Ad, Bd = zoh(sys.A, sys.B, 1.0 / fs)
+            C, D = sys.C, sys.D
+            return lambda f: _ss_freqresp(Ad, Bd, C, D, np.exp(2j * np.pi * np.asarray(f, float) / fs))
+        if fs is None or not math.isclose(sys.dt, 1.0 / fs, rel_tol=1e-9):
+            raise StageConfigError(f"discrete plant has dt = {sys.dt!r}; expected dt = 1/fs with fs = {fs!r}",
+                                   key="plant")
+        A, B, C, D = sys.A, sys.B, sys.C, sys.D
+        return lambda f: _ss_freqresp(A, B, C, D, np.exp(2j * np.pi * np.asarray(f, float) / fs))
+    if callable(plant):
+        return plant
+    raise StageConfigError(
+        f"expected a callable f_hz -> complex or a python-control LTI system, received {type(plant).__name__}",
+        key="plant",
+    )
+
+
+def _ss_freqresp(A, B, C, D, s):
+    s = np.atleast_1d(s)
+    n = A.shape[0]
+    out = np.empty(s.shape, dtype=complex)
+    I = np.eye(n)
+    for k, sk in enumerate(s.ravel()):
+        out.flat[k] = (C @ np.linalg.solve(sk * I - A, B) + D)[0, 0]
+    return out
+
+
+def _check_stable(plant) -> None:
+    if not _is_lti(plant):
+        return
+    p = np.asarray(plant.poles(), dtype=complex)
+    if plant.isctime():
+        bad = p[p.real > 1e-8 * np.maximum(1.0, np.abs(p))]
+    else:
+        bad = p[np.abs(p) > 1.0 + 1e-10]
+    if bad.size:
+        raise ModelError(
+            f"plant is unstable: poles {np.round(bad, 6).tolist()} lie in the right half plane "
+            "(or outside the unit circle); tune() expects a stable or marginally stable plant "
+            "(integrators allowed) - stabilise it first"
+        )
+
+
+def tune(
+    plant,
+    fc: float,
+    phase_margin: float,
+    notches=(),
+    *,
+    integral_ratio: float = 10.0,
+    fs: float | None = None,
+    delay: bool = False,
+    f_range: tuple[float, float] = (0.1, 5000.0),
+) -> TuningResult:
+    """Place PID gains for a target crossover and phase margin.
+
+    Parameters
+    ----------
+    plant : callable or control.LTI
+        SISO plant: ``plant(f_hz) -> complex`` or a python-control system
+        (continuous; discretised with ZOH when ``fs`` is given).
+    fc : float
+        Target open-loop crossover frequency [Hz].
+    phase_margin : float
+        Target phase margin [deg], in (0, 90).
+    notches : sequence of Notch
+        Notch filters kept in the loop (their phase lag is compensated).
+    integral_ratio : float
+        ``fc / f_i``, how far below crossover the integrator corner sits [-], > 1.
+    fs : float, optional
+        Sampling frequency [Hz] for a discrete design.
+    delay : bool
+        With ``fs``: include a one-sample computation delay.
+    f_range : (float, float)
+        Frequency range [Hz] for the reported margins.
+
+    Returns
+    -------
+    TuningResult
+
+    Raises
+    ------
+    ModelError
+        Unstable plant; required phase lead not achievable with positive
+        gains (< 0 or >= 90 deg).
+    StageConfigError
+        Bad numbers; a notch at or above Nyquist.
+    """
+    fc = float(fc)
+    pm = float(phase_margin)
+    if not (math.isfinite(fc) and fc > 0):
+        raise StageConfigError(f"expected a positive crossover frequency [Hz], received {fc!r}", key="fc")
+    if not (0.0 < pm < 90.0):
+        raise StageConfigError(f"expected a phase margin in (0, 90) deg, received {pm!r}", key="phase_margin")
+    if not (integral_ratio > 1.0):
+        raise StageConfigError(f"expected integral_ratio > 1, received {integral_ratio!r}", key="integral_ratio")
+    notches = tuple(notches)
+    if fs is not None:
+        fs = float(fs)
+        if not fc < 0.5 * fs:
+            raise StageConfigError(f"crossover {fc:g} Hz must lie below Nyquist {0.5 * fs:g} Hz", key="fc")
+    _check_stable(plant)
+    P = plant_response(plant, fs)
+    template = Controller(PID(1.0, 0.0, 0.0, 0.0), notches)
+    if fs is not None:
+        template.discretize(fs)  # raises for a notch above Nyquist
+        Nd = Controller(PID(1.0, 0.0, 0.0, 0.0), notches).discretize(fs, delay=delay)
+        Nc = complex(freqresp_discrete(Nd.sos, [fc], fs)[0])
+    else:
+        Nc = complex(template.notch_response([fc])[0])
+    Pc = complex(np.asarray(P(np.array([fc])))[0])
+    if not np.isfinite(Pc) or Pc == 0:
+        raise ModelError(f"plant response at fc = {fc:g} Hz is {Pc!r}; expected finite and non-zero")
+
+    wc = 2.0 * math.pi * fc
+    wi = wc / integral_ratio
+    lag_i = math.degrees(math.atan(1.0 / integral_ratio))
+    loop_phase = math.degrees(np.angle(Pc * Nc))
+    # phase the PID must supply at fc
+    need = (-180.0 + pm - loop_phase + 180.0) % 360.0 - 180.0
+    k_scale = 1.0
+    pid = None
+    alpha = math.nan
+    for _ in range(30):
+        lead = need + lag_i
+        if not (0.0 < lead < 89.0):
+            raise ModelError(
+                f"reaching PM = {pm:g} deg at fc = {fc:g} Hz needs {lead:.1f} deg of derivative phase lead "
+                f"(plant+notch phase there is {loop_phase:.1f} deg); a filtered PID with positive gains gives "
+                "0..89 deg - lower the phase margin, move the crossover or change the notches"
+            )
+        alpha = math.tan(math.radians(0.5 * (lead + 90.0)))
+        wz, wp = wc / alpha, wc * alpha
+        # |C(j wc)| of the series form
+        s = 1j * wc
+        c_unit = (1 + wi / s) * (1 + s / wz) / (1 + s / wp)
+        k = k_scale / abs(c_unit * Pc * Nc)
+        pid = series_to_parallel(k, wi, wz, wp)
+        if fs is None:
+            break
+        d = Controller(pid, notches).discretize(fs, delay=delay)
+        Lc = complex(d.frequency_response([fc])[0] * Pc)
+        err_phase = (-180.0 + pm) - math.degrees(np.angle(Lc))
+        err_phase = (err_phase + 180.0) % 360.0 - 180.0
+        if abs(err_phase) < 1e-7 and abs(abs(Lc) - 1.0) < 1e-10:
+            break
+        need += err_phase
+        k_scale /= abs(Lc)
+    controller = Controller(pid, notches)
+    if fs is None:
+        disc = None
+        L = lambda f: controller.frequency_response(f) * P(f)  # noqa: E731
+    else:
+        disc = controller.discretize(fs, delay=delay)
+        L = lambda f: disc.frequency_response(f) * P(f)  # noqa: E731
+    margins = loop_margins(L, f_min=f_range[0], f_max=f_range[1], fs=fs)
+    if _is_lti(plant):
+        _check_closed_loop(plant, controller, disc)
+    return TuningResult(controller, disc, margins, fc, pm, alpha)
+
+
+def _check_closed_loop(plant, controller, disc) -> None:
+    import control as ct
+
+    from .interop import to_control
+
+    if disc is None:
+        C = to_control(controller)
+        G = ct.ss(plant)
+        unstable = lambda p: p.real > 1e-9 * np.maximum(1, abs(p))  # noqa: E731
+    else:
+        C = to_control(disc)
+        G = ct.ss(plant)
+        if G.isctime():
+            Ad, Bd = zoh(G.A, G.B, disc.dt)
+            G = ct.ss(Ad, Bd, G.C, G.D, disc.dt)
+        unstable = lambda p: abs(p) > 1 - 1e-12  # noqa: E731
+    cl = ct.feedback(ct.series(C, G), 1)
+    p = np.asarray(cl.poles())
+    bad = p[[bool(unstable(x)) for x in p]]
+    if bad.size:
+        raise ModelError(
+            f"the tuned loop is closed-loop unstable (poles {np.round(bad, 4).tolist()}); "
+            "the crossover or phase margin cannot be met with this structure - add notches for the "
+            "structural modes or lower fc"
+        )
+
+
+def place_notches(
+    freq,
+    response,
+    *,
+    nominal=None,
+    f_min: float = 150.0,
+    threshold_db: float = 3.0,
+    extra_attenuation_db: float = 6.0,
+    max_notches: int = 14,
+    min_depth: float = 1e-3,
+    max_width: float = 0.8,
+) -> tuple[Notch, ...]:
+    """Automatic notch placement from a frequency response with structural modes.
+
+    Each resonance peak of ``|response / nominal|`` above ``f_min`` higher than
+    ``threshold_db`` gets one notch of Eq. (32):
+
+    * ``f0``: the peak frequency (parabolic refinement in ``log f``);
+    * ``D``: brings the peak to ``extra_attenuation_db`` below the nominal,
+      ``D = 10^(-(h + extra)/20)``, clipped to ``[min_depth, 1)``;
+    * ``xi``: the mode's damping ``zeta = df_3dB / (2 f0)`` (half-power width
+      of the peak) is cancelled by the notch numerator, ``D xi = zeta``,
+      so ``xi = zeta / D`` clipped to ``[zeta, max_width]``.
+
+    Parameters
+    ----------
+    freq : array_like
+        Ascending frequencies [Hz].
+    response : array_like of complex
+        Measured/modelled plant response at ``freq``.
+    nominal : callable or array_like, optional
+        Rigid-body (mode-free) response; if omitted, a running median of
+        ``log|response|`` over +-0.25 decade is the baseline.
+    f_min : float
+        Modes below this frequency [Hz] are left alone (they belong to the
+        rigid-body/flexure model the PID handles).
+    threshold_db, extra_attenuation_db : float
+        Peak height that triggers a notch and the target below nominal [dB].
+    max_notches : int
+        Keep at most this many, the highest peaks first.
+    min_depth, max_width : float
+        Bounds for ``D`` and ``xi``.
+
+    Returns
+    -------
+    tuple of Notch
+        Sorted by frequency.
+    """
+    f = np.asarray(freq, dtype=float)
+    H = np.asarray(response, dtype=complex)
+    if f.ndim != 1 or f.shape != H.shape or f.size < 16 or np.any(np.diff(f) <= 0):
+        raise StageConfigError(
+            f"expected ascending 1-D frequencies and a response of the same shape (>= 16 points), "
+            f"received shapes {f.shape} and {H.shape}",
+            key="freq",
+        )
+    mag_db = 20 * np.log10(np.abs(H))
+    if nominal is None:
+        logf = np.log10(f)
+        base = np.empty_like(mag_db)
+        for i in range(f.size):
+            sel = np.abs(logf - logf[i]) <= 0.25
+            base[i] = np.median(mag_db[sel])
+    else:
+        nom = nominal(f) if callable(nominal) else np.asarray(nominal)
+        base = 20 * np.log10(np.abs(nom))
+    excess = mag_db - base
+    excess[f < f_min] = -np.inf
+    finite = np.where(np.isfinite(excess), excess, -1e3)
+    peaks, props = signal.find_peaks(finite, height=threshold_db, prominence=threshold_db)
+    order = np.argsort(props["peak_heights"])[::-1][: int(max_notches)]
+    out = []
+    logf = np.log(f)
+    for j in order:
+        i = peaks[j]
+        h = finite[i]
+        x0 = logf[i]
+        if 0 < i < f.size - 1:
+            y0, y1, y2 = finite[i - 1], finite[i], finite[i + 1]
+            den = y0 - 2 * y1 + y2
+            if den < 0:
+                dx = 0.5 * (y0 - y2) / den
+                x0 = logf[i] + dx * (logf[i + 1] - logf[i - 1]) / 2
+                h = y1 - 0.25 * (y0 - y2) * dx
+        f0 = math.exp(x0)
+        # half-power (-3 dB) width of the peak
+        lvl = h - 3.0
+        lo = i
+        while lo > 0 and finite[lo] > lvl:
+            lo -= 1
+        hi = i
+        while hi < f.size - 1 and finite[hi] > lvl:
+            hi += 1
+        flo = np.interp(lvl, [finite[lo], finite[lo + 1]], [f[lo], f[lo + 1]]) if lo < i else f[lo]
+        fhi = np.interp(lvl, [finite[hi], finite[hi - 1]], [f[hi], f[hi - 1]]) if hi > i else f[hi]
+        zeta = max((fhi - flo) / (2 * f0), 1e-4)
+        depth = min(max(10 ** (-(h + extra_attenuation_db) / 20), min_depth), 0.999)
+        width = min(max(zeta / depth, zeta), max_width)
+        out.append(Notch(f0=f0, depth=depth, width=width))
+    return tuple(sorted(out, key=lambda n: n.f0))

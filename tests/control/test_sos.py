@@ -1,0 +1,90 @@
+"""Discretisation, SOS filtering and python-control interop."""
+
+import math
+
+import control as ct
+import numpy as np
+import pytest
+import scipy.signal
+
+from stagelab.control import (PID, Controller, Notch, delay_section, freqresp_discrete, sos_filter, sos_step,
+                              sos_step_py, to_control, tustin, zoh)
+from stagelab.errors import StageConfigError
+
+FS = 10_000.0
+
+
+def _table1_like():
+    pid = PID(kp=5.6e4, ki=1.76e6, kd=4.45e2, tf=4.97e-4)
+    return Controller(pid, [Notch(245, 0.006, 0.25), Notch(930, 0.1, 0.25), Notch(2375, 0.003, 0.8)])
+
+
+def test_zoh_equals_python_control_c2d():
+    A = np.array([[0.0, 1.0], [-(2 * math.pi * 30) ** 2, -2.0]])
+    B = np.array([[0.0], [1.0]])
+    C = np.array([[1.0, 0.0]])
+    Ad, Bd = zoh(A, B, 1e-4)
+    ref = ct.c2d(ct.ss(A, B, C, 0), 1e-4, "zoh")
+    assert np.allclose(Ad, ref.A, rtol=1e-12, atol=1e-15)
+    assert np.allclose(Bd, ref.B, rtol=1e-12, atol=1e-18)
+
+
+def test_zoh_of_double_integrator_closed_form():
+    Ad, Bd = zoh([[0, 1], [0, 0]], [[0], [1]], 0.01)
+    assert np.allclose(Ad, [[1, 0.01], [0, 1]])
+    assert np.allclose(Bd, [[0.5e-4], [0.01]])
+
+
+def test_plain_tustin_equals_scipy_bilinear():
+    row = Notch(300.0, 0.1, 0.2).sos()[0]
+    b, a = scipy.signal.bilinear(row[:3], row[3:], fs=FS)
+    d = tustin(row[None, :], FS)[0]
+    assert np.allclose(d[:3], b / a[0], rtol=1e-12)
+    assert np.allclose(d[3:], a / a[0], rtol=1e-12)
+
+
+def test_delay_section_is_one_sample():
+    f = np.array([10.0, 1000.0])
+    assert np.allclose(freqresp_discrete(delay_section(), f, FS), np.exp(-2j * np.pi * f / FS))
+    c = _table1_like()
+    d0, d1 = c.discretize(FS), c.discretize(FS, delay=True)
+    assert d1.sos.shape[0] == d0.sos.shape[0] + 1
+    assert np.allclose(d1.frequency_response(f), d0.frequency_response(f) * np.exp(-2j * np.pi * f / FS))
+
+
+def test_sos_step_matches_scipy_sosfilt():
+    d = _table1_like().discretize(FS, delay=True)
+    rng = np.random.default_rng(1)
+    u = rng.standard_normal(2000)
+    ref = scipy.signal.sosfilt(np.array(d.sos), u)
+    y = sos_filter(d.sos, u)
+    assert np.allclose(y, ref, rtol=1e-10, atol=1e-9 * np.abs(ref).max())
+    st = d.initial_state()
+    y_py = [sos_step_py(d.sos, st, x) for x in u[:50]]
+    assert np.allclose(y_py, ref[:50], rtol=1e-12)
+    st = np.zeros((d.sos.shape[0], 2))
+    y_nb = [sos_step(d.sos, st, x) for x in u[:50]]  # compiled kernel on the read-only array
+    assert np.allclose(y_nb, ref[:50], rtol=1e-12)
+
+
+def test_to_control_continuous_and_discrete():
+    c = _table1_like()
+    f = np.geomspace(1, 4000, 40)
+    w = 2 * np.pi * f
+    sys = to_control(c)
+    assert isinstance(sys, ct.StateSpace) and sys.nstates == 2 * 4
+    assert np.allclose(sys(1j * w).ravel(), c.frequency_response(f), rtol=1e-8)
+    dsys = to_control(c, dt=1 / FS, delay=True)
+    assert dsys.dt == pytest.approx(1 / FS)
+    d = c.discretize(FS, delay=True)
+    assert np.allclose(dsys(np.exp(1j * w / FS)).ravel(), d.frequency_response(f), rtol=1e-8)
+    tf = to_control(PID(1.0, 2.0, 0.1, 0.01), form="tf")
+    assert isinstance(tf, ct.TransferFunction)
+    assert np.allclose(tf(1j * w).ravel(), PID(1.0, 2.0, 0.1, 0.01).frequency_response(f), rtol=1e-10)
+
+
+def test_tustin_bad_inputs():
+    with pytest.raises(StageConfigError, match="shape"):
+        tustin(np.ones((2, 5)), FS)
+    with pytest.raises(StageConfigError, match="sampling frequency"):
+        tustin(Notch(10, 0.1, 0.1).sos(), -1.0)

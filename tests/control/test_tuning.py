@@ -1,0 +1,110 @@
+"""tune(): crossover and phase margin met; notch placement; clear errors."""
+
+import math
+
+import control as ct
+import numpy as np
+import pytest
+
+from stagelab.control import Notch, loop_margins, place_notches, tune
+from stagelab.errors import ModelError, StageConfigError
+
+FS = 10_000.0
+NOTCHES = (Notch(245, 0.006, 0.25), Notch(325, 0.01, 0.13), Notch(930, 0.1, 0.25), Notch(2375, 0.003, 0.8))
+
+
+def _di(f):
+    return 1.0 / (2j * np.pi * np.asarray(f)) ** 2
+
+
+@pytest.mark.parametrize("fc,pm", [(80.0, 40.0), (80.0, 50.0), (40.0, 35.0)])
+def test_tuned_continuous_loop_meets_targets_on_double_integrator_with_notches(fc, pm):
+    r = tune(_di, fc, pm, NOTCHES)
+    m = r.margins
+    assert m.crossover_hz == pytest.approx(fc, rel=0.02)
+    assert m.phase_margin_deg == pytest.approx(pm, abs=1.0)
+    assert min(r.pid.kp, r.pid.ki, r.pid.kd, r.pid.tf) > 0
+    # independent check of the achieved loop
+    L = lambda f: r.controller.frequency_response(f) * _di(f)  # noqa: E731
+    assert abs(L([fc])[0]) == pytest.approx(1.0, rel=1e-9)
+    assert np.degrees(np.angle(L([fc])[0])) + 180 == pytest.approx(pm, abs=1e-6)
+
+
+def test_tuned_discrete_loop_with_delay_meets_targets_and_is_stable():
+    s = ct.tf("s")
+    G = 1 / (s**2 + 2.0 * s + (2 * math.pi * 5) ** 2)  # unit-mass channel with a weak spring
+    r = tune(G, 80.0, 40.0, NOTCHES, fs=FS, delay=True)
+    assert r.discrete is not None and r.discrete.delay
+    assert r.margins.crossover_hz == pytest.approx(80.0, rel=0.02)
+    assert r.margins.phase_margin_deg == pytest.approx(40.0, abs=1.0)
+    # the continuous design alone would miss the discrete target (the correction matters)
+    rc = tune(G, 80.0, 40.0, NOTCHES)
+    Gd = ct.c2d(ct.ss(G), 1 / FS, "zoh")
+    dd = rc.controller.discretize(FS, delay=True)
+    mc = loop_margins(lambda f: dd.frequency_response(f) * Gd(np.exp(2j * np.pi * np.asarray(f) / FS)).ravel(), fs=FS)
+    assert abs(mc.phase_margin_deg - 40.0) > 1.0
+
+
+def test_tune_matches_pidtune_structure_series_to_parallel():
+    r = tune(_di, 80.0, 45.0)
+    p = r.pid
+    # series form: zero pair at wi and wz, pole at wp = alpha wc
+    wc = 2 * math.pi * 80.0
+    assert 1 / p.tf == pytest.approx(r.alpha * wc, rel=1e-12)
+    zeros = np.sort(np.roots(r.controller.sos()[0, :3]).real)
+    assert zeros == pytest.approx(np.sort([-wc / 10, -wc / r.alpha]), rel=1e-9)
+
+
+def test_tune_refuses_unstable_plant():
+    s = ct.tf("s")
+    with pytest.raises(ModelError, match="unstable"):
+        tune(1 / (s**2 - 100.0), 80.0, 40.0)
+
+
+def test_tune_refuses_notch_above_nyquist():
+    with pytest.raises(StageConfigError, match="Nyquist"):
+        tune(_di, 80.0, 40.0, [Notch(6000.0, 0.1, 0.1)], fs=FS)
+
+
+def test_tune_refuses_unreachable_phase_margin_instead_of_negative_gains():
+    # a 1/s plant already has -90 deg: PM 40 needs negative derivative lead
+    with pytest.raises(ModelError, match="phase lead"):
+        tune(lambda f: 1 / (2j * np.pi * np.asarray(f)), 80.0, 40.0)
+    # too much lead: a notch eats the phase at crossover
+    with pytest.raises(ModelError, match="phase lead"):
+        tune(_di, 80.0, 80.0, [Notch(100.0, 0.01, 0.5)])
+
+
+@pytest.mark.parametrize("kw", [dict(fc=-1.0, phase_margin=40.0), dict(fc=80.0, phase_margin=95.0)])
+def test_tune_bad_numbers(kw):
+    with pytest.raises(StageConfigError, match="received"):
+        tune(_di, **kw)
+
+
+def test_place_notches_finds_structural_modes_given_as_data():
+    modes = [(260.0, 0.01, 0.05), (720.0, 0.005, 0.03), (1900.0, 0.02, 0.1)]  # f [Hz], zeta, modal gain
+    f = np.geomspace(10, 4000, 8000)
+    s = 2j * np.pi * f
+    rigid = 1 / s**2
+    H = rigid.copy()
+    for fm, z, g in modes:
+        wm = 2 * np.pi * fm
+        H = H + g / (s**2 + 2 * z * wm * s + wm**2)  # flexible mode beside the rigid-body mass line
+    notches = place_notches(f, H, nominal=lambda f: 1 / (2j * np.pi * f) ** 2, f_min=150.0)
+    assert len(notches) == 3
+    for n, (fm, z, g) in zip(notches, modes):
+        assert n.f0 == pytest.approx(fm, rel=0.02)
+        assert 0 < n.depth < 1
+    # the notched response stays within a few dB of the rigid body above f_min
+    N = np.ones_like(H)
+    for n in notches:
+        N = N * n.frequency_response(f)
+    sel = f > 150
+    assert np.max(20 * np.log10(np.abs(H * N / rigid))[sel]) < 3.0
+    assert np.max(20 * np.log10(np.abs(H / rigid))[sel]) > 7.0
+
+
+def test_place_notches_without_nominal_and_none_found():
+    f = np.geomspace(10, 4000, 4000)
+    H = 1 / (2j * np.pi * f) ** 2
+    assert place_notches(f, H) == ()

@@ -1,0 +1,64 @@
+"""[Pechgraber2025]: the 3-DoF dual-stage metrology platform.
+
+- :mod:`~stagelab.dualstage.params`: :class:`DualStage`, the validated stage parameters (Table 1);
+- :mod:`~stagelab.dualstage.model`: the nonlinear 5-coordinate model, Eq. (21) (generated code);
+- :mod:`~stagelab.dualstage.linear`: the stiction and sliding linear models, Eqs. (23)-(25);
+- :mod:`~stagelab.dualstage.analysis`: modes, damping, linearisation checks;
+- :mod:`~stagelab.dualstage.kernels`: numba-compiled model kernels (imports numba; not imported here);
+- :mod:`~stagelab.dualstage.derive`: the SymPy derivation (imports SymPy; not imported here).
+"""
+
+from __future__ import annotations
+
+from .linear import (
+    IDENT_PARAM_NAMES,
+    REGIMES,
+    LinearModel,
+    linear_matrices_from_vector,
+    linear_model,
+    paper_matrices,
+    param_vector,
+    stiction_matrices,
+)
+from .model import (
+    COORD_NAMES,
+    INPUT_NAMES,
+    PARAM_NAMES,
+    energy,
+    gravity_preload,
+    input_matrix,
+    mass_matrix,
+    rhs,
+)
+from .params import DualStage
+
+__all__ = [
+    "DualStage",
+    "PARAM_NAMES",
+    "COORD_NAMES",
+    "INPUT_NAMES",
+    "IDENT_PARAM_NAMES",
+    "REGIMES",
+    "LinearModel",
+    "linear_model",
+    "linear_matrices_from_vector",
+    "stiction_matrices",
+    "param_vector",
+    "paper_matrices",
+    "mass_matrix",
+    "input_matrix",
+    "rhs",
+    "energy",
+    "gravity_preload",
+    "modal_analysis",
+    "modes",
+]
+
+
+def __getattr__(name: str):
+    # analysis pulls in scipy.linalg; load it on first use
+    if name in ("modal_analysis", "modes"):
+        from . import analysis
+
+        return getattr(analysis, name)
+    raise AttributeError(f"module 'stagelab.dualstage' has no attribute {name!r}")

@@ -1,0 +1,262 @@
+"""Modal analysis and linearisation checks of the dual-stage platform ([Pechgraber2025] Secs. 3.3, 5.1).
+
+- :func:`modal_analysis`: undamped modes of K u = lambda M u (Eq. (26)), mass
+  normalised (U^T M U = I), natural frequencies, modal damping ratios
+  D'_ii / (2 omega_i) with D' = U^T D U (Eq. (27); D' is not diagonal, its
+  coupling is reported), the damped eigenvalues, and a name per mode from
+  its shape (translation, yaw, pitch; for the full model also the carts);
+- :func:`modes`: the table for the stiction, sliding and full models;
+- :func:`fd_linearisation`: the nonlinear model of Eq. (21) linearised by
+  central finite differences at any operating point (for checks and for the
+  gravity-preloaded equilibrium);
+- :func:`gravity_preload_effect`: the stiffness change from linearising about
+  the equilibrium held by the gravity-preload forces instead of about q = 0
+  with f = 0 (what the paper does).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from . import model as _model
+from .linear import LinearModel, linear_model
+
+__all__ = [
+    "ModalResult",
+    "modal_analysis",
+    "modes",
+    "fd_linearisation",
+    "reduce_linearisation",
+    "gravity_preload_effect",
+]
+
+
+@dataclass(frozen=True)
+class ModalResult:
+    """Modes of one linear model, ascending in frequency.
+
+    Attributes
+    ----------
+    regime : str
+        Model name.
+    frequencies_hz : ndarray
+        Undamped natural frequencies sqrt(lambda)/2 pi [Hz] (0 for rigid-body modes).
+    damping_ratio : ndarray
+        Modal damping ratios D'_ii / (2 omega_i) [-] (NaN for rigid-body modes).
+    shapes : ndarray
+        Mass-normalised mode shapes U (columns), U^T M U = I, each signed so
+        that its dominant physical coordinate is positive.
+    names : tuple of str
+        Name of each mode from its dominant motion.
+    D_modal : ndarray
+        U^T D U (its off-diagonal part is the coupling the decoupling leaves).
+    eigenvalues : ndarray
+        Eigenvalues of the damped state matrix [1/s], sorted by modulus.
+    coords : tuple of str
+        Coordinate names of the shapes.
+    """
+
+    regime: str
+    frequencies_hz: np.ndarray
+    damping_ratio: np.ndarray
+    shapes: np.ndarray
+    names: tuple[str, ...]
+    D_modal: np.ndarray
+    eigenvalues: np.ndarray
+    coords: tuple[str, ...]
+
+    @property
+    def damping_coupling(self) -> float:
+        """Largest |D'_ij| / sqrt(D'_ii D'_jj) over i != j (0 if D' is diagonal)."""
+        d = np.abs(np.diag(self.D_modal))
+        n = len(d)
+        worst = 0.0
+        for i in range(n):
+            for j in range(n):
+                if i != j and d[i] > 0 and d[j] > 0:
+                    worst = max(worst, abs(self.D_modal[i, j]) / np.sqrt(d[i] * d[j]))
+        return worst
+
+    def is_stable(self) -> bool:
+        """All damped eigenvalues strictly in the left half-plane."""
+        return bool(np.all(self.eigenvalues.real < 0))
+
+
+def _physical_basis(coords: tuple[str, ...], B: float) -> tuple[np.ndarray, tuple[str, ...]]:
+    """T with q = T x for physical motions x; names of x."""
+    if len(coords) == 3:
+        # x = [t, psi, theta]: y1 = t + B psi/2, y2 = t - B psi/2
+        T = np.array([[1.0, B / 2, 0.0], [1.0, -B / 2, 0.0], [0.0, 0.0, 1.0]])
+        return T, ("translation", "yaw", "pitch")
+    # x = [t, psi, theta, r_s, r_a]; r = yc - y (cart relative to the crossbar)
+    T = np.array([
+        [1.0, B / 2, 0.0, 0.0, 0.0],
+        [1.0, B / 2, 0.0, 1.0, 1.0],
+        [1.0, -B / 2, 0.0, 0.0, 0.0],
+        [1.0, -B / 2, 0.0, 1.0, -1.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+    ])
+    return T, ("translation", "yaw", "pitch", "carts in phase", "carts anti-phase")
+
+
+def _name_modes(U: np.ndarray, M: np.ndarray, coords, B: float):
+    T, labels = _physical_basis(tuple(coords), B)
+    X = np.linalg.solve(T, U)
+    Mx = T.T @ M @ T
+    frac = (X ** 2) * np.diag(Mx)[:, None]
+    frac = frac / frac.sum(axis=0, keepdims=True)
+    n = U.shape[1]
+    names = [""] * n
+    free_modes, free_labels = set(range(n)), set(range(len(labels)))
+    # greedy unique assignment by the largest energy fraction
+    while free_modes:
+        best = max(((frac[k, i], i, k) for i in free_modes for k in free_labels), default=None)
+        _, i, k = best
+        names[i] = labels[k]
+        free_modes.discard(i)
+        free_labels.discard(k)
+    signs = np.sign(X[np.argmax(np.abs(X), axis=0), np.arange(n)])
+    signs[signs == 0] = 1.0
+    return tuple(names), signs
+
+
+def modal_analysis(lm: LinearModel, B: float | None = None) -> ModalResult:
+    """Modes of a linear model ([Pechgraber2025] Eqs. (26)-(27)).
+
+    Parameters
+    ----------
+    lm : LinearModel
+        From :func:`~stagelab.dualstage.linear.linear_model`.
+    B : float, optional
+        Cart spacing [m] used to name the modes (default: read from the stage).
+
+    Returns
+    -------
+    ModalResult
+    """
+    M, K, D = lm.M, lm.K, lm.D
+    lam, U = scipy.linalg.eigh(K, M)
+    order = np.argsort(lam)
+    lam, U = lam[order], U[:, order]
+    w = np.sqrt(np.clip(lam, 0.0, None))
+    # rigid-body modes: eigenvalues at round-off level relative to the largest
+    rigid = lam < 1e-9 * max(abs(lam).max(), 1.0)
+    w[rigid] = 0.0
+    if B is None:
+        from .params import DualStage
+
+        B = DualStage.load(lm.stage).B if lm.stage else 0.562
+    names, signs = _name_modes(U, M, lm.coords, B)
+    U = U * signs
+    Dm = U.T @ D @ U
+    with np.errstate(divide="ignore", invalid="ignore"):
+        zeta = np.where(w > 0, np.diag(Dm) / (2 * np.where(w > 0, w, 1.0)), np.nan)
+    ev = lm.eigenvalues()
+    ev = ev[np.lexsort((ev.imag, np.abs(ev)))]
+    return ModalResult(lm.regime, w / (2 * np.pi), zeta, U, names, Dm, ev, tuple(lm.coords))
+
+
+def modes(stage, *, cart_mass: bool = False, r_v: float | None = None) -> dict[str, ModalResult]:
+    """Modal tables of the stiction, sliding and full (free carts, no friction) models."""
+    if not hasattr(stage, "param_vector"):
+        from .params import DualStage
+
+        stage = DualStage.load(stage)
+    out = {}
+    for regime in ("stiction", "sliding", "full"):
+        lm = linear_model(stage, regime, cart_mass=cart_mass, r_v=r_v)
+        out[regime] = modal_analysis(lm, B=stage.B)
+    return out
+
+
+def fd_linearisation(p, q0=None, qd0=None, f_act=(0.0, 0.0, 0.0), f_fric=(0.0, 0.0), h: float = 1e-6):
+    """Linearise Eq. (21) numerically (central differences) at (q0, qd0, f).
+
+    With r(q, q') = C(q, q') q' + N(q, q') - W(q) f the linearisation is
+    M(q0) dq'' + D dq' + K dq = W(q0) df with K = dr/dq, D = dr/dq'.
+
+    Parameters
+    ----------
+    p : DualStage or ndarray
+        Parameters.
+    q0, qd0 : array_like, shape (5,), optional
+        Operating point (default rest, 0).
+    f_act, f_fric : array_like
+        Forces held at the operating point [N].
+    h : float
+        Difference step [m, rad, m/s, rad/s].
+
+    Returns
+    -------
+    M, D, K, W : ndarray
+        5x5 each (W columns F_a, F_b, F_c, F_r1, F_r2).
+    """
+    v = _model.as_vector(p)
+    q0 = np.zeros(5) if q0 is None else np.asarray(q0, float)
+    qd0 = np.zeros(5) if qd0 is None else np.asarray(qd0, float)
+
+    def r(q, qd):
+        return _model.nonlinear_forces(v, q, qd) - _model.generalized_forces(v, q, f_act, f_fric)
+
+    K = np.empty((5, 5))
+    D = np.empty((5, 5))
+    for j in range(5):
+        e = np.zeros(5)
+        e[j] = h
+        K[:, j] = (r(q0 + e, qd0) - r(q0 - e, qd0)) / (2 * h)
+        D[:, j] = (r(q0, qd0 + e) - r(q0, qd0 - e)) / (2 * h)
+    return _model.mass_matrix(v, q0), D, K, _model.input_matrix(v, q0)
+
+
+def reduce_linearisation(M, D, K, W, regime: str, *, r_v: float = 0.0, cart_mass: bool = False, m_c: float = 0.0):
+    """Reduce 5-coordinate linear matrices to a regime ([Pechgraber2025] Sec. 3.3).
+
+    ``"stiction"`` keeps (y1, y2, theta); ``"sliding"`` projects with yc_i = y_i
+    (G^T X G), adds r_v to the y1, y2 damping and removes the cart mass
+    unless ``cart_mass`` (``m_c`` is then needed to remove it).
+    """
+    if regime == "stiction":
+        idx = [0, 2, 4]
+        return M[np.ix_(idx, idx)], D[np.ix_(idx, idx)], K[np.ix_(idx, idx)], W[np.ix_(idx, [0, 1, 2])]
+    if regime != "sliding":
+        raise ValueError(f"unknown regime {regime!r}; expected 'stiction' or 'sliding'")
+    G = np.array([[1, 0, 0], [1, 0, 0], [0, 1, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
+    Mr = G.T @ M @ G
+    if not cart_mass:
+        Mr = Mr - m_c * np.diag([1.0, 1.0, 0.0])
+    Dr = G.T @ D @ G + r_v * np.diag([1.0, 1.0, 0.0])
+    return Mr, Dr, G.T @ K @ G, G.T @ W[:, :3]
+
+
+def gravity_preload_effect(stage) -> dict:
+    """Gravity preload on theta and its effect on the stiction model.
+
+    The paper linearises about q = 0 with f = 0, which is not an equilibrium:
+    the centre of mass is off the theta axis (y_g), so gravity exerts
+    m_p g y_g on theta and the actuators must hold the preload f0
+    (:func:`stagelab.dualstage.model.gravity_preload`). Linearised about that
+    equilibrium the forces f0 add a (small) load stiffness -d(W(q) f0)/dq.
+
+    Returns
+    -------
+    dict
+        ``torque`` [N m], ``f0`` [N] (F_a, F_b, F_c), ``K_preloaded`` (3x3 stiction K
+        about the held equilibrium), ``dK`` (its difference to K at f = 0),
+        ``frequencies_hz`` {"unloaded", "preloaded"} of the stiction model.
+    """
+    if not hasattr(stage, "param_vector"):
+        from .params import DualStage
+
+        stage = DualStage.load(stage)
+    f0, torque = _model.gravity_preload(stage)
+    M0, D0, K0, W0 = fd_linearisation(stage, f_act=(0.0, 0.0, 0.0))
+    M1, D1, K1, W1 = fd_linearisation(stage, f_act=f0)
+    Ms, _, Ks0, _ = reduce_linearisation(M0, D0, K0, W0, "stiction")
+    _, _, Ks1, _ = reduce_linearisation(M1, D1, K1, W1, "stiction")
+    f_un = np.sqrt(np.clip(scipy.linalg.eigh(Ks0, Ms, eigvals_only=True), 0, None)) / (2 * np.pi)
+    f_pre = np.sqrt(np.clip(scipy.linalg.eigh(Ks1, Ms, eigvals_only=True), 0, None)) / (2 * np.pi)
+    return {"torque": torque, "f0": f0, "K_preloaded": Ks1, "dK": Ks1 - Ks0,
+            "frequencies_hz": {"unloaded": np.sort(f_un), "preloaded": np.sort(f_pre)}}

@@ -1,0 +1,146 @@
+"""Compiled (numba) kernels of the [Pechgraber2025] Eq. (21) model for simulators.
+
+Importing this module imports numba (the rest of :mod:`stagelab.dualstage`
+does not); every kernel compiles lazily on its first call and is cached on
+disk (``cache=True``). All take the parameter vector ``p`` of
+:meth:`DualStage.param_vector` (order :data:`PARAM_NAMES`, float64) and
+float64 arrays:
+
+- ``mass_matrix(p, q, out5x5)``, ``coriolis_vector(p, q, qd, out5)``,
+  ``potential_gradient(p, q, out5)``, ``damping_matrix(p, out5x5)``,
+  ``input_matrix(p, q, out5x5)``: the generated code, compiled as it is;
+- ``accelerations(p, q, qd, u, out5)``: q'' of Eq. (21) for
+  u = [F_a, F_b, F_c, F_r1, F_r2] [N] (Cholesky solve of M(q), no allocation
+  beyond small stack arrays);
+- ``state_derivative(p, x, u, out10)``: x' for x = [q, q'];
+- ``rk4_step(p, x, u, h, out10)``: one classical Runge-Kutta step with u held;
+- friction: ``lugre_static``, ``lugre_force``, ``lugre_dzdt``, ``lugre_z_step``
+  (see :mod:`stagelab.friction`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .. import friction as _friction
+from . import _generated as _g
+from ._generated import PARAM_NAMES
+
+__all__ = [
+    "PARAM_NAMES",
+    "mass_matrix",
+    "coriolis_vector",
+    "potential_gradient",
+    "damping_matrix",
+    "input_matrix",
+    "accelerations",
+    "state_derivative",
+    "rk4_step",
+    "lugre_static",
+    "lugre_force",
+    "lugre_dzdt",
+    "lugre_z_step",
+    "stribeck",
+    "coulomb",
+]
+
+_jit = njit(cache=True, nogil=True)
+
+mass_matrix = _jit(_g.mass_matrix)
+coriolis_vector = _jit(_g.coriolis_vector)
+potential_gradient = _jit(_g.potential_gradient)
+damping_matrix = _jit(_g.damping_matrix)
+input_matrix = _jit(_g.input_matrix)
+
+stribeck = _jit(_friction.stribeck)
+coulomb = _jit(_friction.coulomb)
+lugre_static = _jit(_friction.lugre_static)
+lugre_dzdt = _jit(_friction.lugre_dzdt)
+lugre_force = _jit(_friction.lugre_force)
+lugre_z_step = _jit(_friction.lugre_z_step)
+
+
+@_jit
+def _cholesky_solve(A, b, out):
+    """Solve A x = b for symmetric positive definite A (n small) into ``out``; A is overwritten."""
+    n = A.shape[0]
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= A[j, k] * A[j, k]
+        if s <= 0.0:
+            raise ValueError("mass matrix is not positive definite")
+        A[j, j] = np.sqrt(s)
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / A[j, j]
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= A[i, k] * out[k]
+        out[i] = s / A[i, i]
+    for i in range(n - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= A[k, i] * out[k]
+        out[i] = s / A[i, i]
+    return out
+
+
+@_jit
+def accelerations(p, q, qd, u, out):
+    """q'' of [Pechgraber2025] Eq. (21): M(q) q'' = W(q) u - C(q, q') q' - dU/dq - D_full q'."""
+    M = np.empty((5, 5))
+    W = np.empty((5, 5))
+    D = np.empty((5, 5))
+    c = np.empty(5)
+    gu = np.empty(5)
+    rhs = np.empty(5)
+    mass_matrix(p, q, M)
+    input_matrix(p, q, W)
+    damping_matrix(p, D)
+    coriolis_vector(p, q, qd, c)
+    potential_gradient(p, q, gu)
+    for i in range(5):
+        s = -c[i] - gu[i]
+        for j in range(5):
+            s += W[i, j] * u[j] - D[i, j] * qd[j]
+        rhs[i] = s
+    return _cholesky_solve(M, rhs, out)
+
+
+@_jit
+def state_derivative(p, x, u, out):
+    """x' = [q', q''] for x = [q, q'] (10,) of Eq. (21)."""
+    acc = np.empty(5)
+    accelerations(p, x[:5], x[5:], u, acc)
+    for i in range(5):
+        out[i] = x[5 + i]
+        out[5 + i] = acc[i]
+    return out
+
+
+@_jit
+def rk4_step(p, x, u, h, out):
+    """One classical RK4 step of Eq. (21) over ``h`` [s] with inputs ``u`` held."""
+    k1 = np.empty(10)
+    k2 = np.empty(10)
+    k3 = np.empty(10)
+    k4 = np.empty(10)
+    xt = np.empty(10)
+    state_derivative(p, x, u, k1)
+    for i in range(10):
+        xt[i] = x[i] + 0.5 * h * k1[i]
+    state_derivative(p, xt, u, k2)
+    for i in range(10):
+        xt[i] = x[i] + 0.5 * h * k2[i]
+    state_derivative(p, xt, u, k3)
+    for i in range(10):
+        xt[i] = x[i] + h * k3[i]
+    state_derivative(p, xt, u, k4)
+    for i in range(10):
+        out[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return out

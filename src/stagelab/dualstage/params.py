@@ -1,0 +1,299 @@
+"""Parameters of a dual-stage platform ([Pechgraber2025] Table 1), read from a stage file.
+
+:class:`DualStage` is a frozen, self-validating dataclass of SI floats built
+from a stage document (``kind = "dualstage"``) with :meth:`DualStage.load`.
+:meth:`DualStage.param_vector` gives the float vector in the order of
+:data:`PARAM_NAMES` that the generated model code and the compiled kernels
+take.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ..errors import StageConfigError
+from ..friction import LuGre
+from ._generated import PARAM_NAMES
+
+__all__ = ["DualStage", "PARAM_NAMES", "FIELD_KEYS", "IFM_LAYOUTS"]
+
+#: Stage-file key path of every physical field of :class:`DualStage`.
+FIELD_KEYS: dict[str, str] = {
+    "a": "geometry.a", "b": "geometry.b", "c": "geometry.c", "d": "geometry.d", "B": "geometry.B",
+    "B_ifm": "interferometers.B_ifm", "H_ifm": "interferometers.H_ifm",
+    "m_p": "platform.m_p", "x_g": "platform.x_g", "y_g": "platform.y_g", "z_g": "platform.z_g",
+    "J_xx": "platform.J_xx", "J_yy": "platform.J_yy", "J_zz": "platform.J_zz",
+    "m_c": "carts.m_c",
+    "k1": "flexure.k1", "k2": "flexure.k2", "k3": "flexure.k3",
+    "d1": "flexure.d1", "d2": "flexure.d2", "d3": "flexure.d3",
+    "k_a": "actuators.k_a", "F_max": "actuators.F_max",
+    "pitch": "spindle.pitch",
+    "g": "environment.g",
+}
+
+_UNITS: dict[str, str] = {
+    "a": "m", "b": "m", "c": "m", "d": "m", "B": "m", "B_ifm": "m", "H_ifm": "m",
+    "m_p": "kg", "x_g": "m", "y_g": "m", "z_g": "m",
+    "J_xx": "kg*m**2", "J_yy": "kg*m**2", "J_zz": "kg*m**2", "m_c": "kg",
+    "k1": "N/m", "k2": "N*m/rad", "k3": "N*m/rad",
+    "d1": "N*s/m", "d2": "N*m*s/rad", "d3": "N*m*s/rad",
+    "k_a": "N/A", "F_max": "N", "pitch": "m", "g": "m/s**2",
+}
+_FRICTION_UNITS = {"r_c": "N", "r_s": "N", "r_v": "N*s/m", "v0": "m/s", "sigma0": "N/m", "sigma1": "N*s/m"}
+_POSITIVE = ("a", "b", "c", "B", "B_ifm", "H_ifm", "m_p", "J_xx", "J_yy", "J_zz", "m_c",
+             "k1", "k2", "k3", "k_a", "F_max", "pitch", "g")
+_NONNEGATIVE = ("d", "d2", "d3")
+
+#: Supported interferometer layouts (body-frame (x, z) of the three beams).
+IFM_LAYOUTS = ("pair-plus-upper",)
+
+_TABLES = {
+    "geometry": ("a", "b", "c", "d", "B"),
+    "interferometers": ("B_ifm", "H_ifm", "layout"),
+    "platform": ("m_p", "x_g", "y_g", "z_g", "J_xx", "J_yy", "J_zz"),
+    "carts": ("m_c",),
+    "flexure": ("k1", "k2", "k3", "d1", "d2", "d3"),
+    "actuators": ("k_a", "F_max"),
+    "spindle": ("pitch",),
+    "friction": tuple(_FRICTION_UNITS),
+    "environment": ("g",),
+}
+_TOP = ("kind", "name", "description", "reference", *_TABLES)
+#: Tables other tracks may add to the stage file (disturbances, controller, ...); not read here.
+_FOREIGN_TABLES = ("controller", "disturbances", "simulation", "sensors", "structural_modes", "identification",
+                   "coarse_stage", "trajectory", "notches")
+
+
+@dataclass(frozen=True)
+class DualStage:
+    """A dual-stage platform of [Pechgraber2025] (Table 1 symbols, SI units).
+
+    Attributes
+    ----------
+    name : str
+        Stage name.
+    a, b, c, d : float
+        Actuator geometry of Eq. (16) [m].
+    B : float
+        Distance of the flexure mounts / carts [m].
+    m_p : float
+        Platform mass [kg].
+    x_g, y_g, z_g : float
+        Centre of mass in the body frame [m].
+    J_xx, J_yy, J_zz : float
+        Principal inertias at the centre of mass [kg m^2].
+    m_c : float
+        Mass of each linear cart [kg].
+    k1 : float
+        Translational flexure stiffness per side [N/m].
+    k2, k3 : float
+        Rotational flexure stiffnesses per side (psi, theta) [N m/rad].
+    d1 : float
+        Translational flexure damping [N s/m] (Table 1 prints a negative value).
+    d2, d3 : float
+        Rotational flexure damping [N m s/rad]; d2 enters as 4 d2/B^2 (Eq. (19)).
+    k_a : float
+        Actuator force constant [N/A].
+    F_max : float
+        Actuator force limit [N].
+    pitch : float
+        Spindle pitch [m].
+    friction : LuGre
+        Cart friction (Eq. (22) plus LuGre bristles).
+    B_ifm, H_ifm : float
+        Interferometer beam spacings [m].
+    ifm_layout : str
+        Interferometer layout (see :data:`IFM_LAYOUTS`).
+    g : float
+        Gravity [m/s^2].
+    description : str
+        Free text.
+    provenance : mapping
+        Field name -> ``paper`` / ``assumed`` / ``calibrated`` / ``identified``.
+    notes : mapping
+        Field name -> note from the stage file.
+    """
+
+    name: str
+    a: float
+    b: float
+    c: float
+    d: float
+    B: float
+    m_p: float
+    x_g: float
+    y_g: float
+    z_g: float
+    J_xx: float
+    J_yy: float
+    J_zz: float
+    m_c: float
+    k1: float
+    k2: float
+    k3: float
+    d1: float
+    d2: float
+    d3: float
+    k_a: float
+    F_max: float
+    pitch: float
+    friction: LuGre
+    B_ifm: float
+    H_ifm: float
+    ifm_layout: str = "pair-plus-upper"
+    g: float = 9.81
+    description: str = ""
+    provenance: Mapping[str, str] = field(default_factory=dict, compare=False, hash=False, repr=False)
+    notes: Mapping[str, str] = field(default_factory=dict, compare=False, hash=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name in _UNITS:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+                raise StageConfigError(f"expected a number in {_UNITS[name]}, got {value!r}", FIELD_KEYS[name])
+            value = float(value)
+            if not math.isfinite(value):
+                raise StageConfigError(f"expected a finite number in {_UNITS[name]}, got {value!r}", FIELD_KEYS[name])
+            object.__setattr__(self, name, value)
+        for name in _POSITIVE:
+            if not getattr(self, name) > 0:
+                raise StageConfigError(f"expected a positive quantity in {_UNITS[name]}, got {getattr(self, name)}",
+                                       FIELD_KEYS[name])
+        for name in _NONNEGATIVE:
+            if not getattr(self, name) >= 0:
+                raise StageConfigError(
+                    f"expected a non-negative quantity in {_UNITS[name]}, got {getattr(self, name)}", FIELD_KEYS[name])
+        if not isinstance(self.friction, LuGre):
+            raise StageConfigError(f"expected a LuGre parameter set, got {self.friction!r}", "friction")
+        if self.a >= self.B:
+            raise StageConfigError(
+                f"actuators A and C (spacing a = {self.a} m) must lie between the carts (B = {self.B} m)",
+                FIELD_KEYS["a"])
+        if self.ifm_layout not in IFM_LAYOUTS:
+            raise StageConfigError(f"expected one of {', '.join(IFM_LAYOUTS)}, got {self.ifm_layout!r}",
+                                   "interferometers.layout")
+        # the 3x3 platform mass matrix at rest must be positive definite ([Pechgraber2025] Eq. (23))
+        if self.m_p * (self.y_g ** 2 + self.z_g ** 2) + self.J_xx <= 0:  # pragma: no cover - guarded above
+            raise StageConfigError("the platform inertia about x is not positive", FIELD_KEYS["J_xx"])
+        object.__setattr__(self, "provenance", dict(self.provenance))
+        object.__setattr__(self, "notes", dict(self.notes))
+
+    # ------------------------------------------------------------ builders
+    @classmethod
+    def load(cls, stage: "str | Path | object" = "pechgraber2025", overrides: Sequence[str] = ()) -> "DualStage":
+        """Load a bundled stage (by name) or a stage file (by path).
+
+        Parameters
+        ----------
+        stage : str, Path or StageDocument
+            ``"pechgraber2025"`` (bundled) or the path of a TOML file.
+        overrides : sequence of str
+            ``"dotted.key=VALUE"`` overrides, e.g. ``"flexure.k1=50 kN/m"``.
+        """
+        from ..config import load_stage
+
+        return cls.from_document(load_stage(stage, overrides))
+
+    @classmethod
+    def from_document(cls, doc) -> "DualStage":
+        """Build from a :class:`stagelab.config.StageDocument` (validated, errors name the key)."""
+        from ..config import Reader
+
+        doc.require_kind("dualstage")
+        root = Reader(doc.data)
+        allowed = set(_TOP) | set(_FOREIGN_TABLES)
+        root.check_unknown(allowed)
+        values: dict[str, float] = {}
+        provenance: dict[str, str] = {}
+        notes: dict[str, str] = {}
+        for table, keys in _TABLES.items():
+            sub = root.sub(table, default={}) if table == "environment" else root.sub(table)
+            sub.check_unknown(keys)
+            for key in keys:
+                if table == "interferometers" and key == "layout":
+                    continue
+                if table == "friction":
+                    unit = _FRICTION_UNITS[key]
+                    default = {"sigma0": 1e6, "sigma1": 300.0}.get(key)
+                    kwargs = {} if default is None else {"default": default}
+                    values[f"friction.{key}"] = sub.quantity(key, unit, **kwargs)
+                    fname = f"friction.{key}"
+                else:
+                    unit = _UNITS[key]
+                    kwargs = {"default": 9.81} if key == "g" else {}
+                    values[key] = sub.quantity(key, unit, **kwargs)
+                    fname = key
+                src = sub.provenance(key)
+                if src:
+                    provenance[fname] = src
+                note = sub.note(key)
+                if note:
+                    notes[fname] = note
+        ifm = root.sub("interferometers")
+        layout = ifm.string("layout", default="pair-plus-upper", choices=IFM_LAYOUTS)
+        if ifm.provenance("layout"):
+            provenance["ifm_layout"] = ifm.provenance("layout")
+        fric = LuGre(**{k: values.pop(f"friction.{k}") for k in _FRICTION_UNITS})
+        if "g" not in provenance and not root.sub("environment", default={}).has("g"):
+            provenance["g"] = "assumed"
+        return cls(
+            name=doc.name,
+            friction=fric,
+            ifm_layout=layout,
+            description=str(doc.data.get("description", "")),
+            provenance=provenance,
+            notes=notes,
+            **values,
+        )
+
+    def replace(self, **changes) -> "DualStage":
+        """A copy with some fields changed (validated again); changed fields lose their provenance tag."""
+        prov = {k: v for k, v in self.provenance.items() if k not in changes}
+        return dataclasses.replace(self, provenance=prov, **changes)
+
+    # ------------------------------------------------------------ views
+    def param_vector(self, dtype=float) -> np.ndarray:
+        """Parameters in the order of :data:`PARAM_NAMES` (SI), for the generated code and kernels."""
+        return np.array([getattr(self, n) for n in PARAM_NAMES], dtype=dtype)
+
+    def source(self, name: str) -> str:
+        """Provenance tag of field ``name`` (``"unknown"`` if the stage file gave none)."""
+        return self.provenance.get(name, "unknown")
+
+    def interferometer_beams(self) -> np.ndarray:
+        """Body-frame (x, z) of the three interferometer beams [m], shape (3, 2).
+
+        Layout ``pair-plus-upper`` (assumed, the paper gives only B_ifm and H_ifm):
+        beam 1 at (+B_ifm/2, 0), beam 2 at (-B_ifm/2, 0), beam 3 at (+B_ifm/2, H_ifm).
+        """
+        h = self.B_ifm / 2
+        return np.array([[h, 0.0], [-h, 0.0], [h, self.H_ifm]])
+
+    def interferometer_matrix(self) -> np.ndarray:
+        """Linearised beam readings per reduced coordinate, s = C q_r with q_r = [y1, y2, theta].
+
+        A body point (x, z) moves along y by (y1 + y2)/2 + x (y1 - y2)/B - z theta
+        ([Pechgraber2025] Eq. (5) to first order).
+        """
+        beams = self.interferometer_beams()
+        C = np.empty((3, 3))
+        for i, (x, z) in enumerate(beams):
+            C[i] = [0.5 + x / self.B, 0.5 - x / self.B, -z]
+        return C
+
+    @property
+    def warnings(self) -> list[str]:
+        """Physically suspicious values that are kept on purpose (for reports)."""
+        out = []
+        if self.d1 < 0:
+            out.append(
+                f"flexure.d1 = {self.d1:g} N s/m is negative (as Table 1 prints it): the stiction model stays stable "
+                "only through the coupling with the other dampers, and the free carts of the full model are "
+                "undamped-unstable without friction")
+        return out

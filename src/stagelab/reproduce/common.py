@@ -56,6 +56,16 @@ class ReproTable:
     status: Status = Status.REPRODUCED
     note: str = ""
 
+    def __repr__(self) -> str:
+        """A readable text table (first rows), for the console and notebooks."""
+        return _text_table(self)
+
+    def _repr_html_(self) -> str:
+        """An HTML table, shown by Jupyter without printing."""
+        from ..report import table_html
+
+        return table_html(self)
+
 
 @dataclass
 class Reproduction:
@@ -64,6 +74,21 @@ class Reproduction:
     paper: str
     tables: list[ReproTable] = field(default_factory=list)
     figures: list[Path] = field(default_factory=list)
+
+    def __repr__(self) -> str:
+        """One line per table (key, title, rows, label), then the figures."""
+        lines = [f"Reproduction of [{self.paper}]: {len(self.tables)} table(s), {len(self.figures)} figure(s)"]
+        for t in self.tables:
+            status = t.status.value if isinstance(t.status, Enum) else str(t.status)
+            note = f" -- {t.note}" if t.note else ""
+            lines.append(f"  {t.key}: {t.title} ({len(t.rows)} rows) [{status}]{note}")
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        """A summary and every table as HTML, shown by Jupyter without printing."""
+        from ..report import reproduction_html
+
+        return reproduction_html(self)
 
     def table(self, key: str) -> ReproTable:
         """The table with JSON key ``key``."""
@@ -92,6 +117,17 @@ class Reproduction:
             console.print(table)
         for p in self.figures:
             console.print(f"figure: {p}")
+
+
+def _text_table(t: ReproTable, max_rows: int = 20) -> str:
+    status = t.status.value if isinstance(t.status, Enum) else str(t.status)
+    head = f"ReproTable {t.key!r}: {t.title} [{status}]" + (f" -- {t.note}" if t.note else "")
+    cells = [list(t.columns)] + [[_fmt(r.get(c)) for c in t.columns] for r in t.rows[:max_rows]]
+    widths = [max(len(row[i]) for row in cells) for i in range(len(t.columns))]
+    lines = [head] + ["  " + "  ".join(v.rjust(w) for v, w in zip(row, widths)) for row in cells]
+    if len(t.rows) > max_rows:
+        lines.append(f"  ... {len(t.rows) - max_rows} more row(s)")
+    return "\n".join(lines)
 
 
 def _fmt(value: Any) -> str:

@@ -1,0 +1,299 @@
+"""Planar yaw model of an offset-driven platform on LM-guide blocks ([Cho2022]).
+
+The platform is a rigid body moving in the plane with three degrees of
+freedom: travel ``x`` along the rails, lateral displacement ``y`` and yaw
+``theta``. Each block is a lateral spring ``k_n`` and damper ``c_n`` to its
+rail; friction acts at the blocks; the drive force acts along the drive line
+``y = d``. Two formulations share one compiled right-hand side:
+
+``newton-euler`` (default)
+    Small-angle Newton-Euler equations of the rigid body, written for the
+    generalised coordinates ``q = (X, Y, theta)`` of the geometric centre O
+    with the full (constant) mass matrix, which is the same as taking moments
+    about the centre of mass with the inertial (d'Alembert) terms::
+
+        M q'' = Q(q, q', t)
+        M = [[m, 0, m y_c], [0, m, -m x_c], [m y_c, -m x_c, I_c + m (x_c^2 + y_c^2)]]
+
+    A force ``(F_x, F_y)`` acting at the body point ``(x_b, y_b)`` contributes
+    ``Q = (F_x, F_y, y_b F_x - x_b F_y)``. The yaw sign follows [Cho2022]:
+    ``theta > 0`` when a drive force in +x acting above the centre of mass
+    (``d > y_c``) turns the platform, so a body point moves by
+    ``(dx, dy) = (theta * y_b, -theta * x_b)``.
+
+    - block n: ``F_y = -k_n (Y - theta x_n - e_n) - c_n (Y' - theta' x_n)``, with
+      ``e_n`` the lateral offset of its rail (parallelism error, [Cho2022] Fig. 15);
+    - friction at block n: ``F_x = -mu N_n sat(X'/v_s)`` with the normal load
+      ``N_n = W_n + |F_y,n|`` (vertical share of the weight plus the lateral
+      reaction, as in [Cho2022] Eq. (10)), regularised Coulomb below ``v_s``;
+    - drive: ``F_x = F(t)`` on the line ``y = d``.
+
+``cho2022``
+    [Cho2022] Eq. (10) with Eqs. (2)-(9) as printed, generalised to blocks at
+    ``(x_n, y_n)`` (exact for the paper's four corner blocks): the pole
+    ``(x_p, y_p)`` is the state, ``x_p`` is the travel and enters the lever
+    arms of Eqs. (3)-(4), ``y_p(0)`` is the centre of stiffness (Eq. 16), the
+    rotational inertia is Eq. (2) about the pole, and the time derivative of
+    Eq. (6) replaces the misprinted Eq. (7). See ``docs/lmstage.md``.
+
+All functions here take SI floats and a flat parameter vector (layout below,
+built by :func:`stagelab.lmstage.simulate.parameter_vector`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+__all__ = [
+    "NEWTON_EULER",
+    "CHO2022",
+    "N_STATE",
+    "MAX_BLOCKS",
+    "P",
+    "BLK",
+    "rhs",
+    "reference",
+    "drive_force",
+]
+
+#: Formulation codes stored in the parameter vector.
+NEWTON_EULER = 0
+CHO2022 = 1
+
+#: State vector: (x, x', y, y', theta, theta') [m, m/s, m, m/s, rad, rad/s].
+N_STATE = 6
+
+#: Largest number of blocks a parameter vector can hold.
+MAX_BLOCKS = 16
+
+
+P_M = 0  # total moving mass [kg]
+P_IC = 1  # yaw inertia about the centre of mass [kg m^2]
+P_XC = 2  # centre of mass, body x [m]
+P_YC = 3  # centre of mass, body y [m]
+P_D = 4  # drive line, body y [m]
+P_MU = 5  # friction coefficient [-]
+P_G = 6  # gravity [m/s^2]
+P_FORM = 7  # formulation code (NEWTON_EULER, CHO2022)
+P_DRIVE = 8  # 0: open loop F = m a_ref, 1: position servo
+P_WB = 9  # servo bandwidth [rad/s]
+P_ZETA = 10  # servo damping ratio [-]
+P_ACC = 11  # profile acceleration [m/s^2]
+P_TACC = 12  # acceleration time [s]
+P_TCRUISE = 13  # cruise time [s]
+P_TDEC = 14  # deceleration time [s]
+P_TDWELL = 15  # dwell time [s]
+P_YP0 = 16  # cho2022: initial pole y = centre of stiffness (Eq. 16) [m]
+P_VS = 17  # friction regularisation velocity [m/s]
+P_LATFRIC = 18  # newton-euler: 1 if the lateral reaction adds to the friction normal load
+P_RESERVED = 19  # unused
+P_PAARM = 20  # cho2022: 0 rail offset force on its block's lever arm, 1 on lever arm PAW
+P_PAW = 21  # lever arm used when PAARM == 1 [m]
+P_NB = 22  # number of blocks
+P_MINV = 23  # 9 entries: inverse mass matrix (newton-euler), row major
+P_BLK0 = 32  # first block entry
+P_SIZE = P_BLK0 + 6 * MAX_BLOCKS
+
+B_X = 0  # body x of the block centre [m]
+B_Y = 1  # body y of the block centre (its rail) [m]
+B_K = 2  # lateral stiffness [N/m]
+B_C = 3  # lateral damping [N s/m]
+B_E = 4  # lateral offset of the rail at the block [m]
+B_W = 5  # vertical load carried by the block [N]
+B_SIZE = 6
+
+
+class P:
+    """Indices of the flat parameter vector (``P.M`` is ``P_M``, ...; SI units)."""
+
+
+class BLK:
+    """Offsets of one block's entries (block n starts at ``P.BLK0 + 6 n``)."""
+
+
+for _name, _value in list(globals().items()):
+    if _name.startswith("P_"):
+        setattr(P, _name[2:], _value)
+    elif _name.startswith("B_"):
+        setattr(BLK, _name[2:], _value)
+
+
+@nb.njit(cache=True, fastmath=False)
+def reference(p, t):
+    """Trapezoidal reference (acceleration, velocity, position) at time ``t``.
+
+    Acceleration ``ACC`` for ``TACC``, cruise for ``TCRUISE``, deceleration
+    ``-ACC*TACC/TDEC`` for ``TDEC`` (back to rest), then dwell.
+
+    Returns
+    -------
+    (a, v, x) : tuple of float
+        [m/s^2, m/s, m]
+    """
+    a0 = p[P_ACC]
+    ta = p[P_TACC]
+    tc = p[P_TCRUISE]
+    td = p[P_TDEC]
+    vmax = a0 * ta
+    xa = 0.5 * a0 * ta * ta
+    if t < 0.0:
+        return 0.0, 0.0, 0.0
+    if t < ta:
+        return a0, a0 * t, 0.5 * a0 * t * t
+    t1 = t - ta
+    if t1 < tc:
+        return 0.0, vmax, xa + vmax * t1
+    xc = xa + vmax * tc
+    t2 = t1 - tc
+    if td > 0.0 and t2 < td:
+        ad = vmax / td
+        return -ad, vmax - ad * t2, xc + vmax * t2 - 0.5 * ad * t2 * t2
+    return 0.0, 0.0, xc + 0.5 * vmax * td
+
+
+@nb.njit(cache=True)
+def drive_force(p, t, a_ref, x_meas, v_meas):
+    """Drive force [N]: open loop ``m a_ref`` ([Cho2022]) or a position servo.
+
+    The servo is acceleration feed-forward plus PD feedback placed at the
+    bandwidth ``WB`` with damping ``ZETA``:
+    ``F = m (a_ref + WB^2 (x_ref - x) + 2 ZETA WB (v_ref - x'))``.
+    """
+    m = p[P_M]
+    if p[P_DRIVE] == 0.0:
+        return m * a_ref
+    _, v_ref, x_ref = reference(p, t)
+    wb = p[P_WB]
+    return m * (a_ref + wb * wb * (x_ref - x_meas) + 2.0 * p[P_ZETA] * wb * (v_ref - v_meas))
+
+
+@nb.njit(cache=True)
+def _sat(u):
+    if u > 1.0:
+        return 1.0
+    if u < -1.0:
+        return -1.0
+    return u
+
+
+@nb.njit(cache=True)
+def _sgn(u):
+    return 1.0 if u >= 0.0 else -1.0
+
+
+@nb.njit(cache=True)
+def _rhs_newton_euler(p, t, z, a_ref, out):
+    """Small-angle Newton-Euler equations (module docstring), ``out = z'``."""
+    X = z[0]
+    vX = z[1]
+    Y = z[2]
+    vY = z[3]
+    th = z[4]
+    om = z[5]
+    mu = p[P_MU]
+    F = drive_force(p, t, a_ref, X + th * p[P_D], vX + om * p[P_D])
+    fric = _sat(vX / p[P_VS])
+    Qx = F
+    Qy = 0.0
+    Qt = F * p[P_D]
+    nb_ = int(p[P_NB])
+    for n in range(nb_):
+        b = P_BLK0 + B_SIZE * n
+        xn = p[b + B_X]
+        yn = p[b + B_Y]
+        fy = -p[b + B_K] * (Y - th * xn - p[b + B_E]) - p[b + B_C] * (vY - om * xn)
+        normal = p[b + B_W] + p[P_LATFRIC] * abs(fy)
+        fx = -mu * normal * fric
+        Qx += fx
+        Qy += fy
+        Qt += yn * fx - xn * fy
+    mi = P_MINV
+    out[0] = vX
+    out[1] = p[mi + 0] * Qx + p[mi + 1] * Qy + p[mi + 2] * Qt
+    out[2] = vY
+    out[3] = p[mi + 3] * Qx + p[mi + 4] * Qy + p[mi + 5] * Qt
+    out[4] = om
+    out[5] = p[mi + 6] * Qx + p[mi + 7] * Qy + p[mi + 8] * Qt
+
+
+@nb.njit(cache=True)
+def _rhs_cho2022(p, t, z, a_ref, out):
+    """[Cho2022] Eq. (10) with Eqs. (2)-(8) as printed (true derivative for Eq. (7))."""
+    xp = z[0]
+    vx = z[1]
+    yp = z[2]
+    vy = z[3]
+    th = z[4]
+    om = z[5]
+    m = p[P_M]
+    mu = p[P_MU]
+    g = p[P_G]
+    F = drive_force(p, t, a_ref, xp, vx)
+    ch = math.cos(0.5 * th)
+    sh = math.sin(0.5 * th)
+    sumR = 0.0
+    fy = 0.0
+    mom = F * (p[P_D] - yp)  # Eq. (10), moment of the drive about the pole
+    nb_ = int(p[P_NB])
+    for n in range(nb_):
+        b = P_BLK0 + B_SIZE * n
+        xn = p[b + B_X]
+        yn = p[b + B_Y]
+        sx = _sgn(xn)
+        sy = _sgn(yn)
+        sg = sx * sy
+        # Eqs. (3)-(4): s_n cos(tau_n) = A, s_n sin(tau_n) = B
+        A = sx * (xn - xp)
+        B = sy * (yn - yp)
+        Ad = -sx * vx
+        Bd = -sy * vy
+        # Eqs. (5)-(6): delta_ny = s_n theta sin(rho_n), rho_n = pi/2 - tau_n + sg theta/2
+        lever = A * ch + sg * B * sh
+        delta = th * lever
+        # time derivative of Eq. (6) (Eq. (7) as printed is not its derivative)
+        ddelta = om * lever + th * (Ad * ch + sg * Bd * sh) + th * 0.5 * om * (-A * sh + sg * B * ch)
+        extra = sx * p[b + B_K] * p[b + B_E]  # rail offset force k_n e_n ([Cho2022] Fig. 15)
+        R = p[b + B_K] * delta + p[b + B_C] * ddelta  # Eq. (8)
+        sumR += R + extra
+        fy += sx * (R + extra)
+        arm = A + mu * sy * B  # Eq. (10) lever arms, with friction mu R_n
+        mom -= arm * R
+        if p[P_PAARM] == 0.0:
+            mom -= arm * extra
+        else:
+            mom -= p[P_PAW] * extra
+    # Eq. (2): inertia about the pole
+    r2 = (xp - p[P_XC]) ** 2 + (yp - p[P_YC]) ** 2
+    inertia = p[P_IC] + m * r2  # I_c (the plate integral) + m |pole - CM|^2
+    out[0] = vx
+    out[1] = (F - mu * m * g - mu * sumR) / m  # Eq. (10), sum F_x
+    out[2] = vy
+    out[3] = (fy - mu * m * g) / m  # Eq. (10), sum F_y (printed -mu m g kept)
+    out[4] = om
+    out[5] = mom / inertia  # Eq. (10), sum M
+
+
+@nb.njit(cache=True)
+def rhs(p, t, z, a_ref, out):
+    """Right-hand side ``z' = f(t, z)`` of the selected formulation.
+
+    Parameters
+    ----------
+    p : ndarray, shape (P_SIZE,)
+        Parameter vector [SI].
+    t : float
+        Time [s].
+    z : ndarray, shape (6,)
+        State (x, x', y, y', theta, theta') [m, m/s, m, m/s, rad, rad/s].
+    a_ref : float
+        Reference acceleration of the current profile segment [m/s^2].
+    out : ndarray, shape (6,)
+        Written with the time derivative of ``z``.
+    """
+    if p[P_FORM] == 0.0:
+        _rhs_newton_euler(p, t, z, a_ref, out)
+    else:
+        _rhs_cho2022(p, t, z, a_ref, out)

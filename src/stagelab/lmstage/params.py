@@ -1,0 +1,664 @@
+"""Validated parameters of an LM-guide stage ([Cho2022]) and its stage file.
+
+A stage file (TOML, ``kind = "lmstage"``) is read with
+:class:`stagelab.config.Reader` into frozen dataclasses holding SI floats:
+:class:`LMStage` with a :class:`Platform` (plate plus point masses), its
+:class:`Block` s (one per LM block, grouped by rail), friction, drive and
+motion profile. Every value is checked before any computation; errors are
+:class:`~stagelab.errors.StageConfigError` naming the key path.
+
+Schema (quantities are strings with units or bare SI numbers; any quantity
+may carry provenance ``{value = ..., source = "paper"|"assumed"|..., note = ...}``)::
+
+    kind = "lmstage"
+    name = "..."
+    description = "..."
+    gravity = "9.8 m/s^2"              # optional, default 9.8 m/s^2 ([Cho2022])
+
+    [platform]
+    length = "0.5 m"                   # along x (travel)
+    width = "1.0 m"                    # along y
+    mass = "97.5 kg"                   # or areal_density = "195 kg/m^2"
+    # centre_of_mass_y = "0.1 m"       # optional: place the CM explicitly (keeps mass and inertia)
+    [[platform.point_masses]]          # optional, e.g. balancing weights
+    name = "balancing weight"
+    mass = "17.8 kg"
+    x = "0 m"
+    y = "0.3 m"
+
+    [drive]
+    offset = "0.4 m"                   # drive line y = d; or fo = 0.8 (d = FO w/2, Eq. 13)
+    mode = "open-loop"                 # F = m a_ref(t) ([Cho2022]); or "servo"
+    # bandwidth = "30 Hz"              # servo only
+    # damping_ratio = 0.7              # servo only
+
+    [friction]
+    mu = 0.02
+
+    [profile]                          # trapezoidal
+    acceleration = "9.8 m/s^2"
+    t_acc = "0.1 s"
+    t_cruise = "0.1 s"
+    t_dec = "0.1 s"
+    t_dwell = "0 s"
+
+    [[rails]]                          # any number of rails, any number of blocks
+    name = "rail 1"
+    y = "0.5 m"                        # lateral position of the rail
+    guide = "HSR20"                    # catalogue model, or stiffness = "250 kN/mm"
+    damping = "10 N*s/mm"
+    parallelism = "0 um"               # lateral offset of the rail at its last block (Fig. 15)
+    # simply_supported = true          # zero lateral stiffness and damping
+    [[rails.blocks]]
+    name = "1"
+    x = "-0.25 m"                      # each block may override guide/stiffness/damping/simply_supported
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ..config import Reader, StageDocument, load_stage
+from ..errors import StageConfigError
+from ..guides import guide as _guide
+from ..guides import ratio_from_cs
+from ..profiles import G_CHO2022, Trapezoidal
+
+__all__ = ["PointMass", "Platform", "Block", "Drive", "LMStage", "read_lmstage", "load_lmstage"]
+
+
+def _check_finite(obj, names: Sequence[str], prefix: str) -> None:
+    for name in names:
+        v = getattr(obj, name)
+        if not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise StageConfigError(f"expected a finite number, got {v!r}", f"{prefix}.{name}" if prefix else name)
+
+
+@dataclass(frozen=True)
+class PointMass:
+    """A lumped mass on the platform (balancing weight, payload).
+
+    Parameters
+    ----------
+    name : str
+        Label.
+    mass : float
+        Mass [kg].
+    x, y : float
+        Position relative to the platform's geometric centre [m].
+    """
+
+    name: str
+    mass: float
+    x: float
+    y: float
+
+    def __post_init__(self) -> None:
+        _check_finite(self, ("mass", "x", "y"), f"platform.point_masses[{self.name}]")
+        if self.mass < 0:
+            raise StageConfigError(f"expected a non-negative mass in kg, got {self.mass!r}", f"platform.point_masses[{self.name}].mass")
+
+
+@dataclass(frozen=True)
+class Platform:
+    """Rigid rectangular plate plus point masses.
+
+    Parameters
+    ----------
+    length : float
+        Length along the travel x [m].
+    width : float
+        Width along y [m].
+    mass : float
+        Mass of the uniform plate [kg].
+    point_masses : tuple of PointMass
+        Extra masses.
+    centre_of_mass_y : float or None
+        If given, the centre of mass is placed at this y [m] keeping the total
+        mass and the centroidal inertia (used for the CM study of [Cho2022] Table 7).
+    """
+
+    length: float
+    width: float
+    mass: float
+    point_masses: tuple[PointMass, ...] = ()
+    centre_of_mass_y: float | None = None
+
+    def __post_init__(self) -> None:
+        _check_finite(self, ("length", "width", "mass"), "platform")
+        for name in ("length", "width", "mass"):
+            if not getattr(self, name) > 0:
+                raise StageConfigError(f"expected a positive value, got {getattr(self, name)!r}", f"platform.{name}")
+        if self.centre_of_mass_y is not None:
+            if not math.isfinite(self.centre_of_mass_y) or abs(self.centre_of_mass_y) > self.width / 2:
+                raise StageConfigError(
+                    f"centre of mass y = {self.centre_of_mass_y!r} m lies outside the platform (width {self.width} m)",
+                    "platform.centre_of_mass_y",
+                )
+
+    @property
+    def total_mass(self) -> float:
+        """Plate plus point masses [kg]."""
+        return self.mass + sum(p.mass for p in self.point_masses)
+
+    @property
+    def centre_of_mass(self) -> tuple[float, float]:
+        """Centre of mass (x_c, y_c) relative to the geometric centre [m], [Cho2022] Eq. (15)."""
+        m = self.total_mass
+        xc = sum(p.mass * p.x for p in self.point_masses) / m
+        yc = sum(p.mass * p.y for p in self.point_masses) / m
+        if self.centre_of_mass_y is not None:
+            yc = self.centre_of_mass_y
+        return xc, yc
+
+    @property
+    def inertia(self) -> float:
+        """Yaw moment of inertia about the centre of mass [kg m^2].
+
+        Uniform plate ``m (l^2 + w^2) / 12`` plus the point masses, by the
+        parallel-axis theorem, about the mass-weighted centre (the explicit
+        ``centre_of_mass_y`` does not change it).
+        """
+        m = self.total_mass
+        xc = sum(p.mass * p.x for p in self.point_masses) / m
+        yc = sum(p.mass * p.y for p in self.point_masses) / m
+        inertia = self.mass * (self.length**2 + self.width**2) / 12.0 + self.mass * (xc**2 + yc**2)
+        for p in self.point_masses:
+            inertia += p.mass * ((p.x - xc) ** 2 + (p.y - yc) ** 2)
+        return inertia
+
+
+@dataclass(frozen=True)
+class Block:
+    """One LM block: a lateral spring and damper to its rail.
+
+    Parameters
+    ----------
+    name : str
+        Label (``"1"`` ... ``"4"`` for the paper's blocks).
+    rail : str
+        Name of its rail.
+    x, y : float
+        Block centre relative to the platform's geometric centre [m].
+    stiffness : float
+        Lateral (horizontal) stiffness [N/m]; 0 if simply supported.
+    damping : float
+        Lateral damping [N s/m]; 0 if simply supported.
+    vertical_stiffness : float
+        Vertical stiffness [N/m] (shares the weight between blocks).
+    rail_offset : float
+        Lateral offset of the rail at this block [m] (parallelism error).
+    guide : str or None
+        Catalogue model the stiffness came from.
+    simply_supported : bool
+        Vertical support only, no lateral constraint ([Cho2022] Fig. 22).
+    """
+
+    name: str
+    rail: str
+    x: float
+    y: float
+    stiffness: float
+    damping: float
+    vertical_stiffness: float
+    rail_offset: float = 0.0
+    guide: str | None = None
+    simply_supported: bool = False
+
+    def __post_init__(self) -> None:
+        key = f"blocks[{self.name}]"
+        _check_finite(self, ("x", "y", "stiffness", "damping", "vertical_stiffness", "rail_offset"), key)
+        for name in ("stiffness", "damping"):
+            if getattr(self, name) < 0:
+                raise StageConfigError(f"expected a non-negative value, got {getattr(self, name)!r}", f"{key}.{name}")
+        if not self.vertical_stiffness > 0:
+            raise StageConfigError(f"expected a positive vertical stiffness, got {self.vertical_stiffness!r}", f"{key}.vertical_stiffness")
+
+
+@dataclass(frozen=True)
+class Drive:
+    """Drive force on the drive line.
+
+    Parameters
+    ----------
+    offset : float
+        Lateral position d of the drive line relative to the geometric centre [m].
+    mode : str
+        ``"open-loop"``: ``F = m a_ref(t)`` (the force that reproduces [Cho2022]
+        Tables 3-4); ``"servo"``: acceleration feed-forward plus PD position
+        feedback at the drive line with closed-loop bandwidth ``bandwidth``.
+    bandwidth : float
+        Servo bandwidth [rad/s] (servo only).
+    damping_ratio : float
+        Servo damping ratio [-] (servo only).
+    """
+
+    offset: float
+    mode: str = "open-loop"
+    bandwidth: float = 2 * math.pi * 30.0
+    damping_ratio: float = 0.7
+
+    def __post_init__(self) -> None:
+        _check_finite(self, ("offset", "bandwidth", "damping_ratio"), "drive")
+        if self.mode not in ("open-loop", "servo"):
+            raise StageConfigError(f"expected 'open-loop' or 'servo', got {self.mode!r}", "drive.mode")
+        if not self.bandwidth > 0:
+            raise StageConfigError(f"expected a positive bandwidth, got {self.bandwidth!r}", "drive.bandwidth")
+        if not self.damping_ratio > 0:
+            raise StageConfigError(f"expected a positive damping ratio, got {self.damping_ratio!r}", "drive.damping_ratio")
+
+
+@dataclass(frozen=True)
+class LMStage:
+    """An offset-driven platform on LM-guide blocks ([Cho2022] Fig. 2).
+
+    Parameters
+    ----------
+    name : str
+        Stage name.
+    platform : Platform
+        Mass properties.
+    blocks : tuple of Block
+        The blocks (at least two, not all on one line parallel to y).
+    drive : Drive
+        Drive line and mode.
+    mu : float
+        Friction coefficient of the blocks [-].
+    profile : Trapezoidal
+        Motion profile.
+    gravity : float
+        Gravity [m/s^2].
+    description : str
+        Free text.
+    provenance : dict
+        ``{key path: source tag}`` of the quantities that had one in the file.
+    """
+
+    name: str
+    platform: Platform
+    blocks: tuple[Block, ...]
+    drive: Drive
+    mu: float = 0.02
+    profile: Trapezoidal = field(default_factory=Trapezoidal)
+    gravity: float = G_CHO2022
+    description: str = ""
+    provenance: dict = field(default_factory=dict, compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        _check_finite(self, ("mu", "gravity"), "")
+        if not self.mu >= 0:
+            raise StageConfigError(f"expected a non-negative friction coefficient, got {self.mu!r}", "friction.mu")
+        if not self.gravity > 0:
+            raise StageConfigError(f"expected a positive gravity, got {self.gravity!r}", "gravity")
+        if len(self.blocks) < 1:
+            raise StageConfigError("a stage needs at least one block", "rails")
+        from .model import MAX_BLOCKS
+
+        if len(self.blocks) > MAX_BLOCKS:
+            raise StageConfigError(f"at most {MAX_BLOCKS} blocks are supported, got {len(self.blocks)}", "rails")
+        half_l, half_w = self.platform.length / 2, self.platform.width / 2
+        for b in self.blocks:
+            if abs(b.x) > half_l * (1 + 1e-12):
+                raise StageConfigError(
+                    f"x = {b.x:g} m lies outside the platform (length {self.platform.length:g} m, |x| <= {half_l:g} m)",
+                    f"blocks[{b.name}].x",
+                )
+            if abs(b.y) > half_w * (1 + 1e-12):
+                raise StageConfigError(
+                    f"y = {b.y:g} m lies outside the platform (width {self.platform.width:g} m, |y| <= {half_w:g} m)",
+                    f"blocks[{b.name}].y",
+                )
+        if abs(self.drive.offset) > half_w * (1 + 1e-12):
+            raise StageConfigError(
+                f"offset = {self.drive.offset:g} m lies outside the platform (|d| <= {half_w:g} m)", "drive.offset"
+            )
+        ks = sum(b.stiffness * b.x * b.x for b in self.blocks)
+        if not ks > 0:
+            raise StageConfigError("the blocks give no yaw stiffness (sum k_n x_n^2 = 0)", "rails")
+
+    # -- derived quantities -------------------------------------------------
+    @property
+    def mass(self) -> float:
+        """Total moving mass [kg]."""
+        return self.platform.total_mass
+
+    @property
+    def fo(self) -> float:
+        """Normalised force offset FO = d / (w/2), [Cho2022] Eq. (13) (fraction)."""
+        return self.drive.offset / (self.platform.width / 2)
+
+    @property
+    def cm(self) -> float:
+        """Normalised centre of mass CM = y_c / (w/2), [Cho2022] Eq. (17) (fraction)."""
+        return self.platform.centre_of_mass[1] / (self.platform.width / 2)
+
+    @property
+    def centre_of_stiffness(self) -> tuple[float, float]:
+        """Centre of stiffness of the blocks [m], [Cho2022] Eq. (16)."""
+        from ..guides import centre_of_stiffness
+
+        return centre_of_stiffness([b.x for b in self.blocks], [b.y for b in self.blocks], [b.stiffness for b in self.blocks])
+
+    @property
+    def cs(self) -> float:
+        """Normalised centre of stiffness CS = y_s / (w/2), [Cho2022] Eq. (18) (fraction)."""
+        return self.centre_of_stiffness[1] / (self.platform.width / 2)
+
+    @property
+    def yaw_stiffness(self) -> float:
+        """Yaw stiffness about the origin ``sum k_n x_n^2`` [N m/rad]."""
+        return float(sum(b.stiffness * b.x * b.x for b in self.blocks))
+
+    def rails(self) -> dict[str, list[Block]]:
+        """Blocks grouped by rail, in file order."""
+        out: dict[str, list[Block]] = {}
+        for b in self.blocks:
+            out.setdefault(b.rail, []).append(b)
+        return out
+
+    def vertical_loads(self) -> np.ndarray:
+        """Share of the weight carried by each block [N].
+
+        Rigid platform on vertical springs: the plane ``u(x, y) = a + b x + c y``
+        of vertical deflection that balances the weight and its moments about
+        x and y; ``W_n = kv_n u(x_n, y_n)`` (least squares if the blocks are collinear).
+        """
+        m = self.mass
+        xc, yc = self.platform.centre_of_mass
+        kv = np.array([b.vertical_stiffness for b in self.blocks])
+        x = np.array([b.x for b in self.blocks])
+        y = np.array([b.y for b in self.blocks])
+        basis = np.stack([np.ones_like(x), x, y], axis=1)
+        A = (basis * kv[:, None]).T @ basis
+        rhs = m * self.gravity * np.array([1.0, xc, yc])
+        coef = np.linalg.lstsq(A, rhs, rcond=None)[0]
+        return kv * (basis @ coef)
+
+    # -- modified copies ----------------------------------------------------
+    def replace(self, **changes) -> "LMStage":
+        """A copy with fields replaced (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def with_study(
+        self,
+        fo: float | None = None,
+        cm: float | None = None,
+        cs: float | None = None,
+        pa: float | None = None,
+        mu: float | None = None,
+        damping: float | None = None,
+    ) -> "LMStage":
+        """Map the normalised study parameters of [Cho2022] onto this stage.
+
+        Parameters
+        ----------
+        fo : float, optional
+            Force offset FO (fraction, Eq. 13): drive line at ``d = FO w/2``.
+        cm : float, optional
+            Centre of mass CM (fraction, Eq. 17): the centre of mass is moved to
+            ``y_c = CM w/2`` keeping mass and centroidal inertia.
+        cs : float, optional
+            Centre of stiffness CS (fraction, Eq. 18): the blocks of the rail with
+            the lower y get ``k = r k_1`` with ``r = (1 - CS)/(1 + CS)`` where
+            ``k_1`` is the stiffness of the upper rail's blocks (Table 6; r = 0
+            makes them simply supported). Needs exactly two rails.
+        pa : float, optional
+            Parallelism error PA [m]: the lower rail is offset by ``-PA`` at its
+            block of largest x (block 4) and by 0 at its other blocks (Fig. 15).
+        mu : float, optional
+            Friction coefficient [-].
+        damping : float, optional
+            Lateral damping of every block with a lateral spring [N s/m].
+
+        Returns
+        -------
+        LMStage
+        """
+        st = self
+        w2 = self.platform.width / 2
+        if fo is not None:
+            st = st.replace(drive=dataclasses.replace(st.drive, offset=float(fo) * w2))
+        if cm is not None:
+            st = st.replace(platform=dataclasses.replace(st.platform, centre_of_mass_y=float(cm) * w2))
+        if mu is not None:
+            st = st.replace(mu=float(mu))
+        rails = st.rails()
+        if cs is not None or pa is not None:
+            if len(rails) != 2:
+                raise StageConfigError(f"CS and PA need exactly two rails, the stage has {len(rails)}", "rails")
+            (na, ba), (nb_, bb) = rails.items()
+            upper, lower = (ba, bb) if np.mean([b.y for b in ba]) > np.mean([b.y for b in bb]) else (bb, ba)
+            new = {b.name: b for b in st.blocks}
+            if cs is not None:
+                k1 = float(np.mean([b.stiffness for b in upper]))
+                r = ratio_from_cs(float(cs))
+                for b in lower:
+                    c = b.damping if b.stiffness > 0 else upper[0].damping
+                    new[b.name] = dataclasses.replace(
+                        b, stiffness=r * k1, damping=c if r > 0 else 0.0, simply_supported=r == 0.0, guide=None
+                    )
+            if pa is not None:
+                xs = [b.x for b in lower]
+                xmin, xmax = min(xs), max(xs)
+                for b in lower:
+                    frac = (b.x - xmin) / (xmax - xmin) if xmax > xmin else 1.0
+                    new[b.name] = dataclasses.replace(new[b.name], rail_offset=-float(pa) * frac)
+            st = st.replace(blocks=tuple(new[b.name] for b in st.blocks))
+        if damping is not None:
+            st = st.replace(
+                blocks=tuple(dataclasses.replace(b, damping=float(damping)) if b.stiffness > 0 else b for b in st.blocks)
+            )
+        return st
+
+
+# -- reading a stage file -------------------------------------------------------
+
+_TOP = ("kind", "name", "description", "gravity", "platform", "drive", "friction", "profile", "rails")
+_BLOCK_KEYS = ("name", "x", "guide", "stiffness", "vertical_stiffness", "damping", "simply_supported")
+_RAIL_KEYS = ("name", "y", "guide", "stiffness", "vertical_stiffness", "damping", "simply_supported", "parallelism", "blocks")
+
+
+def _stiffness(r: Reader, inherited: dict, key_prefix: str) -> dict:
+    out = dict(inherited)
+    if r.has("guide") and r.has("stiffness"):
+        raise StageConfigError("give either guide or stiffness, not both", r.key("stiffness"))
+    if r.has("guide"):
+        g = _guide(r.string("guide"), r.key("guide"))
+        out.update(guide=g.name, stiffness=g.horizontal_stiffness, vertical_stiffness=g.vertical_stiffness)
+    if r.has("stiffness"):
+        out.update(guide=None, stiffness=r.quantity("stiffness", "N/m", nonnegative=True))
+        out.setdefault("vertical_stiffness", None)
+    if r.has("vertical_stiffness"):
+        out["vertical_stiffness"] = r.quantity("vertical_stiffness", "N/m", positive=True)
+    if r.has("damping"):
+        out["damping"] = r.quantity("damping", "N*s/m", nonnegative=True)
+    if r.has("simply_supported"):
+        out["simply_supported"] = r.boolean("simply_supported")
+    return out
+
+
+def _prov(r: Reader, keys: Sequence[str], out: dict) -> None:
+    for k in keys:
+        if r.has(k):
+            tag = r.provenance(k)
+            if tag:
+                out[r.key(k)] = tag
+
+
+def read_lmstage(doc: StageDocument) -> LMStage:
+    """Validate a parsed stage document into an :class:`LMStage`.
+
+    Raises
+    ------
+    StageConfigError
+        Naming the key path, the value received and what was expected.
+    """
+    doc.require_kind("lmstage")
+    root = doc.reader()
+    root.check_unknown(_TOP)
+    prov: dict[str, str] = {}
+    name = root.string("name", doc.name)
+    description = root.string("description", "")
+    gravity = root.quantity("gravity", "m/s**2", G_CHO2022, positive=True)
+    _prov(root, ("gravity",), prov)
+
+    # platform
+    pr = root.sub("platform")
+    pr.check_unknown(("length", "width", "mass", "areal_density", "point_masses", "centre_of_mass_y"))
+    length = pr.quantity("length", "m", positive=True)
+    width = pr.quantity("width", "m", positive=True)
+    if pr.has("mass") and pr.has("areal_density"):
+        raise StageConfigError("give either mass or areal_density, not both", pr.key("areal_density"))
+    if pr.has("areal_density"):
+        mass = pr.quantity("areal_density", "kg/m**2", positive=True) * length * width
+    else:
+        mass = pr.quantity("mass", "kg", positive=True)
+    _prov(pr, ("length", "width", "mass", "areal_density", "centre_of_mass_y"), prov)
+    pms = []
+    for i, r in enumerate(pr.items("point_masses", [])):
+        r.check_unknown(("name", "mass", "x", "y"))
+        pm_name = r.string("name", f"mass {i}")
+        pm = PointMass(pm_name, r.quantity("mass", "kg", nonnegative=True), r.quantity("x", "m"), r.quantity("y", "m"))
+        for coord, lim, dim in (("x", length / 2, "length"), ("y", width / 2, "width")):
+            if abs(getattr(pm, coord)) > lim * (1 + 1e-12):
+                raise StageConfigError(
+                    f"{coord} = {getattr(pm, coord):g} m lies outside the platform ({dim} {2 * lim:g} m)", r.key(coord)
+                )
+        _prov(r, ("mass", "x", "y"), prov)
+        pms.append(pm)
+    cmy = pr.quantity("centre_of_mass_y", "m", None)
+    if cmy is not None and abs(cmy) > width / 2:
+        raise StageConfigError(f"{cmy:g} m lies outside the platform (width {width:g} m)", pr.key("centre_of_mass_y"))
+    platform = Platform(length, width, mass, tuple(pms), cmy)
+
+    # drive
+    dr = root.sub("drive")
+    dr.check_unknown(("offset", "fo", "mode", "bandwidth", "damping_ratio"))
+    if dr.has("offset") and dr.has("fo"):
+        raise StageConfigError("give either offset or fo, not both", dr.key("fo"))
+    if dr.has("fo"):
+        offset = dr.number("fo", minimum=-1.0, maximum=1.0) * width / 2
+    else:
+        offset = dr.quantity("offset", "m")
+    if abs(offset) > width / 2 * (1 + 1e-12):
+        raise StageConfigError(f"{offset:g} m lies outside the platform (|d| <= {width / 2:g} m)", dr.key("offset"))
+    drive = Drive(
+        offset,
+        dr.string("mode", "open-loop", choices=("open-loop", "servo")),
+        dr.quantity("bandwidth", "rad/s", 2 * math.pi * 30.0, positive=True),
+        dr.number("damping_ratio", 0.7, positive=True),
+    )
+    _prov(dr, ("offset", "fo", "bandwidth"), prov)
+
+    fr = root.sub("friction", {})
+    fr.check_unknown(("mu",))
+    mu = fr.number("mu", 0.02, nonnegative=True)
+    _prov(fr, ("mu",), prov)
+
+    pf = root.sub("profile", {})
+    pf.check_unknown(("acceleration", "t_acc", "t_cruise", "t_dec", "t_dwell"))
+    profile = Trapezoidal(
+        pf.quantity("acceleration", "m/s**2", G_CHO2022, positive=True),
+        pf.quantity("t_acc", "s", 0.1, positive=True),
+        pf.quantity("t_cruise", "s", 0.1, nonnegative=True),
+        pf.quantity("t_dec", "s", 0.1, nonnegative=True),
+        pf.quantity("t_dwell", "s", 0.0, nonnegative=True),
+    )
+    _prov(pf, ("acceleration", "t_acc", "t_cruise", "t_dec"), prov)
+
+    # rails and blocks
+    blocks: list[Block] = []
+    names: set[str] = set()
+    rails = root.items("rails")
+    if not rails:
+        raise StageConfigError("expected at least one [[rails]] table", "rails")
+    for i, rr in enumerate(rails):
+        rr.check_unknown(_RAIL_KEYS)
+        rail_name = rr.string("name", f"rail {i + 1}")
+        y = rr.quantity("y", "m")
+        if abs(y) > width / 2 * (1 + 1e-12):
+            raise StageConfigError(f"y = {y:g} m lies outside the platform (width {width:g} m)", rr.key("y"))
+        base = _stiffness(rr, {"damping": 0.0, "simply_supported": False}, rr.key(""))
+        parallelism = rr.quantity("parallelism", "m", 0.0)
+        _prov(rr, ("y", "stiffness", "damping", "parallelism"), prov)
+        brs = rr.items("blocks")
+        if not brs:
+            raise StageConfigError("expected at least one block", rr.key("blocks"))
+        xs = []
+        specs = []
+        for j, br in enumerate(brs):
+            br.check_unknown(_BLOCK_KEYS)
+            spec = _stiffness(br, base, br.key(""))
+            x = br.quantity("x", "m")
+            if abs(x) > length / 2 * (1 + 1e-12):
+                raise StageConfigError(
+                    f"x = {x:g} m lies outside the platform (length {length:g} m, |x| <= {length / 2:g} m)", br.key("x")
+                )
+            if "stiffness" not in spec:
+                if not spec.get("simply_supported"):
+                    raise StageConfigError("missing required key: give guide or stiffness (or simply_supported = true)", br.key("stiffness"))
+                spec["stiffness"] = 0.0
+            bname = br.string("name", str(len(blocks) + len(specs) + 1))
+            if bname in names:
+                raise StageConfigError(f"duplicate block name {bname!r}", br.key("name"))
+            names.add(bname)
+            _prov(br, ("x", "stiffness", "damping"), prov)
+            xs.append(x)
+            specs.append((bname, x, spec, br))
+        xmin, xmax = min(xs), max(xs)
+        for bname, x, spec, br in specs:
+            ss = bool(spec.get("simply_supported", False))
+            k = 0.0 if ss else float(spec["stiffness"])
+            kv = spec.get("vertical_stiffness") or (spec["stiffness"] if spec.get("stiffness") else None)
+            if kv is None or not kv > 0:
+                kv = _guide("HSR20").vertical_stiffness if ss else k
+            frac = (x - xmin) / (xmax - xmin) if xmax > xmin else 1.0
+            blocks.append(
+                Block(
+                    name=bname,
+                    rail=rail_name,
+                    x=x,
+                    y=y,
+                    stiffness=k,
+                    damping=0.0 if ss else float(spec.get("damping", 0.0)),
+                    vertical_stiffness=float(kv),
+                    rail_offset=-parallelism * frac,
+                    guide=spec.get("guide"),
+                    simply_supported=ss,
+                )
+            )
+    return LMStage(
+        name=name,
+        platform=platform,
+        blocks=tuple(blocks),
+        drive=drive,
+        mu=mu,
+        profile=profile,
+        gravity=gravity,
+        description=description,
+        provenance=prov,
+    )
+
+
+def load_lmstage(stage: str | Path | StageDocument | LMStage, overrides: Sequence[str] = ()) -> LMStage:
+    """Load a bundled stage by name or a TOML file by path into an :class:`LMStage`.
+
+    Parameters
+    ----------
+    stage : str, Path, StageDocument or LMStage
+        ``"cho2022-no4"``, a path, or an already loaded stage (returned as is
+        when there are no overrides).
+    overrides : sequence of str
+        ``"dotted.key=VALUE"`` overrides (``--set``), validated like the file.
+    """
+    if isinstance(stage, LMStage):
+        if overrides:
+            raise StageConfigError("overrides need a stage file or name, not an LMStage object")
+        return stage
+    return read_lmstage(load_stage(stage, overrides))

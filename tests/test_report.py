@@ -198,3 +198,41 @@ def test_reprs_are_readable():
     assert "<td>1.49</td>" in t._repr_html_()
     # the dataclass fields and equality are untouched
     assert t == ReproTable(t.key, t.title, t.columns, t.rows, t.status, t.note)
+
+
+def test_cli_reproduce_html(tmp_path, monkeypatch):
+    """``stagelab reproduce PAPER --html DIR`` writes the report with the figures embedded."""
+    from typer.testing import CliRunner
+
+    import stagelab.cli.reproduce as cli_reproduce
+    from stagelab.cli import app
+
+    calls = []
+
+    def fake_run(name, figures_dir=None, progress=True):
+        calls.append((name, figures_dir))
+        fig = _png()
+        path = figures_dir / "fig10.png"
+        fig.savefig(path)
+        rep = _reproduction()
+        rep.figures.append(path)
+        return rep
+
+    monkeypatch.setattr(cli_reproduce, "run_reproduction", fake_run)
+    out = tmp_path / "html"
+    result = CliRunner().invoke(app, ["reproduce", "cho2022", "--html", str(out), "--json", str(tmp_path / "r.json")])
+    assert result.exit_code == 0, result.output
+    assert calls == [("cho2022", out / "figures")]
+    text = (out / "index.html").read_text(encoding="utf-8")
+    assert text.count('<img src="data:image/png;base64,') == 1
+    assert "Table 3: yaw vs FO" in text and "not reproducible" in text
+    assert "Errata that apply" in text and "[Cho2022]" in text
+    assert "wrote" in result.output
+
+
+def test_maybe_write_report_without_option_writes_nothing(tmp_path):
+    from stagelab.cli.report_option import maybe_write_report
+
+    assert maybe_write_report(None, title="x", results=[{"a": 1}]) is None
+    path = maybe_write_report(tmp_path / "r", title="x", results=[{"a": 1}], command=["stagelab", "yaw", "my stage.toml"])
+    assert path.is_file() and "stagelab yaw &#39;my stage.toml&#39;" in path.read_text()

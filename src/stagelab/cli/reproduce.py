@@ -10,6 +10,7 @@ import typer
 
 from ..reproduce import REGISTRY, run_reproduction
 from .common import JsonOption, console, handle_errors, write_json
+from .report_option import HtmlOption, maybe_write_report
 
 
 def reproduce(
@@ -19,21 +20,50 @@ def reproduce(
     json_path: Optional[Path] = JsonOption,
     figures: Optional[Path] = typer.Option(None, "--figures", help="Write the reproduced figures (PNG) into DIR.", metavar="DIR"),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show progress bars."),
+    html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Reproduce the papers' tables and figures and say how well each one matches."""
-    _reproduce(paper, json_path, figures, progress)
+    _reproduce(paper, json_path, figures, progress, html_dir)
 
 
 @handle_errors
-def _reproduce(paper: Optional[str], json_path: Optional[Path], figures: Optional[Path], progress: bool) -> None:
+def _reproduce(
+    paper: Optional[str],
+    json_path: Optional[Path],
+    figures: Optional[Path],
+    progress: bool,
+    html_dir: Optional[Path] = None,
+) -> None:
     names = [paper] if paper else list(REGISTRY)
     results = {}
+    reproductions = []
+    started = time.time()
+    # The report embeds the figures, so with --html they are drawn even without
+    # --figures (into DIR/figures, beside the self-contained index.html).
+    figures_dir = figures if figures is not None or html_dir is None else Path(html_dir) / "figures"
+    if figures_dir is not None:
+        Path(figures_dir).mkdir(parents=True, exist_ok=True)
     for name in names:
         start = time.perf_counter()
-        rep = run_reproduction(name, figures_dir=figures, progress=progress)
+        rep = run_reproduction(name, figures_dir=figures_dir, progress=progress)
         rep.print(console)
         console.print(f"[dim]{name}: {time.perf_counter() - start:.1f} s[/]")
         results[name] = rep.to_json()
+        reproductions.append(rep)
     if json_path is not None:
         write_json(json_path, results[names[0]] if paper else results)
         console.print(f"wrote {json_path}")
+    maybe_write_report(
+        html_dir,
+        title="stagelab reproduction of " + ", ".join(f"[{n}]" for n in names),
+        reproductions=reproductions,
+        stages=_paper_stages(names),
+        started=started,
+    )
+
+
+def _paper_stages(papers: list[str]) -> list[str]:
+    """The bundled stages of ``papers`` (those whose name starts with the paper key)."""
+    from ..config import bundled_stages
+
+    return [name for name in bundled_stages() if any(name.startswith(p) for p in papers)]

@@ -67,6 +67,7 @@ __all__ = [
     "analyze_loops",
     "mimo_closed_loop_poles",
     "export_document",
+    "tune_control",
 ]
 
 #: Sampling rate of the real-time implementation [Hz] (Sec. 6.1).
@@ -413,6 +414,66 @@ def analyze_loops(
             siso[reg][ch] = _stable(_siso_closed_loop_poles(Ap, Bp, Cp, csys), fsd is not None)
         mimo[reg] = _stable(mimo_closed_loop_poles(md, ctrl.controllers, fsd, delay), fsd is not None)
     return LoopAnalysis(margins, siso, mimo, discrete, fsd, delay)
+
+
+# ------------------------------------------------------------------ tuning
+def tune_control(
+    fc: float,
+    phase_margin: float,
+    *,
+    stage="pechgraber2025",
+    on: str = "unit-mass",
+    notches=TABLE1_NOTCHES,
+    fs: float | None = None,
+    delay: bool = False,
+    integral_ratio: float = 10.0,
+) -> tuple[DualStageControl, dict]:
+    """Tune the position controllers with :func:`stagelab.control.tune`.
+
+    Parameters
+    ----------
+    fc, phase_margin : float
+        Target crossover [Hz] and phase margin [deg].
+    on : {"unit-mass", "stiction", "sliding"}
+        ``"unit-mass"``: one controller for all channels, tuned on the mass
+        line ``1/s^2`` the normalisation ``U^T M U = I`` gives every channel
+        (the paper's approach, Sec. 5.3); ``"stiction"``/``"sliding"``: one
+        controller per channel, tuned on that regime's diagonal channel
+        ``1/(s^2 + D'_ii s + omega_i^2)``.
+    notches : sequence of Notch
+        Notches kept in the loop (default Table 1's).
+    fs, delay : optional
+        Discrete design at ``fs`` [Hz] (ZOH plant, Tustin controller,
+        optional one-sample delay).
+
+    Returns
+    -------
+    (DualStageControl, dict)
+        The controller and ``{channel: TuningResult}`` (one key ``"all"`` for unit-mass).
+    """
+    from ..control import tune
+
+    base = build_control(stage)
+    if on == "unit-mass":
+        plant = lambda f: 1.0 / (2j * np.pi * np.asarray(f, float)) ** 2  # noqa: E731
+        if fs is not None:
+            A, B, C = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])
+            Ad, Bd = zoh(A, B, 1.0 / fs)
+            plant = lambda f: _ss_resp(Ad, Bd, C, np.exp(2j * np.pi * np.asarray(f, float) / fs))  # noqa: E731
+        r = tune(plant, fc, phase_margin, notches, fs=fs, delay=delay, integral_ratio=integral_ratio)
+        results = {"all": r}
+        controllers = (r.controller,) * 3
+    elif on in ("stiction", "sliding"):
+        md = base.regime(on)
+        results = {}
+        for i, ch in enumerate(base.channels):
+            results[ch] = tune(_plant_callable(md, i, fs), fc, phase_margin, notches, fs=fs, delay=delay,
+                               integral_ratio=integral_ratio)
+        controllers = tuple(results[ch].controller for ch in base.channels)
+    else:
+        raise StageConfigError(f"expected on = 'unit-mass', 'stiction' or 'sliding', received {on!r}", key="on")
+    ctrl = DualStageControl(base.stage, base.stiction, base.sliding, controllers, base.crossfade, base.coarse)
+    return ctrl, results
 
 
 # ------------------------------------------------------------------ export

@@ -1,0 +1,113 @@
+"""Dual-stage controller: Table 1, loop analysis, coarse stage, export."""
+
+import math
+
+import numpy as np
+import pytest
+
+from stagelab.control import Controller, read_json, tune, write_json, freqresp_discrete
+from stagelab.dualstage.controller import (TABLE1_NOTCHES, TABLE1_PID, CoarseStageController, analyze_loops,
+                                           build_control, export_document, tune_control, mimo_closed_loop_poles,
+                                           table1_controller)
+
+
+@pytest.fixture(scope="module")
+def ctrl():
+    return build_control("pechgraber2025")
+
+
+def test_table1_notch_reconstruction():
+    assert len(TABLE1_NOTCHES) == 14
+    assert [n.f0 for n in TABLE1_NOTCHES][:3] == [245.0, 325.0, 454.0]
+    assert TABLE1_NOTCHES[7].depth == 0.316 and TABLE1_NOTCHES[7].width == 0.08
+    assert TABLE1_NOTCHES[13].depth == 0.003 and TABLE1_NOTCHES[13].width == 0.8
+    assert min(n.f0 for n in TABLE1_NOTCHES) > 240.0  # "structural modes beyond 240 Hz"
+
+
+def test_table1_loop_table_continuous(ctrl):
+    a = analyze_loops(ctrl)
+    j = a.to_json()
+    assert set(j["stiction"]) == {"yaw", "pitch", "translation"}
+    assert set(j["stiction"]["yaw"]) >= {"crossover_hz", "phase_margin_deg", "gain_margin_db", "modulus_margin"}
+    for reg in ("stiction", "sliding"):
+        for ch, m in a.margins[reg].items():
+            assert 65.0 < m.crossover_hz < 95.0, (reg, ch)  # paper: f_c = 80 Hz
+            assert 20.0 < m.phase_margin_deg < 45.0
+            assert a.siso_stable[reg][ch]
+    assert j["mimo_stable"] is True
+
+
+def test_table1_loop_table_discrete_close_to_continuous(ctrl):
+    c = analyze_loops(ctrl)
+    d0 = analyze_loops(ctrl, discrete=True, fs=10_000.0)
+    d1 = analyze_loops(ctrl, discrete=True, fs=10_000.0, delay=True)
+    for reg in ("stiction", "sliding"):
+        for ch in ctrl.channels:
+            mc, m0, m1 = c.margins[reg][ch], d0.margins[reg][ch], d1.margins[reg][ch]
+            assert m0.crossover_hz == pytest.approx(mc.crossover_hz, rel=0.01)
+            # ZOH (half a sample of lag) is nearly offset by the Tustin PID's phase at crossover
+            assert m0.phase_margin_deg == pytest.approx(mc.phase_margin_deg, abs=1.0)
+            assert m0.phase_margin_deg < mc.phase_margin_deg
+            # the computation delay costs exactly one sample of phase at crossover
+            assert m0.phase_margin_deg - m1.phase_margin_deg == pytest.approx(360 * m1.crossover_hz / 10_000.0,
+                                                                              abs=0.05)
+    assert d1.all_mimo_stable
+
+
+def test_mimo_instability_is_detected(ctrl):
+    # a 20x gain pushes the loops past their gain margin
+    hot = Controller(TABLE1_PID.__class__(TABLE1_PID.kp * 20, TABLE1_PID.ki * 20, TABLE1_PID.kd * 20,
+                                          TABLE1_PID.tf), TABLE1_NOTCHES)
+    p = mimo_closed_loop_poles(ctrl.stiction, (hot, hot, hot))
+    assert np.max(p.real) > 0
+    p = mimo_closed_loop_poles(ctrl.stiction, ctrl.controllers)
+    assert np.max(p.real) < 0
+
+
+def test_tuned_controller_has_better_margins_at_same_crossover():
+    ctrl, res = tune_control(80.0, 40.0, on="unit-mass")
+    assert res["all"].margins.crossover_hz == pytest.approx(80.0, rel=0.02)
+    a = analyze_loops(ctrl)
+    base = analyze_loops(build_control())
+    for reg in ("stiction", "sliding"):
+        for ch in ctrl.channels:
+            # channels with a spring cross over a little higher than the mass line, as with Table 1's controller
+            assert a.margins[reg][ch].crossover_hz == pytest.approx(base.margins[reg][ch].crossover_hz, rel=0.1)
+            assert a.margins[reg][ch].modulus_margin > base.margins[reg][ch].modulus_margin
+            assert a.margins[reg][ch].phase_margin_deg > base.margins[reg][ch].phase_margin_deg
+    assert a.all_mimo_stable
+
+
+def test_per_channel_tuning_meets_targets_in_its_regime():
+    ctrl, res = tune_control(80.0, 40.0, on="stiction", fs=10_000.0, delay=True)
+    a = analyze_loops(ctrl, discrete=True, fs=10_000.0, delay=True)
+    for ch in ctrl.channels:
+        m = a.margins["stiction"][ch]
+        assert m.crossover_hz == pytest.approx(80.0, rel=0.02)
+        assert m.phase_margin_deg == pytest.approx(40.0, abs=1.0)
+    assert a.all_mimo_stable
+
+
+def test_coarse_stage_eq30_in_rev_per_s():
+    c = CoarseStageController(kp=1.35e3, pitch=0.01)
+    assert c.feedforward(0.1, 0.1) == pytest.approx(10.0)  # 100 mm/s at 10 mm/rev = 10 rev/s
+    assert c.command(1e-3, 0.1, 0.1) == pytest.approx(11.35)
+    assert c.command_rad_s(0.0, 0.1, 0.1) == pytest.approx(20 * math.pi)
+    assert c.crossover_hz == pytest.approx(1.35e3 * 0.01 / (2 * math.pi))
+    assert CoarseStageController.for_crossover(2.0, 0.01).crossover_hz == pytest.approx(2.0)
+
+
+def test_export_document_reproduces_controller_and_transforms(ctrl, tmp_path):
+    doc = export_document(ctrl, 10_000.0, delay=True)
+    back = read_json(write_json(tmp_path / "ds.json", doc))
+    d = table1_controller().discretize(10_000.0, delay=True)
+    f = np.geomspace(0.1, 4999, 300)
+    for ch in ("yaw", "pitch", "translation"):
+        got = freqresp_discrete(back["channels"][ch]["sos"], f, back["fs_hz"])
+        assert np.max(np.abs(got / d.frequency_response(f) - 1)) < 1e-9
+    assert np.allclose(back["matrices"]["U_inv_stiction"], ctrl.stiction.U_inv, rtol=1e-15)
+    assert np.allclose(back["matrices"]["force_sliding"] @ np.linalg.inv(back["matrices"]["force_sliding"]), np.eye(3))
+    assert back["scalars"]["coarse_kp_rev_per_s_per_m"] == 1.35e3
+    assert back["meta"]["crossfade"]["w_sliding"][-1] == 1.0
+    Tm, Tf = ctrl.transforms(0.5)
+    assert np.allclose(Tm, 0.5 * (ctrl.stiction.U_inv + ctrl.sliding.U_inv))

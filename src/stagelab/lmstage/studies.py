@@ -1,0 +1,491 @@
+"""Design studies of [Cho2022] Sections 3-4 on the yaw model: sweep points -> metrics.
+
+This is the adapter between the generic sweep machinery (:mod:`stagelab.sweep`)
+and the yaw model (:mod:`stagelab.lmstage.simulate`):
+
+- :func:`sweep_parameters` lists what can be swept on a stage (FO, CM, CS, PA,
+  mu, damping, platform width / length / aspect ratio, point masses, guide
+  model per rail, profile acceleration and time);
+- :func:`apply_point` maps one sweep point onto a validated
+  :class:`~stagelab.lmstage.params.LMStage`;
+- :func:`evaluate_stages` simulates many stages in compiled batches and
+  returns the metrics ``yaw_urad``, ``settling_ms``, ``yaw_error_um`` (and
+  ``yaw_dec_urad``, ``peak_urad``);
+- :class:`StudyEvaluator` is the picklable, vectorised evaluation function a
+  sweep calls on each chunk (in-process or on a Dask worker);
+- :func:`run_study` runs a grid or random sweep on a stage and returns the
+  xarray Dataset.
+
+Parallelism (PA)
+----------------
+``pa_model="physical"``: the rail under block 4 is offset laterally by PA
+(``LMStage.with_study(pa=...)``), the block spring acts on its true lever arm
+(newton-euler: the block's x; cho2022: Eq. (10)'s arm of block 4).
+``pa_model="paper"``: as [Cho2022] evidently computed Table 9 -- the extra
+force ``k4 PA`` acts with moment arm ``w`` (the rail spacing) instead of its
+real lever arm (DESIGN.md); only defined for ``formulation="cho2022"``.
+Default: ``"paper"`` for ``cho2022``, ``"physical"`` for ``newton-euler``.
+
+Time step
+---------
+``dt_policy="design"`` (grid default) integrates every design with its own
+stable step, exactly as ``stagelab yaw`` does, so a sweep cell equals the
+single run (designs with the same step share one compiled batch);
+``dt_policy="chunk"`` (random-sweep default) integrates a chunk with the
+smallest stable step of its designs in one call (faster; the results agree
+with the single runs to the integrator's convergence tolerance). Sweeps do
+not repeat the step-halving check of :func:`~stagelab.lmstage.simulate.simulate`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import StageConfigError
+from ..sweep import Grid, Parameter, RandomDesign, parse_grid_spec, parse_random_spec, run_sweep
+from .params import Block, LMStage, PointMass, load_lmstage
+from .simulate import BAND, FORMULATIONS, NUMERICS, parameter_vector, simulate_batch, stable_dt
+
+__all__ = [
+    "METRICS",
+    "METRIC_UNITS",
+    "PA_MODELS",
+    "SIMPLY_SUPPORTED",
+    "sweep_parameters",
+    "apply_point",
+    "pa_lever_arm",
+    "evaluate_stages",
+    "StudyEvaluator",
+    "make_plan",
+    "run_study",
+]
+
+#: Metrics a study returns (the sweep variables).
+METRICS = ("yaw_urad", "settling_ms", "yaw_error_um", "yaw_dec_urad", "peak_urad")
+METRIC_UNITS = {
+    "yaw_urad": "urad",
+    "settling_ms": "ms",
+    "yaw_error_um": "um",
+    "yaw_dec_urad": "urad",
+    "peak_urad": "urad",
+}
+METRIC_DOC = {
+    "yaw_urad": "yaw at the end of the acceleration phase ('convergence value', [Cho2022] Tables 3-9)",
+    "settling_ms": "settling time into the 0.1 urad band from the acceleration step ([Cho2022] Fig. 12, Tables 5, 8, 10)",
+    "yaw_error_um": "yaw-induced position error, x of block 2 minus block 4 ([Cho2022] Fig. 14, Table 11)",
+    "yaw_dec_urad": "yaw at the end of the deceleration phase ([Cho2022] Fig. 23)",
+    "peak_urad": "largest |yaw| within the settling window",
+}
+PA_MODELS = ("physical", "paper")
+#: Guide choice meaning zero lateral stiffness ([Cho2022] Fig. 22).
+SIMPLY_SUPPORTED = "simply_supported"
+
+
+# ---------------------------------------------------------------------------
+# what can be swept
+# ---------------------------------------------------------------------------
+def _rails(stage: LMStage) -> list[tuple[str, list[Block]]]:
+    return list(stage.rails().items())
+
+
+def sweep_parameters(stage: LMStage) -> dict[str, Parameter]:
+    """The sweepable parameters of ``stage`` by name.
+
+    Fractions (``fo``, ``cm``, ``cs``) are normalised as in [Cho2022]
+    Eqs. (13), (17), (18) (0.8 = 80 %); ``railN_guide`` chooses the catalogue
+    model of the N-th rail of the file (or ``simply_supported``); ``pmN_mass``,
+    ``pmN_x``, ``pmN_y`` are the N-th point mass of the file.
+    """
+    from ..guides import catalog
+
+    guides = tuple(catalog()) + (SIMPLY_SUPPORTED,)
+    out = [
+        Parameter("fo", "1", description="force offset FO, fraction (Eq. 13)", minimum=-1, maximum=1),
+        Parameter("cm", "1", description="centre of mass CM, fraction (Eq. 17)", minimum=-1, maximum=1),
+        Parameter("cs", "1", description="centre of stiffness CS, fraction (Eq. 18)", minimum=-0.999999, maximum=1),
+        Parameter("pa", "m", description="parallelism error PA of the rail under block 4 [m] (Fig. 15)"),
+        Parameter("mu", "1", description="friction coefficient", minimum=0),
+        Parameter("damping", "N*s/m", description="lateral damping of every block [N s/m]", minimum=0),
+        Parameter("width", "m", description="platform width w (rails, masses and drive scaled; constant areal density)", minimum=1e-6),
+        Parameter("length", "m", description="platform length l (blocks and masses scaled; constant areal density)", minimum=1e-6),
+        Parameter("aspect", "1", description="aspect ratio l/w at constant length (sets the width)", minimum=1e-6),
+        Parameter("acceleration", "m/s**2", description="profile acceleration", minimum=1e-9),
+        Parameter("t_acc", "s", description="acceleration time of the profile", minimum=1e-9),
+    ]
+    for i, _ in enumerate(_rails(stage)):
+        out.append(Parameter(f"rail{i + 1}_guide", choices=guides, description=f"guide model of rail {i + 1}"))
+    for i, _ in enumerate(stage.platform.point_masses):
+        out.append(Parameter(f"pm{i + 1}_mass", "kg", description=f"mass of point mass {i + 1}", minimum=0))
+        out.append(Parameter(f"pm{i + 1}_x", "m", description=f"x of point mass {i + 1}"))
+        out.append(Parameter(f"pm{i + 1}_y", "m", description=f"y of point mass {i + 1}"))
+    return {p.name: p for p in out}
+
+
+def _scale_geometry(stage: LMStage, sx: float, sy: float) -> LMStage:
+    """Scale the platform by ``sx`` along x and ``sy`` along y (constant areal density)."""
+    pf = stage.platform
+    pms = tuple(dataclasses.replace(p, x=p.x * sx, y=p.y * sy) for p in pf.point_masses)
+    cmy = None if pf.centre_of_mass_y is None else pf.centre_of_mass_y * sy
+    platform = dataclasses.replace(
+        pf, length=pf.length * sx, width=pf.width * sy, mass=pf.mass * sx * sy, point_masses=pms, centre_of_mass_y=cmy
+    )
+    blocks = tuple(dataclasses.replace(b, x=b.x * sx, y=b.y * sy) for b in stage.blocks)
+    drive = dataclasses.replace(stage.drive, offset=stage.drive.offset * sy)
+    return stage.replace(platform=platform, blocks=blocks, drive=drive)
+
+
+def _set_guide(stage: LMStage, rail_index: int, model: str) -> LMStage:
+    from ..guides import guide
+
+    rails = _rails(stage)
+    name, blocks = rails[rail_index]
+    damping = max((b.damping for b in stage.blocks if b.stiffness > 0), default=0.0)
+    new = {}
+    for b in blocks:
+        if model == SIMPLY_SUPPORTED:
+            new[b.name] = dataclasses.replace(b, stiffness=0.0, damping=0.0, simply_supported=True, guide=None)
+        else:
+            g = guide(model, f"rail{rail_index + 1}_guide")
+            new[b.name] = dataclasses.replace(
+                b,
+                stiffness=g.horizontal_stiffness,
+                vertical_stiffness=g.vertical_stiffness,
+                damping=b.damping if b.stiffness > 0 else damping,
+                simply_supported=False,
+                guide=g.name,
+            )
+    return stage.replace(blocks=tuple(new.get(b.name, b) for b in stage.blocks))
+
+
+def apply_point(stage: LMStage, values: Mapping[str, Any]) -> LMStage:
+    """Map one sweep point onto ``stage``.
+
+    Order: geometry (``length``, ``width``/``aspect``), guide models, point
+    masses, profile, then the normalised study parameters through
+    :meth:`LMStage.with_study` (``fo``, ``cm``, ``cs``, ``pa``, ``mu``, ``damping``).
+
+    Parameters
+    ----------
+    stage : LMStage
+        The base stage.
+    values : mapping
+        ``{parameter name: value}`` in SI (fractions for fo/cm/cs/aspect).
+
+    Returns
+    -------
+    LMStage
+        A new validated stage.
+    """
+    known = sweep_parameters(stage)
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        raise StageConfigError(f"unknown sweep parameter(s) {unknown}; sweepable: {', '.join(sorted(known))}")
+    v = {k: (val if isinstance(val, str) else float(val)) for k, val in values.items()}
+    st = stage
+    if "width" in v and "aspect" in v:
+        raise StageConfigError("give either width or aspect, not both")
+    if "length" in v:
+        st = _scale_geometry(st, v["length"] / st.platform.length, 1.0)
+    if "aspect" in v:
+        v["width"] = st.platform.length / v["aspect"]
+    if "width" in v:
+        st = _scale_geometry(st, 1.0, v["width"] / st.platform.width)
+    for i in range(len(_rails(st))):
+        key = f"rail{i + 1}_guide"
+        if key in v:
+            st = _set_guide(st, i, str(v[key]))
+    pms = list(st.platform.point_masses)
+    changed = False
+    for i, pm in enumerate(pms):
+        ch = {f: v[f"pm{i + 1}_{f}"] for f in ("mass", "x", "y") if f"pm{i + 1}_{f}" in v}
+        if ch:
+            pms[i] = PointMass(pm.name, ch.get("mass", pm.mass), ch.get("x", pm.x), ch.get("y", pm.y))
+            changed = True
+    if changed:
+        st = st.replace(platform=dataclasses.replace(st.platform, point_masses=tuple(pms)))
+    if "acceleration" in v or "t_acc" in v:
+        prof = dataclasses.replace(
+            st.profile, acceleration=v.get("acceleration", st.profile.acceleration), t_acc=v.get("t_acc", st.profile.t_acc)
+        )
+        st = st.replace(profile=prof)
+    study = {k: v[k] for k in ("fo", "cm", "cs", "pa", "mu", "damping") if k in v}
+    if study:
+        st = st.with_study(**study)
+    return st
+
+
+def pa_lever_arm(stage: LMStage, formulation: str, pa_model: str | None) -> float | None:
+    """Lever arm of the rail-offset force for the parameter vector [m] (None: the true one).
+
+    ``pa_model="paper"`` ([Cho2022] Table 9 as the paper computed it) applies
+    ``k4 PA`` with moment arm ``w`` (the rail spacing); it needs ``formulation="cho2022"``.
+    """
+    model = default_pa_model(formulation) if pa_model is None else pa_model
+    if model not in PA_MODELS:
+        raise StageConfigError(f"expected one of {', '.join(map(repr, PA_MODELS))}, got {model!r}", "pa_model")
+    if model == "physical":
+        return None
+    if formulation != "cho2022":
+        raise StageConfigError("pa_model='paper' (moment arm w) is the paper's Eq. (10) reading; use formulation='cho2022'", "pa_model")
+    ys = [np.mean([b.y for b in blocks]) for _, blocks in _rails(stage)]
+    return float(max(ys) - min(ys)) if len(ys) > 1 else stage.platform.width
+
+
+def default_pa_model(formulation: str) -> str:
+    """``"paper"`` for ``cho2022``, ``"physical"`` for ``newton-euler``."""
+    return "paper" if formulation == "cho2022" else "physical"
+
+
+# ---------------------------------------------------------------------------
+# evaluation
+# ---------------------------------------------------------------------------
+def _method(numerics: str) -> str:
+    return "rk4" if numerics == "accurate" else "implicit-euler"
+
+
+def evaluate_stages(
+    stages: Sequence[LMStage],
+    *,
+    formulation: str = "newton-euler",
+    numerics: str = "accurate",
+    pa_model: str | None = None,
+    dt_policy: str = "design",
+    band: float = BAND,
+    decel: bool = False,
+) -> dict[str, np.ndarray]:
+    """Simulate many stages in compiled batches and return their metrics.
+
+    Parameters
+    ----------
+    stages : sequence of LMStage
+        The designs (any profiles; designs are grouped by profile and step).
+    formulation : {"newton-euler", "cho2022"}
+    numerics : {"accurate", "cho2022"}
+    pa_model : {"physical", "paper"}, optional
+        Parallelism model (module docstring).
+    dt_policy : {"design", "chunk"}
+        Step per design (equal to ``stagelab yaw``) or one step per batch.
+    band : float
+        Settling band [rad].
+    decel : bool
+        Also simulate through the deceleration (``yaw_dec_urad``); otherwise
+        only the acceleration phase is simulated and ``yaw_dec_urad`` is NaN.
+
+    Returns
+    -------
+    dict of str to ndarray
+        :data:`METRICS`, one value per stage (units in the names).
+    """
+    from .metrics import yaw_error
+
+    if formulation not in FORMULATIONS:
+        raise StageConfigError(f"expected one of {', '.join(FORMULATIONS)}, got {formulation!r}", "formulation")
+    if numerics not in NUMERICS:
+        raise StageConfigError(f"expected one of {', '.join(NUMERICS)}, got {numerics!r}", "numerics")
+    if dt_policy not in ("design", "chunk"):
+        raise StageConfigError(f"expected 'design' or 'chunk', got {dt_policy!r}", "dt_policy")
+    n = len(stages)
+    out = {m: np.full(n, np.nan) for m in METRICS}
+    if n == 0:
+        return out
+    method = _method(numerics)
+    rows = np.stack(
+        [parameter_vector(s, formulation, numerics, pa_lever_arm=pa_lever_arm(s, formulation, pa_model)) for s in stages]
+    )
+    # group by profile (the batch shares one time grid), then by step
+    groups: dict[tuple, list[int]] = {}
+    for i, s in enumerate(stages):
+        prof = s.profile
+        key = (prof.acceleration, prof.t_acc, prof.t_cruise, prof.t_dec)
+        if method == "rk4" and dt_policy == "design":
+            key = key + (stable_dt(rows[i : i + 1], prof.t_acc),)
+        groups.setdefault(key, []).append(i)
+    for key, idx in groups.items():
+        prof = stages[idx[0]].profile
+        p = rows[idx]
+        t_end = prof.t_acc + prof.t_cruise + prof.t_dec if decel else prof.t_acc
+        dt = key[4] if len(key) > 4 else None
+        res = simulate_batch(p, t_end, dt=dt, method=method, t_conv=prof.t_acc, band=band, t_window=prof.t_acc)
+        out["yaw_urad"][idx] = res.yaw * 1e6
+        out["settling_ms"][idx] = res.settling_time * 1e3
+        out["peak_urad"][idx] = res.peak * 1e6
+        if decel:
+            out["yaw_dec_urad"][idx] = res.final[:, 4] * 1e6
+    for i, s in enumerate(stages):
+        out["yaw_error_um"][i] = float(yaw_error(s, out["yaw_urad"][i] * 1e-6)) * 1e6
+    return out
+
+
+@dataclass(frozen=True)
+class StudyEvaluator:
+    """Picklable, vectorised evaluation function of a sweep on one stage.
+
+    Parameters
+    ----------
+    stage : LMStage
+        The base stage.
+    formulation, numerics : str
+        Yaw model options.
+    fixed : tuple of (str, value)
+        Study parameters held fixed for every point (e.g. ``(("fo", 0.8),)``).
+    pa_model : str, optional
+        Parallelism model (module docstring).
+    dt_policy : str
+        ``"design"`` or ``"chunk"`` (module docstring).
+    decel : bool
+        Simulate the deceleration as well (``yaw_dec_urad``).
+    """
+
+    stage: LMStage
+    formulation: str = "newton-euler"
+    numerics: str = "accurate"
+    fixed: tuple = ()
+    pa_model: str | None = None
+    dt_policy: str = "design"
+    decel: bool = False
+
+    def fingerprint(self) -> str:
+        """Identifies the evaluation for ``--resume``."""
+        return json.dumps(
+            {
+                "stage": repr(self.stage),
+                "formulation": self.formulation,
+                "numerics": self.numerics,
+                "fixed": [list(f) for f in self.fixed],
+                "pa_model": self.pa_model,
+                "dt_policy": self.dt_policy,
+                "decel": self.decel,
+            },
+            default=str,
+        )
+
+    def __call__(self, points: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        n = len(next(iter(points.values()))) if points else 1
+        fixed = dict(self.fixed)
+        stages = []
+        for i in range(n):
+            values = dict(fixed)
+            for k, arr in points.items():
+                item = arr[i]
+                values[k] = str(item) if isinstance(item, (str, np.str_)) else float(item)
+            stages.append(apply_point(self.stage, values))
+        return evaluate_stages(
+            stages,
+            formulation=self.formulation,
+            numerics=self.numerics,
+            pa_model=self.pa_model,
+            dt_policy=self.dt_policy,
+            decel=self.decel,
+        )
+
+
+def make_plan(
+    specs: Sequence[str], parameters: Mapping[str, Parameter], random: int | None = None, seed: int = 0
+) -> Grid | RandomDesign:
+    """A :class:`~stagelab.sweep.Grid` from ``--grid`` specs, or a seeded random design of ``random`` points."""
+    if not specs:
+        raise StageConfigError("a sweep needs at least one --grid NAME=VALUES", "--grid")
+    if random is not None:
+        return RandomDesign(tuple(parse_random_spec(s, parameters) for s in specs), int(random), int(seed))
+    return Grid(tuple(parse_grid_spec(s, parameters) for s in specs))
+
+
+def run_study(
+    stage: str | LMStage,
+    grid: Sequence[str],
+    *,
+    fixed: Mapping[str, Any] | None = None,
+    random: int | None = None,
+    seed: int = 0,
+    metrics: Sequence[str] = ("yaw_urad", "settling_ms", "yaw_error_um"),
+    formulation: str = "newton-euler",
+    numerics: str = "accurate",
+    pa_model: str | None = None,
+    dt_policy: str | None = None,
+    overrides: Sequence[str] = (),
+    out=None,
+    scheduler=None,
+    resume: bool = False,
+    progress: bool = True,
+    chunk_size: int | None = None,
+    return_stats: bool = False,
+):
+    """Sweep ``stage`` over ``grid`` and return an :class:`xarray.Dataset`.
+
+    Parameters
+    ----------
+    stage : str or LMStage
+        Bundled stage name, path of a stage file, or a loaded stage.
+    grid : sequence of str
+        ``NAME=VALUES`` specs (:func:`stagelab.sweep.parse_grid_spec`).
+    fixed : mapping, optional
+        Study parameters held fixed (e.g. ``{"fo": 0.8}``), SI / fractions.
+    random : int, optional
+        Draw this many random designs (seeded by ``seed``) instead of a grid.
+    metrics : sequence of str
+        Any of :data:`METRICS`.
+    formulation, numerics, pa_model, dt_policy
+        See :class:`StudyEvaluator` (``dt_policy`` default: ``"design"`` for a
+        grid, ``"chunk"`` for a random sweep).
+    overrides : sequence of str
+        ``--set`` overrides of the stage file.
+    out, scheduler, resume, progress, chunk_size, return_stats
+        See :func:`stagelab.sweep.run_sweep`.
+    """
+    st = load_lmstage(stage, overrides) if not isinstance(stage, LMStage) else stage
+    metrics = list(metrics)
+    bad = [m for m in metrics if m not in METRICS]
+    if bad:
+        raise StageConfigError(f"unknown metric(s) {bad}; available: {', '.join(METRICS)}", "--metric")
+    params = sweep_parameters(st)
+    fixed = dict(fixed or {})
+    for k in fixed:
+        if k not in params:
+            raise StageConfigError(f"unknown study parameter {k!r}; sweepable: {', '.join(sorted(params))}")
+    plan = make_plan(grid, params, random, seed)
+    swept = set(plan.dims) if isinstance(plan, Grid) else {r.name for r in plan.ranges}
+    fixed = {k: v for k, v in fixed.items() if k not in swept}
+    pa_lever_arm(st, formulation, pa_model)  # validate before any work
+    policy = dt_policy or ("chunk" if random is not None else "design")
+    evaluator = StudyEvaluator(
+        st,
+        formulation,
+        numerics,
+        tuple(sorted(fixed.items())),
+        pa_model,
+        policy,
+        decel="yaw_dec_urad" in metrics,
+    )
+    from .. import __version__
+
+    attrs = {
+        "stage": st.name,
+        "formulation": formulation,
+        "numerics": numerics,
+        "pa_model": pa_model or default_pa_model(formulation),
+        "dt_policy": policy,
+        "fixed": json.dumps(fixed, default=str),
+        "overrides": json.dumps(list(overrides)),
+        "source": "[Cho2022] yaw model, stagelab.lmstage",
+        "stagelab_version": __version__,
+    }
+    metric_attrs = {m: {"units": METRIC_UNITS[m], "long_name": METRIC_DOC[m]} for m in metrics}
+    return run_sweep(
+        evaluator,
+        plan,
+        metrics,
+        chunk_size=chunk_size,
+        scheduler=scheduler,
+        out=out,
+        resume=resume,
+        progress=progress,
+        attrs=attrs,
+        metric_attrs=metric_attrs,
+        return_stats=return_stats,
+    )

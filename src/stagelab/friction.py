@@ -168,26 +168,44 @@ def lugre_static_array(v: np.ndarray, r_c: float, r_s: float, r_v: float, v0: fl
     return (r_c + (r_s - r_c) * np.exp(-((v / v0) ** 2))) * np.sign(v) + r_v * v
 
 
-def sliding_velocity(force: float, r_c: float, r_s: float, r_v: float, v0: float) -> float:
+def sliding_velocity(force: float, r_c: float, r_s: float, r_v: float, v0: float, *, from_rest: bool = True) -> float:
     """Steady velocity at which Eq. (22) balances a constant driving ``force`` [N].
 
-    Returns 0 if ``|force| <= r_s`` (the body sticks at rest). The root is
-    unique when Eq. (22) is monotone for v > 0 (true when the Stribeck drop
-    is small against r_v v0, as for the bundled stage).
+    Parameters
+    ----------
+    force : float
+        Constant driving force [N].
+    r_c, r_s, r_v, v0 : float
+        Eq. (22) parameters [N, N, N s/m, m/s].
+    from_rest : bool
+        True: a body at rest sticks while ``|force| <= r_s`` (returns 0).
+        False: a body already sliding keeps sliding while ``|force| > r_c``
+        (the Stribeck drop makes both states possible for r_c < |force| <= r_s).
+
+    Returns
+    -------
+    float
+        Velocity [m/s] with the sign of ``force`` (the fastest root of
+        F_r(v) = |force|, the stable sliding branch), or 0.
     """
     f = abs(force)
-    if f <= r_s:
+    if f <= (r_s if from_rest else r_c):
         return 0.0
-    if r_v <= 0.0 and f <= r_c:
-        return 0.0
+    if r_v <= 0.0:
+        raise ValueError(f"without viscous friction (r_v = {r_v}) a force of {force} N above r_c accelerates "
+                         "the body forever: there is no steady sliding velocity")
     from scipy.optimize import brentq
 
-    hi = max(v0, 1e-9)
-    while lugre_static(hi, r_c, r_s, r_v, v0) < f:
-        hi *= 2.0
-        if hi > 1e6:
-            raise ValueError(f"no sliding velocity balances {force} N (r_v = {r_v} N s/m)")
-    v = brentq(lambda x: lugre_static(x, r_c, r_s, r_v, v0) - f, 1e-15, hi, xtol=1e-15, rtol=1e-13)
+    def h(x):
+        return lugre_static(x, r_c, r_s, r_v, v0) - f
+
+    hi = (f - r_c) / r_v + v0  # g(v) >= r_c, so F_r(hi) >= f
+    lo = hi
+    for _ in range(200):  # walk down to the last sign change: the fastest (stable) root
+        lo = lo / 2.0
+        if h(lo) < 0.0:
+            break
+    v = brentq(h, lo, hi, xtol=1e-16, rtol=1e-13)
     return math.copysign(v, force)
 
 

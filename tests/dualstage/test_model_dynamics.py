@@ -1,0 +1,189 @@
+"""Properties of the nonlinear [Pechgraber2025] Eq. (21) model and its linearisations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st_
+
+from stagelab.dualstage import DualStage, linear_model, linear_matrices_from_vector, model, stiction_matrices
+from stagelab.dualstage.analysis import fd_linearisation, gravity_preload_effect, modes, reduce_linearisation
+
+
+@pytest.fixture(scope="module")
+def stage():
+    return DualStage.load("pechgraber2025")
+
+
+small = st_.floats(-2e-3, 2e-3)
+rate = st_.floats(-0.2, 0.2)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st_.lists(small, min_size=5, max_size=5))
+def test_mass_matrix_symmetric_positive_definite(q):
+    s = DualStage.load("pechgraber2025")
+    M = model.mass_matrix(s, q)
+    np.testing.assert_allclose(M, M.T, rtol=0, atol=1e-14)
+    assert np.all(np.linalg.eigvalsh(M) > 0)
+
+
+@pytest.mark.parametrize("regime", ["stiction", "sliding", "full"])
+def test_linear_matrices_symmetric(stage, regime):
+    lm = linear_model(stage, regime)
+    for X in (lm.M, lm.K, lm.D):
+        np.testing.assert_allclose(X, X.T, rtol=0, atol=1e-12 * np.abs(X).max())
+    assert np.all(np.linalg.eigvalsh(lm.M) > 0)
+
+
+def test_static_deflection_equals_K_inverse_W_f(stage):
+    """Integrate the stiction model to rest under constant forces: q -> K^-1 W f."""
+    from scipy.integrate import solve_ivp
+
+    lm = linear_model(stage, "stiction")
+    f = np.array([1.0, -0.5, 2.0])
+    A, Bm, _, _ = lm.state_matrices()
+    sol = solve_ivp(lambda t, x: A @ x + Bm @ f, (0, 20.0), np.zeros(6), method="LSODA", rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(sol.y[:3, -1], lm.static_deflection(f), rtol=1e-5)
+    # and the nonlinear model (carts held) has the same static balance to first order
+    q = np.zeros(5)
+    q[[0, 2, 4]] = lm.static_deflection(f * 1e-3)
+    f0, _ = model.gravity_preload(stage)
+    r = model.potential_gradient(stage, q) - model.generalized_forces(stage, q, f0 + f * 1e-3)
+    assert np.abs(r[[0, 2, 4]]).max() < 1e-6 * np.abs(lm.W @ f * 1e-3).max()
+
+
+@pytest.mark.parametrize("regime", ["stiction", "sliding"])
+def test_fd_linearisation_equals_symbolic(stage, regime):
+    M5, D5, K5, W5 = fd_linearisation(stage)
+    rv = stage.friction.r_v
+    got = reduce_linearisation(M5, D5, K5, W5, regime, r_v=rv, m_c=stage.m_c)
+    want = linear_matrices_from_vector(stage.param_vector(), regime, r_v=rv)
+    for name, a, b in zip("MDKW", got, want):
+        scale = np.abs(b).max()
+        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-9 * scale, err_msg=name)
+
+
+def test_fd_linearisation_full_model(stage):
+    got = fd_linearisation(stage)
+    want = linear_matrices_from_vector(stage.param_vector(), "full")
+    for name, a, b in zip("MDKW", got, want):
+        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-9 * np.abs(b).max(), err_msg=name)
+
+
+def test_energy_conserved_undamped_frictionless(stage):
+    from scipy.integrate import solve_ivp
+
+    s = stage.replace(d1=0.0, d2=0.0, d3=0.0)
+    q0 = np.array([0.4e-3, -0.2e-3, -0.3e-3, 0.1e-3, 2e-3])
+    qd0 = np.array([5e-3, -2e-3, 1e-3, 3e-3, -0.02])
+    fun = model.ode(s)
+    sol = solve_ivp(fun, (0.0, 1.0), np.concatenate([q0, qd0]), method="DOP853", rtol=1e-11, atol=1e-14,
+                    t_eval=np.linspace(0, 1, 21))
+    assert sol.success
+    E = np.array([sum(model.energy(s, x[:5], x[5:])) for x in sol.y.T])
+    T0 = model.energy(s, q0, qd0)[0]
+    assert np.abs(E - E[0]).max() < 1e-8 * T0
+    # the motion is not trivial: theta swings
+    assert np.ptp(sol.y[4]) > 1e-3
+
+
+def test_energy_decays_with_positive_damping(stage):
+    from scipy.integrate import solve_ivp
+
+    s = stage.replace(d1=5.0)  # D_full positive semidefinite, no external forces
+    x0 = np.concatenate([[1e-4, 0, -1e-4, 0, 1e-3], np.zeros(5)])
+    sol = solve_ivp(model.ode(s), (0.0, 0.5), x0, method="DOP853", rtol=1e-10, atol=1e-14,
+                    t_eval=np.linspace(0, 0.5, 51))
+    E = np.array([sum(model.energy(s, x[:5], x[5:])) for x in sol.y.T])
+    assert np.all(np.diff(E) <= 1e-12 * abs(E).max())
+    assert E[-1] < E[0]
+
+
+def test_numba_kernels_match_python(stage):
+    kernels = pytest.importorskip("stagelab.dualstage.kernels")
+    p = stage.param_vector()
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        q = rng.normal(0, 1e-3, 5)
+        qd = rng.normal(0, 1e-2, 5)
+        u = rng.normal(0, 2, 5)
+        want = model.rhs(stage, q, qd, u[:3], u[3:])
+        got = kernels.accelerations(p, q, qd, u, np.empty(5))
+        np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12)
+
+
+def test_rk4_kernel_converges(stage):
+    kernels = pytest.importorskip("stagelab.dualstage.kernels")
+    from scipy.integrate import solve_ivp
+
+    p = stage.param_vector()
+    x0 = np.concatenate([[1e-4, 0, -1e-4, 0, 1e-3], np.zeros(5)])
+    u = np.array([1.0, 0.5, -0.2, 0.0, 0.0])
+    ref = solve_ivp(model.ode(stage, f_act=u[:3]), (0, 0.05), x0, method="DOP853", rtol=1e-12, atol=1e-15).y[:, -1]
+    x = x0.copy()
+    out = np.empty(10)
+    for _ in range(500):
+        kernels.rk4_step(p, x, u, 1e-4, out)
+        x[:] = out
+    np.testing.assert_allclose(x[:5], ref[:5], rtol=1e-6, atol=1e-12)
+
+
+def test_gravity_preload(stage):
+    f0, torque = model.gravity_preload(stage)
+    assert torque == pytest.approx(stage.m_p * stage.g * stage.y_g, rel=1e-12)
+    # q = 0 is an equilibrium under f0 (carts held)
+    r = model.potential_gradient(stage, np.zeros(5)) - model.generalized_forces(stage, np.zeros(5), f0)
+    assert np.abs(r).max() < 1e-12
+    # f0 sums to zero (no net translation force), so it adds no load stiffness
+    assert abs(f0.sum()) < 1e-12
+    eff = gravity_preload_effect(stage)
+    assert np.abs(eff["dK"]).max() < 1e-6
+
+
+def test_stiction_matrices_from_vector_and_complex_step(stage):
+    from stagelab.dualstage import IDENT_PARAM_NAMES
+
+    base = stage.param_vector()
+    theta = np.array([getattr(stage, n) for n in IDENT_PARAM_NAMES])
+    M, D, K, W = stiction_matrices(theta, base)
+    lm = linear_model(stage, "stiction")
+    np.testing.assert_allclose(K, lm.K)
+    np.testing.assert_allclose(M, lm.M)
+    # complex step on k1: dK/dk1 = diag(1, 1, 0)
+    h = 1e-30
+    th = theta.astype(complex)
+    th[IDENT_PARAM_NAMES.index("k1")] += 1j * h
+    _, _, Kc, _ = stiction_matrices(th, base)
+    np.testing.assert_allclose(Kc.imag / h, np.diag([1.0, 1.0, 0.0]), atol=1e-12)
+
+
+def test_modes_table(stage):
+    res = modes(stage)
+    for regime in ("stiction", "sliding", "full"):
+        f = res[regime].frequencies_hz
+        assert np.all(np.diff(f) >= 0)
+    st = res["stiction"]
+    assert st.is_stable()  # d1 < 0, yet the stiction model is stable through the coupling
+    assert np.all(st.damping_ratio > 0)
+    assert set(st.names) == {"translation", "yaw", "pitch"}
+    # modal normalisation of Eq. (27)
+    lm = linear_model(stage, "stiction")
+    np.testing.assert_allclose(st.shapes.T @ lm.M @ st.shapes, np.eye(3), atol=1e-12)
+    Kd = st.shapes.T @ lm.K @ st.shapes
+    np.testing.assert_allclose(Kd, np.diag(np.diag(Kd)), atol=1e-9 * np.abs(Kd).max())
+    # sliding: free translation (0 Hz), full: free carts unstable through the negative d1
+    assert res["sliding"].frequencies_hz[0] == 0.0
+    full = res["full"]
+    assert full.frequencies_hz[0] == 0.0
+    assert not full.is_stable()
+    assert np.nanmin(full.damping_ratio) < 0
+
+
+def test_statespace_interop(stage):
+    lm = linear_model(stage, "stiction")
+    sys = lm.to_statespace()
+    assert list(sys.input_labels) == ["F_a", "F_b", "F_c"]
+    assert list(sys.output_labels) == ["y1", "y2", "theta"]
+    np.testing.assert_allclose(sys.dcgain(), np.linalg.solve(lm.K, lm.W), rtol=1e-9)

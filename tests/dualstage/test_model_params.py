@@ -1,0 +1,149 @@
+"""The dual-stage stage file: Table 1 values, provenance, clear errors; regenerated code is current."""
+
+from __future__ import annotations
+
+import importlib
+import re
+import sys
+
+import numpy as np
+import pytest
+
+from stagelab.config import load_stage
+from stagelab.dualstage import PARAM_NAMES, DualStage
+from stagelab.errors import StageConfigError
+
+
+@pytest.fixture(scope="module")
+def stage():
+    return DualStage.load("pechgraber2025")
+
+
+def test_table1_values(stage):
+    # [Pechgraber2025] Table 1, SI
+    expected = dict(a=0.172, b=0.167, c=0.119, d=0.012, B=0.562, B_ifm=0.570, H_ifm=0.140,
+                    x_g=-3.8e-3, y_g=-3.4e-3, z_g=0.148, m_p=7.9, m_c=0.22, k1=47200.0, k2=1700.0, k3=92.0,
+                    d1=-4.7, d2=0.28, d3=1.12, J_xx=0.13, J_yy=0.41, J_zz=0.215, pitch=0.010, k_a=12.7)
+    for name, value in expected.items():
+        assert getattr(stage, name) == pytest.approx(value, rel=1e-12), name
+        assert stage.source(name) == "paper", name
+
+
+def test_assumed_values_are_labelled(stage):
+    for name in ("friction.r_c", "friction.r_s", "friction.r_v", "friction.v0", "F_max", "ifm_layout"):
+        assert stage.source(name) == "assumed", name
+        if name != "ifm_layout":
+            assert stage.notes.get(name), name
+
+
+def test_param_vector_order(stage):
+    v = stage.param_vector()
+    assert v.shape == (len(PARAM_NAMES),)
+    for i, n in enumerate(PARAM_NAMES):
+        assert v[i] == getattr(stage, n)
+
+
+def test_negative_d1_is_flagged(stage):
+    assert any("d1" in w for w in stage.warnings)
+
+
+def test_override(stage):
+    s = DualStage.load("pechgraber2025", ["flexure.k1=50 kN/m"])
+    assert s.k1 == pytest.approx(5e4)
+    assert s.source("k1") == "paper"  # overrides keep the provenance table; the value changes
+
+
+@pytest.mark.parametrize(
+    "override, key, words",
+    [
+        ("platform.m_p=-1 kg", "platform.m_p", "positive"),
+        ("flexure.k1=12 kg", "flexure.k1", "dimension"),
+        ("geometry.a=600 mm", "geometry.a", "between the carts"),
+        ("friction.r_s=1 N", "friction.r_s", "Coulomb"),
+        ("friction.v0=0 m/s", "friction.v0", "Stribeck"),
+        ("flexure.d3=-1 N*m*s/rad", "flexure.d3", "non-negative"),
+        ("interferometers.layout=ring", "interferometers.layout", "pair-plus-upper"),
+        ("platform.J_xx=abc", "platform.J_xx", ""),
+    ],
+)
+def test_bad_values_name_the_key(override, key, words):
+    with pytest.raises(StageConfigError) as exc:
+        DualStage.load("pechgraber2025", [override])
+    assert exc.value.key == key
+    assert key in str(exc.value)
+    assert words in str(exc.value)
+
+
+def test_missing_key_named(tmp_path):
+    text = load_stage("pechgraber2025").source.read_text()
+    text = re.sub(r"^k2 = .*$", "", text, flags=re.M)
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(StageConfigError) as exc:
+        DualStage.load(path)
+    assert exc.value.key == "flexure.k2"
+    assert "missing" in str(exc.value)
+
+
+def test_unknown_key_named(tmp_path):
+    text = load_stage("pechgraber2025").source.read_text().replace("[carts]\n", "[carts]\nm_cc = 1\n")
+    path = tmp_path / "typo.toml"
+    path.write_text(text)
+    with pytest.raises(StageConfigError) as exc:
+        DualStage.load(path)
+    assert exc.value.key == "carts.m_cc"
+
+
+def test_wrong_kind(tmp_path):
+    text = load_stage("pechgraber2025").source.read_text().replace('kind = "dualstage"', 'kind = "lmstage"')
+    path = tmp_path / "kind.toml"
+    path.write_text(text)
+    with pytest.raises(StageConfigError) as exc:
+        DualStage.load(path)
+    assert exc.value.key == "kind"
+
+
+def test_direct_construction_validates(stage):
+    with pytest.raises(StageConfigError) as exc:
+        stage.replace(J_zz=float("nan"))
+    assert exc.value.key == "platform.J_zz"
+
+
+def test_import_does_not_load_sympy_or_numba():
+    code = "import sys, stagelab.dualstage as d; d.linear_model('pechgraber2025'); " \
+           "print('sympy' in sys.modules, 'numba' in sys.modules)"
+    import subprocess
+
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "False"]
+
+
+def test_generated_code_is_current(tmp_path):
+    """Run the SymPy generator to a temporary file and compare with the committed code."""
+    pytest.importorskip("sympy")
+    from stagelab.dualstage import _generated, derive
+
+    out = tmp_path / "gen.py"
+    assert derive.main(["--out", str(out)]) == 0
+    new = out.read_text(encoding="utf-8")
+    old = open(_generated.__file__, encoding="utf-8").read()
+    if new != old:
+        # a different SymPy version may print the same expressions differently: compare numerically
+        spec = importlib.util.spec_from_file_location("_gen_new", out)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        same_version = re.search(r"SymPy ([\d.]+)", old).group(1) == re.search(r"SymPy ([\d.]+)", new).group(1)
+        assert not same_version, "generated code differs from the committed _generated.py: run " \
+                                 "python -m stagelab.dualstage.derive and commit"
+        _compare_numerically(_generated, mod)
+
+
+def _compare_numerically(a, b):
+    rng = np.random.default_rng(0)
+    p = DualStage.load("pechgraber2025").param_vector()
+    for _ in range(3):
+        q, qd = rng.normal(0, 1e-2, 5), rng.normal(0, 1e-1, 5)
+        for name, args, shape in [("mass_matrix", (p, q), (5, 5)), ("coriolis_vector", (p, q, qd), (5,)),
+                                  ("potential_gradient", (p, q), (5,)), ("input_matrix", (p, q), (5, 5))]:
+            np.testing.assert_allclose(getattr(a, name)(*args, np.zeros(shape)),
+                                       getattr(b, name)(*args, np.zeros(shape)), rtol=1e-12, atol=1e-14)

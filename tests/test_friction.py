@@ -1,0 +1,149 @@
+"""Friction: [Pechgraber2025] Eq. (22) and the dynamic LuGre model whose steady state it is."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from stagelab.errors import StageConfigError
+from stagelab.friction import (
+    LuGre,
+    coulomb,
+    lugre_dzdt,
+    lugre_force,
+    lugre_static,
+    lugre_static_array,
+    lugre_z_step,
+    sliding_velocity,
+)
+
+P = LuGre(r_c=2.0, r_s=2.5, r_v=30.0, v0=2e-3, sigma0=1e6, sigma1=300.0)
+
+
+def test_pechgraber2025_eq22_values():
+    # at v -> 0+ the force is r_s, far from v0 it is r_c + r_v v
+    assert lugre_static(1e-12, 2.0, 2.5, 30.0, 2e-3) == pytest.approx(2.5)
+    assert lugre_static(-1e-12, 2.0, 2.5, 30.0, 2e-3) == pytest.approx(-2.5)
+    assert lugre_static(0.1, 2.0, 2.5, 30.0, 2e-3) == pytest.approx(2.0 + 3.0)
+    v = 2e-3
+    assert lugre_static(v, 2.0, 2.5, 30.0, 2e-3) == pytest.approx(2.0 + 30 * v + 0.5 * math.exp(-1))
+    assert lugre_static(0.0, 2.0, 2.5, 30.0, 2e-3) == 0.0
+
+
+def test_static_is_odd_and_vectorised():
+    v = np.linspace(-0.05, 0.05, 101)
+    F = lugre_static_array(v, 2.0, 2.5, 30.0, 2e-3)
+    np.testing.assert_allclose(F, -F[::-1], atol=1e-15)
+    np.testing.assert_allclose(F, [lugre_static(x, 2.0, 2.5, 30.0, 2e-3) for x in v], rtol=1e-14)
+    np.testing.assert_allclose(P.static(v), F)
+
+
+def test_coulomb():
+    assert coulomb(0.3, 2.0, 1.0) == pytest.approx(2.3)
+    assert coulomb(-0.3, 2.0) == -2.0
+    assert coulomb(0.0, 2.0) == 0.0
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(1e-6, 0.5) | st.floats(-0.5, -1e-6))
+def test_dynamic_lugre_steady_state_is_eq22(v):
+    z = P.steady_z(v)
+    assert lugre_dzdt(z, v, P.r_c, P.r_s, P.v0, P.sigma0) == pytest.approx(0.0, abs=1e-12 * abs(v) + 1e-18)
+    assert lugre_force(z, v, *P.to_array()[[0, 1, 2, 3, 4, 5]]) == pytest.approx(P.static(v), rel=1e-12)
+
+
+def test_z_step_exact_against_fine_integration():
+    from scipy.integrate import solve_ivp
+
+    v, h = 5e-3, 2e-4
+    ref = solve_ivp(lambda t, z: [lugre_dzdt(z[0], v, P.r_c, P.r_s, P.v0, P.sigma0)], (0, h), [0.0],
+                    rtol=1e-12, atol=1e-18).y[0, -1]
+    assert lugre_z_step(0.0, v, h, P.r_c, P.r_s, P.v0, P.sigma0) == pytest.approx(ref, rel=1e-8)
+    # long steps converge to the steady state (unconditionally stable)
+    assert lugre_z_step(0.0, v, 1.0, P.r_c, P.r_s, P.v0, P.sigma0) == pytest.approx(P.steady_z(v), rel=1e-12)
+    assert lugre_z_step(1e-6, 0.0, 1.0, P.r_c, P.r_s, P.v0, P.sigma0) == 1e-6
+
+
+def _mass_on_lugre(force, m=0.5, t_end=1.0, ramp=0.0):
+    """A mass pushed by a constant force (ramped up over ``ramp`` s) against dynamic LuGre friction."""
+    from scipy.integrate import solve_ivp
+
+    def f(t, x):
+        xp, v, z = x
+        dz = lugre_dzdt(z, v, P.r_c, P.r_s, P.v0, P.sigma0)
+        F = P.sigma0 * z + P.sigma1 * dz + P.r_v * v
+        u = force * min(t / ramp, 1.0) if ramp > 0 else force
+        return [v, (u - F) / m, dz]
+
+    return solve_ivp(f, (0, t_end), [0.0, 0.0, 0.0], method="LSODA", rtol=1e-9, atol=[1e-12, 1e-12, 1e-15],
+                     max_step=1e-3)
+
+
+def test_stiction_regime_below_rs():
+    # force raised slowly to 0.9 r_s: only pre-sliding, x = -(r_s/sigma0) ln(1 - F/r_s) (LuGre, v > 0)
+    F = 0.9 * P.r_s
+    sol = _mass_on_lugre(F, ramp=0.2, t_end=0.6)
+    presliding = -(P.r_s / P.sigma0) * math.log(1 - F / P.r_s)
+    assert sol.y[0, -1] == pytest.approx(presliding, rel=0.1)  # creep at v << v0 adds a few per cent
+    assert abs(sol.y[1, -1]) < 1e-6
+
+
+def test_stiction_regime_step_below_rc():
+    sol = _mass_on_lugre(0.7 * P.r_c, t_end=0.3)
+    assert abs(sol.y[0, -1]) < 5 * 0.7 * P.r_c / P.sigma0
+    assert abs(sol.y[1, -1]) < 1e-6
+
+
+def test_stribeck_hysteresis_step_between_rc_and_rs():
+    # a sudden force between r_c and r_s breaks the bristles loose and the body keeps sliding:
+    # the Stribeck drop of Eq. (22) makes sticking and sliding both possible there
+    F = 0.9 * P.r_s
+    sol = _mass_on_lugre(F, t_end=0.5)
+    assert sol.y[1, -1] == pytest.approx(sliding_velocity(F, P.r_c, P.r_s, P.r_v, P.v0, from_rest=False), rel=1e-3)
+
+
+def test_sliding_regime_above_rs():
+    F = 1.5 * P.r_s
+    sol = _mass_on_lugre(F, t_end=0.3)
+    v_ss = sliding_velocity(F, P.r_c, P.r_s, P.r_v, P.v0)
+    assert v_ss > 0
+    assert sol.y[1, -1] == pytest.approx(v_ss, rel=1e-3)
+    assert P.static(v_ss) == pytest.approx(F, rel=1e-10)
+
+
+def test_sliding_velocity_sticks_below_rs():
+    assert sliding_velocity(2.4, P.r_c, P.r_s, P.r_v, P.v0) == 0.0
+    assert sliding_velocity(-4.0, P.r_c, P.r_s, P.r_v, P.v0) < 0
+    v = sliding_velocity(2.2, P.r_c, P.r_s, P.r_v, P.v0, from_rest=False)
+    assert v > 0 and P.static(v) == pytest.approx(2.2, rel=1e-10)
+    assert sliding_velocity(1.9, P.r_c, P.r_s, P.r_v, P.v0, from_rest=False) == 0.0
+    with pytest.raises(ValueError):
+        sliding_velocity(3.0, P.r_c, P.r_s, 0.0, P.v0)
+
+
+@pytest.mark.parametrize("kwargs, key", [
+    (dict(r_c=-1.0), "friction.r_c"),
+    (dict(r_s=1.0), "friction.r_s"),
+    (dict(r_v=-1.0), "friction.r_v"),
+    (dict(v0=0.0), "friction.v0"),
+    (dict(sigma0=0.0), "friction.sigma0"),
+])
+def test_bad_parameters(kwargs, key):
+    base = dict(r_c=2.0, r_s=2.5, r_v=30.0, v0=2e-3)
+    base.update(kwargs)
+    with pytest.raises(StageConfigError) as exc:
+        LuGre(**base)
+    assert exc.value.key == key
+
+
+def test_kernels_compile_with_numba():
+    numba = pytest.importorskip("numba")
+    f = numba.njit(lugre_force)
+    assert f(1e-6, 0.01, 2.0, 2.5, 30.0, 2e-3, 1e6, 300.0) == pytest.approx(
+        lugre_force(1e-6, 0.01, 2.0, 2.5, 30.0, 2e-3, 1e6, 300.0))
+    g = numba.njit(lugre_static)
+    assert g(0.01, 2.0, 2.5, 30.0, 2e-3) == pytest.approx(lugre_static(0.01, 2.0, 2.5, 30.0, 2e-3))

@@ -1,0 +1,52 @@
+"""Yaw of an offset-driven platform on LM guides ([Cho2022]).
+
+Public API
+----------
+- :func:`load_lmstage` / :func:`read_lmstage`: stage file -> :class:`LMStage`;
+  :meth:`LMStage.with_study` maps the paper's FO, CM, CS, PA onto the stage.
+- :func:`simulate`: one stage -> :class:`YawResult` (time series + metrics).
+- :func:`simulate_batch`: many parameter vectors (rows of
+  :func:`parameter_vector`) in one compiled parallel call -> :class:`BatchResult`;
+  :func:`simulate_stages` does the same for a list of stages.
+- metrics: :func:`settling_time`, :func:`yaw_error`, :func:`abbe_error`.
+"""
+
+from __future__ import annotations
+
+from .metrics import abbe_error, settling_time, settling_time_band, yaw_error
+from .model import BLK, P
+from .params import Block, Drive, LMStage, Platform, PointMass, load_lmstage, read_lmstage
+from .simulate import (
+    FORMULATIONS,
+    NUMERICS,
+    BatchResult,
+    YawResult,
+    parameter_vector,
+    simulate,
+    simulate_batch,
+    simulate_stages,
+)
+
+__all__ = [
+    "LMStage",
+    "Platform",
+    "PointMass",
+    "Block",
+    "Drive",
+    "load_lmstage",
+    "read_lmstage",
+    "simulate",
+    "simulate_batch",
+    "simulate_stages",
+    "parameter_vector",
+    "YawResult",
+    "BatchResult",
+    "FORMULATIONS",
+    "NUMERICS",
+    "P",
+    "BLK",
+    "settling_time",
+    "settling_time_band",
+    "yaw_error",
+    "abbe_error",
+]

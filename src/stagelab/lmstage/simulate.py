@@ -176,10 +176,32 @@ def _omega_max(params: np.ndarray) -> float:
     return out
 
 
+def _grid_unit(durations: Sequence[float]) -> float:
+    """Largest time unit of which every duration is (nearly) an integer multiple [s]."""
+    from fractions import Fraction
+
+    unit = Fraction(0)
+    for d in durations:
+        if d > 0:
+            f = Fraction(d).limit_denominator(10**7)
+            unit = f if unit == 0 else Fraction(math.gcd(unit.numerator * f.denominator, f.numerator * unit.denominator),
+                                                 unit.denominator * f.denominator)
+    return float(unit) if unit > 0 else 0.0
+
+
 def stable_dt(params: np.ndarray, t_acc: float, omega_dt: float = 0.1) -> float:
-    """RK4 step for a batch: ``omega_max dt <= omega_dt`` and ``t_acc`` a multiple of it [s]."""
+    """RK4 step for a batch [s].
+
+    ``omega_max dt <= omega_dt`` on the fastest mode, and every profile
+    breakpoint of the first row on the grid (so no step straddles a jump of
+    the drive force).
+    """
     dt = omega_dt / _omega_max(params)
-    return t_acc / math.ceil(t_acc / dt - 1e-9)
+    p0 = np.atleast_2d(params)[0]
+    unit = _grid_unit([t_acc, p0[P.TCRUISE], p0[P.TDEC], p0[P.TDWELL]])
+    if not unit > 0 or unit / dt > 1e7:
+        unit = t_acc
+    return unit / math.ceil(unit / dt - 1e-9)
 
 
 @dataclass(frozen=True)

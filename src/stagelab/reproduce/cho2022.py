@@ -1,0 +1,331 @@
+"""Reproduction of [Cho2022] Tables 3, 4, 5, 7 and 8 (No.4 platform, FO 80 %).
+
+For every cell: the paper's value, the ``cho2022`` formulation (Eq. (10) as
+printed), the ``newton-euler`` formulation (stagelab's default), the relative
+error of the ``cho2022`` value and a status label. Yaw values are read at the
+end of the acceleration phase (t = 0.1 s) with accurate numerics; the
+settling times of Tables 5 and 8 need the paper's integrator
+(``numerics="cho2022"``: implicit Euler, 40 us, damping read as N s/m) and a
+held acceleration, because several of them exceed the 0.1 s acceleration
+phase (see docs/errata.md).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from ..lmstage.params import LMStage, load_lmstage
+from ..lmstage.simulate import parameter_vector, simulate_batch
+from .common import ReproTable, Reproduction, Status, relative_error
+
+__all__ = [
+    "run",
+    "table3",
+    "table4",
+    "table5",
+    "table7",
+    "table8",
+    "yaw_grid",
+    "settling_grid",
+    "PAPER",
+    "STUDY_VALUES",
+]
+
+STUDY_VALUES = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+
+#: The paper's numbers (urad, ms), as printed.
+PAPER = {
+    "table3": {"fo": (0.0, 0.2, 0.4, 0.6, 0.8), "fem": (0.0, 0.0, 2.9, 5.7, 6.7), "eq10": (0.0, 1.5, 3.0, 4.4, 6.0)},
+    "table4": {"mu": (0.002, 0.01, 0.02, 0.03, 0.2), "yaw": (5.93, 5.94, 5.96, 5.98, 6.17)},
+    "table5": {"damping_Nspmm": (0.01, 0.1, 10.0, 100.0), "settling": (32.02, 32.02, 31.92, 31.87)},
+    # rows CM 0..100 %, columns CS 0..100 %
+    "table7": (
+        (5.96, 5.38, 4.19, 2.39, 0.0012, -2.83),
+        (5.96, 5.38, 4.19, 2.40, 0.0018, -3.01),
+        (5.96, 5.38, 4.19, 2.40, 0.0021, -2.98),
+        (5.96, 5.38, 4.19, 2.40, 0.0020, -2.94),
+        (5.96, 5.38, 4.19, 2.40, 0.0020, -2.94),
+        (-6.02, 5.40, 4.20, 2.40, 0.0020, -2.94),
+    ),
+    "table8": (
+        (33, 42, 58, 77, 54, 162),
+        (36, 40, 47, 59, 42, 127),
+        (46, 42, 44, 47, 28, 98),
+        (61, 52, 47, 43, 25, 74),
+        (83, 70, 58, 47, 22, 60),
+        (105, 95, 76, 59, 23, 56),
+    ),
+}
+
+#: Cells judged misprints: (table, cm, cs) -> (value stagelab compares with, reason).
+MISPRINTS = {
+    ("table7", 1.0, 0.0): (6.02, "sign misprint: CM 100 % / CS 0 % is printed -6.02, every model gives about +6.0 (errata)"),
+}
+
+#: Settling window with the acceleration held [s] (Table 8 has settling times up to 162 ms).
+HELD_ACCELERATION = 0.4
+
+YAW_TOL = (0.05, 0.1)  # 5 % or 0.1 urad
+SETTLING_TOL = 0.10
+
+
+def _base(stage: str | LMStage = "cho2022-no4") -> LMStage:
+    return load_lmstage(stage)
+
+
+def yaw_grid(
+    stages: Iterable[LMStage], formulation: str, numerics: str = "accurate", t_end: float | None = None
+) -> np.ndarray:
+    """Converged yaw (t = end of acceleration) of many stages in one batch [rad]."""
+    stages = list(stages)
+    params = np.stack([parameter_vector(s, formulation, numerics) for s in stages])
+    prof = stages[0].profile
+    method = "rk4" if numerics == "accurate" else "implicit-euler"
+    res = simulate_batch(params, prof.t_acc if t_end is None else t_end, method=method, t_conv=prof.t_acc)
+    return res.yaw
+
+
+def settling_grid(
+    stages: Iterable[LMStage], formulation: str = "cho2022", numerics: str = "cho2022", held: float = HELD_ACCELERATION
+) -> np.ndarray:
+    """Settling time of the yaw vibration with the acceleration held for ``held`` seconds [s]."""
+    stages = list(stages)
+    prof = stages[0].profile.step(held)
+    params = np.stack([parameter_vector(s, formulation, numerics, prof) for s in stages])
+    method = "rk4" if numerics == "accurate" else "implicit-euler"
+    res = simulate_batch(params, held, method=method, t_conv=held, t_window=held)
+    return res.settling_time
+
+
+def _status_yaw(value: float, paper: float) -> Status:
+    ok = abs(value - paper) <= max(YAW_TOL[0] * abs(paper), YAW_TOL[1] * 1e-6 * 1e6)
+    return Status.REPRODUCED if ok else Status.NOT_REPRODUCIBLE
+
+
+def table3(stage: str | LMStage = "cho2022-no4") -> ReproTable:
+    """[Cho2022] Table 3: yaw vs FO (No.4), paper's Eq. (10) column."""
+    base = _base(stage)
+    fos = PAPER["table3"]["fo"]
+    variants = [base.with_study(fo=f) for f in fos]
+    cho = yaw_grid(variants, "cho2022") * 1e6
+    ne = yaw_grid(variants, "newton-euler") * 1e6
+    rows = []
+    for i, fo in enumerate(fos):
+        paper = PAPER["table3"]["eq10"][i]
+        rel = relative_error(cho[i], paper)
+        ok = abs(cho[i] - paper) <= max(0.03 * abs(paper), 0.05)  # 2 printed digits
+        rows.append(
+            {
+                "fo": fo,
+                "paper": paper,
+                "paper_fem": PAPER["table3"]["fem"][i],
+                "cho2022": float(cho[i]),
+                "newton_euler": float(ne[i]),
+                "rel_error": rel,
+                "status": (Status.REPRODUCED if ok else Status.NOT_REPRODUCIBLE).value,
+            }
+        )
+    return ReproTable(
+        "table3",
+        "Table 3: yaw angle vs force offset, No.4 platform [urad]",
+        ["fo", "paper", "cho2022", "newton_euler", "rel_error", "paper_fem", "status"],
+        rows,
+        Status.REPRODUCED,
+        "cho2022 = Eq. (10) as printed, open-loop F = m a, yaw at t = 0.1 s; the paper prints 2 digits",
+    )
+
+
+def table4(stage: str | LMStage = "cho2022-no4") -> ReproTable:
+    """[Cho2022] Table 4: converged yaw vs friction coefficient (No.4, FO 80 %)."""
+    base = _base(stage)
+    mus = PAPER["table4"]["mu"]
+    variants = [base.with_study(mu=m) for m in mus]
+    cho = yaw_grid(variants, "cho2022") * 1e6
+    ne = yaw_grid(variants, "newton-euler") * 1e6
+    rows = []
+    for i, mu in enumerate(mus):
+        paper = PAPER["table4"]["yaw"][i]
+        rel = relative_error(cho[i], paper)
+        rows.append(
+            {
+                "mu": mu,
+                "paper": paper,
+                "cho2022": float(cho[i]),
+                "newton_euler": float(ne[i]),
+                "rel_error": rel,
+                "status": (Status.REPRODUCED if abs(rel) <= 0.01 else Status.NOT_REPRODUCIBLE).value,
+            }
+        )
+    return ReproTable(
+        "table4",
+        "Table 4: converged yaw vs friction coefficient, No.4, FO 80 % [urad]",
+        ["mu", "paper", "cho2022", "newton_euler", "rel_error", "status"],
+        rows,
+        Status.REPRODUCED,
+        "needs the printed lateral -mu m g term of the y-equation (errata)",
+    )
+
+
+def table5(stage: str | LMStage = "cho2022-no4") -> ReproTable:
+    """[Cho2022] Table 5: settling time vs damping coefficient (No.4, FO 80 %)."""
+    base = _base(stage)
+    cs = PAPER["table5"]["damping_Nspmm"]
+    variants = [base.with_study(damping=c * 1e3) for c in cs]
+    cho = settling_grid(variants, "cho2022", "cho2022") * 1e3
+    cho_acc = settling_grid(variants, "cho2022", "accurate") * 1e3
+    ne = settling_grid(variants, "newton-euler", "accurate") * 1e3
+    rows = []
+    for i, c in enumerate(cs):
+        paper = PAPER["table5"]["settling"][i]
+        rel = relative_error(cho[i], paper)
+        rows.append(
+            {
+                "damping_Nspmm": c,
+                "paper": paper,
+                "cho2022": float(cho[i]),
+                "cho2022_accurate": float(cho_acc[i]),
+                "newton_euler": float(ne[i]),
+                "rel_error": rel,
+                "status": (Status.REPRODUCED if rel is not None and abs(rel) <= SETTLING_TOL else Status.NOT_REPRODUCIBLE).value,
+            }
+        )
+    return ReproTable(
+        "table5",
+        "Table 5: settling time vs damping, No.4, FO 80 % [ms]",
+        ["damping_Nspmm", "paper", "cho2022", "cho2022_accurate", "newton_euler", "rel_error", "status"],
+        rows,
+        Status.REPRODUCED,
+        "cho2022 column with numerics='cho2022' (implicit Euler 40 us, damping read as N s/m): the numerical damping "
+        "sets the paper's settling times; *_accurate / newton_euler columns: accurate integrator, damping in N s/mm",
+    )
+
+
+def _grid_variants(base: LMStage) -> list[tuple[float, float, LMStage]]:
+    return [(cm, cs, base.with_study(cm=cm, cs=cs)) for cm in STUDY_VALUES for cs in STUDY_VALUES]
+
+
+def table7(stage: str | LMStage = "cho2022-no4") -> ReproTable:
+    """[Cho2022] Table 7: converged yaw over CM x CS (No.4, FO 80 %)."""
+    base = _base(stage)
+    grid = _grid_variants(base)
+    stages = [g[2] for g in grid]
+    cho = yaw_grid(stages, "cho2022") * 1e6
+    cho_num = yaw_grid(stages, "cho2022", "cho2022") * 1e6
+    ne = yaw_grid(stages, "newton-euler") * 1e6
+    rows = []
+    for n, (cm, cs, _) in enumerate(grid):
+        paper = PAPER["table7"][STUDY_VALUES.index(cm)][STUDY_VALUES.index(cs)]
+        target = paper
+        note = ""
+        if ("table7", cm, cs) in MISPRINTS:
+            target, note = MISPRINTS[("table7", cm, cs)]
+        ok = abs(cho[n] - target) <= max(YAW_TOL[0] * abs(target), YAW_TOL[1])
+        status = Status.REPRODUCED if ok else Status.NOT_REPRODUCIBLE
+        rows.append(
+            {
+                "cm": cm,
+                "cs": cs,
+                "paper": paper,
+                "compared_with": target,
+                "cho2022": float(cho[n]),
+                "cho2022_numerics_cho2022": float(cho_num[n]),
+                "newton_euler": float(ne[n]),
+                "rel_error": relative_error(float(cho[n]), target),
+                "abs_error": float(cho[n] - target),
+                "status": status.value + (" (misprint)" if note else ""),
+                "note": note,
+            }
+        )
+    return ReproTable(
+        "table7",
+        "Table 7: converged yaw over CM (rows) x CS (columns), No.4, FO 80 % [urad]",
+        ["cm", "cs", "paper", "cho2022", "cho2022_numerics_cho2022", "newton_euler", "abs_error", "status"],
+        rows,
+        Status.REPRODUCED,
+        "tolerance 5 % or 0.1 urad; CM 100 %/CS 0 % compared with +6.02 (sign misprint); newton-euler yaw vanishes at CM = FO",
+    )
+
+
+def table8(stage: str | LMStage = "cho2022-no4") -> ReproTable:
+    """[Cho2022] Table 8: settling time over CM x CS with ``numerics="cho2022"``."""
+    base = _base(stage)
+    grid = _grid_variants(base)
+    stages = [g[2] for g in grid]
+    cho = settling_grid(stages, "cho2022", "cho2022") * 1e3
+    cho_acc = settling_grid(stages, "cho2022", "accurate") * 1e3
+    ne = settling_grid(stages, "newton-euler", "accurate") * 1e3
+    rows = []
+    for n, (cm, cs, _) in enumerate(grid):
+        paper = PAPER["table8"][STUDY_VALUES.index(cm)][STUDY_VALUES.index(cs)]
+        rel = relative_error(float(cho[n]), paper)
+        if cs == 0.8:
+            status, note = Status.NOT_REPRODUCIBLE, "no transient: the literal model's yaw stays inside the band (drive line = pole)"
+        elif rel is not None and abs(rel) <= SETTLING_TOL:
+            status, note = Status.REPRODUCED, ""
+        else:
+            status, note = Status.NOT_REPRODUCIBLE, "outside 10 %"
+        rows.append(
+            {
+                "cm": cm,
+                "cs": cs,
+                "paper": paper,
+                "cho2022": float(cho[n]),
+                "cho2022_accurate": float(cho_acc[n]),
+                "newton_euler": float(ne[n]),
+                "rel_error": rel,
+                "status": status.value,
+                "note": note,
+            }
+        )
+    return ReproTable(
+        "table8",
+        "Table 8: settling time over CM (rows) x CS (columns), No.4, FO 80 % [ms]",
+        ["cm", "cs", "paper", "cho2022", "cho2022_accurate", "newton_euler", "rel_error", "status"],
+        rows,
+        Status.REPRODUCED,
+        "cho2022 column with numerics='cho2022' and the acceleration held (several paper values exceed the 0.1 s phase); "
+        "CS 80 % column not reproducible (no transient in the literal model)",
+    )
+
+
+def _figure(figures_dir: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from ..lmstage.plots import yaw_response_figure
+    from ..lmstage.simulate import simulate
+
+    base = _base("cho2022-no4")
+    results = [simulate(base.with_study(fo=f), formulation="cho2022") for f in (0.2, 0.4, 0.6, 0.8)]
+    fig = yaw_response_figure(results, labels=[f"FO {int(f * 100)} %" for f in (0.2, 0.4, 0.6, 0.8)],
+                              title="[Cho2022] Fig. 10 reproduced: yaw vs time, No.4 (cho2022 formulation)")
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    path = figures_dir / "cho2022_fig10_yaw_vs_time.png"
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def run(figures_dir: Path | None = None, progress: bool = True) -> Reproduction:
+    """Reproduce [Cho2022] Tables 3, 4, 5, 7 and 8.
+
+    Returns
+    -------
+    Reproduction
+        ``to_json()`` gives ``{"table3": [{"fo", "paper", "cho2022", "newton_euler", ...}], "table4": [...], ...}``.
+    """
+    rep = Reproduction("Cho2022")
+    steps = (table3, table4, table5, table7, table8)
+    for fn in steps:
+        tab = fn()
+        statuses = {r["status"] for r in tab.rows}
+        if any(s.startswith(Status.NOT_REPRODUCIBLE.value) for s in statuses):
+            n_bad = sum(1 for r in tab.rows if r["status"].startswith(Status.NOT_REPRODUCIBLE.value))
+            tab.note += f"; {n_bad} of {len(tab.rows)} cells not reproducible (see notes)"
+        rep.tables.append(tab)
+    if figures_dir is not None:
+        rep.figures.append(_figure(Path(figures_dir)))
+    return rep

@@ -1,0 +1,132 @@
+"""Physical-property and numerical tests of the newton-euler formulation (the default)."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from stagelab.lmstage import parameter_vector, simulate, simulate_batch
+from stagelab.lmstage.model import reference, rhs
+from stagelab.lmstage.simulate import initial_state
+from stagelab.profiles import Trapezoidal
+
+HELD = Trapezoidal(9.8, 0.1, 0.0, 0.0, 0.0)
+
+
+def static_yaw(stage):
+    """theta = m a (d - y_c) / sum k_n x_n^2 (symmetric block layout)."""
+    return stage.mass * stage.profile.acceleration * (stage.drive.offset - stage.platform.centre_of_mass[1]) / stage.yaw_stiffness
+
+
+@pytest.mark.parametrize("fo,cm", [(0.8, 0.0), (0.5, 0.2), (0.2, -0.4)])
+def test_static_limit(no4, fo, cm):
+    stage = no4.with_study(fo=fo, cm=cm, mu=0.0)
+    res = simulate(stage, profile=HELD)
+    assert res.yaw == pytest.approx(static_yaw(stage), rel=0.02)
+
+
+def test_static_limit_six_blocks_arbitrary_positions(no4):
+    from dataclasses import replace
+
+    extra = [replace(no4.blocks[0], name="5", x=0.1), replace(no4.blocks[2], name="6", x=-0.05, y=-0.2)]
+    stage = no4.replace(blocks=no4.blocks + tuple(extra)).with_study(mu=0.0)
+    # blocks no longer symmetric: check against the static solution of the 2x2 (y, theta) system
+    k = np.array([b.stiffness for b in stage.blocks])
+    x = np.array([b.x for b in stage.blocks])
+    F = stage.mass * 9.8
+    K = np.array([[k.sum(), -(k * x).sum()], [-(k * x).sum(), (k * x * x).sum()]])
+    yc = stage.platform.centre_of_mass[1]
+    # lateral: sum F_y = m y_cm'' = 0 ; moment about the CM with the inertial term
+    y, th = np.linalg.solve(K, [0.0, F * (stage.drive.offset - yc)])
+    res = simulate(stage, profile=HELD)
+    assert res.yaw == pytest.approx(th, rel=0.02)
+
+
+def test_zero_yaw_when_drive_line_through_cm(no4):
+    ref = simulate(no4.with_study(mu=0.0), profile=HELD).yaw
+    for cm in (0.8, 0.3):
+        res = simulate(no4.with_study(fo=cm, cm=cm, mu=0.0), profile=HELD)
+        assert abs(res.yaw) < 1e-6 * abs(ref)
+        assert np.max(np.abs(res.theta)) < 1e-6 * abs(ref)
+
+
+@pytest.mark.parametrize("formulation", ["newton-euler"])
+def test_antisymmetry_fo(no4, formulation):
+    a = simulate(no4.with_study(fo=0.6), formulation=formulation)
+    b = simulate(no4.with_study(fo=-0.6), formulation=formulation)
+    assert np.allclose(a.theta, -b.theta, rtol=0, atol=1e-9 * np.max(np.abs(a.theta)))
+
+
+def _solve_ivp(p, z0, t_end, t_eval):
+    """Reference: scipy LSODA on the same right-hand side, piecewise over the profile segments."""
+    out = np.empty(6)
+
+    def f(t, z, a_ref):
+        rhs(p, t, z, a_ref, out)
+        return out.copy()
+
+    edges = [0.0]
+    for tb in np.cumsum([p[12], p[13], p[14]]):
+        if edges[-1] < tb < t_end:
+            edges.append(float(tb))
+    edges.append(t_end)
+    z = z0.copy()
+    ys = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        a_ref = reference(p, 0.5 * (a + b))[0]
+        sel = t_eval[(t_eval >= a) & ((t_eval < b) | (b == t_end))]
+        sol = solve_ivp(f, (a, b), z, method="LSODA", rtol=1e-10, atol=1e-14, t_eval=sel, args=(a_ref,))
+        ys.append(sol.y)
+        z = solve_ivp(f, (a, b), z, method="LSODA", rtol=1e-10, atol=1e-14, args=(a_ref,)).y[:, -1]
+    return np.concatenate(ys, axis=1)
+
+
+@pytest.mark.parametrize("formulation", ["newton-euler", "cho2022"])
+def test_agrees_with_solve_ivp(no4, formulation):
+    stage = no4.with_study(cs=0.4, cm=0.2)
+    prof = Trapezoidal(9.8, 0.05, 0.02, 0.03, 0.0)
+    p = parameter_vector(stage, formulation, profile=prof)
+    res = simulate_batch(p[None], 0.1, record_every=1)
+    t = res.t
+    ref = _solve_ivp(p, initial_state(p)[0], 0.1, t[::50])
+    th = res.states[0, ::50, 4]
+    scale = np.max(np.abs(ref[4]))
+    assert np.max(np.abs(th - ref[4])) / scale < 1e-3
+
+
+def test_convergence_under_step_halving(no4):
+    p = parameter_vector(no4)[None]
+    errs = []
+    dt0 = 4e-5
+    fine = simulate_batch(p, 0.1, dt=dt0 / 16, record_every=16).states[0, :, 4]
+    for k in (1, 2, 4):
+        th = simulate_batch(p, 0.1, dt=dt0 / k, record_every=k).states[0, :, 4]
+        errs.append(np.max(np.abs(th - fine)))
+    assert errs[0] > errs[1] > errs[2]
+    order = np.log2(errs[0] / errs[1])
+    assert order > 3.0  # RK4
+
+
+def test_simulate_reports_convergence(no4):
+    res = simulate(no4)
+    assert res.convergence["converged"]
+    assert res.convergence["yaw_change"] < 1e-4
+
+
+def test_servo_drive_tracks_and_yaws_like_open_loop(no4):
+    from dataclasses import replace
+
+    servo = no4.replace(drive=replace(no4.drive, mode="servo", bandwidth=2 * np.pi * 50))
+    a = simulate(no4)
+    b = simulate(servo)
+    _, _, x_ref = no4.profile(b.t)
+    assert np.max(np.abs(b.x - x_ref)) < 1e-3
+    # the servo also pushes against friction (mu (m g + sum |R_n|) ~ 5 % of m a): more yaw
+    assert a.yaw < b.yaw < 1.1 * a.yaw
+
+
+def test_batch_matches_single(no4):
+    stages = [no4.with_study(cs=c) for c in (0.0, 0.5, 1.0)]
+    rows = np.stack([parameter_vector(s) for s in stages])
+    batch = simulate_batch(rows, 0.1)
+    for s, y in zip(stages, batch.yaw):
+        assert simulate(s, t_end=0.1, check_convergence=False, dt=batch.dt).yaw == pytest.approx(y, rel=1e-12)

@@ -59,6 +59,7 @@ __all__ = [
     "TABLE1_NOTCHES",
     "TABLE1_P_CP",
     "FS_PAPER",
+    "CROSSFADE_T_PAPER",
     "table1_controller",
     "CoarseStageController",
     "DualStageControl",
@@ -68,6 +69,7 @@ __all__ = [
     "mimo_closed_loop_poles",
     "export_document",
     "tune_control",
+    "bode_data",
 ]
 
 #: Sampling rate of the real-time implementation [Hz] (Sec. 6.1).
@@ -85,8 +87,9 @@ TABLE1_NOTCHES = tuple(Notch(f0=float(f), depth=d, width=x) for f, d, x in zip(_
 #: Coarse-stage P gain of Table 1 [rev/(s m)] (units: see module docstring).
 TABLE1_P_CP = 1.35e3
 
-#: Cross-fade time: not in the paper (assumed: 50 ms, a few periods of the 80 Hz loop, short against a move).
-CROSSFADE_T_ASSUMED = 0.05
+#: Cross-fade time of Eq. (28) [s]: "set for a duration of T = 1 s" (Sec. 6.3, Fig. 11), started at the
+#: start of the acceleration (stiction -> sliding) and of the deceleration phase (sliding -> stiction).
+CROSSFADE_T_PAPER = 1.0
 
 
 def table1_controller() -> Controller:
@@ -210,7 +213,7 @@ def build_control(
     controller: Controller | None = None,
     *,
     controllers=None,
-    crossfade_T: float = CROSSFADE_T_ASSUMED,
+    crossfade_T: float = CROSSFADE_T_PAPER,
     coarse_kp: float | None = None,
     cart_mass: bool = False,
 ) -> DualStageControl:
@@ -225,7 +228,7 @@ def build_control(
     controllers : sequence of 3 Controller, optional
         One per channel instead.
     crossfade_T : float
-        Cross-fade time [s] (assumed, not in the paper).
+        Cross-fade time [s] (default 1 s, Sec. 6.3).
     coarse_kp : float, optional
         Coarse-stage P gain [rev/(s m)]; default Table 1's 1.35e3.
     cart_mass : bool
@@ -416,6 +419,33 @@ def analyze_loops(
     return LoopAnalysis(margins, siso, mimo, discrete, fsd, delay)
 
 
+def bode_data(ctrl: DualStageControl, f_hz=None, *, discrete: bool = False, fs: float = FS_PAPER,
+              delay: bool = False) -> dict:
+    """Frequency responses for Bode plots (Fig. 8 style): plant, controller, loop.
+
+    Returns
+    -------
+    dict
+        ``{"f_hz": f, "discrete": bool, "fs_hz": fs or None, regime: {"G": (nf, 3, 3) coupled decoupled plant
+        (continuous, Eq. (27)), "C": (3, nf), "L": (3, nf) diagonal loops}}``.
+    """
+    f = np.geomspace(1.0, 3000.0, 1500) if f_hz is None else np.asarray(f_hz, dtype=float)
+    fsd = float(fs) if discrete else None
+    if fsd is not None:
+        f = f[f < 0.5 * fsd]
+    out: dict = {"f_hz": f, "discrete": discrete, "fs_hz": fsd, "channels": list(ctrl.channels)}
+    for reg in ("stiction", "sliding"):
+        md = ctrl.regime(reg)
+        G = md.plant_matrix(f)
+        C = np.empty((3, f.size), complex)
+        L = np.empty((3, f.size), complex)
+        for i, c in enumerate(ctrl.controllers):
+            C[i] = c.discretize(fsd, delay=delay).frequency_response(f) if fsd else c.frequency_response(f)
+            L[i] = C[i] * _plant_callable(md, i, fsd)(f)
+        out[reg] = {"G": G, "C": C, "L": L}
+    return out
+
+
 # ------------------------------------------------------------------ tuning
 def tune_control(
     fc: float,
@@ -515,6 +545,6 @@ def export_document(ctrl: DualStageControl, fs: float = FS_PAPER, *, delay: bool
             "delay_samples": int(delay),
             "blend_min_singular_value": {"measurement": chk.min_sv_measurement, "force": chk.min_sv_force},
             "provenance": {"controller": "Table 1 (notch rows reconstructed from the 8 + 6 print)",
-                           "crossfade_T_s": "assumed"},
+                           "crossfade_T_s": "paper (Sec. 6.3: T = 1 s)"},
         },
     )

@@ -225,10 +225,10 @@ class CrossFade:
     Parameters
     ----------
     T : float
-        Transition time [s]. Not given in the paper: an assumption.
+        Transition time [s]; the paper uses T = 1 s (Sec. 6.3).
     """
 
-    T: float = 0.05
+    T: float = 1.0
 
     def __post_init__(self) -> None:
         gamma(0.0, self.T)  # validates

@@ -1,0 +1,179 @@
+"""``stagelab dualstage loop|tune|export``: control design of [Pechgraber2025] (issue 5).
+
+Registered on the ``dualstage`` Typer group by ``register(group)``. The
+commands only parse arguments, call :mod:`stagelab.dualstage.controller` and
+print or write the results.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from .common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, to_jsonable, write_json
+from .report_option import HtmlOption, maybe_write_report
+
+__all__ = ["register", "loop", "tune", "export"]
+
+_STAGE = typer.Argument("pechgraber2025", help="Bundled stage name or path to a stage TOML file.")
+
+
+def _stage(stage: str, overrides):
+    from ..dualstage.params import DualStage
+
+    return DualStage.load(stage, overrides or ())
+
+
+def _print_loop_table(analysis, title: str) -> None:
+    cols = ["regime", "channel", "crossover [Hz]", "PM [deg]", "GM [dB]", "modulus margin", "stable"]
+    rows = [[r["regime"], r["channel"], r["crossover_hz"], r["phase_margin_deg"], r["gain_margin_db"],
+             r["modulus_margin"], "yes" if r["stable"] else "NO"] for r in analysis.rows()]
+    cap = f"MIMO closed loop with the full coupled D': {'stable' if analysis.all_mimo_stable else 'UNSTABLE'}"
+    print_table(title, cols, rows, caption=cap)
+
+
+def _figure(ctrl, analysis, discrete, fs, delay):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from ..dualstage.control_plots import plot_loops
+    from ..dualstage.controller import bode_data
+
+    return plot_loops(bode_data(ctrl, discrete=discrete, fs=fs, delay=delay), analysis)
+
+
+@handle_errors
+def loop(
+    stage: str = _STAGE,
+    discrete: bool = typer.Option(False, "--discrete", help="Sampled-data loops: ZOH plant, Tustin controller."),
+    fs: float = typer.Option(10_000.0, "--fs", help="Sampling frequency [Hz] with --discrete."),
+    delay: bool = typer.Option(False, "--delay", help="With --discrete: one-sample computation delay."),
+    overrides: Optional[List[str]] = SetOption,
+    json_path: Optional[Path] = JsonOption,
+    plot_path: Optional[Path] = PlotOption,
+    html_dir: Optional[Path] = HtmlOption,
+) -> None:
+    """Loop table of Table 1's controller per decoupled channel and regime (margins, MIMO stability)."""
+    from ..dualstage.controller import analyze_loops, build_control
+
+    started = time.time()
+    st = _stage(stage, overrides)
+    ctrl = build_control(st)
+    a = analyze_loops(ctrl, discrete=discrete, fs=fs, delay=delay)
+    kind = f"discrete, fs = {fs:g} Hz{', delay' if delay else ''}" if discrete else "continuous"
+    _print_loop_table(a, f"Loop analysis of {st.name}, Table 1 controller ({kind})")
+    payload = a.to_json()
+    if json_path:
+        write_json(json_path, payload)
+    fig = _figure(ctrl, a, discrete, fs, delay) if (plot_path or html_dir) else None
+    if plot_path:
+        fig.savefig(plot_path, dpi=120)
+        console.print(f"wrote {plot_path}")
+    maybe_write_report(html_dir, title=f"Loop analysis of {st.name}", stages=[stage],
+                       results=[("Loop table", a.rows()), ("MIMO stable", {"mimo_stable": a.all_mimo_stable})],
+                       figures=[fig] if fig is not None else [], errata_keys=["pechgraber2025"], started=started)
+
+
+@handle_errors
+def tune(
+    stage: str = _STAGE,
+    fc: float = typer.Option(80.0, "--fc", help="Target crossover frequency [Hz]."),
+    pm: float = typer.Option(40.0, "--pm", help="Target phase margin [deg]."),
+    on: str = typer.Option("unit-mass", "--on", help="Tune on: unit-mass (one controller, paper) | stiction | sliding (per channel)."),
+    no_notches: bool = typer.Option(False, "--no-notches", help="Leave out Table 1's 14 notches."),
+    integral_ratio: float = typer.Option(10.0, "--integral-ratio", help="fc / integrator corner frequency."),
+    discrete: bool = typer.Option(False, "--discrete", help="Design and analyse the sampled-data loop."),
+    fs: float = typer.Option(10_000.0, "--fs", help="Sampling frequency [Hz] with --discrete."),
+    delay: bool = typer.Option(False, "--delay", help="With --discrete: one-sample computation delay."),
+    overrides: Optional[List[str]] = SetOption,
+    json_path: Optional[Path] = JsonOption,
+    plot_path: Optional[Path] = PlotOption,
+    html_dir: Optional[Path] = HtmlOption,
+) -> None:
+    """Tune PID gains for a crossover and phase margin (notches kept) and report the loop table."""
+    from ..dualstage.controller import TABLE1_NOTCHES, analyze_loops, tune_control
+
+    started = time.time()
+    st = _stage(stage, overrides)
+    ctrl, results = tune_control(fc, pm, stage=st, on=on, notches=() if no_notches else TABLE1_NOTCHES,
+                                 fs=fs if discrete else None, delay=delay, integral_ratio=integral_ratio)
+    gains = {}
+    rows = []
+    for name, r in results.items():
+        p = r.pid
+        gains[name] = {"kp": p.kp, "ki": p.ki, "kd": p.kd, "tf": p.tf, "alpha": r.alpha,
+                       "design_crossover_hz": r.margins.crossover_hz,
+                       "design_phase_margin_deg": r.margins.phase_margin_deg}
+        rows.append([name, p.kp, p.ki, p.kd, p.tf, r.margins.crossover_hz, r.margins.phase_margin_deg])
+    print_table(f"Tuned PID (Eq. (31)) for fc = {fc:g} Hz, PM = {pm:g} deg on {on}",
+                ["channel", "kp", "kI", "kd", "Tt [s]", "fc [Hz]", "PM [deg]"], rows)
+    a = analyze_loops(ctrl, discrete=discrete, fs=fs, delay=delay)
+    _print_loop_table(a, "Loop table with the tuned controller")
+    payload = {"target": {"fc_hz": fc, "phase_margin_deg": pm, "on": on, "discrete": discrete,
+                          "fs_hz": fs if discrete else None, "delay": delay,
+                          "notches": 0 if no_notches else len(TABLE1_NOTCHES)},
+               "gains": gains, "loops": a.to_json()}
+    if json_path:
+        write_json(json_path, payload)
+    fig = _figure(ctrl, a, discrete, fs, delay) if (plot_path or html_dir) else None
+    if plot_path:
+        fig.savefig(plot_path, dpi=120)
+        console.print(f"wrote {plot_path}")
+    maybe_write_report(html_dir, title="Tuned controller", stages=[stage],
+                       results=[("Gains", [{"channel": k, **v} for k, v in gains.items()]), ("Loop table", a.rows())],
+                       figures=[fig] if fig is not None else [], errata_keys=["pechgraber2025"], started=started)
+
+
+@handle_errors
+def export(
+    stage: str = _STAGE,
+    out: Path = typer.Option(..., "--out", help="Output file (.json or .h)."),
+    fmt: str = typer.Option("json", "--format", help="json | c"),
+    fs: float = typer.Option(10_000.0, "--fs", help="Sampling frequency [Hz]."),
+    delay: bool = typer.Option(False, "--delay", help="Append the one-sample computation delay to each channel."),
+    fc: Optional[float] = typer.Option(None, "--fc", help="Export a controller tuned for this crossover [Hz] instead of Table 1's."),
+    pm: float = typer.Option(40.0, "--pm", help="Phase margin [deg] with --fc."),
+    prefix: str = typer.Option("stagelab_ds", "--prefix", help="C identifier prefix."),
+    overrides: Optional[List[str]] = SetOption,
+    json_path: Optional[Path] = JsonOption,
+    html_dir: Optional[Path] = HtmlOption,
+) -> None:
+    """Write the discrete controller: per-channel SOS, U^-1 and W_r^-1 U^-T of both regimes, cross-fade, coarse gain."""
+    from ..control import write_c_header
+    from ..control import write_json as write_doc
+    from ..dualstage.controller import build_control, export_document, tune_control
+    from ..errors import StageConfigError
+
+    started = time.time()
+    if fmt not in ("json", "c"):
+        raise StageConfigError(f"expected --format json or c, received {fmt!r}", key="format")
+    st = _stage(stage, overrides)
+    if fc is None:
+        ctrl = build_control(st)
+        source = "Table 1"
+    else:
+        ctrl, _ = tune_control(fc, pm, stage=st, fs=fs, delay=delay)
+        source = f"tuned: fc = {fc:g} Hz, PM = {pm:g} deg"
+    doc = export_document(ctrl, fs, delay=delay)
+    doc["meta"]["controller"] = source
+    path = write_doc(out, doc) if fmt == "json" else write_c_header(out, doc, prefix=prefix)
+    rows = [[ch, c["n_sections"]] for ch, c in doc["channels"].items()]
+    print_table(f"Exported controller ({source}, fs = {fs:g} Hz) -> {path}", ["channel", "sections"], rows,
+                caption="matrices: " + ", ".join(doc["matrices"]))
+    summary = {"out": str(path), "format": fmt, "fs_hz": fs, "delay": delay, "controller": source,
+               "channels": {ch: c["n_sections"] for ch, c in doc["channels"].items()},
+               "matrices": list(doc["matrices"]), "scalars": doc["scalars"]}
+    if json_path:
+        write_json(json_path, to_jsonable(summary))
+    maybe_write_report(html_dir, title="Exported controller", stages=[stage], results=[("Export", summary)],
+                       errata_keys=["pechgraber2025"], started=started)
+
+
+def register(group: typer.Typer) -> None:
+    """Add ``loop``, ``tune`` and ``export`` to the ``dualstage`` Typer group."""
+    group.command("loop")(loop)
+    group.command("tune")(tune)
+    group.command("export")(export)

@@ -43,6 +43,7 @@ def _root(
 # Command modules of the two systems. Each exposes ``register(app)``.
 _COMMAND_MODULES = (
     "stagelab.cli.lmstage",
+    "stagelab.cli.lmstage_studies",
     "stagelab.cli.dualstage",
 )
 for _name in _COMMAND_MODULES:

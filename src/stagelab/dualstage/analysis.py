@@ -84,6 +84,17 @@ class ModalResult:
         """All damped eigenvalues strictly in the left half-plane."""
         return bool(np.all(self.eigenvalues.real < 0))
 
+    @property
+    def stability(self) -> str:
+        """``"stable"``, ``"marginal"`` (rigid-body modes, else stable) or ``"unstable"``."""
+        ev = self.eigenvalues
+        scale = max(np.abs(ev).max(), 1.0)
+        if np.all(ev.real < 0):
+            return "stable"
+        if np.all(ev.real < 1e-9 * scale):
+            return "marginal"
+        return "unstable"
+
 
 def _physical_basis(coords: tuple[str, ...], B: float) -> tuple[np.ndarray, tuple[str, ...]]:
     """T with q = T x for physical motions x; names of x."""

@@ -294,6 +294,6 @@ class DualStage:
         if self.d1 < 0:
             out.append(
                 f"flexure.d1 = {self.d1:g} N s/m is negative (as Table 1 prints it): the stiction model stays stable "
-                "only through the coupling with the other dampers, and the free carts of the full model are "
-                "undamped-unstable without friction")
+                "through its coupling with d2 and d3, but the free carts of the full model (no friction) "
+                "oscillate with negative damping and are held stable only by the cart friction")
         return out

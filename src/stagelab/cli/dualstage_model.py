@@ -1,0 +1,97 @@
+"""``stagelab dualstage modes``: the [Pechgraber2025] linear models and their modes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import numpy as np
+import typer
+
+from .common import JsonOption, SetOption, console, handle_errors, print_table, write_json
+
+__all__ = ["register", "modes", "modes_payload"]
+
+
+def modes_payload(stage, *, cart_mass: bool = False) -> dict:
+    """The numbers of ``stagelab dualstage modes`` (SI, nested lists)."""
+    from ..dualstage import linear_model
+    from ..dualstage.analysis import gravity_preload_effect, modes as _modes
+
+    st = linear_model(stage, "stiction")
+    sl = linear_model(stage, "sliding", cart_mass=cart_mass)
+    res = _modes(stage, cart_mass=cart_mass)
+    pre = gravity_preload_effect(stage)
+    return {
+        "stage": stage.name,
+        "coords": list(st.coords),
+        "inputs": list(st.inputs),
+        "M": st.M,
+        "M_sliding": sl.M,
+        "K_stiction": st.K,
+        "K_sliding": sl.K,
+        "D_stiction": st.D,
+        "D_sliding": sl.D,
+        "W": st.W,
+        "frequencies_hz": {k: r.frequencies_hz for k, r in res.items()},
+        "damping_ratio": {k: r.damping_ratio for k, r in res.items()},
+        "mode_names": {k: list(r.names) for k, r in res.items()},
+        "stability": {k: r.stability for k, r in res.items()},
+        "gravity_preload": {"torque_Nm": pre["torque"], "f0_N": pre["f0"]},
+        "options": {"cart_mass": cart_mass, "r_v": stage.friction.r_v,
+                    "r_v_source": stage.source("friction.r_v")},
+        "warnings": stage.warnings,
+    }
+
+
+def _print_matrix(title: str, X, rows, cols) -> None:
+    print_table(title, ["", *cols], [[r, *[float(v) for v in X[i]]] for i, r in enumerate(rows)])
+
+
+@handle_errors
+def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], cart_mass: bool) -> None:
+    from ..dualstage import DualStage
+
+    stage = DualStage.load(stage_name, overrides)
+    out = modes_payload(stage, cart_mass=cart_mass)
+    q, f = out["coords"], out["inputs"]
+    _print_matrix("M (both regimes) [kg, kg m, kg m^2]", out["M"], q, q)
+    if cart_mass:
+        _print_matrix("M sliding, with cart mass", out["M_sliding"], q, q)
+    _print_matrix("K stiction [N/m, N/rad, N m/rad]", out["K_stiction"], q, q)
+    _print_matrix("K sliding", out["K_sliding"], q, q)
+    _print_matrix("D stiction [N s/m, N s/rad, N m s/rad]", out["D_stiction"], q, q)
+    _print_matrix(f"D sliding (r_v = {stage.friction.r_v:g} N s/m, {stage.source('friction.r_v')})",
+                  out["D_sliding"], q, q)
+    _print_matrix("W_r (Eq. (24)) [1, 1, m]", out["W"], q, f)
+    rows = []
+    for regime in ("stiction", "sliding", "full"):
+        for name, fr, z in zip(out["mode_names"][regime], out["frequencies_hz"][regime],
+                               out["damping_ratio"][regime]):
+            rows.append([regime, name, float(fr), float(z)])
+    print_table(f"modes of {stage.name} ([Pechgraber2025] Eqs. (23)-(27); full = 5 coordinates, free carts, "
+                "no friction)", ["regime", "name", "f [Hz]", "damping ratio"], rows)
+    pre = out["gravity_preload"]
+    console.print(f"gravity preload on theta: m_p g y_g = {pre['torque_Nm']:.4g} N m, held by "
+                  f"F_a, F_b, F_c = {np.array2string(np.asarray(pre['f0_N']), precision=4)} N")
+    for w in out["warnings"]:
+        console.print(f"[yellow]warning:[/] {w}")
+    if json_path is not None:
+        write_json(json_path, out)
+        console.print(f"wrote {json_path}")
+
+
+def modes(
+    stage: str = typer.Argument("pechgraber2025", help="Bundled stage name or path of a dualstage TOML file."),
+    overrides: Optional[List[str]] = SetOption,
+    json_path: Optional[Path] = JsonOption,
+    cart_mass: bool = typer.Option(False, "--cart-mass/--no-cart-mass",
+                                   help="Include the cart mass in the sliding model (the paper neglects it)."),
+) -> None:
+    """Print the stiction and sliding matrices ([Pechgraber2025] Eqs. (23)-(25)) and the modal table."""
+    _modes(stage, list(overrides or []), json_path, cart_mass)
+
+
+def register(group: typer.Typer) -> None:
+    """Add ``modes`` to the ``stagelab dualstage`` group."""
+    group.command("modes")(modes)

@@ -1,0 +1,113 @@
+"""``stagelab yaw STAGE``: yaw of an offset-driven LM-guide stage ([Cho2022])."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from ..errors import StageConfigError
+from .common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
+
+__all__ = ["yaw", "register"]
+
+
+def _length(value: str | None, key: str) -> float | None:
+    if value is None:
+        return None
+    from ..units import parse_quantity
+
+    try:
+        number = float(value)
+    except ValueError:
+        return parse_quantity(value, "m", key)
+    return parse_quantity(number, "m", key)
+
+
+@handle_errors
+def yaw(
+    stage: str = typer.Argument(..., help="Bundled stage name (stagelab stage list) or path of a TOML file."),
+    fo: Optional[float] = typer.Option(None, "--fo", help="Force offset FO as a fraction (0.8 = 80 %), Eq. (13)."),
+    cm: Optional[float] = typer.Option(None, "--cm", help="Centre of mass CM as a fraction, Eq. (17)."),
+    cs: Optional[float] = typer.Option(None, "--cs", help="Centre of stiffness CS as a fraction, Eq. (18) (sets k3/k1)."),
+    pa: Optional[str] = typer.Option(None, "--pa", help="Parallelism error PA, a length ('10 um'; bare numbers in m)."),
+    mu: Optional[float] = typer.Option(None, "--mu", help="Friction coefficient."),
+    damping: Optional[str] = typer.Option(None, "--damping", help="Lateral damping of every block ('10 N*s/mm'; bare numbers in N s/m)."),
+    formulation: str = typer.Option("newton-euler", "--formulation", help="newton-euler (default) or cho2022 (Eq. (10) as printed)."),
+    numerics: str = typer.Option("accurate", "--numerics", help="accurate (default) or cho2022 (implicit Euler 40 us, damping read as N s/m)."),
+    overrides: Optional[List[str]] = SetOption,
+    json_path: Optional[Path] = JsonOption,
+    plot_path: Optional[Path] = PlotOption,
+) -> None:
+    """Simulate the yaw of a stage: converged yaw, settling time, yaw-induced position error."""
+    from ..lmstage.metrics import abbe_error, error_blocks, yaw_error
+    from ..lmstage.params import load_lmstage
+    from ..lmstage.simulate import FORMULATIONS, NUMERICS, simulate
+    from ..units import parse_quantity
+
+    if formulation not in FORMULATIONS:
+        raise StageConfigError(f"expected one of {', '.join(FORMULATIONS)}, got {formulation!r}", "--formulation")
+    if numerics not in NUMERICS:
+        raise StageConfigError(f"expected one of {', '.join(NUMERICS)}, got {numerics!r}", "--numerics")
+    base = load_lmstage(stage, tuple(overrides or ()))
+    pa_m = _length(pa, "--pa")
+    c = None
+    if damping is not None:
+        try:
+            c = parse_quantity(float(damping), "N*s/m", "--damping")
+        except ValueError:
+            c = parse_quantity(damping, "N*s/m", "--damping")
+    st = base.with_study(fo=fo, cm=cm, cs=cs, pa=pa_m, mu=mu, damping=c)
+    res = simulate(st, formulation=formulation, numerics=numerics)
+    b2, b4 = error_blocks(st)
+    payload = {
+        "stage": base.name,
+        "formulation": formulation,
+        "numerics": numerics,
+        "inputs": {
+            "fo": st.fo,
+            "cm": st.cm,
+            "cs": st.cs,
+            "pa_um": (pa_m or 0.0) * 1e6,
+            "mu": st.mu,
+            "damping_Nspmm": [b.damping * 1e-3 for b in st.blocks],
+            "mass_kg": st.mass,
+            "overrides": list(overrides or ()),
+        },
+        "yaw_urad": res.yaw * 1e6,
+        "settling_ms": res.settling_time * 1e3,
+        "yaw_error_um": float(yaw_error(st, res.yaw)) * 1e6,
+        "yaw_error_blocks": [b2, b4],
+        "abbe_error_cm_um": float(abbe_error(st, res.yaw, "cm")) * 1e6,
+        "peak_yaw_urad": float(abs(res.theta).max()) * 1e6,
+        "t_conv_s": res.t_conv,
+        "band_urad": res.band * 1e6,
+        "dt_s": res.dt,
+        "convergence": res.convergence,
+    }
+    rows = [
+        ["FO / CM / CS", f"{st.fo:.3g} / {st.cm:.3g} / {st.cs:.3g}", ""],
+        ["formulation / numerics", f"{formulation} / {numerics}", ""],
+        ["converged yaw (t = end of acceleration)", payload["yaw_urad"], "urad"],
+        ["settling time (band 0.1 urad)", payload["settling_ms"], "ms"],
+        [f"yaw error (x of block {b2} - block {b4})", payload["yaw_error_um"], "um"],
+        ["Abbe error at the CM (vs drive line)", payload["abbe_error_cm_um"], "um"],
+        ["peak |yaw|", payload["peak_yaw_urad"], "urad"],
+    ]
+    print_table(f"stagelab yaw {base.name}", ["quantity", "value", "unit"], rows)
+    if json_path is not None:
+        write_json(json_path, payload)
+        console.print(f"wrote {json_path}")
+    if plot_path is not None:
+        from ..lmstage.plots import yaw_response_figure
+
+        fig = yaw_response_figure(res)
+        Path(plot_path).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(plot_path, dpi=120)
+        console.print(f"wrote {plot_path}")
+
+
+def register(root: typer.Typer) -> None:
+    """Add ``yaw`` to the root ``stagelab`` app."""
+    root.command("yaw")(yaw)

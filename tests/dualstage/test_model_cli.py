@@ -1,0 +1,66 @@
+"""`stagelab dualstage modes` and the plant-model section of `stagelab reproduce pechgraber2025`."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from stagelab.cli import app
+from stagelab.dualstage import DualStage, linear_model
+
+
+def test_modes_json(tmp_path):
+    out = tmp_path / "modes.json"
+    res = CliRunner().invoke(app, ["dualstage", "modes", "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    data = json.loads(out.read_text())
+    for key in ("M", "K_stiction", "K_sliding", "D_stiction", "D_sliding", "W"):
+        assert np.asarray(data[key]).shape == (3, 3), key
+    st = linear_model("pechgraber2025", "stiction")
+    np.testing.assert_allclose(data["K_stiction"], st.K)
+    for regime, n in (("stiction", 3), ("sliding", 3), ("full", 5)):
+        f = data["frequencies_hz"][regime]
+        assert len(f) == n and f == sorted(f)
+        assert len(data["damping_ratio"][regime]) == n
+    assert data["frequencies_hz"]["stiction"][0] == pytest.approx(3.745, abs=1e-3)
+    assert "d1" in res.output  # the negative-d1 warning is shown
+
+
+def test_modes_set_override_and_bad_value(tmp_path):
+    out = tmp_path / "m.json"
+    res = CliRunner().invoke(app, ["dualstage", "modes", "--set", "flexure.k1=94400 N/m", "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    assert json.loads(out.read_text())["K_stiction"][0][0] == pytest.approx(94400 + 2 * 1700 / 0.562**2)
+    res = CliRunner().invoke(app, ["dualstage", "modes", "--set", "platform.m_p=-3 kg"])
+    assert res.exit_code == 2
+    assert "platform.m_p" in res.output
+
+
+def test_derived_expressions_match_the_model():
+    from stagelab.reproduce.pechgraber2025_model import DERIVED_EXPRESSIONS, _derived
+
+    s = DualStage.load("pechgraber2025")
+    names = {n: getattr(s, n) for n in ("a", "b", "c", "B", "m_p", "x_g", "y_g", "z_g", "J_xx", "J_zz",
+                                         "k1", "k2", "k3", "d1", "d2", "d3", "g")}
+    derived = _derived(s)
+    for (key, i, j), text in DERIVED_EXPRESSIONS.items():
+        value = eval(text, {"__builtins__": {}}, dict(names))  # noqa: S307 - our own constant strings
+        assert value == pytest.approx(derived[key][i, j], rel=1e-12, abs=1e-15), (key, i, j, text)
+
+
+def test_reproduction_model_section():
+    from stagelab.reproduce.pechgraber2025_model import tables
+
+    t = {x.key: x for x in tables(progress=False)}
+    rows = t["matrices"].rows
+    status = [r["status"] for r in rows]
+    assert status.count("agrees") == 35
+    assert status.count("missing in print") == 6
+    assert status.count("sign erratum") + status.count("erratum") == 4
+    assert all(not math.isnan(r["derived"]) for r in rows)
+    claims = {r["claim"]: r for r in t["model_claims"].rows}
+    assert all(r["status"].startswith(("confirmed", "new")) for r in claims.values())

@@ -5,8 +5,12 @@ the page logs no console errors and renders at 1280 px wide without horizontal
 overflow; saves a full-page screenshot. Skipped, with the reason shown, where
 Chromium or playwright is not installed (``.ci/run`` installs both).
 
-Set ``STAGELAB_UPDATE_SCREENSHOT=1`` to also write the screenshot committed as
-``docs/img/report-screenshot.png``.
+The slow test does the same on the report of a real ``stagelab reproduce
+PAPER --html DIR``; with ``STAGELAB_UPDATE_SCREENSHOT=1`` it writes the top of
+the [Cho2022] report as the screenshot committed in
+``docs/img/report-screenshot.png``::
+
+    STAGELAB_UPDATE_SCREENSHOT=1 pytest -m slow tests/test_report_browser.py
 """
 
 from __future__ import annotations
@@ -109,7 +113,7 @@ def browser():
             b.close()
 
 
-def _inspect(browser, path: Path, screenshot: Path | None = None) -> dict:
+def _inspect(browser, path: Path, screenshot: Path | None = None, clip_height: int | None = None) -> dict:
     """Open ``path`` at 1280 px and collect what the checks need."""
     page = browser.new_page(viewport={"width": WIDTH, "height": 900})
     out: dict = {"console_errors": [], "page_errors": [], "requests": []}
@@ -129,8 +133,10 @@ def _inspect(browser, path: Path, screenshot: Path | None = None) -> dict:
         out["scroll_width"], out["inner_width"] = page.evaluate(
             "() => [document.documentElement.scrollWidth, window.innerWidth]"
         )
-        if screenshot is not None:
+        if screenshot is not None and clip_height is None:
             page.screenshot(path=str(screenshot), full_page=True)
+        elif screenshot is not None:
+            page.screenshot(path=str(screenshot), full_page=True, clip={"x": 0, "y": 0, "width": WIDTH, "height": clip_height})
     finally:
         page.close()
     return out
@@ -168,7 +174,39 @@ def test_report_in_headless_chromium(browser, tmp_path):
     assert len(seen["tables"]) >= 6, seen["tables"]
     width, height = _png_size(shot)
     assert width == WIDTH and height > 900
-    if os.environ.get("STAGELAB_UPDATE_SCREENSHOT") == "1":
+
+
+def _available_papers() -> list[str]:
+    import importlib
+
+    from stagelab.reproduce import REGISTRY
+
+    out = []
+    for paper, module in REGISTRY.items():
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError:
+            continue
+        out.append(paper)
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("paper", _available_papers())
+def test_real_reproduction_report_in_chromium(browser, tmp_path, paper):
+    """``stagelab reproduce PAPER --html DIR``, opened in Chromium, passes the same checks."""
+    from typer.testing import CliRunner
+
+    from stagelab.cli import app
+
+    out = tmp_path / "report"
+    result = CliRunner().invoke(app, ["reproduce", paper, "--no-progress", "--html", str(out)])
+    assert result.exit_code == 0, result.output
+    shot = tmp_path / "shot.png"
+    seen = _inspect(browser, out / "index.html", shot, clip_height=2200)
+    assert _problems(seen) == []
+    assert _png_size(shot) == (WIDTH, 2200)
+    if paper == "cho2022" and os.environ.get("STAGELAB_UPDATE_SCREENSHOT") == "1":
         SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(shot, SCREENSHOT)
 

@@ -38,6 +38,7 @@ import hashlib
 import html
 import io
 import math
+import os
 import platform
 import re
 import shlex
@@ -215,7 +216,8 @@ def _walk(data: Mapping[str, Any], prefix: str, out: list[dict[str, str]]) -> No
             for i, item in enumerate(value):
                 _walk(item, f"{path}[{i}]", out)
         else:
-            out.append({"key": path, "value": _scalar_text(value), "source": "not stated", "note": ""})
+            source = "label" if str(key) == "name" else "not stated"
+            out.append({"key": path, "value": _scalar_text(value), "source": source, "note": ""})
 
 
 def stage_parameters(data: Mapping[str, Any]) -> list[dict[str, str]]:
@@ -232,7 +234,8 @@ def stage_parameters(data: Mapping[str, Any]) -> list[dict[str, str]]:
         ``{"key": dotted path, "value": as written, "source": provenance tag or
         "not stated", "note": note or ""}``, in document order. Quantities written
         as ``{value, source, note}`` tables give their tag; plain values are
-        *not stated* (the report does not invent a provenance).
+        *not stated* (the report does not invent a provenance); ``name`` entries
+        (of rails, blocks, point masses) are identifiers, tagged ``label``.
     """
     out: list[dict[str, str]] = []
     _walk(data, "", out)
@@ -246,7 +249,8 @@ def _stage_section(stage: Any) -> StageSection:
     params = stage_parameters(doc.data)
     counts = {tag: 0 for tag in _PROVENANCE_ORDER}
     for p in params:
-        counts[p["source"]] = counts.get(p["source"], 0) + 1
+        if p["source"] != "label":
+            counts[p["source"]] = counts.get(p["source"], 0) + 1
     counts = {k: v for k, v in counts.items() if v}
     text = ""
     if doc.source is not None:
@@ -412,6 +416,15 @@ def _cell(value: Any) -> str:
     if isinstance(value, dict):
         return ", ".join(f"{k}: {_cell(v)}" for k, v in value.items())
     return str(value)
+
+
+def _status_class(status: Any) -> str:
+    """CSS class of a status label; ``"reproduced (misprint)"`` counts as reproduced."""
+    text = str(status.value if isinstance(status, Enum) else status).strip().lower()
+    for label, css in sorted(_STATUS_CLASS.items(), key=lambda kv: -len(kv[0])):
+        if text.startswith(label):
+            return css
+    return "plain"
 
 
 def _status_text(value: Any) -> str | None:
@@ -637,7 +650,7 @@ def _jinja_env():
         lstrip_blocks=True,
     )
     env.filters["cell"] = _cell
-    env.filters["status_class"] = lambda s: _STATUS_CLASS.get(str(s), "plain")
+    env.filters["status_class"] = _status_class
     env.filters["slug"] = lambda s: re.sub(r"[^a-z0-9]+", "-", str(s).lower()).strip("-")
     return env
 
@@ -765,7 +778,11 @@ def write_report(
         seeds=seeds,
         started=started,
     )
-    return atomic_write_bytes(Path(directory) / "index.html", text.encode("utf-8"))
+    path = atomic_write_bytes(Path(directory) / "index.html", text.encode("utf-8"))
+    umask = os.umask(0)
+    os.umask(umask)
+    path.chmod(0o666 & ~umask)  # readable like any other written file (mkstemp makes it 0600)
+    return path
 
 
 # ---------------------------------------------------------------------------
@@ -781,7 +798,7 @@ def table_html(table: Any, paper: str = "") -> str:
         for c in t.columns:
             text = html.escape(_cell(row.get(c)))
             if c == "status":
-                cells.append(f'<td class="{_STATUS_CLASS.get(text, "plain")}">{text}</td>')
+                cells.append(f'<td class="{_status_class(text)}">{text}</td>')
             else:
                 cells.append(f"<td>{text}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")

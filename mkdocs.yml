@@ -1,0 +1,54 @@
+site_name: stagelab
+site_description: Model, simulate, design and control precision linear stages with offset drives ([Cho2022], [Pechgraber2025]).
+repo_url: ""
+docs_dir: docs
+site_dir: site
+strict: true
+use_directory_urls: false
+theme:
+  name: mkdocs
+  navigation_depth: 3
+markdown_extensions:
+  - toc:
+      permalink: true
+  - tables
+  - fenced_code
+  - admonition
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            heading_level: 2
+            members_order: source
+            filters: ["!^_"]
+            show_if_no_docstring: false
+            show_signature_annotations: false
+            separate_signature: true
+            merge_init_into_class: true
+            docstring_section_style: table
+nav:
+  - Getting started: index.md
+  - Nomenclature: nomenclature.md
+  - Examples: examples.md
+  - Errata: errata.md
+  - Architecture: architecture.md
+  - Performance: performance.md
+  - API reference:
+      - Stage files, units, errors: api/foundation.md
+      - "stagelab.lmstage": api/lmstage.md
+      - "stagelab.dualstage": api/dualstage.md
+      - "stagelab.control": api/control.md
+      - Friction, signals, sweeps: api/shared.md
+      - Reproductions and reports: api/report.md
+hooks:
+  - scripts/mkdocs_hooks.py
+not_in_nav: |
+  requests-*.md

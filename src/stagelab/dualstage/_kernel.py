@@ -1,0 +1,398 @@
+"""Compiled hot loop of the dual-stage closed-loop simulation (numba, ``cache=True``).
+
+One call of :func:`run_chunk` advances the sampled-data loop of
+[Pechgraber2025] Fig. 7 by a block of controller samples; there is no Python
+per step. Per controller sample k (``t_k = k/fs``):
+
+1. sensors: three interferometer beams (body points (x_j, z_j), exact small
+   rotation geometry or the linearised matrix, plus structural-mode
+   participation and noise), reconstructed to ``q_m = S^-1 s``; the proximity
+   sensor on the pusher measures the gap ``(y1 + y2)/2 - y_pusher``;
+2. decoupled PID + notch cascades (Eqs. (31)-(33)) on
+   ``e_nu = U^-1(gamma) (q_ref - q_m)`` with the cross-faded transforms
+   ``X(gamma) = (1 - gamma) X_st + gamma X_sl`` (Eq. (28), Fig. 7);
+3. actuator forces ``F = W_r^-1 U^-T(gamma) f_dec + F_ff`` (Eq. (27)) checked
+   against the force limit, plus actuator force noise;
+4. coarse stage: stepper as a velocity source,
+   ``v_p = p (omega_ff + P_cp (gap - gap_ref))`` with ``omega_ff`` of Eq. (30)
+   in rev/s;
+5. the plant integrated over ``1/fs`` with ``n_sub`` classical RK4 substeps,
+   inputs held (zero-order hold).
+
+Plant (``prm[P_NONLIN]``): the nonlinear 5-coordinate Eq. (21) from the
+generated code (M(q) solved by Cholesky per stage), or a linear 5-coordinate
+model from given matrices (``Minv, D, K, W, g0``), used for the exact ZOH
+cross-check and the benchmark. Dynamic LuGre friction on the carts
+(bristle states z1, z2; steady state = Eq. (22)). Optional structural modes
+``eta'' + 2 zeta w eta' + w^2 eta = b.F + g.d`` seen by the sensors with
+participation ``c``.
+
+State ``x`` = [q (5), q' (5), z1, z2, s (nut travel), eta (nm), eta' (nm)].
+
+Status codes returned: 0 ok, 1 actuator saturation, 2 tracking error beyond
+the limit (unstable or diverged), 3 non-finite state, 4 actuator stroke (gap)
+exceeded. The Python side turns them into :class:`stagelab.errors.SimulationError`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .kernels import coriolis_vector, damping_matrix, input_matrix, mass_matrix, potential_gradient
+
+__all__ = ["run_chunk", "N_PRM", "N_OUT", "OUT_NAMES"]
+
+# ---------------------------------------------------------------- prm layout
+P_NONLIN = 0      # 1.0: nonlinear Eq. (21) from generated code; 0.0: linear matrices
+P_FRIC = 1        # 1.0: dynamic LuGre on the carts
+P_RC = 2
+P_RS = 3
+P_RV = 4
+P_V0 = 5
+P_SIG0 = 6
+P_SIG1 = 7
+P_PITCH = 8       # spindle pitch p [m]
+P_MODE = 9        # 0 dual stage, 1 spindle drive alone (platform pressed on the pusher)
+P_KSTOP = 10      # contact stiffness pusher-platform in spindle mode [N/m]
+P_DSTOP = 11      # contact damping [N s/m]
+P_FS = 12         # controller rate [Hz]
+P_NSUB = 13       # RK4 substeps per sample
+P_FMAX = 14       # actuator force limit [N]
+P_PCP = 15        # coarse-stage P gain [rev/s per m]
+P_GAPREF = 16     # gap reference [m]
+P_COARSE = 17     # 1.0: gap control on (else omega_ff only)
+P_ELIM = 18       # tracking-error limit on y [m] (divergence detection)
+P_THLIM = 19      # tracking-error limit on theta [rad]
+P_GAPLIM = 20     # actuator stroke limit |gap - gap_ref| [m]
+P_SATPOL = 21     # 0 raise on saturation, 1 clip
+P_SEXACT = 22     # 1.0: exact beam geometry, 0.0: linear readings S q
+P_B = 23          # B [m]
+P_NM = 24         # number of structural modes
+P_CTRL = 25       # 1.0: feedback on (0: open loop, forces = F_ff only)
+N_PRM = 26
+
+OUT_NAMES = ("y1", "yc1", "y2", "yc2", "theta", "y1_meas", "y2_meas", "theta_meas",
+             "F_a", "F_b", "F_c", "y_pusher", "gap_meas", "F_r1", "F_r2")
+N_OUT = len(OUT_NAMES)
+
+
+@njit(cache=True, nogil=True)
+def _chol_factor(A):  # pragma: no cover - compiled
+    """In-place Cholesky factor (lower) of a small SPD matrix; False if not positive definite."""
+    n = A.shape[0]
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= A[j, k] * A[j, k]
+        if s <= 0.0:
+            return False
+        A[j, j] = math.sqrt(s)
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / A[j, j]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _chol_solve(L, b, out):  # pragma: no cover - compiled
+    n = L.shape[0]
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+
+
+@njit(cache=True, nogil=True)
+def _lead(s, pitch, lead_poly, lead_harm, out3):  # pragma: no cover - compiled
+    """Pusher pose error (y, psi, theta) at nut travel s: polynomial trend + harmonics of the spindle angle."""
+    for c in range(3):
+        acc = 0.0
+        sp = 1.0
+        for i in range(lead_poly.shape[1]):
+            acc += lead_poly[c, i] * sp
+            sp *= s
+        out3[c] = acc
+    phi = s / pitch
+    for h in range(lead_harm.shape[0]):
+        # row: [order, amp_y, phase_y, amp_psi, phase_psi, amp_theta, phase_theta]
+        arg = 2.0 * math.pi * lead_harm[h, 0] * phi
+        for c in range(3):
+            out3[c] += lead_harm[h, 1 + 2 * c] * math.sin(arg + lead_harm[h, 2 + 2 * c])
+    return out3
+
+
+@njit(cache=True, nogil=True)
+def _rhs(x, F, dgen, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead_harm, modes,
+         q, qd, u, rhs, acc, cvec, gvec, lp, M5, W5, D5, out):  # pragma: no cover - compiled
+    """State derivative ``out = x'`` (work arrays passed in: no allocation, no slicing)."""
+    nm = int(prm[P_NM])
+    for i in range(5):
+        q[i] = x[i]
+        qd[i] = x[5 + i]
+    # actuator forces (dual stage) or constant pull + contact with the pusher (spindle mode)
+    for j in range(3):
+        u[j] = F[j]
+    if prm[P_MODE] > 0.5:
+        _lead(x[12], prm[P_PITCH], lead_poly, lead_harm, lp)
+        for j in range(3):
+            # platform attack point j along y (linear): (W_r^T q_r)_j; pusher point: s + e_y + x_j psi_p - z_j theta_p
+            pt = Wr[0, j] * q[0] + Wr[1, j] * q[2] + Wr[2, j] * q[4]
+            ptd = Wr[0, j] * qd[0] + Wr[1, j] * qd[2] + Wr[2, j] * qd[4]
+            pu = x[12] + lp[0] + ctc[j, 0] * lp[1] - ctc[j, 1] * lp[2] + ctc[j, 2]
+            u[j] += prm[P_KSTOP] * (pu - pt) + prm[P_DSTOP] * (vp - ptd)
+    # cart friction, dynamic LuGre (steady state = [Pechgraber2025] Eq. (22))
+    dz1 = 0.0
+    dz2 = 0.0
+    if prm[P_FRIC] > 0.5:
+        rc = prm[P_RC]
+        rs = prm[P_RS]
+        v0 = prm[P_V0]
+        s0 = prm[P_SIG0]
+        s1 = prm[P_SIG1]
+        v = qd[1]
+        r = v / v0
+        dz1 = v - s0 * abs(v) * x[10] / (rc + (rs - rc) * math.exp(-r * r))
+        u[3] = s0 * x[10] + s1 * dz1 + prm[P_RV] * v
+        v = qd[3]
+        r = v / v0
+        dz2 = v - s0 * abs(v) * x[11] / (rc + (rs - rc) * math.exp(-r * r))
+        u[4] = s0 * x[11] + s1 * dz2 + prm[P_RV] * v
+    else:
+        u[3] = 0.0
+        u[4] = 0.0
+    # spindle/stepper disturbance: periodic in the spindle angle phi = s/p
+    fsp = 0.0
+    if spindle.shape[0] > 0:
+        phi = x[12] / prm[P_PITCH]
+        for h in range(spindle.shape[0]):
+            fsp += spindle[h, 1] * math.sin(2.0 * math.pi * spindle[h, 0] * phi + spindle[h, 2])
+    if prm[P_NONLIN] > 0.5:
+        # M5 holds the Cholesky factor of M(q) and W5 = W(q), both evaluated at the start of
+        # the controller sample (relative change over 100 us < 1e-6); C q' and dU/dq per stage.
+        coriolis_vector(p, q, qd, cvec)
+        potential_gradient(p, q, gvec)
+        for i in range(5):
+            s = -cvec[i] - gvec[i] + dgen[i] + fsp * sp_part[i]
+            for j in range(5):
+                s += W5[i, j] * u[j] - D5[i, j] * qd[j]
+            rhs[i] = s
+        _chol_solve(M5, rhs, acc)
+    else:
+        # lin rows: 0-4 Minv, 5-9 D, 10-14 K, 15-19 W, 20 g0
+        for i in range(5):
+            s = -lin[20, i] + dgen[i] + fsp * sp_part[i]
+            for j in range(5):
+                s += lin[15 + i, j] * u[j] - lin[5 + i, j] * qd[j] - lin[10 + i, j] * q[j]
+            rhs[i] = s
+        for i in range(5):
+            s = 0.0
+            for j in range(5):
+                s += lin[i, j] * rhs[j]
+            acc[i] = s
+    for i in range(5):
+        out[i] = qd[i]
+        out[5 + i] = acc[i]
+    out[10] = dz1
+    out[11] = dz2
+    out[12] = vp
+    # structural modes: rows [f_hz, zeta, b_a, b_b, b_c, c_1, c_2, c_3, g_0..g_4]
+    for m in range(nm):
+        w = 2.0 * math.pi * modes[m, 0]
+        eta = x[13 + m]
+        etad = x[13 + nm + m]
+        a = -2.0 * modes[m, 1] * w * etad - w * w * eta
+        for j in range(3):
+            a += modes[m, 2 + j] * u[j]
+        for i in range(5):
+            a += modes[m, 8 + i] * dgen[i]
+        out[13 + m] = etad
+        out[13 + nm + m] = a
+
+
+@njit(cache=True, nogil=True)
+def _friction_out(x, prm, j):  # pragma: no cover - compiled
+    if prm[P_FRIC] < 0.5:
+        return 0.0
+    rc = prm[P_RC]
+    rs = prm[P_RS]
+    v0 = prm[P_V0]
+    s0 = prm[P_SIG0]
+    v = x[6] if j == 0 else x[8]
+    z = x[10] if j == 0 else x[11]
+    r = v / v0
+    dz = v - s0 * abs(v) * z / (rc + (rs - rc) * math.exp(-r * r))
+    return s0 * z + prm[P_SIG1] * dz + prm[P_RV] * v
+
+
+@njit(cache=True, nogil=True)
+def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
+              q_ref, F_ff, omega_ff, gam, dgen, nact, nifm, nops,
+              spindle, sp_part, lead_poly, lead_harm, modes, out, rec_every):  # pragma: no cover - compiled
+    """Advance the closed loop over samples ``k0 <= k < k1``.
+
+    ``x`` (state) and ``zi`` (controller SOS states, (3, nsec, 2)) are updated
+    in place. ``out[(k - k0)//rec_every]`` receives the :data:`OUT_NAMES`
+    values at t_k for every ``rec_every``-th sample. Time-varying inputs with a
+    single row are held constant. Returns ``(status, k)``: 0 and k1 when done,
+    else the status code and the sample where it occurred.
+    """
+    nx = x.shape[0]
+    nm = int(prm[P_NM])
+    nsub = int(prm[P_NSUB])
+    h = 1.0 / prm[P_FS] / nsub
+    nsec = sos.shape[1]
+    k1s = np.empty(nx)
+    k2s = np.empty(nx)
+    k3s = np.empty(nx)
+    k4s = np.empty(nx)
+    xt = np.empty(nx)
+    qv = np.empty(5)
+    qdv = np.empty(5)
+    uu = np.empty(5)
+    rr = np.empty(5)
+    aa = np.empty(5)
+    cv = np.empty(5)
+    gv = np.empty(5)
+    lq = np.empty(3)
+    M5 = np.empty((5, 5))
+    W5 = np.empty((5, 5))
+    D5 = np.empty((5, 5))
+    F = np.empty(3)
+    Fn = np.empty(3)
+    dg = np.empty(5)
+    rd = np.empty(3)
+    qm = np.empty(3)
+    e = np.empty(3)
+    en = np.empty(3)
+    ud = np.empty(3)
+    lp = np.empty(3)
+    B = prm[P_B]
+    damping_matrix(p, D5)
+    for k in range(k0, k1):
+        # ---------------------------------------------------- 1. sensors
+        y1 = x[0]
+        y2 = x[2]
+        th = x[4]
+        psi = (y1 - y2) / B
+        ifm_row = k if nifm.shape[0] > 1 else 0
+        for j in range(3):
+            bx = beams[j, 0]
+            bz = beams[j, 1]
+            if prm[P_SEXACT] > 0.5:
+                # body point (bx, 0, bz) moved by R = Rx(theta) Rz(psi), d = [0, (y1+y2)/2, 0] (Eq. (5))
+                r = 0.5 * (y1 + y2) + math.cos(th) * math.sin(psi) * bx - math.sin(th) * bz
+            else:
+                r = (0.5 + bx / B) * y1 + (0.5 - bx / B) * y2 - bz * th
+            for m in range(nm):
+                r += modes[m, 5 + j] * x[13 + m]
+            rd[j] = r + nifm[ifm_row, j]
+        for i in range(3):
+            qm[i] = Sinv[i, 0] * rd[0] + Sinv[i, 1] * rd[1] + Sinv[i, 2] * rd[2]
+        if prm[P_MODE] > 0.5:
+            _lead(x[12], prm[P_PITCH], lead_poly, lead_harm, lp)
+        else:
+            lp[0] = 0.0
+        y_push = x[12] + lp[0]
+        gap = 0.5 * (y1 + y2) - y_push + nops[k if nops.shape[0] > 1 else 0]
+        # ---------------------------------------------------- 2./3. controller
+        g = gam[k if gam.shape[0] > 1 else 0]
+        kr = k if q_ref.shape[0] > 1 else 0
+        kf = k if F_ff.shape[0] > 1 else 0
+        for i in range(3):
+            e[i] = q_ref[kr, i] - qm[i]
+        if prm[P_CTRL] > 0.5:
+            for i in range(3):
+                s = 0.0
+                for j in range(3):
+                    s += ((1.0 - g) * Tin[0, i, j] + g * Tin[1, i, j]) * e[j]
+                en[i] = s
+            for c in range(3):
+                # [Pechgraber2025] Eq. (33): PID (Eq. (31)) and notches (Eq. (32)) as discrete SOS, TDF-II
+                v = en[c]
+                for i in range(nsec):
+                    y = sos[c, i, 0] * v + zi[c, i, 0]
+                    zi[c, i, 0] = sos[c, i, 1] * v - sos[c, i, 4] * y + zi[c, i, 1]
+                    zi[c, i, 1] = sos[c, i, 2] * v - sos[c, i, 5] * y
+                    v = y
+                ud[c] = v
+            for i in range(3):
+                s = F_ff[kf, i]
+                for j in range(3):
+                    s += ((1.0 - g) * Tout[0, i, j] + g * Tout[1, i, j]) * ud[j]
+                F[i] = s
+        else:
+            for i in range(3):
+                F[i] = F_ff[kf, i]
+        status = 0
+        for i in range(3):
+            if abs(F[i]) > prm[P_FMAX]:
+                if prm[P_SATPOL] < 0.5:
+                    status = 1
+                F[i] = min(max(F[i], -prm[P_FMAX]), prm[P_FMAX])
+        na = k if nact.shape[0] > 1 else 0
+        for i in range(3):
+            Fn[i] = F[i] + nact[na, i]
+        # ---------------------------------------------------- record t_k
+        if (k - k0) % rec_every == 0:
+            row = (k - k0) // rec_every
+            for i in range(5):
+                out[row, i] = x[i]
+            for i in range(3):
+                out[row, 5 + i] = qm[i]
+                out[row, 8 + i] = Fn[i]
+            out[row, 11] = y_push
+            out[row, 12] = gap
+            out[row, 13] = _friction_out(x, prm, 0)
+            out[row, 14] = _friction_out(x, prm, 1)
+        if status != 0:
+            return status, k
+        # ---------------------------------------------------- checks
+        for i in range(nx):
+            if not math.isfinite(x[i]):
+                return 3, k
+        if prm[P_MODE] < 0.5:
+            if abs(e[0]) > prm[P_ELIM] or abs(e[1]) > prm[P_ELIM] or abs(e[2]) > prm[P_THLIM]:
+                return 2, k
+            if abs(gap - prm[P_GAPREF]) > prm[P_GAPLIM]:
+                return 4, k
+        # ---------------------------------------------------- 4. coarse stage
+        of = omega_ff[k if omega_ff.shape[0] > 1 else 0]
+        if prm[P_COARSE] > 0.5 and prm[P_MODE] < 0.5:
+            of += prm[P_PCP] * (gap - prm[P_GAPREF])
+        vp = prm[P_PITCH] * of  # [Pechgraber2025] Eq. (30): omega in rev/s, v = p omega
+        # ---------------------------------------------------- 5. plant, RK4 substeps, inputs held
+        dr = k if dgen.shape[0] > 1 else 0
+        for i in range(5):
+            dg[i] = dgen[dr, i]
+        if prm[P_NONLIN] > 0.5:
+            for i in range(5):
+                qv[i] = x[i]
+            mass_matrix(p, qv, M5)
+            if not _chol_factor(M5):
+                return 3, k
+            input_matrix(p, qv, W5)
+        for _ in range(nsub):
+            _rhs(x, Fn, dg, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead_harm, modes, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k1s)
+            for i in range(nx):
+                xt[i] = x[i] + 0.5 * h * k1s[i]
+            _rhs(xt, Fn, dg, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead_harm, modes, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k2s)
+            for i in range(nx):
+                xt[i] = x[i] + 0.5 * h * k2s[i]
+            _rhs(xt, Fn, dg, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead_harm, modes, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k3s)
+            for i in range(nx):
+                xt[i] = x[i] + h * k3s[i]
+            _rhs(xt, Fn, dg, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead_harm, modes, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k4s)
+            for i in range(nx):
+                x[i] += h / 6.0 * (k1s[i] + 2.0 * k2s[i] + 2.0 * k3s[i] + k4s[i])
+    return 0, k1

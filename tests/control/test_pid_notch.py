@@ -129,3 +129,26 @@ def test_notch_above_nyquist_is_refused():
     assert e.value.key == "controller.notches[0].f0"
     with pytest.raises(StageConfigError, match="Nyquist"):
         tustin(Notch(5000.0, 0.1, 0.1).sos(), FS, [5000.0])
+
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+
+@settings(max_examples=40, deadline=None)
+@given(f0=st.floats(10.0, 4000.0), depth=st.floats(0.0, 0.9), width=st.floats(0.01, 1.0))
+def test_notch_properties_hold_for_any_parameters(f0, depth, width):
+    n = Notch(f0, depth, width)
+    lo, hi = n.band_edges_hz
+    g = np.abs(n.frequency_response([f0, lo, hi]))
+    assert g[0] == pytest.approx(depth, abs=1e-9)
+    assert g[1] ** 2 == pytest.approx((1 + depth**2) / 2, rel=1e-9)
+    assert g[2] ** 2 == pytest.approx((1 + depth**2) / 2, rel=1e-9)
+    # never amplifies
+    f = np.geomspace(f0 / 100, f0 * 100, 200)
+    assert np.all(np.abs(n.frequency_response(f)) <= 1 + 1e-12)
+    # the pre-warped discrete notch keeps its centre gain
+    fs = 10_000.0
+    if f0 < 0.45 * fs:
+        d = tustin(n.sos(), fs, [f0])
+        assert abs(freqresp_discrete(d, [f0], fs)[0]) == pytest.approx(depth, abs=1e-9)

@@ -77,3 +77,10 @@ def test_bad_inputs_exit_2_with_a_clear_line(app, tmp_path):
     assert r.exit_code == 2 and "phase margin" in r.output
     r = CliRunner().invoke(app, ["dualstage", "export", "--fs", "4000", "--out", str(tmp_path / "y.json")])
     assert r.exit_code == 2 and "Nyquist" in r.output
+
+
+def test_loop_html_report(app, tmp_path):
+    r = CliRunner().invoke(app, ["dualstage", "loop", "--html", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    text = (tmp_path / "index.html").read_text()
+    assert "crossover_hz" in text and "data:image/png;base64," in text

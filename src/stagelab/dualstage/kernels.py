@@ -9,6 +9,8 @@ float64 arrays:
 - ``mass_matrix(p, q, out5x5)``, ``coriolis_vector(p, q, qd, out5)``,
   ``potential_gradient(p, q, out5)``, ``damping_matrix(p, out5x5)``,
   ``input_matrix(p, q, out5x5)``: the generated code, compiled as it is;
+- ``kinetic_energy(p, q, qd)``, ``potential_energy(p, q)``; ``linear_stiction(p, M, D, K, W)``,
+  ``linear_sliding(p, r_v, cart, M, D, K, W)``, ``linear_full(p, M, D, K, W)`` (Eqs. (23)-(25));
 - ``accelerations(p, q, qd, u, out5)``: q'' of Eq. (21) for
   u = [F_a, F_b, F_c, F_r1, F_r2] [N] (Cholesky solve of M(q), no allocation
   beyond small stack arrays);
@@ -34,6 +36,11 @@ __all__ = [
     "potential_gradient",
     "damping_matrix",
     "input_matrix",
+    "kinetic_energy",
+    "potential_energy",
+    "linear_stiction",
+    "linear_sliding",
+    "linear_full",
     "accelerations",
     "state_derivative",
     "rk4_step",
@@ -52,6 +59,11 @@ coriolis_vector = _jit(_g.coriolis_vector)
 potential_gradient = _jit(_g.potential_gradient)
 damping_matrix = _jit(_g.damping_matrix)
 input_matrix = _jit(_g.input_matrix)
+kinetic_energy = _jit(_g.kinetic_energy)
+potential_energy = _jit(_g.potential_energy)
+linear_stiction = _jit(_g.linear_stiction)
+linear_sliding = _jit(_g.linear_sliding)
+linear_full = _jit(_g.linear_full)
 
 stribeck = _jit(_friction.stribeck)
 coulomb = _jit(_friction.coulomb)

@@ -81,7 +81,7 @@ def sweep(
     ),
     formulation: str = _FORMULATION,
     numerics: str = _NUMERICS,
-    pa_model: Optional[str] = typer.Option(None, "--pa-model", help="physical or paper (k4 PA with moment arm w; cho2022 only). Default: paper for cho2022, physical otherwise."),
+    pa_model: Optional[str] = typer.Option(None, "--pa-model", help="physical (default, as stagelab yaw) or paper (k4 PA with moment arm w as [Cho2022] Table 9; cho2022 formulation only)."),
     random: Optional[int] = typer.Option(None, "--random", help="Draw N seeded random designs instead of a grid (NAME=LO:HI uniform, lists choose)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the random designs."),
     chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Designs per chunk (default: about 1/16 of the sweep, at most 4096)."),

@@ -24,7 +24,9 @@ Parallelism (PA)
 ``pa_model="paper"``: as [Cho2022] evidently computed Table 9 -- the extra
 force ``k4 PA`` acts with moment arm ``w`` (the rail spacing) instead of its
 real lever arm (DESIGN.md); only defined for ``formulation="cho2022"``.
-Default: ``"paper"`` for ``cho2022``, ``"physical"`` for ``newton-euler``.
+Default: ``"physical"`` in both formulations, the reading ``stagelab yaw`` uses,
+so that a sweep cell equals the single run; the Table 9/10 reproduction asks
+for ``"paper"`` explicitly.
 
 Time step
 ---------
@@ -238,8 +240,8 @@ def pa_lever_arm(stage: LMStage, formulation: str, pa_model: str | None) -> floa
 
 
 def default_pa_model(formulation: str) -> str:
-    """``"paper"`` for ``cho2022``, ``"physical"`` for ``newton-euler``."""
-    return "paper" if formulation == "cho2022" else "physical"
+    """``"physical"`` (the reading of ``stagelab yaw``) in both formulations."""
+    return "physical"
 
 
 # ---------------------------------------------------------------------------

@@ -1,0 +1,509 @@
+"""Balancing-weight and guide design of an offset-driven stage ([Cho2022] Section 4, Table 11).
+
+Problem
+-------
+Given a stage, find
+
+- the balancing mass ``m_b`` in ``[0, budget]`` and its lateral position
+  ``y_b`` in the mounting region (continuous; :func:`scipy.optimize.minimize`
+  / :func:`scipy.optimize.minimize_scalar`), and
+- the guide model of every rail among the allowed ones, ``simply_supported``
+  included (discrete; enumerated),
+
+that minimise the **worst-case yaw-induced error** ``max |e|`` with
+``e = theta (y_2 - y_4)`` ([Cho2022] Fig. 14) over
+
+- the acceleration phase (yaw at its end, the "convergence value") and the
+  deceleration phase (yaw at its end, [Cho2022] Fig. 23),
+- the stroke of anything that moves on the platform (the x-stage carries a
+  y-stage whose travel moves the centre of mass between 60 and 71 %,
+  [Cho2022] Section 4), sampled at ``n_stroke`` positions including both ends,
+
+with the given parallelism error applied to the rail under block 4.
+
+Mass model
+----------
+The stage as given (plate, point masses, and an explicit ``centre_of_mass_y``
+if the file has one) is the reference. Changing the balancing mass from
+``m_b0`` at ``y_b0`` to ``m_b`` at ``y_b`` and moving the travelling mass
+``m_t`` by ``s`` changes the first moment by ``m_b y_b - m_b0 y_b0 + m_t s``;
+the new centre of mass is that first moment over the new total mass, and the
+yaw inertia follows from the plate and the point masses. The travelling mass
+is part of the stage as given (at mid-stroke when ``stroke`` is symmetric);
+if it is one of the file's point masses (``moving=NAME``) that point mass is
+moved, otherwise only its first moment is.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import ModelError, StageConfigError
+from .params import LMStage, PointMass
+from .studies import SIMPLY_SUPPORTED, _rails, _set_guide, evaluate_stages
+
+__all__ = [
+    "DesignSpace",
+    "DesignResult",
+    "balancing_index",
+    "stage_with_design",
+    "worst_case_error",
+    "optimise",
+    "stage_to_toml",
+    "write_design",
+]
+
+
+@dataclass(frozen=True)
+class DesignSpace:
+    """What the design may change, and the conditions it must hold under.
+
+    Parameters
+    ----------
+    budget : float
+        Largest balancing mass [kg].
+    region_y : tuple of float
+        Lateral range where the balancing mass may be mounted [m] (equal
+        bounds fix its position).
+    region_x : float
+        Its x position [m] (affects the inertia only).
+    guides : tuple of tuple of str
+        Allowed guide models per rail (file order); ``simply_supported`` allowed.
+    moving_mass : float
+        Mass that travels on the platform [kg] (the y-stage; 0: none).
+    stroke : tuple of float
+        Its lateral travel relative to its position in the stage as given [m].
+    moving : str, optional
+        Name of the point mass that travels (None: only its first moment moves).
+    n_stroke : int
+        Stroke positions sampled (ends included).
+    pa : float, optional
+        Parallelism error of the rail under block 4 [m] (None: the stage's own).
+    balancing : str, optional
+        Name of the balancing point mass (default: the first whose name contains
+        "balanc"; added if the stage has none).
+    """
+
+    budget: float
+    region_y: tuple[float, float]
+    region_x: float = 0.0
+    guides: tuple[tuple[str, ...], ...] = ()
+    moving_mass: float = 0.0
+    stroke: tuple[float, float] = (0.0, 0.0)
+    moving: str | None = None
+    n_stroke: int = 3
+    pa: float | None = None
+    balancing: str | None = None
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.budget) and self.budget >= 0):
+            raise StageConfigError(f"expected a non-negative balancing budget in kg, got {self.budget!r}", "--budget")
+        lo, hi = self.region_y
+        if not (math.isfinite(lo) and math.isfinite(hi) and hi >= lo):
+            raise StageConfigError(f"expected a mounting region LO <= HI [m], got {self.region_y!r}", "--region-y")
+        if not self.moving_mass >= 0:
+            raise StageConfigError(f"expected a non-negative moving mass, got {self.moving_mass!r}", "--moving-mass")
+        if not self.stroke[1] >= self.stroke[0]:
+            raise StageConfigError(f"expected a stroke LO <= HI [m], got {self.stroke!r}", "--stroke")
+        if self.n_stroke < 1:
+            raise StageConfigError(f"expected n_stroke >= 1, got {self.n_stroke}", "--n-stroke")
+        for i, models in enumerate(self.guides):
+            if not models:
+                raise StageConfigError(f"rail {i + 1} has no allowed guide model", "--guides")
+
+    def stroke_positions(self) -> np.ndarray:
+        """Sampled stroke offsets [m]."""
+        lo, hi = self.stroke
+        if self.moving_mass == 0 or hi == lo:
+            return np.array([0.0])
+        return np.linspace(lo, hi, max(self.n_stroke, 2))
+
+
+def balancing_index(stage: LMStage, name: str | None = None) -> int | None:
+    """Index of the balancing point mass (by ``name``, else the first named like "balanc...")."""
+    for i, pm in enumerate(stage.platform.point_masses):
+        if (name is not None and pm.name == name) or (name is None and "balanc" in pm.name.lower()):
+            return i
+    if name is not None:
+        names = [p.name for p in stage.platform.point_masses]
+        raise StageConfigError(f"no point mass named {name!r}; the stage has {names}", "--balancing")
+    return None
+
+
+def stage_with_design(
+    stage: LMStage,
+    space: DesignSpace,
+    mass: float,
+    y: float,
+    guides: Sequence[str] | None = None,
+    stroke: float = 0.0,
+) -> LMStage:
+    """The stage with balancing mass ``mass`` [kg] at ``y`` [m], ``guides`` per rail and the travelling mass at ``stroke`` [m]."""
+    st = stage
+    pf = st.platform
+    m0 = pf.total_mass
+    # first moment of the stage as given (explicit CM if the file has one)
+    first = m0 * pf.centre_of_mass[1]
+    pms = list(pf.point_masses)
+    ib = balancing_index(st, space.balancing)
+    if ib is None:
+        pms.append(PointMass(space.balancing or "balancing weight", 0.0, space.region_x, y))
+        ib = len(pms) - 1
+    old = pms[ib]
+    pms[ib] = PointMass(old.name, float(mass), space.region_x if ib == len(pf.point_masses) else old.x, float(y))
+    first += mass * y - old.mass * old.y
+    total = m0 + mass - old.mass
+    if space.moving_mass > 0 and stroke != 0.0:
+        first += space.moving_mass * stroke
+        if space.moving is not None:
+            im = next((i for i, p in enumerate(pms) if p.name == space.moving), None)
+            if im is None:
+                raise StageConfigError(f"no point mass named {space.moving!r} to move", "--moving")
+            p = pms[im]
+            pms[im] = PointMass(p.name, p.mass, p.x, p.y + stroke)
+    cmy = first / total
+    virtual = space.moving_mass > 0 and space.moving is None and stroke != 0.0
+    # the point masses carry the CM exactly unless the file fixes it or a virtual mass travels
+    cm_explicit = cmy if (pf.centre_of_mass_y is not None or virtual) else None
+    if abs(cmy) > pf.width / 2:
+        raise ModelError(f"the centre of mass y = {cmy:g} m would leave the platform (width {pf.width:g} m)")
+    st = st.replace(platform=dataclasses.replace(pf, point_masses=tuple(pms), centre_of_mass_y=cm_explicit))
+    if guides is not None:
+        for i, g in enumerate(guides):
+            current = _rails(st)[i][1]
+            if g == SIMPLY_SUPPORTED and all(b.simply_supported for b in current):
+                continue
+            if g != SIMPLY_SUPPORTED and all(b.guide == g and not b.simply_supported for b in current):
+                continue
+            st = _set_guide(st, i, g)
+    if space.pa is not None:
+        st = st.with_study(pa=space.pa)
+    return st
+
+
+def _errors(stages: Sequence[LMStage], formulation: str, numerics: str, pa_model: str | None) -> tuple[np.ndarray, np.ndarray]:
+    """Yaw-induced error at the end of acceleration and of deceleration [m] per stage."""
+    from .metrics import yaw_error
+
+    res = evaluate_stages(stages, formulation=formulation, numerics=numerics, pa_model=pa_model, decel=True)
+    acc = np.array([float(yaw_error(s, t * 1e-6)) for s, t in zip(stages, res["yaw_urad"])])
+    dec = np.array([float(yaw_error(s, t * 1e-6)) for s, t in zip(stages, res["yaw_dec_urad"])])
+    return acc, dec
+
+
+def worst_case_error(
+    stage: LMStage,
+    space: DesignSpace,
+    mass: float,
+    y: float,
+    guides: Sequence[str] | None = None,
+    *,
+    formulation: str = "newton-euler",
+    numerics: str = "accurate",
+    pa_model: str | None = None,
+) -> dict[str, Any]:
+    """Worst-case yaw-induced error of one design over acceleration, deceleration and stroke.
+
+    Returns
+    -------
+    dict
+        ``worst`` [m], ``acc`` and ``dec`` [m] per stroke position, ``stroke`` [m],
+        ``worst_stroke`` [m], ``worst_phase`` (``"acceleration"``/``"deceleration"``),
+        ``cm`` per stroke position (fraction).
+    """
+    strokes = space.stroke_positions()
+    stages = [stage_with_design(stage, space, mass, y, guides, s) for s in strokes]
+    acc, dec = _errors(stages, formulation, numerics, pa_model)
+    both = np.stack([np.abs(acc), np.abs(dec)])
+    k = int(np.argmax(both.max(axis=0)))
+    phase = "acceleration" if both[0, k] >= both[1, k] else "deceleration"
+    return {
+        "worst": float(both.max()),
+        "acc": acc,
+        "dec": dec,
+        "stroke": strokes,
+        "worst_stroke": float(strokes[k]),
+        "worst_phase": phase,
+        "cm": np.array([s.cm for s in stages]),
+        "stages": stages,
+    }
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    """Optimum of :func:`optimise`.
+
+    Attributes
+    ----------
+    stage : LMStage
+        The optimised stage with the travelling mass at its worst-case stroke position.
+    balancing_mass : float
+        [kg]
+    balancing_y : float
+        [m]
+    guides : tuple of str
+        Guide model per rail.
+    yaw_error : float
+        Worst-case yaw-induced error of the optimum [m].
+    baseline_yaw_error : float
+        The same for the stage as given (its balancing mass and guides) [m].
+    worst_phase : str
+        Where the optimum's worst case occurs.
+    worst_stroke : float
+        Stroke position of the worst case [m].
+    cm_range : tuple of float
+        CM over the stroke (fractions).
+    candidates : list of dict
+        Best result per guide combination.
+    formulation, numerics : str
+    """
+
+    stage: LMStage
+    balancing_mass: float
+    balancing_y: float
+    guides: tuple[str, ...]
+    yaw_error: float
+    baseline_yaw_error: float
+    worst_phase: str
+    worst_stroke: float
+    cm_range: tuple[float, float]
+    candidates: list = field(default_factory=list)
+    formulation: str = "newton-euler"
+    numerics: str = "accurate"
+    baseline: dict = field(default_factory=dict)
+
+    def table11_row(self) -> dict[str, Any]:
+        """The optimum as a [Cho2022] Table 11 row (length, width, l/w, balancing weight, FO, yaw error)."""
+        pf = self.stage.platform
+        return {
+            "axis": "x",
+            "length_mm": pf.length * 1e3,
+            "width_mm": pf.width * 1e3,
+            "l_w": pf.length / pf.width,
+            "balancing_weight_kg": self.balancing_mass,
+            "fo_pct": self.stage.fo * 100,
+            "yaw_error_um": self.yaw_error * 1e6,
+        }
+
+
+def _current(stage: LMStage, space: DesignSpace) -> tuple[float, float, tuple[str, ...]]:
+    ib = balancing_index(stage, space.balancing)
+    if ib is None:
+        m, y = 0.0, 0.5 * (space.region_y[0] + space.region_y[1])
+    else:
+        pm = stage.platform.point_masses[ib]
+        m, y = pm.mass, pm.y
+    guides = []
+    for _, blocks in _rails(stage):
+        if all(b.simply_supported for b in blocks):
+            guides.append(SIMPLY_SUPPORTED)
+        else:
+            guides.append(blocks[0].guide or "stiffness")
+    return m, y, tuple(guides)
+
+
+def optimise(
+    stage: LMStage,
+    space: DesignSpace,
+    *,
+    formulation: str = "newton-euler",
+    numerics: str = "accurate",
+    pa_model: str | None = None,
+    n_grid: int = 9,
+    maxiter: int = 60,
+) -> DesignResult:
+    """Minimise the worst-case yaw-induced error (module docstring).
+
+    For every allowed guide combination: a coarse grid over the balancing mass
+    (``n_grid`` values in ``[0, budget]``, times 3 positions if the region is
+    an interval), evaluated in one batch, then a bounded local refinement
+    from the best grid point (:func:`scipy.optimize.minimize_scalar` for the
+    mass alone, Nelder-Mead with bounds for mass and position).
+
+    Returns
+    -------
+    DesignResult
+    """
+    from scipy import optimize
+
+    m0, y0, g0 = _current(stage, space)
+    base = worst_case_error(stage, space, m0, y0, None, formulation=formulation, numerics=numerics, pa_model=pa_model)
+    rails = _rails(stage)
+    allowed = space.guides or tuple((g,) for g in g0)
+    if len(allowed) != len(rails):
+        raise StageConfigError(f"guides for {len(allowed)} rail(s) given, the stage has {len(rails)}", "--guides")
+    lo, hi = space.region_y
+    free_y = hi > lo
+    masses = np.linspace(0.0, space.budget, max(n_grid, 2)) if space.budget > 0 else np.array([0.0])
+    ys = np.linspace(lo, hi, 3) if free_y else np.array([lo])
+    strokes = space.stroke_positions()
+    candidates = []
+    for combo in itertools.product(*allowed):
+        try:
+            probe = stage_with_design(stage, space, 0.0, lo, combo, 0.0)
+        except StageConfigError as exc:  # e.g. no yaw stiffness left
+            candidates.append({"guides": list(combo), "feasible": False, "reason": str(exc)})
+            continue
+        del probe
+        pts = [(m, y) for m in masses for y in ys]
+        stages = [stage_with_design(stage, space, m, y, combo, s) for m, y in pts for s in strokes]
+        acc, dec = _errors(stages, formulation, numerics, pa_model)
+        worst = np.maximum(np.abs(acc), np.abs(dec)).reshape(len(pts), len(strokes)).max(axis=1)
+        j = int(np.argmin(worst))
+        best_m, best_y, best_val = float(pts[j][0]), float(pts[j][1]), float(worst[j])
+
+        def objective(v, combo=combo):
+            m = float(np.clip(v[0], 0.0, space.budget))
+            y = float(np.clip(v[1], lo, hi)) if free_y else lo
+            return worst_case_error(stage, space, m, y, combo, formulation=formulation, numerics=numerics, pa_model=pa_model)["worst"]
+
+        if space.budget > 0:
+            dm = space.budget / (len(masses) - 1) if len(masses) > 1 else space.budget
+            if not free_y:
+                a, b = max(0.0, best_m - dm), min(space.budget, best_m + dm)
+                r = optimize.minimize_scalar(lambda m: objective([m]), bounds=(a, b), method="bounded",
+                                             options={"xatol": 1e-4 * max(space.budget, 1e-9), "maxiter": maxiter})
+                if r.fun < best_val:
+                    best_m, best_val = float(r.x), float(r.fun)
+            else:
+                r = optimize.minimize(objective, x0=[best_m, best_y], method="Nelder-Mead",
+                                      bounds=[(0.0, space.budget), (lo, hi)],
+                                      options={"maxiter": maxiter, "xatol": 1e-4 * space.budget, "fatol": 1e-12})
+                if r.fun < best_val:
+                    best_m, best_y, best_val = float(r.x[0]), float(r.x[1]), float(r.fun)
+        candidates.append({"guides": list(combo), "feasible": True, "balancing_mass_kg": best_m,
+                           "balancing_y_m": best_y, "yaw_error_um": best_val * 1e6})
+    feasible = [c for c in candidates if c.get("feasible")]
+    if not feasible:
+        raise ModelError("no allowed guide combination gives a stage with yaw stiffness")
+    best = min(feasible, key=lambda c: c["yaw_error_um"])
+    combo = tuple(best["guides"])
+    final = worst_case_error(stage, space, best["balancing_mass_kg"], best["balancing_y_m"], combo,
+                             formulation=formulation, numerics=numerics, pa_model=pa_model)
+    worst_stage = stage_with_design(stage, space, best["balancing_mass_kg"], best["balancing_y_m"], combo, final["worst_stroke"])
+    return DesignResult(
+        stage=worst_stage,
+        balancing_mass=best["balancing_mass_kg"],
+        balancing_y=best["balancing_y_m"],
+        guides=combo,
+        yaw_error=final["worst"],
+        baseline_yaw_error=base["worst"],
+        worst_phase=final["worst_phase"],
+        worst_stroke=final["worst_stroke"],
+        cm_range=(float(final["cm"].min()), float(final["cm"].max())),
+        candidates=candidates,
+        formulation=formulation,
+        numerics=numerics,
+        baseline={
+            "balancing_mass_kg": m0,
+            "balancing_y_m": y0,
+            "guides": list(g0),
+            "yaw_error_um": base["worst"] * 1e6,
+            "worst_phase": base["worst_phase"],
+            "worst_stroke_m": base["worst_stroke"],
+            "cm_range": [float(base["cm"].min()), float(base["cm"].max())],
+            "acc_um": (base["acc"] * 1e6).tolist(),
+            "dec_um": (base["dec"] * 1e6).tolist(),
+        },
+    )
+
+
+# ---------------------------------------------------------------------------
+# writing a stage file
+# ---------------------------------------------------------------------------
+def _q(value: float, unit: str) -> str:
+    return f'"{float(value)!r} {unit}"'
+
+
+def _s(text: str) -> str:
+    return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def stage_to_toml(stage: LMStage, header: Sequence[str] = ()) -> str:
+    """Serialise an :class:`LMStage` as a stage file (values exact: ``repr`` of the SI floats).
+
+    Every block is written with its own stiffness, vertical stiffness and
+    damping so that reading the file back gives the same stage.
+    """
+    lines = [f"# {h}" for h in header]
+    pf = stage.platform
+    prof = stage.profile
+    lines += [
+        'kind = "lmstage"',
+        f"name = {_s(stage.name)}",
+        f"description = {_s(stage.description)}",
+        f"gravity = {_q(stage.gravity, 'm/s^2')}",
+        "",
+        "[platform]",
+        f"length = {_q(pf.length, 'm')}",
+        f"width = {_q(pf.width, 'm')}",
+        f"mass = {_q(pf.mass, 'kg')}",
+    ]
+    if pf.centre_of_mass_y is not None:
+        lines.append(f"centre_of_mass_y = {_q(pf.centre_of_mass_y, 'm')}")
+    for pm in pf.point_masses:
+        lines += ["", "[[platform.point_masses]]", f"name = {_s(pm.name)}", f"mass = {_q(pm.mass, 'kg')}",
+                  f"x = {_q(pm.x, 'm')}", f"y = {_q(pm.y, 'm')}"]
+    lines += ["", "[drive]", f"offset = {_q(stage.drive.offset, 'm')}", f"mode = {_s(stage.drive.mode)}"]
+    if stage.drive.mode == "servo":
+        lines += [f"bandwidth = {_q(stage.drive.bandwidth, 'rad/s')}", f"damping_ratio = {stage.drive.damping_ratio!r}"]
+    lines += ["", "[friction]", f"mu = {float(stage.mu)!r}", "", "[profile]",
+              f"acceleration = {_q(prof.acceleration, 'm/s^2')}", f"t_acc = {_q(prof.t_acc, 's')}",
+              f"t_cruise = {_q(prof.t_cruise, 's')}", f"t_dec = {_q(prof.t_dec, 's')}", f"t_dwell = {_q(prof.t_dwell, 's')}"]
+    for rail, blocks in stage.rails().items():
+        ys = {b.y for b in blocks}
+        if len(ys) != 1:
+            raise ModelError(f"rail {rail!r} has blocks at different y; cannot write it as one rail")
+        xs = [b.x for b in blocks]
+        xmin, xmax = min(xs), max(xs)
+        # rail_offset = -parallelism * (x - xmin) / (xmax - xmin)  (params.read_lmstage)
+        last = max(blocks, key=lambda b: b.x)
+        parallelism = -last.rail_offset
+        for b in blocks:
+            frac = (b.x - xmin) / (xmax - xmin) if xmax > xmin else 1.0
+            if not math.isclose(b.rail_offset, -parallelism * frac, rel_tol=1e-12, abs_tol=1e-18):
+                raise ModelError(f"rail {rail!r}: the block offsets are not a linear parallelism error")
+        lines += ["", "[[rails]]", f"name = {_s(rail)}", f"y = {_q(blocks[0].y, 'm')}", f"parallelism = {_q(parallelism, 'm')}"]
+        for b in blocks:
+            lines += ["[[rails.blocks]]", f"name = {_s(b.name)}", f"x = {_q(b.x, 'm')}"]
+            if b.simply_supported:
+                lines += ["simply_supported = true", f"vertical_stiffness = {_q(b.vertical_stiffness, 'N/m')}"]
+            else:
+                lines += [f"stiffness = {_q(b.stiffness, 'N/m')}", f"vertical_stiffness = {_q(b.vertical_stiffness, 'N/m')}",
+                          f"damping = {_q(b.damping, 'N*s/m')}"]
+            if b.guide:
+                lines[-1] += f"  # {b.guide}"
+    return "\n".join(lines) + "\n"
+
+
+def write_design(result: DesignResult, path: str | Path, source: str = "") -> Path:
+    """Write the optimised stage (travelling mass at the worst-case stroke position) as a stage TOML, atomically."""
+    from ..cli.common import atomic_write_bytes
+
+    st = result.stage
+    row = result.table11_row()
+    name = f"{st.name}-design" if not st.name.endswith("-design") else st.name
+    st = dataclasses.replace(
+        st,
+        name=name,
+        description=(f"stagelab design of {source or result.stage.name}: balancing weight {result.balancing_mass:.4g} kg at "
+                     f"y = {result.balancing_y * 1e3:.4g} mm, guides {', '.join(result.guides)}; worst-case yaw error "
+                     f"{row['yaw_error_um']:.4g} um ({result.formulation})"),
+    )
+    header = [
+        f"Written by `stagelab design` ([Cho2022] Section 4, Table 11 analysis), formulation {result.formulation}, numerics {result.numerics}.",
+        f"Worst case over acceleration, deceleration and the stroke: {row['yaw_error_um']:.6g} um in the {result.worst_phase} phase,",
+        f"with the travelling mass at stroke offset {result.worst_stroke * 1e3:.6g} mm (where this file places it).",
+        f"`stagelab yaw` on this file gives the acceleration-phase error at that position"
+        + (" (= the worst case)." if result.worst_phase == "acceleration" else "; the worst case is in the deceleration phase."),
+        f"CM over the stroke: {result.cm_range[0] * 100:.4g} % .. {result.cm_range[1] * 100:.4g} %.",
+    ]
+    text = stage_to_toml(st, header)
+    return atomic_write_bytes(path, text.encode("utf-8"))

@@ -1,0 +1,81 @@
+"""Compiled kernels of the grey-box identification: discrete LTI simulation
+with forward sensitivities (numba).
+
+Recursions ([Pechgraber2025] Section 4 fits the ZOH-sampled stiction model):
+
+    x[k+1]   = Ad x[k] + Bd u[k]
+    s_j[k+1] = Ad s_j[k] + dAd_j x[k] + dBd_j u[k],     s_j = dx/dp_j
+
+Plain loops on float64 arrays; compiled on first use and cached on disk.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["lsim", "lsim_sens"]
+
+
+@njit(cache=True)
+def lsim(Ad, Bd, u, x0):  # pragma: no cover - compiled
+    """x[k] for k = 0..N-1 of x[k+1] = Ad x[k] + Bd u[k], x[0] = x0; returns (N, n)."""
+    N = u.shape[0]
+    n = Ad.shape[0]
+    m = Bd.shape[1]
+    X = np.empty((N, n))
+    x = x0.copy()
+    xn = np.empty(n)
+    for k in range(N):
+        for i in range(n):
+            X[k, i] = x[i]
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += Ad[i, j] * x[j]
+            for j in range(m):
+                acc += Bd[i, j] * u[k, j]
+            xn[i] = acc
+        for i in range(n):
+            x[i] = xn[i]
+    return X
+
+
+@njit(cache=True)
+def lsim_sens(Ad, Bd, dAd, dBd, u, x0, dx0):  # pragma: no cover - compiled
+    """State and forward sensitivities; returns X (N, n) and S (P, N, n)."""
+    N = u.shape[0]
+    n = Ad.shape[0]
+    m = Bd.shape[1]
+    P = dAd.shape[0]
+    X = np.empty((N, n))
+    S = np.empty((P, N, n))
+    x = x0.copy()
+    s = dx0.copy()
+    xn = np.empty(n)
+    sn = np.empty(n)
+    for k in range(N):
+        for i in range(n):
+            X[k, i] = x[i]
+        for p in range(P):
+            for i in range(n):
+                S[p, k, i] = s[p, i]
+            for i in range(n):
+                acc = 0.0
+                for j in range(n):
+                    acc += Ad[i, j] * s[p, j] + dAd[p, i, j] * x[j]
+                for j in range(m):
+                    acc += dBd[p, i, j] * u[k, j]
+                sn[i] = acc
+            for i in range(n):
+                s[p, i] = sn[i]
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += Ad[i, j] * x[j]
+            for j in range(m):
+                acc += Bd[i, j] * u[k, j]
+            xn[i] = acc
+        for i in range(n):
+            x[i] = xn[i]
+    return X, S

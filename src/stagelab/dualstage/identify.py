@@ -1,0 +1,1515 @@
+"""Grey-box identification of the dual-stage parameters ([Pechgraber2025] Section 4).
+
+The paper fits the physical parameters of the stiction-regime model
+(Eq. (23): M_r q'' + D q' + K q = W_r f, carts held by stiction) to
+step-response measurements (Fig. 6) with MATLAB's ``greyest``; geometry is
+fixed from CAD. This module is the Python counterpart, in two domains:
+
+**Time domain** (:func:`fit_time_domain`). The model is simulated *exactly*
+at the record's sample times: zero-order-hold discretisation of
+
+    x' = A(p) x + B(p) u,  x = [q, q'],  A = [[0, I], [-M^-1 K, -M^-1 D]],  B = [[0], [M^-1 W]]
+
+by the matrix exponential (Van Loan's block form, which gives the exact
+parameter derivatives of Ad, Bd as well),
+
+    expm([[A, 0, B], [dA, A, dB], [0, 0, 0]] dt) = [[Ad, 0, Bd], [dAd, Ad, dBd], [0, 0, I]],
+
+and the output error ``y_meas - C x`` (per output weighted by its noise level)
+is minimised with :func:`scipy.optimize.least_squares` (trust-region
+reflective, bounds, parameters scaled by their initial values). The
+sensitivities are analytic: dM, dD, dK, dW by the complex step through the
+model's (complex-safe) matrix function, then the forward sensitivity
+recursion of the discrete system (:mod:`stagelab.dualstage._lsim`). The
+initial state is estimated along with the parameters (``greyest``'s
+``InitialState = 'estimate'``).
+
+**Frequency domain** (:func:`fit_frequency_domain`). The same parameters from
+frequency-response data (:class:`FRD`): the full 3x3 FRF or the decoupled
+channels of Fig. 8 (through fixed input/output transforms), against the
+continuous model ``G(jw) = C (K + jw D - w^2 M)^-1 W`` or, when the data were
+sampled (``FRD.dt``), the ZOH-discrete model ``G(z) = C (zI - Ad)^-1 Bd``.
+:func:`simulate_closed_loop_frf` produces such data the way Section 5.3
+measures it: the platform stabilised by a low-bandwidth controller,
+multisine excitation at the plant input, ``G = T_yr T_ur^-1`` (the
+input sensitivity ``S_i = T_ur`` divided out).
+
+**Statistics.** Standard errors from the Jacobian at the optimum,
+``cov = s^2 (J^T J)^-1`` with ``s^2`` the residual variance; correlation
+matrix; NRMSE per output. Parameters that do not (or only in combination)
+enter the outputs are detected from the Jacobian -- zero columns and
+null directions of its singular value decomposition -- not from their
+names; they are held at their initial values and reported.
+
+The machinery works on any parametrised second-order MIMO model
+(:class:`GreyBoxModel`); :func:`stiction_model` builds the dual-stage one
+from a stage file with the generated code of :mod:`stagelab.dualstage._generated`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+from scipy import linalg, optimize
+
+from ..errors import ModelError, StageConfigError
+
+__all__ = [
+    "GreyBoxModel",
+    "ParameterEstimate",
+    "IdentificationResult",
+    "FRD",
+    "IDENTIFIABLE_CANDIDATES",
+    "PARAMETER_UNITS",
+    "simulate_outputs",
+    "fit_time_domain",
+    "fit_frequency_domain",
+    "frequency_response",
+    "simulate_closed_loop_frf",
+    "identifiability",
+    "stiction_model",
+    "stage_parameters",
+    "sensor_noise_std",
+    "simulate_record",
+    "identified_stage_toml",
+]
+
+#: Physical parameters of the stiction model a user may free ([Pechgraber2025] Table 1).
+IDENTIFIABLE_CANDIDATES: tuple[str, ...] = (
+    "m_p", "J_xx", "J_zz", "x_g", "y_g", "z_g", "k1", "k2", "k3", "d1", "d2", "d3",
+)
+
+#: SI units of the dual-stage parameters.
+PARAMETER_UNITS: dict[str, str] = {
+    "a": "m", "b": "m", "c": "m", "d": "m", "B": "m",
+    "m_p": "kg", "x_g": "m", "y_g": "m", "z_g": "m",
+    "J_xx": "kg*m**2", "J_yy": "kg*m**2", "J_zz": "kg*m**2", "m_c": "kg",
+    "k1": "N/m", "k2": "N*m/rad", "k3": "N*m/rad",
+    "d1": "N*s/m", "d2": "N*m*s/rad", "d3": "N*m*s/rad", "g": "m/s**2",
+}
+
+#: Where each parameter lives in a dual-stage stage file.
+STAGE_KEYS: dict[str, str] = {
+    "a": "geometry.a", "b": "geometry.b", "c": "geometry.c", "d": "geometry.d", "B": "geometry.B",
+    "m_p": "platform.m_p", "x_g": "platform.x_g", "y_g": "platform.y_g", "z_g": "platform.z_g",
+    "J_xx": "platform.J_xx", "J_yy": "platform.J_yy", "J_zz": "platform.J_zz", "m_c": "carts.m_c",
+    "k1": "flexure.k1", "k2": "flexure.k2", "k3": "flexure.k3",
+    "d1": "flexure.d1", "d2": "flexure.d2", "d3": "flexure.d3", "g": "environment.g",
+}
+
+#: Parameters that must stay positive (lower bound 0 in the fit).
+_POSITIVE = frozenset({"m_p", "J_xx", "J_yy", "J_zz", "m_c", "k1", "k2", "k3", "a", "b", "c", "d", "B", "g"})
+
+#: Typical magnitudes for scaling parameters whose initial value is zero.
+_TYPICAL = {"m": 1e-3, "kg": 1.0, "kg*m**2": 0.1, "N/m": 1e4, "N*m/rad": 100.0, "N*s/m": 1.0, "N*m*s/rad": 1.0}
+
+
+# ---------------------------------------------------------------------------
+# model
+# ---------------------------------------------------------------------------
+MatrixFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True, eq=False)
+class GreyBoxModel:
+    """A parametrised linear second-order MIMO model, ``M(p) q'' + D(p) q' + K(p) q = W(p) u``, ``y = C q``.
+
+    Parameters
+    ----------
+    names : tuple of str
+        Names of the parameter vector ``p`` (all of them, free or fixed).
+    nominal : ndarray
+        Nominal (stage-file) values of ``p`` [SI].
+    matrices : callable
+        ``matrices(p) -> (M, D, K, W)``; must accept a complex ``p`` (complex-step
+        derivatives) and return arrays of its dtype.
+    output_matrix : ndarray, shape (n_out, n_q)
+        ``C``: the measured outputs in terms of the coordinates.
+    input_names, output_names : tuple of str
+    units : mapping of str to str
+        SI unit of each parameter (for reports).
+    positive : frozenset of str
+        Parameters bounded below by 0 in the fits.
+    label : str
+        What the model is (for reports), e.g. ``"[Pechgraber2025] Eq. (23), stiction regime"``.
+
+    Raises
+    ------
+    ModelError
+        If the matrices have inconsistent shapes or M is singular at the nominal values.
+    """
+
+    names: tuple[str, ...]
+    nominal: np.ndarray
+    matrices: MatrixFunction
+    output_matrix: np.ndarray
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    units: Mapping[str, str] = field(default_factory=dict)
+    positive: frozenset[str] = frozenset()
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        nominal = np.asarray(self.nominal, dtype=float)
+        object.__setattr__(self, "nominal", nominal)
+        object.__setattr__(self, "names", tuple(self.names))
+        C = np.atleast_2d(np.asarray(self.output_matrix, dtype=float))
+        object.__setattr__(self, "output_matrix", C)
+        if nominal.shape != (len(self.names),):
+            raise ModelError(f"nominal has shape {nominal.shape}, expected ({len(self.names)},) for the names {self.names}")
+        if len(set(self.names)) != len(self.names):
+            raise ModelError(f"parameter names repeat: {self.names}")
+        M, D, K, W = self.matrices(nominal)
+        n = M.shape[0]
+        if M.shape != (n, n) or D.shape != (n, n) or K.shape != (n, n) or W.shape[0] != n:
+            raise ModelError(f"inconsistent shapes M {M.shape}, D {D.shape}, K {K.shape}, W {W.shape}")
+        if C.shape[1] != n:
+            raise ModelError(f"output_matrix has shape {C.shape}, expected (n_out, {n})")
+        if len(self.input_names) != W.shape[1] or len(self.output_names) != C.shape[0]:
+            raise ModelError(
+                f"{len(self.input_names)} input names for {W.shape[1]} inputs, {len(self.output_names)} output names for {C.shape[0]} outputs"
+            )
+        if np.linalg.cond(M) > 1e12:
+            raise ModelError("the mass matrix is singular at the nominal parameters")
+
+    @property
+    def n_q(self) -> int:
+        """Number of coordinates."""
+        return int(self.output_matrix.shape[1])
+
+    @property
+    def n_in(self) -> int:
+        """Number of inputs."""
+        return len(self.input_names)
+
+    @property
+    def n_out(self) -> int:
+        """Number of outputs."""
+        return len(self.output_names)
+
+    def index(self, name: str) -> int:
+        """Position of parameter ``name`` in the vector."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise StageConfigError(f"unknown parameter {name!r}; the model has {', '.join(self.names)}", name) from None
+
+    def vector(self, values: Mapping[str, float] | None = None, base: np.ndarray | None = None) -> np.ndarray:
+        """The parameter vector with ``values`` (by name) replacing ``base`` (default: nominal)."""
+        p = np.array(self.nominal if base is None else base, dtype=float)
+        for name, v in (values or {}).items():
+            p[self.index(name)] = float(v)
+        return p
+
+    def values(self, p: np.ndarray | None = None) -> dict[str, float]:
+        """``{name: value}`` of ``p`` (default: nominal)."""
+        p = self.nominal if p is None else p
+        return {n: float(v) for n, v in zip(self.names, p)}
+
+    def unit(self, name: str) -> str:
+        """SI unit of parameter ``name`` ("" if unknown)."""
+        return str(self.units.get(name, ""))
+
+    def state_space(self, p: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Continuous ``(A, B, Cx)`` with state ``x = [q, q']``."""
+        M, D, K, W = (np.asarray(a, dtype=float) for a in self.matrices(self.nominal if p is None else p))
+        A, B = _continuous(M, D, K, W)
+        return A, B, self._cx()
+
+    def _cx(self) -> np.ndarray:
+        return np.hstack([self.output_matrix, np.zeros_like(self.output_matrix)])
+
+
+def _continuous(M, D, K, W):
+    n = M.shape[0]
+    Mi = np.linalg.inv(M)
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -Mi @ K
+    A[n:, n:] = -Mi @ D
+    B = np.zeros((2 * n, W.shape[1]))
+    B[n:] = Mi @ W
+    return A, B
+
+
+def _derivatives(model: GreyBoxModel, p: np.ndarray, idx: Sequence[int]):
+    """M, D, K, W at p and their derivatives w.r.t. p[idx] by the complex step (exact to rounding)."""
+    M, D, K, W = (np.asarray(a, dtype=float) for a in model.matrices(p))
+    dM, dD, dK, dW = [], [], [], []
+    for j in idx:
+        h = 1e-30 * max(abs(p[j]), 1e-12)
+        pc = p.astype(complex)
+        pc[j] += 1j * h
+        mats = model.matrices(pc)
+        for store, mat in zip((dM, dD, dK, dW), mats):
+            store.append(np.imag(np.asarray(mat, dtype=complex)) / h)
+    return (M, D, K, W), (dM, dD, dK, dW)
+
+
+def _continuous_sens(mats, dmats):
+    """A, B and dA_j, dB_j (analytic: d(M^-1 X) = M^-1 (dX - dM M^-1 X))."""
+    M, D, K, W = mats
+    n = M.shape[0]
+    Mi = np.linalg.inv(M)
+    MiK, MiD, MiW = Mi @ K, Mi @ D, Mi @ W
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -MiK
+    A[n:, n:] = -MiD
+    B = np.zeros((2 * n, W.shape[1]))
+    B[n:] = MiW
+    dA, dB = [], []
+    for dM, dD, dK, dW in zip(*dmats):
+        a = np.zeros_like(A)
+        a[n:, :n] = -Mi @ (dK - dM @ MiK)
+        a[n:, n:] = -Mi @ (dD - dM @ MiD)
+        b = np.zeros_like(B)
+        b[n:] = Mi @ (dW - dM @ MiW)
+        dA.append(a)
+        dB.append(b)
+    return A, B, dA, dB
+
+
+def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation: ``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``."""
+    n, m = B.shape
+    E = np.zeros((n + m, n + m))
+    E[:n, :n] = A
+    E[:n, n:] = B
+    F = linalg.expm(E * dt)
+    return F[:n, :n], F[:n, n:]
+
+
+def _zoh_sens(A, B, dA, dB, dt):
+    """ZOH of (A, B) and the exact derivatives of (Ad, Bd) (Van Loan block exponential)."""
+    n, m = B.shape
+    P = len(dA)
+    if P == 0:
+        Ad, Bd = zoh(A, B, dt)
+        return Ad, Bd, np.zeros((0, n, n)), np.zeros((0, n, m))
+    dAd = np.empty((P, n, n))
+    dBd = np.empty((P, n, m))
+    E = np.zeros((2 * n + m, 2 * n + m))
+    E[:n, :n] = A
+    E[n : 2 * n, n : 2 * n] = A
+    E[:n, 2 * n :] = B
+    for j in range(P):
+        E[n : 2 * n, :n] = dA[j]
+        E[n : 2 * n, 2 * n :] = dB[j]
+        F = linalg.expm(E * dt)
+        dAd[j] = F[n : 2 * n, :n]
+        dBd[j] = F[n : 2 * n, 2 * n :]
+    Ad = F[:n, :n]
+    Bd = F[:n, 2 * n :]
+    return Ad, Bd, dAd, dBd
+
+
+def simulate_outputs(
+    model: GreyBoxModel,
+    u: np.ndarray,
+    dt: float,
+    values: Mapping[str, float] | np.ndarray | None = None,
+    x0: np.ndarray | None = None,
+) -> np.ndarray:
+    """Simulate the model exactly (ZOH, inputs held) at the sample times.
+
+    Parameters
+    ----------
+    model : GreyBoxModel
+    u : ndarray, shape (N, n_in)
+        Inputs [N], held over each sample interval.
+    dt : float
+        Sample time [s].
+    values : mapping or ndarray, optional
+        Parameter values by name (over the nominal) or a full vector.
+    x0 : ndarray, optional
+        Initial state ``[q, q']`` (default: rest at 0).
+
+    Returns
+    -------
+    ndarray, shape (N, n_out)
+        Outputs at t_k = t_0 + k dt [SI].
+    """
+    from ._lsim import lsim
+
+    p = values if isinstance(values, np.ndarray) else model.vector(values)
+    A, B, Cx = model.state_space(p)
+    Ad, Bd = zoh(A, B, dt)
+    x0 = np.zeros(A.shape[0]) if x0 is None else np.asarray(x0, dtype=float)
+    X = lsim(Ad, Bd, np.ascontiguousarray(u, dtype=float), x0)
+    return X @ Cx.T
+
+
+# ---------------------------------------------------------------------------
+# results
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ParameterEstimate:
+    """One estimated (or held) parameter.
+
+    Attributes
+    ----------
+    name : str
+    value : float
+        Estimate [SI] (the initial value if not estimated).
+    std : float or None
+        Standard error [SI]; None if the parameter was not estimated.
+    unit : str
+        SI unit.
+    initial : float
+        Initial value of the fit [SI].
+    estimated : bool
+        Whether the fit moved it (False: fixed by the user or unidentifiable).
+    """
+
+    name: str
+    value: float
+    std: float | None
+    unit: str
+    initial: float
+    estimated: bool = True
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.value):
+            raise ModelError(f"estimate of {self.name} is not finite ({self.value!r})")
+
+    @property
+    def relative_std(self) -> float | None:
+        """std / |value| (None if undefined)."""
+        if self.std is None or self.value == 0:
+            return None
+        return self.std / abs(self.value)
+
+
+@dataclass(frozen=True, eq=False)
+class IdentificationResult:
+    """Result of a grey-box fit ([Pechgraber2025] Section 4).
+
+    Attributes
+    ----------
+    domain : str
+        ``"time"`` or ``"freq"``.
+    parameters : tuple of ParameterEstimate
+        Every candidate the user asked to free (estimated, or held if unidentifiable).
+    free : tuple of str
+        Names actually estimated.
+    covariance : ndarray
+        Covariance of the estimated parameters [SI units squared], order of ``free``.
+    correlation : ndarray
+        Correlation matrix, order of ``free``.
+    nrmse : dict
+        Normalised RMS output error per output, ``||y - y_sim|| / ||y - mean(y)||``
+        (time domain) or per FRF channel (frequency domain).
+    unidentifiable : tuple of str
+        Parameters held at their initial value because the data cannot determine them.
+    reasons : dict
+        Why each of ``unidentifiable`` was flagged.
+    noise_std : dict
+        Residual standard deviation per output [SI] (time domain), the noise estimate.
+    x0 : ndarray or None
+        Estimated initial state ``[q, q']`` (time domain).
+    cost, nfev, success, message, elapsed_s
+        Optimiser summary; ``elapsed_s`` is the wall time of the fit [s].
+    warnings : tuple of str
+    model : GreyBoxModel
+    p : ndarray
+        Full parameter vector at the optimum [SI].
+    t, measured, simulated : ndarray or None
+        Time-domain data and the simulated outputs at the optimum (for plots).
+    """
+
+    domain: str
+    parameters: tuple[ParameterEstimate, ...]
+    free: tuple[str, ...]
+    covariance: np.ndarray
+    correlation: np.ndarray
+    nrmse: dict[str, float]
+    unidentifiable: tuple[str, ...]
+    reasons: dict[str, str]
+    noise_std: dict[str, float]
+    x0: np.ndarray | None
+    cost: float
+    nfev: int
+    success: bool
+    message: str
+    elapsed_s: float
+    warnings: tuple[str, ...]
+    model: GreyBoxModel
+    p: np.ndarray
+    t: np.ndarray | None = None
+    measured: np.ndarray | None = None
+    simulated: np.ndarray | None = None
+    frd: "FRD | None" = None
+
+    def __getitem__(self, name: str) -> ParameterEstimate:
+        for est in self.parameters:
+            if est.name == name:
+                return est
+        raise KeyError(f"{name!r} is not among the fitted parameters {[e.name for e in self.parameters]}")
+
+    def value(self, name: str) -> float:
+        """Estimate of ``name`` [SI] (any model parameter, fitted or fixed)."""
+        return float(self.p[self.model.index(name)])
+
+    def estimates(self) -> dict[str, float]:
+        """``{name: value}`` of the reported parameters [SI]."""
+        return {e.name: e.value for e in self.parameters}
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict: parameters (value, std, unit, initial), nrmse, unidentifiable, fit summary."""
+        idx = {n: i for i, n in enumerate(self.free)}
+        return {
+            "domain": self.domain,
+            "model": self.model.label,
+            "parameters": {
+                e.name: {
+                    "value": e.value,
+                    "std": e.std,
+                    "unit": e.unit,
+                    "initial": e.initial,
+                    "estimated": e.estimated,
+                    "relative_std": e.relative_std,
+                }
+                for e in self.parameters
+            },
+            "nrmse": dict(self.nrmse),
+            "unidentifiable": list(self.unidentifiable),
+            "unidentifiable_reasons": dict(self.reasons),
+            "correlation": {"names": list(self.free), "matrix": self.correlation.tolist()},
+            "noise_std": dict(self.noise_std),
+            "initial_state": None if self.x0 is None else self.x0.tolist(),
+            "fit": {
+                "cost": self.cost,
+                "nfev": self.nfev,
+                "success": self.success,
+                "message": self.message,
+                "elapsed_s": self.elapsed_s,
+                "n_free": len(idx),
+            },
+            "warnings": list(self.warnings),
+        }
+
+    def __repr__(self) -> str:
+        lines = [f"<IdentificationResult {self.domain}-domain, {self.model.label}: {len(self.free)} parameters, "
+                 f"{self.nfev} evaluations, {self.elapsed_s:.2f} s, {'converged' if self.success else 'NOT converged'}>"]
+        for e in self.parameters:
+            if e.estimated:
+                rel = f" ({100 * e.relative_std:.2g} %)" if e.relative_std is not None else ""
+                lines.append(f"  {e.name:5s} = {e.value: .6g} +- {e.std:.2g} {e.unit}{rel}   (initial {e.initial:.6g})")
+            else:
+                lines.append(f"  {e.name:5s} = {e.value: .6g} {e.unit}   held: {self.reasons.get(e.name, 'fixed')}")
+        lines.append("  nrmse: " + ", ".join(f"{k} {v:.3g}" for k, v in self.nrmse.items()))
+        for w in self.warnings:
+            lines.append(f"  warning: {w}")
+        return "\n".join(lines)
+
+    __str__ = __repr__
+
+
+# ---------------------------------------------------------------------------
+# identifiability
+# ---------------------------------------------------------------------------
+def identifiability(
+    J: np.ndarray, names: Sequence[str], rcond: float = 1e-7
+) -> tuple[list[str], dict[str, str]]:
+    """Find parameters the data cannot determine, from the Jacobian alone.
+
+    Parameters
+    ----------
+    J : ndarray, shape (n_res, P)
+        Weighted residual Jacobian with respect to *relative* parameter changes
+        (columns scaled by the parameter magnitudes).
+    names : sequence of str
+        Column names.
+    rcond : float
+        Singular values below ``rcond`` times the largest (of the column-normalised
+        Jacobian) are null directions.
+
+    Returns
+    -------
+    flagged : list of str
+        Unidentifiable parameters: zero columns (the parameter does not enter the
+        outputs at all), then, for each null direction, the parameter whose relative
+        change along it is largest (the one least determined).
+    reasons : dict of str to str
+    """
+    names = list(names)
+    norms = np.linalg.norm(J, axis=0)
+    top = float(norms.max()) if norms.size else 0.0
+    flagged: list[str] = []
+    reasons: dict[str, str] = {}
+    keep = []
+    for j, n in enumerate(names):
+        if top == 0 or norms[j] <= 1e-12 * top:
+            flagged.append(n)
+            reasons[n] = "does not enter the model outputs (zero Jacobian column)"
+        else:
+            keep.append(j)
+    while len(keep) > 1:
+        Jn = J[:, keep] / norms[keep]
+        _, s, vt = np.linalg.svd(Jn, full_matrices=False)
+        if s[-1] >= rcond * s[0]:
+            break
+        v = vt[-1] / norms[keep]  # null direction in relative coordinates
+        k = int(np.argmax(np.abs(v)))
+        name = names[keep[k]]
+        v = v / v[k]
+        partners = [f"{names[keep[i]]} ({100 * v[i]:+.3g} %)" for i in np.argsort(-np.abs(v)) if i != k and abs(v[i]) > 1e-4]
+        why = f"null direction of the output sensitivity (singular value {s[-1] / s[0]:.1e} of the largest)"
+        if partners:
+            why += f": a +1 % change is compensated by {', '.join(partners[:4])}"
+        flagged.append(name)
+        reasons[name] = why
+        keep.pop(k)
+    return flagged, reasons
+
+
+def _covariance(J: np.ndarray, dof: int, ssr: float) -> tuple[np.ndarray, float]:
+    """``s^2 (J^T J)^-1`` via the SVD, with ``s^2 = ssr / dof``."""
+    _, s, vt = np.linalg.svd(J, full_matrices=False)
+    tol = s[0] * max(J.shape) * np.finfo(float).eps if s.size else 0.0
+    inv = np.where(s > tol, 1.0 / np.where(s > tol, s, 1.0) ** 2, np.inf)
+    s2 = ssr / max(dof, 1)
+    cov = (vt.T * inv) @ vt if np.all(np.isfinite(inv)) else np.full((J.shape[1], J.shape[1]), np.inf)
+    return cov * s2, s2
+
+
+def _correlation(cov: np.ndarray) -> np.ndarray:
+    d = np.sqrt(np.abs(np.diag(cov)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = cov / np.outer(d, d)
+    return np.clip(np.nan_to_num(out), -1.0, 1.0)
+
+
+# ---------------------------------------------------------------------------
+# shared fit machinery
+# ---------------------------------------------------------------------------
+def _scales(model: GreyBoxModel, p0: np.ndarray, idx: Sequence[int]) -> np.ndarray:
+    out = []
+    for j in idx:
+        v = abs(p0[j])
+        out.append(v if v > 0 else _TYPICAL.get(model.unit(model.names[j]), 1.0))
+    return np.array(out, dtype=float)
+
+
+def _resolve_free(model: GreyBoxModel, free: Iterable[str] | None) -> list[str]:
+    if free is None:
+        free = [n for n in IDENTIFIABLE_CANDIDATES if n in model.names]
+    free = [f.strip() for f in free if f.strip()]
+    for n in free:
+        model.index(n)
+    if len(set(free)) != len(free):
+        raise StageConfigError(f"free parameters repeat: {free}", "free")
+    if not free:
+        raise StageConfigError("no parameter to estimate; give at least one free parameter", "free")
+    return free
+
+
+def _bounds(model: GreyBoxModel, names: Sequence[str], scales: np.ndarray, bounds: Mapping[str, tuple[float, float]] | None):
+    lo, hi = [], []
+    for n, s in zip(names, scales):
+        if bounds and n in bounds:
+            a, b = bounds[n]
+        elif n in model.positive:
+            a, b = 0.0, math.inf
+        else:
+            a, b = -math.inf, math.inf
+        lo.append(a / s)
+        hi.append(b / s)
+    return np.array(lo), np.array(hi)
+
+
+class _Cache:
+    """Evaluate residual and Jacobian together (one simulation per point)."""
+
+    def __init__(self, fn: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]):
+        self.fn = fn
+        self.z: np.ndarray | None = None
+        self.r = self.J = None
+        self.count = 0
+
+    def _eval(self, z: np.ndarray) -> None:
+        if self.z is None or not np.array_equal(z, self.z):
+            self.r, self.J = self.fn(z)
+            self.z = np.array(z)
+            self.count += 1
+
+    def res(self, z):
+        self._eval(z)
+        return self.r
+
+    def jac(self, z):
+        self._eval(z)
+        return self.J
+
+
+def _least_squares(cache: _Cache, z0, lo, hi, max_nfev: int):
+    z0 = np.clip(z0, np.where(np.isfinite(lo), lo + 1e-12, lo), np.where(np.isfinite(hi), hi - 1e-12, hi))
+    return optimize.least_squares(
+        cache.res, z0, jac=cache.jac, bounds=(lo, hi), method="trf", x_scale=1.0,
+        ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=max_nfev,
+    )
+
+
+def _initial_vector(model: GreyBoxModel, initial: Mapping[str, float] | np.ndarray | None) -> np.ndarray:
+    if initial is None:
+        return model.nominal.copy()
+    if isinstance(initial, np.ndarray):
+        if initial.shape != model.nominal.shape:
+            raise StageConfigError(f"initial vector has shape {initial.shape}, expected {model.nominal.shape}", "initial")
+        return initial.astype(float).copy()
+    return model.vector(initial)
+
+
+# ---------------------------------------------------------------------------
+# time domain
+# ---------------------------------------------------------------------------
+def _equation_error_start(model: GreyBoxModel, u, y, dt, p0, names, scales, bounds, max_nfev):
+    """Starting values from the equation error ``M q'' + D q' + K q - W u`` (central differences).
+
+    Output-error fits of lightly damped modes are far from convex (a 15 %
+    frequency error drifts the phase by cycles over a step); the equation
+    error is a smooth function of the parameters and lands close to the
+    optimum, from where the output-error fit converges in a few iterations.
+    Needs an invertible output matrix and complete data; returns None otherwise.
+    """
+    C = model.output_matrix
+    if C.shape[0] != C.shape[1] or np.linalg.cond(C) > 1e8 or not np.all(np.isfinite(y)) or y.shape[0] < 10:
+        return None
+    from scipy.signal import butter, sosfiltfilt
+
+    # The same zero-phase low-pass on inputs and outputs keeps the (linear)
+    # equation of motion valid and removes the sensor noise that the second
+    # difference would amplify (~ f^2).
+    sos = butter(4, 0.16, output="sos")  # 0.08 / dt [Hz], i.e. 80 Hz at 1 kHz
+    q = sosfiltfilt(sos, y @ np.linalg.inv(C).T, axis=0)
+    uf = sosfiltfilt(sos, u, axis=0)
+    qd = (q[2:] - q[:-2]) / (2 * dt)
+    qdd = (q[2:] - 2 * q[1:-1] + q[:-2]) / dt**2
+    edge = min(100, y.shape[0] // 10)
+    sl = slice(edge, -edge)
+    q, qd, qdd, uk = q[1:-1][sl], qd[sl], qdd[sl], uf[1:-1][sl]
+    if q.shape[0] < 10 * len(names):
+        return None
+    idx = [model.index(nm) for nm in names]
+    M, D, K, W = (np.asarray(a, dtype=float) for a in model.matrices(p0))
+    rows = qdd @ M.T + qd @ D.T + q @ K.T
+    wrow = 1.0 / np.maximum(np.sqrt(np.mean(rows**2, axis=0)), 1e-300)
+
+    def fn(z):
+        p = p0.copy()
+        p[idx] = z * scales
+        (M, D, K, W), (dM, dD, dK, dW) = _derivatives(model, p, idx)
+        r = ((qdd @ M.T + qd @ D.T + q @ K.T - uk @ W.T) * wrow).ravel()
+        J = np.empty((r.size, len(idx)))
+        for j in range(len(idx)):
+            J[:, j] = ((qdd @ dM[j].T + qd @ dD[j].T + q @ dK[j].T - uk @ dW[j].T) * wrow).ravel() * scales[j]
+        return r, J
+
+    lo, hi = _bounds(model, names, scales, bounds)
+    try:
+        res = _least_squares(_Cache(fn), p0[idx] / scales, lo, hi, max_nfev)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    return res.x if np.all(np.isfinite(res.x)) else None
+
+
+def fit_time_domain(
+    model: GreyBoxModel,
+    record,
+    free: Iterable[str] | None = None,
+    initial: Mapping[str, float] | np.ndarray | None = None,
+    *,
+    initial_state: str = "estimate",
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    noise_std: Sequence[float] | None = None,
+    fix_unidentifiable: bool = True,
+    rcond: float = 1e-7,
+    max_nfev: int = 60,
+    start: str = "equation-error",
+) -> IdentificationResult:
+    """Output-error grey-box fit to sampled input/output data ([Pechgraber2025] Section 4, Fig. 6).
+
+    Parameters
+    ----------
+    model : GreyBoxModel
+        E.g. :func:`stiction_model` of a stage.
+    record : IORecord
+        Uniformly sampled data with outputs (:mod:`stagelab.dualstage.iodata`);
+        NaN output samples are skipped (the simulation runs through them).
+    free : iterable of str, optional
+        Parameters to estimate (default: :data:`IDENTIFIABLE_CANDIDATES` in the model).
+    initial : mapping or ndarray, optional
+        Initial values by name over the nominal ones (or a full vector) [SI].
+    initial_state : {"estimate", "zero"}
+        Estimate ``x0 = [q(0), q'(0)]`` with the parameters, or start at rest.
+    bounds : mapping of name to (low, high), optional
+        [SI]; default ``(0, inf)`` for masses, inertias and stiffnesses, free otherwise.
+    noise_std : sequence of float, optional
+        Output noise levels [SI] for weighting; default: estimated from the
+        residuals (a second pass reweights each output by its residual level,
+        the maximum-likelihood weighting for independent Gaussian noise).
+    fix_unidentifiable : bool
+        Hold parameters flagged by :func:`identifiability` at their initial
+        values (default). Otherwise they stay free and the warnings say so.
+    rcond : float
+        Relative singular-value threshold of the identifiability check.
+    max_nfev : int
+        Maximum model evaluations per pass.
+    start : {"equation-error", "initial"}
+        Start the output-error fit from the equation-error estimate
+        (``M q'' + D q' + K q = W u`` with central differences of the outputs,
+        itself started from ``initial``), or directly from ``initial``.
+
+    Returns
+    -------
+    IdentificationResult
+    """
+    from ._lsim import lsim_sens
+
+    if initial_state not in ("estimate", "zero"):
+        raise StageConfigError(f"initial_state must be 'estimate' or 'zero', got {initial_state!r}", "initial_state")
+    if not getattr(record, "has_outputs", False):
+        raise StageConfigError("the record has no outputs to fit (it is an input file)", "outputs")
+    record.require_uniform()
+    t0 = time.perf_counter()
+    dt = record.dt
+    u = np.ascontiguousarray(record.inputs, dtype=float)
+    y = np.asarray(record.outputs, dtype=float)
+    mask = np.isfinite(y)
+    if u.shape[1] != model.n_in or y.shape[1] != model.n_out:
+        raise StageConfigError(f"record has {u.shape[1]} inputs / {y.shape[1]} outputs, the model {model.n_in} / {model.n_out}")
+    ym = np.where(mask, y, 0.0)
+    requested = _resolve_free(model, free)
+    p0 = _initial_vector(model, initial)
+    C = model.output_matrix
+    c_is_eye = C.shape[0] == C.shape[1] and np.array_equal(C, np.eye(C.shape[0]))
+    full = bool(mask.all())
+    n = 2 * model.n_q
+    Cpinv = np.linalg.pinv(model.output_matrix)
+    q_rms = np.sqrt(np.mean((ym @ Cpinv.T) ** 2, axis=0)) + 1e-30
+    x_scale = np.concatenate([q_rms, q_rms * 2 * math.pi * 10.0])
+    n_x0 = n if initial_state == "estimate" else 0
+
+    # weights per output
+    if noise_std is not None:
+        w = 1.0 / np.asarray(noise_std, dtype=float)
+        if w.shape != (model.n_out,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
+            raise StageConfigError(f"noise_std must be {model.n_out} positive values, got {noise_std!r}", "noise_std")
+    else:
+        spread = np.array([np.std(y[mask[:, i], i]) for i in range(model.n_out)])
+        w = 1.0 / np.where(spread > 0, spread, 1.0)
+
+    def build(names: list[str], weights: np.ndarray):
+        idx = [model.index(nm) for nm in names]
+        scales = _scales(model, p0, idx)
+        P = len(idx)
+
+        def fn(z: np.ndarray):
+            p = p0.copy()
+            p[idx] = z[:P] * scales
+            x0 = z[P:] * x_scale if n_x0 else np.zeros(n)
+            mats, dmats = _derivatives(model, p, idx)
+            A, B, dA, dB = _continuous_sens(mats, dmats)
+            Ad, Bd, dAd, dBd = _zoh_sens(A, B, dA, dB, dt)
+            if n_x0:
+                dAd = np.concatenate([dAd, np.zeros((n, n, n))])
+                dBd = np.concatenate([dBd, np.zeros((n, n, B.shape[1]))])
+                dx0 = np.zeros((P + n, n))
+                dx0[P:] = np.diag(x_scale)
+            else:
+                dx0 = np.zeros((P, n))
+            X, S = lsim_sens(Ad, Bd, dAd, dBd, u, x0, dx0)
+            nq = model.n_q
+            Y = X[:, :nq] @ C.T if not c_is_eye else X[:, :nq]
+            dY = S[:, :, :nq] @ C.T if not c_is_eye else S[:, :, :nq]
+            if full:
+                r = ((Y - ym) * weights).ravel()
+                J = (dY * weights).reshape(dY.shape[0], -1).T
+            else:
+                r = ((Y - ym) * weights)[mask]
+                J = (dY * weights)[:, mask].T
+            J = np.ascontiguousarray(J)
+            if P:
+                J[:, :P] *= scales
+            return r, J
+
+        return idx, scales, fn
+
+    warnings: list[str] = []
+    # identifiability at the initial point
+    idx, scales, fn = build(requested, w)
+    z_init = np.concatenate([p0[idx] / scales, np.zeros(n_x0)])
+    _, J0 = fn(z_init)
+    flagged, reasons = identifiability(J0[:, : len(idx)], requested, rcond)
+    free_names = [nm for nm in requested if not (fix_unidentifiable and nm in flagged)]
+    if flagged and not fix_unidentifiable:
+        warnings.append(f"unidentifiable parameters left free: {', '.join(flagged)}")
+    if not free_names:
+        raise ModelError(f"none of {requested} is identifiable from these data: {reasons}")
+
+    total_nfev = 0
+    z_x0 = np.zeros(n_x0)
+    z_p = None
+    start_from = "initial values"
+    if start == "equation-error":
+        idx, scales, _ = build(free_names, w)
+        z_p = _equation_error_start(model, u, y, dt, p0, free_names, scales, bounds, max_nfev)
+        if z_p is not None:
+            start_from = "equation-error estimate"
+    elif start != "initial":
+        raise StageConfigError(f"start must be 'equation-error' or 'initial', got {start!r}", "start")
+    res = None
+    passes = 1 if noise_std is not None else 2
+    for k in range(passes):
+        idx, scales, fn = build(free_names, w)
+        z_p = p0[idx] / scales if z_p is None else z_p
+        cache = _Cache(fn)
+        lo, hi = _bounds(model, free_names, scales, bounds)
+        lo = np.concatenate([lo, np.full(n_x0, -np.inf)])
+        hi = np.concatenate([hi, np.full(n_x0, np.inf)])
+        res = _least_squares(cache, np.concatenate([z_p, z_x0]), lo, hi, max_nfev)
+        total_nfev += cache.count
+        z_p, z_x0 = res.x[: len(idx)], res.x[len(idx) :]
+        if k + 1 < passes:
+            r = res.fun
+            resid = np.full(y.shape, np.nan)
+            resid[mask] = r
+            resid = resid / w
+            sig = np.array([np.sqrt(np.nanmean(resid[:, i] ** 2)) for i in range(model.n_out)])
+            floor = 1e-9 / w  # never weight beyond 1e9 / spread (noise-free data)
+            w = 1.0 / np.maximum(sig, floor)
+
+    assert res is not None
+    p = p0.copy()
+    p[idx] = z_p * scales
+    x0 = z_x0 * x_scale if n_x0 else None
+    # statistics at the optimum
+    r, J = fn(res.x)
+    ssr = float(r @ r)
+    dof = r.size - J.shape[1]
+    cov_z, s2 = _covariance(J, dof, ssr)
+    P = len(idx)
+    cov = cov_z[:P, :P] * np.outer(scales, scales)
+    flagged_after, reasons_after = identifiability(J[:, :P], free_names, rcond)
+    for nm in flagged_after:
+        warnings.append(f"{nm} is not identifiable at the optimum: {reasons_after[nm]}")
+    if not res.success:
+        warnings.append(f"optimiser did not converge: {res.message}")
+    resid_full = np.full(y.shape, np.nan)
+    resid_full[mask] = r
+    resid_full /= w
+    Y = y - resid_full
+    sim = simulate_outputs(model, u, dt, p, x0)
+    nrmse = {}
+    noise = {}
+    for i, name in enumerate(model.output_names):
+        yi = y[mask[:, i], i]
+        ei = yi - sim[mask[:, i], i]
+        denom = np.linalg.norm(yi - yi.mean())
+        nrmse[name] = float(np.linalg.norm(ei) / denom) if denom > 0 else math.nan
+        noise[name] = float(np.sqrt(np.mean(ei**2)))
+    del Y
+    std = np.sqrt(np.abs(np.diag(cov)))
+    ests = _estimates(model, requested, free_names, p, p0, std, warnings)
+    return IdentificationResult(
+        domain="time",
+        parameters=ests,
+        free=tuple(free_names),
+        covariance=cov,
+        correlation=_correlation(cov),
+        nrmse=nrmse,
+        unidentifiable=tuple(nm for nm in flagged if nm in requested) if fix_unidentifiable else tuple(flagged),
+        reasons=reasons,
+        noise_std=noise,
+        x0=x0,
+        cost=float(res.cost),
+        nfev=total_nfev,
+        success=bool(res.success),
+        message=f"{res.message} (output error started from the {start_from})",
+        elapsed_s=time.perf_counter() - t0,
+        warnings=tuple(warnings),
+        model=model,
+        p=p,
+        t=record.t,
+        measured=y,
+        simulated=sim,
+    )
+
+
+def _estimates(model, requested, free_names, p, p0, std, warnings) -> tuple[ParameterEstimate, ...]:
+    out = []
+    pos = {nm: i for i, nm in enumerate(free_names)}
+    for nm in requested:
+        j = model.index(nm)
+        if nm in pos:
+            s = float(std[pos[nm]])
+            out.append(ParameterEstimate(nm, float(p[j]), s if math.isfinite(s) else None, model.unit(nm), float(p0[j]), True))
+            if math.isfinite(s) and p[j] != 0 and s > abs(p[j]):
+                warnings.append(f"{nm} is poorly determined: standard error {s:.3g} exceeds |value| {abs(p[j]):.3g}")
+        else:
+            out.append(ParameterEstimate(nm, float(p0[j]), None, model.unit(nm), float(p0[j]), False))
+    return tuple(out)
+
+
+# ---------------------------------------------------------------------------
+# frequency domain
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class FRD:
+    """Frequency-response data ([Pechgraber2025] Fig. 8).
+
+    Parameters
+    ----------
+    freqs_hz : ndarray, shape (F,)
+        Frequencies [Hz], positive, increasing.
+    G : ndarray, shape (F, n_out, n_in), complex
+        Measured response ``T_out G(jw) T_in`` [SI output per SI input].
+    dt : float or None
+        Sample time [s] if the FRF was measured on sampled data with a ZOH
+        input (then the ZOH-discrete model is fitted); None: continuous.
+    std : ndarray, shape (F, n_out, n_in), optional
+        Standard deviation of each complex entry (as ``sqrt(E|dG|^2)``).
+    output_transform, input_transform : ndarray, optional
+        Fixed ``T_out`` (n_out x n_y) and ``T_in`` (n_u x n_in), e.g. the modal
+        decoupling ``U^-1`` and ``W^-1 U^-T`` of Eq. (27); default identity.
+    mask : ndarray of bool, shape (n_out, n_in), optional
+        Entries to fit (e.g. only the diagonal of a decoupled plant).
+    """
+
+    freqs_hz: np.ndarray
+    G: np.ndarray
+    dt: float | None = None
+    std: np.ndarray | None = None
+    output_transform: np.ndarray | None = None
+    input_transform: np.ndarray | None = None
+    mask: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        f = np.asarray(self.freqs_hz, dtype=float)
+        G = np.asarray(self.G, dtype=complex)
+        object.__setattr__(self, "freqs_hz", f)
+        object.__setattr__(self, "G", G)
+        if f.ndim != 1 or G.ndim != 3 or G.shape[0] != f.size:
+            raise StageConfigError(f"FRD: G has shape {G.shape}, expected ({f.size}, n_out, n_in)", "G")
+        if np.any(f <= 0) or np.any(np.diff(f) <= 0):
+            raise StageConfigError("FRD: frequencies must be positive and increasing", "freqs_hz")
+        if not np.all(np.isfinite(G)):
+            raise StageConfigError("FRD: G has non-finite entries", "G")
+        if self.std is not None:
+            s = np.asarray(self.std, dtype=float)
+            if s.shape != G.shape or np.any(~np.isfinite(s)) or np.any(s <= 0):
+                raise StageConfigError(f"FRD: std must be positive with shape {G.shape}", "std")
+            object.__setattr__(self, "std", s)
+        if self.mask is not None:
+            m = np.asarray(self.mask, dtype=bool)
+            if m.shape != G.shape[1:]:
+                raise StageConfigError(f"FRD: mask has shape {m.shape}, expected {G.shape[1:]}", "mask")
+            object.__setattr__(self, "mask", m)
+
+    def to_json(self) -> dict[str, Any]:
+        """``{"freqs_hz", "re", "im", "dt"}`` (nested lists)."""
+        return {"freqs_hz": self.freqs_hz.tolist(), "re": self.G.real.tolist(), "im": self.G.imag.tolist(), "dt": self.dt}
+
+
+def frequency_response(
+    model: GreyBoxModel, freqs_hz: np.ndarray, values: Mapping[str, float] | np.ndarray | None = None, dt: float | None = None
+) -> np.ndarray:
+    """Model FRF ``C (K + jw D - w^2 M)^-1 W`` (or the ZOH-discrete one if ``dt``), shape (F, n_out, n_in)."""
+    p = values if isinstance(values, np.ndarray) else model.vector(values)
+    G, _ = _frf_sens(model, p, [], np.asarray(freqs_hz, dtype=float), dt)
+    return G
+
+
+def _frf_sens(model: GreyBoxModel, p, idx, f, dt):
+    w = 2 * math.pi * f
+    mats, dmats = _derivatives(model, p, idx)
+    if dt is None:
+        M, D, K, W = mats
+        H = K[None] + 1j * w[:, None, None] * D[None] - (w**2)[:, None, None] * M[None]
+        X = np.linalg.solve(H, np.broadcast_to(W, (f.size,) + W.shape))  # H^-1 W
+        C = model.output_matrix
+        G = C @ X
+        dG = []
+        for dM, dD, dK, dW in zip(*dmats):
+            dH = dK[None] + 1j * w[:, None, None] * dD[None] - (w**2)[:, None, None] * dM[None]
+            dG.append(C @ np.linalg.solve(H, dW[None] - dH @ X))
+        return G, dG
+    A, B, dA, dB = _continuous_sens(mats, dmats)
+    Ad, Bd, dAd, dBd = _zoh_sens(A, B, dA, dB, dt)
+    z = np.exp(1j * w * dt)
+    n = Ad.shape[0]
+    R = z[:, None, None] * np.eye(n)[None] - Ad[None]
+    X = np.linalg.solve(R, np.broadcast_to(Bd, (f.size,) + Bd.shape))
+    Cx = model._cx()
+    G = Cx @ X
+    dG = [Cx @ np.linalg.solve(R, dAd[j][None] @ X + dBd[j][None]) for j in range(len(idx))]
+    return G, dG
+
+
+def fit_frequency_domain(
+    model: GreyBoxModel,
+    frd: FRD,
+    free: Iterable[str] | None = None,
+    initial: Mapping[str, float] | np.ndarray | None = None,
+    *,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    fix_unidentifiable: bool = True,
+    rcond: float = 1e-7,
+    max_nfev: int = 60,
+) -> IdentificationResult:
+    """Grey-box fit to frequency-response data ([Pechgraber2025] Section 5.3, Fig. 8).
+
+    The residual of every fitted entry is ``(G_model - G_meas) / sigma`` (real
+    and imaginary parts), ``sigma`` the FRD's standard deviation, or the
+    magnitude ``|G_meas|`` (relative error) when the FRD has none.
+
+    Parameters
+    ----------
+    model : GreyBoxModel
+    frd : FRD
+    free, initial, bounds, fix_unidentifiable, rcond, max_nfev
+        As :func:`fit_time_domain`.
+
+    Returns
+    -------
+    IdentificationResult
+        ``nrmse`` per fitted channel ``G_ij``: ``||G_model - G_meas|| / ||G_meas||``.
+    """
+    t0 = time.perf_counter()
+    requested = _resolve_free(model, free)
+    p0 = _initial_vector(model, initial)
+    f = frd.freqs_hz
+    Tout = np.eye(model.n_out) if frd.output_transform is None else np.asarray(frd.output_transform, dtype=float)
+    Tin = np.eye(model.n_in) if frd.input_transform is None else np.asarray(frd.input_transform, dtype=float)
+    shape = (Tout.shape[0], Tin.shape[1])
+    if frd.G.shape[1:] != shape:
+        raise StageConfigError(f"FRD has {frd.G.shape[1:]} channels, the (transformed) model {shape}", "G")
+    mask = np.ones(shape, dtype=bool) if frd.mask is None else frd.mask
+    sigma = np.abs(frd.G) if frd.std is None else frd.std / math.sqrt(2.0)
+    if np.any(sigma[:, mask] == 0):
+        raise StageConfigError("FRD has zero entries in fitted channels; give std or mask them out", "G")
+    wgt = 1.0 / sigma[:, mask]
+
+    def build(names):
+        idx = [model.index(nm) for nm in names]
+        scales = _scales(model, p0, idx)
+
+        def fn(z):
+            p = p0.copy()
+            p[idx] = z * scales
+            G, dG = _frf_sens(model, p, idx, f, frd.dt)
+            E = (Tout @ G @ Tin - frd.G)[:, mask] * wgt
+            r = np.concatenate([E.real.ravel(), E.imag.ravel()])
+            J = np.empty((r.size, len(idx)))
+            for j, d in enumerate(dG):
+                dE = (Tout @ d @ Tin)[:, mask] * wgt * scales[j]
+                J[:, j] = np.concatenate([dE.real.ravel(), dE.imag.ravel()])
+            return r, J
+
+        return idx, scales, fn
+
+    warnings: list[str] = []
+    idx, scales, fn = build(requested)
+    _, J0 = fn(p0[idx] / scales)
+    flagged, reasons = identifiability(J0, requested, rcond)
+    free_names = [nm for nm in requested if not (fix_unidentifiable and nm in flagged)]
+    if not free_names:
+        raise ModelError(f"none of {requested} is identifiable from these data: {reasons}")
+    if flagged and not fix_unidentifiable:
+        warnings.append(f"unidentifiable parameters left free: {', '.join(flagged)}")
+    idx, scales, fn = build(free_names)
+    cache = _Cache(fn)
+    lo, hi = _bounds(model, free_names, scales, bounds)
+    res = _least_squares(cache, p0[idx] / scales, lo, hi, max_nfev)
+    p = p0.copy()
+    p[idx] = res.x * scales
+    r, J = fn(res.x)
+    ssr = float(r @ r)
+    cov_z, s2 = _covariance(J, r.size - J.shape[1], ssr)
+    cov = cov_z * np.outer(scales, scales)
+    if frd.std is None:
+        warnings.append("FRD without std: relative-error weighting; standard errors assume equal relative noise")
+    flagged_after, reasons_after = identifiability(J, free_names, rcond)
+    for nm in flagged_after:
+        warnings.append(f"{nm} is not identifiable at the optimum: {reasons_after[nm]}")
+    if not res.success:
+        warnings.append(f"optimiser did not converge: {res.message}")
+    Gm = Tout @ frequency_response(model, f, p, frd.dt) @ Tin
+    nrmse = {}
+    for i in range(shape[0]):
+        for j in range(shape[1]):
+            if mask[i, j]:
+                nrmse[f"G{i + 1}{j + 1}"] = float(np.linalg.norm(Gm[:, i, j] - frd.G[:, i, j]) / np.linalg.norm(frd.G[:, i, j]))
+    std = np.sqrt(np.abs(np.diag(cov)))
+    ests = _estimates(model, requested, free_names, p, p0, std, warnings)
+    return IdentificationResult(
+        domain="freq",
+        parameters=ests,
+        free=tuple(free_names),
+        covariance=cov,
+        correlation=_correlation(cov),
+        nrmse=nrmse,
+        unidentifiable=tuple(flagged),
+        reasons=reasons,
+        noise_std={},
+        x0=None,
+        cost=float(res.cost),
+        nfev=cache.count,
+        success=bool(res.success),
+        message=str(res.message),
+        elapsed_s=time.perf_counter() - t0,
+        warnings=tuple(warnings),
+        model=model,
+        p=p,
+        frd=frd,
+    )
+
+
+# ---------------------------------------------------------------------------
+# simulated closed-loop FRF measurement (Section 5.3)
+# ---------------------------------------------------------------------------
+def _multisine(n_period: int, bins: np.ndarray, rms: float, rng: np.random.Generator) -> np.ndarray:
+    k = np.arange(n_period)
+    phases = rng.uniform(0, 2 * math.pi, bins.size)
+    x = np.cos(2 * math.pi * np.outer(k, bins) / n_period + phases).sum(axis=1)
+    return x * (rms / np.sqrt(np.mean(x**2)))
+
+
+def simulate_closed_loop_frf(
+    model: GreyBoxModel,
+    values: Mapping[str, float] | np.ndarray | None = None,
+    *,
+    dt: float = 1e-3,
+    period_samples: int = 4096,
+    periods: int = 6,
+    transient_periods: int = 2,
+    f_min: float = 1.0,
+    f_max: float = 150.0,
+    n_lines: int = 80,
+    amplitude: float = 0.2,
+    bandwidth_hz: float = 3.0,
+    noise_std: Sequence[float] | None = None,
+    seed: int = 0,
+) -> tuple[FRD, dict[str, Any]]:
+    """Simulate the closed-loop FRF measurement of [Pechgraber2025] Section 5.3.
+
+    The platform is held by a low-bandwidth decentralised PD controller in the
+    coordinates (``f_q = -diag(M) (w_c^2 q + 2 zeta w_c q')``, derivative filtered,
+    Tustin-discretised, mapped to the actuators by ``W^-1``). A random-phase
+    multisine ``r`` is added to one actuator force at a time (three experiments);
+    the plant input ``u`` and the measured outputs ``y`` (with white sensor noise)
+    are recorded. Per excited frequency,
+
+        G = T_yr T_ur^-1 = (G S_i)(S_i)^-1,
+
+    with ``T_yr = Y R^-1`` and the input sensitivity ``S_i = T_ur = U R^-1``
+    estimated from the period-averaged spectra ([Pechgraber2025] ref. [26],
+    closed-loop FRF identification). The estimate is the ZOH-discrete plant, so
+    the returned FRD carries ``dt``.
+
+    Parameters
+    ----------
+    model : GreyBoxModel
+    values : mapping or ndarray, optional
+        True parameters of the simulated plant (default: nominal).
+    dt : float
+        Sample time [s].
+    period_samples, periods, transient_periods : int
+        Multisine period length, periods averaged, periods discarded.
+    f_min, f_max : float
+        Excited band [Hz].
+    n_lines : int
+        Number of (log-spaced) excited lines.
+    amplitude : float
+        RMS of the excitation of each actuator [N].
+    bandwidth_hz : float
+        Bandwidth of the stabilising controller [Hz].
+    noise_std : sequence of float, optional
+        Sensor noise per output [SI]; None: noise-free.
+    seed : int
+        Seed of the phases and the noise.
+
+    Returns
+    -------
+    frd : FRD
+        With ``std`` (from the spread over periods) when there is noise.
+    info : dict
+        ``controller_bandwidth_hz``, ``periods``, ``lines``, ``max_cart_force`` is not
+        computed here (see :func:`stagelab.dualstage.identify_experiment`).
+    """
+    from scipy.signal import cont2discrete
+
+    from ._lsim import lsim
+
+    rng = np.random.default_rng(seed)
+    p = values if isinstance(values, np.ndarray) else model.vector(values)
+    M, D, K, W = (np.asarray(a, dtype=float) for a in model.matrices(p))
+    A, B, Cx = model.state_space(p)
+    Ad, Bd = zoh(A, B, dt)
+    nq = model.n_q
+    ny = model.n_out
+    nu = model.n_in
+    wc = 2 * math.pi * bandwidth_hz
+    wf = 10 * wc
+    m = np.diag(M)
+    kp = m * wc**2
+    kd = 2 * 0.7 * m * wc
+    # PD with filtered derivative per coordinate: out = kp e + kd (wf e - wf^2 xc), xc' = -wf xc + e
+    Ac = -wf * np.eye(nq)
+    Bc = np.eye(nq)
+    Cc = np.diag(-kd * wf**2)
+    Dc = np.diag(kp + kd * wf)
+    Acd, Bcd, Ccd, Dcd, _ = cont2discrete((Ac, Bc, Cc, Dc), dt, method="bilinear")
+    Cp = np.linalg.pinv(model.output_matrix)
+    Wi = np.linalg.solve(W, np.eye(nq)) if W.shape[0] == W.shape[1] else np.linalg.pinv(W)
+    # controller from measured y: e = -Cp y; u_c = Wi (Ccd xc + Dcd e)
+    Bk = -Bcd @ Cp
+    Ck = Wi @ Ccd
+    Dk = -Wi @ Dcd @ Cp
+    n = Ad.shape[0]
+    nc = Acd.shape[0]
+    Acl = np.block([[Ad + Bd @ Dk @ Cx, Bd @ Ck], [Bk @ Cx, Acd]])
+    Bcl = np.block([[Bd, Bd @ Dk], [np.zeros((nc, nu)), Bk]])
+    if np.max(np.abs(np.linalg.eigvals(Acl))) >= 1.0:
+        raise ModelError(f"the {bandwidth_hz} Hz stabilising controller does not stabilise the plant; lower bandwidth_hz")
+    f0 = 1.0 / (period_samples * dt)
+    k_lo = max(1, int(math.ceil(f_min / f0)))
+    k_hi = min(period_samples // 2 - 1, int(math.floor(f_max / f0)))
+    if k_hi <= k_lo:
+        raise StageConfigError(f"no excited line between {f_min} and {f_max} Hz at resolution {f0:.3g} Hz")
+    bins = np.unique(np.round(np.geomspace(k_lo, k_hi, n_lines)).astype(int))
+    total = periods + transient_periods
+    N = total * period_samples
+    noise = np.zeros(ny) if noise_std is None else np.asarray(noise_std, dtype=float)
+    Yf = np.empty((periods, bins.size, ny, nu), dtype=complex)
+    Uf = np.empty((periods, bins.size, nu, nu), dtype=complex)
+    for e in range(nu):
+        r1 = _multisine(period_samples, bins, amplitude, rng)
+        r = np.zeros((N, nu))
+        r[:, e] = np.tile(r1, total)
+        nz = rng.standard_normal((N, ny)) * noise
+        X = lsim(Acl, Bcl, np.ascontiguousarray(np.hstack([r, nz])), np.zeros(n + nc))
+        y = X[:, :n] @ Cx.T + nz
+        uu = r + X[:, n:] @ Ck.T + (X[:, :n] @ Cx.T + nz) @ Dk.T
+        ys = y[transient_periods * period_samples :].reshape(periods, period_samples, ny)
+        us = uu[transient_periods * period_samples :].reshape(periods, period_samples, nu)
+        Yf[:, :, :, e] = np.fft.fft(ys, axis=1)[:, bins, :]
+        Uf[:, :, :, e] = np.fft.fft(us, axis=1)[:, bins, :]
+    Ybar = Yf.mean(axis=0)
+    Ubar = Uf.mean(axis=0)
+    G = Ybar @ np.linalg.inv(Ubar)
+    std = None
+    if np.any(noise > 0) and periods > 1:
+        Gp = Yf @ np.linalg.inv(Uf)
+        var = np.mean(np.abs(Gp - Gp.mean(axis=0)) ** 2, axis=0) * periods / (periods - 1)
+        std = np.sqrt(var / periods)
+        std = np.maximum(std, 1e-12 * np.abs(G).max())
+    info = {
+        "controller_bandwidth_hz": bandwidth_hz,
+        "periods": periods,
+        "transient_periods": transient_periods,
+        "lines": int(bins.size),
+        "resolution_hz": f0,
+        "amplitude_rms_N": amplitude,
+        "method": "closed-loop, G = T_yr T_ur^-1 ([Pechgraber2025] Section 5.3, ref. [26])",
+    }
+    return FRD(bins * f0, G, dt=dt, std=std), info
+
+
+# ---------------------------------------------------------------------------
+# the dual-stage model ([Pechgraber2025] Eq. (23))
+# ---------------------------------------------------------------------------
+def stage_parameters(stage) -> dict[str, float]:
+    """The parameter vector of the generated dual-stage code from a stage file, by name [SI].
+
+    Parameters
+    ----------
+    stage : str, Path or StageDocument
+        Bundled name or path of a ``kind = "dualstage"`` stage file.
+    """
+    from ..config import Reader, load_stage
+    from ._generated import PARAM_NAMES
+
+    doc = load_stage(stage)
+    doc.require_kind("dualstage")
+    root = Reader(doc.data)
+    out = {}
+    for name in PARAM_NAMES:
+        table, key = STAGE_KEYS[name].split(".")
+        sub = root.sub(table)
+        if name == "g" and not sub.has(key):
+            out[name] = 9.81
+            continue
+        out[name] = sub.quantity(key, PARAMETER_UNITS[name])
+    return out
+
+
+def _stiction_matrices(p: np.ndarray):
+    from ._generated import linear_stiction
+
+    dtype = np.result_type(p, float)
+    M = np.zeros((3, 3), dtype)
+    D = np.zeros((3, 3), dtype)
+    K = np.zeros((3, 3), dtype)
+    W = np.zeros((3, 3), dtype)
+    linear_stiction(p, M, D, K, W)
+    return M, D, K, W
+
+
+def stiction_model(stage="pechgraber2025", values: Mapping[str, float] | None = None) -> GreyBoxModel:
+    """The stiction-regime model of [Pechgraber2025] Eq. (23) as a :class:`GreyBoxModel`.
+
+    Coordinates and outputs ``q_r = [y1, y2, theta]``, inputs ``F_a, F_b, F_c``;
+    the matrices come from the SymPy-derived code (:mod:`stagelab.dualstage._generated`,
+    ``linear_stiction``), evaluated for any parameter vector (also complex, for the
+    complex-step sensitivities). Geometry (a, b, c, d, B) and g are fixed by the
+    stage file as in the paper (Section 4).
+
+    Parameters
+    ----------
+    stage : str, Path or StageDocument
+    values : mapping, optional
+        Parameter values [SI] replacing the stage's.
+    """
+    from ._generated import PARAM_NAMES
+
+    vals = stage_parameters(stage)
+    vals.update(values or {})
+    return GreyBoxModel(
+        names=tuple(PARAM_NAMES),
+        nominal=np.array([vals[n] for n in PARAM_NAMES]),
+        matrices=_stiction_matrices,
+        output_matrix=np.eye(3),
+        input_names=("F_a", "F_b", "F_c"),
+        output_names=("y1", "y2", "theta"),
+        units=dict(PARAMETER_UNITS),
+        positive=_POSITIVE,
+        label="[Pechgraber2025] Eq. (23), stiction regime",
+    )
+
+
+def sensor_noise_std(stage, noise: float) -> np.ndarray:
+    """Noise of the measured ``[y1, y2, theta]`` for interferometer noise ``noise`` [m] per beam.
+
+    With the stage's beam layout, theta is a difference of two beams over
+    ``H_ifm`` ([Pechgraber2025] Table 1), so ``std(theta) = sqrt(2) noise / H_ifm``
+    (the layout is an assumption of the stage file); y1, y2 carry ``noise``.
+    """
+    from ..config import Reader, load_stage
+
+    doc = load_stage(stage)
+    ifm = Reader(doc.data).sub("interferometers", default={})
+    H = ifm.quantity("H_ifm", "m", default=0.14, positive=True)
+    return np.array([noise, noise, math.sqrt(2.0) * noise / H])
+
+
+def simulate_record(
+    stage,
+    inputs,
+    *,
+    noise: float = 0.0,
+    seed: int = 0,
+    values: Mapping[str, float] | None = None,
+):
+    """What the rig would record for ``inputs``: the stiction model plus seeded sensor noise.
+
+    The stand-in for a measurement (no real data of [Pechgraber2025] is
+    available): the linear stiction-regime model (Eq. (23)) simulated exactly
+    (ZOH) from rest, white Gaussian sensor noise of ``noise`` [m] per beam
+    (:func:`sensor_noise_std`). Valid while the cart forces stay below the
+    stiction force (see :mod:`stagelab.dualstage.identify_experiment`).
+
+    Parameters
+    ----------
+    stage : str, Path or StageDocument
+    inputs : IORecord
+        Uniformly sampled actuator forces.
+    noise : float
+        Interferometer noise per beam [m] (standard deviation).
+    seed : int
+    values : mapping, optional
+        Parameter values [SI] replacing the stage's (the "true" plant).
+
+    Returns
+    -------
+    IORecord
+        With outputs and the cart positions (held: 0).
+    """
+    inputs.require_uniform()
+    model = stiction_model(stage, values)
+    y = simulate_outputs(model, inputs.inputs, inputs.dt)
+    sig = sensor_noise_std(stage, noise)
+    if noise > 0:
+        y = y + np.random.default_rng(seed).standard_normal(y.shape) * sig
+    name = getattr(stage, "name", str(stage))
+    return inputs.with_outputs(
+        y,
+        source="simulated: [Pechgraber2025] Eq. (23) stiction model, exact ZOH, from rest (not a measurement)",
+        stage=name,
+        noise=f"{noise:.6g} m per beam (y: {sig[0]:.3g} m, theta: {sig[2]:.3g} rad), seed {seed}",
+    )
+
+
+def identified_stage_toml(stage, result: IdentificationResult) -> str:
+    """The stage file with the estimates written in, tagged ``source = "identified"``.
+
+    Each estimated parameter becomes
+    ``k1 = {value = "47213.2 N/m", source = "identified", note = "... +- std ..."}``;
+    everything else is copied unchanged (comments are not kept).
+    """
+    import copy
+
+    from ..config import load_stage
+
+    doc = load_stage(stage)
+    data = copy.deepcopy(doc.data)
+    for est in result.parameters:
+        if not est.estimated or est.name not in STAGE_KEYS:
+            continue
+        table, key = STAGE_KEYS[est.name].split(".")
+        data.setdefault(table, {})
+        std = f" +- {est.std:.4g} {est.unit}" if est.std is not None else ""
+        data[table][key] = {
+            "value": f"{est.value:.10g} {est.unit}",
+            "source": "identified",
+            "note": f"stagelab dualstage identify ({result.domain} domain){std}; initial {est.initial:.6g} {est.unit}",
+        }
+    return _dump_toml(data)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
+    raise StageConfigError(f"cannot write {v!r} to TOML")
+
+
+def _is_quantity_table(v: Any) -> bool:
+    return isinstance(v, dict) and "value" in v and set(v) <= {"value", "source", "note"}
+
+
+def _dump_toml(data: dict, prefix: str = "") -> str:
+    lines = []
+    tables = []
+    for k, v in data.items():
+        if isinstance(v, dict) and not _is_quantity_table(v):
+            tables.append((k, v))
+        else:
+            lines.append(f"{k} = {_toml_value(v)}")
+    out = "\n".join(lines) + ("\n" if lines else "")
+    for k, v in tables:
+        name = f"{prefix}.{k}" if prefix else k
+        out += f"\n[{name}]\n" + _dump_toml(v, name)
+    return out

@@ -64,3 +64,13 @@ def test_reproduction_model_section():
     assert all(not math.isnan(r["derived"]) for r in rows)
     claims = {r["claim"]: r for r in t["model_claims"].rows}
     assert all(r["status"].startswith(("confirmed", "new")) for r in claims.values())
+
+
+def test_reproduction_model_figure(tmp_path):
+    from stagelab.reproduce.pechgraber2025_model import figures, friction_curve
+
+    data = friction_curve()
+    v, F = data["v"], data["F"]
+    assert np.all(F[v > 0] > 0) and np.all(F[v < 0] < 0)
+    (path,) = figures(tmp_path)
+    assert path.is_file() and path.stat().st_size > 1000

@@ -15,7 +15,8 @@ import numpy as np
 
 from .common import ReproTable, Status, relative_error
 
-__all__ = ["tables", "matrix_comparison", "modal_table", "claims_table", "DERIVED_EXPRESSIONS"]
+__all__ = ["tables", "figures", "matrix_comparison", "modal_table", "claims_table", "friction_curve",
+           "DERIVED_EXPRESSIONS"]
 
 #: Derived expressions of every entry (text), keyed by (derived matrix, i, j); checked by the tests.
 DERIVED_EXPRESSIONS: dict[tuple[str, int, int], str] = {
@@ -196,3 +197,44 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
 
     stage = DualStage.load("pechgraber2025")
     return [matrix_comparison(stage), modal_table(stage), claims_table(stage)]
+
+
+def friction_curve(stage=None, v_max: float | None = None, n: int = 801) -> dict:
+    """Eq. (22) over cart velocity (the data of Fig. 5) with the stage's (assumed) friction values."""
+    from ..dualstage import DualStage
+
+    stage = stage or DualStage.load("pechgraber2025")
+    fr = stage.friction
+    v_max = v_max or 10 * fr.v0
+    v = np.linspace(-v_max, v_max, n)
+    return {"v": v, "F": fr.static(v), "params": {k: getattr(fr, k) for k in ("r_c", "r_s", "r_v", "v0")},
+            "source": stage.source("friction.r_c")}
+
+
+def figures(figures_dir: Path) -> list[Path]:
+    """Fig. 5 (static LuGre friction, Eq. (22), assumed values) as a PNG in ``figures_dir``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = friction_curve()
+    figures_dir = Path(figures_dir)
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    pos = data["v"] > 0
+    neg = data["v"] < 0
+    ax.plot(data["v"][pos] * 1e3, data["F"][pos], "C0")
+    ax.plot(data["v"][neg] * 1e3, data["F"][neg], "C0")
+    prm = data["params"]
+    ax.set_xlabel("cart velocity v [mm/s]")
+    ax.set_ylabel("friction force F_r [N]")
+    ax.set_title(f"[Pechgraber2025] Eq. (22), {data['source']} values: r_c = {prm['r_c']:g} N, "
+                 f"r_s = {prm['r_s']:g} N,\nr_v = {prm['r_v']:g} N s/m, v0 = {prm['v0'] * 1e3:g} mm/s", fontsize=8)
+    ax.axhline(0, color="0.7", lw=0.5)
+    ax.axvline(0, color="0.7", lw=0.5)
+    fig.tight_layout()
+    path = figures_dir / "pechgraber2025_fig5_friction.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return [path]

@@ -67,3 +67,11 @@ def test_mkdocs_hook_demotes_only_unit_brackets():
     assert level("api/x.md: Could not find cross-reference target 'kg'") == logging.INFO
     assert level("api/x.md: Could not find cross-reference target 'stagelab.nope.thing'") == logging.WARNING
     assert level("something else entirely") == logging.WARNING
+
+
+def test_every_example_is_listed_on_the_examples_page():
+    page = (ROOT / "docs" / "examples.md").read_text(encoding="utf-8")
+    scripts = sorted(p.name for p in (ROOT / "docs" / "examples").glob("*.py"))
+    assert scripts
+    for name in scripts:
+        assert f"(examples/{name})" in page, f"docs/examples.md does not list {name}"

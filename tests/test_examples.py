@@ -1,0 +1,92 @@
+"""Every script in docs/examples/ runs (non-interactive backend) and prints the right numbers.
+
+Each example is run in a subprocess, as a user would run it, with
+``MPLBACKEND=Agg``; its printed numbers are parsed with regular expressions
+and checked against independent figures (static limits, the targets the
+example asks for) or, where there is no closed form, against the value with a
+stated tolerance. An example without a check here fails the suite.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = ROOT / "docs" / "examples"
+
+
+def run_example(name: str, tmp_path: Path, *args: str, timeout: int = 300) -> str:
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONHASHSEED="0")
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / name), *args],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    assert proc.returncode == 0, f"{name} failed:\n{proc.stdout}\n{proc.stderr}"
+    return proc.stdout
+
+
+def number(pattern: str, text: str) -> float:
+    m = re.search(pattern, text)
+    assert m, f"{pattern!r} not found in:\n{text}"
+    return float(m.group(1))
+
+
+NUM = r"(-?[0-9.]+(?:e[-+]?\d+)?)"
+
+
+def check_yaw_from_toml(out: str) -> None:
+    m, a, d, k, x = 88.0, 9.80665, 0.3, 2.5e8, 0.25
+    y_c = 10.0 * 0.3 / m
+    assert number(rf"centre of mass y_c = {NUM} mm", out) == pytest.approx(y_c * 1e3, abs=0.05)
+    # Newton-Euler static limit, symmetric stage: theta = m a (d - y_c) / sum(k_n x_n^2)
+    static_urad = m * a * (d - y_c) / (4 * k * x**2) * 1e6
+    ne = number(rf"newton-euler: yaw_urad = {NUM}", out)
+    assert ne == pytest.approx(static_urad, rel=0.02)
+    # Fig. 14: e = w theta (w = 0.8 m)
+    assert number(rf"newton-euler: .*yaw_error_um = {NUM}", out) == pytest.approx(0.8 * ne, rel=1e-3)
+    settling = number(rf"newton-euler: .*settling_ms = {NUM}", out)
+    assert 0 < settling < 100
+    # Eq. (10) as printed has no d'Alembert moment about the centre of mass: larger yaw here
+    cho = number(rf"cho2022: yaw_urad = {NUM}", out)
+    assert cho == pytest.approx(4.04, rel=0.05) and cho > ne
+
+
+def check_dualstage_tuning_export(out: str) -> None:
+    assert number(rf"unit-mass loop: crossover_hz = {NUM}", out) == pytest.approx(80.0, rel=0.02)
+    assert number(rf"unit-mass loop: .*phase_margin_deg = {NUM}", out) == pytest.approx(45.0, abs=1.0)
+    rows = re.findall(rf"^(stiction|sliding) (yaw|pitch|translation): crossover_hz = {NUM}, phase_margin_deg = {NUM}", out, re.M)
+    assert len(rows) == 6, out
+    for regime, channel, fc, pm in rows:
+        assert 60 < float(fc) < 110 and float(pm) > 35, (regime, channel, fc, pm)
+    assert "mimo_stable = True" in out
+    assert number(rf"C header: {NUM} lines", out) > 50
+    sections = [int(n) for n in re.findall(r"'(?:yaw|pitch|translation)': (\d+)", out)]
+    assert len(sections) == 3 and all(n >= 14 for n in sections)  # Table 1's 14 notches, PID, filters
+
+
+CHECKS = {
+    "yaw_from_toml.py": check_yaw_from_toml,
+    "dualstage_tuning_export.py": check_dualstage_tuning_export,
+}
+
+
+def test_every_example_is_checked():
+    scripts = sorted(p.name for p in EXAMPLES.glob("*.py"))
+    assert scripts, "docs/examples/ has no example"
+    assert sorted(CHECKS) == scripts
+
+
+@pytest.mark.parametrize("name", sorted(CHECKS))
+def test_example(name, tmp_path):
+    CHECKS[name](run_example(name, tmp_path))

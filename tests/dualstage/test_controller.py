@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from stagelab.control import Controller, read_json, tune, write_json, freqresp_discrete
+from stagelab.control import PID, Controller, freqresp_discrete, read_json, write_json
 from stagelab.dualstage.controller import (TABLE1_NOTCHES, TABLE1_PID, CoarseStageController, analyze_loops,
                                            build_control, export_document, tune_control, mimo_closed_loop_poles,
                                            table1_controller)
@@ -56,8 +56,8 @@ def test_table1_loop_table_discrete_close_to_continuous(ctrl):
 
 def test_mimo_instability_is_detected(ctrl):
     # a 20x gain pushes the loops past their gain margin
-    hot = Controller(TABLE1_PID.__class__(TABLE1_PID.kp * 20, TABLE1_PID.ki * 20, TABLE1_PID.kd * 20,
-                                          TABLE1_PID.tf), TABLE1_NOTCHES)
+    p1 = TABLE1_PID
+    hot = Controller(PID(p1.kp * 20, p1.ki * 20, p1.kd * 20, p1.tf), TABLE1_NOTCHES)
     p = mimo_closed_loop_poles(ctrl.stiction, (hot, hot, hot))
     assert np.max(p.real) > 0
     p = mimo_closed_loop_poles(ctrl.stiction, ctrl.controllers)

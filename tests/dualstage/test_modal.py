@@ -1,6 +1,5 @@
 """Modal decoupling of [Pechgraber2025] Eqs. (26)-(28) on the bundled stage."""
 
-import math
 
 import numpy as np
 import pytest

@@ -45,13 +45,13 @@ commands 1.35 rev/s = 13.5 mm/s, a loop crossover of P_cp p / (2 pi) = 2.15 Hz
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..control import PID, Controller, DiscreteController, LoopMargins, Notch, loop_margins, to_control, zoh
+from ..control import PID, Controller, DiscreteController, Notch, loop_margins, to_control, zoh
 from ..control.export import controller_document
-from ..errors import ModelError, StageConfigError
+from ..errors import StageConfigError
 from .modal import MODE_NAMES, BlendCheck, CrossFade, ModalDecoupling, blend_check, modal_decoupling
 
 __all__ = [

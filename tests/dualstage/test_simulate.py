@@ -1,0 +1,158 @@
+"""Tests of the [Pechgraber2025] closed-loop simulation (stagelab.dualstage.simulate)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from stagelab.dualstage import trajectories as tr
+from stagelab.dualstage.disturbances import DisturbanceSet, InterferometerNoise, default_disturbances
+from stagelab.dualstage.params import DualStage
+from stagelab.dualstage.simulate import (
+    SimSettings,
+    control_setup,
+    linear_closed_loop,
+    preload_sos_states,
+    simulate,
+)
+from stagelab.errors import SimulationError
+from stagelab.signals import rms
+
+LINEAR = SimSettings(plant="linear", linear_regime="stiction", sensor_geometry="linear", structural_modes=(),
+                     friction=False, coarse=False)
+
+
+@pytest.fixture(scope="module")
+def stage():
+    return DualStage.load("pechgraber2025")
+
+
+@pytest.fixture(scope="module")
+def ctl(stage):
+    return control_setup(stage)
+
+
+def _q(ds):
+    return np.column_stack([ds.y1.values, ds.y2.values, ds.theta.values])
+
+
+def test_linear_plant_matches_exact_zoh_closed_loop(stage, ctl):
+    """Disturbances off, linear stiction plant: RK4 kernel == exact ZOH discrete loop to 1e-6 relative."""
+    traj = tr.steps(ctl.U_st, ctl.D_dec_st, ctl.K_dec_st, size=1e-5, t_dwell=0.05)
+    ds = simulate(stage, traj, disturbances=False, settings=LINEAR, control=ctl)
+    cl = linear_closed_loop(stage, ctl)
+    assert cl.is_stable()
+    w = np.zeros((traj.n, 9))
+    w[:, :3] = traj.q_ref
+    w[:, 6:] = traj.f_ff_dec @ ctl.Tout[0].T
+    z = cl.simulate(w)
+    q = _q(ds)
+    rel = np.abs(q - z[:, :3]).max(axis=0) / np.abs(z[:, :3]).max(axis=0)
+    assert np.all(rel < 1e-6), rel
+    F = np.column_stack([ds.F_a, ds.F_b, ds.F_c])
+    F0 = F[0] - z[0, 3:]
+    assert np.abs(F - F0 - z[:, 3:]).max() / np.abs(z[:, 3:]).max() < 1e-6
+
+
+def test_static_equilibrium_with_gravity_preload(stage, ctl):
+    ds = simulate(stage, tr.static(0.05), disturbances=False, control=ctl)
+    assert float(np.abs(_q(ds)).max()) < 1e-12
+    # the actuators hold the gravity torque m_p g y_g from the first sample
+    assert float(ds.F_b[0]) == pytest.approx(float(ds.F_b[-1]), rel=1e-9)
+    assert abs(float(ds.F_b[0])) > 0.1
+
+
+def test_substep_halving_changes_result_below_one_percent(stage, ctl):
+    traj = tr.traverse(0.02, stop=0.04, t_pre=0.05, t_post=0.05)
+    e = []
+    for n_sub in (1, 2):
+        ds = simulate(stage, traj, disturbances=False, control=ctl, settings=SimSettings(n_sub=n_sub))
+        e.append(ds.eps_m_true.values)
+    assert np.abs(e[1] - e[0]).max() < 0.01 * np.abs(e[1]).max()
+
+
+def test_undisturbed_traverse_has_sub_micrometre_constant_velocity_error(stage, ctl):
+    ds = simulate(stage, tr.traverse(0.01), disturbances=False, control=ctl)
+    assert ds.sizes["t"] == 730_000
+    m = ds.measuring.values.astype(bool)
+    assert float(np.abs(ds.eps_m_abs_true.values[m]).max()) < 1e-6
+    assert float(ds.gamma.max()) == pytest.approx(1.0)
+
+
+def test_static_interferometer_noise_matches_closed_loop_prediction(stage, ctl):
+    sigma = 5e-9
+    dset = DisturbanceSet((InterferometerNoise("interferometer_noise", rms=sigma),))
+    traj = tr.static(3.0, t_settle=0.2)
+    ds = simulate(stage, traj, disturbances=dset, settings=LINEAR, control=ctl, seed=3)
+    cl = linear_closed_loop(stage, ctl)
+    cov = np.zeros((9, 9))
+    cov[3:6, 3:6] = np.eye(3) * sigma**2
+    P = cl.output_covariance(cov)
+    m = ds.measuring.values.astype(bool)
+    y = 0.5 * (ds.y1.values + ds.y2.values)
+    pred_y = np.sqrt(0.25 * (P[0, 0] + 2 * P[0, 1] + P[1, 1]))
+    pred_th = np.sqrt(P[2, 2])
+    assert rms(y[m]) == pytest.approx(pred_y, rel=0.08)
+    assert rms(ds.theta.values[m]) == pytest.approx(pred_th, rel=0.08)
+
+
+def test_nonlinear_static_noise_close_to_linear_prediction(stage, ctl):
+    sigma = 5e-9
+    dset = DisturbanceSet((InterferometerNoise("interferometer_noise", rms=sigma),))
+    ds = simulate(stage, tr.static(2.0, t_settle=0.2), disturbances=dset, control=ctl, seed=4,
+                  settings=SimSettings(structural_modes=()))
+    cl = linear_closed_loop(stage, ctl)
+    cov = np.zeros((9, 9))
+    cov[3:6, 3:6] = np.eye(3) * sigma**2
+    P = cl.output_covariance(cov)
+    m = ds.measuring.values.astype(bool)
+    assert rms(ds.theta.values[m]) == pytest.approx(np.sqrt(P[2, 2]), rel=0.15)
+
+
+def test_same_seed_identical_other_seed_different(stage, ctl):
+    dset = default_disturbances({"spindle": 0.5, "frame": 0.3, "actuator_noise": 0.01})
+    traj = tr.traverse(0.05, stop=0.03, t_pre=0.02, t_post=0.02)
+    a = simulate(stage, traj, disturbances=dset, seed=7, control=ctl)
+    b = simulate(stage, traj, disturbances=dset, seed=7, control=ctl)
+    c = simulate(stage, traj, disturbances=dset, seed=8, control=ctl)
+    assert np.array_equal(a.eps_m.values, b.eps_m.values)
+    assert not np.array_equal(a.eps_m.values, c.eps_m.values)
+    assert a.attrs["seed"] == 7 and a.attrs["stage"] == "pechgraber2025"
+
+
+def test_saturation_is_detected(stage, ctl):
+    with pytest.raises(SimulationError, match="saturation"):
+        simulate(stage, tr.static(0.01), disturbances=False, control=ctl,
+                 settings=SimSettings(force_limit=0.5))  # below the gravity preload (1.58 N on F_b)
+
+
+def test_saturation_clip_runs(stage, ctl):
+    ds = simulate(stage, tr.static(0.01), disturbances=False, control=ctl,
+                  settings=SimSettings(force_limit=1.6, saturation="clip"))
+    assert float(np.abs(ds.F_b).max()) <= 1.6 + 1e-12
+
+
+def test_unstable_controller_is_detected(stage, ctl):
+    bad = dataclasses.replace(ctl, sos=ctl.sos.copy())
+    bad.sos[:, 0, :3] *= -1.0  # positive feedback
+    dset = DisturbanceSet((InterferometerNoise("interferometer_noise", rms=1e-9),))
+    with pytest.raises(SimulationError, match="unstable|non-finite"):
+        simulate(stage, tr.static(2.0), disturbances=dset, control=bad,
+                 settings=SimSettings(structural_modes=(), saturation="clip"))
+
+
+def test_spindle_mode_follows_pusher(stage, ctl):
+    traj = tr.traverse(0.01, stop=0.03, t_pre=0.05, t_post=0.05)
+    ds = simulate(stage, traj, mode="spindle", disturbances=False, control=ctl)
+    # platform pressed on the pusher: follows the reference within the contact compliance
+    assert float(np.abs(ds.y1 - ds.y_ref).max()) < 50e-6
+    assert ds.attrs["mode"] == "spindle"
+
+
+def test_preload_sos_states_gives_constant_output(ctl):
+    from stagelab.control.sos import sos_step_py
+
+    sos = ctl.sos[0]
+    zi = preload_sos_states(sos, 2.5)
+    ys = [sos_step_py(sos, zi, 0.0) for _ in range(50)]
+    assert np.allclose(ys, 2.5, rtol=1e-12)

@@ -111,3 +111,20 @@ def test_export_document_reproduces_controller_and_transforms(ctrl, tmp_path):
     assert back["meta"]["crossfade"]["w_sliding"][-1] == 1.0
     Tm, Tf = ctrl.transforms(0.5)
     assert np.allclose(Tm, 0.5 * (ctrl.stiction.U_inv + ctrl.sliding.U_inv))
+
+
+def test_mimo_closed_loop_poles_match_python_control_feedback(ctrl):
+    import control as ct
+
+    from stagelab.control import to_control
+
+    md = ctrl.sliding
+    A, B, C, D = md.statespace()
+    G = ct.ss(A, B, C, D)
+    c = Controller(TABLE1_PID, TABLE1_NOTCHES[:2])
+    K = ct.append(*(to_control(c) for _ in range(3)))
+    cl = ct.feedback(ct.series(K, G), np.eye(3))
+    ref = np.sort_complex(np.asarray(cl.poles()))
+    got = np.sort_complex(mimo_closed_loop_poles(md, (c, c, c)))
+    assert got.shape == ref.shape
+    assert np.allclose(got, ref, rtol=1e-6, atol=1e-6)

@@ -187,3 +187,27 @@ def test_statespace_interop(stage):
     assert list(sys.input_labels) == ["F_a", "F_b", "F_c"]
     assert list(sys.output_labels) == ["y1", "y2", "theta"]
     np.testing.assert_allclose(sys.dcgain(), np.linalg.solve(lm.K, lm.W), rtol=1e-9)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st_.lists(st_.floats(0.7, 1.3), min_size=12, max_size=12), st_.sampled_from([-1.0, 1.0]),
+       st_.sampled_from([-1.0, 1.0]))
+def test_linearisation_holds_for_other_parameters(scales, sx, sy):
+    """FD linearisation equals the symbolic models for perturbed parameter sets, not only Table 1."""
+    from stagelab.dualstage.analysis import linearisation_check
+
+    s = DualStage.load("pechgraber2025")
+    names = ("m_p", "J_xx", "J_zz", "J_yy", "k1", "k2", "k3", "d2", "d3", "z_g", "a", "c")
+    changes = {n: getattr(s, n) * f for n, f in zip(names, scales)}
+    changes.update(x_g=sx * abs(s.x_g) * scales[0], y_g=sy * abs(s.y_g) * scales[1])
+    err = linearisation_check(s.replace(**changes))
+    assert max(err.values()) < 1e-6
+
+
+def test_interferometer_readings_linearise_to_matrix(stage):
+    q = np.array([2e-6, 0.0, -1e-6, 0.0, 3e-6])
+    lin = stage.interferometer_matrix() @ q[[0, 2, 4]]
+    np.testing.assert_allclose(model.interferometer_readings(stage, q), lin, rtol=1e-4, atol=1e-15)
+    # beam 3 sits H_ifm above beam 1: theta = (s1 - s3)/H_ifm to first order
+    s1, _, s3 = lin
+    assert (s1 - s3) / stage.H_ifm == pytest.approx(q[4], rel=1e-12)

@@ -31,6 +31,7 @@ __all__ = [
     "fd_linearisation",
     "reduce_linearisation",
     "gravity_preload_effect",
+    "linearisation_check",
 ]
 
 
@@ -271,3 +272,36 @@ def gravity_preload_effect(stage) -> dict:
     f_pre = np.sqrt(np.clip(scipy.linalg.eigh(Ks1, Ms, eigvals_only=True), 0, None)) / (2 * np.pi)
     return {"torque": torque, "f0": f0, "K_preloaded": Ks1, "dK": Ks1 - Ks0,
             "frequencies_hz": {"unloaded": np.sort(f_un), "preloaded": np.sort(f_pre)}}
+
+
+def linearisation_check(stage, h: float = 1e-6) -> dict[str, float]:
+    """Largest relative difference, per regime, between the finite-difference
+    linearisation of the nonlinear model (Eq. (21)) and the symbolic linear
+    models (Eqs. (23)-(25)); entries below 1e-9 of their matrix's largest
+    entry are compared absolutely.
+
+    Returns
+    -------
+    dict
+        ``{"stiction": err, "sliding": err, "full": err}`` [-].
+    """
+    from .linear import linear_matrices_from_vector
+
+    if not hasattr(stage, "param_vector"):
+        from .params import DualStage
+
+        stage = DualStage.load(stage)
+    p = stage.param_vector()
+    M5, D5, K5, W5 = fd_linearisation(p, h=h)
+    rv = stage.friction.r_v
+    out = {}
+    for regime in ("stiction", "sliding", "full"):
+        got = (M5, D5, K5, W5) if regime == "full" else reduce_linearisation(
+            M5, D5, K5, W5, regime, r_v=rv, m_c=stage.m_c)
+        want = linear_matrices_from_vector(p, regime, r_v=rv)
+        worst = 0.0
+        for a, b in zip(got, want):
+            floor = 1e-9 * np.abs(b).max()
+            worst = max(worst, float(np.max(np.abs(a - b) / np.maximum(np.abs(b), floor))))
+        out[regime] = worst
+    return out

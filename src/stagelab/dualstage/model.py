@@ -17,6 +17,8 @@ from __future__ import annotations
 
 from typing import Callable
 
+import math
+
 import numpy as np
 
 from . import _generated as _g
@@ -39,6 +41,8 @@ __all__ = [
     "ode",
     "energy",
     "gravity_preload",
+    "point_y",
+    "interferometer_readings",
 ]
 
 
@@ -192,3 +196,27 @@ def gravity_preload(p) -> tuple[np.ndarray, float]:
     idx = [0, 2, 4]
     f0 = np.linalg.solve(W[np.ix_(idx, [0, 1, 2])], dU[idx])
     return f0, float(dU[4])
+
+
+def point_y(B: float, y1: float, y2: float, theta: float, x: float, y: float, z: float) -> float:
+    """World y of the body point (x, y, z) [m], [Pechgraber2025] Eq. (5).
+
+    y^0 = (y1 + y2)/2 + cos(theta) (sin(psi) x + cos(psi) y) - sin(theta) z,
+    psi = (y1 - y2)/B. Plain scalar Python: ``numba.njit`` compiles it as it is.
+    """
+    psi = (y1 - y2) / B
+    return 0.5 * (y1 + y2) + math.cos(theta) * (math.sin(psi) * x + math.cos(psi) * y) - math.sin(theta) * z
+
+
+def interferometer_readings(stage, q) -> np.ndarray:
+    """Displacements seen by the three interferometer beams [m] (nonlinear, zero at q = 0).
+
+    Beam positions from :meth:`DualStage.interferometer_beams` (layout assumed;
+    the paper gives only B_ifm and H_ifm). To first order this is
+    ``stage.interferometer_matrix() @ q[[0, 2, 4]]``.
+    """
+    q = np.asarray(q, dtype=float)
+    out = np.empty(3)
+    for i, (x, z) in enumerate(stage.interferometer_beams()):
+        out[i] = point_y(stage.B, q[0], q[2], q[4], x, 0.0, z)
+    return out

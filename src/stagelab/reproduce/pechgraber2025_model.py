@@ -153,7 +153,7 @@ def modal_table(stage=None) -> ReproTable:
 def claims_table(stage=None) -> ReproTable:
     """The DESIGN.md claims about [Pechgraber2025] checked with numbers."""
     from ..dualstage import DualStage, linear_model, model
-    from ..dualstage.analysis import gravity_preload_effect, modes
+    from ..dualstage.analysis import gravity_preload_effect, linearisation_check, modes
 
     s = stage or DualStage.load("pechgraber2025")
     st = linear_model(s, "stiction")
@@ -186,6 +186,11 @@ def claims_table(stage=None) -> ReproTable:
                  "value": float(np.linalg.norm(st.D @ np.linalg.solve(st.M, st.K) - st.K @ np.linalg.solve(st.M, st.D))
                                 / np.linalg.norm(st.D @ np.linalg.solve(st.M, st.K))),
                  "reference": 0.0, "status": "confirmed: D is not simultaneously diagonalised (non-zero)"})
+    chk = linearisation_check(s)
+    rows.append({"claim": "the linear models are the linearised nonlinear model (Sec. 3.3)",
+                 "check": "max rel. diff. FD(Eq. (21)) vs symbolic Eqs. (23)-(25)",
+                 "value": max(chk.values()), "reference": 0.0,
+                 "status": "confirmed" if max(chk.values()) < 1e-6 else "refuted"})
     return ReproTable("model_claims", "DESIGN.md claims on the [Pechgraber2025] model, checked",
                       ["claim", "check", "value", "reference", "status"], rows, Status.REPRODUCED,
                       "each claim checked with the bundled stage (Table 1)")

@@ -37,6 +37,8 @@ plugins:
 nav:
   - Getting started: index.md
   - Nomenclature: nomenclature.md
+  - "[Pechgraber2025] dual-stage model": dualstage.md
+  - "[Pechgraber2025] control": control.md
   - Examples: examples.md
   - Errata: errata.md
   - Architecture: architecture.md

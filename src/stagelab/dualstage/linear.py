@@ -120,7 +120,7 @@ def stiction_matrices(theta, base) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     return linear_matrices_from_vector(p, "stiction")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LinearModel:
     """A linear mechanical model M q'' + D q' + K q = W f ([Pechgraber2025] Eq. (23)).
 
@@ -149,6 +149,18 @@ class LinearModel:
     inputs: tuple[str, ...] = _INPUTS
     stage: str = ""
     options: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        n = len(self.coords)
+        for name in ("M", "D", "K"):
+            X = np.asarray(getattr(self, name), dtype=float)
+            if X.shape != (n, n):
+                raise ValueError(f"{name} has shape {X.shape} but should be ({n}, {n}) for coordinates {self.coords}")
+            object.__setattr__(self, name, X)
+        W = np.asarray(self.W, dtype=float)
+        if W.shape != (n, len(self.inputs)):
+            raise ValueError(f"W has shape {W.shape} but should be ({n}, {len(self.inputs)})")
+        object.__setattr__(self, "W", W)
 
     def state_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C, D) of x = [q, q'], y = q."""

@@ -184,6 +184,208 @@ def _coord(v):
     return v if isinstance(v, str) else float(v)
 
 
+def _range(value: Optional[str], unit: str, key: str) -> Optional[tuple[float, float]]:
+    """``"LO:HI"`` with units (``"-150 mm:150 mm"``) or a single value (``"0.4 m"``) -> (lo, hi) [SI]."""
+    if value is None:
+        return None
+    from ..errors import StageConfigError
+    from ..units import parse_quantity
+
+    parts = value.split(":")
+    if len(parts) > 2 or not all(p.strip() for p in parts):
+        raise StageConfigError(f"expected LO:HI (e.g. '-150 mm:150 mm') or one value, got {value!r}", key)
+
+    def one(text: str) -> float:
+        try:
+            return float(text)
+        except ValueError:
+            return parse_quantity(text.strip(), unit, key)
+
+    vals = [one(p) for p in parts]
+    return (vals[0], vals[-1])
+
+
+def _mass(value: Optional[str], key: str) -> Optional[float]:
+    if value is None:
+        return None
+    from ..units import parse_quantity
+
+    try:
+        return float(value)
+    except ValueError:
+        return parse_quantity(value, "kg", key)
+
+
+def _guides(specs: Optional[List[str]], n_rails: int) -> Optional[tuple]:
+    if not specs:
+        return None
+    from ..errors import StageConfigError
+    from ..guides import catalog
+    from ..lmstage.studies import SIMPLY_SUPPORTED
+
+    allowed = tuple(catalog()) + (SIMPLY_SUPPORTED,)
+    out = [list(allowed) for _ in range(n_rails)]
+    for spec in specs:
+        name, _, body = spec.partition("=")
+        name = name.strip().lower()
+        if not name.startswith("rail") or not name[4:].isdigit() or not 1 <= int(name[4:]) <= n_rails:
+            raise StageConfigError(f"--guides {spec!r}: expected railN=MODEL,MODEL with N in 1..{n_rails}", "--guides")
+        models = [m.strip() for m in body.split(",") if m.strip()]
+        if not models:
+            raise StageConfigError(f"--guides {spec!r}: no guide model given", "--guides")
+        out[int(name[4:]) - 1] = models
+    return tuple(tuple(m) for m in out)
+
+
+def design(
+    stage: str = typer.Argument(..., help="Bundled stage name or a stage TOML file (may carry a [design] table)."),
+    budget: Optional[str] = typer.Option(None, "--budget", help="Largest balancing mass (e.g. '30 kg'); default: twice the current one."),
+    region_y: Optional[str] = typer.Option(None, "--region-y", help="Where the balancing mass may be mounted, LO:HI in y (e.g. '0.2 m:0.4475 m') or one position."),
+    guides: Optional[List[str]] = typer.Option(None, "--guides", help="Allowed models of a rail: rail2=HSR20L,simply_supported (repeatable; default: the whole catalogue + simply_supported)."),
+    moving_mass: Optional[str] = typer.Option(None, "--moving-mass", help="Mass travelling on the platform (the y-stage), e.g. '13.5 kg'."),
+    stroke: Optional[str] = typer.Option(None, "--stroke", help="Its lateral travel about its position, LO:HI (e.g. '-150 mm:150 mm')."),
+    moving: Optional[str] = typer.Option(None, "--moving", help="Name of the point mass that travels (default: only its first moment moves)."),
+    pa: Optional[str] = typer.Option(None, "--pa", help="Parallelism error of the rail under block 4 (e.g. '10 um'); default the stage's."),
+    formulation: str = _FORMULATION,
+    numerics: str = _NUMERICS,
+    pa_model: Optional[str] = typer.Option(None, "--pa-model", help="physical (default) or paper (cho2022 only)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Stage TOML of the optimised design (default: NAME-design.toml here).", metavar="FILE.toml"),
+    json_path: Optional[Path] = JsonOption,
+    set_: Optional[List[str]] = SetOption,
+) -> None:
+    """Balancing weight and guide design: minimise the worst-case yaw-induced error ([Cho2022] Table 11)."""
+    _design(**locals())
+
+
+@handle_errors
+def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, formulation, numerics, pa_model, out,
+            json_path, set_) -> None:
+    from ..lmstage.design import optimise, space_from_table, write_design
+    from ..lmstage.studies import _rails, load_study_stage
+
+    st, tables = load_study_stage(stage, tuple(set_ or ()))
+    space = space_from_table(
+        st,
+        tables.get("design"),
+        budget=_mass(budget, "--budget"),
+        region_y=_range(region_y, "m", "--region-y"),
+        guides=_guides(guides, len(_rails(st))),
+        moving_mass=_mass(moving_mass, "--moving-mass"),
+        stroke=_range(stroke, "m", "--stroke"),
+        moving=moving,
+        pa=_length(pa, "--pa"),
+    )
+    n_combos = int(np.prod([len(g) for g in space.guides]))
+    console.print(f"[dim]{n_combos} guide combination(s), balancing mass 0..{space.budget:g} kg, "
+                  f"{len(space.stroke_positions())} stroke position(s), {formulation}[/]")
+    res = optimise(st, space, formulation=formulation, numerics=numerics, pa_model=pa_model)
+    path = Path(out) if out is not None else Path(f"{st.name}-design.toml")
+    write_design(res, path, st.name)
+    row = res.table11_row()
+    rail_names = [name for name, _ in _rails(st)]
+    print_table(
+        "[Cho2022] Table 11 row of the optimised design",
+        ["axis", "length [mm]", "width [mm]", "l/w", "balancing weight [kg]", "FO [%]", "yaw error [um]"],
+        [[row["axis"], row["length_mm"], row["width_mm"], row["l_w"], row["balancing_weight_kg"], row["fo_pct"],
+          f"+-{row['yaw_error_um']:.4g}"]],
+    )
+    print_table(
+        "design vs the stage as given",
+        ["", "balancing [kg]", "at y [mm]", "guides", "worst-case yaw error [um]", "worst case in", "CM range [%]"],
+        [
+            ["as given", res.baseline["balancing_mass_kg"], res.baseline["balancing_y_m"] * 1e3, ", ".join(res.baseline["guides"]),
+             res.baseline["yaw_error_um"], res.baseline["worst_phase"],
+             f"{res.baseline['cm_range'][0] * 100:.3g}..{res.baseline['cm_range'][1] * 100:.3g}"],
+            ["optimum", res.balancing_mass, res.balancing_y * 1e3, ", ".join(res.guides), res.yaw_error * 1e6, res.worst_phase,
+             f"{res.cm_range[0] * 100:.3g}..{res.cm_range[1] * 100:.3g}"],
+        ],
+    )
+    console.print(f"wrote {path} (check: stagelab yaw {path}" + (f" --formulation {formulation})" if formulation != "newton-euler" else ")"))
+    if json_path is not None:
+        write_json(json_path, {
+            "stage": st.name,
+            "formulation": formulation,
+            "numerics": numerics,
+            "yaw_error_um": res.yaw_error * 1e6,
+            "baseline_yaw_error_um": res.baseline_yaw_error * 1e6,
+            "balancing_mass_kg": res.balancing_mass,
+            "balancing_y_m": res.balancing_y,
+            "guides": dict(zip(rail_names, res.guides)),
+            "design_file": str(path),
+            "worst_phase": res.worst_phase,
+            "worst_stroke_m": res.worst_stroke,
+            "cm_range": list(res.cm_range),
+            "table11_row": row,
+            "baseline": res.baseline,
+            "space": {
+                "budget_kg": space.budget, "region_y_m": list(space.region_y), "moving_mass_kg": space.moving_mass,
+                "stroke_m": list(space.stroke), "pa_m": space.pa, "guides": [list(g) for g in space.guides],
+            },
+            "candidates": res.candidates,
+        })
+        console.print(f"wrote {json_path}")
+
+
+# ---------------------------------------------------------------------------
+# repeatability
+# ---------------------------------------------------------------------------
+def repeatability(
+    stage: str = typer.Argument(..., help="Bundled stage name or a stage TOML file (may carry a [repeatability] table)."),
+    cycles: Optional[int] = typer.Option(None, "--cycles", help="Repetitions of the track (default 25)."),
+    points: Optional[int] = typer.Option(None, "--points", help="Points of the track (default 15, Fig. 27)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the random effects (same seed, same numbers)."),
+    no_balancing: bool = typer.Option(False, "--no-balancing", help="Remove the balancing weight (Fig. 28a)."),
+    moving_mass: Optional[str] = typer.Option(None, "--moving-mass", help="Mass moved by the y rows of the track (the y-stage)."),
+    formulation: str = _FORMULATION,
+    numerics: str = _NUMERICS,
+    plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of the scatter without and with the balancing weight side by side (Fig. 28).", metavar="PATH"),
+    json_path: Optional[Path] = JsonOption,
+    set_: Optional[List[str]] = SetOption,
+) -> None:
+    """Monte Carlo of the 15-point x 25-cycle repeatability test ([Cho2022] Figs. 27-28)."""
+    _repeatability(**locals())
+
+
+@handle_errors
+def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formulation, numerics, plot, json_path, set_) -> None:
+    from ..lmstage.repeatability import run_repeatability, spec_from_table
+    from ..lmstage.studies import load_study_stage
+
+    st, tables = load_study_stage(stage, tuple(set_ or ()))
+    spec = spec_from_table(tables.get("repeatability"), cycles=cycles, points=points,
+                           moving_mass=_mass(moving_mass, "--moving-mass"))
+    res = run_repeatability(st, spec, seed=seed, balancing=not no_balancing, formulation=formulation, numerics=numerics)
+    results = {res.balancing: res}
+    if plot is not None:
+        results[not res.balancing] = run_repeatability(st, spec, seed=seed, balancing=no_balancing,
+                                                       formulation=formulation, numerics=numerics)
+    rows = []
+    for bal in (False, True):
+        if bal in results:
+            r = results[bal]
+            rows.append(["with" if bal else "without", r.balancing_mass_kg, r.sigma_x_um, r.sigma_y_um, r.range_x_um,
+                         r.range_y_um, r.sigma_level_x, r.sigma_level_y])
+    print_table(
+        f"repeatability of {st.name}: {spec.points} points x {spec.cycles} cycles, seed {seed} ({formulation})",
+        ["balancing weight", "mass [kg]", "sigma x [um]", "sigma y [um]", "range x [um]", "range y [um]",
+         "sigma level x", "sigma level y"],
+        rows,
+        caption="sigma level = +-1.0 um tolerance / sigma; [Cho2022]: x 1.62 -> 5.51, y 3.68 -> 3.21 (without -> with)",
+    )
+    if plot is not None:
+        from ..plots_lmstage import repeatability_figure, save
+
+        save(repeatability_figure([results[False], results[True]]), plot)
+        console.print(f"wrote {plot}")
+    if json_path is not None:
+        payload = {"stage": st.name, **res.to_json()}
+        if len(results) == 2:
+            other = results[not res.balancing]
+            payload["with_balancing" if other.balancing else "without_balancing"] = other.to_json()
+        write_json(json_path, payload)
+        console.print(f"wrote {json_path}")
+
+
 def register(app: typer.Typer) -> None:
     """Add ``sweep``, ``design`` and ``repeatability`` to the ``stagelab`` app."""
     app.command("sweep")(sweep)

@@ -58,6 +58,7 @@ __all__ = [
     "optimise",
     "stage_to_toml",
     "write_design",
+    "space_from_table",
 ]
 
 
@@ -507,3 +508,69 @@ def write_design(result: DesignResult, path: str | Path, source: str = "") -> Pa
     ]
     text = stage_to_toml(st, header)
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def space_from_table(stage: LMStage, table: Mapping[str, Any] | None = None, **overrides: Any) -> DesignSpace:
+    """A :class:`DesignSpace` from a stage file's ``[design]`` table plus overrides (None ignored).
+
+    Keys (quantities with units): ``budget`` (kg), ``region_y = [lo, hi]`` (m),
+    ``region_x`` (m), ``guides = {rail1 = [...], rail2 = [...]}``,
+    ``moving_mass`` (kg), ``stroke = [lo, hi]`` (m), ``moving`` (point-mass name),
+    ``n_stroke``, ``pa`` (m), ``balancing`` (point-mass name).
+
+    Defaults (assumptions of this tool, not of the paper): budget twice the
+    current balancing mass (20 kg if there is none); the mounting position of
+    the current balancing weight (from the drive line to the platform edge if
+    there is none); every catalogue model and ``simply_supported`` for every
+    rail; no travelling mass; the stage's own parallelism.
+    """
+    from ..config import Reader
+    from ..guides import catalog
+
+    r = Reader(dict(table or {}), "design")
+    r.check_unknown(("budget", "region_y", "region_x", "guides", "moving_mass", "stroke", "moving", "n_stroke", "pa", "balancing"))
+    balancing = overrides.get("balancing") or (r.string("balancing") if r.has("balancing") else None)
+    ib = balancing_index(stage, balancing)
+    pm = stage.platform.point_masses[ib] if ib is not None else None
+    w2 = stage.platform.width / 2
+    d = stage.drive.offset
+    kw: dict[str, Any] = {"balancing": balancing}
+    kw["budget"] = r.quantity("budget", "kg", (2 * pm.mass if pm is not None and pm.mass > 0 else 20.0), nonnegative=True)
+    if r.has("region_y"):
+        kw["region_y"] = tuple(r.quantities("region_y", "m", length=2))
+    else:
+        kw["region_y"] = (pm.y, pm.y) if pm is not None else (min(d, math.copysign(w2, d)), max(d, math.copysign(w2, d)))
+    kw["region_x"] = r.quantity("region_x", "m", pm.x if pm is not None else 0.0)
+    rails = _rails(stage)
+    allowed = tuple(catalog()) + (SIMPLY_SUPPORTED,)
+    if r.has("guides"):
+        g = r.sub("guides")
+        g.check_unknown([f"rail{i + 1}" for i in range(len(rails))])
+        kw["guides"] = tuple(
+            tuple(_check_guides(g.raw(f"rail{i + 1}"), allowed, g.key(f"rail{i + 1}"))) if g.has(f"rail{i + 1}") else allowed
+            for i in range(len(rails))
+        )
+    else:
+        kw["guides"] = tuple(allowed for _ in rails)
+    kw["moving_mass"] = r.quantity("moving_mass", "kg", 0.0, nonnegative=True)
+    kw["stroke"] = tuple(r.quantities("stroke", "m", length=2)) if r.has("stroke") else (0.0, 0.0)
+    kw["moving"] = r.string("moving") if r.has("moving") else None
+    kw["n_stroke"] = r.integer("n_stroke", 3, minimum=1)
+    kw["pa"] = r.quantity("pa", "m") if r.has("pa") else None
+    for k, v in overrides.items():
+        if v is not None:
+            kw[k] = v
+    if "guides" in overrides and overrides["guides"] is not None:
+        kw["guides"] = tuple(tuple(_check_guides(list(g), allowed, "--guides")) for g in overrides["guides"])
+    return DesignSpace(**kw)
+
+
+def _check_guides(values: Any, allowed: Sequence[str], key: str) -> list[str]:
+    if isinstance(values, str):
+        values = [v.strip() for v in values.split(",")]
+    if not isinstance(values, list) or not values:
+        raise StageConfigError(f"expected a list of guide models, got {values!r}", key)
+    for v in values:
+        if v not in allowed:
+            raise StageConfigError(f"unknown guide model {v!r}; choose from {', '.join(allowed)}", key)
+    return list(values)

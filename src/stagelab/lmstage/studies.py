@@ -66,7 +66,12 @@ __all__ = [
     "StudyEvaluator",
     "make_plan",
     "run_study",
+    "STUDY_TABLES",
+    "load_study_stage",
 ]
+
+#: Stage-file tables read by the design studies (not by the yaw model).
+STUDY_TABLES = ("design", "repeatability")
 
 #: Metrics a study returns (the sweep variables).
 METRICS = ("yaw_urad", "settling_ms", "yaw_error_um", "yaw_dec_urad", "peak_urad")
@@ -87,6 +92,30 @@ METRIC_DOC = {
 PA_MODELS = ("physical", "paper")
 #: Guide choice meaning zero lateral stiffness ([Cho2022] Fig. 22).
 SIMPLY_SUPPORTED = "simply_supported"
+
+
+def load_study_stage(stage, overrides: Sequence[str] = ()) -> tuple[LMStage, dict]:
+    """Load a stage and the tables of the design studies.
+
+    A stage file may carry ``[design]`` and ``[repeatability]`` tables (see
+    :mod:`stagelab.lmstage.design`, :mod:`stagelab.lmstage.repeatability`);
+    they are taken out before the yaw model validates the rest.
+
+    Returns
+    -------
+    (LMStage, dict)
+        The stage and ``{"design": {...}, "repeatability": {...}}`` (empty tables if absent).
+    """
+    from ..config import StageDocument, load_stage
+    from .params import read_lmstage
+
+    if isinstance(stage, LMStage):
+        return stage, {k: {} for k in STUDY_TABLES}
+    doc = load_stage(stage, overrides)
+    tables = {k: dict(doc.data.get(k) or {}) for k in STUDY_TABLES}
+    data = {k: v for k, v in doc.data.items() if k not in STUDY_TABLES}
+    st = read_lmstage(StageDocument(doc.name, doc.kind, data, doc.source, doc.overrides))
+    return st, tables
 
 
 # ---------------------------------------------------------------------------
@@ -440,7 +469,7 @@ def run_study(
     out, scheduler, resume, progress, chunk_size, return_stats
         See :func:`stagelab.sweep.run_sweep`.
     """
-    st = load_lmstage(stage, overrides) if not isinstance(stage, LMStage) else stage
+    st = load_study_stage(stage, overrides)[0]
     metrics = list(metrics)
     bad = [m for m in metrics if m not in METRICS]
     if bad:

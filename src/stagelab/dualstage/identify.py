@@ -74,6 +74,7 @@ __all__ = [
     "stiction_model",
     "stage_parameters",
     "sensor_noise_std",
+    "sensor_noise_cov",
     "simulate_record",
     "identified_stage_toml",
 ]
@@ -726,7 +727,7 @@ def fit_time_domain(
     *,
     initial_state: str = "estimate",
     bounds: Mapping[str, tuple[float, float]] | None = None,
-    noise_std: Sequence[float] | None = None,
+    noise: Sequence[float] | np.ndarray | None = None,
     fix_unidentifiable: bool = True,
     rcond: float = 1e-7,
     max_nfev: int = 60,
@@ -749,10 +750,13 @@ def fit_time_domain(
         Estimate ``x0 = [q(0), q'(0)]`` with the parameters, or start at rest.
     bounds : mapping of name to (low, high), optional
         [SI]; default ``(0, inf)`` for masses, inertias and stiffnesses, free otherwise.
-    noise_std : sequence of float, optional
-        Output noise levels [SI] for weighting; default: estimated from the
-        residuals (a second pass reweights each output by its residual level,
-        the maximum-likelihood weighting for independent Gaussian noise).
+    noise : sequence of float or ndarray (n_out, n_out), optional
+        Output noise standard deviations [SI] or their covariance matrix, for
+        the weighting. Default: estimated; a second pass prewhitens the outputs
+        with the residual covariance of the first (maximum likelihood for
+        Gaussian noise of unknown covariance, the determinant criterion of
+        ``greyest``) -- the noise of y1, y2 and theta is correlated when they
+        are computed from interferometer beams.
     fix_unidentifiable : bool
         Hold parameters flagged by :func:`identifiability` at their initial
         values (default). Otherwise they stay free and the warnings say so.
@@ -795,16 +799,18 @@ def fit_time_domain(
     x_scale = np.concatenate([q_rms, q_rms * 2 * math.pi * 10.0])
     n_x0 = n if initial_state == "estimate" else 0
 
-    # weights per output
-    if noise_std is not None:
-        w = 1.0 / np.asarray(noise_std, dtype=float)
-        if w.shape != (model.n_out,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
-            raise StageConfigError(f"noise_std must be {model.n_out} positive values, got {noise_std!r}", "noise_std")
+    # output weighting: r_k = L (y_k - y_sim_k), L = chol(Sigma)^-1 (prewhitening)
+    spread = np.array([np.std(y[mask[:, i], i]) for i in range(model.n_out)])
+    spread = np.where(spread > 0, spread, 1.0)
+    if noise is not None:
+        Wt = _whitening(noise, model.n_out)
     else:
-        spread = np.array([np.std(y[mask[:, i], i]) for i in range(model.n_out)])
-        w = 1.0 / np.where(spread > 0, spread, 1.0)
+        Wt = np.diag(1.0 / spread)
 
-    def build(names: list[str], weights: np.ndarray):
+    def build(names: list[str], Wt: np.ndarray):
+        diag = np.diag(Wt)
+        if not full:
+            Wt = np.diag(diag)  # NaN gaps: per-output weights only
         idx = [model.index(nm) for nm in names]
         scales = _scales(model, p0, idx)
         P = len(idx)
@@ -828,11 +834,11 @@ def fit_time_domain(
             Y = X[:, :nq] @ C.T if not c_is_eye else X[:, :nq]
             dY = S[:, :, :nq] @ C.T if not c_is_eye else S[:, :, :nq]
             if full:
-                r = ((Y - ym) * weights).ravel()
-                J = (dY * weights).reshape(dY.shape[0], -1).T
+                r = ((Y - ym) @ Wt.T).ravel()
+                J = (dY @ Wt.T).reshape(dY.shape[0], -1).T
             else:
-                r = ((Y - ym) * weights)[mask]
-                J = (dY * weights)[:, mask].T
+                r = ((Y - ym) * diag)[mask]
+                J = (dY * diag)[:, mask].T
             J = np.ascontiguousarray(J)
             if P:
                 J[:, :P] *= scales
@@ -842,7 +848,7 @@ def fit_time_domain(
 
     warnings: list[str] = []
     # identifiability at the initial point
-    idx, scales, fn = build(requested, w)
+    idx, scales, fn = build(requested, Wt)
     z_init = np.concatenate([p0[idx] / scales, np.zeros(n_x0)])
     _, J0 = fn(z_init)
     flagged, reasons = identifiability(J0[:, : len(idx)], requested, rcond)
@@ -857,16 +863,16 @@ def fit_time_domain(
     z_p = None
     start_from = "initial values"
     if start == "equation-error":
-        idx, scales, _ = build(free_names, w)
+        idx, scales, _ = build(free_names, Wt)
         z_p = _equation_error_start(model, u, y, dt, p0, free_names, scales, bounds, max_nfev)
         if z_p is not None:
             start_from = "equation-error estimate"
     elif start != "initial":
         raise StageConfigError(f"start must be 'equation-error' or 'initial', got {start!r}", "start")
     res = None
-    passes = 1 if noise_std is not None else 2
+    passes = 1 if noise is not None else 2
     for k in range(passes):
-        idx, scales, fn = build(free_names, w)
+        idx, scales, fn = build(free_names, Wt)
         z_p = p0[idx] / scales if z_p is None else z_p
         cache = _Cache(fn)
         lo, hi = _bounds(model, free_names, scales, bounds)
@@ -876,13 +882,14 @@ def fit_time_domain(
         total_nfev += cache.count
         z_p, z_x0 = res.x[: len(idx)], res.x[len(idx) :]
         if k + 1 < passes:
-            r = res.fun
-            resid = np.full(y.shape, np.nan)
-            resid[mask] = r
-            resid = resid / w
-            sig = np.array([np.sqrt(np.nanmean(resid[:, i] ** 2)) for i in range(model.n_out)])
-            floor = 1e-9 / w  # never weight beyond 1e9 / spread (noise-free data)
-            w = 1.0 / np.maximum(sig, floor)
+            # maximum-likelihood reweighting: the residual covariance (floored for noise-free data)
+            E = simulate_outputs(model, u, dt, _with(p0, idx, z_p * scales), z_x0 * x_scale if n_x0 else None) - y
+            if full:
+                Sigma = E.T @ E / E.shape[0]
+            else:
+                Sigma = np.diag([np.nanmean(E[:, i] ** 2) for i in range(model.n_out)])
+            Sigma = Sigma + np.diag((1e-9 * spread) ** 2)
+            Wt = _whitening(Sigma, model.n_out)
 
     assert res is not None
     p = p0.copy()
@@ -900,20 +907,15 @@ def fit_time_domain(
         warnings.append(f"{nm} is not identifiable at the optimum: {reasons_after[nm]}")
     if not res.success:
         warnings.append(f"optimiser did not converge: {res.message}")
-    resid_full = np.full(y.shape, np.nan)
-    resid_full[mask] = r
-    resid_full /= w
-    Y = y - resid_full
     sim = simulate_outputs(model, u, dt, p, x0)
     nrmse = {}
-    noise = {}
+    noise_out = {}
     for i, name in enumerate(model.output_names):
         yi = y[mask[:, i], i]
         ei = yi - sim[mask[:, i], i]
         denom = np.linalg.norm(yi - yi.mean())
         nrmse[name] = float(np.linalg.norm(ei) / denom) if denom > 0 else math.nan
-        noise[name] = float(np.sqrt(np.mean(ei**2)))
-    del Y
+        noise_out[name] = float(np.sqrt(np.mean(ei**2)))
     std = np.sqrt(np.abs(np.diag(cov)))
     ests = _estimates(model, requested, free_names, p, p0, std, warnings)
     return IdentificationResult(
@@ -925,7 +927,7 @@ def fit_time_domain(
         nrmse=nrmse,
         unidentifiable=tuple(nm for nm in flagged if nm in requested) if fix_unidentifiable else tuple(flagged),
         reasons=reasons,
-        noise_std=noise,
+        noise_std=noise_out,
         x0=x0,
         cost=float(res.cost),
         nfev=total_nfev,
@@ -939,6 +941,28 @@ def fit_time_domain(
         measured=y,
         simulated=sim,
     )
+
+
+def _with(p0: np.ndarray, idx: Sequence[int], values: np.ndarray) -> np.ndarray:
+    p = p0.copy()
+    p[list(idx)] = values
+    return p
+
+
+def _whitening(noise, n: int) -> np.ndarray:
+    """``L^-1`` with ``L L^T = Sigma`` from standard deviations (n,) or a covariance (n, n)."""
+    a = np.asarray(noise, dtype=float)
+    if a.shape == (n,):
+        if np.any(~np.isfinite(a)) or np.any(a <= 0):
+            raise StageConfigError(f"noise standard deviations must be positive, got {a}", "noise")
+        return np.diag(1.0 / a)
+    if a.shape == (n, n):
+        try:
+            L = np.linalg.cholesky(0.5 * (a + a.T))
+        except np.linalg.LinAlgError:
+            raise StageConfigError("the noise covariance is not positive definite", "noise") from None
+        return linalg.solve_triangular(L, np.eye(n), lower=True)
+    raise StageConfigError(f"noise must have shape ({n},) or ({n}, {n}), got {a.shape}", "noise")
 
 
 def _estimates(model, requested, free_names, p, p0, std, warnings) -> tuple[ParameterEstimate, ...]:
@@ -1051,6 +1075,55 @@ def _frf_sens(model: GreyBoxModel, p, idx, f, dt):
     return G, dG
 
 
+def _frf_equation_error_start(model: GreyBoxModel, frd: FRD, Tout, Tin, mask, p0, names, scales, bounds, max_nfev):
+    """Starting values from the frequency-domain equation error ``(K + jw D - w^2 M) G - W``.
+
+    Needs the full square FRF (all channels, invertible transforms and output
+    matrix). For sampled data only lines below ``0.05 / dt`` are used, where
+    the ZOH-discrete and the continuous responses nearly agree. Returns None
+    when not applicable.
+    """
+    C = model.output_matrix
+    if not mask.all() or Tout.shape[0] != Tout.shape[1] or Tin.shape[0] != Tin.shape[1] or C.shape[0] != C.shape[1]:
+        return None
+    try:
+        G = np.linalg.inv(C) @ np.linalg.inv(Tout) @ frd.G @ np.linalg.inv(Tin)
+    except np.linalg.LinAlgError:
+        return None
+    f = frd.freqs_hz
+    keep = f <= (0.05 / frd.dt if frd.dt else np.inf)
+    if keep.sum() < 3:
+        return None
+    G, w = G[keep], 2 * math.pi * f[keep]
+    idx = [model.index(nm) for nm in names]
+    W0 = np.asarray(model.matrices(p0)[3], dtype=float)
+    wrow = 1.0 / np.maximum(np.linalg.norm(W0, axis=1), 1e-300)[:, None]
+
+    def resid(M, D, K, W):
+        H = K[None] + 1j * w[:, None, None] * D[None] - (w**2)[:, None, None] * M[None]
+        E = (H @ G - W[None]) * wrow
+        return np.concatenate([E.real.ravel(), E.imag.ravel()])
+
+    def fn(z):
+        p = _with(p0, idx, z * scales)
+        mats, dmats = _derivatives(model, p, idx)
+        r = resid(*mats)
+        J = np.empty((r.size, len(idx)))
+        for j, dm in enumerate(zip(*dmats)):
+            dM, dD, dK, dW = dm
+            H = dK[None] + 1j * w[:, None, None] * dD[None] - (w**2)[:, None, None] * dM[None]
+            E = (H @ G - dW[None]) * wrow
+            J[:, j] = np.concatenate([E.real.ravel(), E.imag.ravel()]) * scales[j]
+        return r, J
+
+    lo, hi = _bounds(model, names, scales, bounds)
+    try:
+        res = _least_squares(_Cache(fn), p0[idx] / scales, lo, hi, max_nfev)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    return res.x if np.all(np.isfinite(res.x)) else None
+
+
 def fit_frequency_domain(
     model: GreyBoxModel,
     frd: FRD,
@@ -1061,6 +1134,7 @@ def fit_frequency_domain(
     fix_unidentifiable: bool = True,
     rcond: float = 1e-7,
     max_nfev: int = 60,
+    start: str = "equation-error",
 ) -> IdentificationResult:
     """Grey-box fit to frequency-response data ([Pechgraber2025] Section 5.3, Fig. 8).
 
@@ -1074,6 +1148,9 @@ def fit_frequency_domain(
     frd : FRD
     free, initial, bounds, fix_unidentifiable, rcond, max_nfev
         As :func:`fit_time_domain`.
+    start : {"equation-error", "initial"}
+        Start from the equation-error estimate ``(K + jw D - w^2 M) G = W``
+        (full square FRF only) or directly from ``initial``.
 
     Returns
     -------
@@ -1123,9 +1200,17 @@ def fit_frequency_domain(
     if flagged and not fix_unidentifiable:
         warnings.append(f"unidentifiable parameters left free: {', '.join(flagged)}")
     idx, scales, fn = build(free_names)
+    z0 = p0[idx] / scales
+    start_from = "initial values"
+    if start == "equation-error":
+        z_ee = _frf_equation_error_start(model, frd, Tout, Tin, mask, p0, free_names, scales, bounds, max_nfev)
+        if z_ee is not None:
+            z0, start_from = z_ee, "equation-error estimate"
+    elif start != "initial":
+        raise StageConfigError(f"start must be 'equation-error' or 'initial', got {start!r}", "start")
     cache = _Cache(fn)
     lo, hi = _bounds(model, free_names, scales, bounds)
-    res = _least_squares(cache, p0[idx] / scales, lo, hi, max_nfev)
+    res = _least_squares(cache, z0, lo, hi, max_nfev)
     p = p0.copy()
     p[idx] = res.x * scales
     r, J = fn(res.x)
@@ -1161,7 +1246,7 @@ def fit_frequency_domain(
         cost=float(res.cost),
         nfev=cache.count,
         success=bool(res.success),
-        message=str(res.message),
+        message=f"{res.message} (output error started from the {start_from})",
         elapsed_s=time.perf_counter() - t0,
         warnings=tuple(warnings),
         model=model,
@@ -1193,7 +1278,7 @@ def simulate_closed_loop_frf(
     n_lines: int = 80,
     amplitude: float = 0.2,
     bandwidth_hz: float = 3.0,
-    noise_std: Sequence[float] | None = None,
+    noise: Sequence[float] | np.ndarray | None = None,
     seed: int = 0,
 ) -> tuple[FRD, dict[str, Any]]:
     """Simulate the closed-loop FRF measurement of [Pechgraber2025] Section 5.3.
@@ -1229,8 +1314,9 @@ def simulate_closed_loop_frf(
         RMS of the excitation of each actuator [N].
     bandwidth_hz : float
         Bandwidth of the stabilising controller [Hz].
-    noise_std : sequence of float, optional
-        Sensor noise per output [SI]; None: noise-free.
+    noise : sequence of float or ndarray (n_out, n_out), optional
+        Sensor noise of the outputs [SI]: standard deviations or a covariance
+        (:func:`sensor_noise_cov`); None: noise-free.
     seed : int
         Seed of the phases and the noise.
 
@@ -1285,14 +1371,17 @@ def simulate_closed_loop_frf(
     bins = np.unique(np.round(np.geomspace(k_lo, k_hi, n_lines)).astype(int))
     total = periods + transient_periods
     N = total * period_samples
-    noise = np.zeros(ny) if noise_std is None else np.asarray(noise_std, dtype=float)
+    if noise is None:
+        Lnoise = np.zeros((ny, ny))
+    else:
+        Lnoise = np.linalg.inv(_whitening(noise, ny))  # Cholesky factor of the covariance
     Yf = np.empty((periods, bins.size, ny, nu), dtype=complex)
     Uf = np.empty((periods, bins.size, nu, nu), dtype=complex)
     for e in range(nu):
         r1 = _multisine(period_samples, bins, amplitude, rng)
         r = np.zeros((N, nu))
         r[:, e] = np.tile(r1, total)
-        nz = rng.standard_normal((N, ny)) * noise
+        nz = rng.standard_normal((N, ny)) @ Lnoise.T
         X = lsim(Acl, Bcl, np.ascontiguousarray(np.hstack([r, nz])), np.zeros(n + nc))
         y = X[:, :n] @ Cx.T + nz
         uu = r + X[:, n:] @ Ck.T + (X[:, :n] @ Cx.T + nz) @ Dk.T
@@ -1304,7 +1393,7 @@ def simulate_closed_loop_frf(
     Ubar = Uf.mean(axis=0)
     G = Ybar @ np.linalg.inv(Ubar)
     std = None
-    if np.any(noise > 0) and periods > 1:
+    if np.any(Lnoise != 0) and periods > 1:
         Gp = Yf @ np.linalg.inv(Uf)
         var = np.mean(np.abs(Gp - Gp.mean(axis=0)) ** 2, axis=0) * periods / (periods - 1)
         std = np.sqrt(var / periods)
@@ -1324,62 +1413,57 @@ def simulate_closed_loop_frf(
 # ---------------------------------------------------------------------------
 # the dual-stage model ([Pechgraber2025] Eq. (23))
 # ---------------------------------------------------------------------------
+def _dualstage(stage):
+    from .params import DualStage
+
+    if isinstance(stage, DualStage):
+        return stage
+    return DualStage.load(stage)
+
+
 def stage_parameters(stage) -> dict[str, float]:
-    """The parameter vector of the generated dual-stage code from a stage file, by name [SI].
+    """The parameter vector of the generated dual-stage code from a stage, by name [SI].
 
     Parameters
     ----------
-    stage : str, Path or StageDocument
-        Bundled name or path of a ``kind = "dualstage"`` stage file.
+    stage : str, Path, StageDocument or DualStage
+        Bundled name, path of a ``kind = "dualstage"`` stage file, or a loaded stage.
     """
-    from ..config import Reader, load_stage
     from ._generated import PARAM_NAMES
 
-    doc = load_stage(stage)
-    doc.require_kind("dualstage")
-    root = Reader(doc.data)
-    out = {}
-    for name in PARAM_NAMES:
-        table, key = STAGE_KEYS[name].split(".")
-        sub = root.sub(table)
-        if name == "g" and not sub.has(key):
-            out[name] = 9.81
-            continue
-        out[name] = sub.quantity(key, PARAMETER_UNITS[name])
-    return out
+    st = _dualstage(stage)
+    return dict(zip(PARAM_NAMES, (float(v) for v in st.param_vector())))
 
 
 def _stiction_matrices(p: np.ndarray):
-    from ._generated import linear_stiction
+    # [Pechgraber2025] Eq. (23), derived (stagelab.dualstage.linear); keeps the dtype (complex step)
+    from .linear import linear_matrices_from_vector
 
-    dtype = np.result_type(p, float)
-    M = np.zeros((3, 3), dtype)
-    D = np.zeros((3, 3), dtype)
-    K = np.zeros((3, 3), dtype)
-    W = np.zeros((3, 3), dtype)
-    linear_stiction(p, M, D, K, W)
-    return M, D, K, W
+    return linear_matrices_from_vector(p, "stiction")
 
 
 def stiction_model(stage="pechgraber2025", values: Mapping[str, float] | None = None) -> GreyBoxModel:
     """The stiction-regime model of [Pechgraber2025] Eq. (23) as a :class:`GreyBoxModel`.
 
     Coordinates and outputs ``q_r = [y1, y2, theta]``, inputs ``F_a, F_b, F_c``;
-    the matrices come from the SymPy-derived code (:mod:`stagelab.dualstage._generated`,
-    ``linear_stiction``), evaluated for any parameter vector (also complex, for the
-    complex-step sensitivities). Geometry (a, b, c, d, B) and g are fixed by the
-    stage file as in the paper (Section 4).
+    the matrices come from the SymPy-derived code
+    (:func:`stagelab.dualstage.linear.linear_matrices_from_vector`), evaluated for
+    any parameter vector (also complex, for the complex-step sensitivities).
+    Geometry (a, b, c, d, B) and g are fixed by the stage as in the paper (Section 4).
 
     Parameters
     ----------
-    stage : str, Path or StageDocument
+    stage : str, Path, StageDocument or DualStage
     values : mapping, optional
         Parameter values [SI] replacing the stage's.
     """
     from ._generated import PARAM_NAMES
 
     vals = stage_parameters(stage)
-    vals.update(values or {})
+    for k, v in (values or {}).items():
+        if k not in vals:
+            raise StageConfigError(f"unknown parameter {k!r}; expected one of {', '.join(PARAM_NAMES)}", k)
+        vals[k] = float(v)
     return GreyBoxModel(
         names=tuple(PARAM_NAMES),
         nominal=np.array([vals[n] for n in PARAM_NAMES]),
@@ -1393,19 +1477,23 @@ def stiction_model(stage="pechgraber2025", values: Mapping[str, float] | None = 
     )
 
 
-def sensor_noise_std(stage, noise: float) -> np.ndarray:
-    """Noise of the measured ``[y1, y2, theta]`` for interferometer noise ``noise`` [m] per beam.
+def sensor_noise_cov(stage, noise: float) -> np.ndarray:
+    """Covariance of the measured ``[y1, y2, theta]`` for white noise ``noise`` [m] on each beam.
 
-    With the stage's beam layout, theta is a difference of two beams over
-    ``H_ifm`` ([Pechgraber2025] Table 1), so ``std(theta) = sqrt(2) noise / H_ifm``
-    (the layout is an assumption of the stage file); y1, y2 carry ``noise``.
+    The three interferometer beams read ``s = C_ifm q_r``
+    (:meth:`stagelab.dualstage.params.DualStage.interferometer_matrix`; the beam
+    layout is an assumption of the stage file, the paper gives only B_ifm and
+    H_ifm, Table 1), so ``q_r = C_ifm^-1 s`` carries ``noise^2 C_ifm^-1 C_ifm^-T``:
+    theta is about ``sqrt(2) noise / H_ifm`` and correlated (about 0.7) with y1.
     """
-    from ..config import Reader, load_stage
+    st = _dualstage(stage)
+    Ci = np.linalg.inv(st.interferometer_matrix())
+    return float(noise) ** 2 * (Ci @ Ci.T)
 
-    doc = load_stage(stage)
-    ifm = Reader(doc.data).sub("interferometers", default={})
-    H = ifm.quantity("H_ifm", "m", default=0.14, positive=True)
-    return np.array([noise, noise, math.sqrt(2.0) * noise / H])
+
+def sensor_noise_std(stage, noise: float) -> np.ndarray:
+    """Standard deviations of the measured ``[y1, y2, theta]`` (see :func:`sensor_noise_cov`) [m, m, rad]."""
+    return np.sqrt(np.diag(sensor_noise_cov(stage, noise)))
 
 
 def simulate_record(
@@ -1418,15 +1506,19 @@ def simulate_record(
 ):
     """What the rig would record for ``inputs``: the stiction model plus seeded sensor noise.
 
-    The stand-in for a measurement (no real data of [Pechgraber2025] is
+    The stand-in for a measurement (no measured data of [Pechgraber2025] is
     available): the linear stiction-regime model (Eq. (23)) simulated exactly
-    (ZOH) from rest, white Gaussian sensor noise of ``noise`` [m] per beam
-    (:func:`sensor_noise_std`). Valid while the cart forces stay below the
-    stiction force (see :mod:`stagelab.dualstage.identify_experiment`).
+    (ZOH) from rest, and white Gaussian noise of ``noise`` [m] on each of the
+    three interferometer beams, mapped to ``y1, y2, theta`` through the beam
+    layout (:func:`sensor_noise_cov`). Valid while the cart forces stay below
+    the stiction force (see :mod:`stagelab.dualstage.identify_experiment`).
+    The nonlinear closed-loop simulator (:mod:`stagelab.dualstage.simulate`)
+    is not used: it runs the platform under position control, whereas Fig. 6
+    applies open-loop force steps.
 
     Parameters
     ----------
-    stage : str, Path or StageDocument
+    stage : str, Path, StageDocument or DualStage
     inputs : IORecord
         Uniformly sampled actuator forces.
     noise : float
@@ -1438,20 +1530,21 @@ def simulate_record(
     Returns
     -------
     IORecord
-        With outputs and the cart positions (held: 0).
+        With outputs; the carts are held (stiction), so no cart columns.
     """
     inputs.require_uniform()
-    model = stiction_model(stage, values)
+    st = _dualstage(stage)
+    model = stiction_model(st, values)
     y = simulate_outputs(model, inputs.inputs, inputs.dt)
-    sig = sensor_noise_std(stage, noise)
+    sig = sensor_noise_std(st, noise)
     if noise > 0:
-        y = y + np.random.default_rng(seed).standard_normal(y.shape) * sig
-    name = getattr(stage, "name", str(stage))
+        L = np.linalg.cholesky(sensor_noise_cov(st, noise))
+        y = y + np.random.default_rng(seed).standard_normal(y.shape) @ L.T
     return inputs.with_outputs(
         y,
         source="simulated: [Pechgraber2025] Eq. (23) stiction model, exact ZOH, from rest (not a measurement)",
-        stage=name,
-        noise=f"{noise:.6g} m per beam (y: {sig[0]:.3g} m, theta: {sig[2]:.3g} rad), seed {seed}",
+        stage=st.name,
+        noise=f"{noise:.6g} m per interferometer beam (y1: {sig[0]:.3g} m, theta: {sig[2]:.3g} rad), seed {seed}",
     )
 
 

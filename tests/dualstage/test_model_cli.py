@@ -74,3 +74,10 @@ def test_reproduction_model_figure(tmp_path):
     assert np.all(F[v > 0] > 0) and np.all(F[v < 0] < 0)
     (path,) = figures(tmp_path)
     assert path.is_file() and path.stat().st_size > 1000
+
+
+def test_modes_html(tmp_path):
+    res = CliRunner().invoke(app, ["dualstage", "modes", "--html", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    text = (tmp_path / "index.html").read_text()
+    assert "Modes of pechgraber2025" in text and "translation" in text

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import List, Optional
 
@@ -9,6 +10,7 @@ import numpy as np
 import typer
 
 from .common import JsonOption, SetOption, console, handle_errors, print_table, write_json
+from .report_option import HtmlOption, maybe_write_report
 
 __all__ = ["register", "modes", "modes_payload"]
 
@@ -49,10 +51,14 @@ def _print_matrix(title: str, X, rows, cols) -> None:
 
 
 @handle_errors
-def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], cart_mass: bool) -> None:
+def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], cart_mass: bool,
+           html_dir: Optional[Path] = None) -> None:
+    from ..config import load_stage
     from ..dualstage import DualStage
 
-    stage = DualStage.load(stage_name, overrides)
+    started = time.time()
+    doc = load_stage(stage_name, overrides)
+    stage = DualStage.from_document(doc)
     out = modes_payload(stage, cart_mass=cart_mass)
     q, f = out["coords"], out["inputs"]
     _print_matrix("M (both regimes) [kg, kg m, kg m^2]", out["M"], q, q)
@@ -79,6 +85,18 @@ def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], car
     if json_path is not None:
         write_json(json_path, out)
         console.print(f"wrote {json_path}")
+    mrows = [{"regime": r[0], "mode": r[1], "f [Hz]": r[2], "zeta": r[3]} for r in rows]
+    maybe_write_report(
+        html_dir,
+        title=f"Modes of {stage.name}",
+        stages=[doc],
+        results=[("Modes", mrows),
+                 ("Matrices (SI)", {k: out[k] for k in ("M", "K_stiction", "K_sliding", "D_stiction",
+                                                         "D_sliding", "W")}),
+                 ("Gravity preload", out["gravity_preload"])],
+        errata_keys=["pechgraber2025"],
+        started=started,
+    )
 
 
 def modes(
@@ -87,9 +105,15 @@ def modes(
     json_path: Optional[Path] = JsonOption,
     cart_mass: bool = typer.Option(False, "--cart-mass/--no-cart-mass",
                                    help="Include the cart mass in the sliding model (the paper neglects it)."),
+    html_dir: Optional[Path] = HtmlOption,
 ) -> None:
-    """Print the stiction and sliding matrices ([Pechgraber2025] Eqs. (23)-(25)) and the modal table."""
-    _modes(stage, list(overrides or []), json_path, cart_mass)
+    """Print the stiction and sliding matrices ([Pechgraber2025] Eqs. (23)-(25)) and the modal table.
+
+    JSON: M, K_stiction, K_sliding, D_stiction, D_sliding, W (nested lists, SI) and
+    frequencies_hz / damping_ratio = {"stiction", "sliding", "full"}, ascending
+    (damping null for rigid-body modes at 0 Hz).
+    """
+    _modes(stage, list(overrides or []), json_path, cart_mass, html_dir)
 
 
 def register(group: typer.Typer) -> None:

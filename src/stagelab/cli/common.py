@@ -34,8 +34,18 @@ __all__ = [
     "handle_errors",
 ]
 
-console = Console()
-err_console = Console(stderr=True)
+def _console(stderr: bool = False) -> Console:
+    # Rich falls back to 80 columns when not writing to a terminal (CI logs,
+    # redirected output), which squeezes the reproduction tables; use 160 there
+    # unless COLUMNS says otherwise.
+    probe = Console(stderr=stderr)
+    if probe.is_terminal or "COLUMNS" in os.environ:
+        return probe
+    return Console(stderr=stderr, width=160)
+
+
+console = _console()
+err_console = _console(stderr=True)
 
 SetOption = typer.Option(
     None,

@@ -75,9 +75,22 @@ def check_dualstage_tuning_export(out: str) -> None:
     assert len(sections) == 3 and all(n >= 14 for n in sections)  # Table 1's 14 notches, PID, filters
 
 
+def check_sweep_cm_cs_dask(out: str) -> None:
+    assert "grid: {'cm': 6, 'cs': 6}" in out
+    row0 = [float(v) for v in re.search(r"yaw_urad at CM 0.0 over CS 0..1: (.*)", out).group(1).split(",")]
+    row8 = [float(v) for v in re.search(r"yaw_urad at CM 0.8 over CS 0..1: (.*)", out).group(1).split(",")]
+    # CM 0, CS 0 is the symmetric static limit m a d / sum(k x^2) of No.4 (97.5 kg, 9.8 m/s^2, d = 0.4 m)
+    assert row0[0] == pytest.approx(97.5 * 9.8 * 0.4 / (4 * 2.5e8 * 0.25**2) * 1e6, rel=0.01)
+    assert all(b > a for a, b in zip(row0, row0[1:]))  # softer lower rail: more yaw (Table 7, newton-euler)
+    # newton-euler: no yaw when the drive line passes through the centre of mass (CM = FO = 80 %)
+    assert max(abs(v) for v in row8) < 0.01
+    assert number(rf"max \|difference\| = {NUM}", out) == 0.0
+
+
 CHECKS = {
     "yaw_from_toml.py": check_yaw_from_toml,
     "dualstage_tuning_export.py": check_dualstage_tuning_export,
+    "sweep_cm_cs_dask.py": check_sweep_cm_cs_dask,
 }
 
 

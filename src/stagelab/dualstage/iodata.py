@@ -50,6 +50,9 @@ __all__ = [
     "read_netcdf",
     "write_csv",
     "write_netcdf",
+    "write_frd_csv",
+    "read_frd_csv",
+    "is_frd_csv",
 ]
 
 #: Inputs: actuator forces [N] ([Pechgraber2025] Eq. (23), f_r^e).
@@ -565,3 +568,130 @@ def write_netcdf(record: IORecord, path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     ds.to_netcdf(path, engine="h5netcdf")
     return path
+
+
+# ---------------------------------------------------------------------------
+# frequency-response data (Fig. 8)
+# ---------------------------------------------------------------------------
+_FRD_COL = re.compile(r"^G(\d)(\d)\.(re|im|std)$")
+
+
+def write_frd_csv(frd, path: str | Path, output_names: Sequence[str] = OUTPUT_NAMES, input_names: Sequence[str] = INPUT_NAMES) -> Path:
+    """Write an :class:`~stagelab.dualstage.identify.FRD` as CSV (SI, units in the header).
+
+    Columns ``f [Hz]`` and, per channel ``Gij`` (output i, input j, 1-based),
+    ``Gij.re``, ``Gij.im`` and, if known, ``Gij.std``; ``# dt:`` records the
+    sample time of a sampled-data measurement.
+    """
+    from ..cli.common import atomic_write_bytes
+
+    n_out, n_in = frd.G.shape[1:]
+    buf = io.StringIO()
+    buf.write("# stagelab frequency-response data ([Pechgraber2025] Section 5.3, Fig. 8)\n")
+    buf.write(f"# dt: {frd.dt!r}\n" if frd.dt else "# dt: none\n")
+    buf.write(f"# outputs: {' '.join(output_names)}\n# inputs: {' '.join(input_names)}\n")
+    cols = ["f [Hz]"]
+    data = [frd.freqs_hz]
+    for i in range(n_out):
+        for j in range(n_in):
+            unit = f"{SI_UNITS.get(output_names[i], '1')}/{SI_UNITS.get(input_names[j], '1')}"
+            cols += [f"G{i + 1}{j + 1}.re [{unit}]", f"G{i + 1}{j + 1}.im [{unit}]"]
+            data += [frd.G[:, i, j].real, frd.G[:, i, j].imag]
+            if frd.std is not None:
+                cols.append(f"G{i + 1}{j + 1}.std [{unit}]")
+                data.append(frd.std[:, i, j])
+    buf.write(",".join(cols) + "\n")
+    for row in np.column_stack(data):
+        buf.write(",".join("%.15g" % v for v in row) + "\n")
+    return atomic_write_bytes(path, buf.getvalue().encode("utf-8"))
+
+
+def is_frd_csv(path: str | Path) -> bool:
+    """Whether ``path`` is a CSV of frequency-response data (first column ``f [Hz]``)."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            for line in fh:
+                if line.strip() and not line.lstrip().startswith("#"):
+                    return line.split(",")[0].strip().split("[")[0].strip() in ("f", "freq", "frequency")
+    except OSError:
+        return False
+    return False
+
+
+def read_frd_csv(path: str | Path, output_names: Sequence[str] = OUTPUT_NAMES, input_names: Sequence[str] = INPUT_NAMES):
+    """Read frequency-response data written by :func:`write_frd_csv` (units converted to SI).
+
+    Returns
+    -------
+    FRD
+        Channels missing from the file are masked out of a fit.
+    """
+    from .identify import FRD
+
+    path = Path(path)
+    text = path.read_text(encoding="utf-8")
+    meta: dict[str, str] = {}
+    lines = []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        if line.lstrip().startswith("#"):
+            k, _, v = line.lstrip()[1:].partition(":")
+            meta[k.strip()] = v.strip()
+            continue
+        lines.append((lineno, line))
+    if len(lines) < 2:
+        raise StageConfigError(f"{path}: no frequency-response data rows")
+    header_line, header = lines[0]
+    cols = [c.strip() for c in header.split(",")]
+    n_out, n_in = len(output_names), len(input_names)
+    F = len(lines) - 1
+    G = np.zeros((F, n_out, n_in), dtype=complex)
+    S = np.zeros((F, n_out, n_in))
+    present = np.zeros((n_out, n_in), dtype=bool)
+    has_std = np.zeros((n_out, n_in), dtype=bool)
+    rows = []
+    for lineno, line in lines[1:]:
+        fields = line.split(",")
+        if len(fields) != len(cols):
+            raise StageConfigError(f"{path}, line {lineno} (data row {len(rows)}): {len(fields)} fields, the header has {len(cols)}")
+        try:
+            rows.append([float(x) for x in fields])
+        except ValueError:
+            raise StageConfigError(f"{path}, line {lineno} (data row {len(rows)}): a field is not a number") from None
+    data = np.array(rows)
+    if not np.all(np.isfinite(data)):
+        r = int(np.flatnonzero(~np.all(np.isfinite(data), axis=1))[0])
+        raise StageConfigError(f"{path}, line {lines[r + 1][0]} (data row {r}): NaN in frequency-response data")
+    f = None
+    for c, col in enumerate(cols):
+        name_unit = col.split("[", 1)
+        name = name_unit[0].strip()
+        unit = name_unit[1].rstrip("] ").strip() if len(name_unit) > 1 else ""
+        if not unit:
+            raise StageConfigError(f"{path}, line {header_line}: column {name!r} has no units", name)
+        if name in ("f", "freq", "frequency"):
+            f = data[:, c] * _factor(unit, "Hz", name)
+            continue
+        mm = _FRD_COL.match(name)
+        if not mm or not (1 <= int(mm.group(1)) <= n_out and 1 <= int(mm.group(2)) <= n_in):
+            raise StageConfigError(f"{path}, line {header_line}: unknown column {name!r}; expected f, Gij.re, Gij.im, Gij.std", name)
+        i, j, part = int(mm.group(1)) - 1, int(mm.group(2)) - 1, mm.group(3)
+        si = f"{SI_UNITS.get(output_names[i], '1')}/{SI_UNITS.get(input_names[j], '1')}"
+        v = data[:, c] * _factor(unit, si, name)
+        if part == "re":
+            G[:, i, j] += v
+            present[i, j] = True
+        elif part == "im":
+            G[:, i, j] += 1j * v
+        else:
+            S[:, i, j] = v
+            has_std[i, j] = True
+    if f is None:
+        raise StageConfigError(f"{path}, line {header_line}: no frequency column 'f [Hz]'", "f")
+    dt_text = meta.get("dt", "none")
+    dt = None if dt_text in ("", "none", "None") else float(dt_text)
+    std = S if has_std[present].all() and has_std.any() else None
+    if std is not None:
+        std = np.where(present[None], std, 1.0)
+    return FRD(f, G, dt=dt, std=std, mask=present if not present.all() else None)

@@ -1,0 +1,263 @@
+"""``stagelab dualstage experiment|simulate-data|simulate-frf|identify``: grey-box identification (issue 7).
+
+[Pechgraber2025] Section 4 (Fig. 6) and Section 5.3 (Fig. 8). Registered on
+the ``dualstage`` Typer group by ``register(group)``. The commands only parse
+arguments, call :mod:`stagelab.dualstage.identify` and friends, and print or
+write the results.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from .common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
+from .report_option import HtmlOption, maybe_write_report
+
+__all__ = ["register", "experiment", "simulate_data", "simulate_frf", "identify"]
+
+_STAGE = typer.Argument("pechgraber2025", help="Bundled stage name or path to a dualstage TOML file.")
+
+
+def _quantity(text: str, unit: str, key: str) -> float:
+    from ..units import parse_quantity
+
+    return parse_quantity(text, unit, key)
+
+
+def _load(stage: str, overrides):
+    from ..config import load_stage
+    from ..dualstage.params import DualStage
+
+    doc = load_stage(stage, list(overrides or ()))
+    return doc, DualStage.from_document(doc)
+
+
+@handle_errors
+def _experiment(stage, overrides, out, dt, step, lead, safety, json_path, html_dir):
+    from ..dualstage.identify_experiment import step_experiment
+    from ..dualstage.iodata import write_csv
+
+    started = time.time()
+    doc, st = _load(stage, overrides)
+    exp = step_experiment(
+        st,
+        dt=_quantity(dt, "s", "--dt"),
+        step_duration=_quantity(step, "s", "--step"),
+        lead=_quantity(lead, "s", "--lead"),
+        safety=safety,
+    )
+    write_csv(exp.record, out, units={"y1": "um"})
+    payload = exp.to_json()
+    a = exp.amplitudes
+    print_table(
+        f"step experiment for {st.name} ([Pechgraber2025] Fig. 6)",
+        ["generalised force", "amplitude", "unit"],
+        [["f_y1", float(a[0]), "N"], ["f_y2", float(a[1]), "N"], ["f_theta", float(a[2]), "N m"]],
+        caption=(
+            f"peak cart force {exp.peak_cart_force:.3g} N <= {safety:g} x r_s = {safety * exp.stiction_force:.3g} N "
+            f"(r_s {st.source('friction.r_s')}); peak actuator force {exp.peak_actuator_force:.3g} N "
+            f"(F_max {exp.F_max:g} N, {st.source('F_max')}); {exp.record.n_samples} samples"
+        ),
+    )
+    console.print(f"wrote {out}")
+    if json_path is not None:
+        write_json(json_path, payload)
+        console.print(f"wrote {json_path}")
+    maybe_write_report(html_dir, title=f"Identification experiment for {st.name}", stages=[doc],
+                       results=[("Experiment", payload)], errata_keys=["pechgraber2025/identification"], started=started)
+
+
+def experiment(
+    stage: str = _STAGE,
+    out: Path = typer.Option(..., "--out", help="CSV file of the step sequence (t [s], F_a, F_b, F_c [N]).", metavar="PATH"),
+    dt: str = typer.Option("1 ms", "--dt", help="Sample time of the sequence."),
+    step: str = typer.Option("2 s", "--step", help="Duration of each level."),
+    lead: str = typer.Option("0.5 s", "--lead", help="Rest at the start."),
+    safety: float = typer.Option(0.5, "--safety", help="Peak cart force as a fraction of the stiction force r_s."),
+    overrides: Optional[List[str]] = SetOption,
+    json_path: Optional[Path] = JsonOption,
+    html_dir: Optional[Path] = HtmlOption,
+) -> None:
+    """Design the force steps of [Pechgraber2025] Fig. 6 (each generalised force in turn, carts kept in stiction)."""
+    _experiment(stage, overrides, out, dt, step, lead, safety, json_path, html_dir)
+
+
+@handle_errors
+def _simulate_data(stage, overrides, inputs, noise, seed, out, resample):
+    from ..dualstage.identify import simulate_record
+    from ..dualstage.iodata import read_record, write_csv, write_netcdf
+
+    doc, st = _load(stage, overrides)
+    rec = read_record(inputs, resample=resample)
+    data = simulate_record(st, rec, noise=_quantity(noise, "m", "--noise"), seed=seed)
+    if str(out).endswith(".nc"):
+        write_netcdf(data, out)
+    else:
+        write_csv(data, out)
+    console.print(f"simulated {data.n_samples} samples of {st.name} ({data.metadata.get('noise')}); wrote {out}")
+    console.print("[yellow]note:[/] simulated data (linear stiction model + sensor noise), not a measurement")
+
+
+def simulate_data(
+    stage: str = _STAGE,
+    inputs: Path = typer.Option(..., "--inputs", help="CSV/netCDF of actuator forces (e.g. from `experiment`).", metavar="PATH"),
+    noise: str = typer.Option("1 nm", "--noise", help="Interferometer noise per beam (standard deviation)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the sensor noise."),
+    out: Path = typer.Option(..., "--out", help="Output record (.csv, or .nc for netCDF).", metavar="PATH"),
+    resample: bool = typer.Option(False, "--resample", help="Resample non-uniform input files."),
+    overrides: Optional[List[str]] = SetOption,
+) -> None:
+    """Simulate what the rig would record for given force inputs (stiction model + seeded sensor noise)."""
+    _simulate_data(stage, overrides, inputs, noise, seed, out, resample)
+
+
+@handle_errors
+def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt):
+    from ..dualstage.identify import sensor_noise_cov, simulate_closed_loop_frf, stiction_model
+    from ..dualstage.iodata import write_frd_csv
+
+    doc, st = _load(stage, overrides)
+    model = stiction_model(st)
+    n = _quantity(noise, "m", "--noise")
+    frd, info = simulate_closed_loop_frf(
+        model, noise=sensor_noise_cov(st, n) if n > 0 else None, seed=seed,
+        bandwidth_hz=_quantity(bandwidth, "Hz", "--bandwidth"), periods=periods, dt=_quantity(dt, "s", "--dt"),
+    )
+    write_frd_csv(frd, out)
+    console.print(
+        f"simulated closed-loop FRF of {st.name}: {info['lines']} lines, {info['periods']} periods, "
+        f"stabilised at {info['controller_bandwidth_hz']:g} Hz ({info['method']}); wrote {out}"
+    )
+    console.print("[yellow]note:[/] simulated measurement ([Pechgraber2025] Section 5.3 procedure), not measured data")
+
+
+def simulate_frf(
+    stage: str = _STAGE,
+    noise: str = typer.Option("1 nm", "--noise", help="Interferometer noise per beam (standard deviation)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the multisine phases and the noise."),
+    out: Path = typer.Option(..., "--out", help="CSV of the frequency-response data.", metavar="PATH"),
+    bandwidth: str = typer.Option("3 Hz", "--bandwidth", help="Bandwidth of the stabilising controller."),
+    periods: int = typer.Option(6, "--periods", help="Multisine periods averaged."),
+    dt: str = typer.Option("1 ms", "--dt", help="Sample time."),
+    overrides: Optional[List[str]] = SetOption,
+) -> None:
+    """Simulate the closed-loop FRF measurement of [Pechgraber2025] Section 5.3 (Fig. 8 data)."""
+    _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt)
+
+
+def _estimate_rows(result):
+    rows = []
+    for e in result.parameters:
+        rows.append([e.name, e.value, e.std, e.unit, e.initial,
+                     "estimated" if e.estimated else f"held ({'unidentifiable' if e.name in result.unidentifiable else 'fixed'})"])
+    return rows
+
+
+@handle_errors
+def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_out, allow_gaps, resample,
+              perturb, seed, html_dir):
+    import numpy as np
+
+    from ..dualstage import identify as idf
+    from ..dualstage.iodata import is_frd_csv, read_frd_csv, read_record
+    from ..errors import StageConfigError
+
+    started = time.time()
+    doc, st = _load(stage, overrides)
+    model = idf.stiction_model(st)
+    free_names = [f.strip() for f in free.split(",")] if free else None
+    initial = None
+    if perturb:
+        rng = np.random.default_rng(seed)
+        names = free_names or [n for n in idf.IDENTIFIABLE_CANDIDATES]
+        initial = {n: model.nominal[model.index(n)] * (1 + perturb * rng.choice([-1.0, 1.0])) for n in names}
+    if domain == "time":
+        if is_frd_csv(data):
+            raise StageConfigError(f"{data} holds frequency-response data; use --domain freq", "--domain")
+        rec = read_record(data, allow_gaps=allow_gaps, resample=resample, require_outputs=True)
+        result = idf.fit_time_domain(model, rec, free_names, initial)
+        inputs = rec.inputs
+    elif domain == "freq":
+        if not is_frd_csv(data):
+            raise StageConfigError(
+                f"{data} is not frequency-response data (first column 'f [Hz]'); simulate it with "
+                "`stagelab dualstage simulate-frf` or use --domain time", "--domain")
+        result = idf.fit_frequency_domain(model, read_frd_csv(data), free_names, initial)
+        inputs = None
+    else:
+        raise StageConfigError(f"--domain must be 'time' or 'freq', got {domain!r}", "--domain")
+    print_table(
+        f"grey-box identification of {st.name} from {data} ({domain} domain, [Pechgraber2025] Section 4)",
+        ["name", "value", "std", "unit", "initial", "status"],
+        _estimate_rows(result),
+        caption=f"{result.nfev} evaluations in {result.elapsed_s:.2f} s; {result.message}",
+    )
+    print_table("fit", ["output", "NRMSE"], [[k, v] for k, v in result.nrmse.items()])
+    for name in result.unidentifiable:
+        console.print(f"[yellow]unidentifiable:[/] {name}: {result.reasons.get(name, '')}")
+    for w in result.warnings:
+        console.print(f"[yellow]warning:[/] {w}")
+    payload = result.to_json()
+    payload["data"] = str(data)
+    payload["stage"] = st.name
+    stage_out = stage_out or Path(data).with_name(Path(data).stem + ".identified.toml")
+    from .common import atomic_write_bytes
+
+    atomic_write_bytes(stage_out, idf.identified_stage_toml(doc, result).encode("utf-8"))
+    payload["identified_stage"] = str(stage_out)
+    console.print(f"wrote {stage_out} (estimates tagged source = \"identified\")")
+    if json_path is not None:
+        write_json(json_path, payload)
+        console.print(f"wrote {json_path}")
+    fig = None
+    if plot_path is not None or html_dir is not None:
+        from ..dualstage.plots_identify import identification_figure
+
+        fig = identification_figure(result, inputs)
+        if plot_path is not None:
+            Path(plot_path).parent.mkdir(parents=True, exist_ok=True)
+            fig.savefig(plot_path, dpi=120)
+            console.print(f"wrote {plot_path}")
+    maybe_write_report(
+        html_dir,
+        title=f"Identification from {data}",
+        stages=[doc, stage_out],
+        results=[("Estimates", [dict(zip(["name", "value", "std", "unit", "initial", "status"], r)) for r in _estimate_rows(result)]),
+                 ("NRMSE", result.nrmse)],
+        figures=[fig] if fig is not None else [],
+        errata_keys=["pechgraber2025/plant model", "pechgraber2025/identification"],
+        seeds=seed if perturb else None,
+        started=started,
+    )
+
+
+def identify(
+    data: Path = typer.Argument(..., help="Measured record (CSV/netCDF with units) or, with --domain freq, FRF CSV."),
+    stage: str = typer.Option("pechgraber2025", "--stage", help="Stage file giving the geometry and the initial values."),
+    free: Optional[str] = typer.Option(None, "--free", help="Comma-separated parameters to estimate (default: m_p,J_xx,J_zz,x_g,y_g,z_g,k1,k2,k3,d1,d2,d3)."),
+    domain: str = typer.Option("time", "--domain", help="time (step responses, Fig. 6) or freq (FRF, Fig. 8)."),
+    json_path: Optional[Path] = JsonOption,
+    plot_path: Optional[Path] = PlotOption,
+    stage_out: Optional[Path] = typer.Option(None, "--stage-out", help="Updated stage TOML (default: DATA.identified.toml beside DATA).", metavar="PATH"),
+    allow_gaps: bool = typer.Option(False, "--allow-gaps", help="Fit around NaN gaps in the outputs instead of refusing them."),
+    resample: bool = typer.Option(False, "--resample", help="Resample non-uniformly sampled data."),
+    perturb: float = typer.Option(0.0, "--perturb", help="Start from the stage values perturbed by this fraction (random signs; a round-trip check)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of --perturb."),
+    overrides: Optional[List[str]] = SetOption,
+    html_dir: Optional[Path] = HtmlOption,
+) -> None:
+    """Grey-box fit of the stiction-model parameters to data ([Pechgraber2025] Section 4, MATLAB greyest)."""
+    _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_out, allow_gaps, resample,
+              perturb, seed, html_dir)
+
+
+def register(group: typer.Typer) -> None:
+    """Add ``experiment``, ``simulate-data``, ``simulate-frf`` and ``identify`` to the ``dualstage`` group."""
+    group.command("experiment")(experiment)
+    group.command("simulate-data")(simulate_data)
+    group.command("simulate-frf")(simulate_frf)
+    group.command("identify")(identify)

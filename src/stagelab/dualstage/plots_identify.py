@@ -1,0 +1,111 @@
+"""Figures of the grey-box identification, in the style of [Pechgraber2025] Figs. 6 and 8.
+
+Plot functions take results and return a :class:`matplotlib.figure.Figure`
+(Agg canvas, no pyplot state); the caller saves it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["time_fit", "frequency_fit", "identification_figure"]
+
+_COLORS = ("tab:blue", "tab:red", "tab:green")
+_GREY = "0.45"
+
+
+def _figure(nrows: int, ncols: int = 1, height: float = 1.9, width: float = 8.0):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height * nrows + 0.6), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, sharex=True, squeeze=False)
+    return fig, axes
+
+
+def time_fit(result, inputs: np.ndarray | None = None, title: str | None = None):
+    """Measured (coloured) and simulated (grey) outputs over the input steps, like Fig. 6.
+
+    Parameters
+    ----------
+    result : IdentificationResult
+        A time-domain result (``result.t``, ``.measured``, ``.simulated``).
+    inputs : ndarray, shape (N, 3), optional
+        Actuator forces [N] for the top panel (the record's inputs).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if result.t is None or result.measured is None:
+        raise ValueError("time_fit needs a time-domain IdentificationResult")
+    n_top = 1 if inputs is not None else 0
+    fig, axes = _figure(3 + n_top)
+    ax = axes[:, 0]
+    t = result.t - result.t[0]
+    if inputs is not None:
+        for j, name in enumerate(result.model.input_names):
+            ax[0].step(t, inputs[:, j], where="post", lw=1.0, color=_COLORS[j], label=name)
+        ax[0].set_ylabel("force [N]")
+        ax[0].legend(loc="upper right", ncol=3, fontsize=8)
+        ax[0].set_title("input force steps ([Pechgraber2025] Fig. 6, top)", fontsize=9)
+    scales = {"y1": (1e6, "y1 [um]"), "y2": (1e6, "y2 [um]"), "theta": (1e6, "theta [urad]")}
+    for i, name in enumerate(result.model.output_names):
+        a = ax[n_top + i]
+        s, label = scales.get(name, (1.0, name))
+        a.plot(t, result.measured[:, i] * s, color=_COLORS[i % 3], lw=1.2, label=f"{name} measured")
+        a.plot(t, result.simulated[:, i] * s, color=_GREY, lw=0.9, ls="--", label="model, fitted")
+        a.set_ylabel(label)
+        a.legend(loc="upper right", fontsize=8, ncol=2, title=f"NRMSE {result.nrmse.get(name, float('nan')):.2g}", title_fontsize=8)
+    ax[-1].set_xlabel("t [s]")
+    fig.suptitle(title or f"grey-box fit, {result.model.label}", fontsize=10)
+    return fig
+
+
+def frequency_fit(result, title: str | None = None):
+    """Magnitude of the measured (coloured) and fitted (grey, dotted) FRF channels, like Fig. 8.
+
+    Parameters
+    ----------
+    result : IdentificationResult
+        A frequency-domain result (``result.frd``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from .identify import frequency_response
+
+    frd = result.frd
+    if frd is None:
+        raise ValueError("frequency_fit needs a frequency-domain IdentificationResult")
+    Tout = np.eye(frd.G.shape[1]) if frd.output_transform is None else frd.output_transform
+    Tin = np.eye(frd.G.shape[2]) if frd.input_transform is None else frd.input_transform
+    f_dense = frd.freqs_hz
+    Gm = Tout @ frequency_response(result.model, f_dense, result.p, frd.dt) @ Tin
+    n_out, n_in = frd.G.shape[1:]
+    fig, axes = _figure(n_out, n_in, height=2.2, width=10.0)
+    mask = np.ones((n_out, n_in), bool) if frd.mask is None else frd.mask
+    for i in range(n_out):
+        for j in range(n_in):
+            a = axes[i, j]
+            if mask[i, j]:
+                a.loglog(frd.freqs_hz, np.abs(frd.G[:, i, j]), color=_COLORS[(i + j) % 3], lw=1.2, label="measured")
+            a.loglog(f_dense, np.abs(Gm[:, i, j]), color=_GREY, lw=1.0, ls=":", label="model, fitted")
+            a.set_title(f"G{i + 1}{j + 1}", fontsize=8)
+            if j == 0:
+                a.set_ylabel("|G|")
+            if i == n_out - 1:
+                a.set_xlabel("f [Hz]")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(title or f"frequency-domain fit, {result.model.label}", fontsize=10)
+    return fig
+
+
+def identification_figure(result, inputs: np.ndarray | None = None, title: str | None = None):
+    """:func:`time_fit` or :func:`frequency_fit`, by the result's domain."""
+    if result.domain == "time":
+        return time_fit(result, inputs, title)
+    return frequency_fit(result, title)

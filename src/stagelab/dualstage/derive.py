@@ -186,9 +186,7 @@ class _Printer(PythonCodePrinter):
 def _emit(name, args, doc, outputs, p, extra_syms=(), scalar=False):
     """Emit one function filling ``out`` arrays (or returning a scalar)."""
     printer = _Printer({"fully_qualified_modules": True, "standard": "python3"})
-    flat = []
-    for kind, target, expr in outputs:
-        flat.append(expr)
+    flat = [expr for _, _, expr in outputs]
     used = set().union(*(e.free_symbols for e in flat)) if flat else set()
     repl, reduced = sp.cse(flat, symbols=sp.numbered_symbols("x"), optimizations="basic")
     lines = [f"def {name}({', '.join(args)}):", f'    """{doc}"""']
@@ -201,14 +199,14 @@ def _emit(name, args, doc, outputs, p, extra_syms=(), scalar=False):
             lines.append(f"    {s.name} = {src}")
     for s, e in repl:
         lines.append(f"    {s} = {printer.doprint(e)}")
-    for (kind, target, _), e in zip(outputs, reduced):
+    for (_, target, _), e in zip(outputs, reduced):
         if scalar:
             lines.append(f"    return {printer.doprint(e)}")
         else:
             lines.append(f"    {target} = {printer.doprint(e)}")
     if not scalar:
         outs = []
-        for kind, target, _ in outputs:
+        for _, target, _ in outputs:
             base = target.split("[")[0]
             if base not in outs:
                 outs.append(base)
@@ -216,7 +214,7 @@ def _emit(name, args, doc, outputs, p, extra_syms=(), scalar=False):
     return "\n".join(lines) + "\n"
 
 
-def _matrix_outputs(Mat, target, dense=True):
+def _matrix_outputs(Mat, target):
     out = []
     rows, cols = Mat.shape
     for i in range(rows):
@@ -255,38 +253,35 @@ def generate_source() -> str:
         "",
     ]
 
-    def nz(outputs):
-        return list(outputs)  # every entry is written, so output buffers can be reused
-
     funcs = [
         ("mass_matrix", ["p", "q", "out"],
          "[Pechgraber2025] Eq. (21): mass matrix M(q) (5x5) [kg, kg m, kg m^2].",
-         nz(_matrix_outputs(model["M"], "out")), qsyms),
+         _matrix_outputs(model["M"], "out"), qsyms),
         ("coriolis_vector", ["p", "q", "qd", "out"],
          "[Pechgraber2025] Eq. (21): Coriolis/centrifugal forces C(q, q') q' (5) [N, N m].",
-         nz(_matrix_outputs(model["c"], "out")), qsyms + qdsyms),
+         _matrix_outputs(model["c"], "out"), qsyms + qdsyms),
         ("potential_gradient", ["p", "q", "out"],
          "[Pechgraber2025] Eqs. (13), (21): dU/dq, gravity and flexure forces (5) [N, N m].",
-         nz(_matrix_outputs(model["dU"], "out")), qsyms),
+         _matrix_outputs(model["dU"], "out"), qsyms),
         ("damping_matrix", ["p", "out"],
          "[Pechgraber2025] Eq. (20): flexure damping D_full (5x5), f_d = -D_full q'.",
-         nz(_matrix_outputs(model["D"], "out")), ()),
+         _matrix_outputs(model["D"], "out"), ()),
         ("input_matrix", ["p", "q", "out"],
          "[Pechgraber2025] Eqs. (17), (21): W(q) (5x5) for f = [F_a, F_b, F_c, F_r1, F_r2]; "
          "friction acts on the carts.",
-         nz(_matrix_outputs(model["W"], "out")), qsyms),
+         _matrix_outputs(model["W"], "out"), qsyms),
         ("linear_full", ["p", "M", "D", "K", "W"],
          "Eq. (21) linearised at q = 0: 5-coordinate M, D, K (5x5) and W (5x5).",
-         nz(_matrix_outputs(lin["full"]["M"], "M") + _matrix_outputs(lin["full"]["D"], "D")
+         (_matrix_outputs(lin["full"]["M"], "M") + _matrix_outputs(lin["full"]["D"], "D")
             + _matrix_outputs(lin["full"]["K"], "K") + _matrix_outputs(lin["full"]["W"], "W")), ()),
         ("linear_stiction", ["p", "M", "D", "K", "W"],
          "[Pechgraber2025] Eqs. (23)-(25), stiction regime (carts fixed), derived: 3x3 M, D, K, W.",
-         nz(_matrix_outputs(lin["stiction"]["M"], "M") + _matrix_outputs(lin["stiction"]["D"], "D")
+         (_matrix_outputs(lin["stiction"]["M"], "M") + _matrix_outputs(lin["stiction"]["D"], "D")
             + _matrix_outputs(lin["stiction"]["K"], "K") + _matrix_outputs(lin["stiction"]["W"], "W")), ()),
         ("linear_sliding", ["p", "r_v", "cart", "M", "D", "K", "W"],
          "[Pechgraber2025] Eqs. (23)-(25), sliding regime (yc = y), derived: 3x3 M, D, K, W; "
          "r_v viscous cart friction [N s/m], cart = 1.0 to include the cart mass, 0.0 as the paper.",
-         nz(_matrix_outputs(lin["sliding"]["M"], "M") + _matrix_outputs(lin["sliding"]["D"], "D")
+         (_matrix_outputs(lin["sliding"]["M"], "M") + _matrix_outputs(lin["sliding"]["D"], "D")
             + _matrix_outputs(lin["sliding"]["K"], "K") + _matrix_outputs(lin["sliding"]["W"], "W")), ()),
     ]
     for name, args, doc, outputs, extra in funcs:

@@ -97,9 +97,9 @@ def test_convergence_under_step_halving(no4):
     p = parameter_vector(no4)[None]
     errs = []
     dt0 = 4e-5
-    fine = simulate_batch(p, 0.1, dt=dt0 / 16, record_every=16).states[0, :, 4]
+    fine = simulate_batch(p, 0.1, dt=dt0 / 16, method="rk4", record_every=16).states[0, :, 4]
     for k in (1, 2, 4):
-        th = simulate_batch(p, 0.1, dt=dt0 / k, record_every=k).states[0, :, 4]
+        th = simulate_batch(p, 0.1, dt=dt0 / k, method="rk4", record_every=k).states[0, :, 4]
         errs.append(np.max(np.abs(th - fine)))
     assert errs[0] > errs[1] > errs[2]
     order = np.log2(errs[0] / errs[1])
@@ -127,6 +127,36 @@ def test_servo_drive_tracks_and_yaws_like_open_loop(no4):
 def test_batch_matches_single(no4):
     stages = [no4.with_study(cs=c) for c in (0.0, 0.5, 1.0)]
     rows = np.stack([parameter_vector(s) for s in stages])
-    batch = simulate_batch(rows, 0.1)
+    batch = simulate_batch(rows, 0.1, method="rk4")
     for s, y in zip(stages, batch.yaw):
         assert simulate(s, t_end=0.1, check_convergence=False, dt=batch.dt).yaw == pytest.approx(y, rel=1e-12)
+
+
+@pytest.mark.parametrize("cs,cm", [(0.0, 0.0), (1.0, 0.0), (0.6, 0.4)])
+def test_exact_discretisation_matches_rk4(no4, cs, cm):
+    """method='exact' (the batch default for newton-euler, open loop) against fine RK4 over 0.3 s."""
+    p = parameter_vector(no4.with_study(cs=cs, cm=cm))[None]
+    ex = simulate_batch(p, 0.3, method="exact", record_every=1)
+    rk = simulate_batch(p, 0.3, method="rk4", dt=ex.dt / 16, record_every=16)
+    scale = np.max(np.abs(rk.states[0, :, 4]))
+    assert np.max(np.abs(ex.states[0, :, 4] - rk.states[0, :, 4])) / scale < 1e-3
+    assert ex.yaw[0] == pytest.approx(rk.yaw[0], rel=1e-4)
+    assert ex.settling_time[0] == pytest.approx(rk.settling_time[0], abs=0.5e-3)
+
+
+def test_exact_discretisation_converges(no4):
+    p = parameter_vector(no4.with_study(cs=1.0))[None]
+    ref = simulate_batch(p, 0.2, method="rk4", dt=1.25e-4 / 32, record_every=32).states[0, :, 4]
+    errs = []
+    for k in (1, 2, 4):
+        th = simulate_batch(p, 0.2, method="exact", dt=1.25e-4 / k, record_every=k).states[0, :, 4]
+        errs.append(np.max(np.abs(th - ref)))
+    assert errs[0] > errs[1] > errs[2]
+    assert np.log2(errs[0] / errs[2]) / 2 > 1.5  # second order in the held friction
+
+
+def test_exact_needs_newton_euler_open_loop(no4):
+    from stagelab.errors import StageConfigError
+
+    with pytest.raises(StageConfigError):
+        simulate_batch(parameter_vector(no4, "cho2022")[None], 0.1, method="exact")

@@ -26,12 +26,37 @@ import math
 import numba as nb
 import numpy as np
 
-from .model import N_STATE, reference, rhs
+from .model import (
+    B_C,
+    B_E,
+    B_K,
+    B_SIZE,
+    B_W,
+    B_X,
+    B_Y,
+    N_STATE,
+    P_ACC,
+    P_BLK0,
+    P_FORM,
+    P_LATFRIC,
+    P_M,
+    P_MU,
+    P_NB,
+    P_TACC,
+    P_TCRUISE,
+    P_TDEC,
+    P_VS,
+    P_YP0,
+    _sat,
+    reference,
+    rhs,
+)
 
-__all__ = ["integrate_batch", "RK4", "IMPLICIT_EULER"]
+__all__ = ["integrate_batch", "jacobians", "RK4", "IMPLICIT_EULER", "EXACT"]
 
 RK4 = 0
 IMPLICIT_EULER = 1
+EXACT = 2
 
 
 @nb.njit(cache=True)
@@ -88,7 +113,61 @@ def _implicit_euler_step(p, t, dt, z, a_ref, f0, f1, zn, jac, res):
 
 
 @nb.njit(cache=True)
-def _integrate_one(p, z0, dt, nsteps, method, record_every, i_conv, i_window, band, trace, final, metrics):
+def _friction_inputs(p, z):
+    """Friction of the newton-euler model: total force [N] and moment about O [N m] ([Cho2022] Eq. (10) normal loads)."""
+    mu = p[P_MU]
+    fric = _sat(z[1] / p[P_VS])
+    fsum = 0.0
+    fmom = 0.0
+    for n in range(int(p[P_NB])):
+        b = P_BLK0 + B_SIZE * n
+        xn = p[b + B_X]
+        fy = -p[b + B_K] * (z[2] - z[4] * xn - p[b + B_E]) - p[b + B_C] * (z[3] - z[5] * xn)
+        fx = -mu * (p[b + B_W] + p[P_LATFRIC] * abs(fy)) * fric
+        fsum += fx
+        fmom += p[b + B_Y] * fx
+    return fsum, fmom
+
+
+@nb.njit(cache=True)
+def _affine(phi, gam, z, u0, u1, u2, out):
+    for i in range(N_STATE):
+        acc = gam[i, 0] * u0 + gam[i, 1] * u1 + gam[i, 2] * u2 + gam[i, 3]
+        for j in range(N_STATE):
+            acc += phi[i, j] * z[j]
+        out[i] = acc
+
+
+@nb.njit(cache=True)
+def _exact_step(p, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k1, k2, k3, k4, tmp):
+    """newton-euler, open-loop drive: exact discretisation of the linear part.
+
+    The model is ``z' = A z + B u`` with ``u = (F, f_sum, f_mom, 1)``: drive
+    force, friction force and friction moment (the only nonlinear terms) and
+    the rail offsets. Over a step ``z_{k+1} = Phi z_k + Gamma u`` with
+    ``[[Phi, Gamma], [0, I]] = expm([[A, B], [0, 0]] dt)``; ``u`` is held at
+    its value at the step midpoint (predicted with the half-step matrices),
+    which makes the step second order in the friction and exact in the
+    stiff, lightly damped guide modes. Near a velocity reversal (friction
+    switching) the step is taken with ``n_sub`` RK4 sub-steps of the full model.
+    """
+    if abs(z[1]) < v_switch:
+        hs = dt / n_sub
+        for s in range(n_sub):
+            _rk4_step(p, t + s * hs, hs, z, a_ref, k1, k2, k3, k4, tmp)
+        return
+    F = p[P_M] * a_ref
+    fs, fm = _friction_inputs(p, z)
+    _affine(phih, gamh, z, F, fs, fm, tmp)
+    fs, fm = _friction_inputs(p, tmp)
+    _affine(phi, gam, z, F, fs, fm, k1)
+    for i in range(N_STATE):
+        z[i] = k1[i]
+
+
+@nb.njit(cache=True)
+def _integrate_one(p, z0, dt, nsteps, method, record_every, i_conv, i_window, band, trace, final, metrics,
+                   phi, gam, phih, gamh, n_sub, v_switch):
     z = z0.copy()
     k1 = np.empty(N_STATE)
     k2 = np.empty(N_STATE)
@@ -117,8 +196,10 @@ def _integrate_one(p, z0, dt, nsteps, method, record_every, i_conv, i_window, ba
         a_ref, _, _ = reference(p, t + 0.5 * dt)
         if method == RK4:
             _rk4_step(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
-        else:
+        elif method == IMPLICIT_EULER:
             _implicit_euler_step(p, t, dt, z, a_ref, k1, k2, k3, jac, k4)
+        else:
+            _exact_step(p, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k1, k2, k3, k4, tmp)
         k = step + 1
         th = z[4]
         if record_every > 0 and k % record_every == 0:
@@ -132,8 +213,15 @@ def _integrate_one(p, z0, dt, nsteps, method, record_every, i_conv, i_window, ba
                 peak = abs(th)
             if k >= 2 and (th_prev - th_prev2) * (th - th_prev) < 0.0:
                 # extremum at sample k-1
-                e2 = th_prev
-                t2 = (k - 1) * dt
+                # parabolic refinement through the three samples around it
+                den = th_prev2 - 2.0 * th_prev + th
+                if den != 0.0:
+                    off = 0.5 * (th_prev2 - th) / den
+                    e2 = th_prev - 0.25 * (th_prev2 - th) * off
+                    t2 = (k - 1 + off) * dt
+                else:
+                    e2 = th_prev
+                    t2 = (k - 1) * dt
                 if n_ext >= 2:
                     amp = abs(e1 - 0.5 * (e0 + e2)) * 0.5  # amplitude at the middle extremum (time t1)
                     if amp > band:
@@ -162,7 +250,10 @@ def _integrate_one(p, z0, dt, nsteps, method, record_every, i_conv, i_window, ba
 
 
 @nb.njit(cache=True, parallel=True)
-def integrate_batch(params, z0, dt, nsteps, method, record_every, i_conv, i_window, band, traces, finals, metrics):
+def integrate_batch(
+    params, z0, dt, nsteps, method, record_every, i_conv, i_window, band, traces, finals, metrics, phi, gam, phih, gamh,
+    n_sub, v_switch
+):
     """Integrate every design of a batch on the same time grid.
 
     Parameters
@@ -192,9 +283,132 @@ def integrate_batch(params, z0, dt, nsteps, method, record_every, i_conv, i_wind
     metrics : ndarray, shape (n, 3)
         Written with (yaw at ``i_conv`` [rad], settling time [s] (NaN if not
         settled in the window), peak |yaw| in the window [rad]).
+    phi, gam, phih, gamh : ndarray, shapes (n, 6, 6), (n, 6, 4)
+        ``EXACT`` only: exact (zero-order-hold) discretisation of the linear
+        part over ``dt`` and ``dt/2`` (see :func:`_exact_step`); else unused.
+    n_sub : int
+        ``EXACT`` only: RK4 sub-steps per step near a velocity reversal.
+    v_switch : float
+        ``EXACT`` only: below this |x'| [m/s] the step is taken with sub-steps.
     """
     n = params.shape[0]
     for j in nb.prange(n):
         _integrate_one(
-            params[j], z0[j], dt, nsteps, method, record_every, i_conv, i_window, band, traces[j], finals[j], metrics[j]
+            params[j], z0[j], dt, nsteps, method, record_every, i_conv, i_window, band, traces[j], finals[j], metrics[j],
+            phi[j], gam[j], phih[j], gamh[j], n_sub, v_switch
         )
+
+
+@nb.njit(cache=True, parallel=True)
+def jacobians(params):
+    """Finite-difference Jacobians of the right-hand side, shape (n, 4, 6, 6).
+
+    For each design at four states: rest at the start; cruise velocity at
+    mid-travel; cruise velocity and rest at the end of the travel.
+    """
+    n = params.shape[0]
+    out = np.zeros((n, 4, N_STATE, N_STATE))
+    for j in nb.prange(n):
+        p = params[j]
+        ta = p[P_TACC]
+        vmax = p[P_ACC] * ta
+        xend = 0.5 * vmax * ta + vmax * p[P_TCRUISE] + 0.5 * vmax * p[P_TDEC]
+        f0 = np.empty(N_STATE)
+        f1 = np.empty(N_STATE)
+        z = np.zeros(N_STATE)
+        for case in range(4):
+            z[:] = 0.0
+            if p[P_FORM] == 1.0:
+                z[2] = p[P_YP0]
+            if case == 1:
+                z[0] = 0.5 * xend
+                z[1] = vmax
+            elif case == 2:
+                z[0] = xend
+                z[1] = vmax
+            elif case == 3:
+                z[0] = xend
+            z[4] = 1e-6
+            rhs(p, 0.0, z, p[P_ACC], f0)
+            for c in range(N_STATE):
+                h = 1e-7 * max(abs(z[c]), 1e-6)
+                old = z[c]
+                z[c] = old + h
+                rhs(p, 0.0, z, p[P_ACC], f1)
+                z[c] = old
+                for r in range(N_STATE):
+                    out[j, case, r, c] = (f1[r] - f0[r]) / h
+    return out
+
+
+@nb.njit(cache=True)
+def expm_batch(mats):
+    """Matrix exponentials of a stack of small matrices, shape (n, k, k).
+
+    Scaling and squaring with a degree-16 Taylor polynomial: the scaled matrix
+    has a 1-norm <= 0.5, where the truncation error is below 1e-20 (far under
+    double precision); then squared back.
+    """
+    n, k, _ = mats.shape
+    out = np.empty_like(mats)
+    for j in range(n):
+        a = mats[j]
+        norm = 0.0
+        for c in range(k):
+            s = 0.0
+            for r in range(k):
+                s += abs(a[r, c])
+            if s > norm:
+                norm = s
+        sq = 0
+        while norm > 0.5:
+            norm *= 0.5
+            sq += 1
+        scale = 0.5**sq
+        term = np.eye(k)
+        res = np.eye(k)
+        for order in range(1, 17):
+            term = (term @ a) * (scale / order)
+            res += term
+        for _ in range(sq):
+            res = res @ res
+        out[j] = res
+    return out
+
+
+@nb.njit(cache=True)
+def jacobians_serial(params):
+    """Serial version of :func:`jacobians` (cheap; avoids waking the thread pool)."""
+    n = params.shape[0]
+    out = np.zeros((n, 4, N_STATE, N_STATE))
+    f0 = np.empty(N_STATE)
+    f1 = np.empty(N_STATE)
+    z = np.zeros(N_STATE)
+    for j in range(n):
+        p = params[j]
+        ta = p[P_TACC]
+        vmax = p[P_ACC] * ta
+        xend = 0.5 * vmax * ta + vmax * p[P_TCRUISE] + 0.5 * vmax * p[P_TDEC]
+        for case in range(4):
+            z[:] = 0.0
+            if p[P_FORM] == 1.0:
+                z[2] = p[P_YP0]
+            if case == 1:
+                z[0] = 0.5 * xend
+                z[1] = vmax
+            elif case == 2:
+                z[0] = xend
+                z[1] = vmax
+            elif case == 3:
+                z[0] = xend
+            z[4] = 1e-6
+            rhs(p, 0.0, z, p[P_ACC], f0)
+            for c in range(N_STATE):
+                h = 1e-7 * max(abs(z[c]), 1e-6)
+                old = z[c]
+                z[c] = old + h
+                rhs(p, 0.0, z, p[P_ACC], f1)
+                z[c] = old
+                for r in range(N_STATE):
+                    out[j, case, r, c] = (f1[r] - f0[r]) / h
+    return out

@@ -162,18 +162,17 @@ def initial_state(params: np.ndarray) -> np.ndarray:
 
 
 def _omega_max(params: np.ndarray) -> float:
-    """Fastest undamped (or damping) rate of a batch [rad/s], an upper bound."""
-    out = 1.0
-    for p in np.atleast_2d(params):
-        nb_ = int(p[P.NB])
-        blk = p[P.BLK0 : P.BLK0 + BLK.SIZE * nb_].reshape(nb_, BLK.SIZE)
-        k, c, x, y = blk[:, BLK.K], blk[:, BLK.C], blk[:, BLK.X], blk[:, BLK.Y]
-        m, ic = p[P.M], p[P.IC]
-        w2 = k.sum() / m + (k * (x * x + y * y)).sum() / ic
-        rate = c.sum() / m + (c * (x * x + y * y)).sum() / ic
-        w = math.sqrt(w2) + rate + (p[P.WB] if p[P.DRIVE] else 0.0)
-        out = max(out, w)
-    return out
+    """Largest |eigenvalue| of the linearised model over a batch [rad/s].
+
+    Finite-difference Jacobians of the compiled right-hand side at rest, at
+    mid-travel and at the end of the travel (the ``cho2022`` lever arms grow
+    with the travel), at cruise velocity (friction sliding) and at rest
+    (regularised stiction), then the eigenvalues of all of them at once.
+    """
+    params = np.atleast_2d(params)
+    jac = _kernels.jacobians_serial(np.ascontiguousarray(params))
+    lam = np.abs(np.linalg.eigvals(jac))
+    return float(max(np.max(lam), 1.0))
 
 
 def _grid_unit(durations: Sequence[float]) -> float:
@@ -189,19 +188,74 @@ def _grid_unit(durations: Sequence[float]) -> float:
     return float(unit) if unit > 0 else 0.0
 
 
-def stable_dt(params: np.ndarray, t_acc: float, omega_dt: float = 0.1) -> float:
+def stable_dt(params: np.ndarray, t_acc: float, omega_dt: float = 0.1, omega: float | None = None) -> float:
     """RK4 step for a batch [s].
 
     ``omega_max dt <= omega_dt`` on the fastest mode, and every profile
     breakpoint of the first row on the grid (so no step straddles a jump of
     the drive force).
     """
-    dt = omega_dt / _omega_max(params)
+    dt = omega_dt / (_omega_max(params) if omega is None else omega)
     p0 = np.atleast_2d(params)[0]
     unit = _grid_unit([t_acc, p0[P.TCRUISE], p0[P.TDEC], p0[P.TDWELL]])
     if not unit > 0 or unit / dt > 1e7:
         unit = t_acc
     return unit / math.ceil(unit / dt - 1e-9)
+
+
+def exact_matrices(params: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretisation of the linear part of the newton-euler model over ``dt``.
+
+    ``z' = A z + B u``, ``u = (F, f_sum, f_mom, 1)`` (drive force, friction
+    force, friction moment about O, constant rail-offset forcing); with
+    ``K``/``C`` the lateral stiffness/damping matrices on ``q = (X, Y, theta)``::
+
+        K = [[0, 0, 0], [0, sum k, -sum k x], [0, -sum k x, sum k x^2]]   (C likewise with c)
+        A = [[0, I], [-M^-1 K, -M^-1 C]]
+        B = [[0], [M^-1 [G, Q_e]]],  G = [[1, 1, 0], [0, 0, 0], [d, 0, 1]],  Q_e = (0, sum k e, -sum k x e)
+        expm([[A, B], [0, 0]] dt) = [[Phi, Gamma], [0, I]]
+
+    Returns
+    -------
+    (Phi, Gamma) : ndarrays, shapes (n, 6, 6) and (n, 6, 4)
+    """
+    params = np.atleast_2d(params)
+    n = params.shape[0]
+    blk = params[:, P.BLK0 :].reshape(n, MAX_BLOCKS, BLK.SIZE)
+    used = np.arange(MAX_BLOCKS)[None, :] < params[:, P.NB : P.NB + 1]
+    k = np.where(used, blk[:, :, BLK.K], 0.0)
+    c = np.where(used, blk[:, :, BLK.C], 0.0)
+    x = blk[:, :, BLK.X]
+    e = blk[:, :, BLK.E]
+
+    def lateral(v):
+        out = np.zeros((n, 3, 3))
+        out[:, 1, 1] = v.sum(1)
+        out[:, 1, 2] = out[:, 2, 1] = -(v * x).sum(1)
+        out[:, 2, 2] = (v * x * x).sum(1)
+        return out
+
+    minv = params[:, P.MINV : P.MINV + 9].reshape(n, 3, 3)
+    G = np.zeros((n, 3, 4))
+    G[:, 0, 0] = G[:, 0, 1] = 1.0
+    G[:, 1, 3] = (k * e).sum(1)
+    G[:, 2, 0] = params[:, P.D]
+    G[:, 2, 2] = 1.0
+    G[:, 2, 3] = -(k * x * e).sum(1)
+    aug = np.zeros((n, 10, 10))
+    pos, vel = np.array([0, 2, 4]), np.array([1, 3, 5])
+    aug[:, pos, vel] = 1.0
+    aug[:, vel[:, None], pos[None, :]] = -minv @ lateral(k)
+    aug[:, vel[:, None], vel[None, :]] = -minv @ lateral(c)
+    aug[:, vel[:, None], 6 + np.arange(4)[None, :]] = minv @ G
+    E = _kernels.expm_batch(aug * dt)
+    return np.ascontiguousarray(E[:, :6, :6]), np.ascontiguousarray(E[:, :6, 6:])
+
+
+def exact_applicable(params: np.ndarray) -> bool:
+    """Whether every row is newton-euler with the open-loop drive (the ``exact`` method's domain)."""
+    params = np.atleast_2d(params)
+    return bool(np.all(params[:, P.FORM] == NEWTON_EULER) and np.all(params[:, P.DRIVE] == 0.0))
 
 
 @dataclass(frozen=True)
@@ -244,7 +298,7 @@ def simulate_batch(
     t_end: float,
     *,
     dt: float | None = None,
-    method: str = "rk4",
+    method: str = "auto",
     t_conv: float | None = None,
     band: float = BAND,
     t_window: float | None = None,
@@ -261,8 +315,12 @@ def simulate_batch(
         Simulated time [s].
     dt : float, optional
         Time step [s]; default :func:`stable_dt` (rk4) or :data:`CHO2022_DT`.
-    method : {"rk4", "implicit-euler"}
-        Integrator.
+    method : {"auto", "exact", "rk4", "implicit-euler"}
+        Integrator. ``"exact"``: exact discretisation of the linear guide
+        dynamics with the friction held over each step (newton-euler with the
+        open-loop drive only; steps of up to 0.125 ms, omega dt <= 0.4); ``"rk4"``: compiled
+        RK4 with :func:`stable_dt`; ``"implicit-euler"``: the paper's
+        integrator. ``"auto"`` is ``"exact"`` where it applies, else ``"rk4"``.
     t_conv : float, optional
         Time at which the converged yaw is read [s]; default: end of the
         acceleration phase of the first row.
@@ -284,10 +342,20 @@ def simulate_batch(
         raise StageConfigError(f"parameter rows must have {P.SIZE} entries, got {params.shape[1]}")
     if not np.all(np.isfinite(params)):
         raise StageConfigError("parameter vectors contain non-finite values")
-    _check_choice(method, ("rk4", "implicit-euler"), "method")
+    _check_choice(method, ("auto", "exact", "rk4", "implicit-euler"), "method")
+    if method == "auto":
+        method = "exact" if exact_applicable(params) else "rk4"
+    if method == "exact" and not exact_applicable(params):
+        raise StageConfigError("method 'exact' needs formulation newton-euler and the open-loop drive in every row", "method")
     t_acc = float(params[0, P.TACC])
+    omega = _omega_max(params) if method != "implicit-euler" else 0.0
     if dt is None:
-        dt = stable_dt(params, t_acc) if method == "rk4" else CHO2022_DT
+        if method == "rk4":
+            dt = stable_dt(params, t_acc, omega=omega)
+        elif method == "exact":
+            dt = stable_dt(params, t_acc, omega_dt=min(0.4, 1.25e-4 * omega), omega=omega)
+        else:
+            dt = CHO2022_DT
     nsteps = int(round(t_end / dt))
     t_conv = t_acc if t_conv is None else t_conv
     t_window = t_conv if t_window is None else t_window
@@ -299,9 +367,21 @@ def simulate_batch(
     traces = np.zeros((n, nrec, 6)) if record_every > 0 else np.zeros((n, 1, 6))
     finals = np.zeros((n, 6))
     metrics = np.zeros((n, 3))
-    code = _kernels.RK4 if method == "rk4" else _kernels.IMPLICIT_EULER
+    code = {"rk4": _kernels.RK4, "implicit-euler": _kernels.IMPLICIT_EULER, "exact": _kernels.EXACT}[method]
+    if method == "exact":
+        phi, gam = exact_matrices(params, dt)
+        phih, gamh = exact_matrices(params, dt / 2)
+        n_sub = max(1, math.ceil(dt * omega / 0.1))
+        a_max = float(np.max(params[:, P.ACC] * np.maximum(1.0, params[:, P.TACC] / np.maximum(params[:, P.TDEC], 1e-12))))
+        v_switch = 2.0 * (a_max + float(np.max(params[:, P.MU] * params[:, P.G])) * 3.0) * dt + 10.0 * float(np.max(params[:, P.VS]))
+    else:
+        phi = np.zeros((n, 6, 6))
+        gam = np.zeros((n, 6, 4))
+        phih, gamh = phi, gam
+        n_sub, v_switch = 1, 0.0
     _kernels.integrate_batch(
-        params, z0, float(dt), nsteps, code, int(record_every), i_conv, i_window, float(band), traces, finals, metrics
+        params, z0, float(dt), nsteps, code, int(record_every), i_conv, i_window, float(band), traces, finals, metrics,
+        phi, gam, phih, gamh, int(n_sub), float(v_switch)
     )
     if not np.all(np.isfinite(finals)):
         bad = np.nonzero(~np.all(np.isfinite(finals), axis=1))[0]

@@ -84,7 +84,7 @@ def yaw_grid(
     stages = list(stages)
     params = np.stack([parameter_vector(s, formulation, numerics) for s in stages])
     prof = stages[0].profile
-    method = "rk4" if numerics == "accurate" else "implicit-euler"
+    method = "auto" if numerics == "accurate" else "implicit-euler"
     res = simulate_batch(params, prof.t_acc if t_end is None else t_end, method=method, t_conv=prof.t_acc)
     return res.yaw
 
@@ -96,7 +96,7 @@ def settling_grid(
     stages = list(stages)
     prof = stages[0].profile.step(held)
     params = np.stack([parameter_vector(s, formulation, numerics, prof) for s in stages])
-    method = "rk4" if numerics == "accurate" else "implicit-euler"
+    method = "auto" if numerics == "accurate" else "implicit-euler"
     res = simulate_batch(params, held, method=method, t_conv=held, t_window=held)
     return res.settling_time
 

@@ -1,0 +1,113 @@
+"""Benchmark: the 36-cell CM x CS grid of [Cho2022] Table 7 (No.4, FO 80 %, 0.3 s of motion).
+
+stagelab (compiled RK4, one batched parallel call) against scipy ``solve_ivp``
+(LSODA, rtol 1e-8) on the same right-hand side, in the same process. The
+yaw trajectories of both are compared on a 0.5 ms grid.
+
+Usage::
+
+    python benchmarks/bench_lmstage.py [--json PATH] [--formulation cho2022|newton-euler]
+
+Writes ``{"stagelab_s", "solve_ivp_s", "ratio", "max_abs_diff_urad", "warmup_s", ...}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from stagelab.lmstage import load_lmstage, parameter_vector, simulate_batch
+from stagelab.lmstage.model import P, reference, rhs
+from stagelab.lmstage.simulate import initial_state
+
+VALUES = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+T_END = 0.3
+SAMPLE = 0.5e-3
+
+
+def grid(formulation: str) -> np.ndarray:
+    base = load_lmstage("cho2022-no4")
+    return np.stack([parameter_vector(base.with_study(cm=cm, cs=cs), formulation) for cm in VALUES for cs in VALUES])
+
+
+def run_solve_ivp(p: np.ndarray, z0: np.ndarray, t_eval: np.ndarray, rtol: float = 1e-8) -> np.ndarray:
+    """LSODA, piecewise over the profile segments (the drive force jumps at the breakpoints)."""
+    out = np.empty(6)
+
+    def f(t, z, a_ref):
+        rhs(p, t, z, a_ref, out)
+        return out.copy()
+
+    edges = [0.0]
+    for tb in np.cumsum([p[P.TACC], p[P.TCRUISE], p[P.TDEC]]):
+        if edges[-1] < tb < T_END - 1e-12:
+            edges.append(float(tb))
+    edges.append(T_END)
+    atol = np.array([1e-12, 1e-12, 1e-12, 1e-12, 1e-15, 1e-13])
+    z = z0.copy()
+    ys = []
+    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        a_ref = reference(p, 0.5 * (a + b))[0]
+        last = i == len(edges) - 2
+        sel = t_eval[(t_eval >= a - 1e-12) & ((t_eval < b - 1e-12) | last)]
+        sol = solve_ivp(f, (a, b), z, method="LSODA", rtol=rtol, atol=atol, args=(a_ref,),
+                        t_eval=np.concatenate([sel, [b]]))
+        ys.append(sol.y[4, : len(sel)])
+        z = sol.y[:, -1]
+    return np.concatenate(ys)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", default=None, help="write the figures to this JSON file")
+    ap.add_argument("--formulation", default="cho2022", choices=["cho2022", "newton-euler"])
+    ap.add_argument("--repeat", type=int, default=3, help="stagelab repetitions (best is reported)")
+    args = ap.parse_args()
+
+    params = grid(args.formulation)
+    z0 = initial_state(params)
+    t0 = time.perf_counter()
+    res = simulate_batch(params, T_END, record_every=1)  # includes JIT load / compile
+    warmup = time.perf_counter() - t0
+    rec = max(1, int(round(SAMPLE / res.dt)))
+    best = np.inf
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        res = simulate_batch(params, T_END, record_every=rec)
+        best = min(best, time.perf_counter() - t0)
+    t_eval = res.t
+
+    t0 = time.perf_counter()
+    ref = np.stack([run_solve_ivp(params[j], z0[j], t_eval) for j in range(len(params))])
+    t_ivp = time.perf_counter() - t0
+
+    diff = float(np.max(np.abs(res.states[:, :, 4] - ref))) * 1e6
+    out = {
+        "benchmark": "[Cho2022] Table 7 grid, 36 cells, No.4, FO 80 %, 0.3 s",
+        "formulation": args.formulation,
+        "stagelab_s": best,
+        "solve_ivp_s": t_ivp,
+        "ratio": t_ivp / best,
+        "max_abs_diff_urad": diff,
+        "warmup_s": warmup,
+        "stagelab_dt_s": res.dt,
+        "stagelab_method": "rk4 (numba, parallel over designs)",
+        "solve_ivp": "LSODA rtol 1e-8, same numba right-hand side called from Python",
+        "cores": os.cpu_count(),
+        "numba_threads": int(os.environ.get("NUMBA_NUM_THREADS", os.cpu_count() or 1)),
+        "python": platform.python_version(),
+    }
+    print(json.dumps(out, indent=2))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()

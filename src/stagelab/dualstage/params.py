@@ -227,7 +227,8 @@ class DualStage:
                 else:
                     unit = _UNITS[key]
                     kwargs = {"default": 9.81} if key == "g" else {}
-                    values[key] = sub.quantity(key, unit, **kwargs)
+                    values[key] = sub.quantity(key, unit, positive=key in _POSITIVE,
+                                               nonnegative=key in _NONNEGATIVE, **kwargs)
                     fname = key
                 src = sub.provenance(key)
                 if src:

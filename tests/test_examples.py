@@ -37,7 +37,7 @@ def run_example(name: str, tmp_path: Path, *args: str, timeout: int = 300) -> st
 
 
 def number(pattern: str, text: str) -> float:
-    m = re.search(pattern, text)
+    m = re.search(pattern, text, re.M)
     assert m, f"{pattern!r} not found in:\n{text}"
     return float(m.group(1))
 
@@ -87,10 +87,29 @@ def check_sweep_cm_cs_dask(out: str) -> None:
     assert number(rf"max \|difference\| = {NUM}", out) == 0.0
 
 
+def check_balancing_weight_design(out: str) -> None:
+    baseline = number(rf"baseline_yaw_error_um = {NUM}", out)
+    optimum = number(rf"^yaw_error_um = {NUM}", out)
+    assert 0 < optimum < baseline
+    # the CM stays below the drive line (FO 80 %) over the whole stroke, so in the newton-euler
+    # model every kilogram at the outer edge reduces the yaw: the optimum is the bound
+    cm_hi = number(rf"CM over the stroke: .* \.\. {NUM} %", out)
+    assert cm_hi < 80
+    assert number(rf"balancing_mass_kg = {NUM}", out) == pytest.approx(30.0, abs=0.05)
+    assert number(rf"balancing_mass_kg = .* at y = {NUM} mm", out) == pytest.approx(440.0, abs=1.0)
+    guides = re.search(r"guides = (\S+), (\S+)", out).groups()
+    assert guides[0] in ("HSR25", "HSR35L") and guides[1] in ("HSR20L", "simply_supported")
+    # the written stage file, simulated on its own, gives the acceleration-phase error at the worst
+    # stroke position: at most the worst case, and close to it
+    check = number(rf"written design: yaw_error_um = {NUM}", out)
+    assert check <= optimum * (1 + 1e-6) and check == pytest.approx(optimum, rel=0.05)
+
+
 CHECKS = {
     "yaw_from_toml.py": check_yaw_from_toml,
     "dualstage_tuning_export.py": check_dualstage_tuning_export,
     "sweep_cm_cs_dask.py": check_sweep_cm_cs_dask,
+    "balancing_weight_design.py": check_balancing_weight_design,
 }
 
 

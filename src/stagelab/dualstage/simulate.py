@@ -45,6 +45,9 @@ __all__ = [
     "simulate",
     "load_disturbances",
     "preload_sos_states",
+    "summary",
+    "LinearClosedLoop",
+    "linear_closed_loop",
 ]
 
 _IDENTITY_SOS = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.0])
@@ -711,3 +714,44 @@ def linear_closed_loop(stage="pechgraber2025", control: ControlSetup | None = No
     C = np.block([[Cq, np.zeros((3, nc))], [GF_x, GF_c]])
     D = np.vstack([np.zeros((3, 9)), GF_w])
     return LinearClosedLoop(A=A, B=B, C=C, D=D, dt=dt)
+
+
+def summary(ds, hp_fc: float = 0.5) -> dict:
+    """Scalar results of a run (SI): the figures the CLI and the reproduction print.
+
+    Keys: ``eps_m_rms`` (Eq. (35) as printed, measured pose, measurement phase),
+    ``eps_m_abs_rms`` (max_x |Delta y_m|), ``eps_m_true_rms`` (true pose),
+    ``peak_abs`` (max |Delta y_m| in the phase), ``steps``, ``wall_s``, ``seed``;
+    spindle mode adds ``trend`` (max |eps_m| over the run) and ``hp_rms`` (eps_m
+    high-passed at ``hp_fc`` [Hz]); steps add ``step_error_rel`` (per channel) and
+    ``step_error_rel_max`` (Fig. 10's "< 2.5 %").
+    """
+    from ..signals import highpass, rms
+    from .metrics import relative_step_error
+
+    m = ds.measuring.values.astype(bool)
+    out = {
+        "eps_m_rms": float(rms(ds.eps_m.values[m])),
+        "eps_m_abs_rms": float(rms(ds.eps_m_abs.values[m])),
+        "eps_m_true_rms": float(rms(ds.eps_m_true.values[m])),
+        "peak_abs": float(np.max(ds.eps_m_abs.values[m])),
+        "steps": int(ds.attrs.get("steps", ds.sizes["t"])),
+        "wall_s": float(ds.attrs.get("wall_s", float("nan"))),
+        "seed": int(ds.attrs.get("seed", 0)),
+        "mode": ds.attrs.get("mode", ""),
+        "trajectory": ds.attrs.get("trajectory", ""),
+    }
+    if ds.attrs.get("mode") == "spindle":
+        t = ds.t.values
+        e = ds.eps_m.values
+        out["trend"] = float(np.max(np.abs(e)))
+        out["hp_rms"] = float(rms(highpass(e, 1.0 / (t[1] - t[0]), hp_fc)[m]))
+    if "nu_yaw" in ds:
+        names = ("yaw", "pitch", "translation")
+        nu = np.column_stack([ds[f"nu_{n}"].values for n in names])
+        ref = np.column_stack([ds[f"nu_{n}_ref"].values for n in names])
+        step = float(np.max(np.abs(ref)))
+        rel = relative_step_error(nu, ref, step_size=step)
+        out["step_error_rel"] = dict(zip(names, rel.tolist()))
+        out["step_error_rel_max"] = float(np.max(rel))
+    return out

@@ -1,0 +1,160 @@
+"""``stagelab dualstage simulate``: the [Pechgraber2025] closed loop at 10 kHz (issue 6).
+
+Registered on the ``dualstage`` Typer group by ``register(group)``. Parses
+arguments, calls :func:`stagelab.dualstage.simulate.simulate`, prints the
+measurement-error table, and writes JSON / netCDF / figures on request.
+The disturbance magnitudes are calibrated to the paper's figures, so the
+matched figures (147 nm static, 7.5 um at 10 mm/s, 12.3 um at 100 mm/s,
+38 um spindle-drive) are not predictions; the table says so.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from .common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
+from .report_option import HtmlOption, maybe_write_report
+
+__all__ = ["register", "simulate_cmd", "payload"]
+
+
+def payload(summ: dict, kind: str) -> dict:
+    """JSON payload of the command from :func:`stagelab.dualstage.simulate.summary` (people's units)."""
+    out = {
+        "eps_m_rms_um": summ["eps_m_rms"] * 1e6,
+        "eps_m_abs_rms_um": summ["eps_m_abs_rms"] * 1e6,
+        "eps_m_true_rms_um": summ["eps_m_true_rms"] * 1e6,
+        "peak_error_um": summ["peak_abs"] * 1e6,
+        "steps": summ["steps"],
+        "wall_s": summ["wall_s"],
+        "seed": summ["seed"],
+        "mode": summ["mode"],
+        "trajectory": kind,
+    }
+    if kind == "static":
+        out["static_rms_nm"] = summ["eps_m_rms"] * 1e9
+    if "hp_rms" in summ:
+        out["spindle_hp_rms_um"] = summ["hp_rms"] * 1e6
+        out["spindle_trend_um"] = summ["trend"] * 1e6
+    if "step_error_rel_max" in summ:
+        out["step_error_pct"] = {k: v * 100 for k, v in summ["step_error_rel"].items()}
+        out["step_error_max_pct"] = summ["step_error_rel_max"] * 100
+    return out
+
+
+@handle_errors
+def simulate_cmd(
+    stage: str = typer.Argument("pechgraber2025", help="Bundled stage name or path to a stage TOML file."),
+    velocity: Optional[str] = typer.Option(None, "--velocity", help="Traverse 0-0.7 m at this velocity, e.g. 10mm/s."),
+    static: Optional[str] = typer.Option(None, "--static", help="Hold still for this long, e.g. 5s."),
+    steps: bool = typer.Option(False, "--steps", help="Fast steps of the decoupled coordinates (Fig. 10)."),
+    mode: str = typer.Option("dual", "--mode", help="dual (dual stage) or spindle (spindle drive alone)."),
+    no_disturbances: bool = typer.Option(False, "--no-disturbances", help="Switch every disturbance off."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the random disturbances."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Write the time series to this netCDF file.", metavar="FILE.nc"),
+    overrides: Optional[List[str]] = SetOption,
+    json_path: Optional[Path] = JsonOption,
+    plot_path: Optional[Path] = PlotOption,
+    html_dir: Optional[Path] = HtmlOption,
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar."),
+) -> None:
+    """Simulate the sampled-data closed loop at 10 kHz and report the measurement error (Eqs. (34)-(35))."""
+    from ..config import load_stage
+    from ..dualstage import trajectories as tr
+    from ..dualstage.params import DualStage
+    from ..dualstage.simulate import SimSettings, control_setup, load_disturbances, simulate, summary
+    from ..errors import StageConfigError
+    from ..units import parse_quantity
+
+    started = time.time()
+    chosen = [x for x in (velocity is not None, static is not None, steps) if x]
+    if len(chosen) != 1:
+        raise StageConfigError("choose exactly one of --velocity V, --static T, --steps", key="trajectory")
+    if mode not in ("dual", "spindle"):
+        raise StageConfigError(f"expected --mode dual or spindle, received {mode!r}", key="mode")
+    doc = load_stage(stage, overrides or ())
+    st = DualStage.from_document(doc)
+    ctl = control_setup(st)
+    if velocity is not None:
+        traj = tr.traverse(parse_quantity(velocity, "m/s", key="--velocity"))
+        kind = "traverse"
+    elif static is not None:
+        traj = tr.static(parse_quantity(static, "s", key="--static"), t_settle=0.2)
+        kind = "static"
+    else:
+        if mode == "spindle":
+            raise StageConfigError("--steps runs in the dual-stage mode only", key="mode")
+        traj = tr.steps(ctl.U_st, ctl.D_dec_st, ctl.K_dec_st)
+        kind = "steps"
+    dset = False if no_disturbances else load_disturbances(doc)
+    ds = simulate(st, traj, mode=mode, disturbances=dset, seed=seed, control=ctl, settings=SimSettings(),
+                  progress=progress)
+    summ = summary(ds)
+    pay = payload(summ, kind)
+    label = "none" if no_disturbances else "calibrated (matched to the paper's figures, not predicted)"
+    rows = [["eps_m rms, Eq. (35) as printed", pay["eps_m_rms_um"], "um"],
+            ["max_x |Delta y_m| rms", pay["eps_m_abs_rms_um"], "um"],
+            ["eps_m rms, true pose", pay["eps_m_true_rms_um"], "um"],
+            ["peak max_x |Delta y_m|", pay["peak_error_um"], "um"]]
+    if "static_rms_nm" in pay:
+        rows.append(["static rms (paper 147 nm, calibrated)", pay["static_rms_nm"], "nm"])
+    if "spindle_hp_rms_um" in pay:
+        rows.append(["spindle drive, high-passed 0.5 Hz rms (paper 38 um, calibrated)", pay["spindle_hp_rms_um"], "um"])
+        rows.append(["spindle drive, max |eps_m| (paper ~1000 um, calibrated)", pay["spindle_trend_um"], "um"])
+    if "step_error_max_pct" in pay:
+        rows.append(["max step error / step size (paper < 2.5 %, predicted)", pay["step_error_max_pct"], "%"])
+    rows.append(["controller samples", pay["steps"], ""])
+    rows.append(["wall time", pay["wall_s"], "s"])
+    print_table(f"dualstage simulate: {kind}, {mode} mode, seed {seed}", ["quantity", "value", "unit"], rows,
+                caption=f"disturbances: {label}; measurement phase of the run")
+    if json_path is not None:
+        write_json(json_path, pay)
+        console.print(f"wrote {json_path}")
+    if out is not None:
+        from .common import atomic_write_bytes
+
+        data = ds.to_netcdf(engine="h5netcdf")
+        atomic_write_bytes(out, bytes(data))
+        console.print(f"wrote {out}")
+    fig = None
+    if plot_path is not None or html_dir is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from .. import plots_dualstage as pdp
+
+        if kind == "steps":
+            fig = pdp.fig10_steps(ds)
+        elif kind == "static":
+            fig = pdp.static_hold(ds)
+        elif mode == "spindle":
+            fig = pdp.fig11_traverse(ds, spindle=ds)
+        else:
+            fig = pdp.fig11_traverse(ds)
+        if plot_path is not None:
+            Path(plot_path).parent.mkdir(parents=True, exist_ok=True)
+            fig.savefig(plot_path, dpi=110)
+            console.print(f"wrote {plot_path}")
+            if kind == "traverse":
+                p12 = Path(plot_path).with_name(Path(plot_path).stem + "_fig12.png")
+                pdp.fig12_spectra([ds]).savefig(p12, dpi=110)
+                console.print(f"wrote {p12}")
+    maybe_write_report(
+        html_dir,
+        title=f"Dual-stage simulation ({kind}, {mode})",
+        stages=[doc],
+        results=[("Measurement error", pay)],
+        figures=[fig] if fig is not None else [],
+        errata_keys=["pechgraber2025/simulation"],
+        seeds=seed,
+        started=started,
+    )
+
+
+def register(group: typer.Typer) -> None:
+    """Add ``simulate`` to the ``dualstage`` Typer group."""
+    group.command("simulate")(simulate_cmd)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -211,3 +213,17 @@ def test_interferometer_readings_linearise_to_matrix(stage):
     # beam 3 sits H_ifm above beam 1: theta = (s1 - s3)/H_ifm to first order
     s1, _, s3 = lin
     assert (s1 - s3) / stage.H_ifm == pytest.approx(q[4], rel=1e-12)
+
+
+def test_presliding_tends_to_stiction(stage):
+    """Carts on stiffer and stiffer LuGre bristles approach the carts-fixed stiction model."""
+    from stagelab.dualstage.analysis import modal_analysis
+
+    f_st = modes(stage, regimes=("stiction",))["stiction"].frequencies_hz
+    errs = []
+    for sigma0 in (1e6, 1e8, 1e10):
+        s = stage.replace(friction=dataclasses.replace(stage.friction, sigma0=sigma0))
+        r = modal_analysis(linear_model(s, "presliding"), B=s.B)
+        assert r.stability == "stable"
+        errs.append(np.max(np.abs(r.frequencies_hz[:3] - f_st) / f_st))
+    assert errs[0] < 0.03 and errs[1] < errs[0] and errs[2] < 1e-4

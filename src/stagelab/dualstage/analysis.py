@@ -171,14 +171,18 @@ def modal_analysis(lm: LinearModel, B: float | None = None) -> ModalResult:
     return ModalResult(lm.regime, w / (2 * np.pi), zeta, U, names, Dm, ev, tuple(lm.coords))
 
 
-def modes(stage, *, cart_mass: bool = False, r_v: float | None = None) -> dict[str, ModalResult]:
-    """Modal tables of the stiction, sliding and full (free carts, no friction) models."""
+def modes(stage, *, cart_mass: bool = False, r_v: float | None = None,
+          regimes: tuple[str, ...] = ("stiction", "sliding", "full")) -> dict[str, ModalResult]:
+    """Modal tables of the stiction, sliding and full (free carts, no friction) models.
+
+    ``regimes`` may also include ``"presliding"`` (carts on the linearised LuGre bristles).
+    """
     if not hasattr(stage, "param_vector"):
         from .params import DualStage
 
         stage = DualStage.load(stage)
     out = {}
-    for regime in ("stiction", "sliding", "full"):
+    for regime in regimes:
         lm = linear_model(stage, regime, cart_mass=cart_mass, r_v=r_v)
         out[regime] = modal_analysis(lm, B=stage.B)
     return out

@@ -11,7 +11,11 @@ rest (SymPy, :mod:`stagelab.dualstage.derive`), not typed in:
   M_r = G^T M G, K = G^T K G, D = G^T D G), plus the viscous cart friction
   r_v of Eq. (22); the cart mass is optional (``cart_mass=True``; the paper
   neglects it);
-- ``"full"``: the 5-coordinate model linearised with free carts and no friction.
+- ``"full"``: the 5-coordinate model linearised with free carts and no friction;
+- ``"presliding"``: the 5-coordinate model with each cart held by the dynamic
+  LuGre bristles linearised at rest (z = v = 0: dz/dt = v, so the friction is
+  F_r = sigma0 yc + (sigma1 + r_v) yc'); the stiction model is its limit
+  sigma0 -> infinity.
 
 :func:`linear_matrices_from_vector` evaluates the generated code from a
 parameter vector (fast, no SymPy, dtype preserved so complex-step
@@ -40,7 +44,7 @@ __all__ = [
     "paper_matrices",
 ]
 
-REGIMES = ("stiction", "sliding", "full")
+REGIMES = ("stiction", "sliding", "full", "presliding")
 
 #: Parameters fitted by the grey-box identification (Sec. 4), geometry fixed.
 IDENT_PARAM_NAMES = ("m_p", "J_xx", "J_zz", "x_g", "y_g", "z_g", "k1", "k2", "k3", "d1", "d2", "d3")
@@ -79,7 +83,8 @@ def linear_matrices_from_vector(p, regime: str = "stiction", *, r_v: float = 0.0
     elif regime in ("stiction", "sliding"):
         n, m = 3, 3
     else:
-        raise ValueError(f"unknown regime {regime!r}; expected one of {', '.join(REGIMES)}")
+        raise ValueError(f"unknown regime {regime!r}; expected 'stiction', 'sliding' or 'full' "
+                         "(for 'presliding' use linear_model)")
     M = np.zeros((n, n), dtype)
     D = np.zeros((n, n), dtype)
     K = np.zeros((n, n), dtype)
@@ -206,14 +211,15 @@ def linear_model(stage, regime: str = "stiction", *, cart_mass: bool = False, r_
     ----------
     stage : DualStage, str or Path
         A :class:`~stagelab.dualstage.params.DualStage` or a stage to load (``"pechgraber2025"``).
-    regime : {"stiction", "sliding", "full"}
-        Friction regime (``"full"``: 5 coordinates, free carts, no friction).
+    regime : {"stiction", "sliding", "full", "presliding"}
+        Friction regime (``"full"``: 5 coordinates, free carts, no friction;
+        ``"presliding"``: 5 coordinates, carts on the linearised LuGre bristles).
     cart_mass : bool
         Sliding model: include the cart masses (the paper neglects them).
     r_v : float, optional
         Sliding model: viscous cart friction [N s/m]; default the stage's ``friction.r_v``.
     inputs : {"actuators", "all"}
-        ``"full"`` only: ``"all"`` keeps the friction inputs F_r1, F_r2 as well.
+        ``"full"``/``"presliding"`` only: ``"all"`` keeps the friction inputs F_r1, F_r2 as well.
 
     Returns
     -------
@@ -226,12 +232,21 @@ def linear_model(stage, regime: str = "stiction", *, cart_mass: bool = False, r_
 
         stage = DualStage.load(stage)
     rv = _stage_friction_rv(stage) if r_v is None else float(r_v)
-    M, D, K, W = linear_matrices_from_vector(stage.param_vector(), regime, r_v=rv, cart_mass=cart_mass)
-    if regime == "full":
+    base = "full" if regime == "presliding" else regime
+    M, D, K, W = linear_matrices_from_vector(stage.param_vector(), base, r_v=rv, cart_mass=cart_mass)
+    if regime == "presliding":
+        # LuGre at rest: F_ri = sigma0 z_i + sigma1 z_i' + r_v yc_i', z_i = yc_i; enters through W's -e_yci
+        fr = stage.friction
+        for i in (1, 3):
+            K[i, i] += fr.sigma0
+            D[i, i] += fr.sigma1 + rv
+    if regime in ("full", "presliding"):
         names = ("F_a", "F_b", "F_c", "F_r1", "F_r2")
         if inputs == "actuators":
             W, names = W[:, :3], _INPUTS
-        return LinearModel("full", M, D, K, W, _FULL_COORDS, names, stage.name, {})
+        opts = {"sigma0": stage.friction.sigma0, "sigma1": stage.friction.sigma1, "r_v": rv} \
+            if regime == "presliding" else {}
+        return LinearModel(regime, M, D, K, W, _FULL_COORDS, names, stage.name, opts)
     opts = {"cart_mass": cart_mass, "r_v": rv} if regime == "sliding" else {}
     return LinearModel(regime, M, D, K, W, _REDUCED_COORDS, _INPUTS, stage.name, opts)
 

@@ -133,10 +133,9 @@ def modal_table(stage=None) -> ReproTable:
     stage = stage or DualStage.load("pechgraber2025")
     rows = []
     for cart_mass in (False, True):
-        res = modes(stage, cart_mass=cart_mass)
+        res = modes(stage, cart_mass=cart_mass,
+                    regimes=("sliding",) if cart_mass else ("stiction", "sliding", "full", "presliding"))
         for regime, r in res.items():
-            if cart_mass and regime != "sliding":
-                continue
             label = regime + (" + cart mass" if cart_mass else "")
             for name, f, z in zip(r.names, r.frequencies_hz, r.damping_ratio):
                 rows.append({"regime": label, "mode": name, "f_hz": float(f),
@@ -145,7 +144,9 @@ def modal_table(stage=None) -> ReproTable:
     note = ("the paper prints no eigenfrequencies (Fig. 8 shows the decoupled FRFs); these are predicted from "
             "Table 1. Sliding damping uses the assumed r_v = "
             f"{stage.friction.r_v:g} N s/m. The full model's cart modes have negative damping because Table 1's "
-            "d1 < 0; sliding translation is a free rigid-body mode (0 Hz).")
+            "d1 < 0; sliding translation is a free rigid-body mode (0 Hz). 'presliding' holds the carts on the "
+            f"LuGre bristles (sigma0 = {stage.friction.sigma0:g} N/m, assumed) instead of fixing them: the "
+            "stiction model is its stiff-bristle limit.")
     return ReproTable("modes", "Modal table (Eqs. (26)-(27)): stiction, sliding, full 5-coordinate model",
                       ["regime", "mode", "f_hz", "damping_ratio", "stability"], rows, Status.PREDICTED, note)
 

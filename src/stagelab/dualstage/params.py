@@ -255,8 +255,12 @@ class DualStage:
 
     def replace(self, **changes) -> "DualStage":
         """A copy with some fields changed (validated again); changed fields lose their provenance tag."""
-        prov = {k: v for k, v in self.provenance.items() if k not in changes}
-        return dataclasses.replace(self, provenance=prov, **changes)
+        def changed(key: str) -> bool:
+            return key in changes or key.split(".")[0] in changes
+
+        prov = {k: v for k, v in self.provenance.items() if not changed(k)}
+        notes = {k: v for k, v in self.notes.items() if not changed(k)}
+        return dataclasses.replace(self, provenance=prov, notes=notes, **changes)
 
     # ------------------------------------------------------------ views
     def param_vector(self, dtype=float) -> np.ndarray:

@@ -135,6 +135,9 @@ class IORecord:
         Free-form provenance (``source``, ``stage``, ``noise`` ...).
     gaps : tuple of Gap
         NaN runs in the outputs (empty when complete).
+    input_names, output_names : tuple of str
+        Channel names (default: the dual-stage ``F_a, F_b, F_c`` and ``y1, y2, theta``;
+        other models may use other channels).
 
     Raises
     ------
@@ -149,6 +152,8 @@ class IORecord:
     carts: np.ndarray | None = None
     metadata: Mapping[str, str] = field(default_factory=dict)
     gaps: tuple[Gap, ...] = ()
+    input_names: tuple[str, ...] = INPUT_NAMES
+    output_names: tuple[str, ...] = OUTPUT_NAMES
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=float)
@@ -158,9 +163,11 @@ class IORecord:
         if t.ndim != 1 or t.size < 2:
             raise StageConfigError(f"expected at least 2 sample times in a 1-D array, got shape {t.shape}", "t")
         n = t.size
-        if u.shape != (n, len(INPUT_NAMES)):
-            raise StageConfigError(f"inputs have shape {u.shape}, expected ({n}, {len(INPUT_NAMES)}) for {INPUT_NAMES}", "inputs")
-        for name, arr, width in (("outputs", self.outputs, len(OUTPUT_NAMES)), ("carts", self.carts, len(CART_NAMES))):
+        object.__setattr__(self, "input_names", tuple(self.input_names))
+        object.__setattr__(self, "output_names", tuple(self.output_names))
+        if u.shape != (n, len(self.input_names)):
+            raise StageConfigError(f"inputs have shape {u.shape}, expected ({n}, {len(self.input_names)}) for {self.input_names}", "inputs")
+        for name, arr, width in (("outputs", self.outputs, len(self.output_names)), ("carts", self.carts, len(CART_NAMES))):
             if arr is not None:
                 arr = np.asarray(arr, dtype=float)
                 object.__setattr__(self, name, arr)
@@ -180,7 +187,7 @@ class IORecord:
         bad_rows = np.flatnonzero(~np.all(np.isfinite(u), axis=1))
         if bad_rows.size:
             i = int(bad_rows[0])
-            col = INPUT_NAMES[int(np.flatnonzero(~np.isfinite(u[i]))[0])]
+            col = self.input_names[int(np.flatnonzero(~np.isfinite(u[i]))[0])]
             raise StageConfigError(
                 f"input {col} is NaN or infinite in data row {i} (t = {t[i]:.6g} s); inputs must be complete", col
             )
@@ -209,11 +216,14 @@ class IORecord:
     def require_uniform(self, rtol: float = 1e-4) -> None:
         """Raise naming the first irregular row unless the sampling is uniform."""
         dts = np.diff(self.t)
-        bad = np.flatnonzero(np.abs(dts - self.dt) > rtol * self.dt)
+        typical = float(np.median(dts))
+        bad = np.flatnonzero(np.abs(dts - typical) > rtol * typical)
+        if not bad.size and not self.is_uniform(rtol):  # a slow drift of the step
+            bad = np.array([int(np.argmax(np.abs(dts - self.dt)))])
         if bad.size:
             i = int(bad[0]) + 1
             raise StageConfigError(
-                f"non-uniform sampling at data row {i}: step {dts[i - 1]:.6g} s, mean sample time {self.dt:.6g} s; "
+                f"non-uniform sampling at data row {i}: step {dts[i - 1]:.6g} s, typical sample time {typical:.6g} s; "
                 "resample the record (resample=True, --resample) to use it",
                 "t",
             )
@@ -227,7 +237,8 @@ class IORecord:
     def with_outputs(self, outputs: np.ndarray, carts: np.ndarray | None = None, **metadata: str) -> "IORecord":
         """A copy with ``outputs`` (and ``carts``) set and ``metadata`` added."""
         meta = {**self.metadata, **{k: str(v) for k, v in metadata.items()}}
-        return IORecord(self.t, self.inputs, outputs, carts, meta, _find_gaps(self.t, outputs))
+        return IORecord(self.t, self.inputs, outputs, carts, meta, _find_gaps(self.t, outputs, self.output_names),
+                        self.input_names, self.output_names)
 
     def resampled(self, dt: float | None = None) -> "IORecord":
         """Resample onto a uniform grid of step ``dt`` [s] (default: the mean step).
@@ -250,7 +261,8 @@ class IORecord:
 
         out = interp(self.outputs)
         meta = {**self.metadata, "resampled": f"dt = {dt:.9g} s"}
-        return IORecord(t, u, out, interp(self.carts), meta, _find_gaps(t, out) if out is not None else ())
+        return IORecord(t, u, out, interp(self.carts), meta, _find_gaps(t, out, self.output_names),
+                        self.input_names, self.output_names)
 
     def __repr__(self) -> str:
         kind = "I/O record" if self.has_outputs else "input record"
@@ -267,11 +279,11 @@ def _factor(unit: str, si_unit: str, key: str) -> float:
     return parse_quantity(f"1 {unit}", si_unit, key)
 
 
-def _find_gaps(t: np.ndarray, outputs: np.ndarray | None) -> tuple[Gap, ...]:
+def _find_gaps(t: np.ndarray, outputs: np.ndarray | None, names: Sequence[str] = OUTPUT_NAMES) -> tuple[Gap, ...]:
     if outputs is None:
         return ()
     gaps = []
-    for j, name in enumerate(OUTPUT_NAMES):
+    for j, name in enumerate(names):
         bad = ~np.isfinite(outputs[:, j])
         if not bad.any():
             continue
@@ -330,7 +342,7 @@ def _assemble(
             raise StageConfigError(f"{source}: {exc.message}", exc.key) from None
         # snap rounding errors of printed times onto the exact grid
         t_exact = rec.t[0] + rec.dt * np.arange(rec.n_samples)
-        rec = IORecord(t_exact, rec.inputs, rec.outputs, rec.carts, rec.metadata, rec.gaps)
+        rec = IORecord(t_exact, rec.inputs, rec.outputs, rec.carts, rec.metadata, rec.gaps, rec.input_names, rec.output_names)
     return rec
 
 
@@ -514,9 +526,9 @@ def read_record(path: str | Path, **kwargs) -> IORecord:
 # writing
 # ---------------------------------------------------------------------------
 def _columns_of(record: IORecord) -> list[tuple[str, np.ndarray]]:
-    cols = [("t", record.t)] + [(n, record.inputs[:, j]) for j, n in enumerate(INPUT_NAMES)]
+    cols = [("t", record.t)] + [(n, record.inputs[:, j]) for j, n in enumerate(record.input_names)]
     if record.outputs is not None:
-        cols += [(n, record.outputs[:, j]) for j, n in enumerate(OUTPUT_NAMES)]
+        cols += [(n, record.outputs[:, j]) for j, n in enumerate(record.output_names)]
     if record.carts is not None:
         cols += [(n, record.carts[:, j]) for j, n in enumerate(CART_NAMES)]
     return cols

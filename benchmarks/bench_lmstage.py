@@ -1,14 +1,19 @@
 """Benchmark: the 36-cell CM x CS grid of [Cho2022] Table 7 (No.4, FO 80 %, 0.3 s of motion).
 
-stagelab (compiled RK4, one batched parallel call) against scipy ``solve_ivp``
-(LSODA, rtol 1e-8) on the same right-hand side, in the same process. The
-yaw trajectories of both are compared on a 0.5 ms grid.
+stagelab (one batched, compiled, parallel call) against scipy ``solve_ivp``
+(LSODA, rtol 1e-8) on the same right-hand side, in the same process; the yaw
+trajectories are compared on the output grid (about 0.5 ms).
+
+The top-level figures are for stagelab's default formulation (newton-euler,
+batch method "exact": exact discretisation of the guide dynamics); the
+``cho2022`` entry repeats the benchmark for Eq. (10) as printed (method
+"rk4": that model is nonlinear and time-varying in the travel).
 
 Usage::
 
-    python benchmarks/bench_lmstage.py [--json PATH] [--formulation cho2022|newton-euler]
+    python benchmarks/bench_lmstage.py [--json PATH]
 
-Writes ``{"stagelab_s", "solve_ivp_s", "ratio", "max_abs_diff_urad", "warmup_s", ...}``.
+Writes ``{"stagelab_s", "solve_ivp_s", "ratio", "max_abs_diff_urad", "warmup_s", ..., "cho2022": {...}}``.
 """
 
 from __future__ import annotations
@@ -63,44 +68,47 @@ def run_solve_ivp(p: np.ndarray, z0: np.ndarray, t_eval: np.ndarray, rtol: float
     return np.concatenate(ys)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--json", default=None, help="write the figures to this JSON file")
-    ap.add_argument("--formulation", default="cho2022", choices=["cho2022", "newton-euler"])
-    ap.add_argument("--repeat", type=int, default=3, help="stagelab repetitions (best is reported)")
-    args = ap.parse_args()
-
-    params = grid(args.formulation)
+def bench(formulation: str, repeat: int) -> dict:
+    params = grid(formulation)
     z0 = initial_state(params)
     t0 = time.perf_counter()
-    res = simulate_batch(params, T_END, record_every=1)  # includes JIT load / compile
+    res = simulate_batch(params, T_END, record_every=1)  # includes loading / compiling the kernels
     warmup = time.perf_counter() - t0
     rec = max(1, int(round(SAMPLE / res.dt)))
     best = np.inf
-    for _ in range(args.repeat):
+    for _ in range(repeat):
         t0 = time.perf_counter()
-        res = simulate_batch(params, T_END, record_every=rec)
+        res = simulate_batch(params, T_END, record_every=rec)  # end to end: step choice, matrices, kernel
         best = min(best, time.perf_counter() - t0)
-    t_eval = res.t
-
     t0 = time.perf_counter()
-    ref = np.stack([run_solve_ivp(params[j], z0[j], t_eval) for j in range(len(params))])
+    ref = np.stack([run_solve_ivp(params[j], z0[j], res.t) for j in range(len(params))])
     t_ivp = time.perf_counter() - t0
-
-    diff = float(np.max(np.abs(res.states[:, :, 4] - ref))) * 1e6
-    out = {
-        "benchmark": "[Cho2022] Table 7 grid, 36 cells, No.4, FO 80 %, 0.3 s",
-        "formulation": args.formulation,
+    return {
+        "formulation": formulation,
         "stagelab_s": best,
         "solve_ivp_s": t_ivp,
         "ratio": t_ivp / best,
-        "max_abs_diff_urad": diff,
+        "max_abs_diff_urad": float(np.max(np.abs(res.states[:, :, 4] - ref))) * 1e6,
         "warmup_s": warmup,
+        "stagelab_method": res.method,
         "stagelab_dt_s": res.dt,
-        "stagelab_method": "rk4 (numba, parallel over designs)",
-        "solve_ivp": "LSODA rtol 1e-8, same numba right-hand side called from Python",
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", default=None, help="write the figures to this JSON file")
+    ap.add_argument("--repeat", type=int, default=5, help="stagelab repetitions (best is reported)")
+    args = ap.parse_args()
+    main_run = bench("newton-euler", args.repeat)
+    cho = bench("cho2022", args.repeat)
+    out = {
+        "benchmark": "[Cho2022] Table 7 grid, 36 cells (CM x CS), No.4, FO 80 %, 0.3 s of motion",
+        **main_run,
+        "cho2022": cho,
+        "solve_ivp": "LSODA rtol 1e-8 (atol 1e-15 rad on yaw), piecewise over the profile segments, same compiled right-hand side",
+        "load_average": os.getloadavg()[0],
         "cores": os.cpu_count(),
-        "numba_threads": int(os.environ.get("NUMBA_NUM_THREADS", os.cpu_count() or 1)),
         "python": platform.python_version(),
     }
     print(json.dumps(out, indent=2))

@@ -86,3 +86,24 @@ def test_cho2022_accurate_numerics_damping_matters(tables):
     assert row["cho2022_accurate"] < 0.2 * row["paper"]
     (row,) = [r for r in tables["table5"].rows if r["damping_Nspmm"] == 0.01]
     assert math.isnan(row["cho2022_accurate"])  # essentially undamped: not settled in 0.4 s
+
+
+def test_cho2022_table9_parallelism_lever_arm():
+    """Table 9 follows only when k4 PA acts with lever arm w; the literal arm gives ~1/4 (DESIGN.md)."""
+    tab = R.table9()
+    for row in tab.rows:
+        if row["cs"] < 1.0 and row["pa_um"] > 0:
+            assert row["cho2022_arm_w"] == pytest.approx(row["paper"], rel=0.05), row
+            ratio = (row["cho2022"] - tab.rows[0]["cho2022"] * 0) / row["cho2022_arm_w"]
+            assert ratio < 0.5
+
+
+def test_reproduction_json_layout(tables):
+    from stagelab.reproduce.common import Reproduction
+
+    rep = Reproduction("Cho2022", tables=list(tables.values()))
+    out = rep.to_json()
+    assert set(out["table3"][1]) >= {"fo", "paper", "cho2022", "newton_euler", "rel_error", "status"}
+    assert "mu" in out["table4"][0] and "damping_Nspmm" in out["table5"][0]
+    assert {"cm", "cs"} <= set(out["table7"][0])
+    assert len(out["table7"]) == 36 and len(out["table8"]) == 36

@@ -574,7 +574,7 @@ def simulate_stages(
     prof = profile or stages[0].profile
     params = np.stack([parameter_vector(s, formulation, numerics, prof) for s in stages])
     t_end = prof.duration if t_end is None else float(t_end)
-    method = "rk4" if numerics == "accurate" else "implicit-euler"
+    method = "auto" if numerics == "accurate" else "implicit-euler"
     return simulate_batch(
         params, t_end, method=method, t_conv=prof.t_acc, band=band, t_window=t_window, record_every=record_every
     )

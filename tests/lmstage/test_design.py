@@ -1,0 +1,98 @@
+"""Balancing-weight and guide design ([Cho2022] Section 4, Table 11)."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+
+import pytest
+from typer.testing import CliRunner
+
+from stagelab.cli import app
+from stagelab.errors import StageConfigError
+from stagelab.lmstage.design import DesignSpace, optimise, stage_to_toml, stage_with_design, worst_case_error
+from stagelab.lmstage.params import PointMass, load_lmstage, read_lmstage
+from stagelab.config import StageDocument
+
+
+@pytest.fixture(scope="module")
+def frictionless():
+    """No.4 at FO 20 % without friction: the analytic optimum puts the CM on the drive line."""
+    st = load_lmstage("cho2022-no4").with_study(fo=0.2).replace(mu=0.0)
+    return st
+
+
+def test_optimiser_finds_the_analytic_balancing_mass(frictionless):
+    st = frictionless
+    d, yb = st.drive.offset, 0.45
+    # CM on the drive line: m_b y_b / (m + m_b) = d  ->  m_b = m d / (y_b - d)
+    analytic = st.mass * d / (yb - d)
+    space = DesignSpace(budget=60.0, region_y=(yb, yb))
+    res = optimise(st, space, formulation="newton-euler")
+    assert res.balancing_mass == pytest.approx(analytic, rel=1e-2)
+    assert res.yaw_error < 0.01 * res.baseline_yaw_error
+    assert res.stage.cm == pytest.approx(st.fo, abs=2e-3)
+
+
+def test_optimiser_with_free_position_goes_to_the_edge(frictionless):
+    """For a fixed budget too small to reach the drive line, the weight goes as far out as allowed."""
+    space = DesignSpace(budget=10.0, region_y=(0.2, 0.5))
+    res = optimise(frictionless, space, formulation="newton-euler", n_grid=5, maxiter=40)
+    assert res.balancing_mass == pytest.approx(10.0, rel=1e-3)
+    assert res.balancing_y == pytest.approx(0.5, abs=2e-3)
+
+
+def test_guides_are_enumerated_and_simply_supported_wins_under_parallelism():
+    st = load_lmstage("cho2022-no4").with_study(fo=0.8)
+    space = DesignSpace(budget=0.0, region_y=(0.0, 0.0), guides=(("HSR20",), ("HSR20", "simply_supported")), pa=10e-6)
+    res = optimise(st, space, formulation="newton-euler")
+    assert len(res.candidates) == 2
+    assert res.guides == ("HSR20", "simply_supported")
+
+
+def test_stroke_makes_the_worst_case_larger():
+    st = load_lmstage("cho2022-xstage")
+    still = DesignSpace(budget=20.0, region_y=(0.4, 0.4))
+    moving = DesignSpace(budget=20.0, region_y=(0.4, 0.4), moving_mass=13.5, stroke=(-0.15, 0.15))
+    a = worst_case_error(st, still, 17.8, 0.4)
+    b = worst_case_error(st, moving, 17.8, 0.4)
+    assert b["worst"] > a["worst"]
+    assert b["cm"].max() - b["cm"].min() == pytest.approx(13.5 * 0.3 / st.mass / (st.platform.width / 2), rel=1e-9)
+
+
+def test_stage_toml_round_trips():
+    st = load_lmstage("cho2022-xstage")
+    space = DesignSpace(budget=30.0, region_y=(0.4475, 0.4475), pa=5e-6)
+    designed = stage_with_design(st, space, 25.0, 0.4475, ("HSR30L", "HSR20L"))
+    back = read_lmstage(StageDocument("x", "lmstage", tomllib.loads(stage_to_toml(designed))))
+    assert back.blocks == designed.blocks
+    assert back.platform == designed.platform
+    assert back.drive == designed.drive and back.profile == designed.profile and back.mu == designed.mu
+
+
+def test_cli_design_json_and_the_written_file_evaluates_to_the_same_figure(tmp_path):
+    out, js, yj = tmp_path / "d.toml", tmp_path / "d.json", tmp_path / "y.json"
+    runner = CliRunner()
+    r = runner.invoke(app, ["design", "cho2022-xstage", "--budget", "30 kg", "--region-y", "0.4475 m",
+                            "--guides", "rail1=HSR35L", "--guides", "rail2=simply_supported",
+                            "--out", str(out), "--json", str(js)])
+    assert r.exit_code == 0, r.output
+    payload = json.loads(js.read_text())
+    for key in ("yaw_error_um", "baseline_yaw_error_um", "balancing_mass_kg", "guides", "design_file"):
+        assert key in payload
+    assert payload["design_file"] == str(out)
+    assert payload["guides"] == {"rail 1": "HSR35L", "rail 2": "simply_supported"}
+    r = runner.invoke(app, ["yaw", str(out), "--json", str(yj)])
+    assert r.exit_code == 0, r.output
+    yaw = json.loads(yj.read_text())
+    if payload["worst_phase"] == "acceleration":
+        assert abs(yaw["yaw_error_um"]) == pytest.approx(payload["yaw_error_um"], rel=1e-6)
+    else:  # the file places the y stage at the worst position; yaw reports the acceleration phase
+        assert abs(yaw["yaw_error_um"]) <= payload["yaw_error_um"] * (1 + 1e-6)
+
+
+def test_bad_design_inputs():
+    with pytest.raises(StageConfigError, match="budget"):
+        DesignSpace(budget=-1.0, region_y=(0.0, 0.0))
+    with pytest.raises(StageConfigError, match="region"):
+        DesignSpace(budget=1.0, region_y=(0.3, 0.1))

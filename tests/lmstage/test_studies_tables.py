@@ -1,0 +1,65 @@
+"""[Cho2022] Tables 9 and 10 (parallelism) reproduced by the design-study section.
+
+Tolerances: Table 9 in the cho2022 formulation with the paper's PA reading
+(k4 PA on moment arm w), 5 % or 0.1 urad per cell (the paper prints 3
+significant digits), except the CS 100 % row (documented in docs/errata.md:
+k4 = 0 makes PA ineffective and Eq. (10) gives the case negative). Table 10
+(numerics="cho2022"), 15 % per cell with the physical lever arm, except the
+CS = CM 80 % row (no transient at PA = 0 in the literal model; the row stays
+30-40 % low).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from stagelab.reproduce import cho2022_studies as studies
+
+
+@pytest.fixture(scope="module")
+def t9():
+    return studies.table9()
+
+
+@pytest.fixture(scope="module")
+def t10():
+    return studies.table10()
+
+
+def test_table9_cho2022_paper_pa_reading(t9):
+    for row in t9.rows:
+        if row["cs"] == 1.0:
+            continue
+        tol = max(0.05 * abs(row["paper"]), 0.1)
+        assert abs(row["cho2022"] - row["paper"]) <= tol, row
+
+
+def test_table9_cs100_row_is_pa_independent_and_negative(t9):
+    rows = [r for r in t9.rows if r["cs"] == 1.0]
+    values = {round(r["cho2022"], 9) for r in rows}
+    assert len(values) == 1 and rows[0]["cho2022"] < 0
+    assert all(r["status"] == "not reproducible" for r in rows)
+
+
+def test_table9_physical_pa_is_about_a_quarter_of_the_paper(t9):
+    for cs in (0.0, 0.2, 0.4, 0.6, 0.8):
+        rows = {r["pa_um"]: r for r in t9.rows if r["cs"] == cs}
+        paper_slope = rows[20.0]["cho2022"] - rows[0.0]["cho2022"]
+        phys_slope = rows[20.0]["newton_euler"] - rows[0.0]["newton_euler"]
+        assert 0.2 < phys_slope / paper_slope < 0.3
+
+
+def test_table10_settling_with_the_paper_integrator(t10):
+    checked = 0
+    for row in t10.rows:
+        if row["cs"] == 0.8:
+            continue
+        checked += 1
+        assert abs(row["cho2022"] - row["paper"]) <= 0.15 * row["paper"], row
+    assert checked == 25
+
+
+def test_table10_cs0_row_within_5_percent(t10):
+    for row in t10.rows:
+        if row["cs"] == 0.0:
+            assert abs(row["cho2022"] - row["paper"]) <= 0.05 * row["paper"], row

@@ -42,7 +42,7 @@ def number(pattern: str, text: str) -> float:
     return float(m.group(1))
 
 
-NUM = r"(-?[0-9.]+(?:e[-+]?\d+)?)"
+NUM = r"([-+]?[0-9.]+(?:e[-+]?\d+)?)"
 
 
 def check_yaw_from_toml(out: str) -> None:
@@ -105,11 +105,27 @@ def check_balancing_weight_design(out: str) -> None:
     assert check <= optimum * (1 + 1e-6) and check == pytest.approx(optimum, rel=0.05)
 
 
+def check_identify_from_csv(out: str) -> None:
+    assert "columns: t [s],F_a [N],F_b [N],F_c [N],y1 [um],y2 [um],theta [urad]" in out
+    assert re.search(r"success True", out)
+    rows = re.findall(rf"^(\w+): estimate .* relative error {NUM}, std/\|value\| {NUM}$", out, re.M)
+    names = {r[0] for r in rows}
+    assert names == {"m_p", "J_xx", "J_zz", "k1", "k2", "k3", "d2", "d3"}, rows
+    for name, err, rel_std in rows:
+        # 1 nm noise, initial values 30 % off: the truth within 4 standard errors, and close
+        assert abs(float(err)) <= 4 * float(rel_std) + 1e-12 and abs(float(err)) < 1e-4, (name, err, rel_std)
+    nrmse = [float(v) for v in re.findall(rf"(?:y1|y2|theta) = {NUM}", out)]
+    assert len(nrmse) == 3 and max(nrmse) < 0.01
+    # J_yy does not enter the linear stiction model: it must be reported, not estimated
+    assert re.search(r"unidentifiable: .*J_yy", out)
+
+
 CHECKS = {
     "yaw_from_toml.py": check_yaw_from_toml,
     "dualstage_tuning_export.py": check_dualstage_tuning_export,
     "sweep_cm_cs_dask.py": check_sweep_cm_cs_dask,
     "balancing_weight_design.py": check_balancing_weight_design,
+    "identify_from_csv.py": check_identify_from_csv,
 }
 
 

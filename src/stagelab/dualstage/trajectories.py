@@ -246,7 +246,7 @@ def steps(
     D_dec: np.ndarray,
     K_dec: np.ndarray,
     *,
-    size: float | tuple[float, float, float] = 1.0e-4,
+    size: float | tuple[float, float, float] = 5.0e-5,
     t_rise: float = 0.02,
     t_dwell: float = 0.3,
     fs: float = 10_000.0,
@@ -267,7 +267,7 @@ def steps(
         ``U^T D U`` and ``U^T K U`` of the stiction model.
     size : float or 3 floats
         Step size per coordinate [m sqrt(kg)] (assumed: the paper's Fig. 10
-        does not print its step sizes; 1e-4 m sqrt(kg) is about 35 um on 7.9 kg).
+        does not print its step sizes; 5e-5 m sqrt(kg) moves y1 by about 30 um).
     t_rise, t_dwell : float
         Rise time and dwell time of each step [s].
     fs : float

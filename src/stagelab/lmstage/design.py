@@ -472,15 +472,24 @@ def stage_to_toml(stage: LMStage, header: Sequence[str] = ()) -> str:
             if not math.isclose(b.rail_offset, -parallelism * frac, rel_tol=1e-12, abs_tol=1e-18):
                 raise ModelError(f"rail {rail!r}: the block offsets are not a linear parallelism error")
         lines += ["", "[[rails]]", f"name = {_s(rail)}", f"y = {_q(blocks[0].y, 'm')}", f"parallelism = {_q(parallelism, 'm')}"]
+        from ..guides import catalog
+
+        cat = catalog()
         for b in blocks:
             lines += ["[[rails.blocks]]", f"name = {_s(b.name)}", f"x = {_q(b.x, 'm')}"]
+            g = cat.get(b.guide) if b.guide else None
+            exact = g is not None and g.vertical_stiffness == b.vertical_stiffness and (
+                b.simply_supported or g.horizontal_stiffness == b.stiffness)
+            if exact:
+                lines.append(f"guide = {_s(b.guide)}")
             if b.simply_supported:
-                lines += ["simply_supported = true", f"vertical_stiffness = {_q(b.vertical_stiffness, 'N/m')}"]
+                lines.append("simply_supported = true")
+                if not exact:
+                    lines.append(f"vertical_stiffness = {_q(b.vertical_stiffness, 'N/m')}")
             else:
-                lines += [f"stiffness = {_q(b.stiffness, 'N/m')}", f"vertical_stiffness = {_q(b.vertical_stiffness, 'N/m')}",
-                          f"damping = {_q(b.damping, 'N*s/m')}"]
-            if b.guide:
-                lines[-1] += f"  # {b.guide}"
+                if not exact:
+                    lines += [f"stiffness = {_q(b.stiffness, 'N/m')}", f"vertical_stiffness = {_q(b.vertical_stiffness, 'N/m')}"]
+                lines.append(f"damping = {_q(b.damping, 'N*s/m')}")
     return "\n".join(lines) + "\n"
 
 

@@ -1,0 +1,116 @@
+"""Sweeps of the yaw model: cell-by-cell equality with single runs, CLI, Dask cluster."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import xarray as xr
+from typer.testing import CliRunner
+
+from stagelab.cli import app
+from stagelab.errors import StageConfigError
+from stagelab.lmstage.params import load_lmstage
+from stagelab.lmstage.simulate import simulate
+from stagelab.lmstage.studies import StudyEvaluator, apply_point, run_study, sweep_parameters
+from stagelab.sweep import Grid, parse_grid_spec, read_netcdf, run_sweep
+
+
+@pytest.fixture(scope="module")
+def no4():
+    return load_lmstage("cho2022-no4")
+
+
+def test_grid_sweep_equals_single_yaw_runs_cell_by_cell(no4):
+    ds = run_study(no4, ["cm=0,0.8", "cs=0:1:0.5"], fixed={"fo": 0.8}, progress=False)
+    assert ds.yaw_urad.dims == ("cm", "cs")
+    for cm in (0.0, 0.8):
+        for cs in (0.0, 0.5, 1.0):
+            single = simulate(no4.with_study(fo=0.8, cm=cm, cs=cs), check_convergence=False)
+            cell = ds.sel(cm=cm, cs=cs)
+            assert float(cell.yaw_urad) == single.yaw * 1e6
+            assert float(cell.yaw_error_um) == pytest.approx(single.yaw * 1e6 * 1.0, rel=1e-12)  # w = 1 m
+            s = single.settling_time * 1e3
+            assert (np.isnan(s) and np.isnan(float(cell.settling_ms))) or float(cell.settling_ms) == s
+
+
+def test_cho2022_pa_sweep_equals_single_runs(no4):
+    ds = run_study(no4, ["pa=0:10um:5um"], fixed={"fo": 0.8}, formulation="cho2022", pa_model="paper",
+                   metrics=["yaw_urad"], progress=False)
+    for pa in ds.pa.values:
+        single = simulate(no4.with_study(fo=0.8, pa=float(pa)), formulation="cho2022", check_convergence=False,
+                          pa_lever_arm=1.0)
+        assert float(ds.yaw_urad.sel(pa=pa)) == single.yaw * 1e6
+
+
+def test_chunk_policy_agrees_with_design_policy(no4):
+    a = run_study(no4, ["cs=0,0.5,1"], fixed={"fo": 0.8}, metrics=["yaw_urad"], progress=False, dt_policy="design")
+    b = run_study(no4, ["cs=0,0.5,1"], fixed={"fo": 0.8}, metrics=["yaw_urad"], progress=False, dt_policy="chunk",
+                  chunk_size=3)
+    np.testing.assert_allclose(a.yaw_urad.values, b.yaw_urad.values, rtol=1e-4)
+
+
+def test_sweep_parameters_and_mapping(no4):
+    params = sweep_parameters(no4)
+    for name in ("fo", "cm", "cs", "pa", "mu", "damping", "width", "aspect", "rail1_guide", "rail2_guide", "t_acc"):
+        assert name in params
+    wide = apply_point(no4, {"width": 0.5, "fo": 0.8})
+    assert wide.platform.width == 0.5 and wide.platform.mass == pytest.approx(97.5 / 2)
+    assert wide.drive.offset == pytest.approx(0.2)
+    assert {b.y for b in wide.blocks} == {0.25, -0.25}
+    ss = apply_point(no4, {"rail2_guide": "simply_supported"})
+    assert all(b.stiffness == 0 for b in ss.blocks if b.rail == "rail 2")
+    assert apply_point(no4, {"aspect": 1.0}).platform.width == pytest.approx(0.5)
+    with pytest.raises(StageConfigError, match="unknown sweep parameter"):
+        apply_point(no4, {"zz": 1.0})
+
+
+def test_width_sweep_matches_bundled_platform(no4):
+    """Width 0.5 m at constant areal density is Table 2's No.2 platform."""
+    no2 = load_lmstage("cho2022-no2")
+    ds = run_study(no4, ["width=0.5"], fixed={"fo": 0.8}, metrics=["yaw_urad"], progress=False)
+    single = simulate(no2.with_study(fo=0.8), check_convergence=False)
+    # Table 2 gives 48.8 kg, constant areal density 48.75 kg: 0.1 % apart
+    assert float(ds.yaw_urad.sel(width=0.5)) == pytest.approx(single.yaw * 1e6, rel=2e-3)
+
+
+def test_cli_sweep_writes_netcdf_json_plot(tmp_path):
+    out, js, png = tmp_path / "s.nc", tmp_path / "s.json", tmp_path / "s.png"
+    r = CliRunner().invoke(app, ["sweep", "cho2022-no4", "--grid", "cm=0,0.8", "--grid", "cs=0:1:0.5", "--fo", "0.8",
+                                 "--out", str(out), "--json", str(js), "--plot", str(png), "--no-progress"])
+    assert r.exit_code == 0, r.output
+    ds = read_netcdf(out)
+    assert set(ds.data_vars) == {"yaw_urad", "settling_ms", "yaw_error_um"}
+    for key in ("stage", "formulation", "numerics", "stagelab_version"):
+        assert key in ds.attrs
+    payload = json.loads(js.read_text())
+    assert payload["dims"] == ["cm", "cs"] and payload["shape"] == [2, 3]
+    assert png.stat().st_size > 1000
+
+
+@pytest.mark.parametrize("spec, word", [("cm=abc", "cm=abc"), ("cs=1:0:0.2", "empty range"), ("zz=1", "'zz'")])
+def test_cli_bad_grid_spec_names_it(tmp_path, spec, word):
+    r = CliRunner().invoke(app, ["sweep", "cho2022-no4", "--grid", spec, "--out", str(tmp_path / "x.nc")])
+    assert r.exit_code == 2
+    assert word in r.output.replace("\n", " ")
+    assert not (tmp_path / "x.nc").exists()
+
+
+def test_random_sweep_is_seeded(no4):
+    a = run_study(no4, ["cm=0:1", "cs=0:1"], fixed={"fo": 0.8}, random=6, seed=3, metrics=["yaw_urad"], progress=False)
+    b = run_study(no4, ["cm=0:1", "cs=0:1"], fixed={"fo": 0.8}, random=6, seed=3, metrics=["yaw_urad"], progress=False)
+    xr.testing.assert_identical(a, b)
+    assert a.yaw_urad.dims == ("design",)
+
+
+def test_yaw_model_sweep_on_local_cluster_equals_in_process(no4, tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    ev = StudyEvaluator(no4, fixed=(("fo", 0.8),))
+    grid = Grid((parse_grid_spec("cm=0,0.8", sweep_parameters(no4)), parse_grid_spec("cs=0,1", sweep_parameters(no4))))
+    local = run_sweep(ev, grid, ["yaw_urad", "settling_ms"], chunk_size=2, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        remote = run_sweep(ev, grid, ["yaw_urad", "settling_ms"], chunk_size=2, progress=False,
+                           scheduler=cluster.scheduler_address)
+    xr.testing.assert_identical(local, remote)

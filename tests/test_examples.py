@@ -120,12 +120,30 @@ def check_identify_from_csv(out: str) -> None:
     assert re.search(r"unidentifiable: .*J_yy", out)
 
 
+def check_traverse_error_spectrum(out: str, cwd: Path) -> None:
+    # 0.7 m at 10 mm/s plus 10 mm ramps and holds, at 10 kHz: about 730,000 controller steps
+    assert number(rf"steps = {NUM}", out) == pytest.approx(730_000, rel=0.01)
+    # the disturbance set is calibrated to the paper's 7.5 um rms: the calibration must still hold
+    assert number(rf"eps_m_rms_um = {NUM}", out) == pytest.approx(7.5, rel=0.03)
+    assert number(rf"eps_m_abs_rms_um = {NUM}", out) >= number(rf"eps_m_rms_um = {NUM}", out) * 0.9
+    # Parseval: the last value of the cumulative amplitude spectrum is the rms of the mean-removed error
+    cas = number(rf"CAS at .* Hz = {NUM} um", out)
+    assert cas == pytest.approx(number(rf"rms of the mean-removed error: {NUM} um", out), rel=0.05)
+    # the spindle disturbance is periodic in the spindle angle: its peak sits at a harmonic of 1/(10 mm)
+    peak = number(rf"spatial PSD peak above 20 1/m: {NUM} 1/m", out)
+    harmonic = round(peak / 100.0)
+    assert harmonic >= 1 and peak == pytest.approx(100.0 * harmonic, rel=0.03)
+    png = cwd / "traverse_error_spectrum.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 CHECKS = {
     "yaw_from_toml.py": check_yaw_from_toml,
     "dualstage_tuning_export.py": check_dualstage_tuning_export,
     "sweep_cm_cs_dask.py": check_sweep_cm_cs_dask,
     "balancing_weight_design.py": check_balancing_weight_design,
     "identify_from_csv.py": check_identify_from_csv,
+    "traverse_error_spectrum.py": check_traverse_error_spectrum,
 }
 
 
@@ -137,4 +155,11 @@ def test_every_example_is_checked():
 
 @pytest.mark.parametrize("name", sorted(CHECKS))
 def test_example(name, tmp_path):
-    CHECKS[name](run_example(name, tmp_path))
+    import inspect
+
+    check = CHECKS[name]
+    out = run_example(name, tmp_path)
+    if len(inspect.signature(check).parameters) == 2:
+        check(out, tmp_path)
+    else:
+        check(out)

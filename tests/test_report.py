@@ -236,3 +236,11 @@ def test_maybe_write_report_without_option_writes_nothing(tmp_path):
     assert maybe_write_report(None, title="x", results=[{"a": 1}]) is None
     path = maybe_write_report(tmp_path / "r", title="x", results=[{"a": 1}], command=["stagelab", "yaw", "my stage.toml"])
     assert path.is_file() and "stagelab yaw &#39;my stage.toml&#39;" in path.read_text()
+
+
+def test_status_colours_follow_the_label():
+    c = report._status_class
+    assert [c(s) for s in Status] == ["ok", "cal", "bad", "ok"]  # reproduced, calibrated, not reproducible, predicted
+    assert c("reproduced (misprint)") == "ok"
+    assert c("sign erratum") == c("missing in print") == "cal"
+    assert c("agrees") == "ok" and c("unstable") == "bad" and c("something else") == "plain"

@@ -92,6 +92,13 @@ _STATUS_CLASS = {
     "not reproducible": "bad",
 }
 
+#: Words of row labels and their CSS class (checked in this order).
+_ROW_STATUS_WORDS = (
+    (("not reproduc", "fail", "refuted", "unstable", "violat"), "bad"),
+    (("erratum", "errata", "misprint", "missing", "refined", "differs"), "cal"),
+    (("agree", "confirm", "reproduc", "match", "pass", "ok", "stable", "true"), "ok"),
+)
+
 _PROVENANCE_ORDER = ("paper", "assumed", "calibrated", "identified", "derived", "not stated")
 
 #: Keys of a stage file shown in its header rather than as parameters.
@@ -419,10 +426,19 @@ def _cell(value: Any) -> str:
 
 
 def _status_class(status: Any) -> str:
-    """CSS class of a status label; ``"reproduced (misprint)"`` counts as reproduced."""
+    """CSS class of a status label (colour only; the text is always shown).
+
+    The table labels of :class:`~stagelab.reproduce.common.Status` first
+    (``"reproduced (misprint)"`` counts as reproduced), then the row labels the
+    reproductions use: ``agrees``/``confirmed`` green, ``erratum``/``missing``/
+    ``refined`` amber, ``fails``/``refuted`` red.
+    """
     text = str(status.value if isinstance(status, Enum) else status).strip().lower()
     for label, css in sorted(_STATUS_CLASS.items(), key=lambda kv: -len(kv[0])):
         if text.startswith(label):
+            return css
+    for words, css in _ROW_STATUS_WORDS:
+        if any(w in text for w in words):
             return css
     return "plain"
 

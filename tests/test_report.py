@@ -244,3 +244,10 @@ def test_status_colours_follow_the_label():
     assert c("reproduced (misprint)") == "ok"
     assert c("sign erratum") == c("missing in print") == "cal"
     assert c("agrees") == "ok" and c("unstable") == "bad" and c("something else") == "plain"
+
+
+def test_errata_key_without_a_section_is_named(tmp_path):
+    errata = report.ErrataText(ERRATA, "repository", "docs/errata.md", "0" * 64)
+    text = report.render_report(title="t", errata_keys=["cho2022/table 7", "cho2022/no such entry"], errata=errata)
+    assert "-6.02" in text and "Eq. (7)" not in text
+    assert "No errata section found for: cho2022/no such entry." in text

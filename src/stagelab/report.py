@@ -705,8 +705,7 @@ def render_report(
     if errata and keys:
         found = errata_sections(errata.text, keys)
         errata_html = [(head, _markdown(body) if body else "") for head, body in found]
-        heads = " ".join(_norm(h) for h, _ in found)
-        missing_keys = [k for k in keys if _norm(k.partition("/")[0]) not in heads]
+        missing_keys = [k for k in keys if not errata_sections(errata.text, [k])]
     iso, elapsed = _started(started)
     env = _jinja_env()
     template = env.get_template("report.html.j2")

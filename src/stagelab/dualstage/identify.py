@@ -110,6 +110,78 @@ _TYPICAL = {"m": 1e-3, "kg": 1.0, "kg*m**2": 0.1, "N/m": 1e4, "N*m/rad": 100.0, 
 
 
 # ---------------------------------------------------------------------------
+# BLAS threads
+# ---------------------------------------------------------------------------
+class _blas_threads:
+    """Limit the OpenBLAS threads of numpy/scipy inside a fit (restored on exit).
+
+    The fits do many small matrix operations (3x3 .. 15x15 exponentials) and
+    SVDs of tall, skinny Jacobians; threaded BLAS only adds overhead there and,
+    on shared cores, slows them several-fold. Best effort through ctypes on the
+    loaded OpenBLAS libraries; a no-op where none is found.
+    """
+
+    _PREFIXES = ("openblas_", "scipy_openblas_")
+    _SUFFIXES = ("", "64_")
+
+    def __init__(self, n: int = 1) -> None:
+        self.n = n
+        self.saved: list[tuple[Any, int]] = []
+
+    @staticmethod
+    def _handles():
+        import ctypes
+
+        try:
+            with open("/proc/self/maps", encoding="utf-8") as fh:
+                libs = sorted({line.split()[-1] for line in fh if "openblas" in line.lower() and line.split()[-1].startswith("/")})
+        except OSError:
+            return []
+        out = []
+        for lib in libs:
+            try:
+                h = ctypes.CDLL(lib)
+            except OSError:
+                continue
+            for pre in _blas_threads._PREFIXES:
+                for suf in _blas_threads._SUFFIXES:
+                    get = getattr(h, f"{pre}get_num_threads{suf}", None)
+                    put = getattr(h, f"{pre}set_num_threads{suf}", None)
+                    if get is not None and put is not None:
+                        out.append((get, put))
+        return out
+
+    def __enter__(self):
+        try:
+            for get, put in self._handles():
+                self.saved.append((put, int(get())))
+                put(self.n)
+        except Exception:  # pragma: no cover - best effort only
+            pass
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for put, n in self.saved:
+            try:
+                put(n)
+            except Exception:  # pragma: no cover
+                pass
+        self.saved = []
+
+
+def _single_threaded(func):
+    """Run ``func`` with single-threaded BLAS (see :class:`_blas_threads`)."""
+    import functools
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        with _blas_threads(1):
+            return func(*args, **kwargs)
+
+    return wrapper
+
+
+# ---------------------------------------------------------------------------
 # model
 # ---------------------------------------------------------------------------
 MatrixFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
@@ -719,6 +791,7 @@ def _equation_error_start(model: GreyBoxModel, u, y, dt, p0, names, scales, boun
     return res.x if np.all(np.isfinite(res.x)) else None
 
 
+@_single_threaded
 def fit_time_domain(
     model: GreyBoxModel,
     record,
@@ -732,6 +805,7 @@ def fit_time_domain(
     rcond: float = 1e-7,
     max_nfev: int = 60,
     start: str = "equation-error",
+    horizons: Sequence[float] = (0.02, 0.1, 0.5),
 ) -> IdentificationResult:
     """Output-error grey-box fit to sampled input/output data ([Pechgraber2025] Section 4, Fig. 6).
 
@@ -768,6 +842,11 @@ def fit_time_domain(
         Start the output-error fit from the equation-error estimate
         (``M q'' + D q' + K q = W u`` with central differences of the outputs,
         itself started from ``initial``), or directly from ``initial``.
+    horizons : sequence of float
+        Predictor horizons [s] of the continuation before the output-error fit:
+        one-step predictors with a fixed observer gain placing the error
+        dynamics at the model poles shifted left by ``1/tau`` (a prediction-error
+        fit, as ``greyest`` with a disturbance model). Empty: output error only.
 
     Returns
     -------
@@ -791,6 +870,7 @@ def fit_time_domain(
     requested = _resolve_free(model, free)
     p0 = _initial_vector(model, initial)
     C = model.output_matrix
+    Cx = model._cx()
     c_is_eye = C.shape[0] == C.shape[1] and np.array_equal(C, np.eye(C.shape[0]))
     full = bool(mask.all())
     n = 2 * model.n_q
@@ -807,29 +887,40 @@ def fit_time_domain(
     else:
         Wt = np.diag(1.0 / spread)
 
-    def build(names: list[str], Wt: np.ndarray):
+    y_filled = np.ascontiguousarray(ym)
+    x_rest = np.concatenate([ym[0] @ Cpinv.T, np.zeros(model.n_q)])
+
+    def build(names: list[str], Wt: np.ndarray, L: np.ndarray | None = None):
+        """Residual/Jacobian; with an observer gain L the one-step predictor
+        x[k+1] = (Ad - L Cx) x[k] + Bd u[k] + L y[k] (L fixed) replaces the simulation."""
         diag = np.diag(Wt)
         if not full:
             Wt = np.diag(diag)  # NaN gaps: per-output weights only
         idx = [model.index(nm) for nm in names]
         scales = _scales(model, p0, idx)
         P = len(idx)
+        n_x = n_x0 if L is None else 0
+        uu = u if L is None else np.ascontiguousarray(np.hstack([u, y_filled]))
 
         def fn(z: np.ndarray):
             p = p0.copy()
             p[idx] = z[:P] * scales
-            x0 = z[P:] * x_scale if n_x0 else np.zeros(n)
+            x0 = z[P:] * x_scale if n_x else (np.zeros(n) if L is None else x_rest)
             mats, dmats = _derivatives(model, p, idx)
             A, B, dA, dB = _continuous_sens(mats, dmats)
             Ad, Bd, dAd, dBd = _zoh_sens(A, B, dA, dB, dt)
-            if n_x0:
+            if L is not None:
+                Ad = Ad - L @ Cx
+                Bd = np.hstack([Bd, L])
+                dBd = np.concatenate([dBd, np.zeros((P, n, L.shape[1]))], axis=2)
+            if n_x:
                 dAd = np.concatenate([dAd, np.zeros((n, n, n))])
-                dBd = np.concatenate([dBd, np.zeros((n, n, B.shape[1]))])
+                dBd = np.concatenate([dBd, np.zeros((n, n, Bd.shape[1]))])
                 dx0 = np.zeros((P + n, n))
                 dx0[P:] = np.diag(x_scale)
             else:
                 dx0 = np.zeros((P, n))
-            X, S = lsim_sens(Ad, Bd, dAd, dBd, u, x0, dx0)
+            X, S = lsim_sens(Ad, Bd, dAd, dBd, uu, x0, dx0)
             nq = model.n_q
             Y = X[:, :nq] @ C.T if not c_is_eye else X[:, :nq]
             dY = S[:, :, :nq] @ C.T if not c_is_eye else S[:, :, :nq]
@@ -869,6 +960,27 @@ def fit_time_domain(
             start_from = "equation-error estimate"
     elif start != "initial":
         raise StageConfigError(f"start must be 'equation-error' or 'initial', got {start!r}", "start")
+    # Continuation over the predictor horizon: one-step predictors with a fixed
+    # observer gain whose error dynamics decay in tau (the modes shifted left by
+    # 1/tau), then the plain simulation (output error). Lightly damped modes make
+    # the output-error cost very non-convex (a 1 % frequency error drifts the
+    # phase of a 36 Hz, tau = 1 s mode by radians); short predictors see only
+    # a few periods at a time, where the cost is nearly quadratic.
+    if z_p is None:
+        idx, scales, _ = build(free_names, Wt)
+        z_p = p0[idx] / scales
+    if full and horizons:
+        for tau in horizons:
+            idx, scales, _ = build(free_names, Wt)
+            L = _observer_gain(model, _with(p0, idx, z_p * scales), dt, float(tau))
+            if L is None:
+                break
+            _, _, fn_obs = build(free_names, Wt, L)
+            lo, hi = _bounds(model, free_names, scales, bounds)
+            cache = _Cache(fn_obs)
+            r_obs = _least_squares(cache, z_p, lo, hi, max_nfev)
+            total_nfev += cache.count
+            z_p = r_obs.x
     res = None
     passes = 1 if noise is not None else 2
     for k in range(passes):
@@ -941,6 +1053,21 @@ def fit_time_domain(
         measured=y,
         simulated=sim,
     )
+
+
+def _observer_gain(model: GreyBoxModel, p: np.ndarray, dt: float, tau: float) -> np.ndarray | None:
+    """Observer gain L placing eig(Ad - L Cx) at exp((lambda_i - 1/tau) dt) (None if placement fails)."""
+    from scipy.signal import place_poles
+
+    A, B, Cx = model.state_space(p)
+    Ad, _ = zoh(A, B, dt)
+    lam = np.linalg.eigvals(A) - 1.0 / tau
+    poles = np.exp(lam * dt)
+    poles = np.where(np.abs(poles.imag) < 1e-12, poles.real, poles)
+    try:
+        return place_poles(Ad.T, Cx.T, poles).gain_matrix.T
+    except (ValueError, np.linalg.LinAlgError):
+        return None
 
 
 def _with(p0: np.ndarray, idx: Sequence[int], values: np.ndarray) -> np.ndarray:
@@ -1124,6 +1251,7 @@ def _frf_equation_error_start(model: GreyBoxModel, frd: FRD, Tout, Tin, mask, p0
     return res.x if np.all(np.isfinite(res.x)) else None
 
 
+@_single_threaded
 def fit_frequency_domain(
     model: GreyBoxModel,
     frd: FRD,

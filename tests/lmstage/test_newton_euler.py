@@ -127,9 +127,9 @@ def test_servo_drive_tracks_and_yaws_like_open_loop(no4):
 def test_batch_matches_single(no4):
     stages = [no4.with_study(cs=c) for c in (0.0, 0.5, 1.0)]
     rows = np.stack([parameter_vector(s) for s in stages])
-    batch = simulate_batch(rows, 0.1, method="rk4")
+    batch = simulate_batch(rows, 0.1)
     for s, y in zip(stages, batch.yaw):
-        assert simulate(s, t_end=0.1, check_convergence=False, dt=batch.dt).yaw == pytest.approx(y, rel=1e-12)
+        assert simulate(s, t_end=0.1, check_convergence=False, dt=batch.dt, method="exact").yaw == pytest.approx(y, rel=1e-12)
 
 
 @pytest.mark.parametrize("cs,cm", [(0.0, 0.0), (1.0, 0.0), (0.6, 0.4)])
@@ -160,3 +160,16 @@ def test_exact_needs_newton_euler_open_loop(no4):
 
     with pytest.raises(StageConfigError):
         simulate_batch(parameter_vector(no4, "cho2022")[None], 0.1, method="exact")
+
+
+def test_yaw_metrics_matches_cli_numbers(no4):
+    from stagelab.lmstage import yaw_metrics
+    from stagelab.lmstage.metrics import yaw_error
+
+    stages = [no4.with_study(cm=c) for c in (0.0, 0.4)]
+    out = yaw_metrics(stages)
+    for s, y, e, st in zip(stages, out["yaw_urad"], out["yaw_error_um"], out["settling_ms"]):
+        single = simulate(s)
+        assert y == pytest.approx(single.yaw * 1e6, rel=1e-4)
+        assert e == pytest.approx(yaw_error(s, single.yaw) * 1e6, rel=1e-4)
+        assert st == pytest.approx(single.settling_time * 1e3, abs=0.05)

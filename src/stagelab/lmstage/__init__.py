@@ -7,7 +7,8 @@ Public API
 - :func:`simulate`: one stage -> :class:`YawResult` (time series + metrics).
 - :func:`simulate_batch`: many parameter vectors (rows of
   :func:`parameter_vector`) in one compiled parallel call -> :class:`BatchResult`;
-  :func:`simulate_stages` does the same for a list of stages.
+  :func:`simulate_stages` does the same for a list of stages and
+  :func:`yaw_metrics` returns the numbers of ``stagelab yaw`` for each.
 - metrics: :func:`settling_time`, :func:`yaw_error`, :func:`abbe_error`.
 """
 
@@ -25,6 +26,7 @@ from .simulate import (
     simulate,
     simulate_batch,
     simulate_stages,
+    yaw_metrics,
 )
 
 __all__ = [
@@ -38,6 +40,7 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "simulate_stages",
+    "yaw_metrics",
     "parameter_vector",
     "YawResult",
     "BatchResult",

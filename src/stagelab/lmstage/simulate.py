@@ -53,6 +53,8 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "simulate_stages",
+    "yaw_metrics",
+    "exact_matrices",
 ]
 
 FORMULATIONS = ("newton-euler", "cho2022")
@@ -94,9 +96,11 @@ def parameter_vector(
     profile : Trapezoidal, optional
         Motion profile (default: the stage's).
     pa_lever_arm : float, optional
-        ``cho2022`` only: apply the rail-offset force ``k_n e_n`` with this lever
-        arm [m] instead of its block's (the reading that matches [Cho2022] Table 9
-        is the rail spacing ``w``).
+        ``cho2022`` only: lever arm [m] of the rail-offset force ``k_n e_n``
+        ([Cho2022] Fig. 15). None (default): its block's lever arm of Eq. (10),
+        as the text describes; the platform width ``w`` is the reading that
+        reproduces the numbers of Table 9 (docs/errata.md). The newton-euler
+        formulation always uses the physical lever arm.
     lateral_friction : bool
         ``newton-euler``: the lateral reaction adds to the friction normal load.
     friction_velocity : float
@@ -188,19 +192,35 @@ def _grid_unit(durations: Sequence[float]) -> float:
     return float(unit) if unit > 0 else 0.0
 
 
-def stable_dt(params: np.ndarray, t_acc: float, omega_dt: float = 0.1, omega: float | None = None) -> float:
-    """RK4 step for a batch [s].
+#: Largest default steps [s]: RK4, and the exact discretisation (friction held over a step).
+RK4_DT_MAX = 2.5e-5
+EXACT_DT_MAX = 1.25e-4
 
-    ``omega_max dt <= omega_dt`` on the fastest mode, and every profile
-    breakpoint of the first row on the grid (so no step straddles a jump of
-    the drive force).
+
+def stable_dt(
+    params: np.ndarray,
+    t_acc: float,
+    omega_dt: float = 0.1,
+    omega: float | None = None,
+    dt_max: float = RK4_DT_MAX,
+) -> float:
+    """Default time step of a batch [s].
+
+    Start from ``dt_max`` shrunk so that every profile breakpoint of the first
+    row lies on the grid, then halve until ``omega_max dt <= omega_dt`` on the
+    fastest mode of the batch. The ladder of steps is fixed, so a design
+    simulated alone and inside a batch of similar designs gets the same step
+    (and the same result, bit for bit).
     """
-    dt = omega_dt / (_omega_max(params) if omega is None else omega)
+    w = _omega_max(params) if omega is None else omega
     p0 = np.atleast_2d(params)[0]
     unit = _grid_unit([t_acc, p0[P.TCRUISE], p0[P.TDEC], p0[P.TDWELL]])
-    if not unit > 0 or unit / dt > 1e7:
+    if not unit > 0 or unit / dt_max > 1e7:
         unit = t_acc
-    return unit / math.ceil(unit / dt - 1e-9)
+    dt = unit / math.ceil(unit / dt_max - 1e-9)
+    while w * dt > omega_dt:
+        dt /= 2.0
+    return dt
 
 
 def exact_matrices(params: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -353,7 +373,7 @@ def simulate_batch(
         if method == "rk4":
             dt = stable_dt(params, t_acc, omega=omega)
         elif method == "exact":
-            dt = stable_dt(params, t_acc, omega_dt=min(0.4, 1.25e-4 * omega), omega=omega)
+            dt = stable_dt(params, t_acc, omega_dt=0.5, omega=omega, dt_max=EXACT_DT_MAX)
         else:
             dt = CHO2022_DT
     nsteps = int(round(t_end / dt))
@@ -480,6 +500,7 @@ def simulate(
     check_convergence: bool = True,
     tol: float = 1e-4,
     pa_lever_arm: float | None = None,
+    method: str | None = None,
 ) -> YawResult:
     """Simulate the yaw response of one stage.
 
@@ -502,12 +523,17 @@ def simulate(
     dt : float, optional
         Time step [s] (default: automatic / 40 us for ``numerics="cho2022"``).
     check_convergence : bool
-        ``accurate`` only: rerun with half the step and check that the yaw changes
-        by less than ``tol`` relative to the peak yaw (raises SimulationError otherwise).
+        ``accurate`` only: rerun with half the
+        step; if the yaw trajectory changes by more than ``tol`` relative to the
+        peak yaw, continue with the halved step (up to 4 times, then raise
+        SimulationError). The result is that of the coarsest step that passed.
     tol : float
         Relative tolerance of the convergence check.
     pa_lever_arm : float, optional
         See :func:`parameter_vector`.
+    method : {"rk4", "exact", "auto"}, optional
+        ``accurate`` only: integrator (:func:`simulate_batch`); default ``"rk4"``,
+        the same as a sweep cell of :mod:`stagelab.lmstage.studies`.
 
     Returns
     -------
@@ -518,17 +544,28 @@ def simulate(
     prof = profile or stage.profile
     t_end = prof.duration if t_end is None else float(t_end)
     p = parameter_vector(stage, formulation, numerics, prof, pa_lever_arm=pa_lever_arm)[None, :]
-    method = "rk4" if numerics == "accurate" else "implicit-euler"
+    if numerics == "cho2022":
+        method = "implicit-euler"
+    else:
+        method = _check_choice(method or "rk4", ("rk4", "exact", "auto"), "method")
     t_conv = prof.t_acc
     t_window = t_conv if t_window is None else t_window
     res = simulate_batch(p, t_end, dt=dt, method=method, t_conv=t_conv, band=band, t_window=t_window, record_every=1)
     conv: dict = {}
     if numerics == "accurate" and check_convergence:
-        half = simulate_batch(p, t_end, dt=res.dt / 2, method=method, t_conv=t_conv, band=band, t_window=t_window, record_every=2)
-        scale = max(float(np.max(np.abs(res.states[0, :, 4]))), 1e-15)
-        change = float(np.max(np.abs(half.states[0, :, 4] - res.states[0, :, 4]))) / scale
+        # step-halving check; refine (up to 4 halvings) until the yaw trajectory changes by < tol
+        for _ in range(5):
+            half = simulate_batch(
+                p, t_end, dt=res.dt / 2, method=method, t_conv=t_conv, band=band, t_window=t_window, record_every=2
+            )
+            scale = max(float(np.max(np.abs(res.states[0, :, 4]))), 1e-15)
+            change = float(np.max(np.abs(half.states[0, :, 4] - res.states[0, :, 4]))) / scale
+            if change < tol:
+                break
+            res = simulate_batch(p, t_end, dt=res.dt / 2, method=method, t_conv=t_conv, band=band, t_window=t_window, record_every=1)
         s0, s1 = float(res.settling_time[0]), float(half.settling_time[0])
         conv = {
+            "method": res.method,
             "dt": res.dt,
             "dt_half": half.dt,
             "yaw_change": change,
@@ -567,14 +604,54 @@ def simulate_stages(
     band: float = BAND,
     t_window: float | None = None,
     record_every: int = 0,
+    pa_lever_arm: float | None = None,
 ) -> BatchResult:
     """Simulate many stages (same profile) in one batch; see :func:`simulate_batch`."""
     if not stages:
         raise StageConfigError("no stages to simulate")
     prof = profile or stages[0].profile
-    params = np.stack([parameter_vector(s, formulation, numerics, prof) for s in stages])
+    params = np.stack([parameter_vector(s, formulation, numerics, prof, pa_lever_arm=pa_lever_arm) for s in stages])
     t_end = prof.duration if t_end is None else float(t_end)
     method = "auto" if numerics == "accurate" else "implicit-euler"
     return simulate_batch(
         params, t_end, method=method, t_conv=prof.t_acc, band=band, t_window=t_window, record_every=record_every
     )
+
+
+def yaw_metrics(
+    stages: Sequence[LMStage],
+    *,
+    formulation: str = "newton-euler",
+    numerics: str = "accurate",
+    profile: Trapezoidal | None = None,
+    t_end: float | None = None,
+    band: float = BAND,
+    t_window: float | None = None,
+    pa_lever_arm: float | None = None,
+) -> dict[str, np.ndarray]:
+    """The numbers of ``stagelab yaw`` for many stages in one batch.
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``yaw_urad`` (yaw at the end of the acceleration), ``settling_ms``
+        (NaN: not settled in the window), ``yaw_error_um`` ([Cho2022] Fig. 14,
+        x of block 2 minus block 4), ``peak_yaw_urad``; plus ``dt_s`` and
+        ``method`` (how they were computed). A single :func:`simulate` of the
+        same stage agrees to within the step-size difference (relative 1e-4).
+    """
+    from .metrics import yaw_error
+
+    res = simulate_stages(
+        stages, formulation=formulation, numerics=numerics, profile=profile, t_end=t_end, band=band,
+        t_window=t_window, pa_lever_arm=pa_lever_arm,
+    )
+    err = np.array([yaw_error(s, y) for s, y in zip(stages, res.yaw)])
+    return {
+        "yaw_urad": res.yaw * 1e6,
+        "settling_ms": res.settling_time * 1e3,
+        "yaw_error_um": err * 1e6,
+        "peak_yaw_urad": res.peak * 1e6,
+        "dt_s": np.full(len(stages), res.dt),
+        "method": res.method,
+    }

@@ -402,7 +402,11 @@ def _figure(figures_dir: Path) -> Path:
 
 
 def run(figures_dir: Path | None = None, progress: bool = True) -> Reproduction:
-    """Reproduce [Cho2022] Tables 3, 4, 5, 7 and 8.
+    """Reproduce [Cho2022] Tables 3, 4, 5, 7 and 8, then the design-study section (Tables 9-11).
+
+    :func:`table9` and :func:`table11` here are the yaw-model checks of those
+    tables used by the tests and docs/errata.md; the reported Tables 9-11 come
+    from :mod:`stagelab.reproduce.cho2022_studies`.
 
     Returns
     -------
@@ -410,7 +414,7 @@ def run(figures_dir: Path | None = None, progress: bool = True) -> Reproduction:
         ``to_json()`` gives ``{"table3": [{"fo", "paper", "cho2022", "newton_euler", ...}], "table4": [...], ...}``.
     """
     rep = Reproduction("Cho2022")
-    steps = (table3, table4, table5, table7, table8, table9, table11)
+    steps = (table3, table4, table5, table7, table8)
     for fn in steps:
         tab = fn()
         n_bad = sum(1 for r in tab.rows if str(r["status"]).startswith(Status.NOT_REPRODUCIBLE.value))
@@ -419,4 +423,8 @@ def run(figures_dir: Path | None = None, progress: bool = True) -> Reproduction:
         rep.tables.append(tab)
     if figures_dir is not None:
         rep.figures.append(_figure(Path(figures_dir)))
+    # design-study section (issue 3): Tables 9-11, repeatability, Figs. 11-23
+    from . import cho2022_studies
+
+    cho2022_studies.extend(rep, figures_dir=figures_dir, progress=progress)
     return rep

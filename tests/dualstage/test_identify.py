@@ -1,0 +1,194 @@
+"""Grey-box identification of the [Pechgraber2025] stiction model (Section 4, Fig. 6; Section 5.3, Fig. 8).
+
+Round trips on data simulated from the bundled stage (the paper's measured
+data is not available): noise-free recovery from initial values 30 % off,
+nm-level noise within 3 standard errors, the frequency-domain fit against the
+time-domain one, the parameters the data cannot determine flagged from the
+Jacobian (J_yy does not enter the linear model; y_g enters only as m_p y_g^2
+added to J_xx and J_zz).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stagelab.dualstage import identify as idf
+from stagelab.dualstage.identify_experiment import cart_forces, step_experiment
+from stagelab.errors import StageConfigError
+
+STAGE = "pechgraber2025"
+ALL = list(idf.IDENTIFIABLE_CANDIDATES)
+FREE = [n for n in ALL if n != "y_g"]  # y_g held at its stage value (see test_y_g_and_J_yy_flagged)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return idf.stiction_model(STAGE)
+
+
+@pytest.fixture(scope="module")
+def truth(model):
+    return model.values()
+
+
+@pytest.fixture(scope="module")
+def experiment():
+    # Fig. 6 sequence, sampled at 500 Hz (modes <= 36 Hz) to keep the tests fast
+    return step_experiment(STAGE, dt=2e-3, step_duration=1.5)
+
+
+def perturbed(truth, names, frac=0.3, seed=1):
+    rng = np.random.default_rng(seed)
+    return {n: truth[n] * (1 + frac * rng.choice([-1.0, 1.0])) for n in names}
+
+
+@pytest.fixture(scope="module")
+def noisy_fit(model, truth, experiment):
+    data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=11)
+    return idf.fit_time_domain(model, data, FREE, perturbed(truth, FREE))
+
+
+def test_experiment_keeps_carts_in_stiction(experiment):
+    st = experiment
+    assert st.peak_cart_force <= 0.5 * st.stiction_force * (1 + 1e-9)
+    forces = cart_forces(STAGE, st.record.inputs, st.record.dt)
+    assert np.max(np.abs(forces)) == pytest.approx(st.peak_cart_force)
+    assert st.peak_actuator_force <= st.F_max
+    # each generalised force in turn: +A, 0, -A, 0 (Fig. 6)
+    assert st.record.n_samples == int(0.5 / 2e-3) + 12 * int(1.5 / 2e-3) + 1
+
+
+def test_experiment_rejects_amplitudes_beyond_stiction():
+    with pytest.raises(StageConfigError, match="leave the stiction regime"):
+        step_experiment(STAGE, dt=2e-3, step_duration=1.0, amplitudes=[10.0, 10.0, 1.0])
+
+
+def test_noise_free_recovery_from_30_percent(model, truth, experiment):
+    """[Pechgraber2025] Section 4 round trip: every identifiable parameter to 1e-4 relative."""
+    data = idf.simulate_record(STAGE, experiment.record, noise=0.0)
+    init = perturbed(truth, ALL + ["J_yy"])
+    res = idf.fit_time_domain(model, data, ALL + ["J_yy"], init)
+    assert set(res.unidentifiable) == {"J_yy", "y_g"}
+    for n in ("m_p", "x_g", "z_g", "k1", "k2", "k3", "d1", "d2", "d3"):
+        assert res.value(n) == pytest.approx(truth[n], rel=1e-4), n
+    # y_g is held at its (wrong) initial value; what the data determine is J + m_p y_g^2
+    m, yg = res.value("m_p"), res.value("y_g")
+    assert yg == pytest.approx(init["y_g"])
+    for J in ("J_xx", "J_zz"):
+        assert res.value(J) + m * yg**2 == pytest.approx(truth[J] + truth["m_p"] * truth["y_g"] ** 2, rel=1e-4), J
+    assert max(res.nrmse.values()) < 1e-6
+    assert res.success
+
+
+def test_y_g_and_J_yy_flagged(model, truth, experiment):
+    """Detected from the Jacobian, not by name: J_yy has a zero column, y_g a null direction with J_xx, J_zz."""
+    data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=3)
+    res = idf.fit_time_domain(model, data, ["J_yy", "k1", "y_g", "J_xx", "J_zz"], max_nfev=10)
+    assert "zero Jacobian column" in res.reasons["J_yy"]
+    assert "null direction" in res.reasons["y_g"] and "J_xx" in res.reasons["y_g"] and "J_zz" in res.reasons["y_g"]
+    js = res.to_json()
+    assert js["parameters"]["J_yy"]["std"] is None and "J_yy" in js["unidentifiable"]
+
+
+def test_noisy_estimates_within_three_standard_errors(noisy_fit, truth):
+    res = noisy_fit
+    assert res.unidentifiable == ()
+    for e in res.parameters:
+        assert e.std is not None and e.std > 0
+        assert abs(e.value - truth[e.name]) < 3 * e.std, (e.name, (e.value - truth[e.name]) / e.std)
+    # the noise estimate matches the simulated beam noise
+    sig = idf.sensor_noise_std(STAGE, 1e-9)
+    for i, name in enumerate(("y1", "y2", "theta")):
+        assert res.noise_std[name] == pytest.approx(sig[i], rel=0.05)
+    assert np.allclose(np.diag(res.correlation), 1.0)
+
+
+def _monte_carlo(model, truth, experiment, seeds):
+    est, std = [], []
+    for s in seeds:
+        data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=100 + s)
+        r = idf.fit_time_domain(model, data, FREE, start="initial", horizons=())  # start at the truth: fast
+        est.append([r.value(n) for n in FREE])
+        std.append([r[n].std for n in FREE])
+    return np.array(est), np.array(std)
+
+
+def test_standard_errors_consistent_with_monte_carlo(model, truth, experiment):
+    """Small Monte Carlo over noise seeds: the scatter of the estimates matches the reported std."""
+    est, std = _monte_carlo(model, truth, experiment, range(8))
+    ratio = est.std(axis=0, ddof=1) / std.mean(axis=0)
+    # 8 samples: the sample std is uncertain by ~25 %; check each loosely and the average tightly
+    assert np.all((ratio > 0.35) & (ratio < 2.2)), dict(zip(FREE, ratio.round(2)))
+    assert 0.7 < np.exp(np.mean(np.log(ratio))) < 1.4, dict(zip(FREE, ratio.round(2)))
+    bias = (est.mean(axis=0) - np.array([truth[n] for n in FREE])) / (std.mean(axis=0) / np.sqrt(len(est)))
+    assert np.all(np.abs(bias) < 4.0), dict(zip(FREE, bias.round(2)))
+
+
+@pytest.mark.slow
+def test_standard_errors_monte_carlo_large(model, truth, experiment):
+    est, std = _monte_carlo(model, truth, experiment, range(40))
+    ratio = est.std(axis=0, ddof=1) / std.mean(axis=0)
+    assert np.all((ratio > 0.7) & (ratio < 1.4)), dict(zip(FREE, ratio.round(2)))
+
+
+def test_closed_loop_frf_equals_the_model_without_noise(model):
+    """Section 5.3 measurement simulated: G = T_yr T_ur^-1 recovers the sampled plant exactly."""
+    frd, info = idf.simulate_closed_loop_frf(model, periods=2, transient_periods=2)
+    G = idf.frequency_response(model, frd.freqs_hz, dt=frd.dt)
+    assert np.max(np.abs(G - frd.G)) < 1e-9 * np.max(np.abs(G))
+    assert info["lines"] > 50 and frd.dt == 1e-3
+
+
+def test_frequency_domain_noise_free_recovery(model, truth):
+    frd, _ = idf.simulate_closed_loop_frf(model, periods=2, transient_periods=2)
+    res = idf.fit_frequency_domain(model, frd, FREE, perturbed(truth, FREE))
+    for n in FREE:
+        assert res.value(n) == pytest.approx(truth[n], rel=1e-4), n
+
+
+def test_frequency_domain_agrees_with_time_domain(model, truth, noisy_fit):
+    frd, _ = idf.simulate_closed_loop_frf(model, noise=idf.sensor_noise_cov(STAGE, 1e-9), seed=5)
+    res = idf.fit_frequency_domain(model, frd, FREE, perturbed(truth, FREE, seed=2))
+    for n in FREE:
+        f, t = res[n], noisy_fit[n]
+        assert abs(f.value - truth[n]) < 3 * f.std, (n, (f.value - truth[n]) / f.std)
+        assert abs(f.value - t.value) < 3 * np.hypot(f.std, t.std), n
+        assert f.value == pytest.approx(t.value, rel=1e-3), n
+
+
+def test_continuous_frd_and_channel_mask(model, truth):
+    """Continuous FRD (dt None), only the diagonal of the decoupled plant of Eq. (27) fitted."""
+    M, D, K, W = (np.asarray(a) for a in model.matrices(model.nominal))
+    from scipy.linalg import eigh
+
+    _, U = eigh(K, M)  # U^T M U = I (Eq. (26))
+    Tout, Tin = np.linalg.inv(U), np.linalg.solve(W, np.linalg.inv(U).T)
+    f = np.geomspace(0.5, 150, 120)
+    G = Tout @ idf.frequency_response(model, f) @ Tin
+    frd = idf.FRD(f, G, output_transform=Tout, input_transform=Tin, mask=np.eye(3, dtype=bool))
+    res = idf.fit_frequency_domain(model, frd, ["k1", "k2", "k3", "d3"], {"k1": truth["k1"] * 1.05, "k3": truth["k3"] * 0.95})
+    for n in ("k1", "k2", "k3", "d3"):
+        assert res.value(n) == pytest.approx(truth[n], rel=1e-6)
+    assert set(res.nrmse) == {"G11", "G22", "G33"}
+
+
+def test_identified_stage_file_loads(tmp_path, noisy_fit):
+    from stagelab.dualstage.params import DualStage
+
+    text = idf.identified_stage_toml(STAGE, noisy_fit)
+    p = tmp_path / "identified.toml"
+    p.write_text(text, encoding="utf-8")
+    st = DualStage.load(p)
+    assert st.k1 == pytest.approx(noisy_fit.value("k1"), rel=1e-9)
+    assert st.source("k1") == "identified" and st.source("y_g") == "paper"
+    assert st.a == pytest.approx(0.172)
+
+
+def test_result_json_shape(noisy_fit):
+    js = noisy_fit.to_json()
+    assert set(js) >= {"parameters", "nrmse", "unidentifiable"}
+    assert list(js["parameters"]) == FREE
+    k1 = js["parameters"]["k1"]
+    assert set(k1) >= {"value", "std", "unit", "initial"} and k1["unit"] == "N/m"
+    assert set(js["nrmse"]) == {"y1", "y2", "theta"}

@@ -132,7 +132,7 @@ def _lead(s, pitch, lead_poly, lead_harm, out3):  # pragma: no cover - compiled
     return out3
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _rhs(x, F, dgen, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead_harm, modes,
          q, qd, u, rhs, acc, cvec, gvec, lp, M5, W5, D5, out):  # pragma: no cover - compiled
     """State derivative ``out = x'`` (work arrays passed in: no allocation, no slicing)."""
@@ -171,19 +171,13 @@ def _rhs(x, F, dgen, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead
     else:
         u[3] = 0.0
         u[4] = 0.0
-    # spindle/stepper disturbance: periodic in the spindle angle phi = s/p
-    fsp = 0.0
-    if spindle.shape[0] > 0:
-        phi = x[12] / prm[P_PITCH]
-        for h in range(spindle.shape[0]):
-            fsp += spindle[h, 1] * math.sin(2.0 * math.pi * spindle[h, 0] * phi + spindle[h, 2])
     if prm[P_NONLIN] > 0.5:
-        # M5 holds the Cholesky factor of M(q) and W5 = W(q), both evaluated at the start of
-        # the controller sample (relative change over 100 us < 1e-6); C q' and dU/dq per stage.
-        coriolis_vector(p, q, qd, cvec)
+        # M5 holds the Cholesky factor of M(q), W5 = W(q) and cvec = C(q, q') q', all evaluated at the
+        # start of the controller sample (relative change of M, W over 100 us < 1e-6; the Coriolis and
+        # centrifugal forces are quadratic in rates of um/s and urad/s, ~1e-10 N); dU/dq per stage.
         potential_gradient(p, q, gvec)
         for i in range(5):
-            s = -cvec[i] - gvec[i] + dgen[i] + fsp * sp_part[i]
+            s = -cvec[i] - gvec[i] + dgen[i]
             for j in range(5):
                 s += W5[i, j] * u[j] - D5[i, j] * qd[j]
             rhs[i] = s
@@ -191,7 +185,7 @@ def _rhs(x, F, dgen, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead
     else:
         # lin rows: 0-4 Minv, 5-9 D, 10-14 K, 15-19 W, 20 g0
         for i in range(5):
-            s = -lin[20, i] + dgen[i] + fsp * sp_part[i]
+            s = -lin[20, i] + dgen[i]
             for j in range(5):
                 s += lin[15 + i, j] * u[j] - lin[5 + i, j] * qd[j] - lin[10 + i, j] * q[j]
             rhs[i] = s
@@ -286,12 +280,15 @@ def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
         th = x[4]
         psi = (y1 - y2) / B
         ifm_row = k if nifm.shape[0] > 1 else 0
+        cth = math.cos(th)
+        sth = math.sin(th)
+        sps = math.sin(psi)
         for j in range(3):
             bx = beams[j, 0]
             bz = beams[j, 1]
             if prm[P_SEXACT] > 0.5:
                 # body point (bx, 0, bz) moved by R = Rx(theta) Rz(psi), d = [0, (y1+y2)/2, 0] (Eq. (5))
-                r = 0.5 * (y1 + y2) + math.cos(th) * math.sin(psi) * bx - math.sin(th) * bz
+                r = 0.5 * (y1 + y2) + cth * sps * bx - sth * bz
             else:
                 r = (0.5 + bx / B) * y1 + (0.5 - bx / B) * y2 - bz * th
             for m in range(nm):
@@ -373,8 +370,15 @@ def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
         vp = prm[P_PITCH] * of  # [Pechgraber2025] Eq. (30): omega in rev/s, v = p omega
         # ---------------------------------------------------- 5. plant, RK4 substeps, inputs held
         dr = k if dgen.shape[0] > 1 else 0
+        # spindle/stepper forces, periodic in the spindle angle phi = s/p, held over the sample like
+        # every other disturbance (harmonics <= 40 Hz at 100 mm/s against the 10 kHz hold)
+        fsp = 0.0
+        if spindle.shape[0] > 0:
+            phi = x[12] / prm[P_PITCH]
+            for ih in range(spindle.shape[0]):
+                fsp += spindle[ih, 1] * math.sin(2.0 * math.pi * spindle[ih, 0] * phi + spindle[ih, 2])
         for i in range(5):
-            dg[i] = dgen[dr, i]
+            dg[i] = dgen[dr, i] + fsp * sp_part[i]
         if prm[P_NONLIN] > 0.5:
             for i in range(5):
                 qv[i] = x[i]
@@ -382,6 +386,9 @@ def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
             if not _chol_factor(M5):
                 return 3, k
             input_matrix(p, qv, W5)
+            for i in range(5):
+                qdv[i] = x[5 + i]
+            coriolis_vector(p, qv, qdv, cv)
         for _ in range(nsub):
             _rhs(x, Fn, dg, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead_harm, modes, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k1s)
             for i in range(nx):

@@ -502,6 +502,7 @@ def simulate(
     out = np.empty((n_rec, _kernel.N_OUT))
     chunk = max(int(settings.chunk) // rec * rec, rec)
     t_start = time.perf_counter()
+    c_start = time.process_time()
     bar = None
     if progress:
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
@@ -527,6 +528,7 @@ def simulate(
         if bar is not None:
             bar.stop()
     wall = time.perf_counter() - t_start
+    cpu = time.process_time() - c_start
     if not np.all(np.isfinite(out)):
         raise SimulationError("the simulation produced non-finite values")
     # ------------------------------------------------------------ dataset
@@ -576,6 +578,7 @@ def simulate(
         "n_sub": nsub,
         "steps": int(n),
         "wall_s": float(wall),
+        "cpu_s": float(cpu),
         "controller": json.dumps(ctl.info),
         "inspection": json.dumps({"w_i": area.w_i, "h_i": area.h_i, "B": area.B}),
         "note": "disturbance magnitudes are calibrated to the paper's figures (matched, not predicted)",

@@ -1,0 +1,138 @@
+"""Benchmark: the [Pechgraber2025] 10 kHz closed loop, stagelab vs python-control.
+
+stagelab: the full 10 mm/s traverse (0 -> 0.7 m, ~730,000 controller steps)
+with the nonlinear 5-coordinate plant, dynamic LuGre, the 240 Hz mode and the
+calibrated disturbances, timed after compilation (one warm-up run first).
+
+Peer: python-control ``input_output_response`` on the same interconnected
+sampled-data system in its linear form: the ZOH-sampled stiction model
+(Eq. (23)), the three discrete Table 1 controllers (PID + 14 notches as SOS,
+Tustin with pre-warped notches), the static decoupling transforms U^-1 and
+W_r^-1 U^-T, built with ``control.interconnect``; simulated over a short
+horizon (0.5 s of the traverse's acceleration phase) and extrapolated per
+step. stagelab runs the identical linear loop over the same horizon for
+``max_abs_diff`` (largest |q_stagelab - q_peer| over y1, y2 [m] and theta [rad]).
+
+Usage::
+
+    python benchmarks/bench_dualstage.py [--json PATH] [--horizon 0.5]
+
+No timing assertions anywhere in the tests; the figures go to
+docs/performance.md (section ``## dualstage``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+
+import numpy as np
+
+
+def peer_system(stage, ctl, fs):
+    """The linear sampled-data loop as a python-control interconnected system (inputs r, outputs q)."""
+    import control as ct
+    import scipy.linalg
+
+    from stagelab.dualstage.linear import linear_model
+    from stagelab.dualstage.simulate import _sos_statespace
+
+    dt = 1.0 / fs
+    lm = linear_model(stage, "stiction")
+    A, B, C, D = lm.state_matrices()
+    n, m = A.shape[0], B.shape[1]
+    E = scipy.linalg.expm(np.block([[A, B], [np.zeros((m, n + m))]]) * dt)
+    plant = ct.ss(E[:n, :n], E[:n, n:], C, D, dt, inputs=[f"F[{i}]" for i in range(3)],
+                  outputs=[f"q[{i}]" for i in range(3)], name="plant")
+    ctrls = []
+    for c in range(3):
+        a, b, cc, d = _sos_statespace(ctl.sos[c])
+        ctrls.append(ct.ss(a, b, cc, d, dt, inputs=[f"e[{c}]"], outputs=[f"u[{c}]"], name=f"C{c}"))
+    Tin = ct.ss([], [], [], ctl.Tin[0], dt, inputs=[f"d[{i}]" for i in range(3)], outputs=[f"e[{i}]" for i in range(3)],
+                name="Tin")
+    Tout = ct.ss([], [], [], ctl.Tout[0], dt, inputs=[f"u[{i}]" for i in range(3)], outputs=[f"F[{i}]" for i in range(3)],
+                 name="Tout")
+    err = ct.summing_junction(inputs=["r", "-q"], output="d", dimension=3, name="sum", dt=dt)
+    return ct.interconnect([plant, *ctrls, Tin, Tout, err], inplist=["r"], outlist=["q"], dt=dt)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", default=None, help="write the figures to this JSON file")
+    ap.add_argument("--horizon", type=float, default=0.5, help="peer horizon [s]")
+    args = ap.parse_args(argv)
+
+    import control as ct
+
+    from stagelab.dualstage import trajectories as tr
+    from stagelab.dualstage.params import DualStage
+    from stagelab.dualstage.simulate import SimSettings, control_setup, load_disturbances, simulate
+
+    fs = 10_000.0
+    st = DualStage.load("pechgraber2025")
+    ctl = control_setup(st, fs)
+    # ---- stagelab: the full traverse (warm-up compiles / loads the cache)
+    simulate(st, tr.static(0.01), control=ctl)
+    traj = tr.traverse(0.01)
+    dist = load_disturbances(None)
+    t0 = time.perf_counter()
+    ds = simulate(st, traj, control=ctl, disturbances=dist)
+    wall_traverse = time.perf_counter() - t0
+    steps = traj.n
+    # ---- common horizon: the linear loop, both tools, same input
+    short = tr.traverse(0.01, t_pre=0.0)
+    n_h = int(round(args.horizon * fs))
+    r = short.q_ref[:n_h]
+    lin = SimSettings(plant="linear", linear_regime="stiction", sensor_geometry="linear", structural_modes=(),
+                      friction=False, coarse=False)
+    from stagelab.dualstage.trajectories import Trajectory
+
+    sub = Trajectory("traverse", fs, short.t[:n_h], r, short.qd_ref[:n_h], short.qdd_ref[:n_h],
+                     np.zeros(n_h), np.ones(n_h, dtype=bool))
+    simulate(st, sub, control=ctl, disturbances=False, settings=lin)
+    t0 = time.perf_counter()
+    ds_lin = simulate(st, sub, control=ctl, disturbances=False, settings=lin)
+    wall_lin = time.perf_counter() - t0
+    sys_peer = peer_system(st, ctl, fs)
+    T = np.arange(n_h) / fs
+    t0 = time.perf_counter()
+    resp = ct.input_output_response(sys_peer, T, r.T)
+    wall_peer = time.perf_counter() - t0
+    q_peer = np.asarray(resp.outputs).T
+    q_sl = np.column_stack([ds_lin.y1.values, ds_lin.y2.values, ds_lin.theta.values])
+    max_abs_diff = float(np.max(np.abs(q_sl - q_peer)))
+    out = {
+        "steps_per_s": steps / wall_traverse,
+        "peer_steps_per_s": n_h / wall_peer,
+        "ratio": (steps / wall_traverse) / (n_h / wall_peer),
+        "max_abs_diff": max_abs_diff,
+        "traverse_steps": steps,
+        "traverse_wall_s": wall_traverse,
+        "traverse_n_sub": int(ds.attrs["n_sub"]),
+        "linear_steps_per_s": n_h / wall_lin,
+        "linear_ratio": (n_h / wall_lin) / (n_h / wall_peer),
+        "peer_horizon_s": args.horizon,
+        "peer_wall_s": wall_peer,
+        "peer_traverse_extrapolated_s": steps / (n_h / wall_peer),
+        "max_abs_q_peer": float(np.max(np.abs(q_peer))),
+        "python": platform.python_version(),
+        "control": ct.__version__,
+        "machine": platform.machine(),
+        "note": ("stagelab steps_per_s: nonlinear plant + LuGre + 240 Hz mode + calibrated disturbances (the real "
+                 "traverse); peer: python-control input_output_response on the linear sampled-data loop; "
+                 "ratio = steps_per_s / peer_steps_per_s (conservative: the peer's system is the lighter one); "
+                 "linear_ratio compares the identical linear loop"),
+    }
+    print(json.dumps(out, indent=2))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=2)
+            fh.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

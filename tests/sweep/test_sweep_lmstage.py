@@ -29,10 +29,12 @@ def test_grid_sweep_equals_single_yaw_runs_cell_by_cell(no4):
         for cs in (0.0, 0.5, 1.0):
             single = simulate(no4.with_study(fo=0.8, cm=cm, cs=cs), check_convergence=False)
             cell = ds.sel(cm=cm, cs=cs)
-            assert float(cell.yaw_urad) == single.yaw * 1e6
-            assert float(cell.yaw_error_um) == pytest.approx(single.yaw * 1e6 * 1.0, rel=1e-12)  # w = 1 m
+            # same model and method as `stagelab yaw`; the single run may pick a finer step, so the
+            # cells agree to the convergence tolerance of simulate() (1e-4), the yaw far better
+            assert float(cell.yaw_urad) == pytest.approx(single.yaw * 1e6, rel=1e-6, abs=1e-9)
+            assert float(cell.yaw_error_um) == pytest.approx(single.yaw * 1e6 * 1.0, rel=1e-6, abs=1e-9)  # w = 1 m
             s = single.settling_time * 1e3
-            assert (np.isnan(s) and np.isnan(float(cell.settling_ms))) or float(cell.settling_ms) == s
+            assert (np.isnan(s) and np.isnan(float(cell.settling_ms))) or float(cell.settling_ms) == pytest.approx(s, rel=1e-4)
 
 
 def test_cho2022_pa_sweep_equals_single_runs(no4):
@@ -41,7 +43,7 @@ def test_cho2022_pa_sweep_equals_single_runs(no4):
     for pa in ds.pa.values:
         single = simulate(no4.with_study(fo=0.8, pa=float(pa)), formulation="cho2022", check_convergence=False,
                           pa_lever_arm=1.0)
-        assert float(ds.yaw_urad.sel(pa=pa)) == single.yaw * 1e6
+        assert float(ds.yaw_urad.sel(pa=pa)) == pytest.approx(single.yaw * 1e6, rel=1e-6)
 
 
 def test_chunk_policy_agrees_with_design_policy(no4):

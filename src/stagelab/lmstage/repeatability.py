@@ -318,7 +318,7 @@ def run_repeatability(
             rows_p.append(p)
             stages.append(st)
     params = np.stack(rows_p)
-    method = "rk4" if numerics == "accurate" else "implicit-euler"
+    method = "auto" if numerics == "accurate" else "implicit-euler"
     res = simulate_batch(params, 2 * t_move, method=method, t_conv=t_move, t_window=t_move)
     theta = res.final[:, 4].reshape(spec.points, spec.cycles)
     d = stage.drive.offset

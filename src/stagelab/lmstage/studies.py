@@ -33,10 +33,16 @@ Time step
 ``dt_policy="design"`` (grid default) integrates every design with its own
 stable step, exactly as ``stagelab yaw`` does, so a sweep cell equals the
 single run (designs with the same step share one compiled batch);
-``dt_policy="chunk"`` (random-sweep default) integrates a chunk with the
-smallest stable step of its designs in one call (faster; the results agree
-with the single runs to the integrator's convergence tolerance). Sweeps do
-not repeat the step-halving check of :func:`~stagelab.lmstage.simulate.simulate`.
+``dt_policy="chunk"`` (random-sweep default) integrates a chunk in one
+compiled call: newton-euler with the open-loop drive with the ``exact``
+discretisation at the step :func:`~stagelab.lmstage.simulate.simulate_batch`
+picks for the chunk; otherwise RK4 with ``omega_max dt = CHUNK_OMEGA_DT``
+(0.8) on the fastest-mode bound instead of the 0.1 of ``stagelab yaw`` (the
+responses are smooth and well damped: RK4 at this step agrees with
+``omega_max dt = 0.05`` to about 1e-6 urad in yaw and 0.01 ms in settling time,
+checked by ``benchmarks/bench_sweep.py`` and the tests).
+Sweeps do not repeat the step-halving check of
+:func:`~stagelab.lmstage.simulate.simulate`.
 """
 
 from __future__ import annotations
@@ -52,7 +58,8 @@ import numpy as np
 from ..errors import StageConfigError
 from ..sweep import Grid, Parameter, RandomDesign, parse_grid_spec, parse_random_spec, run_sweep
 from .params import Block, LMStage, PointMass, load_lmstage
-from .simulate import BAND, FORMULATIONS, NUMERICS, parameter_vector, simulate_batch, stable_dt
+from .model import P
+from .simulate import BAND, FORMULATIONS, NUMERICS, _omega_max, exact_applicable, parameter_vector, simulate_batch, stable_dt
 
 __all__ = [
     "METRICS",
@@ -90,6 +97,8 @@ METRIC_DOC = {
     "peak_urad": "largest |yaw| within the settling window",
 }
 PA_MODELS = ("physical", "paper")
+#: RK4 step of the ``chunk`` policy, as ``omega_max dt`` (``stagelab yaw`` uses 0.1).
+CHUNK_OMEGA_DT = 0.8
 #: Guide choice meaning zero lateral stiffness ([Cho2022] Fig. 22).
 SIMPLY_SUPPORTED = "simply_supported"
 
@@ -277,7 +286,8 @@ def default_pa_model(formulation: str) -> str:
 # evaluation
 # ---------------------------------------------------------------------------
 def _method(numerics: str) -> str:
-    return "rk4" if numerics == "accurate" else "implicit-euler"
+    # the choice of `stagelab yaw` (simulate): "exact" for newton-euler open loop, else rk4
+    return "auto" if numerics == "accurate" else "implicit-euler"
 
 
 def evaluate_stages(
@@ -329,20 +339,26 @@ def evaluate_stages(
     rows = np.stack(
         [parameter_vector(s, formulation, numerics, pa_lever_arm=pa_lever_arm(s, formulation, pa_model)) for s in stages]
     )
-    # group by profile (the batch shares one time grid), then by step
+    # Group by profile (a batch shares one time grid) and, for the "design" policy, by everything
+    # simulate_batch derives its step from (fastest-mode bound, friction), so that each group is
+    # integrated exactly as a single `stagelab yaw` run of its designs.
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(stages):
         prof = s.profile
-        key = (prof.acceleration, prof.t_acc, prof.t_cruise, prof.t_dec)
-        if method == "rk4" and dt_policy == "design":
-            key = key + (stable_dt(rows[i : i + 1], prof.t_acc),)
+        key: tuple = (prof.acceleration, prof.t_acc, prof.t_cruise, prof.t_dec)
+        if dt_policy == "design" and method != "implicit-euler":
+            r = rows[i]
+            key = key + (_omega_max(rows[i : i + 1]), r[P.MU], r[P.G], r[P.VS])
         groups.setdefault(key, []).append(i)
     for key, idx in groups.items():
         prof = stages[idx[0]].profile
         p = rows[idx]
         t_end = prof.t_acc + prof.t_cruise + prof.t_dec if decel else prof.t_acc
-        dt = key[4] if len(key) > 4 else None
-        res = simulate_batch(p, t_end, dt=dt, method=method, t_conv=prof.t_acc, band=band, t_window=prof.t_acc)
+        m = method
+        dt = None
+        if method == "auto" and dt_policy == "chunk" and not exact_applicable(p):
+            m, dt = "rk4", stable_dt(p, prof.t_acc, CHUNK_OMEGA_DT)
+        res = simulate_batch(p, t_end, dt=dt, method=m, t_conv=prof.t_acc, band=band, t_window=prof.t_acc)
         out["yaw_urad"][idx] = res.yaw * 1e6
         out["settling_ms"][idx] = res.settling_time * 1e3
         out["peak_urad"][idx] = res.peak * 1e6

@@ -95,14 +95,14 @@ def _no4() -> LMStage:
 def _yaw(stages, formulation, numerics="accurate", arm=None) -> np.ndarray:
     prof = stages[0].profile
     p = np.stack([parameter_vector(s, formulation, numerics, pa_lever_arm=arm) for s in stages])
-    method = "rk4" if numerics == "accurate" else "implicit-euler"
+    method = "auto" if numerics == "accurate" else "implicit-euler"
     return simulate_batch(p, prof.t_acc, method=method, t_conv=prof.t_acc).yaw
 
 
 def _settling(stages, formulation="cho2022", numerics="cho2022", arm=None, held=HELD) -> np.ndarray:
     prof = stages[0].profile.step(held)
     p = np.stack([parameter_vector(s, formulation, numerics, prof, pa_lever_arm=arm) for s in stages])
-    method = "rk4" if numerics == "accurate" else "implicit-euler"
+    method = "auto" if numerics == "accurate" else "implicit-euler"
     return simulate_batch(p, held, method=method, t_conv=held, t_window=held).settling_time
 
 

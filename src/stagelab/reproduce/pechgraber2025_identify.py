@@ -1,0 +1,151 @@
+"""[Pechgraber2025] reproduction, identification section (Section 4, Fig. 6; Section 5.3, Fig. 8).
+
+The paper identifies the stiction-model parameters (Table 1) with MATLAB's
+``greyest`` from step-response measurements of the rig. Those measurements
+are not published, so Table 1 cannot be re-identified here. What this section
+reproduces is the *workflow*, as a round trip:
+
+1. the Fig. 6 step experiment for the bundled stage (cart forces below the
+   stiction force, :mod:`stagelab.dualstage.identify_experiment`);
+2. the data the rig would record, simulated from the bundled stage (Table 1
+   values as the truth) with 1 nm interferometer noise per beam;
+3. the grey-box fit from initial values 30 % off (random signs, seeded), in
+   the time domain (output error, Fig. 6) and in the frequency domain (the
+   closed-loop FRF measurement of Section 5.3 simulated, Fig. 8);
+4. the estimates against the truth, with their standard errors.
+
+Label: ``reproduced`` for the workflow; the note says that the paper's
+measured data is not available.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .common import ReproTable, Status, relative_error
+
+__all__ = ["tables", "figures", "round_trip"]
+
+_NOISE = 1e-9  # interferometer noise per beam [m]
+_SEED = 7
+_PERTURB = 0.3
+_CACHE: dict = {}
+
+
+def round_trip(noise: float = _NOISE, seed: int = _SEED, perturb: float = _PERTURB, dt: float = 1e-3) -> dict:
+    """Run the identification round trip on the bundled stage (cached per arguments).
+
+    Returns
+    -------
+    dict
+        ``truth``, ``initial`` (by name), ``time`` and ``freq`` results
+        (:class:`~stagelab.dualstage.identify.IdentificationResult`), the
+        ``experiment`` and the simulated ``data`` record.
+    """
+    key = (noise, seed, perturb, dt)
+    if key in _CACHE:
+        return _CACHE[key]
+    from ..dualstage import identify as idf
+    from ..dualstage.identify_experiment import step_experiment
+
+    model = idf.stiction_model("pechgraber2025")
+    truth = model.values()
+    rng = np.random.default_rng(seed)
+    names = list(idf.IDENTIFIABLE_CANDIDATES)
+    initial = {n: truth[n] * (1 + perturb * rng.choice([-1.0, 1.0])) for n in names}
+    exp = step_experiment("pechgraber2025", dt=dt)
+    data = idf.simulate_record("pechgraber2025", exp.record, noise=noise, seed=seed)
+    t_res = idf.fit_time_domain(model, data, names, initial)
+    frd, info = idf.simulate_closed_loop_frf(model, noise=idf.sensor_noise_cov("pechgraber2025", noise), seed=seed, dt=dt)
+    f_res = idf.fit_frequency_domain(model, frd, names, initial)
+    out = {"truth": truth, "initial": initial, "time": t_res, "freq": f_res, "experiment": exp, "data": data, "frf_info": info}
+    _CACHE[key] = out
+    return out
+
+
+def tables(progress: bool = True, figures_dir: Path | None = None) -> list[ReproTable]:
+    """The identification section: round-trip estimates against the truth, both domains."""
+    rt = round_trip()
+    truth, initial, tr, fr = rt["truth"], rt["initial"], rt["time"], rt["freq"]
+    rows = []
+    for name in tr.free + tuple(n for n in fr.free if n not in tr.free) + tr.unidentifiable:
+        row = {"parameter": name, "unit": tr.model.unit(name), "truth": truth[name], "initial": initial.get(name)}
+        for tag, res in (("time", tr), ("freq", fr)):
+            if name in res.free:
+                e = res[name]
+                row[f"{tag}_value"] = e.value
+                row[f"{tag}_std"] = e.std
+                row[f"{tag}_rel_error"] = relative_error(e.value, truth[name])
+                row[f"{tag}_error_over_std"] = (e.value - truth[name]) / e.std if e.std else None
+            else:
+                row[f"{tag}_value"] = None
+                row[f"{tag}_std"] = None
+                row[f"{tag}_rel_error"] = None
+                row[f"{tag}_error_over_std"] = None
+        if name in tr.unidentifiable:
+            row["status"] = "unidentifiable (held)"
+        elif name in ("J_xx", "J_zz") and "y_g" in tr.unidentifiable:
+            row["status"] = "absorbs the held y_g (see the combination below)"
+        else:
+            row["status"] = Status.REPRODUCED.value
+        rows.append(row)
+    # the combinations the data do determine when y_g is held
+    m, yg = tr.value("m_p"), tr.value("y_g")
+    for J in ("J_xx", "J_zz"):
+        true_c = truth[J] + truth["m_p"] * truth["y_g"] ** 2
+        t_c = tr.value(J) + m * yg**2
+        f_c = fr.value(J) + fr.value("m_p") * fr.value("y_g") ** 2
+        rows.append({"parameter": f"{J} + m_p y_g^2", "unit": "kg*m**2", "truth": true_c, "initial": None,
+                     "time_value": t_c, "time_rel_error": relative_error(t_c, true_c),
+                     "freq_value": f_c, "freq_rel_error": relative_error(f_c, true_c),
+                     "status": Status.REPRODUCED.value})
+    worst_t = max(abs(r["time_rel_error"]) for r in rows if r.get("time_rel_error") is not None and r["parameter"] not in ("J_xx", "J_zz"))
+    worst_f = max(abs(r["freq_rel_error"]) for r in rows if r.get("freq_rel_error") is not None and r["parameter"] not in ("J_xx", "J_zz"))
+    note = (
+        "Round trip on SIMULATED data: the paper's measured step responses (Fig. 6) and FRFs (Fig. 8) are not available, "
+        "so Table 1 is not re-identified; the workflow is. Truth = bundled stage (Table 1); data = Fig. 6-style steps "
+        f"(cart forces <= 0.5 r_s, r_s assumed) with {_NOISE * 1e9:g} nm noise per interferometer beam, seed {_SEED}; "
+        f"initial values {100 * _PERTURB:g} % off. Time domain: {tr.nfev} evaluations, {tr.elapsed_s:.2f} s, worst relative "
+        f"error {worst_t:.2g}; frequency domain (closed-loop FRF of Sec. 5.3 simulated): {fr.nfev} evaluations, "
+        f"{fr.elapsed_s:.2f} s, worst {worst_f:.2g}. y_g is unidentifiable from the stiction model (it enters only as "
+        "m_p y_g^2 added to J_xx and J_zz): held at its initial value, so J_xx and J_zz absorb the offset; their "
+        "identifiable combinations are listed. J_yy does not enter the linear model."
+    )
+    cols = ["parameter", "unit", "truth", "initial", "time_value", "time_std", "time_rel_error", "time_error_over_std",
+            "freq_value", "freq_std", "freq_rel_error", "freq_error_over_std", "status"]
+    fit_rows = [
+        {"domain": "time", "n_free": len(tr.free), "evaluations": tr.nfev, "fit_time_s": tr.elapsed_s,
+         **{f"nrmse_{k}": v for k, v in tr.nrmse.items()}, "converged": tr.success},
+        {"domain": "freq", "n_free": len(fr.free), "evaluations": fr.nfev, "fit_time_s": fr.elapsed_s,
+         "nrmse_worst_channel": max(fr.nrmse.values()), "converged": fr.success},
+    ]
+    return [
+        ReproTable("identification_round_trip",
+                   "Section 4 / Fig. 6 and Sec. 5.3 / Fig. 8: grey-box identification round trip (simulated data)",
+                   cols, rows, Status.REPRODUCED, note),
+        ReproTable("identification_fit", "Identification fit summary (both domains)",
+                   ["domain", "n_free", "evaluations", "fit_time_s", "nrmse_y1", "nrmse_y2", "nrmse_theta",
+                    "nrmse_worst_channel", "converged"],
+                   fit_rows, Status.REPRODUCED, "wall-clock times on the machine that ran the reproduction"),
+    ]
+
+
+def figures(figures_dir: Path) -> list[Path]:
+    """Fig. 6 (measured vs fitted step responses) and Fig. 8 (FRF fit) of the round trip as PNGs."""
+    from ..dualstage.plots_identify import frequency_fit, time_fit
+
+    rt = round_trip()
+    figures_dir = Path(figures_dir)
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    out = []
+    fig = time_fit(rt["time"], rt["data"].inputs, title="[Pechgraber2025] Fig. 6 workflow: simulated data (coloured), fitted model (grey)")
+    p = figures_dir / "pechgraber2025_fig6_identification.png"
+    fig.savefig(p, dpi=110)
+    out.append(p)
+    fig = frequency_fit(rt["freq"], title="[Pechgraber2025] Fig. 8 workflow: simulated closed-loop FRF, fitted model (dotted)")
+    p = figures_dir / "pechgraber2025_fig8_identification.png"
+    fig.savefig(p, dpi=110)
+    out.append(p)
+    return out

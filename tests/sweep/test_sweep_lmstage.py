@@ -27,14 +27,17 @@ def test_grid_sweep_equals_single_yaw_runs_cell_by_cell(no4):
     assert ds.yaw_urad.dims == ("cm", "cs")
     for cm in (0.0, 0.8):
         for cs in (0.0, 0.5, 1.0):
-            single = simulate(no4.with_study(fo=0.8, cm=cm, cs=cs), check_convergence=False)
+            st = no4.with_study(fo=0.8, cm=cm, cs=cs)
             cell = ds.sel(cm=cm, cs=cs)
-            # same model and method as `stagelab yaw`; the single run may pick a finer step, so the
-            # cells agree to the convergence tolerance of simulate() (1e-4), the yaw far better
-            assert float(cell.yaw_urad) == pytest.approx(single.yaw * 1e6, rel=1e-6, abs=1e-9)
-            assert float(cell.yaw_error_um) == pytest.approx(single.yaw * 1e6 * 1.0, rel=1e-6, abs=1e-9)  # w = 1 m
+            # same model, integrator and step as simulate() before its step-halving refinement
+            single = simulate(st, check_convergence=False)
+            assert float(cell.yaw_urad) == pytest.approx(single.yaw * 1e6, rel=1e-12, abs=1e-15)
+            assert float(cell.yaw_error_um) == pytest.approx(single.yaw * 1e6 * 1.0, rel=1e-12, abs=1e-15)  # w = 1 m
             s = single.settling_time * 1e3
-            assert (np.isnan(s) and np.isnan(float(cell.settling_ms))) or float(cell.settling_ms) == pytest.approx(s, rel=1e-4)
+            assert (np.isnan(s) and np.isnan(float(cell.settling_ms))) or float(cell.settling_ms) == pytest.approx(s, rel=1e-12)
+            # and `stagelab yaw` (converged by step halving) to its tolerance
+            refined = simulate(st)
+            assert float(cell.yaw_urad) == pytest.approx(refined.yaw * 1e6, rel=1e-4, abs=1e-6)
 
 
 def test_cho2022_pa_sweep_equals_single_runs(no4):

@@ -30,9 +30,11 @@ for ``"paper"`` explicitly.
 
 Time step
 ---------
-``dt_policy="design"`` (grid default) integrates every design with its own
-stable step, exactly as ``stagelab yaw`` does, so a sweep cell equals the
-single run (designs with the same step share one compiled batch);
+``dt_policy="design"`` (grid default) integrates every design with the
+integrator and step of :func:`~stagelab.lmstage.simulate.simulate` (RK4 on
+its fixed step ladder), so a sweep cell equals the single run without the
+step-halving refinement, and the refined ``stagelab yaw`` run to its
+convergence tolerance (designs with the same step share one compiled batch);
 ``dt_policy="chunk"`` (random-sweep default) integrates a chunk in one
 compiled call: newton-euler with the open-loop drive with the ``exact``
 discretisation at the step :func:`~stagelab.lmstage.simulate.simulate_batch`
@@ -285,9 +287,12 @@ def default_pa_model(formulation: str) -> str:
 # ---------------------------------------------------------------------------
 # evaluation
 # ---------------------------------------------------------------------------
-def _method(numerics: str) -> str:
-    # the choice of `stagelab yaw` (simulate): "exact" for newton-euler open loop, else rk4
-    return "auto" if numerics == "accurate" else "implicit-euler"
+def _method(numerics: str, dt_policy: str = "design") -> str:
+    # "design": the integrator of `stagelab yaw` (simulate's default, rk4 on the fixed step ladder);
+    # "chunk": "auto", the exact discretisation where it applies (newton-euler, open loop)
+    if numerics != "accurate":
+        return "implicit-euler"
+    return "rk4" if dt_policy == "design" else "auto"
 
 
 def evaluate_stages(
@@ -335,7 +340,7 @@ def evaluate_stages(
     out = {m: np.full(n, np.nan) for m in METRICS}
     if n == 0:
         return out
-    method = _method(numerics)
+    method = _method(numerics, dt_policy)
     rows = np.stack(
         [parameter_vector(s, formulation, numerics, pa_lever_arm=pa_lever_arm(s, formulation, pa_model)) for s in stages]
     )

@@ -59,6 +59,15 @@ def peer_system(stage, ctl, fs):
     return ct.interconnect([plant, *ctrls, Tin, Tout, err], inplist=["r"], outlist=["q"], dt=dt)
 
 
+def _load() -> float | None:
+    try:
+        import os
+
+        return float(os.getloadavg()[0])
+    except (OSError, AttributeError):  # pragma: no cover
+        return None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=None, help="write the figures to this JSON file")
@@ -78,9 +87,9 @@ def main(argv=None) -> int:
     simulate(st, tr.static(0.01), control=ctl)
     traj = tr.traverse(0.01)
     dist = load_disturbances(None)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ds = simulate(st, traj, control=ctl, disturbances=dist)
-    wall_traverse = time.perf_counter() - t0
+    wall_traverse, cpu_traverse = time.perf_counter() - t0, time.process_time() - c0
     steps = traj.n
     # ---- common horizon: the linear loop, both tools, same input
     short = tr.traverse(0.01, t_pre=0.0)
@@ -98,9 +107,9 @@ def main(argv=None) -> int:
     wall_lin = time.perf_counter() - t0
     sys_peer = peer_system(st, ctl, fs)
     T = np.arange(n_h) / fs
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     resp = ct.input_output_response(sys_peer, T, r.T)
-    wall_peer = time.perf_counter() - t0
+    wall_peer, cpu_peer = time.perf_counter() - t0, time.process_time() - c0
     q_peer = np.asarray(resp.outputs).T
     q_sl = np.column_stack([ds_lin.y1.values, ds_lin.y2.values, ds_lin.theta.values])
     max_abs_diff = float(np.max(np.abs(q_sl - q_peer)))
@@ -112,6 +121,10 @@ def main(argv=None) -> int:
         "traverse_steps": steps,
         "traverse_wall_s": wall_traverse,
         "traverse_n_sub": int(ds.attrs["n_sub"]),
+        "traverse_cpu_s": cpu_traverse,
+        "traverse_kernel_cpu_s": float(ds.attrs["cpu_s"]),
+        "ratio_cpu": (steps / cpu_traverse) / (n_h / cpu_peer),
+        "load_average_1min": _load(),
         "linear_steps_per_s": n_h / wall_lin,
         "linear_ratio": (n_h / wall_lin) / (n_h / wall_peer),
         "peer_horizon_s": args.horizon,
@@ -124,7 +137,8 @@ def main(argv=None) -> int:
         "note": ("stagelab steps_per_s: nonlinear plant + LuGre + 240 Hz mode + calibrated disturbances (the real "
                  "traverse); peer: python-control input_output_response on the linear sampled-data loop; "
                  "ratio = steps_per_s / peer_steps_per_s (conservative: the peer's system is the lighter one); "
-                 "linear_ratio compares the identical linear loop"),
+                 "linear_ratio compares the identical linear loop; *_cpu figures use process CPU time (robust on a shared "
+                 "machine), the headline figures wall time"),
     }
     print(json.dumps(out, indent=2))
     if args.json:

@@ -79,6 +79,16 @@ OUT_NAMES = ("y1", "yc1", "y2", "yc2", "theta", "y1_meas", "y2_meas", "theta_mea
 N_OUT = len(OUT_NAMES)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _stribeck(v, rc, rs, v0):  # pragma: no cover - compiled
+    """g(v) = r_c + (r_s - r_c) exp(-(v/v0)^2) of Eq. (22); the exponential is below 4e-18 past (v/v0)^2 = 40."""
+    r = v / v0
+    r2 = r * r
+    if r2 > 40.0:
+        return rc
+    return rc + (rs - rc) * math.exp(-r2)
+
+
 @njit(cache=True, nogil=True)
 def _chol_factor(A):  # pragma: no cover - compiled
     """In-place Cholesky factor (lower) of a small SPD matrix; False if not positive definite."""
@@ -161,12 +171,10 @@ def _rhs(x, F, dgen, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead
         s0 = prm[P_SIG0]
         s1 = prm[P_SIG1]
         v = qd[1]
-        r = v / v0
-        dz1 = v - s0 * abs(v) * x[10] / (rc + (rs - rc) * math.exp(-r * r))
+        dz1 = v - s0 * abs(v) * x[10] / _stribeck(v, rc, rs, v0)
         u[3] = s0 * x[10] + s1 * dz1 + prm[P_RV] * v
         v = qd[3]
-        r = v / v0
-        dz2 = v - s0 * abs(v) * x[11] / (rc + (rs - rc) * math.exp(-r * r))
+        dz2 = v - s0 * abs(v) * x[11] / _stribeck(v, rc, rs, v0)
         u[4] = s0 * x[11] + s1 * dz2 + prm[P_RV] * v
     else:
         u[3] = 0.0
@@ -224,8 +232,7 @@ def _friction_out(x, prm, j):  # pragma: no cover - compiled
     s0 = prm[P_SIG0]
     v = x[6] if j == 0 else x[8]
     z = x[10] if j == 0 else x[11]
-    r = v / v0
-    dz = v - s0 * abs(v) * z / (rc + (rs - rc) * math.exp(-r * r))
+    dz = v - s0 * abs(v) * z / _stribeck(v, rc, rs, v0)
     return s0 * z + prm[P_SIG1] * dz + prm[P_RV] * v
 
 

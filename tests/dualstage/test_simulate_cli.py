@@ -1,0 +1,109 @@
+"""CLI and disturbance-model tests of the dual-stage simulation."""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from stagelab.cli import app
+from stagelab.dualstage.disturbances import (
+    DisturbanceSet,
+    FrameVibration,
+    SpindleForces,
+    default_disturbances,
+    from_stage_document,
+)
+from stagelab.errors import StageConfigError
+
+runner = CliRunner()
+
+
+def test_cli_static_json_and_netcdf(tmp_path):
+    jp = tmp_path / "s.json"
+    nc = tmp_path / "s.nc"
+    res = runner.invoke(app, ["dualstage", "simulate", "--static", "0.3s", "--seed", "2", "--json", str(jp),
+                              "--out", str(nc), "--no-progress"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(jp.read_text())
+    for key in ("eps_m_rms_um", "eps_m_abs_rms_um", "static_rms_nm", "peak_error_um", "steps", "wall_s", "seed"):
+        assert key in data
+    assert data["seed"] == 2 and data["steps"] == 5001
+    assert 10 < data["static_rms_nm"] < 1000
+    import xarray as xr
+
+    with xr.open_dataset(nc, engine="h5netcdf") as ds:
+        assert ds.attrs["seed"] == 2
+        assert "eps_m" in ds and ds.sizes["t"] == 5001
+
+
+def test_cli_requires_one_trajectory():
+    res = runner.invoke(app, ["dualstage", "simulate", "--no-progress"])
+    assert res.exit_code == 2
+    assert "exactly one" in res.output
+
+
+def test_cli_steps_plot(tmp_path):
+    jp = tmp_path / "st.json"
+    png = tmp_path / "st.png"
+    res = runner.invoke(app, ["dualstage", "simulate", "--steps", "--no-disturbances", "--json", str(jp),
+                              "--plot", str(png), "--no-progress"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(jp.read_text())
+    assert data["step_error_max_pct"] < 2.5  # [Pechgraber2025] Fig. 10 (predicted, undisturbed)
+    assert png.stat().st_size > 1000
+
+
+def test_cli_bad_velocity_unit():
+    res = runner.invoke(app, ["dualstage", "simulate", "--velocity", "10 kg", "--no-progress"])
+    assert res.exit_code == 2
+
+
+def test_default_disturbances_are_labelled():
+    d = default_disturbances()
+    src = d.sources()
+    assert src["spindle"] == "calibrated" and src["interferometer_noise"] == "assumed"
+    assert set(d.names) >= {"spindle", "frame", "actuator_noise", "interferometer_noise", "lead_error"}
+
+
+def test_realization_seeded_and_shaped():
+    d = default_disturbances({"frame": 1.0, "actuator_noise": 0.1, "spindle": 0.5})
+    speed = np.full(20000, 0.01)
+    a = d.realize(20000, 1e4, seed=1, speed=speed)
+    b = d.realize(20000, 1e4, seed=1, speed=speed)
+    c = d.realize(20000, 1e4, seed=2, speed=speed)
+    assert np.array_equal(a.dgen, b.dgen) and not np.array_equal(a.dgen, c.dgen)
+    assert a.nact.std() == pytest.approx(0.1, rel=0.03)
+    # frame vibration: unit rms per source, gated off at standstill
+    assert a.dgen[:, 1].std() == pytest.approx(1.0, rel=0.1)
+    still = d.realize(1000, 1e4, seed=1, speed=np.zeros(1000))
+    assert still.dgen.shape == (1, 5) and not np.any(still.dgen)
+    assert a.spindle.shape == (4, 3)
+
+
+def test_disturbance_validation():
+    with pytest.raises(StageConfigError):
+        SpindleForces("s", amplitude=-1.0)
+    with pytest.raises(StageConfigError):
+        FrameVibration("f", participation=((1.0, 2.0),))
+    with pytest.raises(StageConfigError):
+        DisturbanceSet((SpindleForces("a"), SpindleForces("a")))
+    with pytest.raises(StageConfigError):
+        SpindleForces("s", source="guessed")
+
+
+def test_stage_table_parsing():
+    class Doc:
+        data = {"disturbances": {"source": "calibrated", "spindle": {"amplitude": "0.5 N"},
+                                 "interferometer_noise": {"rms": "2 nm", "source": "assumed"}}}
+
+    d = from_stage_document(Doc())
+    assert d["spindle"].amplitude == pytest.approx(0.5)
+    assert d["interferometer_noise"].rms == pytest.approx(2e-9)
+    assert d["spindle"].source == "calibrated"
+
+    class Bad:
+        data = {"disturbances": {"spindel": {"amplitude": "0.5 N"}}}
+
+    with pytest.raises(StageConfigError, match="unknown"):
+        from_stage_document(Bad())

@@ -40,6 +40,7 @@ nav:
   - "[Pechgraber2025] dual-stage model": dualstage.md
   - "[Pechgraber2025] control": control.md
   - Examples: examples.md
+  - Reports: reports.md
   - Errata: errata.md
   - Architecture: architecture.md
   - Performance: performance.md

@@ -93,7 +93,7 @@ def frequency_fit(result, title: str | None = None):
             a = axes[i, j]
             if mask[i, j]:
                 a.loglog(frd.freqs_hz, np.abs(frd.G[:, i, j]), color=_COLORS[(i + j) % 3], lw=1.2, label="measured")
-            a.loglog(f_dense, np.abs(Gm[:, i, j]), color=_GREY, lw=1.0, ls=":", label="model, fitted")
+            a.loglog(f_dense, np.abs(Gm[:, i, j]), color="k", lw=1.3, ls=":", label="model, fitted")
             a.set_title(f"G{i + 1}{j + 1}", fontsize=8)
             if j == 0:
                 a.set_ylabel("|G|")

@@ -61,8 +61,10 @@ def run_solve_ivp(p: np.ndarray, z0: np.ndarray, t_eval: np.ndarray, rtol: float
         a_ref = reference(p, 0.5 * (a + b))[0]
         last = i == len(edges) - 2
         sel = t_eval[(t_eval >= a - 1e-12) & ((t_eval < b - 1e-12) | last)]
-        sol = solve_ivp(f, (a, b), z, method="LSODA", rtol=rtol, atol=atol, args=(a_ref,),
-                        t_eval=np.concatenate([sel, [b]]))
+        sel = sel[sel < b - 1e-12] if not last else sel
+        sel = np.clip(sel, a, b)
+        tev = np.concatenate([sel, [b]]) if len(sel) == 0 or sel[-1] < b - 1e-12 else sel
+        sol = solve_ivp(f, (a, b), z, method="LSODA", rtol=rtol, atol=atol, args=(a_ref,), t_eval=tev)
         ys.append(sol.y[4, : len(sel)])
         z = sol.y[:, -1]
     return np.concatenate(ys)

@@ -29,7 +29,7 @@ may carry provenance ``{value = ..., source = "paper"|"assumed"|..., note = ...}
     [drive]
     offset = "0.4 m"                   # drive line y = d; or fo = 0.8 (d = FO w/2, Eq. 13)
     mode = "open-loop"                 # F = m a_ref(t) ([Cho2022]); or "servo"
-    # bandwidth = "30 Hz"              # servo only
+    # bandwidth = "30 Hz"              # servo only: closed-loop bandwidth f_b (omega_b = 2 pi f_b)
     # damping_ratio = 0.7              # servo only
 
     [friction]
@@ -491,6 +491,16 @@ def _prov(r: Reader, keys: Sequence[str], out: dict) -> None:
                 out[r.key(k)] = tag
 
 
+def _bandwidth(dr: Reader) -> float:
+    """Servo bandwidth: written in Hz (cycles per second), returned in rad/s."""
+    if not dr.has("bandwidth"):
+        return 2 * math.pi * 30.0
+    raw = dr.raw("bandwidth")
+    if isinstance(raw, str) and "rad" in raw:
+        raise StageConfigError(f"give the bandwidth in Hz (e.g. '30 Hz'), got {raw!r}", dr.key("bandwidth"))
+    return 2 * math.pi * dr.quantity("bandwidth", "Hz", positive=True)
+
+
 def read_lmstage(doc: StageDocument) -> LMStage:
     """Validate a parsed stage document into an :class:`LMStage`.
 
@@ -551,7 +561,7 @@ def read_lmstage(doc: StageDocument) -> LMStage:
     drive = Drive(
         offset,
         dr.string("mode", "open-loop", choices=("open-loop", "servo")),
-        dr.quantity("bandwidth", "rad/s", 2 * math.pi * 30.0, positive=True),
+        _bandwidth(dr),
         dr.number("damping_ratio", 0.7, positive=True),
     )
     _prov(dr, ("offset", "fo", "bandwidth"), prov)

@@ -37,6 +37,7 @@ plugins:
 nav:
   - Getting started: index.md
   - Nomenclature: nomenclature.md
+  - "[Cho2022] LM-guide stage model": lmstage.md
   - "[Pechgraber2025] dual-stage model": dualstage.md
   - "[Pechgraber2025] control": control.md
   - Examples: examples.md

@@ -35,7 +35,7 @@ def test_mkdocs_build_strict(tmp_path):
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     # the pages exist and the API pages were generated from the docstrings
-    for page in ("index.html", "nomenclature.html", "examples.html", "errata.html"):
+    for page in ("index.html", "nomenclature.html", "examples.html", "errata.html", "reports.html", "lmstage.html", "dualstage.html"):
         assert (site / page).is_file(), page
     api = {p.name: p.read_text(encoding="utf-8") for p in (site / "api").glob("*.html")}
     assert {"lmstage.html", "dualstage.html", "control.html", "report.html"} <= set(api)

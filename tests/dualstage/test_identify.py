@@ -192,3 +192,16 @@ def test_result_json_shape(noisy_fit):
     k1 = js["parameters"]["k1"]
     assert set(k1) >= {"value", "std", "unit", "initial"} and k1["unit"] == "N/m"
     assert set(js["nrmse"]) == {"y1", "y2", "theta"}
+
+
+def test_gaps_in_outputs_from_30_percent(model, truth, experiment):
+    """NaN gaps (reported by iodata with allow_gaps) are skipped; the fit still converges from 30 % off."""
+    data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=21)
+    y = data.outputs.copy()
+    y[1000:1100, 0] = np.nan
+    y[5000:5030, 2] = np.nan
+    gappy = data.with_outputs(y)
+    assert len(gappy.gaps) == 2
+    res = idf.fit_time_domain(model, gappy, FREE, perturbed(truth, FREE, seed=4))
+    for e in res.parameters:
+        assert abs(e.value - truth[e.name]) < 3.5 * e.std, (e.name, (e.value - truth[e.name]) / e.std)

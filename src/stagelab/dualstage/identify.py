@@ -741,14 +741,16 @@ def _initial_vector(model: GreyBoxModel, initial: Mapping[str, float] | np.ndarr
 # ---------------------------------------------------------------------------
 # time domain
 # ---------------------------------------------------------------------------
-def _equation_error_start(model: GreyBoxModel, u, y, dt, p0, names, scales, bounds, max_nfev):
+def _equation_error_start(model: GreyBoxModel, u, y, dt, p0, names, scales, bounds, max_nfev, valid=None):
     """Starting values from the equation error ``M q'' + D q' + K q - W u`` (central differences).
 
     Output-error fits of lightly damped modes are far from convex (a 15 %
     frequency error drifts the phase by cycles over a step); the equation
     error is a smooth function of the parameters and lands close to the
     optimum, from where the output-error fit converges in a few iterations.
-    Needs an invertible output matrix and complete data; returns None otherwise.
+    Needs an invertible output matrix and finite data (gaps bridged); rows
+    where ``valid`` (N,) is False -- gaps and the filter's reach around them --
+    are left out. Returns None when not applicable.
     """
     C = model.output_matrix
     if C.shape[0] != C.shape[1] or np.linalg.cond(C) > 1e8 or not np.all(np.isfinite(y)) or y.shape[0] < 10:
@@ -764,8 +766,13 @@ def _equation_error_start(model: GreyBoxModel, u, y, dt, p0, names, scales, boun
     qd = (q[2:] - q[:-2]) / (2 * dt)
     qdd = (q[2:] - 2 * q[1:-1] + q[:-2]) / dt**2
     edge = min(100, y.shape[0] // 10)
-    sl = slice(edge, -edge)
-    q, qd, qdd, uk = q[1:-1][sl], qd[sl], qdd[sl], uf[1:-1][sl]
+    keep = np.zeros(y.shape[0] - 2, dtype=bool)
+    keep[edge:-edge] = True
+    if valid is not None:
+        reach = 60  # samples of the filter's impulse response (and the stencil)
+        bad = np.convolve(~np.asarray(valid, dtype=bool), np.ones(2 * reach + 1), mode="same") > 0
+        keep &= ~bad[1:-1]
+    q, qd, qdd, uk = q[1:-1][keep], qd[keep], qdd[keep], uf[1:-1][keep]
     if q.shape[0] < 10 * len(names):
         return None
     idx = [model.index(nm) for nm in names]
@@ -887,14 +894,19 @@ def fit_time_domain(
     else:
         Wt = np.diag(1.0 / spread)
 
-    y_filled = np.ascontiguousarray(ym)
+    # NaN gaps bridged linearly -- only for the starting stages (equation error,
+    # observer input); the output-error fit skips the missing samples.
+    y_filled = np.ascontiguousarray(_bridge_gaps(y, mask))
     x_rest = np.concatenate([ym[0] @ Cpinv.T, np.zeros(model.n_q)])
 
-    def build(names: list[str], Wt: np.ndarray, L: np.ndarray | None = None):
+    def build(names: list[str], Wt: np.ndarray, L: np.ndarray | None = None, use: np.ndarray | None = None):
         """Residual/Jacobian; with an observer gain L the one-step predictor
-        x[k+1] = (Ad - L Cx) x[k] + Bd u[k] + L y[k] (L fixed) replaces the simulation."""
+        x[k+1] = (Ad - L Cx) x[k] + Bd u[k] + L y[k] (L fixed) replaces the simulation.
+        ``use`` (N, n_out) overrides which samples enter the residual."""
+        use_mask = mask if use is None else use
+        use_full = bool(use_mask.all())
         diag = np.diag(Wt)
-        if not full:
+        if not use_full:
             Wt = np.diag(diag)  # NaN gaps: per-output weights only
         idx = [model.index(nm) for nm in names]
         scales = _scales(model, p0, idx)
@@ -924,12 +936,12 @@ def fit_time_domain(
             nq = model.n_q
             Y = X[:, :nq] @ C.T if not c_is_eye else X[:, :nq]
             dY = S[:, :, :nq] @ C.T if not c_is_eye else S[:, :, :nq]
-            if full:
+            if use_full:
                 r = ((Y - ym) @ Wt.T).ravel()
                 J = (dY @ Wt.T).reshape(dY.shape[0], -1).T
             else:
-                r = ((Y - ym) * diag)[mask]
-                J = (dY * diag)[:, mask].T
+                r = ((Y - ym) * diag)[use_mask]
+                J = (dY * diag)[:, use_mask].T
             J = np.ascontiguousarray(J)
             if P:
                 J[:, :P] *= scales
@@ -955,7 +967,7 @@ def fit_time_domain(
     start_from = "initial values"
     if start == "equation-error":
         idx, scales, _ = build(free_names, Wt)
-        z_p = _equation_error_start(model, u, y, dt, p0, free_names, scales, bounds, max_nfev)
+        z_p = _equation_error_start(model, u, y_filled, dt, p0, free_names, scales, bounds, max_nfev, mask.all(axis=1))
         if z_p is not None:
             start_from = "equation-error estimate"
     elif start != "initial":
@@ -969,13 +981,19 @@ def fit_time_domain(
     if z_p is None:
         idx, scales, _ = build(free_names, Wt)
         z_p = p0[idx] / scales
-    if full and horizons:
+    if horizons:
         for tau in horizons:
             idx, scales, _ = build(free_names, Wt)
             L = _observer_gain(model, _with(p0, idx, z_p * scales), dt, float(tau))
             if L is None:
                 break
-            _, _, fn_obs = build(free_names, Wt, L)
+            use = None
+            if not full:  # the observer is fed bridged samples in a gap: skip the gap and 3 tau after it
+                n_after = int(math.ceil(3 * tau / dt))
+                gap = ~mask.all(axis=1)
+                spread_gap = np.convolve(gap.astype(float), np.ones(n_after + 1), mode="full")[: gap.size] > 0
+                use = mask & ~spread_gap[:, None]
+            _, _, fn_obs = build(free_names, Wt, L, use)
             lo, hi = _bounds(model, free_names, scales, bounds)
             cache = _Cache(fn_obs)
             r_obs = _least_squares(cache, z_p, lo, hi, max_nfev)
@@ -1053,6 +1071,17 @@ def fit_time_domain(
         measured=y,
         simulated=sim,
     )
+
+
+def _bridge_gaps(y: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``y`` with NaN runs replaced by linear interpolation (held at the ends)."""
+    out = np.array(y, dtype=float)
+    k = np.arange(y.shape[0])
+    for i in range(y.shape[1]):
+        ok = mask[:, i]
+        if not ok.all() and ok.any():
+            out[~ok, i] = np.interp(k[~ok], k[ok], y[ok, i])
+    return out
 
 
 def _observer_gain(model: GreyBoxModel, p: np.ndarray, dt: float, tau: float) -> np.ndarray | None:

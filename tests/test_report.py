@@ -251,3 +251,28 @@ def test_errata_key_without_a_section_is_named(tmp_path):
     text = report.render_report(title="t", errata_keys=["cho2022/table 7", "cho2022/no such entry"], errata=errata)
     assert "-6.02" in text and "Eq. (7)" not in text
     assert "No errata section found for: cho2022/no such entry." in text
+
+
+def test_errata_numbered_items_are_entries():
+    text = """## [Cho2022]
+
+Intro.
+
+1. **Drive force — confirmed.** F = m a.
+   More about Table 7 here, not in the title.
+2. **Table 7 — reproduced in 35 of 36 cells.** One misprint
+   across two lines.
+3. **Table 11 — not reproducible.** Inputs missing.
+
+## [Pechgraber2025]
+"""
+    found = report.errata_sections(text, ["cho2022/table 7"])
+    assert len(found) == 1
+    body = found[0][1]
+    assert body.startswith("2. **Table 7") and "two lines" in body and "Drive force" not in body and "Table 11" not in body
+    assert report.errata_sections(text, ["cho2022/table 11"])[0][1].startswith("3. **Table 11")
+    # the real errata document parses into entries for both papers
+    real = report.load_errata()
+    for paper in ("cho2022", "pechgraber2025"):
+        (head, body), = report.errata_sections(real.text, [paper])
+        assert report._entries(body), paper

@@ -337,8 +337,10 @@ def errata_sections(text: str, keys: Iterable[str]) -> list[tuple[str, str]]:
         entries below it as ``###`` headings).
     keys : iterable of str
         ``"cho2022"`` selects the whole ``## [Cho2022]`` section;
-        ``"cho2022/table 7"`` selects the ``###`` entries of that section whose
-        heading contains ``table 7`` (case, spaces and punctuation ignored).
+        ``"cho2022/table 7"`` selects the entries of that section whose title
+        contains ``table 7`` (case, spaces and punctuation ignored); entries are
+        the ``###`` subsections or, in a section without any, its top-level
+        numbered items (titled by their bold lead).
 
     Returns
     -------
@@ -376,15 +378,31 @@ def errata_sections(text: str, keys: Iterable[str]) -> list[tuple[str, str]]:
             if not sub:
                 item = (head, body)
             else:
-                entries = re.split(r"(?m)^(?=###\s)", body)
-                picked = [e for e in entries if e.startswith("###") and _norm(sub) in _norm(e.splitlines()[0])]
+                picked = [e for e in _entries(body) if _norm(sub) in _norm(_entry_title(e))]
                 if not picked:
                     continue
-                item = (f"{head} — {sub}", "\n".join(e.strip() for e in picked))
+                item = (f"{head} — {sub}", "\n\n".join(e.strip() for e in picked))
             if item not in seen:
                 seen.add(item)
                 out.append(item)
     return out
+
+
+def _entries(body: str) -> list[str]:
+    """The entries of a paper's section: its ``###`` subsections, else its top-level numbered items."""
+    subsections = [e for e in re.split(r"(?m)^(?=###\s)", body) if e.startswith("###")]
+    if subsections:
+        return subsections
+    return [e for e in re.split(r"(?m)^(?=\d+\.\s)", body) if re.match(r"\d+\.\s", e)]
+
+
+def _entry_title(entry: str) -> str:
+    """An entry's title: the ``###`` heading, or the bold lead of a numbered item (else its first line)."""
+    first = entry.splitlines()[0]
+    if first.startswith("###"):
+        return first
+    m = re.match(r"\d+\.\s+\*\*(.+?)\*\*", " ".join(entry.split()))
+    return m.group(1) if m else first
 
 
 def _markdown(text: str) -> str:

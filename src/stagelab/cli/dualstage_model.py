@@ -94,7 +94,7 @@ def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], car
                  ("Matrices (SI)", {k: out[k] for k in ("M", "K_stiction", "K_sliding", "D_stiction",
                                                          "D_sliding", "W")}),
                  ("Gravity preload", out["gravity_preload"])],
-        errata_keys=["pechgraber2025"],
+        errata_keys=["pechgraber2025/plant model"],
         started=started,
     )
 

@@ -155,11 +155,25 @@ def test_exact_discretisation_converges(no4):
     assert np.log2(errs[0] / errs[2]) / 2 > 1.5  # second order in the held friction
 
 
-def test_exact_needs_newton_euler_open_loop(no4):
+def test_exact_needs_open_loop(no4):
+    from dataclasses import replace
+
     from stagelab.errors import StageConfigError
 
+    servo = no4.replace(drive=replace(no4.drive, mode="servo"))
     with pytest.raises(StageConfigError):
-        simulate_batch(parameter_vector(no4, "cho2022")[None], 0.1, method="exact")
+        simulate_batch(parameter_vector(servo, "cho2022")[None], 0.1, method="exact")
+
+
+@pytest.mark.parametrize("cs,cm", [(0.0, 0.0), (1.0, 0.0), (0.6, 0.4)])
+def test_cho2022_exact_oscillator_matches_rk4(no4, cs, cm):
+    """cho2022 with method='exact' (yaw oscillator solved in closed form per step) against fine RK4 of Eq. (10)."""
+    p = parameter_vector(no4.with_study(cs=cs, cm=cm, pa=5e-6), "cho2022")[None]
+    ex = simulate_batch(p, 0.3, method="exact", record_every=1)
+    rk = simulate_batch(p, 0.3, method="rk4", dt=ex.dt / 10, record_every=10)
+    scale = np.max(np.abs(rk.states[0, :, 4]))
+    assert np.max(np.abs(ex.states[0, :, 4] - rk.states[0, :, 4])) / scale < 1e-4
+    assert ex.settling_time[0] == pytest.approx(rk.settling_time[0], abs=0.2e-3, nan_ok=True)
 
 
 def test_yaw_metrics_matches_cli_numbers(no4):

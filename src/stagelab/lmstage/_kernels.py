@@ -37,7 +37,14 @@ from .model import (
     N_STATE,
     P_ACC,
     P_BLK0,
+    P_D,
     P_FORM,
+    P_G,
+    P_IC,
+    P_PAARM,
+    P_PAW,
+    P_XC,
+    P_YC,
     P_LATFRIC,
     P_M,
     P_MU,
@@ -48,6 +55,7 @@ from .model import (
     P_VS,
     P_YP0,
     _sat,
+    _sgn,
     reference,
     rhs,
 )
@@ -166,6 +174,122 @@ def _exact_step(p, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k1, k
 
 
 @nb.njit(cache=True)
+def _cho_slow_acc(p, x, vx, y, th, om, F):
+    """[Cho2022] Eq. (10) sum F_x and sum F_y per mass (small-angle lever arms) at a given pole state."""
+    m = p[P_M]
+    mu = p[P_MU]
+    sumR = 0.0
+    fy = 0.0
+    for n in range(int(p[P_NB])):
+        b = P_BLK0 + B_SIZE * n
+        sx = _sgn(p[b + B_X])
+        A = sx * (p[b + B_X] - x)
+        R = p[b + B_K] * th * A + p[b + B_C] * (om * A - th * sx * vx) + sx * p[b + B_K] * p[b + B_E]
+        sumR += R
+        fy += sx * R
+    g = p[P_G]
+    return (F - mu * m * g - mu * sumR) / m, (fy - mu * m * g) / m
+
+
+@nb.njit(cache=True)
+def _cho_yaw_coeffs(p, x, vx, y, F):
+    """theta'' = a0 - a1 theta - a2 theta' of [Cho2022] Eq. (10) with the pole state frozen (small angle)."""
+    m = p[P_M]
+    mu = p[P_MU]
+    kk = 0.0
+    cc = 0.0
+    mom = F * (p[P_D] - y)
+    for n in range(int(p[P_NB])):
+        b = P_BLK0 + B_SIZE * n
+        sx = _sgn(p[b + B_X])
+        sy = _sgn(p[b + B_Y])
+        A = sx * (p[b + B_X] - x)
+        B = sy * (p[b + B_Y] - y)
+        arm = A + mu * sy * B
+        k = p[b + B_K]
+        c = p[b + B_C]
+        kk += arm * (k * A - c * sx * vx)
+        cc += arm * c * A
+        extra = sx * k * p[b + B_E]
+        mom -= (arm if p[P_PAARM] == 0.0 else p[P_PAW]) * extra
+    inertia = p[P_IC] + m * ((x - p[P_XC]) ** 2 + (y - p[P_YC]) ** 2)
+    return mom / inertia, kk / inertia, cc / inertia
+
+
+@nb.njit(cache=True)
+def _oscillator(a0, a1, a2, th, om, tau):
+    """Exact solution of theta'' + a2 theta' + a1 theta = a0 after time tau (a1 > 0)."""
+    eq = a0 / a1
+    u0 = th - eq
+    v0 = om
+    alpha = 0.5 * a2
+    D = alpha * alpha - a1
+    x2 = D * tau * tau
+    if abs(x2) < 1e-4:
+        C = 1.0 + x2 / 2.0 + x2 * x2 / 24.0
+        S = tau * (1.0 + x2 / 6.0 + x2 * x2 / 120.0)
+    elif D < 0.0:
+        w = math.sqrt(-D)
+        C = math.cos(w * tau)
+        S = math.sin(w * tau) / w
+    else:
+        w = math.sqrt(D)
+        C = math.cosh(w * tau)
+        S = math.sinh(w * tau) / w
+    e = math.exp(-alpha * tau)
+    u = e * (u0 * C + (v0 + alpha * u0) * S)
+    v = e * (v0 * C - (a1 * u0 + alpha * v0) * S)
+    return eq + u, v
+
+
+@nb.njit(cache=True)
+def _cho_exact_step(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
+    """[Cho2022] Eq. (10), small angle: the yaw oscillator solved exactly over the step.
+
+    With the pole state (x_p, x_p', y_p, y_p') frozen at the predicted step
+    midpoint, Eq. (10)'s moment equation is the linear oscillator
+    ``theta'' = a0 - a1 theta - a2 theta'`` (:func:`_cho_yaw_coeffs`), solved in
+    closed form (:func:`_oscillator`); the pole then moves with its Eq. (10)
+    accelerations integrated by Simpson's rule on the exact yaw at 0, dt/2, dt.
+    Exact in the stiff yaw mode, second order in the slow change of the lever
+    arms with the travel; the small-angle form drops terms of relative size
+    theta^2 (~1e-11).
+    """
+    xp = z[0]
+    vx = z[1]
+    yp = z[2]
+    vy = z[3]
+    th = z[4]
+    om = z[5]
+    F = p[P_M] * a_ref
+    ax0, ay0 = _cho_slow_acc(p, xp, vx, yp, th, om, F)
+    h = dt
+    hh = 0.5 * h
+    xm = xp + vx * hh + 0.5 * ax0 * hh * hh
+    vxm = vx + ax0 * hh
+    ym = yp + vy * hh + 0.5 * ay0 * hh * hh
+    a0, a1, a2 = _cho_yaw_coeffs(p, xm, vxm, ym, F)
+    if not a1 > 0.0:
+        hs = dt / 16
+        for s in range(16):
+            _rk4_step(p, t + s * hs, hs, z, a_ref, k1, k2, k3, k4, tmp)
+        return
+    thh, omh = _oscillator(a0, a1, a2, th, om, hh)
+    th1, om1 = _oscillator(a0, a1, a2, th, om, h)
+    axh, ayh = _cho_slow_acc(p, xm, vxm, ym, thh, omh, F)
+    x1p = xp + vx * h + 0.5 * ax0 * h * h
+    vx1p = vx + ax0 * h
+    y1p = yp + vy * h + 0.5 * ay0 * h * h
+    ax1, ay1 = _cho_slow_acc(p, x1p, vx1p, y1p, th1, om1, F)
+    z[0] = xp + vx * h + h * h / 6.0 * (ax0 + 2.0 * axh)
+    z[1] = vx + h / 6.0 * (ax0 + 4.0 * axh + ax1)
+    z[2] = yp + vy * h + h * h / 6.0 * (ay0 + 2.0 * ayh)
+    z[3] = vy + h / 6.0 * (ay0 + 4.0 * ayh + ay1)
+    z[4] = th1
+    z[5] = om1
+
+
+@nb.njit(cache=True)
 def _integrate_one(p, z0, dt, nsteps, method, record_every, i_conv, i_window, band, trace, final, metrics,
                    phi, gam, phih, gamh, n_sub, v_switch):
     z = z0.copy()
@@ -198,8 +322,10 @@ def _integrate_one(p, z0, dt, nsteps, method, record_every, i_conv, i_window, ba
             _rk4_step(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
         elif method == IMPLICIT_EULER:
             _implicit_euler_step(p, t, dt, z, a_ref, k1, k2, k3, jac, k4)
-        else:
+        elif p[P_FORM] == 0.0:
             _exact_step(p, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k1, k2, k3, k4, tmp)
+        else:
+            _cho_exact_step(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
         k = step + 1
         th = z[4]
         if record_every > 0 and k % record_every == 0:

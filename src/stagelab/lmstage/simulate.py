@@ -273,9 +273,9 @@ def exact_matrices(params: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarra
 
 
 def exact_applicable(params: np.ndarray) -> bool:
-    """Whether every row is newton-euler with the open-loop drive (the ``exact`` method's domain)."""
+    """Whether every row has the open-loop drive (the ``exact`` method's domain)."""
     params = np.atleast_2d(params)
-    return bool(np.all(params[:, P.FORM] == NEWTON_EULER) and np.all(params[:, P.DRIVE] == 0.0))
+    return bool(np.all(params[:, P.DRIVE] == 0.0))
 
 
 @dataclass(frozen=True)
@@ -366,7 +366,7 @@ def simulate_batch(
     if method == "auto":
         method = "exact" if exact_applicable(params) else "rk4"
     if method == "exact" and not exact_applicable(params):
-        raise StageConfigError("method 'exact' needs formulation newton-euler and the open-loop drive in every row", "method")
+        raise StageConfigError("method 'exact' needs the open-loop drive in every row", "method")
     t_acc = float(params[0, P.TACC])
     omega = _omega_max(params) if method != "implicit-euler" else 0.0
     if dt is None:
@@ -388,7 +388,7 @@ def simulate_batch(
     finals = np.zeros((n, 6))
     metrics = np.zeros((n, 3))
     code = {"rk4": _kernels.RK4, "implicit-euler": _kernels.IMPLICIT_EULER, "exact": _kernels.EXACT}[method]
-    if method == "exact":
+    if method == "exact" and np.any(params[:, P.FORM] == NEWTON_EULER):
         phi, gam = exact_matrices(params, dt)
         phih, gamh = exact_matrices(params, dt / 2)
         n_sub = max(1, math.ceil(dt * omega / 0.1))

@@ -6,8 +6,9 @@ trajectories are compared on the output grid (about 0.5 ms).
 
 The top-level figures are for stagelab's default formulation (newton-euler,
 batch method "exact": exact discretisation of the guide dynamics); the
-``cho2022`` entry repeats the benchmark for Eq. (10) as printed (method
-"rk4": that model is nonlinear and time-varying in the travel).
+``cho2022`` entry repeats the benchmark for Eq. (10) as printed (batch method
+"exact": the yaw oscillator solved in closed form per step, the slowly moving
+pole by Simpson's rule).
 
 Usage::
 

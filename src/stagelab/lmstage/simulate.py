@@ -338,7 +338,7 @@ def simulate_batch(
     method : {"auto", "exact", "rk4", "implicit-euler"}
         Integrator. ``"exact"``: exact discretisation of the linear guide
         dynamics with the friction held over each step (newton-euler with the
-        open-loop drive only; steps of up to 0.125 ms, omega dt <= 0.4); ``"rk4"``: compiled
+        open-loop drive only); ``"rk4"``: compiled
         RK4 with :func:`stable_dt`; ``"implicit-euler"``: the paper's
         integrator. ``"auto"`` is ``"exact"`` where it applies, else ``"rk4"``.
     t_conv : float, optional

@@ -33,12 +33,11 @@ import numpy as np
 
 
 def peer_system(stage, ctl, fs):
-    """The linear sampled-data loop as a python-control interconnected system (inputs r, outputs q)."""
+    """The linear sampled-data loop (exact ZOH stiction plant) as a python-control interconnected system."""
     import control as ct
     import scipy.linalg
 
     from stagelab.dualstage.linear import linear_model
-    from stagelab.dualstage.simulate import _sos_statespace
 
     dt = 1.0 / fs
     lm = linear_model(stage, "stiction")
@@ -47,6 +46,58 @@ def peer_system(stage, ctl, fs):
     E = scipy.linalg.expm(np.block([[A, B], [np.zeros((m, n + m))]]) * dt)
     plant = ct.ss(E[:n, :n], E[:n, n:], C, D, dt, inputs=[f"F[{i}]" for i in range(3)],
                   outputs=[f"q[{i}]" for i in range(3)], name="plant")
+    return _loop(plant, ctl, fs)
+
+
+def peer_nonlinear_system(stage, ctl, fs, n_sub=1):
+    """The same loop around the nonlinear plant: a discrete python-control NonlinearIOSystem.
+
+    Plant update = ``n_sub`` classical RK4 steps of [Pechgraber2025] Eq. (21)
+    (``stagelab.dualstage.model.rhs``, plain numpy) with the dynamic LuGre cart
+    friction (``stagelab.friction``), inputs held; the gravity preload forces
+    are added inside the plant (equivalent to stagelab's preloaded integrators).
+    """
+    import control as ct
+
+    from stagelab.dualstage import model
+    from stagelab.friction import lugre_dzdt, lugre_force
+
+    p = stage.param_vector()
+    fr = stage.friction
+    F0 = model.gravity_preload(p)[0]
+    h = 1.0 / fs / n_sub
+
+    def deriv(x, F):
+        q, qd, z = x[:5], x[5:10], x[10:12]
+        ff = [lugre_force(z[i], qd[1 + 2 * i], fr.r_c, fr.r_s, fr.r_v, fr.v0, fr.sigma0, fr.sigma1) for i in range(2)]
+        dz = [lugre_dzdt(z[i], qd[1 + 2 * i], fr.r_c, fr.r_s, fr.v0, fr.sigma0) for i in range(2)]
+        return np.concatenate([qd, model.rhs(p, q, qd, F, ff), dz])
+
+    def update(t, x, u, params):
+        F = np.asarray(u, dtype=float) + F0
+        x = np.asarray(x, dtype=float)
+        for _ in range(n_sub):
+            k1 = deriv(x, F)
+            k2 = deriv(x + 0.5 * h * k1, F)
+            k3 = deriv(x + 0.5 * h * k2, F)
+            k4 = deriv(x + h * k3, F)
+            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return x
+
+    def output(t, x, u, params):
+        return np.array([x[0], x[2], x[4]])
+
+    plant = ct.nlsys(update, output, states=12, inputs=[f"F[{i}]" for i in range(3)],
+                     outputs=[f"q[{i}]" for i in range(3)], dt=1.0 / fs, name="plant")
+    return _loop(plant, ctl, fs)
+
+
+def _loop(plant, ctl, fs):
+    import control as ct
+
+    from stagelab.dualstage.simulate import _sos_statespace
+
+    dt = 1.0 / fs
     ctrls = []
     for c in range(3):
         a, b, cc, d = _sos_statespace(ctl.sos[c])
@@ -105,13 +156,23 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     ds_lin = simulate(st, sub, control=ctl, disturbances=False, settings=lin)
     wall_lin = time.perf_counter() - t0
-    sys_peer = peer_system(st, ctl, fs)
     T = np.arange(n_h) / fs
+    # linear loop: identical in both tools (exact ZOH plant in python-control)
+    sys_lin = peer_system(st, ctl, fs)
+    t0, c0 = time.perf_counter(), time.process_time()
+    resp = ct.input_output_response(sys_lin, T, r.T)
+    wall_peer_lin, cpu_peer_lin = time.perf_counter() - t0, time.process_time() - c0
+    q_peer_lin = np.asarray(resp.outputs).T
+    q_sl_lin = np.column_stack([ds_lin.y1.values, ds_lin.y2.values, ds_lin.theta.values])
+    # nonlinear loop: the same sampled-data system as stagelab's (modes and disturbances off)
+    nl = SimSettings(structural_modes=(), sensor_geometry="linear", n_sub=1)
+    ds_nl = simulate(st, sub, control=ctl, disturbances=False, settings=nl)
+    sys_peer = peer_nonlinear_system(st, ctl, fs, n_sub=1)
     t0, c0 = time.perf_counter(), time.process_time()
     resp = ct.input_output_response(sys_peer, T, r.T)
     wall_peer, cpu_peer = time.perf_counter() - t0, time.process_time() - c0
     q_peer = np.asarray(resp.outputs).T
-    q_sl = np.column_stack([ds_lin.y1.values, ds_lin.y2.values, ds_lin.theta.values])
+    q_sl = np.column_stack([ds_nl.y1.values, ds_nl.y2.values, ds_nl.theta.values])
     max_abs_diff = float(np.max(np.abs(q_sl - q_peer)))
     out = {
         "steps_per_s": steps / wall_traverse,
@@ -124,9 +185,12 @@ def main(argv=None) -> int:
         "traverse_cpu_s": cpu_traverse,
         "traverse_kernel_cpu_s": float(ds.attrs["cpu_s"]),
         "ratio_cpu": (steps / cpu_traverse) / (n_h / cpu_peer),
+        "peer_cpu_s": cpu_peer,
         "load_average_1min": _load(),
         "linear_steps_per_s": n_h / wall_lin,
-        "linear_ratio": (n_h / wall_lin) / (n_h / wall_peer),
+        "linear_peer_steps_per_s": n_h / wall_peer_lin,
+        "linear_ratio": (n_h / wall_lin) / (n_h / wall_peer_lin),
+        "linear_max_abs_diff": float(np.max(np.abs(q_sl_lin - q_peer_lin))),
         "peer_horizon_s": args.horizon,
         "peer_wall_s": wall_peer,
         "peer_traverse_extrapolated_s": steps / (n_h / wall_peer),
@@ -134,11 +198,12 @@ def main(argv=None) -> int:
         "python": platform.python_version(),
         "control": ct.__version__,
         "machine": platform.machine(),
-        "note": ("stagelab steps_per_s: nonlinear plant + LuGre + 240 Hz mode + calibrated disturbances (the real "
-                 "traverse); peer: python-control input_output_response on the linear sampled-data loop; "
-                 "ratio = steps_per_s / peer_steps_per_s (conservative: the peer's system is the lighter one); "
-                 "linear_ratio compares the identical linear loop; *_cpu figures use process CPU time (robust on a shared "
-                 "machine), the headline figures wall time"),
+        "note": ("steps_per_s: stagelab's full 10 mm/s traverse (nonlinear plant, LuGre, 240 Hz mode, calibrated "
+                 "disturbances); peer_steps_per_s: python-control input_output_response on the same sampled-data loop "
+                 "around the nonlinear plant (RK4 of Eq. (21) + LuGre in numpy; modes and disturbances off, so the "
+                 "peer's system is the lighter one); max_abs_diff: stagelab vs peer on that loop over the horizon "
+                 "[m, rad]; linear_*: both tools on the linear (exact ZOH) loop; *_cpu: process CPU time, robust on a "
+                 "shared machine; headline figures are wall time"),
     }
     print(json.dumps(out, indent=2))
     if args.json:

@@ -36,13 +36,13 @@ its fixed step ladder), so a sweep cell equals the single run without the
 step-halving refinement, and the refined ``stagelab yaw`` run to its
 convergence tolerance (designs with the same step share one compiled batch);
 ``dt_policy="chunk"`` (random-sweep default) integrates a chunk in one
-compiled call: newton-euler with the open-loop drive with the ``exact``
-discretisation at the step :func:`~stagelab.lmstage.simulate.simulate_batch`
-picks for the chunk; otherwise RK4 with ``omega_max dt = CHUNK_OMEGA_DT``
-(0.8) on the fastest-mode bound instead of the 0.1 of ``stagelab yaw`` (the
-responses are smooth and well damped: RK4 at this step agrees with
-``omega_max dt = 0.05`` to about 1e-6 urad in yaw and 0.01 ms in settling time,
-checked by ``benchmarks/bench_sweep.py`` and the tests).
+compiled RK4 call with one step, ``omega_mech dt = CHUNK_OMEGA_DT`` (0.15) on
+the bound of the guides' lateral and yaw modes (:func:`mechanical_omega`);
+the step of ``stagelab yaw`` also resolves the regularised stiction at rest,
+which the motion leaves within the first step. Against ``stagelab yaw``'s
+integrator the results agree to about 1e-4 urad in yaw and 1 ms in
+settling time (``benchmarks/bench_sweep.py`` records the check, the tests
+assert it).
 Sweeps do not repeat the step-halving check of
 :func:`~stagelab.lmstage.simulate.simulate`.
 """
@@ -99,8 +99,8 @@ METRIC_DOC = {
     "peak_urad": "largest |yaw| within the settling window",
 }
 PA_MODELS = ("physical", "paper")
-#: RK4 step of the ``chunk`` policy, as ``omega_max dt`` (``stagelab yaw`` uses 0.1).
-CHUNK_OMEGA_DT = 0.8
+#: RK4 step of the ``chunk`` policy, as ``omega_mech dt`` (:func:`mechanical_omega`).
+CHUNK_OMEGA_DT = 0.15
 #: Guide choice meaning zero lateral stiffness ([Cho2022] Fig. 22).
 SIMPLY_SUPPORTED = "simply_supported"
 
@@ -295,6 +295,35 @@ def _method(numerics: str, dt_policy: str = "design") -> str:
     return "rk4" if dt_policy == "design" else "auto"
 
 
+def mechanical_omega(rows: np.ndarray) -> np.ndarray:
+    """Upper bound of the mechanical modes of each parameter row [rad/s].
+
+    ``sqrt(sum k / m + sum k r^2 / I_c) + sum c / m + sum c r^2 / I_c`` (+ the
+    servo bandwidth), i.e. the lateral and yaw modes of the guides; unlike the
+    Jacobian bound of :func:`~stagelab.lmstage.simulate.stable_dt` it leaves out
+    the regularised stiction at rest, which is crossed within the first step
+    and, being a saturation, cannot make the step unstable.
+    """
+    rows = np.atleast_2d(rows)
+    n = rows.shape[0]
+    from .model import BLK, MAX_BLOCKS
+
+    blk = rows[:, P.BLK0 : P.BLK0 + BLK.SIZE * MAX_BLOCKS].reshape(n, MAX_BLOCKS, BLK.SIZE)
+    used = np.arange(MAX_BLOCKS)[None, :] < rows[:, P.NB : P.NB + 1]
+    k = np.where(used, blk[:, :, BLK.K], 0.0)
+    c = np.where(used, blk[:, :, BLK.C], 0.0)
+    r2 = blk[:, :, BLK.X] ** 2 + blk[:, :, BLK.Y] ** 2
+    m, ic = rows[:, P.M], rows[:, P.IC]
+    w = np.sqrt(k.sum(1) / m + (k * r2).sum(1) / ic) + c.sum(1) / m + (c * r2).sum(1) / ic
+    return w + np.where(rows[:, P.DRIVE] != 0, rows[:, P.WB], 0.0)
+
+
+def chunk_dt(rows: np.ndarray, t_acc: float) -> float:
+    """RK4 step of the ``chunk`` policy: ``omega_mech dt <= CHUNK_OMEGA_DT``, ``t_acc`` a multiple of it [s]."""
+    dt = CHUNK_OMEGA_DT / float(np.max(mechanical_omega(rows)))
+    return t_acc / math.ceil(t_acc / dt - 1e-9)
+
+
 def evaluate_stages(
     stages: Sequence[LMStage],
     *,
@@ -361,8 +390,8 @@ def evaluate_stages(
         t_end = prof.t_acc + prof.t_cruise + prof.t_dec if decel else prof.t_acc
         m = method
         dt = None
-        if method == "auto" and dt_policy == "chunk" and not exact_applicable(p):
-            m, dt = "rk4", stable_dt(p, prof.t_acc, CHUNK_OMEGA_DT)
+        if dt_policy == "chunk" and method == "auto":
+            m, dt = "rk4", chunk_dt(p, prof.t_acc)
         res = simulate_batch(p, t_end, dt=dt, method=m, t_conv=prof.t_acc, band=band, t_window=prof.t_acc)
         out["yaw_urad"][idx] = res.yaw * 1e6
         out["settling_ms"][idx] = res.settling_time * 1e3

@@ -707,7 +707,14 @@ class _Cache:
 
     def _eval(self, z: np.ndarray) -> None:
         if self.z is None or not np.array_equal(z, self.z):
-            self.r, self.J = self.fn(z)
+            with np.errstate(over="ignore", invalid="ignore"):
+                r, J = self.fn(z)
+            if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
+                # an unstable trial model overflowed: a huge, finite residual makes
+                # the trust region reject the step (the Jacobian is not used then)
+                r = np.full(r.shape, 1e30)
+                J = np.zeros(J.shape)
+            self.r, self.J = r, J
             self.z = np.array(z)
             self.count += 1
 
@@ -968,6 +975,10 @@ def fit_time_domain(
     if start == "equation-error":
         idx, scales, _ = build(free_names, Wt)
         z_p = _equation_error_start(model, u, y_filled, dt, p0, free_names, scales, bounds, max_nfev, mask.all(axis=1))
+        if z_p is not None and not _plausible(z_p, p0[idx]):
+            warnings.append(f"equation-error start rejected: it moved parameters beyond a factor {_START_FACTOR:g} "
+                            "of their initial values (the data may not follow the model)")
+            z_p = None
         if z_p is not None:
             start_from = "equation-error estimate"
     elif start != "initial":
@@ -998,6 +1009,10 @@ def fit_time_domain(
             cache = _Cache(fn_obs)
             r_obs = _least_squares(cache, z_p, lo, hi, max_nfev)
             total_nfev += cache.count
+            if not _plausible(r_obs.x, p0[idx]):
+                warnings.append(f"predictor stage tau = {tau:g} s rejected: it moved parameters beyond a factor "
+                                f"{_START_FACTOR:g} of their initial values")
+                break
             z_p = r_obs.x
     res = None
     passes = 1 if noise is not None else 2
@@ -1071,6 +1086,18 @@ def fit_time_domain(
         measured=y,
         simulated=sim,
     )
+
+
+_START_FACTOR = 2.0
+
+
+def _plausible(z: np.ndarray, p_init: np.ndarray) -> bool:
+    """Whether a starting-stage estimate stays within a factor of the initial values (z = p / |p_init|)."""
+    if not np.all(np.isfinite(z)):
+        return False
+    ratio = np.abs(z[p_init != 0])
+    sign_ok = np.all(np.sign(z[p_init != 0]) == np.sign(p_init[p_init != 0]))
+    return bool(sign_ok and np.all(ratio <= _START_FACTOR) and np.all(ratio >= 1.0 / _START_FACTOR))
 
 
 def _bridge_gaps(y: np.ndarray, mask: np.ndarray) -> np.ndarray:

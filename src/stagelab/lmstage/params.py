@@ -219,6 +219,10 @@ class Block:
                 raise StageConfigError(f"expected a non-negative value, got {getattr(self, name)!r}", f"{key}.{name}")
         if not self.vertical_stiffness > 0:
             raise StageConfigError(f"expected a positive vertical stiffness, got {self.vertical_stiffness!r}", f"{key}.vertical_stiffness")
+        if abs(self.rail_offset) > 0.01:
+            raise StageConfigError(
+                f"rail offset {self.rail_offset:g} m is not a parallelism error (expected |PA| <= 10 mm)", f"{key}.rail_offset"
+            )
 
 
 @dataclass(frozen=True)
@@ -444,6 +448,8 @@ class LMStage:
                         b, stiffness=r * k1, damping=c if r > 0 else 0.0, simply_supported=r == 0.0, guide=None
                     )
             if pa is not None:
+                if not (math.isfinite(pa) and abs(pa) <= 0.01):
+                    raise StageConfigError(f"expected a parallelism error |PA| <= 10 mm, got {pa!r} m", "pa")
                 xs = [b.x for b in lower]
                 xmin, xmax = min(xs), max(xs)
                 for b in lower:
@@ -595,7 +601,7 @@ def read_lmstage(doc: StageDocument) -> LMStage:
         if abs(y) > width / 2 * (1 + 1e-12):
             raise StageConfigError(f"y = {y:g} m lies outside the platform (width {width:g} m)", rr.key("y"))
         base = _stiffness(rr, {"damping": 0.0, "simply_supported": False}, rr.key(""))
-        parallelism = rr.quantity("parallelism", "m", 0.0)
+        parallelism = rr.quantity("parallelism", "m", 0.0, minimum=-0.01, maximum=0.01)
         _prov(rr, ("y", "stiffness", "damping", "parallelism"), prov)
         brs = rr.items("blocks")
         if not brs:

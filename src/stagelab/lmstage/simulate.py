@@ -376,6 +376,10 @@ def simulate_batch(
             dt = stable_dt(params, t_acc, omega_dt=0.5, omega=omega, dt_max=EXACT_DT_MAX)
         else:
             dt = CHO2022_DT
+    if not (dt > 0 and math.isfinite(dt)) or t_end / dt > 5e7:
+        raise SimulationError(
+            f"time step {dt:g} s for {t_end:g} s of motion: the stage's fastest mode ({omega:g} rad/s) needs too many steps"
+        )
     nsteps = int(round(t_end / dt))
     t_conv = t_acc if t_conv is None else t_conv
     t_window = t_conv if t_window is None else t_window

@@ -8,7 +8,8 @@ Entry points
 :func:`simulate_batch`
     A batch of parameter vectors (``(n, P.SIZE)`` array, one design per row)
     -> :class:`BatchResult` with the metrics of every design and, optionally,
-    the time series. This is the entry point for sweeps and design studies:
+    the time series (:func:`simulate_stages` and :func:`yaw_metrics` take a
+    list of stages). This is the entry point for sweeps and design studies:
     build the rows with :func:`parameter_vector` (or modify a row's entries
     directly, see :class:`stagelab.lmstage.model.P`) and run them all in one
     compiled, parallel call.
@@ -16,9 +17,12 @@ Entry points
 Numerics
 --------
 ``"accurate"`` (default)
-    Fixed-step RK4 (compiled) with ``omega_max dt <= 0.1`` on the fastest
-    undamped mode, the profile breakpoints on the grid, checked by halving
-    the step (:attr:`YawResult.convergence`).
+    :func:`simulate`: fixed-step RK4 (compiled) with ``omega_max dt <= 0.1``
+    on the fastest mode and the profile breakpoints on the grid, checked by
+    halving the step (:attr:`YawResult.convergence`).
+    :func:`simulate_batch` (method ``"auto"``): the ``"exact"`` method for the
+    open-loop drive (exact discretisation of the guide dynamics, 125 us
+    steps; ``docs/lmstage.md``), RK4 for the servo.
 ``"cho2022"``
     The integrator that reproduces the settling times of [Cho2022] Tables 5
     and 8: implicit Euler with ``dt = 40 us`` and the damping given in N s/mm

@@ -8,20 +8,21 @@ high-passed. They are not predictions. The bundled stage file's
 """
 
 CALIBRATED = {
-    'actuator_noise': 0.1315845735686175,
-    'spindle': 0.46061464068506053,
-    'frame': 0.30135260867251673,
-    'lead_trend': 0.0050991587276820755,
-    'lead_harmonics': 5.237635141024086e-05,
+    'actuator_noise': 0.12410155662057303,
+    'spindle': 0.5371175970931691,
+    'stepper': 0.40157212693665856,
+    'frame': 0.0,
+    'lead_trend': 0.005111505979700341,
+    'lead_harmonics': 4.9089674019273355e-05,
     'interferometer_noise': 1e-09,
     'proximity_noise': 1e-06,
 }
 
 #: Figures achieved with these values (seed 0) [m].
 ACHIEVED = {
-    'static_rms': 1.469594160075458e-07,
-    'moving_rms_10mm_s': 7.500078698048343e-06,
-    'moving_rms_100mm_s': 1.229991670542488e-05,
-    'spindle_trend': 0.0010001732026209418,
-    'spindle_hp_rms': 3.7999583140049764e-05,
+    'static_rms': 1.4664054514936453e-07,
+    'moving_rms_10mm_s': 7.500804476576376e-06,
+    'moving_rms_100mm_s': 1.2299913200474443e-05,
+    'spindle_trend': 0.00099998599054127,
+    'spindle_hp_rms': 3.800337874246353e-05,
 }

@@ -9,8 +9,8 @@ so that the simulation reproduces:
 paper figure            stagelab quantity                          calibrated parameter
 ======================  =========================================  ==========================
 147 nm rms (static)     rms eps_m, holding, measured pose          actuator force noise
-7.5 um rms (10 mm/s)    rms eps_m, measurement phase               spindle-harmonic amplitude
-12.3 um rms (100 mm/s)  rms eps_m, measurement phase               and frame vibration (2x2)
+7.5 um rms (10 mm/s)    rms eps_m, measurement phase               spindle (orders 1-4) and
+12.3 um rms (100 mm/s)  rms eps_m, measurement phase               stepper (50, 200) amplitudes
 ~1000 um (SD, trend)    max |eps_m| over the traverse, SD mode     pusher yaw trend [rad/m]
 38 um rms (SD, HP)      rms of eps_m high-passed at 0.5 Hz, SD     lead-error harmonics [m]
 ======================  =========================================  ==========================
@@ -23,7 +23,7 @@ prediction of the model with these magnitudes.
 
 Method: the rms responses add in squares (independent sources; checked by the
 final full runs). Unit-magnitude runs give the sensitivities; the 2x2 system
-for (spindle^2, frame^2) is solved, then corrected with full runs (secant
+for (spindle^2, stepper^2) is solved, then corrected with full runs (secant
 steps on the squared rms).
 
 Run ``python -m stagelab.dualstage.calibrate`` to recompute; ``--write``
@@ -123,7 +123,8 @@ def calibrate(stage="pechgraber2025", *, seed: int = 0, iterations: int = 2, pro
     ctl = control_setup(stage)
     T = PAPER_TARGETS
     sens: dict[str, float] = {}
-    zero = {"spindle": 0.0, "frame": 0.0, "actuator_noise": 0.0, "lead_trend": 0.0, "lead_harmonics": 0.0}
+    zero = {"spindle": 0.0, "stepper": 0.0, "frame": 0.0, "actuator_noise": 0.0, "lead_trend": 0.0,
+            "lead_harmonics": 0.0}
 
     def case(c, **vals):
         return run_case(c, {**zero, **vals}, stage=stage, seed=seed, control=ctl, progress=progress)
@@ -136,27 +137,28 @@ def calibrate(stage="pechgraber2025", *, seed: int = 0, iterations: int = 2, pro
     act = math.sqrt(max(T["static_rms"] ** 2 - s_ifm**2, 0.0) / max(s_act**2 - s_ifm**2, 1e-30))
     log(f"static: interferometer noise alone {s_ifm * 1e9:.2f} nm, per N actuator noise {s_act * 1e9:.1f} nm "
         f"-> actuator noise {act:.4g} N")
-    # ---- moving: spindle harmonics and frame vibration (squared rms add)
+    # ---- moving: spindle and stepper harmonics (squared rms add)
     base, sp, fr = {}, {}, {}
     for c in ("v10", "v100"):
         base[c] = _phase_rms(case(c, actuator_noise=act))
         sp[c] = _phase_rms(case(c, spindle=1.0))
-        fr[c] = _phase_rms(case(c, frame=1.0))
-        sens[f"{c}_base"], sens[f"{c}_per_N_spindle"], sens[f"{c}_per_N_frame"] = base[c], sp[c], fr[c]
-        log(f"{c}: base {base[c] * 1e6:.3f} um, per N spindle {sp[c] * 1e6:.2f} um, per N frame {fr[c] * 1e6:.2f} um")
+        fr[c] = _phase_rms(case(c, stepper=1.0))
+        sens[f"{c}_base"], sens[f"{c}_per_N_spindle"], sens[f"{c}_per_N_stepper"] = base[c], sp[c], fr[c]
+        log(f"{c}: base {base[c] * 1e6:.3f} um, per N spindle {sp[c] * 1e6:.2f} um, per N stepper {fr[c] * 1e6:.2f} um")
     A = np.array([[sp["v10"] ** 2, fr["v10"] ** 2], [sp["v100"] ** 2, fr["v100"] ** 2]])
     target = np.array([T["moving_rms_10mm_s"] ** 2, T["moving_rms_100mm_s"] ** 2])
     sq = np.linalg.solve(A, target - np.array([base["v10"] ** 2, base["v100"] ** 2]))
     if np.any(sq <= 0):
         raise RuntimeError(f"the moving figures cannot be matched with positive magnitudes (solution {sq})")
-    values = {"actuator_noise": act, "spindle": float(math.sqrt(sq[0])), "frame": float(math.sqrt(sq[1]))}
+    values = {"actuator_noise": act, "spindle": float(math.sqrt(sq[0])), "stepper": float(math.sqrt(sq[1])),
+              "frame": 0.0}
     for it in range(iterations):
         got = np.array([_phase_rms(case(c, **values)) for c in ("v10", "v100")])
-        log(f"iteration {it}: spindle {values['spindle']:.4g} N, frame {values['frame']:.4g} N -> "
+        log(f"iteration {it}: spindle {values['spindle']:.4g} N, stepper {values['stepper']:.4g} N -> "
             f"{got[0] * 1e6:.3f} / {got[1] * 1e6:.3f} um")
         sq = sq + np.linalg.solve(A, target - got**2)
         sq = np.maximum(sq, 1e-12)
-        values["spindle"], values["frame"] = float(math.sqrt(sq[0])), float(math.sqrt(sq[1]))
+        values["spindle"], values["stepper"] = float(math.sqrt(sq[0])), float(math.sqrt(sq[1]))
     # ---- spindle drive alone: yaw trend (p-p) and lead harmonics (high-passed rms)
     tr1, hp1 = spindle_figures(case("spindle", lead_trend=1e-3))
     tr0, hp0 = spindle_figures(case("spindle", lead_harmonics=10e-6))
@@ -193,7 +195,8 @@ def toml_table(values: dict) -> str:
         "# Those five figures are therefore matched by calibration, not predicted.",
         'source = "calibrated"',
         f'spindle = {{amplitude = "{values["spindle"]:.4g} N", source = "calibrated", note = "forces periodic in the spindle angle, orders 1-4 per rev"}}',
-        f'frame = {{rms = "{values["frame"]:.4g} N", source = "calibrated", note = "frame vibration on the carts while the spindle runs, 40 Hz low-pass"}}',
+        f'stepper = {{amplitude = "{values["stepper"]:.4g} N", source = "calibrated", note = "stepper torque ripple via the frame, orders 50 and 200 per rev"}}',
+        f'frame = {{rms = "{values["frame"]:.4g} N", source = "assumed", note = "broadband frame vibration while the spindle runs (off by default)"}}',
         f'actuator_noise = {{rms = "{values["actuator_noise"]:.4g} N", source = "calibrated", note = "force noise per actuator at 10 kHz"}}',
         f'interferometer_noise = {{rms = "{values["interferometer_noise"] * 1e9:.4g} nm", source = "assumed", note = "per beam at 10 kHz"}}',
         f'proximity_noise = {{rms = "{values["proximity_noise"] * 1e6:.4g} um", source = "assumed"}}',

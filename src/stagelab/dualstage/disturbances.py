@@ -12,9 +12,9 @@ table of the bundled stage, ``source = "calibrated"``).
 
 Kinds (each an instance with a ``name``):
 
-``spindle``
+``spindle`` (and ``stepper``)
     Forces periodic in the spindle angle ``phi = s/p`` (harmonics ``n/p`` of
-    the pitch, stepper and spindle), ``F = A sum_h r_h sin(2 pi n_h phi + phi_h)``
+    the pitch: orders 1-4 of the spindle, 50 and 200 of the stepper), ``F = A sum_h r_h sin(2 pi n_h phi + phi_h)``
     with seeded phases, acting on the generalised coordinates with a
     participation vector (transmitted via the machine frame).
 ``frame``
@@ -465,6 +465,7 @@ class DisturbanceSet:
 #: the bundled stage file's ``[disturbances]`` table holds the same numbers.
 _DEFAULT_VALUES = {
     "spindle": 0.0,
+    "stepper": 0.0,
     "frame": 0.0,
     "actuator_noise": 0.0,
     "interferometer_noise": 1.0e-9,
@@ -480,9 +481,15 @@ def default_disturbances(values: dict | None = None) -> DisturbanceSet:
     v.update(values or {})
     return DisturbanceSet((
         SpindleForces("spindle", source="calibrated", amplitude=v["spindle"],
-                      note="forces periodic in the spindle angle (orders 1-4 per rev, relative amplitudes assumed)"),
-        FrameVibration("frame", source="calibrated", rms=v["frame"],
-                       note="machine-frame vibration while the spindle runs, low-pass 40 Hz (assumed shape)"),
+                      note="spindle forces periodic in the spindle angle (orders 1-4 per rev, relative amplitudes "
+                           "assumed)"),
+        SpindleForces("stepper", source="calibrated", amplitude=v["stepper"], orders=(50.0, 200.0),
+                      relative=(1.0, 0.3),
+                      note="stepper torque ripple transmitted via the frame: 50 and 200 per rev (1.8 deg hybrid "
+                           "stepper, 50 rotor teeth: electrical and full-step periods; relative amplitude assumed)"),
+        FrameVibration("frame", source="assumed" if v["frame"] == 0.0 else "calibrated", rms=v["frame"],
+                       note="broadband machine-frame vibration while the spindle runs, low-pass 40 Hz; off in the "
+                            "default set (the paper attributes the errors to spindle-periodic forces, Fig. 12)"),
         ActuatorNoise("actuator_noise", source="calibrated", rms=v["actuator_noise"],
                       note="current-amplifier force noise, matched to the static 147 nm rms"),
         InterferometerNoise("interferometer_noise", source="assumed", rms=v["interferometer_noise"],
@@ -507,8 +514,9 @@ def from_stage_document(doc) -> DisturbanceSet | None:
 
         [disturbances]
         source = "calibrated"
-        spindle = {amplitude = "0.8 N", source = "calibrated"}
-        frame = {rms = "1.2 N", source = "calibrated"}
+        spindle = {amplitude = "0.5 N", source = "calibrated"}
+        stepper = {amplitude = "0.3 N", source = "calibrated"}
+        frame = {rms = "0 N", source = "assumed"}
         actuator_noise = {rms = "0.01 N", source = "calibrated"}
         interferometer_noise = {rms = "1 nm", source = "assumed"}
         proximity_noise = {rms = "1 um", source = "assumed"}
@@ -520,7 +528,7 @@ def from_stage_document(doc) -> DisturbanceSet | None:
     if not data:
         return None
     table_source = data.get("source", "calibrated")
-    allowed = {"source", "note", "spindle", "frame", "actuator_noise", "interferometer_noise", "proximity_noise", "lead_error"}
+    allowed = {"source", "note", "spindle", "stepper", "frame", "actuator_noise", "interferometer_noise", "proximity_noise", "lead_error"}
     unknown = set(data) - allowed
     if unknown:
         raise StageConfigError(f"unknown entries {sorted(unknown)}; expected some of {sorted(allowed)}", key="disturbances")
@@ -534,6 +542,8 @@ def from_stage_document(doc) -> DisturbanceSet | None:
     vals = {}
     if "spindle" in data:
         vals["spindle"] = q("spindle", "amplitude", "N")
+    if "stepper" in data:
+        vals["stepper"] = q("stepper", "amplitude", "N")
     if "frame" in data:
         vals["frame"] = q("frame", "rms", "N")
     if "actuator_noise" in data:

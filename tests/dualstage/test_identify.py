@@ -205,3 +205,26 @@ def test_gaps_in_outputs_from_30_percent(model, truth, experiment):
     res = idf.fit_time_domain(model, gappy, FREE, perturbed(truth, FREE, seed=4))
     for e in res.parameters:
         assert abs(e.value - truth[e.name]) < 3.5 * e.std, (e.name, (e.value - truth[e.name]) / e.std)
+
+
+def test_nonlinear_stand_in_rig(model, truth):
+    """Eq. (21) open loop with dynamic LuGre carts: rest state, the data format, and what the linear fit sees."""
+    from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear, static_equilibrium
+    from stagelab.dualstage.model import potential_gradient
+    from stagelab.dualstage.params import DualStage
+
+    st = DualStage.load(STAGE)
+    x0 = static_equilibrium(st)
+    dU = potential_gradient(st.param_vector(), x0[:5])
+    assert np.max(np.abs(dU[[0, 2, 4]])) < 1e-9
+    # the platform sags under m_p g y_g; the flexure (2 k3 - m_p g z_g) holds it
+    K33 = 2 * st.k3 - st.m_p * st.g * st.z_g
+    assert x0[4] == pytest.approx(-st.m_p * st.g * st.y_g / K33, rel=1e-3)
+    exp = step_experiment(STAGE, dt=2e-3, step_duration=1.0)
+    data = simulate_record_nonlinear(st, exp.record, noise=1e-9, seed=1)
+    assert data.carts is not None and data.outputs.shape == (exp.record.n_samples, 3)
+    lin = idf.simulate_outputs(model, exp.record.inputs, exp.record.dt)
+    # theta follows the stiction model closely; y1, y2 do not (the carts move on the bristles)
+    rel = np.abs(data.outputs - lin).max(axis=0) / np.abs(lin).max(axis=0)
+    assert rel[2] < 0.05
+    assert np.abs(data.carts).max() > 1e-7

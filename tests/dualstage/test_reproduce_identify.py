@@ -7,7 +7,7 @@ from stagelab.reproduce.common import Status
 
 
 def test_round_trip_section(tmp_path):
-    t, fit = sec.tables(progress=False)
+    t, fit, nl = sec.tables(progress=False)
     assert t.status is Status.REPRODUCED and "not available" in t.note
     rows = {r["parameter"]: r for r in t.rows}
     assert rows["y_g"]["status"].startswith("unidentifiable")
@@ -25,3 +25,10 @@ def test_section_is_listed():
     from stagelab.reproduce.pechgraber2025 import SECTIONS
 
     assert "stagelab.reproduce.pechgraber2025_identify" in SECTIONS
+
+
+def test_nonlinear_rig_table_is_labelled_predicted():
+    _, _, nl = sec.tables(progress=False)
+    assert nl.status is Status.PREDICTED and "assumed" in nl.note
+    rows = {r["parameter"]: r for r in nl.rows}
+    assert rows["nrmse theta"]["estimate"] < 0.05

@@ -87,19 +87,30 @@ def experiment(
 
 
 @handle_errors
-def _simulate_data(stage, overrides, inputs, noise, seed, out, resample):
+def _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model):
     from ..dualstage.identify import simulate_record
     from ..dualstage.iodata import read_record, write_csv, write_netcdf
+    from ..errors import StageConfigError
 
     doc, st = _load(stage, overrides)
     rec = read_record(inputs, resample=resample)
-    data = simulate_record(st, rec, noise=_quantity(noise, "m", "--noise"), seed=seed)
+    n = _quantity(noise, "m", "--noise")
+    if model == "linear":
+        data = simulate_record(st, rec, noise=n, seed=seed)
+    elif model == "nonlinear":
+        from ..dualstage.identify_nonlinear import simulate_record_nonlinear
+
+        data = simulate_record_nonlinear(st, rec, noise=n, seed=seed)
+        console.print(f"nonlinear open-loop model, dynamic LuGre carts: peak cart friction {data.metadata['peak_cart_friction']}, "
+                      f"largest cart motion {1e6 * float(abs(data.carts).max()):.3g} um")
+    else:
+        raise StageConfigError(f"--model must be 'linear' or 'nonlinear', got {model!r}", "--model")
     if str(out).endswith(".nc"):
         write_netcdf(data, out)
     else:
         write_csv(data, out)
     console.print(f"simulated {data.n_samples} samples of {st.name} ({data.metadata.get('noise')}); wrote {out}")
-    console.print("[yellow]note:[/] simulated data (linear stiction model + sensor noise), not a measurement")
+    console.print(f"[yellow]note:[/] simulated data ({model} model + sensor noise), not a measurement")
 
 
 def simulate_data(
@@ -109,10 +120,11 @@ def simulate_data(
     seed: int = typer.Option(0, "--seed", help="Seed of the sensor noise."),
     out: Path = typer.Option(..., "--out", help="Output record (.csv, or .nc for netCDF).", metavar="PATH"),
     resample: bool = typer.Option(False, "--resample", help="Resample non-uniform input files."),
+    model: str = typer.Option("linear", "--model", help="linear: stiction model (Eq. (23)), exact ZOH; nonlinear: Eq. (21) open loop with dynamic LuGre carts (assumed sigma0, sigma1) and beam geometry."),
     overrides: Optional[List[str]] = SetOption,
 ) -> None:
-    """Simulate what the rig would record for given force inputs (stiction model + seeded sensor noise)."""
-    _simulate_data(stage, overrides, inputs, noise, seed, out, resample)
+    """Simulate what the rig would record for given force inputs (model + seeded interferometer noise)."""
+    _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model)
 
 
 @handle_errors

@@ -65,6 +65,54 @@ def round_trip(noise: float = _NOISE, seed: int = _SEED, perturb: float = _PERTU
     return out
 
 
+def nonlinear_rig(noise: float = _NOISE, seed: int = _SEED, dt: float = 1e-3) -> dict:
+    """Fit the linear stiction model to data of the open-loop nonlinear stand-in rig (cached).
+
+    Eq. (21) with dynamic LuGre carts (sigma0, sigma1 assumed) and the beam geometry,
+    the same Fig. 6 steps; the fit starts at the truth, so every deviation is the
+    bias of the stiction-regime assumption under that friction model.
+    """
+    key = ("nonlinear", noise, seed, dt)
+    if key in _CACHE:
+        return _CACHE[key]
+    from ..dualstage import identify as idf
+    from ..dualstage.identify_experiment import step_experiment
+    from ..dualstage.identify_nonlinear import simulate_record_nonlinear
+
+    model = idf.stiction_model("pechgraber2025")
+    names = [n for n in idf.IDENTIFIABLE_CANDIDATES if n != "y_g"]
+    exp = step_experiment("pechgraber2025", dt=dt)
+    data = simulate_record_nonlinear("pechgraber2025", exp.record, noise=noise, seed=seed)
+    res = idf.fit_time_domain(model, data, names)
+    out = {"truth": model.values(), "result": res, "data": data}
+    _CACHE[key] = out
+    return out
+
+
+def _nonlinear_table() -> ReproTable:
+    nl = nonlinear_rig()
+    res, truth, data = nl["result"], nl["truth"], nl["data"]
+    rows = [{"parameter": e.name, "unit": e.unit, "truth": truth[e.name], "estimate": e.value, "std": e.std,
+             "rel_error": relative_error(e.value, truth[e.name])} for e in res.parameters]
+    rows += [{"parameter": f"nrmse {k}", "estimate": v} for k, v in res.nrmse.items()]
+    from ..dualstage.params import DualStage
+
+    fr = DualStage.load("pechgraber2025").friction
+    note = (
+        "PREDICTED, depends on assumptions: data from the open-loop nonlinear model (Eq. (21)) with the stage's "
+        f"dynamic LuGre cart friction (sigma0 = {fr.sigma0:g} N/m, sigma1 = {fr.sigma1:g} N s/m, both assumed) "
+        "under the same Fig. 6 steps; "
+        f"the carts creep up to {1e6 * float(abs(data.carts).max()):.3g} um on their bristles (LuGre drift under the "
+        f"oscillating flexure force, peak {data.metadata.get('peak_cart_friction', '?')}). The linear stiction model, "
+        "fitted from the truth, then absorbs the cart compliance into k1, k2, m_p and J_zz and misses y1, y2 "
+        "(NRMSE above); theta is fitted well. Whether a real rig shows this depends on its guides, which the paper "
+        "does not characterise."
+    )
+    return ReproTable("identification_nonlinear_rig",
+                      "Stiction-model fit to the nonlinear stand-in rig (dynamic LuGre carts, assumed)",
+                      ["parameter", "unit", "truth", "estimate", "std", "rel_error"], rows, Status.PREDICTED, note)
+
+
 def tables(progress: bool = True, figures_dir: Path | None = None) -> list[ReproTable]:
     """The identification section: round-trip estimates against the truth, both domains."""
     rt = round_trip()
@@ -129,6 +177,7 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
                    ["domain", "n_free", "evaluations", "fit_time_s", "nrmse_y1", "nrmse_y2", "nrmse_theta",
                     "nrmse_worst_channel", "converged"],
                    fit_rows, Status.REPRODUCED, "wall-clock times on the machine that ran the reproduction"),
+        _nonlinear_table(),
     ]
 
 

@@ -51,6 +51,17 @@ def _band_fraction(ds, f_hi: float) -> float:
     return float(s.cas[i] ** 2 / s.cas[-1] ** 2)
 
 
+def _band_cas(ds, f_lo: float, f_hi: float) -> float:
+    """rms contributed by the band [f_lo, f_hi] [m]: sqrt(CAS(f_hi)^2 - CAS(f_lo)^2)."""
+    from ..signals import psd
+
+    m = ds.measuring.values.astype(bool)
+    e = ds.eps_m.values[m]
+    s = psd(e, 1.0 / float(ds.t.values[1] - ds.t.values[0]), nperseg=min(e.size, 2**15))
+    lo, hi = np.searchsorted(s.f, f_lo), np.searchsorted(s.f, f_hi)
+    return float(np.sqrt(max(s.cas[hi] ** 2 - s.cas[lo] ** 2, 0.0)))
+
+
 def tables(progress: bool = True, figures_dir: Path | None = None) -> list[ReproTable]:
     """Run the simulations and return the three tables (figures into ``figures_dir``)."""
     from ..dualstage import trajectories as tr
@@ -111,6 +122,11 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
         row("share of eps_m power below 60 Hz, 10 mm/s (Fig. 12: 'main contributors')", None, frac10 * 100, "%", pred,
             "the paper gives no number"),
         row("share of eps_m power below 60 Hz, 100 mm/s", None, frac100 * 100, "%", pred, ""),
+        row("240 Hz mode visible at higher speeds (Fig. 12): eps_m rms in 200-300 Hz at 100 mm/s", None,
+            _band_cas(runs[100.0], 200.0, 300.0) * 1e6, "um", Status.NOT_REPRODUCIBLE.value,
+            f"10 mm/s: {_band_cas(runs[10.0], 200.0, 300.0) * 1e6:.3g} um; the calibrated set has no source near 240 Hz "
+            "at 100 mm/s (spindle orders 1-4: 10-40 Hz, stepper 50/200 per rev: 500/2000 Hz), and the mode's shape "
+            "is assumed"),
         row("max_x |Delta y_m| rms at 10 mm/s (Eq. (35) with abs)", None, s10["eps_m_abs_rms"] * 1e6, "um", pred,
             "the paper prints the signed max; see docs/errata.md"),
         row("max_x |Delta y_m| rms at 100 mm/s", None, s100["eps_m_abs_rms"] * 1e6, "um", pred, ""),
@@ -145,7 +161,9 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
     for v in (10.0, 100.0):
         say(f"error budget {v:g} mm/s")
         traj = tr.traverse(v * 1e-3)
-        entries = [("none (undisturbed)", False)] + [(n, dist.only(n)) for n in dist.names if n != "lead_error"]
+        active = [d.name for d in dist.items if d.name != "lead_error"
+                  and any(float(getattr(d, k, 0.0) or 0.0) > 0 for k in ("amplitude", "rms"))]
+        entries = [("none (undisturbed)", False)] + [(n, dist.only(n)) for n in active]
         for name, d in entries:
             s = summary(run(traj, disturbances=d))
             brows.append({"velocity_mm_s": v, "disturbance": name,

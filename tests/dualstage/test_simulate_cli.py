@@ -107,3 +107,16 @@ def test_stage_table_parsing():
 
     with pytest.raises(StageConfigError, match="unknown"):
         from_stage_document(Bad())
+
+
+def test_bundled_stage_disturbances_match_calibration_module():
+    from stagelab.config import load_stage
+    from stagelab.dualstage._calibration import CALIBRATED
+    from stagelab.dualstage.simulate import load_disturbances
+
+    d = load_disturbances(load_stage("pechgraber2025"))
+    assert "calibrated" in d.label
+    assert d["spindle"].amplitude == pytest.approx(CALIBRATED["spindle"], rel=1e-5)
+    assert d["stepper"].amplitude == pytest.approx(CALIBRATED["stepper"], rel=1e-5)
+    assert d["actuator_noise"].rms == pytest.approx(CALIBRATED["actuator_noise"], rel=1e-5)
+    assert d["spindle"].source == "calibrated" and d["interferometer_noise"].source == "assumed"

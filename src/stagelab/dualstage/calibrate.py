@@ -136,7 +136,7 @@ def calibrate(stage="pechgraber2025", *, seed: int = 0, iterations: int = 2, pro
     sens["static_per_N_actuator"] = s_act
     act = math.sqrt(max(T["static_rms"] ** 2 - s_ifm**2, 0.0) / max(s_act**2 - s_ifm**2, 1e-30))
     log(f"static: interferometer noise alone {s_ifm * 1e9:.2f} nm, per N actuator noise {s_act * 1e9:.1f} nm "
-        f"-> actuator noise {act:.4g} N")
+        f"-> actuator noise {act:.6g} N")
     # ---- moving: spindle and stepper harmonics (squared rms add)
     base, sp, fr = {}, {}, {}
     for c in ("v10", "v100"):
@@ -154,7 +154,7 @@ def calibrate(stage="pechgraber2025", *, seed: int = 0, iterations: int = 2, pro
               "frame": 0.0}
     for it in range(iterations):
         got = np.array([_phase_rms(case(c, **values)) for c in ("v10", "v100")])
-        log(f"iteration {it}: spindle {values['spindle']:.4g} N, stepper {values['stepper']:.4g} N -> "
+        log(f"iteration {it}: spindle {values['spindle']:.6g} N, stepper {values['stepper']:.6g} N -> "
             f"{got[0] * 1e6:.3f} / {got[1] * 1e6:.3f} um")
         sq = sq + np.linalg.solve(A, target - got**2)
         sq = np.maximum(sq, 1e-12)
@@ -171,7 +171,7 @@ def calibrate(stage="pechgraber2025", *, seed: int = 0, iterations: int = 2, pro
         values["lead_trend"] *= T["spindle_trend"] / trend
         values["lead_harmonics"] *= T["spindle_hp_rms"] / hp
     log(f"spindle drive: trend {tr1 * 1e6:.1f} um per 1 mrad/m, hp rms {hp0 * 1e6:.2f} um per 10 um "
-        f"-> yaw trend {lead_trend:.4g} rad/m, harmonics {lead_h * 1e6:.2f} um")
+        f"-> yaw trend {lead_trend:.6g} rad/m, harmonics {lead_h * 1e6:.2f} um")
     # ---- final full runs
     achieved = {
         "static_rms": _phase_rms(case("static", **values)),
@@ -181,7 +181,7 @@ def calibrate(stage="pechgraber2025", *, seed: int = 0, iterations: int = 2, pro
     trend, hp = spindle_figures(case("spindle", **values))
     achieved.update({"spindle_trend": trend, "spindle_hp_rms": hp})
     for k, v in achieved.items():
-        log(f"  {k}: paper {T[k] * 1e6:.4g} um, stagelab {v * 1e6:.4g} um ({(v / T[k] - 1) * 100:+.1f} %)")
+        log(f"  {k}: paper {T[k] * 1e6:.6g} um, stagelab {v * 1e6:.6g} um ({(v / T[k] - 1) * 100:+.1f} %)")
     return Calibration(values={**values, **_FIXED}, achieved=achieved, sensitivities=sens, seed=seed)
 
 
@@ -194,13 +194,13 @@ def toml_table(values: dict) -> str:
         "# spindle-drive-alone ~1000 um trend / 38 um rms high-passed (python -m stagelab.dualstage.calibrate).",
         "# Those five figures are therefore matched by calibration, not predicted.",
         'source = "calibrated"',
-        f'spindle = {{amplitude = "{values["spindle"]:.4g} N", source = "calibrated", note = "forces periodic in the spindle angle, orders 1-4 per rev"}}',
-        f'stepper = {{amplitude = "{values["stepper"]:.4g} N", source = "calibrated", note = "stepper torque ripple via the frame, orders 50 and 200 per rev"}}',
-        f'frame = {{rms = "{values["frame"]:.4g} N", source = "assumed", note = "broadband frame vibration while the spindle runs (off by default)"}}',
-        f'actuator_noise = {{rms = "{values["actuator_noise"]:.4g} N", source = "calibrated", note = "force noise per actuator at 10 kHz"}}',
-        f'interferometer_noise = {{rms = "{values["interferometer_noise"] * 1e9:.4g} nm", source = "assumed", note = "per beam at 10 kHz"}}',
-        f'proximity_noise = {{rms = "{values["proximity_noise"] * 1e6:.4g} um", source = "assumed"}}',
-        f'lead_error = {{yaw_trend = "{values["lead_trend"]:.4g} rad/m", harmonics = "{values["lead_harmonics"] * 1e6:.4g} um", source = "calibrated", note = "spindle-drive-alone mode: pusher yaw trend and lead-error harmonics"}}',
+        f'spindle = {{amplitude = "{values["spindle"]:.6g} N", source = "calibrated", note = "forces periodic in the spindle angle, orders 1-4 per rev"}}',
+        f'stepper = {{amplitude = "{values["stepper"]:.6g} N", source = "calibrated", note = "stepper torque ripple via the frame, orders 50 and 200 per rev"}}',
+        f'frame = {{rms = "{values["frame"]:.6g} N", source = "assumed", note = "broadband frame vibration while the spindle runs (off by default)"}}',
+        f'actuator_noise = {{rms = "{values["actuator_noise"]:.6g} N", source = "calibrated", note = "force noise per actuator at 10 kHz"}}',
+        f'interferometer_noise = {{rms = "{values["interferometer_noise"] * 1e9:.6g} nm", source = "assumed", note = "per beam at 10 kHz"}}',
+        f'proximity_noise = {{rms = "{values["proximity_noise"] * 1e6:.6g} um", source = "assumed"}}',
+        f'lead_error = {{yaw_trend = "{values["lead_trend"]:.6g} rad/m", harmonics = "{values["lead_harmonics"] * 1e6:.6g} um", source = "calibrated", note = "spindle-drive-alone mode: pusher yaw trend and lead-error harmonics"}}',
     ]) + "\n"
 
 

@@ -156,3 +156,19 @@ def test_preload_sos_states_gives_constant_output(ctl):
     zi = preload_sos_states(sos, 2.5)
     ys = [sos_step_py(sos, zi, 0.0) for _ in range(50)]
     assert np.allclose(ys, 2.5, rtol=1e-12)
+
+
+def test_open_loop_forces_step_matches_linear_static_deflection(stage, ctl):
+    """Open loop, a small F_b step below stiction: the platform settles at K_st^-1 W f (carts held)."""
+    from stagelab.dualstage.linear import linear_model
+
+    traj = tr.static(3.0)
+    f = np.zeros((traj.n, 3))
+    f[traj.t >= 0.1, 1] = 0.2
+    ds = simulate(stage, traj, disturbances=False, control=ctl, open_loop_forces=f,
+                  settings=SimSettings(structural_modes=()))
+    assert ds.attrs["open_loop"] == 1
+    expect = linear_model(stage, "stiction").static_deflection([0.0, 0.2, 0.0])
+    got = np.array([ds.y1.values[-1], ds.y2.values[-1], ds.theta.values[-1]])
+    # the carts sit on LuGre bristles (sigma0 in series with k1): a few % softer than the held-cart model
+    assert got == pytest.approx(expect, rel=0.1)

@@ -334,6 +334,8 @@ def simulate(
     area: InspectionArea | None = None,
     progress: bool = False,
     x0: np.ndarray | None = None,
+    open_loop_forces: np.ndarray | None = None,
+    add_preload: bool = True,
 ):
     """Run the sampled-data closed loop of Fig. 7 and return the time series.
 
@@ -363,6 +365,14 @@ def simulate(
         Show a rich progress bar (chunks of ``settings.chunk`` samples).
     x0 : ndarray, optional
         Initial plant state override (advanced use).
+    open_loop_forces : ndarray, shape (N, 3), optional
+        Open loop: these actuator forces F_a, F_b, F_c [N] (one row per
+        controller sample, held) instead of the controller (e.g. the force steps
+        of Fig. 6); the coarse stage follows only the trajectory's Eq. (30)
+        feed-forward (at rest for a static trajectory).
+    add_preload : bool
+        Open loop: add the gravity preload (the forces holding q = 0) to
+        ``open_loop_forces``, so that zero input is the equilibrium.
 
     Returns
     -------
@@ -439,13 +449,22 @@ def simulate(
         F0 = np.linalg.solve(Wr, lin[10:15][np.ix_([0, 2, 4], [0, 2, 4])] @ q_ref[0] + g0[[0, 2, 4]])
     g_start = float(traj.gamma[0])
     Tout0 = (1 - g_start) * ctl.Tout[0] + g_start * ctl.Tout[1]
+    open_loop = open_loop_forces is not None
+    if open_loop:
+        if mode != "dual":
+            raise StageConfigError("open_loop_forces apply to the dual-stage mode", key="mode")
+        fol = np.asarray(open_loop_forces, dtype=float)
+        if fol.shape != (n, 3) or not np.all(np.isfinite(fol)):
+            raise StageConfigError(f"expected finite forces of shape ({n}, 3), received {fol.shape}",
+                                   key="open_loop_forces")
+        F_ff = np.ascontiguousarray(fol + (F0[None, :] if add_preload else 0.0))
     mode_flag = 1.0 if mode == "spindle" else 0.0
     if mode == "spindle":
         F_const = np.full(3, settings.spindle_current * st.k_a)
         F_ff = F_const[None, :].copy()
     fdec0 = np.linalg.solve(Tout0, F0 - F_ff[0]) if mode == "dual" else np.zeros(3)
     zi = np.zeros((3, ctl.sos.shape[1], 2))
-    if settings.feedback and mode == "dual":
+    if settings.feedback and mode == "dual" and not open_loop:
         for c in range(3):
             zi[c] = preload_sos_states(ctl.sos[c], float(fdec0[c]))
     nm = len(settings.structural_modes)
@@ -493,7 +512,7 @@ def simulate(
     prm[_kernel.P_SEXACT] = 1.0 if settings.sensor_geometry == "exact" else 0.0
     prm[_kernel.P_B] = st.B
     prm[_kernel.P_NM] = nm
-    prm[_kernel.P_CTRL] = 1.0 if (settings.feedback and mode == "dual") else 0.0
+    prm[_kernel.P_CTRL] = 1.0 if (settings.feedback and mode == "dual" and not open_loop) else 0.0
     beams = np.ascontiguousarray(st.interferometer_beams())
     Sinv = np.ascontiguousarray(np.linalg.inv(st.interferometer_matrix()))
     gam = np.ascontiguousarray(traj.gamma)
@@ -565,7 +584,8 @@ def simulate(
             data_vars[f"nu_{name}_ref"] = ("t", traj.nu_ref[sl, i], {"units": "m kg^0.5"})
     ds = xr.Dataset(data_vars, coords={"t": ("t", t, {"units": "s"})})
     ds.attrs.update({
-        "title": f"[Pechgraber2025] closed-loop simulation ({mode} mode, {traj.kind})",
+        "title": f"[Pechgraber2025] {'open-loop' if open_loop else 'closed-loop'} simulation ({mode} mode, {traj.kind})",
+        "open_loop": int(open_loop),
         "stage": st.name,
         "mode": mode,
         "trajectory": traj.kind,

@@ -36,13 +36,16 @@ its fixed step ladder), so a sweep cell equals the single run without the
 step-halving refinement, and the refined ``stagelab yaw`` run to its
 convergence tolerance (designs with the same step share one compiled batch);
 ``dt_policy="chunk"`` (random-sweep default) integrates a chunk in one
-compiled RK4 call with one step, ``omega_mech dt = CHUNK_OMEGA_DT`` (0.15) on
-the bound of the guides' lateral and yaw modes (:func:`mechanical_omega`);
-the step of ``stagelab yaw`` also resolves the regularised stiction at rest,
-which the motion leaves within the first step. Against ``stagelab yaw``'s
-integrator the results agree to about 1e-4 urad in yaw and 1 ms in
-settling time (``benchmarks/bench_sweep.py`` records the check, the tests
-assert it).
+compiled call with the step set by the guides' lateral and yaw modes
+(:func:`mechanical_omega`) rather than by the Jacobian bound of ``stagelab
+yaw``, which also resolves the regularised stiction at rest that the motion
+leaves within the first step: newton-euler with the open-loop drive by the
+yaw model's exact discretisation (``omega_mech dt = 0.4``), otherwise RK4
+(``omega_mech dt = 0.15``). Against ``stagelab yaw``'s integrator the results
+agree to about 1e-6 urad in yaw (exact) or 1e-4 urad (RK4); the settling time
+to 0.1 ms, except where an envelope peak sits on the band, where it can jump by
+half a vibration period (``benchmarks/bench_sweep.py`` records the check, the
+tests assert it).
 Sweeps do not repeat the step-halving check of
 :func:`~stagelab.lmstage.simulate.simulate`.
 """
@@ -61,7 +64,17 @@ from ..errors import StageConfigError
 from ..sweep import Grid, Parameter, RandomDesign, parse_grid_spec, parse_random_spec, run_sweep
 from .params import Block, LMStage, PointMass, load_lmstage
 from .model import P
-from .simulate import BAND, FORMULATIONS, NUMERICS, _omega_max, exact_applicable, parameter_vector, simulate_batch, stable_dt
+from .simulate import (
+    BAND,
+    FORMULATIONS,
+    NUMERICS,
+    _omega_max,
+    exact_applicable,
+    exact_matrices,
+    parameter_vector,
+    simulate_batch,
+    stable_dt,
+)
 
 __all__ = [
     "METRICS",
@@ -324,6 +337,48 @@ def chunk_dt(rows: np.ndarray, t_acc: float) -> float:
     return t_acc / math.ceil(t_acc / dt - 1e-9)
 
 
+#: ``omega_mech dt`` of the exact discretisation in the ``chunk`` policy.
+CHUNK_EXACT_OMEGA_DT = 0.4
+
+
+def _exact_chunk(rows: np.ndarray, t_end: float, t_conv: float, band: float):
+    """The yaw model's ``exact`` discretisation (newton-euler, open loop) on a chunk, step from the guides' modes.
+
+    Same kernel and inputs as ``simulate_batch(method="exact")``, except that the
+    step and the number of RK4 sub-steps near a velocity reversal come from
+    :func:`mechanical_omega` instead of the Jacobian bound, which includes the
+    regularised stiction at rest (docs/requests-lmstage.md, item 8). Returns
+    ``(yaw, settling_time, peak, final)``, or None if the kernel's interface
+    has changed (the caller then falls back to RK4).
+    """
+    from . import _kernels
+    from .simulate import initial_state
+
+    try:
+        omega = float(np.max(mechanical_omega(rows)))
+        t_acc = float(rows[0, P.TACC])
+        dt = min(CHUNK_EXACT_OMEGA_DT / omega, 1.25e-4)
+        dt = t_acc / math.ceil(t_acc / dt - 1e-9)
+        nsteps = int(round(t_end / dt))
+        i_conv = int(round(t_conv / dt))
+        n = rows.shape[0]
+        traces, finals, metrics = np.zeros((n, 1, 6)), np.zeros((n, 6)), np.zeros((n, 3))
+        phi, gam = exact_matrices(rows, dt)
+        phih, gamh = exact_matrices(rows, dt / 2)
+        n_sub = max(1, math.ceil(dt * omega / 0.1))
+        a_max = float(np.max(rows[:, P.ACC] * np.maximum(1.0, rows[:, P.TACC] / np.maximum(rows[:, P.TDEC], 1e-12))))
+        v_switch = 2.0 * (a_max + float(np.max(rows[:, P.MU] * rows[:, P.G])) * 3.0) * dt + 10.0 * float(np.max(rows[:, P.VS]))
+        _kernels.integrate_batch(
+            np.ascontiguousarray(rows), initial_state(rows), float(dt), nsteps, _kernels.EXACT, 0, i_conv, i_conv,
+            float(band), traces, finals, metrics, phi, gam, phih, gamh, int(n_sub), float(v_switch),
+        )
+    except (TypeError, AttributeError, ValueError):  # the kernel's private interface changed
+        return None
+    if not np.all(np.isfinite(finals)):
+        return None
+    return metrics[:, 0].copy(), metrics[:, 1].copy(), metrics[:, 2].copy(), finals
+
+
 def evaluate_stages(
     stages: Sequence[LMStage],
     *,
@@ -388,16 +443,21 @@ def evaluate_stages(
         prof = stages[idx[0]].profile
         p = rows[idx]
         t_end = prof.t_acc + prof.t_cruise + prof.t_dec if decel else prof.t_acc
-        m = method
-        dt = None
-        if dt_policy == "chunk" and method == "auto":
-            m, dt = "rk4", chunk_dt(p, prof.t_acc)
-        res = simulate_batch(p, t_end, dt=dt, method=m, t_conv=prof.t_acc, band=band, t_window=prof.t_acc)
-        out["yaw_urad"][idx] = res.yaw * 1e6
-        out["settling_ms"][idx] = res.settling_time * 1e3
-        out["peak_urad"][idx] = res.peak * 1e6
+        res = None
+        if dt_policy == "chunk" and method == "auto" and exact_applicable(p):
+            res = _exact_chunk(p, t_end, prof.t_acc, band)
+        if res is None:
+            m, dt = method, None
+            if dt_policy == "chunk" and method == "auto":
+                m, dt = "rk4", chunk_dt(p, prof.t_acc)
+            res = simulate_batch(p, t_end, dt=dt, method=m, t_conv=prof.t_acc, band=band, t_window=prof.t_acc)
+            res = (res.yaw, res.settling_time, res.peak, res.final)
+        yaw, settling, peak, final = res
+        out["yaw_urad"][idx] = yaw * 1e6
+        out["settling_ms"][idx] = settling * 1e3
+        out["peak_urad"][idx] = peak * 1e6
         if decel:
-            out["yaw_dec_urad"][idx] = res.final[:, 4] * 1e6
+            out["yaw_dec_urad"][idx] = final[:, 4] * 1e6
     for i, s in enumerate(stages):
         out["yaw_error_um"][i] = float(yaw_error(s, out["yaw_urad"][i] * 1e-6)) * 1e6
     return out

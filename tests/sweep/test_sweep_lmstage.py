@@ -56,6 +56,20 @@ def test_chunk_policy_agrees_with_design_policy(no4):
     np.testing.assert_allclose(a.yaw_urad.values, b.yaw_urad.values, rtol=1e-4)
 
 
+def test_chunk_policy_with_stiff_friction_agrees_with_stagelab_yaw_integrator(no4):
+    """High friction with a large PA is the stiffest case of the chunk step (guides' modes only)."""
+    from stagelab.lmstage.studies import evaluate_stages
+
+    stages = [apply_point(no4, {"fo": 0.7, "cm": 0.6, "cs": cs, "mu": 0.2, "pa": 20e-6}) for cs in (0.0, 0.5, 0.9)]
+    fast = evaluate_stages(stages, dt_policy="chunk")
+    ref = evaluate_stages(stages, dt_policy="design")
+    np.testing.assert_allclose(fast["yaw_urad"], ref["yaw_urad"], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(fast["settling_ms"], ref["settling_ms"], rtol=0, atol=0.5)
+    cho_fast = evaluate_stages(stages, formulation="cho2022", dt_policy="chunk")
+    cho_ref = evaluate_stages(stages, formulation="cho2022", dt_policy="design")
+    np.testing.assert_allclose(cho_fast["yaw_urad"], cho_ref["yaw_urad"], rtol=0, atol=1e-3)
+
+
 def test_sweep_parameters_and_mapping(no4):
     params = sweep_parameters(no4)
     for name in ("fo", "cm", "cs", "pa", "mu", "damping", "width", "aspect", "rail1_guide", "rail2_guide", "t_acc"):

@@ -73,7 +73,8 @@ def fig11_traverse(ds, spindle=None, hp_fc: float = 0.5):
     a.set_ylabel("error [um]")
     a.legend(loc="upper right", fontsize=8)
     a = ax[2, 0]
-    a.plot(t, ds.eps_m.values * _UM, lw=0.7, label="eps_m (DS), Eq. (35)")
+    tag = "SD" if ds.attrs.get("mode") == "spindle" else "DS"
+    a.plot(t, ds.eps_m.values * _UM, lw=0.7, label=f"eps_m ({tag}), Eq. (35)")
     a.set_ylabel("eps_m [um]")
     a.legend(loc="upper right", fontsize=8)
     k = 3

@@ -132,7 +132,7 @@ def simulate_cmd(
         elif kind == "static":
             fig = pdp.static_hold(ds)
         elif mode == "spindle":
-            fig = pdp.fig11_traverse(ds, spindle=ds)
+            fig = pdp.fig11_traverse(ds, spindle=ds)  # the SD run in both error panels, labelled SD
         else:
             fig = pdp.fig11_traverse(ds)
         if plot_path is not None:

@@ -85,6 +85,16 @@ def test_sweep_parameters_and_mapping(no4):
         apply_point(no4, {"zz": 1.0})
 
 
+def test_point_mass_sweep_moves_an_explicit_cm_like_the_design():
+    from stagelab.lmstage.design import DesignSpace, stage_with_design
+
+    x = load_lmstage("cho2022-xstage")
+    swept = apply_point(x, {"pm1_mass": 30.0, "pm1_y": 0.4475})
+    designed = stage_with_design(x, DesignSpace(budget=30.0, region_y=(0.4475, 0.4475)), 30.0, 0.4475)
+    assert swept.platform.centre_of_mass == pytest.approx(designed.platform.centre_of_mass, abs=1e-12)
+    assert swept.cm > x.cm
+
+
 def test_width_sweep_matches_bundled_platform(no4):
     """Width 0.5 m at constant areal density is Table 2's No.2 platform."""
     no2 = load_lmstage("cho2022-no2")
@@ -133,3 +143,15 @@ def test_yaw_model_sweep_on_local_cluster_equals_in_process(no4, tmp_path):
         remote = run_sweep(ev, grid, ["yaw_urad", "settling_ms"], chunk_size=2, progress=False,
                            scheduler=cluster.scheduler_address)
     xr.testing.assert_identical(local, remote)
+
+
+def test_cli_resume_computes_nothing_twice(tmp_path):
+    out = tmp_path / "r.nc"
+    args = ["sweep", "cho2022-no4", "--grid", "cm=0,0.4,0.8", "--fo", "0.8", "--out", str(out), "--no-progress",
+            "--chunk-size", "1"]
+    runner = CliRunner()
+    first = runner.invoke(app, args)
+    assert first.exit_code == 0, first.output
+    again = runner.invoke(app, args + ["--resume"])
+    assert again.exit_code == 0, again.output
+    assert "0 computed, 3 reused" in again.output.replace("\n", " ")

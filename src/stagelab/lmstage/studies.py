@@ -224,6 +224,10 @@ def apply_point(stage: LMStage, values: Mapping[str, Any]) -> LMStage:
     Order: geometry (``length``, ``width``/``aspect``), guide models, point
     masses, profile, then the normalised study parameters through
     :meth:`LMStage.with_study` (``fo``, ``cm``, ``cs``, ``pa``, ``mu``, ``damping``).
+    If the stage fixes its centre of mass (``platform.centre_of_mass_y``, as
+    ``cho2022-xstage``), a point-mass change moves that CM by its first moment
+    (as :mod:`stagelab.lmstage.design` does); a ``--set`` override of the file
+    would not.
 
     Parameters
     ----------
@@ -263,7 +267,13 @@ def apply_point(stage: LMStage, values: Mapping[str, Any]) -> LMStage:
             pms[i] = PointMass(pm.name, ch.get("mass", pm.mass), ch.get("x", pm.x), ch.get("y", pm.y))
             changed = True
     if changed:
-        st = st.replace(platform=dataclasses.replace(st.platform, point_masses=tuple(pms)))
+        pf = st.platform
+        cmy = pf.centre_of_mass_y
+        if cmy is not None:
+            # an explicit CM (the file's) moves by the first moment of what changed
+            first = pf.total_mass * cmy + sum(n.mass * n.y - o.mass * o.y for n, o in zip(pms, pf.point_masses))
+            cmy = first / (pf.mass + sum(n.mass for n in pms))
+        st = st.replace(platform=dataclasses.replace(pf, point_masses=tuple(pms), centre_of_mass_y=cmy))
     if "acceleration" in v or "t_acc" in v:
         prof = dataclasses.replace(
             st.profile, acceleration=v.get("acceleration", st.profile.acceleration), t_acc=v.get("t_acc", st.profile.t_acc)

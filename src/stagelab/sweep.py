@@ -71,6 +71,7 @@ __all__ = [
     "chunk_slices",
     "write_netcdf",
     "read_netcdf",
+    "netcdf_engine",
     "scheduler_address",
     "SyntheticEvaluator",
     "SweepError",
@@ -809,8 +810,23 @@ def _attr(v: Any) -> Any:
     return json.dumps(v, default=str)
 
 
+def netcdf_engine() -> str:
+    """``"h5netcdf"`` (netCDF4/HDF5) when h5py is installed, else ``"scipy"`` (netCDF3)."""
+    try:
+        import h5netcdf  # noqa: F401
+        import h5py  # noqa: F401
+    except ImportError:
+        return "scipy"
+    return "h5netcdf"
+
+
 def write_netcdf(ds, path: str | os.PathLike) -> Path:
-    """Write ``ds`` to ``path`` (h5netcdf) atomically: temporary file, then rename."""
+    """Write ``ds`` to ``path`` atomically: temporary file, then rename.
+
+    The engine is h5netcdf (netCDF4); without h5py installed (h5netcdf needs
+    it to write) the file is written as netCDF3 by scipy instead, which
+    :func:`read_netcdf` reads the same way.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     clean = ds.copy()
@@ -818,7 +834,7 @@ def write_netcdf(ds, path: str | os.PathLike) -> Path:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        clean.to_netcdf(tmp, engine="h5netcdf")
+        clean.to_netcdf(tmp, engine=netcdf_engine())
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
@@ -834,7 +850,11 @@ def read_netcdf(path: str | os.PathLike):
     """Read a sweep written by :func:`write_netcdf` into memory (file closed)."""
     import xarray as xr
 
-    with xr.open_dataset(path, engine="h5netcdf") as ds:
+    engine = netcdf_engine()
+    with open(path, "rb") as fh:
+        if not fh.read(4).startswith(b"\x89HDF"):
+            engine = "scipy"  # a netCDF3 file
+    with xr.open_dataset(path, engine=engine) as ds:
         return ds.load()
 
 

@@ -1044,7 +1044,7 @@ def fit_time_domain(
     r, J = fn(res.x)
     ssr = float(r @ r)
     dof = r.size - J.shape[1]
-    cov_z, s2 = _covariance(J, dof, ssr)
+    cov_z, _ = _covariance(J, dof, ssr)
     P = len(idx)
     cov = cov_z[:P, :P] * np.outer(scales, scales)
     flagged_after, reasons_after = identifiability(J[:, :P], free_names, rcond)
@@ -1399,7 +1399,7 @@ def fit_frequency_domain(
     p[idx] = res.x * scales
     r, J = fn(res.x)
     ssr = float(r @ r)
-    cov_z, s2 = _covariance(J, r.size - J.shape[1], ssr)
+    cov_z, _ = _covariance(J, r.size - J.shape[1], ssr)
     cov = cov_z * np.outer(scales, scales)
     if frd.std is None:
         warnings.append("FRD without std: relative-error weighting; standard errors assume equal relative noise")
@@ -1518,7 +1518,7 @@ def simulate_closed_loop_frf(
 
     rng = np.random.default_rng(seed)
     p = values if isinstance(values, np.ndarray) else model.vector(values)
-    M, D, K, W = (np.asarray(a, dtype=float) for a in model.matrices(p))
+    M, _, _, W = (np.asarray(a, dtype=float) for a in model.matrices(p))
     A, B, Cx = model.state_space(p)
     Ad, Bd = zoh(A, B, dt)
     nq = model.n_q
@@ -1745,6 +1745,9 @@ def identified_stage_toml(stage, result: IdentificationResult) -> str:
 
     doc = load_stage(stage)
     data = copy.deepcopy(doc.data)
+    data["name"] = f"{doc.name}-identified"
+    if "description" in data:
+        data["description"] = f"{data['description']}; parameters identified ({result.domain} domain, stagelab)"
     for est in result.parameters:
         if not est.estimated or est.name not in STAGE_KEYS:
             continue

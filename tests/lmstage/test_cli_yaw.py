@@ -47,6 +47,8 @@ def test_yaw_default_is_newton_euler_and_cm_fo_gives_zero(tmp_path):
         (["cho2022-no4", "--formulation", "euler"], "--formulation"),
         (["cho2022-no4", "--pa", "5 parsec"], "pa"),
         (["cho2022-no4", "--pa", "5 kg"], "--pa"),
+        # rich must not swallow bracketed text of the message as markup
+        (["cho2022-no4", "--set", "platform.mass=97.5 furlongs"], "has dimension [length], expected a quantity in kg"),
     ],
 )
 def test_yaw_errors_are_one_line(args, words):

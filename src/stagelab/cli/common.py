@@ -18,6 +18,7 @@ from typing import Any, Callable, Optional
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from ..errors import StagelabError
@@ -133,7 +134,9 @@ def handle_errors(func: Callable) -> Callable:
         try:
             return func(*args, **kwargs)
         except StagelabError as exc:
-            err_console.print(f"[bold red]error:[/] {exc}")
+            # escape: messages quote pint dimensions ("[length]") and key paths
+            # ("blocks[3]") that rich would otherwise read as markup and drop
+            err_console.print(f"[bold red]error:[/] {escape(str(exc))}")
             raise typer.Exit(code=2) from None
 
     return wrapper

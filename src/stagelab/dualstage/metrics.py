@@ -33,6 +33,7 @@ __all__ = [
     "delta_y_m",
     "eps_m",
     "eps_m_abs",
+    "eps_m_pair",
     "MeasurementError",
     "measurement_error",
     "relative_step_error",
@@ -118,6 +119,12 @@ def eps_m_abs(y1, y2, theta, y_d, area: InspectionArea = PAPER_INSPECTION) -> np
     """Worst-case absolute error ``max_x |Delta y_m|`` = ``|base| + (w_i/2)|tan psi|`` [m]."""
     base, lever = _parts(y1, y2, theta, y_d, area)
     return np.abs(base) + lever
+
+
+def eps_m_pair(y1, y2, theta, y_d, area: InspectionArea = PAPER_INSPECTION) -> tuple[np.ndarray, np.ndarray]:
+    """``(eps_m, eps_m_abs)`` in one pass (Eq. (35) as printed and with |.|) [m]."""
+    base, lever = _parts(y1, y2, theta, y_d, area)
+    return base + lever, np.abs(base) + lever
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ import numpy as np
 from ..errors import SimulationError, StageConfigError
 from . import trajectories as _traj
 from .disturbances import DisturbanceSet, Realization, default_disturbances, from_stage_document
-from .metrics import InspectionArea, eps_m, eps_m_abs
+from .metrics import InspectionArea, eps_m_pair
 
 __all__ = [
     "StructuralMode",
@@ -555,10 +555,8 @@ def simulate(
     t = traj.t[sl]
     cols = {name: out[:, i] for i, name in enumerate(_kernel.OUT_NAMES)}
     y_d = traj.y_d[sl]
-    e_true = eps_m(cols["y1"], cols["y2"], cols["theta"], y_d, area)
-    e_meas = eps_m(cols["y1_meas"], cols["y2_meas"], cols["theta_meas"], y_d, area)
-    ea_true = eps_m_abs(cols["y1"], cols["y2"], cols["theta"], y_d, area)
-    ea_meas = eps_m_abs(cols["y1_meas"], cols["y2_meas"], cols["theta_meas"], y_d, area)
+    e_true, ea_true = eps_m_pair(cols["y1"], cols["y2"], cols["theta"], y_d, area)
+    e_meas, ea_meas = eps_m_pair(cols["y1_meas"], cols["y2_meas"], cols["theta_meas"], y_d, area)
     units = {"y1": "m", "yc1": "m", "y2": "m", "yc2": "m", "theta": "rad", "y1_meas": "m", "y2_meas": "m",
              "theta_meas": "rad", "F_a": "N", "F_b": "N", "F_c": "N", "y_pusher": "m", "gap_meas": "m",
              "F_r1": "N", "F_r2": "N"}

@@ -228,3 +228,5 @@ def test_nonlinear_stand_in_rig(model, truth):
     rel = np.abs(data.outputs - lin).max(axis=0) / np.abs(lin).max(axis=0)
     assert rel[2] < 0.05
     assert np.abs(data.carts).max() > 1e-7
+    res = idf.fit_time_domain(model, data, ["k1", "k3"], max_nfev=5, horizons=())
+    assert any("carts moved" in w for w in res.warnings)

@@ -957,6 +957,15 @@ def fit_time_domain(
         return idx, scales, fn
 
     warnings: list[str] = []
+    carts = getattr(record, "carts", None)
+    if carts is not None and np.any(np.isfinite(carts)):
+        moved = float(np.nanmax(np.abs(carts - carts[0])))
+        y_span = float(np.nanmax(np.abs(y[:, :2]))) if y.shape[1] >= 2 else float(np.nanmax(np.abs(y)))
+        if y_span > 0 and moved > 0.01 * y_span:
+            warnings.append(
+                f"the recorded carts moved by up to {moved:.3g} m ({100 * moved / y_span:.2g} % of the platform motion): "
+                "the stiction-regime model ([Pechgraber2025] Sec. 3.3) assumes they stand still"
+            )
     # identifiability at the initial point
     idx, scales, fn = build(requested, Wt)
     z_init = np.concatenate([p0[idx] / scales, np.zeros(n_x0)])

@@ -1,4 +1,4 @@
-"""Reproduction of the [Cho2022] design studies: Tables 8-11 and Figs. 11, 16, 18-21, 23, 28.
+"""Reproduction of the [Cho2022] design studies: Tables 8-11 and Figs. 11, 12, 16, 18-21, 23, 28.
 
 :func:`extend` appends to a :class:`~stagelab.reproduce.common.Reproduction`
 (the one :func:`stagelab.reproduce.cho2022.run` builds):
@@ -311,7 +311,7 @@ def repeatability_table(stage: str | LMStage = "cho2022-xstage", seed: int = 0) 
 # figures
 # ---------------------------------------------------------------------------
 def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> tuple[list[Path], ReproTable]:
-    """Write Figs. 11, 16, 18, 19, 20, 21, 23 (and 28) as PNG; return the paths and their status table."""
+    """Write Figs. 11, 12, 16, 18, 19, 20, 21, 23 (and 28) as PNG; return the paths and their status table."""
     from ..plots_lmstage import family_figure, repeatability_figure, save, waveforms_figure
 
     figures_dir = Path(figures_dir)
@@ -338,6 +338,33 @@ def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> t
                         paper={names[3]: list(PAPER["table3_eq10"].values())}, paper_x=[20, 40, 60, 80])
     emit(fig, "cho2022_fig11_yaw_vs_fo.png", "Fig. 11", Status.REPRODUCED,
          "No.4 matches Table 3 (Eq. 10 column); No.1-3 predicted with the same model (the paper shows no numbers)")
+
+    # Fig. 12: zoomed yaw at FO 80 % with the settling band (No.4)
+    from ..lmstage.simulate import simulate
+
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.4), constrained_layout=True)
+    ax = fig.add_subplot(1, 1, 1)
+    settle = {}
+    for form in ("cho2022", "newton-euler"):
+        r = simulate(platforms[3].with_study(fo=0.8), formulation=form, check_convergence=False)
+        keep = r.t <= r.t_conv + 1e-12
+        (line,) = ax.plot(r.t[keep] * 1e3, r.theta[keep] * 1e6, label=f"{form}: settling {r.settling_time * 1e3:.1f} ms")
+        ax.axhspan((r.yaw - r.band) * 1e6, (r.yaw + r.band) * 1e6, color=line.get_color(), alpha=0.15)
+        ax.axvline(r.settling_time * 1e3, color=line.get_color(), ls="--", lw=1)
+        settle[form] = r.settling_time * 1e3
+    ax.set_ylim(5.0, 7.5)
+    ax.set_xlabel("time [ms]")
+    ax.set_ylabel("yaw angle [urad]")
+    ax.set_title("[Cho2022] Fig. 12 reproduced: settling, 0.1 urad band\n(No.4, FO 80 %)", fontsize="medium")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    emit(fig, "cho2022_fig12_settling.png", "Fig. 12", Status.REPRODUCED,
+         f"settling {settle['cho2022']:.1f} ms (cho2022, accurate numerics, c = 10 N s/mm) against the paper's 'about 33 ms'")
 
     # Fig. 16: yaw vs PA, four platforms, FO 80 %
     pa = np.linspace(0, 20e-6, 5)

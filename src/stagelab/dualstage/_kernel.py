@@ -79,7 +79,7 @@ OUT_NAMES = ("y1", "yc1", "y2", "yc2", "theta", "y1_meas", "y2_meas", "theta_mea
 N_OUT = len(OUT_NAMES)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _stribeck(v, rc, rs, v0):  # pragma: no cover - compiled
     """g(v) = r_c + (r_s - r_c) exp(-(v/v0)^2) of Eq. (22); the exponential is below 4e-18 past (v/v0)^2 = 40."""
     r = v / v0
@@ -89,7 +89,7 @@ def _stribeck(v, rc, rs, v0):  # pragma: no cover - compiled
     return rc + (rs - rc) * math.exp(-r2)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _chol_factor(A):  # pragma: no cover - compiled
     """In-place Cholesky factor (lower) of a small SPD matrix; False if not positive definite."""
     n = A.shape[0]
@@ -108,7 +108,7 @@ def _chol_factor(A):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _chol_solve(L, b, out):  # pragma: no cover - compiled
     n = L.shape[0]
     for i in range(n):
@@ -123,7 +123,7 @@ def _chol_solve(L, b, out):  # pragma: no cover - compiled
         out[i] = s / L[i, i]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _lead(s, pitch, lead_poly, lead_harm, out3):  # pragma: no cover - compiled
     """Pusher pose error (y, psi, theta) at nut travel s: polynomial trend + harmonics of the spindle angle."""
     for c in range(3):
@@ -142,7 +142,7 @@ def _lead(s, pitch, lead_poly, lead_harm, out3):  # pragma: no cover - compiled
     return out3
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _rhs(x, F, dgen, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead_harm, modes,
          q, qd, u, rhs, acc, cvec, gvec, lp, M5, W5, D5, out):  # pragma: no cover - compiled
     """State derivative ``out = x'`` (work arrays passed in: no allocation, no slicing)."""
@@ -222,7 +222,7 @@ def _rhs(x, F, dgen, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead
         out[13 + nm + m] = a
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _friction_out(x, prm, j):  # pragma: no cover - compiled
     if prm[P_FRIC] < 0.5:
         return 0.0
@@ -236,7 +236,7 @@ def _friction_out(x, prm, j):  # pragma: no cover - compiled
     return s0 * z + prm[P_SIG1] * dz + prm[P_RV] * v
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
               q_ref, F_ff, omega_ff, gam, dgen, nact, nifm, nops,
               spindle, sp_part, lead_poly, lead_harm, modes, out, rec_every):  # pragma: no cover - compiled

@@ -136,7 +136,7 @@ def handle_errors(func: Callable) -> Callable:
         except StagelabError as exc:
             # escape: messages quote pint dimensions ("[length]") and key paths
             # ("blocks[3]") that rich would otherwise read as markup and drop
-            err_console.print(f"[bold red]error:[/] {escape(str(exc))}")
+            err_console.print(f"[bold red]error:[/] {escape(str(exc))}", soft_wrap=True)  # one line, never wrapped
             raise typer.Exit(code=2) from None
 
     return wrapper

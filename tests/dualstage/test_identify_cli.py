@@ -67,3 +67,11 @@ def test_identify_errors_are_one_line(data, tmp_path):
     assert res.exit_code == 2 and "not frequency-response data" in res.output
     res = runner.invoke(app, ["dualstage", "identify", str(data / "data.csv"), "--free", "k9"])
     assert res.exit_code == 2 and "unknown parameter 'k9'" in res.output
+
+
+def test_netcdf_record_round_trip(data, tmp_path):
+    _ok(["dualstage", "simulate-data", "--inputs", str(data / "steps.csv"), "--out", str(tmp_path / "d.nc"), "--seed", "2"])
+    _ok(["dualstage", "identify", str(tmp_path / "d.nc"), "--free", "k1,k3", "--json", str(tmp_path / "n.json"),
+         "--stage-out", str(tmp_path / "n.toml")])
+    js = json.loads((tmp_path / "n.json").read_text())
+    assert abs(js["parameters"]["k3"]["value"] - 92.0) < 3 * js["parameters"]["k3"]["std"]

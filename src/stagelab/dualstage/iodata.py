@@ -620,12 +620,14 @@ def write_frd_csv(frd, path: str | Path, output_names: Sequence[str] = OUTPUT_NA
 
 def is_frd_csv(path: str | Path) -> bool:
     """Whether ``path`` is a CSV of frequency-response data (first column ``f [Hz]``)."""
+    if Path(path).suffix.lower() in (".nc", ".nc4", ".netcdf", ".h5"):
+        return False
     try:
         with open(path, encoding="utf-8") as fh:
             for line in fh:
                 if line.strip() and not line.lstrip().startswith("#"):
                     return line.split(",")[0].strip().split("[")[0].strip() in ("f", "freq", "frequency")
-    except OSError:
+    except (OSError, UnicodeDecodeError):
         return False
     return False
 

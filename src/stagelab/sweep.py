@@ -762,7 +762,15 @@ def _run_dask(address, evaluate, plan, slices, todo, metrics, fp, store) -> None
     from dask.distributed import Client, as_completed
 
     own = isinstance(address, str)
-    client = Client(address, set_as_default=False) if own else address
+    if own:
+        try:
+            client = Client(address, set_as_default=False, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise SweepError(
+                f"cannot connect to the Dask scheduler {address!r} ({exc}); check --scheduler / ${SCHEDULER_ENV}"
+            ) from None
+    else:
+        client = address
     try:
         ev = client.scatter(evaluate, broadcast=True, hash=False)
         futures = {}

@@ -150,6 +150,8 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
         }
         if stats.n_points <= 10000:
             payload["values"] = {m: ds[m].values.tolist() for m in metrics}
+            if ds[metrics[0]].dims == ("design",):
+                payload["points"] = {c: ds[c].values.tolist() for c in ds.coords if c != "design"}
         write_json(json_path, payload)
         console.print(f"wrote {json_path}")
 

@@ -47,6 +47,18 @@ def test_yaw_default_is_newton_euler_and_cm_fo_gives_zero(tmp_path):
         (["cho2022-no4", "--formulation", "euler"], "--formulation"),
         (["cho2022-no4", "--pa", "5 parsec"], "pa"),
         (["cho2022-no4", "--pa", "5 kg"], "--pa"),
+        (["cho2022-no4", "--pa", "10"], "--pa: expected a parallelism error |PA| <= 10 mm, got '10'"),
+        (["cho2022-no4", "--fo", "5"], "--fo: expected a force offset FO as a fraction in [-1, 1]"),
+        (["cho2022-no4", "--fo", "-3"], "got -3"),
+        (["cho2022-no4", "--cm", "1.5"], "--cm: expected a centre of mass CM"),
+        (["cho2022-no4", "--cs", "5"], "--cs: expected a centre of stiffness CS"),
+        (["cho2022-no4", "--mu", "-0.1"], "--mu: expected a non-negative friction coefficient, got -0.1"),
+        (["cho2022-no4", "--damping", "-5"], "--damping: expected a non-negative lateral damping"),
+        (["cho2022-no4", "--damping", "nan"], "--damping: expected a finite quantity"),
+        (["cho2022-no4", "--numerics", "fast"], "--numerics: expected one of accurate, cho2022, got 'fast'"),
+        (["cho2022-no4", "--set", "platform.mass"], "is not of the form dotted.key=VALUE"),
+        (["cho2022-no4", "--set", "nosuch.key=1"], "there is no 'nosuch'"),
+        (["cho2022-no4", "--set", "rails[0].guide=HSR99"], "unknown guide model 'HSR99'"),
         # rich must not swallow bracketed text of the message as markup
         (["cho2022-no4", "--set", "platform.mass=97.5 furlongs"], "has dimension [length], expected a quantity in kg"),
     ],
@@ -55,3 +67,17 @@ def test_yaw_errors_are_one_line(args, words):
     res = runner.invoke(app, ["yaw", *args])
     assert res.exit_code == 2
     assert words in res.output
+    assert "Traceback" not in res.output
+    assert res.output.strip().count("\n") == 0, res.output  # one line
+    assert "converged yaw" not in res.output  # failed before any computation
+
+
+def test_yaw_servo_drive_from_the_stage_file(tmp_path):
+    out = tmp_path / "servo.json"
+    res = runner.invoke(app, ["yaw", "cho2022-no4", "--set", "drive.mode=servo", "--set", "drive.bandwidth=50 Hz",
+                              "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    data = json.loads(out.read_text())
+    assert data["inputs"]["drive_mode"] == "servo"
+    assert data["inputs"]["servo_bandwidth_Hz"] == pytest.approx(50.0)
+    assert "servo, bandwidth 50 Hz" in res.output

@@ -153,3 +153,25 @@ def test_with_study_mapping():
     assert t.mass == s.mass and t.platform.inertia == s.platform.inertia
     u = s.with_study(cs=1.0)
     assert all(b.simply_supported for b in u.blocks if b.name in ("3", "4"))
+
+
+@pytest.mark.parametrize(
+    "kwargs,key,got",
+    [
+        ({"fo": 5.0}, "fo", "got 5"),
+        ({"fo": -3.0}, "fo", "got -3"),
+        ({"fo": float("nan")}, "fo", "got nan"),
+        ({"cm": 1.2}, "cm", "got 1.2"),
+        ({"cs": -1.0}, "cs", "got -1"),
+        ({"cs": 1.5}, "cs", "got 1.5"),
+        ({"pa": 0.02}, "pa", "got 0.02"),
+        ({"mu": -0.1}, "mu", "got -0.1"),
+        ({"damping": float("inf")}, "damping", "got inf"),
+    ],
+)
+def test_with_study_rejects_bad_study_parameters(no4, kwargs, key, got):
+    """Study parameters are checked before the stage is touched; the error names the parameter and the value."""
+    with pytest.raises(StageConfigError) as info:
+        no4.with_study(**kwargs)
+    assert info.value.key == key
+    assert got in str(info.value) and "expected" in str(info.value)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import List, Optional
 
@@ -13,7 +14,8 @@ from .common import JsonOption, PlotOption, SetOption, console, handle_errors, p
 __all__ = ["yaw", "register"]
 
 
-def _length(value: str | None, key: str) -> float | None:
+def _quantity(value: str | None, unit: str, key: str) -> float | None:
+    """A CLI quantity: a string with units, or a bare number in SI ``unit``."""
     if value is None:
         return None
     from ..units import parse_quantity
@@ -21,8 +23,12 @@ def _length(value: str | None, key: str) -> float | None:
     try:
         number = float(value)
     except ValueError:
-        return parse_quantity(value, "m", key)
-    return parse_quantity(number, "m", key)
+        return parse_quantity(value, unit, key)
+    return parse_quantity(number, unit, key)
+
+
+#: with_study parameter -> CLI option, for error messages.
+_STUDY_OPTIONS = {"fo": "--fo", "cm": "--cm", "cs": "--cs", "pa": "--pa", "mu": "--mu", "damping": "--damping"}
 
 
 @handle_errors
@@ -44,21 +50,24 @@ def yaw(
     from ..lmstage.metrics import abbe_error, error_blocks, yaw_error
     from ..lmstage.params import load_lmstage
     from ..lmstage.simulate import FORMULATIONS, NUMERICS, simulate
-    from ..units import parse_quantity
 
     if formulation not in FORMULATIONS:
         raise StageConfigError(f"expected one of {', '.join(FORMULATIONS)}, got {formulation!r}", "--formulation")
     if numerics not in NUMERICS:
         raise StageConfigError(f"expected one of {', '.join(NUMERICS)}, got {numerics!r}", "--numerics")
     base = load_lmstage(stage, tuple(overrides or ()))
-    pa_m = _length(pa, "--pa")
-    c = None
-    if damping is not None:
-        try:
-            c = parse_quantity(float(damping), "N*s/m", "--damping")
-        except ValueError:
-            c = parse_quantity(damping, "N*s/m", "--damping")
-    st = base.with_study(fo=fo, cm=cm, cs=cs, pa=pa_m, mu=mu, damping=c)
+    pa_m = _quantity(pa, "m", "--pa")
+    if pa_m is not None and not abs(pa_m) <= 0.01:
+        raise StageConfigError(
+            f"expected a parallelism error |PA| <= 10 mm, got {pa!r} (= {pa_m:g} m; bare numbers are in m)", "--pa"
+        )
+    c = _quantity(damping, "N*s/m", "--damping")
+    try:
+        st = base.with_study(fo=fo, cm=cm, cs=cs, pa=pa_m, mu=mu, damping=c)
+    except StageConfigError as exc:
+        if exc.key in _STUDY_OPTIONS:
+            raise StageConfigError(exc.message, _STUDY_OPTIONS[exc.key]) from None
+        raise
     res = simulate(st, formulation=formulation, numerics=numerics)
     b2, b4 = error_blocks(st)
     payload = {
@@ -73,6 +82,8 @@ def yaw(
             "mu": st.mu,
             "damping_Nspmm": [b.damping * 1e-3 for b in st.blocks],
             "mass_kg": st.mass,
+            "drive_mode": st.drive.mode,
+            "servo_bandwidth_Hz": st.drive.bandwidth / (2 * math.pi) if st.drive.mode == "servo" else None,
             "overrides": list(overrides or ()),
         },
         "yaw_urad": res.yaw * 1e6,
@@ -89,6 +100,8 @@ def yaw(
     rows = [
         ["FO / CM / CS", f"{st.fo:.3g} / {st.cm:.3g} / {st.cs:.3g}", ""],
         ["formulation / numerics", f"{formulation} / {numerics}", ""],
+        ["drive", st.drive.mode if st.drive.mode == "open-loop"
+         else f"servo, bandwidth {st.drive.bandwidth / (2 * math.pi):.3g} Hz", ""],
         ["converged yaw (t = end of acceleration)", payload["yaw_urad"], "urad"],
         ["settling time (band 0.1 urad)", payload["settling_ms"], "ms"],
         [f"yaw error (x of block {b2} - block {b4})", payload["yaw_error_um"], "um"],

@@ -424,6 +424,7 @@ class LMStage:
         -------
         LMStage
         """
+        _check_study(fo, cm, cs, pa, mu, damping)
         st = self
         w2 = self.platform.width / 2
         if fo is not None:
@@ -448,8 +449,6 @@ class LMStage:
                         b, stiffness=r * k1, damping=c if r > 0 else 0.0, simply_supported=r == 0.0, guide=None
                     )
             if pa is not None:
-                if not (math.isfinite(pa) and abs(pa) <= 0.01):
-                    raise StageConfigError(f"expected a parallelism error |PA| <= 10 mm, got {pa!r} m", "pa")
                 xs = [b.x for b in lower]
                 xmin, xmax = min(xs), max(xs)
                 for b in lower:
@@ -461,6 +460,41 @@ class LMStage:
                 blocks=tuple(dataclasses.replace(b, damping=float(damping)) if b.stiffness > 0 else b for b in st.blocks)
             )
         return st
+
+
+def _check_study(fo, cm, cs, pa, mu, damping) -> None:
+    """Validate the study parameters of :meth:`LMStage.with_study` before any change.
+
+    Errors name the parameter (``fo``, ``cm``, ...), the value received and the
+    range expected; the CLI shows them as ``--fo`` etc.
+    """
+
+    def bad(value) -> bool:
+        try:
+            return not math.isfinite(float(value))
+        except (TypeError, ValueError):
+            return True
+
+    checks = (
+        ("fo", fo, lambda v: -1.0 <= v <= 1.0,
+         "a force offset FO as a fraction in [-1, 1] (0.8 = 80 %, Eq. 13: the drive line lies on the platform)"),
+        ("cm", cm, lambda v: -1.0 <= v <= 1.0,
+         "a centre of mass CM as a fraction in [-1, 1] (0.8 = 80 %, Eq. 17: the centre of mass lies on the platform)"),
+        ("cs", cs, lambda v: -1.0 < v <= 1.0,
+         "a centre of stiffness CS as a fraction in (-1, 1] (0.8 = 80 %, Eq. 18; CS = 1 is k3 = k4 = 0)"),
+        ("pa", pa, lambda v: abs(v) <= 0.01, "a parallelism error PA in m with |PA| <= 10 mm"),
+        ("mu", mu, lambda v: v >= 0.0, "a non-negative friction coefficient"),
+        ("damping", damping, lambda v: v >= 0.0, "a non-negative lateral damping in N s/m"),
+    )
+    for key, value, ok, expected in checks:
+        if value is None:
+            continue
+        if bad(value) or not ok(float(value)):
+            try:
+                shown = f"{float(value):g}"
+            except (TypeError, ValueError):
+                shown = repr(value)
+            raise StageConfigError(f"expected {expected}, got {shown}", key)
 
 
 # -- reading a stage file -------------------------------------------------------

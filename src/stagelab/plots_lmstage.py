@@ -111,7 +111,7 @@ def sweep_figure(ds, metric: str = "yaw_urad", title: str | None = None):
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
     stage = ds.attrs.get("stage", "")
-    ax.set_title(title or f"sweep of {stage} ({ds.attrs.get('formulation', '')})")
+    ax.set_title(title or f"sweep of {stage} ({ds.attrs.get('formulation', '')})", fontsize="medium")
     return fig
 
 
@@ -161,7 +161,7 @@ def waveforms_figure(t: np.ndarray, curves: Mapping[str, np.ndarray], *, title: 
         ax.plot(np.asarray(t) * ts, np.asarray(y) * ys, label=label)
     ax.set_xlabel(f"time [{t_unit}]")
     ax.set_ylabel(f"yaw angle [{y_unit}]")
-    ax.set_title(title)
+    ax.set_title(title, fontsize="medium")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
     return fig

@@ -435,7 +435,7 @@ def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> t
     for form in ("cho2022", "newton-euler"):
         prof = no4.profile
         p = np.stack([parameter_vector(s, form, "accurate") for s in (orig, impr, stiff)])
-        res = simulate_batch(p, prof.duration, t_conv=prof.t_acc, record_every=4)
+        res = simulate_batch(p, prof.duration, t_conv=prof.t_acc, record_every=1)
         t0 = prof.t_acc + prof.t_cruise
         keep = res.t >= t0 - 0.01
         curves = {
@@ -443,7 +443,7 @@ def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> t
             "improved (CS 100 %, CM 80 %)": res.states[1, keep, 4],
             "improved, k1 = k2 doubled": res.states[2, keep, 4],
         }
-        fig = waveforms_figure(res.t[keep] - t0, curves, title=f"[Cho2022] Fig. 23 reproduced: yaw during deceleration, No.4 FO 80 % ({form})")
+        fig = waveforms_figure(res.t[keep] - t0, curves, title=f"[Cho2022] Fig. 23 reproduced: yaw during deceleration\n(No.4, FO 80 %, {form})")
         dec = {k: float(v[-1]) for k, v in curves.items()}
         vals = list(dec.values())
         note = (f"end-of-deceleration yaw {vals[0] * 1e6:.3g} / {vals[1] * 1e6:.3g} / {vals[2] * 1e6:.3g} urad; "

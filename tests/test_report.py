@@ -276,3 +276,12 @@ Intro.
     for paper in ("cho2022", "pechgraber2025"):
         (head, body), = report.errata_sections(real.text, [paper])
         assert report._entries(body), paper
+
+
+def test_validated_parameter_object_as_stage():
+    from stagelab.dualstage import DualStage
+
+    section = report._stage_section(DualStage.load("pechgraber2025"))
+    k1 = next(p for p in section.parameters if p["key"] == "k1")
+    assert k1["value"] == "47200 (SI)" and k1["source"] == "paper"
+    assert section.counts.get("paper", 0) >= 20

@@ -249,9 +249,37 @@ def stage_parameters(data: Mapping[str, Any]) -> list[dict[str, str]]:
     return out
 
 
+def _object_section(stage: Any) -> StageSection:
+    """A validated parameter object (``LMStage``, ``DualStage``): its SI fields, no file."""
+    import dataclasses
+
+    prov = dict(getattr(stage, "provenance", {}) or {})
+    params = []
+    for f in dataclasses.fields(stage):
+        value = getattr(stage, f.name)
+        if f.name in ("name", "provenance", "description") or not isinstance(value, (int, float, str, bool)):
+            continue
+        params.append({"key": f.name, "value": _scalar_text(value) + " (SI)", "source": str(prov.get(f.name) or "not stated"), "note": ""})
+    counts: dict[str, int] = {}
+    for p in params:
+        counts[p["source"]] = counts.get(p["source"], 0) + 1
+    return StageSection(
+        name=str(getattr(stage, "name", type(stage).__name__)),
+        kind=type(stage).__name__,
+        source="(validated parameters in memory; scalar fields only)",
+        meta={"description": str(getattr(stage, "description", "") or "")} if getattr(stage, "description", "") else {},
+        parameters=params,
+        counts=counts,
+    )
+
+
 def _stage_section(stage: Any) -> StageSection:
+    import dataclasses
+
     from .config import StageDocument, load_stage
 
+    if not isinstance(stage, (str, Path, StageDocument)) and dataclasses.is_dataclass(stage):
+        return _object_section(stage)
     doc = stage if isinstance(stage, StageDocument) else load_stage(stage)
     params = stage_parameters(doc.data)
     counts = {tag: 0 for tag in _PROVENANCE_ORDER}
@@ -780,7 +808,9 @@ def write_report(
         :class:`ResultTable`, or a ``(title, entry)`` pair.
     stages : sequence
         Bundled stage names, TOML paths or ``StageDocument`` objects; each is shown
-        with every parameter's provenance and its raw text.
+        with every parameter's provenance and its raw text. A validated parameter
+        object (``LMStage``, ``DualStage``) is shown by its scalar SI fields with
+        the provenance it carries; pass the document to show the file.
     figures : sequence
         PNG paths, PNG bytes, matplotlib Figures or ``(caption, figure)`` pairs.
     errata_keys : sequence of str

@@ -81,3 +81,17 @@ def test_yaw_servo_drive_from_the_stage_file(tmp_path):
     assert data["inputs"]["drive_mode"] == "servo"
     assert data["inputs"]["servo_bandwidth_Hz"] == pytest.approx(50.0)
     assert "servo, bandwidth 50 Hz" in res.output
+
+
+def test_yaw_abbe_error_at_named_points(tmp_path):
+    out = tmp_path / "abbe.json"
+    res = runner.invoke(app, ["yaw", "cho2022-no4", "--set", "platform.points=[{name = 'probe', x = 0, y = '-0.2 m'}]",
+                              "--point", "probe", "--point", "3", "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    data = json.loads(out.read_text())
+    # drive line at y = 0.4 m: the probe is 0.6 m, block 3 is 0.9 m below it
+    assert data["abbe_error_um"]["probe"] == pytest.approx(-0.6 * data["yaw_urad"])
+    assert data["abbe_error_um"]["3"] == pytest.approx(-0.9 * data["yaw_urad"])
+    assert "Abbe error at probe" in res.output
+    bad = runner.invoke(app, ["yaw", "cho2022-no4", "--point", "nowhere"])
+    assert bad.exit_code == 2 and "--point: unknown point 'nowhere'" in bad.output

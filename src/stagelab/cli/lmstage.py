@@ -42,12 +42,17 @@ def yaw(
     damping: Optional[str] = typer.Option(None, "--damping", help="Lateral damping of every block ('10 N*s/mm'; bare numbers in N s/m)."),
     formulation: str = typer.Option("newton-euler", "--formulation", help="newton-euler (default) or cho2022 (Eq. (10) as printed)."),
     numerics: str = typer.Option("accurate", "--numerics", help="accurate (default) or cho2022 (implicit Euler 40 us, damping read as N s/m)."),
+    points: Optional[List[str]] = typer.Option(
+        None, "--point", metavar="NAME",
+        help="Also report the Abbe error (x, vs the drive line) at this point: a [[platform.points]] name, "
+        "a point mass, a block, cm or centre (repeatable).",
+    ),
     overrides: Optional[List[str]] = SetOption,
     json_path: Optional[Path] = JsonOption,
     plot_path: Optional[Path] = PlotOption,
 ) -> None:
     """Simulate the yaw of a stage: converged yaw, settling time, yaw-induced position error."""
-    from ..lmstage.metrics import abbe_error, error_blocks, yaw_error
+    from ..lmstage.metrics import abbe_error, error_blocks, point_y, yaw_error
     from ..lmstage.params import load_lmstage
     from ..lmstage.simulate import FORMULATIONS, NUMERICS, simulate
 
@@ -68,6 +73,12 @@ def yaw(
         if exc.key in _STUDY_OPTIONS:
             raise StageConfigError(exc.message, _STUDY_OPTIONS[exc.key]) from None
         raise
+    points = list(points or ())
+    for name in points:  # unknown names fail before the simulation
+        try:
+            point_y(st, name)
+        except StageConfigError as exc:
+            raise StageConfigError(exc.message, "--point") from None
     res = simulate(st, formulation=formulation, numerics=numerics)
     b2, b4 = error_blocks(st)
     payload = {
@@ -91,6 +102,7 @@ def yaw(
         "yaw_error_um": float(yaw_error(st, res.yaw)) * 1e6,
         "yaw_error_blocks": [b2, b4],
         "abbe_error_cm_um": float(abbe_error(st, res.yaw, "cm")) * 1e6,
+        "abbe_error_um": {name: float(abbe_error(st, res.yaw, name)) * 1e6 for name in points},
         "peak_yaw_urad": float(abs(res.theta).max()) * 1e6,
         "t_conv_s": res.t_conv,
         "band_urad": res.band * 1e6,
@@ -108,6 +120,8 @@ def yaw(
         ["Abbe error at the CM (vs drive line)", payload["abbe_error_cm_um"], "um"],
         ["peak |yaw|", payload["peak_yaw_urad"], "urad"],
     ]
+    for name, value in payload["abbe_error_um"].items():
+        rows.append([f"Abbe error at {name} (vs drive line)", value, "um"])
     print_table(f"stagelab yaw {base.name}", ["quantity", "value", "unit"], rows)
     if json_path is not None:
         write_json(json_path, payload)

@@ -11,6 +11,9 @@
   (Fig. 14), ``e = theta (y_2 - y_4)``;
 - Abbe error at a named point: x-displacement of the point relative to the
   measuring point (default the drive line), ``theta (y_point - y_meas)``.
+  Points are the blocks, the point masses and the ``[[platform.points]]`` of
+  the stage file by name, ``"cm"``, ``"centre"``, ``"drive"``, or an
+  ``(x, y)`` pair [m].
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import numpy as np
 from ..errors import StageConfigError
 from .params import LMStage
 
-__all__ = ["settling_time", "settling_time_band", "yaw_error", "abbe_error", "point_y", "error_blocks"]
+__all__ = ["settling_time", "settling_time_band", "yaw_error", "abbe_error", "point_y", "point_names", "error_blocks"]
 
 
 def settling_time(t: np.ndarray, theta: np.ndarray, band: float = 0.1e-6, t_end: float | None = None) -> float:
@@ -87,19 +90,43 @@ def error_blocks(stage: LMStage) -> tuple[str, str]:
     return rails[0][-1].name, rails[-1][-1].name
 
 
-def point_y(stage: LMStage, point: str) -> float:
-    """Lateral coordinate of a named point [m]: a block name, ``"cm"``, ``"centre"`` or ``"drive"``."""
+def point_names(stage: LMStage) -> list[str]:
+    """Names :func:`point_y` knows: ``cm``, ``centre``, ``drive``, the named points, point masses and blocks."""
+    return (
+        ["cm", "centre", "drive"]
+        + [p.name for p in stage.platform.points]
+        + [p.name for p in stage.platform.point_masses]
+        + [b.name for b in stage.blocks]
+    )
+
+
+def point_y(stage: LMStage, point) -> float:
+    """Lateral (body y) coordinate of a point of the platform [m].
+
+    Parameters
+    ----------
+    stage : LMStage
+        The stage.
+    point : str or (float, float)
+        ``"cm"`` (centre of mass), ``"centre"`` (geometric centre), ``"drive"``
+        (the drive line), the name of a ``[[platform.points]]`` entry, of a point
+        mass or of a block; or body coordinates ``(x, y)`` [m].
+    """
+    if isinstance(point, (tuple, list)):
+        if len(point) != 2:
+            raise StageConfigError(f"expected a point name or (x, y) in m, got {point!r}", "point")
+        return float(point[1])
     if point == "cm":
         return stage.platform.centre_of_mass[1]
     if point == "centre":
         return 0.0
     if point == "drive":
         return stage.drive.offset
-    for b in stage.blocks:
-        if b.name == point:
-            return b.y
-    names = ", ".join(["cm", "centre", "drive"] + [b.name for b in stage.blocks])
-    raise StageConfigError(f"unknown point {point!r}; known points: {names}", "point")
+    for group in (stage.platform.points, stage.platform.point_masses, stage.blocks):
+        for item in group:
+            if item.name == point:
+                return item.y
+    raise StageConfigError(f"unknown point {point!r}; known points: {', '.join(point_names(stage))}", "point")
 
 
 def yaw_error(stage: LMStage, theta: float | np.ndarray) -> float | np.ndarray:
@@ -112,9 +139,28 @@ def yaw_error(stage: LMStage, theta: float | np.ndarray) -> float | np.ndarray:
     return theta * (point_y(stage, a) - point_y(stage, b))
 
 
-def abbe_error(stage: LMStage, theta: float | np.ndarray, point: str, measured_at: str = "drive") -> float | np.ndarray:
+def abbe_error(stage: LMStage, theta: float | np.ndarray, point, measured_at="drive") -> float | np.ndarray:
     """Abbe error at ``point`` [m]: its x-displacement relative to the measuring point.
 
-    ``theta (y_point - y_measured_at)``; points are named as in :func:`point_y`.
+    A small yaw ``theta`` [rad] moves a body point (x_b, y_b) by ``dx = theta y_b``
+    (sign convention of :mod:`stagelab.lmstage.model`), so a position measured
+    at ``measured_at`` (default the drive line, where the drive's encoder acts)
+    is off at ``point`` by ``theta (y_point - y_measured_at)``: the Abbe offset
+    times the yaw. [Cho2022] Fig. 14's yaw error is the case block 2 vs block 4
+    (:func:`yaw_error`).
+
+    Parameters
+    ----------
+    stage : LMStage
+        The stage.
+    theta : float or ndarray
+        Yaw [rad].
+    point, measured_at : str or (float, float)
+        Points as in :func:`point_y` (names or body coordinates [m]).
+
+    Returns
+    -------
+    float or ndarray
+        [m]
     """
     return theta * (point_y(stage, point) - point_y(stage, measured_at))

@@ -25,6 +25,10 @@ may carry provenance ``{value = ..., source = "paper"|"assumed"|..., note = ...}
     mass = "17.8 kg"
     x = "0 m"
     y = "0.3 m"
+    [[platform.points]]                # optional named points (probe, camera, tool) for the Abbe error
+    name = "probe"
+    x = "0.1 m"
+    y = "-0.2 m"
 
     [drive]
     offset = "0.4 m"                   # drive line y = d; or fo = 0.8 (d = FO w/2, Eq. 13)
@@ -70,7 +74,7 @@ from ..guides import guide as _guide
 from ..guides import ratio_from_cs
 from ..profiles import G_CHO2022, Trapezoidal
 
-__all__ = ["PointMass", "Platform", "Block", "Drive", "LMStage", "read_lmstage", "load_lmstage"]
+__all__ = ["PointMass", "NamedPoint", "Platform", "Block", "Drive", "LMStage", "read_lmstage", "load_lmstage"]
 
 
 def _check_finite(obj, names: Sequence[str], prefix: str) -> None:
@@ -106,6 +110,26 @@ class PointMass:
 
 
 @dataclass(frozen=True)
+class NamedPoint:
+    """A named point of the platform (probe, camera, tool centre) where position errors are read.
+
+    Parameters
+    ----------
+    name : str
+        Label, used by :func:`stagelab.lmstage.metrics.abbe_error`.
+    x, y : float
+        Position relative to the platform's geometric centre [m].
+    """
+
+    name: str
+    x: float
+    y: float
+
+    def __post_init__(self) -> None:
+        _check_finite(self, ("x", "y"), f"platform.points[{self.name}]")
+
+
+@dataclass(frozen=True)
 class Platform:
     """Rigid rectangular plate plus point masses.
 
@@ -122,6 +146,8 @@ class Platform:
     centre_of_mass_y : float or None
         If given, the centre of mass is placed at this y [m] keeping the total
         mass and the centroidal inertia (used for the CM study of [Cho2022] Table 7).
+    points : tuple of NamedPoint
+        Named points (no mass) where position errors are read (Abbe error).
     """
 
     length: float
@@ -129,12 +155,19 @@ class Platform:
     mass: float
     point_masses: tuple[PointMass, ...] = ()
     centre_of_mass_y: float | None = None
+    points: tuple[NamedPoint, ...] = ()
 
     def __post_init__(self) -> None:
         _check_finite(self, ("length", "width", "mass"), "platform")
         for name in ("length", "width", "mass"):
             if not getattr(self, name) > 0:
                 raise StageConfigError(f"expected a positive value, got {getattr(self, name)!r}", f"platform.{name}")
+        for pt in self.points:
+            if abs(pt.x) > self.length / 2 * (1 + 1e-12) or abs(pt.y) > self.width / 2 * (1 + 1e-12):
+                raise StageConfigError(
+                    f"({pt.x:g}, {pt.y:g}) m lies outside the platform ({self.length:g} m x {self.width:g} m)",
+                    f"platform.points[{pt.name}]",
+                )
         if self.centre_of_mass_y is not None:
             if not math.isfinite(self.centre_of_mass_y) or abs(self.centre_of_mass_y) > self.width / 2:
                 raise StageConfigError(
@@ -499,6 +532,9 @@ def _check_study(fo, cm, cs, pa, mu, damping) -> None:
 
 # -- reading a stage file -------------------------------------------------------
 
+#: Point names with a fixed meaning in :func:`stagelab.lmstage.metrics.point_xy`.
+_RESERVED_POINTS = ("cm", "centre", "drive")
+
 _TOP = ("kind", "name", "description", "gravity", "platform", "drive", "friction", "profile", "rails")
 _BLOCK_KEYS = ("name", "x", "guide", "stiffness", "vertical_stiffness", "damping", "simply_supported")
 _RAIL_KEYS = ("name", "y", "guide", "stiffness", "vertical_stiffness", "damping", "simply_supported", "parallelism", "blocks")
@@ -560,7 +596,7 @@ def read_lmstage(doc: StageDocument) -> LMStage:
 
     # platform
     pr = root.sub("platform")
-    pr.check_unknown(("length", "width", "mass", "areal_density", "point_masses", "centre_of_mass_y"))
+    pr.check_unknown(("length", "width", "mass", "areal_density", "point_masses", "centre_of_mass_y", "points"))
     length = pr.quantity("length", "m", positive=True)
     width = pr.quantity("width", "m", positive=True)
     if pr.has("mass") and pr.has("areal_density"):
@@ -585,7 +621,21 @@ def read_lmstage(doc: StageDocument) -> LMStage:
     cmy = pr.quantity("centre_of_mass_y", "m", None)
     if cmy is not None and abs(cmy) > width / 2:
         raise StageConfigError(f"{cmy:g} m lies outside the platform (width {width:g} m)", pr.key("centre_of_mass_y"))
-    platform = Platform(length, width, mass, tuple(pms), cmy)
+    pts = []
+    point_names = {p.name for p in pms}
+    for i, r in enumerate(pr.items("points", [])):
+        r.check_unknown(("name", "x", "y"))
+        pt = NamedPoint(r.string("name"), r.quantity("x", "m"), r.quantity("y", "m"))
+        if pt.name in point_names or pt.name in _RESERVED_POINTS:
+            raise StageConfigError(f"duplicate point name {pt.name!r}", r.key("name"))
+        point_names.add(pt.name)
+        for coord, lim, dim in (("x", length / 2, "length"), ("y", width / 2, "width")):
+            if abs(getattr(pt, coord)) > lim * (1 + 1e-12):
+                raise StageConfigError(
+                    f"{coord} = {getattr(pt, coord):g} m lies outside the platform ({dim} {2 * lim:g} m)", r.key(coord)
+                )
+        pts.append(pt)
+    platform = Platform(length, width, mass, tuple(pms), cmy, tuple(pts))
 
     # drive
     dr = root.sub("drive")

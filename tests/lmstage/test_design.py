@@ -96,3 +96,23 @@ def test_bad_design_inputs():
         DesignSpace(budget=-1.0, region_y=(0.0, 0.0))
     with pytest.raises(StageConfigError, match="region"):
         DesignSpace(budget=1.0, region_y=(0.3, 0.1))
+
+
+@pytest.mark.parametrize("formulation", ["newton-euler", "cho2022"])
+def test_table11_analysis_of_the_xstage(formulation):
+    """[Cho2022] Table 11 scenario (docs/errata.md item 16): the two models disagree on the weight."""
+    from stagelab.reproduce.cho2022_studies import _xstage_space
+
+    st = load_lmstage("cho2022-xstage")
+    space = _xstage_space(st, guides=(("HSR35L",), ("simply_supported",)))
+    assert space.moving_mass == pytest.approx(13.52, abs=0.01)
+    res = optimise(st, space, formulation=formulation, n_grid=5, maxiter=40)
+    if formulation == "newton-euler":
+        # the optimum centres the CM range on the drive line; the y-stage's first moment remains
+        assert 0.5 * sum(res.cm_range) == pytest.approx(0.8, abs=0.01)
+        assert 0.45 < res.yaw_error * 1e6 < 0.6
+        assert res.yaw_error < 0.3 * res.baseline_yaw_error
+    else:
+        # Eq. (10) hardly depends on CM: a balancing weight only adds mass
+        assert res.balancing_mass == pytest.approx(0.0, abs=0.5)
+        assert res.yaw_error < res.baseline_yaw_error

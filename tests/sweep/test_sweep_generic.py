@@ -162,3 +162,19 @@ def test_dask_local_cluster_equals_in_process(tmp_path):
                            scheduler=cluster.scheduler_address, out=tmp_path / "d.nc")
     xr.testing.assert_identical(local.drop_attrs(), remote.drop_attrs())
     np.testing.assert_array_equal(local.f.values, read_netcdf(tmp_path / "d.nc").f.values)
+
+
+def test_scheduler_address_from_option_or_environment(monkeypatch):
+    from stagelab.sweep import SCHEDULER_ENV, scheduler_address
+
+    monkeypatch.delenv(SCHEDULER_ENV, raising=False)
+    assert scheduler_address(None) is None
+    monkeypatch.setenv(SCHEDULER_ENV, "tcp://10.0.0.1:8786")
+    assert scheduler_address(None) == "tcp://10.0.0.1:8786"
+    assert scheduler_address("tcp://127.0.0.1:8786") == "tcp://127.0.0.1:8786"
+
+
+@pytest.mark.slow  # the client retries for its 20 s connect timeout
+def test_unreachable_scheduler_is_a_clear_error():
+    with pytest.raises(SweepError, match="cannot connect to the Dask scheduler"):
+        run_sweep(SyntheticEvaluator(), _grid("x=0,1"), ["f"], progress=False, scheduler="tcp://127.0.0.1:9")

@@ -8,6 +8,7 @@ against stagelab's own value with the reason.
 
 import math
 
+import numpy as np
 import pytest
 
 from stagelab.reproduce import cho2022 as R
@@ -33,28 +34,51 @@ def test_cho2022_table4_friction_sweep(tables):
 
 
 # CM 20 % / CS 100 %: the yaw at t = 0.1 s still carries the undecayed vibration
-# (settling 137 ms > 100 ms), so the cell is the phase of an oscillation; stagelab
-# gives -3.17 urad against the printed -3.01 (5.3 %, 0.16 urad). docs/errata.md.
-UNREACHED_T7 = {(0.2, 1.0): -3.17}
+# (settling about 137 ms > 100 ms), so the cell is the phase of an oscillation:
+# stagelab -3.17 urad against the printed -3.01 (5.3 %, 0.16 urad). docs/errata.md, item 5.
+UNREACHED_T7 = {(0.2, 1.0)}
 
 
 def test_cho2022_table7_cm_cs_grid(tables):
     for row in tables["table7"].rows:
         key = (row["cm"], row["cs"])
-        value = row["cho2022"]
         if key in UNREACHED_T7:
-            assert value == pytest.approx(UNREACHED_T7[key], abs=0.02), row
+            assert row["status"] == "not reproducible" and row["note"], row
             continue
         target = row["compared_with"]
-        assert abs(value - target) <= max(0.05 * abs(target), 0.1), row
+        assert abs(row["cho2022"] - target) <= max(0.05 * abs(target), 0.1), row
+        assert row["status"].startswith("reproduced"), row
+
+
+def test_cho2022_table7_cell_cm20_cs100_is_the_phase_of_a_ringing_oscillation(tables, no4):
+    """The one cell outside 5 % / 0.1 urad: the vibration has not settled at the read-out (t = 0.1 s),
+    and the printed value lies inside the band the yaw still swings through at that time."""
+    import numpy as np
+
+    from stagelab.lmstage import simulate
+
+    (row,) = [r for r in tables["table7"].rows if (r["cm"], r["cs"]) == (0.2, 1.0)]
+    res = simulate(no4.with_study(cm=0.2, cs=1.0), formulation="cho2022", t_end=0.1)
+    assert res.yaw * 1e6 == pytest.approx(row["cho2022"], abs=1e-3)
+    assert math.isnan(res.settling_time)  # not settled within the acceleration phase
+    held = R.settling_grid([no4.with_study(cm=0.2, cs=1.0)], "cho2022", "accurate")[0]
+    assert held > 0.1
+    last = res.theta[res.t >= 0.094] * 1e6  # about one yaw period (5.6 ms) before the read-out
+    amplitude = 0.5 * (last.max() - last.min())
+    assert amplitude > 0.1  # the ringing exceeds the tolerance, so the cell is phase-sensitive
+    assert abs(row["cho2022"] - row["paper"]) < amplitude
 
 
 def test_cho2022_table7_cell_cm100_cs0_misprint(tables):
-    """Printed -6.02; every model gives about +6.0 (the row's neighbours are all positive)."""
-    (row,) = [r for r in tables["table7"].rows if r["cm"] == 1.0 and r["cs"] == 0.0]
-    assert row["paper"] == -6.02
+    """Printed -6.02; the model gives +6.0 like the whole CS 0 column and the rest of the CM 100 % row."""
+    rows = {(r["cm"], r["cs"]): r for r in tables["table7"].rows}
+    row = rows[(1.0, 0.0)]
+    assert row["paper"] == -6.02 and row["compared_with"] == 6.02
     assert row["cho2022"] == pytest.approx(6.02, rel=0.05)
-    assert row["cho2022"] == pytest.approx(6.108, abs=0.01)
+    column = [rows[(cm, 0.0)]["cho2022"] for cm in R.STUDY_VALUES[:-1]]
+    assert min(column) > 0 and row["cho2022"] == pytest.approx(np.mean(column), rel=0.05)
+    assert rows[(1.0, 0.2)]["cho2022"] > 0 and rows[(1.0, 0.2)]["paper"] > 0  # the printed neighbour is positive
+    assert row["status"] == "reproduced (misprint)"
 
 
 def test_cho2022_table7_barely_depends_on_cm(tables):
@@ -91,11 +115,14 @@ def test_cho2022_accurate_numerics_damping_matters(tables):
 def test_cho2022_table9_parallelism_lever_arm():
     """Table 9 follows only when k4 PA acts with lever arm w; the literal arm gives ~1/4 (DESIGN.md)."""
     tab = R.table9()
+    at_zero = {r["cs"]: r for r in tab.rows if r["pa_um"] == 0.0}
     for row in tab.rows:
         if row["cs"] < 1.0 and row["pa_um"] > 0:
             assert row["cho2022_arm_w"] == pytest.approx(row["paper"], rel=0.05), row
-            ratio = (row["cho2022"] - tab.rows[0]["cho2022"] * 0) / row["cho2022_arm_w"]
-            assert ratio < 0.5
+            zero = at_zero[row["cs"]]
+            # PA sensitivity of the literal lever arm against the arm-w reading: about a quarter
+            ratio = (row["cho2022"] - zero["cho2022"]) / (row["cho2022_arm_w"] - zero["cho2022_arm_w"])
+            assert 0.15 < ratio < 0.35, row
 
 
 def test_reproduction_json_layout(tables):

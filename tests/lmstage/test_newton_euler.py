@@ -187,3 +187,41 @@ def test_yaw_metrics_matches_cli_numbers(no4):
         assert y == pytest.approx(single.yaw * 1e6, rel=1e-4)
         assert e == pytest.approx(yaw_error(s, single.yaw) * 1e6, rel=1e-4)
         assert st == pytest.approx(single.settling_time * 1e3, abs=0.05)
+
+
+def test_servo_closes_the_loop_at_its_stated_bandwidth(no4):
+    """drive.mode = "servo": the position error obeys e'' + 2 zeta w_b e' + w_b^2 e = 0.
+
+    With the drive line through the centre of mass and no friction the servo sees a
+    pure mass, so an initial position error of 1 mm decays as the second-order loop
+    with natural frequency w_b = 2 pi f_b (the stated bandwidth; |T(j w_b)| = 1/(2 zeta)).
+    """
+    from dataclasses import replace
+
+    fb, zeta = 20.0, 0.7
+    stage = no4.with_study(fo=0.0, cm=0.0, mu=0.0)
+    stage = stage.replace(drive=replace(stage.drive, mode="servo", bandwidth=2 * np.pi * fb, damping_ratio=zeta))
+    p = parameter_vector(stage)[None]
+    z0 = initial_state(p)
+    z0[0, 0] = 1e-3
+    res = simulate_batch(p, 0.1, z0=z0, record_every=1)
+    assert res.method == "rk4"
+    _, _, x_ref = stage.profile(res.t)
+    e = x_ref - res.states[0, :, 0]
+    wb = 2 * np.pi * fb
+    wd = wb * np.sqrt(1 - zeta**2)
+    e0 = -1e-3
+    expected = e0 * np.exp(-zeta * wb * res.t) * (np.cos(wd * res.t) + zeta * wb / wd * np.sin(wd * res.t))
+    assert np.max(np.abs(e - expected)) < 1e-6 * abs(e0)
+    assert np.max(np.abs(res.states[0, :, 4])) < 1e-12  # no yaw: the drive acts through the centre of mass
+
+
+def test_servo_bandwidth_in_the_stage_file():
+    from stagelab.lmstage import load_lmstage
+
+    st = load_lmstage("cho2022-no4", ["drive.mode=servo", "drive.bandwidth=50 Hz", "drive.damping_ratio=0.8"])
+    assert st.drive.bandwidth == pytest.approx(2 * np.pi * 50) and st.drive.damping_ratio == 0.8
+    p = parameter_vector(st)
+    from stagelab.lmstage import P
+
+    assert p[P.DRIVE] == 1.0 and p[P.WB] == pytest.approx(2 * np.pi * 50)

@@ -228,10 +228,13 @@ def table7(stage: str | LMStage = "cho2022-no4") -> ReproTable:
         paper = PAPER["table7"][STUDY_VALUES.index(cm)][STUDY_VALUES.index(cs)]
         target = paper
         note = ""
-        if ("table7", cm, cs) in MISPRINTS:
+        misprint = ("table7", cm, cs) in MISPRINTS
+        if misprint:
             target, note = MISPRINTS[("table7", cm, cs)]
         ok = abs(cho[n] - target) <= max(YAW_TOL[0] * abs(target), YAW_TOL[1])
-        status = Status.REPRODUCED if ok else Status.NOT_REPRODUCIBLE
+        status = Status.REPRODUCED.value if ok else Status.NOT_REPRODUCIBLE.value
+        if misprint:
+            status += " (misprint)"
         if not ok:
             note = (
                 "the yaw at t = 0.1 s still carries the unsettled vibration (settling > 100 ms in Table 8): "
@@ -248,7 +251,7 @@ def table7(stage: str | LMStage = "cho2022-no4") -> ReproTable:
                 "newton_euler": float(ne[n]),
                 "rel_error": relative_error(float(cho[n]), target),
                 "abs_error": float(cho[n] - target),
-                "status": status.value + (" (misprint)" if note else ""),
+                "status": status,
                 "note": note,
             }
         )

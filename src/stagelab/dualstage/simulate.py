@@ -27,7 +27,7 @@ import json
 import math
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -388,7 +388,6 @@ def simulate(
     import xarray as xr
 
     from . import _kernel
-    from ._generated import PARAM_NAMES  # noqa: F401  (documents the order of p)
     from .linear import linear_model
     from .model import gravity_preload
 

@@ -80,15 +80,18 @@ def _solve_ivp(p, z0, t_end, t_eval):
     return np.concatenate(ys, axis=1)
 
 
+@pytest.mark.parametrize("method", ["exact", "rk4"])
 @pytest.mark.parametrize("formulation", ["newton-euler", "cho2022"])
-def test_agrees_with_solve_ivp(no4, formulation):
+def test_agrees_with_solve_ivp(no4, formulation, method):
+    """Both integrators (batch default 'exact', and 'rk4' of simulate / stagelab yaw) against LSODA, 1e-3 relative."""
     stage = no4.with_study(cs=0.4, cm=0.2)
     prof = Trapezoidal(9.8, 0.05, 0.02, 0.03, 0.0)
     p = parameter_vector(stage, formulation, profile=prof)
-    res = simulate_batch(p[None], 0.1, record_every=1)
+    res = simulate_batch(p[None], 0.1, method=method, record_every=1)
+    every = max(1, int(round(0.5e-3 / res.dt)))
     t = res.t
-    ref = _solve_ivp(p, initial_state(p)[0], 0.1, t[::50])
-    th = res.states[0, ::50, 4]
+    ref = _solve_ivp(p, initial_state(p)[0], 0.1, t[::every])
+    th = res.states[0, ::every, 4]
     scale = np.max(np.abs(ref[4]))
     assert np.max(np.abs(th - ref[4])) / scale < 1e-3
 

@@ -96,6 +96,8 @@ def simulate_cmd(
     summ = summary(ds)
     pay = payload(summ, kind)
     label = "none" if no_disturbances else "calibrated (matched to the paper's figures, not predicted)"
+    pay["disturbances"] = label
+    pay["disturbance_sources"] = {} if no_disturbances else dset.sources()
     rows = [["eps_m rms, Eq. (35) as printed", pay["eps_m_rms_um"], "um"],
             ["max_x |Delta y_m| rms", pay["eps_m_abs_rms_um"], "um"],
             ["eps_m rms, true pose", pay["eps_m_true_rms_um"], "um"],

@@ -153,7 +153,7 @@ def simulate_frf(
     seed: int = typer.Option(0, "--seed", help="Seed of the multisine phases and the noise."),
     out: Path = typer.Option(..., "--out", help="CSV of the frequency-response data.", metavar="PATH"),
     bandwidth: str = typer.Option("3 Hz", "--bandwidth", help="Bandwidth of the stabilising controller."),
-    periods: int = typer.Option(6, "--periods", help="Multisine periods averaged."),
+    periods: int = typer.Option(10, "--periods", help="Multisine periods averaged."),
     dt: str = typer.Option("1 ms", "--dt", help="Sample time."),
     overrides: Optional[List[str]] = SetOption,
 ) -> None:

@@ -1195,6 +1195,11 @@ class FRD:
         decoupling ``U^-1`` and ``W^-1 U^-T`` of Eq. (27); default identity.
     mask : ndarray of bool, shape (n_out, n_in), optional
         Entries to fit (e.g. only the diagonal of a decoupled plant).
+    periods : int, optional
+        Number of periods (independent repetitions) ``std`` was estimated from;
+        the fit then inflates its covariance by (M - 2)/(M - 3), the efficiency
+        loss of weighting with sample variances (sample maximum likelihood,
+        Pintelon & Schoukens).
     """
 
     freqs_hz: np.ndarray
@@ -1204,6 +1209,7 @@ class FRD:
     output_transform: np.ndarray | None = None
     input_transform: np.ndarray | None = None
     mask: np.ndarray | None = None
+    periods: int | None = None
 
     def __post_init__(self) -> None:
         f = np.asarray(self.freqs_hz, dtype=float)
@@ -1349,6 +1355,14 @@ def fit_frequency_domain(
     -------
     IdentificationResult
         ``nrmse`` per fitted channel ``G_ij``: ``||G_model - G_meas|| / ||G_meas||``.
+
+    Notes
+    -----
+    The entries of an FRF estimated as ``Y U^-1`` are correlated at each
+    frequency; the residuals are weighted entry by entry, so the standard
+    errors are somewhat optimistic (by about 20 % in a Monte Carlo of the
+    simulated closed-loop measurement with 10 periods; the time-domain
+    standard errors agree with their Monte Carlo).
     """
     t0 = time.perf_counter()
     requested = _resolve_free(model, free)
@@ -1410,6 +1424,10 @@ def fit_frequency_domain(
     ssr = float(r @ r)
     cov_z, _ = _covariance(J, r.size - J.shape[1], ssr)
     cov = cov_z * np.outer(scales, scales)
+    if frd.std is not None and frd.periods is not None and frd.periods > 3:
+        cov = cov * (frd.periods - 2) / (frd.periods - 3)  # weights are sample variances (SML)
+    elif frd.std is not None and frd.periods is not None:
+        warnings.append(f"FRD std from only {frd.periods} periods: the standard errors are optimistic")
     if frd.std is None:
         warnings.append("FRD without std: relative-error weighting; standard errors assume equal relative noise")
     flagged_after, reasons_after = identifiability(J, free_names, rcond)
@@ -1458,13 +1476,25 @@ def _multisine(n_period: int, bins: np.ndarray, rms: float, rng: np.random.Gener
     return x * (rms / np.sqrt(np.mean(x**2)))
 
 
+def _smooth_lines(var: np.ndarray, width: int) -> np.ndarray:
+    """Moving average of ``var`` (F, ...) over ``width`` neighbouring lines (edges shrink the window)."""
+    if width <= 1 or var.shape[0] < 2:
+        return var
+    half = width // 2
+    c = np.cumsum(np.concatenate([np.zeros((1,) + var.shape[1:]), var]), axis=0)
+    idx = np.arange(var.shape[0])
+    lo = np.clip(idx - half, 0, var.shape[0])
+    hi = np.clip(idx + half + 1, 0, var.shape[0])
+    return (c[hi] - c[lo]) / (hi - lo).reshape((-1,) + (1,) * (var.ndim - 1))
+
+
 def simulate_closed_loop_frf(
     model: GreyBoxModel,
     values: Mapping[str, float] | np.ndarray | None = None,
     *,
     dt: float = 1e-3,
     period_samples: int = 4096,
-    periods: int = 6,
+    periods: int = 10,
     transient_periods: int = 2,
     f_min: float = 1.0,
     f_max: float = 150.0,
@@ -1473,6 +1503,7 @@ def simulate_closed_loop_frf(
     bandwidth_hz: float = 3.0,
     noise: Sequence[float] | np.ndarray | None = None,
     seed: int = 0,
+    smooth_lines: int = 1,
 ) -> tuple[FRD, dict[str, Any]]:
     """Simulate the closed-loop FRF measurement of [Pechgraber2025] Section 5.3.
 
@@ -1512,6 +1543,9 @@ def simulate_closed_loop_frf(
         (:func:`sensor_noise_cov`); None: noise-free.
     seed : int
         Seed of the phases and the noise.
+    smooth_lines : int
+        The variance of each FRF entry (spread over the periods) is averaged
+        over this many neighbouring lines before it becomes the FRD ``std``.
 
     Returns
     -------
@@ -1589,6 +1623,9 @@ def simulate_closed_loop_frf(
     if np.any(Lnoise != 0) and periods > 1:
         Gp = Yf @ np.linalg.inv(Uf)
         var = np.mean(np.abs(Gp - Gp.mean(axis=0)) ** 2, axis=0) * periods / (periods - 1)
+        # few periods give a chi^2 spread of the variance per line: pool it over
+        # neighbouring lines (the noise spectrum is smooth) before weighting with it
+        var = _smooth_lines(var, smooth_lines)
         std = np.sqrt(var / periods)
         std = np.maximum(std, 1e-12 * np.abs(G).max())
     info = {
@@ -1600,7 +1637,7 @@ def simulate_closed_loop_frf(
         "amplitude_rms_N": amplitude,
         "method": "closed-loop, G = T_yr T_ur^-1 ([Pechgraber2025] Section 5.3, ref. [26])",
     }
-    return FRD(bins * f0, G, dt=dt, std=std), info
+    return FRD(bins * f0, G, dt=dt, std=std, periods=periods if std is not None else None), info
 
 
 # ---------------------------------------------------------------------------

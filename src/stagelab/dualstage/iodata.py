@@ -601,6 +601,8 @@ def write_frd_csv(frd, path: str | Path, output_names: Sequence[str] = OUTPUT_NA
     buf = io.StringIO()
     buf.write("# stagelab frequency-response data ([Pechgraber2025] Section 5.3, Fig. 8)\n")
     buf.write(f"# dt: {frd.dt!r}\n" if frd.dt else "# dt: none\n")
+    if getattr(frd, "periods", None):
+        buf.write(f"# periods: {int(frd.periods)}\n")
     buf.write(f"# outputs: {' '.join(output_names)}\n# inputs: {' '.join(input_names)}\n")
     cols = ["f [Hz]"]
     data = [frd.freqs_hz]
@@ -708,4 +710,5 @@ def read_frd_csv(path: str | Path, output_names: Sequence[str] = OUTPUT_NAMES, i
     std = S if has_std[present].all() and has_std.any() else None
     if std is not None:
         std = np.where(present[None], std, 1.0)
-    return FRD(f, G, dt=dt, std=std, mask=present if not present.all() else None)
+    periods = int(meta["periods"]) if meta.get("periods", "").isdigit() else None
+    return FRD(f, G, dt=dt, std=std, mask=present if not present.all() else None, periods=periods if std is not None else None)

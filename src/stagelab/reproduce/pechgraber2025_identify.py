@@ -83,7 +83,8 @@ def nonlinear_rig(noise: float = _NOISE, seed: int = _SEED, dt: float = 1e-3) ->
     names = [n for n in idf.IDENTIFIABLE_CANDIDATES if n != "y_g"]
     exp = step_experiment("pechgraber2025", dt=dt)
     data = simulate_record_nonlinear("pechgraber2025", exp.record, noise=noise, seed=seed)
-    res = idf.fit_time_domain(model, data, names)
+    # from the truth: the starting stages are not needed (and the equation error does not hold here)
+    res = idf.fit_time_domain(model, data, names, start="initial", horizons=())
     out = {"truth": model.values(), "result": res, "data": data}
     _CACHE[key] = out
     return out

@@ -108,3 +108,96 @@ def test_place_notches_without_nominal_and_none_found():
     f = np.geomspace(10, 4000, 4000)
     H = 1 / (2j * np.pi * f) ** 2
     assert place_notches(f, H) == ()
+
+
+# ------------------------------------------------ stability checks and FRD plants
+def _s(f):
+    return 2j * np.pi * np.asarray(f, dtype=float)
+
+
+@pytest.mark.parametrize("a2", [100.0, (2 * math.pi * 30.0) ** 2, (2 * math.pi * 200.0) ** 2])
+def test_tune_refuses_unstable_callable_plant(a2):
+    # 1/(s^2 - a^2) has a pole at s = +a; as a callable there are no poles to inspect, the Nyquist count
+    # of the tuned loop gives it away (counter-clockwise encirclement) or shows the closed loop unstable
+    with pytest.raises(ModelError, match="unstable"):
+        tune(lambda f: 1 / (_s(f) ** 2 - a2), 80.0, 40.0)
+
+
+def test_tune_refuses_unstable_frd_plant():
+    f = np.geomspace(0.1, 5000, 4000)
+    with pytest.raises(ModelError, match="unstable pole"):
+        tune((f, 1 / (_s(f) ** 2 - 100.0)), 80.0, 40.0)
+    with pytest.raises(ModelError, match="unstable pole"):
+        tune(ct.frd(1 / (_s(f) ** 2 - 100.0), 2 * np.pi * f), 80.0, 40.0)
+
+
+def test_nyquist_count_equals_closed_loop_pole_count():
+    from stagelab.control import Controller, PID, nyquist_count, to_control
+
+    c = Controller(PID(kp=5.6e4, ki=1.76e6, kd=4.45e2, tf=4.97e-4), NOTCHES)
+    s = ct.tf("s")
+    for g in (0.01, 1.0, 3.0, 30.0):
+        cl = ct.feedback(g * to_control(c) * ct.ss(1 / s**2), 1)
+        z = int(np.sum(np.asarray(cl.poles()).real > 0))
+        assert nyquist_count(lambda f: g * c.frequency_response(f) * _di(f)).encirclements == z, g
+    # discrete: ZOH plant, Tustin controller, delay
+    d = c.discretize(FS, delay=True)
+    G = ct.c2d(ct.tf([1], [1, 0, 0]), 1 / FS, "zoh")
+    for g in (1.0, 30.0):
+        cl = ct.feedback(g * ct.ss(to_control(d)) * ct.ss(G), 1)
+        z = int(np.sum(np.abs(np.asarray(cl.poles())) > 1))
+        n = nyquist_count(lambda f: g * d.frequency_response(f) * G(np.exp(2j * np.pi * np.asarray(f) / FS)).ravel(),
+                          fs=FS)
+        assert n.encirclements == z and n.integrators == 3, g
+
+
+def test_tune_on_frd_data_meets_targets_and_agrees_with_python_control():
+    # a measured-style decoupled channel: unit mass, weak spring, one structural mode, as data
+    f = np.geomspace(0.5, 4000, 6000)
+    s = _s(f)
+    wm = 2 * np.pi * 1500.0
+    H = 1 / (s**2 + 2 * s + (2 * np.pi * 5) ** 2) + 0.02 / (s**2 + 2 * 0.01 * wm * s + wm**2)
+    for plant in ((f, H), ct.frd(H, 2 * np.pi * f)):
+        r = tune(plant, 80.0, 45.0, NOTCHES)
+        assert r.margins.crossover_hz == pytest.approx(80.0, rel=0.02)
+        assert r.margins.phase_margin_deg == pytest.approx(45.0, abs=1.0)
+        # python-control on the same loop data, independent margin code
+        L = r.controller.frequency_response(f) * H
+        gm, pm, sm, wpc, wgc, wms = ct.stability_margins(ct.frd(L, 2 * np.pi * f))
+        assert pm == pytest.approx(45.0, abs=1.0) and wgc / (2 * np.pi) == pytest.approx(80.0, rel=0.02)
+    with pytest.raises(StageConfigError, match="outside the plant data"):
+        tune((f, H), 6000.0, 40.0)
+    with pytest.raises(StageConfigError, match="frequency-response data"):
+        tune((f[:10], H[:10]), 80.0, 40.0)
+
+
+def test_tuned_loop_agrees_with_python_control_stability_margins():
+    s = ct.tf("s")
+    G = 1 / (s**2 + 2.0 * s + (2 * math.pi * 5) ** 2)
+    from stagelab.control import to_control
+
+    r = tune(G, 80.0, 40.0, NOTCHES)
+    gm, pm, sm, wpc, wgc, wms = ct.stability_margins(ct.series(to_control(r.controller), ct.ss(G)))
+    assert wgc / (2 * math.pi) == pytest.approx(80.0, rel=0.02)
+    assert pm == pytest.approx(40.0, abs=1.0)
+    assert r.margins.modulus_margin == pytest.approx(sm, rel=1e-4)
+
+
+def test_frd_csv_round_trip_and_errors(tmp_path):
+    from stagelab.control import read_frd_csv, write_frd_csv
+
+    f = np.geomspace(1, 1000, 50)
+    H = 1 / _s(f) ** 2
+    p = write_frd_csv(tmp_path / "g.csv", f, H, comment="test")
+    f2, H2 = read_frd_csv(p)
+    assert np.array_equal(f2, f) and np.array_equal(H2, H)
+    q = tmp_path / "g_db.csv"
+    q.write_text("f_hz,mag_db,phase_deg\n" + "\n".join(
+        f"{a:.17g},{20 * np.log10(abs(b)):.17g},{np.degrees(np.angle(b)):.17g}" for a, b in zip(f, H)))
+    assert np.allclose(read_frd_csv(q)[1], H, rtol=1e-12)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("freq,x\n1,2\n")
+    with pytest.raises(StageConfigError, match="expected f_hz"):
+        read_frd_csv(bad)
+    with pytest.raises(StageConfigError, match="cannot read"):
+        read_frd_csv(tmp_path / "missing.csv")

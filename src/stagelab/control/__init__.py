@@ -7,7 +7,8 @@ about a particular stage).
 from .cascade import Controller, DiscreteController
 from .export import controller_document, read_json, write_c_header, write_json
 from .interop import sos_to_control, to_control
-from .margins import LoopMargins, frequency_grid, loop_margins
+from .frd import read_frd_csv, write_frd_csv
+from .margins import LoopMargins, NyquistCount, frequency_grid, loop_margins, nyquist_count
 from .notch import Notch
 from .pid import PID
 from .sos import (
@@ -32,6 +33,10 @@ __all__ = [
     "LoopMargins",
     "loop_margins",
     "frequency_grid",
+    "nyquist_count",
+    "NyquistCount",
+    "read_frd_csv",
+    "write_frd_csv",
     "tune",
     "TuningResult",
     "place_notches",

@@ -29,7 +29,7 @@ from scipy import optimize
 
 from ..errors import StageConfigError
 
-__all__ = ["LoopMargins", "loop_margins", "frequency_grid"]
+__all__ = ["LoopMargins", "loop_margins", "frequency_grid", "NyquistCount", "nyquist_count"]
 
 
 def frequency_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
@@ -226,3 +226,92 @@ def loop_margins(loop, *, f_min: float = 0.1, f_max: float = 5000.0, n: int = 20
         phase_crossovers_hz=tuple(float(x) for x in f180),
         gain_margins_db=tuple(float(x) for x in gm_db),
     )
+
+
+# ------------------------------------------------------------- Nyquist count
+@dataclass(frozen=True)
+class NyquistCount:
+    """Clockwise encirclements of -1 by a loop's Nyquist contour, from frequency-response data.
+
+    Attributes
+    ----------
+    encirclements : int or None
+        ``N``, clockwise encirclements of -1 (negative: counter-clockwise);
+        ``None`` when it cannot be determined from the data (see ``reason``).
+        Closed-loop unstable poles ``Z = P + N`` with ``P`` the open-loop
+        unstable poles (right half plane / outside the unit circle).
+    integrators : int or None
+        ``k``, poles at ``s = 0`` (``z = 1``) read from the low-frequency slope.
+    reason : str
+        Why ``encirclements`` is ``None`` ("" otherwise).
+    """
+
+    encirclements: int | None
+    integrators: int | None
+    reason: str = ""
+
+
+def nyquist_count(loop, *, f_min: float = 0.1, f_max: float = 5000.0, n: int = 20000,
+                  fs: float | None = None) -> NyquistCount:
+    r"""Nyquist encirclement count of a SISO loop from its frequency response.
+
+    The Nyquist contour (imaginary axis, or the unit circle for ``fs``) is
+    indented around the ``k`` poles at ``s = 0`` (``z = 1``) so that they count
+    as stable. With ``Delta`` the continuous (unwrapped) change of
+    ``arg(1 + L)`` from ``f -> 0+`` to ``f -> inf`` (to Nyquist ``fs/2`` for a
+    discrete loop), conjugate symmetry gives the other half of the contour and
+    the indentation adds ``-k pi`` (there ``L ~ K / s^k`` is large), so the
+    clockwise encirclements of -1 are
+
+    .. math::
+
+        N = \frac{k}{2} - \frac{\Delta}{\pi},
+
+    and the closed loop has ``Z = P + N`` unstable poles. ``k`` is the rounded
+    low-frequency slope of ``|L|`` (-20 k dB/decade). For the continuous case
+    the part beyond ``f_max`` is neglected, which needs ``|L(f_max)| < 1``.
+
+    Parameters
+    ----------
+    loop : callable or tuple
+        ``loop(f_hz) -> complex`` or ``(f_hz, L)`` data, as for :func:`loop_margins`.
+        A callable is also evaluated two decades below ``f_min`` for the slope.
+    f_min, f_max, n, fs :
+        As for :func:`loop_margins`.
+
+    Returns
+    -------
+    NyquistCount
+    """
+    if callable(loop):
+        if fs is not None:
+            f_max = 0.5 * float(fs) * (1.0 - 1e-9)
+        f = frequency_grid(f_min * 1e-2, f_max, int(n * 1.4))
+        L = np.asarray(loop(f), dtype=complex)
+    else:
+        f, L = (np.asarray(a) for a in loop)
+        f = np.asarray(f, dtype=float)
+        L = np.asarray(L, dtype=complex)
+        if f.shape != L.shape or f.ndim != 1 or f.size < 16 or np.any(np.diff(f) <= 0):
+            raise StageConfigError("expected ascending 1-D frequencies and a response of the same shape", key="loop")
+    if not np.all(np.isfinite(L)) or np.any(L == 0):
+        return NyquistCount(None, None, "the loop response has zero or non-finite values on the grid")
+    slope = (math.log(abs(L[1])) - math.log(abs(L[0]))) / (math.log(f[1]) - math.log(f[0]))
+    k = int(round(-slope))
+    if abs(-slope - k) > 0.15 or k < 0:
+        return NyquistCount(None, None, f"low-frequency slope {20 * slope:.1f} dB/decade is not -20 k dB/decade "
+                                        f"at {f[0]:g} Hz; start the data lower")
+    tail = abs(L[-1])
+    if fs is None and tail >= 0.5:
+        return NyquistCount(None, k, f"|L| = {tail:.3g} at {f[-1]:g} Hz; the count needs |L| << 1 at the top "
+                                     "of the grid (raise f_max)")
+    ph = np.unwrap(np.angle(1.0 + L))
+    if np.max(np.abs(np.diff(ph))) > 0.5 * math.pi:
+        return NyquistCount(None, k, "arg(1 + L) jumps by more than 90 deg between grid points (the loop passes "
+                                     "too close to -1 for this grid); refine the grid")
+    delta = ph[-1] - ph[0]
+    N = 0.5 * k - delta / math.pi
+    Ni = int(round(N))
+    if abs(N - Ni) > 0.2:
+        return NyquistCount(None, k, f"non-integer count {N:.2f} (grid too coarse or data too short)")
+    return NyquistCount(Ni, k, "")

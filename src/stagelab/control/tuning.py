@@ -30,6 +30,7 @@ discretisation (Tustin controller, ZOH plant, optional delay) adds at
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,7 +38,7 @@ from scipy import signal
 
 from ..errors import ModelError, StageConfigError
 from .cascade import Controller, DiscreteController
-from .margins import LoopMargins, loop_margins
+from .margins import LoopMargins, loop_margins, nyquist_count
 from .notch import Notch
 from .pid import PID
 from .sos import freqresp_discrete, zoh
@@ -98,20 +99,69 @@ def series_to_parallel(k: float, wi: float, wz: float, wp: float) -> PID:
 
 
 def _is_lti(plant) -> bool:
+    """A python-control state-space or transfer-function system (not FRD data)."""
     try:
         import control as ct
     except ImportError:  # pragma: no cover
         return False
-    return isinstance(plant, ct.LTI)
+    return isinstance(plant, (ct.StateSpace, ct.TransferFunction))
+
+
+def _frd_data(plant):
+    """``(f_hz, H)`` of frequency-response data (a pair of arrays or a python-control FRD), else None."""
+    try:
+        import control as ct
+    except ImportError:  # pragma: no cover
+        ct = None
+    if ct is not None and isinstance(plant, ct.FrequencyResponseData):
+        if plant.ninputs != 1 or plant.noutputs != 1:
+            raise StageConfigError(
+                f"expected a SISO plant, received {plant.noutputs} outputs x {plant.ninputs} inputs", key="plant"
+            )
+        return np.asarray(plant.omega, float) / (2.0 * math.pi), np.asarray(plant.frdata if hasattr(plant, "frdata") else plant.fresp,
+                                                                    complex).reshape(-1)
+    if isinstance(plant, tuple) and len(plant) == 2:
+        f, H = np.asarray(plant[0], dtype=float), np.asarray(plant[1], dtype=complex)
+        if f.ndim != 1 or f.shape != H.shape or f.size < 16 or np.any(np.diff(f) <= 0) or np.any(f <= 0):
+            raise StageConfigError(
+                "expected frequency-response data (f_hz, H): ascending positive 1-D frequencies [Hz] and a "
+                f"complex response of the same shape (>= 16 points); received shapes {f.shape} and {H.shape}",
+                key="plant",
+            )
+        if not np.all(np.isfinite(H)) or np.any(H == 0):
+            raise StageConfigError("the plant data have zero or non-finite values", key="plant")
+        return f, H
+    return None
+
+
+def _frd_interpolant(f, H):
+    """Interpolate FRD data linearly in log f: log|H| and the unwrapped phase (NaN outside the data)."""
+    logf = np.log(f)
+    logm = np.log(np.abs(H))
+    ph = np.unwrap(np.angle(H))
+
+    def P(fq):
+        x = np.log(np.asarray(fq, dtype=float))
+        inside = (x >= logf[0] - 1e-12) & (x <= logf[-1] + 1e-12)
+        out = np.exp(np.interp(x, logf, logm) + 1j * np.interp(x, logf, ph))
+        return np.where(inside, out, np.nan + 0j)
+
+    return P
 
 
 def plant_response(plant, fs: float | None = None):
-    """A callable ``f_hz -> P`` for a plant given as callable or python-control LTI.
+    """A callable ``f_hz -> P`` for a plant given as callable, FRD data or python-control LTI.
 
     A continuous LTI plant is discretised with ZOH (:func:`stagelab.control.zoh`)
     when ``fs`` is given; a discrete LTI plant must have ``dt == 1/fs``. A
-    callable is used as is (for ``fs`` it must already be the sampled plant).
+    callable is used as is, and frequency-response data (``(f_hz, H)`` or a
+    python-control ``FrequencyResponseData``) are interpolated linearly in
+    ``log f`` (log-magnitude and unwrapped phase; NaN outside the data). For
+    ``fs``, callables and data must already describe the sampled plant.
     """
+    data = _frd_data(plant)
+    if data is not None:
+        return _frd_interpolant(*data)
     if _is_lti(plant):
         import control as ct
 
@@ -135,7 +185,8 @@ def plant_response(plant, fs: float | None = None):
     if callable(plant):
         return plant
     raise StageConfigError(
-        f"expected a callable f_hz -> complex or a python-control LTI system, received {type(plant).__name__}",
+        "expected a callable f_hz -> complex, frequency-response data (f_hz, H) or a python-control "
+        f"LTI/FRD system, received {type(plant).__name__}",
         key="plant",
     )
 
@@ -181,9 +232,12 @@ def tune(
 
     Parameters
     ----------
-    plant : callable or control.LTI
-        SISO plant: ``plant(f_hz) -> complex`` or a python-control system
-        (continuous; discretised with ZOH when ``fs`` is given).
+    plant : callable, (f_hz, H) data, control.LTI or control.FRD
+        SISO plant: ``plant(f_hz) -> complex``, frequency-response data
+        ``(f_hz, H)`` (e.g. a measured decoupled channel), a python-control
+        ``FrequencyResponseData`` or a python-control state-space/transfer
+        function (continuous ones are discretised with ZOH when ``fs`` is
+        given; callables and data must then be the sampled plant).
     fc : float
         Target open-loop crossover frequency [Hz].
     phase_margin : float
@@ -197,7 +251,8 @@ def tune(
     delay : bool
         With ``fs``: include a one-sample computation delay.
     f_range : (float, float)
-        Frequency range [Hz] for the reported margins.
+        Frequency range [Hz] for the reported margins (clipped to the data
+        for FRD plants).
 
     Returns
     -------
@@ -207,9 +262,24 @@ def tune(
     ------
     ModelError
         Unstable plant; required phase lead not achievable with positive
-        gains (< 0 or >= 90 deg).
+        gains (< 0 or >= 90 deg); tuned loop closed-loop unstable.
     StageConfigError
-        Bad numbers; a notch at or above Nyquist.
+        Bad numbers; a notch at or above Nyquist; ``fc`` outside FRD data.
+
+    Notes
+    -----
+    Stability checks. A python-control state-space/transfer-function plant is
+    refused when it has poles in the right half plane (outside the unit
+    circle), and the tuned loop's closed-loop poles are checked. A callable or
+    FRD plant has no poles to inspect: it is *assumed* stable (P = 0 open-loop
+    unstable poles) and the tuned loop is checked with the Nyquist count
+    :func:`stagelab.control.margins.nyquist_count` on the frequency grid
+    (``Z = P + N``): ``N > 0`` (clockwise encirclements of -1) means the closed
+    loop is unstable, ``N < 0`` (counter-clockwise) proves the plant has at
+    least ``-N`` unstable poles - both raise ``ModelError``. An unstable plant
+    whose tuned loop does not encircle -1 (``N = 0``, closed loop unstable
+    with ``Z = P``) cannot be told from a stable one by frequency-response
+    data; give such a plant as a python-control system.
     """
     fc = float(fc)
     pm = float(phase_margin)
@@ -226,6 +296,14 @@ def tune(
             raise StageConfigError(f"crossover {fc:g} Hz must lie below Nyquist {0.5 * fs:g} Hz", key="fc")
     _check_stable(plant)
     P = plant_response(plant, fs)
+    data = _frd_data(plant)
+    if data is not None:
+        f_lo, f_hi = float(data[0][0]), float(data[0][-1])
+        if not f_lo <= fc <= f_hi:
+            raise StageConfigError(
+                f"crossover {fc:g} Hz lies outside the plant data ({f_lo:g} .. {f_hi:g} Hz)", key="fc"
+            )
+        f_range = (max(f_range[0], f_lo), min(f_range[1], f_hi))
     template = Controller(PID(1.0, 0.0, 0.0, 0.0), notches)
     if fs is not None:
         template.discretize(fs)  # raises for a notch above Nyquist
@@ -241,6 +319,7 @@ def tune(
     wi = wc / integral_ratio
     lag_i = math.degrees(math.atan(1.0 / integral_ratio))
     loop_phase = math.degrees(np.angle(Pc * Nc))
+    shown_phase = loop_phase - 360.0 if loop_phase > 0 else loop_phase  # as read off a Bode plot, (-360, 0]
     # phase the PID must supply at fc
     need = (-180.0 + pm - loop_phase + 180.0) % 360.0 - 180.0
     k_scale = 1.0
@@ -251,7 +330,7 @@ def tune(
         if not (0.0 < lead < 89.0):
             raise ModelError(
                 f"reaching PM = {pm:g} deg at fc = {fc:g} Hz needs {lead:.1f} deg of derivative phase lead "
-                f"(plant+notch phase there is {loop_phase:.1f} deg); a filtered PID with positive gains gives "
+                f"(plant+notch phase there is {shown_phase:.1f} deg); a filtered PID with positive gains gives "
                 "0..89 deg - lower the phase margin, move the crossover or change the notches"
             )
         alpha = math.tan(math.radians(0.5 * (lead + 90.0)))
@@ -281,7 +360,31 @@ def tune(
     margins = loop_margins(L, f_min=f_range[0], f_max=f_range[1], fs=fs)
     if _is_lti(plant):
         _check_closed_loop(plant, controller, disc)
+    elif data is not None:
+        fd = data[0][(data[0] >= f_range[0]) & (data[0] <= f_range[1])]
+        _check_nyquist((fd, L(fd)), f_range, fs)
+    else:
+        _check_nyquist(L, f_range, fs)
     return TuningResult(controller, disc, margins, fc, pm, alpha)
+
+
+def _check_nyquist(L, f_range, fs) -> None:
+    """Closed-loop check of a loop with a callable/FRD plant (assumed stable), by the Nyquist count."""
+    nc = nyquist_count(L, f_min=f_range[0], f_max=f_range[1], fs=fs)
+    if nc.encirclements is None:
+        warnings.warn(f"tune(): closed-loop stability of the tuned loop not checked: {nc.reason}", stacklevel=3)
+    elif nc.encirclements < 0:
+        raise ModelError(
+            f"the tuned loop encircles -1 counter-clockwise {-nc.encirclements} time(s), so the plant has at least "
+            f"{-nc.encirclements} unstable pole(s); tune() expects a stable or marginally stable plant "
+            "(integrators allowed) - stabilise it first"
+        )
+    elif nc.encirclements > 0:
+        raise ModelError(
+            f"the tuned loop is closed-loop unstable (Nyquist: {nc.encirclements} clockwise encirclement(s) of -1 "
+            "with the plant assumed stable); the crossover or phase margin cannot be met with this structure - "
+            "add notches for the structural modes or lower fc"
+        )
 
 
 def _check_closed_loop(plant, controller, disc) -> None:

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from .errors import StageConfigError
-from .units import parse_quantity
+from .units import expected_text, parse_quantity
 
 __all__ = [
     "PROVENANCE",
@@ -305,14 +305,16 @@ class Reader:
         raw = self.raw(key)
         value = parse_quantity(raw, unit, self.key(key))
         shown = f"{raw!r}" if not isinstance(raw, (int, float)) else f"{raw}"
+        what = expected_text(unit)[2:]  # "quantity in N/m" or "number"
+        suffix = "" if what == "number" else f" {unit}"
         if positive and not value > 0:
-            raise StageConfigError(f"expected a positive quantity in {unit}, got {shown}", self.key(key))
+            raise StageConfigError(f"expected a positive {what}, got {shown}", self.key(key))
         if nonnegative and not value >= 0:
-            raise StageConfigError(f"expected a non-negative quantity in {unit}, got {shown}", self.key(key))
+            raise StageConfigError(f"expected a non-negative {what}, got {shown}", self.key(key))
         if minimum is not None and value < minimum:
-            raise StageConfigError(f"expected at least {minimum:g} {unit}, got {shown}", self.key(key))
+            raise StageConfigError(f"expected at least {minimum:g}{suffix}, got {shown}", self.key(key))
         if maximum is not None and value > maximum:
-            raise StageConfigError(f"expected at most {maximum:g} {unit}, got {shown}", self.key(key))
+            raise StageConfigError(f"expected at most {maximum:g}{suffix}, got {shown}", self.key(key))
         return value
 
     def number(self, key: str, default: Any = _MISSING, **bounds: Any) -> float:

@@ -40,6 +40,11 @@ def _is_acceleration(ureg, unit: str) -> bool:
         return False
 
 
+def expected_text(unit: str) -> str:
+    """``"a quantity in N/m"``, or ``"a number"`` for a dimensionless ``unit`` (error messages)."""
+    return "a number" if unit in ("1", "", "dimensionless") else f"a quantity in {unit}"
+
+
 def parse_quantity(value: Any, unit: str, key: str = "") -> float:
     """Convert a number or a unit string to an SI float in ``unit``.
 
@@ -66,13 +71,13 @@ def parse_quantity(value: Any, unit: str, key: str = "") -> float:
         unit, the wrong dimension, or is not finite.
     """
     if isinstance(value, bool):
-        raise StageConfigError(f"expected a quantity in {unit}, got the boolean {value!r}", key)
+        raise StageConfigError(f"expected {expected_text(unit)}, got the boolean {value!r}", key)
     if isinstance(value, (int, float)):
         out = float(value)
     elif isinstance(value, str):
         text = value.strip()
         if not text:
-            raise StageConfigError(f"expected a quantity in {unit}, got an empty string", key)
+            raise StageConfigError(f"expected {expected_text(unit)}, got an empty string", key)
         m = _PERCENT.match(text)
         if m and unit in ("1", "", "dimensionless"):
             out = float(m.group(1)) / 100.0
@@ -84,7 +89,7 @@ def parse_quantity(value: Any, unit: str, key: str = "") -> float:
             key,
         )
     if not math.isfinite(out):
-        raise StageConfigError(f"expected a finite quantity in {unit}, got {value!r}", key)
+        raise StageConfigError(f"expected a finite {expected_text(unit)[2:]}, got {value!r}", key)
     return out
 
 

@@ -49,13 +49,14 @@ def _doc(tmp_path, overrides=()):
     "override,key,words",
     [
         ("platform.mass='-97.5 kg'", "platform.mass", "positive"),
-        ("platform.mass='97.5 furlongs'", "platform.mass", ""),
+        ("platform.mass='97.5 furlongs'", "platform.mass", "has dimension [length], expected a quantity in kg"),
+        ("platform.mass='97.5 blorgs'", "platform.mass", "unknown unit in '97.5 blorgs'"),
         ("rails[0].guide='HSR99'", "rails[0].guide", "unknown guide model"),
         ("rails[1].blocks[1].x='0.7 m'", "rails[1].blocks[1].x", "outside the platform"),
-        ("friction.mu=nan", "friction.mu", ""),
-        ("platform.width='nan m'", "platform.width", ""),
-        ("rails[0].damping='10 N/mm'", "rails[0].damping", ""),
-        ("drive.fo=1.5", "drive.fo", ""),
+        ("friction.mu=nan", "friction.mu", "expected a finite number, got nan"),
+        ("platform.width='nan m'", "platform.width", "expected a finite quantity in m, got 'nan m'"),
+        ("rails[0].damping='10 N/mm'", "rails[0].damping", "expected a quantity in N*s/m"),
+        ("drive.fo=1.5", "drive.fo", "expected at most 1, got 1.5"),
         ("drive.mode='closed'", "drive.mode", "open-loop"),
         ("rails[0].y='0.9 m'", "rails[0].y", "outside"),
         ("rails[0].blocks[0].colour='red'", "rails[0].blocks[0].colour", "unknown key"),
@@ -136,8 +137,13 @@ def test_random_bad_files_fail_with_key(key, value):
         return  # a small negative x is a valid position
     with pytest.raises(StageConfigError) as info:
         read_lmstage(type(doc)(doc.name, doc.kind, data))
-    assert info.value.key is not None
-    assert info.value.key.startswith(key.split(".")[0].split("[")[0])
+    # the message names the key path, the value received and what was expected
+    assert info.value.key == key, str(info.value)
+    message = str(info.value)
+    assert message.startswith(key + ": ")
+    shown = [repr(value)] if isinstance(value, str) else [str(value), f"{value:g}"]
+    assert any(v in message for v in shown), message
+    assert "expected" in message or "|x| <=" in message, message  # what was expected
 
 
 def test_with_study_mapping():

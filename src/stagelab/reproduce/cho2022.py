@@ -258,7 +258,7 @@ def table7(stage: str | LMStage = "cho2022-no4") -> ReproTable:
     return ReproTable(
         "table7",
         "Table 7: converged yaw over CM (rows) x CS (columns), No.4, FO 80 % [urad]",
-        ["cm", "cs", "paper", "cho2022", "cho2022_numerics_cho2022", "newton_euler", "abs_error", "status"],
+        ["cm", "cs", "paper", "cho2022", "cho2022_numerics_cho2022", "newton_euler", "rel_error", "abs_error", "status"],
         rows,
         Status.REPRODUCED,
         "tolerance 5 % or 0.1 urad; CM 100 %/CS 0 % compared with +6.02 (sign misprint); newton-euler yaw vanishes at CM = FO",

@@ -27,8 +27,10 @@ def test_table1_notch_reconstruction():
 def test_table1_loop_table_continuous(ctrl):
     a = analyze_loops(ctrl)
     j = a.to_json()
-    assert set(j["stiction"]) == {"yaw", "pitch", "translation"}
-    assert set(j["stiction"]["yaw"]) >= {"crossover_hz", "phase_margin_deg", "gain_margin_db", "modulus_margin"}
+    assert set(j) == {"stiction", "sliding", "mimo_stable"}
+    assert set(j["stiction"]) == set(j["sliding"]) == {"yaw", "pitch", "translation"}
+    assert set(j["stiction"]["yaw"]) == {"crossover_hz", "phase_margin_deg", "gain_margin_db", "modulus_margin"}
+    assert a.details()["siso_stable"]["sliding"]["translation"] is True
     for reg in ("stiction", "sliding"):
         for ch, m in a.margins[reg].items():
             assert 65.0 < m.crossover_hz < 95.0, (reg, ch)  # paper: f_c = 80 Hz

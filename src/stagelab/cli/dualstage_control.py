@@ -7,6 +7,8 @@ print or write the results.
 
 from __future__ import annotations
 
+import functools
+import math
 import time
 from pathlib import Path
 from typing import List, Optional
@@ -19,6 +21,30 @@ from .report_option import HtmlOption, maybe_write_report
 __all__ = ["register", "loop", "tune", "export"]
 
 _STAGE = typer.Argument("pechgraber2025", help="Bundled stage name or path to a stage TOML file.")
+
+
+def _os_errors(func):
+    """File-system errors (unwritable --out/--json/--plot, missing --auto-notch file) as one-line CLI errors."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        from ..errors import StageConfigError
+
+        try:
+            return func(*args, **kwargs)
+        except OSError as exc:
+            where = f" {exc.filename!s}" if getattr(exc, "filename", None) else ""
+            raise StageConfigError(f"cannot write or read{where}: {exc.strerror or exc}", key="path") from None
+
+    return wrapper
+
+
+def _check_fs(fs: float) -> float:
+    from ..errors import StageConfigError
+
+    if not (math.isfinite(fs) and fs > 0):
+        raise StageConfigError(f"expected a positive sampling frequency [Hz], received {fs!r}", key="fs")
+    return fs
 
 
 def _stage(stage: str, overrides):
@@ -35,6 +61,15 @@ def _print_loop_table(analysis, title: str) -> None:
     print_table(title, cols, rows, caption=cap)
 
 
+def _warn_unstable(analysis) -> None:
+    from .common import err_console
+
+    bad = [reg for reg, ok in analysis.mimo_stable.items() if not ok]
+    if bad:
+        err_console.print(f"warning: the closed loop is UNSTABLE in the {' and '.join(bad)} regime(s) "
+                          "(full coupled D'); do not run this controller", soft_wrap=True)
+
+
 def _figure(ctrl, analysis, discrete, fs, delay):
     import matplotlib
 
@@ -46,6 +81,7 @@ def _figure(ctrl, analysis, discrete, fs, delay):
 
 
 @handle_errors
+@_os_errors
 def loop(
     stage: str = _STAGE,
     discrete: bool = typer.Option(False, "--discrete", help="Sampled-data loops: ZOH plant, Tustin controller."),
@@ -60,12 +96,14 @@ def loop(
     from ..dualstage.controller import analyze_loops, build_control
 
     started = time.time()
+    _check_fs(fs)
     st = _stage(stage, overrides)
     ctrl = build_control(st)
     a = analyze_loops(ctrl, discrete=discrete, fs=fs, delay=delay)
     kind = f"discrete, fs = {fs:g} Hz{', delay' if delay else ''}" if discrete else "continuous"
     _print_loop_table(a, f"Loop analysis of {st.name}, Table 1 controller ({kind})")
-    payload = a.to_json()
+    _warn_unstable(a)
+    payload = a.to_json()  # exactly {"stiction": {"yaw": {...}, ...}, "sliding": {...}, "mimo_stable": bool}
     if json_path:
         write_json(json_path, payload)
     fig = _figure(ctrl, a, discrete, fs, delay) if (plot_path or html_dir) else None
@@ -78,12 +116,18 @@ def loop(
 
 
 @handle_errors
+@_os_errors
 def tune(
     stage: str = _STAGE,
     fc: float = typer.Option(80.0, "--fc", help="Target crossover frequency [Hz]."),
     pm: float = typer.Option(40.0, "--pm", help="Target phase margin [deg]."),
     on: str = typer.Option("unit-mass", "--on", help="Tune on: unit-mass (one controller, paper) | stiction | sliding (per channel)."),
     no_notches: bool = typer.Option(False, "--no-notches", help="Leave out Table 1's 14 notches."),
+    auto_notch: Optional[Path] = typer.Option(
+        None, "--auto-notch", metavar="FRD.csv",
+        help="Place the notches from this frequency response (CSV: f_hz,re,im | f_hz,mag,phase_deg | "
+             "f_hz,mag_db,phase_deg) with structural modes, instead of Table 1's."),
+    notch_fmin: float = typer.Option(150.0, "--notch-fmin", help="With --auto-notch: leave modes below this [Hz]."),
     integral_ratio: float = typer.Option(10.0, "--integral-ratio", help="fc / integrator corner frequency."),
     discrete: bool = typer.Option(False, "--discrete", help="Design and analyse the sampled-data loop."),
     fs: float = typer.Option(10_000.0, "--fs", help="Sampling frequency [Hz] with --discrete."),
@@ -94,11 +138,26 @@ def tune(
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Tune PID gains for a crossover and phase margin (notches kept) and report the loop table."""
+    from ..control import place_notches, read_frd_csv
     from ..dualstage.controller import TABLE1_NOTCHES, analyze_loops, tune_control
+    from ..errors import StageConfigError
 
     started = time.time()
+    _check_fs(fs)
+    if auto_notch is not None and no_notches:
+        raise StageConfigError("--auto-notch and --no-notches exclude each other", key="auto_notch")
     st = _stage(stage, overrides)
-    ctrl, results = tune_control(fc, pm, stage=st, on=on, notches=() if no_notches else TABLE1_NOTCHES,
+    if auto_notch is not None:
+        f_frd, h_frd = read_frd_csv(auto_notch)
+        notches = place_notches(f_frd, h_frd, f_min=notch_fmin)
+        notch_source = f"placed from {auto_notch}"
+        print_table(f"Notches (Eq. (32)) placed from {auto_notch} above {notch_fmin:g} Hz",
+                    ["#", "f0 [Hz]", "D", "xi"], [[i + 1, n.f0, n.depth, n.width] for i, n in enumerate(notches)],
+                    caption=f"{len(notches)} structural mode(s) found")
+    else:
+        notches = () if no_notches else TABLE1_NOTCHES
+        notch_source = "none" if no_notches else "Table 1"
+    ctrl, results = tune_control(fc, pm, stage=st, on=on, notches=notches,
                                  fs=fs if discrete else None, delay=delay, integral_ratio=integral_ratio)
     gains = {}
     rows = []
@@ -112,10 +171,30 @@ def tune(
                 ["channel", "kp", "kI", "kd", "Tt [s]", "fc [Hz]", "PM [deg]"], rows)
     a = analyze_loops(ctrl, discrete=discrete, fs=fs, delay=delay)
     _print_loop_table(a, "Loop table with the tuned controller")
+    _warn_unstable(a)
+    frd_loop = None
+    if auto_notch is not None:
+        from ..control import loop_margins
+
+        c0 = ctrl.controllers[0]
+        if discrete:
+            d0 = c0.discretize(fs, delay=delay)
+            keep = f_frd < 0.5 * fs
+            m = loop_margins((f_frd[keep], d0.frequency_response(f_frd[keep]) * h_frd[keep]))
+        else:
+            m = loop_margins((f_frd, c0.frequency_response(f_frd) * h_frd))
+        frd_loop = m.summary()
+        print_table(f"Loop on the data of {auto_notch} (tuned controller x measured response)",
+                    ["crossover [Hz]", "PM [deg]", "GM [dB]", "modulus margin"],
+                    [[m.crossover_hz, m.phase_margin_deg, m.gain_margin_db, m.modulus_margin]])
     payload = {"target": {"fc_hz": fc, "phase_margin_deg": pm, "on": on, "discrete": discrete,
                           "fs_hz": fs if discrete else None, "delay": delay,
-                          "notches": 0 if no_notches else len(TABLE1_NOTCHES)},
-               "gains": gains, "loops": a.to_json()}
+                          "notches": len(notches), "notch_source": notch_source},
+               "gains": gains,
+               "notches": [{"f0_hz": n.f0, "depth": n.depth, "width": n.width} for n in notches],
+               "loops": a.to_json(), "loop_details": a.details()}
+    if frd_loop is not None:
+        payload["frd_loop"] = frd_loop
     if json_path:
         write_json(json_path, payload)
     fig = _figure(ctrl, a, discrete, fs, delay) if (plot_path or html_dir) else None
@@ -128,6 +207,7 @@ def tune(
 
 
 @handle_errors
+@_os_errors
 def export(
     stage: str = _STAGE,
     out: Path = typer.Option(..., "--out", help="Output file (.json or .h)."),
@@ -148,6 +228,7 @@ def export(
     from ..errors import StageConfigError
 
     started = time.time()
+    _check_fs(fs)
     if fmt not in ("json", "c"):
         raise StageConfigError(f"expected --format json or c, received {fmt!r}", key="format")
     st = _stage(stage, overrides)

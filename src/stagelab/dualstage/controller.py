@@ -306,20 +306,30 @@ class LoopAnalysis:
         return all(self.mimo_stable.values())
 
     def to_json(self) -> dict:
-        """``{"stiction": {"yaw": {crossover_hz, ...}, ...}, "sliding": {...}, "mimo_stable": bool, ...}``."""
+        """The loop table for machines, exactly
+        ``{"stiction": {"yaw": {"crossover_hz", "phase_margin_deg", "gain_margin_db", "modulus_margin"},
+        "pitch": {...}, "translation": {...}}, "sliding": {...}, "mimo_stable": bool}``.
+
+        Values are floats, ``None`` where a margin does not exist (no crossover, infinite
+        gain margin). ``mimo_stable`` is true when both regimes are closed-loop stable
+        with the full coupled ``D'``. Per-loop SISO stability and the analysis settings
+        are in :meth:`details`.
+        """
         out: dict = {}
         for reg, chans in self.margins.items():
-            out[reg] = {}
-            for ch, m in chans.items():
-                d = m.summary()
-                d["siso_stable"] = bool(self.siso_stable[reg][ch])
-                out[reg][ch] = d
+            out[reg] = {ch: m.summary() for ch, m in chans.items()}
         out["mimo_stable"] = self.all_mimo_stable
-        out["mimo_stable_by_regime"] = {k: bool(v) for k, v in self.mimo_stable.items()}
-        out["discrete"] = self.discrete
-        out["fs_hz"] = self.fs
-        out["delay"] = self.delay
         return out
+
+    def details(self) -> dict:
+        """What :meth:`to_json` leaves out: SISO/MIMO stability per regime and the settings."""
+        return {
+            "siso_stable": {reg: {ch: bool(v) for ch, v in chans.items()} for reg, chans in self.siso_stable.items()},
+            "mimo_stable_by_regime": {k: bool(v) for k, v in self.mimo_stable.items()},
+            "discrete": self.discrete,
+            "fs_hz": self.fs,
+            "delay": self.delay,
+        }
 
     def rows(self) -> list[dict]:
         """Flat rows for a printed table."""

@@ -8,6 +8,8 @@ cross-coupling (through ``D'``) faint in the colour of its row.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["plot_decoupled_plant", "plot_loops", "CHANNEL_COLORS"]
@@ -49,46 +51,77 @@ def plot_decoupled_plant(data: dict):
         ax[1, col].set_xlabel("frequency [Hz]")
         ax[0, col].grid(True, which="both", alpha=0.3)
         ax[1, col].grid(True, which="both", alpha=0.3)
-    ax[0, 0].set_ylabel("magnitude [m/N per unit modal mass]")
+    ax[0, 0].set_ylabel("magnitude [s^2] (unit modal mass)")
     ax[1, 0].set_ylabel("phase [deg]")
     ax[0, 0].legend(fontsize=8)
     fig.suptitle("Decoupled plant (cross-coupling faint), cf. [Pechgraber2025] Fig. 8")
     return fig
 
 
+def _loop_phase_deg(L, f, fc):
+    """Unwrapped phase of ``L`` [deg], shifted by whole turns so that it lies in (-360, 0] at ``fc``."""
+    ph = np.degrees(np.unwrap(np.angle(L)))
+    if np.isfinite(fc):
+        at = np.interp(np.log(fc), np.log(f), ph)
+        ph = ph - 360.0 * np.ceil(at / 360.0)
+    return ph
+
+
 def plot_loops(data: dict, analysis=None):
-    """Plant diagonal, controller and loop magnitude per channel and regime.
+    """Bode plots of plant, controller and loop per channel and regime (cf. Fig. 8).
+
+    Rows: decoupled plant ``|G_ij|`` (diagonal in colour, cross-coupling through
+    ``D'`` faint in the colour of its row, as in Fig. 8), controller ``|C_i|``,
+    loop ``|L_i| = |C_i G_ii|`` with the crossover marked, and ``arg L_i``
+    (unwrapped, -180 deg line; the phase margin is the distance to it at the
+    crossover).
 
     Parameters
     ----------
     data : dict
         Output of :func:`~stagelab.dualstage.controller.bode_data`.
     analysis : LoopAnalysis, optional
-        Marks each channel's crossover.
+        Marks each channel's crossover and phase margin.
     """
     f = data["f_hz"]
     names = data["channels"]
-    fig, ax = _figure(2, 2, sharey="row")
+    fig, ax = _figure(4, 2, sharey="row", figsize=(11, 11))
+    kind = f"discrete, fs = {data['fs_hz']:g} Hz" if data.get("discrete") else "continuous"
     for col, reg in enumerate(("stiction", "sliding")):
         d = data[reg]
+        G = d["G"]
+        for i, ni in enumerate(names):
+            for j in range(len(names)):
+                if i != j:
+                    ax[0, col].loglog(f, np.abs(G[:, i, j]), color=CHANNEL_COLORS.get(ni, "gray"), alpha=0.25, lw=0.8)
+        same_c = all(np.allclose(d["C"][0], d["C"][i]) for i in range(len(names)))
         for i, n in enumerate(names):
             c = CHANNEL_COLORS.get(n)
-            ax[0, col].loglog(f, np.abs(d["L"][i]), color=c, lw=1.5, label=f"L ({n})")
-            ax[0, col].loglog(f, np.abs(d["G"][:, i, i]) * 1e5, color=c, lw=0.8, ls=":")
-            ax[1, col].semilogx(f, np.degrees(np.angle(d["L"][i])), color=c, lw=1.2)
+            ax[0, col].loglog(f, np.abs(G[:, i, i]), color=c, lw=1.5, label=f"G{i + 1}{i + 1} ({n})")
+            if i == 0 or not same_c:
+                ax[1, col].loglog(f, np.abs(d["C"][i]), color="k" if same_c else c, lw=1.2,
+                                  label="C (all channels)" if same_c else f"C ({n})")
+            ax[2, col].loglog(f, np.abs(d["L"][i]), color=c, lw=1.4, label=f"L ({n})")
+            fc = math.nan
             if analysis is not None:
-                fc = analysis.margins[reg][n].crossover_hz
+                m = analysis.margins[reg][n]
+                fc = m.crossover_hz
                 if np.isfinite(fc):
-                    ax[0, col].axvline(fc, color=c, lw=0.6, alpha=0.6)
-        ax[0, col].loglog(f, np.abs(d["C"][0]) * 1e-5, color="k", lw=0.8, ls="--", label="C x 1e-5")
-        ax[0, col].axhline(1.0, color="gray", lw=0.6)
-        ax[1, col].axhline(-180.0, color="gray", lw=0.6)
-        kind = f"discrete, fs = {data['fs_hz']:g} Hz" if data.get("discrete") else "continuous"
-        ax[0, col].set_title(f"{reg} ({kind})")
-        ax[1, col].set_xlabel("frequency [Hz]")
+                    ax[2, col].axvline(fc, color=c, lw=0.6, alpha=0.6)
+                    ax[3, col].plot([fc], [-180.0 + m.phase_margin_deg], "o", color=c, ms=4)
+            ax[3, col].semilogx(f, _loop_phase_deg(d["L"][i], f, fc), color=c, lw=1.2)
+        ax[2, col].axhline(1.0, color="gray", lw=0.8)
+        ax[3, col].axhline(-180.0, color="gray", lw=0.8)
+        ax[0, col].set_title(f"{reg} regime ({kind})")
+        ax[3, col].set_xlabel("frequency [Hz]")
         for a in ax[:, col]:
             a.grid(True, which="both", alpha=0.3)
-    ax[0, 0].set_ylabel("|L|   (dotted: |G_ii| x 1e5)")
-    ax[1, 0].set_ylabel("arg L [deg]")
-    ax[0, 0].legend(fontsize=8)
+    ax[0, 0].set_ylabel("|G| plant [s^2] (unit modal mass)")
+    ax[1, 0].set_ylabel("|C| controller [1/s^2]")
+    ax[2, 0].set_ylabel("|L| loop [-]")
+    ax[3, 0].set_ylabel("arg L [deg]")
+    ax[3, 0].set_ylim(-540, 90)
+    for r in range(3):
+        ax[r, 0].legend(fontsize=7, loc="lower left")
+    fig.suptitle("Decoupled plant (cross-coupling faint), controller and loop, cf. [Pechgraber2025] Fig. 8")
     return fig

@@ -172,3 +172,10 @@ def test_open_loop_forces_step_matches_linear_static_deflection(stage, ctl):
     got = np.array([ds.y1.values[-1], ds.y2.values[-1], ds.theta.values[-1]])
     # the carts sit on LuGre bristles (sigma0 in series with k1): a few % softer than the held-cart model
     assert got == pytest.approx(expect, rel=0.1)
+
+
+def test_spindle_mode_contact_loss_is_detected(stage, ctl):
+    # without the pressing current the gravity preload alone pulls actuators A and C off the pusher
+    with pytest.raises(SimulationError, match="contact lost"):
+        simulate(stage, tr.static(0.01), mode="spindle", disturbances=False, control=ctl,
+                 settings=SimSettings(spindle_current=0.0))

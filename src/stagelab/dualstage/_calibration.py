@@ -12,8 +12,8 @@ CALIBRATED = {
     'spindle': 0.5371175970931691,
     'stepper': 0.40157212693665856,
     'frame': 0.0,
-    'lead_trend': 0.005111505979700341,
-    'lead_harmonics': 4.9089674019273355e-05,
+    'lead_trend': 0.0013748293423197163,
+    'lead_harmonics': 4.952610435170335e-05,
     'interferometer_noise': 1e-09,
     'proximity_noise': 1e-06,
 }
@@ -23,6 +23,6 @@ ACHIEVED = {
     'static_rms': 1.4664054514936453e-07,
     'moving_rms_10mm_s': 7.500804476576376e-06,
     'moving_rms_100mm_s': 1.2299913200474443e-05,
-    'spindle_trend': 0.00099998599054127,
-    'spindle_hp_rms': 3.800337874246353e-05,
+    'spindle_trend': 0.0009999757379679623,
+    'spindle_hp_rms': 3.800151005375813e-05,
 }

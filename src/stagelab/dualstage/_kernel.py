@@ -31,7 +31,8 @@ State ``x`` = [q (5), q' (5), z1, z2, s (nut travel), eta (nm), eta' (nm)].
 
 Status codes returned: 0 ok, 1 actuator saturation, 2 tracking error beyond
 the limit (unstable or diverged), 3 non-finite state, 4 actuator stroke (gap)
-exceeded. The Python side turns them into :class:`stagelab.errors.SimulationError`.
+exceeded, 5 contact lost (spindle drive: the platform lifts off the pusher).
+The Python side turns them into :class:`stagelab.errors.SimulationError`.
 """
 
 from __future__ import annotations
@@ -365,6 +366,15 @@ def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
         for i in range(nx):
             if not math.isfinite(x[i]):
                 return 3, k
+        if prm[P_MODE] > 0.5:
+            # spindle drive: the contact pusher-platform can only push (compressive force >= 0)
+            vpk = prm[P_PITCH] * omega_ff[k if omega_ff.shape[0] > 1 else 0]
+            for j in range(3):
+                pt = Wr[0, j] * x[0] + Wr[1, j] * x[2] + Wr[2, j] * x[4]
+                ptd = Wr[0, j] * x[5] + Wr[1, j] * x[7] + Wr[2, j] * x[9]
+                pu = x[12] + lp[0] + ctc[j, 0] * lp[1] - ctc[j, 1] * lp[2] + ctc[j, 2]
+                if prm[P_KSTOP] * (pu - pt) + prm[P_DSTOP] * (vpk - ptd) < 0.0:
+                    return 5, k
         if prm[P_MODE] < 0.5:
             if abs(e[0]) > prm[P_ELIM] or abs(e[1]) > prm[P_ELIM] or abs(e[2]) > prm[P_THLIM]:
                 return 2, k

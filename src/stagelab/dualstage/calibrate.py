@@ -11,7 +11,7 @@ paper figure            stagelab quantity                          calibrated pa
 147 nm rms (static)     rms eps_m, holding, measured pose          actuator force noise
 7.5 um rms (10 mm/s)    rms eps_m, measurement phase               spindle (orders 1-4) and
 12.3 um rms (100 mm/s)  rms eps_m, measurement phase               stepper (50, 200) amplitudes
-~1000 um (SD, trend)    max |eps_m| over the traverse, SD mode     pusher yaw trend [rad/m]
+~1000 um (SD, trend)    max |eps_m| over the traverse, SD mode     cumulative lead error [m/m]
 38 um rms (SD, HP)      rms of eps_m high-passed at 0.5 Hz, SD     lead-error harmonics [m]
 ======================  =========================================  ==========================
 
@@ -162,7 +162,7 @@ def calibrate(stage="pechgraber2025", *, seed: int = 0, iterations: int = 2, pro
     # ---- spindle drive alone: yaw trend (p-p) and lead harmonics (high-passed rms)
     tr1, hp1 = spindle_figures(case("spindle", lead_trend=1e-3))
     tr0, hp0 = spindle_figures(case("spindle", lead_harmonics=10e-6))
-    sens["spindle_trend_per_mrad_per_m"], sens["spindle_hp_per_10um"] = tr1, hp0
+    sens["spindle_trend_per_mm_per_m"], sens["spindle_hp_per_10um"] = tr1, hp0
     lead_trend = 1e-3 * T["spindle_trend"] / tr1
     lead_h = 10e-6 * T["spindle_hp_rms"] / hp0
     values.update({"lead_trend": lead_trend, "lead_harmonics": lead_h})
@@ -170,7 +170,7 @@ def calibrate(stage="pechgraber2025", *, seed: int = 0, iterations: int = 2, pro
         trend, hp = spindle_figures(case("spindle", **values))
         values["lead_trend"] *= T["spindle_trend"] / trend
         values["lead_harmonics"] *= T["spindle_hp_rms"] / hp
-    log(f"spindle drive: trend {tr1 * 1e6:.1f} um per 1 mrad/m, hp rms {hp0 * 1e6:.2f} um per 10 um "
+    log(f"spindle drive: trend {tr1 * 1e6:.1f} um per 1 mm/m, hp rms {hp0 * 1e6:.2f} um per 10 um "
         f"-> yaw trend {lead_trend:.6g} rad/m, harmonics {lead_h * 1e6:.2f} um")
     # ---- final full runs
     achieved = {
@@ -200,7 +200,7 @@ def toml_table(values: dict) -> str:
         f'actuator_noise = {{rms = "{values["actuator_noise"]:.6g} N", source = "calibrated", note = "force noise per actuator at 10 kHz"}}',
         f'interferometer_noise = {{rms = "{values["interferometer_noise"] * 1e9:.6g} nm", source = "assumed", note = "per beam at 10 kHz"}}',
         f'proximity_noise = {{rms = "{values["proximity_noise"] * 1e6:.6g} um", source = "assumed"}}',
-        f'lead_error = {{yaw_trend = "{values["lead_trend"]:.6g} rad/m", harmonics = "{values["lead_harmonics"] * 1e6:.6g} um", source = "calibrated", note = "spindle-drive-alone mode: pusher yaw trend and lead-error harmonics"}}',
+        f'lead_error = {{trend = "{values["lead_trend"] * 1e3:.6g} mm/m", harmonics = "{values["lead_harmonics"] * 1e6:.6g} um", source = "calibrated", note = "spindle-drive-alone mode: cumulative lead error (trend in y) and periodic lead error"}}',
     ]) + "\n"
 
 

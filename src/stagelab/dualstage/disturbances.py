@@ -497,13 +497,13 @@ def default_disturbances(values: dict | None = None) -> DisturbanceSet:
         ProximityNoise("proximity_noise", source="assumed", rms=v["proximity_noise"],
                        note="1 um rms (reflective optical proximity sensor)"),
         LeadError("lead_error", source="calibrated",
-                  trend=((0.0,), (0.0, v["lead_trend"]), (0.0,)),
+                  trend=((0.0, v["lead_trend"]), (0.0,), (0.0,)),
                   orders=(1.0, 2.0, 3.0),
                   amplitudes=((v["lead_harmonics"], 0.0, 0.0),
                               (0.4 * v["lead_harmonics"], 0.0, 0.0),
                               (0.25 * v["lead_harmonics"], 0.0, 0.0)),
-                  note="spindle-drive-alone mode: pusher yaw trend (guide mounting tolerance) and lead error "
-                       "harmonics per revolution"),
+                  note="spindle-drive-alone mode: cumulative lead error of the spindle/pusher (a trend in y, "
+                       "m per m of travel) and periodic lead error per revolution"),
     ), label="default")
 
 
@@ -520,7 +520,7 @@ def from_stage_document(doc) -> DisturbanceSet | None:
         actuator_noise = {rms = "0.01 N", source = "calibrated"}
         interferometer_noise = {rms = "1 nm", source = "assumed"}
         proximity_noise = {rms = "1 um", source = "assumed"}
-        lead_error = {yaw_trend = "1e-3 rad/m", harmonics = "30 um", source = "calibrated"}
+        lead_error = {trend = "1.4 mm/m", harmonics = "50 um", source = "calibrated"}
     """
     from ..units import parse_quantity
 
@@ -553,7 +553,7 @@ def from_stage_document(doc) -> DisturbanceSet | None:
     if "proximity_noise" in data:
         vals["proximity_noise"] = q("proximity_noise", "rms", "m")
     if "lead_error" in data:
-        vals["lead_trend"] = q("lead_error", "yaw_trend", "rad/m")
+        vals["lead_trend"] = q("lead_error", "trend", "1")
         vals["lead_harmonics"] = q("lead_error", "harmonics", "m")
     base = default_disturbances(vals)
     items = []

@@ -482,10 +482,17 @@ def simulate(
         # the pusher points sit where the contact force balances the pull and gravity at rest
         Fc0 = F0 - F_ff[0]
         ctc[:, 2] = Fc0 / settings.contact_stiffness
-    if x0 is not None:
-        x[:] = np.asarray(x0, dtype=float)
     # ------------------------------------------------------------ disturbances
     real: Realization = dset.realize(n, fs, seed, speed=traj.v_d, pitch=st.pitch)
+    if mode == "spindle":
+        # seat the platform on the pusher: its actuator points where the pusher points are at s(0)
+        lp = _kernel._lead(x[12], st.pitch, real.lead_poly, real.lead_harm, np.zeros(3))
+        pu = x[12] + lp[0] + ctc[:, 0] * lp[1] - ctc[:, 1] * lp[2]
+        q_r = np.linalg.solve(Wr.T, pu)
+        x[0], x[2], x[4] = q_r
+        x[1], x[3] = q_r[0], q_r[1]
+    if x0 is not None:
+        x[:] = np.asarray(x0, dtype=float)
     omega_ff = np.ascontiguousarray((traj.qd_ref[:, 0] + traj.qd_ref[:, 1]) / (2.0 * st.pitch))  # Eq. (30), rev/s
     # ------------------------------------------------------------ parameters
     prm = np.zeros(_kernel.N_PRM)
@@ -608,6 +615,7 @@ _STATUS = {
     2: "tracking error beyond the limit (unstable or diverging loop)",
     3: "non-finite state",
     4: "actuator stroke exceeded (pusher-platform gap beyond the limit)",
+    5: "contact lost in the spindle-drive mode (the platform lifts off the pusher)",
 }
 
 
@@ -619,6 +627,7 @@ def _raise(status, k, fs, out, k0, rec, prm):
         2: " (check the controller gains and the plant; the closed loop is not stable)",
         3: "",
         4: " (the coarse stage does not follow: check the P_cp gain and the Eq. (30) feed-forward)",
+        5: " (raise the pressing current settings.spindle_current or reduce the lead error)",
     }[status]
     raise SimulationError(f"{_STATUS[status]} at t = {t:.4f} s (sample {k}){detail}{hint}")
 

@@ -159,3 +159,16 @@ def test_bad_arguments():
         idf.fit_time_domain(mod, data(mod), free=["kk"])
     with pytest.raises(Exception, match="no outputs"):
         idf.fit_time_domain(mod, steps(), free=["k1"])
+
+
+def test_fit_every_kth_sample():
+    """Long records: simulate every sample, fit every k-th; estimates stay consistent."""
+    mod = model()
+    d = data(mod, noise=1e-7, seed=5)
+    free = ["m1", "m2", "k1", "k2", "c1", "c2"]
+    full = idf.fit_time_domain(mod, d, free=free)
+    sub = idf.fit_time_domain(mod, d, free=free, every=3)
+    for n in free:
+        t = TRUE[NAMES.index(n)]
+        assert abs(sub.value(n) - t) < 4 * sub[n].std
+        assert sub[n].std > full[n].std  # fewer samples, larger standard errors

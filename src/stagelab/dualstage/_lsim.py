@@ -42,24 +42,29 @@ def lsim(Ad, Bd, u, x0):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def lsim_sens(Ad, Bd, dAd, dBd, u, x0, dx0):  # pragma: no cover - compiled
-    """State and forward sensitivities; returns X (N, n) and S (P, N, n)."""
+def lsim_sens(Ad, Bd, dAd, dBd, u, x0, dx0, every=1):  # pragma: no cover - compiled
+    """State and forward sensitivities at every ``every``-th sample; returns X (K, n), S (P, K, n), K = ceil(N / every)."""
     N = u.shape[0]
     n = Ad.shape[0]
     m = Bd.shape[1]
     P = dAd.shape[0]
-    X = np.empty((N, n))
-    S = np.empty((P, N, n))
+    K = (N + every - 1) // every
+    X = np.empty((K, n))
+    S = np.empty((P, K, n))
     x = x0.copy()
     s = dx0.copy()
     xn = np.empty(n)
     sn = np.empty(n)
     for k in range(N):
-        for i in range(n):
-            X[k, i] = x[i]
-        for p in range(P):
+        store = k % every == 0
+        kk = k // every
+        if store:
             for i in range(n):
-                S[p, k, i] = s[p, i]
+                X[kk, i] = x[i]
+        for p in range(P):
+            if store:
+                for i in range(n):
+                    S[p, kk, i] = s[p, i]
             for i in range(n):
                 acc = 0.0
                 for j in range(n):

@@ -820,6 +820,7 @@ def fit_time_domain(
     max_nfev: int = 60,
     start: str = "equation-error",
     horizons: Sequence[float] = (0.02, 0.1, 0.5),
+    every: int | None = None,
 ) -> IdentificationResult:
     """Output-error grey-box fit to sampled input/output data ([Pechgraber2025] Section 4, Fig. 6).
 
@@ -861,6 +862,11 @@ def fit_time_domain(
         one-step predictors with a fixed observer gain placing the error
         dynamics at the model poles shifted left by ``1/tau`` (a prediction-error
         fit, as ``greyest`` with a disturbance model). Empty: output error only.
+    every : int, optional
+        Fit the outputs at every ``every``-th sample (the model is still simulated
+        at every sample, inputs held). Default: 1 up to 50,000 samples, then the
+        smallest step that keeps at most 50,000 (a 25 s rig record at 10 kHz uses
+        every 5th sample; the standard errors are those of the samples used).
 
     Returns
     -------
@@ -905,12 +911,17 @@ def fit_time_domain(
     # observer input); the output-error fit skips the missing samples.
     y_filled = np.ascontiguousarray(_bridge_gaps(y, mask))
     x_rest = np.concatenate([ym[0] @ Cpinv.T, np.zeros(model.n_q)])
+    # long records (a rig at 10 kHz): simulate every sample, fit every k-th
+    every = int(every) if every else max(1, int(math.ceil(y.shape[0] / 50_000)))
+    if every < 1:
+        raise StageConfigError(f"every must be a positive integer, got {every}", "every")
+    ym_fit = np.ascontiguousarray(ym[::every])
 
     def build(names: list[str], Wt: np.ndarray, L: np.ndarray | None = None, use: np.ndarray | None = None):
         """Residual/Jacobian; with an observer gain L the one-step predictor
         x[k+1] = (Ad - L Cx) x[k] + Bd u[k] + L y[k] (L fixed) replaces the simulation.
         ``use`` (N, n_out) overrides which samples enter the residual."""
-        use_mask = mask if use is None else use
+        use_mask = (mask if use is None else use)[::every]
         use_full = bool(use_mask.all())
         diag = np.diag(Wt)
         if not use_full:
@@ -939,15 +950,15 @@ def fit_time_domain(
                 dx0[P:] = np.diag(x_scale)
             else:
                 dx0 = np.zeros((P, n))
-            X, S = lsim_sens(Ad, Bd, dAd, dBd, uu, x0, dx0)
+            X, S = lsim_sens(Ad, Bd, dAd, dBd, uu, x0, dx0, every)
             nq = model.n_q
             Y = X[:, :nq] @ C.T if not c_is_eye else X[:, :nq]
             dY = S[:, :, :nq] @ C.T if not c_is_eye else S[:, :, :nq]
             if use_full:
-                r = ((Y - ym) @ Wt.T).ravel()
+                r = ((Y - ym_fit) @ Wt.T).ravel()
                 J = (dY @ Wt.T).reshape(dY.shape[0], -1).T
             else:
-                r = ((Y - ym) * diag)[use_mask]
+                r = ((Y - ym_fit) * diag)[use_mask]
                 J = (dY * diag)[:, use_mask].T
             J = np.ascontiguousarray(J)
             if P:

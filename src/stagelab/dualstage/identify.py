@@ -1097,7 +1097,8 @@ def fit_time_domain(
         cost=float(res.cost),
         nfev=total_nfev,
         success=bool(res.success),
-        message=f"{res.message} (output error started from the {start_from})",
+        message=f"{res.message} (output error started from the {start_from}"
+                + (f"; outputs fitted at every {every}th sample)" if every > 1 else ")"),
         elapsed_s=time.perf_counter() - t0,
         warnings=tuple(warnings),
         model=model,

@@ -134,3 +134,18 @@ def test_reproduction_json_layout(tables):
     assert "mu" in out["table4"][0] and "damping_Nspmm" in out["table5"][0]
     assert {"cm", "cs"} <= set(out["table7"][0])
     assert len(out["table7"]) == 36 and len(out["table8"]) == 36
+
+
+def test_cho2022_literal_reading_each_piece_needed():
+    """DESIGN.md: x_p in the lever arms, y_p(0) = centre of stiffness, the lateral -mu m g and the open-loop
+    drive are each needed for Tables 3, 4, 7 (docs/errata.md items 1 and 4)."""
+    rows = {(r["case"], r["cell"]): r for r in R.literal_reading().rows}
+    literal = "literal reading (stagelab's cho2022)"
+    for cell in ("FO 80 %", "mu 0.002", "mu 0.2"):
+        assert rows[(literal, cell)]["status"] == "within the issue's tolerance"
+    assert abs(rows[("without the travel x_p in the lever arms", "mu 0.002")]["rel_error"]) > 0.01
+    assert abs(rows[("without the lateral -mu m g of the y-equation", "mu 0.2")]["rel_error"]) > 0.01
+    assert rows[("y_p(0) = 0 instead of the centre of stiffness", "CM 0 / CS 80 %")]["value"] > 5.0
+    for form in ("cho2022", "newton-euler"):
+        servo = rows[(f"position servo 30 Hz ({form})", "FO 80 %")]
+        assert servo["value"] > 1.03 * 6.0, servo  # pushing against friction too: more yaw than Table 3

@@ -37,6 +37,7 @@ from .model import (
     N_STATE,
     P_ACC,
     P_BLK0,
+    P_CHOVAR,
     P_D,
     P_FORM,
     P_G,
@@ -178,17 +179,20 @@ def _cho_slow_acc(p, x, vx, y, th, om, F):
     """[Cho2022] Eq. (10) sum F_x and sum F_y per mass (small-angle lever arms) at a given pole state."""
     m = p[P_M]
     mu = p[P_MU]
+    var = int(p[P_CHOVAR])
+    xl = 0.0 if var & 1 else 1.0
+    lat = 0.0 if var & 2 else 1.0
     sumR = 0.0
     fy = 0.0
     for n in range(int(p[P_NB])):
         b = P_BLK0 + B_SIZE * n
         sx = _sgn(p[b + B_X])
-        A = sx * (p[b + B_X] - x)
-        R = p[b + B_K] * th * A + p[b + B_C] * (om * A - th * sx * vx) + sx * p[b + B_K] * p[b + B_E]
+        A = sx * (p[b + B_X] - xl * x)
+        R = p[b + B_K] * th * A + p[b + B_C] * (om * A - th * sx * vx * xl) + sx * p[b + B_K] * p[b + B_E]
         sumR += R
         fy += sx * R
     g = p[P_G]
-    return (F - mu * m * g - mu * sumR) / m, (fy - mu * m * g) / m
+    return (F - mu * m * g - mu * sumR) / m, (fy - lat * mu * m * g) / m
 
 
 @nb.njit(cache=True)
@@ -196,6 +200,7 @@ def _cho_yaw_coeffs(p, x, vx, y, F):
     """theta'' = a0 - a1 theta - a2 theta' of [Cho2022] Eq. (10) with the pole state frozen (small angle)."""
     m = p[P_M]
     mu = p[P_MU]
+    xl = 0.0 if int(p[P_CHOVAR]) & 1 else 1.0
     kk = 0.0
     cc = 0.0
     mom = F * (p[P_D] - y)
@@ -203,12 +208,12 @@ def _cho_yaw_coeffs(p, x, vx, y, F):
         b = P_BLK0 + B_SIZE * n
         sx = _sgn(p[b + B_X])
         sy = _sgn(p[b + B_Y])
-        A = sx * (p[b + B_X] - x)
+        A = sx * (p[b + B_X] - xl * x)
         B = sy * (p[b + B_Y] - y)
         arm = A + mu * sy * B
         k = p[b + B_K]
         c = p[b + B_C]
-        kk += arm * (k * A - c * sx * vx)
+        kk += arm * (k * A - c * sx * vx * xl)
         cc += arm * c * A
         extra = sx * k * p[b + B_E]
         mom -= (arm if p[P_PAARM] == 0.0 else p[P_PAW]) * extra

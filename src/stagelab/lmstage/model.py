@@ -89,7 +89,7 @@ P_TDWELL = 15  # dwell time [s]
 P_YP0 = 16  # cho2022: initial pole y = centre of stiffness (Eq. 16) [m]
 P_VS = 17  # friction regularisation velocity [m/s]
 P_LATFRIC = 18  # newton-euler: 1 if the lateral reaction adds to the friction normal load
-P_RESERVED = 19  # unused
+P_CHOVAR = 19  # cho2022 ablations (docs/errata.md item 4): bit 1 no travel x_p in the lever arms, bit 2 no lateral -mu m g
 P_PAARM = 20  # cho2022: 0 rail offset force on its block's lever arm, 1 on lever arm PAW
 P_PAW = 21  # lever arm used when PAARM == 1 [m]
 P_NB = 22  # number of blocks
@@ -232,6 +232,9 @@ def _rhs_cho2022(p, t, z, a_ref, out):
     mu = p[P_MU]
     g = p[P_G]
     F = drive_force(p, t, a_ref, xp, vx)
+    var = int(p[P_CHOVAR])
+    xl = 0.0 if var & 1 else 1.0  # travel x_p in the lever arms of Eqs. (3)-(4) (the literal reading)
+    lat = 0.0 if var & 2 else 1.0  # the printed lateral -mu m g of Eq. (10), sum F_y
     ch = math.cos(0.5 * th)
     sh = math.sin(0.5 * th)
     sumR = 0.0
@@ -246,9 +249,9 @@ def _rhs_cho2022(p, t, z, a_ref, out):
         sy = _sgn(yn)
         sg = sx * sy
         # Eqs. (3)-(4): s_n cos(tau_n) = A, s_n sin(tau_n) = B
-        A = sx * (xn - xp)
+        A = sx * (xn - xl * xp)
         B = sy * (yn - yp)
-        Ad = -sx * vx
+        Ad = -sx * vx * xl
         Bd = -sy * vy
         # Eqs. (5)-(6): delta_ny = s_n theta sin(rho_n), rho_n = pi/2 - tau_n + sg theta/2
         lever = A * ch + sg * B * sh
@@ -271,7 +274,7 @@ def _rhs_cho2022(p, t, z, a_ref, out):
     out[0] = vx
     out[1] = (F - mu * m * g - mu * sumR) / m  # Eq. (10), sum F_x
     out[2] = vy
-    out[3] = (fy - mu * m * g) / m  # Eq. (10), sum F_y (printed -mu m g kept)
+    out[3] = (fy - lat * mu * m * g) / m  # Eq. (10), sum F_y (printed -mu m g kept)
     out[4] = om
     out[5] = mom / inertia  # Eq. (10), sum M
 

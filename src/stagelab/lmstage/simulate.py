@@ -86,6 +86,8 @@ def parameter_vector(
     pa_lever_arm: float | None = None,
     lateral_friction: bool = True,
     friction_velocity: float = 1e-4,
+    travel_in_lever_arms: bool = True,
+    lateral_mu_mg: bool = True,
 ) -> np.ndarray:
     """Flat parameter vector of ``stage`` for the compiled model.
 
@@ -109,6 +111,11 @@ def parameter_vector(
         ``newton-euler``: the lateral reaction adds to the friction normal load.
     friction_velocity : float
         Regularisation velocity of the Coulomb friction [m/s].
+    travel_in_lever_arms, lateral_mu_mg : bool
+        ``cho2022`` only, for the checks of docs/errata.md (item 4): False drops
+        the travel x_p from the lever arms of [Cho2022] Eqs. (3)-(4), resp. the
+        printed lateral ``-mu m g`` of Eq. (10)'s y-equation. The defaults are
+        the literal reading that reproduces Tables 3-4.
 
     Returns
     -------
@@ -140,6 +147,7 @@ def parameter_vector(
     p[P.YP0] = stage.centre_of_stiffness[1]
     p[P.VS] = friction_velocity
     p[P.LATFRIC] = 1.0 if lateral_friction else 0.0
+    p[P.CHOVAR] = (0.0 if travel_in_lever_arms else 1.0) + (0.0 if lateral_mu_mg else 2.0)
     p[P.PAARM] = 0.0 if pa_lever_arm is None else 1.0
     p[P.PAW] = 0.0 if pa_lever_arm is None else float(pa_lever_arm)
     p[P.NB] = len(stage.blocks)

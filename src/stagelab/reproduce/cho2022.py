@@ -19,6 +19,7 @@ from typing import Iterable
 import numpy as np
 
 from ..lmstage.params import LMStage, load_lmstage
+from ..lmstage.model import P
 from ..lmstage.simulate import parameter_vector, simulate_batch
 from .common import ReproTable, Reproduction, Status, relative_error
 
@@ -31,6 +32,7 @@ __all__ = [
     "table8",
     "table9",
     "table11",
+    "literal_reading",
     "yaw_grid",
     "settling_grid",
     "PAPER",
@@ -387,6 +389,71 @@ def table11() -> ReproTable:
     )
 
 
+def literal_reading() -> ReproTable:
+    """The checks behind docs/errata.md [Cho2022] items 1 and 4 (DESIGN.md: "Eq. (10) read literally").
+
+    Each row drops one piece of the literal reading of Eq. (10) (or replaces the
+    open-loop drive by a servo that also pushes against friction) and reports the
+    cell of Table 3 or 4 it spoils. Not part of :func:`run`; print it with
+    ``python -m stagelab.reproduce.cho2022``.
+    """
+    from dataclasses import replace
+
+    base = _base()
+
+    def yaw(stage: LMStage, formulation: str = "cho2022", **kw) -> float:
+        p = parameter_vector(stage, formulation, **kw)[None]
+        return float(simulate_batch(p, stage.profile.t_acc, t_conv=stage.profile.t_acc).yaw[0]) * 1e6
+
+    def row(case, table, cell, paper, stage, **kw):
+        value = yaw(stage, **kw)
+        rel = relative_error(value, paper)
+        tol = 0.03 if table == "table3" else 0.01
+        return {
+            "case": case,
+            "table": table,
+            "cell": cell,
+            "paper": paper,
+            "value": value,
+            "rel_error": rel,
+            "status": "within the issue's tolerance" if abs(rel) <= tol else f"outside {tol:.0%}",
+        }
+
+    mu_lo, mu_hi = base.with_study(mu=0.002), base.with_study(mu=0.2)
+    rows = [
+        row("literal reading (stagelab's cho2022)", "table3", "FO 80 %", 6.0, base),
+        row("without the travel x_p in the lever arms", "table3", "FO 80 %", 6.0, base, travel_in_lever_arms=False),
+        row("literal reading (stagelab's cho2022)", "table4", "mu 0.002", 5.93, mu_lo),
+        row("without the travel x_p in the lever arms", "table4", "mu 0.002", 5.93, mu_lo, travel_in_lever_arms=False),
+        row("literal reading (stagelab's cho2022)", "table4", "mu 0.2", 6.17, mu_hi),
+        row("without the lateral -mu m g of the y-equation", "table4", "mu 0.2", 6.17, mu_hi, lateral_mu_mg=False),
+    ]
+    # y_p(0) = 0 instead of the centre of stiffness (Eq. 16): set the initial pole in the row
+    cs80 = base.with_study(cs=0.8)
+    p = parameter_vector(cs80, "cho2022")[None]
+    p[:, P.YP0] = 0.0
+    value = float(simulate_batch(p, cs80.profile.t_acc, t_conv=cs80.profile.t_acc).yaw[0]) * 1e6
+    rows.append({"case": "y_p(0) = 0 instead of the centre of stiffness", "table": "table7", "cell": "CM 0 / CS 80 %",
+                 "paper": 0.0012, "value": value, "rel_error": relative_error(value, 0.0012),
+                 "status": "outside 5 % or 0.1 urad" if abs(value - 0.0012) > 0.1 else "within the tolerance"})
+    for fb in (30.0, 50.0):  # a servo also pushes against friction: F = m a + friction
+        servo = base.replace(drive=replace(base.drive, mode="servo", bandwidth=2 * math.pi * fb))
+        for form in ("cho2022", "newton-euler"):
+            value = yaw(servo, form)
+            rows.append({"case": f"position servo {fb:g} Hz ({form})", "table": "table3", "cell": "FO 80 %", "paper": 6.0,
+                         "value": value, "rel_error": relative_error(value, 6.0),
+                         "status": "within the issue's tolerance" if abs(value - 6.0) <= 0.03 * 6.0 else "outside 3%"})
+    return ReproTable(
+        "literal_reading",
+        "Eq. (10) read literally: each piece dropped, and a servo drive, against Tables 3, 4, 7 [urad]",
+        ["case", "table", "cell", "paper", "value", "rel_error", "status"],
+        rows,
+        Status.REPRODUCED,
+        "docs/errata.md [Cho2022] items 1 and 4: dropping any piece of the literal reading, or driving with a servo "
+        "(F = m a + friction), moves a cell of Table 3, 4 or 7 outside the issue's tolerance",
+    )
+
+
 def _figure(figures_dir: Path) -> Path:
     import matplotlib
 
@@ -431,3 +498,9 @@ def run(figures_dir: Path | None = None, progress: bool = True) -> Reproduction:
 
     cho2022_studies.extend(rep, figures_dir=figures_dir, progress=progress)
     return rep
+
+
+if __name__ == "__main__":  # python -m stagelab.reproduce.cho2022: the errata checks of literal_reading()
+    from rich.console import Console
+
+    Reproduction("Cho2022", tables=[literal_reading()]).print(Console(width=160))

@@ -46,6 +46,35 @@ from .kernels import coriolis_vector, damping_matrix, input_matrix, mass_matrix,
 
 __all__ = ["run_chunk", "N_PRM", "N_OUT", "OUT_NAMES"]
 
+
+def _drop_stale_cache() -> None:
+    """Delete this module's numba cache when the code it compiles in has changed.
+
+    numba's ``cache=True`` keys on this file only; the generated model code and
+    the compiled pieces it calls (``_generated.py``, ``kernels.py``) are compiled
+    into the cached kernel too, so a regenerated model would otherwise keep
+    running the old code. A stamp of their contents sits beside the cache.
+    """
+    import hashlib
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    try:
+        digest = hashlib.sha256(b"".join((here / n).read_bytes() for n in ("_generated.py", "kernels.py"))).hexdigest()
+        cache = here / "__pycache__"
+        stamp = cache / "_kernel.deps"
+        if stamp.is_file() and stamp.read_text() == digest:
+            return
+        for f in cache.glob("_kernel.*.nb[ic]"):
+            f.unlink()
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # read-only install: numba falls back to its own cache location
+        pass
+
+
+_drop_stale_cache()
+
 # ---------------------------------------------------------------- prm layout
 P_NONLIN = 0      # 1.0: nonlinear Eq. (21) from generated code; 0.0: linear matrices
 P_FRIC = 1        # 1.0: dynamic LuGre on the carts

@@ -1,6 +1,8 @@
 """CLI: stagelab dualstage loop | tune | export (registered on a test group)."""
 
 import json
+import shutil
+import subprocess
 
 import numpy as np
 import pytest
@@ -99,14 +101,86 @@ def test_export_json_and_c(app, tmp_path):
     assert r.exit_code == 0, r.output
     doc = read_json(out)
     f = np.geomspace(1, 4000, 100)
-    ref = table1_controller().discretize(10_000.0).frequency_response(f)
-    assert np.max(np.abs(freqresp_discrete(doc["channels"]["yaw"]["sos"], f, 10_000.0) / ref - 1)) < 1e-9
+    # independent reference: python-control's Tustin per section (notches pre-warped at their centre)
+    import control as ct
+
+    c = table1_controller()
+    z = np.exp(2j * np.pi * f / 1e4)
+    ref = np.ones(f.shape, complex)
+    for i, row in enumerate(c.sos()):
+        wp = None if i == 0 else 2 * np.pi * c.notches[i - 1].f0
+        sec = ct.sample_system(ct.tf(np.trim_zeros(row[:3], "f"), np.trim_zeros(row[3:], "f")), 1e-4, "tustin",
+                               prewarp_frequency=wp)
+        ref = ref * np.asarray(sec(z)).ravel()
+    for ch in ("yaw", "pitch", "translation"):
+        assert doc["channels"][ch]["n_sections"] == 15  # PID + 14 notches, one biquad each, never multiplied out
+        assert np.max(np.abs(freqresp_discrete(doc["channels"][ch]["sos"], f, 10_000.0) / ref - 1)) < 1e-9
     assert set(doc["matrices"]) == {"U_inv_stiction", "U_inv_sliding", "force_stiction", "force_sliding"}
+    # the transforms are the decoupling of Eq. (27): U^-1 U = I and U^T W_r (W_r^-1 U^-T) = I, per regime
+    from stagelab.dualstage.linear import linear_model
+    from stagelab.dualstage.modal import modal_decoupling
+
+    for reg in ("stiction", "sliding"):
+        md = modal_decoupling(linear_model("pechgraber2025", reg))
+        assert np.allclose(doc["matrices"][f"U_inv_{reg}"] @ md.U, np.eye(3), atol=1e-12)
+        assert np.allclose(md.U.T @ md.W @ doc["matrices"][f"force_{reg}"], np.eye(3), atol=1e-12)
+    assert doc["crossfade"]["T_s"] == 1.0 and doc["meta"]["crossfade"]["w_sliding"][-1] == 1.0
+    assert doc["scalars"]["coarse_kp_rev_per_s_per_m"] == 1350.0
     h = tmp_path / "ctrl.h"
     r = CliRunner().invoke(app, ["dualstage", "export", "--format", "c", "--out", str(h)])
     assert r.exit_code == 0, r.output
     text = h.read_text()
     assert "stagelab_ds_yaw_sos[15][6]" in text and "stagelab_ds_u_inv_sliding[3][3]" in text
+    assert "stagelab_ds_crossfade_weight" in text and "STAGELAB_DS_CROSSFADE_T_S 1.0" in text
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed: the C header cannot be compiled here")
+def test_exported_c_header_compiles_and_runs_the_loop_like_python(app, tmp_path):
+    from scipy import signal as sps
+
+    from stagelab.control import read_json
+
+    h = tmp_path / "ds.h"
+    assert CliRunner().invoke(app, ["dualstage", "export", "--format", "c", "--delay", "--out", str(h)]).exit_code == 0
+    js = tmp_path / "ds.json"
+    assert CliRunner().invoke(app, ["dualstage", "export", "--delay", "--out", str(js)]).exit_code == 0
+    doc = read_json(js)
+    flags = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-ffp-contract=off", "-O0"]
+    r = subprocess.run(["gcc", *flags, "-fsyntax-only", "-x", "c", str(h)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    # one controller step of Fig. 7 at half-way through the cross-fade: nu = U^-1(w) q, f_dec = C(e), f = T(w) f_dec
+    (tmp_path / "main.c").write_text(
+        '#include <stdio.h>\n#include "ds.h"\n'
+        "int main(void) {\n"
+        "    double st[3][STAGELAB_DS_YAW_NSEC][2] = {{{0}}};\n"
+        "    double Tm[3][3], Tf[3][3], q[3] = {1e-6, -2e-6, 3e-6}, nu[3], fd[3], fr[3];\n"
+        "    double w = stagelab_ds_crossfade_weight(0.5, 1);\n"
+        "    stagelab_ds_blend(&stagelab_ds_u_inv_stiction[0][0], &stagelab_ds_u_inv_sliding[0][0], w, &Tm[0][0], 9);\n"
+        "    stagelab_ds_blend(&stagelab_ds_force_stiction[0][0], &stagelab_ds_force_sliding[0][0], w, &Tf[0][0], 9);\n"
+        "    for (int k = 0; k < 5; ++k) {\n"
+        "        for (int i = 0; i < 3; ++i) { nu[i] = 0; for (int j = 0; j < 3; ++j) nu[i] += Tm[i][j] * q[j]; }\n"
+        "        fd[0] = stagelab_ds_sos_step(stagelab_ds_yaw_sos, st[0], STAGELAB_DS_YAW_NSEC, -nu[0]);\n"
+        "        fd[1] = stagelab_ds_sos_step(stagelab_ds_pitch_sos, st[1], STAGELAB_DS_PITCH_NSEC, -nu[1]);\n"
+        "        fd[2] = stagelab_ds_sos_step(stagelab_ds_translation_sos, st[2], STAGELAB_DS_TRANSLATION_NSEC, -nu[2]);\n"
+        "        for (int i = 0; i < 3; ++i) { fr[i] = 0; for (int j = 0; j < 3; ++j) fr[i] += Tf[i][j] * fd[j]; }\n"
+        "        printf(\"%.17g %.17g %.17g\\n\", fr[0], fr[1], fr[2]);\n"
+        "    }\n    return 0;\n}\n"
+    )
+    exe = tmp_path / "main"
+    r = subprocess.run(["gcc", *flags, "-o", str(exe), str(tmp_path / "main.c")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    out = np.array([[float(v) for v in ln.split()]
+                    for ln in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.splitlines()])
+    m = doc["matrices"]
+    Tm = 0.5 * (m["U_inv_stiction"] + m["U_inv_sliding"])  # gamma(T/2) = 1/2
+    Tf = 0.5 * (m["force_stiction"] + m["force_sliding"])
+    e = -(Tm @ np.array([1e-6, -2e-6, 3e-6]))
+    fd = np.array([sps.sosfilt(doc["channels"][ch]["sos"], np.full(5, e[i]))
+                   for i, ch in enumerate(("yaw", "pitch", "translation"))])
+    ref = (Tf @ fd).T
+    assert out.shape == (5, 3)
+    assert out[0] == pytest.approx([0.0, 0.0, 0.0], abs=1e-300)  # the one-sample delay
+    assert np.allclose(out, ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())
 
 
 @pytest.mark.parametrize("args,needle", [

@@ -108,7 +108,10 @@ def test_export_document_reproduces_controller_and_transforms(ctrl, tmp_path):
         got = freqresp_discrete(back["channels"][ch]["sos"], f, back["fs_hz"])
         assert np.max(np.abs(got / d.frequency_response(f) - 1)) < 1e-9
     assert np.allclose(back["matrices"]["U_inv_stiction"], ctrl.stiction.U_inv, rtol=1e-15)
-    assert np.allclose(back["matrices"]["force_sliding"] @ np.linalg.inv(back["matrices"]["force_sliding"]), np.eye(3))
+    # W_r^-1 U^-T inverts the input map of Eq. (27): U^T W_r (W_r^-1 U^-T) = I (not a self-comparison)
+    sl = ctrl.sliding
+    assert np.allclose(sl.U.T @ sl.W @ back["matrices"]["force_sliding"], np.eye(3), atol=1e-12)
+    assert np.allclose(back["matrices"]["U_inv_sliding"] @ sl.U, np.eye(3), atol=1e-12)
     assert back["scalars"]["coarse_kp_rev_per_s_per_m"] == 1.35e3
     assert back["meta"]["crossfade"]["w_sliding"][-1] == 1.0
     Tm, Tf = ctrl.transforms(0.5)

@@ -43,6 +43,7 @@ def controller_document(
     matrices: Mapping[str, object] | None = None,
     scalars: Mapping[str, float] | None = None,
     meta: Mapping[str, object] | None = None,
+    crossfade_T: float | None = None,
 ) -> dict:
     """The exported document as plain Python data.
 
@@ -58,6 +59,10 @@ def controller_document(
         Named scalars (e.g. gains), SI.
     meta : mapping
         Free JSON-able metadata (units, provenance, schedules).
+    crossfade_T : float, optional
+        Transition time [s] of a minimum-jerk cross-fade between two sets of
+        matrices ([Pechgraber2025] Eq. (28)); stored as ``"crossfade"`` and
+        written to the C header as a weight function and a blend helper.
     """
     fs = float(fs)
     if not (math.isfinite(fs) and fs > 0):
@@ -83,7 +88,16 @@ def controller_document(
         if not math.isfinite(v):
             raise StageConfigError(f"expected a finite scalar, received {v!r}", key=f"scalars.{name}")
         sc[str(name)] = v
-    return {
+    xf = None
+    if crossfade_T is not None:
+        T = float(crossfade_T)
+        if not (math.isfinite(T) and T > 0):
+            raise StageConfigError(f"expected a positive cross-fade time [s], received {crossfade_T!r}",
+                                   key="crossfade_T")
+        xf = {"T_s": T, "kind": "minimum-jerk",
+              "formula": "w = 6 tau^5 - 15 tau^4 + 10 tau^3, tau = clip(t/T, 0, 1) ([Pechgraber2025] Eq. (28)); "
+                         "X(w) = (1 - w) X_a + w X_b; the reverse transition uses 1 - w"}
+    doc = {
         "format": FORMAT,
         "fs_hz": fs,
         "filter_form": "cascade of biquads, transposed direct form II, rows [b0,b1,b2,1,a1,a2] in z^-1",
@@ -92,6 +106,9 @@ def controller_document(
         "scalars": sc,
         "meta": dict(meta or {}),
     }
+    if xf is not None:
+        doc["crossfade"] = xf
+    return doc
 
 
 def _atomic_write(path, text: str) -> Path:
@@ -121,6 +138,17 @@ def read_json(path) -> dict:
 
 
 
+def _c_double(v: float) -> str:
+    """A double literal with 17 significant digits that C cannot read as an integer (``1`` -> ``1.0``)."""
+    t = f"{float(v):.17g}"
+    return t if any(c in t for c in ".eEn") else t + ".0"
+
+
+def _c_comment(text) -> str:
+    """Text safe inside a C block comment (no ``*/``, one line)."""
+    return " ".join(str(text).replace("*/", "* /").split())
+
+
 def _c_array(name: str, a: np.ndarray) -> str:
     rows = ",\n".join("    {" + ", ".join(f"{v:.17g}" for v in row) + "}" for row in a)
     return f"static const double {name}[{a.shape[0]}][{a.shape[1]}] = {{\n{rows}\n}};\n"
@@ -132,8 +160,12 @@ def write_c_header(path, document: dict, *, prefix: str = "stagelab") -> Path:
     Emits ``PREFIX_FS_HZ``, per channel ``PREFIX_<CH>_NSEC`` and
     ``static const double prefix_<ch>_sos[N][6]``, per matrix
     ``static const double prefix_<name>[R][C]``, per scalar
-    ``static const double prefix_<name>``, and a ``static inline`` biquad
-    step function equal to :func:`stagelab.control.sos_step`.
+    ``static const double prefix_<name>``, the string entries of ``meta`` as
+    a comment, with a cross-fade ``PREFIX_CROSSFADE_T_S``,
+    ``prefix_crossfade_weight(t, forward)`` (Eq. (28)) and
+    ``prefix_blend(a, b, w, out, n)``, and a ``static inline`` biquad step
+    function equal to :func:`stagelab.control.sos_step`. C99; compiles
+    warning-free with ``-std=c99 -Wall -Wextra -pedantic``.
     """
     p = c_identifier(prefix).lower()
     P = p.upper()
@@ -145,9 +177,12 @@ def write_c_header(path, document: dict, *, prefix: str = "stagelab") -> Path:
         f"#ifndef {guard}",
         f"#define {guard}",
         "",
-        f"#define {P}_FS_HZ {document['fs_hz']:.17g}",
+        f"#define {P}_FS_HZ {_c_double(document['fs_hz'])}",
         "",
     ]
+    meta_lines = [f"   {k}: {_c_comment(v)}" for k, v in document.get("meta", {}).items() if isinstance(v, str)]
+    if meta_lines:
+        out += ["/* Notes", *meta_lines, "*/", ""]
     for name, c in document["channels"].items():
         cid = c_identifier(name)
         sos = np.asarray(c["sos"], dtype=float)
@@ -156,7 +191,32 @@ def write_c_header(path, document: dict, *, prefix: str = "stagelab") -> Path:
     for name, m in document["matrices"].items():
         out.append(_c_array(f"{p}_{c_identifier(name).lower()}", np.atleast_2d(np.asarray(m, float))))
     for name, v in document["scalars"].items():
-        out.append(f"static const double {p}_{c_identifier(name).lower()} = {float(v):.17g};")
+        out.append(f"static const double {p}_{c_identifier(name).lower()} = {_c_double(v)};")
+    xf = document.get("crossfade")
+    if xf:
+        out += [
+            "",
+            f"/* Cross-fade: {_c_comment(xf['formula'])} */",
+            f"#define {P}_CROSSFADE_T_S {_c_double(xf['T_s'])}",
+            "",
+            "/* Weight w in [0, 1] of the second matrix set t seconds after the transition starts",
+            "   (minimum jerk, [Pechgraber2025] Eq. (28)); forward = 0 gives the reverse transition 1 - w. */",
+            f"static inline double {p}_crossfade_weight(double t, int forward)",
+            "{",
+            f"    double tau = t / {P}_CROSSFADE_T_S;",
+            "    double w;",
+            "    if (tau < 0.0) tau = 0.0;",
+            "    if (tau > 1.0) tau = 1.0;",
+            "    w = tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau));",
+            "    return forward ? w : 1.0 - w;",
+            "}",
+            "",
+            "/* out = (1 - w) a + w b, element-wise over n doubles (e.g. n = 9 for a 3x3 matrix). */",
+            f"static inline void {p}_blend(const double *a, const double *b, double w, double *out, int n)",
+            "{",
+            "    for (int i = 0; i < n; ++i) out[i] = (1.0 - w) * a[i] + w * b[i];",
+            "}",
+        ]
     out += [
         "",
         "/* One sample through n biquads; state[n][2] starts at zero. */",

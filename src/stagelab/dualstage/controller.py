@@ -557,4 +557,5 @@ def export_document(ctrl: DualStageControl, fs: float = FS_PAPER, *, delay: bool
             "provenance": {"controller": "Table 1 (notch rows reconstructed from the 8 + 6 print)",
                            "crossfade_T_s": "paper (Sec. 6.3: T = 1 s)"},
         },
+        crossfade_T=ctrl.crossfade.T,
     )

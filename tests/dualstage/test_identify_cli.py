@@ -75,3 +75,20 @@ def test_netcdf_record_round_trip(data, tmp_path):
          "--stage-out", str(tmp_path / "n.toml")])
     js = json.loads((tmp_path / "n.json").read_text())
     assert abs(js["parameters"]["k3"]["value"] - 92.0) < 3 * js["parameters"]["k3"]["std"]
+
+
+def test_decoupled_frf_fig8(tmp_path):
+    """Fig. 8 workflow: FRF of the decoupled plant (nominal U of Eq. (27)), full and diagonal fits."""
+    from stagelab.dualstage.iodata import read_frd_csv
+
+    _ok(["dualstage", "simulate-frf", "--coordinates", "decoupled", "--periods", "4", "--seed", "3",
+         "--out", str(tmp_path / "dec.csv")])
+    frd = read_frd_csv(tmp_path / "dec.csv")
+    assert frd.output_transform is not None and frd.input_transform is not None and frd.periods == 4
+    for channels in ("all", "diagonal"):
+        _ok(["dualstage", "identify", str(tmp_path / "dec.csv"), "--domain", "freq", "--channels", channels,
+             "--free", "k1,k2,k3,d3", "--json", str(tmp_path / f"{channels}.json"),
+             "--stage-out", str(tmp_path / f"{channels}.toml")])
+        js = json.loads((tmp_path / f"{channels}.json").read_text())
+        assert abs(js["parameters"]["k1"]["value"] - 47200.0) < 4 * js["parameters"]["k1"]["std"]
+        assert len(js["nrmse"]) == (9 if channels == "all" else 3)

@@ -128,16 +128,29 @@ def simulate_data(
 
 
 @handle_errors
-def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt):
+def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, coordinates):
     from ..dualstage.identify import sensor_noise_cov, simulate_closed_loop_frf, stiction_model
     from ..dualstage.iodata import write_frd_csv
+    from ..errors import StageConfigError
 
     doc, st = _load(stage, overrides)
     model = stiction_model(st)
     n = _quantity(noise, "m", "--noise")
+    if coordinates == "q":
+        Tout = Tin = None
+    elif coordinates == "decoupled":
+        # the rig measures the decoupled plant of Fig. 8 through the nominal modal transforms (Eq. (27))
+        from ..dualstage.linear import linear_model
+        from ..dualstage.modal import modal_decoupling
+
+        md = modal_decoupling(linear_model(st, "stiction"))
+        Tout, Tin = md.U_inv, md.force_transform
+    else:
+        raise StageConfigError(f"--coordinates must be 'q' or 'decoupled', got {coordinates!r}", "--coordinates")
     frd, info = simulate_closed_loop_frf(
         model, noise=sensor_noise_cov(st, n) if n > 0 else None, seed=seed,
         bandwidth_hz=_quantity(bandwidth, "Hz", "--bandwidth"), periods=periods, dt=_quantity(dt, "s", "--dt"),
+        output_transform=Tout, input_transform=Tin,
     )
     write_frd_csv(frd, out)
     console.print(
@@ -155,10 +168,11 @@ def simulate_frf(
     bandwidth: str = typer.Option("3 Hz", "--bandwidth", help="Bandwidth of the stabilising controller."),
     periods: int = typer.Option(10, "--periods", help="Multisine periods averaged."),
     dt: str = typer.Option("1 ms", "--dt", help="Sample time."),
+    coordinates: str = typer.Option("q", "--coordinates", help="q: y1, y2, theta per F_a, F_b, F_c; decoupled: nu per f_dec (Fig. 8, Eq. (27), nominal U)."),
     overrides: Optional[List[str]] = SetOption,
 ) -> None:
     """Simulate the closed-loop FRF measurement of [Pechgraber2025] Section 5.3 (Fig. 8 data)."""
-    _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt)
+    _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, coordinates)
 
 
 def _estimate_rows(result):
@@ -171,7 +185,7 @@ def _estimate_rows(result):
 
 @handle_errors
 def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_out, allow_gaps, resample,
-              perturb, seed, html_dir):
+              perturb, seed, html_dir, channels="all"):
     import numpy as np
 
     from ..dualstage import identify as idf
@@ -198,7 +212,14 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
             raise StageConfigError(
                 f"{data} is not frequency-response data (first column 'f [Hz]'); simulate it with "
                 "`stagelab dualstage simulate-frf` or use --domain time", "--domain")
-        result = idf.fit_frequency_domain(model, read_frd_csv(data), free_names, initial)
+        frd = read_frd_csv(data)
+        if channels == "diagonal":
+            import dataclasses
+
+            frd = dataclasses.replace(frd, mask=np.eye(frd.G.shape[1], frd.G.shape[2], dtype=bool))
+        elif channels != "all":
+            raise StageConfigError(f"--channels must be 'all' or 'diagonal', got {channels!r}", "--channels")
+        result = idf.fit_frequency_domain(model, frd, free_names, initial)
         inputs = None
     else:
         raise StageConfigError(f"--domain must be 'time' or 'freq', got {domain!r}", "--domain")
@@ -257,6 +278,7 @@ def identify(
     stage_out: Optional[Path] = typer.Option(None, "--stage-out", help="Updated stage TOML (default: DATA.identified.toml beside DATA).", metavar="PATH"),
     allow_gaps: bool = typer.Option(False, "--allow-gaps", help="Fit around NaN gaps in the outputs instead of refusing them."),
     resample: bool = typer.Option(False, "--resample", help="Resample non-uniformly sampled data."),
+    channels: str = typer.Option("all", "--channels", help="Frequency domain: fit all FRF channels or only the diagonal (e.g. of the decoupled plant)."),
     perturb: float = typer.Option(0.0, "--perturb", help="Start from the stage values perturbed by this fraction (random signs; a round-trip check)."),
     seed: int = typer.Option(0, "--seed", help="Seed of --perturb."),
     overrides: Optional[List[str]] = SetOption,
@@ -264,7 +286,7 @@ def identify(
 ) -> None:
     """Grey-box fit of the stiction-model parameters to data ([Pechgraber2025] Section 4, MATLAB greyest)."""
     _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_out, allow_gaps, resample,
-              perturb, seed, html_dir)
+              perturb, seed, html_dir, channels)
 
 
 def register(group: typer.Typer) -> None:

@@ -1516,6 +1516,8 @@ def simulate_closed_loop_frf(
     noise: Sequence[float] | np.ndarray | None = None,
     seed: int = 0,
     smooth_lines: int = 1,
+    output_transform: np.ndarray | None = None,
+    input_transform: np.ndarray | None = None,
 ) -> tuple[FRD, dict[str, Any]]:
     """Simulate the closed-loop FRF measurement of [Pechgraber2025] Section 5.3.
 
@@ -1558,6 +1560,10 @@ def simulate_closed_loop_frf(
     smooth_lines : int
         The variance of each FRF entry (spread over the periods) is averaged
         over this many neighbouring lines before it becomes the FRD ``std``.
+    output_transform, input_transform : ndarray, optional
+        Report the FRF in other coordinates, ``T_out G T_in`` (e.g. the decoupled
+        plant of Fig. 8: ``U^-1`` and ``W_r^-1 U^-T``, Eq. (27)); the FRD carries
+        them so that a fit uses them.
 
     Returns
     -------
@@ -1630,10 +1636,12 @@ def simulate_closed_loop_frf(
         Uf[:, :, :, e] = np.fft.fft(us, axis=1)[:, bins, :]
     Ybar = Yf.mean(axis=0)
     Ubar = Uf.mean(axis=0)
-    G = Ybar @ np.linalg.inv(Ubar)
+    Tout = np.eye(ny) if output_transform is None else np.asarray(output_transform, dtype=float)
+    Tin = np.eye(nu) if input_transform is None else np.asarray(input_transform, dtype=float)
+    G = Tout @ Ybar @ np.linalg.inv(Ubar) @ Tin
     std = None
     if np.any(Lnoise != 0) and periods > 1:
-        Gp = Yf @ np.linalg.inv(Uf)
+        Gp = Tout @ Yf @ np.linalg.inv(Uf) @ Tin
         var = np.mean(np.abs(Gp - Gp.mean(axis=0)) ** 2, axis=0) * periods / (periods - 1)
         # few periods give a chi^2 spread of the variance per line: pool it over
         # neighbouring lines (the noise spectrum is smooth) before weighting with it
@@ -1649,7 +1657,8 @@ def simulate_closed_loop_frf(
         "amplitude_rms_N": amplitude,
         "method": "closed-loop, G = T_yr T_ur^-1 ([Pechgraber2025] Section 5.3, ref. [26])",
     }
-    return FRD(bins * f0, G, dt=dt, std=std, periods=periods if std is not None else None), info
+    return FRD(bins * f0, G, dt=dt, std=std, periods=periods if std is not None else None,
+               output_transform=output_transform, input_transform=input_transform), info
 
 
 # ---------------------------------------------------------------------------

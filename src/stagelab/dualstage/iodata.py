@@ -603,6 +603,12 @@ def write_frd_csv(frd, path: str | Path, output_names: Sequence[str] = OUTPUT_NA
     buf.write(f"# dt: {frd.dt!r}\n" if frd.dt else "# dt: none\n")
     if getattr(frd, "periods", None):
         buf.write(f"# periods: {int(frd.periods)}\n")
+    import json as _json
+
+    for key in ("output_transform", "input_transform"):
+        T = getattr(frd, key, None)
+        if T is not None:
+            buf.write(f"# {key}: {_json.dumps(np.asarray(T, dtype=float).tolist())}\n")
     buf.write(f"# outputs: {' '.join(output_names)}\n# inputs: {' '.join(input_names)}\n")
     cols = ["f [Hz]"]
     data = [frd.freqs_hz]
@@ -711,4 +717,14 @@ def read_frd_csv(path: str | Path, output_names: Sequence[str] = OUTPUT_NAMES, i
     if std is not None:
         std = np.where(present[None], std, 1.0)
     periods = int(meta["periods"]) if meta.get("periods", "").isdigit() else None
-    return FRD(f, G, dt=dt, std=std, mask=present if not present.all() else None, periods=periods if std is not None else None)
+    import json as _json
+
+    transforms = {}
+    for key in ("output_transform", "input_transform"):
+        if meta.get(key):
+            try:
+                transforms[key] = np.array(_json.loads(meta[key]), dtype=float)
+            except (ValueError, TypeError):
+                raise StageConfigError(f"{path}: cannot read '# {key}:' as a JSON matrix", key) from None
+    return FRD(f, G, dt=dt, std=std, mask=present if not present.all() else None,
+               periods=periods if std is not None else None, **transforms)

@@ -92,9 +92,11 @@ def frequency_fit(result, title: str | None = None):
         for j in range(n_in):
             a = axes[i, j]
             if mask[i, j]:
-                a.loglog(frd.freqs_hz, np.abs(frd.G[:, i, j]), color=_COLORS[(i + j) % 3], lw=1.2, label="measured")
+                decoupled = frd.output_transform is not None or frd.input_transform is not None
+                color = (_COLORS[i % 3] if i == j else "0.6") if decoupled else _COLORS[(i + j) % 3]
+                a.loglog(frd.freqs_hz, np.abs(frd.G[:, i, j]), color=color, lw=1.2, label="measured")
             a.loglog(f_dense, np.abs(Gm[:, i, j]), color="k", lw=1.3, ls=":", label="model, fitted")
-            a.set_title(f"G{i + 1}{j + 1}", fontsize=8)
+            a.set_title(f"G{i + 1}{j + 1}" + (" (decoupled, Eq. (27))" if i == j and frd.output_transform is not None else ""), fontsize=8)
             if j == 0:
                 a.set_ylabel("|G|")
             if i == n_out - 1:

@@ -227,3 +227,27 @@ def test_presliding_tends_to_stiction(stage):
         assert r.stability == "stable"
         errs.append(np.max(np.abs(r.frequencies_hz[:3] - f_st) / f_st))
     assert errs[0] < 0.03 and errs[1] < errs[0] and errs[2] < 1e-4
+
+
+def test_negative_stiffness_mode_is_not_reported_as_rigid_body(stage):
+    """2 k3 < m_p g z_g: gravity beats the pitch flexure; the divergent mode gets a negative frequency, not 0 Hz."""
+    import scipy.linalg
+
+    s = stage.replace(k3=1.0)
+    assert 2 * s.k3 < s.m_p * s.g * s.z_g
+    res = modes(s)
+    for regime, r in res.items():
+        assert r.negative_stiffness == ("pitch",), regime
+        assert r.stability == "unstable", regime
+        i = r.names.index("pitch")
+        lm = linear_model(s, regime)
+        lam = scipy.linalg.eigh(lm.K, lm.M, eigvals_only=True).min()
+        assert lam < 0
+        assert r.frequencies_hz[i] == pytest.approx(-np.sqrt(-lam) / (2 * np.pi), rel=1e-9)
+        assert np.isnan(r.damping_ratio[i])
+        assert np.all(np.diff(r.frequencies_hz) >= 0)
+    # the stage's warnings are computed from the values, not copied from Table 1
+    assert any("no restoring stiffness" in w for w in s.warnings)
+    assert any("UNSTABLE" in w for w in s.warnings)
+    assert not any("UNSTABLE" in w or "restoring" in w for w in stage.warnings)
+    assert modes(stage)["stiction"].negative_stiffness == ()

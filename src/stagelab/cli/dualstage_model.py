@@ -42,7 +42,9 @@ def modes_payload(stage, *, cart_mass: bool = False) -> dict:
         "gravity_preload": {"torque_Nm": pre["torque"], "f0_N": pre["f0"]},
         "options": {"cart_mass": cart_mass, "r_v": stage.friction.r_v,
                     "r_v_source": stage.source("friction.r_v")},
-        "warnings": stage.warnings,
+        "warnings": stage.warnings + [
+            f"{k}: the {', '.join(r.negative_stiffness)} mode has negative stiffness (reported as a negative "
+            "frequency): statically unstable" for k, r in res.items() if r.negative_stiffness],
     }
 
 
@@ -111,7 +113,8 @@ def modes(
 
     JSON: M, K_stiction, K_sliding, D_stiction, D_sliding, W (nested lists, SI) and
     frequencies_hz / damping_ratio = {"stiction", "sliding", "full"}, ascending
-    (damping null for rigid-body modes at 0 Hz).
+    (damping null for rigid-body modes at 0 Hz; a negative frequency is a mode of
+    negative stiffness, statically unstable).
     """
     _modes(stage, list(overrides or []), json_path, cart_mass, html_dir)
 

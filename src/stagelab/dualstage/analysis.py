@@ -44,9 +44,13 @@ class ModalResult:
     regime : str
         Model name.
     frequencies_hz : ndarray
-        Undamped natural frequencies sqrt(lambda)/2 pi [Hz] (0 for rigid-body modes).
+        Undamped natural frequencies sqrt(lambda)/2 pi [Hz] (0 for rigid-body modes);
+        a mode of negative stiffness (lambda < 0, statically unstable: it diverges
+        as exp(sqrt(-lambda) t)) is reported as -sqrt(-lambda)/2 pi, so the values
+        stay ascending with lambda and the sign flags the divergence.
     damping_ratio : ndarray
-        Modal damping ratios D'_ii / (2 omega_i) [-] (NaN for rigid-body modes).
+        Modal damping ratios D'_ii / (2 omega_i) [-] (NaN for rigid-body and
+        negative-stiffness modes).
     shapes : ndarray
         Mass-normalised mode shapes U (columns), U^T M U = I, each signed so
         that its dominant physical coordinate is positive.
@@ -80,6 +84,11 @@ class ModalResult:
                 if i != j and d[i] > 0 and d[j] > 0:
                     worst = max(worst, abs(self.D_modal[i, j]) / np.sqrt(d[i] * d[j]))
         return worst
+
+    @property
+    def negative_stiffness(self) -> tuple[str, ...]:
+        """Names of the modes with negative stiffness (statically unstable, ``frequencies_hz < 0``)."""
+        return tuple(n for n, f in zip(self.names, self.frequencies_hz) if f < 0)
 
     def is_stable(self) -> bool:
         """All damped eigenvalues strictly in the left half-plane."""
@@ -153,9 +162,10 @@ def modal_analysis(lm: LinearModel, B: float | None = None) -> ModalResult:
     lam, U = scipy.linalg.eigh(K, M)
     order = np.argsort(lam)
     lam, U = lam[order], U[:, order]
-    w = np.sqrt(np.clip(lam, 0.0, None))
+    # signed: a negative eigenvalue is a negative-stiffness (divergent) mode, not a rigid-body one
+    w = np.sign(lam) * np.sqrt(np.abs(lam))
     # rigid-body modes: eigenvalues at round-off level relative to the largest
-    rigid = lam < 1e-9 * max(abs(lam).max(), 1.0)
+    rigid = np.abs(lam) < 1e-9 * max(abs(lam).max(), 1.0)
     w[rigid] = 0.0
     if B is None:
         from .params import DualStage

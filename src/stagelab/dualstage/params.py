@@ -294,11 +294,27 @@ class DualStage:
 
     @property
     def warnings(self) -> list[str]:
-        """Physically suspicious values that are kept on purpose (for reports)."""
+        """Physically suspicious values that are kept on purpose (for reports).
+
+        The statements are computed from this parameter set (stability of the
+        stiction model, pitch stiffness against gravity), not copied from Table 1.
+        """
         out = []
-        if self.d1 < 0:
+        k_pitch = 2 * self.k3 - self.m_p * self.g * self.z_g  # K33 of Eq. (25), derived (docs/errata.md)
+        if k_pitch <= 0:
             out.append(
-                f"flexure.d1 = {self.d1:g} N s/m is negative (as Table 1 prints it): the stiction model stays stable "
-                "through its coupling with d2 and d3, but the free carts of the full model (no friction) "
-                "oscillate with negative damping and are held stable only by the cart friction")
+                f"theta has no restoring stiffness: 2 k3 = {2 * self.k3:.4g} N m/rad <= m_p g z_g = "
+                f"{self.m_p * self.g * self.z_g:.4g} N m/rad (gravity on the raised centre of mass): the pitch "
+                "mode diverges without feedback")
+        if self.d1 < 0:
+            from .linear import linear_model
+
+            if linear_model(self, "stiction").is_stable():
+                st = "the stiction model stays stable through its coupling with d2 and d3"
+            else:
+                st = "the stiction model is UNSTABLE with this parameter set"
+            out.append(
+                f"flexure.d1 = {self.d1:g} N s/m is negative (as Table 1 prints it): {st}, but the free carts "
+                "of the full model (no friction) oscillate with negative damping and are held stable only by "
+                "the cart friction")
         return out

@@ -123,9 +123,10 @@ for _name, _value in list(globals().items()):
 
 @nb.njit(cache=True, fastmath=False)
 def reference(p, t):
-    """Trapezoidal reference (acceleration, velocity, position) at time ``t``.
+    """Trapezoidal reference (acceleration, velocity, position) at time ``t`` [s].
 
-    Acceleration ``ACC`` for ``TACC``, cruise for ``TCRUISE``, deceleration
+    [Cho2022] Section 3.1.1 (1 g for 0.1 s); the same profile as
+    :class:`stagelab.profiles.Trapezoidal`. Acceleration ``ACC`` for ``TACC``, cruise for ``TCRUISE``, deceleration
     ``-ACC*TACC/TDEC`` for ``TDEC`` (back to rest), then dwell.
 
     Returns
@@ -186,7 +187,13 @@ def _sgn(u):
 
 @nb.njit(cache=True)
 def _rhs_newton_euler(p, t, z, a_ref, out):
-    """Small-angle Newton-Euler equations (module docstring), ``out = z'``."""
+    """Small-angle Newton-Euler equations, ``out = z'`` (SI; module docstring, docs/lmstage.md).
+
+    [Cho2022] Eq. (1) with the moments taken about the centre of mass (the
+    d'Alembert moment m a (y_c - y) that the paper's Eq. (10) leaves out), the
+    block reactions of Eq. (8) on the true lever arms, and the friction normal
+    loads of Eq. (10) (weight share plus |R_n|).
+    """
     X = z[0]
     vX = z[1]
     Y = z[2]

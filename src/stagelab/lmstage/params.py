@@ -194,7 +194,8 @@ class Platform:
     def inertia(self) -> float:
         """Yaw moment of inertia about the centre of mass [kg m^2].
 
-        Uniform plate ``m (l^2 + w^2) / 12`` plus the point masses, by the
+        The integral term of [Cho2022] Eq. (2) (the pole term is added by the
+        ``cho2022`` formulation): uniform plate ``m (l^2 + w^2) / 12`` plus the point masses, by the
         parallel-axis theorem, about the mass-weighted centre (the explicit
         ``centre_of_mass_y`` does not change it).
         """

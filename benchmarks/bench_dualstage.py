@@ -123,6 +123,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=None, help="write the figures to this JSON file")
     ap.add_argument("--horizon", type=float, default=0.5, help="peer horizon [s]")
+    ap.add_argument("--repeat", type=int, default=3, help="best of this many runs (stagelab and peer)")
     args = ap.parse_args(argv)
 
     import control as ct
@@ -138,9 +139,13 @@ def main(argv=None) -> int:
     simulate(st, tr.static(0.01), control=ctl)
     traj = tr.traverse(0.01)
     dist = load_disturbances(None)
-    t0, c0 = time.perf_counter(), time.process_time()
-    ds = simulate(st, traj, control=ctl, disturbances=dist)
-    wall_traverse, cpu_traverse = time.perf_counter() - t0, time.process_time() - c0
+    wall_traverse = cpu_traverse = kernel_cpu = float("inf")
+    for _ in range(max(1, args.repeat)):
+        t0, c0 = time.perf_counter(), time.process_time()
+        ds = simulate(st, traj, control=ctl, disturbances=dist)
+        wall_traverse = min(wall_traverse, time.perf_counter() - t0)
+        cpu_traverse = min(cpu_traverse, time.process_time() - c0)
+        kernel_cpu = min(kernel_cpu, float(ds.attrs["cpu_s"]))
     steps = traj.n
     # ---- common horizon: the linear loop, both tools, same input
     short = tr.traverse(0.01, t_pre=0.0)
@@ -168,9 +173,12 @@ def main(argv=None) -> int:
     nl = SimSettings(structural_modes=(), sensor_geometry="linear", n_sub=1)
     ds_nl = simulate(st, sub, control=ctl, disturbances=False, settings=nl)
     sys_peer = peer_nonlinear_system(st, ctl, fs, n_sub=1)
-    t0, c0 = time.perf_counter(), time.process_time()
-    resp = ct.input_output_response(sys_peer, T, r.T)
-    wall_peer, cpu_peer = time.perf_counter() - t0, time.process_time() - c0
+    wall_peer = cpu_peer = float("inf")
+    for _ in range(max(1, min(args.repeat, 2))):
+        t0, c0 = time.perf_counter(), time.process_time()
+        resp = ct.input_output_response(sys_peer, T, r.T)
+        wall_peer = min(wall_peer, time.perf_counter() - t0)
+        cpu_peer = min(cpu_peer, time.process_time() - c0)
     q_peer = np.asarray(resp.outputs).T
     q_sl = np.column_stack([ds_nl.y1.values, ds_nl.y2.values, ds_nl.theta.values])
     max_abs_diff = float(np.max(np.abs(q_sl - q_peer)))
@@ -183,7 +191,8 @@ def main(argv=None) -> int:
         "traverse_wall_s": wall_traverse,
         "traverse_n_sub": int(ds.attrs["n_sub"]),
         "traverse_cpu_s": cpu_traverse,
-        "traverse_kernel_cpu_s": float(ds.attrs["cpu_s"]),
+        "traverse_kernel_cpu_s": kernel_cpu,
+        "repeat": args.repeat,
         "ratio_cpu": (steps / cpu_traverse) / (n_h / cpu_peer),
         "peer_cpu_s": cpu_peer,
         "load_average_1min": _load(),
@@ -203,7 +212,7 @@ def main(argv=None) -> int:
                  "around the nonlinear plant (RK4 of Eq. (21) + LuGre in numpy; modes and disturbances off, so the "
                  "peer's system is the lighter one); max_abs_diff: stagelab vs peer on that loop over the horizon "
                  "[m, rad]; linear_*: both tools on the linear (exact ZOH) loop; *_cpu: process CPU time, robust on a "
-                 "shared machine; headline figures are wall time"),
+                 "shared machine; headline figures are wall time; best of --repeat runs (peer: best of 2)"),
     }
     print(json.dumps(out, indent=2))
     if args.json:

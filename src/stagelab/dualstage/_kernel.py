@@ -20,9 +20,14 @@ per step. Per controller sample k (``t_k = k/fs``):
    inputs held (zero-order hold).
 
 Plant (``prm[P_NONLIN]``): the nonlinear 5-coordinate Eq. (21) from the
-generated code (M(q) solved by Cholesky per stage), or a linear 5-coordinate
-model from given matrices (``Minv, D, K, W, g0``), used for the exact ZOH
-cross-check and the benchmark. Dynamic LuGre friction on the carts
+generated code -- M(q) (Cholesky-factored), W(q) and the Coriolis/centrifugal
+forces C(q, q') q' evaluated once per controller sample (their relative change
+over 100 us is below 1e-6; the Coriolis forces are ~1e-10 N), the potential
+forces dU/dq, damping, friction and inputs at every RK4 stage -- or a linear
+5-coordinate model from given matrices (``Minv, D, K, W, g0``), used for the
+exact ZOH cross-check and the benchmark. Disturbance forces (including the
+spindle-angle-periodic ones, evaluated at the sample start) are held over the
+sample like the actuator forces. Dynamic LuGre friction on the carts
 (bristle states z1, z2; steady state = Eq. (22)). Optional structural modes
 ``eta'' + 2 zeta w eta' + w^2 eta = b.F + g.d`` seen by the sensors with
 participation ``c``.

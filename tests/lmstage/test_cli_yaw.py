@@ -95,3 +95,13 @@ def test_yaw_abbe_error_at_named_points(tmp_path):
     assert "Abbe error at probe" in res.output
     bad = runner.invoke(app, ["yaw", "cho2022-no4", "--point", "nowhere"])
     assert bad.exit_code == 2 and "--point: unknown point 'nowhere'" in bad.output
+
+
+def test_yaw_json_reports_pa_from_the_stage_file(tmp_path):
+    """--pa and the file's rails[1].parallelism are the same input (Fig. 15) and the JSON says so."""
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    assert runner.invoke(app, ["yaw", "cho2022-no4", "--pa", "5 um", "--json", str(a)]).exit_code == 0
+    assert runner.invoke(app, ["yaw", "cho2022-no4", "--set", "rails[1].parallelism=5 um", "--json", str(b)]).exit_code == 0
+    da, db = json.loads(a.read_text()), json.loads(b.read_text())
+    assert da["inputs"]["pa_um"] == pytest.approx(5.0) and db["inputs"]["pa_um"] == pytest.approx(5.0)
+    assert da["yaw_urad"] == pytest.approx(db["yaw_urad"], rel=1e-12)

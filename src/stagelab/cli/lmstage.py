@@ -89,7 +89,8 @@ def yaw(
             "fo": st.fo,
             "cm": st.cm,
             "cs": st.cs,
-            "pa_um": (pa_m or 0.0) * 1e6,
+            # PA as the stage has it (--pa or the file's parallelism): rail offset -PA at block 4 (Fig. 15)
+            "pa_um": -max((b.rail_offset for b in st.blocks), key=abs) * 1e6,
             "mu": st.mu,
             "damping_Nspmm": [b.damping * 1e-3 for b in st.blocks],
             "mass_kg": st.mass,

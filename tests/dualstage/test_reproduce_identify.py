@@ -2,10 +2,24 @@
 
 from __future__ import annotations
 
+import pytest
+
 from stagelab.reproduce import pechgraber2025_identify as sec
 from stagelab.reproduce.common import Status
 
 
+def test_round_trip_fast():
+    """The section's round trip at 500 Hz (the section itself runs at 1 kHz, see the slow test)."""
+    rt = sec.round_trip(dt=2e-3)
+    truth, tr, fr = rt["truth"], rt["time"], rt["freq"]
+    assert tr.unidentifiable == ("y_g",) and fr.unidentifiable == ("y_g",)
+    for name in ("m_p", "x_g", "z_g", "k1", "k2", "k3", "d1", "d2", "d3"):
+        for res in (tr, fr):
+            e = res[name]
+            assert abs(e.value - truth[name]) < 4 * e.std and abs(e.value / truth[name] - 1) < 1e-3, (res.domain, name)
+
+
+@pytest.mark.slow
 def test_round_trip_section(tmp_path):
     t, fit, nl = sec.tables(progress=False)
     assert t.status is Status.REPRODUCED and "not available" in t.note
@@ -17,6 +31,9 @@ def test_round_trip_section(tmp_path):
     for name in ("m_p", "k1", "k2", "k3", "d1", "d2", "d3"):
         assert abs(rows[name]["time_error_over_std"]) < 4 and abs(rows[name]["freq_error_over_std"]) < 4, name
     assert all(r["converged"] for r in fit.rows)
+    assert nl.status is Status.PREDICTED and "assumed" in nl.note
+    nl_rows = {r["parameter"]: r for r in nl.rows}
+    assert nl_rows["nrmse theta"]["estimate"] < 0.05
     paths = sec.figures(tmp_path)
     assert all(p.stat().st_size > 10_000 for p in paths)
 
@@ -25,10 +42,3 @@ def test_section_is_listed():
     from stagelab.reproduce.pechgraber2025 import SECTIONS
 
     assert "stagelab.reproduce.pechgraber2025_identify" in SECTIONS
-
-
-def test_nonlinear_rig_table_is_labelled_predicted():
-    _, _, nl = sec.tables(progress=False)
-    assert nl.status is Status.PREDICTED and "assumed" in nl.note
-    rows = {r["parameter"]: r for r in nl.rows}
-    assert rows["nrmse theta"]["estimate"] < 0.05

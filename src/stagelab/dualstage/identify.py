@@ -15,14 +15,17 @@ parameter derivatives of Ad, Bd as well),
 
     expm([[A, 0, B], [dA, A, dB], [0, 0, 0]] dt) = [[Ad, 0, Bd], [dAd, Ad, dBd], [0, 0, I]],
 
-and the output error ``y_meas - C x`` (per output weighted by its noise level)
-is minimised with :func:`scipy.optimize.least_squares` (trust-region
-reflective, bounds, parameters scaled by their initial values). The
-sensitivities are analytic: dM, dD, dK, dW by the complex step through the
+and the output error ``y_meas - C x`` (whitened with the estimated noise
+covariance) is minimised with :func:`scipy.optimize.least_squares`
+(trust-region reflective, bounds, parameters scaled by their initial values).
+The sensitivities are analytic: dM, dD, dK, dW by the complex step through the
 model's (complex-safe) matrix function, then the forward sensitivity
 recursion of the discrete system (:mod:`stagelab.dualstage._lsim`). The
 initial state is estimated along with the parameters (``greyest``'s
-``InitialState = 'estimate'``).
+``InitialState = 'estimate'``). Because the stiction modes are lightly damped
+the output-error cost is far from convex; the fit starts from an
+equation-error estimate and passes through one-step predictors with fixed
+observer gains (shrinking the predictor's memory) before the output error.
 
 **Frequency domain** (:func:`fit_frequency_domain`). The same parameters from
 frequency-response data (:class:`FRD`): the full 3x3 FRF or the decoupled
@@ -493,6 +496,8 @@ class IdentificationResult:
         Full parameter vector at the optimum [SI].
     t, measured, simulated : ndarray or None
         Time-domain data and the simulated outputs at the optimum (for plots).
+    frd : FRD or None
+        The frequency-response data of a frequency-domain fit (for plots).
     """
 
     domain: str

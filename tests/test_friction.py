@@ -147,3 +147,109 @@ def test_kernels_compile_with_numba():
         lugre_force(1e-6, 0.01, 2.0, 2.5, 30.0, 2e-3, 1e6, 300.0))
     g = numba.njit(lugre_static)
     assert g(0.01, 2.0, 2.5, 30.0, 2e-3) == pytest.approx(lugre_static(0.01, 2.0, 2.5, 30.0, 2e-3))
+
+
+# velocities across the Stribeck region (v0 = 2 mm/s) and far beyond, both signs, plus v = 0
+_V_GRID = np.concatenate([[0.0], *[s * np.array([1e-9, 1e-6, 1e-4, 5e-4, 1e-3, 1.5e-3, 2e-3, 2.5e-3, 3e-3, 4e-3,
+                                                  6e-3, 1e-2, 3e-2, 0.1, 0.5, 2.0]) for s in (1.0, -1.0)]])
+
+
+@pytest.mark.parametrize("params", [P, LuGre(r_c=0.5, r_s=3.0, r_v=0.0, v0=1e-4, sigma0=1e8, sigma1=10.0),
+                                    LuGre(r_c=2.0, r_s=2.0, r_v=100.0, v0=5e-2, sigma0=1e5, sigma1=0.0)],
+                         ids=["stage", "stiff-strong-stribeck", "no-stribeck"])
+def test_dynamic_lugre_steady_state_is_eq22_on_a_grid(params):
+    """Fixed point of the bristle equation on a deterministic grid: F = Eq. (22) to round-off for every v."""
+    p = params
+    for v in _V_GRID:
+        z = p.steady_z(v)
+        assert p.dzdt(z, v) == pytest.approx(0.0, abs=1e-13 * max(abs(v), 1e-300)), v
+        assert p.force(z, v) == pytest.approx(p.static(v), rel=1e-13, abs=1e-15), v
+    # and the bristle dynamics reach it: z relaxes from rest (exact step) to the fixed point
+    for v in _V_GRID[_V_GRID != 0]:
+        z = 0.0
+        for _ in range(200):
+            z = lugre_z_step(z, v, 1e-3, p.r_c, p.r_s, p.v0, p.sigma0)
+        if abs(v) * p.sigma0 / p.r_s * 0.2 > 50:  # relaxed: 0.2 s is > 50 time constants
+            assert p.force(z, v) == pytest.approx(p.static(v), rel=1e-10), v
+
+
+def _drag_rk4_factory():
+    numba = pytest.importorskip("numba")
+    kernels = pytest.importorskip("stagelab.dualstage.kernels")
+    dzdt, force = kernels.lugre_dzdt, kernels.lugre_force
+
+    @numba.njit(cache=False)
+    def drag(V, x_anchor0, k, m, h, n, r_c, r_s, r_v, v0, s0, s1):
+        """Cart of mass m on a spring k whose end moves at V, on dynamic LuGre, classical RK4 at step h."""
+        x = 0.0
+        v = 0.0
+        z = 0.0
+        vmax = 0.0
+        for i in range(n):
+            t = i * h
+            st = np.array([x, v, z])
+            ks = np.empty((4, 3))
+            for stage_ in range(4):
+                c = 0.0 if stage_ == 0 else (0.5 if stage_ < 3 else 1.0)
+                tt = t + c * h
+                xs = st + (c * h) * (ks[stage_ - 1] if stage_ > 0 else np.zeros(3))
+                Fr = force(xs[2], xs[1], r_c, r_s, r_v, v0, s0, s1)
+                ks[stage_, 0] = xs[1]
+                ks[stage_, 1] = (k * (x_anchor0 + V * tt - xs[0]) - Fr) / m
+                ks[stage_, 2] = dzdt(xs[2], xs[1], r_c, r_s, v0, s0)
+            st = st + h / 6.0 * (ks[0] + 2.0 * ks[1] + 2.0 * ks[2] + ks[3])
+            x, v, z = st[0], st[1], st[2]
+            if not np.isfinite(v) or abs(v) > 1e3:
+                return x, v, z, np.inf
+            vmax = max(vmax, abs(v))
+        return x, v, z, vmax
+
+    return drag
+
+
+def _simulator_nsub(sigma0, v_max, r_c, fs=1e4):
+    """Substeps per 10 kHz sample as the dual-stage simulator chooses them (bristle rate sigma0 |v| / r_c)."""
+    return int(max(1, math.ceil(sigma0 * max(v_max, 1e-3) / r_c / fs)))
+
+
+@pytest.mark.parametrize("sigma0", [1e6, 1e7, 1e8])
+@pytest.mark.parametrize("V", [0.0, 0.02, 0.1])
+def test_stiff_bristles_stable_at_the_simulator_step(sigma0, V):
+    """A cart (0.22 kg) dragged through the flexure k1 at V, RK4 at 10 kHz with the simulator's substeps.
+
+    Stable for stiff bristles, and in steady sliding the spring carries exactly Eq. (22); held below r_s
+    (V = 0) the cart sticks with a pre-sliding deflection.
+    """
+    drag = _drag_rk4_factory()
+    p = dataclasses_replace(P, sigma0=sigma0)
+    m, k = 0.22, 47200.0
+    h = 1e-4 / _simulator_nsub(sigma0, V, p.r_c)
+    t_end = 0.4
+    hold = 0.9 * p.r_s if V == 0 else 0.0
+    x, v, z, vmax = drag(V, hold / k, k, m, h, int(round(t_end / h)), p.r_c, p.r_s, p.r_v, p.v0, p.sigma0, p.sigma1)
+    assert np.isfinite(vmax)
+    if V == 0:
+        assert abs(v) < 1e-6
+        assert vmax < 1e-2
+        spring = k * (hold / k - x)
+        assert p.force(z, v) == pytest.approx(spring, rel=1e-6)  # the bristles carry the spring force
+        assert abs(spring) < p.r_s
+    else:
+        assert vmax < 3 * V
+        assert v == pytest.approx(V, rel=1e-6)
+        spring = k * (V * t_end - x)
+        assert spring == pytest.approx(p.static(V), rel=1e-6)
+
+
+def test_stiff_bristles_need_the_substeps():
+    """Without the substeps (one RK4 step per 10 kHz sample) the same stiff case diverges: the test above can fail."""
+    drag = _drag_rk4_factory()
+    p = dataclasses_replace(P, sigma0=1e7)
+    *_, vmax = drag(0.1, 0.0, 47200.0, 0.22, 1e-4, 4000, p.r_c, p.r_s, p.r_v, p.v0, p.sigma0, p.sigma1)
+    assert not np.isfinite(vmax)
+
+
+def dataclasses_replace(obj, **changes):
+    import dataclasses
+
+    return dataclasses.replace(obj, **changes)

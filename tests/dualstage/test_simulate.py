@@ -179,3 +179,17 @@ def test_spindle_mode_contact_loss_is_detected(stage, ctl):
     with pytest.raises(SimulationError, match="contact lost"):
         simulate(stage, tr.static(0.01), mode="spindle", disturbances=False, control=ctl,
                  settings=SimSettings(spindle_current=0.0))
+
+
+def test_spatial_spectrum_peaks_at_pitch_harmonics(stage, ctl):
+    """Fig. 12 (right): errors periodic in distance appear at multiples of 1/p at any velocity."""
+    from stagelab.dualstage.disturbances import SpindleForces
+    from stagelab.signals import spatial_psd
+
+    dset = DisturbanceSet((SpindleForces("spindle", amplitude=0.5, orders=(1.0, 2.0), relative=(0.0, 1.0)),))
+    for v in (0.02, 0.05):
+        ds = simulate(stage, tr.traverse(v, stop=0.12, t_pre=0.05, t_post=0.05), disturbances=dset, control=ctl,
+                      settings=SimSettings(structural_modes=()), seed=1)
+        m = ds.measuring.values.astype(bool)
+        sp = spatial_psd(ds.y_ref.values[m], ds.eps_m.values[m], dx=2.5e-5, nperseg=4000)  # 10 /m bins
+        assert sp.peak(f_min=50.0) == pytest.approx(2 / stage.pitch, rel=0.03)

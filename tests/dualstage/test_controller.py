@@ -133,3 +133,55 @@ def test_mimo_closed_loop_poles_match_python_control_feedback(ctrl):
     got = np.sort_complex(mimo_closed_loop_poles(md, (c, c, c)))
     assert got.shape == ref.shape
     assert np.allclose(got, ref, rtol=1e-6, atol=1e-6)
+
+
+def test_python_control_systems_of_each_controller(ctrl):
+    import warnings
+
+    import control as ct
+
+    f = np.geomspace(1, 4000, 200)
+    w = 2 * np.pi * f
+    ref = table1_controller().frequency_response(f)  # Eq. (33) section by section
+    sys = ctrl.control_systems()
+    assert set(sys) == {"yaw", "pitch", "translation"}
+    for s in sys.values():
+        assert isinstance(s, ct.StateSpace) and s.nstates == 30 and s.isctime()
+        assert np.allclose(s(1j * w).ravel(), ref, rtol=1e-9)
+    tf = ctrl.control_systems(form="tf")["yaw"]
+    assert isinstance(tf, ct.TransferFunction) and np.allclose(tf(1j * w).ravel(), ref, rtol=1e-5)
+    d = table1_controller().discretize(10_000.0, delay=True)
+    z = np.exp(1j * w / 1e4)
+    dsys = ctrl.control_systems(10_000.0, delay=True)["pitch"]
+    assert dsys.dt == pytest.approx(1e-4) and dsys.nstates == 31  # 2 per section + 1 for the delay
+    assert np.allclose(dsys(z).ravel(), d.frequency_response(f), rtol=1e-9)
+    secs = ctrl.control_systems(10_000.0, form="sections", delay=True)["yaw"]
+    assert len(secs) == 16 and all(isinstance(x, ct.TransferFunction) for x in secs)
+    # the 31st-order polynomial in z loses the response; this is said, not hidden
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        ctrl.control_systems(10_000.0, form="tf", delay=True)
+    assert any("inaccurate" in str(r.message) for r in rec)
+
+
+@pytest.mark.parametrize("reg,i,discrete", [("stiction", 0, False), ("sliding", 2, False), ("stiction", 1, True),
+                                             ("sliding", 2, True)])
+def test_loop_table_margins_agree_with_python_control(ctrl, reg, i, discrete):
+    """The loop table against python-control's own evaluation of the loop and its stability_margins (FRD)."""
+    import control as ct
+
+    a = analyze_loops(ctrl, discrete=discrete, fs=10_000.0, delay=True)
+    md = ctrl.regime(reg)
+    G = ct.ss(ct.tf([1.0], [1.0, md.D_prime[i, i], md.omega2[i]]))
+    if discrete:
+        C, G = ctrl.control_systems(10_000.0, delay=True)["yaw"], ct.c2d(G, 1e-4, "zoh")
+        w = 2 * np.pi * np.geomspace(0.1, 4999.0, 15000)
+    else:
+        C = ctrl.control_systems()["yaw"]
+        w = 2 * np.pi * np.geomspace(0.1, 5000.0, 15000)
+    gm, pm, sm, wpc, wgc, wms = ct.stability_margins(ct.frd(ct.series(G, C), w))
+    m = a.margins[reg][ctrl.channels[i]]
+    assert m.crossover_hz == pytest.approx(wgc / (2 * np.pi), rel=1e-4)
+    assert m.phase_margin_deg == pytest.approx(pm, abs=0.02)
+    assert m.gain_margin_db == pytest.approx(20 * np.log10(gm), abs=0.02)
+    assert m.modulus_margin == pytest.approx(sm, rel=1e-3)

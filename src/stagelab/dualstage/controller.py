@@ -191,6 +191,25 @@ class DualStageControl:
         """Discrete controllers per channel (Tustin, notches pre-warped)."""
         return tuple(c.discretize(fs, delay=delay) for c in self.controllers)
 
+    def control_systems(self, fs: float | None = None, *, form: str = "ss", delay: bool = False) -> dict:
+        """python-control systems of the channel controllers, ``{channel: system}``.
+
+        Parameters
+        ----------
+        fs : float, optional
+            Sampling frequency [Hz]: the discrete controllers (Tustin, notches
+            pre-warped, as exported); continuous if omitted.
+        form : {"ss", "tf", "sections"}
+            ``StateSpace`` (series of per-section realisations, default),
+            ``TransferFunction`` (multiplied out; warns when inaccurate, as the
+            31st-order discrete Table 1 controller is) or a list of per-section
+            ``TransferFunction``.
+        delay : bool
+            With ``fs``: include the one-sample computation delay.
+        """
+        dt = None if fs is None else 1.0 / float(fs)
+        return {ch: to_control(c, dt, form, delay=delay) for ch, c in zip(self.channels, self.controllers)}
+
     def transforms(self, w_sliding: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Blended ``(U^-1, W_r^-1 U^-T)`` at sliding weight ``w_sliding`` in [0, 1].
 

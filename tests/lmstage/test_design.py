@@ -86,7 +86,7 @@ def test_cli_design_json_and_the_written_file_evaluates_to_the_same_figure(tmp_p
     assert r.exit_code == 0, r.output
     yaw = json.loads(yj.read_text())
     if payload["worst_phase"] == "acceleration":
-        assert abs(yaw["yaw_error_um"]) == pytest.approx(payload["yaw_error_um"], rel=1e-6)
+        assert abs(yaw["yaw_error_um"]) == pytest.approx(payload["yaw_error_um"], rel=1e-12)
     else:  # the file places the y stage at the worst position; yaw reports the acceleration phase
         assert abs(yaw["yaw_error_um"]) <= payload["yaw_error_um"] * (1 + 1e-6)
 

@@ -29,15 +29,39 @@ def test_grid_sweep_equals_single_yaw_runs_cell_by_cell(no4):
         for cs in (0.0, 0.5, 1.0):
             st = no4.with_study(fo=0.8, cm=cm, cs=cs)
             cell = ds.sel(cm=cm, cs=cs)
-            # same model, integrator and step as simulate() before its step-halving refinement
-            single = simulate(st, check_convergence=False)
-            assert float(cell.yaw_urad) == pytest.approx(single.yaw * 1e6, rel=1e-12, abs=1e-15)
-            assert float(cell.yaw_error_um) == pytest.approx(single.yaw * 1e6 * 1.0, rel=1e-12, abs=1e-15)  # w = 1 m
+            # same model, integrator, step and step-halving refinement as simulate() (= stagelab yaw): bit for bit
+            single = simulate(st)
+            assert float(cell.yaw_urad) == single.yaw * 1e6
+            assert float(cell.yaw_error_um) == pytest.approx(single.yaw * 1e6 * 1.0, rel=1e-15, abs=1e-18)  # w = 1 m
             s = single.settling_time * 1e3
-            assert (np.isnan(s) and np.isnan(float(cell.settling_ms))) or float(cell.settling_ms) == pytest.approx(s, rel=1e-12)
-            # and `stagelab yaw` (converged by step halving) to its tolerance
-            refined = simulate(st)
-            assert float(cell.yaw_urad) == pytest.approx(refined.yaw * 1e6, rel=1e-4, abs=1e-6)
+            assert (np.isnan(s) and np.isnan(float(cell.settling_ms))) or float(cell.settling_ms) == s
+
+
+def test_sweep_cells_equal_the_stagelab_yaw_cli_where_it_refines_the_step(tmp_path):
+    """Undamped No.3: `stagelab yaw` halves its default step (the yaw changes by > 1e-4 relative);
+    without the same refinement the sweep differed by ~1e-4 relative. Compared through the CLI JSON."""
+    out = tmp_path / "s.nc"
+    runner = CliRunner()
+    r = runner.invoke(app, ["sweep", "cho2022-no3", "--grid", "damping=0,1e4", "--grid", "cs=0,0.6", "--fo", "0.8",
+                            "--out", str(out), "--no-progress"])
+    assert r.exit_code == 0, r.output
+    ds = read_netcdf(out)
+    refined = 0
+    for damping in ds.damping.values:
+        for cs in ds.cs.values:
+            js = tmp_path / f"y_{damping:g}_{cs:g}.json"
+            r = runner.invoke(app, ["yaw", "cho2022-no3", "--fo", "0.8", "--cs", repr(float(cs)),
+                                    "--damping", repr(float(damping)), "--json", str(js)])
+            assert r.exit_code == 0, r.output
+            y = json.loads(js.read_text())
+            st = load_lmstage("cho2022-no3").with_study(fo=0.8, cs=float(cs), damping=float(damping))
+            refined += y["dt_s"] < simulate(st, check_convergence=False).dt  # stagelab yaw halved its default step
+            cell = ds.sel(damping=damping, cs=cs)
+            assert float(cell.yaw_urad) == y["yaw_urad"]
+            assert float(cell.yaw_error_um) == y["yaw_error_um"]
+            assert np.isnan(float(cell.settling_ms)) if y["settling_ms"] is None or np.isnan(y["settling_ms"]) \
+                else float(cell.settling_ms) == y["settling_ms"]
+    assert refined >= 1  # the case really exercises the refinement
 
 
 def test_cho2022_pa_sweep_equals_single_runs(no4):

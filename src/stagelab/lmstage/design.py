@@ -189,11 +189,20 @@ def stage_with_design(
     return st
 
 
-def _errors(stages: Sequence[LMStage], formulation: str, numerics: str, pa_model: str | None) -> tuple[np.ndarray, np.ndarray]:
-    """Yaw-induced error at the end of acceleration and of deceleration [m] per stage."""
+def _errors(stages: Sequence[LMStage], formulation: str, numerics: str, pa_model: str | None,
+            refine: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Yaw-induced error at the end of acceleration and of deceleration [m] per stage.
+
+    ``refine``: integrate as ``stagelab yaw`` does, step-halving refinement
+    included (:func:`stagelab.lmstage.studies.evaluate_stages`), so that the
+    reported figures equal ``stagelab yaw`` on the written file; the search
+    itself runs without it (the default step, within the 1e-4 relative
+    tolerance of that check).
+    """
     from .metrics import yaw_error
 
-    res = evaluate_stages(stages, formulation=formulation, numerics=numerics, pa_model=pa_model, decel=True)
+    res = evaluate_stages(stages, formulation=formulation, numerics=numerics, pa_model=pa_model, decel=True,
+                          refine=refine)
     acc = np.array([float(yaw_error(s, t * 1e-6)) for s, t in zip(stages, res["yaw_urad"])])
     dec = np.array([float(yaw_error(s, t * 1e-6)) for s, t in zip(stages, res["yaw_dec_urad"])])
     return acc, dec
@@ -209,8 +218,11 @@ def worst_case_error(
     formulation: str = "newton-euler",
     numerics: str = "accurate",
     pa_model: str | None = None,
+    refine: bool = True,
 ) -> dict[str, Any]:
     """Worst-case yaw-induced error of one design over acceleration, deceleration and stroke.
+
+    ``refine``: as ``stagelab yaw`` (step-halving refinement, see :func:`_errors`).
 
     Returns
     -------
@@ -221,7 +233,7 @@ def worst_case_error(
     """
     strokes = space.stroke_positions()
     stages = [stage_with_design(stage, space, mass, y, guides, s) for s in strokes]
-    acc, dec = _errors(stages, formulation, numerics, pa_model)
+    acc, dec = _errors(stages, formulation, numerics, pa_model, refine)
     both = np.stack([np.abs(acc), np.abs(dec)])
     k = int(np.argmax(both.max(axis=0)))
     phase = "acceleration" if both[0, k] >= both[1, k] else "deceleration"
@@ -355,7 +367,7 @@ def optimise(
         del probe
         pts = [(m, y) for m in masses for y in ys]
         stages = [stage_with_design(stage, space, m, y, combo, s) for m, y in pts for s in strokes]
-        acc, dec = _errors(stages, formulation, numerics, pa_model)
+        acc, dec = _errors(stages, formulation, numerics, pa_model, refine=False)
         worst = np.maximum(np.abs(acc), np.abs(dec)).reshape(len(pts), len(strokes)).max(axis=1)
         j = int(np.argmin(worst))
         best_m, best_y, best_val = float(pts[j][0]), float(pts[j][1]), float(worst[j])
@@ -363,7 +375,8 @@ def optimise(
         def objective(v, combo=combo):
             m = float(np.clip(v[0], 0.0, space.budget))
             y = float(np.clip(v[1], lo, hi)) if free_y else lo
-            return worst_case_error(stage, space, m, y, combo, formulation=formulation, numerics=numerics, pa_model=pa_model)["worst"]
+            return worst_case_error(stage, space, m, y, combo, formulation=formulation, numerics=numerics, pa_model=pa_model,
+                                    refine=False)["worst"]
 
         if space.budget > 0:
             dm = space.budget / (len(masses) - 1) if len(masses) > 1 else space.budget

@@ -30,24 +30,29 @@ for ``"paper"`` explicitly.
 
 Time step
 ---------
-``dt_policy="design"`` (grid default) integrates every design with the
-integrator and step of :func:`~stagelab.lmstage.simulate.simulate` (RK4 on
-its fixed step ladder), so a sweep cell equals the single run without the
-step-halving refinement, and the refined ``stagelab yaw`` run to its
-convergence tolerance (designs with the same step share one compiled batch);
+``dt_policy="design"`` (grid default) integrates every design exactly as
+``stagelab yaw`` does (:func:`~stagelab.lmstage.simulate.simulate` with its
+defaults): RK4 on the fixed step ladder over the whole profile, then the
+step-halving check (rerun at half the step; if the yaw trajectory changes by
+1e-4 or more relative to its peak, continue with the halved step, at most 5
+checks), so that a sweep cell equals the single run bit for bit. Designs with
+the same default step share one compiled batch (a row's result does not
+depend on its batch). Without the refinement (``refine=False``) a cell equals
+``simulate(check_convergence=False)`` and differs from ``stagelab yaw`` by up
+to the 1e-4 relative tolerance where ``stagelab yaw`` refines (undamped guides,
+e.g. No.3 with ``damping=0``); the refinement costs about 3-6 times the
+acceleration phase alone.
 ``dt_policy="chunk"`` (random-sweep default) integrates a chunk in one
 compiled call with the step set by the guides' lateral and yaw modes
 (:func:`mechanical_omega`) rather than by the Jacobian bound of ``stagelab
 yaw``, which also resolves the regularised stiction at rest that the motion
 leaves within the first step: newton-euler with the open-loop drive by the
 yaw model's exact discretisation (``omega_mech dt = 0.4``), otherwise RK4
-(``omega_mech dt = 0.15``). Against ``stagelab yaw``'s integrator the results
-agree to about 1e-6 urad in yaw (exact) or 1e-4 urad (RK4); the settling time
-to 0.1 ms, except where an envelope peak sits on the band, where it can jump by
-half a vibration period (``benchmarks/bench_sweep.py`` records the check, the
-tests assert it).
-Sweeps do not repeat the step-halving check of
-:func:`~stagelab.lmstage.simulate.simulate`.
+(``omega_mech dt = 0.15``), without the step-halving check. Against
+``stagelab yaw``'s integrator the results agree to about 1e-6 urad in yaw
+(exact) or 1e-4 urad (RK4); the settling time to 0.1 ms, except where an
+envelope peak sits on the band, where it can jump by half a vibration period
+(``benchmarks/bench_sweep.py`` records the check, the tests assert it).
 """
 
 from __future__ import annotations
@@ -389,6 +394,61 @@ def _exact_chunk(rows: np.ndarray, t_end: float, t_conv: float, band: float):
     return metrics[:, 0].copy(), metrics[:, 1].copy(), metrics[:, 2].copy(), finals
 
 
+#: Relative tolerance of the step-halving check, as :func:`~stagelab.lmstage.simulate.simulate` (``tol``).
+REFINE_TOL = 1e-4
+#: Largest recorded trajectory held at once by the step-halving check [bytes] (sub-batches below it).
+_REFINE_BYTES = 64e6
+
+
+def _simulate_like_yaw(p: np.ndarray, prof, band: float, tol: float = REFINE_TOL):
+    """Rows of one step group integrated exactly as ``stagelab yaw`` (:func:`simulate`) does.
+
+    :func:`~stagelab.lmstage.simulate.simulate` (``check_convergence=True``,
+    the default of ``stagelab yaw``) integrates the whole profile with RK4 at
+    the default step, reruns it at half the step and, if the yaw trajectory
+    changes by ``tol`` or more relative to its peak, continues with the halved
+    step (at most 5 checks; then it raises). This repeats that row by row, on
+    batches of rows (the kernel integrates each row on its own, so a row's
+    numbers do not depend on the batch). Rows that do not converge get NaN
+    (``stagelab yaw`` stops with an error for them).
+
+    Returns
+    -------
+    (yaw, settling_time, peak, yaw_dec) : tuple of ndarray
+        [rad], [s], [rad], [rad] (yaw at the end of the deceleration).
+    """
+    n = p.shape[0]
+    t_end, t_conv = prof.duration, prof.t_acc
+    t_dec_end = prof.t_acc + prof.t_cruise + prof.t_dec
+    out = tuple(np.full(n, np.nan) for _ in range(4))
+
+    def run(rows, dt, every):
+        return simulate_batch(rows, t_end, dt=dt, method="rk4", t_conv=t_conv, band=band, t_window=t_conv,
+                              record_every=every)
+
+    todo, dt = np.arange(n), None  # dt None: the default step (the same for every row of a step group)
+    for _ in range(5):
+        if todo.size == 0:
+            break
+        step = stable_dt(p[todo[:1]], t_conv) if dt is None else dt
+        rows_at_once = max(1, int(_REFINE_BYTES // (8.0 * 6 * 1.5 * (t_end / step + 1))))
+        failed = []
+        for a in range(0, todo.size, rows_at_once):
+            sel = todo[a : a + rows_at_once]
+            res = run(p[sel], dt, 1)
+            half = run(p[sel], res.dt / 2, 2)
+            scale = np.maximum(np.max(np.abs(res.states[:, :, 4]), axis=1), 1e-15)
+            change = np.max(np.abs(half.states[:, :, 4] - res.states[:, :, 4]), axis=1) / scale
+            ok = change < tol
+            i_dec = min(int(round(t_dec_end / res.dt)), res.states.shape[1] - 1)
+            out[0][sel[ok]], out[1][sel[ok]], out[2][sel[ok]] = res.yaw[ok], res.settling_time[ok], res.peak[ok]
+            out[3][sel[ok]] = res.states[ok, i_dec, 4]
+            failed.append(sel[~ok])
+            step = res.dt
+        todo, dt = np.concatenate(failed), step / 2
+    return out
+
+
 def evaluate_stages(
     stages: Sequence[LMStage],
     *,
@@ -398,6 +458,7 @@ def evaluate_stages(
     dt_policy: str = "design",
     band: float = BAND,
     decel: bool = False,
+    refine: bool | None = None,
 ) -> dict[str, np.ndarray]:
     """Simulate many stages in compiled batches and return their metrics.
 
@@ -415,7 +476,16 @@ def evaluate_stages(
         Settling band [rad].
     decel : bool
         Also simulate through the deceleration (``yaw_dec_urad``); otherwise
-        only the acceleration phase is simulated and ``yaw_dec_urad`` is NaN.
+        only the acceleration phase is simulated and ``yaw_dec_urad`` is NaN
+        (with ``refine`` the whole profile is simulated anyway and
+        ``yaw_dec_urad`` is always filled).
+    refine : bool, optional
+        Repeat the step-halving refinement of ``stagelab yaw``
+        (:func:`_simulate_like_yaw`), so that every design's numbers equal
+        ``stagelab yaw``'s bit for bit. Default: on for ``dt_policy="design"``
+        (numerics ``accurate``; ``cho2022`` numerics have a fixed step), off for
+        ``"chunk"``. It simulates the whole profile twice (step and half step),
+        about 3-6 times the cost of the acceleration phase alone.
 
     Returns
     -------
@@ -435,6 +505,10 @@ def evaluate_stages(
     if n == 0:
         return out
     method = _method(numerics, dt_policy)
+    if refine is None:
+        refine = dt_policy == "design"
+    refine = bool(refine) and method == "rk4"  # the step-halving check of simulate() is for numerics="accurate"
+    yaw_rad = np.full(n, np.nan)
     rows = np.stack(
         [parameter_vector(s, formulation, numerics, pa_lever_arm=pa_lever_arm(s, formulation, pa_model)) for s in stages]
     )
@@ -453,9 +527,14 @@ def evaluate_stages(
         prof = stages[idx[0]].profile
         p = rows[idx]
         t_end = prof.t_acc + prof.t_cruise + prof.t_dec if decel else prof.t_acc
-        res = None
+        res, whole_profile = None, decel
         if dt_policy == "chunk" and method == "auto" and exact_applicable(p):
             res = _exact_chunk(p, t_end, prof.t_acc, band)
+        if res is None and refine:
+            yaw, settling, peak, yaw_dec = _simulate_like_yaw(p, prof, band)
+            final = np.zeros((len(idx), 6))
+            final[:, 4] = yaw_dec
+            res, whole_profile = (yaw, settling, peak, final), True
         if res is None:
             m, dt = method, None
             if dt_policy == "chunk" and method == "auto":
@@ -466,10 +545,11 @@ def evaluate_stages(
         out["yaw_urad"][idx] = yaw * 1e6
         out["settling_ms"][idx] = settling * 1e3
         out["peak_urad"][idx] = peak * 1e6
-        if decel:
+        if whole_profile:
             out["yaw_dec_urad"][idx] = final[:, 4] * 1e6
+        yaw_rad[idx] = yaw
     for i, s in enumerate(stages):
-        out["yaw_error_um"][i] = float(yaw_error(s, out["yaw_urad"][i] * 1e-6)) * 1e6
+        out["yaw_error_um"][i] = float(yaw_error(s, yaw_rad[i])) * 1e6  # from the yaw in rad, as stagelab yaw
     return out
 
 

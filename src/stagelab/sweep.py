@@ -193,19 +193,29 @@ def _value(text: str, param: Parameter, spec: str) -> float:
         try:
             value = float(text)  # a bare number is SI
         except ValueError:
-            value = parse_quantity(text, param.unit, "--grid")
+            # unit conversion leaves float noise (10 um -> 9.999999999999999e-06); 15 significant
+            # digits give the value the engineer typed, so that ds.sel(pa=10e-6) finds it
+            value = float(f"{parse_quantity(text, param.unit, '--grid'):.15g}")
         if not math.isfinite(value):
             raise StageConfigError(f"expected a finite number, got {text!r}", "--grid")
     except StageConfigError as exc:
         raise StageConfigError(
-            f"grid spec {spec!r}: cannot read {text!r} as a value of {param.name} in {param.unit} ({exc.message})",
+            f"grid spec {spec!r}: cannot read {text!r} as a value of {param.name} ({_unit_words(param.unit)}; {exc.message})",
             "--grid",
         ) from None
     if param.minimum is not None and value < param.minimum - 1e-12 * max(1.0, abs(param.minimum)):
-        raise StageConfigError(f"grid spec {spec!r}: {text!r} is below the minimum {param.minimum:g} {param.unit} of {param.name}", "--grid")
+        raise StageConfigError(f"grid spec {spec!r}: {text!r} is below the minimum {param.minimum:g}{_unit_suffix(param.unit)} of {param.name}", "--grid")
     if param.maximum is not None and value > param.maximum + 1e-12 * max(1.0, abs(param.maximum)):
-        raise StageConfigError(f"grid spec {spec!r}: {text!r} is above the maximum {param.maximum:g} {param.unit} of {param.name}", "--grid")
+        raise StageConfigError(f"grid spec {spec!r}: {text!r} is above the maximum {param.maximum:g}{_unit_suffix(param.unit)} of {param.name}", "--grid")
     return value
+
+
+def _unit_words(unit: str) -> str:
+    return "a dimensionless number" if unit in ("1", "") else f"a quantity in {unit}"
+
+
+def _unit_suffix(unit: str) -> str:
+    return "" if unit in ("1", "") else f" {unit}"
 
 
 def _choices(body: str, param: Parameter, spec: str) -> tuple[str, ...]:

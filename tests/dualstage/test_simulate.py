@@ -193,3 +193,14 @@ def test_spatial_spectrum_peaks_at_pitch_harmonics(stage, ctl):
         m = ds.measuring.values.astype(bool)
         sp = spatial_psd(ds.y_ref.values[m], ds.eps_m.values[m], dx=2.5e-5, nperseg=4000)  # 10 /m bins
         assert sp.peak(f_min=50.0) == pytest.approx(2 / stage.pitch, rel=0.03)
+
+
+def test_record_every_and_chunks_do_not_change_the_result(stage, ctl):
+    dset = default_disturbances({"spindle": 0.5, "actuator_noise": 0.05})
+    traj = tr.traverse(0.05, stop=0.025, t_pre=0.02, t_post=0.02)
+    full = simulate(stage, traj, disturbances=dset, control=ctl, seed=5)
+    thin = simulate(stage, traj, disturbances=dset, control=ctl, seed=5,
+                    settings=SimSettings(record_every=10, chunk=777))
+    assert thin.sizes["t"] == (traj.n + 9) // 10
+    assert np.array_equal(thin.y1.values, full.y1.values[::10])
+    assert np.array_equal(thin.F_b.values, full.F_b.values[::10])

@@ -98,6 +98,15 @@ def test_blend_stays_invertible_and_a_flipped_sign_would_not(modal):
     chk = blend_check(modal["stiction"], modal["sliding"])
     assert chk.invertible
     assert chk.min_sv_measurement > 0.5 * min(chk.endpoint_sv_measurement)
+    # modes paired by name between the regimes have aligned signs (positive M-cosine); yaw is the same shape,
+    # pitch and translation mix (the stiction translation carries theta through z_g, the sliding one is pure y)
+    assert all(c > 0.5 for c in chk.pair_cosines) and chk.pair_cosines[0] > 0.99
+    # independent brute-force minimum of the smallest singular value over the blend
+    g = np.linspace(0, 1, 2001)
+    A0, A1 = modal["stiction"].U_inv, modal["sliding"].U_inv
+    brute = min(np.linalg.svd((1 - x) * A0 + x * A1, compute_uv=False)[-1] for x in g)
+    assert chk.min_sv_measurement == pytest.approx(brute, rel=1e-6)
+    assert chk.min_sv_measurement <= brute
     # flipping the sign of one sliding mode makes the blend pass close to singular
     from dataclasses import replace
 

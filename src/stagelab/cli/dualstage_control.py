@@ -102,6 +102,11 @@ def loop(
     a = analyze_loops(ctrl, discrete=discrete, fs=fs, delay=delay)
     kind = f"discrete, fs = {fs:g} Hz{', delay' if delay else ''}" if discrete else "continuous"
     _print_loop_table(a, f"Loop analysis of {st.name}, Table 1 controller ({kind})")
+    chk = ctrl.blend_check()
+    console.print(f"cross-fade (Eq. (28)): smallest singular value over the blend {chk.min_sv_measurement:.4g} "
+                  f"(U^-1) at gamma = {chk.gamma_measurement:.3g}, {chk.min_sv_force:.4g} (W_r^-1 U^-T); endpoints "
+                  f"{min(chk.endpoint_sv_measurement):.4g}, {min(chk.endpoint_sv_force):.4g}; paired-mode M-cosines "
+                  + ", ".join(f"{n} {c:.3f}" for n, c in zip(ctrl.channels, chk.pair_cosines)), soft_wrap=True)
     _warn_unstable(a)
     payload = a.to_json()  # exactly {"stiction": {"yaw": {...}, ...}, "sliding": {...}, "mimo_stable": bool}
     if json_path:

@@ -271,6 +271,9 @@ class BlendCheck:
     gamma_force: float
     endpoint_sv_measurement: tuple
     endpoint_sv_force: tuple
+    pair_cosines: tuple = ()
+    """M-cosine ``u_i,stiction^T M u_i,sliding`` of each paired mode (yaw, pitch, translation) [-]:
+    positive = signs aligned between the regimes; 1 = the same shape."""
 
     @property
     def invertible(self) -> bool:
@@ -305,4 +308,5 @@ def blend_check(stiction: ModalDecoupling, sliding: ModalDecoupling) -> BlendChe
     sm, gm = _min_sv(a0, a1)
     sf, gf = _min_sv(b0, b1)
     sv = lambda A: float(np.linalg.svd(A, compute_uv=False)[-1])  # noqa: E731
-    return BlendCheck(sm, gm, sf, gf, (sv(a0), sv(a1)), (sv(b0), sv(b1)))
+    cos = np.diag(stiction.U.T @ stiction.M @ sliding.U)  # both U are M-normalised (same M_r in both regimes)
+    return BlendCheck(sm, gm, sf, gf, (sv(a0), sv(a1)), (sv(b0), sv(b1)), tuple(float(c) for c in cos))

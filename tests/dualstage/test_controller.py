@@ -22,6 +22,13 @@ def test_table1_notch_reconstruction():
     assert TABLE1_NOTCHES[7].depth == 0.316 and TABLE1_NOTCHES[7].width == 0.08
     assert TABLE1_NOTCHES[13].depth == 0.003 and TABLE1_NOTCHES[13].width == 0.8
     assert min(n.f0 for n in TABLE1_NOTCHES) > 240.0  # "structural modes beyond 240 Hz"
+    # plausibility of the 8 + 6 reading: every D_i is a notch depth of -10 ... -50 dB in 5 dB steps,
+    # 10^(-n/4), rounded to the printed digits (0.316, 0.178, 0.1, 0.056, 0.032, 0.018, 0.01, 0.006, 0.003)
+    for nt in TABLE1_NOTCHES:
+        k = round(-4 * math.log10(nt.depth))
+        exact = 10 ** (-k / 4)
+        printed_decimals = len(f"{nt.depth:g}".split(".")[1])
+        assert 2 <= k <= 10 and round(exact, printed_decimals) == nt.depth, (nt, exact)
 
 
 def test_table1_loop_table_continuous(ctrl):

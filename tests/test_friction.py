@@ -128,6 +128,8 @@ def test_sliding_velocity_sticks_below_rs():
 @pytest.mark.parametrize("kwargs, key", [
     (dict(r_c=-1.0), "friction.r_c"),
     (dict(r_s=1.0), "friction.r_s"),
+    (dict(r_c=0.0, r_s=0.0), "friction.r_c"),
+    (dict(r_c=0.0), "friction.r_c"),
     (dict(r_v=-1.0), "friction.r_v"),
     (dict(v0=0.0), "friction.v0"),
     (dict(sigma0=0.0), "friction.sigma0"),

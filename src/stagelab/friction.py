@@ -216,7 +216,7 @@ class LuGre:
     Attributes
     ----------
     r_c : float
-        Coulomb force [N].
+        Coulomb force [N], > 0 (the bristle equation divides by g(v) >= r_c).
     r_s : float
         Stiction force [N], >= r_c.
     r_v : float
@@ -242,8 +242,12 @@ class LuGre:
             if not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise StageConfigError(f"expected a finite number, got {value!r}", f"friction.{name}")
             object.__setattr__(self, name, float(value))
-        if self.r_c < 0:
-            raise StageConfigError(f"the Coulomb force must be >= 0 N, got {self.r_c}", "friction.r_c")
+        if self.r_c <= 0:
+            # the bristle equation divides by g(v) -> r_c at speed (the exponential underflows past ~27 v0)
+            raise StageConfigError(
+                f"the Coulomb force must be > 0 N, got {self.r_c} (the dynamic LuGre model divides by the "
+                "Stribeck curve g(v), which tends to r_c); to simulate without cart friction switch the "
+                "friction off instead", "friction.r_c")
         if self.r_s < self.r_c:
             raise StageConfigError(
                 f"the stiction force ({self.r_s} N) must be >= the Coulomb force r_c ({self.r_c} N)", "friction.r_s")

@@ -84,6 +84,11 @@ def sweep(
     pa_model: Optional[str] = typer.Option(None, "--pa-model", help="physical (default, as stagelab yaw) or paper (k4 PA with moment arm w as [Cho2022] Table 9; cho2022 formulation only)."),
     random: Optional[int] = typer.Option(None, "--random", help="Draw N seeded random designs instead of a grid (NAME=LO:HI uniform, lists choose)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the random designs."),
+    refine: Optional[bool] = typer.Option(
+        None, "--refine/--no-refine",
+        help="Repeat stagelab yaw's step-halving check per design (default for grids: cells equal stagelab yaw bit for bit); "
+        "--no-refine is 3-6x faster and differs by up to 1e-4 relative where stagelab yaw refines.",
+    ),
     chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Designs per chunk (default: about 1/16 of the sweep, at most 4096)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address tcp://HOST:PORT (default $STAGELAB_SCHEDULER; else in-process).", metavar="ADDR"),
     resume: bool = typer.Option(False, "--resume", help="Reuse the finished chunks of the same sweep; compute only the missing ones."),
@@ -98,7 +103,7 @@ def sweep(
 
 @handle_errors
 def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, numerics, pa_model, random, seed,
-           chunk_size, scheduler, resume, progress, plot, json_path, set_) -> None:
+           refine, chunk_size, scheduler, resume, progress, plot, json_path, set_) -> None:
     from ..lmstage.studies import run_study
     from ..sweep import scheduler_address
 
@@ -113,6 +118,7 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
         formulation=formulation,
         numerics=numerics,
         pa_model=pa_model,
+        refine=refine,
         overrides=tuple(set_ or ()),
         out=out,
         scheduler=scheduler_address(scheduler),

@@ -571,6 +571,9 @@ class StudyEvaluator:
         ``"design"`` or ``"chunk"`` (module docstring).
     decel : bool
         Simulate the deceleration as well (``yaw_dec_urad``).
+    refine : bool, optional
+        The step-halving refinement of ``stagelab yaw`` (:func:`evaluate_stages`;
+        default: on for ``dt_policy="design"``).
     """
 
     stage: LMStage
@@ -580,6 +583,7 @@ class StudyEvaluator:
     pa_model: str | None = None
     dt_policy: str = "design"
     decel: bool = False
+    refine: bool | None = None
 
     def fingerprint(self) -> str:
         """Identifies the evaluation for ``--resume``."""
@@ -592,6 +596,7 @@ class StudyEvaluator:
                 "pa_model": self.pa_model,
                 "dt_policy": self.dt_policy,
                 "decel": self.decel,
+                "refine": self.refine,
             },
             default=str,
         )
@@ -613,6 +618,7 @@ class StudyEvaluator:
             pa_model=self.pa_model,
             dt_policy=self.dt_policy,
             decel=self.decel,
+            refine=self.refine,
         )
 
 
@@ -639,6 +645,7 @@ def run_study(
     numerics: str = "accurate",
     pa_model: str | None = None,
     dt_policy: str | None = None,
+    refine: bool | None = None,
     overrides: Sequence[str] = (),
     out=None,
     scheduler=None,
@@ -661,7 +668,7 @@ def run_study(
         Draw this many random designs (seeded by ``seed``) instead of a grid.
     metrics : sequence of str
         Any of :data:`METRICS`.
-    formulation, numerics, pa_model, dt_policy
+    formulation, numerics, pa_model, dt_policy, refine
         See :class:`StudyEvaluator` (``dt_policy`` default: ``"design"`` for a
         grid, ``"chunk"`` for a random sweep).
     overrides : sequence of str
@@ -692,6 +699,7 @@ def run_study(
         pa_model,
         policy,
         decel="yaw_dec_urad" in metrics,
+        refine=refine,
     )
     from .. import __version__
 
@@ -701,6 +709,7 @@ def run_study(
         "numerics": numerics,
         "pa_model": pa_model or default_pa_model(formulation),
         "dt_policy": policy,
+        "step_refinement": int(bool(refine if refine is not None else policy == "design") and numerics == "accurate"),
         "fixed": json.dumps(fixed, default=str),
         "overrides": json.dumps(list(overrides)),
         "source": "[Cho2022] yaw model, stagelab.lmstage",

@@ -159,7 +159,7 @@ def calibrate(stage="pechgraber2025", *, seed: int = 0, iterations: int = 2, pro
         sq = sq + np.linalg.solve(A, target - got**2)
         sq = np.maximum(sq, 1e-12)
         values["spindle"], values["stepper"] = float(math.sqrt(sq[0])), float(math.sqrt(sq[1]))
-    # ---- spindle drive alone: yaw trend (p-p) and lead harmonics (high-passed rms)
+    # ---- spindle drive alone: cumulative lead error (max |eps_m|) and lead harmonics (high-passed rms)
     tr1, hp1 = spindle_figures(case("spindle", lead_trend=1e-3))
     tr0, hp0 = spindle_figures(case("spindle", lead_harmonics=10e-6))
     sens["spindle_trend_per_mm_per_m"], sens["spindle_hp_per_10um"] = tr1, hp0
@@ -171,7 +171,7 @@ def calibrate(stage="pechgraber2025", *, seed: int = 0, iterations: int = 2, pro
         values["lead_trend"] *= T["spindle_trend"] / trend
         values["lead_harmonics"] *= T["spindle_hp_rms"] / hp
     log(f"spindle drive: trend {tr1 * 1e6:.1f} um per 1 mm/m, hp rms {hp0 * 1e6:.2f} um per 10 um "
-        f"-> yaw trend {lead_trend:.6g} rad/m, harmonics {lead_h * 1e6:.2f} um")
+        f"-> lead trend {lead_trend * 1e3:.6g} mm/m, harmonics {lead_h * 1e6:.2f} um")
     # ---- final full runs
     achieved = {
         "static_rms": _phase_rms(case("static", **values)),

@@ -109,7 +109,7 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
         row("spindle drive alone, high-passed 0.5 Hz rms (Fig. 11)", 38.0, s_sd["hp_rms"] * 1e6, "um", cal,
             "lead-error harmonics calibrated"),
         row("spindle drive alone, overall error (Fig. 11)", 1000.0, s_sd["trend"] * 1e6, "um", cal,
-            "pusher yaw trend calibrated; the paper says 'approximately 1000 um'"),
+            "cumulative lead error calibrated (a trend in y); the paper says 'approximately 1000 um'"),
         row("SD worse than DS by a factor (Sec. 6.3: 'over 5')", 38.0 / 7.5, s_sd["hp_rms"] / s10["eps_m_rms"], "-", cal,
             "ratio of two calibrated figures"),
         row("max step error / step size, steps 5e-5 m sqrt(kg) (Fig. 10: < 2.5 %)", 2.5,

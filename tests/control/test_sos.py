@@ -88,3 +88,30 @@ def test_tustin_bad_inputs():
         tustin(np.ones((2, 5)), FS)
     with pytest.raises(StageConfigError, match="sampling frequency"):
         tustin(Notch(10, 0.1, 0.1).sos(), -1.0)
+
+
+@pytest.mark.parametrize("pid", [PID(2.0, 5.0, 0.0, 0.0), PID(2.0, 0.0, 0.1, 0.01), PID(2.0, 0.0, 0.0, 0.0)])
+def test_lower_order_sections_get_no_poles_on_the_unit_circle_at_minus_one(pid):
+    # PI, PD and P are first/zeroth-order sections; Tustin must not leave a pole-zero pair at z = -1
+    d = Controller(pid).discretize(FS)
+    poles = np.roots(np.r_[1.0, d.sos[0, 4:]])
+    assert np.all(np.abs(poles + 1.0) > 1e-3), poles
+    row = pid.sos()[0]
+    b, a = scipy.signal.bilinear(np.trim_zeros(row[:3], "f"), np.trim_zeros(row[3:], "f"), fs=FS)
+    f = np.array([1.0, 100.0, 3000.0])
+    w = np.exp(-2j * np.pi * f / FS)
+    ref = np.polyval(b[::-1], w) / np.polyval(a[::-1], w)
+    assert np.allclose(d.frequency_response(f), ref, rtol=1e-12)
+    # and a discrete PI closes a stable loop on a stable plant (no marginal pole at Nyquist)
+    import control as ct
+
+    G = ct.c2d(ct.tf([1.0], [1.0, 20.0]), 1 / FS, "zoh")
+    cl = ct.feedback(ct.series(to_control(d), G), 1)
+    assert np.max(np.abs(cl.poles())) < 1.0 - 1e-9
+
+
+def test_improper_section_is_refused():
+    from stagelab.errors import ModelError
+
+    with pytest.raises(ModelError, match="improper"):
+        tustin(np.array([[1.0, 0.0, 1.0, 0.0, 1.0, 1.0]]), FS)

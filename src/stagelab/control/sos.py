@@ -77,6 +77,10 @@ def tustin(sos_c, fs: float, prewarp_hz=None) -> np.ndarray:
     numerator and denominator by :math:`(1 + z^{-1})^2`,
     ``b0 s^2 + b1 s + b2`` becomes
     ``(b0 c^2 + b1 c + b2) + 2 (b2 - b0 c^2) z^-1 + (b0 c^2 - b1 c + b2) z^-2``.
+    A first-order section (``a0 = b0 = 0``) is multiplied by ``(1 + z^-1)``
+    only, ``b1 s + b2 -> (b1 c + b2) + (b2 - b1 c) z^-1``, and a constant stays
+    a constant, so that no pole-zero pair at ``z = -1`` (on the unit circle) is
+    left to cancel up to rounding.
 
     Parameters
     ----------
@@ -122,9 +126,22 @@ def tustin(sos_c, fs: float, prewarp_hz=None) -> np.ndarray:
             wp = 2.0 * math.pi * fp[i]
             c = wp / math.tan(wp / (2.0 * fs))
         b0, b1, b2, a0, a1, a2 = sos_c[i]
+        order = 2 if a0 != 0.0 else (1 if a1 != 0.0 else 0)
+        if (order < 2 and b0 != 0.0) or (order < 1 and b1 != 0.0):
+            raise ModelError(f"section {i} is improper (numerator degree above denominator degree): "
+                             f"{sos_c[i].tolist()}")
         c2 = c * c
-        num = np.array([b0 * c2 + b1 * c + b2, 2.0 * (b2 - b0 * c2), b0 * c2 - b1 * c + b2])
-        den = np.array([a0 * c2 + a1 * c + a2, 2.0 * (a2 - a0 * c2), a0 * c2 - a1 * c + a2])
+        if order == 2:
+            num = np.array([b0 * c2 + b1 * c + b2, 2.0 * (b2 - b0 * c2), b0 * c2 - b1 * c + b2])
+            den = np.array([a0 * c2 + a1 * c + a2, 2.0 * (a2 - a0 * c2), a0 * c2 - a1 * c + a2])
+        elif order == 1:
+            # first-order section: multiply by (1 + z^-1) only, else a pole and a zero at z = -1 (on the
+            # unit circle) would cancel only up to rounding
+            num = np.array([b1 * c + b2, b2 - b1 * c, 0.0])
+            den = np.array([a1 * c + a2, a2 - a1 * c, 0.0])
+        else:
+            num = np.array([b2, 0.0, 0.0])
+            den = np.array([a2, 0.0, 0.0])
         if den[0] == 0.0:
             raise ModelError(f"section {i} has a pole at s = -c = {-c:g} rad/s, where Tustin is singular")
         out[i, :3] = num / den[0]

@@ -325,6 +325,7 @@ def tune(
     k_scale = 1.0
     pid = None
     alpha = math.nan
+    converged = fs is None
     for _ in range(30):
         lead = need + lag_i
         if not (0.0 < lead < 89.0):
@@ -347,9 +348,15 @@ def tune(
         err_phase = (-180.0 + pm) - math.degrees(np.angle(Lc))
         err_phase = (err_phase + 180.0) % 360.0 - 180.0
         if abs(err_phase) < 1e-7 and abs(abs(Lc) - 1.0) < 1e-10:
+            converged = True
             break
         need += err_phase
         k_scale /= abs(Lc)
+    if not converged and not (abs(err_phase) < 0.05 and abs(abs(Lc) - 1.0) < 1e-3):
+        raise ModelError(
+            f"the discrete design did not converge at fc = {fc:g} Hz (phase error {err_phase:.3g} deg, "
+            f"|L(fc)| = {abs(Lc):.4g}); fc is too close to Nyquist or the sampled plant varies too fast there"
+        )
     controller = Controller(pid, notches)
     if fs is None:
         disc = None

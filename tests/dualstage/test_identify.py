@@ -230,3 +230,31 @@ def test_nonlinear_stand_in_rig(model, truth):
     assert np.abs(data.carts).max() > 1e-7
     res = idf.fit_time_domain(model, data, ["k1", "k3"], max_nfev=5, horizons=())
     assert any("carts moved" in w for w in res.warnings)
+
+
+def test_frequency_domain_standard_errors_monte_carlo(model, truth):
+    """With the per-line covariance of the closed-loop FRF estimate, the std match the scatter."""
+    cov = idf.sensor_noise_cov(STAGE, 1e-9)
+    est, std = [], []
+    for s in range(8):
+        frd, _ = idf.simulate_closed_loop_frf(model, noise=cov, seed=200 + s, periods=4)
+        assert frd.cov is not None
+        r = idf.fit_frequency_domain(model, frd, FREE, start="initial")
+        est.append([r.value(n) for n in FREE])
+        std.append([r[n].std for n in FREE])
+    est, std = np.array(est), np.array(std)
+    ratio = est.std(axis=0, ddof=1) / std.mean(axis=0)
+    assert np.all((ratio > 0.35) & (ratio < 2.2)), dict(zip(FREE, ratio.round(2)))
+    assert 0.7 < np.exp(np.mean(np.log(ratio))) < 1.4, dict(zip(FREE, ratio.round(2)))
+
+
+def test_frd_netcdf_keeps_covariance(model, tmp_path):
+    from stagelab.dualstage.iodata import is_frd_file, read_frd, write_frd_netcdf
+
+    frd, _ = idf.simulate_closed_loop_frf(model, noise=idf.sensor_noise_cov(STAGE, 1e-9), periods=2, seed=1)
+    p = write_frd_netcdf(frd, tmp_path / "frf.nc")
+    back = read_frd(p)
+    assert is_frd_file(p)
+    np.testing.assert_allclose(back.G, frd.G)
+    np.testing.assert_allclose(back.cov, frd.cov)
+    assert back.dt == frd.dt

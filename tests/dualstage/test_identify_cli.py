@@ -51,6 +51,10 @@ def test_identify_free_subset_and_freq_domain(data, tmp_path):
     js = json.loads((tmp_path / "a.json").read_text())
     assert list(js["parameters"]) == ["k1", "k2", "k3"]
     _ok(["dualstage", "simulate-frf", "--noise", "1 nm", "--seed", "1", "--periods", "3", "--out", str(tmp_path / "frf.csv")])
+    _ok(["dualstage", "simulate-frf", "--noise", "1 nm", "--seed", "1", "--periods", "3", "--out", str(tmp_path / "frf.nc")])
+    _ok(["dualstage", "identify", str(tmp_path / "frf.nc"), "--domain", "freq", "--free", "k1,k3",
+         "--json", str(tmp_path / "nc.json"), "--stage-out", str(tmp_path / "nc.toml")])
+    assert json.loads((tmp_path / "nc.json").read_text())["domain"] == "freq"
     _ok(["dualstage", "identify", str(tmp_path / "frf.csv"), "--domain", "freq", "--perturb", "0.3",
          "--json", str(tmp_path / "f.json"), "--plot", str(tmp_path / "f.png"), "--stage-out", str(tmp_path / "f.toml")])
     fj = json.loads((tmp_path / "f.json").read_text())
@@ -84,7 +88,7 @@ def test_decoupled_frf_fig8(tmp_path):
     _ok(["dualstage", "simulate-frf", "--coordinates", "decoupled", "--periods", "4", "--seed", "3",
          "--out", str(tmp_path / "dec.csv")])
     frd = read_frd_csv(tmp_path / "dec.csv")
-    assert frd.output_transform is not None and frd.input_transform is not None and frd.periods == 4
+    assert frd.output_transform is not None and frd.input_transform is not None and frd.std is not None
     for channels in ("all", "diagonal"):
         _ok(["dualstage", "identify", str(tmp_path / "dec.csv"), "--domain", "freq", "--channels", channels,
              "--free", "k1,k2,k3,d3", "--json", str(tmp_path / f"{channels}.json"),

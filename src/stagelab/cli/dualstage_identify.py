@@ -130,7 +130,7 @@ def simulate_data(
 @handle_errors
 def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, coordinates):
     from ..dualstage.identify import sensor_noise_cov, simulate_closed_loop_frf, stiction_model
-    from ..dualstage.iodata import write_frd_csv
+    from ..dualstage.iodata import write_frd_csv, write_frd_netcdf
     from ..errors import StageConfigError
 
     doc, st = _load(stage, overrides)
@@ -152,7 +152,10 @@ def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, co
         bandwidth_hz=_quantity(bandwidth, "Hz", "--bandwidth"), periods=periods, dt=_quantity(dt, "s", "--dt"),
         output_transform=Tout, input_transform=Tin,
     )
-    write_frd_csv(frd, out)
+    if str(out).endswith(".nc"):
+        write_frd_netcdf(frd, out)  # keeps the full per-line covariance
+    else:
+        write_frd_csv(frd, out)  # per-entry std only
     console.print(
         f"simulated closed-loop FRF of {st.name}: {info['lines']} lines, {info['periods']} periods, "
         f"stabilised at {info['controller_bandwidth_hz']:g} Hz ({info['method']}); wrote {out}"
@@ -164,7 +167,7 @@ def simulate_frf(
     stage: str = _STAGE,
     noise: str = typer.Option("1 nm", "--noise", help="Interferometer noise per beam (standard deviation)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the multisine phases and the noise."),
-    out: Path = typer.Option(..., "--out", help="CSV of the frequency-response data.", metavar="PATH"),
+    out: Path = typer.Option(..., "--out", help="Frequency-response data: .csv (per-entry std) or .nc (full covariance, for correct standard errors).", metavar="PATH"),
     bandwidth: str = typer.Option("3 Hz", "--bandwidth", help="Bandwidth of the stabilising controller."),
     periods: int = typer.Option(10, "--periods", help="Multisine periods averaged."),
     dt: str = typer.Option("1 ms", "--dt", help="Sample time."),
@@ -189,7 +192,7 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
     import numpy as np
 
     from ..dualstage import identify as idf
-    from ..dualstage.iodata import is_frd_csv, read_frd_csv, read_record
+    from ..dualstage.iodata import is_frd_file, read_frd, read_record
     from ..errors import StageConfigError
 
     started = time.time()
@@ -202,17 +205,17 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
         names = free_names or [n for n in idf.IDENTIFIABLE_CANDIDATES]
         initial = {n: model.nominal[model.index(n)] * (1 + perturb * rng.choice([-1.0, 1.0])) for n in names}
     if domain == "time":
-        if is_frd_csv(data):
+        if is_frd_file(data):
             raise StageConfigError(f"{data} holds frequency-response data; use --domain freq", "--domain")
         rec = read_record(data, allow_gaps=allow_gaps, resample=resample, require_outputs=True)
         result = idf.fit_time_domain(model, rec, free_names, initial)
         inputs = rec.inputs
     elif domain == "freq":
-        if not is_frd_csv(data):
+        if not is_frd_file(data):
             raise StageConfigError(
                 f"{data} is not frequency-response data (first column 'f [Hz]'); simulate it with "
                 "`stagelab dualstage simulate-frf` or use --domain time", "--domain")
-        frd = read_frd_csv(data)
+        frd = read_frd(data)
         if channels == "diagonal":
             import dataclasses
 

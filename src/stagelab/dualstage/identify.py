@@ -1217,6 +1217,10 @@ class FRD:
         the fit then inflates its covariance by (M - 2)/(M - 3), the efficiency
         loss of weighting with sample variances (sample maximum likelihood,
         Pintelon & Schoukens).
+    cov : ndarray, shape (F, n_out n_in, n_out n_in), complex, optional
+        Full covariance of the row-major ``vec(G)`` at each frequency (the
+        entries of an FRF estimated as ``Y U^-1`` are correlated); when given,
+        the fit whitens with it instead of weighting entry by entry.
     """
 
     freqs_hz: np.ndarray
@@ -1227,6 +1231,7 @@ class FRD:
     input_transform: np.ndarray | None = None
     mask: np.ndarray | None = None
     periods: int | None = None
+    cov: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         f = np.asarray(self.freqs_hz, dtype=float)
@@ -1244,6 +1249,12 @@ class FRD:
             if s.shape != G.shape or np.any(~np.isfinite(s)) or np.any(s <= 0):
                 raise StageConfigError(f"FRD: std must be positive with shape {G.shape}", "std")
             object.__setattr__(self, "std", s)
+        if self.cov is not None:
+            c = np.asarray(self.cov, dtype=complex)
+            k = G.shape[1] * G.shape[2]
+            if c.shape != (f.size, k, k) or not np.all(np.isfinite(c)):
+                raise StageConfigError(f"FRD: cov must be finite with shape {(f.size, k, k)}", "cov")
+            object.__setattr__(self, "cov", c)
         if self.mask is not None:
             m = np.asarray(self.mask, dtype=bool)
             if m.shape != G.shape[1:]:
@@ -1339,6 +1350,17 @@ def _frf_equation_error_start(model: GreyBoxModel, frd: FRD, Tout, Tin, mask, p0
     return res.x if np.all(np.isfinite(res.x)) else None
 
 
+def _frd_whitening(cov: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Per frequency, ``L^-1`` of the real covariance of ``[Re e; Im e]`` (circular complex errors e)."""
+    C = cov[:, keep][:, :, keep]
+    R = 0.5 * np.block([[C.real, -C.imag], [C.imag, C.real]])
+    R = 0.5 * (R + np.swapaxes(R, 1, 2))
+    k2 = R.shape[1]
+    R = R + np.eye(k2)[None] * (1e-12 * np.max(np.abs(np.diagonal(R, axis1=1, axis2=2)), axis=1))[:, None, None]
+    L = np.linalg.cholesky(R)
+    return np.linalg.inv(L)
+
+
 @_single_threaded
 def fit_frequency_domain(
     model: GreyBoxModel,
@@ -1376,10 +1398,11 @@ def fit_frequency_domain(
     Notes
     -----
     The entries of an FRF estimated as ``Y U^-1`` are correlated at each
-    frequency; the residuals are weighted entry by entry, so the standard
-    errors are somewhat optimistic (by about 20 % in a Monte Carlo of the
-    simulated closed-loop measurement with 10 periods; the time-domain
-    standard errors agree with their Monte Carlo).
+    frequency. With ``FRD.cov`` (as :func:`simulate_closed_loop_frf` returns,
+    and netCDF FRD files keep) the residuals of each line are whitened with
+    it, and the standard errors agree with a Monte Carlo over noise seeds;
+    with per-entry ``std`` only (FRD CSV files) they are about 30 % optimistic
+    in the same Monte Carlo.
     """
     t0 = time.perf_counter()
     requested = _resolve_free(model, free)
@@ -1395,6 +1418,15 @@ def fit_frequency_domain(
     if np.any(sigma[:, mask] == 0):
         raise StageConfigError("FRD has zero entries in fitted channels; give std or mask them out", "G")
     wgt = 1.0 / sigma[:, mask]
+    Lw = None if frd.cov is None else _frd_whitening(frd.cov, mask.ravel())
+
+    def weigh(E: np.ndarray) -> np.ndarray:
+        """Weighted residual (real vector) of the masked complex errors E (F, k)."""
+        if Lw is None:
+            E = E * wgt
+            return np.concatenate([E.real.ravel(), E.imag.ravel()])
+        x = np.concatenate([E.real, E.imag], axis=1)  # (F, 2k): [Re; Im] per frequency
+        return np.einsum("fij,fj->fi", Lw, x).ravel()
 
     def build(names):
         idx = [model.index(nm) for nm in names]
@@ -1404,12 +1436,10 @@ def fit_frequency_domain(
             p = p0.copy()
             p[idx] = z * scales
             G, dG = _frf_sens(model, p, idx, f, frd.dt)
-            E = (Tout @ G @ Tin - frd.G)[:, mask] * wgt
-            r = np.concatenate([E.real.ravel(), E.imag.ravel()])
+            r = weigh((Tout @ G @ Tin - frd.G)[:, mask])
             J = np.empty((r.size, len(idx)))
             for j, d in enumerate(dG):
-                dE = (Tout @ d @ Tin)[:, mask] * wgt * scales[j]
-                J[:, j] = np.concatenate([dE.real.ravel(), dE.imag.ravel()])
+                J[:, j] = weigh((Tout @ d @ Tin)[:, mask]) * scales[j]
             return r, J
 
         return idx, scales, fn
@@ -1441,9 +1471,9 @@ def fit_frequency_domain(
     ssr = float(r @ r)
     cov_z, _ = _covariance(J, r.size - J.shape[1], ssr)
     cov = cov_z * np.outer(scales, scales)
-    if frd.std is not None and frd.periods is not None and frd.periods > 3:
+    if frd.cov is None and frd.std is not None and frd.periods is not None and frd.periods > 3:
         cov = cov * (frd.periods - 2) / (frd.periods - 3)  # weights are sample variances (SML)
-    elif frd.std is not None and frd.periods is not None:
+    elif frd.cov is None and frd.std is not None and frd.periods is not None:
         warnings.append(f"FRD std from only {frd.periods} periods: the standard errors are optimistic")
     if frd.std is None:
         warnings.append("FRD without std: relative-error weighting; standard errors assume equal relative noise")
@@ -1573,7 +1603,10 @@ def simulate_closed_loop_frf(
     Returns
     -------
     frd : FRD
-        With ``std`` (from the spread over periods) when there is noise.
+        With ``cov`` and ``std`` when there is noise: the error of each line is
+        linear in the averaged noise spectra, ``dG = N U^-1``; the white sensor
+        noise's spectral covariance is estimated from the residuals
+        ``Y_p - G U_p`` pooled over periods, lines and experiments.
     info : dict
         ``controller_bandwidth_hz``, ``periods``, ``lines``, ``max_cart_force`` is not
         computed here (see :func:`stagelab.dualstage.identify_experiment`).
@@ -1643,16 +1676,27 @@ def simulate_closed_loop_frf(
     Ubar = Uf.mean(axis=0)
     Tout = np.eye(ny) if output_transform is None else np.asarray(output_transform, dtype=float)
     Tin = np.eye(nu) if input_transform is None else np.asarray(input_transform, dtype=float)
-    G = Tout @ Ybar @ np.linalg.inv(Ubar) @ Tin
+    Binv = np.linalg.inv(Ubar)
+    Gq = Ybar @ Binv
+    G = Tout @ Gq @ Tin
     std = None
+    cov = None
     if np.any(Lnoise != 0) and periods > 1:
-        Gp = Tout @ Yf @ np.linalg.inv(Uf) @ Tin
-        var = np.mean(np.abs(Gp - Gp.mean(axis=0)) ** 2, axis=0) * periods / (periods - 1)
-        # few periods give a chi^2 spread of the variance per line: pool it over
-        # neighbouring lines (the noise spectrum is smooth) before weighting with it
-        var = _smooth_lines(var, smooth_lines)
-        std = np.sqrt(var / periods)
+        # G_hat = G + N U^-1 with N the period-averaged sensor-noise spectra: the error of
+        # each line is linear in N. The sensor noise is white, so its spectral covariance
+        # is estimated once, pooled over periods, lines and experiments, from the
+        # residuals Y_p - G_hat U_p; then, per line (row-major vec),
+        # cov(vec dG) = (T_out S T_out^T) kron (C^T conj(C)) / P,  C = U^-1 T_in.
+        Ep = Yf - Gq[None] @ Uf
+        S = np.einsum("pfie,pfje->ij", Ep, Ep.conj()) / ((periods - 1) * bins.size * nu)
+        Sy = Tout @ S @ Tout.T
+        Cm = Binv @ Tin
+        CC = np.einsum("fei,fej->fij", Cm, Cm.conj())  # C^T conj(C)
+        cov = np.einsum("ab,fij->faibj", Sy, CC).reshape(bins.size, Sy.shape[0] * CC.shape[1], -1) / periods
+        std = np.sqrt(np.abs(np.diagonal(cov, axis1=1, axis2=2))).reshape(G.shape)
         std = np.maximum(std, 1e-12 * np.abs(G).max())
+        if smooth_lines > 1:  # kept for the per-entry variant (no effect on cov)
+            std = np.sqrt(_smooth_lines(std**2, smooth_lines))
     info = {
         "controller_bandwidth_hz": bandwidth_hz,
         "periods": periods,
@@ -1662,7 +1706,7 @@ def simulate_closed_loop_frf(
         "amplitude_rms_N": amplitude,
         "method": "closed-loop, G = T_yr T_ur^-1 ([Pechgraber2025] Section 5.3, ref. [26])",
     }
-    return FRD(bins * f0, G, dt=dt, std=std, periods=periods if std is not None else None,
+    return FRD(bins * f0, G, dt=dt, std=std, cov=cov,
                output_transform=output_transform, input_transform=input_transform), info
 
 

@@ -53,6 +53,9 @@ __all__ = [
     "write_frd_csv",
     "read_frd_csv",
     "is_frd_csv",
+    "write_frd_netcdf",
+    "read_frd",
+    "is_frd_file",
 ]
 
 #: Inputs: actuator forces [N] ([Pechgraber2025] Eq. (23), f_r^e).
@@ -728,3 +731,79 @@ def read_frd_csv(path: str | Path, output_names: Sequence[str] = OUTPUT_NAMES, i
                 raise StageConfigError(f"{path}: cannot read '# {key}:' as a JSON matrix", key) from None
     return FRD(f, G, dt=dt, std=std, mask=present if not present.all() else None,
                periods=periods if std is not None else None, **transforms)
+
+
+def write_frd_netcdf(frd, path: str | Path) -> Path:
+    """Write an FRD as netCDF (SI), including the full per-line covariance when it has one.
+
+    Variables ``G_re``, ``G_im`` (f, output, input), ``std`` and ``cov_re``, ``cov_im``
+    (f, k, k) with k = n_out n_in (row-major ``vec(G)``), the transforms, and
+    ``dt`` / ``periods`` attributes. Read back with :func:`read_frd`.
+    """
+    import xarray as xr
+
+    dims = ("f", "output", "input")
+    data = {"G_re": (dims, frd.G.real), "G_im": (dims, frd.G.imag)}
+    if frd.std is not None:
+        data["std"] = (dims, frd.std)
+    if getattr(frd, "cov", None) is not None:
+        data["cov_re"] = (("f", "k1", "k2"), frd.cov.real)
+        data["cov_im"] = (("f", "k1", "k2"), frd.cov.imag)
+    if frd.output_transform is not None:
+        data["output_transform"] = (("output", "y"), np.asarray(frd.output_transform, dtype=float))
+    if frd.input_transform is not None:
+        data["input_transform"] = (("u", "input"), np.asarray(frd.input_transform, dtype=float))
+    if frd.mask is not None:
+        data["mask"] = (("output", "input"), np.asarray(frd.mask, dtype=np.int8))
+    attrs = {"kind": "stagelab frequency-response data ([Pechgraber2025] Section 5.3, Fig. 8)",
+             "dt": float(frd.dt) if frd.dt else 0.0, "periods": int(frd.periods or 0)}
+    ds = xr.Dataset(data, coords={"f": ("f", frd.freqs_hz, {"units": "Hz"})}, attrs=attrs)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ds.to_netcdf(path, engine="h5netcdf")
+    return path
+
+
+def is_frd_file(path: str | Path) -> bool:
+    """Whether ``path`` holds frequency-response data (FRD CSV, or netCDF with ``G_re``)."""
+    path = Path(path)
+    if path.suffix.lower() in (".nc", ".nc4", ".netcdf", ".h5"):
+        try:
+            import xarray as xr
+
+            with xr.open_dataset(path, engine="h5netcdf") as ds:
+                return "G_re" in ds.data_vars
+        except (OSError, ValueError):
+            return False
+    return is_frd_csv(path)
+
+
+def read_frd(path: str | Path):
+    """Read frequency-response data from CSV (:func:`read_frd_csv`) or netCDF (:func:`write_frd_netcdf`)."""
+    path = Path(path)
+    if path.suffix.lower() not in (".nc", ".nc4", ".netcdf", ".h5"):
+        return read_frd_csv(path)
+    import xarray as xr
+
+    from .identify import FRD
+
+    try:
+        ds = xr.open_dataset(path, engine="h5netcdf")
+    except (OSError, ValueError) as exc:
+        raise StageConfigError(f"cannot read {path} as netCDF: {exc}") from None
+    with ds:
+        if "G_re" not in ds:
+            raise StageConfigError(f"{path}: no frequency-response data (variables G_re, G_im)", "G_re")
+        kw = {}
+        if "std" in ds:
+            kw["std"] = ds["std"].values
+        if "cov_re" in ds:
+            kw["cov"] = ds["cov_re"].values + 1j * ds["cov_im"].values
+        for key in ("output_transform", "input_transform"):
+            if key in ds:
+                kw[key] = ds[key].values
+        if "mask" in ds:
+            kw["mask"] = ds["mask"].values.astype(bool)
+        dt = float(ds.attrs.get("dt", 0.0)) or None
+        periods = int(ds.attrs.get("periods", 0)) or None
+        return FRD(ds["f"].values, ds["G_re"].values + 1j * ds["G_im"].values, dt=dt, periods=periods, **kw)

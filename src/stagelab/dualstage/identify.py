@@ -1523,18 +1523,6 @@ def _multisine(n_period: int, bins: np.ndarray, rms: float, rng: np.random.Gener
     return x * (rms / np.sqrt(np.mean(x**2)))
 
 
-def _smooth_lines(var: np.ndarray, width: int) -> np.ndarray:
-    """Moving average of ``var`` (F, ...) over ``width`` neighbouring lines (edges shrink the window)."""
-    if width <= 1 or var.shape[0] < 2:
-        return var
-    half = width // 2
-    c = np.cumsum(np.concatenate([np.zeros((1,) + var.shape[1:]), var]), axis=0)
-    idx = np.arange(var.shape[0])
-    lo = np.clip(idx - half, 0, var.shape[0])
-    hi = np.clip(idx + half + 1, 0, var.shape[0])
-    return (c[hi] - c[lo]) / (hi - lo).reshape((-1,) + (1,) * (var.ndim - 1))
-
-
 def simulate_closed_loop_frf(
     model: GreyBoxModel,
     values: Mapping[str, float] | np.ndarray | None = None,
@@ -1550,7 +1538,6 @@ def simulate_closed_loop_frf(
     bandwidth_hz: float = 3.0,
     noise: Sequence[float] | np.ndarray | None = None,
     seed: int = 0,
-    smooth_lines: int = 1,
     output_transform: np.ndarray | None = None,
     input_transform: np.ndarray | None = None,
 ) -> tuple[FRD, dict[str, Any]]:
@@ -1592,9 +1579,6 @@ def simulate_closed_loop_frf(
         (:func:`sensor_noise_cov`); None: noise-free.
     seed : int
         Seed of the phases and the noise.
-    smooth_lines : int
-        The variance of each FRF entry (spread over the periods) is averaged
-        over this many neighbouring lines before it becomes the FRD ``std``.
     output_transform, input_transform : ndarray, optional
         Report the FRF in other coordinates, ``T_out G T_in`` (e.g. the decoupled
         plant of Fig. 8: ``U^-1`` and ``W_r^-1 U^-T``, Eq. (27)); the FRD carries
@@ -1695,8 +1679,6 @@ def simulate_closed_loop_frf(
         cov = np.einsum("ab,fij->faibj", Sy, CC).reshape(bins.size, Sy.shape[0] * CC.shape[1], -1) / periods
         std = np.sqrt(np.abs(np.diagonal(cov, axis1=1, axis2=2))).reshape(G.shape)
         std = np.maximum(std, 1e-12 * np.abs(G).max())
-        if smooth_lines > 1:  # kept for the per-entry variant (no effect on cov)
-            std = np.sqrt(_smooth_lines(std**2, smooth_lines))
     info = {
         "controller_bandwidth_hz": bandwidth_hz,
         "periods": periods,

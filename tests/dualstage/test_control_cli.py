@@ -40,6 +40,7 @@ def test_loop_json_schema(app, tmp_path):
     # the printed table carries the same numbers (4 significant digits)
     assert f"{j['stiction']['yaw']['crossover_hz']:.4g}" in r.output
     assert "smallest singular value over the blend" in r.output
+    assert "PM [deg]" in r.output and "GM [dB]" in r.output  # units not eaten as rich markup
 
 
 def test_loop_discrete_with_plot(app, tmp_path):

@@ -15,12 +15,21 @@ from typing import List, Optional
 
 import typer
 
-from .common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, to_jsonable, write_json
+from rich.markup import escape
+
+from .common import JsonOption, PlotOption, SetOption, console, handle_errors, to_jsonable, write_json
+from .common import print_table as _print_table
 from .report_option import HtmlOption, maybe_write_report
 
 __all__ = ["register", "loop", "tune", "export"]
 
 _STAGE = typer.Argument("pechgraber2025", help="Bundled stage name or path to a stage TOML file.")
+
+
+def print_table(title, columns, rows, caption=None):
+    """``common.print_table`` with titles and headers escaped: rich reads "[deg]", "[s]" as markup and drops them."""
+    _print_table(escape(title), [escape(c) for c in columns], rows,
+                 caption=None if caption is None else escape(caption))
 
 
 def _os_errors(func):

@@ -27,6 +27,10 @@ def test_modes_json(tmp_path):
         assert len(f) == n and f == sorted(f)
         assert len(data["damping_ratio"][regime]) == n
     assert data["frequencies_hz"]["stiction"][0] == pytest.approx(3.745, abs=1e-3)
+    assert set(data["frequencies_hz"]) == set(data["damping_ratio"]) == {"stiction", "sliding", "full"}
+    for regime in ("stiction", "sliding", "full"):
+        f = data["pole_frequencies_hz"][regime]
+        assert f == sorted(f) and len(data["pole_damping_ratio"][regime]) == len(f)
     assert "d1" in res.output  # the negative-d1 warning is shown
 
 
@@ -96,3 +100,20 @@ def test_docs_dualstage_snippets_run(tmp_path):
     for code in blocks:
         proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
         assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--set", "flexure.k1=12 kg"], "flexure.k1"),
+    (["--set", "flexure.k1"], "dotted.key=VALUE"),
+    (["--set", "nonsense.key=3"], "nonsense"),
+    (["/nonexistent/stage.toml"], "does not exist"),
+    (["cho2022-no1"], "lmstage"),
+    (["no-such-stage"], "bundled"),
+])
+def test_modes_errors_are_one_line_exit_2(args, words):
+    res = CliRunner().invoke(app, ["dualstage", "modes", *args])
+    assert res.exit_code == 2, res.output
+    text = res.output.strip()
+    assert text.startswith("error:") and "\n" not in text, text
+    assert words in text
+    assert "Traceback" not in res.output

@@ -184,11 +184,48 @@ def test_modes_table(stage):
 
 
 def test_statespace_interop(stage):
+    control = pytest.importorskip("control")
     lm = linear_model(stage, "stiction")
     sys = lm.to_statespace()
     assert list(sys.input_labels) == ["F_a", "F_b", "F_c"]
     assert list(sys.output_labels) == ["y1", "y2", "theta"]
-    np.testing.assert_allclose(sys.dcgain(), np.linalg.solve(lm.K, lm.W), rtol=1e-9)
+    # DC gain = K^-1 W_r, with K and W_r from the entries derived independently (docs/errata.md)
+    s = stage
+    e2, gx = 2 * s.k2 / s.B**2, s.m_p * s.x_g * s.g / s.B
+    K = np.array([[s.k1 + e2, -e2, gx], [-e2, s.k1 + e2, -gx], [gx, -gx, 2 * s.k3 - s.m_p * s.g * s.z_g]])
+    W = np.array([[(s.B + s.a) / (2 * s.B), 0.5, (s.B - s.a) / (2 * s.B)],
+                  [(s.B - s.a) / (2 * s.B), 0.5, (s.B + s.a) / (2 * s.B)], [-s.c, -(s.b + s.c), -s.c]])
+    np.testing.assert_allclose(sys.dcgain(), np.linalg.solve(K, W), rtol=1e-9)
+    # a unit F_b step ends at K^-1 W_r e_b (python-control's own simulation)
+    t = np.linspace(0, 20.0, 20001)
+    resp = control.step_response(sys, t, input=1)
+    np.testing.assert_allclose(np.asarray(resp.outputs)[..., -1].ravel(), np.linalg.solve(K, W)[:, 1], rtol=1e-4)
+    sl = linear_model(stage, "sliding").to_statespace()
+    assert list(sl.input_labels) == ["F_a", "F_b", "F_c"] and list(sl.output_labels) == ["y1", "y2", "theta"]
+
+
+@pytest.mark.parametrize("regime", ["stiction", "sliding", "full"])
+def test_statespace_poles_equal_modal_table(stage, regime):
+    """python-control's poles and damp() against the modal table of the same model."""
+    control = pytest.importorskip("control")
+    lm = linear_model(stage, regime)
+    r = modes(stage)[regime]
+    sys = lm.to_statespace()
+    poles = np.sort_complex(control.poles(sys))
+    np.testing.assert_allclose(poles, np.sort_complex(r.eigenvalues), rtol=1e-9, atol=1e-5)
+    wn, zeta, _ = control.damp(sys, doprint=False)
+    keep = wn > 1e-3  # rigid-body poles at round-off level
+    got = sorted(set(np.round(wn[keep] / (2 * np.pi), 9)))
+    want = r.pole_frequencies_hz[r.pole_frequencies_hz > 0]
+    np.testing.assert_allclose(got, want, rtol=1e-7)
+    # undamped (D = 0): the poles are exactly +-j 2 pi f of the table (Eq. (26))
+    und = dataclasses.replace(lm, D=np.zeros_like(lm.D)).to_statespace()
+    w_und = np.sort(np.abs(control.poles(und).imag))[::2]
+    np.testing.assert_allclose(w_und / (2 * np.pi), r.frequencies_hz, rtol=1e-9, atol=1e-6)
+    # damped: close to the table where the damping is light (first-order modal perturbation)
+    if regime == "stiction":
+        np.testing.assert_allclose(r.pole_frequencies_hz, r.frequencies_hz, rtol=1e-3)
+        np.testing.assert_allclose(r.pole_damping_ratio, r.damping_ratio, rtol=5e-3)
 
 
 @settings(max_examples=15, deadline=None)

@@ -38,6 +38,8 @@ def modes_payload(stage, *, cart_mass: bool = False) -> dict:
         "frequencies_hz": {k: r.frequencies_hz for k, r in res.items()},
         "damping_ratio": {k: r.damping_ratio for k, r in res.items()},
         "mode_names": {k: list(r.names) for k, r in res.items()},
+        "pole_frequencies_hz": {k: r.pole_frequencies_hz for k, r in res.items()},
+        "pole_damping_ratio": {k: r.pole_damping_ratio for k, r in res.items()},
         "stability": {k: r.stability for k, r in res.items()},
         "gravity_preload": {"torque_Nm": pre["torque"], "f0_N": pre["f0"]},
         "options": {"cart_mass": cart_mass, "r_v": stage.friction.r_v,
@@ -79,6 +81,10 @@ def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], car
             rows.append([regime, name, float(fr), float(z)])
     print_table(f"modes of {stage.name} ([Pechgraber2025] Eqs. (23)-(27); full = 5 coordinates, free carts, "
                 "no friction)", ["regime", "name", "f [Hz]", "damping ratio"], rows)
+    for regime in ("stiction", "sliding", "full"):
+        poles = ", ".join(f"{fr:.4g} Hz ({z:.3g})" if np.isfinite(z) else f"{fr:.4g} Hz"
+                          for fr, z in zip(out["pole_frequencies_hz"][regime], out["pole_damping_ratio"][regime]))
+        console.print(f"damped poles, {regime}: {poles}")
     pre = out["gravity_preload"]
     console.print(f"gravity preload on theta: m_p g y_g = {pre['torque_Nm']:.4g} N m, held by "
                   f"F_a, F_b, F_c = {np.array2string(np.asarray(pre['f0_N']), precision=4)} N")
@@ -114,7 +120,9 @@ def modes(
     JSON: M, K_stiction, K_sliding, D_stiction, D_sliding, W (nested lists, SI) and
     frequencies_hz / damping_ratio = {"stiction", "sliding", "full"}, ascending
     (damping null for rigid-body modes at 0 Hz; a negative frequency is a mode of
-    negative stiffness, statically unstable).
+    negative stiffness, statically unstable): the undamped modes of Eq. (26) with
+    modal damping D'_ii / (2 omega_i). pole_frequencies_hz / pole_damping_ratio give
+    the damped poles |lambda|/2 pi and -Re(lambda)/|lambda| (as python-control's damp).
     """
     _modes(stage, list(overrides or []), json_path, cart_mass, html_dir)
 

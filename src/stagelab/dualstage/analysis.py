@@ -85,6 +85,35 @@ class ModalResult:
                     worst = max(worst, abs(self.D_modal[i, j]) / np.sqrt(d[i] * d[j]))
         return worst
 
+    def _pole_table(self) -> tuple[np.ndarray, np.ndarray]:
+        ev = self.eigenvalues
+        scale = max(float(np.abs(ev).max()), 1.0)
+        rows = []
+        for lam in ev:
+            if lam.imag < 0:  # one pole of each complex-conjugate pair
+                continue
+            wn = abs(lam)
+            # a double rigid-body pole splits by ~sqrt(eps) |A|^(1/2): round-off, not a pole of its own
+            rows.append((0.0, np.nan) if wn < 1e-6 * scale else (wn / (2 * np.pi), -lam.real / wn))
+        rows.sort(key=lambda r: r[0])
+        return np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+
+    @property
+    def pole_frequencies_hz(self) -> np.ndarray:
+        """Natural frequencies |lambda|/2 pi of the damped poles [Hz], one per conjugate pair or real pole, ascending.
+
+        These are what python-control's ``damp`` reports for the state-space model. With the
+        non-proportional damping of Eq. (27) they differ from the undamped :attr:`frequencies_hz`
+        (Eq. (26)) by the damping coupling; a real pole (e.g. the sliding translation on the
+        viscous cart friction) has no undamped counterpart.
+        """
+        return self._pole_table()[0]
+
+    @property
+    def pole_damping_ratio(self) -> np.ndarray:
+        """Damping ratios -Re(lambda)/|lambda| of the poles of :attr:`pole_frequencies_hz` [-] (NaN at 0)."""
+        return self._pole_table()[1]
+
     @property
     def negative_stiffness(self) -> tuple[str, ...]:
         """Names of the modes with negative stiffness (statically unstable, ``frequencies_hz < 0``)."""

@@ -7,7 +7,7 @@ import tomllib
 import typer
 
 from ..config import bundled_stages, stage_text
-from .common import console, handle_errors, print_table
+from .common import handle_errors, print_table
 
 app = typer.Typer(help="List the bundled stage files, or print one to copy as a template.", no_args_is_help=True)
 
@@ -27,4 +27,4 @@ def list_stages() -> None:
 @handle_errors
 def show(name: str = typer.Argument(..., help="Bundled stage name (see `stagelab stage list`).")) -> None:
     """Print a bundled stage file (redirect it to a file to start your own)."""
-    console.print(stage_text(name), markup=False, highlight=False, soft_wrap=True)
+    typer.echo(stage_text(name), nl=False)  # byte for byte, so `> my.toml` is an exact copy

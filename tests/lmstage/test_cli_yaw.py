@@ -105,3 +105,27 @@ def test_yaw_json_reports_pa_from_the_stage_file(tmp_path):
     da, db = json.loads(a.read_text()), json.loads(b.read_text())
     assert da["inputs"]["pa_um"] == pytest.approx(5.0) and db["inputs"]["pa_um"] == pytest.approx(5.0)
     assert da["yaw_urad"] == pytest.approx(db["yaw_urad"], rel=1e-12)
+
+
+def test_readme_quickstart_lmstage_commands(tmp_path, monkeypatch):
+    """The `stagelab stage` / `stagelab yaw` lines of the README's quickstart run as written."""
+    import re
+    import shlex
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    block = re.search(r"## Quickstart\s+```bash\n(.*?)```", readme, re.S).group(1)
+    lines = [ln.split("#")[0].strip() for ln in block.splitlines()]
+    lines = [ln for ln in lines if ln.startswith(("stagelab stage", "stagelab yaw"))]
+    assert any(ln.startswith("stagelab yaw my.toml") for ln in lines)
+    monkeypatch.chdir(tmp_path)
+    for line in lines:
+        args = shlex.split(line)[1:]
+        target = None
+        if ">" in args:
+            target = args[args.index(">") + 1]
+            args = args[: args.index(">")]
+        res = runner.invoke(app, args)
+        assert res.exit_code == 0, (line, res.output)
+        if target:
+            Path(target).write_text(res.stdout)

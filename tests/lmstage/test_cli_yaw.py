@@ -129,3 +129,12 @@ def test_readme_quickstart_lmstage_commands(tmp_path, monkeypatch):
         assert res.exit_code == 0, (line, res.output)
         if target:
             Path(target).write_text(res.stdout)
+
+
+def test_yaw_output_path_checked_before_computing(tmp_path):
+    res = runner.invoke(app, ["yaw", "cho2022-no4", "--json", str(tmp_path)])
+    assert res.exit_code == 2 and "--json:" in res.output and "is a directory" in res.output
+    assert "converged yaw" not in res.output and "Traceback" not in res.output
+    (tmp_path / "ro").mkdir()
+    res = runner.invoke(app, ["yaw", "cho2022-no4", "--plot", str(tmp_path / "ro")])
+    assert res.exit_code == 2 and "--plot:" in res.output

@@ -33,6 +33,7 @@ __all__ = [
     "to_jsonable",
     "print_table",
     "handle_errors",
+    "check_output_path",
 ]
 
 def _console(stderr: bool = False) -> Console:
@@ -126,13 +127,41 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
+def check_output_path(path: Optional[Path], option: str) -> None:
+    """Fail before any computation if ``path`` (a ``--json``/``--plot`` target) cannot be a file we write.
+
+    Raises
+    ------
+    StageConfigError
+        Naming the option: the path is a directory, or its nearest existing
+        parent is not a writable directory.
+    """
+    if path is None:
+        return
+    from ..errors import StageConfigError
+
+    p = Path(path)
+    if p.is_dir():
+        raise StageConfigError(f"{str(p)!r} is a directory; expected the path of a file to write", option)
+    parent = p.parent if str(p.parent) else Path(".")
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise StageConfigError(f"cannot write {str(p)!r}: {str(parent)!r} is not a writable directory", option)
+
+
 def handle_errors(func: Callable) -> Callable:
-    """Decorator: show stagelab errors as one line and exit with code 2."""
+    """Decorator: show stagelab errors (and failures to write outputs) as one line and exit with code 2."""
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return func(*args, **kwargs)
+        except OSError as exc:  # writing --json / --plot / --figures: say which file, no traceback
+            where = f" {exc.filename!r}" if exc.filename else ""
+            err_console.print(f"[bold red]error:[/] cannot write{escape(where)}: {escape(exc.strerror or str(exc))}",
+                              soft_wrap=True)
+            raise typer.Exit(code=2) from None
         except StagelabError as exc:
             # escape: messages quote pint dimensions ("[length]") and key paths
             # ("blocks[3]") that rich would otherwise read as markup and drop

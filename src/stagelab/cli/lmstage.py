@@ -9,7 +9,16 @@ from typing import List, Optional
 import typer
 
 from ..errors import StageConfigError
-from .common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
+from .common import (
+    JsonOption,
+    PlotOption,
+    SetOption,
+    check_output_path,
+    console,
+    handle_errors,
+    print_table,
+    write_json,
+)
 
 __all__ = ["yaw", "register"]
 
@@ -56,6 +65,8 @@ def yaw(
     from ..lmstage.params import load_lmstage
     from ..lmstage.simulate import FORMULATIONS, NUMERICS, simulate
 
+    check_output_path(json_path, "--json")
+    check_output_path(plot_path, "--plot")
     if formulation not in FORMULATIONS:
         raise StageConfigError(f"expected one of {', '.join(FORMULATIONS)}, got {formulation!r}", "--formulation")
     if numerics not in NUMERICS:

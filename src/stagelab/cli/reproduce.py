@@ -9,7 +9,7 @@ from typing import Optional
 import typer
 
 from ..reproduce import REGISTRY, run_reproduction
-from .common import JsonOption, console, handle_errors, write_json
+from .common import JsonOption, check_output_path, console, handle_errors, write_json
 from .report_option import HtmlOption, maybe_write_report
 
 
@@ -34,6 +34,7 @@ def _reproduce(
     progress: bool,
     html_dir: Optional[Path] = None,
 ) -> None:
+    check_output_path(json_path, "--json")
     names = [paper] if paper else list(REGISTRY)
     results = {}
     reproductions = []

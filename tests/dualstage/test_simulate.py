@@ -36,22 +36,101 @@ def _q(ds):
     return np.column_stack([ds.y1.values, ds.y2.values, ds.theta.values])
 
 
-def test_linear_plant_matches_exact_zoh_closed_loop(stage, ctl):
-    """Disturbances off, linear stiction plant: RK4 kernel == exact ZOH discrete loop to 1e-6 relative."""
+def _python_control_loop(stage, ctl, fs=10_000.0):
+    """The exact discrete closed loop built with python-control alone (not the simulator's helpers).
+
+    Plant: the linear stiction model M q'' + D q' + K q = W F (Eq. (23)) as a
+    continuous state space, sampled with ``control.c2d(..., "zoh")``. Controller:
+    each SOS section as ``control.tf(b, a, dt)`` in series per decoupled channel,
+    between the stiction transforms Tin = U^-1 and Tout = W_r^-1 U^-T. Measured
+    pose q + S^-1 n (beam noise n). Inputs [r (3), n (3), f (3)], outputs
+    [q (3), F (3)] with F = Tout C(Tin (r - q_m)) + f, deviations from the
+    gravity equilibrium. Interconnected with ``control.interconnect``.
+    """
+    import control as ct
+
+    from stagelab.dualstage.linear import linear_model
+
+    dt = 1.0 / fs
+    lm = linear_model(stage, "stiction")
+    Mi = np.linalg.inv(lm.M)
+    A = np.block([[np.zeros((3, 3)), np.eye(3)], [-Mi @ lm.K, -Mi @ lm.D]])
+    B = np.vstack([np.zeros((3, 3)), Mi @ lm.W])
+    pd = ct.c2d(ct.ss(A, B, np.hstack([np.eye(3), np.zeros((3, 3))]), np.zeros((3, 3))), dt, method="zoh")
+    plant = ct.ss(pd.A, pd.B, pd.C, pd.D, dt, inputs=[f"F[{i}]" for i in range(3)],
+                  outputs=[f"q[{i}]" for i in range(3)])
+    chans = []
+    for c in range(3):
+        g = None
+        for s in ctl.sos[c]:
+            sec = ct.ss(ct.tf(s[:3], s[3:], dt))
+            g = sec if g is None else ct.series(g, sec)
+        chans.append(g)
+    C3 = ct.append(*chans)
+    Tin, Tout = ctl.Tin[0], ctl.Tout[0]
+    K = ct.ss(C3.A, C3.B @ Tin, Tout @ C3.C, Tout @ C3.D @ Tin, dt,
+              inputs=[f"e[{i}]" for i in range(3)], outputs=[f"u[{i}]" for i in range(3)])
+    Sinv = np.linalg.inv(stage.interferometer_matrix())
+    nmap = ct.ss(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), Sinv, dt,
+                 inputs=[f"n[{i}]" for i in range(3)], outputs=[f"nq[{i}]" for i in range(3)])
+    sum_e = ct.summing_junction(inputs=["r", "-q", "-nq"], output="e", dimension=3, dt=dt)
+    sum_F = ct.summing_junction(inputs=["u", "f"], output="F", dimension=3, dt=dt)
+    names = [f"{s}[{i}]" for s in ("r", "n", "f") for i in range(3)]
+    return ct.interconnect([plant, K, nmap, sum_e, sum_F], inplist=names, inputs=names,
+                           outlist=[f"q[{i}]" for i in range(3)] + [f"F[{i}]" for i in range(3)],
+                           outputs=[f"q[{i}]" for i in range(3)] + [f"F[{i}]" for i in range(3)], dt=dt)
+
+
+@pytest.fixture(scope="module")
+def pc_loop(stage, ctl):
+    return _python_control_loop(stage, ctl)
+
+
+def test_linear_plant_matches_exact_zoh_closed_loop(stage, ctl, pc_loop):
+    """Disturbances off, linear stiction plant: RK4 kernel == python-control's exact ZOH loop to 1e-6 relative."""
+    import control as ct
+
     traj = tr.steps(ctl.U_st, ctl.D_dec_st, ctl.K_dec_st, size=1e-5, t_dwell=0.05)
     ds = simulate(stage, traj, disturbances=False, settings=LINEAR, control=ctl)
-    cl = linear_closed_loop(stage, ctl)
-    assert cl.is_stable()
-    w = np.zeros((traj.n, 9))
-    w[:, :3] = traj.q_ref
-    w[:, 6:] = traj.f_ff_dec @ ctl.Tout[0].T
-    z = cl.simulate(w)
+    assert np.abs(np.linalg.eigvals(pc_loop.A)).max() < 1.0
+    u = np.zeros((9, traj.n))
+    u[:3] = traj.q_ref.T
+    u[6:] = (traj.f_ff_dec @ ctl.Tout[0].T).T
+    z = ct.forced_response(pc_loop, U=u).outputs.T
     q = _q(ds)
+    assert np.abs(z[:, :3]).max() > 1e-6  # the steps move the platform
     rel = np.abs(q - z[:, :3]).max(axis=0) / np.abs(z[:, :3]).max(axis=0)
     assert np.all(rel < 1e-6), rel
     F = np.column_stack([ds.F_a, ds.F_b, ds.F_c])
-    F0 = F[0] - z[0, 3:]
+    F0 = F[0] - z[0, 3:]  # the gravity preload
     assert np.abs(F - F0 - z[:, 3:]).max() / np.abs(z[:, 3:]).max() < 1e-6
+
+
+def test_linear_closed_loop_helper_equals_python_control(stage, ctl, pc_loop):
+    """simulate.linear_closed_loop (used by the benchmark) has the same stationary noise response."""
+    cov = np.zeros((9, 9))
+    cov[3:6, 3:6] = np.eye(3)
+    P = linear_closed_loop(stage, ctl).output_covariance(cov)
+    assert np.sqrt(np.diag(P)[:3]) == pytest.approx(np.sqrt(np.diag(_pc_covariance(pc_loop, 1.0))[:3]), rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def pc_noise_cov(pc_loop):
+    return _pc_covariance(pc_loop, 5e-9)
+
+
+def _pc_covariance(cl, sigma):
+    """Stationary output covariance of the python-control loop for white beam noise of rms ``sigma`` [m]."""
+    Bn, Dn = cl.B[:, 3:6], cl.D[:, 3:6]
+    # P = sum_k A^k Q A^kT directly (impulse-response energy), 6 s of samples: the slowest pole
+    # (|z| = 0.9982) has decayed by e^-33. scipy's solve_discrete_lyapunov is 7 % off on this realisation.
+    X = Bn.copy()
+    P = sigma**2 * Dn @ Dn.T
+    for _ in range(60_000):
+        Y = cl.C @ X
+        P += sigma**2 * Y @ Y.T
+        X = cl.A @ X
+    return P
 
 
 def test_static_equilibrium_with_gravity_preload(stage, ctl):
@@ -79,15 +158,13 @@ def test_undisturbed_traverse_has_sub_micrometre_constant_velocity_error(stage, 
     assert float(ds.gamma.max()) == pytest.approx(1.0)
 
 
-def test_static_interferometer_noise_matches_closed_loop_prediction(stage, ctl):
+def test_static_interferometer_noise_matches_closed_loop_prediction(stage, ctl, pc_noise_cov):
+    """Beam noise only, static hold: rms of translation and pitch = the closed-loop noise sensitivity."""
     sigma = 5e-9
     dset = DisturbanceSet((InterferometerNoise("interferometer_noise", rms=sigma),))
     traj = tr.static(3.0, t_settle=0.2)
     ds = simulate(stage, traj, disturbances=dset, settings=LINEAR, control=ctl, seed=3)
-    cl = linear_closed_loop(stage, ctl)
-    cov = np.zeros((9, 9))
-    cov[3:6, 3:6] = np.eye(3) * sigma**2
-    P = cl.output_covariance(cov)
+    P = pc_noise_cov
     m = ds.measuring.values.astype(bool)
     y = 0.5 * (ds.y1.values + ds.y2.values)
     pred_y = np.sqrt(0.25 * (P[0, 0] + 2 * P[0, 1] + P[1, 1]))
@@ -96,15 +173,12 @@ def test_static_interferometer_noise_matches_closed_loop_prediction(stage, ctl):
     assert rms(ds.theta.values[m]) == pytest.approx(pred_th, rel=0.08)
 
 
-def test_nonlinear_static_noise_close_to_linear_prediction(stage, ctl):
+def test_nonlinear_static_noise_close_to_linear_prediction(stage, ctl, pc_noise_cov):
     sigma = 5e-9
     dset = DisturbanceSet((InterferometerNoise("interferometer_noise", rms=sigma),))
     ds = simulate(stage, tr.static(2.0, t_settle=0.2), disturbances=dset, control=ctl, seed=4,
                   settings=SimSettings(structural_modes=()))
-    cl = linear_closed_loop(stage, ctl)
-    cov = np.zeros((9, 9))
-    cov[3:6, 3:6] = np.eye(3) * sigma**2
-    P = cl.output_covariance(cov)
+    P = pc_noise_cov
     m = ds.measuring.values.astype(bool)
     assert rms(ds.theta.values[m]) == pytest.approx(np.sqrt(P[2, 2]), rel=0.15)
 

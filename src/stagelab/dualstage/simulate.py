@@ -689,11 +689,22 @@ class LinearClosedLoop:
         return z
 
     def output_covariance(self, input_cov: np.ndarray) -> np.ndarray:
-        """Stationary covariance of ``z`` for white inputs with covariance ``input_cov`` (9x9)."""
-        import scipy.linalg
+        """Stationary covariance of ``z`` for white inputs with covariance ``input_cov`` (9x9).
 
+        ``P = sum_k A^k Q A^kT`` (the discrete Lyapunov equation ``P = A P A^T + Q``)
+        by Smith's doubling, ``P <- P + A P A^T``, ``A <- A^2``, until ``A^(2^i)``
+        vanishes. scipy's ``solve_discrete_lyapunov`` (bilinear method) is not
+        used: with the notch and integrator poles at |z| > 0.998 it is off by up
+        to 7 % on some realisations of the same loop.
+        """
         Q = self.B @ input_cov @ self.B.T
-        P = scipy.linalg.solve_discrete_lyapunov(self.A, Q)
+        P = Q.copy()
+        Ak = self.A.copy()
+        for _ in range(64):
+            P = P + Ak @ P @ Ak.T
+            Ak = Ak @ Ak
+            if np.max(np.abs(Ak)) < 1e-300 ** 0.5:
+                break
         return self.C @ P @ self.C.T + self.D @ input_cov @ self.D.T
 
     def is_stable(self) -> bool:

@@ -4,9 +4,10 @@ Tolerances: Table 9 in the cho2022 formulation with the paper's PA reading
 (k4 PA on moment arm w), 5 % or 0.1 urad per cell (the paper prints 3
 significant digits), except the CS 100 % row (documented in docs/errata.md:
 k4 = 0 makes PA ineffective and Eq. (10) gives the case negative). Table 10
-(numerics="cho2022"), 15 % per cell with the physical lever arm, except the
+(numerics="cho2022") with the physical lever arm: 5 % for the cells labelled
+"reproduced" (the PA 0 column, the CS 0 % and 100 % rows), 15 % for all but the
 CS = CM 80 % row (no transient at PA = 0 in the literal model; the row stays
-30-40 % low).
+16-38 % low); every cell outside 5 % is labelled "not reproducible" with a reason.
 """
 
 from __future__ import annotations
@@ -57,6 +58,22 @@ def test_table10_settling_with_the_paper_integrator(t10):
         checked += 1
         assert abs(row["cho2022"] - row["paper"]) <= 0.15 * row["paper"], row
     assert checked == 25
+
+
+def test_table10_labels_follow_the_5_percent_tolerance_and_give_reasons(t10):
+    for row in t10.rows:
+        within = row["rel_error"] is not None and abs(row["rel_error"]) <= 0.05
+        assert row["status"] == ("reproduced" if within else "not reproducible"), row
+        if not within:
+            assert row["note"], row
+    assert sum(r["status"] == "reproduced" for r in t10.rows) >= 14
+    assert all(r["status"] == "reproduced" for r in t10.rows if r["cs"] in (0.0, 1.0))
+
+
+def test_table9_labels_and_notes(t9):
+    for row in t9.rows:
+        if row["status"] != "reproduced" or abs(row["cho2022"] - row["paper"]) > 0.05 * abs(row["paper"]):
+            assert row["note"], row
 
 
 def test_table10_cs0_row_within_5_percent(t10):

@@ -72,8 +72,9 @@ PAPER = {
     "table3_eq10": {0.2: 1.5, 0.4: 3.0, 0.6: 4.4, 0.8: 6.0},
 }
 
-#: Tolerances stated for the tables.
-TOL = {"table9": (0.05, 0.1), "table10": 0.15, "table8": 0.10}
+#: Tolerances stated for the tables: Table 9 (relative, absolute [urad]); Table 10 relative (the
+#: issue's 5 %; ``table10_loose`` is only quoted, cells between the two are "not reproducible").
+TOL = {"table9": (0.05, 0.1), "table10": 0.05, "table10_loose": 0.15, "table8": 0.10}
 
 #: The x-stage scenario of the Table 11 analysis (module docstring; assumptions).
 XSTAGE_SCENARIO = {
@@ -125,6 +126,9 @@ def table9(stage: str | LMStage = "cho2022-no4") -> ReproTable:
         paper = PAPER["table9"][STUDY.index(cs)][PA_VALUES.index(pa)]
         ok = abs(paper_arm[n] - paper) <= max(rel * abs(paper), ab)
         note = ""
+        if ok and abs(paper_arm[n] - paper) > rel * abs(paper):
+            note = (f"within the absolute {ab:g} urad only: the printed {paper:g} is zero to its digits, "
+                    f"stagelab {paper_arm[n]:.3g} urad")
         if cs == 1.0:
             note = ("CS 100 % (k3 = k4 = 0): k4 PA = 0, so PA has no effect in any reading, and Eq. (10) gives -2.93 urad "
                     "(Table 7 prints this case negative too); the printed +2.92..3.08 is not reproducible")
@@ -166,13 +170,18 @@ def table10(stage: str | LMStage = "cho2022-no4") -> ReproTable:
     for n, (cs, pa, _) in enumerate(grid):
         paper = PAPER["table10"][STUDY.index(cs)][PA_VALUES.index(pa)]
         r_true = relative_error(float(arm_true[n]), paper)
+        r_w = relative_error(float(arm_w[n]), paper)
         note = ""
         if cs == 0.8 and pa == 0:
             status, note = Status.NOT_REPRODUCIBLE, "no transient in the literal model (drive line = pole), as Table 8's CS 80 % column"
         elif r_true is not None and abs(r_true) <= TOL["table10"]:
             status = Status.REPRODUCED
         else:
-            status, note = Status.NOT_REPRODUCIBLE, f"outside {TOL['table10']:.0%}"
+            status = Status.NOT_REPRODUCIBLE
+            note = (f"{r_true:+.0%} with the physical PA lever arm, {r_w:+.0%} with arm w (the reading that reproduces "
+                    f"Table 9): no single PA reading fits both tables (docs/errata.md item 13)")
+            if cs == 0.8:
+                note += "; at CS = CM 80 % the settling is the PA transient alone (none at PA 0)"
         rows.append({
             "cs": cs, "cm": cs, "pa_um": pa * 1e6, "paper": paper,
             "cho2022": float(arm_true[n]),
@@ -184,6 +193,7 @@ def table10(stage: str | LMStage = "cho2022-no4") -> ReproTable:
             "note": note,
         })
     n_ok = sum(r["status"] == Status.REPRODUCED.value for r in rows)
+    n_loose = sum(r["rel_error"] is not None and abs(r["rel_error"]) <= TOL["table10_loose"] for r in rows)
     return ReproTable(
         "table10",
         "Table 10: settling time over CS = CM (rows) x PA (columns), No.4, FO 80 % [ms]",
@@ -192,7 +202,8 @@ def table10(stage: str | LMStage = "cho2022-no4") -> ReproTable:
         Status.REPRODUCED if n_ok >= len(rows) // 2 else Status.NOT_REPRODUCIBLE,
         f"numerics='cho2022' (implicit Euler 40 us, damping as N s/m), acceleration held {HELD} s; cho2022 column with the "
         f"physical PA lever arm, which matches Table 10 better than the arm-w reading that matches Table 9 (errata); "
-        f"tolerance {TOL['table10']:.0%}: {n_ok}/{len(rows)} cells",
+        f"tolerance {TOL['table10']:.0%}: {n_ok}/{len(rows)} cells (the PA 0 column but CS 80 %, the CS 0 % and 100 % rows); "
+        f"{n_loose}/{len(rows)} within {TOL['table10_loose']:.0%}, the CS 20-60 % rows 2-13 % low at PA > 0",
     )
 
 
@@ -424,7 +435,8 @@ def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> t
     fig = family_figure(pa * 1e6, {}, panels=panels, xlabel="parallelism error PA [um]", ylabel="settling time [ms]",
                         title="[Cho2022] Fig. 21 reproduced: settling time vs PA and CS (numerics cho2022)", paper=paper10)
     emit(fig, "cho2022_fig21_settling_pa_cs.png", "Fig. 21", Status.REPRODUCED,
-         "Table 10 within 15 % in most cells with the physical lever arm; CS = CM 80 % at PA 0 has no transient")
+         "Table 10 with the physical lever arm: within 5 % at PA 0 and for CS 0 % and 100 %, the CS 20-60 % rows 2-13 % low "
+         "at PA > 0, CS = CM 80 % not reproducible (no transient at PA 0, 16-38 % low above)")
 
     # Fig. 23: deceleration waveforms
     import dataclasses

@@ -82,6 +82,7 @@ def sweep_figure(ds, metric: str = "yaw_urad", title: str | None = None):
     fig, (ax,) = _figure()
     ylabel = _METRICS.get(metric, metric)
     da = ds[metric]
+    notes = _fixed_text(ds)
     if da.dims == ("design",):
         names = [c for c in ds.coords if c != "design" and ds[c].dims == ("design",)]
         if names:
@@ -94,16 +95,16 @@ def sweep_figure(ds, metric: str = "yaw_urad", title: str | None = None):
     else:
         dims = list(da.dims)
         if len(dims) > 2:
+            for d in dims[2:]:  # the slice shown is named in the title
+                notes.append(f"{_shown(ds, d, ds[d].values[0])} (1st of {ds.sizes[d]})")
             da = da.isel({d: 0 for d in dims[2:]})
             dims = dims[:2]
         x, xl, _, cat = _values(ds, dims[0])
         if len(dims) == 1:
             ax.plot(x, da.values, "o-")
         else:
-            lab2, sc2 = _axis_label(dims[1])
             for j, v in enumerate(ds[dims[1]].values):
-                shown = v if isinstance(v, str) else f"{v * sc2:g}"
-                ax.plot(x, da.isel({dims[1]: j}).values, "o-", label=f"{lab2.split(' [')[0]} = {shown}")
+                ax.plot(x, da.isel({dims[1]: j}).values, "o-", label=_shown(ds, dims[1], v))
             ax.legend(fontsize="small")
         if cat:
             ax.set_xticks(x, [str(v) for v in ds[dims[0]].values], rotation=30)
@@ -111,8 +112,33 @@ def sweep_figure(ds, metric: str = "yaw_urad", title: str | None = None):
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
     stage = ds.attrs.get("stage", "")
-    ax.set_title(title or f"sweep of {stage} ({ds.attrs.get('formulation', '')})", fontsize="medium")
+    if title is None:
+        title = f"sweep of {stage} ({ds.attrs.get('formulation', '')}, numerics {ds.attrs.get('numerics', '')})"
+        if notes:
+            title += "\n" + ", ".join(notes)
+    ax.set_title(title, fontsize="medium")
     return fig
+
+
+def _shown(ds, dim: str, value) -> str:
+    """``"CS = 20 %"``: a coordinate value in the units of the axis labels."""
+    if isinstance(value, (str, np.str_)):
+        return f"{dim} = {value}"
+    label, scale = _axis_label(dim)
+    name, _, unit = label.partition(" [")
+    unit = unit.rstrip("]")
+    return f"{name} = {float(value) * scale:.4g}" + (f" {unit}" if unit and unit != "-" else "")
+
+
+def _fixed_text(ds) -> list[str]:
+    """The parameters a sweep held fixed (Dataset attribute ``fixed``), as ``"FO = 80 %"``."""
+    import json
+
+    try:
+        fixed = json.loads(ds.attrs.get("fixed", "{}") or "{}")
+    except (TypeError, ValueError):
+        return []
+    return [_shown(ds, k, v) for k, v in sorted(fixed.items())]
 
 
 def family_figure(
@@ -152,14 +178,15 @@ def family_figure(
     return fig
 
 
-def waveforms_figure(t: np.ndarray, curves: Mapping[str, np.ndarray], *, title: str, t_unit: str = "ms", y_unit: str = "urad"):
-    """Yaw waveforms against time (e.g. [Cho2022] Fig. 23); ``t`` [s], curves [rad]."""
+def waveforms_figure(t: np.ndarray, curves: Mapping[str, np.ndarray], *, title: str, t_unit: str = "ms", y_unit: str = "urad",
+                     t_label: str = "time"):
+    """Yaw waveforms against time (e.g. [Cho2022] Fig. 23); ``t`` [s], curves [rad]; ``t_label`` names the time origin."""
     fig, (ax,) = _figure()
     ts = 1e3 if t_unit == "ms" else 1.0
     ys = 1e6 if y_unit == "urad" else 1.0
     for label, y in curves.items():
         ax.plot(np.asarray(t) * ts, np.asarray(y) * ys, label=label)
-    ax.set_xlabel(f"time [{t_unit}]")
+    ax.set_xlabel(f"{t_label} [{t_unit}]")
     ax.set_ylabel(f"yaw angle [{y_unit}]")
     ax.set_title(title, fontsize="medium")
     ax.grid(True, alpha=0.3)
@@ -205,6 +232,20 @@ def save(fig, path) -> None:
     """Save a figure as PNG (creating the folder)."""
     from pathlib import Path
 
+    import os
+    import tempfile
+
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=120)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp.png", dir=p.parent)
+    os.close(fd)
+    try:  # atomically: a killed run leaves no half-written PNG under the name asked for
+        fig.savefig(tmp, dpi=120, format="png")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

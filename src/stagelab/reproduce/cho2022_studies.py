@@ -455,7 +455,8 @@ def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> t
             "improved (CS 100 %, CM 80 %)": res.states[1, keep, 4],
             "improved, k1 = k2 doubled": res.states[2, keep, 4],
         }
-        fig = waveforms_figure(res.t[keep] - t0, curves, title=f"[Cho2022] Fig. 23 reproduced: yaw during deceleration\n(No.4, FO 80 %, {form})")
+        fig = waveforms_figure(res.t[keep] - t0, curves, title=f"[Cho2022] Fig. 23 reproduced: yaw during deceleration\n(No.4, FO 80 %, {form})",
+                               t_label="time from the start of deceleration")
         dec = {k: float(v[-1]) for k, v in curves.items()}
         vals = list(dec.values())
         note = (f"end-of-deceleration yaw {vals[0] * 1e6:.3g} / {vals[1] * 1e6:.3g} / {vals[2] * 1e6:.3g} urad; "

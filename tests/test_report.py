@@ -285,3 +285,24 @@ def test_validated_parameter_object_as_stage():
     k1 = next(p for p in section.parameters if p["key"] == "k1")
     assert k1["value"] == "47200 (SI)" and k1["source"] == "paper"
     assert section.counts.get("paper", 0) >= 20
+
+
+def test_html_dir_is_checked_before_any_computation(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    import stagelab.cli.reproduce as cli_reproduce
+    from stagelab.cli import app
+
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("the reproduction ran although --html is unusable")
+
+    monkeypatch.setattr(cli_reproduce, "run_reproduction", must_not_run)
+    afile = tmp_path / "a-file"
+    afile.write_text("x")
+    result = CliRunner().invoke(app, ["reproduce", "cho2022", "--html", str(afile)])
+    flat = lambda text: " ".join(text.replace("│", " ").split())  # noqa: E731 - rich boxes wrap the message
+    assert result.exit_code == 2
+    assert "is a file; expected a directory" in flat(result.output)
+    (tmp_path / "d" / "index.html").mkdir(parents=True)
+    result = CliRunner().invoke(app, ["reproduce", "cho2022", "--html", str(tmp_path / "d")])
+    assert result.exit_code == 2 and "is a directory" in flat(result.output) and "is a file" not in flat(result.output)

@@ -24,18 +24,49 @@ See ``docs/requests-report.md`` for each command and
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
 import typer
 
-__all__ = ["HtmlOption", "maybe_write_report"]
+__all__ = ["HtmlOption", "maybe_write_report", "check_html_dir"]
+
+
+def check_html_dir(html_dir: Optional[Path]) -> Optional[Path]:
+    """Fail before any computation if ``--html DIR`` cannot receive ``DIR/index.html``.
+
+    DIR must be a directory or not exist yet (it is created) under a writable
+    parent, and ``DIR/index.html`` must not be a directory. Runs as the option's
+    callback, so every command that uses :data:`HtmlOption` checks it while
+    parsing its arguments.
+
+    Raises
+    ------
+    typer.BadParameter
+        Naming what is wrong (exit code 2, like any bad option).
+    """
+    if html_dir is None:
+        return None
+    d = Path(html_dir)
+    if d.exists() and not d.is_dir():
+        raise typer.BadParameter(f"{str(d)!r} is a file; expected a directory for index.html")
+    if (d / "index.html").is_dir():
+        raise typer.BadParameter(f"{str(d / 'index.html')!r} is a directory")
+    parent = d if d.exists() else d.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise typer.BadParameter(f"cannot write into {str(d)!r}: {str(parent)!r} is not a writable directory")
+    return html_dir
+
 
 HtmlOption = typer.Option(
     None,
     "--html",
     help="Write a self-contained HTML report (stage with provenance, tables, figures, errata, versions) to DIR/index.html.",
     metavar="DIR",
+    callback=check_html_dir,
 )
 
 

@@ -29,9 +29,10 @@ def test_optimiser_finds_the_analytic_balancing_mass(frictionless):
     analytic = st.mass * d / (yb - d)
     space = DesignSpace(budget=60.0, region_y=(yb, yb))
     res = optimise(st, space, formulation="newton-euler")
-    assert res.balancing_mass == pytest.approx(analytic, rel=1e-2)
-    assert res.yaw_error < 0.01 * res.baseline_yaw_error
-    assert res.stage.cm == pytest.approx(st.fo, abs=2e-3)
+    # minimize_scalar's xatol is 1e-4 of the 60 kg budget (6 g = 2e-4 of the 27.9 kg optimum)
+    assert res.balancing_mass == pytest.approx(analytic, rel=5e-4)
+    assert res.yaw_error < 1e-3 * res.baseline_yaw_error
+    assert res.stage.cm == pytest.approx(st.fo, abs=1e-4)
 
 
 def test_optimiser_with_free_position_goes_to_the_edge(frictionless):

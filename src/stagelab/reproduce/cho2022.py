@@ -464,7 +464,8 @@ def _figure(figures_dir: Path) -> Path:
     base = _base("cho2022-no4")
     results = [simulate(base.with_study(fo=f), formulation="cho2022") for f in (0.2, 0.4, 0.6, 0.8)]
     fig = yaw_response_figure(results, labels=[f"FO {int(f * 100)} %" for f in (0.2, 0.4, 0.6, 0.8)],
-                              title="[Cho2022] Fig. 10 reproduced: yaw vs time, No.4 (cho2022 formulation)")
+                              title="[Cho2022] Fig. 10 reproduced: yaw vs time, No.4 (cho2022 formulation)",
+                              band=False)  # Fig. 10 has no band; the band of one curve among four misleads (Fig. 12 has it)
     figures_dir.mkdir(parents=True, exist_ok=True)
     path = figures_dir / "cho2022_fig10_yaw_vs_time.png"
     fig.savefig(path, dpi=120)

@@ -138,3 +138,5 @@ def test_yaw_output_path_checked_before_computing(tmp_path):
     (tmp_path / "ro").mkdir()
     res = runner.invoke(app, ["yaw", "cho2022-no4", "--plot", str(tmp_path / "ro")])
     assert res.exit_code == 2 and "--plot:" in res.output
+    res = runner.invoke(app, ["yaw", "cho2022-no4", "--plot", "/proc/stagelab-yaw.png"])  # read-only even for root
+    assert res.exit_code == 2 and "--plot: cannot write" in res.output and "converged yaw" not in res.output

@@ -146,8 +146,16 @@ def check_output_path(path: Optional[Path], option: str) -> None:
     parent = p.parent if str(p.parent) else Path(".")
     while not parent.exists() and parent != parent.parent:
         parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK):
-        raise StageConfigError(f"cannot write {str(p)!r}: {str(parent)!r} is not a writable directory", option)
+    problem = None if parent.is_dir() else "is not a directory"
+    if problem is None:
+        try:  # a real probe: os.access says yes to root on read-only file systems such as /proc
+            fd, probe = tempfile.mkstemp(prefix=".stagelab-probe-", dir=parent)
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as exc:
+            problem = f"is not writable ({exc.strerror})"
+    if problem:
+        raise StageConfigError(f"cannot write {str(p)!r}: {str(parent)!r} {problem}", option)
 
 
 def handle_errors(func: Callable) -> Callable:

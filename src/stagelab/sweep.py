@@ -894,11 +894,15 @@ class SyntheticEvaluator:
         Raise after this many calls *within one process* (simulates a crash
         part-way through a sweep); it is not part of the fingerprint, so a
         later run without it resumes the same sweep.
+    delay : float
+        Seconds to sleep per call (lets a test kill a running sweep between
+        chunks); not part of the fingerprint either.
     """
 
     a: float = 1.0
     b: float = 2.0
     fail_after: int | None = None
+    delay: float = 0.0
 
     def fingerprint(self) -> str:
         return f"SyntheticEvaluator(a={self.a!r}, b={self.b!r})"
@@ -909,6 +913,8 @@ class SyntheticEvaluator:
             if calls >= self.fail_after:
                 raise RuntimeError(f"synthetic failure after {calls} chunks")
             _SYNTHETIC_CALLS[id(self)] = calls + 1
+        if self.delay > 0:
+            time.sleep(self.delay)
         n = len(next(iter(points.values()))) if points else 1
         x = np.asarray(points.get("x", np.zeros(n)), dtype=float)
         y = np.asarray(points.get("y", np.zeros(n)), dtype=float)

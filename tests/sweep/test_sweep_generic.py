@@ -126,6 +126,48 @@ def test_interrupted_sweep_resumes_to_the_same_file(tmp_path):
     assert stats.computed_chunks == 0
 
 
+_KILLED_SWEEP = """
+import sys
+from stagelab.sweep import Grid, Parameter, SyntheticEvaluator, parse_grid_spec, run_sweep
+P = {"x": Parameter("x", "1"), "y": Parameter("y", "m")}
+grid = Grid((parse_grid_spec("x=0:1:0.1", P), parse_grid_spec("y=0:1:0.25", P)))
+run_sweep(SyntheticEvaluator(delay=0.2), grid, ["f", "g"], chunk_size=5, out=sys.argv[1], progress=False)
+"""
+
+
+def test_sweep_killed_with_sigkill_resumes_to_the_same_file(tmp_path):
+    """A real interruption: the sweep runs in a subprocess that is SIGKILLed after some chunks."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    grid = _grid("x=0:1:0.1", "y=0:1:0.25")  # 55 points, 11 chunks of 5
+    ref = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=tmp_path / "ref.nc", progress=False)
+    out = tmp_path / "run.nc"
+    proc = subprocess.Popen([sys.executable, "-c", _KILLED_SWEEP, str(out)])
+    parts = tmp_path / "run.nc.parts"
+    try:
+        deadline = time.monotonic() + 60
+        while len(list(parts.glob("chunk_*.npz"))) < 3:
+            assert proc.poll() is None, "the sweep ended before it could be killed"
+            assert time.monotonic() < deadline
+            time.sleep(0.02)
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    done = len(list(parts.glob("chunk_*.npz")))
+    assert 3 <= done < 11
+    assert not out.exists()  # nothing under the output name until the sweep is complete
+    ds, stats = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=out, resume=True,
+                          progress=False, return_stats=True)
+    assert stats.loaded_chunks == done and stats.computed_chunks == 11 - done
+    xr.testing.assert_identical(read_netcdf(out), read_netcdf(tmp_path / "ref.nc"))
+    xr.testing.assert_identical(ds, ref)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ref.nc", "run.nc"]  # sidecar removed, no temporary files
+
+
 def test_resume_refuses_chunks_of_another_sweep(tmp_path):
     out = tmp_path / "run.nc"
     grid = _grid("x=0:1:0.1")

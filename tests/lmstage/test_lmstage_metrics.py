@@ -73,3 +73,23 @@ def test_bad_points_name_the_key(override, key):
     with pytest.raises(StageConfigError) as info:
         load_lmstage("cho2022-no4", [override])
     assert info.value.key == key, str(info.value)
+
+
+def test_settling_time_of_a_damped_oscillation_on_a_drift():
+    """Envelope definition: A exp(-sigma t) enters the band at ln(A/band)/sigma, whatever the slow drift."""
+    from stagelab.lmstage.metrics import settling_time
+
+    amp, sigma, omega, band = 5e-6, 60.0, 2 * np.pi * 300, 0.1e-6
+    t = np.arange(0.0, 0.2, 2e-6)
+    theta = 2e-6 + 1e-6 * t + amp * np.exp(-sigma * t) * np.cos(omega * t)
+    assert settling_time(t, theta, band) == pytest.approx(math.log(amp / band) / sigma, abs=0.2 / 300)
+    assert settling_time(t, 2e-6 + 0.05e-6 * np.cos(omega * t), band) == 0.0  # never leaves the band
+    assert math.isnan(settling_time(t, theta, band, t_end=0.03))  # not settled in the window
+
+
+def test_settling_time_matches_the_kernels_online_detector(no4):
+    from stagelab.lmstage import simulate
+    from stagelab.lmstage.metrics import settling_time
+
+    res = simulate(no4)
+    assert settling_time(res.t, res.theta, t_end=res.t_conv) == pytest.approx(res.settling_time, abs=0.05e-3)

@@ -26,6 +26,8 @@ def test_yaw_json_and_plot(tmp_path):
     assert data["formulation"] == "cho2022" and data["numerics"] == "cho2022"
     assert data["inputs"]["cs"] == pytest.approx(0.4) and data["inputs"]["pa_um"] == pytest.approx(5.0)
     assert data["yaw_error_um"] == pytest.approx(data["yaw_urad"] * 1.0)  # w = 1 m
+    assert data["inputs"]["damping_Nspmm"] == [10.0] * 4
+    assert data["inputs"]["damping_simulated_Nspm"] == pytest.approx([10.0] * 4)  # numerics cho2022: N s/mm as N s/m
     assert png.stat().st_size > 10_000
     assert "converged yaw" in res.output
 

@@ -63,7 +63,7 @@ def yaw(
     """Simulate the yaw of a stage: converged yaw, settling time, yaw-induced position error."""
     from ..lmstage.metrics import abbe_error, error_blocks, point_y, yaw_error
     from ..lmstage.params import load_lmstage
-    from ..lmstage.simulate import FORMULATIONS, NUMERICS, simulate
+    from ..lmstage.simulate import CHO2022_DAMPING_SCALE, FORMULATIONS, NUMERICS, simulate
 
     check_output_path(json_path, "--json")
     check_output_path(plot_path, "--plot")
@@ -104,6 +104,9 @@ def yaw(
             "pa_um": -max((b.rail_offset for b in st.blocks), key=abs) * 1e6,
             "mu": st.mu,
             "damping_Nspmm": [b.damping * 1e-3 for b in st.blocks],
+            # numerics "cho2022" simulates the damping given in N s/mm as N s/m (docs/errata.md item 6)
+            "damping_simulated_Nspm": [b.damping * (CHO2022_DAMPING_SCALE if numerics == "cho2022" else 1.0)
+                                       for b in st.blocks],
             "mass_kg": st.mass,
             "drive_mode": st.drive.mode,
             "servo_bandwidth_Hz": st.drive.bandwidth / (2 * math.pi) if st.drive.mode == "servo" else None,
@@ -132,6 +135,9 @@ def yaw(
         ["Abbe error at the CM (vs drive line)", payload["abbe_error_cm_um"], "um"],
         ["peak |yaw|", payload["peak_yaw_urad"], "urad"],
     ]
+    if numerics == "cho2022":
+        rows.append(["damping as simulated (N s/mm read as N s/m)",
+                     ", ".join(f"{c:.3g}" for c in payload["inputs"]["damping_simulated_Nspm"]), "N s/m"])
     for name, value in payload["abbe_error_um"].items():
         rows.append([f"Abbe error at {name} (vs drive line)", value, "um"])
     print_table(f"stagelab yaw {base.name}", ["quantity", "value", "unit"], rows)

@@ -30,6 +30,8 @@ def test_cli_static_json_and_netcdf(tmp_path):
         assert key in data
     assert data["seed"] == 2 and data["steps"] == 5001
     assert 10 < data["static_rms_nm"] < 1000
+    assert data["status"]["static_rms_nm"] == "calibrated"  # matched by calibration, not predicted
+    assert data["status"]["eps_m_abs_rms_um"] == "predicted"
     import xarray as xr
 
     with xr.open_dataset(nc, engine="h5netcdf") as ds:
@@ -51,6 +53,7 @@ def test_cli_steps_plot(tmp_path):
     assert res.exit_code == 0, res.output
     data = json.loads(jp.read_text())
     assert data["step_error_max_pct"] < 2.5  # [Pechgraber2025] Fig. 10 (predicted, undisturbed)
+    assert set(data["status"].values()) == {"predicted"}
     assert png.stat().st_size > 1000
 
 
@@ -120,3 +123,17 @@ def test_bundled_stage_disturbances_match_calibration_module():
     assert d["stepper"].amplitude == pytest.approx(CALIBRATED["stepper"], rel=1e-5)
     assert d["actuator_noise"].rms == pytest.approx(CALIBRATED["actuator_noise"], rel=1e-5)
     assert d["spindle"].source == "calibrated" and d["interferometer_noise"].source == "assumed"
+
+
+def test_figure_status_labels_only_the_calibration_cases():
+    from stagelab.cli.dualstage_simulate import figure_status
+
+    pay = {"eps_m_rms_um": 7.5, "eps_m_abs_rms_um": 8.3, "peak_error_um": 20.0}
+    assert figure_status(pay, "traverse", "dual", 10.0, True)["eps_m_rms_um"] == "calibrated"
+    assert figure_status(pay, "traverse", "dual", 100.0, True)["eps_m_rms_um"] == "calibrated"
+    assert figure_status(pay, "traverse", "dual", 10.0, True)["eps_m_abs_rms_um"] == "predicted"
+    assert figure_status(pay, "traverse", "dual", 25.0, True)["eps_m_rms_um"] == "predicted"
+    assert figure_status(pay, "traverse", "dual", 10.0, False)["eps_m_rms_um"] == "predicted"  # --no-disturbances
+    sd = {"spindle_hp_rms_um": 38.0, "spindle_trend_um": 1000.0, "eps_m_rms_um": 540.0}
+    st = figure_status(sd, "traverse", "spindle", 10.0, True)
+    assert st["spindle_hp_rms_um"] == st["spindle_trend_um"] == "calibrated" and st["eps_m_rms_um"] == "predicted"

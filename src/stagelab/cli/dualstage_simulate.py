@@ -19,7 +19,35 @@ import typer
 from .common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
 from .report_option import HtmlOption, maybe_write_report
 
-__all__ = ["register", "simulate_cmd", "payload"]
+__all__ = ["register", "simulate_cmd", "payload", "figure_status", "CALIBRATION_CASES"]
+
+
+#: The runs whose figure the default disturbances were calibrated to ([Pechgraber2025] Sec. 6.3):
+#: (trajectory, mode, velocity [mm/s] or None) -> the JSON keys that are matched by calibration.
+CALIBRATION_CASES = {
+    ("static", "dual", None): ("static_rms_nm", "eps_m_rms_um"),
+    ("traverse", "dual", 10.0): ("eps_m_rms_um",),
+    ("traverse", "dual", 100.0): ("eps_m_rms_um",),
+    ("traverse", "spindle", 10.0): ("spindle_hp_rms_um", "spindle_trend_um"),
+}
+
+_FIGURE_KEYS = ("eps_m_rms_um", "eps_m_abs_rms_um", "eps_m_true_rms_um", "peak_error_um", "static_rms_nm",
+                "spindle_hp_rms_um", "spindle_trend_um", "step_error_max_pct")
+
+
+def figure_status(pay: dict, kind: str, mode: str, velocity_mm_s: float | None, calibrated_set: bool) -> dict:
+    """``{json key: "calibrated" | "predicted"}`` for the error figures of a payload.
+
+    A figure is ``calibrated`` when the run is one of the paper's calibration
+    cases (:data:`CALIBRATION_CASES`: static hold, 10 and 100 mm/s, the spindle
+    drive at 10 mm/s) with the calibrated default disturbances: the magnitudes
+    were chosen to match it, so it is not a prediction. Every other figure
+    (other velocities, ``--no-disturbances``, max |Delta y_m|, the step error)
+    is ``predicted``.
+    """
+    v = None if velocity_mm_s is None else round(float(velocity_mm_s), 6)
+    matched = CALIBRATION_CASES.get((kind, mode, v), ()) if calibrated_set else ()
+    return {k: ("calibrated" if k in matched else "predicted") for k in _FIGURE_KEYS if k in pay}
 
 
 def payload(summ: dict, kind: str) -> dict:
@@ -79,9 +107,12 @@ def simulate_cmd(
     doc = load_stage(stage, overrides or ())
     st = DualStage.from_document(doc)
     ctl = control_setup(st)
+    v_mm_s = None
     if velocity is not None:
-        traj = tr.traverse(parse_quantity(velocity, "m/s", key="--velocity"))
+        v_si = parse_quantity(velocity, "m/s", key="--velocity")
+        traj = tr.traverse(v_si)
         kind = "traverse"
+        v_mm_s = v_si * 1e3
     elif static is not None:
         traj = tr.static(parse_quantity(static, "s", key="--static"), t_settle=0.2)
         kind = "static"
@@ -98,20 +129,35 @@ def simulate_cmd(
     label = "none" if no_disturbances else "calibrated (matched to the paper's figures, not predicted)"
     pay["disturbances"] = label
     pay["disturbance_sources"] = {} if no_disturbances else dset.sources()
-    rows = [["eps_m rms, Eq. (35) as printed", pay["eps_m_rms_um"], "um"],
-            ["max_x |Delta y_m| rms", pay["eps_m_abs_rms_um"], "um"],
-            ["eps_m rms, true pose", pay["eps_m_true_rms_um"], "um"],
-            ["peak max_x |Delta y_m|", pay["peak_error_um"], "um"]]
+    if velocity is not None:
+        pay["velocity_mm_s"] = v_mm_s
+    status = figure_status(pay, kind, mode, v_mm_s, calibrated_set=not no_disturbances and not overrides)
+    pay["status"] = status
+    paper = {("static_rms_nm", None): "paper 147 nm", ("eps_m_rms_um", 10.0): "paper 7.5 um",
+             ("eps_m_rms_um", 100.0): "paper 12.3 um", ("spindle_hp_rms_um", 10.0): "paper 38 um",
+             ("spindle_trend_um", 10.0): "paper ~1000 um", ("step_error_max_pct", None): "paper < 2.5 %"}
+
+    def frow(label, key, unit):
+        ref = paper.get((key, None if v_mm_s is None else round(v_mm_s, 6)), "")
+        if key == "eps_m_rms_um" and kind == "static":
+            ref = ""
+        return [label, pay[key], unit, status[key], ref]
+
+    rows = [frow("eps_m rms, Eq. (35) as printed", "eps_m_rms_um", "um"),
+            frow("max_x |Delta y_m| rms", "eps_m_abs_rms_um", "um"),
+            frow("eps_m rms, true pose", "eps_m_true_rms_um", "um"),
+            frow("peak max_x |Delta y_m|", "peak_error_um", "um")]
     if "static_rms_nm" in pay:
-        rows.append(["static rms (paper 147 nm, calibrated)", pay["static_rms_nm"], "nm"])
+        rows.append(frow("static rms", "static_rms_nm", "nm"))
     if "spindle_hp_rms_um" in pay:
-        rows.append(["spindle drive, high-passed 0.5 Hz rms (paper 38 um, calibrated)", pay["spindle_hp_rms_um"], "um"])
-        rows.append(["spindle drive, max |eps_m| (paper ~1000 um, calibrated)", pay["spindle_trend_um"], "um"])
+        rows.append(frow("spindle drive, high-passed 0.5 Hz rms", "spindle_hp_rms_um", "um"))
+        rows.append(frow("spindle drive, max |eps_m|", "spindle_trend_um", "um"))
     if "step_error_max_pct" in pay:
-        rows.append(["max step error / step size (paper < 2.5 %, predicted)", pay["step_error_max_pct"], "%"])
-    rows.append(["controller samples", pay["steps"], ""])
-    rows.append(["wall time", pay["wall_s"], "s"])
-    print_table(f"dualstage simulate: {kind}, {mode} mode, seed {seed}", ["quantity", "value", "unit"], rows,
+        rows.append(frow("max step error / step size", "step_error_max_pct", "%"))
+    rows.append(["controller samples", pay["steps"], "", "", ""])
+    rows.append(["wall time", pay["wall_s"], "s", "", ""])
+    print_table(f"dualstage simulate: {kind}, {mode} mode, seed {seed}", ["quantity", "value", "unit", "status", "paper"],
+                rows,
                 caption=f"disturbances: {label}; measurement phase of the run")
     if json_path is not None:
         write_json(json_path, pay)

@@ -48,9 +48,13 @@ def test_negative_d1_is_flagged(stage):
 
 
 def test_override(stage):
-    s = DualStage.load("pechgraber2025", ["flexure.k1=50 kN/m"])
+    s = DualStage.load("pechgraber2025", ["flexure.k1=50 kN/m", "friction.r_v=40 N*s/m"])
     assert s.k1 == pytest.approx(5e4)
-    assert s.source("k1") == "paper"  # overrides keep the provenance table; the value changes
+    # an overridden value is not Table 1's any more: it must not be reported as "paper"
+    assert s.source("k1") == "override"
+    assert "flexure.k1=50 kN/m" in s.notes["k1"] and "paper" in s.notes["k1"]
+    assert s.source("friction.r_v") == "override"
+    assert s.source("k2") == "paper"  # the others keep their tags
 
 
 @pytest.mark.parametrize(

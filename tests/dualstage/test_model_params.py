@@ -143,11 +143,40 @@ def test_generated_code_is_current(tmp_path):
 
 
 def _compare_numerically(a, b):
+    """Every generated function of ``a`` and ``b`` agrees (for a SymPy version that prints differently)."""
     rng = np.random.default_rng(0)
     p = DualStage.load("pechgraber2025").param_vector()
     for _ in range(3):
         q, qd = rng.normal(0, 1e-2, 5), rng.normal(0, 1e-1, 5)
         for name, args, shape in [("mass_matrix", (p, q), (5, 5)), ("coriolis_vector", (p, q, qd), (5,)),
-                                  ("potential_gradient", (p, q), (5,)), ("input_matrix", (p, q), (5, 5))]:
+                                  ("potential_gradient", (p, q), (5,)), ("input_matrix", (p, q), (5, 5)),
+                                  ("damping_matrix", (p,), (5, 5))]:
             np.testing.assert_allclose(getattr(a, name)(*args, np.zeros(shape)),
                                        getattr(b, name)(*args, np.zeros(shape)), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(a.kinetic_energy(p, q, qd), b.kinetic_energy(p, q, qd), rtol=1e-12)
+        np.testing.assert_allclose(a.potential_energy(p, q), b.potential_energy(p, q), rtol=1e-12, atol=1e-15)
+    for name, extra, n in [("linear_full", (), 5), ("linear_stiction", (), 3), ("linear_sliding", (30.0, 1.0), 3)]:
+        outs = [[np.zeros((n, n)) for _ in range(4)] for _ in range(2)]
+        getattr(a, name)(p, *extra, *outs[0])
+        getattr(b, name)(p, *extra, *outs[1])
+        for x, y in zip(*outs):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-14)
+
+
+def test_numeric_comparison_detects_a_difference():
+    """The fallback comparison above is not vacuous: a perturbed generated module fails it."""
+    import types
+
+    from stagelab.dualstage import _generated
+
+    bad = types.SimpleNamespace(**{k: getattr(_generated, k) for k in dir(_generated) if not k.startswith("__")})
+
+    def mass_matrix(p, q, out):
+        _generated.mass_matrix(p, q, out)
+        out[4, 4] *= 1 + 1e-9
+        return out
+
+    bad.mass_matrix = mass_matrix
+    _compare_numerically(_generated, _generated)
+    with pytest.raises(AssertionError):
+        _compare_numerically(_generated, bad)

@@ -278,3 +278,34 @@ def test_record_every_and_chunks_do_not_change_the_result(stage, ctl):
     assert thin.sizes["t"] == (traj.n + 9) // 10
     assert np.array_equal(thin.y1.values, full.y1.values[::10])
     assert np.array_equal(thin.F_b.values, full.F_b.values[::10])
+
+
+def test_fig10_large_step_error_is_cart_breakaway(stage, ctl):
+    """Fig. 10 at 1e-4 m sqrt(kg): the ~15 % error is the carts breaking away, not saturation or feed-forward.
+
+    The flexure force on the carts k1 |y - yc| (2.4-2.6 N at 52-55 um deflection) exceeds the
+    assumed Coulomb level r_c = 2 N and reaches the stiction level r_s = 2.5 N, so the carts
+    break away and slide tens of um (at 5e-5: 1.4 N, presliding only). The linear stiction loop (carts held)
+    gives the same relative error at both sizes (feed-forward and controller are linear), and
+    doubling r_c, r_s brings the nonlinear error back to the 5e-5 value.
+    """
+    from stagelab.dualstage.simulate import summary
+
+    rel = {}
+    for size in (5e-5, 1e-4):
+        traj = tr.steps(ctl.U_st, ctl.D_dec_st, ctl.K_dec_st, size=size)
+        lin = simulate(stage, traj, disturbances=False, control=ctl, settings=LINEAR)
+        rel[size] = summary(lin)["step_error_rel_max"]
+    assert rel[1e-4] == pytest.approx(rel[5e-5], rel=1e-6) and rel[1e-4] < 0.01
+    traj = tr.steps(ctl.U_st, ctl.D_dec_st, ctl.K_dec_st, size=1e-4)
+    ds = simulate(stage, traj, disturbances=False, control=ctl)
+    F = np.column_stack([ds.F_a, ds.F_b, ds.F_c])
+    assert float(np.abs(F).max()) < 0.5 * stage.F_max  # far from saturation
+    assert summary(ds)["step_error_rel_max"] > 0.05
+    assert float(np.abs(ds.yc1).max()) > 10e-6  # gross sliding (presliding is sigma0^-1 r_s = 2.5 um)
+    flex = max(float(np.abs(ds.y1 - ds.yc1).max()), float(np.abs(ds.y2 - ds.yc2).max())) * stage.k1
+    assert flex > stage.friction.r_c and flex > 0.95 * stage.friction.r_s
+    stiff = dataclasses.replace(stage, friction=dataclasses.replace(stage.friction, r_c=4.0, r_s=5.0))
+    ds2 = simulate(stiff, traj, disturbances=False, control=ctl)
+    assert summary(ds2)["step_error_rel_max"] < 0.025
+    assert float(np.abs(ds2.yc1).max()) < 6e-6

@@ -117,8 +117,10 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
             "step size assumed (Fig. 10 does not print it; ~30 um on y1), model-based feed-forward of the "
             "main-diagonal decoupled plant, calibrated disturbances on"),
         row("max step error / step size, steps 1e-4 m sqrt(kg)", 2.5, s_big["step_error_rel_max"] * 100, "%", pred,
-            "larger steps load the carts towards r_s: the dynamic LuGre (assumed parameters) creeps in presliding, "
-            "the carts move and the stiction-model feed-forward no longer fits"),
+            "the carts break away: the flexure force k1 |y - yc| reaches 2.4-2.6 N, above r_c = 2 N and at "
+            "r_s = 2.5 N (both assumed), the carts slide ~35 um and the stiction model behind the decoupling no "
+            "longer holds; no saturation (12.8 N of 40 N); linear stiction model 0.51 % at both sizes; with r_c, "
+            "r_s doubled 1.87 % (docs/errata.md, Simulation item 5)"),
         row("share of eps_m power below 60 Hz, 10 mm/s (Fig. 12: 'main contributors')", None, frac10 * 100, "%", pred,
             "the paper gives no number"),
         row("share of eps_m power below 60 Hz, 100 mm/s", None, frac100 * 100, "%", pred, ""),

@@ -100,7 +100,7 @@ def main() -> None:
         "n_checked": m,
         "max_abs_diff_yaw_urad": float(np.nanmax(dyaw)),
         "max_abs_diff_settling_ms": float(np.nanmax(dset)) if np.isfinite(dset).any() else None,
-        "reference": "dt_policy='design' (rk4 on the step ladder of stagelab yaw)",
+        "reference": "dt_policy='design': stagelab yaw's integrator, step and step-halving refinement (bit for bit)",
     }
 
     # one solve_ivp run
@@ -120,7 +120,7 @@ def main() -> None:
             dsd = run_study(stage, SPECS, random=n, seed=0, metrics=METRICS, progress=False, chunk_size=chunk,
                             scheduler=cluster.scheduler_address)
             t_dask = time.perf_counter() - t0
-        same = bool(np.array_equal(dsd.yaw_urad.values, ds.yaw_urad.values, equal_nan=True))
+        same = all(bool(np.array_equal(dsd[m].values, ds[m].values, equal_nan=True)) for m in METRICS)
         result["dask"] = {"seconds": t_dask, "designs_per_s": n / t_dask, "workers": 2, "threads_per_worker": 1,
                           "chunk_size": chunk, "identical_to_in_process": same}
 

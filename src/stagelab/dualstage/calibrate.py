@@ -26,9 +26,10 @@ final full runs). Unit-magnitude runs give the sensitivities; the 2x2 system
 for (spindle^2, stepper^2) is solved, then corrected with full runs (secant
 steps on the squared rms).
 
-Run ``python -m stagelab.dualstage.calibrate`` to recompute; ``--write``
-rewrites :mod:`stagelab.dualstage._calibration` and prints the stage-file
-``[disturbances]`` table.
+Run ``python -m stagelab.dualstage.calibrate`` to recompute and compare with
+the stored values (exit status 1 if they differ by more than ``--rtol``);
+``--write`` rewrites :mod:`stagelab.dualstage._calibration` and prints the
+stage-file ``[disturbances]`` table.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ from ..signals import highpass, rms
 from . import trajectories as tr
 from .disturbances import default_disturbances
 
-__all__ = ["PAPER_TARGETS", "Calibration", "calibrate", "run_case", "toml_table"]
+__all__ = ["PAPER_TARGETS", "Calibration", "calibrate", "check_stored", "run_case", "toml_table"]
 
 #: [Pechgraber2025] section 6.3 figures the calibration matches [m].
 PAPER_TARGETS = {
@@ -219,12 +220,49 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true", help="rewrite _calibration.py and print the TOML table")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rtol", type=float, default=1e-3,
+                    help="relative tolerance of the comparison with the stored calibration (default 1e-3)")
     args = ap.parse_args(argv)
     cal = calibrate(seed=args.seed)
     if args.write:
         print(f"wrote {_write_module(cal.values, cal.achieved)}")
         print(toml_table(cal.values))
-    return 0
+        return 0
+    return 0 if check_stored(cal, rtol=args.rtol) else 1
+
+
+def check_stored(cal: Calibration, *, rtol: float = 1e-3, log=print) -> bool:
+    """Compare a fresh calibration with the stored one (``_calibration.py`` and the stage file's table).
+
+    Returns True when every magnitude agrees to ``rtol`` relative (the stage
+    file stores 6 significant digits) and the stage file's entries are
+    tagged ``calibrated``.
+    """
+    from ..config import load_stage
+    from ._calibration import CALIBRATED
+    from .simulate import load_disturbances
+
+    ok = True
+    stored = load_disturbances(load_stage("pechgraber2025"))
+    in_file = {"spindle": stored["spindle"].amplitude, "stepper": stored["stepper"].amplitude,
+               "actuator_noise": stored["actuator_noise"].rms}
+    log(f"{'magnitude':16s} {'fresh':>14s} {'_calibration':>14s} {'stage file':>14s}  status")
+    for k, v in cal.values.items():
+        ref = CALIBRATED.get(k)
+        f = in_file.get(k)
+        good = ref is not None and math.isclose(v, ref, rel_tol=rtol, abs_tol=1e-15)
+        if f is not None:
+            good = good and math.isclose(v, f, rel_tol=rtol)
+        ok = ok and good
+        log(f"{k:16s} {v:14.6g} {ref if ref is not None else float('nan'):14.6g} "
+            f"{f if f is not None else float('nan'):14.6g}  {'ok' if good else 'DIFFERS'}")
+    for name in ("spindle", "stepper", "actuator_noise", "lead_error"):
+        if stored[name].source != "calibrated":
+            log(f"stage file: disturbances.{name} has source = {stored[name].source!r}, expected 'calibrated'")
+            ok = False
+    log("stored calibration reproduced" if ok else
+        "stored calibration NOT reproduced: run with --write and update the stage file's [disturbances]")
+    return ok
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -404,12 +404,20 @@ def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> t
                         title="[Cho2022] Fig. 18 reproduced: yaw vs CS and CM (No.4, FO 80 %)", paper=paper7)
     emit(fig, "cho2022_fig18_yaw_cm_cs.png", "Fig. 18", Status.REPRODUCED,
          "Table 7 in the cho2022 formulation (CM 100 %/CS 0 % sign misprint); newton-euler: yaw vanishes at CM = FO")
-    sett = {f"CM {int(cm * 100)} %": _settling([no4.with_study(fo=0.8, cm=cm, cs=c) for c in cs]) * 1e3 for cm in STUDY}
+    panels = {
+        "cho2022, numerics cho2022 (the paper's)": {
+            f"CM {int(cm * 100)} %": _settling([no4.with_study(fo=0.8, cm=cm, cs=c) for c in cs]) * 1e3 for cm in STUDY},
+        "newton-euler, accurate numerics": {
+            f"CM {int(cm * 100)} %": _settling([no4.with_study(fo=0.8, cm=cm, cs=c) for c in cs], "newton-euler", "accurate") * 1e3
+            for cm in STUDY},
+    }
     paper8 = {f"CM {int(cm * 100)} %": list(PAPER["table8"][i]) for i, cm in enumerate(STUDY)}
-    fig = family_figure(cs * 100, sett, xlabel="centre of stiffness CS [%]", ylabel="settling time [ms]",
-                        title="[Cho2022] Fig. 19 reproduced: settling time vs CS and CM (cho2022, numerics cho2022)", paper=paper8)
+    fig = family_figure(cs * 100, {}, panels=panels, xlabel="centre of stiffness CS [%]", ylabel="settling time [ms]",
+                        title="[Cho2022] Fig. 19 reproduced: settling time vs CS and CM (No.4, FO 80 %, acceleration held)",
+                        paper=paper8)
     emit(fig, "cho2022_fig19_settling_cm_cs.png", "Fig. 19", Status.REPRODUCED,
-         "Table 8 with the paper's integrator except the CS 80 % column (no transient in the literal model)")
+         "Table 8 with the paper's integrator except the CS 80 % column (no transient in the literal model); "
+         "newton-euler panel: accurate integrator, c = 10 N s/mm (predicted)")
 
     # Figs. 20/21: yaw and settling vs PA for CS = CM
     panels = {
@@ -430,13 +438,17 @@ def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> t
         "cho2022, PA on moment arm w": {
             f"CS = CM {int(c * 100)} %": _settling([no4.with_study(fo=0.8, cm=c, cs=c, pa=x) for x in pa], arm=no4.platform.width) * 1e3
             for c in STUDY},
+        "newton-euler, physical PA, accurate numerics": {
+            f"CS = CM {int(c * 100)} %": _settling([no4.with_study(fo=0.8, cm=c, cs=c, pa=x) for x in pa], "newton-euler",
+                                                   "accurate") * 1e3
+            for c in STUDY},
     }
     paper10 = {f"CS = CM {int(c * 100)} %": list(PAPER["table10"][i]) for i, c in enumerate(STUDY)}
     fig = family_figure(pa * 1e6, {}, panels=panels, xlabel="parallelism error PA [um]", ylabel="settling time [ms]",
-                        title="[Cho2022] Fig. 21 reproduced: settling time vs PA and CS (numerics cho2022)", paper=paper10)
+                        title="[Cho2022] Fig. 21 reproduced: settling time vs PA and CS (No.4, FO 80 %, acceleration held)", paper=paper10)
     emit(fig, "cho2022_fig21_settling_pa_cs.png", "Fig. 21", Status.REPRODUCED,
          "Table 10 with the physical lever arm: within 5 % at PA 0 and for CS 0 % and 100 %, the CS 20-60 % rows 2-13 % low "
-         "at PA > 0, CS = CM 80 % not reproducible (no transient at PA 0, 16-38 % low above)")
+         "at PA > 0, CS = CM 80 % not reproducible (no transient at PA 0, 16-38 % low above); newton-euler panel predicted")
 
     # Fig. 23: deceleration waveforms
     import dataclasses

@@ -80,3 +80,15 @@ def test_table10_cs0_row_within_5_percent(t10):
     for row in t10.rows:
         if row["cs"] == 0.0:
             assert abs(row["cho2022"] - row["paper"]) <= 0.05 * row["paper"], row
+
+
+@pytest.mark.slow  # ~15 s: every figure of the design studies
+def test_study_figures_are_written_and_labelled(tmp_path):
+    paths, tab = studies.figures(tmp_path)
+    names = {p.name for p in paths}
+    for fig in ("fig11", "fig12", "fig16", "fig18", "fig19", "fig20", "fig21", "fig23_decel_cho2022", "fig23_decel_newton-euler"):
+        assert any(fig in n for n in names), fig
+    assert all(p.stat().st_size > 10_000 for p in paths)
+    labels = {r["figure"]: r for r in tab.rows}
+    assert all(r["status"] in ("reproduced", "calibrated", "not reproducible", "predicted") and r["note"] for r in labels.values())
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # atomic writes leave no temporary files

@@ -255,3 +255,28 @@ def dataclasses_replace(obj, **changes):
     import dataclasses
 
     return dataclasses.replace(obj, **changes)
+
+
+@pytest.mark.parametrize("r_v", [30.0, 150.0, 1000.0])
+def test_sliding_velocity_is_the_right_root_of_eq22(r_v):
+    """Against a dense grid of Eq. (22): from rest the first up-crossing, already sliding the last one, else 0.
+
+    Covers forces between r_c and the local minimum of F_r (no fast sliding state: the old
+    root search failed there) and the slow branch below the local maximum.
+    """
+    r_c, r_s, v0 = 2.0, 2.5, 2e-3
+    v = np.concatenate([[0.0], np.geomspace(1e-12, 1.0, 200001)])
+    F = lugre_static_array(v, r_c, r_s, r_v, v0)
+    for f in np.linspace(r_c * 1.0001, r_s * 1.6, 120):
+        up = np.where((F[:-1] < f) & (F[1:] >= f))[0]
+        up = up[v[up] > 0]
+        for from_rest in (True, False):
+            got = sliding_velocity(f, r_c, r_s, r_v, v0, from_rest=from_rest)
+            if from_rest:
+                want = 0.0 if f <= r_s else v[up[0]]
+            else:
+                want = v[up[-1]] if len(up) else 0.0
+            assert got == pytest.approx(want, rel=2e-4, abs=1e-12), (f, from_rest)
+            if got:
+                assert lugre_static(got, r_c, r_s, r_v, v0) == pytest.approx(f, rel=1e-12)
+                assert sliding_velocity(-f, r_c, r_s, r_v, v0, from_rest=from_rest) == -got

@@ -171,6 +171,12 @@ def lugre_static_array(v: np.ndarray, r_c: float, r_s: float, r_v: float, v0: fl
 def sliding_velocity(force: float, r_c: float, r_s: float, r_v: float, v0: float, *, from_rest: bool = True) -> float:
     """Steady velocity at which Eq. (22) balances a constant driving ``force`` [N].
 
+    A body of any mass pushed by a constant force against Eq. (22) settles
+    where F_r(v) = |force| with F_r rising through it (F_r' > 0, stable). For
+    v > 0, F_r(v) = g(v) + r_v v starts at r_s, may rise to a local maximum
+    F_r(v_a), fall through the Stribeck drop to a local minimum F_r(v_b) and
+    then rises for good; so there can be a slow and a fast stable velocity.
+
     Parameters
     ----------
     force : float
@@ -178,18 +184,22 @@ def sliding_velocity(force: float, r_c: float, r_s: float, r_v: float, v0: float
     r_c, r_s, r_v, v0 : float
         Eq. (22) parameters [N, N, N s/m, m/s].
     from_rest : bool
-        True: a body at rest sticks while ``|force| <= r_s`` (returns 0).
-        False: a body already sliding keeps sliding while ``|force| > r_c``
-        (the Stribeck drop makes both states possible for r_c < |force| <= r_s).
+        True: the body starts at rest; it sticks while ``|force| <= r_s``
+        (returns 0), else it accelerates to the *first* (slowest) stable
+        velocity. False: the body is already sliding fast; it decelerates to
+        the *last* (fastest) stable velocity if ``|force|`` exceeds the local
+        minimum F_r(v_b), else to the slow one if ``|force| > r_s``, else it
+        stops (returns 0). Both states are possible for r_c < |force| <= r_s.
 
     Returns
     -------
     float
-        Velocity [m/s] with the sign of ``force`` (the fastest root of
-        F_r(v) = |force|, the stable sliding branch), or 0.
+        Velocity [m/s] with the sign of ``force``, or 0.
     """
     f = abs(force)
-    if f <= (r_s if from_rest else r_c):
+    if from_rest and f <= r_s:
+        return 0.0
+    if f <= r_c:
         return 0.0
     if r_v <= 0.0:
         raise ValueError(f"without viscous friction (r_v = {r_v}) a force of {force} N above r_c accelerates "
@@ -199,14 +209,27 @@ def sliding_velocity(force: float, r_c: float, r_s: float, r_v: float, v0: float
     def h(x):
         return lugre_static(x, r_c, r_s, r_v, v0) - f
 
-    hi = (f - r_c) / r_v + v0  # g(v) >= r_c, so F_r(hi) >= f
-    lo = hi
-    for _ in range(200):  # walk down to the last sign change: the fastest (stable) root
-        lo = lo / 2.0
-        if h(lo) < 0.0:
-            break
-    v = brentq(h, lo, hi, xtol=1e-16, rtol=1e-13)
-    return math.copysign(v, force)
+    def slope(x):  # F_r'(v) for v > 0
+        return r_v - 2.0 * (r_s - r_c) * x / (v0 * v0) * math.exp(-(x / v0) ** 2)
+
+    hi = (f - r_c) / r_v + v0  # g(v) >= r_c, so F_r(hi) > f
+    vm = v0 / math.sqrt(2.0)   # where the Stribeck drop is steepest
+    slow = fast = None
+    if slope(vm) >= 0.0:  # F_r rises monotonically from r_s: one root if f > r_s
+        if f > r_s:
+            slow = fast = brentq(h, 0.0, hi, xtol=1e-16, rtol=1e-13)
+    else:
+        v_a = brentq(slope, 0.0, vm, xtol=1e-18, rtol=1e-14)       # local maximum of F_r
+        top = 2.0 * vm
+        while slope(top) <= 0.0:
+            top *= 2.0
+        v_b = brentq(slope, vm, top, xtol=1e-18, rtol=1e-14)       # local minimum of F_r
+        if r_s < f < lugre_static(v_a, r_c, r_s, r_v, v0):
+            slow = brentq(h, 0.0, v_a, xtol=1e-16, rtol=1e-13)
+        if f > lugre_static(v_b, r_c, r_s, r_v, v0):
+            fast = brentq(h, v_b, max(hi, v_b), xtol=1e-16, rtol=1e-13)
+    v = (slow if slow is not None else fast) if from_rest else (fast if fast is not None else slow)
+    return 0.0 if v is None else math.copysign(v, force)
 
 
 @dataclass(frozen=True)

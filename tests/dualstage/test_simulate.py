@@ -309,3 +309,29 @@ def test_fig10_large_step_error_is_cart_breakaway(stage, ctl):
     ds2 = simulate(stiff, traj, disturbances=False, control=ctl)
     assert summary(ds2)["step_error_rel_max"] < 0.025
     assert float(np.abs(ds2.yc1).max()) < 6e-6
+
+
+def test_numba_cache_dropped_when_the_compiled_model_changes(tmp_path, monkeypatch):
+    """The kernel's cache (keyed by numba on _kernel.py only) is deleted when _generated.py or kernels.py change."""
+    from stagelab.dualstage._kernel import _drop_stale_cache
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    (tmp_path / "_generated.py").write_text("v1")
+    (tmp_path / "kernels.py").write_text("k")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    cached = cache / "_kernel.run_chunk-300.py311.nbi"
+    other = cache / "model.cpython-311.pyc"
+    cached.write_text("x")
+    other.write_text("x")
+    assert _drop_stale_cache(tmp_path) and not cached.exists() and other.exists()  # no stamp yet
+    cached.write_text("x")
+    assert not _drop_stale_cache(tmp_path) and cached.exists()  # unchanged model: cache kept
+    (tmp_path / "_generated.py").write_text("v2")  # regenerated model
+    assert _drop_stale_cache(tmp_path) and not cached.exists()
+    alt = tmp_path / "numba_cache" / "stagelab_dualstage"
+    alt.mkdir(parents=True)
+    (alt / "_kernel.run_chunk-300.py311.1.nbc").write_text("x")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba_cache"))
+    (tmp_path / "kernels.py").write_text("k2")
+    assert _drop_stale_cache(tmp_path) and not any(alt.iterdir())

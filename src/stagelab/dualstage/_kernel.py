@@ -52,30 +52,41 @@ from .kernels import coriolis_vector, damping_matrix, input_matrix, mass_matrix,
 __all__ = ["run_chunk", "N_PRM", "N_OUT", "OUT_NAMES"]
 
 
-def _drop_stale_cache() -> None:
+def _drop_stale_cache(here=None) -> bool:
     """Delete this module's numba cache when the code it compiles in has changed.
 
     numba's ``cache=True`` keys on this file only; the generated model code and
     the compiled pieces it calls (``_generated.py``, ``kernels.py``) are compiled
     into the cached kernel too, so a regenerated model would otherwise keep
-    running the old code. A stamp of their contents sits beside the cache.
+    running the old code. A stamp of their contents sits beside the cache
+    (``__pycache__/_kernel.deps``); when it differs, the cached ``_kernel.*.nbi/nbc``
+    files are deleted there and, if ``NUMBA_CACHE_DIR`` is set, under that
+    directory (numba then caches there instead). Returns True if it deleted.
+
+    ``here`` is the package directory (tests pass a temporary one).
     """
     import hashlib
+    import os
     from pathlib import Path
 
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parent if here is None else Path(here)
     try:
         digest = hashlib.sha256(b"".join((here / n).read_bytes() for n in ("_generated.py", "kernels.py"))).hexdigest()
         cache = here / "__pycache__"
         stamp = cache / "_kernel.deps"
         if stamp.is_file() and stamp.read_text() == digest:
-            return
-        for f in cache.glob("_kernel.*.nb[ic]"):
-            f.unlink()
+            return False
+        stale = list(cache.glob("_kernel.*.nb[ic]"))
+        alt = os.environ.get("NUMBA_CACHE_DIR")
+        if alt and Path(alt).is_dir():
+            stale += [f for f in Path(alt).rglob("_kernel.*.nb[ic]") if "dualstage" in str(f.parent)]
+        for f in stale:
+            f.unlink(missing_ok=True)
         cache.mkdir(exist_ok=True)
         stamp.write_text(digest)
+        return True
     except OSError:  # read-only install: numba falls back to its own cache location
-        pass
+        return False
 
 
 _drop_stale_cache()

@@ -76,9 +76,71 @@ def test_noise_free_recovery_from_30_percent(model, truth, experiment):
     m, yg = res.value("m_p"), res.value("y_g")
     assert yg == pytest.approx(init["y_g"])
     for J in ("J_xx", "J_zz"):
-        assert res.value(J) + m * yg**2 == pytest.approx(truth[J] + truth["m_p"] * truth["y_g"] ** 2, rel=1e-4), J
+        true_c = truth[J] + truth["m_p"] * truth["y_g"] ** 2
+        assert res.value(J) + m * yg**2 == pytest.approx(true_c, rel=1e-4), J
+        # the result reports that combination itself, and that J is only determined given the held y_g
+        assert res.combinations[f"{J} + m_p*y_g**2"]["value"] == pytest.approx(true_c, rel=1e-4), J
+        assert res.conditional[J] == ("y_g",) and res.status(J) == "estimated given y_g (held)"
+        assert res.to_json()["parameters"][J]["conditional_on"] == ["y_g"]
+    assert res.to_json()["parameters"]["k1"]["conditional_on"] == []
+    assert set(res.conditional) == {"J_xx", "J_zz"}
     assert max(res.nrmse.values()) < 1e-6
     assert res.success
+
+
+def test_y_g_enters_only_as_m_p_y_g_squared(model):
+    """From the derived matrices (central differences, independent of the fit's complex step): K, D, W do not
+    contain y_g -- the gravity torque m_p g y_g is a constant preload, not a stiffness -- and
+    dM/dy_g = 2 m_p y_g (dM/dJ_xx + dM/dJ_zz): y_g, J_xx and J_zz share one null direction."""
+    p = model.nominal
+
+    def d(name, h):
+        pp, pm = p.copy(), p.copy()
+        pp[model.index(name)] += h
+        pm[model.index(name)] -= h
+        return [(np.asarray(a) - np.asarray(b)) / (2 * h) for a, b in zip(model.matrices(pp), model.matrices(pm))]
+
+    dMy, dDy, dKy, dWy = d("y_g", 1e-6)
+    for arr in (dDy, dKy, dWy):
+        assert np.max(np.abs(arr)) == 0.0
+    dMx, dMz = d("J_xx", 1e-6)[0], d("J_zz", 1e-6)[0]
+    m_p, y_g = p[model.index("m_p")], p[model.index("y_g")]
+    np.testing.assert_allclose(dMy, 2 * m_p * y_g * (dMx + dMz), rtol=1e-6, atol=1e-12)
+    # J_xx only in M33, J_zz only in the y1/y2 block: the two combinations are independent
+    assert np.count_nonzero(np.abs(dMx) > 1e-12) == 1 and np.abs(dMz[2]).max() < 1e-12
+
+
+def test_flags_come_from_the_jacobian_not_the_names(model, truth, experiment):
+    """The same parameter names with y_g also in K33 (a made-up stiffness term; k3, the other K33 term, held):
+    y_g is then identifiable and nothing is flagged, so the detection cannot be by name."""
+    iy = model.index("y_g")
+
+    def matrices(p):
+        M, D, K, W = model.matrices(p)
+        K = K.copy()
+        K[2, 2] = K[2, 2] + 2e4 * p[iy]
+        return M, D, K, W
+
+    other = idf.GreyBoxModel(model.names, model.nominal, matrices, model.output_matrix, model.input_names,
+                             model.output_names, model.units, model.positive, "K33 with y_g", model.combinations)
+    data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=3)
+    rec = data.with_outputs(idf.simulate_outputs(other, data.inputs, data.dt) + (data.outputs - idf.simulate_outputs(model, data.inputs, data.dt)))
+    res = idf.fit_time_domain(other, rec, ["y_g", "J_xx", "J_zz", "k1"], start="initial", horizons=(), max_nfev=10)
+    assert res.unidentifiable == () and res.conditional == {} and res.combinations == {}
+    assert abs(res.value("y_g") - truth["y_g"]) < 3 * res["y_g"].std
+
+
+def test_unidentifiable_reason_gives_the_compensating_change(model, truth, experiment):
+    """'a +1 % change of y_g is compensated by J (+x %)': x = -2 m_p y_g |y_g| / J * 1 % (from M, Eq. (25))."""
+    import re
+
+    data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=3)
+    res = idf.fit_time_domain(model, data, ["y_g", "J_xx", "J_zz", "m_p"], start="initial", horizons=(), max_nfev=5)
+    why = res.reasons["y_g"]
+    for J in ("J_xx", "J_zz"):
+        x = float(re.search(rf"{J} \(([-+0-9.e]+) %\)", why).group(1))
+        expected = -2 * truth["m_p"] * truth["y_g"] * abs(truth["y_g"]) / truth[J] * 1.0
+        assert x == pytest.approx(expected, rel=5e-3), (J, why)  # printed to 3 digits
 
 
 def test_y_g_and_J_yy_flagged(model, truth, experiment):
@@ -183,6 +245,14 @@ def test_identified_stage_file_loads(tmp_path, noisy_fit):
     assert st.k1 == pytest.approx(noisy_fit.value("k1"), rel=1e-9)
     assert st.source("k1") == "identified" and st.source("y_g") == "paper"
     assert st.a == pytest.approx(0.172)
+
+
+def test_result_repr_and_html(noisy_fit):
+    text = repr(noisy_fit)
+    assert text.startswith("<IdentificationResult time-domain fit") and "k1" in text and "nrmse" in text
+    html = noisy_fit._repr_html_()
+    assert html.count("<tr>") == 1 + len(noisy_fit.parameters) and "<th>std</th>" in html
+    assert "J_xx" in html and "&" not in html.replace("&lt;", "").replace("&gt;", "").replace("&amp;", "")
 
 
 def test_result_json_shape(noisy_fit):

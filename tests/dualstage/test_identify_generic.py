@@ -97,7 +97,9 @@ def test_noise_free_recovery_and_flags():
     res = idf.fit_time_domain(mod, d, free=list(NAMES), initial=init)
     assert set(res.unidentifiable) == {"unused", "mx"}
     assert "zero Jacobian column" in res.reasons["unused"]
-    assert "m1" in res.reasons["mx"]  # compensated by m1
+    # +1 % of mx (0.1 kg) is 0.001 kg, compensated by -0.001 kg of m1 (1 kg): -0.1 % of m1
+    assert "compensated by m1 (-0.1 %)" in res.reasons["mx"], res.reasons["mx"]
+    assert res.conditional == {"m1": ("mx",)}
     # the identifiable combination m1 + mx and the rest, to 1e-6
     m1_total = res.value("m1") + res.value("mx")
     assert m1_total == pytest.approx(TRUE[0] + TRUE[7], rel=1e-6)
@@ -172,3 +174,21 @@ def test_fit_every_kth_sample():
         t = TRUE[NAMES.index(n)]
         assert abs(sub.value(n) - t) < 4 * sub[n].std
         assert sub[n].std > full[n].std  # fewer samples, larger standard errors
+
+
+def test_frequency_response_against_scipy_state_space():
+    """The model FRF (continuous, and ZOH-discrete with dt) against scipy.signal's own discretisation and
+    C (sI - A)^-1 B evaluated directly: an independent path to the fitted model of the frequency domain."""
+    from scipy import signal
+
+    mod = model()
+    f = np.geomspace(1, 200, 25)
+    A, B, C = mod.state_space()
+    s = 2j * np.pi * f
+    G_ss = np.array([C @ np.linalg.solve(si * np.eye(4) - A, B) for si in s])
+    np.testing.assert_allclose(idf.frequency_response(mod, f), G_ss, rtol=1e-10, atol=1e-16)
+    dt = 2e-3
+    Ad, Bd, Cd, _, _ = signal.cont2discrete((A, B, C, np.zeros((2, 2))), dt, method="zoh")
+    z = np.exp(s * dt)
+    G_zoh = np.array([Cd @ np.linalg.solve(zi * np.eye(4) - Ad, Bd) for zi in z])
+    np.testing.assert_allclose(idf.frequency_response(mod, f, dt=dt), G_zoh, rtol=1e-9, atol=1e-16)

@@ -179,10 +179,15 @@ def simulate_frf(
 
 
 def _estimate_rows(result):
+    """Table rows: values with the digits their standard error supports, and what each estimate means."""
+    from ..dualstage.identify import _fmt_value
+
     rows = []
     for e in result.parameters:
-        rows.append([e.name, e.value, e.std, e.unit, e.initial,
-                     "estimated" if e.estimated else f"held ({'unidentifiable' if e.name in result.unidentifiable else 'fixed'})"])
+        rows.append([e.name, _fmt_value(e.value, e.std), None if e.std is None else f"{e.std:.3g}", e.unit,
+                     f"{e.initial:.6g}", result.status(e.name)])
+    for name, c in result.combinations.items():
+        rows.append([name, _fmt_value(c["value"], c["std"]), f"{c['std']:.3g}", c["unit"], "", "identifiable combination"])
     return rows
 
 
@@ -195,10 +200,16 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
     from ..dualstage.iodata import is_frd_file, read_frd, read_record
     from ..errors import StageConfigError
 
+    from .common import check_output_path
+
     started = time.time()
+    for path, option in ((json_path, "--json"), (plot_path, "--plot"), (stage_out, "--stage-out")):
+        check_output_path(path, option)
     doc, st = _load(stage, overrides)
     model = idf.stiction_model(st)
-    free_names = [f.strip() for f in free.split(",")] if free else None
+    free_names = [f.strip() for f in free.split(",") if f.strip()] if free is not None else None
+    if free_names is not None:
+        free_names = idf._resolve_free(model, free_names)  # unknown or repeated names: one-line error before reading data
     initial = None
     if perturb:
         rng = np.random.default_rng(seed)
@@ -233,10 +244,12 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
         caption=f"{result.nfev} evaluations in {result.elapsed_s:.2f} s; {result.message}",
     )
     print_table("fit", ["output", "NRMSE"], [[k, v] for k, v in result.nrmse.items()])
+    from rich.markup import escape
+
     for name in result.unidentifiable:
-        console.print(f"[yellow]unidentifiable:[/] {name}: {result.reasons.get(name, '')}")
+        console.print(f"[yellow]unidentifiable:[/] {escape(name)}: {escape(result.reasons.get(name, ''))}")
     for w in result.warnings:
-        console.print(f"[yellow]warning:[/] {w}")
+        console.print(f"[yellow]warning:[/] {escape(w)}")
     payload = result.to_json()
     payload["data"] = str(data)
     payload["stage"] = st.name

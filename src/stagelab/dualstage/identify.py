@@ -212,6 +212,13 @@ class GreyBoxModel:
         Parameters bounded below by 0 in the fits.
     label : str
         What the model is (for reports), e.g. ``"[Pechgraber2025] Eq. (23), stiction regime"``.
+    combinations : mapping of str to (callable, str), optional
+        Functions of ``p`` (complex-safe) that stay identifiable when some of
+        their ingredients are not, with their SI unit, e.g.
+        ``{"J_xx + m_p*y_g**2": (f, "kg*m**2")}``. Only for reporting: a fit
+        gives the value and standard error of each combination that involves a
+        parameter the data could not determine (which ones is decided from the
+        Jacobian, not from this mapping).
 
     Raises
     ------
@@ -228,6 +235,7 @@ class GreyBoxModel:
     units: Mapping[str, str] = field(default_factory=dict)
     positive: frozenset[str] = frozenset()
     label: str = ""
+    combinations: Mapping[str, tuple[Callable[[np.ndarray], Any], str]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         nominal = np.asarray(self.nominal, dtype=float)
@@ -498,6 +506,15 @@ class IdentificationResult:
         Time-domain data and the simulated outputs at the optimum (for plots).
     frd : FRD or None
         The frequency-response data of a frequency-domain fit (for plots).
+    conditional : dict of str to tuple of str
+        Estimated parameters that the data determine only *given* the held
+        value of unidentifiable ones (they share a null direction of the
+        Jacobian with them): ``{"J_xx": ("y_g",)}``. Their value and standard
+        error hold for that held value only.
+    combinations : dict of str to dict
+        Identifiable combinations (``GreyBoxModel.combinations``) that involve
+        a held unidentifiable parameter: ``{"J_xx + m_p*y_g**2": {"value", "std", "unit"}}``
+        (std by the delta method from ``covariance``).
     """
 
     domain: str
@@ -522,6 +539,8 @@ class IdentificationResult:
     measured: np.ndarray | None = None
     simulated: np.ndarray | None = None
     frd: "FRD | None" = None
+    conditional: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    combinations: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> ParameterEstimate:
         for est in self.parameters:
@@ -551,12 +570,14 @@ class IdentificationResult:
                     "initial": e.initial,
                     "estimated": e.estimated,
                     "relative_std": e.relative_std,
+                    "conditional_on": list(self.conditional.get(e.name, ())),
                 }
                 for e in self.parameters
             },
             "nrmse": dict(self.nrmse),
             "unidentifiable": list(self.unidentifiable),
             "unidentifiable_reasons": dict(self.reasons),
+            "identifiable_combinations": {k: dict(v) for k, v in self.combinations.items()},
             "correlation": {"names": list(self.free), "matrix": self.correlation.tolist()},
             "noise_std": dict(self.noise_std),
             "initial_state": None if self.x0 is None else self.x0.tolist(),
@@ -571,15 +592,30 @@ class IdentificationResult:
             "warnings": list(self.warnings),
         }
 
+    def status(self, name: str) -> str:
+        """``"estimated"``, ``"estimated given y_g"`` (conditional), ``"unidentifiable, held"`` or ``"fixed"``."""
+        e = self[name]
+        if e.estimated:
+            held = self.conditional.get(name)
+            return f"estimated given {', '.join(held)} (held)" if held else "estimated"
+        return "unidentifiable, held" if name in self.unidentifiable else "fixed"
+
+    def _header(self) -> str:
+        return (f"{self.domain}-domain fit, {self.model.label}: {len(self.free)} parameters, {self.nfev} evaluations, "
+                f"{self.elapsed_s:.2f} s, {'converged' if self.success else 'NOT converged'}")
+
     def __repr__(self) -> str:
-        lines = [f"<IdentificationResult {self.domain}-domain, {self.model.label}: {len(self.free)} parameters, "
-                 f"{self.nfev} evaluations, {self.elapsed_s:.2f} s, {'converged' if self.success else 'NOT converged'}>"]
+        lines = [f"<IdentificationResult {self._header()}>"]
         for e in self.parameters:
             if e.estimated:
                 rel = f" ({100 * e.relative_std:.2g} %)" if e.relative_std is not None else ""
-                lines.append(f"  {e.name:5s} = {e.value: .6g} +- {e.std:.2g} {e.unit}{rel}   (initial {e.initial:.6g})")
+                std = f" +- {e.std:.2g}" if e.std is not None else " +- ?"
+                cond = f"   given {', '.join(self.conditional[e.name])} (held)" if e.name in self.conditional else ""
+                lines.append(f"  {e.name:5s} = {_fmt_value(e.value, e.std)}{std} {e.unit}{rel}   (initial {e.initial:.6g}){cond}")
             else:
                 lines.append(f"  {e.name:5s} = {e.value: .6g} {e.unit}   held: {self.reasons.get(e.name, 'fixed')}")
+        for k, c in self.combinations.items():
+            lines.append(f"  {k} = {_fmt_value(c['value'], c['std'])} +- {c['std']:.2g} {c['unit']}   (identifiable combination)")
         lines.append("  nrmse: " + ", ".join(f"{k} {v:.3g}" for k, v in self.nrmse.items()))
         for w in self.warnings:
             lines.append(f"  warning: {w}")
@@ -587,12 +623,42 @@ class IdentificationResult:
 
     __str__ = __repr__
 
+    def _repr_html_(self) -> str:
+        """Jupyter: the estimates as an HTML table, then combinations, NRMSE and warnings."""
+        from html import escape
+
+        def row(cells, tag="td"):
+            return "<tr>" + "".join(f"<{tag}>{escape(str(c))}</{tag}>" for c in cells) + "</tr>"
+
+        out = [f"<p><b>IdentificationResult</b>: {escape(self._header())}</p>", "<table>",
+               row(["name", "value", "std", "unit", "initial", "status"], "th")]
+        for e in self.parameters:
+            out.append(row([e.name, _fmt_value(e.value, e.std), "" if e.std is None else f"{e.std:.3g}", e.unit,
+                            f"{e.initial:.6g}", self.status(e.name)]))
+        for k, c in self.combinations.items():
+            out.append(row([k, _fmt_value(c["value"], c["std"]), f"{c['std']:.3g}", c["unit"], "", "identifiable combination"]))
+        out.append("</table>")
+        out.append("<p>NRMSE: " + escape(", ".join(f"{k} {v:.3g}" for k, v in self.nrmse.items())) + "</p>")
+        for n in self.unidentifiable:
+            out.append(f"<p>unidentifiable: {escape(n)}: {escape(self.reasons.get(n, ''))}</p>")
+        for w in self.warnings:
+            out.append(f"<p>warning: {escape(w)}</p>")
+        return "\n".join(out)
+
+
+def _fmt_value(value: float, std: float | None) -> str:
+    """``value`` with digits down to the second significant digit of ``std`` (6 significant without std)."""
+    if std is None or not math.isfinite(std) or std <= 0 or value == 0:
+        return f"{value:.6g}"
+    digits = int(math.floor(math.log10(abs(value)))) - int(math.floor(math.log10(std))) + 2
+    return f"{value:.{max(2, min(digits, 15))}g}"
+
 
 # ---------------------------------------------------------------------------
 # identifiability
 # ---------------------------------------------------------------------------
 def identifiability(
-    J: np.ndarray, names: Sequence[str], rcond: float = 1e-7
+    J: np.ndarray, names: Sequence[str], rcond: float = 1e-7, partners: dict[str, tuple[str, ...]] | None = None
 ) -> tuple[list[str], dict[str, str]]:
     """Find parameters the data cannot determine, from the Jacobian alone.
 
@@ -606,6 +672,9 @@ def identifiability(
     rcond : float
         Singular values below ``rcond`` times the largest (of the column-normalised
         Jacobian) are null directions.
+    partners : dict, optional
+        Filled with, for each parameter flagged for a null direction, the other
+        parameters that move along it (they are determined only given its value).
 
     Returns
     -------
@@ -635,11 +704,14 @@ def identifiability(
         v = vt[-1] / norms[keep]  # null direction in relative coordinates
         k = int(np.argmax(np.abs(v)))
         name = names[keep[k]]
-        v = v / v[k]
-        partners = [f"{names[keep[i]]} ({100 * v[i]:+.3g} %)" for i in np.argsort(-np.abs(v)) if i != k and abs(v[i]) > 1e-4]
+        v = v / v[k]  # relative change of each parameter per relative change of `name`
+        moved = [i for i in np.argsort(-np.abs(v)) if i != k and abs(v[i]) > 1e-4]
         why = f"null direction of the output sensitivity (singular value {s[-1] / s[0]:.1e} of the largest)"
-        if partners:
-            why += f": a +1 % change is compensated by {', '.join(partners[:4])}"
+        if moved:
+            # a +1 % change of `name` is compensated by v[i] * 1 % of parameter i
+            why += f": a +1 % change is compensated by {', '.join(f'{names[keep[i]]} ({v[i]:+.3g} %)' for i in moved[:4])}"
+        if partners is not None:
+            partners[name] = tuple(names[keep[i]] for i in moved)
         flagged.append(name)
         reasons[name] = why
         keep.pop(k)
@@ -663,6 +735,54 @@ def _correlation(cov: np.ndarray) -> np.ndarray:
     return np.clip(np.nan_to_num(out), -1.0, 1.0)
 
 
+def _conditional(flagged: Sequence[str], partners: Mapping[str, tuple[str, ...]], free_names: Sequence[str]) -> dict[str, tuple[str, ...]]:
+    """``{estimated parameter: held parameters it shares a null direction with}``."""
+    out: dict[str, list[str]] = {}
+    for held in flagged:
+        for q in partners.get(held, ()):
+            if q in free_names and held not in free_names:
+                out.setdefault(q, []).append(held)
+    return {k: tuple(v) for k, v in out.items()}
+
+
+def _combinations(model: GreyBoxModel, p: np.ndarray, free_names: Sequence[str], cov: np.ndarray,
+                  held: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """Value and delta-method std of the model's combinations that involve a held parameter."""
+    out = {}
+    if not model.combinations or not held:
+        return out
+    free_idx = [model.index(n) for n in free_names]
+    held_idx = [model.index(n) for n in held]
+
+    def grad(f, idx):
+        g = np.empty(len(idx))
+        for j, i in enumerate(idx):
+            h = 1e-30 * max(abs(p[i]), 1e-12)
+            pc = p.astype(complex)
+            pc[i] += 1j * h
+            g[j] = float(np.imag(f(pc))) / h
+        return g
+
+    for name, (f, unit) in model.combinations.items():
+        gh = grad(f, held_idx)
+        if not np.any(gh != 0):
+            continue  # does not involve a held parameter
+        g = grad(f, free_idx)
+        var = float(g @ cov @ g) if np.all(np.isfinite(cov)) else math.inf
+        involves = [n for n, gi in zip(free_names, g) if gi != 0] + [n for n, gi in zip(held, gh) if gi != 0]
+        out[name] = {"value": float(np.real(f(p.astype(float)))), "std": math.sqrt(max(var, 0.0)), "unit": unit,
+                     "involves": involves}
+    return out
+
+
+def _none_identifiable(requested: Sequence[str], reasons: Mapping[str, str]) -> ModelError:
+    why = "; ".join(f"{n} {reasons.get(n, '')}" for n in requested)
+    if all("zero Jacobian column" in reasons.get(n, "") for n in requested) and len(requested) > 1:
+        why = ("no free parameter changes the simulated outputs (zero Jacobian columns): "
+               "do the inputs excite the platform, are they all zero?")
+    return ModelError(f"nothing to estimate: none of {', '.join(requested)} can be determined from these data: {why}")
+
+
 # ---------------------------------------------------------------------------
 # shared fit machinery
 # ---------------------------------------------------------------------------
@@ -679,7 +799,12 @@ def _resolve_free(model: GreyBoxModel, free: Iterable[str] | None) -> list[str]:
         free = [n for n in IDENTIFIABLE_CANDIDATES if n in model.names]
     free = [f.strip() for f in free if f.strip()]
     for n in free:
-        model.index(n)
+        if n not in model.names:
+            cand = [c for c in IDENTIFIABLE_CANDIDATES if c in model.names]
+            other = [c for c in model.names if c not in cand]
+            hint = (f"free any of {', '.join(cand)} (the parameters [Pechgraber2025] Sec. 4 identifies)"
+                    + (f" or {', '.join(other)}" if other else "")) if cand else f"the model has {', '.join(model.names)}"
+            raise StageConfigError(f"unknown parameter {n!r}; {hint}", "free")
     if len(set(free)) != len(free):
         raise StageConfigError(f"free parameters repeat: {free}", "free")
     if not free:
@@ -986,12 +1111,13 @@ def fit_time_domain(
     idx, scales, fn = build(requested, Wt)
     z_init = np.concatenate([p0[idx] / scales, np.zeros(n_x0)])
     _, J0 = fn(z_init)
-    flagged, reasons = identifiability(J0[:, : len(idx)], requested, rcond)
+    partners: dict[str, tuple[str, ...]] = {}
+    flagged, reasons = identifiability(J0[:, : len(idx)], requested, rcond, partners)
     free_names = [nm for nm in requested if not (fix_unidentifiable and nm in flagged)]
     if flagged and not fix_unidentifiable:
         warnings.append(f"unidentifiable parameters left free: {', '.join(flagged)}")
     if not free_names:
-        raise ModelError(f"none of {requested} is identifiable from these data: {reasons}")
+        raise _none_identifiable(requested, reasons)
 
     total_nfev = 0
     z_x0 = np.zeros(n_x0)
@@ -1088,6 +1214,7 @@ def fit_time_domain(
         noise_out[name] = float(np.sqrt(np.mean(ei**2)))
     std = np.sqrt(np.abs(np.diag(cov)))
     ests = _estimates(model, requested, free_names, p, p0, std, warnings)
+    conditional, combos = _conditional_report(model, p, flagged, partners, free_names, cov, warnings)
     return IdentificationResult(
         domain="time",
         parameters=ests,
@@ -1111,6 +1238,8 @@ def fit_time_domain(
         t=record.t,
         measured=y,
         simulated=sim,
+        conditional=conditional,
+        combinations=combos,
     )
 
 
@@ -1187,6 +1316,27 @@ def _estimates(model, requested, free_names, p, p0, std, warnings) -> tuple[Para
         else:
             out.append(ParameterEstimate(nm, float(p0[j]), None, model.unit(nm), float(p0[j]), False))
     return tuple(out)
+
+
+def _conditional_report(model, p, flagged, partners, free_names, cov, warnings):
+    """Conditional estimates and identifiable combinations, with a warning that says what they mean."""
+    held = [n for n in flagged if n not in free_names]
+    conditional = _conditional(held, partners, free_names)
+    combos = _combinations(model, p, free_names, cov, held)
+    by_held: dict[str, list[str]] = {}
+    for q, hs in conditional.items():
+        for h in hs:
+            by_held.setdefault(h, []).append(q)
+    for h, qs in by_held.items():
+        j = model.index(h)
+        msg = (f"{', '.join(qs)} {'is' if len(qs) == 1 else 'are'} determined only given the held "
+               f"{h} = {p[j]:.6g} {model.unit(h)} (not identifiable on {'its' if len(qs) == 1 else 'their'} own)")
+        mine = [k for k, c in combos.items() if h in c["involves"]]
+        if mine:
+            msg += "; the data fix " + ", ".join(f"{k} = {_fmt_value(combos[k]['value'], combos[k]['std'])} +- "
+                                                 f"{combos[k]['std']:.2g} {combos[k]['unit']}" for k in mine)
+        warnings.append(msg)
+    return conditional, combos
 
 
 # ---------------------------------------------------------------------------
@@ -1447,10 +1597,11 @@ def fit_frequency_domain(
     warnings: list[str] = []
     idx, scales, fn = build(requested)
     _, J0 = fn(p0[idx] / scales)
-    flagged, reasons = identifiability(J0, requested, rcond)
+    partners: dict[str, tuple[str, ...]] = {}
+    flagged, reasons = identifiability(J0, requested, rcond, partners)
     free_names = [nm for nm in requested if not (fix_unidentifiable and nm in flagged)]
     if not free_names:
-        raise ModelError(f"none of {requested} is identifiable from these data: {reasons}")
+        raise _none_identifiable(requested, reasons)
     if flagged and not fix_unidentifiable:
         warnings.append(f"unidentifiable parameters left free: {', '.join(flagged)}")
     idx, scales, fn = build(free_names)
@@ -1490,6 +1641,7 @@ def fit_frequency_domain(
                 nrmse[f"G{i + 1}{j + 1}"] = float(np.linalg.norm(Gm[:, i, j] - frd.G[:, i, j]) / np.linalg.norm(frd.G[:, i, j]))
     std = np.sqrt(np.abs(np.diag(cov)))
     ests = _estimates(model, requested, free_names, p, p0, std, warnings)
+    conditional, combos = _conditional_report(model, p, flagged, partners, free_names, cov, warnings)
     return IdentificationResult(
         domain="freq",
         parameters=ests,
@@ -1510,6 +1662,8 @@ def fit_frequency_domain(
         model=model,
         p=p,
         frd=frd,
+        conditional=conditional,
+        combinations=combos,
     )
 
 
@@ -1746,9 +1900,17 @@ def stiction_model(stage="pechgraber2025", values: Mapping[str, float] | None = 
         if k not in vals:
             raise StageConfigError(f"unknown parameter {k!r}; expected one of {', '.join(PARAM_NAMES)}", k)
         vals[k] = float(v)
+    i = {n: PARAM_NAMES.index(n) for n in ("m_p", "y_g", "J_xx", "J_zz")}
+    # [Pechgraber2025] Eq. (25), derived: J_xx enters only M33 = J_xx + m_p (y_g^2 + z_g^2), J_zz only
+    # J_zz + m_p (x_g^2 + y_g^2) in m1, m2 -- and y_g only there: these sums are what stiction data fix
+    combinations = {
+        "J_xx + m_p*y_g**2": (lambda p: p[i["J_xx"]] + p[i["m_p"]] * p[i["y_g"]] ** 2, "kg*m**2"),
+        "J_zz + m_p*y_g**2": (lambda p: p[i["J_zz"]] + p[i["m_p"]] * p[i["y_g"]] ** 2, "kg*m**2"),
+    }
     return GreyBoxModel(
         names=tuple(PARAM_NAMES),
         nominal=np.array([vals[n] for n in PARAM_NAMES]),
+        combinations=combinations,
         matrices=_stiction_matrices,
         output_matrix=np.eye(3),
         input_names=("F_a", "F_b", "F_c"),
@@ -1852,10 +2014,13 @@ def identified_stage_toml(stage, result: IdentificationResult) -> str:
         table, key = STAGE_KEYS[est.name].split(".")
         data.setdefault(table, {})
         std = f" +- {est.std:.4g} {est.unit}" if est.std is not None else ""
+        held = result.conditional.get(est.name, ())
+        given = "".join(f"; given the held {h} = {result.value(h):.6g} {result.model.unit(h)} (unidentifiable), "
+                        "not determined on its own" for h in held)
         data[table][key] = {
             "value": f"{est.value:.10g} {est.unit}",
             "source": "identified",
-            "note": f"stagelab dualstage identify ({result.domain} domain){std}; initial {est.initial:.6g} {est.unit}",
+            "note": f"stagelab dualstage identify ({result.domain} domain){std}; initial {est.initial:.6g} {est.unit}{given}",
         }
     return _dump_toml(data)
 

@@ -135,8 +135,8 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
                 row[f"{tag}_error_over_std"] = None
         if name in tr.unidentifiable:
             row["status"] = "unidentifiable (held)"
-        elif name in ("J_xx", "J_zz") and "y_g" in tr.unidentifiable:
-            row["status"] = "absorbs the held y_g (see the combination below)"
+        elif name in tr.conditional:
+            row["status"] = f"{tr.status(name)}: absorbs its error (see the combination below)"
         else:
             row["status"] = Status.REPRODUCED.value
         rows.append(row)
@@ -150,8 +150,8 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
                      "time_value": t_c, "time_rel_error": relative_error(t_c, true_c),
                      "freq_value": f_c, "freq_rel_error": relative_error(f_c, true_c),
                      "status": Status.REPRODUCED.value})
-    worst_t = max(abs(r["time_rel_error"]) for r in rows if r.get("time_rel_error") is not None and r["parameter"] not in ("J_xx", "J_zz"))
-    worst_f = max(abs(r["freq_rel_error"]) for r in rows if r.get("freq_rel_error") is not None and r["parameter"] not in ("J_xx", "J_zz"))
+    worst_t = max(abs(r["time_rel_error"]) for r in rows if r.get("time_rel_error") is not None and r["parameter"] not in tr.conditional)
+    worst_f = max(abs(r["freq_rel_error"]) for r in rows if r.get("freq_rel_error") is not None and r["parameter"] not in fr.conditional)
     note = (
         "Round trip on SIMULATED data: the paper's measured step responses (Fig. 6) and FRFs (Fig. 8) are not available, "
         "so Table 1 is not re-identified; the workflow is. Truth = bundled stage (Table 1); data = Fig. 6-style steps "

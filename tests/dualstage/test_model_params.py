@@ -19,11 +19,26 @@ def stage():
     return DualStage.load("pechgraber2025")
 
 
+# [Pechgraber2025] Table 1, SI (read off the paper, not the stage file)
+TABLE1 = dict(a=0.172, b=0.167, c=0.119, d=0.012, B=0.562, B_ifm=0.570, H_ifm=0.140,
+              x_g=-3.8e-3, y_g=-3.4e-3, z_g=0.148, m_p=7.9, m_c=0.22, k1=47200.0, k2=1700.0, k3=92.0,
+              d1=-4.7, d2=0.28, d3=1.12, J_xx=0.13, J_yy=0.41, J_zz=0.215, pitch=0.010, k_a=12.7)
+
+
+def test_provenance_tags_are_exactly_table1(stage):
+    """Tagged "paper" = the Table 1 values, nothing more, nothing less; the rest "assumed", each with a note."""
+    from stagelab.dualstage.params import FIELD_KEYS
+
+    fields = set(FIELD_KEYS) | {f"friction.{k}" for k in ("r_c", "r_s", "r_v", "v0", "sigma0", "sigma1")} | {"ifm_layout"}
+    assert set(stage.provenance) == fields  # every quantity carries a tag
+    assert {k for k, v in stage.provenance.items() if v == "paper"} == set(TABLE1)
+    for k in fields - set(TABLE1):
+        assert stage.source(k) == "assumed", k
+        assert len(stage.notes.get(k, "")) > 20, k  # says why the value is plausible
+
+
 def test_table1_values(stage):
-    # [Pechgraber2025] Table 1, SI
-    expected = dict(a=0.172, b=0.167, c=0.119, d=0.012, B=0.562, B_ifm=0.570, H_ifm=0.140,
-                    x_g=-3.8e-3, y_g=-3.4e-3, z_g=0.148, m_p=7.9, m_c=0.22, k1=47200.0, k2=1700.0, k3=92.0,
-                    d1=-4.7, d2=0.28, d3=1.12, J_xx=0.13, J_yy=0.41, J_zz=0.215, pitch=0.010, k_a=12.7)
+    expected = TABLE1
     for name, value in expected.items():
         assert getattr(stage, name) == pytest.approx(value, rel=1e-12), name
         assert stage.source(name) == "paper", name

@@ -241,6 +241,8 @@ class DualStage:
         layout = ifm.string("layout", default="pair-plus-upper", choices=IFM_LAYOUTS)
         if ifm.provenance("layout"):
             provenance["ifm_layout"] = ifm.provenance("layout")
+        if ifm.note("layout"):
+            notes["ifm_layout"] = ifm.note("layout")
         fric = LuGre(**{k: values.pop(f"friction.{k}") for k in _FRICTION_UNITS})
         # a value changed by an override ("--set flexure.k1=50 kN/m") is no longer what its tag says
         # (config keeps the file's {source, note} around the new value): tag it "override"

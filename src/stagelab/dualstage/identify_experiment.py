@@ -193,7 +193,7 @@ def step_experiment(
         "source": "stagelab dualstage experiment: force steps of [Pechgraber2025] Fig. 6, one generalised force at a time",
         "stage": st.name,
         "amplitudes": f"f_y1 = {amp[0]:.4g} N, f_y2 = {amp[1]:.4g} N, f_theta = {amp[2]:.4g} N m",
-        "peak_cart_force": f"{peak_cart:.4g} N (safety {safety:g} x r_s = {r_s:g} N, r_s {st.source('friction.r_s')})",
+        "peak_cart_force": f"{peak_cart:.4g} N <= {safety:g} x r_s = {safety * r_s:.4g} N (r_s = {r_s:g} N, {st.source('friction.r_s')})",
     }
     rec = IORecord(t, u, metadata=meta)
     info = {

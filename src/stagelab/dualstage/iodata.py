@@ -276,10 +276,18 @@ class IORecord:
 # ---------------------------------------------------------------------------
 # reading
 # ---------------------------------------------------------------------------
-def _factor(unit: str, si_unit: str, key: str) -> float:
+def _factor(unit: str, si_unit: str, key: str, where: str = "") -> float:
+    """SI factor of ``unit`` (e.g. 'um' -> 1e-6 for 'm'); errors name ``where`` and the column."""
     from ..units import parse_quantity
 
-    return parse_quantity(f"1 {unit}", si_unit, key)
+    unit = str(unit).strip()
+    if " since " in unit:  # CF time units, 'seconds since 2026-01-01': only the step unit matters (t is relative)
+        unit = unit.split(" since ", 1)[0].strip()
+    try:
+        return parse_quantity(f"1 {unit}", si_unit, key)
+    except StageConfigError as exc:
+        prefix = f"{where}: " if where else ""
+        raise StageConfigError(f"{prefix}column {key!r} has unit [{unit}], not a unit of {si_unit} ({exc.message})", key) from None
 
 
 def _find_gaps(t: np.ndarray, outputs: np.ndarray | None, names: Sequence[str] = OUTPUT_NAMES) -> tuple[Gap, ...]:
@@ -476,7 +484,7 @@ def _parse_header(header: Sequence[str], where: str) -> tuple[list[str], list[fl
         if unit is None or unit == "":
             si = SI_UNITS.get(name, "s")
             raise StageConfigError(f"{where}: column {name!r} has no units; write it as '{name} [{DISPLAY_UNITS.get(name, si)}]'", name)
-        factors.append(_factor(unit, SI_UNITS.get(name, "s"), name))
+        factors.append(_factor(unit, SI_UNITS.get(name, "s"), name, where))
         names.append("t" if name == "time" else name)
     return names, factors
 
@@ -509,7 +517,9 @@ def read_netcdf(
             if not unit:
                 raise StageConfigError(f"{path}: variable {n!r} has no 'units' attribute", n)
             key = "t" if n == "time" else n
-            columns[key] = np.asarray(var.values, dtype=float).ravel() * _factor(str(unit), SI_UNITS.get(key, "s"), n)
+            if var.ndim != 1:
+                raise StageConfigError(f"{path}: variable {n!r} has dimensions {var.dims}; expected one dimension (t)", n)
+            columns[key] = np.asarray(var.values, dtype=float).ravel() * _factor(str(unit), SI_UNITS.get(key, "s"), n, str(path))
         metadata = {str(k): str(v) for k, v in ds.attrs.items()}
     sizes = {n: a.size for n, a in columns.items()}
     if len(set(sizes.values())) > 1:

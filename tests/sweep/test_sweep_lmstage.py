@@ -68,9 +68,8 @@ def test_cho2022_pa_sweep_equals_single_runs(no4):
     ds = run_study(no4, ["pa=0:10um:5um"], fixed={"fo": 0.8}, formulation="cho2022", pa_model="paper",
                    metrics=["yaw_urad"], progress=False)
     for pa in ds.pa.values:
-        single = simulate(no4.with_study(fo=0.8, pa=float(pa)), formulation="cho2022", check_convergence=False,
-                          pa_lever_arm=1.0)
-        assert float(ds.yaw_urad.sel(pa=pa)) == pytest.approx(single.yaw * 1e6, rel=1e-6)
+        single = simulate(no4.with_study(fo=0.8, pa=float(pa)), formulation="cho2022", pa_lever_arm=1.0)
+        assert float(ds.yaw_urad.sel(pa=pa)) == single.yaw * 1e6  # as stagelab yaw would with arm w (requests item 7)
 
 
 def test_chunk_policy_agrees_with_design_policy(no4):

@@ -142,3 +142,19 @@ def test_yaw_output_path_checked_before_computing(tmp_path):
     assert res.exit_code == 2 and "--plot:" in res.output
     res = runner.invoke(app, ["yaw", "cho2022-no4", "--plot", "/proc/stagelab-yaw.png"])  # read-only even for root
     assert res.exit_code == 2 and "--plot: cannot write" in res.output and "converged yaw" not in res.output
+
+
+def test_yaw_reads_a_stage_file_with_study_tables(tmp_path):
+    """A stage file carrying [design] / [repeatability] (stagelab design / repeatability) runs in stagelab yaw."""
+    from stagelab.config import stage_text
+
+    path = tmp_path / "s.toml"
+    path.write_text(stage_text("cho2022-no4") + '\n[design]\nbudget = "20 kg"\n\n[repeatability]\ncycles = 25\n')
+    out, ref = tmp_path / "a.json", tmp_path / "b.json"
+    res = runner.invoke(app, ["yaw", str(path), "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "not used by the yaw model" in res.output and "design, repeatability" in res.output
+    assert runner.invoke(app, ["yaw", "cho2022-no4", "--json", str(ref)]).exit_code == 0
+    a, b = json.loads(out.read_text()), json.loads(ref.read_text())
+    assert a["study_tables_not_used"] == ["design", "repeatability"] and b["study_tables_not_used"] == []
+    assert a["yaw_urad"] == b["yaw_urad"] and a["settling_ms"] == b["settling_ms"]

@@ -181,3 +181,56 @@ def test_with_study_rejects_bad_study_parameters(no4, kwargs, key, got):
         no4.with_study(**kwargs)
     assert info.value.key == key
     assert got in str(info.value) and "expected" in str(info.value)
+
+
+# -- [design] / [repeatability] tables (docs/requests-lmstage.md item 5) --------------------
+
+_STUDY_TABLES_TEXT = """
+[design]
+budget = "20 kg"
+region_y = ["0.1 m", "0.45 m"]
+[design.guides]
+rail1 = ["HSR20", "HSR25"]
+
+[repeatability]
+cycles = 25
+"""
+
+
+def test_study_tables_pass_through_unchanged(tmp_path):
+    path = tmp_path / "with_tables.toml"
+    path.write_text(stage_text("cho2022-no4") + _STUDY_TABLES_TEXT)
+    st = load_lmstage(path)
+    assert st == load_lmstage("cho2022-no4")  # the yaw model does not use them
+    assert st.study_tables == tomllib.loads(_STUDY_TABLES_TEXT)
+    assert "study_tables" not in repr(st)  # sweep fingerprints (repr of the stage) unchanged
+    assert load_lmstage("cho2022-no4").study_tables == {}
+    # kept by the modified copies the studies make
+    assert st.with_study(fo=0.5).study_tables == st.study_tables
+
+
+def test_study_tables_overridable_and_checked(tmp_path):
+    path = tmp_path / "with_tables.toml"
+    path.write_text(stage_text("cho2022-no4") + _STUDY_TABLES_TEXT)
+    st = load_lmstage(path, ["design.budget=30 kg"])
+    assert st.study_tables["design"]["budget"] == "30 kg"
+    bad = tmp_path / "bad.toml"
+    bad.write_text('design = 5\n' + stage_text("cho2022-no4"))
+    with pytest.raises(StageConfigError) as exc:
+        load_lmstage(bad)
+    assert exc.value.key == "design" and "expected a table" in str(exc.value) and "5" in str(exc.value)
+    other = tmp_path / "other.toml"
+    other.write_text(stage_text("cho2022-no4") + "\n[studies]\nx = 1\n")
+    with pytest.raises(StageConfigError) as exc:
+        load_lmstage(other)
+    assert "studies" in str(exc.value)  # any other unknown table is still an error
+
+
+def test_study_stage_loader_agrees(tmp_path):
+    from stagelab.lmstage.studies import load_study_stage
+
+    path = tmp_path / "with_tables.toml"
+    path.write_text(stage_text("cho2022-no4") + _STUDY_TABLES_TEXT)
+    st, tables = load_study_stage(path)
+    assert st == load_lmstage(path)
+    assert tables == {k: dict(v) for k, v in load_lmstage(path).study_tables.items()}

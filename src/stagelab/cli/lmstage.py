@@ -123,6 +123,8 @@ def yaw(
         "band_urad": res.band * 1e6,
         "dt_s": res.dt,
         "convergence": res.convergence,
+        # [design] / [repeatability] of the stage file: read by stagelab design / repeatability, not by this model
+        "study_tables_not_used": sorted(base.study_tables),
     }
     rows = [
         ["FO / CM / CS", f"{st.fo:.3g} / {st.cm:.3g} / {st.cs:.3g}", ""],
@@ -140,6 +142,8 @@ def yaw(
                      ", ".join(f"{c:.3g}" for c in payload["inputs"]["damping_simulated_Nspm"]), "N s/m"])
     for name, value in payload["abbe_error_um"].items():
         rows.append([f"Abbe error at {name} (vs drive line)", value, "um"])
+    if base.study_tables:
+        rows.append(["stage-file tables not used by the yaw model", ", ".join(sorted(base.study_tables)), ""])
     print_table(f"stagelab yaw {base.name}", ["quantity", "value", "unit"], rows)
     if json_path is not None:
         write_json(json_path, payload)

@@ -56,15 +56,25 @@ may carry provenance ``{value = ..., source = "paper"|"assumed"|..., note = ...}
     [[rails.blocks]]
     name = "1"
     x = "-0.25 m"                      # each block may override guide/stiffness/damping/simply_supported
+
+    [design]                           # optional: read by stagelab.lmstage.design (stagelab design)
+    [repeatability]                    # optional: read by stagelab.lmstage.repeatability
+
+The study tables (:data:`STUDY_TABLES`) belong to the design studies, whose
+modules validate them; the yaw model does not use them. :func:`read_lmstage`
+checks that each is a table and passes it through unchanged on
+:attr:`LMStage.study_tables` (so that a stage file written by ``stagelab
+design`` is read by ``stagelab yaw``); any other unknown top-level key is an error.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -74,7 +84,22 @@ from ..guides import guide as _guide
 from ..guides import ratio_from_cs
 from ..profiles import G_CHO2022, Trapezoidal
 
-__all__ = ["PointMass", "NamedPoint", "Platform", "Block", "Drive", "LMStage", "read_lmstage", "load_lmstage"]
+__all__ = [
+    "PointMass",
+    "NamedPoint",
+    "Platform",
+    "Block",
+    "Drive",
+    "LMStage",
+    "STUDY_TABLES",
+    "read_lmstage",
+    "load_lmstage",
+]
+
+#: Top-level tables of a stage file that belong to the design studies
+#: (:mod:`stagelab.lmstage.design`, :mod:`stagelab.lmstage.repeatability`):
+#: passed through on :attr:`LMStage.study_tables`, not used by the yaw model.
+STUDY_TABLES = ("design", "repeatability")
 
 
 def _check_finite(obj, names: Sequence[str], prefix: str) -> None:
@@ -316,6 +341,11 @@ class LMStage:
         Free text.
     provenance : dict
         ``{key path: source tag}`` of the quantities that had one in the file.
+    study_tables : mapping
+        The stage file's :data:`STUDY_TABLES` (``[design]``, ``[repeatability]``)
+        as read, ``{table name: dict}``; only the tables the file has. Their
+        schema belongs to the design studies; the yaw model does not use them.
+        Not part of the stage's equality or repr.
     """
 
     name: str
@@ -327,9 +357,13 @@ class LMStage:
     gravity: float = G_CHO2022
     description: str = ""
     provenance: dict = field(default_factory=dict, compare=False, hash=False)
+    study_tables: Mapping[str, Mapping] = field(default_factory=dict, compare=False, hash=False, repr=False)
 
     def __post_init__(self) -> None:
         _check_finite(self, ("mu", "gravity"), "")
+        unknown = sorted(set(self.study_tables) - set(STUDY_TABLES))
+        if unknown:
+            raise StageConfigError(f"unknown study table(s) {unknown}; expected any of {', '.join(STUDY_TABLES)}", unknown[0])
         if not self.mu >= 0:
             raise StageConfigError(f"expected a non-negative friction coefficient, got {self.mu!r}", "friction.mu")
         if not self.gravity > 0:
@@ -536,7 +570,7 @@ def _check_study(fo, cm, cs, pa, mu, damping) -> None:
 #: Point names with a fixed meaning in :func:`stagelab.lmstage.metrics.point_xy`.
 _RESERVED_POINTS = ("cm", "centre", "drive")
 
-_TOP = ("kind", "name", "description", "gravity", "platform", "drive", "friction", "profile", "rails")
+_TOP = ("kind", "name", "description", "gravity", "platform", "drive", "friction", "profile", "rails") + STUDY_TABLES
 _BLOCK_KEYS = ("name", "x", "guide", "stiffness", "vertical_stiffness", "damping", "simply_supported")
 _RAIL_KEYS = ("name", "y", "guide", "stiffness", "vertical_stiffness", "damping", "simply_supported", "parallelism", "blocks")
 
@@ -594,6 +628,13 @@ def read_lmstage(doc: StageDocument) -> LMStage:
     description = root.string("description", "")
     gravity = root.quantity("gravity", "m/s**2", G_CHO2022, positive=True)
     _prov(root, ("gravity",), prov)
+    study_tables = {}
+    for key in STUDY_TABLES:  # passed through for the design studies, which validate them
+        if root.has(key):
+            raw = root.raw(key)
+            if not isinstance(raw, dict):
+                raise StageConfigError(f"expected a table ([{key}]), got {raw!r}", root.key(key))
+            study_tables[key] = copy.deepcopy(raw)
 
     # platform
     pr = root.sub("platform")
@@ -744,6 +785,7 @@ def read_lmstage(doc: StageDocument) -> LMStage:
         gravity=gravity,
         description=description,
         provenance=prov,
+        study_tables=study_tables,
     )
 
 

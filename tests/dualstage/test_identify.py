@@ -130,6 +130,16 @@ def test_flags_come_from_the_jacobian_not_the_names(model, truth, experiment):
     assert abs(res.value("y_g") - truth["y_g"]) < 3 * res["y_g"].std
 
 
+def test_sign_of_y_g_is_not_in_the_data(model, truth, experiment):
+    """With J_xx, J_zz held, |y_g| is determined but not its sign (only y_g^2 enters): the fit converges to
+    the mirror value from a start of the wrong sign, and says so."""
+    data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=3)
+    res = idf.fit_time_domain(model, data, ["y_g", "k1"], {"y_g": -truth["y_g"]}, start="initial", horizons=(), max_nfev=20)
+    assert abs(res.value("y_g") + truth["y_g"]) < 3 * res["y_g"].std
+    assert any("sign of y_g is not determined" in w for w in res.warnings), res.warnings
+    assert not any("sign of k1" in w for w in res.warnings)
+
+
 def test_unidentifiable_reason_gives_the_compensating_change(model, truth, experiment):
     """'a +1 % change of y_g is compensated by J (+x %)': x = -2 m_p y_g |y_g| / J * 1 % (from M, Eq. (25))."""
     import re

@@ -1318,9 +1318,25 @@ def _estimates(model, requested, free_names, p, p0, std, warnings) -> tuple[Para
     return tuple(out)
 
 
+def _sign_invariant(model: GreyBoxModel, p: np.ndarray, j: int) -> bool:
+    """Whether M, D, K, W (and so every output) are unchanged by p_j -> -p_j."""
+    q = p.copy()
+    q[j] = -q[j]
+    for a, b in zip(model.matrices(p), model.matrices(q)):
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        if not np.allclose(a, b, rtol=1e-12, atol=1e-14 * max(np.abs(a).max(), 1e-300)):
+            return False
+    return True
+
+
 def _conditional_report(model, p, flagged, partners, free_names, cov, warnings):
     """Conditional estimates and identifiable combinations, with a warning that says what they mean."""
     held = [n for n in flagged if n not in free_names]
+    for n in free_names:  # a parameter that enters only squared (y_g: m_p y_g^2): its sign is not in the data
+        j = model.index(n)
+        if p[j] != 0 and _sign_invariant(model, p, j):
+            warnings.append(f"the sign of {n} is not determined by the data: the model is unchanged by {n} -> -{n} "
+                            f"(the estimate {p[j]:.6g} {model.unit(n)} takes the sign of the initial value)")
     conditional = _conditional(held, partners, free_names)
     combos = _combinations(model, p, free_names, cov, held)
     by_held: dict[str, list[str]] = {}

@@ -150,6 +150,19 @@ def test_substep_halving_changes_result_below_one_percent(stage, ctl):
     assert np.abs(e[1] - e[0]).max() < 0.01 * np.abs(e[1]).max()
 
 
+def test_substep_halving_at_100mm_s_from_the_automatic_choice(stage, ctl):
+    """At 100 mm/s the bristle rate needs 5 substeps (chosen automatically); halving them changes < 1 %."""
+    traj = tr.traverse(0.1, stop=0.1, t_pre=0.05, t_post=0.05)
+    auto = simulate(stage, traj, disturbances=False, control=ctl)
+    assert auto.attrs["n_sub"] == 5
+    fine = simulate(stage, traj, disturbances=False, control=ctl, settings=SimSettings(n_sub=10))
+    a, f = auto.eps_m_true.values, fine.eps_m_true.values
+    assert np.abs(f - a).max() < 0.01 * np.abs(f).max()
+    # too few substeps: the stiff bristle states blow up, reported as an error, never as NaN
+    with pytest.raises(SimulationError):
+        simulate(stage, traj, disturbances=False, control=ctl, settings=SimSettings(n_sub=1))
+
+
 def test_undisturbed_traverse_has_sub_micrometre_constant_velocity_error(stage, ctl):
     ds = simulate(stage, tr.traverse(0.01), disturbances=False, control=ctl)
     assert ds.sizes["t"] == 730_000

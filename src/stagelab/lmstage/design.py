@@ -274,7 +274,9 @@ class DesignResult:
     cm_range : tuple of float
         CM over the stroke (fractions).
     candidates : list of dict
-        Best result per guide combination.
+        Best result per guide combination, as found by the search (default
+        step, without the step-halving refinement; within its 1e-4 relative
+        tolerance of the refined figures of ``yaw_error`` and ``baseline_yaw_error``).
     formulation, numerics : str
     """
 

@@ -49,11 +49,35 @@ def noisy_fit(model, truth, experiment):
     return idf.fit_time_domain(model, data, FREE, perturbed(truth, FREE))
 
 
+def _holding_forces(u, dt):
+    """Force the friction must supply to hold each cart, from the cart rows of the derived 5-coordinate model
+    (free carts, 'full') along the stiction trajectory -- simulated with scipy's ZOH and dlsim, independent of
+    stagelab's identification code."""
+    from scipy import signal
+
+    from stagelab.dualstage.linear import linear_model
+
+    full, st = linear_model(STAGE, "full"), linear_model(STAGE, "stiction")
+    Mi = np.linalg.inv(st.M)
+    A = np.block([[np.zeros((3, 3)), np.eye(3)], [-Mi @ st.K, -Mi @ st.D]])
+    B = np.vstack([np.zeros((3, 3)), Mi @ st.W])
+    sysd = signal.cont2discrete((A, B, np.eye(6), np.zeros((6, 3))), dt, method="zoh")
+    _, x, _ = signal.dlsim(sysd[:4] + (dt,), u)
+    q, qd = x[:, :3], x[:, 3:]
+    qdd = (Mi @ (st.W @ u.T - st.K @ q.T - st.D @ qd.T)).T
+    cols = [full.coords.index(c) for c in ("y1", "y2", "theta")]
+    rows = [full.coords.index(c) for c in ("yc1", "yc2")]
+    return np.array([full.W[r] @ u.T - full.M[r, cols] @ qdd.T - full.D[r, cols] @ qd.T - full.K[r, cols] @ q.T
+                     for r in rows]).T
+
+
 def test_experiment_keeps_carts_in_stiction(experiment):
     st = experiment
     assert st.peak_cart_force <= 0.5 * st.stiction_force * (1 + 1e-9)
-    forces = cart_forces(STAGE, st.record.inputs, st.record.dt)
-    assert np.max(np.abs(forces)) == pytest.approx(st.peak_cart_force)
+    hold = _holding_forces(st.record.inputs, st.record.dt)
+    assert np.max(np.abs(hold)) == pytest.approx(st.peak_cart_force, rel=1e-9)
+    assert np.max(np.abs(hold)) <= 0.5 * st.stiction_force * (1 + 1e-9)
+    np.testing.assert_allclose(np.abs(cart_forces(STAGE, st.record.inputs, st.record.dt)), np.abs(hold), atol=1e-12)
     assert st.peak_actuator_force <= st.F_max
     # each generalised force in turn: +A, 0, -A, 0 (Fig. 6)
     assert st.record.n_samples == int(0.5 / 2e-3) + 12 * int(1.5 / 2e-3) + 1

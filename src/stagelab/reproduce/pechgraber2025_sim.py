@@ -104,7 +104,7 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
         row("static eps_m rms (Sec. 6.3)", PAPER_TARGETS["static_rms"] * 1e9, s_static["eps_m_rms"] * 1e9, "nm", cal,
             "actuator force noise calibrated to it"),
         row("eps_m rms at 10 mm/s (Fig. 11)", 7.5, s10["eps_m_rms"] * 1e6, "um", cal,
-            "spindle-harmonic and frame-vibration magnitudes calibrated to 7.5 and 12.3 um"),
+            "spindle-harmonic and stepper-ripple magnitudes calibrated to 7.5 and 12.3 um (frame vibration off)"),
         row("eps_m rms at 100 mm/s (Fig. 12)", 12.3, s100["eps_m_rms"] * 1e6, "um", cal, "see above"),
         row("spindle drive alone, high-passed 0.5 Hz rms (Fig. 11)", 38.0, s_sd["hp_rms"] * 1e6, "um", cal,
             "lead-error harmonics calibrated"),

@@ -73,6 +73,7 @@ __all__ = [
     "read_netcdf",
     "netcdf_engine",
     "scheduler_address",
+    "check_scheduler_address",
     "SyntheticEvaluator",
     "SweepError",
     "SweepStats",
@@ -517,6 +518,35 @@ def scheduler_address(scheduler: str | None = None) -> str | None:
     return env or None
 
 
+#: Address schemes of dask.distributed's comm layer.
+_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss", "inproc")
+
+
+def check_scheduler_address(address: str) -> str:
+    """Check a Dask scheduler address before connecting: ``SCHEME://HOST:PORT`` (or ``HOST:PORT``, tcp).
+
+    Raises
+    ------
+    StageConfigError
+        Naming the address and what is wrong (unknown scheme, no host, no port),
+        instead of a traceback from ``dask.distributed`` after its connect timeout.
+    """
+    key = f"--scheduler / ${SCHEDULER_ENV}"
+    scheme, sep, rest = address.strip().partition("://")
+    if not sep:
+        scheme, rest = "tcp", address.strip()
+    if scheme not in _SCHEMES:
+        raise StageConfigError(
+            f"scheduler address {address!r}: unknown scheme {scheme!r}; expected tcp://HOST:PORT "
+            f"(schemes: {', '.join(_SCHEMES)})", key)
+    if scheme == "inproc":
+        return address
+    host, colon, port = rest.rpartition(":")
+    if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise StageConfigError(f"scheduler address {address!r} needs a host and a port, e.g. tcp://10.0.0.5:8786", key)
+    return address
+
+
 def _fingerprint(plan: Plan, evaluate: Callable, metrics: Sequence[str], chunk_size: int) -> str:
     ev = evaluate.fingerprint() if hasattr(evaluate, "fingerprint") else repr(evaluate)
     text = json.dumps(
@@ -704,6 +734,9 @@ def run_sweep(
     clash = sorted(set(metrics) & set(plan.coords()))
     if clash:
         raise StageConfigError(f"metric name(s) {clash} clash with swept parameter names", "--metric")
+    address = scheduler if scheduler is not None and not isinstance(scheduler, str) else scheduler_address(scheduler)
+    if isinstance(address, str):
+        check_scheduler_address(address)  # before any file is touched
     size = plan.size
     if chunk_size is None:
         chunk_size = int(min(4096, max(1, math.ceil(size / 16))))
@@ -747,7 +780,6 @@ def run_sweep(
         stats.computed_chunks += 1
         bar.advance(b - a)
 
-    address = scheduler if scheduler is not None and not isinstance(scheduler, str) else scheduler_address(scheduler)
     try:
         if address is None:
             for i in todo:
@@ -775,7 +807,7 @@ def _run_dask(address, evaluate, plan, slices, todo, metrics, fp, store) -> None
     if own:
         try:
             client = Client(address, set_as_default=False, timeout="20s")
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise SweepError(
                 f"cannot connect to the Dask scheduler {address!r} ({exc}); check --scheduler / ${SCHEDULER_ENV}"
             ) from None

@@ -220,3 +220,18 @@ def test_scheduler_address_from_option_or_environment(monkeypatch):
 def test_unreachable_scheduler_is_a_clear_error():
     with pytest.raises(SweepError, match="cannot connect to the Dask scheduler"):
         run_sweep(SyntheticEvaluator(), _grid("x=0,1"), ["f"], progress=False, scheduler="tcp://127.0.0.1:9")
+
+
+@pytest.mark.parametrize("address, words", [
+    ("http://127.0.0.1:8786", ["'http'", "unknown scheme", "tcp://HOST:PORT"]),
+    ("tcp://127.0.0.1", ["needs a host and a port"]),
+    ("tcp://:8786", ["needs a host and a port"]),
+    ("tcp://host:port", ["needs a host and a port"]),
+])
+def test_malformed_scheduler_address_is_an_error_before_any_work(tmp_path, address, words):
+    out = tmp_path / "s.nc"
+    with pytest.raises(StageConfigError) as info:
+        run_sweep(SyntheticEvaluator(), _grid("x=0,1"), ["f"], progress=False, scheduler=address, out=out)
+    for w in words:
+        assert w in str(info.value)
+    assert list(tmp_path.iterdir()) == []  # no sidecar, no output

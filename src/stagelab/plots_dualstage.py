@@ -102,7 +102,14 @@ def fig11_traverse(ds, spindle=None, hp_fc: float = 0.5):
 
 
 def fig12_spectra(datasets, key: str = "eps_m"):
-    """PSD and CAS of eps_m over temporal (left) and spatial (right) frequency (Fig. 12)."""
+    """PSD and CAS of eps_m over temporal (left) and spatial (right) frequency (Fig. 12).
+
+    The legend gives each run's rms over the measurement phase. The CAS ends
+    slightly below it where the error is not stationary: at 100 mm/s the
+    regime cross-fade runs 0.8 s into the measurement phase (docs/errata.md),
+    and Welch's Hann-windowed segments weight that start less (CAS 12.05 um
+    against 12.30 um rms).
+    """
     fig, ax = _fig(2, 2, figsize=(11, 7))
     for ds in datasets:
         m = ds.measuring.values.astype(bool)
@@ -110,7 +117,7 @@ def fig12_spectra(datasets, key: str = "eps_m"):
         t = ds.t.values
         fs = 1.0 / (t[1] - t[0])
         v = float(ds.v_ref.values[m].mean())
-        lab = f"{v * 1e3:.0f} mm/s"
+        lab = f"{v * 1e3:.0f} mm/s (rms {np.sqrt(np.mean(e * e)) * 1e6:.2f} um)"
         s = psd(e, fs, nperseg=min(e.size, 2**15))
         ax[0, 0].loglog(s.f[1:], s.psd[1:] * 1e12, lw=0.7, label=lab)
         ax[1, 0].semilogx(s.f[1:], s.cas[1:] * _UM, lw=0.9, label=lab)

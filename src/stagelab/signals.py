@@ -144,7 +144,10 @@ def cumulative_amplitude_spectrum(f, pxx) -> np.ndarray:
 
     Integrated with the trapezoidal rule from the first frequency bin (the
     Welch DC bin of a mean-removed signal is ~0). The last value equals the
-    rms of the signal the PSD came from (Parseval).
+    rms of the signal the PSD came from (Parseval) for a stationary signal;
+    Welch's windowed, averaged segments weight a transient by where it falls
+    (and drop samples past the last full segment), so for a non-stationary
+    signal it is an estimate.
 
     Parameters
     ----------

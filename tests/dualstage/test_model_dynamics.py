@@ -288,3 +288,28 @@ def test_negative_stiffness_mode_is_not_reported_as_rigid_body(stage):
     assert any("UNSTABLE" in w for w in s.warnings)
     assert not any("UNSTABLE" in w or "restoring" in w for w in stage.warnings)
     assert modes(stage)["stiction"].negative_stiffness == ()
+
+
+def test_kernels_numba_cache_dropped_when_the_generated_model_changes(tmp_path, monkeypatch):
+    """accelerations/rk4_step (cached by numba on kernels.py only) lose their cache when _generated.py changes."""
+    kernels = pytest.importorskip("stagelab.dualstage.kernels")
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    (tmp_path / "_generated.py").write_text("v1")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    cached = cache / "kernels.accelerations-150.py311.nbi"
+    other = cache / "_generated.mass_matrix-20.py311.nbi"
+    cached.write_text("x")
+    other.write_text("x")
+    assert kernels._drop_stale_cache(tmp_path) and not cached.exists() and other.exists()  # no stamp yet
+    cached.write_text("x")
+    assert not kernels._drop_stale_cache(tmp_path) and cached.exists()  # unchanged model: cache kept
+    (tmp_path / "_generated.py").write_text("v2")  # regenerated model
+    assert kernels._drop_stale_cache(tmp_path) and not cached.exists()
+    alt = tmp_path / "numba_cache" / "stagelab_dualstage"
+    alt.mkdir(parents=True)
+    (alt / "kernels.rk4_step-200.py311.1.nbc").write_text("x")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba_cache"))
+    (tmp_path / "_generated.py").write_text("v3")
+    assert kernels._drop_stale_cache(tmp_path) and not any(alt.iterdir())

@@ -52,6 +52,47 @@ __all__ = [
     "coulomb",
 ]
 
+
+def _drop_stale_cache(here=None) -> bool:
+    """Delete the numba cache of the kernels defined in this file when the model code they call changed.
+
+    numba's ``cache=True`` keys a cached function on its own source file only.
+    ``accelerations``, ``state_derivative``, ``rk4_step`` (defined here) compile the
+    generated model of ``_generated.py`` into themselves, so after
+    ``python -m stagelab.dualstage.derive`` rewrites that file they would keep running
+    the old model. A stamp of ``_generated.py`` sits beside the cache
+    (``__pycache__/kernels.deps``); when it differs, the cached ``kernels.*.nbi/nbc``
+    files are deleted there and, if ``NUMBA_CACHE_DIR`` is set, under that directory.
+    (The kernels compiled straight from ``_generated.py`` and ``friction.py`` are keyed
+    on those files and need nothing.) Returns True if it deleted. ``here`` is the
+    package directory (tests pass a temporary one).
+    """
+    import hashlib
+    import os
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent if here is None else Path(here)
+    try:
+        digest = hashlib.sha256((here / "_generated.py").read_bytes()).hexdigest()
+        cache = here / "__pycache__"
+        stamp = cache / "kernels.deps"
+        if stamp.is_file() and stamp.read_text() == digest:
+            return False
+        stale = list(cache.glob("kernels.*.nb[ic]"))
+        alt = os.environ.get("NUMBA_CACHE_DIR")
+        if alt and Path(alt).is_dir():
+            stale += [f for f in Path(alt).rglob("kernels.*.nb[ic]") if "dualstage" in str(f.parent)]
+        for f in stale:
+            f.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+        return True
+    except OSError:  # read-only install: numba falls back to its own cache location
+        return False
+
+
+_drop_stale_cache()
+
 _jit = njit(cache=True, nogil=True)
 
 mass_matrix = _jit(_g.mass_matrix)

@@ -86,8 +86,9 @@ def sweep(
     seed: int = typer.Option(0, "--seed", help="Seed of the random designs."),
     refine: Optional[bool] = typer.Option(
         None, "--refine/--no-refine",
-        help="Repeat stagelab yaw's step-halving check per design (default for grids: cells equal stagelab yaw bit for bit); "
-        "--no-refine is 3-6x faster and differs by up to 1e-4 relative where stagelab yaw refines.",
+        help="Integrate every design as stagelab yaw does, step-halving check included (default for grids: cells equal "
+        "stagelab yaw bit for bit; --random sweeps default to the fast chunk step, --refine makes them exact too); "
+        "--no-refine is about 3x faster and differs by up to 1e-4 relative where stagelab yaw refines.",
     ),
     chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Designs per chunk (default: about 1/16 of the sweep, at most 4096)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address tcp://HOST:PORT (default $STAGELAB_SCHEDULER; else in-process).", metavar="ADDR"),

@@ -690,7 +690,10 @@ def run_study(
     swept = set(plan.dims) if isinstance(plan, Grid) else {r.name for r in plan.ranges}
     fixed = {k: v for k, v in fixed.items() if k not in swept}
     pa_lever_arm(st, formulation, pa_model)  # validate before any work
-    policy = dt_policy or ("chunk" if random is not None else "design")
+    if refine and dt_policy == "chunk":
+        raise StageConfigError("the step-halving refinement needs dt_policy='design' (the step of stagelab yaw)", "--refine")
+    # an explicit refine=True makes a random sweep integrate every design as stagelab yaw does, too
+    policy = dt_policy or ("chunk" if random is not None and not refine else "design")
     evaluator = StudyEvaluator(
         st,
         formulation,

@@ -8,7 +8,8 @@ Public API
 - :func:`simulate_batch`: many parameter vectors (rows of
   :func:`parameter_vector`) in one compiled parallel call -> :class:`BatchResult`;
   :func:`simulate_stages` does the same for a list of stages and
-  :func:`yaw_metrics` returns the numbers of ``stagelab yaw`` for each.
+  :func:`yaw_metrics` returns the numbers of ``stagelab yaw`` for each;
+  :func:`default_step` is the step :func:`simulate_batch` takes for given rows.
 - metrics: :func:`settling_time`, :func:`yaw_error`, :func:`abbe_error`.
 """
 
@@ -22,6 +23,7 @@ from .simulate import (
     NUMERICS,
     BatchResult,
     YawResult,
+    default_step,
     parameter_vector,
     simulate,
     simulate_batch,
@@ -42,6 +44,7 @@ __all__ = [
     "simulate_stages",
     "yaw_metrics",
     "parameter_vector",
+    "default_step",
     "YawResult",
     "BatchResult",
     "FORMULATIONS",

@@ -54,6 +54,7 @@ __all__ = [
     "parameter_vector",
     "initial_state",
     "stable_dt",
+    "default_step",
     "simulate",
     "simulate_batch",
     "simulate_stages",
@@ -235,6 +236,54 @@ def stable_dt(
     return dt
 
 
+def _resolve_method(params: np.ndarray, method: str) -> str:
+    """The integrator ``simulate_batch`` uses for ``method`` on these rows (``"auto"`` resolved)."""
+    _check_choice(method, ("auto", "exact", "rk4", "implicit-euler"), "method")
+    if method == "auto":
+        method = "exact" if exact_applicable(params) else "rk4"
+    if method == "exact" and not exact_applicable(params):
+        raise StageConfigError("method 'exact' needs the open-loop drive in every row", "method")
+    return method
+
+
+def _default_step(params: np.ndarray, method: str, omega: float) -> float:
+    t_acc = float(params[0, P.TACC])
+    if method == "rk4":
+        return stable_dt(params, t_acc, omega=omega)
+    if method == "exact":
+        return stable_dt(params, t_acc, omega_dt=0.5, omega=omega, dt_max=EXACT_DT_MAX)
+    return CHO2022_DT
+
+
+def default_step(params: np.ndarray, method: str = "auto") -> float:
+    """The time step [s] :func:`simulate_batch` takes for these rows when ``dt`` is not given.
+
+    Parameters
+    ----------
+    params : ndarray, shape (n, P.SIZE) or (P.SIZE,)
+        Parameter vectors (rows of :func:`parameter_vector`); the step is that
+        of the whole batch (its fastest row and the profile of its first row).
+    method : {"auto", "exact", "rk4", "implicit-euler"}
+        As :func:`simulate_batch` (``"auto"`` resolved the same way).
+
+    Returns
+    -------
+    float
+        ``rk4``: :func:`stable_dt` (``omega_max dt <= 0.1``, at most
+        :data:`RK4_DT_MAX`); ``exact``: ``omega_max dt <= 0.5``, at most
+        :data:`EXACT_DT_MAX`; ``implicit-euler``: :data:`CHO2022_DT`. Rows with
+        equal default steps (and the same profile) give bit for bit the same
+        results alone and in one batch with ``rk4``, which is how a sweep can
+        group designs to reproduce single :func:`simulate` runs.
+    """
+    params = np.ascontiguousarray(np.atleast_2d(params), dtype=float)
+    if params.shape[1] != P.SIZE:
+        raise StageConfigError(f"parameter rows must have {P.SIZE} entries, got {params.shape[1]}")
+    method = _resolve_method(params, method)
+    omega = _omega_max(params) if method != "implicit-euler" else 0.0
+    return _default_step(params, method, omega)
+
+
 def exact_matrices(params: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact discretisation of the linear part of the newton-euler model over ``dt``.
 
@@ -374,20 +423,11 @@ def simulate_batch(
         raise StageConfigError(f"parameter rows must have {P.SIZE} entries, got {params.shape[1]}")
     if not np.all(np.isfinite(params)):
         raise StageConfigError("parameter vectors contain non-finite values")
-    _check_choice(method, ("auto", "exact", "rk4", "implicit-euler"), "method")
-    if method == "auto":
-        method = "exact" if exact_applicable(params) else "rk4"
-    if method == "exact" and not exact_applicable(params):
-        raise StageConfigError("method 'exact' needs the open-loop drive in every row", "method")
+    method = _resolve_method(params, method)
     t_acc = float(params[0, P.TACC])
     omega = _omega_max(params) if method != "implicit-euler" else 0.0
     if dt is None:
-        if method == "rk4":
-            dt = stable_dt(params, t_acc, omega=omega)
-        elif method == "exact":
-            dt = stable_dt(params, t_acc, omega_dt=0.5, omega=omega, dt_max=EXACT_DT_MAX)
-        else:
-            dt = CHO2022_DT
+        dt = _default_step(params, method, omega)
     if not (dt > 0 and math.isfinite(dt)) or t_end / dt > 5e7:
         raise SimulationError(
             f"time step {dt:g} s for {t_end:g} s of motion: the stage's fastest mode ({omega:g} rad/s) needs too many steps"

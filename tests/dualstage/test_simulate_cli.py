@@ -34,9 +34,14 @@ def test_cli_static_json_and_netcdf(tmp_path):
     assert data["status"]["eps_m_abs_rms_um"] == "predicted"
     import xarray as xr
 
+    from stagelab.dualstage.simulate import summary
+
     with xr.open_dataset(nc, engine="h5netcdf") as ds:
         assert ds.attrs["seed"] == 2
         assert "eps_m" in ds and ds.sizes["t"] == 5001
+        s = summary(ds)  # the file holds the run the JSON was computed from, bit for bit
+        assert s["eps_m_rms"] * 1e6 == data["eps_m_rms_um"] and s["peak_abs"] * 1e6 == data["peak_error_um"]
+        assert ds.y1.attrs["units"] == "m" and ds.t.attrs["units"] == "s"
 
 
 def test_cli_requires_one_trajectory():

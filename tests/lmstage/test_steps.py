@@ -1,4 +1,5 @@
-"""Time steps of the yaw model: the public default step (docs/requests-lmstage.md item 6)."""
+"""Time steps of the yaw model: the public default step (docs/requests-lmstage.md item 6) and
+the sub-stepped stiction at rest (item 8)."""
 
 import sys
 
@@ -48,3 +49,73 @@ def test_rows_with_equal_default_steps_batch_bit_for_bit(no4):
         alone = simulate_batch(row, 0.05, method="rk4", record_every=1)
         assert np.array_equal(alone.states[0], both.states[i])
 
+
+# -- item 8: the regularised stiction at rest ---------------------------------------------------
+
+
+@pytest.mark.parametrize("study", [{"mu": 0.1, "pa": 20e-6}, {"mu": 0.1, "pa": 20e-6, "cm": 0.3}, {"mu": 0.2}])
+def test_stiction_no_longer_sets_the_step_and_the_result_is_unchanged(no4, study):
+    """mu N / (m v_s) at rest used to set the RK4 step of the whole run; now it is sub-stepped near standstill.
+
+    Reference: the whole profile at the old step (stiction-bound, no sub-steps needed). The sub-stepped
+    run at the mechanical step agrees to 1e-5 of the peak yaw; halving its step changes it by < 1e-5.
+    """
+    st = no4.with_study(**study)
+    p = parameter_vector(st)[None, :]
+    t_end = st.profile.duration
+    old = stable_dt(p, st.profile.t_acc)  # the Jacobian bound with the stiction: the step before item 8
+    new = default_step(p, "rk4")
+    assert new == RK4_DT_MAX and new >= 8 * old
+    every = int(round(new / old))
+    ref = simulate_batch(p, t_end, dt=old, method="rk4", record_every=every)
+    res = simulate_batch(p, t_end, method="rk4", record_every=1)
+    half = simulate_batch(p, t_end, dt=new / 2, method="rk4", record_every=2)
+    scale = np.max(np.abs(ref.states[0, :, 4]))
+    assert np.max(np.abs(res.states[0, :, 4] - ref.states[0, :, 4])) < 1e-5 * scale
+    assert np.max(np.abs(half.states[0, :, 4] - res.states[0, :, 4])) < 1e-5 * scale
+    assert abs(res.settling_time[0] - ref.settling_time[0]) < 1e-6
+    travel = np.max(np.abs(ref.states[0, :, 0]))
+    assert np.max(np.abs(res.states[0, :, 0] - ref.states[0, :, 0])) < 1e-5 * travel
+
+
+def test_stiction_substeps_are_what_keeps_the_result(no4, monkeypatch):
+    """Without the sub-steps the same step misses the stiction at the start (> 1e-4 of the peak yaw)."""
+    st = no4.with_study(mu=0.1, pa=20e-6, cm=0.3)
+    p = parameter_vector(st)[None, :]
+    t_end = st.profile.duration
+    old = stable_dt(p, st.profile.t_acc)
+    ref = simulate_batch(p, t_end, dt=old, method="rk4", record_every=int(round(RK4_DT_MAX / old)))
+    monkeypatch.setattr(SIM, "_stiction_substeps", lambda params, dt, full, moving: (
+        np.ones(len(params), dtype=np.int64), np.zeros(len(params))))
+    plain = simulate_batch(p, t_end, method="rk4", record_every=1)
+    scale = np.max(np.abs(ref.states[0, :, 4]))
+    assert np.max(np.abs(plain.states[0, :, 4] - ref.states[0, :, 4])) > 1e-4 * scale
+
+
+def test_stiction_substeps_leave_other_stages_bit_for_bit(no4):
+    """Where the stiction is not the fastest mode (the paper's mu = 0.02, no PA) nothing changes:
+    the default step and the result equal the plain RK4 at stable_dt."""
+    for study in ({}, {"cs": 0.4, "cm": 0.2}):
+        p = _rows(no4, **study)
+        assert default_step(p, "rk4") == stable_dt(p, 0.1)
+        full, moving = SIM._row_omegas(p)
+        n_sub, _ = SIM._stiction_substeps(p, default_step(p, "rk4"), full, moving)
+        assert n_sub.tolist() == [1]
+    cho = _rows(no4, "cho2022", mu=0.2)  # no regularised stiction in Eq. (10)
+    assert default_step(cho, "rk4") == stable_dt(cho, 0.1)
+
+
+def test_stiction_bound_rows_batch_bit_for_bit(no4):
+    """Sub-steps are per row: a stiction-bound row gives the same numbers alone and beside a plain one."""
+    a, b = _rows(no4, cm=0.2), _rows(no4, cs=0.4, mu=0.1, pa=10e-6)
+    assert default_step(a, "rk4") == default_step(b, "rk4") == default_step(np.vstack([a, b]), "rk4")
+    both = simulate_batch(np.vstack([a, b]), 0.05, method="rk4", record_every=1)
+    for i, row in enumerate((a, b)):
+        alone = simulate_batch(row, 0.05, method="rk4", record_every=1)
+        assert np.array_equal(alone.states[0], both.states[i])
+
+
+def test_stagelab_yaw_simulate_at_the_mechanical_step_converges(no4):
+    res = simulate(no4.with_study(mu=0.1, pa=20e-6))
+    assert res.dt == RK4_DT_MAX and res.convergence["converged"]
+    assert res.convergence["yaw_change"] < 1e-5

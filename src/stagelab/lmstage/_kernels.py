@@ -5,9 +5,11 @@ compiled loop (no Python on the hot path) and parallel over designs:
 
 ``rk4``
     Classical Runge-Kutta of order 4; the accurate default. The step is
-    chosen from the fastest mode of the batch (``omega_max dt <= 0.05``) and
-    the profile breakpoints fall on the grid; :func:`stagelab.lmstage.simulate`
-    checks convergence by step halving.
+    chosen from the fastest mode of the batch while the stage moves
+    (``omega dt <= 0.1``) and the profile breakpoints fall on the grid; where
+    the regularised stiction at rest is faster still, the steps near
+    standstill are split into sub-steps (:func:`_rk4_stiction_step`);
+    :func:`stagelab.lmstage.simulate` checks convergence by step halving.
 ``implicit-euler``
     Backward Euler ``z_{k+1} = z_k + dt f(t_{k+1}, z_{k+1})`` solved by Newton
     iterations with a finite-difference Jacobian. With ``dt = 40 us`` this is
@@ -61,7 +63,7 @@ from .model import (
     rhs,
 )
 
-__all__ = ["integrate_batch", "jacobians", "RK4", "IMPLICIT_EULER", "EXACT"]
+__all__ = ["integrate_batch", "integrate_rows", "jacobians", "RK4", "IMPLICIT_EULER", "EXACT"]
 
 RK4 = 0
 IMPLICIT_EULER = 1
@@ -82,6 +84,70 @@ def _rk4_step(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
     rhs(p, t + dt, tmp, a_ref, k4)
     for i in range(N_STATE):
         z[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@nb.njit(cache=True)
+def _rk4_step_slow(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
+    """:func:`_rk4_step` (same arithmetic) returning the least |x'| over its stages and the end (-1: x' changed sign)."""
+    v0 = z[1]
+    vmin = abs(v0)
+    rhs(p, t, z, a_ref, k1)
+    for i in range(N_STATE):
+        tmp[i] = z[i] + 0.5 * dt * k1[i]
+    if tmp[1] * v0 <= 0.0:
+        vmin = -1.0
+    elif vmin >= 0.0 and abs(tmp[1]) < vmin:
+        vmin = abs(tmp[1])
+    rhs(p, t + 0.5 * dt, tmp, a_ref, k2)
+    for i in range(N_STATE):
+        tmp[i] = z[i] + 0.5 * dt * k2[i]
+    if tmp[1] * v0 <= 0.0:
+        vmin = -1.0
+    elif vmin >= 0.0 and abs(tmp[1]) < vmin:
+        vmin = abs(tmp[1])
+    rhs(p, t + 0.5 * dt, tmp, a_ref, k3)
+    for i in range(N_STATE):
+        tmp[i] = z[i] + dt * k3[i]
+    if tmp[1] * v0 <= 0.0:
+        vmin = -1.0
+    elif vmin >= 0.0 and abs(tmp[1]) < vmin:
+        vmin = abs(tmp[1])
+    rhs(p, t + dt, tmp, a_ref, k4)
+    for i in range(N_STATE):
+        z[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    if z[1] * v0 <= 0.0:
+        vmin = -1.0
+    elif vmin >= 0.0 and abs(z[1]) < vmin:
+        vmin = abs(z[1])
+    return vmin
+
+
+@nb.njit(cache=True)
+def _rk4_stiction_step(p, t, dt, z, a_ref, n_sub, v_switch, k1, k2, k3, k4, tmp, z_start):
+    """RK4 step of ``dt`` with ``n_sub`` sub-steps where the regularised stiction is stiff.
+
+    Below the regularisation velocity ``v_s`` the friction ``-mu N sat(x'/v_s)``
+    of the newton-euler model is a viscous term of rate ``mu N / (m v_s)``,
+    far faster than the guide modes when mu or the lateral (parallelism)
+    loads are large. The motion leaves that band within microseconds of the
+    start, and re-enters it only where the travel stops (end of the
+    deceleration, dwell). A step starting with ``|x'| < v_switch`` (the
+    velocity the step could lose, plus ``10 v_s``), or whose RK4 stages reach
+    ``|x'| < 2 v_s`` or change the sign of ``x'``, is taken again from its
+    start as ``n_sub`` RK4 sub-steps of ``dt / n_sub``; every other step is
+    the plain RK4 step. The time grid (records, metrics) is that of ``dt``.
+    """
+    if abs(z[1]) >= v_switch:
+        for i in range(N_STATE):
+            z_start[i] = z[i]
+        vmin = _rk4_step_slow(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
+        if vmin >= 2.0 * p[P_VS]:
+            return
+        for i in range(N_STATE):
+            z[i] = z_start[i]
+    hs = dt / n_sub
+    for s in range(n_sub):
+        _rk4_step(p, t + s * hs, hs, z, a_ref, k1, k2, k3, k4, tmp)
 
 
 @nb.njit(cache=True)
@@ -304,6 +370,7 @@ def _integrate_one(p, z0, dt, nsteps, method, record_every, i_conv, i_window, ba
     k4 = np.empty(N_STATE)
     tmp = np.empty(N_STATE)
     jac = np.empty((N_STATE, N_STATE))
+    z_start = np.empty(N_STATE)
     if record_every > 0:
         for i in range(N_STATE):
             trace[0, i] = z[i]
@@ -324,7 +391,10 @@ def _integrate_one(p, z0, dt, nsteps, method, record_every, i_conv, i_window, ba
         t = step * dt
         a_ref, _, _ = reference(p, t + 0.5 * dt)
         if method == RK4:
-            _rk4_step(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
+            if n_sub > 1:
+                _rk4_stiction_step(p, t, dt, z, a_ref, n_sub, v_switch, k1, k2, k3, k4, tmp, z_start)
+            else:
+                _rk4_step(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
         elif method == IMPLICIT_EULER:
             _implicit_euler_step(p, t, dt, z, a_ref, k1, k2, k3, jac, k4)
         elif p[P_FORM] == 0.0:
@@ -418,15 +488,38 @@ def integrate_batch(
         ``EXACT`` only: exact (zero-order-hold) discretisation of the linear
         part over ``dt`` and ``dt/2`` (see :func:`_exact_step`); else unused.
     n_sub : int
-        ``EXACT`` only: RK4 sub-steps per step near a velocity reversal.
+        ``EXACT``: RK4 sub-steps per step near a velocity reversal. ``RK4``:
+        sub-steps per step where the stiction is stiff (:func:`_rk4_stiction_step`;
+        1: plain RK4).
     v_switch : float
-        ``EXACT`` only: below this |x'| [m/s] the step is taken with sub-steps.
+        Below this |x'| [m/s] the step is taken with sub-steps.
     """
     n = params.shape[0]
     for j in nb.prange(n):
         _integrate_one(
             params[j], z0[j], dt, nsteps, method, record_every, i_conv, i_window, band, traces[j], finals[j], metrics[j],
             phi[j], gam[j], phih[j], gamh[j], n_sub, v_switch
+        )
+
+
+@nb.njit(cache=True, parallel=True)
+def integrate_rows(
+    params, z0, dt, nsteps, method, record_every, i_conv, i_window, band, traces, finals, metrics, phi, gam, phih, gamh,
+    n_sub, v_switch
+):
+    """:func:`integrate_batch` with ``n_sub`` and ``v_switch`` given per design (arrays of shape (n,)).
+
+    ``RK4``: ``n_sub[j] > 1`` takes the steps of design ``j`` where its
+    regularised stiction is stiff as ``n_sub[j]`` sub-steps
+    (:func:`_rk4_stiction_step`); ``n_sub[j] == 1`` is the plain RK4 step.
+    ``EXACT``: as :func:`integrate_batch`. A design's result depends only on
+    its own row, ``dt`` and its ``n_sub``/``v_switch``, never on the batch.
+    """
+    n = params.shape[0]
+    for j in nb.prange(n):
+        _integrate_one(
+            params[j], z0[j], dt, nsteps, method, record_every, i_conv, i_window, band, traces[j], finals[j], metrics[j],
+            phi[j], gam[j], phih[j], gamh[j], n_sub[j], v_switch[j]
         )
 
 

@@ -17,9 +17,14 @@ Entry points
 Numerics
 --------
 ``"accurate"`` (default)
-    :func:`simulate`: fixed-step RK4 (compiled) with ``omega_max dt <= 0.1``
-    on the fastest mode and the profile breakpoints on the grid, checked by
-    halving the step (:attr:`YawResult.convergence`).
+    :func:`simulate`: fixed-step RK4 (compiled) with ``omega dt <= 0.1``
+    on the fastest mode of the moving stage and the profile breakpoints on
+    the grid, checked by halving the step (:attr:`YawResult.convergence`).
+    The regularised stiction at rest (rate ``mu N / (m v_s)``, newton-euler),
+    which the motion leaves within microseconds, does not set the step: where
+    it is the fastest mode, the steps near standstill are taken as RK4
+    sub-steps that resolve it (``omega dt <= 0.1``), per design
+    (:func:`default_step`).
     :func:`simulate_batch` (method ``"auto"``): the ``"exact"`` method for the
     open-loop drive (exact discretisation of the guide dynamics, 125 us
     steps; ``docs/lmstage.md``), RK4 for the servo.
@@ -192,6 +197,62 @@ def _omega_max(params: np.ndarray) -> float:
     return float(max(np.max(lam), 1.0))
 
 
+#: Regularisation velocity standing in for "no stiction" in :func:`_row_omegas` [m/s].
+_NO_STICTION_VS = 1e30
+
+
+def _row_omegas(params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row: (largest |eigenvalue| of all the Jacobians of :func:`_omega_max`, the same without the stiction) [rad/s].
+
+    The second leaves out the regularised stiction at rest, the rate
+    ``mu N / (m v_s)`` of the friction below ``v_s``: the Jacobians at rest are
+    taken with the regularisation velocity made huge (the friction's slope at
+    rest is its only term that depends on ``v_s``), those at cruise velocity as
+    they are. ``max(first over the rows, 1)`` is :func:`_omega_max`.
+    """
+    params = np.ascontiguousarray(np.atleast_2d(params), dtype=float)
+    lam = np.abs(np.linalg.eigvals(_kernels.jacobians_serial(params))).max(axis=-1)  # (n, 4)
+    smooth = params.copy()
+    smooth[:, P.VS] = _NO_STICTION_VS
+    lam_rest = np.abs(np.linalg.eigvals(_kernels.jacobians_serial(smooth))).max(axis=-1)
+    full = np.maximum(lam.max(axis=1), 1.0)
+    moving = np.maximum(np.maximum(lam[:, 1], lam[:, 2]), np.maximum(lam_rest[:, 0], lam_rest[:, 3]))
+    return full, np.maximum(np.minimum(moving, full), 1.0)
+
+
+#: ``omega dt`` of the RK4 sub-steps that resolve the stiction at rest (as the RK4 step, :func:`stable_dt`).
+STICTION_OMEGA_DT = 0.1
+
+
+def _stiction_substeps(params: np.ndarray, dt: float, full: np.ndarray, moving: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """RK4 sub-steps per step near standstill and the velocity below which they are taken, per row.
+
+    A row whose stiction at rest is faster than its other modes (``full >
+    moving``) gets ``n_sub = ceil(full dt / max(0.1, moving dt))`` sub-steps, so
+    that the sub-steps resolve the stiction as well as the step resolves the
+    moving stage (``omega dt <= 0.1``), and ``v_switch = 2 a dt + 10 v_s`` with
+    ``a`` a bound of the x-acceleration (profile, friction with up to twice the
+    weight plus the parallelism loads ``sum k |e|``); other rows ``n_sub = 1``
+    (the plain RK4 step, bit for bit).
+    """
+    params = np.atleast_2d(params)
+    n = params.shape[0]
+    n_sub = np.ones(n, dtype=np.int64)
+    v_switch = np.zeros(n)
+    stiff = full > moving * (1.0 + 1e-9)
+    if not np.any(stiff):
+        return n_sub, v_switch
+    blk = params[:, P.BLK0 :].reshape(n, MAX_BLOCKS, BLK.SIZE)
+    used = np.arange(MAX_BLOCKS)[None, :] < params[:, P.NB : P.NB + 1]
+    lateral = np.where(used, blk[:, :, BLK.K] * np.abs(blk[:, :, BLK.E]), 0.0).sum(1) / params[:, P.M]
+    a_ref = params[:, P.ACC] * np.maximum(1.0, params[:, P.TACC] / np.maximum(params[:, P.TDEC], 1e-12))
+    a_fric = 3.0 * params[:, P.MU] * (params[:, P.G] + lateral)
+    ratio = full * dt / np.maximum(STICTION_OMEGA_DT, moving * dt)
+    n_sub = np.where(stiff, np.maximum(1, np.ceil(ratio - 1e-9)), 1).astype(np.int64)
+    v_switch = np.where(n_sub > 1, 2.0 * (a_ref + a_fric) * dt + 10.0 * params[:, P.VS], 0.0)
+    return n_sub, v_switch
+
+
 def _grid_unit(durations: Sequence[float]) -> float:
     """Largest time unit of which every duration is (nearly) an integer multiple [s]."""
     from fractions import Fraction
@@ -221,7 +282,9 @@ def stable_dt(
 
     Start from ``dt_max`` shrunk so that every profile breakpoint of the first
     row lies on the grid, then halve until ``omega_max dt <= omega_dt`` on the
-    fastest mode of the batch. The ladder of steps is fixed, so a design
+    fastest mode of the batch (default: the Jacobian bound including the
+    stiction at rest; :func:`simulate_batch` passes the bound of the moving
+    stage for RK4 and sub-steps the stiction, see :func:`default_step`). The ladder of steps is fixed, so a design
     simulated alone and inside a batch of similar designs gets the same step
     (and the same result, bit for bit).
     """
@@ -246,10 +309,11 @@ def _resolve_method(params: np.ndarray, method: str) -> str:
     return method
 
 
-def _default_step(params: np.ndarray, method: str, omega: float) -> float:
+def _default_step(params: np.ndarray, method: str, omega: float, omega_moving: float | None = None) -> float:
     t_acc = float(params[0, P.TACC])
     if method == "rk4":
-        return stable_dt(params, t_acc, omega=omega)
+        # the step resolves the moving stage; the stiction at rest is resolved by sub-steps (_stiction_substeps)
+        return stable_dt(params, t_acc, omega=omega if omega_moving is None else omega_moving)
     if method == "exact":
         return stable_dt(params, t_acc, omega_dt=0.5, omega=omega, dt_max=EXACT_DT_MAX)
     return CHO2022_DT
@@ -269,8 +333,10 @@ def default_step(params: np.ndarray, method: str = "auto") -> float:
     Returns
     -------
     float
-        ``rk4``: :func:`stable_dt` (``omega_max dt <= 0.1``, at most
-        :data:`RK4_DT_MAX`); ``exact``: ``omega_max dt <= 0.5``, at most
+        ``rk4``: :func:`stable_dt` (``omega dt <= 0.1``, at most
+        :data:`RK4_DT_MAX`) on the fastest mode of the moving stage, i.e.
+        without the regularised stiction at rest, which the integrator
+        sub-steps near standstill where it is faster; ``exact``: ``omega_max dt <= 0.5``, at most
         :data:`EXACT_DT_MAX`; ``implicit-euler``: :data:`CHO2022_DT`. Rows with
         equal default steps (and the same profile) give bit for bit the same
         results alone and in one batch with ``rk4``, which is how a sweep can
@@ -280,6 +346,9 @@ def default_step(params: np.ndarray, method: str = "auto") -> float:
     if params.shape[1] != P.SIZE:
         raise StageConfigError(f"parameter rows must have {P.SIZE} entries, got {params.shape[1]}")
     method = _resolve_method(params, method)
+    if method == "rk4":
+        full, moving = _row_omegas(params)
+        return _default_step(params, method, float(np.max(full)), float(np.max(moving)))
     omega = _omega_max(params) if method != "implicit-euler" else 0.0
     return _default_step(params, method, omega)
 
@@ -425,9 +494,15 @@ def simulate_batch(
         raise StageConfigError("parameter vectors contain non-finite values")
     method = _resolve_method(params, method)
     t_acc = float(params[0, P.TACC])
-    omega = _omega_max(params) if method != "implicit-euler" else 0.0
-    if dt is None:
-        dt = _default_step(params, method, omega)
+    if method == "rk4":
+        full, moving = _row_omegas(params)
+        omega = float(np.max(full))
+        if dt is None:
+            dt = _default_step(params, method, omega, float(np.max(moving)))
+    else:
+        omega = _omega_max(params) if method != "implicit-euler" else 0.0
+        if dt is None:
+            dt = _default_step(params, method, omega)
     if not (dt > 0 and math.isfinite(dt)) or t_end / dt > 5e7:
         raise SimulationError(
             f"time step {dt:g} s for {t_end:g} s of motion: the stage's fastest mode ({omega:g} rad/s) needs too many steps"
@@ -455,9 +530,13 @@ def simulate_batch(
         gam = np.zeros((n, 6, 4))
         phih, gamh = phi, gam
         n_sub, v_switch = 1, 0.0
-    _kernels.integrate_batch(
+    if method == "rk4":
+        n_subs, v_switches = _stiction_substeps(params, float(dt), full, moving)
+    else:
+        n_subs, v_switches = np.full(n, int(n_sub), dtype=np.int64), np.full(n, float(v_switch))
+    _kernels.integrate_rows(
         params, z0, float(dt), nsteps, code, int(record_every), i_conv, i_window, float(band), traces, finals, metrics,
-        phi, gam, phih, gamh, int(n_sub), float(v_switch)
+        phi, gam, phih, gamh, n_subs, v_switches
     )
     if not np.all(np.isfinite(finals)):
         bad = np.nonzero(~np.all(np.isfinite(finals), axis=1))[0]

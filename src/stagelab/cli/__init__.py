@@ -40,20 +40,15 @@ def _root(
     """stagelab command line."""
 
 
-# Command modules of the two systems. Each exposes ``register(app)``.
+# Command modules of the two systems. Each exposes ``register(app)``; a missing
+# or broken module is an error at start-up, never a silently absent command.
 _COMMAND_MODULES = (
     "stagelab.cli.lmstage",
     "stagelab.cli.lmstage_studies",
     "stagelab.cli.dualstage",
 )
 for _name in _COMMAND_MODULES:
-    try:
-        _module = importlib.import_module(_name)
-    except ModuleNotFoundError as _exc:  # a command group not written yet
-        if _exc.name != _name:
-            raise
-        continue
-    _module.register(app)
+    importlib.import_module(_name).register(app)
 
 
 def main() -> None:

@@ -175,7 +175,12 @@ def test_dynamic_lugre_steady_state_is_eq22_on_a_grid(params):
             assert p.force(z, v) == pytest.approx(p.static(v), rel=1e-10), v
 
 
+_DRAG = []
+
+
 def _drag_rk4_factory():
+    if _DRAG:  # compile once per session
+        return _DRAG[0]
     numba = pytest.importorskip("numba")
     kernels = pytest.importorskip("stagelab.dualstage.kernels")
     dzdt, force = kernels.lugre_dzdt, kernels.lugre_force
@@ -206,6 +211,7 @@ def _drag_rk4_factory():
             vmax = max(vmax, abs(v))
         return x, v, z, vmax
 
+    _DRAG.append(drag)
     return drag
 
 

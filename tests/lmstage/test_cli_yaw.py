@@ -158,3 +158,53 @@ def test_yaw_reads_a_stage_file_with_study_tables(tmp_path):
     a, b = json.loads(out.read_text()), json.loads(ref.read_text())
     assert a["study_tables_not_used"] == ["design", "repeatability"] and b["study_tables_not_used"] == []
     assert a["yaw_urad"] == b["yaw_urad"] and a["settling_ms"] == b["settling_ms"]
+
+
+def test_yaw_pa_model(tmp_path):
+    """--pa-model paper (Table 9's reading, cho2022 only) vs the physical default; said in the JSON (request 7)."""
+    from stagelab.lmstage import load_lmstage, simulate
+
+    out = {}
+    for model in ("physical", "paper"):
+        path = tmp_path / f"{model}.json"
+        res = runner.invoke(app, ["yaw", "cho2022-no4", "--pa", "10 um", "--formulation", "cho2022",
+                                  "--pa-model", model, "--json", str(path)])
+        assert res.exit_code == 0, res.output
+        out[model] = json.loads(path.read_text())
+        assert out[model]["pa_model"] == model
+    assert out["physical"]["pa_lever_arm_m"] is None and out["paper"]["pa_lever_arm_m"] == 1.0  # rails at +-0.5 m
+    st = load_lmstage("cho2022-no4").with_study(pa=10e-6)
+    assert out["paper"]["yaw_urad"] == simulate(st, formulation="cho2022", pa_lever_arm=1.0).yaw * 1e6
+    assert out["physical"]["yaw_urad"] == simulate(st, formulation="cho2022").yaw * 1e6
+    assert out["paper"]["yaw_urad"] != out["physical"]["yaw_urad"]
+    # default: physical, in both formulations
+    path = tmp_path / "default.json"
+    assert runner.invoke(app, ["yaw", "cho2022-no4", "--pa", "10 um", "--formulation", "cho2022",
+                               "--json", str(path)]).exit_code == 0
+    default = json.loads(path.read_text())
+    assert default["pa_model"] == "physical" and default["yaw_urad"] == out["physical"]["yaw_urad"]
+    assert "Table 9's reading" in runner.invoke(
+        app, ["yaw", "cho2022-no4", "--formulation", "cho2022", "--pa-model", "paper"]).output
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--pa-model", "paper"], "--formulation cho2022"),  # newton-euler has no such reading
+    (["--pa-model", "table9"], "physical, paper"),
+])
+def test_yaw_pa_model_errors(args, words):
+    res = runner.invoke(app, ["yaw", "cho2022-no4", *args])
+    assert res.exit_code == 2
+    assert res.output.startswith("error: --pa-model:") and words in res.output
+
+
+def test_yaw_pa_model_paper_equals_the_sweep_cell(tmp_path):
+    """A `stagelab sweep --pa-model paper` cell has its single-run equivalent."""
+    from stagelab.lmstage.studies import run_study
+
+    ds = run_study("cho2022-no4", ["pa=10um"], fixed={"fo": 0.8}, formulation="cho2022", pa_model="paper",
+                   metrics=["yaw_urad"], progress=False)
+    path = tmp_path / "y.json"
+    res = runner.invoke(app, ["yaw", "cho2022-no4", "--fo", "0.8", "--pa", "1e-5", "--formulation", "cho2022",
+                              "--pa-model", "paper", "--json", str(path)])
+    assert res.exit_code == 0, res.output
+    assert json.loads(path.read_text())["yaw_urad"] == float(ds.yaw_urad.values.ravel()[0])

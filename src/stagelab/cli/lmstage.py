@@ -51,6 +51,11 @@ def yaw(
     damping: Optional[str] = typer.Option(None, "--damping", help="Lateral damping of every block ('10 N*s/mm'; bare numbers in N s/m)."),
     formulation: str = typer.Option("newton-euler", "--formulation", help="newton-euler (default) or cho2022 (Eq. (10) as printed)."),
     numerics: str = typer.Option("accurate", "--numerics", help="accurate (default) or cho2022 (implicit Euler 40 us, damping read as N s/m)."),
+    pa_model: str = typer.Option(
+        "physical", "--pa-model",
+        help="Parallelism reading: physical (default; k4 PA on its block's lever arm) or paper "
+        "(k4 PA on the moment arm w, the reading that reproduces Table 9; --formulation cho2022 only).",
+    ),
     points: Optional[List[str]] = typer.Option(
         None, "--point", metavar="NAME",
         help="Also report the Abbe error (x, vs the drive line) at this point: a [[platform.points]] name, "
@@ -63,7 +68,7 @@ def yaw(
     """Simulate the yaw of a stage: converged yaw, settling time, yaw-induced position error."""
     from ..lmstage.metrics import abbe_error, error_blocks, point_y, yaw_error
     from ..lmstage.params import load_lmstage
-    from ..lmstage.simulate import CHO2022_DAMPING_SCALE, FORMULATIONS, NUMERICS, simulate
+    from ..lmstage.simulate import CHO2022_DAMPING_SCALE, FORMULATIONS, NUMERICS, PA_MODELS, pa_model_lever_arm, simulate
 
     check_output_path(json_path, "--json")
     check_output_path(plot_path, "--plot")
@@ -71,6 +76,12 @@ def yaw(
         raise StageConfigError(f"expected one of {', '.join(FORMULATIONS)}, got {formulation!r}", "--formulation")
     if numerics not in NUMERICS:
         raise StageConfigError(f"expected one of {', '.join(NUMERICS)}, got {numerics!r}", "--numerics")
+    if pa_model not in PA_MODELS:
+        raise StageConfigError(f"expected one of {', '.join(PA_MODELS)}, got {pa_model!r}", "--pa-model")
+    if pa_model == "paper" and formulation != "cho2022":
+        raise StageConfigError(
+            "'paper' (k4 PA on the moment arm w, Table 9) is a reading of [Cho2022] Eq. (10): "
+            "add --formulation cho2022, or use --pa-model physical", "--pa-model")
     base = load_lmstage(stage, tuple(overrides or ()))
     pa_m = _quantity(pa, "m", "--pa")
     if pa_m is not None and not abs(pa_m) <= 0.01:
@@ -90,12 +101,16 @@ def yaw(
             point_y(st, name)
         except StageConfigError as exc:
             raise StageConfigError(exc.message, "--point") from None
-    res = simulate(st, formulation=formulation, numerics=numerics)
+    arm = pa_model_lever_arm(st, formulation, pa_model)
+    res = simulate(st, formulation=formulation, numerics=numerics, pa_lever_arm=arm)
     b2, b4 = error_blocks(st)
     payload = {
         "stage": base.name,
         "formulation": formulation,
         "numerics": numerics,
+        # how PA acts: "physical" (its block's lever arm) or "paper" (moment arm w, Table 9's reading)
+        "pa_model": pa_model,
+        "pa_lever_arm_m": arm,
         "inputs": {
             "fo": st.fo,
             "cm": st.cm,
@@ -129,6 +144,8 @@ def yaw(
     rows = [
         ["FO / CM / CS", f"{st.fo:.3g} / {st.cm:.3g} / {st.cs:.3g}", ""],
         ["formulation / numerics", f"{formulation} / {numerics}", ""],
+        ["parallelism model", "physical (k PA on its block's lever arm)" if arm is None
+         else f"paper (k PA on the moment arm w = {arm:.4g} m, Table 9's reading)", ""],
         ["drive", st.drive.mode if st.drive.mode == "open-loop"
          else f"servo, bandwidth {st.drive.bandwidth / (2 * math.pi):.3g} Hz", ""],
         ["converged yaw (t = end of acceleration)", payload["yaw_urad"], "urad"],

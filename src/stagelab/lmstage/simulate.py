@@ -60,6 +60,8 @@ __all__ = [
     "initial_state",
     "stable_dt",
     "default_step",
+    "PA_MODELS",
+    "pa_model_lever_arm",
     "simulate",
     "simulate_batch",
     "simulate_stages",
@@ -172,6 +174,46 @@ def parameter_vector(
         p[o + BLK.E] = b.rail_offset
         p[o + BLK.W] = loads[n]
     return p
+
+
+#: Readings of the parallelism error PA ([Cho2022] Fig. 15, Table 9): the physical lever arm, or the paper's.
+PA_MODELS = ("physical", "paper")
+
+
+def pa_model_lever_arm(stage: LMStage, formulation: str, pa_model: str = "physical") -> float | None:
+    """The ``pa_lever_arm`` of :func:`parameter_vector` for a named reading of the parallelism error [m].
+
+    Parameters
+    ----------
+    stage : LMStage
+        The stage (its rails give the lever arm of the paper's reading).
+    formulation : {"newton-euler", "cho2022"}
+    pa_model : {"physical", "paper"}
+        ``"physical"`` (default, both formulations): the rail-offset force
+        ``k_n e_n`` acts at its block, on the block's lever arm (newton-euler:
+        the block's x; cho2022: Eq. (10)'s arm). ``"paper"``: the reading that
+        reproduces [Cho2022] Table 9, the extra force on the moment arm ``w``
+        (the rail spacing; docs/errata.md); only with ``formulation="cho2022"``,
+        whose Eq. (10) it modifies.
+
+    Returns
+    -------
+    float or None
+        None for the physical lever arm, else the rail spacing [m] (the
+        platform width if the stage has one rail).
+    """
+    _check_choice(formulation, FORMULATIONS, "formulation")
+    _check_choice(pa_model, PA_MODELS, "pa_model")
+    if pa_model == "physical":
+        return None
+    if formulation != "cho2022":
+        raise StageConfigError(
+            "pa_model 'paper' (k4 PA on the moment arm w, Table 9) is a reading of [Cho2022] Eq. (10); "
+            "use formulation 'cho2022', or pa_model 'physical'",
+            "pa_model",
+        )
+    ys = [float(np.mean([b.y for b in blocks])) for blocks in stage.rails().values()]
+    return float(max(ys) - min(ys)) if len(ys) > 1 else stage.platform.width
 
 
 def initial_state(params: np.ndarray) -> np.ndarray:

@@ -35,6 +35,16 @@ def _shade(ax, ds):
         ax.axvspan(t[2], t[3], color="0.9", zorder=0)
 
 
+def _disturbance_label(datasets) -> str:
+    """'disturbances calibrated', 'no disturbances' or 'custom disturbances', from the runs' attrs."""
+    labels = {str(d.attrs.get("disturbances", "")) for d in datasets}
+    if labels == {"none"}:
+        return "no disturbances"
+    if all("calibrated" in lab for lab in labels):
+        return "disturbances calibrated"
+    return "custom disturbances"
+
+
 def fig10_steps(ds):
     """Fast steps of the decoupled coordinates (Fig. 10): nu and references, and the motion errors."""
     fig, ax = _fig(2, 1, figsize=(9, 6), sharex=True)
@@ -42,16 +52,19 @@ def fig10_steps(ds):
     names = ("yaw", "pitch", "translation")
     for i, n in enumerate(names):
         line, = ax[0, 0].plot(t, ds[f"nu_{n}"].values * 1e3, label=f"nu_{i + 1} ({n})")
-        ax[0, 0].plot(t, ds[f"nu_{n}_ref"].values * 1e3, ":", color=line.get_color())
+        ax[0, 0].plot(t, ds[f"nu_{n}_ref"].values * 1e3, ":", color=line.get_color(),
+                      label="reference (dotted)" if i == 2 else None)
         step = float(np.max(np.abs(ds[f"nu_{n}_ref"].values))) or 1.0
         ax[1, 0].plot(t, (ds[f"nu_{n}"].values - ds[f"nu_{n}_ref"].values) / step * 100, color=line.get_color())
     ax[0, 0].set_ylabel("nu [1e-3 m sqrt(kg)]")
     ax[0, 0].legend(loc="upper right")
-    ax[1, 0].axhline(2.5, color="k", lw=0.6, ls="--")
+    ax[1, 0].axhline(2.5, color="k", lw=0.6, ls="--", label="paper: < 2.5 %")
     ax[1, 0].axhline(-2.5, color="k", lw=0.6, ls="--")
     ax[1, 0].set_ylabel("error / step size [%]")
+    ax[1, 0].legend(loc="upper right", fontsize=8)
     ax[1, 0].set_xlabel("t [s]")
-    fig.suptitle("[Pechgraber2025] Fig. 10 (simulated): steps of the decoupled coordinates, stiction regime")
+    fig.suptitle(f"[Pechgraber2025] Fig. 10 (simulated, {_disturbance_label([ds])}): steps of the decoupled "
+                 "coordinates, stiction regime")
     return fig
 
 
@@ -97,7 +110,8 @@ def fig11_traverse(ds, spindle=None, hp_fc: float = 0.5):
     for row in ax[:, 0]:
         _shade(row, ds)
     v = ds.v_ref.values.max()
-    fig.suptitle(f"[Pechgraber2025] Fig. 11 (simulated, disturbances calibrated): {v * 1e3:.0f} mm/s traverse")
+    runs = [ds] if spindle is None else [ds, spindle]
+    fig.suptitle(f"[Pechgraber2025] Fig. 11 (simulated, {_disturbance_label(runs)}): {v * 1e3:.0f} mm/s traverse")
     return fig
 
 
@@ -110,6 +124,7 @@ def fig12_spectra(datasets, key: str = "eps_m"):
     and Welch's Hann-windowed segments weight that start less (CAS 12.05 um
     against 12.30 um rms).
     """
+    datasets = list(datasets)
     fig, ax = _fig(2, 2, figsize=(11, 7))
     for ds in datasets:
         m = ds.measuring.values.astype(bool)
@@ -133,7 +148,7 @@ def fig12_spectra(datasets, key: str = "eps_m"):
     ax[1, 1].set_ylabel("CAS [um]")
     ax[1, 1].set_xlabel("spatial frequency [1/m] (grey: multiples of 1/pitch)")
     ax[0, 0].legend(fontsize=8)
-    fig.suptitle("[Pechgraber2025] Fig. 12 (simulated, disturbances calibrated): PSD and CAS of eps_m")
+    fig.suptitle(f"[Pechgraber2025] Fig. 12 (simulated, {_disturbance_label(datasets)}): PSD and CAS of eps_m")
     return fig
 
 
@@ -143,5 +158,5 @@ def static_hold(ds):
     ax[0, 0].plot(ds.t.values, ds.eps_m.values * 1e9, lw=0.5)
     ax[0, 0].set_xlabel("t [s]")
     ax[0, 0].set_ylabel("eps_m [nm]")
-    fig.suptitle("Static holding (disturbances calibrated)")
+    fig.suptitle(f"Static holding ({_disturbance_label([ds])})")
     return fig

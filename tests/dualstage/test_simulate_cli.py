@@ -142,3 +142,16 @@ def test_figure_status_labels_only_the_calibration_cases():
     sd = {"spindle_hp_rms_um": 38.0, "spindle_trend_um": 1000.0, "eps_m_rms_um": 540.0}
     st = figure_status(sd, "traverse", "spindle", 10.0, True)
     assert st["spindle_hp_rms_um"] == st["spindle_trend_um"] == "calibrated" and st["eps_m_rms_um"] == "predicted"
+
+
+def test_figure_titles_name_the_disturbances():
+    from types import SimpleNamespace
+
+    from stagelab.plots_dualstage import _disturbance_label
+
+    def run(label):
+        return SimpleNamespace(attrs={"disturbances": label})
+
+    assert _disturbance_label([run("none")]) == "no disturbances"
+    assert _disturbance_label([run("stage file [disturbances] (calibrated)")]) == "disturbances calibrated"
+    assert _disturbance_label([run("none"), run("default (calibrated)")]) == "custom disturbances"

@@ -42,7 +42,8 @@ def test_overrides_are_validated_like_the_file(stage_file):
     doc = load_stage(stage_file, ["platform.mass=-3", "blocks[1].x=0.1 m"])
     r = doc.reader()
     assert r.items("blocks")[1].quantity("x", "m") == pytest.approx(0.1)
-    assert r.sub("platform").provenance("mass") == "paper"  # provenance kept
+    assert r.sub("platform").provenance("mass") == "override"  # no longer the paper's value
+    assert "97.5 kg" in r.sub("platform").note("mass") and "[paper]" in r.sub("platform").note("mass")
     with pytest.raises(StageConfigError, match=r"platform\.mass: expected a positive"):
         r.sub("platform").quantity("mass", "kg", positive=True)
 

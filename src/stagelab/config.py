@@ -39,7 +39,7 @@ __all__ = [
 ]
 
 #: Allowed provenance tags of a quantity.
-PROVENANCE = ("paper", "assumed", "calibrated", "identified", "derived")
+PROVENANCE = ("paper", "assumed", "calibrated", "identified", "derived", "override")
 
 _MISSING = object()
 _KEY_PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
@@ -202,8 +202,12 @@ def apply_overrides(data: dict, overrides: Iterable[str]) -> dict:
                 raise StageConfigError(f"override {item!r}: index {last!r} outside the list of {len(node)}", key)
             node[last] = value
         elif isinstance(node, dict):
-            if isinstance(node.get(last), dict) and isinstance(node[last].get("value", _MISSING), (str, int, float)):
-                node[last] = {**node[last], "value": value}  # keep provenance
+            old = node.get(last)
+            if isinstance(old, dict) and isinstance(old.get("value", _MISSING), (str, int, float)):
+                # The new value is no longer what the file's tag says: tag it "override"
+                # and keep the file's value and tag in the note.
+                was = f"{old['value']!r}" + (f" [{old['source']}]" if old.get("source") else "")
+                node[last] = {"value": value, "source": "override", "note": f"set by override {item.strip()!r} (the stage file: {was})"}
             else:
                 node[last] = value
         else:

@@ -99,7 +99,7 @@ _ROW_STATUS_WORDS = (
     (("agree", "confirm", "reproduc", "match", "pass", "ok", "stable", "true"), "ok"),
 )
 
-_PROVENANCE_ORDER = ("paper", "assumed", "calibrated", "identified", "derived", "not stated")
+_PROVENANCE_ORDER = ("paper", "assumed", "calibrated", "identified", "derived", "override", "not stated")
 
 #: Keys of a stage file shown in its header rather than as parameters.
 _STAGE_META = ("kind", "name", "description", "reference")

@@ -244,19 +244,6 @@ class DualStage:
         if ifm.note("layout"):
             notes["ifm_layout"] = ifm.note("layout")
         fric = LuGre(**{k: values.pop(f"friction.{k}") for k in _FRICTION_UNITS})
-        # a value changed by an override ("--set flexure.k1=50 kN/m") is no longer what its tag says
-        # (config keeps the file's {source, note} around the new value): tag it "override"
-        key_to_field = {v: k for k, v in FIELD_KEYS.items()}
-        key_to_field.update({f"friction.{k}": f"friction.{k}" for k in _FRICTION_UNITS})
-        key_to_field["interferometers.layout"] = "ifm_layout"
-        for item in getattr(doc, "overrides", ()):
-            key = item.partition("=")[0]
-            fname = key_to_field.get(key.strip())
-            if fname is None:
-                continue
-            was = provenance.get(fname)
-            provenance[fname] = "override"
-            notes[fname] = f"set by override '{item.strip()}'" + (f" (the stage file: {was})" if was else "")
         if "g" not in provenance and not root.sub("environment", default={}).has("g"):
             provenance["g"] = "assumed"
         return cls(

@@ -208,3 +208,18 @@ def test_yaw_pa_model_paper_equals_the_sweep_cell(tmp_path):
                               "--pa-model", "paper", "--json", str(path)])
     assert res.exit_code == 0, res.output
     assert json.loads(path.read_text())["yaw_urad"] == float(ds.yaw_urad.values.ravel()[0])
+
+
+@pytest.mark.parametrize("with_unit, bare", [("5um", "5e-6"), ("10um", "1e-5"), ("20 um", "2e-5")])
+def test_yaw_pa_with_units_is_the_bare_number(tmp_path, with_unit, bare):
+    """'5um' is 5e-06 exactly, not 4.9999999999999996e-06 (requests-lmstage 9): the same run bit for bit."""
+    from stagelab.cli.lmstage import _quantity
+
+    assert _quantity(with_unit, "m", "--pa") == float(bare)
+    assert _quantity("10 N*s/mm", "N*s/m", "--damping") == 1e4
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    for path, pa in ((a, with_unit), (b, bare)):
+        res = runner.invoke(app, ["yaw", "cho2022-no4", "--pa", pa, "--formulation", "cho2022", "--json", str(path)])
+        assert res.exit_code == 0, res.output
+    da, db = json.loads(a.read_text()), json.loads(b.read_text())
+    assert da["yaw_urad"] == db["yaw_urad"] and da["inputs"]["pa_um"] == db["inputs"]["pa_um"]

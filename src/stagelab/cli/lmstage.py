@@ -24,7 +24,14 @@ __all__ = ["yaw", "register"]
 
 
 def _quantity(value: str | None, unit: str, key: str) -> float | None:
-    """A CLI quantity: a string with units, or a bare number in SI ``unit``."""
+    """A CLI quantity: a string with units, or a bare number in SI ``unit``.
+
+    A string with units is converted and rounded to 15 significant digits,
+    which removes the float noise of the unit conversion (``"5um"`` ->
+    5e-06, not 4.9999999999999996e-06), so that ``--pa 5um`` and ``--pa 5e-6``
+    are the same input (and equal a sweep cell ``pa=5um``, whose grid values
+    are rounded the same way). Bare numbers are taken as given.
+    """
     if value is None:
         return None
     from ..units import parse_quantity
@@ -32,7 +39,8 @@ def _quantity(value: str | None, unit: str, key: str) -> float | None:
     try:
         number = float(value)
     except ValueError:
-        return parse_quantity(value, unit, key)
+        converted = parse_quantity(value, unit, key)
+        return float(f"{converted:.15g}") if math.isfinite(converted) else converted
     return parse_quantity(number, unit, key)
 
 

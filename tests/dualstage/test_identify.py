@@ -169,11 +169,16 @@ def test_unidentifiable_reason_gives_the_compensating_change(model, truth, exper
     import re
 
     data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=3)
-    res = idf.fit_time_domain(model, data, ["y_g", "J_xx", "J_zz", "m_p"], start="initial", horizons=(), max_nfev=5)
+    # y_g held 30 % off: J_xx, J_zz move to absorb it; the reason is given at the estimate
+    res = idf.fit_time_domain(model, data, ["y_g", "J_xx", "J_zz", "m_p"], {"y_g": 1.3 * truth["y_g"]},
+                              start="initial", horizons=(), max_nfev=20)
     why = res.reasons["y_g"]
+    assert why.endswith("(at the estimate)")
+    m_p, y_g = res.value("m_p"), res.value("y_g")
+    assert y_g == 1.3 * truth["y_g"]
     for J in ("J_xx", "J_zz"):
         x = float(re.search(rf"{J} \(([-+0-9.e]+) %\)", why).group(1))
-        expected = -2 * truth["m_p"] * truth["y_g"] * abs(truth["y_g"]) / truth[J] * 1.0
+        expected = -2 * m_p * y_g * abs(y_g) / res.value(J) * 1.0
         assert x == pytest.approx(expected, rel=5e-3), (J, why)  # printed to 3 digits
 
 

@@ -97,8 +97,9 @@ def test_noise_free_recovery_and_flags():
     res = idf.fit_time_domain(mod, d, free=list(NAMES), initial=init)
     assert set(res.unidentifiable) == {"unused", "mx"}
     assert "zero Jacobian column" in res.reasons["unused"]
-    # +1 % of mx (0.1 kg) is 0.001 kg, compensated by -0.001 kg of m1 (1 kg): -0.1 % of m1
-    assert "compensated by m1 (-0.1 %)" in res.reasons["mx"], res.reasons["mx"]
+    # mx held at 0.13 kg, m1 estimated 0.97 kg: +1 % of mx (0.0013 kg) is compensated by -0.134 % of m1
+    pct = -0.01 * res.value("mx") / res.value("m1") * 100
+    assert f"compensated by m1 ({pct:+.3g} %) (at the estimate)" in res.reasons["mx"], (pct, res.reasons["mx"])
     assert res.conditional == {"m1": ("mx",)}
     # the identifiable combination m1 + mx and the rest, to 1e-6
     m1_total = res.value("m1") + res.value("mx")

@@ -735,6 +735,24 @@ def _correlation(cov: np.ndarray) -> np.ndarray:
     return np.clip(np.nan_to_num(out), -1.0, 1.0)
 
 
+def _relative_columns(J: np.ndarray, values: np.ndarray, scales: np.ndarray) -> np.ndarray:
+    """Jacobian columns per relative change of the *current* values (the fit's z are relative to the initial ones)."""
+    f = np.where(values != 0, np.abs(values) / scales, 1.0)
+    return J * f
+
+
+def _update_reasons(reasons: dict[str, str], partners: dict[str, tuple[str, ...]], J: np.ndarray,
+                    names: Sequence[str], flagged: Sequence[str], rcond: float) -> None:
+    """Replace the reasons of ``flagged`` by those at the estimate (same flags; the percentages move with it)."""
+    new_partners: dict[str, tuple[str, ...]] = {}
+    again, why = identifiability(J, names, rcond, new_partners)
+    for nm in flagged:
+        if nm in again and nm in why:
+            reasons[nm] = why[nm] + " (at the estimate)"
+            if nm in new_partners:
+                partners[nm] = new_partners[nm]
+
+
 def _conditional(flagged: Sequence[str], partners: Mapping[str, tuple[str, ...]], free_names: Sequence[str]) -> dict[str, tuple[str, ...]]:
     """``{estimated parameter: held parameters it shares a null direction with}``."""
     out: dict[str, list[str]] = {}
@@ -1201,6 +1219,11 @@ def fit_time_domain(
     flagged_after, reasons_after = identifiability(J[:, :P], free_names, rcond)
     for nm in flagged_after:
         warnings.append(f"{nm} is not identifiable at the optimum: {reasons_after[nm]}")
+    if any(nm in reasons and nm not in free_names for nm in flagged):
+        # the reasons of the held parameters, re-evaluated at the estimate (the compensating changes depend on it)
+        idx_r, scales_r, fn_r = build(requested, Wt)
+        _, J_r = fn_r(np.concatenate([p[idx_r] / scales_r, res.x[P:]]))
+        _update_reasons(reasons, partners, _relative_columns(J_r[:, : len(idx_r)], p[idx_r], scales_r), requested, flagged, rcond)
     if not res.success:
         warnings.append(f"optimiser did not converge: {res.message}")
     sim = simulate_outputs(model, u, dt, p, x0)
@@ -1647,6 +1670,10 @@ def fit_frequency_domain(
     flagged_after, reasons_after = identifiability(J, free_names, rcond)
     for nm in flagged_after:
         warnings.append(f"{nm} is not identifiable at the optimum: {reasons_after[nm]}")
+    if any(nm not in free_names for nm in flagged):
+        idx_r, scales_r, fn_r = build(requested)
+        _, J_r = fn_r(p[idx_r] / scales_r)
+        _update_reasons(reasons, partners, _relative_columns(J_r, p[idx_r], scales_r), requested, flagged, rcond)
     if not res.success:
         warnings.append(f"optimiser did not converge: {res.message}")
     Gm = Tout @ frequency_response(model, f, p, frd.dt) @ Tin

@@ -88,6 +88,7 @@ def frequency_fit(result, title: str | None = None):
     n_out, n_in = frd.G.shape[1:]
     fig, axes = _figure(n_out, n_in, height=2.2, width=10.0)
     mask = np.ones((n_out, n_in), bool) if frd.mask is None else frd.mask
+    decoupled_axes = frd.output_transform is not None or frd.input_transform is not None
     for i in range(n_out):
         for j in range(n_in):
             a = axes[i, j]
@@ -98,12 +99,23 @@ def frequency_fit(result, title: str | None = None):
             a.loglog(f_dense, np.abs(Gm[:, i, j]), color="k", lw=1.3, ls=":", label="model, fitted")
             a.set_title(f"G{i + 1}{j + 1}" + (" (decoupled, Eq. (27))" if i == j and frd.output_transform is not None else ""), fontsize=8)
             if j == 0:
-                a.set_ylabel("|G|")
+                a.set_ylabel(_frf_label(result.model, i, j, decoupled_axes))
             if i == n_out - 1:
                 a.set_xlabel("f [Hz]")
     axes[0, 0].legend(fontsize=7)
     fig.suptitle(title or f"frequency-domain fit, {result.model.label}", fontsize=10)
     return fig
+
+
+def _frf_label(model, i: int, j: int, transformed: bool) -> str:
+    """``|G| [m/N]`` from the SI units of output i and input j (modal coordinates: SI of the transform)."""
+    from .iodata import SI_UNITS
+
+    if transformed:
+        return "|G| [SI, modal]"
+    out = SI_UNITS.get(model.output_names[i]) if i < len(model.output_names) else None
+    inp = SI_UNITS.get(model.input_names[j]) if j < len(model.input_names) else None
+    return f"|G| [{out}/{inp}]" if out and inp else "|G|"
 
 
 def identification_figure(result, inputs: np.ndarray | None = None, title: str | None = None):

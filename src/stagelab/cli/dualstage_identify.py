@@ -156,6 +156,9 @@ def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, co
         write_frd_netcdf(frd, out)  # keeps the full per-line covariance
     else:
         write_frd_csv(frd, out)  # per-entry std only
+        if frd.cov is not None:
+            console.print("[yellow]note:[/] CSV keeps the per-entry std only, not the correlation of the entries: "
+                          "standard errors of a fit to it are about 30 % optimistic; write .nc to keep the covariance")
     console.print(
         f"simulated closed-loop FRF of {st.name}: {info['lines']} lines, {info['periods']} periods, "
         f"stabilised at {info['controller_bandwidth_hz']:g} Hz ({info['method']}); wrote {out}"

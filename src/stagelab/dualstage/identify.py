@@ -1667,6 +1667,10 @@ def fit_frequency_domain(
         warnings.append(f"FRD std from only {frd.periods} periods: the standard errors are optimistic")
     if frd.std is None:
         warnings.append("FRD without std: relative-error weighting; standard errors assume equal relative noise")
+    elif frd.cov is None and np.prod(shape) > 1:
+        warnings.append("FRD with per-entry std but no covariance: the entries of an FRF estimated as Y U^-1 are "
+                        "correlated, so the standard errors may be optimistic (about 30 % for the simulated "
+                        "closed-loop measurement); netCDF FRD files keep the full covariance")
     flagged_after, reasons_after = identifiability(J, free_names, rcond)
     for nm in flagged_after:
         warnings.append(f"{nm} is not identifiable at the optimum: {reasons_after[nm]}")

@@ -73,12 +73,11 @@ from .simulate import (
     BAND,
     FORMULATIONS,
     NUMERICS,
-    _omega_max,
     exact_applicable,
     exact_matrices,
     parameter_vector,
     simulate_batch,
-    stable_dt,
+    default_step,
 )
 
 __all__ = [
@@ -430,7 +429,7 @@ def _simulate_like_yaw(p: np.ndarray, prof, band: float, tol: float = REFINE_TOL
     for _ in range(5):
         if todo.size == 0:
             break
-        step = stable_dt(p[todo[:1]], t_conv) if dt is None else dt
+        step = default_step(p[todo[:1]], "rk4") if dt is None else dt
         rows_at_once = max(1, int(_REFINE_BYTES // (8.0 * 6 * 1.5 * (t_end / step + 1))))
         failed = []
         for a in range(0, todo.size, rows_at_once):
@@ -518,10 +517,12 @@ def evaluate_stages(
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(stages):
         prof = s.profile
-        key: tuple = (prof.acceleration, prof.t_acc, prof.t_cruise, prof.t_dec)
+        key: tuple = (prof.acceleration, prof.t_acc, prof.t_cruise, prof.t_dec, prof.t_dwell)
         if dt_policy == "design" and method != "implicit-euler":
             r = rows[i]
-            key = key + (_omega_max(rows[i : i + 1]), r[P.MU], r[P.G], r[P.VS])
+            # the step simulate_batch takes for this row alone (public, requests-lmstage 6): rows with equal
+            # default steps give bit for bit the results of single runs in one rk4 batch (per-row stiction sub-steps)
+            key = key + (default_step(rows[i : i + 1], method), r[P.MU], r[P.G], r[P.VS])
         groups.setdefault(key, []).append(i)
     for key, idx in groups.items():
         prof = stages[idx[0]].profile

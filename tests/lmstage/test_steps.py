@@ -119,3 +119,42 @@ def test_stagelab_yaw_simulate_at_the_mechanical_step_converges(no4):
     res = simulate(no4.with_study(mu=0.1, pa=20e-6))
     assert res.dt == RK4_DT_MAX and res.convergence["converged"]
     assert res.convergence["yaw_change"] < 1e-5
+
+
+# -- item 10: the step-halving refinement as a public batch API ------------------------------------
+
+
+def test_converge_batch_equals_simulate_row_by_row(no4):
+    """Mixed designs (different default steps; one that refines: undamped guides) in one call,
+    each bit for bit the single simulate() of stagelab yaw."""
+    from stagelab.lmstage import converge_batch
+
+    no3 = load_lmstage("cho2022-no3")
+    stages = [no4, no4.with_study(cs=0.6, mu=0.1, pa=20e-6), no3.with_study(damping=0.0), no4.with_study(fo=0.2)]
+    prof = no4.profile
+    p = np.stack([parameter_vector(s) for s in stages])
+    t_dec = prof.t_acc + prof.t_cruise + prof.t_dec
+    cb = converge_batch(p, prof.duration, t_conv=prof.t_acc, sample_times=[t_dec], keep_states=True)
+    assert cb.converged.all()
+    refined = False
+    for i, st in enumerate(stages):
+        one = simulate(st)
+        assert cb.yaw[i] == one.yaw and cb.dt[i] == one.dt
+        assert np.array_equal(cb.settling_time[i], one.settling_time, equal_nan=True)
+        assert np.array_equal(cb.states[i][:, 4], one.theta)
+        assert cb.change[i] == one.convergence["yaw_change"] and cb.dt_half[i] == one.convergence["dt_half"]
+        assert cb.samples[i, 0, 4] == one.theta[int(round(t_dec / one.dt))]
+        refined |= one.dt < default_step(p[i : i + 1], "rk4")
+    assert refined  # the undamped No.3 refines its step, so the loop is exercised
+
+
+def test_converge_batch_reports_what_did_not_converge(no4):
+    from stagelab.errors import SimulationError
+    from stagelab.lmstage import converge_batch
+
+    p = parameter_vector(no4)[None, :]
+    cb = converge_batch(p, 0.02, t_conv=0.01, tol=1e-14, checks=2)
+    assert not cb.converged[0] and cb.change[0] >= 1e-14
+    assert cb.dt[0] == default_step(p, "rk4") / 2 and cb.dt_half[0] == cb.dt[0] / 2  # two checks, the finest pair
+    with pytest.raises(SimulationError, match="when the step is halved"):
+        simulate(no4, t_end=0.02, tol=1e-16)

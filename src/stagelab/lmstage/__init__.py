@@ -9,7 +9,9 @@ Public API
   :func:`parameter_vector`) in one compiled parallel call -> :class:`BatchResult`;
   :func:`simulate_stages` does the same for a list of stages and
   :func:`yaw_metrics` returns the numbers of ``stagelab yaw`` for each;
-  :func:`default_step` is the step :func:`simulate_batch` takes for given rows.
+  :func:`default_step` is the step :func:`simulate_batch` takes for given rows;
+  :func:`converge_batch` runs many designs with the step-halving refinement of
+  :func:`simulate` (each equal to its single run).
 - metrics: :func:`settling_time`, :func:`yaw_error`, :func:`abbe_error`.
 """
 
@@ -22,7 +24,9 @@ from .simulate import (
     FORMULATIONS,
     NUMERICS,
     BatchResult,
+    ConvergedBatch,
     YawResult,
+    converge_batch,
     default_step,
     parameter_vector,
     simulate,
@@ -45,6 +49,8 @@ __all__ = [
     "yaw_metrics",
     "parameter_vector",
     "default_step",
+    "converge_batch",
+    "ConvergedBatch",
     "YawResult",
     "BatchResult",
     "FORMULATIONS",

@@ -64,6 +64,10 @@ __all__ = [
     "pa_model_lever_arm",
     "simulate",
     "simulate_batch",
+    "ConvergedBatch",
+    "converge_batch",
+    "REFINE_TOL",
+    "REFINE_CHECKS",
     "simulate_stages",
     "yaw_metrics",
     "exact_matrices",
@@ -596,6 +600,166 @@ def simulate_batch(
     )
 
 
+#: Relative tolerance of the step-halving check of :func:`simulate` / :func:`converge_batch`.
+REFINE_TOL = 1e-4
+#: Largest number of step-halving checks (the step is halved at most this many times).
+REFINE_CHECKS = 5
+#: Largest recorded trajectories held at once by :func:`converge_batch` [bytes] (sub-batches below it).
+_REFINE_BYTES = 64e6
+
+
+@dataclass(frozen=True)
+class ConvergedBatch:
+    """Result of :func:`converge_batch`: each design at the coarsest step that passed the step-halving check.
+
+    Attributes
+    ----------
+    yaw, settling_time, peak : ndarray, shape (n,)
+        As :class:`BatchResult` [rad], [s], [rad], at step ``dt``.
+    dt : ndarray, shape (n,)
+        Step of each design's result [s].
+    dt_half : ndarray, shape (n,)
+        Step of its last check run (``dt / 2``) [s].
+    change : ndarray, shape (n,)
+        ``max |theta_half - theta| / max |theta|`` over the whole run at the last check.
+    settling_half : ndarray, shape (n,)
+        Settling time of the last check run [s].
+    converged : ndarray of bool, shape (n,)
+        ``change < tol``; where False, the values are those of the last (finest)
+        pair of runs and :func:`simulate` would raise.
+    final : ndarray, shape (n, 6)
+        Final states.
+    samples : ndarray, shape (n, len(sample_times), 6)
+        States at ``sample_times`` (nearest step, clipped to the run).
+    t, states : tuple of ndarray or None
+        ``keep_states=True``: each design's time grid and recorded states (every step).
+    method : str
+        Integrator (as :attr:`BatchResult.method`).
+    """
+
+    yaw: np.ndarray
+    settling_time: np.ndarray
+    peak: np.ndarray
+    dt: np.ndarray
+    dt_half: np.ndarray
+    change: np.ndarray
+    settling_half: np.ndarray
+    converged: np.ndarray
+    final: np.ndarray
+    samples: np.ndarray
+    t: tuple | None
+    states: tuple | None
+    method: str
+
+
+def converge_batch(
+    params: np.ndarray,
+    t_end: float,
+    *,
+    dt: float | None = None,
+    method: str = "rk4",
+    t_conv: float | None = None,
+    band: float = BAND,
+    t_window: float | None = None,
+    tol: float = REFINE_TOL,
+    checks: int = REFINE_CHECKS,
+    sample_times: Sequence[float] = (),
+    keep_states: bool = False,
+    z0: np.ndarray | None = None,
+) -> ConvergedBatch:
+    """Simulate every design with the step-halving refinement of :func:`simulate` (``stagelab yaw``).
+
+    For each design: run at its own default step (:func:`default_step` of its
+    row alone, or ``dt``), rerun at half the step; if the yaw trajectory changes
+    by ``tol`` or more relative to its peak (``max |dtheta| / max |theta|``
+    over the whole run), continue from the halved step, at most ``checks``
+    checks. Designs with the same step are integrated in one compiled batch
+    (a design's numbers do not depend on its batch), so every design's result
+    equals a single :func:`simulate` of it bit for bit.
+
+    Parameters
+    ----------
+    params : ndarray, shape (n, P.SIZE)
+        Parameter vectors, one time grid (same profile) for all.
+    t_end : float
+        Simulated time [s].
+    dt : float, optional
+        First step [s] (default: each design's :func:`default_step`).
+    method : {"rk4", "exact", "auto"}
+        Integrator (:func:`simulate_batch`).
+    t_conv, band, t_window
+        As :func:`simulate_batch`.
+    tol : float
+        Relative tolerance of the check.
+    checks : int
+        Largest number of checks.
+    sample_times : sequence of float
+        Times [s] at which to return the states (``samples``).
+    keep_states : bool
+        Also return each design's recorded trajectory.
+    z0 : ndarray, optional
+        Initial states, default :func:`initial_state`.
+
+    Returns
+    -------
+    ConvergedBatch
+    """
+    params = np.ascontiguousarray(np.atleast_2d(params), dtype=float)
+    _check_choice(method, ("rk4", "exact", "auto"), "method")
+    n = params.shape[0]
+    z0 = initial_state(params) if z0 is None else np.ascontiguousarray(np.atleast_2d(z0), dtype=float)
+    sample_times = [float(t) for t in sample_times]
+    nan = lambda: np.full(n, np.nan)  # noqa: E731
+    yaw, settling, peak, dts, dth, change, settling_half = (nan() for _ in range(7))
+    converged = np.zeros(n, dtype=bool)
+    final = np.full((n, 6), np.nan)
+    samples = np.full((n, len(sample_times), 6), np.nan)
+    t_rows: list = [None] * n
+    states: list = [None] * n
+    groups: dict[float, list[int]] = {}
+    for i in range(n):
+        first = float(dt) if dt is not None else default_step(params[i : i + 1], method)
+        groups.setdefault(first, []).append(i)
+
+    def run(rows, step, every):
+        return simulate_batch(params[rows], t_end, dt=step, method=method, t_conv=t_conv, band=band, t_window=t_window,
+                              record_every=every, z0=z0[rows])
+
+    for first, idx in groups.items():
+        todo, step = np.asarray(idx), first
+        for check in range(max(1, int(checks))):
+            if todo.size == 0:
+                break
+            at_once = max(1, int(_REFINE_BYTES // (8.0 * 6 * 1.5 * (t_end / step + 1))))
+            failed = []
+            for a in range(0, todo.size, at_once):
+                sel = todo[a : a + at_once]
+                res = run(sel, step, 1)
+                half = run(sel, res.dt / 2, 2)
+                scale = np.maximum(np.max(np.abs(res.states[:, :, 4]), axis=1), 1e-15)
+                ch = np.max(np.abs(half.states[:, :, 4] - res.states[:, :, 4]), axis=1) / scale
+                ok = ch < tol
+                last = check == max(1, int(checks)) - 1
+                keep = ok | last
+                for j, row in enumerate(sel):
+                    if not keep[j]:
+                        continue
+                    yaw[row], settling[row], peak[row] = res.yaw[j], res.settling_time[j], res.peak[j]
+                    dts[row], dth[row], change[row] = res.dt, half.dt, ch[j]
+                    settling_half[row], converged[row], final[row] = half.settling_time[j], ok[j], res.final[j]
+                    for k, ts in enumerate(sample_times):
+                        samples[row, k] = res.states[j, min(int(round(ts / res.dt)), res.states.shape[1] - 1)]
+                    if keep_states:
+                        t_rows[row], states[row] = res.t, res.states[j].copy()
+                failed.append(sel[~keep])
+            todo, step = np.concatenate(failed), step / 2
+    return ConvergedBatch(
+        yaw=yaw, settling_time=settling, peak=peak, dt=dts, dt_half=dth, change=change, settling_half=settling_half,
+        converged=converged, final=final, samples=samples, t=tuple(t_rows) if keep_states else None,
+        states=tuple(states) if keep_states else None, method=_resolve_method(params, method),
+    )
+
+
 @dataclass(frozen=True)
 class YawResult:
     """Yaw response of one stage.
@@ -727,46 +891,43 @@ def simulate(
         method = _check_choice(method or "rk4", ("rk4", "exact", "auto"), "method")
     t_conv = prof.t_acc
     t_window = t_conv if t_window is None else t_window
-    res = simulate_batch(p, t_end, dt=dt, method=method, t_conv=t_conv, band=band, t_window=t_window, record_every=1)
     conv: dict = {}
     if numerics == "accurate" and check_convergence:
         # step-halving check; refine (up to 4 halvings) until the yaw trajectory changes by < tol
-        for _ in range(5):
-            half = simulate_batch(
-                p, t_end, dt=res.dt / 2, method=method, t_conv=t_conv, band=band, t_window=t_window, record_every=2
-            )
-            scale = max(float(np.max(np.abs(res.states[0, :, 4]))), 1e-15)
-            change = float(np.max(np.abs(half.states[0, :, 4] - res.states[0, :, 4]))) / scale
-            if change < tol:
-                break
-            res = simulate_batch(p, t_end, dt=res.dt / 2, method=method, t_conv=t_conv, band=band, t_window=t_window, record_every=1)
-        s0, s1 = float(res.settling_time[0]), float(half.settling_time[0])
+        cb = converge_batch(p, t_end, dt=dt, method=method, t_conv=t_conv, band=band, t_window=t_window, tol=tol,
+                            keep_states=True)
+        change = float(cb.change[0])
+        s0, s1 = float(cb.settling_time[0]), float(cb.settling_half[0])
         conv = {
-            "method": res.method,
-            "dt": res.dt,
-            "dt_half": half.dt,
+            "method": cb.method,
+            "dt": float(cb.dt[0]),
+            "dt_half": float(cb.dt_half[0]),
             "yaw_change": change,
             "settling_change_s": (s1 - s0) if math.isfinite(s0) and math.isfinite(s1) else None,
-            "converged": change < tol,
+            "converged": bool(cb.converged[0]),
         }
-        if not change < tol:
+        if not cb.converged[0]:
             raise SimulationError(
-                f"the yaw changes by {change:.2e} (relative) when the step is halved from {res.dt:g} s; pass a smaller dt"
+                f"the yaw changes by {change:.2e} (relative) when the step is halved from {float(cb.dt[0]):g} s; "
+                "pass a smaller dt"
             )
-    st = res.states[0]
+        t, st, yaw, settling, step = cb.t[0], cb.states[0], float(cb.yaw[0]), float(cb.settling_time[0]), float(cb.dt[0])
+    else:
+        res = simulate_batch(p, t_end, dt=dt, method=method, t_conv=t_conv, band=band, t_window=t_window, record_every=1)
+        t, st, yaw, settling, step = res.t, res.states[0], float(res.yaw[0]), float(res.settling_time[0]), res.dt
     return YawResult(
         stage=stage,
         formulation=formulation,
         numerics=numerics,
-        t=res.t,
+        t=t,
         x=st[:, 0].copy(),
         y=st[:, 2].copy(),
         theta=st[:, 4].copy(),
-        yaw=float(res.yaw[0]),
-        settling_time=float(res.settling_time[0]),
+        yaw=yaw,
+        settling_time=settling,
         band=band,
         t_conv=t_conv,
-        dt=res.dt,
+        dt=step,
         convergence=conv,
     )
 

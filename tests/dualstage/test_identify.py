@@ -301,6 +301,9 @@ def test_result_json_shape(noisy_fit):
     k1 = js["parameters"]["k1"]
     assert set(k1) >= {"value", "std", "unit", "initial"} and k1["unit"] == "N/m"
     assert set(js["nrmse"]) == {"y1", "y2", "theta"}
+    # MATLAB's FitPercent: 100 (1 - ||y - y_sim|| / ||y - mean(y)||), here from the stored data
+    y, sim = noisy_fit.measured[:, 0], noisy_fit.simulated[:, 0]
+    assert js["fit_percent"]["y1"] == pytest.approx(100 * (1 - np.linalg.norm(y - sim) / np.linalg.norm(y - y.mean())))
 
 
 def test_gaps_in_outputs_from_30_percent(model, truth, experiment):

@@ -246,7 +246,8 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
         _estimate_rows(result),
         caption=f"{result.nfev} evaluations in {result.elapsed_s:.2f} s; {result.message}",
     )
-    print_table("fit", ["output", "NRMSE"], [[k, v] for k, v in result.nrmse.items()])
+    print_table("fit", ["output", "NRMSE", "fit [%]"], [[k, v, f"{100 * (1 - v):.4f}"] for k, v in result.nrmse.items()],
+                caption="fit = 100 (1 - NRMSE), MATLAB's FitPercent")
     from rich.markup import escape
 
     for name in result.unidentifiable:

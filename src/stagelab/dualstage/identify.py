@@ -575,6 +575,7 @@ class IdentificationResult:
                 for e in self.parameters
             },
             "nrmse": dict(self.nrmse),
+            "fit_percent": {k: 100.0 * (1.0 - v) for k, v in self.nrmse.items()},  # MATLAB's FitPercent, 100 (1 - NRMSE)
             "unidentifiable": list(self.unidentifiable),
             "unidentifiable_reasons": dict(self.reasons),
             "identifiable_combinations": {k: dict(v) for k, v in self.combinations.items()},

@@ -130,3 +130,15 @@ def test_frd_csv_round_trip(tmp_path):
     np.testing.assert_allclose(back.G, G)
     np.testing.assert_allclose(back.std, frd.std)
     assert back.dt == 1e-3 and iodata.is_frd_csv(tmp_path / "f.csv")
+
+
+def test_spreadsheet_exports(tmp_path):
+    """A UTF-8 byte-order mark and CRLF line ends (spreadsheet exports) are read; ';'-separated files get a clear error."""
+    p = tmp_path / "bom.csv"
+    p.write_bytes(b"\xef\xbb\xbf" + (HEADER + _rows(3)).replace("\n", "\r\n").encode())
+    rec = read_csv(p)
+    assert rec.n_samples == 3 and rec.outputs[1, 0] == pytest.approx(1e-6)
+    q = tmp_path / "semi.csv"
+    q.write_text(HEADER.replace(",", ";") + "0;0;0;0;0;0;0\n")
+    with pytest.raises(StageConfigError, match=r"line 1: the header is separated by ';'"):
+        read_csv(q)

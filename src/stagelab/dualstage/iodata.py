@@ -391,9 +391,11 @@ def read_csv(
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (spreadsheet exports) is dropped
     except OSError as exc:
         raise StageConfigError(f"cannot read {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise StageConfigError(f"cannot read {path}: not UTF-8 text (byte {exc.start}); save the CSV as UTF-8") from None
     return _read_csv_text(text, str(path), allow_gaps, resample, require_outputs)
 
 
@@ -416,6 +418,10 @@ def _read_csv_text(text: str, source: str, allow_gaps: bool, resample: bool | fl
                     metadata[k.strip()] = v.strip()
             continue
         if header is None:
+            if len(fields) == 1 and fields[0].count(";") >= 3:
+                raise StageConfigError(
+                    f"{source}, line {lineno}: the header is separated by ';'; stagelab reads comma-separated values "
+                    "with '.' as the decimal point (export the CSV with ',' separators)")
             header, header_line = fields, lineno
             continue
         if len(fields) != len(header):
@@ -644,7 +650,7 @@ def is_frd_csv(path: str | Path) -> bool:
     if Path(path).suffix.lower() in (".nc", ".nc4", ".netcdf", ".h5"):
         return False
     try:
-        with open(path, encoding="utf-8") as fh:
+        with open(path, encoding="utf-8-sig") as fh:
             for line in fh:
                 if line.strip() and not line.lstrip().startswith("#"):
                     return line.split(",")[0].strip().split("[")[0].strip() in ("f", "freq", "frequency")
@@ -664,7 +670,7 @@ def read_frd_csv(path: str | Path, output_names: Sequence[str] = OUTPUT_NAMES, i
     from .identify import FRD
 
     path = Path(path)
-    text = path.read_text(encoding="utf-8")
+    text = path.read_text(encoding="utf-8-sig")
     meta: dict[str, str] = {}
     lines = []
     for lineno, line in enumerate(text.splitlines(), start=1):

@@ -142,3 +142,14 @@ def test_spreadsheet_exports(tmp_path):
     q.write_text(HEADER.replace(",", ";") + "0;0;0;0;0;0;0\n")
     with pytest.raises(StageConfigError, match=r"line 1: the header is separated by ';'"):
         read_csv(q)
+
+
+def test_absolute_time_stamps_are_uniform(tmp_path):
+    """Rig logs with UNIX time stamps (1.7e9 s, ms resolution): float64 jitter of 2e-7 s is not non-uniform sampling,
+    a real 10 % irregular step still is."""
+    lines = [f"{1765500000 + k * 1e-3:.3f},0,0,0,{k},0,0\n" for k in range(500)]
+    rec = read_csv(_write(tmp_path, HEADER + "".join(lines)))
+    assert rec.dt == pytest.approx(1e-3, rel=1e-6) and rec.is_uniform()
+    lines[300] = f"{1765500000 + 300.1e-3:.4f},0,0,0,300,0,0\n"
+    with pytest.raises(StageConfigError, match="non-uniform sampling at data row 300"):
+        read_csv(_write(tmp_path, HEADER + "".join(lines)))

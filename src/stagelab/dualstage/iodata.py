@@ -212,15 +212,20 @@ class IORecord:
         """Sample time [s] (mean spacing; see :meth:`is_uniform`)."""
         return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
 
+    def _jitter(self) -> float:
+        """Spacing error that the float64 representation of the times alone can cause [s]
+        (absolute time stamps: 1.7e9 s carries 2.4e-7 s, a quarter of a 1 kHz step in 1e3)."""
+        return 4.0 * float(np.spacing(np.max(np.abs(self.t))))
+
     def is_uniform(self, rtol: float = 1e-4) -> bool:
-        """Whether the samples are equally spaced to ``rtol`` of the sample time."""
-        return bool(np.max(np.abs(np.diff(self.t) - self.dt)) <= rtol * self.dt)
+        """Whether the samples are equally spaced to ``rtol`` of the sample time (or the times' float resolution)."""
+        return bool(np.max(np.abs(np.diff(self.t) - self.dt)) <= max(rtol * self.dt, self._jitter()))
 
     def require_uniform(self, rtol: float = 1e-4) -> None:
         """Raise naming the first irregular row unless the sampling is uniform."""
         dts = np.diff(self.t)
         typical = float(np.median(dts))
-        bad = np.flatnonzero(np.abs(dts - typical) > rtol * typical)
+        bad = np.flatnonzero(np.abs(dts - typical) > max(rtol * typical, self._jitter()))
         if not bad.size and not self.is_uniform(rtol):  # a slow drift of the step
             bad = np.array([int(np.argmax(np.abs(dts - self.dt)))])
         if bad.size:

@@ -65,28 +65,12 @@ def _drop_stale_cache(here=None) -> bool:
 
     ``here`` is the package directory (tests pass a temporary one).
     """
-    import hashlib
-    import os
     from pathlib import Path
 
+    from .._numba_cache import drop_stale_cache
+
     here = Path(__file__).resolve().parent if here is None else Path(here)
-    try:
-        digest = hashlib.sha256(b"".join((here / n).read_bytes() for n in ("_generated.py", "kernels.py"))).hexdigest()
-        cache = here / "__pycache__"
-        stamp = cache / "_kernel.deps"
-        if stamp.is_file() and stamp.read_text() == digest:
-            return False
-        stale = list(cache.glob("_kernel.*.nb[ic]"))
-        alt = os.environ.get("NUMBA_CACHE_DIR")
-        if alt and Path(alt).is_dir():
-            stale += [f for f in Path(alt).rglob("_kernel.*.nb[ic]") if "dualstage" in str(f.parent)]
-        for f in stale:
-            f.unlink(missing_ok=True)
-        cache.mkdir(exist_ok=True)
-        stamp.write_text(digest)
-        return True
-    except OSError:  # read-only install: numba falls back to its own cache location
-        return False
+    return drop_stale_cache("_kernel", ("_generated.py", "kernels.py"), here)
 
 
 _drop_stale_cache()

@@ -67,28 +67,12 @@ def _drop_stale_cache(here=None) -> bool:
     on those files and need nothing.) Returns True if it deleted. ``here`` is the
     package directory (tests pass a temporary one).
     """
-    import hashlib
-    import os
     from pathlib import Path
 
+    from .._numba_cache import drop_stale_cache
+
     here = Path(__file__).resolve().parent if here is None else Path(here)
-    try:
-        digest = hashlib.sha256((here / "_generated.py").read_bytes()).hexdigest()
-        cache = here / "__pycache__"
-        stamp = cache / "kernels.deps"
-        if stamp.is_file() and stamp.read_text() == digest:
-            return False
-        stale = list(cache.glob("kernels.*.nb[ic]"))
-        alt = os.environ.get("NUMBA_CACHE_DIR")
-        if alt and Path(alt).is_dir():
-            stale += [f for f in Path(alt).rglob("kernels.*.nb[ic]") if "dualstage" in str(f.parent)]
-        for f in stale:
-            f.unlink(missing_ok=True)
-        cache.mkdir(exist_ok=True)
-        stamp.write_text(digest)
-        return True
-    except OSError:  # read-only install: numba falls back to its own cache location
-        return False
+    return drop_stale_cache("kernels", ("_generated.py",), here)
 
 
 _drop_stale_cache()

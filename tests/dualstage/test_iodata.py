@@ -153,3 +153,11 @@ def test_absolute_time_stamps_are_uniform(tmp_path):
     lines[300] = f"{1765500000 + 300.1e-3:.4f},0,0,0,300,0,0\n"
     with pytest.raises(StageConfigError, match="non-uniform sampling at data row 300"):
         read_csv(_write(tmp_path, HEADER + "".join(lines)))
+
+
+def test_write_keeps_absolute_time_stamps(tmp_path):
+    t = 1765500000 + 1e-3 * np.arange(100)
+    rec = IORecord(t, np.zeros((100, 3)), np.zeros((100, 3)))
+    back = read_csv(write_csv(rec, tmp_path / "abs.csv"))
+    assert back.t[0] == pytest.approx(t[0], abs=1e-6) and back.dt == pytest.approx(rec.dt, rel=1e-6)
+    np.testing.assert_allclose(back.t - t[0], t - t[0], atol=1e-6)

@@ -587,9 +587,11 @@ def write_csv(record: IORecord, path: str | Path, units: Mapping[str, str] | Non
         buf.write(f"# {k}: {str(v).replace(chr(10), ' ')}\n")
     buf.write(",".join(f"{n} [{units[n]}]" for n, _ in cols) + "\n")
     data = np.column_stack([a * s for (_, a), s in zip(cols, scales)])
-    fmt = f"%.{precision}g"
+    # the time column with the digits its spacing needs (absolute time stamps: 1.7e9 s at 1 ms need 13)
+    span = max(abs(float(record.t[0])), abs(float(record.t[-1])), 1e-300) / max(record.dt, 1e-300)
+    fmts = [f"%.{max(precision, int(math.ceil(math.log10(span))) + 6)}g"] + [f"%.{precision}g"] * (len(cols) - 1)
     for row in data:
-        buf.write(",".join("" if not math.isfinite(v) else fmt % v for v in row) + "\n")
+        buf.write(",".join("" if not math.isfinite(v) else f % v for f, v in zip(fmts, row)) + "\n")
     return atomic_write_bytes(path, buf.getvalue().encode("utf-8"))
 
 

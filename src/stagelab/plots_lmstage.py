@@ -229,23 +229,8 @@ def repeatability_figure(results: Sequence[Any], titles: Sequence[str] | None = 
 
 
 def save(fig, path) -> None:
-    """Save a figure as PNG (creating the folder)."""
-    from pathlib import Path
+    """Save a figure as PNG (creating the folder), atomically: a killed run leaves
+    no half-written PNG under the name asked for."""
+    from .fileio import atomic_save_figure
 
-    import os
-    import tempfile
-
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp.png", dir=p.parent)
-    os.close(fd)
-    try:  # atomically: a killed run leaves no half-written PNG under the name asked for
-        fig.savefig(tmp, dpi=120, format="png")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_save_figure(fig, path, dpi=120, format="png")

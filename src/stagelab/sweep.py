@@ -49,7 +49,6 @@ import math
 import os
 import re
 import shutil
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -58,6 +57,7 @@ from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 import numpy as np
 
 from .errors import StageConfigError, StagelabError
+from .fileio import atomic_write, atomic_write_bytes
 
 __all__ = [
     "Parameter",
@@ -593,7 +593,7 @@ class _Sidecar:
                 shutil.rmtree(self.dir)
         self.dir.mkdir(parents=True, exist_ok=True)
         if not manifest.exists():
-            _atomic_bytes(manifest, json.dumps({"fingerprint": fingerprint, "n_chunks": n_chunks}).encode())
+            atomic_write_bytes(manifest, json.dumps({"fingerprint": fingerprint, "n_chunks": n_chunks}).encode())
 
     def path(self, i: int) -> Path:
         return self.dir / f"chunk_{i:06d}.npz"
@@ -613,22 +613,10 @@ class _Sidecar:
 
         buf = io.BytesIO()
         np.savez(buf, **result)
-        _atomic_bytes(self.path(i), buf.getvalue())
+        atomic_write_bytes(self.path(i), buf.getvalue())
 
     def remove(self) -> None:
         shutil.rmtree(self.dir, ignore_errors=True)
-
-
-def _atomic_bytes(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 class _LazyProgress:
@@ -881,19 +869,7 @@ def write_netcdf(ds, path: str | os.PathLike) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     clean = ds.copy()
     clean.attrs = {k: _attr(v) for k, v in ds.attrs.items() if not k.startswith("_")}
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        clean.to_netcdf(tmp, engine=netcdf_engine())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return atomic_write(path, lambda tmp: clean.to_netcdf(tmp, engine=netcdf_engine()))
 
 
 def read_netcdf(path: str | os.PathLike):

@@ -11,15 +11,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
-import tempfile
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
 from ..errors import StageConfigError
+from ..fileio import atomic_write_text
 from .cascade import DiscreteController
 from .sos import as_sos
 
@@ -111,19 +110,9 @@ def controller_document(
     return doc
 
 
-def _atomic_write(path, text: str) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-    return path
-
-
 def write_json(path, document: dict) -> Path:
     """Write a :func:`controller_document` as JSON (atomic, 17 digits)."""
-    return _atomic_write(path, json.dumps(document, indent=1, allow_nan=False) + "\n")
+    return atomic_write_text(path, json.dumps(document, indent=1, allow_nan=False) + "\n")
 
 
 def read_json(path) -> dict:
@@ -235,4 +224,4 @@ def write_c_header(path, document: dict, *, prefix: str = "stagelab") -> Path:
         f"#endif /* {guard} */",
         "",
     ]
-    return _atomic_write(path, "\n".join(out))
+    return atomic_write_text(path, "\n".join(out))

@@ -1,0 +1,74 @@
+"""Atomic file writes: a run that is killed part-way never leaves a half-written
+file under the name asked for.
+
+Every result file stagelab writes (JSON, netCDF chunks, CSV, controller
+exports, figures, reports) goes through these functions: the data are written
+to a temporary file in the target folder, which is then renamed over the
+target (``os.replace``, atomic on POSIX). The file gets the permissions of an
+ordinary new file (``0o666`` less the umask), not the ``0o600`` of a temporary.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Callable
+
+__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text", "atomic_save_figure"]
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[str], None], suffix: str = ".tmp") -> Path:
+    """Call ``write(tmp_path)`` to fill a temporary file, then rename it to ``path``.
+
+    Parameters
+    ----------
+    path : path
+        The target file; its folder is created if needed.
+    write : callable
+        Writes the content to the temporary file name it is given
+        (e.g. ``lambda tmp: ds.to_netcdf(tmp)``).
+    suffix : str
+        Suffix of the temporary file (some writers choose the format by it).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; return the path."""
+
+    def write(tmp: str) -> None:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+
+    return atomic_write(path, write)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8") -> Path:
+    """Write ``text`` to ``path`` atomically; return the path."""
+    return atomic_write_bytes(path, text.encode(encoding))
+
+
+def atomic_save_figure(fig: Any, path: str | os.PathLike, **savefig_kwargs: Any) -> Path:
+    """Save a matplotlib figure to ``path`` atomically (format from the suffix unless given)."""
+    path = Path(path)
+    savefig_kwargs.setdefault("format", path.suffix.lstrip(".") or "png")
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, **savefig_kwargs), suffix=f".tmp{path.suffix}")

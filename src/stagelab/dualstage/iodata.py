@@ -574,7 +574,7 @@ def write_csv(record: IORecord, path: str | Path, units: Mapping[str, str] | Non
     -------
     Path
     """
-    from ..cli.common import atomic_write_bytes
+    from ..fileio import atomic_write_bytes
 
     units = {**DISPLAY_UNITS, **(units or {})}
     cols = _columns_of(record)
@@ -621,7 +621,7 @@ def write_frd_csv(frd, path: str | Path, output_names: Sequence[str] = OUTPUT_NA
     ``Gij.re``, ``Gij.im`` and, if known, ``Gij.std``; ``# dt:`` records the
     sample time of a sampled-data measurement.
     """
-    from ..cli.common import atomic_write_bytes
+    from ..fileio import atomic_write_bytes
 
     n_out, n_in = frd.G.shape[1:]
     buf = io.StringIO()

@@ -306,3 +306,12 @@ def test_html_dir_is_checked_before_any_computation(tmp_path, monkeypatch):
     (tmp_path / "d" / "index.html").mkdir(parents=True)
     result = CliRunner().invoke(app, ["reproduce", "cho2022", "--html", str(tmp_path / "d")])
     assert result.exit_code == 2 and "is a directory" in flat(result.output) and "is a file" not in flat(result.output)
+
+
+def test_report_module_does_not_import_the_cli():
+    import ast
+    from pathlib import Path
+
+    tree = ast.parse(Path(report.__file__).read_text(encoding="utf-8"))
+    imported = [n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module]
+    assert not [m for m in imported if m == "cli" or m.startswith("cli.")], imported

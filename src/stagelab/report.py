@@ -38,7 +38,6 @@ import hashlib
 import html
 import io
 import math
-import os
 import platform
 import re
 import shlex
@@ -828,7 +827,7 @@ def write_report(
     Path
         The written ``index.html``.
     """
-    from .cli.common import atomic_write_bytes
+    from .fileio import atomic_write_bytes
 
     text = render_report(
         title=title,
@@ -841,11 +840,7 @@ def write_report(
         seeds=seeds,
         started=started,
     )
-    path = atomic_write_bytes(Path(directory) / "index.html", text.encode("utf-8"))
-    umask = os.umask(0)
-    os.umask(umask)
-    path.chmod(0o666 & ~umask)  # readable like any other written file (mkstemp makes it 0600)
-    return path
+    return atomic_write_bytes(Path(directory) / "index.html", text.encode("utf-8"))
 
 
 # ---------------------------------------------------------------------------

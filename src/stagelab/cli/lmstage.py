@@ -9,6 +9,7 @@ from typing import List, Optional
 import typer
 
 from ..errors import StageConfigError
+from .report_option import HtmlOption, maybe_write_report
 from .common import (
     JsonOption,
     PlotOption,
@@ -72,8 +73,12 @@ def yaw(
     overrides: Optional[List[str]] = SetOption,
     json_path: Optional[Path] = JsonOption,
     plot_path: Optional[Path] = PlotOption,
+    html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Simulate the yaw of a stage: converged yaw, settling time, yaw-induced position error."""
+    import time
+
+    started = time.time()
     from ..lmstage.metrics import abbe_error, error_blocks, point_y, yaw_error
     from ..lmstage.params import load_lmstage
     from ..lmstage.simulate import CHO2022_DAMPING_SCALE, FORMULATIONS, NUMERICS, PA_MODELS, pa_model_lever_arm, simulate
@@ -180,6 +185,13 @@ def yaw(
         Path(plot_path).parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(plot_path, dpi=120)
         console.print(f"wrote {plot_path}")
+    if html_dir is not None:  # the report (issue 8): the figure is drawn even without --plot
+        from ..config import load_stage
+        from ..lmstage.plots import yaw_response_figure
+
+        maybe_write_report(html_dir, title=f"Yaw of {base.name}", stages=[load_stage(stage, tuple(overrides or ()))],
+                           results=[("Yaw", payload)], figures=[yaw_response_figure(res)], errata_keys=["cho2022"],
+                           started=started)
 
 
 def register(root: typer.Typer) -> None:

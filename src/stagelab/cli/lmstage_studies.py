@@ -15,6 +15,7 @@ import numpy as np
 import typer
 
 from .common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
+from .report_option import HtmlOption, maybe_write_report
 
 __all__ = ["register", "sweep", "design", "repeatability"]
 
@@ -97,6 +98,7 @@ def sweep(
     plot: Optional[Path] = PlotOption,
     json_path: Optional[Path] = JsonOption,
     set_: Optional[List[str]] = SetOption,
+    html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Sweep stage or study parameters (grid or seeded random) and write an xarray netCDF file."""
     _sweep(**locals())
@@ -104,7 +106,10 @@ def sweep(
 
 @handle_errors
 def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, numerics, pa_model, random, seed,
-           refine, chunk_size, scheduler, resume, progress, plot, json_path, set_) -> None:
+           refine, chunk_size, scheduler, resume, progress, plot, json_path, set_, html_dir=None) -> None:
+    import time
+
+    started = time.time()
     from ..lmstage.studies import run_study
     from ..sweep import scheduler_address
 
@@ -161,6 +166,14 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
                 payload["points"] = {c: ds[c].values.tolist() for c in ds.coords if c != "design"}
         write_json(json_path, payload)
         console.print(f"wrote {json_path}")
+    if html_dir is not None:  # the report (issue 8)
+        from ..config import load_stage
+        from ..plots_lmstage import sweep_figure
+
+        maybe_write_report(html_dir, title=f"Sweep of {ds.attrs.get('stage', stage)}",
+                           stages=[load_stage(stage, tuple(set_ or ()))], results=[("Sweep", ds)],
+                           figures=[sweep_figure(ds, metrics[0])], errata_keys=["cho2022"],
+                           seeds=seed if random else None, started=started)
 
 
 def _summary(values: np.ndarray) -> dict:
@@ -261,6 +274,7 @@ def design(
     out: Optional[Path] = typer.Option(None, "--out", help="Stage TOML of the optimised design (default: NAME-design.toml here).", metavar="FILE.toml"),
     json_path: Optional[Path] = JsonOption,
     set_: Optional[List[str]] = SetOption,
+    html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Balancing weight and guide design: minimise the worst-case yaw-induced error ([Cho2022] Table 11)."""
     _design(**locals())
@@ -268,7 +282,10 @@ def design(
 
 @handle_errors
 def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, formulation, numerics, pa_model, out,
-            json_path, set_) -> None:
+            json_path, set_, html_dir=None) -> None:
+    import time
+
+    started = time.time()
     from ..lmstage.design import optimise, space_from_table, write_design
     from ..lmstage.studies import _rails, load_study_stage
 
@@ -333,6 +350,17 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
             "candidates": res.candidates,
         })
         console.print(f"wrote {json_path}")
+    if html_dir is not None:  # the report (issue 8): the stage as given and the written design
+        from ..config import load_stage
+
+        summary = {"yaw_error_um": res.yaw_error * 1e6, "baseline_yaw_error_um": res.baseline_yaw_error * 1e6,
+                   "balancing_mass_kg": res.balancing_mass, "balancing_y_m": res.balancing_y,
+                   "guides": dict(zip(rail_names, res.guides)), "worst_phase": res.worst_phase,
+                   "worst_stroke_m": res.worst_stroke, "cm_range": list(res.cm_range), "design_file": str(path),
+                   "formulation": formulation, "numerics": numerics}
+        maybe_write_report(html_dir, title=f"Design of {st.name}", stages=[load_stage(stage, tuple(set_ or ())), path],
+                           results=[("Design", summary), ("[Cho2022] Table 11 row", row), ("Candidates", res.candidates)],
+                           errata_keys=["cho2022/table 11"], started=started)
 
 
 # ---------------------------------------------------------------------------
@@ -350,13 +378,18 @@ def repeatability(
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of the scatter without and with the balancing weight side by side (Fig. 28).", metavar="PATH"),
     json_path: Optional[Path] = JsonOption,
     set_: Optional[List[str]] = SetOption,
+    html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Monte Carlo of the 15-point x 25-cycle repeatability test ([Cho2022] Figs. 27-28)."""
     _repeatability(**locals())
 
 
 @handle_errors
-def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formulation, numerics, plot, json_path, set_) -> None:
+def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formulation, numerics, plot, json_path, set_,
+                   html_dir=None) -> None:
+    import time
+
+    started = time.time()
     from ..lmstage.repeatability import run_repeatability, spec_from_table
     from ..lmstage.studies import load_study_stage
 
@@ -393,6 +426,18 @@ def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formu
             payload["with_balancing" if other.balancing else "without_balancing"] = other.to_json()
         write_json(json_path, payload)
         console.print(f"wrote {json_path}")
+    if html_dir is not None:  # the report (issue 8); the Fig. 28 figure when --plot computed both cases
+        from ..config import load_stage
+
+        figures = []
+        if len(results) == 2:
+            from ..plots_lmstage import repeatability_figure
+
+            figures = [repeatability_figure([results[False], results[True]])]
+        maybe_write_report(html_dir, title=f"Repeatability of {st.name}", stages=[load_stage(stage, tuple(set_ or ()))],
+                           results=[(f"Repeatability ({'with' if r.balancing else 'without'} balancing weight)", r.to_json())
+                                    for r in results.values()],
+                           figures=figures, errata_keys=["cho2022"], seeds=seed, started=started)
 
 
 def register(app: typer.Typer) -> None:

@@ -47,3 +47,17 @@ def test_design_html(tmp_path):
 def test_repeatability_html(tmp_path):
     text = _report(tmp_path, ["repeatability", "cho2022-xstage", "--cycles", "3", "--points", "3", "--seed", "4"])
     assert "sigma_x_um" in text and "seed = 4" in text
+
+
+def test_simulate_data_and_frf_html(tmp_path):
+    steps = tmp_path / "steps.csv"
+    assert runner.invoke(app, ["dualstage", "experiment", "--out", str(steps)]).exit_code == 0
+    for args, word in (
+        (["dualstage", "simulate-data", "--inputs", str(steps), "--out", str(tmp_path / "d.csv"), "--seed", "3"], "samples"),
+        (["dualstage", "simulate-frf", "--out", str(tmp_path / "f.csv"), "--seed", "3", "--periods", "2"], "lines"),
+    ):
+        out = tmp_path / args[1]
+        result = runner.invoke(app, [*args, "--html", str(out)])
+        assert result.exit_code == 0, result.output
+        text = (out / "index.html").read_text(encoding="utf-8")
+        assert word in text and "not a" in text and "seed = 3" in text and "[Pechgraber2025]" in text

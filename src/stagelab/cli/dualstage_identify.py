@@ -87,7 +87,8 @@ def experiment(
 
 
 @handle_errors
-def _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model):
+def _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model, html_dir=None):
+    started = time.time()
     from ..dualstage.identify import simulate_record
     from ..dualstage.iodata import read_record, write_csv, write_netcdf
     from ..errors import StageConfigError
@@ -111,6 +112,9 @@ def _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model):
         write_csv(data, out)
     console.print(f"simulated {data.n_samples} samples of {st.name} ({data.metadata.get('noise')}); wrote {out}")
     console.print(f"[yellow]note:[/] simulated data ({model} model + sensor noise), not a measurement")
+    maybe_write_report(html_dir, title=f"Simulated record of {st.name} (not a measurement)", stages=[doc],
+                       results=[("Record", {"samples": data.n_samples, "model": model, "out": str(out), **data.metadata})],
+                       errata_keys=["pechgraber2025/identification"], seeds=seed, started=started)
 
 
 def simulate_data(
@@ -122,13 +126,15 @@ def simulate_data(
     resample: bool = typer.Option(False, "--resample", help="Resample non-uniform input files."),
     model: str = typer.Option("linear", "--model", help="linear: stiction model (Eq. (23)), exact ZOH; nonlinear: Eq. (21) open loop with dynamic LuGre carts (assumed sigma0, sigma1) and beam geometry."),
     overrides: Optional[List[str]] = SetOption,
+    html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Simulate what the rig would record for given force inputs (model + seeded interferometer noise)."""
-    _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model)
+    _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model, html_dir)
 
 
 @handle_errors
-def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, coordinates):
+def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, coordinates, html_dir=None):
+    started = time.time()
     from ..dualstage.identify import sensor_noise_cov, simulate_closed_loop_frf, stiction_model
     from ..dualstage.iodata import write_frd_csv, write_frd_netcdf
     from ..errors import StageConfigError
@@ -164,6 +170,9 @@ def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, co
         f"stabilised at {info['controller_bandwidth_hz']:g} Hz ({info['method']}); wrote {out}"
     )
     console.print("[yellow]note:[/] simulated measurement ([Pechgraber2025] Section 5.3 procedure), not measured data")
+    maybe_write_report(html_dir, title=f"Simulated closed-loop FRF of {st.name} (not measured data)", stages=[doc],
+                       results=[("FRF measurement", {"coordinates": coordinates, "out": str(out), **info})],
+                       errata_keys=["pechgraber2025/identification"], seeds=seed, started=started)
 
 
 def simulate_frf(
@@ -176,9 +185,10 @@ def simulate_frf(
     dt: str = typer.Option("1 ms", "--dt", help="Sample time."),
     coordinates: str = typer.Option("q", "--coordinates", help="q: y1, y2, theta per F_a, F_b, F_c; decoupled: nu per f_dec (Fig. 8, Eq. (27), nominal U)."),
     overrides: Optional[List[str]] = SetOption,
+    html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Simulate the closed-loop FRF measurement of [Pechgraber2025] Section 5.3 (Fig. 8 data)."""
-    _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, coordinates)
+    _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, coordinates, html_dir)
 
 
 def _estimate_rows(result):

@@ -73,8 +73,12 @@ from .simulate import (
     BAND,
     FORMULATIONS,
     NUMERICS,
+    PA_MODELS,
+    REFINE_TOL,
+    converge_batch,
     exact_applicable,
     exact_matrices,
+    pa_model_lever_arm,
     parameter_vector,
     simulate_batch,
     default_step,
@@ -115,7 +119,6 @@ METRIC_DOC = {
     "yaw_dec_urad": "yaw at the end of the deceleration phase ([Cho2022] Fig. 23)",
     "peak_urad": "largest |yaw| within the settling window",
 }
-PA_MODELS = ("physical", "paper")
 #: RK4 step of the ``chunk`` policy, as ``omega_mech dt`` (:func:`mechanical_omega`).
 CHUNK_OMEGA_DT = 0.15
 #: Guide choice meaning zero lateral stiffness ([Cho2022] Fig. 22).
@@ -302,8 +305,7 @@ def pa_lever_arm(stage: LMStage, formulation: str, pa_model: str | None) -> floa
         return None
     if formulation != "cho2022":
         raise StageConfigError("pa_model='paper' (moment arm w) is the paper's Eq. (10) reading; use formulation='cho2022'", "pa_model")
-    ys = [np.mean([b.y for b in blocks]) for _, blocks in _rails(stage)]
-    return float(max(ys) - min(ys)) if len(ys) > 1 else stage.platform.width
+    return pa_model_lever_arm(stage, formulation, model)  # the rail spacing, as `stagelab yaw --pa-model paper`
 
 
 def default_pa_model(formulation: str) -> str:
@@ -393,61 +395,6 @@ def _exact_chunk(rows: np.ndarray, t_end: float, t_conv: float, band: float):
     return metrics[:, 0].copy(), metrics[:, 1].copy(), metrics[:, 2].copy(), finals
 
 
-#: Relative tolerance of the step-halving check, as :func:`~stagelab.lmstage.simulate.simulate` (``tol``).
-REFINE_TOL = 1e-4
-#: Largest recorded trajectory held at once by the step-halving check [bytes] (sub-batches below it).
-_REFINE_BYTES = 64e6
-
-
-def _simulate_like_yaw(p: np.ndarray, prof, band: float, tol: float = REFINE_TOL):
-    """Rows of one step group integrated exactly as ``stagelab yaw`` (:func:`simulate`) does.
-
-    :func:`~stagelab.lmstage.simulate.simulate` (``check_convergence=True``,
-    the default of ``stagelab yaw``) integrates the whole profile with RK4 at
-    the default step, reruns it at half the step and, if the yaw trajectory
-    changes by ``tol`` or more relative to its peak, continues with the halved
-    step (at most 5 checks; then it raises). This repeats that row by row, on
-    batches of rows (the kernel integrates each row on its own, so a row's
-    numbers do not depend on the batch). Rows that do not converge get NaN
-    (``stagelab yaw`` stops with an error for them).
-
-    Returns
-    -------
-    (yaw, settling_time, peak, yaw_dec) : tuple of ndarray
-        [rad], [s], [rad], [rad] (yaw at the end of the deceleration).
-    """
-    n = p.shape[0]
-    t_end, t_conv = prof.duration, prof.t_acc
-    t_dec_end = prof.t_acc + prof.t_cruise + prof.t_dec
-    out = tuple(np.full(n, np.nan) for _ in range(4))
-
-    def run(rows, dt, every):
-        return simulate_batch(rows, t_end, dt=dt, method="rk4", t_conv=t_conv, band=band, t_window=t_conv,
-                              record_every=every)
-
-    todo, dt = np.arange(n), None  # dt None: the default step (the same for every row of a step group)
-    for _ in range(5):
-        if todo.size == 0:
-            break
-        step = default_step(p[todo[:1]], "rk4") if dt is None else dt
-        rows_at_once = max(1, int(_REFINE_BYTES // (8.0 * 6 * 1.5 * (t_end / step + 1))))
-        failed = []
-        for a in range(0, todo.size, rows_at_once):
-            sel = todo[a : a + rows_at_once]
-            res = run(p[sel], dt, 1)
-            half = run(p[sel], res.dt / 2, 2)
-            scale = np.maximum(np.max(np.abs(res.states[:, :, 4]), axis=1), 1e-15)
-            change = np.max(np.abs(half.states[:, :, 4] - res.states[:, :, 4]), axis=1) / scale
-            ok = change < tol
-            i_dec = min(int(round(t_dec_end / res.dt)), res.states.shape[1] - 1)
-            out[0][sel[ok]], out[1][sel[ok]], out[2][sel[ok]] = res.yaw[ok], res.settling_time[ok], res.peak[ok]
-            out[3][sel[ok]] = res.states[ok, i_dec, 4]
-            failed.append(sel[~ok])
-            step = res.dt
-        todo, dt = np.concatenate(failed), step / 2
-    return out
-
-
 def evaluate_stages(
     stages: Sequence[LMStage],
     *,
@@ -480,7 +427,7 @@ def evaluate_stages(
         ``yaw_dec_urad`` is always filled).
     refine : bool, optional
         Repeat the step-halving refinement of ``stagelab yaw``
-        (:func:`_simulate_like_yaw`), so that every design's numbers equal
+        (:func:`~stagelab.lmstage.simulate.converge_batch`), so that every design's numbers equal
         ``stagelab yaw``'s bit for bit. Default: on for ``dt_policy="design"``
         (numerics ``accurate``; ``cho2022`` numerics have a fixed step), off for
         ``"chunk"``. It simulates the whole profile twice (step and half step),
@@ -532,7 +479,14 @@ def evaluate_stages(
         if dt_policy == "chunk" and method == "auto" and exact_applicable(p):
             res = _exact_chunk(p, t_end, prof.t_acc, band)
         if res is None and refine:
-            yaw, settling, peak, yaw_dec = _simulate_like_yaw(p, prof, band)
+            # the step-halving refinement of `stagelab yaw` (simulate() is built on converge_batch); the rows of
+            # a group share their default step; rows that do not converge get NaN (`stagelab yaw` would stop)
+            t_dec_end = prof.t_acc + prof.t_cruise + prof.t_dec
+            cb = converge_batch(p, prof.duration, method="rk4", t_conv=prof.t_acc, band=band, t_window=prof.t_acc,
+                                tol=REFINE_TOL, sample_times=[t_dec_end])
+            yaw, settling, peak, yaw_dec = (
+                np.where(cb.converged, v, np.nan) for v in (cb.yaw, cb.settling_time, cb.peak, cb.samples[:, 0, 4])
+            )
             final = np.zeros((len(idx), 6))
             final[:, 4] = yaw_dec
             res, whole_profile = (yaw, settling, peak, final), True

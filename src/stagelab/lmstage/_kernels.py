@@ -523,45 +523,53 @@ def integrate_rows(
         )
 
 
+@nb.njit(cache=True)
+def _row_jacobians(p, out, f0, f1, z):
+    """Finite-difference Jacobians of one design's right-hand side into ``out``, shape (4, 6, 6).
+
+    At four states: rest at the start; cruise velocity at mid-travel; cruise
+    velocity and rest at the end of the travel. ``f0``, ``f1``, ``z`` are work
+    arrays of length 6.
+    """
+    ta = p[P_TACC]
+    vmax = p[P_ACC] * ta
+    xend = 0.5 * vmax * ta + vmax * p[P_TCRUISE] + 0.5 * vmax * p[P_TDEC]
+    for case in range(4):
+        z[:] = 0.0
+        if p[P_FORM] == 1.0:
+            z[2] = p[P_YP0]
+        if case == 1:
+            z[0] = 0.5 * xend
+            z[1] = vmax
+        elif case == 2:
+            z[0] = xend
+            z[1] = vmax
+        elif case == 3:
+            z[0] = xend
+        z[4] = 1e-6
+        rhs(p, 0.0, z, p[P_ACC], f0)
+        for c in range(N_STATE):
+            h = 1e-7 * max(abs(z[c]), 1e-6)
+            old = z[c]
+            z[c] = old + h
+            rhs(p, 0.0, z, p[P_ACC], f1)
+            z[c] = old
+            for r in range(N_STATE):
+                out[case, r, c] = (f1[r] - f0[r]) / h
+
+
 @nb.njit(cache=True, parallel=True)
 def jacobians(params):
     """Finite-difference Jacobians of the right-hand side, shape (n, 4, 6, 6).
 
     For each design at four states: rest at the start; cruise velocity at
-    mid-travel; cruise velocity and rest at the end of the travel.
+    mid-travel; cruise velocity and rest at the end of the travel
+    (:func:`_row_jacobians`).
     """
     n = params.shape[0]
     out = np.zeros((n, 4, N_STATE, N_STATE))
     for j in nb.prange(n):
-        p = params[j]
-        ta = p[P_TACC]
-        vmax = p[P_ACC] * ta
-        xend = 0.5 * vmax * ta + vmax * p[P_TCRUISE] + 0.5 * vmax * p[P_TDEC]
-        f0 = np.empty(N_STATE)
-        f1 = np.empty(N_STATE)
-        z = np.zeros(N_STATE)
-        for case in range(4):
-            z[:] = 0.0
-            if p[P_FORM] == 1.0:
-                z[2] = p[P_YP0]
-            if case == 1:
-                z[0] = 0.5 * xend
-                z[1] = vmax
-            elif case == 2:
-                z[0] = xend
-                z[1] = vmax
-            elif case == 3:
-                z[0] = xend
-            z[4] = 1e-6
-            rhs(p, 0.0, z, p[P_ACC], f0)
-            for c in range(N_STATE):
-                h = 1e-7 * max(abs(z[c]), 1e-6)
-                old = z[c]
-                z[c] = old + h
-                rhs(p, 0.0, z, p[P_ACC], f1)
-                z[c] = old
-                for r in range(N_STATE):
-                    out[j, case, r, c] = (f1[r] - f0[r]) / h
+        _row_jacobians(params[j], out[j], np.empty(N_STATE), np.empty(N_STATE), np.zeros(N_STATE))
     return out
 
 
@@ -609,30 +617,5 @@ def jacobians_serial(params):
     f1 = np.empty(N_STATE)
     z = np.zeros(N_STATE)
     for j in range(n):
-        p = params[j]
-        ta = p[P_TACC]
-        vmax = p[P_ACC] * ta
-        xend = 0.5 * vmax * ta + vmax * p[P_TCRUISE] + 0.5 * vmax * p[P_TDEC]
-        for case in range(4):
-            z[:] = 0.0
-            if p[P_FORM] == 1.0:
-                z[2] = p[P_YP0]
-            if case == 1:
-                z[0] = 0.5 * xend
-                z[1] = vmax
-            elif case == 2:
-                z[0] = xend
-                z[1] = vmax
-            elif case == 3:
-                z[0] = xend
-            z[4] = 1e-6
-            rhs(p, 0.0, z, p[P_ACC], f0)
-            for c in range(N_STATE):
-                h = 1e-7 * max(abs(z[c]), 1e-6)
-                old = z[c]
-                z[c] = old + h
-                rhs(p, 0.0, z, p[P_ACC], f1)
-                z[c] = old
-                for r in range(N_STATE):
-                    out[j, case, r, c] = (f1[r] - f0[r]) / h
+        _row_jacobians(params[j], out[j], f0, f1, z)
     return out

@@ -35,6 +35,7 @@ import numpy as np
 
 from ..lmstage.params import LMStage, load_lmstage
 from ..lmstage.simulate import parameter_vector, simulate_batch
+from .cho2022 import PAPER as _YAW_PAPER
 from .common import ReproTable, Reproduction, Status, relative_error
 
 __all__ = ["extend", "table8", "table9", "table10", "table11", "repeatability_table", "figures", "PAPER", "XSTAGE_SCENARIO"]
@@ -42,16 +43,11 @@ __all__ = ["extend", "table8", "table9", "table10", "table11", "repeatability_ta
 STUDY = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 PA_VALUES = (0.0, 5e-6, 10e-6, 15e-6, 20e-6)
 
+#: The paper's values used here. Tables 3, 8 and 9 are transcribed once, in
+#: :data:`stagelab.reproduce.cho2022.PAPER`; Table 10 and the full Table 11 row only here.
 PAPER = {
     # rows CS (= CM) 0..100 %, columns PA 0..20 um; Table 9 [urad], Table 10 [ms]
-    "table9": (
-        (5.96, 26.4, 46.9, 67.4, 87.8),
-        (5.38, 21.8, 38.2, 54.6, 71.1),
-        (4.19, 16.5, 28.8, 41.1, 53.4),
-        (2.40, 10.6, 18.7, 26.9, 35.1),
-        (0.002, 4.04, 8.08, 12.1, 16.2),
-        (2.92, 2.96, 3.00, 3.04, 3.08),
-    ),
+    "table9": _YAW_PAPER["table9"],
     "table10": (
         (33, 39, 41, 43, 46),
         (40, 48, 52, 56, 53),
@@ -60,16 +56,9 @@ PAPER = {
         (22, 53, 63, 63, 63),
         (56, 56, 56, 56, 56),
     ),
-    "table8": (
-        (33, 42, 58, 77, 54, 162),
-        (36, 40, 47, 59, 42, 127),
-        (46, 42, 44, 47, 28, 98),
-        (61, 52, 47, 43, 25, 74),
-        (83, 70, 58, 47, 22, 60),
-        (105, 95, 76, 59, 23, 56),
-    ),
+    "table8": _YAW_PAPER["table8"],
     "table11": {"length_mm": 370, "width_mm": 895, "l_w": 0.41, "balancing_weight_kg": 17.8, "fo_pct": 80, "yaw_error_um": 0.67},
-    "table3_eq10": {0.2: 1.5, 0.4: 3.0, 0.6: 4.4, 0.8: 6.0},
+    "table3_eq10": {fo: v for fo, v in zip(_YAW_PAPER["table3"]["fo"], _YAW_PAPER["table3"]["eq10"]) if fo > 0},
 }
 
 #: Tolerances stated for the tables: Table 9 (relative, absolute [urad]); Table 10 relative (the
@@ -392,14 +381,13 @@ def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> t
          "cho2022 panel with the paper's PA reading (No.4 = Table 9 CS 0 % row); the physical PA gives about a quarter of the slope")
 
     # Figs. 18/19: yaw and settling vs CS for each CM (Tables 7, 8)
-    from .cho2022 import PAPER as P7
 
     no4 = platforms[3]
     cs = np.array(STUDY)
     panels = {}
     for form in ("cho2022", "newton-euler"):
         panels[form] = {f"CM {int(cm * 100)} %": _yaw([no4.with_study(fo=0.8, cm=cm, cs=c) for c in cs], form) * 1e6 for cm in STUDY}
-    paper7 = {f"CM {int(cm * 100)} %": list(P7["table7"][i]) for i, cm in enumerate(STUDY)}
+    paper7 = {f"CM {int(cm * 100)} %": list(_YAW_PAPER["table7"][i]) for i, cm in enumerate(STUDY)}
     fig = family_figure(cs * 100, {}, panels=panels, xlabel="centre of stiffness CS [%]", ylabel="convergence yaw angle [urad]",
                         title="[Cho2022] Fig. 18 reproduced: yaw vs CS and CM (No.4, FO 80 %)", paper=paper7)
     emit(fig, "cho2022_fig18_yaw_cm_cs.png", "Fig. 18", Status.REPRODUCED,

@@ -47,7 +47,15 @@ import math
 import numpy as np
 from numba import njit
 
-from .kernels import coriolis_vector, damping_matrix, input_matrix, mass_matrix, potential_gradient
+from .kernels import (
+    cholesky_factor,
+    cholesky_substitute,
+    coriolis_vector,
+    damping_matrix,
+    input_matrix,
+    mass_matrix,
+    potential_gradient,
+)
 
 __all__ = ["run_chunk", "N_PRM", "N_OUT", "OUT_NAMES"]
 
@@ -120,40 +128,6 @@ def _stribeck(v, rc, rs, v0):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _chol_factor(A):  # pragma: no cover - compiled
-    """In-place Cholesky factor (lower) of a small SPD matrix; False if not positive definite."""
-    n = A.shape[0]
-    for j in range(n):
-        s = A[j, j]
-        for k in range(j):
-            s -= A[j, k] * A[j, k]
-        if s <= 0.0:
-            return False
-        A[j, j] = math.sqrt(s)
-        for i in range(j + 1, n):
-            s = A[i, j]
-            for k in range(j):
-                s -= A[i, k] * A[j, k]
-            A[i, j] = s / A[j, j]
-    return True
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _chol_solve(L, b, out):  # pragma: no cover - compiled
-    n = L.shape[0]
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * out[k]
-        out[i] = s / L[i, i]
-    for i in range(n - 1, -1, -1):
-        s = out[i]
-        for k in range(i + 1, n):
-            s -= L[k, i] * out[k]
-        out[i] = s / L[i, i]
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
 def _lead(s, pitch, lead_poly, lead_harm, out3):  # pragma: no cover - compiled
     """Pusher pose error (y, psi, theta) at nut travel s: polynomial trend + harmonics of the spindle angle."""
     for c in range(3):
@@ -219,7 +193,7 @@ def _rhs(x, F, dgen, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead
             for j in range(5):
                 s += W5[i, j] * u[j] - D5[i, j] * qd[j]
             rhs[i] = s
-        _chol_solve(M5, rhs, acc)
+        cholesky_substitute(M5, rhs, acc)
     else:
         # lin rows: 0-4 Minv, 5-9 D, 10-14 K, 15-19 W, 20 g0
         for i in range(5):
@@ -429,7 +403,7 @@ def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
             for i in range(5):
                 qv[i] = x[i]
             mass_matrix(p, qv, M5)
-            if not _chol_factor(M5):
+            if not cholesky_factor(M5):
                 return 3, k
             input_matrix(p, qv, W5)
             for i in range(5):

@@ -99,32 +99,47 @@ lugre_z_step = _jit(_friction.lugre_z_step)
 
 
 @_jit
-def _cholesky_solve(A, b, out):
-    """Solve A x = b for symmetric positive definite A (n small) into ``out``; A is overwritten."""
+def cholesky_factor(A):
+    """In-place lower Cholesky factor of a small SPD matrix; False if it is not positive definite."""
     n = A.shape[0]
     for j in range(n):
         s = A[j, j]
         for k in range(j):
             s -= A[j, k] * A[j, k]
         if s <= 0.0:
-            raise ValueError("mass matrix is not positive definite")
+            return False
         A[j, j] = np.sqrt(s)
         for i in range(j + 1, n):
             s = A[i, j]
             for k in range(j):
                 s -= A[i, k] * A[j, k]
             A[i, j] = s / A[j, j]
+    return True
+
+
+@_jit
+def cholesky_substitute(L, b, out):
+    """Solve L L^T x = b into ``out`` given the factor of :func:`cholesky_factor`."""
+    n = L.shape[0]
     for i in range(n):
         s = b[i]
         for k in range(i):
-            s -= A[i, k] * out[k]
-        out[i] = s / A[i, i]
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
     for i in range(n - 1, -1, -1):
         s = out[i]
         for k in range(i + 1, n):
-            s -= A[k, i] * out[k]
-        out[i] = s / A[i, i]
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
     return out
+
+
+@_jit
+def _cholesky_solve(A, b, out):
+    """Solve A x = b for symmetric positive definite A (n small) into ``out``; A is overwritten."""
+    if not cholesky_factor(A):
+        raise ValueError("mass matrix is not positive definite")
+    return cholesky_substitute(A, b, out)
 
 
 @_jit

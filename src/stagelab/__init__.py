@@ -17,8 +17,8 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
-from .config import Reader, StageDocument, bundled_stages, load_stage
-from .errors import ModelError, SimulationError, StageConfigError, StagelabError
+from stagelab.config import Reader, StageDocument, bundled_stages, load_stage
+from stagelab.errors import ModelError, SimulationError, StageConfigError, StagelabError
 
 try:
     __version__ = version("stagelab")

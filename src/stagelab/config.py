@@ -25,8 +25,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from .errors import StageConfigError
-from .units import expected_text, parse_quantity
+from stagelab.errors import StageConfigError
+from stagelab.units import expected_text, parse_quantity
 
 __all__ = [
     "PROVENANCE",

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import StageConfigError
+from stagelab.errors import StageConfigError
 
 __all__ = [
     "LUGRE_PARAM_NAMES",

@@ -13,7 +13,7 @@ from functools import lru_cache
 from importlib import resources
 from typing import Sequence
 
-from .errors import StageConfigError
+from stagelab.errors import StageConfigError
 
 __all__ = [
     "GuideModel",

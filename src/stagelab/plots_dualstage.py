@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .signals import highpass, psd, spatial_psd
+from stagelab.signals import highpass, psd, spatial_psd
 
 __all__ = ["fig10_steps", "fig11_traverse", "fig12_spectra", "static_hold"]
 

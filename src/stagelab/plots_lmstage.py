@@ -231,6 +231,6 @@ def repeatability_figure(results: Sequence[Any], titles: Sequence[str] | None = 
 def save(fig, path) -> None:
     """Save a figure as PNG (creating the folder), atomically: a killed run leaves
     no half-written PNG under the name asked for."""
-    from .fileio import atomic_save_figure
+    from stagelab.fileio import atomic_save_figure
 
     atomic_save_figure(fig, path, dpi=120, format="png")

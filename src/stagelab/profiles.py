@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import StageConfigError
+from stagelab.errors import StageConfigError
 
 __all__ = ["Trapezoidal", "G_CHO2022"]
 

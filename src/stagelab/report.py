@@ -275,7 +275,7 @@ def _object_section(stage: Any) -> StageSection:
 def _stage_section(stage: Any) -> StageSection:
     import dataclasses
 
-    from .config import StageDocument, load_stage
+    from stagelab.config import StageDocument, load_stage
 
     if not isinstance(stage, (str, Path, StageDocument)) and dataclasses.is_dataclass(stage):
         return _object_section(stage)
@@ -549,7 +549,7 @@ def _from_dataset(ds: Any, title: str | None) -> ResultTable:
 
 def _as_result_tables(item: Any) -> list[ResultTable]:
     """Normalise one ``results`` entry into tables (see :func:`write_report`)."""
-    from .reproduce.common import Reproduction, ReproTable
+    from stagelab.reproduce.common import Reproduction, ReproTable
 
     title = None
     if isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], str):
@@ -827,7 +827,7 @@ def write_report(
     Path
         The written ``index.html``.
     """
-    from .fileio import atomic_write_bytes
+    from stagelab.fileio import atomic_write_bytes
 
     text = render_report(
         title=title,

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
-from .errors import StageConfigError
+from stagelab.errors import StageConfigError
 
 __all__ = [
     "rms",

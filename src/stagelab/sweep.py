@@ -56,8 +56,8 @@ from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from .errors import StageConfigError, StagelabError
-from .fileio import atomic_write, atomic_write_bytes
+from stagelab.errors import StageConfigError, StagelabError
+from stagelab.fileio import atomic_write, atomic_write_bytes
 
 __all__ = [
     "Parameter",
@@ -185,7 +185,7 @@ def _split_spec(spec: str) -> tuple[str, str]:
 
 
 def _value(text: str, param: Parameter, spec: str) -> float:
-    from .units import parse_quantity
+    from stagelab.units import parse_quantity
 
     text = text.strip()
     if not text:
@@ -714,7 +714,7 @@ def run_sweep(
         One dimension per swept parameter (``design`` for a random plan), one
         variable per metric.
     """
-    from . import __version__
+    from stagelab import __version__
 
     metrics = list(metrics)
     if not metrics:

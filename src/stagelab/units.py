@@ -13,7 +13,7 @@ import re
 from functools import lru_cache
 from typing import Any
 
-from .errors import StageConfigError
+from stagelab.errors import StageConfigError
 
 __all__ = ["parse_quantity", "format_quantity", "to_unit"]
 

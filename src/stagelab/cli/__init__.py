@@ -12,9 +12,9 @@ import importlib
 
 import typer
 
-from .. import __version__
-from . import reproduce as _reproduce
-from . import stage as _stage
+from stagelab import __version__
+from stagelab.cli import reproduce as _reproduce
+from stagelab.cli import stage as _stage
 
 app = typer.Typer(
     name="stagelab",

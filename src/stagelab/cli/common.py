@@ -21,8 +21,8 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from ..errors import StagelabError
-from ..fileio import atomic_write_bytes
+from stagelab.errors import StagelabError
+from stagelab.fileio import atomic_write_bytes
 
 __all__ = [
     "console",
@@ -123,7 +123,7 @@ def check_output_path(path: Optional[Path], option: str) -> None:
     """
     if path is None:
         return
-    from ..errors import StageConfigError
+    from stagelab.errors import StageConfigError
 
     p = Path(path)
     if p.is_dir():

@@ -17,9 +17,9 @@ import typer
 
 from rich.markup import escape
 
-from .common import JsonOption, PlotOption, SetOption, console, handle_errors, to_jsonable, write_json
-from .common import print_table as _print_table
-from .report_option import HtmlOption, maybe_write_report
+from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, to_jsonable, write_json
+from stagelab.cli.common import print_table as _print_table
+from stagelab.cli.report_option import HtmlOption, maybe_write_report
 
 __all__ = ["register", "loop", "tune", "export"]
 
@@ -37,7 +37,7 @@ def _os_errors(func):
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
-        from ..errors import StageConfigError
+        from stagelab.errors import StageConfigError
 
         try:
             return func(*args, **kwargs)
@@ -49,7 +49,7 @@ def _os_errors(func):
 
 
 def _check_fs(fs: float) -> float:
-    from ..errors import StageConfigError
+    from stagelab.errors import StageConfigError
 
     if not (math.isfinite(fs) and fs > 0):
         raise StageConfigError(f"expected a positive sampling frequency [Hz], received {fs!r}", key="fs")
@@ -57,7 +57,7 @@ def _check_fs(fs: float) -> float:
 
 
 def _stage(stage: str, overrides):
-    from ..dualstage.params import DualStage
+    from stagelab.dualstage.params import DualStage
 
     return DualStage.load(stage, overrides or ())
 
@@ -71,7 +71,7 @@ def _print_loop_table(analysis, title: str) -> None:
 
 
 def _warn_unstable(analysis) -> None:
-    from .common import err_console
+    from stagelab.cli.common import err_console
 
     bad = [reg for reg, ok in analysis.mimo_stable.items() if not ok]
     if bad:
@@ -83,8 +83,8 @@ def _figure(ctrl, analysis, discrete, fs, delay):
     import matplotlib
 
     matplotlib.use("Agg")
-    from ..dualstage.control_plots import plot_loops
-    from ..dualstage.controller import bode_data
+    from stagelab.dualstage.control_plots import plot_loops
+    from stagelab.dualstage.controller import bode_data
 
     return plot_loops(bode_data(ctrl, discrete=discrete, fs=fs, delay=delay), analysis)
 
@@ -102,7 +102,7 @@ def loop(
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Loop table of Table 1's controller per decoupled channel and regime (margins, MIMO stability)."""
-    from ..dualstage.controller import analyze_loops, build_control
+    from stagelab.dualstage.controller import analyze_loops, build_control
 
     started = time.time()
     _check_fs(fs)
@@ -152,9 +152,9 @@ def tune(
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Tune PID gains for a crossover and phase margin (notches kept) and report the loop table."""
-    from ..control import place_notches, read_frd_csv
-    from ..dualstage.controller import TABLE1_NOTCHES, analyze_loops, tune_control
-    from ..errors import StageConfigError
+    from stagelab.control import place_notches, read_frd_csv
+    from stagelab.dualstage.controller import TABLE1_NOTCHES, analyze_loops, tune_control
+    from stagelab.errors import StageConfigError
 
     started = time.time()
     _check_fs(fs)
@@ -188,7 +188,7 @@ def tune(
     _warn_unstable(a)
     frd_loop = None
     if auto_notch is not None:
-        from ..control import loop_margins
+        from stagelab.control import loop_margins
 
         c0 = ctrl.controllers[0]
         if discrete:
@@ -236,10 +236,10 @@ def export(
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Write the discrete controller: per-channel SOS, U^-1 and W_r^-1 U^-T of both regimes, cross-fade, coarse gain."""
-    from ..control import write_c_header
-    from ..control import write_json as write_doc
-    from ..dualstage.controller import build_control, export_document, tune_control
-    from ..errors import StageConfigError
+    from stagelab.control import write_c_header
+    from stagelab.control import write_json as write_doc
+    from stagelab.dualstage.controller import build_control, export_document, tune_control
+    from stagelab.errors import StageConfigError
 
     started = time.time()
     _check_fs(fs)

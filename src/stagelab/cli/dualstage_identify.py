@@ -14,8 +14,8 @@ from typing import List, Optional
 
 import typer
 
-from .common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
-from .report_option import HtmlOption, maybe_write_report
+from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
+from stagelab.cli.report_option import HtmlOption, maybe_write_report
 
 __all__ = ["register", "experiment", "simulate_data", "simulate_frf", "identify"]
 
@@ -23,14 +23,14 @@ _STAGE = typer.Argument("pechgraber2025", help="Bundled stage name or path to a 
 
 
 def _quantity(text: str, unit: str, key: str) -> float:
-    from ..units import parse_quantity
+    from stagelab.units import parse_quantity
 
     return parse_quantity(text, unit, key)
 
 
 def _load(stage: str, overrides):
-    from ..config import load_stage
-    from ..dualstage.params import DualStage
+    from stagelab.config import load_stage
+    from stagelab.dualstage.params import DualStage
 
     doc = load_stage(stage, list(overrides or ()))
     return doc, DualStage.from_document(doc)
@@ -38,8 +38,8 @@ def _load(stage: str, overrides):
 
 @handle_errors
 def _experiment(stage, overrides, out, dt, step, lead, safety, json_path, html_dir):
-    from ..dualstage.identify_experiment import step_experiment
-    from ..dualstage.iodata import write_csv
+    from stagelab.dualstage.identify_experiment import step_experiment
+    from stagelab.dualstage.iodata import write_csv
 
     started = time.time()
     doc, st = _load(stage, overrides)
@@ -89,9 +89,9 @@ def experiment(
 @handle_errors
 def _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model, html_dir=None):
     started = time.time()
-    from ..dualstage.identify import simulate_record
-    from ..dualstage.iodata import read_record, write_csv, write_netcdf
-    from ..errors import StageConfigError
+    from stagelab.dualstage.identify import simulate_record
+    from stagelab.dualstage.iodata import read_record, write_csv, write_netcdf
+    from stagelab.errors import StageConfigError
 
     doc, st = _load(stage, overrides)
     rec = read_record(inputs, resample=resample)
@@ -99,7 +99,7 @@ def _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model, 
     if model == "linear":
         data = simulate_record(st, rec, noise=n, seed=seed)
     elif model == "nonlinear":
-        from ..dualstage.identify_nonlinear import simulate_record_nonlinear
+        from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear
 
         data = simulate_record_nonlinear(st, rec, noise=n, seed=seed)
         console.print(f"nonlinear open-loop model, dynamic LuGre carts: peak cart friction {data.metadata['peak_cart_friction']}, "
@@ -135,9 +135,9 @@ def simulate_data(
 @handle_errors
 def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, coordinates, html_dir=None):
     started = time.time()
-    from ..dualstage.identify import sensor_noise_cov, simulate_closed_loop_frf, stiction_model
-    from ..dualstage.iodata import write_frd_csv, write_frd_netcdf
-    from ..errors import StageConfigError
+    from stagelab.dualstage.identify import sensor_noise_cov, simulate_closed_loop_frf, stiction_model
+    from stagelab.dualstage.iodata import write_frd_csv, write_frd_netcdf
+    from stagelab.errors import StageConfigError
 
     doc, st = _load(stage, overrides)
     model = stiction_model(st)
@@ -146,8 +146,8 @@ def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, co
         Tout = Tin = None
     elif coordinates == "decoupled":
         # the rig measures the decoupled plant of Fig. 8 through the nominal modal transforms (Eq. (27))
-        from ..dualstage.linear import linear_model
-        from ..dualstage.modal import modal_decoupling
+        from stagelab.dualstage.linear import linear_model
+        from stagelab.dualstage.modal import modal_decoupling
 
         md = modal_decoupling(linear_model(st, "stiction"))
         Tout, Tin = md.U_inv, md.force_transform
@@ -193,7 +193,7 @@ def simulate_frf(
 
 def _estimate_rows(result):
     """Table rows: values with the digits their standard error supports, and what each estimate means."""
-    from ..dualstage.identify import _fmt_value
+    from stagelab.dualstage.identify import _fmt_value
 
     rows = []
     for e in result.parameters:
@@ -209,11 +209,11 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
               perturb, seed, html_dir, channels="all"):
     import numpy as np
 
-    from ..dualstage import identify as idf
-    from ..dualstage.iodata import is_frd_file, read_frd, read_record
-    from ..errors import StageConfigError
+    from stagelab.dualstage import identify as idf
+    from stagelab.dualstage.iodata import is_frd_file, read_frd, read_record
+    from stagelab.errors import StageConfigError
 
-    from .common import check_output_path
+    from stagelab.cli.common import check_output_path
 
     started = time.time()
     for path, option in ((json_path, "--json"), (plot_path, "--plot"), (stage_out, "--stage-out")):
@@ -268,7 +268,7 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
     payload["data"] = str(data)
     payload["stage"] = st.name
     stage_out = stage_out or Path(data).with_name(Path(data).stem + ".identified.toml")
-    from .common import atomic_write_bytes
+    from stagelab.cli.common import atomic_write_bytes
 
     atomic_write_bytes(stage_out, idf.identified_stage_toml(doc, result).encode("utf-8"))
     payload["identified_stage"] = str(stage_out)
@@ -278,7 +278,7 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
         console.print(f"wrote {json_path}")
     fig = None
     if plot_path is not None or html_dir is not None:
-        from ..dualstage.plots_identify import identification_figure
+        from stagelab.dualstage.plots_identify import identification_figure
 
         fig = identification_figure(result, inputs)
         if plot_path is not None:

@@ -9,16 +9,16 @@ from typing import List, Optional
 import numpy as np
 import typer
 
-from .common import JsonOption, SetOption, console, handle_errors, print_table, write_json
-from .report_option import HtmlOption, maybe_write_report
+from stagelab.cli.common import JsonOption, SetOption, console, handle_errors, print_table, write_json
+from stagelab.cli.report_option import HtmlOption, maybe_write_report
 
 __all__ = ["register", "modes", "modes_payload"]
 
 
 def modes_payload(stage, *, cart_mass: bool = False) -> dict:
     """The numbers of ``stagelab dualstage modes`` (SI, nested lists)."""
-    from ..dualstage import linear_model
-    from ..dualstage.analysis import gravity_preload_effect, modes as _modes
+    from stagelab.dualstage import linear_model
+    from stagelab.dualstage.analysis import gravity_preload_effect, modes as _modes
 
     st = linear_model(stage, "stiction")
     sl = linear_model(stage, "sliding", cart_mass=cart_mass)
@@ -57,8 +57,8 @@ def _print_matrix(title: str, X, rows, cols) -> None:
 @handle_errors
 def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], cart_mass: bool,
            html_dir: Optional[Path] = None) -> None:
-    from ..config import load_stage
-    from ..dualstage import DualStage
+    from stagelab.config import load_stage
+    from stagelab.dualstage import DualStage
 
     started = time.time()
     doc = load_stage(stage_name, overrides)

@@ -16,8 +16,8 @@ from typing import List, Optional
 
 import typer
 
-from .common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
-from .report_option import HtmlOption, maybe_write_report
+from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
+from stagelab.cli.report_option import HtmlOption, maybe_write_report
 
 __all__ = ["register", "simulate_cmd", "payload", "figure_status", "CALIBRATION_CASES"]
 
@@ -91,12 +91,12 @@ def simulate_cmd(
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar."),
 ) -> None:
     """Simulate the sampled-data closed loop at 10 kHz and report the measurement error (Eqs. (34)-(35))."""
-    from ..config import load_stage
-    from ..dualstage import trajectories as tr
-    from ..dualstage.params import DualStage
-    from ..dualstage.simulate import SimSettings, control_setup, load_disturbances, simulate, summary
-    from ..errors import StageConfigError
-    from ..units import parse_quantity
+    from stagelab.config import load_stage
+    from stagelab.dualstage import trajectories as tr
+    from stagelab.dualstage.params import DualStage
+    from stagelab.dualstage.simulate import SimSettings, control_setup, load_disturbances, simulate, summary
+    from stagelab.errors import StageConfigError
+    from stagelab.units import parse_quantity
 
     started = time.time()
     chosen = [x for x in (velocity is not None, static is not None, steps) if x]
@@ -163,7 +163,7 @@ def simulate_cmd(
         write_json(json_path, pay)
         console.print(f"wrote {json_path}")
     if out is not None:
-        from .common import atomic_write_bytes
+        from stagelab.cli.common import atomic_write_bytes
 
         data = ds.to_netcdf(engine="h5netcdf")
         atomic_write_bytes(out, bytes(data))
@@ -173,7 +173,7 @@ def simulate_cmd(
         import matplotlib
 
         matplotlib.use("Agg")
-        from .. import plots_dualstage as pdp
+        from stagelab import plots_dualstage as pdp
 
         if kind == "steps":
             fig = pdp.fig10_steps(ds)

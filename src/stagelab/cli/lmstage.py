@@ -8,9 +8,9 @@ from typing import List, Optional
 
 import typer
 
-from ..errors import StageConfigError
-from .report_option import HtmlOption, maybe_write_report
-from .common import (
+from stagelab.errors import StageConfigError
+from stagelab.cli.report_option import HtmlOption, maybe_write_report
+from stagelab.cli.common import (
     JsonOption,
     PlotOption,
     SetOption,
@@ -35,7 +35,7 @@ def _quantity(value: str | None, unit: str, key: str) -> float | None:
     """
     if value is None:
         return None
-    from ..units import parse_quantity
+    from stagelab.units import parse_quantity
 
     try:
         number = float(value)
@@ -79,9 +79,9 @@ def yaw(
     import time
 
     started = time.time()
-    from ..lmstage.metrics import abbe_error, error_blocks, point_y, yaw_error
-    from ..lmstage.params import load_lmstage
-    from ..lmstage.simulate import CHO2022_DAMPING_SCALE, FORMULATIONS, NUMERICS, PA_MODELS, pa_model_lever_arm, simulate
+    from stagelab.lmstage.metrics import abbe_error, error_blocks, point_y, yaw_error
+    from stagelab.lmstage.params import load_lmstage
+    from stagelab.lmstage.simulate import CHO2022_DAMPING_SCALE, FORMULATIONS, NUMERICS, PA_MODELS, pa_model_lever_arm, simulate
 
     check_output_path(json_path, "--json")
     check_output_path(plot_path, "--plot")
@@ -179,15 +179,15 @@ def yaw(
         write_json(json_path, payload)
         console.print(f"wrote {json_path}")
     if plot_path is not None:
-        from ..lmstage.plots import yaw_response_figure
+        from stagelab.lmstage.plots import yaw_response_figure
 
         fig = yaw_response_figure(res)
         Path(plot_path).parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(plot_path, dpi=120)
         console.print(f"wrote {plot_path}")
     if html_dir is not None:  # the report (issue 8): the figure is drawn even without --plot
-        from ..config import load_stage
-        from ..lmstage.plots import yaw_response_figure
+        from stagelab.config import load_stage
+        from stagelab.lmstage.plots import yaw_response_figure
 
         maybe_write_report(html_dir, title=f"Yaw of {base.name}", stages=[load_stage(stage, tuple(overrides or ()))],
                            results=[("Yaw", payload)], figures=[yaw_response_figure(res)], errata_keys=["cho2022"],

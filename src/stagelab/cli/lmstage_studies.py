@@ -14,8 +14,8 @@ from typing import List, Optional
 import numpy as np
 import typer
 
-from .common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
-from .report_option import HtmlOption, maybe_write_report
+from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
+from stagelab.cli.report_option import HtmlOption, maybe_write_report
 
 __all__ = ["register", "sweep", "design", "repeatability"]
 
@@ -26,7 +26,7 @@ _NUMERICS = typer.Option("accurate", "--numerics", help="accurate (default) or c
 def _fraction(value: Optional[str], key: str) -> Optional[float]:
     if value is None:
         return None
-    from ..units import parse_quantity
+    from stagelab.units import parse_quantity
 
     try:
         return float(value)
@@ -37,7 +37,7 @@ def _fraction(value: Optional[str], key: str) -> Optional[float]:
 def _length(value: Optional[str], key: str) -> Optional[float]:
     if value is None:
         return None
-    from ..units import parse_quantity
+    from stagelab.units import parse_quantity
 
     return parse_quantity(value, "m", key)
 
@@ -45,7 +45,7 @@ def _length(value: Optional[str], key: str) -> Optional[float]:
 def _damping(value: Optional[str], key: str) -> Optional[float]:
     if value is None:
         return None
-    from ..units import parse_quantity
+    from stagelab.units import parse_quantity
 
     return parse_quantity(value, "N*s/m", key)
 
@@ -110,8 +110,8 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
     import time
 
     started = time.time()
-    from ..lmstage.studies import run_study
-    from ..sweep import scheduler_address
+    from stagelab.lmstage.studies import run_study
+    from stagelab.sweep import scheduler_address
 
     metrics = list(metric) if metric else ["yaw_urad", "settling_ms", "yaw_error_um"]
     ds, stats = run_study(
@@ -139,7 +139,7 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
         f"{stats.loaded_chunks} reused) {stats.backend}, {stats.seconds:.2f} s -> {out}"
     )
     if plot is not None:
-        from ..plots_lmstage import save, sweep_figure
+        from stagelab.plots_lmstage import save, sweep_figure
 
         save(sweep_figure(ds, metrics[0]), plot)
         console.print(f"wrote {plot}")
@@ -167,8 +167,8 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
         write_json(json_path, payload)
         console.print(f"wrote {json_path}")
     if html_dir is not None:  # the report (issue 8)
-        from ..config import load_stage
-        from ..plots_lmstage import sweep_figure
+        from stagelab.config import load_stage
+        from stagelab.plots_lmstage import sweep_figure
 
         maybe_write_report(html_dir, title=f"Sweep of {ds.attrs.get('stage', stage)}",
                            stages=[load_stage(stage, tuple(set_ or ()))], results=[("Sweep", ds)],
@@ -210,8 +210,8 @@ def _range(value: Optional[str], unit: str, key: str) -> Optional[tuple[float, f
     """``"LO:HI"`` with units (``"-150 mm:150 mm"``) or a single value (``"0.4 m"``) -> (lo, hi) [SI]."""
     if value is None:
         return None
-    from ..errors import StageConfigError
-    from ..units import parse_quantity
+    from stagelab.errors import StageConfigError
+    from stagelab.units import parse_quantity
 
     parts = value.split(":")
     if len(parts) > 2 or not all(p.strip() for p in parts):
@@ -230,7 +230,7 @@ def _range(value: Optional[str], unit: str, key: str) -> Optional[tuple[float, f
 def _mass(value: Optional[str], key: str) -> Optional[float]:
     if value is None:
         return None
-    from ..units import parse_quantity
+    from stagelab.units import parse_quantity
 
     try:
         return float(value)
@@ -241,9 +241,9 @@ def _mass(value: Optional[str], key: str) -> Optional[float]:
 def _guides(specs: Optional[List[str]], n_rails: int) -> Optional[tuple]:
     if not specs:
         return None
-    from ..errors import StageConfigError
-    from ..guides import catalog
-    from ..lmstage.studies import SIMPLY_SUPPORTED
+    from stagelab.errors import StageConfigError
+    from stagelab.guides import catalog
+    from stagelab.lmstage.studies import SIMPLY_SUPPORTED
 
     allowed = tuple(catalog()) + (SIMPLY_SUPPORTED,)
     out = [list(allowed) for _ in range(n_rails)]
@@ -286,8 +286,8 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
     import time
 
     started = time.time()
-    from ..lmstage.design import optimise, space_from_table, write_design
-    from ..lmstage.studies import _rails, load_study_stage
+    from stagelab.lmstage.design import optimise, space_from_table, write_design
+    from stagelab.lmstage.studies import _rails, load_study_stage
 
     st, tables = load_study_stage(stage, tuple(set_ or ()))
     space = space_from_table(
@@ -351,7 +351,7 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
         })
         console.print(f"wrote {json_path}")
     if html_dir is not None:  # the report (issue 8): the stage as given and the written design
-        from ..config import load_stage
+        from stagelab.config import load_stage
 
         summary = {"yaw_error_um": res.yaw_error * 1e6, "baseline_yaw_error_um": res.baseline_yaw_error * 1e6,
                    "balancing_mass_kg": res.balancing_mass, "balancing_y_m": res.balancing_y,
@@ -390,8 +390,8 @@ def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formu
     import time
 
     started = time.time()
-    from ..lmstage.repeatability import run_repeatability, spec_from_table
-    from ..lmstage.studies import load_study_stage
+    from stagelab.lmstage.repeatability import run_repeatability, spec_from_table
+    from stagelab.lmstage.studies import load_study_stage
 
     st, tables = load_study_stage(stage, tuple(set_ or ()))
     spec = spec_from_table(tables.get("repeatability"), cycles=cycles, points=points,
@@ -415,7 +415,7 @@ def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formu
         caption="sigma level = +-1.0 um tolerance / sigma; [Cho2022]: x 1.62 -> 5.51, y 3.68 -> 3.21 (without -> with)",
     )
     if plot is not None:
-        from ..plots_lmstage import repeatability_figure, save
+        from stagelab.plots_lmstage import repeatability_figure, save
 
         save(repeatability_figure([results[False], results[True]]), plot)
         console.print(f"wrote {plot}")
@@ -427,11 +427,11 @@ def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formu
         write_json(json_path, payload)
         console.print(f"wrote {json_path}")
     if html_dir is not None:  # the report (issue 8); the Fig. 28 figure when --plot computed both cases
-        from ..config import load_stage
+        from stagelab.config import load_stage
 
         figures = []
         if len(results) == 2:
-            from ..plots_lmstage import repeatability_figure
+            from stagelab.plots_lmstage import repeatability_figure
 
             figures = [repeatability_figure([results[False], results[True]])]
         maybe_write_report(html_dir, title=f"Repeatability of {st.name}", stages=[load_stage(stage, tuple(set_ or ()))],

@@ -2,7 +2,7 @@
 
 A command adds the option and one call at its end::
 
-    from .report_option import HtmlOption, maybe_write_report
+    from stagelab.cli.report_option import HtmlOption, maybe_write_report
 
     def yaw(..., html_dir: Optional[Path] = HtmlOption) -> None:
         started = time.time()
@@ -100,8 +100,8 @@ def maybe_write_report(
     """
     if html_dir is None:
         return None
-    from ..report import write_report
-    from .common import console
+    from stagelab.report import write_report
+    from stagelab.cli.common import console
 
     path = write_report(
         html_dir,

@@ -8,9 +8,9 @@ from typing import Optional
 
 import typer
 
-from ..reproduce import REGISTRY, run_reproduction
-from .common import JsonOption, check_output_path, console, handle_errors, write_json
-from .report_option import HtmlOption, maybe_write_report
+from stagelab.reproduce import REGISTRY, run_reproduction
+from stagelab.cli.common import JsonOption, check_output_path, console, handle_errors, write_json
+from stagelab.cli.report_option import HtmlOption, maybe_write_report
 
 
 def reproduce(
@@ -65,6 +65,6 @@ def _reproduce(
 
 def _paper_stages(papers: list[str]) -> list[str]:
     """The bundled stages of ``papers`` (those whose name starts with the paper key)."""
-    from ..config import bundled_stages
+    from stagelab.config import bundled_stages
 
     return [name for name in bundled_stages() if any(name.startswith(p) for p in papers)]

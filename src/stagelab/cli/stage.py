@@ -6,8 +6,8 @@ import tomllib
 
 import typer
 
-from ..config import bundled_stages, stage_text
-from .common import handle_errors, print_table
+from stagelab.config import bundled_stages, stage_text
+from stagelab.cli.common import handle_errors, print_table
 
 app = typer.Typer(help="List the bundled stage files, or print one to copy as a template.", no_args_is_help=True)
 

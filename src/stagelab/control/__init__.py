@@ -4,14 +4,14 @@ Implements [Pechgraber2025] Eqs. (31)-(33) generically (nothing here knows
 about a particular stage).
 """
 
-from .cascade import Controller, DiscreteController
-from .export import controller_document, read_json, write_c_header, write_json
-from .interop import sos_to_control, to_control
-from .frd import read_frd_csv, write_frd_csv
-from .margins import LoopMargins, NyquistCount, frequency_grid, loop_margins, nyquist_count
-from .notch import Notch
-from .pid import PID
-from .sos import (
+from stagelab.control.cascade import Controller, DiscreteController
+from stagelab.control.export import controller_document, read_json, write_c_header, write_json
+from stagelab.control.interop import sos_to_control, to_control
+from stagelab.control.frd import read_frd_csv, write_frd_csv
+from stagelab.control.margins import LoopMargins, NyquistCount, frequency_grid, loop_margins, nyquist_count
+from stagelab.control.notch import Notch
+from stagelab.control.pid import PID
+from stagelab.control.sos import (
     as_sos,
     delay_section,
     freqresp_continuous,
@@ -23,7 +23,7 @@ from .sos import (
     tustin,
     zoh,
 )
-from .tuning import TuningResult, place_notches, plant_response, series_to_parallel, tune
+from stagelab.control.tuning import TuningResult, place_notches, plant_response, series_to_parallel, tune
 
 __all__ = [
     "PID",

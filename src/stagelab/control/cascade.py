@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import StageConfigError
-from .notch import Notch
-from .pid import PID
-from .sos import as_sos, delay_section, freqresp_continuous, freqresp_discrete, tustin
+from stagelab.errors import StageConfigError
+from stagelab.control.notch import Notch
+from stagelab.control.pid import PID
+from stagelab.control.sos import as_sos, delay_section, freqresp_continuous, freqresp_discrete, tustin
 
 __all__ = ["Controller", "DiscreteController"]
 

@@ -17,10 +17,10 @@ from typing import Mapping
 
 import numpy as np
 
-from ..errors import StageConfigError
-from ..fileio import atomic_write_text
-from .cascade import DiscreteController
-from .sos import as_sos
+from stagelab.errors import StageConfigError
+from stagelab.fileio import atomic_write_text
+from stagelab.control.cascade import DiscreteController
+from stagelab.control.sos import as_sos
 
 __all__ = ["controller_document", "write_json", "write_c_header", "read_json", "c_identifier"]
 

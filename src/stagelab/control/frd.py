@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import StageConfigError
+from stagelab.errors import StageConfigError
 
 __all__ = ["read_frd_csv", "write_frd_csv"]
 

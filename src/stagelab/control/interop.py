@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import StageConfigError
-from .cascade import Controller, DiscreteController
-from .notch import Notch
-from .pid import PID
-from .sos import as_sos
+from stagelab.errors import StageConfigError
+from stagelab.control.cascade import Controller, DiscreteController
+from stagelab.control.notch import Notch
+from stagelab.control.pid import PID
+from stagelab.control.sos import as_sos
 
 __all__ = ["to_control", "sos_to_control"]
 
@@ -76,7 +76,7 @@ def sos_to_control(sos, dt=None, form: str = "ss"):
 
 def _check_tf(sys, sos, dt) -> None:
     """Warn when the multiplied-out transfer function no longer reproduces the sections."""
-    from .sos import freqresp_continuous, freqresp_discrete
+    from stagelab.control.sos import freqresp_continuous, freqresp_discrete
 
     if dt is None:
         w_top = max(1.0, float(np.max(np.sqrt(np.abs(np.r_[sos[:, 2] / np.where(sos[:, 0] == 0, 1, sos[:, 0]),
@@ -129,7 +129,7 @@ def to_control(obj, dt: float | None = None, form: str = "ss", *, delay: bool = 
         sos = obj.sos()
         if dt is None:
             return sos_to_control(sos, None, form)
-        from .sos import tustin
+        from stagelab.control.sos import tustin
 
         return sos_to_control(tustin(sos, 1.0 / dt, [obj.f0]), dt, form)
     if isinstance(obj, Controller):

@@ -27,7 +27,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import optimize
 
-from ..errors import StageConfigError
+from stagelab.errors import StageConfigError
 
 __all__ = ["LoopMargins", "loop_margins", "frequency_grid", "NyquistCount", "nyquist_count"]
 

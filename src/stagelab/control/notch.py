@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .pid import _check_finite
+from stagelab.control.pid import _check_finite
 
 __all__ = ["Notch"]
 

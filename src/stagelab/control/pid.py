@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import StageConfigError
+from stagelab.errors import StageConfigError
 
 __all__ = ["PID"]
 

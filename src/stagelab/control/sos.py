@@ -20,7 +20,7 @@ import math
 import numpy as np
 import scipy.linalg
 
-from ..errors import ModelError, StageConfigError
+from stagelab.errors import ModelError, StageConfigError
 
 __all__ = [
     "as_sos",

@@ -36,12 +36,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from ..errors import ModelError, StageConfigError
-from .cascade import Controller, DiscreteController
-from .margins import LoopMargins, loop_margins, nyquist_count
-from .notch import Notch
-from .pid import PID
-from .sos import freqresp_discrete, zoh
+from stagelab.errors import ModelError, StageConfigError
+from stagelab.control.cascade import Controller, DiscreteController
+from stagelab.control.margins import LoopMargins, loop_margins, nyquist_count
+from stagelab.control.notch import Notch
+from stagelab.control.pid import PID
+from stagelab.control.sos import freqresp_discrete, zoh
 
 __all__ = ["TuningResult", "tune", "place_notches", "plant_response", "series_to_parallel"]
 
@@ -397,7 +397,7 @@ def _check_nyquist(L, f_range, fs) -> None:
 def _check_closed_loop(plant, controller, disc) -> None:
     import control as ct
 
-    from .interop import to_control
+    from stagelab.control.interop import to_control
 
     if disc is None:
         C = to_control(controller)

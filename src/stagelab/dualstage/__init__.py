@@ -10,7 +10,7 @@
 
 from __future__ import annotations
 
-from .linear import (
+from stagelab.dualstage.linear import (
     IDENT_PARAM_NAMES,
     REGIMES,
     LinearModel,
@@ -20,7 +20,7 @@ from .linear import (
     param_vector,
     stiction_matrices,
 )
-from .model import (
+from stagelab.dualstage.model import (
     COORD_NAMES,
     INPUT_NAMES,
     PARAM_NAMES,
@@ -30,7 +30,7 @@ from .model import (
     mass_matrix,
     rhs,
 )
-from .params import DualStage
+from stagelab.dualstage.params import DualStage
 
 __all__ = [
     "DualStage",
@@ -58,7 +58,7 @@ __all__ = [
 def __getattr__(name: str):
     # analysis pulls in scipy.linalg; load it on first use
     if name in ("modal_analysis", "modes"):
-        from . import analysis
+        from stagelab.dualstage import analysis
 
         return getattr(analysis, name)
     raise AttributeError(f"module 'stagelab.dualstage' has no attribute {name!r}")

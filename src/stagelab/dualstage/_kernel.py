@@ -47,7 +47,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .kernels import (
+from stagelab.dualstage.kernels import (
     cholesky_factor,
     cholesky_substitute,
     coriolis_vector,
@@ -75,7 +75,7 @@ def _drop_stale_cache(here=None) -> bool:
     """
     from pathlib import Path
 
-    from .._numba_cache import drop_stale_cache
+    from stagelab._numba_cache import drop_stale_cache
 
     here = Path(__file__).resolve().parent if here is None else Path(here)
     return drop_stale_cache("_kernel", ("_generated.py", "kernels.py"), here)

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from . import model as _model
-from .linear import LinearModel, linear_model
+from stagelab.dualstage import model as _model
+from stagelab.dualstage.linear import LinearModel, linear_model
 
 __all__ = [
     "ModalResult",
@@ -197,7 +197,7 @@ def modal_analysis(lm: LinearModel, B: float | None = None) -> ModalResult:
     rigid = np.abs(lam) < 1e-9 * max(abs(lam).max(), 1.0)
     w[rigid] = 0.0
     if B is None:
-        from .params import DualStage
+        from stagelab.dualstage.params import DualStage
 
         B = DualStage.load(lm.stage).B if lm.stage else 0.562
     names, signs = _name_modes(U, M, lm.coords, B)
@@ -217,7 +217,7 @@ def modes(stage, *, cart_mass: bool = False, r_v: float | None = None,
     ``regimes`` may also include ``"presliding"`` (carts on the linearised LuGre bristles).
     """
     if not hasattr(stage, "param_vector"):
-        from .params import DualStage
+        from stagelab.dualstage.params import DualStage
 
         stage = DualStage.load(stage)
     out = {}
@@ -303,7 +303,7 @@ def gravity_preload_effect(stage) -> dict:
         ``frequencies_hz`` {"unloaded", "preloaded"} of the stiction model.
     """
     if not hasattr(stage, "param_vector"):
-        from .params import DualStage
+        from stagelab.dualstage.params import DualStage
 
         stage = DualStage.load(stage)
     f0, torque = _model.gravity_preload(stage)
@@ -328,10 +328,10 @@ def linearisation_check(stage, h: float = 1e-6) -> dict[str, float]:
     dict
         ``{"stiction": err, "sliding": err, "full": err}`` [-].
     """
-    from .linear import linear_matrices_from_vector
+    from stagelab.dualstage.linear import linear_matrices_from_vector
 
     if not hasattr(stage, "param_vector"):
-        from .params import DualStage
+        from stagelab.dualstage.params import DualStage
 
         stage = DualStage.load(stage)
     p = stage.param_vector()

@@ -42,9 +42,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..signals import highpass, rms
-from . import trajectories as tr
-from .disturbances import default_disturbances
+from stagelab.signals import highpass, rms
+from stagelab.dualstage import trajectories as tr
+from stagelab.dualstage.disturbances import default_disturbances
 
 __all__ = ["PAPER_TARGETS", "Calibration", "calibrate", "check_stored", "run_case", "toml_table"]
 
@@ -92,7 +92,7 @@ def run_case(case: str, values: dict, *, stage="pechgraber2025", seed: int = 0, 
     ``case``: ``"static"`` (5 s hold), ``"v10"`` / ``"v100"`` (the 0-0.7 m traverse
     at 10 / 100 mm/s), ``"spindle"`` (spindle drive alone at 10 mm/s).
     """
-    from .simulate import simulate
+    from stagelab.dualstage.simulate import simulate
 
     dset = default_disturbances({**_FIXED, **values})
     if case == "static":
@@ -119,7 +119,7 @@ def spindle_figures(ds) -> tuple[float, float]:
 def calibrate(stage="pechgraber2025", *, seed: int = 0, iterations: int = 2, progress: bool = False,
               log=print) -> Calibration:
     """Calibrate the default disturbance set (see module docstring)."""
-    from .simulate import control_setup
+    from stagelab.dualstage.simulate import control_setup
 
     ctl = control_setup(stage)
     T = PAPER_TARGETS
@@ -238,9 +238,9 @@ def check_stored(cal: Calibration, *, rtol: float = 1e-3, log=print) -> bool:
     file stores 6 significant digits) and the stage file's entries are
     tagged ``calibrated``.
     """
-    from ..config import load_stage
-    from ._calibration import CALIBRATED
-    from .simulate import load_disturbances
+    from stagelab.config import load_stage
+    from stagelab.dualstage._calibration import CALIBRATED
+    from stagelab.dualstage.simulate import load_disturbances
 
     ok = True
     stored = load_disturbances(load_stage("pechgraber2025"))

@@ -49,10 +49,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control import PID, Controller, DiscreteController, Notch, loop_margins, to_control, zoh
-from ..control.export import controller_document
-from ..errors import StageConfigError
-from .modal import MODE_NAMES, BlendCheck, CrossFade, ModalDecoupling, blend_check, modal_decoupling
+from stagelab.control import PID, Controller, DiscreteController, Notch, loop_margins, to_control, zoh
+from stagelab.control.export import controller_document
+from stagelab.errors import StageConfigError
+from stagelab.dualstage.modal import MODE_NAMES, BlendCheck, CrossFade, ModalDecoupling, blend_check, modal_decoupling
 
 __all__ = [
     "TABLE1_PID",
@@ -253,8 +253,8 @@ def build_control(
     cart_mass : bool
         Sliding model with the cart masses.
     """
-    from .linear import linear_model
-    from .params import DualStage
+    from stagelab.dualstage.linear import linear_model
+    from stagelab.dualstage.params import DualStage
 
     st = stage if hasattr(stage, "param_vector") else DualStage.load(stage)
     md_st = modal_decoupling(linear_model(st, "stiction"))
@@ -510,7 +510,7 @@ def tune_control(
     (DualStageControl, dict)
         The controller and ``{channel: TuningResult}`` (one key ``"all"`` for unit-mass).
     """
-    from ..control import tune
+    from stagelab.control import tune
 
     base = build_control(stage)
     if on == "unit-mass":

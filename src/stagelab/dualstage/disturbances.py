@@ -41,7 +41,7 @@ from typing import Any, Sequence
 import numpy as np
 import scipy.signal
 
-from ..errors import StageConfigError
+from stagelab.errors import StageConfigError
 
 __all__ = [
     "Disturbance",
@@ -522,7 +522,7 @@ def from_stage_document(doc) -> DisturbanceSet | None:
         proximity_noise = {rms = "1 um", source = "assumed"}
         lead_error = {trend = "1.4 mm/m", harmonics = "50 um", source = "calibrated"}
     """
-    from ..units import parse_quantity
+    from stagelab.units import parse_quantity
 
     data = doc.data.get("disturbances") if hasattr(doc, "data") else None
     if not data:

@@ -59,7 +59,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 from scipy import linalg, optimize
 
-from ..errors import ModelError, StageConfigError
+from stagelab.errors import ModelError, StageConfigError
 
 __all__ = [
     "GreyBoxModel",
@@ -418,7 +418,7 @@ def simulate_outputs(
     ndarray, shape (N, n_out)
         Outputs at t_k = t_0 + k dt [SI].
     """
-    from ._lsim import lsim
+    from stagelab.dualstage._lsim import lsim
 
     p = values if isinstance(values, np.ndarray) else model.vector(values)
     A, B, Cx = model.state_space(p)
@@ -1021,7 +1021,7 @@ def fit_time_domain(
     -------
     IdentificationResult
     """
-    from ._lsim import lsim_sens
+    from stagelab.dualstage._lsim import lsim_sens
 
     if initial_state not in ("estimate", "zero"):
         raise StageConfigError(f"initial_state must be 'estimate' or 'zero', got {initial_state!r}", "initial_state")
@@ -1799,7 +1799,7 @@ def simulate_closed_loop_frf(
     """
     from scipy.signal import cont2discrete
 
-    from ._lsim import lsim
+    from stagelab.dualstage._lsim import lsim
 
     rng = np.random.default_rng(seed)
     p = values if isinstance(values, np.ndarray) else model.vector(values)
@@ -1898,7 +1898,7 @@ def simulate_closed_loop_frf(
 # the dual-stage model ([Pechgraber2025] Eq. (23))
 # ---------------------------------------------------------------------------
 def _dualstage(stage):
-    from .params import DualStage
+    from stagelab.dualstage.params import DualStage
 
     if isinstance(stage, DualStage):
         return stage
@@ -1913,7 +1913,7 @@ def stage_parameters(stage) -> dict[str, float]:
     stage : str, Path, StageDocument or DualStage
         Bundled name, path of a ``kind = "dualstage"`` stage file, or a loaded stage.
     """
-    from ._generated import PARAM_NAMES
+    from stagelab.dualstage._generated import PARAM_NAMES
 
     st = _dualstage(stage)
     return dict(zip(PARAM_NAMES, (float(v) for v in st.param_vector())))
@@ -1921,7 +1921,7 @@ def stage_parameters(stage) -> dict[str, float]:
 
 def _stiction_matrices(p: np.ndarray):
     # [Pechgraber2025] Eq. (23), derived (stagelab.dualstage.linear); keeps the dtype (complex step)
-    from .linear import linear_matrices_from_vector
+    from stagelab.dualstage.linear import linear_matrices_from_vector
 
     return linear_matrices_from_vector(p, "stiction")
 
@@ -1941,7 +1941,7 @@ def stiction_model(stage="pechgraber2025", values: Mapping[str, float] | None = 
     values : mapping, optional
         Parameter values [SI] replacing the stage's.
     """
-    from ._generated import PARAM_NAMES
+    from stagelab.dualstage._generated import PARAM_NAMES
 
     vals = stage_parameters(stage)
     for k, v in (values or {}).items():
@@ -2049,7 +2049,7 @@ def identified_stage_toml(stage, result: IdentificationResult) -> str:
     """
     import copy
 
-    from ..config import load_stage
+    from stagelab.config import load_stage
 
     doc = load_stage(stage)
     data = copy.deepcopy(doc.data)

@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import StageConfigError
-from .iodata import IORecord
+from stagelab.errors import StageConfigError
+from stagelab.dualstage.iodata import IORecord
 
 __all__ = ["StepExperiment", "step_experiment", "cart_forces"]
 
@@ -83,8 +83,8 @@ def cart_forces(stage, u: np.ndarray, dt: float, values=None) -> np.ndarray:
     [Pechgraber2025] Eq. (20): the cart equations carry ``k1 (y_i - y_ci) + d1 (y_i' - y_ci')``;
     in the stiction regime the friction must balance it.
     """
-    from ._lsim import lsim
-    from .identify import stiction_model, zoh
+    from stagelab.dualstage._lsim import lsim
+    from stagelab.dualstage.identify import stiction_model, zoh
 
     model = stiction_model(stage, values)
     p = model.nominal
@@ -131,7 +131,7 @@ def step_experiment(
     StageConfigError
         If the given amplitudes exceed the limits, or settings are out of range.
     """
-    from .identify import _dualstage, stiction_model
+    from stagelab.dualstage.identify import _dualstage, stiction_model
 
     if not 0 < safety < 1:
         raise StageConfigError(f"safety must lie in (0, 1), got {safety}", "safety")

@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .kernels import accelerations
+from stagelab.dualstage.kernels import accelerations
 
 __all__ = ["static_equilibrium", "simulate_open_loop", "simulate_record_nonlinear"]
 
@@ -92,7 +92,7 @@ def static_equilibrium(stage) -> np.ndarray:
     Solves dU/dq = 0 for (y1, y2, theta) with yc1 = yc2 = 0 (Newton), then sets the
     bristle deflections z_i so that the friction holds the flexure force on each cart.
     """
-    from .model import potential_gradient
+    from stagelab.dualstage.model import potential_gradient
 
     st = _stage(stage)
     p = st.param_vector()
@@ -117,7 +117,7 @@ def static_equilibrium(stage) -> np.ndarray:
 
 
 def _stage(stage):
-    from .identify import _dualstage
+    from stagelab.dualstage.identify import _dualstage
 
     return _dualstage(stage)
 
@@ -151,7 +151,7 @@ def simulate_open_loop(stage, u: np.ndarray, dt: float, nsub: int | None = None)
         ``q`` (N, 5) coordinates [m, rad], ``qd`` (N, 5), ``z`` (N, 2) bristle states [m],
         ``q_eq`` (5,) the rest state, ``cart_force`` (N, 2) friction force holding the carts [N].
     """
-    from ..errors import SimulationError
+    from stagelab.errors import SimulationError
 
     st = _stage(stage)
     p = st.param_vector()

@@ -35,7 +35,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..errors import StageConfigError
+from stagelab.errors import StageConfigError
 
 __all__ = [
     "INPUT_NAMES",
@@ -283,7 +283,7 @@ class IORecord:
 # ---------------------------------------------------------------------------
 def _factor(unit: str, si_unit: str, key: str, where: str = "") -> float:
     """SI factor of ``unit`` (e.g. 'um' -> 1e-6 for 'm'); errors name ``where`` and the column."""
-    from ..units import parse_quantity
+    from stagelab.units import parse_quantity
 
     unit = str(unit).strip()
     if " since " in unit:  # CF time units, 'seconds since 2026-01-01': only the step unit matters (t is relative)
@@ -574,7 +574,7 @@ def write_csv(record: IORecord, path: str | Path, units: Mapping[str, str] | Non
     -------
     Path
     """
-    from ..fileio import atomic_write_bytes
+    from stagelab.fileio import atomic_write_bytes
 
     units = {**DISPLAY_UNITS, **(units or {})}
     cols = _columns_of(record)
@@ -621,7 +621,7 @@ def write_frd_csv(frd, path: str | Path, output_names: Sequence[str] = OUTPUT_NA
     ``Gij.re``, ``Gij.im`` and, if known, ``Gij.std``; ``# dt:`` records the
     sample time of a sampled-data measurement.
     """
-    from ..fileio import atomic_write_bytes
+    from stagelab.fileio import atomic_write_bytes
 
     n_out, n_in = frd.G.shape[1:]
     buf = io.StringIO()
@@ -674,7 +674,7 @@ def read_frd_csv(path: str | Path, output_names: Sequence[str] = OUTPUT_NAMES, i
     FRD
         Channels missing from the file are masked out of a fit.
     """
-    from .identify import FRD
+    from stagelab.dualstage.identify import FRD
 
     path = Path(path)
     text = path.read_text(encoding="utf-8-sig")
@@ -808,7 +808,7 @@ def read_frd(path: str | Path):
         return read_frd_csv(path)
     import xarray as xr
 
-    from .identify import FRD
+    from stagelab.dualstage.identify import FRD
 
     try:
         ds = xr.open_dataset(path, engine="h5netcdf")

@@ -25,9 +25,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .. import friction as _friction
-from . import _generated as _g
-from ._generated import PARAM_NAMES
+from stagelab import friction as _friction
+from stagelab.dualstage import _generated as _g
+from stagelab.dualstage._generated import PARAM_NAMES
 
 __all__ = [
     "PARAM_NAMES",
@@ -69,7 +69,7 @@ def _drop_stale_cache(here=None) -> bool:
     """
     from pathlib import Path
 
-    from .._numba_cache import drop_stale_cache
+    from stagelab._numba_cache import drop_stale_cache
 
     here = Path(__file__).resolve().parent if here is None else Path(here)
     return drop_stale_cache("kernels", ("_generated.py",), here)

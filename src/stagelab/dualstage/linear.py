@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _generated as _g
-from ._generated import PARAM_NAMES
+from stagelab.dualstage import _generated as _g
+from stagelab.dualstage._generated import PARAM_NAMES
 
 __all__ = [
     "REGIMES",
@@ -228,7 +228,7 @@ def linear_model(stage, regime: str = "stiction", *, cart_mass: bool = False, r_
     if regime not in REGIMES:
         raise ValueError(f"unknown regime {regime!r}; expected one of {', '.join(REGIMES)}")
     if not hasattr(stage, "param_vector"):
-        from .params import DualStage
+        from stagelab.dualstage.params import DualStage
 
         stage = DualStage.load(stage)
     rv = _stage_friction_rv(stage) if r_v is None else float(r_v)
@@ -267,7 +267,7 @@ def paper_matrices(stage) -> dict[str, np.ndarray]:
     See docs/errata.md for the derived expressions.
     """
     if not hasattr(stage, "param_vector"):
-        from .params import DualStage
+        from stagelab.dualstage.params import DualStage
 
         stage = DualStage.load(stage)
     s = stage

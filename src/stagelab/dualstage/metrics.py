@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import StageConfigError
-from ..signals import rms
+from stagelab.errors import StageConfigError
+from stagelab.signals import rms
 
 __all__ = [
     "InspectionArea",

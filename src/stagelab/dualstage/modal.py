@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ..errors import ModelError, StageConfigError
+from stagelab.errors import ModelError, StageConfigError
 
 __all__ = [
     "MODE_NAMES",

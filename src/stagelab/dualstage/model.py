@@ -21,8 +21,8 @@ import math
 
 import numpy as np
 
-from . import _generated as _g
-from ._generated import COORD_NAMES, INPUT_NAMES, PARAM_NAMES
+from stagelab.dualstage import _generated as _g
+from stagelab.dualstage._generated import COORD_NAMES, INPUT_NAMES, PARAM_NAMES
 
 __all__ = [
     "PARAM_NAMES",

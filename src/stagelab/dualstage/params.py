@@ -17,9 +17,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..errors import StageConfigError
-from ..friction import LuGre
-from ._generated import PARAM_NAMES
+from stagelab.errors import StageConfigError
+from stagelab.friction import LuGre
+from stagelab.dualstage._generated import PARAM_NAMES
 
 __all__ = ["DualStage", "PARAM_NAMES", "FIELD_KEYS", "IFM_LAYOUTS"]
 
@@ -197,14 +197,14 @@ class DualStage:
         overrides : sequence of str
             ``"dotted.key=VALUE"`` overrides, e.g. ``"flexure.k1=50 kN/m"``.
         """
-        from ..config import load_stage
+        from stagelab.config import load_stage
 
         return cls.from_document(load_stage(stage, overrides))
 
     @classmethod
     def from_document(cls, doc) -> "DualStage":
         """Build from a :class:`stagelab.config.StageDocument` (validated, errors name the key)."""
-        from ..config import Reader
+        from stagelab.config import Reader
 
         doc.require_kind("dualstage")
         root = Reader(doc.data)
@@ -310,7 +310,7 @@ class DualStage:
                 f"{self.m_p * self.g * self.z_g:.4g} N m/rad (gravity on the raised centre of mass): the pitch "
                 "mode diverges without feedback")
         if self.d1 < 0:
-            from .linear import linear_model
+            from stagelab.dualstage.linear import linear_model
 
             if linear_model(self, "stiction").is_stable():
                 st = "the stiction model stays stable through its coupling with d2 and d3"

@@ -76,7 +76,7 @@ def frequency_fit(result, title: str | None = None):
     -------
     matplotlib.figure.Figure
     """
-    from .identify import frequency_response
+    from stagelab.dualstage.identify import frequency_response
 
     frd = result.frd
     if frd is None:
@@ -109,7 +109,7 @@ def frequency_fit(result, title: str | None = None):
 
 def _frf_label(model, i: int, j: int, transformed: bool) -> str:
     """``|G| [m/N]`` from the SI units of output i and input j (modal coordinates: SI of the transform)."""
-    from .iodata import SI_UNITS
+    from stagelab.dualstage.iodata import SI_UNITS
 
     if transformed:
         return "|G| [SI, modal]"

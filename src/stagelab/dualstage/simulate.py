@@ -31,10 +31,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import SimulationError, StageConfigError
-from . import trajectories as _traj
-from .disturbances import DisturbanceSet, Realization, default_disturbances, from_stage_document
-from .metrics import InspectionArea, eps_m_pair
+from stagelab.errors import SimulationError, StageConfigError
+from stagelab.dualstage import trajectories as _traj
+from stagelab.dualstage.disturbances import DisturbanceSet, Realization, default_disturbances, from_stage_document
+from stagelab.dualstage.metrics import InspectionArea, eps_m_pair
 
 __all__ = [
     "StructuralMode",
@@ -238,7 +238,7 @@ def control_setup(stage, fs: float = 10_000.0, *, delay: bool = False, controlle
 
     Uses :func:`stagelab.dualstage.controller.build_control` (issue 5).
     """
-    from .controller import build_control
+    from stagelab.dualstage.controller import build_control
 
     ctrl = build_control(stage, controller=controller, coarse_kp=coarse_gain)
     dcs = ctrl.discretize(fs, delay=delay)
@@ -299,14 +299,14 @@ def load_disturbances(stage_doc=None) -> DisturbanceSet:
         ds = from_stage_document(stage_doc)
         if ds is not None:
             return ds
-    from ._calibration import CALIBRATED
+    from stagelab.dualstage._calibration import CALIBRATED
 
     return default_disturbances(CALIBRATED)
 
 
 def _resolve_stage(stage):
-    from ..config import load_stage
-    from .params import DualStage
+    from stagelab.config import load_stage
+    from stagelab.dualstage.params import DualStage
 
     if isinstance(stage, DualStage):
         return stage, None
@@ -387,9 +387,9 @@ def simulate(
     """
     import xarray as xr
 
-    from . import _kernel
-    from .linear import linear_model
-    from .model import gravity_preload
+    from stagelab.dualstage import _kernel
+    from stagelab.dualstage.linear import linear_model
+    from stagelab.dualstage.model import gravity_preload
 
     if mode not in ("dual", "spindle"):
         raise StageConfigError(f"expected mode 'dual' or 'spindle', received {mode!r}", key="mode")
@@ -414,7 +414,7 @@ def simulate(
     # ------------------------------------------------------------ plant arrays
     lin = np.zeros((21, 5))
     W5_0 = np.zeros((5, 5))
-    from .model import input_matrix, potential_gradient
+    from stagelab.dualstage.model import input_matrix, potential_gradient
 
     W5_0[:] = input_matrix(p, np.zeros(5))
     Wr = np.ascontiguousarray(W5_0[np.ix_([0, 2, 4], [0, 1, 2])])
@@ -716,7 +716,7 @@ def linear_closed_loop(stage="pechgraber2025", control: ControlSetup | None = No
     """Build :class:`LinearClosedLoop` for ``stage`` (Table 1 controller unless ``control``)."""
     import scipy.linalg
 
-    from .linear import linear_model
+    from stagelab.dualstage.linear import linear_model
 
     st, _ = _resolve_stage(stage)
     ctl = control if control is not None else control_setup(st, fs)
@@ -766,8 +766,8 @@ def summary(ds, hp_fc: float = 0.5) -> dict:
     high-passed at ``hp_fc`` [Hz]); steps add ``step_error_rel`` (per channel) and
     ``step_error_rel_max`` (Fig. 10's "< 2.5 %").
     """
-    from ..signals import highpass, rms
-    from .metrics import relative_step_error
+    from stagelab.signals import highpass, rms
+    from stagelab.dualstage.metrics import relative_step_error
 
     m = ds.measuring.values.astype(bool)
     out = {

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import StageConfigError
+from stagelab.errors import StageConfigError
 
 __all__ = ["Trajectory", "traverse", "steps", "static", "min_jerk", "crossfade_schedule"]
 

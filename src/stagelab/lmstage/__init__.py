@@ -17,10 +17,10 @@ Public API
 
 from __future__ import annotations
 
-from .metrics import abbe_error, settling_time, settling_time_band, yaw_error
-from .model import BLK, P
-from .params import Block, Drive, LMStage, Platform, PointMass, load_lmstage, read_lmstage
-from .simulate import (
+from stagelab.lmstage.metrics import abbe_error, settling_time, settling_time_band, yaw_error
+from stagelab.lmstage.model import BLK, P
+from stagelab.lmstage.params import Block, Drive, LMStage, Platform, PointMass, load_lmstage, read_lmstage
+from stagelab.lmstage.simulate import (
     FORMULATIONS,
     NUMERICS,
     BatchResult,

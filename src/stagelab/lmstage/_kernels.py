@@ -28,7 +28,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .model import (
+from stagelab.lmstage.model import (
     B_C,
     B_E,
     B_K,

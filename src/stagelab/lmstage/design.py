@@ -45,9 +45,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import ModelError, StageConfigError
-from .params import LMStage, PointMass
-from .studies import SIMPLY_SUPPORTED, _rails, _set_guide, evaluate_stages
+from stagelab.errors import ModelError, StageConfigError
+from stagelab.lmstage.params import LMStage, PointMass
+from stagelab.lmstage.studies import SIMPLY_SUPPORTED, _rails, _set_guide, evaluate_stages
 
 __all__ = [
     "DesignSpace",
@@ -199,7 +199,7 @@ def _errors(stages: Sequence[LMStage], formulation: str, numerics: str, pa_model
     itself runs without it (the default step, within the 1e-4 relative
     tolerance of that check).
     """
-    from .metrics import yaw_error
+    from stagelab.lmstage.metrics import yaw_error
 
     res = evaluate_stages(stages, formulation=formulation, numerics=numerics, pa_model=pa_model, decel=True,
                           refine=refine)
@@ -487,7 +487,7 @@ def stage_to_toml(stage: LMStage, header: Sequence[str] = ()) -> str:
             if not math.isclose(b.rail_offset, -parallelism * frac, rel_tol=1e-12, abs_tol=1e-18):
                 raise ModelError(f"rail {rail!r}: the block offsets are not a linear parallelism error")
         lines += ["", "[[rails]]", f"name = {_s(rail)}", f"y = {_q(blocks[0].y, 'm')}", f"parallelism = {_q(parallelism, 'm')}"]
-        from ..guides import catalog
+        from stagelab.guides import catalog
 
         cat = catalog()
         for b in blocks:
@@ -510,7 +510,7 @@ def stage_to_toml(stage: LMStage, header: Sequence[str] = ()) -> str:
 
 def write_design(result: DesignResult, path: str | Path, source: str = "") -> Path:
     """Write the optimised stage (travelling mass at the worst-case stroke position) as a stage TOML, atomically."""
-    from ..cli.common import atomic_write_bytes
+    from stagelab.cli.common import atomic_write_bytes
 
     st = result.stage
     row = result.table11_row()
@@ -548,8 +548,8 @@ def space_from_table(stage: LMStage, table: Mapping[str, Any] | None = None, **o
     there is none); every catalogue model and ``simply_supported`` for every
     rail; no travelling mass; the stage's own parallelism.
     """
-    from ..config import Reader
-    from ..guides import catalog
+    from stagelab.config import Reader
+    from stagelab.guides import catalog
 
     r = Reader(dict(table or {}), "design")
     r.check_unknown(("budget", "region_y", "region_x", "guides", "moving_mass", "stroke", "moving", "n_stroke", "pa", "balancing"))

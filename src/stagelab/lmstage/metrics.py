@@ -22,8 +22,8 @@ import math
 
 import numpy as np
 
-from ..errors import StageConfigError
-from .params import LMStage
+from stagelab.errors import StageConfigError
+from stagelab.lmstage.params import LMStage
 
 __all__ = ["settling_time", "settling_time_band", "yaw_error", "abbe_error", "point_y", "point_names", "error_blocks"]
 

@@ -78,11 +78,11 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..config import Reader, StageDocument, load_stage
-from ..errors import StageConfigError
-from ..guides import guide as _guide
-from ..guides import ratio_from_cs
-from ..profiles import G_CHO2022, Trapezoidal
+from stagelab.config import Reader, StageDocument, load_stage
+from stagelab.errors import StageConfigError
+from stagelab.guides import guide as _guide
+from stagelab.guides import ratio_from_cs
+from stagelab.profiles import G_CHO2022, Trapezoidal
 
 __all__ = [
     "PointMass",
@@ -370,7 +370,7 @@ class LMStage:
             raise StageConfigError(f"expected a positive gravity, got {self.gravity!r}", "gravity")
         if len(self.blocks) < 1:
             raise StageConfigError("a stage needs at least one block", "rails")
-        from .model import MAX_BLOCKS
+        from stagelab.lmstage.model import MAX_BLOCKS
 
         if len(self.blocks) > MAX_BLOCKS:
             raise StageConfigError(f"at most {MAX_BLOCKS} blocks are supported, got {len(self.blocks)}", "rails")
@@ -413,7 +413,7 @@ class LMStage:
     @property
     def centre_of_stiffness(self) -> tuple[float, float]:
         """Centre of stiffness of the blocks [m], [Cho2022] Eq. (16)."""
-        from ..guides import centre_of_stiffness
+        from stagelab.guides import centre_of_stiffness
 
         return centre_of_stiffness([b.x for b in self.blocks], [b.y for b in self.blocks], [b.stiffness for b in self.blocks])
 

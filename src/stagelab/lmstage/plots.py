@@ -10,7 +10,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .simulate import YawResult
+from stagelab.lmstage.simulate import YawResult
 
 __all__ = ["yaw_response_figure"]
 

@@ -50,11 +50,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..errors import StageConfigError
-from ..profiles import Trapezoidal
-from .model import BLK, P
-from .params import LMStage
-from .simulate import parameter_vector, simulate_batch
+from stagelab.errors import StageConfigError
+from stagelab.profiles import Trapezoidal
+from stagelab.lmstage.model import BLK, P
+from stagelab.lmstage.params import LMStage
+from stagelab.lmstage.simulate import parameter_vector, simulate_batch
 
 __all__ = ["RepeatabilitySpec", "RepeatabilityResult", "run_repeatability", "spec_from_table", "PAPER"]
 
@@ -134,7 +134,7 @@ class RepeatabilitySpec:
 
 def spec_from_table(table: Mapping[str, Any] | None, **overrides: Any) -> RepeatabilitySpec:
     """A :class:`RepeatabilitySpec` from a stage file's ``[repeatability]`` table plus overrides (None ignored)."""
-    from ..config import Reader
+    from stagelab.config import Reader
 
     r = Reader(dict(table or {}), "repeatability")
     allowed = {f.name for f in dataclasses.fields(RepeatabilitySpec)}
@@ -275,7 +275,7 @@ def run_repeatability(
     -------
     RepeatabilityResult
     """
-    from .design import DesignSpace, balancing_index, stage_with_design
+    from stagelab.lmstage.design import DesignSpace, balancing_index, stage_with_design
 
     spec = spec or RepeatabilitySpec()
     rng = np.random.default_rng(seed)

@@ -43,11 +43,11 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import SimulationError, StageConfigError
-from ..profiles import Trapezoidal
-from . import _kernels
-from .model import CHO2022, MAX_BLOCKS, NEWTON_EULER, BLK, P
-from .params import LMStage
+from stagelab.errors import SimulationError, StageConfigError
+from stagelab.profiles import Trapezoidal
+from stagelab.lmstage import _kernels
+from stagelab.lmstage.model import CHO2022, MAX_BLOCKS, NEWTON_EULER, BLK, P
+from stagelab.lmstage.params import LMStage
 
 __all__ = [
     "FORMULATIONS",
@@ -978,7 +978,7 @@ def yaw_metrics(
         ``method`` (how they were computed). A single :func:`simulate` of the
         same stage agrees to within the step-size difference (relative 1e-4).
     """
-    from .metrics import yaw_error
+    from stagelab.lmstage.metrics import yaw_error
 
     res = simulate_stages(
         stages, formulation=formulation, numerics=numerics, profile=profile, t_end=t_end, band=band,

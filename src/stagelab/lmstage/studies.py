@@ -65,11 +65,11 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import StageConfigError
-from ..sweep import Grid, Parameter, RandomDesign, parse_grid_spec, parse_random_spec, run_sweep
-from .params import Block, LMStage, PointMass, load_lmstage
-from .model import P
-from .simulate import (
+from stagelab.errors import StageConfigError
+from stagelab.sweep import Grid, Parameter, RandomDesign, parse_grid_spec, parse_random_spec, run_sweep
+from stagelab.lmstage.params import Block, LMStage, PointMass, load_lmstage
+from stagelab.lmstage.model import P
+from stagelab.lmstage.simulate import (
     BAND,
     FORMULATIONS,
     NUMERICS,
@@ -137,8 +137,8 @@ def load_study_stage(stage, overrides: Sequence[str] = ()) -> tuple[LMStage, dic
     (LMStage, dict)
         The stage and ``{"design": {...}, "repeatability": {...}}`` (empty tables if absent).
     """
-    from ..config import StageDocument, load_stage
-    from .params import read_lmstage
+    from stagelab.config import StageDocument, load_stage
+    from stagelab.lmstage.params import read_lmstage
 
     if isinstance(stage, LMStage):
         return stage, {k: {} for k in STUDY_TABLES}
@@ -164,7 +164,7 @@ def sweep_parameters(stage: LMStage) -> dict[str, Parameter]:
     model of the N-th rail of the file (or ``simply_supported``); ``pmN_mass``,
     ``pmN_x``, ``pmN_y`` are the N-th point mass of the file.
     """
-    from ..guides import catalog
+    from stagelab.guides import catalog
 
     guides = tuple(catalog()) + (SIMPLY_SUPPORTED,)
     out = [
@@ -203,7 +203,7 @@ def _scale_geometry(stage: LMStage, sx: float, sy: float) -> LMStage:
 
 
 def _set_guide(stage: LMStage, rail_index: int, model: str) -> LMStage:
-    from ..guides import guide
+    from stagelab.guides import guide
 
     rails = _rails(stage)
     name, blocks = rails[rail_index]
@@ -335,7 +335,7 @@ def mechanical_omega(rows: np.ndarray) -> np.ndarray:
     """
     rows = np.atleast_2d(rows)
     n = rows.shape[0]
-    from .model import BLK, MAX_BLOCKS
+    from stagelab.lmstage.model import BLK, MAX_BLOCKS
 
     blk = rows[:, P.BLK0 : P.BLK0 + BLK.SIZE * MAX_BLOCKS].reshape(n, MAX_BLOCKS, BLK.SIZE)
     used = np.arange(MAX_BLOCKS)[None, :] < rows[:, P.NB : P.NB + 1]
@@ -367,8 +367,8 @@ def _exact_chunk(rows: np.ndarray, t_end: float, t_conv: float, band: float):
     ``(yaw, settling_time, peak, final)``, or None if the kernel's interface
     has changed (the caller then falls back to RK4).
     """
-    from . import _kernels
-    from .simulate import initial_state
+    from stagelab.lmstage import _kernels
+    from stagelab.lmstage.simulate import initial_state
 
     try:
         omega = float(np.max(mechanical_omega(rows)))
@@ -438,7 +438,7 @@ def evaluate_stages(
     dict of str to ndarray
         :data:`METRICS`, one value per stage (units in the names).
     """
-    from .metrics import yaw_error
+    from stagelab.lmstage.metrics import yaw_error
 
     if formulation not in FORMULATIONS:
         raise StageConfigError(f"expected one of {', '.join(FORMULATIONS)}, got {formulation!r}", "formulation")
@@ -659,7 +659,7 @@ def run_study(
         decel="yaw_dec_urad" in metrics,
         refine=refine,
     )
-    from .. import __version__
+    from stagelab import __version__
 
     attrs = {
         "stage": st.name,

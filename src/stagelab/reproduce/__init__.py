@@ -11,8 +11,8 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 
-from ..errors import StageConfigError
-from .common import Reproduction, ReproTable, Status
+from stagelab.errors import StageConfigError
+from stagelab.reproduce.common import Reproduction, ReproTable, Status
 
 __all__ = ["REGISTRY", "run_reproduction", "Reproduction", "ReproTable", "Status"]
 

@@ -18,10 +18,10 @@ from typing import Iterable
 
 import numpy as np
 
-from ..lmstage.params import LMStage, load_lmstage
-from ..lmstage.model import P
-from ..lmstage.simulate import parameter_vector, simulate_batch
-from .common import ReproTable, Reproduction, Status, relative_error
+from stagelab.lmstage.params import LMStage, load_lmstage
+from stagelab.lmstage.model import P
+from stagelab.lmstage.simulate import parameter_vector, simulate_batch
+from stagelab.reproduce.common import ReproTable, Reproduction, Status, relative_error
 
 __all__ = [
     "run",
@@ -361,7 +361,7 @@ def table9(stage: str | LMStage = "cho2022-no4") -> ReproTable:
 
 def table11() -> ReproTable:
     """[Cho2022] Table 11: predicted yaw error of the improved x stage (inputs partly assumed)."""
-    from ..lmstage.metrics import yaw_error
+    from stagelab.lmstage.metrics import yaw_error
 
     st = _base("cho2022-xstage")
     rows = []
@@ -458,8 +458,8 @@ def _figure(figures_dir: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
-    from ..lmstage.plots import yaw_response_figure
-    from ..lmstage.simulate import simulate
+    from stagelab.lmstage.plots import yaw_response_figure
+    from stagelab.lmstage.simulate import simulate
 
     base = _base("cho2022-no4")
     results = [simulate(base.with_study(fo=f), formulation="cho2022") for f in (0.2, 0.4, 0.6, 0.8)]
@@ -495,7 +495,7 @@ def run(figures_dir: Path | None = None, progress: bool = True) -> Reproduction:
     if figures_dir is not None:
         rep.figures.append(_figure(Path(figures_dir)))
     # design-study section (issue 3): Tables 9-11, repeatability, Figs. 11-23
-    from . import cho2022_studies
+    from stagelab.reproduce import cho2022_studies
 
     cho2022_studies.extend(rep, figures_dir=figures_dir, progress=progress)
     return rep

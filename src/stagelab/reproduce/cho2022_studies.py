@@ -33,10 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from ..lmstage.params import LMStage, load_lmstage
-from ..lmstage.simulate import parameter_vector, simulate_batch
-from .cho2022 import PAPER as _YAW_PAPER
-from .common import ReproTable, Reproduction, Status, relative_error
+from stagelab.lmstage.params import LMStage, load_lmstage
+from stagelab.lmstage.simulate import parameter_vector, simulate_batch
+from stagelab.reproduce.cho2022 import PAPER as _YAW_PAPER
+from stagelab.reproduce.common import ReproTable, Reproduction, Status, relative_error
 
 __all__ = ["extend", "table8", "table9", "table10", "table11", "repeatability_table", "figures", "PAPER", "XSTAGE_SCENARIO"]
 
@@ -214,7 +214,7 @@ def table8(stage: str | LMStage = "cho2022-no4") -> ReproTable:
 
 
 def _xstage_space(st: LMStage, budget: float | None = None, guides=None):
-    from ..lmstage.design import DesignSpace
+    from stagelab.lmstage.design import DesignSpace
 
     sc = XSTAGE_SCENARIO
     stroke = sc["stroke_m"][1] - sc["stroke_m"][0]
@@ -232,7 +232,7 @@ def _xstage_space(st: LMStage, budget: float | None = None, guides=None):
 
 def table11(stage: str | LMStage = "cho2022-xstage") -> ReproTable:
     """[Cho2022] Table 11 design analysis in both formulations (the paper's design and the optimum)."""
-    from ..lmstage.design import balancing_index, optimise, worst_case_error
+    from stagelab.lmstage.design import balancing_index, optimise, worst_case_error
 
     st = load_lmstage(stage) if not isinstance(stage, LMStage) else stage
     space = _xstage_space(st)
@@ -276,7 +276,7 @@ def table11(stage: str | LMStage = "cho2022-xstage") -> ReproTable:
 
 def repeatability_table(stage: str | LMStage = "cho2022-xstage", seed: int = 0) -> ReproTable:
     """Fig. 28 Monte Carlo: sigma and sigma level without / with the balancing weight."""
-    from ..lmstage.repeatability import PAPER as RP, RepeatabilitySpec, run_repeatability
+    from stagelab.lmstage.repeatability import PAPER as RP, RepeatabilitySpec, run_repeatability
 
     st = load_lmstage(stage) if not isinstance(stage, LMStage) else stage
     space = _xstage_space(st)
@@ -312,7 +312,7 @@ def repeatability_table(stage: str | LMStage = "cho2022-xstage", seed: int = 0) 
 # ---------------------------------------------------------------------------
 def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> tuple[list[Path], ReproTable]:
     """Write Figs. 11, 12, 16, 18, 19, 20, 21, 23 (and 28) as PNG; return the paths and their status table."""
-    from ..plots_lmstage import family_figure, repeatability_figure, save, waveforms_figure
+    from stagelab.plots_lmstage import family_figure, repeatability_figure, save, waveforms_figure
 
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
@@ -340,7 +340,7 @@ def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> t
          "No.4 matches Table 3 (Eq. 10 column); No.1-3 predicted with the same model (the paper shows no numbers)")
 
     # Fig. 12: zoomed yaw at FO 80 % with the settling band (No.4)
-    from ..lmstage.simulate import simulate
+    from stagelab.lmstage.simulate import simulate
 
     import matplotlib
 

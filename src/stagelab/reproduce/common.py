@@ -62,7 +62,7 @@ class ReproTable:
 
     def _repr_html_(self) -> str:
         """An HTML table, shown by Jupyter without printing."""
-        from ..report import table_html
+        from stagelab.report import table_html
 
         return table_html(self)
 
@@ -86,7 +86,7 @@ class Reproduction:
 
     def _repr_html_(self) -> str:
         """A summary and every table as HTML, shown by Jupyter without printing."""
-        from ..report import reproduction_html
+        from stagelab.report import reproduction_html
 
         return reproduction_html(self)
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 
-from .common import Reproduction
+from stagelab.reproduce.common import Reproduction
 
 __all__ = ["run", "SECTIONS"]
 

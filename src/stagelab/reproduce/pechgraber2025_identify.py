@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import ReproTable, Status, relative_error
+from stagelab.reproduce.common import ReproTable, Status, relative_error
 
 __all__ = ["tables", "figures", "round_trip"]
 
@@ -47,8 +47,8 @@ def round_trip(noise: float = _NOISE, seed: int = _SEED, perturb: float = _PERTU
     key = (noise, seed, perturb, dt)
     if key in _CACHE:
         return _CACHE[key]
-    from ..dualstage import identify as idf
-    from ..dualstage.identify_experiment import step_experiment
+    from stagelab.dualstage import identify as idf
+    from stagelab.dualstage.identify_experiment import step_experiment
 
     model = idf.stiction_model("pechgraber2025")
     truth = model.values()
@@ -75,9 +75,9 @@ def nonlinear_rig(noise: float = _NOISE, seed: int = _SEED, dt: float = 1e-3) ->
     key = ("nonlinear", noise, seed, dt)
     if key in _CACHE:
         return _CACHE[key]
-    from ..dualstage import identify as idf
-    from ..dualstage.identify_experiment import step_experiment
-    from ..dualstage.identify_nonlinear import simulate_record_nonlinear
+    from stagelab.dualstage import identify as idf
+    from stagelab.dualstage.identify_experiment import step_experiment
+    from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear
 
     model = idf.stiction_model("pechgraber2025")
     names = [n for n in idf.IDENTIFIABLE_CANDIDATES if n != "y_g"]
@@ -96,7 +96,7 @@ def _nonlinear_table() -> ReproTable:
     rows = [{"parameter": e.name, "unit": e.unit, "truth": truth[e.name], "estimate": e.value, "std": e.std,
              "rel_error": relative_error(e.value, truth[e.name])} for e in res.parameters]
     rows += [{"parameter": f"nrmse {k}", "estimate": v} for k, v in res.nrmse.items()]
-    from ..dualstage.params import DualStage
+    from stagelab.dualstage.params import DualStage
 
     fr = DualStage.load("pechgraber2025").friction
     note = (
@@ -184,7 +184,7 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
 
 def figures(figures_dir: Path) -> list[Path]:
     """Fig. 6 (measured vs fitted step responses) and Fig. 8 (FRF fit) of the round trip as PNGs."""
-    from ..dualstage.plots_identify import frequency_fit, time_fit
+    from stagelab.dualstage.plots_identify import frequency_fit, time_fit
 
     rt = round_trip()
     figures_dir = Path(figures_dir)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import ReproTable, Status, relative_error
+from stagelab.reproduce.common import ReproTable, Status, relative_error
 
 __all__ = ["tables", "figures", "matrix_comparison", "modal_table", "claims_table", "friction_curve",
            "DERIVED_EXPRESSIONS"]
@@ -79,7 +79,7 @@ _COORDS = ("y1", "y2", "theta")
 
 
 def _derived(stage) -> dict[str, np.ndarray]:
-    from ..dualstage import linear_model
+    from stagelab.dualstage import linear_model
 
     st = linear_model(stage, "stiction")
     sl = linear_model(stage, "sliding")
@@ -88,7 +88,7 @@ def _derived(stage) -> dict[str, np.ndarray]:
 
 def matrix_comparison(stage=None) -> ReproTable:
     """Every entry of the printed M_r, K^st, K^sl, D, W_r against the derived one."""
-    from ..dualstage import DualStage, paper_matrices
+    from stagelab.dualstage import DualStage, paper_matrices
 
     stage = stage or DualStage.load("pechgraber2025")
     printed = paper_matrices(stage)
@@ -127,8 +127,8 @@ def matrix_comparison(stage=None) -> ReproTable:
 
 def modal_table(stage=None) -> ReproTable:
     """Eigenfrequencies and damping ratios of the stiction, sliding and full models."""
-    from ..dualstage import DualStage
-    from ..dualstage.analysis import modes
+    from stagelab.dualstage import DualStage
+    from stagelab.dualstage.analysis import modes
 
     stage = stage or DualStage.load("pechgraber2025")
     rows = []
@@ -153,8 +153,8 @@ def modal_table(stage=None) -> ReproTable:
 
 def claims_table(stage=None) -> ReproTable:
     """The DESIGN.md claims about [Pechgraber2025] checked with numbers."""
-    from ..dualstage import DualStage, linear_model, model
-    from ..dualstage.analysis import gravity_preload_effect, linearisation_check, modes
+    from stagelab.dualstage import DualStage, linear_model, model
+    from stagelab.dualstage.analysis import gravity_preload_effect, linearisation_check, modes
 
     s = stage or DualStage.load("pechgraber2025")
     st = linear_model(s, "stiction")
@@ -199,7 +199,7 @@ def claims_table(stage=None) -> ReproTable:
 
 def tables(progress: bool = True, figures_dir: Path | None = None) -> list[ReproTable]:
     """The plant-model section of the [Pechgraber2025] reproduction."""
-    from ..dualstage import DualStage
+    from stagelab.dualstage import DualStage
 
     stage = DualStage.load("pechgraber2025")
     return [matrix_comparison(stage), modal_table(stage), claims_table(stage)]
@@ -207,7 +207,7 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
 
 def friction_curve(stage=None, v_max: float | None = None, n: int = 801) -> dict:
     """Eq. (22) over cart velocity (the data of Fig. 5) with the stage's (assumed) friction values."""
-    from ..dualstage import DualStage
+    from stagelab.dualstage import DualStage
 
     stage = stage or DualStage.load("pechgraber2025")
     fr = stage.friction

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import ReproTable, Status, relative_error
+from stagelab.reproduce.common import ReproTable, Status, relative_error
 
 __all__ = ["tables", "figures", "SWEEP_MM_S"]
 
@@ -42,7 +42,7 @@ def _progress(progress):
 
 
 def _band_fraction(ds, f_hi: float) -> float:
-    from ..signals import psd
+    from stagelab.signals import psd
 
     m = ds.measuring.values.astype(bool)
     e = ds.eps_m.values[m]
@@ -53,7 +53,7 @@ def _band_fraction(ds, f_hi: float) -> float:
 
 def _band_cas(ds, f_lo: float, f_hi: float) -> float:
     """rms contributed by the band [f_lo, f_hi] [m]: sqrt(CAS(f_hi)^2 - CAS(f_lo)^2)."""
-    from ..signals import psd
+    from stagelab.signals import psd
 
     m = ds.measuring.values.astype(bool)
     e = ds.eps_m.values[m]
@@ -64,11 +64,11 @@ def _band_cas(ds, f_lo: float, f_hi: float) -> float:
 
 def tables(progress: bool = True, figures_dir: Path | None = None) -> list[ReproTable]:
     """Run the simulations and return the three tables (figures into ``figures_dir``)."""
-    from ..dualstage import trajectories as tr
-    from ..dualstage.calibrate import PAPER_TARGETS
-    from ..dualstage.params import DualStage
-    from ..dualstage.simulate import control_setup, load_disturbances, simulate, summary
-    from ..config import load_stage
+    from stagelab.dualstage import trajectories as tr
+    from stagelab.dualstage.calibrate import PAPER_TARGETS
+    from stagelab.dualstage.params import DualStage
+    from stagelab.dualstage.simulate import control_setup, load_disturbances, simulate, summary
+    from stagelab.config import load_stage
 
     say = _progress(progress)
     doc = load_stage("pechgraber2025")
@@ -186,7 +186,7 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
         import matplotlib
 
         matplotlib.use("Agg")
-        from .. import plots_dualstage as pdp
+        from stagelab import plots_dualstage as pdp
 
         d = Path(figures_dir)
         d.mkdir(parents=True, exist_ok=True)

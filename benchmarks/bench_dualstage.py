@@ -37,7 +37,7 @@ def peer_system(stage, ctl, fs):
     import control as ct
     import scipy.linalg
 
-    from stagelab.dualstage.linear import linear_model
+    from stagelab.dualstage.model.linear import linear_model
 
     dt = 1.0 / fs
     lm = linear_model(stage, "stiction")
@@ -53,14 +53,14 @@ def peer_nonlinear_system(stage, ctl, fs, n_sub=1):
     """The same loop around the nonlinear plant: a discrete python-control NonlinearIOSystem.
 
     Plant update = ``n_sub`` classical RK4 steps of [Pechgraber2025] Eq. (21)
-    (``stagelab.dualstage.model.rhs``, plain numpy) with the dynamic LuGre cart
-    friction (``stagelab.friction``), inputs held; the gravity preload forces
+    (``stagelab.dualstage.model.equations.rhs``, plain numpy) with the dynamic LuGre cart
+    friction (``stagelab.physics.friction``), inputs held; the gravity preload forces
     are added inside the plant (equivalent to stagelab's preloaded integrators).
     """
     import control as ct
 
-    from stagelab.dualstage import model
-    from stagelab.friction import lugre_dzdt, lugre_force
+    from stagelab.dualstage.model import equations as model
+    from stagelab.physics.friction import lugre_dzdt, lugre_force
 
     p = stage.param_vector()
     fr = stage.friction
@@ -95,7 +95,7 @@ def peer_nonlinear_system(stage, ctl, fs, n_sub=1):
 def _loop(plant, ctl, fs):
     import control as ct
 
-    from stagelab.dualstage.simulate import _sos_statespace
+    from stagelab.dualstage.sim.simulate import _sos_statespace
 
     dt = 1.0 / fs
     ctrls = []
@@ -128,9 +128,9 @@ def main(argv=None) -> int:
 
     import control as ct
 
-    from stagelab.dualstage import trajectories as tr
+    from stagelab.dualstage.sim import trajectories as tr
     from stagelab.dualstage.params import DualStage
-    from stagelab.dualstage.simulate import SimSettings, control_setup, load_disturbances, simulate
+    from stagelab.dualstage.sim.simulate import SimSettings, control_setup, load_disturbances, simulate
 
     fs = 10_000.0
     st = DualStage.load("pechgraber2025")
@@ -153,7 +153,7 @@ def main(argv=None) -> int:
     r = short.q_ref[:n_h]
     lin = SimSettings(plant="linear", linear_regime="stiction", sensor_geometry="linear", structural_modes=(),
                       friction=False, coarse=False)
-    from stagelab.dualstage.trajectories import Trajectory
+    from stagelab.dualstage.sim.trajectories import Trajectory
 
     sub = Trajectory("traverse", fs, short.t[:n_h], r, short.qd_ref[:n_h], short.qdd_ref[:n_h],
                      np.zeros(n_h), np.ones(n_h, dtype=bool))

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from stagelab.errors import StageConfigError
-from stagelab.friction import (
+from stagelab.physics.friction import (
     LuGre,
     coulomb,
     lugre_dzdt,
@@ -182,7 +182,7 @@ def _drag_rk4_factory():
     if _DRAG:  # compile once per session
         return _DRAG[0]
     numba = pytest.importorskip("numba")
-    kernels = pytest.importorskip("stagelab.dualstage.kernels")
+    kernels = pytest.importorskip("stagelab.dualstage.model.kernels")
     dzdt, force = kernels.lugre_dzdt, kernels.lugre_force
 
     @numba.njit(cache=False)

@@ -1,9 +1,9 @@
-"""stagelab.guides: [Cho2022] Table 1 catalogue, Eq. (16), CS <-> k3/k1."""
+"""stagelab.physics.guides: [Cho2022] Table 1 catalogue, Eq. (16), CS <-> k3/k1."""
 
 import pytest
 
 from stagelab.errors import StageConfigError
-from stagelab.guides import catalog, centre_of_stiffness, cs_from_ratio, guide, ratio_from_cs
+from stagelab.physics.guides import catalog, centre_of_stiffness, cs_from_ratio, guide, ratio_from_cs
 
 
 def test_cho2022_table1_catalog():

@@ -1,10 +1,10 @@
-"""stagelab.profiles: the trapezoidal profile of [Cho2022] (1 g for 0.1 s)."""
+"""stagelab.physics.profiles: the trapezoidal profile of [Cho2022] (1 g for 0.1 s)."""
 
 import numpy as np
 import pytest
 
 from stagelab.errors import StageConfigError
-from stagelab.profiles import Trapezoidal
+from stagelab.physics.profiles import Trapezoidal
 
 
 def test_default_is_cho2022_profile():

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from stagelab.control import write_c_header
 from stagelab.control import write_json as write_controller_json
-from stagelab.dualstage.controller import analyze_loops, export_document, tune_control
+from stagelab.dualstage.control.controller import analyze_loops, export_document, tune_control
 
 FC_HZ, PM_DEG, FS_HZ = 80.0, 45.0, 10_000.0
 

@@ -18,8 +18,8 @@ import time
 import matplotlib.pyplot as plt
 import numpy as np
 
-from stagelab.dualstage.simulate import simulate, summary
-from stagelab.dualstage.trajectories import traverse
+from stagelab.dualstage.sim.simulate import simulate, summary
+from stagelab.dualstage.sim.trajectories import traverse
 from stagelab.signals import psd, spatial_psd
 
 VELOCITY = 0.010  # m/s

@@ -9,7 +9,7 @@ Two systems are its first citizens:
   modal decoupling, PID + notch control at 10 kHz, measurement error).
 
 The shared parts live beside them: :mod:`stagelab.units`, :mod:`stagelab.config`,
-:mod:`stagelab.guides`, :mod:`stagelab.profiles`, :mod:`stagelab.friction`,
+:mod:`stagelab.physics.guides`, :mod:`stagelab.physics.profiles`, :mod:`stagelab.physics.friction`,
 :mod:`stagelab.signals`, :mod:`stagelab.control`, :mod:`stagelab.sweep`.
 """
 

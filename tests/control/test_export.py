@@ -104,7 +104,7 @@ def test_c_program_filters_and_blends_like_python(tmp_path):
     from scipy import signal as sps
 
     from stagelab.control import sos_filter
-    from stagelab.dualstage.modal import gamma
+    from stagelab.dualstage.control.modal import gamma
 
     d, A, B, doc = _doc_with_crossfade()
     write_c_header(tmp_path / "ctrl.h", doc, prefix="ds")

@@ -96,7 +96,7 @@ def test_tune_auto_notch_from_frd_csv(app, tmp_path):
 
 def test_export_json_and_c(app, tmp_path):
     from stagelab.control import freqresp_discrete, read_json
-    from stagelab.dualstage.controller import table1_controller
+    from stagelab.dualstage.control.controller import table1_controller
 
     out = tmp_path / "ctrl.json"
     r = CliRunner().invoke(app, ["dualstage", "export", "--format", "json", "--fs", "10000", "--out", str(out)])
@@ -119,8 +119,8 @@ def test_export_json_and_c(app, tmp_path):
         assert np.max(np.abs(freqresp_discrete(doc["channels"][ch]["sos"], f, 10_000.0) / ref - 1)) < 1e-9
     assert set(doc["matrices"]) == {"U_inv_stiction", "U_inv_sliding", "force_stiction", "force_sliding"}
     # the transforms are the decoupling of Eq. (27): U^-1 U = I and U^T W_r (W_r^-1 U^-T) = I, per regime
-    from stagelab.dualstage.linear import linear_model
-    from stagelab.dualstage.modal import modal_decoupling
+    from stagelab.dualstage.model.linear import linear_model
+    from stagelab.dualstage.control.modal import modal_decoupling
 
     for reg in ("stiction", "sliding"):
         md = modal_decoupling(linear_model("pechgraber2025", reg))

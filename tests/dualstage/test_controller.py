@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from stagelab.control import PID, Controller, freqresp_discrete, read_json, write_json
-from stagelab.dualstage.controller import (TABLE1_NOTCHES, TABLE1_PID, CoarseStageController, analyze_loops,
+from stagelab.dualstage.control.controller import (TABLE1_NOTCHES, TABLE1_PID, CoarseStageController, analyze_loops,
                                            build_control, export_document, tune_control, mimo_closed_loop_poles,
                                            table1_controller)
 

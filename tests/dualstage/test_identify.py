@@ -55,7 +55,7 @@ def _holding_forces(u, dt):
     stagelab's identification code."""
     from scipy import signal
 
-    from stagelab.dualstage.linear import linear_model
+    from stagelab.dualstage.model.linear import linear_model
 
     full, st = linear_model(STAGE, "full"), linear_model(STAGE, "stiction")
     Mi = np.linalg.inv(st.M)
@@ -322,7 +322,7 @@ def test_gaps_in_outputs_from_30_percent(model, truth, experiment):
 def test_nonlinear_stand_in_rig(model, truth):
     """Eq. (21) open loop with dynamic LuGre carts: rest state, the data format, and what the linear fit sees."""
     from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear, static_equilibrium
-    from stagelab.dualstage.model import potential_gradient
+    from stagelab.dualstage.model.equations import potential_gradient
     from stagelab.dualstage.params import DualStage
 
     st = DualStage.load(STAGE)

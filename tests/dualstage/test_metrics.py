@@ -1,11 +1,11 @@
-"""Tests of stagelab.dualstage.metrics on synthetic signals ([Pechgraber2025] Eqs. (34)-(35))."""
+"""Tests of stagelab.dualstage.sim.metrics on synthetic signals ([Pechgraber2025] Eqs. (34)-(35))."""
 
 import math
 
 import numpy as np
 import pytest
 
-from stagelab.dualstage.metrics import (
+from stagelab.dualstage.sim.metrics import (
     PAPER_INSPECTION,
     InspectionArea,
     delta_y_m,

@@ -4,8 +4,8 @@
 import numpy as np
 import pytest
 
-from stagelab.dualstage.linear import linear_model
-from stagelab.dualstage.modal import MODE_NAMES, CrossFade, blend_check, gamma, modal_decoupling
+from stagelab.dualstage.model.linear import linear_model
+from stagelab.dualstage.control.modal import MODE_NAMES, CrossFade, blend_check, gamma, modal_decoupling
 from stagelab.errors import StageConfigError
 
 

@@ -9,8 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st_
 
-from stagelab.dualstage import DualStage, linear_model, linear_matrices_from_vector, model, stiction_matrices
-from stagelab.dualstage.analysis import fd_linearisation, gravity_preload_effect, modes, reduce_linearisation
+from stagelab.dualstage import DualStage, linear_model, linear_matrices_from_vector, stiction_matrices
+
+from stagelab.dualstage.model import equations as model
+from stagelab.dualstage.model.analysis import fd_linearisation, gravity_preload_effect, modes, reduce_linearisation
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +106,7 @@ def test_energy_decays_with_positive_damping(stage):
 
 
 def test_numba_kernels_match_python(stage):
-    kernels = pytest.importorskip("stagelab.dualstage.kernels")
+    kernels = pytest.importorskip("stagelab.dualstage.model.kernels")
     p = stage.param_vector()
     rng = np.random.default_rng(1)
     for _ in range(5):
@@ -117,7 +119,7 @@ def test_numba_kernels_match_python(stage):
 
 
 def test_rk4_kernel_converges(stage):
-    kernels = pytest.importorskip("stagelab.dualstage.kernels")
+    kernels = pytest.importorskip("stagelab.dualstage.model.kernels")
     from scipy.integrate import solve_ivp
 
     p = stage.param_vector()
@@ -233,7 +235,7 @@ def test_statespace_poles_equal_modal_table(stage, regime):
        st_.sampled_from([-1.0, 1.0]))
 def test_linearisation_holds_for_other_parameters(scales, sx, sy):
     """FD linearisation equals the symbolic models for perturbed parameter sets, not only Table 1."""
-    from stagelab.dualstage.analysis import linearisation_check
+    from stagelab.dualstage.model.analysis import linearisation_check
 
     s = DualStage.load("pechgraber2025")
     names = ("m_p", "J_xx", "J_zz", "J_yy", "k1", "k2", "k3", "d2", "d3", "z_g", "a", "c")
@@ -254,7 +256,7 @@ def test_interferometer_readings_linearise_to_matrix(stage):
 
 def test_presliding_tends_to_stiction(stage):
     """Carts on stiffer and stiffer LuGre bristles approach the carts-fixed stiction model."""
-    from stagelab.dualstage.analysis import modal_analysis
+    from stagelab.dualstage.model.analysis import modal_analysis
 
     f_st = modes(stage, regimes=("stiction",))["stiction"].frequencies_hz
     errs = []
@@ -292,7 +294,7 @@ def test_negative_stiffness_mode_is_not_reported_as_rigid_body(stage):
 
 def test_kernels_numba_cache_dropped_when_the_generated_model_changes(tmp_path, monkeypatch):
     """accelerations/rk4_step (cached by numba on kernels.py only) lose their cache when _generated.py changes."""
-    kernels = pytest.importorskip("stagelab.dualstage.kernels")
+    kernels = pytest.importorskip("stagelab.dualstage.model.kernels")
 
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
     (tmp_path / "_generated.py").write_text("v1")

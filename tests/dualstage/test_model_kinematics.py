@@ -12,7 +12,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stagelab.dualstage import DualStage, model
+from stagelab.dualstage import DualStage
+
+from stagelab.dualstage.model import equations as model
 
 EPS = 1e-6
 _P = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # Eq. (8)

@@ -140,7 +140,7 @@ def test_import_does_not_load_sympy_or_numba():
 def test_generated_code_is_current(tmp_path):
     """Run the SymPy generator to a temporary file and compare with the committed code."""
     pytest.importorskip("sympy")
-    from stagelab.dualstage import _generated, derive
+    from stagelab.dualstage.model import _generated, derive
 
     out = tmp_path / "gen.py"
     assert derive.main(["--out", str(out)]) == 0
@@ -153,7 +153,7 @@ def test_generated_code_is_current(tmp_path):
         spec.loader.exec_module(mod)
         same_version = re.search(r"SymPy ([\d.]+)", old).group(1) == re.search(r"SymPy ([\d.]+)", new).group(1)
         assert not same_version, "generated code differs from the committed _generated.py: run " \
-                                 "python -m stagelab.dualstage.derive and commit"
+                                 "python -m stagelab.dualstage.model.derive and commit"
         _compare_numerically(_generated, mod)
 
 
@@ -182,7 +182,7 @@ def test_numeric_comparison_detects_a_difference():
     """The fallback comparison above is not vacuous: a perturbed generated module fails it."""
     import types
 
-    from stagelab.dualstage import _generated
+    from stagelab.dualstage.model import _generated
 
     bad = types.SimpleNamespace(**{k: getattr(_generated, k) for k in dir(_generated) if not k.startswith("__")})
 

@@ -1,14 +1,14 @@
-"""Tests of the [Pechgraber2025] closed-loop simulation (stagelab.dualstage.simulate)."""
+"""Tests of the [Pechgraber2025] closed-loop simulation (stagelab.dualstage.sim.simulate)."""
 
 import dataclasses
 
 import numpy as np
 import pytest
 
-from stagelab.dualstage import trajectories as tr
-from stagelab.dualstage.disturbances import DisturbanceSet, InterferometerNoise, default_disturbances
+from stagelab.dualstage.sim import trajectories as tr
+from stagelab.dualstage.sim.disturbances import DisturbanceSet, InterferometerNoise, default_disturbances
 from stagelab.dualstage.params import DualStage
-from stagelab.dualstage.simulate import (
+from stagelab.dualstage.sim.simulate import (
     SimSettings,
     control_setup,
     linear_closed_loop,
@@ -49,7 +49,7 @@ def _python_control_loop(stage, ctl, fs=10_000.0):
     """
     import control as ct
 
-    from stagelab.dualstage.linear import linear_model
+    from stagelab.dualstage.model.linear import linear_model
 
     dt = 1.0 / fs
     lm = linear_model(stage, "stiction")
@@ -247,7 +247,7 @@ def test_preload_sos_states_gives_constant_output(ctl):
 
 def test_open_loop_forces_step_matches_linear_static_deflection(stage, ctl):
     """Open loop, a small F_b step below stiction: the platform settles at K_st^-1 W f (carts held)."""
-    from stagelab.dualstage.linear import linear_model
+    from stagelab.dualstage.model.linear import linear_model
 
     traj = tr.static(3.0)
     f = np.zeros((traj.n, 3))
@@ -270,7 +270,7 @@ def test_spindle_mode_contact_loss_is_detected(stage, ctl):
 
 def test_spatial_spectrum_peaks_at_pitch_harmonics(stage, ctl):
     """Fig. 12 (right): errors periodic in distance appear at multiples of 1/p at any velocity."""
-    from stagelab.dualstage.disturbances import SpindleForces
+    from stagelab.dualstage.sim.disturbances import SpindleForces
     from stagelab.signals import spatial_psd
 
     dset = DisturbanceSet((SpindleForces("spindle", amplitude=0.5, orders=(1.0, 2.0), relative=(0.0, 1.0)),))
@@ -302,7 +302,7 @@ def test_fig10_large_step_error_is_cart_breakaway(stage, ctl):
     gives the same relative error at both sizes (feed-forward and controller are linear), and
     doubling r_c, r_s brings the nonlinear error back to the 5e-5 value.
     """
-    from stagelab.dualstage.simulate import summary
+    from stagelab.dualstage.sim.simulate import summary
 
     rel = {}
     for size in (5e-5, 1e-4):
@@ -326,25 +326,28 @@ def test_fig10_large_step_error_is_cart_breakaway(stage, ctl):
 
 def test_numba_cache_dropped_when_the_compiled_model_changes(tmp_path, monkeypatch):
     """The kernel's cache (keyed by numba on _kernel.py only) is deleted when _generated.py or kernels.py change."""
-    from stagelab.dualstage._kernel import _drop_stale_cache
+    from stagelab.dualstage.sim._kernel import _drop_stale_cache
 
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    (tmp_path / "_generated.py").write_text("v1")
-    (tmp_path / "kernels.py").write_text("k")
-    cache = tmp_path / "__pycache__"
+    here = tmp_path / "sim"
+    here.mkdir()
+    (tmp_path / "model").mkdir()
+    (tmp_path / "model" / "_generated.py").write_text("v1")
+    (tmp_path / "model" / "kernels.py").write_text("k")
+    cache = here / "__pycache__"
     cache.mkdir()
     cached = cache / "_kernel.run_chunk-300.py311.nbi"
     other = cache / "model.cpython-311.pyc"
     cached.write_text("x")
     other.write_text("x")
-    assert _drop_stale_cache(tmp_path) and not cached.exists() and other.exists()  # no stamp yet
+    assert _drop_stale_cache(here) and not cached.exists() and other.exists()  # no stamp yet
     cached.write_text("x")
-    assert not _drop_stale_cache(tmp_path) and cached.exists()  # unchanged model: cache kept
-    (tmp_path / "_generated.py").write_text("v2")  # regenerated model
-    assert _drop_stale_cache(tmp_path) and not cached.exists()
-    alt = tmp_path / "numba_cache" / "stagelab_dualstage"
+    assert not _drop_stale_cache(here) and cached.exists()  # unchanged model: cache kept
+    (tmp_path / "model" / "_generated.py").write_text("v2")  # regenerated model
+    assert _drop_stale_cache(here) and not cached.exists()
+    alt = tmp_path / "numba_cache" / "stagelab_dualstage_sim"
     alt.mkdir(parents=True)
     (alt / "_kernel.run_chunk-300.py311.1.nbc").write_text("x")
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba_cache"))
-    (tmp_path / "kernels.py").write_text("k2")
-    assert _drop_stale_cache(tmp_path) and not any(alt.iterdir())
+    (tmp_path / "model" / "kernels.py").write_text("k2")
+    assert _drop_stale_cache(here) and not any(alt.iterdir())

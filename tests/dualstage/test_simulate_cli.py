@@ -7,7 +7,7 @@ import pytest
 from typer.testing import CliRunner
 
 from stagelab.cli import app
-from stagelab.dualstage.disturbances import (
+from stagelab.dualstage.sim.disturbances import (
     DisturbanceSet,
     FrameVibration,
     SpindleForces,
@@ -34,7 +34,7 @@ def test_cli_static_json_and_netcdf(tmp_path):
     assert data["status"]["eps_m_abs_rms_um"] == "predicted"
     import xarray as xr
 
-    from stagelab.dualstage.simulate import summary
+    from stagelab.dualstage.sim.simulate import summary
 
     with xr.open_dataset(nc, engine="h5netcdf") as ds:
         assert ds.attrs["seed"] == 2
@@ -119,8 +119,8 @@ def test_stage_table_parsing():
 
 def test_bundled_stage_disturbances_match_calibration_module():
     from stagelab.config import load_stage
-    from stagelab.dualstage._calibration import CALIBRATED
-    from stagelab.dualstage.simulate import load_disturbances
+    from stagelab.dualstage.sim._calibration import CALIBRATED
+    from stagelab.dualstage.sim.simulate import load_disturbances
 
     d = load_disturbances(load_stage("pechgraber2025"))
     assert "calibrated" in d.label
@@ -147,7 +147,7 @@ def test_figure_status_labels_only_the_calibration_cases():
 def test_figure_titles_name_the_disturbances():
     from types import SimpleNamespace
 
-    from stagelab.plots_dualstage import _disturbance_label
+    from stagelab.plots.dualstage import _disturbance_label
 
     def run(label):
         return SimpleNamespace(attrs={"disturbances": label})

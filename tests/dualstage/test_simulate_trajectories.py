@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from stagelab.dualstage import trajectories as tr
-from stagelab.dualstage.modal import gamma as modal_gamma
+from stagelab.dualstage.sim import trajectories as tr
+from stagelab.dualstage.control.modal import gamma as modal_gamma
 from stagelab.errors import StageConfigError
 
 

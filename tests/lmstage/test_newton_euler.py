@@ -7,7 +7,7 @@ from scipy.integrate import solve_ivp
 from stagelab.lmstage import parameter_vector, simulate, simulate_batch
 from stagelab.lmstage.model import reference, rhs
 from stagelab.lmstage.simulate import initial_state
-from stagelab.profiles import Trapezoidal
+from stagelab.physics.profiles import Trapezoidal
 
 HELD = Trapezoidal(9.8, 0.1, 0.0, 0.0, 0.0)
 

@@ -1,7 +1,7 @@
 """``stagelab dualstage loop|tune|export``: control design of [Pechgraber2025] (issue 5).
 
 Registered on the ``dualstage`` Typer group by ``register(group)``. The
-commands only parse arguments, call :mod:`stagelab.dualstage.controller` and
+commands only parse arguments, call :mod:`stagelab.dualstage.control.controller` and
 print or write the results.
 """
 
@@ -83,8 +83,8 @@ def _figure(ctrl, analysis, discrete, fs, delay):
     import matplotlib
 
     matplotlib.use("Agg")
-    from stagelab.dualstage.control_plots import plot_loops
-    from stagelab.dualstage.controller import bode_data
+    from stagelab.plots.control import plot_loops
+    from stagelab.dualstage.control.controller import bode_data
 
     return plot_loops(bode_data(ctrl, discrete=discrete, fs=fs, delay=delay), analysis)
 
@@ -102,7 +102,7 @@ def loop(
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Loop table of Table 1's controller per decoupled channel and regime (margins, MIMO stability)."""
-    from stagelab.dualstage.controller import analyze_loops, build_control
+    from stagelab.dualstage.control.controller import analyze_loops, build_control
 
     started = time.time()
     _check_fs(fs)
@@ -153,7 +153,7 @@ def tune(
 ) -> None:
     """Tune PID gains for a crossover and phase margin (notches kept) and report the loop table."""
     from stagelab.control import place_notches, read_frd_csv
-    from stagelab.dualstage.controller import TABLE1_NOTCHES, analyze_loops, tune_control
+    from stagelab.dualstage.control.controller import TABLE1_NOTCHES, analyze_loops, tune_control
     from stagelab.errors import StageConfigError
 
     started = time.time()
@@ -238,7 +238,7 @@ def export(
     """Write the discrete controller: per-channel SOS, U^-1 and W_r^-1 U^-T of both regimes, cross-fade, coarse gain."""
     from stagelab.control import write_c_header
     from stagelab.control import write_json as write_doc
-    from stagelab.dualstage.controller import build_control, export_document, tune_control
+    from stagelab.dualstage.control.controller import build_control, export_document, tune_control
     from stagelab.errors import StageConfigError
 
     started = time.time()

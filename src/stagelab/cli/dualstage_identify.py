@@ -146,8 +146,8 @@ def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, co
         Tout = Tin = None
     elif coordinates == "decoupled":
         # the rig measures the decoupled plant of Fig. 8 through the nominal modal transforms (Eq. (27))
-        from stagelab.dualstage.linear import linear_model
-        from stagelab.dualstage.modal import modal_decoupling
+        from stagelab.dualstage.model.linear import linear_model
+        from stagelab.dualstage.control.modal import modal_decoupling
 
         md = modal_decoupling(linear_model(st, "stiction"))
         Tout, Tin = md.U_inv, md.force_transform
@@ -278,7 +278,7 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
         console.print(f"wrote {json_path}")
     fig = None
     if plot_path is not None or html_dir is not None:
-        from stagelab.dualstage.plots_identify import identification_figure
+        from stagelab.plots.sysid import identification_figure
 
         fig = identification_figure(result, inputs)
         if plot_path is not None:

@@ -18,7 +18,7 @@ __all__ = ["register", "modes", "modes_payload"]
 def modes_payload(stage, *, cart_mass: bool = False) -> dict:
     """The numbers of ``stagelab dualstage modes`` (SI, nested lists)."""
     from stagelab.dualstage import linear_model
-    from stagelab.dualstage.analysis import gravity_preload_effect, modes as _modes
+    from stagelab.dualstage.model.analysis import gravity_preload_effect, modes as _modes
 
     st = linear_model(stage, "stiction")
     sl = linear_model(stage, "sliding", cart_mass=cart_mass)

@@ -1,7 +1,7 @@
 """``stagelab dualstage simulate``: the [Pechgraber2025] closed loop at 10 kHz (issue 6).
 
 Registered on the ``dualstage`` Typer group by ``register(group)``. Parses
-arguments, calls :func:`stagelab.dualstage.simulate.simulate`, prints the
+arguments, calls :func:`stagelab.dualstage.sim.simulate.simulate`, prints the
 measurement-error table, and writes JSON / netCDF / figures on request.
 The disturbance magnitudes are calibrated to the paper's figures, so the
 matched figures (147 nm static, 7.5 um at 10 mm/s, 12.3 um at 100 mm/s,
@@ -51,7 +51,7 @@ def figure_status(pay: dict, kind: str, mode: str, velocity_mm_s: float | None, 
 
 
 def payload(summ: dict, kind: str) -> dict:
-    """JSON payload of the command from :func:`stagelab.dualstage.simulate.summary` (people's units)."""
+    """JSON payload of the command from :func:`stagelab.dualstage.sim.simulate.summary` (people's units)."""
     out = {
         "eps_m_rms_um": summ["eps_m_rms"] * 1e6,
         "eps_m_abs_rms_um": summ["eps_m_abs_rms"] * 1e6,
@@ -92,9 +92,9 @@ def simulate_cmd(
 ) -> None:
     """Simulate the sampled-data closed loop at 10 kHz and report the measurement error (Eqs. (34)-(35))."""
     from stagelab.config import load_stage
-    from stagelab.dualstage import trajectories as tr
+    from stagelab.dualstage.sim import trajectories as tr
     from stagelab.dualstage.params import DualStage
-    from stagelab.dualstage.simulate import SimSettings, control_setup, load_disturbances, simulate, summary
+    from stagelab.dualstage.sim.simulate import SimSettings, control_setup, load_disturbances, simulate, summary
     from stagelab.errors import StageConfigError
     from stagelab.units import parse_quantity
 
@@ -173,7 +173,7 @@ def simulate_cmd(
         import matplotlib
 
         matplotlib.use("Agg")
-        from stagelab import plots_dualstage as pdp
+        from stagelab.plots import dualstage as pdp
 
         if kind == "steps":
             fig = pdp.fig10_steps(ds)

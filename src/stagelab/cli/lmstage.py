@@ -179,7 +179,7 @@ def yaw(
         write_json(json_path, payload)
         console.print(f"wrote {json_path}")
     if plot_path is not None:
-        from stagelab.lmstage.plots import yaw_response_figure
+        from stagelab.plots.lmstage import yaw_response_figure
 
         fig = yaw_response_figure(res)
         Path(plot_path).parent.mkdir(parents=True, exist_ok=True)
@@ -187,7 +187,7 @@ def yaw(
         console.print(f"wrote {plot_path}")
     if html_dir is not None:  # the report (issue 8): the figure is drawn even without --plot
         from stagelab.config import load_stage
-        from stagelab.lmstage.plots import yaw_response_figure
+        from stagelab.plots.lmstage import yaw_response_figure
 
         maybe_write_report(html_dir, title=f"Yaw of {base.name}", stages=[load_stage(stage, tuple(overrides or ()))],
                            results=[("Yaw", payload)], figures=[yaw_response_figure(res)], errata_keys=["cho2022"],

@@ -139,7 +139,7 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
         f"{stats.loaded_chunks} reused) {stats.backend}, {stats.seconds:.2f} s -> {out}"
     )
     if plot is not None:
-        from stagelab.plots_lmstage import save, sweep_figure
+        from stagelab.plots.lmstage_studies import save, sweep_figure
 
         save(sweep_figure(ds, metrics[0]), plot)
         console.print(f"wrote {plot}")
@@ -168,7 +168,7 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
         console.print(f"wrote {json_path}")
     if html_dir is not None:  # the report (issue 8)
         from stagelab.config import load_stage
-        from stagelab.plots_lmstage import sweep_figure
+        from stagelab.plots.lmstage_studies import sweep_figure
 
         maybe_write_report(html_dir, title=f"Sweep of {ds.attrs.get('stage', stage)}",
                            stages=[load_stage(stage, tuple(set_ or ()))], results=[("Sweep", ds)],
@@ -242,7 +242,7 @@ def _guides(specs: Optional[List[str]], n_rails: int) -> Optional[tuple]:
     if not specs:
         return None
     from stagelab.errors import StageConfigError
-    from stagelab.guides import catalog
+    from stagelab.physics.guides import catalog
     from stagelab.lmstage.studies import SIMPLY_SUPPORTED
 
     allowed = tuple(catalog()) + (SIMPLY_SUPPORTED,)
@@ -415,7 +415,7 @@ def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formu
         caption="sigma level = +-1.0 um tolerance / sigma; [Cho2022]: x 1.62 -> 5.51, y 3.68 -> 3.21 (without -> with)",
     )
     if plot is not None:
-        from stagelab.plots_lmstage import repeatability_figure, save
+        from stagelab.plots.lmstage_studies import repeatability_figure, save
 
         save(repeatability_figure([results[False], results[True]]), plot)
         console.print(f"wrote {plot}")
@@ -431,7 +431,7 @@ def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formu
 
         figures = []
         if len(results) == 2:
-            from stagelab.plots_lmstage import repeatability_figure
+            from stagelab.plots.lmstage_studies import repeatability_figure
 
             figures = [repeatability_figure([results[False], results[True]])]
         maybe_write_report(html_dir, title=f"Repeatability of {st.name}", stages=[load_stage(stage, tuple(set_ or ()))],

@@ -1,16 +1,16 @@
 """[Pechgraber2025]: the 3-DoF dual-stage metrology platform.
 
 - :mod:`~stagelab.dualstage.params`: :class:`DualStage`, the validated stage parameters (Table 1);
-- :mod:`~stagelab.dualstage.model`: the nonlinear 5-coordinate model, Eq. (21) (generated code);
-- :mod:`~stagelab.dualstage.linear`: the stiction and sliding linear models, Eqs. (23)-(25);
-- :mod:`~stagelab.dualstage.analysis`: modes, damping, linearisation checks;
-- :mod:`~stagelab.dualstage.kernels`: numba-compiled model kernels (imports numba; not imported here);
-- :mod:`~stagelab.dualstage.derive`: the SymPy derivation (imports SymPy; not imported here).
+- :mod:`~stagelab.dualstage.model.equations`: the nonlinear 5-coordinate model, Eq. (21) (generated code);
+- :mod:`~stagelab.dualstage.model.linear`: the stiction and sliding linear models, Eqs. (23)-(25);
+- :mod:`~stagelab.dualstage.model.analysis`: modes, damping, linearisation checks;
+- :mod:`~stagelab.dualstage.model.kernels`: numba-compiled model kernels (imports numba; not imported here);
+- :mod:`~stagelab.dualstage.model.derive`: the SymPy derivation (imports SymPy; not imported here).
 """
 
 from __future__ import annotations
 
-from stagelab.dualstage.linear import (
+from stagelab.dualstage.model.linear import (
     IDENT_PARAM_NAMES,
     REGIMES,
     LinearModel,
@@ -20,7 +20,7 @@ from stagelab.dualstage.linear import (
     param_vector,
     stiction_matrices,
 )
-from stagelab.dualstage.model import (
+from stagelab.dualstage.model.equations import (
     COORD_NAMES,
     INPUT_NAMES,
     PARAM_NAMES,
@@ -58,7 +58,7 @@ __all__ = [
 def __getattr__(name: str):
     # analysis pulls in scipy.linalg; load it on first use
     if name in ("modal_analysis", "modes"):
-        from stagelab.dualstage import analysis
+        from stagelab.dualstage.model import analysis
 
         return getattr(analysis, name)
     raise AttributeError(f"module 'stagelab.dualstage' has no attribute {name!r}")

@@ -46,7 +46,7 @@ names; they are held at their initial values and reported.
 
 The machinery works on any parametrised second-order MIMO model
 (:class:`GreyBoxModel`); :func:`stiction_model` builds the dual-stage one
-from a stage file with the generated code of :mod:`stagelab.dualstage._generated`.
+from a stage file with the generated code of :mod:`stagelab.dualstage.model._generated`.
 """
 
 from __future__ import annotations
@@ -1913,15 +1913,15 @@ def stage_parameters(stage) -> dict[str, float]:
     stage : str, Path, StageDocument or DualStage
         Bundled name, path of a ``kind = "dualstage"`` stage file, or a loaded stage.
     """
-    from stagelab.dualstage._generated import PARAM_NAMES
+    from stagelab.dualstage.model._generated import PARAM_NAMES
 
     st = _dualstage(stage)
     return dict(zip(PARAM_NAMES, (float(v) for v in st.param_vector())))
 
 
 def _stiction_matrices(p: np.ndarray):
-    # [Pechgraber2025] Eq. (23), derived (stagelab.dualstage.linear); keeps the dtype (complex step)
-    from stagelab.dualstage.linear import linear_matrices_from_vector
+    # [Pechgraber2025] Eq. (23), derived (stagelab.dualstage.model.linear); keeps the dtype (complex step)
+    from stagelab.dualstage.model.linear import linear_matrices_from_vector
 
     return linear_matrices_from_vector(p, "stiction")
 
@@ -1931,7 +1931,7 @@ def stiction_model(stage="pechgraber2025", values: Mapping[str, float] | None = 
 
     Coordinates and outputs ``q_r = [y1, y2, theta]``, inputs ``F_a, F_b, F_c``;
     the matrices come from the SymPy-derived code
-    (:func:`stagelab.dualstage.linear.linear_matrices_from_vector`), evaluated for
+    (:func:`stagelab.dualstage.model.linear.linear_matrices_from_vector`), evaluated for
     any parameter vector (also complex, for the complex-step sensitivities).
     Geometry (a, b, c, d, B) and g are fixed by the stage as in the paper (Section 4).
 
@@ -1941,7 +1941,7 @@ def stiction_model(stage="pechgraber2025", values: Mapping[str, float] | None = 
     values : mapping, optional
         Parameter values [SI] replacing the stage's.
     """
-    from stagelab.dualstage._generated import PARAM_NAMES
+    from stagelab.dualstage.model._generated import PARAM_NAMES
 
     vals = stage_parameters(stage)
     for k, v in (values or {}).items():
@@ -2004,7 +2004,7 @@ def simulate_record(
     three interferometer beams, mapped to ``y1, y2, theta`` through the beam
     layout (:func:`sensor_noise_cov`). Valid while the cart forces stay below
     the stiction force (see :mod:`stagelab.dualstage.identify_experiment`).
-    The nonlinear closed-loop simulator (:mod:`stagelab.dualstage.simulate`)
+    The nonlinear closed-loop simulator (:mod:`stagelab.dualstage.sim.simulate`)
     is not used: it runs the platform under position control, whereas Fig. 6
     applies open-loop force steps.
 

@@ -3,7 +3,7 @@
 :func:`stagelab.dualstage.identify.simulate_record` produces identification
 data from the linear stiction model. This module produces them from the full
 model instead: the 5-coordinate Euler-Lagrange model (Eq. (21), generated
-code compiled in :mod:`stagelab.dualstage.kernels`), the carts held by the
+code compiled in :mod:`stagelab.dualstage.model.kernels`), the carts held by the
 *dynamic* LuGre friction of the stage file (bristle stiffness sigma0 and
 damping sigma1, whose steady state is Eq. (22)), open-loop actuator forces
 held between samples (no controller: Fig. 6 applies force steps), started
@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
-from stagelab.dualstage.kernels import accelerations
+from stagelab.dualstage.model.kernels import accelerations
 
 __all__ = ["static_equilibrium", "simulate_open_loop", "simulate_record_nonlinear"]
 
@@ -92,7 +92,7 @@ def static_equilibrium(stage) -> np.ndarray:
     Solves dU/dq = 0 for (y1, y2, theta) with yc1 = yc2 = 0 (Newton), then sets the
     bristle deflections z_i so that the friction holds the flexure force on each cart.
     """
-    from stagelab.dualstage.model import potential_gradient
+    from stagelab.dualstage.model.equations import potential_gradient
 
     st = _stage(stage)
     p = st.param_vector()

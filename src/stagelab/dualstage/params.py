@@ -18,8 +18,8 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from stagelab.errors import StageConfigError
-from stagelab.friction import LuGre
-from stagelab.dualstage._generated import PARAM_NAMES
+from stagelab.physics.friction import LuGre
+from stagelab.dualstage.model._generated import PARAM_NAMES
 
 __all__ = ["DualStage", "PARAM_NAMES", "FIELD_KEYS", "IFM_LAYOUTS"]
 
@@ -310,7 +310,7 @@ class DualStage:
                 f"{self.m_p * self.g * self.z_g:.4g} N m/rad (gravity on the raised centre of mass): the pitch "
                 "mode diverges without feedback")
         if self.d1 < 0:
-            from stagelab.dualstage.linear import linear_model
+            from stagelab.dualstage.model.linear import linear_model
 
             if linear_model(self, "stiction").is_stable():
                 st = "the stiction model stays stable through its coupling with d2 and d3"

@@ -487,7 +487,7 @@ def stage_to_toml(stage: LMStage, header: Sequence[str] = ()) -> str:
             if not math.isclose(b.rail_offset, -parallelism * frac, rel_tol=1e-12, abs_tol=1e-18):
                 raise ModelError(f"rail {rail!r}: the block offsets are not a linear parallelism error")
         lines += ["", "[[rails]]", f"name = {_s(rail)}", f"y = {_q(blocks[0].y, 'm')}", f"parallelism = {_q(parallelism, 'm')}"]
-        from stagelab.guides import catalog
+        from stagelab.physics.guides import catalog
 
         cat = catalog()
         for b in blocks:
@@ -549,7 +549,7 @@ def space_from_table(stage: LMStage, table: Mapping[str, Any] | None = None, **o
     rail; no travelling mass; the stage's own parallelism.
     """
     from stagelab.config import Reader
-    from stagelab.guides import catalog
+    from stagelab.physics.guides import catalog
 
     r = Reader(dict(table or {}), "design")
     r.check_unknown(("budget", "region_y", "region_x", "guides", "moving_mass", "stroke", "moving", "n_stroke", "pa", "balancing"))

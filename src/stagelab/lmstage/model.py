@@ -126,7 +126,7 @@ def reference(p, t):
     """Trapezoidal reference (acceleration, velocity, position) at time ``t`` [s].
 
     [Cho2022] Section 3.1.1 (1 g for 0.1 s); the same profile as
-    :class:`stagelab.profiles.Trapezoidal`. Acceleration ``ACC`` for ``TACC``, cruise for ``TCRUISE``, deceleration
+    :class:`stagelab.physics.profiles.Trapezoidal`. Acceleration ``ACC`` for ``TACC``, cruise for ``TCRUISE``, deceleration
     ``-ACC*TACC/TDEC`` for ``TDEC`` (back to rest), then dwell.
 
     Returns

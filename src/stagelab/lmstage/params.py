@@ -80,9 +80,9 @@ import numpy as np
 
 from stagelab.config import Reader, StageDocument, load_stage
 from stagelab.errors import StageConfigError
-from stagelab.guides import guide as _guide
-from stagelab.guides import ratio_from_cs
-from stagelab.profiles import G_CHO2022, Trapezoidal
+from stagelab.physics.guides import guide as _guide
+from stagelab.physics.guides import ratio_from_cs
+from stagelab.physics.profiles import G_CHO2022, Trapezoidal
 
 __all__ = [
     "PointMass",
@@ -413,7 +413,7 @@ class LMStage:
     @property
     def centre_of_stiffness(self) -> tuple[float, float]:
         """Centre of stiffness of the blocks [m], [Cho2022] Eq. (16)."""
-        from stagelab.guides import centre_of_stiffness
+        from stagelab.physics.guides import centre_of_stiffness
 
         return centre_of_stiffness([b.x for b in self.blocks], [b.y for b in self.blocks], [b.stiffness for b in self.blocks])
 

@@ -51,7 +51,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from stagelab.errors import StageConfigError
-from stagelab.profiles import Trapezoidal
+from stagelab.physics.profiles import Trapezoidal
 from stagelab.lmstage.model import BLK, P
 from stagelab.lmstage.params import LMStage
 from stagelab.lmstage.simulate import parameter_vector, simulate_batch

@@ -44,7 +44,7 @@ from typing import Sequence
 import numpy as np
 
 from stagelab.errors import SimulationError, StageConfigError
-from stagelab.profiles import Trapezoidal
+from stagelab.physics.profiles import Trapezoidal
 from stagelab.lmstage import _kernels
 from stagelab.lmstage.model import CHO2022, MAX_BLOCKS, NEWTON_EULER, BLK, P
 from stagelab.lmstage.params import LMStage

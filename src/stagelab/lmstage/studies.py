@@ -164,7 +164,7 @@ def sweep_parameters(stage: LMStage) -> dict[str, Parameter]:
     model of the N-th rail of the file (or ``simply_supported``); ``pmN_mass``,
     ``pmN_x``, ``pmN_y`` are the N-th point mass of the file.
     """
-    from stagelab.guides import catalog
+    from stagelab.physics.guides import catalog
 
     guides = tuple(catalog()) + (SIMPLY_SUPPORTED,)
     out = [
@@ -203,7 +203,7 @@ def _scale_geometry(stage: LMStage, sx: float, sy: float) -> LMStage:
 
 
 def _set_guide(stage: LMStage, rail_index: int, model: str) -> LMStage:
-    from stagelab.guides import guide
+    from stagelab.physics.guides import guide
 
     rails = _rails(stage)
     name, blocks = rails[rail_index]

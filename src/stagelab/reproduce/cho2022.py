@@ -458,7 +458,7 @@ def _figure(figures_dir: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
-    from stagelab.lmstage.plots import yaw_response_figure
+    from stagelab.plots.lmstage import yaw_response_figure
     from stagelab.lmstage.simulate import simulate
 
     base = _base("cho2022-no4")

@@ -312,7 +312,7 @@ def repeatability_table(stage: str | LMStage = "cho2022-xstage", seed: int = 0) 
 # ---------------------------------------------------------------------------
 def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> tuple[list[Path], ReproTable]:
     """Write Figs. 11, 12, 16, 18, 19, 20, 21, 23 (and 28) as PNG; return the paths and their status table."""
-    from stagelab.plots_lmstage import family_figure, repeatability_figure, save, waveforms_figure
+    from stagelab.plots.lmstage_studies import family_figure, repeatability_figure, save, waveforms_figure
 
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)

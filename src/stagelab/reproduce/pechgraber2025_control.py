@@ -49,9 +49,9 @@ def _coupling_frequency(md, f):
 
 def tables(progress: bool = True, figures_dir: Path | None = None) -> list[ReproTable]:
     """The control tables: Table 1's loop table, tuned vs Table 1, the paper's statements."""
-    from stagelab.dualstage.controller import (FS_PAPER, TABLE1_NOTCHES, analyze_loops, build_control,
+    from stagelab.dualstage.control.controller import (FS_PAPER, TABLE1_NOTCHES, analyze_loops, build_control,
                                         tune_control)
-    from stagelab.dualstage.linear import linear_model
+    from stagelab.dualstage.model.linear import linear_model
 
     ctrl = build_control("pechgraber2025")
     ac = analyze_loops(ctrl)
@@ -137,8 +137,8 @@ def figures(figures_dir: Path | None) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    from stagelab.dualstage.control_plots import plot_decoupled_plant, plot_loops
-    from stagelab.dualstage.controller import analyze_loops, bode_data, build_control
+    from stagelab.plots.control import plot_decoupled_plant, plot_loops
+    from stagelab.dualstage.control.controller import analyze_loops, bode_data, build_control
 
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)

@@ -184,7 +184,7 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
 
 def figures(figures_dir: Path) -> list[Path]:
     """Fig. 6 (measured vs fitted step responses) and Fig. 8 (FRF fit) of the round trip as PNGs."""
-    from stagelab.dualstage.plots_identify import frequency_fit, time_fit
+    from stagelab.plots.sysid import frequency_fit, time_fit
 
     rt = round_trip()
     figures_dir = Path(figures_dir)

@@ -2,7 +2,7 @@
 
 The derived matrices come from linearising the SymPy-derived nonlinear model
 (Eq. (21)); the printed ones are the transcription of the paper
-(:func:`stagelab.dualstage.linear.paper_matrices`). Every entry is
+(:func:`stagelab.dualstage.model.linear.paper_matrices`). Every entry is
 compared; disagreements carry the derived expression (also in docs/errata.md).
 """
 
@@ -128,7 +128,7 @@ def matrix_comparison(stage=None) -> ReproTable:
 def modal_table(stage=None) -> ReproTable:
     """Eigenfrequencies and damping ratios of the stiction, sliding and full models."""
     from stagelab.dualstage import DualStage
-    from stagelab.dualstage.analysis import modes
+    from stagelab.dualstage.model.analysis import modes
 
     stage = stage or DualStage.load("pechgraber2025")
     rows = []
@@ -153,8 +153,9 @@ def modal_table(stage=None) -> ReproTable:
 
 def claims_table(stage=None) -> ReproTable:
     """The DESIGN.md claims about [Pechgraber2025] checked with numbers."""
-    from stagelab.dualstage import DualStage, linear_model, model
-    from stagelab.dualstage.analysis import gravity_preload_effect, linearisation_check, modes
+    from stagelab.dualstage import DualStage, linear_model
+    from stagelab.dualstage.model import equations as model
+    from stagelab.dualstage.model.analysis import gravity_preload_effect, linearisation_check, modes
 
     s = stage or DualStage.load("pechgraber2025")
     st = linear_model(s, "stiction")

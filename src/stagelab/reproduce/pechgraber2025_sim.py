@@ -5,7 +5,7 @@ Tables:
 ``sim_figures``
     The paper's figures beside stagelab's, each labelled. The disturbance
     magnitudes are not in the paper; they are calibrated
-    (:mod:`stagelab.dualstage.calibrate`) so that the static 147 nm, the moving
+    (:mod:`stagelab.dualstage.sim.calibrate`) so that the static 147 nm, the moving
     7.5 um (10 mm/s) and 12.3 um (100 mm/s), and the spindle-drive ~1000 um and
     38 um figures are **matched by calibration** (``calibrated``), not
     predicted. The Fig. 10 step error, the spectral statements and the
@@ -64,10 +64,10 @@ def _band_cas(ds, f_lo: float, f_hi: float) -> float:
 
 def tables(progress: bool = True, figures_dir: Path | None = None) -> list[ReproTable]:
     """Run the simulations and return the three tables (figures into ``figures_dir``)."""
-    from stagelab.dualstage import trajectories as tr
-    from stagelab.dualstage.calibrate import PAPER_TARGETS
+    from stagelab.dualstage.sim import trajectories as tr
+    from stagelab.dualstage.sim.calibrate import PAPER_TARGETS
     from stagelab.dualstage.params import DualStage
-    from stagelab.dualstage.simulate import control_setup, load_disturbances, simulate, summary
+    from stagelab.dualstage.sim.simulate import control_setup, load_disturbances, simulate, summary
     from stagelab.config import load_stage
 
     say = _progress(progress)
@@ -140,7 +140,7 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
         rows=rows,
         status=Status.CALIBRATED,
         note=("the disturbance magnitudes are not in the paper: the five 'calibrated' rows are matched by "
-              "calibration (python -m stagelab.dualstage.calibrate), not predicted; 'predicted' rows follow from "
+              "calibration (python -m stagelab.dualstage.sim.calibrate), not predicted; 'predicted' rows follow from "
               "the model with those magnitudes. eps_m from the measured pose (as the paper), Eq. (35) as printed."),
     )
     srows = []
@@ -186,7 +186,7 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
         import matplotlib
 
         matplotlib.use("Agg")
-        from stagelab import plots_dualstage as pdp
+        from stagelab.plots import dualstage as pdp
 
         d = Path(figures_dir)
         d.mkdir(parents=True, exist_ok=True)

@@ -2,16 +2,16 @@
 
 The digital twin of Fig. 7: the discrete controller (Table 1: PID + 14
 notches per decoupled channel, Tustin with pre-warped notches, from
-:mod:`stagelab.dualstage.controller`) at its sample rate around the
+:mod:`stagelab.dualstage.control.controller`) at its sample rate around the
 continuous nonlinear 5-coordinate plant (Eq. (21), generated code of
-:mod:`stagelab.dualstage.model`), integrated with fixed-step RK4 substeps,
+:mod:`stagelab.dualstage.model.equations`), integrated with fixed-step RK4 substeps,
 inputs held between samples. Dynamic LuGre friction on the carts, the coarse
 stage (stepper as a velocity source, Eq. (30) feed-forward plus P gap
 control), three Lorentz actuators with a force limit, three interferometers
 and the proximity sensor with geometry and noise, the regime cross-fade of
 Eq. (28) on the schedule of section 6.3, the integrators preloaded for the
 gravity torque, optional structural modes. The hot loop is
-:func:`stagelab.dualstage._kernel.run_chunk` (numba, cached on disk).
+:func:`stagelab.dualstage.sim._kernel.run_chunk` (numba, cached on disk).
 
 :func:`simulate` returns an :class:`xarray.Dataset` over time ``t`` with the
 true and measured coordinates, forces, pusher, gap, friction, references, the
@@ -32,9 +32,9 @@ from typing import Any
 import numpy as np
 
 from stagelab.errors import SimulationError, StageConfigError
-from stagelab.dualstage import trajectories as _traj
-from stagelab.dualstage.disturbances import DisturbanceSet, Realization, default_disturbances, from_stage_document
-from stagelab.dualstage.metrics import InspectionArea, eps_m_pair
+from stagelab.dualstage.sim import trajectories as _traj
+from stagelab.dualstage.sim.disturbances import DisturbanceSet, Realization, default_disturbances, from_stage_document
+from stagelab.dualstage.sim.metrics import InspectionArea, eps_m_pair
 
 __all__ = [
     "StructuralMode",
@@ -236,9 +236,9 @@ def control_setup(stage, fs: float = 10_000.0, *, delay: bool = False, controlle
                   coarse_gain: float | None = None) -> ControlSetup:
     """Table 1's controller (or ``controller``) discretised at ``fs``, with both regimes' transforms.
 
-    Uses :func:`stagelab.dualstage.controller.build_control` (issue 5).
+    Uses :func:`stagelab.dualstage.control.controller.build_control` (issue 5).
     """
-    from stagelab.dualstage.controller import build_control
+    from stagelab.dualstage.control.controller import build_control
 
     ctrl = build_control(stage, controller=controller, coarse_kp=coarse_gain)
     dcs = ctrl.discretize(fs, delay=delay)
@@ -299,7 +299,7 @@ def load_disturbances(stage_doc=None) -> DisturbanceSet:
         ds = from_stage_document(stage_doc)
         if ds is not None:
             return ds
-    from stagelab.dualstage._calibration import CALIBRATED
+    from stagelab.dualstage.sim._calibration import CALIBRATED
 
     return default_disturbances(CALIBRATED)
 
@@ -344,7 +344,7 @@ def simulate(
     stage : str, Path or DualStage
         Stage (bundled name, file, or parameters).
     trajectory : Trajectory
-        Reference (:func:`~stagelab.dualstage.trajectories.traverse`, ``steps``,
+        Reference (:func:`~stagelab.dualstage.sim.trajectories.traverse`, ``steps``,
         ``static``); a 1 s static hold if None.
     mode : {"dual", "spindle"}
         Dual stage (the controller positions the platform), or spindle drive
@@ -387,9 +387,9 @@ def simulate(
     """
     import xarray as xr
 
-    from stagelab.dualstage import _kernel
-    from stagelab.dualstage.linear import linear_model
-    from stagelab.dualstage.model import gravity_preload
+    from stagelab.dualstage.sim import _kernel
+    from stagelab.dualstage.model.linear import linear_model
+    from stagelab.dualstage.model.equations import gravity_preload
 
     if mode not in ("dual", "spindle"):
         raise StageConfigError(f"expected mode 'dual' or 'spindle', received {mode!r}", key="mode")
@@ -414,7 +414,7 @@ def simulate(
     # ------------------------------------------------------------ plant arrays
     lin = np.zeros((21, 5))
     W5_0 = np.zeros((5, 5))
-    from stagelab.dualstage.model import input_matrix, potential_gradient
+    from stagelab.dualstage.model.equations import input_matrix, potential_gradient
 
     W5_0[:] = input_matrix(p, np.zeros(5))
     Wr = np.ascontiguousarray(W5_0[np.ix_([0, 2, 4], [0, 1, 2])])
@@ -716,7 +716,7 @@ def linear_closed_loop(stage="pechgraber2025", control: ControlSetup | None = No
     """Build :class:`LinearClosedLoop` for ``stage`` (Table 1 controller unless ``control``)."""
     import scipy.linalg
 
-    from stagelab.dualstage.linear import linear_model
+    from stagelab.dualstage.model.linear import linear_model
 
     st, _ = _resolve_stage(stage)
     ctl = control if control is not None else control_setup(st, fs)
@@ -767,7 +767,7 @@ def summary(ds, hp_fc: float = 0.5) -> dict:
     ``step_error_rel_max`` (Fig. 10's "< 2.5 %").
     """
     from stagelab.signals import highpass, rms
-    from stagelab.dualstage.metrics import relative_step_error
+    from stagelab.dualstage.sim.metrics import relative_step_error
 
     m = ds.measuring.values.astype(bool)
     out = {

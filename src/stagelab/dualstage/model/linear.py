@@ -3,7 +3,7 @@
     M_r q_r'' + D q_r' + K q_r = W_r f_r,   q_r = [y1, y2, theta],  f_r = [F_a, F_b, F_c]
 
 Both regimes are *derived* by linearising the nonlinear model of Eq. (21) at
-rest (SymPy, :mod:`stagelab.dualstage.derive`), not typed in:
+rest (SymPy, :mod:`stagelab.dualstage.model.derive`), not typed in:
 
 - ``"stiction"``: carts fixed (yc1 = yc2 = const), the rows/columns of
   (y1, y2, theta) of the linearised 5-coordinate model;
@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stagelab.dualstage import _generated as _g
-from stagelab.dualstage._generated import PARAM_NAMES
+from stagelab.dualstage.model import _generated as _g
+from stagelab.dualstage.model._generated import PARAM_NAMES
 
 __all__ = [
     "REGIMES",

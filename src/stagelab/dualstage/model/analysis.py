@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from stagelab.dualstage import model as _model
-from stagelab.dualstage.linear import LinearModel, linear_model
+from stagelab.dualstage.model import equations as _model
+from stagelab.dualstage.model.linear import LinearModel, linear_model
 
 __all__ = [
     "ModalResult",
@@ -179,7 +179,7 @@ def modal_analysis(lm: LinearModel, B: float | None = None) -> ModalResult:
     Parameters
     ----------
     lm : LinearModel
-        From :func:`~stagelab.dualstage.linear.linear_model`.
+        From :func:`~stagelab.dualstage.model.linear.linear_model`.
     B : float, optional
         Cart spacing [m] used to name the modes (default: read from the stage).
 
@@ -292,7 +292,7 @@ def gravity_preload_effect(stage) -> dict:
     The paper linearises about q = 0 with f = 0, which is not an equilibrium:
     the centre of mass is off the theta axis (y_g), so gravity exerts
     m_p g y_g on theta and the actuators must hold the preload f0
-    (:func:`stagelab.dualstage.model.gravity_preload`). Linearised about that
+    (:func:`stagelab.dualstage.model.equations.gravity_preload`). Linearised about that
     equilibrium the forces f0 add a (small) load stiffness -d(W(q) f0)/dq.
 
     Returns
@@ -328,7 +328,7 @@ def linearisation_check(stage, h: float = 1e-6) -> dict[str, float]:
     dict
         ``{"stiction": err, "sliding": err, "full": err}`` [-].
     """
-    from stagelab.dualstage.linear import linear_matrices_from_vector
+    from stagelab.dualstage.model.linear import linear_matrices_from_vector
 
     if not hasattr(stage, "param_vector"):
         from stagelab.dualstage.params import DualStage

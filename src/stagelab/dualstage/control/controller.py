@@ -52,7 +52,7 @@ import numpy as np
 from stagelab.control import PID, Controller, DiscreteController, Notch, loop_margins, to_control, zoh
 from stagelab.control.export import controller_document
 from stagelab.errors import StageConfigError
-from stagelab.dualstage.modal import MODE_NAMES, BlendCheck, CrossFade, ModalDecoupling, blend_check, modal_decoupling
+from stagelab.dualstage.control.modal import MODE_NAMES, BlendCheck, CrossFade, ModalDecoupling, blend_check, modal_decoupling
 
 __all__ = [
     "TABLE1_PID",
@@ -162,7 +162,7 @@ class DualStageControl:
     stiction, sliding : ModalDecoupling
         Decoupling of both regimes.
     controllers : tuple of Controller
-        One per channel in :data:`~stagelab.dualstage.modal.MODE_NAMES` order.
+        One per channel in :data:`~stagelab.dualstage.control.modal.MODE_NAMES` order.
     crossfade : CrossFade
         Transition schedule (Eq. (28)).
     coarse : CoarseStageController
@@ -223,7 +223,7 @@ class DualStageControl:
         return Tm, Tf
 
     def blend_check(self) -> BlendCheck:
-        """Smallest singular values over the blend (see :func:`~stagelab.dualstage.modal.blend_check`)."""
+        """Smallest singular values over the blend (see :func:`~stagelab.dualstage.control.modal.blend_check`)."""
         return blend_check(self.stiction, self.sliding)
 
 
@@ -253,7 +253,7 @@ def build_control(
     cart_mass : bool
         Sliding model with the cart masses.
     """
-    from stagelab.dualstage.linear import linear_model
+    from stagelab.dualstage.model.linear import linear_model
     from stagelab.dualstage.params import DualStage
 
     st = stage if hasattr(stage, "param_vector") else DualStage.load(stage)

@@ -4,7 +4,7 @@ Scalar kernels (``coulomb``, ``lugre_static``, ``stribeck``, ``lugre_dzdt``,
 ``lugre_force``, ``lugre_z_step``) are self-contained plain Python on floats
 (no calls to other Python functions) that ``numba.njit`` compiles as they
 are, so a simulator can call them from its compiled loop
-(:mod:`stagelab.dualstage.kernels` holds compiled copies) (pass the parameters as floats or as the array of
+(:mod:`stagelab.dualstage.model.kernels` holds compiled copies) (pass the parameters as floats or as the array of
 :meth:`LuGre.to_array`, order :data:`LUGRE_PARAM_NAMES`). The frozen
 :class:`LuGre` dataclass holds a validated parameter set.
 

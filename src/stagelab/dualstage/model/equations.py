@@ -5,12 +5,12 @@
 with q = [y1, yc1, y2, yc2, theta] [m, m, m, m, rad] (Eq. (2)) and
 f = [F_a, F_b, F_c, F_r1, F_r2] [N] (actuator forces, cart friction forces;
 the friction acts on the carts, see docs/errata.md). The numeric code is
-generated from the SymPy derivation in :mod:`stagelab.dualstage.derive`
-(committed as :mod:`stagelab.dualstage._generated`); nothing here imports SymPy.
+generated from the SymPy derivation in :mod:`stagelab.dualstage.model.derive`
+(committed as :mod:`stagelab.dualstage.model._generated`); nothing here imports SymPy.
 
 Every function takes ``p`` as a :class:`~stagelab.dualstage.params.DualStage`
 or as the parameter vector of :meth:`DualStage.param_vector` (order
-:data:`PARAM_NAMES`). For compiled (numba) use see :mod:`stagelab.dualstage.kernels`.
+:data:`PARAM_NAMES`). For compiled (numba) use see :mod:`stagelab.dualstage.model.kernels`.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ import math
 
 import numpy as np
 
-from stagelab.dualstage import _generated as _g
-from stagelab.dualstage._generated import COORD_NAMES, INPUT_NAMES, PARAM_NAMES
+from stagelab.dualstage.model import _generated as _g
+from stagelab.dualstage.model._generated import COORD_NAMES, INPUT_NAMES, PARAM_NAMES
 
 __all__ = [
     "PARAM_NAMES",

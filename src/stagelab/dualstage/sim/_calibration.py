@@ -1,4 +1,4 @@
-"""Calibrated default disturbance magnitudes (written by ``python -m stagelab.dualstage.calibrate``).
+"""Calibrated default disturbance magnitudes (written by ``python -m stagelab.dualstage.sim.calibrate``).
 
 These numbers are *calibrated*: chosen so that the simulation matches
 [Pechgraber2025]'s static 147 nm rms, moving 7.5 um (10 mm/s) and 12.3 um

@@ -1,7 +1,7 @@
 """Figures of the dual-stage simulation in the style of [Pechgraber2025] Figs. 10-12.
 
 Plot functions take simulation results (xarray Datasets from
-:func:`stagelab.dualstage.simulate.simulate`) and return matplotlib figures;
+:func:`stagelab.dualstage.sim.simulate.simulate`) and return matplotlib figures;
 they never compute the simulation. Import with a non-interactive backend
 (Agg) for files.
 """

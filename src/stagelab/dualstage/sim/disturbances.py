@@ -461,7 +461,7 @@ class DisturbanceSet:
 
 # ---------------------------------------------------------------- defaults
 #: Magnitudes of the default set. ``calibrated`` ones are matched to the paper's
-#: figures by :func:`calibrate` (run ``python -m stagelab.dualstage.disturbances``);
+#: figures by :func:`calibrate` (run ``python -m stagelab.dualstage.sim.disturbances``);
 #: the bundled stage file's ``[disturbances]`` table holds the same numbers.
 _DEFAULT_VALUES = {
     "spindle": 0.0,

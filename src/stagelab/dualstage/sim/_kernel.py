@@ -47,7 +47,7 @@ import math
 import numpy as np
 from numba import njit
 
-from stagelab.dualstage.kernels import (
+from stagelab.dualstage.model.kernels import (
     cholesky_factor,
     cholesky_substitute,
     coriolis_vector,
@@ -64,7 +64,7 @@ def _drop_stale_cache(here=None) -> bool:
     """Delete this module's numba cache when the code it compiles in has changed.
 
     numba's ``cache=True`` keys on this file only; the generated model code and
-    the compiled pieces it calls (``_generated.py``, ``kernels.py``) are compiled
+    the compiled pieces it calls (``model/_generated.py``, ``model/kernels.py``) are compiled
     into the cached kernel too, so a regenerated model would otherwise keep
     running the old code. A stamp of their contents sits beside the cache
     (``__pycache__/_kernel.deps``); when it differs, the cached ``_kernel.*.nbi/nbc``
@@ -78,7 +78,7 @@ def _drop_stale_cache(here=None) -> bool:
     from stagelab._numba_cache import drop_stale_cache
 
     here = Path(__file__).resolve().parent if here is None else Path(here)
-    return drop_stale_cache("_kernel", ("_generated.py", "kernels.py"), here)
+    return drop_stale_cache("_kernel", ("../model/_generated.py", "../model/kernels.py"), here)
 
 
 _drop_stale_cache()

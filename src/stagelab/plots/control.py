@@ -31,7 +31,7 @@ def plot_decoupled_plant(data: dict):
     Parameters
     ----------
     data : dict
-        Output of :func:`stagelab.dualstage.controller.bode_data`.
+        Output of :func:`stagelab.dualstage.control.controller.bode_data`.
     """
     f = data["f_hz"]
     names = data["channels"]
@@ -79,7 +79,7 @@ def plot_loops(data: dict, analysis=None):
     Parameters
     ----------
     data : dict
-        Output of :func:`~stagelab.dualstage.controller.bode_data`.
+        Output of :func:`~stagelab.dualstage.control.controller.bode_data`.
     analysis : LoopAnalysis, optional
         Marks each channel's crossover and phase margin.
     """

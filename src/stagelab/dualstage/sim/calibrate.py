@@ -2,7 +2,7 @@
 
 The paper reports the *effects* of its disturbances, not their sizes
 (section 6.3, Figs. 11-12). This module chooses the magnitudes of the default
-disturbance set (:func:`stagelab.dualstage.disturbances.default_disturbances`)
+disturbance set (:func:`stagelab.dualstage.sim.disturbances.default_disturbances`)
 so that the simulation reproduces:
 
 ======================  =========================================  ==========================
@@ -26,9 +26,9 @@ final full runs). Unit-magnitude runs give the sensitivities; the 2x2 system
 for (spindle^2, stepper^2) is solved, then corrected with full runs (secant
 steps on the squared rms).
 
-Run ``python -m stagelab.dualstage.calibrate`` to recompute and compare with
+Run ``python -m stagelab.dualstage.sim.calibrate`` to recompute and compare with
 the stored values (exit status 1 if they differ by more than ``--rtol``);
-``--write`` rewrites :mod:`stagelab.dualstage._calibration` and prints the
+``--write`` rewrites :mod:`stagelab.dualstage.sim._calibration` and prints the
 stage-file ``[disturbances]`` table.
 """
 
@@ -43,8 +43,8 @@ from pathlib import Path
 import numpy as np
 
 from stagelab.signals import highpass, rms
-from stagelab.dualstage import trajectories as tr
-from stagelab.dualstage.disturbances import default_disturbances
+from stagelab.dualstage.sim import trajectories as tr
+from stagelab.dualstage.sim.disturbances import default_disturbances
 
 __all__ = ["PAPER_TARGETS", "Calibration", "calibrate", "check_stored", "run_case", "toml_table"]
 
@@ -92,7 +92,7 @@ def run_case(case: str, values: dict, *, stage="pechgraber2025", seed: int = 0, 
     ``case``: ``"static"`` (5 s hold), ``"v10"`` / ``"v100"`` (the 0-0.7 m traverse
     at 10 / 100 mm/s), ``"spindle"`` (spindle drive alone at 10 mm/s).
     """
-    from stagelab.dualstage.simulate import simulate
+    from stagelab.dualstage.sim.simulate import simulate
 
     dset = default_disturbances({**_FIXED, **values})
     if case == "static":
@@ -119,7 +119,7 @@ def spindle_figures(ds) -> tuple[float, float]:
 def calibrate(stage="pechgraber2025", *, seed: int = 0, iterations: int = 2, progress: bool = False,
               log=print) -> Calibration:
     """Calibrate the default disturbance set (see module docstring)."""
-    from stagelab.dualstage.simulate import control_setup
+    from stagelab.dualstage.sim.simulate import control_setup
 
     ctl = control_setup(stage)
     T = PAPER_TARGETS
@@ -192,7 +192,7 @@ def toml_table(values: dict) -> str:
         "[disturbances]",
         "# Disturbance magnitudes are NOT in [Pechgraber2025]. These are CALIBRATED so that the simulation",
         "# matches the paper's static 147 nm rms, moving 7.5 um (10 mm/s) and 12.3 um (100 mm/s) rms, and the",
-        "# spindle-drive-alone ~1000 um trend / 38 um rms high-passed (python -m stagelab.dualstage.calibrate).",
+        "# spindle-drive-alone ~1000 um trend / 38 um rms high-passed (python -m stagelab.dualstage.sim.calibrate).",
         "# Those five figures are therefore matched by calibration, not predicted.",
         'source = "calibrated"',
         f'spindle = {{amplitude = "{values["spindle"]:.6g} N", source = "calibrated", note = "forces periodic in the spindle angle, orders 1-4 per rev"}}',
@@ -239,8 +239,8 @@ def check_stored(cal: Calibration, *, rtol: float = 1e-3, log=print) -> bool:
     tagged ``calibrated``.
     """
     from stagelab.config import load_stage
-    from stagelab.dualstage._calibration import CALIBRATED
-    from stagelab.dualstage.simulate import load_disturbances
+    from stagelab.dualstage.sim._calibration import CALIBRATED
+    from stagelab.dualstage.sim.simulate import load_disturbances
 
     ok = True
     stored = load_disturbances(load_stage("pechgraber2025"))

@@ -17,7 +17,7 @@ float64 arrays:
 - ``state_derivative(p, x, u, out10)``: x' for x = [q, q'];
 - ``rk4_step(p, x, u, h, out10)``: one classical Runge-Kutta step with u held;
 - friction: ``lugre_static``, ``lugre_force``, ``lugre_dzdt``, ``lugre_z_step``
-  (see :mod:`stagelab.friction`).
+  (see :mod:`stagelab.physics.friction`).
 """
 
 from __future__ import annotations
@@ -25,9 +25,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from stagelab import friction as _friction
-from stagelab.dualstage import _generated as _g
-from stagelab.dualstage._generated import PARAM_NAMES
+from stagelab.physics import friction as _friction
+from stagelab.dualstage.model import _generated as _g
+from stagelab.dualstage.model._generated import PARAM_NAMES
 
 __all__ = [
     "PARAM_NAMES",
@@ -59,7 +59,7 @@ def _drop_stale_cache(here=None) -> bool:
     numba's ``cache=True`` keys a cached function on its own source file only.
     ``accelerations``, ``state_derivative``, ``rk4_step`` (defined here) compile the
     generated model of ``_generated.py`` into themselves, so after
-    ``python -m stagelab.dualstage.derive`` rewrites that file they would keep running
+    ``python -m stagelab.dualstage.model.derive`` rewrites that file they would keep running
     the old model. A stamp of ``_generated.py`` sits beside the cache
     (``__pycache__/kernels.deps``); when it differs, the cached ``kernels.*.nbi/nbc``
     files are deleted there and, if ``NUMBA_CACHE_DIR`` is set, under that directory.

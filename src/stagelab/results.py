@@ -1,0 +1,1 @@
+"""Result tables shared by every command and report."""

@@ -1,0 +1,1 @@
+"""Grey-box identification of parametrised second-order MIMO models."""

@@ -311,8 +311,8 @@ def _stage_section(stage: Any) -> StageSection:
 def _source_tree_errata() -> list[Path]:
     here = Path(__file__).resolve()
     candidates = []
-    # src/stagelab/report.py -> repository root two levels above the package
-    root = here.parent.parent.parent
+    # src/stagelab/report/__init__.py -> repository root three levels above the package
+    root = here.parent.parent.parent.parent
     if (root / "pyproject.toml").is_file():
         candidates.append(root / "docs" / "errata.md")
     cwd = Path.cwd()

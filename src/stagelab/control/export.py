@@ -22,7 +22,7 @@ from stagelab.fileio import atomic_write_text
 from stagelab.control.cascade import DiscreteController
 from stagelab.control.sos import as_sos
 
-__all__ = ["controller_document", "write_json", "write_c_header", "read_json", "c_identifier"]
+__all__ = ["controller_document", "write_json", "write_c_header", "read_json", "c_identifier", "check_c_prefix"]
 
 FORMAT = "stagelab.discrete-controller/1"
 
@@ -32,6 +32,37 @@ def c_identifier(name: str) -> str:
     s = re.sub(r"[^0-9A-Za-z_]", "_", str(name))
     if not s or s[0].isdigit():
         s = "_" + s
+    return s
+
+
+_C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if inline int long "
+    "register restrict return short signed sizeof static struct switch typedef union unsigned void volatile while "
+    "_Bool _Complex _Imaginary".split()
+)
+
+
+def check_c_prefix(prefix: str) -> str:
+    """Check that ``prefix`` is a valid C identifier and return it.
+
+    Parameters
+    ----------
+    prefix : str
+        Name prefix of the generated C symbols.
+
+    Raises
+    ------
+    StageConfigError
+        (key ``prefix``) when ``prefix`` is empty, starts with a digit, holds a
+        character other than ``[A-Za-z0-9_]`` or is a C keyword.
+    """
+    s = str(prefix)
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", s) or s in _C_KEYWORDS:
+        raise StageConfigError(
+            f"expected a C identifier (letters, digits and '_', not starting with a digit, not a C keyword), "
+            f"got {s!r}",
+            key="prefix",
+        )
     return s
 
 
@@ -156,7 +187,7 @@ def write_c_header(path, document: dict, *, prefix: str = "stagelab") -> Path:
     function equal to :func:`stagelab.control.sos_step`. C99; compiles
     warning-free with ``-std=c99 -Wall -Wextra -pedantic``.
     """
-    p = c_identifier(prefix).lower()
+    p = check_c_prefix(prefix).lower()
     P = p.upper()
     guard = f"{P}_{c_identifier(Path(path).stem).upper()}_H"
     out = [

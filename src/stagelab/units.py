@@ -20,7 +20,7 @@ __all__ = ["parse_quantity", "format_quantity", "to_unit"]
 
 @lru_cache(maxsize=1)
 def _registry():
-    import pint
+    import pint  # pint takes ~0.7 s to import: loaded when the first unit string is read
 
     ureg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
     # "g" is gram in pint; engineers writing an acceleration mean standard gravity.
@@ -94,7 +94,7 @@ def parse_quantity(value: Any, unit: str, key: str = "") -> float:
 
 
 def _parse_with_pint(text: str, unit: str, key: str) -> float:
-    import pint
+    import pint  # pint takes ~0.7 s to import: loaded when the first unit string is read
 
     ureg = _registry()
     target = "dimensionless" if unit in ("1", "") else unit

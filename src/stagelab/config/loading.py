@@ -1,0 +1,193 @@
+"""Reading stage files: bundled names or paths -> :class:`StageDocument`, with overrides.
+
+Bundled stages live in ``stagelab/data/stages/NAME.toml`` and are addressed
+by ``NAME``. Overrides (``--set dotted.key=VALUE`` on the CLI) are applied to
+the document before validation, so they are validated like the file itself.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+from stagelab.config.reader import Reader
+from stagelab.errors import StageConfigError
+
+__all__ = ["StageDocument", "bundled_stages", "load_stage", "apply_overrides", "stage_text"]
+
+_KEY_PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
+
+
+def bundled_stages() -> dict[str, Path]:
+    """Return the bundled stage files by name.
+
+    Returns
+    -------
+    dict of str to Path
+        ``{"cho2022-no1": Path(...), ...}``, sorted by name.
+    """
+    root = resources.files("stagelab") / "data" / "stages"
+    out = {}
+    if not root.is_dir():
+        return out
+    for entry in root.iterdir():
+        if entry.name.endswith(".toml"):
+            out[entry.name[: -len(".toml")]] = Path(str(entry))
+    return dict(sorted(out.items()))
+
+
+def stage_text(name: str) -> str:
+    """Return the text of a bundled stage file (to copy as a template)."""
+    return _resolve(name).read_text(encoding="utf-8")
+
+
+def _resolve(stage: str | Path) -> Path:
+    bundled = bundled_stages()
+    text = str(stage)
+    if isinstance(stage, str) and text in bundled:
+        return bundled[text]
+    path = Path(stage)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise StageConfigError(f"stage file {str(path)!r} does not exist")
+        return path
+    names = ", ".join(bundled) or "(none)"
+    raise StageConfigError(f"unknown stage {text!r}; bundled: {names}; or give the path of a .toml file")
+
+
+@dataclass(frozen=True)
+class StageDocument:
+    """A parsed (not yet validated) stage file.
+
+    Attributes
+    ----------
+    name : str
+        The stage name (bundled name, the file's ``name`` key, or its stem).
+    kind : str
+        Which system reads it: ``"lmstage"`` or ``"dualstage"``.
+    data : dict
+        The TOML content after overrides.
+    source : Path or None
+        Where it was read from.
+    overrides : tuple of str
+        The ``dotted.key=VALUE`` overrides applied.
+    """
+
+    name: str
+    kind: str
+    data: dict
+    source: Path | None = None
+    overrides: tuple[str, ...] = ()
+
+    def reader(self) -> "Reader":
+        """A :class:`Reader` on the document root."""
+        return Reader(self.data)
+
+    def require_kind(self, kind: str) -> None:
+        """Raise if this document is not of ``kind``."""
+        if self.kind != kind:
+            raise StageConfigError(
+                f"stage {self.name!r} is of kind {self.kind!r}, but a {kind!r} stage is needed here",
+                "kind",
+            )
+
+
+def load_stage(stage: str | Path | StageDocument, overrides: Sequence[str] = ()) -> StageDocument:
+    """Read a bundled stage by name, or a TOML file by path, and apply overrides.
+
+    Parameters
+    ----------
+    stage : str, Path or StageDocument
+        Bundled stage name (see :func:`bundled_stages`) or path of a TOML file.
+    overrides : sequence of str
+        ``"dotted.key=VALUE"`` strings; VALUE is read as TOML (``3``, ``"5 um"``,
+        ``true``) and, failing that, as a plain string (``5 um``).
+
+    Returns
+    -------
+    StageDocument
+    """
+    if isinstance(stage, StageDocument):
+        if not overrides:
+            return stage
+        data = apply_overrides(stage.data, overrides)
+        return StageDocument(stage.name, stage.kind, data, stage.source, stage.overrides + tuple(overrides))
+    path = _resolve(stage)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise StageConfigError(f"{path} is not valid TOML: {exc}") from None
+    data = apply_overrides(data, overrides)
+    kind = data.get("kind")
+    if not isinstance(kind, str) or kind not in ("lmstage", "dualstage"):
+        raise StageConfigError(f"expected 'lmstage' or 'dualstage', got {kind!r}", "kind")
+    name = str(stage) if str(stage) in bundled_stages() else str(data.get("name") or path.stem)
+    return StageDocument(name=name, kind=kind, data=data, source=path, overrides=tuple(overrides))
+
+
+def _split_key(key: str) -> list[str | int]:
+    parts: list[str | int] = []
+    pos = 0
+    for m in _KEY_PART.finditer(key):
+        gap = key[pos : m.start()].strip(".")
+        if gap:
+            raise StageConfigError(f"cannot read the key path {key!r}", key)
+        parts.append(m.group(1) if m.group(1) is not None else int(m.group(2)))
+        pos = m.end()
+    if not parts:
+        raise StageConfigError(f"empty key path in {key!r}")
+    return [int(p) if isinstance(p, str) and p.isdigit() else p for p in parts]
+
+
+def _parse_override_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text.strip()
+
+
+def apply_overrides(data: dict, overrides: Iterable[str]) -> dict:
+    """Return a deep copy of ``data`` with ``dotted.key=VALUE`` overrides applied.
+
+    The key must name an existing table (new leaf keys are allowed, so that an
+    optional entry can be set); list elements are addressed as ``blocks[3].k``
+    or ``blocks.3.k``.
+    """
+    out = copy.deepcopy(data)
+    for item in overrides:
+        if "=" not in item:
+            raise StageConfigError(f"override {item!r} is not of the form dotted.key=VALUE")
+        key, _, raw = item.partition("=")
+        key = key.strip()
+        parts = _split_key(key)
+        node: Any = out
+        walked = ""
+        for part in parts[:-1]:
+            walked = f"{walked}[{part}]" if isinstance(part, int) else (f"{walked}.{part}" if walked else part)
+            try:
+                node = node[part]
+            except (KeyError, IndexError, TypeError):
+                raise StageConfigError(f"override {item!r}: there is no {walked!r} in the stage", key) from None
+        last = parts[-1]
+        value = _parse_override_value(raw)
+        if isinstance(node, list):
+            if not isinstance(last, int) or not -len(node) <= last < len(node):
+                raise StageConfigError(f"override {item!r}: index {last!r} outside the list of {len(node)}", key)
+            node[last] = value
+        elif isinstance(node, dict):
+            old = node.get(last)
+            if isinstance(old, dict) and isinstance(old.get("value"), (str, int, float)):
+                # The new value is no longer what the file's tag says: tag it "override"
+                # and keep the file's value and tag in the note.
+                was = f"{old['value']!r}" + (f" [{old['source']}]" if old.get("source") else "")
+                node[last] = {"value": value, "source": "override", "note": f"set by override {item.strip()!r} (the stage file: {was})"}
+            else:
+                node[last] = value
+        else:
+            raise StageConfigError(f"override {item!r}: {walked!r} is a value, not a table", key)
+    return out

@@ -8,18 +8,12 @@ from typing import List, Optional
 
 import typer
 
+from stagelab.config import load_stage
 from stagelab.errors import StageConfigError
-from stagelab.cli.report_option import HtmlOption, maybe_write_report
-from stagelab.cli.common import (
-    JsonOption,
-    PlotOption,
-    SetOption,
-    check_output_path,
-    console,
-    handle_errors,
-    print_table,
-    write_json,
-)
+from stagelab.plots.lmstage import yaw_response_figure
+from stagelab.cli.common import JsonOption, PlotOption, SetOption, handle_errors, print_table
+from stagelab.cli.emit import Report, check_outputs, emit
+from stagelab.cli.report_option import HtmlOption
 
 __all__ = ["yaw", "register"]
 
@@ -83,8 +77,7 @@ def yaw(
     from stagelab.lmstage.params import load_lmstage
     from stagelab.lmstage.simulate import CHO2022_DAMPING_SCALE, FORMULATIONS, NUMERICS, PA_MODELS, pa_model_lever_arm, simulate
 
-    check_output_path(json_path, "--json")
-    check_output_path(plot_path, "--plot")
+    check_outputs(json_path=json_path, plot_path=plot_path)
     if formulation not in FORMULATIONS:
         raise StageConfigError(f"expected one of {', '.join(FORMULATIONS)}, got {formulation!r}", "--formulation")
     if numerics not in NUMERICS:
@@ -175,24 +168,10 @@ def yaw(
     if base.study_tables:
         rows.append(["stage-file tables not used by the yaw model", ", ".join(sorted(base.study_tables)), ""])
     print_table(f"stagelab yaw {base.name}", ["quantity", "value", "unit"], rows)
-    if json_path is not None:
-        write_json(json_path, payload)
-        console.print(f"wrote {json_path}")
-    if plot_path is not None:
-        from stagelab.plots.lmstage import yaw_response_figure
-
-        fig = yaw_response_figure(res)
-        Path(plot_path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(plot_path, dpi=120)
-        console.print(f"wrote {plot_path}")
-    if html_dir is not None:  # the report (issue 8): the figure is drawn even without --plot
-        from stagelab.config import load_stage
-        from stagelab.plots.lmstage import yaw_response_figure
-
-        maybe_write_report(html_dir, title=f"Yaw of {base.name}", stages=[load_stage(stage, tuple(overrides or ()))],
-                           results=[("Yaw", payload)], figures=[yaw_response_figure(res)], errata_keys=["cho2022"],
-                           started=started)
-
+    emit(payload, json_path=json_path, plot_path=plot_path, html_dir=html_dir,
+         figure=lambda: yaw_response_figure(res),  # drawn for --plot and for the report
+         report=Report(f"Yaw of {base.name}", stages=[load_stage(stage, tuple(overrides or ()))],
+                       results=[("Yaw", payload)], errata_keys=["cho2022"], started=started))
 
 def register(root: typer.Typer) -> None:
     """Add ``yaw`` to the root ``stagelab`` app."""

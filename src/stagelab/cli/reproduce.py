@@ -8,9 +8,11 @@ from typing import Optional
 
 import typer
 
+from stagelab.config import bundled_stages
 from stagelab.reproduce import REGISTRY, run_reproduction
-from stagelab.cli.common import JsonOption, check_output_path, console, handle_errors, write_json
-from stagelab.cli.report_option import HtmlOption, maybe_write_report
+from stagelab.cli.common import JsonOption, console, handle_errors
+from stagelab.cli.emit import Report, check_outputs, emit
+from stagelab.cli.report_option import HtmlOption
 
 
 def reproduce(
@@ -34,7 +36,7 @@ def _reproduce(
     progress: bool,
     html_dir: Optional[Path] = None,
 ) -> None:
-    check_output_path(json_path, "--json")
+    check_outputs(json_path=json_path)
     names = [paper] if paper else list(REGISTRY)
     results = {}
     reproductions = []
@@ -51,20 +53,11 @@ def _reproduce(
         console.print(f"[dim]{name}: {time.perf_counter() - start:.1f} s[/]")
         results[name] = rep.to_json()
         reproductions.append(rep)
-    if json_path is not None:
-        write_json(json_path, results[names[0]] if paper else results)
-        console.print(f"wrote {json_path}")
-    maybe_write_report(
-        html_dir,
-        title="stagelab reproduction of " + ", ".join(f"[{n}]" for n in names),
-        reproductions=reproductions,
-        stages=_paper_stages(names),
-        started=started,
-    )
+    emit(results[names[0]] if paper else results, json_path=json_path, html_dir=html_dir,
+         report=Report("stagelab reproduction of " + ", ".join(f"[{n}]" for n in names),
+                       reproductions=reproductions, stages=_paper_stages(names), started=started))
 
 
 def _paper_stages(papers: list[str]) -> list[str]:
     """The bundled stages of ``papers`` (those whose name starts with the paper key)."""
-    from stagelab.config import bundled_stages
-
     return [name for name in bundled_stages() if any(name.startswith(p) for p in papers)]

@@ -17,9 +17,10 @@ import typer
 
 from rich.markup import escape
 
-from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, to_jsonable, write_json
+from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors
 from stagelab.cli.common import print_table as _print_table
-from stagelab.cli.report_option import HtmlOption, maybe_write_report
+from stagelab.cli.emit import Report, check_outputs, emit
+from stagelab.cli.report_option import HtmlOption
 
 __all__ = ["register", "loop", "tune", "export"]
 
@@ -80,13 +81,10 @@ def _warn_unstable(analysis) -> None:
 
 
 def _figure(ctrl, analysis, discrete, fs, delay):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from stagelab.plots.control import plot_loops
     from stagelab.dualstage.control.controller import bode_data
+    from stagelab.plots.control import loops_figure  # matplotlib only when a figure is asked for
 
-    return plot_loops(bode_data(ctrl, discrete=discrete, fs=fs, delay=delay), analysis)
+    return loops_figure(bode_data(ctrl, discrete=discrete, fs=fs, delay=delay), analysis)
 
 
 @handle_errors
@@ -106,6 +104,7 @@ def loop(
 
     started = time.time()
     _check_fs(fs)
+    check_outputs(json_path=json_path, plot_path=plot_path)
     st = _stage(stage, overrides)
     ctrl = build_control(st)
     a = analyze_loops(ctrl, discrete=discrete, fs=fs, delay=delay)
@@ -118,15 +117,11 @@ def loop(
                   + ", ".join(f"{n} {c:.3f}" for n, c in zip(ctrl.channels, chk.pair_cosines)), soft_wrap=True)
     _warn_unstable(a)
     payload = a.to_json()  # exactly {"stiction": {"yaw": {...}, ...}, "sliding": {...}, "mimo_stable": bool}
-    if json_path:
-        write_json(json_path, payload)
-    fig = _figure(ctrl, a, discrete, fs, delay) if (plot_path or html_dir) else None
-    if plot_path:
-        fig.savefig(plot_path, dpi=120)
-        console.print(f"wrote {plot_path}")
-    maybe_write_report(html_dir, title=f"Loop analysis of {st.name}", stages=[stage],
+    emit(payload, json_path=json_path, plot_path=plot_path, html_dir=html_dir,
+         figure=lambda: _figure(ctrl, a, discrete, fs, delay),
+         report=Report(f"Loop analysis of {st.name}", stages=[stage],
                        results=[("Loop table", a.rows()), ("MIMO stable", {"mimo_stable": a.all_mimo_stable})],
-                       figures=[fig] if fig is not None else [], errata_keys=["pechgraber2025"], started=started)
+                       errata_keys=["pechgraber2025"], started=started))
 
 
 @handle_errors
@@ -160,6 +155,7 @@ def tune(
     _check_fs(fs)
     if auto_notch is not None and no_notches:
         raise StageConfigError("--auto-notch and --no-notches exclude each other", key="auto_notch")
+    check_outputs(json_path=json_path, plot_path=plot_path)
     st = _stage(stage, overrides)
     if auto_notch is not None:
         f_frd, h_frd = read_frd_csv(auto_notch)
@@ -209,15 +205,11 @@ def tune(
                "loops": a.to_json(), "loop_details": a.details()}
     if frd_loop is not None:
         payload["frd_loop"] = frd_loop
-    if json_path:
-        write_json(json_path, payload)
-    fig = _figure(ctrl, a, discrete, fs, delay) if (plot_path or html_dir) else None
-    if plot_path:
-        fig.savefig(plot_path, dpi=120)
-        console.print(f"wrote {plot_path}")
-    maybe_write_report(html_dir, title="Tuned controller", stages=[stage],
+    emit(payload, json_path=json_path, plot_path=plot_path, html_dir=html_dir,
+         figure=lambda: _figure(ctrl, a, discrete, fs, delay),
+         report=Report("Tuned controller", stages=[stage],
                        results=[("Gains", [{"channel": k, **v} for k, v in gains.items()]), ("Loop table", a.rows())],
-                       figures=[fig] if fig is not None else [], errata_keys=["pechgraber2025"], started=started)
+                       errata_keys=["pechgraber2025"], started=started))
 
 
 @handle_errors
@@ -245,6 +237,7 @@ def export(
     _check_fs(fs)
     if fmt not in ("json", "c"):
         raise StageConfigError(f"expected --format json or c, received {fmt!r}", key="format")
+    check_outputs(json_path=json_path)
     st = _stage(stage, overrides)
     if fc is None:
         ctrl = build_control(st)
@@ -261,10 +254,9 @@ def export(
     summary = {"out": str(path), "format": fmt, "fs_hz": fs, "delay": delay, "controller": source,
                "channels": {ch: c["n_sections"] for ch, c in doc["channels"].items()},
                "matrices": list(doc["matrices"]), "scalars": doc["scalars"]}
-    if json_path:
-        write_json(json_path, to_jsonable(summary))
-    maybe_write_report(html_dir, title="Exported controller", stages=[stage], results=[("Export", summary)],
-                       errata_keys=["pechgraber2025"], started=started)
+    emit(summary, json_path=json_path, html_dir=html_dir,
+         report=Report("Exported controller", stages=[stage], results=[("Export", summary)],
+                       errata_keys=["pechgraber2025"], started=started))
 
 
 def register(group: typer.Typer) -> None:

@@ -14,8 +14,10 @@ from typing import List, Optional
 
 import typer
 
-from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
-from stagelab.cli.report_option import HtmlOption, maybe_write_report
+from stagelab.cli.common import (JsonOption, PlotOption, SetOption, atomic_write_bytes, console, handle_errors,
+                                 print_table)
+from stagelab.cli.emit import Report, check_outputs, emit
+from stagelab.cli.report_option import HtmlOption
 
 __all__ = ["register", "experiment", "simulate_data", "simulate_frf", "identify"]
 
@@ -42,6 +44,7 @@ def _experiment(stage, overrides, out, dt, step, lead, safety, json_path, html_d
     from stagelab.dualstage.iodata import write_csv
 
     started = time.time()
+    check_outputs(json_path=json_path)
     doc, st = _load(stage, overrides)
     exp = step_experiment(
         st,
@@ -64,11 +67,9 @@ def _experiment(stage, overrides, out, dt, step, lead, safety, json_path, html_d
         ),
     )
     console.print(f"wrote {out}")
-    if json_path is not None:
-        write_json(json_path, payload)
-        console.print(f"wrote {json_path}")
-    maybe_write_report(html_dir, title=f"Identification experiment for {st.name}", stages=[doc],
-                       results=[("Experiment", payload)], errata_keys=["pechgraber2025/identification"], started=started)
+    emit(payload, json_path=json_path, html_dir=html_dir,
+         report=Report(f"Identification experiment for {st.name}", stages=[doc], results=[("Experiment", payload)],
+                       errata_keys=["pechgraber2025/identification"], started=started))
 
 
 def experiment(
@@ -112,9 +113,11 @@ def _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model, 
         write_csv(data, out)
     console.print(f"simulated {data.n_samples} samples of {st.name} ({data.metadata.get('noise')}); wrote {out}")
     console.print(f"[yellow]note:[/] simulated data ({model} model + sensor noise), not a measurement")
-    maybe_write_report(html_dir, title=f"Simulated record of {st.name} (not a measurement)", stages=[doc],
-                       results=[("Record", {"samples": data.n_samples, "model": model, "out": str(out), **data.metadata})],
-                       errata_keys=["pechgraber2025/identification"], seeds=seed, started=started)
+    emit(html_dir=html_dir,
+         report=Report(f"Simulated record of {st.name} (not a measurement)", stages=[doc],
+                       results=[("Record", {"samples": data.n_samples, "model": model, "out": str(out),
+                                            **data.metadata})],
+                       errata_keys=["pechgraber2025/identification"], seeds=seed, started=started))
 
 
 def simulate_data(
@@ -170,9 +173,10 @@ def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, co
         f"stabilised at {info['controller_bandwidth_hz']:g} Hz ({info['method']}); wrote {out}"
     )
     console.print("[yellow]note:[/] simulated measurement ([Pechgraber2025] Section 5.3 procedure), not measured data")
-    maybe_write_report(html_dir, title=f"Simulated closed-loop FRF of {st.name} (not measured data)", stages=[doc],
+    emit(html_dir=html_dir,
+         report=Report(f"Simulated closed-loop FRF of {st.name} (not measured data)", stages=[doc],
                        results=[("FRF measurement", {"coordinates": coordinates, "out": str(out), **info})],
-                       errata_keys=["pechgraber2025/identification"], seeds=seed, started=started)
+                       errata_keys=["pechgraber2025/identification"], seeds=seed, started=started))
 
 
 def simulate_frf(
@@ -213,11 +217,8 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
     from stagelab.dualstage.iodata import is_frd_file, read_frd, read_record
     from stagelab.errors import StageConfigError
 
-    from stagelab.cli.common import check_output_path
-
     started = time.time()
-    for path, option in ((json_path, "--json"), (plot_path, "--plot"), (stage_out, "--stage-out")):
-        check_output_path(path, option)
+    check_outputs(json_path=json_path, plot_path=plot_path, files={"--stage-out": stage_out})
     doc, st = _load(stage, overrides)
     model = idf.stiction_model(st)
     free_names = [f.strip() for f in free.split(",") if f.strip()] if free is not None else None
@@ -268,34 +269,28 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
     payload["data"] = str(data)
     payload["stage"] = st.name
     stage_out = stage_out or Path(data).with_name(Path(data).stem + ".identified.toml")
-    from stagelab.cli.common import atomic_write_bytes
-
     atomic_write_bytes(stage_out, idf.identified_stage_toml(doc, result).encode("utf-8"))
     payload["identified_stage"] = str(stage_out)
     console.print(f"wrote {stage_out} (estimates tagged source = \"identified\")")
-    if json_path is not None:
-        write_json(json_path, payload)
-        console.print(f"wrote {json_path}")
-    fig = None
-    if plot_path is not None or html_dir is not None:
-        from stagelab.plots.sysid import identification_figure
+    emit(payload, json_path=json_path, plot_path=plot_path, html_dir=html_dir,
+         figure=lambda: _figure(result, inputs),
+         report=Report(
+             f"Identification from {data}",
+             stages=[doc, stage_out],
+             results=[("Estimates", [dict(zip(["name", "value", "std", "unit", "initial", "status"], r))
+                                     for r in _estimate_rows(result)]),
+                      ("NRMSE", result.nrmse)],
+             errata_keys=["pechgraber2025/plant model", "pechgraber2025/identification"],
+             seeds=seed if perturb else None,
+             started=started,
+         ))
 
-        fig = identification_figure(result, inputs)
-        if plot_path is not None:
-            Path(plot_path).parent.mkdir(parents=True, exist_ok=True)
-            fig.savefig(plot_path, dpi=120)
-            console.print(f"wrote {plot_path}")
-    maybe_write_report(
-        html_dir,
-        title=f"Identification from {data}",
-        stages=[doc, stage_out],
-        results=[("Estimates", [dict(zip(["name", "value", "std", "unit", "initial", "status"], r)) for r in _estimate_rows(result)]),
-                 ("NRMSE", result.nrmse)],
-        figures=[fig] if fig is not None else [],
-        errata_keys=["pechgraber2025/plant model", "pechgraber2025/identification"],
-        seeds=seed if perturb else None,
-        started=started,
-    )
+
+def _figure(result, inputs):
+    """Measured and fitted responses ([Pechgraber2025] Fig. 6 or Fig. 8 style)."""
+    from stagelab.plots.sysid import identification_figure  # matplotlib only when a figure is asked for
+
+    return identification_figure(result, inputs)
 
 
 def identify(

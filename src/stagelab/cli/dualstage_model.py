@@ -9,8 +9,9 @@ from typing import List, Optional
 import numpy as np
 import typer
 
-from stagelab.cli.common import JsonOption, SetOption, console, handle_errors, print_table, write_json
-from stagelab.cli.report_option import HtmlOption, maybe_write_report
+from stagelab.cli.common import JsonOption, SetOption, console, handle_errors, print_table
+from stagelab.cli.emit import Report, check_outputs, emit
+from stagelab.cli.report_option import HtmlOption
 
 __all__ = ["register", "modes", "modes_payload"]
 
@@ -61,6 +62,7 @@ def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], car
     from stagelab.dualstage import DualStage
 
     started = time.time()
+    check_outputs(json_path=json_path)
     doc = load_stage(stage_name, overrides)
     stage = DualStage.from_document(doc)
     out = modes_payload(stage, cart_mass=cart_mass)
@@ -90,21 +92,14 @@ def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], car
                   f"F_a, F_b, F_c = {np.array2string(np.asarray(pre['f0_N']), precision=4)} N")
     for w in out["warnings"]:
         console.print(f"[yellow]warning:[/] {w}")
-    if json_path is not None:
-        write_json(json_path, out)
-        console.print(f"wrote {json_path}")
     mrows = [{"regime": r[0], "mode": r[1], "f [Hz]": r[2], "zeta": r[3]} for r in rows]
-    maybe_write_report(
-        html_dir,
-        title=f"Modes of {stage.name}",
-        stages=[doc],
-        results=[("Modes", mrows),
-                 ("Matrices (SI)", {k: out[k] for k in ("M", "K_stiction", "K_sliding", "D_stiction",
-                                                         "D_sliding", "W")}),
-                 ("Gravity preload", out["gravity_preload"])],
-        errata_keys=["pechgraber2025/plant model"],
-        started=started,
-    )
+    emit(out, json_path=json_path, html_dir=html_dir,
+         report=Report(f"Modes of {stage.name}", stages=[doc],
+                       results=[("Modes", mrows),
+                                ("Matrices (SI)", {k: out[k] for k in ("M", "K_stiction", "K_sliding", "D_stiction",
+                                                                        "D_sliding", "W")}),
+                                ("Gravity preload", out["gravity_preload"])],
+                       errata_keys=["pechgraber2025/plant model"], started=started))
 
 
 def modes(

@@ -16,8 +16,10 @@ from typing import List, Optional
 
 import typer
 
-from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
-from stagelab.cli.report_option import HtmlOption, maybe_write_report
+from stagelab.cli.common import (JsonOption, PlotOption, SetOption, atomic_write_bytes, console, handle_errors,
+                                 print_table)
+from stagelab.cli.emit import Report, check_outputs, emit
+from stagelab.cli.report_option import HtmlOption
 
 __all__ = ["register", "simulate_cmd", "payload", "figure_status", "CALIBRATION_CASES"]
 
@@ -99,6 +101,7 @@ def simulate_cmd(
     from stagelab.units import parse_quantity
 
     started = time.time()
+    check_outputs(json_path=json_path, plot_path=plot_path)
     chosen = [x for x in (velocity is not None, static is not None, steps) if x]
     if len(chosen) != 1:
         raise StageConfigError("choose exactly one of --velocity V, --static T, --steps", key="trajectory")
@@ -159,48 +162,32 @@ def simulate_cmd(
     print_table(f"dualstage simulate: {kind}, {mode} mode, seed {seed}", ["quantity", "value", "unit", "status", "paper"],
                 rows,
                 caption=f"disturbances: {label}; measurement phase of the run")
-    if json_path is not None:
-        write_json(json_path, pay)
-        console.print(f"wrote {json_path}")
     if out is not None:
-        from stagelab.cli.common import atomic_write_bytes
-
         data = ds.to_netcdf(engine="h5netcdf")
         atomic_write_bytes(out, bytes(data))
         console.print(f"wrote {out}")
-    fig = None
-    if plot_path is not None or html_dir is not None:
-        import matplotlib
+    plots = {}
+    if plot_path is not None and kind == "traverse":  # Fig. 12 beside the Fig. 11 figure
+        plots[Path(plot_path).with_name(Path(plot_path).stem + "_fig12.png")] = lambda: _figure(ds, "spectra", mode)
+    emit(pay, json_path=json_path, plot_path=plot_path, html_dir=html_dir, dpi=110,
+         figure=lambda: _figure(ds, kind, mode), plots=plots,
+         report=Report(f"Dual-stage simulation ({kind}, {mode})", stages=[doc], results=[("Measurement error", pay)],
+                       errata_keys=["pechgraber2025/simulation"], seeds=seed, started=started))
 
-        matplotlib.use("Agg")
-        from stagelab.plots import dualstage as pdp
 
-        if kind == "steps":
-            fig = pdp.fig10_steps(ds)
-        elif kind == "static":
-            fig = pdp.static_hold(ds)
-        elif mode == "spindle":
-            fig = pdp.fig11_traverse(ds, spindle=ds)  # the SD run in both error panels, labelled SD
-        else:
-            fig = pdp.fig11_traverse(ds)
-        if plot_path is not None:
-            Path(plot_path).parent.mkdir(parents=True, exist_ok=True)
-            fig.savefig(plot_path, dpi=110)
-            console.print(f"wrote {plot_path}")
-            if kind == "traverse":
-                p12 = Path(plot_path).with_name(Path(plot_path).stem + "_fig12.png")
-                pdp.fig12_spectra([ds]).savefig(p12, dpi=110)
-                console.print(f"wrote {p12}")
-    maybe_write_report(
-        html_dir,
-        title=f"Dual-stage simulation ({kind}, {mode})",
-        stages=[doc],
-        results=[("Measurement error", pay)],
-        figures=[fig] if fig is not None else [],
-        errata_keys=["pechgraber2025/simulation"],
-        seeds=seed,
-        started=started,
-    )
+def _figure(ds, kind: str, mode: str):
+    """The figure of a run: Fig. 10 (steps), the static hold, Fig. 11 (traverse) or Fig. 12 (its spectra)."""
+    from stagelab.plots import dualstage as pdp  # matplotlib only when a figure is asked for
+
+    if kind == "spectra":
+        return pdp.spectra_figure([ds])
+    if kind == "steps":
+        return pdp.steps_figure(ds)
+    if kind == "static":
+        return pdp.static_hold_figure(ds)
+    if mode == "spindle":
+        return pdp.traverse_figure(ds, spindle=ds)  # the SD run in both error panels, labelled SD
+    return pdp.traverse_figure(ds)
 
 
 def register(group: typer.Typer) -> None:

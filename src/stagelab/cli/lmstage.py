@@ -10,7 +10,6 @@ import typer
 
 from stagelab.config import load_stage
 from stagelab.errors import StageConfigError
-from stagelab.plots.lmstage import yaw_response_figure
 from stagelab.cli.common import JsonOption, PlotOption, SetOption, handle_errors, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
@@ -169,9 +168,17 @@ def yaw(
         rows.append(["stage-file tables not used by the yaw model", ", ".join(sorted(base.study_tables)), ""])
     print_table(f"stagelab yaw {base.name}", ["quantity", "value", "unit"], rows)
     emit(payload, json_path=json_path, plot_path=plot_path, html_dir=html_dir,
-         figure=lambda: yaw_response_figure(res),  # drawn for --plot and for the report
+         figure=lambda: _figure(res),  # drawn for --plot and for the report
          report=Report(f"Yaw of {base.name}", stages=[load_stage(stage, tuple(overrides or ()))],
                        results=[("Yaw", payload)], errata_keys=["cho2022"], started=started))
+
+
+def _figure(res):
+    """[Cho2022] Figs. 10/12-style yaw response of the run."""
+    from stagelab.plots.lmstage import yaw_response_figure  # matplotlib only when a figure is asked for
+
+    return yaw_response_figure(res)
+
 
 def register(root: typer.Typer) -> None:
     """Add ``yaw`` to the root ``stagelab`` app."""

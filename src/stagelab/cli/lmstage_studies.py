@@ -14,8 +14,10 @@ from typing import List, Optional
 import numpy as np
 import typer
 
-from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table, write_json
-from stagelab.cli.report_option import HtmlOption, maybe_write_report
+from stagelab.config import load_stage
+from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table
+from stagelab.cli.emit import Report, check_outputs, emit
+from stagelab.cli.report_option import HtmlOption
 
 __all__ = ["register", "sweep", "design", "repeatability"]
 
@@ -113,6 +115,7 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
     from stagelab.lmstage.studies import run_study
     from stagelab.sweep import scheduler_address
 
+    check_outputs(json_path=json_path, plot_path=plot)
     metrics = list(metric) if metric else ["yaw_urad", "settling_ms", "yaw_error_um"]
     ds, stats = run_study(
         stage,
@@ -138,42 +141,38 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
         f"{stats.n_points} designs in {stats.n_chunks} chunks ({stats.computed_chunks} computed, "
         f"{stats.loaded_chunks} reused) {stats.backend}, {stats.seconds:.2f} s -> {out}"
     )
-    if plot is not None:
-        from stagelab.plots.lmstage_studies import save, sweep_figure
+    payload = {
+        "stage": ds.attrs.get("stage"),
+        "formulation": formulation,
+        "numerics": numerics,
+        "pa_model": ds.attrs.get("pa_model"),
+        "dims": list(ds[metrics[0]].dims),
+        "shape": list(ds[metrics[0]].shape),
+        "coords": {d: ds[d].values.tolist() for d in ds[metrics[0]].dims if d != "design"},
+        "metrics": {m: _summary(ds[m].values) for m in metrics},
+        "out": str(out),
+        "n_designs": stats.n_points,
+        "computed_chunks": stats.computed_chunks,
+        "loaded_chunks": stats.loaded_chunks,
+        "backend": stats.backend,
+        "seconds": stats.seconds,
+    }
+    if stats.n_points <= 10000:
+        payload["values"] = {m: ds[m].values.tolist() for m in metrics}
+        if ds[metrics[0]].dims == ("design",):
+            payload["points"] = {c: ds[c].values.tolist() for c in ds.coords if c != "design"}
+    emit(payload, json_path=json_path, plot_path=plot, html_dir=html_dir,
+         figure=lambda: _sweep_figure(ds, metrics[0]),
+         report=Report(f"Sweep of {ds.attrs.get('stage', stage)}", stages=[load_stage(stage, tuple(set_ or ()))],
+                       results=[("Sweep", ds)], errata_keys=["cho2022"], seeds=seed if random else None,
+                       started=started))
 
-        save(sweep_figure(ds, metrics[0]), plot)
-        console.print(f"wrote {plot}")
-    if json_path is not None:
-        payload = {
-            "stage": ds.attrs.get("stage"),
-            "formulation": formulation,
-            "numerics": numerics,
-            "pa_model": ds.attrs.get("pa_model"),
-            "dims": list(ds[metrics[0]].dims),
-            "shape": list(ds[metrics[0]].shape),
-            "coords": {d: ds[d].values.tolist() for d in ds[metrics[0]].dims if d != "design"},
-            "metrics": {m: _summary(ds[m].values) for m in metrics},
-            "out": str(out),
-            "n_designs": stats.n_points,
-            "computed_chunks": stats.computed_chunks,
-            "loaded_chunks": stats.loaded_chunks,
-            "backend": stats.backend,
-            "seconds": stats.seconds,
-        }
-        if stats.n_points <= 10000:
-            payload["values"] = {m: ds[m].values.tolist() for m in metrics}
-            if ds[metrics[0]].dims == ("design",):
-                payload["points"] = {c: ds[c].values.tolist() for c in ds.coords if c != "design"}
-        write_json(json_path, payload)
-        console.print(f"wrote {json_path}")
-    if html_dir is not None:  # the report (issue 8)
-        from stagelab.config import load_stage
-        from stagelab.plots.lmstage_studies import sweep_figure
 
-        maybe_write_report(html_dir, title=f"Sweep of {ds.attrs.get('stage', stage)}",
-                           stages=[load_stage(stage, tuple(set_ or ()))], results=[("Sweep", ds)],
-                           figures=[sweep_figure(ds, metrics[0])], errata_keys=["cho2022"],
-                           seeds=seed if random else None, started=started)
+def _sweep_figure(ds, metric: str):
+    """One metric of the sweep, in the style of [Cho2022] Figs. 18-21."""
+    from stagelab.plots.lmstage import sweep_figure  # matplotlib only when a figure is asked for
+
+    return sweep_figure(ds, metric)
 
 
 def _summary(values: np.ndarray) -> dict:
@@ -289,6 +288,7 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
     from stagelab.lmstage.design import optimise, space_from_table, write_design
     from stagelab.lmstage.studies import _rails, load_study_stage
 
+    check_outputs(json_path=json_path)
     st, tables = load_study_stage(stage, tuple(set_ or ()))
     space = space_from_table(
         st,
@@ -327,40 +327,37 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
         ],
     )
     console.print(f"wrote {path} (check: stagelab yaw {path}" + (f" --formulation {formulation})" if formulation != "newton-euler" else ")"))
-    if json_path is not None:
-        write_json(json_path, {
-            "stage": st.name,
-            "formulation": formulation,
-            "numerics": numerics,
-            "yaw_error_um": res.yaw_error * 1e6,
-            "baseline_yaw_error_um": res.baseline_yaw_error * 1e6,
-            "balancing_mass_kg": res.balancing_mass,
-            "balancing_y_m": res.balancing_y,
-            "guides": dict(zip(rail_names, res.guides)),
-            "design_file": str(path),
-            "worst_phase": res.worst_phase,
-            "worst_stroke_m": res.worst_stroke,
-            "cm_range": list(res.cm_range),
-            "table11_row": row,
-            "baseline": res.baseline,
-            "space": {
-                "budget_kg": space.budget, "region_y_m": list(space.region_y), "moving_mass_kg": space.moving_mass,
-                "stroke_m": list(space.stroke), "pa_m": space.pa, "guides": [list(g) for g in space.guides],
-            },
-            "candidates": res.candidates,
-        })
-        console.print(f"wrote {json_path}")
-    if html_dir is not None:  # the report (issue 8): the stage as given and the written design
-        from stagelab.config import load_stage
-
-        summary = {"yaw_error_um": res.yaw_error * 1e6, "baseline_yaw_error_um": res.baseline_yaw_error * 1e6,
-                   "balancing_mass_kg": res.balancing_mass, "balancing_y_m": res.balancing_y,
-                   "guides": dict(zip(rail_names, res.guides)), "worst_phase": res.worst_phase,
-                   "worst_stroke_m": res.worst_stroke, "cm_range": list(res.cm_range), "design_file": str(path),
-                   "formulation": formulation, "numerics": numerics}
-        maybe_write_report(html_dir, title=f"Design of {st.name}", stages=[load_stage(stage, tuple(set_ or ())), path],
-                           results=[("Design", summary), ("[Cho2022] Table 11 row", row), ("Candidates", res.candidates)],
-                           errata_keys=["cho2022/table 11"], started=started)
+    payload = {
+        "stage": st.name,
+        "formulation": formulation,
+        "numerics": numerics,
+        "yaw_error_um": res.yaw_error * 1e6,
+        "baseline_yaw_error_um": res.baseline_yaw_error * 1e6,
+        "balancing_mass_kg": res.balancing_mass,
+        "balancing_y_m": res.balancing_y,
+        "guides": dict(zip(rail_names, res.guides)),
+        "design_file": str(path),
+        "worst_phase": res.worst_phase,
+        "worst_stroke_m": res.worst_stroke,
+        "cm_range": list(res.cm_range),
+        "table11_row": row,
+        "baseline": res.baseline,
+        "space": {
+            "budget_kg": space.budget, "region_y_m": list(space.region_y), "moving_mass_kg": space.moving_mass,
+            "stroke_m": list(space.stroke), "pa_m": space.pa, "guides": [list(g) for g in space.guides],
+        },
+        "candidates": res.candidates,
+    }
+    # the report: the stage as given and the written design
+    summary = {"yaw_error_um": res.yaw_error * 1e6, "baseline_yaw_error_um": res.baseline_yaw_error * 1e6,
+               "balancing_mass_kg": res.balancing_mass, "balancing_y_m": res.balancing_y,
+               "guides": dict(zip(rail_names, res.guides)), "worst_phase": res.worst_phase,
+               "worst_stroke_m": res.worst_stroke, "cm_range": list(res.cm_range), "design_file": str(path),
+               "formulation": formulation, "numerics": numerics}
+    emit(payload, json_path=json_path, html_dir=html_dir,
+         report=Report(f"Design of {st.name}", stages=[load_stage(stage, tuple(set_ or ())), path],
+                       results=[("Design", summary), ("[Cho2022] Table 11 row", row), ("Candidates", res.candidates)],
+                       errata_keys=["cho2022/table 11"], started=started))
 
 
 # ---------------------------------------------------------------------------
@@ -393,6 +390,7 @@ def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formu
     from stagelab.lmstage.repeatability import run_repeatability, spec_from_table
     from stagelab.lmstage.studies import load_study_stage
 
+    check_outputs(json_path=json_path, plot_path=plot)
     st, tables = load_study_stage(stage, tuple(set_ or ()))
     spec = spec_from_table(tables.get("repeatability"), cycles=cycles, points=points,
                            moving_mass=_mass(moving_mass, "--moving-mass"))
@@ -414,30 +412,24 @@ def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formu
         rows,
         caption="sigma level = +-1.0 um tolerance / sigma; [Cho2022]: x 1.62 -> 5.51, y 3.68 -> 3.21 (without -> with)",
     )
-    if plot is not None:
-        from stagelab.plots.lmstage_studies import repeatability_figure, save
+    payload = {"stage": st.name, **res.to_json()}
+    if len(results) == 2:
+        other = results[not res.balancing]
+        payload["with_balancing" if other.balancing else "without_balancing"] = other.to_json()
+    # the Fig. 28 figure needs both cases: computed when --plot asks for it, and then in the report too
+    emit(payload, json_path=json_path, plot_path=plot, html_dir=html_dir,
+         figure=(lambda: _repeatability_figure([results[False], results[True]])) if len(results) == 2 else None,
+         report=Report(f"Repeatability of {st.name}", stages=[load_stage(stage, tuple(set_ or ()))],
+                       results=[(f"Repeatability ({'with' if r.balancing else 'without'} balancing weight)", r.to_json())
+                                for r in results.values()],
+                       errata_keys=["cho2022"], seeds=seed, started=started))
 
-        save(repeatability_figure([results[False], results[True]]), plot)
-        console.print(f"wrote {plot}")
-    if json_path is not None:
-        payload = {"stage": st.name, **res.to_json()}
-        if len(results) == 2:
-            other = results[not res.balancing]
-            payload["with_balancing" if other.balancing else "without_balancing"] = other.to_json()
-        write_json(json_path, payload)
-        console.print(f"wrote {json_path}")
-    if html_dir is not None:  # the report (issue 8); the Fig. 28 figure when --plot computed both cases
-        from stagelab.config import load_stage
 
-        figures = []
-        if len(results) == 2:
-            from stagelab.plots.lmstage_studies import repeatability_figure
+def _repeatability_figure(results):
+    """[Cho2022] Fig. 28: the scatter without and with the balancing weight."""
+    from stagelab.plots.lmstage import repeatability_figure  # matplotlib only when a figure is asked for
 
-            figures = [repeatability_figure([results[False], results[True]])]
-        maybe_write_report(html_dir, title=f"Repeatability of {st.name}", stages=[load_stage(stage, tuple(set_ or ()))],
-                           results=[(f"Repeatability ({'with' if r.balancing else 'without'} balancing weight)", r.to_json())
-                                    for r in results.values()],
-                           figures=figures, errata_keys=["cho2022"], seeds=seed, started=started)
+    return repeatability_figure(results)
 
 
 def register(app: typer.Typer) -> None:

@@ -1,41 +1,45 @@
 """Figures of the dual-stage control design (take results, return a matplotlib Figure).
 
-:func:`plot_decoupled_plant` is Fig. 8 of [Pechgraber2025]: the decoupled
+:func:`decoupled_plant_figure` is Fig. 8 of [Pechgraber2025]: the decoupled
 plant ``G = (s^2 I + s D' + K_dec)^-1`` per regime, diagonal in colour,
 cross-coupling (through ``D'``) faint in the colour of its row.
-:func:`plot_loops` shows plant, controller and loop per channel.
+:func:`loops_figure` shows plant, controller and loop per channel. Both
+draw into ``axes`` when given (else a new figure) and return the Figure.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
+from matplotlib.figure import Figure
 
-__all__ = ["plot_decoupled_plant", "plot_loops", "CHANNEL_COLORS"]
+from stagelab.plots.figure import GRID, finish, new_figure
+
+__all__ = ["decoupled_plant_figure", "loops_figure", "CHANNEL_COLORS"]
 
 CHANNEL_COLORS = {"yaw": "tab:blue", "pitch": "tab:red", "translation": "tab:olive"}
 
 
-def _figure(nrows, ncols, **kw):
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=kw.pop("figsize", (10, 6)), layout="constrained")
-    axes = fig.subplots(nrows, ncols, sharex=True, squeeze=False, **kw)
-    return fig, axes
-
-
-def plot_decoupled_plant(data: dict):
+def decoupled_plant_figure(data: dict, axes: Any = None) -> Figure:
     """Fig. 8-style Bode plot of the decoupled plant, both regimes.
 
     Parameters
     ----------
     data : dict
         Output of :func:`stagelab.dualstage.control.controller.bode_data`.
+    axes : 2 x 2 array-like of matplotlib Axes, optional
+        Draw into these (rows: magnitude, phase; columns: stiction, sliding)
+        instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     f = data["f_hz"]
     names = data["channels"]
-    fig, ax = _figure(2, 2, sharey="row")
+    fig, ax = new_figure(axes, nrows=2, ncols=2, figsize=(10, 6), sharex=True, sharey="row")
     for col, reg in enumerate(("stiction", "sliding")):
         G = data[reg]["G"]
         for i, ni in enumerate(names):
@@ -49,13 +53,12 @@ def plot_decoupled_plant(data: dict):
             ax[1, col].semilogx(f, np.degrees(np.unwrap(np.angle(G[:, i, i]))), color=c, lw=1.6)
         ax[0, col].set_title(f"{reg} regime")
         ax[1, col].set_xlabel("frequency [Hz]")
-        ax[0, col].grid(True, which="both", alpha=0.3)
-        ax[1, col].grid(True, which="both", alpha=0.3)
+        ax[0, col].grid(True, which="both", **GRID)
+        ax[1, col].grid(True, which="both", **GRID)
     ax[0, 0].set_ylabel("magnitude [s^2] (unit modal mass)")
     ax[1, 0].set_ylabel("phase [deg]")
     ax[0, 0].legend(fontsize=8)
-    fig.suptitle("Decoupled plant (cross-coupling faint), cf. [Pechgraber2025] Fig. 8")
-    return fig
+    return finish(fig, axes is None, "Decoupled plant (cross-coupling faint), cf. [Pechgraber2025] Fig. 8")
 
 
 def _loop_phase_deg(L, f, fc):
@@ -67,7 +70,7 @@ def _loop_phase_deg(L, f, fc):
     return ph
 
 
-def plot_loops(data: dict, analysis=None):
+def loops_figure(data: dict, analysis: Any = None, axes: Any = None) -> Figure:
     """Bode plots of plant, controller and loop per channel and regime (cf. Fig. 8).
 
     Rows: decoupled plant ``|G_ij|`` (diagonal in colour, cross-coupling through
@@ -82,10 +85,17 @@ def plot_loops(data: dict, analysis=None):
         Output of :func:`~stagelab.dualstage.control.controller.bode_data`.
     analysis : LoopAnalysis, optional
         Marks each channel's crossover and phase margin.
+    axes : 4 x 2 array-like of matplotlib Axes, optional
+        Draw into these (rows: plant, controller, loop, loop phase; columns:
+        stiction, sliding) instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     f = data["f_hz"]
     names = data["channels"]
-    fig, ax = _figure(4, 2, sharey="row", figsize=(11, 11))
+    fig, ax = new_figure(axes, nrows=4, ncols=2, figsize=(11, 11), sharex=True, sharey="row")
     kind = f"discrete, fs = {data['fs_hz']:g} Hz" if data.get("discrete") else "continuous"
     for col, reg in enumerate(("stiction", "sliding")):
         d = data[reg]
@@ -115,7 +125,7 @@ def plot_loops(data: dict, analysis=None):
         ax[0, col].set_title(f"{reg} regime ({kind})")
         ax[3, col].set_xlabel("frequency [Hz]")
         for a in ax[:, col]:
-            a.grid(True, which="both", alpha=0.3)
+            a.grid(True, which="both", **GRID)
     ax[0, 0].set_ylabel("|G| plant [s^2] (unit modal mass)")
     ax[1, 0].set_ylabel("|C| controller [1/s^2]")
     ax[2, 0].set_ylabel("|L| loop [-]")
@@ -123,5 +133,5 @@ def plot_loops(data: dict, analysis=None):
     ax[3, 0].set_ylim(-540, 90)
     for r in range(3):
         ax[r, 0].legend(fontsize=7, loc="lower left")
-    fig.suptitle("Decoupled plant (cross-coupling faint), controller and loop, cf. [Pechgraber2025] Fig. 8")
-    return fig
+    return finish(fig, axes is None,
+                  "Decoupled plant (cross-coupling faint), controller and loop, cf. [Pechgraber2025] Fig. 8")

@@ -1,34 +1,31 @@
 """Figures of the dual-stage simulation in the style of [Pechgraber2025] Figs. 10-12.
 
 Plot functions take simulation results (xarray Datasets from
-:func:`stagelab.dualstage.sim.simulate.simulate`) and return matplotlib figures;
-they never compute the simulation. Import with a non-interactive backend
-(Agg) for files.
+:func:`stagelab.dualstage.sim.simulate.simulate`), draw into ``ax`` / ``axes``
+when given (else a new figure) and return the matplotlib Figure; they never
+compute the simulation.
 """
 
 from __future__ import annotations
 
-import numpy as np
+import json
+from typing import Any, Mapping, Sequence
 
+import numpy as np
+from matplotlib.figure import Figure
+
+from stagelab.plots.figure import finish, new_figure
 from stagelab.signals import highpass, psd, spatial_psd
 
-__all__ = ["fig10_steps", "fig11_traverse", "fig12_spectra", "static_hold"]
+__all__ = ["steps_figure", "traverse_figure", "spectra_figure", "static_hold_figure", "friction_figure"]
 
 _UM = 1e6
-
-
-def _fig(nrows, ncols=1, figsize=(9, 7), **kw):
-    import matplotlib.pyplot as plt
-
-    return plt.subplots(nrows, ncols, figsize=figsize, constrained_layout=True, squeeze=False, **kw)
 
 
 def _shade(ax, ds):
     info = ds.attrs.get("trajectory_info")
     if not info:
         return
-    import json
-
     t = json.loads(info).get("t_phases")
     if t:
         ax.axvspan(t[0], t[1], color="0.9", zorder=0)
@@ -45,9 +42,21 @@ def _disturbance_label(datasets) -> str:
     return "custom disturbances"
 
 
-def fig10_steps(ds):
-    """Fast steps of the decoupled coordinates (Fig. 10): nu and references, and the motion errors."""
-    fig, ax = _fig(2, 1, figsize=(9, 6), sharex=True)
+def steps_figure(ds: Any, axes: Any = None) -> Figure:
+    """Fast steps of the decoupled coordinates (Fig. 10): nu and references, and the motion errors.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A ``steps`` run of :func:`stagelab.dualstage.sim.simulate.simulate`.
+    axes : 2 array-like of matplotlib Axes, optional
+        Draw into these (nu, relative error) instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, ax = new_figure(axes, nrows=2, figsize=(9, 6), sharex=True)
     t = ds.t.values
     names = ("yaw", "pitch", "translation")
     for i, n in enumerate(names):
@@ -63,15 +72,30 @@ def fig10_steps(ds):
     ax[1, 0].set_ylabel("error / step size [%]")
     ax[1, 0].legend(loc="upper right", fontsize=8)
     ax[1, 0].set_xlabel("t [s]")
-    fig.suptitle(f"[Pechgraber2025] Fig. 10 (simulated, {_disturbance_label([ds])}): steps of the decoupled "
-                 "coordinates, stiction regime")
-    return fig
+    return finish(fig, axes is None, f"[Pechgraber2025] Fig. 10 (simulated, {_disturbance_label([ds])}): steps of "
+                  "the decoupled coordinates, stiction regime")
 
 
-def fig11_traverse(ds, spindle=None, hp_fc: float = 0.5):
-    """Traverse (Fig. 11): y_d and gamma, position errors, eps_m (DS, and SD if given), actuator forces."""
+def traverse_figure(ds: Any, spindle: Any = None, hp_fc: float = 0.5, axes: Any = None) -> Figure:
+    """Traverse (Fig. 11): y_d and gamma, position errors, eps_m (DS, and SD if given), actuator forces.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A ``traverse`` run of :func:`stagelab.dualstage.sim.simulate.simulate`.
+    spindle : xarray.Dataset, optional
+        The spindle-drive run of the same traverse (adds a panel).
+    hp_fc : float
+        Corner of the high-pass applied to the spindle-drive error [Hz].
+    axes : array-like of 4 (5 with ``spindle``) matplotlib Axes, optional
+        Draw into these, top to bottom, instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     n = 4 if spindle is None else 5
-    fig, ax = _fig(n, 1, figsize=(10, 2.0 * n + 1), sharex=True)
+    fig, ax = new_figure(axes, nrows=n, figsize=(10, 2.0 * n + 1), sharex=True)
     t = ds.t.values
     a = ax[0, 0]
     a.plot(t, ds.y_ref.values * 1e3, label="y_d [mm]")
@@ -111,11 +135,11 @@ def fig11_traverse(ds, spindle=None, hp_fc: float = 0.5):
         _shade(row, ds)
     v = ds.v_ref.values.max()
     runs = [ds] if spindle is None else [ds, spindle]
-    fig.suptitle(f"[Pechgraber2025] Fig. 11 (simulated, {_disturbance_label(runs)}): {v * 1e3:.0f} mm/s traverse")
-    return fig
+    return finish(fig, axes is None,
+                  f"[Pechgraber2025] Fig. 11 (simulated, {_disturbance_label(runs)}): {v * 1e3:.0f} mm/s traverse")
 
 
-def fig12_spectra(datasets, key: str = "eps_m"):
+def spectra_figure(datasets: Sequence[Any], key: str = "eps_m", axes: Any = None) -> Figure:
     """PSD and CAS of eps_m over temporal (left) and spatial (right) frequency (Fig. 12).
 
     The legend gives each run's rms over the measurement phase. The CAS ends
@@ -123,9 +147,22 @@ def fig12_spectra(datasets, key: str = "eps_m"):
     regime cross-fade runs 0.8 s into the measurement phase (docs/errata.md),
     and Welch's Hann-windowed segments weight that start less (CAS 12.05 um
     against 12.30 um rms).
+
+    Parameters
+    ----------
+    datasets : sequence of xarray.Dataset
+        Traverse runs, one line each.
+    key : str
+        Data variable whose spectra are drawn [m].
+    axes : 2 x 2 array-like of matplotlib Axes, optional
+        Draw into these (rows: PSD, CAS; columns: temporal, spatial) instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     datasets = list(datasets)
-    fig, ax = _fig(2, 2, figsize=(11, 7))
+    fig, ax = new_figure(axes, nrows=2, ncols=2, figsize=(11, 7))
     for ds in datasets:
         m = ds.measuring.values.astype(bool)
         e = ds[key].values[m]
@@ -148,15 +185,59 @@ def fig12_spectra(datasets, key: str = "eps_m"):
     ax[1, 1].set_ylabel("CAS [um]")
     ax[1, 1].set_xlabel("spatial frequency [1/m] (grey: multiples of 1/pitch)")
     ax[0, 0].legend(fontsize=8)
-    fig.suptitle(f"[Pechgraber2025] Fig. 12 (simulated, {_disturbance_label(datasets)}): PSD and CAS of eps_m")
-    return fig
+    return finish(fig, axes is None,
+                  f"[Pechgraber2025] Fig. 12 (simulated, {_disturbance_label(datasets)}): PSD and CAS of eps_m")
 
 
-def static_hold(ds):
-    """Static holding: eps_m over time."""
-    fig, ax = _fig(1, 1, figsize=(9, 3))
+def static_hold_figure(ds: Any, ax: Any = None) -> Figure:
+    """Static holding: eps_m over time.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A ``static`` run of :func:`stagelab.dualstage.sim.simulate.simulate`.
+    ax : matplotlib Axes, optional
+        Draw into this axes instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    own = ax is None
+    fig, ax = new_figure(ax, figsize=(9, 3))
     ax[0, 0].plot(ds.t.values, ds.eps_m.values * 1e9, lw=0.5)
     ax[0, 0].set_xlabel("t [s]")
     ax[0, 0].set_ylabel("eps_m [nm]")
-    fig.suptitle(f"Static holding ({_disturbance_label([ds])})")
+    return finish(fig, own, f"Static holding ({_disturbance_label([ds])})")
+
+
+def friction_figure(data: Mapping[str, Any], ax: Any = None) -> Figure:
+    """Static friction of a cart against its velocity ([Pechgraber2025] Fig. 5, Eq. (22)).
+
+    Parameters
+    ----------
+    data : mapping
+        ``{"v": velocity [m/s], "F": friction force [N], "params": {"r_c", "r_s", "r_v", "v0"},
+        "source": provenance of the values}``, as
+        :func:`stagelab.reproduce.pechgraber2025_model.friction_curve` returns it.
+    ax : matplotlib Axes, optional
+        Draw into this axes instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axes = new_figure(ax, figsize=(5, 3.2))
+    ax = axes[0, 0]
+    pos = data["v"] > 0
+    neg = data["v"] < 0
+    ax.plot(data["v"][pos] * 1e3, data["F"][pos], "C0")  # the two branches: no vertical line through v = 0
+    ax.plot(data["v"][neg] * 1e3, data["F"][neg], "C0")
+    prm = data["params"]
+    ax.set_xlabel("cart velocity v [mm/s]")
+    ax.set_ylabel("friction force F_r [N]")
+    ax.set_title(f"[Pechgraber2025] Eq. (22), {data['source']} values: r_c = {prm['r_c']:g} N, "
+                 f"r_s = {prm['r_s']:g} N,\nr_v = {prm['r_v']:g} N s/m, v0 = {prm['v0'] * 1e3:g} mm/s", fontsize=8)
+    ax.axhline(0, color="0.7", lw=0.5)
+    ax.axvline(0, color="0.7", lw=0.5)
     return fig

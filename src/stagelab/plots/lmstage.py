@@ -1,18 +1,72 @@
-"""Figures of yaw responses in the style of [Cho2022] Figs. 10 and 12.
+"""Figures of the [Cho2022] LM-guide stage: yaw responses and the design studies.
 
-Plot functions take results and return a matplotlib Figure (Agg backend);
-they never compute the model.
+Every function takes results (:class:`~stagelab.lmstage.simulate.YawResult`,
+xarray Datasets, dataclasses), draws into ``ax`` / ``axes`` when given (else
+a new figure from :func:`stagelab.plots.figure.new_figure`) and returns the
+:class:`matplotlib.figure.Figure`; nothing is computed here. Titles name the
+figure of the paper they reproduce; axes carry units.
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+import json
+from typing import Any, Mapping, Sequence
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from stagelab.lmstage.simulate import YawResult
+from stagelab.plots.figure import GRID, finish, new_figure
 
-__all__ = ["yaw_response_figure"]
+__all__ = [
+    "yaw_response_figure",
+    "sweep_figure",
+    "family_figure",
+    "repeatability_figure",
+    "waveforms_figure",
+    "settling_figure",
+]
+
+
+_LABELS = {
+    "fo": ("FO", "%", 100.0),
+    "cm": ("CM", "%", 100.0),
+    "cs": ("CS", "%", 100.0),
+    "pa": ("PA", "um", 1e6),
+    "mu": ("mu", "-", 1.0),
+    "damping": ("damping", "N s/mm", 1e-3),
+    "width": ("width w", "mm", 1e3),
+    "length": ("length l", "mm", 1e3),
+    "aspect": ("l/w", "-", 1.0),
+    "acceleration": ("acceleration", "m/s^2", 1.0),
+    "t_acc": ("acceleration time", "ms", 1e3),
+}
+_METRICS = {
+    "yaw_urad": "convergence yaw angle [urad]",
+    "settling_ms": "settling time [ms]",
+    "yaw_error_um": "yaw-induced error [um]",
+    "yaw_dec_urad": "yaw at the end of deceleration [urad]",
+    "peak_urad": "peak |yaw| [urad]",
+}
+
+
+def _axis_label(name: str) -> tuple[str, float]:
+    if name in _LABELS:
+        label, unit, scale = _LABELS[name]
+        return f"{label} [{unit}]", scale
+    if name.endswith("_mass"):
+        return f"{name} [kg]", 1.0
+    if name.endswith("_x") or name.endswith("_y"):
+        return f"{name} [mm]", 1e3
+    return name, 1.0
+
+
+def _values(ds, dim: str) -> tuple[np.ndarray, str, float, bool]:
+    vals = ds[dim].values
+    if vals.dtype.kind in "US":
+        return np.arange(len(vals)), dim, 1.0, True
+    label, scale = _axis_label(dim)
+    return vals * scale, label, scale, False
 
 
 def yaw_response_figure(
@@ -20,7 +74,8 @@ def yaw_response_figure(
     labels: Sequence[str] | None = None,
     title: str | None = None,
     band: bool = True,
-):
+    ax: Any = None,
+) -> Figure:
     """Yaw [urad] against time [ms] (Figs. 10/12), with the settling band around the converged yaw.
 
     Parameters
@@ -33,20 +88,17 @@ def yaw_response_figure(
         Figure title (label the source: paper figure reproduced, or stagelab prediction).
     band : bool
         Draw the +-band around the converged yaw and mark the settling time of the first result.
+    ax : matplotlib Axes, optional
+        Draw into this axes instead of a new figure.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
     if isinstance(results, YawResult):
         results = [results]
-    fig = Figure(figsize=(7.0, 4.2), constrained_layout=True)
-    ax = fig.add_subplot()
+    fig, axes = new_figure(ax, figsize=(7.0, 4.2))
+    ax = axes[0, 0]
     for i, r in enumerate(results):
         label = labels[i] if labels else f"{r.stage.name} ({r.formulation}, {r.numerics})"
         ax.plot(r.t * 1e3, r.theta * 1e6, lw=1.0, label=label)
@@ -64,3 +116,263 @@ def yaw_response_figure(
     ax.legend(fontsize=8)
     ax.set_title(title or f"stagelab: yaw of {r0.stage.name} ({r0.formulation}, numerics {r0.numerics})", fontsize=9)
     return fig
+
+
+
+def settling_figure(results: Mapping[str, YawResult], *, title: str, ylim_urad: tuple[float, float] | None = None,
+                    ax: Any = None) -> Figure:
+    """Yaw up to the end of the acceleration with each run's settling band and time ([Cho2022] Fig. 12).
+
+    Parameters
+    ----------
+    results : mapping of label -> YawResult
+        The runs, one line each (e.g. one per formulation).
+    title : str
+        Axes title (name the paper figure reproduced).
+    ylim_urad : (float, float), optional
+        Yaw range shown [urad] (the zoom of Fig. 12).
+    ax : matplotlib Axes, optional
+        Draw into this axes instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axes = new_figure(ax)
+    ax = axes[0, 0]
+    for label, r in results.items():
+        keep = r.t <= r.t_conv + 1e-12
+        (line,) = ax.plot(r.t[keep] * 1e3, r.theta[keep] * 1e6, label=f"{label}: settling {r.settling_time * 1e3:.1f} ms")
+        ax.axhspan((r.yaw - r.band) * 1e6, (r.yaw + r.band) * 1e6, color=line.get_color(), alpha=0.15)
+        ax.axvline(r.settling_time * 1e3, color=line.get_color(), ls="--", lw=1)
+    if ylim_urad is not None:
+        ax.set_ylim(*ylim_urad)
+    ax.set_xlabel("time [ms]")
+    ax.set_ylabel("yaw angle [urad]")
+    ax.set_title(title, fontsize="medium")
+    ax.grid(True, **GRID)
+    ax.legend(fontsize="small")
+    return fig
+
+def sweep_figure(ds: Any, metric: str = "yaw_urad", title: str | None = None, ax: Any = None) -> Figure:
+    """Plot one metric of a sweep.
+
+    One swept dimension: a line. Two: one line per value of the second
+    dimension against the first (the style of [Cho2022] Figs. 18-21). More:
+    the first two dimensions at the first value of the others. A random
+    sweep: the metric against the first drawn parameter.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Result of :func:`stagelab.lmstage.studies.run_study`.
+    metric : str
+        Data variable to draw (e.g. ``"yaw_urad"``).
+    title : str, optional
+        Axes title; default names the stage, formulation and the fixed parameters.
+    ax : matplotlib Axes, optional
+        Draw into this axes instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axes = new_figure(ax)
+    ax = axes[0, 0]
+    ylabel = _METRICS.get(metric, metric)
+    da = ds[metric]
+    notes = _fixed_text(ds)
+    if da.dims == ("design",):
+        names = [c for c in ds.coords if c != "design" and ds[c].dims == ("design",)]
+        if names:
+            x, xl, _, cat = _values(ds, names[0])
+            ax.plot(x, da.values, ".", ms=3)
+            ax.set_xlabel(xl)
+        else:
+            ax.plot(da.values, ".", ms=3)
+            ax.set_xlabel("design")
+    else:
+        dims = list(da.dims)
+        if len(dims) > 2:
+            for d in dims[2:]:  # the slice shown is named in the title
+                notes.append(f"{_shown(ds, d, ds[d].values[0])} (1st of {ds.sizes[d]})")
+            da = da.isel({d: 0 for d in dims[2:]})
+            dims = dims[:2]
+        x, xl, _, cat = _values(ds, dims[0])
+        if len(dims) == 1:
+            ax.plot(x, da.values, "o-")
+        else:
+            for j, v in enumerate(ds[dims[1]].values):
+                ax.plot(x, da.isel({dims[1]: j}).values, "o-", label=_shown(ds, dims[1], v))
+            ax.legend(fontsize="small")
+        if cat:
+            ax.set_xticks(x, [str(v) for v in ds[dims[0]].values], rotation=30)
+        ax.set_xlabel(xl)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, **GRID)
+    stage = ds.attrs.get("stage", "")
+    if title is None:
+        title = f"sweep of {stage} ({ds.attrs.get('formulation', '')}, numerics {ds.attrs.get('numerics', '')})"
+        if notes:
+            title += "\n" + ", ".join(notes)
+    ax.set_title(title, fontsize="medium")
+    return fig
+
+
+def _shown(ds, dim: str, value) -> str:
+    """``"CS = 20 %"``: a coordinate value in the units of the axis labels."""
+    if isinstance(value, (str, np.str_)):
+        return f"{dim} = {value}"
+    label, scale = _axis_label(dim)
+    name, _, unit = label.partition(" [")
+    unit = unit.rstrip("]")
+    return f"{name} = {float(value) * scale:.4g}" + (f" {unit}" if unit and unit != "-" else "")
+
+
+def _fixed_text(ds) -> list[str]:
+    """The parameters a sweep held fixed (Dataset attribute ``fixed``), as ``"FO = 80 %"``."""
+    try:
+        fixed = json.loads(ds.attrs.get("fixed", "{}") or "{}")
+    except (TypeError, ValueError):
+        return []
+    return [_shown(ds, k, v) for k, v in sorted(fixed.items())]
+
+
+def family_figure(
+    x: Sequence[float],
+    curves: Mapping[str, Sequence[float]],
+    *,
+    xlabel: str,
+    ylabel: str,
+    title: str,
+    paper: Mapping[str, Sequence[float]] | None = None,
+    paper_x: Sequence[float] | None = None,
+    panels: Mapping[str, Mapping[str, Sequence[float]]] | None = None,
+    axes: Any = None,
+) -> Figure:
+    """Lines of a family of curves (one per label), with the paper's points as markers.
+
+    Parameters
+    ----------
+    x : sequence of float
+        Abscissa of every curve (in the unit of ``xlabel``).
+    curves : mapping of label -> sequence of float
+        The curves (in the unit of ``ylabel``), one panel.
+    xlabel, ylabel, title : str
+        Axis labels with units, and the title.
+    paper : mapping of label -> sequence of float, optional
+        The paper's points, drawn as open markers in the colour of their curve, in every panel.
+    paper_x : sequence of float, optional
+        Abscissa of the paper's points (default ``x``).
+    panels : mapping of panel title -> curves, optional
+        Several side-by-side panels sharing ``x`` (e.g. the two formulations), instead of ``curves``.
+    axes : sequence of matplotlib Axes, optional
+        One axes per panel to draw into instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    sets = panels if panels is not None else {title: curves}
+    fig, grid = new_figure(axes, ncols=len(sets), figsize=(6.4 * len(sets), 4.4))
+    for ax, (ptitle, cset) in zip(grid.flat, sets.items()):
+        colours = {}
+        for label, y in cset.items():
+            (line,) = ax.plot(x, y, "-", label=f"{label}")
+            colours[label] = line.get_color()
+        if paper:
+            px = x if paper_x is None else paper_x
+            for label, y in paper.items():
+                ax.plot(px, y, "o", mfc="none", color=colours.get(label, "k"), label=f"{label} (paper)")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_title(ptitle if panels is not None else title, fontsize="medium")
+        ax.grid(True, **GRID)
+        ax.legend(fontsize="x-small", ncol=2)
+    return finish(fig, axes is None and panels is not None, title)
+
+
+def waveforms_figure(t: np.ndarray, curves: Mapping[str, np.ndarray], *, title: str, t_unit: str = "ms",
+                     y_unit: str = "urad", t_label: str = "time", ax: Any = None) -> Figure:
+    """Yaw waveforms against time (e.g. [Cho2022] Fig. 23).
+
+    Parameters
+    ----------
+    t : ndarray
+        Time [s].
+    curves : mapping of label -> ndarray
+        Yaw angles [rad], one curve per label.
+    title : str
+        Axes title.
+    t_unit, y_unit : {"ms", "s"}, {"urad", "rad"}
+        Units of the axes.
+    t_label : str
+        Names the time origin (e.g. "time from the start of deceleration").
+    ax : matplotlib Axes, optional
+        Draw into this axes instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axes = new_figure(ax)
+    ax = axes[0, 0]
+    ts = 1e3 if t_unit == "ms" else 1.0
+    ys = 1e6 if y_unit == "urad" else 1.0
+    for label, y in curves.items():
+        ax.plot(np.asarray(t) * ts, np.asarray(y) * ys, label=label)
+    ax.set_xlabel(f"{t_label} [{t_unit}]")
+    ax.set_ylabel(f"yaw angle [{y_unit}]")
+    ax.set_title(title, fontsize="medium")
+    ax.grid(True, **GRID)
+    ax.legend(fontsize="small")
+    return fig
+
+
+def repeatability_figure(results: Sequence[Any], titles: Sequence[str] | None = None, tolerance_um: float = 1.0,
+                         axes: Any = None) -> Figure:
+    """Scatter of the measured points like [Cho2022] Fig. 28 (one panel per result).
+
+    The deviations of every point from its mean position are overlaid, with
+    the +-``tolerance_um`` target box.
+
+    Parameters
+    ----------
+    results : sequence of RepeatabilityResult
+        From :func:`stagelab.lmstage.repeatability.run_repeatability`, one panel each.
+    titles : sequence of str, optional
+        Panel titles (default: with / without balancing weight).
+    tolerance_um : float
+        Half width of the target box [um].
+    axes : sequence of matplotlib Axes, optional
+        One axes per result to draw into instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, grid = new_figure(axes, ncols=len(results), figsize=(4.8 * len(results), 4.8))
+    lim = tolerance_um * 1.5
+    for r in results:
+        lim = max(lim, float(np.nanmax(np.abs(r.dev_x_um))) * 1.1, float(np.nanmax(np.abs(r.dev_y_um))) * 1.1)
+    for k, (ax, r) in enumerate(zip(grid.flat, results)):
+        for i in range(r.dev_x_um.shape[0]):
+            ax.plot(r.dev_x_um[i], r.dev_y_um[i], ".", ms=4, alpha=0.7)
+        t = tolerance_um
+        ax.plot([-t, t, t, -t, -t], [-t, -t, t, t, -t], "k--", lw=1, label=f"+-{t:g} um target")
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_aspect("equal")
+        ax.axhline(0, color="0.7", lw=0.5)
+        ax.axvline(0, color="0.7", lw=0.5)
+        ax.set_xlabel("x deviation [um]")
+        ax.set_ylabel("y deviation [um]")
+        name = titles[k] if titles else ("with balancing weight" if r.balancing else "without balancing weight")
+        ax.set_title(
+            f"{name}\nsigma x {r.sigma_x_um:.3f} um ({r.sigma_level_x:.2f} sigma), "
+            f"y {r.sigma_y_um:.3f} um ({r.sigma_level_y:.2f} sigma)",
+            fontsize="small",
+        )
+        ax.legend(fontsize="x-small", loc="lower left")
+    return finish(fig, axes is None, f"[Cho2022] Fig. 28: {results[0].points} points x {results[0].cycles} cycles (simulated)")
+

@@ -1,30 +1,30 @@
 """Figures of the grey-box identification, in the style of [Pechgraber2025] Figs. 6 and 8.
 
-Plot functions take results and return a :class:`matplotlib.figure.Figure`
-(Agg canvas, no pyplot state); the caller saves it.
+Plot functions take results, draw into ``axes`` when given (else a new
+figure, no pyplot state) and return the :class:`matplotlib.figure.Figure`;
+the caller saves it.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Any
 
-__all__ = ["time_fit", "frequency_fit", "identification_figure"]
+import numpy as np
+from matplotlib.figure import Figure
+
+from stagelab.dualstage.identify import frequency_response
+from stagelab.dualstage.iodata import SI_UNITS
+from stagelab.errors import StageConfigError
+from stagelab.plots.figure import finish, new_figure
+
+__all__ = ["time_fit_figure", "frequency_fit_figure", "identification_figure"]
 
 _COLORS = ("tab:blue", "tab:red", "tab:green")
 _GREY = "0.45"
 
 
-def _figure(nrows: int, ncols: int = 1, height: float = 1.9, width: float = 8.0):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width, height * nrows + 0.6), constrained_layout=True)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(nrows, ncols, sharex=True, squeeze=False)
-    return fig, axes
-
-
-def time_fit(result, inputs: np.ndarray | None = None, title: str | None = None):
+def time_fit_figure(result: Any, inputs: np.ndarray | None = None, title: str | None = None,
+                    axes: Any = None) -> Figure:
     """Measured (coloured) and simulated (grey) outputs over the input steps, like Fig. 6.
 
     Parameters
@@ -34,16 +34,19 @@ def time_fit(result, inputs: np.ndarray | None = None, title: str | None = None)
     inputs : ndarray, shape (N, 3), optional
         Actuator forces [N] for the top panel (the record's inputs).
     title : str, optional
+    axes : array-like of 3 (4 with ``inputs``) matplotlib Axes, optional
+        Draw into these, top to bottom, instead of a new figure.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     if result.t is None or result.measured is None:
-        raise ValueError("time_fit needs a time-domain IdentificationResult")
+        raise StageConfigError(f"time_fit_figure needs a time-domain IdentificationResult, received the "
+                               f"{result.domain!r} domain", "result")
     n_top = 1 if inputs is not None else 0
-    fig, axes = _figure(3 + n_top)
-    ax = axes[:, 0]
+    fig, grid = new_figure(axes, nrows=3 + n_top, figsize=(8.0, 1.9 * (3 + n_top) + 0.6), sharex=True)
+    ax = grid[:, 0]
     t = result.t - result.t[0]
     if inputs is not None:
         for j, name in enumerate(result.model.input_names):
@@ -60,33 +63,35 @@ def time_fit(result, inputs: np.ndarray | None = None, title: str | None = None)
         a.set_ylabel(label)
         a.legend(loc="upper right", fontsize=8, ncol=2, title=f"NRMSE {result.nrmse.get(name, float('nan')):.2g}", title_fontsize=8)
     ax[-1].set_xlabel("t [s]")
-    fig.suptitle(title or f"grey-box fit, {result.model.label}", fontsize=10)
-    return fig
+    return finish(fig, axes is None, title or f"grey-box fit, {result.model.label}", fontsize=10)
 
 
-def frequency_fit(result, title: str | None = None):
+def frequency_fit_figure(result: Any, title: str | None = None, axes: Any = None) -> Figure:
     """Magnitude of the measured (coloured) and fitted (grey, dotted) FRF channels, like Fig. 8.
 
     Parameters
     ----------
     result : IdentificationResult
         A frequency-domain result (``result.frd``).
+    title : str, optional
+    axes : array-like of matplotlib Axes, optional
+        One per FRF channel (outputs x inputs, row-major) to draw into instead of a new figure.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    from stagelab.dualstage.identify import frequency_response
-
     frd = result.frd
     if frd is None:
-        raise ValueError("frequency_fit needs a frequency-domain IdentificationResult")
+        raise StageConfigError(f"frequency_fit_figure needs a frequency-domain IdentificationResult, received the "
+                               f"{result.domain!r} domain", "result")
     Tout = np.eye(frd.G.shape[1]) if frd.output_transform is None else frd.output_transform
     Tin = np.eye(frd.G.shape[2]) if frd.input_transform is None else frd.input_transform
     f_dense = frd.freqs_hz
     Gm = Tout @ frequency_response(result.model, f_dense, result.p, frd.dt) @ Tin
     n_out, n_in = frd.G.shape[1:]
-    fig, axes = _figure(n_out, n_in, height=2.2, width=10.0)
+    own = axes is None
+    fig, axes = new_figure(axes, nrows=n_out, ncols=n_in, figsize=(10.0, 2.2 * n_out + 0.6), sharex=True)
     mask = np.ones((n_out, n_in), bool) if frd.mask is None else frd.mask
     decoupled_axes = frd.output_transform is not None or frd.input_transform is not None
     for i in range(n_out):
@@ -103,14 +108,11 @@ def frequency_fit(result, title: str | None = None):
             if i == n_out - 1:
                 a.set_xlabel("f [Hz]")
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(title or f"frequency-domain fit, {result.model.label}", fontsize=10)
-    return fig
+    return finish(fig, own, title or f"frequency-domain fit, {result.model.label}", fontsize=10)
 
 
 def _frf_label(model, i: int, j: int, transformed: bool) -> str:
     """``|G| [m/N]`` from the SI units of output i and input j (modal coordinates: SI of the transform)."""
-    from stagelab.dualstage.iodata import SI_UNITS
-
     if transformed:
         return "|G| [SI, modal]"
     out = SI_UNITS.get(model.output_names[i]) if i < len(model.output_names) else None
@@ -118,8 +120,24 @@ def _frf_label(model, i: int, j: int, transformed: bool) -> str:
     return f"|G| [{out}/{inp}]" if out and inp else "|G|"
 
 
-def identification_figure(result, inputs: np.ndarray | None = None, title: str | None = None):
-    """:func:`time_fit` or :func:`frequency_fit`, by the result's domain."""
+def identification_figure(result: Any, inputs: np.ndarray | None = None, title: str | None = None,
+                          axes: Any = None) -> Figure:
+    """:func:`time_fit_figure` or :func:`frequency_fit_figure`, by the result's domain.
+
+    Parameters
+    ----------
+    result : IdentificationResult
+        A time- or frequency-domain result.
+    inputs : ndarray, shape (N, 3), optional
+        Actuator forces [N] (time domain only).
+    title : str, optional
+    axes : array-like of matplotlib Axes, optional
+        As the function chosen.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     if result.domain == "time":
-        return time_fit(result, inputs, title)
-    return frequency_fit(result, title)
+        return time_fit_figure(result, inputs, title, axes=axes)
+    return frequency_fit_figure(result, title, axes=axes)

@@ -18,6 +18,7 @@ from typing import Iterable
 
 import numpy as np
 
+from stagelab.fileio import atomic_save_figure
 from stagelab.lmstage.params import LMStage, load_lmstage
 from stagelab.lmstage.model import P
 from stagelab.lmstage.simulate import parameter_vector, simulate_batch
@@ -455,10 +456,7 @@ def literal_reading() -> ReproTable:
 
 
 def _figure(figures_dir: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from stagelab.plots.lmstage import yaw_response_figure
+    from stagelab.plots.lmstage import yaw_response_figure  # matplotlib only when figures are asked for
     from stagelab.lmstage.simulate import simulate
 
     base = _base("cho2022-no4")
@@ -468,7 +466,7 @@ def _figure(figures_dir: Path) -> Path:
                               band=False)  # Fig. 10 has no band; the band of one curve among four misleads (Fig. 12 has it)
     figures_dir.mkdir(parents=True, exist_ok=True)
     path = figures_dir / "cho2022_fig10_yaw_vs_time.png"
-    fig.savefig(path, dpi=120)
+    atomic_save_figure(fig, path, dpi=120)
     return path
 
 

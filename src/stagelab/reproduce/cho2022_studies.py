@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from stagelab.fileio import atomic_save_figure
 from stagelab.lmstage.params import LMStage, load_lmstage
 from stagelab.lmstage.simulate import parameter_vector, simulate_batch
 from stagelab.reproduce.cho2022 import PAPER as _YAW_PAPER
@@ -312,7 +313,8 @@ def repeatability_table(stage: str | LMStage = "cho2022-xstage", seed: int = 0) 
 # ---------------------------------------------------------------------------
 def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> tuple[list[Path], ReproTable]:
     """Write Figs. 11, 12, 16, 18, 19, 20, 21, 23 (and 28) as PNG; return the paths and their status table."""
-    from stagelab.plots.lmstage_studies import family_figure, repeatability_figure, save, waveforms_figure
+    from stagelab.plots.lmstage import (family_figure, repeatability_figure, settling_figure,  # matplotlib only when figures are asked for
+                                        waveforms_figure)
 
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
@@ -321,7 +323,7 @@ def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> t
 
     def emit(fig, name, label, st, note):
         p = figures_dir / name
-        save(fig, p)
+        atomic_save_figure(fig, p, dpi=120, format="png")
         paths.append(p)
         status.append({"figure": label, "file": str(p), "status": st.value, "note": note})
 
@@ -342,27 +344,11 @@ def figures(figures_dir: Path, tables: dict[str, ReproTable] | None = None) -> t
     # Fig. 12: zoomed yaw at FO 80 % with the settling band (No.4)
     from stagelab.lmstage.simulate import simulate
 
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6.4, 4.4), constrained_layout=True)
-    ax = fig.add_subplot(1, 1, 1)
-    settle = {}
-    for form in ("cho2022", "newton-euler"):
-        r = simulate(platforms[3].with_study(fo=0.8), formulation=form, check_convergence=False)
-        keep = r.t <= r.t_conv + 1e-12
-        (line,) = ax.plot(r.t[keep] * 1e3, r.theta[keep] * 1e6, label=f"{form}: settling {r.settling_time * 1e3:.1f} ms")
-        ax.axhspan((r.yaw - r.band) * 1e6, (r.yaw + r.band) * 1e6, color=line.get_color(), alpha=0.15)
-        ax.axvline(r.settling_time * 1e3, color=line.get_color(), ls="--", lw=1)
-        settle[form] = r.settling_time * 1e3
-    ax.set_ylim(5.0, 7.5)
-    ax.set_xlabel("time [ms]")
-    ax.set_ylabel("yaw angle [urad]")
-    ax.set_title("[Cho2022] Fig. 12 reproduced: settling, 0.1 urad band\n(No.4, FO 80 %)", fontsize="medium")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
+    runs = {form: simulate(platforms[3].with_study(fo=0.8), formulation=form, check_convergence=False)
+            for form in ("cho2022", "newton-euler")}
+    settle = {form: r.settling_time * 1e3 for form, r in runs.items()}
+    fig = settling_figure(runs, title="[Cho2022] Fig. 12 reproduced: settling, 0.1 urad band\n(No.4, FO 80 %)",
+                          ylim_urad=(5.0, 7.5))
     emit(fig, "cho2022_fig12_settling.png", "Fig. 12", Status.REPRODUCED,
          f"settling {settle['cho2022']:.1f} ms (cho2022, accurate numerics, c = 10 N s/mm) against the paper's 'about 33 ms'")
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.common import Reproduction, ReproTable, Status, relative_error
 
 __all__ = ["tables", "figures", "extend"]
@@ -134,10 +135,7 @@ def figures(figures_dir: Path | None) -> list[Path]:
     """Fig. 8-style decoupled plant and the loop Bode plot, written to ``figures_dir``."""
     if figures_dir is None:
         return []
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from stagelab.plots.control import plot_decoupled_plant, plot_loops
+    from stagelab.plots.control import decoupled_plant_figure, loops_figure  # matplotlib only when figures are asked for
     from stagelab.dualstage.control.controller import analyze_loops, bode_data, build_control
 
     figures_dir = Path(figures_dir)
@@ -146,10 +144,10 @@ def figures(figures_dir: Path | None) -> list[Path]:
     data = bode_data(ctrl)
     out = []
     p = figures_dir / "pechgraber2025_fig8_decoupled_plant.png"
-    plot_decoupled_plant(data).savefig(p, dpi=110)
+    atomic_save_figure(decoupled_plant_figure(data), p, dpi=110)
     out.append(p)
     p = figures_dir / "pechgraber2025_control_loops.png"
-    plot_loops(data, analyze_loops(ctrl)).savefig(p, dpi=110)
+    atomic_save_figure(loops_figure(data, analyze_loops(ctrl)), p, dpi=110)
     out.append(p)
     return out
 

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.common import ReproTable, Status, relative_error
 
 __all__ = ["tables", "figures", "round_trip"]
@@ -184,18 +185,18 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
 
 def figures(figures_dir: Path) -> list[Path]:
     """Fig. 6 (measured vs fitted step responses) and Fig. 8 (FRF fit) of the round trip as PNGs."""
-    from stagelab.plots.sysid import frequency_fit, time_fit
+    from stagelab.plots.sysid import frequency_fit_figure, time_fit_figure  # matplotlib only when figures are asked for
 
     rt = round_trip()
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
     out = []
-    fig = time_fit(rt["time"], rt["data"].inputs, title="[Pechgraber2025] Fig. 6 workflow: simulated data (coloured), fitted model (grey)")
+    fig = time_fit_figure(rt["time"], rt["data"].inputs, title="[Pechgraber2025] Fig. 6 workflow: simulated data (coloured), fitted model (grey)")
     p = figures_dir / "pechgraber2025_fig6_identification.png"
-    fig.savefig(p, dpi=110)
+    atomic_save_figure(fig, p, dpi=110)
     out.append(p)
-    fig = frequency_fit(rt["freq"], title="[Pechgraber2025] Fig. 8 workflow: simulated closed-loop FRF, fitted model (dotted)")
+    fig = frequency_fit_figure(rt["freq"], title="[Pechgraber2025] Fig. 8 workflow: simulated closed-loop FRF, fitted model (dotted)")
     p = figures_dir / "pechgraber2025_fig8_identification.png"
-    fig.savefig(p, dpi=110)
+    atomic_save_figure(fig, p, dpi=110)
     out.append(p)
     return out

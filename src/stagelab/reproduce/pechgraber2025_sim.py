@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.common import ReproTable, Status, relative_error
 
 __all__ = ["tables", "figures", "SWEEP_MM_S"]
@@ -183,17 +184,14 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
     )
     _FIGS.clear()
     if figures_dir is not None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        from stagelab.plots import dualstage as pdp
+        from stagelab.plots import dualstage as pdp  # matplotlib only when figures are asked for
 
         d = Path(figures_dir)
         d.mkdir(parents=True, exist_ok=True)
-        for name, fig in (("pechgraber2025_fig10_steps.png", pdp.fig10_steps(ds_steps)),
-                          ("pechgraber2025_fig11_traverse.png", pdp.fig11_traverse(runs[10.0], spindle=ds_sd)),
-                          ("pechgraber2025_fig12_spectra.png", pdp.fig12_spectra([runs[v] for v in SWEEP_MM_S]))):
-            fig.savefig(d / name, dpi=110)
+        for name, fig in (("pechgraber2025_fig10_steps.png", pdp.steps_figure(ds_steps)),
+                          ("pechgraber2025_fig11_traverse.png", pdp.traverse_figure(runs[10.0], spindle=ds_sd)),
+                          ("pechgraber2025_fig12_spectra.png", pdp.spectra_figure([runs[v] for v in SWEEP_MM_S]))):
+            atomic_save_figure(fig, d / name, dpi=110)
             _FIGS.append(d / name)
     return [t1, t2, t3]
 

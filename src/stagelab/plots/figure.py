@@ -1,0 +1,92 @@
+"""The one figure factory of :mod:`stagelab.plots`.
+
+Every plot function of the package gets its figure and axes from
+:func:`new_figure`: a :class:`matplotlib.figure.Figure` built directly (no
+pyplot state, no backend chosen: the figure saves through any format's
+canvas and shows in a notebook as it is), with constrained layout, or the
+axes a caller passes in (``ax=`` / ``axes=``), so a figure of stagelab can be
+one panel of the user's own figure.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from stagelab.errors import StageConfigError
+
+__all__ = ["new_figure", "finish", "GRID"]
+
+#: Grid style of every panel (light, behind the data), as in the papers' figures.
+GRID = {"alpha": 0.3}
+
+
+def new_figure(
+    ax: Any = None,
+    *,
+    nrows: int = 1,
+    ncols: int = 1,
+    figsize: tuple[float, float] = (6.4, 4.4),
+    sharex: bool | str = False,
+    sharey: bool | str = False,
+) -> tuple[Figure, np.ndarray]:
+    """A new figure with a grid of axes, or the figure of the axes given.
+
+    Parameters
+    ----------
+    ax : Axes or array-like of Axes, optional
+        Draw into these axes instead (``nrows * ncols`` of them, in row-major
+        order); the figure returned is theirs.
+    nrows, ncols : int
+        Panels of the grid.
+    figsize : (float, float)
+        Size of a new figure [in].
+    sharex, sharey : bool or {"row", "col", "all", "none"}
+        Shared axes of a new figure (as :meth:`matplotlib.figure.Figure.subplots`).
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        The new figure, or the one holding ``ax``.
+    axes : ndarray of Axes, shape (nrows, ncols)
+        Always two-dimensional.
+
+    Raises
+    ------
+    StageConfigError
+        When ``ax`` holds another number of axes than ``nrows * ncols``.
+    """
+    if ax is not None:
+        axes = np.asarray(ax, dtype=object)
+        if axes.size != nrows * ncols:
+            raise StageConfigError(
+                f"expected {nrows * ncols} axes ({nrows} x {ncols}) for this figure, received {axes.size}", "axes")
+        axes = axes.reshape(nrows, ncols)
+        return axes.flat[0].figure, axes
+    fig = Figure(figsize=figsize, layout="constrained")
+    axes = fig.subplots(nrows, ncols, sharex=sharex, sharey=sharey, squeeze=False)
+    return fig, axes
+
+
+def finish(fig: Figure, own: bool, title: str | None = None, **title_kw: Any) -> Figure:
+    """Give a figure the plot made itself its title (``fig.suptitle``); leave a caller's figure untitled.
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure drawn into.
+    own : bool
+        True when :func:`new_figure` created it (no ``ax``/``axes`` given).
+    title : str, optional
+        The figure title.
+
+    Returns
+    -------
+    Figure
+        ``fig``.
+    """
+    if own and title:
+        fig.suptitle(title, **title_kw)
+    return fig

@@ -1,4 +1,4 @@
-"""Copy ``docs/errata.md`` into the package as ``stagelab/templates/errata.md``.
+"""Copy ``docs/errata.md`` into the package as ``stagelab/report/templates/errata.md``.
 
 ``docs/`` is not installed with the package, so HTML reports made by an installed
 stagelab (outside a source tree) read the errata from this bundled snapshot
@@ -16,7 +16,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SOURCE = ROOT / "docs" / "errata.md"
-SNAPSHOT = ROOT / "src" / "stagelab" / "templates" / "errata.md"
+SNAPSHOT = ROOT / "src" / "stagelab" / "report" / "templates" / "errata.md"
 
 
 def main(argv: list[str] | None = None) -> int:

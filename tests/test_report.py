@@ -10,6 +10,8 @@ from html.parser import HTMLParser
 import pytest
 
 from stagelab import report
+from stagelab.report import errata as errata_module
+from stagelab.report import model, provenance
 from stagelab.reproduce.common import Reproduction, ReproTable, Status, relative_error
 
 ERRATA = """# Errata
@@ -173,14 +175,14 @@ def test_result_entries_of_every_kind():
         ds,
         _reproduction(),
     ):
-        tables.extend(report._as_result_tables(entry))
+        tables.extend(model.as_result_tables(entry))
     assert [len(t.rows) for t in tables] == [1, 2, 1, 6, 2, 1]
     assert tables[1].columns == ["x", "y", "z"]
     assert tables[3].columns == ["cm", "cs", "yaw_urad"]
     with pytest.raises(TypeError, match="cannot show a int"):
-        report._as_result_tables(3)
+        model.as_result_tables(3)
     with pytest.raises(ValueError, match="not a PNG"):
-        report._as_figure(b"hello")
+        model.as_figure(b"hello")
 
 
 def test_reprs_are_readable():
@@ -230,16 +232,16 @@ def test_cli_reproduce_html(tmp_path, monkeypatch):
     assert "wrote" in result.output
 
 
-def test_maybe_write_report_without_option_writes_nothing(tmp_path):
-    from stagelab.cli.report_option import maybe_write_report
+def test_write_html_without_option_writes_nothing(tmp_path):
+    from stagelab.cli.emit import Report, write_html
 
-    assert maybe_write_report(None, title="x", results=[{"a": 1}]) is None
-    path = maybe_write_report(tmp_path / "r", title="x", results=[{"a": 1}], command=["stagelab", "yaw", "my stage.toml"])
+    assert write_html(None, Report("x", results=[{"a": 1}])) is None
+    path = write_html(tmp_path / "r", Report("x", results=[{"a": 1}], command=["stagelab", "yaw", "my stage.toml"]))
     assert path.is_file() and "stagelab yaw &#39;my stage.toml&#39;" in path.read_text()
 
 
 def test_status_colours_follow_the_label():
-    c = report._status_class
+    c = model.status_class
     assert [c(s) for s in Status] == ["ok", "cal", "bad", "ok"]  # reproduced, calibrated, not reproducible, predicted
     assert c("reproduced (misprint)") == "ok"
     assert c("sign erratum") == c("missing in print") == "cal"
@@ -275,13 +277,13 @@ Intro.
     real = report.load_errata()
     for paper in ("cho2022", "pechgraber2025"):
         (head, body), = report.errata_sections(real.text, [paper])
-        assert report._entries(body), paper
+        assert errata_module._entries(body), paper
 
 
 def test_validated_parameter_object_as_stage():
     from stagelab.dualstage import DualStage
 
-    section = report._stage_section(DualStage.load("pechgraber2025"))
+    section = provenance.stage_section(DualStage.load("pechgraber2025"))
     k1 = next(p for p in section.parameters if p["key"] == "k1")
     assert k1["value"] == "47200 (SI)" and k1["source"] == "paper"
     assert section.counts.get("paper", 0) >= 20
@@ -312,6 +314,8 @@ def test_report_module_does_not_import_the_cli():
     import ast
     from pathlib import Path
 
-    tree = ast.parse(Path(report.__file__).read_text(encoding="utf-8"))
-    imported = [n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module]
-    assert not [m for m in imported if m == "cli" or m.startswith("cli.")], imported
+    imported = []
+    for path in Path(report.__file__).parent.glob("*.py"):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        imported += [n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module]
+    assert not [m for m in imported if m.split(".")[0] == "cli" or m.startswith("stagelab.cli")], imported

@@ -1,0 +1,165 @@
+"""Rendering a report: the Jinja2 template filled with the document model.
+
+:func:`render_report` gathers the tables, figures, stage sections, errata and
+footer (see :mod:`stagelab.report.model`, :mod:`stagelab.report.provenance`,
+:mod:`stagelab.report.errata`) and fills ``report/templates/report.html.j2``;
+:func:`write_report` writes the page atomically as ``DIR/index.html``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import re
+from pathlib import Path
+from typing import Any, Sequence
+
+import jinja2
+
+from stagelab.fileio import atomic_write_bytes
+from stagelab.report.errata import errata_sections, load_errata, markdown_html
+from stagelab.report.model import (ErrataText, Figure, ResultTable, as_figure, as_result_tables, cell, from_reprotable,
+                                   reproduction_summary, status_class)
+from stagelab.report.provenance import PROVENANCE_ORDER, command_line, environment, seed_rows, stage_section, started_at
+
+__all__ = ["render_report", "write_report"]
+
+
+def _jinja_env() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("stagelab.report", "templates"),
+        autoescape=jinja2.select_autoescape(["html", "j2"]),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+    env.filters["cell"] = cell
+    env.filters["status_class"] = status_class
+    env.filters["slug"] = lambda s: re.sub(r"[^a-z0-9]+", "-", str(s).lower()).strip("-")
+    return env
+
+
+def render_report(
+    *,
+    title: str,
+    reproductions: Sequence[Any] = (),
+    results: Sequence[Any] = (),
+    stages: Sequence[Any] = (),
+    figures: Sequence[Any] = (),
+    errata_keys: Sequence[str] = (),
+    command: str | Sequence[str] | None = None,
+    seeds: Any = None,
+    started: Any = None,
+    errata: ErrataText | None | bool = True,
+) -> str:
+    """Render the report and return the HTML text (see :func:`write_report`)."""
+    tables: list[ResultTable] = []
+    all_figures: list[Figure] = []
+    keys = list(errata_keys)
+    for rep in reproductions:
+        tables.extend(from_reprotable(t, rep.paper) for t in rep.tables)
+        all_figures.extend(as_figure(p) for p in rep.figures)
+        if rep.paper not in keys:
+            keys.append(rep.paper)
+    for item in results:
+        tables.extend(as_result_tables(item))
+    all_figures.extend(as_figure(f) for f in figures)
+    stage_sections = [stage_section(s) for s in stages]
+
+    if errata is True:
+        errata = load_errata()
+    errata_html: list[tuple[str, str]] = []
+    missing_keys: list[str] = []
+    if errata and keys:
+        found = errata_sections(errata.text, keys)
+        errata_html = [(head, markdown_html(body) if body else "") for head, body in found]
+        missing_keys = [k for k in keys if not errata_sections(errata.text, [k])]
+    iso, elapsed = started_at(started)
+    env = _jinja_env()
+    template = env.get_template("report.html.j2")
+    return template.render(
+        title=title,
+        summary=reproduction_summary(reproductions),
+        tables=tables,
+        figures=all_figures,
+        stages=stage_sections,
+        errata=errata or None,
+        errata_sections=errata_html,
+        errata_keys=keys,
+        errata_missing=missing_keys,
+        provenance_order=PROVENANCE_ORDER,
+        env=environment(),
+        command=command_line(command),
+        seeds=seed_rows(seeds),
+        started=iso,
+        elapsed=None if elapsed is None else f"{elapsed:.1f} s",
+        generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
+    )
+
+
+def write_report(
+    directory: str | Path,
+    *,
+    title: str,
+    reproductions: Sequence[Any] = (),
+    results: Sequence[Any] = (),
+    stages: Sequence[Any] = (),
+    figures: Sequence[Any] = (),
+    errata_keys: Sequence[str] = (),
+    command: str | Sequence[str] | None = None,
+    seeds: Any = None,
+    started: Any = None,
+) -> Path:
+    """Write a self-contained HTML report to ``directory/index.html``.
+
+    Parameters
+    ----------
+    directory : str or Path
+        Created if needed; ``index.html`` inside it is written atomically.
+    title : str
+        Title of the page.
+    reproductions : sequence of Reproduction
+        Each table becomes a section (paper value, stagelab value, relative error,
+        label and reason), its figures are embedded and the errata of its paper
+        are included.
+    results : sequence
+        Further tables. Each entry is a mapping of quantities (flattened to a
+        quantity/value table), a ``{"title", "columns", "rows"}`` mapping, a list
+        of row mappings, a ``ReproTable``, a ``Reproduction``, an xarray Dataset
+        (all cells up to 200, per-variable statistics beyond), a
+        :class:`ResultTable`, or a ``(title, entry)`` pair.
+    stages : sequence
+        Bundled stage names, TOML paths or ``StageDocument`` objects; each is shown
+        with every parameter's provenance and its raw text. A validated parameter
+        object (``LMStage``, ``DualStage``) is shown by its scalar SI fields with
+        the provenance it carries; pass the document to show the file.
+    figures : sequence
+        PNG paths, PNG bytes, matplotlib Figures or ``(caption, figure)`` pairs.
+    errata_keys : sequence of str
+        Which errata apply (see :func:`errata_sections`); the papers of
+        ``reproductions`` are added.
+    command : str or sequence of str, optional
+        The command line shown in the footer (default: ``sys.argv``).
+    seeds : int or mapping, optional
+        Random seeds used.
+    started : datetime or float, optional
+        Start of the run (``time.time()``); the footer gives the run time from it.
+
+    Returns
+    -------
+    Path
+        The written ``index.html``.
+    """
+    text = render_report(
+        title=title,
+        reproductions=reproductions,
+        results=results,
+        stages=stages,
+        figures=figures,
+        errata_keys=errata_keys,
+        command=command,
+        seeds=seeds,
+        started=started,
+    )
+    return atomic_write_bytes(Path(directory) / "index.html", text.encode("utf-8"))
+
+

@@ -8,6 +8,7 @@ as one clear line with exit code 2.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -16,12 +17,13 @@ import tempfile
 from pathlib import Path
 from typing import Any, Callable, Optional
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from stagelab.errors import StagelabError
+from stagelab.errors import StageConfigError, StagelabError
 from stagelab.fileio import atomic_write_bytes
 
 __all__ = [
@@ -57,7 +59,8 @@ SetOption = typer.Option(
     metavar="KEY=VALUE",
 )
 JsonOption = typer.Option(None, "--json", help="Write the numbers to this JSON file.", metavar="PATH")
-PlotOption = typer.Option(None, "--plot", help="Write a figure (PNG) to this path.", metavar="PATH")
+PlotOption = typer.Option(None, "--plot", help="Write the figure to this path (format from the suffix: .png, .pdf, .svg, ...).",
+                          metavar="PATH")
 
 
 def to_jsonable(obj: Any) -> Any:
@@ -65,10 +68,6 @@ def to_jsonable(obj: Any) -> Any:
 
     Non-finite floats become ``None`` (JSON has no NaN).
     """
-    import dataclasses
-
-    import numpy as np
-
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return to_jsonable(dataclasses.asdict(obj))
     if isinstance(obj, dict):
@@ -123,8 +122,6 @@ def check_output_path(path: Optional[Path], option: str) -> None:
     """
     if path is None:
         return
-    from stagelab.errors import StageConfigError
-
     p = Path(path)
     if p.is_dir():
         raise StageConfigError(f"{str(p)!r} is a directory; expected the path of a file to write", option)

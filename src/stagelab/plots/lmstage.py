@@ -154,6 +154,7 @@ def settling_figure(results: Mapping[str, YawResult], *, title: str, ylim_urad: 
     ax.legend(fontsize="small")
     return fig
 
+
 def sweep_figure(ds: Any, metric: str = "yaw_urad", title: str | None = None, ax: Any = None) -> Figure:
     """Plot one metric of a sweep.
 

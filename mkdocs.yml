@@ -51,6 +51,7 @@ nav:
       - "stagelab.dualstage": api/dualstage.md
       - "stagelab.control": api/control.md
       - Friction, signals, sweeps: api/shared.md
+      - Figures: api/plots.md
       - Reproductions and reports: api/report.md
 hooks:
   - scripts/mkdocs_hooks.py

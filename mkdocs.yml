@@ -38,10 +38,14 @@ nav:
   - Getting started: index.md
   - Nomenclature: nomenclature.md
   - "[Cho2022] LM-guide stage model": lmstage.md
+  - "[Cho2022] design studies": studies.md
   - "[Pechgraber2025] dual-stage model": dualstage.md
   - "[Pechgraber2025] control": control.md
+  - "[Pechgraber2025] simulation": simulation.md
+  - "[Pechgraber2025] identification": identification.md
   - Examples: examples.md
   - Reports: reports.md
+  - Validation: validation.md
   - Errata: errata.md
   - Architecture: architecture.md
   - Performance: performance.md
@@ -50,10 +54,10 @@ nav:
       - "stagelab.lmstage": api/lmstage.md
       - "stagelab.dualstage": api/dualstage.md
       - "stagelab.control": api/control.md
+      - Simulation: api/simulation.md
+      - Identification: api/identification.md
       - Friction, signals, sweeps: api/shared.md
       - Figures: api/plots.md
       - Reproductions and reports: api/report.md
 hooks:
   - scripts/mkdocs_hooks.py
-not_in_nav: |
-  requests-*.md

@@ -8,7 +8,8 @@ import pytest
 import scipy.signal
 
 from stagelab.control import (PID, Controller, Notch, delay_section, freqresp_discrete, sos_filter, sos_step,
-                              sos_step_py, to_control, tustin, zoh)
+                              sos_step_py, to_control, tustin)
+from stagelab.linear.discretize import zoh
 from stagelab.errors import StageConfigError
 
 FS = 10_000.0

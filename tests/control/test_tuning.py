@@ -184,17 +184,18 @@ def test_tuned_loop_agrees_with_python_control_stability_margins():
 
 
 def test_frd_csv_round_trip_and_errors(tmp_path):
-    from stagelab.control import read_frd_csv, write_frd_csv
+    from stagelab.linear.frd import FRD, read_frd_csv, write_frd_csv
 
     f = np.geomspace(1, 1000, 50)
     H = 1 / _s(f) ** 2
-    p = write_frd_csv(tmp_path / "g.csv", f, H, comment="test")
-    f2, H2 = read_frd_csv(p)
+    p = write_frd_csv(FRD(f, H), tmp_path / "g.csv", comment="test")
+    back = read_frd_csv(p)
+    f2, H2 = back.freqs_hz, back.siso
     assert np.array_equal(f2, f) and np.array_equal(H2, H)
     q = tmp_path / "g_db.csv"
     q.write_text("f_hz,mag_db,phase_deg\n" + "\n".join(
         f"{a:.17g},{20 * np.log10(abs(b)):.17g},{np.degrees(np.angle(b)):.17g}" for a, b in zip(f, H)))
-    assert np.allclose(read_frd_csv(q)[1], H, rtol=1e-12)
+    assert np.allclose(read_frd_csv(q).siso, H, rtol=1e-12)
     bad = tmp_path / "bad.csv"
     bad.write_text("freq,x\n1,2\n")
     with pytest.raises(StageConfigError, match="expected f_hz"):

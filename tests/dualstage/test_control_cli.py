@@ -71,7 +71,7 @@ def test_tune_reports_gains_and_loop_table(app, tmp_path):
 
 
 def test_tune_auto_notch_from_frd_csv(app, tmp_path):
-    from stagelab.control import write_frd_csv
+    from stagelab.linear.frd import FRD, write_frd_csv
 
     f = np.geomspace(1, 4000, 3000)
     s = 2j * np.pi * f
@@ -80,7 +80,7 @@ def test_tune_auto_notch_from_frd_csv(app, tmp_path):
     for fm, z, g in modes:
         wm = 2 * np.pi * fm
         H = H + g / (s**2 + 2 * z * wm * s + wm**2)
-    csv = write_frd_csv(tmp_path / "channel.csv", f, H)
+    csv = write_frd_csv(FRD(f, H), tmp_path / "channel.csv")
     out = tmp_path / "tune.json"
     r = CliRunner().invoke(app, ["dualstage", "tune", "--fc", "80", "--pm", "40", "--auto-notch", str(csv),
                                  "--json", str(out)])

@@ -361,7 +361,7 @@ def test_frequency_domain_standard_errors_monte_carlo(model, truth):
 
 
 def test_frd_netcdf_keeps_covariance(model, tmp_path):
-    from stagelab.dualstage.iodata import is_frd_file, read_frd, write_frd_netcdf
+    from stagelab.linear.frd import is_frd_file, read_frd, write_frd_netcdf
 
     frd, _ = idf.simulate_closed_loop_frf(model, noise=idf.sensor_noise_cov(STAGE, 1e-9), periods=2, seed=1)
     p = write_frd_netcdf(frd, tmp_path / "frf.nc")

@@ -83,11 +83,12 @@ def test_netcdf_record_round_trip(data, tmp_path):
 
 def test_decoupled_frf_fig8(tmp_path):
     """Fig. 8 workflow: FRF of the decoupled plant (nominal U of Eq. (27)), full and diagonal fits."""
-    from stagelab.dualstage.iodata import read_frd_csv
+    from stagelab.dualstage.iodata import FRD_CHANNELS
+    from stagelab.linear.frd import read_frd_csv
 
     _ok(["dualstage", "simulate-frf", "--coordinates", "decoupled", "--periods", "4", "--seed", "3",
          "--out", str(tmp_path / "dec.csv")])
-    frd = read_frd_csv(tmp_path / "dec.csv")
+    frd = read_frd_csv(tmp_path / "dec.csv", FRD_CHANNELS)
     assert frd.output_transform is not None and frd.input_transform is not None and frd.std is not None
     for channels in ("all", "diagonal"):
         _ok(["dualstage", "identify", str(tmp_path / "dec.csv"), "--domain", "freq", "--channels", channels,

@@ -13,6 +13,8 @@ import pytest
 
 from stagelab.dualstage import identify as idf
 from stagelab.dualstage.iodata import IORecord
+from stagelab.linear.discretize import zoh_sensitivities
+from stagelab.linear.state_space import second_order_sensitivities
 
 NAMES = ("m1", "m2", "k1", "k2", "c1", "c2", "unused", "mx")
 TRUE = np.array([1.0, 0.5, 4.0e3, 2.0e3, 0.8, 0.3, 7.0, 0.1])
@@ -65,8 +67,8 @@ def test_zoh_sensitivities_match_finite_differences():
     p = TRUE.copy()
     idx = [0, 2, 4]
     mats, dmats = idf._derivatives(mod, p, idx)
-    A, B, dA, dB = idf._continuous_sens(mats, dmats)
-    Ad, Bd, dAd, dBd = idf._zoh_sens(A, B, dA, dB, rec.dt)
+    A, B, dA, dB = second_order_sensitivities(mats, dmats)
+    Ad, Bd, dAd, dBd = zoh_sensitivities(A, B, dA, dB, rec.dt)
     from stagelab.dualstage._lsim import lsim_sens
 
     _, S = lsim_sens(Ad, Bd, dAd, dBd, rec.inputs, np.zeros(4), np.zeros((3, 4)))

@@ -121,15 +121,15 @@ def test_record_validation_in_python():
 
 
 def test_frd_csv_round_trip(tmp_path):
-    from stagelab.dualstage.identify import FRD
+    from stagelab.linear.frd import FRD, is_frd_csv, read_frd_csv, write_frd_csv
 
     f = np.array([1.0, 2.0, 5.0])
     G = (np.arange(27).reshape(3, 3, 3) + 1j) * 1e-6
     frd = FRD(f, G, dt=1e-3, std=np.full((3, 3, 3), 1e-9))
-    back = iodata.read_frd_csv(iodata.write_frd_csv(frd, tmp_path / "f.csv"))
+    back = read_frd_csv(write_frd_csv(frd, tmp_path / "f.csv", iodata.FRD_CHANNELS), iodata.FRD_CHANNELS)
     np.testing.assert_allclose(back.G, G)
     np.testing.assert_allclose(back.std, frd.std)
-    assert back.dt == 1e-3 and iodata.is_frd_csv(tmp_path / "f.csv")
+    assert back.dt == 1e-3 and is_frd_csv(tmp_path / "f.csv")
 
 
 def test_spreadsheet_exports(tmp_path):

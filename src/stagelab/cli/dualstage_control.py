@@ -147,7 +147,8 @@ def tune(
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Tune PID gains for a crossover and phase margin (notches kept) and report the loop table."""
-    from stagelab.control import place_notches, read_frd_csv
+    from stagelab.control import place_notches
+    from stagelab.linear.frd import read_frd_csv
     from stagelab.dualstage.control.controller import TABLE1_NOTCHES, analyze_loops, tune_control
     from stagelab.errors import StageConfigError
 
@@ -158,7 +159,8 @@ def tune(
     check_outputs(json_path=json_path, plot_path=plot_path)
     st = _stage(stage, overrides)
     if auto_notch is not None:
-        f_frd, h_frd = read_frd_csv(auto_notch)
+        frd = read_frd_csv(auto_notch, min_points=16)
+        f_frd, h_frd = frd.freqs_hz, frd.siso
         notches = place_notches(f_frd, h_frd, f_min=notch_fmin)
         notch_source = f"placed from {auto_notch}"
         print_table(f"Notches (Eq. (32)) placed from {auto_notch} above {notch_fmin:g} Hz",

@@ -139,7 +139,8 @@ def simulate_data(
 def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, coordinates, html_dir=None):
     started = time.time()
     from stagelab.dualstage.identify import sensor_noise_cov, simulate_closed_loop_frf, stiction_model
-    from stagelab.dualstage.iodata import write_frd_csv, write_frd_netcdf
+    from stagelab.dualstage.iodata import FRD_CHANNELS, FRD_COMMENT
+    from stagelab.linear.frd import write_frd_csv, write_frd_netcdf
     from stagelab.errors import StageConfigError
 
     doc, st = _load(stage, overrides)
@@ -164,7 +165,7 @@ def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, co
     if str(out).endswith(".nc"):
         write_frd_netcdf(frd, out)  # keeps the full per-line covariance
     else:
-        write_frd_csv(frd, out)  # per-entry std only
+        write_frd_csv(frd, out, FRD_CHANNELS, comment=FRD_COMMENT)  # per-entry std only
         if frd.cov is not None:
             console.print("[yellow]note:[/] CSV keeps the per-entry std only, not the correlation of the entries: "
                           "standard errors of a fit to it are about 30 % optimistic; write .nc to keep the covariance")
@@ -214,7 +215,8 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
     import numpy as np
 
     from stagelab.dualstage import identify as idf
-    from stagelab.dualstage.iodata import is_frd_file, read_frd, read_record
+    from stagelab.dualstage.iodata import FRD_CHANNELS, read_record
+    from stagelab.linear.frd import is_frd_file, read_frd
     from stagelab.errors import StageConfigError
 
     started = time.time()
@@ -240,7 +242,7 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
             raise StageConfigError(
                 f"{data} is not frequency-response data (first column 'f [Hz]'); simulate it with "
                 "`stagelab dualstage simulate-frf` or use --domain time", "--domain")
-        frd = read_frd(data)
+        frd = read_frd(data, FRD_CHANNELS)
         if channels == "diagonal":
             import dataclasses
 

@@ -7,7 +7,6 @@ about a particular stage).
 from stagelab.control.cascade import Controller, DiscreteController
 from stagelab.control.export import controller_document, read_json, write_c_header, write_json
 from stagelab.control.interop import sos_to_control, to_control
-from stagelab.control.frd import read_frd_csv, write_frd_csv
 from stagelab.control.margins import LoopMargins, NyquistCount, frequency_grid, loop_margins, nyquist_count
 from stagelab.control.notch import Notch
 from stagelab.control.pid import PID
@@ -21,7 +20,6 @@ from stagelab.control.sos import (
     sos_step,
     sos_step_py,
     tustin,
-    zoh,
 )
 from stagelab.control.tuning import TuningResult, place_notches, plant_response, series_to_parallel, tune
 
@@ -35,8 +33,6 @@ __all__ = [
     "frequency_grid",
     "nyquist_count",
     "NyquistCount",
-    "read_frd_csv",
-    "write_frd_csv",
     "tune",
     "TuningResult",
     "place_notches",
@@ -44,7 +40,6 @@ __all__ = [
     "series_to_parallel",
     "as_sos",
     "tustin",
-    "zoh",
     "delay_section",
     "freqresp_continuous",
     "freqresp_discrete",

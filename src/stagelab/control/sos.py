@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 
 from stagelab.errors import ModelError, StageConfigError
 
@@ -26,7 +25,6 @@ __all__ = [
     "as_sos",
     "tustin",
     "delay_section",
-    "zoh",
     "freqresp_continuous",
     "freqresp_discrete",
     "sos_step",
@@ -152,50 +150,6 @@ def tustin(sos_c, fs: float, prewarp_hz=None) -> np.ndarray:
 def delay_section() -> np.ndarray:
     """One-sample computation delay ``z^-1`` as a discrete section, shape (1, 6)."""
     return np.array([[0.0, 1.0, 0.0, 1.0, 0.0, 0.0]])
-
-
-# -------------------------------------------------------------------- ZOH
-def zoh(A, B, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation of ``x' = A x + B u``.
-
-    With the input held constant over a sample, the exact solution is
-    ``x[k+1] = Ad x[k] + Bd u[k]`` with ``Ad = e^{A dt}`` and
-    ``Bd = int_0^dt e^{A t} dt B``. Both come from one matrix exponential of a
-    block matrix::
-
-        expm( [[A, B],     * dt )  =  [[Ad, Bd],
-               [0, 0]]                 [ 0,  I]]
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-        State matrix [1/s].
-    B : array_like, shape (n, m)
-        Input matrix.
-    dt : float
-        Sampling period [s].
-
-    Returns
-    -------
-    Ad, Bd : ndarray
-        Discrete state and input matrices (C and D are unchanged by ZOH).
-    """
-    A = np.atleast_2d(np.asarray(A, dtype=float))
-    B = np.asarray(B, dtype=float)
-    if B.ndim == 1:
-        B = B[:, None]
-    n = A.shape[0]
-    if A.shape != (n, n) or B.shape[0] != n:
-        raise StageConfigError(f"expected A (n, n) and B (n, m), received {A.shape} and {B.shape}", key="A")
-    dt = float(dt)
-    if not (math.isfinite(dt) and dt > 0):
-        raise StageConfigError(f"expected a positive sampling period [s], received {dt!r}", key="dt")
-    m = B.shape[1]
-    blk = np.zeros((n + m, n + m))
-    blk[:n, :n] = A
-    blk[:n, n:] = B
-    E = scipy.linalg.expm(blk * dt)
-    return E[:n, :n], E[:n, n:]
 
 
 # ------------------------------------------------------- frequency response

@@ -41,7 +41,8 @@ from stagelab.control.cascade import Controller, DiscreteController
 from stagelab.control.margins import LoopMargins, loop_margins, nyquist_count
 from stagelab.control.notch import Notch
 from stagelab.control.pid import PID
-from stagelab.control.sos import freqresp_discrete, zoh
+from stagelab.control.sos import freqresp_discrete
+from stagelab.linear.discretize import zoh
 
 __all__ = ["TuningResult", "tune", "place_notches", "plant_response", "series_to_parallel"]
 
@@ -152,7 +153,7 @@ def _frd_interpolant(f, H):
 def plant_response(plant, fs: float | None = None):
     """A callable ``f_hz -> P`` for a plant given as callable, FRD data or python-control LTI.
 
-    A continuous LTI plant is discretised with ZOH (:func:`stagelab.control.zoh`)
+    A continuous LTI plant is discretised with ZOH (:func:`stagelab.linear.zoh`)
     when ``fs`` is given; a discrete LTI plant must have ``dt == 1/fs``. A
     callable is used as is, and frequency-response data (``(f_hz, H)`` or a
     python-control ``FrequencyResponseData``) are interpolated linearly in

@@ -11,7 +11,6 @@
 from __future__ import annotations
 
 from stagelab.dualstage.model.linear import (
-    IDENT_PARAM_NAMES,
     REGIMES,
     LinearModel,
     linear_matrices_from_vector,
@@ -30,7 +29,7 @@ from stagelab.dualstage.model.equations import (
     mass_matrix,
     rhs,
 )
-from stagelab.dualstage.params import DualStage
+from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
 
 __all__ = [
     "DualStage",

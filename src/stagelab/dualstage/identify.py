@@ -59,7 +59,13 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 from scipy import linalg, optimize
 
+from stagelab.config import toml_writer
+from stagelab.dualstage.model._generated import PARAM_NAMES
+from stagelab.dualstage.params import IDENT_PARAM_NAMES, PARAMETERS
 from stagelab.errors import ModelError, StageConfigError
+from stagelab.linear.discretize import zoh, zoh_sensitivities
+from stagelab.linear.frd import FRD
+from stagelab.linear.state_space import position_output, second_order_sensitivities, second_order_state_space
 
 __all__ = [
     "GreyBoxModel",
@@ -83,30 +89,16 @@ __all__ = [
 ]
 
 #: Physical parameters of the stiction model a user may free ([Pechgraber2025] Table 1).
-IDENTIFIABLE_CANDIDATES: tuple[str, ...] = (
-    "m_p", "J_xx", "J_zz", "x_g", "y_g", "z_g", "k1", "k2", "k3", "d1", "d2", "d3",
-)
+IDENTIFIABLE_CANDIDATES: tuple[str, ...] = IDENT_PARAM_NAMES
 
-#: SI units of the dual-stage parameters.
-PARAMETER_UNITS: dict[str, str] = {
-    "a": "m", "b": "m", "c": "m", "d": "m", "B": "m",
-    "m_p": "kg", "x_g": "m", "y_g": "m", "z_g": "m",
-    "J_xx": "kg*m**2", "J_yy": "kg*m**2", "J_zz": "kg*m**2", "m_c": "kg",
-    "k1": "N/m", "k2": "N*m/rad", "k3": "N*m/rad",
-    "d1": "N*s/m", "d2": "N*m*s/rad", "d3": "N*m*s/rad", "g": "m/s**2",
-}
+#: SI units of the dual-stage parameters of the model.
+PARAMETER_UNITS: dict[str, str] = {n: PARAMETERS[n].unit for n in PARAM_NAMES}
 
 #: Where each parameter lives in a dual-stage stage file.
-STAGE_KEYS: dict[str, str] = {
-    "a": "geometry.a", "b": "geometry.b", "c": "geometry.c", "d": "geometry.d", "B": "geometry.B",
-    "m_p": "platform.m_p", "x_g": "platform.x_g", "y_g": "platform.y_g", "z_g": "platform.z_g",
-    "J_xx": "platform.J_xx", "J_yy": "platform.J_yy", "J_zz": "platform.J_zz", "m_c": "carts.m_c",
-    "k1": "flexure.k1", "k2": "flexure.k2", "k3": "flexure.k3",
-    "d1": "flexure.d1", "d2": "flexure.d2", "d3": "flexure.d3", "g": "environment.g",
-}
+STAGE_KEYS: dict[str, str] = {n: PARAMETERS[n].key for n in PARAM_NAMES}
 
 #: Parameters that must stay positive (lower bound 0 in the fit).
-_POSITIVE = frozenset({"m_p", "J_xx", "J_yy", "J_zz", "m_c", "k1", "k2", "k3", "a", "b", "c", "d", "B", "g"})
+_POSITIVE = frozenset(PARAMETERS.positive() & set(PARAM_NAMES))
 
 #: Typical magnitudes for scaling parameters whose initial value is zero.
 _TYPICAL = {"m": 1e-3, "kg": 1.0, "kg*m**2": 0.1, "N/m": 1e4, "N*m/rad": 100.0, "N*s/m": 1.0, "N*m*s/rad": 1.0}
@@ -301,23 +293,11 @@ class GreyBoxModel:
     def state_space(self, p: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Continuous ``(A, B, Cx)`` with state ``x = [q, q']``."""
         M, D, K, W = (np.asarray(a, dtype=float) for a in self.matrices(self.nominal if p is None else p))
-        A, B = _continuous(M, D, K, W)
+        A, B = second_order_state_space(M, D, K, W)
         return A, B, self._cx()
 
     def _cx(self) -> np.ndarray:
-        return np.hstack([self.output_matrix, np.zeros_like(self.output_matrix)])
-
-
-def _continuous(M, D, K, W):
-    n = M.shape[0]
-    Mi = np.linalg.inv(M)
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -Mi @ K
-    A[n:, n:] = -Mi @ D
-    B = np.zeros((2 * n, W.shape[1]))
-    B[n:] = Mi @ W
-    return A, B
+        return position_output(self.output_matrix)
 
 
 def _derivatives(model: GreyBoxModel, p: np.ndarray, idx: Sequence[int]):
@@ -332,64 +312,6 @@ def _derivatives(model: GreyBoxModel, p: np.ndarray, idx: Sequence[int]):
         for store, mat in zip((dM, dD, dK, dW), mats):
             store.append(np.imag(np.asarray(mat, dtype=complex)) / h)
     return (M, D, K, W), (dM, dD, dK, dW)
-
-
-def _continuous_sens(mats, dmats):
-    """A, B and dA_j, dB_j (analytic: d(M^-1 X) = M^-1 (dX - dM M^-1 X))."""
-    M, D, K, W = mats
-    n = M.shape[0]
-    Mi = np.linalg.inv(M)
-    MiK, MiD, MiW = Mi @ K, Mi @ D, Mi @ W
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -MiK
-    A[n:, n:] = -MiD
-    B = np.zeros((2 * n, W.shape[1]))
-    B[n:] = MiW
-    dA, dB = [], []
-    for dM, dD, dK, dW in zip(*dmats):
-        a = np.zeros_like(A)
-        a[n:, :n] = -Mi @ (dK - dM @ MiK)
-        a[n:, n:] = -Mi @ (dD - dM @ MiD)
-        b = np.zeros_like(B)
-        b[n:] = Mi @ (dW - dM @ MiW)
-        dA.append(a)
-        dB.append(b)
-    return A, B, dA, dB
-
-
-def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation: ``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``."""
-    n, m = B.shape
-    E = np.zeros((n + m, n + m))
-    E[:n, :n] = A
-    E[:n, n:] = B
-    F = linalg.expm(E * dt)
-    return F[:n, :n], F[:n, n:]
-
-
-def _zoh_sens(A, B, dA, dB, dt):
-    """ZOH of (A, B) and the exact derivatives of (Ad, Bd) (Van Loan block exponential)."""
-    n, m = B.shape
-    P = len(dA)
-    if P == 0:
-        Ad, Bd = zoh(A, B, dt)
-        return Ad, Bd, np.zeros((0, n, n)), np.zeros((0, n, m))
-    dAd = np.empty((P, n, n))
-    dBd = np.empty((P, n, m))
-    E = np.zeros((2 * n + m, 2 * n + m))
-    E[:n, :n] = A
-    E[n : 2 * n, n : 2 * n] = A
-    E[:n, 2 * n :] = B
-    for j in range(P):
-        E[n : 2 * n, :n] = dA[j]
-        E[n : 2 * n, 2 * n :] = dB[j]
-        F = linalg.expm(E * dt)
-        dAd[j] = F[n : 2 * n, :n]
-        dBd[j] = F[n : 2 * n, 2 * n :]
-    Ad = F[:n, :n]
-    Bd = F[:n, 2 * n :]
-    return Ad, Bd, dAd, dBd
 
 
 def simulate_outputs(
@@ -1086,8 +1008,8 @@ def fit_time_domain(
             p[idx] = z[:P] * scales
             x0 = z[P:] * x_scale if n_x else (np.zeros(n) if L is None else x_rest)
             mats, dmats = _derivatives(model, p, idx)
-            A, B, dA, dB = _continuous_sens(mats, dmats)
-            Ad, Bd, dAd, dBd = _zoh_sens(A, B, dA, dB, dt)
+            A, B, dA, dB = second_order_sensitivities(mats, dmats)
+            Ad, Bd, dAd, dBd = zoh_sensitivities(A, B, dA, dB, dt)
             if L is not None:
                 Ad = Ad - L @ Cx
                 Bd = np.hstack([Bd, L])
@@ -1382,80 +1304,6 @@ def _conditional_report(model, p, flagged, partners, free_names, cov, warnings):
 # ---------------------------------------------------------------------------
 # frequency domain
 # ---------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class FRD:
-    """Frequency-response data ([Pechgraber2025] Fig. 8).
-
-    Parameters
-    ----------
-    freqs_hz : ndarray, shape (F,)
-        Frequencies [Hz], positive, increasing.
-    G : ndarray, shape (F, n_out, n_in), complex
-        Measured response ``T_out G(jw) T_in`` [SI output per SI input].
-    dt : float or None
-        Sample time [s] if the FRF was measured on sampled data with a ZOH
-        input (then the ZOH-discrete model is fitted); None: continuous.
-    std : ndarray, shape (F, n_out, n_in), optional
-        Standard deviation of each complex entry (as ``sqrt(E|dG|^2)``).
-    output_transform, input_transform : ndarray, optional
-        Fixed ``T_out`` (n_out x n_y) and ``T_in`` (n_u x n_in), e.g. the modal
-        decoupling ``U^-1`` and ``W^-1 U^-T`` of Eq. (27); default identity.
-    mask : ndarray of bool, shape (n_out, n_in), optional
-        Entries to fit (e.g. only the diagonal of a decoupled plant).
-    periods : int, optional
-        Number of periods (independent repetitions) ``std`` was estimated from;
-        the fit then inflates its covariance by (M - 2)/(M - 3), the efficiency
-        loss of weighting with sample variances (sample maximum likelihood,
-        Pintelon & Schoukens).
-    cov : ndarray, shape (F, n_out n_in, n_out n_in), complex, optional
-        Full covariance of the row-major ``vec(G)`` at each frequency (the
-        entries of an FRF estimated as ``Y U^-1`` are correlated); when given,
-        the fit whitens with it instead of weighting entry by entry.
-    """
-
-    freqs_hz: np.ndarray
-    G: np.ndarray
-    dt: float | None = None
-    std: np.ndarray | None = None
-    output_transform: np.ndarray | None = None
-    input_transform: np.ndarray | None = None
-    mask: np.ndarray | None = None
-    periods: int | None = None
-    cov: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        f = np.asarray(self.freqs_hz, dtype=float)
-        G = np.asarray(self.G, dtype=complex)
-        object.__setattr__(self, "freqs_hz", f)
-        object.__setattr__(self, "G", G)
-        if f.ndim != 1 or G.ndim != 3 or G.shape[0] != f.size:
-            raise StageConfigError(f"FRD: G has shape {G.shape}, expected ({f.size}, n_out, n_in)", "G")
-        if np.any(f <= 0) or np.any(np.diff(f) <= 0):
-            raise StageConfigError("FRD: frequencies must be positive and increasing", "freqs_hz")
-        if not np.all(np.isfinite(G)):
-            raise StageConfigError("FRD: G has non-finite entries", "G")
-        if self.std is not None:
-            s = np.asarray(self.std, dtype=float)
-            if s.shape != G.shape or np.any(~np.isfinite(s)) or np.any(s <= 0):
-                raise StageConfigError(f"FRD: std must be positive with shape {G.shape}", "std")
-            object.__setattr__(self, "std", s)
-        if self.cov is not None:
-            c = np.asarray(self.cov, dtype=complex)
-            k = G.shape[1] * G.shape[2]
-            if c.shape != (f.size, k, k) or not np.all(np.isfinite(c)):
-                raise StageConfigError(f"FRD: cov must be finite with shape {(f.size, k, k)}", "cov")
-            object.__setattr__(self, "cov", c)
-        if self.mask is not None:
-            m = np.asarray(self.mask, dtype=bool)
-            if m.shape != G.shape[1:]:
-                raise StageConfigError(f"FRD: mask has shape {m.shape}, expected {G.shape[1:]}", "mask")
-            object.__setattr__(self, "mask", m)
-
-    def to_json(self) -> dict[str, Any]:
-        """``{"freqs_hz", "re", "im", "dt"}`` (nested lists)."""
-        return {"freqs_hz": self.freqs_hz.tolist(), "re": self.G.real.tolist(), "im": self.G.imag.tolist(), "dt": self.dt}
-
-
 def frequency_response(
     model: GreyBoxModel, freqs_hz: np.ndarray, values: Mapping[str, float] | np.ndarray | None = None, dt: float | None = None
 ) -> np.ndarray:
@@ -1479,8 +1327,8 @@ def _frf_sens(model: GreyBoxModel, p, idx, f, dt):
             dH = dK[None] + 1j * w[:, None, None] * dD[None] - (w**2)[:, None, None] * dM[None]
             dG.append(C @ np.linalg.solve(H, dW[None] - dH @ X))
         return G, dG
-    A, B, dA, dB = _continuous_sens(mats, dmats)
-    Ad, Bd, dAd, dBd = _zoh_sens(A, B, dA, dB, dt)
+    A, B, dA, dB = second_order_sensitivities(mats, dmats)
+    Ad, Bd, dAd, dBd = zoh_sensitivities(A, B, dA, dB, dt)
     z = np.exp(1j * w * dt)
     n = Ad.shape[0]
     R = z[:, None, None] * np.eye(n)[None] - Ad[None]
@@ -2065,42 +1913,7 @@ def identified_stage_toml(stage, result: IdentificationResult) -> str:
         held = result.conditional.get(est.name, ())
         given = "".join(f"; given the held {h} = {result.value(h):.6g} {result.model.unit(h)} (unidentifiable), "
                         "not determined on its own" for h in held)
-        data[table][key] = {
-            "value": f"{est.value:.10g} {est.unit}",
-            "source": "identified",
-            "note": f"stagelab dualstage identify ({result.domain} domain){std}; initial {est.initial:.6g} {est.unit}{given}",
-        }
-    return _dump_toml(data)
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
-    raise StageConfigError(f"cannot write {v!r} to TOML")
-
-
-def _is_quantity_table(v: Any) -> bool:
-    return isinstance(v, dict) and "value" in v and set(v) <= {"value", "source", "note"}
-
-
-def _dump_toml(data: dict, prefix: str = "") -> str:
-    lines = []
-    tables = []
-    for k, v in data.items():
-        if isinstance(v, dict) and not _is_quantity_table(v):
-            tables.append((k, v))
-        else:
-            lines.append(f"{k} = {_toml_value(v)}")
-    out = "\n".join(lines) + ("\n" if lines else "")
-    for k, v in tables:
-        name = f"{prefix}.{k}" if prefix else k
-        out += f"\n[{name}]\n" + _dump_toml(v, name)
-    return out
+        data[table][key] = toml_writer.tagged(
+            toml_writer.quantity(est.value, est.unit), "identified",
+            f"stagelab dualstage identify ({result.domain} domain){std}; initial {est.initial:.6g} {est.unit}{given}")
+    return toml_writer.dumps(data)

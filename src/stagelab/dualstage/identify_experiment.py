@@ -84,7 +84,8 @@ def cart_forces(stage, u: np.ndarray, dt: float, values=None) -> np.ndarray:
     in the stiction regime the friction must balance it.
     """
     from stagelab.dualstage._lsim import lsim
-    from stagelab.dualstage.identify import stiction_model, zoh
+    from stagelab.dualstage.identify import stiction_model
+    from stagelab.linear.discretize import zoh
 
     model = stiction_model(stage, values)
     p = model.nominal

@@ -36,6 +36,9 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from stagelab.errors import StageConfigError
+from stagelab.fileio import atomic_write_bytes
+from stagelab.linear.frd import Channels
+from stagelab.units import parse_quantity
 
 __all__ = [
     "INPUT_NAMES",
@@ -50,12 +53,8 @@ __all__ = [
     "read_netcdf",
     "write_csv",
     "write_netcdf",
-    "write_frd_csv",
-    "read_frd_csv",
-    "is_frd_csv",
-    "write_frd_netcdf",
-    "read_frd",
-    "is_frd_file",
+    "FRD_CHANNELS",
+    "FRD_COMMENT",
 ]
 
 #: Inputs: actuator forces [N] ([Pechgraber2025] Eq. (23), f_r^e).
@@ -90,6 +89,13 @@ DISPLAY_UNITS: dict[str, str] = {
     "yc1": "um",
     "yc2": "um",
 }
+
+#: The channels of dual-stage frequency-response data files ([Pechgraber2025] Fig. 8): G_ij = y_i / F_j.
+FRD_CHANNELS = Channels(OUTPUT_NAMES, INPUT_NAMES, tuple(SI_UNITS[n] for n in OUTPUT_NAMES),
+                        tuple(SI_UNITS[n] for n in INPUT_NAMES))
+
+#: First line of the dual-stage frequency-response data files.
+FRD_COMMENT = "stagelab frequency-response data ([Pechgraber2025] Section 5.3, Fig. 8)"
 
 _HEADER = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\[\s*([^\]]*?)\s*\])?\s*$")
 
@@ -283,8 +289,6 @@ class IORecord:
 # ---------------------------------------------------------------------------
 def _factor(unit: str, si_unit: str, key: str, where: str = "") -> float:
     """SI factor of ``unit`` (e.g. 'um' -> 1e-6 for 'm'); errors name ``where`` and the column."""
-    from stagelab.units import parse_quantity
-
     unit = str(unit).strip()
     if " since " in unit:  # CF time units, 'seconds since 2026-01-01': only the step unit matters (t is relative)
         unit = unit.split(" since ", 1)[0].strip()
@@ -512,7 +516,7 @@ def read_netcdf(
     The time is the coordinate (or variable) ``t`` or ``time``; every variable
     needs a ``units`` attribute. Parameters as :func:`read_csv`.
     """
-    import xarray as xr
+    import xarray as xr  # xarray: heavy, only for netCDF files
 
     path = Path(path)
     try:
@@ -574,8 +578,6 @@ def write_csv(record: IORecord, path: str | Path, units: Mapping[str, str] | Non
     -------
     Path
     """
-    from stagelab.fileio import atomic_write_bytes
-
     units = {**DISPLAY_UNITS, **(units or {})}
     cols = _columns_of(record)
     scales = [1.0 / _factor(units[n], SI_UNITS[n], n) for n, _ in cols]
@@ -597,7 +599,7 @@ def write_csv(record: IORecord, path: str | Path, units: Mapping[str, str] | Non
 
 def write_netcdf(record: IORecord, path: str | Path) -> Path:
     """Write ``record`` as netCDF (SI, ``units`` attributes, dimension ``t``)."""
-    import xarray as xr
+    import xarray as xr  # xarray: heavy, only for netCDF files
 
     cols = _columns_of(record)
     data_vars = {n: ("t", a, {"units": SI_UNITS[n]}) for n, a in cols[1:]}
@@ -606,227 +608,3 @@ def write_netcdf(record: IORecord, path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     ds.to_netcdf(path, engine="h5netcdf")
     return path
-
-
-# ---------------------------------------------------------------------------
-# frequency-response data (Fig. 8)
-# ---------------------------------------------------------------------------
-_FRD_COL = re.compile(r"^G(\d)(\d)\.(re|im|std)$")
-
-
-def write_frd_csv(frd, path: str | Path, output_names: Sequence[str] = OUTPUT_NAMES, input_names: Sequence[str] = INPUT_NAMES) -> Path:
-    """Write an :class:`~stagelab.dualstage.identify.FRD` as CSV (SI, units in the header).
-
-    Columns ``f [Hz]`` and, per channel ``Gij`` (output i, input j, 1-based),
-    ``Gij.re``, ``Gij.im`` and, if known, ``Gij.std``; ``# dt:`` records the
-    sample time of a sampled-data measurement.
-    """
-    from stagelab.fileio import atomic_write_bytes
-
-    n_out, n_in = frd.G.shape[1:]
-    buf = io.StringIO()
-    buf.write("# stagelab frequency-response data ([Pechgraber2025] Section 5.3, Fig. 8)\n")
-    buf.write(f"# dt: {frd.dt!r}\n" if frd.dt else "# dt: none\n")
-    if getattr(frd, "periods", None):
-        buf.write(f"# periods: {int(frd.periods)}\n")
-    import json as _json
-
-    for key in ("output_transform", "input_transform"):
-        T = getattr(frd, key, None)
-        if T is not None:
-            buf.write(f"# {key}: {_json.dumps(np.asarray(T, dtype=float).tolist())}\n")
-    buf.write(f"# outputs: {' '.join(output_names)}\n# inputs: {' '.join(input_names)}\n")
-    cols = ["f [Hz]"]
-    data = [frd.freqs_hz]
-    for i in range(n_out):
-        for j in range(n_in):
-            unit = f"{SI_UNITS.get(output_names[i], '1')}/{SI_UNITS.get(input_names[j], '1')}"
-            cols += [f"G{i + 1}{j + 1}.re [{unit}]", f"G{i + 1}{j + 1}.im [{unit}]"]
-            data += [frd.G[:, i, j].real, frd.G[:, i, j].imag]
-            if frd.std is not None:
-                cols.append(f"G{i + 1}{j + 1}.std [{unit}]")
-                data.append(frd.std[:, i, j])
-    buf.write(",".join(cols) + "\n")
-    for row in np.column_stack(data):
-        buf.write(",".join("%.15g" % v for v in row) + "\n")
-    return atomic_write_bytes(path, buf.getvalue().encode("utf-8"))
-
-
-def is_frd_csv(path: str | Path) -> bool:
-    """Whether ``path`` is a CSV of frequency-response data (first column ``f [Hz]``)."""
-    if Path(path).suffix.lower() in (".nc", ".nc4", ".netcdf", ".h5"):
-        return False
-    try:
-        with open(path, encoding="utf-8-sig") as fh:
-            for line in fh:
-                if line.strip() and not line.lstrip().startswith("#"):
-                    return line.split(",")[0].strip().split("[")[0].strip() in ("f", "freq", "frequency")
-    except (OSError, UnicodeDecodeError):
-        return False
-    return False
-
-
-def read_frd_csv(path: str | Path, output_names: Sequence[str] = OUTPUT_NAMES, input_names: Sequence[str] = INPUT_NAMES):
-    """Read frequency-response data written by :func:`write_frd_csv` (units converted to SI).
-
-    Returns
-    -------
-    FRD
-        Channels missing from the file are masked out of a fit.
-    """
-    from stagelab.dualstage.identify import FRD
-
-    path = Path(path)
-    text = path.read_text(encoding="utf-8-sig")
-    meta: dict[str, str] = {}
-    lines = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        if not line.strip():
-            continue
-        if line.lstrip().startswith("#"):
-            k, _, v = line.lstrip()[1:].partition(":")
-            meta[k.strip()] = v.strip()
-            continue
-        lines.append((lineno, line))
-    if len(lines) < 2:
-        raise StageConfigError(f"{path}: no frequency-response data rows")
-    header_line, header = lines[0]
-    cols = [c.strip() for c in header.split(",")]
-    n_out, n_in = len(output_names), len(input_names)
-    F = len(lines) - 1
-    G = np.zeros((F, n_out, n_in), dtype=complex)
-    S = np.zeros((F, n_out, n_in))
-    present = np.zeros((n_out, n_in), dtype=bool)
-    has_std = np.zeros((n_out, n_in), dtype=bool)
-    rows = []
-    for lineno, line in lines[1:]:
-        fields = line.split(",")
-        if len(fields) != len(cols):
-            raise StageConfigError(f"{path}, line {lineno} (data row {len(rows)}): {len(fields)} fields, the header has {len(cols)}")
-        try:
-            rows.append([float(x) for x in fields])
-        except ValueError:
-            raise StageConfigError(f"{path}, line {lineno} (data row {len(rows)}): a field is not a number") from None
-    data = np.array(rows)
-    if not np.all(np.isfinite(data)):
-        r = int(np.flatnonzero(~np.all(np.isfinite(data), axis=1))[0])
-        raise StageConfigError(f"{path}, line {lines[r + 1][0]} (data row {r}): NaN in frequency-response data")
-    f = None
-    for c, col in enumerate(cols):
-        name_unit = col.split("[", 1)
-        name = name_unit[0].strip()
-        unit = name_unit[1].rstrip("] ").strip() if len(name_unit) > 1 else ""
-        if not unit:
-            raise StageConfigError(f"{path}, line {header_line}: column {name!r} has no units", name)
-        if name in ("f", "freq", "frequency"):
-            f = data[:, c] * _factor(unit, "Hz", name)
-            continue
-        mm = _FRD_COL.match(name)
-        if not mm or not (1 <= int(mm.group(1)) <= n_out and 1 <= int(mm.group(2)) <= n_in):
-            raise StageConfigError(f"{path}, line {header_line}: unknown column {name!r}; expected f, Gij.re, Gij.im, Gij.std", name)
-        i, j, part = int(mm.group(1)) - 1, int(mm.group(2)) - 1, mm.group(3)
-        si = f"{SI_UNITS.get(output_names[i], '1')}/{SI_UNITS.get(input_names[j], '1')}"
-        v = data[:, c] * _factor(unit, si, name)
-        if part == "re":
-            G[:, i, j] += v
-            present[i, j] = True
-        elif part == "im":
-            G[:, i, j] += 1j * v
-        else:
-            S[:, i, j] = v
-            has_std[i, j] = True
-    if f is None:
-        raise StageConfigError(f"{path}, line {header_line}: no frequency column 'f [Hz]'", "f")
-    dt_text = meta.get("dt", "none")
-    dt = None if dt_text in ("", "none", "None") else float(dt_text)
-    std = S if has_std[present].all() and has_std.any() else None
-    if std is not None:
-        std = np.where(present[None], std, 1.0)
-    periods = int(meta["periods"]) if meta.get("periods", "").isdigit() else None
-    import json as _json
-
-    transforms = {}
-    for key in ("output_transform", "input_transform"):
-        if meta.get(key):
-            try:
-                transforms[key] = np.array(_json.loads(meta[key]), dtype=float)
-            except (ValueError, TypeError):
-                raise StageConfigError(f"{path}: cannot read '# {key}:' as a JSON matrix", key) from None
-    return FRD(f, G, dt=dt, std=std, mask=present if not present.all() else None,
-               periods=periods if std is not None else None, **transforms)
-
-
-def write_frd_netcdf(frd, path: str | Path) -> Path:
-    """Write an FRD as netCDF (SI), including the full per-line covariance when it has one.
-
-    Variables ``G_re``, ``G_im`` (f, output, input), ``std`` and ``cov_re``, ``cov_im``
-    (f, k, k) with k = n_out n_in (row-major ``vec(G)``), the transforms, and
-    ``dt`` / ``periods`` attributes. Read back with :func:`read_frd`.
-    """
-    import xarray as xr
-
-    dims = ("f", "output", "input")
-    data = {"G_re": (dims, frd.G.real), "G_im": (dims, frd.G.imag)}
-    if frd.std is not None:
-        data["std"] = (dims, frd.std)
-    if getattr(frd, "cov", None) is not None:
-        data["cov_re"] = (("f", "k1", "k2"), frd.cov.real)
-        data["cov_im"] = (("f", "k1", "k2"), frd.cov.imag)
-    if frd.output_transform is not None:
-        data["output_transform"] = (("output", "y"), np.asarray(frd.output_transform, dtype=float))
-    if frd.input_transform is not None:
-        data["input_transform"] = (("u", "input"), np.asarray(frd.input_transform, dtype=float))
-    if frd.mask is not None:
-        data["mask"] = (("output", "input"), np.asarray(frd.mask, dtype=np.int8))
-    attrs = {"kind": "stagelab frequency-response data ([Pechgraber2025] Section 5.3, Fig. 8)",
-             "dt": float(frd.dt) if frd.dt else 0.0, "periods": int(frd.periods or 0)}
-    ds = xr.Dataset(data, coords={"f": ("f", frd.freqs_hz, {"units": "Hz"})}, attrs=attrs)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    ds.to_netcdf(path, engine="h5netcdf")
-    return path
-
-
-def is_frd_file(path: str | Path) -> bool:
-    """Whether ``path`` holds frequency-response data (FRD CSV, or netCDF with ``G_re``)."""
-    path = Path(path)
-    if path.suffix.lower() in (".nc", ".nc4", ".netcdf", ".h5"):
-        try:
-            import xarray as xr
-
-            with xr.open_dataset(path, engine="h5netcdf") as ds:
-                return "G_re" in ds.data_vars
-        except (OSError, ValueError):
-            return False
-    return is_frd_csv(path)
-
-
-def read_frd(path: str | Path):
-    """Read frequency-response data from CSV (:func:`read_frd_csv`) or netCDF (:func:`write_frd_netcdf`)."""
-    path = Path(path)
-    if path.suffix.lower() not in (".nc", ".nc4", ".netcdf", ".h5"):
-        return read_frd_csv(path)
-    import xarray as xr
-
-    from stagelab.dualstage.identify import FRD
-
-    try:
-        ds = xr.open_dataset(path, engine="h5netcdf")
-    except (OSError, ValueError) as exc:
-        raise StageConfigError(f"cannot read {path} as netCDF: {exc}") from None
-    with ds:
-        if "G_re" not in ds:
-            raise StageConfigError(f"{path}: no frequency-response data (variables G_re, G_im)", "G_re")
-        kw = {}
-        if "std" in ds:
-            kw["std"] = ds["std"].values
-        if "cov_re" in ds:
-            kw["cov"] = ds["cov_re"].values + 1j * ds["cov_im"].values
-        for key in ("output_transform", "input_transform"):
-            if key in ds:
-                kw[key] = ds[key].values
-        if "mask" in ds:
-            kw["mask"] = ds["mask"].values.astype(bool)
-        dt = float(ds.attrs.get("dt", 0.0)) or None
-        periods = int(ds.attrs.get("periods", 0)) or None
-        return FRD(ds["f"].values, ds["G_re"].values + 1j * ds["G_im"].values, dt=dt, periods=periods, **kw)

@@ -17,52 +17,69 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from stagelab.config import Reader, load_stage
+from stagelab.config.spec import ParameterSpec, ParameterTable
 from stagelab.errors import StageConfigError
 from stagelab.physics.friction import LuGre
 from stagelab.dualstage.model._generated import PARAM_NAMES
 
-__all__ = ["DualStage", "PARAM_NAMES", "FIELD_KEYS", "IFM_LAYOUTS"]
+__all__ = ["DualStage", "PARAM_NAMES", "PARAMETERS", "FRICTION_PARAMETERS", "IDENT_PARAM_NAMES", "FIELD_KEYS",
+           "IFM_LAYOUTS"]
+
+#: The physical parameters of a dual-stage stage file ([Pechgraber2025] Table 1): key path, SI unit,
+#: admissible range. ``d`` (actuator offset behind the crossbar) may be 0 (actuators on the crossbar
+#: line), like the rotational dampings d2, d3; d1 may be negative (Table 1 prints a negative value).
+PARAMETERS = ParameterTable([
+    ParameterSpec("a", "geometry.a", "m", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("b", "geometry.b", "m", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("c", "geometry.c", "m", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("d", "geometry.d", "m", 0.0, provenance="paper"),
+    ParameterSpec("B", "geometry.B", "m", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("B_ifm", "interferometers.B_ifm", "m", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("H_ifm", "interferometers.H_ifm", "m", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("m_p", "platform.m_p", "kg", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("x_g", "platform.x_g", "m", provenance="paper"),
+    ParameterSpec("y_g", "platform.y_g", "m", provenance="paper"),
+    ParameterSpec("z_g", "platform.z_g", "m", provenance="paper"),
+    ParameterSpec("J_xx", "platform.J_xx", "kg*m**2", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("J_yy", "platform.J_yy", "kg*m**2", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("J_zz", "platform.J_zz", "kg*m**2", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("m_c", "carts.m_c", "kg", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("k1", "flexure.k1", "N/m", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("k2", "flexure.k2", "N*m/rad", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("k3", "flexure.k3", "N*m/rad", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("d1", "flexure.d1", "N*s/m", provenance="paper"),
+    ParameterSpec("d2", "flexure.d2", "N*m*s/rad", 0.0, provenance="paper"),
+    ParameterSpec("d3", "flexure.d3", "N*m*s/rad", 0.0, provenance="paper"),
+    ParameterSpec("k_a", "actuators.k_a", "N/A", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("F_max", "actuators.F_max", "N", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("pitch", "spindle.pitch", "m", 0.0, positive=True, provenance="paper"),
+    ParameterSpec("g", "environment.g", "m/s**2", 0.0, positive=True, default=9.81, provenance="assumed"),
+])
+#: Cart friction ([Pechgraber2025] Eq. (22) plus the LuGre bristles), validated by :class:`LuGre`.
+FRICTION_PARAMETERS = ParameterTable([
+    ParameterSpec("r_c", "friction.r_c", "N", provenance="paper"),
+    ParameterSpec("r_s", "friction.r_s", "N", provenance="paper"),
+    ParameterSpec("r_v", "friction.r_v", "N*s/m", provenance="paper"),
+    ParameterSpec("v0", "friction.v0", "m/s", provenance="paper"),
+    ParameterSpec("sigma0", "friction.sigma0", "N/m", default=1e6, provenance="assumed"),
+    ParameterSpec("sigma1", "friction.sigma1", "N*s/m", default=300.0, provenance="assumed"),
+])
+#: Parameters fitted by the grey-box identification ([Pechgraber2025] Sec. 4); geometry is fixed from CAD.
+IDENT_PARAM_NAMES: tuple[str, ...] = ("m_p", "J_xx", "J_zz", "x_g", "y_g", "z_g", "k1", "k2", "k3", "d1", "d2", "d3")
 
 #: Stage-file key path of every physical field of :class:`DualStage`.
-FIELD_KEYS: dict[str, str] = {
-    "a": "geometry.a", "b": "geometry.b", "c": "geometry.c", "d": "geometry.d", "B": "geometry.B",
-    "B_ifm": "interferometers.B_ifm", "H_ifm": "interferometers.H_ifm",
-    "m_p": "platform.m_p", "x_g": "platform.x_g", "y_g": "platform.y_g", "z_g": "platform.z_g",
-    "J_xx": "platform.J_xx", "J_yy": "platform.J_yy", "J_zz": "platform.J_zz",
-    "m_c": "carts.m_c",
-    "k1": "flexure.k1", "k2": "flexure.k2", "k3": "flexure.k3",
-    "d1": "flexure.d1", "d2": "flexure.d2", "d3": "flexure.d3",
-    "k_a": "actuators.k_a", "F_max": "actuators.F_max",
-    "pitch": "spindle.pitch",
-    "g": "environment.g",
-}
-
-_UNITS: dict[str, str] = {
-    "a": "m", "b": "m", "c": "m", "d": "m", "B": "m", "B_ifm": "m", "H_ifm": "m",
-    "m_p": "kg", "x_g": "m", "y_g": "m", "z_g": "m",
-    "J_xx": "kg*m**2", "J_yy": "kg*m**2", "J_zz": "kg*m**2", "m_c": "kg",
-    "k1": "N/m", "k2": "N*m/rad", "k3": "N*m/rad",
-    "d1": "N*s/m", "d2": "N*m*s/rad", "d3": "N*m*s/rad",
-    "k_a": "N/A", "F_max": "N", "pitch": "m", "g": "m/s**2",
-}
-_FRICTION_UNITS = {"r_c": "N", "r_s": "N", "r_v": "N*s/m", "v0": "m/s", "sigma0": "N/m", "sigma1": "N*s/m"}
-_POSITIVE = ("a", "b", "c", "B", "B_ifm", "H_ifm", "m_p", "J_xx", "J_yy", "J_zz", "m_c",
-             "k1", "k2", "k3", "k_a", "F_max", "pitch", "g")
-_NONNEGATIVE = ("d", "d2", "d3")
+FIELD_KEYS: dict[str, str] = PARAMETERS.keys()
+_UNITS: dict[str, str] = PARAMETERS.units()
 
 #: Supported interferometer layouts (body-frame (x, z) of the three beams).
 IFM_LAYOUTS = ("pair-plus-upper",)
 
 _TABLES = {
-    "geometry": ("a", "b", "c", "d", "B"),
-    "interferometers": ("B_ifm", "H_ifm", "layout"),
-    "platform": ("m_p", "x_g", "y_g", "z_g", "J_xx", "J_yy", "J_zz"),
-    "carts": ("m_c",),
-    "flexure": ("k1", "k2", "k3", "d1", "d2", "d3"),
-    "actuators": ("k_a", "F_max"),
-    "spindle": ("pitch",),
-    "friction": tuple(_FRICTION_UNITS),
-    "environment": ("g",),
+    **{t: keys + (("layout",) if t == "interferometers" else ()) for t, keys in PARAMETERS.tables().items()
+       if t != "environment"},
+    "friction": FRICTION_PARAMETERS.names,
+    "environment": PARAMETERS.tables()["environment"],
 }
 _TOP = ("kind", "name", "description", "reference", *_TABLES)
 #: Tables other tracks may add to the stage file (disturbances, controller, ...); not read here.
@@ -154,22 +171,15 @@ class DualStage:
     notes: Mapping[str, str] = field(default_factory=dict, compare=False, hash=False, repr=False)
 
     def __post_init__(self) -> None:
-        for name in _UNITS:
-            value = getattr(self, name)
+        for spec in PARAMETERS:
+            value = getattr(self, spec.name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise StageConfigError(f"expected a number in {_UNITS[name]}, got {value!r}", FIELD_KEYS[name])
-            value = float(value)
-            if not math.isfinite(value):
-                raise StageConfigError(f"expected a finite number in {_UNITS[name]}, got {value!r}", FIELD_KEYS[name])
-            object.__setattr__(self, name, value)
-        for name in _POSITIVE:
-            if not getattr(self, name) > 0:
-                raise StageConfigError(f"expected a positive quantity in {_UNITS[name]}, got {getattr(self, name)}",
-                                       FIELD_KEYS[name])
-        for name in _NONNEGATIVE:
-            if not getattr(self, name) >= 0:
-                raise StageConfigError(
-                    f"expected a non-negative quantity in {_UNITS[name]}, got {getattr(self, name)}", FIELD_KEYS[name])
+                raise StageConfigError(f"expected a number in {spec.unit}, got {value!r}", spec.key)
+            if not math.isfinite(float(value)):
+                raise StageConfigError(f"expected a finite number in {spec.unit}, got {value!r}", spec.key)
+            object.__setattr__(self, spec.name, float(value))
+        for spec in PARAMETERS:
+            spec.check(getattr(self, spec.name))
         if not isinstance(self.friction, LuGre):
             raise StageConfigError(f"expected a LuGre parameter set, got {self.friction!r}", "friction")
         if self.a >= self.B:
@@ -197,15 +207,11 @@ class DualStage:
         overrides : sequence of str
             ``"dotted.key=VALUE"`` overrides, e.g. ``"flexure.k1=50 kN/m"``.
         """
-        from stagelab.config import load_stage
-
         return cls.from_document(load_stage(stage, overrides))
 
     @classmethod
     def from_document(cls, doc) -> "DualStage":
         """Build from a :class:`stagelab.config.StageDocument` (validated, errors name the key)."""
-        from stagelab.config import Reader
-
         doc.require_kind("dualstage")
         root = Reader(doc.data)
         allowed = set(_TOP) | set(_FOREIGN_TABLES)
@@ -220,16 +226,15 @@ class DualStage:
                 if table == "interferometers" and key == "layout":
                     continue
                 if table == "friction":
-                    unit = _FRICTION_UNITS[key]
-                    default = {"sigma0": 1e6, "sigma1": 300.0}.get(key)
-                    kwargs = {} if default is None else {"default": default}
-                    values[f"friction.{key}"] = sub.quantity(key, unit, **kwargs)
+                    spec = FRICTION_PARAMETERS[key]
+                    kwargs = {} if spec.default is None else {"default": spec.default}
+                    values[f"friction.{key}"] = sub.quantity(key, spec.unit, **kwargs)
                     fname = f"friction.{key}"
                 else:
-                    unit = _UNITS[key]
-                    kwargs = {"default": 9.81} if key == "g" else {}
-                    values[key] = sub.quantity(key, unit, positive=key in _POSITIVE,
-                                               nonnegative=key in _NONNEGATIVE, **kwargs)
+                    spec = PARAMETERS[key]
+                    kwargs = {} if spec.default is None else {"default": spec.default}
+                    values[key] = sub.quantity(key, spec.unit, positive=spec.positive,
+                                               nonnegative=spec.nonnegative, **kwargs)
                     fname = key
                 src = sub.provenance(key)
                 if src:
@@ -243,7 +248,7 @@ class DualStage:
             provenance["ifm_layout"] = ifm.provenance("layout")
         if ifm.note("layout"):
             notes["ifm_layout"] = ifm.note("layout")
-        fric = LuGre(**{k: values.pop(f"friction.{k}") for k in _FRICTION_UNITS})
+        fric = LuGre(**{k: values.pop(f"friction.{k}") for k in FRICTION_PARAMETERS.names})
         if "g" not in provenance and not root.sub("environment", default={}).has("g"):
             provenance["g"] = "assumed"
         return cls(
@@ -310,7 +315,7 @@ class DualStage:
                 f"{self.m_p * self.g * self.z_g:.4g} N m/rad (gravity on the raised centre of mass): the pitch "
                 "mode diverges without feedback")
         if self.d1 < 0:
-            from stagelab.dualstage.model.linear import linear_model
+            from stagelab.dualstage.model.linear import linear_model  # circular: model.linear builds on DualStage
 
             if linear_model(self, "stiction").is_stable():
                 st = "the stiction model stays stable through its coupling with d2 and d3"

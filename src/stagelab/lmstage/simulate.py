@@ -44,6 +44,8 @@ from typing import Sequence
 import numpy as np
 
 from stagelab.errors import SimulationError, StageConfigError
+from stagelab.linear.discretize import zoh
+from stagelab.linear.state_space import second_order_state_space
 from stagelab.physics.profiles import Trapezoidal
 from stagelab.lmstage import _kernels
 from stagelab.lmstage.model import CHO2022, MAX_BLOCKS, NEWTON_EULER, BLK, P
@@ -399,6 +401,9 @@ def default_step(params: np.ndarray, method: str = "auto") -> float:
     return _default_step(params, method, omega)
 
 
+_INTERLEAVED = np.array([0, 3, 1, 4, 2, 5])
+
+
 def exact_matrices(params: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact discretisation of the linear part of the newton-euler model over ``dt``.
 
@@ -438,14 +443,9 @@ def exact_matrices(params: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarra
     G[:, 2, 0] = params[:, P.D]
     G[:, 2, 2] = 1.0
     G[:, 2, 3] = -(k * x * e).sum(1)
-    aug = np.zeros((n, 10, 10))
-    pos, vel = np.array([0, 2, 4]), np.array([1, 3, 5])
-    aug[:, pos, vel] = 1.0
-    aug[:, vel[:, None], pos[None, :]] = -minv @ lateral(k)
-    aug[:, vel[:, None], vel[None, :]] = -minv @ lateral(c)
-    aug[:, vel[:, None], 6 + np.arange(4)[None, :]] = minv @ G
-    E = _kernels.expm_batch(aug * dt)
-    return np.ascontiguousarray(E[:, :6, :6]), np.ascontiguousarray(E[:, :6, 6:])
+    A, B = second_order_state_space(None, lateral(c), lateral(k), G, M_inv=minv)
+    z = _INTERLEAVED  # x = (X, Y, theta, X', Y', theta') -> z = (X, X', Y, Y', theta, theta')
+    return zoh(A[:, z[:, None], z[None, :]], B[:, z, :], dt)
 
 
 def exact_applicable(params: np.ndarray) -> bool:

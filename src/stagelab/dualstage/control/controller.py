@@ -49,7 +49,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stagelab.control import PID, Controller, DiscreteController, Notch, loop_margins, to_control, zoh
+from stagelab.control import PID, Controller, DiscreteController, Notch, loop_margins, to_control
+from stagelab.linear.discretize import zoh
 from stagelab.control.export import controller_document
 from stagelab.errors import StageConfigError
 from stagelab.dualstage.control.modal import MODE_NAMES, BlendCheck, CrossFade, ModalDecoupling, blend_check, modal_decoupling

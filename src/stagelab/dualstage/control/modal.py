@@ -23,9 +23,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from stagelab.errors import ModelError, StageConfigError
+from stagelab.linear.modes import undamped_modes
 
 __all__ = [
     "MODE_NAMES",
@@ -153,7 +153,7 @@ class ModalDecoupling:
 def modal_decoupling(model) -> ModalDecoupling:
     """Decouple a reduced linear model (``.M``, ``.D``, ``.K``, ``.W``, ``.regime``).
 
-    Solves Eq. (26) with ``scipy.linalg.eigh(K, M)`` (``U^T M U = I`` by
+    Solves Eq. (26) with :func:`stagelab.linear.modes.undamped_modes` (``U^T M U = I`` by
     construction), assigns each mode to the reference shape it resembles most
     (M-weighted cosine, best permutation) and orients it so that its M-inner
     product with that shape is positive.
@@ -172,7 +172,7 @@ def modal_decoupling(model) -> ModalDecoupling:
         raise ModelError("mass matrix is not symmetric; expected M = M^T")
     Ks = 0.5 * (K + K.T)
     try:
-        lam, V = scipy.linalg.eigh(Ks, M)  # [Pechgraber2025] Eq. (26): lambda M u = K u, V^T M V = I
+        lam, V = undamped_modes(M, Ks)  # [Pechgraber2025] Eq. (26): lambda M u = K u, V^T M V = I
     except np.linalg.LinAlgError as exc:
         raise ModelError(f"mass matrix is not positive definite ({exc})") from None
     refs = [_REFERENCE[n] for n in MODE_NAMES]

@@ -19,10 +19,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from stagelab.dualstage.model import equations as _model
-from stagelab.dualstage.model.linear import LinearModel, linear_model
+from stagelab.dualstage.model.linear import LinearModel, linear_matrices_from_vector, linear_model
+from stagelab.dualstage.params import DualStage
+from stagelab.linear.modes import modal_damping, natural_frequencies, undamped_eigenvalues, undamped_modes
 
 __all__ = [
     "ModalResult",
@@ -188,23 +189,14 @@ def modal_analysis(lm: LinearModel, B: float | None = None) -> ModalResult:
     ModalResult
     """
     M, K, D = lm.M, lm.K, lm.D
-    lam, U = scipy.linalg.eigh(K, M)
-    order = np.argsort(lam)
-    lam, U = lam[order], U[:, order]
-    # signed: a negative eigenvalue is a negative-stiffness (divergent) mode, not a rigid-body one
-    w = np.sign(lam) * np.sqrt(np.abs(lam))
-    # rigid-body modes: eigenvalues at round-off level relative to the largest
-    rigid = np.abs(lam) < 1e-9 * max(abs(lam).max(), 1.0)
-    w[rigid] = 0.0
+    lam, U = undamped_modes(M, K)  # [Pechgraber2025] Eq. (26)
+    # signed: a negative eigenvalue is a negative-stiffness (divergent) mode; rigid-body modes at 0
+    w = natural_frequencies(lam)
     if B is None:
-        from stagelab.dualstage.params import DualStage
-
         B = DualStage.load(lm.stage).B if lm.stage else 0.562
     names, signs = _name_modes(U, M, lm.coords, B)
     U = U * signs
-    Dm = U.T @ D @ U
-    with np.errstate(divide="ignore", invalid="ignore"):
-        zeta = np.where(w > 0, np.diag(Dm) / (2 * np.where(w > 0, w, 1.0)), np.nan)
+    Dm, zeta = modal_damping(U, D, w)  # [Pechgraber2025] Eq. (27)
     ev = lm.eigenvalues()
     ev = ev[np.lexsort((ev.imag, np.abs(ev)))]
     return ModalResult(lm.regime, w / (2 * np.pi), zeta, U, names, Dm, ev, tuple(lm.coords))
@@ -217,8 +209,6 @@ def modes(stage, *, cart_mass: bool = False, r_v: float | None = None,
     ``regimes`` may also include ``"presliding"`` (carts on the linearised LuGre bristles).
     """
     if not hasattr(stage, "param_vector"):
-        from stagelab.dualstage.params import DualStage
-
         stage = DualStage.load(stage)
     out = {}
     for regime in regimes:
@@ -303,16 +293,14 @@ def gravity_preload_effect(stage) -> dict:
         ``frequencies_hz`` {"unloaded", "preloaded"} of the stiction model.
     """
     if not hasattr(stage, "param_vector"):
-        from stagelab.dualstage.params import DualStage
-
         stage = DualStage.load(stage)
     f0, torque = _model.gravity_preload(stage)
     M0, D0, K0, W0 = fd_linearisation(stage, f_act=(0.0, 0.0, 0.0))
     M1, D1, K1, W1 = fd_linearisation(stage, f_act=f0)
     Ms, _, Ks0, _ = reduce_linearisation(M0, D0, K0, W0, "stiction")
     _, _, Ks1, _ = reduce_linearisation(M1, D1, K1, W1, "stiction")
-    f_un = np.sqrt(np.clip(scipy.linalg.eigh(Ks0, Ms, eigvals_only=True), 0, None)) / (2 * np.pi)
-    f_pre = np.sqrt(np.clip(scipy.linalg.eigh(Ks1, Ms, eigvals_only=True), 0, None)) / (2 * np.pi)
+    f_un = np.sqrt(np.clip(undamped_eigenvalues(Ms, Ks0), 0, None)) / (2 * np.pi)
+    f_pre = np.sqrt(np.clip(undamped_eigenvalues(Ms, Ks1), 0, None)) / (2 * np.pi)
     return {"torque": torque, "f0": f0, "K_preloaded": Ks1, "dK": Ks1 - Ks0,
             "frequencies_hz": {"unloaded": np.sort(f_un), "preloaded": np.sort(f_pre)}}
 
@@ -328,11 +316,7 @@ def linearisation_check(stage, h: float = 1e-6) -> dict[str, float]:
     dict
         ``{"stiction": err, "sliding": err, "full": err}`` [-].
     """
-    from stagelab.dualstage.model.linear import linear_matrices_from_vector
-
     if not hasattr(stage, "param_vector"):
-        from stagelab.dualstage.params import DualStage
-
         stage = DualStage.load(stage)
     p = stage.param_vector()
     M5, D5, K5, W5 = fd_linearisation(p, h=h)

@@ -32,10 +32,11 @@ import numpy as np
 
 from stagelab.dualstage.model import _generated as _g
 from stagelab.dualstage.model._generated import PARAM_NAMES
+from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
+from stagelab.linear.state_space import position_output, second_order_state_space
 
 __all__ = [
     "REGIMES",
-    "IDENT_PARAM_NAMES",
     "LinearModel",
     "linear_model",
     "linear_matrices_from_vector",
@@ -46,8 +47,6 @@ __all__ = [
 
 REGIMES = ("stiction", "sliding", "full", "presliding")
 
-#: Parameters fitted by the grey-box identification (Sec. 4), geometry fixed.
-IDENT_PARAM_NAMES = ("m_p", "J_xx", "J_zz", "x_g", "y_g", "z_g", "k1", "k2", "k3", "d1", "d2", "d3")
 _IDENT_INDEX = np.array([PARAM_NAMES.index(n) for n in IDENT_PARAM_NAMES])
 
 _REDUCED_COORDS = ("y1", "y2", "theta")
@@ -170,11 +169,8 @@ class LinearModel:
     def state_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C, D) of x = [q, q'], y = q."""
         n = self.M.shape[0]
-        Minv = np.linalg.inv(self.M)
-        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ self.K, -Minv @ self.D]])
-        B = np.vstack([np.zeros((n, self.W.shape[1])), Minv @ self.W])
-        C = np.hstack([np.eye(n), np.zeros((n, n))])
-        return A, B, C, np.zeros((n, self.W.shape[1]))
+        A, B = second_order_state_space(self.M, self.D, self.K, self.W)
+        return A, B, position_output(np.eye(n)), np.zeros((n, self.W.shape[1]))
 
     def to_statespace(self):
         """python-control ``StateSpace`` with named inputs (F_a, F_b, F_c) and outputs (y1, y2, theta)."""
@@ -228,8 +224,6 @@ def linear_model(stage, regime: str = "stiction", *, cart_mass: bool = False, r_
     if regime not in REGIMES:
         raise ValueError(f"unknown regime {regime!r}; expected one of {', '.join(REGIMES)}")
     if not hasattr(stage, "param_vector"):
-        from stagelab.dualstage.params import DualStage
-
         stage = DualStage.load(stage)
     rv = _stage_friction_rv(stage) if r_v is None else float(r_v)
     base = "full" if regime == "presliding" else regime
@@ -267,8 +261,6 @@ def paper_matrices(stage) -> dict[str, np.ndarray]:
     See docs/errata.md for the derived expressions.
     """
     if not hasattr(stage, "param_vector"):
-        from stagelab.dualstage.params import DualStage
-
         stage = DualStage.load(stage)
     s = stage
     B, mp, xg, yg, zg, Jzz, g = s.B, s.m_p, s.x_g, s.y_g, s.z_g, s.J_zz, s.g

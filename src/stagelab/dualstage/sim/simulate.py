@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from stagelab.errors import SimulationError, StageConfigError
+from stagelab.linear.discretize import zoh
 from stagelab.dualstage.sim import trajectories as _traj
 from stagelab.dualstage.sim.disturbances import DisturbanceSet, Realization, default_disturbances, from_stage_document
 from stagelab.dualstage.sim.metrics import InspectionArea, eps_m_pair
@@ -714,8 +715,6 @@ class LinearClosedLoop:
 
 def linear_closed_loop(stage="pechgraber2025", control: ControlSetup | None = None, fs: float = 10_000.0) -> LinearClosedLoop:
     """Build :class:`LinearClosedLoop` for ``stage`` (Table 1 controller unless ``control``)."""
-    import scipy.linalg
-
     from stagelab.dualstage.model.linear import linear_model
 
     st, _ = _resolve_stage(stage)
@@ -723,9 +722,7 @@ def linear_closed_loop(stage="pechgraber2025", control: ControlSetup | None = No
     lm = linear_model(st, "stiction")
     A_c, B_c, _, _ = lm.state_matrices()
     dt = 1.0 / fs
-    n, m = A_c.shape[0], B_c.shape[1]
-    E = scipy.linalg.expm(np.block([[A_c, B_c], [np.zeros((m, n + m))]]) * dt)  # ZOH: expm([[A, B], [0, 0]] dt)
-    Ad, Bd = E[:n, :n], E[:n, n:]
+    Ad, Bd = zoh(A_c, B_c, dt)
     Cq = np.hstack([np.eye(3), np.zeros((3, 3))])
     Sinv = np.linalg.inv(st.interferometer_matrix())
     blocks = [_sos_statespace(ctl.sos[c]) for c in range(3)]

@@ -1,0 +1,86 @@
+"""Modes of a second-order model ``M q'' + D q' + K q = W u``.
+
+The undamped modes solve the generalised symmetric eigenvalue problem
+``K u = lambda M u`` ([Pechgraber2025] Eq. (26)); the mode shapes are mass
+normalised (``U^T M U = I``, ``U^T K U = diag(lambda)``). The damping is not
+diagonalised in general: ``D' = U^T D U`` (Eq. (27)) keeps the modal coupling
+off its diagonal, and the modal damping ratios are ``D'_ii / (2 omega_i)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+__all__ = ["undamped_modes", "undamped_eigenvalues", "natural_frequencies", "modal_damping"]
+
+
+def undamped_modes(M: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues and mass-normalised shapes of ``K u = lambda M u``, ascending ([Pechgraber2025] Eq. (26)).
+
+    Parameters
+    ----------
+    M : ndarray, shape (n, n)
+        Symmetric positive definite mass matrix [kg, kg m, kg m^2].
+    K : ndarray, shape (n, n)
+        Symmetric stiffness matrix [N/m, N m/rad].
+
+    Returns
+    -------
+    lam : ndarray, shape (n,)
+        ``omega^2`` of each mode [1/s^2], ascending (negative: negative stiffness).
+    U : ndarray, shape (n, n)
+        Mode shapes (columns), ``U^T M U = I``.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If M is not positive definite.
+    """
+    lam, U = scipy.linalg.eigh(K, M)
+    order = np.argsort(lam)
+    return lam[order], U[:, order]
+
+
+def undamped_eigenvalues(M: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Eigenvalues ``omega^2`` [1/s^2] of ``K u = lambda M u`` only, ascending (no shapes computed)."""
+    return np.sort(scipy.linalg.eigh(K, M, eigvals_only=True))
+
+
+def natural_frequencies(lam: np.ndarray, rigid_rtol: float = 1e-9) -> np.ndarray:
+    """Signed angular frequencies ``sign(lambda) sqrt(|lambda|)`` [rad/s] of the eigenvalues ``lam`` [1/s^2].
+
+    A negative eigenvalue (negative stiffness, a statically divergent mode)
+    gives a negative value; eigenvalues below ``rigid_rtol`` of the largest
+    (rigid-body modes, round-off) give 0.
+    """
+    lam = np.asarray(lam, dtype=float)
+    w = np.sign(lam) * np.sqrt(np.abs(lam))
+    rigid = np.abs(lam) < rigid_rtol * max(abs(lam).max(), 1.0)
+    w[rigid] = 0.0
+    return w
+
+
+def modal_damping(U: np.ndarray, D: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``D' = U^T D U`` ([Pechgraber2025] Eq. (27)) and the modal damping ratios ``D'_ii / (2 omega_i)``.
+
+    Parameters
+    ----------
+    U : ndarray, shape (n, n)
+        Mass-normalised mode shapes.
+    D : ndarray, shape (n, n)
+        Damping matrix [N s/m, N m s/rad].
+    omega : ndarray, shape (n,)
+        Natural frequencies [rad/s] (:func:`natural_frequencies`).
+
+    Returns
+    -------
+    D_modal : ndarray, shape (n, n)
+        Modal damping matrix [1/s].
+    zeta : ndarray, shape (n,)
+        Damping ratios [-]; NaN where ``omega <= 0`` (rigid-body, negative-stiffness modes).
+    """
+    Dm = U.T @ D @ U
+    with np.errstate(divide="ignore", invalid="ignore"):
+        zeta = np.where(omega > 0, np.diag(Dm) / (2 * np.where(omega > 0, omega, 1.0)), np.nan)
+    return Dm, zeta

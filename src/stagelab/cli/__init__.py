@@ -46,6 +46,7 @@ _COMMAND_MODULES = (
     "stagelab.cli.lmstage",
     "stagelab.cli.lmstage_studies",
     "stagelab.cli.dualstage",
+    "stagelab.cli.webapp",
 )
 for _name in _COMMAND_MODULES:
     importlib.import_module(_name).register(app)

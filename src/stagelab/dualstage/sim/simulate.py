@@ -234,14 +234,15 @@ class ControlSetup:
 
 
 def control_setup(stage, fs: float = 10_000.0, *, delay: bool = False, controller=None,
-                  coarse_gain: float | None = None) -> ControlSetup:
-    """Table 1's controller (or ``controller``) discretised at ``fs``, with both regimes' transforms.
+                  coarse_gain: float | None = None, controllers=None) -> ControlSetup:
+    """Table 1's controller (or ``controller``, or one per channel in ``controllers``) discretised at ``fs``,
+    with both regimes' transforms.
 
     Uses :func:`stagelab.dualstage.control.controller.build_control` (issue 5).
     """
     from stagelab.dualstage.control.controller import build_control
 
-    ctrl = build_control(stage, controller=controller, coarse_kp=coarse_gain)
+    ctrl = build_control(stage, controller=controller, controllers=controllers, coarse_kp=coarse_gain)
     dcs = ctrl.discretize(fs, delay=delay)
     nsec = max(d.sos.shape[0] for d in dcs)
     sos = np.tile(_IDENTITY_SOS, (3, nsec, 1))
@@ -253,7 +254,7 @@ def control_setup(stage, fs: float = 10_000.0, *, delay: bool = False, controlle
         sos=np.ascontiguousarray(sos), Tin=np.ascontiguousarray(Tin), Tout=np.ascontiguousarray(Tout),
         U_st=ctrl.stiction.U, D_dec_st=ctrl.stiction.D_prime, K_dec_st=ctrl.stiction.K_dec,
         coarse_gain=float(ctrl.coarse.kp),
-        info={"controller": "Table 1 (PID + 14 notches)" if controller is None else "custom", "fs": fs, "delay": delay},
+        info={"controller": "Table 1 (PID + 14 notches)" if controller is None and controllers is None else "custom", "fs": fs, "delay": delay},
     )
 
 

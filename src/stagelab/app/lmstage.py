@@ -1,0 +1,380 @@
+"""LM-stage page ([Cho2022]): yaw of an offset-driven platform, live.
+
+Controls named as the options of ``stagelab yaw`` (FO, CM, CS, PA, mu,
+damping, formulation, numerics, pa-model, point); on every change the page
+calls :func:`stagelab.lmstage.simulate` as the command does and shows its
+numbers, then the yaw response (:func:`stagelab.plots.lmstage.yaw_response_figure`)
+and a CM x CS map of the converged yaw around the design (one batched call of
+:func:`stagelab.lmstage.yaw_metrics`). A button runs the balancing-weight
+design (:func:`stagelab.lmstage.design.optimise`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import panel as pn
+from bokeh.models import ColorBar, ColumnDataSource, LinearColorMapper
+from bokeh.plotting import figure as bokeh_figure
+
+from stagelab.config import bundled_stages, load_stage
+from stagelab.errors import StageConfigError
+from stagelab.lmstage.design import optimise, space_from_table
+from stagelab.lmstage.metrics import abbe_error, error_blocks, point_names, point_y, yaw_error
+from stagelab.lmstage.params import LMStage, load_lmstage
+from stagelab.lmstage.simulate import FORMULATIONS, NUMERICS, PA_MODELS, YawResult, pa_model_lever_arm, simulate, yaw_metrics
+from stagelab.plots.lmstage import yaw_response_figure
+from stagelab.units import parse_quantity
+
+from stagelab.app.common import CommandPane, ErrorBoard, Job, cli_text, defer, error_line, fmt, html_table, upload_to_file
+
+__all__ = ["LMStagePage", "lmstage_stages", "MAP_OFFSETS"]
+
+#: Offsets of the CM x CS map from the current design (fractions).
+MAP_OFFSETS = np.linspace(-0.3, 0.3, 7)
+
+#: Error keys of the library / the CLI -> the control that shows them.
+_KEYS = {"fo": "FO", "--fo": "FO", "cm": "CM", "--cm": "CM", "cs": "CS", "--cs": "CS", "rails": "CS",
+         "pa": "PA", "--pa": "PA", "mu": "mu", "--mu": "mu", "damping": "damping", "--damping": "damping",
+         "formulation": "formulation", "numerics": "numerics", "pa_model": "pa-model", "--pa-model": "pa-model",
+         "point": "point", "--point": "point"}
+
+#: with_study parameter -> CLI option.
+_OPTIONS = {"fo": "--fo", "cm": "--cm", "cs": "--cs", "pa": "--pa", "mu": "--mu", "damping": "--damping"}
+
+
+def lmstage_stages() -> list[str]:
+    """Names of the bundled LM-guide stages."""
+    return [name for name in bundled_stages() if load_stage(name).kind == "lmstage"]
+
+
+class LMStagePage:
+    """The LM-stage page: controls, numbers, figures, balancing-weight design.
+
+    Parameters
+    ----------
+    stage : str, optional
+        Bundled stage name or TOML path to start with (default the first bundled LM stage).
+    """
+
+    title = "LM stage [Cho2022]"
+
+    def __init__(self, stage: str | None = None) -> None:
+        names = lmstage_stages()
+        first = stage or names[0]
+        self.stage_select = pn.widgets.Select(name="stage", options=names if first in names else [first, *names],
+                                              value=first, width=200)
+        self.upload = pn.widgets.FileInput(name="stage file (TOML)", accept=".toml", width=220)
+        self.fo = pn.widgets.FloatInput(name="FO", step=0.05, width=110)
+        self.cm = pn.widgets.FloatInput(name="CM", step=0.05, width=110)
+        self.cs = pn.widgets.FloatInput(name="CS", step=0.05, width=110)
+        self.pa = pn.widgets.TextInput(name="PA", width=110)
+        self.mu = pn.widgets.FloatInput(name="mu", step=0.001, width=110)
+        self.damping = pn.widgets.TextInput(name="damping", width=140)
+        self.formulation = pn.widgets.Select(name="formulation", options=list(FORMULATIONS), width=150)
+        self.numerics = pn.widgets.Select(name="numerics", options=list(NUMERICS), width=130)
+        self.pa_model = pn.widgets.Select(name="pa-model", options=list(PA_MODELS), width=130)
+        self.points = pn.widgets.MultiChoice(name="point", options=[], width=260)
+        self.design_button = pn.widgets.Button(name="suggest balancing weight", button_type="primary", width=220)
+        controls = ["stage", "FO", "CM", "CS", "PA", "mu", "damping", "formulation", "numerics", "pa-model", "point"]
+        self.errors = ErrorBoard(_KEYS, controls)
+        self.cli = CommandPane()
+        self.numbers = pn.pane.HTML("", sizing_mode="stretch_width", margin=(0, 10))
+        self.figure = pn.pane.Matplotlib(None, dpi=90, tight=True, format="png", sizing_mode="stretch_width",
+                                         max_width=720)
+        self.map_source = ColumnDataSource({"image": [np.zeros((2, 2))], "x": [0.0], "y": [0.0], "dw": [1.0], "dh": [1.0]})
+        self.map_marker = ColumnDataSource({"x": [0.0], "y": [0.0]})
+        self.map_mapper = LinearColorMapper(palette="Viridis256")
+        self.map_pane = pn.pane.Bokeh(self._map_figure(), margin=(0, 10))
+        self.map_error = ErrorBoard._pane()
+        self.design_job = Job("balancing-weight design")
+        self.map_job = Job("map").hide_progress()
+        self.map_yaw: np.ndarray | None = None
+        self.design_out = pn.pane.HTML("", margin=(0, 10))
+        self.design_cli = ""
+        self.base: LMStage | None = None
+        self.stage_arg = first
+        self.result: YawResult | None = None
+        self.values: dict[str, Any] = {}
+        self.timings: dict[str, float] = {}
+        self._loading = False
+        self.load(first)
+        self.stage_select.param.watch(lambda e: self.load(e.new), "value")
+        self.upload.param.watch(self._on_upload, "value")
+        for w in (self.fo, self.cm, self.cs, self.pa, self.mu, self.damping, self.formulation, self.numerics,
+                  self.pa_model, self.points):
+            w.param.watch(self._on_control, "value")
+        self.design_button.on_click(lambda _e: self.run_design())
+
+    # ------------------------------------------------------------------ loading
+    def load(self, stage: str | Path, label: str | None = None) -> None:
+        """Load a stage (bundled name or TOML path) and show it at its own FO, CM, CS, mu."""
+        try:
+            base = load_lmstage(stage)
+        except Exception as exc:  # a bad file: shown, the previous stage stays
+            self.errors.show(exc, "stage")
+            return
+        self.base = base
+        self.stage_arg = label or str(stage)
+        self._loading = True
+        try:
+            self.fo.value, self.cm.value, self.cs.value, self.mu.value = base.fo, base.cm, base.cs, base.mu
+            pa_now = -max((b.rail_offset for b in base.blocks), key=abs)
+            self.pa.value = ""
+            self.pa.placeholder = f"{pa_now * 1e6:g} um (stage)"
+            self.damping.value = ""
+            self.damping.placeholder = f"{base.blocks[0].damping * 1e-3:g} N*s/mm (stage)"
+            self.points.options = point_names(base)
+            self.points.value = []
+        finally:
+            self._loading = False
+        self.update()
+
+    def _on_upload(self, event) -> None:
+        if not event.new:
+            return
+        try:
+            path = upload_to_file(event.new, self.upload.filename or "stage.toml")
+        except Exception as exc:
+            self.errors.show(exc, "stage")
+            return
+        self.load(path, label=Path(self.upload.filename or path.name).name)
+
+    def _on_control(self, _event) -> None:
+        if not self._loading:
+            self.update()
+
+    # ------------------------------------------------------------------ inputs
+    def study(self) -> dict[str, float | None]:
+        """The study parameters of :meth:`LMStage.with_study` that differ from the stage's own (None: unchanged)."""
+        b = self.base
+        out: dict[str, float | None] = {}
+        for key, widget, own in (("fo", self.fo, b.fo), ("cm", self.cm, b.cm), ("cs", self.cs, b.cs),
+                                 ("mu", self.mu, b.mu)):
+            v = widget.value
+            if v is None:
+                raise StageConfigError("expected a number, got an empty field", _OPTIONS[key])
+            out[key] = None if math.isclose(float(v), own, rel_tol=0.0, abs_tol=1e-12) else float(v)
+        out["pa"] = self._quantity(self.pa.value, "m", "--pa")
+        out["damping"] = self._quantity(self.damping.value, "N*s/m", "--damping")
+        return out
+
+    @staticmethod
+    def _quantity(text: str, unit: str, key: str) -> float | None:
+        text = (text or "").strip()
+        if not text:
+            return None
+        try:
+            return float(text)  # bare numbers are SI, as on the command line
+        except ValueError:
+            return parse_quantity(text, unit, key)
+
+    def cli_args(self) -> list[str]:
+        """``stagelab yaw`` with the options that reproduce the page."""
+        s = self.values
+        args = ["stagelab", "yaw", self.stage_arg]
+        for key in ("fo", "cm", "cs", "mu"):
+            if s.get(key) is not None:
+                args += [_OPTIONS[key], f"{s[key]!r}"]
+        if (self.pa.value or "").strip():
+            args += ["--pa", self.pa.value.strip()]
+        if (self.damping.value or "").strip():
+            args += ["--damping", self.damping.value.strip()]
+        if self.formulation.value != FORMULATIONS[0]:
+            args += ["--formulation", self.formulation.value]
+        if self.numerics.value != NUMERICS[0]:
+            args += ["--numerics", self.numerics.value]
+        if self.pa_model.value != PA_MODELS[0]:
+            args += ["--pa-model", self.pa_model.value]
+        for name in self.points.value:
+            args += ["--point", name]
+        return args
+
+    # ------------------------------------------------------------------ computing
+    def stage(self) -> LMStage:
+        """The stage with the study parameters on screen applied."""
+        self.values = self.study()
+        try:
+            return self.base.with_study(**self.values)
+        except StageConfigError as exc:
+            if exc.key in _OPTIONS:  # as the CLI names it
+                raise StageConfigError(exc.message, _OPTIONS[exc.key]) from None
+            raise
+
+    def update(self) -> None:
+        """Recompute the numbers now, the figure and the map right after (see :func:`defer`)."""
+        if self.base is None:
+            return
+        started = time.perf_counter()
+        try:
+            st = self.stage()
+            for name in self.points.value:
+                point_y(st, name)
+            arm = pa_model_lever_arm(st, self.formulation.value, self.pa_model.value)
+            res = simulate(st, formulation=self.formulation.value, numerics=self.numerics.value, pa_lever_arm=arm)
+        except Exception as exc:
+            self.errors.show(exc)
+            self.cli.set(cli_text(self.cli_args() if self.values else ["stagelab", "yaw", self.stage_arg]))
+            return
+        self.errors.clear()
+        self.result = res
+        self.numbers.object = self.numbers_html(st, res, arm)
+        self.cli.set(cli_text(self.cli_args()))
+        self.timings["numbers_s"] = time.perf_counter() - started
+        defer(self.update_plots)
+
+    def rows(self, st: LMStage, res: YawResult, arm: float | None) -> list[tuple[str, Any, str, str | None]]:
+        """``(quantity, value, unit, key)`` rows as ``stagelab yaw`` prints them."""
+        b2, b4 = error_blocks(st)
+        rows = [
+            ("FO / CM / CS", f"{st.fo:.3g} / {st.cm:.3g} / {st.cs:.3g}", "", "fo_cm_cs"),
+            ("formulation / numerics", f"{res.formulation} / {res.numerics}", "", None),
+            ("parallelism model", "physical (k PA on its block's lever arm)" if arm is None
+             else f"paper (k PA on the moment arm w = {arm:.4g} m, Table 9's reading)", "", None),
+            ("converged yaw (t = end of acceleration)", res.yaw * 1e6, "urad", "yaw_urad"),
+            ("settling time (band 0.1 urad)", res.settling_time * 1e3, "ms", "settling_ms"),
+            (f"yaw error (x of block {b2} - block {b4})", float(yaw_error(st, res.yaw)) * 1e6, "um", "yaw_error_um"),
+            ("Abbe error at the CM (vs drive line)", float(abbe_error(st, res.yaw, "cm")) * 1e6, "um", "abbe_cm_um"),
+            ("peak |yaw|", float(np.abs(res.theta).max()) * 1e6, "urad", "peak_yaw_urad"),
+        ]
+        for name in self.points.value:
+            rows.append((f"Abbe error at {name} (vs drive line)", float(abbe_error(st, res.yaw, name)) * 1e6, "um",
+                         f"abbe_{name}_um"))
+        return rows
+
+    def numbers_html(self, st: LMStage, res: YawResult, arm: float | None) -> str:
+        rows = self.rows(st, res, arm)
+        return html_table([(q, v, u) for q, v, u, _ in rows], ["quantity", "value", "unit"], [k for *_, k in rows])
+
+    def displayed(self, key: str) -> str:
+        """The text of a number as shown (``key`` of :meth:`rows`); for tests and scripts."""
+        st = self.stage()
+        arm = pa_model_lever_arm(st, self.formulation.value, self.pa_model.value)
+        for _, value, _, k in self.rows(st, self.result, arm):
+            if k == key:
+                return fmt(value)
+        raise KeyError(key)
+
+    def update_plots(self) -> None:
+        """Yaw response figure now, the CM x CS map in the background."""
+        if self.result is None:
+            return
+        started = time.perf_counter()
+        self.figure.object = yaw_response_figure(self.result)
+        self.timings["figure_s"] = time.perf_counter() - started
+        try:
+            cm, cs, stages, options = self.map_inputs()
+        except Exception as exc:
+            self._map_failed(exc)
+            return
+        started = time.perf_counter()
+
+        def done(metrics) -> None:
+            self._map_done(cm, cs, np.asarray(metrics["yaw_urad"]).reshape(cs.size, cm.size))
+            self.timings["map_s"] = time.perf_counter() - started
+
+        self.map_job.request(lambda: yaw_metrics(stages, **options), done, self._map_failed)
+
+    def map_grid(self) -> tuple[np.ndarray, np.ndarray]:
+        """CM and CS values of the map: :data:`MAP_OFFSETS` around the current design, kept in range."""
+        st = self.result.stage
+        cm = np.unique(np.clip(st.cm + MAP_OFFSETS, -1.0, 1.0))
+        cs = np.unique(np.clip(st.cs + MAP_OFFSETS, -0.9, 1.0))
+        return cm, cs
+
+    def map_inputs(self) -> tuple[np.ndarray, np.ndarray, list[LMStage], dict]:
+        """Grid, stages (row-major over CS, then CM) and :func:`yaw_metrics` options of the map."""
+        cm, cs = self.map_grid()
+        study = dict(self.values)
+        stages = [self.base.with_study(**{**study, "cm": float(a), "cs": float(b)}) for b in cs for a in cm]
+        arm = pa_model_lever_arm(self.result.stage, self.formulation.value, self.pa_model.value)
+        return cm, cs, stages, {"formulation": self.formulation.value, "numerics": self.numerics.value,
+                                "pa_lever_arm": arm}
+
+    def _map_failed(self, exc: BaseException) -> None:
+        self.map_error.object = error_line(exc)
+        self.map_error.visible = True
+
+    def _map_done(self, cm: np.ndarray, cs: np.ndarray, yaw: np.ndarray) -> None:
+        """Draw the converged yaw [urad], shape (n_cs, n_cm)."""
+        self.map_error.visible = False
+        self.map_yaw = yaw
+        dx = (cm[-1] - cm[0]) / max(cm.size - 1, 1)
+        dy = (cs[-1] - cs[0]) / max(cs.size - 1, 1)
+        self.map_source.data = {"image": [yaw], "x": [cm[0] * 100 - dx * 50], "y": [cs[0] * 100 - dy * 50],
+                                "dw": [(cm[-1] - cm[0] + dx) * 100], "dh": [(cs[-1] - cs[0] + dy) * 100]}
+        finite = yaw[np.isfinite(yaw)]
+        if finite.size:
+            self.map_mapper.low, self.map_mapper.high = float(finite.min()), float(finite.max())
+        st = self.result.stage
+        self.map_marker.data = {"x": [st.cm * 100], "y": [st.cs * 100]}
+
+    def _map_figure(self):
+        p = bokeh_figure(width=430, height=360, title="converged yaw [urad] over CM x CS (design: cross)",
+                         x_axis_label="CM [%]", y_axis_label="CS [%]", tools="hover,save",
+                         tooltips=[("CM [%]", "$x{0.0}"), ("CS [%]", "$y{0.0}"), ("yaw [urad]", "@image{0.0000}")])
+        p.image(image="image", x="x", y="y", dw="dw", dh="dh", source=self.map_source, color_mapper=self.map_mapper)
+        p.scatter("x", "y", source=self.map_marker, marker="cross", size=16, color="red", line_width=2)
+        p.add_layout(ColorBar(color_mapper=self.map_mapper, width=10), "right")
+        return p
+
+    # ------------------------------------------------------------------ design
+    def run_design(self) -> None:
+        """Balancing-weight design of the stage on screen with its own guides (:func:`optimise`), in the background."""
+        try:
+            st = self.stage()
+            space = dataclasses.replace(space_from_table(st, self.base.study_tables.get("design")), guides=())
+        except Exception as exc:
+            self.errors.show(exc)
+            return
+        formulation, numerics = self.formulation.value, self.numerics.value
+        pa_model = self.pa_model.value if self.pa_model.value != PA_MODELS[0] else None
+        self.design_job.start(lambda: optimise(st, space, formulation=formulation, numerics=numerics, pa_model=pa_model),
+                              self._design_done, lambda exc: self.errors.show(exc))
+
+    def _design_done(self, res) -> None:
+        rows = [("balancing weight", res.balancing_mass, "kg"), ("at y", res.balancing_y * 1e3, "mm"),
+                ("guides", ", ".join(res.guides), ""), ("worst-case yaw error", res.yaw_error * 1e6, "um"),
+                ("as given", res.baseline_yaw_error * 1e6, "um"), ("worst case in", res.worst_phase, "")]
+        self.design_out.object = html_table(rows, ["balancing-weight design", "value", "unit"],
+                                            ["balancing_mass_kg", "balancing_y_mm", None, "design_yaw_error_um"])
+        args = ["stagelab", "design", self.stage_arg]
+        args += [a for i, g in enumerate(res.guides) for a in ("--guides", f"rail{i + 1}={g}")]
+        if self.formulation.value != FORMULATIONS[0]:
+            args += ["--formulation", self.formulation.value]
+        notes = []
+        if any(v is not None for v in self.values.values()):
+            notes.append("the design ran on the stage with FO/CM/CS/PA/mu/damping as on screen; "
+                         "`stagelab design` takes them from the stage file (--set)")
+        self.design_cli = cli_text(args, notes=notes)
+        self.cli.set(cli_text(self.cli_args()) + "\n" + self.design_cli)
+
+    # ------------------------------------------------------------------ layout
+    def view(self) -> pn.viewable.Viewable:
+        """The page."""
+        e = self.errors
+        controls = pn.Column(
+            "### Stage",
+            pn.Row(e.beside("stage", self.stage_select), self.upload),
+            "### Study parameters ([Cho2022] Eqs. (13), (17), (18))",
+            pn.Row(e.beside("FO", self.fo), e.beside("CM", self.cm), e.beside("CS", self.cs)),
+            pn.Row(e.beside("PA", self.pa), e.beside("mu", self.mu), e.beside("damping", self.damping)),
+            pn.Row(e.beside("formulation", self.formulation), e.beside("numerics", self.numerics),
+                   e.beside("pa-model", self.pa_model)),
+            e.beside("point", self.points),
+            "### Balancing weight",
+            self.design_button, self.design_job.panel, self.design_out,
+            width=470,
+        )
+        results = pn.Column(
+            e.page, "### Yaw", self.numbers, self.figure,
+            "### CM x CS map", self.map_job.panel, self.map_error, self.map_pane,
+            sizing_mode="stretch_width",
+        )
+        return pn.Column(pn.Row(controls, results, sizing_mode="stretch_width"), self.cli.pane,
+                         sizing_mode="stretch_width", name=self.title)

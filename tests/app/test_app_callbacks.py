@@ -1,0 +1,156 @@
+"""The app's pages without a browser: their callbacks show the library's numbers and the CLI's errors."""
+
+from __future__ import annotations
+
+import pytest
+
+pn = pytest.importorskip("panel", reason="the app needs Panel (pip install stagelab[app])")
+
+from typer.testing import CliRunner  # noqa: E402
+
+from stagelab.app.common import ErrorBoard, cli_text, error_line, fmt  # noqa: E402
+from stagelab.app.identify import IdentifyPage  # noqa: E402
+from stagelab.app.lmstage import LMStagePage  # noqa: E402
+from stagelab.app.loop import LoopPage  # noqa: E402
+from stagelab.control import loop_margins  # noqa: E402
+from stagelab.control import read_json  # noqa: E402
+from stagelab.errors import StageConfigError  # noqa: E402
+from stagelab.lmstage import load_lmstage, simulate  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def lm_page() -> LMStagePage:
+    return LMStagePage("cho2022-no1")
+
+
+@pytest.fixture(scope="module")
+def loop_page() -> LoopPage:
+    return LoopPage("pechgraber2025")
+
+
+def test_error_line_reads_as_the_cli_prints_it():
+    assert error_line(StageConfigError("expected a number, got 'x'", "--fo")) == "error: --fo: expected a number, got 'x'"
+    assert error_line(ValueError("bad\nvalue")) == "error: ValueError: bad value"
+    assert fmt(0.55130879) == "0.5513" and fmt(float("nan")) == "-" and fmt(None) == "-"
+    assert cli_text(["stagelab", "yaw", "my stage.toml"], notes=["n"]) == "stagelab yaw 'my stage.toml'\n# n"
+
+
+def test_error_board_puts_an_error_beside_the_control_its_key_names():
+    board = ErrorBoard({"--fo": "FO"}, ["FO", "CM"])
+    board.show(StageConfigError("out of range", "--fo"))
+    assert board.panes["FO"].visible and board.panes["FO"].object == "error: --fo: out of range"
+    assert not board.panes["CM"].visible and not board.page.visible
+    board.show(StageConfigError("no key"))
+    assert board.page.visible and not board.panes["FO"].visible
+    board.clear()
+    assert board.last is None and not board.page.visible
+
+
+def test_lmstage_fo_change_shows_the_converged_yaw_of_the_library(lm_page):
+    lm_page.fo.value = 0.7
+    expected = simulate(load_lmstage("cho2022-no1").with_study(fo=0.7)).yaw * 1e6
+    assert lm_page.displayed("yaw_urad") == f"{expected:.4g}"
+    assert f'data-key="yaw_urad">{expected:.4g}<' in lm_page.numbers.object
+    assert lm_page.cli.text == "stagelab yaw cho2022-no1 --fo 0.7"
+    assert lm_page.map_yaw is not None and lm_page.map_yaw.shape == (7, 7)
+
+
+def test_lmstage_out_of_range_fo_shows_the_cli_error_beside_fo(lm_page):
+    lm_page.fo.value = 3.0
+    assert lm_page.errors.panes["FO"].visible
+    assert lm_page.errors.last.startswith("error: --fo: expected a force offset FO as a fraction in [-1, 1]")
+    lm_page.fo.value = 0.8
+    assert not lm_page.errors.panes["FO"].visible
+
+
+def test_lmstage_pa_with_the_wrong_unit_shows_the_error_beside_pa(lm_page):
+    lm_page.pa.value = "5 kg"
+    assert lm_page.errors.panes["PA"].visible and lm_page.errors.last.startswith("error: --pa: ")
+    lm_page.pa.value = ""
+    assert lm_page.errors.last is None
+
+
+def test_lmstage_point_adds_its_abbe_error_and_the_cli_option(lm_page):
+    lm_page.points.value = ["centre"]
+    assert 'data-key="abbe_centre_um"' in lm_page.numbers.object
+    assert lm_page.cli.text.endswith("--point centre")
+    lm_page.points.value = []
+
+
+def test_loop_pid_gain_change_shows_the_phase_margin_of_loop_margins(loop_page):
+    loop_page.kp.value = 4.0e4
+    c = loop_page.ctrl.controllers[0]
+    md = loop_page.ctrl.regime("stiction")
+    m = loop_margins(lambda f: c.frequency_response(f) * md.channel_response(0, f), f_min=0.1, f_max=5000.0, n=20000)
+    assert loop_page.displayed_pm("stiction", "yaw") == f"{m.phase_margin_deg:.4g}"
+    assert f'data-key="pm_stiction_yaw">{m.phase_margin_deg:.4g}<' in loop_page.margins.object
+    assert "no CLI option takes them" in loop_page.cli.text
+    assert loop_page.sources["L"].data["f"].size > 100
+    loop_page.kp.value = 5.6e4
+    assert loop_page.cli.text.startswith("stagelab dualstage loop pechgraber2025\n")
+
+
+def test_loop_negative_gain_shows_the_pid_error_beside_the_gains(loop_page):
+    loop_page.kd.value = -1.0
+    assert loop_page.errors.panes["gains"].visible
+    assert loop_page.errors.last.startswith("error: pid.kd: expected a non-negative number")
+    loop_page.kd.value = 445.0
+
+
+def test_loop_notch_table_add_remove_and_bad_depth(loop_page):
+    n0 = len(loop_page.design.notches)
+    loop_page.edit_notches(add=True)
+    assert len(loop_page.design.notches) == n0 + 1
+    loop_page.edit_notches(remove=[n0])
+    assert len(loop_page.design.notches) == n0
+    frame = loop_page.notch_table.value.copy()
+    frame.loc[0, "depth"] = -1.0
+    loop_page.notch_table.value = frame
+    assert loop_page.errors.panes["notches"].visible and loop_page.errors.last.startswith("error: notches[0].depth: ")
+    assert len(loop_page.design.notches) == n0  # the bad table is not taken
+
+
+def test_loop_targets_tune_the_channel_and_downloads_are_the_export_document(loop_page, tmp_path):
+    loop_page.mode.value = "targets"
+    assert loop_page.design.pid.kp > 0 and loop_page.kp.disabled
+    path = tmp_path / "controller.json"
+    path.write_bytes(loop_page._controller_json().getvalue())
+    doc = read_json(path)
+    assert set(doc["channels"]) == {"yaw", "pitch", "translation"}
+    assert b"stagelab_ds" in loop_page._controller_header().getvalue()
+    loop_page.mode.value = "gains"
+
+
+def test_identify_malformed_csv_shows_one_line_error_beside_the_upload():
+    page = IdentifyPage()
+    page.read_upload(b"t [s],F_a [N]\n0,1\nfoo,bar\n", "bad.csv")
+    line = page.errors.last
+    assert page.errors.panes["upload"].visible and "\n" not in line
+    assert line.startswith("error: bad.csv, line 3") and "'foo'" in line
+    assert page.record is None
+
+
+def test_identify_fit_on_a_short_simulated_record_reports_estimates_and_the_stage():
+    page = IdentifyPage()
+    page.step.value, page.free.value = "0.5 s", ["m_p", "k1"]
+    page.run_fit()
+    assert page.errors.last is None and page.result is not None
+    assert abs(page.result.value("m_p") - 7.9) < 1e-3
+    assert "IdentificationResult" in page.estimates.object and 'data-key="nrmse_y1"' in page.estimates.object
+    assert 'name = "pechgraber2025-identified"' in page._identified_toml().getvalue()
+    assert "--free m_p,k1" in page.cli.text and "--step '0.5 s'" in page.cli.text
+
+
+def test_cli_app_rejects_an_unknown_stage_with_one_line():
+    from stagelab.cli import app as root
+
+    result = CliRunner().invoke(root, ["app", "no-such-stage", "--no-browser"])
+    assert result.exit_code == 2
+    assert "error:" in result.output and "no-such-stage" in result.output
+
+
+def test_cli_app_rejects_a_port_out_of_range():
+    from stagelab.cli import app as root
+
+    result = CliRunner().invoke(root, ["app", "--port", "70000", "--no-browser"])
+    assert result.exit_code == 2 and "error: --port: expected a TCP port in 0..65535" in result.output

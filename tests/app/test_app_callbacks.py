@@ -38,7 +38,7 @@ def test_error_line_reads_as_the_cli_prints_it():
 def test_error_board_puts_an_error_beside_the_control_its_key_names():
     board = ErrorBoard({"--fo": "FO"}, ["FO", "CM"])
     board.show(StageConfigError("out of range", "--fo"))
-    assert board.panes["FO"].visible and board.panes["FO"].object == "error: --fo: out of range"
+    assert board.panes["FO"].visible and board.panes["FO"].text == "error: --fo: out of range"
     assert not board.panes["CM"].visible and not board.page.visible
     board.show(StageConfigError("no key"))
     assert board.page.visible and not board.panes["FO"].visible

@@ -25,6 +25,7 @@ __all__ = [
     "error_line",
     "fmt",
     "ErrorBoard",
+    "ErrorPane",
     "cli_text",
     "CommandPane",
     "Job",
@@ -60,6 +61,27 @@ def fmt(value: Any) -> str:
     return str(value)
 
 
+class ErrorPane(pn.pane.HTML):
+    """One error line, shown verbatim (no Markdown: quotes and brackets stay as the CLI prints them)."""
+
+    def __init__(self, **params: Any) -> None:
+        params.setdefault("visible", False)
+        params.setdefault("margin", (0, 10))
+        params.setdefault("sizing_mode", "stretch_width")
+        params.setdefault("css_classes", ["stagelab-error"])
+        super().__init__("", **params)
+        self.text = ""
+
+    def show(self, line: str) -> None:
+        """Show ``line`` (hide the pane if empty)."""
+        from html import escape
+
+        self.text = line
+        self.object = (f'<div style="color:#842029;background:#f8d7da;border:1px solid #f5c2c7;border-radius:4px;'
+                       f'padding:3px 8px;font-family:monospace;font-size:12px">{escape(line)}</div>') if line else ""
+        self.visible = bool(line)
+
+
 class ErrorBoard:
     """Error panes, one beside each control and one for the page.
 
@@ -74,14 +96,9 @@ class ErrorBoard:
 
     def __init__(self, keys: Mapping[str, str], controls: Iterable[str]) -> None:
         self.keys = dict(keys)
-        self.panes = {name: self._pane() for name in controls}
-        self.page = self._pane()
+        self.panes = {name: ErrorPane() for name in controls}
+        self.page = ErrorPane()
         self.last: str | None = None
-
-    @staticmethod
-    def _pane() -> pn.pane.Alert:
-        return pn.pane.Alert("", alert_type="danger", visible=False, margin=(0, 10), sizing_mode="stretch_width",
-                             css_classes=["stagelab-error"])
 
     def control_for(self, exc: BaseException, default: str | None = None) -> str | None:
         """Name of the control an error belongs to (``default`` when its key names none)."""
@@ -106,8 +123,7 @@ class ErrorBoard:
         self.clear()
         name = control if control in self.panes else self.control_for(exc)
         pane = self.panes.get(name, self.page) if name else self.page
-        pane.object = line
-        pane.visible = True
+        pane.show(line)
         self.last = line
         return line
 
@@ -115,8 +131,7 @@ class ErrorBoard:
         """Hide every error pane."""
         for pane in (*self.panes.values(), self.page):
             if pane.visible:
-                pane.visible = False
-                pane.object = ""
+                pane.show("")
         self.last = None
 
     def beside(self, name: str, widget: Any) -> pn.Column:

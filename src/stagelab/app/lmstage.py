@@ -31,7 +31,7 @@ from stagelab.lmstage.simulate import FORMULATIONS, NUMERICS, PA_MODELS, YawResu
 from stagelab.plots.lmstage import yaw_response_figure
 from stagelab.units import parse_quantity
 
-from stagelab.app.common import CommandPane, ErrorBoard, Job, cli_text, defer, error_line, fmt, html_table, upload_to_file
+from stagelab.app.common import CommandPane, ErrorBoard, ErrorPane, Job, cli_text, defer, error_line, fmt, html_table, upload_to_file
 
 __all__ = ["LMStagePage", "lmstage_stages", "MAP_OFFSETS"]
 
@@ -91,7 +91,7 @@ class LMStagePage:
         self.map_marker = ColumnDataSource({"x": [0.0], "y": [0.0]})
         self.map_mapper = LinearColorMapper(palette="Viridis256")
         self.map_pane = pn.pane.Bokeh(self._map_figure(), margin=(0, 10))
-        self.map_error = ErrorBoard._pane()
+        self.map_error = ErrorPane()
         self.design_job = Job("balancing-weight design")
         self.map_job = Job("map").hide_progress()
         self.map_yaw: np.ndarray | None = None
@@ -297,12 +297,11 @@ class LMStagePage:
                                 "pa_lever_arm": arm}
 
     def _map_failed(self, exc: BaseException) -> None:
-        self.map_error.object = error_line(exc)
-        self.map_error.visible = True
+        self.map_error.show(error_line(exc))
 
     def _map_done(self, cm: np.ndarray, cs: np.ndarray, yaw: np.ndarray) -> None:
         """Draw the converged yaw [urad], shape (n_cs, n_cm)."""
-        self.map_error.visible = False
+        self.map_error.show("")
         self.map_yaw = yaw
         dx = (cm[-1] - cm[0]) / max(cm.size - 1, 1)
         dy = (cs[-1] - cs[0]) / max(cs.size - 1, 1)

@@ -26,11 +26,6 @@ PAGES = {"lmstage": LMStagePage, "loop": LoopPage, "identify": IdentifyPage}
 #: The app listens on the loopback interface only.
 HOST = "127.0.0.1"
 
-_CSS = """
-.stagelab-error .alert { padding: 4px 8px; margin: 2px 0; font-family: monospace; font-size: 12px; }
-"""
-
-
 def _stage_for(route: str, stage: str | None) -> str | None:
     """The stage a page starts with: ``stage`` when it is of the page's kind, else the page's default."""
     if stage is None:
@@ -65,7 +60,7 @@ def page_factories(stage: str | None = None) -> dict[str, Callable[[], pn.viewab
 
         return build
 
-    pn.extension("tabulator", raw_css=[_CSS], notifications=False)
+    pn.extension("tabulator", notifications=False)
     return {route: factory(route, cls) for route, cls in PAGES.items()}
 
 

@@ -46,6 +46,7 @@ nav:
   - Examples: examples.md
   - Reports: reports.md
   - Validation: validation.md
+  - Web app: app.md
   - Errata: errata.md
   - Architecture: architecture.md
   - Performance: performance.md

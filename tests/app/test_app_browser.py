@@ -121,5 +121,6 @@ def test_identify_page_shows_the_one_line_error_of_a_malformed_csv(page, base_ur
     _set(page, "step", "0.5 s")
     page.get_by_role("button", name="run fit").click()
     page.locator('[data-key="nrmse_y1"]').wait_for(timeout=TIMEOUT_MS)
-    page.wait_for_timeout(500)
+    page.get_by_text("fit: done").wait_for(timeout=TIMEOUT_MS)
+    page.wait_for_timeout(1000)  # the fit figure (PNG) is the last to arrive
     _shot(page, "app-identify.png", tmp_path)

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from stagelab.reproduce import REGISTRY, Status
+from stagelab.reproduce import REGISTRY
+from stagelab.results import Status
 
 ROOT = Path(__file__).resolve().parent.parent
 _spec = importlib.util.spec_from_file_location("update_readme_status", ROOT / "scripts" / "update_readme_status.py")

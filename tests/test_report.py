@@ -12,7 +12,7 @@ import pytest
 from stagelab import report
 from stagelab.report import errata as errata_module
 from stagelab.report import model, provenance
-from stagelab.reproduce.common import Reproduction, ReproTable, Status, relative_error
+from stagelab.results import Reproduction, Status, Table, relative_error
 
 ERRATA = """# Errata
 
@@ -48,8 +48,8 @@ def _reproduction() -> Reproduction:
         {"fo": 0.2, "paper": 1.5, "stagelab": 1.49, "rel_err": relative_error(1.49, 1.5)},
         {"fo": 0.4, "paper": 3.0, "stagelab": 3.02, "rel_err": relative_error(3.02, 3.0)},
     ]
-    t3 = ReproTable("table3", "Table 3: yaw vs FO [urad]", ["fo", "paper", "stagelab", "rel_err"], rows, Status.REPRODUCED, "within 3 %")
-    t8 = ReproTable(
+    t3 = Table("table3", "Table 3: yaw vs FO [urad]", ["fo", "paper", "stagelab", "rel_err"], rows, Status.REPRODUCED, "within 3 %")
+    t8 = Table(
         "table8",
         "Table 8: settling time [ms]",
         ["cs", "paper", "stagelab"],
@@ -199,7 +199,7 @@ def test_reprs_are_readable():
     assert sum(1 for tag, _ in tags if tag == "tr") == (1 + 2) + (1 + 1)  # header + rows of both tables
     assert "<td>1.49</td>" in t._repr_html_()
     # the dataclass fields and equality are untouched
-    assert t == ReproTable(t.key, t.title, t.columns, t.rows, t.status, t.note)
+    assert t == Table(t.key, t.title, t.columns, t.rows, t.status, t.note)
 
 
 def test_cli_reproduce_html(tmp_path, monkeypatch):
@@ -242,7 +242,8 @@ def test_write_html_without_option_writes_nothing(tmp_path):
 
 def test_status_colours_follow_the_label():
     c = model.status_class
-    assert [c(s) for s in Status] == ["ok", "cal", "bad", "ok"]  # reproduced, calibrated, not reproducible, predicted
+    # reproduced, calibrated, not reproducible, predicted, workflow check (no colour: it reproduces nothing)
+    assert [c(s) for s in Status] == ["ok", "cal", "bad", "ok", "plain"]
     assert c("reproduced (misprint)") == "ok"
     assert c("sign erratum") == c("missing in print") == "cal"
     assert c("agrees") == "ok" and c("unstable") == "bad" and c("something else") == "plain"

@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 
 from stagelab.report import write_report
-from stagelab.reproduce.common import Reproduction, ReproTable, Status, relative_error
+from stagelab.results import Reproduction, Status, Table, relative_error
 
 ROOT = Path(__file__).resolve().parent.parent
 SCREENSHOT = ROOT / "docs" / "img" / "report-screenshot.png"
@@ -70,8 +70,8 @@ def _sample_report(directory: Path) -> Path:
     rep = Reproduction(
         "cho2022",
         [
-            ReproTable("table3", "Table 3: converged yaw vs FO [urad]", ["fo", "paper", "stagelab", "rel_err"], rows, Status.REPRODUCED, "within 3 % in every cell"),
-            ReproTable(
+            Table("table3", "Table 3: converged yaw vs FO [urad]", ["fo", "paper", "stagelab", "rel_err"], rows, Status.REPRODUCED, "within 3 % in every cell"),
+            Table(
                 "table8",
                 "Table 8: settling time [ms]",
                 ["cs", "paper", "stagelab", "status"],

@@ -1,1 +1,356 @@
-"""Result tables shared by every command and report."""
+"""Result tables shared by every command and report, and the status of a reproduction.
+
+A :class:`Table` is a list of row mappings with column keys, a title, a
+status and a note; it renders as text (``repr``), as a rich table
+(:meth:`Table.rich`) and as HTML (:meth:`Table.to_html`, shown by Jupyter).
+A :class:`Reproduction` holds the tables of one paper.
+
+How a status is decided
+-----------------------
+Every status of a reproduction (a table, a figure, a statement row) is
+computed by :func:`derive_status` from the :class:`Cell` flags of what it
+contains; nothing states a label by hand. A cell is one value compared with
+the paper (or one value the paper does not give) and carries:
+
+``reachable``
+    ``False`` when no reading of the paper's equations and inputs can give
+    the printed value: the inputs or the measured data are not in the paper,
+    the paper contradicts the value itself (an erratum), or the printed
+    model structurally cannot produce it (for example no transient at all).
+    The reason is required.
+``within``
+    whether the value lies within the cell's tolerance of the paper's value
+    (``None`` when there is no paper value to compare with).
+``calibrated_by``
+    the parameter, reading or numerical setting chosen so that the paper's
+    value follows (empty when nothing was chosen to match).
+``predicted``
+    the value is computed without fitting and the paper gives no number.
+``workflow``
+    a round trip on data simulated from the model itself.
+
+The rule, applied to the cells of a table (or to the single cell of a row):
+
+1. every cell a workflow check, all within tolerance: ``workflow check``;
+2. no cell with a paper value (all predicted): ``predicted``;
+3. no reachable cell among those with a paper value: ``not reproducible``
+   (the reasons of the unreachable cells);
+4. a reachable cell outside its tolerance: ``not reproducible``;
+5. every reachable cell within its tolerance and at least one of them
+   calibrated: ``calibrated`` (the note names what was chosen);
+6. every reachable cell within its tolerance: ``reproduced``.
+
+Unreachable cells never make a table ``reproduced`` by themselves; the note
+of the table counts them with their reasons (:func:`status_note`).
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+from rich.table import Table as RichTable
+
+from stagelab.errors import StageConfigError
+
+__all__ = ["Status", "Cell", "Table", "Reproduction", "derive_status", "status_note", "relative_error", "within"]
+
+
+class Status(str, Enum):
+    """How a paper's table, figure or statement is matched (rule: :func:`derive_status`)."""
+
+    REPRODUCED = "reproduced"
+    CALIBRATED = "calibrated"
+    NOT_REPRODUCIBLE = "not reproducible"
+    PREDICTED = "predicted"
+    WORKFLOW_CHECK = "workflow check"
+
+
+@dataclass(frozen=True)
+class Cell:
+    """The flags of one compared value (module docstring, 'How a status is decided').
+
+    Attributes
+    ----------
+    within : bool or None
+        The value lies within its tolerance of the paper's value; ``None``
+        when the paper gives no value (then ``predicted`` must be set).
+    reachable : bool
+        ``False`` when no reading of the paper can give the printed value.
+    calibrated_by : str
+        What was chosen to match the paper (a parameter, reading or numerical setting).
+    predicted : bool
+        Computed without fitting; the paper gives no number to compare with.
+    workflow : bool
+        A round trip on data simulated from the model itself.
+    reason : str
+        Why the cell is unreachable or outside its tolerance (required then).
+    """
+
+    within: bool | None = None
+    reachable: bool = True
+    calibrated_by: str = ""
+    predicted: bool = False
+    workflow: bool = False
+    reason: str = ""
+
+    def __post_init__(self) -> None:
+        if self.within is None and not (self.predicted or not self.reachable):
+            raise StageConfigError(
+                "a cell without a comparison (within=None) must be predicted or unreachable", key="within"
+            )
+        if (not self.reachable or self.within is False) and not self.reason:
+            raise StageConfigError(
+                f"an unreachable or out-of-tolerance cell needs a reason; got reachable={self.reachable}, "
+                f"within={self.within}, reason=''",
+                key="reason",
+            )
+
+    @property
+    def compared(self) -> bool:
+        """The cell has a paper value (it is not a prediction)."""
+        return not self.predicted
+
+    @property
+    def status(self) -> Status:
+        """The status of this cell alone (:func:`derive_status` of one cell)."""
+        return derive_status([self])
+
+
+def within(value: float | None, reference: float | None, rel: float = 0.0, abs_: float = 0.0) -> bool:
+    """``|value - reference| <= max(rel |reference|, abs_)``; ``False`` where either is missing or not finite."""
+    if value is None or reference is None or not (math.isfinite(value) and math.isfinite(reference)):
+        return False
+    return abs(value - reference) <= max(rel * abs(reference), abs_)
+
+
+def derive_status(cells: Iterable[Cell]) -> Status:
+    """The status of a table, figure or row from its cells, by the rule of the module docstring.
+
+    Parameters
+    ----------
+    cells : iterable of Cell
+        The cells; at least one.
+
+    Returns
+    -------
+    Status
+    """
+    cells = list(cells)
+    if not cells:
+        raise StageConfigError("a status needs at least one cell; got none", key="cells")
+    if all(c.workflow for c in cells):
+        return Status.WORKFLOW_CHECK if all(c.within for c in cells) else Status.NOT_REPRODUCIBLE
+    compared = [c for c in cells if c.compared]
+    if not compared:
+        return Status.PREDICTED
+    reachable = [c for c in compared if c.reachable]
+    if not reachable or any(not c.within for c in reachable):
+        return Status.NOT_REPRODUCIBLE
+    if any(c.calibrated_by for c in reachable):
+        return Status.CALIBRATED
+    return Status.REPRODUCED
+
+
+def status_note(cells: Sequence[Cell]) -> str:
+    """Counts behind :func:`derive_status`: cells within tolerance, outside, unreachable, calibrated by what.
+
+    Reasons are listed once each, in order of first appearance.
+    """
+    compared = [c for c in cells if c.compared and not c.workflow]
+    if not compared:
+        return ""
+    reach = [c for c in compared if c.reachable]
+    n_in = sum(bool(c.within) for c in reach)
+    parts = [f"{n_in} of {len(compared)} cells within tolerance"]
+    groups = (
+        ("outside tolerance", [c for c in reach if not c.within]),
+        ("not reachable", [c for c in compared if not c.reachable]),
+    )
+    for label, group in groups:
+        if group:
+            reasons = list(dict.fromkeys(c.reason for c in group))
+            parts.append(f"{len(group)} {label} ({'; '.join(reasons)})")
+    calibrated = list(dict.fromkeys(c.calibrated_by for c in reach if c.calibrated_by))
+    if calibrated:
+        parts.append(f"calibrated: {'; '.join(calibrated)}")
+    return "; ".join(parts)
+
+
+def relative_error(value: float | None, reference: float | None) -> float | None:
+    """(value - reference) / |reference|; None where undefined."""
+    if value is None or reference is None:
+        return None
+    if not (math.isfinite(value) and math.isfinite(reference)) or reference == 0:
+        return None
+    return (value - reference) / abs(reference)
+
+
+@dataclass
+class Table:
+    """One table of results (a reproduced table or figure of a paper, or any command's result).
+
+    Attributes
+    ----------
+    key : str
+        JSON key, e.g. ``"table3"``.
+    title : str
+        Human title naming the paper's table/figure.
+    columns : list of str
+        Keys of each row shown in the printed table, in order.
+    rows : list of dict
+        One dict per cell/row: inputs, ``paper``, stagelab value(s), errors, ``status``.
+    status : Status or None
+        Overall label. Derived from ``cells`` by :func:`derive_status` when
+        cells are given (a given status must then agree).
+    note : str
+        Why the label is what it is (and the reason where not reproducible).
+    cells : tuple of Cell
+        The flags the status derives from (not part of the JSON rows).
+    """
+
+    key: str
+    title: str
+    columns: list[str]
+    rows: list[dict[str, Any]]
+    status: Status | None = None
+    note: str = ""
+    cells: tuple[Cell, ...] = field(default=(), repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.cells:
+            derived = derive_status(self.cells)
+            if self.status is not None and Status(self.status) is not derived:
+                raise StageConfigError(
+                    f"table {self.key!r}: status {Status(self.status).value!r} given, its cells give {derived.value!r}",
+                    key="status",
+                )
+            self.status = derived
+
+    @classmethod
+    def from_cells(
+        cls, key: str, title: str, columns: list[str], rows: list[dict[str, Any]], cells: Sequence[Cell], note: str = ""
+    ) -> "Table":
+        """A table whose status derives from ``cells``; the counts of :func:`status_note` end the note."""
+        counts = status_note(cells)
+        full = "; ".join(p for p in (note, counts) if p)
+        return cls(key, title, columns, rows, None, full, tuple(cells))
+
+    @property
+    def status_text(self) -> str:
+        """The status as text ('' when the table has none)."""
+        if self.status is None:
+            return ""
+        return str(self.status.value if isinstance(self.status, Enum) else self.status)
+
+    def __repr__(self) -> str:
+        """A readable text table (first rows), for the console and notebooks."""
+        return self.text()
+
+    def text(self, max_rows: int = 20) -> str:
+        """Plain text: a header line, then up to ``max_rows`` aligned rows."""
+        head = f"Table {self.key!r}: {self.title} [{self.status_text}]" + (f" -- {self.note}" if self.note else "")
+        cells = [list(self.columns)] + [[format_value(r.get(c)) for c in self.columns] for r in self.rows[:max_rows]]
+        widths = [max(len(row[i]) for row in cells) for i in range(len(self.columns))]
+        lines = [head] + ["  " + "  ".join(v.rjust(w) for v, w in zip(row, widths)) for row in cells]
+        if len(self.rows) > max_rows:
+            lines.append(f"  ... {len(self.rows) - max_rows} more row(s)")
+        return "\n".join(lines)
+
+    def rich(self, paper: str = "") -> RichTable:
+        """A :class:`rich.table.Table` of every row, the status and note as caption."""
+        status = self.status_text
+        caption = f"{status}: {self.note}" if self.note else status
+        title = f"[{paper}] {self.title}" if paper else self.title
+        table = RichTable(title=title, caption=caption or None)
+        for col in self.columns:
+            table.add_column(col, justify="right")
+        for row in self.rows:
+            table.add_row(*[format_value(row.get(c)) for c in self.columns])
+        return table
+
+    def to_html(self, paper: str = "") -> str:
+        """An HTML ``<table>`` (caption: paper, title, status, note)."""
+        head = "".join(f"<th>{html.escape(c)}</th>" for c in self.columns)
+        body = "".join(
+            "<tr>" + "".join(f"<td>{html.escape(format_value(r.get(c)))}</td>" for c in self.columns) + "</tr>"
+            for r in self.rows
+        )
+        caption = (f"[{html.escape(paper)}] " if paper else "") + html.escape(self.title)
+        if self.status_text:
+            caption += f" — <b>{html.escape(self.status_text)}</b>"
+        if self.note:
+            caption += f": {html.escape(self.note)}"
+        return (
+            f'<table class="stagelab-table"><caption style="text-align:left">{caption}</caption>'
+            f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+        )
+
+    def _repr_html_(self) -> str:
+        """An HTML table, shown by Jupyter without printing."""
+        return self.to_html()
+
+
+@dataclass
+class Reproduction:
+    """All reproduced tables and figures of one paper."""
+
+    paper: str
+    tables: list[Table] = field(default_factory=list)
+    figures: list[Path] = field(default_factory=list)
+
+    def __repr__(self) -> str:
+        """One line per table (key, title, rows, label), then the figures."""
+        lines = [f"Reproduction of [{self.paper}]: {len(self.tables)} table(s), {len(self.figures)} figure(s)"]
+        for t in self.tables:
+            note = f" -- {t.note}" if t.note else ""
+            lines.append(f"  {t.key}: {t.title} ({len(t.rows)} rows) [{t.status_text}]{note}")
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        """A summary and every table as HTML, shown by Jupyter without printing."""
+        parts = [f"<div><h4>Reproduction of [{html.escape(self.paper)}]: {len(self.tables)} table(s)</h4><ul>"]
+        for t in self.tables:
+            parts.append(f"<li><b>{html.escape(t.key)}</b> {html.escape(t.title)}: {html.escape(t.status_text)}</li>")
+        parts.append("</ul>")
+        parts.extend(t.to_html(self.paper) for t in self.tables)
+        if self.figures:
+            parts.append("<p>figures: " + ", ".join(html.escape(str(p)) for p in self.figures) + "</p>")
+        parts.append("</div>")
+        return "".join(parts)
+
+    def table(self, key: str) -> Table:
+        """The table with JSON key ``key``."""
+        for t in self.tables:
+            if t.key == key:
+                return t
+        raise KeyError(f"{self.paper} has no table {key!r}; it has {[t.key for t in self.tables]}")
+
+    def to_json(self) -> dict[str, Any]:
+        """``{table_key: rows, ..., "status": {table_key: {"status", "note"}}, "figures": [...]}``."""
+        out: dict[str, Any] = {t.key: t.rows for t in self.tables}
+        out["status"] = {t.key: {"status": t.status_text, "note": t.note, "title": t.title} for t in self.tables}
+        out["figures"] = [str(p) for p in self.figures]
+        return out
+
+    def print(self, console) -> None:
+        """Print every table for people (rich ``console``)."""
+        for t in self.tables:
+            console.print(t.rich(self.paper))
+        for p in self.figures:
+            console.print(f"figure: {p}")
+
+
+def format_value(value: Any) -> str:
+    """One cell as text: ``-`` for missing or non-finite, 4 significant digits for floats."""
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return "-" if not math.isfinite(value) else f"{value:.4g}"
+    if isinstance(value, Enum):
+        return str(value.value)
+    return str(value)

@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 
 from stagelab.cli import app
 from stagelab.dualstage import DualStage, linear_model
+from stagelab.reproduce.pechgraber2025 import model as model_section
 
 
 def test_modes_json(tmp_path):
@@ -45,21 +46,17 @@ def test_modes_set_override_and_bad_value(tmp_path):
 
 
 def test_derived_expressions_match_the_model():
-    from stagelab.reproduce.pechgraber2025_model import DERIVED_EXPRESSIONS, _derived
-
     s = DualStage.load("pechgraber2025")
     names = {n: getattr(s, n) for n in ("a", "b", "c", "B", "m_p", "x_g", "y_g", "z_g", "J_xx", "J_zz",
                                          "k1", "k2", "k3", "d1", "d2", "d3", "g")}
-    derived = _derived(s)
-    for (key, i, j), text in DERIVED_EXPRESSIONS.items():
+    derived = model_section._derived(s)
+    for (key, i, j), text in model_section.DERIVED_EXPRESSIONS.items():
         value = eval(text, {"__builtins__": {}}, dict(names))  # noqa: S307 - our own constant strings
         assert value == pytest.approx(derived[key][i, j], rel=1e-12, abs=1e-15), (key, i, j, text)
 
 
 def test_reproduction_model_section():
-    from stagelab.reproduce.pechgraber2025_model import tables
-
-    t = {x.key: x for x in tables(progress=False)}
+    t = {x.key: x for x in model_section.tables(progress=False)}
     rows = t["matrices"].rows
     status = [r["status"] for r in rows]
     assert status.count("agrees") == 35
@@ -71,12 +68,10 @@ def test_reproduction_model_section():
 
 
 def test_reproduction_model_figure(tmp_path):
-    from stagelab.reproduce.pechgraber2025_model import figures, friction_curve
-
-    data = friction_curve()
+    data = model_section.friction_curve()
     v, F = data["v"], data["F"]
     assert np.all(F[v > 0] > 0) and np.all(F[v < 0] < 0)
-    (path,) = figures(tmp_path)
+    (path,) = model_section.figures(tmp_path)
     assert path.is_file() and path.stat().st_size > 1000
 
 

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from stagelab.reproduce import pechgraber2025_identify as sec
-from stagelab.reproduce.common import Status
+from stagelab.reproduce import pechgraber2025
+from stagelab.reproduce.pechgraber2025 import identify as sec
+from stagelab.results import Status
 
 
 def test_round_trip_fast():
@@ -22,7 +23,9 @@ def test_round_trip_fast():
 @pytest.mark.slow
 def test_round_trip_section(tmp_path):
     t, fit, nl = sec.tables(progress=False)
-    assert t.status is Status.REPRODUCED and "not available" in t.note
+    # a round trip on data simulated from the model itself checks the workflow, it reproduces nothing
+    assert t.status is Status.WORKFLOW_CHECK and "not available" in t.note
+    assert fit.status is Status.WORKFLOW_CHECK
     rows = {r["parameter"]: r for r in t.rows}
     assert rows["y_g"]["status"].startswith("unidentifiable")
     for name in ("m_p", "x_g", "z_g", "k1", "k2", "k3", "d1", "d2", "d3", "J_xx + m_p y_g^2", "J_zz + m_p y_g^2"):
@@ -39,6 +42,4 @@ def test_round_trip_section(tmp_path):
 
 
 def test_section_is_listed():
-    from stagelab.reproduce.pechgraber2025 import SECTIONS
-
-    assert "stagelab.reproduce.pechgraber2025_identify" in SECTIONS
+    assert sec in pechgraber2025.SECTIONS

@@ -13,6 +13,7 @@ from stagelab.errors import StageConfigError
 from stagelab.lmstage.design import DesignSpace, optimise, stage_to_toml, stage_with_design, worst_case_error
 from stagelab.lmstage.params import PointMass, load_lmstage, read_lmstage
 from stagelab.config import StageDocument
+from stagelab.reproduce.cho2022.design import xstage_space
 
 
 @pytest.fixture(scope="module")
@@ -102,10 +103,8 @@ def test_bad_design_inputs():
 @pytest.mark.parametrize("formulation", ["newton-euler", "cho2022"])
 def test_table11_analysis_of_the_xstage(formulation):
     """[Cho2022] Table 11 scenario (docs/errata.md item 16): the two models disagree on the weight."""
-    from stagelab.reproduce.cho2022_studies import _xstage_space
-
     st = load_lmstage("cho2022-xstage")
-    space = _xstage_space(st, guides=(("HSR35L",), ("simply_supported",)))
+    space = xstage_space(st, guides=(("HSR35L",), ("simply_supported",)))
     assert space.moving_mass == pytest.approx(13.52, abs=0.01)
     res = optimise(st, space, formulation=formulation, n_grid=5, maxiter=40)
     if formulation == "newton-euler":

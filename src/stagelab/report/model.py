@@ -20,6 +20,8 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from stagelab.results import Reproduction, Table
+
 __all__ = [
     "ResultTable",
     "Figure",
@@ -161,7 +163,7 @@ def cell(value: Any) -> str:
 def status_class(status: Any) -> str:
     """CSS class of a status label (colour only; the text is always shown).
 
-    The table labels of :class:`~stagelab.reproduce.common.Status` first
+    The table labels of :class:`~stagelab.results.Status` first
     (``"reproduced (misprint)"`` counts as reproduced), then the row labels the
     reproductions use: ``agrees``/``confirmed`` green, ``erratum``/``missing``/
     ``refined`` amber, ``fails``/``refuted`` red.
@@ -235,14 +237,12 @@ def _from_dataset(ds: Any, title: str | None) -> ResultTable:
 
 def as_result_tables(item: Any) -> list[ResultTable]:
     """Normalise one ``results`` entry into tables (see :func:`write_report`)."""
-    from stagelab.reproduce.common import Reproduction, ReproTable
-
     title = None
     if isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], str):
         title, item = item
     if isinstance(item, ResultTable):
         return [item]
-    if isinstance(item, ReproTable):
+    if isinstance(item, Table):
         table = from_reprotable(item)
         if title:
             table.title = title

@@ -1,4 +1,4 @@
-"""[Pechgraber2025] reproduction, identification section (Section 4, Fig. 6; Section 5.3, Fig. 8).
+"""[Pechgraber2025] identification section (Section 4, Fig. 6; Section 5.3, Fig. 8): a workflow check.
 
 The paper identifies the stiction-model parameters (Table 1) with MATLAB's
 ``greyest`` from step-response measurements of the rig. Those measurements
@@ -14,8 +14,9 @@ reproduces is the *workflow*, as a round trip:
    closed-loop FRF measurement of Section 5.3 simulated, Fig. 8);
 4. the estimates against the truth, with their standard errors.
 
-Label: ``reproduced`` for the workflow; the note says that the paper's
-measured data is not available.
+Status: ``workflow check`` (the round trip recovers the truth it was
+simulated from); the note says that the paper's measured data is not
+available. The fit to the nonlinear stand-in rig is a prediction.
 """
 
 from __future__ import annotations
@@ -24,8 +25,14 @@ from pathlib import Path
 
 import numpy as np
 
+from stagelab.dualstage import identify as idf
+from stagelab.dualstage.identify_experiment import step_experiment
+from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear
+from stagelab.dualstage.params import DualStage
 from stagelab.fileio import atomic_save_figure
-from stagelab.reproduce.common import ReproTable, Status, relative_error
+from stagelab.plots.sysid import frequency_fit, time_fit
+from stagelab.reproduce.pechgraber2025.paper import TOL
+from stagelab.results import Cell, Table, relative_error
 
 __all__ = ["tables", "figures", "round_trip"]
 
@@ -48,9 +55,6 @@ def round_trip(noise: float = _NOISE, seed: int = _SEED, perturb: float = _PERTU
     key = (noise, seed, perturb, dt)
     if key in _CACHE:
         return _CACHE[key]
-    from stagelab.dualstage import identify as idf
-    from stagelab.dualstage.identify_experiment import step_experiment
-
     model = idf.stiction_model("pechgraber2025")
     truth = model.values()
     rng = np.random.default_rng(seed)
@@ -76,10 +80,6 @@ def nonlinear_rig(noise: float = _NOISE, seed: int = _SEED, dt: float = 1e-3) ->
     key = ("nonlinear", noise, seed, dt)
     if key in _CACHE:
         return _CACHE[key]
-    from stagelab.dualstage import identify as idf
-    from stagelab.dualstage.identify_experiment import step_experiment
-    from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear
-
     model = idf.stiction_model("pechgraber2025")
     names = [n for n in idf.IDENTIFIABLE_CANDIDATES if n != "y_g"]
     exp = step_experiment("pechgraber2025", dt=dt)
@@ -91,14 +91,12 @@ def nonlinear_rig(noise: float = _NOISE, seed: int = _SEED, dt: float = 1e-3) ->
     return out
 
 
-def _nonlinear_table() -> ReproTable:
+def _nonlinear_table() -> Table:
     nl = nonlinear_rig()
     res, truth, data = nl["result"], nl["truth"], nl["data"]
     rows = [{"parameter": e.name, "unit": e.unit, "truth": truth[e.name], "estimate": e.value, "std": e.std,
              "rel_error": relative_error(e.value, truth[e.name])} for e in res.parameters]
     rows += [{"parameter": f"nrmse {k}", "estimate": v} for k, v in res.nrmse.items()]
-    from stagelab.dualstage.params import DualStage
-
     fr = DualStage.load("pechgraber2025").friction
     note = (
         "PREDICTED, depends on assumptions: data from the open-loop nonlinear model (Eq. (21)) with the stage's "
@@ -110,53 +108,64 @@ def _nonlinear_table() -> ReproTable:
         "(NRMSE above); theta is fitted well. Whether a real rig shows this depends on its guides, which the paper "
         "does not characterise."
     )
-    return ReproTable("identification_nonlinear_rig",
-                      "Stiction-model fit to the nonlinear stand-in rig (dynamic LuGre carts, assumed)",
-                      ["parameter", "unit", "truth", "estimate", "std", "rel_error"], rows, Status.PREDICTED, note)
+    return Table.from_cells("identification_nonlinear_rig",
+                            "Stiction-model fit to the nonlinear stand-in rig (dynamic LuGre carts, assumed)",
+                            ["parameter", "unit", "truth", "estimate", "std", "rel_error"], rows,
+                            [Cell(predicted=True)] * len(rows), note)
 
 
-def tables(progress: bool = True, figures_dir: Path | None = None) -> list[ReproTable]:
-    """The identification section: round-trip estimates against the truth, both domains."""
-    rt = round_trip()
+def _workflow_cell(*rel_errors: float | None) -> Cell:
+    """A recovered parameter: both domains within the round-trip tolerance of the truth."""
+    tol = TOL["round_trip"]
+    ok = all(r is not None and abs(r) < tol for r in rel_errors)
+    return Cell(ok, workflow=True, reason=f"not recovered within {tol:g} of the truth")
+
+
+def _parameter_row(name: str, truth: dict, initial: dict, tr, fr) -> tuple[dict, Cell | None]:
+    row = {"parameter": name, "unit": tr.model.unit(name), "truth": truth[name], "initial": initial.get(name)}
+    for tag, res in (("time", tr), ("freq", fr)):
+        e = res[name] if name in res.free else None
+        row[f"{tag}_value"] = None if e is None else e.value
+        row[f"{tag}_std"] = None if e is None else e.std
+        row[f"{tag}_rel_error"] = None if e is None else relative_error(e.value, truth[name])
+        row[f"{tag}_error_over_std"] = None if e is None else ((e.value - truth[name]) / e.std if e.std else None)
+    if name in tr.unidentifiable:
+        row["status"] = "unidentifiable (held)"
+        return row, None
+    if name in tr.conditional:
+        row["status"] = f"{tr.status(name)}: absorbs its error (see the combination below)"
+        return row, None
+    cell = _workflow_cell(*(row[f"{tag}_rel_error"] for tag, res in (("time", tr), ("freq", fr)) if name in res.free))
+    row["status"] = cell.status.value
+    return row, cell
+
+
+def _round_trip_table(rt: dict) -> Table:
     truth, initial, tr, fr = rt["truth"], rt["initial"], rt["time"], rt["freq"]
-    rows = []
+    rows, cells = [], []
     for name in tr.free + tuple(n for n in fr.free if n not in tr.free) + tr.unidentifiable:
-        row = {"parameter": name, "unit": tr.model.unit(name), "truth": truth[name], "initial": initial.get(name)}
-        for tag, res in (("time", tr), ("freq", fr)):
-            if name in res.free:
-                e = res[name]
-                row[f"{tag}_value"] = e.value
-                row[f"{tag}_std"] = e.std
-                row[f"{tag}_rel_error"] = relative_error(e.value, truth[name])
-                row[f"{tag}_error_over_std"] = (e.value - truth[name]) / e.std if e.std else None
-            else:
-                row[f"{tag}_value"] = None
-                row[f"{tag}_std"] = None
-                row[f"{tag}_rel_error"] = None
-                row[f"{tag}_error_over_std"] = None
-        if name in tr.unidentifiable:
-            row["status"] = "unidentifiable (held)"
-        elif name in tr.conditional:
-            row["status"] = f"{tr.status(name)}: absorbs its error (see the combination below)"
-        else:
-            row["status"] = Status.REPRODUCED.value
+        row, cell = _parameter_row(name, truth, initial, tr, fr)
         rows.append(row)
+        if cell is not None:
+            cells.append(cell)
     # the combinations the data do determine when y_g is held
     m, yg = tr.value("m_p"), tr.value("y_g")
     for J in ("J_xx", "J_zz"):
         true_c = truth[J] + truth["m_p"] * truth["y_g"] ** 2
         t_c = tr.value(J) + m * yg**2
         f_c = fr.value(J) + fr.value("m_p") * fr.value("y_g") ** 2
+        cell = _workflow_cell(relative_error(t_c, true_c), relative_error(f_c, true_c))
+        cells.append(cell)
         rows.append({"parameter": f"{J} + m_p y_g^2", "unit": "kg*m**2", "truth": true_c, "initial": None,
                      "time_value": t_c, "time_rel_error": relative_error(t_c, true_c),
                      "freq_value": f_c, "freq_rel_error": relative_error(f_c, true_c),
-                     "status": Status.REPRODUCED.value})
+                     "status": cell.status.value})
     worst_t = max(abs(r["time_rel_error"]) for r in rows if r.get("time_rel_error") is not None and r["parameter"] not in tr.conditional)
     worst_f = max(abs(r["freq_rel_error"]) for r in rows if r.get("freq_rel_error") is not None and r["parameter"] not in fr.conditional)
     note = (
-        "Round trip on SIMULATED data: the paper's measured step responses (Fig. 6) and FRFs (Fig. 8) are not available, "
-        "so Table 1 is not re-identified; the workflow is. Truth = bundled stage (Table 1); data = Fig. 6-style steps "
-        f"(cart forces <= 0.5 r_s, r_s assumed) with {_NOISE * 1e9:g} nm noise per interferometer beam, seed {_SEED}; "
+        "Workflow check on SIMULATED data: the paper's measured step responses (Fig. 6) and FRFs (Fig. 8) are not "
+        "available, so Table 1 is not re-identified; the workflow is. Truth = bundled stage (Table 1); data = Fig. 6-style "
+        f"steps (cart forces <= 0.5 r_s, r_s assumed) with {_NOISE * 1e9:g} nm noise per interferometer beam, seed {_SEED}; "
         f"initial values {100 * _PERTURB:g} % off. Time domain: {tr.nfev} evaluations, {tr.elapsed_s:.2f} s, worst relative "
         f"error {worst_t:.2g}; frequency domain (closed-loop FRF of Sec. 5.3 simulated): {fr.nfev} evaluations, "
         f"{fr.elapsed_s:.2f} s, worst {worst_f:.2g}. y_g is unidentifiable from the stiction model (it enters only as "
@@ -165,37 +174,42 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Repro
     )
     cols = ["parameter", "unit", "truth", "initial", "time_value", "time_std", "time_rel_error", "time_error_over_std",
             "freq_value", "freq_std", "freq_rel_error", "freq_error_over_std", "status"]
-    fit_rows = [
+    return Table.from_cells("identification_round_trip",
+                            "Section 4 / Fig. 6 and Sec. 5.3 / Fig. 8: grey-box identification round trip (simulated data)",
+                            cols, rows, cells, note)
+
+
+def _fit_table(tr, fr) -> Table:
+    rows = [
         {"domain": "time", "n_free": len(tr.free), "evaluations": tr.nfev, "fit_time_s": tr.elapsed_s,
          **{f"nrmse_{k}": v for k, v in tr.nrmse.items()}, "converged": tr.success},
         {"domain": "freq", "n_free": len(fr.free), "evaluations": fr.nfev, "fit_time_s": fr.elapsed_s,
          "nrmse_worst_channel": max(fr.nrmse.values()), "converged": fr.success},
     ]
-    return [
-        ReproTable("identification_round_trip",
-                   "Section 4 / Fig. 6 and Sec. 5.3 / Fig. 8: grey-box identification round trip (simulated data)",
-                   cols, rows, Status.REPRODUCED, note),
-        ReproTable("identification_fit", "Identification fit summary (both domains)",
-                   ["domain", "n_free", "evaluations", "fit_time_s", "nrmse_y1", "nrmse_y2", "nrmse_theta",
-                    "nrmse_worst_channel", "converged"],
-                   fit_rows, Status.REPRODUCED, "wall-clock times on the machine that ran the reproduction"),
-        _nonlinear_table(),
-    ]
+    cells = [Cell(bool(r["converged"]), workflow=True, reason="the fit did not converge") for r in rows]
+    return Table.from_cells("identification_fit", "Identification fit summary (both domains)",
+                            ["domain", "n_free", "evaluations", "fit_time_s", "nrmse_y1", "nrmse_y2", "nrmse_theta",
+                             "nrmse_worst_channel", "converged"],
+                            rows, cells, "wall-clock times on the machine that ran the reproduction")
+
+
+def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Table]:
+    """The identification section: round-trip estimates against the truth (both domains), fit summary, nonlinear rig."""
+    rt = round_trip()
+    return [_round_trip_table(rt), _fit_table(rt["time"], rt["freq"]), _nonlinear_table()]
 
 
 def figures(figures_dir: Path) -> list[Path]:
     """Fig. 6 (measured vs fitted step responses) and Fig. 8 (FRF fit) of the round trip as PNGs."""
-    from stagelab.plots.sysid import frequency_fit_figure, time_fit_figure  # matplotlib only when figures are asked for
-
     rt = round_trip()
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
     out = []
-    fig = time_fit_figure(rt["time"], rt["data"].inputs, title="[Pechgraber2025] Fig. 6 workflow: simulated data (coloured), fitted model (grey)")
+    fig = time_fit(rt["time"], rt["data"].inputs, title="[Pechgraber2025] Fig. 6 workflow: simulated data (coloured), fitted model (grey)")
     p = figures_dir / "pechgraber2025_fig6_identification.png"
     atomic_save_figure(fig, p, dpi=110)
     out.append(p)
-    fig = frequency_fit_figure(rt["freq"], title="[Pechgraber2025] Fig. 8 workflow: simulated closed-loop FRF, fitted model (dotted)")
+    fig = frequency_fit(rt["freq"], title="[Pechgraber2025] Fig. 8 workflow: simulated closed-loop FRF, fitted model (dotted)")
     p = figures_dir / "pechgraber2025_fig8_identification.png"
     atomic_save_figure(fig, p, dpi=110)
     out.append(p)

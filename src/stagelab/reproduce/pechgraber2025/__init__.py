@@ -1,0 +1,40 @@
+"""Reproduction of [Pechgraber2025], assembled from section modules.
+
+Sections, in report order (:data:`SECTIONS`): the plant model (matrices
+printed vs derived, modal table, claims), control (loop table, Fig. 8, the
+paper's statements), simulation (calibrated vs predicted figures, velocity
+sweep, error budget) and identification (workflow check on simulated data).
+Each provides ``tables(progress=True, figures_dir=None) -> list[Table]`` and
+``figures(figures_dir) -> list[Path]``. The paper's values are in
+:mod:`~stagelab.reproduce.pechgraber2025.paper`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from stagelab.reproduce.pechgraber2025 import control, identify, model, sim
+from stagelab.results import Reproduction
+
+__all__ = ["run", "SECTIONS"]
+
+#: Section modules, in report order.
+SECTIONS = (model, control, sim, identify)
+
+
+def run(figures_dir: Path | None = None, progress: bool = True) -> Reproduction:
+    """Reproduce [Pechgraber2025]: every section's tables (and figures into ``figures_dir``).
+
+    Parameters
+    ----------
+    figures_dir : Path, optional
+        Folder for the PNG figures; none are drawn without it.
+    progress : bool
+        Show progress messages of the simulation section.
+    """
+    rep = Reproduction(paper="Pechgraber2025")
+    for section in SECTIONS:
+        rep.tables.extend(section.tables(progress=progress, figures_dir=figures_dir))
+        if figures_dir is not None:
+            rep.figures.extend(section.figures(Path(figures_dir)))
+    return rep

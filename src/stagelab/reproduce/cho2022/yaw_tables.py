@@ -22,28 +22,33 @@ from stagelab.results import Cell, Table, relative_error, within
 __all__ = ["table3", "table4", "table5", "literal_reading"]
 
 
-def table3(stage: str | LMStage = "cho2022-no4") -> Table:
-    """[Cho2022] Table 3: yaw vs FO (No.4), paper's Eq. (10) column [urad]."""
-    base = stage_of(stage)
-    fos = PAPER["table3"]["fo"]
-    variants = [base.with_study(fo=f) for f in fos]
+def _yaw_sweep(base: LMStage, name: str, values, papers, tol: tuple[float, float], extra=None):
+    """Rows and cells of a yaw sweep of ``name`` (a study variable) against the printed ``papers`` [urad]."""
+    variants = [base.with_study(**{name: v}) for v in values]
     cho = yaw_grid(variants, "cho2022") * 1e6
     ne = yaw_grid(variants, "newton-euler") * 1e6
-    rel_tol, abs_tol = TOL["table3"]
+    rel_tol, abs_tol = tol
+    outside = f"outside {rel_tol:.0%}" + (f" or {abs_tol:g} urad" if abs_tol else "")
     rows, cells = [], []
-    for i, fo in enumerate(fos):
-        paper = PAPER["table3"]["eq10"][i]
-        cell = Cell(within(float(cho[i]), paper, rel_tol, abs_tol), reason=f"outside {rel_tol:.0%} or {abs_tol:g} urad")
+    for i, (v, paper) in enumerate(zip(values, papers)):
+        cell = Cell(within(float(cho[i]), paper, rel_tol, abs_tol), reason=outside)
         cells.append(cell)
         rows.append({
-            "fo": fo,
+            name: v,
             "paper": paper,
-            "paper_fem": PAPER["table3"]["fem"][i],
+            **({} if extra is None else {k: col[i] for k, col in extra.items()}),
             "cho2022": float(cho[i]),
             "newton_euler": float(ne[i]),
             "rel_error": relative_error(cho[i], paper),
             "status": cell.status.value,
         })
+    return rows, cells
+
+
+def table3(stage: str | LMStage = "cho2022-no4") -> Table:
+    """[Cho2022] Table 3: yaw vs FO (No.4), paper's Eq. (10) column [urad]."""
+    t3 = PAPER["table3"]
+    rows, cells = _yaw_sweep(stage_of(stage), "fo", t3["fo"], t3["eq10"], TOL["table3"], {"paper_fem": t3["fem"]})
     return Table.from_cells(
         "table3",
         "Table 3: yaw angle vs force offset, No.4 platform [urad]",
@@ -56,25 +61,8 @@ def table3(stage: str | LMStage = "cho2022-no4") -> Table:
 
 def table4(stage: str | LMStage = "cho2022-no4") -> Table:
     """[Cho2022] Table 4: converged yaw vs friction coefficient (No.4, FO 80 %) [urad]."""
-    base = stage_of(stage)
-    mus = PAPER["table4"]["mu"]
-    variants = [base.with_study(mu=m) for m in mus]
-    cho = yaw_grid(variants, "cho2022") * 1e6
-    ne = yaw_grid(variants, "newton-euler") * 1e6
-    rel_tol, abs_tol = TOL["table4"]
-    rows, cells = [], []
-    for i, mu in enumerate(mus):
-        paper = PAPER["table4"]["yaw"][i]
-        cell = Cell(within(float(cho[i]), paper, rel_tol, abs_tol), reason=f"outside {rel_tol:.0%}")
-        cells.append(cell)
-        rows.append({
-            "mu": mu,
-            "paper": paper,
-            "cho2022": float(cho[i]),
-            "newton_euler": float(ne[i]),
-            "rel_error": relative_error(cho[i], paper),
-            "status": cell.status.value,
-        })
+    t4 = PAPER["table4"]
+    rows, cells = _yaw_sweep(stage_of(stage), "mu", t4["mu"], t4["yaw"], TOL["table4"])
     return Table.from_cells(
         "table4",
         "Table 4: converged yaw vs friction coefficient, No.4, FO 80 % [urad]",

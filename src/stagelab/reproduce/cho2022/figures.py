@@ -10,6 +10,7 @@ cells compare with those statements.
 from __future__ import annotations
 
 import dataclasses
+from collections import Counter
 from pathlib import Path
 from typing import Any, Callable
 
@@ -18,8 +19,6 @@ import numpy as np
 from stagelab.fileio import atomic_save_figure
 from stagelab.lmstage.params import LMStage
 from stagelab.lmstage.simulate import parameter_vector, simulate, simulate_batch
-from stagelab.plots.lmstage import yaw_response_figure
-from stagelab.plots.lmstage_studies import family_figure, repeatability_figure, save, waveforms_figure
 from stagelab.reproduce.cho2022.cm_cs import table7, table8
 from stagelab.reproduce.cho2022.grids import settling_grid, stage_of, yaw_grid
 from stagelab.reproduce.cho2022.pa import table9, table10
@@ -39,6 +38,8 @@ Emit = Callable[[Any, str, str, tuple, str], None]
 
 def fig10(figures_dir: Path) -> Path:
     """Fig. 10: yaw vs time for FO 20-80 % (No.4, cho2022 formulation), as PNG in ``figures_dir``."""
+    from stagelab.plots.lmstage import yaw_response_figure  # matplotlib only when figures are asked for
+
     base = stage_of("cho2022-no4")
     fos = (0.2, 0.4, 0.6, 0.8)
     results = [simulate(base.with_study(fo=f), formulation="cho2022") for f in fos]
@@ -52,6 +53,8 @@ def fig10(figures_dir: Path) -> Path:
 
 
 def _fig11(emit: Emit, platforms: list[LMStage], names: list[str], cells: tuple) -> None:
+    from stagelab.plots.lmstage import family_figure  # matplotlib only when figures are asked for
+
     fo = np.round(np.linspace(0.0, 1.0, 11), 10)
     panels = {form: {n: yaw_grid([p.with_study(fo=f) for f in fo], form) * 1e6 for n, p in zip(names, platforms)}
               for form in ("cho2022", "newton-euler")}
@@ -64,27 +67,13 @@ def _fig11(emit: Emit, platforms: list[LMStage], names: list[str], cells: tuple)
 
 
 def _fig12(emit: Emit, no4: LMStage) -> None:
-    import matplotlib  # plotting is optional: keeps matplotlib off the import path
+    from stagelab.plots.lmstage import settling_figure  # matplotlib only when figures are asked for
 
-    matplotlib.use("Agg", force=False)
-    from matplotlib.figure import Figure  # plotting is optional: keeps matplotlib off the import path
-
-    fig = Figure(figsize=(6.4, 4.4), constrained_layout=True)
-    ax = fig.add_subplot(1, 1, 1)
-    settle = {}
-    for form in ("cho2022", "newton-euler"):
-        r = simulate(no4.with_study(fo=0.8), formulation=form, check_convergence=False)
-        keep = r.t <= r.t_conv + 1e-12
-        (line,) = ax.plot(r.t[keep] * 1e3, r.theta[keep] * 1e6, label=f"{form}: settling {r.settling_time * 1e3:.1f} ms")
-        ax.axhspan((r.yaw - r.band) * 1e6, (r.yaw + r.band) * 1e6, color=line.get_color(), alpha=0.15)
-        ax.axvline(r.settling_time * 1e3, color=line.get_color(), ls="--", lw=1)
-        settle[form] = r.settling_time * 1e3
-    ax.set_ylim(5.0, 7.5)
-    ax.set_xlabel("time [ms]")
-    ax.set_ylabel("yaw angle [urad]")
-    ax.set_title("[Cho2022] Fig. 12 reproduced: settling, 0.1 urad band\n(No.4, FO 80 %)", fontsize="medium")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
+    runs = {form: simulate(no4.with_study(fo=0.8), formulation=form, check_convergence=False)
+            for form in ("cho2022", "newton-euler")}
+    settle = {form: r.settling_time * 1e3 for form, r in runs.items()}
+    fig = settling_figure(runs, title="[Cho2022] Fig. 12 reproduced: settling, 0.1 urad band\n(No.4, FO 80 %)",
+                          ylim_urad=(5.0, 7.5))
     paper, tol = PAPER["fig12"]["settling_ms"], TOL["fig12"]
     cell = Cell(within(settle["cho2022"], paper, tol), reason=f"outside {tol:.0%} of the text's 'about 33 ms'")
     emit(fig, "cho2022_fig12_settling.png", "Fig. 12", (cell,),
@@ -92,6 +81,8 @@ def _fig12(emit: Emit, no4: LMStage) -> None:
 
 
 def _fig16(emit: Emit, platforms: list[LMStage], names: list[str], cells: tuple) -> None:
+    from stagelab.plots.lmstage import family_figure  # matplotlib only when figures are asked for
+
     pa = np.linspace(0, 20e-6, 5)
     panels = {
         "cho2022, PA on moment arm w (paper)": {
@@ -108,6 +99,8 @@ def _fig16(emit: Emit, platforms: list[LMStage], names: list[str], cells: tuple)
 
 
 def _fig18_19(emit: Emit, no4: LMStage, cells7: tuple, cells8: tuple) -> None:
+    from stagelab.plots.lmstage import family_figure  # matplotlib only when figures are asked for
+
     cs = np.array(STUDY)
 
     def cm_label(cm):
@@ -137,6 +130,8 @@ def _fig18_19(emit: Emit, no4: LMStage, cells7: tuple, cells8: tuple) -> None:
 
 
 def _fig20_21(emit: Emit, no4: LMStage, cells9: tuple, cells10: tuple) -> None:
+    from stagelab.plots.lmstage import family_figure  # matplotlib only when figures are asked for
+
     pa = np.linspace(0, 20e-6, 5)
     w = no4.platform.width
 
@@ -178,6 +173,8 @@ def _fig23_cell(vals: list[float]) -> Cell:
 
 
 def _fig23(emit: Emit, no4: LMStage) -> None:
+    from stagelab.plots.lmstage import waveforms_figure  # matplotlib only when figures are asked for
+
     orig = no4.with_study(fo=0.8, cm=0.0, cs=0.0)
     impr = no4.with_study(fo=0.8, cm=0.8, cs=1.0)
     stiff = impr.replace(blocks=tuple(dataclasses.replace(b, stiffness=2 * b.stiffness) if b.stiffness > 0 else b
@@ -236,7 +233,7 @@ def figures(figures_dir: Path, tables: dict[str, Table] | None = None) -> tuple[
 
     def emit(fig, name: str, label: str, cells: tuple, note: str) -> None:
         path = figures_dir / name
-        save(fig, path)
+        atomic_save_figure(fig, path, dpi=120, format="png")
         paths.append(path)
         all_cells.extend(cells)
         rows.append({"figure": label, "file": str(path), "status": derive_status(cells).value,
@@ -253,8 +250,12 @@ def figures(figures_dir: Path, tables: dict[str, Table] | None = None) -> tuple[
     _fig23(emit, no4)
     rep = tables["repeatability"]
     if getattr(rep, "results", None):
+        from stagelab.plots.lmstage import repeatability_figure  # matplotlib only when figures are asked for
+
         emit(repeatability_figure(rep.results), "cho2022_fig28_repeatability.png", "Fig. 28", rep.cells,
              "simulated with assumed random effects; the paper's scatter comes from a real stage")
-    tab = Table.from_cells("studies_figures", "Figures of the design studies", ["figure", "status", "file", "note"], rows,
-                           all_cells, "each figure has the status of the table it plots (Figs. 12, 23: the text's statements)")
+    counts = ", ".join(f"{n} {s}" for s, n in Counter(r["status"] for r in rows).items())
+    tab = Table("studies_figures", "Figures of the design studies", ["figure", "status", "file", "note"], rows, None,
+                f"each figure has the status of the table it plots (Figs. 12, 23: the text's statements); {counts}",
+                tuple(all_cells))
     return paths, tab

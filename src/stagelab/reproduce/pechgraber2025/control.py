@@ -17,7 +17,6 @@ from stagelab.dualstage.control.controller import (FS_PAPER, TABLE1_NOTCHES, ana
                                                    tune_control)
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.fileio import atomic_save_figure
-from stagelab.plots.control import plot_decoupled_plant, plot_loops
 from stagelab.reproduce.pechgraber2025.paper import CONTROL, TABLE1_CONTROLLER, TOL
 from stagelab.results import Cell, Table, relative_error
 
@@ -157,15 +156,17 @@ def figures(figures_dir: Path | None) -> list[Path]:
     """Fig. 8-style decoupled plant and the loop Bode plot, written to ``figures_dir``."""
     if figures_dir is None:
         return []
+    from stagelab.plots.control import decoupled_plant_figure, loops_figure  # matplotlib only when figures are asked for
+
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
     ctrl = build_control("pechgraber2025")
     data = bode_data(ctrl)
     out = []
     p = figures_dir / "pechgraber2025_fig8_decoupled_plant.png"
-    atomic_save_figure(plot_decoupled_plant(data), p, dpi=110)
+    atomic_save_figure(decoupled_plant_figure(data), p, dpi=110)
     out.append(p)
     p = figures_dir / "pechgraber2025_control_loops.png"
-    atomic_save_figure(plot_loops(data, analyze_loops(ctrl)), p, dpi=110)
+    atomic_save_figure(loops_figure(data, analyze_loops(ctrl)), p, dpi=110)
     out.append(p)
     return out

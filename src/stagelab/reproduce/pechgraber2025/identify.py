@@ -30,7 +30,6 @@ from stagelab.dualstage.identify_experiment import step_experiment
 from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear
 from stagelab.dualstage.params import DualStage
 from stagelab.fileio import atomic_save_figure
-from stagelab.plots.sysid import frequency_fit, time_fit
 from stagelab.reproduce.pechgraber2025.paper import TOL
 from stagelab.results import Cell, Table, relative_error
 
@@ -201,15 +200,17 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Table
 
 def figures(figures_dir: Path) -> list[Path]:
     """Fig. 6 (measured vs fitted step responses) and Fig. 8 (FRF fit) of the round trip as PNGs."""
+    from stagelab.plots.sysid import frequency_fit_figure, time_fit_figure  # matplotlib only when figures are asked for
+
     rt = round_trip()
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
     out = []
-    fig = time_fit(rt["time"], rt["data"].inputs, title="[Pechgraber2025] Fig. 6 workflow: simulated data (coloured), fitted model (grey)")
+    fig = time_fit_figure(rt["time"], rt["data"].inputs, title="[Pechgraber2025] Fig. 6 workflow: simulated data (coloured), fitted model (grey)")
     p = figures_dir / "pechgraber2025_fig6_identification.png"
     atomic_save_figure(fig, p, dpi=110)
     out.append(p)
-    fig = frequency_fit(rt["freq"], title="[Pechgraber2025] Fig. 8 workflow: simulated closed-loop FRF, fitted model (dotted)")
+    fig = frequency_fit_figure(rt["freq"], title="[Pechgraber2025] Fig. 8 workflow: simulated closed-loop FRF, fitted model (dotted)")
     p = figures_dir / "pechgraber2025_fig8_identification.png"
     atomic_save_figure(fig, p, dpi=110)
     out.append(p)

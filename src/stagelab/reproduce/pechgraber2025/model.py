@@ -234,28 +234,8 @@ def friction_curve(stage: DualStage | None = None, v_max: float | None = None, n
 
 def figures(figures_dir: Path) -> list[Path]:
     """Fig. 5 (static LuGre friction, Eq. (22), assumed values) as a PNG in ``figures_dir``."""
-    import matplotlib  # plotting is optional: keeps matplotlib off the import path
+    from stagelab.plots.dualstage import friction_figure  # matplotlib only when figures are asked for
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # plotting is optional: keeps matplotlib off the import path
-
-    data = friction_curve()
-    figures_dir = Path(figures_dir)
-    figures_dir.mkdir(parents=True, exist_ok=True)
-    fig, ax = plt.subplots(figsize=(5, 3.2))
-    pos = data["v"] > 0
-    neg = data["v"] < 0
-    ax.plot(data["v"][pos] * 1e3, data["F"][pos], "C0")
-    ax.plot(data["v"][neg] * 1e3, data["F"][neg], "C0")
-    prm = data["params"]
-    ax.set_xlabel("cart velocity v [mm/s]")
-    ax.set_ylabel("friction force F_r [N]")
-    ax.set_title(f"[Pechgraber2025] Eq. (22), {data['source']} values: r_c = {prm['r_c']:g} N, "
-                 f"r_s = {prm['r_s']:g} N,\nr_v = {prm['r_v']:g} N s/m, v0 = {prm['v0'] * 1e3:g} mm/s", fontsize=8)
-    ax.axhline(0, color="0.7", lw=0.5)
-    ax.axvline(0, color="0.7", lw=0.5)
-    fig.tight_layout()
-    path = figures_dir / "pechgraber2025_fig5_friction.png"
-    atomic_save_figure(fig, path, dpi=120)
-    plt.close(fig)
+    path = Path(figures_dir) / "pechgraber2025_fig5_friction.png"
+    atomic_save_figure(friction_figure(friction_curve()), path, dpi=120)
     return [path]

@@ -29,7 +29,6 @@ from stagelab.dualstage.params import DualStage
 from stagelab.dualstage.sim import trajectories as tr
 from stagelab.dualstage.sim.simulate import control_setup, load_disturbances, simulate, summary
 from stagelab.fileio import atomic_save_figure
-from stagelab.plots import dualstage as pdp
 from stagelab.reproduce.pechgraber2025.paper import SIM, TOL
 from stagelab.results import Cell, Table, relative_error, within
 from stagelab.signals import psd
@@ -213,12 +212,14 @@ def _budget_table(sims: dict, say: Callable[[str], None]) -> Table:
 
 
 def _write_figures(sims: dict, figures_dir: Path) -> None:
+    from stagelab.plots import dualstage as pdp  # matplotlib only when figures are asked for
+
     runs = sims["runs"]
     d = Path(figures_dir)
     d.mkdir(parents=True, exist_ok=True)
-    for name, fig in (("pechgraber2025_fig10_steps.png", pdp.fig10_steps(sims["steps"])),
-                      ("pechgraber2025_fig11_traverse.png", pdp.fig11_traverse(runs[10.0], spindle=sims["spindle"])),
-                      ("pechgraber2025_fig12_spectra.png", pdp.fig12_spectra([runs[v] for v in SWEEP_MM_S]))):
+    for name, fig in (("pechgraber2025_fig10_steps.png", pdp.steps_figure(sims["steps"])),
+                      ("pechgraber2025_fig11_traverse.png", pdp.traverse_figure(runs[10.0], spindle=sims["spindle"])),
+                      ("pechgraber2025_fig12_spectra.png", pdp.spectra_figure([runs[v] for v in SWEEP_MM_S]))):
         atomic_save_figure(fig, d / name, dpi=110)
         _FIGS.append(d / name)
 

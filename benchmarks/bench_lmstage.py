@@ -28,30 +28,31 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from stagelab.lmstage import load_lmstage, parameter_vector, simulate_batch
-from stagelab.lmstage.model import P, reference, rhs
-from stagelab.lmstage.simulate import initial_state
+from stagelab.lmstage import Packed, load, pack, simulate_batch
+from stagelab.lmstage.model import reference, rhs
+from stagelab.lmstage.pack import initial_state
 
 VALUES = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 T_END = 0.3
 SAMPLE = 0.5e-3
 
 
-def grid(formulation: str) -> np.ndarray:
-    base = load_lmstage("cho2022-no4")
-    return np.stack([parameter_vector(base.with_study(cm=cm, cs=cs), formulation) for cm in VALUES for cs in VALUES])
+def grid(formulation: str) -> Packed:
+    base = load("cho2022-no4")
+    return pack([base.with_study(cm=cm, cs=cs) for cm in VALUES for cs in VALUES], formulation)
 
 
-def run_solve_ivp(p: np.ndarray, z0: np.ndarray, t_eval: np.ndarray, rtol: float = 1e-8) -> np.ndarray:
-    """LSODA, piecewise over the profile segments (the drive force jumps at the breakpoints)."""
+def run_solve_ivp(design: Packed, z0: np.ndarray, t_eval: np.ndarray, rtol: float = 1e-8) -> np.ndarray:
+    """LSODA on one design (a batch of one), piecewise over the profile segments (the drive force jumps at the breakpoints)."""
     out = np.empty(6)
+    p, flags = design.params[0], design.flags[0]
 
     def f(t, z, a_ref):
-        rhs(p, t, z, a_ref, out)
+        rhs(p, flags, t, z, a_ref, out)
         return out.copy()
 
     edges = [0.0]
-    for tb in np.cumsum([p[P.TACC], p[P.TCRUISE], p[P.TDEC]]):
+    for tb in np.cumsum([design.column(c)[0] for c in ("tacc", "tcruise", "tdec")]):
         if edges[-1] < tb < T_END - 1e-12:
             edges.append(float(tb))
     edges.append(T_END)
@@ -84,7 +85,7 @@ def bench(formulation: str, repeat: int) -> dict:
         res = simulate_batch(params, T_END, record_every=rec)  # end to end: step choice, matrices, kernel
         best = min(best, time.perf_counter() - t0)
     t0 = time.perf_counter()
-    ref = np.stack([run_solve_ivp(params[j], z0[j], res.t) for j in range(len(params))])
+    ref = np.stack([run_solve_ivp(params.take(slice(j, j + 1)), z0[j], res.t) for j in range(params.n)])
     t_ivp = time.perf_counter() - t0
     return {
         "formulation": formulation,

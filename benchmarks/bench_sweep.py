@@ -32,22 +32,25 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from stagelab.lmstage import load, pack
+from stagelab.lmstage.model import rhs
+from stagelab.lmstage.pack import initial_state
+from stagelab.lmstage.studies import apply_point, evaluate_stages, run_study
+
 SPECS = ["fo=0:1", "cm=0:1", "cs=0:1", "mu=0.002:0.2", "pa=0:20um"]
 METRICS = ["yaw_urad", "settling_ms"]
 
 
 def solve_ivp_one(stage) -> float:
     """Seconds for one LSODA run of the acceleration phase of ``stage`` (newton-euler)."""
-    from stagelab.lmstage.model import rhs
-    from stagelab.lmstage.simulate import initial_state, parameter_vector
-
-    p = parameter_vector(stage)
-    z0 = initial_state(p)[0]
+    design = pack(stage)
+    p, flags = design.params[0], design.flags[0]
+    z0 = initial_state(design)[0]
     out = np.empty(6)
     a_ref = float(stage.profile.acceleration)
 
     def f(t, z):
-        rhs(p, t, z, a_ref, out)
+        rhs(p, flags, t, z, a_ref, out)
         return out.copy()
 
     f(0.0, z0)  # compile
@@ -63,19 +66,16 @@ def main() -> None:
     ap.add_argument("--no-dask", action="store_true", help="skip the LocalCluster run")
     args = ap.parse_args()
 
-    from stagelab.lmstage.params import load_lmstage
-    from stagelab.lmstage.studies import run_study
-
-    stage = load_lmstage("cho2022-no4")
+    stage = load("cho2022-no4")
     n = args.designs
     chunk = max(1, n // 8)
 
     t0 = time.perf_counter()
-    run_study(stage, SPECS, random=16, seed=1, metrics=METRICS, progress=False)  # JIT warm-up / cache load
+    run_study(stage, SPECS, random=16, seed=1, metrics=METRICS, progress=False).to_dataset()  # JIT warm-up / cache load
     warmup = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    ds = run_study(stage, SPECS, random=n, seed=0, metrics=METRICS, progress=False, chunk_size=chunk)
+    ds = run_study(stage, SPECS, random=n, seed=0, metrics=METRICS, progress=False, chunk_size=chunk).to_dataset()
     t_local = time.perf_counter() - t0
 
     result = {
@@ -90,8 +90,6 @@ def main() -> None:
     # accuracy of the chunk policy against the integrator of `stagelab yaw` on a subset
     m = min(200, n)
     sub = ds.isel(design=slice(0, m))
-    from stagelab.lmstage.studies import apply_point, evaluate_stages
-
     stages = [apply_point(stage, {k: float(sub[k].values[i]) for k in ("fo", "cm", "cs", "mu", "pa")}) for i in range(m)]
     ref = evaluate_stages(stages, dt_policy="design")
     dyaw = np.abs(sub.yaw_urad.values - ref["yaw_urad"])
@@ -110,15 +108,15 @@ def main() -> None:
     result["per_design_vs_solve_ivp"] = t_ivp / (t_local / n)
 
     if not args.no_dask:
-        from dask.distributed import LocalCluster
+        from dask.distributed import LocalCluster  # dask is heavy: only for the cluster run
 
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                           dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"}) as cluster:
             run_study(stage, SPECS, random=64, seed=1, metrics=METRICS, progress=False, chunk_size=32,
-                      scheduler=cluster.scheduler_address)  # warm the workers
+                      scheduler=cluster.scheduler_address).to_dataset()  # warm the workers
             t0 = time.perf_counter()
             dsd = run_study(stage, SPECS, random=n, seed=0, metrics=METRICS, progress=False, chunk_size=chunk,
-                            scheduler=cluster.scheduler_address)
+                            scheduler=cluster.scheduler_address).to_dataset()
             t_dask = time.perf_counter() - t0
         same = all(bool(np.array_equal(dsd[m].values, ds[m].values, equal_nan=True)) for m in METRICS)
         result["dask"] = {"seconds": t_dask, "designs_per_s": n / t_dask, "workers": 2, "threads_per_worker": 1,

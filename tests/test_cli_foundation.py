@@ -41,11 +41,11 @@ def test_write_json_atomic_and_nan(tmp_path):
 def test_stage_show_is_an_exact_copy(tmp_path):
     """`stagelab stage show NAME > my.toml` gives the bundled file byte for byte, and it loads as a path."""
     from stagelab.config import bundled_stages
-    from stagelab.lmstage import load_lmstage
+    from stagelab.lmstage import load
 
     result = runner.invoke(app, ["stage", "show", "cho2022-no4"])
     assert result.exit_code == 0
     assert result.stdout == bundled_stages()["cho2022-no4"].read_text(encoding="utf-8")
     path = tmp_path / "my.toml"
     path.write_text(result.stdout)
-    assert load_lmstage(str(path)) == load_lmstage("cho2022-no4")
+    assert load(str(path)) == load("cho2022-no4")

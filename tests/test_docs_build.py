@@ -40,7 +40,7 @@ def test_mkdocs_build_strict(tmp_path):
     api = {p.name: p.read_text(encoding="utf-8") for p in (site / "api").glob("*.html")}
     assert {"lmstage.html", "dualstage.html", "control.html", "report.html"} <= set(api)
     assert 'id="stagelab.report.write_report"' in api["report.html"]
-    assert 'id="stagelab.lmstage.load_lmstage"' in api["lmstage.html"]
+    assert 'id="stagelab.lmstage.load"' in api["lmstage.html"]
     for name, text in api.items():
         assert len(re.findall(r'id="stagelab\.[\w.]+"', text)) >= 5, f"{name} documents almost nothing"
     nomenclature = (site / "nomenclature.html").read_text(encoding="utf-8")

@@ -41,10 +41,25 @@ def test_cas_of_flat_psd():
 def test_settling_time_band():
     t = np.linspace(0, 1, 1001)
     x = np.exp(-t / 0.1)
-    ts = settling_time(t, x, 0.01, final=0.0)
+    ts = settling_time(t, x, 0.01, reference=0.0)
     assert ts == pytest.approx(0.1 * math.log(100), abs=2e-3)
     assert settling_time(t, np.zeros_like(t), 0.1) == 0.0
-    assert settling_time(t, t, 0.01, final=0.0) == math.inf
+    assert settling_time(t, t, 0.01, reference=0.0) == math.inf
+
+
+def test_settling_time_envelope_of_a_damped_oscillation_on_a_drift():
+    """Envelope definition: A exp(-sigma t) enters the band at ln(A/band)/sigma, whatever the slow drift."""
+    amp, sigma, omega, band = 5e-6, 60.0, 2 * np.pi * 300, 0.1e-6
+    t = np.arange(0.0, 0.2, 2e-6)
+    theta = 2e-6 + 1e-6 * t + amp * np.exp(-sigma * t) * np.cos(omega * t)
+    assert settling_time(t, theta, band, method="envelope") == pytest.approx(math.log(amp / band) / sigma, abs=0.2 / 300)
+    assert settling_time(t, 2e-6 + 0.05e-6 * np.cos(omega * t), band, method="envelope") == 0.0  # never leaves the band
+    assert math.isnan(settling_time(t, theta, band, method="envelope", t_end=0.03))  # not settled in the window
+
+
+def test_settling_time_names_a_wrong_definition():
+    with pytest.raises(StageConfigError, match="method: expected one of 'band', 'envelope', received 'peak'"):
+        settling_time([0.0, 1.0], [0.0, 1.0], 0.1, method="peak")
 
 
 def test_spatial_psd_period_independent_of_velocity():

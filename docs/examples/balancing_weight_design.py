@@ -13,10 +13,10 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from stagelab.lmstage import load_lmstage, simulate, yaw_error
+from stagelab.lmstage import load, simulate, yaw_error
 from stagelab.lmstage.design import DesignSpace, optimise, write_design
 
-stage = load_lmstage("cho2022-xstage")
+stage = load("cho2022-xstage")
 space = DesignSpace(
     budget=30.0,  # kg
     region_y=(0.30, 0.44),  # m
@@ -36,6 +36,6 @@ print(f"Table 11 row: l/w = {row['l_w']:.2f}, FO = {row['fo_pct']:.0f} %")
 
 with tempfile.TemporaryDirectory() as tmp:
     path = write_design(result, Path(tmp) / "xstage-design.toml", source="cho2022-xstage")
-    designed = load_lmstage(path)
+    designed = load(path)
     check = simulate(designed)
     print(f"stagelab yaw on the written design: yaw_error_um = {abs(float(yaw_error(designed, check.yaw))) * 1e6:.4f}")

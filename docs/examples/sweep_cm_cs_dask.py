@@ -22,8 +22,8 @@ GRID = ["cm=0:1:0.2", "cs=0:1:0.2"]
 
 if __name__ == "__main__":  # Dask worker processes import this module
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None) as cluster:
-        ds = run_study("cho2022-no4", GRID, fixed={"fo": 0.8}, scheduler=cluster.scheduler_address, progress=False)
-    local = run_study("cho2022-no4", GRID, fixed={"fo": 0.8}, progress=False)
+        ds = run_study("cho2022-no4", GRID, fixed={"fo": 0.8}, scheduler=cluster.scheduler_address, progress=False).to_dataset()
+    local = run_study("cho2022-no4", GRID, fixed={"fo": 0.8}, progress=False).to_dataset()
 
     yaw = ds["yaw_urad"]
     print(f"grid: {dict(ds.sizes)}, metrics: {sorted(ds.data_vars)}")

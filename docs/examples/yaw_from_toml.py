@@ -14,7 +14,7 @@ import math
 import tempfile
 from pathlib import Path
 
-from stagelab.lmstage import load_lmstage, simulate, yaw_error
+from stagelab.lmstage import load, simulate, yaw_error
 
 MY_STAGE = """
 kind = "lmstage"
@@ -73,12 +73,12 @@ x = "0.25 m"
 with tempfile.TemporaryDirectory() as tmp:
     path = Path(tmp) / "my_stage.toml"
     path.write_text(MY_STAGE, encoding="utf-8")
-    stage = load_lmstage(path)  # validated; SI floats inside
+    stage = load(path)  # validated; SI floats inside
 
 x_c, y_c = stage.platform.centre_of_mass
 print(f"stage: {stage.name}, mass {stage.mass:.1f} kg, centre of mass y_c = {y_c * 1e3:.1f} mm")
 for formulation in ("newton-euler", "cho2022"):
-    result = simulate(stage, formulation=formulation)
+    result = simulate(stage, formulation)
     settling_ms = result.settling_time * 1e3 if math.isfinite(result.settling_time) else float("nan")
     error_um = float(yaw_error(stage, result.yaw)) * 1e6
     print(f"{formulation}: yaw_urad = {result.yaw * 1e6:.3f}, settling_ms = {settling_ms:.1f}, yaw_error_um = {error_um:.3f}")

@@ -27,6 +27,7 @@ from stagelab.errors import StageConfigError
 __all__ = [
     "rms",
     "settling_time",
+    "SETTLING_METHODS",
     "Spectrum",
     "psd",
     "cumulative_amplitude_spectrum",
@@ -64,8 +65,74 @@ def rms(x, *, remove_mean: bool = False, axis: int = -1) -> float | np.ndarray:
     return float(out) if np.ndim(out) == 0 else out
 
 
-def settling_time(t, x, band: float, *, final: float | None = None, start: float | None = None) -> float:
-    """Time after which ``|x - final|`` stays within ``band``.
+#: Definitions of :func:`settling_time`.
+SETTLING_METHODS = ("band", "envelope")
+
+
+def _envelope_settling(t: np.ndarray, x: np.ndarray, band: float) -> float | None:
+    """Settling of a vibration by its envelope (``method="envelope"`` of :func:`settling_time`), absolute time [s].
+
+    None: the vibration never leaves the band.
+    """
+    d = np.diff(x)
+    ext = np.nonzero(d[1:] * d[:-1] < 0)[0] + 1
+    if len(ext) < 3:
+        return None
+    e = x[ext]
+    amp = np.abs(e[1:-1] - 0.5 * (e[:-2] + e[2:])) * 0.5
+    te = t[ext[1:-1]]
+    big = np.nonzero(amp > band)[0]
+    if len(big) == 0:
+        return None
+    i = big[-1]
+    if i + 1 >= len(amp):
+        return math.nan
+    a0, a1 = amp[i], amp[i + 1]
+    if a1 < a0:
+        return float(te[i] + (te[i + 1] - te[i]) * math.log(a0 / band) / math.log(a0 / a1))
+    return float(te[i + 1])
+
+
+def _band_settling(t: np.ndarray, x: np.ndarray, band: float, reference: float | None) -> float | None:
+    """First time after which ``|x - reference|`` stays within ``band`` (``method="band"``), absolute time [s].
+
+    None: the signal never leaves the band.
+    """
+    centre = x[-1] if reference is None else float(reference)
+    outside = np.abs(x - centre) > band
+    if not outside.any():
+        return None
+    last = int(np.nonzero(outside)[0][-1])
+    if last == t.size - 1:
+        return math.inf
+    return float(t[last + 1])
+
+
+def settling_time(
+    t,
+    x,
+    band: float,
+    *,
+    method: str = "band",
+    reference: float | None = None,
+    start: float | None = None,
+    t_end: float | None = None,
+) -> float:
+    """Settling time of a signal into a band [s], by one of two definitions.
+
+    ``method="band"`` (classical)
+        The time after which ``|x - reference|`` stays within ``band``;
+        ``inf`` if the signal is outside at the last sample (never settles).
+    ``method="envelope"`` (vibration about a drifting mean, [Cho2022] Fig. 12)
+        The time after which the *vibration* stays inside ``band``: at every
+        extremum the amplitude is half the distance to the mean of its two
+        neighbouring extrema, so that a slow drift of the mean (the
+        quasi-static yaw of the ``cho2022`` lever arms) is not counted; the
+        crossing of the band is interpolated on the exponential envelope
+        between the last amplitude above the band and the next. NaN if the
+        vibration has not settled by the end of the window. The compiled
+        yaw integrator applies the same definition online
+        (:mod:`stagelab.lmstage._kernels`).
 
     Parameters
     ----------
@@ -75,17 +142,25 @@ def settling_time(t, x, band: float, *, final: float | None = None, start: float
         Signal.
     band : float
         Half-width of the band [unit of x], > 0.
-    final : float, optional
-        Band centre; the last sample if omitted.
+    method : {"band", "envelope"}
+        Definition (above).
+    reference : float, optional
+        ``"band"``: band centre; the last sample if omitted.
     start : float, optional
         Time from which the settling time is measured [s]; ``t[0]`` if omitted.
+    t_end : float, optional
+        End of the window [s] (samples after it are ignored); the last sample if omitted.
 
     Returns
     -------
     float
-        ``t_settle - start`` [s]: 0 if the signal is within the band from
-        ``start`` on, ``inf`` if it never settles (outside at the last sample).
+        ``t_settle - start`` [s]: 0 if the signal (vibration) is within the
+        band from ``start`` on; ``inf`` (band) or NaN (envelope) if it does
+        not settle in the window.
     """
+    if not isinstance(method, str) or method not in SETTLING_METHODS:
+        raise StageConfigError(f"expected one of {', '.join(map(repr, SETTLING_METHODS))}, received {method!r}",
+                               key="method")
     t = _as_1d(t, "t")
     x = _as_1d(x, "x")
     if t.shape != x.shape:
@@ -94,17 +169,17 @@ def settling_time(t, x, band: float, *, final: float | None = None, start: float
         raise StageConfigError(f"expected a positive band, received {band!r}", key="band")
     t0 = t[0] if start is None else float(start)
     sel = t >= t0
+    if t_end is not None:
+        sel &= t <= t_end + 1e-12
     t, x = t[sel], x[sel]
     if t.size == 0:
-        raise StageConfigError(f"start = {t0} s lies after the last sample", key="start")
-    centre = x[-1] if final is None else float(final)
-    outside = np.abs(x - centre) > band
-    if not outside.any():
+        raise StageConfigError(f"no samples between start = {t0} s and t_end = {t_end} s", key="start")
+    settled = _envelope_settling(t, x, band) if method == "envelope" else _band_settling(t, x, band, reference)
+    if settled is None:
         return 0.0
-    last = int(np.nonzero(outside)[0][-1])
-    if last == t.size - 1:
-        return math.inf
-    return float(t[last + 1] - t0)
+    if not math.isfinite(settled):
+        return settled
+    return float(settled - t0)
 
 
 @dataclass(frozen=True)

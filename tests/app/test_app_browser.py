@@ -24,7 +24,7 @@ from stagelab.app.server import free_port, serve  # noqa: E402
 from stagelab.control import loop_margins  # noqa: E402
 from stagelab.control import PID, Controller  # noqa: E402
 from stagelab.dualstage.control.controller import TABLE1_NOTCHES, TABLE1_PID, build_control  # noqa: E402
-from stagelab.lmstage import load_lmstage, simulate  # noqa: E402
+from stagelab.lmstage import load, simulate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 IMG = ROOT / "docs" / "img"
@@ -83,7 +83,7 @@ def _set(pg, label: str, value: str) -> None:
 def test_lmstage_page_shows_the_library_yaw_for_a_new_fo(page, base_url, tmp_path):
     page.goto(f"{base_url}/lmstage")
     page.locator('[data-key="yaw_urad"]').wait_for(timeout=TIMEOUT_MS)
-    expected = f"{simulate(load_lmstage('cho2022-no1').with_study(fo=0.7)).yaw * 1e6:.4g}"
+    expected = f"{simulate(load('cho2022-no1').with_study(fo=0.7)).yaw * 1e6:.4g}"
     _set(page, "FO", "0.7")
     sync_api.expect(page.locator('[data-key="yaw_urad"]')).to_have_text(expected, timeout=TIMEOUT_MS)
     page.get_by_text("stagelab yaw cho2022-no1 --fo 0.7").wait_for(timeout=TIMEOUT_MS)

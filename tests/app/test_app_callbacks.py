@@ -15,7 +15,7 @@ from stagelab.app.loop import LoopPage  # noqa: E402
 from stagelab.control import loop_margins  # noqa: E402
 from stagelab.control import read_json  # noqa: E402
 from stagelab.errors import StageConfigError  # noqa: E402
-from stagelab.lmstage import load_lmstage, simulate  # noqa: E402
+from stagelab.lmstage import load, simulate  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +48,7 @@ def test_error_board_puts_an_error_beside_the_control_its_key_names():
 
 def test_lmstage_fo_change_shows_the_converged_yaw_of_the_library(lm_page):
     lm_page.fo.value = 0.7
-    expected = simulate(load_lmstage("cho2022-no1").with_study(fo=0.7)).yaw * 1e6
+    expected = simulate(load("cho2022-no1").with_study(fo=0.7)).yaw * 1e6
     assert lm_page.displayed("yaw_urad") == f"{expected:.4g}"
     assert f'data-key="yaw_urad">{expected:.4g}<' in lm_page.numbers.object
     assert lm_page.cli.text == "stagelab yaw cho2022-no1 --fo 0.7"

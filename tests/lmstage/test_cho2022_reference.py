@@ -74,7 +74,7 @@ def test_cho2022_table7_cell_cm20_cs100_is_the_phase_of_a_ringing_oscillation(ta
     """The one cell outside 5 % / 0.1 urad: the vibration has not settled at the read-out (t = 0.1 s),
     and the printed value lies inside the band the yaw still swings through at that time."""
     (row,) = [r for r in tables["table7"].rows if (r["cm"], r["cs"]) == (0.2, 1.0)]
-    res = simulate(no4.with_study(cm=0.2, cs=1.0), formulation="cho2022", t_end=0.1)
+    res = simulate(no4.with_study(cm=0.2, cs=1.0), "cho2022", t_end=0.1)
     assert res.yaw * 1e6 == pytest.approx(row["cho2022"], abs=1e-3)
     assert math.isnan(res.settling_time)  # not settled within the acceleration phase
     held = settling_grid([no4.with_study(cm=0.2, cs=1.0)], "cho2022", "accurate")[0]

@@ -1,11 +1,18 @@
 """`stagelab yaw STAGE ...`: JSON keys, plot, study options, errors."""
 
 import json
+import re
+import shlex
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
 
 from stagelab.cli import app
+from stagelab.cli.lmstage import _quantity
+from stagelab.config import stage_text
+from stagelab.lmstage import YawModel, load, simulate
+from stagelab.lmstage.studies import run_study
 
 runner = CliRunner()
 
@@ -111,10 +118,6 @@ def test_yaw_json_reports_pa_from_the_stage_file(tmp_path):
 
 def test_readme_quickstart_lmstage_commands(tmp_path, monkeypatch):
     """The `stagelab stage` / `stagelab yaw` lines of the README's quickstart run as written."""
-    import re
-    import shlex
-    from pathlib import Path
-
     readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
     block = re.search(r"## Quickstart\s+```bash\n(.*?)```", readme, re.S).group(1)
     lines = [ln.split("#")[0].strip() for ln in block.splitlines()]
@@ -146,8 +149,6 @@ def test_yaw_output_path_checked_before_computing(tmp_path):
 
 def test_yaw_reads_a_stage_file_with_study_tables(tmp_path):
     """A stage file carrying [design] / [repeatability] (stagelab design / repeatability) runs in stagelab yaw."""
-    from stagelab.config import stage_text
-
     path = tmp_path / "s.toml"
     path.write_text(stage_text("cho2022-no4") + '\n[design]\nbudget = "20 kg"\n\n[repeatability]\ncycles = 25\n')
     out, ref = tmp_path / "a.json", tmp_path / "b.json"
@@ -162,8 +163,6 @@ def test_yaw_reads_a_stage_file_with_study_tables(tmp_path):
 
 def test_yaw_pa_model(tmp_path):
     """--pa-model paper (Table 9's reading, cho2022 only) vs the physical default; said in the JSON (request 7)."""
-    from stagelab.lmstage import load_lmstage, simulate
-
     out = {}
     for model in ("physical", "paper"):
         path = tmp_path / f"{model}.json"
@@ -173,9 +172,9 @@ def test_yaw_pa_model(tmp_path):
         out[model] = json.loads(path.read_text())
         assert out[model]["pa_model"] == model
     assert out["physical"]["pa_lever_arm_m"] is None and out["paper"]["pa_lever_arm_m"] == 1.0  # rails at +-0.5 m
-    st = load_lmstage("cho2022-no4").with_study(pa=10e-6)
-    assert out["paper"]["yaw_urad"] == simulate(st, formulation="cho2022", pa_lever_arm=1.0).yaw * 1e6
-    assert out["physical"]["yaw_urad"] == simulate(st, formulation="cho2022").yaw * 1e6
+    st = load("cho2022-no4").with_study(pa=10e-6)
+    assert out["paper"]["yaw_urad"] == simulate(st, YawModel("cho2022", "paper", pa_lever_arm=1.0)).yaw * 1e6
+    assert out["physical"]["yaw_urad"] == simulate(st, "cho2022").yaw * 1e6
     assert out["paper"]["yaw_urad"] != out["physical"]["yaw_urad"]
     # default: physical, in both formulations
     path = tmp_path / "default.json"
@@ -199,10 +198,8 @@ def test_yaw_pa_model_errors(args, words):
 
 def test_yaw_pa_model_paper_equals_the_sweep_cell(tmp_path):
     """A `stagelab sweep --pa-model paper` cell has its single-run equivalent."""
-    from stagelab.lmstage.studies import run_study
-
-    ds = run_study("cho2022-no4", ["pa=10um"], fixed={"fo": 0.8}, formulation="cho2022", pa_model="paper",
-                   metrics=["yaw_urad"], progress=False)
+    ds = run_study("cho2022-no4", ["pa=10um"], fixed={"fo": 0.8},
+                   metrics=["yaw_urad"], progress=False, model=YawModel("cho2022", "paper")).to_dataset()
     path = tmp_path / "y.json"
     res = runner.invoke(app, ["yaw", "cho2022-no4", "--fo", "0.8", "--pa", "1e-5", "--formulation", "cho2022",
                               "--pa-model", "paper", "--json", str(path)])
@@ -213,8 +210,6 @@ def test_yaw_pa_model_paper_equals_the_sweep_cell(tmp_path):
 @pytest.mark.parametrize("with_unit, bare", [("5um", "5e-6"), ("10um", "1e-5"), ("20 um", "2e-5")])
 def test_yaw_pa_with_units_is_the_bare_number(tmp_path, with_unit, bare):
     """'5um' is 5e-06 exactly, not 4.9999999999999996e-06 (requests-lmstage 9): the same run bit for bit."""
-    from stagelab.cli.lmstage import _quantity
-
     assert _quantity(with_unit, "m", "--pa") == float(bare)
     assert _quantity("10 N*s/mm", "N*s/m", "--damping") == 1e4
     a, b = tmp_path / "a.json", tmp_path / "b.json"

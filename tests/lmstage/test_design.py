@@ -10,8 +10,9 @@ from typer.testing import CliRunner
 
 from stagelab.cli import app
 from stagelab.errors import StageConfigError
-from stagelab.lmstage.design import DesignSpace, optimise, stage_to_toml, stage_with_design, worst_case_error
-from stagelab.lmstage.params import PointMass, load_lmstage, read_lmstage
+from stagelab.lmstage import load, read_lmstage
+from stagelab.lmstage.design import DesignSpace, optimise, stage_with_design, worst_case_error
+from stagelab.lmstage.stagefile import stage_to_toml
 from stagelab.config import StageDocument
 from stagelab.reproduce.cho2022.design import xstage_space
 
@@ -19,7 +20,7 @@ from stagelab.reproduce.cho2022.design import xstage_space
 @pytest.fixture(scope="module")
 def frictionless():
     """No.4 at FO 20 % without friction: the analytic optimum puts the CM on the drive line."""
-    st = load_lmstage("cho2022-no4").with_study(fo=0.2).replace(mu=0.0)
+    st = load("cho2022-no4").with_study(fo=0.2).replace(mu=0.0)
     return st
 
 
@@ -29,7 +30,7 @@ def test_optimiser_finds_the_analytic_balancing_mass(frictionless):
     # CM on the drive line: m_b y_b / (m + m_b) = d  ->  m_b = m d / (y_b - d)
     analytic = st.mass * d / (yb - d)
     space = DesignSpace(budget=60.0, region_y=(yb, yb))
-    res = optimise(st, space, formulation="newton-euler")
+    res = optimise(st, space, "newton-euler")
     # minimize_scalar's xatol is 1e-4 of the 60 kg budget (6 g = 2e-4 of the 27.9 kg optimum)
     assert res.balancing_mass == pytest.approx(analytic, rel=5e-4)
     assert res.yaw_error < 1e-3 * res.baseline_yaw_error
@@ -39,21 +40,27 @@ def test_optimiser_finds_the_analytic_balancing_mass(frictionless):
 def test_optimiser_with_free_position_goes_to_the_edge(frictionless):
     """For a fixed budget too small to reach the drive line, the weight goes as far out as allowed."""
     space = DesignSpace(budget=10.0, region_y=(0.2, 0.5))
-    res = optimise(frictionless, space, formulation="newton-euler", n_grid=5, maxiter=40)
+    res = optimise(frictionless, space, "newton-euler", n_grid=5, maxiter=40)
     assert res.balancing_mass == pytest.approx(10.0, rel=1e-3)
     assert res.balancing_y == pytest.approx(0.5, abs=2e-3)
 
 
 def test_guides_are_enumerated_and_simply_supported_wins_under_parallelism():
-    st = load_lmstage("cho2022-no4").with_study(fo=0.8)
+    st = load("cho2022-no4").with_study(fo=0.8)
     space = DesignSpace(budget=0.0, region_y=(0.0, 0.0), guides=(("HSR20",), ("HSR20", "simply_supported")), pa=10e-6)
-    res = optimise(st, space, formulation="newton-euler")
+    res = optimise(st, space, "newton-euler")
     assert len(res.candidates) == 2
     assert res.guides == ("HSR20", "simply_supported")
+    assert repr(res).startswith("DesignResult('cho2022-no4', newton-euler: balancing 0 kg")
+    ds = res.to_dataset()
+    assert list(ds.candidate.values) == ["HSR20, HSR20", "HSR20, simply_supported"]
+    assert ds.yaw_error.attrs["units"] == "um" and ds.attrs["guides"] == "HSR20, simply_supported"
+    fig = res.plot()
+    assert fig.axes and len(fig.axes[0].patches) == 2
 
 
 def test_stroke_makes_the_worst_case_larger():
-    st = load_lmstage("cho2022-xstage")
+    st = load("cho2022-xstage")
     still = DesignSpace(budget=20.0, region_y=(0.4, 0.4))
     moving = DesignSpace(budget=20.0, region_y=(0.4, 0.4), moving_mass=13.5, stroke=(-0.15, 0.15))
     a = worst_case_error(st, still, 17.8, 0.4)
@@ -63,7 +70,7 @@ def test_stroke_makes_the_worst_case_larger():
 
 
 def test_stage_toml_round_trips():
-    st = load_lmstage("cho2022-xstage")
+    st = load("cho2022-xstage")
     space = DesignSpace(budget=30.0, region_y=(0.4475, 0.4475), pa=5e-6)
     designed = stage_with_design(st, space, 25.0, 0.4475, ("HSR30L", "HSR20L"))
     back = read_lmstage(StageDocument("x", "lmstage", tomllib.loads(stage_to_toml(designed))))
@@ -103,10 +110,10 @@ def test_bad_design_inputs():
 @pytest.mark.parametrize("formulation", ["newton-euler", "cho2022"])
 def test_table11_analysis_of_the_xstage(formulation):
     """[Cho2022] Table 11 scenario (docs/errata.md item 16): the two models disagree on the weight."""
-    st = load_lmstage("cho2022-xstage")
+    st = load("cho2022-xstage")
     space = xstage_space(st, guides=(("HSR35L",), ("simply_supported",)))
     assert space.moving_mass == pytest.approx(13.52, abs=0.01)
-    res = optimise(st, space, formulation=formulation, n_grid=5, maxiter=40)
+    res = optimise(st, space, formulation, n_grid=5, maxiter=40)
     if formulation == "newton-euler":
         # the optimum centres the CM range on the drive line; the y-stage's first moment remains
         assert 0.5 * sum(res.cm_range) == pytest.approx(0.8, abs=0.01)

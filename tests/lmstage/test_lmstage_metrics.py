@@ -6,15 +6,16 @@ import numpy as np
 import pytest
 
 from stagelab.errors import StageConfigError
-from stagelab.lmstage import abbe_error, load_lmstage, yaw_error
+from stagelab.lmstage import abbe_error, load, simulate, yaw_error
 from stagelab.lmstage.metrics import point_names, point_y
+from stagelab.signals import settling_time
 
 PROBE = ["platform.points=[{name = 'probe', x = '0.1 m', y = '-0.2 m'}, {name = 'camera', x = 0, y = '0.45 m'}]"]
 
 
 @pytest.fixture(scope="module")
 def stage():
-    return load_lmstage("cho2022-no4", PROBE)
+    return load("cho2022-no4", PROBE)
 
 
 def _rotated_x(x, y, theta):
@@ -45,7 +46,7 @@ def test_abbe_error_special_points(stage):
 
 
 def test_point_masses_are_points():
-    st = load_lmstage("cho2022-xstage")
+    st = load("cho2022-xstage")
     assert point_y(st, "balancing weight") == pytest.approx(0.40)
 
 
@@ -71,25 +72,11 @@ def test_unknown_point_lists_the_known_ones(stage):
 )
 def test_bad_points_name_the_key(override, key):
     with pytest.raises(StageConfigError) as info:
-        load_lmstage("cho2022-no4", [override])
+        load("cho2022-no4", [override])
     assert info.value.key == key, str(info.value)
 
 
-def test_settling_time_of_a_damped_oscillation_on_a_drift():
-    """Envelope definition: A exp(-sigma t) enters the band at ln(A/band)/sigma, whatever the slow drift."""
-    from stagelab.lmstage.metrics import settling_time
-
-    amp, sigma, omega, band = 5e-6, 60.0, 2 * np.pi * 300, 0.1e-6
-    t = np.arange(0.0, 0.2, 2e-6)
-    theta = 2e-6 + 1e-6 * t + amp * np.exp(-sigma * t) * np.cos(omega * t)
-    assert settling_time(t, theta, band) == pytest.approx(math.log(amp / band) / sigma, abs=0.2 / 300)
-    assert settling_time(t, 2e-6 + 0.05e-6 * np.cos(omega * t), band) == 0.0  # never leaves the band
-    assert math.isnan(settling_time(t, theta, band, t_end=0.03))  # not settled in the window
-
-
 def test_settling_time_matches_the_kernels_online_detector(no4):
-    from stagelab.lmstage import simulate
-    from stagelab.lmstage.metrics import settling_time
-
     res = simulate(no4)
-    assert settling_time(res.t, res.theta, t_end=res.t_conv) == pytest.approx(res.settling_time, abs=0.05e-3)
+    assert settling_time(res.t, res.theta, 0.1e-6, method="envelope", t_end=res.t_conv) == pytest.approx(
+        res.settling_time, abs=0.05e-3)

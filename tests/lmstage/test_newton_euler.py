@@ -1,12 +1,16 @@
 """Physical-property and numerical tests of the newton-euler formulation (the default)."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from stagelab.lmstage import parameter_vector, simulate, simulate_batch
+from stagelab.errors import StageConfigError
+from stagelab.lmstage import Numerics, load, pack, simulate, simulate_batch, yaw_metrics
+from stagelab.lmstage.metrics import yaw_error
 from stagelab.lmstage.model import reference, rhs
-from stagelab.lmstage.simulate import initial_state
+from stagelab.lmstage.pack import initial_state
 from stagelab.physics.profiles import Trapezoidal
 
 HELD = Trapezoidal(9.8, 0.1, 0.0, 0.0, 0.0)
@@ -25,8 +29,6 @@ def test_static_limit(no4, fo, cm):
 
 
 def test_static_limit_six_blocks_arbitrary_positions(no4):
-    from dataclasses import replace
-
     extra = [replace(no4.blocks[0], name="5", x=0.1), replace(no4.blocks[2], name="6", x=-0.05, y=-0.2)]
     stage = no4.replace(blocks=no4.blocks + tuple(extra)).with_study(mu=0.0)
     # blocks no longer symmetric: check against the static solution of the 2x2 (y, theta) system
@@ -51,8 +53,8 @@ def test_zero_yaw_when_drive_line_through_cm(no4):
 
 @pytest.mark.parametrize("formulation", ["newton-euler"])
 def test_antisymmetry_fo(no4, formulation):
-    a = simulate(no4.with_study(fo=0.6), formulation=formulation)
-    b = simulate(no4.with_study(fo=-0.6), formulation=formulation)
+    a = simulate(no4.with_study(fo=0.6), formulation)
+    b = simulate(no4.with_study(fo=-0.6), formulation)
     assert np.allclose(a.theta, -b.theta, rtol=0, atol=1e-9 * np.max(np.abs(a.theta)))
 
 
@@ -60,19 +62,21 @@ def _solve_ivp(p, z0, t_end, t_eval):
     """Reference: scipy LSODA on the same right-hand side, piecewise over the profile segments."""
     out = np.empty(6)
 
+    row, flags = p.params[0], p.flags[0]
+
     def f(t, z, a_ref):
-        rhs(p, t, z, a_ref, out)
+        rhs(row, flags, t, z, a_ref, out)
         return out.copy()
 
     edges = [0.0]
-    for tb in np.cumsum([p[12], p[13], p[14]]):
+    for tb in np.cumsum([p.column("tacc")[0], p.column("tcruise")[0], p.column("tdec")[0]]):
         if edges[-1] < tb < t_end:
             edges.append(float(tb))
     edges.append(t_end)
     z = z0.copy()
     ys = []
     for a, b in zip(edges[:-1], edges[1:]):
-        a_ref = reference(p, 0.5 * (a + b))[0]
+        a_ref = reference(row, 0.5 * (a + b))[0]
         sel = t_eval[(t_eval >= a) & ((t_eval < b) | (b == t_end))]
         sol = solve_ivp(f, (a, b), z, method="LSODA", rtol=1e-10, atol=1e-14, t_eval=sel, args=(a_ref,))
         ys.append(sol.y)
@@ -86,8 +90,8 @@ def test_agrees_with_solve_ivp(no4, formulation, method):
     """Both integrators (batch default 'exact', and 'rk4' of simulate / stagelab yaw) against LSODA, 1e-3 relative."""
     stage = no4.with_study(cs=0.4, cm=0.2)
     prof = Trapezoidal(9.8, 0.05, 0.02, 0.03, 0.0)
-    p = parameter_vector(stage, formulation, profile=prof)
-    res = simulate_batch(p[None], 0.1, method=method, record_every=1)
+    p = pack(stage, formulation, profile=prof)
+    res = simulate_batch(p, 0.1, method=method, record_every=1)
     every = max(1, int(round(0.5e-3 / res.dt)))
     t = res.t
     ref = _solve_ivp(p, initial_state(p)[0], 0.1, t[::every])
@@ -97,7 +101,7 @@ def test_agrees_with_solve_ivp(no4, formulation, method):
 
 
 def test_convergence_under_step_halving(no4):
-    p = parameter_vector(no4)[None]
+    p = pack(no4)
     errs = []
     dt0 = 4e-5
     fine = simulate_batch(p, 0.1, dt=dt0 / 16, method="rk4", record_every=16).states[0, :, 4]
@@ -116,8 +120,6 @@ def test_simulate_reports_convergence(no4):
 
 
 def test_servo_drive_tracks_and_yaws_like_open_loop(no4):
-    from dataclasses import replace
-
     servo = no4.replace(drive=replace(no4.drive, mode="servo", bandwidth=2 * np.pi * 50))
     a = simulate(no4)
     b = simulate(servo)
@@ -129,16 +131,16 @@ def test_servo_drive_tracks_and_yaws_like_open_loop(no4):
 
 def test_batch_matches_single(no4):
     stages = [no4.with_study(cs=c) for c in (0.0, 0.5, 1.0)]
-    rows = np.stack([parameter_vector(s) for s in stages])
+    rows = pack(stages)
     batch = simulate_batch(rows, 0.1)
     for s, y in zip(stages, batch.yaw):
-        assert simulate(s, t_end=0.1, check_convergence=False, dt=batch.dt, method="exact").yaw == pytest.approx(y, rel=1e-12)
+        assert simulate(s, numerics=Numerics(check_convergence=False, dt=batch.dt, method="exact"), t_end=0.1).yaw == pytest.approx(y, rel=1e-12)
 
 
 @pytest.mark.parametrize("cs,cm", [(0.0, 0.0), (1.0, 0.0), (0.6, 0.4)])
 def test_exact_discretisation_matches_rk4(no4, cs, cm):
     """method='exact' (the batch default for newton-euler, open loop) against fine RK4 over 0.3 s."""
-    p = parameter_vector(no4.with_study(cs=cs, cm=cm))[None]
+    p = pack(no4.with_study(cs=cs, cm=cm))
     ex = simulate_batch(p, 0.3, method="exact", record_every=1)
     rk = simulate_batch(p, 0.3, method="rk4", dt=ex.dt / 16, record_every=16)
     scale = np.max(np.abs(rk.states[0, :, 4]))
@@ -148,7 +150,7 @@ def test_exact_discretisation_matches_rk4(no4, cs, cm):
 
 
 def test_exact_discretisation_converges(no4):
-    p = parameter_vector(no4.with_study(cs=1.0))[None]
+    p = pack(no4.with_study(cs=1.0))
     ref = simulate_batch(p, 0.2, method="rk4", dt=1.25e-4 / 32, record_every=32).states[0, :, 4]
     errs = []
     for k in (1, 2, 4):
@@ -159,19 +161,17 @@ def test_exact_discretisation_converges(no4):
 
 
 def test_exact_needs_open_loop(no4):
-    from dataclasses import replace
 
-    from stagelab.errors import StageConfigError
 
     servo = no4.replace(drive=replace(no4.drive, mode="servo"))
     with pytest.raises(StageConfigError):
-        simulate_batch(parameter_vector(servo, "cho2022")[None], 0.1, method="exact")
+        simulate_batch(pack(servo, "cho2022"), 0.1, method="exact")
 
 
 @pytest.mark.parametrize("cs,cm", [(0.0, 0.0), (1.0, 0.0), (0.6, 0.4)])
 def test_cho2022_exact_oscillator_matches_rk4(no4, cs, cm):
     """cho2022 with method='exact' (yaw oscillator solved in closed form per step) against fine RK4 of Eq. (10)."""
-    p = parameter_vector(no4.with_study(cs=cs, cm=cm, pa=5e-6), "cho2022")[None]
+    p = pack(no4.with_study(cs=cs, cm=cm, pa=5e-6), "cho2022")
     ex = simulate_batch(p, 0.3, method="exact", record_every=1)
     rk = simulate_batch(p, 0.3, method="rk4", dt=ex.dt / 10, record_every=10)
     scale = np.max(np.abs(rk.states[0, :, 4]))
@@ -180,9 +180,6 @@ def test_cho2022_exact_oscillator_matches_rk4(no4, cs, cm):
 
 
 def test_yaw_metrics_matches_cli_numbers(no4):
-    from stagelab.lmstage import yaw_metrics
-    from stagelab.lmstage.metrics import yaw_error
-
     stages = [no4.with_study(cm=c) for c in (0.0, 0.4)]
     out = yaw_metrics(stages)
     for s, y, e, st in zip(stages, out["yaw_urad"], out["yaw_error_um"], out["settling_ms"]):
@@ -199,12 +196,10 @@ def test_servo_closes_the_loop_at_its_stated_bandwidth(no4):
     pure mass, so an initial position error of 1 mm decays as the second-order loop
     with natural frequency w_b = 2 pi f_b (the stated bandwidth; |T(j w_b)| = 1/(2 zeta)).
     """
-    from dataclasses import replace
-
     fb, zeta = 20.0, 0.7
     stage = no4.with_study(fo=0.0, cm=0.0, mu=0.0)
     stage = stage.replace(drive=replace(stage.drive, mode="servo", bandwidth=2 * np.pi * fb, damping_ratio=zeta))
-    p = parameter_vector(stage)[None]
+    p = pack(stage)
     z0 = initial_state(p)
     z0[0, 0] = 1e-3
     res = simulate_batch(p, 0.1, z0=z0, record_every=1)
@@ -220,11 +215,7 @@ def test_servo_closes_the_loop_at_its_stated_bandwidth(no4):
 
 
 def test_servo_bandwidth_in_the_stage_file():
-    from stagelab.lmstage import load_lmstage
-
-    st = load_lmstage("cho2022-no4", ["drive.mode=servo", "drive.bandwidth=50 Hz", "drive.damping_ratio=0.8"])
+    st = load("cho2022-no4", ["drive.mode=servo", "drive.bandwidth=50 Hz", "drive.damping_ratio=0.8"])
     assert st.drive.bandwidth == pytest.approx(2 * np.pi * 50) and st.drive.damping_ratio == 0.8
-    p = parameter_vector(st)
-    from stagelab.lmstage import P
-
-    assert p[P.DRIVE] == 1.0 and p[P.WB] == pytest.approx(2 * np.pi * 50)
+    p = pack(st)
+    assert p.flags["servo"][0] and p.column("wb")[0] == pytest.approx(2 * np.pi * 50)

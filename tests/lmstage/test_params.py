@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from stagelab.config import bundled_stages, load_stage, stage_text
 from stagelab.errors import StageConfigError
-from stagelab.lmstage import load_lmstage, read_lmstage
+from stagelab.lmstage import load, read_lmstage
 from stagelab.lmstage.params import PointMass
 
 BUNDLED = ["cho2022-no1", "cho2022-no2", "cho2022-no3", "cho2022-no4", "cho2022-xstage"]
@@ -19,14 +19,14 @@ BUNDLED = ["cho2022-no1", "cho2022-no2", "cho2022-no3", "cho2022-no4", "cho2022-
 @pytest.mark.parametrize("name", BUNDLED)
 def test_bundled_stages_load(name):
     assert name in bundled_stages()
-    s = load_lmstage(name)
+    s = load(name)
     assert s.mass > 0 and len(s.blocks) == 4
 
 
 def test_table2_platforms():
     """[Cho2022] Table 2: l = 0.5 m, w and weight per platform, HSR20 (250 kN/mm) on the corners."""
     for name, w, m in [("cho2022-no1", 0.3, 29.3), ("cho2022-no2", 0.5, 48.8), ("cho2022-no3", 0.8, 78.0), ("cho2022-no4", 1.0, 97.5)]:
-        s = load_lmstage(name)
+        s = load(name)
         assert (s.platform.length, s.platform.width, s.mass) == (0.5, w, m)
         assert all(b.stiffness == 250e6 and b.damping == 1e4 for b in s.blocks)
         assert s.fo == pytest.approx(0.8) and s.cs == 0.0 and s.cm == 0.0 and s.mu == 0.02
@@ -34,7 +34,7 @@ def test_table2_platforms():
 
 
 def test_xstage_records_assumptions():
-    s = load_lmstage("cho2022-xstage")
+    s = load("cho2022-xstage")
     assert s.provenance["platform.mass"] == "assumed"
     assert s.provenance["platform.point_masses[0].mass"] == "paper"
     assert s.cs == 1.0  # rail 2 simply supported
@@ -64,7 +64,7 @@ def _doc(tmp_path, overrides=()):
 )
 def test_bad_values_name_the_key(override, key, words):
     with pytest.raises(StageConfigError) as info:
-        load_lmstage("cho2022-no4", [override])
+        load("cho2022-no4", [override])
     assert info.value.key == key, str(info.value)
     assert words in str(info.value)
 
@@ -147,7 +147,7 @@ def test_random_bad_files_fail_with_key(key, value):
 
 
 def test_with_study_mapping():
-    s = load_lmstage("cho2022-no4")
+    s = load("cho2022-no4")
     t = s.with_study(fo=0.2, cm=0.6, cs=0.6, pa=10e-6)
     assert t.drive.offset == pytest.approx(0.1)
     assert t.cm == pytest.approx(0.6)
@@ -200,11 +200,11 @@ cycles = 25
 def test_study_tables_pass_through_unchanged(tmp_path):
     path = tmp_path / "with_tables.toml"
     path.write_text(stage_text("cho2022-no4") + _STUDY_TABLES_TEXT)
-    st = load_lmstage(path)
-    assert st == load_lmstage("cho2022-no4")  # the yaw model does not use them
+    st = load(path)
+    assert st == load("cho2022-no4")  # the yaw model does not use them
     assert st.study_tables == tomllib.loads(_STUDY_TABLES_TEXT)
     assert "study_tables" not in repr(st)  # sweep fingerprints (repr of the stage) unchanged
-    assert load_lmstage("cho2022-no4").study_tables == {}
+    assert load("cho2022-no4").study_tables == {}
     # kept by the modified copies the studies make
     assert st.with_study(fo=0.5).study_tables == st.study_tables
 
@@ -212,25 +212,24 @@ def test_study_tables_pass_through_unchanged(tmp_path):
 def test_study_tables_overridable_and_checked(tmp_path):
     path = tmp_path / "with_tables.toml"
     path.write_text(stage_text("cho2022-no4") + _STUDY_TABLES_TEXT)
-    st = load_lmstage(path, ["design.budget=30 kg"])
+    st = load(path, ["design.budget=30 kg"])
     assert st.study_tables["design"]["budget"] == "30 kg"
     bad = tmp_path / "bad.toml"
     bad.write_text('design = 5\n' + stage_text("cho2022-no4"))
     with pytest.raises(StageConfigError) as exc:
-        load_lmstage(bad)
+        load(bad)
     assert exc.value.key == "design" and "expected a table" in str(exc.value) and "5" in str(exc.value)
     other = tmp_path / "other.toml"
     other.write_text(stage_text("cho2022-no4") + "\n[studies]\nx = 1\n")
     with pytest.raises(StageConfigError) as exc:
-        load_lmstage(other)
+        load(other)
     assert "studies" in str(exc.value)  # any other unknown table is still an error
 
 
-def test_study_stage_loader_agrees(tmp_path):
-    from stagelab.lmstage.studies import load_study_stage
-
+def test_study_commands_read_their_tables_from_the_loaded_stage(tmp_path):
     path = tmp_path / "with_tables.toml"
     path.write_text(stage_text("cho2022-no4") + _STUDY_TABLES_TEXT)
-    st, tables = load_study_stage(path)
-    assert st == load_lmstage(path)
-    assert tables == {k: dict(v) for k, v in load_lmstage(path).study_tables.items()}
+    st = load(path)
+    assert st == load(path) == load("cho2022-no4")
+    tables = tomllib.loads(_STUDY_TABLES_TEXT)
+    assert {k: dict(v) for k, v in st.study_tables.items()} == {k: tables[k] for k in ("design", "repeatability")}

@@ -6,14 +6,16 @@ import sys
 import numpy as np
 import pytest
 
-from stagelab.lmstage import default_step, load_lmstage, parameter_vector, simulate, simulate_batch
-from stagelab.lmstage.simulate import CHO2022_DT, EXACT_DT_MAX, RK4_DT_MAX, stable_dt
+from stagelab.errors import SimulationError
+from stagelab.lmstage import Numerics, Packed, converge_batch, default_step, load, pack, simulate, simulate_batch, steps
+from stagelab.lmstage.options import CHO2022_DT
+from stagelab.lmstage.steps import EXACT_DT_MAX, RK4_DT_MAX, stable_dt
 
 SIM = sys.modules["stagelab.lmstage.simulate"]
 
 
 def _rows(stage, formulation="newton-euler", **study):
-    return parameter_vector(stage.with_study(**study), formulation)[None, :]
+    return pack(stage.with_study(**study), formulation)
 
 
 @pytest.mark.parametrize("method", ["auto", "rk4", "exact", "implicit-euler"])
@@ -22,19 +24,19 @@ def test_default_step_is_the_step_simulate_batch_takes(no4, method, study):
     p = _rows(no4, **study)
     res = simulate_batch(p, 0.002, method=method)
     assert default_step(p, method) == res.dt
-    assert default_step(p[0], method) == res.dt  # a single row as a vector
+    assert default_step(pack([no4.with_study(**study)]), method) == res.dt  # the same stage as a list of one
 
 
 def test_default_step_follows_the_stage_and_the_method(no4):
     soft = _rows(no4)
-    stiff = parameter_vector(no4.replace(blocks=tuple(
-        b.__class__(**{**b.__dict__, "stiffness": 16 * b.stiffness}) for b in no4.blocks)))[None, :]
+    stiff = pack(no4.replace(blocks=tuple(
+        b.__class__(**{**b.__dict__, "stiffness": 16 * b.stiffness}) for b in no4.blocks)))
     assert default_step(soft, "rk4") == RK4_DT_MAX
     assert default_step(stiff, "rk4") < default_step(soft, "rk4")  # 4x faster guide modes
     assert default_step(soft, "exact") == EXACT_DT_MAX
     assert default_step(soft, "implicit-euler") == CHO2022_DT
     assert default_step(soft, "auto") == default_step(soft, "exact")  # open loop: exact
-    servo = parameter_vector(no4.replace(drive=no4.drive.__class__(no4.drive.offset, "servo")))[None, :]
+    servo = pack(no4.replace(drive=no4.drive.__class__(no4.drive.offset, "servo")))
     assert default_step(servo, "auto") == default_step(servo, "rk4")
     with pytest.raises(Exception, match="open-loop"):
         default_step(servo, "exact")
@@ -43,8 +45,8 @@ def test_default_step_follows_the_stage_and_the_method(no4):
 def test_rows_with_equal_default_steps_batch_bit_for_bit(no4):
     """Grouping designs by default_step reproduces single runs (what the sweep's dt_policy='design' needs)."""
     a, b = _rows(no4, cm=0.2), _rows(no4, cs=0.4, fo=0.5)
-    assert default_step(a, "rk4") == default_step(b, "rk4") == default_step(np.vstack([a, b]), "rk4")
-    both = simulate_batch(np.vstack([a, b]), 0.05, method="rk4", record_every=1)
+    assert default_step(a, "rk4") == default_step(b, "rk4") == default_step(Packed.concat([a, b]), "rk4")
+    both = simulate_batch(Packed.concat([a, b]), 0.05, method="rk4", record_every=1)
     for i, row in enumerate((a, b)):
         alone = simulate_batch(row, 0.05, method="rk4", record_every=1)
         assert np.array_equal(alone.states[0], both.states[i])
@@ -61,7 +63,7 @@ def test_stiction_no_longer_sets_the_step_and_the_result_is_unchanged(no4, study
     run at the mechanical step agrees to 1e-5 of the peak yaw; halving its step changes it by < 1e-5.
     """
     st = no4.with_study(**study)
-    p = parameter_vector(st)[None, :]
+    p = pack(st)
     t_end = st.profile.duration
     old = stable_dt(p, st.profile.t_acc)  # the Jacobian bound with the stiction: the step before item 8
     new = default_step(p, "rk4")
@@ -81,12 +83,12 @@ def test_stiction_no_longer_sets_the_step_and_the_result_is_unchanged(no4, study
 def test_stiction_substeps_are_what_keeps_the_result(no4, monkeypatch):
     """Without the sub-steps the same step misses the stiction at the start (> 1e-4 of the peak yaw)."""
     st = no4.with_study(mu=0.1, pa=20e-6, cm=0.3)
-    p = parameter_vector(st)[None, :]
+    p = pack(st)
     t_end = st.profile.duration
     old = stable_dt(p, st.profile.t_acc)
     ref = simulate_batch(p, t_end, dt=old, method="rk4", record_every=int(round(RK4_DT_MAX / old)))
-    monkeypatch.setattr(SIM, "_stiction_substeps", lambda params, dt, full, moving: (
-        np.ones(len(params), dtype=np.int64), np.zeros(len(params))))
+    monkeypatch.setattr(SIM, "stiction_substeps", lambda inputs, dt, full, moving: (
+        np.ones(inputs.n, dtype=np.int64), np.zeros(inputs.n)))
     plain = simulate_batch(p, t_end, method="rk4", record_every=1)
     scale = np.max(np.abs(ref.states[0, :, 4]))
     assert np.max(np.abs(plain.states[0, :, 4] - ref.states[0, :, 4])) > 1e-4 * scale
@@ -98,8 +100,8 @@ def test_stiction_substeps_leave_other_stages_bit_for_bit(no4):
     for study in ({}, {"cs": 0.4, "cm": 0.2}):
         p = _rows(no4, **study)
         assert default_step(p, "rk4") == stable_dt(p, 0.1)
-        full, moving = SIM._row_omegas(p)
-        n_sub, _ = SIM._stiction_substeps(p, default_step(p, "rk4"), full, moving)
+        full, moving = steps.row_omegas(p)
+        n_sub, _ = steps.stiction_substeps(p, default_step(p, "rk4"), full, moving)
         assert n_sub.tolist() == [1]
     cho = _rows(no4, "cho2022", mu=0.2)  # no regularised stiction in Eq. (10)
     assert default_step(cho, "rk4") == stable_dt(cho, 0.1)
@@ -108,8 +110,8 @@ def test_stiction_substeps_leave_other_stages_bit_for_bit(no4):
 def test_stiction_bound_rows_batch_bit_for_bit(no4):
     """Sub-steps are per row: a stiction-bound row gives the same numbers alone and beside a plain one."""
     a, b = _rows(no4, cm=0.2), _rows(no4, cs=0.4, mu=0.1, pa=10e-6)
-    assert default_step(a, "rk4") == default_step(b, "rk4") == default_step(np.vstack([a, b]), "rk4")
-    both = simulate_batch(np.vstack([a, b]), 0.05, method="rk4", record_every=1)
+    assert default_step(a, "rk4") == default_step(b, "rk4") == default_step(Packed.concat([a, b]), "rk4")
+    both = simulate_batch(Packed.concat([a, b]), 0.05, method="rk4", record_every=1)
     for i, row in enumerate((a, b)):
         alone = simulate_batch(row, 0.05, method="rk4", record_every=1)
         assert np.array_equal(alone.states[0], both.states[i])
@@ -127,12 +129,10 @@ def test_stagelab_yaw_simulate_at_the_mechanical_step_converges(no4):
 def test_converge_batch_equals_simulate_row_by_row(no4):
     """Mixed designs (different default steps; one that refines: undamped guides) in one call,
     each bit for bit the single simulate() of stagelab yaw."""
-    from stagelab.lmstage import converge_batch
-
-    no3 = load_lmstage("cho2022-no3")
+    no3 = load("cho2022-no3")
     stages = [no4, no4.with_study(cs=0.6, mu=0.1, pa=20e-6), no3.with_study(damping=0.0), no4.with_study(fo=0.2)]
     prof = no4.profile
-    p = np.stack([parameter_vector(s) for s in stages])
+    p = pack(stages)
     t_dec = prof.t_acc + prof.t_cruise + prof.t_dec
     cb = converge_batch(p, prof.duration, t_conv=prof.t_acc, sample_times=[t_dec], keep_states=True)
     assert cb.converged.all()
@@ -144,17 +144,14 @@ def test_converge_batch_equals_simulate_row_by_row(no4):
         assert np.array_equal(cb.states[i][:, 4], one.theta)
         assert cb.change[i] == one.convergence["yaw_change"] and cb.dt_half[i] == one.convergence["dt_half"]
         assert cb.samples[i, 0, 4] == one.theta[int(round(t_dec / one.dt))]
-        refined |= one.dt < default_step(p[i : i + 1], "rk4")
+        refined |= one.dt < default_step(p.take(slice(i, i + 1)), "rk4")
     assert refined  # the undamped No.3 refines its step, so the loop is exercised
 
 
 def test_converge_batch_reports_what_did_not_converge(no4):
-    from stagelab.errors import SimulationError
-    from stagelab.lmstage import converge_batch
-
-    p = parameter_vector(no4)[None, :]
+    p = pack(no4)
     cb = converge_batch(p, 0.02, t_conv=0.01, tol=1e-14, checks=2)
     assert not cb.converged[0] and cb.change[0] >= 1e-14
     assert cb.dt[0] == default_step(p, "rk4") / 2 and cb.dt_half[0] == cb.dt[0] / 2  # two checks, the finest pair
     with pytest.raises(SimulationError, match="when the step is halved"):
-        simulate(no4, t_end=0.02, tol=1e-16)
+        simulate(no4, numerics=Numerics(tol=1e-16), t_end=0.02)

@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
+import time
+
 import numpy as np
 import pytest
 import xarray as xr
 
 from stagelab.errors import StageConfigError
 from stagelab.sweep import (
+    SCHEDULER_ENV,
     Grid,
     Parameter,
     RandomDesign,
@@ -17,6 +24,7 @@ from stagelab.sweep import (
     parse_random_spec,
     read_netcdf,
     run_sweep,
+    scheduler_address,
 )
 
 PARAMS = {
@@ -73,7 +81,7 @@ def test_bad_grid_spec_names_it(spec, words):
 
 def test_grid_result_is_the_function_cell_by_cell():
     grid = _grid("x=0:1:0.25", "y=0,1,2", "k=a,b")
-    ds = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=7, progress=False)
+    ds = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=7, progress=False).to_dataset()
     assert ds.f.dims == ("x", "y", "k")
     for x in ds.x.values:
         for y in ds.y.values:
@@ -83,8 +91,8 @@ def test_grid_result_is_the_function_cell_by_cell():
 
 def test_chunking_does_not_change_results():
     grid = _grid("x=0:1:0.1", "y=0:2:0.5")
-    a = run_sweep(SyntheticEvaluator(), grid, ["f"], chunk_size=1, progress=False)
-    b = run_sweep(SyntheticEvaluator(), grid, ["f"], chunk_size=1000, progress=False)
+    a = run_sweep(SyntheticEvaluator(), grid, ["f"], chunk_size=1, progress=False).to_dataset()
+    b = run_sweep(SyntheticEvaluator(), grid, ["f"], chunk_size=1000, progress=False).to_dataset()
     np.testing.assert_array_equal(a.f.values, b.f.values)
 
 
@@ -93,7 +101,7 @@ def test_netcdf_round_trip(tmp_path):
     grid = _grid("x=0:1:0.5", "y=0:2um:1um", "k=a,b,c")
     ds = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], out=out, progress=False,
                    attrs={"stage": "synthetic", "flag": True, "extra": {"a": 1}},
-                   metric_attrs={"f": {"units": "1"}})
+                   metric_attrs={"f": {"units": "1"}}).to_dataset()
     back = read_netcdf(out)
     xr.testing.assert_identical(back, ds)
     assert back.attrs["stage"] == "synthetic"
@@ -105,7 +113,7 @@ def test_netcdf_round_trip(tmp_path):
 def test_interrupted_sweep_resumes_to_the_same_file(tmp_path):
     grid = _grid("x=0:1:0.1", "y=0:1:0.25")  # 55 points
     ref_path = tmp_path / "ref.nc"
-    ref = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=ref_path, progress=False)
+    ref = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=ref_path, progress=False).to_dataset()
 
     out = tmp_path / "run.nc"
     with pytest.raises(RuntimeError, match="synthetic failure"):
@@ -114,15 +122,14 @@ def test_interrupted_sweep_resumes_to_the_same_file(tmp_path):
     parts = sorted(p.name for p in (tmp_path / "run.nc.parts").glob("chunk_*.npz"))
     assert len(parts) == 4
 
-    ds, stats = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=out, resume=True,
-                          progress=False, return_stats=True)
+    res = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=out, resume=True, progress=False)
+    ds, stats = res.dataset, res.stats
     assert stats.loaded_chunks == 4 and stats.computed_chunks == stats.n_chunks - 4
     xr.testing.assert_identical(read_netcdf(out), read_netcdf(ref_path))
     xr.testing.assert_identical(ds, ref)
 
     # resuming a finished sweep computes nothing
-    _, stats = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=out, resume=True,
-                         progress=False, return_stats=True)
+    stats = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=out, resume=True, progress=False).stats
     assert stats.computed_chunks == 0
 
 
@@ -137,14 +144,8 @@ run_sweep(SyntheticEvaluator(delay=0.2), grid, ["f", "g"], chunk_size=5, out=sys
 
 def test_sweep_killed_with_sigkill_resumes_to_the_same_file(tmp_path):
     """A real interruption: the sweep runs in a subprocess that is SIGKILLed after some chunks."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-
     grid = _grid("x=0:1:0.1", "y=0:1:0.25")  # 55 points, 11 chunks of 5
-    ref = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=tmp_path / "ref.nc", progress=False)
+    ref = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=tmp_path / "ref.nc", progress=False).to_dataset()
     out = tmp_path / "run.nc"
     proc = subprocess.Popen([sys.executable, "-c", _KILLED_SWEEP, str(out)])
     parts = tmp_path / "run.nc.parts"
@@ -160,8 +161,8 @@ def test_sweep_killed_with_sigkill_resumes_to_the_same_file(tmp_path):
     done = len(list(parts.glob("chunk_*.npz")))
     assert 3 <= done < 11
     assert not out.exists()  # nothing under the output name until the sweep is complete
-    ds, stats = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=out, resume=True,
-                          progress=False, return_stats=True)
+    res = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=5, out=out, resume=True, progress=False)
+    ds, stats = res.dataset, res.stats
     assert stats.loaded_chunks == done and stats.computed_chunks == 11 - done
     xr.testing.assert_identical(read_netcdf(out), read_netcdf(tmp_path / "ref.nc"))
     xr.testing.assert_identical(ds, ref)
@@ -179,9 +180,9 @@ def test_resume_refuses_chunks_of_another_sweep(tmp_path):
 
 def test_random_design_is_seeded_and_chunk_independent():
     ranges = tuple(parse_random_spec(s, PARAMS) for s in ("x=0:1", "y=0,1,2", "k=a,b"))
-    a = run_sweep(SyntheticEvaluator(), RandomDesign(ranges, 200, seed=7), ["f"], chunk_size=13, progress=False)
-    b = run_sweep(SyntheticEvaluator(), RandomDesign(ranges, 200, seed=7), ["f"], chunk_size=200, progress=False)
-    c = run_sweep(SyntheticEvaluator(), RandomDesign(ranges, 200, seed=8), ["f"], progress=False)
+    a = run_sweep(SyntheticEvaluator(), RandomDesign(ranges, 200, seed=7), ["f"], chunk_size=13, progress=False).to_dataset()
+    b = run_sweep(SyntheticEvaluator(), RandomDesign(ranges, 200, seed=7), ["f"], chunk_size=200, progress=False).to_dataset()
+    c = run_sweep(SyntheticEvaluator(), RandomDesign(ranges, 200, seed=8), ["f"], progress=False).to_dataset()
     xr.testing.assert_equal(a.f, b.f)
     assert not np.array_equal(a.f.values, c.f.values)
     assert a.f.dims == ("design",)
@@ -197,18 +198,16 @@ def test_metric_missing_from_evaluation_is_an_error():
 def test_dask_local_cluster_equals_in_process(tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     grid = _grid("x=0:1:0.25", "y=0,1,2", "k=a,b")
-    local = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=4, progress=False)
+    local = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=4, progress=False).to_dataset()
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         remote = run_sweep(SyntheticEvaluator(), grid, ["f", "g"], chunk_size=4, progress=False,
-                           scheduler=cluster.scheduler_address, out=tmp_path / "d.nc")
+                           scheduler=cluster.scheduler_address, out=tmp_path / "d.nc").to_dataset()
     xr.testing.assert_identical(local.drop_attrs(), remote.drop_attrs())
     np.testing.assert_array_equal(local.f.values, read_netcdf(tmp_path / "d.nc").f.values)
 
 
 def test_scheduler_address_from_option_or_environment(monkeypatch):
-    from stagelab.sweep import SCHEDULER_ENV, scheduler_address
-
     monkeypatch.delenv(SCHEDULER_ENV, raising=False)
     assert scheduler_address(None) is None
     monkeypatch.setenv(SCHEDULER_ENV, "tcp://10.0.0.1:8786")
@@ -235,3 +234,12 @@ def test_malformed_scheduler_address_is_an_error_before_any_work(tmp_path, addre
     for w in words:
         assert w in str(info.value)
     assert list(tmp_path.iterdir()) == []  # no sidecar, no output
+
+
+def test_sweep_result_has_a_dataset_stats_a_plot_and_a_short_repr():
+    res = run_sweep(SyntheticEvaluator(), _grid("x=0:1:0.5", "y=0,1"), ["f", "g"], chunk_size=2, progress=False)
+    assert repr(res) == "SweepResult(x=3, y=2: f, g; 3 chunks computed, 0 reused, in-process)"
+    assert res.to_dataset() is res.dataset and res.metrics == ("f", "g")
+    assert res.stats.n_points == 6 and res.stats.computed_chunks == 3
+    fig = res.plot("g")
+    assert fig.axes and fig.axes[0].lines

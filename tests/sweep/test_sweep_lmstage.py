@@ -11,19 +11,19 @@ from typer.testing import CliRunner
 
 from stagelab.cli import app
 from stagelab.errors import StageConfigError
-from stagelab.lmstage.params import load_lmstage
-from stagelab.lmstage.simulate import simulate
-from stagelab.lmstage.studies import StudyEvaluator, apply_point, run_study, sweep_parameters
+from stagelab.lmstage import Numerics, YawModel, load, simulate
+from stagelab.lmstage.studies import StudyEvaluator, apply_point, evaluate_stages, run_study, sweep_parameters
 from stagelab.sweep import Grid, parse_grid_spec, read_netcdf, run_sweep
+from stagelab.lmstage.design import DesignSpace, stage_with_design
 
 
 @pytest.fixture(scope="module")
 def no4():
-    return load_lmstage("cho2022-no4")
+    return load("cho2022-no4")
 
 
 def test_grid_sweep_equals_single_yaw_runs_cell_by_cell(no4):
-    ds = run_study(no4, ["cm=0,0.8", "cs=0:1:0.5"], fixed={"fo": 0.8}, progress=False)
+    ds = run_study(no4, ["cm=0,0.8", "cs=0:1:0.5"], fixed={"fo": 0.8}, progress=False).to_dataset()
     assert ds.yaw_urad.dims == ("cm", "cs")
     for cm in (0.0, 0.8):
         for cs in (0.0, 0.5, 1.0):
@@ -54,8 +54,8 @@ def test_sweep_cells_equal_the_stagelab_yaw_cli_where_it_refines_the_step(tmp_pa
                                     "--damping", repr(float(damping)), "--json", str(js)])
             assert r.exit_code == 0, r.output
             y = json.loads(js.read_text())
-            st = load_lmstage("cho2022-no3").with_study(fo=0.8, cs=float(cs), damping=float(damping))
-            refined += y["dt_s"] < simulate(st, check_convergence=False).dt  # stagelab yaw halved its default step
+            st = load("cho2022-no3").with_study(fo=0.8, cs=float(cs), damping=float(damping))
+            refined += y["dt_s"] < simulate(st, numerics=Numerics(check_convergence=False)).dt  # stagelab yaw halved its default step
             cell = ds.sel(damping=damping, cs=cs)
             assert float(cell.yaw_urad) == y["yaw_urad"]
             assert float(cell.yaw_error_um) == y["yaw_error_um"]
@@ -65,31 +65,29 @@ def test_sweep_cells_equal_the_stagelab_yaw_cli_where_it_refines_the_step(tmp_pa
 
 
 def test_cho2022_pa_sweep_equals_single_runs(no4):
-    ds = run_study(no4, ["pa=0:10um:5um"], fixed={"fo": 0.8}, formulation="cho2022", pa_model="paper",
-                   metrics=["yaw_urad"], progress=False)
+    ds = run_study(no4, ["pa=0:10um:5um"], fixed={"fo": 0.8},
+                   metrics=["yaw_urad"], progress=False, model=YawModel("cho2022", "paper")).to_dataset()
     for pa in ds.pa.values:
-        single = simulate(no4.with_study(fo=0.8, pa=float(pa)), formulation="cho2022", pa_lever_arm=1.0)
+        single = simulate(no4.with_study(fo=0.8, pa=float(pa)), YawModel("cho2022", "paper", pa_lever_arm=1.0))
         assert float(ds.yaw_urad.sel(pa=pa)) == single.yaw * 1e6  # as stagelab yaw would with arm w (requests item 7)
 
 
 def test_chunk_policy_agrees_with_design_policy(no4):
-    a = run_study(no4, ["cs=0,0.5,1"], fixed={"fo": 0.8}, metrics=["yaw_urad"], progress=False, dt_policy="design")
+    a = run_study(no4, ["cs=0,0.5,1"], fixed={"fo": 0.8}, metrics=["yaw_urad"], progress=False, dt_policy="design").to_dataset()
     b = run_study(no4, ["cs=0,0.5,1"], fixed={"fo": 0.8}, metrics=["yaw_urad"], progress=False, dt_policy="chunk",
-                  chunk_size=3)
+                  chunk_size=3).to_dataset()
     np.testing.assert_allclose(a.yaw_urad.values, b.yaw_urad.values, rtol=1e-4)
 
 
 def test_chunk_policy_with_stiff_friction_agrees_with_stagelab_yaw_integrator(no4):
     """High friction with a large PA is the stiffest case of the chunk step (guides' modes only)."""
-    from stagelab.lmstage.studies import evaluate_stages
-
     stages = [apply_point(no4, {"fo": 0.7, "cm": 0.6, "cs": cs, "mu": 0.2, "pa": 20e-6}) for cs in (0.0, 0.5, 0.9)]
     fast = evaluate_stages(stages, dt_policy="chunk")
     ref = evaluate_stages(stages, dt_policy="design")
     np.testing.assert_allclose(fast["yaw_urad"], ref["yaw_urad"], rtol=0, atol=1e-5)
     np.testing.assert_allclose(fast["settling_ms"], ref["settling_ms"], rtol=0, atol=0.5)
-    cho_fast = evaluate_stages(stages, formulation="cho2022", dt_policy="chunk")
-    cho_ref = evaluate_stages(stages, formulation="cho2022", dt_policy="design")
+    cho_fast = evaluate_stages(stages, dt_policy="chunk", model="cho2022")
+    cho_ref = evaluate_stages(stages, dt_policy="design", model="cho2022")
     np.testing.assert_allclose(cho_fast["yaw_urad"], cho_ref["yaw_urad"], rtol=0, atol=1e-3)
 
 
@@ -109,9 +107,7 @@ def test_sweep_parameters_and_mapping(no4):
 
 
 def test_point_mass_sweep_moves_an_explicit_cm_like_the_design():
-    from stagelab.lmstage.design import DesignSpace, stage_with_design
-
-    x = load_lmstage("cho2022-xstage")
+    x = load("cho2022-xstage")
     swept = apply_point(x, {"pm1_mass": 30.0, "pm1_y": 0.4475})
     designed = stage_with_design(x, DesignSpace(budget=30.0, region_y=(0.4475, 0.4475)), 30.0, 0.4475)
     assert swept.platform.centre_of_mass == pytest.approx(designed.platform.centre_of_mass, abs=1e-12)
@@ -120,9 +116,9 @@ def test_point_mass_sweep_moves_an_explicit_cm_like_the_design():
 
 def test_width_sweep_matches_bundled_platform(no4):
     """Width 0.5 m at constant areal density is Table 2's No.2 platform."""
-    no2 = load_lmstage("cho2022-no2")
-    ds = run_study(no4, ["width=0.5"], fixed={"fo": 0.8}, metrics=["yaw_urad"], progress=False)
-    single = simulate(no2.with_study(fo=0.8), check_convergence=False)
+    no2 = load("cho2022-no2")
+    ds = run_study(no4, ["width=0.5"], fixed={"fo": 0.8}, metrics=["yaw_urad"], progress=False).to_dataset()
+    single = simulate(no2.with_study(fo=0.8), numerics=Numerics(check_convergence=False))
     # Table 2 gives 48.8 kg, constant areal density 48.75 kg: 0.1 % apart
     assert float(ds.yaw_urad.sel(width=0.5)) == pytest.approx(single.yaw * 1e6, rel=2e-3)
 
@@ -150,8 +146,8 @@ def test_cli_bad_grid_spec_names_it(tmp_path, spec, word):
 
 
 def test_random_sweep_is_seeded(no4):
-    a = run_study(no4, ["cm=0:1", "cs=0:1"], fixed={"fo": 0.8}, random=6, seed=3, metrics=["yaw_urad"], progress=False)
-    b = run_study(no4, ["cm=0:1", "cs=0:1"], fixed={"fo": 0.8}, random=6, seed=3, metrics=["yaw_urad"], progress=False)
+    a = run_study(no4, ["cm=0:1", "cs=0:1"], fixed={"fo": 0.8}, random=6, seed=3, metrics=["yaw_urad"], progress=False).to_dataset()
+    b = run_study(no4, ["cm=0:1", "cs=0:1"], fixed={"fo": 0.8}, random=6, seed=3, metrics=["yaw_urad"], progress=False).to_dataset()
     xr.testing.assert_identical(a, b)
     assert a.yaw_urad.dims == ("design",)
 
@@ -160,11 +156,11 @@ def test_yaw_model_sweep_on_local_cluster_equals_in_process(no4, tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     ev = StudyEvaluator(no4, fixed=(("fo", 0.8),))
     grid = Grid((parse_grid_spec("cm=0,0.8", sweep_parameters(no4)), parse_grid_spec("cs=0,1", sweep_parameters(no4))))
-    local = run_sweep(ev, grid, ["yaw_urad", "settling_ms"], chunk_size=2, progress=False)
+    local = run_sweep(ev, grid, ["yaw_urad", "settling_ms"], chunk_size=2, progress=False).to_dataset()
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         remote = run_sweep(ev, grid, ["yaw_urad", "settling_ms"], chunk_size=2, progress=False,
-                           scheduler=cluster.scheduler_address)
+                           scheduler=cluster.scheduler_address).to_dataset()
     xr.testing.assert_identical(local, remote)
 
 

@@ -26,8 +26,7 @@ from stagelab.config import bundled_stages, load_stage
 from stagelab.errors import StageConfigError
 from stagelab.lmstage.design import optimise, space_from_table
 from stagelab.lmstage.metrics import abbe_error, error_blocks, point_names, point_y, yaw_error
-from stagelab.lmstage.params import LMStage, load_lmstage
-from stagelab.lmstage.simulate import FORMULATIONS, NUMERICS, PA_MODELS, YawResult, pa_model_lever_arm, simulate, yaw_metrics
+from stagelab.lmstage import FORMULATIONS, NUMERICS, PA_MODELS, LMStage, YawModel, YawResult, load, simulate, yaw_metrics
 from stagelab.plots.lmstage import yaw_response_figure
 from stagelab.units import parse_quantity
 
@@ -115,7 +114,7 @@ class LMStagePage:
     def load(self, stage: str | Path, label: str | None = None) -> None:
         """Load a stage (bundled name or TOML path) and show it at its own FO, CM, CS, mu."""
         try:
-            base = load_lmstage(stage)
+            base = load(stage)
         except Exception as exc:  # a bad file: shown, the previous stage stays
             self.errors.show(exc, "stage")
             return
@@ -215,8 +214,9 @@ class LMStagePage:
             st = self.stage()
             for name in self.points.value:
                 point_y(st, name)
-            arm = pa_model_lever_arm(st, self.formulation.value, self.pa_model.value)
-            res = simulate(st, formulation=self.formulation.value, numerics=self.numerics.value, pa_lever_arm=arm)
+            model = YawModel.coerce(self.formulation.value, pa_model=self.pa_model.value)
+            arm = model.lever_arm(st)
+            res = simulate(st, model, self.numerics.value)
         except Exception as exc:
             self.errors.show(exc)
             self.cli.set(cli_text(self.cli_args() if self.values else ["stagelab", "yaw", self.stage_arg]))
@@ -254,7 +254,7 @@ class LMStagePage:
     def displayed(self, key: str) -> str:
         """The text of a number as shown (``key`` of :meth:`rows`); for tests and scripts."""
         st = self.stage()
-        arm = pa_model_lever_arm(st, self.formulation.value, self.pa_model.value)
+        arm = YawModel.coerce(self.formulation.value, pa_model=self.pa_model.value).lever_arm(st)
         for _, value, _, k in self.rows(st, self.result, arm):
             if k == key:
                 return fmt(value)
@@ -292,9 +292,8 @@ class LMStagePage:
         cm, cs = self.map_grid()
         study = dict(self.values)
         stages = [self.base.with_study(**{**study, "cm": float(a), "cs": float(b)}) for b in cs for a in cm]
-        arm = pa_model_lever_arm(self.result.stage, self.formulation.value, self.pa_model.value)
-        return cm, cs, stages, {"formulation": self.formulation.value, "numerics": self.numerics.value,
-                                "pa_lever_arm": arm}
+        model = YawModel.coerce(self.formulation.value, pa_model=self.pa_model.value)
+        return cm, cs, stages, {"model": model, "numerics": self.numerics.value}
 
     def _map_failed(self, exc: BaseException) -> None:
         self.map_error.show(error_line(exc))
@@ -333,7 +332,7 @@ class LMStagePage:
             return
         formulation, numerics = self.formulation.value, self.numerics.value
         pa_model = self.pa_model.value if self.pa_model.value != PA_MODELS[0] else None
-        self.design_job.start(lambda: optimise(st, space, formulation=formulation, numerics=numerics, pa_model=pa_model),
+        self.design_job.start(lambda: optimise(st, space, YawModel.coerce(formulation, pa_model=pa_model), numerics),
                               self._design_done, lambda exc: self.errors.show(exc))
 
     def _design_done(self, res) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 from typing import List, Optional
 
@@ -13,6 +14,9 @@ from stagelab.errors import StageConfigError
 from stagelab.cli.common import JsonOption, PlotOption, SetOption, handle_errors, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
+from stagelab.lmstage import Numerics, YawModel, load, simulate
+from stagelab.lmstage.metrics import abbe_error, error_blocks, point_y, yaw_error
+from stagelab.units import parse_quantity
 
 __all__ = ["yaw", "register"]
 
@@ -28,8 +32,6 @@ def _quantity(value: str | None, unit: str, key: str) -> float | None:
     """
     if value is None:
         return None
-    from stagelab.units import parse_quantity
-
     try:
         number = float(value)
     except ValueError:
@@ -38,8 +40,42 @@ def _quantity(value: str | None, unit: str, key: str) -> float | None:
     return parse_quantity(number, unit, key)
 
 
+#: option field -> CLI option, for error messages.
+_OPTION_FLAGS = {"formulation": "--formulation", "numerics": "--numerics", "pa_model": "--pa-model", "method": "--method"}
+
+
+def yaw_options(formulation: str, numerics: str, pa_model: str | None) -> tuple[YawModel, Numerics]:
+    """The yaw model options of the command line, validated once (errors name the CLI option)."""
+    try:
+        return YawModel.coerce(formulation, pa_model=pa_model), Numerics.coerce(numerics)
+    except StageConfigError as exc:
+        if exc.key in _OPTION_FLAGS:
+            message = exc.message
+            if exc.key == "pa_model":
+                message = ("'paper' (k4 PA on the moment arm w, Table 9) is a reading of [Cho2022] Eq. (10): "
+                           "add --formulation cho2022, or use --pa-model physical") if "formulation" in message else message
+            raise StageConfigError(message, _OPTION_FLAGS[exc.key]) from None
+        raise
+
+
 #: with_study parameter -> CLI option, for error messages.
 _STUDY_OPTIONS = {"fo": "--fo", "cm": "--cm", "cs": "--cs", "pa": "--pa", "mu": "--mu", "damping": "--damping"}
+
+
+def _study_stage(base, fo, cm, cs, pa, mu, damping):
+    """``base`` with the study options of the command line (errors name the CLI option)."""
+    pa_m = _quantity(pa, "m", "--pa")
+    if pa_m is not None and not abs(pa_m) <= 0.01:
+        raise StageConfigError(
+            f"expected a parallelism error |PA| <= 10 mm, got {pa!r} (= {pa_m:g} m; bare numbers are in m)", "--pa"
+        )
+    c = _quantity(damping, "N*s/m", "--damping")
+    try:
+        return base.with_study(fo=fo, cm=cm, cs=cs, pa=pa_m, mu=mu, damping=c)
+    except StageConfigError as exc:
+        if exc.key in _STUDY_OPTIONS:
+            raise StageConfigError(exc.message, _STUDY_OPTIONS[exc.key]) from None
+        raise
 
 
 @handle_errors
@@ -69,45 +105,19 @@ def yaw(
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Simulate the yaw of a stage: converged yaw, settling time, yaw-induced position error."""
-    import time
-
     started = time.time()
-    from stagelab.lmstage.metrics import abbe_error, error_blocks, point_y, yaw_error
-    from stagelab.lmstage.params import load_lmstage
-    from stagelab.lmstage.simulate import CHO2022_DAMPING_SCALE, FORMULATIONS, NUMERICS, PA_MODELS, pa_model_lever_arm, simulate
-
     check_outputs(json_path=json_path, plot_path=plot_path)
-    if formulation not in FORMULATIONS:
-        raise StageConfigError(f"expected one of {', '.join(FORMULATIONS)}, got {formulation!r}", "--formulation")
-    if numerics not in NUMERICS:
-        raise StageConfigError(f"expected one of {', '.join(NUMERICS)}, got {numerics!r}", "--numerics")
-    if pa_model not in PA_MODELS:
-        raise StageConfigError(f"expected one of {', '.join(PA_MODELS)}, got {pa_model!r}", "--pa-model")
-    if pa_model == "paper" and formulation != "cho2022":
-        raise StageConfigError(
-            "'paper' (k4 PA on the moment arm w, Table 9) is a reading of [Cho2022] Eq. (10): "
-            "add --formulation cho2022, or use --pa-model physical", "--pa-model")
-    base = load_lmstage(stage, tuple(overrides or ()))
-    pa_m = _quantity(pa, "m", "--pa")
-    if pa_m is not None and not abs(pa_m) <= 0.01:
-        raise StageConfigError(
-            f"expected a parallelism error |PA| <= 10 mm, got {pa!r} (= {pa_m:g} m; bare numbers are in m)", "--pa"
-        )
-    c = _quantity(damping, "N*s/m", "--damping")
-    try:
-        st = base.with_study(fo=fo, cm=cm, cs=cs, pa=pa_m, mu=mu, damping=c)
-    except StageConfigError as exc:
-        if exc.key in _STUDY_OPTIONS:
-            raise StageConfigError(exc.message, _STUDY_OPTIONS[exc.key]) from None
-        raise
+    model, num = yaw_options(formulation, numerics, pa_model)
+    base = load(stage, tuple(overrides or ()))
+    st = _study_stage(base, fo, cm, cs, pa, mu, damping)
     points = list(points or ())
     for name in points:  # unknown names fail before the simulation
         try:
             point_y(st, name)
         except StageConfigError as exc:
             raise StageConfigError(exc.message, "--point") from None
-    arm = pa_model_lever_arm(st, formulation, pa_model)
-    res = simulate(st, formulation=formulation, numerics=numerics, pa_lever_arm=arm)
+    arm = model.lever_arm(st)
+    res = simulate(st, model, num)
     b2, b4 = error_blocks(st)
     payload = {
         "stage": base.name,
@@ -125,8 +135,7 @@ def yaw(
             "mu": st.mu,
             "damping_Nspmm": [b.damping * 1e-3 for b in st.blocks],
             # numerics "cho2022" simulates the damping given in N s/mm as N s/m (docs/errata.md item 6)
-            "damping_simulated_Nspm": [b.damping * (CHO2022_DAMPING_SCALE if numerics == "cho2022" else 1.0)
-                                       for b in st.blocks],
+            "damping_simulated_Nspm": [b.damping * num.damping_scale for b in st.blocks],
             "mass_kg": st.mass,
             "drive_mode": st.drive.mode,
             "servo_bandwidth_Hz": st.drive.bandwidth / (2 * math.pi) if st.drive.mode == "servo" else None,

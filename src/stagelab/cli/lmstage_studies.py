@@ -7,7 +7,7 @@ and print or write the results.
 
 from __future__ import annotations
 
-import math
+import time
 from pathlib import Path
 from typing import List, Optional
 
@@ -17,7 +17,16 @@ import typer
 from stagelab.config import load_stage
 from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
+from stagelab.cli.lmstage import yaw_options
 from stagelab.cli.report_option import HtmlOption
+from stagelab.errors import StageConfigError
+from stagelab.lmstage import load
+from stagelab.lmstage.design import optimise, space_from_table, write_design
+from stagelab.lmstage.repeatability import run_repeatability, spec_from_table
+from stagelab.lmstage.studies import SIMPLY_SUPPORTED, rail_list, run_study
+from stagelab.physics.guides import catalog
+from stagelab.sweep import scheduler_address
+from stagelab.units import parse_quantity
 
 __all__ = ["register", "sweep", "design", "repeatability"]
 
@@ -28,8 +37,6 @@ _NUMERICS = typer.Option("accurate", "--numerics", help="accurate (default) or c
 def _fraction(value: Optional[str], key: str) -> Optional[float]:
     if value is None:
         return None
-    from stagelab.units import parse_quantity
-
     try:
         return float(value)
     except ValueError:
@@ -39,16 +46,12 @@ def _fraction(value: Optional[str], key: str) -> Optional[float]:
 def _length(value: Optional[str], key: str) -> Optional[float]:
     if value is None:
         return None
-    from stagelab.units import parse_quantity
-
     return parse_quantity(value, "m", key)
 
 
 def _damping(value: Optional[str], key: str) -> Optional[float]:
     if value is None:
         return None
-    from stagelab.units import parse_quantity
-
     return parse_quantity(value, "N*s/m", key)
 
 
@@ -109,24 +112,19 @@ def sweep(
 @handle_errors
 def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, numerics, pa_model, random, seed,
            refine, chunk_size, scheduler, resume, progress, plot, json_path, set_, html_dir=None) -> None:
-    import time
-
     started = time.time()
-    from stagelab.lmstage.studies import run_study
-    from stagelab.sweep import scheduler_address
-
     check_outputs(json_path=json_path, plot_path=plot)
+    model, num = yaw_options(formulation, numerics, pa_model)
     metrics = list(metric) if metric else ["yaw_urad", "settling_ms", "yaw_error_um"]
-    ds, stats = run_study(
+    study = run_study(
         stage,
         grid,
+        model,
+        num,
         fixed=_fixed(fo, cm, cs, pa, mu, damping),
         random=random,
         seed=seed,
         metrics=metrics,
-        formulation=formulation,
-        numerics=numerics,
-        pa_model=pa_model,
         refine=refine,
         overrides=tuple(set_ or ()),
         out=out,
@@ -134,8 +132,8 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
         resume=resume,
         progress=progress,
         chunk_size=chunk_size,
-        return_stats=True,
     )
+    ds, stats = study.dataset, study.stats
     _print_sweep(ds, metrics)
     console.print(
         f"{stats.n_points} designs in {stats.n_chunks} chunks ({stats.computed_chunks} computed, "
@@ -209,9 +207,6 @@ def _range(value: Optional[str], unit: str, key: str) -> Optional[tuple[float, f
     """``"LO:HI"`` with units (``"-150 mm:150 mm"``) or a single value (``"0.4 m"``) -> (lo, hi) [SI]."""
     if value is None:
         return None
-    from stagelab.errors import StageConfigError
-    from stagelab.units import parse_quantity
-
     parts = value.split(":")
     if len(parts) > 2 or not all(p.strip() for p in parts):
         raise StageConfigError(f"expected LO:HI (e.g. '-150 mm:150 mm') or one value, got {value!r}", key)
@@ -229,8 +224,6 @@ def _range(value: Optional[str], unit: str, key: str) -> Optional[tuple[float, f
 def _mass(value: Optional[str], key: str) -> Optional[float]:
     if value is None:
         return None
-    from stagelab.units import parse_quantity
-
     try:
         return float(value)
     except ValueError:
@@ -240,10 +233,6 @@ def _mass(value: Optional[str], key: str) -> Optional[float]:
 def _guides(specs: Optional[List[str]], n_rails: int) -> Optional[tuple]:
     if not specs:
         return None
-    from stagelab.errors import StageConfigError
-    from stagelab.physics.guides import catalog
-    from stagelab.lmstage.studies import SIMPLY_SUPPORTED
-
     allowed = tuple(catalog()) + (SIMPLY_SUPPORTED,)
     out = [list(allowed) for _ in range(n_rails)]
     for spec in specs:
@@ -282,20 +271,16 @@ def design(
 @handle_errors
 def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, formulation, numerics, pa_model, out,
             json_path, set_, html_dir=None) -> None:
-    import time
-
     started = time.time()
-    from stagelab.lmstage.design import optimise, space_from_table, write_design
-    from stagelab.lmstage.studies import _rails, load_study_stage
-
     check_outputs(json_path=json_path)
-    st, tables = load_study_stage(stage, tuple(set_ or ()))
+    model, num = yaw_options(formulation, numerics, pa_model)
+    st = load(stage, tuple(set_ or ()))
     space = space_from_table(
         st,
-        tables.get("design"),
+        st.study_tables.get("design"),
         budget=_mass(budget, "--budget"),
         region_y=_range(region_y, "m", "--region-y"),
-        guides=_guides(guides, len(_rails(st))),
+        guides=_guides(guides, len(rail_list(st))),
         moving_mass=_mass(moving_mass, "--moving-mass"),
         stroke=_range(stroke, "m", "--stroke"),
         moving=moving,
@@ -304,11 +289,11 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
     n_combos = int(np.prod([len(g) for g in space.guides]))
     console.print(f"[dim]{n_combos} guide combination(s), balancing mass 0..{space.budget:g} kg, "
                   f"{len(space.stroke_positions())} stroke position(s), {formulation}[/]")
-    res = optimise(st, space, formulation=formulation, numerics=numerics, pa_model=pa_model)
+    res = optimise(st, space, model, num)
     path = Path(out) if out is not None else Path(f"{st.name}-design.toml")
     write_design(res, path, st.name)
     row = res.table11_row()
-    rail_names = [name for name, _ in _rails(st)]
+    rail_names = [name for name, _ in rail_list(st)]
     print_table(
         "[Cho2022] Table 11 row of the optimised design",
         ["axis", "length [mm]", "width [mm]", "l/w", "balancing weight [kg]", "FO [%]", "yaw error [um]"],
@@ -384,21 +369,16 @@ def repeatability(
 @handle_errors
 def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formulation, numerics, plot, json_path, set_,
                    html_dir=None) -> None:
-    import time
-
     started = time.time()
-    from stagelab.lmstage.repeatability import run_repeatability, spec_from_table
-    from stagelab.lmstage.studies import load_study_stage
-
     check_outputs(json_path=json_path, plot_path=plot)
-    st, tables = load_study_stage(stage, tuple(set_ or ()))
-    spec = spec_from_table(tables.get("repeatability"), cycles=cycles, points=points,
+    model, num = yaw_options(formulation, numerics, None)
+    st = load(stage, tuple(set_ or ()))
+    spec = spec_from_table(st.study_tables.get("repeatability"), cycles=cycles, points=points,
                            moving_mass=_mass(moving_mass, "--moving-mass"))
-    res = run_repeatability(st, spec, seed=seed, balancing=not no_balancing, formulation=formulation, numerics=numerics)
+    res = run_repeatability(st, spec, model, num, seed=seed, balancing=not no_balancing)
     results = {res.balancing: res}
     if plot is not None:
-        results[not res.balancing] = run_repeatability(st, spec, seed=seed, balancing=no_balancing,
-                                                       formulation=formulation, numerics=numerics)
+        results[not res.balancing] = run_repeatability(st, spec, model, num, seed=seed, balancing=no_balancing)
     rows = []
     for bal in (False, True):
         if bal in results:

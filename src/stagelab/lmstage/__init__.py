@@ -2,38 +2,36 @@
 
 Public API
 ----------
-- :func:`load_lmstage` / :func:`read_lmstage`: stage file -> :class:`LMStage`;
-  :meth:`LMStage.with_study` maps the paper's FO, CM, CS, PA onto the stage.
+- :func:`load`: bundled stage name or stage file (plus ``"dotted.key=VALUE"``
+  overrides) -> :class:`LMStage`; :meth:`LMStage.with_study` maps the paper's
+  FO, CM, CS, PA onto the stage.
+- options: :class:`YawModel` (formulation, parallelism reading) and
+  :class:`Numerics` (integrator scheme, step, convergence check), validated
+  once; the functions below also take their string forms (``"cho2022"``).
 - :func:`simulate`: one stage -> :class:`YawResult` (time series + metrics).
-- :func:`simulate_batch`: many parameter vectors (rows of
-  :func:`parameter_vector`) in one compiled parallel call -> :class:`BatchResult`;
-  :func:`simulate_stages` does the same for a list of stages and
-  :func:`yaw_metrics` returns the numbers of ``stagelab yaw`` for each;
-  :func:`default_step` is the step :func:`simulate_batch` takes for given rows;
-  :func:`converge_batch` runs many designs with the step-halving refinement of
-  :func:`simulate` (each equal to its single run).
-- metrics: :func:`settling_time`, :func:`yaw_error`, :func:`abbe_error`.
+- :func:`pack`: stages -> kernel inputs (:class:`Packed`);
+  :func:`simulate_batch` runs many of them in one compiled parallel call ->
+  :class:`BatchResult`; :func:`simulate_stages` does the same for a list of
+  stages and :func:`yaw_metrics` returns the numbers of ``stagelab yaw`` for
+  each; :func:`default_step` is the step :func:`simulate_batch` takes for
+  given rows; :func:`converge_batch` runs many designs with the step-halving
+  refinement of :func:`simulate` (each equal to its single run).
+- metrics: :func:`yaw_error`, :func:`abbe_error`; the settling time is
+  :func:`stagelab.signals.settling_time` (``method="envelope"``).
 """
 
 from __future__ import annotations
 
-from stagelab.lmstage.metrics import abbe_error, settling_time, settling_time_band, yaw_error
-from stagelab.lmstage.model import BLK, P
-from stagelab.lmstage.params import Block, Drive, LMStage, Platform, PointMass, load_lmstage, read_lmstage
-from stagelab.lmstage.simulate import (
-    FORMULATIONS,
-    NUMERICS,
-    BatchResult,
-    ConvergedBatch,
-    YawResult,
-    converge_batch,
-    default_step,
-    parameter_vector,
-    simulate,
-    simulate_batch,
-    simulate_stages,
-    yaw_metrics,
-)
+from stagelab.lmstage.converge import converge_batch
+from stagelab.lmstage.metrics import abbe_error, yaw_error
+from stagelab.lmstage.options import FORMULATIONS, NUMERICS, PA_MODELS, Numerics, YawModel
+from stagelab.lmstage.pack import BLK, P, Packed, pack
+from stagelab.lmstage.params import Block, Drive, LMStage, Platform, PointMass
+from stagelab.lmstage.results import BatchResult, ConvergedBatch, YawResult
+from stagelab.lmstage.simulate import simulate_batch
+from stagelab.lmstage.stagefile import load, read_lmstage
+from stagelab.lmstage.steps import default_step
+from stagelab.lmstage.yaw import simulate, simulate_stages, yaw_metrics
 
 __all__ = [
     "LMStage",
@@ -41,24 +39,26 @@ __all__ = [
     "PointMass",
     "Block",
     "Drive",
-    "load_lmstage",
+    "load",
     "read_lmstage",
+    "YawModel",
+    "Numerics",
+    "FORMULATIONS",
+    "NUMERICS",
+    "PA_MODELS",
+    "pack",
+    "Packed",
+    "P",
+    "BLK",
     "simulate",
     "simulate_batch",
     "simulate_stages",
     "yaw_metrics",
-    "parameter_vector",
     "default_step",
     "converge_batch",
-    "ConvergedBatch",
     "YawResult",
     "BatchResult",
-    "FORMULATIONS",
-    "NUMERICS",
-    "P",
-    "BLK",
-    "settling_time",
-    "settling_time_band",
+    "ConvergedBatch",
     "yaw_error",
     "abbe_error",
 ]

@@ -28,7 +28,8 @@ import math
 import numba as nb
 import numpy as np
 
-from stagelab.lmstage.model import (
+from stagelab.lmstage.model import N_STATE, _sat, _sgn, reference, rhs
+from stagelab.lmstage.pack import (
     B_C,
     B_E,
     B_K,
@@ -36,34 +37,25 @@ from stagelab.lmstage.model import (
     B_W,
     B_X,
     B_Y,
-    N_STATE,
+    NEWTON_EULER,
     P_ACC,
     P_BLK0,
-    P_CHOVAR,
     P_D,
-    P_FORM,
     P_G,
     P_IC,
-    P_PAARM,
-    P_PAW,
-    P_XC,
-    P_YC,
-    P_LATFRIC,
     P_M,
     P_MU,
-    P_NB,
+    P_PAW,
     P_TACC,
     P_TCRUISE,
     P_TDEC,
     P_VS,
+    P_XC,
+    P_YC,
     P_YP0,
-    _sat,
-    _sgn,
-    reference,
-    rhs,
 )
 
-__all__ = ["integrate_batch", "integrate_rows", "jacobians", "RK4", "IMPLICIT_EULER", "EXACT"]
+__all__ = ["integrate_rows", "jacobians", "RK4", "IMPLICIT_EULER", "EXACT"]
 
 RK4 = 0
 IMPLICIT_EULER = 1
@@ -71,48 +63,48 @@ EXACT = 2
 
 
 @nb.njit(cache=True)
-def _rk4_step(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
-    rhs(p, t, z, a_ref, k1)
+def _rk4_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
+    rhs(p, f, t, z, a_ref, k1)
     for i in range(N_STATE):
         tmp[i] = z[i] + 0.5 * dt * k1[i]
-    rhs(p, t + 0.5 * dt, tmp, a_ref, k2)
+    rhs(p, f, t + 0.5 * dt, tmp, a_ref, k2)
     for i in range(N_STATE):
         tmp[i] = z[i] + 0.5 * dt * k2[i]
-    rhs(p, t + 0.5 * dt, tmp, a_ref, k3)
+    rhs(p, f, t + 0.5 * dt, tmp, a_ref, k3)
     for i in range(N_STATE):
         tmp[i] = z[i] + dt * k3[i]
-    rhs(p, t + dt, tmp, a_ref, k4)
+    rhs(p, f, t + dt, tmp, a_ref, k4)
     for i in range(N_STATE):
         z[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
 @nb.njit(cache=True)
-def _rk4_step_slow(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
+def _rk4_step_slow(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
     """:func:`_rk4_step` (same arithmetic) returning the least |x'| over its stages and the end (-1: x' changed sign)."""
     v0 = z[1]
     vmin = abs(v0)
-    rhs(p, t, z, a_ref, k1)
+    rhs(p, f, t, z, a_ref, k1)
     for i in range(N_STATE):
         tmp[i] = z[i] + 0.5 * dt * k1[i]
     if tmp[1] * v0 <= 0.0:
         vmin = -1.0
     elif vmin >= 0.0 and abs(tmp[1]) < vmin:
         vmin = abs(tmp[1])
-    rhs(p, t + 0.5 * dt, tmp, a_ref, k2)
+    rhs(p, f, t + 0.5 * dt, tmp, a_ref, k2)
     for i in range(N_STATE):
         tmp[i] = z[i] + 0.5 * dt * k2[i]
     if tmp[1] * v0 <= 0.0:
         vmin = -1.0
     elif vmin >= 0.0 and abs(tmp[1]) < vmin:
         vmin = abs(tmp[1])
-    rhs(p, t + 0.5 * dt, tmp, a_ref, k3)
+    rhs(p, f, t + 0.5 * dt, tmp, a_ref, k3)
     for i in range(N_STATE):
         tmp[i] = z[i] + dt * k3[i]
     if tmp[1] * v0 <= 0.0:
         vmin = -1.0
     elif vmin >= 0.0 and abs(tmp[1]) < vmin:
         vmin = abs(tmp[1])
-    rhs(p, t + dt, tmp, a_ref, k4)
+    rhs(p, f, t + dt, tmp, a_ref, k4)
     for i in range(N_STATE):
         z[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     if z[1] * v0 <= 0.0:
@@ -123,7 +115,7 @@ def _rk4_step_slow(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
 
 
 @nb.njit(cache=True)
-def _rk4_stiction_step(p, t, dt, z, a_ref, n_sub, v_switch, k1, k2, k3, k4, tmp, z_start):
+def _rk4_stiction_step(p, f, t, dt, z, a_ref, n_sub, v_switch, k1, k2, k3, k4, tmp, z_start):
     """RK4 step of ``dt`` with ``n_sub`` sub-steps where the regularised stiction is stiff.
 
     Below the regularisation velocity ``v_s`` the friction ``-mu N sat(x'/v_s)``
@@ -140,24 +132,24 @@ def _rk4_stiction_step(p, t, dt, z, a_ref, n_sub, v_switch, k1, k2, k3, k4, tmp,
     if abs(z[1]) >= v_switch:
         for i in range(N_STATE):
             z_start[i] = z[i]
-        vmin = _rk4_step_slow(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
+        vmin = _rk4_step_slow(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
         if vmin >= 2.0 * p[P_VS]:
             return
         for i in range(N_STATE):
             z[i] = z_start[i]
     hs = dt / n_sub
     for s in range(n_sub):
-        _rk4_step(p, t + s * hs, hs, z, a_ref, k1, k2, k3, k4, tmp)
+        _rk4_step(p, f, t + s * hs, hs, z, a_ref, k1, k2, k3, k4, tmp)
 
 
 @nb.njit(cache=True)
-def _implicit_euler_step(p, t, dt, z, a_ref, f0, f1, zn, jac, res):
+def _implicit_euler_step(p, f, t, dt, z, a_ref, f0, f1, zn, jac, res):
     """Backward Euler with Newton iterations (finite-difference Jacobian)."""
     t1 = t + dt
     for i in range(N_STATE):
         zn[i] = z[i]
     for it in range(8):
-        rhs(p, t1, zn, a_ref, f0)
+        rhs(p, f, t1, zn, a_ref, f0)
         for i in range(N_STATE):
             res[i] = zn[i] - z[i] - dt * f0[i]
         if it > 0:
@@ -175,7 +167,7 @@ def _implicit_euler_step(p, t, dt, z, a_ref, f0, f1, zn, jac, res):
                 h = 1e-7 * max(abs(zn[j]), 1e-9)
                 old = zn[j]
                 zn[j] = old + h
-                rhs(p, t1, zn, a_ref, f1)
+                rhs(p, f, t1, zn, a_ref, f1)
                 zn[j] = old
                 for i in range(N_STATE):
                     jac[i, j] = -dt * (f1[i] - f0[i]) / h
@@ -188,17 +180,18 @@ def _implicit_euler_step(p, t, dt, z, a_ref, f0, f1, zn, jac, res):
 
 
 @nb.njit(cache=True)
-def _friction_inputs(p, z):
+def _friction_inputs(p, f, z):
     """Friction of the newton-euler model: total force [N] and moment about O [N m] ([Cho2022] Eq. (10) normal loads)."""
     mu = p[P_MU]
     fric = _sat(z[1] / p[P_VS])
     fsum = 0.0
     fmom = 0.0
-    for n in range(int(p[P_NB])):
+    latfric = 1.0 if f.lateral_friction else 0.0
+    for n in range(f.n_blocks):
         b = P_BLK0 + B_SIZE * n
         xn = p[b + B_X]
         fy = -p[b + B_K] * (z[2] - z[4] * xn - p[b + B_E]) - p[b + B_C] * (z[3] - z[5] * xn)
-        fx = -mu * (p[b + B_W] + p[P_LATFRIC] * abs(fy)) * fric
+        fx = -mu * (p[b + B_W] + latfric * abs(fy)) * fric
         fsum += fx
         fmom += p[b + B_Y] * fx
     return fsum, fmom
@@ -214,7 +207,7 @@ def _affine(phi, gam, z, u0, u1, u2, out):
 
 
 @nb.njit(cache=True)
-def _exact_step(p, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k1, k2, k3, k4, tmp):
+def _exact_step(p, f, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k1, k2, k3, k4, tmp):
     """newton-euler, open-loop drive: exact discretisation of the linear part.
 
     The model is ``z' = A z + B u`` with ``u = (F, f_sum, f_mom, 1)``: drive
@@ -229,28 +222,27 @@ def _exact_step(p, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k1, k
     if abs(z[1]) < v_switch:
         hs = dt / n_sub
         for s in range(n_sub):
-            _rk4_step(p, t + s * hs, hs, z, a_ref, k1, k2, k3, k4, tmp)
+            _rk4_step(p, f, t + s * hs, hs, z, a_ref, k1, k2, k3, k4, tmp)
         return
     F = p[P_M] * a_ref
-    fs, fm = _friction_inputs(p, z)
+    fs, fm = _friction_inputs(p, f, z)
     _affine(phih, gamh, z, F, fs, fm, tmp)
-    fs, fm = _friction_inputs(p, tmp)
+    fs, fm = _friction_inputs(p, f, tmp)
     _affine(phi, gam, z, F, fs, fm, k1)
     for i in range(N_STATE):
         z[i] = k1[i]
 
 
 @nb.njit(cache=True)
-def _cho_slow_acc(p, x, vx, y, th, om, F):
+def _cho_slow_acc(p, f, x, vx, y, th, om, F):
     """[Cho2022] Eq. (10) sum F_x and sum F_y per mass (small-angle lever arms) at a given pole state."""
     m = p[P_M]
     mu = p[P_MU]
-    var = int(p[P_CHOVAR])
-    xl = 0.0 if var & 1 else 1.0
-    lat = 0.0 if var & 2 else 1.0
+    xl = 1.0 if f.travel_in_lever_arms else 0.0
+    lat = 1.0 if f.lateral_mu_mg else 0.0
     sumR = 0.0
     fy = 0.0
-    for n in range(int(p[P_NB])):
+    for n in range(f.n_blocks):
         b = P_BLK0 + B_SIZE * n
         sx = _sgn(p[b + B_X])
         A = sx * (p[b + B_X] - xl * x)
@@ -262,15 +254,15 @@ def _cho_slow_acc(p, x, vx, y, th, om, F):
 
 
 @nb.njit(cache=True)
-def _cho_yaw_coeffs(p, x, vx, y, F):
+def _cho_yaw_coeffs(p, f, x, vx, y, F):
     """theta'' = a0 - a1 theta - a2 theta' of [Cho2022] Eq. (10) with the pole state frozen (small angle)."""
     m = p[P_M]
     mu = p[P_MU]
-    xl = 0.0 if int(p[P_CHOVAR]) & 1 else 1.0
+    xl = 1.0 if f.travel_in_lever_arms else 0.0
     kk = 0.0
     cc = 0.0
     mom = F * (p[P_D] - y)
-    for n in range(int(p[P_NB])):
+    for n in range(f.n_blocks):
         b = P_BLK0 + B_SIZE * n
         sx = _sgn(p[b + B_X])
         sy = _sgn(p[b + B_Y])
@@ -282,7 +274,7 @@ def _cho_yaw_coeffs(p, x, vx, y, F):
         kk += arm * (k * A - c * sx * vx * xl)
         cc += arm * c * A
         extra = sx * k * p[b + B_E]
-        mom -= (arm if p[P_PAARM] == 0.0 else p[P_PAW]) * extra
+        mom -= (p[P_PAW] if f.pa_arm else arm) * extra
     inertia = p[P_IC] + m * ((x - p[P_XC]) ** 2 + (y - p[P_YC]) ** 2)
     return mom / inertia, kk / inertia, cc / inertia
 
@@ -314,7 +306,7 @@ def _oscillator(a0, a1, a2, th, om, tau):
 
 
 @nb.njit(cache=True)
-def _cho_exact_step(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
+def _cho_exact_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
     """[Cho2022] Eq. (10), small angle: the yaw oscillator solved exactly over the step.
 
     With the pole state (x_p, x_p', y_p, y_p') frozen at the predicted step
@@ -333,25 +325,25 @@ def _cho_exact_step(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
     th = z[4]
     om = z[5]
     F = p[P_M] * a_ref
-    ax0, ay0 = _cho_slow_acc(p, xp, vx, yp, th, om, F)
+    ax0, ay0 = _cho_slow_acc(p, f, xp, vx, yp, th, om, F)
     h = dt
     hh = 0.5 * h
     xm = xp + vx * hh + 0.5 * ax0 * hh * hh
     vxm = vx + ax0 * hh
     ym = yp + vy * hh + 0.5 * ay0 * hh * hh
-    a0, a1, a2 = _cho_yaw_coeffs(p, xm, vxm, ym, F)
+    a0, a1, a2 = _cho_yaw_coeffs(p, f, xm, vxm, ym, F)
     if not a1 > 0.0:
         hs = dt / 16
         for s in range(16):
-            _rk4_step(p, t + s * hs, hs, z, a_ref, k1, k2, k3, k4, tmp)
+            _rk4_step(p, f, t + s * hs, hs, z, a_ref, k1, k2, k3, k4, tmp)
         return
     thh, omh = _oscillator(a0, a1, a2, th, om, hh)
     th1, om1 = _oscillator(a0, a1, a2, th, om, h)
-    axh, ayh = _cho_slow_acc(p, xm, vxm, ym, thh, omh, F)
+    axh, ayh = _cho_slow_acc(p, f, xm, vxm, ym, thh, omh, F)
     x1p = xp + vx * h + 0.5 * ax0 * h * h
     vx1p = vx + ax0 * h
     y1p = yp + vy * h + 0.5 * ay0 * h * h
-    ax1, ay1 = _cho_slow_acc(p, x1p, vx1p, y1p, th1, om1, F)
+    ax1, ay1 = _cho_slow_acc(p, f, x1p, vx1p, y1p, th1, om1, F)
     z[0] = xp + vx * h + h * h / 6.0 * (ax0 + 2.0 * axh)
     z[1] = vx + h / 6.0 * (ax0 + 4.0 * axh + ax1)
     z[2] = yp + vy * h + h * h / 6.0 * (ay0 + 2.0 * ayh)
@@ -361,7 +353,7 @@ def _cho_exact_step(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
 
 
 @nb.njit(cache=True)
-def _integrate_one(p, z0, dt, nsteps, method, record_every, i_conv, i_window, band, trace, final, metrics,
+def _integrate_one(p, f, z0, dt, nsteps, method, record_every, i_conv, i_window, band, trace, final, metrics,
                    phi, gam, phih, gamh, n_sub, v_switch):
     z = z0.copy()
     k1 = np.empty(N_STATE)
@@ -374,7 +366,7 @@ def _integrate_one(p, z0, dt, nsteps, method, record_every, i_conv, i_window, ba
     if record_every > 0:
         for i in range(N_STATE):
             trace[0, i] = z[i]
-    # online settling detector: envelope of the yaw oscillation (see metrics.settling_time)
+    # online settling detector: envelope of the yaw oscillation (stagelab.signals.settling_time, method="envelope")
     th_prev2 = z[4]
     th_prev = z[4]
     n_ext = 0
@@ -392,15 +384,15 @@ def _integrate_one(p, z0, dt, nsteps, method, record_every, i_conv, i_window, ba
         a_ref, _, _ = reference(p, t + 0.5 * dt)
         if method == RK4:
             if n_sub > 1:
-                _rk4_stiction_step(p, t, dt, z, a_ref, n_sub, v_switch, k1, k2, k3, k4, tmp, z_start)
+                _rk4_stiction_step(p, f, t, dt, z, a_ref, n_sub, v_switch, k1, k2, k3, k4, tmp, z_start)
             else:
-                _rk4_step(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
+                _rk4_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
         elif method == IMPLICIT_EULER:
-            _implicit_euler_step(p, t, dt, z, a_ref, k1, k2, k3, jac, k4)
-        elif p[P_FORM] == 0.0:
-            _exact_step(p, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k1, k2, k3, k4, tmp)
+            _implicit_euler_step(p, f, t, dt, z, a_ref, k1, k2, k3, jac, k4)
+        elif f.formulation == NEWTON_EULER:
+            _exact_step(p, f, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k1, k2, k3, k4, tmp)
         else:
-            _cho_exact_step(p, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
+            _cho_exact_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
         k = step + 1
         th = z[4]
         if record_every > 0 and k % record_every == 0:
@@ -451,16 +443,18 @@ def _integrate_one(p, z0, dt, nsteps, method, record_every, i_conv, i_window, ba
 
 
 @nb.njit(cache=True, parallel=True)
-def integrate_batch(
-    params, z0, dt, nsteps, method, record_every, i_conv, i_window, band, traces, finals, metrics, phi, gam, phih, gamh,
-    n_sub, v_switch
+def integrate_rows(
+    params, flags, z0, dt, nsteps, method, record_every, i_conv, i_window, band, traces, finals, metrics, phi, gam, phih,
+    gamh, n_sub, v_switch
 ):
     """Integrate every design of a batch on the same time grid.
 
     Parameters
     ----------
     params : ndarray, shape (n, P.SIZE)
-        One parameter vector per design [SI].
+        One parameter row per design [SI] (:func:`stagelab.lmstage.pack.pack`).
+    flags : ndarray, shape (n,), dtype FLAGS
+        Integer and boolean options per design (:mod:`stagelab.lmstage.pack`).
     z0 : ndarray, shape (n, 6)
         Initial states.
     dt : float
@@ -487,44 +481,26 @@ def integrate_batch(
     phi, gam, phih, gamh : ndarray, shapes (n, 6, 6), (n, 6, 4)
         ``EXACT`` only: exact (zero-order-hold) discretisation of the linear
         part over ``dt`` and ``dt/2`` (see :func:`_exact_step`); else unused.
-    n_sub : int
-        ``EXACT``: RK4 sub-steps per step near a velocity reversal. ``RK4``:
-        sub-steps per step where the stiction is stiff (:func:`_rk4_stiction_step`;
-        1: plain RK4).
-    v_switch : float
-        Below this |x'| [m/s] the step is taken with sub-steps.
+    n_sub : ndarray of int, shape (n,)
+        Per design. ``EXACT``: RK4 sub-steps per step near a velocity reversal.
+        ``RK4``: sub-steps per step where the stiction is stiff
+        (:func:`_rk4_stiction_step`; 1: plain RK4).
+    v_switch : ndarray, shape (n,)
+        Per design: below this |x'| [m/s] the step is taken with sub-steps.
+
+    A design's result depends only on its own row, ``dt`` and its
+    ``n_sub``/``v_switch``, never on the batch.
     """
     n = params.shape[0]
     for j in nb.prange(n):
         _integrate_one(
-            params[j], z0[j], dt, nsteps, method, record_every, i_conv, i_window, band, traces[j], finals[j], metrics[j],
-            phi[j], gam[j], phih[j], gamh[j], n_sub, v_switch
-        )
-
-
-@nb.njit(cache=True, parallel=True)
-def integrate_rows(
-    params, z0, dt, nsteps, method, record_every, i_conv, i_window, band, traces, finals, metrics, phi, gam, phih, gamh,
-    n_sub, v_switch
-):
-    """:func:`integrate_batch` with ``n_sub`` and ``v_switch`` given per design (arrays of shape (n,)).
-
-    ``RK4``: ``n_sub[j] > 1`` takes the steps of design ``j`` where its
-    regularised stiction is stiff as ``n_sub[j]`` sub-steps
-    (:func:`_rk4_stiction_step`); ``n_sub[j] == 1`` is the plain RK4 step.
-    ``EXACT``: as :func:`integrate_batch`. A design's result depends only on
-    its own row, ``dt`` and its ``n_sub``/``v_switch``, never on the batch.
-    """
-    n = params.shape[0]
-    for j in nb.prange(n):
-        _integrate_one(
-            params[j], z0[j], dt, nsteps, method, record_every, i_conv, i_window, band, traces[j], finals[j], metrics[j],
+            params[j], flags[j], z0[j], dt, nsteps, method, record_every, i_conv, i_window, band, traces[j], finals[j], metrics[j],
             phi[j], gam[j], phih[j], gamh[j], n_sub[j], v_switch[j]
         )
 
 
 @nb.njit(cache=True)
-def _row_jacobians(p, out, f0, f1, z):
+def _row_jacobians(p, f, out, f0, f1, z):
     """Finite-difference Jacobians of one design's right-hand side into ``out``, shape (4, 6, 6).
 
     At four states: rest at the start; cruise velocity at mid-travel; cruise
@@ -536,7 +512,7 @@ def _row_jacobians(p, out, f0, f1, z):
     xend = 0.5 * vmax * ta + vmax * p[P_TCRUISE] + 0.5 * vmax * p[P_TDEC]
     for case in range(4):
         z[:] = 0.0
-        if p[P_FORM] == 1.0:
+        if f.formulation != NEWTON_EULER:
             z[2] = p[P_YP0]
         if case == 1:
             z[0] = 0.5 * xend
@@ -547,20 +523,20 @@ def _row_jacobians(p, out, f0, f1, z):
         elif case == 3:
             z[0] = xend
         z[4] = 1e-6
-        rhs(p, 0.0, z, p[P_ACC], f0)
+        rhs(p, f, 0.0, z, p[P_ACC], f0)
         for c in range(N_STATE):
             h = 1e-7 * max(abs(z[c]), 1e-6)
             old = z[c]
             z[c] = old + h
-            rhs(p, 0.0, z, p[P_ACC], f1)
+            rhs(p, f, 0.0, z, p[P_ACC], f1)
             z[c] = old
             for r in range(N_STATE):
                 out[case, r, c] = (f1[r] - f0[r]) / h
 
 
-@nb.njit(cache=True, parallel=True)
-def jacobians(params):
-    """Finite-difference Jacobians of the right-hand side, shape (n, 4, 6, 6).
+@nb.njit(cache=True)
+def jacobians(params, flags):
+    """Finite-difference Jacobians of the right-hand side, shape (n, 4, 6, 6), serial (cheap; the thread pool stays asleep).
 
     For each design at four states: rest at the start; cruise velocity at
     mid-travel; cruise velocity and rest at the end of the travel
@@ -568,19 +544,9 @@ def jacobians(params):
     """
     n = params.shape[0]
     out = np.zeros((n, 4, N_STATE, N_STATE))
-    for j in nb.prange(n):
-        _row_jacobians(params[j], out[j], np.empty(N_STATE), np.empty(N_STATE), np.zeros(N_STATE))
-    return out
-
-
-@nb.njit(cache=True)
-def jacobians_serial(params):
-    """Serial version of :func:`jacobians` (cheap; avoids waking the thread pool)."""
-    n = params.shape[0]
-    out = np.zeros((n, 4, N_STATE, N_STATE))
     f0 = np.empty(N_STATE)
     f1 = np.empty(N_STATE)
     z = np.zeros(N_STATE)
     for j in range(n):
-        _row_jacobians(params[j], out[j], f0, f1, z)
+        _row_jacobians(params[j], flags[j], out[j], f0, f1, z)
     return out

@@ -45,9 +45,17 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from scipy import optimize
+
+from stagelab.config import Reader
 from stagelab.errors import ModelError, StageConfigError
+from stagelab.fileio import atomic_write_text
+from stagelab.lmstage.metrics import yaw_error
+from stagelab.lmstage.options import Numerics, YawModel
 from stagelab.lmstage.params import LMStage, PointMass
-from stagelab.lmstage.studies import SIMPLY_SUPPORTED, _rails, _set_guide, evaluate_stages
+from stagelab.lmstage.stagefile import stage_to_toml
+from stagelab.lmstage.studies import SIMPLY_SUPPORTED, evaluate_stages, rail_list, set_guide
+from stagelab.physics.guides import catalog
 
 __all__ = [
     "DesignSpace",
@@ -56,7 +64,6 @@ __all__ = [
     "stage_with_design",
     "worst_case_error",
     "optimise",
-    "stage_to_toml",
     "write_design",
     "space_from_table",
 ]
@@ -178,18 +185,18 @@ def stage_with_design(
     st = st.replace(platform=dataclasses.replace(pf, point_masses=tuple(pms), centre_of_mass_y=cm_explicit))
     if guides is not None:
         for i, g in enumerate(guides):
-            current = _rails(st)[i][1]
+            current = rail_list(st)[i][1]
             if g == SIMPLY_SUPPORTED and all(b.simply_supported for b in current):
                 continue
             if g != SIMPLY_SUPPORTED and all(b.guide == g and not b.simply_supported for b in current):
                 continue
-            st = _set_guide(st, i, g)
+            st = set_guide(st, i, g)
     if space.pa is not None:
         st = st.with_study(pa=space.pa)
     return st
 
 
-def _errors(stages: Sequence[LMStage], formulation: str, numerics: str, pa_model: str | None,
+def _errors(stages: Sequence[LMStage], model: YawModel, numerics: Numerics,
             refine: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Yaw-induced error at the end of acceleration and of deceleration [m] per stage.
 
@@ -199,10 +206,7 @@ def _errors(stages: Sequence[LMStage], formulation: str, numerics: str, pa_model
     itself runs without it (the default step, within the 1e-4 relative
     tolerance of that check).
     """
-    from stagelab.lmstage.metrics import yaw_error
-
-    res = evaluate_stages(stages, formulation=formulation, numerics=numerics, pa_model=pa_model, decel=True,
-                          refine=refine)
+    res = evaluate_stages(stages, model, numerics, decel=True, refine=refine)
     acc = np.array([float(yaw_error(s, t * 1e-6)) for s, t in zip(stages, res["yaw_urad"])])
     dec = np.array([float(yaw_error(s, t * 1e-6)) for s, t in zip(stages, res["yaw_dec_urad"])])
     return acc, dec
@@ -214,14 +218,14 @@ def worst_case_error(
     mass: float,
     y: float,
     guides: Sequence[str] | None = None,
+    model: YawModel | str | None = None,
+    numerics: Numerics | str | None = None,
     *,
-    formulation: str = "newton-euler",
-    numerics: str = "accurate",
-    pa_model: str | None = None,
     refine: bool = True,
 ) -> dict[str, Any]:
     """Worst-case yaw-induced error of one design over acceleration, deceleration and stroke.
 
+    ``model``, ``numerics``: as :func:`stagelab.lmstage.simulate` (objects or their string forms).
     ``refine``: as ``stagelab yaw`` (step-halving refinement, see :func:`_errors`).
 
     Returns
@@ -231,9 +235,10 @@ def worst_case_error(
         ``worst_stroke`` [m], ``worst_phase`` (``"acceleration"``/``"deceleration"``),
         ``cm`` per stroke position (fraction).
     """
+    model, numerics = YawModel.coerce(model), Numerics.coerce(numerics)
     strokes = space.stroke_positions()
     stages = [stage_with_design(stage, space, mass, y, guides, s) for s in strokes]
-    acc, dec = _errors(stages, formulation, numerics, pa_model, refine)
+    acc, dec = _errors(stages, model, numerics, refine)
     both = np.stack([np.abs(acc), np.abs(dec)])
     k = int(np.argmax(both.max(axis=0)))
     phase = "acceleration" if both[0, k] >= both[1, k] else "deceleration"
@@ -249,7 +254,7 @@ def worst_case_error(
     }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class DesignResult:
     """Optimum of :func:`optimise`.
 
@@ -277,7 +282,8 @@ class DesignResult:
         Best result per guide combination, as found by the search (default
         step, without the step-halving refinement; within its 1e-4 relative
         tolerance of the refined figures of ``yaw_error`` and ``baseline_yaw_error``).
-    formulation, numerics : str
+    model : YawModel
+    numerics : Numerics
     """
 
     stage: LMStage
@@ -290,9 +296,51 @@ class DesignResult:
     worst_stroke: float
     cm_range: tuple[float, float]
     candidates: list = field(default_factory=list)
-    formulation: str = "newton-euler"
-    numerics: str = "accurate"
+    model: YawModel = field(default_factory=YawModel)
+    numerics: Numerics = field(default_factory=Numerics)
     baseline: dict = field(default_factory=dict)
+
+    @property
+    def formulation(self) -> str:
+        """Equations of motion (``model.formulation``)."""
+        return self.model.formulation
+
+    def __repr__(self) -> str:
+        return (f"DesignResult({self.stage.name!r}, {self.model.formulation}: balancing {self.balancing_mass:.4g} kg at "
+                f"y = {self.balancing_y:.4g} m, guides {', '.join(self.guides)}, worst-case yaw error "
+                f"{self.yaw_error * 1e6:.4g} um (as given {self.baseline_yaw_error * 1e6:.4g} um))")
+
+    def to_dataset(self):
+        """The best design of every guide combination as an xarray Dataset (optimum and baseline in attrs)."""
+        import xarray as xr  # xarray is heavy: kept off the import path
+
+        feasible = [c for c in self.candidates if c.get("feasible")]
+        d = "candidate"
+        return xr.Dataset(
+            {
+                "balancing_mass": (d, [c["balancing_mass_kg"] for c in feasible], {"units": "kg"}),
+                "balancing_y": (d, [c["balancing_y_m"] for c in feasible], {"units": "m"}),
+                "yaw_error": (d, [c["yaw_error_um"] for c in feasible], {"units": "um"}),
+            },
+            coords={d: [", ".join(c["guides"]) for c in feasible]},
+            attrs={"stage": self.stage.name, "formulation": self.model.formulation, "numerics": self.numerics.scheme,
+                   "balancing_mass_kg": self.balancing_mass, "balancing_y_m": self.balancing_y,
+                   "guides": ", ".join(self.guides), "yaw_error_um": self.yaw_error * 1e6,
+                   "baseline_yaw_error_um": self.baseline_yaw_error * 1e6, "worst_phase": self.worst_phase,
+                   "worst_stroke_m": self.worst_stroke},
+        )
+
+    def plot(self, ax=None):
+        """Worst-case yaw error of the best design of every guide combination; returns the Figure.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Draw into this Axes (default: a new Figure).
+        """
+        from stagelab.plots.lmstage import design_figure  # plotting is optional: keeps matplotlib off the import path
+
+        return design_figure(self, ax=ax)
 
     def table11_row(self) -> dict[str, Any]:
         """The optimum as a [Cho2022] Table 11 row (length, width, l/w, balancing weight, FO, yaw error)."""
@@ -316,7 +364,7 @@ def _current(stage: LMStage, space: DesignSpace) -> tuple[float, float, tuple[st
         pm = stage.platform.point_masses[ib]
         m, y = pm.mass, pm.y
     guides = []
-    for _, blocks in _rails(stage):
+    for _, blocks in rail_list(stage):
         if all(b.simply_supported for b in blocks):
             guides.append(SIMPLY_SUPPORTED)
         else:
@@ -327,10 +375,9 @@ def _current(stage: LMStage, space: DesignSpace) -> tuple[float, float, tuple[st
 def optimise(
     stage: LMStage,
     space: DesignSpace,
+    model: YawModel | str | None = None,
+    numerics: Numerics | str | None = None,
     *,
-    formulation: str = "newton-euler",
-    numerics: str = "accurate",
-    pa_model: str | None = None,
     n_grid: int = 9,
     maxiter: int = 60,
 ) -> DesignResult:
@@ -346,11 +393,10 @@ def optimise(
     -------
     DesignResult
     """
-    from scipy import optimize
-
+    model, numerics = YawModel.coerce(model), Numerics.coerce(numerics)
     m0, y0, g0 = _current(stage, space)
-    base = worst_case_error(stage, space, m0, y0, None, formulation=formulation, numerics=numerics, pa_model=pa_model)
-    rails = _rails(stage)
+    base = worst_case_error(stage, space, m0, y0, None, model, numerics)
+    rails = rail_list(stage)
     allowed = space.guides or tuple((g,) for g in g0)
     if len(allowed) != len(rails):
         raise StageConfigError(f"guides for {len(allowed)} rail(s) given, the stage has {len(rails)}", "--guides")
@@ -369,7 +415,7 @@ def optimise(
         del probe
         pts = [(m, y) for m in masses for y in ys]
         stages = [stage_with_design(stage, space, m, y, combo, s) for m, y in pts for s in strokes]
-        acc, dec = _errors(stages, formulation, numerics, pa_model, refine=False)
+        acc, dec = _errors(stages, model, numerics, refine=False)
         worst = np.maximum(np.abs(acc), np.abs(dec)).reshape(len(pts), len(strokes)).max(axis=1)
         j = int(np.argmin(worst))
         best_m, best_y, best_val = float(pts[j][0]), float(pts[j][1]), float(worst[j])
@@ -377,8 +423,7 @@ def optimise(
         def objective(v, combo=combo):
             m = float(np.clip(v[0], 0.0, space.budget))
             y = float(np.clip(v[1], lo, hi)) if free_y else lo
-            return worst_case_error(stage, space, m, y, combo, formulation=formulation, numerics=numerics, pa_model=pa_model,
-                                    refine=False)["worst"]
+            return worst_case_error(stage, space, m, y, combo, model, numerics, refine=False)["worst"]
 
         if space.budget > 0:
             dm = space.budget / (len(masses) - 1) if len(masses) > 1 else space.budget
@@ -402,7 +447,7 @@ def optimise(
     best = min(feasible, key=lambda c: c["yaw_error_um"])
     combo = tuple(best["guides"])
     final = worst_case_error(stage, space, best["balancing_mass_kg"], best["balancing_y_m"], combo,
-                             formulation=formulation, numerics=numerics, pa_model=pa_model)
+                             model, numerics)
     worst_stage = stage_with_design(stage, space, best["balancing_mass_kg"], best["balancing_y_m"], combo, final["worst_stroke"])
     return DesignResult(
         stage=worst_stage,
@@ -415,7 +460,7 @@ def optimise(
         worst_stroke=final["worst_stroke"],
         cm_range=(float(final["cm"].min()), float(final["cm"].max())),
         candidates=candidates,
-        formulation=formulation,
+        model=model,
         numerics=numerics,
         baseline={
             "balancing_mass_kg": m0,
@@ -431,87 +476,8 @@ def optimise(
     )
 
 
-# ---------------------------------------------------------------------------
-# writing a stage file
-# ---------------------------------------------------------------------------
-def _q(value: float, unit: str) -> str:
-    return f'"{float(value)!r} {unit}"'
-
-
-def _s(text: str) -> str:
-    return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
-def stage_to_toml(stage: LMStage, header: Sequence[str] = ()) -> str:
-    """Serialise an :class:`LMStage` as a stage file (values exact: ``repr`` of the SI floats).
-
-    Every block is written with its own stiffness, vertical stiffness and
-    damping so that reading the file back gives the same stage.
-    """
-    lines = [f"# {h}" for h in header]
-    pf = stage.platform
-    prof = stage.profile
-    lines += [
-        'kind = "lmstage"',
-        f"name = {_s(stage.name)}",
-        f"description = {_s(stage.description)}",
-        f"gravity = {_q(stage.gravity, 'm/s^2')}",
-        "",
-        "[platform]",
-        f"length = {_q(pf.length, 'm')}",
-        f"width = {_q(pf.width, 'm')}",
-        f"mass = {_q(pf.mass, 'kg')}",
-    ]
-    if pf.centre_of_mass_y is not None:
-        lines.append(f"centre_of_mass_y = {_q(pf.centre_of_mass_y, 'm')}")
-    for pm in pf.point_masses:
-        lines += ["", "[[platform.point_masses]]", f"name = {_s(pm.name)}", f"mass = {_q(pm.mass, 'kg')}",
-                  f"x = {_q(pm.x, 'm')}", f"y = {_q(pm.y, 'm')}"]
-    lines += ["", "[drive]", f"offset = {_q(stage.drive.offset, 'm')}", f"mode = {_s(stage.drive.mode)}"]
-    if stage.drive.mode == "servo":
-        lines += [f"bandwidth = {_q(stage.drive.bandwidth, 'rad/s')}", f"damping_ratio = {stage.drive.damping_ratio!r}"]
-    lines += ["", "[friction]", f"mu = {float(stage.mu)!r}", "", "[profile]",
-              f"acceleration = {_q(prof.acceleration, 'm/s^2')}", f"t_acc = {_q(prof.t_acc, 's')}",
-              f"t_cruise = {_q(prof.t_cruise, 's')}", f"t_dec = {_q(prof.t_dec, 's')}", f"t_dwell = {_q(prof.t_dwell, 's')}"]
-    for rail, blocks in stage.rails().items():
-        ys = {b.y for b in blocks}
-        if len(ys) != 1:
-            raise ModelError(f"rail {rail!r} has blocks at different y; cannot write it as one rail")
-        xs = [b.x for b in blocks]
-        xmin, xmax = min(xs), max(xs)
-        # rail_offset = -parallelism * (x - xmin) / (xmax - xmin)  (params.read_lmstage)
-        last = max(blocks, key=lambda b: b.x)
-        parallelism = -last.rail_offset
-        for b in blocks:
-            frac = (b.x - xmin) / (xmax - xmin) if xmax > xmin else 1.0
-            if not math.isclose(b.rail_offset, -parallelism * frac, rel_tol=1e-12, abs_tol=1e-18):
-                raise ModelError(f"rail {rail!r}: the block offsets are not a linear parallelism error")
-        lines += ["", "[[rails]]", f"name = {_s(rail)}", f"y = {_q(blocks[0].y, 'm')}", f"parallelism = {_q(parallelism, 'm')}"]
-        from stagelab.physics.guides import catalog
-
-        cat = catalog()
-        for b in blocks:
-            lines += ["[[rails.blocks]]", f"name = {_s(b.name)}", f"x = {_q(b.x, 'm')}"]
-            g = cat.get(b.guide) if b.guide else None
-            exact = g is not None and g.vertical_stiffness == b.vertical_stiffness and (
-                b.simply_supported or g.horizontal_stiffness == b.stiffness)
-            if exact:
-                lines.append(f"guide = {_s(b.guide)}")
-            if b.simply_supported:
-                lines.append("simply_supported = true")
-                if not exact:
-                    lines.append(f"vertical_stiffness = {_q(b.vertical_stiffness, 'N/m')}")
-            else:
-                if not exact:
-                    lines += [f"stiffness = {_q(b.stiffness, 'N/m')}", f"vertical_stiffness = {_q(b.vertical_stiffness, 'N/m')}"]
-                lines.append(f"damping = {_q(b.damping, 'N*s/m')}")
-    return "\n".join(lines) + "\n"
-
-
 def write_design(result: DesignResult, path: str | Path, source: str = "") -> Path:
     """Write the optimised stage (travelling mass at the worst-case stroke position) as a stage TOML, atomically."""
-    from stagelab.cli.common import atomic_write_bytes
-
     st = result.stage
     row = result.table11_row()
     name = f"{st.name}-design" if not st.name.endswith("-design") else st.name
@@ -531,7 +497,7 @@ def write_design(result: DesignResult, path: str | Path, source: str = "") -> Pa
         f"CM over the stroke: {result.cm_range[0] * 100:.4g} % .. {result.cm_range[1] * 100:.4g} %.",
     ]
     text = stage_to_toml(st, header)
-    return atomic_write_bytes(path, text.encode("utf-8"))
+    return atomic_write_text(path, text)
 
 
 def space_from_table(stage: LMStage, table: Mapping[str, Any] | None = None, **overrides: Any) -> DesignSpace:
@@ -548,9 +514,6 @@ def space_from_table(stage: LMStage, table: Mapping[str, Any] | None = None, **o
     there is none); every catalogue model and ``simply_supported`` for every
     rail; no travelling mass; the stage's own parallelism.
     """
-    from stagelab.config import Reader
-    from stagelab.physics.guides import catalog
-
     r = Reader(dict(table or {}), "design")
     r.check_unknown(("budget", "region_y", "region_x", "guides", "moving_mass", "stroke", "moving", "n_stroke", "pa", "balancing"))
     balancing = overrides.get("balancing") or (r.string("balancing") if r.has("balancing") else None)
@@ -565,7 +528,7 @@ def space_from_table(stage: LMStage, table: Mapping[str, Any] | None = None, **o
     else:
         kw["region_y"] = (pm.y, pm.y) if pm is not None else (min(d, math.copysign(w2, d)), max(d, math.copysign(w2, d)))
     kw["region_x"] = r.quantity("region_x", "m", pm.x if pm is not None else 0.0)
-    rails = _rails(stage)
+    rails = rail_list(stage)
     allowed = tuple(catalog()) + (SIMPLY_SUPPORTED,)
     if r.has("guides"):
         g = r.sub("guides")

@@ -2,11 +2,9 @@
 
 - converged yaw: the yaw at the end of the acceleration phase (``t = 0.1 s``);
 - settling time: from the acceleration step until the yaw *vibration* stays
-  inside the band (0.1 urad, Fig. 12). The vibration is measured by its
-  envelope: at every extremum the half distance to the mean of its two
-  neighbouring extrema, so that the slow drift of the quasi-static yaw (the
-  ``cho2022`` lever arms change with the travel) is not counted as vibration;
-  the crossing of the band is interpolated on the exponential envelope;
+  inside the band (0.1 urad, Fig. 12), measured by its envelope:
+  :func:`stagelab.signals.settling_time` with ``method="envelope"`` (the
+  compiled integrator applies the same definition online);
 - yaw-induced position error: x-displacement of block 2 minus block 4
   (Fig. 14), ``e = theta (y_2 - y_4)``;
 - Abbe error at a named point: x-displacement of the point relative to the
@@ -18,67 +16,12 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from stagelab.errors import StageConfigError
 from stagelab.lmstage.params import LMStage
 
-__all__ = ["settling_time", "settling_time_band", "yaw_error", "abbe_error", "point_y", "point_names", "error_blocks"]
-
-
-def settling_time(t: np.ndarray, theta: np.ndarray, band: float = 0.1e-6, t_end: float | None = None) -> float:
-    """Settling time of the yaw vibration into ``band`` [s] (envelope definition, module docstring).
-
-    Parameters
-    ----------
-    t : ndarray
-        Time [s] (from the acceleration step at t = 0).
-    theta : ndarray
-        Yaw [rad].
-    band : float
-        Band [rad].
-    t_end : float, optional
-        End of the window [s].
-
-    Returns
-    -------
-    float
-        [s]; 0 if the vibration never leaves the band, NaN if it has not settled by ``t_end``.
-    """
-    t = np.asarray(t, float)
-    th = np.asarray(theta, float)
-    if t_end is not None:
-        keep = t <= t_end + 1e-12
-        t, th = t[keep], th[keep]
-    d = np.diff(th)
-    ext = np.nonzero(d[1:] * d[:-1] < 0)[0] + 1
-    if len(ext) < 3:
-        return 0.0
-    e = th[ext]
-    amp = np.abs(e[1:-1] - 0.5 * (e[:-2] + e[2:])) * 0.5
-    te = t[ext[1:-1]]
-    big = np.nonzero(amp > band)[0]
-    if len(big) == 0:
-        return 0.0
-    i = big[-1]
-    if i + 1 >= len(amp):
-        return math.nan
-    a0, a1 = amp[i], amp[i + 1]
-    if a1 < a0:
-        return float(te[i] + (te[i + 1] - te[i]) * math.log(a0 / band) / math.log(a0 / a1))
-    return float(te[i + 1])
-
-
-def settling_time_band(t: np.ndarray, theta: np.ndarray, reference: float, band: float = 0.1e-6) -> float:
-    """Classical settling time: last time ``|theta - reference| > band`` [s] (NaN if at the end)."""
-    out = np.nonzero(np.abs(np.asarray(theta) - reference) > band)[0]
-    if len(out) == 0:
-        return 0.0
-    if out[-1] + 1 >= len(t):
-        return math.nan
-    return float(np.asarray(t)[out[-1] + 1])
+__all__ = ["yaw_error", "abbe_error", "point_y", "point_names", "error_blocks"]
 
 
 def error_blocks(stage: LMStage) -> tuple[str, str]:

@@ -36,8 +36,8 @@ rail; friction acts at the blocks; the drive force acts along the drive line
     rotational inertia is Eq. (2) about the pole, and the time derivative of
     Eq. (6) replaces the misprinted Eq. (7). See ``docs/lmstage.md``.
 
-All functions here take SI floats and a flat parameter vector (layout below,
-built by :func:`stagelab.lmstage.simulate.parameter_vector`).
+All functions here take SI floats, a parameter row ``p`` and its flags ``f`` (a
+record of :data:`stagelab.lmstage.pack.FLAGS`), built by :func:`stagelab.lmstage.pack.pack`.
 """
 
 from __future__ import annotations
@@ -45,80 +45,39 @@ from __future__ import annotations
 import math
 
 import numba as nb
-import numpy as np
 
-__all__ = [
-    "NEWTON_EULER",
-    "CHO2022",
-    "N_STATE",
-    "MAX_BLOCKS",
-    "P",
-    "BLK",
-    "rhs",
-    "reference",
-    "drive_force",
-]
+from stagelab.lmstage.pack import (
+    B_C,
+    B_E,
+    B_K,
+    B_SIZE,
+    B_W,
+    B_X,
+    B_Y,
+    NEWTON_EULER,
+    P_BLK0,
+    P_D,
+    P_G,
+    P_IC,
+    P_M,
+    P_MINV,
+    P_MU,
+    P_PAW,
+    P_TACC,
+    P_TCRUISE,
+    P_TDEC,
+    P_VS,
+    P_WB,
+    P_XC,
+    P_YC,
+    P_ZETA,
+    P_ACC,
+)
 
-#: Formulation codes stored in the parameter vector.
-NEWTON_EULER = 0
-CHO2022 = 1
+__all__ = ["N_STATE", "rhs", "reference", "drive_force"]
 
 #: State vector: (x, x', y, y', theta, theta') [m, m/s, m, m/s, rad, rad/s].
 N_STATE = 6
-
-#: Largest number of blocks a parameter vector can hold.
-MAX_BLOCKS = 16
-
-
-P_M = 0  # total moving mass [kg]
-P_IC = 1  # yaw inertia about the centre of mass [kg m^2]
-P_XC = 2  # centre of mass, body x [m]
-P_YC = 3  # centre of mass, body y [m]
-P_D = 4  # drive line, body y [m]
-P_MU = 5  # friction coefficient [-]
-P_G = 6  # gravity [m/s^2]
-P_FORM = 7  # formulation code (NEWTON_EULER, CHO2022)
-P_DRIVE = 8  # 0: open loop F = m a_ref, 1: position servo
-P_WB = 9  # servo bandwidth [rad/s]
-P_ZETA = 10  # servo damping ratio [-]
-P_ACC = 11  # profile acceleration [m/s^2]
-P_TACC = 12  # acceleration time [s]
-P_TCRUISE = 13  # cruise time [s]
-P_TDEC = 14  # deceleration time [s]
-P_TDWELL = 15  # dwell time [s]
-P_YP0 = 16  # cho2022: initial pole y = centre of stiffness (Eq. 16) [m]
-P_VS = 17  # friction regularisation velocity [m/s]
-P_LATFRIC = 18  # newton-euler: 1 if the lateral reaction adds to the friction normal load
-P_CHOVAR = 19  # cho2022 ablations (docs/errata.md item 4): bit 1 no travel x_p in the lever arms, bit 2 no lateral -mu m g
-P_PAARM = 20  # cho2022: 0 rail offset force on its block's lever arm, 1 on lever arm PAW
-P_PAW = 21  # lever arm used when PAARM == 1 [m]
-P_NB = 22  # number of blocks
-P_MINV = 23  # 9 entries: inverse mass matrix (newton-euler), row major
-P_BLK0 = 32  # first block entry
-P_SIZE = P_BLK0 + 6 * MAX_BLOCKS
-
-B_X = 0  # body x of the block centre [m]
-B_Y = 1  # body y of the block centre (its rail) [m]
-B_K = 2  # lateral stiffness [N/m]
-B_C = 3  # lateral damping [N s/m]
-B_E = 4  # lateral offset of the rail at the block [m]
-B_W = 5  # vertical load carried by the block [N]
-B_SIZE = 6
-
-
-class P:
-    """Indices of the flat parameter vector (``P.M`` is ``P_M``, ...; SI units)."""
-
-
-class BLK:
-    """Offsets of one block's entries (block n starts at ``P.BLK0 + 6 n``)."""
-
-
-for _name, _value in list(globals().items()):
-    if _name.startswith("P_"):
-        setattr(P, _name[2:], _value)
-    elif _name.startswith("B_"):
-        setattr(BLK, _name[2:], _value)
 
 
 @nb.njit(cache=True, fastmath=False)
@@ -156,7 +115,7 @@ def reference(p, t):
 
 
 @nb.njit(cache=True)
-def drive_force(p, t, a_ref, x_meas, v_meas):
+def drive_force(p, f, t, a_ref, x_meas, v_meas):
     """Drive force [N]: open loop ``m a_ref`` ([Cho2022]) or a position servo.
 
     The servo is acceleration feed-forward plus PD feedback placed at the
@@ -164,7 +123,7 @@ def drive_force(p, t, a_ref, x_meas, v_meas):
     ``F = m (a_ref + WB^2 (x_ref - x) + 2 ZETA WB (v_ref - x'))``.
     """
     m = p[P_M]
-    if p[P_DRIVE] == 0.0:
+    if not f.servo:
         return m * a_ref
     _, v_ref, x_ref = reference(p, t)
     wb = p[P_WB]
@@ -186,7 +145,7 @@ def _sgn(u):
 
 
 @nb.njit(cache=True)
-def _rhs_newton_euler(p, t, z, a_ref, out):
+def _rhs_newton_euler(p, f, t, z, a_ref, out):
     """Small-angle Newton-Euler equations, ``out = z'`` (SI; module docstring, docs/lmstage.md).
 
     [Cho2022] Eq. (1) with the moments taken about the centre of mass (the
@@ -201,18 +160,18 @@ def _rhs_newton_euler(p, t, z, a_ref, out):
     th = z[4]
     om = z[5]
     mu = p[P_MU]
-    F = drive_force(p, t, a_ref, X + th * p[P_D], vX + om * p[P_D])
+    F = drive_force(p, f, t, a_ref, X + th * p[P_D], vX + om * p[P_D])
     fric = _sat(vX / p[P_VS])
     Qx = F
     Qy = 0.0
     Qt = F * p[P_D]
-    nb_ = int(p[P_NB])
-    for n in range(nb_):
+    latfric = 1.0 if f.lateral_friction else 0.0
+    for n in range(f.n_blocks):
         b = P_BLK0 + B_SIZE * n
         xn = p[b + B_X]
         yn = p[b + B_Y]
         fy = -p[b + B_K] * (Y - th * xn - p[b + B_E]) - p[b + B_C] * (vY - om * xn)
-        normal = p[b + B_W] + p[P_LATFRIC] * abs(fy)
+        normal = p[b + B_W] + latfric * abs(fy)
         fx = -mu * normal * fric
         Qx += fx
         Qy += fy
@@ -227,7 +186,7 @@ def _rhs_newton_euler(p, t, z, a_ref, out):
 
 
 @nb.njit(cache=True)
-def _rhs_cho2022(p, t, z, a_ref, out):
+def _rhs_cho2022(p, f, t, z, a_ref, out):
     """[Cho2022] Eq. (10) with Eqs. (2)-(8) as printed (true derivative for Eq. (7))."""
     xp = z[0]
     vx = z[1]
@@ -238,17 +197,15 @@ def _rhs_cho2022(p, t, z, a_ref, out):
     m = p[P_M]
     mu = p[P_MU]
     g = p[P_G]
-    F = drive_force(p, t, a_ref, xp, vx)
-    var = int(p[P_CHOVAR])
-    xl = 0.0 if var & 1 else 1.0  # travel x_p in the lever arms of Eqs. (3)-(4) (the literal reading)
-    lat = 0.0 if var & 2 else 1.0  # the printed lateral -mu m g of Eq. (10), sum F_y
+    F = drive_force(p, f, t, a_ref, xp, vx)
+    xl = 1.0 if f.travel_in_lever_arms else 0.0  # travel x_p in the lever arms of Eqs. (3)-(4) (the literal reading)
+    lat = 1.0 if f.lateral_mu_mg else 0.0  # the printed lateral -mu m g of Eq. (10), sum F_y
     ch = math.cos(0.5 * th)
     sh = math.sin(0.5 * th)
     sumR = 0.0
     fy = 0.0
     mom = F * (p[P_D] - yp)  # Eq. (10), moment of the drive about the pole
-    nb_ = int(p[P_NB])
-    for n in range(nb_):
+    for n in range(f.n_blocks):
         b = P_BLK0 + B_SIZE * n
         xn = p[b + B_X]
         yn = p[b + B_Y]
@@ -271,7 +228,7 @@ def _rhs_cho2022(p, t, z, a_ref, out):
         fy += sx * (R + extra)
         arm = A + mu * sy * B  # Eq. (10) lever arms, with friction mu R_n
         mom -= arm * R
-        if p[P_PAARM] == 0.0:
+        if not f.pa_arm:
             mom -= arm * extra
         else:
             mom -= p[P_PAW] * extra
@@ -287,13 +244,15 @@ def _rhs_cho2022(p, t, z, a_ref, out):
 
 
 @nb.njit(cache=True)
-def rhs(p, t, z, a_ref, out):
+def rhs(p, f, t, z, a_ref, out):
     """Right-hand side ``z' = f(t, z)`` of the selected formulation.
 
     Parameters
     ----------
-    p : ndarray, shape (P_SIZE,)
-        Parameter vector [SI].
+    p : ndarray, shape (P.SIZE,)
+        Parameter row [SI].
+    f : record of FLAGS
+        Integer and boolean options of the row (:mod:`stagelab.lmstage.pack`).
     t : float
         Time [s].
     z : ndarray, shape (6,)
@@ -303,7 +262,7 @@ def rhs(p, t, z, a_ref, out):
     out : ndarray, shape (6,)
         Written with the time derivative of ``z``.
     """
-    if p[P_FORM] == 0.0:
-        _rhs_newton_euler(p, t, z, a_ref, out)
+    if f.formulation == NEWTON_EULER:
+        _rhs_newton_euler(p, f, t, z, a_ref, out)
     else:
-        _rhs_cho2022(p, t, z, a_ref, out)
+        _rhs_cho2022(p, f, t, z, a_ref, out)

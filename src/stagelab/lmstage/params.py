@@ -1,7 +1,7 @@
 """Validated parameters of an LM-guide stage ([Cho2022]) and its stage file.
 
-A stage file (TOML, ``kind = "lmstage"``) is read with
-:class:`stagelab.config.Reader` into frozen dataclasses holding SI floats:
+A stage file (TOML, ``kind = "lmstage"``) is read by
+:func:`stagelab.lmstage.load` (:mod:`stagelab.lmstage.stagefile`) into frozen dataclasses holding SI floats:
 :class:`LMStage` with a :class:`Platform` (plate plus point masses), its
 :class:`Block` s (one per LM block, grouped by rail), friction, drive and
 motion profile. Every value is checked before any computation; errors are
@@ -61,7 +61,7 @@ may carry provenance ``{value = ..., source = "paper"|"assumed"|..., note = ...}
     [repeatability]                    # optional: read by stagelab.lmstage.repeatability
 
 The study tables (:data:`STUDY_TABLES`) belong to the design studies, whose
-modules validate them; the yaw model does not use them. :func:`read_lmstage`
+modules validate them; the yaw model does not use them. :func:`stagelab.lmstage.stagefile.read_lmstage`
 checks that each is a table and passes it through unchanged on
 :attr:`LMStage.study_tables` (so that a stage file written by ``stagelab
 design`` is read by ``stagelab yaw``); any other unknown top-level key is an error.
@@ -69,19 +69,16 @@ design`` is read by ``stagelab yaw``); any other unknown top-level key is an err
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from stagelab.config import Reader, StageDocument, load_stage
 from stagelab.errors import StageConfigError
-from stagelab.physics.guides import guide as _guide
-from stagelab.physics.guides import ratio_from_cs
+from stagelab.lmstage.pack import MAX_BLOCKS
+from stagelab.physics.guides import centre_of_stiffness, ratio_from_cs
 from stagelab.physics.profiles import G_CHO2022, Trapezoidal
 
 __all__ = [
@@ -92,8 +89,6 @@ __all__ = [
     "Drive",
     "LMStage",
     "STUDY_TABLES",
-    "read_lmstage",
-    "load_lmstage",
 ]
 
 #: Top-level tables of a stage file that belong to the design studies
@@ -370,8 +365,6 @@ class LMStage:
             raise StageConfigError(f"expected a positive gravity, got {self.gravity!r}", "gravity")
         if len(self.blocks) < 1:
             raise StageConfigError("a stage needs at least one block", "rails")
-        from stagelab.lmstage.model import MAX_BLOCKS
-
         if len(self.blocks) > MAX_BLOCKS:
             raise StageConfigError(f"at most {MAX_BLOCKS} blocks are supported, got {len(self.blocks)}", "rails")
         half_l, half_w = self.platform.length / 2, self.platform.width / 2
@@ -413,8 +406,6 @@ class LMStage:
     @property
     def centre_of_stiffness(self) -> tuple[float, float]:
         """Centre of stiffness of the blocks [m], [Cho2022] Eq. (16)."""
-        from stagelab.physics.guides import centre_of_stiffness
-
         return centre_of_stiffness([b.x for b in self.blocks], [b.y for b in self.blocks], [b.stiffness for b in self.blocks])
 
     @property
@@ -563,245 +554,3 @@ def _check_study(fo, cm, cs, pa, mu, damping) -> None:
             except (TypeError, ValueError):
                 shown = repr(value)
             raise StageConfigError(f"expected {expected}, got {shown}", key)
-
-
-# -- reading a stage file -------------------------------------------------------
-
-#: Point names with a fixed meaning in :func:`stagelab.lmstage.metrics.point_xy`.
-_RESERVED_POINTS = ("cm", "centre", "drive")
-
-_TOP = ("kind", "name", "description", "gravity", "platform", "drive", "friction", "profile", "rails") + STUDY_TABLES
-_BLOCK_KEYS = ("name", "x", "guide", "stiffness", "vertical_stiffness", "damping", "simply_supported")
-_RAIL_KEYS = ("name", "y", "guide", "stiffness", "vertical_stiffness", "damping", "simply_supported", "parallelism", "blocks")
-
-
-def _stiffness(r: Reader, inherited: dict, key_prefix: str) -> dict:
-    out = dict(inherited)
-    if r.has("guide") and r.has("stiffness"):
-        raise StageConfigError("give either guide or stiffness, not both", r.key("stiffness"))
-    if r.has("guide"):
-        g = _guide(r.string("guide"), r.key("guide"))
-        out.update(guide=g.name, stiffness=g.horizontal_stiffness, vertical_stiffness=g.vertical_stiffness)
-    if r.has("stiffness"):
-        out.update(guide=None, stiffness=r.quantity("stiffness", "N/m", nonnegative=True))
-        out.setdefault("vertical_stiffness", None)
-    if r.has("vertical_stiffness"):
-        out["vertical_stiffness"] = r.quantity("vertical_stiffness", "N/m", positive=True)
-    if r.has("damping"):
-        out["damping"] = r.quantity("damping", "N*s/m", nonnegative=True)
-    if r.has("simply_supported"):
-        out["simply_supported"] = r.boolean("simply_supported")
-    return out
-
-
-def _prov(r: Reader, keys: Sequence[str], out: dict) -> None:
-    for k in keys:
-        if r.has(k):
-            tag = r.provenance(k)
-            if tag:
-                out[r.key(k)] = tag
-
-
-def _bandwidth(dr: Reader) -> float:
-    """Servo bandwidth: written in Hz (cycles per second), returned in rad/s."""
-    if not dr.has("bandwidth"):
-        return 2 * math.pi * 30.0
-    raw = dr.raw("bandwidth")
-    if isinstance(raw, str) and "rad" in raw:
-        raise StageConfigError(f"give the bandwidth in Hz (e.g. '30 Hz'), got {raw!r}", dr.key("bandwidth"))
-    return 2 * math.pi * dr.quantity("bandwidth", "Hz", positive=True)
-
-
-def read_lmstage(doc: StageDocument) -> LMStage:
-    """Validate a parsed stage document into an :class:`LMStage`.
-
-    Raises
-    ------
-    StageConfigError
-        Naming the key path, the value received and what was expected.
-    """
-    doc.require_kind("lmstage")
-    root = doc.reader()
-    root.check_unknown(_TOP)
-    prov: dict[str, str] = {}
-    name = root.string("name", doc.name)
-    description = root.string("description", "")
-    gravity = root.quantity("gravity", "m/s**2", G_CHO2022, positive=True)
-    _prov(root, ("gravity",), prov)
-    study_tables = {}
-    for key in STUDY_TABLES:  # passed through for the design studies, which validate them
-        if root.has(key):
-            raw = root.raw(key)
-            if not isinstance(raw, dict):
-                raise StageConfigError(f"expected a table ([{key}]), got {raw!r}", root.key(key))
-            study_tables[key] = copy.deepcopy(raw)
-
-    # platform
-    pr = root.sub("platform")
-    pr.check_unknown(("length", "width", "mass", "areal_density", "point_masses", "centre_of_mass_y", "points"))
-    length = pr.quantity("length", "m", positive=True)
-    width = pr.quantity("width", "m", positive=True)
-    if pr.has("mass") and pr.has("areal_density"):
-        raise StageConfigError("give either mass or areal_density, not both", pr.key("areal_density"))
-    if pr.has("areal_density"):
-        mass = pr.quantity("areal_density", "kg/m**2", positive=True) * length * width
-    else:
-        mass = pr.quantity("mass", "kg", positive=True)
-    _prov(pr, ("length", "width", "mass", "areal_density", "centre_of_mass_y"), prov)
-    pms = []
-    for i, r in enumerate(pr.items("point_masses", [])):
-        r.check_unknown(("name", "mass", "x", "y"))
-        pm_name = r.string("name", f"mass {i}")
-        pm = PointMass(pm_name, r.quantity("mass", "kg", nonnegative=True), r.quantity("x", "m"), r.quantity("y", "m"))
-        for coord, lim, dim in (("x", length / 2, "length"), ("y", width / 2, "width")):
-            if abs(getattr(pm, coord)) > lim * (1 + 1e-12):
-                raise StageConfigError(
-                    f"{coord} = {getattr(pm, coord):g} m lies outside the platform ({dim} {2 * lim:g} m)", r.key(coord)
-                )
-        _prov(r, ("mass", "x", "y"), prov)
-        pms.append(pm)
-    cmy = pr.quantity("centre_of_mass_y", "m", None)
-    if cmy is not None and abs(cmy) > width / 2:
-        raise StageConfigError(f"{cmy:g} m lies outside the platform (width {width:g} m)", pr.key("centre_of_mass_y"))
-    pts = []
-    point_names = {p.name for p in pms}
-    for i, r in enumerate(pr.items("points", [])):
-        r.check_unknown(("name", "x", "y"))
-        pt = NamedPoint(r.string("name"), r.quantity("x", "m"), r.quantity("y", "m"))
-        if pt.name in point_names or pt.name in _RESERVED_POINTS:
-            raise StageConfigError(f"duplicate point name {pt.name!r}", r.key("name"))
-        point_names.add(pt.name)
-        for coord, lim, dim in (("x", length / 2, "length"), ("y", width / 2, "width")):
-            if abs(getattr(pt, coord)) > lim * (1 + 1e-12):
-                raise StageConfigError(
-                    f"{coord} = {getattr(pt, coord):g} m lies outside the platform ({dim} {2 * lim:g} m)", r.key(coord)
-                )
-        pts.append(pt)
-    platform = Platform(length, width, mass, tuple(pms), cmy, tuple(pts))
-
-    # drive
-    dr = root.sub("drive")
-    dr.check_unknown(("offset", "fo", "mode", "bandwidth", "damping_ratio"))
-    if dr.has("offset") and dr.has("fo"):
-        raise StageConfigError("give either offset or fo, not both", dr.key("fo"))
-    if dr.has("fo"):
-        offset = dr.number("fo", minimum=-1.0, maximum=1.0) * width / 2
-    else:
-        offset = dr.quantity("offset", "m")
-    if abs(offset) > width / 2 * (1 + 1e-12):
-        raise StageConfigError(f"{offset:g} m lies outside the platform (|d| <= {width / 2:g} m)", dr.key("offset"))
-    drive = Drive(
-        offset,
-        dr.string("mode", "open-loop", choices=("open-loop", "servo")),
-        _bandwidth(dr),
-        dr.number("damping_ratio", 0.7, positive=True),
-    )
-    _prov(dr, ("offset", "fo", "bandwidth"), prov)
-
-    fr = root.sub("friction", {})
-    fr.check_unknown(("mu",))
-    mu = fr.number("mu", 0.02, nonnegative=True)
-    _prov(fr, ("mu",), prov)
-
-    pf = root.sub("profile", {})
-    pf.check_unknown(("acceleration", "t_acc", "t_cruise", "t_dec", "t_dwell"))
-    profile = Trapezoidal(
-        pf.quantity("acceleration", "m/s**2", G_CHO2022, positive=True),
-        pf.quantity("t_acc", "s", 0.1, positive=True),
-        pf.quantity("t_cruise", "s", 0.1, nonnegative=True),
-        pf.quantity("t_dec", "s", 0.1, nonnegative=True),
-        pf.quantity("t_dwell", "s", 0.0, nonnegative=True),
-    )
-    _prov(pf, ("acceleration", "t_acc", "t_cruise", "t_dec"), prov)
-
-    # rails and blocks
-    blocks: list[Block] = []
-    names: set[str] = set()
-    rails = root.items("rails")
-    if not rails:
-        raise StageConfigError("expected at least one [[rails]] table", "rails")
-    for i, rr in enumerate(rails):
-        rr.check_unknown(_RAIL_KEYS)
-        rail_name = rr.string("name", f"rail {i + 1}")
-        y = rr.quantity("y", "m")
-        if abs(y) > width / 2 * (1 + 1e-12):
-            raise StageConfigError(f"y = {y:g} m lies outside the platform (width {width:g} m)", rr.key("y"))
-        base = _stiffness(rr, {"damping": 0.0, "simply_supported": False}, rr.key(""))
-        parallelism = rr.quantity("parallelism", "m", 0.0, minimum=-0.01, maximum=0.01)
-        _prov(rr, ("y", "stiffness", "damping", "parallelism"), prov)
-        brs = rr.items("blocks")
-        if not brs:
-            raise StageConfigError("expected at least one block", rr.key("blocks"))
-        xs = []
-        specs = []
-        for j, br in enumerate(brs):
-            br.check_unknown(_BLOCK_KEYS)
-            spec = _stiffness(br, base, br.key(""))
-            x = br.quantity("x", "m")
-            if abs(x) > length / 2 * (1 + 1e-12):
-                raise StageConfigError(
-                    f"x = {x:g} m lies outside the platform (length {length:g} m, |x| <= {length / 2:g} m)", br.key("x")
-                )
-            if "stiffness" not in spec:
-                if not spec.get("simply_supported"):
-                    raise StageConfigError("missing required key: give guide or stiffness (or simply_supported = true)", br.key("stiffness"))
-                spec["stiffness"] = 0.0
-            bname = br.string("name", str(len(blocks) + len(specs) + 1))
-            if bname in names:
-                raise StageConfigError(f"duplicate block name {bname!r}", br.key("name"))
-            names.add(bname)
-            _prov(br, ("x", "stiffness", "damping"), prov)
-            xs.append(x)
-            specs.append((bname, x, spec, br))
-        xmin, xmax = min(xs), max(xs)
-        for bname, x, spec, br in specs:
-            ss = bool(spec.get("simply_supported", False))
-            k = 0.0 if ss else float(spec["stiffness"])
-            kv = spec.get("vertical_stiffness") or (spec["stiffness"] if spec.get("stiffness") else None)
-            if kv is None or not kv > 0:
-                kv = _guide("HSR20").vertical_stiffness if ss else k
-            frac = (x - xmin) / (xmax - xmin) if xmax > xmin else 1.0
-            blocks.append(
-                Block(
-                    name=bname,
-                    rail=rail_name,
-                    x=x,
-                    y=y,
-                    stiffness=k,
-                    damping=0.0 if ss else float(spec.get("damping", 0.0)),
-                    vertical_stiffness=float(kv),
-                    rail_offset=-parallelism * frac,
-                    guide=spec.get("guide"),
-                    simply_supported=ss,
-                )
-            )
-    return LMStage(
-        name=name,
-        platform=platform,
-        blocks=tuple(blocks),
-        drive=drive,
-        mu=mu,
-        profile=profile,
-        gravity=gravity,
-        description=description,
-        provenance=prov,
-        study_tables=study_tables,
-    )
-
-
-def load_lmstage(stage: str | Path | StageDocument | LMStage, overrides: Sequence[str] = ()) -> LMStage:
-    """Load a bundled stage by name or a TOML file by path into an :class:`LMStage`.
-
-    Parameters
-    ----------
-    stage : str, Path, StageDocument or LMStage
-        ``"cho2022-no4"``, a path, or an already loaded stage (returned as is
-        when there are no overrides).
-    overrides : sequence of str
-        ``"dotted.key=VALUE"`` overrides (``--set``), validated like the file.
-    """
-    if isinstance(stage, LMStage):
-        if overrides:
-            raise StageConfigError("overrides need a stage file or name, not an LMStage object")
-        return stage
-    return read_lmstage(load_stage(stage, overrides))

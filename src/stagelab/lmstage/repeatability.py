@@ -45,16 +45,19 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
 
+from stagelab.config import Reader
 from stagelab.errors import StageConfigError
-from stagelab.physics.profiles import Trapezoidal
-from stagelab.lmstage.model import BLK, P
+from stagelab.lmstage.design import DesignSpace, balancing_index, stage_with_design
+from stagelab.lmstage.options import Numerics, YawModel
+from stagelab.lmstage.pack import Packed, pack
 from stagelab.lmstage.params import LMStage
-from stagelab.lmstage.simulate import parameter_vector, simulate_batch
+from stagelab.lmstage.simulate import simulate_batch
+from stagelab.physics.profiles import Trapezoidal
 
 __all__ = ["RepeatabilitySpec", "RepeatabilityResult", "run_repeatability", "spec_from_table", "PAPER"]
 
@@ -134,8 +137,6 @@ class RepeatabilitySpec:
 
 def spec_from_table(table: Mapping[str, Any] | None, **overrides: Any) -> RepeatabilitySpec:
     """A :class:`RepeatabilitySpec` from a stage file's ``[repeatability]`` table plus overrides (None ignored)."""
-    from stagelab.config import Reader
-
     r = Reader(dict(table or {}), "repeatability")
     allowed = {f.name for f in dataclasses.fields(RepeatabilitySpec)}
     r.check_unknown(allowed)
@@ -158,7 +159,7 @@ def spec_from_table(table: Mapping[str, Any] | None, **overrides: Any) -> Repeat
     return dataclasses.replace(d, **kw)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class RepeatabilityResult:
     """Result of :func:`run_repeatability`.
 
@@ -183,7 +184,9 @@ class RepeatabilityResult:
     seed : int
     points, cycles : int
     spec : RepeatabilitySpec
-    formulation : str
+    model : YawModel
+    balancing_mass_kg : float
+        The balancing mass used [kg].
     """
 
     err_x_um: np.ndarray
@@ -206,8 +209,52 @@ class RepeatabilityResult:
     points: int
     cycles: int
     spec: RepeatabilitySpec
-    formulation: str = "newton-euler"
+    model: YawModel = YawModel()
     balancing_mass_kg: float = 0.0
+
+    @property
+    def formulation(self) -> str:
+        """Equations of motion (``model.formulation``)."""
+        return self.model.formulation
+
+    def __repr__(self) -> str:
+        return (f"RepeatabilityResult({self.points} points x {self.cycles} cycles, seed {self.seed}, "
+                f"{'with' if self.balancing else 'without'} balancing: sigma x {self.sigma_x_um:.3g} um "
+                f"({self.sigma_level_x:.3g} sigma), y {self.sigma_y_um:.3g} um ({self.sigma_level_y:.3g} sigma))")
+
+    def to_dataset(self):
+        """The measured errors per point and cycle as an xarray Dataset (units in attrs)."""
+        import xarray as xr  # xarray is heavy: kept off the import path
+
+        um = {"units": "um"}
+        pc = ("point", "cycle")
+        return xr.Dataset(
+            {
+                "err_x": (pc, self.err_x_um, um),
+                "err_y": (pc, self.err_y_um, um),
+                "dev_x": (pc, self.dev_x_um, um),
+                "dev_y": (pc, self.dev_y_um, um),
+                "yaw_dec": (pc, self.yaw_dec_urad, {"units": "urad"}),
+                "sigma_point_x": ("point", self.sigma_point_x_um, um),
+                "sigma_point_y": ("point", self.sigma_point_y_um, um),
+            },
+            coords={"point": np.arange(self.points), "cycle": np.arange(self.cycles)},
+            attrs={"sigma_x_um": self.sigma_x_um, "sigma_y_um": self.sigma_y_um, "sigma_level_x": self.sigma_level_x,
+                   "sigma_level_y": self.sigma_level_y, "balancing": int(self.balancing), "seed": self.seed,
+                   "formulation": self.formulation, "balancing_mass_kg": self.balancing_mass_kg},
+        )
+
+    def plot(self, ax=None):
+        """Scatter of the deviations from each point's mean ([Cho2022] Fig. 28); returns the Figure.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Draw into this Axes (default: a new Figure).
+        """
+        from stagelab.plots.lmstage import repeatability_figure  # plotting is optional: keeps matplotlib off the import path
+
+        return repeatability_figure([self], tolerance_um=self.spec.tolerance * 1e6, axes=None if ax is None else [ax])
 
     def to_json(self) -> dict[str, Any]:
         """The numbers for ``--json`` (per-point arrays as lists)."""
@@ -243,15 +290,40 @@ def _pooled(dev: np.ndarray) -> float:
     return float(np.sqrt(np.sum(dev**2) / (dev.shape[0] * (n - 1))))
 
 
+def _varied_rows(row_stage: Mapping[float, LMStage], track: np.ndarray, spec: RepeatabilitySpec, prof: Trapezoidal,
+                 model: YawModel, numerics: Numerics, pa_move: np.ndarray, mu_block: np.ndarray,
+                 mu_move: np.ndarray) -> Packed:
+    """Kernel inputs of every move: the row's stage with its parallelism and friction draws.
+
+    Per-block friction is the blocks' friction normal loads ``mu_n W_n``
+    (newton-euler); the ``cho2022`` formulation has one mu, the mean of the
+    blocks' coefficients.
+    """
+    parts = []
+    for i in range(spec.points):
+        base = row_stage[float(track[i, 1])]
+        pa0 = -min((b.rail_offset for b in base.blocks), default=0.0)
+        for c in range(spec.cycles):
+            st = base.with_study(pa=pa0 + pa_move[i, c]) if len(base.rails()) == 2 else base
+            p = pack(st, model, numerics, prof)
+            f = mu_block * mu_move[i, c]
+            if model.formulation == "newton-euler":
+                p.block_column("w")[0, : f.size] *= f
+            else:
+                p.column("mu")[0] *= float(np.mean(f))
+            parts.append(p)
+    return Packed.concat(parts)
+
+
 def run_repeatability(
     stage: LMStage,
     spec: RepeatabilitySpec | None = None,
+    model: YawModel | str | None = None,
+    numerics: Numerics | str | None = None,
     *,
     seed: int = 0,
     balancing: bool = True,
     balancing_name: str | None = None,
-    formulation: str = "newton-euler",
-    numerics: str = "accurate",
 ) -> RepeatabilityResult:
     """Simulate the repeatability test (module docstring).
 
@@ -268,15 +340,14 @@ def run_repeatability(
         of mass is moved accordingly, as in :func:`stagelab.lmstage.design.stage_with_design`).
     balancing_name : str, optional
         Name of the balancing point mass (default: named like "balanc...").
-    formulation, numerics : str
-        Yaw model options.
+    model, numerics : YawModel, Numerics or str, optional
+        Yaw model options (as :func:`stagelab.lmstage.simulate`).
 
     Returns
     -------
     RepeatabilityResult
     """
-    from stagelab.lmstage.design import DesignSpace, balancing_index, stage_with_design
-
+    model, numerics = YawModel.coerce(model), Numerics.coerce(numerics)
     spec = spec or RepeatabilitySpec()
     rng = np.random.default_rng(seed)
     ib = balancing_index(stage, balancing_name)
@@ -301,25 +372,8 @@ def run_repeatability(
     servo_x = spec.servo_sigma_x * rng.standard_normal((spec.points, spec.cycles))
     servo_y = spec.servo_sigma_y * rng.standard_normal((spec.points, spec.cycles))
 
-    rows_p = []
-    stages = []
-    for i in range(spec.points):
-        base = row_stage[float(track[i, 1])]
-        pa0 = -min((b.rail_offset for b in base.blocks), default=0.0)
-        for c in range(spec.cycles):
-            st = base.with_study(pa=pa0 + pa_move[i, c]) if len(base.rails()) == 2 else base
-            p = parameter_vector(st, formulation, numerics, prof)
-            f = mu_block * mu_move[i, c]
-            if formulation == "newton-euler":
-                for n in range(n_blocks):
-                    p[P.BLK0 + BLK.SIZE * n + BLK.W] *= f[n]
-            else:
-                p[P.MU] *= float(np.mean(f))
-            rows_p.append(p)
-            stages.append(st)
-    params = np.stack(rows_p)
-    method = "auto" if numerics == "accurate" else "implicit-euler"
-    res = simulate_batch(params, 2 * t_move, method=method, t_conv=t_move, t_window=t_move)
+    params = _varied_rows(row_stage, track, spec, prof, model, numerics, pa_move, mu_block, mu_move)
+    res = simulate_batch(params, 2 * t_move, method=numerics.integrator("auto"), t_conv=t_move, t_window=t_move)
     theta = res.final[:, 4].reshape(spec.points, spec.cycles)
     d = stage.drive.offset
     theta_rest = hold * theta
@@ -351,6 +405,6 @@ def run_repeatability(
         points=spec.points,
         cycles=spec.cycles,
         spec=spec,
-        formulation=formulation,
+        model=model,
         balancing_mass_kg=mass_used,
     )

@@ -31,7 +31,7 @@ for ``"paper"`` explicitly.
 Time step
 ---------
 ``dt_policy="design"`` (grid default) integrates every design exactly as
-``stagelab yaw`` does (:func:`~stagelab.lmstage.simulate.simulate` with its
+``stagelab yaw`` does (:func:`stagelab.lmstage.simulate` with its
 defaults): RK4 on the fixed step ladder over the whole profile, then the
 step-halving check (rerun at half the step; if the yaw trajectory changes by
 1e-4 or more relative to its peak, continue with the halved step, at most 5
@@ -60,48 +60,38 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from stagelab import __version__
 from stagelab.errors import StageConfigError
-from stagelab.sweep import Grid, Parameter, RandomDesign, parse_grid_spec, parse_random_spec, run_sweep
-from stagelab.lmstage.params import Block, LMStage, PointMass, load_lmstage
-from stagelab.lmstage.model import P
-from stagelab.lmstage.simulate import (
-    BAND,
-    FORMULATIONS,
-    NUMERICS,
-    PA_MODELS,
-    REFINE_TOL,
-    converge_batch,
-    exact_applicable,
-    exact_matrices,
-    pa_model_lever_arm,
-    parameter_vector,
-    simulate_batch,
-    default_step,
-)
+from stagelab.lmstage.converge import converge_batch
+from stagelab.lmstage.metrics import yaw_error
+from stagelab.lmstage.options import Numerics, YawModel, check_choice
+from stagelab.lmstage.pack import Packed, initial_state, pack
+from stagelab.lmstage.params import Block, LMStage, PointMass
+from stagelab.lmstage.simulate import BAND, run_kernel, simulate_batch
+from stagelab.lmstage.stagefile import load
+from stagelab.lmstage.steps import EXACT_DT_MAX, default_step
+from stagelab.physics.guides import catalog, guide
+from stagelab.sweep import Grid, Parameter, RandomDesign, SweepResult, parse_grid_spec, parse_random_spec, run_sweep
 
 __all__ = [
     "METRICS",
     "METRIC_UNITS",
-    "PA_MODELS",
     "SIMPLY_SUPPORTED",
+    "DT_POLICIES",
     "sweep_parameters",
+    "rail_list",
+    "set_guide",
     "apply_point",
-    "pa_lever_arm",
     "evaluate_stages",
     "StudyEvaluator",
     "make_plan",
     "run_study",
-    "STUDY_TABLES",
-    "load_study_stage",
 ]
-
-#: Stage-file tables read by the design studies (not by the yaw model).
-STUDY_TABLES = ("design", "repeatability")
 
 #: Metrics a study returns (the sweep variables).
 METRICS = ("yaw_urad", "settling_ms", "yaw_error_um", "yaw_dec_urad", "peak_urad")
@@ -123,36 +113,15 @@ METRIC_DOC = {
 CHUNK_OMEGA_DT = 0.15
 #: Guide choice meaning zero lateral stiffness ([Cho2022] Fig. 22).
 SIMPLY_SUPPORTED = "simply_supported"
-
-
-def load_study_stage(stage, overrides: Sequence[str] = ()) -> tuple[LMStage, dict]:
-    """Load a stage and the tables of the design studies.
-
-    A stage file may carry ``[design]`` and ``[repeatability]`` tables (see
-    :mod:`stagelab.lmstage.design`, :mod:`stagelab.lmstage.repeatability`);
-    they are taken out before the yaw model validates the rest.
-
-    Returns
-    -------
-    (LMStage, dict)
-        The stage and ``{"design": {...}, "repeatability": {...}}`` (empty tables if absent).
-    """
-    from stagelab.config import StageDocument, load_stage
-    from stagelab.lmstage.params import read_lmstage
-
-    if isinstance(stage, LMStage):
-        return stage, {k: {} for k in STUDY_TABLES}
-    doc = load_stage(stage, overrides)
-    tables = {k: dict(doc.data.get(k) or {}) for k in STUDY_TABLES}
-    data = {k: v for k, v in doc.data.items() if k not in STUDY_TABLES}
-    st = read_lmstage(StageDocument(doc.name, doc.kind, data, doc.source, doc.overrides))
-    return st, tables
+#: Step policies of a study (module docstring) and the integrator each asks of the accurate numerics.
+DT_POLICIES = {"design": "rk4", "chunk": "auto"}
 
 
 # ---------------------------------------------------------------------------
 # what can be swept
 # ---------------------------------------------------------------------------
-def _rails(stage: LMStage) -> list[tuple[str, list[Block]]]:
+def rail_list(stage: LMStage) -> list[tuple[str, list[Block]]]:
+    """The rails of ``stage`` in file order, ``[(name, blocks), ...]`` (``railN_guide`` is the N-th)."""
     return list(stage.rails().items())
 
 
@@ -164,8 +133,6 @@ def sweep_parameters(stage: LMStage) -> dict[str, Parameter]:
     model of the N-th rail of the file (or ``simply_supported``); ``pmN_mass``,
     ``pmN_x``, ``pmN_y`` are the N-th point mass of the file.
     """
-    from stagelab.physics.guides import catalog
-
     guides = tuple(catalog()) + (SIMPLY_SUPPORTED,)
     out = [
         Parameter("fo", "1", description="force offset FO, fraction (Eq. 13)", minimum=-1, maximum=1),
@@ -180,7 +147,7 @@ def sweep_parameters(stage: LMStage) -> dict[str, Parameter]:
         Parameter("acceleration", "m/s**2", description="profile acceleration", minimum=1e-9),
         Parameter("t_acc", "s", description="acceleration time of the profile", minimum=1e-9),
     ]
-    for i, _ in enumerate(_rails(stage)):
+    for i, _ in enumerate(rail_list(stage)):
         out.append(Parameter(f"rail{i + 1}_guide", choices=guides, description=f"guide model of rail {i + 1}"))
     for i, _ in enumerate(stage.platform.point_masses):
         out.append(Parameter(f"pm{i + 1}_mass", "kg", description=f"mass of point mass {i + 1}", minimum=0))
@@ -202,10 +169,9 @@ def _scale_geometry(stage: LMStage, sx: float, sy: float) -> LMStage:
     return stage.replace(platform=platform, blocks=blocks, drive=drive)
 
 
-def _set_guide(stage: LMStage, rail_index: int, model: str) -> LMStage:
-    from stagelab.physics.guides import guide
-
-    rails = _rails(stage)
+def set_guide(stage: LMStage, rail_index: int, model: str) -> LMStage:
+    """``stage`` with the guide ``model`` (a catalogue name or :data:`SIMPLY_SUPPORTED`) on rail ``rail_index``."""
+    rails = rail_list(stage)
     name, blocks = rails[rail_index]
     damping = max((b.damping for b in stage.blocks if b.stiffness > 0), default=0.0)
     new = {}
@@ -262,10 +228,10 @@ def apply_point(stage: LMStage, values: Mapping[str, Any]) -> LMStage:
         v["width"] = st.platform.length / v["aspect"]
     if "width" in v:
         st = _scale_geometry(st, 1.0, v["width"] / st.platform.width)
-    for i in range(len(_rails(st))):
+    for i in range(len(rail_list(st))):
         key = f"rail{i + 1}_guide"
         if key in v:
-            st = _set_guide(st, i, str(v[key]))
+            st = set_guide(st, i, str(v[key]))
     pms = list(st.platform.point_masses)
     changed = False
     for i, pm in enumerate(pms):
@@ -292,64 +258,30 @@ def apply_point(stage: LMStage, values: Mapping[str, Any]) -> LMStage:
     return st
 
 
-def pa_lever_arm(stage: LMStage, formulation: str, pa_model: str | None) -> float | None:
-    """Lever arm of the rail-offset force for the parameter vector [m] (None: the true one).
-
-    ``pa_model="paper"`` ([Cho2022] Table 9 as the paper computed it) applies
-    ``k4 PA`` with moment arm ``w`` (the rail spacing); it needs ``formulation="cho2022"``.
-    """
-    model = default_pa_model(formulation) if pa_model is None else pa_model
-    if model not in PA_MODELS:
-        raise StageConfigError(f"expected one of {', '.join(map(repr, PA_MODELS))}, got {model!r}", "pa_model")
-    if model == "physical":
-        return None
-    if formulation != "cho2022":
-        raise StageConfigError("pa_model='paper' (moment arm w) is the paper's Eq. (10) reading; use formulation='cho2022'", "pa_model")
-    return pa_model_lever_arm(stage, formulation, model)  # the rail spacing, as `stagelab yaw --pa-model paper`
-
-
-def default_pa_model(formulation: str) -> str:
-    """``"physical"`` (the reading of ``stagelab yaw``) in both formulations."""
-    return "physical"
-
-
 # ---------------------------------------------------------------------------
 # evaluation
 # ---------------------------------------------------------------------------
-def _method(numerics: str, dt_policy: str = "design") -> str:
-    # "design": the integrator of `stagelab yaw` (simulate's default, rk4 on the fixed step ladder);
-    # "chunk": "auto", the exact discretisation where it applies (newton-euler, open loop)
-    if numerics != "accurate":
-        return "implicit-euler"
-    return "rk4" if dt_policy == "design" else "auto"
-
-
-def mechanical_omega(rows: np.ndarray) -> np.ndarray:
+def mechanical_omega(inputs: Packed) -> np.ndarray:
     """Upper bound of the mechanical modes of each parameter row [rad/s].
 
     ``sqrt(sum k / m + sum k r^2 / I_c) + sum c / m + sum c r^2 / I_c`` (+ the
     servo bandwidth), i.e. the lateral and yaw modes of the guides; unlike the
-    Jacobian bound of :func:`~stagelab.lmstage.simulate.stable_dt` it leaves out
+    Jacobian bound of :func:`~stagelab.lmstage.steps.stable_dt` it leaves out
     the regularised stiction at rest, which is crossed within the first step
     and, being a saturation, cannot make the step unstable.
     """
-    rows = np.atleast_2d(rows)
-    n = rows.shape[0]
-    from stagelab.lmstage.model import BLK, MAX_BLOCKS
-
-    blk = rows[:, P.BLK0 : P.BLK0 + BLK.SIZE * MAX_BLOCKS].reshape(n, MAX_BLOCKS, BLK.SIZE)
-    used = np.arange(MAX_BLOCKS)[None, :] < rows[:, P.NB : P.NB + 1]
-    k = np.where(used, blk[:, :, BLK.K], 0.0)
-    c = np.where(used, blk[:, :, BLK.C], 0.0)
-    r2 = blk[:, :, BLK.X] ** 2 + blk[:, :, BLK.Y] ** 2
-    m, ic = rows[:, P.M], rows[:, P.IC]
+    used = inputs.block_used()
+    k = np.where(used, inputs.block_column("k"), 0.0)
+    c = np.where(used, inputs.block_column("c"), 0.0)
+    r2 = inputs.block_column("x") ** 2 + inputs.block_column("y") ** 2
+    m, ic = inputs.column("m"), inputs.column("ic")
     w = np.sqrt(k.sum(1) / m + (k * r2).sum(1) / ic) + c.sum(1) / m + (c * r2).sum(1) / ic
-    return w + np.where(rows[:, P.DRIVE] != 0, rows[:, P.WB], 0.0)
+    return w + np.where(inputs.flags["servo"], inputs.column("wb"), 0.0)
 
 
-def chunk_dt(rows: np.ndarray, t_acc: float) -> float:
+def chunk_dt(inputs: Packed, t_acc: float) -> float:
     """RK4 step of the ``chunk`` policy: ``omega_mech dt <= CHUNK_OMEGA_DT``, ``t_acc`` a multiple of it [s]."""
-    dt = CHUNK_OMEGA_DT / float(np.max(mechanical_omega(rows)))
+    dt = CHUNK_OMEGA_DT / float(np.max(mechanical_omega(inputs)))
     return t_acc / math.ceil(t_acc / dt - 1e-9)
 
 
@@ -357,50 +289,67 @@ def chunk_dt(rows: np.ndarray, t_acc: float) -> float:
 CHUNK_EXACT_OMEGA_DT = 0.4
 
 
-def _exact_chunk(rows: np.ndarray, t_end: float, t_conv: float, band: float):
+def _exact_chunk(inputs: Packed, t_end: float, t_conv: float, band: float):
     """The yaw model's ``exact`` discretisation (newton-euler, open loop) on a chunk, step from the guides' modes.
 
     Same kernel and inputs as ``simulate_batch(method="exact")``, except that the
     step and the number of RK4 sub-steps near a velocity reversal come from
     :func:`mechanical_omega` instead of the Jacobian bound, which includes the
-    regularised stiction at rest (docs/requests-lmstage.md, item 8). Returns
-    ``(yaw, settling_time, peak, final)``, or None if the kernel's interface
-    has changed (the caller then falls back to RK4).
+    regularised stiction at rest. Returns ``(yaw, settling_time, peak, final)``,
+    or None where a design diverged (the caller then falls back to RK4).
     """
-    from stagelab.lmstage import _kernels
-    from stagelab.lmstage.simulate import initial_state
+    omega = float(np.max(mechanical_omega(inputs)))
+    t_acc = float(inputs.column("tacc")[0])
+    dt = min(CHUNK_EXACT_OMEGA_DT / omega, EXACT_DT_MAX)
+    dt = t_acc / math.ceil(t_acc / dt - 1e-9)
+    i_conv = int(round(t_conv / dt))
+    run = run_kernel(inputs, initial_state(inputs), float(dt), int(round(t_end / dt)), "exact", i_conv=i_conv,
+                     i_window=i_conv, band=band, omega=omega)
+    if not np.all(np.isfinite(run.finals)):
+        return None
+    return run.metrics[:, 0].copy(), run.metrics[:, 1].copy(), run.metrics[:, 2].copy(), run.finals
 
-    try:
-        omega = float(np.max(mechanical_omega(rows)))
-        t_acc = float(rows[0, P.TACC])
-        dt = min(CHUNK_EXACT_OMEGA_DT / omega, 1.25e-4)
-        dt = t_acc / math.ceil(t_acc / dt - 1e-9)
-        nsteps = int(round(t_end / dt))
-        i_conv = int(round(t_conv / dt))
-        n = rows.shape[0]
-        traces, finals, metrics = np.zeros((n, 1, 6)), np.zeros((n, 6)), np.zeros((n, 3))
-        phi, gam = exact_matrices(rows, dt)
-        phih, gamh = exact_matrices(rows, dt / 2)
-        n_sub = max(1, math.ceil(dt * omega / 0.1))
-        a_max = float(np.max(rows[:, P.ACC] * np.maximum(1.0, rows[:, P.TACC] / np.maximum(rows[:, P.TDEC], 1e-12))))
-        v_switch = 2.0 * (a_max + float(np.max(rows[:, P.MU] * rows[:, P.G])) * 3.0) * dt + 10.0 * float(np.max(rows[:, P.VS]))
-        _kernels.integrate_batch(
-            np.ascontiguousarray(rows), initial_state(rows), float(dt), nsteps, _kernels.EXACT, 0, i_conv, i_conv,
-            float(band), traces, finals, metrics, phi, gam, phih, gamh, int(n_sub), float(v_switch),
-        )
-    except (TypeError, AttributeError, ValueError):  # the kernel's private interface changed
-        return None
-    if not np.all(np.isfinite(finals)):
-        return None
-    return metrics[:, 0].copy(), metrics[:, 1].copy(), metrics[:, 2].copy(), finals
+
+def _groups(stages: Sequence[LMStage], rows: Packed, method: str, dt_policy: str) -> dict[tuple, list[int]]:
+    """Designs that share one compiled batch: the same profile (one time grid) and, for the ``design``
+    policy, everything ``simulate_batch`` derives its step from (fastest-mode bound, friction), so that each
+    group is integrated exactly as a single ``stagelab yaw`` run of its designs."""
+    groups: dict[tuple, list[int]] = {}
+    mu, g, vs = rows.column("mu"), rows.column("g"), rows.column("vs")
+    for i, s in enumerate(stages):
+        prof = s.profile
+        key: tuple = (prof.acceleration, prof.t_acc, prof.t_cruise, prof.t_dec, prof.t_dwell)
+        if dt_policy == "design" and method != "implicit-euler":
+            # the step simulate_batch takes for this row alone: rows with equal default steps give bit for bit
+            # the results of single runs in one rk4 batch (per-row stiction sub-steps)
+            key = key + (default_step(rows.take(slice(i, i + 1)), method), mu[i], g[i], vs[i])
+        groups.setdefault(key, []).append(i)
+    return groups
+
+
+def _refined(p: Packed, prof, band: float, numerics: Numerics):
+    """The step-halving refinement of ``stagelab yaw`` on one group (``simulate`` is built on ``converge_batch``).
+
+    The rows of a group share their default step; rows that do not converge
+    get NaN (``stagelab yaw`` would stop). Returns ``(yaw, settling, peak, final)``
+    with the yaw at the end of the deceleration in ``final[:, 4]``.
+    """
+    t_dec_end = prof.t_acc + prof.t_cruise + prof.t_dec
+    cb = converge_batch(p, prof.duration, method="rk4", t_conv=prof.t_acc, band=band, t_window=prof.t_acc,
+                        tol=numerics.tol, checks=numerics.checks, sample_times=[t_dec_end])
+    yaw, settling, peak, yaw_dec = (
+        np.where(cb.converged, v, np.nan) for v in (cb.yaw, cb.settling_time, cb.peak, cb.samples[:, 0, 4])
+    )
+    final = np.zeros((p.n, 6))
+    final[:, 4] = yaw_dec
+    return yaw, settling, peak, final
 
 
 def evaluate_stages(
     stages: Sequence[LMStage],
+    model: YawModel | str | None = None,
+    numerics: Numerics | str | None = None,
     *,
-    formulation: str = "newton-euler",
-    numerics: str = "accurate",
-    pa_model: str | None = None,
     dt_policy: str = "design",
     band: float = BAND,
     decel: bool = False,
@@ -412,10 +361,10 @@ def evaluate_stages(
     ----------
     stages : sequence of LMStage
         The designs (any profiles; designs are grouped by profile and step).
-    formulation : {"newton-euler", "cho2022"}
-    numerics : {"accurate", "cho2022"}
-    pa_model : {"physical", "paper"}, optional
-        Parallelism model (module docstring).
+    model : YawModel or str, optional
+        Equations of motion and parallelism reading (module docstring).
+    numerics : Numerics or str, optional
+        Integrator scheme (``numerics.integrator`` of the policy's default).
     dt_policy : {"design", "chunk"}
         Step per design (equal to ``stagelab yaw``) or one step per batch.
     band : float
@@ -427,7 +376,7 @@ def evaluate_stages(
         ``yaw_dec_urad`` is always filled).
     refine : bool, optional
         Repeat the step-halving refinement of ``stagelab yaw``
-        (:func:`~stagelab.lmstage.simulate.converge_batch`), so that every design's numbers equal
+        (:func:`~stagelab.lmstage.converge_batch`), so that every design's numbers equal
         ``stagelab yaw``'s bit for bit. Default: on for ``dt_policy="design"``
         (numerics ``accurate``; ``cho2022`` numerics have a fixed step), off for
         ``"chunk"``. It simulates the whole profile twice (step and half step),
@@ -438,64 +387,32 @@ def evaluate_stages(
     dict of str to ndarray
         :data:`METRICS`, one value per stage (units in the names).
     """
-    from stagelab.lmstage.metrics import yaw_error
-
-    if formulation not in FORMULATIONS:
-        raise StageConfigError(f"expected one of {', '.join(FORMULATIONS)}, got {formulation!r}", "formulation")
-    if numerics not in NUMERICS:
-        raise StageConfigError(f"expected one of {', '.join(NUMERICS)}, got {numerics!r}", "numerics")
-    if dt_policy not in ("design", "chunk"):
-        raise StageConfigError(f"expected 'design' or 'chunk', got {dt_policy!r}", "dt_policy")
+    model, numerics = YawModel.coerce(model), Numerics.coerce(numerics)
+    method = numerics.integrator(DT_POLICIES[check_choice(dt_policy, tuple(DT_POLICIES), "dt_policy")])
     n = len(stages)
     out = {m: np.full(n, np.nan) for m in METRICS}
     if n == 0:
         return out
-    method = _method(numerics, dt_policy)
     if refine is None:
         refine = dt_policy == "design"
     refine = bool(refine) and method == "rk4"  # the step-halving check of simulate() is for numerics="accurate"
     yaw_rad = np.full(n, np.nan)
-    rows = np.stack(
-        [parameter_vector(s, formulation, numerics, pa_lever_arm=pa_lever_arm(s, formulation, pa_model)) for s in stages]
-    )
-    # Group by profile (a batch shares one time grid) and, for the "design" policy, by everything
-    # simulate_batch derives its step from (fastest-mode bound, friction), so that each group is
-    # integrated exactly as a single `stagelab yaw` run of its designs.
-    groups: dict[tuple, list[int]] = {}
-    for i, s in enumerate(stages):
-        prof = s.profile
-        key: tuple = (prof.acceleration, prof.t_acc, prof.t_cruise, prof.t_dec, prof.t_dwell)
-        if dt_policy == "design" and method != "implicit-euler":
-            r = rows[i]
-            # the step simulate_batch takes for this row alone (public, requests-lmstage 6): rows with equal
-            # default steps give bit for bit the results of single runs in one rk4 batch (per-row stiction sub-steps)
-            key = key + (default_step(rows[i : i + 1], method), r[P.MU], r[P.G], r[P.VS])
-        groups.setdefault(key, []).append(i)
-    for key, idx in groups.items():
+    rows = pack(list(stages), model, numerics)
+    for idx in _groups(stages, rows, method, dt_policy).values():
         prof = stages[idx[0]].profile
-        p = rows[idx]
+        p = rows.take(np.asarray(idx))
         t_end = prof.t_acc + prof.t_cruise + prof.t_dec if decel else prof.t_acc
         res, whole_profile = None, decel
-        if dt_policy == "chunk" and method == "auto" and exact_applicable(p):
+        if dt_policy == "chunk" and method == "auto" and p.open_loop():
             res = _exact_chunk(p, t_end, prof.t_acc, band)
         if res is None and refine:
-            # the step-halving refinement of `stagelab yaw` (simulate() is built on converge_batch); the rows of
-            # a group share their default step; rows that do not converge get NaN (`stagelab yaw` would stop)
-            t_dec_end = prof.t_acc + prof.t_cruise + prof.t_dec
-            cb = converge_batch(p, prof.duration, method="rk4", t_conv=prof.t_acc, band=band, t_window=prof.t_acc,
-                                tol=REFINE_TOL, sample_times=[t_dec_end])
-            yaw, settling, peak, yaw_dec = (
-                np.where(cb.converged, v, np.nan) for v in (cb.yaw, cb.settling_time, cb.peak, cb.samples[:, 0, 4])
-            )
-            final = np.zeros((len(idx), 6))
-            final[:, 4] = yaw_dec
-            res, whole_profile = (yaw, settling, peak, final), True
+            res, whole_profile = _refined(p, prof, band, numerics), True
         if res is None:
             m, dt = method, None
             if dt_policy == "chunk" and method == "auto":
                 m, dt = "rk4", chunk_dt(p, prof.t_acc)
-            res = simulate_batch(p, t_end, dt=dt, method=m, t_conv=prof.t_acc, band=band, t_window=prof.t_acc)
-            res = (res.yaw, res.settling_time, res.peak, res.final)
+            b = simulate_batch(p, t_end, dt=dt, method=m, t_conv=prof.t_acc, band=band, t_window=prof.t_acc)
+            res = (b.yaw, b.settling_time, b.peak, b.final)
         yaw, settling, peak, final = res
         out["yaw_urad"][idx] = yaw * 1e6
         out["settling_ms"][idx] = settling * 1e3
@@ -516,12 +433,12 @@ class StudyEvaluator:
     ----------
     stage : LMStage
         The base stage.
-    formulation, numerics : str
-        Yaw model options.
+    model : YawModel
+        Equations of motion and parallelism reading.
+    numerics : Numerics
+        Integrator scheme.
     fixed : tuple of (str, value)
         Study parameters held fixed for every point (e.g. ``(("fo", 0.8),)``).
-    pa_model : str, optional
-        Parallelism model (module docstring).
     dt_policy : str
         ``"design"`` or ``"chunk"`` (module docstring).
     decel : bool
@@ -532,10 +449,9 @@ class StudyEvaluator:
     """
 
     stage: LMStage
-    formulation: str = "newton-euler"
-    numerics: str = "accurate"
+    model: YawModel = YawModel()
+    numerics: Numerics = Numerics()
     fixed: tuple = ()
-    pa_model: str | None = None
     dt_policy: str = "design"
     decel: bool = False
     refine: bool | None = None
@@ -545,10 +461,9 @@ class StudyEvaluator:
         return json.dumps(
             {
                 "stage": repr(self.stage),
-                "formulation": self.formulation,
-                "numerics": self.numerics,
+                "model": repr(self.model),
+                "numerics": repr(self.numerics),
                 "fixed": [list(f) for f in self.fixed],
-                "pa_model": self.pa_model,
                 "dt_policy": self.dt_policy,
                 "decel": self.decel,
                 "refine": self.refine,
@@ -566,15 +481,8 @@ class StudyEvaluator:
                 item = arr[i]
                 values[k] = str(item) if isinstance(item, (str, np.str_)) else float(item)
             stages.append(apply_point(self.stage, values))
-        return evaluate_stages(
-            stages,
-            formulation=self.formulation,
-            numerics=self.numerics,
-            pa_model=self.pa_model,
-            dt_policy=self.dt_policy,
-            decel=self.decel,
-            refine=self.refine,
-        )
+        return evaluate_stages(stages, self.model, self.numerics, dt_policy=self.dt_policy, decel=self.decel,
+                               refine=self.refine)
 
 
 def make_plan(
@@ -588,17 +496,33 @@ def make_plan(
     return Grid(tuple(parse_grid_spec(s, parameters) for s in specs))
 
 
+def _study_attrs(st: LMStage, model: YawModel, numerics: Numerics, policy: str, refine: bool | None, fixed: dict,
+                 overrides: Sequence[str]) -> dict[str, Any]:
+    """Attributes of a study's Dataset: what was swept on which stage, and how."""
+    return {
+        "stage": st.name,
+        "formulation": model.formulation,
+        "numerics": numerics.scheme,
+        "pa_model": model.pa_model,
+        "dt_policy": policy,
+        "step_refinement": int(bool(refine if refine is not None else policy == "design") and numerics.scheme == "accurate"),
+        "fixed": json.dumps(fixed, default=str),
+        "overrides": json.dumps(list(overrides)),
+        "source": "[Cho2022] yaw model, stagelab.lmstage",
+        "stagelab_version": __version__,
+    }
+
+
 def run_study(
     stage: str | LMStage,
     grid: Sequence[str],
+    model: YawModel | str | None = None,
+    numerics: Numerics | str | None = None,
     *,
     fixed: Mapping[str, Any] | None = None,
     random: int | None = None,
     seed: int = 0,
     metrics: Sequence[str] = ("yaw_urad", "settling_ms", "yaw_error_um"),
-    formulation: str = "newton-euler",
-    numerics: str = "accurate",
-    pa_model: str | None = None,
     dt_policy: str | None = None,
     refine: bool | None = None,
     overrides: Sequence[str] = (),
@@ -607,9 +531,8 @@ def run_study(
     resume: bool = False,
     progress: bool = True,
     chunk_size: int | None = None,
-    return_stats: bool = False,
-):
-    """Sweep ``stage`` over ``grid`` and return an :class:`xarray.Dataset`.
+) -> SweepResult:
+    """Sweep ``stage`` over ``grid``.
 
     Parameters
     ----------
@@ -617,21 +540,30 @@ def run_study(
         Bundled stage name, path of a stage file, or a loaded stage.
     grid : sequence of str
         ``NAME=VALUES`` specs (:func:`stagelab.sweep.parse_grid_spec`).
+    model, numerics
+        As :func:`stagelab.lmstage.simulate` (objects or their string forms).
     fixed : mapping, optional
         Study parameters held fixed (e.g. ``{"fo": 0.8}``), SI / fractions.
     random : int, optional
         Draw this many random designs (seeded by ``seed``) instead of a grid.
     metrics : sequence of str
         Any of :data:`METRICS`.
-    formulation, numerics, pa_model, dt_policy, refine
+    dt_policy, refine
         See :class:`StudyEvaluator` (``dt_policy`` default: ``"design"`` for a
         grid, ``"chunk"`` for a random sweep).
     overrides : sequence of str
         ``--set`` overrides of the stage file.
-    out, scheduler, resume, progress, chunk_size, return_stats
+    out, scheduler, resume, progress, chunk_size
         See :func:`stagelab.sweep.run_sweep`.
+
+    Returns
+    -------
+    SweepResult
+        The metrics as a Dataset (``.to_dataset()``, attributes say how they
+        were computed) and the sweep's chunk counts (``.stats``).
     """
-    st = load_study_stage(stage, overrides)[0]
+    model, numerics = YawModel.coerce(model), Numerics.coerce(numerics)
+    st = load(stage, overrides)
     metrics = list(metrics)
     bad = [m for m in metrics if m not in METRICS]
     if bad:
@@ -640,39 +572,18 @@ def run_study(
     fixed = dict(fixed or {})
     for k in fixed:
         if k not in params:
-            raise StageConfigError(f"unknown study parameter {k!r}; sweepable: {', '.join(sorted(params))}")
+            raise StageConfigError(f"unknown study parameter {k!r}; sweepable: {', '.join(sorted(params))}", k)
     plan = make_plan(grid, params, random, seed)
     swept = set(plan.dims) if isinstance(plan, Grid) else {r.name for r in plan.ranges}
     fixed = {k: v for k, v in fixed.items() if k not in swept}
-    pa_lever_arm(st, formulation, pa_model)  # validate before any work
+    if dt_policy is not None:
+        check_choice(dt_policy, tuple(DT_POLICIES), "dt_policy")
     if refine and dt_policy == "chunk":
         raise StageConfigError("the step-halving refinement needs dt_policy='design' (the step of stagelab yaw)", "--refine")
     # an explicit refine=True makes a random sweep integrate every design as stagelab yaw does, too
     policy = dt_policy or ("chunk" if random is not None and not refine else "design")
-    evaluator = StudyEvaluator(
-        st,
-        formulation,
-        numerics,
-        tuple(sorted(fixed.items())),
-        pa_model,
-        policy,
-        decel="yaw_dec_urad" in metrics,
-        refine=refine,
-    )
-    from stagelab import __version__
-
-    attrs = {
-        "stage": st.name,
-        "formulation": formulation,
-        "numerics": numerics,
-        "pa_model": pa_model or default_pa_model(formulation),
-        "dt_policy": policy,
-        "step_refinement": int(bool(refine if refine is not None else policy == "design") and numerics == "accurate"),
-        "fixed": json.dumps(fixed, default=str),
-        "overrides": json.dumps(list(overrides)),
-        "source": "[Cho2022] yaw model, stagelab.lmstage",
-        "stagelab_version": __version__,
-    }
+    evaluator = StudyEvaluator(st, model, numerics, tuple(sorted(fixed.items())), policy, decel="yaw_dec_urad" in metrics,
+                               refine=refine)
     metric_attrs = {m: {"units": METRIC_UNITS[m], "long_name": METRIC_DOC[m]} for m in metrics}
     return run_sweep(
         evaluator,
@@ -683,7 +594,6 @@ def run_study(
         out=out,
         resume=resume,
         progress=progress,
-        attrs=attrs,
+        attrs=_study_attrs(st, model, numerics, policy, refine, fixed, overrides),
         metric_attrs=metric_attrs,
-        return_stats=return_stats,
     )

@@ -1,6 +1,6 @@
 """Figures of the [Cho2022] LM-guide stage: yaw responses and the design studies.
 
-Every function takes results (:class:`~stagelab.lmstage.simulate.YawResult`,
+Every function takes results (:class:`~stagelab.lmstage.results.YawResult`,
 xarray Datasets, dataclasses), draws into ``ax`` / ``axes`` when given (else
 a new figure from :func:`stagelab.plots.figure.new_figure`) and returns the
 :class:`matplotlib.figure.Figure`; nothing is computed here. Titles name the
@@ -15,7 +15,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from stagelab.lmstage.simulate import YawResult
+from stagelab.lmstage.results import YawResult
 from stagelab.plots.figure import GRID, finish, new_figure
 
 __all__ = [
@@ -23,6 +23,7 @@ __all__ = [
     "sweep_figure",
     "family_figure",
     "repeatability_figure",
+    "design_figure",
     "waveforms_figure",
     "settling_figure",
 ]
@@ -377,3 +378,31 @@ def repeatability_figure(results: Sequence[Any], titles: Sequence[str] | None = 
         ax.legend(fontsize="x-small", loc="lower left")
     return finish(fig, axes is None, f"[Cho2022] Fig. 28: {results[0].points} points x {results[0].cycles} cycles (simulated)")
 
+
+def design_figure(result: Any, ax: Any = None) -> Figure:
+    """Worst-case yaw error of the best design of every guide combination ([Cho2022] Table 11 analysis).
+
+    Parameters
+    ----------
+    result : DesignResult
+        From :func:`stagelab.lmstage.design.optimise`; the stage as given is the dashed line.
+    ax : matplotlib Axes, optional
+        Draw into this axes instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axes = new_figure(ax)
+    ax = axes[0, 0]
+    feasible = [c for c in result.candidates if c.get("feasible")]
+    names = [", ".join(c["guides"]) for c in feasible]
+    ax.bar(np.arange(len(feasible)), [c["yaw_error_um"] for c in feasible], color="0.6")
+    ax.axhline(result.baseline_yaw_error * 1e6, color="k", ls="--", lw=1, label="stage as given")
+    ax.set_xticks(np.arange(len(feasible)), names, rotation=30, ha="right", fontsize="small")
+    ax.set_ylabel("worst-case yaw-induced error [um]")
+    ax.grid(True, axis="y", **GRID)
+    ax.legend(fontsize="small")
+    ax.set_title(f"design of {result.stage.name} ({result.formulation}): best balancing weight per guide combination",
+                 fontsize="medium")
+    return fig

@@ -43,7 +43,7 @@ def xstage_space(st: LMStage, budget: float | None = None, guides=None) -> Desig
 
 def _design_row(st: LMStage, space: DesignSpace, form: str) -> dict:
     pm = st.platform.point_masses[balancing_index(st)]
-    w = worst_case_error(st, space, pm.mass, pm.y, None, formulation=form)
+    w = worst_case_error(st, space, pm.mass, pm.y, None, form)
     return {
         "case": "paper's design", "formulation": form, "length_mm": st.platform.length * 1e3,
         "width_mm": st.platform.width * 1e3, "l_w": st.platform.length / st.platform.width,
@@ -57,7 +57,7 @@ def _design_row(st: LMStage, space: DesignSpace, form: str) -> dict:
 
 
 def _optimum_row(st: LMStage, space: DesignSpace, form: str) -> dict:
-    r = optimise(st, space, formulation=form)
+    r = optimise(st, space, form)
     row = r.table11_row()
     keys = ("length_mm", "width_mm", "l_w", "balancing_weight_kg", "fo_pct", "yaw_error_um")
     return {

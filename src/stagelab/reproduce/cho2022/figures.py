@@ -17,8 +17,7 @@ from typing import Any, Callable
 import numpy as np
 
 from stagelab.fileio import atomic_save_figure
-from stagelab.lmstage.params import LMStage
-from stagelab.lmstage.simulate import parameter_vector, simulate, simulate_batch
+from stagelab.lmstage import LMStage, Numerics, pack, simulate, simulate_batch
 from stagelab.reproduce.cho2022.cm_cs import table7, table8
 from stagelab.reproduce.cho2022.grids import settling_grid, stage_of, yaw_grid
 from stagelab.reproduce.cho2022.pa import table9, table10
@@ -42,7 +41,7 @@ def fig10(figures_dir: Path) -> Path:
 
     base = stage_of("cho2022-no4")
     fos = (0.2, 0.4, 0.6, 0.8)
-    results = [simulate(base.with_study(fo=f), formulation="cho2022") for f in fos]
+    results = [simulate(base.with_study(fo=f), "cho2022") for f in fos]
     fig = yaw_response_figure(results, labels=[f"FO {int(f * 100)} %" for f in fos],
                               title="[Cho2022] Fig. 10 reproduced: yaw vs time, No.4 (cho2022 formulation)",
                               band=False)  # Fig. 10 has no band; the band of one curve among four misleads (Fig. 12 has it)
@@ -69,7 +68,7 @@ def _fig11(emit: Emit, platforms: list[LMStage], names: list[str], cells: tuple)
 def _fig12(emit: Emit, no4: LMStage) -> None:
     from stagelab.plots.lmstage import settling_figure  # matplotlib only when figures are asked for
 
-    runs = {form: simulate(no4.with_study(fo=0.8), formulation=form, check_convergence=False)
+    runs = {form: simulate(no4.with_study(fo=0.8), form, Numerics(check_convergence=False))
             for form in ("cho2022", "newton-euler")}
     settle = {form: r.settling_time * 1e3 for form, r in runs.items()}
     fig = settling_figure(runs, title="[Cho2022] Fig. 12 reproduced: settling, 0.1 urad band\n(No.4, FO 80 %)",
@@ -182,7 +181,7 @@ def _fig23(emit: Emit, no4: LMStage) -> None:
     prof = no4.profile
     t0 = prof.t_acc + prof.t_cruise
     for form in ("cho2022", "newton-euler"):
-        p = np.stack([parameter_vector(s, form, "accurate") for s in (orig, impr, stiff)])
+        p = pack([orig, impr, stiff], form, "accurate")
         res = simulate_batch(p, prof.duration, t_conv=prof.t_acc, record_every=1)
         keep = res.t >= t0 - 0.01
         curves = {

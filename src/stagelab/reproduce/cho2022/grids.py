@@ -12,8 +12,7 @@ from typing import Iterable
 
 import numpy as np
 
-from stagelab.lmstage.params import LMStage, load_lmstage
-from stagelab.lmstage.simulate import parameter_vector, simulate_batch
+from stagelab.lmstage import LMStage, Numerics, YawModel, load, pack, simulate_batch
 from stagelab.reproduce.cho2022.paper import HELD_ACCELERATION, PA_VALUES, STUDY
 
 __all__ = ["stage_of", "yaw_grid", "settling_grid", "cm_cs_grid", "pa_grid"]
@@ -21,7 +20,12 @@ __all__ = ["stage_of", "yaw_grid", "settling_grid", "cm_cs_grid", "pa_grid"]
 
 def stage_of(stage: str | LMStage) -> LMStage:
     """``stage`` itself, or the bundled stage of that name."""
-    return stage if isinstance(stage, LMStage) else load_lmstage(stage)
+    return stage if isinstance(stage, LMStage) else load(stage)
+
+
+def _model(formulation: str, arm: float | None) -> YawModel:
+    """The yaw model with the paper's PA reading on moment arm ``arm`` [m] (None: the physical lever arm)."""
+    return YawModel(formulation) if arm is None else YawModel(formulation, "paper", pa_lever_arm=arm)
 
 
 def yaw_grid(
@@ -47,9 +51,9 @@ def yaw_grid(
         Lever arm of the rail-offset force ``k4 PA`` [m]; block 4's own arm by default.
     """
     stages = list(stages)
-    params = np.stack([parameter_vector(s, formulation, numerics, pa_lever_arm=arm) for s in stages])
+    params = pack(stages, _model(formulation, arm), numerics)
     prof = stages[0].profile
-    method = "auto" if numerics == "accurate" else "implicit-euler"
+    method = Numerics.coerce(numerics).integrator("auto")
     res = simulate_batch(params, prof.t_acc if t_end is None else t_end, method=method, t_conv=prof.t_acc)
     return res.yaw
 
@@ -67,8 +71,8 @@ def settling_grid(
     """
     stages = list(stages)
     prof = stages[0].profile.step(held)
-    params = np.stack([parameter_vector(s, formulation, numerics, prof, pa_lever_arm=arm) for s in stages])
-    method = "auto" if numerics == "accurate" else "implicit-euler"
+    params = pack(stages, _model(formulation, arm), numerics, prof)
+    method = Numerics.coerce(numerics).integrator("auto")
     res = simulate_batch(params, held, method=method, t_conv=held, t_window=held)
     return res.settling_time
 

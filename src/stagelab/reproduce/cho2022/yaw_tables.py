@@ -12,9 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from stagelab.lmstage.model import P
-from stagelab.lmstage.params import LMStage
-from stagelab.lmstage.simulate import parameter_vector, simulate_batch
+from stagelab.lmstage import LMStage, YawModel, pack, simulate_batch
 from stagelab.reproduce.cho2022.grids import settling_grid, stage_of, yaw_grid
 from stagelab.reproduce.cho2022.paper import NUMERICS_NOTE, PAPER, TOL
 from stagelab.results import Cell, Table, relative_error, within
@@ -109,7 +107,7 @@ def table5(stage: str | LMStage = "cho2022-no4") -> Table:
 
 
 def _yaw(stage: LMStage, formulation: str = "cho2022", **kw) -> float:
-    p = parameter_vector(stage, formulation, **kw)[None]
+    p = pack(stage, YawModel(formulation, **kw))
     return float(simulate_batch(p, stage.profile.t_acc, t_conv=stage.profile.t_acc).yaw[0]) * 1e6
 
 
@@ -149,8 +147,8 @@ def literal_reading() -> Table:
         cells.append(Cell(ok, reason=f"outside {tol:.0%}") if case == literal else Cell(predicted=True))
     # y_p(0) = 0 instead of the centre of stiffness (Eq. 16): set the initial pole in the row
     cs80 = base.with_study(cs=0.8)
-    p = parameter_vector(cs80, "cho2022")[None]
-    p[:, P.YP0] = 0.0
+    p = pack(cs80, "cho2022")
+    p.column("yp0")[:] = 0.0
     value = float(simulate_batch(p, cs80.profile.t_acc, t_conv=cs80.profile.t_acc).yaw[0]) * 1e6
     rows.append(_literal_row("y_p(0) = 0 instead of the centre of stiffness", "table7", "CM 0 / CS 80 %", 0.0012, value,
                              TOL["table7"][0], TOL["table7"][1])[0])

@@ -1,0 +1,359 @@
+"""The lmstage stage file (TOML, ``kind = "lmstage"``): reading, loading, writing.
+
+- :func:`load`: a bundled stage name or a path (plus ``"dotted.key=VALUE"``
+  overrides) -> validated :class:`~stagelab.lmstage.params.LMStage`;
+- :func:`read_lmstage`: a parsed :class:`~stagelab.config.StageDocument` -> LMStage;
+- :func:`stage_to_toml`: LMStage -> stage-file text that reads back to the same stage.
+
+The schema is in :mod:`stagelab.lmstage.params`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+from typing import Sequence
+
+from stagelab.config import Reader, StageDocument, load_stage
+from stagelab.errors import ModelError, StageConfigError
+from stagelab.lmstage.params import STUDY_TABLES, Block, Drive, LMStage, NamedPoint, Platform, PointMass
+from stagelab.physics.guides import catalog
+from stagelab.physics.guides import guide as _guide
+from stagelab.physics.profiles import G_CHO2022, Trapezoidal
+
+__all__ = ["load", "read_lmstage", "stage_to_toml"]
+
+#: Point names with a fixed meaning in :func:`stagelab.lmstage.metrics.point_xy`.
+_RESERVED_POINTS = ("cm", "centre", "drive")
+
+_TOP = ("kind", "name", "description", "gravity", "platform", "drive", "friction", "profile", "rails") + STUDY_TABLES
+_BLOCK_KEYS = ("name", "x", "guide", "stiffness", "vertical_stiffness", "damping", "simply_supported")
+_RAIL_KEYS = ("name", "y", "guide", "stiffness", "vertical_stiffness", "damping", "simply_supported", "parallelism", "blocks")
+
+
+def _stiffness(r: Reader, inherited: dict, key_prefix: str) -> dict:
+    out = dict(inherited)
+    if r.has("guide") and r.has("stiffness"):
+        raise StageConfigError("give either guide or stiffness, not both", r.key("stiffness"))
+    if r.has("guide"):
+        g = _guide(r.string("guide"), r.key("guide"))
+        out.update(guide=g.name, stiffness=g.horizontal_stiffness, vertical_stiffness=g.vertical_stiffness)
+    if r.has("stiffness"):
+        out.update(guide=None, stiffness=r.quantity("stiffness", "N/m", nonnegative=True))
+        out.setdefault("vertical_stiffness", None)
+    if r.has("vertical_stiffness"):
+        out["vertical_stiffness"] = r.quantity("vertical_stiffness", "N/m", positive=True)
+    if r.has("damping"):
+        out["damping"] = r.quantity("damping", "N*s/m", nonnegative=True)
+    if r.has("simply_supported"):
+        out["simply_supported"] = r.boolean("simply_supported")
+    return out
+
+
+def _prov(r: Reader, keys: Sequence[str], out: dict) -> None:
+    for k in keys:
+        if r.has(k):
+            tag = r.provenance(k)
+            if tag:
+                out[r.key(k)] = tag
+
+
+def _bandwidth(dr: Reader) -> float:
+    """Servo bandwidth: written in Hz (cycles per second), returned in rad/s."""
+    if not dr.has("bandwidth"):
+        return 2 * math.pi * 30.0
+    raw = dr.raw("bandwidth")
+    if isinstance(raw, str) and "rad" in raw:
+        raise StageConfigError(f"give the bandwidth in Hz (e.g. '30 Hz'), got {raw!r}", dr.key("bandwidth"))
+    return 2 * math.pi * dr.quantity("bandwidth", "Hz", positive=True)
+
+
+def _read_platform(root: Reader, prov: dict) -> Platform:
+    """The ``[platform]`` table: plate, point masses, explicit centre of mass, named points."""
+    pr = root.sub("platform")
+    pr.check_unknown(("length", "width", "mass", "areal_density", "point_masses", "centre_of_mass_y", "points"))
+    length = pr.quantity("length", "m", positive=True)
+    width = pr.quantity("width", "m", positive=True)
+    if pr.has("mass") and pr.has("areal_density"):
+        raise StageConfigError("give either mass or areal_density, not both", pr.key("areal_density"))
+    if pr.has("areal_density"):
+        mass = pr.quantity("areal_density", "kg/m**2", positive=True) * length * width
+    else:
+        mass = pr.quantity("mass", "kg", positive=True)
+    _prov(pr, ("length", "width", "mass", "areal_density", "centre_of_mass_y"), prov)
+    pms = []
+    for i, r in enumerate(pr.items("point_masses", [])):
+        r.check_unknown(("name", "mass", "x", "y"))
+        pm_name = r.string("name", f"mass {i}")
+        pm = PointMass(pm_name, r.quantity("mass", "kg", nonnegative=True), r.quantity("x", "m"), r.quantity("y", "m"))
+        for coord, lim, dim in (("x", length / 2, "length"), ("y", width / 2, "width")):
+            if abs(getattr(pm, coord)) > lim * (1 + 1e-12):
+                raise StageConfigError(
+                    f"{coord} = {getattr(pm, coord):g} m lies outside the platform ({dim} {2 * lim:g} m)", r.key(coord)
+                )
+        _prov(r, ("mass", "x", "y"), prov)
+        pms.append(pm)
+    cmy = pr.quantity("centre_of_mass_y", "m", None)
+    if cmy is not None and abs(cmy) > width / 2:
+        raise StageConfigError(f"{cmy:g} m lies outside the platform (width {width:g} m)", pr.key("centre_of_mass_y"))
+    pts = []
+    point_names = {p.name for p in pms}
+    for i, r in enumerate(pr.items("points", [])):
+        r.check_unknown(("name", "x", "y"))
+        pt = NamedPoint(r.string("name"), r.quantity("x", "m"), r.quantity("y", "m"))
+        if pt.name in point_names or pt.name in _RESERVED_POINTS:
+            raise StageConfigError(f"duplicate point name {pt.name!r}", r.key("name"))
+        point_names.add(pt.name)
+        for coord, lim, dim in (("x", length / 2, "length"), ("y", width / 2, "width")):
+            if abs(getattr(pt, coord)) > lim * (1 + 1e-12):
+                raise StageConfigError(
+                    f"{coord} = {getattr(pt, coord):g} m lies outside the platform ({dim} {2 * lim:g} m)", r.key(coord)
+                )
+        pts.append(pt)
+    return Platform(length, width, mass, tuple(pms), cmy, tuple(pts))
+
+
+def _read_drive(root: Reader, width: float, prov: dict) -> Drive:
+    """The ``[drive]`` table: drive line (offset or FO, [Cho2022] Eq. (13)), mode and servo settings."""
+    dr = root.sub("drive")
+    dr.check_unknown(("offset", "fo", "mode", "bandwidth", "damping_ratio"))
+    if dr.has("offset") and dr.has("fo"):
+        raise StageConfigError("give either offset or fo, not both", dr.key("fo"))
+    if dr.has("fo"):
+        offset = dr.number("fo", minimum=-1.0, maximum=1.0) * width / 2
+    else:
+        offset = dr.quantity("offset", "m")
+    if abs(offset) > width / 2 * (1 + 1e-12):
+        raise StageConfigError(f"{offset:g} m lies outside the platform (|d| <= {width / 2:g} m)", dr.key("offset"))
+    out = Drive(
+        offset,
+        dr.string("mode", "open-loop", choices=("open-loop", "servo")),
+        _bandwidth(dr),
+        dr.number("damping_ratio", 0.7, positive=True),
+    )
+    _prov(dr, ("offset", "fo", "bandwidth"), prov)
+    return out
+
+
+def _read_friction_profile(root: Reader, prov: dict) -> tuple[float, Trapezoidal]:
+    """The ``[friction]`` and ``[profile]`` tables: mu and the trapezoidal profile ([Cho2022] Section 3.1.1)."""
+    fr = root.sub("friction", {})
+    fr.check_unknown(("mu",))
+    mu = fr.number("mu", 0.02, nonnegative=True)
+    _prov(fr, ("mu",), prov)
+
+    pf = root.sub("profile", {})
+    pf.check_unknown(("acceleration", "t_acc", "t_cruise", "t_dec", "t_dwell"))
+    profile = Trapezoidal(
+        pf.quantity("acceleration", "m/s**2", G_CHO2022, positive=True),
+        pf.quantity("t_acc", "s", 0.1, positive=True),
+        pf.quantity("t_cruise", "s", 0.1, nonnegative=True),
+        pf.quantity("t_dec", "s", 0.1, nonnegative=True),
+        pf.quantity("t_dwell", "s", 0.0, nonnegative=True),
+    )
+    _prov(pf, ("acceleration", "t_acc", "t_cruise", "t_dec"), prov)
+    return mu, profile
+
+
+def _read_rails(root: Reader, length: float, width: float, prov: dict) -> list[Block]:
+    """The ``[[rails]]`` with their blocks (stiffness from the guide catalogue or given, parallelism error)."""
+    blocks: list[Block] = []
+    names: set[str] = set()
+    rails = root.items("rails")
+    if not rails:
+        raise StageConfigError("expected at least one [[rails]] table", "rails")
+    for i, rr in enumerate(rails):
+        rr.check_unknown(_RAIL_KEYS)
+        rail_name = rr.string("name", f"rail {i + 1}")
+        y = rr.quantity("y", "m")
+        if abs(y) > width / 2 * (1 + 1e-12):
+            raise StageConfigError(f"y = {y:g} m lies outside the platform (width {width:g} m)", rr.key("y"))
+        base = _stiffness(rr, {"damping": 0.0, "simply_supported": False}, rr.key(""))
+        parallelism = rr.quantity("parallelism", "m", 0.0, minimum=-0.01, maximum=0.01)
+        _prov(rr, ("y", "stiffness", "damping", "parallelism"), prov)
+        brs = rr.items("blocks")
+        if not brs:
+            raise StageConfigError("expected at least one block", rr.key("blocks"))
+        xs = []
+        specs = []
+        for j, br in enumerate(brs):
+            br.check_unknown(_BLOCK_KEYS)
+            spec = _stiffness(br, base, br.key(""))
+            x = br.quantity("x", "m")
+            if abs(x) > length / 2 * (1 + 1e-12):
+                raise StageConfigError(
+                    f"x = {x:g} m lies outside the platform (length {length:g} m, |x| <= {length / 2:g} m)", br.key("x")
+                )
+            if "stiffness" not in spec:
+                if not spec.get("simply_supported"):
+                    raise StageConfigError("missing required key: give guide or stiffness (or simply_supported = true)", br.key("stiffness"))
+                spec["stiffness"] = 0.0
+            bname = br.string("name", str(len(blocks) + len(specs) + 1))
+            if bname in names:
+                raise StageConfigError(f"duplicate block name {bname!r}", br.key("name"))
+            names.add(bname)
+            _prov(br, ("x", "stiffness", "damping"), prov)
+            xs.append(x)
+            specs.append((bname, x, spec, br))
+        xmin, xmax = min(xs), max(xs)
+        for bname, x, spec, br in specs:
+            ss = bool(spec.get("simply_supported", False))
+            k = 0.0 if ss else float(spec["stiffness"])
+            kv = spec.get("vertical_stiffness") or (spec["stiffness"] if spec.get("stiffness") else None)
+            if kv is None or not kv > 0:
+                kv = _guide("HSR20").vertical_stiffness if ss else k
+            frac = (x - xmin) / (xmax - xmin) if xmax > xmin else 1.0
+            blocks.append(
+                Block(
+                    name=bname,
+                    rail=rail_name,
+                    x=x,
+                    y=y,
+                    stiffness=k,
+                    damping=0.0 if ss else float(spec.get("damping", 0.0)),
+                    vertical_stiffness=float(kv),
+                    rail_offset=-parallelism * frac,
+                    guide=spec.get("guide"),
+                    simply_supported=ss,
+                )
+            )
+    return blocks
+
+
+def read_lmstage(doc: StageDocument) -> LMStage:
+    """Validate a parsed stage document into an :class:`LMStage`.
+
+    Raises
+    ------
+    StageConfigError
+        Naming the key path, the value received and what was expected.
+    """
+    doc.require_kind("lmstage")
+    root = doc.reader()
+    root.check_unknown(_TOP)
+    prov: dict[str, str] = {}
+    name = root.string("name", doc.name)
+    description = root.string("description", "")
+    gravity = root.quantity("gravity", "m/s**2", G_CHO2022, positive=True)
+    _prov(root, ("gravity",), prov)
+    study_tables = {}
+    for key in STUDY_TABLES:  # passed through for the design studies, which validate them
+        if root.has(key):
+            raw = root.raw(key)
+            if not isinstance(raw, dict):
+                raise StageConfigError(f"expected a table ([{key}]), got {raw!r}", root.key(key))
+            study_tables[key] = copy.deepcopy(raw)
+
+    platform = _read_platform(root, prov)
+    drive = _read_drive(root, platform.width, prov)
+    mu, profile = _read_friction_profile(root, prov)
+    blocks = _read_rails(root, platform.length, platform.width, prov)
+    return LMStage(
+        name=name,
+        platform=platform,
+        blocks=tuple(blocks),
+        drive=drive,
+        mu=mu,
+        profile=profile,
+        gravity=gravity,
+        description=description,
+        provenance=prov,
+        study_tables=study_tables,
+    )
+
+
+def load(stage: str | Path | StageDocument | LMStage, overrides: Sequence[str] = ()) -> LMStage:
+    """Load a bundled stage by name or a TOML file by path into an :class:`LMStage`.
+
+    Parameters
+    ----------
+    stage : str, Path, StageDocument or LMStage
+        ``"cho2022-no4"``, a path, or an already loaded stage (returned as is
+        when there are no overrides).
+    overrides : sequence of str
+        ``"dotted.key=VALUE"`` overrides (``--set``), validated like the file.
+
+    Returns
+    -------
+    LMStage
+        The validated stage; the file's ``[design]`` / ``[repeatability]``
+        tables are on :attr:`LMStage.study_tables`.
+    """
+    if isinstance(stage, LMStage):
+        if overrides:
+            raise StageConfigError(f"overrides {list(overrides)} need a stage file or name, not an LMStage object", "overrides")
+        return stage
+    return read_lmstage(load_stage(stage, overrides))
+
+
+def _q(value: float, unit: str) -> str:
+    return f'"{float(value)!r} {unit}"'
+
+
+def _s(text: str) -> str:
+    return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def stage_to_toml(stage: LMStage, header: Sequence[str] = ()) -> str:
+    """Serialise an :class:`LMStage` as a stage file (values exact: ``repr`` of the SI floats).
+
+    Every block is written with its own stiffness, vertical stiffness and
+    damping so that reading the file back gives the same stage.
+    """
+    lines = [f"# {h}" for h in header]
+    pf = stage.platform
+    prof = stage.profile
+    lines += [
+        'kind = "lmstage"',
+        f"name = {_s(stage.name)}",
+        f"description = {_s(stage.description)}",
+        f"gravity = {_q(stage.gravity, 'm/s^2')}",
+        "",
+        "[platform]",
+        f"length = {_q(pf.length, 'm')}",
+        f"width = {_q(pf.width, 'm')}",
+        f"mass = {_q(pf.mass, 'kg')}",
+    ]
+    if pf.centre_of_mass_y is not None:
+        lines.append(f"centre_of_mass_y = {_q(pf.centre_of_mass_y, 'm')}")
+    for pm in pf.point_masses:
+        lines += ["", "[[platform.point_masses]]", f"name = {_s(pm.name)}", f"mass = {_q(pm.mass, 'kg')}",
+                  f"x = {_q(pm.x, 'm')}", f"y = {_q(pm.y, 'm')}"]
+    lines += ["", "[drive]", f"offset = {_q(stage.drive.offset, 'm')}", f"mode = {_s(stage.drive.mode)}"]
+    if stage.drive.mode == "servo":
+        lines += [f"bandwidth = {_q(stage.drive.bandwidth, 'rad/s')}", f"damping_ratio = {stage.drive.damping_ratio!r}"]
+    lines += ["", "[friction]", f"mu = {float(stage.mu)!r}", "", "[profile]",
+              f"acceleration = {_q(prof.acceleration, 'm/s^2')}", f"t_acc = {_q(prof.t_acc, 's')}",
+              f"t_cruise = {_q(prof.t_cruise, 's')}", f"t_dec = {_q(prof.t_dec, 's')}", f"t_dwell = {_q(prof.t_dwell, 's')}"]
+    for rail, blocks in stage.rails().items():
+        ys = {b.y for b in blocks}
+        if len(ys) != 1:
+            raise ModelError(f"rail {rail!r} has blocks at different y; cannot write it as one rail")
+        xs = [b.x for b in blocks]
+        xmin, xmax = min(xs), max(xs)
+        # rail_offset = -parallelism * (x - xmin) / (xmax - xmin)  (params.read_lmstage)
+        last = max(blocks, key=lambda b: b.x)
+        parallelism = -last.rail_offset
+        for b in blocks:
+            frac = (b.x - xmin) / (xmax - xmin) if xmax > xmin else 1.0
+            if not math.isclose(b.rail_offset, -parallelism * frac, rel_tol=1e-12, abs_tol=1e-18):
+                raise ModelError(f"rail {rail!r}: the block offsets are not a linear parallelism error")
+        lines += ["", "[[rails]]", f"name = {_s(rail)}", f"y = {_q(blocks[0].y, 'm')}", f"parallelism = {_q(parallelism, 'm')}"]
+        cat = catalog()
+        for b in blocks:
+            lines += ["[[rails.blocks]]", f"name = {_s(b.name)}", f"x = {_q(b.x, 'm')}"]
+            g = cat.get(b.guide) if b.guide else None
+            exact = g is not None and g.vertical_stiffness == b.vertical_stiffness and (
+                b.simply_supported or g.horizontal_stiffness == b.stiffness)
+            if exact:
+                lines.append(f"guide = {_s(b.guide)}")
+            if b.simply_supported:
+                lines.append("simply_supported = true")
+                if not exact:
+                    lines.append(f"vertical_stiffness = {_q(b.vertical_stiffness, 'N/m')}")
+            else:
+                if not exact:
+                    lines += [f"stiffness = {_q(b.stiffness, 'N/m')}", f"vertical_stiffness = {_q(b.vertical_stiffness, 'N/m')}"]
+                lines.append(f"damping = {_q(b.damping, 'N*s/m')}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,219 @@
+"""Time steps of the yaw integrators: fastest modes, the fixed step ladder, stiction sub-steps.
+
+``rk4``
+    :func:`stable_dt` with ``omega dt <= 0.1`` on the fastest mode of the
+    moving stage (at most :data:`RK4_DT_MAX`); where the regularised stiction
+    at rest is faster still, the steps near standstill are split into RK4
+    sub-steps (:func:`stiction_substeps`).
+``exact``
+    ``omega_max dt <= 0.5`` (at most :data:`EXACT_DT_MAX`), RK4 sub-steps near
+    a velocity reversal (:func:`exact_substeps`).
+``implicit-euler``
+    :data:`~stagelab.lmstage.options.CHO2022_DT`.
+
+The ladder of steps is fixed, so a design simulated alone and inside a batch
+of similar designs gets the same step (and the same result, bit for bit).
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+from typing import Sequence
+
+import numpy as np
+
+from stagelab.errors import StageConfigError
+from stagelab.lmstage import _kernels
+from stagelab.lmstage.options import CHO2022_DT, METHODS, check_choice
+from stagelab.lmstage.pack import Packed
+
+__all__ = [
+    "RK4_DT_MAX",
+    "EXACT_DT_MAX",
+    "STICTION_OMEGA_DT",
+    "omega_max",
+    "row_omegas",
+    "stiction_substeps",
+    "exact_substeps",
+    "stable_dt",
+    "resolve_method",
+    "default_step",
+]
+
+#: Largest default steps [s]: RK4, and the exact discretisation (friction held over a step).
+RK4_DT_MAX = 2.5e-5
+EXACT_DT_MAX = 1.25e-4
+#: ``omega dt`` of the RK4 sub-steps that resolve the stiction at rest (as the RK4 step, :func:`stable_dt`).
+STICTION_OMEGA_DT = 0.1
+#: Regularisation velocity standing in for "no stiction" in :func:`row_omegas` [m/s].
+_NO_STICTION_VS = 1e30
+
+
+def omega_max(inputs: Packed) -> float:
+    """Largest |eigenvalue| of the linearised model over a batch [rad/s].
+
+    Finite-difference Jacobians of the compiled right-hand side at rest, at
+    mid-travel and at the end of the travel (the ``cho2022`` lever arms grow
+    with the travel), at cruise velocity (friction sliding) and at rest
+    (regularised stiction), then the eigenvalues of all of them at once.
+    """
+    jac = _kernels.jacobians(inputs.params, inputs.flags)
+    lam = np.abs(np.linalg.eigvals(jac))
+    return float(max(np.max(lam), 1.0))
+
+
+def row_omegas(inputs: Packed) -> tuple[np.ndarray, np.ndarray]:
+    """Per row: (largest |eigenvalue| of all the Jacobians of :func:`omega_max`, the same without the stiction) [rad/s].
+
+    The second leaves out the regularised stiction at rest, the rate
+    ``mu N / (m v_s)`` of the friction below ``v_s``: the Jacobians at rest are
+    taken with the regularisation velocity made huge (the friction's slope at
+    rest is its only term that depends on ``v_s``), those at cruise velocity as
+    they are. ``max(first over the rows, 1)`` is :func:`omega_max`.
+    """
+    lam = np.abs(np.linalg.eigvals(_kernels.jacobians(inputs.params, inputs.flags))).max(axis=-1)  # (n, 4)
+    smooth = inputs.copy()
+    smooth.column("vs")[:] = _NO_STICTION_VS
+    lam_rest = np.abs(np.linalg.eigvals(_kernels.jacobians(smooth.params, smooth.flags))).max(axis=-1)
+    full = np.maximum(lam.max(axis=1), 1.0)
+    moving = np.maximum(np.maximum(lam[:, 1], lam[:, 2]), np.maximum(lam_rest[:, 0], lam_rest[:, 3]))
+    return full, np.maximum(np.minimum(moving, full), 1.0)
+
+
+def _acceleration_bound(inputs: Packed) -> np.ndarray:
+    """Largest profile acceleration of each row [m/s^2] (acceleration or deceleration)."""
+    tdec = inputs.column("tdec")
+    return inputs.column("acc") * np.maximum(1.0, inputs.column("tacc") / np.maximum(tdec, 1e-12))
+
+
+def stiction_substeps(inputs: Packed, dt: float, full: np.ndarray, moving: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """RK4 sub-steps per step near standstill and the velocity below which they are taken, per row.
+
+    A row whose stiction at rest is faster than its other modes (``full >
+    moving``) gets ``n_sub = ceil(full dt / max(0.1, moving dt))`` sub-steps, so
+    that the sub-steps resolve the stiction as well as the step resolves the
+    moving stage (``omega dt <= 0.1``), and ``v_switch = 2 a dt + 10 v_s`` with
+    ``a`` a bound of the x-acceleration (profile, friction with up to twice the
+    weight plus the parallelism loads ``sum k |e|``); other rows ``n_sub = 1``
+    (the plain RK4 step, bit for bit).
+    """
+    n = inputs.n
+    n_sub = np.ones(n, dtype=np.int64)
+    v_switch = np.zeros(n)
+    stiff = full > moving * (1.0 + 1e-9)
+    if not np.any(stiff):
+        return n_sub, v_switch
+    used = inputs.block_used()
+    lateral = np.where(used, inputs.block_column("k") * np.abs(inputs.block_column("e")), 0.0).sum(1) / inputs.column("m")
+    a_fric = 3.0 * inputs.column("mu") * (inputs.column("g") + lateral)
+    ratio = full * dt / np.maximum(STICTION_OMEGA_DT, moving * dt)
+    n_sub = np.where(stiff, np.maximum(1, np.ceil(ratio - 1e-9)), 1).astype(np.int64)
+    v_switch = np.where(n_sub > 1, 2.0 * (_acceleration_bound(inputs) + a_fric) * dt + 10.0 * inputs.column("vs"), 0.0)
+    return n_sub, v_switch
+
+
+def exact_substeps(inputs: Packed, dt: float, omega: float) -> tuple[int, float]:
+    """``exact``: RK4 sub-steps per step near a velocity reversal and the |x'| below which they are taken [m/s].
+
+    ``n_sub = ceil(omega dt / 0.1)``; ``v_switch = 2 (a + 3 mu g) dt + 10 v_s``
+    with the batch's largest profile acceleration, friction and
+    regularisation velocity.
+    """
+    n_sub = max(1, math.ceil(dt * omega / 0.1))
+    a_max = float(np.max(_acceleration_bound(inputs)))
+    mu_g = float(np.max(inputs.column("mu") * inputs.column("g")))
+    v_switch = 2.0 * (a_max + mu_g * 3.0) * dt + 10.0 * float(np.max(inputs.column("vs")))
+    return n_sub, v_switch
+
+
+def _grid_unit(durations: Sequence[float]) -> float:
+    """Largest time unit of which every duration is (nearly) an integer multiple [s]."""
+    unit = Fraction(0)
+    for d in durations:
+        if d > 0:
+            f = Fraction(d).limit_denominator(10**7)
+            unit = f if unit == 0 else Fraction(math.gcd(unit.numerator * f.denominator, f.numerator * unit.denominator),
+                                                 unit.denominator * f.denominator)
+    return float(unit) if unit > 0 else 0.0
+
+
+def stable_dt(
+    inputs: Packed,
+    t_acc: float,
+    omega_dt: float = 0.1,
+    omega: float | None = None,
+    dt_max: float = RK4_DT_MAX,
+) -> float:
+    """Default time step of a batch [s].
+
+    Start from ``dt_max`` shrunk so that every profile breakpoint of the first
+    row lies on the grid, then halve until ``omega_max dt <= omega_dt`` on the
+    fastest mode of the batch (default: the Jacobian bound including the
+    stiction at rest; :func:`stagelab.lmstage.simulate.simulate_batch` passes
+    the bound of the moving stage for RK4 and sub-steps the stiction, see
+    :func:`default_step`). The ladder of steps is fixed, so a design
+    simulated alone and inside a batch of similar designs gets the same step
+    (and the same result, bit for bit).
+    """
+    w = omega_max(inputs) if omega is None else omega
+    first = [float(inputs.column(c)[0]) for c in ("tcruise", "tdec", "tdwell")]
+    unit = _grid_unit([t_acc] + first)
+    if not unit > 0 or unit / dt_max > 1e7:
+        unit = t_acc
+    dt = unit / math.ceil(unit / dt_max - 1e-9)
+    while w * dt > omega_dt:
+        dt /= 2.0
+    return dt
+
+
+def resolve_method(inputs: Packed, method: str) -> str:
+    """The integrator for ``method`` on these rows (``"auto"``: ``"exact"`` with the open-loop drive, else ``"rk4"``)."""
+    check_choice(method, METHODS, "method")
+    if method == "auto":
+        method = "exact" if inputs.open_loop() else "rk4"
+    if method == "exact" and not inputs.open_loop():
+        raise StageConfigError("method 'exact' needs the open-loop drive in every row", "method")
+    return method
+
+
+def step_for(inputs: Packed, method: str, omega: float, omega_moving: float | None = None) -> float:
+    """The default step of a resolved ``method`` given the batch's fastest modes [s] (:func:`default_step`)."""
+    t_acc = float(inputs.column("tacc")[0])
+    if method == "rk4":
+        # the step resolves the moving stage; the stiction at rest is resolved by sub-steps (stiction_substeps)
+        return stable_dt(inputs, t_acc, omega=omega if omega_moving is None else omega_moving)
+    if method == "exact":
+        return stable_dt(inputs, t_acc, omega_dt=0.5, omega=omega, dt_max=EXACT_DT_MAX)
+    return CHO2022_DT
+
+
+def default_step(inputs: Packed, method: str = "auto") -> float:
+    """The time step [s] :func:`~stagelab.lmstage.simulate.simulate_batch` takes for these rows when ``dt`` is not given.
+
+    Parameters
+    ----------
+    inputs : Packed
+        Kernel inputs (:func:`stagelab.lmstage.pack.pack`); the step is that
+        of the whole batch (its fastest row and the profile of its first row).
+    method : {"auto", "exact", "rk4", "implicit-euler"}
+        As ``simulate_batch`` (``"auto"`` resolved the same way).
+
+    Returns
+    -------
+    float
+        ``rk4``: :func:`stable_dt` (``omega dt <= 0.1``, at most
+        :data:`RK4_DT_MAX`) on the fastest mode of the moving stage, i.e.
+        without the regularised stiction at rest, which the integrator
+        sub-steps near standstill where it is faster; ``exact``: ``omega_max dt <= 0.5``, at most
+        :data:`EXACT_DT_MAX`; ``implicit-euler``: :data:`CHO2022_DT`. Rows with
+        equal default steps (and the same profile) give bit for bit the same
+        results alone and in one batch with ``rk4``, which is how a sweep can
+        group designs to reproduce single :func:`~stagelab.lmstage.simulate` runs.
+    """
+    method = resolve_method(inputs, method)
+    if method == "rk4":
+        full, moving = row_omegas(inputs)
+        return step_for(inputs, method, float(np.max(full)), float(np.max(moving)))
+    omega = omega_max(inputs) if method != "implicit-euler" else 0.0
+    return step_for(inputs, method, omega)

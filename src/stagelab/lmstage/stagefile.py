@@ -13,9 +13,10 @@ from __future__ import annotations
 import copy
 import math
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 from stagelab.config import Reader, StageDocument, load_stage
+from stagelab.config.toml_writer import dumps, quantity
 from stagelab.errors import ModelError, StageConfigError
 from stagelab.lmstage.params import STUDY_TABLES, Block, Drive, LMStage, NamedPoint, Platform, PointMass
 from stagelab.physics.guides import catalog
@@ -287,73 +288,73 @@ def load(stage: str | Path | StageDocument | LMStage, overrides: Sequence[str] =
     return read_lmstage(load_stage(stage, overrides))
 
 
-def _q(value: float, unit: str) -> str:
-    return f'"{float(value)!r} {unit}"'
-
-
-def _s(text: str) -> str:
-    return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
+def _rail_table(rail: str, blocks: Sequence[Block], cat: Mapping) -> dict:
+    """One ``[[rails]]`` entry with its blocks, each with its own stiffness, vertical stiffness and damping."""
+    ys = {b.y for b in blocks}
+    if len(ys) != 1:
+        raise ModelError(f"rail {rail!r} has blocks at different y; cannot write it as one rail")
+    xs = [b.x for b in blocks]
+    xmin, xmax = min(xs), max(xs)
+    # rail_offset = -parallelism * (x - xmin) / (xmax - xmin)  (read_lmstage)
+    last = max(blocks, key=lambda b: b.x)
+    parallelism = -last.rail_offset
+    for b in blocks:
+        frac = (b.x - xmin) / (xmax - xmin) if xmax > xmin else 1.0
+        if not math.isclose(b.rail_offset, -parallelism * frac, rel_tol=1e-12, abs_tol=1e-18):
+            raise ModelError(f"rail {rail!r}: the block offsets are not a linear parallelism error")
+    out_blocks = []
+    for b in blocks:
+        entry: dict = {"name": b.name, "x": quantity(b.x, "m")}
+        g = cat.get(b.guide) if b.guide else None
+        exact = g is not None and g.vertical_stiffness == b.vertical_stiffness and (
+            b.simply_supported or g.horizontal_stiffness == b.stiffness)
+        if exact:
+            entry["guide"] = b.guide
+        if b.simply_supported:
+            entry["simply_supported"] = True
+            if not exact:
+                entry["vertical_stiffness"] = quantity(b.vertical_stiffness, "N/m")
+        else:
+            if not exact:
+                entry["stiffness"] = quantity(b.stiffness, "N/m")
+                entry["vertical_stiffness"] = quantity(b.vertical_stiffness, "N/m")
+            entry["damping"] = quantity(b.damping, "N*s/m")
+        out_blocks.append(entry)
+    return {"name": rail, "y": quantity(blocks[0].y, "m"), "parallelism": quantity(parallelism, "m"), "blocks": out_blocks}
 
 
 def stage_to_toml(stage: LMStage, header: Sequence[str] = ()) -> str:
     """Serialise an :class:`LMStage` as a stage file (values exact: ``repr`` of the SI floats).
 
     Every block is written with its own stiffness, vertical stiffness and
-    damping so that reading the file back gives the same stage.
+    damping so that reading the file back gives the same stage; the text is
+    written by :func:`stagelab.config.toml_writer.dumps`.
     """
-    lines = [f"# {h}" for h in header]
     pf = stage.platform
     prof = stage.profile
-    lines += [
-        'kind = "lmstage"',
-        f"name = {_s(stage.name)}",
-        f"description = {_s(stage.description)}",
-        f"gravity = {_q(stage.gravity, 'm/s^2')}",
-        "",
-        "[platform]",
-        f"length = {_q(pf.length, 'm')}",
-        f"width = {_q(pf.width, 'm')}",
-        f"mass = {_q(pf.mass, 'kg')}",
-    ]
+    platform: dict = {"length": quantity(pf.length, "m"), "width": quantity(pf.width, "m"), "mass": quantity(pf.mass, "kg")}
     if pf.centre_of_mass_y is not None:
-        lines.append(f"centre_of_mass_y = {_q(pf.centre_of_mass_y, 'm')}")
-    for pm in pf.point_masses:
-        lines += ["", "[[platform.point_masses]]", f"name = {_s(pm.name)}", f"mass = {_q(pm.mass, 'kg')}",
-                  f"x = {_q(pm.x, 'm')}", f"y = {_q(pm.y, 'm')}"]
-    lines += ["", "[drive]", f"offset = {_q(stage.drive.offset, 'm')}", f"mode = {_s(stage.drive.mode)}"]
+        platform["centre_of_mass_y"] = quantity(pf.centre_of_mass_y, "m")
+    if pf.point_masses:
+        platform["point_masses"] = [{"name": pm.name, "mass": quantity(pm.mass, "kg"), "x": quantity(pm.x, "m"),
+                                     "y": quantity(pm.y, "m")} for pm in pf.point_masses]
+    drive: dict = {"offset": quantity(stage.drive.offset, "m"), "mode": stage.drive.mode}
     if stage.drive.mode == "servo":
-        lines += [f"bandwidth = {_q(stage.drive.bandwidth, 'rad/s')}", f"damping_ratio = {stage.drive.damping_ratio!r}"]
-    lines += ["", "[friction]", f"mu = {float(stage.mu)!r}", "", "[profile]",
-              f"acceleration = {_q(prof.acceleration, 'm/s^2')}", f"t_acc = {_q(prof.t_acc, 's')}",
-              f"t_cruise = {_q(prof.t_cruise, 's')}", f"t_dec = {_q(prof.t_dec, 's')}", f"t_dwell = {_q(prof.t_dwell, 's')}"]
-    for rail, blocks in stage.rails().items():
-        ys = {b.y for b in blocks}
-        if len(ys) != 1:
-            raise ModelError(f"rail {rail!r} has blocks at different y; cannot write it as one rail")
-        xs = [b.x for b in blocks]
-        xmin, xmax = min(xs), max(xs)
-        # rail_offset = -parallelism * (x - xmin) / (xmax - xmin)  (params.read_lmstage)
-        last = max(blocks, key=lambda b: b.x)
-        parallelism = -last.rail_offset
-        for b in blocks:
-            frac = (b.x - xmin) / (xmax - xmin) if xmax > xmin else 1.0
-            if not math.isclose(b.rail_offset, -parallelism * frac, rel_tol=1e-12, abs_tol=1e-18):
-                raise ModelError(f"rail {rail!r}: the block offsets are not a linear parallelism error")
-        lines += ["", "[[rails]]", f"name = {_s(rail)}", f"y = {_q(blocks[0].y, 'm')}", f"parallelism = {_q(parallelism, 'm')}"]
-        cat = catalog()
-        for b in blocks:
-            lines += ["[[rails.blocks]]", f"name = {_s(b.name)}", f"x = {_q(b.x, 'm')}"]
-            g = cat.get(b.guide) if b.guide else None
-            exact = g is not None and g.vertical_stiffness == b.vertical_stiffness and (
-                b.simply_supported or g.horizontal_stiffness == b.stiffness)
-            if exact:
-                lines.append(f"guide = {_s(b.guide)}")
-            if b.simply_supported:
-                lines.append("simply_supported = true")
-                if not exact:
-                    lines.append(f"vertical_stiffness = {_q(b.vertical_stiffness, 'N/m')}")
-            else:
-                if not exact:
-                    lines += [f"stiffness = {_q(b.stiffness, 'N/m')}", f"vertical_stiffness = {_q(b.vertical_stiffness, 'N/m')}"]
-                lines.append(f"damping = {_q(b.damping, 'N*s/m')}")
-    return "\n".join(lines) + "\n"
+        # the stage file gives the bandwidth in Hz (read_lmstage refuses rad/s)
+        drive.update(bandwidth=quantity(stage.drive.bandwidth / (2 * math.pi), "Hz"),
+                     damping_ratio=float(stage.drive.damping_ratio))
+    cat = catalog()
+    data = {
+        "kind": "lmstage",
+        "name": stage.name,
+        "description": stage.description,
+        "gravity": quantity(stage.gravity, "m/s^2"),
+        "platform": platform,
+        "drive": drive,
+        "friction": {"mu": float(stage.mu)},
+        "profile": {"acceleration": quantity(prof.acceleration, "m/s^2"), "t_acc": quantity(prof.t_acc, "s"),
+                    "t_cruise": quantity(prof.t_cruise, "s"), "t_dec": quantity(prof.t_dec, "s"),
+                    "t_dwell": quantity(prof.t_dwell, "s")},
+        "rails": [_rail_table(rail, blocks, cat) for rail, blocks in stage.rails().items()],
+    }
+    return dumps(data, header)

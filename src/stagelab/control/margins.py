@@ -1,22 +1,28 @@
-"""Loop margins from frequency-response data.
+"""Loop margins: every crossing, refined on the loop itself or on the data interpolant.
 
 Parametric margins (roots of polynomials built from a 30th-order loop) are
 numerically fragile, so every margin here is computed from the loop's
-frequency response on a dense logarithmic grid and then refined:
+frequency response on a grid chosen from the loop
+(:func:`stagelab.control.loopgrid.analysis_grid`) and then refined on the exact
+response, or for data on the interpolant
+(:class:`stagelab.control.loopdata.FrdInterpolant`, the one the tuner uses):
 
-* gain crossovers ``|L| = 1``: sign changes of ``log|L|``, refined with Brent's
-  method when the loop is a callable (linear interpolation in ``log f`` for
-  data);
-* phase crossovers ``arg L = -180 deg (mod 360)``: sign changes of
-  ``arg(-L)`` where ``Re L < 0`` (no phase unwrapping needed);
-* modulus margin ``1 / max|S| = min |1 + L|``: grid minimum refined with a
-  bounded scalar minimisation.
+* gain crossovers ``|L| = 1``: sign changes and exact zeros of ``log|L|``,
+  refined with Brent's method;
+* phase crossovers ``arg L = -180 deg (mod 360)``: sign changes and exact
+  zeros of ``arg(-L)`` where ``Re L < 0``, refined with Brent's method; and the
+  ends of the axis, where the response is real: ``f = 0`` when ``L(0)`` is finite
+  and negative (a negative DC loop gain), Nyquist ``fs/2`` of a discrete loop,
+  ``f -> inf`` of a continuous system with a negative feedthrough;
+* modulus margin ``1 / max|S| = min |1 + L|``: every local minimum on the grid
+  refined with a bounded scalar minimisation, plus the values at the ends.
 
 The reported gain margin follows python-control's ``stability_margins``: of
 all phase crossovers, the one whose margin is closest to 0 dB (a negative
 value in dB is a *lower* gain margin, the factor by which the gain may drop);
 the phase margin is the one of smallest magnitude. Margins say nothing about
-closed-loop stability on their own; check it with the closed-loop poles.
+closed-loop stability on their own; check it with the closed-loop poles or
+:func:`nyquist_count`.
 """
 
 from __future__ import annotations
@@ -25,11 +31,18 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy import optimize
+from scipy import optimize, signal
 
 from stagelab.errors import StageConfigError
+from stagelab.control.loopdata import Response, frd_arrays, read_response
+from stagelab.control.loopgrid import Grid, analysis_grid
 
-__all__ = ["LoopMargins", "loop_margins", "frequency_grid", "NyquistCount", "nyquist_count"]
+__all__ = ["LoopMargins", "loop_margins", "frequency_grid", "NyquistCount", "nyquist_count", "margins_of"]
+
+_ZERO_LOG = 1e-12  # |log|L|| below this is a gain crossing sample [-]
+_ZERO_ARG = 1e-12  # |arg(-L)| below this is a phase crossing sample [rad]
+_REAL_TOL = 1e-9  # |Im L| <= tol |L| at f = 0 / Nyquist: real
+_PROMINENCE = 1e-10  # least relative depth of a local minimum of |1 + L| [-]
 
 
 def frequency_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
@@ -43,27 +56,45 @@ def frequency_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class LoopMargins:
-    """Margins of a SISO loop ``L``.
+    """Margins of a SISO loop ``L`` and how they were found.
 
     Attributes
     ----------
     crossover_hz : float
         Gain crossover [Hz] at which the phase margin is taken (NaN if none).
     phase_margin_deg : float
-        Phase margin [deg] (smallest in magnitude over all crossovers).
+        Phase margin [deg] (smallest in magnitude over all crossovers; inf if none).
     gain_margin_db : float
         Gain margin [dB] closest to 0 dB over all phase crossovers (inf if
         none); negative = lower gain margin.
     gain_margin_hz : float
-        Phase crossover of that gain margin [Hz].
+        Phase crossover of that gain margin [Hz] (0 for a negative DC gain).
     modulus_margin : float
-        ``1 / max|S| = min |1 + L|`` [-].
+        ``1 / max|S| = min |1 + L|`` over the analysed range and its ends [-].
     peak_sensitivity_hz : float
-        Frequency of ``max|S|`` [Hz].
+        Frequency of ``max|S|`` [Hz] (``inf`` for the limit ``f -> inf``).
     crossovers_hz, phase_margins_deg : tuple of float
-        All gain crossovers and their phase margins.
+        All gain crossovers [Hz] and their phase margins [deg].
     phase_crossovers_hz, gain_margins_db : tuple of float
-        All phase crossovers and their gain margins.
+        All phase crossovers [Hz] and their gain margins [dB].
+    modulus_margins, modulus_margins_hz : tuple of float
+        Every local minimum of ``|1 + L|`` at ``0 < f < fs/2`` (or ``inf``) [-]
+        and its frequency [Hz]; ``modulus_margin`` is also ``min`` over the
+        ends, which these leave out.
+    source : str
+        "lti", "callable" or "data".
+    interpolation : str
+        How data were interpolated ("" when the loop was evaluated exactly).
+    f_range_hz : tuple of float
+        First and last analysed frequency [Hz].
+    n_points : int
+        Grid points.
+    edge_hits : tuple of str
+        What lies on an end of the grid or data, where the truth may lie
+        beyond: "modulus_margin", "gain_crossover", "phase_crossover",
+        "low_end_unsettled", "high_end_unsettled".
+    notes : tuple of str
+        How the grid was made (extensions, dropped points).
     """
 
     crossover_hz: float
@@ -76,6 +107,14 @@ class LoopMargins:
     phase_margins_deg: tuple
     phase_crossovers_hz: tuple
     gain_margins_db: tuple
+    modulus_margins: tuple = ()
+    modulus_margins_hz: tuple = ()
+    source: str = ""
+    interpolation: str = ""
+    f_range_hz: tuple = ()
+    n_points: int = 0
+    edge_hits: tuple = ()
+    notes: tuple = ()
 
     @property
     def peak_sensitivity_db(self) -> float:
@@ -104,106 +143,147 @@ class LoopMargins:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 
-def _interp_root(x0, x1, y0, y1):
-    return x0 - y0 * (x1 - x0) / (y1 - y0)
+# ------------------------------------------------------------ crossings
+def _crossing_points(y: np.ndarray, pair_ok: np.ndarray, tol: float):
+    """Where ``y`` crosses zero on the grid: ``[("bracket", i) | ("exact", i)]`` in grid order.
 
-
-def loop_margins(loop, *, f_min: float = 0.1, f_max: float = 5000.0, n: int = 20000, fs: float | None = None) -> LoopMargins:
-    """Crossover, phase, gain and modulus margins of a SISO loop.
-
-    Parameters
-    ----------
-    loop : callable or tuple
-        ``loop(f_hz) -> complex ndarray``, the loop response ``L(j 2 pi f)``;
-        or ``(f_hz, L)`` arrays (frequency-response data, ``f_hz`` ascending).
-    f_min, f_max : float
-        Grid range [Hz] for a callable loop. With ``fs`` the upper end is
-        clipped just below Nyquist.
-    n : int
-        Number of log-spaced grid points for a callable loop.
-    fs : float, optional
-        Sampling frequency of a discrete loop [Hz].
-
-    Returns
-    -------
-    LoopMargins
+    A sign change between samples ``i, i+1`` is a bracket. A sample within
+    ``tol`` of zero is a crossing by itself; a run of several such samples
+    only when the signs on its two sides differ (a flat stretch is none).
     """
-    if callable(loop):
-        if fs is not None:
-            f_max = min(f_max, 0.5 * fs * (1.0 - 1e-9))
-        f = frequency_grid(f_min, f_max, n)
-        L = np.asarray(loop(f), dtype=complex)
-        func = loop
-    else:
-        try:
-            f, L = loop
-        except (TypeError, ValueError):
-            raise StageConfigError(
-                f"expected a callable or a (f_hz, response) pair, received {type(loop).__name__}", key="loop"
-            ) from None
-        f = np.asarray(f, dtype=float)
-        L = np.asarray(L, dtype=complex)
-        if f.shape != L.shape or f.ndim != 1 or f.size < 16 or np.any(np.diff(f) <= 0):
-            raise StageConfigError(
-                f"expected ascending 1-D frequencies and a response of the same shape (>= 16 points), "
-                f"received shapes {f.shape} and {L.shape}",
-                key="loop",
-            )
-        func = None
-    if not np.all(np.isfinite(L)):
-        raise StageConfigError("the loop response has non-finite values on the grid", key="loop")
+    s = np.where(np.abs(y) <= tol, 0.0, np.sign(y))
+    out = [("bracket", int(i)) for i in np.nonzero((s[:-1] * s[1:] < 0) & pair_ok)[0]]
+    z = np.r_[False, s == 0, False].astype(int)
+    starts = np.nonzero(np.diff(z) == 1)[0]
+    ends = np.nonzero(np.diff(z) == -1)[0] - 1
+    for a, b in zip(starts, ends):
+        if a == b:
+            out.append(("exact", int(a)))
+        elif a > 0 and b < y.size - 1 and s[a - 1] * s[b + 1] < 0:
+            out.append(("exact", int((a + b) // 2)))
+    return sorted(out, key=lambda t: t[1])
 
-    logf = np.log(f)
 
-    def ev(x):
-        return complex(func(np.array([math.exp(x)]))[0])
+def _refine(h, x0, x1, y0, y1) -> float:
+    try:
+        return optimize.brentq(h, x0, x1, xtol=1e-14)
+    except ValueError:  # no sign change of the refined function (noise): linear interpolation
+        return x0 - y0 * (x1 - x0) / (y1 - y0)
 
-    # --- gain crossovers: log|L| = 0
+
+def _evalx(resp: Response, x: float) -> complex:
+    with np.errstate(all="ignore"):
+        return complex(resp(np.array([math.exp(x)]))[0])
+
+
+def _gain_crossings(resp, x, L):
     g = np.log(np.abs(L))
-    idx = np.nonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)[0]
-    wc = []
-    for i in idx:
-        if func is not None:
-            x = optimize.brentq(lambda x: math.log(abs(ev(x))), logf[i], logf[i + 1], xtol=1e-14)
+    pts = _crossing_points(g, np.ones(g.size - 1, bool), _ZERO_LOG)
+    xs = []
+    for kind, i in pts:
+        if kind == "exact":
+            xs.append(x[i])
         else:
-            x = _interp_root(logf[i], logf[i + 1], g[i], g[i + 1])
-        wc.append(x)
-    fc = np.exp(np.array(wc))
-    if func is not None:
-        Lc = np.array([ev(x) for x in wc], dtype=complex)
-    else:
-        Lc = np.interp(wc, logf, L.real) + 1j * np.interp(wc, logf, L.imag) if wc else np.array([], complex)
-    pm = np.remainder(np.angle(Lc, deg=True), 360.0) - 180.0
+            xs.append(_refine(lambda t: math.log(abs(_evalx(resp, t))), x[i], x[i + 1], g[i], g[i + 1]))
+    edge = any(kind == "exact" and i in (0, x.size - 1) for kind, i in pts)
+    return np.array(xs), edge
 
-    # --- phase crossovers: arg(-L) = 0 with Re L < 0
+
+def _phase_crossings(resp, x, L):
     a = np.angle(-L)
-    idx = np.nonzero((np.sign(a[:-1]) * np.sign(a[1:]) < 0) & (np.abs(a[:-1] - a[1:]) < math.pi))[0]
-    w180, L180 = [], []
-    for i in idx:
-        if func is not None:
-            x = optimize.brentq(lambda x: np.angle(-ev(x)), logf[i], logf[i + 1], xtol=1e-14)
-            Lx = ev(x)
+    pair_ok = (np.abs(a[:-1] - a[1:]) < math.pi) & ((L.real[:-1] < 0) | (L.real[1:] < 0))
+    pts = _crossing_points(a, pair_ok, _ZERO_ARG)
+    xs, Ls, edge = [], [], False
+    for kind, i in pts:
+        if kind == "exact":
+            xi, Li = x[i], complex(L[i])
+            edge |= i in (0, x.size - 1)
         else:
-            x = _interp_root(logf[i], logf[i + 1], a[i], a[i + 1])
-            Lx = complex(np.interp(x, logf, L.real), np.interp(x, logf, L.imag))
-        if Lx.real < 0:
-            w180.append(x)
-            L180.append(Lx)
-    f180 = np.exp(np.array(w180))
+            xi = _refine(lambda t: float(np.angle(-_evalx(resp, t))), x[i], x[i + 1], a[i], a[i + 1])
+            Li = _evalx(resp, xi)
+        if Li.real < 0:
+            xs.append(xi)
+            Ls.append(Li)
+    return np.array(xs), np.array(Ls, dtype=complex), edge
+
+
+def _real_negative(v: complex) -> bool:
+    return bool(np.isfinite(v) and v.real < 0 and abs(v.imag) <= _REAL_TOL * abs(v))
+
+
+def _end_crossings(resp: Response):
+    """Phase crossovers at the ends of the axis: ``(f_hz, L)`` pairs."""
+    out = []
+    if _real_negative(resp.dc):
+        out.append((0.0, complex(resp.dc.real)))
+    if _real_negative(resp.top):
+        out.append((0.5 * resp.fs if resp.fs is not None else math.inf, complex(resp.top.real)))
+    return out
+
+
+# ------------------------------------------------------- modulus margin
+def _modulus_minima(resp, x, L):
+    """Interior local minima of ``|1 + L|``, refined: ``(x, value)`` lists."""
+    d = np.abs(1.0 + L)
+    # local minima standing out of the rounding noise of a flat |1 + L| (an all-pass loop)
+    idx, _ = signal.find_peaks(-d, prominence=_PROMINENCE * (1.0 + float(np.max(d[np.isfinite(d)]))))
+    xs, vs = [], []
+    for i in idx:
+        res = optimize.minimize_scalar(lambda t: abs(1.0 + _evalx(resp, t)), bounds=(x[i - 1], x[i + 1]),
+                                       method="bounded", options={"xatol": 1e-12})
+        xm, vm = (float(res.x), float(res.fun)) if res.fun <= d[i] else (float(x[i]), float(d[i]))
+        xs.append(xm)
+        vs.append(vm)
+    return xs, vs, d
+
+
+def _modulus_ends(resp, grid: Grid, d):
+    """Candidates for ``min |1 + L|`` at the ends: ``[(f_hz, value, on_edge)]``."""
+    out = []
+    if d[0] <= d[1]:
+        if np.isfinite(resp.dc):
+            out.append((0.0, abs(1.0 + resp.dc), False))
+        else:
+            out.append((float(grid.f[0]), float(d[0]), True))
+    if d[-1] <= d[-2]:
+        if resp.fs is not None and np.isfinite(resp.top):
+            out.append((0.5 * resp.fs, abs(1.0 + resp.top), False))
+        elif resp.kind == "lti" and np.isfinite(resp.top):
+            out.append((math.inf, abs(1.0 + resp.top), True))
+        else:
+            out.append((float(grid.f[-1]), float(d[-1]), True))
+    return out
+
+
+# ---------------------------------------------------------------- driver
+def margins_of(resp: Response, grid: Grid) -> LoopMargins:
+    """Margins of a read response on its analysis grid (see :func:`loop_margins`)."""
+    f, L = grid.f, grid.L
+    if f.size < 2:
+        raise StageConfigError(f"expected at least 2 frequencies, received {f.size}", key="loop")
+    x = np.log(f)
+    edges = []
+    xc, gain_edge = _gain_crossings(resp, x, L)
+    fc = np.exp(xc)
+    Lc = np.array([_evalx(resp, t) for t in xc], dtype=complex)
+    pm = np.remainder(np.angle(Lc, deg=True), 360.0) - 180.0
+    xp, Lp, phase_edge = _phase_crossings(resp, x, L)
+    ends = _end_crossings(resp)
+    f180 = np.r_[[fe for fe, _ in ends if fe == 0.0], np.exp(xp), [fe for fe, _ in ends if fe > 0.0]]
+    L180 = [Le for fe, Le in ends if fe == 0.0] + list(Lp) + [Le for fe, Le in ends if fe > 0.0]
     with np.errstate(divide="ignore"):
         gm_db = -20.0 * np.log10(np.abs(np.array(L180, dtype=complex)))
-
-    # --- modulus margin: min |1 + L|
-    d = np.abs(1.0 + L)
-    i = int(np.argmin(d))
-    if func is not None:
-        lo, hi = logf[max(i - 1, 0)], logf[min(i + 1, f.size - 1)]
-        res = optimize.minimize_scalar(lambda x: abs(1.0 + ev(x)), bounds=(lo, hi), method="bounded",
-                                       options={"xatol": 1e-12})
-        xm, mm = (res.x, res.fun) if res.fun <= d[i] else (logf[i], d[i])
-    else:
-        xm, mm = logf[i], d[i]
-
+    xm, vm, d = _modulus_minima(resp, x, L)
+    cands = [(math.exp(a), b, False) for a, b in zip(xm, vm)] + _modulus_ends(resp, grid, d)
+    k_ms = int(np.argmin([c[1] for c in cands]))
+    f_ms, mm, ms_edge = cands[k_ms]
+    if gain_edge:
+        edges.append("gain_crossover")
+    if phase_edge:
+        edges.append("phase_crossover")
+    if ms_edge:
+        edges.append("modulus_margin")
+    edges += [f"{e}_end_unsettled" for e in grid.unsettled]
     if pm.size:
         k = int(np.argmin(np.abs(pm)))
         fc_pm, pm_min = float(fc[k]), float(pm[k])
@@ -220,12 +300,85 @@ def loop_margins(loop, *, f_min: float = 0.1, f_max: float = 5000.0, n: int = 20
         gain_margin_db=gm,
         gain_margin_hz=fgm,
         modulus_margin=float(mm),
-        peak_sensitivity_hz=float(math.exp(xm)),
-        crossovers_hz=tuple(float(x) for x in fc),
-        phase_margins_deg=tuple(float(x) for x in pm),
-        phase_crossovers_hz=tuple(float(x) for x in f180),
-        gain_margins_db=tuple(float(x) for x in gm_db),
+        peak_sensitivity_hz=float(f_ms),
+        crossovers_hz=tuple(float(v) for v in fc),
+        phase_margins_deg=tuple(float(v) for v in pm),
+        phase_crossovers_hz=tuple(float(v) for v in f180),
+        gain_margins_db=tuple(float(v) for v in gm_db),
+        modulus_margins=tuple(float(v) for v in vm),
+        modulus_margins_hz=tuple(float(math.exp(v)) for v in xm),
+        source=resp.kind,
+        interpolation=resp.interpolation,
+        f_range_hz=(float(f[0]), float(f[-1])),
+        n_points=int(f.size),
+        edge_hits=tuple(edges),
+        notes=grid.notes,
     )
+
+
+def _mimo_channels(loop) -> int | None:
+    """Number of channels of a MIMO loop (None for SISO)."""
+    shape = None
+    if hasattr(loop, "noutputs") and hasattr(loop, "ninputs") and not isinstance(loop, tuple):
+        shape = (loop.noutputs, loop.ninputs)
+    else:
+        try:
+            data = frd_arrays(loop)
+        except Exception:  # not data at all: read_response reports it
+            data = None
+        if data is not None and np.ndim(data[1]) == 3:
+            shape = np.shape(data[1])[:2]
+    if shape is None or tuple(shape) == (1, 1):
+        return None
+    if shape[0] != shape[1]:
+        raise StageConfigError(f"expected a SISO or square MIMO loop, received {shape[0]} outputs x "
+                               f"{shape[1]} inputs", key="loop")
+    return int(shape[0])
+
+
+def loop_margins(loop, *, f_min: float | None = None, f_max: float | None = None, n: int | None = None,
+                 fs: float | None = None, channel: int | None = None):
+    """Crossover, phase, gain and modulus margins of a loop.
+
+    Parameters
+    ----------
+    loop : callable, (f_hz, L), FRD, control.StateSpace, control.TransferFunction or control.FRD
+        ``loop(f_hz) -> complex`` (the response ``L(j 2 pi f)``); data
+        ``(f_hz, L)`` (ascending, at least 2 points; a point at ``f = 0`` gives
+        ``L(0)``); an FRD object (``f_hz`` and ``H``); or a python-control
+        system, evaluated exactly (discrete ones at ``z = exp(j 2 pi f dt)``).
+        A square MIMO system or data of shape ``(p, p, nf)`` is analysed one
+        loop at a time (loop ``i`` broken at its input, the others closed).
+    f_min, f_max : float, optional
+        Starting range [Hz] for a callable (default 0.1-5000 Hz) or an LTI
+        system (default: from its poles and zeros); extended where the
+        magnitude has not settled. For data: the part of the data used.
+    n : int, optional
+        Log-spaced points of the starting range (default 2000 per decade).
+    fs : float, optional
+        Sampling frequency [Hz] of a discrete loop given as a callable or
+        data (a discrete python-control system brings its own ``dt``). The
+        analysis always ends at Nyquist ``fs/2``.
+    channel : int, optional
+        MIMO loops: the one channel to analyse.
+
+    Returns
+    -------
+    LoopMargins
+        For a MIMO loop without ``channel``: a tuple of them, one per channel.
+
+    Raises
+    ------
+    StageConfigError
+        An input that is none of the above; bad data; ``fs`` not matching a
+        system's ``dt``; a callable whose magnitude does not settle above its
+        range (a sampled loop without ``fs``).
+    """
+    p = _mimo_channels(loop)
+    if p is not None and channel is None:
+        return tuple(loop_margins(loop, f_min=f_min, f_max=f_max, n=n, fs=fs, channel=i) for i in range(p))
+    resp = read_response(loop, fs, channel=channel)
+    return margins_of(resp, analysis_grid(resp, f_min, f_max, n))
 
 
 # ------------------------------------------------------------- Nyquist count
@@ -251,7 +404,7 @@ class NyquistCount:
     reason: str = ""
 
 
-def nyquist_count(loop, *, f_min: float = 0.1, f_max: float = 5000.0, n: int = 20000,
+def nyquist_count(loop, *, f_min: float | None = None, f_max: float | None = None, n: int | None = None,
                   fs: float | None = None) -> NyquistCount:
     r"""Nyquist encirclement count of a SISO loop from its frequency response.
 
@@ -269,13 +422,13 @@ def nyquist_count(loop, *, f_min: float = 0.1, f_max: float = 5000.0, n: int = 2
 
     and the closed loop has ``Z = P + N`` unstable poles. ``k`` is the rounded
     low-frequency slope of ``|L|`` (-20 k dB/decade). For the continuous case
-    the part beyond ``f_max`` is neglected, which needs ``|L(f_max)| < 1``.
+    the part beyond the grid is neglected, which needs ``|L| < 1`` at its top.
 
     Parameters
     ----------
-    loop : callable or tuple
-        ``loop(f_hz) -> complex`` or ``(f_hz, L)`` data, as for :func:`loop_margins`.
-        A callable is also evaluated two decades below ``f_min`` for the slope.
+    loop :
+        Any loop :func:`loop_margins` takes (SISO); the grid is chosen the same
+        way, starting two decades below ``f_min`` for a callable.
     f_min, f_max, n, fs :
         As for :func:`loop_margins`.
 
@@ -283,17 +436,14 @@ def nyquist_count(loop, *, f_min: float = 0.1, f_max: float = 5000.0, n: int = 2
     -------
     NyquistCount
     """
-    if callable(loop):
-        if fs is not None:
-            f_max = 0.5 * float(fs) * (1.0 - 1e-9)
-        f = frequency_grid(f_min * 1e-2, f_max, int(n * 1.4))
-        L = np.asarray(loop(f), dtype=complex)
-    else:
-        f, L = (np.asarray(a) for a in loop)
-        f = np.asarray(f, dtype=float)
-        L = np.asarray(L, dtype=complex)
-        if f.shape != L.shape or f.ndim != 1 or f.size < 16 or np.any(np.diff(f) <= 0):
-            raise StageConfigError("expected ascending 1-D frequencies and a response of the same shape", key="loop")
+    resp = read_response(loop, fs)
+    if resp.kind == "callable":
+        f_min = (0.1 if f_min is None else f_min) * 1e-2
+        n = None if n is None else int(n * 1.4)
+    grid = analysis_grid(resp, f_min, f_max, n)
+    f, L = grid.f, grid.L
+    if f.size < 16:
+        return NyquistCount(None, None, f"only {f.size} frequencies; the count needs at least 16")
     if not np.all(np.isfinite(L)) or np.any(L == 0):
         return NyquistCount(None, None, "the loop response has zero or non-finite values on the grid")
     slope = (math.log(abs(L[1])) - math.log(abs(L[0]))) / (math.log(f[1]) - math.log(f[0]))
@@ -302,7 +452,7 @@ def nyquist_count(loop, *, f_min: float = 0.1, f_max: float = 5000.0, n: int = 2
         return NyquistCount(None, None, f"low-frequency slope {20 * slope:.1f} dB/decade is not -20 k dB/decade "
                                         f"at {f[0]:g} Hz; start the data lower")
     tail = abs(L[-1])
-    if fs is None and tail >= 0.5:
+    if resp.fs is None and tail >= 0.5:
         return NyquistCount(None, k, f"|L| = {tail:.3g} at {f[-1]:g} Hz; the count needs |L| << 1 at the top "
                                      "of the grid (raise f_max)")
     ph = np.unwrap(np.angle(1.0 + L))

@@ -38,6 +38,8 @@ from scipy import signal
 
 from stagelab.errors import ModelError, StageConfigError
 from stagelab.control.cascade import Controller, DiscreteController
+from stagelab.control.interop import to_control
+from stagelab.control.loopdata import Response, is_lti, read_response, sos_features
 from stagelab.control.margins import LoopMargins, loop_margins, nyquist_count
 from stagelab.control.notch import Notch
 from stagelab.control.pid import PID
@@ -99,111 +101,37 @@ def series_to_parallel(k: float, wi: float, wz: float, wp: float) -> PID:
     return PID(kp=kp, ki=ki, kd=kd, tf=tf)
 
 
-def _is_lti(plant) -> bool:
-    """A python-control state-space or transfer-function system (not FRD data)."""
-    try:
-        import control as ct
-    except ImportError:  # pragma: no cover
-        return False
-    return isinstance(plant, (ct.StateSpace, ct.TransferFunction))
+def plant_response(plant, fs: float | None = None, *, min_points: int = 16) -> Response:
+    """A plant given as callable, FRD data or python-control system, as a callable ``f_hz -> P``.
 
-
-def _frd_data(plant):
-    """``(f_hz, H)`` of frequency-response data (a pair of arrays or a python-control FRD), else None."""
-    try:
-        import control as ct
-    except ImportError:  # pragma: no cover
-        ct = None
-    if ct is not None and isinstance(plant, ct.FrequencyResponseData):
-        if plant.ninputs != 1 or plant.noutputs != 1:
-            raise StageConfigError(
-                f"expected a SISO plant, received {plant.noutputs} outputs x {plant.ninputs} inputs", key="plant"
-            )
-        return np.asarray(plant.omega, float) / (2.0 * math.pi), np.asarray(plant.frdata if hasattr(plant, "frdata") else plant.fresp,
-                                                                    complex).reshape(-1)
-    if isinstance(plant, tuple) and len(plant) == 2:
-        f, H = np.asarray(plant[0], dtype=float), np.asarray(plant[1], dtype=complex)
-        if f.ndim != 1 or f.shape != H.shape or f.size < 16 or np.any(np.diff(f) <= 0) or np.any(f <= 0):
-            raise StageConfigError(
-                "expected frequency-response data (f_hz, H): ascending positive 1-D frequencies [Hz] and a "
-                f"complex response of the same shape (>= 16 points); received shapes {f.shape} and {H.shape}",
-                key="plant",
-            )
-        if not np.all(np.isfinite(H)) or np.any(H == 0):
-            raise StageConfigError("the plant data have zero or non-finite values", key="plant")
-        return f, H
-    return None
-
-
-def _frd_interpolant(f, H):
-    """Interpolate FRD data linearly in log f: log|H| and the unwrapped phase (NaN outside the data)."""
-    logf = np.log(f)
-    logm = np.log(np.abs(H))
-    ph = np.unwrap(np.angle(H))
-
-    def P(fq):
-        x = np.log(np.asarray(fq, dtype=float))
-        inside = (x >= logf[0] - 1e-12) & (x <= logf[-1] + 1e-12)
-        out = np.exp(np.interp(x, logf, logm) + 1j * np.interp(x, logf, ph))
-        return np.where(inside, out, np.nan + 0j)
-
-    return P
-
-
-def plant_response(plant, fs: float | None = None):
-    """A callable ``f_hz -> P`` for a plant given as callable, FRD data or python-control LTI.
-
-    A continuous LTI plant is discretised with ZOH (:func:`stagelab.linear.zoh`)
-    when ``fs`` is given; a discrete LTI plant must have ``dt == 1/fs``. A
-    callable is used as is, and frequency-response data (``(f_hz, H)`` or a
-    python-control ``FrequencyResponseData``) are interpolated linearly in
-    ``log f`` (log-magnitude and unwrapped phase; NaN outside the data). For
-    ``fs``, callables and data must already describe the sampled plant.
+    Read by :func:`stagelab.control.loopdata.read_response` (the reader the
+    margins use). A continuous LTI plant is discretised with ZOH
+    (:func:`stagelab.linear.zoh`) when ``fs`` is given; a discrete LTI plant
+    must have ``dt == 1/fs``. A callable is used as is, and frequency-response
+    data (``(f_hz, H)``, an FRD object or a python-control
+    ``FrequencyResponseData``) are interpolated by
+    :class:`stagelab.control.loopdata.FrdInterpolant` (cubic in ``log f`` of
+    ``log|H|`` and the unwrapped phase; NaN outside the data). For ``fs``,
+    callables and data must already describe the sampled plant.
     """
-    data = _frd_data(plant)
-    if data is not None:
-        return _frd_interpolant(*data)
-    if _is_lti(plant):
-        import control as ct
+    if is_lti(plant) and plant.isctime() and fs is not None:
+        import control as ct  # python-control imports matplotlib: keep it off the import path
 
         if plant.ninputs != 1 or plant.noutputs != 1:
             raise StageConfigError(
                 f"expected a SISO plant, received {plant.noutputs} outputs x {plant.ninputs} inputs", key="plant"
             )
         sys = ct.ss(plant)
-        if sys.isctime():
-            if fs is None:
-                A, B, C, D = sys.A, sys.B, sys.C, sys.D
-                return lambda f: _ss_freqresp(A, B, C, D, 2j * np.pi * np.asarray(f, float))
-            Ad, Bd = zoh(sys.A, sys.B, 1.0 / fs)
-            C, D = sys.C, sys.D
-            return lambda f: _ss_freqresp(Ad, Bd, C, D, np.exp(2j * np.pi * np.asarray(f, float) / fs))
-        if fs is None or not math.isclose(sys.dt, 1.0 / fs, rel_tol=1e-9):
-            raise StageConfigError(f"discrete plant has dt = {sys.dt!r}; expected dt = 1/fs with fs = {fs!r}",
-                                   key="plant")
-        A, B, C, D = sys.A, sys.B, sys.C, sys.D
-        return lambda f: _ss_freqresp(A, B, C, D, np.exp(2j * np.pi * np.asarray(f, float) / fs))
-    if callable(plant):
-        return plant
-    raise StageConfigError(
-        "expected a callable f_hz -> complex, frequency-response data (f_hz, H) or a python-control "
-        f"LTI/FRD system, received {type(plant).__name__}",
-        key="plant",
-    )
-
-
-def _ss_freqresp(A, B, C, D, s):
-    s = np.atleast_1d(s)
-    n = A.shape[0]
-    out = np.empty(s.shape, dtype=complex)
-    I = np.eye(n)
-    for k, sk in enumerate(s.ravel()):
-        out.flat[k] = (C @ np.linalg.solve(sk * I - A, B) + D)[0, 0]
-    return out
+        Ad, Bd = zoh(sys.A, sys.B, 1.0 / fs)
+        plant = ct.ss(Ad, Bd, sys.C, sys.D, 1.0 / fs)
+    elif is_lti(plant) and plant.isdtime() and (fs is None or not math.isclose(plant.dt, 1.0 / fs, rel_tol=1e-9)):
+        raise StageConfigError(f"discrete plant has dt = {plant.dt!r}; expected dt = 1/fs with fs = {fs!r}",
+                               key="plant")
+    return read_response(plant, fs, name="plant", min_points=min_points)
 
 
 def _check_stable(plant) -> None:
-    if not _is_lti(plant):
+    if not is_lti(plant):
         return
     p = np.asarray(plant.poles(), dtype=complex)
     if plant.isctime():
@@ -297,9 +225,8 @@ def tune(
             raise StageConfigError(f"crossover {fc:g} Hz must lie below Nyquist {0.5 * fs:g} Hz", key="fc")
     _check_stable(plant)
     P = plant_response(plant, fs)
-    data = _frd_data(plant)
-    if data is not None:
-        f_lo, f_hi = float(data[0][0]), float(data[0][-1])
+    if P.kind == "data":
+        f_lo, f_hi = P.band
         if not f_lo <= fc <= f_hi:
             raise StageConfigError(
                 f"crossover {fc:g} Hz lies outside the plant data ({f_lo:g} .. {f_hi:g} Hz)", key="fc"
@@ -359,18 +286,13 @@ def tune(
             f"|L(fc)| = {abs(Lc):.4g}); fc is too close to Nyquist or the sampled plant varies too fast there"
         )
     controller = Controller(pid, notches)
-    if fs is None:
-        disc = None
-        L = lambda f: controller.frequency_response(f) * P(f)  # noqa: E731
-    else:
-        disc = controller.discretize(fs, delay=delay)
-        L = lambda f: disc.frequency_response(f) * P(f)  # noqa: E731
+    disc = None if fs is None else controller.discretize(fs, delay=delay)
+    sos = controller.sos() if disc is None else disc.sos
+    C = controller.frequency_response if disc is None else disc.frequency_response
+    L = P.series(C, **dict(zip(("features_hz", "dampings"), sos_features(sos, fs))))
     margins = loop_margins(L, f_min=f_range[0], f_max=f_range[1], fs=fs)
-    if _is_lti(plant):
+    if is_lti(plant):
         _check_closed_loop(plant, controller, disc)
-    elif data is not None:
-        fd = data[0][(data[0] >= f_range[0]) & (data[0] <= f_range[1])]
-        _check_nyquist((fd, L(fd)), f_range, fs)
     else:
         _check_nyquist(L, f_range, fs)
     return TuningResult(controller, disc, margins, fc, pm, alpha)
@@ -396,9 +318,7 @@ def _check_nyquist(L, f_range, fs) -> None:
 
 
 def _check_closed_loop(plant, controller, disc) -> None:
-    import control as ct
-
-    from stagelab.control.interop import to_control
+    import control as ct  # python-control imports matplotlib: keep it off the import path
 
     if disc is None:
         C = to_control(controller)

@@ -1,0 +1,433 @@
+"""Loop and plant responses: one reader for every input, one interpolant for measured data.
+
+Everything that analyses or tunes a loop takes the same inputs and reads them
+here into a :class:`Response`:
+
+* a callable ``f_hz -> complex`` (exact, nothing else known about it);
+* frequency-response data ``(f_hz, H)`` or an FRD object (anything with
+  ``f_hz`` and ``H``/``response`` arrays, or a python-control
+  ``FrequencyResponseData``), interpolated by :class:`FrdInterpolant`;
+* a python-control ``StateSpace`` or ``TransferFunction``, evaluated exactly
+  at ``s = j 2 pi f`` (``z = exp(j 2 pi f dt)`` when discrete), with its
+  poles and zeros kept for the choice of the frequency grid.
+
+A MIMO (square) loop is read one loop at a time: channel ``i`` broken with
+the other loops closed, ``l_i = 1 / [(I + L)^-1]_ii - 1`` (the return ratio at
+the loop's input ``i``).
+
+Measured data are interpolated between the samples by cubic splines in
+``log f`` of ``log|H|`` and of the unwrapped phase (a resonance, a power law
+and a pure delay are all smooth in these coordinates; the real and imaginary
+parts are not). Outside the data the interpolant is NaN: nothing is
+extrapolated.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import warnings
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import scipy.linalg
+from scipy.interpolate import CubicSpline
+
+from stagelab.errors import StageConfigError
+
+__all__ = ["FrdInterpolant", "Response", "read_response", "frd_arrays", "is_lti", "sos_features"]
+
+INTERPOLATION = "cubic splines in log f of log|L| and of the unwrapped phase"
+
+
+class FrdInterpolant:
+    """Frequency-response data as a function of frequency.
+
+    Cubic splines (not-a-knot; linear for two points) in ``x = log f`` of
+    ``log|H|`` and of the unwrapped phase; the samples are reproduced exactly.
+
+    Parameters
+    ----------
+    f_hz : array_like
+        Ascending positive frequencies [Hz], at least 2.
+    H : array_like of complex
+        Response at ``f_hz``, finite and non-zero.
+    """
+
+    def __init__(self, f_hz, H) -> None:
+        f = np.asarray(f_hz, dtype=float)
+        H = np.asarray(H, dtype=complex)
+        self.f_hz = f
+        self.H = H
+        self.x = np.log(f)
+        logm = np.log(np.abs(H))
+        ph = np.unwrap(np.angle(H))
+        if f.size >= 3:
+            self._m = CubicSpline(self.x, logm)
+            self._p = CubicSpline(self.x, ph)
+        else:
+            self._m = lambda x, a=self.x, y=logm: np.interp(x, a, y)
+            self._p = lambda x, a=self.x, y=ph: np.interp(x, a, y)
+
+    @property
+    def band(self) -> tuple[float, float]:
+        """First and last data frequency [Hz]."""
+        return float(self.f_hz[0]), float(self.f_hz[-1])
+
+    def at_log(self, x) -> np.ndarray:
+        """Response at ``log f`` (no range check)."""
+        x = np.asarray(x, dtype=float)
+        return np.exp(self._m(x) + 1j * self._p(x))
+
+    def __call__(self, f_hz) -> np.ndarray:
+        """Response at ``f_hz`` [Hz]; NaN outside the data."""
+        f = np.asarray(f_hz, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = np.log(f)
+        inside = (x >= self.x[0] - 1e-12) & (x <= self.x[-1] + 1e-12)
+        out = self.at_log(np.clip(np.where(np.isfinite(x), x, self.x[0]), self.x[0], self.x[-1]))
+        return np.where(inside, out, np.nan + 0j)
+
+
+@dataclass(frozen=True, eq=False)
+class Response:
+    """A SISO response read from any supported input.
+
+    Attributes
+    ----------
+    func : callable
+        ``f_hz -> complex ndarray``: exact for ``kind`` "lti" and "callable",
+        the interpolant (times any exact factors) for "data".
+    kind : {"lti", "callable", "data"}
+        What the response was read from.
+    fs : float or None
+        Sampling frequency [Hz] of a discrete response.
+    data_f : ndarray or None
+        Data frequencies [Hz] (kind "data").
+    features_hz, dampings : ndarray
+        Natural frequencies [Hz] and damping ratios [-] of the poles and zeros
+        (kind "lti"; empty otherwise).
+    dc : complex
+        Response at ``f = 0`` (NaN when infinite or unknown).
+    top : complex
+        Response at Nyquist ``fs/2`` (discrete) or at ``f -> inf`` (continuous
+        LTI); NaN when unknown.
+    interpolation : str
+        How data are interpolated ("" when exact).
+    """
+
+    func: Callable
+    kind: str
+    fs: float | None = None
+    data_f: np.ndarray | None = None
+    features_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    dampings: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    dc: complex = complex(math.nan, math.nan)
+    top: complex = complex(math.nan, math.nan)
+    interpolation: str = ""
+
+    @property
+    def band(self) -> tuple[float, float] | None:
+        """Data range [Hz] (None: unbounded)."""
+        return None if self.data_f is None else (float(self.data_f[0]), float(self.data_f[-1]))
+
+    def __call__(self, f_hz) -> np.ndarray:
+        return np.asarray(self.func(np.asarray(f_hz, dtype=float)), dtype=complex)
+
+    def series(self, other: Callable, *, features_hz=(), dampings=()) -> "Response":
+        """This response times an exact factor ``other(f_hz)`` (e.g. a controller)."""
+        f0 = _probe(other, 0.0)
+        ft = _probe(other, 0.5 * self.fs) if self.fs is not None else complex(math.nan, math.nan)
+        return Response(
+            func=lambda f, a=self.func, b=other: np.asarray(a(f), complex) * np.asarray(b(f), complex),
+            kind=self.kind,
+            fs=self.fs,
+            data_f=self.data_f,
+            features_hz=np.r_[self.features_hz, np.asarray(features_hz, float)],
+            dampings=np.r_[self.dampings, np.asarray(dampings, float)],
+            dc=self.dc * f0,
+            top=self.top * ft,
+            interpolation=self.interpolation,
+        )
+
+
+def _probe(func, f: float) -> complex:
+    """``func(f)`` at one frequency; NaN when it is not finite or cannot be evaluated there."""
+    try:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            v = complex(np.asarray(func(np.array([float(f)])), dtype=complex).ravel()[0])
+    except (ZeroDivisionError, FloatingPointError, ArithmeticError, ValueError, np.linalg.LinAlgError):
+        return complex(math.nan, math.nan)
+    return v if np.isfinite(v) else complex(math.nan, math.nan)
+
+
+# ------------------------------------------------------------------ data
+def _check_data(f, H, name: str, min_points: int):
+    f = np.asarray(f, dtype=float)
+    H = np.asarray(H, dtype=complex)
+    if f.ndim != 1 or f.shape != H.shape or f.size < min_points or np.any(np.diff(f) <= 0) or np.any(f < 0):
+        raise StageConfigError(
+            "expected frequency-response data (f_hz, H): ascending non-negative 1-D frequencies [Hz] and a "
+            f"complex response of the same shape (>= {min_points} points); received shapes {f.shape} and {H.shape}",
+            key=name,
+        )
+    if not np.all(np.isfinite(H)) or np.any(H == 0):
+        raise StageConfigError(f"the {name} data have zero or non-finite values; expected finite non-zero", key=name)
+    return f, H
+
+
+def _control_module():
+    """python-control, if the caller has imported it (its objects cannot exist otherwise)."""
+    return sys.modules.get("control")
+
+
+def _is_control(obj, *names: str) -> bool:
+    ct = _control_module()
+    return ct is not None and any(isinstance(obj, getattr(ct, n)) for n in names)
+
+
+def is_lti(obj) -> bool:
+    """A python-control ``StateSpace`` or ``TransferFunction``."""
+    return _is_control(obj, "StateSpace", "TransferFunction")
+
+
+def frd_arrays(obj, name: str = "loop"):
+    """``(f_hz, H)`` of an FRD object, or None when ``obj`` is not one.
+
+    ``H`` has shape ``(nf,)`` (SISO) or ``(p, m, nf)`` (MIMO). Accepted: a
+    python-control ``FrequencyResponseData`` (``omega`` [rad/s]) and any object
+    with ``f_hz`` [Hz] and ``H`` or ``response`` arrays (stagelab's FRD type).
+    """
+    if _is_control(obj, "FrequencyResponseData"):
+        data = getattr(obj, "frdata", None)
+        if data is None:  # python-control < 0.10.1
+            data = obj.fresp
+        f = np.asarray(obj.omega, float) / (2.0 * math.pi)
+        H = np.asarray(data, complex)
+        return f, (H.reshape(-1) if H.shape[:2] == (1, 1) else H)
+    if hasattr(obj, "f_hz") and (hasattr(obj, "H") or hasattr(obj, "response")) and not callable(obj):
+        H = getattr(obj, "H", None)
+        if H is None or callable(H):
+            H = obj.response
+        return np.asarray(obj.f_hz, float), np.asarray(H, complex)
+    if isinstance(obj, tuple) and len(obj) == 2 and not callable(obj[0]):
+        return np.asarray(obj[0], dtype=float), np.asarray(obj[1], dtype=complex)
+    return None
+
+
+def _data_response(f, H, fs, name, min_points) -> Response:
+    if H.ndim != 1:
+        raise StageConfigError(f"expected SISO data, received a response of shape {H.shape}", key=name)
+    f, H = _check_data(f, H, name, min_points)
+    dc = complex(math.nan, math.nan)
+    if f[0] == 0.0:
+        dc, f, H = complex(H[0]), f[1:], H[1:]
+    top = complex(math.nan, math.nan)
+    if fs is not None and math.isclose(f[-1], 0.5 * fs, rel_tol=1e-12):
+        top = complex(H[-1])
+    if f.size < 2:
+        raise StageConfigError(f"expected at least 2 data points at f > 0, received {f.size}", key=name)
+    interp = FrdInterpolant(f, H)
+    return Response(interp, "data", fs=fs, data_f=f, dc=dc, top=top, interpolation=INTERPOLATION)
+
+
+# ------------------------------------------------------------------- LTI
+def _feature(roots, dt):
+    """Natural frequencies [Hz] and damping ratios of roots (s-plane or z-plane with ``dt``)."""
+    r = np.asarray(roots, dtype=complex).ravel()
+    r = r[np.isfinite(r)]
+    if dt is not None:
+        r = r[np.abs(r) > 1e-300]
+        r = np.log(r) / dt
+    wn = np.abs(r)
+    keep = wn > 0
+    wn, r = wn[keep], r[keep]
+    return wn / (2.0 * math.pi), np.clip(-r.real / wn, -1.0, 1.0)
+
+
+def sos_features(sos, fs: float | None = None):
+    """Natural frequencies [Hz] and damping ratios of the poles and zeros of an SOS cascade."""
+    roots = []
+    sos = np.atleast_2d(np.asarray(sos, dtype=float))
+    for row in sos:
+        for poly in (row[:3], row[3:]):
+            p = np.trim_zeros(poly, "f") if fs is None else np.trim_zeros(poly, "b")
+            if p.size > 1:
+                roots.append(np.roots(p))
+    if not roots:
+        return np.zeros(0), np.zeros(0)
+    return _feature(np.concatenate(roots), None if fs is None else 1.0 / fs)
+
+
+def _ss_eval(A, B, C, D, s) -> np.ndarray:
+    """``C (s I - A)^-1 B + D`` for each ``s`` (shape (ns, p, m)); chunked batched solves."""
+    s = np.atleast_1d(np.asarray(s, dtype=complex)).ravel()
+    n = A.shape[0]
+    out = np.empty((s.size, C.shape[0], B.shape[1]), dtype=complex)
+    if n == 0:
+        out[:] = D
+        return out
+    eye = np.eye(n)
+    step = max(1, 4_000_000 // (n * n))
+    for k in range(0, s.size, step):
+        sk = s[k:k + step]
+        with np.errstate(all="ignore"):
+            try:
+                x = np.linalg.solve(sk[:, None, None] * eye - A, np.broadcast_to(B, (sk.size, n, B.shape[1])))
+            except np.linalg.LinAlgError:
+                x = np.stack([_solve_or_inf(z * eye - A, B) for z in sk])
+        out[k:k + step] = C @ x + D
+    return out
+
+
+def _solve_or_inf(M, B):
+    try:
+        return np.linalg.solve(M, B)
+    except np.linalg.LinAlgError:
+        return np.full(B.shape, np.inf + 0j)
+
+
+def _lti_matrices(obj, name):
+    ct = _control_module()
+    sys_ss = ct.ss(obj) if not isinstance(obj, ct.StateSpace) else obj
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (sys_ss.A, sys_ss.B, sys_ss.C, sys_ss.D))
+    dt = obj.dt
+    if dt is True:
+        raise StageConfigError("received a discrete system with unspecified sampling period (dt=True); "
+                               "expected a numeric dt [s]", key=name)
+    return A, B, C, D, (None if not dt else float(dt))
+
+
+def _lti_zeros(A, B, C, D) -> np.ndarray:
+    """Finite zeros of a SISO state-space system (Rosenbrock pencil, no polynomial formed)."""
+    n = A.shape[0]
+    M = np.block([[A, B], [C, D]])
+    N = np.zeros_like(M)
+    N[:n, :n] = np.eye(n)
+    with np.errstate(all="ignore"):
+        z = scipy.linalg.eigvals(M, N)
+    return z[np.isfinite(z) & (np.abs(z) < 1e12)]
+
+
+def _lti_response(obj, fs, name, channel) -> Response:
+    A, B, C, D, dt = _lti_matrices(obj, name)
+    if dt is not None:
+        if fs is not None and not math.isclose(dt, 1.0 / fs, rel_tol=1e-9):
+            raise StageConfigError(f"discrete system has dt = {dt!r} s; expected dt = 1/fs with fs = {fs!r} Hz",
+                                   key=name)
+        fs = 1.0 / dt
+    elif fs is not None:
+        raise StageConfigError(f"received fs = {fs!r} Hz with a continuous system; expected a discrete system "
+                               "(dt = 1/fs) or no fs", key=name)
+    p, m = C.shape[0], B.shape[1]
+    mimo = (p, m) != (1, 1)
+    if mimo and (p != m or channel is None):
+        raise StageConfigError(f"expected a SISO system, or a square MIMO loop with a channel, received "
+                               f"{p} outputs x {m} inputs", key=name)
+
+    def point(f):
+        f = np.asarray(f, dtype=float)
+        s = 2j * np.pi * f if dt is None else np.exp(2j * np.pi * f * dt)
+        G = _ss_eval(A, B, C, D, s)
+        return G[:, 0, 0] if not mimo else _loop_at_a_time(G, channel)
+
+    func = lambda f: point(np.atleast_1d(f)).reshape(np.shape(f))  # noqa: E731
+    roots = [np.linalg.eigvals(A)] if A.size else []
+    if not mimo:
+        roots.append(_lti_zeros(A, B, C, D))
+    else:
+        roots.append(np.linalg.eigvals(A - B @ np.linalg.solve(np.eye(p) + D, C)) if A.size else np.zeros(0))
+    fz, zeta = _feature(np.concatenate(roots) if roots else np.zeros(0), dt)
+    dc = _probe(func, 0.0)
+    if dt is not None:
+        top = _probe(func, 0.5 * fs)
+    else:  # s -> inf: the feedthrough
+        top = complex(_loop_at_a_time(D[None].astype(complex), channel)[0]) if mimo else complex(D[0, 0])
+    return Response(func, "lti", fs=fs, features_hz=fz, dampings=zeta, dc=dc, top=top)
+
+
+def _loop_at_a_time(G, channel) -> np.ndarray:
+    """Return ratio of loop ``channel`` with the others closed: ``1/[(I + L)^-1]_ii - 1``."""
+    p = G.shape[1]
+    with np.errstate(all="ignore"):
+        S = np.linalg.inv(np.eye(p) + G)
+        return 1.0 / S[:, channel, channel] - 1.0
+
+
+def _check_channel(channel, p, name):
+    if channel is None:
+        return None
+    if not (isinstance(channel, (int, np.integer)) and 0 <= channel < p):
+        raise StageConfigError(f"expected a channel index in 0..{p - 1}, received {channel!r}", key="channel")
+    return int(channel)
+
+
+def read_response(obj, fs: float | None = None, *, channel: int | None = None, name: str = "loop",
+                  min_points: int = 2) -> Response:
+    """Read a loop or plant from any supported input.
+
+    Parameters
+    ----------
+    obj : callable, (f_hz, H), FRD, control.StateSpace, control.TransferFunction or control.FRD
+        See the module docstring. ``(f_hz, H)`` may hold a MIMO response of
+        shape ``(p, p, nf)``.
+    fs : float, optional
+        Sampling frequency [Hz] of a discrete loop given as callable or data;
+        for a discrete python-control system it must equal ``1/dt`` (taken from
+        ``dt`` when omitted).
+    channel : int, optional
+        For a square MIMO loop: the channel read one loop at a time.
+    name : str
+        Key named in error messages.
+    min_points : int
+        Least number of data points accepted.
+
+    Returns
+    -------
+    Response
+
+    Raises
+    ------
+    StageConfigError
+        Anything else; bad data; MIMO without ``channel``; ``fs`` not matching
+        a discrete system's ``dt``.
+    """
+    if fs is not None:
+        fs = float(fs)
+        if not (math.isfinite(fs) and fs > 0):
+            raise StageConfigError(f"expected a positive sampling frequency [Hz], received {fs!r}", key="fs")
+    if isinstance(obj, Response):
+        if fs is not None and (obj.fs is None or not math.isclose(fs, obj.fs, rel_tol=1e-12)):
+            raise StageConfigError(f"received fs = {fs!r} Hz for a response sampled at {obj.fs!r} Hz", key="fs")
+        return obj
+    if is_lti(obj):
+        if (obj.noutputs, obj.ninputs) != (1, 1):
+            channel = _check_channel(channel, obj.noutputs, name)
+        return _lti_response(obj, fs, name, channel)
+    data = frd_arrays(obj, name)
+    if data is not None:
+        f, H = data
+        if _is_control(obj, "FrequencyResponseData") and obj.dt and fs is None and obj.dt is not True:
+            fs = 1.0 / float(obj.dt)
+        if H.ndim == 3:
+            if H.shape[0] != H.shape[1] or H.shape[2] != f.size:
+                raise StageConfigError(f"expected a square MIMO response (p, p, nf) with nf = {f.size}, "
+                                       f"received shape {H.shape}", key=name)
+            ch = _check_channel(channel, H.shape[0], name)
+            if ch is None:
+                raise StageConfigError(f"received a {H.shape[0]} x {H.shape[1]} MIMO response; expected SISO "
+                                       "data or a channel for the loop-at-a-time analysis", key=name)
+            H = _loop_at_a_time(np.moveaxis(H, 2, 0), ch)
+        return _data_response(f, H, fs, name, min_points)
+    if callable(obj):
+        func = obj
+        return Response(lambda f: np.asarray(func(f), dtype=complex), "callable", fs=fs,
+                        dc=_probe(func, 0.0), top=_probe(func, 0.5 * fs) if fs is not None else complex(math.nan,
+                                                                                                        math.nan))
+    raise StageConfigError(
+        "expected a callable f_hz -> complex, frequency-response data (f_hz, H), an FRD object or a "
+        f"python-control StateSpace/TransferFunction/FrequencyResponseData, received {type(obj).__name__}",
+        key=name,
+    )

@@ -242,7 +242,8 @@ def _feature(roots, dt):
         r = r[np.abs(r) > 1e-300]
         r = np.log(r) / dt
     wn = np.abs(r)
-    keep = wn > 0
+    # integrators (s = 0, z = 1, up to rounding) set no frequency of their own
+    keep = wn > (1e-9 / dt if dt is not None else 1e-12 * max(1.0, float(wn.max(initial=0.0))))
     wn, r = wn[keep], r[keep]
     return wn / (2.0 * math.pi), np.clip(-r.real / wn, -1.0, 1.0)
 

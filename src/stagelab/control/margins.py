@@ -226,7 +226,10 @@ def _modulus_minima(resp, x, L):
     """Interior local minima of ``|1 + L|``, refined: ``(x, value)`` lists."""
     d = np.abs(1.0 + L)
     # local minima standing out of the rounding noise of a flat |1 + L| (an all-pass loop)
-    idx, _ = signal.find_peaks(-d, prominence=_PROMINENCE * (1.0 + float(np.max(d[np.isfinite(d)]))))
+    idx, _ = signal.find_peaks(-d)
+    if idx.size:
+        prom = signal.peak_prominences(-d, idx)[0]
+        idx = idx[prom > _PROMINENCE * (1.0 + d[idx])]
     xs, vs = [], []
     for i in idx:
         res = optimize.minimize_scalar(lambda t: abs(1.0 + _evalx(resp, t)), bounds=(x[i - 1], x[i + 1]),

@@ -87,3 +87,168 @@ def test_margins_bad_data():
         loop_margins((np.array([1.0, 2.0]), np.array([1.0])))
     with pytest.raises(StageConfigError, match="received"):
         loop_margins(42)
+
+
+# ------------------------------------------------------------- every crossing, every input
+S = ct.tf("s")
+
+
+def _s(f):
+    return 2j * np.pi * np.asarray(f, dtype=float)
+
+
+@pytest.mark.parametrize("loop", [-2 / (S + 1), ct.ss(-2 / (S + 1)), lambda f: -2 / (_s(f) + 1)])
+def test_negative_dc_gain_gives_a_phase_crossover_at_zero_frequency(loop):
+    m = loop_margins(loop)
+    assert m.gain_margin_hz == 0.0 and m.phase_crossovers_hz[0] == 0.0
+    assert 10 ** (m.gain_margin_db / 20) == pytest.approx(0.5, rel=1e-12)
+    # closed loop 1 + g L stable exactly for g < 0.5
+    for g, stable in ((0.499, True), (0.501, False)):
+        assert bool(np.all(ct.feedback(g * (-2 / (S + 1)), 1).poles().real < 0)) == stable
+
+
+def test_integrator_loops_have_no_crossover_at_zero_frequency():
+    m = loop_margins(lambda f: -1.0 / _s(f) ** 2 * (1 + _s(f) / 3))
+    assert 0.0 not in m.phase_crossovers_hz
+
+
+@pytest.mark.parametrize("make", [lambda G: G, ct.ss, lambda G: ct.frd(G, np.logspace(-2, 2, 500))])
+def test_python_control_systems_are_evaluated_on_the_imaginary_axis(make):
+    m = loop_margins(make(4 / (S + 1) ** 3))
+    assert m.phase_margin_deg == pytest.approx(27.1416, abs=1e-3)
+    assert m.gain_margin_db == pytest.approx(20 * math.log10(2.0), abs=1e-3)
+    assert m.gain_margin_hz * 2 * math.pi == pytest.approx(math.sqrt(3), rel=1e-4)
+
+
+def test_crossings_on_exact_samples_are_found():
+    f = np.geomspace(0.01, 10, 61)
+    L = 4 / (_s(f) / (2 * math.pi) + 1) ** 3  # 4/(s+1)^3 with s in rad/s
+    ic = int(np.argmin(np.abs(np.abs(L) - 1)))
+    L[ic] = L[ic] / abs(L[ic])  # exactly 0 dB
+    ip = int(np.argmin(np.abs(np.angle(-L))))
+    L[ip] = complex(-abs(L[ip]), 0.0)  # exactly on the negative real axis
+    m = loop_margins((f, L))
+    assert f[ic] in m.crossovers_hz and f[ip] in m.phase_crossovers_hz
+    # the same rows as magnitude in dB and phase in degrees
+    mag_db = np.round(20 * np.log10(np.abs(L)), 12)
+    mag_db[ic] = 0.0
+    H = 10 ** (mag_db / 20) * np.exp(1j * np.angle(L))
+    H[ip] = -abs(H[ip])
+    m2 = loop_margins((f, H))
+    assert f[ic] in m2.crossovers_hz and f[ip] in m2.phase_crossovers_hz
+
+
+def test_multiple_crossovers_are_all_listed():
+    m = loop_margins(ct.tf(8.75 * np.array([4, 0.4, 1]), np.polymul(np.polymul([100, 1], [1, 0.22, 1]),
+                                                                  [0.01, 0.008, 1])))
+    assert len(m.crossovers_hz) == 3 and len(m.phase_margins_deg) == 3
+    assert len(m.modulus_margins) == 2 and m.modulus_margin == pytest.approx(min(m.modulus_margins))
+
+
+def test_default_grid_extends_to_a_crossover_below_it():
+    G = ct.tf(8.75 * np.array([4, 0.4, 1]), np.polymul(np.polymul([100, 1], [1, 0.22, 1]), [0.01, 0.008, 1]))
+    m = loop_margins(lambda f: np.asarray(G(_s(f))).ravel())
+    assert m.phase_margin_deg == pytest.approx(97.5941, abs=1e-3)
+    assert m.f_range_hz[0] < 0.0135 and any("extended" in n for n in m.notes)
+
+
+def test_discrete_system_is_analysed_to_its_own_nyquist_frequency():
+    G = ct.tf([43.426259364793175], [1.0, 2.5132741228718345, 39.47841760435743]).sample(0.05)
+    m = loop_margins(G)
+    assert m.f_range_hz[1] == pytest.approx(10.0, rel=1e-8)
+    assert m.phase_margin_deg == pytest.approx(18.161, rel=1e-4)
+    with pytest.raises(StageConfigError, match="dt"):
+        loop_margins(G, fs=100.0)
+
+
+def test_sampled_callable_without_fs_is_refused():
+    G = ct.tf([43.426259364793175], [1.0, 2.5132741228718345, 39.47841760435743]).sample(0.05)
+    Lz = lambda f: np.asarray(G(np.exp(2j * np.pi * np.asarray(f) * 0.05))).ravel()  # noqa: E731
+    with pytest.raises(StageConfigError, match="fs="):
+        loop_margins(Lz)
+    assert loop_margins(Lz, fs=20.0).phase_margin_deg == pytest.approx(18.161, rel=1e-4)
+
+
+def test_phase_crossover_at_nyquist_frequency():
+    G = ct.tf([0.5], [1.0, 0.0], 1e-3)  # 0.5 z^-1: -0.5 at z = -1
+    for loop, fs in ((G, None), (lambda f: 0.5 * np.exp(-2j * np.pi * np.asarray(f) * 1e-3), 1000.0)):
+        m = loop_margins(loop, fs=fs)
+        assert m.gain_margin_hz == pytest.approx(500.0) and m.gain_margin_db == pytest.approx(20 * math.log10(2))
+
+
+def test_modulus_margin_at_an_end_is_flagged():
+    m = loop_margins(1 / (S + 1))  # |1 + L| -> 1 from above as w -> inf: no interior minimum
+    assert m.modulus_margins == () and "modulus_margin" in m.edge_hits
+    assert m.modulus_margin == pytest.approx(1.0) and m.peak_sensitivity_hz == math.inf
+    f = np.geomspace(0.01, 1.5, 50) / (2 * math.pi)  # data ending before the minimum at 1.66 rad/s
+    G = 1 / (S**3 + 2 * S**2 + 3 * S + 4)
+    md = loop_margins((f, np.asarray(G(_s(f))).ravel()))
+    assert "modulus_margin" in md.edge_hits and md.peak_sensitivity_hz == pytest.approx(f[-1])
+    assert "modulus_margin" not in loop_margins(G).edge_hits
+
+
+def test_results_say_how_they_were_found():
+    f = np.geomspace(0.1, 100, 40)
+    m = loop_margins((f, 4 / (_s(f) + 1) ** 3))
+    assert m.source == "data" and "log|L|" in m.interpolation and m.n_points == 40
+    assert m.f_range_hz == (f[0], f[-1])
+    e = loop_margins(4 / (S + 1) ** 3)
+    assert e.source == "lti" and e.interpolation == ""
+    assert set(e.as_dict()) >= {"modulus_margins", "modulus_margins_hz", "edge_hits", "notes"}
+
+
+def test_short_data_sets_are_accepted():
+    f = np.array([0.1, 0.2, 0.3, 0.4, 0.6]) / (2 * math.pi) * 10
+    m = loop_margins((f, np.asarray((4 / (S + 1) ** 3)(_s(f))).ravel()))
+    assert m.crossover_hz * 2 * math.pi == pytest.approx(1.233, rel=0.05)
+
+
+def test_frd_interpolation_near_a_lightly_damped_resonance():
+    # tsys4 (a zeta = 0.04 mode at 10 rad/s, where the phase crosses -180 and |S| peaks) at 100 points/decade
+    G = ct.tf(8.75 * np.array([4, 0.4, 1]), np.polymul(np.polymul([100, 1], [1, 0.22, 1]), [0.01, 0.008, 1]))
+    exact = loop_margins(G)
+    f = np.geomspace(1e-3, 100, 501)
+    m = loop_margins((f, np.asarray(G(_s(f))).ravel()))
+    assert m.phase_margin_deg == pytest.approx(exact.phase_margin_deg, abs=1e-6)
+    assert m.gain_margin_db == pytest.approx(exact.gain_margin_db, abs=0.05)
+    assert m.modulus_margin == pytest.approx(exact.modulus_margin, rel=2e-3)
+    assert m.peak_sensitivity_hz == pytest.approx(exact.peak_sensitivity_hz, rel=5e-4)
+
+
+def test_mimo_loop_at_a_time_breaks_one_loop_with_the_others_closed():
+    P = ct.tf([[[4.0], [1.0]], [[0.5], [3.0]]], [[[1, 3, 3, 1], [1, 2, 1]], [[1, 2, 1], [1, 3, 3, 1]]])
+    all_m = loop_margins(P)
+    assert isinstance(all_m, tuple) and len(all_m) == 2
+    # loop 0 with loop 1 closed: l0 = L00 - L01 L10 / (1 + L11)
+    Lw = lambda f: np.moveaxis(P(_s(f)), 2, 0) if np.ndim(f) else P(_s(f))  # noqa: E731
+    l0 = lambda f: (lambda G: G[:, 0, 0] - G[:, 0, 1] * G[:, 1, 0] / (1 + G[:, 1, 1]))(Lw(np.atleast_1d(f)))  # noqa: E731
+    ref = loop_margins(l0)
+    assert all_m[0].phase_margin_deg == pytest.approx(ref.phase_margin_deg, abs=1e-6)
+    assert all_m[0].gain_margin_db == pytest.approx(ref.gain_margin_db, abs=1e-6)
+    assert loop_margins(P, channel=0).modulus_margin == pytest.approx(ref.modulus_margin, rel=1e-6)
+    # MIMO data and control.FRD, loop at a time
+    f = np.geomspace(0.005, 5, 400)
+    Hd = np.asarray(P(_s(f)))
+    md = loop_margins((f, Hd), channel=0)
+    assert md.phase_margin_deg == pytest.approx(ref.phase_margin_deg, abs=1e-3)
+    mf = loop_margins(ct.frd(Hd, 2 * np.pi * f))
+    assert mf[1].phase_margin_deg == pytest.approx(all_m[1].phase_margin_deg, abs=1e-3)
+    with pytest.raises(StageConfigError, match="channel"):
+        loop_margins(P, channel=2)
+    # the same loop as a state-space system: 2 x 2 blocks of SISO realisations
+    blocks = ct.append(*(ct.ss(P[i, j]) for i in range(2) for j in range(2)))
+    Bin, Cout = np.array([[1, 0], [0, 1], [1, 0], [0, 1]]), np.array([[1, 1, 0, 0], [0, 0, 1, 1]])
+    Pss = ct.ss(blocks.A, blocks.B @ Bin, Cout @ blocks.C, Cout @ blocks.D @ Bin)
+    assert loop_margins(Pss, channel=0).phase_margin_deg == pytest.approx(ref.phase_margin_deg, abs=1e-6)
+
+
+def test_unsupported_loops_raise_stagelab_errors():
+    from stagelab.errors import StagelabError
+
+    for bad in ("L", {"f": 1}, (np.ones(3), np.ones(4)), ct.ss(np.zeros((1, 1)), np.ones((1, 2)), np.ones((1, 1)), 0)):
+        with pytest.raises(StagelabError, match="received"):
+            loop_margins(bad)
+    with pytest.raises(StagelabError, match="proper"):
+        loop_margins(ct.tf([1, 2, 3], [1, 1]))
+    with pytest.raises(StagelabError, match="dt=True"):
+        loop_margins(ct.tf([1], [1, 0.5], True))

@@ -36,7 +36,7 @@ from scipy.interpolate import CubicSpline
 
 from stagelab.errors import StageConfigError
 
-__all__ = ["FrdInterpolant", "Response", "read_response", "frd_arrays", "is_lti", "sos_features"]
+__all__ = ["FrdInterpolant", "Response", "read_response", "frd_arrays", "is_lti", "lti_zpk", "root_features", "sos_features"]
 
 INTERPOLATION = "cubic splines in log f of log|L| and of the unwrapped phase"
 
@@ -234,7 +234,7 @@ def _data_response(f, H, fs, name, min_points) -> Response:
 
 
 # ------------------------------------------------------------------- LTI
-def _feature(roots, dt):
+def root_features(roots, dt: float | None = None):
     """Natural frequencies [Hz] and damping ratios of roots (s-plane or z-plane with ``dt``)."""
     r = np.asarray(roots, dtype=complex).ravel()
     r = r[np.isfinite(r)]
@@ -259,7 +259,7 @@ def sos_features(sos, fs: float | None = None):
                 roots.append(np.roots(p))
     if not roots:
         return np.zeros(0), np.zeros(0)
-    return _feature(np.concatenate(roots), None if fs is None else 1.0 / fs)
+    return root_features(np.concatenate(roots), None if fs is None else 1.0 / fs)
 
 
 def _ss_eval(A, B, C, D, s) -> np.ndarray:
@@ -292,13 +292,22 @@ def _solve_or_inf(M, B):
 
 def _lti_matrices(obj, name):
     ct = _control_module()
-    sys_ss = ct.ss(obj) if not isinstance(obj, ct.StateSpace) else obj
+    dt = _sampling_period(obj, name)
+    try:
+        sys_ss = ct.ss(obj) if not isinstance(obj, ct.StateSpace) else obj
+    except ValueError as exc:
+        raise StageConfigError(f"cannot realise the {type(obj).__name__} as a state-space system ({exc}); "
+                               "expected a proper system", key=name) from None
     A, B, C, D = (np.asarray(m, dtype=float) for m in (sys_ss.A, sys_ss.B, sys_ss.C, sys_ss.D))
+    return A, B, C, D, dt
+
+
+def _sampling_period(obj, name) -> float | None:
     dt = obj.dt
     if dt is True:
         raise StageConfigError("received a discrete system with unspecified sampling period (dt=True); "
                                "expected a numeric dt [s]", key=name)
-    return A, B, C, D, (None if not dt else float(dt))
+    return None if not dt else float(dt)
 
 
 def _lti_zeros(A, B, C, D) -> np.ndarray:
@@ -312,8 +321,82 @@ def _lti_zeros(A, B, C, D) -> np.ndarray:
     return z[np.isfinite(z) & (np.abs(z) < 1e12)]
 
 
-def _lti_response(obj, fs, name, channel) -> Response:
+def lti_zpk(obj, name: str = "sys"):
+    """Zeros, poles, gain and sampling period of a SISO python-control system.
+
+    A transfer function gives the roots of its polynomials; a state-space
+    system its eigenvalues and the finite eigenvalues of its Rosenbrock pencil
+    (no polynomial is formed), the gain matched to the response at one point.
+
+    Returns
+    -------
+    z, p : ndarray of complex
+        Zeros and poles (s-plane, or z-plane when discrete).
+    k : float
+        Gain of ``k prod(x - z) / prod(x - p)``.
+    dt : float or None
+        Sampling period [s] (None: continuous).
+    """
+    if not is_lti(obj):
+        raise StageConfigError(f"expected a python-control StateSpace or TransferFunction, received "
+                               f"{type(obj).__name__}", key=name)
+    if (obj.noutputs, obj.ninputs) != (1, 1):
+        raise StageConfigError(f"expected a SISO system, received {obj.noutputs} outputs x {obj.ninputs} inputs",
+                               key=name)
+    ct = _control_module()
+    if isinstance(obj, ct.TransferFunction):
+        num = np.trim_zeros(np.asarray(obj.num[0][0], float), "f")
+        den = np.trim_zeros(np.asarray(obj.den[0][0], float), "f")
+        if num.size == 0:
+            num = np.array([0.0])
+        return (np.roots(num).astype(complex), np.roots(den).astype(complex), float(num[0] / den[0]),
+                _sampling_period(obj, name))
     A, B, C, D, dt = _lti_matrices(obj, name)
+    p = np.linalg.eigvals(A).astype(complex) if A.size else np.zeros(0, complex)
+    z = _lti_zeros(A, B, C, D).astype(complex) if A.size else np.zeros(0, complex)
+    scale = 1.0 + float(np.max(np.abs(np.r_[p, z]), initial=0.0))
+    x0 = scale * np.exp(0.3j) if dt is None else 1.5 * scale * np.exp(0.3j)
+    H0 = complex(_ss_eval(A, B, C, D, [x0])[0, 0, 0])
+    ratio = np.prod((x0 - p[: z.size]) / (x0 - z)) * np.prod(x0 - p[z.size:])
+    return z, p, float((H0 * ratio).real), dt
+
+
+def _tf_model(obj):
+    """Evaluator ``x -> (nx, p, m)``, roots and ``L(s -> inf)`` of a transfer function (its own polynomials)."""
+    nums = [[np.trim_zeros(np.asarray(obj.num[i][j], float), "f") for j in range(obj.ninputs)]
+            for i in range(obj.noutputs)]
+    dens = [[np.trim_zeros(np.asarray(obj.den[i][j], float), "f") for j in range(obj.ninputs)]
+            for i in range(obj.noutputs)]
+    if any(n.size > d.size for rn, rd in zip(nums, dens) for n, d in zip(rn, rd)):
+        raise StageConfigError("received an improper transfer function (numerator degree above the "
+                               "denominator's); expected a proper system", key="loop")
+
+    def ev(x):
+        out = np.empty((x.size, obj.noutputs, obj.ninputs), dtype=complex)
+        with np.errstate(all="ignore"):
+            for i in range(obj.noutputs):
+                for j in range(obj.ninputs):
+                    out[:, i, j] = np.polyval(nums[i][j], x) / np.polyval(dens[i][j], x)
+        return out
+
+    roots = [np.roots(q) for row in nums + dens for q in row if q.size > 1]
+    inf = np.array([[n[0] / d[0] if n.size == d.size and n.size else 0.0 for n, d in zip(rn, rd)]
+                    for rn, rd in zip(nums, dens)], dtype=complex)
+    return ev, roots, inf
+
+
+def _ss_model(obj, name):
+    A, B, C, D, _ = _lti_matrices(obj, name)
+    roots = [np.linalg.eigvals(A)] if A.size else []
+    if (C.shape[0], B.shape[1]) == (1, 1):
+        roots.append(_lti_zeros(A, B, C, D))
+    elif A.size and C.shape[0] == B.shape[1]:  # closed-loop poles: where 1 + l_i has its zeros
+        roots.append(np.linalg.eigvals(A - B @ np.linalg.solve(np.eye(C.shape[0]) + D, C)))
+    return (lambda x: _ss_eval(A, B, C, D, x)), roots, D.astype(complex)
+
+
+def _lti_response(obj, fs, name, channel) -> Response:
+    dt = _sampling_period(obj, name)
     if dt is not None:
         if fs is not None and not math.isclose(dt, 1.0 / fs, rel_tol=1e-9):
             raise StageConfigError(f"discrete system has dt = {dt!r} s; expected dt = 1/fs with fs = {fs!r} Hz",
@@ -322,30 +405,25 @@ def _lti_response(obj, fs, name, channel) -> Response:
     elif fs is not None:
         raise StageConfigError(f"received fs = {fs!r} Hz with a continuous system; expected a discrete system "
                                "(dt = 1/fs) or no fs", key=name)
-    p, m = C.shape[0], B.shape[1]
+    p, m = obj.noutputs, obj.ninputs
     mimo = (p, m) != (1, 1)
     if mimo and (p != m or channel is None):
         raise StageConfigError(f"expected a SISO system, or a square MIMO loop with a channel, received "
                                f"{p} outputs x {m} inputs", key=name)
+    ev, roots, at_inf = _tf_model(obj) if _is_control(obj, "TransferFunction") else _ss_model(obj, name)
 
     def point(f):
         f = np.asarray(f, dtype=float)
-        s = 2j * np.pi * f if dt is None else np.exp(2j * np.pi * f * dt)
-        G = _ss_eval(A, B, C, D, s)
+        G = ev(2j * np.pi * f if dt is None else np.exp(2j * np.pi * f * dt))
         return G[:, 0, 0] if not mimo else _loop_at_a_time(G, channel)
 
     func = lambda f: point(np.atleast_1d(f)).reshape(np.shape(f))  # noqa: E731
-    roots = [np.linalg.eigvals(A)] if A.size else []
-    if not mimo:
-        roots.append(_lti_zeros(A, B, C, D))
-    else:
-        roots.append(np.linalg.eigvals(A - B @ np.linalg.solve(np.eye(p) + D, C)) if A.size else np.zeros(0))
-    fz, zeta = _feature(np.concatenate(roots) if roots else np.zeros(0), dt)
+    fz, zeta = root_features(np.concatenate(roots) if roots else np.zeros(0), dt)
     dc = _probe(func, 0.0)
     if dt is not None:
         top = _probe(func, 0.5 * fs)
-    else:  # s -> inf: the feedthrough
-        top = complex(_loop_at_a_time(D[None].astype(complex), channel)[0]) if mimo else complex(D[0, 0])
+    else:  # s -> inf
+        top = complex(_loop_at_a_time(at_inf[None], channel)[0]) if mimo else complex(at_inf[0, 0])
     return Response(func, "lti", fs=fs, features_hz=fz, dampings=zeta, dc=dc, top=top)
 
 

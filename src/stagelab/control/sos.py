@@ -141,7 +141,10 @@ def tustin(sos_c, fs: float, prewarp_hz=None) -> np.ndarray:
             num = np.array([b2, 0.0, 0.0])
             den = np.array([a2, 0.0, 0.0])
         if den[0] == 0.0:
-            raise ModelError(f"section {i} has a pole at s = -c = {-c:g} rad/s, where Tustin is singular")
+            raise ModelError(
+                f"section {i} has a pole at s = +c = {c:g} rad/s (c = 2 fs without pre-warping), which the "
+                "bilinear map sends to z = infinity; expected no pole at s = +c - change the section or fs"
+            )
         out[i, :3] = num / den[0]
         out[i, 3:] = den / den[0]
     return out

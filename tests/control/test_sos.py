@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from stagelab.control import (PID, Controller, Notch, delay_section, freqresp_discrete, sos_filter, sos_step,
-                              sos_step_py, to_control, tustin)
+from stagelab.control import (PID, Controller, Notch, delay_section, freqresp_continuous, freqresp_discrete,
+                              sos_filter, sos_step, sos_step_py, to_control, tustin)
 from stagelab.linear.discretize import zoh
-from stagelab.errors import StageConfigError
+from stagelab.errors import ModelError, StageConfigError
 
 FS = 10_000.0
 
@@ -116,3 +116,42 @@ def test_improper_section_is_refused():
 
     with pytest.raises(ModelError, match="improper"):
         tustin(np.array([[1.0, 0.0, 1.0, 0.0, 1.0, 1.0]]), FS)
+
+
+def test_tustin_names_the_pole_at_plus_c_it_cannot_map():
+    fs = 1000.0
+    with pytest.raises(ModelError, match=r"s = \+c = 2000"):
+        tustin([[0, 1, 0, 0, 1, -2 * fs]], fs)  # s / (s - 2 fs)
+    with pytest.raises(ModelError, match=r"s = \+c"):
+        tustin([[1, 0, 0, 1, -2 * fs - 1.0, 2 * fs]], fs)  # pole pair at s = 1 and s = 2 fs
+
+
+def test_from_control_round_trips_the_pid_notch_controller():
+    from stagelab.control import from_control
+
+    c = Controller(PID(kp=5.6e4, ki=1.76e6, kd=4.45e2, tf=4.97e-4),
+                   (Notch(245, 0.006, 0.25), Notch(930, 0.1, 0.25), Notch(2375, 0.003, 0.8)))
+    for sys in (to_control(c), to_control(c, form="tf")):
+        back = from_control(sys, form="controller")
+        assert isinstance(back, Controller) and len(back.notches) == 3
+        for a, b in zip((back.pid.kp, back.pid.ki, back.pid.kd, back.pid.tf), (5.6e4, 1.76e6, 4.45e2, 4.97e-4)):
+            assert a == pytest.approx(b, rel=1e-9)
+        for n, m in zip(back.notches, c.notches):
+            assert (n.f0, n.depth, n.width) == pytest.approx((m.f0, m.depth, m.width), rel=1e-9)
+    f = np.geomspace(0.1, 5000, 300)
+    sos = from_control(to_control(c))
+    assert np.allclose(freqresp_continuous(sos, f), c.frequency_response(f), rtol=1e-9)
+    d = c.discretize(FS, delay=True)
+    dd = from_control(to_control(d), form="controller")
+    assert dd.fs == FS
+    assert np.allclose(dd.frequency_response(f[f < FS / 2]), d.frequency_response(f[f < FS / 2]), rtol=1e-8)
+    # PI, plain sections and the errors
+    assert from_control(ct.tf([1.0, 2.0], [1.0, 0.0]), form="controller").pid == PID(kp=1.0, ki=2.0, kd=0.0, tf=0.0)
+    s = ct.tf("s")
+    assert np.allclose(freqresp_continuous(from_control(4 / (s + 1) ** 3), f), 4 / (2j * np.pi * f + 1) ** 3)
+    with pytest.raises(ModelError, match="not a PID"):
+        from_control(4 / (s + 1) ** 3, form="controller")
+    with pytest.raises(ModelError, match="improper"):
+        from_control(ct.tf([1, 2, 3], [1, 0]))
+    with pytest.raises(StageConfigError, match="received"):
+        from_control("C")

@@ -6,7 +6,7 @@ about a particular stage).
 
 from stagelab.control.cascade import Controller, DiscreteController
 from stagelab.control.export import controller_document, read_json, write_c_header, write_json
-from stagelab.control.interop import sos_to_control, to_control
+from stagelab.control.interop import from_control, sos_to_control, to_control
 from stagelab.control.margins import LoopMargins, NyquistCount, frequency_grid, loop_margins, nyquist_count
 from stagelab.control.notch import Notch
 from stagelab.control.pid import PID
@@ -49,6 +49,7 @@ __all__ = [
     "sos_gain",
     "to_control",
     "sos_to_control",
+    "from_control",
     "controller_document",
     "write_json",
     "write_c_header",

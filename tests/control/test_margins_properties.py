@@ -1,0 +1,93 @@
+"""Properties of the margins: independent of the grid, consistent with the closed loop and the Nyquist count."""
+
+import math
+
+import control as ct
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from stagelab.control import loop_margins, nyquist_count
+
+SETTINGS = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+corner = st.floats(min_value=0.05, max_value=50.0)
+gain = st.floats(min_value=0.2, max_value=200.0)
+
+
+def _loop(K, a, b, c, integrator):
+    """K / ((s/a + 1)(s/b + 1)(s/c + 1)) [/ s] as a python-control system and as a callable."""
+    den = np.polymul(np.polymul([1 / a, 1], [1 / b, 1]), [1 / c, 1])
+    if integrator:
+        den = np.polymul(den, [1, 0])
+    G = ct.tf([K], den)
+    return G, lambda f: K / np.polyval(den, 2j * np.pi * np.asarray(f))
+
+
+def _cl_unstable(G, g=1.0) -> int:
+    return int(np.sum(ct.feedback(g * G, 1).poles().real > 0))
+
+
+@SETTINGS
+@given(K=gain, a=corner, b=corner, c=corner, integrator=st.booleans())
+def test_margins_do_not_depend_on_the_grid_density(K, a, b, c, integrator):
+    _, L = _loop(K, a, b, c, integrator)
+    coarse = loop_margins(L, n=3000)
+    fine = loop_margins(L, n=30000)
+    assert coarse.crossovers_hz == pytest.approx(fine.crossovers_hz, rel=1e-9)
+    assert coarse.phase_margins_deg == pytest.approx(fine.phase_margins_deg, abs=1e-7)
+    assert coarse.gain_margins_db == pytest.approx(fine.gain_margins_db, abs=1e-7)
+    assert coarse.modulus_margin == pytest.approx(fine.modulus_margin, rel=1e-9)
+
+
+@SETTINGS
+@given(K=gain, a=corner, b=corner, c=corner, integrator=st.booleans())
+def test_system_callable_and_dense_data_agree(K, a, b, c, integrator):
+    G, L = _loop(K, a, b, c, integrator)
+    m = loop_margins(G)
+    mc = loop_margins(L)
+    assert m.phase_margin_deg == pytest.approx(mc.phase_margin_deg, abs=1e-7)
+    assert m.gain_margin_db == pytest.approx(mc.gain_margin_db, abs=1e-7)
+    assert m.modulus_margin == pytest.approx(mc.modulus_margin, rel=1e-7)
+    f = np.geomspace(m.f_range_hz[0], m.f_range_hz[1], 3000)
+    md = loop_margins((f, L(f)))
+    assert md.phase_margin_deg == pytest.approx(m.phase_margin_deg, abs=1e-3)
+    assert md.gain_margin_db == pytest.approx(m.gain_margin_db, abs=1e-3)
+    assert md.modulus_margin == pytest.approx(m.modulus_margin, rel=1e-4)
+
+
+@SETTINGS
+@given(K=gain, a=corner, b=corner, c=corner, integrator=st.booleans())
+def test_gain_margin_is_where_the_closed_loop_turns_unstable(K, a, b, c, integrator):
+    G, _ = _loop(K, a, b, c, integrator)
+    m = loop_margins(G)
+    assert len(m.gain_margins_db) == 1  # the phase falls monotonically through -180 deg once
+    g = 10 ** (m.gain_margin_db / 20)
+    assert _cl_unstable(G, g * (1 - 1e-6)) == 0
+    assert _cl_unstable(G, g * (1 + 1e-6)) > 0
+    # a positive phase margin and gain margin go with a stable loop, and vice versa
+    assert (m.gain_margin_db > 0) == (_cl_unstable(G) == 0) == (m.phase_margin_deg > 0 or
+                                                                 not m.phase_margins_deg)
+
+
+@SETTINGS
+@given(K=gain, a=corner, b=corner, c=corner, integrator=st.booleans())
+def test_nyquist_count_equals_the_closed_loop_unstable_poles(K, a, b, c, integrator):
+    G, L = _loop(K, a, b, c, integrator)
+    n = nyquist_count(G)
+    assert n.encirclements == _cl_unstable(G)
+    assert n.integrators == int(integrator)
+    assert nyquist_count(L).encirclements == n.encirclements
+
+
+@SETTINGS
+@given(K=st.floats(min_value=0.05, max_value=20.0), a=corner, b=corner)
+def test_negative_dc_gain_margin_bounds_the_stable_gains(K, a, b):
+    G = ct.tf([-K], np.polymul([1 / a, 1], [1 / b, 1]))
+    m = loop_margins(G)
+    assert m.phase_crossovers_hz[0] == 0.0
+    g0 = 10 ** (-m.gain_margins_db[0] / 20)  # |L(0)|
+    assert g0 == pytest.approx(K, rel=1e-12)
+    # 1 + g L(0) > 0 exactly for g < 1/K: the crossing at f = 0 is where the real pole crosses
+    assert _cl_unstable(G, (1 - 1e-6) / K) == 0 and _cl_unstable(G, (1 + 1e-6) / K) == 1
+    assert math.isfinite(m.modulus_margin)

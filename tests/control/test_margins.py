@@ -252,3 +252,21 @@ def test_unsupported_loops_raise_stagelab_errors():
         loop_margins(ct.tf([1, 2, 3], [1, 1]))
     with pytest.raises(StagelabError, match="dt=True"):
         loop_margins(ct.tf([1], [1, 0.5], True))
+
+
+def test_stagelab_frd_is_read_like_its_arrays():
+    from stagelab.linear.frd import FRD
+
+    f = np.geomspace(0.01, 10, 300)
+    H = np.asarray((4 / (S + 1) ** 3)(2j * np.pi * f)).ravel()
+    m = loop_margins(FRD(f, H))
+    assert m.as_dict() == loop_margins((f, H)).as_dict()
+    # MIMO data loop at a time; a sampled-data FRD keeps its Nyquist frequency
+    G = np.zeros((f.size, 2, 2), complex)
+    G[:, 0, 0], G[:, 1, 1] = H, 0.5 * H
+    both = loop_margins(FRD(f, G))
+    assert both[0].phase_margin_deg == pytest.approx(m.phase_margin_deg, abs=1e-9)
+    Gz = ct.tf([0.5], [1.0, 0.0], 1e-3)
+    fz = np.linspace(1.0, 500.0, 200)
+    md = loop_margins(FRD(fz, np.asarray(Gz(np.exp(2j * np.pi * fz * 1e-3))).ravel(), dt=1e-3))
+    assert md.gain_margin_hz == pytest.approx(500.0) and md.gain_margin_db == pytest.approx(20 * math.log10(2))

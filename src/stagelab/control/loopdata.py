@@ -4,9 +4,10 @@ Everything that analyses or tunes a loop takes the same inputs and reads them
 here into a :class:`Response`:
 
 * a callable ``f_hz -> complex`` (exact, nothing else known about it);
-* frequency-response data ``(f_hz, H)`` or an FRD object (anything with
-  ``f_hz`` and ``H``/``response`` arrays, or a python-control
-  ``FrequencyResponseData``), interpolated by :class:`FrdInterpolant`;
+* frequency-response data ``(f_hz, H)``, a :class:`stagelab.linear.frd.FRD`
+  or a python-control ``FrequencyResponseData``, interpolated by
+  :class:`FrdInterpolant` (a sampled-data FRD with ``dt`` is analysed up to
+  its Nyquist frequency);
 * a python-control ``StateSpace`` or ``TransferFunction``, evaluated exactly
   at ``s = j 2 pi f`` (``z = exp(j 2 pi f dt)`` when discrete), with its
   poles and zeros kept for the choice of the frequency grid.
@@ -35,6 +36,7 @@ import scipy.linalg
 from scipy.interpolate import CubicSpline
 
 from stagelab.errors import StageConfigError
+from stagelab.linear.frd import FRD
 
 __all__ = ["FrdInterpolant", "Response", "read_response", "frd_arrays", "is_lti", "lti_zpk", "root_features", "sos_features"]
 
@@ -197,8 +199,8 @@ def frd_arrays(obj, name: str = "loop"):
     """``(f_hz, H)`` of an FRD object, or None when ``obj`` is not one.
 
     ``H`` has shape ``(nf,)`` (SISO) or ``(p, m, nf)`` (MIMO). Accepted: a
-    python-control ``FrequencyResponseData`` (``omega`` [rad/s]) and any object
-    with ``f_hz`` [Hz] and ``H`` or ``response`` arrays (stagelab's FRD type).
+    python-control ``FrequencyResponseData`` (``omega`` [rad/s]), a
+    :class:`stagelab.linear.frd.FRD` and a pair ``(f_hz, H)``.
     """
     if _is_control(obj, "FrequencyResponseData"):
         data = getattr(obj, "frdata", None)
@@ -207,11 +209,9 @@ def frd_arrays(obj, name: str = "loop"):
         f = np.asarray(obj.omega, float) / (2.0 * math.pi)
         H = np.asarray(data, complex)
         return f, (H.reshape(-1) if H.shape[:2] == (1, 1) else H)
-    if hasattr(obj, "f_hz") and (hasattr(obj, "H") or hasattr(obj, "response")) and not callable(obj):
-        H = getattr(obj, "H", None)
-        if H is None or callable(H):
-            H = obj.response
-        return np.asarray(obj.f_hz, float), np.asarray(H, complex)
+    if isinstance(obj, FRD):
+        G = np.asarray(obj.G, complex)
+        return np.asarray(obj.freqs_hz, float), (G[:, 0, 0] if G.shape[1:] == (1, 1) else np.moveaxis(G, 0, 2))
     if isinstance(obj, tuple) and len(obj) == 2 and not callable(obj[0]):
         return np.asarray(obj[0], dtype=float), np.asarray(obj[1], dtype=complex)
     return None
@@ -488,8 +488,9 @@ def read_response(obj, fs: float | None = None, *, channel: int | None = None, n
     data = frd_arrays(obj, name)
     if data is not None:
         f, H = data
-        if _is_control(obj, "FrequencyResponseData") and obj.dt and fs is None and obj.dt is not True:
-            fs = 1.0 / float(obj.dt)
+        dt = getattr(obj, "dt", None) if not isinstance(obj, tuple) else None
+        if fs is None and dt and dt is not True:  # sampled-data measurement: analysed up to its Nyquist
+            fs = 1.0 / float(dt)
         if H.ndim == 3:
             if H.shape[0] != H.shape[1] or H.shape[2] != f.size:
                 raise StageConfigError(f"expected a square MIMO response (p, p, nf) with nf = {f.size}, "
@@ -506,7 +507,7 @@ def read_response(obj, fs: float | None = None, *, channel: int | None = None, n
                         dc=_probe(func, 0.0), top=_probe(func, 0.5 * fs) if fs is not None else complex(math.nan,
                                                                                                         math.nan))
     raise StageConfigError(
-        "expected a callable f_hz -> complex, frequency-response data (f_hz, H), an FRD object or a "
+        "expected a callable f_hz -> complex, frequency-response data (f_hz, H), a stagelab.linear.frd.FRD or a "
         f"python-control StateSpace/TransferFunction/FrequencyResponseData, received {type(obj).__name__}",
         key=name,
     )

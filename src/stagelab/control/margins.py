@@ -348,7 +348,7 @@ def loop_margins(loop, *, f_min: float | None = None, f_max: float | None = None
     loop : callable, (f_hz, L), FRD, control.StateSpace, control.TransferFunction or control.FRD
         ``loop(f_hz) -> complex`` (the response ``L(j 2 pi f)``); data
         ``(f_hz, L)`` (ascending, at least 2 points; a point at ``f = 0`` gives
-        ``L(0)``); an FRD object (``f_hz`` and ``H``); or a python-control
+        ``L(0)``); a :class:`stagelab.linear.frd.FRD` (with ``dt``: sampled); or a python-control
         system, evaluated exactly (discrete ones at ``z = exp(j 2 pi f dt)``).
         A square MIMO system or data of shape ``(p, p, nf)`` is analysed one
         loop at a time (loop ``i`` broken at its input, the others closed).

@@ -108,7 +108,7 @@ def plant_response(plant, fs: float | None = None, *, min_points: int = 16) -> R
     margins use). A continuous LTI plant is discretised with ZOH
     (:func:`stagelab.linear.zoh`) when ``fs`` is given; a discrete LTI plant
     must have ``dt == 1/fs``. A callable is used as is, and frequency-response
-    data (``(f_hz, H)``, an FRD object or a python-control
+    data (``(f_hz, H)``, a :class:`stagelab.linear.frd.FRD` or a python-control
     ``FrequencyResponseData``) are interpolated by
     :class:`stagelab.control.loopdata.FrdInterpolant` (cubic in ``log f`` of
     ``log|H|`` and the unwrapped phase; NaN outside the data). For ``fs``,

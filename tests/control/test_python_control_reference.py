@@ -111,7 +111,7 @@ def test_python_control_margin_testCombi01():
     assert_allclose(margin_tuple(got), case["expected"]["margin"], rtol=case["rtol"])
 
 
-@pytest.mark.filterwarnings("ignore:connect\(\) is deprecated:FutureWarning")
+@pytest.mark.filterwarnings(r"ignore:connect\(\) is deprecated:FutureWarning")
 def test_python_control_margin_testCombi01_satellite_written_out_equals_connect():
     from control.matlab import append, connect
 

@@ -24,6 +24,14 @@ def _loop(K, a, b, c, integrator):
     return G, lambda f: K / np.polyval(den, 2j * np.pi * np.asarray(f))
 
 
+def _assert_agree(a, b, deg: float, rel: float) -> None:
+    """All crossings and margins of ``a`` and ``b`` agree: frequencies and modulus to ``rel``, degrees/dB to ``deg``."""
+    assert a.crossovers_hz == pytest.approx(b.crossovers_hz, rel=rel)
+    assert a.phase_margins_deg == pytest.approx(b.phase_margins_deg, abs=deg)
+    assert a.gain_margins_db == pytest.approx(b.gain_margins_db, abs=deg)
+    assert a.modulus_margin == pytest.approx(b.modulus_margin, rel=rel)
+
+
 def _cl_unstable(G, g=1.0) -> int:
     return int(np.sum(ct.feedback(g * G, 1).poles().real > 0))
 
@@ -32,12 +40,7 @@ def _cl_unstable(G, g=1.0) -> int:
 @given(K=gain, a=corner, b=corner, c=corner, integrator=st.booleans())
 def test_margins_do_not_depend_on_the_grid_density(K, a, b, c, integrator):
     _, L = _loop(K, a, b, c, integrator)
-    coarse = loop_margins(L, n=3000)
-    fine = loop_margins(L, n=30000)
-    assert coarse.crossovers_hz == pytest.approx(fine.crossovers_hz, rel=1e-9)
-    assert coarse.phase_margins_deg == pytest.approx(fine.phase_margins_deg, abs=1e-7)
-    assert coarse.gain_margins_db == pytest.approx(fine.gain_margins_db, abs=1e-7)
-    assert coarse.modulus_margin == pytest.approx(fine.modulus_margin, rel=1e-9)
+    _assert_agree(loop_margins(L, n=3000), loop_margins(L, n=30000), deg=1e-7, rel=1e-9)
 
 
 @SETTINGS
@@ -45,15 +48,9 @@ def test_margins_do_not_depend_on_the_grid_density(K, a, b, c, integrator):
 def test_system_callable_and_dense_data_agree(K, a, b, c, integrator):
     G, L = _loop(K, a, b, c, integrator)
     m = loop_margins(G)
-    mc = loop_margins(L)
-    assert m.phase_margin_deg == pytest.approx(mc.phase_margin_deg, abs=1e-7)
-    assert m.gain_margin_db == pytest.approx(mc.gain_margin_db, abs=1e-7)
-    assert m.modulus_margin == pytest.approx(mc.modulus_margin, rel=1e-7)
+    _assert_agree(m, loop_margins(L), deg=1e-7, rel=1e-7)
     f = np.geomspace(m.f_range_hz[0], m.f_range_hz[1], 3000)
-    md = loop_margins((f, L(f)))
-    assert md.phase_margin_deg == pytest.approx(m.phase_margin_deg, abs=1e-3)
-    assert md.gain_margin_db == pytest.approx(m.gain_margin_db, abs=1e-3)
-    assert md.modulus_margin == pytest.approx(m.modulus_margin, rel=1e-4)
+    _assert_agree(loop_margins((f, L(f))), m, deg=1e-3, rel=1e-4)
 
 
 @SETTINGS

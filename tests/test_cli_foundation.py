@@ -49,3 +49,56 @@ def test_stage_show_is_an_exact_copy(tmp_path):
     path = tmp_path / "my.toml"
     path.write_text(result.stdout)
     assert load(str(path)) == load("cho2022-no4")
+
+
+def test_emit_writes_json_figure_and_report_drawing_the_figure_once(tmp_path):
+    from matplotlib.figure import Figure
+
+    from stagelab.cli.emit import Report, emit
+
+    drawn = []
+
+    def figure():
+        fig = Figure()
+        fig.add_subplot().plot([0, 1], [1, 0])
+        drawn.append(fig)
+        return fig
+
+    fig = emit({"a": 1.5, "b": float("nan")}, json_path=tmp_path / "out.json", plot_path=tmp_path / "p" / "f.svg",
+               html_dir=tmp_path / "html", figure=figure, report=Report("t", results=[("R", {"a": 1.5})]))
+    assert drawn == [fig]
+    assert json.loads((tmp_path / "out.json").read_text()) == {"a": 1.5, "b": None}
+    assert (tmp_path / "p" / "f.svg").read_text().lstrip().startswith("<?xml")
+    assert 'data:image/png;base64,' in (tmp_path / "html" / "index.html").read_text()
+
+
+def test_emit_draws_nothing_without_plot_or_report(tmp_path):
+    from stagelab.cli.emit import Report, emit
+
+    def figure():
+        raise AssertionError("drawn although no file needs it")
+
+    assert emit({"a": 1}, json_path=tmp_path / "a.json", figure=figure, report=Report("t")) is None
+    assert emit(figure=figure) is None
+    assert [p.name for p in tmp_path.iterdir()] == ["a.json"]
+
+
+def test_check_outputs_refuses_a_plot_suffix_that_is_no_figure_format(tmp_path):
+    import pytest
+
+    from stagelab.cli.emit import check_outputs
+    from stagelab.errors import StageConfigError
+
+    check_outputs(json_path=tmp_path / "a.json", plot_path=tmp_path / "f.pdf", files={"--out": tmp_path / "x.toml"})
+    with pytest.raises(StageConfigError, match=r"expected a file ending in .*\.png.*received '\.dat'") as err:
+        check_outputs(plot_path=tmp_path / "f.dat")
+    assert err.value.key == "--plot"
+    with pytest.raises(StageConfigError, match="is a directory") as err:
+        check_outputs(files={"--stage-out": tmp_path})
+    assert err.value.key == "--stage-out"
+
+
+def test_yaw_with_a_bad_plot_suffix_fails_before_the_run(tmp_path):
+    result = runner.invoke(app, ["yaw", "cho2022-no4", "--plot", str(tmp_path / "yaw.dat")])
+    assert result.exit_code == 2
+    assert "--plot: cannot write a figure" in result.output and "converged yaw" not in result.output

@@ -101,7 +101,6 @@ def check_outputs(
     json_path: Optional[Path] = None,
     plot_path: Optional[Path] = None,
     files: Mapping[str, Optional[Path]] | None = None,
-    plots: Mapping[str, Optional[Path]] | None = None,
 ) -> None:
     """Check every output path of a command before it computes anything.
 
@@ -113,8 +112,6 @@ def check_outputs(
         The ``--plot`` figure (its suffix must name a figure format).
     files : mapping of option -> Path, optional
         Further files the command writes (``{"--stage-out": path}``).
-    plots : mapping of option -> Path, optional
-        Further figure files.
 
     Raises
     ------
@@ -125,8 +122,6 @@ def check_outputs(
     check_plot_path(plot_path, "--plot")
     for option, path in (files or {}).items():
         check_output_path(path, option)
-    for option, path in (plots or {}).items():
-        check_plot_path(path, option)
 
 
 def save_figure(fig: Any, path: Path, *, dpi: int = 120) -> Path:

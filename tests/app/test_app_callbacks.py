@@ -6,6 +6,9 @@ import pytest
 
 pn = pytest.importorskip("panel", reason="the app needs Panel (pip install stagelab[app])")
 
+#: Panel 1.9 announces renames for 2.0 (``name`` -> ``label``); the app keeps the 1.4+ spelling.
+pytestmark = pytest.mark.filterwarnings("ignore:.*deprecated and will be removed in version 2.0:PendingDeprecationWarning")
+
 from typer.testing import CliRunner  # noqa: E402
 
 from stagelab.app.common import ErrorBoard, cli_text, error_line, fmt  # noqa: E402

@@ -209,7 +209,7 @@ class LMStagePage:
         """Recompute the numbers now, the figure and the map right after (see :func:`defer`)."""
         if self.base is None:
             return
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.process_time()
         try:
             st = self.stage()
             for name in self.points.value:
@@ -226,6 +226,7 @@ class LMStagePage:
         self.numbers.object = self.numbers_html(st, res, arm)
         self.cli.set(cli_text(self.cli_args()))
         self.timings["numbers_s"] = time.perf_counter() - started
+        self.timings["numbers_cpu_s"] = time.process_time() - cpu
         defer(self.update_plots)
 
     def rows(self, st: LMStage, res: YawResult, arm: float | None) -> list[tuple[str, Any, str, str | None]]:

@@ -301,7 +301,7 @@ class LoopPage:
         """L, S, T of the channel and regime on screen."""
         if self.ctrl is None:
             return
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.process_time()
         try:
             opts = self._discrete()
             data = bode_data(self.ctrl, discrete=opts["discrete"], fs=opts["fs"], delay=opts["delay"])
@@ -316,6 +316,7 @@ class LoopPage:
                                        "phase": np.degrees(np.unwrap(np.angle(H)))}
         self.bode_title.text = f"{self.channel.value} channel, {self.regime.value} regime"
         self.timings["bode_s"] = time.perf_counter() - started
+        self.timings["bode_cpu_s"] = time.process_time() - cpu
 
     def update_margins(self) -> None:
         """The loop table of ``stagelab dualstage loop`` for the controllers on screen (in the background)."""

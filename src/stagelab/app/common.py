@@ -18,6 +18,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import panel as pn
 
+from stagelab.config import bundled_stages, load_stage
 from stagelab.errors import StagelabError
 from stagelab.fileio import atomic_write_bytes
 
@@ -30,6 +31,8 @@ __all__ = [
     "CommandPane",
     "Job",
     "upload_to_file",
+    "bundled_of_kind",
+    "stage_select",
     "html_table",
     "defer",
 ]
@@ -300,6 +303,19 @@ class Job:
         """Show only the status text, no bar (computations that follow the controls)."""
         self.progress.width = 60
         return self
+
+
+def bundled_of_kind(kind: str) -> list[str]:
+    """Names of the bundled stages of ``kind`` (``"lmstage"``, ``"dualstage"``)."""
+    return [name for name in bundled_stages() if load_stage(name).kind == kind]
+
+
+def stage_select(kind: str, first: str | None) -> pn.widgets.Select:
+    """The ``stage`` control of a page: the bundled stages of ``kind``, starting at ``first`` (default the first)."""
+    names = bundled_of_kind(kind)
+    first = first or names[0]
+    return pn.widgets.Select(name="stage", options=names if first in names else [first, *names], value=first,
+                             width=200)
 
 
 def upload_to_file(data: bytes, filename: str, folder: str | None = None) -> Path:

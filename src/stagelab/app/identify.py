@@ -33,8 +33,7 @@ from stagelab.errors import StageConfigError
 from stagelab.plots.sysid import identification_figure
 from stagelab.units import parse_quantity
 
-from stagelab.app.common import CommandPane, ErrorBoard, Job, cli_text, html_table, upload_to_file
-from stagelab.app.loop import dualstage_stages
+from stagelab.app.common import CommandPane, ErrorBoard, Job, cli_text, html_table, stage_select, upload_to_file
 
 __all__ = ["IdentifyPage"]
 
@@ -54,10 +53,8 @@ class IdentifyPage:
     title = "Identification [Pechgraber2025]"
 
     def __init__(self, stage: str | None = None) -> None:
-        names = dualstage_stages()
-        first = stage or names[0]
-        self.stage_select = pn.widgets.Select(name="stage", options=names if first in names else [first, *names],
-                                              value=first, width=200)
+        self.stage_select = stage_select("dualstage", stage)
+        first = self.stage_select.value
         self.source = pn.widgets.RadioButtonGroup(name="record", options=["simulated", "upload"], value="simulated")
         self.upload = pn.widgets.FileInput(name="record (CSV or netCDF)", accept=".csv,.nc", width=260)
         self.step = pn.widgets.TextInput(name="step", value="2 s", width=90)

@@ -22,7 +22,6 @@ import panel as pn
 from bokeh.models import ColorBar, ColumnDataSource, LinearColorMapper
 from bokeh.plotting import figure as bokeh_figure
 
-from stagelab.config import bundled_stages, load_stage
 from stagelab.errors import StageConfigError
 from stagelab.lmstage.design import optimise, space_from_table
 from stagelab.lmstage.metrics import abbe_error, error_blocks, point_names, point_y, yaw_error
@@ -30,9 +29,9 @@ from stagelab.lmstage import FORMULATIONS, NUMERICS, PA_MODELS, LMStage, YawMode
 from stagelab.plots.lmstage import yaw_response_figure
 from stagelab.units import parse_quantity
 
-from stagelab.app.common import CommandPane, ErrorBoard, ErrorPane, Job, cli_text, defer, error_line, fmt, html_table, upload_to_file
+from stagelab.app.common import CommandPane, ErrorBoard, ErrorPane, Job, cli_text, defer, error_line, fmt, html_table, stage_select, upload_to_file
 
-__all__ = ["LMStagePage", "lmstage_stages", "MAP_OFFSETS"]
+__all__ = ["LMStagePage", "MAP_OFFSETS"]
 
 #: Offsets of the CM x CS map from the current design (fractions).
 MAP_OFFSETS = np.linspace(-0.3, 0.3, 7)
@@ -47,11 +46,6 @@ _KEYS = {"fo": "FO", "--fo": "FO", "cm": "CM", "--cm": "CM", "cs": "CS", "--cs":
 _OPTIONS = {"fo": "--fo", "cm": "--cm", "cs": "--cs", "pa": "--pa", "mu": "--mu", "damping": "--damping"}
 
 
-def lmstage_stages() -> list[str]:
-    """Names of the bundled LM-guide stages."""
-    return [name for name in bundled_stages() if load_stage(name).kind == "lmstage"]
-
-
 class LMStagePage:
     """The LM-stage page: controls, numbers, figures, balancing-weight design.
 
@@ -64,10 +58,8 @@ class LMStagePage:
     title = "LM stage [Cho2022]"
 
     def __init__(self, stage: str | None = None) -> None:
-        names = lmstage_stages()
-        first = stage or names[0]
-        self.stage_select = pn.widgets.Select(name="stage", options=names if first in names else [first, *names],
-                                              value=first, width=200)
+        self.stage_select = stage_select("lmstage", stage)
+        first = self.stage_select.value
         self.upload = pn.widgets.FileInput(name="stage file (TOML)", accept=".toml", width=220)
         self.fo = pn.widgets.FloatInput(name="FO", step=0.05, width=110)
         self.cm = pn.widgets.FloatInput(name="CM", step=0.05, width=110)

@@ -27,7 +27,6 @@ from bokeh.layouts import column
 from bokeh.models import ColumnDataSource, Range1d
 from bokeh.plotting import figure as bokeh_figure
 
-from stagelab.config import bundled_stages, load_stage
 from stagelab.control import PID, Controller, Notch, write_c_header, write_json
 from stagelab.dualstage.control.controller import (
     FS_PAPER,
@@ -46,20 +45,15 @@ from stagelab.dualstage.sim.simulate import SimSettings, control_setup, simulate
 from stagelab.errors import StageConfigError
 from stagelab.units import parse_quantity
 
-from stagelab.app.common import CommandPane, ErrorBoard, Job, cli_text, defer, fmt, html_table, upload_to_file
+from stagelab.app.common import CommandPane, ErrorBoard, Job, cli_text, defer, fmt, html_table, stage_select, upload_to_file
 
-__all__ = ["LoopPage", "ChannelDesign", "dualstage_stages"]
+__all__ = ["LoopPage", "ChannelDesign"]
 
 _KEYS = {"pid": "gains", "pid.kp": "gains", "pid.ki": "gains", "pid.kd": "gains", "pid.tf": "gains",
          "notch": "notches", "notches": "notches", "fc": "target", "phase_margin": "target", "on": "target",
          "fs": "discrete", "--static": "simulation", "stage": "stage"}
 
 _COLORS = {"L": "#1f77b4", "S": "#d62728", "T": "#2ca02c"}
-
-
-def dualstage_stages() -> list[str]:
-    """Names of the bundled dual-stage stages."""
-    return [name for name in bundled_stages() if load_stage(name).kind == "dualstage"]
 
 
 @dataclass
@@ -90,10 +84,8 @@ class LoopPage:
     title = "Dual-stage loop tuner [Pechgraber2025]"
 
     def __init__(self, stage: str | None = None) -> None:
-        names = dualstage_stages()
-        first = stage or names[0]
-        self.stage_select = pn.widgets.Select(name="stage", options=names if first in names else [first, *names],
-                                              value=first, width=200)
+        self.stage_select = stage_select("dualstage", stage)
+        first = self.stage_select.value
         self.upload = pn.widgets.FileInput(name="stage file (TOML)", accept=".toml", width=220)
         self.channel = pn.widgets.RadioButtonGroup(name="channel", options=list(MODE_NAMES), value=MODE_NAMES[0])
         self.regime = pn.widgets.RadioButtonGroup(name="regime", options=["stiction", "sliding"], value="stiction")
@@ -214,7 +206,11 @@ class LoopPage:
         d.mode, d.fc, d.pm, d.on = self.mode.value, self.fc.value, self.pm.value, self.on.value
         for w in (self.kp, self.ki, self.kd, self.tf):
             w.disabled = d.mode == "targets"
-        if d.mode == "targets":
+        self._retune_and_refresh()
+
+    def _retune_and_refresh(self) -> None:
+        """Tune the channel again if it follows a target, then refresh the plot and the table."""
+        if self.design.mode == "targets":
             try:
                 self.tune_channel()
             except Exception as exc:
@@ -253,13 +249,7 @@ class LoopPage:
             self.errors.show(exc, "notches")
             return
         self.design.notches = notches
-        if self.design.mode == "targets":
-            try:
-                self.tune_channel()
-            except Exception as exc:
-                self.errors.show(exc, "target")
-                return
-        self._changed()
+        self._retune_and_refresh()
 
     def edit_notches(self, add: bool = False, remove=()) -> None:
         """Add a notch (at twice the highest frequency) or remove the rows ``remove``."""

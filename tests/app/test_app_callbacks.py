@@ -157,3 +157,31 @@ def test_cli_app_rejects_a_port_out_of_range():
 
     result = CliRunner().invoke(root, ["app", "--port", "70000", "--no-browser"])
     assert result.exit_code == 2 and "error: --port: expected a TCP port in 0..65535" in result.output
+
+
+def test_cli_app_serves_the_pages_on_the_loopback_port():
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    from stagelab.app.server import free_port
+
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-c", "from stagelab.cli import main; main()", "app", "--port", str(port),
+                             "--no-browser"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline, body = time.monotonic() + 300.0, ""
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5) as r:
+                    body = r.read().decode()
+                break
+            except OSError:
+                time.sleep(0.5)
+        assert proc.poll() is None, proc.stdout.read()
+        assert all(f"/{route}" in body for route in ("lmstage", "loop", "identify"))
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)

@@ -248,6 +248,9 @@ def test_unsupported_loops_raise_stagelab_errors():
     for bad in ("L", {"f": 1}, (np.ones(3), np.ones(4)), ct.ss(np.zeros((1, 1)), np.ones((1, 2)), np.ones((1, 1)), 0)):
         with pytest.raises(StagelabError, match="received"):
             loop_margins(bad)
+    sat = ct.nlsys(lambda t, x, u, params: -x + u, lambda t, x, u, params: x, states=1, inputs=1, outputs=1)
+    with pytest.raises(StagelabError, match="NonlinearIOSystem"):
+        loop_margins(sat)
     with pytest.raises(StagelabError, match="proper"):
         loop_margins(ct.tf([1, 2, 3], [1, 1]))
     with pytest.raises(StagelabError, match="dt=True"):

@@ -234,8 +234,23 @@ def _data_response(f, H, fs, name, min_points) -> Response:
 
 
 # ------------------------------------------------------------------- LTI
-def root_features(roots, dt: float | None = None):
-    """Natural frequencies [Hz] and damping ratios of roots (s-plane or z-plane with ``dt``)."""
+def root_features(roots, dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Natural frequencies and damping ratios of poles or zeros.
+
+    Parameters
+    ----------
+    roots : array_like of complex
+        s-plane roots [rad/s], or z-plane roots with ``dt``.
+    dt : float, optional
+        Sampling period [s]; a z-plane root ``r`` is mapped to ``log(r) / dt``.
+
+    Returns
+    -------
+    f_n : ndarray
+        Natural frequencies [Hz]; integrators (``s = 0``, ``z = 1``) are left out.
+    zeta : ndarray
+        Damping ratios [-] (negative for unstable roots).
+    """
     r = np.asarray(roots, dtype=complex).ravel()
     r = r[np.isfinite(r)]
     if dt is not None:
@@ -248,8 +263,16 @@ def root_features(roots, dt: float | None = None):
     return wn / (2.0 * math.pi), np.clip(-r.real / wn, -1.0, 1.0)
 
 
-def sos_features(sos, fs: float | None = None):
-    """Natural frequencies [Hz] and damping ratios of the poles and zeros of an SOS cascade."""
+def sos_features(sos, fs: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Natural frequencies [Hz] and damping ratios [-] of the poles and zeros of an SOS cascade.
+
+    Parameters
+    ----------
+    sos : array_like, shape (n, 6)
+        Continuous sections, or discrete ones (rows in ``z^-1``) with ``fs``.
+    fs : float, optional
+        Sampling frequency [Hz] of discrete sections.
+    """
     roots = []
     sos = np.atleast_2d(np.asarray(sos, dtype=float))
     for row in sos:
@@ -501,6 +524,9 @@ def read_response(obj, fs: float | None = None, *, channel: int | None = None, n
                                        "data or a channel for the loop-at-a-time analysis", key=name)
             H = _loop_at_a_time(np.moveaxis(H, 2, 0), ch)
         return _data_response(f, H, fs, name, min_points)
+    if type(obj).__module__.split(".")[0] == "control":  # callable, but not as f_hz -> L (e.g. an I/O system)
+        raise StageConfigError(f"expected a python-control StateSpace, TransferFunction or FrequencyResponseData, "
+                               f"received {type(obj).__name__}; convert it with control.ss()", key=name)
     if callable(obj):
         func = obj
         return Response(lambda f: np.asarray(func(f), dtype=complex), "callable", fs=fs,

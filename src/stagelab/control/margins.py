@@ -325,10 +325,7 @@ def _mimo_channels(loop) -> int | None:
     if hasattr(loop, "noutputs") and hasattr(loop, "ninputs") and not isinstance(loop, tuple):
         shape = (loop.noutputs, loop.ninputs)
     else:
-        try:
-            data = frd_arrays(loop)
-        except Exception:  # not data at all: read_response reports it
-            data = None
+        data = frd_arrays(loop)
         if data is not None and np.ndim(data[1]) == 3:
             shape = np.shape(data[1])[:2]
     if shape is None or tuple(shape) == (1, 1):

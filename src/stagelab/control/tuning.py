@@ -243,6 +243,26 @@ def tune(
     if not np.isfinite(Pc) or Pc == 0:
         raise ModelError(f"plant response at fc = {fc:g} Hz is {Pc!r}; expected finite and non-zero")
 
+    pid, alpha = _place_gains(fc, pm, Pc, Nc, notches, integral_ratio, fs, delay)
+    controller = Controller(pid, notches)
+    disc = None if fs is None else controller.discretize(fs, delay=delay)
+    sos = controller.sos() if disc is None else disc.sos
+    C = controller.frequency_response if disc is None else disc.frequency_response
+    L = P.series(C, **dict(zip(("features_hz", "dampings"), sos_features(sos, fs))))
+    margins = loop_margins(L, f_min=f_range[0], f_max=f_range[1], fs=fs)
+    if is_lti(plant):
+        _check_closed_loop(plant, controller, disc)
+    else:
+        _check_nyquist(L, f_range, fs)
+    return TuningResult(controller, disc, margins, fc, pm, alpha)
+
+
+def _place_gains(fc, pm, Pc, Nc, notches, integral_ratio, fs, delay) -> tuple[PID, float]:
+    """Series-form PID for ``|L(fc)| = 1`` and the phase margin ``pm`` (fixed-point corrected when discrete).
+
+    ``Pc``, ``Nc``: plant and notch-chain responses at ``fc``. Returns the PID
+    and the lead ratio ``alpha``.
+    """
     wc = 2.0 * math.pi * fc
     wi = wc / integral_ratio
     lag_i = math.degrees(math.atan(1.0 / integral_ratio))
@@ -285,17 +305,7 @@ def tune(
             f"the discrete design did not converge at fc = {fc:g} Hz (phase error {err_phase:.3g} deg, "
             f"|L(fc)| = {abs(Lc):.4g}); fc is too close to Nyquist or the sampled plant varies too fast there"
         )
-    controller = Controller(pid, notches)
-    disc = None if fs is None else controller.discretize(fs, delay=delay)
-    sos = controller.sos() if disc is None else disc.sos
-    C = controller.frequency_response if disc is None else disc.frequency_response
-    L = P.series(C, **dict(zip(("features_hz", "dampings"), sos_features(sos, fs))))
-    margins = loop_margins(L, f_min=f_range[0], f_max=f_range[1], fs=fs)
-    if is_lti(plant):
-        _check_closed_loop(plant, controller, disc)
-    else:
-        _check_nyquist(L, f_range, fs)
-    return TuningResult(controller, disc, margins, fc, pm, alpha)
+    return pid, alpha
 
 
 def _check_nyquist(L, f_range, fs) -> None:

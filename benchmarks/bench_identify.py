@@ -35,6 +35,12 @@ import sys
 import time
 
 import numpy as np
+from scipy import optimize, signal
+
+from stagelab import sysid
+from stagelab.dualstage import identify as idf
+from stagelab.dualstage.identify_experiment import step_experiment
+from stagelab.dualstage.params import IDENT_PARAM_NAMES
 
 
 def main(argv=None) -> dict:
@@ -42,30 +48,25 @@ def main(argv=None) -> dict:
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
 
-    from scipy import optimize, signal
-
-    from stagelab.dualstage import identify as idf
-    from stagelab.dualstage.identify_experiment import step_experiment
-
     model = idf.stiction_model("pechgraber2025")
     truth = model.values()
-    free = [n for n in idf.IDENTIFIABLE_CANDIDATES if n != "y_g"]
+    free = [n for n in IDENT_PARAM_NAMES if n != "y_g"]
     exp = step_experiment("pechgraber2025", dt=1e-3)
     data = idf.simulate_record("pechgraber2025", exp.record, noise=1e-9, seed=7)
     rng = np.random.default_rng(1)
     init30 = {n: truth[n] * (1 + 0.3 * rng.choice([-1.0, 1.0])) for n in free}
-    idf.fit_time_domain(model, data, ["k1"], max_nfev=2)  # warm-up: load the cached kernels
+    sysid.fit_time_domain(model, data, ["k1"], max_nfev=2)  # warm-up: load the cached kernels
 
     def worst(values):
         return max(abs(values[n] / truth[n] - 1) for n in free)
 
     t0, c0 = time.perf_counter(), time.process_time()
-    full = idf.fit_time_domain(model, data, free, init30)
+    full = sysid.fit_time_domain(model, data, free, init30)
     t_full, c_full = time.perf_counter() - t0, time.process_time() - c0
 
-    frd, info = idf.simulate_closed_loop_frf(model, noise=idf.sensor_noise_cov("pechgraber2025", 1e-9), seed=7, dt=1e-3)
+    frd, info = sysid.simulate_closed_loop_frf(model, noise=idf.sensor_noise_cov("pechgraber2025", 1e-9), seed=7, dt=1e-3)
     t0, c0 = time.perf_counter(), time.process_time()
-    freq = idf.fit_frequency_domain(model, frd, free, init30)
+    freq = sysid.fit_frequency_domain(model, frd, free, init30)
     t_freq, c_freq = time.perf_counter() - t0, time.process_time() - c0
 
     def within(res):
@@ -76,7 +77,7 @@ def main(argv=None) -> dict:
     init1 = {n: truth[n] * (1 + 0.01 * rng.choice([-1.0, 1.0])) for n in free}
     w = 1.0 / idf.sensor_noise_std("pechgraber2025", 1e-9)
     t0, c0 = time.perf_counter(), time.process_time()
-    ours = idf.fit_time_domain(model, data, free, init1, initial_state="zero", start="initial", horizons=(),
+    ours = sysid.fit_time_domain(model, data, free, init1, initial_state="zero", start="initial", horizons=(),
                                noise=1.0 / w)
     t_ours, c_ours = time.perf_counter() - t0, time.process_time() - c0
 

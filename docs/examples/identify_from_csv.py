@@ -14,7 +14,8 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from stagelab.dualstage.identify import fit_time_domain, simulate_record, stage_parameters, stiction_model
+from stagelab.dualstage.identify import simulate_record, stage_parameters, stiction_model
+from stagelab.sysid import fit_time_domain
 from stagelab.dualstage.identify_experiment import step_experiment
 from stagelab.dualstage.iodata import read_csv, write_csv
 

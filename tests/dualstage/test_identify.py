@@ -13,12 +13,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from stagelab import sysid
 from stagelab.dualstage import identify as idf
+from stagelab.dualstage.params import IDENT_PARAM_NAMES
 from stagelab.dualstage.identify_experiment import cart_forces, step_experiment
 from stagelab.errors import StageConfigError
+from stagelab.linear.frd import FRD
+from stagelab.dualstage.model.linear import linear_model
+from stagelab.dualstage.params import DualStage
+from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear, static_equilibrium
+from stagelab.dualstage.model.equations import potential_gradient
+from stagelab.linear.frd import is_frd_file, read_frd, write_frd_netcdf
 
 STAGE = "pechgraber2025"
-ALL = list(idf.IDENTIFIABLE_CANDIDATES)
+ALL = list(IDENT_PARAM_NAMES)
 FREE = [n for n in ALL if n != "y_g"]  # y_g held at its stage value (see test_y_g_and_J_yy_flagged)
 
 
@@ -46,7 +54,7 @@ def perturbed(truth, names, frac=0.3, seed=1):
 @pytest.fixture(scope="module")
 def noisy_fit(model, truth, experiment):
     data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=11)
-    return idf.fit_time_domain(model, data, FREE, perturbed(truth, FREE))
+    return sysid.fit_time_domain(model, data, FREE, perturbed(truth, FREE))
 
 
 def _holding_forces(u, dt):
@@ -54,8 +62,6 @@ def _holding_forces(u, dt):
     (free carts, 'full') along the stiction trajectory -- simulated with scipy's ZOH and dlsim, independent of
     stagelab's identification code."""
     from scipy import signal
-
-    from stagelab.dualstage.model.linear import linear_model
 
     full, st = linear_model(STAGE, "full"), linear_model(STAGE, "stiction")
     Mi = np.linalg.inv(st.M)
@@ -92,7 +98,7 @@ def test_noise_free_recovery_from_30_percent(model, truth, experiment):
     """[Pechgraber2025] Section 4 round trip: every identifiable parameter to 1e-4 relative."""
     data = idf.simulate_record(STAGE, experiment.record, noise=0.0)
     init = perturbed(truth, ALL + ["J_yy"])
-    res = idf.fit_time_domain(model, data, ALL + ["J_yy"], init)
+    res = sysid.fit_time_domain(model, data, ALL + ["J_yy"], init)
     assert set(res.unidentifiable) == {"J_yy", "y_g"}
     for n in ("m_p", "x_g", "z_g", "k1", "k2", "k3", "d1", "d2", "d3"):
         assert res.value(n) == pytest.approx(truth[n], rel=1e-4), n
@@ -145,11 +151,11 @@ def test_flags_come_from_the_jacobian_not_the_names(model, truth, experiment):
         K[2, 2] = K[2, 2] + 2e4 * p[iy]
         return M, D, K, W
 
-    other = idf.GreyBoxModel(model.names, model.nominal, matrices, model.output_matrix, model.input_names,
+    other = sysid.GreyBoxModel(model.names, model.nominal, matrices, model.output_matrix, model.input_names,
                              model.output_names, model.units, model.positive, "K33 with y_g", model.combinations)
     data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=3)
-    rec = data.with_outputs(idf.simulate_outputs(other, data.inputs, data.dt) + (data.outputs - idf.simulate_outputs(model, data.inputs, data.dt)))
-    res = idf.fit_time_domain(other, rec, ["y_g", "J_xx", "J_zz", "k1"], start="initial", horizons=(), max_nfev=10)
+    rec = data.with_outputs(sysid.simulate_outputs(other, data.inputs, data.dt) + (data.outputs - sysid.simulate_outputs(model, data.inputs, data.dt)))
+    res = sysid.fit_time_domain(other, rec, ["y_g", "J_xx", "J_zz", "k1"], start="initial", horizons=(), max_nfev=10)
     assert res.unidentifiable == () and res.conditional == {} and res.combinations == {}
     assert abs(res.value("y_g") - truth["y_g"]) < 3 * res["y_g"].std
 
@@ -158,7 +164,7 @@ def test_sign_of_y_g_is_not_in_the_data(model, truth, experiment):
     """With J_xx, J_zz held, |y_g| is determined but not its sign (only y_g^2 enters): the fit converges to
     the mirror value from a start of the wrong sign, and says so."""
     data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=3)
-    res = idf.fit_time_domain(model, data, ["y_g", "k1"], {"y_g": -truth["y_g"]}, start="initial", horizons=(), max_nfev=20)
+    res = sysid.fit_time_domain(model, data, ["y_g", "k1"], {"y_g": -truth["y_g"]}, start="initial", horizons=(), max_nfev=20)
     assert abs(res.value("y_g") + truth["y_g"]) < 3 * res["y_g"].std
     assert any("sign of y_g is not determined" in w for w in res.warnings), res.warnings
     assert not any("sign of k1" in w for w in res.warnings)
@@ -170,7 +176,7 @@ def test_unidentifiable_reason_gives_the_compensating_change(model, truth, exper
 
     data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=3)
     # y_g held 30 % off: J_xx, J_zz move to absorb it; the reason is given at the estimate
-    res = idf.fit_time_domain(model, data, ["y_g", "J_xx", "J_zz", "m_p"], {"y_g": 1.3 * truth["y_g"]},
+    res = sysid.fit_time_domain(model, data, ["y_g", "J_xx", "J_zz", "m_p"], {"y_g": 1.3 * truth["y_g"]},
                               start="initial", horizons=(), max_nfev=20)
     why = res.reasons["y_g"]
     assert why.endswith("(at the estimate)")
@@ -185,7 +191,7 @@ def test_unidentifiable_reason_gives_the_compensating_change(model, truth, exper
 def test_y_g_and_J_yy_flagged(model, truth, experiment):
     """Detected from the Jacobian, not by name: J_yy has a zero column, y_g a null direction with J_xx, J_zz."""
     data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=3)
-    res = idf.fit_time_domain(model, data, ["J_yy", "k1", "y_g", "J_xx", "J_zz"], max_nfev=10)
+    res = sysid.fit_time_domain(model, data, ["J_yy", "k1", "y_g", "J_xx", "J_zz"], max_nfev=10)
     assert "zero Jacobian column" in res.reasons["J_yy"]
     assert "null direction" in res.reasons["y_g"] and "J_xx" in res.reasons["y_g"] and "J_zz" in res.reasons["y_g"]
     js = res.to_json()
@@ -209,7 +215,7 @@ def _monte_carlo(model, truth, experiment, seeds):
     est, std = [], []
     for s in seeds:
         data = idf.simulate_record(STAGE, experiment.record, noise=1e-9, seed=100 + s)
-        r = idf.fit_time_domain(model, data, FREE, start="initial", horizons=())  # start at the truth: fast
+        r = sysid.fit_time_domain(model, data, FREE, start="initial", horizons=())  # start at the truth: fast
         est.append([r.value(n) for n in FREE])
         std.append([r[n].std for n in FREE])
     return np.array(est), np.array(std)
@@ -235,22 +241,22 @@ def test_standard_errors_monte_carlo_large(model, truth, experiment):
 
 def test_closed_loop_frf_equals_the_model_without_noise(model):
     """Section 5.3 measurement simulated: G = T_yr T_ur^-1 recovers the sampled plant exactly."""
-    frd, info = idf.simulate_closed_loop_frf(model, periods=2, transient_periods=2)
-    G = idf.frequency_response(model, frd.freqs_hz, dt=frd.dt)
+    frd, info = sysid.simulate_closed_loop_frf(model, periods=2, transient_periods=2)
+    G = sysid.frequency_response(model, frd.freqs_hz, dt=frd.dt)
     assert np.max(np.abs(G - frd.G)) < 1e-9 * np.max(np.abs(G))
     assert info["lines"] > 50 and frd.dt == 1e-3
 
 
 def test_frequency_domain_noise_free_recovery(model, truth):
-    frd, _ = idf.simulate_closed_loop_frf(model, periods=2, transient_periods=2)
-    res = idf.fit_frequency_domain(model, frd, FREE, perturbed(truth, FREE))
+    frd, _ = sysid.simulate_closed_loop_frf(model, periods=2, transient_periods=2)
+    res = sysid.fit_frequency_domain(model, frd, FREE, perturbed(truth, FREE))
     for n in FREE:
         assert res.value(n) == pytest.approx(truth[n], rel=1e-4), n
 
 
 def test_frequency_domain_agrees_with_time_domain(model, truth, noisy_fit):
-    frd, _ = idf.simulate_closed_loop_frf(model, noise=idf.sensor_noise_cov(STAGE, 1e-9), seed=5)
-    res = idf.fit_frequency_domain(model, frd, FREE, perturbed(truth, FREE, seed=2))
+    frd, _ = sysid.simulate_closed_loop_frf(model, noise=idf.sensor_noise_cov(STAGE, 1e-9), seed=5)
+    res = sysid.fit_frequency_domain(model, frd, FREE, perturbed(truth, FREE, seed=2))
     for n in FREE:
         f, t = res[n], noisy_fit[n]
         assert abs(f.value - truth[n]) < 3 * f.std, (n, (f.value - truth[n]) / f.std)
@@ -266,17 +272,15 @@ def test_continuous_frd_and_channel_mask(model, truth):
     _, U = eigh(K, M)  # U^T M U = I (Eq. (26))
     Tout, Tin = np.linalg.inv(U), np.linalg.solve(W, np.linalg.inv(U).T)
     f = np.geomspace(0.5, 150, 120)
-    G = Tout @ idf.frequency_response(model, f) @ Tin
-    frd = idf.FRD(f, G, output_transform=Tout, input_transform=Tin, mask=np.eye(3, dtype=bool))
-    res = idf.fit_frequency_domain(model, frd, ["k1", "k2", "k3", "d3"], {"k1": truth["k1"] * 1.05, "k3": truth["k3"] * 0.95})
+    G = Tout @ sysid.frequency_response(model, f) @ Tin
+    frd = FRD(f, G, output_transform=Tout, input_transform=Tin, mask=np.eye(3, dtype=bool))
+    res = sysid.fit_frequency_domain(model, frd, ["k1", "k2", "k3", "d3"], {"k1": truth["k1"] * 1.05, "k3": truth["k3"] * 0.95})
     for n in ("k1", "k2", "k3", "d3"):
         assert res.value(n) == pytest.approx(truth[n], rel=1e-6)
     assert set(res.nrmse) == {"G11", "G22", "G33"}
 
 
 def test_identified_stage_file_loads(tmp_path, noisy_fit):
-    from stagelab.dualstage.params import DualStage
-
     text = idf.identified_stage_toml(STAGE, noisy_fit)
     p = tmp_path / "identified.toml"
     p.write_text(text, encoding="utf-8")
@@ -314,17 +318,13 @@ def test_gaps_in_outputs_from_30_percent(model, truth, experiment):
     y[5000:5030, 2] = np.nan
     gappy = data.with_outputs(y)
     assert len(gappy.gaps) == 2
-    res = idf.fit_time_domain(model, gappy, FREE, perturbed(truth, FREE, seed=4))
+    res = sysid.fit_time_domain(model, gappy, FREE, perturbed(truth, FREE, seed=4))
     for e in res.parameters:
         assert abs(e.value - truth[e.name]) < 3.5 * e.std, (e.name, (e.value - truth[e.name]) / e.std)
 
 
 def test_nonlinear_stand_in_rig(model, truth):
     """Eq. (21) open loop with dynamic LuGre carts: rest state, the data format, and what the linear fit sees."""
-    from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear, static_equilibrium
-    from stagelab.dualstage.model.equations import potential_gradient
-    from stagelab.dualstage.params import DualStage
-
     st = DualStage.load(STAGE)
     x0 = static_equilibrium(st)
     dU = potential_gradient(st.param_vector(), x0[:5])
@@ -335,12 +335,12 @@ def test_nonlinear_stand_in_rig(model, truth):
     exp = step_experiment(STAGE, dt=2e-3, step_duration=1.0)
     data = simulate_record_nonlinear(st, exp.record, noise=1e-9, seed=1)
     assert data.carts is not None and data.outputs.shape == (exp.record.n_samples, 3)
-    lin = idf.simulate_outputs(model, exp.record.inputs, exp.record.dt)
+    lin = sysid.simulate_outputs(model, exp.record.inputs, exp.record.dt)
     # theta follows the stiction model closely; y1, y2 do not (the carts move on the bristles)
     rel = np.abs(data.outputs - lin).max(axis=0) / np.abs(lin).max(axis=0)
     assert rel[2] < 0.05
     assert np.abs(data.carts).max() > 1e-7
-    res = idf.fit_time_domain(model, data, ["k1", "k3"], max_nfev=5, horizons=())
+    res = sysid.fit_time_domain(model, data, ["k1", "k3"], max_nfev=5, horizons=())
     assert any("carts moved" in w for w in res.warnings)
 
 
@@ -349,9 +349,9 @@ def test_frequency_domain_standard_errors_monte_carlo(model, truth):
     cov = idf.sensor_noise_cov(STAGE, 1e-9)
     est, std = [], []
     for s in range(8):
-        frd, _ = idf.simulate_closed_loop_frf(model, noise=cov, seed=200 + s, periods=4)
+        frd, _ = sysid.simulate_closed_loop_frf(model, noise=cov, seed=200 + s, periods=4)
         assert frd.cov is not None
-        r = idf.fit_frequency_domain(model, frd, FREE, start="initial")
+        r = sysid.fit_frequency_domain(model, frd, FREE, start="initial")
         est.append([r.value(n) for n in FREE])
         std.append([r[n].std for n in FREE])
     est, std = np.array(est), np.array(std)
@@ -361,9 +361,7 @@ def test_frequency_domain_standard_errors_monte_carlo(model, truth):
 
 
 def test_frd_netcdf_keeps_covariance(model, tmp_path):
-    from stagelab.linear.frd import is_frd_file, read_frd, write_frd_netcdf
-
-    frd, _ = idf.simulate_closed_loop_frf(model, noise=idf.sensor_noise_cov(STAGE, 1e-9), periods=2, seed=1)
+    frd, _ = sysid.simulate_closed_loop_frf(model, noise=idf.sensor_noise_cov(STAGE, 1e-9), periods=2, seed=1)
     p = write_frd_netcdf(frd, tmp_path / "frf.nc")
     back = read_frd(p)
     assert is_frd_file(p)

@@ -8,6 +8,9 @@ import pytest
 from typer.testing import CliRunner
 
 from stagelab.cli import app
+from stagelab.dualstage.iodata import FRD_CHANNELS
+from stagelab.linear.frd import read_frd_csv
+from stagelab.dualstage.iodata import read_record
 
 runner = CliRunner()
 
@@ -83,9 +86,6 @@ def test_netcdf_record_round_trip(data, tmp_path):
 
 def test_decoupled_frf_fig8(tmp_path):
     """Fig. 8 workflow: FRF of the decoupled plant (nominal U of Eq. (27)), full and diagonal fits."""
-    from stagelab.dualstage.iodata import FRD_CHANNELS
-    from stagelab.linear.frd import read_frd_csv
-
     _ok(["dualstage", "simulate-frf", "--coordinates", "decoupled", "--periods", "4", "--seed", "3",
          "--out", str(tmp_path / "dec.csv")])
     frd = read_frd_csv(tmp_path / "dec.csv", FRD_CHANNELS)
@@ -133,8 +133,6 @@ def test_other_units_and_netcdf_attrs(data, tmp_path):
     gives the same estimates as the SI-logged one."""
     import numpy as np
     import xarray as xr
-
-    from stagelab.dualstage.iodata import read_record
 
     rec = read_record(data / "data.csv")
     with open(tmp_path / "mixed.csv", "w") as fh:

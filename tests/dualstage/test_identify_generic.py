@@ -11,10 +11,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stagelab.dualstage import identify as idf
+from stagelab import sysid
 from stagelab.dualstage.iodata import IORecord
 from stagelab.linear.discretize import zoh_sensitivities
+from stagelab.linear.frd import FRD
 from stagelab.linear.state_space import second_order_sensitivities
+from stagelab.sysid.model import derivatives
+from stagelab.sysid._lsim import lsim_sens
 
 NAMES = ("m1", "m2", "k1", "k2", "c1", "c2", "unused", "mx")
 TRUE = np.array([1.0, 0.5, 4.0e3, 2.0e3, 0.8, 0.3, 7.0, 0.1])
@@ -31,7 +34,7 @@ def matrices(p):
 
 
 def model(C=None):
-    return idf.GreyBoxModel(
+    return sysid.GreyBoxModel(
         names=NAMES, nominal=TRUE, matrices=matrices,
         output_matrix=np.eye(2) if C is None else C,
         input_names=("u1", "u2"), output_names=("o1", "o2"),
@@ -54,7 +57,7 @@ def steps(dt=2e-3, hold=0.6):
 
 def data(mod, noise=0.0, seed=0):
     rec = steps()
-    y = idf.simulate_outputs(mod, rec.inputs, rec.dt)
+    y = sysid.simulate_outputs(mod, rec.inputs, rec.dt)
     if noise:
         y = y + np.random.default_rng(seed).normal(size=y.shape) * noise
     return rec.with_outputs(y)
@@ -66,29 +69,27 @@ def test_zoh_sensitivities_match_finite_differences():
     rec = steps()
     p = TRUE.copy()
     idx = [0, 2, 4]
-    mats, dmats = idf._derivatives(mod, p, idx)
+    mats, dmats = derivatives(mod, p, idx)
     A, B, dA, dB = second_order_sensitivities(mats, dmats)
     Ad, Bd, dAd, dBd = zoh_sensitivities(A, B, dA, dB, rec.dt)
-    from stagelab.dualstage._lsim import lsim_sens
-
     _, S = lsim_sens(Ad, Bd, dAd, dBd, rec.inputs, np.zeros(4), np.zeros((3, 4)))
     for k, j in enumerate(idx):
         h = 1e-6 * p[j]
         pp, pm = p.copy(), p.copy()
         pp[j] += h
         pm[j] -= h
-        fd = (idf.simulate_outputs(mod, rec.inputs, rec.dt, pp) - idf.simulate_outputs(mod, rec.inputs, rec.dt, pm)) / (2 * h)
+        fd = (sysid.simulate_outputs(mod, rec.inputs, rec.dt, pp) - sysid.simulate_outputs(mod, rec.inputs, rec.dt, pm)) / (2 * h)
         np.testing.assert_allclose(S[k][:, :2], fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
 
 
 def test_zoh_equals_exact_step_response():
     """ZOH simulation of a single mass-spring equals the analytic step response at the samples."""
     m, k, c = 1.0, 100.0, 0.0
-    one = idf.GreyBoxModel(("m", "k", "c"), np.array([m, k, c]),
+    one = sysid.GreyBoxModel(("m", "k", "c"), np.array([m, k, c]),
                            lambda p: (np.array([[p[0]]]), np.array([[p[2]]]), np.array([[p[1]]]), np.array([[1.0 + 0 * p[0]]])),
                            np.eye(1), ("u",), ("x",))
     t = 1e-3 * np.arange(500)
-    y = idf.simulate_outputs(one, np.ones((500, 1)), 1e-3)[:, 0]
+    y = sysid.simulate_outputs(one, np.ones((500, 1)), 1e-3)[:, 0]
     np.testing.assert_allclose(y, (1 - np.cos(np.sqrt(k / m) * t)) / k, atol=1e-14)
 
 
@@ -96,7 +97,7 @@ def test_noise_free_recovery_and_flags():
     mod = model()
     d = data(mod)
     init = dict(zip(NAMES, TRUE * np.array([1.3, 0.7, 0.7, 1.3, 1.3, 0.7, 1.3, 1.3])))
-    res = idf.fit_time_domain(mod, d, free=list(NAMES), initial=init)
+    res = sysid.fit_time_domain(mod, d, free=list(NAMES), initial=init)
     assert set(res.unidentifiable) == {"unused", "mx"}
     assert "zero Jacobian column" in res.reasons["unused"]
     # mx held at 0.13 kg, m1 estimated 0.97 kg: +1 % of mx (0.0013 kg) is compensated by -0.134 % of m1
@@ -116,7 +117,7 @@ def test_non_identity_output_matrix_and_noise():
     mod = model(C)
     d = data(mod, noise=1e-7, seed=3)
     free = ["m1", "m2", "k1", "k2", "c1", "c2"]
-    res = idf.fit_time_domain(mod, d, free=free, initial={n: TRUE[NAMES.index(n)] * 1.2 for n in free})
+    res = sysid.fit_time_domain(mod, d, free=free, initial={n: TRUE[NAMES.index(n)] * 1.2 for n in free})
     assert res.unidentifiable == ()
     for e in res.parameters:
         assert abs(e.value - TRUE[NAMES.index(e.name)]) < 4 * e.std, e
@@ -131,7 +132,7 @@ def test_gaps_are_skipped():
     d2 = d.with_outputs(y)
     assert d2.gaps and d2.gaps[0].start == 300
     free = ["m1", "m2", "k1", "k2", "c1", "c2"]
-    res = idf.fit_time_domain(mod, d2, free=free)
+    res = sysid.fit_time_domain(mod, d2, free=free)
     for e in res.parameters:
         assert abs(e.value - TRUE[NAMES.index(e.name)]) < 4 * e.std
 
@@ -139,10 +140,10 @@ def test_gaps_are_skipped():
 def test_frequency_domain_on_generic_model():
     mod = model()
     f = np.geomspace(1, 100, 60)
-    true_G = idf.frequency_response(mod, f)
-    frd = idf.FRD(f, true_G)
+    true_G = sysid.frequency_response(mod, f)
+    frd = FRD(f, true_G)
     free = ["m1", "m2", "k1", "k2", "c1", "c2", "mx"]
-    res = idf.fit_frequency_domain(mod, frd, free=free, initial={n: TRUE[NAMES.index(n)] * 0.8 for n in free})
+    res = sysid.fit_frequency_domain(mod, frd, free=free, initial={n: TRUE[NAMES.index(n)] * 0.8 for n in free})
     assert res.unidentifiable == ("mx",)
     for n in ("m2", "k1", "k2", "c1", "c2"):
         assert res.value(n) == pytest.approx(TRUE[NAMES.index(n)], rel=1e-6)
@@ -150,7 +151,7 @@ def test_frequency_domain_on_generic_model():
 
 def test_result_json_and_repr():
     mod = model()
-    res = idf.fit_time_domain(mod, data(mod, 1e-7), free=["k1", "k2"])
+    res = sysid.fit_time_domain(mod, data(mod, 1e-7), free=["k1", "k2"])
     js = res.to_json()
     assert set(js["parameters"]["k1"]) >= {"value", "std", "unit", "initial"}
     assert js["parameters"]["k1"]["unit"] == "N/m"
@@ -161,9 +162,9 @@ def test_result_json_and_repr():
 def test_bad_arguments():
     mod = model()
     with pytest.raises(Exception, match="unknown parameter 'kk'"):
-        idf.fit_time_domain(mod, data(mod), free=["kk"])
+        sysid.fit_time_domain(mod, data(mod), free=["kk"])
     with pytest.raises(Exception, match="no outputs"):
-        idf.fit_time_domain(mod, steps(), free=["k1"])
+        sysid.fit_time_domain(mod, steps(), free=["k1"])
 
 
 def test_fit_every_kth_sample():
@@ -171,8 +172,8 @@ def test_fit_every_kth_sample():
     mod = model()
     d = data(mod, noise=1e-7, seed=5)
     free = ["m1", "m2", "k1", "k2", "c1", "c2"]
-    full = idf.fit_time_domain(mod, d, free=free)
-    sub = idf.fit_time_domain(mod, d, free=free, every=3)
+    full = sysid.fit_time_domain(mod, d, free=free)
+    sub = sysid.fit_time_domain(mod, d, free=free, every=3)
     for n in free:
         t = TRUE[NAMES.index(n)]
         assert abs(sub.value(n) - t) < 4 * sub[n].std
@@ -189,9 +190,9 @@ def test_frequency_response_against_scipy_state_space():
     A, B, C = mod.state_space()
     s = 2j * np.pi * f
     G_ss = np.array([C @ np.linalg.solve(si * np.eye(4) - A, B) for si in s])
-    np.testing.assert_allclose(idf.frequency_response(mod, f), G_ss, rtol=1e-10, atol=1e-16)
+    np.testing.assert_allclose(sysid.frequency_response(mod, f), G_ss, rtol=1e-10, atol=1e-16)
     dt = 2e-3
     Ad, Bd, Cd, _, _ = signal.cont2discrete((A, B, C, np.zeros((2, 2))), dt, method="zoh")
     z = np.exp(s * dt)
     G_zoh = np.array([Cd @ np.linalg.solve(zi * np.eye(4) - Ad, Bd) for zi in z])
-    np.testing.assert_allclose(idf.frequency_response(mod, f, dt=dt), G_zoh, rtol=1e-9, atol=1e-16)
+    np.testing.assert_allclose(sysid.frequency_response(mod, f, dt=dt), G_zoh, rtol=1e-9, atol=1e-16)

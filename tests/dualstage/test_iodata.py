@@ -8,6 +8,7 @@ import pytest
 from stagelab.dualstage import iodata
 from stagelab.dualstage.iodata import IORecord, read_csv, read_record, write_csv
 from stagelab.errors import StageConfigError
+from stagelab.linear.frd import FRD, is_frd_csv, read_frd_csv, write_frd_csv
 
 HEADER = "t [s],F_a [N],F_b [N],F_c [N],y1 [um],y2 [um],theta [urad]\n"
 
@@ -121,8 +122,6 @@ def test_record_validation_in_python():
 
 
 def test_frd_csv_round_trip(tmp_path):
-    from stagelab.linear.frd import FRD, is_frd_csv, read_frd_csv, write_frd_csv
-
     f = np.array([1.0, 2.0, 5.0])
     G = (np.arange(27).reshape(3, 3, 3) + 1j) * 1e-6
     frd = FRD(f, G, dt=1e-3, std=np.full((3, 3, 3), 1e-9))

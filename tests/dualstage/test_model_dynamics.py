@@ -13,6 +13,9 @@ from stagelab.dualstage import DualStage, linear_model, linear_matrices_from_vec
 
 from stagelab.dualstage.model import equations as model
 from stagelab.dualstage.model.analysis import fd_linearisation, gravity_preload_effect, modes, reduce_linearisation
+from stagelab.dualstage import IDENT_PARAM_NAMES
+from stagelab.dualstage.model.analysis import linearisation_check
+from stagelab.dualstage.model.analysis import modal_analysis
 
 
 @pytest.fixture(scope="module")
@@ -147,8 +150,6 @@ def test_gravity_preload(stage):
 
 
 def test_stiction_matrices_from_vector_and_complex_step(stage):
-    from stagelab.dualstage import IDENT_PARAM_NAMES
-
     base = stage.param_vector()
     theta = np.array([getattr(stage, n) for n in IDENT_PARAM_NAMES])
     M, D, K, W = stiction_matrices(theta, base)
@@ -235,8 +236,6 @@ def test_statespace_poles_equal_modal_table(stage, regime):
        st_.sampled_from([-1.0, 1.0]))
 def test_linearisation_holds_for_other_parameters(scales, sx, sy):
     """FD linearisation equals the symbolic models for perturbed parameter sets, not only Table 1."""
-    from stagelab.dualstage.model.analysis import linearisation_check
-
     s = DualStage.load("pechgraber2025")
     names = ("m_p", "J_xx", "J_zz", "J_yy", "k1", "k2", "k3", "d2", "d3", "z_g", "a", "c")
     changes = {n: getattr(s, n) * f for n, f in zip(names, scales)}
@@ -256,8 +255,6 @@ def test_interferometer_readings_linearise_to_matrix(stage):
 
 def test_presliding_tends_to_stiction(stage):
     """Carts on stiffer and stiffer LuGre bristles approach the carts-fixed stiction model."""
-    from stagelab.dualstage.model.analysis import modal_analysis
-
     f_st = modes(stage, regimes=("stiction",))["stiction"].frequencies_hz
     errs = []
     for sigma0 in (1e6, 1e8, 1e10):

@@ -12,6 +12,8 @@ import pytest
 from stagelab.config import load_stage
 from stagelab.dualstage import PARAM_NAMES, DualStage
 from stagelab.errors import StageConfigError
+from stagelab.dualstage.params import FIELD_KEYS
+from stagelab.dualstage.model import _generated
 
 
 @pytest.fixture(scope="module")
@@ -27,8 +29,6 @@ TABLE1 = dict(a=0.172, b=0.167, c=0.119, d=0.012, B=0.562, B_ifm=0.570, H_ifm=0.
 
 def test_provenance_tags_are_exactly_table1(stage):
     """Tagged "paper" = the Table 1 values, nothing more, nothing less; the rest "assumed", each with a note."""
-    from stagelab.dualstage.params import FIELD_KEYS
-
     fields = set(FIELD_KEYS) | {f"friction.{k}" for k in ("r_c", "r_s", "r_v", "v0", "sigma0", "sigma1")} | {"ifm_layout"}
     assert set(stage.provenance) == fields  # every quantity carries a tag
     assert {k for k, v in stage.provenance.items() if v == "paper"} == set(TABLE1)
@@ -181,8 +181,6 @@ def _compare_numerically(a, b):
 def test_numeric_comparison_detects_a_difference():
     """The fallback comparison above is not vacuous: a perturbed generated module fails it."""
     import types
-
-    from stagelab.dualstage.model import _generated
 
     bad = types.SimpleNamespace(**{k: getattr(_generated, k) for k in dir(_generated) if not k.startswith("__")})
 

@@ -8,12 +8,29 @@ write the results.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 from typing import List, Optional
 
+import numpy as np
 import typer
+from rich.markup import escape
 
+from stagelab import sysid
+from stagelab.config import load_stage
+from stagelab.dualstage import identify as idf
+from stagelab.dualstage.control.modal import modal_decoupling
+from stagelab.dualstage.identify_experiment import step_experiment
+from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear
+from stagelab.dualstage.iodata import FRD_CHANNELS, FRD_COMMENT, read_record, write_csv, write_netcdf
+from stagelab.dualstage.model.linear import linear_model
+from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
+from stagelab.errors import StageConfigError
+from stagelab.linear.frd import is_frd_file, read_frd, write_frd_csv, write_frd_netcdf
+from stagelab.sysid.leastsq import resolve_free
+from stagelab.sysid.results import format_value
+from stagelab.units import parse_quantity
 from stagelab.cli.common import (JsonOption, PlotOption, SetOption, atomic_write_bytes, console, handle_errors,
                                  print_table)
 from stagelab.cli.emit import Report, check_outputs, emit
@@ -25,24 +42,16 @@ _STAGE = typer.Argument("pechgraber2025", help="Bundled stage name or path to a 
 
 
 def _quantity(text: str, unit: str, key: str) -> float:
-    from stagelab.units import parse_quantity
-
     return parse_quantity(text, unit, key)
 
 
 def _load(stage: str, overrides):
-    from stagelab.config import load_stage
-    from stagelab.dualstage.params import DualStage
-
     doc = load_stage(stage, list(overrides or ()))
     return doc, DualStage.from_document(doc)
 
 
 @handle_errors
 def _experiment(stage, overrides, out, dt, step, lead, safety, json_path, html_dir):
-    from stagelab.dualstage.identify_experiment import step_experiment
-    from stagelab.dualstage.iodata import write_csv
-
     started = time.time()
     check_outputs(json_path=json_path)
     doc, st = _load(stage, overrides)
@@ -90,17 +99,13 @@ def experiment(
 @handle_errors
 def _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model, html_dir=None):
     started = time.time()
-    from stagelab.dualstage.identify import simulate_record
-    from stagelab.dualstage.iodata import read_record, write_csv, write_netcdf
-    from stagelab.errors import StageConfigError
 
     doc, st = _load(stage, overrides)
     rec = read_record(inputs, resample=resample)
     n = _quantity(noise, "m", "--noise")
     if model == "linear":
-        data = simulate_record(st, rec, noise=n, seed=seed)
+        data = idf.simulate_record(st, rec, noise=n, seed=seed)
     elif model == "nonlinear":
-        from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear
 
         data = simulate_record_nonlinear(st, rec, noise=n, seed=seed)
         console.print(f"nonlinear open-loop model, dynamic LuGre carts: peak cart friction {data.metadata['peak_cart_friction']}, "
@@ -138,27 +143,21 @@ def simulate_data(
 @handle_errors
 def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, coordinates, html_dir=None):
     started = time.time()
-    from stagelab.dualstage.identify import sensor_noise_cov, simulate_closed_loop_frf, stiction_model
-    from stagelab.dualstage.iodata import FRD_CHANNELS, FRD_COMMENT
-    from stagelab.linear.frd import write_frd_csv, write_frd_netcdf
-    from stagelab.errors import StageConfigError
 
     doc, st = _load(stage, overrides)
-    model = stiction_model(st)
+    model = idf.stiction_model(st)
     n = _quantity(noise, "m", "--noise")
     if coordinates == "q":
         Tout = Tin = None
     elif coordinates == "decoupled":
         # the rig measures the decoupled plant of Fig. 8 through the nominal modal transforms (Eq. (27))
-        from stagelab.dualstage.model.linear import linear_model
-        from stagelab.dualstage.control.modal import modal_decoupling
 
         md = modal_decoupling(linear_model(st, "stiction"))
         Tout, Tin = md.U_inv, md.force_transform
     else:
         raise StageConfigError(f"--coordinates must be 'q' or 'decoupled', got {coordinates!r}", "--coordinates")
-    frd, info = simulate_closed_loop_frf(
-        model, noise=sensor_noise_cov(st, n) if n > 0 else None, seed=seed,
+    frd, info = sysid.simulate_closed_loop_frf(
+        model, noise=idf.sensor_noise_cov(st, n) if n > 0 else None, seed=seed,
         bandwidth_hz=_quantity(bandwidth, "Hz", "--bandwidth"), periods=periods, dt=_quantity(dt, "s", "--dt"),
         output_transform=Tout, input_transform=Tin,
     )
@@ -198,26 +197,19 @@ def simulate_frf(
 
 def _estimate_rows(result):
     """Table rows: values with the digits their standard error supports, and what each estimate means."""
-    from stagelab.dualstage.identify import _fmt_value
-
     rows = []
     for e in result.parameters:
-        rows.append([e.name, _fmt_value(e.value, e.std), None if e.std is None else f"{e.std:.3g}", e.unit,
+        rows.append([e.name, format_value(e.value, e.std), None if e.std is None else f"{e.std:.3g}", e.unit,
                      f"{e.initial:.6g}", result.status(e.name)])
     for name, c in result.combinations.items():
-        rows.append([name, _fmt_value(c["value"], c["std"]), f"{c['std']:.3g}", c["unit"], "", "identifiable combination"])
+        rows.append([name, format_value(c["value"], c["std"]), f"{c['std']:.3g}", c["unit"], "", "identifiable combination"])
     return rows
 
 
 @handle_errors
 def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_out, allow_gaps, resample,
               perturb, seed, html_dir, channels="all"):
-    import numpy as np
 
-    from stagelab.dualstage import identify as idf
-    from stagelab.dualstage.iodata import FRD_CHANNELS, read_record
-    from stagelab.linear.frd import is_frd_file, read_frd
-    from stagelab.errors import StageConfigError
 
     started = time.time()
     check_outputs(json_path=json_path, plot_path=plot_path, files={"--stage-out": stage_out})
@@ -225,17 +217,17 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
     model = idf.stiction_model(st)
     free_names = [f.strip() for f in free.split(",") if f.strip()] if free is not None else None
     if free_names is not None:
-        free_names = idf._resolve_free(model, free_names)  # unknown or repeated names: one-line error before reading data
+        free_names = resolve_free(model, free_names)  # unknown or repeated names: one-line error before reading data
     initial = None
     if perturb:
         rng = np.random.default_rng(seed)
-        names = free_names or [n for n in idf.IDENTIFIABLE_CANDIDATES]
+        names = free_names or [n for n in IDENT_PARAM_NAMES]
         initial = {n: model.nominal[model.index(n)] * (1 + perturb * rng.choice([-1.0, 1.0])) for n in names}
     if domain == "time":
         if is_frd_file(data):
             raise StageConfigError(f"{data} holds frequency-response data; use --domain freq", "--domain")
         rec = read_record(data, allow_gaps=allow_gaps, resample=resample, require_outputs=True)
-        result = idf.fit_time_domain(model, rec, free_names, initial)
+        result = sysid.fit_time_domain(model, rec, free_names, initial)
         inputs = rec.inputs
     elif domain == "freq":
         if not is_frd_file(data):
@@ -244,12 +236,11 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
                 "`stagelab dualstage simulate-frf` or use --domain time", "--domain")
         frd = read_frd(data, FRD_CHANNELS)
         if channels == "diagonal":
-            import dataclasses
 
             frd = dataclasses.replace(frd, mask=np.eye(frd.G.shape[1], frd.G.shape[2], dtype=bool))
         elif channels != "all":
             raise StageConfigError(f"--channels must be 'all' or 'diagonal', got {channels!r}", "--channels")
-        result = idf.fit_frequency_domain(model, frd, free_names, initial)
+        result = sysid.fit_frequency_domain(model, frd, free_names, initial)
         inputs = None
     else:
         raise StageConfigError(f"--domain must be 'time' or 'freq', got {domain!r}", "--domain")
@@ -261,7 +252,6 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
     )
     print_table("fit", ["output", "NRMSE", "fit [%]"], [[k, v, f"{100 * (1 - v):.4f}"] for k, v in result.nrmse.items()],
                 caption="fit = 100 (1 - NRMSE), MATLAB's FitPercent")
-    from rich.markup import escape
 
     for name in result.unidentifiable:
         console.print(f"[yellow]unidentifiable:[/] {escape(name)}: {escape(result.reasons.get(name, ''))}")

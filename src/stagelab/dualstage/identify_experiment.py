@@ -27,7 +27,9 @@ from typing import Any
 import numpy as np
 
 from stagelab.errors import StageConfigError
+from stagelab.dualstage.identify import dualstage_of, stiction_model
 from stagelab.dualstage.iodata import IORecord
+from stagelab.sysid.model import simulate_states
 
 __all__ = ["StepExperiment", "step_experiment", "cart_forces"]
 
@@ -83,17 +85,11 @@ def cart_forces(stage, u: np.ndarray, dt: float, values=None) -> np.ndarray:
     [Pechgraber2025] Eq. (20): the cart equations carry ``k1 (y_i - y_ci) + d1 (y_i' - y_ci')``;
     in the stiction regime the friction must balance it.
     """
-    from stagelab.dualstage._lsim import lsim
-    from stagelab.dualstage.identify import stiction_model
-    from stagelab.linear.discretize import zoh
-
     model = stiction_model(stage, values)
     p = model.nominal
     k1 = p[model.index("k1")]
     d1 = p[model.index("d1")]
-    A, B, _ = model.state_space(p)
-    Ad, Bd = zoh(A, B, dt)
-    X = lsim(Ad, Bd, np.ascontiguousarray(u, dtype=float), np.zeros(A.shape[0]))
+    X = simulate_states(model, u, dt, p)
     return k1 * X[:, [0, 1]] + d1 * X[:, [3, 4]]
 
 
@@ -132,13 +128,11 @@ def step_experiment(
     StageConfigError
         If the given amplitudes exceed the limits, or settings are out of range.
     """
-    from stagelab.dualstage.identify import _dualstage, stiction_model
-
     if not 0 < safety < 1:
         raise StageConfigError(f"safety must lie in (0, 1), got {safety}", "safety")
     if not dt > 0 or not step_duration > 10 * dt or lead < 0:
         raise StageConfigError(f"need dt > 0, step_duration > 10 dt and lead >= 0, got {dt}, {step_duration}, {lead}")
-    st = _dualstage(stage)
+    st = dualstage_of(stage)
     r_s = float(st.friction.r_s)
     F_max = float(st.F_max)
     model = stiction_model(st)

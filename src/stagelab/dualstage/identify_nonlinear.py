@@ -29,7 +29,10 @@ import math
 import numpy as np
 from numba import njit
 
+from stagelab.dualstage.identify import dualstage_of
+from stagelab.dualstage.model.equations import potential_gradient
 from stagelab.dualstage.model.kernels import accelerations
+from stagelab.errors import SimulationError
 
 __all__ = ["static_equilibrium", "simulate_open_loop", "simulate_record_nonlinear"]
 
@@ -92,9 +95,7 @@ def static_equilibrium(stage) -> np.ndarray:
     Solves dU/dq = 0 for (y1, y2, theta) with yc1 = yc2 = 0 (Newton), then sets the
     bristle deflections z_i so that the friction holds the flexure force on each cart.
     """
-    from stagelab.dualstage.model.equations import potential_gradient
-
-    st = _stage(stage)
+    st = dualstage_of(stage)
     p = st.param_vector()
     q = np.zeros(5)
     idx = [0, 2, 4]
@@ -114,12 +115,6 @@ def static_equilibrium(stage) -> np.ndarray:
     # cart rows: 0 = -F_r,i - dU/dyc_i (friction enters as -F_r, Eq. (15))
     z = np.array([-dU[1], -dU[3]]) / st.friction.sigma0
     return np.concatenate([q, np.zeros(5), z])
-
-
-def _stage(stage):
-    from stagelab.dualstage.identify import _dualstage
-
-    return _dualstage(stage)
 
 
 def _beams(st, Q: np.ndarray) -> np.ndarray:
@@ -151,9 +146,7 @@ def simulate_open_loop(stage, u: np.ndarray, dt: float, nsub: int | None = None)
         ``q`` (N, 5) coordinates [m, rad], ``qd`` (N, 5), ``z`` (N, 2) bristle states [m],
         ``q_eq`` (5,) the rest state, ``cart_force`` (N, 2) friction force holding the carts [N].
     """
-    from stagelab.errors import SimulationError
-
-    st = _stage(stage)
+    st = dualstage_of(stage)
     p = st.param_vector()
     fr = st.friction
     frv = np.array([fr.r_c, fr.r_s, fr.r_v, fr.v0, fr.sigma0, fr.sigma1], dtype=float)
@@ -185,7 +178,7 @@ def simulate_record_nonlinear(stage, inputs, *, noise: float = 0.0, seed: int = 
         linear beam matrix) and the cart positions yc1, yc2.
     """
     inputs.require_uniform()
-    st = _stage(stage)
+    st = dualstage_of(stage)
     sim = simulate_open_loop(st, inputs.inputs, inputs.dt)
     Q = sim["q"]
     s = _beams(st, Q) - _beams(st, sim["q_eq"][None, :])

@@ -38,6 +38,7 @@ import numpy as np
 from stagelab.errors import StageConfigError
 from stagelab.fileio import atomic_write_bytes
 from stagelab.linear.frd import Channels
+from stagelab.sysid.records import Gap, find_gaps, is_uniform, require_uniform, sample_time
 from stagelab.units import parse_quantity
 
 __all__ = [
@@ -46,7 +47,6 @@ __all__ = [
     "CART_NAMES",
     "SI_UNITS",
     "DISPLAY_UNITS",
-    "Gap",
     "IORecord",
     "read_record",
     "read_csv",
@@ -98,31 +98,6 @@ FRD_CHANNELS = Channels(OUTPUT_NAMES, INPUT_NAMES, tuple(SI_UNITS[n] for n in OU
 FRD_COMMENT = "stagelab frequency-response data ([Pechgraber2025] Section 5.3, Fig. 8)"
 
 _HEADER = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\[\s*([^\]]*?)\s*\])?\s*$")
-
-
-@dataclass(frozen=True)
-class Gap:
-    """A run of NaN samples in one output channel.
-
-    Attributes
-    ----------
-    channel : str
-        Output name (``"y1"``, ...).
-    start, stop : int
-        First and last data row of the gap (0-based, inclusive).
-    t_start, t_stop : float
-        Their times [s].
-    """
-
-    channel: str
-    start: int
-    stop: int
-    t_start: float
-    t_stop: float
-
-    def __str__(self) -> str:
-        rows = f"row {self.start}" if self.start == self.stop else f"rows {self.start}-{self.stop}"
-        return f"{self.channel}: NaN in data {rows} (t = {self.t_start:.6g} .. {self.t_stop:.6g} s)"
 
 
 @dataclass(frozen=True, eq=False)
@@ -216,31 +191,15 @@ class IORecord:
     @property
     def dt(self) -> float:
         """Sample time [s] (mean spacing; see :meth:`is_uniform`)."""
-        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
-
-    def _jitter(self) -> float:
-        """Spacing error that the float64 representation of the times alone can cause [s]
-        (absolute time stamps: 1.7e9 s carries 2.4e-7 s, a quarter of a 1 kHz step in 1e3)."""
-        return 4.0 * float(np.spacing(np.max(np.abs(self.t))))
+        return sample_time(self.t)
 
     def is_uniform(self, rtol: float = 1e-4) -> bool:
         """Whether the samples are equally spaced to ``rtol`` of the sample time (or the times' float resolution)."""
-        return bool(np.max(np.abs(np.diff(self.t) - self.dt)) <= max(rtol * self.dt, self._jitter()))
+        return is_uniform(self.t, rtol)
 
     def require_uniform(self, rtol: float = 1e-4) -> None:
         """Raise naming the first irregular row unless the sampling is uniform."""
-        dts = np.diff(self.t)
-        typical = float(np.median(dts))
-        bad = np.flatnonzero(np.abs(dts - typical) > max(rtol * typical, self._jitter()))
-        if not bad.size and not self.is_uniform(rtol):  # a slow drift of the step
-            bad = np.array([int(np.argmax(np.abs(dts - self.dt)))])
-        if bad.size:
-            i = int(bad[0]) + 1
-            raise StageConfigError(
-                f"non-uniform sampling at data row {i}: step {dts[i - 1]:.6g} s, typical sample time {typical:.6g} s; "
-                "resample the record (resample=True, --resample) to use it",
-                "t",
-            )
+        require_uniform(self.t, rtol)
 
     def output_mask(self) -> np.ndarray:
         """Boolean (N, 3): True where an output sample is present."""
@@ -251,7 +210,7 @@ class IORecord:
     def with_outputs(self, outputs: np.ndarray, carts: np.ndarray | None = None, **metadata: str) -> "IORecord":
         """A copy with ``outputs`` (and ``carts``) set and ``metadata`` added."""
         meta = {**self.metadata, **{k: str(v) for k, v in metadata.items()}}
-        return IORecord(self.t, self.inputs, outputs, carts, meta, _find_gaps(self.t, outputs, self.output_names),
+        return IORecord(self.t, self.inputs, outputs, carts, meta, find_gaps(self.t, outputs, self.output_names),
                         self.input_names, self.output_names)
 
     def resampled(self, dt: float | None = None) -> "IORecord":
@@ -275,7 +234,7 @@ class IORecord:
 
         out = interp(self.outputs)
         meta = {**self.metadata, "resampled": f"dt = {dt:.9g} s"}
-        return IORecord(t, u, out, interp(self.carts), meta, _find_gaps(t, out, self.output_names),
+        return IORecord(t, u, out, interp(self.carts), meta, find_gaps(t, out, self.output_names),
                         self.input_names, self.output_names)
 
     def __repr__(self) -> str:
@@ -297,22 +256,6 @@ def _factor(unit: str, si_unit: str, key: str, where: str = "") -> float:
     except StageConfigError as exc:
         prefix = f"{where}: " if where else ""
         raise StageConfigError(f"{prefix}column {key!r} has unit [{unit}], not a unit of {si_unit} ({exc.message})", key) from None
-
-
-def _find_gaps(t: np.ndarray, outputs: np.ndarray | None, names: Sequence[str] = OUTPUT_NAMES) -> tuple[Gap, ...]:
-    if outputs is None:
-        return ()
-    gaps = []
-    for j, name in enumerate(names):
-        bad = ~np.isfinite(outputs[:, j])
-        if not bad.any():
-            continue
-        idx = np.flatnonzero(bad)
-        starts = idx[np.r_[True, np.diff(idx) > 1]]
-        stops = idx[np.r_[np.diff(idx) > 1, True]]
-        for a, b in zip(starts, stops):
-            gaps.append(Gap(name, int(a), int(b), float(t[a]), float(t[b])))
-    return tuple(gaps)
 
 
 def _assemble(
@@ -343,7 +286,7 @@ def _assemble(
     y = np.column_stack([columns[n] for n in OUTPUT_NAMES]) if present else None
     yc = np.column_stack([columns[n] for n in CART_NAMES]) if carts_present else None
     try:
-        rec = IORecord(t, u, y, yc, dict(metadata, file=source), _find_gaps(t, y))
+        rec = IORecord(t, u, y, yc, dict(metadata, file=source), find_gaps(t, y, OUTPUT_NAMES))
     except StageConfigError as exc:
         raise StageConfigError(f"{source}: {exc.message}", exc.key) from None
     if rec.gaps and not allow_gaps:

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from stagelab.dualstage.identify import frequency_response
+from stagelab.sysid.freqfit import frequency_response
 from stagelab.dualstage.iodata import SI_UNITS
 from stagelab.errors import StageConfigError
 from stagelab.plots.figure import finish, new_figure

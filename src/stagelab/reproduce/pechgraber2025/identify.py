@@ -25,10 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
+from stagelab import sysid
 from stagelab.dualstage import identify as idf
 from stagelab.dualstage.identify_experiment import step_experiment
 from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear
-from stagelab.dualstage.params import DualStage
+from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
 from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.pechgraber2025.paper import TOL
 from stagelab.results import Cell, Table, relative_error
@@ -48,7 +49,7 @@ def round_trip(noise: float = _NOISE, seed: int = _SEED, perturb: float = _PERTU
     -------
     dict
         ``truth``, ``initial`` (by name), ``time`` and ``freq`` results
-        (:class:`~stagelab.dualstage.identify.IdentificationResult`), the
+        (:class:`~stagelab.sysid.results.IdentificationResult`), the
         ``experiment`` and the simulated ``data`` record.
     """
     key = (noise, seed, perturb, dt)
@@ -57,13 +58,13 @@ def round_trip(noise: float = _NOISE, seed: int = _SEED, perturb: float = _PERTU
     model = idf.stiction_model("pechgraber2025")
     truth = model.values()
     rng = np.random.default_rng(seed)
-    names = list(idf.IDENTIFIABLE_CANDIDATES)
+    names = list(IDENT_PARAM_NAMES)
     initial = {n: truth[n] * (1 + perturb * rng.choice([-1.0, 1.0])) for n in names}
     exp = step_experiment("pechgraber2025", dt=dt)
     data = idf.simulate_record("pechgraber2025", exp.record, noise=noise, seed=seed)
-    t_res = idf.fit_time_domain(model, data, names, initial)
-    frd, info = idf.simulate_closed_loop_frf(model, noise=idf.sensor_noise_cov("pechgraber2025", noise), seed=seed, dt=dt)
-    f_res = idf.fit_frequency_domain(model, frd, names, initial)
+    t_res = sysid.fit_time_domain(model, data, names, initial)
+    frd, info = sysid.simulate_closed_loop_frf(model, noise=idf.sensor_noise_cov("pechgraber2025", noise), seed=seed, dt=dt)
+    f_res = sysid.fit_frequency_domain(model, frd, names, initial)
     out = {"truth": truth, "initial": initial, "time": t_res, "freq": f_res, "experiment": exp, "data": data, "frf_info": info}
     _CACHE[key] = out
     return out
@@ -80,11 +81,11 @@ def nonlinear_rig(noise: float = _NOISE, seed: int = _SEED, dt: float = 1e-3) ->
     if key in _CACHE:
         return _CACHE[key]
     model = idf.stiction_model("pechgraber2025")
-    names = [n for n in idf.IDENTIFIABLE_CANDIDATES if n != "y_g"]
+    names = [n for n in IDENT_PARAM_NAMES if n != "y_g"]
     exp = step_experiment("pechgraber2025", dt=dt)
     data = simulate_record_nonlinear("pechgraber2025", exp.record, noise=noise, seed=seed)
     # from the truth: the starting stages are not needed (and the equation error does not hold here)
-    res = idf.fit_time_domain(model, data, names, start="initial", horizons=())
+    res = sysid.fit_time_domain(model, data, names, start="initial", horizons=())
     out = {"truth": model.values(), "result": res, "data": data}
     _CACHE[key] = out
     return out

@@ -1,7 +1,7 @@
 """Compiled kernels of the grey-box identification: discrete LTI simulation
 with forward sensitivities (numba).
 
-Recursions ([Pechgraber2025] Section 4 fits the ZOH-sampled stiction model):
+Recursions (the fits simulate the ZOH-sampled model, e.g. [Pechgraber2025] Section 4):
 
     x[k+1]   = Ad x[k] + Bd u[k]
     s_j[k+1] = Ad s_j[k] + dAd_j x[k] + dBd_j u[k],     s_j = dx/dp_j

@@ -69,7 +69,7 @@ def fit_time_domain(
     Parameters
     ----------
     model : GreyBoxModel
-        E.g. :func:`stiction_model` of a stage.
+        E.g. :func:`stagelab.dualstage.identify.stiction_model` of a stage.
     record : IORecord
         Uniformly sampled data with outputs (``t``, ``dt``, ``inputs``, ``outputs``,
         ``require_uniform()``, e.g. :class:`stagelab.dualstage.iodata.IORecord`);
@@ -81,7 +81,7 @@ def fit_time_domain(
     initial_state : {"estimate", "zero"}
         Estimate ``x0 = [q(0), q'(0)]`` with the parameters, or start at rest.
     bounds : mapping of name to (low, high), optional
-        [SI]; default ``(0, inf)`` for masses, inertias and stiffnesses, free otherwise.
+        [SI]; default ``(0, inf)`` for the model's ``positive`` parameters, free otherwise.
     noise : sequence of float or ndarray (n_out, n_out), optional
         Output noise standard deviations [SI] or their covariance matrix, for
         the weighting. Default: estimated; a second pass prewhitens the outputs
@@ -115,7 +115,6 @@ def fit_time_domain(
     -------
     IdentificationResult
     """
-
     t0 = time.perf_counter()
     prob = _prepare(model, record, free, initial, initial_state, noise, every)
     warnings: list[str] = list(model.record_check(record)) if model.record_check is not None else []

@@ -4,7 +4,7 @@ The record is an uploaded file (CSV or netCDF, read by
 :func:`stagelab.dualstage.iodata.read_record`) or simulated as the CLI does it
 (:func:`~stagelab.dualstage.identify_experiment.step_experiment`, then
 :func:`~stagelab.dualstage.identify.simulate_record`). The fit is
-:func:`~stagelab.dualstage.identify.fit_time_domain` with the free parameters
+:func:`~stagelab.sysid.timefit.fit_time_domain` with the free parameters
 chosen on the page; the page shows the estimates with their standard errors
 and provenance, the fit plots (:func:`stagelab.plots.sysid.identification_figure`)
 and offers the identified stage file (:func:`~stagelab.dualstage.identify.identified_stage_toml`).
@@ -19,18 +19,13 @@ from pathlib import Path
 import panel as pn
 
 from stagelab.config import load_stage
-from stagelab.dualstage.identify import (
-    IDENTIFIABLE_CANDIDATES,
-    fit_time_domain,
-    identified_stage_toml,
-    simulate_record,
-    stiction_model,
-)
+from stagelab.dualstage.identify import identified_stage_toml, simulate_record, stiction_model
 from stagelab.dualstage.identify_experiment import step_experiment
 from stagelab.dualstage.iodata import read_record
-from stagelab.dualstage.params import DualStage
+from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
 from stagelab.errors import StageConfigError
 from stagelab.plots.sysid import identification_figure
+from stagelab.sysid import fit_time_domain
 from stagelab.units import parse_quantity
 
 from stagelab.app.common import CommandPane, ErrorBoard, Job, cli_text, html_table, stage_select, upload_to_file
@@ -60,8 +55,8 @@ class IdentifyPage:
         self.step = pn.widgets.TextInput(name="step", value="2 s", width=90)
         self.noise = pn.widgets.TextInput(name="noise", value="1 nm", width=90)
         self.seed = pn.widgets.IntInput(name="seed", value=0, width=80)
-        self.free = pn.widgets.MultiChoice(name="free", options=list(IDENTIFIABLE_CANDIDATES),
-                                           value=list(IDENTIFIABLE_CANDIDATES), width=420)
+        self.free = pn.widgets.MultiChoice(name="free", options=list(IDENT_PARAM_NAMES),
+                                           value=list(IDENT_PARAM_NAMES), width=420)
         self.fit_button = pn.widgets.Button(name="run fit", button_type="primary", width=160)
         self.download = pn.widgets.FileDownload(callback=self._identified_toml, filename="identified.toml",
                                                 label="identified stage (.toml)", button_type="success", width=240,
@@ -186,7 +181,7 @@ class IdentifyPage:
         else:
             data = self.record_arg or "RECORD.csv"
         ident = ["stagelab", "dualstage", "identify", data, "--stage", self.stage_arg]
-        if list(self.free.value) != list(IDENTIFIABLE_CANDIDATES):
+        if list(self.free.value) != list(IDENT_PARAM_NAMES):
             ident += ["--free", free]
         cmds.append(ident + ["--stage-out", "identified.toml"])
         self.cli.set(cli_text(*cmds))

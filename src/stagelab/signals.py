@@ -132,7 +132,7 @@ def settling_time(
         between the last amplitude above the band and the next. NaN if the
         vibration has not settled by the end of the window. The compiled
         yaw integrator applies the same definition online
-        (:mod:`stagelab.lmstage._kernels`).
+        (:mod:`stagelab.lmstage.kernels`).
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """Kernel inputs of the yaw model: stages -> named parameter rows, built by :func:`pack` only.
 
-The compiled kernels (:mod:`stagelab.lmstage.model`, :mod:`stagelab.lmstage._kernels`)
+The compiled kernels (:mod:`stagelab.lmstage.model`, :mod:`stagelab.lmstage.kernels`)
 take two arrays per batch of designs, together a :class:`Packed`:
 
 ``params`` : float64, shape (n, P.SIZE)

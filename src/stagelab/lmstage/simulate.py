@@ -38,7 +38,7 @@ import numpy as np
 from stagelab.errors import SimulationError, StageConfigError
 from stagelab.linear.discretize import zoh
 from stagelab.linear.state_space import second_order_state_space
-from stagelab.lmstage import _kernels
+from stagelab.lmstage import kernels
 from stagelab.lmstage.pack import BLK, MAX_BLOCKS, FLAGS, P, Packed, initial_state
 from stagelab.lmstage.results import BatchResult
 from stagelab.lmstage.steps import exact_substeps, omega_max, resolve_method, row_omegas, step_for, stiction_substeps
@@ -48,7 +48,7 @@ __all__ = ["BAND", "simulate_batch", "exact_matrices", "KernelRun", "run_kernel"
 #: Default settling band [rad] ([Cho2022] Fig. 12: 0.1 urad).
 BAND = 0.1e-6
 
-_METHOD_CODES = {"rk4": _kernels.RK4, "implicit-euler": _kernels.IMPLICIT_EULER, "exact": _kernels.EXACT}
+_METHOD_CODES = {"rk4": kernels.RK4, "implicit-euler": kernels.IMPLICIT_EULER, "exact": kernels.EXACT}
 
 
 def checked(inputs: Packed) -> Packed:
@@ -116,7 +116,7 @@ def run_kernel(
         n_subs, v_switches = substeps
     else:
         n_subs, v_switches = np.full(n, int(n_sub), dtype=np.int64), np.full(n, float(v_switch))
-    _kernels.integrate_rows(
+    kernels.integrate_rows(
         inputs.params, inputs.flags, z0, float(dt), int(nsteps), _METHOD_CODES[method], int(record_every), int(i_conv),
         int(i_window), float(band), traces, finals, metrics, phi, gam, phih, gamh, n_subs, v_switches
     )

@@ -24,7 +24,7 @@ from typing import Sequence
 import numpy as np
 
 from stagelab.errors import StageConfigError
-from stagelab.lmstage import _kernels
+from stagelab.lmstage import kernels
 from stagelab.lmstage.options import CHO2022_DT, METHODS, check_choice
 from stagelab.lmstage.pack import Packed
 
@@ -58,7 +58,7 @@ def omega_max(inputs: Packed) -> float:
     with the travel), at cruise velocity (friction sliding) and at rest
     (regularised stiction), then the eigenvalues of all of them at once.
     """
-    jac = _kernels.jacobians(inputs.params, inputs.flags)
+    jac = kernels.jacobians(inputs.params, inputs.flags)
     lam = np.abs(np.linalg.eigvals(jac))
     return float(max(np.max(lam), 1.0))
 
@@ -72,10 +72,10 @@ def row_omegas(inputs: Packed) -> tuple[np.ndarray, np.ndarray]:
     rest is its only term that depends on ``v_s``), those at cruise velocity as
     they are. ``max(first over the rows, 1)`` is :func:`omega_max`.
     """
-    lam = np.abs(np.linalg.eigvals(_kernels.jacobians(inputs.params, inputs.flags))).max(axis=-1)  # (n, 4)
+    lam = np.abs(np.linalg.eigvals(kernels.jacobians(inputs.params, inputs.flags))).max(axis=-1)  # (n, 4)
     smooth = inputs.copy()
     smooth.column("vs")[:] = _NO_STICTION_VS
-    lam_rest = np.abs(np.linalg.eigvals(_kernels.jacobians(smooth.params, smooth.flags))).max(axis=-1)
+    lam_rest = np.abs(np.linalg.eigvals(kernels.jacobians(smooth.params, smooth.flags))).max(axis=-1)
     full = np.maximum(lam.max(axis=1), 1.0)
     moving = np.maximum(np.maximum(lam[:, 1], lam[:, 2]), np.maximum(lam_rest[:, 0], lam_rest[:, 3]))
     return full, np.maximum(np.minimum(moving, full), 1.0)

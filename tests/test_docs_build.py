@@ -22,6 +22,7 @@ def _require(module: str) -> None:
         pytest.skip(f"{module} is not installed: pip install '.[docs]' to build the docs")
 
 
+@pytest.mark.integration  # builds the whole site in a subprocess
 def test_mkdocs_build_strict(tmp_path):
     for module in ("mkdocs", "mkdocstrings", "mkdocstrings_handlers.python"):
         _require(module)

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.integration  # each snippet runs in a fresh interpreter
+
 ROOT = Path(__file__).resolve().parent.parent
 PAGES = {"index.md": False, "reports.md": True}  # page -> slow
 

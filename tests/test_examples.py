@@ -153,6 +153,7 @@ def test_every_example_is_checked():
     assert sorted(CHECKS) == scripts
 
 
+@pytest.mark.integration  # each example runs in a subprocess, as a user runs it
 @pytest.mark.parametrize("name", sorted(CHECKS))
 def test_example(name, tmp_path):
     import inspect

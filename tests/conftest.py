@@ -1,0 +1,131 @@
+"""Test tiers: which tests are marked ``integration``.
+
+Three tiers, selected with markers (``pyproject.toml``, ``[tool.pytest.ini_options]``):
+
+- ``pytest -m "not slow and not integration"``: the fast tier, the model,
+  numerics and validation tests (under a minute on a warm numba cache);
+- ``pytest``: the default, everything but ``slow`` (adds ``integration``);
+- ``pytest -m slow``: whole reproductions and large Monte Carlo runs.
+
+``integration`` marks the tests that run stagelab as a user runs it: a command
+end to end, a subprocess, a browser, the docs build, the examples, a whole
+reproduction section, an identification round trip or a sweep on a Dask
+cluster. The docs and example tests carry the marker themselves; every
+other integration test is named in :data:`INTEGRATION` (by function name, all
+parametrisations included, or ``"*"`` for a whole file).
+``tests/test_tiers.py`` checks that every name listed here still exists.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: Test file (relative to the repository root) -> integration tests in it;
+#: ``"*"`` marks the whole file.
+INTEGRATION: dict[str, tuple[str, ...] | str] = {
+    # the command line end to end, subprocesses, the browser
+    "tests/control/test_docs_control.py": "*",
+    "tests/control/test_export.py": ("test_c_program_filters_and_blends_like_python",),
+    "tests/dualstage/test_control_cli.py": "*",
+    "tests/dualstage/test_identify_cli.py": "*",
+    "tests/dualstage/test_model_cli.py": (
+        "test_modes_json",
+        "test_reproduction_model_section",
+        "test_reproduction_model_figure",
+        "test_modes_html",
+        "test_docs_dualstage_snippets_run",
+    ),
+    "tests/dualstage/test_model_params.py": ("test_import_does_not_load_sympy_or_numba", "test_generated_code_is_current"),
+    "tests/dualstage/test_simulate_cli.py": ("test_cli_static_json_and_netcdf", "test_cli_steps_plot"),
+    "tests/lmstage/test_cli_yaw.py": "*",
+    "tests/lmstage/test_design.py": (
+        "test_cli_design_json_and_the_written_file_evaluates_to_the_same_figure",
+        "test_table11_analysis_of_the_xstage",  # the Table 11 reproduction
+    ),
+    "tests/lmstage/test_repeatability.py": ("test_cli_repeatability_json_and_plot",),
+    "tests/sweep/test_sweep_generic.py": (
+        "test_sweep_killed_with_sigkill_resumes_to_the_same_file",
+        "test_dask_local_cluster_equals_in_process",  # a Dask LocalCluster
+    ),
+    "tests/sweep/test_sweep_lmstage.py": (
+        "test_sweep_cells_equal_the_stagelab_yaw_cli_where_it_refines_the_step",
+        "test_cli_sweep_writes_netcdf_json_plot",
+        "test_cli_resume_computes_nothing_twice",
+        # a sweep on a Dask LocalCluster
+        "test_yaw_model_sweep_on_local_cluster_equals_in_process",
+        # chunked sweeps of many designs against the single-run integrator
+        "test_chunk_policy_agrees_with_design_policy",
+        "test_chunk_policy_with_stiff_friction_agrees_with_stagelab_yaw_integrator",
+    ),
+    "tests/test_report.py": ("test_cli_reproduce_html",),
+    "tests/test_report_browser.py": "*",
+    "tests/test_report_cli.py": "*",
+    # reproduction sections: the papers' tables
+    "tests/dualstage/test_reproduce_control.py": "*",
+    "tests/dualstage/test_reproduce_identify.py": "*",
+    "tests/lmstage/test_cho2022_reference.py": "*",
+    "tests/lmstage/test_studies_tables.py": "*",
+    # identification round trips and Monte Carlo over seeds
+    "tests/dualstage/test_identify.py": (
+        "test_noise_free_recovery_from_30_percent",
+        "test_noisy_estimates_within_three_standard_errors",
+        "test_standard_errors_consistent_with_monte_carlo",
+        "test_gaps_in_outputs_from_30_percent",
+        "test_nonlinear_stand_in_rig",
+        "test_frequency_domain_standard_errors_monte_carlo",
+        "test_frequency_domain_noise_free_recovery",
+        "test_frequency_domain_agrees_with_time_domain",
+    ),
+    # whole loops and long runs against independent references
+    "tests/control/test_margins.py": (
+        "test_margins_match_python_control_on_frd_data_of_30th_order_loop",
+        "test_discrete_margins_match_python_control",
+    ),
+    "tests/control/test_tuning.py": (
+        "test_tuned_discrete_loop_with_delay_meets_targets_and_is_stable",
+        "test_tune_on_frd_data_meets_targets_and_agrees_with_python_control",
+        "test_tuned_loop_agrees_with_python_control_stability_margins",
+    ),
+    "tests/dualstage/test_controller.py": (
+        "test_table1_loop_table_continuous",
+        "test_table1_loop_table_discrete_close_to_continuous",
+        "test_tuned_controller_has_better_margins_at_same_crossover",
+        "test_per_channel_tuning_meets_targets_in_its_regime",
+        "test_loop_table_margins_agree_with_python_control",
+    ),
+    "tests/dualstage/test_model_dynamics.py": (
+        "test_static_deflection_equals_K_inverse_W_f",
+        "test_energy_conserved_undamped_frictionless",
+        "test_energy_decays_with_positive_damping",
+        "test_rk4_kernel_converges",
+    ),
+    "tests/dualstage/test_simulate.py": (
+        "test_linear_closed_loop_helper_equals_python_control",
+        "test_undisturbed_traverse_has_sub_micrometre_constant_velocity_error",
+        "test_static_interferometer_noise_matches_closed_loop_prediction",
+        "test_nonlinear_static_noise_close_to_linear_prediction",
+    ),
+    "tests/test_friction.py": ("test_stiff_bristles_stable_at_the_simulator_step",),
+}
+
+
+def _relative(path: Path) -> str:
+    try:
+        return path.resolve().relative_to(ROOT).as_posix()
+    except ValueError:  # a test outside the repository (pytest's own tests of plugins)
+        return path.as_posix()
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Add the ``integration`` marker to the tests named in :data:`INTEGRATION`."""
+    for item in items:
+        names = INTEGRATION.get(_relative(Path(item.path)))
+        if names is None:
+            continue
+        name = getattr(item, "originalname", item.name)
+        if names == "*" or name in names:
+            item.add_marker(pytest.mark.integration)

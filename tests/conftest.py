@@ -7,10 +7,12 @@ Three tiers, selected with markers (``pyproject.toml``, ``[tool.pytest.ini_optio
 - ``pytest``: the default, everything but ``slow`` (adds ``integration``);
 - ``pytest -m slow``: whole reproductions and large Monte Carlo runs.
 
-``integration`` marks the tests that run stagelab as a user runs it: a command
-end to end, a subprocess, a browser, the docs build, the examples, a whole
-reproduction section, an identification round trip or a sweep on a Dask
-cluster. The docs and example tests carry the marker themselves; every
+``integration`` marks the tests that run stagelab as a user runs it, or run a
+whole system for seconds: a command end to end, a subprocess, a browser, the
+web app's pages, the docs build, the examples, a reproduction section (the
+papers' tables), an identification round trip or Monte Carlo over seeds, a
+sweep on a Dask cluster, and whole-loop or long-run checks against
+independent references (python-control loop tables, long simulations). The docs and example tests carry the marker themselves; every
 other integration test is named in :data:`INTEGRATION` (by function name, all
 parametrisations included, or ``"*"`` for a whole file).
 ``tests/test_tiers.py`` checks that every name listed here still exists.
@@ -18,9 +20,12 @@ parametrisations included, or ``"*"`` for a whole file).
 
 from __future__ import annotations
 
+import itertools
+import re
 from pathlib import Path
 
 import pytest
+from _pytest.mark.expression import Expression  # pytest's own parser of -m expressions
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -63,6 +68,8 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
     ),
     "tests/test_report.py": ("test_cli_reproduce_html",),
     "tests/test_report_browser.py": "*",
+    "tests/app/test_app_browser.py": "*",
+    "tests/app/test_app_callbacks.py": "*",  # the web app's pages driven as a user drives them
     "tests/test_report_cli.py": "*",
     # reproduction sections: the papers' tables
     "tests/dualstage/test_reproduce_control.py": "*",
@@ -79,6 +86,12 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
         "test_frequency_domain_standard_errors_monte_carlo",
         "test_frequency_domain_noise_free_recovery",
         "test_frequency_domain_agrees_with_time_domain",
+        "test_y_g_and_J_yy_flagged",
+        "test_frd_netcdf_keeps_covariance",
+        # what a user does with a fit: the identified stage file, the result's forms
+        "test_identified_stage_file_loads",
+        "test_result_repr_and_html",
+        "test_result_json_shape",
     ),
     # whole loops and long runs against independent references
     "tests/control/test_margins.py": (
@@ -108,8 +121,11 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
         "test_undisturbed_traverse_has_sub_micrometre_constant_velocity_error",
         "test_static_interferometer_noise_matches_closed_loop_prediction",
         "test_nonlinear_static_noise_close_to_linear_prediction",
+        "test_substep_halving_at_100mm_s_from_the_automatic_choice",
+        "test_spatial_spectrum_peaks_at_pitch_harmonics",
+        "test_fig10_large_step_error_is_cart_breakaway",
     ),
-    "tests/test_friction.py": ("test_stiff_bristles_stable_at_the_simulator_step",),
+    "tests/test_friction.py": ("test_stiff_bristles_stable_at_the_simulator_step", "test_stiff_bristles_need_the_substeps"),
 }
 
 
@@ -118,6 +134,34 @@ def _relative(path: Path) -> str:
         return path.resolve().relative_to(ROOT).as_posix()
     except ValueError:  # a test outside the repository (pytest's own tests of plugins)
         return path.as_posix()
+
+
+def _may_select_integration(markexpr: str) -> bool:
+    """Whether the ``-m`` expression selects some test marked ``integration``.
+
+    Tried with ``integration`` set and every combination of the other marker
+    names the expression mentions.
+    """
+    if not markexpr:
+        return True
+    expr = Expression.compile(markexpr)
+    names = sorted(set(re.findall(r"[A-Za-z_]\w*", markexpr)) - {"and", "or", "not", "integration"})
+    for k in range(len(names) + 1):
+        for subset in itertools.combinations(names, k):
+            on = {"integration", *subset}
+            if expr.evaluate(lambda name, **_: name in on):
+                return True
+    return False
+
+
+def pytest_ignore_collect(collection_path: Path, config: pytest.Config) -> bool | None:
+    """Skip importing a whole-file integration module when ``-m`` deselects all of it.
+
+    Saves the fast tier the imports of the browser and web-app test modules.
+    """
+    if INTEGRATION.get(_relative(collection_path)) == "*" and not _may_select_integration(config.getoption("markexpr")):
+        return True
+    return None
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -15,14 +15,15 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _integration() -> dict:
+def _conftest():
     spec = importlib.util.spec_from_file_location("stagelab_tests_conftest", ROOT / "tests" / "conftest.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return module.INTEGRATION
+    return module
 
 
-INTEGRATION = _integration()
+CONFTEST = _conftest()
+INTEGRATION = CONFTEST.INTEGRATION
 
 
 @pytest.mark.parametrize("path", sorted(INTEGRATION))
@@ -40,3 +41,20 @@ def test_integration_list_names_existing_tests(path):
 def test_whole_files_and_names_are_not_mixed():
     for path, names in INTEGRATION.items():
         assert names == "*" or (isinstance(names, tuple) and names and all(isinstance(n, str) for n in names)), path
+
+
+@pytest.mark.parametrize(
+    "markexpr, selects",
+    [
+        ("", True),
+        ("not slow", True),
+        ("slow", True),
+        ("integration", True),
+        ("slow or not integration", True),
+        ("not slow and not integration", False),
+        ("not integration", False),
+        ("not (slow or integration)", False),
+    ],
+)
+def test_whole_integration_files_are_left_uncollected_only_when_deselected(markexpr, selects):
+    assert CONFTEST._may_select_integration(markexpr) is selects

@@ -98,6 +98,10 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
         "test_margins_match_python_control_on_frd_data_of_30th_order_loop",
         "test_discrete_margins_match_python_control",
     ),
+    "tests/control/test_python_control_reference.py": (
+        "test_log_polar_splines_beat_re_im_splines_on_the_38_point_grid",
+        "test_python_control_margin_discrete",
+    ),
     "tests/control/test_tuning.py": (
         "test_tuned_discrete_loop_with_delay_meets_targets_and_is_stable",
         "test_tune_on_frd_data_meets_targets_and_agrees_with_python_control",

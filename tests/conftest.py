@@ -44,6 +44,7 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
         "test_modes_html",
         "test_docs_dualstage_snippets_run",
     ),
+    "tests/dualstage/test_iodata.py": ("test_csv_round_trip_and_netcdf",),
     "tests/dualstage/test_model_params.py": ("test_import_does_not_load_sympy_or_numba", "test_generated_code_is_current"),
     "tests/dualstage/test_simulate_cli.py": ("test_cli_static_json_and_netcdf", "test_cli_steps_plot"),
     "tests/lmstage/test_cli_yaw.py": "*",
@@ -102,6 +103,9 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
         "test_log_polar_splines_beat_re_im_splines_on_the_38_point_grid",
         "test_python_control_margin_discrete",
     ),
+    # randomised property sweeps (hypothesis over systems, states or stage files)
+    "tests/control/test_margins_properties.py": "*",
+    "tests/lmstage/test_params.py": ("test_random_bad_files_fail_with_key",),
     "tests/control/test_tuning.py": (
         "test_tuned_discrete_loop_with_delay_meets_targets_and_is_stable",
         "test_tune_on_frd_data_meets_targets_and_agrees_with_python_control",
@@ -115,6 +119,7 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
         "test_loop_table_margins_agree_with_python_control",
     ),
     "tests/dualstage/test_model_dynamics.py": (
+        "test_mass_matrix_symmetric_positive_definite",
         "test_static_deflection_equals_K_inverse_W_f",
         "test_energy_conserved_undamped_frictionless",
         "test_energy_decays_with_positive_damping",

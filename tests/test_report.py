@@ -80,7 +80,7 @@ def test_report_contains_everything(tmp_path):
     started = time.time() - 3.0
     path = report.write_report(
         tmp_path / "out",
-        title="Design review <X>",
+        title="Design check <X>",
         reproductions=[_reproduction()],
         results=[("Yaw of my stage", {"yaw_urad": 1.25, "inputs": {"fo": 0.8}})],
         stages=["pechgraber2025"],
@@ -92,7 +92,7 @@ def test_report_contains_everything(tmp_path):
     assert path == tmp_path / "out" / "index.html"
     text = path.read_text(encoding="utf-8")
     # title escaped, not injected
-    assert "Design review &lt;X&gt;" in text and "<X>" not in text
+    assert "Design check &lt;X&gt;" in text and "<X>" not in text
     # summary and the reproduction labels with their reasons
     assert "the literal model has no transient at CS 80 %" in text
     assert re.search(r'class="badge bad">not reproducible<', text)

@@ -26,7 +26,7 @@ def test_loop_json_schema(app, tmp_path):
     r = CliRunner().invoke(app, ["dualstage", "loop", "--json", str(out)])
     assert r.exit_code == 0, r.output
     j = json.loads(out.read_text())
-    # the layout of issue 5, exactly: nothing more, nothing less
+    # the documented layout, exactly: nothing more, nothing less
     assert set(j) == {"stiction", "sliding", "mimo_stable"}
     for reg in ("stiction", "sliding"):
         assert set(j[reg]) == {"yaw", "pitch", "translation"}

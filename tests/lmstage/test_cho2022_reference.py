@@ -51,7 +51,7 @@ def test_cho2022_table4_friction_sweep(tables):
 
 # CM 20 % / CS 100 %: the yaw at t = 0.1 s still carries the undecayed vibration
 # (settling about 137 ms > 100 ms), so the cell is the phase of an oscillation:
-# stagelab -3.17 urad against the printed -3.01 (5.3 %, 0.16 urad). docs/errata.md, item 5.
+# stagelab -3.17 urad against the printed -3.01 (5.3 %, 0.16 urad). docs/errata.md, erratum 5.
 UNREACHED_T7 = {(0.2, 1.0)}
 
 
@@ -99,7 +99,7 @@ def test_cho2022_table7_cell_cm100_cs0_misprint(tables):
 
 
 def test_cho2022_table7_barely_depends_on_cm(tables):
-    """Eq. (10) about the pole: CM only enters through the inertia (DESIGN.md)."""
+    """Eq. (10) about the pole: CM only enters through the inertia."""
     rows = [r for r in tables["table7"].rows if r["cs"] == 0.4]
     values = [r["cho2022"] for r in rows]
     assert max(values) - min(values) < 0.02
@@ -137,7 +137,7 @@ def test_cho2022_accurate_numerics_damping_matters(tables):
 
 
 def test_cho2022_table9_parallelism_lever_arm():
-    """Table 9 follows only when k4 PA acts with lever arm w; the literal arm gives ~1/4 (DESIGN.md)."""
+    """Table 9 follows only when k4 PA acts with lever arm w; the literal arm gives ~1/4."""
     tab = R.table9()
     at_zero = {r["cs"]: r for r in tab.rows if r["pa_um"] == 0.0}
     pa = REF["table9"]["pa_um"]
@@ -161,8 +161,8 @@ def test_reproduction_json_layout(tables):
 
 
 def test_cho2022_literal_reading_each_piece_needed():
-    """DESIGN.md: x_p in the lever arms, y_p(0) = centre of stiffness, the lateral -mu m g and the open-loop
-    drive are each needed for Tables 3, 4, 7 (docs/errata.md items 1 and 4)."""
+    """Eq. (10) read literally: x_p in the lever arms, y_p(0) = centre of stiffness, the lateral -mu m g and the open-loop
+    drive are each needed for Tables 3, 4, 7 (docs/errata.md, errata 1 and 4)."""
     rows = {(r["case"], r["cell"]): r for r in R.literal_reading().rows}
     literal = "literal reading (stagelab's cho2022)"
     for cell in ("FO 80 %", "mu 0.002", "mu 0.2"):

@@ -209,7 +209,7 @@ def test_yaw_pa_model_paper_equals_the_sweep_cell(tmp_path):
 
 @pytest.mark.parametrize("with_unit, bare", [("5um", "5e-6"), ("10um", "1e-5"), ("20 um", "2e-5")])
 def test_yaw_pa_with_units_is_the_bare_number(tmp_path, with_unit, bare):
-    """'5um' is 5e-06 exactly, not 4.9999999999999996e-06 (requests-lmstage 9): the same run bit for bit."""
+    """'5um' is 5e-06 exactly, not 4.9999999999999996e-06: the same run bit for bit."""
     assert _quantity(with_unit, "m", "--pa") == float(bare)
     assert _quantity("10 N*s/mm", "N*s/m", "--damping") == 1e4
     a, b = tmp_path / "a.json", tmp_path / "b.json"

@@ -109,7 +109,7 @@ def test_bad_design_inputs():
 
 @pytest.mark.parametrize("formulation", ["newton-euler", "cho2022"])
 def test_table11_analysis_of_the_xstage(formulation):
-    """[Cho2022] Table 11 scenario (docs/errata.md item 16): the two models disagree on the weight."""
+    """[Cho2022] Table 11 scenario (docs/errata.md, erratum 16): the two models disagree on the weight."""
     st = load("cho2022-xstage")
     space = xstage_space(st, guides=(("HSR35L",), ("simply_supported",)))
     assert space.moving_mass == pytest.approx(13.52, abs=0.01)

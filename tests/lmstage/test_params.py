@@ -183,7 +183,7 @@ def test_with_study_rejects_bad_study_parameters(no4, kwargs, key, got):
     assert got in str(info.value) and "expected" in str(info.value)
 
 
-# -- [design] / [repeatability] tables (docs/requests-lmstage.md item 5) --------------------
+# -- [design] / [repeatability] tables --------------------
 
 _STUDY_TABLES_TEXT = """
 [design]

@@ -1,5 +1,5 @@
-"""Time steps of the yaw model: the public default step (docs/requests-lmstage.md item 6) and
-the sub-stepped stiction at rest (item 8)."""
+"""Time steps of the yaw model: the public default step and
+the sub-stepped stiction at rest."""
 
 import sys
 
@@ -52,7 +52,7 @@ def test_rows_with_equal_default_steps_batch_bit_for_bit(no4):
         assert np.array_equal(alone.states[0], both.states[i])
 
 
-# -- item 8: the regularised stiction at rest ---------------------------------------------------
+# -- the regularised stiction at rest ---------------------------------------------------
 
 
 @pytest.mark.parametrize("study", [{"mu": 0.1, "pa": 20e-6}, {"mu": 0.1, "pa": 20e-6, "cm": 0.3}, {"mu": 0.2}])
@@ -65,7 +65,7 @@ def test_stiction_no_longer_sets_the_step_and_the_result_is_unchanged(no4, study
     st = no4.with_study(**study)
     p = pack(st)
     t_end = st.profile.duration
-    old = stable_dt(p, st.profile.t_acc)  # the Jacobian bound with the stiction: the step before item 8
+    old = stable_dt(p, st.profile.t_acc)  # the Jacobian bound with the stiction: the step without the stiction sub-steps
     new = default_step(p, "rk4")
     assert new == RK4_DT_MAX and new >= 8 * old
     every = int(round(new / old))
@@ -123,7 +123,7 @@ def test_stagelab_yaw_simulate_at_the_mechanical_step_converges(no4):
     assert res.convergence["yaw_change"] < 1e-5
 
 
-# -- item 10: the step-halving refinement as a public batch API ------------------------------------
+# -- the step-halving refinement as a public batch API ------------------------------------
 
 
 def test_converge_batch_equals_simulate_row_by_row(no4):

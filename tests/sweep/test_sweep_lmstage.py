@@ -69,7 +69,7 @@ def test_cho2022_pa_sweep_equals_single_runs(no4):
                    metrics=["yaw_urad"], progress=False, model=YawModel("cho2022", "paper")).to_dataset()
     for pa in ds.pa.values:
         single = simulate(no4.with_study(fo=0.8, pa=float(pa)), YawModel("cho2022", "paper", pa_lever_arm=1.0))
-        assert float(ds.yaw_urad.sel(pa=pa)) == single.yaw * 1e6  # as stagelab yaw would with arm w (requests item 7)
+        assert float(ds.yaw_urad.sel(pa=pa)) == single.yaw * 1e6  # as stagelab yaw would with arm w
 
 
 def test_chunk_policy_agrees_with_design_policy(no4):

@@ -1,6 +1,6 @@
 """``stagelab dualstage ...``: the [Pechgraber2025] dual-stage command group.
 
-This module only aggregates: each track keeps its commands in its own module
+This module only aggregates: each command group keeps its commands in its own module
 (``dualstage_model`` for ``modes``; control, simulation and identification
 add theirs) exposing ``register(group)``, listed in :data:`COMMAND_MODULES`.
 """

@@ -1,4 +1,4 @@
-"""``stagelab dualstage loop|tune|export``: control design of [Pechgraber2025] (issue 5).
+"""``stagelab dualstage loop|tune|export``: control design of [Pechgraber2025].
 
 Registered on the ``dualstage`` Typer group by ``register(group)``. The
 commands only parse arguments, call :mod:`stagelab.dualstage.control.controller` and

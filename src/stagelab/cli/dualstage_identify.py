@@ -1,4 +1,4 @@
-"""``stagelab dualstage experiment|simulate-data|simulate-frf|identify``: grey-box identification (issue 7).
+"""``stagelab dualstage experiment|simulate-data|simulate-frf|identify``: grey-box identification.
 
 [Pechgraber2025] Section 4 (Fig. 6) and Section 5.3 (Fig. 8). Registered on
 the ``dualstage`` Typer group by ``register(group)``. The commands only parse

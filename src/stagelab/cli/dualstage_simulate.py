@@ -1,4 +1,4 @@
-"""``stagelab dualstage simulate``: the [Pechgraber2025] closed loop at 10 kHz (issue 6).
+"""``stagelab dualstage simulate``: the [Pechgraber2025] closed loop at 10 kHz.
 
 Registered on the ``dualstage`` Typer group by ``register(group)``. Parses
 arguments, calls :func:`stagelab.dualstage.sim.simulate.simulate`, prints the

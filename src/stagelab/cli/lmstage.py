@@ -134,7 +134,7 @@ def yaw(
             "pa_um": -max((b.rail_offset for b in st.blocks), key=abs) * 1e6,
             "mu": st.mu,
             "damping_Nspmm": [b.damping * 1e-3 for b in st.blocks],
-            # numerics "cho2022" simulates the damping given in N s/mm as N s/m (docs/errata.md item 6)
+            # numerics "cho2022" simulates the damping given in N s/mm as N s/m (docs/errata.md, erratum 6)
             "damping_simulated_Nspm": [b.damping * num.damping_scale for b in st.blocks],
             "mass_kg": st.mass,
             "drive_mode": st.drive.mode,

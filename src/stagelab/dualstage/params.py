@@ -82,7 +82,7 @@ _TABLES = {
     "environment": PARAMETERS.tables()["environment"],
 }
 _TOP = ("kind", "name", "description", "reference", *_TABLES)
-#: Tables other tracks may add to the stage file (disturbances, controller, ...); not read here.
+#: Tables other parts of stagelab read from the stage file (disturbances, controller, ...); not read here.
 _FOREIGN_TABLES = ("controller", "disturbances", "simulation", "sensors", "structural_modes", "identification",
                    "coarse_stage", "trajectory", "notches")
 

@@ -106,7 +106,7 @@ class YawModel:
     friction_velocity : float
         Regularisation velocity of the Coulomb friction [m/s].
     travel_in_lever_arms, lateral_mu_mg : bool
-        ``cho2022`` only, for the checks of docs/errata.md (item 4): False drops
+        ``cho2022`` only, for the checks of docs/errata.md (erratum 4): False drops
         the travel x_p from the lever arms of [Cho2022] Eqs. (3)-(4), resp. the
         printed lateral ``-mu m g`` of Eq. (10)'s y-equation. The defaults are
         the literal reading that reproduces Tables 3-4.

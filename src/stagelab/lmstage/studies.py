@@ -23,7 +23,7 @@ Parallelism (PA)
 (newton-euler: the block's x; cho2022: Eq. (10)'s arm of block 4).
 ``pa_model="paper"``: as [Cho2022] evidently computed Table 9 -- the extra
 force ``k4 PA`` acts with moment arm ``w`` (the rail spacing) instead of its
-real lever arm (DESIGN.md); only defined for ``formulation="cho2022"``.
+real lever arm; only defined for ``formulation="cho2022"``.
 Default: ``"physical"`` in both formulations, the reading ``stagelab yaw`` uses,
 so that a sweep cell equals the single run; the Table 9/10 reproduction asks
 for ``"paper"`` explicitly.

@@ -18,7 +18,7 @@ q = [y1, yc1, y2, yc2, theta] (Eq. (2)):
   d = [0, (y1 + y2)/2, 0]; carts at [+-B/2, yc_i, 0] (Eq. (6));
 - kinetic energy, Eqs. (7)-(12): T = m_p/2 |r_g'|^2 + 1/2 w^T R J R^T w
   + m_c/2 (yc1'^2 + yc2'^2), w from Gamma{R' R^T} (Eq. (9));
-- potential, Eq. (13) with the "/R" read as "/B" (DESIGN.md errata):
+- potential, Eq. (13) with the "/R" read as "/B" (docs/errata.md):
   U = m_p g z_g^0 + k1/2 (y1-yc1)^2 + k1/2 (y2-yc2)^2 + k2 psi^2 + k3 theta^2;
 - damping, Eq. (20) (constant matrix D_full, f_d = -D_full q');
 - inputs, Eqs. (15)-(17): the actuator forces F_a, F_b, F_c act along world y

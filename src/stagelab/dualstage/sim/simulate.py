@@ -238,7 +238,7 @@ def control_setup(stage, fs: float = 10_000.0, *, delay: bool = False, controlle
     """Table 1's controller (or ``controller``, or one per channel in ``controllers``) discretised at ``fs``,
     with both regimes' transforms.
 
-    Uses :func:`stagelab.dualstage.control.controller.build_control` (issue 5).
+    Uses :func:`stagelab.dualstage.control.controller.build_control`.
     """
     from stagelab.dualstage.control.controller import build_control
 

@@ -5,7 +5,7 @@ moment arm ``w`` (the rail spacing) instead of block 4's own lever arm: that
 reading is chosen to match the paper, so those cells are ``calibrated``.
 Table 10 needs the paper's integrator (``numerics="cho2022"``), also chosen
 to match the paper; it is read with the physical lever arm, which matches it
-better than the arm-w reading (docs/errata.md item 13).
+better than the arm-w reading (docs/errata.md, erratum 13).
 """
 
 from __future__ import annotations
@@ -92,7 +92,7 @@ def _table10_cell(cs: float, pa: float, r_true: float | None, r_w: float | None)
     if ok:
         return Cell(True, calibrated_by=NUMERICS_NOTE), ""
     note = (f"{r_true:+.0%} with the physical PA lever arm, {r_w:+.0%} with arm w (the reading that reproduces "
-            f"Table 9): no single PA reading fits both tables (docs/errata.md item 13)")
+            f"Table 9): no single PA reading fits both tables (docs/errata.md, erratum 13)")
     if cs == 0.8:
         note += "; at CS = CM 80 % the settling is the PA transient alone (none at PA 0)"
     return Cell(False, calibrated_by=NUMERICS_NOTE, reason=f"outside {TOL['table10']:.0%}"), note

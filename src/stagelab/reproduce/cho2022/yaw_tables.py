@@ -120,7 +120,7 @@ def _literal_row(case: str, table: str, cell: str, paper: float, value: float, r
 
 
 def literal_reading() -> Table:
-    """The checks behind docs/errata.md [Cho2022] items 1 and 4 (DESIGN.md: "Eq. (10) read literally").
+    """The checks behind docs/errata.md [Cho2022] errata 1 and 4 (Eq. (10) read literally).
 
     Each row drops one piece of the literal reading of Eq. (10) (or replaces the
     open-loop drive by a servo that also pushes against friction) and reports the
@@ -164,6 +164,6 @@ def literal_reading() -> Table:
         ["case", "table", "cell", "paper", "value", "rel_error", "status"],
         rows,
         cells,
-        "docs/errata.md [Cho2022] items 1 and 4: dropping any piece of the literal reading, or driving with a servo "
+        "docs/errata.md [Cho2022] errata 1 and 4: dropping any piece of the literal reading, or driving with a servo "
         "(F = m a + friction), moves a cell of Table 3, 4 or 7 outside its tolerance",
     )

@@ -168,7 +168,7 @@ def _claim(claim: str, check: str, value: float, reference: float | None, holds:
 
 
 def claims_table(stage: DualStage | None = None) -> Table:
-    """The DESIGN.md claims about [Pechgraber2025] checked with numbers."""
+    """Claims about the [Pechgraber2025] model checked with numbers."""
     s = stage or DualStage.load("pechgraber2025")
     st = linear_model(s, "stiction")
     res = modes(s)
@@ -201,7 +201,7 @@ def claims_table(stage: DualStage | None = None) -> Table:
          "max rel. diff. FD(Eq. (21)) vs symbolic Eqs. (23)-(25)", lin, 0.0, lin < 1e-6, ""),
     ]
     rows, cells = zip(*(_claim(*c) for c in checks))
-    return Table.from_cells("model_claims", "DESIGN.md claims on the [Pechgraber2025] model, checked",
+    return Table.from_cells("model_claims", "Claims on the [Pechgraber2025] model, checked",
                             ["claim", "check", "value", "reference", "status"], list(rows), cells,
                             "each claim checked with the bundled stage (Table 1)")
 

@@ -137,7 +137,7 @@ def _figures_table(sims: dict) -> Table:
              "the carts break away: the flexure force k1 |y - yc| reaches 2.4-2.6 N, above r_c = 2 N and at "
              "r_s = 2.5 N (both assumed), the carts slide ~35 um and the stiction model behind the decoupling no "
              "longer holds; no saturation (12.8 N of 40 N); linear stiction model 0.51 % at both sizes; with r_c, "
-             "r_s doubled 1.87 % (docs/errata.md, Simulation item 5); a step twice the assumed one: a prediction"),
+             "r_s doubled 1.87 % (docs/errata.md, Simulation, erratum 5); a step twice the assumed one: a prediction"),
         _row("share of eps_m power below 60 Hz, 10 mm/s (Fig. 12: 'main contributors')", None,
              _band_fraction(runs[10.0], SIM["low_frequency_contributors_hz"]) * 100, "%", pred, "the paper gives no number"),
         _row("share of eps_m power below 60 Hz, 100 mm/s", None,

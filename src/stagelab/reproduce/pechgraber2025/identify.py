@@ -166,9 +166,9 @@ def _round_trip_table(rt: dict) -> Table:
         "Workflow check on SIMULATED data: the paper's measured step responses (Fig. 6) and FRFs (Fig. 8) are not "
         "available, so Table 1 is not re-identified; the workflow is. Truth = bundled stage (Table 1); data = Fig. 6-style "
         f"steps (cart forces <= 0.5 r_s, r_s assumed) with {_NOISE * 1e9:g} nm noise per interferometer beam, seed {_SEED}; "
-        f"initial values {100 * _PERTURB:g} % off. Time domain: {tr.nfev} evaluations, {tr.elapsed_s:.2f} s, worst relative "
+        f"initial values {100 * _PERTURB:g} % off. Time domain: {tr.nfev} evaluations, worst relative "
         f"error {worst_t:.2g}; frequency domain (closed-loop FRF of Sec. 5.3 simulated): {fr.nfev} evaluations, "
-        f"{fr.elapsed_s:.2f} s, worst {worst_f:.2g}. y_g is unidentifiable from the stiction model (it enters only as "
+        f"worst {worst_f:.2g} (fit times in identification_fit). y_g is unidentifiable from the stiction model (it enters only as "
         "m_p y_g^2 added to J_xx and J_zz): held at its initial value, so J_xx and J_zz absorb the offset; their "
         "identifiable combinations are listed. J_yy does not enter the linear model."
     )

@@ -19,7 +19,7 @@ per step. Per controller sample k (``t_k = k/fs``):
 5. the plant integrated over ``1/fs`` with ``n_sub`` classical RK4 substeps,
    inputs held (zero-order hold).
 
-Plant (``prm[P_NONLIN]``): the nonlinear 5-coordinate Eq. (21) from the
+Plant (``LoopConstants.nonlinear``): the nonlinear 5-coordinate Eq. (21) from the
 generated code -- M(q) (Cholesky-factored), W(q) and the Coriolis/centrifugal
 forces C(q, q') q' evaluated once per controller sample (their relative change
 over 100 us is below 1e-6; the Coriolis forces are ~1e-10 N), the potential
@@ -32,7 +32,9 @@ sample like the actuator forces. Dynamic LuGre friction on the carts
 ``eta'' + 2 zeta w eta' + w^2 eta = b.F + g.d`` seen by the sensors with
 participation ``c``.
 
-State ``x`` = [q (5), q' (5), z1, z2, s (nut travel), eta (nm), eta' (nm)].
+State ``x`` = [q (5), q' (5), z1, z2, s (nut travel), eta (nm), eta' (nm)]; the layouts of
+the state, the recorded columns and a structural-mode row are named in
+:mod:`stagelab.dualstage.sim.pack`, which builds every input.
 
 Status codes returned: 0 ok, 1 actuator saturation, 2 tracking error beyond
 the limit (unstable or diverged), 3 non-finite state, 4 actuator stroke (gap)
@@ -43,9 +45,12 @@ The Python side turns them into :class:`stagelab.errors.SimulationError`.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 from numba import njit
+
+from stagelab._numba_cache import drop_stale_cache
 
 from stagelab.dualstage.model.kernels import (
     cholesky_factor,
@@ -56,8 +61,26 @@ from stagelab.dualstage.model.kernels import (
     mass_matrix,
     potential_gradient,
 )
+from stagelab.dualstage.sim.pack import (
+    MODE_B,
+    MODE_C,
+    MODE_F,
+    MODE_G,
+    MODE_ZETA,
+    OUT_F,
+    OUT_FRICTION,
+    OUT_GAP,
+    OUT_PUSHER,
+    OUT_Q,
+    OUT_QM,
+    X_ETA,
+    X_NUT,
+    X_QD,
+    X_Z1,
+    X_Z2,
+)
 
-__all__ = ["run_chunk", "N_PRM", "N_OUT", "OUT_NAMES"]
+__all__ = ["run_chunk", "lead_error"]
 
 
 def _drop_stale_cache(here=None) -> bool:
@@ -73,48 +96,11 @@ def _drop_stale_cache(here=None) -> bool:
 
     ``here`` is the package directory (tests pass a temporary one).
     """
-    from pathlib import Path
-
-    from stagelab._numba_cache import drop_stale_cache
-
     here = Path(__file__).resolve().parent if here is None else Path(here)
     return drop_stale_cache("_kernel", ("../model/_generated.py", "../model/kernels.py"), here)
 
 
 _drop_stale_cache()
-
-# ---------------------------------------------------------------- prm layout
-P_NONLIN = 0      # 1.0: nonlinear Eq. (21) from generated code; 0.0: linear matrices
-P_FRIC = 1        # 1.0: dynamic LuGre on the carts
-P_RC = 2
-P_RS = 3
-P_RV = 4
-P_V0 = 5
-P_SIG0 = 6
-P_SIG1 = 7
-P_PITCH = 8       # spindle pitch p [m]
-P_MODE = 9        # 0 dual stage, 1 spindle drive alone (platform pressed on the pusher)
-P_KSTOP = 10      # contact stiffness pusher-platform in spindle mode [N/m]
-P_DSTOP = 11      # contact damping [N s/m]
-P_FS = 12         # controller rate [Hz]
-P_NSUB = 13       # RK4 substeps per sample
-P_FMAX = 14       # actuator force limit [N]
-P_PCP = 15        # coarse-stage P gain [rev/s per m]
-P_GAPREF = 16     # gap reference [m]
-P_COARSE = 17     # 1.0: gap control on (else omega_ff only)
-P_ELIM = 18       # tracking-error limit on y [m] (divergence detection)
-P_THLIM = 19      # tracking-error limit on theta [rad]
-P_GAPLIM = 20     # actuator stroke limit |gap - gap_ref| [m]
-P_SATPOL = 21     # 0 raise on saturation, 1 clip
-P_SEXACT = 22     # 1.0: exact beam geometry, 0.0: linear readings S q
-P_B = 23          # B [m]
-P_NM = 24         # number of structural modes
-P_CTRL = 25       # 1.0: feedback on (0: open loop, forces = F_ff only)
-N_PRM = 26
-
-OUT_NAMES = ("y1", "yc1", "y2", "yc2", "theta", "y1_meas", "y2_meas", "theta_meas",
-             "F_a", "F_b", "F_c", "y_pusher", "gap_meas", "F_r1", "F_r2")
-N_OUT = len(OUT_NAMES)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -128,7 +114,7 @@ def _stribeck(v, rc, rs, v0):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _lead(s, pitch, lead_poly, lead_harm, out3):  # pragma: no cover - compiled
+def lead_error(s, pitch, lead_poly, lead_harm, out3):  # pragma: no cover - compiled
     """Pusher pose error (y, psi, theta) at nut travel s: polynomial trend + harmonics of the spindle angle."""
     for c in range(3):
         acc = 0.0
@@ -147,47 +133,49 @@ def _lead(s, pitch, lead_poly, lead_harm, out3):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _rhs(x, F, dgen, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead_harm, modes,
-         q, qd, u, rhs, acc, cvec, gvec, lp, M5, W5, D5, out):  # pragma: no cover - compiled
+def _rhs(x, F, dgen, vp, c, plant, dist, q, qd, u, rhs, acc, cvec, gvec, lp, M5, W5, D5, out):  # pragma: no cover - compiled
     """State derivative ``out = x'`` (work arrays passed in: no allocation, no slicing)."""
-    nm = int(prm[P_NM])
+    nm = c.n_modes
+    Wr = plant.Wr
+    ctc = plant.contact
+    modes = plant.modes
     for i in range(5):
         q[i] = x[i]
-        qd[i] = x[5 + i]
+        qd[i] = x[X_QD + i]
     # actuator forces (dual stage) or constant pull + contact with the pusher (spindle mode)
     for j in range(3):
         u[j] = F[j]
-    if prm[P_MODE] > 0.5:
-        _lead(x[12], prm[P_PITCH], lead_poly, lead_harm, lp)
+    if c.spindle_mode:
+        lead_error(x[X_NUT], c.pitch, dist.lead_poly, dist.lead_harm, lp)
         for j in range(3):
             # platform attack point j along y (linear): (W_r^T q_r)_j; pusher point: s + e_y + x_j psi_p - z_j theta_p
             pt = Wr[0, j] * q[0] + Wr[1, j] * q[2] + Wr[2, j] * q[4]
             ptd = Wr[0, j] * qd[0] + Wr[1, j] * qd[2] + Wr[2, j] * qd[4]
-            pu = x[12] + lp[0] + ctc[j, 0] * lp[1] - ctc[j, 1] * lp[2] + ctc[j, 2]
-            u[j] += prm[P_KSTOP] * (pu - pt) + prm[P_DSTOP] * (vp - ptd)
+            pu = x[X_NUT] + lp[0] + ctc[j, 0] * lp[1] - ctc[j, 1] * lp[2] + ctc[j, 2]
+            u[j] += c.k_contact * (pu - pt) + c.d_contact * (vp - ptd)
     # cart friction, dynamic LuGre (steady state = [Pechgraber2025] Eq. (22))
     dz1 = 0.0
     dz2 = 0.0
-    if prm[P_FRIC] > 0.5:
-        rc = prm[P_RC]
-        rs = prm[P_RS]
-        v0 = prm[P_V0]
-        s0 = prm[P_SIG0]
-        s1 = prm[P_SIG1]
+    if c.friction:
+        rc = c.r_c
+        rs = c.r_s
+        v0 = c.v0
+        s0 = c.sigma0
+        s1 = c.sigma1
         v = qd[1]
-        dz1 = v - s0 * abs(v) * x[10] / _stribeck(v, rc, rs, v0)
-        u[3] = s0 * x[10] + s1 * dz1 + prm[P_RV] * v
+        dz1 = v - s0 * abs(v) * x[X_Z1] / _stribeck(v, rc, rs, v0)
+        u[3] = s0 * x[X_Z1] + s1 * dz1 + c.r_v * v
         v = qd[3]
-        dz2 = v - s0 * abs(v) * x[11] / _stribeck(v, rc, rs, v0)
-        u[4] = s0 * x[11] + s1 * dz2 + prm[P_RV] * v
+        dz2 = v - s0 * abs(v) * x[X_Z2] / _stribeck(v, rc, rs, v0)
+        u[4] = s0 * x[X_Z2] + s1 * dz2 + c.r_v * v
     else:
         u[3] = 0.0
         u[4] = 0.0
-    if prm[P_NONLIN] > 0.5:
+    if c.nonlinear:
         # M5 holds the Cholesky factor of M(q), W5 = W(q) and cvec = C(q, q') q', all evaluated at the
         # start of the controller sample (relative change of M, W over 100 us < 1e-6; the Coriolis and
         # centrifugal forces are quadratic in rates of um/s and urad/s, ~1e-10 N); dU/dq per stage.
-        potential_gradient(p, q, gvec)
+        potential_gradient(plant.p, q, gvec)
         for i in range(5):
             s = -cvec[i] - gvec[i] + dgen[i]
             for j in range(5):
@@ -195,67 +183,89 @@ def _rhs(x, F, dgen, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead
             rhs[i] = s
         cholesky_substitute(M5, rhs, acc)
     else:
-        # lin rows: 0-4 Minv, 5-9 D, 10-14 K, 15-19 W, 20 g0
+        Minv = plant.Minv
+        Dl = plant.D
+        Kl = plant.K
+        Wl = plant.W
         for i in range(5):
-            s = -lin[20, i] + dgen[i]
+            s = -plant.g0[i] + dgen[i]
             for j in range(5):
-                s += lin[15 + i, j] * u[j] - lin[5 + i, j] * qd[j] - lin[10 + i, j] * q[j]
+                s += Wl[i, j] * u[j] - Dl[i, j] * qd[j] - Kl[i, j] * q[j]
             rhs[i] = s
         for i in range(5):
             s = 0.0
             for j in range(5):
-                s += lin[i, j] * rhs[j]
+                s += Minv[i, j] * rhs[j]
             acc[i] = s
     for i in range(5):
         out[i] = qd[i]
-        out[5 + i] = acc[i]
-    out[10] = dz1
-    out[11] = dz2
-    out[12] = vp
-    # structural modes: rows [f_hz, zeta, b_a, b_b, b_c, c_1, c_2, c_3, g_0..g_4]
+        out[X_QD + i] = acc[i]
+    out[X_Z1] = dz1
+    out[X_Z2] = dz2
+    out[X_NUT] = vp
+    # structural modes: eta'' + 2 zeta w eta' + w^2 eta = b.F + g.d
     for m in range(nm):
-        w = 2.0 * math.pi * modes[m, 0]
-        eta = x[13 + m]
-        etad = x[13 + nm + m]
-        a = -2.0 * modes[m, 1] * w * etad - w * w * eta
+        w = 2.0 * math.pi * modes[m, MODE_F]
+        eta = x[X_ETA + m]
+        etad = x[X_ETA + nm + m]
+        a = -2.0 * modes[m, MODE_ZETA] * w * etad - w * w * eta
         for j in range(3):
-            a += modes[m, 2 + j] * u[j]
+            a += modes[m, MODE_B + j] * u[j]
         for i in range(5):
-            a += modes[m, 8 + i] * dgen[i]
-        out[13 + m] = etad
-        out[13 + nm + m] = a
+            a += modes[m, MODE_G + i] * dgen[i]
+        out[X_ETA + m] = etad
+        out[X_ETA + nm + m] = a
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _friction_out(x, prm, j):  # pragma: no cover - compiled
-    if prm[P_FRIC] < 0.5:
+def _friction_out(x, c, j):  # pragma: no cover - compiled
+    if not c.friction:
         return 0.0
-    rc = prm[P_RC]
-    rs = prm[P_RS]
-    v0 = prm[P_V0]
-    s0 = prm[P_SIG0]
-    v = x[6] if j == 0 else x[8]
-    z = x[10] if j == 0 else x[11]
+    rc = c.r_c
+    rs = c.r_s
+    v0 = c.v0
+    s0 = c.sigma0
+    v = x[X_QD + 1] if j == 0 else x[X_QD + 3]
+    z = x[X_Z1] if j == 0 else x[X_Z2]
     dz = v - s0 * abs(v) * z / _stribeck(v, rc, rs, v0)
-    return s0 * z + prm[P_SIG1] * dz + prm[P_RV] * v
+    return s0 * z + c.sigma1 * dz + c.r_v * v
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
-              q_ref, F_ff, omega_ff, gam, dgen, nact, nifm, nops,
-              spindle, sp_part, lead_poly, lead_harm, modes, out, rec_every):  # pragma: no cover - compiled
+def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every):  # pragma: no cover - compiled
     """Advance the closed loop over samples ``k0 <= k < k1``.
 
-    ``x`` (state) and ``zi`` (controller SOS states, (3, nsec, 2)) are updated
-    in place. ``out[(k - k0)//rec_every]`` receives the :data:`OUT_NAMES`
-    values at t_k for every ``rec_every``-th sample. Time-varying inputs with a
-    single row are held constant. Returns ``(status, k)``: 0 and k1 when done,
-    else the status code and the sample where it occurred.
+    ``c``, ``plant``, ``sensors``, ``ctrl``, ``refs`` and ``dist`` are the
+    named groups of :mod:`stagelab.dualstage.sim.pack`. ``x`` (state) and
+    ``zi`` (controller SOS states, (3, nsec, 2)) are updated in place.
+    ``out[(k - k0)//rec_every]`` receives the ``OUT_NAMES`` values at t_k for
+    every ``rec_every``-th sample. Time-varying inputs with a single row are
+    held constant. Returns ``(status, k)``: 0 and k1 when done, else the
+    status code and the sample where it occurred.
     """
+    p = plant.p
+    Wr = plant.Wr
+    ctc = plant.contact
+    modes = plant.modes
+    beams = sensors.beams
+    Sinv = sensors.Sinv
+    sos = ctrl.sos
+    Tin = ctrl.Tin
+    Tout = ctrl.Tout
+    q_ref = refs.q_ref
+    F_ff = refs.F_ff
+    omega_ff = refs.omega_ff
+    gam = refs.gamma
+    dgen = dist.dgen
+    nact = dist.nact
+    nifm = dist.nifm
+    nops = dist.nops
+    spindle = dist.spindle
+    sp_part = dist.sp_part
     nx = x.shape[0]
-    nm = int(prm[P_NM])
-    nsub = int(prm[P_NSUB])
-    h = 1.0 / prm[P_FS] / nsub
+    nm = c.n_modes
+    nsub = c.n_sub
+    h = 1.0 / c.fs / nsub
     nsec = sos.shape[1]
     k1s = np.empty(nx)
     k2s = np.empty(nx)
@@ -282,7 +292,7 @@ def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
     en = np.empty(3)
     ud = np.empty(3)
     lp = np.empty(3)
-    B = prm[P_B]
+    B = c.B
     damping_matrix(p, D5)
     for k in range(k0, k1):
         # ---------------------------------------------------- 1. sensors
@@ -297,21 +307,21 @@ def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
         for j in range(3):
             bx = beams[j, 0]
             bz = beams[j, 1]
-            if prm[P_SEXACT] > 0.5:
+            if c.exact_sensors:
                 # body point (bx, 0, bz) moved by R = Rx(theta) Rz(psi), d = [0, (y1+y2)/2, 0] (Eq. (5))
                 r = 0.5 * (y1 + y2) + cth * sps * bx - sth * bz
             else:
                 r = (0.5 + bx / B) * y1 + (0.5 - bx / B) * y2 - bz * th
             for m in range(nm):
-                r += modes[m, 5 + j] * x[13 + m]
+                r += modes[m, MODE_C + j] * x[X_ETA + m]
             rd[j] = r + nifm[ifm_row, j]
         for i in range(3):
             qm[i] = Sinv[i, 0] * rd[0] + Sinv[i, 1] * rd[1] + Sinv[i, 2] * rd[2]
-        if prm[P_MODE] > 0.5:
-            _lead(x[12], prm[P_PITCH], lead_poly, lead_harm, lp)
+        if c.spindle_mode:
+            lead_error(x[X_NUT], c.pitch, dist.lead_poly, dist.lead_harm, lp)
         else:
             lp[0] = 0.0
-        y_push = x[12] + lp[0]
+        y_push = x[X_NUT] + lp[0]
         gap = 0.5 * (y1 + y2) - y_push + nops[k if nops.shape[0] > 1 else 0]
         # ---------------------------------------------------- 2./3. controller
         g = gam[k if gam.shape[0] > 1 else 0]
@@ -319,21 +329,21 @@ def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
         kf = k if F_ff.shape[0] > 1 else 0
         for i in range(3):
             e[i] = q_ref[kr, i] - qm[i]
-        if prm[P_CTRL] > 0.5:
+        if c.feedback:
             for i in range(3):
                 s = 0.0
                 for j in range(3):
                     s += ((1.0 - g) * Tin[0, i, j] + g * Tin[1, i, j]) * e[j]
                 en[i] = s
-            for c in range(3):
+            for ch in range(3):
                 # [Pechgraber2025] Eq. (33): PID (Eq. (31)) and notches (Eq. (32)) as discrete SOS, TDF-II
-                v = en[c]
+                v = en[ch]
                 for i in range(nsec):
-                    y = sos[c, i, 0] * v + zi[c, i, 0]
-                    zi[c, i, 0] = sos[c, i, 1] * v - sos[c, i, 4] * y + zi[c, i, 1]
-                    zi[c, i, 1] = sos[c, i, 2] * v - sos[c, i, 5] * y
+                    y = sos[ch, i, 0] * v + zi[ch, i, 0]
+                    zi[ch, i, 0] = sos[ch, i, 1] * v - sos[ch, i, 4] * y + zi[ch, i, 1]
+                    zi[ch, i, 1] = sos[ch, i, 2] * v - sos[ch, i, 5] * y
                     v = y
-                ud[c] = v
+                ud[ch] = v
             for i in range(3):
                 s = F_ff[kf, i]
                 for j in range(3):
@@ -344,10 +354,10 @@ def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
                 F[i] = F_ff[kf, i]
         status = 0
         for i in range(3):
-            if abs(F[i]) > prm[P_FMAX]:
-                if prm[P_SATPOL] < 0.5:
+            if abs(F[i]) > c.f_max:
+                if not c.clip:
                     status = 1
-                F[i] = min(max(F[i], -prm[P_FMAX]), prm[P_FMAX])
+                F[i] = min(max(F[i], -c.f_max), c.f_max)
         na = k if nact.shape[0] > 1 else 0
         for i in range(3):
             Fn[i] = F[i] + nact[na, i]
@@ -355,51 +365,51 @@ def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
         if (k - k0) % rec_every == 0:
             row = (k - k0) // rec_every
             for i in range(5):
-                out[row, i] = x[i]
+                out[row, OUT_Q + i] = x[i]
             for i in range(3):
-                out[row, 5 + i] = qm[i]
-                out[row, 8 + i] = Fn[i]
-            out[row, 11] = y_push
-            out[row, 12] = gap
-            out[row, 13] = _friction_out(x, prm, 0)
-            out[row, 14] = _friction_out(x, prm, 1)
+                out[row, OUT_QM + i] = qm[i]
+                out[row, OUT_F + i] = Fn[i]
+            out[row, OUT_PUSHER] = y_push
+            out[row, OUT_GAP] = gap
+            out[row, OUT_FRICTION] = _friction_out(x, c, 0)
+            out[row, OUT_FRICTION + 1] = _friction_out(x, c, 1)
         if status != 0:
             return status, k
         # ---------------------------------------------------- checks
         for i in range(nx):
             if not math.isfinite(x[i]):
                 return 3, k
-        if prm[P_MODE] > 0.5:
+        if c.spindle_mode:
             # spindle drive: the contact pusher-platform can only push (compressive force >= 0)
-            vpk = prm[P_PITCH] * omega_ff[k if omega_ff.shape[0] > 1 else 0]
+            vpk = c.pitch * omega_ff[k if omega_ff.shape[0] > 1 else 0]
             for j in range(3):
                 pt = Wr[0, j] * x[0] + Wr[1, j] * x[2] + Wr[2, j] * x[4]
-                ptd = Wr[0, j] * x[5] + Wr[1, j] * x[7] + Wr[2, j] * x[9]
-                pu = x[12] + lp[0] + ctc[j, 0] * lp[1] - ctc[j, 1] * lp[2] + ctc[j, 2]
-                if prm[P_KSTOP] * (pu - pt) + prm[P_DSTOP] * (vpk - ptd) < 0.0:
+                ptd = Wr[0, j] * x[X_QD] + Wr[1, j] * x[X_QD + 2] + Wr[2, j] * x[X_QD + 4]
+                pu = x[X_NUT] + lp[0] + ctc[j, 0] * lp[1] - ctc[j, 1] * lp[2] + ctc[j, 2]
+                if c.k_contact * (pu - pt) + c.d_contact * (vpk - ptd) < 0.0:
                     return 5, k
-        if prm[P_MODE] < 0.5:
-            if abs(e[0]) > prm[P_ELIM] or abs(e[1]) > prm[P_ELIM] or abs(e[2]) > prm[P_THLIM]:
+        if not c.spindle_mode:
+            if abs(e[0]) > c.error_limit or abs(e[1]) > c.error_limit or abs(e[2]) > c.theta_limit:
                 return 2, k
-            if abs(gap - prm[P_GAPREF]) > prm[P_GAPLIM]:
+            if abs(gap - c.gap_ref) > c.gap_limit:
                 return 4, k
         # ---------------------------------------------------- 4. coarse stage
         of = omega_ff[k if omega_ff.shape[0] > 1 else 0]
-        if prm[P_COARSE] > 0.5 and prm[P_MODE] < 0.5:
-            of += prm[P_PCP] * (gap - prm[P_GAPREF])
-        vp = prm[P_PITCH] * of  # [Pechgraber2025] Eq. (30): omega in rev/s, v = p omega
+        if c.coarse and not c.spindle_mode:
+            of += c.p_cp * (gap - c.gap_ref)
+        vp = c.pitch * of  # [Pechgraber2025] Eq. (30): omega in rev/s, v = p omega
         # ---------------------------------------------------- 5. plant, RK4 substeps, inputs held
         dr = k if dgen.shape[0] > 1 else 0
         # spindle/stepper forces, periodic in the spindle angle phi = s/p, held over the sample like
         # every other disturbance (harmonics <= 40 Hz at 100 mm/s against the 10 kHz hold)
         fsp = 0.0
         if spindle.shape[0] > 0:
-            phi = x[12] / prm[P_PITCH]
+            phi = x[X_NUT] / c.pitch
             for ih in range(spindle.shape[0]):
                 fsp += spindle[ih, 1] * math.sin(2.0 * math.pi * spindle[ih, 0] * phi + spindle[ih, 2])
         for i in range(5):
             dg[i] = dgen[dr, i] + fsp * sp_part[i]
-        if prm[P_NONLIN] > 0.5:
+        if c.nonlinear:
             for i in range(5):
                 qv[i] = x[i]
             mass_matrix(p, qv, M5)
@@ -407,19 +417,19 @@ def run_chunk(k0, k1, x, zi, prm, p, lin, Wr, ctc, beams, Sinv, sos, Tin, Tout,
                 return 3, k
             input_matrix(p, qv, W5)
             for i in range(5):
-                qdv[i] = x[5 + i]
+                qdv[i] = x[X_QD + i]
             coriolis_vector(p, qv, qdv, cv)
         for _ in range(nsub):
-            _rhs(x, Fn, dg, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead_harm, modes, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k1s)
+            _rhs(x, Fn, dg, vp, c, plant, dist, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k1s)
             for i in range(nx):
                 xt[i] = x[i] + 0.5 * h * k1s[i]
-            _rhs(xt, Fn, dg, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead_harm, modes, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k2s)
+            _rhs(xt, Fn, dg, vp, c, plant, dist, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k2s)
             for i in range(nx):
                 xt[i] = x[i] + 0.5 * h * k2s[i]
-            _rhs(xt, Fn, dg, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead_harm, modes, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k3s)
+            _rhs(xt, Fn, dg, vp, c, plant, dist, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k3s)
             for i in range(nx):
                 xt[i] = x[i] + h * k3s[i]
-            _rhs(xt, Fn, dg, vp, prm, p, lin, Wr, ctc, spindle, sp_part, lead_poly, lead_harm, modes, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k4s)
+            _rhs(xt, Fn, dg, vp, c, plant, dist, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k4s)
             for i in range(nx):
                 x[i] += h / 6.0 * (k1s[i] + 2.0 * k2s[i] + 2.0 * k3s[i] + k4s[i])
     return 0, k1

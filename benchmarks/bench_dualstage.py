@@ -25,20 +25,30 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 import time
 
+import control as ct
 import numpy as np
+import scipy.linalg
+
+from stagelab.dualstage import load
+from stagelab.dualstage.model import equations as model
+from stagelab.dualstage.model.linear import linear_model
+from stagelab.dualstage.sim import trajectories as tr
+from stagelab.dualstage.sim.controller_setup import control_setup
+from stagelab.dualstage.sim.linear_loop import sos_statespace
+from stagelab.dualstage.sim.settings import SimSettings
+from stagelab.dualstage.sim.simulate import load_disturbances, simulate
+from stagelab.dualstage.sim.trajectories import Trajectory
+from stagelab.fileio import atomic_write_text
+from stagelab.physics.friction import lugre_dzdt, lugre_force
 
 
 def peer_system(stage, ctl, fs):
     """The linear sampled-data loop (exact ZOH stiction plant) as a python-control interconnected system."""
-    import control as ct
-    import scipy.linalg
-
-    from stagelab.dualstage.model.linear import linear_model
-
     dt = 1.0 / fs
     lm = linear_model(stage, "stiction")
     A, B, C, D = lm.state_matrices()
@@ -57,11 +67,6 @@ def peer_nonlinear_system(stage, ctl, fs, n_sub=1):
     friction (``stagelab.physics.friction``), inputs held; the gravity preload forces
     are added inside the plant (equivalent to stagelab's preloaded integrators).
     """
-    import control as ct
-
-    from stagelab.dualstage.model import equations as model
-    from stagelab.physics.friction import lugre_dzdt, lugre_force
-
     p = stage.param_vector()
     fr = stage.friction
     F0 = model.gravity_preload(p)[0]
@@ -93,14 +98,10 @@ def peer_nonlinear_system(stage, ctl, fs, n_sub=1):
 
 
 def _loop(plant, ctl, fs):
-    import control as ct
-
-    from stagelab.dualstage.sim.simulate import _sos_statespace
-
     dt = 1.0 / fs
     ctrls = []
     for c in range(3):
-        a, b, cc, d = _sos_statespace(ctl.sos[c])
+        a, b, cc, d = sos_statespace(ctl.sos[c])
         ctrls.append(ct.ss(a, b, cc, d, dt, inputs=[f"e[{c}]"], outputs=[f"u[{c}]"], name=f"C{c}"))
     Tin = ct.ss([], [], [], ctl.Tin[0], dt, inputs=[f"d[{i}]" for i in range(3)], outputs=[f"e[{i}]" for i in range(3)],
                 name="Tin")
@@ -112,8 +113,6 @@ def _loop(plant, ctl, fs):
 
 def _load() -> float | None:
     try:
-        import os
-
         return float(os.getloadavg()[0])
     except (OSError, AttributeError):  # pragma: no cover
         return None
@@ -126,14 +125,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="best of this many runs (stagelab and peer)")
     args = ap.parse_args(argv)
 
-    import control as ct
-
-    from stagelab.dualstage.sim import trajectories as tr
-    from stagelab.dualstage.params import DualStage
-    from stagelab.dualstage.sim.simulate import SimSettings, control_setup, load_disturbances, simulate
-
     fs = 10_000.0
-    st = DualStage.load("pechgraber2025")
+    st = load("pechgraber2025")
     ctl = control_setup(st, fs)
     # ---- stagelab: the full traverse (warm-up compiles / loads the cache)
     simulate(st, tr.static(0.01), control=ctl)
@@ -142,10 +135,10 @@ def main(argv=None) -> int:
     wall_traverse = cpu_traverse = kernel_cpu = float("inf")
     for _ in range(max(1, args.repeat)):
         t0, c0 = time.perf_counter(), time.process_time()
-        ds = simulate(st, traj, control=ctl, disturbances=dist)
+        run = simulate(st, traj, control=ctl, disturbances=dist)
         wall_traverse = min(wall_traverse, time.perf_counter() - t0)
         cpu_traverse = min(cpu_traverse, time.process_time() - c0)
-        kernel_cpu = min(kernel_cpu, float(ds.attrs["cpu_s"]))
+        kernel_cpu = min(kernel_cpu, float(run.attrs["cpu_s"]))
     steps = traj.n
     # ---- common horizon: the linear loop, both tools, same input
     short = tr.traverse(0.01, t_pre=0.0)
@@ -153,8 +146,6 @@ def main(argv=None) -> int:
     r = short.q_ref[:n_h]
     lin = SimSettings(plant="linear", linear_regime="stiction", sensor_geometry="linear", structural_modes=(),
                       friction=False, coarse=False)
-    from stagelab.dualstage.sim.trajectories import Trajectory
-
     sub = Trajectory("traverse", fs, short.t[:n_h], r, short.qd_ref[:n_h], short.qdd_ref[:n_h],
                      np.zeros(n_h), np.ones(n_h, dtype=bool))
     simulate(st, sub, control=ctl, disturbances=False, settings=lin)
@@ -168,7 +159,7 @@ def main(argv=None) -> int:
     resp = ct.input_output_response(sys_lin, T, r.T)
     wall_peer_lin, cpu_peer_lin = time.perf_counter() - t0, time.process_time() - c0
     q_peer_lin = np.asarray(resp.outputs).T
-    q_sl_lin = np.column_stack([ds_lin.y1.values, ds_lin.y2.values, ds_lin.theta.values])
+    q_sl_lin = np.column_stack([ds_lin["y1"], ds_lin["y2"], ds_lin["theta"]])
     # nonlinear loop: the same sampled-data system as stagelab's (modes and disturbances off)
     nl = SimSettings(structural_modes=(), sensor_geometry="linear", n_sub=1)
     ds_nl = simulate(st, sub, control=ctl, disturbances=False, settings=nl)
@@ -180,7 +171,7 @@ def main(argv=None) -> int:
         wall_peer = min(wall_peer, time.perf_counter() - t0)
         cpu_peer = min(cpu_peer, time.process_time() - c0)
     q_peer = np.asarray(resp.outputs).T
-    q_sl = np.column_stack([ds_nl.y1.values, ds_nl.y2.values, ds_nl.theta.values])
+    q_sl = np.column_stack([ds_nl["y1"], ds_nl["y2"], ds_nl["theta"]])
     max_abs_diff = float(np.max(np.abs(q_sl - q_peer)))
     out = {
         "steps_per_s": steps / wall_traverse,
@@ -189,7 +180,7 @@ def main(argv=None) -> int:
         "max_abs_diff": max_abs_diff,
         "traverse_steps": steps,
         "traverse_wall_s": wall_traverse,
-        "traverse_n_sub": int(ds.attrs["n_sub"]),
+        "traverse_n_sub": int(run.attrs["n_sub"]),
         "traverse_cpu_s": cpu_traverse,
         "traverse_kernel_cpu_s": kernel_cpu,
         "repeat": args.repeat,
@@ -216,9 +207,7 @@ def main(argv=None) -> int:
     }
     print(json.dumps(out, indent=2))
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(out, fh, indent=2)
-            fh.write("\n")
+        atomic_write_text(args.json, json.dumps(out, indent=2) + "\n")
     return 0
 
 

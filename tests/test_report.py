@@ -282,9 +282,9 @@ Intro.
 
 
 def test_validated_parameter_object_as_stage():
-    from stagelab.dualstage import DualStage
+    from stagelab.dualstage import load
 
-    section = provenance.stage_section(DualStage.load("pechgraber2025"))
+    section = provenance.stage_section(load("pechgraber2025"))
     k1 = next(p for p in section.parameters if p["key"] == "k1")
     assert k1["value"] == "47200 (SI)" and k1["source"] == "paper"
     assert section.counts.get("paper", 0) >= 20

@@ -18,27 +18,27 @@ import time
 import matplotlib.pyplot as plt
 import numpy as np
 
-from stagelab.dualstage.sim.simulate import simulate, summary
+from stagelab.dualstage.sim.simulate import simulate
 from stagelab.dualstage.sim.trajectories import traverse
 from stagelab.signals import psd, spatial_psd
 
 VELOCITY = 0.010  # m/s
 
 start = time.perf_counter()
-ds = simulate("pechgraber2025", traverse(VELOCITY), seed=0)
+run = simulate("pechgraber2025", traverse(VELOCITY), seed=0)
 wall = time.perf_counter() - start
-s = summary(ds)
+s = run.summary()
 print(f"steps = {s['steps']}, wall_s = {wall:.1f} (including compilation on a first run)")
 print(f"eps_m_rms_um = {s['eps_m_rms'] * 1e6:.3f} (calibrated to the paper's 7.5 um, not predicted)")
 print(f"eps_m_abs_rms_um = {s['eps_m_abs_rms'] * 1e6:.3f}")
 
 # the error over the measurement phase (constant velocity), in time and along the travel
-m = ds.measuring.values.astype(bool)
-e = ds.eps_m.values[m]
-fs = 1.0 / float(ds.t.values[1] - ds.t.values[0])
+m = run["measuring"].astype(bool)
+e = run["eps_m"][m]
+fs = 1.0 / float(run.t[1] - run.t[0])
 temporal = psd(e, fs, nperseg=2**15)
 print(f"CAS at {temporal.f[-1]:.0f} Hz = {temporal.cas[-1] * 1e6:.3f} um (rms of the mean-removed error: {np.std(e) * 1e6:.3f} um)")
-position = ds.y_ref.values[m]
+position = run["y_ref"][m]
 spatial = spatial_psd(position, e)
 band = spatial.f > 20.0  # above 20 cycles/m (periods < 50 mm)
 peak = spatial.f[band][np.argmax(spatial.psd[band])]

@@ -15,6 +15,7 @@ import pytest
 
 from stagelab import sysid
 from stagelab.dualstage import identify as idf
+from stagelab.dualstage import load
 from stagelab.dualstage.params import IDENT_PARAM_NAMES
 from stagelab.dualstage.identify_experiment import cart_forces, step_experiment
 from stagelab.errors import StageConfigError
@@ -284,7 +285,7 @@ def test_identified_stage_file_loads(tmp_path, noisy_fit):
     text = idf.identified_stage_toml(STAGE, noisy_fit)
     p = tmp_path / "identified.toml"
     p.write_text(text, encoding="utf-8")
-    st = DualStage.load(p)
+    st = load(p)
     assert st.k1 == pytest.approx(noisy_fit.value("k1"), rel=1e-9)
     assert st.source("k1") == "identified" and st.source("y_g") == "paper"
     assert st.a == pytest.approx(0.172)
@@ -325,7 +326,7 @@ def test_gaps_in_outputs_from_30_percent(model, truth, experiment):
 
 def test_nonlinear_stand_in_rig(model, truth):
     """Eq. (21) open loop with dynamic LuGre carts: rest state, the data format, and what the linear fit sees."""
-    st = DualStage.load(STAGE)
+    st = load(STAGE)
     x0 = static_equilibrium(st)
     dU = potential_gradient(st.param_vector(), x0[:5])
     assert np.max(np.abs(dU[[0, 2, 4]])) < 1e-9

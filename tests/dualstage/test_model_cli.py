@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from stagelab.cli import app
-from stagelab.dualstage import DualStage, linear_model
+from stagelab.dualstage import linear_model, load
 from stagelab.reproduce.pechgraber2025 import model as model_section
 
 
@@ -46,7 +46,7 @@ def test_modes_set_override_and_bad_value(tmp_path):
 
 
 def test_derived_expressions_match_the_model():
-    s = DualStage.load("pechgraber2025")
+    s = load("pechgraber2025")
     names = {n: getattr(s, n) for n in ("a", "b", "c", "B", "m_p", "x_g", "y_g", "z_g", "J_xx", "J_zz",
                                          "k1", "k2", "k3", "d1", "d2", "d3", "g")}
     derived = model_section._derived(s)

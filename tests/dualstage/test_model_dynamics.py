@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st_
 
-from stagelab.dualstage import DualStage, linear_model, linear_matrices_from_vector, stiction_matrices
+from stagelab.dualstage import linear_matrices_from_vector, linear_model, load, stiction_matrices
 
 from stagelab.dualstage.model import equations as model
 from stagelab.dualstage.model.analysis import fd_linearisation, gravity_preload_effect, modes, reduce_linearisation
@@ -20,7 +20,7 @@ from stagelab.dualstage.model.analysis import modal_analysis
 
 @pytest.fixture(scope="module")
 def stage():
-    return DualStage.load("pechgraber2025")
+    return load("pechgraber2025")
 
 
 small = st_.floats(-2e-3, 2e-3)
@@ -30,7 +30,7 @@ rate = st_.floats(-0.2, 0.2)
 @settings(max_examples=30, deadline=None)
 @given(st_.lists(small, min_size=5, max_size=5))
 def test_mass_matrix_symmetric_positive_definite(q):
-    s = DualStage.load("pechgraber2025")
+    s = load("pechgraber2025")
     M = model.mass_matrix(s, q)
     np.testing.assert_allclose(M, M.T, rtol=0, atol=1e-14)
     assert np.all(np.linalg.eigvalsh(M) > 0)
@@ -236,7 +236,7 @@ def test_statespace_poles_equal_modal_table(stage, regime):
        st_.sampled_from([-1.0, 1.0]))
 def test_linearisation_holds_for_other_parameters(scales, sx, sy):
     """FD linearisation equals the symbolic models for perturbed parameter sets, not only Table 1."""
-    s = DualStage.load("pechgraber2025")
+    s = load("pechgraber2025")
     names = ("m_p", "J_xx", "J_zz", "J_yy", "k1", "k2", "k3", "d2", "d3", "z_g", "a", "c")
     changes = {n: getattr(s, n) * f for n, f in zip(names, scales)}
     changes.update(x_g=sx * abs(s.x_g) * scales[0], y_g=sy * abs(s.y_g) * scales[1])

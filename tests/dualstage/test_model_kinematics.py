@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stagelab.dualstage import DualStage
+from stagelab.dualstage import load
 
 from stagelab.dualstage.model import equations as model
 
@@ -22,7 +22,7 @@ _P = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # Eq. (8)
 
 @pytest.fixture(scope="module")
 def stage():
-    return DualStage.load("pechgraber2025")
+    return load("pechgraber2025")
 
 
 def _R(s, q):

@@ -12,14 +12,14 @@ import math
 import numpy as np
 import pytest
 
-from stagelab.dualstage import DualStage, linear_model, paper_matrices
+from stagelab.dualstage import linear_model, load, paper_matrices
 
 RTOL = 1e-12
 
 
 @pytest.fixture(scope="module")
 def stage():
-    return DualStage.load("pechgraber2025")
+    return load("pechgraber2025")
 
 
 @pytest.fixture(scope="module")

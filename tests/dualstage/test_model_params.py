@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from stagelab.config import load_stage
-from stagelab.dualstage import PARAM_NAMES, DualStage
+from stagelab.dualstage import PARAM_NAMES, load
 from stagelab.errors import StageConfigError
 from stagelab.dualstage.params import FIELD_KEYS
 from stagelab.dualstage.model import _generated
@@ -18,7 +18,7 @@ from stagelab.dualstage.model import _generated
 
 @pytest.fixture(scope="module")
 def stage():
-    return DualStage.load("pechgraber2025")
+    return load("pechgraber2025")
 
 
 # [Pechgraber2025] Table 1, SI (read off the paper, not the stage file)
@@ -63,7 +63,7 @@ def test_negative_d1_is_flagged(stage):
 
 
 def test_override(stage):
-    s = DualStage.load("pechgraber2025", ["flexure.k1=50 kN/m", "friction.r_v=40 N*s/m"])
+    s = load("pechgraber2025", ["flexure.k1=50 kN/m", "friction.r_v=40 N*s/m"])
     assert s.k1 == pytest.approx(5e4)
     # an overridden value is not Table 1's any more: it must not be reported as "paper"
     assert s.source("k1") == "override"
@@ -87,7 +87,7 @@ def test_override(stage):
 )
 def test_bad_values_name_the_key(override, key, words):
     with pytest.raises(StageConfigError) as exc:
-        DualStage.load("pechgraber2025", [override])
+        load("pechgraber2025", [override])
     assert exc.value.key == key
     assert key in str(exc.value)
     assert words in str(exc.value)
@@ -99,7 +99,7 @@ def test_missing_key_named(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text(text)
     with pytest.raises(StageConfigError) as exc:
-        DualStage.load(path)
+        load(path)
     assert exc.value.key == "flexure.k2"
     assert "missing" in str(exc.value)
 
@@ -109,7 +109,7 @@ def test_unknown_key_named(tmp_path):
     path = tmp_path / "typo.toml"
     path.write_text(text)
     with pytest.raises(StageConfigError) as exc:
-        DualStage.load(path)
+        load(path)
     assert exc.value.key == "carts.m_cc"
 
 
@@ -118,7 +118,7 @@ def test_wrong_kind(tmp_path):
     path = tmp_path / "kind.toml"
     path.write_text(text)
     with pytest.raises(StageConfigError) as exc:
-        DualStage.load(path)
+        load(path)
     assert exc.value.key == "kind"
 
 
@@ -160,7 +160,7 @@ def test_generated_code_is_current(tmp_path):
 def _compare_numerically(a, b):
     """Every generated function of ``a`` and ``b`` agrees (for a SymPy version that prints differently)."""
     rng = np.random.default_rng(0)
-    p = DualStage.load("pechgraber2025").param_vector()
+    p = load("pechgraber2025").param_vector()
     for _ in range(3):
         q, qd = rng.normal(0, 1e-2, 5), rng.normal(0, 1e-1, 5)
         for name, args, shape in [("mass_matrix", (p, q), (5, 5)), ("coriolis_vector", (p, q, qd), (5,)),

@@ -2,21 +2,23 @@
 
 import dataclasses
 
+import control as ct
 import numpy as np
 import pytest
 
+from stagelab.control.sos import sos_step_py
+from stagelab.dualstage import load
+from stagelab.dualstage.model.linear import linear_model
 from stagelab.dualstage.sim import trajectories as tr
-from stagelab.dualstage.sim.disturbances import DisturbanceSet, InterferometerNoise, default_disturbances
-from stagelab.dualstage.params import DualStage
-from stagelab.dualstage.sim.simulate import (
-    SimSettings,
-    control_setup,
-    linear_closed_loop,
-    preload_sos_states,
-    simulate,
-)
+from stagelab.dualstage.sim._kernel import _drop_stale_cache
+from stagelab.dualstage.sim.disturbances import DisturbanceSet, InterferometerNoise, SpindleForces, default_disturbances
+from stagelab.dualstage.sim.controller_setup import control_setup, preload_sos_states
+from stagelab.dualstage.sim.linear_loop import linear_closed_loop
+from stagelab.dualstage.sim.result import summary
+from stagelab.dualstage.sim.settings import SimSettings
+from stagelab.dualstage.sim.simulate import simulate
 from stagelab.errors import SimulationError
-from stagelab.signals import rms
+from stagelab.signals import rms, spatial_psd
 
 LINEAR = SimSettings(plant="linear", linear_regime="stiction", sensor_geometry="linear", structural_modes=(),
                      friction=False, coarse=False)
@@ -24,7 +26,7 @@ LINEAR = SimSettings(plant="linear", linear_regime="stiction", sensor_geometry="
 
 @pytest.fixture(scope="module")
 def stage():
-    return DualStage.load("pechgraber2025")
+    return load("pechgraber2025")
 
 
 @pytest.fixture(scope="module")
@@ -47,10 +49,6 @@ def _python_control_loop(stage, ctl, fs=10_000.0):
     [q (3), F (3)] with F = Tout C(Tin (r - q_m)) + f, deviations from the
     gravity equilibrium. Interconnected with ``control.interconnect``.
     """
-    import control as ct
-
-    from stagelab.dualstage.model.linear import linear_model
-
     dt = 1.0 / fs
     lm = linear_model(stage, "stiction")
     Mi = np.linalg.inv(lm.M)
@@ -88,10 +86,8 @@ def pc_loop(stage, ctl):
 
 def test_linear_plant_matches_exact_zoh_closed_loop(stage, ctl, pc_loop):
     """Disturbances off, linear stiction plant: RK4 kernel == python-control's exact ZOH loop to 1e-6 relative."""
-    import control as ct
-
     traj = tr.steps(ctl.U_st, ctl.D_dec_st, ctl.K_dec_st, size=1e-5, t_dwell=0.05)
-    ds = simulate(stage, traj, disturbances=False, settings=LINEAR, control=ctl)
+    ds = simulate(stage, traj, disturbances=False, settings=LINEAR, control=ctl).to_dataset()
     assert np.abs(np.linalg.eigvals(pc_loop.A)).max() < 1.0
     u = np.zeros((9, traj.n))
     u[:3] = traj.q_ref.T
@@ -134,7 +130,7 @@ def _pc_covariance(cl, sigma):
 
 
 def test_static_equilibrium_with_gravity_preload(stage, ctl):
-    ds = simulate(stage, tr.static(0.05), disturbances=False, control=ctl)
+    ds = simulate(stage, tr.static(0.05), disturbances=False, control=ctl).to_dataset()
     assert float(np.abs(_q(ds)).max()) < 1e-12
     # the actuators hold the gravity torque m_p g y_g from the first sample
     assert float(ds.F_b[0]) == pytest.approx(float(ds.F_b[-1]), rel=1e-9)
@@ -145,7 +141,7 @@ def test_substep_halving_changes_result_below_one_percent(stage, ctl):
     traj = tr.traverse(0.02, stop=0.04, t_pre=0.05, t_post=0.05)
     e = []
     for n_sub in (1, 2):
-        ds = simulate(stage, traj, disturbances=False, control=ctl, settings=SimSettings(n_sub=n_sub))
+        ds = simulate(stage, traj, disturbances=False, control=ctl, settings=SimSettings(n_sub=n_sub)).to_dataset()
         e.append(ds.eps_m_true.values)
     assert np.abs(e[1] - e[0]).max() < 0.01 * np.abs(e[1]).max()
 
@@ -153,9 +149,9 @@ def test_substep_halving_changes_result_below_one_percent(stage, ctl):
 def test_substep_halving_at_100mm_s_from_the_automatic_choice(stage, ctl):
     """At 100 mm/s the bristle rate needs 5 substeps (chosen automatically); halving them changes < 1 %."""
     traj = tr.traverse(0.1, stop=0.1, t_pre=0.05, t_post=0.05)
-    auto = simulate(stage, traj, disturbances=False, control=ctl)
+    auto = simulate(stage, traj, disturbances=False, control=ctl).to_dataset()
     assert auto.attrs["n_sub"] == 5
-    fine = simulate(stage, traj, disturbances=False, control=ctl, settings=SimSettings(n_sub=10))
+    fine = simulate(stage, traj, disturbances=False, control=ctl, settings=SimSettings(n_sub=10)).to_dataset()
     a, f = auto.eps_m_true.values, fine.eps_m_true.values
     assert np.abs(f - a).max() < 0.01 * np.abs(f).max()
     # too few substeps: the stiff bristle states blow up, reported as an error, never as NaN
@@ -164,7 +160,7 @@ def test_substep_halving_at_100mm_s_from_the_automatic_choice(stage, ctl):
 
 
 def test_undisturbed_traverse_has_sub_micrometre_constant_velocity_error(stage, ctl):
-    ds = simulate(stage, tr.traverse(0.01), disturbances=False, control=ctl)
+    ds = simulate(stage, tr.traverse(0.01), disturbances=False, control=ctl).to_dataset()
     assert ds.sizes["t"] == 730_000
     m = ds.measuring.values.astype(bool)
     assert float(np.abs(ds.eps_m_abs_true.values[m]).max()) < 1e-6
@@ -176,7 +172,7 @@ def test_static_interferometer_noise_matches_closed_loop_prediction(stage, ctl, 
     sigma = 5e-9
     dset = DisturbanceSet((InterferometerNoise("interferometer_noise", rms=sigma),))
     traj = tr.static(3.0, t_settle=0.2)
-    ds = simulate(stage, traj, disturbances=dset, settings=LINEAR, control=ctl, seed=3)
+    ds = simulate(stage, traj, disturbances=dset, settings=LINEAR, control=ctl, seed=3).to_dataset()
     P = pc_noise_cov
     m = ds.measuring.values.astype(bool)
     y = 0.5 * (ds.y1.values + ds.y2.values)
@@ -190,7 +186,7 @@ def test_nonlinear_static_noise_close_to_linear_prediction(stage, ctl, pc_noise_
     sigma = 5e-9
     dset = DisturbanceSet((InterferometerNoise("interferometer_noise", rms=sigma),))
     ds = simulate(stage, tr.static(2.0, t_settle=0.2), disturbances=dset, control=ctl, seed=4,
-                  settings=SimSettings(structural_modes=()))
+                  settings=SimSettings(structural_modes=())).to_dataset()
     P = pc_noise_cov
     m = ds.measuring.values.astype(bool)
     assert rms(ds.theta.values[m]) == pytest.approx(np.sqrt(P[2, 2]), rel=0.15)
@@ -199,9 +195,9 @@ def test_nonlinear_static_noise_close_to_linear_prediction(stage, ctl, pc_noise_
 def test_same_seed_identical_other_seed_different(stage, ctl):
     dset = default_disturbances({"spindle": 0.5, "frame": 0.3, "actuator_noise": 0.01})
     traj = tr.traverse(0.05, stop=0.03, t_pre=0.02, t_post=0.02)
-    a = simulate(stage, traj, disturbances=dset, seed=7, control=ctl)
-    b = simulate(stage, traj, disturbances=dset, seed=7, control=ctl)
-    c = simulate(stage, traj, disturbances=dset, seed=8, control=ctl)
+    a = simulate(stage, traj, disturbances=dset, seed=7, control=ctl).to_dataset()
+    b = simulate(stage, traj, disturbances=dset, seed=7, control=ctl).to_dataset()
+    c = simulate(stage, traj, disturbances=dset, seed=8, control=ctl).to_dataset()
     assert np.array_equal(a.eps_m.values, b.eps_m.values)
     assert not np.array_equal(a.eps_m.values, c.eps_m.values)
     assert a.attrs["seed"] == 7 and a.attrs["stage"] == "pechgraber2025"
@@ -215,7 +211,7 @@ def test_saturation_is_detected(stage, ctl):
 
 def test_saturation_clip_runs(stage, ctl):
     ds = simulate(stage, tr.static(0.01), disturbances=False, control=ctl,
-                  settings=SimSettings(force_limit=1.6, saturation="clip"))
+                  settings=SimSettings(force_limit=1.6, saturation="clip")).to_dataset()
     assert float(np.abs(ds.F_b).max()) <= 1.6 + 1e-12
 
 
@@ -230,15 +226,13 @@ def test_unstable_controller_is_detected(stage, ctl):
 
 def test_spindle_mode_follows_pusher(stage, ctl):
     traj = tr.traverse(0.01, stop=0.03, t_pre=0.05, t_post=0.05)
-    ds = simulate(stage, traj, mode="spindle", disturbances=False, control=ctl)
+    ds = simulate(stage, traj, mode="spindle", disturbances=False, control=ctl).to_dataset()
     # platform pressed on the pusher: follows the reference within the contact compliance
     assert float(np.abs(ds.y1 - ds.y_ref).max()) < 50e-6
     assert ds.attrs["mode"] == "spindle"
 
 
 def test_preload_sos_states_gives_constant_output(ctl):
-    from stagelab.control.sos import sos_step_py
-
     sos = ctl.sos[0]
     zi = preload_sos_states(sos, 2.5)
     ys = [sos_step_py(sos, zi, 0.0) for _ in range(50)]
@@ -247,13 +241,11 @@ def test_preload_sos_states_gives_constant_output(ctl):
 
 def test_open_loop_forces_step_matches_linear_static_deflection(stage, ctl):
     """Open loop, a small F_b step below stiction: the platform settles at K_st^-1 W f (carts held)."""
-    from stagelab.dualstage.model.linear import linear_model
-
     traj = tr.static(3.0)
     f = np.zeros((traj.n, 3))
     f[traj.t >= 0.1, 1] = 0.2
     ds = simulate(stage, traj, disturbances=False, control=ctl, open_loop_forces=f,
-                  settings=SimSettings(structural_modes=()))
+                  settings=SimSettings(structural_modes=())).to_dataset()
     assert ds.attrs["open_loop"] == 1
     expect = linear_model(stage, "stiction").static_deflection([0.0, 0.2, 0.0])
     got = np.array([ds.y1.values[-1], ds.y2.values[-1], ds.theta.values[-1]])
@@ -270,13 +262,10 @@ def test_spindle_mode_contact_loss_is_detected(stage, ctl):
 
 def test_spatial_spectrum_peaks_at_pitch_harmonics(stage, ctl):
     """Fig. 12 (right): errors periodic in distance appear at multiples of 1/p at any velocity."""
-    from stagelab.dualstage.sim.disturbances import SpindleForces
-    from stagelab.signals import spatial_psd
-
     dset = DisturbanceSet((SpindleForces("spindle", amplitude=0.5, orders=(1.0, 2.0), relative=(0.0, 1.0)),))
     for v in (0.02, 0.05):
         ds = simulate(stage, tr.traverse(v, stop=0.12, t_pre=0.05, t_post=0.05), disturbances=dset, control=ctl,
-                      settings=SimSettings(structural_modes=()), seed=1)
+                      settings=SimSettings(structural_modes=()), seed=1).to_dataset()
         m = ds.measuring.values.astype(bool)
         sp = spatial_psd(ds.y_ref.values[m], ds.eps_m.values[m], dx=2.5e-5, nperseg=4000)  # 10 /m bins
         assert sp.peak(f_min=50.0) == pytest.approx(2 / stage.pitch, rel=0.03)
@@ -285,9 +274,9 @@ def test_spatial_spectrum_peaks_at_pitch_harmonics(stage, ctl):
 def test_record_every_and_chunks_do_not_change_the_result(stage, ctl):
     dset = default_disturbances({"spindle": 0.5, "actuator_noise": 0.05})
     traj = tr.traverse(0.05, stop=0.025, t_pre=0.02, t_post=0.02)
-    full = simulate(stage, traj, disturbances=dset, control=ctl, seed=5)
+    full = simulate(stage, traj, disturbances=dset, control=ctl, seed=5).to_dataset()
     thin = simulate(stage, traj, disturbances=dset, control=ctl, seed=5,
-                    settings=SimSettings(record_every=10, chunk=777))
+                    settings=SimSettings(record_every=10, chunk=777)).to_dataset()
     assert thin.sizes["t"] == (traj.n + 9) // 10
     assert np.array_equal(thin.y1.values, full.y1.values[::10])
     assert np.array_equal(thin.F_b.values, full.F_b.values[::10])
@@ -302,16 +291,14 @@ def test_fig10_large_step_error_is_cart_breakaway(stage, ctl):
     gives the same relative error at both sizes (feed-forward and controller are linear), and
     doubling r_c, r_s brings the nonlinear error back to the 5e-5 value.
     """
-    from stagelab.dualstage.sim.simulate import summary
-
     rel = {}
     for size in (5e-5, 1e-4):
         traj = tr.steps(ctl.U_st, ctl.D_dec_st, ctl.K_dec_st, size=size)
-        lin = simulate(stage, traj, disturbances=False, control=ctl, settings=LINEAR)
+        lin = simulate(stage, traj, disturbances=False, control=ctl, settings=LINEAR).to_dataset()
         rel[size] = summary(lin)["step_error_rel_max"]
     assert rel[1e-4] == pytest.approx(rel[5e-5], rel=1e-6) and rel[1e-4] < 0.01
     traj = tr.steps(ctl.U_st, ctl.D_dec_st, ctl.K_dec_st, size=1e-4)
-    ds = simulate(stage, traj, disturbances=False, control=ctl)
+    ds = simulate(stage, traj, disturbances=False, control=ctl).to_dataset()
     F = np.column_stack([ds.F_a, ds.F_b, ds.F_c])
     assert float(np.abs(F).max()) < 0.5 * stage.F_max  # far from saturation
     assert summary(ds)["step_error_rel_max"] > 0.05
@@ -319,15 +306,13 @@ def test_fig10_large_step_error_is_cart_breakaway(stage, ctl):
     flex = max(float(np.abs(ds.y1 - ds.yc1).max()), float(np.abs(ds.y2 - ds.yc2).max())) * stage.k1
     assert flex > stage.friction.r_c and flex > 0.95 * stage.friction.r_s
     stiff = dataclasses.replace(stage, friction=dataclasses.replace(stage.friction, r_c=4.0, r_s=5.0))
-    ds2 = simulate(stiff, traj, disturbances=False, control=ctl)
+    ds2 = simulate(stiff, traj, disturbances=False, control=ctl).to_dataset()
     assert summary(ds2)["step_error_rel_max"] < 0.025
     assert float(np.abs(ds2.yc1).max()) < 6e-6
 
 
 def test_numba_cache_dropped_when_the_compiled_model_changes(tmp_path, monkeypatch):
     """The kernel's cache (keyed by numba on _kernel.py only) is deleted when _generated.py or kernels.py change."""
-    from stagelab.dualstage.sim._kernel import _drop_stale_cache
-
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
     here = tmp_path / "sim"
     here.mkdir()

@@ -1,12 +1,17 @@
 """CLI and disturbance-model tests of the dual-stage simulation."""
 
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import xarray as xr
 from typer.testing import CliRunner
 
 from stagelab.cli import app
+from stagelab.cli.dualstage_simulate import figure_status, parse_case
+from stagelab.config import load_stage
+from stagelab.dualstage.sim._calibration import CALIBRATED
 from stagelab.dualstage.sim.disturbances import (
     DisturbanceSet,
     FrameVibration,
@@ -14,7 +19,11 @@ from stagelab.dualstage.sim.disturbances import (
     default_disturbances,
     from_stage_document,
 )
+from stagelab.dualstage.sim.result import summary
+from stagelab.dualstage.sim.settings import SimCase
+from stagelab.dualstage.sim.simulate import load_disturbances
 from stagelab.errors import StageConfigError
+from stagelab.plots.dualstage import _disturbance_label
 
 runner = CliRunner()
 
@@ -32,10 +41,6 @@ def test_cli_static_json_and_netcdf(tmp_path):
     assert 10 < data["static_rms_nm"] < 1000
     assert data["status"]["static_rms_nm"] == "calibrated"  # matched by calibration, not predicted
     assert data["status"]["eps_m_abs_rms_um"] == "predicted"
-    import xarray as xr
-
-    from stagelab.dualstage.sim.simulate import summary
-
     with xr.open_dataset(nc, engine="h5netcdf") as ds:
         assert ds.attrs["seed"] == 2
         assert "eps_m" in ds and ds.sizes["t"] == 5001
@@ -118,10 +123,6 @@ def test_stage_table_parsing():
 
 
 def test_bundled_stage_disturbances_match_calibration_module():
-    from stagelab.config import load_stage
-    from stagelab.dualstage.sim._calibration import CALIBRATED
-    from stagelab.dualstage.sim.simulate import load_disturbances
-
     d = load_disturbances(load_stage("pechgraber2025"))
     assert "calibrated" in d.label
     assert d["spindle"].amplitude == pytest.approx(CALIBRATED["spindle"], rel=1e-5)
@@ -131,8 +132,6 @@ def test_bundled_stage_disturbances_match_calibration_module():
 
 
 def test_figure_status_labels_only_the_calibration_cases():
-    from stagelab.cli.dualstage_simulate import figure_status
-
     pay = {"eps_m_rms_um": 7.5, "eps_m_abs_rms_um": 8.3, "peak_error_um": 20.0}
     assert figure_status(pay, "traverse", "dual", 10.0, True)["eps_m_rms_um"] == "calibrated"
     assert figure_status(pay, "traverse", "dual", 100.0, True)["eps_m_rms_um"] == "calibrated"
@@ -145,13 +144,32 @@ def test_figure_status_labels_only_the_calibration_cases():
 
 
 def test_figure_titles_name_the_disturbances():
-    from types import SimpleNamespace
-
-    from stagelab.plots.dualstage import _disturbance_label
-
     def run(label):
         return SimpleNamespace(attrs={"disturbances": label})
 
     assert _disturbance_label([run("none")]) == "no disturbances"
     assert _disturbance_label([run("stage file [disturbances] (calibrated)")]) == "disturbances calibrated"
     assert _disturbance_label([run("none"), run("default (calibrated)")]) == "custom disturbances"
+
+
+def test_cli_options_become_one_validated_case():
+    case = parse_case("10mm/s", None, False, "dual", False, 3)
+    assert case == SimCase("traverse", velocity=pytest.approx(0.01), mode="dual", disturbances=True, seed=3)
+    assert case.velocity_mm_s == pytest.approx(10.0)
+    assert parse_case(None, "2 s", False, "spindle", True, 0).duration == 2.0
+    assert parse_case(None, None, True, "dual", False, 0).trajectory == "steps"
+    with pytest.raises(StageConfigError, match="exactly one"):
+        parse_case("10mm/s", "1 s", False, "dual", False, 0)
+    with pytest.raises(StageConfigError, match="dual-stage mode only"):
+        parse_case(None, None, True, "spindle", False, 0)
+    with pytest.raises(StageConfigError, match="'dual' or 'spindle'"):
+        parse_case(None, "1 s", False, "triple", False, 0)
+
+
+def test_simulation_case_rejects_inconsistent_fields():
+    with pytest.raises(StageConfigError, match="velocity goes with trajectory 'traverse'"):
+        SimCase("static", velocity=0.01, duration=1.0)
+    with pytest.raises(StageConfigError, match="positive duration"):
+        SimCase("static", duration=-1.0)
+    with pytest.raises(StageConfigError, match="expected one of traverse, static, steps"):
+        SimCase("circle")

@@ -17,10 +17,23 @@ import typer
 
 from rich.markup import escape
 
-from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors
+from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, err_console, handle_errors
 from stagelab.cli.common import print_table as _print_table
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
+from stagelab.control import loop_margins, place_notches, write_c_header
+from stagelab.control import write_json as write_doc
+from stagelab.dualstage import load
+from stagelab.dualstage.control.controller import (
+    TABLE1_NOTCHES,
+    analyze_loops,
+    bode_data,
+    build_control,
+    export_document,
+    tune_control,
+)
+from stagelab.errors import StageConfigError
+from stagelab.linear.frd import read_frd_csv
 
 __all__ = ["register", "loop", "tune", "export"]
 
@@ -38,8 +51,6 @@ def _os_errors(func):
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
-        from stagelab.errors import StageConfigError
-
         try:
             return func(*args, **kwargs)
         except OSError as exc:
@@ -50,17 +61,9 @@ def _os_errors(func):
 
 
 def _check_fs(fs: float) -> float:
-    from stagelab.errors import StageConfigError
-
     if not (math.isfinite(fs) and fs > 0):
         raise StageConfigError(f"expected a positive sampling frequency [Hz], received {fs!r}", key="fs")
     return fs
-
-
-def _stage(stage: str, overrides):
-    from stagelab.dualstage.params import DualStage
-
-    return DualStage.load(stage, overrides or ())
 
 
 def _print_loop_table(analysis, title: str) -> None:
@@ -72,8 +75,6 @@ def _print_loop_table(analysis, title: str) -> None:
 
 
 def _warn_unstable(analysis) -> None:
-    from stagelab.cli.common import err_console
-
     bad = [reg for reg, ok in analysis.mimo_stable.items() if not ok]
     if bad:
         err_console.print(f"warning: the closed loop is UNSTABLE in the {' and '.join(bad)} regime(s) "
@@ -81,7 +82,6 @@ def _warn_unstable(analysis) -> None:
 
 
 def _figure(ctrl, analysis, discrete, fs, delay):
-    from stagelab.dualstage.control.controller import bode_data
     from stagelab.plots.control import loops_figure  # matplotlib only when a figure is asked for
 
     return loops_figure(bode_data(ctrl, discrete=discrete, fs=fs, delay=delay), analysis)
@@ -100,12 +100,10 @@ def loop(
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Loop table of Table 1's controller per decoupled channel and regime (margins, MIMO stability)."""
-    from stagelab.dualstage.control.controller import analyze_loops, build_control
-
     started = time.time()
     _check_fs(fs)
     check_outputs(json_path=json_path, plot_path=plot_path)
-    st = _stage(stage, overrides)
+    st = load(stage, overrides or ())
     ctrl = build_control(st)
     a = analyze_loops(ctrl, discrete=discrete, fs=fs, delay=delay)
     kind = f"discrete, fs = {fs:g} Hz{', delay' if delay else ''}" if discrete else "continuous"
@@ -147,17 +145,12 @@ def tune(
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Tune PID gains for a crossover and phase margin (notches kept) and report the loop table."""
-    from stagelab.control import place_notches
-    from stagelab.linear.frd import read_frd_csv
-    from stagelab.dualstage.control.controller import TABLE1_NOTCHES, analyze_loops, tune_control
-    from stagelab.errors import StageConfigError
-
     started = time.time()
     _check_fs(fs)
     if auto_notch is not None and no_notches:
         raise StageConfigError("--auto-notch and --no-notches exclude each other", key="auto_notch")
     check_outputs(json_path=json_path, plot_path=plot_path)
-    st = _stage(stage, overrides)
+    st = load(stage, overrides or ())
     if auto_notch is not None:
         frd = read_frd_csv(auto_notch, min_points=16)
         f_frd, h_frd = frd.freqs_hz, frd.siso
@@ -186,8 +179,6 @@ def tune(
     _warn_unstable(a)
     frd_loop = None
     if auto_notch is not None:
-        from stagelab.control import loop_margins
-
         c0 = ctrl.controllers[0]
         if discrete:
             d0 = c0.discretize(fs, delay=delay)
@@ -230,17 +221,12 @@ def export(
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Write the discrete controller: per-channel SOS, U^-1 and W_r^-1 U^-T of both regimes, cross-fade, coarse gain."""
-    from stagelab.control import write_c_header
-    from stagelab.control import write_json as write_doc
-    from stagelab.dualstage.control.controller import build_control, export_document, tune_control
-    from stagelab.errors import StageConfigError
-
     started = time.time()
     _check_fs(fs)
     if fmt not in ("json", "c"):
         raise StageConfigError(f"expected --format json or c, received {fmt!r}", key="format")
     check_outputs(json_path=json_path)
-    st = _stage(stage, overrides)
+    st = load(stage, overrides or ())
     if fc is None:
         ctrl = build_control(st)
         source = "Table 1"

@@ -23,6 +23,7 @@ from stagelab.dualstage import identify as idf
 from stagelab.dualstage.control.modal import modal_decoupling
 from stagelab.dualstage.identify_experiment import step_experiment
 from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear
+from stagelab.dualstage.loader import load
 from stagelab.dualstage.iodata import FRD_CHANNELS, FRD_COMMENT, read_record, write_csv, write_netcdf
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
@@ -47,7 +48,7 @@ def _quantity(text: str, unit: str, key: str) -> float:
 
 def _load(stage: str, overrides):
     doc = load_stage(stage, list(overrides or ()))
-    return doc, DualStage.from_document(doc)
+    return doc, load(doc)
 
 
 @handle_errors

@@ -12,18 +12,19 @@ import typer
 from stagelab.cli.common import JsonOption, SetOption, console, handle_errors, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
+from stagelab.config import load_stage
+from stagelab.dualstage import linear_model, load
+from stagelab.dualstage.model.analysis import gravity_preload_effect
+from stagelab.dualstage.model.analysis import modes as modal_tables
 
 __all__ = ["register", "modes", "modes_payload"]
 
 
 def modes_payload(stage, *, cart_mass: bool = False) -> dict:
     """The numbers of ``stagelab dualstage modes`` (SI, nested lists)."""
-    from stagelab.dualstage import linear_model
-    from stagelab.dualstage.model.analysis import gravity_preload_effect, modes as _modes
-
     st = linear_model(stage, "stiction")
     sl = linear_model(stage, "sliding", cart_mass=cart_mass)
-    res = _modes(stage, cart_mass=cart_mass)
+    res = modal_tables(stage, cart_mass=cart_mass)
     pre = gravity_preload_effect(stage)
     return {
         "stage": stage.name,
@@ -58,13 +59,10 @@ def _print_matrix(title: str, X, rows, cols) -> None:
 @handle_errors
 def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], cart_mass: bool,
            html_dir: Optional[Path] = None) -> None:
-    from stagelab.config import load_stage
-    from stagelab.dualstage import DualStage
-
     started = time.time()
     check_outputs(json_path=json_path)
     doc = load_stage(stage_name, overrides)
-    stage = DualStage.from_document(doc)
+    stage = load(doc)
     out = modes_payload(stage, cart_mass=cart_mass)
     q, f = out["coords"], out["inputs"]
     _print_matrix("M (both regimes) [kg, kg m, kg m^2]", out["M"], q, q)

@@ -20,8 +20,15 @@ from stagelab.cli.common import (JsonOption, PlotOption, SetOption, atomic_write
                                  print_table)
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
+from stagelab.config import load_stage
+from stagelab.dualstage import load
+from stagelab.dualstage.sim.controller_setup import control_setup
+from stagelab.dualstage.sim.settings import SimCase, SimSettings
+from stagelab.dualstage.sim.simulate import load_disturbances, simulate
+from stagelab.errors import StageConfigError
+from stagelab.units import parse_quantity
 
-__all__ = ["register", "simulate_cmd", "payload", "figure_status", "CALIBRATION_CASES"]
+__all__ = ["register", "simulate_cmd", "parse_case", "payload", "figure_status", "CALIBRATION_CASES"]
 
 
 #: The runs whose figure the default disturbances were calibrated to ([Pechgraber2025] Sec. 6.3):
@@ -53,7 +60,7 @@ def figure_status(pay: dict, kind: str, mode: str, velocity_mm_s: float | None, 
 
 
 def payload(summ: dict, kind: str) -> dict:
-    """JSON payload of the command from :func:`stagelab.dualstage.sim.simulate.summary` (people's units)."""
+    """JSON payload of the command from :func:`stagelab.dualstage.sim.result.summary` (people's units)."""
     out = {
         "eps_m_rms_um": summ["eps_m_rms"] * 1e6,
         "eps_m_abs_rms_um": summ["eps_m_abs_rms"] * 1e6,
@@ -76,6 +83,21 @@ def payload(summ: dict, kind: str) -> dict:
     return out
 
 
+def parse_case(velocity: str | None, static: str | None, steps: bool, mode: str, no_disturbances: bool,
+               seed: int) -> SimCase:
+    """The run the options ask for, validated once: exactly one of ``--velocity``, ``--static``, ``--steps``."""
+    chosen = [x for x in (velocity is not None, static is not None, steps) if x]
+    if len(chosen) != 1:
+        raise StageConfigError("choose exactly one of --velocity V, --static T, --steps", key="trajectory")
+    if velocity is not None:
+        return SimCase("traverse", velocity=parse_quantity(velocity, "m/s", key="--velocity"), mode=mode,
+                       disturbances=not no_disturbances, seed=seed)
+    if static is not None:
+        return SimCase("static", duration=parse_quantity(static, "s", key="--static"), mode=mode,
+                       disturbances=not no_disturbances, seed=seed)
+    return SimCase("steps", mode=mode, disturbances=not no_disturbances, seed=seed)
+
+
 @handle_errors
 def simulate_cmd(
     stage: str = typer.Argument("pechgraber2025", help="Bundled stage name or path to a stage TOML file."),
@@ -93,41 +115,18 @@ def simulate_cmd(
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar."),
 ) -> None:
     """Simulate the sampled-data closed loop at 10 kHz and report the measurement error (Eqs. (34)-(35))."""
-    from stagelab.config import load_stage
-    from stagelab.dualstage.sim import trajectories as tr
-    from stagelab.dualstage.params import DualStage
-    from stagelab.dualstage.sim.simulate import SimSettings, control_setup, load_disturbances, simulate, summary
-    from stagelab.errors import StageConfigError
-    from stagelab.units import parse_quantity
-
     started = time.time()
     check_outputs(json_path=json_path, plot_path=plot_path)
-    chosen = [x for x in (velocity is not None, static is not None, steps) if x]
-    if len(chosen) != 1:
-        raise StageConfigError("choose exactly one of --velocity V, --static T, --steps", key="trajectory")
-    if mode not in ("dual", "spindle"):
-        raise StageConfigError(f"expected --mode dual or spindle, received {mode!r}", key="mode")
+    case = parse_case(velocity, static, steps, mode, no_disturbances, seed)
     doc = load_stage(stage, overrides or ())
-    st = DualStage.from_document(doc)
+    st = load(doc)
     ctl = control_setup(st)
-    v_mm_s = None
-    if velocity is not None:
-        v_si = parse_quantity(velocity, "m/s", key="--velocity")
-        traj = tr.traverse(v_si)
-        kind = "traverse"
-        v_mm_s = v_si * 1e3
-    elif static is not None:
-        traj = tr.static(parse_quantity(static, "s", key="--static"), t_settle=0.2)
-        kind = "static"
-    else:
-        if mode == "spindle":
-            raise StageConfigError("--steps runs in the dual-stage mode only", key="mode")
-        traj = tr.steps(ctl.U_st, ctl.D_dec_st, ctl.K_dec_st)
-        kind = "steps"
-    dset = False if no_disturbances else load_disturbances(doc)
-    ds = simulate(st, traj, mode=mode, disturbances=dset, seed=seed, control=ctl, settings=SimSettings(),
-                  progress=progress)
-    summ = summary(ds)
+    traj = case.build_trajectory(ctl)
+    kind, mode, v_mm_s = case.trajectory, case.mode, case.velocity_mm_s
+    dset = load_disturbances(doc) if case.disturbances else False
+    run = simulate(st, traj, mode=mode, disturbances=dset, seed=case.seed, control=ctl, settings=SimSettings(),
+                   progress=progress)
+    summ = run.summary()
     pay = payload(summ, kind)
     label = "none" if no_disturbances else "calibrated (matched to the paper's figures, not predicted)"
     pay["disturbances"] = label
@@ -159,35 +158,29 @@ def simulate_cmd(
         rows.append(frow("max step error / step size", "step_error_max_pct", "%"))
     rows.append(["controller samples", pay["steps"], "", "", ""])
     rows.append(["wall time", pay["wall_s"], "s", "", ""])
-    print_table(f"dualstage simulate: {kind}, {mode} mode, seed {seed}", ["quantity", "value", "unit", "status", "paper"],
+    print_table(f"dualstage simulate: {kind}, {mode} mode, seed {case.seed}", ["quantity", "value", "unit", "status", "paper"],
                 rows,
                 caption=f"disturbances: {label}; measurement phase of the run")
     if out is not None:
-        data = ds.to_netcdf(engine="h5netcdf")
+        data = run.to_dataset().to_netcdf(engine="h5netcdf")
         atomic_write_bytes(out, bytes(data))
         console.print(f"wrote {out}")
     plots = {}
     if plot_path is not None and kind == "traverse":  # Fig. 12 beside the Fig. 11 figure
-        plots[Path(plot_path).with_name(Path(plot_path).stem + "_fig12.png")] = lambda: _figure(ds, "spectra", mode)
+        plots[Path(plot_path).with_name(Path(plot_path).stem + "_fig12.png")] = lambda: _figure(run, "spectra")
     emit(pay, json_path=json_path, plot_path=plot_path, html_dir=html_dir, dpi=110,
-         figure=lambda: _figure(ds, kind, mode), plots=plots,
+         figure=lambda: _figure(run, kind), plots=plots,
          report=Report(f"Dual-stage simulation ({kind}, {mode})", stages=[doc], results=[("Measurement error", pay)],
-                       errata_keys=["pechgraber2025/simulation"], seeds=seed, started=started))
+                       errata_keys=["pechgraber2025/simulation"], seeds=case.seed, started=started))
 
 
-def _figure(ds, kind: str, mode: str):
-    """The figure of a run: Fig. 10 (steps), the static hold, Fig. 11 (traverse) or Fig. 12 (its spectra)."""
-    from stagelab.plots import dualstage as pdp  # matplotlib only when a figure is asked for
-
+def _figure(run, kind: str):
+    """The figure of a run (:meth:`SimulationResult.plot`), or with ``kind="spectra"`` Fig. 12 of its error."""
     if kind == "spectra":
-        return pdp.spectra_figure([ds])
-    if kind == "steps":
-        return pdp.steps_figure(ds)
-    if kind == "static":
-        return pdp.static_hold_figure(ds)
-    if mode == "spindle":
-        return pdp.traverse_figure(ds, spindle=ds)  # the SD run in both error panels, labelled SD
-    return pdp.traverse_figure(ds)
+        from stagelab.plots import dualstage as pdp  # matplotlib only when a figure is asked for
+
+        return pdp.spectra_figure([run.to_dataset()])
+    return run.plot()
 
 
 def register(group: typer.Typer) -> None:

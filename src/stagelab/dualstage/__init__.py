@@ -1,5 +1,6 @@
 """[Pechgraber2025]: the 3-DoF dual-stage metrology platform.
 
+- :func:`load`: a stage (bundled name or file, plus ``"dotted.key=VALUE"`` overrides) as a :class:`DualStage`;
 - :mod:`~stagelab.dualstage.params`: :class:`DualStage`, the validated stage parameters (Table 1);
 - :mod:`~stagelab.dualstage.model.equations`: the nonlinear 5-coordinate model, Eq. (21) (generated code);
 - :mod:`~stagelab.dualstage.model.linear`: the stiction and sliding linear models, Eqs. (23)-(25);
@@ -29,9 +30,11 @@ from stagelab.dualstage.model.equations import (
     mass_matrix,
     rhs,
 )
+from stagelab.dualstage.loader import load
 from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
 
 __all__ = [
+    "load",
     "DualStage",
     "PARAM_NAMES",
     "COORD_NAMES",

@@ -26,6 +26,7 @@ from typing import Mapping
 import numpy as np
 
 from stagelab.config import load_stage, toml_writer
+from stagelab.dualstage.loader import load
 from stagelab.dualstage.model._generated import PARAM_NAMES
 from stagelab.dualstage.model.linear import linear_matrices_from_vector
 from stagelab.dualstage.params import IDENT_PARAM_NAMES, PARAMETERS, DualStage
@@ -34,7 +35,6 @@ from stagelab.sysid.model import GreyBoxModel, simulate_outputs
 from stagelab.sysid.results import IdentificationResult
 
 __all__ = [
-    "dualstage_of",
     "stiction_model",
     "stage_parameters",
     "sensor_noise_cov",
@@ -42,13 +42,6 @@ __all__ = [
     "simulate_record",
     "identified_stage_toml",
 ]
-
-
-def dualstage_of(stage) -> DualStage:
-    """``stage`` as a :class:`DualStage` (loaded by name or path unless it is one)."""
-    if isinstance(stage, DualStage):
-        return stage
-    return DualStage.load(stage)
 
 
 def stage_parameters(stage) -> dict[str, float]:
@@ -59,7 +52,7 @@ def stage_parameters(stage) -> dict[str, float]:
     stage : str, Path, StageDocument or DualStage
         Bundled name, path of a ``kind = "dualstage"`` stage file, or a loaded stage.
     """
-    st = dualstage_of(stage)
+    st = load(stage)
     return dict(zip(PARAM_NAMES, (float(v) for v in st.param_vector())))
 
 
@@ -135,7 +128,7 @@ def sensor_noise_cov(stage, noise: float) -> np.ndarray:
     H_ifm, Table 1), so ``q_r = C_ifm^-1 s`` carries ``noise^2 C_ifm^-1 C_ifm^-T``:
     theta is about ``sqrt(2) noise / H_ifm`` and correlated (about 0.7) with y1.
     """
-    st = dualstage_of(stage)
+    st = load(stage)
     Ci = np.linalg.inv(st.interferometer_matrix())
     return float(noise) ** 2 * (Ci @ Ci.T)
 
@@ -182,7 +175,7 @@ def simulate_record(
         With outputs; the carts are held (stiction), so no cart columns.
     """
     inputs.require_uniform()
-    st = dualstage_of(stage)
+    st = load(stage)
     model = stiction_model(st, values)
     y = simulate_outputs(model, inputs.inputs, inputs.dt)
     sig = sensor_noise_std(st, noise)

@@ -27,7 +27,8 @@ from typing import Any
 import numpy as np
 
 from stagelab.errors import StageConfigError
-from stagelab.dualstage.identify import dualstage_of, stiction_model
+from stagelab.dualstage.identify import stiction_model
+from stagelab.dualstage.loader import load
 from stagelab.dualstage.iodata import IORecord
 from stagelab.sysid.model import simulate_states
 
@@ -132,7 +133,7 @@ def step_experiment(
         raise StageConfigError(f"safety must lie in (0, 1), got {safety}", "safety")
     if not dt > 0 or not step_duration > 10 * dt or lead < 0:
         raise StageConfigError(f"need dt > 0, step_duration > 10 dt and lead >= 0, got {dt}, {step_duration}, {lead}")
-    st = dualstage_of(stage)
+    st = load(stage)
     r_s = float(st.friction.r_s)
     F_max = float(st.F_max)
     model = stiction_model(st)

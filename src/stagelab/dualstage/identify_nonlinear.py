@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
-from stagelab.dualstage.identify import dualstage_of
+from stagelab.dualstage.loader import load
 from stagelab.dualstage.model.equations import potential_gradient
 from stagelab.dualstage.model.kernels import accelerations
 from stagelab.errors import SimulationError
@@ -95,7 +95,7 @@ def static_equilibrium(stage) -> np.ndarray:
     Solves dU/dq = 0 for (y1, y2, theta) with yc1 = yc2 = 0 (Newton), then sets the
     bristle deflections z_i so that the friction holds the flexure force on each cart.
     """
-    st = dualstage_of(stage)
+    st = load(stage)
     p = st.param_vector()
     q = np.zeros(5)
     idx = [0, 2, 4]
@@ -146,7 +146,7 @@ def simulate_open_loop(stage, u: np.ndarray, dt: float, nsub: int | None = None)
         ``q`` (N, 5) coordinates [m, rad], ``qd`` (N, 5), ``z`` (N, 2) bristle states [m],
         ``q_eq`` (5,) the rest state, ``cart_force`` (N, 2) friction force holding the carts [N].
     """
-    st = dualstage_of(stage)
+    st = load(stage)
     p = st.param_vector()
     fr = st.friction
     frv = np.array([fr.r_c, fr.r_s, fr.r_v, fr.v0, fr.sigma0, fr.sigma1], dtype=float)
@@ -178,7 +178,7 @@ def simulate_record_nonlinear(stage, inputs, *, noise: float = 0.0, seed: int = 
         linear beam matrix) and the cart positions yc1, yc2.
     """
     inputs.require_uniform()
-    st = dualstage_of(stage)
+    st = load(stage)
     sim = simulate_open_loop(st, inputs.inputs, inputs.dt)
     Q = sim["q"]
     s = _beams(st, Q) - _beams(st, sim["q_eq"][None, :])

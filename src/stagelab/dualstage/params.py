@@ -1,7 +1,7 @@
 """Parameters of a dual-stage platform ([Pechgraber2025] Table 1), read from a stage file.
 
 :class:`DualStage` is a frozen, self-validating dataclass of SI floats built
-from a stage document (``kind = "dualstage"``) with :meth:`DualStage.load`.
+from a stage document (``kind = "dualstage"``) with :func:`stagelab.dualstage.load`.
 :meth:`DualStage.param_vector` gives the float vector in the order of
 :data:`PARAM_NAMES` that the generated model code and the compiled kernels
 take.
@@ -12,12 +12,11 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Mapping
 
 import numpy as np
 
-from stagelab.config import Reader, load_stage
+from stagelab.config import Reader
 from stagelab.config.spec import ParameterSpec, ParameterTable
 from stagelab.errors import StageConfigError
 from stagelab.physics.friction import LuGre
@@ -196,19 +195,6 @@ class DualStage:
         object.__setattr__(self, "notes", dict(self.notes))
 
     # ------------------------------------------------------------ builders
-    @classmethod
-    def load(cls, stage: "str | Path | object" = "pechgraber2025", overrides: Sequence[str] = ()) -> "DualStage":
-        """Load a bundled stage (by name) or a stage file (by path).
-
-        Parameters
-        ----------
-        stage : str, Path or StageDocument
-            ``"pechgraber2025"`` (bundled) or the path of a TOML file.
-        overrides : sequence of str
-            ``"dotted.key=VALUE"`` overrides, e.g. ``"flexure.k1=50 kN/m"``.
-        """
-        return cls.from_document(load_stage(stage, overrides))
-
     @classmethod
     def from_document(cls, doc) -> "DualStage":
         """Build from a :class:`stagelab.config.StageDocument` (validated, errors name the key)."""

@@ -52,6 +52,8 @@ import numpy as np
 from stagelab.control import PID, Controller, DiscreteController, Notch, loop_margins, to_control
 from stagelab.linear.discretize import zoh
 from stagelab.control.export import controller_document
+from stagelab.dualstage.loader import load
+from stagelab.dualstage.model.linear import linear_model
 from stagelab.errors import StageConfigError
 from stagelab.dualstage.control.modal import MODE_NAMES, BlendCheck, CrossFade, ModalDecoupling, blend_check, modal_decoupling
 
@@ -254,10 +256,7 @@ def build_control(
     cart_mass : bool
         Sliding model with the cart masses.
     """
-    from stagelab.dualstage.model.linear import linear_model
-    from stagelab.dualstage.params import DualStage
-
-    st = stage if hasattr(stage, "param_vector") else DualStage.load(stage)
+    st = load(stage)
     md_st = modal_decoupling(linear_model(st, "stiction"))
     md_sl = modal_decoupling(linear_model(st, "sliding", cart_mass=cart_mass))
     if controllers is None:

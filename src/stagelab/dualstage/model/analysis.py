@@ -22,6 +22,7 @@ import numpy as np
 
 from stagelab.dualstage.model import equations as _model
 from stagelab.dualstage.model.linear import LinearModel, linear_matrices_from_vector, linear_model
+from stagelab.dualstage.loader import load
 from stagelab.dualstage.params import DualStage
 from stagelab.linear.modes import modal_damping, natural_frequencies, undamped_eigenvalues, undamped_modes
 
@@ -193,7 +194,7 @@ def modal_analysis(lm: LinearModel, B: float | None = None) -> ModalResult:
     # signed: a negative eigenvalue is a negative-stiffness (divergent) mode; rigid-body modes at 0
     w = natural_frequencies(lam)
     if B is None:
-        B = DualStage.load(lm.stage).B if lm.stage else 0.562
+        B = load(lm.stage).B if lm.stage else 0.562
     names, signs = _name_modes(U, M, lm.coords, B)
     U = U * signs
     Dm, zeta = modal_damping(U, D, w)  # [Pechgraber2025] Eq. (27)
@@ -208,8 +209,7 @@ def modes(stage, *, cart_mass: bool = False, r_v: float | None = None,
 
     ``regimes`` may also include ``"presliding"`` (carts on the linearised LuGre bristles).
     """
-    if not hasattr(stage, "param_vector"):
-        stage = DualStage.load(stage)
+    stage = load(stage)
     out = {}
     for regime in regimes:
         lm = linear_model(stage, regime, cart_mass=cart_mass, r_v=r_v)
@@ -292,8 +292,7 @@ def gravity_preload_effect(stage) -> dict:
         about the held equilibrium), ``dK`` (its difference to K at f = 0),
         ``frequencies_hz`` {"unloaded", "preloaded"} of the stiction model.
     """
-    if not hasattr(stage, "param_vector"):
-        stage = DualStage.load(stage)
+    stage = load(stage)
     f0, torque = _model.gravity_preload(stage)
     M0, D0, K0, W0 = fd_linearisation(stage, f_act=(0.0, 0.0, 0.0))
     M1, D1, K1, W1 = fd_linearisation(stage, f_act=f0)
@@ -316,8 +315,7 @@ def linearisation_check(stage, h: float = 1e-6) -> dict[str, float]:
     dict
         ``{"stiction": err, "sliding": err, "full": err}`` [-].
     """
-    if not hasattr(stage, "param_vector"):
-        stage = DualStage.load(stage)
+    stage = load(stage)
     p = stage.param_vector()
     M5, D5, K5, W5 = fd_linearisation(p, h=h)
     rv = stage.friction.r_v

@@ -32,6 +32,7 @@ import numpy as np
 
 from stagelab.dualstage.model import _generated as _g
 from stagelab.dualstage.model._generated import PARAM_NAMES
+from stagelab.dualstage.loader import load
 from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
 from stagelab.linear.state_space import position_output, second_order_state_space
 
@@ -223,8 +224,7 @@ def linear_model(stage, regime: str = "stiction", *, cart_mass: bool = False, r_
     """
     if regime not in REGIMES:
         raise ValueError(f"unknown regime {regime!r}; expected one of {', '.join(REGIMES)}")
-    if not hasattr(stage, "param_vector"):
-        stage = DualStage.load(stage)
+    stage = load(stage)
     rv = _stage_friction_rv(stage) if r_v is None else float(r_v)
     base = "full" if regime == "presliding" else regime
     M, D, K, W = linear_matrices_from_vector(stage.param_vector(), base, r_v=rv, cart_mass=cart_mass)
@@ -260,8 +260,7 @@ def paper_matrices(stage) -> dict[str, np.ndarray]:
 
     See docs/errata.md for the derived expressions.
     """
-    if not hasattr(stage, "param_vector"):
-        stage = DualStage.load(stage)
+    stage = load(stage)
     s = stage
     B, mp, xg, yg, zg, Jzz, g = s.B, s.m_p, s.x_g, s.y_g, s.z_g, s.J_zz, s.g
     nan = math.nan

@@ -26,7 +26,7 @@ final full runs). Unit-magnitude runs give the sensitivities; the 2x2 system
 for (spindle^2, stepper^2) is solved, then corrected with full runs (secant
 steps on the squared rms).
 
-Run ``python -m stagelab.dualstage.sim.calibrate`` to recompute and compare with
+Run ``python -m stagelab.dualstage.sim.calibrate`` (or with ``--check``) to recompute and compare with
 the stored values (exit status 1 if they differ by more than ``--rtol``);
 ``--write`` rewrites :mod:`stagelab.dualstage.sim._calibration` and prints the
 stage-file ``[disturbances]`` table.
@@ -42,9 +42,15 @@ from pathlib import Path
 
 import numpy as np
 
-from stagelab.signals import highpass, rms
+from stagelab.config import load_stage
 from stagelab.dualstage.sim import trajectories as tr
+from stagelab.dualstage.sim._calibration import CALIBRATED
+from stagelab.dualstage.sim.controller_setup import control_setup
 from stagelab.dualstage.sim.disturbances import default_disturbances
+from stagelab.dualstage.sim.result import SimulationResult
+from stagelab.dualstage.sim.simulate import load_disturbances, simulate
+from stagelab.fileio import atomic_write_text
+from stagelab.signals import highpass, rms
 
 __all__ = ["PAPER_TARGETS", "Calibration", "calibrate", "check_stored", "run_case", "toml_table"]
 
@@ -81,19 +87,18 @@ class Calibration:
     seed: int = 0
 
 
-def _phase_rms(ds, key="eps_m"):
-    m = ds.measuring.values.astype(bool)
-    return float(rms(ds[key].values[m]))
+def _phase_rms(run: SimulationResult, key: str = "eps_m") -> float:
+    m = run["measuring"].astype(bool)
+    return float(rms(run[key][m]))
 
 
-def run_case(case: str, values: dict, *, stage="pechgraber2025", seed: int = 0, control=None, progress=False):
-    """Simulate one calibration case and return the dataset.
+def run_case(case: str, values: dict, *, stage="pechgraber2025", seed: int = 0, control=None,
+             progress: bool = False) -> SimulationResult:
+    """Simulate one calibration case and return the run.
 
     ``case``: ``"static"`` (5 s hold), ``"v10"`` / ``"v100"`` (the 0-0.7 m traverse
     at 10 / 100 mm/s), ``"spindle"`` (spindle drive alone at 10 mm/s).
     """
-    from stagelab.dualstage.sim.simulate import simulate
-
     dset = default_disturbances({**_FIXED, **values})
     if case == "static":
         return simulate(stage, tr.static(5.0, t_settle=0.2), disturbances=dset, seed=seed, control=control,
@@ -107,20 +112,18 @@ def run_case(case: str, values: dict, *, stage="pechgraber2025", seed: int = 0, 
     raise ValueError(f"unknown case {case!r}")
 
 
-def spindle_figures(ds) -> tuple[float, float]:
+def spindle_figures(run: SimulationResult) -> tuple[float, float]:
     """(trend = max |eps_m| over the run, rms of eps_m high-passed at 0.5 Hz in the measurement phase) [m]."""
-    e = ds.eps_m.values
-    fs = 1.0 / float(ds.t.values[1] - ds.t.values[0])
+    e = run["eps_m"]
+    fs = 1.0 / float(run.t[1] - run.t[0])
     hp = highpass(e, fs, 0.5)
-    m = ds.measuring.values.astype(bool)
+    m = run["measuring"].astype(bool)
     return float(np.max(np.abs(e))), float(rms(hp[m]))
 
 
 def calibrate(stage="pechgraber2025", *, seed: int = 0, iterations: int = 2, progress: bool = False,
               log=print) -> Calibration:
     """Calibrate the default disturbance set (see module docstring)."""
-    from stagelab.dualstage.sim.simulate import control_setup
-
     ctl = control_setup(stage)
     T = PAPER_TARGETS
     sens: dict[str, float] = {}
@@ -212,13 +215,16 @@ def _write_module(values: dict, achieved: dict) -> Path:
     body = "CALIBRATED = {\n" + "".join(f"    {k!r}: {v!r},\n" for k, v in values.items()) + "}\n"
     body += "\n#: Figures achieved with these values (seed 0) [m].\nACHIEVED = {\n" + "".join(
         f"    {k!r}: {v!r},\n" for k, v in achieved.items()) + "}\n"
-    path.write_text(head + body)
+    atomic_write_text(path, head + body)
     return path
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--write", action="store_true", help="rewrite _calibration.py and print the TOML table")
+    what = ap.add_mutually_exclusive_group()
+    what.add_argument("--check", action="store_true",
+                      help="compare a fresh calibration with the stored one, exit 1 if it differs (the default)")
+    what.add_argument("--write", action="store_true", help="rewrite _calibration.py and print the TOML table")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rtol", type=float, default=1e-3,
                     help="relative tolerance of the comparison with the stored calibration (default 1e-3)")
@@ -238,10 +244,6 @@ def check_stored(cal: Calibration, *, rtol: float = 1e-3, log=print) -> bool:
     file stores 6 significant digits) and the stage file's entries are
     tagged ``calibrated``.
     """
-    from stagelab.config import load_stage
-    from stagelab.dualstage.sim._calibration import CALIBRATED
-    from stagelab.dualstage.sim.simulate import load_disturbances
-
     ok = True
     stored = load_disturbances(load_stage("pechgraber2025"))
     in_file = {"spindle": stored["spindle"].amplitude, "stepper": stored["stepper"].amplitude,

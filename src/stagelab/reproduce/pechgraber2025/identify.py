@@ -29,6 +29,7 @@ from stagelab import sysid
 from stagelab.dualstage import identify as idf
 from stagelab.dualstage.identify_experiment import step_experiment
 from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear
+from stagelab.dualstage.loader import load
 from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
 from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.pechgraber2025.paper import TOL
@@ -97,7 +98,7 @@ def _nonlinear_table() -> Table:
     rows = [{"parameter": e.name, "unit": e.unit, "truth": truth[e.name], "estimate": e.value, "std": e.std,
              "rel_error": relative_error(e.value, truth[e.name])} for e in res.parameters]
     rows += [{"parameter": f"nrmse {k}", "estimate": v} for k, v in res.nrmse.items()]
-    fr = DualStage.load("pechgraber2025").friction
+    fr = load("pechgraber2025").friction
     note = (
         "PREDICTED, depends on assumptions: data from the open-loop nonlinear model (Eq. (21)) with the stage's "
         f"dynamic LuGre cart friction (sigma0 = {fr.sigma0:g} N/m, sigma1 = {fr.sigma1:g} N s/m, both assumed) "

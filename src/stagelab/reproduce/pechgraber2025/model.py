@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stagelab.dualstage import DualStage, linear_model, paper_matrices
+from stagelab.dualstage import DualStage, linear_model, load, paper_matrices
 from stagelab.dualstage.model import equations as model_equations
 from stagelab.dualstage.model.analysis import gravity_preload_effect, linearisation_check, modes
 from stagelab.fileio import atomic_save_figure
@@ -104,7 +104,7 @@ def _entry(pv: float, dv: float) -> tuple[str, Cell]:
 
 def matrix_comparison(stage: DualStage | None = None) -> Table:
     """Every entry of the printed M_r, K^st, K^sl, D, W_r against the derived one."""
-    stage = stage or DualStage.load("pechgraber2025")
+    stage = stage or load("pechgraber2025")
     printed = paper_matrices(stage)
     derived = _derived(stage)
     rows, cells = [], []
@@ -136,7 +136,7 @@ def matrix_comparison(stage: DualStage | None = None) -> Table:
 
 def modal_table(stage: DualStage | None = None) -> Table:
     """Eigenfrequencies and damping ratios of the stiction, sliding and full models (predicted)."""
-    stage = stage or DualStage.load("pechgraber2025")
+    stage = stage or load("pechgraber2025")
     rows = []
     for cart_mass in (False, True):
         res = modes(stage, cart_mass=cart_mass,
@@ -169,7 +169,7 @@ def _claim(claim: str, check: str, value: float, reference: float | None, holds:
 
 def claims_table(stage: DualStage | None = None) -> Table:
     """Claims about the [Pechgraber2025] model checked with numbers."""
-    s = stage or DualStage.load("pechgraber2025")
+    s = stage or load("pechgraber2025")
     st = linear_model(s, "stiction")
     res = modes(s)
     W = model_equations.input_matrix(s, np.zeros(5))
@@ -208,7 +208,7 @@ def claims_table(stage: DualStage | None = None) -> Table:
 
 def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Table]:
     """The plant-model section of the [Pechgraber2025] reproduction."""
-    stage = DualStage.load("pechgraber2025")
+    stage = load("pechgraber2025")
     return [matrix_comparison(stage), modal_table(stage), claims_table(stage)]
 
 
@@ -224,7 +224,7 @@ def friction_curve(stage: DualStage | None = None, v_max: float | None = None, n
     n : int
         Number of velocities.
     """
-    stage = stage or DualStage.load("pechgraber2025")
+    stage = stage or load("pechgraber2025")
     fr = stage.friction
     v_max = v_max or 10 * fr.v0
     v = np.linspace(-v_max, v_max, n)

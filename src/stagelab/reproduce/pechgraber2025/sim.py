@@ -25,9 +25,11 @@ import numpy as np
 from rich.console import Console
 
 from stagelab.config import load_stage
-from stagelab.dualstage.params import DualStage
+from stagelab.dualstage import load
 from stagelab.dualstage.sim import trajectories as tr
-from stagelab.dualstage.sim.simulate import control_setup, load_disturbances, simulate, summary
+from stagelab.dualstage.sim.controller_setup import control_setup
+from stagelab.dualstage.sim.result import summary
+from stagelab.dualstage.sim.simulate import load_disturbances, simulate
 from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.pechgraber2025.paper import SIM, TOL
 from stagelab.results import Cell, Table, relative_error, within
@@ -74,12 +76,12 @@ def _band_cas(ds, f_lo: float, f_hi: float) -> float:
 def _simulations(say: Callable[[str], None]) -> dict:
     """Every simulation of the section: static hold, the velocity sweep, spindle alone, steps."""
     doc = load_stage("pechgraber2025")
-    st = DualStage.from_document(doc)
+    st = load(doc)
     ctl = control_setup(st)
     dist = load_disturbances(doc)
 
     def run(traj, **kw):
-        return simulate(st, traj, control=ctl, **kw)
+        return simulate(st, traj, control=ctl, **kw).to_dataset()
 
     say("static hold 5 s")
     out = {"run": run, "dist": dist, "static": run(tr.static(5.0, t_settle=0.2), disturbances=dist), "runs": {}}

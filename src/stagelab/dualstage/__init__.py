@@ -31,6 +31,7 @@ from stagelab.dualstage.model.equations import (
     rhs,
 )
 from stagelab.dualstage.loader import load
+from stagelab.dualstage.model.analysis import modal_analysis, modes
 from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
 
 __all__ = [
@@ -56,11 +57,3 @@ __all__ = [
     "modes",
 ]
 
-
-def __getattr__(name: str):
-    # analysis pulls in scipy.linalg; load it on first use
-    if name in ("modal_analysis", "modes"):
-        from stagelab.dualstage.model import analysis
-
-        return getattr(analysis, name)
-    raise AttributeError(f"module 'stagelab.dualstage' has no attribute {name!r}")

@@ -48,8 +48,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
-from stagelab.control import PID, Controller, DiscreteController, Notch, loop_margins, to_control
+from stagelab.control import PID, Controller, DiscreteController, Notch, loop_margins, to_control, tune
 from stagelab.linear.discretize import zoh
 from stagelab.control.export import controller_document
 from stagelab.dualstage.loader import load
@@ -393,8 +394,6 @@ def mimo_closed_loop_poles(md: ModalDecoupling, controllers, fs: float | None = 
 
 
 def _blkdiag(blocks):
-    import scipy.linalg
-
     return scipy.linalg.block_diag(*blocks)
 
 
@@ -510,8 +509,6 @@ def tune_control(
     (DualStageControl, dict)
         The controller and ``{channel: TuningResult}`` (one key ``"all"`` for unit-mass).
     """
-    from stagelab.control import tune
-
     base = build_control(stage)
     if on == "unit-mass":
         plant = lambda f: 1.0 / (2j * np.pi * np.asarray(f, float)) ** 2  # noqa: E731

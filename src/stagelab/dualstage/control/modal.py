@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import optimize
 
 from stagelab.errors import ModelError, StageConfigError
 from stagelab.linear.modes import undamped_modes
@@ -286,8 +287,6 @@ def _min_sv(A0, A1, n=401):
     g = np.linspace(0.0, 1.0, n)
     sv = np.array([np.linalg.svd((1 - x) * A0 + x * A1, compute_uv=False)[-1] for x in g])
     i = int(np.argmin(sv))
-    from scipy import optimize
-
     lo, hi = g[max(i - 1, 0)], g[min(i + 1, n - 1)]
     r = optimize.minimize_scalar(lambda x: np.linalg.svd((1 - x) * A0 + x * A1, compute_uv=False)[-1],
                                  bounds=(lo, hi), method="bounded", options={"xatol": 1e-10})

@@ -22,9 +22,12 @@ float64 arrays:
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from numba import njit
 
+from stagelab._numba_cache import drop_stale_cache
 from stagelab.physics import friction as _friction
 from stagelab.dualstage.model import _generated as _g
 from stagelab.dualstage.model._generated import PARAM_NAMES
@@ -67,10 +70,6 @@ def _drop_stale_cache(here=None) -> bool:
     on those files and need nothing.) Returns True if it deleted. ``here`` is the
     package directory (tests pass a temporary one).
     """
-    from pathlib import Path
-
-    from stagelab._numba_cache import drop_stale_cache
-
     here = Path(__file__).resolve().parent if here is None else Path(here)
     return drop_stale_cache("kernels", ("_generated.py",), here)
 

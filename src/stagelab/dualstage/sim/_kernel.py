@@ -133,12 +133,10 @@ def lead_error(s, pitch, lead_poly, lead_harm, out3):  # pragma: no cover - comp
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _rhs(x, F, dgen, vp, c, plant, dist, q, qd, u, rhs, acc, cvec, gvec, lp, M5, W5, D5, out):  # pragma: no cover - compiled
+def _rhs(x, F, dgen, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm,
+         q, qd, u, rhs, acc, cvec, gvec, lp, M5, W5, D5, out):  # pragma: no cover - compiled
     """State derivative ``out = x'`` (work arrays passed in: no allocation, no slicing)."""
     nm = c.n_modes
-    Wr = plant.Wr
-    ctc = plant.contact
-    modes = plant.modes
     for i in range(5):
         q[i] = x[i]
         qd[i] = x[X_QD + i]
@@ -146,7 +144,7 @@ def _rhs(x, F, dgen, vp, c, plant, dist, q, qd, u, rhs, acc, cvec, gvec, lp, M5,
     for j in range(3):
         u[j] = F[j]
     if c.spindle_mode:
-        lead_error(x[X_NUT], c.pitch, dist.lead_poly, dist.lead_harm, lp)
+        lead_error(x[X_NUT], c.pitch, lead_poly, lead_harm, lp)
         for j in range(3):
             # platform attack point j along y (linear): (W_r^T q_r)_j; pusher point: s + e_y + x_j psi_p - z_j theta_p
             pt = Wr[0, j] * q[0] + Wr[1, j] * q[2] + Wr[2, j] * q[4]
@@ -175,7 +173,7 @@ def _rhs(x, F, dgen, vp, c, plant, dist, q, qd, u, rhs, acc, cvec, gvec, lp, M5,
         # M5 holds the Cholesky factor of M(q), W5 = W(q) and cvec = C(q, q') q', all evaluated at the
         # start of the controller sample (relative change of M, W over 100 us < 1e-6; the Coriolis and
         # centrifugal forces are quadratic in rates of um/s and urad/s, ~1e-10 N); dU/dq per stage.
-        potential_gradient(plant.p, q, gvec)
+        potential_gradient(p, q, gvec)
         for i in range(5):
             s = -cvec[i] - gvec[i] + dgen[i]
             for j in range(5):
@@ -183,12 +181,8 @@ def _rhs(x, F, dgen, vp, c, plant, dist, q, qd, u, rhs, acc, cvec, gvec, lp, M5,
             rhs[i] = s
         cholesky_substitute(M5, rhs, acc)
     else:
-        Minv = plant.Minv
-        Dl = plant.D
-        Kl = plant.K
-        Wl = plant.W
         for i in range(5):
-            s = -plant.g0[i] + dgen[i]
+            s = -g0[i] + dgen[i]
             for j in range(5):
                 s += Wl[i, j] * u[j] - Dl[i, j] * qd[j] - Kl[i, j] * q[j]
             rhs[i] = s
@@ -232,6 +226,158 @@ def _friction_out(x, c, j):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _sense(x, k, c, plant, sensors, dist, rd, qm, lp):  # pragma: no cover - compiled
+    """1. Sensors at sample k: beams -> ``qm = S^-1 s``, lead error ``lp``; returns (pusher position, measured gap)."""
+    modes = plant.modes
+    beams = sensors.beams
+    Sinv = sensors.Sinv
+    nifm = dist.nifm
+    nops = dist.nops
+    B = c.B
+    y1 = x[0]
+    y2 = x[2]
+    th = x[4]
+    psi = (y1 - y2) / B
+    ifm_row = k if nifm.shape[0] > 1 else 0
+    cth = math.cos(th)
+    sth = math.sin(th)
+    sps = math.sin(psi)
+    for j in range(3):
+        bx = beams[j, 0]
+        bz = beams[j, 1]
+        if c.exact_sensors:
+            # body point (bx, 0, bz) moved by R = Rx(theta) Rz(psi), d = [0, (y1+y2)/2, 0] (Eq. (5))
+            r = 0.5 * (y1 + y2) + cth * sps * bx - sth * bz
+        else:
+            r = (0.5 + bx / B) * y1 + (0.5 - bx / B) * y2 - bz * th
+        for m in range(c.n_modes):
+            r += modes[m, MODE_C + j] * x[X_ETA + m]
+        rd[j] = r + nifm[ifm_row, j]
+    for i in range(3):
+        qm[i] = Sinv[i, 0] * rd[0] + Sinv[i, 1] * rd[1] + Sinv[i, 2] * rd[2]
+    if c.spindle_mode:
+        lead_error(x[X_NUT], c.pitch, dist.lead_poly, dist.lead_harm, lp)
+    else:
+        lp[0] = 0.0
+    y_push = x[X_NUT] + lp[0]
+    gap = 0.5 * (y1 + y2) - y_push + nops[k if nops.shape[0] > 1 else 0]
+    return y_push, gap
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _control(k, c, ctrl, refs, zi, qm, e, en, ud, F):  # pragma: no cover - compiled
+    """2./3. Errors ``e``, decoupled PID + notch cascades, actuator forces ``F`` (Eqs. (27), (28), (33))."""
+    sos = ctrl.sos
+    Tin = ctrl.Tin
+    Tout = ctrl.Tout
+    q_ref = refs.q_ref
+    F_ff = refs.F_ff
+    gam = refs.gamma
+    nsec = sos.shape[1]
+    g = gam[k if gam.shape[0] > 1 else 0]
+    kr = k if q_ref.shape[0] > 1 else 0
+    kf = k if F_ff.shape[0] > 1 else 0
+    for i in range(3):
+        e[i] = q_ref[kr, i] - qm[i]
+    if c.feedback:
+        for i in range(3):
+            s = 0.0
+            for j in range(3):
+                s += ((1.0 - g) * Tin[0, i, j] + g * Tin[1, i, j]) * e[j]
+            en[i] = s
+        for ch in range(3):
+            # [Pechgraber2025] Eq. (33): PID (Eq. (31)) and notches (Eq. (32)) as discrete SOS, TDF-II
+            v = en[ch]
+            for i in range(nsec):
+                y = sos[ch, i, 0] * v + zi[ch, i, 0]
+                zi[ch, i, 0] = sos[ch, i, 1] * v - sos[ch, i, 4] * y + zi[ch, i, 1]
+                zi[ch, i, 1] = sos[ch, i, 2] * v - sos[ch, i, 5] * y
+                v = y
+            ud[ch] = v
+        for i in range(3):
+            s = F_ff[kf, i]
+            for j in range(3):
+                s += ((1.0 - g) * Tout[0, i, j] + g * Tout[1, i, j]) * ud[j]
+            F[i] = s
+    else:
+        for i in range(3):
+            F[i] = F_ff[kf, i]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _contact_lost(x, k, c, plant, refs, lp):  # pragma: no cover - compiled
+    """Spindle drive: True when a pusher-platform contact would pull (it can only push, force >= 0)."""
+    Wr = plant.Wr
+    ctc = plant.contact
+    omega_ff = refs.omega_ff
+    vpk = c.pitch * omega_ff[k if omega_ff.shape[0] > 1 else 0]
+    for j in range(3):
+        pt = Wr[0, j] * x[0] + Wr[1, j] * x[2] + Wr[2, j] * x[4]
+        ptd = Wr[0, j] * x[X_QD] + Wr[1, j] * x[X_QD + 2] + Wr[2, j] * x[X_QD + 4]
+        pu = x[X_NUT] + lp[0] + ctc[j, 0] * lp[1] - ctc[j, 1] * lp[2] + ctc[j, 2]
+        if c.k_contact * (pu - pt) + c.d_contact * (vpk - ptd) < 0.0:
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _advance(x, k, vp, Fn, c, plant, dist, work):  # pragma: no cover - compiled
+    """5. The plant over one sample: ``n_sub`` RK4 substeps, inputs held; False if M(q) is not positive definite."""
+    k1s, k2s, k3s, k4s, xt, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, dg = work
+    p = plant.p
+    Minv = plant.Minv
+    Dl = plant.D
+    Kl = plant.K
+    Wl = plant.W
+    g0 = plant.g0
+    Wr = plant.Wr
+    ctc = plant.contact
+    modes = plant.modes
+    lead_poly = dist.lead_poly
+    lead_harm = dist.lead_harm
+    dgen = dist.dgen
+    spindle = dist.spindle
+    sp_part = dist.sp_part
+    nx = x.shape[0]
+    nsub = c.n_sub
+    h = 1.0 / c.fs / nsub
+    dr = k if dgen.shape[0] > 1 else 0
+    # spindle/stepper forces, periodic in the spindle angle phi = s/p, held over the sample like
+    # every other disturbance (harmonics <= 40 Hz at 100 mm/s against the 10 kHz hold)
+    fsp = 0.0
+    if spindle.shape[0] > 0:
+        phi = x[X_NUT] / c.pitch
+        for ih in range(spindle.shape[0]):
+            fsp += spindle[ih, 1] * math.sin(2.0 * math.pi * spindle[ih, 0] * phi + spindle[ih, 2])
+    for i in range(5):
+        dg[i] = dgen[dr, i] + fsp * sp_part[i]
+    if c.nonlinear:
+        for i in range(5):
+            qv[i] = x[i]
+        mass_matrix(p, qv, M5)
+        if not cholesky_factor(M5):
+            return False
+        input_matrix(p, qv, W5)
+        for i in range(5):
+            qdv[i] = x[X_QD + i]
+        coriolis_vector(p, qv, qdv, cv)
+    for _ in range(nsub):
+        _rhs(x, Fn, dg, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k1s)
+        for i in range(nx):
+            xt[i] = x[i] + 0.5 * h * k1s[i]
+        _rhs(xt, Fn, dg, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k2s)
+        for i in range(nx):
+            xt[i] = x[i] + 0.5 * h * k2s[i]
+        _rhs(xt, Fn, dg, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k3s)
+        for i in range(nx):
+            xt[i] = x[i] + h * k3s[i]
+        _rhs(xt, Fn, dg, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k4s)
+        for i in range(nx):
+            x[i] += h / 6.0 * (k1s[i] + 2.0 * k2s[i] + 2.0 * k3s[i] + k4s[i])
+    return True
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every):  # pragma: no cover - compiled
     """Advance the closed loop over samples ``k0 <= k < k1``.
 
@@ -243,115 +389,25 @@ def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every
     held constant. Returns ``(status, k)``: 0 and k1 when done, else the
     status code and the sample where it occurred.
     """
-    p = plant.p
-    Wr = plant.Wr
-    ctc = plant.contact
-    modes = plant.modes
-    beams = sensors.beams
-    Sinv = sensors.Sinv
-    sos = ctrl.sos
-    Tin = ctrl.Tin
-    Tout = ctrl.Tout
-    q_ref = refs.q_ref
-    F_ff = refs.F_ff
-    omega_ff = refs.omega_ff
-    gam = refs.gamma
-    dgen = dist.dgen
-    nact = dist.nact
-    nifm = dist.nifm
-    nops = dist.nops
-    spindle = dist.spindle
-    sp_part = dist.sp_part
     nx = x.shape[0]
-    nm = c.n_modes
-    nsub = c.n_sub
-    h = 1.0 / c.fs / nsub
-    nsec = sos.shape[1]
-    k1s = np.empty(nx)
-    k2s = np.empty(nx)
-    k3s = np.empty(nx)
-    k4s = np.empty(nx)
-    xt = np.empty(nx)
-    qv = np.empty(5)
-    qdv = np.empty(5)
-    uu = np.empty(5)
-    rr = np.empty(5)
-    aa = np.empty(5)
-    cv = np.empty(5)
-    gv = np.empty(5)
-    lq = np.empty(3)
-    M5 = np.empty((5, 5))
-    W5 = np.empty((5, 5))
+    nact = dist.nact
+    omega_ff = refs.omega_ff
     D5 = np.empty((5, 5))
+    damping_matrix(plant.p, D5)
+    work = (np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx),
+            np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5),
+            np.empty(3), np.empty((5, 5)), np.empty((5, 5)), D5, np.empty(5))
     F = np.empty(3)
     Fn = np.empty(3)
-    dg = np.empty(5)
     rd = np.empty(3)
     qm = np.empty(3)
     e = np.empty(3)
     en = np.empty(3)
     ud = np.empty(3)
     lp = np.empty(3)
-    B = c.B
-    damping_matrix(p, D5)
     for k in range(k0, k1):
-        # ---------------------------------------------------- 1. sensors
-        y1 = x[0]
-        y2 = x[2]
-        th = x[4]
-        psi = (y1 - y2) / B
-        ifm_row = k if nifm.shape[0] > 1 else 0
-        cth = math.cos(th)
-        sth = math.sin(th)
-        sps = math.sin(psi)
-        for j in range(3):
-            bx = beams[j, 0]
-            bz = beams[j, 1]
-            if c.exact_sensors:
-                # body point (bx, 0, bz) moved by R = Rx(theta) Rz(psi), d = [0, (y1+y2)/2, 0] (Eq. (5))
-                r = 0.5 * (y1 + y2) + cth * sps * bx - sth * bz
-            else:
-                r = (0.5 + bx / B) * y1 + (0.5 - bx / B) * y2 - bz * th
-            for m in range(nm):
-                r += modes[m, MODE_C + j] * x[X_ETA + m]
-            rd[j] = r + nifm[ifm_row, j]
-        for i in range(3):
-            qm[i] = Sinv[i, 0] * rd[0] + Sinv[i, 1] * rd[1] + Sinv[i, 2] * rd[2]
-        if c.spindle_mode:
-            lead_error(x[X_NUT], c.pitch, dist.lead_poly, dist.lead_harm, lp)
-        else:
-            lp[0] = 0.0
-        y_push = x[X_NUT] + lp[0]
-        gap = 0.5 * (y1 + y2) - y_push + nops[k if nops.shape[0] > 1 else 0]
-        # ---------------------------------------------------- 2./3. controller
-        g = gam[k if gam.shape[0] > 1 else 0]
-        kr = k if q_ref.shape[0] > 1 else 0
-        kf = k if F_ff.shape[0] > 1 else 0
-        for i in range(3):
-            e[i] = q_ref[kr, i] - qm[i]
-        if c.feedback:
-            for i in range(3):
-                s = 0.0
-                for j in range(3):
-                    s += ((1.0 - g) * Tin[0, i, j] + g * Tin[1, i, j]) * e[j]
-                en[i] = s
-            for ch in range(3):
-                # [Pechgraber2025] Eq. (33): PID (Eq. (31)) and notches (Eq. (32)) as discrete SOS, TDF-II
-                v = en[ch]
-                for i in range(nsec):
-                    y = sos[ch, i, 0] * v + zi[ch, i, 0]
-                    zi[ch, i, 0] = sos[ch, i, 1] * v - sos[ch, i, 4] * y + zi[ch, i, 1]
-                    zi[ch, i, 1] = sos[ch, i, 2] * v - sos[ch, i, 5] * y
-                    v = y
-                ud[ch] = v
-            for i in range(3):
-                s = F_ff[kf, i]
-                for j in range(3):
-                    s += ((1.0 - g) * Tout[0, i, j] + g * Tout[1, i, j]) * ud[j]
-                F[i] = s
-        else:
-            for i in range(3):
-                F[i] = F_ff[kf, i]
+        y_push, gap = _sense(x, k, c, plant, sensors, dist, rd, qm, lp)
+        _control(k, c, ctrl, refs, zi, qm, e, en, ud, F)
         status = 0
         for i in range(3):
             if abs(F[i]) > c.f_max:
@@ -379,15 +435,8 @@ def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every
         for i in range(nx):
             if not math.isfinite(x[i]):
                 return 3, k
-        if c.spindle_mode:
-            # spindle drive: the contact pusher-platform can only push (compressive force >= 0)
-            vpk = c.pitch * omega_ff[k if omega_ff.shape[0] > 1 else 0]
-            for j in range(3):
-                pt = Wr[0, j] * x[0] + Wr[1, j] * x[2] + Wr[2, j] * x[4]
-                ptd = Wr[0, j] * x[X_QD] + Wr[1, j] * x[X_QD + 2] + Wr[2, j] * x[X_QD + 4]
-                pu = x[X_NUT] + lp[0] + ctc[j, 0] * lp[1] - ctc[j, 1] * lp[2] + ctc[j, 2]
-                if c.k_contact * (pu - pt) + c.d_contact * (vpk - ptd) < 0.0:
-                    return 5, k
+        if c.spindle_mode and _contact_lost(x, k, c, plant, refs, lp):
+            return 5, k
         if not c.spindle_mode:
             if abs(e[0]) > c.error_limit or abs(e[1]) > c.error_limit or abs(e[2]) > c.theta_limit:
                 return 2, k
@@ -398,38 +447,6 @@ def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every
         if c.coarse and not c.spindle_mode:
             of += c.p_cp * (gap - c.gap_ref)
         vp = c.pitch * of  # [Pechgraber2025] Eq. (30): omega in rev/s, v = p omega
-        # ---------------------------------------------------- 5. plant, RK4 substeps, inputs held
-        dr = k if dgen.shape[0] > 1 else 0
-        # spindle/stepper forces, periodic in the spindle angle phi = s/p, held over the sample like
-        # every other disturbance (harmonics <= 40 Hz at 100 mm/s against the 10 kHz hold)
-        fsp = 0.0
-        if spindle.shape[0] > 0:
-            phi = x[X_NUT] / c.pitch
-            for ih in range(spindle.shape[0]):
-                fsp += spindle[ih, 1] * math.sin(2.0 * math.pi * spindle[ih, 0] * phi + spindle[ih, 2])
-        for i in range(5):
-            dg[i] = dgen[dr, i] + fsp * sp_part[i]
-        if c.nonlinear:
-            for i in range(5):
-                qv[i] = x[i]
-            mass_matrix(p, qv, M5)
-            if not cholesky_factor(M5):
-                return 3, k
-            input_matrix(p, qv, W5)
-            for i in range(5):
-                qdv[i] = x[X_QD + i]
-            coriolis_vector(p, qv, qdv, cv)
-        for _ in range(nsub):
-            _rhs(x, Fn, dg, vp, c, plant, dist, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k1s)
-            for i in range(nx):
-                xt[i] = x[i] + 0.5 * h * k1s[i]
-            _rhs(xt, Fn, dg, vp, c, plant, dist, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k2s)
-            for i in range(nx):
-                xt[i] = x[i] + 0.5 * h * k2s[i]
-            _rhs(xt, Fn, dg, vp, c, plant, dist, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k3s)
-            for i in range(nx):
-                xt[i] = x[i] + h * k3s[i]
-            _rhs(xt, Fn, dg, vp, c, plant, dist, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k4s)
-            for i in range(nx):
-                x[i] += h / 6.0 * (k1s[i] + 2.0 * k2s[i] + 2.0 * k3s[i] + k4s[i])
+        if not _advance(x, k, vp, Fn, c, plant, dist, work):
+            return 3, k
     return 0, k1

@@ -42,6 +42,7 @@ import numpy as np
 import scipy.signal
 
 from stagelab.errors import StageConfigError
+from stagelab.units import parse_quantity
 
 __all__ = [
     "Disturbance",
@@ -522,8 +523,6 @@ def from_stage_document(doc) -> DisturbanceSet | None:
         proximity_noise = {rms = "1 um", source = "assumed"}
         lead_error = {trend = "1.4 mm/m", harmonics = "50 um", source = "calibrated"}
     """
-    from stagelab.units import parse_quantity
-
     data = doc.data.get("disturbances") if hasattr(doc, "data") else None
     if not data:
         return None

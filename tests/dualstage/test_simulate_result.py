@@ -77,9 +77,9 @@ def test_result_repr_is_one_short_line(run):
 
 def test_result_plot_delegates_to_the_figures(run):
     fig = run.plot()
-    assert len(fig.axes) >= 2
-    with pytest.raises(StageConfigError, match="ax=None"):
-        run.plot(ax=fig.axes[0])
+    assert len(fig.axes) == 1
+    again = run.plot(ax=fig.axes[0])  # draws into the given axes
+    assert again is fig and len(fig.axes[0].lines) == 2
 
 
 def test_pack_names_every_kernel_input(stage):

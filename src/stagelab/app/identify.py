@@ -22,6 +22,7 @@ from stagelab.config import load_stage
 from stagelab.dualstage.identify import identified_stage_toml, simulate_record, stiction_model
 from stagelab.dualstage.identify_experiment import step_experiment
 from stagelab.dualstage.iodata import read_record
+from stagelab.dualstage import load
 from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
 from stagelab.errors import StageConfigError
 from stagelab.plots.sysid import identification_figure
@@ -124,7 +125,7 @@ class IdentifyPage:
         """Fit in the background; estimates, figure and download when done."""
         try:
             doc = load_stage(self.stage_arg)
-            stage = DualStage.from_document(doc)
+            stage = load(doc)
             free = list(self.free.value)
             if not free:
                 raise StageConfigError("choose at least one free parameter", "--free")

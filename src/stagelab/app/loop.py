@@ -39,9 +39,12 @@ from stagelab.dualstage.control.controller import (
     tune_control,
 )
 from stagelab.dualstage.control.modal import MODE_NAMES
+from stagelab.dualstage import load
 from stagelab.dualstage.params import DualStage
 from stagelab.dualstage.sim import trajectories
-from stagelab.dualstage.sim.simulate import SimSettings, control_setup, simulate, summary
+from stagelab.dualstage.sim.controller_setup import control_setup
+from stagelab.dualstage.sim.settings import SimSettings
+from stagelab.dualstage.sim.simulate import simulate
 from stagelab.errors import StageConfigError
 from stagelab.units import parse_quantity
 
@@ -146,7 +149,7 @@ class LoopPage:
     def load(self, stage: str | Path, label: str | None = None) -> None:
         """Load a dual stage and start from Table 1's controller on every channel."""
         try:
-            self.stage = DualStage.load(stage)
+            self.stage = load(stage)
         except Exception as exc:
             self.errors.show(exc, "stage")
             return
@@ -383,7 +386,7 @@ class LoopPage:
             self.errors.show(exc, "simulation")
             return
         stage = self.stage
-        self.sim_job.start(lambda: summary(simulate(stage, traj, control=setup, settings=SimSettings())),
+        self.sim_job.start(lambda: simulate(stage, traj, control=setup, settings=SimSettings()).summary(),
                            self._sim_done, lambda exc: self.errors.show(exc, "simulation"))
 
     def _sim_done(self, summ: dict) -> None:

@@ -99,8 +99,9 @@ class SimulationResult:
 
         Parameters
         ----------
-        ax : None
-            The figures have several panels and make their own axes; only None is accepted.
+        ax : matplotlib Axes or array of Axes, optional
+            Draw into these (one axes for a static hold, 2 for steps, 4 for a
+            traverse) instead of a new figure.
 
         Returns
         -------
@@ -109,18 +110,15 @@ class SimulationResult:
         # plotting is optional: keeps matplotlib off the import path
         from stagelab.plots import dualstage as pdp
 
-        if ax is not None:
-            raise StageConfigError("the dual-stage simulation figures have several panels and make their own "
-                                   f"axes; expected ax=None, received {ax!r}", key="ax")
         ds = self.to_dataset()
         kind = self.attrs.get("trajectory")
         if kind == "steps":
-            return pdp.fig10_steps(ds)
+            return pdp.steps_figure(ds, axes=ax)
         if kind == "static":
-            return pdp.static_hold(ds)
+            return pdp.static_hold_figure(ds, ax=ax)
         if self.attrs.get("mode") == "spindle":
-            return pdp.fig11_traverse(ds, spindle=ds)  # the SD run in both error panels, labelled SD
-        return pdp.fig11_traverse(ds)
+            return pdp.traverse_figure(ds, spindle=ds, axes=ax)  # the SD run in both error panels, labelled SD
+        return pdp.traverse_figure(ds, axes=ax)
 
 
 def summary(run: "SimulationResult | Any", hp_fc: float = 0.5) -> dict:

@@ -312,10 +312,11 @@ def test_fig10_large_step_error_is_cart_breakaway(stage, ctl):
 
 
 def test_numba_cache_dropped_when_the_compiled_model_changes(tmp_path, monkeypatch):
-    """The kernel's cache (keyed by numba on _kernel.py only) is deleted when _generated.py or kernels.py change."""
+    """The kernel's cache (keyed by numba on _kernel.py only) is deleted when _generated.py, kernels.py or pack.py change."""
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
     here = tmp_path / "sim"
     here.mkdir()
+    (here / "pack.py").write_text("layout 1")
     (tmp_path / "model").mkdir()
     (tmp_path / "model" / "_generated.py").write_text("v1")
     (tmp_path / "model" / "kernels.py").write_text("k")
@@ -329,6 +330,9 @@ def test_numba_cache_dropped_when_the_compiled_model_changes(tmp_path, monkeypat
     cached.write_text("x")
     assert not _drop_stale_cache(here) and cached.exists()  # unchanged model: cache kept
     (tmp_path / "model" / "_generated.py").write_text("v2")  # regenerated model
+    assert _drop_stale_cache(here) and not cached.exists()
+    cached.write_text("x")
+    (here / "pack.py").write_text("layout 2")  # other input groups or layout constants
     assert _drop_stale_cache(here) and not cached.exists()
     alt = tmp_path / "numba_cache" / "stagelab_dualstage_sim"
     alt.mkdir(parents=True)

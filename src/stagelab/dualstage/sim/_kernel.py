@@ -89,7 +89,8 @@ def _drop_stale_cache(here=None) -> bool:
     numba's ``cache=True`` keys on this file only; the generated model code and
     the compiled pieces it calls (``model/_generated.py``, ``model/kernels.py``) are compiled
     into the cached kernel too, so a regenerated model would otherwise keep
-    running the old code. A stamp of their contents sits beside the cache
+    running the old code; ``pack.py`` defines the input groups of the cached
+    signatures and the layout constants frozen into the compiled code. A stamp of their contents sits beside the cache
     (``__pycache__/_kernel.deps``); when it differs, the cached ``_kernel.*.nbi/nbc``
     files are deleted there and, if ``NUMBA_CACHE_DIR`` is set, under that
     directory (numba then caches there instead). Returns True if it deleted.
@@ -97,7 +98,7 @@ def _drop_stale_cache(here=None) -> bool:
     ``here`` is the package directory (tests pass a temporary one).
     """
     here = Path(__file__).resolve().parent if here is None else Path(here)
-    return drop_stale_cache("_kernel", ("../model/_generated.py", "../model/kernels.py"), here)
+    return drop_stale_cache("_kernel", ("../model/_generated.py", "../model/kernels.py", "pack.py"), here)
 
 
 _drop_stale_cache()
@@ -111,6 +112,14 @@ def _stribeck(v, rc, rs, v0):  # pragma: no cover - compiled
     if r2 > 40.0:
         return rc
     return rc + (rs - rc) * math.exp(-r2)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _lugre(v, z, c):  # pragma: no cover - compiled
+    """Dynamic LuGre on a cart at velocity v, bristle state z: (force [N], z'); steady state = Eq. (22)."""
+    s0 = c.sigma0
+    dz = v - s0 * abs(v) * z / _stribeck(v, c.r_c, c.r_s, c.v0)
+    return s0 * z + c.sigma1 * dz + c.r_v * v, dz
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -155,17 +164,8 @@ def _rhs(x, F, dgen, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, 
     dz1 = 0.0
     dz2 = 0.0
     if c.friction:
-        rc = c.r_c
-        rs = c.r_s
-        v0 = c.v0
-        s0 = c.sigma0
-        s1 = c.sigma1
-        v = qd[1]
-        dz1 = v - s0 * abs(v) * x[X_Z1] / _stribeck(v, rc, rs, v0)
-        u[3] = s0 * x[X_Z1] + s1 * dz1 + c.r_v * v
-        v = qd[3]
-        dz2 = v - s0 * abs(v) * x[X_Z2] / _stribeck(v, rc, rs, v0)
-        u[4] = s0 * x[X_Z2] + s1 * dz2 + c.r_v * v
+        u[3], dz1 = _lugre(qd[1], x[X_Z1], c)
+        u[4], dz2 = _lugre(qd[3], x[X_Z2], c)
     else:
         u[3] = 0.0
         u[4] = 0.0
@@ -213,16 +213,12 @@ def _rhs(x, F, dgen, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _friction_out(x, c, j):  # pragma: no cover - compiled
+    """Friction force on cart ``j`` (0 or 1) [N]; 0 without friction."""
     if not c.friction:
         return 0.0
-    rc = c.r_c
-    rs = c.r_s
-    v0 = c.v0
-    s0 = c.sigma0
-    v = x[X_QD + 1] if j == 0 else x[X_QD + 3]
-    z = x[X_Z1] if j == 0 else x[X_Z2]
-    dz = v - s0 * abs(v) * z / _stribeck(v, rc, rs, v0)
-    return s0 * z + c.sigma1 * dz + c.r_v * v
+    if j == 0:
+        return _lugre(x[X_QD + 1], x[X_Z1], c)[0]
+    return _lugre(x[X_QD + 3], x[X_Z2], c)[0]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Any, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 import scipy.signal
@@ -277,9 +277,10 @@ KINDS = {
 }
 
 
-@dataclass(frozen=True, eq=False)
-class Realization:
+class Realization(NamedTuple):
     """Arrays a simulation needs (one row per controller sample, or one row = constant).
+
+    A namedtuple: the compiled loop takes it as it is (its disturbance group).
 
     Attributes
     ----------

@@ -8,7 +8,7 @@
 - :class:`SensorArrays`: interferometer beams and the reconstruction ``S^-1``;
 - :class:`ControllerArrays`: discrete SOS cascades and the two regimes' transforms;
 - :class:`ReferenceArrays`: references, feed-forward forces, spindle speed, regime blend;
-- :class:`DisturbanceArrays`: one realisation of the disturbances.
+- :class:`~stagelab.dualstage.sim.disturbances.Realization`: one realisation of the disturbances.
 
 The layouts of the state vector, of the recorded output columns and of a
 structural-mode row are named here (``X_*``, ``OUT_*``, ``MODE_*``) and only
@@ -39,7 +39,6 @@ __all__ = [
     "SensorArrays",
     "ControllerArrays",
     "ReferenceArrays",
-    "DisturbanceArrays",
     "KernelInputs",
     "pack",
     "auto_n_sub",
@@ -146,19 +145,6 @@ class ReferenceArrays(NamedTuple):
     gamma: np.ndarray    # (N,) regime blend (Eq. (28))
 
 
-class DisturbanceArrays(NamedTuple):
-    """One realisation (see :class:`~stagelab.dualstage.sim.disturbances.Realization`)."""
-
-    dgen: np.ndarray
-    nact: np.ndarray
-    nifm: np.ndarray
-    nops: np.ndarray
-    spindle: np.ndarray
-    sp_part: np.ndarray
-    lead_poly: np.ndarray
-    lead_harm: np.ndarray
-
-
 @dataclass(frozen=True, eq=False)
 class KernelInputs:
     """Everything :func:`~stagelab.dualstage.sim._kernel.run_chunk` takes, plus the initial state.
@@ -172,7 +158,7 @@ class KernelInputs:
     sensors: SensorArrays
     controller: ControllerArrays
     refs: ReferenceArrays
-    dist: DisturbanceArrays
+    dist: Realization
     x: np.ndarray
     zi: np.ndarray
     open_loop: bool
@@ -370,8 +356,6 @@ def pack(
                            Sinv=np.ascontiguousarray(np.linalg.inv(st.interferometer_matrix())))
     omega_ff = np.ascontiguousarray((traj.qd_ref[:, 0] + traj.qd_ref[:, 1]) / (2.0 * st.pitch))  # Eq. (30), rev/s
     refs = ReferenceArrays(q_ref=q_ref, F_ff=F_ff, omega_ff=omega_ff, gamma=np.ascontiguousarray(traj.gamma))
-    dist = DisturbanceArrays(dgen=real.dgen, nact=real.nact, nifm=real.nifm, nops=real.nops, spindle=real.spindle,
-                             sp_part=real.sp_part, lead_poly=real.lead_poly, lead_harm=real.lead_harm)
     return KernelInputs(const=const, plant=plant, sensors=sensors,
                         controller=ControllerArrays(sos=ctl.sos, Tin=ctl.Tin, Tout=ctl.Tout),
-                        refs=refs, dist=dist, x=x, zi=zi, open_loop=open_loop)
+                        refs=refs, dist=real, x=x, zi=zi, open_loop=open_loop)

@@ -154,7 +154,8 @@ def test_figure_titles_name_the_disturbances():
 
 def test_cli_options_become_one_validated_case():
     case = parse_case("10mm/s", None, False, "dual", False, 3)
-    assert case == SimCase("traverse", velocity=pytest.approx(0.01), mode="dual", disturbances=True, seed=3)
+    assert case == SimCase("traverse", velocity=case.velocity, mode="dual", disturbances=True, seed=3)
+    assert case.velocity == pytest.approx(0.01)
     assert case.velocity_mm_s == pytest.approx(10.0)
     assert parse_case(None, "2 s", False, "spindle", True, 0).duration == 2.0
     assert parse_case(None, None, True, "dual", False, 0).trajectory == "steps"

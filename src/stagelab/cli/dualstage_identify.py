@@ -26,7 +26,7 @@ from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear
 from stagelab.dualstage.loader import load
 from stagelab.dualstage.iodata import FRD_CHANNELS, FRD_COMMENT, read_record, write_csv, write_netcdf
 from stagelab.dualstage.model.linear import linear_model
-from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
+from stagelab.dualstage.params import IDENT_PARAM_NAMES
 from stagelab.errors import StageConfigError
 from stagelab.linear.frd import is_frd_file, read_frd, write_frd_csv, write_frd_netcdf
 from stagelab.sysid.leastsq import resolve_free

@@ -30,7 +30,7 @@ from stagelab.dualstage import identify as idf
 from stagelab.dualstage.identify_experiment import step_experiment
 from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear
 from stagelab.dualstage.loader import load
-from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
+from stagelab.dualstage.params import IDENT_PARAM_NAMES
 from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.pechgraber2025.paper import TOL
 from stagelab.results import Cell, Table, relative_error

@@ -26,6 +26,12 @@ from pathlib import Path
 
 import pytest
 from _pytest.mark.expression import Expression  # pytest's own parser of -m expressions
+from hypothesis import settings
+
+# Property tests draw the same examples on every run (seeded like the rest of stagelab),
+# and no example database is kept between runs.
+settings.register_profile("stagelab", derandomize=True, database=None)
+settings.load_profile("stagelab")
 
 ROOT = Path(__file__).resolve().parent.parent
 

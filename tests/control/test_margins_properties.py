@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 
 from stagelab.control import loop_margins, nyquist_count
 
-SETTINGS = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=20, deadline=None, derandomize=True, database=None,
+                    suppress_health_check=[HealthCheck.too_slow])
 corner = st.floats(min_value=0.05, max_value=50.0)
 gain = st.floats(min_value=0.2, max_value=200.0)
 

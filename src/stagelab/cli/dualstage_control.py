@@ -34,6 +34,7 @@ from stagelab.dualstage.control.controller import (
 )
 from stagelab.errors import StageConfigError
 from stagelab.linear.frd import read_frd_csv
+from stagelab.plots.control import loops_figure
 
 __all__ = ["register", "loop", "tune", "export"]
 
@@ -82,7 +83,6 @@ def _warn_unstable(analysis) -> None:
 
 
 def _figure(ctrl, analysis, discrete, fs, delay):
-    from stagelab.plots.control import loops_figure  # matplotlib only when a figure is asked for
 
     return loops_figure(bode_data(ctrl, discrete=discrete, fs=fs, delay=delay), analysis)
 

@@ -36,6 +36,7 @@ from stagelab.cli.common import (JsonOption, PlotOption, SetOption, atomic_write
                                  print_table)
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
+from stagelab.plots.sysid import identification_figure
 
 __all__ = ["register", "experiment", "simulate_data", "simulate_frf", "identify"]
 
@@ -281,7 +282,6 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
 
 def _figure(result, inputs):
     """Measured and fitted responses ([Pechgraber2025] Fig. 6 or Fig. 8 style)."""
-    from stagelab.plots.sysid import identification_figure  # matplotlib only when a figure is asked for
 
     return identification_figure(result, inputs)
 

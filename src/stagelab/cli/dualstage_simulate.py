@@ -27,6 +27,7 @@ from stagelab.dualstage.sim.settings import SimCase, SimSettings
 from stagelab.dualstage.sim.simulate import load_disturbances, simulate
 from stagelab.errors import StageConfigError
 from stagelab.units import parse_quantity
+from stagelab.plots import dualstage as pdp
 
 __all__ = ["register", "simulate_cmd", "parse_case", "payload", "figure_status", "CALIBRATION_CASES"]
 
@@ -177,7 +178,6 @@ def simulate_cmd(
 def _figure(run, kind: str):
     """The figure of a run (:meth:`SimulationResult.plot`), or with ``kind="spectra"`` Fig. 12 of its error."""
     if kind == "spectra":
-        from stagelab.plots import dualstage as pdp  # matplotlib only when a figure is asked for
 
         return pdp.spectra_figure([run.to_dataset()])
     return run.plot()

@@ -17,6 +17,7 @@ from stagelab.cli.report_option import HtmlOption
 from stagelab.lmstage import Numerics, YawModel, load, simulate
 from stagelab.lmstage.metrics import abbe_error, error_blocks, point_y, yaw_error
 from stagelab.units import parse_quantity
+from stagelab.plots.lmstage import yaw_response_figure
 
 __all__ = ["yaw", "register"]
 
@@ -184,7 +185,6 @@ def yaw(
 
 def _figure(res):
     """[Cho2022] Figs. 10/12-style yaw response of the run."""
-    from stagelab.plots.lmstage import yaw_response_figure  # matplotlib only when a figure is asked for
 
     return yaw_response_figure(res)
 

@@ -27,6 +27,7 @@ from stagelab.lmstage.studies import SIMPLY_SUPPORTED, rail_list, run_study
 from stagelab.physics.guides import catalog
 from stagelab.sweep import scheduler_address
 from stagelab.units import parse_quantity
+from stagelab.plots.lmstage import repeatability_figure, sweep_figure
 
 __all__ = ["register", "sweep", "design", "repeatability"]
 
@@ -168,7 +169,6 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
 
 def _sweep_figure(ds, metric: str):
     """One metric of the sweep, in the style of [Cho2022] Figs. 18-21."""
-    from stagelab.plots.lmstage import sweep_figure  # matplotlib only when a figure is asked for
 
     return sweep_figure(ds, metric)
 
@@ -407,7 +407,6 @@ def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formu
 
 def _repeatability_figure(results):
     """[Cho2022] Fig. 28: the scatter without and with the balancing weight."""
-    from stagelab.plots.lmstage import repeatability_figure  # matplotlib only when a figure is asked for
 
     return repeatability_figure(results)
 

@@ -10,12 +10,14 @@ draw into ``axes`` when given (else a new figure) and return the Figure.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from stagelab.plots.figure import GRID, finish, new_figure
+
+if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
+    from matplotlib.figure import Figure
 
 __all__ = ["decoupled_plant_figure", "loops_figure", "CHANNEL_COLORS"]
 

@@ -9,13 +9,15 @@ compute the simulation.
 from __future__ import annotations
 
 import json
-from typing import Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from stagelab.plots.figure import finish, new_figure
 from stagelab.signals import highpass, psd, spatial_psd
+
+if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
+    from matplotlib.figure import Figure
 
 __all__ = ["steps_figure", "traverse_figure", "spectra_figure", "static_hold_figure", "friction_figure"]
 

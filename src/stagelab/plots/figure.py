@@ -10,12 +10,14 @@ one panel of the user's own figure.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from stagelab.errors import StageConfigError
+
+if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
+    from matplotlib.figure import Figure
 
 __all__ = ["new_figure", "finish", "GRID"]
 
@@ -65,6 +67,8 @@ def new_figure(
                 f"expected {nrows * ncols} axes ({nrows} x {ncols}) for this figure, received {axes.size}", "axes")
         axes = axes.reshape(nrows, ncols)
         return axes.flat[0].figure, axes
+    from matplotlib.figure import Figure  # matplotlib only when a figure is drawn (import cost ~0.5 s)
+
     fig = Figure(figsize=figsize, layout="constrained")
     axes = fig.subplots(nrows, ncols, sharex=sharex, sharey=sharey, squeeze=False)
     return fig, axes

@@ -10,13 +10,15 @@ figure of the paper they reproduce; axes carry units.
 from __future__ import annotations
 
 import json
-from typing import Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from stagelab.lmstage.results import YawResult
 from stagelab.plots.figure import GRID, finish, new_figure
+
+if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
+    from matplotlib.figure import Figure
 
 __all__ = [
     "yaw_response_figure",

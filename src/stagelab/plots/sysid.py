@@ -7,15 +7,17 @@ the caller saves it.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from stagelab.sysid.freqfit import frequency_response
 from stagelab.dualstage.iodata import SI_UNITS
 from stagelab.errors import StageConfigError
 from stagelab.plots.figure import finish, new_figure
+
+if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
+    from matplotlib.figure import Figure
 
 __all__ = ["time_fit_figure", "frequency_fit_figure", "identification_figure"]
 

@@ -25,6 +25,7 @@ from stagelab.reproduce.cho2022.paper import PAPER, STUDY, TOL
 from stagelab.reproduce.cho2022.repeatability import repeatability_table
 from stagelab.reproduce.cho2022.yaw_tables import table3
 from stagelab.results import Cell, Table, derive_status, within
+from stagelab.plots.lmstage import family_figure, repeatability_figure, settling_figure, waveforms_figure, yaw_response_figure
 
 __all__ = ["fig10", "figures", "TABLE_OF_FIGURE"]
 
@@ -37,7 +38,6 @@ Emit = Callable[[Any, str, str, tuple, str], None]
 
 def fig10(figures_dir: Path) -> Path:
     """Fig. 10: yaw vs time for FO 20-80 % (No.4, cho2022 formulation), as PNG in ``figures_dir``."""
-    from stagelab.plots.lmstage import yaw_response_figure  # matplotlib only when figures are asked for
 
     base = stage_of("cho2022-no4")
     fos = (0.2, 0.4, 0.6, 0.8)
@@ -52,7 +52,6 @@ def fig10(figures_dir: Path) -> Path:
 
 
 def _fig11(emit: Emit, platforms: list[LMStage], names: list[str], cells: tuple) -> None:
-    from stagelab.plots.lmstage import family_figure  # matplotlib only when figures are asked for
 
     fo = np.round(np.linspace(0.0, 1.0, 11), 10)
     panels = {form: {n: yaw_grid([p.with_study(fo=f) for f in fo], form) * 1e6 for n, p in zip(names, platforms)}
@@ -66,7 +65,6 @@ def _fig11(emit: Emit, platforms: list[LMStage], names: list[str], cells: tuple)
 
 
 def _fig12(emit: Emit, no4: LMStage) -> None:
-    from stagelab.plots.lmstage import settling_figure  # matplotlib only when figures are asked for
 
     runs = {form: simulate(no4.with_study(fo=0.8), form, Numerics(check_convergence=False))
             for form in ("cho2022", "newton-euler")}
@@ -80,7 +78,6 @@ def _fig12(emit: Emit, no4: LMStage) -> None:
 
 
 def _fig16(emit: Emit, platforms: list[LMStage], names: list[str], cells: tuple) -> None:
-    from stagelab.plots.lmstage import family_figure  # matplotlib only when figures are asked for
 
     pa = np.linspace(0, 20e-6, 5)
     panels = {
@@ -98,7 +95,6 @@ def _fig16(emit: Emit, platforms: list[LMStage], names: list[str], cells: tuple)
 
 
 def _fig18_19(emit: Emit, no4: LMStage, cells7: tuple, cells8: tuple) -> None:
-    from stagelab.plots.lmstage import family_figure  # matplotlib only when figures are asked for
 
     cs = np.array(STUDY)
 
@@ -129,7 +125,6 @@ def _fig18_19(emit: Emit, no4: LMStage, cells7: tuple, cells8: tuple) -> None:
 
 
 def _fig20_21(emit: Emit, no4: LMStage, cells9: tuple, cells10: tuple) -> None:
-    from stagelab.plots.lmstage import family_figure  # matplotlib only when figures are asked for
 
     pa = np.linspace(0, 20e-6, 5)
     w = no4.platform.width
@@ -172,7 +167,6 @@ def _fig23_cell(vals: list[float]) -> Cell:
 
 
 def _fig23(emit: Emit, no4: LMStage) -> None:
-    from stagelab.plots.lmstage import waveforms_figure  # matplotlib only when figures are asked for
 
     orig = no4.with_study(fo=0.8, cm=0.0, cs=0.0)
     impr = no4.with_study(fo=0.8, cm=0.8, cs=1.0)
@@ -249,7 +243,6 @@ def figures(figures_dir: Path, tables: dict[str, Table] | None = None) -> tuple[
     _fig23(emit, no4)
     rep = tables["repeatability"]
     if getattr(rep, "results", None):
-        from stagelab.plots.lmstage import repeatability_figure  # matplotlib only when figures are asked for
 
         emit(repeatability_figure(rep.results), "cho2022_fig28_repeatability.png", "Fig. 28", rep.cells,
              "simulated with assumed random effects; the paper's scatter comes from a real stage")

@@ -19,6 +19,7 @@ from stagelab.dualstage.model.linear import linear_model
 from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.pechgraber2025.paper import CONTROL, TABLE1_CONTROLLER, TOL
 from stagelab.results import Cell, Table, relative_error
+from stagelab.plots.control import decoupled_plant_figure, loops_figure
 
 __all__ = ["tables", "figures"]
 
@@ -156,7 +157,6 @@ def figures(figures_dir: Path | None) -> list[Path]:
     """Fig. 8-style decoupled plant and the loop Bode plot, written to ``figures_dir``."""
     if figures_dir is None:
         return []
-    from stagelab.plots.control import decoupled_plant_figure, loops_figure  # matplotlib only when figures are asked for
 
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)

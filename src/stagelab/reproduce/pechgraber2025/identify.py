@@ -34,6 +34,7 @@ from stagelab.dualstage.params import IDENT_PARAM_NAMES
 from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.pechgraber2025.paper import TOL
 from stagelab.results import Cell, Table, relative_error
+from stagelab.plots.sysid import frequency_fit_figure, time_fit_figure
 
 __all__ = ["tables", "figures", "round_trip"]
 
@@ -202,7 +203,6 @@ def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Table
 
 def figures(figures_dir: Path) -> list[Path]:
     """Fig. 6 (measured vs fitted step responses) and Fig. 8 (FRF fit) of the round trip as PNGs."""
-    from stagelab.plots.sysid import frequency_fit_figure, time_fit_figure  # matplotlib only when figures are asked for
 
     rt = round_trip()
     figures_dir = Path(figures_dir)

@@ -21,6 +21,7 @@ from stagelab.dualstage.model.analysis import gravity_preload_effect, linearisat
 from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.pechgraber2025.paper import TOL
 from stagelab.results import Cell, Table, relative_error
+from stagelab.plots.dualstage import friction_figure
 
 __all__ = ["tables", "figures", "matrix_comparison", "modal_table", "claims_table", "friction_curve",
            "DERIVED_EXPRESSIONS"]
@@ -234,7 +235,6 @@ def friction_curve(stage: DualStage | None = None, v_max: float | None = None, n
 
 def figures(figures_dir: Path) -> list[Path]:
     """Fig. 5 (static LuGre friction, Eq. (22), assumed values) as a PNG in ``figures_dir``."""
-    from stagelab.plots.dualstage import friction_figure  # matplotlib only when figures are asked for
 
     path = Path(figures_dir) / "pechgraber2025_fig5_friction.png"
     atomic_save_figure(friction_figure(friction_curve()), path, dpi=120)

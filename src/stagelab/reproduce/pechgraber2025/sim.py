@@ -34,6 +34,7 @@ from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.pechgraber2025.paper import SIM, TOL
 from stagelab.results import Cell, Table, relative_error, within
 from stagelab.signals import psd
+from stagelab.plots import dualstage as pdp
 
 __all__ = ["tables", "figures", "SWEEP_MM_S"]
 
@@ -214,7 +215,6 @@ def _budget_table(sims: dict, say: Callable[[str], None]) -> Table:
 
 
 def _write_figures(sims: dict, figures_dir: Path) -> None:
-    from stagelab.plots import dualstage as pdp  # matplotlib only when figures are asked for
 
     runs = sims["runs"]
     d = Path(figures_dir)

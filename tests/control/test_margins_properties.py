@@ -89,3 +89,12 @@ def test_negative_dc_gain_margin_bounds_the_stable_gains(K, a, b):
     # 1 + g L(0) > 0 exactly for g < 1/K: the crossing at f = 0 is where the real pole crosses
     assert _cl_unstable(G, (1 - 1e-6) / K) == 0 and _cl_unstable(G, (1 + 1e-6) / K) == 1
     assert math.isfinite(m.modulus_margin)
+
+
+def test_phase_crossover_below_the_default_callable_grid_is_found():
+    """A slow pole puts the phase crossover near 0.09 Hz, below a callable's 0.1 Hz start; |L| is monotone there."""
+    K, a, b, c = 67.32685861711569, 0.05479722597178424, 10.672343209294175, 14.520283969818525
+    G, L = _loop(K, a, b, c, True)
+    m = loop_margins(G)
+    assert m.gain_margins_db == pytest.approx((-20.745082072235,), abs=1e-7)
+    _assert_agree(loop_margins(L), m, deg=1e-7, rel=1e-7)

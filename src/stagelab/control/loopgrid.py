@@ -29,6 +29,7 @@ from stagelab.control.loopdata import Response
 __all__ = ["Grid", "analysis_grid"]
 
 PPD = 2000  # default points per decade
+PHASE_SETTLED_DEG = 1.0  # [deg] over the outermost decade of the low end
 MAX_DECADES = 10  # extension limit at each end
 NYQ_GAP = 1e-9  # a discrete grid ends at fs/2 (1 - NYQ_GAP)
 
@@ -67,6 +68,12 @@ def _settled(g: np.ndarray) -> bool:
     return abs(change) < 1e-6 or (np.sign(change) == np.sign(g[-1]) and g[-1] != 0.0)
 
 
+def _phase_settled(L: np.ndarray) -> bool:
+    """The unwrapped phase of ``L`` changes by less than ``PHASE_SETTLED_DEG`` over these points."""
+    ph = np.unwrap(np.angle(L))
+    return bool(np.ptp(ph) < math.radians(PHASE_SETTLED_DEG))
+
+
 def _extend(resp, f, L, ppd, side, cap):
     """Extend ``(f, L)`` by decades at ``side`` until settled; returns f, L, settled, decades added."""
     added = 0
@@ -76,7 +83,9 @@ def _extend(resp, f, L, ppd, side, cap):
         g = np.log(np.abs(L[seg]))
         if side == "low":
             g = g[::-1]
-        if _settled(g):
+        # at the low end the phase of a rational loop settles too (a delay adds nothing there): a phase
+        # crossover below the grid would otherwise be missed where |L| is already monotone
+        if _settled(g) and (side != "low" or _phase_settled(L[seg])):
             return f, L, True, added
         if added >= MAX_DECADES:
             return f, L, False, added

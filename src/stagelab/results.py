@@ -194,6 +194,9 @@ def relative_error(value: float | None, reference: float | None) -> float | None
 class Table:
     """One table of results (a reproduced table or figure of a paper, or any command's result).
 
+    Text, rich console and HTML forms are rendered from the same rows, so
+    every form shows the same numbers.
+
     Attributes
     ----------
     key : str

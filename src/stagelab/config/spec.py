@@ -22,6 +22,9 @@ __all__ = ["ParameterSpec", "ParameterTable"]
 class ParameterSpec:
     """One physical parameter of a stage file.
 
+    One row of a :class:`ParameterTable`: how the parameter is read from a
+    stage file, checked and reported.
+
     Parameters
     ----------
     name : str

@@ -26,6 +26,9 @@ __all__ = ["Controller", "DiscreteController"]
 class Controller:
     """Continuous position controller of [Pechgraber2025] Eq. (33).
 
+    The PID in series with the notch filters, in the Laplace domain; the
+    sampled-data form is :class:`DiscreteController`.
+
     Parameters
     ----------
     pid : PID

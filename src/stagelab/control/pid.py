@@ -49,6 +49,9 @@ def _check_finite(name: str, value: float, *, positive: bool = False, nonnegativ
 class PID:
     """PID with first-order filtered derivative, [Pechgraber2025] Eq. (31).
 
+    All gains are in the units of the loop they close (force per length for a
+    position loop).
+
     Parameters
     ----------
     kp : float

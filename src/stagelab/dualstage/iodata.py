@@ -104,6 +104,9 @@ _HEADER = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\[\s*([^\]]*?)\s*\])?\s
 class IORecord:
     """One input/output record of the platform, SI units.
 
+    Read by :func:`read_csv` or :func:`read_netcdf`, or built from a
+    simulation; every array shares the time axis ``t``.
+
     Parameters
     ----------
     t : ndarray, shape (N,)

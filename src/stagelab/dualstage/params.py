@@ -90,6 +90,9 @@ _FOREIGN_TABLES = ("controller", "disturbances", "simulation", "sensors", "struc
 class DualStage:
     """A dual-stage platform of [Pechgraber2025] (Table 1 symbols, SI units).
 
+    Built by :func:`stagelab.dualstage.load` from a stage file; the symbols,
+    units and bounds are those of :data:`PARAMETERS`.
+
     Attributes
     ----------
     name : str

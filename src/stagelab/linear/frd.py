@@ -59,6 +59,9 @@ _CHANNEL_COL = re.compile(r"^G(\d)(\d)\.(re|im|std)$")
 class FRD:
     """Frequency-response data ([Pechgraber2025] Fig. 8).
 
+    One complex response per output/input pair and frequency, with optional
+    standard deviations; read and written as CSV or netCDF.
+
     Parameters
     ----------
     freqs_hz : ndarray, shape (F,)

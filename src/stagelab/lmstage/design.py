@@ -73,6 +73,9 @@ __all__ = [
 class DesignSpace:
     """What the design may change, and the conditions it must hold under.
 
+    Lengths are in the platform frame of [Cho2022] Fig. 2, measured from the
+    platform's geometric centre.
+
     Parameters
     ----------
     budget : float

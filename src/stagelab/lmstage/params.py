@@ -232,6 +232,9 @@ class Platform:
 class Block:
     """One LM block: a lateral spring and damper to its rail.
 
+    Stiffness and damping act laterally (along y) at the block centre; the
+    vertical stiffness only shares the platform weight between blocks.
+
     Parameters
     ----------
     name : str
@@ -315,6 +318,9 @@ class Drive:
 @dataclass(frozen=True)
 class LMStage:
     """An offset-driven platform on LM-guide blocks ([Cho2022] Fig. 2).
+
+    Built from a stage file by :func:`stagelab.lmstage.load`; every quantity is
+    in SI units and is validated once, when the stage is built.
 
     Parameters
     ----------

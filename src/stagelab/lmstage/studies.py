@@ -429,6 +429,9 @@ def evaluate_stages(
 class StudyEvaluator:
     """Picklable, vectorised evaluation function of a sweep on one stage.
 
+    It holds only the stage, the options and the fixed values, so that a Dask
+    worker can rebuild the kernel inputs of any chunk of design points.
+
     Parameters
     ----------
     stage : LMStage

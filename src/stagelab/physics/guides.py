@@ -29,6 +29,9 @@ __all__ = [
 class GuideModel:
     """One LM guide model of the catalogue.
 
+    Stiffnesses are those of one block, in SI units; :func:`guide` looks a model
+    up by its name.
+
     Attributes
     ----------
     name : str

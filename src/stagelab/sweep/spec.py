@@ -236,6 +236,9 @@ def _check_bounds(value: float, param: Parameter, spec: str) -> None:
 class RandomRange:
     """The distribution of one parameter of a :class:`RandomDesign`.
 
+    Values are drawn with the sweep's seeded generator, so the same seed gives
+    the same designs.
+
     Parameters
     ----------
     name : str

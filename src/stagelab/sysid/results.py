@@ -58,6 +58,9 @@ class ParameterEstimate:
 class IdentificationResult:
     """Result of a grey-box fit (e.g. [Pechgraber2025] Section 4).
 
+    The time- and frequency-domain fits both return it; each estimate carries
+    its standard deviation where the Jacobian at the optimum allows one.
+
     Attributes
     ----------
     domain : str

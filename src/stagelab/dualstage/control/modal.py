@@ -53,6 +53,9 @@ _REFERENCE = {
 class ModalDecoupling:
     """Modal decoupling of one regime ([Pechgraber2025] Eqs. (26)-(27)).
 
+    The transforms make the regime's mass and stiffness matrices diagonal, so
+    that each decoupled channel is controlled as one SISO loop.
+
     Attributes
     ----------
     regime : str

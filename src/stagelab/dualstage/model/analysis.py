@@ -41,6 +41,9 @@ __all__ = [
 class ModalResult:
     """Modes of one linear model, ascending in frequency.
 
+    Solved from the generalised eigenproblem K v = lambda M v of the model's
+    matrices.
+
     Attributes
     ----------
     regime : str

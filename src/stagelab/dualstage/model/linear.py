@@ -129,6 +129,9 @@ def stiction_matrices(theta, base) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 class LinearModel:
     """A linear mechanical model M q'' + D q' + K q = W f ([Pechgraber2025] Eq. (23)).
 
+    One friction regime of the platform; its state-space form is derived from
+    these same matrices.
+
     Attributes
     ----------
     regime : str

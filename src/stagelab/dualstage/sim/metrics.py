@@ -44,6 +44,8 @@ __all__ = [
 class InspectionArea:
     """Inspection geometry of [Pechgraber2025] section 6.2.
 
+    The measurement error eps_m is evaluated over this area only.
+
     Parameters
     ----------
     w_i : float

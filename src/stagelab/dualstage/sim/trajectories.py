@@ -61,6 +61,9 @@ def _check_pos(name: str, value: float) -> float:
 class Trajectory:
     """A sampled reference for the closed-loop simulation.
 
+    Sampled at the controller rate ``fs``: the position reference with its
+    derivatives, the regime cross-fade and the measurement phase.
+
     Attributes
     ----------
     kind : str

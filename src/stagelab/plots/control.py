@@ -38,6 +38,7 @@ def decoupled_plant_figure(data: dict, axes: Any = None) -> Figure:
     Returns
     -------
     matplotlib.figure.Figure
+        Magnitude and phase of each decoupled channel, one column per regime.
     """
     f = data["f_hz"]
     names = data["channels"]
@@ -94,6 +95,7 @@ def loops_figure(data: dict, analysis: Any = None, axes: Any = None) -> Figure:
     Returns
     -------
     matplotlib.figure.Figure
+        Plant, controller, loop and loop-phase rows; one column per regime.
     """
     f = data["f_hz"]
     names = data["channels"]

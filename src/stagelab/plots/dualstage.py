@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
-from stagelab.plots.figure import finish, new_figure
+from stagelab.plots.figure import finish, new_figure, single_axes
 from stagelab.signals import highpass, psd, spatial_psd
 
 if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
@@ -229,8 +229,7 @@ def friction_figure(data: Mapping[str, Any], ax: Any = None) -> Figure:
     -------
     matplotlib.figure.Figure
     """
-    fig, axes = new_figure(ax, figsize=(5, 3.2))
-    ax = axes[0, 0]
+    fig, ax = single_axes(ax, figsize=(5, 3.2))
     pos = data["v"] > 0
     neg = data["v"] < 0
     ax.plot(data["v"][pos] * 1e3, data["F"][pos], "C0")  # the two branches: no vertical line through v = 0

@@ -19,7 +19,7 @@ from stagelab.errors import StageConfigError
 if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
     from matplotlib.figure import Figure
 
-__all__ = ["new_figure", "finish", "GRID"]
+__all__ = ["new_figure", "single_axes", "finish", "GRID"]
 
 #: Grid style of every panel (light, behind the data), as in the papers' figures.
 GRID = {"alpha": 0.3}
@@ -72,6 +72,25 @@ def new_figure(
     fig = Figure(figsize=figsize, layout="constrained")
     axes = fig.subplots(nrows, ncols, sharex=sharex, sharey=sharey, squeeze=False)
     return fig, axes
+
+
+def single_axes(ax: Any = None, *, figsize: tuple[float, float] = (6.4, 4.4)) -> tuple[Figure, Any]:
+    """One panel: a new figure with one axes, or the figure of the axes given.
+
+    Parameters
+    ----------
+    ax : Axes, optional
+        Draw into this axes instead.
+    figsize : (float, float)
+        Size of a new figure [in].
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    ax : matplotlib.axes.Axes
+    """
+    fig, axes = new_figure(ax, figsize=figsize)
+    return fig, axes[0, 0]
 
 
 def finish(fig: Figure, own: bool, title: str | None = None, **title_kw: Any) -> Figure:

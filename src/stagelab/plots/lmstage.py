@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import numpy as np
 
 from stagelab.lmstage.results import YawResult
-from stagelab.plots.figure import GRID, finish, new_figure
+from stagelab.plots.figure import GRID, finish, new_figure, single_axes
 
 if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
     from matplotlib.figure import Figure
@@ -97,11 +97,11 @@ def yaw_response_figure(
     Returns
     -------
     matplotlib.figure.Figure
+        The yaw response with its settling band.
     """
     if isinstance(results, YawResult):
         results = [results]
-    fig, axes = new_figure(ax, figsize=(7.0, 4.2))
-    ax = axes[0, 0]
+    fig, ax = single_axes(ax, figsize=(7.0, 4.2))
     for i, r in enumerate(results):
         label = labels[i] if labels else f"{r.stage.name} ({r.formulation}, {r.numerics})"
         ax.plot(r.t * 1e3, r.theta * 1e6, lw=1.0, label=label)
@@ -140,9 +140,9 @@ def settling_figure(results: Mapping[str, YawResult], *, title: str, ylim_urad: 
     Returns
     -------
     matplotlib.figure.Figure
+        One curve per result, with the settling band.
     """
-    fig, axes = new_figure(ax)
-    ax = axes[0, 0]
+    fig, ax = single_axes(ax)
     for label, r in results.items():
         keep = r.t <= r.t_conv + 1e-12
         (line,) = ax.plot(r.t[keep] * 1e3, r.theta[keep] * 1e6, label=f"{label}: settling {r.settling_time * 1e3:.1f} ms")
@@ -180,9 +180,9 @@ def sweep_figure(ds: Any, metric: str = "yaw_urad", title: str | None = None, ax
     Returns
     -------
     matplotlib.figure.Figure
+        The metric over the swept parameter(s).
     """
-    fig, axes = new_figure(ax)
-    ax = axes[0, 0]
+    fig, ax = single_axes(ax)
     ylabel = _METRICS.get(metric, metric)
     da = ds[metric]
     notes = _fixed_text(ds)
@@ -276,6 +276,7 @@ def family_figure(
     Returns
     -------
     matplotlib.figure.Figure
+        One panel per set of curves, with the paper's points.
     """
     sets = panels if panels is not None else {title: curves}
     fig, grid = new_figure(axes, ncols=len(sets), figsize=(6.4 * len(sets), 4.4))
@@ -318,9 +319,9 @@ def waveforms_figure(t: np.ndarray, curves: Mapping[str, np.ndarray], *, title: 
     Returns
     -------
     matplotlib.figure.Figure
+        The curves against time.
     """
-    fig, axes = new_figure(ax)
-    ax = axes[0, 0]
+    fig, ax = single_axes(ax)
     ts = 1e3 if t_unit == "ms" else 1.0
     ys = 1e6 if y_unit == "urad" else 1.0
     for label, y in curves.items():
@@ -354,6 +355,7 @@ def repeatability_figure(results: Sequence[Any], titles: Sequence[str] | None = 
     Returns
     -------
     matplotlib.figure.Figure
+        One scatter panel per result.
     """
     fig, grid = new_figure(axes, ncols=len(results), figsize=(4.8 * len(results), 4.8))
     lim = tolerance_um * 1.5
@@ -394,9 +396,9 @@ def design_figure(result: Any, ax: Any = None) -> Figure:
     Returns
     -------
     matplotlib.figure.Figure
+        The worst-case error of each guide combination.
     """
-    fig, axes = new_figure(ax)
-    ax = axes[0, 0]
+    fig, ax = single_axes(ax)
     feasible = [c for c in result.candidates if c.get("feasible")]
     names = [", ".join(c["guides"]) for c in feasible]
     ax.bar(np.arange(len(feasible)), [c["yaw_error_um"] for c in feasible], color="0.6")

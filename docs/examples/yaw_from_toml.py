@@ -62,12 +62,8 @@ name = "right"
 y = "-0.4 m"
 guide = "HSR20"
 damping = "10 N*s/mm"
-[[rails.blocks]]
-name = "3"
-x = "-0.25 m"
-[[rails.blocks]]
-name = "4"
-x = "0.25 m"
+# inline tables: the same as two [[rails.blocks]] tables
+blocks = [{name = "3", x = "-0.25 m"}, {name = "4", x = "0.25 m"}]
 """
 
 with tempfile.TemporaryDirectory() as tmp:

@@ -53,16 +53,18 @@ def test_input_file_without_outputs(tmp_path):
         read_csv(_write(tmp_path, "t [ms],F_a [N],F_b [N],F_c [N]\n0,1,2,3\n1,1,2,3\n"), require_outputs=True)
 
 
-def test_non_monotonic_time_names_the_row(tmp_path):
-    text = HEADER + "0,0,0,0,0,0,0\n0.001,0,0,0,0,0,0\n0.0005,0,0,0,0,0,0\n"
-    with pytest.raises(StageConfigError, match=r"line 4 \(data row 2\): non-monotonic time"):
-        read_csv(_write(tmp_path, text))
-
-
-def test_wrong_column_count_names_the_line(tmp_path):
-    text = HEADER + "0,0,0,0,0,0,0\n0.001,0,0,0,0,0\n"
-    with pytest.raises(StageConfigError, match=r"line 3 \(data row 1\): 6 fields, but the header \(line 1\) has 7 columns"):
-        read_csv(_write(tmp_path, text))
+@pytest.mark.parametrize(
+    ("rows", "message"),
+    [
+        ("0,0,0,0,0,0,0\n0.001,0,0,0,0,0,0\n0.0005,0,0,0,0,0,0\n", r"line 4 \(data row 2\): non-monotonic time"),
+        ("0,0,0,0,0,0,0\n0.001,0,0,0,0,0\n", r"line 3 \(data row 1\): 6 fields, but the header \(line 1\) has 7 columns"),
+        ("0,0,0,0,0,0,0\n0.001,0,nan,0,0,0,0\n0.002,0,0,0,0,0,0\n", r"line 3 \(data row 1\): input F_b is NaN"),
+    ],
+    ids=["non-monotonic-time", "wrong-column-count", "nan-in-inputs"],
+)
+def test_bad_rows_are_named(tmp_path, rows, message):
+    with pytest.raises(StageConfigError, match=message):
+        read_csv(_write(tmp_path, HEADER + rows))
 
 
 def test_missing_units_names_the_column(tmp_path):
@@ -96,12 +98,6 @@ def test_nan_gap_in_outputs_reported_with_rows(tmp_path):
     g = rec.gaps[0]
     assert (g.channel, g.start, g.stop) == ("y1", 4, 6)
     assert rec.output_mask().sum() == 30 - 3
-
-
-def test_nan_in_inputs_is_an_error(tmp_path):
-    text = HEADER + "0,0,0,0,0,0,0\n0.001,0,nan,0,0,0,0\n0.002,0,0,0,0,0,0\n"
-    with pytest.raises(StageConfigError, match=r"line 3 \(data row 1\): input F_b is NaN"):
-        read_csv(_write(tmp_path, text))
 
 
 def test_non_uniform_sampling_needs_resampling(tmp_path):

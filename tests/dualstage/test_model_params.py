@@ -104,22 +104,20 @@ def test_missing_key_named(tmp_path):
     assert "missing" in str(exc.value)
 
 
-def test_unknown_key_named(tmp_path):
-    text = load_stage("pechgraber2025").source.read_text().replace("[carts]\n", "[carts]\nm_cc = 1\n")
-    path = tmp_path / "typo.toml"
-    path.write_text(text)
+@pytest.mark.parametrize(
+    ("old", "new", "key"),
+    [
+        ("[carts]\n", "[carts]\nm_cc = 1\n", "carts.m_cc"),  # unknown key
+        ('kind = "dualstage"', 'kind = "lmstage"', "kind"),  # stage file of the other system
+    ],
+    ids=["unknown-key", "wrong-kind"],
+)
+def test_edited_stage_file_names_the_key(tmp_path, old, new, key):
+    path = tmp_path / "edited.toml"
+    path.write_text(load_stage("pechgraber2025").source.read_text().replace(old, new))
     with pytest.raises(StageConfigError) as exc:
         load(path)
-    assert exc.value.key == "carts.m_cc"
-
-
-def test_wrong_kind(tmp_path):
-    text = load_stage("pechgraber2025").source.read_text().replace('kind = "dualstage"', 'kind = "lmstage"')
-    path = tmp_path / "kind.toml"
-    path.write_text(text)
-    with pytest.raises(StageConfigError) as exc:
-        load(path)
-    assert exc.value.key == "kind"
+    assert exc.value.key == key
 
 
 def test_direct_construction_validates(stage):

@@ -450,13 +450,8 @@ def _parse_header(header: Sequence[str], where: str) -> tuple[list[str], list[fl
     return names, factors
 
 
-def read_netcdf(
-    path: str | Path,
-    *,
-    allow_gaps: bool = False,
-    resample: bool | float = False,
-    require_outputs: bool = False,
-) -> IORecord:
+def read_netcdf(path: str | Path, *, allow_gaps: bool = False, resample: bool | float = False,
+                require_outputs: bool = False) -> IORecord:
     """Read a record from netCDF: variables named like the CSV columns, ``units`` attributes.
 
     The time is the coordinate (or variable) ``t`` or ``time``; every variable

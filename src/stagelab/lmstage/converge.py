@@ -19,14 +19,8 @@ _REFINE_BYTES = 64e6
 
 
 def converge_batch(
-    inputs: Packed,
-    t_end: float,
-    *,
-    dt: float | None = None,
-    method: str = "rk4",
-    t_conv: float | None = None,
-    band: float = BAND,
-    t_window: float | None = None,
+    inputs: Packed, t_end: float, *, dt: float | None = None, method: str = "rk4", t_conv: float | None = None,
+    band: float = BAND, t_window: float | None = None,
     tol: float = REFINE_TOL,
     checks: int = REFINE_CHECKS,
     sample_times: Sequence[float] = (),

@@ -30,29 +30,8 @@ import numpy as np
 
 from stagelab.lmstage.model import N_STATE, _sat, _sgn, reference, rhs
 from stagelab.lmstage.pack import (
-    B_C,
-    B_E,
-    B_K,
-    B_SIZE,
-    B_W,
-    B_X,
-    B_Y,
-    NEWTON_EULER,
-    P_ACC,
-    P_BLK0,
-    P_D,
-    P_G,
-    P_IC,
-    P_M,
-    P_MU,
-    P_PAW,
-    P_TACC,
-    P_TCRUISE,
-    P_TDEC,
-    P_VS,
-    P_XC,
-    P_YC,
-    P_YP0,
+    B_C, B_E, B_K, B_SIZE, B_W, B_X, B_Y, NEWTON_EULER, P_ACC, P_BLK0, P_D, P_G, P_IC, P_M, P_MU, P_PAW, P_TACC,
+    P_TCRUISE, P_TDEC, P_VS, P_XC, P_YC, P_YP0,
 )
 
 __all__ = ["integrate_rows", "jacobians", "RK4", "IMPLICIT_EULER", "EXACT"]
@@ -79,6 +58,16 @@ def _rk4_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
 
 
 @nb.njit(cache=True)
+def _least_speed(vmin, v, v0):
+    """Running least |x'| of a step that started at ``v0``: -1 once x' has changed sign."""
+    if v * v0 <= 0.0:
+        return -1.0
+    if vmin >= 0.0 and abs(v) < vmin:
+        return abs(v)
+    return vmin
+
+
+@nb.njit(cache=True)
 def _rk4_step_slow(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
     """:func:`_rk4_step` (same arithmetic) returning the least |x'| over its stages and the end (-1: x' changed sign)."""
     v0 = z[1]
@@ -86,32 +75,19 @@ def _rk4_step_slow(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
     rhs(p, f, t, z, a_ref, k1)
     for i in range(N_STATE):
         tmp[i] = z[i] + 0.5 * dt * k1[i]
-    if tmp[1] * v0 <= 0.0:
-        vmin = -1.0
-    elif vmin >= 0.0 and abs(tmp[1]) < vmin:
-        vmin = abs(tmp[1])
+    vmin = _least_speed(vmin, tmp[1], v0)
     rhs(p, f, t + 0.5 * dt, tmp, a_ref, k2)
     for i in range(N_STATE):
         tmp[i] = z[i] + 0.5 * dt * k2[i]
-    if tmp[1] * v0 <= 0.0:
-        vmin = -1.0
-    elif vmin >= 0.0 and abs(tmp[1]) < vmin:
-        vmin = abs(tmp[1])
+    vmin = _least_speed(vmin, tmp[1], v0)
     rhs(p, f, t + 0.5 * dt, tmp, a_ref, k3)
     for i in range(N_STATE):
         tmp[i] = z[i] + dt * k3[i]
-    if tmp[1] * v0 <= 0.0:
-        vmin = -1.0
-    elif vmin >= 0.0 and abs(tmp[1]) < vmin:
-        vmin = abs(tmp[1])
+    vmin = _least_speed(vmin, tmp[1], v0)
     rhs(p, f, t + dt, tmp, a_ref, k4)
     for i in range(N_STATE):
         z[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    if z[1] * v0 <= 0.0:
-        vmin = -1.0
-    elif vmin >= 0.0 and abs(z[1]) < vmin:
-        vmin = abs(z[1])
-    return vmin
+    return _least_speed(vmin, z[1], v0)
 
 
 @nb.njit(cache=True)

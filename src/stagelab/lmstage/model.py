@@ -47,31 +47,8 @@ import math
 import numba as nb
 
 from stagelab.lmstage.pack import (
-    B_C,
-    B_E,
-    B_K,
-    B_SIZE,
-    B_W,
-    B_X,
-    B_Y,
-    NEWTON_EULER,
-    P_BLK0,
-    P_D,
-    P_G,
-    P_IC,
-    P_M,
-    P_MINV,
-    P_MU,
-    P_PAW,
-    P_TACC,
-    P_TCRUISE,
-    P_TDEC,
-    P_VS,
-    P_WB,
-    P_XC,
-    P_YC,
-    P_ZETA,
-    P_ACC,
+    B_C, B_E, B_K, B_SIZE, B_W, B_X, B_Y, NEWTON_EULER, P_BLK0, P_D, P_G, P_IC, P_M, P_MINV, P_MU, P_PAW,
+    P_TACC, P_TCRUISE, P_TDEC, P_VS, P_WB, P_XC, P_YC, P_ZETA, P_ACC,
 )
 
 __all__ = ["N_STATE", "rhs", "reference", "drive_force"]
@@ -153,12 +130,7 @@ def _rhs_newton_euler(p, f, t, z, a_ref, out):
     block reactions of Eq. (8) on the true lever arms, and the friction normal
     loads of Eq. (10) (weight share plus |R_n|).
     """
-    X = z[0]
-    vX = z[1]
-    Y = z[2]
-    vY = z[3]
-    th = z[4]
-    om = z[5]
+    X, vX, Y, vY, th, om = z[0], z[1], z[2], z[3], z[4], z[5]
     mu = p[P_MU]
     F = drive_force(p, f, t, a_ref, X + th * p[P_D], vX + om * p[P_D])
     fric = _sat(vX / p[P_VS])
@@ -188,12 +160,7 @@ def _rhs_newton_euler(p, f, t, z, a_ref, out):
 @nb.njit(cache=True)
 def _rhs_cho2022(p, f, t, z, a_ref, out):
     """[Cho2022] Eq. (10) with Eqs. (2)-(8) as printed (true derivative for Eq. (7))."""
-    xp = z[0]
-    vx = z[1]
-    yp = z[2]
-    vy = z[3]
-    th = z[4]
-    om = z[5]
+    xp, vx, yp, vy, th, om = z[0], z[1], z[2], z[3], z[4], z[5]
     m = p[P_M]
     mu = p[P_MU]
     g = p[P_G]

@@ -250,18 +250,8 @@ def read_lmstage(doc: StageDocument) -> LMStage:
     drive = _read_drive(root, platform.width, prov)
     mu, profile = _read_friction_profile(root, prov)
     blocks = _read_rails(root, platform.length, platform.width, prov)
-    return LMStage(
-        name=name,
-        platform=platform,
-        blocks=tuple(blocks),
-        drive=drive,
-        mu=mu,
-        profile=profile,
-        gravity=gravity,
-        description=description,
-        provenance=prov,
-        study_tables=study_tables,
-    )
+    return LMStage(name=name, platform=platform, blocks=tuple(blocks), drive=drive, mu=mu, profile=profile,
+                   gravity=gravity, description=description, provenance=prov, study_tables=study_tables)
 
 
 def load(stage: str | Path | StageDocument | LMStage, overrides: Sequence[str] = ()) -> LMStage:

@@ -105,21 +105,9 @@ def simulate(
         res = simulate_batch(p, t_end, dt=numerics.dt, method=method, t_conv=t_conv, band=band, t_window=t_window,
                              record_every=1)
         t, st, yaw, settling, step = res.t, res.states[0], float(res.yaw[0]), float(res.settling_time[0]), res.dt
-    return YawResult(
-        stage=stage,
-        model=model,
-        numerics=numerics,
-        t=t,
-        x=st[:, 0].copy(),
-        y=st[:, 2].copy(),
-        theta=st[:, 4].copy(),
-        yaw=yaw,
-        settling_time=settling,
-        band=band,
-        t_conv=t_conv,
-        dt=step,
-        convergence=conv,
-    )
+    return YawResult(stage=stage, model=model, numerics=numerics, t=t,
+                     x=st[:, 0].copy(), y=st[:, 2].copy(), theta=st[:, 4].copy(),
+                     yaw=yaw, settling_time=settling, band=band, t_conv=t_conv, dt=step, convergence=conv)
 
 
 def simulate_stages(
@@ -148,16 +136,9 @@ def simulate_stages(
                           band=band, t_window=t_window, record_every=record_every)
 
 
-def yaw_metrics(
-    stages: Sequence[LMStage],
-    model: YawModel | str | None = None,
-    numerics: Numerics | str | None = None,
-    *,
-    profile: Trapezoidal | None = None,
-    t_end: float | None = None,
-    band: float = BAND,
-    t_window: float | None = None,
-) -> dict[str, np.ndarray]:
+def yaw_metrics(stages: Sequence[LMStage], model: YawModel | str | None = None, numerics: Numerics | str | None = None,
+                *, profile: Trapezoidal | None = None, t_end: float | None = None, band: float = BAND,
+                t_window: float | None = None) -> dict[str, np.ndarray]:
     """The numbers of ``stagelab yaw`` for many stages in one batch.
 
     Returns

@@ -18,26 +18,32 @@ __all__ = ["lsim", "lsim_sens"]
 
 
 @njit(cache=True)
+def _advance(Ad, Bd, x, u_k, xn):  # pragma: no cover - compiled
+    """x <- Ad x + Bd u_k in place (``xn`` is scratch of length n)."""
+    n = Ad.shape[0]
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += Ad[i, j] * x[j]
+        for j in range(Bd.shape[1]):
+            acc += Bd[i, j] * u_k[j]
+        xn[i] = acc
+    for i in range(n):
+        x[i] = xn[i]
+
+
+@njit(cache=True)
 def lsim(Ad, Bd, u, x0):  # pragma: no cover - compiled
     """x[k] for k = 0..N-1 of x[k+1] = Ad x[k] + Bd u[k], x[0] = x0; returns (N, n)."""
     N = u.shape[0]
     n = Ad.shape[0]
-    m = Bd.shape[1]
     X = np.empty((N, n))
     x = x0.copy()
     xn = np.empty(n)
     for k in range(N):
         for i in range(n):
             X[k, i] = x[i]
-        for i in range(n):
-            acc = 0.0
-            for j in range(n):
-                acc += Ad[i, j] * x[j]
-            for j in range(m):
-                acc += Bd[i, j] * u[k, j]
-            xn[i] = acc
-        for i in range(n):
-            x[i] = xn[i]
+        _advance(Ad, Bd, x, u[k], xn)
     return X
 
 
@@ -74,13 +80,5 @@ def lsim_sens(Ad, Bd, dAd, dBd, u, x0, dx0, every=1):  # pragma: no cover - comp
                 sn[i] = acc
             for i in range(n):
                 s[p, i] = sn[i]
-        for i in range(n):
-            acc = 0.0
-            for j in range(n):
-                acc += Ad[i, j] * x[j]
-            for j in range(m):
-                acc += Bd[i, j] * u[k, j]
-            xn[i] = acc
-        for i in range(n):
-            x[i] = xn[i]
+        _advance(Ad, Bd, x, u[k], xn)
     return X, S

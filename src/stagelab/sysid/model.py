@@ -211,13 +211,8 @@ def simulate_outputs(
     return simulate_states(model, u, dt, values, x0) @ model._cx().T
 
 
-def simulate_states(
-    model: GreyBoxModel,
-    u: np.ndarray,
-    dt: float,
-    values: Mapping[str, float] | np.ndarray | None = None,
-    x0: np.ndarray | None = None,
-) -> np.ndarray:
+def simulate_states(model: GreyBoxModel, u: np.ndarray, dt: float,
+                    values: Mapping[str, float] | np.ndarray | None = None, x0: np.ndarray | None = None) -> np.ndarray:
     """The states ``x = [q, q']`` at the sample times, shape (N, 2 n_q); see :func:`simulate_outputs`."""
     p = values if isinstance(values, np.ndarray) else model.vector(values)
     A, B, _ = model.state_space(p)

@@ -197,6 +197,22 @@ def test_results_say_how_they_were_found():
     assert set(e.as_dict()) >= {"modulus_margins", "modulus_margins_hz", "edge_hits", "notes"}
 
 
+def test_interpolation_is_chosen_for_data_only():
+    f = np.geomspace(0.1, 100, 40)
+    L = 4 / (_s(f) + 1) ** 3
+    reim = loop_margins((f, L), interpolation="re-im")
+    assert "Re L" in reim.interpolation and reim.as_dict() != loop_margins((f, L)).as_dict()
+    assert loop_margins((f, L), interpolation="log-polar").as_dict() == loop_margins((f, L)).as_dict()
+    # a sample at f = 0 gives L(0) and shapes the Re/Im splines as in python-control, without widening the range
+    f0 = np.r_[0.0, f]
+    m0 = loop_margins((f0, np.r_[4.0, L]), interpolation="re-im")
+    assert m0.f_range_hz == (f[0], f[-1])
+    with pytest.raises(StageConfigError, match="'log-polar' or 're-im', received 'linear'"):
+        loop_margins((f, L), interpolation="linear")
+    with pytest.raises(StageConfigError, match="evaluated exactly"):
+        loop_margins(4 / (S + 1) ** 3, interpolation="re-im")
+
+
 def test_short_data_sets_are_accepted():
     f = np.array([0.1, 0.2, 0.3, 0.4, 0.6]) / (2 * math.pi) * 10
     m = loop_margins((f, np.asarray((4 / (S + 1) ** 3)(_s(f))).ravel()))

@@ -45,6 +45,9 @@ def _tsys_test(name):
     frd = ct.frd(system(case), np.logspace(-2, 2, 2000))
     got_frd = stagelab_values(loop_margins(frd))
     assert_allclose(stability_margins_tuple(got_frd), case["expected"]["stability_margins"], atol=case["atol_frd"])
+    # python-control's own interpolation of the FRD (splines of Re L and Im L)
+    got_reim = stagelab_values(loop_margins(frd, interpolation="re-im"))
+    assert_allclose(stability_margins_tuple(got_reim), case["expected"]["stability_margins"], atol=case["atol_frd"])
 
 
 def test_python_control_margin_tsys1():
@@ -130,6 +133,7 @@ def test_python_control_margin_frd_indexing(name):
     case = CASES[name]
     got = stagelab_values(loop_margins(system(case)))
     _check_returnall(case, got)
+    _check_returnall(case, stagelab_values(loop_margins(system(case), interpolation="re-im")))
 
 
 def test_python_control_margin_frd_measured_38_points():
@@ -155,6 +159,30 @@ def test_python_control_margin_frd_measured_38_points():
 
     L = read_response(P).series(lambda f: (1 + 1.9j * TWO_PI * np.asarray(f)) / (1j * TWO_PI * np.asarray(f)) ** 2)
     assert loop_margins(L).phase_margin_deg == pytest.approx(44.14, abs=0.01)
+
+
+def _test_frd_loop(case):
+    """test_frd's loop as python-control builds it: FRD(smooth=True) * (1 + 1.9 s) / s^2."""
+    s = case["system"]
+    w = TWO_PI * np.asarray(s["f"])
+    P = 10 ** (np.asarray(s["gain_db"]) / 20) * np.exp(1j * np.radians(s["phase_deg"]))
+    S = ct.tf([1, 0], [1])
+    return ct.FrequencyResponseData(P, w, smooth=True) * ct.tf(s["controller_num"], [1]) / S**2
+
+
+def test_python_control_margin_frd_measured_38_points_with_python_controls_interpolation():
+    """interpolation="re-im" is python-control's FRD interpolant: test_frd's 44.55 deg at its 0.01 deg."""
+    case = CASES["frd_measured_38_points"]
+    m = loop_margins(system(case), interpolation="re-im")
+    assert m.source == "data" and "Re L" in m.interpolation
+    assert m.phase_margin_deg == pytest.approx(case["expected"]["pm"], abs=case["atol"])
+    loop = _test_frd_loop(case)
+    want = ct.stability_margins(loop, returnall=True)
+    got = stagelab_values(m)
+    for key, ref in zip(("gm", "pm", "sm", "wpc", "wgc", "wms"), want):
+        assert_allclose(got["all"][key], ref, rtol=1e-7, err_msg=key)
+    # the python-control FRD itself, given directly
+    assert loop_margins(loop, interpolation="re-im").phase_margin_deg == pytest.approx(want[1][0], abs=1e-9)
 
 
 def test_log_polar_splines_beat_re_im_splines_on_the_38_point_grid():

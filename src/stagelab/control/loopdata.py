@@ -17,9 +17,13 @@ the other loops closed, ``l_i = 1 / [(I + L)^-1]_ii - 1`` (the return ratio at
 the loop's input ``i``).
 
 Measured data are interpolated between the samples by cubic splines in
-``log f`` of ``log|H|`` and of the unwrapped phase (a resonance, a power law
-and a pure delay are all smooth in these coordinates; the real and imaginary
-parts are not). Outside the data the interpolant is NaN: nothing is
+``log f`` of ``log|H|`` and of the unwrapped phase, ``"log-polar"`` (a
+resonance, a power law and a pure delay are all smooth in these coordinates;
+the real and imaginary parts are not). ``"re-im"`` is python-control's
+``FrequencyResponseData(..., smooth=True)``: cubic splines in ``f`` of
+``Re H`` and ``Im H`` (FITPACK's interpolating ``splprep(s=0)``, i.e.
+not-a-knot, quadratic for 3 points, linear for 2), kept to reproduce
+python-control's numbers. Outside the data the interpolant is NaN: nothing is
 extrapolated.
 """
 
@@ -40,14 +44,19 @@ from stagelab.linear.frd import FRD
 
 __all__ = ["FrdInterpolant", "Response", "read_response", "frd_arrays", "is_lti", "lti_zpk", "root_features", "sos_features"]
 
-INTERPOLATION = "cubic splines in log f of log|L| and of the unwrapped phase"
+INTERPOLATIONS = {
+    "log-polar": "cubic splines in log f of log|L| and of the unwrapped phase",
+    "re-im": "cubic splines in f of Re L and Im L (python-control's FRD smooth=True)",
+}
 
 
 class FrdInterpolant:
     """Frequency-response data as a function of frequency.
 
-    Cubic splines (not-a-knot; linear for two points) in ``x = log f`` of
-    ``log|H|`` and of the unwrapped phase; the samples are reproduced exactly.
+    Cubic splines (not-a-knot; a parabola for three points, linear for two)
+    through the samples, which are reproduced exactly: ``"log-polar"`` in
+    ``x = log f`` of ``log|H|`` and of the unwrapped phase, ``"re-im"`` in
+    ``f`` of ``Re H`` and ``Im H`` (python-control's interpolating FRD).
 
     Parameters
     ----------
@@ -55,22 +64,29 @@ class FrdInterpolant:
         Ascending positive frequencies [Hz], at least 2.
     H : array_like of complex
         Response at ``f_hz``, finite and non-zero.
+    method : {"log-polar", "re-im"}
+        Interpolation coordinates.
+    knots : tuple of (float, complex), optional
+        Extra samples below ``f_hz`` that shape a ``"re-im"`` spline without
+        widening its range (python-control keeps a sample at ``f = 0`` in
+        its spline).
     """
 
-    def __init__(self, f_hz, H) -> None:
+    def __init__(self, f_hz, H, method: str = "log-polar", knots: tuple = ()) -> None:
         f = np.asarray(f_hz, dtype=float)
         H = np.asarray(H, dtype=complex)
         self.f_hz = f
         self.H = H
         self.x = np.log(f)
-        logm = np.log(np.abs(H))
-        ph = np.unwrap(np.angle(H))
-        if f.size >= 3:
-            self._m = CubicSpline(self.x, logm)
-            self._p = CubicSpline(self.x, ph)
+        self.method = _interpolation_name(method)
+        if self.method == "re-im":
+            u = np.r_[[k[0] for k in knots], f]
+            y = np.r_[[k[1] for k in knots], H]
+            re, im = _spline(u, y.real), _spline(u, y.imag)
+            self._at = lambda x: re(np.exp(x)) + 1j * im(np.exp(x))
         else:
-            self._m = lambda x, a=self.x, y=logm: np.interp(x, a, y)
-            self._p = lambda x, a=self.x, y=ph: np.interp(x, a, y)
+            logm, ph = _spline(self.x, np.log(np.abs(H))), _spline(self.x, np.unwrap(np.angle(H)))
+            self._at = lambda x: np.exp(logm(x) + 1j * ph(x))
 
     @property
     def band(self) -> tuple[float, float]:
@@ -79,8 +95,7 @@ class FrdInterpolant:
 
     def at_log(self, x) -> np.ndarray:
         """Response at ``log f`` (no range check)."""
-        x = np.asarray(x, dtype=float)
-        return np.exp(self._m(x) + 1j * self._p(x))
+        return np.asarray(self._at(np.asarray(x, dtype=float)), dtype=complex)
 
     def __call__(self, f_hz) -> np.ndarray:
         """Response at ``f_hz`` [Hz]; NaN outside the data."""
@@ -90,6 +105,18 @@ class FrdInterpolant:
         inside = (x >= self.x[0] - 1e-12) & (x <= self.x[-1] + 1e-12)
         out = self.at_log(np.clip(np.where(np.isfinite(x), x, self.x[0]), self.x[0], self.x[-1]))
         return np.where(inside, out, np.nan + 0j)
+
+
+def _interpolation_name(method) -> str:
+    if method not in INTERPOLATIONS:
+        raise StageConfigError(f"expected interpolation {' or '.join(map(repr, INTERPOLATIONS))}, received {method!r}",
+                               key="interpolation")
+    return str(method)
+
+
+def _spline(x: np.ndarray, y: np.ndarray):
+    """Interpolating cubic spline (not-a-knot), linear through two points."""
+    return CubicSpline(x, y) if x.size >= 3 else (lambda t, a=x, b=y: np.interp(t, a, b))
 
 
 @dataclass(frozen=True, eq=False)
@@ -217,20 +244,22 @@ def frd_arrays(obj, name: str = "loop"):
     return None
 
 
-def _data_response(f, H, fs, name, min_points) -> Response:
+def _data_response(f, H, fs, name, min_points, method) -> Response:
     if H.ndim != 1:
         raise StageConfigError(f"expected SISO data, received a response of shape {H.shape}", key=name)
     f, H = _check_data(f, H, name, min_points)
     dc = complex(math.nan, math.nan)
+    knots = ()
     if f[0] == 0.0:
         dc, f, H = complex(H[0]), f[1:], H[1:]
+        knots = ((0.0, dc),)
     top = complex(math.nan, math.nan)
     if fs is not None and math.isclose(f[-1], 0.5 * fs, rel_tol=1e-12):
         top = complex(H[-1])
     if f.size < 2:
         raise StageConfigError(f"expected at least 2 data points at f > 0, received {f.size}", key=name)
-    interp = FrdInterpolant(f, H)
-    return Response(interp, "data", fs=fs, data_f=f, dc=dc, top=top, interpolation=INTERPOLATION)
+    interp = FrdInterpolant(f, H, method, knots)
+    return Response(interp, "data", fs=fs, data_f=f, dc=dc, top=top, interpolation=INTERPOLATIONS[interp.method])
 
 
 # ------------------------------------------------------------------- LTI
@@ -467,7 +496,7 @@ def _check_channel(channel, p, name):
 
 
 def read_response(obj, fs: float | None = None, *, channel: int | None = None, name: str = "loop",
-                  min_points: int = 2) -> Response:
+                  min_points: int = 2, interpolation: str | None = None) -> Response:
     """Read a loop or plant from any supported input.
 
     Parameters
@@ -485,6 +514,9 @@ def read_response(obj, fs: float | None = None, *, channel: int | None = None, n
         Key named in error messages.
     min_points : int
         Least number of data points accepted.
+    interpolation : {"log-polar", "re-im"}, optional
+        How data are interpolated (default ``"log-polar"``; see
+        :class:`FrdInterpolant`). Only for data.
 
     Returns
     -------
@@ -494,8 +526,20 @@ def read_response(obj, fs: float | None = None, *, channel: int | None = None, n
     ------
     StageConfigError
         Anything else; bad data; MIMO without ``channel``; ``fs`` not matching
-        a discrete system's ``dt``.
+        a discrete system's ``dt``; ``interpolation`` for a loop that is not
+        data (or data read with another interpolation).
     """
+    if interpolation is not None:
+        _interpolation_name(interpolation)
+    resp = _read(obj, fs, channel, name, min_points, interpolation)
+    if interpolation is not None and resp.interpolation != INTERPOLATIONS[interpolation]:
+        raise StageConfigError(f"received interpolation={interpolation!r} for a loop evaluated "
+                               f"{'exactly' if resp.kind != 'data' else 'with ' + repr(resp.interpolation)}; "
+                               "expected frequency-response data", key="interpolation")
+    return resp
+
+
+def _read(obj, fs, channel, name, min_points, interpolation) -> Response:
     if fs is not None:
         fs = float(fs)
         if not (math.isfinite(fs) and fs > 0):
@@ -523,7 +567,7 @@ def read_response(obj, fs: float | None = None, *, channel: int | None = None, n
                 raise StageConfigError(f"received a {H.shape[0]} x {H.shape[1]} MIMO response; expected SISO "
                                        "data or a channel for the loop-at-a-time analysis", key=name)
             H = _loop_at_a_time(np.moveaxis(H, 2, 0), ch)
-        return _data_response(f, H, fs, name, min_points)
+        return _data_response(f, H, fs, name, min_points, interpolation or "log-polar")
     if type(obj).__module__.split(".")[0] == "control":  # callable, but not as f_hz -> L (e.g. an I/O system)
         raise StageConfigError(f"expected a python-control StateSpace, TransferFunction or FrequencyResponseData, "
                                f"received {type(obj).__name__}; convert it with control.ss()", key=name)

@@ -337,7 +337,7 @@ def _mimo_channels(loop) -> int | None:
 
 
 def loop_margins(loop, *, f_min: float | None = None, f_max: float | None = None, n: int | None = None,
-                 fs: float | None = None, channel: int | None = None):
+                 fs: float | None = None, channel: int | None = None, interpolation: str | None = None):
     """Crossover, phase, gain and modulus margins of a loop.
 
     Parameters
@@ -361,6 +361,13 @@ def loop_margins(loop, *, f_min: float | None = None, f_max: float | None = None
         analysis always ends at Nyquist ``fs/2``.
     channel : int, optional
         MIMO loops: the one channel to analyse.
+    interpolation : {"log-polar", "re-im"}, optional
+        Data only: how the samples are interpolated
+        (:class:`stagelab.control.loopdata.FrdInterpolant`). ``"log-polar"``
+        (default): cubic splines in ``log f`` of ``log|L|`` and of the
+        unwrapped phase, the interpolant the tuner uses. ``"re-im"``: cubic
+        splines in ``f`` of ``Re L`` and ``Im L``, python-control's
+        ``stability_margins`` of an FRD (same crossings to rounding).
 
     Returns
     -------
@@ -372,12 +379,14 @@ def loop_margins(loop, *, f_min: float | None = None, f_max: float | None = None
     StageConfigError
         An input that is none of the above; bad data; ``fs`` not matching a
         system's ``dt``; a callable whose magnitude does not settle above its
-        range (a sampled loop without ``fs``).
+        range (a sampled loop without ``fs``); ``interpolation`` for a loop
+        that is not data.
     """
     p = _mimo_channels(loop)
     if p is not None and channel is None:
-        return tuple(loop_margins(loop, f_min=f_min, f_max=f_max, n=n, fs=fs, channel=i) for i in range(p))
-    resp = read_response(loop, fs, channel=channel)
+        return tuple(loop_margins(loop, f_min=f_min, f_max=f_max, n=n, fs=fs, channel=i,
+                                  interpolation=interpolation) for i in range(p))
+    resp = read_response(loop, fs, channel=channel, interpolation=interpolation)
     return margins_of(resp, analysis_grid(resp, f_min, f_max, n))
 
 
@@ -405,7 +414,7 @@ class NyquistCount:
 
 
 def nyquist_count(loop, *, f_min: float | None = None, f_max: float | None = None, n: int | None = None,
-                  fs: float | None = None) -> NyquistCount:
+                  fs: float | None = None, interpolation: str | None = None) -> NyquistCount:
     r"""Nyquist encirclement count of a SISO loop from its frequency response.
 
     The Nyquist contour (imaginary axis, or the unit circle for ``fs``) is
@@ -429,14 +438,14 @@ def nyquist_count(loop, *, f_min: float | None = None, f_max: float | None = Non
     loop :
         Any loop :func:`loop_margins` takes (SISO); the grid is chosen the same
         way, starting two decades below ``f_min`` for a callable.
-    f_min, f_max, n, fs :
+    f_min, f_max, n, fs, interpolation :
         As for :func:`loop_margins`.
 
     Returns
     -------
     NyquistCount
     """
-    resp = read_response(loop, fs)
+    resp = read_response(loop, fs, interpolation=interpolation)
     if resp.kind == "callable":
         f_min = (0.1 if f_min is None else f_min) * 1e-2
         n = None if n is None else int(n * 1.4)

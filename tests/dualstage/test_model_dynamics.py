@@ -18,11 +18,6 @@ from stagelab.dualstage.model.analysis import linearisation_check
 from stagelab.dualstage.model.analysis import modal_analysis
 
 
-@pytest.fixture(scope="module")
-def stage():
-    return load("pechgraber2025")
-
-
 small = st_.floats(-2e-3, 2e-3)
 rate = st_.floats(-0.2, 0.2)
 

@@ -12,17 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stagelab.dualstage import load
-
 from stagelab.dualstage.model import equations as model
 
 EPS = 1e-6
 _P = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # Eq. (8)
-
-
-@pytest.fixture(scope="module")
-def stage():
-    return load("pechgraber2025")
 
 
 def _R(s, q):

@@ -12,14 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from stagelab.dualstage import linear_model, load, paper_matrices
+from stagelab.dualstage import linear_model, paper_matrices
 
 RTOL = 1e-12
-
-
-@pytest.fixture(scope="module")
-def stage():
-    return load("pechgraber2025")
 
 
 @pytest.fixture(scope="module")

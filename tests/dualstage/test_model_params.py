@@ -16,11 +16,6 @@ from stagelab.dualstage.params import FIELD_KEYS
 from stagelab.dualstage.model import _generated
 
 
-@pytest.fixture(scope="module")
-def stage():
-    return load("pechgraber2025")
-
-
 # [Pechgraber2025] Table 1, SI (read off the paper, not the stage file)
 TABLE1 = dict(a=0.172, b=0.167, c=0.119, d=0.012, B=0.562, B_ifm=0.570, H_ifm=0.140,
               x_g=-3.8e-3, y_g=-3.4e-3, z_g=0.148, m_p=7.9, m_c=0.22, k1=47200.0, k2=1700.0, k3=92.0,

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from stagelab.control.sos import sos_step_py
-from stagelab.dualstage import load
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.dualstage.sim import trajectories as tr
 from stagelab.dualstage.sim._kernel import _drop_stale_cache
@@ -22,11 +21,6 @@ from stagelab.signals import rms, spatial_psd
 
 LINEAR = SimSettings(plant="linear", linear_regime="stiction", sensor_geometry="linear", structural_modes=(),
                      friction=False, coarse=False)
-
-
-@pytest.fixture(scope="module")
-def stage():
-    return load("pechgraber2025")
 
 
 @pytest.fixture(scope="module")

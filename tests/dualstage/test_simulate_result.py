@@ -29,11 +29,6 @@ matplotlib.use("Agg")
 
 
 @pytest.fixture(scope="module")
-def stage():
-    return load("pechgraber2025")
-
-
-@pytest.fixture(scope="module")
 def run(stage):
     return simulate(stage, tr.static(0.02), disturbances=False, seed=4)
 

@@ -7,15 +7,28 @@ chosen to match the paper, so its reachable cells are ``calibrated``.
 
 from __future__ import annotations
 
+from typing import Any, Mapping
+
 from stagelab.lmstage.params import LMStage
 from stagelab.reproduce.cho2022.grids import cm_cs_grid, settling_grid, stage_of, yaw_grid
 from stagelab.reproduce.cho2022.paper import MISPRINTS, NUMERICS_NOTE, PAPER, STUDY, TOL
 from stagelab.results import Cell, Table, relative_error, within
 
-__all__ = ["table7", "table8"]
+__all__ = ["table7", "table8", "cell_row"]
 
 #: Why the CS 80 % column of Table 8 cannot be reached by the literal model.
 NO_TRANSIENT = "no transient: the literal model's yaw stays inside the band (drive line = pole)"
+
+
+def cell_row(coords: Mapping[str, float], paper: float, values: Mapping[str, Any], cell: Cell, note: str | None = None,
+             status_suffix: str = "") -> dict:
+    """One row of a study table: grid coordinates, the paper's value, the computed columns, status and note.
+
+    ``note`` defaults to the reason of a cell outside its tolerance (empty when within).
+    """
+    if note is None:
+        note = "" if cell.within else cell.reason
+    return {**coords, "paper": paper, **values, "status": cell.status.value + status_suffix, "note": note}
 
 
 def _table7_cell(value: float, target: float) -> Cell:
@@ -43,25 +56,15 @@ def table7(stage: str | LMStage = "cho2022-no4") -> Table:
         cells.append(cell)
         if not cell.within:
             note = cell.reason
-        rows.append({
-            "cm": cm,
-            "cs": cs,
-            "paper": paper,
-            "compared_with": target,
-            "cho2022": float(cho[n]),
-            "cho2022_numerics_cho2022": float(cho_num[n]),
-            "newton_euler": float(ne[n]),
-            "rel_error": relative_error(float(cho[n]), target),
+        rows.append(cell_row({"cm": cm, "cs": cs}, paper, {
+            "compared_with": target, "cho2022": float(cho[n]), "cho2022_numerics_cho2022": float(cho_num[n]),
+            "newton_euler": float(ne[n]), "rel_error": relative_error(float(cho[n]), target),
             "abs_error": float(cho[n] - target),
-            "status": cell.status.value + (" (misprint)" if misprint else ""),
-            "note": note,
-        })
+        }, cell, note, status_suffix=" (misprint)" if misprint else ""))
     return Table.from_cells(
-        "table7",
-        "Table 7: converged yaw over CM (rows) x CS (columns), No.4, FO 80 % [urad]",
+        "table7", "Table 7: converged yaw over CM (rows) x CS (columns), No.4, FO 80 % [urad]",
         ["cm", "cs", "paper", "cho2022", "cho2022_numerics_cho2022", "newton_euler", "rel_error", "abs_error", "status"],
-        rows,
-        cells,
+        rows, cells,
         "tolerance 5 % or 0.1 urad; CM 100 %/CS 0 % compared with +6.02 (sign misprint); newton-euler yaw vanishes at CM = FO",
     )
 
@@ -82,23 +85,14 @@ def table8(stage: str | LMStage = "cho2022-no4") -> Table:
         else:
             cell = Cell(within(float(cho[n]), paper, tol), calibrated_by=NUMERICS_NOTE, reason=f"outside {tol:.0%}")
         cells.append(cell)
-        rows.append({
-            "cm": cm,
-            "cs": cs,
-            "paper": paper,
-            "cho2022": float(cho[n]),
-            "cho2022_accurate": float(cho_acc[n]),
-            "newton_euler": float(ne[n]),
+        rows.append(cell_row({"cm": cm, "cs": cs}, paper, {
+            "cho2022": float(cho[n]), "cho2022_accurate": float(cho_acc[n]), "newton_euler": float(ne[n]),
             "rel_error": relative_error(float(cho[n]), paper),
-            "status": cell.status.value,
-            "note": "" if cell.within else cell.reason,
-        })
+        }, cell))
     return Table.from_cells(
-        "table8",
-        "Table 8: settling time over CM (rows) x CS (columns), No.4, FO 80 % [ms]",
+        "table8", "Table 8: settling time over CM (rows) x CS (columns), No.4, FO 80 % [ms]",
         ["cm", "cs", "paper", "cho2022", "cho2022_accurate", "newton_euler", "rel_error", "status"],
-        rows,
-        cells,
+        rows, cells,
         "cho2022 column with numerics='cho2022' and the acceleration held (several paper values exceed the 0.1 s phase); "
         "CS 80 % column not reachable (no transient in the literal model)",
     )

@@ -88,8 +88,7 @@ def table11(stage: str | LMStage = "cho2022-xstage") -> Table:
         "Table 11: improved x stage, worst-case yaw error over acceleration, deceleration and the 300 mm y stroke [um]",
         ["case", "formulation", "balancing_weight_kg", "balancing_y_mm", "guides", "cm_range_pct", "yaw_error_um",
          "worst_phase", "status"],
-        rows,
-        cells,
+        rows, cells,
         f"the x-stage mass and CM behind +-0.67 um are not in the paper; y-stage mass {space.moving_mass:.3g} kg from the "
         "60-71 % CM range; the cho2022 formulation barely depends on CM, so its optimum needs no balancing weight",
     )

@@ -36,6 +36,18 @@ TABLE_OF_FIGURE = {"Fig. 11": "table3", "Fig. 16": "table9", "Fig. 18": "table7"
 Emit = Callable[[Any, str, str, tuple, str], None]
 
 
+def _study_family(emit: Emit, figure: tuple[str, str], cells: tuple, note: str, x: np.ndarray,
+                  panels: dict, paper: tuple[str, Callable[[float], str]], **text: str) -> None:
+    """Draw and emit one study figure: ``panels`` of curves over ``x``, with the rows of a paper table as markers.
+
+    ``figure`` is (label, file name); ``paper`` is (table key, row label of a STUDY value); ``text``
+    holds ``xlabel``, ``ylabel`` and ``title``.
+    """
+    key, label = paper
+    rows = {label(c): list(PAPER[key][i]) for i, c in enumerate(STUDY)}
+    emit(family_figure(x, {}, panels=panels, paper=rows, **text), figure[1], figure[0], cells, note)
+
+
 def fig10(figures_dir: Path) -> Path:
     """Fig. 10: yaw vs time for FO 20-80 % (No.4, cho2022 formulation), as PNG in ``figures_dir``."""
 
@@ -103,11 +115,10 @@ def _fig18_19(emit: Emit, no4: LMStage, cells7: tuple, cells8: tuple) -> None:
 
     panels = {form: {cm_label(cm): yaw_grid([no4.with_study(fo=0.8, cm=cm, cs=c) for c in cs], form) * 1e6 for cm in STUDY}
               for form in ("cho2022", "newton-euler")}
-    paper7 = {cm_label(cm): list(PAPER["table7"][i]) for i, cm in enumerate(STUDY)}
-    fig = family_figure(cs * 100, {}, panels=panels, xlabel="centre of stiffness CS [%]", ylabel="convergence yaw angle [urad]",
-                        title="[Cho2022] Fig. 18 reproduced: yaw vs CS and CM (No.4, FO 80 %)", paper=paper7)
-    emit(fig, "cho2022_fig18_yaw_cm_cs.png", "Fig. 18", cells7,
-         "Table 7 in the cho2022 formulation (CM 100 %/CS 0 % sign misprint); newton-euler: yaw vanishes at CM = FO")
+    _study_family(emit, ("Fig. 18", "cho2022_fig18_yaw_cm_cs.png"), cells7,
+                  "Table 7 in the cho2022 formulation (CM 100 %/CS 0 % sign misprint); newton-euler: yaw vanishes at CM = FO",
+                  cs * 100, panels, ("table7", cm_label), xlabel="centre of stiffness CS [%]",
+                  ylabel="convergence yaw angle [urad]", title="[Cho2022] Fig. 18 reproduced: yaw vs CS and CM (No.4, FO 80 %)")
     panels = {
         "cho2022, numerics cho2022 (the paper's)": {
             cm_label(cm): settling_grid([no4.with_study(fo=0.8, cm=cm, cs=c) for c in cs]) * 1e3 for cm in STUDY},
@@ -115,13 +126,11 @@ def _fig18_19(emit: Emit, no4: LMStage, cells7: tuple, cells8: tuple) -> None:
             cm_label(cm): settling_grid([no4.with_study(fo=0.8, cm=cm, cs=c) for c in cs], "newton-euler", "accurate") * 1e3
             for cm in STUDY},
     }
-    paper8 = {cm_label(cm): list(PAPER["table8"][i]) for i, cm in enumerate(STUDY)}
-    fig = family_figure(cs * 100, {}, panels=panels, xlabel="centre of stiffness CS [%]", ylabel="settling time [ms]",
-                        title="[Cho2022] Fig. 19 reproduced: settling time vs CS and CM (No.4, FO 80 %, acceleration held)",
-                        paper=paper8)
-    emit(fig, "cho2022_fig19_settling_cm_cs.png", "Fig. 19", cells8,
-         "Table 8 with the paper's integrator except the CS 80 % column (no transient in the literal model); "
-         "newton-euler panel: accurate integrator, c = 10 N s/mm (predicted)")
+    _study_family(emit, ("Fig. 19", "cho2022_fig19_settling_cm_cs.png"), cells8,
+                  "Table 8 with the paper's integrator except the CS 80 % column (no transient in the literal model); "
+                  "newton-euler panel: accurate integrator, c = 10 N s/mm (predicted)",
+                  cs * 100, panels, ("table8", cm_label), xlabel="centre of stiffness CS [%]", ylabel="settling time [ms]",
+                  title="[Cho2022] Fig. 19 reproduced: settling time vs CS and CM (No.4, FO 80 %, acceleration held)")
 
 
 def _fig20_21(emit: Emit, no4: LMStage, cells9: tuple, cells10: tuple) -> None:
@@ -139,24 +148,22 @@ def _fig20_21(emit: Emit, no4: LMStage, cells9: tuple, cells10: tuple) -> None:
         "cho2022, PA on moment arm w (paper)": {label(c): yaw_grid(row(c), "cho2022", arm=w) * 1e6 for c in STUDY},
         "newton-euler, physical PA": {label(c): yaw_grid(row(c), "newton-euler") * 1e6 for c in STUDY},
     }
-    paper9 = {label(c): list(PAPER["table9"][i]) for i, c in enumerate(STUDY)}
-    fig = family_figure(pa * 1e6, {}, panels=panels, xlabel="parallelism error PA [um]", ylabel="convergence yaw angle [urad]",
-                        title="[Cho2022] Fig. 20 reproduced: yaw vs PA and CS (No.4, FO 80 %)", paper=paper9)
-    emit(fig, "cho2022_fig20_yaw_pa_cs.png", "Fig. 20", cells9,
-         "Table 9 with the arm-w reading except the CS 100 % row (k4 = 0: no PA effect, sign as Table 7)")
+    _study_family(emit, ("Fig. 20", "cho2022_fig20_yaw_pa_cs.png"), cells9,
+                  "Table 9 with the arm-w reading except the CS 100 % row (k4 = 0: no PA effect, sign as Table 7)",
+                  pa * 1e6, panels, ("table9", label), xlabel="parallelism error PA [um]",
+                  ylabel="convergence yaw angle [urad]", title="[Cho2022] Fig. 20 reproduced: yaw vs PA and CS (No.4, FO 80 %)")
     panels = {
         "cho2022, physical PA": {label(c): settling_grid(row(c)) * 1e3 for c in STUDY},
         "cho2022, PA on moment arm w": {label(c): settling_grid(row(c), arm=w) * 1e3 for c in STUDY},
         "newton-euler, physical PA, accurate numerics": {
             label(c): settling_grid(row(c), "newton-euler", "accurate") * 1e3 for c in STUDY},
     }
-    paper10 = {label(c): list(PAPER["table10"][i]) for i, c in enumerate(STUDY)}
-    fig = family_figure(pa * 1e6, {}, panels=panels, xlabel="parallelism error PA [um]", ylabel="settling time [ms]",
-                        title="[Cho2022] Fig. 21 reproduced: settling time vs PA and CS (No.4, FO 80 %, acceleration held)",
-                        paper=paper10)
-    emit(fig, "cho2022_fig21_settling_pa_cs.png", "Fig. 21", cells10,
-         "Table 10 with the physical lever arm: within 5 % at PA 0 and for CS 0 % and 100 %, the CS 20-60 % rows 2-13 % low "
-         "at PA > 0, CS = CM 80 % not reproducible (no transient at PA 0, 16-38 % low above); newton-euler panel predicted")
+    _study_family(emit, ("Fig. 21", "cho2022_fig21_settling_pa_cs.png"), cells10,
+                  "Table 10 with the physical lever arm: within 5 % at PA 0 and for CS 0 % and 100 %, the CS 20-60 % rows "
+                  "2-13 % low at PA > 0, CS = CM 80 % not reproducible (no transient at PA 0, 16-38 % low above); "
+                  "newton-euler panel predicted",
+                  pa * 1e6, panels, ("table10", label), xlabel="parallelism error PA [um]", ylabel="settling time [ms]",
+                  title="[Cho2022] Fig. 21 reproduced: settling time vs PA and CS (No.4, FO 80 %, acceleration held)")
 
 
 def _fig23_cell(vals: list[float]) -> Cell:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from stagelab.lmstage.params import LMStage
-from stagelab.reproduce.cho2022.cm_cs import NO_TRANSIENT
+from stagelab.reproduce.cho2022.cm_cs import NO_TRANSIENT, cell_row
 from stagelab.reproduce.cho2022.grids import pa_grid, settling_grid, stage_of, yaw_grid
 from stagelab.reproduce.cho2022.paper import HELD_ACCELERATION, NUMERICS_NOTE, PA_VALUES, PAPER, STUDY, TOL
 from stagelab.results import Cell, Table, relative_error, within
@@ -59,28 +59,20 @@ def table9(stage: str | LMStage = "cho2022-no4") -> Table:
         paper = PAPER["table9"][STUDY.index(cs)][PA_VALUES.index(pa)]
         cell, note = _table9_cell(cs, pa, float(paper_arm[n]), paper)
         cells.append(cell)
-        rows.append({
-            "cs": cs, "cm": cs, "pa_um": pa * 1e6, "paper": paper,
-            "cho2022": float(paper_arm[n]),
-            "cho2022_physical_pa": float(cho_true[n]),
-            "newton_euler": float(ne[n]),
+        rows.append(cell_row({"cs": cs, "cm": cs, "pa_um": pa * 1e6}, paper, {
+            "cho2022": float(paper_arm[n]), "cho2022_physical_pa": float(cho_true[n]), "newton_euler": float(ne[n]),
             "rel_error": relative_error(float(paper_arm[n]), paper),
-            "status": cell.status.value,
-            "note": note,
-        })
+        }, cell, note))
     sens = [(rows[i * 5 + 4]["cho2022"] - rows[i * 5]["cho2022"]) / 20 for i in range(5)]
     sens_phys = [(rows[i * 5 + 4]["newton_euler"] - rows[i * 5]["newton_euler"]) / 20 for i in range(5)]
     ratio = float(np.mean(np.array(sens_phys) / np.array(sens)))
+    note = (f"cho2022 column: Eq. (10) with the extra force k4 PA on moment arm w (the paper's reading); tolerance 5 % "
+            f"or 0.1 urad; the CS 100 % row is not reproducible (k4 = 0). The physical PA (true lever arm) gives "
+            f"{ratio:.2f} of the paper's PA sensitivity (newton-euler)")
     return Table.from_cells(
-        "table9",
-        "Table 9: converged yaw over CS = CM (rows) x PA (columns), No.4, FO 80 % [urad]",
+        "table9", "Table 9: converged yaw over CS = CM (rows) x PA (columns), No.4, FO 80 % [urad]",
         ["cs", "pa_um", "paper", "cho2022", "cho2022_physical_pa", "newton_euler", "rel_error", "status"],
-        rows,
-        cells,
-        f"cho2022 column: Eq. (10) with the extra force k4 PA on moment arm w (the paper's reading); tolerance 5 % or "
-        f"0.1 urad; the CS 100 % row is not reproducible (k4 = 0). The physical PA (true lever arm) gives "
-        f"{ratio:.2f} of the paper's PA sensitivity (newton-euler)",
-    )
+        rows, cells, note)
 
 
 def _table10_cell(cs: float, pa: float, r_true: float | None, r_w: float | None) -> tuple[Cell, str]:
@@ -113,23 +105,15 @@ def table10(stage: str | LMStage = "cho2022-no4") -> Table:
         r_w = relative_error(float(arm_w[n]), paper)
         cell, note = _table10_cell(cs, pa, r_true, r_w)
         cells.append(cell)
-        rows.append({
-            "cs": cs, "cm": cs, "pa_um": pa * 1e6, "paper": paper,
-            "cho2022": float(arm_true[n]),
-            "cho2022_pa_arm_w": float(arm_w[n]),
-            "newton_euler_accurate": float(ne[n]),
-            "rel_error": r_true,
-            "rel_error_pa_arm_w": r_w,
-            "status": cell.status.value,
-            "note": note,
-        })
+        rows.append(cell_row({"cs": cs, "cm": cs, "pa_um": pa * 1e6}, paper, {
+            "cho2022": float(arm_true[n]), "cho2022_pa_arm_w": float(arm_w[n]), "newton_euler_accurate": float(ne[n]),
+            "rel_error": r_true, "rel_error_pa_arm_w": r_w,
+        }, cell, note))
     n_loose = sum(r["rel_error"] is not None and abs(r["rel_error"]) <= TOL["table10_loose"] for r in rows)
     return Table.from_cells(
-        "table10",
-        "Table 10: settling time over CS = CM (rows) x PA (columns), No.4, FO 80 % [ms]",
+        "table10", "Table 10: settling time over CS = CM (rows) x PA (columns), No.4, FO 80 % [ms]",
         ["cs", "pa_um", "paper", "cho2022", "cho2022_pa_arm_w", "newton_euler_accurate", "rel_error", "status"],
-        rows,
-        cells,
+        rows, cells,
         f"numerics='cho2022' (implicit Euler 40 us, damping as N s/m), acceleration held {HELD_ACCELERATION} s; cho2022 "
         f"column with the physical PA lever arm, which matches Table 10 better than the arm-w reading that matches "
         f"Table 9 (errata); tolerance {TOL['table10']:.0%}; {n_loose}/{len(rows)} within {TOL['table10_loose']:.0%}, "

@@ -41,12 +41,10 @@ def repeatability_table(stage: str | LMStage = "cho2022-xstage", seed: int = 0) 
             "status": cell.status.value,
         })
     tab = Table.from_cells(
-        "repeatability",
-        "Figs. 27-28: repeatability, 15 points x 25 cycles (simulated, seed %d)" % seed,
+        "repeatability", "Figs. 27-28: repeatability, 15 points x 25 cycles (simulated, seed %d)" % seed,
         ["balancing", "balancing_mass_kg", "sigma_x_um", "sigma_y_um", "range_x_um", "sigma_level_x", "paper_sigma_level_x",
          "sigma_level_y", "paper_sigma_level_y"],
-        rows,
-        cells,
+        rows, cells,
         "with the assumed x-stage mass and weight position the weight moves the CM only from 58 % to 65 %, so the "
         "simulated x scatter barely changes",
     )

@@ -48,11 +48,9 @@ def table3(stage: str | LMStage = "cho2022-no4") -> Table:
     t3 = PAPER["table3"]
     rows, cells = _yaw_sweep(stage_of(stage), "fo", t3["fo"], t3["eq10"], TOL["table3"], {"paper_fem": t3["fem"]})
     return Table.from_cells(
-        "table3",
-        "Table 3: yaw angle vs force offset, No.4 platform [urad]",
+        "table3", "Table 3: yaw angle vs force offset, No.4 platform [urad]",
         ["fo", "paper", "cho2022", "newton_euler", "rel_error", "paper_fem", "status"],
-        rows,
-        cells,
+        rows, cells,
         "cho2022 = Eq. (10) as printed, open-loop F = m a, yaw at t = 0.1 s; the paper prints 2 digits",
     )
 
@@ -62,11 +60,9 @@ def table4(stage: str | LMStage = "cho2022-no4") -> Table:
     t4 = PAPER["table4"]
     rows, cells = _yaw_sweep(stage_of(stage), "mu", t4["mu"], t4["yaw"], TOL["table4"])
     return Table.from_cells(
-        "table4",
-        "Table 4: converged yaw vs friction coefficient, No.4, FO 80 % [urad]",
+        "table4", "Table 4: converged yaw vs friction coefficient, No.4, FO 80 % [urad]",
         ["mu", "paper", "cho2022", "newton_euler", "rel_error", "status"],
-        rows,
-        cells,
+        rows, cells,
         "needs the printed lateral -mu m g term of the y-equation (errata)",
     )
 
@@ -95,11 +91,9 @@ def table5(stage: str | LMStage = "cho2022-no4") -> Table:
             "status": cell.status.value,
         })
     return Table.from_cells(
-        "table5",
-        "Table 5: settling time vs damping, No.4, FO 80 % [ms]",
+        "table5", "Table 5: settling time vs damping, No.4, FO 80 % [ms]",
         ["damping_Nspmm", "paper", "cho2022", "cho2022_accurate", "newton_euler", "rel_error", "status"],
-        rows,
-        cells,
+        rows, cells,
         "cho2022 column with numerics='cho2022' (implicit Euler 40 us, damping read as N s/m): the numerical damping "
         "sets the paper's settling times, so the cells are calibrated; *_accurate / newton_euler columns: accurate "
         "integrator, damping in N s/mm",
@@ -162,8 +156,7 @@ def literal_reading() -> Table:
         "literal_reading",
         "Eq. (10) read literally: each piece dropped, and a servo drive, against Tables 3, 4, 7 [urad]",
         ["case", "table", "cell", "paper", "value", "rel_error", "status"],
-        rows,
-        cells,
+        rows, cells,
         "docs/errata.md [Cho2022] errata 1 and 4: dropping any piece of the literal reading, or driving with a servo "
         "(F = m a + friction), moves a cell of Table 3, 4 or 7 outside its tolerance",
     )

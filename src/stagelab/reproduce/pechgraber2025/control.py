@@ -64,10 +64,8 @@ def _loops_table(ac, ad, rows: list[dict]) -> Table:
     cols = ["regime", "channel", "paper_fc_hz", "fc_hz", "fc_rel_err", "pm_deg", "gm_db", "modulus_margin",
             "pm_deg_discrete", "modulus_margin_discrete", "stable"]
     return Table.from_cells(
-        "control_loops",
-        "Loop table of Table 1's controller per decoupled channel (Secs. 5.3, 6.1)",
-        cols,
-        rows,
+        "control_loops", "Loop table of Table 1's controller per decoupled channel (Secs. 5.3, 6.1)",
+        cols, rows,
         cells,
         f"paper: tuned to f_c = 80 Hz; stagelab: {min(fcs):.1f}-{max(fcs):.1f} Hz on the six decoupled "
         "channels 1/(s^2 + D'_ii s + w_i^2) (the spring of each channel shifts the crossover of the common "
@@ -86,8 +84,7 @@ def _tuned_table(rows: list[dict]) -> Table:
     t1 = TABLE1_CONTROLLER
     better = all(t["modulus_margin"] > b["modulus_margin"] for t, b in zip(trows, rows))
     return Table.from_cells(
-        "control_tuned",
-        "Tuned PID (stagelab.control.tune, fc = 80 Hz, PM = 40 deg, Table 1's notches) vs Table 1",
+        "control_tuned", "Tuned PID (stagelab.control.tune, fc = 80 Hz, PM = 40 deg, Table 1's notches) vs Table 1",
         ["regime", "channel", "fc_hz", "pm_deg", "gm_db", "modulus_margin", "pm_deg_discrete",
          "modulus_margin_discrete", "stable"],
         trows,

@@ -157,8 +157,7 @@ def _figures_table(sims: dict) -> Table:
     ]
     rows, cells = zip(*items)
     return Table.from_cells(
-        "sim_figures",
-        "Measurement errors of Secs. 6.2-6.3 (Figs. 10-12): paper vs simulation",
+        "sim_figures", "Measurement errors of Secs. 6.2-6.3 (Figs. 10-12): paper vs simulation",
         ["figure", "paper", "stagelab", "unit", "rel_err", "status"],
         list(rows),
         cells,
@@ -179,11 +178,9 @@ def _sweep_table(runs: dict) -> Table:
                      "eps_m_abs_rms_um": s["eps_m_abs_rms"] * 1e6, "peak_error_um": s["peak_abs"] * 1e6,
                      "paper_um": paper.get(v), "status": cell.status.value, "wall_s": s["wall_s"]})
     return Table.from_cells(
-        "sim_velocity_sweep",
-        "eps_m rms over the measurement phase vs velocity (Fig. 12, 0-0.7 m traverse)",
+        "sim_velocity_sweep", "eps_m rms over the measurement phase vs velocity (Fig. 12, 0-0.7 m traverse)",
         ["velocity_mm_s", "eps_m_rms_um", "eps_m_abs_rms_um", "peak_error_um", "paper_um", "status"],
-        rows,
-        cells,
+        rows, cells,
         "10 and 100 mm/s are the calibration points; the intermediate velocities are predictions",
     )
 
@@ -204,8 +201,7 @@ def _budget_table(sims: dict, say: Callable[[str], None]) -> Table:
                          "eps_m_rms_um": s["eps_m_rms"] * 1e6, "eps_m_abs_rms_um": s["eps_m_abs_rms"] * 1e6,
                          "eps_m_true_rms_um": s["eps_m_true_rms"] * 1e6})
     return Table.from_cells(
-        "sim_error_budget",
-        "Error budget of the traverse: undisturbed, and each disturbance alone",
+        "sim_error_budget", "Error budget of the traverse: undisturbed, and each disturbance alone",
         ["velocity_mm_s", "disturbance", "source", "eps_m_rms_um", "eps_m_abs_rms_um", "eps_m_true_rms_um"],
         rows,
         [Cell(predicted=True)] * len(rows),

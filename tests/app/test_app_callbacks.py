@@ -23,6 +23,7 @@ from stagelab.lmstage import load, simulate  # noqa: E402
 
 @pytest.fixture(scope="module")
 def lm_page() -> LMStagePage:
+    """The LM-stage page on a bundled [Cho2022] platform."""
     return LMStagePage("cho2022-no1")
 
 

@@ -73,12 +73,15 @@ def test_override(stage):
         ("platform.m_p=-1 kg", "platform.m_p", "positive"),
         ("flexure.k1=12 kg", "flexure.k1", "dimension"),
         ("geometry.a=600 mm", "geometry.a", "between the carts"),
+        # the friction law's own consistency
         ("friction.r_s=1 N", "friction.r_s", "Coulomb"),
         ("friction.v0=0 m/s", "friction.v0", "Stribeck"),
         ("flexure.d3=-1 N*m*s/rad", "flexure.d3", "non-negative"),
         ("interferometers.layout=ring", "interferometers.layout", "pair-plus-upper"),
         ("platform.J_xx=abc", "platform.J_xx", ""),
     ],
+    ids=["negative-mass", "wrong-dimension", "cart-geometry", "static-friction", "stribeck-velocity",
+         "negative-damping", "unknown-layout", "not-a-number"],
 )
 def test_bad_values_name_the_key(override, key, words):
     with pytest.raises(StageConfigError) as exc:

@@ -48,6 +48,7 @@ def _doc(tmp_path, overrides=()):
 @pytest.mark.parametrize(
     "override,key,words",
     [
+        # values and units
         ("platform.mass='-97.5 kg'", "platform.mass", "positive"),
         ("platform.mass='97.5 furlongs'", "platform.mass", "has dimension [length], expected a quantity in kg"),
         ("platform.mass='97.5 blorgs'", "platform.mass", "unknown unit in '97.5 blorgs'"),
@@ -56,6 +57,7 @@ def _doc(tmp_path, overrides=()):
         ("friction.mu=nan", "friction.mu", "expected a finite number, got nan"),
         ("platform.width='nan m'", "platform.width", "expected a finite quantity in m, got 'nan m'"),
         ("rails[0].damping='10 N/mm'", "rails[0].damping", "expected a quantity in N*s/m"),
+        # ranges, choices and geometry
         ("drive.fo=1.5", "drive.fo", "expected at most 1, got 1.5"),
         ("drive.mode='closed'", "drive.mode", "open-loop"),
         ("rails[0].y='0.9 m'", "rails[0].y", "outside"),

@@ -339,7 +339,7 @@ class DesignResult:
         Parameters
         ----------
         ax : matplotlib.axes.Axes, optional
-            Draw into this Axes (default: a new Figure).
+            Axes to draw into; a new Figure when None.
         """
         from stagelab.plots.lmstage import design_figure  # plotting is optional: keeps matplotlib off the import path
 

@@ -212,15 +212,15 @@ class RepeatabilityResult:
     model: YawModel = YawModel()
     balancing_mass_kg: float = 0.0
 
-    @property
-    def formulation(self) -> str:
-        """Equations of motion (``model.formulation``)."""
-        return self.model.formulation
-
     def __repr__(self) -> str:
         return (f"RepeatabilityResult({self.points} points x {self.cycles} cycles, seed {self.seed}, "
                 f"{'with' if self.balancing else 'without'} balancing: sigma x {self.sigma_x_um:.3g} um "
                 f"({self.sigma_level_x:.3g} sigma), y {self.sigma_y_um:.3g} um ({self.sigma_level_y:.3g} sigma))")
+
+    @property
+    def formulation(self) -> str:
+        """Equations of motion (``model.formulation``)."""
+        return self.model.formulation
 
     def to_dataset(self):
         """The measured errors per point and cycle as an xarray Dataset (units in attrs)."""

@@ -62,6 +62,9 @@ def simulate(
 ) -> YawResult:
     """Simulate the yaw response of one stage.
 
+    The platform follows the stage's motion profile; the yaw is read at the end
+    of the acceleration phase and the settling time from the band around it.
+
     Parameters
     ----------
     stage : LMStage
@@ -110,17 +113,10 @@ def simulate(
                      yaw=yaw, settling_time=settling, band=band, t_conv=t_conv, dt=step, convergence=conv)
 
 
-def simulate_stages(
-    stages: Sequence[LMStage],
-    model: YawModel | str | None = None,
-    numerics: Numerics | str | None = None,
-    *,
-    profile: Trapezoidal | None = None,
-    t_end: float | None = None,
-    band: float = BAND,
-    t_window: float | None = None,
-    record_every: int = 0,
-) -> BatchResult:
+def simulate_stages(stages: Sequence[LMStage], model: YawModel | str | None = None,
+                    numerics: Numerics | str | None = None, *, profile: Trapezoidal | None = None,
+                    t_end: float | None = None, band: float = BAND, t_window: float | None = None,
+                    record_every: int = 0) -> BatchResult:
     """Simulate many stages (same profile) in one batch (integrator ``numerics.integrator("auto")``).
 
     See :func:`stagelab.lmstage.simulate.simulate_batch`; ``model`` and

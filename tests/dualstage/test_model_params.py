@@ -68,20 +68,17 @@ def test_override(stage):
 
 
 @pytest.mark.parametrize(
-    "override, key, words",
+    ("override", "key", "words"),
     [
-        ("platform.m_p=-1 kg", "platform.m_p", "positive"),
-        ("flexure.k1=12 kg", "flexure.k1", "dimension"),
-        ("geometry.a=600 mm", "geometry.a", "between the carts"),
-        # the friction law's own consistency
-        ("friction.r_s=1 N", "friction.r_s", "Coulomb"),
-        ("friction.v0=0 m/s", "friction.v0", "Stribeck"),
-        ("flexure.d3=-1 N*m*s/rad", "flexure.d3", "non-negative"),
-        ("interferometers.layout=ring", "interferometers.layout", "pair-plus-upper"),
-        ("platform.J_xx=abc", "platform.J_xx", ""),
+        pytest.param("platform.m_p=-1 kg", "platform.m_p", "positive", id="negative-mass"),
+        pytest.param("flexure.k1=12 kg", "flexure.k1", "dimension", id="wrong-dimension"),
+        pytest.param("geometry.a=600 mm", "geometry.a", "between the carts", id="cart-geometry"),
+        pytest.param("friction.r_s=1 N", "friction.r_s", "Coulomb", id="static-friction"),
+        pytest.param("friction.v0=0 m/s", "friction.v0", "Stribeck", id="stribeck-velocity"),
+        pytest.param("flexure.d3=-1 N*m*s/rad", "flexure.d3", "non-negative", id="negative-damping"),
+        pytest.param("interferometers.layout=ring", "interferometers.layout", "pair-plus-upper", id="unknown-layout"),
+        pytest.param("platform.J_xx=abc", "platform.J_xx", "", id="not-a-number"),
     ],
-    ids=["negative-mass", "wrong-dimension", "cart-geometry", "static-friction", "stribeck-velocity",
-         "negative-damping", "unknown-layout", "not-a-number"],
 )
 def test_bad_values_name_the_key(override, key, words):
     with pytest.raises(StageConfigError) as exc:

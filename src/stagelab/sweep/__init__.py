@@ -3,8 +3,9 @@
 This module is system-independent. A sweep is
 
 * a **plan** -- a :class:`Grid` (the Cartesian product of :class:`Axis`
-  values, one dimension each) or a :class:`RandomDesign` (``n`` seeded random
-  points along one ``design`` dimension);
+  values, one dimension each), a :class:`RandomDesign` (``n`` seeded random
+  points along one ``design`` dimension) or :class:`Samples` (points the
+  caller has drawn, along one named dimension);
 * an **evaluation function** ``evaluate(points) -> metrics``: a picklable
   callable taking a dict of 1-D arrays (one per swept parameter, all of the
   same length, SI floats or strings) and returning a dict of 1-D float arrays
@@ -49,7 +50,7 @@ error (it is never silently mixed in).
 
 from __future__ import annotations
 
-from stagelab.sweep.plan import Grid, Plan, RandomDesign, chunk_slices
+from stagelab.sweep.plan import Grid, Plan, RandomDesign, Samples, chunk_slices
 from stagelab.sweep.run import (
     SCHEDULER_ENV,
     SweepResult,
@@ -69,6 +70,7 @@ __all__ = [
     "Plan",
     "RandomRange",
     "RandomDesign",
+    "Samples",
     "parse_grid_spec",
     "parse_random_spec",
     "run_sweep",

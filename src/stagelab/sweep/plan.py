@@ -1,16 +1,18 @@
-"""Sweep plans: a :class:`Grid` (Cartesian product of axes) or a seeded :class:`RandomDesign`, cut into chunks."""
+"""Sweep plans: a :class:`Grid` (Cartesian product of axes), a seeded :class:`RandomDesign` or given
+:class:`Samples`, cut into chunks."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+import hashlib
+from dataclasses import dataclass, field
+from typing import Any, Mapping
 
 import numpy as np
 
 from stagelab.errors import StageConfigError
 from stagelab.sweep.spec import Axis, RandomRange
 
-__all__ = ["Grid", "RandomDesign", "Plan", "chunk_slices"]
+__all__ = ["Grid", "RandomDesign", "Samples", "Plan", "chunk_slices"]
 
 
 @dataclass(frozen=True)
@@ -141,7 +143,67 @@ class RandomDesign:
             object.__setattr__(self, k, v)
 
 
-Plan = Grid | RandomDesign
+@dataclass(frozen=True, eq=False)
+class Samples:
+    """Points the caller has drawn, along one dimension (``sample`` by default).
+
+    Parameters
+    ----------
+    values : mapping of str to 1-D array
+        One array per parameter, all of the same length [SI].
+    dim : str
+        Name of the dimension.
+    units : mapping of str to str
+        SI unit per parameter (dataset attributes).
+    info : mapping
+        How the points were drawn (seed, distribution, ...): part of the
+        plan's description and so of the sweep's fingerprint.
+    """
+
+    values: Mapping[str, np.ndarray]
+    dim: str = "sample"
+    units: Mapping[str, str] = field(default_factory=dict)
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        arrays = {k: np.asarray(v) for k, v in self.values.items()}
+        sizes = {v.shape for v in arrays.values()}
+        if not arrays or len(sizes) != 1 or len(next(iter(sizes))) != 1 or next(iter(sizes))[0] < 1:
+            raise StageConfigError(f"expected 1-D arrays of one length >= 1, received shapes {sorted(sizes)}",
+                                   "samples")
+        object.__setattr__(self, "values", arrays)
+
+    @property
+    def dims(self) -> tuple[str, ...]:
+        return (self.dim,)
+
+    @property
+    def size(self) -> int:
+        return int(next(iter(self.values.values())).shape[0])
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return (self.size,)
+
+    def points(self, start: int = 0, stop: int | None = None) -> dict[str, np.ndarray]:
+        return {k: v[start:stop] for k, v in self.values.items()}
+
+    def describe(self) -> dict[str, Any]:
+        digest = hashlib.sha256(b"".join(np.ascontiguousarray(v).tobytes() for v in self.values.values()))
+        return {"kind": "samples", "dim": self.dim, "n": self.size, "names": list(self.values),
+                "info": dict(self.info), "sha256": digest.hexdigest()}
+
+    def coords(self) -> dict[str, Any]:
+        out: dict[str, Any] = {self.dim: (self.dim, np.arange(self.size))}
+        for k, v in self.values.items():
+            out[k] = (self.dim, v, {"units": self.units[k]} if self.units.get(k) else {})
+        return out
+
+    def result_shape(self) -> tuple[int, ...]:
+        return (self.size,)
+
+
+Plan = Grid | RandomDesign | Samples
 
 
 def chunk_slices(size: int, chunk_size: int) -> list[tuple[int, int]]:

@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "stagelab.cli.dualstage_control",
     "stagelab.cli.dualstage_simulate",
     "stagelab.cli.dualstage_identify",
+    "stagelab.cli.dualstage_robustness",
 )
 
 for _name in COMMAND_MODULES:

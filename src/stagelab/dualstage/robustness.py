@@ -32,7 +32,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from stagelab.config import load_stage
+from stagelab.config import StageDocument, load_stage
 from stagelab.dualstage.control.controller import FS_PAPER, DualStageControl, build_control
 from stagelab.dualstage.control.fixed import FixedController
 from stagelab.dualstage.control.modal import MODE_NAMES
@@ -360,8 +360,8 @@ def robustness(
 
     Parameters
     ----------
-    stage : str, Path or DualStage
-        The nominal stage.
+    stage : str, Path, StageDocument or DualStage
+        The nominal stage (its ``[disturbances]`` are those of the simulation).
     controller : DualStageControl, optional
         The controller with its own transforms; default Table 1's decoupled on the nominal stage.
     uncertainty : sequence of Uncertainty or "KEY=REL"
@@ -391,8 +391,12 @@ def robustness(
     """
     uncs = tuple(u if isinstance(u, Uncertainty) else parse_uncertainty(u) for u in uncertainty)
     _check_inputs(uncs, samples, distribution, simulate_velocity, scheduler)
-    doc = None if isinstance(stage, DualStage) else load_stage(stage)
+    doc = stage if isinstance(stage, StageDocument) else None if isinstance(stage, DualStage) else load_stage(stage)
     nominal = load(stage if doc is None else doc)
+    for u in uncs:
+        if getattr(nominal, u.name) == 0.0:
+            raise StageConfigError(f"{u.name} has the nominal value 0 in {nominal.name}; a relative uncertainty "
+                                   "does not change it", key="--uncertainty")
     ctrl = _controller(controller, nominal)
     plan = draw_plants(nominal, uncs, int(samples), int(seed), distribution)
     control = dset = None

@@ -1,0 +1,121 @@
+"""``stagelab dualstage robustness|sensitivity``: a fixed [Pechgraber2025] controller on uncertain plants.
+
+Registered on the ``dualstage`` Typer group by ``register(group)``. The
+commands parse and check every option before any work, call
+:func:`stagelab.dualstage.robustness.robustness` and
+:func:`stagelab.dualstage.closed_loop.sensitivities`, and print or write the results.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+from rich.markup import escape
+
+from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table
+from stagelab.cli.emit import Report, check_outputs, emit
+from stagelab.config import load_stage
+from stagelab.dualstage import load
+from stagelab.dualstage.closed_loop import sensitivities
+from stagelab.dualstage.robustness import parse_uncertainty, robustness
+from stagelab.errors import StageConfigError
+from stagelab.sweep import write_netcdf
+from stagelab.units import parse_quantity
+
+__all__ = ["register", "robustness_cmd", "sensitivity_cmd"]
+
+_STAGE = typer.Argument("pechgraber2025", help="Bundled stage name or path to a stage TOML file.")
+
+
+def _print_summary(summary: dict, title: str) -> None:
+    rows = []
+    for reg, chans in summary["margins"].items():
+        for ch, m in chans.items():
+            rows.append([reg, ch, *(m[k][s] for k in ("phase_margin_deg", "crossover_hz", "gain_margin_db")
+                                    for s in ("min", "p05", "median"))])
+    cols = ["regime", "channel", *(f"{k} {s}" for k in ("PM [deg]", "fc [Hz]", "GM [dB]") for s in ("min", "p05", "median"))]
+    eps = summary["eps_m_rms_um"]
+    cap = f"MIMO stable: {100 * summary['stable_fraction']:.1f} % of {summary['samples']} plants"
+    if eps is not None:
+        cap += (f"; eps_m rms [um] median {eps['median']:.4g}, p95 {eps['p95']:.4g}, max {eps['max']:.4g} "
+                f"({summary['failed_simulations']} failed runs)")
+    print_table(escape(title), [escape(c) for c in cols], rows, caption=escape(cap))
+
+
+@handle_errors
+def robustness_cmd(
+    stage: str = _STAGE,
+    uncertainty: List[str] = typer.Option(..., "--uncertainty", metavar="KEY=REL",
+                                          help="Relative uncertainty of a parameter, e.g. m_p=10% (repeatable)."),
+    samples: int = typer.Option(..., "--samples", help="Number of drawn plants."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the draws (same seed, same numbers)."),
+    distribution: str = typer.Option("uniform", "--distribution", help="uniform (REL = half-width) | normal (REL = sd)."),
+    simulate_v: Optional[str] = typer.Option(None, "--simulate", metavar="VELOCITY",
+                                             help="Also run the 10 kHz traverse at this velocity (e.g. 100mm/s) for eps_m."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDR",
+                                            help="Dask scheduler (tcp://HOST:PORT); in-process without it."),
+    chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Plants per chunk (default: samples / 16)."),
+    discrete: bool = typer.Option(False, "--discrete", help="Sampled-data loops: ZOH plant, Tustin controller."),
+    fs: float = typer.Option(10_000.0, "--fs", help="Sampling frequency [Hz] with --discrete."),
+    out: Optional[Path] = typer.Option(None, "--out", metavar="R.nc", help="Write the Dataset over sample (netCDF)."),
+    overrides: Optional[List[str]] = SetOption,
+    json_path: Optional[Path] = JsonOption,
+    plot_path: Optional[Path] = PlotOption,
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar."),
+) -> None:
+    """Margins and MIMO stability of Table 1's controller, kept fixed, on plants drawn around STAGE."""
+    started = time.time()
+    uncs = [parse_uncertainty(u) for u in uncertainty]
+    velocity = None if simulate_v is None else parse_quantity(simulate_v, "m/s", key="--simulate")
+    if chunk_size is not None and chunk_size < 1:
+        raise StageConfigError(f"expected a chunk size >= 1, received {chunk_size}", key="--chunk-size")
+    check_outputs(json_path=json_path, plot_path=plot_path, files={"--out": out})
+    doc = load_stage(stage, overrides or ())
+    st = load(doc)
+    res = robustness(doc, uncertainty=uncs, samples=samples, seed=seed,
+                     distribution=distribution, simulate_velocity=velocity, scheduler=scheduler,
+                     chunk_size=chunk_size, discrete=discrete, fs=fs, progress=progress)
+    summary = res.summary()
+    _print_summary(summary, f"Fixed-controller robustness of {st.name}: " + ", ".join(
+        f"{u.name} ±{100 * u.rel:g} % ({distribution})" for u in uncs) + f", seed {seed}")
+    console.print(f"{summary['samples']} plants in {summary['seconds']:.1f} s ({summary['backend']}, "
+                  f"{summary['samples_per_second']:.3g} samples/s)")
+    if out is not None:
+        write_netcdf(res.to_dataset(), out)
+        console.print(f"wrote {out}")
+    emit(summary, json_path=json_path, plot_path=plot_path, figure=res.plot,
+         report=Report(f"Robustness of {st.name}", stages=[stage], results=[("Summary", summary)],
+                       errata_keys=["pechgraber2025"], seeds=seed, started=started))
+
+
+@handle_errors
+def sensitivity_cmd(
+    stage: str = _STAGE,
+    regime: str = typer.Option("stiction", "--regime", help="stiction | sliding."),
+    overrides: Optional[List[str]] = SetOption,
+    json_path: Optional[Path] = JsonOption,
+    plot_path: Optional[Path] = PlotOption,
+) -> None:
+    """Sensitivity S and complementary sensitivity T per channel (one loop at a time), with their peaks."""
+    if regime not in ("stiction", "sliding"):
+        raise StageConfigError(f"expected --regime stiction or sliding, received {regime!r}", key="--regime")
+    check_outputs(json_path=json_path, plot_path=plot_path)
+    st = load(stage, overrides or ())
+    sens = sensitivities(st, regime=regime)
+    payload = sens.to_json()
+    rows = [[ch, p["Ms"], p["Ms_hz"], p["Mt"], p["Mt_hz"], p["crossover_hz"], p["phase_margin_deg"]]
+            for ch, p in payload.items()]
+    print_table(escape(f"Sensitivity peaks of {st.name}, {regime} regime (Table 1 controller)"),
+                [escape(c) for c in ("channel", "Ms", "at [Hz]", "Mt", "at [Hz]", "crossover [Hz]", "PM [deg]")], rows,
+                caption="Ms = max|S| = 1 / modulus margin, Mt = max|T|")
+    emit({"stage": st.name, "regime": regime, "channels": payload}, json_path=json_path, plot_path=plot_path,
+         figure=sens.plot)
+
+
+def register(group: typer.Typer) -> None:
+    """Add ``robustness`` and ``sensitivity`` to the ``dualstage`` Typer group."""
+    group.command("robustness")(robustness_cmd)
+    group.command("sensitivity")(sensitivity_cmd)

@@ -53,18 +53,18 @@ def robustness_cmd(
     samples: int = typer.Option(..., "--samples", help="Number of drawn plants."),
     seed: int = typer.Option(0, "--seed", help="Seed of the draws (same seed, same numbers)."),
     distribution: str = typer.Option("uniform", "--distribution", help="uniform (REL = half-width) | normal (REL = sd)."),
+    out: Optional[Path] = typer.Option(None, "--out", metavar="R.nc", help="Write the Dataset over sample (netCDF)."),
+    json_path: Optional[Path] = JsonOption,
+    plot_path: Optional[Path] = PlotOption,
     simulate_v: Optional[str] = typer.Option(None, "--simulate", metavar="VELOCITY",
                                              help="Also run the 10 kHz traverse at this velocity (e.g. 100mm/s) for eps_m."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDR",
                                             help="Dask scheduler (tcp://HOST:PORT); in-process without it."),
     chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Plants per chunk (default: samples / 16)."),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar."),
     discrete: bool = typer.Option(False, "--discrete", help="Sampled-data loops: ZOH plant, Tustin controller."),
     fs: float = typer.Option(10_000.0, "--fs", help="Sampling frequency [Hz] with --discrete."),
-    out: Optional[Path] = typer.Option(None, "--out", metavar="R.nc", help="Write the Dataset over sample (netCDF)."),
     overrides: Optional[List[str]] = SetOption,
-    json_path: Optional[Path] = JsonOption,
-    plot_path: Optional[Path] = PlotOption,
-    progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar."),
 ) -> None:
     """Margins and MIMO stability of Table 1's controller, kept fixed, on plants drawn around STAGE."""
     started = time.time()

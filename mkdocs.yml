@@ -41,6 +41,7 @@ nav:
   - "[Cho2022] design studies": studies.md
   - "[Pechgraber2025] dual-stage model": dualstage.md
   - "[Pechgraber2025] control": control.md
+  - "[Pechgraber2025] robustness": robustness.md
   - "[Pechgraber2025] simulation": simulation.md
   - "[Pechgraber2025] identification": identification.md
   - Examples: examples.md

@@ -1,0 +1,98 @@
+"""Benchmark: the fixed-controller robustness run of [Pechgraber2025], in-process and on a Dask LocalCluster.
+
+Plants are drawn around the bundled stage (m_p ±10 %, k1 ±20 %, uniform,
+seed 0) and the controller is kept fixed; for each plant the margins of the
+six channel loops and the MIMO stability of both regimes are computed
+(:func:`stagelab.dualstage.robustness.robustness`). The run is timed
+
+1. in-process, and
+2. through a :class:`dask.distributed.LocalCluster` with 2 worker processes
+   (one thread each),
+
+for Table 1's controller and, with ``--tuned``, for the controller tuned for
+fc = 80 Hz, PM = 40 deg; the two backends' numbers are compared.
+
+Usage::
+
+    python benchmarks/bench_robustness.py [--json PATH] [--samples N] [--tuned] [--no-dask]
+
+Writes ``{"samples", "uncertainty", "controllers": {name: {"in_process": {"seconds", "samples_per_s"},
+"dask": {...}, "identical": bool, "summary": {...}}}, "machine": {...}}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import numpy as np
+
+from stagelab.dualstage import load
+from stagelab.dualstage.control.controller import build_control, tune_control
+from stagelab.dualstage.robustness import MARGINS, robustness
+
+UNCERTAINTY = ["m_p=10%", "k1=20%"]
+
+
+def controllers(tuned: bool) -> dict:
+    """The controllers to judge: Table 1's and optionally the tuned one (both on their nominal plant)."""
+    st = load()
+    out = {"table1": build_control(st)}
+    if tuned:
+        out["tuned_fc80_pm40"] = tune_control(80.0, 40.0, stage=st)[0]
+    return out
+
+
+def timed(ctrl, samples: int, scheduler=None) -> tuple[float, object]:
+    """Seconds and result of one robustness run."""
+    t0 = time.perf_counter()
+    res = robustness("pechgraber2025", ctrl, uncertainty=UNCERTAINTY, samples=samples, seed=0, scheduler=scheduler,
+                     progress=False)
+    return time.perf_counter() - t0, res
+
+
+def identical(a, b) -> bool:
+    """The two runs' margins and stability are the same numbers."""
+    return all(np.array_equal(a[m].values, b[m].values, equal_nan=True) for m in (*MARGINS, "mimo_stable"))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", help="write the figures to this JSON file")
+    ap.add_argument("--samples", type=int, default=1000, help="number of plants (default 1000)")
+    ap.add_argument("--tuned", action="store_true", help="also the controller tuned for fc 80 Hz, PM 40 deg")
+    ap.add_argument("--no-dask", action="store_true", help="skip the LocalCluster run")
+    args = ap.parse_args()
+    result = {"samples": args.samples, "uncertainty": UNCERTAINTY, "distribution": "uniform", "seed": 0,
+              "controllers": {}, "machine": {"cpus": os.cpu_count(), "python": platform.python_version()}}
+    cluster = None
+    if not args.no_dask:
+        from dask.distributed import LocalCluster  # dask is heavy: only for the cluster run
+
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"})
+    try:
+        for name, ctrl in controllers(args.tuned).items():
+            sec, res = timed(ctrl, args.samples)
+            entry = {"in_process": {"seconds": sec, "samples_per_s": args.samples / sec}, "summary": res.summary()}
+            if cluster is not None:
+                sec_d, res_d = timed(ctrl, args.samples, cluster.scheduler_address)
+                entry["dask"] = {"seconds": sec_d, "samples_per_s": args.samples / sec_d, "workers": 2}
+                entry["identical"] = identical(res.to_dataset(), res_d.to_dataset())
+            result["controllers"][name] = entry
+            print(f"{name}: {res}", flush=True)
+    finally:
+        if cluster is not None:
+            cluster.close()
+    text = json.dumps(result, indent=2, default=float)
+    print(text)
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            fh.write(text)
+
+
+if __name__ == "__main__":
+    main()

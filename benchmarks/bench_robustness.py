@@ -28,11 +28,15 @@ import os
 import platform
 import time
 
-import numpy as np
+# one BLAS thread per process: the 96-state closed-loop eigenvalues are small, and threads spinning on a
+# shared machine cost ten times the work (set before numpy is imported; the workers get the same)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from stagelab.dualstage import load
-from stagelab.dualstage.control.controller import build_control, tune_control
-from stagelab.dualstage.robustness import MARGINS, robustness
+import numpy as np  # noqa: E402
+
+from stagelab.dualstage import load  # noqa: E402
+from stagelab.dualstage.control.controller import build_control, tune_control  # noqa: E402
+from stagelab.dualstage.robustness import MARGINS, robustness  # noqa: E402
 
 UNCERTAINTY = ["m_p=10%", "k1=20%"]
 
@@ -73,7 +77,8 @@ def main() -> None:
         from dask.distributed import LocalCluster  # dask is heavy: only for the cluster run
 
         cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"})
+                               dashboard_address=None,
+                               env={"NUMBA_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"})
     try:
         for name, ctrl in controllers(args.tuned).items():
             sec, res = timed(ctrl, args.samples)

@@ -171,6 +171,15 @@ class FixedController:
     fs: float | None = None
     delay: bool = False
 
+    @property
+    def rows(self) -> tuple:
+        """The sections of each channel as Python floats (for the point-by-point evaluation)."""
+        cached = self.__dict__.get("_rows")
+        if cached is None:
+            cached = tuple(tuple(tuple(r) for r in s.tolist()) for s in self.sos)
+            object.__setattr__(self, "_rows", cached)
+        return cached
+
     @classmethod
     def of(cls, ctrl, *, discrete: bool = False, fs: float = FS_PAPER, delay: bool = False) -> "FixedController":
         """Freeze a :class:`~stagelab.dualstage.control.controller.DualStageControl` (its transforms and gains)."""
@@ -204,11 +213,11 @@ class FixedController:
         out = 1.0 + 0.0j
         if self.fs is None:
             x = 2j * math.pi * f
-            for b0, b1, b2, a0, a1, a2 in self.sos[i].tolist():
+            for b0, b1, b2, a0, a1, a2 in self.rows[i]:
                 out *= ((b0 * x + b1) * x + b2) / ((a0 * x + a1) * x + a2)
             return out
         x = cmath.exp(-2j * math.pi * f / self.fs)
-        for b0, b1, b2, a0, a1, a2 in self.sos[i].tolist():
+        for b0, b1, b2, a0, a1, a2 in self.rows[i]:
             out *= (b0 + (b1 + b2 * x) * x) / (a0 + (a1 + a2 * x) * x)
         return out
 

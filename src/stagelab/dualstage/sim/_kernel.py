@@ -211,7 +211,7 @@ def _rhs(x, F, dgen, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, 
         out[X_ETA + nm + m] = a
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _friction_out(x, c, j):  # pragma: no cover - compiled
     """Friction force on cart ``j`` (0 or 1) [N]; 0 without friction."""
     if not c.friction:
@@ -221,7 +221,7 @@ def _friction_out(x, c, j):  # pragma: no cover - compiled
     return _lugre(x[X_QD + 3], x[X_Z2], c)[0]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _sense(x, k, c, plant, sensors, dist, rd, qm, lp):  # pragma: no cover - compiled
     """1. Sensors at sample k: beams -> ``qm = S^-1 s``, lead error ``lp``; returns (pusher position, measured gap)."""
     modes = plant.modes
@@ -260,7 +260,7 @@ def _sense(x, k, c, plant, sensors, dist, rd, qm, lp):  # pragma: no cover - com
     return y_push, gap
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _control(k, c, ctrl, refs, zi, qm, e, en, ud, F):  # pragma: no cover - compiled
     """2./3. Errors ``e``, decoupled PID + notch cascades, actuator forces ``F`` (Eqs. (27), (28), (33))."""
     sos = ctrl.sos
@@ -300,7 +300,7 @@ def _control(k, c, ctrl, refs, zi, qm, e, en, ud, F):  # pragma: no cover - comp
             F[i] = F_ff[kf, i]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _contact_lost(x, k, c, plant, refs, lp):  # pragma: no cover - compiled
     """Spindle drive: True when a pusher-platform contact would pull (it can only push, force >= 0)."""
     Wr = plant.Wr
@@ -316,10 +316,10 @@ def _contact_lost(x, k, c, plant, refs, lp):  # pragma: no cover - compiled
     return False
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _advance(x, k, vp, Fn, c, plant, dist, work):  # pragma: no cover - compiled
     """5. The plant over one sample: ``n_sub`` RK4 substeps, inputs held; False if M(q) is not positive definite."""
-    k1s, k2s, k3s, k4s, xt, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, dg = work
+    ks, xt, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, dg = work
     p = plant.p
     Minv = plant.Minv
     Dl = plant.D
@@ -358,18 +358,18 @@ def _advance(x, k, vp, Fn, c, plant, dist, work):  # pragma: no cover - compiled
             qdv[i] = x[X_QD + i]
         coriolis_vector(p, qv, qdv, cv)
     for _ in range(nsub):
-        _rhs(x, Fn, dg, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k1s)
+        # classical RK4: stage s evaluates x' at xt = x + a_s h k_(s-1) (a = 1/2, 1/2, 1)
+        for s in range(4):
+            src = x if s == 0 else xt
+            kout = ks[s]
+            _rhs(src, Fn, dg, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm, qv, qdv, uu, rr, aa, cv, gv,
+                 lq, M5, W5, D5, kout)
+            if s < 3:
+                a = h if s == 2 else 0.5 * h
+                for i in range(nx):
+                    xt[i] = x[i] + a * kout[i]
         for i in range(nx):
-            xt[i] = x[i] + 0.5 * h * k1s[i]
-        _rhs(xt, Fn, dg, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k2s)
-        for i in range(nx):
-            xt[i] = x[i] + 0.5 * h * k2s[i]
-        _rhs(xt, Fn, dg, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k3s)
-        for i in range(nx):
-            xt[i] = x[i] + h * k3s[i]
-        _rhs(xt, Fn, dg, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, k4s)
-        for i in range(nx):
-            x[i] += h / 6.0 * (k1s[i] + 2.0 * k2s[i] + 2.0 * k3s[i] + k4s[i])
+            x[i] += h / 6.0 * (ks[0, i] + 2.0 * ks[1, i] + 2.0 * ks[2, i] + ks[3, i])
     return True
 
 
@@ -390,7 +390,7 @@ def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every
     omega_ff = refs.omega_ff
     D5 = np.empty((5, 5))
     damping_matrix(plant.p, D5)
-    work = (np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx),
+    work = (np.empty((4, nx)), np.empty(nx),
             np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5),
             np.empty(3), np.empty((5, 5)), np.empty((5, 5)), D5, np.empty(5))
     F = np.empty(3)

@@ -6,7 +6,9 @@
 - :mod:`~stagelab.dualstage.model.linear`: the stiction and sliding linear models, Eqs. (23)-(25);
 - :mod:`~stagelab.dualstage.model.analysis`: modes, damping, linearisation checks;
 - :mod:`~stagelab.dualstage.model.kernels`: numba-compiled model kernels (imports numba; not imported here);
-- :mod:`~stagelab.dualstage.model.derive`: the SymPy derivation (imports SymPy; not imported here).
+- :mod:`~stagelab.dualstage.model.derive`: the SymPy derivation (imports SymPy; not imported here);
+- :func:`simulate_batch`: many closed-loop runs in one compiled call
+  (:mod:`~stagelab.dualstage.sim.batch`, loaded on first use: it imports the controller and numba).
 """
 
 from __future__ import annotations
@@ -54,6 +56,17 @@ __all__ = [
     "param_vector",
     "REGIMES",
     "rhs",
+    "simulate_batch",
     "stiction_matrices",
 ]
+
+
+def __getattr__(name: str):
+    """``simulate_batch``, imported on first use."""
+    if name == "simulate_batch":
+        # the simulation pulls in the controller design and numba: kept off the import path of the model
+        from stagelab.dualstage.sim.batch import simulate_batch
+
+        return simulate_batch
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 

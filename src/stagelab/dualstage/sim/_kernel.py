@@ -61,6 +61,7 @@ from stagelab.dualstage.model.kernels import (
     mass_matrix,
     potential_gradient,
 )
+from stagelab.dualstage.sim.disturbances import Realization
 from stagelab.dualstage.sim.pack import (
     MODE_B,
     MODE_C,
@@ -78,9 +79,14 @@ from stagelab.dualstage.sim.pack import (
     X_QD,
     X_Z1,
     X_Z2,
+    ControllerArrays,
+    LoopConstants,
+    PlantArrays,
+    ReferenceArrays,
+    SensorArrays,
 )
 
-__all__ = ["run_chunk", "lead_error"]
+__all__ = ["run_chunk", "run_batch", "lead_error"]
 
 
 def _drop_stale_cache(here=None) -> bool:
@@ -446,3 +452,73 @@ def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every
         if not _advance(x, k, vp, Fn, c, plant, dist, work):
             return 3, k
     return 0, k1
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _run_constants(c, r):  # pragma: no cover - compiled
+    """Run ``r``'s :class:`LoopConstants` from the batched group (one array per field, fields in order)."""
+    return LoopConstants(c.nonlinear[r], c.friction[r], c.r_c[r], c.r_s[r], c.r_v[r], c.v0[r], c.sigma0[r],
+                         c.sigma1[r], c.pitch[r], c.spindle_mode[r], c.k_contact[r], c.d_contact[r], c.fs[r],
+                         c.n_sub[r], c.f_max[r], c.p_cp[r], c.gap_ref[r], c.coarse[r], c.error_limit[r],
+                         c.theta_limit[r], c.gap_limit[r], c.clip[r], c.exact_sensors[r], c.B[r], c.n_modes[r],
+                         c.feedback[r])
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _run_plant(p, r):  # pragma: no cover - compiled
+    """Run ``r``'s :class:`PlantArrays` from the batched group (leading run axis)."""
+    return PlantArrays(p.p[r], p.Minv[r], p.D[r], p.K[r], p.W[r], p.g0[r], p.Wr[r], p.contact[r], p.modes[r])
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _run_series(g, off, r):  # pragma: no cover - compiled
+    """Run ``r``'s references and disturbances: rows ``off[i, r]:off[i, r + 1]`` of each field ``i``."""
+    refs, dist = g
+    ro, do = off
+    return (ReferenceArrays(refs.q_ref[ro[0, r]:ro[0, r + 1]], refs.F_ff[ro[1, r]:ro[1, r + 1]],
+                            refs.omega_ff[ro[2, r]:ro[2, r + 1]], refs.gamma[ro[3, r]:ro[3, r + 1]]),
+            Realization(dist.dgen[do[0, r]:do[0, r + 1]], dist.nact[do[1, r]:do[1, r + 1]],
+                        dist.nifm[do[2, r]:do[2, r + 1]], dist.nops[do[3, r]:do[3, r + 1]],
+                        dist.spindle[do[4, r]:do[4, r + 1]], dist.sp_part[do[5, r]:do[5, r + 1]],
+                        dist.lead_poly[do[6, r]:do[6, r + 1]], dist.lead_harm[do[7, r]:do[7, r + 1]]))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _batch_run(r, k0, k1, X, ZI, c, plant, sensors, ctrl, series, offsets, out, out_off, rec_every, status,
+               kstop):  # pragma: no cover - compiled
+    """Run ``r`` of :func:`run_batch` (its own compiled function: the parallel loop stays a plain call)."""
+    ro = offsets[0]
+    n = ro[0, r + 1] - ro[0, r]
+    if status[r] != 0 or k0 >= n:
+        return
+    refs, dist = _run_series(series, offsets, r)
+    st, kk = run_chunk(k0, min(k1, n), X[r], ZI[r], _run_constants(c, r), _run_plant(plant, r),
+                       SensorArrays(sensors.beams[r], sensors.Sinv[r]),
+                       ControllerArrays(ctrl.sos[r], ctrl.Tin[r], ctrl.Tout[r]), refs, dist,
+                       out[out_off[r] + k0 // rec_every:out_off[r + 1]], rec_every)
+    status[r] = st
+    kstop[r] = kk
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def run_batch(runs, k0, k1, X, ZI, c, plant, sensors, ctrl, series, offsets, out, out_off, rec_every, status,
+              kstop):  # pragma: no cover - compiled
+    """Advance the runs ``runs`` (indices) of a batch over samples ``k0 <= k < min(k1, n_r)``.
+
+    Each run is :func:`run_chunk` on its own views, so a batch reproduces the
+    single runs bit for bit. ``X`` (runs, nx) and ``ZI`` (runs, 3, nsec, 2)
+    are the states; ``c``, ``plant``, ``sensors``, ``ctrl`` the groups of
+    :mod:`stagelab.dualstage.sim.pack` with a leading run axis on every field;
+    ``series`` = (references, disturbances), their fields stacked along the
+    first axis, run ``r`` owning rows ``offsets[g][i, r]:offsets[g][i, r + 1]``
+    of field ``i`` (its row count is its length, or 1 = held). Run ``r``
+    records into ``out[out_off[r]:out_off[r + 1]]``. ``status`` and ``kstop``
+    (per run) receive run_chunk's result; runs with a nonzero status, or
+    already past their last sample, are skipped. The GIL is released
+    (``nogil``): threads calling this on disjoint ``runs`` run in parallel.
+    (numba's ``prange`` cannot capture the namedtuple groups: its parallel
+    wrapper takes scalars and arrays only.)
+    """
+    for i in range(runs.shape[0]):
+        _batch_run(runs[i], k0, k1, X, ZI, c, plant, sensors, ctrl, series, offsets, out, out_off, rec_every, status,
+                   kstop)

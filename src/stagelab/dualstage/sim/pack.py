@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -40,7 +40,9 @@ __all__ = [
     "ControllerArrays",
     "ReferenceArrays",
     "KernelInputs",
+    "BatchInputs",
     "pack",
+    "stack",
     "auto_n_sub",
     "OUT_NAMES",
     "N_OUT",
@@ -359,3 +361,89 @@ def pack(
     return KernelInputs(const=const, plant=plant, sensors=sensors,
                         controller=ControllerArrays(sos=ctl.sos, Tin=ctl.Tin, Tout=ctl.Tout),
                         refs=refs, dist=real, x=x, zi=zi, open_loop=open_loop)
+
+
+@dataclass(frozen=True, eq=False)
+class BatchInputs:
+    """The inputs of many runs for :func:`~stagelab.dualstage.sim._kernel.run_batch` (see :func:`stack`).
+
+    ``const``, ``plant``, ``sensors``, ``controller`` hold every field with a
+    leading run axis; ``refs`` and ``dist`` every field stacked along its first
+    axis, run ``r`` owning rows ``ref_off[i, r]:ref_off[i, r + 1]`` (and
+    ``dist_off``) of field ``i``; ``x`` (runs, nx) and ``zi`` the initial states.
+    """
+
+    const: LoopConstants
+    plant: PlantArrays
+    sensors: SensorArrays
+    controller: ControllerArrays
+    refs: ReferenceArrays
+    ref_off: np.ndarray
+    dist: Realization
+    dist_off: np.ndarray
+    x: np.ndarray
+    zi: np.ndarray
+
+    @property
+    def n(self) -> np.ndarray:
+        """Controller samples of each run."""
+        return np.diff(self.ref_off[0])
+
+
+def _same_shapes(name: str, arrays: Sequence[np.ndarray], axis0: bool) -> None:
+    shapes = {a.shape[1:] if axis0 else a.shape for a in arrays}
+    if len(shapes) > 1:
+        raise StageConfigError(f"the runs of a batch must share the shape of {name}; received {sorted(shapes)}",
+                               key=name)
+
+
+def _stacked(groups: Sequence[tuple], cls):
+    """Fields of equal shape, stacked on a new leading run axis (scalars: one array per field)."""
+    fields = []
+    for i, name in enumerate(cls._fields):
+        values = [g[i] for g in groups]
+        if isinstance(values[0], np.ndarray):
+            _same_shapes(name, values, axis0=False)
+            fields.append(np.ascontiguousarray(np.stack(values)))
+        else:
+            kind = bool if isinstance(values[0], (bool, np.bool_)) else type(values[0])
+            fields.append(np.array(values, dtype={bool: np.bool_, int: np.int64}.get(kind, np.float64)))
+    return cls(*fields)
+
+
+def _concatenated(groups: Sequence[tuple], cls):
+    """Fields concatenated along their first axis and the row offsets ``(n_fields, runs + 1)`` of each run."""
+    fields = []
+    off = np.zeros((len(cls._fields), len(groups) + 1), dtype=np.int64)
+    for i, name in enumerate(cls._fields):
+        values = [np.asarray(g[i]) for g in groups]
+        _same_shapes(name, values, axis0=True)
+        off[i, 1:] = np.cumsum([v.shape[0] for v in values])
+        fields.append(np.ascontiguousarray(np.concatenate(values)))
+    return cls(*fields), off
+
+
+def stack(inputs: Sequence[KernelInputs]) -> BatchInputs:
+    """Stack the :func:`pack` outputs of several runs into one :class:`BatchInputs`.
+
+    The runs may differ in everything but the shapes of the fixed-size arrays
+    (same number of structural modes and controller sections); references and
+    disturbances may differ in length.
+
+    Raises
+    ------
+    StageConfigError
+        No runs, or runs whose arrays do not stack.
+    """
+    if not inputs:
+        raise StageConfigError("a batch needs at least one run, received none", key="runs")
+    refs, ref_off = _concatenated([k.refs for k in inputs], ReferenceArrays)
+    dist, dist_off = _concatenated([k.dist for k in inputs], Realization)
+    _same_shapes("x", [k.x for k in inputs], axis0=False)
+    _same_shapes("zi", [k.zi for k in inputs], axis0=False)
+    return BatchInputs(const=_stacked([k.const for k in inputs], LoopConstants),
+                       plant=_stacked([k.plant for k in inputs], PlantArrays),
+                       sensors=_stacked([k.sensors for k in inputs], SensorArrays),
+                       controller=_stacked([k.controller for k in inputs], ControllerArrays),
+                       refs=refs, ref_off=ref_off, dist=dist, dist_off=dist_off,
+                       x=np.stack([k.x for k in inputs]), zi=np.stack([k.zi for k in inputs]))

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -46,13 +47,14 @@ from stagelab.dualstage.sim.result import SimulationResult
 from stagelab.dualstage.sim.settings import SimSettings, check_mode
 from stagelab.errors import SimulationError, StageConfigError
 
-__all__ = ["simulate", "load_disturbances"]
+__all__ = ["simulate", "load_disturbances", "prepare", "assemble", "RunSetup", "STATUS", "failure_message"]
 
 _UNITS = {"y1": "m", "yc1": "m", "y2": "m", "yc2": "m", "theta": "rad", "y1_meas": "m", "y2_meas": "m",
           "theta_meas": "rad", "F_a": "N", "F_b": "N", "F_c": "N", "y_pusher": "m", "gap_meas": "m",
           "F_r1": "N", "F_r2": "N"}
 
-_STATUS = {
+#: Kernel status codes and their meaning (0 = completed).
+STATUS = {
     1: "actuator saturation",
     2: "tracking error beyond the limit (unstable or diverging loop)",
     3: "non-finite state",
@@ -142,6 +144,32 @@ def simulate(
         Actuator saturation (with ``saturation="raise"``), divergence / an
         unstable loop, non-finite state, or the actuator stroke exceeded.
     """
+    setup = prepare(stage, trajectory, mode=mode, disturbances=disturbances, seed=seed, settings=settings,
+                    control=control, area=area, x0=x0, open_loop_forces=open_loop_forces, add_preload=add_preload)
+    rec = int(settings.record_every)
+    out, wall, cpu = _run(setup.inputs, rec, int(settings.chunk), progress)
+    return assemble(out, setup, rec, wall, cpu)
+
+
+@dataclass(frozen=True, eq=False)
+class RunSetup:
+    """One run, set up: the kernel inputs and what assembling its result needs (attrs without timings)."""
+
+    inputs: KernelInputs
+    traj: _traj.Trajectory
+    control: ControlSetup
+    area: InspectionArea
+    attrs: dict
+
+
+def prepare(stage, trajectory: _traj.Trajectory | None, *, mode: str, disturbances, seed: int, settings: SimSettings,
+            control: ControlSetup | None, area: InspectionArea | None, x0=None, open_loop_forces=None,
+            add_preload: bool = True) -> RunSetup:
+    """Stage, trajectory, disturbances, controller and :func:`~stagelab.dualstage.sim.pack.pack` of one run.
+
+    The arguments are those of :func:`simulate`; ``disturbances`` may also be a
+    :class:`DisturbanceSet` already loaded.
+    """
     check_mode(mode)
     doc = None if isinstance(stage, DualStage) else load_stage(stage if stage is not None else "pechgraber2025")
     st = load(stage if doc is None else doc)
@@ -161,7 +189,6 @@ def simulate(
     n_sub = int(settings.n_sub) if settings.n_sub is not None else auto_n_sub(traj, st, fs)
     inputs = pack(st, traj, ctl, dset, settings, mode=mode, seed=seed, n_sub=n_sub, x0=x0,
                   open_loop_forces=open_loop_forces, add_preload=add_preload)
-    out, wall, cpu = _run(inputs, int(settings.record_every), int(settings.chunk), progress)
     attrs = {
         "title": f"[Pechgraber2025] {'open-loop' if inputs.open_loop else 'closed-loop'} simulation "
                  f"({mode} mode, {traj.kind})",
@@ -177,13 +204,19 @@ def simulate(
         "settings": settings.to_attrs(),
         "n_sub": n_sub,
         "steps": int(traj.n),
-        "wall_s": float(wall),
-        "cpu_s": float(cpu),
+        "wall_s": float("nan"),
+        "cpu_s": float("nan"),
         "controller": json.dumps(ctl.info),
         "inspection": json.dumps({"w_i": area.w_i, "h_i": area.h_i, "B": area.B}),
         "note": "disturbance magnitudes are calibrated to the paper's figures (matched, not predicted)",
     }
-    return _assemble(out, traj, ctl, area, int(settings.record_every), attrs)
+    return RunSetup(inputs, traj, ctl, area, attrs)
+
+
+def assemble(out: np.ndarray, setup: RunSetup, rec: int, wall: float, cpu: float, **extra) -> SimulationResult:
+    """The recorded rows of a run (possibly cut short) as its :class:`SimulationResult`; timings [s] into attrs."""
+    attrs = dict(setup.attrs, wall_s=float(wall), cpu_s=float(cpu), **extra)
+    return _assemble(out, setup.traj, setup.control, setup.area, rec, attrs)
 
 
 def _run(inputs: KernelInputs, rec: int, chunk: int, progress: bool) -> tuple[np.ndarray, float, float]:
@@ -224,15 +257,20 @@ def _run(inputs: KernelInputs, rec: int, chunk: int, progress: bool) -> tuple[np
     return out, wall, cpu
 
 
+def failure_message(status: int, k: int, fs: float, f_max: float) -> str:
+    """What a nonzero kernel status means, where it happened and what to try."""
+    detail = f"; force limit {f_max:g} N" if status == 1 else ""
+    return f"{STATUS[status]} at t = {k / fs:.4f} s (sample {k}){detail}{_HINT[status]}"
+
+
 def _raise(status: int, k: int, const) -> None:
-    detail = f"; force limit {const.f_max:g} N" if status == 1 else ""
-    raise SimulationError(f"{_STATUS[status]} at t = {k / const.fs:.4f} s (sample {k}){detail}{_HINT[status]}")
+    raise SimulationError(failure_message(status, k, const.fs, const.f_max))
 
 
 def _assemble(out: np.ndarray, traj: _traj.Trajectory, ctl: ControlSetup, area: InspectionArea, rec: int,
               attrs: dict) -> SimulationResult:
     """The recorded rows, references and Eqs. (34)-(35) errors as a :class:`SimulationResult`."""
-    sl = slice(None, None, rec)
+    sl = slice(None, out.shape[0] * rec, rec)
     cols = {name: out[:, i] for i, name in enumerate(OUT_NAMES)}
     y_d = traj.y_d[sl]
     e_true, ea_true = eps_m_pair(cols["y1"], cols["y2"], cols["theta"], y_d, area)

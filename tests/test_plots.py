@@ -14,7 +14,7 @@ import xarray as xr
 from matplotlib.figure import Figure
 
 from stagelab.errors import StageConfigError
-from stagelab.plots import control, dualstage, lmstage, sysid
+from stagelab.plots import control, dualstage, lmstage, sweep, sysid
 from stagelab.plots.figure import new_figure
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "stagelab"
@@ -84,7 +84,7 @@ def _sweep_dataset():
 def test_plots_draw_into_the_callers_axes_and_leave_its_title():
     fig = Figure()
     ax = fig.subplots(1, 3)
-    assert lmstage.sweep_figure(_sweep_dataset(), ax=ax[0]) is fig
+    assert sweep.sweep_figure(_sweep_dataset(), ax=ax[0]) is fig
     assert ax[0].get_title().startswith("sweep of s") and "FO = 80 %" in ax[0].get_title()
     x = [0.0, 1.0, 2.0]
     got = lmstage.family_figure(x, {}, xlabel="x", ylabel="y", title="T",

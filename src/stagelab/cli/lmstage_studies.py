@@ -27,7 +27,8 @@ from stagelab.lmstage.studies import SIMPLY_SUPPORTED, rail_list, run_study
 from stagelab.physics.guides import catalog
 from stagelab.sweep import scheduler_address
 from stagelab.units import parse_quantity
-from stagelab.plots.lmstage import repeatability_figure, sweep_figure
+from stagelab.plots.lmstage import repeatability_figure
+from stagelab.plots.sweep import sweep_figure
 
 __all__ = ["register", "sweep", "design", "repeatability"]
 

@@ -170,7 +170,7 @@ class SweepResult:
         ax : matplotlib.axes.Axes, optional
             Draw into this Axes (default: a new Figure).
         """
-        from stagelab.plots.lmstage import sweep_figure  # plotting is optional: keeps matplotlib off the import path
+        from stagelab.plots.sweep import sweep_figure  # plotting is optional: keeps matplotlib off the import path
 
         return sweep_figure(self.dataset, metric or self.metrics[0], ax=ax)
 

@@ -6,16 +6,21 @@ exports, figures, reports) goes through these functions: the data are written
 to a temporary file in the target folder, which is then renamed over the
 target (``os.replace``, atomic on POSIX). The file gets the permissions of an
 ordinary new file (``0o666`` less the umask), not the ``0o600`` of a temporary.
+A target that is not a regular file (``/dev/null``, a FIFO) is refused, since
+the rename would replace it.
 """
 
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text", "atomic_save_figure"]
+from stagelab.errors import StageConfigError
+
+__all__ = ["check_target", "atomic_write", "atomic_write_bytes", "atomic_write_text", "atomic_save_figure"]
 
 
 def _umask() -> int:
@@ -38,6 +43,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None], suffix: 
         Suffix of the temporary file (some writers choose the format by it).
     """
     path = Path(path)
+    check_target(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
     os.close(fd)
@@ -50,6 +56,24 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None], suffix: 
             os.unlink(tmp)
         raise
     return path
+
+
+def check_target(path: str | os.PathLike) -> None:
+    """Refuse a target that is a directory, a device, a FIFO or a socket: a rename would replace it.
+
+    Raises
+    ------
+    StageConfigError
+        Saying what ``path`` is.
+    """
+    path = Path(path)
+    try:
+        mode = path.stat().st_mode
+    except OSError:
+        return  # absent (or unreachable: the write itself will say why)
+    if not stat.S_ISREG(mode):
+        kind = "a directory" if stat.S_ISDIR(mode) else "not a regular file (a device, FIFO or socket)"
+        raise StageConfigError(f"cannot write {str(path)!r}: it is {kind}; expected the path of a file")
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:

@@ -15,6 +15,7 @@ import typer
 from stagelab import __version__
 from stagelab.cli import reproduce as _reproduce
 from stagelab.cli import stage as _stage
+from stagelab.cli.group import StagelabGroup
 
 app = typer.Typer(
     name="stagelab",
@@ -22,6 +23,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    cls=StagelabGroup,
 )
 app.add_typer(_stage.app, name="stage")
 app.command("reproduce")(_reproduce.reproduce)
@@ -35,7 +37,8 @@ def _version_callback(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: bool = typer.Option(False, "--version", callback=_version_callback, is_eager=True, help="Print the version."),
+    version: bool = typer.Option(False, "--version", "-V", callback=_version_callback, is_eager=True, expose_value=False,
+                                 help="Print the version and exit."),
 ) -> None:
     """stagelab command line."""
 

@@ -24,7 +24,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from stagelab.errors import StageConfigError, StagelabError
-from stagelab.fileio import atomic_write_bytes
+from stagelab.fileio import atomic_write_bytes, check_target
 
 __all__ = [
     "console",
@@ -37,6 +37,8 @@ __all__ = [
     "print_table",
     "handle_errors",
     "check_output_path",
+    "unwritable_reason",
+    "check_output_dir",
 ]
 
 def _console(stderr: bool = False) -> Console:
@@ -124,20 +126,58 @@ def check_output_path(path: Optional[Path], option: str) -> None:
         return
     p = Path(path)
     if p.is_dir():
-        raise StageConfigError(f"{str(p)!r} is a directory; expected the path of a file to write", option)
-    parent = p.parent if str(p.parent) else Path(".")
+        raise StageConfigError(f"cannot write {str(p)!r}: it is a directory; expected the path of a file", option)
+    try:
+        check_target(p)
+    except StageConfigError as exc:
+        raise StageConfigError(exc.message, option) from None
+    problem = unwritable_reason(p.parent if str(p.parent) else Path("."))
+    if problem:
+        raise StageConfigError(f"cannot write {str(p)!r}: {problem}", option)
+
+
+def check_output_dir(path: Optional[Path], option: str, *, holds: str = "the files") -> None:
+    """Fail before any computation if ``path`` (``--html DIR``, ``--figures DIR``) cannot be a directory we write into.
+
+    ``path`` must be a directory or not exist yet (it is created), under a
+    writable parent, and not look like a file name (``report.html``).
+
+    Raises
+    ------
+    StageConfigError
+        Naming the option and what is wrong.
+    """
+    if path is None:
+        return
+    d = Path(path)
+    if d.exists() and not d.is_dir():
+        raise StageConfigError(f"{str(d)!r} is a file; expected a directory for {holds}", option)
+    if not d.exists() and d.suffix.lower() in (".html", ".htm", ".png", ".pdf", ".svg", ".json"):
+        raise StageConfigError(f"expected a directory for {holds}, got the file name {str(d)!r} "
+                               f"(give a directory such as {str(d.with_suffix(''))!r})", option)
+    problem = unwritable_reason(d)
+    if problem:
+        raise StageConfigError(f"cannot write into {str(d)!r}: {problem}", option)
+
+
+def unwritable_reason(directory: Path) -> Optional[str]:
+    """Why no file can be created in ``directory`` (or where it would be created), or None if one can.
+
+    The nearest existing ancestor is probed by creating and removing a file:
+    ``os.access`` says yes to root on read-only file systems such as /proc.
+    """
+    parent = Path(directory)
     while not parent.exists() and parent != parent.parent:
         parent = parent.parent
-    problem = None if parent.is_dir() else "is not a directory"
-    if problem is None:
-        try:  # a real probe: os.access says yes to root on read-only file systems such as /proc
-            fd, probe = tempfile.mkstemp(prefix=".stagelab-probe-", dir=parent)
-            os.close(fd)
-            os.unlink(probe)
-        except OSError as exc:
-            problem = f"is not writable ({exc.strerror})"
-    if problem:
-        raise StageConfigError(f"cannot write {str(p)!r}: {str(parent)!r} {problem}", option)
+    if not parent.is_dir():
+        return f"{str(parent)!r} is not a directory"
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".stagelab-probe-", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        return f"{str(parent)!r} is not writable ({exc.strerror})"
+    return None
 
 
 def handle_errors(func: Callable) -> Callable:

@@ -102,7 +102,7 @@ def loop(
     """Loop table of Table 1's controller per decoupled channel and regime (margins, MIMO stability)."""
     started = time.time()
     _check_fs(fs)
-    check_outputs(json_path=json_path, plot_path=plot_path)
+    check_outputs(json_path=json_path, plot_path=plot_path, inputs={"STAGE": stage})
     st = load(stage, overrides or ())
     ctrl = build_control(st)
     a = analyze_loops(ctrl, discrete=discrete, fs=fs, delay=delay)
@@ -149,7 +149,7 @@ def tune(
     _check_fs(fs)
     if auto_notch is not None and no_notches:
         raise StageConfigError("--auto-notch and --no-notches exclude each other", key="auto_notch")
-    check_outputs(json_path=json_path, plot_path=plot_path)
+    check_outputs(json_path=json_path, plot_path=plot_path, inputs={"STAGE": stage, "--auto-notch": auto_notch})
     st = load(stage, overrides or ())
     if auto_notch is not None:
         frd = read_frd_csv(auto_notch, min_points=16)
@@ -225,7 +225,8 @@ def export(
     _check_fs(fs)
     if fmt not in ("json", "c"):
         raise StageConfigError(f"expected --format json or c, received {fmt!r}", key="format")
-    check_outputs(json_path=json_path)
+    check_outputs(json_path=json_path, files={"--out": out}, suffixes={"--out": (".json",) if fmt == "json" else (".h",)},
+                  inputs={"STAGE": stage})
     st = load(stage, overrides or ())
     if fc is None:
         ctrl = build_control(st)

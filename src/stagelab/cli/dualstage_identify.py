@@ -40,6 +40,9 @@ from stagelab.plots.sysid import identification_figure
 
 __all__ = ["register", "experiment", "simulate_data", "simulate_frf", "identify"]
 
+#: Suffixes of the record and FRD files written: CSV or netCDF.
+_RECORD_SUFFIXES = (".csv", ".nc")
+
 _STAGE = typer.Argument("pechgraber2025", help="Bundled stage name or path to a dualstage TOML file.")
 
 
@@ -55,7 +58,7 @@ def _load(stage: str, overrides):
 @handle_errors
 def _experiment(stage, overrides, out, dt, step, lead, safety, json_path, html_dir):
     started = time.time()
-    check_outputs(json_path=json_path)
+    check_outputs(json_path=json_path, files={"--out": out}, suffixes={"--out": (".csv",)}, inputs={"STAGE": stage})
     doc, st = _load(stage, overrides)
     exp = step_experiment(
         st,
@@ -101,7 +104,7 @@ def experiment(
 @handle_errors
 def _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model, html_dir=None):
     started = time.time()
-
+    check_outputs(files={"--out": out}, suffixes={"--out": _RECORD_SUFFIXES}, inputs={"STAGE": stage, "--inputs": inputs})
     doc, st = _load(stage, overrides)
     rec = read_record(inputs, resample=resample)
     n = _quantity(noise, "m", "--noise")
@@ -145,7 +148,7 @@ def simulate_data(
 @handle_errors
 def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, coordinates, html_dir=None):
     started = time.time()
-
+    check_outputs(files={"--out": out}, suffixes={"--out": _RECORD_SUFFIXES}, inputs={"STAGE": stage})
     doc, st = _load(stage, overrides)
     model = idf.stiction_model(st)
     n = _quantity(noise, "m", "--noise")
@@ -214,7 +217,8 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
 
 
     started = time.time()
-    check_outputs(json_path=json_path, plot_path=plot_path, files={"--stage-out": stage_out})
+    check_outputs(json_path=json_path, plot_path=plot_path, files={"--stage-out": stage_out},
+                  suffixes={"--stage-out": (".toml",)}, inputs={"DATA": data, "--stage": stage})
     doc, st = _load(stage, overrides)
     model = idf.stiction_model(st)
     free_names = [f.strip() for f in free.split(",") if f.strip()] if free is not None else None

@@ -60,7 +60,7 @@ def _print_matrix(title: str, X, rows, cols) -> None:
 def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], cart_mass: bool,
            html_dir: Optional[Path] = None) -> None:
     started = time.time()
-    check_outputs(json_path=json_path)
+    check_outputs(json_path=json_path, inputs={"STAGE": stage_name})
     doc = load_stage(stage_name, overrides)
     stage = load(doc)
     out = modes_payload(stage, cart_mass=cart_mass)

@@ -117,7 +117,8 @@ def simulate_cmd(
 ) -> None:
     """Simulate the sampled-data closed loop at 10 kHz and report the measurement error (Eqs. (34)-(35))."""
     started = time.time()
-    check_outputs(json_path=json_path, plot_path=plot_path)
+    check_outputs(json_path=json_path, plot_path=plot_path, files={"--out": out}, suffixes={"--out": (".nc",)},
+                  inputs={"STAGE": stage})
     case = parse_case(velocity, static, steps, mode, no_disturbances, seed)
     doc = load_stage(stage, overrides or ())
     st = load(doc)

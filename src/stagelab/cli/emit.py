@@ -101,17 +101,24 @@ def check_outputs(
     json_path: Optional[Path] = None,
     plot_path: Optional[Path] = None,
     files: Mapping[str, Optional[Path]] | None = None,
+    suffixes: Mapping[str, Sequence[str]] | None = None,
+    inputs: Mapping[str, Any] | None = None,
 ) -> None:
     """Check every output path of a command before it computes anything.
 
     Parameters
     ----------
     json_path : Path, optional
-        The ``--json`` file.
+        The ``--json`` file (ending in ``.json``).
     plot_path : Path, optional
         The ``--plot`` figure (its suffix must name a figure format).
     files : mapping of option -> Path, optional
         Further files the command writes (``{"--stage-out": path}``).
+    suffixes : mapping of option -> suffixes, optional
+        The suffixes allowed for an option of ``files`` (``{"--out": (".nc",)}``).
+    inputs : mapping of option or argument -> path or name, optional
+        What the command reads (``{"STAGE": stage}``): no output may be one of
+        these files (a bundled stage name is not a file and is skipped).
 
     Raises
     ------
@@ -119,9 +126,37 @@ def check_outputs(
         Naming the option whose path cannot be written.
     """
     check_output_path(json_path, "--json")
+    _check_suffix(json_path, "--json", (".json",))
     check_plot_path(plot_path, "--plot")
+    outputs = {"--json": json_path, "--plot": plot_path, **(files or {})}
     for option, path in (files or {}).items():
         check_output_path(path, option)
+        _check_suffix(path, option, (suffixes or {}).get(option, ()))
+    _check_distinct(outputs, inputs or {})
+
+
+def _check_suffix(path: Optional[Path], option: str, allowed: Sequence[str]) -> None:
+    if path is None or not allowed or Path(path).suffix.lower() in allowed:
+        return
+    raise StageConfigError(
+        f"expected a file ending in {' or '.join(allowed)}, got {str(path)!r}", option)
+
+
+def _check_distinct(outputs: Mapping[str, Optional[Path]], inputs: Mapping[str, Any]) -> None:
+    """No two outputs are one file, and no output is an input file of the command."""
+    seen: dict[Path, str] = {}
+    for option, path in outputs.items():
+        if path is None:
+            continue
+        where = Path(path).resolve()
+        if where in seen:
+            raise StageConfigError(f"{str(path)!r} is also the file of {seen[where]}; give each output its own file",
+                                   option)
+        seen[where] = option
+        for name, source in inputs.items():
+            if source is not None and Path(str(source)).is_file() and Path(str(source)).resolve() == where:
+                raise StageConfigError(
+                    f"{str(path)!r} is the input {name}; writing it would replace what the command reads", option)
 
 
 def save_figure(fig: Any, path: Path, *, dpi: int = 120) -> Path:

@@ -107,7 +107,7 @@ def yaw(
 ) -> None:
     """Simulate the yaw of a stage: converged yaw, settling time, yaw-induced position error."""
     started = time.time()
-    check_outputs(json_path=json_path, plot_path=plot_path)
+    check_outputs(json_path=json_path, plot_path=plot_path, inputs={"STAGE": stage})
     model, num = yaw_options(formulation, numerics, pa_model)
     base = load(stage, tuple(overrides or ()))
     st = _study_stage(base, fo, cm, cs, pa, mu, damping)

@@ -115,7 +115,8 @@ def sweep(
 def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, numerics, pa_model, random, seed,
            refine, chunk_size, scheduler, resume, progress, plot, json_path, set_, html_dir=None) -> None:
     started = time.time()
-    check_outputs(json_path=json_path, plot_path=plot)
+    check_outputs(json_path=json_path, plot_path=plot, files={"--out": out}, suffixes={"--out": (".nc",)},
+                  inputs={"STAGE": stage})
     model, num = yaw_options(formulation, numerics, pa_model)
     metrics = list(metric) if metric else ["yaw_urad", "settling_ms", "yaw_error_um"]
     study = run_study(
@@ -273,9 +274,11 @@ def design(
 def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, formulation, numerics, pa_model, out,
             json_path, set_, html_dir=None) -> None:
     started = time.time()
-    check_outputs(json_path=json_path)
+    check_outputs(json_path=json_path, files={"--out": out}, suffixes={"--out": (".toml",)}, inputs={"STAGE": stage})
     model, num = yaw_options(formulation, numerics, pa_model)
     st = load(stage, tuple(set_ or ()))
+    path = Path(out) if out is not None else Path(f"{st.name}-design.toml")
+    check_outputs(json_path=json_path, files={"--out": path}, inputs={"STAGE": stage})
     space = space_from_table(
         st,
         st.study_tables.get("design"),
@@ -291,7 +294,6 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
     console.print(f"[dim]{n_combos} guide combination(s), balancing mass 0..{space.budget:g} kg, "
                   f"{len(space.stroke_positions())} stroke position(s), {formulation}[/]")
     res = optimise(st, space, model, num)
-    path = Path(out) if out is not None else Path(f"{st.name}-design.toml")
     write_design(res, path, st.name)
     row = res.table11_row()
     rail_names = [name for name, _ in rail_list(st)]
@@ -371,7 +373,7 @@ def repeatability(
 def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formulation, numerics, plot, json_path, set_,
                    html_dir=None) -> None:
     started = time.time()
-    check_outputs(json_path=json_path, plot_path=plot)
+    check_outputs(json_path=json_path, plot_path=plot, inputs={"STAGE": stage})
     model, num = yaw_options(formulation, numerics, None)
     st = load(stage, tuple(set_ or ()))
     spec = spec_from_table(st.study_tables.get("repeatability"), cycles=cycles, points=points,

@@ -18,11 +18,14 @@ See :func:`stagelab.report.write_report` for what each field accepts.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Optional
 
 import typer
+
+from stagelab.cli.common import check_output_dir
+from stagelab.errors import StageConfigError
+from stagelab.fileio import check_target
 
 __all__ = ["HtmlOption", "check_html_dir"]
 
@@ -31,7 +34,8 @@ def check_html_dir(html_dir: Optional[Path]) -> Optional[Path]:
     """Fail before any computation if ``--html DIR`` cannot receive ``DIR/index.html``.
 
     DIR must be a directory or not exist yet (it is created) under a writable
-    parent, and ``DIR/index.html`` must not be a directory. Runs as the option's
+    parent (:func:`stagelab.cli.common.check_output_dir`), and ``DIR/index.html``
+    must not be a directory or a device. Runs as the option's
     callback, so every command that uses :data:`HtmlOption` checks it while
     parsing its arguments.
 
@@ -42,16 +46,11 @@ def check_html_dir(html_dir: Optional[Path]) -> Optional[Path]:
     """
     if html_dir is None:
         return None
-    d = Path(html_dir)
-    if d.exists() and not d.is_dir():
-        raise typer.BadParameter(f"{str(d)!r} is a file; expected a directory for index.html")
-    if (d / "index.html").is_dir():
-        raise typer.BadParameter(f"{str(d / 'index.html')!r} is a directory")
-    parent = d if d.exists() else d.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK):
-        raise typer.BadParameter(f"cannot write into {str(d)!r}: {str(parent)!r} is not a writable directory")
+    try:
+        check_output_dir(html_dir, "--html", holds="index.html")
+        check_target(Path(html_dir) / "index.html")
+    except StageConfigError as exc:
+        raise typer.BadParameter(exc.message) from None
     return html_dir
 
 

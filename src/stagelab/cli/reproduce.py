@@ -10,7 +10,7 @@ import typer
 
 from stagelab.config import bundled_stages
 from stagelab.reproduce import REGISTRY, run_reproduction
-from stagelab.cli.common import JsonOption, console, handle_errors
+from stagelab.cli.common import JsonOption, check_output_dir, console, handle_errors
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 
@@ -37,6 +37,7 @@ def _reproduce(
     html_dir: Optional[Path] = None,
 ) -> None:
     check_outputs(json_path=json_path)
+    check_output_dir(figures, "--figures", holds="the figures")
     names = [paper] if paper else list(REGISTRY)
     results = {}
     reproductions = []

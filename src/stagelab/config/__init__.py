@@ -14,13 +14,15 @@ Every error is a :class:`~stagelab.errors.StageConfigError` naming the key
 path, the value received and what was expected, raised before any work.
 
 Modules: :mod:`stagelab.config.loading` (:func:`load_stage`,
-:func:`bundled_stages`, :class:`StageDocument`, overrides) and
+:func:`bundled_stages`, :class:`StageDocument`, overrides, :func:`read_text_file`
+for every text file stagelab reads) and
 :mod:`stagelab.config.reader` (:class:`Reader`, :data:`PROVENANCE`).
 """
 
 from __future__ import annotations
 
-from stagelab.config.loading import StageDocument, apply_overrides, bundled_stages, load_stage, stage_text
+from stagelab.config.loading import (StageDocument, apply_overrides, bundled_stages, load_stage, read_text_file,
+                                    read_toml, stage_text)
 from stagelab.config.reader import PROVENANCE, Reader
 
 __all__ = [
@@ -31,4 +33,6 @@ __all__ = [
     "load_stage",
     "apply_overrides",
     "stage_text",
+    "read_text_file",
+    "read_toml",
 ]

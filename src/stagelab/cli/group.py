@@ -1,0 +1,212 @@
+"""The root command group of ``stagelab``: what every command and group shares.
+
+:class:`StagelabGroup` is the Click class of the root Typer app. Built once
+per run with every command below it, it gives all of them:
+
+- usage errors (a value of the wrong type, a missing or unknown option, a bad
+  choice, an extra argument) as one line in the style of stagelab's own
+  errors, ``error: --fc: expected a number, got 'abc'``, exit code 2;
+- ``--version`` and ``-V`` on every command and group;
+- help text shown as written: brackets such as ``[deg]``, ``[s]`` or
+  ``[[platform.points]]`` are escaped, so Rich does not read them as markup;
+- a last resort for an exception that is not a :class:`StagelabError`: one
+  line naming it and exit code :data:`EXIT_INTERNAL` (set
+  ``STAGELAB_TRACEBACK=1`` to see the traceback).
+
+Exit codes: 0 success, 2 invalid input or a failure to read or write a file
+(:data:`EXIT_INPUT`), 70 an unexpected internal error (:data:`EXIT_INTERNAL`),
+130 interrupted.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+from typing import Any, Iterator, Optional, Sequence
+
+import typer
+from rich.markup import escape
+from typer.core import TyperGroup
+
+from stagelab.cli.common import err_console
+from stagelab.errors import StagelabError
+
+__all__ = ["StagelabGroup", "EXIT_INPUT", "EXIT_INTERNAL", "walk_commands", "usage_message"]
+
+#: Exit code of invalid input: a usage error, a StagelabError, an unreadable or unwritable file.
+EXIT_INPUT = 2
+#: Exit code of an unexpected internal error (``EX_SOFTWARE`` of sysexits.h).
+EXIT_INTERNAL = 70
+#: Exit code after Ctrl+C.
+EXIT_INTERRUPTED = 130
+
+#: Click's exceptions as Typer uses them (recent Typer releases carry their own copy of Click).
+_errors = sys.modules[typer.BadParameter.__module__]
+
+_VERSION_FLAGS = {"--version", "-V"}
+
+
+def walk_commands(command: Any, path: tuple[str, ...] = ()) -> Iterator[tuple[tuple[str, ...], Any]]:
+    """Every command and group under ``command`` (itself first), with its path of names."""
+    yield path, command
+    for name, sub in getattr(command, "commands", {}).items():
+        yield from walk_commands(sub, (*path, name))
+
+
+def _escape(text: Optional[str]) -> Optional[str]:
+    return None if text is None else escape(text)
+
+
+def _is_option(param: Any) -> bool:
+    return getattr(param, "param_type_name", "") == "option"
+
+
+def _prepare(command: Any, version: Any) -> None:
+    """Escape the help texts of ``command`` and its parameters; give it the ``version`` option."""
+    for attr in ("help", "epilog", "short_help"):
+        if isinstance(getattr(command, attr, None), str):
+            setattr(command, attr, escape(getattr(command, attr)))
+    for param in command.params:
+        if param is not version and isinstance(getattr(param, "help", None), str):
+            param.help = escape(param.help)
+    if version is not None and version not in command.params:
+        command.params.append(version)
+
+
+def _param_name(param: Any) -> Optional[str]:
+    """How the user writes ``param``: its long option (``--fc``) or its argument name (``STAGE``)."""
+    if param is None:
+        return None
+    if _is_option(param):
+        longs = [o for o in param.opts if o.startswith("--")]
+        return (longs or list(param.opts))[0]
+    return (param.metavar or param.name or "argument").upper()
+
+
+#: Typer's words for a value of the wrong type -> what stagelab says.
+_EXPECTED = {
+    "valid number": "a number",
+    "valid float": "a number",
+    "valid integer": "an integer",
+    "valid boolean": "true or false",
+}
+
+
+def _bad_value(exc: Any, args: Sequence[str]) -> str:
+    """The message of a bad value: ``expected a number, got 'abc'`` where the type is known."""
+    message = " ".join(exc.message.split()).rstrip(".")
+    raw = _raw_value(args, getattr(exc.param, "opts", ()))
+    low = message.lower()
+    for words, expected in _EXPECTED.items():
+        if words in low and raw is not None:
+            return f"expected {expected}, got {raw!r}"
+    message = message[:1].lower() + message[1:]
+    if raw is not None and repr(raw) not in message and raw not in message:
+        message += f" (got {raw!r})"
+    return message
+
+
+def _raw_value(args: Sequence[str], opts: Sequence[str]) -> Optional[str]:
+    """The text given to one of ``opts`` on the command line ``args`` (the last one if repeated), or None."""
+    for i in range(len(args) - 1, -1, -1):
+        word = args[i]
+        for opt in opts:
+            if word == opt and i + 1 < len(args):
+                return args[i + 1]
+            if opt.startswith("--") and word.startswith(opt + "="):
+                return word[len(opt) + 1:]
+    return None
+
+
+def usage_message(exc: Any, args: Sequence[str] = ()) -> str:
+    """One line for a usage error: ``--fc: expected a number, got 'abc' (see stagelab dualstage tune --help)``.
+
+    Parameters
+    ----------
+    exc : click.UsageError
+        The error Typer raised while parsing.
+    args : sequence of str
+        The command line, to echo a bad value as it was typed.
+    """
+    ctx = getattr(exc, "ctx", None)
+    where = f" (see {ctx.command_path} --help)" if ctx is not None else ""
+    param = getattr(exc, "param", None)
+    if isinstance(exc, _errors.MissingParameter):
+        what = "option" if _is_option(param) else "argument"
+        return f"{_param_name(param) or 'argument'}: missing (a required {what}){where}"
+    if isinstance(exc, _errors.BadParameter):
+        name = _param_name(param) or (exc.param_hint if isinstance(exc.param_hint, str) else None)
+        text = _bad_value(exc, args)
+        return f"{name}: {text}{where}" if name else f"{text}{where}"
+    if isinstance(exc, _errors.NoSuchOption):
+        hint = f"; did you mean {', '.join(exc.possibilities)}?" if exc.possibilities else ""
+        return f"{exc.option_name}: no such option{hint}{where}"
+    text = " ".join(exc.message.split()).rstrip(".")
+    if isinstance(exc, _errors.BadOptionUsage):
+        text = "expects a value, none given" if "requires an argument" in text else text[:1].lower() + text[1:]
+        return f"{exc.option_name}: {text}{where}"
+    extra = re.fullmatch(r"Got unexpected extra arguments?(?:\(s\))? \((.*)\)", text)
+    if extra:
+        words = extra.group(1).split()
+        text = f"unexpected extra argument{'s' if len(words) > 1 else ''} {', '.join(map(repr, words))}"
+    return f"{text[:1].lower() + text[1:]}{where}"
+
+
+def _fail(message: str, code: int) -> None:
+    err_console.print(f"[bold red]error:[/] {escape(message)}", soft_wrap=True, highlight=False)
+    sys.exit(code)
+
+
+def _unexpected(exc: BaseException) -> None:
+    """The last resort: one line naming the exception, exit code 70 (traceback with STAGELAB_TRACEBACK=1)."""
+    if os.environ.get("STAGELAB_TRACEBACK"):
+        raise exc
+    if isinstance(exc, MemoryError):
+        _fail("out of memory; make the problem smaller (fewer grid cells, samples or designs)", EXIT_INPUT)
+    text = " ".join(str(exc).split()) or "no message"
+    _fail(f"internal error ({type(exc).__name__}: {text}); this is a bug in stagelab, please report it "
+          "(STAGELAB_TRACEBACK=1 shows the traceback)", EXIT_INTERNAL)
+
+
+class StagelabGroup(TyperGroup):
+    """Click group of the ``stagelab`` root app (see the module docstring)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        version = next((p for p in self.params if _VERSION_FLAGS & set(getattr(p, "opts", ()))), None)
+        for _path, command in walk_commands(self):
+            _prepare(command, version)
+
+    def main(self, args: Optional[Sequence[str]] = None, prog_name: Optional[str] = None,
+             complete_var: Optional[str] = None, standalone_mode: bool = True, windows_expand_args: bool = True,
+             **extra: Any) -> Any:
+        """Run the command line; every failure ends in one ``error:`` line and its exit code."""
+        args = list(sys.argv[1:] if args is None else args)
+        try:
+            with self.make_context(prog_name or "stagelab", list(args), **extra) as ctx:
+                rv = self.invoke(ctx)
+                if not standalone_mode:
+                    return rv
+                ctx.exit()
+        except typer.Exit as exc:
+            if standalone_mode:
+                sys.exit(exc.exit_code)
+            return exc.exit_code
+        except (EOFError, KeyboardInterrupt, typer.Abort):
+            _fail("interrupted", EXIT_INTERRUPTED)
+        except _errors.NoArgsIsHelpError:
+            sys.exit(EXIT_INPUT)  # the help was printed while the error was made
+        except _errors.UsageError as exc:
+            if not standalone_mode:
+                raise
+            _fail(usage_message(exc, args), EXIT_INPUT)
+        except _errors.ClickException as exc:
+            if not standalone_mode:
+                raise
+            _fail(exc.format_message(), EXIT_INPUT)
+        except StagelabError as exc:
+            _fail(str(exc), EXIT_INPUT)
+        except Exception as exc:  # the last resort: never a traceback
+            _unexpected(exc)
+        return None

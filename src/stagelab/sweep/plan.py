@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -45,7 +46,7 @@ class Grid:
     @property
     def size(self) -> int:
         """Number of points."""
-        return int(np.prod(self.shape, dtype=np.int64)) if self.axes else 1
+        return math.prod(self.shape)  # Python integers: no int64 overflow for a huge grid
 
     def points(self, start: int = 0, stop: int | None = None) -> dict[str, np.ndarray]:
         """The points with flat indices ``start:stop`` as 1-D arrays per parameter."""

@@ -16,7 +16,8 @@ import numpy as np
 
 from stagelab import __version__
 from stagelab.errors import StageConfigError
-from stagelab.sweep.plan import Plan, chunk_slices
+from stagelab.memory import check_allocation
+from stagelab.sweep.plan import Plan, RandomDesign, chunk_slices
 from stagelab.sweep.store import Sidecar, SweepError, assemble, fingerprint, read_netcdf, write_netcdf
 
 __all__ = [
@@ -176,9 +177,13 @@ class SweepResult:
 
 
 def _prepare(plan: Plan, metrics: Sequence[str], scheduler: Any, chunk_size: int | None):
-    """Checks before any work: metric names, the scheduler address; the chunks."""
+    """Checks before any work: metric names, the memory, the scheduler address; the chunks."""
     if not metrics:
         raise StageConfigError("a sweep needs at least one metric", "--metric")
+    random = isinstance(plan, RandomDesign)
+    # per cell: each metric twice (the flat results and the Dataset), the random coordinates, chunk bookkeeping
+    check_allocation(plan.size, 8 * (2 * len(metrics) + (len(plan.ranges) if random else 0) + 1),
+                     f"the sweep ({' x '.join(map(str, plan.shape))})", "--random" if random else "--grid")
     clash = sorted(set(metrics) & set(plan.coords()))
     if clash:
         raise StageConfigError(f"metric name(s) {clash} clash with swept parameter names", "--metric")

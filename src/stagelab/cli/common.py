@@ -13,6 +13,7 @@ import functools
 import json
 import math
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import Any, Callable, Optional
@@ -29,6 +30,7 @@ from stagelab.fileio import atomic_write_bytes, check_target
 __all__ = [
     "console",
     "SetOption",
+    "DualSetOption",
     "JsonOption",
     "PlotOption",
     "write_json",
@@ -39,6 +41,7 @@ __all__ = [
     "check_output_path",
     "unwritable_reason",
     "check_output_dir",
+    "option_error",
 ]
 
 def _console(stderr: bool = False) -> Console:
@@ -54,12 +57,15 @@ def _console(stderr: bool = False) -> Console:
 console = _console()
 err_console = _console(stderr=True)
 
-SetOption = typer.Option(
-    None,
-    "--set",
-    help="Override a stage-file entry, e.g. --set platform.mass='97.5 kg' (repeatable; validated like the file).",
-    metavar="KEY=VALUE",
-)
+def _set_option(example: str) -> Any:
+    return typer.Option(None, "--set", metavar="KEY=VALUE",
+                        help=f"Override a stage-file entry, e.g. --set {example} (repeatable; validated like the file).")
+
+
+#: ``--set`` of the LM-guide commands (the example is a key of every LM-guide stage).
+SetOption = _set_option("platform.mass='97.5 kg'")
+#: ``--set`` of the dual-stage commands (the example is a key of the [Pechgraber2025] stage).
+DualSetOption = _set_option("flexure.k1='47200 N/m'")
 JsonOption = typer.Option(None, "--json", help="Write the numbers to this JSON file.", metavar="PATH")
 PlotOption = typer.Option(None, "--plot", help="Write the figure to this path (format from the suffix: .png, .pdf, .svg, ...).",
                           metavar="PATH")
@@ -111,6 +117,20 @@ def _fmt(value: Any) -> str:
             return "-"
         return f"{value:.4g}"
     return str(value)
+
+
+def option_error(exc: StageConfigError, option: str, given: Optional[str] = None) -> StageConfigError:
+    """``exc`` keyed to the command-line ``option``, echoing the value as the user typed it.
+
+    A message ending in ``got -5000`` (the value in SI) ends in ``got -5 N*s/mm``
+    (``given``) instead; other messages get ``(given as ...)`` appended.
+    """
+    message = exc.message
+    if given is not None and given.strip() not in message:
+        message, n = re.subn(r"\bgot [^,;()']+$", lambda _m: f"got {given.strip()}", message)
+        if not n:
+            message += f" (given as {given.strip()!r})"
+    return StageConfigError(message, option)
 
 
 def check_output_path(path: Optional[Path], option: str) -> None:

@@ -17,7 +17,7 @@ import typer
 
 from rich.markup import escape
 
-from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, err_console, handle_errors
+from stagelab.cli.common import JsonOption, PlotOption, DualSetOption, console, err_console, handle_errors
 from stagelab.cli.common import print_table as _print_table
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
@@ -94,7 +94,7 @@ def loop(
     discrete: bool = typer.Option(False, "--discrete", help="Sampled-data loops: ZOH plant, Tustin controller."),
     fs: float = typer.Option(10_000.0, "--fs", help="Sampling frequency [Hz] with --discrete."),
     delay: bool = typer.Option(False, "--delay", help="With --discrete: one-sample computation delay."),
-    overrides: Optional[List[str]] = SetOption,
+    overrides: Optional[List[str]] = DualSetOption,
     json_path: Optional[Path] = JsonOption,
     plot_path: Optional[Path] = PlotOption,
     html_dir: Optional[Path] = HtmlOption,
@@ -139,7 +139,7 @@ def tune(
     discrete: bool = typer.Option(False, "--discrete", help="Design and analyse the sampled-data loop."),
     fs: float = typer.Option(10_000.0, "--fs", help="Sampling frequency [Hz] with --discrete."),
     delay: bool = typer.Option(False, "--delay", help="With --discrete: one-sample computation delay."),
-    overrides: Optional[List[str]] = SetOption,
+    overrides: Optional[List[str]] = DualSetOption,
     json_path: Optional[Path] = JsonOption,
     plot_path: Optional[Path] = PlotOption,
     html_dir: Optional[Path] = HtmlOption,
@@ -216,7 +216,7 @@ def export(
     fc: Optional[float] = typer.Option(None, "--fc", help="Export a controller tuned for this crossover [Hz] instead of Table 1's."),
     pm: float = typer.Option(40.0, "--pm", help="Phase margin [deg] with --fc."),
     prefix: str = typer.Option("stagelab_ds", "--prefix", help="C identifier prefix."),
-    overrides: Optional[List[str]] = SetOption,
+    overrides: Optional[List[str]] = DualSetOption,
     json_path: Optional[Path] = JsonOption,
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:

@@ -32,7 +32,7 @@ from stagelab.linear.frd import is_frd_file, read_frd, write_frd_csv, write_frd_
 from stagelab.sysid.leastsq import resolve_free
 from stagelab.sysid.results import format_value
 from stagelab.units import parse_quantity
-from stagelab.cli.common import (JsonOption, PlotOption, SetOption, atomic_write_bytes, console, handle_errors,
+from stagelab.cli.common import (JsonOption, PlotOption, DualSetOption, atomic_write_bytes, console, handle_errors,
                                  print_table)
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
@@ -93,7 +93,7 @@ def experiment(
     step: str = typer.Option("2 s", "--step", help="Duration of each level."),
     lead: str = typer.Option("0.5 s", "--lead", help="Rest at the start."),
     safety: float = typer.Option(0.5, "--safety", help="Peak cart force as a fraction of the stiction force r_s."),
-    overrides: Optional[List[str]] = SetOption,
+    overrides: Optional[List[str]] = DualSetOption,
     json_path: Optional[Path] = JsonOption,
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
@@ -138,7 +138,7 @@ def simulate_data(
     out: Path = typer.Option(..., "--out", help="Output record (.csv, or .nc for netCDF).", metavar="PATH"),
     resample: bool = typer.Option(False, "--resample", help="Resample non-uniform input files."),
     model: str = typer.Option("linear", "--model", help="linear: stiction model (Eq. (23)), exact ZOH; nonlinear: Eq. (21) open loop with dynamic LuGre carts (assumed sigma0, sigma1) and beam geometry."),
-    overrides: Optional[List[str]] = SetOption,
+    overrides: Optional[List[str]] = DualSetOption,
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Simulate what the rig would record for given force inputs (model + seeded interferometer noise)."""
@@ -193,7 +193,7 @@ def simulate_frf(
     periods: int = typer.Option(10, "--periods", help="Multisine periods averaged."),
     dt: str = typer.Option("1 ms", "--dt", help="Sample time."),
     coordinates: str = typer.Option("q", "--coordinates", help="q: y1, y2, theta per F_a, F_b, F_c; decoupled: nu per f_dec (Fig. 8, Eq. (27), nominal U)."),
-    overrides: Optional[List[str]] = SetOption,
+    overrides: Optional[List[str]] = DualSetOption,
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Simulate the closed-loop FRF measurement of [Pechgraber2025] Section 5.3 (Fig. 8 data)."""
@@ -303,7 +303,7 @@ def identify(
     channels: str = typer.Option("all", "--channels", help="Frequency domain: fit all FRF channels or only the diagonal (e.g. of the decoupled plant)."),
     perturb: float = typer.Option(0.0, "--perturb", help="Start from the stage values perturbed by this fraction (random signs; a round-trip check)."),
     seed: int = typer.Option(0, "--seed", help="Seed of --perturb."),
-    overrides: Optional[List[str]] = SetOption,
+    overrides: Optional[List[str]] = DualSetOption,
     html_dir: Optional[Path] = HtmlOption,
 ) -> None:
     """Grey-box fit of the stiction-model parameters to data ([Pechgraber2025] Section 4, MATLAB greyest)."""

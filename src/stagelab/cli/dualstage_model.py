@@ -9,7 +9,7 @@ from typing import List, Optional
 import numpy as np
 import typer
 
-from stagelab.cli.common import JsonOption, SetOption, console, handle_errors, print_table
+from stagelab.cli.common import JsonOption, DualSetOption, console, handle_errors, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.config import load_stage
@@ -102,7 +102,7 @@ def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], car
 
 def modes(
     stage: str = typer.Argument("pechgraber2025", help="Bundled stage name or path of a dualstage TOML file."),
-    overrides: Optional[List[str]] = SetOption,
+    overrides: Optional[List[str]] = DualSetOption,
     json_path: Optional[Path] = JsonOption,
     cart_mass: bool = typer.Option(False, "--cart-mass/--no-cart-mass",
                                    help="Include the cart mass in the sliding model (the paper neglects it)."),

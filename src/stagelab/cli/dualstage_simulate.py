@@ -16,7 +16,7 @@ from typing import List, Optional
 
 import typer
 
-from stagelab.cli.common import (JsonOption, PlotOption, SetOption, atomic_write_bytes, console, handle_errors,
+from stagelab.cli.common import (JsonOption, PlotOption, DualSetOption, atomic_write_bytes, console, handle_errors,
                                  print_table)
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
@@ -109,7 +109,7 @@ def simulate_cmd(
     no_disturbances: bool = typer.Option(False, "--no-disturbances", help="Switch every disturbance off."),
     seed: int = typer.Option(0, "--seed", help="Seed of the random disturbances."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write the time series to this netCDF file.", metavar="FILE.nc"),
-    overrides: Optional[List[str]] = SetOption,
+    overrides: Optional[List[str]] = DualSetOption,
     json_path: Optional[Path] = JsonOption,
     plot_path: Optional[Path] = PlotOption,
     html_dir: Optional[Path] = HtmlOption,

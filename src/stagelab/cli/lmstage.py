@@ -11,7 +11,7 @@ import typer
 
 from stagelab.config import load_stage
 from stagelab.errors import StageConfigError
-from stagelab.cli.common import JsonOption, PlotOption, SetOption, handle_errors, print_table
+from stagelab.cli.common import JsonOption, PlotOption, SetOption, handle_errors, option_error, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.lmstage import Numerics, YawModel, load, simulate
@@ -75,7 +75,8 @@ def _study_stage(base, fo, cm, cs, pa, mu, damping):
         return base.with_study(fo=fo, cm=cm, cs=cs, pa=pa_m, mu=mu, damping=c)
     except StageConfigError as exc:
         if exc.key in _STUDY_OPTIONS:
-            raise StageConfigError(exc.message, _STUDY_OPTIONS[exc.key]) from None
+            typed = {"pa": pa, "damping": damping}.get(exc.key)  # as written, not in SI
+            raise option_error(exc, _STUDY_OPTIONS[exc.key], typed) from None
         raise
 
 

@@ -13,9 +13,14 @@ horizon (0.5 s of the traverse's acceleration phase) and extrapolated per
 step. stagelab runs the identical linear loop over the same horizon for
 ``max_abs_diff`` (largest |q_stagelab - q_peer| over y1, y2 [m] and theta [rad]).
 
+Batch (``--batch N``): the same traverse for N seeds in one
+``stagelab.dualstage.simulate_batch`` call (runs in parallel over the cores),
+``batch_wall_s`` against ``traverse_wall_s`` of one; run 0 of the batch is
+checked against the single run (``batch_max_abs_diff_vs_single``, 0 = bit for bit).
+
 Usage::
 
-    python benchmarks/bench_dualstage.py [--json PATH] [--horizon 0.5]
+    python benchmarks/bench_dualstage.py [--json PATH] [--horizon 0.5] [--batch N] [--no-peer]
 
 No timing assertions anywhere in the tests; the figures go to
 docs/performance.md (section ``## dualstage``).
@@ -34,7 +39,7 @@ import control as ct
 import numpy as np
 import scipy.linalg
 
-from stagelab.dualstage import load
+from stagelab.dualstage import load, simulate_batch
 from stagelab.dualstage.model import equations as model
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.dualstage.sim import trajectories as tr
@@ -118,31 +123,40 @@ def _load() -> float | None:
         return None
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--json", default=None, help="write the figures to this JSON file")
-    ap.add_argument("--horizon", type=float, default=0.5, help="peer horizon [s]")
-    ap.add_argument("--repeat", type=int, default=3, help="best of this many runs (stagelab and peer)")
-    args = ap.parse_args(argv)
-
-    fs = 10_000.0
-    st = load("pechgraber2025")
-    ctl = control_setup(st, fs)
-    # ---- stagelab: the full traverse (warm-up compiles / loads the cache)
+def _traverse(st, ctl, repeat):
+    """stagelab's full 10 mm/s traverse, best of ``repeat`` (after a warm-up that compiles / loads the cache)."""
     simulate(st, tr.static(0.01), control=ctl)
     traj = tr.traverse(0.01)
     dist = load_disturbances(None)
-    wall_traverse = cpu_traverse = kernel_cpu = float("inf")
-    for _ in range(max(1, args.repeat)):
+    wall = cpu = kernel_cpu = float("inf")
+    for _ in range(max(1, repeat)):
         t0, c0 = time.perf_counter(), time.process_time()
         run = simulate(st, traj, control=ctl, disturbances=dist)
-        wall_traverse = min(wall_traverse, time.perf_counter() - t0)
-        cpu_traverse = min(cpu_traverse, time.process_time() - c0)
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
         kernel_cpu = min(kernel_cpu, float(run.attrs["cpu_s"]))
-    steps = traj.n
-    # ---- common horizon: the linear loop, both tools, same input
+    return traj, dist, run, {"traverse_steps": traj.n, "traverse_wall_s": wall, "traverse_n_sub": int(run.attrs["n_sub"]),
+                             "traverse_cpu_s": cpu, "traverse_kernel_cpu_s": kernel_cpu, "steps_per_s": traj.n / wall}
+
+
+def _batch(st, ctl, traj, dist, run, n, repeat):
+    """The traverse for seeds 0..n-1 in one simulate_batch call, best of ``repeat``; run 0 against the single run."""
+    simulate_batch(st, tr.static(0.01), seeds=[0, 1], control=ctl)  # compiles / loads the batch kernel
+    wall = cpu = float("inf")
+    for _ in range(max(1, repeat)):
+        t0, c0 = time.perf_counter(), time.process_time()
+        batch = simulate_batch(st, traj, seeds=list(range(n)), control=ctl, disturbances=dist)
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    diff = max(float(np.max(np.abs(batch[0][k] - run[k]))) for k in run.names)
+    return {"batch_runs": n, "batch_wall_s": wall, "batch_cpu_s": cpu, "batch_threads": len(os.sched_getaffinity(0)),
+            "batch_max_abs_diff_vs_single": diff}
+
+
+def _peer(st, ctl, fs, horizon, repeat, steps, wall_traverse, cpu_traverse):
+    """The linear and nonlinear loops in python-control over ``horizon`` [s] and stagelab's on the same input."""
     short = tr.traverse(0.01, t_pre=0.0)
-    n_h = int(round(args.horizon * fs))
+    n_h = int(round(horizon * fs))
     r = short.q_ref[:n_h]
     lin = SimSettings(plant="linear", linear_regime="stiction", sensor_geometry="linear", structural_modes=(),
                       friction=False, coarse=False)
@@ -155,9 +169,9 @@ def main(argv=None) -> int:
     T = np.arange(n_h) / fs
     # linear loop: identical in both tools (exact ZOH plant in python-control)
     sys_lin = peer_system(st, ctl, fs)
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0 = time.perf_counter()
     resp = ct.input_output_response(sys_lin, T, r.T)
-    wall_peer_lin, cpu_peer_lin = time.perf_counter() - t0, time.process_time() - c0
+    wall_peer_lin = time.perf_counter() - t0
     q_peer_lin = np.asarray(resp.outputs).T
     q_sl_lin = np.column_stack([ds_lin["y1"], ds_lin["y2"], ds_lin["theta"]])
     # nonlinear loop: the same sampled-data system as stagelab's (modes and disturbances off)
@@ -165,36 +179,53 @@ def main(argv=None) -> int:
     ds_nl = simulate(st, sub, control=ctl, disturbances=False, settings=nl)
     sys_peer = peer_nonlinear_system(st, ctl, fs, n_sub=1)
     wall_peer = cpu_peer = float("inf")
-    for _ in range(max(1, min(args.repeat, 2))):
+    for _ in range(max(1, min(repeat, 2))):
         t0, c0 = time.perf_counter(), time.process_time()
         resp = ct.input_output_response(sys_peer, T, r.T)
         wall_peer = min(wall_peer, time.perf_counter() - t0)
         cpu_peer = min(cpu_peer, time.process_time() - c0)
     q_peer = np.asarray(resp.outputs).T
     q_sl = np.column_stack([ds_nl["y1"], ds_nl["y2"], ds_nl["theta"]])
-    max_abs_diff = float(np.max(np.abs(q_sl - q_peer)))
-    out = {
-        "steps_per_s": steps / wall_traverse,
+    return {
         "peer_steps_per_s": n_h / wall_peer,
         "ratio": (steps / wall_traverse) / (n_h / wall_peer),
-        "max_abs_diff": max_abs_diff,
-        "traverse_steps": steps,
-        "traverse_wall_s": wall_traverse,
-        "traverse_n_sub": int(run.attrs["n_sub"]),
-        "traverse_cpu_s": cpu_traverse,
-        "traverse_kernel_cpu_s": kernel_cpu,
-        "repeat": args.repeat,
+        "max_abs_diff": float(np.max(np.abs(q_sl - q_peer))),
         "ratio_cpu": (steps / cpu_traverse) / (n_h / cpu_peer),
         "peer_cpu_s": cpu_peer,
-        "load_average_1min": _load(),
         "linear_steps_per_s": n_h / wall_lin,
         "linear_peer_steps_per_s": n_h / wall_peer_lin,
         "linear_ratio": (n_h / wall_lin) / (n_h / wall_peer_lin),
         "linear_max_abs_diff": float(np.max(np.abs(q_sl_lin - q_peer_lin))),
-        "peer_horizon_s": args.horizon,
+        "peer_horizon_s": horizon,
         "peer_wall_s": wall_peer,
         "peer_traverse_extrapolated_s": steps / (n_h / wall_peer),
         "max_abs_q_peer": float(np.max(np.abs(q_peer))),
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", default=None, help="write the figures to this JSON file")
+    ap.add_argument("--horizon", type=float, default=0.5, help="peer horizon [s]")
+    ap.add_argument("--repeat", type=int, default=3, help="best of this many runs (stagelab and peer)")
+    ap.add_argument("--batch", type=int, default=0, help="also time N traverses (seeds 0..N-1) in one batched call")
+    ap.add_argument("--no-peer", action="store_true", help="skip python-control (stagelab figures only)")
+    args = ap.parse_args(argv)
+
+    fs = 10_000.0
+    st = load("pechgraber2025")
+    ctl = control_setup(st, fs)
+    traj, dist, run, out = _traverse(st, ctl, args.repeat)
+    out["repeat"] = args.repeat
+    out["load_average_1min"] = _load()
+    if args.batch > 0:
+        out.update(_batch(st, ctl, traj, dist, run, args.batch, args.repeat))
+        out["batch_over_traverse"] = out["batch_wall_s"] / out["traverse_wall_s"]
+        out["batch_over_traverse_cpu"] = out["batch_cpu_s"] / out["traverse_cpu_s"]
+    if not args.no_peer:
+        out.update(_peer(st, ctl, fs, args.horizon, args.repeat, traj.n, out["traverse_wall_s"],
+                         out["traverse_cpu_s"]))
+    out.update({
         "python": platform.python_version(),
         "control": ct.__version__,
         "machine": platform.machine(),
@@ -203,8 +234,9 @@ def main(argv=None) -> int:
                  "around the nonlinear plant (RK4 of Eq. (21) + LuGre in numpy; modes and disturbances off, so the "
                  "peer's system is the lighter one); max_abs_diff: stagelab vs peer on that loop over the horizon "
                  "[m, rad]; linear_*: both tools on the linear (exact ZOH) loop; *_cpu: process CPU time, robust on a "
-                 "shared machine; headline figures are wall time; best of --repeat runs (peer: best of 2)"),
-    }
+                 "shared machine; headline figures are wall time; best of --repeat runs (peer: best of 2); batch_*: "
+                 "--batch N traverses (seeds 0..N-1) in one simulate_batch call"),
+    })
     print(json.dumps(out, indent=2))
     if args.json:
         atomic_write_text(args.json, json.dumps(out, indent=2) + "\n")

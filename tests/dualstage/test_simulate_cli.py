@@ -9,7 +9,7 @@ import xarray as xr
 from typer.testing import CliRunner
 
 from stagelab.cli import app
-from stagelab.cli.dualstage_simulate import figure_status, parse_case
+from stagelab.cli.dualstage_simulate import figure_status, parse_case, parse_cases, parse_seeds
 from stagelab.config import load_stage
 from stagelab.dualstage.sim._calibration import CALIBRATED
 from stagelab.dualstage.sim.disturbances import (
@@ -70,6 +70,41 @@ def test_cli_steps_plot(tmp_path):
 def test_cli_bad_velocity_unit():
     res = runner.invoke(app, ["dualstage", "simulate", "--velocity", "10 kg", "--no-progress"])
     assert res.exit_code == 2
+
+
+def test_cli_seeds_batch_rows_equal_single_runs(tmp_path):
+    jb, js = tmp_path / "b.json", tmp_path / "s.json"
+    res = runner.invoke(app, ["dualstage", "simulate", "--static", "0.02s", "--seeds", "1:3", "--json", str(jb),
+                              "--no-progress"])
+    assert res.exit_code == 0, res.output
+    runs = json.loads(jb.read_text())["runs"]
+    assert [r["seed"] for r in runs] == [1, 2] and all(r["stopped"] == "" for r in runs)
+    res = runner.invoke(app, ["dualstage", "simulate", "--static", "0.02s", "--seed", "2", "--json", str(js),
+                              "--no-progress"])
+    assert res.exit_code == 0, res.output
+    single = json.loads(js.read_text())
+    for key in ("eps_m_rms_um", "eps_m_abs_rms_um", "peak_error_um", "static_rms_nm", "status"):
+        assert runs[1][key] == single[key]
+
+
+def test_batch_cases_are_velocities_times_seeds():
+    cases = parse_cases(None, "10mm/s,0.05 m/s", None, False, "dual", False, 0, "0,4")
+    assert [(c.velocity_mm_s, c.seed) for c in cases] == [(10.0, 0), (10.0, 4), (50.0, 0), (50.0, 4)]
+    assert parse_seeds("2:5") == [2, 3, 4]
+    for bad in ("5:2", "a,b", ""):
+        with pytest.raises(StageConfigError) as exc:
+            parse_seeds(bad)
+        assert exc.value.key == "--seeds"
+    with pytest.raises(StageConfigError) as exc:
+        parse_cases("10mm/s", "10mm/s", None, False, "dual", False, 0, None)
+    assert exc.value.key == "trajectory"
+
+
+def test_cli_scheduler_and_plot_need_the_right_mode():
+    res = runner.invoke(app, ["dualstage", "simulate", "--static", "1s", "--scheduler", "tcp://x:1", "--no-progress"])
+    assert res.exit_code == 2 and "--seeds" in res.output
+    res = runner.invoke(app, ["dualstage", "simulate", "--static", "1s", "--seeds", "0:2", "--plot", "x.png"])
+    assert res.exit_code == 2 and "batch" in res.output
 
 
 def test_default_disturbances_are_labelled():

@@ -3,6 +3,9 @@
 Registered on the ``dualstage`` Typer group by ``register(group)``. Parses
 arguments, calls :func:`stagelab.dualstage.sim.simulate.simulate`, prints the
 measurement-error table, and writes JSON / netCDF / figures on request.
+``--seeds`` and ``--velocities`` run several cases (their product) as one
+batch through :func:`stagelab.dualstage.sim.batch.simulate_batch`, locally or
+on a Dask cluster (``--scheduler``), and print one row per run.
 The disturbance magnitudes are calibrated to the paper's figures, so the
 matched figures (147 nm static, 7.5 um at 10 mm/s, 12.3 um at 100 mm/s,
 38 um spindle-drive) are not predictions; the table says so.
@@ -10,6 +13,7 @@ matched figures (147 nm static, 7.5 um at 10 mm/s, 12.3 um at 100 mm/s,
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 from typing import List, Optional
@@ -22,6 +26,7 @@ from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.config import load_stage
 from stagelab.dualstage import load
+from stagelab.dualstage.sim.batch import simulate_batch
 from stagelab.dualstage.sim.controller_setup import control_setup
 from stagelab.dualstage.sim.settings import SimCase, SimSettings
 from stagelab.dualstage.sim.simulate import load_disturbances, simulate
@@ -29,7 +34,8 @@ from stagelab.errors import StageConfigError
 from stagelab.units import parse_quantity
 from stagelab.plots import dualstage as pdp
 
-__all__ = ["register", "simulate_cmd", "parse_case", "payload", "figure_status", "CALIBRATION_CASES"]
+__all__ = ["register", "simulate_cmd", "parse_case", "parse_cases", "parse_seeds", "payload", "figure_status",
+           "CALIBRATION_CASES"]
 
 
 #: The runs whose figure the default disturbances were calibrated to ([Pechgraber2025] Sec. 6.3):
@@ -99,15 +105,50 @@ def parse_case(velocity: str | None, static: str | None, steps: bool, mode: str,
     return SimCase("steps", mode=mode, disturbances=not no_disturbances, seed=seed)
 
 
+def parse_seeds(text: str) -> list[int]:
+    """``"A:B"`` (A to B-1) or a comma list ``"0,3,5"`` as a list of seeds."""
+    try:
+        if ":" in text:
+            lo, hi = (int(x) for x in text.split(":"))
+            seeds = list(range(lo, hi))
+        else:
+            seeds = [int(x) for x in text.split(",")]
+    except ValueError:
+        seeds = []
+    if not seeds:
+        raise StageConfigError(f"expected seeds as A:B (A < B) or a comma list, received {text!r}", key="--seeds")
+    return seeds
+
+
+def parse_cases(velocity: str | None, velocities: str | None, static: str | None, steps: bool, mode: str,
+                no_disturbances: bool, seed: int, seeds: str | None) -> list[SimCase]:
+    """The runs of a batch: each velocity of ``--velocities`` (or the one trajectory) times each seed of ``--seeds``."""
+    seed_list = parse_seeds(seeds) if seeds is not None else [seed]
+    if velocities is None:
+        base = parse_case(velocity, static, steps, mode, no_disturbances, seed)
+        return [dataclasses.replace(base, seed=s) for s in seed_list]
+    if velocity is not None or static is not None or steps:
+        raise StageConfigError("--velocities replaces --velocity, --static and --steps; give only one",
+                               key="trajectory")
+    vs = [parse_quantity(v, "m/s", key="--velocities") for v in velocities.split(",")]
+    return [SimCase("traverse", velocity=v, mode=mode, disturbances=not no_disturbances, seed=s)
+            for v in vs for s in seed_list]
+
+
 @handle_errors
 def simulate_cmd(
     stage: str = typer.Argument("pechgraber2025", help="Bundled stage name or path to a stage TOML file."),
     velocity: Optional[str] = typer.Option(None, "--velocity", help="Traverse 0-0.7 m at this velocity, e.g. 10mm/s."),
+    velocities: Optional[str] = typer.Option(None, "--velocities",
+                                             help="A batch of traverses at these velocities, e.g. 10mm/s,50mm/s."),
     static: Optional[str] = typer.Option(None, "--static", help="Hold still for this long, e.g. 5s."),
     steps: bool = typer.Option(False, "--steps", help="Fast steps of the decoupled coordinates (Fig. 10)."),
     mode: str = typer.Option("dual", "--mode", help="dual (dual stage) or spindle (spindle drive alone)."),
     no_disturbances: bool = typer.Option(False, "--no-disturbances", help="Switch every disturbance off."),
     seed: int = typer.Option(0, "--seed", help="Seed of the random disturbances."),
+    seeds: Optional[str] = typer.Option(None, "--seeds", help="A batch over these seeds: A:B (A..B-1) or 0,3,5."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler",
+                                            help="Dask scheduler address: run a batch's runs on the cluster."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write the time series to this netCDF file.", metavar="FILE.nc"),
     overrides: Optional[List[str]] = DualSetOption,
     json_path: Optional[Path] = JsonOption,
@@ -119,6 +160,16 @@ def simulate_cmd(
     started = time.time()
     check_outputs(json_path=json_path, plot_path=plot_path, files={"--out": out}, suffixes={"--out": (".nc",)},
                   inputs={"STAGE": stage})
+    if seeds is not None or velocities is not None:
+        if plot_path is not None or html_dir is not None:
+            raise StageConfigError("--plot and --html show one run; a batch (--seeds, --velocities) writes "
+                                   "--json and --out", key="--plot")
+        cases = parse_cases(velocity, velocities, static, steps, mode, no_disturbances, seed, seeds)
+        _batch(load_stage(stage, overrides or ()), cases, calibrated=not no_disturbances and not overrides,
+               scheduler=scheduler, out=out, json_path=json_path, progress=progress)
+        return
+    if scheduler is not None:
+        raise StageConfigError("--scheduler runs a batch: give --seeds or --velocities", key="--scheduler")
     case = parse_case(velocity, static, steps, mode, no_disturbances, seed)
     doc = load_stage(stage, overrides or ())
     st = load(doc)
@@ -174,6 +225,38 @@ def simulate_cmd(
          figure=lambda: _figure(run, kind), plots=plots,
          report=Report(f"Dual-stage simulation ({kind}, {mode})", stages=[doc], results=[("Measurement error", pay)],
                        errata_keys=["pechgraber2025/simulation"], seeds=case.seed, started=started))
+
+
+def _batch(doc, cases: list[SimCase], *, calibrated: bool, scheduler: str | None, out: Path | None,
+           json_path: Path | None, progress: bool) -> None:
+    """Run ``cases`` as one batch; print a row per run, write ``--json`` (``runs``: one payload each) and ``--out``."""
+    st = load(doc)
+    ctl = control_setup(st)
+    dset = load_disturbances(doc) if cases[0].disturbances else False
+    batch = simulate_batch(st, [c.build_trajectory(ctl) for c in cases], seeds=[c.seed for c in cases],
+                           mode=cases[0].mode, disturbances=dset, control=ctl, errors="mark",
+                           progress=progress and scheduler is None, scheduler=scheduler)
+    runs, rows = [], []
+    for c, run, code, msg in zip(cases, batch, batch.status, batch.messages):
+        pay = payload(run.summary(), c.trajectory) if code == 0 else {"seed": c.seed, "trajectory": c.trajectory}
+        if c.velocity is not None:
+            pay["velocity_mm_s"] = c.velocity_mm_s
+        pay["status"] = figure_status(pay, c.trajectory, c.mode, c.velocity_mm_s, calibrated) if code == 0 else {}
+        pay["stopped"] = msg
+        runs.append(pay)
+        rows.append([c.seed, c.velocity_mm_s, pay.get("eps_m_rms_um"), pay.get("eps_m_abs_rms_um"),
+                     pay.get("peak_error_um"), pay.get("static_rms_nm"), msg or "completed"])
+    print_table(f"dualstage simulate: {len(cases)} runs, {cases[0].trajectory}, {cases[0].mode} mode",
+                ["seed", "velocity (mm/s)", "eps_m rms (um)", "max |Delta y_m| rms (um)", "peak (um)",
+                 "static rms (nm)", "status"], rows,
+                caption=f"one batch, {batch.attrs['wall_s']:.3g} s wall" + (f" on {scheduler}" if scheduler else ""))
+    if out is not None:
+        atomic_write_bytes(out, bytes(batch.to_dataset().to_netcdf(engine="h5netcdf")))
+        console.print(f"wrote {out}")
+    label = "calibrated (matched to the paper's figures, not predicted)" if dset else "none"
+    emit({"runs": runs, "batch_wall_s": batch.attrs["wall_s"], "batch_cpu_s": batch.attrs["cpu_s"],
+          "scheduler": scheduler or "", "disturbances": label,
+          "disturbance_sources": dset.sources() if dset else {}}, json_path=json_path)
 
 
 def _figure(run, kind: str):

@@ -27,6 +27,7 @@ from rich.console import Console
 from stagelab.config import load_stage
 from stagelab.dualstage import load
 from stagelab.dualstage.sim import trajectories as tr
+from stagelab.dualstage.sim.batch import simulate_batch
 from stagelab.dualstage.sim.controller_setup import control_setup
 from stagelab.dualstage.sim.result import summary
 from stagelab.dualstage.sim.simulate import load_disturbances, simulate
@@ -85,10 +86,10 @@ def _simulations(say: Callable[[str], None]) -> dict:
         return simulate(st, traj, control=ctl, **kw).to_dataset()
 
     say("static hold 5 s")
-    out = {"run": run, "dist": dist, "static": run(tr.static(5.0, t_settle=0.2), disturbances=dist), "runs": {}}
-    for v in SWEEP_MM_S:
-        say(f"traverse {v:g} mm/s")
-        out["runs"][v] = run(tr.traverse(v * 1e-3), disturbances=dist)
+    out = {"run": run, "dist": dist, "static": run(tr.static(5.0, t_settle=0.2), disturbances=dist)}
+    say(f"traverses {', '.join(f'{v:g}' for v in SWEEP_MM_S)} mm/s (one batch)")
+    sweep = simulate_batch(st, [tr.traverse(v * 1e-3) for v in SWEEP_MM_S], control=ctl, disturbances=dist)
+    out["runs"] = {v: r.to_dataset() for v, r in zip(SWEEP_MM_S, sweep)}
     say("spindle drive alone 10 mm/s")
     out["spindle"] = run(tr.traverse(0.01), mode="spindle", disturbances=dist)
     say("steps (Fig. 10)")

@@ -45,10 +45,16 @@ def _doc(tmp_path, overrides=()):
     return load_stage("cho2022-no4", overrides)
 
 
+def _refused_naming_key(override: str, key: str, words: str) -> None:
+    with pytest.raises(StageConfigError) as info:
+        load("cho2022-no4", [override])
+    assert info.value.key == key, str(info.value)
+    assert words in str(info.value)
+
+
 @pytest.mark.parametrize(
     "override,key,words",
     [
-        # values and units
         ("platform.mass='-97.5 kg'", "platform.mass", "positive"),
         ("platform.mass='97.5 furlongs'", "platform.mass", "has dimension [length], expected a quantity in kg"),
         ("platform.mass='97.5 blorgs'", "platform.mass", "unknown unit in '97.5 blorgs'"),
@@ -57,18 +63,23 @@ def _doc(tmp_path, overrides=()):
         ("friction.mu=nan", "friction.mu", "expected a finite number, got nan"),
         ("platform.width='nan m'", "platform.width", "expected a finite quantity in m, got 'nan m'"),
         ("rails[0].damping='10 N/mm'", "rails[0].damping", "expected a quantity in N*s/m"),
-        # ranges, choices and geometry
-        ("drive.fo=1.5", "drive.fo", "expected at most 1, got 1.5"),
-        ("drive.mode='closed'", "drive.mode", "open-loop"),
-        ("rails[0].y='0.9 m'", "rails[0].y", "outside"),
-        ("rails[0].blocks[0].colour='red'", "rails[0].blocks[0].colour", "unknown key"),
     ],
 )
 def test_bad_values_name_the_key(override, key, words):
-    with pytest.raises(StageConfigError) as info:
-        load("cho2022-no4", [override])
-    assert info.value.key == key, str(info.value)
-    assert words in str(info.value)
+    _refused_naming_key(override, key, words)
+
+
+@pytest.mark.parametrize(
+    "override,key,words",
+    [
+        pytest.param("drive.fo=1.5", "drive.fo", "expected at most 1, got 1.5", id="fo-above-1"),
+        pytest.param("drive.mode='closed'", "drive.mode", "open-loop", id="unknown-drive-mode"),
+        pytest.param("rails[0].y='0.9 m'", "rails[0].y", "outside", id="rail-outside-platform"),
+        pytest.param("rails[0].blocks[0].colour='red'", "rails[0].blocks[0].colour", "unknown key", id="unknown-key"),
+    ],
+)
+def test_out_of_range_choices_and_geometry_name_the_key(override, key, words):
+    _refused_naming_key(override, key, words)
 
 
 @pytest.mark.parametrize("table,key", [("platform", "length"), ("platform", "width"), ("drive", None)])

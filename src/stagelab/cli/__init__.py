@@ -8,14 +8,12 @@ commands (``yaw``, ``sweep``, ``design``, ``repeatability``) and the
 
 from __future__ import annotations
 
-import importlib
-
 import typer
 
 from stagelab import __version__
 from stagelab.cli import reproduce as _reproduce
 from stagelab.cli import stage as _stage
-from stagelab.cli.group import StagelabGroup
+from stagelab.cli.group import StagelabGroup, register_modules
 
 app = typer.Typer(
     name="stagelab",
@@ -43,16 +41,8 @@ def _root(
     """stagelab command line."""
 
 
-# Command modules of the two systems. Each exposes ``register(app)``; a missing
-# or broken module is an error at start-up, never a silently absent command.
-_COMMAND_MODULES = (
-    "stagelab.cli.lmstage",
-    "stagelab.cli.lmstage_studies",
-    "stagelab.cli.dualstage",
-    "stagelab.cli.webapp",
-)
-for _name in _COMMAND_MODULES:
-    importlib.import_module(_name).register(app)
+# The command modules of the two systems and the web app.
+register_modules(app, "lmstage", "lmstage_studies", "dualstage", "webapp")
 
 
 def main() -> None:

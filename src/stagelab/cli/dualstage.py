@@ -7,26 +7,19 @@ add theirs) exposing ``register(group)``, listed in :data:`COMMAND_MODULES`.
 
 from __future__ import annotations
 
-import importlib
-
 import typer
+
+from stagelab.cli.group import register_modules
 
 app = typer.Typer(
     help="[Pechgraber2025] dual-stage metrology platform: model, modes, control, simulation, identification.",
     no_args_is_help=True,
 )
 
-#: Modules adding commands to the group; each has ``register(group: typer.Typer)``.
-COMMAND_MODULES = (
-    "stagelab.cli.dualstage_model",
-    "stagelab.cli.dualstage_control",
-    "stagelab.cli.dualstage_simulate",
-    "stagelab.cli.dualstage_identify",
-    "stagelab.cli.dualstage_robustness",
-)
-
-for _name in COMMAND_MODULES:
-    importlib.import_module(_name).register(app)
+#: Modules adding commands to the group (``stagelab.cli.<name>``, each with ``register(group)``).
+COMMAND_MODULES = ("dualstage_model", "dualstage_control", "dualstage_simulate", "dualstage_identify",
+                   "dualstage_robustness")
+register_modules(app, *COMMAND_MODULES)
 
 
 def register(root: typer.Typer) -> None:

@@ -74,6 +74,11 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
         "test_chunk_policy_agrees_with_design_policy",
         "test_chunk_policy_with_stiff_friction_agrees_with_stagelab_yaw_integrator",
     ),
+    "tests/test_import_weight.py": (
+        "test_import_lmstage_and_load_a_stage_loads_no_heavy_dependency",
+        "test_help_loads_no_command_module_nor_numba_or_scipy",
+        "test_yaw_command_module_loads_neither_scipy_signal_nor_the_dual_stage_side",
+    ),
     "tests/test_report.py": ("test_cli_reproduce_html",),
     "tests/test_report_browser.py": "*",
     "tests/app/test_app_browser.py": "*",

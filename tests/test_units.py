@@ -6,6 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from stagelab import units
 from stagelab.errors import StageConfigError
 from stagelab.units import format_quantity, parse_quantity, to_unit
 
@@ -67,3 +68,13 @@ def test_format_quantity():
     assert format_quantity(2.5e8, "N/m", "kN/mm") == "250 kN/mm"
     assert format_quantity(1e-6, "m", "um") == "1 um"
     assert not math.isnan(to_unit(1.0, "m", "mm"))
+
+
+@pytest.mark.parametrize("written, target", sorted(units._FACTORS))
+def test_plain_unit_strings_convert_exactly_as_pint_does(written, target):
+    ureg = units._registry()
+    source = "standard_gravity" if written == "g" else written
+    assert ureg.Quantity(1.0, source).to(target).magnitude == units._FACTORS[written, target]
+    for number in ("0", "1", "-0.25", "9.8", "10", "5", "3.7e-3", "1234.5678", ".5"):
+        assert units.parse_quantity(f"{number} {written}", target) == units._parse_with_pint(f"{number} {written}", target, "")
+

@@ -3,7 +3,10 @@
 Inside stagelab every number is an SI float. This module turns the strings
 engineers write (``"250 kN/mm"``, ``"10 N*s/mm"``, ``"1 g"``, ``"80 %"``) into
 SI floats and back. It is the only module that imports pint, and only the
-config loader, the CLI and the plots call it.
+config loader, the CLI and the plots call it. The plain ``"NUMBER UNIT"``
+strings of the bundled stage files (``"0.25 m"``, ``"10 N*s/mm"``) are
+converted with pint's own factors held in :data:`_FACTORS`, so that reading a
+stage file does not import pint (about 1.5 s); every other string goes to pint.
 """
 
 from __future__ import annotations
@@ -31,6 +34,25 @@ def _registry():
 
 
 _PERCENT = re.compile(r"^\s*([-+0-9.eE]+)\s*%\s*$")
+_NUMBER_UNIT = re.compile(r"^\s*([-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?)\s*(\S+)\s*$")
+
+#: (unit as written, SI target unit) -> pint's conversion factor, exactly as pint computes it (checked by
+#: the tests): ``parse_quantity("X UNIT", target)`` is ``float(X) * factor``, the product pint forms.
+_FACTORS = {
+    **{(u, u): 1.0 for u in ("m", "s", "kg", "N", "N/m", "N*s/m", "N/A", "N*m/rad", "N*m*s/rad", "kg*m**2", "m/s",
+                             "m/s**2", "rad", "Hz")},
+    ("m/s^2", "m/s**2"): 1.0,
+    ("kg*m^2", "kg*m**2"): 1.0,
+    ("mm", "m"): 0.001,
+    ("um", "m"): 1e-06,
+    ("nm", "m"): 1e-09,
+    ("ms", "s"): 0.001,
+    ("mm/s", "m/s"): 0.001,
+    ("N*s/mm", "N*s/m"): 1000.0,
+    ("kN/mm", "N/m"): 1000000.0,
+    ("urad", "rad"): 1e-06,
+    ("g", "m/s**2"): 9.80665,
+}
 
 
 def _is_acceleration(ureg, unit: str) -> bool:
@@ -79,8 +101,11 @@ def parse_quantity(value: Any, unit: str, key: str = "") -> float:
         if not text:
             raise StageConfigError(f"expected {expected_text(unit)}, got an empty string", key)
         m = _PERCENT.match(text)
+        plain = _NUMBER_UNIT.match(text)
         if m and unit in ("1", "", "dimensionless"):
             out = float(m.group(1)) / 100.0
+        elif plain and (plain.group(2), unit) in _FACTORS:
+            out = float(plain.group(1)) * _FACTORS[plain.group(2), unit]
         else:
             out = _parse_with_pint(text, unit, key)
     else:

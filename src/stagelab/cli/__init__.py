@@ -1,9 +1,11 @@
 """The ``stagelab`` command line: a Typer app.
 
-Command groups live in their own modules and are registered here:
+Command groups live in their own modules, listed in :data:`COMMANDS`:
 ``stage`` (bundled stage files), ``reproduce`` (paper tables), the LM-guide
 commands (``yaw``, ``sweep``, ``design``, ``repeatability``) and the
-``dualstage`` group.
+``dualstage`` group. A command's module is imported only when the command runs
+(:mod:`stagelab.cli.lazy`), so ``stagelab --help`` and ``stagelab yaw`` do not
+import the dual-stage model, the control toolbox or the web app.
 """
 
 from __future__ import annotations
@@ -11,9 +13,26 @@ from __future__ import annotations
 import typer
 
 from stagelab import __version__
-from stagelab.cli import reproduce as _reproduce
-from stagelab.cli import stage as _stage
-from stagelab.cli.group import StagelabGroup, register_modules
+from stagelab.cli.group import StagelabGroup
+from stagelab.cli.lazy import lazy_group
+
+#: Command name -> (module whose ``register(app)`` adds it, the one-line help listed by ``stagelab --help``).
+COMMANDS = {
+    "reproduce": ("stagelab.cli.reproduce", "Reproduce the papers' tables and figures and say how well each one matches."),
+    "yaw": ("stagelab.cli.lmstage",
+            "Simulate the yaw of a stage: converged yaw, settling time, yaw-induced position error."),
+    "sweep": ("stagelab.cli.lmstage_studies",
+              "Sweep stage or study parameters (grid or seeded random) and write an xarray netCDF file."),
+    "design": ("stagelab.cli.lmstage_studies",
+               "Balancing weight and guide design: minimise the worst-case yaw-induced error ([Cho2022] Table 11)."),
+    "repeatability": ("stagelab.cli.lmstage_studies",
+                      "Monte Carlo of the 15-point x 25-cycle repeatability test ([Cho2022] Figs. 27-28)."),
+    "app": ("stagelab.cli.webapp",
+            "Serve the web app (LM-stage yaw, loop tuner, identification) on 127.0.0.1 until Ctrl+C."),
+    "stage": ("stagelab.cli.stage", "List the bundled stage files, or print one to copy as a template."),
+    "dualstage": ("stagelab.cli.dualstage",
+                  "[Pechgraber2025] dual-stage metrology platform: model, modes, control, simulation, identification."),
+}
 
 app = typer.Typer(
     name="stagelab",
@@ -21,10 +40,8 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
-    cls=StagelabGroup,
+    cls=lazy_group(COMMANDS, StagelabGroup),
 )
-app.add_typer(_stage.app, name="stage")
-app.command("reproduce")(_reproduce.reproduce)
 
 
 def _version_callback(value: bool) -> None:
@@ -39,10 +56,6 @@ def _root(
                                  help="Print the version and exit."),
 ) -> None:
     """stagelab command line."""
-
-
-# The command modules of the two systems and the web app.
-register_modules(app, "lmstage", "lmstage_studies", "dualstage", "webapp")
 
 
 def main() -> None:

@@ -184,9 +184,16 @@ class StagelabGroup(TyperGroup):
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        version = next((p for p in self.params if _VERSION_FLAGS & set(getattr(p, "opts", ()))), None)
-        for _path, command in walk_commands(self):
-            _prepare(command, version)
+        self._version = next((p for p in self.params if _VERSION_FLAGS & set(getattr(p, "opts", ()))), None)
+        self.adopt(self)
+
+    def adopt(self, command: Any) -> None:
+        """Give ``command`` and everything under it what the group's commands share (help as written, ``--version``).
+
+        Commands imported after the group was built (:mod:`stagelab.cli.lazy`) are adopted when they are added.
+        """
+        for _path, sub in walk_commands(command):
+            _prepare(sub, self._version)
 
     def main(self, args: Optional[Sequence[str]] = None, prog_name: Optional[str] = None,
              complete_var: Optional[str] = None, standalone_mode: bool = True, windows_expand_args: bool = True,

@@ -62,3 +62,8 @@ def _reproduce(
 def _paper_stages(papers: list[str]) -> list[str]:
     """The bundled stages of ``papers`` (those whose name starts with the paper key)."""
     return [name for name in bundled_stages() if any(name.startswith(p) for p in papers)]
+
+
+def register(root: typer.Typer) -> None:
+    """Add ``reproduce`` to the root ``stagelab`` app."""
+    root.command("reproduce")(reproduce)

@@ -28,3 +28,8 @@ def list_stages() -> None:
 def show(name: str = typer.Argument(..., help="Bundled stage name (see `stagelab stage list`).")) -> None:
     """Print a bundled stage file (redirect it to a file to start your own)."""
     typer.echo(stage_text(name), nl=False)  # byte for byte, so `> my.toml` is an exact copy
+
+
+def register(root: typer.Typer) -> None:
+    """Add the ``stage`` group to the root ``stagelab`` app."""
+    root.add_typer(app, name="stage")

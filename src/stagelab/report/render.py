@@ -11,9 +11,7 @@ from __future__ import annotations
 import datetime as _dt
 import re
 from pathlib import Path
-from typing import Any, Sequence
-
-import jinja2
+from typing import TYPE_CHECKING, Any, Sequence
 
 from stagelab.fileio import atomic_write_bytes
 from stagelab.report.errata import errata_sections, load_errata, markdown_html
@@ -21,10 +19,15 @@ from stagelab.report.model import (ErrataText, Figure, ResultTable, as_figure, a
                                    reproduction_summary, status_class)
 from stagelab.report.provenance import PROVENANCE_ORDER, command_line, environment, seed_rows, stage_section, started_at
 
+if TYPE_CHECKING:  # type hints only
+    import jinja2
+
 __all__ = ["render_report", "write_report"]
 
 
-def _jinja_env() -> jinja2.Environment:
+def _jinja_env() -> "jinja2.Environment":
+    import jinja2  # jinja2 only when a report is rendered: keeps it off the import path of every command
+
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("stagelab.report", "templates"),
         autoescape=jinja2.select_autoescape(["html", "j2"]),

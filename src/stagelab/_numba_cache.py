@@ -1,21 +1,143 @@
-"""Keep numba's on-disk cache honest about the code a kernel compiles in.
+"""Where stagelab's compiled kernels are cached, and what a first run says while it compiles them.
 
-numba's ``cache=True`` keys a cached function on its own source file only. A
-kernel that calls jitted functions from other files (generated model code,
-shared kernels) compiles them into itself, so after those files change the
-cache would keep running the old code. :func:`drop_stale_cache` stores a
-digest of those dependency files beside the cache and deletes the module's
-cached ``.nbi``/``.nbc`` files when the digest differs.
+numba compiles a ``cache=True`` kernel once and stores the machine code on
+disk. Importing this module (every kernel module does, before its first
+``@njit``) makes three changes for stagelab's own kernels:
+
+* **Location.** The cache lives in ``ROOT/stagelab-VERSION-DIGEST/``, where
+  ROOT is ``$NUMBA_CACHE_DIR`` if set, else ``$STAGELAB_CACHE_DIR``, else
+  ``$XDG_CACHE_HOME/stagelab`` (``~/.cache/stagelab``), and DIGEST hashes the
+  source of every module that can hold compiled code (all of the package
+  except the command line, the web app, plots, reports and reproductions). A
+  reinstall of the same version finds its kernels again (the directory does
+  not depend on where the package is installed nor on file times), and any
+  change of compiled-in code, in whichever file, selects a new directory. An
+  unwritable ROOT leaves numba's own locations in charge.
+* **Notice.** When a kernel is about to be compiled (never when it is loaded
+  from the cache), one line goes to stderr, once per process:
+  ``stagelab: compiling kernels, first run only (~N s)``, N from
+  :func:`compile_estimate` of the module being compiled.
+* :func:`drop_stale_cache` deletes cached files of a module whose
+  compiled-in dependencies changed (for caches in numba's own locations).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import sys
+from functools import lru_cache
+from importlib import metadata
 from pathlib import Path
 from typing import Sequence
 
-__all__ = ["drop_stale_cache"]
+from numba.core import caching, event
+
+__all__ = ["drop_stale_cache", "cache_root", "cache_dir", "compile_estimate", "NOTICE"]
+
+#: The line printed before the first compile of a process ({seconds} filled in).
+NOTICE = "stagelab: compiling kernels, first run only (~{seconds:.0f} s)"
+
+_PACKAGE = Path(__file__).resolve().parent
+#: Subpackages that hold no compiled code (left out of the digest, so editing them keeps the cache).
+_NO_KERNELS = ("cli", "app", "plots", "report", "reproduce")
+
+
+def cache_root() -> Path:
+    """The directory under which stagelab's kernel caches live (module docstring)."""
+    for var in ("NUMBA_CACHE_DIR", "STAGELAB_CACHE_DIR"):
+        if os.environ.get(var):
+            return Path(os.environ[var])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "stagelab"
+
+
+@lru_cache(maxsize=1)
+def _source_digest() -> str:
+    """sha256 of the source files that can hold compiled code, in a fixed order (first 16 hex digits)."""
+    h = hashlib.sha256()
+    for path in sorted(_PACKAGE.rglob("*.py")):
+        rel = path.relative_to(_PACKAGE)
+        if rel.parts[0] in _NO_KERNELS:
+            continue
+        h.update(str(rel.as_posix()).encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    """This version's and this source's kernel cache directory (``ROOT/stagelab-VERSION-DIGEST``)."""
+    try:
+        version = metadata.version("stagelab")
+    except metadata.PackageNotFoundError:  # a source tree: the digest alone tells the sources apart
+        version = "src"
+    return cache_root() / f"stagelab-{version}-{_source_digest()}"
+
+
+class _StagelabLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
+    """numba cache locator of stagelab's own kernels: :func:`cache_dir` / the module's package path."""
+
+    def __init__(self, py_func, py_file) -> None:
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        rel = Path(py_file).resolve().parent.relative_to(_PACKAGE)
+        self._cache_path = str(cache_dir().joinpath(*rel.parts))
+
+    def get_cache_path(self) -> str:
+        return self._cache_path
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        try:
+            Path(py_file).resolve().relative_to(_PACKAGE)
+        except ValueError:
+            return None  # not stagelab's: numba's own locators
+        return super().from_function(py_func, py_file)
+
+
+_ESTIMATES: dict[str, float] = {}
+
+
+def compile_estimate(module: str, seconds: float) -> None:
+    """Register how long a first run compiles the kernels of ``module`` (the ``~N s`` of :data:`NOTICE`) [s].
+
+    Parameters
+    ----------
+    module : str
+        Dotted module name holding the kernels (``"stagelab.lmstage.kernels"``).
+    seconds : float
+        CPU seconds a typical command spends compiling them on a 2-core machine.
+    """
+    _ESTIMATES[module] = float(seconds)
+
+
+class _CompileNotice(event.Listener):
+    """Prints :data:`NOTICE` at the start of the first compile of a stagelab kernel in this process."""
+
+    def __init__(self) -> None:
+        self.done = False
+
+    def on_start(self, ev) -> None:
+        if self.done:
+            return
+        py_func = getattr((ev.data or {}).get("dispatcher"), "py_func", None)
+        module = getattr(py_func, "__module__", "") or ""
+        if module.startswith("stagelab."):
+            self.done = True
+            seconds = _ESTIMATES.get(module, max(_ESTIMATES.values(), default=10.0))
+            print(NOTICE.format(seconds=seconds), file=sys.stderr, flush=True)
+
+    def on_end(self, ev) -> None:
+        pass
+
+
+def _install() -> None:
+    """Put :class:`_StagelabLocator` first in numba's locators and listen for compiles (once per process)."""
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # renamed in numba 0.61
+    if _StagelabLocator not in impl._locator_classes:
+        impl._locator_classes.insert(0, _StagelabLocator)
+        event.register("numba:compile", _CompileNotice())
+
+
+_install()
 
 
 def drop_stale_cache(module: str, deps: Sequence[str], here: str | os.PathLike) -> bool:

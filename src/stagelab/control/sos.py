@@ -223,6 +223,8 @@ def sos_step_py(sos, state, u):
 try:  # numba is a dependency; keep a pure-Python fallback for debugging
     import numba as _numba
 
+    from stagelab import _numba_cache  # noqa: F401  (stagelab's kernel cache location; before the @njit below)
+
     sos_step = _numba.njit(cache=True, nogil=True)(sos_step_py)
     sos_step.__doc__ = sos_step_py.__doc__
 except Exception:  # pragma: no cover - numba missing or broken

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from stagelab import _numba_cache  # noqa: F401  (stagelab's kernel cache location; before the first @njit)
+
 __all__ = ["expm_batch"]
 
 

@@ -1,7 +1,10 @@
 """Compiled time integrators of the yaw model, batched over designs (numba).
 
-Two fixed-step schemes, both run with one step per loop iteration inside a
-compiled loop (no Python on the hot path) and parallel over designs:
+Fixed-step schemes, each run with one step per loop iteration inside a
+compiled loop (no Python on the hot path) over a range of designs, without the
+GIL, so that :func:`stagelab.lmstage.simulate.run_kernel` shares a batch
+between threads. Each scheme is a signature of its own of
+:func:`integrate_rows`: a run compiles only the integrator it uses.
 
 ``rk4``
     Classical Runge-Kutta of order 4; the accurate default. The step is
@@ -10,6 +13,11 @@ compiled loop (no Python on the hot path) and parallel over designs:
     the regularised stiction at rest is faster still, the steps near
     standstill are split into sub-steps (:func:`_rk4_stiction_step`);
     :func:`stagelab.lmstage.simulate` checks convergence by step halving.
+``exact``
+    newton-euler with the open-loop drive: the exact discretisation of the
+    linear guide dynamics with the friction held over the step
+    (:func:`_exact_step`); ``cho2022``: the yaw oscillator solved in closed
+    form (:func:`_cho_exact_step`).
 ``implicit-euler``
     Backward Euler ``z_{k+1} = z_k + dt f(t_{k+1}, z_{k+1})`` solved by Newton
     iterations with a finite-difference Jacobian. With ``dt = 40 us`` this is
@@ -27,6 +35,9 @@ import math
 
 import numba as nb
 import numpy as np
+from numba.extending import overload
+
+from stagelab._numba_cache import compile_estimate
 
 from stagelab.lmstage.model import N_STATE, _sat, _sgn, reference, rhs
 from stagelab.lmstage.pack import (
@@ -34,11 +45,10 @@ from stagelab.lmstage.pack import (
     P_TCRUISE, P_TDEC, P_VS, P_XC, P_YC, P_YP0,
 )
 
-__all__ = ["integrate_rows", "jacobians", "RK4", "IMPLICIT_EULER", "EXACT"]
+__all__ = ["integrate_rows", "jacobians"]
 
-RK4 = 0
-IMPLICIT_EULER = 1
-EXACT = 2
+#: CPU seconds a first ``stagelab yaw`` spends compiling the kernels of this module and the model (2 cores).
+compile_estimate(__name__, 15.0)
 
 
 @nb.njit(cache=True)
@@ -328,9 +338,44 @@ def _cho_exact_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
     z[5] = om1
 
 
-@nb.njit(cache=True)
-def _integrate_one(p, f, z0, dt, nsteps, method, record_every, i_conv, i_window, band, trace, final, metrics,
-                   phi, gam, phih, gamh, n_sub, v_switch):
+def _advance(p, f, t, dt, z, a_ref, scheme, j, k1, k2, k3, k4, tmp, z_start, jac):
+    """One step of row ``j`` with the integrator that the type of ``scheme`` selects (:func:`_advance_impl`)."""
+
+
+@overload(_advance)
+def _advance_impl(p, f, t, dt, z, a_ref, scheme, j, k1, k2, k3, k4, tmp, z_start, jac):
+    """The step of the integrator given by the inputs tuple ``scheme``, chosen when the kernel is compiled.
+
+    ``scheme`` is ``()`` for ``IMPLICIT_EULER``, ``(n_sub, v_switch)`` for
+    ``RK4`` and ``(phi, gam, phih, gamh, n_sub, v_switch)`` for ``EXACT``
+    (arrays over the rows, see :func:`integrate_rows`). Each integrator is a
+    signature of its own, so a run compiles only the steps it takes.
+    """
+    if len(scheme) == 2:
+        def rk4(p, f, t, dt, z, a_ref, scheme, j, k1, k2, k3, k4, tmp, z_start, jac):
+            n_sub = scheme[0][j]
+            if n_sub > 1:
+                _rk4_stiction_step(p, f, t, dt, z, a_ref, n_sub, scheme[1][j], k1, k2, k3, k4, tmp, z_start)
+            else:
+                _rk4_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
+        return rk4
+    if len(scheme) == 6:
+        def exact(p, f, t, dt, z, a_ref, scheme, j, k1, k2, k3, k4, tmp, z_start, jac):
+            if f.formulation == NEWTON_EULER:
+                phi, gam, phih, gamh, n_sub, v_switch = scheme
+                _exact_step(p, f, t, dt, z, a_ref, phi[j], gam[j], phih[j], gamh[j], n_sub[j], v_switch[j],
+                            k1, k2, k3, k4, tmp)
+            else:
+                _cho_exact_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
+        return exact
+
+    def implicit_euler(p, f, t, dt, z, a_ref, scheme, j, k1, k2, k3, k4, tmp, z_start, jac):
+        _implicit_euler_step(p, f, t, dt, z, a_ref, k1, k2, k3, jac, k4)
+    return implicit_euler
+
+
+@nb.njit(cache=True, nogil=True)
+def _integrate_one(p, f, z0, dt, nsteps, record_every, i_conv, i_window, band, trace, final, metrics, scheme, j):
     z = z0.copy()
     k1 = np.empty(N_STATE)
     k2 = np.empty(N_STATE)
@@ -358,17 +403,7 @@ def _integrate_one(p, f, z0, dt, nsteps, method, record_every, i_conv, i_window,
     for step in range(nsteps):
         t = step * dt
         a_ref, _, _ = reference(p, t + 0.5 * dt)
-        if method == RK4:
-            if n_sub > 1:
-                _rk4_stiction_step(p, f, t, dt, z, a_ref, n_sub, v_switch, k1, k2, k3, k4, tmp, z_start)
-            else:
-                _rk4_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
-        elif method == IMPLICIT_EULER:
-            _implicit_euler_step(p, f, t, dt, z, a_ref, k1, k2, k3, jac, k4)
-        elif f.formulation == NEWTON_EULER:
-            _exact_step(p, f, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k1, k2, k3, k4, tmp)
-        else:
-            _cho_exact_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
+        _advance(p, f, t, dt, z, a_ref, scheme, j, k1, k2, k3, k4, tmp, z_start, jac)
         k = step + 1
         th = z[4]
         if record_every > 0 and k % record_every == 0:
@@ -418,12 +453,10 @@ def _integrate_one(p, f, z0, dt, nsteps, method, record_every, i_conv, i_window,
     metrics[2] = peak
 
 
-@nb.njit(cache=True, parallel=True)
-def integrate_rows(
-    params, flags, z0, dt, nsteps, method, record_every, i_conv, i_window, band, traces, finals, metrics, phi, gam, phih,
-    gamh, n_sub, v_switch
-):
-    """Integrate every design of a batch on the same time grid.
+@nb.njit(cache=True, nogil=True)
+def integrate_rows(params, flags, z0, dt, nsteps, record_every, i_conv, i_window, band, traces, finals, metrics, scheme,
+                   lo, hi):
+    """Integrate the designs ``lo:hi`` of a batch on the same time grid (serial, without the GIL).
 
     Parameters
     ----------
@@ -437,8 +470,6 @@ def integrate_rows(
         Time step [s].
     nsteps : int
         Number of steps.
-    method : int
-        ``RK4`` or ``IMPLICIT_EULER``.
     record_every : int
         Store the state every ``record_every`` steps (and at t = 0); 0 stores nothing.
     i_conv : int
@@ -454,25 +485,24 @@ def integrate_rows(
     metrics : ndarray, shape (n, 3)
         Written with (yaw at ``i_conv`` [rad], settling time [s] (NaN if not
         settled in the window), peak |yaw| in the window [rad]).
-    phi, gam, phih, gamh : ndarray, shapes (n, 6, 6), (n, 6, 4)
-        ``EXACT`` only: exact (zero-order-hold) discretisation of the linear
-        part over ``dt`` and ``dt/2`` (see :func:`_exact_step`); else unused.
-    n_sub : ndarray of int, shape (n,)
-        Per design. ``EXACT``: RK4 sub-steps per step near a velocity reversal.
-        ``RK4``: sub-steps per step where the stiction is stiff
-        (:func:`_rk4_stiction_step`; 1: plain RK4).
-    v_switch : ndarray, shape (n,)
-        Per design: below this |x'| [m/s] the step is taken with sub-steps.
+    scheme : tuple
+        The integrator and its inputs per row. ``RK4``: ``(n_sub, v_switch)``,
+        RK4 sub-steps per step where the stiction is stiff
+        (:func:`_rk4_stiction_step`; 1: plain RK4) and the |x'| [m/s] below
+        which they are taken. ``EXACT``: ``(phi, gam, phih, gamh, n_sub,
+        v_switch)``, shapes (n, 6, 6), (n, 6, 4) twice, (n,), (n,): the exact
+        (zero-order-hold) discretisation of the linear part over ``dt`` and
+        ``dt/2`` (see :func:`_exact_step`) and the RK4 sub-steps near a
+        velocity reversal. ``IMPLICIT_EULER``: ``()``.
+    lo, hi : int
+        The rows to integrate (threads share a batch by row ranges).
 
-    A design's result depends only on its own row, ``dt`` and its
-    ``n_sub``/``v_switch``, never on the batch.
+    A design's result depends only on its own row, ``dt`` and its entries of
+    ``scheme``, never on the batch or the row range.
     """
-    n = params.shape[0]
-    for j in nb.prange(n):
-        _integrate_one(
-            params[j], flags[j], z0[j], dt, nsteps, method, record_every, i_conv, i_window, band, traces[j], finals[j], metrics[j],
-            phi[j], gam[j], phih[j], gamh[j], n_sub[j], v_switch[j]
-        )
+    for j in range(lo, hi):
+        _integrate_one(params[j], flags[j], z0[j], dt, nsteps, record_every, i_conv, i_window, band, traces[j], finals[j],
+                       metrics[j], scheme, j)
 
 
 @nb.njit(cache=True)

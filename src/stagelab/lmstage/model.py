@@ -46,6 +46,7 @@ import math
 
 import numba as nb
 
+from stagelab import _numba_cache  # noqa: F401  (stagelab's kernel cache location; before the first @njit)
 from stagelab.lmstage.pack import (
     B_C, B_E, B_K, B_SIZE, B_W, B_X, B_Y, NEWTON_EULER, P_BLK0, P_D, P_G, P_IC, P_M, P_MINV, P_MU, P_PAW,
     P_TACC, P_TCRUISE, P_TDEC, P_VS, P_WB, P_XC, P_YC, P_ZETA, P_ACC,

@@ -31,6 +31,7 @@ Numerics
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numpy as np
@@ -48,7 +49,13 @@ __all__ = ["BAND", "simulate_batch", "exact_matrices", "KernelRun", "run_kernel"
 #: Default settling band [rad] ([Cho2022] Fig. 12: 0.1 urad).
 BAND = 0.1e-6
 
-_METHOD_CODES = {"rk4": kernels.RK4, "implicit-euler": kernels.IMPLICIT_EULER, "exact": kernels.EXACT}
+#: Fewest rows per thread of a batch (below it the batch runs in the calling thread).
+_ROWS_PER_THREAD = 8
+
+
+def kernel_threads() -> int:
+    """Threads a batch is shared between: numba's thread count (``NUMBA_NUM_THREADS``, default the CPUs)."""
+    return max(1, int(kernels.nb.config.NUMBA_NUM_THREADS))
 
 
 def checked(inputs: Packed) -> Packed:
@@ -103,23 +110,32 @@ def run_kernel(
     traces = np.zeros((n, nrec, 6))
     finals = np.zeros((n, 6))
     metrics = np.zeros((n, 3))
-    n_sub, v_switch = 1, 0.0
     if method == "exact" and not np.all(inputs.is_cho2022()):
         phi, gam = exact_matrices(inputs, dt)
         phih, gamh = exact_matrices(inputs, dt / 2)
         n_sub, v_switch = exact_substeps(inputs, dt, omega)
+        scheme = (phi, gam, phih, gamh, np.full(n, int(n_sub), dtype=np.int64), np.full(n, float(v_switch)))
+    elif method == "exact":
+        zeros = np.zeros((n, 6, 6)), np.zeros((n, 6, 4))
+        scheme = (*zeros, *zeros, np.ones(n, dtype=np.int64), np.zeros(n))
+    elif method == "rk4":
+        n_subs, v_switches = substeps if substeps is not None else (np.ones(n, dtype=np.int64), np.zeros(n))
+        scheme = (np.ascontiguousarray(n_subs, dtype=np.int64), np.ascontiguousarray(v_switches, dtype=float))
     else:
-        phi = np.zeros((n, 6, 6))
-        gam = np.zeros((n, 6, 4))
-        phih, gamh = phi, gam
-    if method == "rk4" and substeps is not None:
-        n_subs, v_switches = substeps
+        scheme = ()
+    grid = (float(dt), int(nsteps), int(record_every), int(i_conv), int(i_window), float(band))
+    out = (traces, finals, metrics)
+
+    def rows(lo: int, hi: int) -> None:
+        kernels.integrate_rows(inputs.params, inputs.flags, z0, *grid, *out, scheme, lo, hi)
+
+    n_threads = min(kernel_threads(), max(1, n // _ROWS_PER_THREAD))
+    if n_threads == 1:
+        rows(0, n)
     else:
-        n_subs, v_switches = np.full(n, int(n_sub), dtype=np.int64), np.full(n, float(v_switch))
-    kernels.integrate_rows(
-        inputs.params, inputs.flags, z0, float(dt), int(nsteps), _METHOD_CODES[method], int(record_every), int(i_conv),
-        int(i_window), float(band), traces, finals, metrics, phi, gam, phih, gamh, n_subs, v_switches
-    )
+        edges = np.linspace(0, n, n_threads + 1).astype(int)
+        with ThreadPoolExecutor(n_threads) as pool:
+            list(pool.map(rows, edges[:-1], edges[1:]))
     return KernelRun(metrics, finals, traces)
 
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from stagelab import _numba_cache  # noqa: F401  (stagelab's kernel cache location; before the first @njit)
+
 __all__ = ["lsim", "lsim_sens"]
 
 

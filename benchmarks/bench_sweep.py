@@ -15,10 +15,18 @@ integrator and step of ``stagelab yaw``) on a subset.
 
 Usage::
 
-    python benchmarks/bench_sweep.py [--json PATH] [--designs N]
+    python benchmarks/bench_sweep.py [--json PATH] [--designs N] [--no-dask] [--scheduler tcp://HOST:PORT]
 
-Writes ``{"n_designs", "in_process": {"seconds", "designs_per_s"}, "dask": {...},
+Writes ``{"n_designs", "in_process": {"seconds", "cpu_seconds", "kernel_seconds",
+"end_to_end_vs_kernel", "designs_per_s"}, "dask": {...}, "peak_rss_mb",
 "solve_ivp_s_per_design", "per_design_vs_solve_ivp", "accuracy": {...}, ...}``.
+``kernel_seconds`` is the wall time spent in
+:func:`stagelab.lmstage.simulate.run_kernel` (discretisation matrices and the
+compiled integration); the rest of ``seconds`` is drawing the designs, mapping
+them onto stages and kernel inputs, and the Dataset. ``peak_rss_mb`` is the
+largest resident set of the process. With ``--scheduler`` the Dask run uses that
+cluster instead of a 2-worker ``LocalCluster`` and reports the designs per
+second per worker.
 """
 
 from __future__ import annotations
@@ -27,12 +35,13 @@ import argparse
 import json
 import os
 import platform
+import resource
 import time
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from stagelab.lmstage import load, pack
+from stagelab.lmstage import load, pack, simulate, studies
 from stagelab.lmstage.model import rhs
 from stagelab.lmstage.pack import initial_state
 from stagelab.lmstage.studies import apply_point, evaluate_stages, run_study
@@ -59,32 +68,80 @@ def solve_ivp_one(stage) -> float:
     return time.perf_counter() - t0
 
 
+class KernelClock:
+    """Wall seconds spent inside ``run_kernel`` (wraps it where the studies call it)."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._run = simulate.run_kernel
+
+    def __call__(self, *args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return self._run(*args, **kwargs)
+        finally:
+            self.seconds += time.perf_counter() - t0
+
+
+def dask_run(stage, n: int, chunk: int, address: str | None) -> dict:
+    """The same sweep on a Dask cluster: ``address``, or a 2-worker LocalCluster (1 thread each)."""
+    from dask.distributed import Client, LocalCluster  # dask is heavy: only for the cluster run
+
+    cluster = None
+    if address is None:
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"})
+        address = cluster.scheduler_address
+    try:
+        with Client(address, set_as_default=False) as client:
+            workers = len(client.scheduler_info()["workers"])
+        run_study(stage, SPECS, random=64, seed=1, metrics=METRICS, progress=False, chunk_size=32,
+                  scheduler=address).to_dataset()  # warm the workers
+        t0 = time.perf_counter()
+        ds = run_study(stage, SPECS, random=n, seed=0, metrics=METRICS, progress=False, chunk_size=chunk,
+                       scheduler=address).to_dataset()
+        seconds = time.perf_counter() - t0
+    finally:
+        if cluster is not None:
+            cluster.close()
+    return {"seconds": seconds, "designs_per_s": n / seconds, "workers": workers,
+            "designs_per_s_per_worker": n / seconds / workers, "chunk_size": chunk, "dataset": ds}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the figures to this JSON file")
     ap.add_argument("--designs", type=int, default=10_000)
-    ap.add_argument("--no-dask", action="store_true", help="skip the LocalCluster run")
+    ap.add_argument("--no-dask", action="store_true", help="skip the Dask run")
+    ap.add_argument("--scheduler", help="run the Dask part on this cluster (tcp://HOST:PORT) instead of a LocalCluster")
+    ap.add_argument("--chunk-size", type=int, help="designs per chunk (default: n/8, at most 4096)")
     args = ap.parse_args()
 
     stage = load("cho2022-no4")
     n = args.designs
-    chunk = max(1, n // 8)
+    chunk = args.chunk_size or max(1, min(4096, n // 8))
 
     t0 = time.perf_counter()
     run_study(stage, SPECS, random=16, seed=1, metrics=METRICS, progress=False).to_dataset()  # JIT warm-up / cache load
     warmup = time.perf_counter() - t0
 
-    t0 = time.perf_counter()
+    clock = KernelClock()
+    studies.run_kernel = clock
+    t0, c0 = time.perf_counter(), time.process_time()
     ds = run_study(stage, SPECS, random=n, seed=0, metrics=METRICS, progress=False, chunk_size=chunk).to_dataset()
-    t_local = time.perf_counter() - t0
+    t_local, cpu_local = time.perf_counter() - t0, time.process_time() - c0
+    studies.run_kernel = clock._run
 
     result = {
         "n_designs": n,
         "specs": SPECS,
         "metrics": METRICS,
         "warmup_s": warmup,
-        "in_process": {"seconds": t_local, "designs_per_s": n / t_local, "chunk_size": chunk,
+        "in_process": {"seconds": t_local, "cpu_seconds": cpu_local, "kernel_seconds": clock.seconds,
+                       "end_to_end_vs_kernel": t_local / clock.seconds, "designs_per_s": n / t_local,
+                       "chunk_size": chunk, "threads": simulate.kernel_threads(),
                        "n_nan_settling": int(np.isnan(ds.settling_ms.values).sum())},
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,  # in-process sweep, before Dask
     }
 
     # accuracy of the chunk policy against the integrator of `stagelab yaw` on a subset
@@ -108,21 +165,14 @@ def main() -> None:
     result["per_design_vs_solve_ivp"] = t_ivp / (t_local / n)
 
     if not args.no_dask:
-        from dask.distributed import LocalCluster  # dask is heavy: only for the cluster run
+        dask = dask_run(stage, n, chunk, args.scheduler)
+        dsd = dask.pop("dataset")
+        dask["identical_to_in_process"] = all(
+            bool(np.array_equal(dsd[m].values, ds[m].values, equal_nan=True)) for m in METRICS)
+        dask["per_worker_vs_in_process_per_thread"] = dask["designs_per_s_per_worker"] / (
+            result["in_process"]["designs_per_s"] / result["in_process"]["threads"])
+        result["dask"] = dask
 
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                          dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"}) as cluster:
-            run_study(stage, SPECS, random=64, seed=1, metrics=METRICS, progress=False, chunk_size=32,
-                      scheduler=cluster.scheduler_address).to_dataset()  # warm the workers
-            t0 = time.perf_counter()
-            dsd = run_study(stage, SPECS, random=n, seed=0, metrics=METRICS, progress=False, chunk_size=chunk,
-                            scheduler=cluster.scheduler_address).to_dataset()
-            t_dask = time.perf_counter() - t0
-        same = all(bool(np.array_equal(dsd[m].values, ds[m].values, equal_nan=True)) for m in METRICS)
-        result["dask"] = {"seconds": t_dask, "designs_per_s": n / t_dask, "workers": 2, "threads_per_worker": 1,
-                          "chunk_size": chunk, "identical_to_in_process": same}
-
-    result["goal"] = {"target_s": 10.0, "met": t_local < 10.0}
     result["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version(),
                          "load_avg_1min": os.getloadavg()[0]}
     text = json.dumps(result, indent=2)

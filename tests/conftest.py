@@ -75,7 +75,7 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
         "test_chunk_policy_with_stiff_friction_agrees_with_stagelab_yaw_integrator",
     ),
     "tests/test_import_weight.py": (
-        "test_import_lmstage_and_load_a_stage_loads_no_heavy_dependency",
+        "test_import_lmstage_and_load_a_stage_loads_no_heavy_dependency_nor_numba",
         "test_help_loads_no_command_module_nor_numba_or_scipy",
         "test_yaw_command_module_loads_neither_scipy_signal_nor_the_dual_stage_side",
     ),

@@ -25,8 +25,8 @@ def _loaded_after(code: str, modules) -> dict[str, bool]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def test_import_lmstage_and_load_a_stage_loads_no_heavy_dependency():
-    loaded = _loaded_after("import stagelab.lmstage\nstagelab.lmstage.load('cho2022-no4')", HEAVY)
+def test_import_lmstage_and_load_a_stage_loads_no_heavy_dependency_nor_numba():
+    loaded = _loaded_after("import stagelab.lmstage\nstagelab.lmstage.load('cho2022-no4')", HEAVY + ("numba",))
     assert not any(loaded.values()), loaded
 
 

@@ -31,6 +31,7 @@ Numerics
 from __future__ import annotations
 
 import math
+import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
@@ -39,7 +40,6 @@ import numpy as np
 from stagelab.errors import SimulationError, StageConfigError
 from stagelab.linear.discretize import zoh
 from stagelab.linear.state_space import second_order_state_space
-from stagelab.lmstage import kernels
 from stagelab.lmstage.pack import BLK, MAX_BLOCKS, FLAGS, P, Packed, initial_state
 from stagelab.lmstage.results import BatchResult
 from stagelab.lmstage.steps import exact_substeps, omega_max, resolve_method, row_omegas, step_for, stiction_substeps
@@ -55,7 +55,7 @@ _ROWS_PER_THREAD = 8
 
 def kernel_threads() -> int:
     """Threads a batch is shared between: numba's thread count (``NUMBA_NUM_THREADS``, default the CPUs)."""
-    return max(1, int(kernels.nb.config.NUMBA_NUM_THREADS))
+    return max(1, int(os.environ.get("NUMBA_NUM_THREADS") or os.cpu_count() or 1))
 
 
 def checked(inputs: Packed) -> Packed:
@@ -123,6 +123,8 @@ def run_kernel(
         scheme = (np.ascontiguousarray(n_subs, dtype=np.int64), np.ascontiguousarray(v_switches, dtype=float))
     else:
         scheme = ()
+    from stagelab.lmstage import kernels  # numba: loaded by the first run, so importing stagelab.lmstage stays light
+
     grid = (float(dt), int(nsteps), int(record_every), int(i_conv), int(i_window), float(band))
     out = (traces, finals, metrics)
 

@@ -24,7 +24,6 @@ from typing import Sequence
 import numpy as np
 
 from stagelab.errors import StageConfigError
-from stagelab.lmstage import kernels
 from stagelab.lmstage.options import CHO2022_DT, METHODS, check_choice
 from stagelab.lmstage.pack import Packed
 
@@ -50,6 +49,13 @@ STICTION_OMEGA_DT = 0.1
 _NO_STICTION_VS = 1e30
 
 
+def _jacobians(inputs: Packed) -> np.ndarray:
+    """Finite-difference Jacobians of every row, shape (n, 4, 6, 6) (:func:`stagelab.lmstage.kernels.jacobians`)."""
+    from stagelab.lmstage import kernels  # numba: loaded by the first step choice, so importing stagelab.lmstage stays light
+
+    return kernels.jacobians(inputs.params, inputs.flags)
+
+
 def omega_max(inputs: Packed) -> float:
     """Largest |eigenvalue| of the linearised model over a batch [rad/s].
 
@@ -58,7 +64,7 @@ def omega_max(inputs: Packed) -> float:
     with the travel), at cruise velocity (friction sliding) and at rest
     (regularised stiction), then the eigenvalues of all of them at once.
     """
-    jac = kernels.jacobians(inputs.params, inputs.flags)
+    jac = _jacobians(inputs)
     lam = np.abs(np.linalg.eigvals(jac))
     return float(max(np.max(lam), 1.0))
 
@@ -72,10 +78,10 @@ def row_omegas(inputs: Packed) -> tuple[np.ndarray, np.ndarray]:
     rest is its only term that depends on ``v_s``), those at cruise velocity as
     they are. ``max(first over the rows, 1)`` is :func:`omega_max`.
     """
-    lam = np.abs(np.linalg.eigvals(kernels.jacobians(inputs.params, inputs.flags))).max(axis=-1)  # (n, 4)
+    lam = np.abs(np.linalg.eigvals(_jacobians(inputs))).max(axis=-1)  # (n, 4)
     smooth = inputs.copy()
     smooth.column("vs")[:] = _NO_STICTION_VS
-    lam_rest = np.abs(np.linalg.eigvals(kernels.jacobians(smooth.params, smooth.flags))).max(axis=-1)
+    lam_rest = np.abs(np.linalg.eigvals(_jacobians(smooth))).max(axis=-1)
     full = np.maximum(lam.max(axis=1), 1.0)
     moving = np.maximum(np.maximum(lam[:, 1], lam[:, 2]), np.maximum(lam_rest[:, 0], lam_rest[:, 3]))
     return full, np.maximum(np.minimum(moving, full), 1.0)

@@ -1,0 +1,45 @@
+"""stagelab._numba_cache: where compiled kernels are cached and the notice before a compile."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from types import SimpleNamespace
+
+from stagelab import _numba_cache as nc
+from stagelab.control import sos
+
+
+def test_cache_directory_is_keyed_by_version_and_source_digest(monkeypatch, tmp_path):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba"))
+    assert nc.cache_dir().parent == tmp_path / "numba"
+    assert re.fullmatch(r"stagelab-[^-]+-[0-9a-f]{16}", nc.cache_dir().name)
+    monkeypatch.delenv("NUMBA_CACHE_DIR")
+    monkeypatch.setenv("STAGELAB_CACHE_DIR", str(tmp_path / "own"))
+    assert nc.cache_root() == tmp_path / "own"
+
+
+def test_locator_puts_stagelab_kernels_under_the_cache_directory_and_leaves_others_to_numba(monkeypatch, tmp_path):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    locator = nc._StagelabLocator.from_function(sos.sos_step_py, sos.__file__)
+    assert Path(locator.get_cache_path()) == nc.cache_dir() / "control"
+    assert locator.get_source_stamp() == locator.get_source_stamp()  # the content hash, not the file time
+
+    def outside():
+        return 0
+
+    assert nc._StagelabLocator.from_function(outside, __file__) is None
+
+
+def test_compile_notice_is_one_line_for_the_first_stagelab_compile_only(capsys):
+    notice = nc._CompileNotice()
+    nc.compile_estimate("stagelab.fake_kernels", 12.0)
+
+    def event(module):
+        return SimpleNamespace(data={"dispatcher": SimpleNamespace(py_func=SimpleNamespace(__module__=module))})
+
+    notice.on_start(event("numpy.something"))
+    assert capsys.readouterr().err == ""
+    notice.on_start(event("stagelab.fake_kernels"))
+    notice.on_start(event("stagelab.fake_kernels"))
+    assert capsys.readouterr().err == nc.NOTICE.format(seconds=12.0) + "\n"

@@ -41,10 +41,11 @@ from stagelab.dualstage.model.linear import linear_model
 from stagelab.dualstage.params import PARAMETERS, DualStage
 from stagelab.dualstage.sim.controller_setup import ControlSetup, control_setup
 from stagelab.dualstage.sim.disturbances import DisturbanceSet
+from stagelab.dualstage.sim.batch import simulate_batch
 from stagelab.dualstage.sim.settings import SimSettings
-from stagelab.dualstage.sim.simulate import load_disturbances, simulate
+from stagelab.dualstage.sim.simulate import load_disturbances
 from stagelab.dualstage.sim.trajectories import traverse
-from stagelab.errors import SimulationError, StageConfigError
+from stagelab.errors import StageConfigError
 from stagelab.sweep import Samples, SweepStats, check_scheduler_address, run_sweep, scheduler_address
 from stagelab.units import parse_quantity
 
@@ -199,25 +200,25 @@ class PlantEvaluator:
             out[f"mimo_stable.{reg}"] = float(mimo)
         return out
 
-    def eps_m_rms_um(self, st: DualStage) -> float:
-        """RMS of eps_m (Eq. (35)) over the traverse's measurement phase [um]; NaN when the run fails."""
-        try:
-            run = simulate(st, traverse(self.velocity), control=self.control, disturbances=self.disturbances,
-                           seed=self.seed, settings=SimSettings())
-        except SimulationError:
-            return math.nan
-        return float(run.summary()["eps_m_rms"]) * 1e6
+    def eps_m_rms_um(self, stages: Sequence[DualStage]) -> np.ndarray:
+        """RMS of eps_m (Eq. (35)) over the traverse's measurement phase per plant [um]; NaN where a run stops.
+
+        The plants run in one compiled call (:func:`~stagelab.dualstage.sim.batch.simulate_batch`),
+        each under the same fixed controller and disturbance seed.
+        """
+        batch = simulate_batch(list(stages), traverse(self.velocity), seeds=self.seed, control=self.control,
+                               disturbances=self.disturbances, settings=SimSettings(), errors="mark")
+        return np.array([float(run.summary()["eps_m_rms"]) * 1e6 if code == 0 else math.nan
+                         for run, code in zip(batch.runs, batch.status)])
 
     def __call__(self, points: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         n = len(next(iter(points.values())))
-        rows = []
-        for j in range(n):
-            st = self.plant({k: v[j] for k, v in points.items()})
-            row = self.margins(st)
-            if self.velocity is not None:
-                row["eps_m_rms_um"] = self.eps_m_rms_um(st)
-            rows.append(row)
-        return {k: np.array([r[k] for r in rows]) for k in rows[0]}
+        stages = [self.plant({k: v[j] for k, v in points.items()}) for j in range(n)]
+        rows = [self.margins(st) for st in stages]
+        out = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+        if self.velocity is not None:
+            out["eps_m_rms_um"] = self.eps_m_rms_um(stages)
+        return out
 
 
 def _stats(x: np.ndarray, keys: Sequence[str]) -> dict[str, float | None]:

@@ -12,7 +12,7 @@ import pytest
 from stagelab import report
 from stagelab.report import errata as errata_module
 from stagelab.report import model, provenance
-from stagelab.results import Reproduction, Status, Table, relative_error
+from stagelab.results import Reproduction, Status, Table, relative_error, status_class
 
 ERRATA = """# Errata
 
@@ -100,7 +100,7 @@ def test_report_contains_everything(tmp_path):
     # the relative error of the first row, formatted
     assert "-0.006667" in text
     # results mapping flattened
-    assert "inputs.fo" in text and "1.25" in text
+    assert "inputs: fo" in text and "1.25" in text
     # stage parameters with provenance; the paper's own values and the assumptions
     assert "flexure.k1" in text and "47200 N/m" in text
     assert 'class="prov prov-paper">paper<' in text and 'class="prov prov-assumed">assumed<' in text
@@ -241,7 +241,7 @@ def test_write_html_without_option_writes_nothing(tmp_path):
 
 
 def test_status_colours_follow_the_label():
-    c = model.status_class
+    c = status_class
     # reproduced, calibrated, not reproducible, predicted, workflow check (no colour: it reproduces nothing)
     assert [c(s) for s in Status] == ["ok", "cal", "bad", "ok", "plain"]
     assert c("reproduced (misprint)") == "ok"

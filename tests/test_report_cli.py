@@ -28,7 +28,7 @@ def _report(tmp_path, args):
 
 def test_yaw_html(tmp_path):
     text = _report(tmp_path, ["yaw", "cho2022-no4", "--fo", "0.8"])
-    assert "yaw_urad" in text and re.search(r"<td class=\"num\">6\.11\d*</td>", text)
+    assert "converged yaw" in text and re.search(r"<td class=\"num\">6\.11\d*</td><td>urad</td>", text)
     assert text.count('<img src="data:image/png;base64,') == 1  # drawn even without --plot
 
 

@@ -48,16 +48,19 @@ from __future__ import annotations
 
 import html
 import math
+import re
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
+from rich.markup import escape
 from rich.table import Table as RichTable
 
 from stagelab.errors import StageConfigError
 
-__all__ = ["Status", "Cell", "Table", "Reproduction", "derive_status", "status_note", "relative_error", "within"]
+__all__ = ["Status", "Cell", "Table", "Reproduction", "derive_status", "status_note", "relative_error", "within",
+           "format_value", "status_class", "column_unit", "is_numeric"]
 
 
 class Status(str, Enum):
@@ -190,10 +193,82 @@ def relative_error(value: float | None, reference: float | None) -> float | None
     return (value - reference) / abs(reference)
 
 
+#: Unit of a column from the suffix of its JSON key (``yaw_urad`` -> µrad), longest suffix first.
+SUFFIX_UNITS = {
+    "_Nspmm": "N s/mm", "_Nspm": "N s/m", "_mm_s": "mm/s", "_urad": "µrad", "_mrad": "mrad", "_rad": "rad",
+    "_Nm": "N m", "_um": "µm", "_nm": "nm", "_mm": "mm", "_ms": "ms", "_us": "µs", "_kg": "kg", "_hz": "Hz",
+    "_Hz": "Hz", "_deg": "deg", "_db": "dB", "_dB": "dB", "_pct": "%", "_N": "N", "_s": "s", "_m": "m",
+}
+
+#: Keys of dimensionless columns (ratios, fractions, coefficients): unit ``-``.
+DIMENSIONLESS = frozenset({"rel_error", "rel_err", "abs_error_rel", "damping_ratio", "zeta", "fo", "cm", "cs", "mu",
+                           "l_w", "nrmse", "ratio"})
+
+#: Cells that read as numbers (a value, a list or range of values, a +- bound) and so need a unit.
+_NUMERIC_TEXT = re.compile(r"[-+±0-9.eE\s/,:;()\[\]]*\d[-+±0-9.eE\s/,:;()\[\]]*")
+
+#: CSS class of each status label (also used for provenance tags).
+_STATUS_CLASS = {"reproduced": "ok", "predicted": "ok", "calibrated": "cal", "not reproducible": "bad"}
+
+#: Words of row labels and their CSS class (checked in this order).
+_ROW_STATUS_WORDS = (
+    (("not reproduc", "fail", "refuted", "unstable", "violat"), "bad"),
+    (("erratum", "errata", "misprint", "missing", "refined", "differs"), "cal"),
+    (("agree", "confirm", "reproduc", "match", "pass", "ok", "stable", "true"), "ok"),
+)
+
+
+def column_unit(column: str) -> str:
+    """The unit a column's key states: ``"length [mm]"`` -> mm, ``yaw_urad`` -> µrad, ``rel_error`` -> -, else ''."""
+    m = re.search(r"\[([^\]]*)\]\s*$", column)
+    if m:
+        return m.group(1)
+    if column in DIMENSIONLESS:
+        return "-"
+    for suffix, unit in SUFFIX_UNITS.items():
+        if column.endswith(suffix) and len(column) > len(suffix):
+            return unit
+    return ""
+
+
+def is_numeric(value: Any) -> bool:
+    """A cell that shows a number (a float, an int, or text made of numbers only) and so needs a unit."""
+    if isinstance(value, (bool, Enum)) or value is None:
+        return False
+    if isinstance(value, (int, float)) or (hasattr(value, "dtype") and getattr(value, "ndim", 1) == 0):
+        return isinstance(value, int) or math.isfinite(float(value))
+    if isinstance(value, (list, tuple)):
+        return any(is_numeric(v) for v in value)
+    return isinstance(value, str) and _NUMERIC_TEXT.fullmatch(value.strip()) is not None
+
+
+def status_class(status: Any) -> str:
+    """CSS class of a status label (colour only; the text is always shown).
+
+    The table labels of :class:`Status` first (``"reproduced (misprint)"``
+    counts as reproduced), then the row labels the reproductions use:
+    ``agrees``/``confirmed`` green, ``erratum``/``missing``/``refined`` amber,
+    ``fails``/``refuted`` red.
+    """
+    text = str(status.value if isinstance(status, Enum) else status).strip().lower()
+    for label, css in sorted(_STATUS_CLASS.items(), key=lambda kv: -len(kv[0])):
+        if text.startswith(label):
+            return css
+    for words, css in _ROW_STATUS_WORDS:
+        if any(w in text for w in words):
+            return css
+    return "plain"
+
+
 @dataclass
 class Table:
     """One table of results (a reproduced table or figure of a paper, or any command's result).
 
+    Every table of stagelab, printed by a command, shown in a notebook or laid
+    out in an HTML report, is one of these. Each column that holds numbers
+    states its unit: in ``units``, in the column key (``"length [mm]"``, or a
+    suffix such as ``yaw_urad``, see :func:`column_unit`), or row by row in a
+    ``unit`` column; :meth:`unitless_columns` names those that do not.
     Text, rich console and HTML forms are rendered from the same rows, so
     every form shows the same numbers.
 
@@ -214,6 +289,14 @@ class Table:
         Why the label is what it is (and the reason where not reproducible).
     cells : tuple of Cell
         The flags the status derives from (not part of the JSON rows).
+    units : dict of str
+        Column key -> unit shown in its header (``"-"`` for a dimensionless
+        number); overrides what the key states. The key ``"*"`` gives the
+        unit of every other numeric column (stated in the title, not the headers).
+    labels : dict of str
+        Column key -> header text (default: the key).
+    paper : str
+        The paper a reproduced table belongs to (``""`` otherwise).
     """
 
     key: str
@@ -223,6 +306,9 @@ class Table:
     status: Status | None = None
     note: str = ""
     cells: tuple[Cell, ...] = field(default=(), repr=False, compare=False)
+    units: dict[str, str] = field(default_factory=dict, repr=False, compare=False)
+    labels: dict[str, str] = field(default_factory=dict, repr=False, compare=False)
+    paper: str = field(default="", repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.cells:
@@ -236,12 +322,20 @@ class Table:
 
     @classmethod
     def from_cells(
-        cls, key: str, title: str, columns: list[str], rows: list[dict[str, Any]], cells: Sequence[Cell], note: str = ""
+        cls, key: str, title: str, columns: list[str], rows: list[dict[str, Any]], cells: Sequence[Cell], note: str = "",
+        units: dict[str, str] | None = None,
     ) -> "Table":
         """A table whose status derives from ``cells``; the counts of :func:`status_note` end the note."""
         counts = status_note(cells)
         full = "; ".join(p for p in (note, counts) if p)
-        return cls(key, title, columns, rows, None, full, tuple(cells))
+        return cls(key, title, columns, rows, None, full, tuple(cells), dict(units or {}))
+
+    @classmethod
+    def from_lists(cls, title: str, columns: Sequence[str], rows: Iterable[Sequence[Any]], note: str = "",
+                   key: str = "", units: dict[str, str] | None = None) -> "Table":
+        """A table of positional rows (one value per column), as the commands print them."""
+        cols = [str(c) for c in columns]
+        return cls(key, title, cols, [dict(zip(cols, r)) for r in rows], None, note, units=dict(units or {}))
 
     @property
     def status_text(self) -> str:
@@ -250,14 +344,44 @@ class Table:
             return ""
         return str(self.status.value if isinstance(self.status, Enum) else self.status)
 
+    def unit(self, column: str) -> str:
+        """The unit of ``column`` for the whole table ('' when none is stated, or it is given row by row).
+
+        ``units["*"]`` is the unit of every numeric column that states none
+        itself (a grid of one quantity, its unit in the title).
+        """
+        return self.units.get(column) or column_unit(column) or self.units.get("*", "")
+
+    def header(self, column: str) -> str:
+        """The header of ``column``: its label, with ``[unit]`` unless the key already states it."""
+        label = self.labels.get(column, column)
+        unit = self.units.get(column) or ("" if re.search(r"\[[^\]]*\]\s*$", label) else column_unit(column))
+        return f"{label} [{unit}]" if unit else label
+
+    def unitless_columns(self) -> list[str]:
+        """Columns holding numbers without a stated unit (in the header, or per row in a ``unit`` column)."""
+        out = []
+        for c in self.columns:
+            if c == "unit" or self.unit(c):
+                continue
+            numeric = [r for r in self.rows if is_numeric(r.get(c))]
+            if numeric and not ("unit" in self.columns and all(str(r.get("unit") or "").strip() for r in numeric)):
+                out.append(c)
+        return out
+
     def __repr__(self) -> str:
         """A readable text table (first rows), for the console and notebooks."""
         return self.text()
 
+    def _caption(self) -> str:
+        status = self.status_text
+        return f"{status}: {self.note}" if status and self.note else (status or self.note)
+
     def text(self, max_rows: int = 20) -> str:
         """Plain text: a header line, then up to ``max_rows`` aligned rows."""
         head = f"Table {self.key!r}: {self.title} [{self.status_text}]" + (f" -- {self.note}" if self.note else "")
-        cells = [list(self.columns)] + [[format_value(r.get(c)) for c in self.columns] for r in self.rows[:max_rows]]
+        cells = [[self.header(c) for c in self.columns]]
+        cells += [[format_value(r.get(c)) for c in self.columns] for r in self.rows[:max_rows]]
         widths = [max(len(row[i]) for row in cells) for i in range(len(self.columns))]
         lines = [head] + ["  " + "  ".join(v.rjust(w) for v, w in zip(row, widths)) for row in cells]
         if len(self.rows) > max_rows:
@@ -265,33 +389,39 @@ class Table:
         return "\n".join(lines)
 
     def rich(self, paper: str = "") -> RichTable:
-        """A :class:`rich.table.Table` of every row, the status and note as caption."""
-        status = self.status_text
-        caption = f"{status}: {self.note}" if self.note else status
+        """A :class:`rich.table.Table` of every row, the status and note as caption (markup escaped: units survive)."""
+        paper = paper or self.paper
         title = f"[{paper}] {self.title}" if paper else self.title
-        table = RichTable(title=title, caption=caption or None)
+        caption = self._caption()
+        table = RichTable(title=escape(title), caption=escape(caption) if caption else None)
         for col in self.columns:
-            table.add_column(col, justify="right")
+            left = col in ("", "status", "name", "key", "quantity", "unit") or not any(is_numeric(r.get(col)) for r in self.rows)
+            table.add_column(escape(self.header(col)), justify="left" if left else "right")
         for row in self.rows:
-            table.add_row(*[format_value(row.get(c)) for c in self.columns])
+            table.add_row(*[escape(format_value(row.get(c))) for c in self.columns])
         return table
 
-    def to_html(self, paper: str = "") -> str:
-        """An HTML ``<table>`` (caption: paper, title, status, note)."""
-        head = "".join(f"<th>{html.escape(c)}</th>" for c in self.columns)
-        body = "".join(
-            "<tr>" + "".join(f"<td>{html.escape(format_value(r.get(c)))}</td>" for c in self.columns) + "</tr>"
-            for r in self.rows
-        )
-        caption = (f"[{html.escape(paper)}] " if paper else "") + html.escape(self.title)
-        if self.status_text:
-            caption += f" — <b>{html.escape(self.status_text)}</b>"
-        if self.note:
-            caption += f": {html.escape(self.note)}"
-        return (
-            f'<table class="stagelab-table"><caption style="text-align:left">{caption}</caption>'
-            f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
-        )
+    def to_html(self, paper: str = "", caption: bool = True) -> str:
+        """An HTML ``<table>`` (caption: paper, title, status, note); status cells carry their CSS class."""
+        paper = paper or self.paper
+        head = "".join(f"<th>{html.escape(self.header(c))}</th>" for c in self.columns)
+        body = "".join("<tr>" + "".join(self._html_cell(r.get(c), c) for c in self.columns) + "</tr>" for r in self.rows)
+        text = ""
+        if caption:
+            text = (f"[{html.escape(paper)}] " if paper else "") + html.escape(self.title)
+            if self.status_text:
+                text += f" — <b>{html.escape(self.status_text)}</b>"
+            if self.note:
+                text += f": {html.escape(self.note)}"
+            text = f'<caption style="text-align:left">{text}</caption>'
+        return f'<table class="stagelab-table">{text}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
+
+    @staticmethod
+    def _html_cell(value: Any, column: str) -> str:
+        text = html.escape(format_value(value))
+        if column == "status":
+            return f'<td><span class="badge {status_class(text)}">{text}</span></td>'
+        return f"<td>{text}</td>"
 
     def _repr_html_(self) -> str:
         """An HTML table, shown by Jupyter without printing."""
@@ -349,11 +479,20 @@ class Reproduction:
 
 
 def format_value(value: Any) -> str:
-    """One cell as text: ``-`` for missing or non-finite, 4 significant digits for floats."""
+    """One cell as text: ``-`` for missing or non-finite, 4 significant digits for floats, lists shortened."""
     if value is None:
         return "-"
-    if isinstance(value, float):
-        return "-" if not math.isfinite(value) else f"{value:.4g}"
     if isinstance(value, Enum):
         return str(value.value)
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if hasattr(value, "dtype") and hasattr(value, "tolist"):  # numpy scalars and arrays
+        return format_value(value.tolist())
+    if isinstance(value, float):
+        return "-" if not math.isfinite(value) else f"{value:.4g}"
+    if isinstance(value, (list, tuple)):
+        shown = ", ".join(format_value(v) for v in value[:12])
+        return f"[{shown}, … ({len(value)} values)]" if len(value) > 12 else f"[{shown}]"
+    if isinstance(value, dict):
+        return ", ".join(f"{k}: {format_value(v)}" for k, v in value.items())
     return str(value)

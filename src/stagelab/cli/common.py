@@ -22,10 +22,10 @@ import numpy as np
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.table import Table
 
 from stagelab.errors import StageConfigError, StagelabError
 from stagelab.fileio import atomic_write_bytes, check_target
+from stagelab.results import Table as ResultTable
 
 __all__ = [
     "console",
@@ -99,24 +99,27 @@ def write_json(path: str | os.PathLike, payload: Any) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def print_table(title: str, columns: list[str], rows: list[list[Any]], caption: str | None = None) -> None:
-    """Print a rich table for people."""
-    table = Table(title=title, caption=caption)
-    for col in columns:
-        table.add_column(col, justify="right" if col not in ("", "status", "name", "key") else "left")
-    for row in rows:
-        table.add_row(*[_fmt(v) for v in row])
-    console.print(table)
+def print_table(title: str, columns: list[str], rows: list[list[Any]], caption: str | None = None,
+                units: dict[str, str] | None = None) -> ResultTable:
+    """Print a table for people (units in the headers survive rich markup) and return it for the report.
 
-
-def _fmt(value: Any) -> str:
-    if value is None:
-        return "-"
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            return "-"
-        return f"{value:.4g}"
-    return str(value)
+    Parameters
+    ----------
+    title : str
+        Table title.
+    columns : list of str
+        Column headers, a unit in brackets where the column holds numbers (``"length [mm]"``),
+        or a ``unit`` column giving it row by row.
+    rows : list of list
+        One value per column.
+    caption : str, optional
+        Shown below the table.
+    units : dict of str, optional
+        Column -> unit, for headers that do not state it.
+    """
+    table = ResultTable.from_lists(title, columns, rows, note=caption or "", units=units)
+    console.print(table.rich())
+    return table
 
 
 def option_error(exc: StageConfigError, option: str, given: Optional[str] = None) -> StageConfigError:

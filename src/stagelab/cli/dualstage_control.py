@@ -15,10 +15,7 @@ from typing import List, Optional
 
 import typer
 
-from rich.markup import escape
-
-from stagelab.cli.common import JsonOption, PlotOption, DualSetOption, console, err_console, handle_errors
-from stagelab.cli.common import print_table as _print_table
+from stagelab.cli.common import JsonOption, PlotOption, DualSetOption, console, err_console, handle_errors, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.control import loop_margins, place_notches, write_c_header
@@ -39,12 +36,6 @@ from stagelab.plots.control import loops_figure
 __all__ = ["register", "loop", "tune", "export"]
 
 _STAGE = typer.Argument("pechgraber2025", help="Bundled stage name or path to a stage TOML file.")
-
-
-def print_table(title, columns, rows, caption=None):
-    """``common.print_table`` with titles and headers escaped: rich reads "[deg]", "[s]" as markup and drops them."""
-    _print_table(escape(title), [escape(c) for c in columns], rows,
-                 caption=None if caption is None else escape(caption))
 
 
 def _os_errors(func):
@@ -68,7 +59,7 @@ def _check_fs(fs: float) -> float:
 
 
 def _print_loop_table(analysis, title: str) -> None:
-    cols = ["regime", "channel", "crossover [Hz]", "PM [deg]", "GM [dB]", "modulus margin", "stable"]
+    cols = ["regime", "channel", "crossover [Hz]", "PM [deg]", "GM [dB]", "modulus margin [-]", "stable"]
     rows = [[r["regime"], r["channel"], r["crossover_hz"], r["phase_margin_deg"], r["gain_margin_db"],
              r["modulus_margin"], "yes" if r["stable"] else "NO"] for r in analysis.rows()]
     cap = f"MIMO closed loop with the full coupled D': {'stable' if analysis.all_mimo_stable else 'UNSTABLE'}"

@@ -9,7 +9,7 @@ from typing import List, Optional
 
 import typer
 
-from stagelab.config import load_stage
+from stagelab.config import bundled_stages, load_stage
 from stagelab.errors import StageConfigError
 from stagelab.cli.common import JsonOption, PlotOption, SetOption, handle_errors, option_error, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
@@ -158,7 +158,7 @@ def yaw(
         "study_tables_not_used": sorted(base.study_tables),
     }
     rows = [
-        ["FO / CM / CS", f"{st.fo:.3g} / {st.cm:.3g} / {st.cs:.3g}", ""],
+        ["FO / CM / CS", f"{100 * st.fo:.3g} / {100 * st.cm:.3g} / {100 * st.cs:.3g}", "%"],
         ["formulation / numerics", f"{formulation} / {numerics}", ""],
         ["parallelism model", "physical (k PA on its block's lever arm)" if arm is None
          else f"paper (k PA on the moment arm w = {arm:.4g} m, Table 9's reading)", ""],
@@ -177,11 +177,36 @@ def yaw(
         rows.append([f"Abbe error at {name} (vs drive line)", value, "um"])
     if base.study_tables:
         rows.append(["stage-file tables not used by the yaw model", ", ".join(sorted(base.study_tables)), ""])
-    print_table(f"stagelab yaw {base.name}", ["quantity", "value", "unit"], rows)
+    table = print_table(f"stagelab yaw {base.name}", ["quantity", "value", "unit"], rows)
+    doc = load_stage(stage, tuple(overrides or ()))
     emit(payload, json_path=json_path, plot_path=plot_path, html_dir=html_dir,
          figure=lambda: _figure(res),  # drawn for --plot and for the report
-         report=Report(f"Yaw of {base.name}", stages=[load_stage(stage, tuple(overrides or ()))],
-                       results=[("Yaw", payload)], errata_keys=["cho2022"], started=started))
+         report=Report(f"Yaw of {base.name}", stages=[doc], results=[("Yaw", table)],
+                       errata_keys=errata_keys(model, num, doc), started=started))
+
+
+def errata_keys(model: YawModel, numerics: Numerics, doc) -> list[str]:
+    """The [Cho2022] errata of what was run: the equations the formulation uses, the numerics, the stage's tables.
+
+    Every run uses the drive force and read-out time, Eq. (2) (inertia about
+    the pole) and the centre of stiffness; the printed formulation adds
+    Eq. (10) and, with the paper's parallelism reading, Table 9; the paper's
+    numerics add the settling-time erratum; a bundled [Cho2022] platform adds
+    the entries of its own tables.
+    """
+    keys = ["cho2022/drive force", "cho2022/eq. (2)", "cho2022/cs = (1 - r)"]
+    if model.formulation == "cho2022":
+        keys += ["cho2022/eq. (10)"]
+        if model.pa_model == "paper":
+            keys.append("cho2022/table 9")
+    if numerics.scheme == "cho2022":
+        keys.append("cho2022/settling times")
+    bundled = doc.name in bundled_stages()
+    if bundled and doc.name.startswith("cho2022-no"):
+        keys.append("cho2022/table 2")
+    elif bundled and doc.name == "cho2022-xstage":
+        keys.append("cho2022/table 11")
+    return keys
 
 
 def _figure(res):

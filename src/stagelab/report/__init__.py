@@ -28,15 +28,13 @@ fills the Jinja2 template ``report/templates/report.html.j2`` with it.
 
 
 from stagelab.report.errata import errata_sections, load_errata
-from stagelab.report.model import (ErrataText, Figure, ResultTable, StageSection, reproduction_html,
-                                   reproduction_summary, table_html)
+from stagelab.report.model import ErrataText, Figure, StageSection, quantity_table, reproduction_summary
 from stagelab.report.provenance import environment, stage_parameters
 from stagelab.report.render import render_report, write_report
 
 __all__ = [
     "write_report",
     "render_report",
-    "ResultTable",
     "Figure",
     "StageSection",
     "ErrataText",
@@ -45,6 +43,5 @@ __all__ = [
     "errata_sections",
     "environment",
     "reproduction_summary",
-    "table_html",
-    "reproduction_html",
+    "quantity_table",
 ]

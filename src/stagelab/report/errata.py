@@ -82,8 +82,8 @@ def errata_sections(text: str, keys: Iterable[str]) -> list[tuple[str, str]]:
         ``"cho2022"`` selects the whole ``## [Cho2022]`` section;
         ``"cho2022/table 7"`` selects the entries of that section whose title
         contains ``table 7`` (case, spaces and punctuation ignored); entries are
-        the ``###`` subsections or, in a section without any, its top-level
-        numbered items (titled by their bold lead).
+        the ``###`` subsections and the top-level numbered items (titled by
+        their bold lead) before and inside them.
 
     Returns
     -------
@@ -121,7 +121,7 @@ def errata_sections(text: str, keys: Iterable[str]) -> list[tuple[str, str]]:
             if not sub:
                 item = (head, body)
             else:
-                picked = [e for e in _entries(body) if _norm(sub) in _norm(_entry_title(e))]
+                picked = _pick(_entries(body), sub)
                 if not picked:
                     continue
                 item = (f"{head} — {sub}", "\n\n".join(e.strip() for e in picked))
@@ -132,11 +132,20 @@ def errata_sections(text: str, keys: Iterable[str]) -> list[tuple[str, str]]:
 
 
 def _entries(body: str) -> list[str]:
-    """The entries of a paper's section: its ``###`` subsections, else its top-level numbered items."""
-    subsections = [e for e in re.split(r"(?m)^(?=###\s)", body) if e.startswith("###")]
-    if subsections:
-        return subsections
-    return [e for e in re.split(r"(?m)^(?=\d+\.\s)", body) if re.match(r"\d+\.\s", e)]
+    """The entries of a paper's section: its ``###`` subsections and the top-level numbered items of each part."""
+    out = []
+    for part in re.split(r"(?m)^(?=###\s)", body):
+        if part.startswith("###"):
+            out.append(part)
+        out.extend(e for e in re.split(r"(?m)^(?=\d+\.\s)", part) if re.match(r"\d+\.\s", e))
+    return out
+
+
+def _pick(entries: list[str], sub: str) -> list[str]:
+    """The entries whose title contains ``sub``: the matching ``###`` subsections if any, else the matching items."""
+    picked = [e for e in entries if _norm(sub) in _norm(_entry_title(e))]
+    sections = [e for e in picked if e.startswith("###")]
+    return sections or picked
 
 
 def _entry_title(entry: str) -> str:

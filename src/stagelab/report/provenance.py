@@ -20,7 +20,8 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from stagelab.config import StageDocument, load_stage
-from stagelab.report.model import StageSection, cell
+from stagelab.report.model import StageSection
+from stagelab.results import format_value
 
 __all__ = ["stage_parameters", "stage_section", "environment", "command_line", "started_at", "seed_rows",
            "DEPENDENCIES", "PROVENANCE_ORDER"]
@@ -198,7 +199,7 @@ def seed_rows(seeds: Any) -> list[tuple[str, str]]:
     if seeds is None:
         return []
     if isinstance(seeds, Mapping):
-        return [(str(k), cell(v)) for k, v in seeds.items()]
-    return [("seed", cell(seeds))]
+        return [(str(k), format_value(v)) for k, v in seeds.items()]
+    return [("seed", format_value(seeds))]
 
 

@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 from stagelab.fileio import atomic_write_bytes
 from stagelab.report.errata import errata_sections, load_errata, markdown_html
-from stagelab.report.model import (ErrataText, Figure, ResultTable, as_figure, as_result_tables, cell, from_reprotable,
-                                   reproduction_summary, status_class)
+from stagelab.report.model import ErrataText, Figure, as_figure, as_result_tables, from_reprotable, reproduction_summary
+from stagelab.results import Table, format_value, status_class
 from stagelab.report.provenance import PROVENANCE_ORDER, command_line, environment, seed_rows, stage_section, started_at
 
 if TYPE_CHECKING:  # type hints only
@@ -35,7 +35,7 @@ def _jinja_env() -> "jinja2.Environment":
         trim_blocks=True,
         lstrip_blocks=True,
     )
-    env.filters["cell"] = cell
+    env.filters["cell"] = format_value
     env.filters["status_class"] = status_class
     env.filters["slug"] = lambda s: re.sub(r"[^a-z0-9]+", "-", str(s).lower()).strip("-")
     return env
@@ -55,7 +55,7 @@ def render_report(
     errata: ErrataText | None | bool = True,
 ) -> str:
     """Render the report and return the HTML text (see :func:`write_report`)."""
-    tables: list[ResultTable] = []
+    tables: list[Table] = []
     all_figures: list[Figure] = []
     keys = list(errata_keys)
     for rep in reproductions:
@@ -79,7 +79,7 @@ def render_report(
     iso, elapsed = started_at(started)
     env = _jinja_env()
     template = env.get_template("report.html.j2")
-    return template.render(
+    return without_machine_paths(template.render(
         title=title,
         summary=reproduction_summary(reproductions),
         tables=tables,
@@ -96,7 +96,42 @@ def render_report(
         started=iso,
         elapsed=None if elapsed is None else f"{elapsed:.1f} s",
         generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
-    )
+    ))
+
+
+#: An absolute POSIX path in the text: not after a word, a bracket or a slash (units "N s/m", tags "</td>", URLs).
+_ABSOLUTE_PATH = re.compile(r"(?<![\w.\])/<:~\\])(?:~|/[^\s\"'<>&;,()|]+)(?:/[^\s\"'<>&;,()|]+)*")
+_DATA_URI = re.compile(r"data:[\w/+.-]+;base64,[A-Za-z0-9+/=]+")
+
+
+def _public_path(match: re.Match) -> str:
+    """A path of this machine as the report may show it: relative to the working directory, else its name."""
+    text = match.group(0)
+    first = text.lstrip("/").split("/", 1)[0]
+    if text.startswith("~") or not first or not (Path("/") / first).exists():
+        return text if not text.startswith("~/") else Path(text).name
+    path = Path(text)
+    try:
+        return str(path.relative_to(Path.cwd())) or "."
+    except ValueError:
+        return path.name or text
+
+
+def without_machine_paths(text: str) -> str:
+    """``text`` with every absolute path of this machine (home, temporary, install directories) made relative.
+
+    A path under the working directory becomes relative to it, any other
+    becomes its last component, so a report names its files without telling
+    where the machine that wrote it keeps them. Embedded figures (``data:``
+    URIs) are left as they are.
+    """
+    parts, last = [], 0
+    for m in _DATA_URI.finditer(text):
+        parts.append(_ABSOLUTE_PATH.sub(_public_path, text[last:m.start()]))
+        parts.append(m.group(0))
+        last = m.end()
+    parts.append(_ABSOLUTE_PATH.sub(_public_path, text[last:]))
+    return "".join(parts)
 
 
 def write_report(
@@ -125,11 +160,12 @@ def write_report(
         label and reason), its figures are embedded and the errata of its paper
         are included.
     results : sequence
-        Further tables. Each entry is a mapping of quantities (flattened to a
-        quantity/value table), a ``{"title", "columns", "rows"}`` mapping, a list
-        of row mappings, a ``ReproTable``, a ``Reproduction``, an xarray Dataset
-        (all cells up to 200, per-variable statistics beyond), a
-        :class:`ResultTable`, or a ``(title, entry)`` pair.
+        Further tables. Each entry is a :class:`stagelab.results.Table` (a
+        command hands over the table it printed), a mapping of quantities
+        (flattened to a quantity/value/unit table, units from the key
+        suffixes), a ``{"title", "columns", "rows"}`` mapping, a list of row
+        mappings, a ``Reproduction``, an xarray Dataset (all cells up to 200,
+        per-variable statistics beyond), or a ``(title, entry)`` pair.
     stages : sequence
         Bundled stage names, TOML paths or ``StageDocument`` objects; each is shown
         with every parameter's provenance and its raw text. A validated parameter

@@ -197,7 +197,7 @@ def test_reprs_are_readable():
     tags = _parse(page).tags
     assert sum(1 for tag, _ in tags if tag == "table") == 2
     assert sum(1 for tag, _ in tags if tag == "tr") == (1 + 2) + (1 + 1)  # header + rows of both tables
-    assert "<td>1.49</td>" in t._repr_html_()
+    assert "<td class=\"num\">1.49</td>" in t._repr_html_()
     # the dataclass fields and equality are untouched
     assert t == Table(t.key, t.title, t.columns, t.rows, t.status, t.note)
 

@@ -67,7 +67,7 @@ def test_status_note_names_the_calibration():
 def test_table_renders_as_text_rich_and_html():
     t = Table.from_cells("t3", "Table 3 <x>", ["fo", "paper"], [{"fo": 0.2, "paper": 1.5}], [OK])
     assert "Table 't3'" in repr(t) and "[reproduced]" in repr(t) and "1.5" in t.text()
-    assert "&lt;x&gt;" in t.to_html() and "<td>1.5</td>" in t._repr_html_()
+    assert "&lt;x&gt;" in t.to_html() and "<td class=\"num\">1.5</td>" in t._repr_html_()
     assert t.rich("Cho2022").title == "[Cho2022] Table 3 <x>"
     rep = Reproduction("Cho2022", [t])
     assert rep.to_json()["status"]["t3"] == {"status": "reproduced", "note": t.note, "title": "Table 3 <x>"}

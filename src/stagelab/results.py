@@ -414,13 +414,15 @@ class Table:
             if self.note:
                 text += f": {html.escape(self.note)}"
             text = f'<caption style="text-align:left">{text}</caption>'
-        return f'<table class="stagelab-table">{text}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
+        return f'<table class="stagelab-table results">{text}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
 
     @staticmethod
     def _html_cell(value: Any, column: str) -> str:
         text = html.escape(format_value(value))
         if column == "status":
             return f'<td><span class="badge {status_class(text)}">{text}</span></td>'
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return f'<td class="num">{text}</td>'
         return f"<td>{text}</td>"
 
     def _repr_html_(self) -> str:

@@ -21,7 +21,7 @@ from stagelab.cli.lmstage import yaw_options
 from stagelab.cli.report_option import HtmlOption
 from stagelab.errors import StageConfigError
 from stagelab.lmstage import load
-from stagelab.lmstage.design import optimise, space_from_table, write_design
+from stagelab.lmstage.design import balancing_index, optimise, space_from_table, write_design
 from stagelab.lmstage.repeatability import run_repeatability, spec_from_table
 from stagelab.lmstage.studies import SIMPLY_SUPPORTED, rail_list, run_study
 from stagelab.physics.guides import catalog
@@ -378,40 +378,59 @@ def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formu
     st = load(stage, tuple(set_ or ()))
     spec = spec_from_table(st.study_tables.get("repeatability"), cycles=cycles, points=points,
                            moving_mass=_mass(moving_mass, "--moving-mass"))
-    res = run_repeatability(st, spec, model, num, seed=seed, balancing=not no_balancing)
+    ib = balancing_index(st)
+    weight = st.platform.point_masses[ib].mass if ib is not None else 0.0
+    res = run_repeatability(st, spec, model, num, seed=seed, balancing=not no_balancing and weight > 0)
     results = {res.balancing: res}
-    if plot is not None:
+    if plot is not None and weight > 0:
         results[not res.balancing] = run_repeatability(st, spec, model, num, seed=seed, balancing=no_balancing)
-    rows = []
-    for bal in (False, True):
-        if bal in results:
-            r = results[bal]
-            rows.append(["with" if bal else "without", r.balancing_mass_kg, r.sigma_x_um, r.sigma_y_um, r.range_x_um,
-                         r.range_y_um, r.sigma_level_x, r.sigma_level_y])
-    print_table(
-        f"repeatability of {st.name}: {spec.points} points x {spec.cycles} cycles, seed {seed} ({formulation})",
-        ["balancing weight", "mass [kg]", "sigma x [um]", "sigma y [um]", "range x [um]", "range y [um]",
-         "sigma level x", "sigma level y"],
-        rows,
-        caption="sigma level = +-1.0 um tolerance / sigma; [Cho2022]: x 1.62 -> 5.51, y 3.68 -> 3.21 (without -> with)",
-    )
+    title = f"repeatability of {st.name}: {spec.points} points x {spec.cycles} cycles, seed {seed} ({formulation})"
+    table = _repeatability_table(title, results, weight)
     payload = {"stage": st.name, **res.to_json()}
+    if weight <= 0:
+        payload["balancing_weight"] = NO_WEIGHT
     if len(results) == 2:
         other = results[not res.balancing]
         payload["with_balancing" if other.balancing else "without_balancing"] = other.to_json()
     # the Fig. 28 figure needs both cases: computed when --plot asks for it, and then in the report too
-    emit(payload, json_path=json_path, plot_path=plot, html_dir=html_dir,
-         figure=(lambda: _repeatability_figure([results[False], results[True]])) if len(results) == 2 else None,
-         report=Report(f"Repeatability of {st.name}", stages=[load_stage(stage, tuple(set_ or ()))],
-                       results=[(f"Repeatability ({'with' if r.balancing else 'without'} balancing weight)", r.to_json())
-                                for r in results.values()],
-                       errata_keys=["cho2022"], seeds=seed, started=started))
+    if weight > 0:
+        figure = (lambda: _repeatability_figure([results[False], results[True]])) if len(results) == 2 else None
+    else:
+        figure = lambda: _repeatability_figure([res], titles=["no balancing weight"],  # noqa: E731
+                                               title=f"{st.name}: {spec.points} points x {spec.cycles} cycles")
+    emit(payload, json_path=json_path, plot_path=plot, html_dir=html_dir, figure=figure,
+         report=Report(f"Repeatability of {st.name}", stages=[load_stage(stage, tuple(set_ or ()))], results=[table],
+                       errata_keys=["cho2022/figs. 27-28"], seeds=seed, started=started))
 
 
-def _repeatability_figure(results):
-    """[Cho2022] Fig. 28: the scatter without and with the balancing weight."""
+#: What a stage without a balancing point mass (or with mass 0) reports instead of a with/without comparison.
+NO_WEIGHT = "the stage has no balancing weight: nothing to compare with and without"
 
-    return repeatability_figure(results)
+
+def _repeatability_table(title: str, results: dict, weight: float):
+    """The sigma and range of each case run; one row and a note when the stage has no balancing weight."""
+    rows = []
+    for bal in (False, True):
+        if bal in results:
+            r = results[bal]
+            label = "none" if weight <= 0 else ("with" if bal else "without")
+            rows.append([label, r.balancing_mass_kg, r.sigma_x_um, r.sigma_y_um, r.range_x_um,
+                         r.range_y_um, r.sigma_level_x, r.sigma_level_y])
+    caption = (f"sigma level = +-{results[next(iter(results))].spec.tolerance * 1e6:g} um tolerance / sigma; "
+               + (f"{NO_WEIGHT} ([Cho2022] Fig. 28 compares a stage with and without one)" if weight <= 0 else
+                  "[Cho2022]: x 1.62 -> 5.51, y 3.68 -> 3.21 (without -> with)"))
+    return print_table(
+        title,
+        ["balancing weight", "mass [kg]", "sigma x [um]", "sigma y [um]", "range x [um]", "range y [um]",
+         "sigma level x [-]", "sigma level y [-]"],
+        rows,
+        caption=caption,
+    )
+
+
+def _repeatability_figure(results, titles=None, title=None):
+    """[Cho2022] Fig. 28: the scatter without and with the balancing weight (one panel when there is none)."""
+    return repeatability_figure(results, titles=titles, title=title)
 
 
 def register(app: typer.Typer) -> None:

@@ -208,7 +208,7 @@ def waveforms_figure(t: np.ndarray, curves: Mapping[str, np.ndarray], *, title: 
 
 
 def repeatability_figure(results: Sequence[Any], titles: Sequence[str] | None = None, tolerance_um: float = 1.0,
-                         axes: Any = None) -> Figure:
+                         axes: Any = None, title: str | None = None) -> Figure:
     """Scatter of the measured points like [Cho2022] Fig. 28 (one panel per result).
 
     The deviations of every point from its mean position are overlaid, with
@@ -224,6 +224,8 @@ def repeatability_figure(results: Sequence[Any], titles: Sequence[str] | None = 
         Half width of the target box [um].
     axes : sequence of matplotlib Axes, optional
         One axes per result to draw into instead of a new figure.
+    title : str, optional
+        Figure title (default: the [Cho2022] Fig. 28 comparison it reproduces).
 
     Returns
     -------
@@ -253,7 +255,8 @@ def repeatability_figure(results: Sequence[Any], titles: Sequence[str] | None = 
             fontsize="small",
         )
         ax.legend(fontsize="x-small", loc="lower left")
-    return finish(fig, axes is None, f"[Cho2022] Fig. 28: {results[0].points} points x {results[0].cycles} cycles (simulated)")
+    return finish(fig, axes is None,
+                  title or f"[Cho2022] Fig. 28: {results[0].points} points x {results[0].cycles} cycles (simulated)")
 
 
 def design_figure(result: Any, ax: Any = None) -> Figure:

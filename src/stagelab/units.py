@@ -18,7 +18,7 @@ from typing import Any
 
 from stagelab.errors import StageConfigError
 
-__all__ = ["parse_quantity", "format_quantity", "to_unit"]
+__all__ = ["parse_quantity", "format_quantity", "to_unit", "engineering_unit"]
 
 
 @lru_cache(maxsize=1)
@@ -158,3 +158,34 @@ def format_quantity(value: float, si_unit: str, unit: str | None = None, precisi
     """
     shown = value if unit is None else to_unit(value, si_unit, unit)
     return f"{shown:.{precision}g} {unit or si_unit}"
+
+
+#: SI units shown with a prefix for people, and the prefixes offered (largest first).
+_PREFIXED = {"m": (("m", 1.0), ("mm", 1e-3), ("µm", 1e-6), ("nm", 1e-9)),
+             "s": (("s", 1.0), ("ms", 1e-3), ("µs", 1e-6)),
+             "rad": (("rad", 1.0), ("mrad", 1e-3), ("µrad", 1e-6))}
+
+
+def engineering_unit(values: Any, si_unit: str) -> tuple[float, str]:
+    """The unit to show ``values`` [si_unit] in, and the factor to multiply them by.
+
+    The prefix puts the largest magnitude between 1 and 1000 where the unit
+    has prefixes here (lengths, times, angles); other units are kept.
+
+    Examples
+    --------
+    >>> engineering_unit([0.0, 5e-6, 1e-5], "m")
+    (1000000.0, 'µm')
+    """
+    choices = _PREFIXED.get(si_unit)
+    finite = [abs(float(v)) for v in (values if hasattr(values, "__iter__") else [values])
+              if isinstance(v, (int, float)) or hasattr(v, "dtype")]
+    finite = [v for v in finite if math.isfinite(v) and v > 0]
+    if not choices or not finite:
+        return 1.0, si_unit
+    top = max(finite)
+    for unit, factor in choices:
+        if top >= factor * (1 - 1e-12):
+            return 1.0 / factor, unit
+    unit, factor = choices[-1]
+    return 1.0 / factor, unit

@@ -25,8 +25,9 @@ from stagelab.lmstage.design import balancing_index, optimise, space_from_table,
 from stagelab.lmstage.repeatability import run_repeatability, spec_from_table
 from stagelab.lmstage.studies import SIMPLY_SUPPORTED, rail_list, run_study
 from stagelab.physics.guides import catalog
+from stagelab.results import column_unit
 from stagelab.sweep import scheduler_address
-from stagelab.units import parse_quantity
+from stagelab.units import engineering_unit, parse_quantity
 from stagelab.plots.lmstage import repeatability_figure
 from stagelab.plots.sweep import sweep_figure
 
@@ -184,25 +185,45 @@ def _summary(values: np.ndarray) -> dict:
 
 
 def _print_sweep(ds, metrics) -> None:
+    """The sweep's metrics: a min/mean/max summary for large or random sweeps, else every cell (units in the headers)."""
     da = ds[metrics[0]]
     if da.dims == ("design",) or da.ndim > 2 or da.size > 400:
-        rows = [[m, *(_summary(ds[m].values)[k] for k in ("min", "mean", "max", "n_nan"))] for m in metrics]
-        print_table(f"sweep of {ds.attrs.get('stage')}", ["metric", "min", "mean", "max", "n_nan"], rows)
+        rows = [[m, *(_summary(ds[m].values)[k] for k in ("min", "mean", "max")), _unit(ds, m), _summary(ds[m].values)["n_nan"]]
+                for m in metrics]
+        print_table(f"sweep of {ds.attrs.get('stage')}", ["metric", "min", "mean", "max", "unit", "NaN cells [-]"], rows)
         return
     for m in metrics:
         da = ds[m]
         if da.ndim == 1:
-            d = da.dims[0]
-            print_table(m, [d, m], [[_coord(v), float(x)] for v, x in zip(ds[d].values, da.values)])
+            (d,) = da.dims
+            scale, unit = _coord_unit(ds, d)
+            print_table(m, [d, m], [[_coord(v, scale), float(x)] for v, x in zip(ds[d].values, da.values)],
+                        units={d: unit, m: _unit(ds, m)})
         else:
             d0, d1 = da.dims
-            cols = [f"{d0} \\ {d1}"] + [str(_coord(v)) for v in ds[d1].values]
-            rows = [[_coord(v)] + [float(x) for x in da.values[i]] for i, v in enumerate(ds[d0].values)]
-            print_table(f"{m} [{da.attrs.get('units', '')}]", cols, rows)
+            (s0, u0), (s1, u1) = _coord_unit(ds, d0), _coord_unit(ds, d1)
+            cols = [f"{d0} \\ {d1}"] + [str(_coord(v, s1)) for v in ds[d1].values]
+            rows = [[_coord(v, s0)] + [float(x) for x in da.values[i]] for i, v in enumerate(ds[d0].values)]
+            print_table(f"{m} [{_unit(ds, m)}] over {d0} [{u0}] x {d1} [{u1}]", cols, rows,
+                        units={cols[0]: u0, "*": _unit(ds, m)})
 
 
-def _coord(v):
-    return v if isinstance(v, str) else float(v)
+def _unit(ds, name: str) -> str:
+    """The unit of a sweep variable or coordinate: its ``units`` attribute, else what its name states ('-': a fraction)."""
+    unit = str(ds[name].attrs.get("units") or column_unit(name) or "-")
+    return "-" if unit in ("1", "") else unit
+
+
+def _coord_unit(ds, name: str) -> tuple[float, str]:
+    """Factor and unit to show a coordinate in (``pa`` in m -> µm)."""
+    values = ds[name].values
+    if values.dtype.kind not in "fi":
+        return 1.0, ""
+    return engineering_unit(values, _unit(ds, name))
+
+
+def _coord(v, scale: float = 1.0):
+    return v if isinstance(v, str) else float(f"{float(v) * scale:.12g}")
 
 
 def _range(value: Optional[str], unit: str, key: str) -> Optional[tuple[float, float]]:
@@ -297,13 +318,13 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
     write_design(res, path, st.name)
     row = res.table11_row()
     rail_names = [name for name, _ in rail_list(st)]
-    print_table(
+    t11 = print_table(
         "[Cho2022] Table 11 row of the optimised design",
-        ["axis", "length [mm]", "width [mm]", "l/w", "balancing weight [kg]", "FO [%]", "yaw error [um]"],
+        ["axis", "length [mm]", "width [mm]", "l/w [-]", "balancing weight [kg]", "FO [%]", "yaw error [um]"],
         [[row["axis"], row["length_mm"], row["width_mm"], row["l_w"], row["balancing_weight_kg"], row["fo_pct"],
           f"+-{row['yaw_error_um']:.4g}"]],
     )
-    print_table(
+    versus = print_table(
         "design vs the stage as given",
         ["", "balancing [kg]", "at y [mm]", "guides", "worst-case yaw error [um]", "worst case in", "CM range [%]"],
         [
@@ -336,15 +357,10 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
         },
         "candidates": res.candidates,
     }
-    # the report: the stage as given and the written design
-    summary = {"yaw_error_um": res.yaw_error * 1e6, "baseline_yaw_error_um": res.baseline_yaw_error * 1e6,
-               "balancing_mass_kg": res.balancing_mass, "balancing_y_m": res.balancing_y,
-               "guides": dict(zip(rail_names, res.guides)), "worst_phase": res.worst_phase,
-               "worst_stroke_m": res.worst_stroke, "cm_range": list(res.cm_range), "design_file": str(path),
-               "formulation": formulation, "numerics": numerics}
+    # the report: the tables printed, every candidate, the stage as given and the written design
     emit(payload, json_path=json_path, html_dir=html_dir,
          report=Report(f"Design of {st.name}", stages=[load_stage(stage, tuple(set_ or ())), path],
-                       results=[("Design", summary), ("[Cho2022] Table 11 row", row), ("Candidates", res.candidates)],
+                       results=[t11, versus, ("Candidates (best design of each guide combination)", res.candidates)],
                        errata_keys=["cho2022/table 11"], started=started))
 
 

@@ -395,7 +395,8 @@ class Table:
         caption = self._caption()
         table = RichTable(title=escape(title), caption=escape(caption) if caption else None)
         for col in self.columns:
-            left = col in ("", "status", "name", "key", "quantity", "unit") or not any(is_numeric(r.get(col)) for r in self.rows)
+            left = col in ("", "status", "name", "key", "quantity", "unit") or not any(
+                is_numeric(r.get(col)) or re.match(r"[-+]?\.?\d", format_value(r.get(col))) for r in self.rows)
             table.add_column(escape(self.header(col)), justify="left" if left else "right")
         for row in self.rows:
             table.add_row(*[escape(format_value(row.get(c))) for c in self.columns])

@@ -52,8 +52,29 @@ def modes_payload(stage, *, cart_mass: bool = False) -> dict:
     }
 
 
-def _print_matrix(title: str, X, rows, cols) -> None:
-    print_table(title, ["", *cols], [[r, *[float(v) for v in X[i]]] for i, r in enumerate(rows)])
+#: SI unit of each matrix of Eq. (23) per (row, column) kind: "l" a length coordinate, "a" an angle.
+_MATRIX_UNITS = {
+    "M": {("l", "l"): "kg", ("l", "a"): "kg m", ("a", "l"): "kg m", ("a", "a"): "kg m^2"},
+    "K": {("l", "l"): "N/m", ("l", "a"): "N/rad", ("a", "l"): "N", ("a", "a"): "N m/rad"},
+    "D": {("l", "l"): "N s/m", ("l", "a"): "N s/rad", ("a", "l"): "N s", ("a", "a"): "N m s/rad"},
+    "W": {("l", "l"): "-", ("l", "a"): "-", ("a", "l"): "m", ("a", "a"): "m"},
+}
+
+
+def _kind(name: str) -> str:
+    """'a' for an angle coordinate (theta, ...), 'l' for a length (y1, y2) or a force input (F_a, ...)."""
+    return "a" if name.startswith(("theta", "phi", "psi")) else "l"
+
+
+def _print_matrix(title: str, X, rows, cols, matrix: str):
+    """One matrix of Eq. (23), each entry with its unit (entries of one matrix mix kg, kg m and kg m^2)."""
+    units = _MATRIX_UNITS[matrix]
+    if matrix == "W":  # every input is a force: the unit follows the row alone
+        cells = [[r, *[float(v) for v in X[i]], units[_kind(r), "l"]] for i, r in enumerate(rows)]
+        return print_table(title, ["", *cols, "unit"], cells)
+    cells = [[r, *[f"{float(v):.4g} {units[_kind(r), _kind(c)]}" for c, v in zip(cols, X[i])]]
+             for i, r in enumerate(rows)]
+    return print_table(title, ["", *cols], cells)
 
 
 @handle_errors
@@ -65,22 +86,23 @@ def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], car
     stage = load(doc)
     out = modes_payload(stage, cart_mass=cart_mass)
     q, f = out["coords"], out["inputs"]
-    _print_matrix("M (both regimes) [kg, kg m, kg m^2]", out["M"], q, q)
-    if cart_mass:
-        _print_matrix("M sliding, with cart mass", out["M_sliding"], q, q)
-    _print_matrix("K stiction [N/m, N/rad, N m/rad]", out["K_stiction"], q, q)
-    _print_matrix("K sliding", out["K_sliding"], q, q)
-    _print_matrix("D stiction [N s/m, N s/rad, N m s/rad]", out["D_stiction"], q, q)
-    _print_matrix(f"D sliding (r_v = {stage.friction.r_v:g} N s/m, {stage.source('friction.r_v')})",
-                  out["D_sliding"], q, q)
-    _print_matrix("W_r (Eq. (24)) [1, 1, m]", out["W"], q, f)
+    matrices = [
+        _print_matrix("M (both regimes)", out["M"], q, q, "M"),
+        *([_print_matrix("M sliding, with cart mass", out["M_sliding"], q, q, "M")] if cart_mass else []),
+        _print_matrix("K stiction", out["K_stiction"], q, q, "K"),
+        _print_matrix("K sliding", out["K_sliding"], q, q, "K"),
+        _print_matrix("D stiction", out["D_stiction"], q, q, "D"),
+        _print_matrix(f"D sliding (r_v = {stage.friction.r_v:g} N s/m, {stage.source('friction.r_v')})",
+                      out["D_sliding"], q, q, "D"),
+        _print_matrix("W_r (Eq. (24)), generalised force per actuator force", out["W"], q, f, "W"),
+    ]
     rows = []
     for regime in ("stiction", "sliding", "full"):
         for name, fr, z in zip(out["mode_names"][regime], out["frequencies_hz"][regime],
                                out["damping_ratio"][regime]):
             rows.append([regime, name, float(fr), float(z)])
-    print_table(f"modes of {stage.name} ([Pechgraber2025] Eqs. (23)-(27); full = 5 coordinates, free carts, "
-                "no friction)", ["regime", "name", "f [Hz]", "damping ratio"], rows)
+    modes_table = print_table(f"modes of {stage.name} ([Pechgraber2025] Eqs. (23)-(27); full = 5 coordinates, "
+                              "free carts, no friction)", ["regime", "name", "f [Hz]", "damping ratio [-]"], rows)
     for regime in ("stiction", "sliding", "full"):
         poles = ", ".join(f"{fr:.4g} Hz ({z:.3g})" if np.isfinite(z) else f"{fr:.4g} Hz"
                           for fr, z in zip(out["pole_frequencies_hz"][regime], out["pole_damping_ratio"][regime]))
@@ -90,13 +112,10 @@ def _modes(stage_name: str, overrides: List[str], json_path: Optional[Path], car
                   f"F_a, F_b, F_c = {np.array2string(np.asarray(pre['f0_N']), precision=4)} N")
     for w in out["warnings"]:
         console.print(f"[yellow]warning:[/] {w}")
-    mrows = [{"regime": r[0], "mode": r[1], "f [Hz]": r[2], "zeta": r[3]} for r in rows]
     emit(out, json_path=json_path, html_dir=html_dir,
          report=Report(f"Modes of {stage.name}", stages=[doc],
-                       results=[("Modes", mrows),
-                                ("Matrices (SI)", {k: out[k] for k in ("M", "K_stiction", "K_sliding", "D_stiction",
-                                                                        "D_sliding", "W")}),
-                                ("Gravity preload", out["gravity_preload"])],
+                       results=[modes_table, *matrices,
+                                ("Gravity preload", {"torque_Nm": pre["torque_Nm"], "f0_N": pre["f0_N"]})],
                        errata_keys=["pechgraber2025/plant model"], started=started))
 
 

@@ -223,7 +223,7 @@ def column_unit(column: str) -> str:
     m = re.search(r"\[([^\]]*)\]\s*$", column)
     if m:
         return m.group(1)
-    if column in DIMENSIONLESS:
+    if column in DIMENSIONLESS or re.fullmatch(r"(paper_)?sigma_level(_\w+)?", column):
         return "-"
     for suffix, unit in SUFFIX_UNITS.items():
         if column.endswith(suffix) and len(column) > len(suffix):
@@ -347,10 +347,11 @@ class Table:
     def unit(self, column: str) -> str:
         """The unit of ``column`` for the whole table ('' when none is stated, or it is given row by row).
 
-        ``units["*"]`` is the unit of every numeric column that states none
-        itself (a grid of one quantity, its unit in the title).
+        ``units["*"]``, else a unit in brackets ending the title
+        (``"Table 3: yaw vs FO [urad]"``), is the unit of every numeric
+        column that states none itself (a grid or comparison of one quantity).
         """
-        return self.units.get(column) or column_unit(column) or self.units.get("*", "")
+        return self.units.get(column) or column_unit(column) or self.units.get("*", "") or column_unit(self.title)
 
     def header(self, column: str) -> str:
         """The header of ``column``: its label, with ``[unit]`` unless the key already states it."""

@@ -148,7 +148,8 @@ def tune(
         notches = place_notches(f_frd, h_frd, f_min=notch_fmin)
         notch_source = f"placed from {auto_notch}"
         print_table(f"Notches (Eq. (32)) placed from {auto_notch} above {notch_fmin:g} Hz",
-                    ["#", "f0 [Hz]", "D", "xi"], [[i + 1, n.f0, n.depth, n.width] for i, n in enumerate(notches)],
+                    ["notch", "f0 [Hz]", "D [-]", "xi [-]"],
+                    [[f"notch {i + 1}", n.f0, n.depth, n.width] for i, n in enumerate(notches)],
                     caption=f"{len(notches)} structural mode(s) found")
     else:
         notches = () if no_notches else TABLE1_NOTCHES
@@ -164,7 +165,8 @@ def tune(
                        "design_phase_margin_deg": r.margins.phase_margin_deg}
         rows.append([name, p.kp, p.ki, p.kd, p.tf, r.margins.crossover_hz, r.margins.phase_margin_deg])
     print_table(f"Tuned PID (Eq. (31)) for fc = {fc:g} Hz, PM = {pm:g} deg on {on}",
-                ["channel", "kp", "kI", "kd", "Tt [s]", "fc [Hz]", "PM [deg]"], rows)
+                ["channel", "kp [1/s^2]", "kI [1/s^3]", "kd [1/s]", "Tt [s]", "fc [Hz]", "PM [deg]"], rows,
+                caption="gains of the unit-mass decoupled channel: force per modal mass and coordinate")
     a = analyze_loops(ctrl, discrete=discrete, fs=fs, delay=delay)
     _print_loop_table(a, "Loop table with the tuned controller")
     _warn_unstable(a)
@@ -179,7 +181,7 @@ def tune(
             m = loop_margins((f_frd, c0.frequency_response(f_frd) * h_frd))
         frd_loop = m.summary()
         print_table(f"Loop on the data of {auto_notch} (tuned controller x measured response)",
-                    ["crossover [Hz]", "PM [deg]", "GM [dB]", "modulus margin"],
+                    ["crossover [Hz]", "PM [deg]", "GM [dB]", "modulus margin [-]"],
                     [[m.crossover_hz, m.phase_margin_deg, m.gain_margin_db, m.modulus_margin]])
     payload = {"target": {"fc_hz": fc, "phase_margin_deg": pm, "on": on, "discrete": discrete,
                           "fs_hz": fs if discrete else None, "delay": delay,
@@ -229,7 +231,7 @@ def export(
     doc["meta"]["controller"] = source
     path = write_doc(out, doc) if fmt == "json" else write_c_header(out, doc, prefix=prefix)
     rows = [[ch, c["n_sections"]] for ch, c in doc["channels"].items()]
-    print_table(f"Exported controller ({source}, fs = {fs:g} Hz) -> {path}", ["channel", "sections"], rows,
+    print_table(f"Exported controller ({source}, fs = {fs:g} Hz) -> {path}", ["channel", "SOS sections [-]"], rows,
                 caption="matrices: " + ", ".join(doc["matrices"]))
     summary = {"out": str(path), "format": fmt, "fs_hz": fs, "delay": delay, "controller": source,
                "channels": {ch: c["n_sections"] for ch, c in doc["channels"].items()},

@@ -70,7 +70,7 @@ def _experiment(stage, overrides, out, dt, step, lead, safety, json_path, html_d
     write_csv(exp.record, out, units={"y1": "um"})
     payload = exp.to_json()
     a = exp.amplitudes
-    print_table(
+    table = print_table(
         f"step experiment for {st.name} ([Pechgraber2025] Fig. 6)",
         ["generalised force", "amplitude", "unit"],
         [["f_y1", float(a[0]), "N"], ["f_y2", float(a[1]), "N"], ["f_theta", float(a[2]), "N m"]],
@@ -82,7 +82,7 @@ def _experiment(stage, overrides, out, dt, step, lead, safety, json_path, html_d
     )
     console.print(f"wrote {out}")
     emit(payload, json_path=json_path, html_dir=html_dir,
-         report=Report(f"Identification experiment for {st.name}", stages=[doc], results=[("Experiment", payload)],
+         report=Report(f"Identification experiment for {st.name}", stages=[doc], results=[table],
                        errata_keys=["pechgraber2025/identification"], started=started))
 
 
@@ -256,7 +256,7 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
         _estimate_rows(result),
         caption=f"{result.nfev} evaluations in {result.elapsed_s:.2f} s; {result.message}",
     )
-    print_table("fit", ["output", "NRMSE", "fit [%]"], [[k, v, f"{100 * (1 - v):.4f}"] for k, v in result.nrmse.items()],
+    print_table("fit", ["output", "NRMSE [-]", "fit [%]"], [[k, v, f"{100 * (1 - v):.4f}"] for k, v in result.nrmse.items()],
                 caption="fit = 100 (1 - NRMSE), MATLAB's FitPercent")
 
     for name in result.unidentifiable:

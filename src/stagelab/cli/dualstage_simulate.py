@@ -209,11 +209,11 @@ def simulate_cmd(
         rows.append(frow("spindle drive, max |eps_m|", "spindle_trend_um", "um"))
     if "step_error_max_pct" in pay:
         rows.append(frow("max step error / step size", "step_error_max_pct", "%"))
-    rows.append(["controller samples", pay["steps"], "", "", ""])
+    rows.append(["controller samples", pay["steps"], "-", "", ""])
     rows.append(["wall time", pay["wall_s"], "s", "", ""])
-    print_table(f"dualstage simulate: {kind}, {mode} mode, seed {case.seed}", ["quantity", "value", "unit", "status", "paper"],
-                rows,
-                caption=f"disturbances: {label}; measurement phase of the run")
+    table = print_table(f"dualstage simulate: {kind}, {mode} mode, seed {case.seed}",
+                        ["quantity", "value", "unit", "status", "paper"],
+                        rows, caption=f"disturbances: {label}; measurement phase of the run")
     if out is not None:
         data = run.to_dataset().to_netcdf(engine="h5netcdf")
         atomic_write_bytes(out, bytes(data))
@@ -223,7 +223,7 @@ def simulate_cmd(
         plots[Path(plot_path).with_name(Path(plot_path).stem + "_fig12.png")] = lambda: _figure(run, "spectra")
     emit(pay, json_path=json_path, plot_path=plot_path, html_dir=html_dir, dpi=110,
          figure=lambda: _figure(run, kind), plots=plots,
-         report=Report(f"Dual-stage simulation ({kind}, {mode})", stages=[doc], results=[("Measurement error", pay)],
+         report=Report(f"Dual-stage simulation ({kind}, {mode})", stages=[doc], results=[table],
                        errata_keys=["pechgraber2025/simulation"], seeds=case.seed, started=started))
 
 

@@ -111,11 +111,12 @@ def _flatten(mapping: Mapping[str, Any], prefix: str = "") -> list[tuple[str, An
 
 
 def quantity_table(mapping: Mapping[str, Any], title: str = "Results") -> Table:
-    """A mapping of named numbers as a quantity / value / unit table (units from the keys' suffixes)."""
+    """A mapping of named numbers as a quantity / value / unit table (units from the keys' suffixes; integers are counts)."""
     rows = []
     for key, value in _flatten(mapping):
         name, unit = _label(key)
-        rows.append({"quantity": name, "value": value, "unit": unit})
+        counted = isinstance(value, int) and not isinstance(value, bool)
+        rows.append({"quantity": name, "value": value, "unit": unit or ("-" if counted else "")})
     return Table("", title, ["quantity", "value", "unit"], rows)
 
 

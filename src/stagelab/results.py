@@ -60,7 +60,7 @@ from rich.table import Table as RichTable
 from stagelab.errors import StageConfigError
 
 __all__ = ["Status", "Cell", "Table", "Reproduction", "derive_status", "status_note", "relative_error", "within",
-           "format_value", "status_class", "column_unit", "is_numeric"]
+           "format_value", "status_class", "column_unit", "stated_unit", "is_numeric"]
 
 
 class Status(str, Enum):
@@ -193,16 +193,20 @@ def relative_error(value: float | None, reference: float | None) -> float | None
     return (value - reference) / abs(reference)
 
 
-#: Unit of a column from the suffix of its JSON key (``yaw_urad`` -> µrad), longest suffix first.
+#: Unit of a column from the unit token of its JSON key (``yaw_urad`` -> µrad, ``pm_deg_discrete`` -> deg);
+#: two-token units first.
 SUFFIX_UNITS = {
-    "_Nspmm": "N s/mm", "_Nspm": "N s/m", "_mm_s": "mm/s", "_urad": "µrad", "_mrad": "mrad", "_rad": "rad",
-    "_Nm": "N m", "_um": "µm", "_nm": "nm", "_mm": "mm", "_ms": "ms", "_us": "µs", "_kg": "kg", "_hz": "Hz",
-    "_Hz": "Hz", "_deg": "deg", "_db": "dB", "_dB": "dB", "_pct": "%", "_N": "N", "_s": "s", "_m": "m",
+    "_mm_s": "mm/s", "_um_s": "µm/s", "_m_s": "m/s", "_Nspmm": "N s/mm", "_Nspm": "N s/m", "_urad": "µrad",
+    "_mrad": "mrad", "_rad": "rad", "_Nm": "N m", "_um": "µm", "_nm": "nm", "_mm": "mm", "_ms": "ms", "_us": "µs",
+    "_kg": "kg", "_hz": "Hz", "_Hz": "Hz", "_deg": "deg", "_db": "dB", "_dB": "dB", "_pct": "%", "_N": "N",
+    "_s": "s", "_m": "m",
 }
 
-#: Keys of dimensionless columns (ratios, fractions, coefficients): unit ``-``.
-DIMENSIONLESS = frozenset({"rel_error", "rel_err", "abs_error_rel", "damping_ratio", "zeta", "fo", "cm", "cs", "mu",
-                           "l_w", "nrmse", "ratio"})
+#: Keys (or key tokens) of dimensionless columns: ratios, fractions, coefficients, counts; unit ``-``.
+DIMENSIONLESS = frozenset({"fo", "cm", "cs", "mu", "l_w", "zeta", "seed", "points", "cycles", "evaluations",
+                           "samples", "lines", "periods", "sections", "chunks"})
+_DIMENSIONLESS_TOKENS = re.compile(
+    r"(^|_)(rel_err(or)?|ratio|over_std|modulus_margin|nrmse|sigma_level|damping_ratio|fit_pct_of)(_|$)|^n_")
 
 #: Cells that read as numbers (a value, a list or range of values, a +- bound) and so need a unit.
 _NUMERIC_TEXT = re.compile(r"[-+±0-9.eE\s/,:;()\[\]]*\d[-+±0-9.eE\s/,:;()\[\]]*")
@@ -219,16 +223,32 @@ _ROW_STATUS_WORDS = (
 
 
 def column_unit(column: str) -> str:
-    """The unit a column's key states: ``"length [mm]"`` -> mm, ``yaw_urad`` -> µrad, ``rel_error`` -> -, else ''."""
+    """The unit a column's key states: ``"length [mm]"`` -> mm, ``yaw_urad`` -> µrad, ``rel_error`` -> -, else ''.
+
+    A key states its unit in brackets at its end, or as its last unit token
+    (``eps_m_rms_um`` -> µm, ``pm_deg_discrete`` -> deg); ratios, fractions
+    and counts (``rel_error``, ``damping_ratio``, ``fo``, ``n_free``) are
+    dimensionless.
+    """
     m = re.search(r"\[([^\]]*)\]\s*$", column)
     if m:
         return m.group(1)
-    if column in DIMENSIONLESS or re.fullmatch(r"(paper_)?sigma_level(_\w+)?", column):
+    if column in DIMENSIONLESS or _DIMENSIONLESS_TOKENS.search(column):
         return "-"
-    for suffix, unit in SUFFIX_UNITS.items():
-        if column.endswith(suffix) and len(column) > len(suffix):
-            return unit
-    return ""
+    padded = f"_{column}_"
+    best, unit = (-1, 0), ""
+    for token, name in SUFFIX_UNITS.items():
+        at = padded.rfind(token + "_")
+        rank = (at + len(token), len(token))  # the rightmost token, the longer of two ending together
+        if at > 1 and rank > best:
+            best, unit = rank, name
+    return unit
+
+
+def stated_unit(text: str) -> str:
+    """The unit a row's label states in brackets (``"f_c [Hz] (Sec. 6.1)"`` -> Hz), else ``-`` (a pure number)."""
+    m = re.search(r"\[([^\]]+)\]", text)
+    return m.group(1) if m else "-"
 
 
 def is_numeric(value: Any) -> bool:
@@ -297,6 +317,9 @@ class Table:
         Column key -> header text (default: the key).
     paper : str
         The paper a reproduced table belongs to (``""`` otherwise).
+    row_units : tuple of str
+        The unit of each row's numbers, shown as a last ``unit`` column, for
+        tables whose rows mix quantities (not part of the JSON rows).
     """
 
     key: str
@@ -309,6 +332,7 @@ class Table:
     units: dict[str, str] = field(default_factory=dict, repr=False, compare=False)
     labels: dict[str, str] = field(default_factory=dict, repr=False, compare=False)
     paper: str = field(default="", repr=False, compare=False)
+    row_units: tuple[str, ...] = field(default=(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.cells:
@@ -323,12 +347,12 @@ class Table:
     @classmethod
     def from_cells(
         cls, key: str, title: str, columns: list[str], rows: list[dict[str, Any]], cells: Sequence[Cell], note: str = "",
-        units: dict[str, str] | None = None,
+        units: dict[str, str] | None = None, row_units: Sequence[str] = (),
     ) -> "Table":
         """A table whose status derives from ``cells``; the counts of :func:`status_note` end the note."""
         counts = status_note(cells)
         full = "; ".join(p for p in (note, counts) if p)
-        return cls(key, title, columns, rows, None, full, tuple(cells), dict(units or {}))
+        return cls(key, title, columns, rows, None, full, tuple(cells), dict(units or {}), row_units=tuple(row_units))
 
     @classmethod
     def from_lists(cls, title: str, columns: Sequence[str], rows: Iterable[Sequence[Any]], note: str = "",
@@ -365,10 +389,22 @@ class Table:
         for c in self.columns:
             if c == "unit" or self.unit(c):
                 continue
-            numeric = [r for r in self.rows if is_numeric(r.get(c))]
-            if numeric and not ("unit" in self.columns and all(str(r.get("unit") or "").strip() for r in numeric)):
+            if any(is_numeric(r.get(c)) and not self._row_unit(i) for i, r in enumerate(self.rows)):
                 out.append(c)
         return out
+
+    def _row_unit(self, i: int) -> str:
+        """The unit row ``i`` gives its numbers ('' when it gives none)."""
+        if self.row_units:
+            return self.row_units[i] if i < len(self.row_units) else ""
+        return str(self.rows[i].get("unit") or "").strip() if "unit" in self.columns else ""
+
+    def _shown(self) -> tuple[list[str], list[dict[str, Any]]]:
+        """The columns and rows as displayed: ``row_units`` become a last ``unit`` column."""
+        if not self.row_units or "unit" in self.columns:
+            return list(self.columns), self.rows
+        rows = [{**r, "unit": self._row_unit(i) or "-"} for i, r in enumerate(self.rows)]
+        return [*self.columns, "unit"], rows
 
     def __repr__(self) -> str:
         """A readable text table (first rows), for the console and notebooks."""
@@ -381,9 +417,10 @@ class Table:
     def text(self, max_rows: int = 20) -> str:
         """Plain text: a header line, then up to ``max_rows`` aligned rows."""
         head = f"Table {self.key!r}: {self.title} [{self.status_text}]" + (f" -- {self.note}" if self.note else "")
-        cells = [[self.header(c) for c in self.columns]]
-        cells += [[format_value(r.get(c)) for c in self.columns] for r in self.rows[:max_rows]]
-        widths = [max(len(row[i]) for row in cells) for i in range(len(self.columns))]
+        columns, shown = self._shown()
+        cells = [[self.header(c) for c in columns]]
+        cells += [[format_value(r.get(c)) for c in columns] for r in shown[:max_rows]]
+        widths = [max(len(row[i]) for row in cells) for i in range(len(columns))]
         lines = [head] + ["  " + "  ".join(v.rjust(w) for v, w in zip(row, widths)) for row in cells]
         if len(self.rows) > max_rows:
             lines.append(f"  ... {len(self.rows) - max_rows} more row(s)")
@@ -395,19 +432,21 @@ class Table:
         title = f"[{paper}] {self.title}" if paper else self.title
         caption = self._caption()
         table = RichTable(title=escape(title), caption=escape(caption) if caption else None)
-        for col in self.columns:
+        columns, shown = self._shown()
+        for col in columns:
             left = col in ("", "status", "name", "key", "quantity", "unit") or not any(
-                is_numeric(r.get(col)) or re.match(r"[-+]?\.?\d", format_value(r.get(col))) for r in self.rows)
+                is_numeric(r.get(col)) or re.match(r"[-+]?\.?\d", format_value(r.get(col))) for r in shown)
             table.add_column(escape(self.header(col)), justify="left" if left else "right")
-        for row in self.rows:
-            table.add_row(*[escape(format_value(row.get(c))) for c in self.columns])
+        for row in shown:
+            table.add_row(*[escape(format_value(row.get(c))) for c in columns])
         return table
 
     def to_html(self, paper: str = "", caption: bool = True) -> str:
         """An HTML ``<table>`` (caption: paper, title, status, note); status cells carry their CSS class."""
         paper = paper or self.paper
-        head = "".join(f"<th>{html.escape(self.header(c))}</th>" for c in self.columns)
-        body = "".join("<tr>" + "".join(self._html_cell(r.get(c), c) for c in self.columns) + "</tr>" for r in self.rows)
+        columns, shown = self._shown()
+        head = "".join(f"<th>{html.escape(self.header(c))}</th>" for c in columns)
+        body = "".join("<tr>" + "".join(self._html_cell(r.get(c), c) for c in columns) + "</tr>" for r in shown)
         text = ""
         if caption:
             text = (f"[{html.escape(paper)}] " if paper else "") + html.escape(self.title)

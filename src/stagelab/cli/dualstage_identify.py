@@ -250,13 +250,13 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
         inputs = None
     else:
         raise StageConfigError(f"--domain must be 'time' or 'freq', got {domain!r}", "--domain")
-    print_table(
+    estimates = print_table(
         f"grey-box identification of {st.name} from {data} ({domain} domain, [Pechgraber2025] Section 4)",
         ["name", "value", "std", "unit", "initial", "status"],
         _estimate_rows(result),
         caption=f"{result.nfev} evaluations in {result.elapsed_s:.2f} s; {result.message}",
     )
-    print_table("fit", ["output", "NRMSE [-]", "fit [%]"], [[k, v, f"{100 * (1 - v):.4f}"] for k, v in result.nrmse.items()],
+    fit = print_table("fit", ["output", "NRMSE [-]", "fit [%]"], [[k, v, f"{100 * (1 - v):.4f}"] for k, v in result.nrmse.items()],
                 caption="fit = 100 (1 - NRMSE), MATLAB's FitPercent")
 
     for name in result.unidentifiable:
@@ -275,9 +275,7 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
          report=Report(
              f"Identification from {data}",
              stages=[doc, stage_out],
-             results=[("Estimates", [dict(zip(["name", "value", "std", "unit", "initial", "status"], r))
-                                     for r in _estimate_rows(result)]),
-                      ("NRMSE", result.nrmse)],
+             results=[estimates, fit],
              errata_keys=["pechgraber2025/plant model", "pechgraber2025/identification"],
              seeds=seed if perturb else None,
              started=started,

@@ -16,6 +16,7 @@ from stagelab.config import load_stage
 from stagelab.dualstage import linear_model, load
 from stagelab.dualstage.model.analysis import gravity_preload_effect
 from stagelab.dualstage.model.analysis import modes as modal_tables
+from stagelab.dualstage.model.linear import matrix_entry_unit
 
 __all__ = ["register", "modes", "modes_payload"]
 
@@ -52,27 +53,12 @@ def modes_payload(stage, *, cart_mass: bool = False) -> dict:
     }
 
 
-#: SI unit of each matrix of Eq. (23) per (row, column) kind: "l" a length coordinate, "a" an angle.
-_MATRIX_UNITS = {
-    "M": {("l", "l"): "kg", ("l", "a"): "kg m", ("a", "l"): "kg m", ("a", "a"): "kg m^2"},
-    "K": {("l", "l"): "N/m", ("l", "a"): "N/rad", ("a", "l"): "N", ("a", "a"): "N m/rad"},
-    "D": {("l", "l"): "N s/m", ("l", "a"): "N s/rad", ("a", "l"): "N s", ("a", "a"): "N m s/rad"},
-    "W": {("l", "l"): "-", ("l", "a"): "-", ("a", "l"): "m", ("a", "a"): "m"},
-}
-
-
-def _kind(name: str) -> str:
-    """'a' for an angle coordinate (theta, ...), 'l' for a length (y1, y2) or a force input (F_a, ...)."""
-    return "a" if name.startswith(("theta", "phi", "psi")) else "l"
-
-
 def _print_matrix(title: str, X, rows, cols, matrix: str):
     """One matrix of Eq. (23), each entry with its unit (entries of one matrix mix kg, kg m and kg m^2)."""
-    units = _MATRIX_UNITS[matrix]
     if matrix == "W":  # every input is a force: the unit follows the row alone
-        cells = [[r, *[float(v) for v in X[i]], units[_kind(r), "l"]] for i, r in enumerate(rows)]
+        cells = [[r, *[float(v) for v in X[i]], matrix_entry_unit("W", r, cols[0])] for i, r in enumerate(rows)]
         return print_table(title, ["", *cols, "unit"], cells)
-    cells = [[r, *[f"{float(v):.4g} {units[_kind(r), _kind(c)]}" for c, v in zip(cols, X[i])]]
+    cells = [[r, *[f"{float(v):.4g} {matrix_entry_unit(matrix, r, c)}" for c, v in zip(cols, X[i])]]
              for i, r in enumerate(rows)]
     return print_table(title, ["", *cols], cells)
 

@@ -297,7 +297,8 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
     started = time.time()
     check_outputs(json_path=json_path, files={"--out": out}, suffixes={"--out": (".toml",)}, inputs={"STAGE": stage})
     model, num = yaw_options(formulation, numerics, pa_model)
-    st = load(stage, tuple(set_ or ()))
+    doc = load_stage(stage, tuple(set_ or ()))
+    st = load(doc)
     path = Path(out) if out is not None else Path(f"{st.name}-design.toml")
     check_outputs(json_path=json_path, files={"--out": path}, inputs={"STAGE": stage})
     space = space_from_table(
@@ -315,7 +316,7 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
     console.print(f"[dim]{n_combos} guide combination(s), balancing mass 0..{space.budget:g} kg, "
                   f"{len(space.stroke_positions())} stroke position(s), {formulation}[/]")
     res = optimise(st, space, model, num)
-    write_design(res, path, st.name)
+    write_design(res, path, st.name, document=doc)
     row = res.table11_row()
     rail_names = [name for name, _ in rail_list(st)]
     t11 = print_table(
@@ -359,7 +360,7 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
     }
     # the report: the tables printed, every candidate, the stage as given and the written design
     emit(payload, json_path=json_path, html_dir=html_dir,
-         report=Report(f"Design of {st.name}", stages=[load_stage(stage, tuple(set_ or ())), path],
+         report=Report(f"Design of {st.name}", stages=[doc, path],
                        results=[t11, versus, ("Candidates (best design of each guide combination)", res.candidates)],
                        errata_keys=["cho2022/table 11"], started=started))
 

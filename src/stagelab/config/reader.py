@@ -19,7 +19,7 @@ from stagelab.units import expected_text, parse_quantity
 __all__ = ["PROVENANCE", "Reader"]
 
 #: Allowed provenance tags of a quantity.
-PROVENANCE = ("paper", "assumed", "calibrated", "identified", "derived", "override")
+PROVENANCE = ("paper", "assumed", "calibrated", "identified", "designed", "derived", "override")
 
 _MISSING = object()
 

@@ -12,18 +12,27 @@ The writer keeps the keys and their order, writes
   (nested to any depth), with a blank line before each table header;
 - booleans, integers, floats (``repr``), strings (escaped) and lists of them inline.
 
-Comments of a file that was read are not kept (TOML readers drop them); a
-``header`` of ``#`` lines can be written at the top.
+A ``header`` of ``#`` lines can be written at the top.
+
+:func:`update` writes a changed copy of a file that was read instead: its
+keys, order, comments and units are kept (tomlkit), only the changed values
+are rewritten, each in the unit the file wrote it in and tagged with its new
+provenance (``designed``, ``identified``).
 """
 
 from __future__ import annotations
 
 import math
+import re
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-from stagelab.errors import StageConfigError
+import tomlkit
 
-__all__ = ["quantity", "tagged", "dumps"]
+from stagelab.errors import StageConfigError
+from stagelab.units import to_unit
+
+__all__ = ["quantity", "tagged", "dumps", "number_text", "Quantity", "DELETE", "APPEND", "update", "parse", "formatted"]
 
 _TAG_KEYS = frozenset({"value", "source", "note"})
 _ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\t": "\\t", "\r": "\\r"}
@@ -141,3 +150,145 @@ def dumps(data: Mapping[str, Any], header: Sequence[str] = ()) -> str:
     while body and body[0] == "":
         body.pop(0)
     return "\n".join(lines + body) + "\n"
+
+
+# ---------------------------------------------------------------------------
+# changing a file that was read, keeping what the user wrote
+# ---------------------------------------------------------------------------
+#: A change that removes its key.
+DELETE = object()
+#: The last path element of a change that appends a table to an array of tables.
+APPEND = "+"
+
+_NUMBER_THEN_UNIT = re.compile(r"^\s*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\s*(.*?)\s*$")
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A new value for a stage file: the number [``si_unit``], written in the unit the file used (else ``unit``)."""
+
+    value: float
+    si_unit: str
+    unit: str = ""
+
+
+def number_text(value: float) -> str:
+    """Shortest round-trip text of ``value`` after removing conversion noise (15 digits): ``4.9999999999999996`` -> ``5``."""
+    v = float(value)
+    if not math.isfinite(v):
+        raise StageConfigError(f"expected a finite number to write, received {value!r}")
+    text = repr(float(f"{v:.15g}"))
+    return text[:-2] if text.endswith(".0") else text
+
+
+def _written_unit(old: Any) -> str | None:
+    """The unit a stage file wrote a value in (``"17.8 kg"`` -> kg, ``0.8`` -> '' bare), None if not a quantity."""
+    if isinstance(old, Mapping) and "value" in old:
+        old = old["value"]
+    if isinstance(old, bool):
+        return None
+    if isinstance(old, (int, float)):
+        return ""
+    m = _NUMBER_THEN_UNIT.match(str(old)) if isinstance(old, str) else None
+    return m.group(1) if m else None
+
+
+def formatted(new: Any, old: Any) -> Any:
+    """``new`` as the file writes it: a :class:`Quantity` in the unit of ``old`` (the value it replaces, or None).
+
+    ``old`` ``"17.8 kg"`` gives kg, a bare number gives a bare number; without
+    an old value the quantity's own ``unit`` is used. Anything that is not a
+    :class:`Quantity` is returned as it is.
+    """
+    if not isinstance(new, Quantity):
+        return new
+    unit = _written_unit(old)
+    if unit is None:
+        unit = new.unit or new.si_unit
+    if unit == "":
+        return float(number_text(new.value)) if new.si_unit in ("", "1") else number_text(new.value)
+    shown = new.value if unit == new.si_unit else to_unit(new.value, new.si_unit, unit)
+    return f"{number_text(shown)} {unit}"
+
+
+def _node(doc: Any, path: Sequence[Any]) -> Any:
+    for part in path:
+        doc = doc[part]
+    return doc
+
+
+def _set(parent: Any, key: Any, new: Any, source: str, note: str) -> None:
+    old = parent[key] if (isinstance(key, int) or key in parent) else None
+    value = formatted(new, old)
+    if not note and old is not None:  # the provenance the value had, kept in the note
+        was = old.get("value") if isinstance(old, Mapping) else old
+        note = f"was {was}" + (f" ({old['source']})" if isinstance(old, Mapping) and old.get("source") else "")
+    if isinstance(old, Mapping) and "value" in old:
+        old["value"] = value
+        old["source"] = source
+        old["note"] = note
+        return
+    parent[key] = _inline(tagged(value, source, note))
+
+
+def _inline(mapping: Mapping[str, Any]) -> Any:
+    """``{value = ..., source = ...}`` on one line, as the stage files write provenance."""
+    table = tomlkit.inline_table()
+    table.update(mapping)
+    return table
+
+
+def update(text: str, changes: Mapping[tuple, Any], *, source: str, notes: Mapping[tuple, str] | None = None,
+           header: Sequence[str] = (), plain: Sequence[tuple] = ()) -> str:
+    """A changed copy of the stage-file ``text``: keys, order, comments and units kept.
+
+    Parameters
+    ----------
+    text : str
+        The file as read.
+    changes : mapping of path -> value
+        A path is a tuple of keys and array indices (``("platform", "point_masses", 0, "mass")``);
+        a value is a :class:`Quantity` (written in the unit the file used), any
+        TOML value, or :data:`DELETE`. A path ending in :data:`APPEND` appends
+        its mapping to that array of tables (created if missing).
+    source : str
+        Provenance tag of every changed quantity (``"designed"``).
+    notes : mapping of path -> str, optional
+        The note of a changed value (default: ``"was <old value> (<old source>)"``).
+    header : sequence of str
+        Comment lines written above the file's own.
+    plain : sequence of path
+        Changes written as they are, without a provenance table (names, guide models, flags).
+
+    Returns
+    -------
+    str
+    """
+    doc = tomlkit.parse(text)
+    notes = notes or {}
+    for path, new in changes.items():
+        try:
+            parent = _node(doc, path[:-1])
+        except (KeyError, IndexError):
+            raise StageConfigError(f"cannot change {'.'.join(map(str, path))}: the file has no such table",
+                                   ".".join(map(str, path))) from None
+        key = path[-1]
+        if key == APPEND:
+            parent.append(tomlkit.table())
+            for k, v in new.items():
+                parent[-1][k] = _inline(v) if isinstance(v, Mapping) else v
+        elif new is DELETE:
+            if key in parent:
+                del parent[key]
+        elif path in plain or isinstance(new, (bool, str)) and not isinstance(new, Quantity):
+            parent[key] = new
+        else:
+            _set(parent, key, new, source, notes.get(path, ""))
+    body = tomlkit.dumps(doc)
+    lines = [f"# {h}" if h else "#" for h in header]
+    return "\n".join(lines + [body]) if lines else body
+
+
+def parse(text: str) -> dict[str, Any]:
+    """The plain data of TOML ``text`` (what a stage loader reads), for checking a written file."""
+    return tomlkit.parse(text).unwrap()

@@ -47,13 +47,13 @@ import numpy as np
 
 from scipy import optimize
 
-from stagelab.config import Reader
+from stagelab.config import Reader, StageDocument
 from stagelab.errors import ModelError, StageConfigError
 from stagelab.fileio import atomic_write_text
 from stagelab.lmstage.metrics import yaw_error
 from stagelab.lmstage.options import Numerics, YawModel
 from stagelab.lmstage.params import LMStage, PointMass
-from stagelab.lmstage.stagefile import stage_to_toml
+from stagelab.lmstage.stagefile import stage_as_edit, stage_to_toml
 from stagelab.lmstage.studies import SIMPLY_SUPPORTED, evaluate_stages, rail_list, set_guide
 from stagelab.physics.guides import catalog
 
@@ -479,8 +479,15 @@ def optimise(
     )
 
 
-def write_design(result: DesignResult, path: str | Path, source: str = "") -> Path:
-    """Write the optimised stage (travelling mass at the worst-case stroke position) as a stage TOML, atomically."""
+def write_design(result: DesignResult, path: str | Path, source: str = "", document: StageDocument | None = None) -> Path:
+    """Write the optimised stage (travelling mass at the worst-case stroke position) as a stage TOML, atomically.
+
+    With the ``document`` the design started from, the file is that document
+    with the designed values written in (:func:`stagelab.lmstage.stagefile.stage_as_edit`:
+    its keys, comments, units and provenance kept, new values tagged
+    ``designed``); otherwise, or if such an edit cannot express the design,
+    the whole stage is written by :func:`stagelab.lmstage.stagefile.stage_to_toml`.
+    """
     st = result.stage
     row = result.table11_row()
     name = f"{st.name}-design" if not st.name.endswith("-design") else st.name
@@ -499,8 +506,12 @@ def write_design(result: DesignResult, path: str | Path, source: str = "") -> Pa
         + (" (= the worst case)." if result.worst_phase == "acceleration" else "; the worst case is in the deceleration phase."),
         f"CM over the stroke: {result.cm_range[0] * 100:.4g} % .. {result.cm_range[1] * 100:.4g} %.",
     ]
-    text = stage_to_toml(st, header)
-    return atomic_write_text(path, text)
+    header.append('Values the design changed are tagged source = "designed"; everything else is the input file.')
+    text = None
+    if document is not None:
+        text = stage_as_edit(document, result.stage, source="designed", header=header, name=name,
+                             description=st.description)
+    return atomic_write_text(path, text if text is not None else stage_to_toml(st, header[:-1]))
 
 
 def space_from_table(stage: LMStage, table: Mapping[str, Any] | None = None, **overrides: Any) -> DesignSpace:

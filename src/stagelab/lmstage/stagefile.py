@@ -3,7 +3,9 @@
 - :func:`load`: a bundled stage name or a path (plus ``"dotted.key=VALUE"``
   overrides) -> validated :class:`~stagelab.lmstage.params.LMStage`;
 - :func:`read_lmstage`: a parsed :class:`~stagelab.config.StageDocument` -> LMStage;
-- :func:`stage_to_toml`: LMStage -> stage-file text that reads back to the same stage.
+- :func:`stage_to_toml`: LMStage -> stage-file text that reads back to the same stage;
+- :func:`stage_as_edit`: LMStage -> the text of the file it was derived from, with
+  only what differs rewritten (keys, comments and units of the file kept).
 
 The schema is in :mod:`stagelab.lmstage.params`.
 """
@@ -16,14 +18,15 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 from stagelab.config import Reader, StageDocument, load_stage
-from stagelab.config.toml_writer import dumps, quantity
+from stagelab.config import toml_writer
+from stagelab.config.toml_writer import DELETE, Quantity, dumps, quantity
 from stagelab.errors import ModelError, StageConfigError
 from stagelab.lmstage.params import STUDY_TABLES, Block, Drive, LMStage, NamedPoint, Platform, PointMass
 from stagelab.physics.guides import catalog
 from stagelab.physics.guides import guide as _guide
 from stagelab.physics.profiles import G_CHO2022, Trapezoidal
 
-__all__ = ["load", "read_lmstage", "stage_to_toml"]
+__all__ = ["load", "read_lmstage", "stage_to_toml", "stage_as_edit"]
 
 #: Point names with a fixed meaning in :func:`stagelab.lmstage.metrics.point_xy`.
 _RESERVED_POINTS = ("cm", "centre", "drive")
@@ -348,3 +351,108 @@ def stage_to_toml(stage: LMStage, header: Sequence[str] = ()) -> str:
         "rails": [_rail_table(rail, blocks, cat) for rail, blocks in stage.rails().items()],
     }
     return dumps(data, header)
+
+
+#: Keys of a rail or block that choose its lateral stiffness (replaced together when the guide changes).
+_STIFFNESS_KEYS = ("guide", "stiffness", "vertical_stiffness", "simply_supported")
+
+
+def _close(a: float | None, b: float | None) -> bool:
+    if a is None or b is None:
+        return a is b
+    return math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-15)
+
+
+def _mass_changes(orig: LMStage, new: LMStage, changes: dict) -> None:
+    """Point masses (changed, or added at the end) and an explicit centre of mass."""
+    old_pms, new_pms = orig.platform.point_masses, new.platform.point_masses
+    for i, pm in enumerate(new_pms):
+        if i >= len(old_pms):
+            changes[("platform", "point_masses", toml_writer.APPEND)] = {
+                "name": pm.name, **{k: toml_writer.tagged(_formatted(getattr(pm, k), si, unit), "designed")
+                                    for k, si, unit in (("mass", "kg", "kg"), ("x", "m", "mm"), ("y", "m", "mm"))}}
+            continue
+        for key, si, unit in (("mass", "kg", "kg"), ("x", "m", "mm"), ("y", "m", "mm")):
+            if not _close(getattr(pm, key), getattr(old_pms[i], key)):
+                changes[("platform", "point_masses", i, key)] = Quantity(getattr(pm, key), si, unit)
+    cm_old, cm_new = orig.platform.centre_of_mass_y, new.platform.centre_of_mass_y
+    if not _close(cm_old, cm_new):
+        changes[("platform", "centre_of_mass_y")] = DELETE if cm_new is None else Quantity(cm_new, "m", "mm")
+
+
+def _formatted(value: float, si_unit: str, unit: str) -> str:
+    return toml_writer.formatted(Quantity(value, si_unit, unit), None)
+
+
+def _rail_changes(doc: StageDocument, orig: LMStage, new: LMStage, changes: dict) -> None:
+    """Each rail's guide model (at rail level, block-level choices removed), damping and parallelism."""
+    file_rails = doc.data.get("rails", [])
+    for i, ((_, old_blocks), (_, blocks)) in enumerate(zip(orig.rails().items(), new.rails().items())):
+        rail = file_rails[i]
+        key = lambda b: (b.guide, b.simply_supported, b.stiffness, b.vertical_stiffness)  # noqa: E731
+        if [key(b) for b in blocks] != [key(b) for b in old_blocks]:
+            first = blocks[0]
+            if any(key(b) != key(first) for b in blocks):
+                raise ModelError("the blocks of one rail got different guides; cannot write them per rail")
+            for k in _STIFFNESS_KEYS:
+                if k in rail:
+                    changes[("rails", i, k)] = DELETE
+                for j, block in enumerate(rail.get("blocks", [])):
+                    if k in block:
+                        changes[("rails", i, "blocks", j, k)] = DELETE
+            if first.simply_supported:
+                changes[("rails", i, "guide")] = rail.get("guide") or old_blocks[0].guide or DELETE
+                changes[("rails", i, "simply_supported")] = True
+            else:
+                changes[("rails", i, "guide")] = first.guide
+        if blocks[0].damping > 0 and not _close(blocks[0].damping, old_blocks[0].damping):
+            changes[("rails", i, "damping")] = Quantity(blocks[0].damping, "N*s/m", "N*s/mm")
+        xmax = max(blocks, key=lambda b: b.x)
+        old_xmax = max(old_blocks, key=lambda b: b.x)
+        if not _close(xmax.rail_offset, old_xmax.rail_offset):
+            changes[("rails", i, "parallelism")] = Quantity(-xmax.rail_offset, "m", "um")
+
+
+def _same(a: LMStage, b: LMStage) -> bool:
+    """The two stages agree in every number the yaw model reads (to 1e-12)."""
+    def numbers(st: LMStage) -> list:
+        pf = st.platform
+        out = [pf.length, pf.width, pf.mass, pf.centre_of_mass_y, st.drive.offset, st.mu, st.gravity]
+        out += [v for pm in pf.point_masses for v in (pm.mass, pm.x, pm.y)]
+        out += [v for bl in st.blocks for v in (bl.x, bl.y, bl.stiffness, bl.damping, bl.vertical_stiffness,
+                                                bl.rail_offset, float(bl.simply_supported))]
+        return out
+    na, nb = numbers(a), numbers(b)
+    return len(na) == len(nb) and all(_close(x, y) for x, y in zip(na, nb))
+
+
+def stage_as_edit(doc: StageDocument, stage: LMStage, *, source: str, header: Sequence[str] = (),
+                  name: str | None = None, description: str | None = None) -> str | None:
+    """``stage`` written as an edit of the file ``doc`` was read from: the user's next input.
+
+    Only what differs from the stage of ``doc`` is rewritten (point masses and
+    an explicit centre of mass, each rail's guide, damping and parallelism), in
+    the units the file wrote and tagged ``source``; everything else (keys such
+    as ``fo``, comments, provenance, per-rail settings) stays as the file has it.
+
+    Returns
+    -------
+    str or None
+        The text, which reads back to ``stage``; None when ``doc`` has no file
+        or the edit would not read back to ``stage`` (write :func:`stage_to_toml` then).
+    """
+    if doc.source is None or doc.overrides:
+        return None
+    text = Path(doc.source).read_text(encoding="utf-8-sig")
+    orig = read_lmstage(doc)
+    changes: dict = {}
+    if name is not None:
+        changes[("name",)] = name
+    if description is not None:
+        changes[("description",)] = description
+    _mass_changes(orig, stage, changes)
+    _rail_changes(doc, orig, stage, changes)
+    out = toml_writer.update(text, changes, source=source, header=header,
+                             plain=[k for k in changes if k[-1] in ("name", "description", "guide", "simply_supported")])
+    back = read_lmstage(StageDocument(name or doc.name, "lmstage", toml_writer.parse(out)))
+    return out if _same(back, stage) else None

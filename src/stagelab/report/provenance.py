@@ -44,7 +44,7 @@ DEPENDENCIES = (
     "jinja2",
 )
 
-PROVENANCE_ORDER = ("paper", "assumed", "calibrated", "identified", "derived", "override", "not stated")
+PROVENANCE_ORDER = ("paper", "assumed", "calibrated", "identified", "designed", "derived", "override", "not stated")
 
 #: Keys of a stage file shown in its header rather than as parameters.
 _STAGE_META = ("kind", "name", "description", "reference")

@@ -44,6 +44,7 @@ __all__ = [
     "stiction_matrices",
     "param_vector",
     "paper_matrices",
+    "matrix_entry_unit",
 ]
 
 REGIMES = ("stiction", "sliding", "full", "presliding")
@@ -53,6 +54,36 @@ _IDENT_INDEX = np.array([PARAM_NAMES.index(n) for n in IDENT_PARAM_NAMES])
 _REDUCED_COORDS = ("y1", "y2", "theta")
 _FULL_COORDS = ("y1", "yc1", "y2", "yc2", "theta")
 _INPUTS = ("F_a", "F_b", "F_c")
+
+#: SI unit of an entry of M, K, D (Eq. (23)) and W_r (Eq. (24)) by (row, column) kind: "l" a length
+#: coordinate or a force input, "a" an angle (theta).
+_ENTRY_UNITS = {
+    "M": {("l", "l"): "kg", ("l", "a"): "kg m", ("a", "l"): "kg m", ("a", "a"): "kg m^2"},
+    "K": {("l", "l"): "N/m", ("l", "a"): "N/rad", ("a", "l"): "N", ("a", "a"): "N m/rad"},
+    "D": {("l", "l"): "N s/m", ("l", "a"): "N s/rad", ("a", "l"): "N s", ("a", "a"): "N m s/rad"},
+    "W": {("l", "l"): "-", ("l", "a"): "-", ("a", "l"): "m", ("a", "a"): "m"},
+}
+
+
+def matrix_entry_unit(matrix: str, row: str, column: str) -> str:
+    """The SI unit of one entry of the model's matrices.
+
+    Parameters
+    ----------
+    matrix : {"M", "K", "D", "W"}
+        Mass, stiffness, damping matrix (Eq. (23)) or input matrix W_r (Eq. (24)).
+    row, column : str
+        Coordinate names (``y1``, ``yc1``, ``theta``) or, for W's columns, inputs (``F_a``).
+
+    Returns
+    -------
+    str
+        E.g. ``"kg m"`` for M[y1, theta]; ``"-"`` for a dimensionless entry.
+    """
+    def kind(name: str) -> str:
+        return "a" if name.startswith("theta") else "l"
+
+    return _ENTRY_UNITS[matrix.upper()[0]][kind(row), kind(column)]
 
 
 def linear_matrices_from_vector(p, regime: str = "stiction", *, r_v: float = 0.0, cart_mass: bool = False):

@@ -18,7 +18,7 @@ from stagelab.dualstage.control.controller import (FS_PAPER, TABLE1_NOTCHES, ana
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.pechgraber2025.paper import CONTROL, TABLE1_CONTROLLER, TOL
-from stagelab.results import Cell, Table, relative_error
+from stagelab.results import Cell, Table, relative_error, stated_unit
 from stagelab.plots.control import decoupled_plant_figure, loops_figure
 
 __all__ = ["tables", "figures"]
@@ -138,7 +138,7 @@ def _statements_table(ctrl, fcs: list[float]) -> Table:
     return Table.from_cells("control_statements", "Statements of Secs. 5-6.1 on the control design",
                             ["statement", "paper", "stagelab", "status"], list(rows), cells,
                             "rows marked 'not reproducible' concern measured structural dynamics absent from the "
-                            "rigid-body linear model")
+                            "rigid-body linear model", row_units=[stated_unit(r["statement"]) for r in rows])
 
 
 def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Table]:

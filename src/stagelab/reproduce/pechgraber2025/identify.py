@@ -113,7 +113,7 @@ def _nonlinear_table() -> Table:
     return Table.from_cells("identification_nonlinear_rig",
                             "Stiction-model fit to the nonlinear stand-in rig (dynamic LuGre carts, assumed)",
                             ["parameter", "unit", "truth", "estimate", "std", "rel_error"], rows,
-                            [Cell(predicted=True)] * len(rows), note)
+                            [Cell(predicted=True)] * len(rows), note, row_units=[r.get("unit", "-") for r in rows])
 
 
 def _workflow_cell(*rel_errors: float | None) -> Cell:

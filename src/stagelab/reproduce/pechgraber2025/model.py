@@ -18,9 +18,10 @@ import numpy as np
 from stagelab.dualstage import DualStage, linear_model, load, paper_matrices
 from stagelab.dualstage.model import equations as model_equations
 from stagelab.dualstage.model.analysis import gravity_preload_effect, linearisation_check, modes
+from stagelab.dualstage.model.linear import matrix_entry_unit
 from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.pechgraber2025.paper import TOL
-from stagelab.results import Cell, Table, relative_error
+from stagelab.results import Cell, Table, relative_error, stated_unit
 from stagelab.plots.dualstage import friction_figure
 
 __all__ = ["tables", "figures", "matrix_comparison", "modal_table", "claims_table", "friction_curve",
@@ -130,9 +131,10 @@ def matrix_comparison(stage: DualStage | None = None) -> Table:
     note = (f"{n['agrees']} entries agree, {n_bad} printed wrong, {n['missing in print']} missing in the print; derived "
             "from the SymPy Lagrangian model (Eq. (21)) linearised at rest; see docs/errata.md. The sliding D "
             "(r_v + 4 d2/B^2 on y1, y2; d1 drops out) is not printed at all")
+    units = [matrix_entry_unit(r["matrix"], *r["entry"].split(",")) for r in rows]
     return Table.from_cells("matrices", "Eqs. (23)-(25): printed vs derived matrix entries (SI)",
                             ["matrix", "entry", "paper", "derived", "rel_error", "status", "derived_expression"],
-                            rows, cells, note)
+                            rows, cells, note, row_units=units)
 
 
 def modal_table(stage: DualStage | None = None) -> Table:
@@ -204,7 +206,8 @@ def claims_table(stage: DualStage | None = None) -> Table:
     rows, cells = zip(*(_claim(*c) for c in checks))
     return Table.from_cells("model_claims", "Claims on the [Pechgraber2025] model, checked",
                             ["claim", "check", "value", "reference", "status"], list(rows), cells,
-                            "each claim checked with the bundled stage (Table 1)")
+                            "each claim checked with the bundled stage (Table 1)",
+                            row_units=[stated_unit(r["check"]) for r in rows])
 
 
 def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Table]:

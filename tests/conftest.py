@@ -84,6 +84,8 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
     "tests/app/test_app_browser.py": "*",
     "tests/app/test_app_callbacks.py": "*",  # the web app's pages driven as a user drives them
     "tests/test_report_cli.py": "*",
+    "tests/test_table_units.py": ("test_every_numeric_column_of_a_command_has_a_unit",
+                                  "test_identification_tables_have_units"),
     # reproduction sections: the papers' tables
     "tests/dualstage/test_reproduce_control.py": "*",
     "tests/dualstage/test_reproduce_identify.py": "*",

@@ -30,6 +30,7 @@ from stagelab.dualstage.control.controller import (
     tune_control,
 )
 from stagelab.errors import StageConfigError
+from stagelab.results import Table
 from stagelab.linear.frd import read_frd_csv
 from stagelab.plots.control import loops_figure
 
@@ -58,12 +59,12 @@ def _check_fs(fs: float) -> float:
     return fs
 
 
-def _print_loop_table(analysis, title: str) -> None:
+def _print_loop_table(analysis, title: str) -> "Table":
     cols = ["regime", "channel", "crossover [Hz]", "PM [deg]", "GM [dB]", "modulus margin [-]", "stable"]
     rows = [[r["regime"], r["channel"], r["crossover_hz"], r["phase_margin_deg"], r["gain_margin_db"],
              r["modulus_margin"], "yes" if r["stable"] else "NO"] for r in analysis.rows()]
     cap = f"MIMO closed loop with the full coupled D': {'stable' if analysis.all_mimo_stable else 'UNSTABLE'}"
-    print_table(title, cols, rows, caption=cap)
+    return print_table(title, cols, rows, caption=cap)
 
 
 def _warn_unstable(analysis) -> None:
@@ -98,7 +99,7 @@ def loop(
     ctrl = build_control(st)
     a = analyze_loops(ctrl, discrete=discrete, fs=fs, delay=delay)
     kind = f"discrete, fs = {fs:g} Hz{', delay' if delay else ''}" if discrete else "continuous"
-    _print_loop_table(a, f"Loop analysis of {st.name}, Table 1 controller ({kind})")
+    loop_table = _print_loop_table(a, f"Loop analysis of {st.name}, Table 1 controller ({kind})")
     chk = ctrl.blend_check()
     console.print(f"cross-fade (Eq. (28)): smallest singular value over the blend {chk.min_sv_measurement:.4g} "
                   f"(U^-1) at gamma = {chk.gamma_measurement:.3g}, {chk.min_sv_force:.4g} (W_r^-1 U^-T); endpoints "
@@ -109,8 +110,7 @@ def loop(
     emit(payload, json_path=json_path, plot_path=plot_path, html_dir=html_dir,
          figure=lambda: _figure(ctrl, a, discrete, fs, delay),
          report=Report(f"Loop analysis of {st.name}", stages=[stage],
-                       results=[("Loop table", a.rows()), ("MIMO stable", {"mimo_stable": a.all_mimo_stable})],
-                       errata_keys=["pechgraber2025"], started=started))
+                       results=[loop_table], errata_keys=["pechgraber2025/control"], started=started))
 
 
 @handle_errors
@@ -164,11 +164,11 @@ def tune(
                        "design_crossover_hz": r.margins.crossover_hz,
                        "design_phase_margin_deg": r.margins.phase_margin_deg}
         rows.append([name, p.kp, p.ki, p.kd, p.tf, r.margins.crossover_hz, r.margins.phase_margin_deg])
-    print_table(f"Tuned PID (Eq. (31)) for fc = {fc:g} Hz, PM = {pm:g} deg on {on}",
+    gains_table = print_table(f"Tuned PID (Eq. (31)) for fc = {fc:g} Hz, PM = {pm:g} deg on {on}",
                 ["channel", "kp [1/s^2]", "kI [1/s^3]", "kd [1/s]", "Tt [s]", "fc [Hz]", "PM [deg]"], rows,
                 caption="gains of the unit-mass decoupled channel: force per modal mass and coordinate")
     a = analyze_loops(ctrl, discrete=discrete, fs=fs, delay=delay)
-    _print_loop_table(a, "Loop table with the tuned controller")
+    loop_table = _print_loop_table(a, "Loop table with the tuned controller")
     _warn_unstable(a)
     frd_loop = None
     if auto_notch is not None:
@@ -194,8 +194,7 @@ def tune(
     emit(payload, json_path=json_path, plot_path=plot_path, html_dir=html_dir,
          figure=lambda: _figure(ctrl, a, discrete, fs, delay),
          report=Report("Tuned controller", stages=[stage],
-                       results=[("Gains", [{"channel": k, **v} for k, v in gains.items()]), ("Loop table", a.rows())],
-                       errata_keys=["pechgraber2025"], started=started))
+                       results=[gains_table, loop_table], errata_keys=["pechgraber2025/control"], started=started))
 
 
 @handle_errors
@@ -231,14 +230,14 @@ def export(
     doc["meta"]["controller"] = source
     path = write_doc(out, doc) if fmt == "json" else write_c_header(out, doc, prefix=prefix)
     rows = [[ch, c["n_sections"]] for ch, c in doc["channels"].items()]
-    print_table(f"Exported controller ({source}, fs = {fs:g} Hz) -> {path}", ["channel", "SOS sections [-]"], rows,
+    export_table = print_table(f"Exported controller ({source}, fs = {fs:g} Hz) -> {path}", ["channel", "SOS sections [-]"], rows,
                 caption="matrices: " + ", ".join(doc["matrices"]))
     summary = {"out": str(path), "format": fmt, "fs_hz": fs, "delay": delay, "controller": source,
                "channels": {ch: c["n_sections"] for ch, c in doc["channels"].items()},
                "matrices": list(doc["matrices"]), "scalars": doc["scalars"]}
     emit(summary, json_path=json_path, html_dir=html_dir,
-         report=Report("Exported controller", stages=[stage], results=[("Export", summary)],
-                       errata_keys=["pechgraber2025"], started=started))
+         report=Report("Exported controller", stages=[stage], results=[export_table, ("Export", summary)],
+                       errata_keys=["pechgraber2025/control"], started=started))
 
 
 def register(group: typer.Typer) -> None:

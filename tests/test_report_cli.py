@@ -46,7 +46,7 @@ def test_design_html(tmp_path):
 
 def test_repeatability_html(tmp_path):
     text = _report(tmp_path, ["repeatability", "cho2022-xstage", "--cycles", "3", "--points", "3", "--seed", "4"])
-    assert "sigma_x_um" in text and "seed = 4" in text
+    assert "sigma x [um]" in text and "seed = 4" in text
 
 
 def test_simulate_data_and_frf_html(tmp_path):

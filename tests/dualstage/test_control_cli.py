@@ -213,4 +213,4 @@ def test_loop_html_report(app, tmp_path):
     r = CliRunner().invoke(app, ["dualstage", "loop", "--html", str(tmp_path)])
     assert r.exit_code == 0, r.output
     text = (tmp_path / "index.html").read_text()
-    assert "crossover_hz" in text and "data:image/png;base64," in text
+    assert "crossover [Hz]" in text and "data:image/png;base64," in text

@@ -289,3 +289,18 @@ def test_stagelab_frd_is_read_like_its_arrays():
     fz = np.linspace(1.0, 500.0, 200)
     md = loop_margins(FRD(fz, np.asarray(Gz(np.exp(2j * np.pi * fz * 1e-3))).ravel(), dt=1e-3))
     assert md.gain_margin_hz == pytest.approx(500.0) and md.gain_margin_db == pytest.approx(20 * math.log10(2))
+
+
+def test_modulus_minima_of_a_companion_form_realisation_are_not_rounding_noise():
+    # ct.ss of this transfer function is a companion form whose response is rounded to ~1e-6 unbalanced:
+    # |1 + L| ~ 1.0014 below 1e-4 Hz then showed thousands of noise minima
+    G = ct.tf([1.67e8, 9.719e5, 1.596e5, 2137, 37.42], [1, -18.55, 2506, 427, 6.068e4, 2.613e4])
+    m = loop_margins(ct.ss(G))
+    sm = ct.stability_margins(G, returnall=True)[2]
+    assert np.allclose(m.modulus_margins, sm, rtol=1e-7)
+
+
+def test_a_loop_through_minus_one_has_a_modulus_margin_of_zero():
+    m = loop_margins(4 / S**2)  # 1 + L = 0 at w = 2 rad/s
+    assert m.modulus_margins[0] < 1e-10
+    assert m.modulus_margins_hz[0] * 2 * math.pi == pytest.approx(2.0, rel=1e-10)

@@ -351,6 +351,9 @@ def _lti_matrices(obj, name):
         raise StageConfigError(f"cannot realise the {type(obj).__name__} as a state-space system ({exc}); "
                                "expected a proper system", key=name) from None
     A, B, C, D = (np.asarray(m, dtype=float) for m in (sys_ss.A, sys_ss.B, sys_ss.C, sys_ss.D))
+    if A.size:  # diagonal similarity balancing: a companion-form realisation loses up to 1e-6 of its response
+        _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+        A, B, C = A * scale[None, :] / scale[:, None], B / scale[:, None], C * scale[None, :]
     return A, B, C, D, dt
 
 

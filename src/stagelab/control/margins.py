@@ -232,9 +232,12 @@ def _modulus_minima(resp, x, L):
         idx = idx[prom > _PROMINENCE * (1.0 + d[idx])]
     xs, vs = [], []
     for i in idx:
-        res = optimize.minimize_scalar(lambda t: abs(1.0 + _evalx(resp, t)), bounds=(x[i - 1], x[i + 1]),
-                                       method="bounded", options={"xatol": 1e-12})
-        xm, vm = (float(res.x), float(res.fun)) if res.fun <= d[i] else (float(x[i]), float(d[i]))
+        # in the offset t from the grid point: the bounded search's tolerance grows with |t|, not with |log f|
+        # (a loop touching -1 would otherwise keep |1 + L| ~ 1e-8)
+        res = optimize.minimize_scalar(lambda t, x0=x[i]: abs(1.0 + _evalx(resp, x0 + t)),
+                                       bounds=(x[i - 1] - x[i], x[i + 1] - x[i]), method="bounded",
+                                       options={"xatol": 1e-12})
+        xm, vm = (float(x[i] + res.x), float(res.fun)) if res.fun <= d[i] else (float(x[i]), float(d[i]))
         xs.append(xm)
         vs.append(vm)
     return xs, vs, d

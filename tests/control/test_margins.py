@@ -304,3 +304,16 @@ def test_a_loop_through_minus_one_has_a_modulus_margin_of_zero():
     m = loop_margins(4 / S**2)  # 1 + L = 0 at w = 2 rad/s
     assert m.modulus_margins[0] < 1e-10
     assert m.modulus_margins_hz[0] * 2 * math.pi == pytest.approx(2.0, rel=1e-10)
+
+
+@pytest.mark.filterwarnings("ignore:stability_margins. Falling back:UserWarning")
+def test_modulus_minima_of_a_discrete_loop_with_poles_crowding_z_1_are_not_rounding_noise():
+    # its polynomials cancel to ~1e-6 near z = 1: |1 + L| ~ 7.48 there is flat up to rounding
+    dt = 1.365e-3
+    G = ct.tf(2.44e-7 * np.poly(np.roots([2.44e-07, 2.455e-07, -2.409e-07, -2.424e-07])),
+              np.poly([0.99998256, 0.99943447, 0.90298723]), dt)
+    m = loop_margins(G)
+    sm, wms = ct.stability_margins(G, returnall=True)[2::3]
+    assert len(m.modulus_margins) == 1
+    assert m.modulus_margins[0] == pytest.approx(sm[0], rel=1e-8)
+    assert 2 * math.pi * m.modulus_margins_hz[0] == pytest.approx(wms[0], rel=1e-3)

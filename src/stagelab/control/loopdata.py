@@ -144,6 +144,9 @@ class Response:
         LTI); NaN when unknown.
     interpolation : str
         How data are interpolated ("" when exact).
+    rounding : callable or None
+        ``f_hz -> `` relative rounding error of ``func`` [-], where it is known
+        (a transfer function evaluated from its polynomials); None otherwise.
     """
 
     func: Callable
@@ -155,6 +158,7 @@ class Response:
     dc: complex = complex(math.nan, math.nan)
     top: complex = complex(math.nan, math.nan)
     interpolation: str = ""
+    rounding: Callable | None = None
 
     @property
     def band(self) -> tuple[float, float] | None:
@@ -178,6 +182,7 @@ class Response:
             dc=self.dc * f0,
             top=self.top * ft,
             interpolation=self.interpolation,
+            rounding=self.rounding,
         )
 
 
@@ -437,7 +442,23 @@ def _tf_model(obj):
     roots = [np.roots(q) for row in nums + dens for q in row if q.size > 1]
     inf = np.array([[n[0] / d[0] if n.size == d.size and n.size else 0.0 for n, d in zip(rn, rd)]
                     for rn, rd in zip(nums, dens)], dtype=complex)
-    return ev, roots, inf
+    return ev, roots, inf, (_polyval_rounding(nums[0][0], dens[0][0]) if obj.ninputs == obj.noutputs == 1 else None)
+
+
+def _polyval_rounding(num: np.ndarray, den: np.ndarray) -> Callable:
+    """Relative rounding error of ``num(x) / den(x)`` evaluated by Horner's rule, ``x -> [-]``.
+
+    ``eps (sum |a_k| |x|^k / |a(x)| + sum |b_k| |x|^k / |b(x)|)``: large where the
+    polynomials cancel, e.g. a discrete loop near ``z = 1`` with poles crowding it.
+    """
+    an, ad = np.abs(num), np.abs(den)
+
+    def rel(x):
+        r = np.abs(x)
+        with np.errstate(all="ignore"):
+            return np.finfo(float).eps * (np.polyval(an, r) / np.abs(np.polyval(num, x))
+                                          + np.polyval(ad, r) / np.abs(np.polyval(den, x)))
+    return rel
 
 
 def _ss_model(obj, name):
@@ -447,7 +468,7 @@ def _ss_model(obj, name):
         roots.append(_lti_zeros(A, B, C, D))
     elif A.size and C.shape[0] == B.shape[1]:  # closed-loop poles: where 1 + l_i has its zeros
         roots.append(np.linalg.eigvals(A - B @ np.linalg.solve(np.eye(C.shape[0]) + D, C)))
-    return (lambda x: _ss_eval(A, B, C, D, x)), roots, D.astype(complex)
+    return (lambda x: _ss_eval(A, B, C, D, x)), roots, D.astype(complex), None
 
 
 def _lti_response(obj, fs, name, channel) -> Response:
@@ -465,7 +486,7 @@ def _lti_response(obj, fs, name, channel) -> Response:
     if mimo and (p != m or channel is None):
         raise StageConfigError(f"expected a SISO system, or a square MIMO loop with a channel, received "
                                f"{p} outputs x {m} inputs", key=name)
-    ev, roots, at_inf = _tf_model(obj) if _is_control(obj, "TransferFunction") else _ss_model(obj, name)
+    ev, roots, at_inf, rounding = _tf_model(obj) if _is_control(obj, "TransferFunction") else _ss_model(obj, name)
 
     def point(f):
         f = np.asarray(f, dtype=float)
@@ -479,7 +500,9 @@ def _lti_response(obj, fs, name, channel) -> Response:
         top = _probe(func, 0.5 * fs)
     else:  # s -> inf
         top = complex(_loop_at_a_time(at_inf[None], channel)[0]) if mimo else complex(at_inf[0, 0])
-    return Response(func, "lti", fs=fs, features_hz=fz, dampings=zeta, dc=dc, top=top)
+    if rounding is not None:
+        rounding = (lambda f, r=rounding: r(2j * np.pi * f if dt is None else np.exp(2j * np.pi * f * dt)))
+    return Response(func, "lti", fs=fs, features_hz=fz, dampings=zeta, dc=dc, top=top, rounding=rounding)
 
 
 def _loop_at_a_time(G, channel) -> np.ndarray:

@@ -43,6 +43,7 @@ _ZERO_LOG = 1e-12  # |log|L|| below this is a gain crossing sample [-]
 _ZERO_ARG = 1e-12  # |arg(-L)| below this is a phase crossing sample [rad]
 _REAL_TOL = 1e-9  # |Im L| <= tol |L| at f = 0 / Nyquist: real
 _PROMINENCE = 1e-10  # least relative depth of a local minimum of |1 + L| [-]
+_ROUNDING_MARGIN = 100.0  # ... and least depth in units of the response's rounding error [-]
 
 
 def frequency_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
@@ -225,11 +226,16 @@ def _end_crossings(resp: Response):
 def _modulus_minima(resp, x, L):
     """Interior local minima of ``|1 + L|``, refined: ``(x, value)`` lists."""
     d = np.abs(1.0 + L)
-    # local minima standing out of the rounding noise of a flat |1 + L| (an all-pass loop)
+    # local minima standing out of the rounding noise of a flat |1 + L| (an all-pass loop, or a transfer
+    # function whose polynomials cancel, e.g. discrete poles crowding z = 1)
     idx, _ = signal.find_peaks(-d)
     if idx.size:
         prom = signal.peak_prominences(-d, idx)[0]
-        idx = idx[prom > _PROMINENCE * (1.0 + d[idx])]
+        floor = _PROMINENCE * (1.0 + d[idx])
+        if resp.rounding is not None:
+            with np.errstate(all="ignore"):
+                floor = np.fmax(floor, _ROUNDING_MARGIN * np.abs(L[idx]) * resp.rounding(np.exp(x[idx])))
+        idx = idx[prom > floor]
     xs, vs = [], []
     for i in idx:
         # in the offset t from the grid point: the bounded search's tolerance grows with |t|, not with |log f|

@@ -231,3 +231,23 @@ def test_python_control_margin_phase_crossover_frequencies(name):
     neg.sort()
     assert_allclose([TWO_PI * f for f in m.phase_crossovers_hz], [w for w, _ in neg], atol=case["atol"])
     assert_allclose([-(10 ** (-g / 20)) for g in m.gain_margins_db], [g for _, g in neg], atol=case["atol"])
+
+
+def test_discrete_phase_crossover_at_nyquist_is_reported():
+    """L(z) = 0.5/z is -0.5 at z = -1: gain margin 2 at Nyquist (python-control 0.10.2 lists none,
+    its z-plane filter keeps 0 <= arg z < pi only)."""
+    m = loop_margins(ct.tf([0.5], [1, 0], 1e-3))
+    assert m.phase_crossovers_hz == (500.0,)
+    assert m.gain_margin_db == pytest.approx(20 * math.log10(2), abs=1e-12)
+
+
+def test_frd_phase_crossover_across_a_resonance_between_samples_is_found():
+    """A zeta = 0.004 mode between two samples of a 100-per-decade FRD: the phase passes -180 deg while Re L
+    changes sign within the interval (python-control 0.10.2 drops it: it tests Re L <= 0 at the left sample)."""
+    G = ct.tf([4.788, 1.276], [0.1865, 1.499, 3.013, 2.688, 4.733, 0])
+    exact = loop_margins(G)
+    w = np.geomspace(0.2665 / 30, 5.3606 * 30, 425)
+    for how in ("log-polar", "re-im"):
+        m = loop_margins(ct.frd(G, w), interpolation=how)
+        assert len(m.phase_crossovers_hz) == len(exact.phase_crossovers_hz) == 1
+        assert m.phase_crossovers_hz[0] == pytest.approx(exact.phase_crossovers_hz[0], rel=1e-2)

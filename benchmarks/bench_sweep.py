@@ -41,7 +41,8 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from stagelab.lmstage import load, pack, simulate, studies
+from stagelab.lmstage import load, pack, studies
+from stagelab.lmstage.simulate import kernel_threads, run_kernel
 from stagelab.lmstage.model import rhs
 from stagelab.lmstage.pack import initial_state
 from stagelab.lmstage.studies import apply_point, evaluate_stages, run_study
@@ -73,7 +74,7 @@ class KernelClock:
 
     def __init__(self) -> None:
         self.seconds = 0.0
-        self._run = simulate.run_kernel
+        self._run = run_kernel
 
     def __call__(self, *args, **kwargs):
         t0 = time.perf_counter()
@@ -139,7 +140,7 @@ def main() -> None:
         "warmup_s": warmup,
         "in_process": {"seconds": t_local, "cpu_seconds": cpu_local, "kernel_seconds": clock.seconds,
                        "end_to_end_vs_kernel": t_local / clock.seconds, "designs_per_s": n / t_local,
-                       "chunk_size": chunk, "threads": simulate.kernel_threads(),
+                       "chunk_size": chunk, "threads": kernel_threads(),
                        "n_nan_settling": int(np.isnan(ds.settling_ms.values).sum())},
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,  # in-process sweep, before Dask
     }

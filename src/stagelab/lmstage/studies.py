@@ -214,10 +214,20 @@ def apply_point(stage: LMStage, values: Mapping[str, Any]) -> LMStage:
     LMStage
         A new validated stage.
     """
+    _check_names(stage, values)
+    return _apply_checked(stage, values)
+
+
+def _check_names(stage: LMStage, names) -> None:
+    """Raise a StageConfigError naming the sweep parameters of ``names`` that ``stage`` does not have."""
     known = sweep_parameters(stage)
-    unknown = sorted(set(values) - set(known))
+    unknown = sorted(set(names) - set(known))
     if unknown:
         raise StageConfigError(f"unknown sweep parameter(s) {unknown}; sweepable: {', '.join(sorted(known))}")
+
+
+def _apply_checked(stage: LMStage, values: Mapping[str, Any]) -> LMStage:
+    """:func:`apply_point` after the names were checked (:func:`_check_names`)."""
     v = {k: (val if isinstance(val, str) else float(val)) for k, val in values.items()}
     st = stage
     if "width" in v and "aspect" in v:
@@ -477,13 +487,14 @@ class StudyEvaluator:
     def __call__(self, points: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         n = len(next(iter(points.values()))) if points else 1
         fixed = dict(self.fixed)
+        _check_names(self.stage, [*fixed, *points])  # once per chunk, not per design
+        columns = {k: arr.tolist() for k, arr in points.items()}  # Python floats and strings
         stages = []
         for i in range(n):
             values = dict(fixed)
-            for k, arr in points.items():
-                item = arr[i]
-                values[k] = str(item) if isinstance(item, (str, np.str_)) else float(item)
-            stages.append(apply_point(self.stage, values))
+            for k, col in columns.items():
+                values[k] = col[i]
+            stages.append(_apply_checked(self.stage, values))
         return evaluate_stages(stages, self.model, self.numerics, dt_policy=self.dt_policy, decel=self.decel,
                                refine=self.refine)
 

@@ -84,6 +84,7 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
     "tests/app/test_app_browser.py": "*",
     "tests/app/test_app_callbacks.py": "*",  # the web app's pages driven as a user drives them
     "tests/test_report_cli.py": "*",
+    "tests/test_progress.py": ("test_long_commands_take_quiet",),
     "tests/test_table_units.py": ("test_every_numeric_column_of_a_command_has_a_unit",
                                   "test_identification_tables_have_units"),
     # reproduction sections: the papers' tables

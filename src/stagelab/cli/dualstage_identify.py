@@ -29,12 +29,14 @@ from stagelab.dualstage.model.linear import linear_model
 from stagelab.dualstage.params import IDENT_PARAM_NAMES
 from stagelab.errors import StageConfigError
 from stagelab.linear.frd import is_frd_file, read_frd, write_frd_csv, write_frd_netcdf
+from stagelab.progress import task
 from stagelab.sysid.leastsq import resolve_free
 from stagelab.sysid.results import format_value
 from stagelab.units import parse_quantity
 from stagelab.cli.common import (JsonOption, PlotOption, DualSetOption, atomic_write_bytes, console, handle_errors,
                                  print_table)
 from stagelab.cli.emit import Report, check_outputs, emit
+from stagelab.cli.progress_option import QuietOption
 from stagelab.cli.report_option import HtmlOption
 from stagelab.plots.sysid import identification_figure
 
@@ -233,7 +235,8 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
         if is_frd_file(data):
             raise StageConfigError(f"{data} holds frequency-response data; use --domain freq", "--domain")
         rec = read_record(data, allow_gaps=allow_gaps, resample=resample, require_outputs=True)
-        result = sysid.fit_time_domain(model, rec, free_names, initial)
+        with task("identify (time domain)", counts="evaluation", delay=0):
+            result = sysid.fit_time_domain(model, rec, free_names, initial)
         inputs = rec.inputs
     elif domain == "freq":
         if not is_frd_file(data):
@@ -246,7 +249,8 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
             frd = dataclasses.replace(frd, mask=np.eye(frd.G.shape[1], frd.G.shape[2], dtype=bool))
         elif channels != "all":
             raise StageConfigError(f"--channels must be 'all' or 'diagonal', got {channels!r}", "--channels")
-        result = sysid.fit_frequency_domain(model, frd, free_names, initial)
+        with task("identify (frequency domain)", counts="evaluation", delay=0):
+            result = sysid.fit_frequency_domain(model, frd, free_names, initial)
         inputs = None
     else:
         raise StageConfigError(f"--domain must be 'time' or 'freq', got {domain!r}", "--domain")
@@ -303,6 +307,7 @@ def identify(
     seed: int = typer.Option(0, "--seed", help="Seed of --perturb."),
     overrides: Optional[List[str]] = DualSetOption,
     html_dir: Optional[Path] = HtmlOption,
+    quiet: bool = QuietOption,
 ) -> None:
     """Grey-box fit of the stiction-model parameters to data ([Pechgraber2025] Section 4, MATLAB greyest)."""
     _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_out, allow_gaps, resample,

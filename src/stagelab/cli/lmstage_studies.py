@@ -18,6 +18,7 @@ from stagelab.config import load_stage
 from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.lmstage import yaw_options
+from stagelab.cli.progress_option import QuietOption
 from stagelab.cli.report_option import HtmlOption
 from stagelab.errors import StageConfigError
 from stagelab.lmstage import load
@@ -25,6 +26,7 @@ from stagelab.lmstage.design import balancing_index, optimise, space_from_table,
 from stagelab.lmstage.repeatability import run_repeatability, spec_from_table
 from stagelab.lmstage.studies import SIMPLY_SUPPORTED, rail_list, run_study
 from stagelab.physics.guides import catalog
+from stagelab.progress import task
 from stagelab.results import column_unit
 from stagelab.sweep import scheduler_address
 from stagelab.units import engineering_unit, parse_quantity
@@ -107,6 +109,7 @@ def sweep(
     json_path: Optional[Path] = JsonOption,
     set_: Optional[List[str]] = SetOption,
     html_dir: Optional[Path] = HtmlOption,
+    quiet: bool = QuietOption,
 ) -> None:
     """Sweep stage or study parameters (grid or seeded random) and write an xarray netCDF file."""
     _sweep(**locals())
@@ -114,7 +117,7 @@ def sweep(
 
 @handle_errors
 def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, numerics, pa_model, random, seed,
-           refine, chunk_size, scheduler, resume, progress, plot, json_path, set_, html_dir=None) -> None:
+           refine, chunk_size, scheduler, resume, progress, plot, json_path, set_, html_dir=None, quiet=False) -> None:
     started = time.time()
     check_outputs(json_path=json_path, plot_path=plot, files={"--out": out}, suffixes={"--out": (".nc",)},
                   inputs={"STAGE": stage})
@@ -286,6 +289,7 @@ def design(
     json_path: Optional[Path] = JsonOption,
     set_: Optional[List[str]] = SetOption,
     html_dir: Optional[Path] = HtmlOption,
+    quiet: bool = QuietOption,
 ) -> None:
     """Balancing weight and guide design: minimise the worst-case yaw-induced error ([Cho2022] Table 11)."""
     _design(**locals())
@@ -293,7 +297,7 @@ def design(
 
 @handle_errors
 def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, formulation, numerics, pa_model, out,
-            json_path, set_, html_dir=None) -> None:
+            json_path, set_, html_dir=None, quiet=False) -> None:
     started = time.time()
     check_outputs(json_path=json_path, files={"--out": out}, suffixes={"--out": (".toml",)}, inputs={"STAGE": stage})
     model, num = yaw_options(formulation, numerics, pa_model)
@@ -315,7 +319,8 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
     n_combos = int(np.prod([len(g) for g in space.guides]))
     console.print(f"[dim]{n_combos} guide combination(s), balancing mass 0..{space.budget:g} kg, "
                   f"{len(space.stroke_positions())} stroke position(s), {formulation}[/]")
-    res = optimise(st, space, model, num)
+    with task(f"design ({n_combos} guide combination(s))", total=n_combos, counts="combination"):
+        res = optimise(st, space, model, num)
     write_design(res, path, st.name, document=doc)
     row = res.table11_row()
     rail_names = [name for name, _ in rail_list(st)]
@@ -381,6 +386,7 @@ def repeatability(
     json_path: Optional[Path] = JsonOption,
     set_: Optional[List[str]] = SetOption,
     html_dir: Optional[Path] = HtmlOption,
+    quiet: bool = QuietOption,
 ) -> None:
     """Monte Carlo of the 15-point x 25-cycle repeatability test ([Cho2022] Figs. 27-28)."""
     _repeatability(**locals())
@@ -388,7 +394,7 @@ def repeatability(
 
 @handle_errors
 def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formulation, numerics, plot, json_path, set_,
-                   html_dir=None) -> None:
+                   html_dir=None, quiet=False) -> None:
     started = time.time()
     check_outputs(json_path=json_path, plot_path=plot, inputs={"STAGE": stage})
     model, num = yaw_options(formulation, numerics, None)
@@ -397,10 +403,11 @@ def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formu
                            moving_mass=_mass(moving_mass, "--moving-mass"))
     ib = balancing_index(st)
     weight = st.platform.point_masses[ib].mass if ib is not None else 0.0
-    res = run_repeatability(st, spec, model, num, seed=seed, balancing=not no_balancing and weight > 0)
-    results = {res.balancing: res}
-    if plot is not None and weight > 0:
-        results[not res.balancing] = run_repeatability(st, spec, model, num, seed=seed, balancing=no_balancing)
+    with task(f"repeatability ({spec.points} points x {spec.cycles} cycles)", delay=0):
+        res = run_repeatability(st, spec, model, num, seed=seed, balancing=not no_balancing and weight > 0)
+        results = {res.balancing: res}
+        if plot is not None and weight > 0:
+            results[not res.balancing] = run_repeatability(st, spec, model, num, seed=seed, balancing=no_balancing)
     title = f"repeatability of {st.name}: {spec.points} points x {spec.cycles} cycles, seed {seed} ({formulation})"
     table = _repeatability_table(title, results, weight)
     payload = {"stage": st.name, **res.to_json()}

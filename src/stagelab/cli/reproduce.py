@@ -12,6 +12,7 @@ from stagelab.config import bundled_stages
 from stagelab.reproduce import REGISTRY, run_reproduction
 from stagelab.cli.common import JsonOption, check_output_dir, console, handle_errors
 from stagelab.cli.emit import Report, check_outputs, emit
+from stagelab.cli.progress_option import QuietOption
 from stagelab.cli.report_option import HtmlOption
 
 
@@ -23,6 +24,7 @@ def reproduce(
     figures: Optional[Path] = typer.Option(None, "--figures", help="Write the reproduced figures (PNG) into DIR.", metavar="DIR"),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show progress bars."),
     html_dir: Optional[Path] = HtmlOption,
+    quiet: bool = QuietOption,
 ) -> None:
     """Reproduce the papers' tables and figures and say how well each one matches."""
     _reproduce(paper, json_path, figures, progress, html_dir)

@@ -47,6 +47,7 @@ import numpy as np
 
 from scipy import optimize
 
+from stagelab import progress
 from stagelab.config import Reader, StageDocument
 from stagelab.errors import ModelError, StageConfigError
 from stagelab.fileio import atomic_write_text
@@ -414,6 +415,7 @@ def optimise(
             probe = stage_with_design(stage, space, 0.0, lo, combo, 0.0)
         except StageConfigError as exc:  # e.g. no yaw stiffness left
             candidates.append({"guides": list(combo), "feasible": False, "reason": str(exc)})
+            progress.tick(kind="combination")
             continue
         del probe
         pts = [(m, y) for m in masses for y in ys]
@@ -444,6 +446,7 @@ def optimise(
                     best_m, best_y, best_val = float(r.x[0]), float(r.x[1]), float(r.fun)
         candidates.append({"guides": list(combo), "feasible": True, "balancing_mass_kg": best_m,
                            "balancing_y_m": best_y, "yaw_error_um": best_val * 1e6})
+        progress.tick(kind="combination")
     feasible = [c for c in candidates if c.get("feasible")]
     if not feasible:
         raise ModelError("no allowed guide combination gives a stage with yaw stiffness")

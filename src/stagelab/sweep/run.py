@@ -17,6 +17,7 @@ import numpy as np
 from stagelab import __version__
 from stagelab.errors import StageConfigError
 from stagelab.memory import check_allocation
+from stagelab.progress import Bar
 from stagelab.sweep.plan import Plan, RandomDesign, chunk_slices
 from stagelab.sweep.store import Sidecar, SweepError, assemble, fingerprint, read_netcdf, write_netcdf
 
@@ -83,37 +84,6 @@ def _evaluate_chunk(evaluate: Callable, points: Mapping[str, np.ndarray], metric
             raise SweepError(f"metric {m!r} has {arr.size} values for a chunk of {n} points")
         result[m] = arr
     return result
-
-
-class _LazyProgress:
-    """A rich progress bar that appears only once a run has lasted ``delay`` seconds."""
-
-    def __init__(self, total: int, enabled: bool, description: str, delay: float = 1.0) -> None:
-        self.total, self.enabled, self.description, self.delay = total, enabled, description, delay
-        self.start = time.perf_counter()
-        self.done = 0
-        self._bar = None
-        self._task = None
-
-    def advance(self, n: int) -> None:
-        self.done += n
-        if not self.enabled:
-            return
-        if self._bar is None and time.perf_counter() - self.start > self.delay and self.done < self.total:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn  # rich's bar only for long runs
-
-            self._bar = Progress(
-                TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), transient=True
-            )
-            self._bar.start()
-            self._task = self._bar.add_task(self.description, total=self.total, completed=self.done)
-        elif self._bar is not None:
-            self._bar.update(self._task, completed=self.done)
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.stop()
-            self._bar = None
 
 
 @dataclass
@@ -280,7 +250,7 @@ def run_sweep(
         else:
             todo.append(i)
 
-    bar = _LazyProgress(size, progress, f"sweep ({len(todo)} chunks)")
+    bar = Bar(size, f"sweep ({len(todo)} chunks)", progress)
     bar.advance(size - sum(slices[i][1] - slices[i][0] for i in todo))
 
     def store(i: int, result: Mapping[str, np.ndarray]) -> None:

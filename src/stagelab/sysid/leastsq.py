@@ -14,6 +14,7 @@ from typing import Callable, Iterable, Mapping, Sequence
 import numpy as np
 from scipy import linalg, optimize
 
+from stagelab import progress
 from stagelab.errors import StageConfigError
 from stagelab.sysid.model import GreyBoxModel
 
@@ -107,6 +108,7 @@ class EvalCache:
             self.r, self.J = r, J
             self.z = np.array(z)
             self.count += 1
+            progress.tick(kind="evaluation")
 
     def res(self, z):
         self._eval(z)

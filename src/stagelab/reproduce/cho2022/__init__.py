@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from stagelab.progress import task, tick
 from stagelab.reproduce.cho2022.cm_cs import table7, table8
 from stagelab.reproduce.cho2022.design import table11
 from stagelab.reproduce.cho2022.figures import fig10, figures
@@ -50,7 +51,7 @@ def run(figures_dir: Path | None = None, progress: bool = True) -> Reproduction:
     figures_dir : Path, optional
         Folder for the PNG figures; none are drawn without it.
     progress : bool
-        Unused (the tables run in a few batches); kept for the common ``run`` signature.
+        Show a progress bar (one step per table) on a terminal.
 
     Returns
     -------
@@ -58,7 +59,11 @@ def run(figures_dir: Path | None = None, progress: bool = True) -> Reproduction:
         ``to_json()`` gives ``{"table3": [{"fo", "paper", "cho2022", "newton_euler", ...}], "table4": [...], ...}``.
     """
     rep = Reproduction("Cho2022")
-    tables = {key: make() for key, make in TABLES.items()}
+    tables = {}
+    with task("reproduce cho2022", total=len(TABLES), enabled=progress):
+        for key, make in TABLES.items():
+            tables[key] = make()
+            tick()
     rep.tables.extend(tables.values())
     if figures_dir is not None:
         rep.figures.append(fig10(Path(figures_dir)))

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from stagelab.progress import task, tick
 from stagelab.reproduce.pechgraber2025 import control, identify, model, sim
 from stagelab.results import Reproduction
 
@@ -30,11 +31,13 @@ def run(figures_dir: Path | None = None, progress: bool = True) -> Reproduction:
     figures_dir : Path, optional
         Folder for the PNG figures; none are drawn without it.
     progress : bool
-        Show progress messages of the simulation section.
+        Show a progress bar (one step per section) and the messages of the simulation section.
     """
     rep = Reproduction(paper="Pechgraber2025")
-    for section in SECTIONS:
-        rep.tables.extend(section.tables(progress=progress, figures_dir=figures_dir))
-        if figures_dir is not None:
-            rep.figures.extend(section.figures(Path(figures_dir)))
+    with task("reproduce pechgraber2025", total=len(SECTIONS), enabled=progress):
+        for section in SECTIONS:
+            rep.tables.extend(section.tables(progress=progress, figures_dir=figures_dir))
+            if figures_dir is not None:
+                rep.figures.extend(section.figures(Path(figures_dir)))
+            tick()
     return rep

@@ -54,10 +54,13 @@ class Bar:
     delay : float
         Seconds of work before the bar appears [s]; 0 shows it at once
         (work that reports no steps: a spinner with the elapsed time).
+    label : str
+        Name of the steps counted when ``total`` is None (``"evaluations"``).
     """
 
-    def __init__(self, total: int | None, description: str, enabled: bool = True, delay: float = 1.0) -> None:
-        self.total, self.description, self.delay = total, description, delay
+    def __init__(self, total: int | None, description: str, enabled: bool = True, delay: float = 1.0,
+                 label: str = "") -> None:
+        self.total, self.description, self.delay, self.label = total, description, delay, label
         self.enabled = enabled and shown()
         self.start = time.perf_counter()
         self.done = 0
@@ -82,7 +85,8 @@ class Bar:
         from rich.progress import (BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn,
                                    TimeElapsedColumn, TimeRemainingColumn)
 
-        count = MofNCompleteColumn() if self.total is not None else TextColumn("{task.completed} done")
+        count = MofNCompleteColumn() if self.total is not None else TextColumn(
+            f"{{task.completed}} {self.label}" if self.label else "")
         rest = TimeRemainingColumn() if self.total is not None else TimeElapsedColumn()
         self._bar = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), count, rest,
                              console=Console(stderr=True), transient=True)
@@ -106,7 +110,7 @@ def task(description: str, total: int | None = None, enabled: bool = True, delay
     running task that counts its kind, so an inner engine's ticks do not
     advance an outer bar of other steps.
     """
-    bar = Bar(total, description, enabled, delay)
+    bar = Bar(total, description, enabled, delay, label="" if counts == "step" else f"{counts}s")
     _CURRENT.append((counts, bar))
     try:
         yield bar

@@ -291,6 +291,14 @@ def test_identified_stage_file_loads(tmp_path, noisy_fit):
     assert st.a == pytest.approx(0.172)
 
 
+def test_identified_stage_file_keeps_the_comments_and_units(noisy_fit):
+    text = idf.identified_stage_toml(STAGE, noisy_fit)
+    assert text.startswith("# [Pechgraber2025]") and "# Attack points of the actuators" in text
+    assert 'a = {value = "172 mm", source = "paper"' in text  # untouched entries as the file wrote them
+    k1 = next(line for line in text.splitlines() if line.startswith("k1 = "))
+    assert 'source = "identified"' in k1 and " N/m" in k1 and "e-" not in k1.split('"')[1]
+
+
 def test_result_repr_and_html(noisy_fit):
     text = repr(noisy_fit)
     assert text.startswith("<IdentificationResult time-domain fit") and "k1" in text and "nrmse" in text

@@ -123,3 +123,76 @@ def test_table11_analysis_of_the_xstage(formulation):
         # Eq. (10) hardly depends on CM: a balancing weight only adds mass
         assert res.balancing_mass == pytest.approx(0.0, abs=0.5)
         assert res.yaw_error < res.baseline_yaw_error
+
+
+USER_STAGE = """# my own stage: 1 m x 2 m, three blocks per rail
+kind = "lmstage"
+name = "mine"
+
+[platform]
+length = {value = "1 m", source = "assumed"}
+width = "2 m"   # measured
+mass = "430 kg"
+{extra}
+[drive]
+fo = 0.8
+
+[[rails]]
+name = "left"
+y = "0.9 m"
+guide = "HSR35L"
+damping = "10 N*s/mm"  # per rail
+[[rails.blocks]]
+x = "-0.4 m"
+[[rails.blocks]]
+x = "0 m"
+[[rails.blocks]]
+x = "0.4 m"
+
+[[rails]]
+name = "right"
+y = "-0.9 m"
+guide = "HSR20"
+damping = "8 N*s/mm"
+[[rails.blocks]]
+x = "-0.4 m"
+[[rails.blocks]]
+x = "0 m"
+[[rails.blocks]]
+x = "0.4 m"
+"""
+
+WEIGHT = """
+[[platform.point_masses]]
+name = "balancing weight"
+mass = {value = "5 kg", source = "assumed", note = "a first guess"}
+x = "0 m"
+y = "500 mm"
+"""
+
+
+@pytest.mark.parametrize("extra", [WEIGHT, ""], ids=["with-weight", "without-weight"])
+def test_designed_stage_file_is_the_input_with_the_designed_values(tmp_path, extra):
+    from stagelab.config import load_stage
+    from stagelab.lmstage.stagefile import stage_as_edit
+
+    path = tmp_path / "mine.toml"
+    path.write_text(USER_STAGE.replace("{extra}", extra), encoding="utf-8")
+    doc = load_stage(path)
+    st = read_lmstage(doc)
+    space = DesignSpace(budget=20.0, region_y=(0.6, 0.6), pa=5e-6)
+    designed = stage_with_design(st, space, 7.25, 0.6, ("HSR35L", "simply_supported"))
+    text = stage_as_edit(doc, designed, source="designed", header=["designed"], name="mine-design")
+    assert text is not None, "the edit reads back to the designed stage"
+    assert text.startswith("# designed\n# my own stage") and "# measured" in text and "# per rail" in text
+    assert "fo = 0.8" in text and "offset" not in text and 'damping = "10 N*s/mm"' in text
+    assert 'value = "7.25 kg", source = "designed"' in text and 'value = "600 mm", source = "designed"' in text
+    assert 'parallelism = {value = "5 um", source = "designed"' in text and "e-0" not in text
+    assert text.count('source = "designed"') == (3 if extra else 4)  # weight mass, y (and x when added), PA
+    assert 'simply_supported = true # designed' in text  # the guide choice of the right rail
+    if extra:
+        assert 'note = "was 5 kg (assumed)"' in text
+    back = read_lmstage(StageDocument("mine-design", "lmstage", tomllib.loads(text)))
+    assert [b.simply_supported for b in back.blocks] == [b.simply_supported for b in designed.blocks]
+    assert back.platform.point_masses[-1].mass == pytest.approx(7.25)
+

@@ -211,10 +211,18 @@ def formatted(new: Any, old: Any) -> Any:
     return f"{number_text(shown)} {unit}"
 
 
-def _node(doc: Any, path: Sequence[Any]) -> Any:
-    for part in path:
-        doc = doc[part]
-    return doc
+def _parent(doc: Any, path: Sequence[Any]) -> Any:
+    """The table (or array of tables) holding the last key of ``path``; an array appended to is created."""
+    node = doc
+    try:
+        for i, part in enumerate(path[:-1]):
+            if path[-1] == APPEND and i == len(path) - 2 and part not in node:
+                node[part] = tomlkit.aot()
+            node = node[part]
+    except (KeyError, IndexError):
+        where = ".".join(map(str, path))
+        raise StageConfigError(f"cannot change {where}: the file has no such table", where) from None
+    return node
 
 
 def _set(parent: Any, key: Any, new: Any, source: str, note: str) -> None:
@@ -267,12 +275,8 @@ def update(text: str, changes: Mapping[tuple, Any], *, source: str, notes: Mappi
     doc = tomlkit.parse(text)
     notes = notes or {}
     for path, new in changes.items():
-        try:
-            parent = _node(doc, path[:-1])
-        except (KeyError, IndexError):
-            raise StageConfigError(f"cannot change {'.'.join(map(str, path))}: the file has no such table",
-                                   ".".join(map(str, path))) from None
         key = path[-1]
+        parent = _parent(doc, path)
         if key == APPEND:
             parent.append(tomlkit.table())
             for k, v in new.items():
@@ -280,8 +284,11 @@ def update(text: str, changes: Mapping[tuple, Any], *, source: str, notes: Mappi
         elif new is DELETE:
             if key in parent:
                 del parent[key]
-        elif path in plain or isinstance(new, (bool, str)) and not isinstance(new, Quantity):
-            parent[key] = new
+        elif path in plain or isinstance(new, (bool, str)):
+            item = tomlkit.item(new)
+            if key not in ("name", "description"):
+                item.comment(source)  # a choice (a guide model, a flag) cannot carry a provenance table
+            parent[key] = item
         else:
             _set(parent, key, new, source, notes.get(path, ""))
     body = tomlkit.dumps(doc)

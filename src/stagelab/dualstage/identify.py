@@ -21,6 +21,7 @@ this module says what the dual-stage platform brings to them:
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 from typing import Mapping
 
 import numpy as np
@@ -194,24 +195,34 @@ def identified_stage_toml(stage, result: IdentificationResult) -> str:
     """The stage file with the estimates written in, tagged ``source = "identified"``.
 
     Each estimated parameter becomes
-    ``k1 = {value = "47213.2 N/m", source = "identified", note = "... +- std ..."}``;
-    everything else is copied unchanged (comments are not kept).
+    ``k1 = {value = "47213.2 N/m", source = "identified", note = "... +- std ..."}``
+    in the unit the file wrote it in; everything else, comments included, stays
+    as the file has it (:func:`stagelab.config.toml_writer.update`). A document
+    without a file (or with ``--set`` overrides) is written whole, without comments.
     """
     doc = load_stage(stage)
-    data = copy.deepcopy(doc.data)
-    data["name"] = f"{doc.name}-identified"
-    if "description" in data:
-        data["description"] = f"{data['description']}; parameters identified ({result.domain} domain, stagelab)"
+    changes: dict = {("name",): f"{doc.name}-identified"}
+    if "description" in doc.data:
+        changes[("description",)] = f"{doc.data['description']}; parameters identified ({result.domain} domain, stagelab)"
+    notes = {}
     for est in result.parameters:
         if not est.estimated or est.name not in PARAMETERS:
             continue
-        table, key = PARAMETERS[est.name].table, PARAMETERS[est.name].field
-        data.setdefault(table, {})
+        path = (PARAMETERS[est.name].table, PARAMETERS[est.name].field)
         std = f" +- {est.std:.4g} {est.unit}" if est.std is not None else ""
         held = result.conditional.get(est.name, ())
         given = "".join(f"; given the held {h} = {result.value(h):.6g} {result.model.unit(h)} (unidentifiable), "
                         "not determined on its own" for h in held)
-        data[table][key] = toml_writer.tagged(
-            toml_writer.quantity(est.value, est.unit), "identified",
-            f"stagelab dualstage identify ({result.domain} domain){std}; initial {est.initial:.6g} {est.unit}{given}")
+        changes[path] = toml_writer.Quantity(est.value, est.unit)
+        notes[path] = f"stagelab dualstage identify ({result.domain} domain){std}; initial {est.initial:.6g} {est.unit}{given}"
+    if doc.source is not None and not doc.overrides:
+        text = Path(doc.source).read_text(encoding="utf-8-sig")
+        return toml_writer.update(text, changes, source="identified", notes=notes)
+    data = copy.deepcopy(doc.data)
+    for path, value in changes.items():
+        node = data
+        for part in path[:-1]:
+            node = node.setdefault(part, {})
+        node[path[-1]] = (toml_writer.tagged(toml_writer.quantity(value.value, value.si_unit), "identified", notes[path])
+                          if isinstance(value, toml_writer.Quantity) else value)
     return toml_writer.dumps(data)

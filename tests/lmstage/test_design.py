@@ -125,7 +125,12 @@ def test_table11_analysis_of_the_xstage(formulation):
         assert res.yaw_error < res.baseline_yaw_error
 
 
-USER_STAGE = """# my own stage: 1 m x 2 m, three blocks per rail
+def _rail(name: str, y: str, guide: str, damping: str) -> str:
+    blocks = "".join(f'[[rails.blocks]]\nx = "{x}"\n' for x in ("-0.4 m", "0 m", "0.4 m"))
+    return f'\n[[rails]]\nname = "{name}"\ny = "{y}"\nguide = "{guide}"\ndamping = "{damping}"{{note}}\n{blocks}'
+
+
+USER_STAGE = ("""# my own stage: 1 m x 2 m, three blocks per rail
 kind = "lmstage"
 name = "mine"
 
@@ -136,31 +141,8 @@ mass = "430 kg"
 {extra}
 [drive]
 fo = 0.8
-
-[[rails]]
-name = "left"
-y = "0.9 m"
-guide = "HSR35L"
-damping = "10 N*s/mm"  # per rail
-[[rails.blocks]]
-x = "-0.4 m"
-[[rails.blocks]]
-x = "0 m"
-[[rails.blocks]]
-x = "0.4 m"
-
-[[rails]]
-name = "right"
-y = "-0.9 m"
-guide = "HSR20"
-damping = "8 N*s/mm"
-[[rails.blocks]]
-x = "-0.4 m"
-[[rails.blocks]]
-x = "0 m"
-[[rails.blocks]]
-x = "0.4 m"
-"""
+""" + _rail("left", "0.9 m", "HSR35L", "10 N*s/mm").replace("{note}", "  # per rail")
+              + _rail("right", "-0.9 m", "HSR20", "8 N*s/mm").replace("{note}", ""))
 
 WEIGHT = """
 [[platform.point_masses]]

@@ -52,6 +52,7 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
     ),
     "tests/dualstage/test_iodata.py": ("test_csv_round_trip_and_netcdf",),
     "tests/dualstage/test_model_params.py": ("test_import_does_not_load_sympy_or_numba", "test_generated_code_is_current"),
+    "tests/dualstage/test_simulate_batch.py": ("test_simulation_modules_import_no_dataset_plot_or_cluster_libraries",),
     "tests/dualstage/test_simulate_cli.py": ("test_cli_static_json_and_netcdf", "test_cli_steps_plot"),
     "tests/dualstage/test_robustness_cli.py": "*",  # the commands end to end, a Dask LocalCluster
     "tests/lmstage/test_cli_yaw.py": "*",

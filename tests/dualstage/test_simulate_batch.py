@@ -1,5 +1,8 @@
 """Batched dual-stage runs (stagelab.dualstage.simulate_batch) against single simulate calls."""
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -86,3 +89,10 @@ def test_dask_local_cluster_equals_in_process(stage, ctl):
         remote = simulate_batch(stage, HOLD, seeds=[0, 1, 2], control=ctl, scheduler=client, runs_per_task=2)
     for a, b in zip(local, remote):
         _assert_identical(a, b)
+
+
+def test_simulation_modules_import_no_dataset_plot_or_cluster_libraries():
+    code = ("import sys, stagelab.dualstage.sim.batch, stagelab.dualstage.sim.simulate; "
+            "print(*[m in sys.modules for m in ('dask', 'matplotlib', 'sympy', 'xarray')])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False"] * 4

@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from stagelab._numba_cache import drop_stale_cache
+from stagelab._numba_cache import compile_estimate, drop_stale_cache
 
 from stagelab.dualstage.model.kernels import (
     cholesky_factor,
@@ -108,6 +108,8 @@ def _drop_stale_cache(here=None) -> bool:
 
 
 _drop_stale_cache()
+#: CPU seconds a first run spends compiling the closed loop (the model pieces and run_chunk) on a 2-core machine
+compile_estimate(__name__, 25.0)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")

@@ -88,6 +88,11 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
     "tests/test_progress.py": ("test_long_commands_take_quiet",),
     "tests/test_table_units.py": ("test_every_numeric_column_of_a_command_has_a_unit",
                                   "test_identification_tables_have_units"),
+    # every command's help and version, every malformed file, generated command lines
+    "tests/test_cli_errors.py": ("test_every_command_and_group_prints_the_version",
+                                 "test_every_bracket_of_every_help_text_is_shown"),
+    "tests/test_malformed_inputs.py": ("test_malformed_file_gives_one_error_line",),
+    "tests/test_cli_properties.py": ("test_command_lines_reach_the_run_or_fail_with_one_error_line",),
     # reproduction sections: the papers' tables
     "tests/dualstage/test_reproduce_control.py": "*",
     "tests/dualstage/test_reproduce_identify.py": "*",

@@ -18,7 +18,7 @@ from typing import Any
 
 from stagelab.errors import StageConfigError
 
-__all__ = ["parse_quantity", "format_quantity", "to_unit", "engineering_unit"]
+__all__ = ["parse_quantity", "format_quantity", "to_unit", "engineering_unit", "as_written"]
 
 
 @lru_cache(maxsize=1)
@@ -63,6 +63,19 @@ def _is_acceleration(ureg, unit: str) -> bool:
         return False
 
 
+def as_written(value: Any) -> str:
+    """``value`` as a stage file or a command line writes it, for error messages.
+
+    Strings are quoted (``'-5 N*s/mm'``), booleans are ``true``/``false`` as in
+    TOML, numbers are shown as given (``-5``, ``nan``), anything else by its repr.
+    """
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return f"{value}"
+    return repr(value)
+
+
 def expected_text(unit: str) -> str:
     """``"a quantity in N/m"``, or ``"a number"`` for a dimensionless ``unit`` (error messages)."""
     return "a number" if unit in ("1", "", "dimensionless") else f"a quantity in {unit}"
@@ -94,7 +107,7 @@ def parse_quantity(value: Any, unit: str, key: str = "") -> float:
         unit, the wrong dimension, or is not finite.
     """
     if isinstance(value, bool):
-        raise StageConfigError(f"expected {expected_text(unit)}, got the boolean {value!r}", key)
+        raise StageConfigError(f"expected {expected_text(unit)}, got the boolean {as_written(value)}", key)
     if isinstance(value, (int, float)):
         out = float(value)
     elif isinstance(value, str):
@@ -115,7 +128,7 @@ def parse_quantity(value: Any, unit: str, key: str = "") -> float:
             key,
         )
     if not math.isfinite(out):
-        raise StageConfigError(f"expected a finite {expected_text(unit)[2:]}, got {value!r}", key)
+        raise StageConfigError(f"expected a finite {expected_text(unit)[2:]}, got {as_written(value)}", key)
     return out
 
 

@@ -23,6 +23,7 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
+from stagelab.config import open_netcdf, read_text_file
 from stagelab.errors import StageConfigError, StagelabError
 from stagelab.fileio import atomic_write_bytes, check_target
 from stagelab.results import Table as ResultTable
@@ -42,6 +43,7 @@ __all__ = [
     "unwritable_reason",
     "check_output_dir",
     "option_error",
+    "check_input_file",
 ]
 
 def _console(stderr: bool = False) -> Console:
@@ -134,6 +136,27 @@ def option_error(exc: StageConfigError, option: str, given: Optional[str] = None
         if not n:
             message += f" (given as {given.strip()!r})"
     return StageConfigError(message, option)
+
+
+def check_input_file(path: Optional[Path], option: str, what: str = "file") -> None:
+    """Fail before any computation if the input ``path`` cannot be read: missing, a directory, empty,
+    binary, not UTF-8 (text files) or not netCDF (``.nc``).
+
+    Raises
+    ------
+    StageConfigError
+        Naming the option and what is wrong with the file.
+    """
+    if path is None:
+        return
+    p = Path(path)
+    try:
+        if p.suffix.lower() in (".nc", ".nc4", ".netcdf", ".h5"):
+            open_netcdf(p, what).close()
+        elif not read_text_file(p, what).strip():
+            raise StageConfigError(f"{str(p)!r} is empty; expected a {what}")
+    except StageConfigError as exc:
+        raise StageConfigError(exc.message, option) from None
 
 
 def check_output_path(path: Optional[Path], option: str) -> None:

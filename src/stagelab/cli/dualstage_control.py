@@ -15,7 +15,8 @@ from typing import List, Optional
 
 import typer
 
-from stagelab.cli.common import JsonOption, PlotOption, DualSetOption, console, err_console, handle_errors, print_table
+from stagelab.cli.common import (DualSetOption, JsonOption, PlotOption, check_input_file, console, err_console,
+                                 handle_errors, print_table)
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.control import loop_margins, place_notches, write_c_header
@@ -141,6 +142,7 @@ def tune(
     if auto_notch is not None and no_notches:
         raise StageConfigError("--auto-notch and --no-notches exclude each other", key="auto_notch")
     check_outputs(json_path=json_path, plot_path=plot_path, inputs={"STAGE": stage, "--auto-notch": auto_notch})
+    check_input_file(auto_notch, "--auto-notch", "FRD file")
     st = load(stage, overrides or ())
     if auto_notch is not None:
         frd = read_frd_csv(auto_notch, min_points=16)

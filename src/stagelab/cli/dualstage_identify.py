@@ -33,8 +33,8 @@ from stagelab.progress import task
 from stagelab.sysid.leastsq import resolve_free
 from stagelab.sysid.results import format_value
 from stagelab.units import parse_quantity
-from stagelab.cli.common import (JsonOption, PlotOption, DualSetOption, atomic_write_bytes, console, handle_errors,
-                                 print_table)
+from stagelab.cli.common import (DualSetOption, JsonOption, PlotOption, atomic_write_bytes, check_input_file, console,
+                                 handle_errors, print_table)
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.progress_option import QuietOption
 from stagelab.cli.report_option import HtmlOption
@@ -107,6 +107,7 @@ def experiment(
 def _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model, html_dir=None):
     started = time.time()
     check_outputs(files={"--out": out}, suffixes={"--out": _RECORD_SUFFIXES}, inputs={"STAGE": stage, "--inputs": inputs})
+    check_input_file(inputs, "--inputs", "record of actuator forces")
     doc, st = _load(stage, overrides)
     rec = read_record(inputs, resample=resample)
     n = _quantity(noise, "m", "--noise")
@@ -221,6 +222,7 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
     started = time.time()
     check_outputs(json_path=json_path, plot_path=plot_path, files={"--stage-out": stage_out},
                   suffixes={"--stage-out": (".toml",)}, inputs={"DATA": data, "--stage": stage})
+    check_input_file(data, "DATA", "record or frequency-response file")
     doc, st = _load(stage, overrides)
     model = idf.stiction_model(st)
     free_names = [f.strip() for f in free.split(",") if f.strip()] if free is not None else None

@@ -15,7 +15,7 @@ from typing import List, Optional
 import typer
 from rich.markup import escape
 
-from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table
+from stagelab.cli.common import DualSetOption, JsonOption, PlotOption, console, handle_errors, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.config import load_stage
 from stagelab.dualstage import load
@@ -64,7 +64,7 @@ def robustness_cmd(
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar."),
     discrete: bool = typer.Option(False, "--discrete", help="Sampled-data loops: ZOH plant, Tustin controller."),
     fs: float = typer.Option(10_000.0, "--fs", help="Sampling frequency [Hz] with --discrete."),
-    overrides: Optional[List[str]] = SetOption,
+    overrides: Optional[List[str]] = DualSetOption,
 ) -> None:
     """Margins and MIMO stability of Table 1's controller, kept fixed, on plants drawn around STAGE."""
     started = time.time()
@@ -72,7 +72,8 @@ def robustness_cmd(
     velocity = None if simulate_v is None else parse_quantity(simulate_v, "m/s", key="--simulate")
     if chunk_size is not None and chunk_size < 1:
         raise StageConfigError(f"expected a chunk size >= 1, received {chunk_size}", key="--chunk-size")
-    check_outputs(json_path=json_path, plot_path=plot_path, files={"--out": out})
+    check_outputs(json_path=json_path, plot_path=plot_path, files={"--out": out}, suffixes={"--out": (".nc",)},
+                  inputs={"STAGE": stage})
     doc = load_stage(stage, overrides or ())
     st = load(doc)
     res = robustness(doc, uncertainty=uncs, samples=samples, seed=seed,
@@ -95,14 +96,14 @@ def robustness_cmd(
 def sensitivity_cmd(
     stage: str = _STAGE,
     regime: str = typer.Option("stiction", "--regime", help="stiction | sliding."),
-    overrides: Optional[List[str]] = SetOption,
+    overrides: Optional[List[str]] = DualSetOption,
     json_path: Optional[Path] = JsonOption,
     plot_path: Optional[Path] = PlotOption,
 ) -> None:
     """Sensitivity S and complementary sensitivity T per channel (one loop at a time), with their peaks."""
     if regime not in ("stiction", "sliding"):
         raise StageConfigError(f"expected --regime stiction or sliding, received {regime!r}", key="--regime")
-    check_outputs(json_path=json_path, plot_path=plot_path)
+    check_outputs(json_path=json_path, plot_path=plot_path, inputs={"STAGE": stage})
     st = load(stage, overrides or ())
     sens = sensitivities(st, regime=regime)
     payload = sens.to_json()

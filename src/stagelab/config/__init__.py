@@ -14,15 +14,16 @@ Every error is a :class:`~stagelab.errors.StageConfigError` naming the key
 path, the value received and what was expected, raised before any work.
 
 Modules: :mod:`stagelab.config.loading` (:func:`load_stage`,
-:func:`bundled_stages`, :class:`StageDocument`, overrides, :func:`read_text_file`
-for every text file stagelab reads) and
+:func:`bundled_stages`, :class:`StageDocument`, overrides),
+:mod:`stagelab.config.files` (:func:`read_text_file`, :func:`read_toml`,
+:func:`open_netcdf`: every file stagelab reads, one clear error each) and
 :mod:`stagelab.config.reader` (:class:`Reader`, :data:`PROVENANCE`).
 """
 
 from __future__ import annotations
 
-from stagelab.config.loading import (StageDocument, apply_overrides, bundled_stages, load_stage, read_text_file,
-                                    read_toml, stage_text)
+from stagelab.config.files import open_netcdf, read_text_file, read_toml
+from stagelab.config.loading import StageDocument, apply_overrides, bundled_stages, load_stage, stage_text
 from stagelab.config.reader import PROVENANCE, Reader
 
 __all__ = [
@@ -35,4 +36,5 @@ __all__ = [
     "stage_text",
     "read_text_file",
     "read_toml",
+    "open_netcdf",
 ]

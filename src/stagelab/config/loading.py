@@ -15,10 +15,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
+from stagelab.config.files import read_text_file, read_toml
 from stagelab.config.reader import Reader
 from stagelab.errors import StageConfigError
 
-__all__ = ["StageDocument", "bundled_stages", "load_stage", "apply_overrides", "stage_text", "read_text_file", "read_toml"]
+__all__ = ["StageDocument", "bundled_stages", "load_stage", "apply_overrides", "stage_text"]
 
 _KEY_PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 
@@ -133,67 +134,6 @@ def load_stage(stage: str | Path | StageDocument, overrides: Sequence[str] = ())
         raise StageConfigError(f"expected 'lmstage' or 'dualstage', got {kind!r}", "kind")
     name = str(stage) if str(stage) in bundled_stages() else str(data.get("name") or path.stem)
     return StageDocument(name=name, kind=kind, data=data, source=path, overrides=tuple(overrides))
-
-
-#: Byte-order marks of the text files stagelab reads, and their encodings.
-_BOMS = ((b"\xef\xbb\xbf", "utf-8"), (b"\xff\xfe", "utf-16"), (b"\xfe\xff", "utf-16"))
-
-
-def read_text_file(path: str | Path, what: str = "file") -> str:
-    """The text of ``path``: UTF-8, with a byte-order mark (UTF-8 or UTF-16, as Windows editors save) accepted.
-
-    Parameters
-    ----------
-    path : str or Path
-        The file to read.
-    what : str
-        What the file is, for messages (``"stage file"``, ``"CSV record"``).
-
-    Raises
-    ------
-    StageConfigError
-        The path is a directory, cannot be read, is binary or is not UTF-8
-        text (naming the line and byte).
-    """
-    path = Path(path)
-    if path.is_dir():
-        raise StageConfigError(f"{str(path)!r} is a directory; expected a {what}")
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise StageConfigError(f"cannot read {what} {str(path)!r}: {exc.strerror or exc}") from None
-    encoding = "utf-8"
-    for bom, name in _BOMS:
-        if raw.startswith(bom):
-            raw, encoding = raw[len(bom):], name
-            break
-    try:
-        text = raw.decode(encoding)
-    except UnicodeDecodeError as exc:
-        line = raw[: exc.start].count(b"\n") + 1
-        raise StageConfigError(
-            f"{str(path)!r} is not UTF-8 text (byte 0x{raw[exc.start]:02x} on line {line}); save the {what} as UTF-8"
-        ) from None
-    if "\x00" in text:
-        line = text[: text.index("\x00")].count("\n") + 1
-        raise StageConfigError(f"{str(path)!r} is a binary file (a NUL byte on line {line}); expected a {what} (text)")
-    return text
-
-
-def read_toml(path: str | Path, what: str = "stage file") -> dict:
-    """Parse the TOML file ``path`` (see :func:`read_text_file` for the text accepted).
-
-    Raises
-    ------
-    StageConfigError
-        As :func:`read_text_file`, or the text is not valid TOML (naming the
-        line and column).
-    """
-    text = read_text_file(path, what)
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise StageConfigError(f"{path} is not valid TOML: {exc}") from None
 
 
 def _split_key(key: str) -> list[str | int]:

@@ -14,7 +14,7 @@ from __future__ import annotations
 from typing import Any, Iterable, Sequence
 
 from stagelab.errors import StageConfigError
-from stagelab.units import expected_text, parse_quantity
+from stagelab.units import as_written, expected_text, parse_quantity
 
 __all__ = ["PROVENANCE", "Reader"]
 
@@ -117,7 +117,7 @@ class Reader:
             return default
         raw = self.raw(key)
         value = parse_quantity(raw, unit, self.key(key))
-        shown = f"{raw!r}" if not isinstance(raw, (int, float)) else f"{raw}"
+        shown = as_written(raw)
         what = expected_text(unit)[2:]  # "quantity in N/m" or "number"
         suffix = "" if what == "number" else f" {unit}"
         if positive and not value > 0:
@@ -140,7 +140,7 @@ class Reader:
             return default
         value = self.raw(key)
         if isinstance(value, bool) or not isinstance(value, int):
-            raise StageConfigError(f"expected an integer, got {value!r}", self.key(key))
+            raise StageConfigError(f"expected an integer, got {as_written(value)}", self.key(key))
         if minimum is not None and value < minimum:
             raise StageConfigError(f"expected an integer >= {minimum}, got {value}", self.key(key))
         return value
@@ -151,9 +151,9 @@ class Reader:
             return default
         value = self.raw(key)
         if not isinstance(value, str):
-            raise StageConfigError(f"expected a string, got {value!r}", self.key(key))
+            raise StageConfigError(f"expected a string, got {as_written(value)}", self.key(key))
         if choices is not None and value not in choices:
-            raise StageConfigError(f"expected one of {', '.join(map(repr, choices))}, got {value!r}", self.key(key))
+            raise StageConfigError(f"expected one of {', '.join(map(repr, choices))}, got {as_written(value)}", self.key(key))
         return value
 
     def boolean(self, key: str, default: Any = _MISSING) -> bool:
@@ -162,7 +162,7 @@ class Reader:
             return default
         value = self.raw(key)
         if not isinstance(value, bool):
-            raise StageConfigError(f"expected true or false, got {value!r}", self.key(key))
+            raise StageConfigError(f"expected true or false, got {as_written(value)}", self.key(key))
         return value
 
     def sub(self, key: str, default: Any = _MISSING) -> "Reader":
@@ -173,7 +173,7 @@ class Reader:
             return Reader(dict(default), self.key(key))
         value = self.data[key]
         if not isinstance(value, dict):
-            raise StageConfigError(f"expected a table, got {value!r}", self.key(key))
+            raise StageConfigError(f"expected a table, got {as_written(value)}", self.key(key))
         return Reader(value, self.key(key))
 
     def items(self, key: str, default: Any = _MISSING) -> list["Reader"]:
@@ -184,7 +184,7 @@ class Reader:
             return [Reader(d, f"{self.key(key)}[{i}]") for i, d in enumerate(default)]
         value = self.data[key]
         if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-            raise StageConfigError(f"expected an array of tables ([[{key}]]), got {value!r}", self.key(key))
+            raise StageConfigError(f"expected an array of tables ([[{key}]]), got {as_written(value)}", self.key(key))
         return [Reader(d, f"{self.key(key)}[{i}]") for i, d in enumerate(value)]
 
     def quantities(self, key: str, unit: str, default: Any = _MISSING, *, length: int | None = None) -> list[float]:
@@ -193,7 +193,7 @@ class Reader:
             return list(default)
         value = self.raw(key)
         if not isinstance(value, list):
-            raise StageConfigError(f"expected a list of quantities in {unit}, got {value!r}", self.key(key))
+            raise StageConfigError(f"expected a list of quantities in {unit}, got {as_written(value)}", self.key(key))
         if length is not None and len(value) != length:
             raise StageConfigError(f"expected {length} values, got {len(value)}", self.key(key))
         return [parse_quantity(v, unit, f"{self.key(key)}[{i}]") for i, v in enumerate(value)]

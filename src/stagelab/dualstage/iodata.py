@@ -35,6 +35,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from stagelab.config import open_netcdf, read_text_file
 from stagelab.errors import StageConfigError
 from stagelab.fileio import atomic_write_bytes
 from stagelab.linear.frd import Channels
@@ -345,12 +346,7 @@ def read_csv(
         Naming the file, the line and data row, and the problem.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (spreadsheet exports) is dropped
-    except OSError as exc:
-        raise StageConfigError(f"cannot read {path}: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise StageConfigError(f"cannot read {path}: not UTF-8 text (byte {exc.start}); save the CSV as UTF-8") from None
+    text = read_text_file(path, "CSV record")  # a byte-order mark (spreadsheet exports) is dropped
     return _read_csv_text(text, str(path), allow_gaps, resample, require_outputs)
 
 
@@ -396,6 +392,10 @@ def _read_csv_text(text: str, source: str, allow_gaps: bool, resample: bool | fl
                 raise StageConfigError(
                     f"{source}, line {lineno} (data row {len(rows)}): {s!r} in column {col.strip()!r} is not a number"
                 ) from None
+            if math.isinf(values[-1]):
+                raise StageConfigError(
+                    f"{source}, line {lineno} (data row {len(rows)}): {s!r} in column {col.strip()!r} is not a finite "
+                    "number (a missing sample is an empty field or nan)")
         rows.append(values)
         row_lines.append(lineno)
     if header is None:
@@ -457,13 +457,8 @@ def read_netcdf(path: str | Path, *, allow_gaps: bool = False, resample: bool | 
     The time is the coordinate (or variable) ``t`` or ``time``; every variable
     needs a ``units`` attribute. Parameters as :func:`read_csv`.
     """
-    import xarray as xr  # xarray: heavy, only for netCDF files
-
     path = Path(path)
-    try:
-        ds = xr.open_dataset(path, engine="h5netcdf", decode_times=False)
-    except (OSError, ValueError) as exc:
-        raise StageConfigError(f"cannot read {path} as netCDF: {exc}") from None
+    ds = open_netcdf(path, "netCDF record", decode_times=False)
     with ds:
         columns: dict[str, np.ndarray] = {}
         names = [n for n in list(ds.coords) + list(ds.data_vars) if n in set(SI_UNITS) | set(_TIME_NAMES)]

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from stagelab.config import open_netcdf, read_text_file
 from stagelab.errors import StageConfigError
 from stagelab.fileio import atomic_write_bytes
 from stagelab.units import parse_quantity
@@ -258,9 +259,9 @@ def is_frd_csv(path: str | Path) -> bool:
 def _split_csv(path: Path) -> tuple[dict[str, str], list[tuple[int, list[str]]]]:
     """``# key: value`` metadata and the (line number, fields) of the other non-empty lines."""
     try:
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise StageConfigError(f"cannot read FRD file {str(path)!r}: {exc.strerror or exc}", key="frd") from None
+        text = read_text_file(path, "FRD file")
+    except StageConfigError as exc:
+        raise StageConfigError(exc.message, key="frd") from None
     meta: dict[str, str] = {}
     rows = []
     for lineno, line in enumerate(text.splitlines(), start=1):
@@ -276,6 +277,14 @@ def _split_csv(path: Path) -> tuple[dict[str, str], list[tuple[int, list[str]]]]
     return meta, rows
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def _numbers(path: Path, rows: list[tuple[int, list[str]]], width: int) -> np.ndarray:
     out = []
     for k, (lineno, fields) in enumerate(rows):
@@ -284,11 +293,14 @@ def _numbers(path: Path, rows: list[tuple[int, list[str]]], width: int) -> np.nd
         try:
             out.append([float(x) for x in fields])
         except ValueError:
-            raise StageConfigError(f"{path}, line {lineno} (data row {k}): expected numbers, received {fields}", "frd") from None
+            j, bad = next((j, x) for j, x in enumerate(fields) if not _is_number(x))
+            raise StageConfigError(
+                f"{path}, line {lineno} (data row {k}): {bad.strip()!r} in field {j + 1} is not a number", "frd") from None
     data = np.array(out, dtype=float).reshape(-1, width)
     if not np.all(np.isfinite(data)):
         r = int(np.flatnonzero(~np.all(np.isfinite(data), axis=1))[0])
-        raise StageConfigError(f"{path}, line {rows[r][0]} (data row {r}): NaN in frequency-response data", "frd")
+        raise StageConfigError(f"{path}, line {rows[r][0]} (data row {r}): NaN or inf in frequency-response data "
+                               "(every line needs finite numbers)", "frd")
     return data
 
 
@@ -465,12 +477,7 @@ def read_frd(path: str | Path, channels: Channels | None = None) -> FRD:
     path = Path(path)
     if path.suffix.lower() not in _NETCDF_SUFFIXES:
         return read_frd_csv(path, channels)
-    import xarray as xr  # xarray: heavy, only for netCDF files
-
-    try:
-        ds = xr.open_dataset(path, engine="h5netcdf")
-    except (OSError, ValueError) as exc:
-        raise StageConfigError(f"cannot read {path} as netCDF: {exc}") from None
+    ds = open_netcdf(path, "FRD file")
     with ds:
         if "G_re" not in ds:
             raise StageConfigError(f"{path}: no frequency-response data (variables G_re, G_im)", "G_re")

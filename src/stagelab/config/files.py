@@ -1,0 +1,123 @@
+"""Reading the files stagelab reads, each failure one clear :class:`~stagelab.errors.StageConfigError`.
+
+- :func:`read_text_file`: UTF-8 text (stage files, CSV records, FRD data),
+  with a byte-order mark accepted (UTF-8, or UTF-16 as Windows editors save);
+  a directory, a binary file or another encoding is named as such;
+- :func:`read_toml`: a TOML document (the line and column of a syntax error);
+- :func:`open_netcdf`: a netCDF-4 file through xarray (empty, truncated or
+  not netCDF at all, said in words rather than HDF5's).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from stagelab.errors import StageConfigError
+
+__all__ = ["read_text_file", "read_toml", "open_netcdf"]
+
+#: Byte-order marks of the text files stagelab reads, and their encodings.
+_BOMS = ((b"\xef\xbb\xbf", "utf-8"), (b"\xff\xfe", "utf-16"), (b"\xfe\xff", "utf-16"))
+
+
+def read_text_file(path: str | Path, what: str = "file") -> str:
+    """The text of ``path``: UTF-8, with a byte-order mark (UTF-8 or UTF-16, as Windows editors save) accepted.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to read.
+    what : str
+        What the file is, for messages (``"stage file"``, ``"CSV record"``).
+
+    Raises
+    ------
+    StageConfigError
+        The path is a directory, cannot be read, is binary or is not UTF-8
+        text (naming the line and byte).
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise StageConfigError(f"{str(path)!r} is a directory; expected a {what}")
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise StageConfigError(f"cannot read {what} {str(path)!r}: it does not exist") from None
+    except OSError as exc:
+        raise StageConfigError(f"cannot read {what} {str(path)!r}: {exc.strerror or exc}") from None
+    encoding = "utf-8"
+    for bom, name in _BOMS:
+        if raw.startswith(bom):
+            raw, encoding = raw[len(bom):], name
+            break
+    if encoding == "utf-8" and b"\x00" in raw:
+        line = raw[: raw.index(b"\x00")].count(b"\n") + 1
+        raise StageConfigError(f"{str(path)!r} is a binary file (a NUL byte on line {line}); expected a {what} (text)")
+    try:
+        text = raw.decode(encoding)
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise StageConfigError(
+            f"{str(path)!r} is not UTF-8 text (byte 0x{raw[exc.start]:02x} on line {line}); save the {what} as UTF-8"
+        ) from None
+    return text
+
+
+def read_toml(path: str | Path, what: str = "stage file") -> dict:
+    """Parse the TOML file ``path`` (see :func:`read_text_file` for the text accepted).
+
+    Raises
+    ------
+    StageConfigError
+        As :func:`read_text_file`, or the text is not valid TOML (naming the
+        line and column).
+    """
+    text = read_text_file(path, what)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        hint = next((h for phrase, h in _TOML_HINTS if phrase in str(exc)), "")
+        raise StageConfigError(f"{path} is not valid TOML: {exc}{hint}") from None
+
+
+#: Phrases of tomllib's errors -> what the user probably wrote.
+_TOML_HINTS = (
+    ("Cannot overwrite a value", "; a key is given twice"),
+    ("twice", "; a table is declared twice"),
+    ("Unterminated string", "; a quote is missing (or the file was cut short)"),
+)
+
+
+
+#: Phrases of HDF5's errors -> what they mean for a netCDF file.
+_NETCDF_PROBLEMS = (
+    ("file signature not found", "it is not a netCDF-4 file"),
+    ("truncated file", "it is truncated (cut short while being written or copied)"),
+)
+
+
+def open_netcdf(path: str | Path, what: str = "netCDF file", **kwargs: Any):
+    """Open ``path`` as an xarray Dataset (engine h5netcdf); close it with ``with``.
+
+    Raises
+    ------
+    StageConfigError
+        The path is missing, a directory, empty, truncated or not netCDF.
+    """
+    import xarray as xr  # xarray: heavy, only for netCDF files
+
+    path = Path(path)
+    if path.is_dir():
+        raise StageConfigError(f"{str(path)!r} is a directory; expected a {what}")
+    if path.is_file() and path.stat().st_size == 0:
+        raise StageConfigError(f"cannot read {str(path)!r} as netCDF: the file is empty")
+    try:
+        return xr.open_dataset(path, engine="h5netcdf", **kwargs)
+    except FileNotFoundError:
+        raise StageConfigError(f"{what} {str(path)!r} does not exist") from None
+    except (OSError, ValueError) as exc:
+        text = str(exc)
+        reason = next((why for phrase, why in _NETCDF_PROBLEMS if phrase in text), text)
+        raise StageConfigError(f"cannot read {str(path)!r} as netCDF: {reason}") from None

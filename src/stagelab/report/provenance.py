@@ -19,7 +19,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from stagelab.config import StageDocument, load_stage
+from stagelab.config import StageDocument, load_stage, read_text_file
+from stagelab.errors import StageConfigError
 from stagelab.report.model import StageSection
 from stagelab.results import format_value
 
@@ -142,8 +143,8 @@ def stage_section(stage: Any) -> StageSection:
     text = ""
     if doc.source is not None:
         try:
-            text = Path(doc.source).read_text(encoding="utf-8")
-        except OSError:
+            text = read_text_file(doc.source, "stage file")  # as it was loaded: a byte-order mark dropped
+        except StageConfigError:
             text = ""
     meta = {k: _scalar_text(doc.data[k]) for k in _STAGE_META if k in doc.data and k not in ("kind", "name")}
     return StageSection(

@@ -79,7 +79,7 @@ def format_bytes(n: float) -> str:
 
 
 def check_allocation(cells: float, bytes_per_cell: float, what: str, key: str | None = None, *,
-                     available: int | None = None) -> float:
+                     available: int | None = None, noun: str = "cells") -> float:
     """Refuse ``cells`` x ``bytes_per_cell`` bytes if it is more than the memory available.
 
     Parameters
@@ -94,6 +94,8 @@ def check_allocation(cells: float, bytes_per_cell: float, what: str, key: str | 
         The option or key that set the size (``"--grid"``).
     available : int, optional
         Bytes available; default :func:`available_memory`.
+    noun : str
+        What a cell is, for the message (``"samples"``).
 
     Returns
     -------
@@ -109,6 +111,6 @@ def check_allocation(cells: float, bytes_per_cell: float, what: str, key: str | 
     room = available_memory() if available is None else available
     if room is not None and need > room:
         raise StageConfigError(
-            f"{what} has {cells:,.0f} cells and needs about {format_bytes(need)} of memory, more than the "
+            f"{what} has {cells:,.0f} {noun} and needs about {format_bytes(need)} of memory, more than the "
             f"{format_bytes(room)} available; make it smaller", key)
     return need

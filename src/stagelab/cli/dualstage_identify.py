@@ -28,6 +28,7 @@ from stagelab.dualstage.iodata import FRD_CHANNELS, FRD_COMMENT, read_record, wr
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.dualstage.params import IDENT_PARAM_NAMES
 from stagelab.errors import StageConfigError
+from stagelab.memory import check_allocation
 from stagelab.linear.frd import is_frd_file, read_frd, write_frd_csv, write_frd_netcdf
 from stagelab.progress import task
 from stagelab.sysid.leastsq import resolve_free
@@ -62,13 +63,11 @@ def _experiment(stage, overrides, out, dt, step, lead, safety, json_path, html_d
     started = time.time()
     check_outputs(json_path=json_path, files={"--out": out}, suffixes={"--out": (".csv",)}, inputs={"STAGE": stage})
     doc, st = _load(stage, overrides)
-    exp = step_experiment(
-        st,
-        dt=_quantity(dt, "s", "--dt"),
-        step_duration=_quantity(step, "s", "--step"),
-        lead=_quantity(lead, "s", "--lead"),
-        safety=safety,
-    )
+    dt_s, step_s, lead_s = _quantity(dt, "s", "--dt"), _quantity(step, "s", "--step"), _quantity(lead, "s", "--lead")
+    if dt_s > 0:  # 12 levels after the lead; per sample the forces, the record and its CSV line
+        check_allocation((lead_s + 12 * step_s) / dt_s, 200, f"the step sequence ({dt} steps)", "--dt",
+                         noun="samples")
+    exp = step_experiment(st, dt=dt_s, step_duration=step_s, lead=lead_s, safety=safety)
     write_csv(exp.record, out, units={"y1": "um"})
     payload = exp.to_json()
     a = exp.amplitudes

@@ -30,7 +30,9 @@ from stagelab.dualstage.sim.batch import simulate_batch
 from stagelab.dualstage.sim.controller_setup import control_setup
 from stagelab.dualstage.sim.settings import SimCase, SimSettings
 from stagelab.dualstage.sim.simulate import load_disturbances, simulate
+from stagelab.dualstage.sim.pack import N_OUT
 from stagelab.errors import StageConfigError
+from stagelab.memory import check_allocation
 from stagelab.units import parse_quantity
 from stagelab.plots import dualstage as pdp
 
@@ -135,6 +137,21 @@ def parse_cases(velocity: str | None, velocities: str | None, static: str | None
             for v in vs for s in seed_list]
 
 
+#: Length of the traverse [m] and the settling time added to a static hold [s] (the trajectories' own).
+_TRAVERSE_M, _SETTLE_S = 0.7, 0.2
+
+
+def check_size(case: SimCase, settings: SimSettings) -> None:
+    """Refuse a run whose time series would not fit in memory, before anything is built."""
+    if case.trajectory == "steps":
+        return
+    seconds = case.duration + _SETTLE_S if case.trajectory == "static" else _TRAVERSE_M / case.velocity
+    key = "--static" if case.trajectory == "static" else "--velocity"
+    # per controller sample: the recorded channels, the reference and the disturbance series
+    check_allocation(seconds * settings.fs, 8 * (N_OUT + 32), f"the simulation ({seconds:.4g} s at {settings.fs:g} Hz)",
+                     key, noun="samples")
+
+
 @handle_errors
 def simulate_cmd(
     stage: str = typer.Argument("pechgraber2025", help="Bundled stage name or path to a stage TOML file."),
@@ -171,6 +188,7 @@ def simulate_cmd(
     if scheduler is not None:
         raise StageConfigError("--scheduler runs a batch: give --seeds or --velocities", key="--scheduler")
     case = parse_case(velocity, static, steps, mode, no_disturbances, seed)
+    check_size(case, SimSettings())
     doc = load_stage(stage, overrides or ())
     st = load(doc)
     ctl = control_setup(st)

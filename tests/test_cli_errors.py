@@ -8,13 +8,24 @@ from typer.testing import CliRunner
 
 from stagelab.cli import app
 from stagelab.cli.group import walk_commands
+from stagelab.cli.lazy import LazyCommand, load_command
 
 runner = CliRunner()
 
 
 def _tree():
-    """(path of names, click command) of every command and group, the root first."""
-    return list(walk_commands(typer.main.get_command(app)))
+    """(path of names, click command) of every command and group, the root first (every command imported)."""
+    root = typer.main.get_command(app)
+
+    def resolve(group):
+        for name, command in list(getattr(group, "commands", {}).items()):
+            if isinstance(command, LazyCommand):
+                group.commands[name] = command = load_command(name, command.module)
+                root.adopt(command)
+            resolve(command)
+
+    resolve(root)
+    return list(walk_commands(root))
 
 
 def _one_error_line(result) -> str:

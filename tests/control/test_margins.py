@@ -317,3 +317,22 @@ def test_modulus_minima_of_a_discrete_loop_with_poles_crowding_z_1_are_not_round
     assert len(m.modulus_margins) == 1
     assert m.modulus_margins[0] == pytest.approx(sm[0], rel=1e-8)
     assert 2 * math.pi * m.modulus_margins_hz[0] == pytest.approx(wms[0], rel=1e-3)
+
+
+def test_a_discrete_integrator_rounded_to_a_finite_negative_dc_gain_is_no_phase_crossover_at_zero():
+    den = np.poly([1.0, 0.90825941, -0.99872738, -0.71999311])  # den(1) evaluates to 3e-16, not 0
+    m = loop_margins(ct.tf([-1e-3], den, 0.0086))
+    assert 0.0 not in m.phase_crossovers_hz
+    assert m.gain_margins_db == pytest.approx((70.40821433209257, 2.670697408551839), abs=1e-6)
+
+
+def test_a_transfer_function_without_correct_digits_is_reported():
+    # poles and zeros crowding z = 1 within 1e-3: the polynomials cancel to a rounding error above 100 %
+    dt = 0.0022
+    z = np.r_[1.0039573 + 0.00245195j, 0.99992595 + 0.0049325j, 0.99600178 + 0.00246385j]
+    p = np.r_[0.99957588 + 0.00998661j, 1.00146019 + 0.00091852j]
+    G = ct.tf(np.real(np.poly(np.r_[z, z.conj()])), np.real(np.poly(np.r_[p, p.conj(), 0.99890651, 0.975878])), dt)
+    with pytest.warns(RuntimeWarning, match="not reliable"):
+        m = loop_margins(G)
+    assert any("rounding error" in n for n in m.notes)
+    assert 0.0 not in m.phase_crossovers_hz

@@ -44,6 +44,8 @@ from stagelab.linear.frd import FRD
 
 __all__ = ["FrdInterpolant", "Response", "read_response", "frd_arrays", "is_lti", "lti_zpk", "root_features", "sos_features"]
 
+UNRELIABLE = 1e-3  # relative rounding error of a response beyond which its values are not trusted [-]
+
 INTERPOLATIONS = {
     "log-polar": "cubic splines in log f of log|L| and of the unwrapped phase",
     "re-im": "cubic splines in f of Re L and Im L (python-control's FRD smooth=True)",
@@ -502,6 +504,13 @@ def _lti_response(obj, fs, name, channel) -> Response:
         top = complex(_loop_at_a_time(at_inf[None], channel)[0]) if mimo else complex(at_inf[0, 0])
     if rounding is not None:
         rounding = (lambda f, r=rounding: r(2j * np.pi * f if dt is None else np.exp(2j * np.pi * f * dt)))
+        # a value without a correct digit (an integrator at z = 1 evaluated as a huge number of either sign)
+        # is unknown, not a phase crossover
+        ends = [0.0] + ([0.5 * fs] if dt is not None else [])
+        with np.errstate(all="ignore"):
+            bad = [not float(rounding(np.array([e]))[0]) < UNRELIABLE for e in ends]
+        dc = complex(math.nan, math.nan) if bad[0] else dc
+        top = complex(math.nan, math.nan) if dt is not None and bad[1] else top
     return Response(func, "lti", fs=fs, features_hz=fz, dampings=zeta, dc=dc, top=top, rounding=rounding)
 
 

@@ -28,13 +28,14 @@ closed-loop stability on their own; check it with the closed-loop poles or
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import asdict, dataclass
 
 import numpy as np
 from scipy import optimize, signal
 
 from stagelab.errors import StageConfigError
-from stagelab.control.loopdata import Response, frd_arrays, read_response
+from stagelab.control.loopdata import UNRELIABLE, Response, frd_arrays, read_response
 from stagelab.control.loopgrid import Grid, analysis_grid
 
 __all__ = ["LoopMargins", "loop_margins", "frequency_grid", "NyquistCount", "nyquist_count", "margins_of"]
@@ -296,6 +297,7 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
     if ms_edge:
         edges.append("modulus_margin")
     edges += [f"{e}_end_unsettled" for e in grid.unsettled]
+    notes = grid.notes + _rounding_notes(resp, grid)
     if pm.size:
         k = int(np.argmin(np.abs(pm)))
         fc_pm, pm_min = float(fc[k]), float(pm[k])
@@ -324,8 +326,24 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
         f_range_hz=(float(f[0]), float(f[-1])),
         n_points=int(f.size),
         edge_hits=tuple(edges),
-        notes=grid.notes,
+        notes=notes,
     )
+
+
+def _rounding_notes(resp: Response, grid: Grid) -> tuple:
+    """A note (and a warning) where the response has lost its digits to rounding."""
+    if resp.rounding is None:
+        return ()
+    with np.errstate(all="ignore"):
+        rel = np.nan_to_num(resp.rounding(grid.f), nan=np.inf)
+    bad = rel >= UNRELIABLE
+    if not np.any(bad):
+        return ()
+    msg = (f"the transfer function's polynomials cancel to a relative rounding error of up to {float(rel.max()):.2g} "
+           f"at {float(grid.f[bad][0]):g} .. {float(grid.f[bad][-1]):g} Hz (roots crowding z = 1 or s = 0): margins "
+           "there are not reliable; give the loop as a state-space system built from its factors")
+    warnings.warn(msg, RuntimeWarning, stacklevel=4)
+    return (msg,)
 
 
 def _mimo_channels(loop) -> int | None:

@@ -251,3 +251,16 @@ def test_frd_phase_crossover_across_a_resonance_between_samples_is_found():
         m = loop_margins(ct.frd(G, w), interpolation=how)
         assert len(m.phase_crossovers_hz) == len(exact.phase_crossovers_hz) == 1
         assert m.phase_crossovers_hz[0] == pytest.approx(exact.phase_crossovers_hz[0], rel=1e-2)
+
+
+def test_frd_phase_crossover_bracketed_by_a_jump_of_more_than_180_deg_is_found():
+    """8 points per decade: arg(-L) goes from -60 to +129 deg between two samples with Re L < 0 on the
+    left; on the spline that is a crossing of the negative real axis (python-control finds it too)."""
+    G = ct.tf([5.37, 0.9684, 0.2835, 0.0496, 0.001685], [1, 0.6049, 0.2027, 0.02082, -0.001464, 1.082e-06, -1.573e-07])
+    r = np.abs(np.r_[G.poles(), G.zeros()])
+    w = np.geomspace(r.min() / 30, r.max() * 30, max(8, int(8 * math.log10(900 * r.max() / r.min()))))
+    frd = ct.frd(G, w)
+    want = ct.stability_margins(frd, returnall=True)
+    m = loop_margins(frd, interpolation="re-im")
+    assert_allclose([TWO_PI * f for f in m.phase_crossovers_hz], want[3], rtol=1e-7)
+    assert_allclose([10 ** (g / 20) for g in m.gain_margins_db], want[0], rtol=1e-7)

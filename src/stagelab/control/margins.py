@@ -42,6 +42,7 @@ __all__ = ["LoopMargins", "loop_margins", "frequency_grid", "NyquistCount", "nyq
 
 _ZERO_LOG = 1e-12  # |log|L|| below this is a gain crossing sample [-]
 _ZERO_ARG = 1e-12  # |arg(-L)| below this is a phase crossing sample [rad]
+_WIDE_ARG = 1e-6  # |arg(-L)| at a refined crossing bracketed by a jump of pi or more [rad]
 _REAL_TOL = 1e-9  # |Im L| <= tol |L| at f = 0 / Nyquist: real
 _PROMINENCE = 1e-10  # least relative depth of a local minimum of |1 + L| [-]
 _ROUNDING_MARGIN = 100.0  # ... and least depth in units of the response's rounding error [-]
@@ -193,8 +194,12 @@ def _gain_crossings(resp, x, L):
 
 def _phase_crossings(resp, x, L):
     a = np.angle(-L)
-    pair_ok = (np.abs(a[:-1] - a[1:]) < math.pi) & ((L.real[:-1] < 0) | (L.real[1:] < 0))
-    pts = _crossing_points(a, pair_ok, _ZERO_ARG)
+    # a sign change of arg(-L) by less than pi with Re L < 0 on a side is a crossing of the negative real
+    # axis; one by pi or more is usually the wrap on the positive axis, but on coarse data it may be either:
+    # it counts when the refined point is a zero of arg(-L) (the wrap is a jump, which Brent's method stops at)
+    wide = np.abs(a[:-1] - a[1:]) >= math.pi
+    near = ~wide & ((L.real[:-1] < 0) | (L.real[1:] < 0))
+    pts = _crossing_points(a, near | wide, _ZERO_ARG)
     xs, Ls, edge = [], [], False
     for kind, i in pts:
         if kind == "exact":
@@ -203,6 +208,8 @@ def _phase_crossings(resp, x, L):
         else:
             xi = _refine(lambda t: float(np.angle(-_evalx(resp, t))), x[i], x[i + 1], a[i], a[i + 1])
             Li = _evalx(resp, xi)
+            if wide[i] and not abs(np.angle(-Li)) < _WIDE_ARG:
+                continue
         if Li.real < 0:
             xs.append(xi)
             Ls.append(Li)

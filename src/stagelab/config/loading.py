@@ -137,6 +137,8 @@ def load_stage(stage: str | Path | StageDocument, overrides: Sequence[str] = ())
 
 
 def _split_key(key: str) -> list[str | int]:
+    if ".." in key or key.startswith(".") or key.endswith(".") or "[]" in key:
+        raise StageConfigError(f"cannot read the key path {key!r}: a part of it is empty", key or None)
     parts: list[str | int] = []
     pos = 0
     for m in _KEY_PART.finditer(key):

@@ -43,6 +43,11 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
     "tests/control/test_export.py": ("test_c_program_filters_and_blends_like_python",),
     "tests/dualstage/test_control_cli.py": "*",
     "tests/dualstage/test_identify_cli.py": "*",
+    "tests/dualstage/test_identify_refusals.py": (
+        "test_cli_start_values_outside_bounds_exit_2_and_keep_files",
+        "test_cli_default_stage_out_is_not_replaced_without_force",
+        "test_cli_fit_below_threshold_exits_3_and_writes_nothing",
+    ),
     "tests/dualstage/test_model_cli.py": (
         "test_modes_json",
         "test_reproduction_model_section",
@@ -69,6 +74,7 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
         "test_sweep_cells_equal_the_stagelab_yaw_cli_where_it_refines_the_step",
         "test_cli_sweep_writes_netcdf_json_plot",
         "test_cli_resume_computes_nothing_twice",
+        "test_cli_resume_of_another_sweep_is_one_line_and_leaves_the_file",
         # a sweep on a Dask LocalCluster
         "test_yaw_model_sweep_on_local_cluster_equals_in_process",
         # chunked sweeps of many designs against the single-run integrator

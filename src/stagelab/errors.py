@@ -12,6 +12,7 @@ __all__ = [
     "StageConfigError",
     "ModelError",
     "SimulationError",
+    "FitError",
 ]
 
 
@@ -42,3 +43,7 @@ class ModelError(StagelabError, ValueError):
 
 class SimulationError(StagelabError, RuntimeError):
     """A simulation failed (diverged, saturated, produced non-finite values)."""
+
+
+class FitError(StagelabError, RuntimeError):
+    """A fit did not converge, or fits the data worse than the threshold asked; nothing is written from it."""

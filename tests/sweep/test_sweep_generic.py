@@ -178,6 +178,44 @@ def test_resume_refuses_chunks_of_another_sweep(tmp_path):
         run_sweep(SyntheticEvaluator(a=3.0), grid, ["f"], chunk_size=2, out=out, resume=True, progress=False)
 
 
+def test_resume_refuses_a_finished_file_of_another_sweep_and_leaves_it_untouched(tmp_path):
+    out = tmp_path / "run.nc"
+    grid = _grid("x=0:1:0.1", "y=0:1:0.1")  # 121 points
+    run_sweep(SyntheticEvaluator(), grid, ["f", "g"], out=out, progress=False)
+    before = out.read_bytes()
+    cases = [
+        (SyntheticEvaluator(), _grid("x=0,1"), ["f", "g"], None,
+         r"plan: stored 121-point grid over x \(11\), y \(11\), requested 2-point grid over x \(2\); chunk size: stored 8"),
+        (SyntheticEvaluator(), _grid("x=0:1:0.1", "y=0:2:0.2"), ["f", "g"], None, r"plan: the values of x \(11\), y \(11\) differ"),
+        (SyntheticEvaluator(a=3.0), grid, ["f", "g"], None, r"evaluation: the evaluation function differs"),
+        (SyntheticEvaluator(), grid, ["f"], None, r"metrics: stored f, g, requested f"),
+        (SyntheticEvaluator(), grid, ["f", "g"], 5, r"chunk size: stored 8, requested 5"),
+    ]
+    for evaluate, plan, metrics, chunk, expected in cases:
+        with pytest.raises(SweepError, match=r"^--resume: .*run.nc holds a different sweep \(" + expected):
+            run_sweep(evaluate, plan, metrics, chunk_size=chunk, out=out, resume=True, progress=False)
+        assert out.read_bytes() == before
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["run.nc"]
+    assert run_sweep(SyntheticEvaluator(), grid, ["f", "g"], out=out, resume=True, progress=False).stats.computed_chunks == 0
+    assert out.read_bytes() == before
+
+
+def test_resume_refuses_a_file_that_is_not_a_sweep(tmp_path):
+    out = tmp_path / "notes.nc"
+    out.write_text("my notes\n")
+    with pytest.raises(SweepError, match=r"notes.nc is not a stagelab sweep file .* left unchanged"):
+        run_sweep(SyntheticEvaluator(), _grid("x=0,1"), ["f"], out=out, resume=True, progress=False)
+    assert out.read_text() == "my notes\n"
+
+
+def test_resume_message_says_what_differs_in_a_sidecar(tmp_path):
+    out = tmp_path / "run.nc"
+    with pytest.raises(RuntimeError):
+        run_sweep(SyntheticEvaluator(fail_after=1), _grid("x=0:1:0.1"), ["f"], chunk_size=2, out=out, progress=False)
+    with pytest.raises(SweepError, match=r"chunks of a different sweep \(metrics: stored f, requested g\)"):
+        run_sweep(SyntheticEvaluator(), _grid("x=0:1:0.1"), ["g"], chunk_size=2, out=out, resume=True, progress=False)
+
+
 def test_random_design_is_seeded_and_chunk_independent():
     ranges = tuple(parse_random_spec(s, PARAMS) for s in ("x=0:1", "y=0,1,2", "k=a,b"))
     a = run_sweep(SyntheticEvaluator(), RandomDesign(ranges, 200, seed=7), ["f"], chunk_size=13, progress=False).to_dataset()

@@ -164,6 +164,27 @@ def test_yaw_model_sweep_on_local_cluster_equals_in_process(no4, tmp_path):
     xr.testing.assert_identical(local, remote)
 
 
+def test_cli_resume_of_another_sweep_is_one_line_and_leaves_the_file(tmp_path):
+    out = tmp_path / "r.nc"
+    base = ["sweep", "cho2022-no4", "--out", str(out), "--no-progress", "--no-refine", "--chunk-size", "2"]
+    runner = CliRunner()
+    first = runner.invoke(app, base + ["--grid", "cm=0,0.4,0.8"])
+    assert first.exit_code == 0, first.output
+    before = out.read_bytes()
+    for extra, expected in [
+        (["--grid", "cm=0,0.8"], "plan: stored 3-point grid over cm (3), requested 2-point grid over cm (2)"),
+        (["--grid", "cm=0,0.4,0.8", "--set", "friction.mu=0.03"], "evaluation: stage differs"),
+        (["--grid", "cm=0,0.4,0.8", "--fo", "0.5"], "evaluation: fixed differs"),
+        (["--grid", "cm=0,0.4,0.8", "--metric", "peak_urad"], "metrics: stored yaw_urad"),
+    ]:
+        res = runner.invoke(app, base + extra + ["--resume"])
+        assert res.exit_code == 2, res.output
+        lines = [ln for ln in res.output.splitlines() if ln.strip()]
+        assert len(lines) == 1 and lines[0].startswith("error: --resume: ") and "holds a different sweep" in lines[0], res.output
+        assert expected in lines[0] and "is left unchanged" in lines[0], res.output
+        assert out.read_bytes() == before
+
+
 def test_cli_resume_computes_nothing_twice(tmp_path):
     out = tmp_path / "r.nc"
     args = ["sweep", "cho2022-no4", "--grid", "cm=0,0.4,0.8", "--fo", "0.8", "--out", str(out), "--no-progress",

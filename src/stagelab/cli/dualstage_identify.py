@@ -9,6 +9,7 @@ write the results.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from pathlib import Path
 from typing import List, Optional
@@ -31,10 +32,11 @@ from stagelab.errors import StageConfigError
 from stagelab.memory import check_allocation
 from stagelab.linear.frd import is_frd_file, read_frd, write_frd_csv, write_frd_netcdf
 from stagelab.progress import task
-from stagelab.sysid.leastsq import resolve_free
-from stagelab.sysid.results import format_value
+from stagelab.sysid.leastsq import check_start, resolve_free
+from stagelab.sysid.results import MIN_FIT_PERCENT, format_value
 from stagelab.units import parse_quantity
 from stagelab.cli.common import (DualSetOption, JsonOption, PlotOption, atomic_write_bytes, check_input_file, console,
+                                 err_console,
                                  handle_errors, print_table)
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.progress_option import QuietOption
@@ -213,48 +215,95 @@ def _estimate_rows(result):
     return rows
 
 
-@handle_errors
-def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_out, allow_gaps, resample,
-              perturb, seed, html_dir, channels="all"):
+#: Exit code of ``identify`` when the fit did not converge or fits an output below ``--min-fit``.
+EXIT_FIT_FAILED = 3
 
 
-    started = time.time()
-    check_outputs(json_path=json_path, plot_path=plot_path, files={"--stage-out": stage_out},
-                  suffixes={"--stage-out": (".toml",)}, inputs={"DATA": data, "--stage": stage})
-    check_input_file(data, "DATA", "record or frequency-response file")
-    doc, st = _load(stage, overrides)
-    model = idf.stiction_model(st)
-    free_names = [f.strip() for f in free.split(",") if f.strip()] if free is not None else None
-    if free_names is not None:
-        free_names = resolve_free(model, free_names)  # unknown or repeated names: one-line error before reading data
-    initial = None
+def _start_values(model, free_names, perturb: float, seed: Optional[int], starts) -> Optional[dict]:
+    """The fit's start values from ``--perturb`` and ``--start``, checked against the parameters' bounds."""
+    if seed is not None and not perturb:
+        raise StageConfigError(f"{seed} has no effect without --perturb (it seeds the signs of the perturbation)",
+                               "--seed")
+    initial: dict[str, float] = {}
     if perturb:
-        rng = np.random.default_rng(seed)
-        names = free_names or [n for n in IDENT_PARAM_NAMES]
-        initial = {n: model.nominal[model.index(n)] * (1 + perturb * rng.choice([-1.0, 1.0])) for n in names}
+        rng = np.random.default_rng(0 if seed is None else seed)
+        for n in free_names or list(IDENT_PARAM_NAMES):
+            nominal = model.nominal[model.index(n)]
+            initial[n] = nominal * (1 + perturb * rng.choice([-1.0, 1.0]))
+        _check_start(model, initial, "--perturb", lambda n: f"the stage's {model.nominal[model.index(n)]:.6g} "
+                                                             f"{model.unit(n)} perturbed by {perturb:g}")
+    for item in starts or ():
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not text.strip():
+            raise StageConfigError(f"expected NAME=VALUE (e.g. k1='40000 N/m'), got {item!r}", "--start")
+        if name not in model.names:
+            raise StageConfigError(f"unknown parameter {name!r} in {item!r}; the model has {', '.join(model.names)}",
+                                   "--start")
+        value = {name: parse_quantity(text.strip(), model.unit(name), f"--start {name}")}
+        _check_start(model, value, "--start", lambda n, item=item: f"given as {item!r}")
+        initial.update(value)
+    return initial or None
+
+
+def _check_start(model, values: dict, option: str, origin) -> None:
+    try:
+        check_start(model, model.vector(values), list(values))
+    except StageConfigError as exc:
+        raise StageConfigError(f"{exc.message} ({origin(exc.key)})", option) from None
+
+
+def _check_domain_options(domain: str, channels: Optional[str], allow_gaps: bool, resample: bool) -> str:
+    """Refuse the options the chosen domain would ignore; the ``--channels`` value to use."""
+    if domain == "time":
+        if channels is not None:
+            raise StageConfigError(f"{channels!r} applies to frequency-response data only (--domain freq)",
+                                   "--channels")
+        return "all"
+    for flag, on in (("--allow-gaps", allow_gaps), ("--resample", resample)):
+        if on and domain == "freq":
+            raise StageConfigError("applies to time-domain records only, not to frequency-response data", flag)
+    return channels or "all"
+
+
+def _default_stage_out(data: Path, stage_out: Optional[Path], force: bool) -> Path:
+    """``--stage-out`` or DATA.identified.toml; an existing default file is replaced only with ``--force``."""
+    if stage_out is not None:
+        return Path(stage_out)
+    path = Path(data).with_name(Path(data).stem + ".identified.toml")
+    if path.exists() and not force:
+        raise StageConfigError(f"{str(path)!r} exists (an earlier result); pass --force to replace it, or "
+                               "--stage-out PATH to write elsewhere", "--stage-out")
+    return path
+
+
+def _fit(model, data, domain, free_names, initial, allow_gaps, resample, channels):
+    """Read the data and run the fit of the domain: (result, inputs for the figure)."""
     if domain == "time":
         if is_frd_file(data):
             raise StageConfigError(f"{data} holds frequency-response data; use --domain freq", "--domain")
         rec = read_record(data, allow_gaps=allow_gaps, resample=resample, require_outputs=True)
         with task("identify (time domain)", counts="evaluation", delay=0):
             result = sysid.fit_time_domain(model, rec, free_names, initial)
-        inputs = rec.inputs
-    elif domain == "freq":
+        return result, rec.inputs
+    if domain == "freq":
         if not is_frd_file(data):
             raise StageConfigError(
                 f"{data} is not frequency-response data (first column 'f [Hz]'); simulate it with "
                 "`stagelab dualstage simulate-frf` or use --domain time", "--domain")
         frd = read_frd(data, FRD_CHANNELS)
         if channels == "diagonal":
-
             frd = dataclasses.replace(frd, mask=np.eye(frd.G.shape[1], frd.G.shape[2], dtype=bool))
         elif channels != "all":
             raise StageConfigError(f"--channels must be 'all' or 'diagonal', got {channels!r}", "--channels")
         with task("identify (frequency domain)", counts="evaluation", delay=0):
             result = sysid.fit_frequency_domain(model, frd, free_names, initial)
-        inputs = None
-    else:
-        raise StageConfigError(f"--domain must be 'time' or 'freq', got {domain!r}", "--domain")
+        return result, None
+    raise StageConfigError(f"--domain must be 'time' or 'freq', got {domain!r}", "--domain")
+
+
+def _print_fit(result, st, data, domain):
+    """Print the estimates and the fit per output; the two tables (for the report)."""
     estimates = print_table(
         f"grey-box identification of {st.name} from {data} ({domain} domain, [Pechgraber2025] Section 4)",
         ["name", "value", "std", "unit", "initial", "status"],
@@ -262,17 +311,42 @@ def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_
         caption=f"{result.nfev} evaluations in {result.elapsed_s:.2f} s; {result.message}",
     )
     fit = print_table("fit", ["output", "NRMSE [-]", "fit [%]"], [[k, v, f"{100 * (1 - v):.4f}"] for k, v in result.nrmse.items()],
-                caption="fit = 100 (1 - NRMSE), MATLAB's FitPercent")
-
+                      caption="fit = 100 (1 - NRMSE), MATLAB's FitPercent")
     for name in result.unidentifiable:
         console.print(f"[yellow]unidentifiable:[/] {escape(name)}: {escape(result.reasons.get(name, ''))}")
     for w in result.warnings:
         console.print(f"[yellow]warning:[/] {escape(w)}")
+    return estimates, fit
+
+
+@handle_errors
+def _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_out, allow_gaps, resample,
+              perturb, seed, html_dir, channels=None, force=False, min_fit=MIN_FIT_PERCENT, starts=()):
+    started = time.time()
+    if not (math.isfinite(min_fit) and min_fit <= 100.0):
+        raise StageConfigError(f"expected a fit in percent up to 100, got {min_fit:g}", "--min-fit")
+    check_outputs(json_path=json_path, plot_path=plot_path, files={"--stage-out": stage_out},
+                  suffixes={"--stage-out": (".toml",)}, inputs={"DATA": data, "--stage": stage})
+    check_input_file(data, "DATA", "record or frequency-response file")
+    channels = _check_domain_options(domain, channels, allow_gaps, resample)
+    doc, st = _load(stage, overrides)
+    model = idf.stiction_model(st)
+    free_names = [f.strip() for f in free.split(",") if f.strip()] if free is not None else None
+    if free_names is not None:
+        free_names = resolve_free(model, free_names)  # unknown or repeated names: one-line error before reading data
+    initial = _start_values(model, free_names, perturb, seed, starts)
+    stage_out = _default_stage_out(data, stage_out, force)
+    result, inputs = _fit(model, data, domain, free_names, initial, allow_gaps, resample, channels)
+    estimates, fit = _print_fit(result, st, data, domain)
+    why = result.failure(min_fit)
+    if why is not None:  # nothing written: a failed fit never replaces a result
+        err_console.print(f"[bold red]error:[/] {escape(why)}; nothing written (exit code {EXIT_FIT_FAILED})",
+                          soft_wrap=True)
+        raise typer.Exit(code=EXIT_FIT_FAILED)
     payload = result.to_json()
     payload["data"] = str(data)
     payload["stage"] = st.name
-    stage_out = stage_out or Path(data).with_name(Path(data).stem + ".identified.toml")
-    atomic_write_bytes(stage_out, idf.identified_stage_toml(doc, result).encode("utf-8"))
+    atomic_write_bytes(stage_out, idf.identified_stage_toml(doc, result, min_fit=min_fit).encode("utf-8"))
     payload["identified_stage"] = str(stage_out)
     console.print(f"wrote {stage_out} (estimates tagged source = \"identified\")")
     emit(payload, json_path=json_path, plot_path=plot_path, html_dir=html_dir,
@@ -300,19 +374,25 @@ def identify(
     domain: str = typer.Option("time", "--domain", help="time (step responses, Fig. 6) or freq (FRF, Fig. 8)."),
     json_path: Optional[Path] = JsonOption,
     plot_path: Optional[Path] = PlotOption,
-    stage_out: Optional[Path] = typer.Option(None, "--stage-out", help="Updated stage TOML (default: DATA.identified.toml beside DATA).", metavar="PATH"),
+    stage_out: Optional[Path] = typer.Option(None, "--stage-out", help="Updated stage TOML (default: DATA.identified.toml beside DATA, never replaced without --force).", metavar="PATH"),
+    force: bool = typer.Option(False, "--force", help="Replace an existing DATA.identified.toml (the default --stage-out)."),
+    min_fit: float = typer.Option(MIN_FIT_PERCENT, "--min-fit", help="Smallest acceptable fit of every output, 100 (1 - NRMSE) in %; a fit below it or one that did not converge writes nothing and exits with code 3."),
     allow_gaps: bool = typer.Option(False, "--allow-gaps", help="Fit around NaN gaps in the outputs instead of refusing them."),
-    resample: bool = typer.Option(False, "--resample", help="Resample non-uniformly sampled data."),
-    channels: str = typer.Option("all", "--channels", help="Frequency domain: fit all FRF channels or only the diagonal (e.g. of the decoupled plant)."),
+    resample: bool = typer.Option(False, "--resample", help="Resample non-uniformly sampled data (warns when samples are filled in)."),
+    channels: Optional[str] = typer.Option(None, "--channels", help="Frequency domain only: fit all FRF channels (default) or only the diagonal (e.g. of the decoupled plant)."),
     perturb: float = typer.Option(0.0, "--perturb", help="Start from the stage values perturbed by this fraction (random signs; a round-trip check)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of --perturb."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of --perturb (default 0)."),
+    starts: Optional[List[str]] = typer.Option(None, "--start", help="Start value of a parameter, NAME=VALUE with a unit, e.g. k1='40000 N/m' (repeatable; applied after --perturb).", metavar="NAME=VALUE"),
     overrides: Optional[List[str]] = DualSetOption,
     html_dir: Optional[Path] = HtmlOption,
     quiet: bool = QuietOption,
 ) -> None:
-    """Grey-box fit of the stiction-model parameters to data ([Pechgraber2025] Section 4, MATLAB greyest)."""
+    """Grey-box fit of the stiction-model parameters to data ([Pechgraber2025] Section 4, MATLAB greyest).
+
+    Exit codes: 0 written, 2 refused input, 3 the fit did not converge or fits below --min-fit (nothing written).
+    """
     _identify(data, stage, overrides, free, domain, json_path, plot_path, stage_out, allow_gaps, resample,
-              perturb, seed, html_dir, channels)
+              perturb, seed, html_dir, channels, force, min_fit, starts)
 
 
 def register(group: typer.Typer) -> None:

@@ -33,7 +33,7 @@ from stagelab.dualstage.model.linear import linear_matrices_from_vector
 from stagelab.dualstage.params import IDENT_PARAM_NAMES, PARAMETERS, DualStage
 from stagelab.errors import StageConfigError
 from stagelab.sysid.model import GreyBoxModel, simulate_outputs
-from stagelab.sysid.results import IdentificationResult
+from stagelab.sysid.results import MIN_FIT_PERCENT, IdentificationResult
 
 __all__ = [
     "stiction_model",
@@ -103,6 +103,7 @@ def stiction_model(stage="pechgraber2025", values: Mapping[str, float] | None = 
         candidates=IDENT_PARAM_NAMES,
         candidates_source="the parameters [Pechgraber2025] Sec. 4 identifies",
         record_check=_carts_check,
+        bounds={n: (PARAMETERS[n].lower, PARAMETERS[n].upper) for n in PARAM_NAMES},
     )
 
 
@@ -191,7 +192,7 @@ def simulate_record(
     )
 
 
-def identified_stage_toml(stage, result: IdentificationResult) -> str:
+def identified_stage_toml(stage, result: IdentificationResult, *, min_fit: float = MIN_FIT_PERCENT) -> str:
     """The stage file with the estimates written in, tagged ``source = "identified"``.
 
     Each estimated parameter becomes
@@ -199,7 +200,23 @@ def identified_stage_toml(stage, result: IdentificationResult) -> str:
     in the unit the file wrote it in; everything else, comments included, stays
     as the file has it (:func:`stagelab.config.toml_writer.update`). A document
     without a file (or with ``--set`` overrides) is written whole, without comments.
+
+    Parameters
+    ----------
+    stage : str, Path or StageDocument
+        The stage the fit started from.
+    result : IdentificationResult
+        A converged fit.
+    min_fit : float
+        Smallest acceptable fit of every output [%] (:data:`~stagelab.sysid.results.MIN_FIT_PERCENT`).
+
+    Raises
+    ------
+    FitError
+        If the fit did not converge or fits an output below ``min_fit``
+        (:meth:`~stagelab.sysid.results.IdentificationResult.require_acceptable`).
     """
+    result.require_acceptable(min_fit)
     doc = load_stage(stage)
     changes: dict = {("name",): f"{doc.name}-identified"}
     if "description" in doc.data:

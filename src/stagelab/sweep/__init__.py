@@ -44,8 +44,11 @@ plan, the evaluation function, the metrics and the chunk size). When the
 sweep completes, the netCDF file is written and the sidecar removed. Re-running
 the same sweep with ``resume=True`` loads the finished chunks and computes only
 the missing ones; if the output file already holds the complete sweep with the
-same fingerprint, nothing is computed. A sidecar of a different sweep is an
-error (it is never silently mixed in).
+same fingerprint, nothing is computed. With ``resume=True`` an output file of
+a different sweep (or one that is no sweep file) is an error saying what
+differs (:func:`~stagelab.sweep.store.differences` of the stored and requested
+:func:`~stagelab.sweep.store.signature`), and the file is left untouched; a
+sidecar of a different sweep is an error too (it is never silently mixed in).
 """
 
 from __future__ import annotations

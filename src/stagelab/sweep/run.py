@@ -5,6 +5,7 @@ See :mod:`stagelab.sweep` for the plan, the evaluation function and resume.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import time
@@ -19,7 +20,8 @@ from stagelab.errors import StageConfigError
 from stagelab.memory import check_allocation
 from stagelab.progress import Bar
 from stagelab.sweep.plan import Plan, RandomDesign, chunk_slices
-from stagelab.sweep.store import Sidecar, SweepError, assemble, fingerprint, read_netcdf, write_netcdf
+from stagelab.sweep.store import (Sidecar, SweepError, assemble, differences, fingerprint, read_netcdf, signature,
+                                  write_netcdf)
 
 __all__ = [
     "SCHEDULER_ENV",
@@ -165,15 +167,32 @@ def _prepare(plan: Plan, metrics: Sequence[str], scheduler: Any, chunk_size: int
     return address, chunk_size, chunk_slices(plan.size, chunk_size)
 
 
-def _finished(out_path: Path | None, fp: str):
-    """The complete result of the same sweep in ``out_path``, if it is there."""
+def _finished(out_path: Path | None, sig: Mapping[str, Any], fp: str):
+    """The complete result of the same sweep in ``out_path``, if it is there; None if there is no file.
+
+    Raises
+    ------
+    SweepError
+        If ``out_path`` is not a sweep file or holds a different sweep (the
+        file is left untouched), saying what differs.
+    """
     if out_path is None or not out_path.exists():
         return None
+    keep = f"{out_path} is left unchanged: run without --resume to replace it, or choose another --out"
     try:
         existing = read_netcdf(out_path)
-    except Exception:  # an unreadable file is recomputed
-        return None
-    return existing if existing.attrs.get("fingerprint") == fp else None
+    except Exception as exc:  # any reader failure: not a file this sweep can resume
+        raise SweepError(f"--resume: {out_path} is not a stagelab sweep file ({type(exc).__name__}); {keep}") from None
+    stored_fp = existing.attrs.get("fingerprint")
+    if stored_fp is None:
+        raise SweepError(f"--resume: {out_path} is not a stagelab sweep file (no fingerprint attribute); {keep}")
+    if stored_fp != fp:
+        try:
+            stored = json.loads(existing.attrs["signature"])
+        except (KeyError, TypeError, ValueError):
+            stored = None
+        raise SweepError(f"--resume: {out_path} holds a different sweep ({'; '.join(differences(stored, sig))}); {keep}")
+    return existing
 
 
 def run_sweep(
@@ -228,18 +247,19 @@ def run_sweep(
     metrics = list(metrics)
     address, chunk_size, slices = _prepare(plan, metrics, scheduler, chunk_size)
     size = plan.size
+    sig = signature(plan, evaluate, metrics, chunk_size)
     fp = fingerprint(plan, evaluate, metrics, chunk_size)
     out_path = Path(out) if out is not None else None
     stats = SweepStats(n_points=size, n_chunks=len(slices))
     t0 = time.perf_counter()
-    existing = _finished(out_path, fp) if resume else None
+    existing = _finished(out_path, sig, fp) if resume else None
     if existing is not None:
         stats.loaded_chunks = len(slices)
         stats.seconds = time.perf_counter() - t0
         return SweepResult(existing, stats)
 
     flat = {m: np.full(size, np.nan) for m in metrics}
-    sidecar = Sidecar(out_path, fp, len(slices), resume) if out_path is not None else None
+    sidecar = Sidecar(out_path, sig, len(slices), resume) if out_path is not None else None
     todo = []
     for i, (a, b) in enumerate(slices):
         got = sidecar.load(i, metrics) if (sidecar is not None and resume) else None
@@ -274,7 +294,7 @@ def run_sweep(
         bar.close()
 
     stats.seconds = time.perf_counter() - t0
-    ds = assemble(plan, flat, metrics, attrs or {}, metric_attrs or {}, fp, chunk_size, __version__)
+    ds = assemble(plan, flat, metrics, attrs or {}, metric_attrs or {}, sig, chunk_size, __version__)
     if out_path is not None:
         write_netcdf(ds, out_path)
         if sidecar is not None:

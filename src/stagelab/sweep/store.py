@@ -8,6 +8,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import math
 import os
 import shutil
 from pathlib import Path
@@ -19,30 +20,69 @@ from stagelab.errors import StagelabError
 from stagelab.fileio import atomic_write, atomic_write_bytes
 from stagelab.sweep.plan import Plan
 
-__all__ = ["SweepError", "Sidecar", "fingerprint", "assemble", "netcdf_engine", "write_netcdf", "read_netcdf"]
+__all__ = ["SweepError", "Sidecar", "signature", "fingerprint", "differences", "assemble", "netcdf_engine", "write_netcdf", "read_netcdf"]
 
 
 class SweepError(StagelabError, RuntimeError):
     """A sweep cannot run or resume (e.g. a sidecar of a different sweep)."""
 
 
-def fingerprint(plan: Plan, evaluate: Callable, metrics: Sequence[str], chunk_size: int) -> str:
-    """Identifies a sweep for resume: a hash of the plan, the evaluation function, the metrics and the chunk size."""
+def signature(plan: Plan, evaluate: Callable, metrics: Sequence[str], chunk_size: int) -> dict[str, Any]:
+    """What identifies a sweep for resume: the plan, the evaluation function (stage and options), the metrics, the chunk size."""
     ev = evaluate.fingerprint() if hasattr(evaluate, "fingerprint") else repr(evaluate)
-    text = json.dumps(
-        {"plan": plan.describe(), "evaluate": ev, "metrics": list(metrics), "chunk_size": chunk_size},
-        sort_keys=True,
-        default=str,
-    )
-    return hashlib.sha256(text.encode()).hexdigest()
+    return {"plan": plan.describe(), "evaluate": ev, "metrics": list(metrics), "chunk_size": chunk_size}
+
+
+def fingerprint(plan: Plan, evaluate: Callable, metrics: Sequence[str], chunk_size: int) -> str:
+    """Identifies a sweep for resume: a hash of its :func:`signature`."""
+    return _hash(signature(plan, evaluate, metrics, chunk_size))
+
+
+def _hash(sig: Mapping[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(sig, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _plan_text(plan: Mapping[str, Any]) -> str:
+    """A plan in a few words: ``121-point grid over fo (11), cm (11)``, ``50 random designs over fo, cm (seed 0)``."""
+    if plan.get("kind") == "grid":
+        axes = plan.get("axes", [])
+        n = math.prod(len(a.get("values", [])) for a in axes)
+        return f"{n}-point grid over " + ", ".join(f"{a.get('name')} ({len(a.get('values', []))})" for a in axes)
+    names = ", ".join(str(r.get("name")) for r in plan.get("ranges", []))
+    return f"{plan.get('n')} random designs over {names} (seed {plan.get('seed')})"
+
+
+def differences(stored: Mapping[str, Any] | None, requested: Mapping[str, Any]) -> list[str]:
+    """What differs between a stored sweep :func:`signature` and the requested one, in a few words each."""
+    if not stored:
+        return ["its fingerprint (the file has no signature to compare)"]
+    stored = json.loads(json.dumps(stored, default=str))
+    requested = json.loads(json.dumps(requested, default=str))
+    out = []
+    if stored.get("plan") != requested.get("plan"):
+        a, b = _plan_text(stored.get("plan", {})), _plan_text(requested.get("plan", {}))
+        out.append(f"plan: stored {a}, requested {b}" if a != b else f"plan: the values of {a.split(' over ')[-1]} differ")
+    if stored.get("evaluate") != requested.get("evaluate"):
+        try:
+            old, new = json.loads(stored["evaluate"]), json.loads(requested["evaluate"])
+            keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        except (TypeError, ValueError, KeyError, AttributeError):
+            keys = []
+        what = ", ".join(keys) or "the evaluation function"
+        out.append(f"evaluation: {what} {'differ' if len(keys) > 1 else 'differs'}")
+    if stored.get("metrics") != requested.get("metrics"):
+        out.append(f"metrics: stored {', '.join(stored.get('metrics') or [])}, requested {', '.join(requested['metrics'])}")
+    if stored.get("chunk_size") != requested.get("chunk_size"):
+        out.append(f"chunk size: stored {stored.get('chunk_size')}, requested {requested.get('chunk_size')}")
+    return out or ["its fingerprint"]
 
 
 class Sidecar:
     """Finished chunks of an unfinished sweep (``FILE.nc.parts/``)."""
 
-    def __init__(self, out: Path, fingerprint: str, n_chunks: int, resume: bool) -> None:
+    def __init__(self, out: Path, sig: Mapping[str, Any], n_chunks: int, resume: bool) -> None:
         self.dir = out.with_name(out.name + ".parts")
-        self.fingerprint = fingerprint
+        self.fingerprint = _hash(sig)
         manifest = self.dir / "manifest.json"
         if self.dir.exists():
             old = None
@@ -50,16 +90,17 @@ class Sidecar:
                 old = json.loads(manifest.read_text())
             except (OSError, ValueError):
                 pass
-            if resume and old is not None and old.get("fingerprint") != fingerprint:
+            if resume and old is not None and old.get("fingerprint") != self.fingerprint:
                 raise SweepError(
-                    f"{self.dir} holds chunks of a different sweep (other parameters, stage or chunk size); "
+                    f"--resume: {self.dir} holds chunks of a different sweep ({'; '.join(differences(old.get('signature'), sig))}); "
                     "run without --resume to start afresh, or delete it"
                 )
             if not resume or old is None:
                 shutil.rmtree(self.dir)
         self.dir.mkdir(parents=True, exist_ok=True)
         if not manifest.exists():
-            atomic_write_bytes(manifest, json.dumps({"fingerprint": fingerprint, "n_chunks": n_chunks}).encode())
+            atomic_write_bytes(manifest, json.dumps({"fingerprint": self.fingerprint, "n_chunks": n_chunks,
+                                                     "signature": sig}, default=str).encode())
 
     def path(self, i: int) -> Path:
         return self.dir / f"chunk_{i:06d}.npz"
@@ -83,7 +124,7 @@ class Sidecar:
         shutil.rmtree(self.dir, ignore_errors=True)
 
 
-def assemble(plan: Plan, flat, metrics, attrs, metric_attrs, fp, chunk_size, version):
+def assemble(plan: Plan, flat, metrics, attrs, metric_attrs, sig, chunk_size, version):
     """The Dataset of a finished sweep: one variable per metric over the plan's dimensions, attributes cleaned for netCDF."""
     import xarray as xr  # xarray is heavy: kept off the import path
 
@@ -95,7 +136,8 @@ def assemble(plan: Plan, flat, metrics, attrs, metric_attrs, fp, chunk_size, ver
         clean[k] = _attr(v)
     clean["stagelab_version"] = version
     clean["plan"] = json.dumps(plan.describe(), default=str)
-    clean["fingerprint"] = fp
+    clean["fingerprint"] = _hash(sig)
+    clean["signature"] = json.dumps(sig, default=str)
     clean["chunk_size"] = int(chunk_size)
     ds.attrs.update(clean)
     return ds

@@ -165,7 +165,7 @@ def fit_frequency_domain(
     """
     t0 = time.perf_counter()
     requested = resolve_free(model, free)
-    p0 = initial_vector(model, initial)
+    p0 = initial_vector(model, initial, bounds)
     f = frd.freqs_hz
     Tout = np.eye(model.n_out) if frd.output_transform is None else np.asarray(frd.output_transform, dtype=float)
     Tin = np.eye(model.n_in) if frd.input_transform is None else np.asarray(frd.input_transform, dtype=float)

@@ -27,6 +27,7 @@ __all__ = [
     "least_squares",
     "starting_estimate",
     "initial_vector",
+    "check_start",
     "with_values",
     "whitening",
     "plausible",
@@ -138,14 +139,50 @@ def starting_estimate(model: GreyBoxModel, fn: Callable[[np.ndarray], tuple[np.n
     return res.x if np.all(np.isfinite(res.x)) else None
 
 
-def initial_vector(model: GreyBoxModel, initial: Mapping[str, float] | np.ndarray | None) -> np.ndarray:
+def initial_vector(model: GreyBoxModel, initial: Mapping[str, float] | np.ndarray | None,
+                   bounds: Mapping[str, tuple[float, float]] | None = None) -> np.ndarray:
+    """The start vector: ``initial`` (by name over the nominal values, or a full vector) checked by :func:`check_start`."""
     if initial is None:
         return model.nominal.copy()
     if isinstance(initial, np.ndarray):
         if initial.shape != model.nominal.shape:
             raise StageConfigError(f"initial vector has shape {initial.shape}, expected {model.nominal.shape}", "initial")
-        return initial.astype(float).copy()
-    return model.vector(initial)
+        p = initial.astype(float).copy()
+        check_start(model, p, model.names, bounds)
+        return p
+    p = model.vector(initial)
+    check_start(model, p, list(initial), bounds)
+    return p
+
+
+def check_start(model: GreyBoxModel, p: np.ndarray, names: Iterable[str],
+                bounds: Mapping[str, tuple[float, float]] | None = None) -> None:
+    """Refuse start values of ``names`` outside their admissible range, before any fit.
+
+    The range is ``bounds[name]`` if given, else ``model.bounds[name]``;
+    ``model.positive`` parameters must be above 0.
+
+    Raises
+    ------
+    StageConfigError
+        Keyed by the parameter name, with the value and the bound in its unit.
+    """
+    for name in names:
+        v = float(p[model.index(name)])
+        lo, hi = (bounds or {}).get(name) or model.bounds.get(name, (-math.inf, math.inf))
+        strict = name in model.positive and lo <= 0.0
+        lo = max(lo, 0.0) if name in model.positive else lo
+        unit = model.unit(name)
+        if not math.isfinite(v):
+            raise StageConfigError(f"start value {name} = {v!r} {unit}: expected a finite number", name)
+        if v < lo or (strict and v <= lo) or v > hi:
+            if math.isinf(hi):
+                want = f"{'>' if strict else '>='} {lo:g} {unit}"
+            elif math.isinf(lo):
+                want = f"<= {hi:g} {unit}"
+            else:
+                want = f"between {lo:g} and {hi:g} {unit}"
+            raise StageConfigError(f"start value {name} = {v:.6g} {unit} is outside its bounds: expected {want}", name)
 
 
 def with_values(p0: np.ndarray, idx: Sequence[int], values: np.ndarray) -> np.ndarray:

@@ -47,6 +47,10 @@ class GreyBoxModel:
         SI unit of each parameter (for reports).
     positive : frozenset of str
         Parameters bounded below by 0 in the fits.
+    bounds : mapping of str to (float, float), optional
+        Admissible range [SI] of parameters (e.g. from the stage file's
+        parameter table); a start value outside it, or at 0 for a ``positive``
+        one, is refused before a fit starts.
     label : str
         What the model is (for reports), e.g. ``"[Pechgraber2025] Eq. (23), stiction regime"``.
     candidates : tuple of str
@@ -85,6 +89,7 @@ class GreyBoxModel:
     candidates: tuple[str, ...] = ()
     candidates_source: str = ""
     record_check: Callable[[Any], list[str]] | None = None
+    bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         nominal = np.asarray(self.nominal, dtype=float)

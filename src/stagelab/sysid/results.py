@@ -9,11 +9,15 @@ from typing import Any
 
 import numpy as np
 
-from stagelab.errors import ModelError
+from stagelab.errors import FitError, ModelError
 from stagelab.linear.frd import FRD
 from stagelab.sysid.model import GreyBoxModel
 
-__all__ = ["ParameterEstimate", "IdentificationResult", "format_value"]
+__all__ = ["ParameterEstimate", "IdentificationResult", "format_value", "MIN_FIT_PERCENT"]
+
+#: Smallest fit [%] (``100 (1 - NRMSE)``, MATLAB's FitPercent) of every output a result must reach to be
+#: written out (:meth:`IdentificationResult.require_acceptable`, ``stagelab dualstage identify --min-fit``).
+MIN_FIT_PERCENT = 50.0
 
 
 @dataclass(frozen=True)
@@ -163,7 +167,7 @@ class IdentificationResult:
                 for e in self.parameters
             },
             "nrmse": dict(self.nrmse),
-            "fit_percent": {k: 100.0 * (1.0 - v) for k, v in self.nrmse.items()},  # MATLAB's FitPercent, 100 (1 - NRMSE)
+            "fit_percent": self.fit_percent,  # MATLAB's FitPercent, 100 (1 - NRMSE)
             "unidentifiable": list(self.unidentifiable),
             "unidentifiable_reasons": dict(self.reasons),
             "identifiable_combinations": {k: dict(v) for k, v in self.combinations.items()},
@@ -180,6 +184,32 @@ class IdentificationResult:
             },
             "warnings": list(self.warnings),
         }
+
+    @property
+    def converged(self) -> bool:
+        """Whether the optimiser met its convergence tolerances (``success``), not just stopped."""
+        return bool(self.success)
+
+    @property
+    def fit_percent(self) -> dict[str, float]:
+        """``100 (1 - NRMSE)`` per output or channel [%] (MATLAB's FitPercent)."""
+        return {k: 100.0 * (1.0 - v) for k, v in self.nrmse.items()}
+
+    def failure(self, min_fit: float = MIN_FIT_PERCENT) -> str | None:
+        """Why the result must not be used (not converged, or a fit below ``min_fit`` [%]); None if it may."""
+        if not self.converged:
+            return f"the fit did not converge ({self.message.split(' (')[0]}) after {self.nfev} evaluations"
+        low = {k: v for k, v in self.fit_percent.items() if math.isfinite(v) and v < min_fit}
+        if low:
+            shown = ", ".join(f"{k} {v:.8g} %" for k, v in low.items())
+            return f"the fit is below the threshold of {min_fit:.10g} %: {shown}"
+        return None
+
+    def require_acceptable(self, min_fit: float = MIN_FIT_PERCENT) -> None:
+        """Raise :class:`~stagelab.errors.FitError` if :meth:`failure` gives a reason."""
+        why = self.failure(min_fit)
+        if why is not None:
+            raise FitError(why)
 
     def status(self, name: str) -> str:
         """``"estimated"``, ``"estimated given y_g"`` (conditional), ``"unidentifiable, held"`` or ``"fixed"``."""

@@ -116,7 +116,7 @@ def fit_time_domain(
     IdentificationResult
     """
     t0 = time.perf_counter()
-    prob = _prepare(model, record, free, initial, initial_state, noise, every)
+    prob = _prepare(model, record, free, initial, initial_state, noise, every, bounds)
     warnings: list[str] = list(model.record_check(record)) if model.record_check is not None else []
     flagged, reasons, partners, free_names = _select_free(prob, rcond, fix_unidentifiable, warnings)
     z_p, start_from, nfev = _starting_values(prob, free_names, start, horizons, bounds, max_nfev, warnings)
@@ -219,7 +219,7 @@ def _residuals(model, X, S, ym_fit, Wt, diag, use_full, use_mask, scales, P):
     return r, J
 
 
-def _prepare(model: GreyBoxModel, record, free, initial, initial_state: str, noise, every) -> _Problem:
+def _prepare(model: GreyBoxModel, record, free, initial, initial_state: str, noise, every, bounds=None) -> _Problem:
     """Check the record against the model; arrays, initial values, output weights and state scales."""
     if initial_state not in ("estimate", "zero"):
         raise StageConfigError(f"initial_state must be 'estimate' or 'zero', got {initial_state!r}", "initial_state")
@@ -233,7 +233,7 @@ def _prepare(model: GreyBoxModel, record, free, initial, initial_state: str, noi
         raise StageConfigError(f"record has {u.shape[1]} inputs / {y.shape[1]} outputs, the model {model.n_in} / {model.n_out}")
     ym = np.where(mask, y, 0.0)
     requested = resolve_free(model, free)
-    p0 = initial_vector(model, initial)
+    p0 = initial_vector(model, initial, bounds)
     n = 2 * model.n_q
     Cpinv = np.linalg.pinv(model.output_matrix)
     q_rms = np.sqrt(np.mean((ym @ Cpinv.T) ** 2, axis=0)) + 1e-30

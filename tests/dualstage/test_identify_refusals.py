@@ -1,0 +1,114 @@
+"""A fit that failed, or would start outside the parameters' bounds, writes nothing and replaces nothing."""
+
+from __future__ import annotations
+
+import hashlib
+
+import pytest
+from typer.testing import CliRunner
+
+from stagelab import sysid
+from stagelab.cli import app
+from stagelab.dualstage import identify as idf
+from stagelab.dualstage.identify_experiment import step_experiment
+from stagelab.dualstage.iodata import write_csv
+from stagelab.errors import FitError, StageConfigError
+from stagelab.sysid.leastsq import check_start
+from stagelab.sysid.results import MIN_FIT_PERCENT
+
+runner = CliRunner()
+STAGE = "pechgraber2025"
+
+
+@pytest.fixture(scope="module")
+def record():
+    exp = step_experiment(STAGE, dt=4e-3, step_duration=1.0)
+    return idf.simulate_record(STAGE, exp.record, noise=1e-9, seed=3)
+
+
+@pytest.fixture(scope="module")
+def csv(record, tmp_path_factory):
+    path = tmp_path_factory.mktemp("refusals") / "data.csv"
+    write_csv(record, path)
+    return path
+
+
+def _digest(path):
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _one_error_line(res, code=2):
+    assert res.exit_code == code, res.output
+    assert "Traceback" not in res.output
+    errors = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1, res.output
+    return errors[0]
+
+
+# --- the Python API -----------------------------------------------------------------------
+def test_start_value_outside_bounds_is_refused_before_the_fit(record):
+    model = idf.stiction_model(STAGE)
+    with pytest.raises(StageConfigError, match=r"start value k1 = -47200 N/m is outside its bounds: expected > 0 N/m"):
+        sysid.fit_time_domain(model, record, ["k1"], {"k1": -47200.0})
+    with pytest.raises(StageConfigError, match=r"d2 = -0.5 N\*m\*s/rad .* expected >= 0 N\*m\*s/rad"):
+        check_start(model, model.vector({"d2": -0.5}), ["d2"])
+    check_start(model, model.vector({"d1": -3.0}), ["d1"])  # d1 may be negative (Table 1)
+    with pytest.raises(StageConfigError, match="between 1 and 2 N/m"):
+        check_start(model, model.vector({"k1": 5.0}), ["k1"], {"k1": (1.0, 2.0)})
+
+
+def test_result_says_whether_it_converged_and_writing_refuses_a_failed_one(record):
+    model = idf.stiction_model(STAGE)
+    stopped = sysid.fit_time_domain(model, record, ["k1"], {"k1": 30000.0}, max_nfev=1, horizons=(), start="initial")
+    assert stopped.converged is False and "NOT converged" in repr(stopped)
+    assert stopped.failure().startswith("the fit did not converge")
+    with pytest.raises(FitError, match="did not converge"):
+        idf.identified_stage_toml(STAGE, stopped)
+    good = sysid.fit_time_domain(model, record, ["k1"])
+    assert good.converged and good.failure() is None
+    assert min(good.fit_percent.values()) > MIN_FIT_PERCENT
+    with pytest.raises(FitError, match=r"below the threshold of 99.99999 %: y1 "):
+        idf.identified_stage_toml(STAGE, good, min_fit=99.99999)
+    assert 'source = "identified"' in idf.identified_stage_toml(STAGE, good)
+
+
+# --- the command line ----------------------------------------------------------------------
+def test_cli_start_values_outside_bounds_exit_2_and_keep_files(csv, tmp_path):
+    out = tmp_path / "kept.toml"
+    out.write_text("# an earlier result\n")
+    before = _digest(out)
+    for args, expected in [
+        (["--perturb", "-2"], "--perturb: start value m_p = -7.9 kg is outside its bounds: expected > 0 kg"),
+        (["--perturb", "1.5"], "--perturb: start value k1 = -23600 N/m is outside its bounds: expected > 0 N/m (the stage's 47200 N/m perturbed by 1.5)"),
+        (["--start", "k3=-5 N*m/rad"], "--start: start value k3 = -5 N*m/rad is outside its bounds: expected > 0 N*m/rad (given as 'k3=-5 N*m/rad')"),
+        (["--start", "kz=5"], "--start: unknown parameter 'kz'"),
+        (["--seed", "3"], "--seed: 3 has no effect without --perturb"),
+        (["--channels", "diagonal"], "--channels: 'diagonal' applies to frequency-response data only"),
+        (["--min-fit", "120"], "--min-fit: expected a fit in percent up to 100, got 120"),
+    ]:
+        res = runner.invoke(app, ["dualstage", "identify", str(csv), "--stage-out", str(out), *args])
+        assert expected in _one_error_line(res), (args, res.output)
+        assert _digest(out) == before
+
+
+def test_cli_default_stage_out_is_not_replaced_without_force(csv):
+    default = csv.with_name("data.identified.toml")
+    default.write_text("# a good earlier result\n")
+    before = _digest(default)
+    res = runner.invoke(app, ["dualstage", "identify", str(csv), "--free", "k1"])
+    line = _one_error_line(res)
+    assert "--stage-out: 'data.identified.toml'" not in line and "exists (an earlier result); pass --force" in line
+    assert _digest(default) == before
+    res = runner.invoke(app, ["dualstage", "identify", str(csv), "--free", "k1", "--force"])
+    assert res.exit_code == 0, res.output
+    assert 'source = "identified"' in default.read_text()
+    default.unlink()
+
+
+def test_cli_fit_below_threshold_exits_3_and_writes_nothing(csv, tmp_path):
+    out, js = tmp_path / "o.toml", tmp_path / "o.json"
+    res = runner.invoke(app, ["dualstage", "identify", str(csv), "--free", "k1", "--min-fit", "99.99999",
+                              "--stage-out", str(out), "--json", str(js)])
+    line = _one_error_line(res, code=3)
+    assert "below the threshold of 99.99999 %" in line and "nothing written (exit code 3)" in line
+    assert not out.exists() and not js.exists()

@@ -61,9 +61,14 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
     "tests/dualstage/test_simulate_cli.py": ("test_cli_static_json_and_netcdf", "test_cli_steps_plot"),
     "tests/dualstage/test_robustness_cli.py": "*",  # the commands end to end, a Dask LocalCluster
     "tests/lmstage/test_cli_yaw.py": "*",
+    "tests/lmstage/test_motion.py": (
+        "test_cli_yaw_refuses_a_platform_that_never_moves",
+        "test_cli_sweep_marks_cells_design_and_repeatability_refuse",
+    ),
     "tests/lmstage/test_design.py": (
         "test_cli_design_json_and_the_written_file_evaluates_to_the_same_figure",
         "test_table11_analysis_of_the_xstage",  # the Table 11 reproduction
+        "test_cli_design_refuses_an_impossible_space_before_any_work",
     ),
     "tests/lmstage/test_repeatability.py": ("test_cli_repeatability_json_and_plot",),
     "tests/sweep/test_sweep_generic.py": (

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import tomllib
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -11,7 +12,7 @@ from typer.testing import CliRunner
 from stagelab.cli import app
 from stagelab.errors import StageConfigError
 from stagelab.lmstage import load, read_lmstage
-from stagelab.lmstage.design import DesignSpace, optimise, stage_with_design, worst_case_error
+from stagelab.lmstage.design import DesignSpace, optimise, space_from_table, stage_with_design, worst_case_error
 from stagelab.lmstage.stagefile import stage_to_toml
 from stagelab.config import StageDocument
 from stagelab.reproduce.cho2022.design import xstage_space
@@ -178,3 +179,47 @@ def test_designed_stage_file_is_the_input_with_the_designed_values(tmp_path, ext
     assert [b.simply_supported for b in back.blocks] == [b.simply_supported for b in designed.blocks]
     assert back.platform.point_masses[-1].mass == pytest.approx(7.25)
 
+
+USER = Path(__file__).resolve().parent.parent / "data" / "user-1x2m-430kg.toml"
+
+
+@pytest.mark.parametrize("given, key, expected", [
+    (dict(region_y=(0.5, 1.2)), "--region-y", r"'3 m:4 m' lies outside the platform: .*-1 m <= y <= 1 m \(platform width 2 m\)"),
+    (dict(stroke=(-0.15, 0.15)), "--stroke", r"'3 m:4 m' has no effect without a travelling mass: give --moving-mass"),
+    (dict(moving_mass=13.5), "--moving-mass", r"has no effect without its travel: give --stroke"),
+    (dict(moving="balancing weight"), "--moving", r"has no effect without --moving-mass and --stroke"),
+    (dict(moving="x stage", moving_mass=5.0, stroke=(-0.1, 0.1)), "--moving", r"no point mass of that name"),
+    (dict(moving="balancing weight", moving_mass=5.0, stroke=(0.0, 0.3)), "--stroke",
+     r"moves 'balancing weight' from y = 0.8 m to y = 1.1 m, outside the platform \(\|y\| <= 1 m\)"),
+])
+def test_design_space_checked_against_the_platform_before_any_work(given, key, expected):
+    st = load(USER)
+    written = {k: "3 m:4 m" for k in given}
+    with pytest.raises(StageConfigError, match=expected) as err:
+        space_from_table(st, None, written=written, **given)
+    assert err.value.key == key
+
+
+def test_design_table_entries_are_checked_like_the_options():
+    st = load(USER)
+    with pytest.raises(StageConfigError, match=r"design.region_x: '0.6 m' lies outside the platform: .*length 1 m"):
+        space_from_table(st, {"region_x": "0.6 m"})
+    with pytest.raises(StageConfigError, match=r"design.stroke: \['-1 cm', '1 cm'\] has no effect without a travelling"):
+        space_from_table(st, {"stroke": ["-1 cm", "1 cm"]})
+    space = space_from_table(st, {"moving_mass": "5 kg", "stroke": ["-1 cm", "1 cm"]}, region_y=(-1.0, 1.0))
+    assert space.stroke_positions().size == 3
+
+
+def test_cli_design_refuses_an_impossible_space_before_any_work(tmp_path):
+    out = tmp_path / "d.toml"
+    for args, expected in [
+        (["--region-y", "3 m:4 m"], "error: --region-y: '3 m:4 m' lies outside the platform: the balancing mass must "
+                                    "sit within -0.5 m <= y <= 0.5 m (platform width 1 m)"),
+        (["--stroke", "-150 mm:150 mm"], "error: --stroke: '-150 mm:150 mm' has no effect without a travelling mass"),
+        (["--moving-mass", "13.5 kg"], "error: --moving-mass: '13.5 kg' has no effect without its travel"),
+    ]:
+        res = CliRunner().invoke(app, ["design", "cho2022-no4", "--out", str(out), *args])
+        assert res.exit_code == 2, res.output
+        lines = [ln for ln in res.output.splitlines() if ln.strip()]
+        assert lines == [expected + lines[0][len(expected):]] and lines[0].startswith(expected), res.output
+        assert not out.exists()

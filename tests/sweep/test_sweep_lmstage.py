@@ -129,7 +129,7 @@ def test_cli_sweep_writes_netcdf_json_plot(tmp_path):
                                  "--out", str(out), "--json", str(js), "--plot", str(png), "--no-progress"])
     assert r.exit_code == 0, r.output
     ds = read_netcdf(out)
-    assert set(ds.data_vars) == {"yaw_urad", "settling_ms", "yaw_error_um"}
+    assert set(ds.data_vars) == {"yaw_urad", "settling_ms", "yaw_error_um", "travel_fraction"}
     for key in ("stage", "formulation", "numerics", "stagelab_version"):
         assert key in ds.attrs
     payload = json.loads(js.read_text())

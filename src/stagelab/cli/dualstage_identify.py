@@ -55,6 +55,14 @@ def _quantity(text: str, unit: str, key: str) -> float:
     return parse_quantity(text, unit, key)
 
 
+def _noise(text: str) -> float:
+    """``--noise`` [m]: a standard deviation, so not negative."""
+    n = _quantity(text, "m", "--noise")
+    if n < 0:
+        raise StageConfigError(f"expected a non-negative noise level (a standard deviation), got {text!r}", "--noise")
+    return n
+
+
 def _load(stage: str, overrides):
     doc = load_stage(stage, list(overrides or ()))
     return doc, load(doc)
@@ -109,9 +117,11 @@ def _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model, 
     started = time.time()
     check_outputs(files={"--out": out}, suffixes={"--out": _RECORD_SUFFIXES}, inputs={"STAGE": stage, "--inputs": inputs})
     check_input_file(inputs, "--inputs", "record of actuator forces")
+    n = _noise(noise)
     doc, st = _load(stage, overrides)
     rec = read_record(inputs, resample=resample)
-    n = _quantity(noise, "m", "--noise")
+    for w in rec.warnings:
+        console.print(f"[yellow]warning:[/] {escape(w)}", soft_wrap=True)
     if model == "linear":
         data = idf.simulate_record(st, rec, noise=n, seed=seed)
     elif model == "nonlinear":
@@ -153,9 +163,9 @@ def simulate_data(
 def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, coordinates, html_dir=None):
     started = time.time()
     check_outputs(files={"--out": out}, suffixes={"--out": _RECORD_SUFFIXES}, inputs={"STAGE": stage})
+    n = _noise(noise)
     doc, st = _load(stage, overrides)
     model = idf.stiction_model(st)
-    n = _quantity(noise, "m", "--noise")
     if coordinates == "q":
         Tout = Tin = None
     elif coordinates == "decoupled":

@@ -10,7 +10,7 @@ from typing import List, Optional
 import typer
 
 from stagelab.config import bundled_stages, load_stage
-from stagelab.errors import StageConfigError
+from stagelab.errors import SimulationError, StageConfigError
 from stagelab.cli.common import JsonOption, PlotOption, SetOption, handle_errors, option_error, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
@@ -120,6 +120,10 @@ def yaw(
             raise StageConfigError(exc.message, "--point") from None
     arm = model.lever_arm(st)
     res = simulate(st, model, num)
+    if res.motion.stuck:  # its yaw is that of a platform standing still: no result to report
+        raise SimulationError(f"{res.motion.message()}; lower mu or the parallelism error, or raise the acceleration")
+    if res.motion.lags:
+        console.print(f"[yellow]warning:[/] {res.motion.message()}", soft_wrap=True)
     b2, b4 = error_blocks(st)
     payload = {
         "stage": base.name,
@@ -154,6 +158,7 @@ def yaw(
         "band_urad": res.band * 1e6,
         "dt_s": res.dt,
         "convergence": res.convergence,
+        "travel_fraction": res.motion.fraction,
         # [design] / [repeatability] of the stage file: read by stagelab design / repeatability, not by this model
         "study_tables_not_used": sorted(base.study_tables),
     }
@@ -164,7 +169,8 @@ def yaw(
          else f"paper (k PA on the moment arm w = {arm:.4g} m, Table 9's reading)", ""],
         ["drive", st.drive.mode if st.drive.mode == "open-loop"
          else f"servo, bandwidth {st.drive.bandwidth / (2 * math.pi):.3g} Hz", ""],
-        ["converged yaw (t = end of acceleration)", payload["yaw_urad"], "urad"],
+        ["converged yaw (t = end of acceleration)" if not res.motion.lags
+         else "yaw (t = end of acceleration; the platform lags its profile)", payload["yaw_urad"], "urad"],
         ["settling time (band 0.1 urad)", payload["settling_ms"], "ms"],
         [f"yaw error (x of block {b2} - block {b4})", payload["yaw_error_um"], "um"],
         ["Abbe error at the CM (vs drive line)", payload["abbe_error_cm_um"], "um"],

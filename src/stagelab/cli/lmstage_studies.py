@@ -23,6 +23,7 @@ from stagelab.cli.report_option import HtmlOption
 from stagelab.errors import StageConfigError
 from stagelab.lmstage import load
 from stagelab.lmstage.design import balancing_index, optimise, space_from_table, write_design
+from stagelab.lmstage.motion import STUCK_FRACTION
 from stagelab.lmstage.repeatability import run_repeatability, spec_from_table
 from stagelab.lmstage.studies import SIMPLY_SUPPORTED, rail_list, run_study
 from stagelab.physics.guides import catalog
@@ -115,6 +116,17 @@ def sweep(
     _sweep(**locals())
 
 
+def _warn_not_following(ds) -> None:
+    """One warning line when some cells' platform does not follow its profile (marked in ``travel_fraction``)."""
+    frac = np.asarray(ds["travel_fraction"].values, dtype=float)
+    bad = np.isfinite(frac) & (frac < STUCK_FRACTION)
+    if bad.any():
+        console.print(f"[yellow]warning:[/] in {int(bad.sum())} of {frac.size} cells the platform does not follow its "
+                      f"profile (travel_fraction {float(frac[bad].min()):.3g} to {float(frac[bad].max()):.3g} < "
+                      f"{STUCK_FRACTION:g}: friction at or above the drive force); their yaw is that of a platform "
+                      "standing still", soft_wrap=True)
+
+
 @handle_errors
 def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, numerics, pa_model, random, seed,
            refine, chunk_size, scheduler, resume, progress, plot, json_path, set_, html_dir=None, quiet=False) -> None:
@@ -142,6 +154,7 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
     )
     ds, stats = study.dataset, study.stats
     _print_sweep(ds, metrics)
+    _warn_not_following(ds)
     console.print(
         f"{stats.n_points} designs in {stats.n_chunks} chunks ({stats.computed_chunks} computed, "
         f"{stats.loaded_chunks} reused) {stats.backend}, {stats.seconds:.2f} s -> {out}"
@@ -315,6 +328,8 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
         stroke=_range(stroke, "m", "--stroke"),
         moving=moving,
         pa=_length(pa, "--pa"),
+        written={"region_y": region_y, "moving_mass": moving_mass, "stroke": stroke, "moving": moving,
+                 "budget": budget, "pa": pa},
     )
     n_combos = int(np.prod([len(g) for g in space.guides]))
     console.print(f"[dim]{n_combos} guide combination(s), balancing mass 0..{space.budget:g} kg, "

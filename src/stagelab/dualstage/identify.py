@@ -130,6 +130,8 @@ def sensor_noise_cov(stage, noise: float) -> np.ndarray:
     H_ifm, Table 1), so ``q_r = C_ifm^-1 s`` carries ``noise^2 C_ifm^-1 C_ifm^-T``:
     theta is about ``sqrt(2) noise / H_ifm`` and correlated (about 0.7) with y1.
     """
+    if not float(noise) >= 0:
+        raise StageConfigError(f"expected a non-negative noise level [m] (a standard deviation), got {noise!r}", "noise")
     st = load(stage)
     Ci = np.linalg.inv(st.interferometer_matrix())
     return float(noise) ** 2 * (Ci @ Ci.T)

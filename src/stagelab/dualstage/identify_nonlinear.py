@@ -32,7 +32,7 @@ from numba import njit
 from stagelab.dualstage.loader import load
 from stagelab.dualstage.model.equations import potential_gradient
 from stagelab.dualstage.model.kernels import accelerations
-from stagelab.errors import SimulationError
+from stagelab.errors import SimulationError, StageConfigError
 
 __all__ = ["static_equilibrium", "simulate_open_loop", "simulate_record_nonlinear"]
 
@@ -177,6 +177,8 @@ def simulate_record_nonlinear(stage, inputs, *, noise: float = 0.0, seed: int = 
         Outputs y1, y2, theta (zeroed at the start, from the beams through the
         linear beam matrix) and the cart positions yc1, yc2.
     """
+    if not float(noise) >= 0:
+        raise StageConfigError(f"expected a non-negative noise level [m] (a standard deviation), got {noise!r}", "noise")
     inputs.require_uniform()
     st = load(stage)
     sim = simulate_open_loop(st, inputs.inputs, inputs.dt)

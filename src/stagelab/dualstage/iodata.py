@@ -49,6 +49,7 @@ __all__ = [
     "SI_UNITS",
     "DISPLAY_UNITS",
     "IORecord",
+    "resample_warning",
     "read_record",
     "read_csv",
     "read_netcdf",
@@ -126,6 +127,9 @@ class IORecord:
     input_names, output_names : tuple of str
         Channel names (default: the dual-stage ``F_a, F_b, F_c`` and ``y1, y2, theta``;
         other models may use other channels).
+    warnings : tuple of str
+        How the record was changed on reading (samples filled in by
+        :meth:`resampled`); a fit reports them. Not written to files.
 
     Raises
     ------
@@ -142,6 +146,7 @@ class IORecord:
     gaps: tuple[Gap, ...] = ()
     input_names: tuple[str, ...] = INPUT_NAMES
     output_names: tuple[str, ...] = OUTPUT_NAMES
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=float)
@@ -215,15 +220,18 @@ class IORecord:
         """A copy with ``outputs`` (and ``carts``) set and ``metadata`` added."""
         meta = {**self.metadata, **{k: str(v) for k, v in metadata.items()}}
         return IORecord(self.t, self.inputs, outputs, carts, meta, find_gaps(self.t, outputs, self.output_names),
-                        self.input_names, self.output_names)
+                        self.input_names, self.output_names, self.warnings)
 
     def resampled(self, dt: float | None = None) -> "IORecord":
-        """Resample onto a uniform grid of step ``dt`` [s] (default: the mean step).
+        """Resample onto a uniform grid of step ``dt`` [s] (default: the median step).
 
         Inputs are held (previous sample, zero-order hold, as played by the rig);
-        outputs and carts are interpolated linearly.
+        outputs and carts are interpolated linearly. With the median step a
+        record with missing samples keeps the samples it has and gets the
+        missing ones filled in; :attr:`warnings` then says how many grid points
+        have no sample of the file (:func:`resample_warning`).
         """
-        dt = self.dt if dt is None else float(dt)
+        dt = float(np.median(np.diff(self.t))) if dt is None else float(dt)
         if not dt > 0:
             raise StageConfigError(f"expected a positive sample time, got {dt!r} s", "dt")
         n = int(math.floor((self.t[-1] - self.t[0]) / dt * (1 + 1e-12))) + 1
@@ -238,13 +246,32 @@ class IORecord:
 
         out = interp(self.outputs)
         meta = {**self.metadata, "resampled": f"dt = {dt:.9g} s"}
+        note = resample_warning(self.t, t)
         return IORecord(t, u, out, interp(self.carts), meta, find_gaps(t, out, self.output_names),
-                        self.input_names, self.output_names)
+                        self.input_names, self.output_names, self.warnings + ((note,) if note else ()))
 
     def __repr__(self) -> str:
         kind = "I/O record" if self.has_outputs else "input record"
         extra = f", {len(self.gaps)} NaN gap(s)" if self.gaps else ""
         return f"<IORecord {kind}: {self.n_samples} samples, dt = {self.dt:.6g} s, T = {self.t[-1] - self.t[0]:.6g} s{extra}>"
+
+
+def resample_warning(t_file: np.ndarray, t_grid: np.ndarray) -> str | None:
+    """What resampling from the times ``t_file`` onto ``t_grid`` changes for a fit, in one line; None if nothing.
+
+    Counts the grid points without a sample of the file within 1 % of the step
+    (filled in by interpolation) and quotes the file's steps.
+    """
+    dt = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else float("nan")
+    j = np.clip(np.searchsorted(t_file, t_grid), 1, t_file.size - 1)
+    nearest = np.minimum(np.abs(t_grid - t_file[j - 1]), np.abs(t_file[j] - t_grid))
+    filled = int(np.count_nonzero(nearest > 0.01 * dt))
+    if not filled and t_file.size == t_grid.size:
+        return None
+    steps = np.diff(t_file)
+    return (f"resampling changes what the fit sees: {filled} of {t_grid.size} samples on the {dt * 1e3:.6g} ms grid "
+            f"have no sample in the file and are filled in (outputs interpolated, inputs held); the file has "
+            f"{t_file.size} samples with steps of {steps.min() * 1e3:.6g} to {steps.max() * 1e3:.6g} ms")
 
 
 # ---------------------------------------------------------------------------

@@ -52,7 +52,9 @@ from stagelab.config import Reader, StageDocument
 from stagelab.errors import ModelError, StageConfigError
 from stagelab.fileio import atomic_write_text
 from stagelab.lmstage.metrics import yaw_error
+from stagelab.lmstage.motion import require_drive
 from stagelab.lmstage.options import Numerics, YawModel
+from stagelab.lmstage.pack import pack
 from stagelab.lmstage.params import LMStage, PointMass
 from stagelab.lmstage.stagefile import stage_as_edit, stage_to_toml
 from stagelab.lmstage.studies import SIMPLY_SUPPORTED, evaluate_stages, rail_list, set_guide
@@ -67,6 +69,7 @@ __all__ = [
     "optimise",
     "write_design",
     "space_from_table",
+    "check_space",
 ]
 
 
@@ -399,6 +402,7 @@ def optimise(
     """
     model, numerics = YawModel.coerce(model), Numerics.coerce(numerics)
     m0, y0, g0 = _current(stage, space)
+    require_drive(pack(stage, model, numerics), f"{stage.name} as given")
     base = worst_case_error(stage, space, m0, y0, None, model, numerics)
     rails = rail_list(stage)
     allowed = space.guides or tuple((g,) for g in g0)
@@ -517,8 +521,13 @@ def write_design(result: DesignResult, path: str | Path, source: str = "", docum
     return atomic_write_text(path, text if text is not None else stage_to_toml(st, header[:-1]))
 
 
-def space_from_table(stage: LMStage, table: Mapping[str, Any] | None = None, **overrides: Any) -> DesignSpace:
+def space_from_table(stage: LMStage, table: Mapping[str, Any] | None = None, *,
+                     written: Mapping[str, str] | None = None, **overrides: Any) -> DesignSpace:
     """A :class:`DesignSpace` from a stage file's ``[design]`` table plus overrides (None ignored).
+
+    The space is checked against the platform before any work
+    (:func:`check_space`); ``written`` holds the overrides as the user wrote
+    them (``{"region_y": "3 m:4 m"}``, named ``--region-y`` in messages).
 
     Keys (quantities with units): ``budget`` (kg), ``region_y = [lo, hi]`` (m),
     ``region_x`` (m), ``guides = {rail1 = [...], rail2 = [...]}``,
@@ -561,12 +570,79 @@ def space_from_table(stage: LMStage, table: Mapping[str, Any] | None = None, **o
     kw["moving"] = r.string("moving") if r.has("moving") else None
     kw["n_stroke"] = r.integer("n_stroke", 3, minimum=1)
     kw["pa"] = r.quantity("pa", "m") if r.has("pa") else None
+    given = {k: (f"design.{k}", repr(r.raw(k))) for k in ("region_y", "region_x", "moving_mass", "stroke", "moving")
+             if r.has(k)}
     for k, v in overrides.items():
         if v is not None:
             kw[k] = v
+            given[k] = ("--" + k.replace("_", "-"), repr((written or {}).get(k, v)))
     if "guides" in overrides and overrides["guides"] is not None:
         kw["guides"] = tuple(tuple(_check_guides(list(g), allowed, "--guides")) for g in overrides["guides"])
-    return DesignSpace(**kw)
+    space = DesignSpace(**kw)
+    check_space(stage, space, given)
+    return space
+
+
+def check_space(stage: LMStage, space: DesignSpace, given: Mapping[str, tuple[str, str]] | None = None) -> None:
+    """Refuse, before any work, a design space the platform cannot hold or that leaves an entry without effect.
+
+    The mounting region must lie on the platform (``|y| <= w/2``, ``|x| <= l/2``);
+    a stroke needs a travelling mass and the reverse; ``moving`` needs both and
+    must name a point mass that stays on the platform over the stroke.
+
+    Parameters
+    ----------
+    stage : LMStage
+    space : DesignSpace
+    given : mapping of str to (str, str), optional
+        Field -> (option or key as given, value as written), for the messages.
+
+    Raises
+    ------
+    StageConfigError
+        Keyed by the option or stage-file key, quoting the value as written.
+    """
+    given = dict(given or {})
+
+    def where(name: str, value: Any) -> tuple[str, str]:
+        return given.get(name, (f"design.{name}", repr(value)))
+
+    pf = stage.platform
+    w2, l2 = pf.width / 2, pf.length / 2
+    if min(space.region_y) < -w2 * (1 + 1e-12) or max(space.region_y) > w2 * (1 + 1e-12):
+        key, text = where("region_y", space.region_y)
+        raise StageConfigError(f"{text} lies outside the platform: the balancing mass must sit within "
+                               f"-{w2:g} m <= y <= {w2:g} m (platform width {pf.width:g} m)", key)
+    if abs(space.region_x) > l2 * (1 + 1e-12):
+        key, text = where("region_x", space.region_x)
+        raise StageConfigError(f"{text} lies outside the platform: the balancing mass must sit within "
+                               f"-{l2:g} m <= x <= {l2:g} m (platform length {pf.length:g} m)", key)
+    has_stroke, has_mass = space.stroke != (0.0, 0.0), space.moving_mass > 0
+    if "stroke" in given and has_stroke and not has_mass:
+        key, text = where("stroke", space.stroke)
+        raise StageConfigError(f"{text} has no effect without a travelling mass: give --moving-mass "
+                               "(or design.moving_mass) as well", key)
+    if "moving_mass" in given and has_mass and not has_stroke:
+        key, text = where("moving_mass", space.moving_mass)
+        raise StageConfigError(f"{text} has no effect without its travel: give --stroke LO:HI "
+                               "(or design.stroke) as well", key)
+    if space.moving is not None:
+        _check_moving(stage, space, where("moving", space.moving), where("stroke", space.stroke))
+
+
+def _check_moving(stage: LMStage, space: DesignSpace, moving: tuple[str, str], stroke: tuple[str, str]) -> None:
+    """The travelling point mass exists, has a mass and a stroke to travel, and stays on the platform."""
+    names = [p.name for p in stage.platform.point_masses]
+    if space.moving not in names:
+        raise StageConfigError(f"{moving[1]}: no point mass of that name; the stage has {names}", moving[0])
+    if not (space.moving_mass > 0 and space.stroke != (0.0, 0.0)):
+        raise StageConfigError(f"{moving[1]} has no effect without --moving-mass and --stroke", moving[0])
+    y = stage.platform.point_masses[names.index(space.moving)].y
+    w2 = stage.platform.width / 2
+    for end in space.stroke:
+        if abs(y + end) > w2 * (1 + 1e-12):
+            raise StageConfigError(f"{stroke[1]} moves {space.moving!r} from y = {y:g} m to y = {y + end:g} m, "
+                                   f"outside the platform (|y| <= {w2:g} m)", stroke[0])
 
 
 def _check_guides(values: Any, allowed: Sequence[str], key: str) -> list[str]:

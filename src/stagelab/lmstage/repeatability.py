@@ -53,6 +53,7 @@ import numpy as np
 from stagelab.config import Reader
 from stagelab.errors import StageConfigError
 from stagelab.lmstage.design import DesignSpace, balancing_index, stage_with_design
+from stagelab.lmstage.motion import require_drive
 from stagelab.lmstage.options import Numerics, YawModel
 from stagelab.lmstage.pack import Packed, pack
 from stagelab.lmstage.params import LMStage
@@ -373,6 +374,7 @@ def run_repeatability(
     servo_y = spec.servo_sigma_y * rng.standard_normal((spec.points, spec.cycles))
 
     params = _varied_rows(row_stage, track, spec, prof, model, numerics, pa_move, mu_block, mu_move)
+    require_drive(params, f"{stage.name} on the repeatability track")
     res = simulate_batch(params, 2 * t_move, method=numerics.integrator("auto"), t_conv=t_move, t_window=t_move)
     theta = res.final[:, 4].reshape(spec.points, spec.cycles)
     d = stage.drive.offset

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from stagelab.lmstage.motion import Motion
 from stagelab.lmstage.options import Numerics, YawModel
 
 if TYPE_CHECKING:  # type hints only
@@ -52,7 +53,12 @@ class YawResult:
     dt : float
         Time step [s].
     convergence : dict
-        Step-halving check: ``{"dt_half": ..., "yaw_change": ..., "settling_change_s": ..., "converged": bool}``.
+        Step-halving check: ``{"dt_half": ..., "yaw_change": ..., "settling_change_s": ..., "converged": bool}``
+        (of the integration: a platform that stands still converges too, see ``motion``).
+    motion : Motion, optional
+        Travelled against commanded distance at ``t_conv`` and friction against
+        drive force (:mod:`stagelab.lmstage.motion`): ``motion.stuck`` when the
+        platform does not follow its profile, ``motion.lags`` when it lags it.
     """
 
     stage: "LMStage"
@@ -68,6 +74,12 @@ class YawResult:
     t_conv: float
     dt: float
     convergence: dict = field(default_factory=dict)
+    motion: Motion | None = None
+
+    @property
+    def follows_profile(self) -> bool:
+        """Whether the platform travelled at least :data:`~stagelab.lmstage.motion.STUCK_FRACTION` of its profile."""
+        return self.motion is None or not self.motion.stuck
 
     @property
     def formulation(self) -> str:
@@ -80,8 +92,9 @@ class YawResult:
         return self.yaw * 1e6
 
     def __repr__(self) -> str:
+        moving = "" if self.motion is None or not (self.motion.stuck or self.motion.lags) else f"; {self.motion.message()}"
         return (f"YawResult({self.stage.name!r}, {self.model.formulation}, {self.numerics.scheme}: yaw "
-                f"{_fmt(self.yaw, 1e6, 'urad')}, settling {_fmt(self.settling_time, 1e3, 'ms')}, {self.t.size} samples)")
+                f"{_fmt(self.yaw, 1e6, 'urad')}, settling {_fmt(self.settling_time, 1e3, 'ms')}, {self.t.size} samples{moving})")
 
     def to_dataset(self):
         """The time series as an xarray Dataset (SI units in attrs)."""

@@ -69,6 +69,7 @@ from stagelab import __version__
 from stagelab.errors import StageConfigError
 from stagelab.lmstage.converge import converge_batch
 from stagelab.lmstage.metrics import yaw_error
+from stagelab.lmstage.motion import motion
 from stagelab.lmstage.options import Numerics, YawModel, check_choice
 from stagelab.lmstage.pack import Packed, initial_state, pack
 from stagelab.lmstage.params import Block, LMStage, PointMass
@@ -94,13 +95,14 @@ __all__ = [
 ]
 
 #: Metrics a study returns (the sweep variables).
-METRICS = ("yaw_urad", "settling_ms", "yaw_error_um", "yaw_dec_urad", "peak_urad")
+METRICS = ("yaw_urad", "settling_ms", "yaw_error_um", "yaw_dec_urad", "peak_urad", "travel_fraction")
 METRIC_UNITS = {
     "yaw_urad": "urad",
     "settling_ms": "ms",
     "yaw_error_um": "um",
     "yaw_dec_urad": "urad",
     "peak_urad": "urad",
+    "travel_fraction": "1",
 }
 METRIC_DOC = {
     "yaw_urad": "yaw at the end of the acceleration phase ('convergence value', [Cho2022] Tables 3-9)",
@@ -108,6 +110,8 @@ METRIC_DOC = {
     "yaw_error_um": "yaw-induced position error, x of block 2 minus block 4 ([Cho2022] Fig. 14, Table 11)",
     "yaw_dec_urad": "yaw at the end of the deceleration phase ([Cho2022] Fig. 23)",
     "peak_urad": "largest |yaw| within the settling window",
+    "travel_fraction": ("distance travelled by the end of the acceleration over the commanded one (below "
+                        "0.1: the platform does not follow its profile, its yaw is that of a platform standing still)"),
 }
 #: RK4 step of the ``chunk`` policy, as ``omega_mech dt`` (:func:`mechanical_omega`).
 CHUNK_OMEGA_DT = 0.15
@@ -342,16 +346,18 @@ def _refined(p: Packed, prof, band: float, numerics: Numerics):
 
     The rows of a group share their default step; rows that do not converge
     get NaN (``stagelab yaw`` would stop). Returns ``(yaw, settling, peak, final)``
-    with the yaw at the end of the deceleration in ``final[:, 4]``.
+    with the yaw at the end of the deceleration in ``final[:, 4]`` and the travel at the end of the
+    acceleration in ``final[:, 0]``.
     """
     t_dec_end = prof.t_acc + prof.t_cruise + prof.t_dec
     cb = converge_batch(p, prof.duration, method="rk4", t_conv=prof.t_acc, band=band, t_window=prof.t_acc,
-                        tol=numerics.tol, checks=numerics.checks, sample_times=[t_dec_end])
+                        tol=numerics.tol, checks=numerics.checks, sample_times=[t_dec_end, prof.t_acc])
     yaw, settling, peak, yaw_dec = (
         np.where(cb.converged, v, np.nan) for v in (cb.yaw, cb.settling_time, cb.peak, cb.samples[:, 0, 4])
     )
     final = np.zeros((p.n, 6))
     final[:, 4] = yaw_dec
+    final[:, 0] = cb.samples[:, 1, 0]  # travel at the end of the acceleration
     return yaw, settling, peak, final
 
 
@@ -412,11 +418,11 @@ def evaluate_stages(
         prof = stages[idx[0]].profile
         p = rows.take(np.asarray(idx))
         t_end = prof.t_acc + prof.t_cruise + prof.t_dec if decel else prof.t_acc
-        res, whole_profile = None, decel
+        res, whole_profile, x_at_acc = None, decel, not decel
         if dt_policy == "chunk" and method == "auto" and p.open_loop():
             res = _exact_chunk(p, t_end, prof.t_acc, band)
         if res is None and refine:
-            res, whole_profile = _refined(p, prof, band, numerics), True
+            res, whole_profile, x_at_acc = _refined(p, prof, band, numerics), True, True
         if res is None:
             m, dt = method, None
             if dt_policy == "chunk" and method == "auto":
@@ -424,6 +430,7 @@ def evaluate_stages(
             b = simulate_batch(p, t_end, dt=dt, method=m, t_conv=prof.t_acc, band=band, t_window=prof.t_acc)
             res = (b.yaw, b.settling_time, b.peak, b.final)
         yaw, settling, peak, final = res
+        out["travel_fraction"][idx] = _travel_fraction(p, final[:, 0] if x_at_acc else None, prof.t_acc)
         out["yaw_urad"][idx] = yaw * 1e6
         out["settling_ms"][idx] = settling * 1e3
         out["peak_urad"][idx] = peak * 1e6
@@ -433,6 +440,20 @@ def evaluate_stages(
     for i, s in enumerate(stages):
         out["yaw_error_um"][i] = float(yaw_error(s, yaw_rad[i])) * 1e6  # from the yaw in rad, as stagelab yaw
     return out
+
+
+def _travel_fraction(p: Packed, x_acc: np.ndarray | None, t_acc: float) -> np.ndarray:
+    """Travel over commanded distance at the end of the acceleration (:mod:`stagelab.lmstage.motion`).
+
+    Where the run went on past the acceleration without recording it (``x_acc``
+    None), the open-loop drive's estimate ``1 - friction / drive`` (0 when the
+    friction at rest reaches ``m a``) stands in; servo rows are NaN there.
+    """
+    if x_acc is not None:
+        return motion(p, x_acc, t_acc).fraction
+    m = motion(p, np.zeros(p.n), t_acc)
+    estimate = np.clip(1.0 - m.friction / np.where(m.drive > 0, m.drive, np.inf), 0.0, 1.0)
+    return np.where(p.flags["servo"], np.nan, estimate)
 
 
 @dataclass(frozen=True)
@@ -561,7 +582,9 @@ def run_study(
     random : int, optional
         Draw this many random designs (seeded by ``seed``) instead of a grid.
     metrics : sequence of str
-        Any of :data:`METRICS`.
+        Any of :data:`METRICS`; ``travel_fraction`` is always added (it marks
+        the cells whose platform does not follow its profile, below
+        :data:`~stagelab.lmstage.motion.STUCK_FRACTION`).
     dt_policy, refine
         See :class:`StudyEvaluator` (``dt_policy`` default: ``"design"`` for a
         grid, ``"chunk"`` for a random sweep).
@@ -582,6 +605,8 @@ def run_study(
     bad = [m for m in metrics if m not in METRICS]
     if bad:
         raise StageConfigError(f"unknown metric(s) {bad}; available: {', '.join(METRICS)}", "--metric")
+    if "travel_fraction" not in metrics:  # every sweep marks the cells whose platform does not follow its profile
+        metrics.append("travel_fraction")
     params = sweep_parameters(st)
     fixed = dict(fixed or {})
     for k in fixed:

@@ -18,6 +18,7 @@ import numpy as np
 from stagelab.errors import SimulationError, StageConfigError
 from stagelab.lmstage.converge import converge_batch
 from stagelab.lmstage.metrics import yaw_error
+from stagelab.lmstage.motion import motion
 from stagelab.lmstage.options import Numerics, YawModel
 from stagelab.lmstage.pack import pack
 from stagelab.lmstage.params import LMStage
@@ -110,7 +111,8 @@ def simulate(
         t, st, yaw, settling, step = res.t, res.states[0], float(res.yaw[0]), float(res.settling_time[0]), res.dt
     return YawResult(stage=stage, model=model, numerics=numerics, t=t,
                      x=st[:, 0].copy(), y=st[:, 2].copy(), theta=st[:, 4].copy(),
-                     yaw=yaw, settling_time=settling, band=band, t_conv=t_conv, dt=step, convergence=conv)
+                     yaw=yaw, settling_time=settling, band=band, t_conv=t_conv, dt=step, convergence=conv,
+                     motion=motion(p, [float(np.interp(t_conv, t, st[:, 0]))], t_conv).row(0))
 
 
 def simulate_stages(stages: Sequence[LMStage], model: YawModel | str | None = None,

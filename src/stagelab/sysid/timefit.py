@@ -117,7 +117,8 @@ def fit_time_domain(
     """
     t0 = time.perf_counter()
     prob = _prepare(model, record, free, initial, initial_state, noise, every, bounds)
-    warnings: list[str] = list(model.record_check(record)) if model.record_check is not None else []
+    warnings: list[str] = list(getattr(record, "warnings", ()))  # how the record was prepared (resampling)
+    warnings += list(model.record_check(record)) if model.record_check is not None else []
     flagged, reasons, partners, free_names = _select_free(prob, rcond, fix_unidentifiable, warnings)
     z_p, start_from, nfev = _starting_values(prob, free_names, start, horizons, bounds, max_nfev, warnings)
     sol = _solve(prob, free_names, z_p, noise is not None, bounds, max_nfev)

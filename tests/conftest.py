@@ -47,6 +47,7 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
         "test_cli_start_values_outside_bounds_exit_2_and_keep_files",
         "test_cli_default_stage_out_is_not_replaced_without_force",
         "test_cli_fit_below_threshold_exits_3_and_writes_nothing",
+        "test_cli_negative_noise_bad_prefix_and_resampling_warning",
     ),
     "tests/dualstage/test_model_cli.py": (
         "test_modes_json",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -11,7 +12,8 @@ from stagelab import sysid
 from stagelab.cli import app
 from stagelab.dualstage import identify as idf
 from stagelab.dualstage.identify_experiment import step_experiment
-from stagelab.dualstage.iodata import write_csv
+from stagelab.dualstage.identify_nonlinear import simulate_record_nonlinear
+from stagelab.dualstage.iodata import IORecord, read_record, write_csv
 from stagelab.errors import FitError, StageConfigError
 from stagelab.sysid.leastsq import check_start
 from stagelab.sysid.results import MIN_FIT_PERCENT
@@ -112,3 +114,47 @@ def test_cli_fit_below_threshold_exits_3_and_writes_nothing(csv, tmp_path):
     line = _one_error_line(res, code=3)
     assert "below the threshold of 99.99999 %" in line and "nothing written (exit code 3)" in line
     assert not out.exists() and not js.exists()
+
+
+# --- resampling and noise levels -------------------------------------------------------------
+def _every_7th_missing(record):
+    keep = np.arange(record.n_samples) % 7 != 6
+    return IORecord(record.t[keep], record.inputs[keep], record.outputs[keep])
+
+
+def test_resampling_says_how_many_samples_it_fills_in(record):
+    gappy = _every_7th_missing(record)
+    filled = gappy.resampled()
+    assert filled.dt == pytest.approx(record.dt, rel=1e-12)  # the median step: the samples present stay where they are
+    assert filled.n_samples == record.n_samples
+    missing = record.n_samples - gappy.n_samples
+    assert filled.warnings == (f"resampling changes what the fit sees: {missing} of {record.n_samples} samples on the "
+                               f"4 ms grid have no sample in the file and are filled in (outputs interpolated, inputs "
+                               f"held); the file has {gappy.n_samples} samples with steps of 4 to 8 ms",)
+    assert record.resampled().warnings == ()  # a uniform record is unchanged
+    fit = sysid.fit_time_domain(idf.stiction_model(STAGE), filled, ["k1"])
+    assert fit.warnings[0] == filled.warnings[0]
+
+
+def test_negative_noise_levels_are_refused(record):
+    with pytest.raises(StageConfigError, match=r"noise: expected a non-negative noise level"):
+        idf.simulate_record(STAGE, record, noise=-1e-9)
+    with pytest.raises(StageConfigError, match=r"noise: expected a non-negative noise level"):
+        simulate_record_nonlinear(STAGE, record, noise=-1e-9)
+
+
+def test_cli_negative_noise_bad_prefix_and_resampling_warning(csv, tmp_path):
+    inputs = tmp_path / "in.csv"
+    write_csv(_every_7th_missing(read_record(csv)), inputs)
+    for args in (["simulate-data", "--inputs", str(csv)], ["simulate-frf"]):
+        out = tmp_path / "n.csv"
+        res = runner.invoke(app, ["dualstage", *args, "--noise", "-1 nm", "--out", str(out)])
+        assert "--noise: expected a non-negative noise level (a standard deviation), got '-1 nm'" in _one_error_line(res)
+        assert not out.exists()
+    res = runner.invoke(app, ["dualstage", "export", "--format", "c", "--out", str(tmp_path / "c.h"), "--prefix", "9-lives"])
+    assert "expected a C identifier" in _one_error_line(res) and not (tmp_path / "c.h").exists()
+    res = runner.invoke(app, ["dualstage", "simulate-data", "--inputs", str(inputs), "--resample",
+                              "--out", str(tmp_path / "r.csv")])
+    assert res.exit_code == 0, res.output
+    warnings = [ln for ln in res.output.splitlines() if ln.startswith("warning: resampling changes what the fit sees")]
+    assert len(warnings) == 1 and "have no sample in the file and are filled in" in warnings[0]

@@ -183,6 +183,9 @@ def test_cli_resume_of_another_sweep_is_one_line_and_leaves_the_file(tmp_path):
         assert len(lines) == 1 and lines[0].startswith("error: --resume: ") and "holds a different sweep" in lines[0], res.output
         assert expected in lines[0] and "is left unchanged" in lines[0], res.output
         assert out.read_bytes() == before
+    res = runner.invoke(app, base + ["--grid", "cm=0,0.8", "--seed", "5"])
+    assert res.exit_code == 2 and res.output.strip() == "error: --seed: 5 has no effect without --random (it seeds the random designs)"
+    assert out.read_bytes() == before
 
 
 def test_cli_resume_computes_nothing_twice(tmp_path):

@@ -95,7 +95,7 @@ def sweep(
     numerics: str = _NUMERICS,
     pa_model: Optional[str] = typer.Option(None, "--pa-model", help="physical (default, as stagelab yaw) or paper (k4 PA with moment arm w as [Cho2022] Table 9; cho2022 formulation only)."),
     random: Optional[int] = typer.Option(None, "--random", help="Draw N seeded random designs instead of a grid (NAME=LO:HI uniform, lists choose)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the random designs."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the random designs (with --random; default 0)."),
     refine: Optional[bool] = typer.Option(
         None, "--refine/--no-refine",
         help="Integrate every design as stagelab yaw does, step-halving check included (default for grids: cells equal "
@@ -131,6 +131,9 @@ def _warn_not_following(ds) -> None:
 def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, numerics, pa_model, random, seed,
            refine, chunk_size, scheduler, resume, progress, plot, json_path, set_, html_dir=None, quiet=False) -> None:
     started = time.time()
+    if seed is not None and random is None:
+        raise StageConfigError(f"{seed} has no effect without --random (it seeds the random designs)", "--seed")
+    seed = 0 if seed is None else seed
     check_outputs(json_path=json_path, plot_path=plot, files={"--out": out}, suffixes={"--out": (".nc",)},
                   inputs={"STAGE": stage})
     model, num = yaw_options(formulation, numerics, pa_model)

@@ -151,6 +151,11 @@ def test_cli_negative_noise_bad_prefix_and_resampling_warning(csv, tmp_path):
         res = runner.invoke(app, ["dualstage", *args, "--noise", "-1 nm", "--out", str(out)])
         assert "--noise: expected a non-negative noise level (a standard deviation), got '-1 nm'" in _one_error_line(res)
         assert not out.exists()
+    res = runner.invoke(app, ["dualstage", "simulate-data", "--inputs", str(csv), "--noise", "0 nm", "--seed", "4",
+                              "--out", str(tmp_path / "z.csv")])
+    assert "--seed: 4 has no effect without sensor noise" in _one_error_line(res)
+    res = runner.invoke(app, ["dualstage", "simulate", "--static", "1 s", "--no-disturbances", "--seed", "3"])
+    assert "--seed: 3 has no effect with --no-disturbances" in _one_error_line(res)
     res = runner.invoke(app, ["dualstage", "export", "--format", "c", "--out", str(tmp_path / "c.h"), "--prefix", "9-lives"])
     assert "expected a C identifier" in _one_error_line(res) and not (tmp_path / "c.h").exists()
     res = runner.invoke(app, ["dualstage", "simulate-data", "--inputs", str(inputs), "--resample",

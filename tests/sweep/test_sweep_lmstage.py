@@ -166,9 +166,9 @@ def test_yaw_model_sweep_on_local_cluster_equals_in_process(no4, tmp_path):
 
 def test_cli_resume_of_another_sweep_is_one_line_and_leaves_the_file(tmp_path):
     out = tmp_path / "r.nc"
-    base = ["sweep", "cho2022-no4", "--out", str(out), "--no-progress", "--no-refine", "--chunk-size", "2"]
+    base = ["sweep", "cho2022-no4", "--out", str(out), "--no-progress", "--chunk-size", "2"]
     runner = CliRunner()
-    first = runner.invoke(app, base + ["--grid", "cm=0,0.4,0.8"])
+    first = runner.invoke(app, base + ["--no-refine", "--grid", "cm=0,0.4,0.8"])
     assert first.exit_code == 0, first.output
     before = out.read_bytes()
     for extra, expected in [
@@ -177,14 +177,17 @@ def test_cli_resume_of_another_sweep_is_one_line_and_leaves_the_file(tmp_path):
         (["--grid", "cm=0,0.4,0.8", "--fo", "0.5"], "evaluation: fixed differs"),
         (["--grid", "cm=0,0.4,0.8", "--metric", "peak_urad"], "metrics: stored yaw_urad"),
     ]:
-        res = runner.invoke(app, base + extra + ["--resume"])
+        res = runner.invoke(app, base + extra + ["--no-refine", "--resume"])
         assert res.exit_code == 2, res.output
         lines = [ln for ln in res.output.splitlines() if ln.strip()]
         assert len(lines) == 1 and lines[0].startswith("error: --resume: ") and "holds a different sweep" in lines[0], res.output
         assert expected in lines[0] and "is left unchanged" in lines[0], res.output
         assert out.read_bytes() == before
-    res = runner.invoke(app, base + ["--grid", "cm=0,0.8", "--seed", "5"])
+    res = runner.invoke(app, base + ["--no-refine", "--grid", "cm=0,0.8", "--seed", "5"])
     assert res.exit_code == 2 and res.output.strip() == "error: --seed: 5 has no effect without --random (it seeds the random designs)"
+    assert out.read_bytes() == before
+    res = runner.invoke(app, [*base, "--grid", "cm=0,0.8", "--refine", "--numerics", "cho2022"])
+    assert res.exit_code == 2 and res.output.strip().startswith("error: --refine: the step-halving check is part of")
     assert out.read_bytes() == before
 
 

@@ -118,6 +118,9 @@ def _simulate_data(stage, overrides, inputs, noise, seed, out, resample, model, 
     check_outputs(files={"--out": out}, suffixes={"--out": _RECORD_SUFFIXES}, inputs={"STAGE": stage, "--inputs": inputs})
     check_input_file(inputs, "--inputs", "record of actuator forces")
     n = _noise(noise)
+    if seed is not None and n == 0:
+        raise StageConfigError(f"{seed} has no effect without sensor noise (it seeds the noise; --noise is 0)", "--seed")
+    seed = 0 if seed is None else seed
     doc, st = _load(stage, overrides)
     rec = read_record(inputs, resample=resample)
     for w in rec.warnings:
@@ -148,7 +151,7 @@ def simulate_data(
     stage: str = _STAGE,
     inputs: Path = typer.Option(..., "--inputs", help="CSV/netCDF of actuator forces (e.g. from `experiment`).", metavar="PATH"),
     noise: str = typer.Option("1 nm", "--noise", help="Interferometer noise per beam (standard deviation)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the sensor noise."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the sensor noise (default 0)."),
     out: Path = typer.Option(..., "--out", help="Output record (.csv, or .nc for netCDF).", metavar="PATH"),
     resample: bool = typer.Option(False, "--resample", help="Resample non-uniform input files."),
     model: str = typer.Option("linear", "--model", help="linear: stiction model (Eq. (23)), exact ZOH; nonlinear: Eq. (21) open loop with dynamic LuGre carts (assumed sigma0, sigma1) and beam geometry."),

@@ -162,7 +162,7 @@ def simulate_cmd(
     steps: bool = typer.Option(False, "--steps", help="Fast steps of the decoupled coordinates (Fig. 10)."),
     mode: str = typer.Option("dual", "--mode", help="dual (dual stage) or spindle (spindle drive alone)."),
     no_disturbances: bool = typer.Option(False, "--no-disturbances", help="Switch every disturbance off."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the random disturbances."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the random disturbances (default 0)."),
     seeds: Optional[str] = typer.Option(None, "--seeds", help="A batch over these seeds: A:B (A..B-1) or 0,3,5."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler",
                                             help="Dask scheduler address: run a batch's runs on the cluster."),
@@ -177,6 +177,9 @@ def simulate_cmd(
     started = time.time()
     check_outputs(json_path=json_path, plot_path=plot_path, files={"--out": out}, suffixes={"--out": (".nc",)},
                   inputs={"STAGE": stage})
+    if seed is not None and no_disturbances:
+        raise StageConfigError(f"{seed} has no effect with --no-disturbances (it seeds the random disturbances)", "--seed")
+    seed = 0 if seed is None else seed
     if seeds is not None or velocities is not None:
         if plot_path is not None or html_dir is not None:
             raise StageConfigError("--plot and --html show one run; a batch (--seeds, --velocities) writes "

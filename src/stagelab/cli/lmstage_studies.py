@@ -137,6 +137,9 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
     check_outputs(json_path=json_path, plot_path=plot, files={"--out": out}, suffixes={"--out": (".nc",)},
                   inputs={"STAGE": stage})
     model, num = yaw_options(formulation, numerics, pa_model)
+    if refine and not num.refines:
+        raise StageConfigError(f"the step-halving check is part of --numerics accurate; --numerics {numerics} "
+                               "integrates with a fixed step", "--refine")
     metrics = list(metric) if metric else ["yaw_urad", "settling_ms", "yaw_error_um"]
     study = run_study(
         stage,

@@ -223,3 +223,13 @@ def test_cli_design_refuses_an_impossible_space_before_any_work(tmp_path):
         lines = [ln for ln in res.output.splitlines() if ln.strip()]
         assert lines == [expected + lines[0][len(expected):]] and lines[0].startswith(expected), res.output
         assert not out.exists()
+
+    default = tmp_path / "cho2022-no4-design.toml"
+    default.write_text("# an earlier design\n")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(tmp_path)
+        res = CliRunner().invoke(app, ["design", "cho2022-no4"])
+    assert res.exit_code == 2 and res.output.strip() == (
+        "error: --out: 'cho2022-no4-design.toml' exists (an earlier design); pass --force to replace it, "
+        "or --out FILE.toml to write elsewhere"), res.output
+    assert default.read_text() == "# an earlier design\n"

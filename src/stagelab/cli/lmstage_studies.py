@@ -304,7 +304,8 @@ def design(
     formulation: str = _FORMULATION,
     numerics: str = _NUMERICS,
     pa_model: Optional[str] = typer.Option(None, "--pa-model", help="physical (default) or paper (cho2022 only)."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Stage TOML of the optimised design (default: NAME-design.toml here).", metavar="FILE.toml"),
+    out: Optional[Path] = typer.Option(None, "--out", help="Stage TOML of the optimised design (default: NAME-design.toml here, never replaced without --force).", metavar="FILE.toml"),
+    force: bool = typer.Option(False, "--force", help="Replace an existing NAME-design.toml (the default --out)."),
     json_path: Optional[Path] = JsonOption,
     set_: Optional[List[str]] = SetOption,
     html_dir: Optional[Path] = HtmlOption,
@@ -316,13 +317,16 @@ def design(
 
 @handle_errors
 def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, formulation, numerics, pa_model, out,
-            json_path, set_, html_dir=None, quiet=False) -> None:
+            json_path, set_, html_dir=None, quiet=False, force=False) -> None:
     started = time.time()
     check_outputs(json_path=json_path, files={"--out": out}, suffixes={"--out": (".toml",)}, inputs={"STAGE": stage})
     model, num = yaw_options(formulation, numerics, pa_model)
     doc = load_stage(stage, tuple(set_ or ()))
     st = load(doc)
     path = Path(out) if out is not None else Path(f"{st.name}-design.toml")
+    if out is None and path.exists() and not force:
+        raise StageConfigError(f"{str(path)!r} exists (an earlier design); pass --force to replace it, or --out FILE.toml "
+                               "to write elsewhere", "--out")
     check_outputs(json_path=json_path, files={"--out": path}, inputs={"STAGE": stage})
     space = space_from_table(
         st,

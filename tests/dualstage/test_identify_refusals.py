@@ -84,6 +84,7 @@ def test_cli_start_values_outside_bounds_exit_2_and_keep_files(csv, tmp_path):
         (["--perturb", "1.5"], "--perturb: start value k1 = -23600 N/m is outside its bounds: expected > 0 N/m (the stage's 47200 N/m perturbed by 1.5)"),
         (["--start", "k3=-5 N*m/rad"], "--start: start value k3 = -5 N*m/rad is outside its bounds: expected > 0 N*m/rad (given as 'k3=-5 N*m/rad')"),
         (["--start", "kz=5"], "--start: unknown parameter 'kz'"),
+        (["--free", "k1", "--start", "k2=5 N*m/rad"], "--start: not a free parameter 'k2' in 'k2=5 N*m/rad'; the fit estimates k1"),
         (["--seed", "3"], "--seed: 3 has no effect without --perturb"),
         (["--channels", "diagonal"], "--channels: 'diagonal' applies to frequency-response data only"),
         (["--min-fit", "120"], "--min-fit: expected a fit in percent up to 100, got 120"),

@@ -250,9 +250,11 @@ def _start_values(model, free_names, perturb: float, seed: Optional[int], starts
         name = name.strip()
         if not sep or not text.strip():
             raise StageConfigError(f"expected NAME=VALUE (e.g. k1='40000 N/m'), got {item!r}", "--start")
-        if name not in model.names:
-            raise StageConfigError(f"unknown parameter {name!r} in {item!r}; the model has {', '.join(model.names)}",
-                                   "--start")
+        free = free_names or list(IDENT_PARAM_NAMES)
+        if name not in free:
+            what = "unknown parameter" if name not in model.names else "not a free parameter"
+            raise StageConfigError(f"{what} {name!r} in {item!r}; the fit estimates {', '.join(free)} "
+                                   "(--set changes a held value)", "--start")
         value = {name: parse_quantity(text.strip(), model.unit(name), f"--start {name}")}
         _check_start(model, value, "--start", lambda n, item=item: f"given as {item!r}")
         initial.update(value)

@@ -30,6 +30,11 @@ def test_motion_fraction_severity_and_message():
     batch = Motion(np.array([0.0, 0.03, 0.049]), np.full(3, 0.049), np.zeros(3), np.ones(3), 0.1)
     assert batch.stuck.tolist() == [True, False, False] and batch.lags.tolist() == [False, True, False]
     assert batch.row(1).lags and STUCK_FRACTION < LAG_FRACTION
+    with pytest.raises(SimulationError, match=r"does not follow its profile: .*; lower mu or the parallelism error"):
+        stuck.check()
+    lagging.check()
+    assert lagging.yaw_label == "yaw (t = end of acceleration; the platform lags its profile)"
+    assert batch.row(2).yaw_label == "converged yaw (t = end of acceleration)"
 
 
 def test_rest_friction_counts_the_weight_and_the_preload_of_the_rail_offset():

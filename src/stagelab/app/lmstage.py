@@ -209,6 +209,7 @@ class LMStagePage:
             model = YawModel.coerce(self.formulation.value, pa_model=self.pa_model.value)
             arm = model.lever_arm(st)
             res = simulate(st, model, self.numerics.value)
+            res.motion.check()  # as stagelab yaw: no numbers for a platform standing still
         except Exception as exc:
             self.errors.show(exc)
             self.cli.set(cli_text(self.cli_args() if self.values else ["stagelab", "yaw", self.stage_arg]))
@@ -229,7 +230,7 @@ class LMStagePage:
             ("formulation / numerics", f"{res.formulation} / {res.numerics}", "", None),
             ("parallelism model", "physical (k PA on its block's lever arm)" if arm is None
              else f"paper (k PA on the moment arm w = {arm:.4g} m, Table 9's reading)", "", None),
-            ("converged yaw (t = end of acceleration)", res.yaw * 1e6, "urad", "yaw_urad"),
+            (res.motion.yaw_label, res.yaw * 1e6, "urad", "yaw_urad"),
             ("settling time (band 0.1 urad)", res.settling_time * 1e3, "ms", "settling_ms"),
             (f"yaw error (x of block {b2} - block {b4})", float(yaw_error(st, res.yaw)) * 1e6, "um", "yaw_error_um"),
             ("Abbe error at the CM (vs drive line)", float(abbe_error(st, res.yaw, "cm")) * 1e6, "um", "abbe_cm_um"),

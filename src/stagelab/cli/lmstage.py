@@ -10,7 +10,7 @@ from typing import List, Optional
 import typer
 
 from stagelab.config import bundled_stages, load_stage
-from stagelab.errors import SimulationError, StageConfigError
+from stagelab.errors import StageConfigError
 from stagelab.cli.common import JsonOption, PlotOption, SetOption, handle_errors, option_error, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
@@ -120,8 +120,7 @@ def yaw(
             raise StageConfigError(exc.message, "--point") from None
     arm = model.lever_arm(st)
     res = simulate(st, model, num)
-    if res.motion.stuck:  # its yaw is that of a platform standing still: no result to report
-        raise SimulationError(f"{res.motion.message()}; lower mu or the parallelism error, or raise the acceleration")
+    res.motion.check()  # a platform standing still has no yaw to report
     if res.motion.lags:
         console.print(f"[yellow]warning:[/] {res.motion.message()}", soft_wrap=True)
     b2, b4 = error_blocks(st)
@@ -169,8 +168,7 @@ def yaw(
          else f"paper (k PA on the moment arm w = {arm:.4g} m, Table 9's reading)", ""],
         ["drive", st.drive.mode if st.drive.mode == "open-loop"
          else f"servo, bandwidth {st.drive.bandwidth / (2 * math.pi):.3g} Hz", ""],
-        ["converged yaw (t = end of acceleration)" if not res.motion.lags
-         else "yaw (t = end of acceleration; the platform lags its profile)", payload["yaw_urad"], "urad"],
+        [res.motion.yaw_label, payload["yaw_urad"], "urad"],
         ["settling time (band 0.1 urad)", payload["settling_ms"], "ms"],
         [f"yaw error (x of block {b2} - block {b4})", payload["yaw_error_um"], "um"],
         ["Abbe error at the CM (vs drive line)", payload["abbe_error_cm_um"], "um"],

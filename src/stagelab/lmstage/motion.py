@@ -90,6 +90,19 @@ class Motion:
         return text + f"; friction at rest {_force(self.friction)} {relation} the drive force m a = {_force(self.drive)}"
 
 
+    def check(self) -> None:
+        """Raise :class:`~stagelab.errors.SimulationError` (the numbers and what to change) if :attr:`stuck`."""
+        if self.stuck:
+            raise SimulationError(f"{self.message()}; lower mu or the parallelism error, or raise the acceleration")
+
+    @property
+    def yaw_label(self) -> str:
+        """How a table names the yaw at the end of the acceleration: "converged" only for a platform that follows."""
+        if self.stuck or self.lags:
+            return "yaw (t = end of acceleration; the platform lags its profile)"
+        return "converged yaw (t = end of acceleration)"
+
+
 def commanded_travel(inputs: Packed, t: float) -> np.ndarray:
     """Distance of each row's trapezoidal profile at time ``t`` [m], shape (n,)."""
     return np.array([reference(row, float(t))[2] for row in inputs.params])

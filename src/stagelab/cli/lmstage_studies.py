@@ -21,9 +21,9 @@ from stagelab.cli.lmstage import yaw_options
 from stagelab.cli.progress_option import QuietOption
 from stagelab.cli.report_option import HtmlOption
 from stagelab.errors import StageConfigError
-from stagelab.lmstage import load
+from stagelab.lmstage import load, pack
 from stagelab.lmstage.design import balancing_index, optimise, space_from_table, write_design
-from stagelab.lmstage.motion import STUCK_FRACTION
+from stagelab.lmstage.motion import STUCK_FRACTION, require_drive
 from stagelab.lmstage.repeatability import run_repeatability, spec_from_table
 from stagelab.lmstage.studies import SIMPLY_SUPPORTED, rail_list, run_study
 from stagelab.physics.guides import catalog
@@ -341,6 +341,7 @@ def _design(stage, budget, region_y, guides, moving_mass, stroke, moving, pa, fo
         written={"region_y": region_y, "moving_mass": moving_mass, "stroke": stroke, "moving": moving,
                  "budget": budget, "pa": pa},
     )
+    require_drive(pack(st, model, num), f"{st.name} as given")  # before the search prints or computes anything
     n_combos = int(np.prod([len(g) for g in space.guides]))
     console.print(f"[dim]{n_combos} guide combination(s), balancing mass 0..{space.budget:g} kg, "
                   f"{len(space.stroke_positions())} stroke position(s), {formulation}[/]")

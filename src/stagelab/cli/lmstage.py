@@ -11,7 +11,7 @@ import typer
 
 from stagelab.config import bundled_stages, load_stage
 from stagelab.errors import StageConfigError
-from stagelab.cli.common import JsonOption, PlotOption, SetOption, handle_errors, option_error, print_table
+from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, option_error, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.lmstage import Numerics, YawModel, load, simulate

@@ -182,7 +182,8 @@ def _finished(out_path: Path | None, sig: Mapping[str, Any], fp: str):
     try:
         existing = read_netcdf(out_path)
     except Exception as exc:  # any reader failure: not a file this sweep can resume
-        raise SweepError(f"--resume: {out_path} is not a stagelab sweep file ({type(exc).__name__}); {keep}") from None
+        raise SweepError(f"--resume: {out_path} is not a stagelab sweep file (not readable as netCDF: "
+                         f"{type(exc).__name__}); {keep}") from None
     stored_fp = existing.attrs.get("fingerprint")
     if stored_fp is None:
         raise SweepError(f"--resume: {out_path} is not a stagelab sweep file (no fingerprint attribute); {keep}")

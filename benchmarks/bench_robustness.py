@@ -36,6 +36,7 @@ import numpy as np  # noqa: E402
 
 from stagelab.dualstage import load  # noqa: E402
 from stagelab.dualstage.control.controller import build_control, tune_control  # noqa: E402
+from stagelab.dualstage.control.spec import stage_controller  # noqa: E402
 from stagelab.dualstage.robustness import MARGINS, robustness  # noqa: E402
 
 UNCERTAINTY = ["m_p=10%", "k1=20%"]
@@ -44,9 +45,10 @@ UNCERTAINTY = ["m_p=10%", "k1=20%"]
 def controllers(tuned: bool) -> dict:
     """The controllers to judge: Table 1's and optionally the tuned one (both on their nominal plant)."""
     st = load()
-    out = {"table1": build_control(st)}
+    table1 = stage_controller(st)
+    out = {"table1": build_control(st, table1)}
     if tuned:
-        out["tuned_fc80_pm40"] = tune_control(80.0, 40.0, stage=st)[0]
+        out["tuned_fc80_pm40"] = tune_control(80.0, 40.0, stage=st, spec=table1)[0]
     return out
 
 

@@ -137,7 +137,44 @@ def check_traverse_error_spectrum(out: str, cwd: Path) -> None:
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def _loop_tables(out: str) -> dict:
+    """``{title: [(regime, channel, crossover_hz, phase_margin_deg), ...]}`` of the printed loop tables."""
+    tables, title = {}, None
+    for line in out.splitlines():
+        if line.endswith(":") and " on the " in line:
+            title = line[:-1]
+            tables[title] = []
+        m = re.match(rf"^  (\w+) (\w+): crossover_hz = {NUM}, phase_margin_deg = {NUM}", line)
+        if m and title:
+            tables[title].append((m.group(1), m.group(2), float(m.group(3)), float(m.group(4))))
+    return tables
+
+
+def check_identify_check_retune(out: str) -> None:
+    # the rig's flexures are 10 % softer than nominal; the mass is unchanged
+    truth = {"m_p": 7.9, "k1": 42480.0, "k2": 1530.0, "k3": 82.8}
+    for name, value in truth.items():
+        assert number(rf"identified {name} = {NUM}", out) == pytest.approx(value, rel=1e-3), name
+    tables = _loop_tables(out)
+    assert len(tables) == 4 and all(len(t) == 6 for t in tables.values()), tables
+    # Table 1's controller on its own plant: the nominal loop table (docs/control.md)
+    nominal = {(r, c): (f, pm) for r, c, f, pm in tables["nominal controller on the nominal plant"]}
+    assert nominal[("stiction", "yaw")] == pytest.approx((86.21, 26.98), abs=0.01)
+    assert nominal[("sliding", "translation")] == pytest.approx((73.08, 33.52), abs=0.01)
+    # softer flexures: the stiction channels lose crossover with the fixed controller, sliding ones hardly change
+    on_rig = {(r, c): (f, pm) for r, c, f, pm in tables["nominal controller on the identified plant"]}
+    assert on_rig[("stiction", "translation")][0] < nominal[("stiction", "translation")][0]
+    assert on_rig[("sliding", "yaw")][0] == pytest.approx(nominal[("sliding", "yaw")][0], rel=0.01)
+    # the retuned controller meets the target on both plants, in both regimes
+    assert "target met: True" in out
+    for title in ("tuned controller on the nominal plant", "tuned controller on the identified plant"):
+        for regime, channel, fc, pm in tables[title]:
+            assert pm >= 40.0 - 0.005 and fc >= 80.0 - 0.005, (title, regime, channel, fc, pm)
+    assert out.count("mimo_stable = True") == 4
+
+
 CHECKS = {
+    "identify_check_retune.py": check_identify_check_retune,
     "yaw_from_toml.py": check_yaw_from_toml,
     "dualstage_tuning_export.py": check_dualstage_tuning_export,
     "sweep_cm_cs_dask.py": check_sweep_cm_cs_dask,

@@ -16,11 +16,13 @@ from pathlib import Path
 from stagelab.control import write_c_header
 from stagelab.control import write_json as write_controller_json
 from stagelab.dualstage.control.controller import analyze_loops, export_document, tune_control
+from stagelab.dualstage.control.spec import read_controller
 
 FC_HZ, PM_DEG, FS_HZ = 80.0, 45.0, 10_000.0
+TABLE1 = read_controller("pechgraber2025")  # Table 1's controller: the notches, fs, cross-fade and coarse gain kept
 
 # design in the sampled-data loop (ZOH unit mass, Tustin controller at 10 kHz)
-ctrl, tuning = tune_control(FC_HZ, PM_DEG, stage="pechgraber2025", fs=FS_HZ)
+ctrl, tuning = tune_control(FC_HZ, PM_DEG, stage="pechgraber2025", spec=TABLE1, on="unit-mass", fs=FS_HZ)
 result = tuning["all"]
 pid = result.pid
 print(f"tuned PID: kp = {pid.kp:.4g}, ki = {pid.ki:.4g}, kd = {pid.kd:.4g} (per unit modal mass)")

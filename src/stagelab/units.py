@@ -30,6 +30,7 @@ def _registry():
     # Both meanings are kept: "1 g" is resolved against the expected dimension.
     ureg.define("percent_ = 0.01 = pct")
     ureg.define("revolution_per_second = revolution / second = rps")
+    ureg.define("rev = revolution")
     return ureg
 
 

@@ -26,7 +26,8 @@ pytestmark = pytest.mark.filterwarnings("ignore:.*deprecated and will be removed
 from stagelab.app.server import free_port, serve  # noqa: E402
 from stagelab.control import loop_margins  # noqa: E402
 from stagelab.control import PID, Controller  # noqa: E402
-from stagelab.dualstage.control.controller import TABLE1_NOTCHES, TABLE1_PID, build_control  # noqa: E402
+from stagelab.dualstage.control.controller import build_control  # noqa: E402
+from stagelab.dualstage.control.spec import read_controller  # noqa: E402
 from stagelab.lmstage import load, simulate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -101,8 +102,10 @@ def test_lmstage_page_shows_the_library_yaw_for_a_new_fo(page, base_url, tmp_pat
 def test_loop_page_shows_the_phase_margin_of_loop_margins_for_a_new_gain(page, base_url, tmp_path):
     page.goto(f"{base_url}/loop")
     page.locator('[data-key="pm_stiction_yaw"]').wait_for(timeout=TIMEOUT_MS)
-    c = Controller(PID(4.0e4, TABLE1_PID.ki, TABLE1_PID.kd, TABLE1_PID.tf), TABLE1_NOTCHES)
-    md = build_control("pechgraber2025").regime("stiction")
+    table1 = read_controller("pechgraber2025")
+    p1 = table1.channels[0].pid
+    c = Controller(PID(4.0e4, p1.ki, p1.kd, p1.tf), table1.channels[0].notches)
+    md = build_control("pechgraber2025", table1).regime("stiction")
     m = loop_margins(lambda f: c.frequency_response(f) * md.channel_response(0, f), f_min=0.1, f_max=5000.0, n=20000)
     expected = f"{m.phase_margin_deg:.4g}"
     assert _value(page, "pm_stiction_yaw") != expected

@@ -6,7 +6,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from stagelab.control import Notch, loop_margins, place_notches, tune
+from stagelab.control import Notch, loop_margins, place_notches, tune, tune_worst_case
 from stagelab.errors import ModelError, StageConfigError
 
 FS = 10_000.0
@@ -202,3 +202,32 @@ def test_frd_csv_round_trip_and_errors(tmp_path):
         read_frd_csv(bad)
     with pytest.raises(StageConfigError, match="cannot read"):
         read_frd_csv(tmp_path / "missing.csv")
+
+
+def _mass_lines(gains):
+    """Mass lines g / s^2 (a plant set whose gain spreads the crossovers)."""
+    return [lambda f, g=g: g / (2j * np.pi * np.asarray(f, float)) ** 2 for g in gains]
+
+
+def test_worst_case_tuning_meets_the_target_on_every_plant():
+    notches = (Notch(400.0, 0.05, 0.2),)
+    r = tune_worst_case(_mass_lines((1.0, 1.3)), 80.0, 40.0, notches)
+    assert r.met and r.worst_phase_margin_deg >= 40.0
+    lo, hi = r.crossover_range_hz
+    assert lo == pytest.approx(80.0, rel=1e-6) and 80.0 < hi < 100.0
+    # independent check: python-control's margins of each loop as a transfer function
+    c = r.controller
+    num, den = np.array([1.0]), np.array([1.0])
+    for row in c.sos():
+        num, den = np.polymul(num, row[:3]), np.polymul(den, row[3:])
+    for g, m in zip((1.0, 1.3), r.margins):
+        gm, pm, _, _, wgc, _ = ct.stability_margins(ct.tf(g * num, np.polymul(den, [1.0, 0.0, 0.0])))
+        assert pm == pytest.approx(m.phase_margin_deg, abs=1e-3) and wgc / (2 * np.pi) >= 80.0 * (1 - 1e-6)
+
+
+def test_worst_case_tuning_says_when_the_target_is_out_of_reach():
+    heavy = tuple(Notch(f0, 0.01, 0.8) for f0 in (150.0, 200.0, 260.0))  # wide notches: much phase lag at 80 Hz
+    r = tune_worst_case(_mass_lines((1.0, 1.5)), 80.0, 60.0, heavy, tune_notches=True)
+    assert not r.met and r.worst_phase_margin_deg < 60.0
+    assert r.depth_exponent == 0.5  # the shallowest notches allowed give the best worst case
+    assert min(m.crossover_hz for m in r.margins) >= 80.0 * (1 - 1e-6)

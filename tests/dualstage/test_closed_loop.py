@@ -10,6 +10,7 @@ from stagelab.control import to_control
 from stagelab.dualstage import load
 from stagelab.dualstage.closed_loop import DISTURBANCES, ERRORS, FORCES, NOISES, REFERENCES, closed_loop, sensitivities
 from stagelab.dualstage.control.controller import build_control
+from stagelab.dualstage.control.spec import stage_controller
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.errors import StageConfigError
 
@@ -19,7 +20,7 @@ F = np.array([2.0, 30.0, 85.0, 250.0, 900.0])
 @pytest.fixture(scope="module")
 def setup():
     st = load()
-    return st, build_control(st)
+    return st, build_control(st, stage_controller(st))
 
 
 def _resp(sys, out, inp, f):

@@ -57,7 +57,8 @@ def test_loop_discrete_with_plot(app, tmp_path):
 
 def test_tune_reports_gains_and_loop_table(app, tmp_path):
     out = tmp_path / "tune.json"
-    r = CliRunner().invoke(app, ["dualstage", "tune", "--fc", "80", "--pm", "40", "--json", str(out)])
+    r = CliRunner().invoke(app, ["dualstage", "tune", "--fc", "80", "--pm", "40", "--on", "unit-mass",
+                                 "--json", str(out)])
     assert r.exit_code == 0, r.output
     j = json.loads(out.read_text())
     g = j["gains"]["all"]
@@ -82,8 +83,8 @@ def test_tune_auto_notch_from_frd_csv(app, tmp_path):
         H = H + g / (s**2 + 2 * z * wm * s + wm**2)
     csv = write_frd_csv(FRD(f, H), tmp_path / "channel.csv")
     out = tmp_path / "tune.json"
-    r = CliRunner().invoke(app, ["dualstage", "tune", "--fc", "80", "--pm", "40", "--auto-notch", str(csv),
-                                 "--json", str(out)])
+    r = CliRunner().invoke(app, ["dualstage", "tune", "--fc", "80", "--pm", "40", "--on", "unit-mass",
+                                 "--auto-notch", str(csv), "--json", str(out)])
     assert r.exit_code == 0, r.output
     j = json.loads(out.read_text())
     assert [n["f0_hz"] for n in j["notches"]] == pytest.approx([m[0] for m in modes], rel=0.02)
@@ -96,7 +97,7 @@ def test_tune_auto_notch_from_frd_csv(app, tmp_path):
 
 def test_export_json_and_c(app, tmp_path):
     from stagelab.control import freqresp_discrete, read_json
-    from stagelab.dualstage.control.controller import table1_controller
+    from stagelab.dualstage.control.spec import read_controller
 
     out = tmp_path / "ctrl.json"
     r = CliRunner().invoke(app, ["dualstage", "export", "--format", "json", "--fs", "10000", "--out", str(out)])
@@ -106,7 +107,7 @@ def test_export_json_and_c(app, tmp_path):
     # independent reference: python-control's Tustin per section (notches pre-warped at their centre)
     import control as ct
 
-    c = table1_controller()
+    c = read_controller("pechgraber2025").channels[0]
     z = np.exp(2j * np.pi * f / 1e4)
     ref = np.ones(f.shape, complex)
     for i, row in enumerate(c.sos()):
@@ -189,7 +190,7 @@ def test_exported_c_header_compiles_and_runs_the_loop_like_python(app, tmp_path)
     (["export", "--format", "xml", "--out", "{tmp}/x"], "expected --format json or c"),
     (["tune", "--pm", "120"], "phase margin"),
     (["tune", "--fc", "-5"], "positive crossover"),
-    (["tune", "--fc", "80", "--pm", "89"], "phase lead"),
+    (["tune", "--fc", "80", "--pm", "89", "--on", "unit-mass"], "phase lead"),
     (["export", "--fs", "4000", "--out", "{tmp}/y.json"], "Nyquist"),
     (["loop", "--discrete", "--fs", "0"], "sampling frequency"),
     (["export", "--format", "c", "--out", "{tmp}/a_file/x.h"], "cannot write"),
@@ -214,3 +215,80 @@ def test_loop_html_report(app, tmp_path):
     assert r.exit_code == 0, r.output
     text = (tmp_path / "index.html").read_text()
     assert "crossover [Hz]" in text and "data:image/png;base64," in text
+
+
+def test_loop_with_the_controller_file_of_the_nominal_plant_equals_the_nominal_table(app, tmp_path):
+    from stagelab.dualstage.control.spec import read_controller, write_controller
+
+    ctrl = write_controller(tmp_path / "table1.toml", read_controller("pechgraber2025"))
+    runs = {}
+    for name, extra in (("own", []), ("file", ["--controller", str(ctrl)])):
+        out = tmp_path / f"{name}.json"
+        r = CliRunner().invoke(app, ["dualstage", "loop", *extra, "--json", str(out)])
+        assert r.exit_code == 0, r.output
+        runs[name] = json.loads(out.read_text())
+    assert {k: runs["file"][k] for k in runs["own"]} == runs["own"]
+    # with a controller of its own also the coupled loop: each channel with the other two closed, MIMO modulus margin
+    coupled = runs["file"]["coupled"]
+    assert set(coupled) == {"stiction", "sliding"} and runs["file"]["controller"]["fixed_transforms"] is False
+    for reg, v in coupled.items():
+        assert 0 < v["modulus_margin"] <= min(m["modulus_margin"] for m in v["loop_at_a_time"].values()) + 1e-9
+        for ch, m in v["loop_at_a_time"].items():
+            assert m["crossover_hz"] == pytest.approx(runs["own"][reg][ch]["crossover_hz"], rel=0.05)
+    out = tmp_path / "heavy.json"
+    r = CliRunner().invoke(app, ["dualstage", "loop", "--set", "platform.m_p=11.376 kg", "--controller", str(ctrl),
+                                 "--json", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "its own transforms (not re-decoupled)" in " ".join(r.output.split())
+    heavy = json.loads(out.read_text())
+    assert heavy["stiction"]["translation"]["crossover_hz"] < runs["own"]["stiction"]["translation"]["crossover_hz"]
+    r = CliRunner().invoke(app, ["dualstage", "loop", "--controller", str(tmp_path / "missing.toml")])
+    assert r.exit_code != 0 and "does not exist" in r.output
+
+
+def test_export_takes_the_controller_file(app, tmp_path):
+    from stagelab.control import read_json
+    from stagelab.dualstage.control.spec import read_controller, write_controller
+
+    spec = read_controller("pechgraber2025")
+    ctrl = write_controller(tmp_path / "c.toml", spec.with_channels(spec.channels, coarse_kp=900.0, fs=8000.0))
+    out = tmp_path / "c.json"
+    r = CliRunner().invoke(app, ["dualstage", "export", "--controller", str(ctrl), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    doc = read_json(out)
+    assert doc["scalars"]["coarse_kp_rev_per_s_per_m"] == 900.0 and doc["fs_hz"] == 8000.0
+
+
+def test_tune_meets_the_target_on_all_six_loops_and_writes_the_controller(app, tmp_path):
+    out, ctrl = tmp_path / "tune.json", tmp_path / "tuned.toml"
+    r = CliRunner().invoke(app, ["dualstage", "tune", "--fc", "80", "--pm", "40", "--out", str(ctrl),
+                                 "--json", str(out)])
+    assert r.exit_code == 0, r.output
+    j = json.loads(out.read_text())
+    assert j["met"] is True and set(j["gains"]) == {"yaw", "pitch", "translation"}
+    loops = j["loops"]
+    assert set(loops) == {"stiction", "sliding", "mimo_stable"} and loops["mimo_stable"] is True
+    for reg in ("stiction", "sliding"):
+        for ch in ("yaw", "pitch", "translation"):
+            d = loops[reg][ch]
+            assert set(d) == {"crossover_hz", "phase_margin_deg", "gain_margin_db", "modulus_margin"}
+            assert d["phase_margin_deg"] >= 40.0 and 80.0 * (1 - 1e-9) <= d["crossover_hz"] <= 100.0
+    # the written controller file gives the same loop table
+    lj = tmp_path / "loop.json"
+    r = CliRunner().invoke(app, ["dualstage", "loop", "--controller", str(ctrl), "--json", str(lj)])
+    assert r.exit_code == 0, r.output
+    lj = json.loads(lj.read_text())
+    assert {k: lj[k] for k in loops} == loops
+
+
+def test_tune_that_cannot_meet_the_target_exits_3_with_the_best_worst_case(app, tmp_path):
+    out = tmp_path / "tune.json"
+    r = CliRunner().invoke(app, ["dualstage", "tune", "--fc", "80", "--pm", "75", "--regimes", "stiction",
+                                 "--json", str(out)])
+    assert r.exit_code == 3, r.output
+    assert "NOT met" in r.output
+    j = json.loads(out.read_text())
+    assert j["met"] is False
+    worst = min(g["worst_phase_margin_deg"] for g in j["gains"].values())
+    assert worst < 75.0 and worst == pytest.approx(min(j["loops"]["stiction"][ch]["phase_margin_deg"]
+                                                       for ch in j["gains"]), abs=1e-9)

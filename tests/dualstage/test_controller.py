@@ -6,14 +6,23 @@ import numpy as np
 import pytest
 
 from stagelab.control import PID, Controller, freqresp_discrete, read_json, write_json
-from stagelab.dualstage.control.controller import (TABLE1_NOTCHES, TABLE1_PID, CoarseStageController, analyze_loops,
-                                           build_control, export_document, tune_control, mimo_closed_loop_poles,
-                                           table1_controller)
+from stagelab.dualstage.control.controller import (CoarseStageController, analyze_loops, build_control,
+                                                   export_document, mimo_closed_loop_poles, tune_control)
+from stagelab.dualstage.control.spec import read_controller
+
+#: Table 1's controller, as the bundled stage file holds it.
+TABLE1 = read_controller("pechgraber2025")
+TABLE1_PID = TABLE1.channels[0].pid
+TABLE1_NOTCHES = TABLE1.channels[0].notches
+
+
+def table1_controller():
+    return TABLE1.channels[0]
 
 
 @pytest.fixture(scope="module")
 def ctrl():
-    return build_control("pechgraber2025")
+    return build_control("pechgraber2025", TABLE1)
 
 
 def test_table1_notch_reconstruction():
@@ -74,10 +83,10 @@ def test_mimo_instability_is_detected(ctrl):
 
 
 def test_tuned_controller_has_better_margins_at_same_crossover():
-    ctrl, res = tune_control(80.0, 40.0, on="unit-mass")
+    ctrl, res = tune_control(80.0, 40.0, stage="pechgraber2025", spec=TABLE1, on="unit-mass")
     assert res["all"].margins.crossover_hz == pytest.approx(80.0, rel=0.02)
     a = analyze_loops(ctrl)
-    base = analyze_loops(build_control())
+    base = analyze_loops(build_control("pechgraber2025", TABLE1))
     for reg in ("stiction", "sliding"):
         for ch in ctrl.channels:
             # channels with a spring cross over a little higher than the mass line, as with Table 1's controller
@@ -88,7 +97,8 @@ def test_tuned_controller_has_better_margins_at_same_crossover():
 
 
 def test_per_channel_tuning_meets_targets_in_its_regime():
-    ctrl, res = tune_control(80.0, 40.0, on="stiction", fs=10_000.0, delay=True)
+    ctrl, res = tune_control(80.0, 40.0, stage="pechgraber2025", spec=TABLE1, on="stiction", fs=10_000.0,
+                             delay=True)
     a = analyze_loops(ctrl, discrete=True, fs=10_000.0, delay=True)
     for ch in ctrl.channels:
         m = a.margins["stiction"][ch]

@@ -7,6 +7,7 @@ import pytest
 
 from stagelab.dualstage import load
 from stagelab.dualstage.control.controller import analyze_loops, build_control, mimo_closed_loop_poles
+from stagelab.dualstage.control.spec import stage_controller
 from stagelab.dualstage.control.fixed import FixedController, fixed_loops, fixed_plant
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.errors import StageConfigError
@@ -15,7 +16,7 @@ from stagelab.errors import StageConfigError
 @pytest.fixture(scope="module")
 def nominal():
     st = load()
-    return st, build_control(st)
+    return st, build_control(st, stage_controller(st))
 
 
 def _values(analysis):
@@ -62,7 +63,7 @@ def test_heavier_platform_lowers_the_translation_crossover_without_redecoupling(
     st, ctrl = nominal
     heavy = st.replace(m_p=st.m_p * 1.44)
     fixed = fixed_loops(FixedController.of(ctrl), heavy, n=4000).to_json()
-    redone = analyze_loops(build_control(heavy), n=4000).to_json()
+    redone = analyze_loops(build_control(heavy, stage_controller(heavy)), n=4000).to_json()
     nom = analyze_loops(ctrl, n=4000).to_json()
     # the fixed controller sees 44 % more modal mass in translation: its crossover drops
     assert fixed["stiction"]["translation"]["crossover_hz"] < 0.95 * nom["stiction"]["translation"]["crossover_hz"]

@@ -10,6 +10,7 @@ import pytest
 from stagelab.config import load_stage
 from stagelab.dualstage import load
 from stagelab.dualstage.control.controller import analyze_loops, build_control
+from stagelab.dualstage.control.spec import stage_controller
 from stagelab.dualstage.robustness import (MARGINS, Uncertainty, draw_plants, parse_uncertainty, robustness,
                                            summarize)
 from stagelab.errors import StageConfigError
@@ -83,7 +84,7 @@ def test_a_sample_equals_the_fixed_loop_table_of_its_plant(small):
     ds = small.to_dataset()
     st = load()
     plant = st.replace(m_p=float(ds["m_p"][1]), k1=float(ds["k1"][1]))
-    table = fixed_loops(build_control(st), plant, n=4000).to_json()
+    table = fixed_loops(build_control(st, stage_controller(st)), plant, n=4000).to_json()
     for reg in ("stiction", "sliding"):
         for ch in ("yaw", "pitch", "translation"):
             for m in MARGINS:
@@ -106,7 +107,7 @@ def test_summary_has_the_documented_layout(small):
 
 def test_nominal_stage_without_spread_reproduces_the_nominal_loop_table():
     res = robustness(uncertainty=["m_p=1e-12"], samples=1, progress=False, n=20000)
-    table = analyze_loops(build_control(load())).to_json()
+    table = analyze_loops(build_control(load(), stage_controller(load()))).to_json()
     ds = res.to_dataset()
     for m in MARGINS:
         assert float(ds[m].sel(sample=0, regime="stiction", channel="yaw")) == pytest.approx(

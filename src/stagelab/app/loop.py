@@ -17,7 +17,7 @@ from __future__ import annotations
 import io
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -29,9 +29,6 @@ from bokeh.plotting import figure as bokeh_figure
 
 from stagelab.control import PID, Controller, Notch, write_c_header, write_json
 from stagelab.dualstage.control.controller import (
-    FS_PAPER,
-    TABLE1_NOTCHES,
-    TABLE1_PID,
     analyze_loops,
     bode_data,
     build_control,
@@ -39,6 +36,8 @@ from stagelab.dualstage.control.controller import (
     tune_control,
 )
 from stagelab.dualstage.control.modal import MODE_NAMES
+from stagelab.dualstage.control.spec import ControllerSpec, read_controller
+from stagelab.config import load_stage
 from stagelab.dualstage import load
 from stagelab.dualstage.params import DualStage
 from stagelab.dualstage.sim import trajectories
@@ -56,6 +55,9 @@ _KEYS = {"pid": "gains", "pid.kp": "gains", "pid.ki": "gains", "pid.kd": "gains"
          "notch": "notches", "notches": "notches", "fc": "target", "phase_margin": "target", "on": "target",
          "fs": "discrete", "--static": "simulation", "stage": "stage"}
 
+#: The stage whose controller a stage file without a ``[controller]`` table starts from.
+DEFAULT_CONTROLLER_STAGE = "pechgraber2025"
+
 _COLORS = {"L": "#1f77b4", "S": "#d62728", "T": "#2ca02c"}
 
 
@@ -63,8 +65,8 @@ _COLORS = {"L": "#1f77b4", "S": "#d62728", "T": "#2ca02c"}
 class ChannelDesign:
     """What the page holds for one channel: gains or a target, and the notches."""
 
-    pid: PID = TABLE1_PID
-    notches: list = field(default_factory=lambda: list(TABLE1_NOTCHES))
+    pid: PID
+    notches: list
     mode: str = "gains"
     fc: float = 80.0
     pm: float = 40.0
@@ -87,6 +89,7 @@ class LoopPage:
     title = "Dual-stage loop tuner [Pechgraber2025]"
 
     def __init__(self, stage: str | None = None) -> None:
+        self.spec: ControllerSpec = read_controller(DEFAULT_CONTROLLER_STAGE)
         self.stage_select = stage_select("dualstage", stage)
         first = self.stage_select.value
         self.upload = pn.widgets.FileInput(name="stage file (TOML)", accept=".toml", width=220)
@@ -100,12 +103,12 @@ class LoopPage:
         self.fc = pn.widgets.FloatInput(name="fc [Hz]", value=80.0, width=100)
         self.pm = pn.widgets.FloatInput(name="PM [deg]", value=40.0, width=100)
         self.on = pn.widgets.Select(name="on", options=["unit-mass", "stiction", "sliding"], value="stiction", width=120)
-        self.notch_table = pn.widgets.Tabulator(self._frame(TABLE1_NOTCHES), show_index=False, selectable="checkbox",
+        self.notch_table = pn.widgets.Tabulator(self._frame(self.spec.channels[0].notches), show_index=False, selectable="checkbox",
                                                 height=260, width=330, layout="fit_columns")
         self.add_notch = pn.widgets.Button(name="add notch", width=100)
         self.remove_notch = pn.widgets.Button(name="remove selected", width=130)
         self.discrete = pn.widgets.Checkbox(name="discrete (ZOH plant, Tustin)", value=False)
-        self.fs = pn.widgets.FloatInput(name="fs [Hz]", value=FS_PAPER, width=100)
+        self.fs = pn.widgets.FloatInput(name="fs [Hz]", value=self.spec.fs, width=100)
         self.delay = pn.widgets.Checkbox(name="one-sample delay", value=False)
         self.static = pn.widgets.TextInput(name="static hold", value="0.3 s", width=100)
         self.sim_button = pn.widgets.Button(name="simulate closed loop", button_type="primary", width=200)
@@ -123,7 +126,7 @@ class LoopPage:
         self.bode = pn.pane.Bokeh(self._bode_figure(), margin=(0, 10))
         self.stage_arg = first
         self.stage: DualStage | None = None
-        self.designs = {ch: ChannelDesign() for ch in MODE_NAMES}
+        self.designs = self._designs()
         self.ctrl = None
         self.analysis = None
         self.sim_cli: str = ""
@@ -147,14 +150,19 @@ class LoopPage:
 
     # ------------------------------------------------------------------ stage
     def load(self, stage: str | Path, label: str | None = None) -> None:
-        """Load a dual stage and start from Table 1's controller on every channel."""
+        """Load a dual stage and start from its own controller (Table 1's of the bundled stage if it has none)."""
         try:
-            self.stage = load(stage)
+            doc = load_stage(stage)
+            self.stage = load(doc)
+            own = "controller" in doc.data
+            self.spec = read_controller(doc if own else DEFAULT_CONTROLLER_STAGE)
+            if not own:
+                self.spec = self.spec.with_design(self.stage)
         except Exception as exc:
             self.errors.show(exc, "stage")
             return
         self.stage_arg = label or str(stage)
-        self.designs = {ch: ChannelDesign() for ch in MODE_NAMES}
+        self.designs = self._designs()
         self.show_channel()
         self._changed()
 
@@ -166,6 +174,9 @@ class LoopPage:
                 self.errors.show(exc, "stage")
                 return
             self.load(path, label=Path(path).name)
+
+    def _designs(self) -> dict:
+        return {ch: ChannelDesign(pid=c.pid, notches=list(c.notches)) for ch, c in zip(MODE_NAMES, self.spec.channels)}
 
     # ------------------------------------------------------------------ controls
     @staticmethod
@@ -225,7 +236,7 @@ class LoopPage:
         """Tune the channel on screen for its (fc, PM) target with its notches (:func:`tune_control`)."""
         d, ch = self.design, self.channel.value
         fs = self.fs.value if self.discrete.value else None
-        _, results = tune_control(d.fc, d.pm, stage=self.stage, on=d.on, notches=tuple(d.notches), fs=fs,
+        _, results = tune_control(d.fc, d.pm, stage=self.stage, spec=self.spec, on=d.on, notches=tuple(d.notches), fs=fs,
                                   delay=self.delay.value)
         d.pid = (results["all"] if d.on == "unit-mass" else results[ch]).pid
         self._loading = True
@@ -275,12 +286,12 @@ class LoopPage:
         fs = self.fs.value
         if self.discrete.value and not (fs is not None and np.isfinite(fs) and fs > 0):
             raise StageConfigError(f"expected a positive sampling frequency [Hz], received {fs!r}", key="fs")
-        return {"discrete": bool(self.discrete.value), "fs": float(fs or FS_PAPER), "delay": bool(self.delay.value)}
+        return {"discrete": bool(self.discrete.value), "fs": float(fs or self.spec.fs), "delay": bool(self.delay.value)}
 
     def _changed(self) -> None:
         """A control changed: the Bode plot now, the margins table right after."""
         try:
-            self.ctrl = build_control(self.stage, controllers=self.controllers())
+            self.ctrl = build_control(self.stage, self.spec, controllers=self.controllers())
             self._discrete()
         except Exception as exc:
             self.errors.show(exc)
@@ -349,14 +360,15 @@ class LoopPage:
         opts = self._discrete()
         tail = (["--discrete", "--fs", f"{opts['fs']:g}"] + (["--delay"] if opts["delay"] else [])) if opts["discrete"] else []
         d = list(self.designs.values())
-        table1 = all(x.mode == "gains" and x.pid == TABLE1_PID and tuple(x.notches) == TABLE1_NOTCHES for x in d)
+        own = self.spec.channels
+        table1 = all(x.mode == "gains" and x.pid == c.pid and tuple(x.notches) == c.notches for x, c in zip(d, own))
         same_target = all(x.mode == "targets" and (x.fc, x.pm, x.on) == (d[0].fc, d[0].pm, d[0].on) for x in d)
         notches_same = all(tuple(x.notches) == tuple(d[0].notches) for x in d)
         notes: list[str] = []
         if table1:
             cmds = [["stagelab", "dualstage", "loop", self.stage_arg, *tail]]
             export = ["stagelab", "dualstage", "export", self.stage_arg, "--out", "controller.json"]
-        elif same_target and notches_same and tuple(d[0].notches) in (TABLE1_NOTCHES, ()):
+        elif same_target and notches_same and tuple(d[0].notches) in (own[0].notches, ()):
             nn = ["--no-notches"] if not d[0].notches else []
             cmds = [["stagelab", "dualstage", "tune", self.stage_arg, "--fc", f"{d[0].fc:g}", "--pm", f"{d[0].pm:g}",
                      "--on", d[0].on, *nn, *tail]]
@@ -370,7 +382,7 @@ class LoopPage:
             export = ["stagelab", "dualstage", "export", self.stage_arg, "--out", "controller.json"]
             notes.append("per-channel gains and notches as on screen: no CLI option takes them; "
                          "the downloaded controller file (.json) holds them")
-        if opts["fs"] != FS_PAPER or opts["delay"]:
+        if opts["fs"] != self.spec.fs or opts["delay"]:
             export += ["--fs", f"{opts['fs']:g}"] + (["--delay"] if opts["delay"] else [])
         text = cli_text(*cmds, export, notes=notes)
         return text + ("\n" + self.sim_cli if self.sim_cli else "")
@@ -381,7 +393,7 @@ class LoopPage:
         try:
             duration = parse_quantity(self.static.value, "s", "--static")
             traj = trajectories.static(duration, t_settle=0.2)
-            setup = control_setup(self.stage, controllers=self.controllers())
+            setup = control_setup(self.stage, controller=self.spec, controllers=self.controllers())
         except Exception as exc:
             self.errors.show(exc, "simulation")
             return
@@ -404,7 +416,7 @@ class LoopPage:
     def export(self) -> dict:
         """The controller document on screen (:func:`export_document`)."""
         opts = self._discrete()
-        ctrl = build_control(self.stage, controllers=self.controllers())
+        ctrl = build_control(self.stage, self.spec, controllers=self.controllers())
         doc = export_document(ctrl, opts["fs"], delay=opts["delay"])
         doc["meta"]["controller"] = "stagelab app: per-channel controllers as designed on screen"
         return doc

@@ -22,6 +22,7 @@ import typer
 
 from stagelab.cli.common import (JsonOption, PlotOption, DualSetOption, atomic_write_bytes, console, handle_errors,
                                  print_table)
+from stagelab.cli.dualstage_control import ControllerOption, resolve_controller
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.config import load_stage
@@ -167,6 +168,7 @@ def simulate_cmd(
     scheduler: Optional[str] = typer.Option(None, "--scheduler",
                                             help="Dask scheduler address: run a batch's runs on the cluster."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write the time series to this netCDF file.", metavar="FILE.nc"),
+    controller: Optional[str] = ControllerOption,
     overrides: Optional[List[str]] = DualSetOption,
     json_path: Optional[Path] = JsonOption,
     plot_path: Optional[Path] = PlotOption,
@@ -176,7 +178,7 @@ def simulate_cmd(
     """Simulate the sampled-data closed loop at 10 kHz and report the measurement error (Eqs. (34)-(35))."""
     started = time.time()
     check_outputs(json_path=json_path, plot_path=plot_path, files={"--out": out}, suffixes={"--out": (".nc",)},
-                  inputs={"STAGE": stage})
+                  inputs={"STAGE": stage, "--controller": controller})
     if seed is not None and no_disturbances:
         raise StageConfigError(f"{seed} has no effect with --no-disturbances (it seeds the random disturbances)", "--seed")
     seed = 0 if seed is None else seed
@@ -185,7 +187,8 @@ def simulate_cmd(
             raise StageConfigError("--plot and --html show one run; a batch (--seeds, --velocities) writes "
                                    "--json and --out", key="--plot")
         cases = parse_cases(velocity, velocities, static, steps, mode, no_disturbances, seed, seeds)
-        _batch(load_stage(stage, overrides or ()), cases, calibrated=not no_disturbances and not overrides,
+        _batch(load_stage(stage, overrides or ()), cases,
+               calibrated=not no_disturbances and not overrides and controller is None, controller=controller,
                scheduler=scheduler, out=out, json_path=json_path, progress=progress)
         return
     if scheduler is not None:
@@ -194,12 +197,13 @@ def simulate_cmd(
     check_size(case, SimSettings())
     doc = load_stage(stage, overrides or ())
     st = load(doc)
-    ctl = control_setup(st)
+    spec, ctrl_label = resolve_controller(doc, controller)
+    ctl = control_setup(st, controller=spec)
     traj = case.build_trajectory(ctl)
     kind, mode, v_mm_s = case.trajectory, case.mode, case.velocity_mm_s
     dset = load_disturbances(doc) if case.disturbances else False
-    run = simulate(st, traj, mode=mode, disturbances=dset, seed=case.seed, control=ctl, settings=SimSettings(),
-                   progress=progress)
+    run = simulate(st, traj, mode=mode, disturbances=dset, seed=case.seed, control=ctl,
+                   settings=SimSettings(fs=ctl.fs), progress=progress)
     summ = run.summary()
     pay = payload(summ, kind)
     label = "none" if no_disturbances else "calibrated (matched to the paper's figures, not predicted)"
@@ -207,7 +211,10 @@ def simulate_cmd(
     pay["disturbance_sources"] = {} if no_disturbances else dset.sources()
     if velocity is not None:
         pay["velocity_mm_s"] = v_mm_s
-    status = figure_status(pay, kind, mode, v_mm_s, calibrated_set=not no_disturbances and not overrides)
+    if controller is not None:
+        pay["controller"] = ctrl_label
+    status = figure_status(pay, kind, mode, v_mm_s,
+                           calibrated_set=not no_disturbances and not overrides and controller is None)
     pay["status"] = status
     paper = {("static_rms_nm", None): "paper 147 nm", ("eps_m_rms_um", 10.0): "paper 7.5 um",
              ("eps_m_rms_um", 100.0): "paper 12.3 um", ("spindle_hp_rms_um", 10.0): "paper 38 um",
@@ -234,7 +241,7 @@ def simulate_cmd(
     rows.append(["wall time", pay["wall_s"], "s", "", ""])
     table = print_table(f"dualstage simulate: {kind}, {mode} mode, seed {case.seed}",
                         ["quantity", "value", "unit", "status", "paper"],
-                        rows, caption=f"disturbances: {label}; measurement phase of the run")
+                        rows, caption=f"disturbances: {label}; {ctrl_label}; measurement phase of the run")
     if out is not None:
         data = run.to_dataset().to_netcdf(engine="h5netcdf")
         atomic_write_bytes(out, bytes(data))
@@ -248,14 +255,15 @@ def simulate_cmd(
                        errata_keys=["pechgraber2025/simulation"], seeds=case.seed, started=started))
 
 
-def _batch(doc, cases: list[SimCase], *, calibrated: bool, scheduler: str | None, out: Path | None,
-           json_path: Path | None, progress: bool) -> None:
+def _batch(doc, cases: list[SimCase], *, calibrated: bool, controller: str | None, scheduler: str | None,
+           out: Path | None, json_path: Path | None, progress: bool) -> None:
     """Run ``cases`` as one batch; print a row per run, write ``--json`` (``runs``: one payload each) and ``--out``."""
     st = load(doc)
-    ctl = control_setup(st)
+    ctl = control_setup(st, controller=resolve_controller(doc, controller)[0])
     dset = load_disturbances(doc) if cases[0].disturbances else False
     batch = simulate_batch(st, [c.build_trajectory(ctl) for c in cases], seeds=[c.seed for c in cases],
-                           mode=cases[0].mode, disturbances=dset, control=ctl, errors="mark",
+                           mode=cases[0].mode, disturbances=dset, control=ctl, settings=SimSettings(fs=ctl.fs),
+                           errors="mark",
                            progress=progress and scheduler is None, scheduler=scheduler)
     runs, rows = [], []
     for c, run, code, msg in zip(cases, batch, batch.status, batch.messages):

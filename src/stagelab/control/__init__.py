@@ -21,7 +21,8 @@ from stagelab.control.sos import (
     sos_step_py,
     tustin,
 )
-from stagelab.control.tuning import TuningResult, place_notches, plant_response, series_to_parallel, tune
+from stagelab.control.tuning import (TuningResult, WorstCaseTuning, place_notches, plant_response, series_to_parallel,
+                                    tune, tune_worst_case)
 
 __all__ = [
     "as_sos",
@@ -51,6 +52,8 @@ __all__ = [
     "to_control",
     "tune",
     "TuningResult",
+    "tune_worst_case",
+    "WorstCaseTuning",
     "tustin",
     "write_c_header",
     "write_json",

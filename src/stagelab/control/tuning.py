@@ -34,7 +34,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
+from scipy import optimize, signal
 
 from stagelab.errors import ModelError, StageConfigError
 from stagelab.control.cascade import Controller, DiscreteController
@@ -46,11 +46,21 @@ from stagelab.control.pid import PID
 from stagelab.control.sos import freqresp_discrete
 from stagelab.linear.discretize import zoh
 
-__all__ = ["TuningResult", "tune", "place_notches", "plant_response", "series_to_parallel"]
+__all__ = ["TuningResult", "tune", "WorstCaseTuning", "tune_worst_case", "place_notches", "plant_response",
+           "series_to_parallel"]
+
+
+class _Tuned:
+    """What every tuning result offers besides its fields."""
+
+    @property
+    def pid(self) -> PID:
+        """The tuned PID (``controller.pid``)."""
+        return self.controller.pid
 
 
 @dataclass(frozen=True, eq=False)
-class TuningResult:
+class TuningResult(_Tuned):
     """Outcome of :func:`tune`.
 
     Attributes
@@ -73,11 +83,6 @@ class TuningResult:
     fc_target: float
     phase_margin_target: float
     alpha: float
-
-    @property
-    def pid(self) -> PID:
-        """The tuned PID."""
-        return self.controller.pid
 
 
 def series_to_parallel(k: float, wi: float, wz: float, wp: float) -> PID:
@@ -452,3 +457,218 @@ def place_notches(
         width = min(max(zeta / depth, zeta), max_width)
         out.append(Notch(f0=f0, depth=depth, width=width))
     return tuple(sorted(out, key=lambda n: n.f0))
+
+
+# ------------------------------------------------------------ worst case over plants
+@dataclass(frozen=True, eq=False)
+class WorstCaseTuning(_Tuned):
+    """Outcome of :func:`tune_worst_case`: one controller for a set of plants.
+
+    Attributes
+    ----------
+    controller : Controller
+        PID (Eq. (31)) and notches (the given ones, or shallower with ``depth_exponent < 1``).
+    margins : tuple of LoopMargins
+        :func:`~stagelab.control.margins.loop_margins` of the loop on each plant, in the order given.
+    fc_target, phase_margin_target : float
+        The request [Hz], [deg].
+    met : bool
+        Every loop crosses over at or above ``fc_target`` with at least ``phase_margin_target``.
+    alpha : float
+        Lead ratio ``wp/wm = wm/wz`` of the series form [-].
+    center_hz : float
+        Centre ``wm / 2 pi`` of the lead [Hz].
+    depth_exponent : float
+        Notch depths used, ``D_i ** depth_exponent`` [-] (1: as given).
+    """
+
+    controller: Controller
+    margins: tuple
+    fc_target: float
+    phase_margin_target: float
+    met: bool
+    alpha: float
+    center_hz: float
+    depth_exponent: float
+
+    @property
+    def worst_phase_margin_deg(self) -> float:
+        """Smallest phase margin over the plants [deg]."""
+        return float(min(m.phase_margin_deg for m in self.margins))
+
+    @property
+    def crossover_range_hz(self) -> tuple[float, float]:
+        """Lowest and highest gain crossover over the plants (all crossovers of each loop) [Hz]."""
+        fcs = [f for m in self.margins for f in (m.crossovers_hz or (m.crossover_hz,))]
+        return float(min(fcs)), float(max(fcs))
+
+
+class _LoopSet:
+    """Plants and notch chain on one grid: fast worst-case margins of a series-form PID (search only)."""
+
+    def __init__(self, plants, fc, notches, fs, delay, f_range):
+        self.fc, self.fs = fc, fs
+        f_hi = f_range[1] if fs is None else min(f_range[1], 0.4999 * fs)
+        self.f = np.geomspace(max(f_range[0], fc / 50.0), f_hi, 3000)
+        self.P = np.array([np.asarray(P(self.f), dtype=complex) for P in plants])
+        self.Pc = np.array([complex(np.asarray(P(np.array([fc])))[0]) for P in plants])
+        self.notches, self.delay = tuple(notches), delay
+        self.set_depth(1.0)
+
+    def set_depth(self, beta: float) -> None:
+        self.beta = float(beta)
+        chain = Controller(PID(1.0, 0.0, 0.0, 0.0), _shallower(self.notches, beta))
+        if self.fs is None:
+            self.N, self.Nc = chain.notch_response(self.f), complex(chain.notch_response([self.fc])[0])
+        else:
+            d = chain.discretize(self.fs, delay=self.delay)
+            self.N, self.Nc = d.frequency_response(self.f), complex(d.frequency_response([self.fc])[0])
+
+    def _s(self, f):
+        w = 2.0 * math.pi * np.asarray(f, dtype=float)
+        if self.fs is None:
+            return 1j * w
+        return 1j * 2.0 * self.fs * np.tan(w / (2.0 * self.fs))  # plain Tustin: C_d(e^jwT) = C(j 2/T tan(wT/2))
+
+    def series(self, alpha, center_hz, wi):
+        """(k, wi, wz, wp) with the weakest loop crossing over at fc."""
+        wm = 2.0 * math.pi * center_hz
+        wz, wp = wm / alpha, wm * alpha
+        s = self._s([self.fc])[0]
+        unit = (1 + wi / s) * (1 + s / wz) / (1 + s / wp)
+        k = 1.0 / float(np.min(np.abs(unit * self.Nc * self.Pc)))
+        return k, wi, wz, wp
+
+    def worst(self, k, wi, wz, wp) -> tuple[float, float]:
+        """(smallest phase margin [deg], lowest crossover [Hz]) over the plants, from the grid."""
+        s = self._s(self.f)
+        L = k * (1 + wi / s) * (1 + s / wz) / (1 + s / wp) * self.N * self.P
+        mag = np.log(np.abs(L))
+        pm, fmin = math.inf, math.inf
+        for row, m in zip(L, mag):
+            idx = np.nonzero((m[:-1] >= 0) != (m[1:] >= 0))[0]
+            if idx.size == 0:
+                return -math.inf, 0.0
+            t = m[idx] / (m[idx] - m[idx + 1])
+            ph = np.unwrap(np.angle(row))
+            phase = np.degrees(ph[idx] + t * (ph[idx + 1] - ph[idx]))
+            pm = min(pm, float(np.min((phase + 180.0 + 180.0) % 360.0 - 180.0)))
+            fmin = min(fmin, float(np.min(np.exp(np.log(self.f[idx]) + t * np.log(self.f[idx + 1] / self.f[idx])))))
+        return pm, fmin
+
+
+#: Phase margin kept in hand by the search above the target [deg] (the grid's margins are checked by loop_margins).
+_PM_IN_HAND = 0.2
+
+
+def _shallower(notches, beta: float) -> tuple[Notch, ...]:
+    """Notches with the depth ``D ** beta`` (beta < 1: less attenuation in dB, less phase lag below them)."""
+    return tuple(n if beta == 1.0 else Notch(n.f0, n.depth ** beta, n.width) for n in notches)
+
+
+def _search(ls: _LoopSet, pm_target: float, wi: float) -> tuple[float, tuple, float]:
+    """Lead ratio and centre: the least high-frequency gain ``k alpha^2`` meeting the phase margin,
+    or, where none does, the largest worst-case phase margin. Returns (score, (alpha, centre), worst pm)."""
+    wi_ok = lambda a, c: 2 * math.pi * c / a > 1.05 * wi  # noqa: E731  (wi < wz keeps the gains positive)
+
+    def score(x):
+        a, c = math.exp(x[0]), ls.fc * math.exp(x[1])
+        if not (1.02 < a < 40.0 and 0.5 * ls.fc < c < 4.0 * ls.fc and wi_ok(a, c)):
+            return 1e6, -math.inf
+        k, _, wz, wp = ls.series(a, c, wi)
+        pm, fmin = ls.worst(k, wi, wz, wp)
+        short = max(0.0, pm_target + _PM_IN_HAND - pm) + max(0.0, ls.fc * (1 - 1e-6) - fmin)
+        return 100.0 * short + math.log(k * a * a), pm
+
+    grid = [(math.log(a), math.log(c)) for a in np.geomspace(1.2, 30.0, 14) for c in np.geomspace(0.6, 3.0, 12)]
+    scored = sorted((score(x)[0], x) for x in grid)
+    best = min((optimize.minimize(lambda x: score(x)[0], np.array(x0), method="Nelder-Mead",
+                                  options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 300}) for _, x0 in scored[:2]),
+               key=lambda r: r.fun)
+    x = best.x if best.fun <= scored[0][0] else np.array(scored[0][1])
+    s, pm = score(x)
+    return s, (math.exp(x[0]), ls.fc * math.exp(x[1])), pm
+
+
+def tune_worst_case(
+    plants,
+    fc: float,
+    phase_margin: float,
+    notches=(),
+    *,
+    tune_notches: bool = False,
+    integral_ratio: float = 10.0,
+    fs: float | None = None,
+    delay: bool = False,
+    f_range: tuple[float, float] = (0.1, 5000.0),
+) -> WorstCaseTuning:
+    """One PID for several plants: the worst case meets the phase margin with every crossover at or above ``fc``.
+
+    The PID is the series form of :func:`tune` with its lead centred at a
+    free frequency ``f_m``: ``k (1 + wi/s)(1 + s/wz)/(1 + s/wp)``, ``wz = wm/alpha``,
+    ``wp = wm alpha``, ``wi = 2 pi fc / integral_ratio``. ``k`` makes the
+    weakest loop cross over at ``fc`` (so every loop crosses at or above it);
+    ``alpha`` and ``f_m`` are searched (grid, then Nelder-Mead) for the least
+    high-frequency gain ``k alpha^2`` whose worst-case phase margin over all
+    plants and crossovers is at least ``phase_margin`` (+0.2 deg kept in hand);
+    where none is, for the largest worst-case phase margin. The margins
+    reported are :func:`~stagelab.control.margins.loop_margins` of the final loops.
+
+    Parameters
+    ----------
+    plants : sequence of callable, (f_hz, H) data or control.LTI
+        SISO plants (read by :func:`plant_response`; sampled plants when ``fs`` is given).
+    fc : float
+        Lowest allowed crossover [Hz].
+    phase_margin : float
+        Required worst-case phase margin [deg], in (0, 90).
+    notches : sequence of Notch
+        Notches in the loop.
+    tune_notches : bool
+        Also search a common depth exponent ``beta`` in [0.5, 1] (depths
+        ``D_i ** beta``: at least half of each notch's attenuation in dB kept);
+        the deepest notches that meet the target are kept.
+    integral_ratio : float
+        ``fc / f_i`` [-], > 1.
+    fs, delay : optional
+        Discrete loops at ``fs`` [Hz] (Tustin controller, optional one-sample delay).
+    f_range : (float, float)
+        Frequency range of the margins [Hz].
+
+    Returns
+    -------
+    WorstCaseTuning
+        ``met`` says whether the target was reached; if not, the controller
+        is the best worst case found (never silently less than asked for).
+    """
+    fc, pm = float(fc), float(phase_margin)
+    if not (math.isfinite(fc) and fc > 0):
+        raise StageConfigError(f"expected a positive crossover frequency [Hz], received {fc!r}", key="fc")
+    if not (0.0 < pm < 90.0):
+        raise StageConfigError(f"expected a phase margin in (0, 90) deg, received {pm!r}", key="phase_margin")
+    if not integral_ratio > 1.0:
+        raise StageConfigError(f"expected integral_ratio > 1, received {integral_ratio!r}", key="integral_ratio")
+    if fs is not None and not fc < 0.5 * float(fs):
+        raise StageConfigError(f"crossover {fc:g} Hz must lie below Nyquist {0.5 * float(fs):g} Hz", key="fc")
+    responses = [plant_response(p, fs) for p in plants]
+    if not responses:
+        raise StageConfigError("expected at least one plant", key="plants")
+    ls = _LoopSet(responses, fc, notches, None if fs is None else float(fs), delay, f_range)
+    wi = 2.0 * math.pi * fc / integral_ratio
+    results = []
+    for beta in ((1.0, 0.9, 0.8, 0.7, 0.6, 0.5) if tune_notches else (1.0,)):
+        ls.set_depth(beta)
+        _, (alpha, center), worst = _search(ls, pm, wi)
+        results.append((beta, alpha, center, worst))
+        if worst >= pm:
+            break  # the deepest notches meeting the target
+    beta, alpha, center, _ = results[-1] if results[-1][3] >= pm else max(results, key=lambda r: r[3])
+    ls.set_depth(beta)
+    k, wi, wz, wp = ls.series(alpha, center, wi)
+    controller = Controller(series_to_parallel(k, wi, wz, wp), _shallower(tuple(notches), beta))
+    C = controller.frequency_response if fs is None else controller.discretize(fs, delay=delay).frequency_response
+    margins = tuple(loop_margins(lambda f, P=P: C(f) * P(f), f_min=f_range[0], f_max=f_range[1], fs=fs)
+                    for P in responses)
+    met = all(m.phase_margin_deg >= pm and min(m.crossovers_hz or (m.crossover_hz,)) >= fc * (1 - 1e-9)
+              for m in margins)
+    return WorstCaseTuning(controller, margins, fc, pm, met, alpha, center, beta)

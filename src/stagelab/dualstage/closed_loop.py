@@ -30,6 +30,7 @@ from scipy import optimize
 
 from stagelab.control import loop_margins
 from stagelab.dualstage.control.controller import DualStageControl, build_control
+from stagelab.dualstage.control.spec import stage_controller
 from stagelab.dualstage.control.fixed import FixedController
 from stagelab.dualstage.loader import load
 from stagelab.dualstage.model.linear import linear_model
@@ -56,7 +57,7 @@ def _setup(stage, controller, regime: str):
     if regime not in _REGIMES:
         raise StageConfigError(f"expected regime 'stiction' or 'sliding', received {regime!r}", key="regime")
     st = load(stage)
-    ctrl = build_control(st) if controller is None else controller
+    ctrl = build_control(st, stage_controller(st)) if controller is None else controller
     if not isinstance(ctrl, (DualStageControl, FixedController)):
         raise StageConfigError(f"expected a DualStageControl, received {type(ctrl).__name__}", key="controller")
     fixed = ctrl if isinstance(ctrl, FixedController) else FixedController.of(ctrl)

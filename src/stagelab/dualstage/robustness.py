@@ -33,7 +33,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from stagelab.config import StageDocument, load_stage
-from stagelab.dualstage.control.controller import FS_PAPER, DualStageControl, build_control
+from stagelab.dualstage.control.controller import DualStageControl, build_control
+from stagelab.dualstage.control.spec import stage_controller
 from stagelab.dualstage.control.fixed import FixedController
 from stagelab.dualstage.control.modal import MODE_NAMES
 from stagelab.dualstage.loader import load
@@ -334,7 +335,7 @@ class RobustnessResult:
 
 def _controller(ctrl, nominal: DualStage) -> DualStageControl:
     if ctrl is None:
-        return build_control(nominal)
+        return build_control(nominal, stage_controller(nominal))
     if not isinstance(ctrl, DualStageControl):
         raise StageConfigError(f"expected a DualStageControl, received {type(ctrl).__name__}", key="controller")
     return ctrl
@@ -352,7 +353,7 @@ def robustness(
     scheduler: Any = None,
     chunk_size: int | None = None,
     discrete: bool = False,
-    fs: float = FS_PAPER,
+    fs: float | None = None,
     delay: bool = False,
     n: int = 4000,
     progress: bool = True,
@@ -380,7 +381,8 @@ def robustness(
     chunk_size : int, optional
         Plants per chunk (default: about 1/16 of the samples).
     discrete, fs, delay :
-        Sampled-data loops at ``fs`` [Hz] (ZOH plant, Tustin controller), optional one-sample delay.
+        Sampled-data loops at ``fs`` [Hz] (ZOH plant, Tustin controller; the controller's own fs if None),
+        optional one-sample delay.
     n : int
         Grid points of each margin search.
     progress : bool

@@ -10,36 +10,19 @@ cross-faded between the stiction and sliding regimes with Eq. (28). The
 coarse stage (spindle) follows with velocity feed-forward (Eq. (30)) plus a
 P controller on the pusher-platform gap.
 
-Table 1's controller, notch table reconstructed
------------------------------------------------
-The notch table prints each 14-value row as 8 + 6 values. Read row by row
-(14 frequencies, 14 D_i, 14 xi_i; the order of the rows being f, D, xi):
+The controller itself is data: a :class:`~stagelab.dualstage.control.spec.ControllerSpec`
+read from a controller file or a stage file's ``[controller]`` table (Table 1's
+is in the bundled ``pechgraber2025`` stage, with its provenance).
+:func:`build_control` applies it to a plant: the controller's own transforms
+(from its design plant, or given as matrices) and gains; where the
+transforms are not the plant's own modal ones, the channels are the plant
+seen through them (:func:`~stagelab.dualstage.control.modal.transformed_plant`).
 
-====  =========  ======  =====
- i    f_n [Hz]   D_i     xi_i
-====  =========  ======  =====
- 1     245       0.006   0.25
- 2     325       0.01    0.13
- 3     454       0.1     0.05
- 4     550       0.056   0.15
- 5     600       0.018   0.2
- 6     681       0.032   0.1
- 7     713       0.032   0.1
- 8     750       0.316   0.08
- 9     796       0.1     0.08
-10     930       0.1     0.25
-11    1089       0.018   0.15
-12    1245       0.032   0.15
-13    1815       0.178   0.1
-14    2375       0.003   0.8
-====  =========  ======  =====
-
-PID (Table 1): k_p = 5.6e4, k_I = 1.76e6, k_d = 4.45e2, T_t = 4.97e-4 s, per unit
-modal mass (units 1/s^2, 1/s^3, 1/s). Coarse stage: P_cp = 1.35e3. Eq. (30)
-gives a spindle speed in rev/s (``omega_ff = (y1' + y2') / (2 p)`` with the
-pitch p in m/rev), so P_cp is read in rev/(s m): a gap error of 1 mm
-commands 1.35 rev/s = 13.5 mm/s, a loop crossover of P_cp p / (2 pi) = 2.15 Hz
-("low bandwidth", Sec. 5.2).
+Units (module docstring of :mod:`~stagelab.dualstage.control.spec`): PID
+gains per unit modal mass [1/s^2, 1/s^3, 1/s, s]; P_cp in rev/(s m) (Eq. (30)
+gives a spindle speed in rev/s, ``omega_ff = (y1' + y2') / (2 p)`` with the
+pitch p in m/rev): a gap error of 1 mm at P_cp = 1.35e3 commands 1.35 rev/s =
+13.5 mm/s, a loop crossover of P_cp p / (2 pi) = 2.15 Hz ("low bandwidth", Sec. 5.2).
 """
 
 from __future__ import annotations
@@ -50,55 +33,29 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from stagelab.control import PID, Controller, DiscreteController, Notch, loop_margins, to_control, tune
-from stagelab.linear.discretize import zoh
+from stagelab.control import Controller, DiscreteController, loop_margins, to_control, tune, tune_worst_case
 from stagelab.control.export import controller_document
+from stagelab.dualstage.control.modal import (MODE_NAMES, BlendCheck, CrossFade, ModalDecoupling, TransformedPlant,
+                                              blend_check, transformed_plant)
+from stagelab.dualstage.control.spec import REGIME_NAMES, ControllerSpec, stage_controller
 from stagelab.dualstage.loader import load
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.errors import StageConfigError
-from stagelab.dualstage.control.modal import MODE_NAMES, BlendCheck, CrossFade, ModalDecoupling, blend_check, modal_decoupling
+from stagelab.linear.discretize import zoh
 
 __all__ = [
-    "TABLE1_PID",
-    "TABLE1_NOTCHES",
-    "TABLE1_P_CP",
-    "FS_PAPER",
-    "CROSSFADE_T_PAPER",
-    "table1_controller",
     "CoarseStageController",
     "DualStageControl",
     "build_control",
     "LoopAnalysis",
     "analyze_loops",
+    "loop_table",
+    "coupled_loop",
     "mimo_closed_loop_poles",
     "export_document",
     "tune_control",
     "bode_data",
 ]
-
-#: Sampling rate of the real-time implementation [Hz] (Sec. 6.1).
-FS_PAPER = 10_000.0
-
-#: PID of Table 1 ([Pechgraber2025] Eq. (31)), per unit modal mass.
-TABLE1_PID = PID(kp=5.6e4, ki=1.76e6, kd=4.45e2, tf=4.97e-4)
-
-_F = (245, 325, 454, 550, 600, 681, 713, 750, 796, 930, 1089, 1245, 1815, 2375)
-_D = (0.006, 0.01, 0.1, 0.056, 0.018, 0.032, 0.032, 0.316, 0.1, 0.1, 0.018, 0.032, 0.178, 0.003)
-_XI = (0.25, 0.13, 0.05, 0.15, 0.2, 0.1, 0.1, 0.08, 0.08, 0.25, 0.15, 0.15, 0.1, 0.8)
-#: The 14 notches of Table 1 (Eq. (32)), reconstructed from the 8 + 6 print (see module docstring).
-TABLE1_NOTCHES = tuple(Notch(f0=float(f), depth=d, width=x) for f, d, x in zip(_F, _D, _XI))
-
-#: Coarse-stage P gain of Table 1 [rev/(s m)] (units: see module docstring).
-TABLE1_P_CP = 1.35e3
-
-#: Cross-fade time of Eq. (28) [s]: "set for a duration of T = 1 s" (Sec. 6.3, Fig. 11), started at the
-#: start of the acceleration (stiction -> sliding) and of the deceleration phase (sliding -> stiction).
-CROSSFADE_T_PAPER = 1.0
-
-
-def table1_controller() -> Controller:
-    """Table 1's position controller ``C_pos`` (Eq. (33)): PID + 14 notches."""
-    return Controller(TABLE1_PID, TABLE1_NOTCHES)
 
 
 @dataclass(frozen=True)
@@ -111,21 +68,24 @@ class CoarseStageController:
         P gain ``P_cp`` [rev/(s m)] on the gap error.
     pitch : float
         Spindle pitch ``p`` [m/rev].
+    ff_gain : float
+        Gain on the Eq. (30) feed-forward [-] (1: Eq. (30), 0: none).
     """
 
-    kp: float = TABLE1_P_CP
-    pitch: float = 0.01
+    kp: float
+    pitch: float
+    ff_gain: float = 1.0
 
     def __post_init__(self) -> None:
-        for k in ("kp", "pitch"):
+        for k in ("kp", "pitch", "ff_gain"):
             v = float(getattr(self, k))
-            if not (math.isfinite(v) and v > 0):
+            if not (math.isfinite(v) and (v > 0 or (k == "ff_gain" and v == 0))):
                 raise StageConfigError(f"expected a positive number, received {getattr(self, k)!r}", key=f"coarse.{k}")
             object.__setattr__(self, k, v)
 
     def feedforward(self, y1_dot_ref, y2_dot_ref):
-        """Spindle speed feed-forward ``(y1' + y2') / (2 p)`` [rev/s], [Pechgraber2025] Eq. (30)."""
-        return (np.asarray(y1_dot_ref) + np.asarray(y2_dot_ref)) / (2.0 * self.pitch)  # Eq. (30)
+        """Spindle speed feed-forward ``ff_gain (y1' + y2') / (2 p)`` [rev/s], [Pechgraber2025] Eq. (30)."""
+        return self.ff_gain * (np.asarray(y1_dot_ref) + np.asarray(y2_dot_ref)) / (2.0 * self.pitch)  # Eq. (30)
 
     def command(self, gap_error, y1_dot_ref=0.0, y2_dot_ref=0.0):
         """Spindle speed [rev/s]: feed-forward plus ``kp * gap_error``.
@@ -152,7 +112,7 @@ class CoarseStageController:
     @classmethod
     def for_crossover(cls, fc_hz: float, pitch: float) -> "CoarseStageController":
         """Gain for a desired gap-loop crossover ``f_c,cp`` [Hz] (Sec. 5.3)."""
-        return cls(kp=2.0 * math.pi * float(fc_hz) / float(pitch), pitch=pitch)
+        return cls(kp=2.0 * math.pi * float(fc_hz) / float(pitch), pitch=pitch, ff_gain=1.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,23 +122,35 @@ class DualStageControl:
     Attributes
     ----------
     stage : str
-        Stage name.
-    stiction, sliding : ModalDecoupling
-        Decoupling of both regimes.
+        Stage name (the plant).
+    stiction, sliding : ModalDecoupling or TransformedPlant
+        The plant of both regimes in the controller's coordinates: its own
+        decoupling, or the plant seen through the controller's transforms.
     controllers : tuple of Controller
         One per channel in :data:`~stagelab.dualstage.control.modal.MODE_NAMES` order.
     crossfade : CrossFade
         Transition schedule (Eq. (28)).
     coarse : CoarseStageController
         Spindle command.
+    fs : float
+        Sample rate of the discrete controller [Hz].
+    spec : ControllerSpec
+        The controller as its file states it.
     """
 
     stage: str
-    stiction: ModalDecoupling
-    sliding: ModalDecoupling
+    stiction: "ModalDecoupling | TransformedPlant"
+    sliding: "ModalDecoupling | TransformedPlant"
     controllers: tuple
     crossfade: CrossFade
     coarse: CoarseStageController
+    fs: float
+    spec: ControllerSpec
+
+    @property
+    def fixed(self) -> bool:
+        """The controller's transforms are not the plant's own (a fixed controller on another plant)."""
+        return isinstance(self.stiction, TransformedPlant) or isinstance(self.sliding, TransformedPlant)
 
     @property
     def channels(self) -> tuple:
@@ -191,8 +163,9 @@ class DualStageControl:
             raise StageConfigError(f"expected regime 'stiction' or 'sliding', received {name!r}", key="regime")
         return self.stiction if name == "stiction" else self.sliding
 
-    def discretize(self, fs: float = FS_PAPER, *, delay: bool = False) -> tuple[DiscreteController, ...]:
-        """Discrete controllers per channel (Tustin, notches pre-warped)."""
+    def discretize(self, fs: float | None = None, *, delay: bool = False) -> tuple[DiscreteController, ...]:
+        """Discrete controllers per channel (Tustin, notches pre-warped) at ``fs`` [Hz] (the controller's own if None)."""
+        fs = self.fs if fs is None else fs
         return tuple(c.discretize(fs, delay=delay) for c in self.controllers)
 
     def control_systems(self, fs: float | None = None, *, form: str = "ss", delay: bool = False) -> dict:
@@ -231,54 +204,43 @@ class DualStageControl:
         return blend_check(self.stiction, self.sliding)
 
 
-def build_control(
-    stage="pechgraber2025",
-    controller: Controller | None = None,
-    *,
-    controllers=None,
-    crossfade_T: float = CROSSFADE_T_PAPER,
-    coarse_kp: float | None = None,
-    cart_mass: bool = False,
-) -> DualStageControl:
-    """Decouple both regimes of ``stage`` and attach the controllers.
+def build_control(stage, spec: ControllerSpec, *, controllers=None) -> DualStageControl:
+    """Apply the controller ``spec`` to the plant ``stage``.
 
     Parameters
     ----------
-    stage : DualStage, str or Path
-        Stage (default the bundled ``pechgraber2025``).
-    controller : Controller, optional
-        Same controller on every channel (Eq. (33)); default Table 1's.
+    stage : DualStage, str, Path or StageDocument
+        The plant (see :func:`stagelab.dualstage.load`).
+    spec : ControllerSpec
+        The controller (:func:`~stagelab.dualstage.control.spec.read_controller`): its transforms
+        (from its design plant, or given as matrices), gains, notches, fs, cross-fade and coarse stage.
     controllers : sequence of 3 Controller, optional
-        One per channel instead.
-    crossfade_T : float
-        Cross-fade time [s] (default 1 s, Sec. 6.3).
-    coarse_kp : float, optional
-        Coarse-stage P gain [rev/(s m)]; default Table 1's 1.35e3.
-    cart_mass : bool
-        Sliding model with the cart masses.
+        Channel controllers (yaw, pitch, translation) instead of the spec's.
+
+    Returns
+    -------
+    DualStageControl
+        Each regime is the plant's own modal decoupling when the controller's transforms are exactly
+        its modal ones (a controller designed on this plant), else the plant seen through the
+        controller's transforms (:func:`~stagelab.dualstage.control.modal.transformed_plant`).
     """
+    if not isinstance(spec, ControllerSpec):
+        raise StageConfigError(f"expected a ControllerSpec (read_controller), received {spec!r}", key="controller")
     st = load(stage)
-    md_st = modal_decoupling(linear_model(st, "stiction"))
-    md_sl = modal_decoupling(linear_model(st, "sliding", cart_mass=cart_mass))
-    if controllers is None:
-        c = controller if controller is not None else table1_controller()
-        controllers = (c, c, c)
-    controllers = tuple(controllers)
+    trans = spec.decoupling.transforms()
+    models = {"stiction": linear_model(st, "stiction"),
+              "sliding": linear_model(st, "sliding", cart_mass=spec.decoupling.cart_mass)}
+    plant = {reg: transformed_plant(models[reg], *trans[reg]) for reg in ("stiction", "sliding")}
+    controllers = spec.channels if controllers is None else tuple(controllers)
     if len(controllers) != 3 or not all(isinstance(c, Controller) for c in controllers):
         raise StageConfigError(f"expected 3 Controller objects (yaw, pitch, translation), received {controllers!r}",
                                key="controllers")
-    coarse = CoarseStageController(kp=TABLE1_P_CP if coarse_kp is None else coarse_kp, pitch=st.pitch)
-    return DualStageControl(st.name, md_st, md_sl, controllers, CrossFade(crossfade_T), coarse)
+    coarse = CoarseStageController(kp=spec.coarse_kp, pitch=st.pitch, ff_gain=spec.feedforward)
+    return DualStageControl(st.name, plant["stiction"], plant["sliding"], controllers, CrossFade(spec.crossfade_T),
+                            coarse, spec.fs, spec)
 
 
 # ------------------------------------------------------------ loop analysis
-def _channel_ss(md: ModalDecoupling, i: int):
-    A = np.array([[0.0, 1.0], [-md.omega2[i], -md.D_prime[i, i]]])
-    B = np.array([[0.0], [1.0]])
-    C = np.array([[1.0, 0.0]])
-    return A, B, C
-
-
 def _ss_resp(A, B, C, z):
     """C (z I - A)^-1 B for SISO, vectorised over z."""
     n = A.shape[0]
@@ -290,7 +252,7 @@ def _ss_resp(A, B, C, z):
 def _plant_callable(md: ModalDecoupling, i: int, fs: float | None):
     if fs is None:
         return lambda f: md.channel_response(i, f)
-    A, B, C = _channel_ss(md, i)
+    A, B, C = md.channel_ss(i)
     Ad, Bd = zoh(A, B, 1.0 / fs)
     return lambda f: _ss_resp(Ad, Bd, C, np.exp(2j * np.pi * np.asarray(f, float) / fs))
 
@@ -408,7 +370,7 @@ def analyze_loops(
     ctrl: DualStageControl,
     *,
     discrete: bool = False,
-    fs: float = FS_PAPER,
+    fs: float | None = None,
     delay: bool = False,
     f_range: tuple[float, float] = (0.1, 5000.0),
     n: int = 20000,
@@ -420,9 +382,9 @@ def analyze_loops(
     frequency-response data (:func:`stagelab.control.loop_margins`). With
     ``discrete=True`` the plant is ZOH-sampled and the controllers are the
     Tustin discretisations at ``fs``. MIMO stability uses the full coupled
-    ``D'``.
+    ``D'``. ``fs`` [Hz]: the controller's own (``ctrl.fs``) if None.
     """
-    fsd = float(fs) if discrete else None
+    fsd = float(ctrl.fs if fs is None else fs) if discrete else None
     margins, siso, mimo = {}, {}, {}
     for reg in ("stiction", "sliding"):
         md = ctrl.regime(reg)
@@ -433,12 +395,12 @@ def analyze_loops(
             if fsd is None:
                 Cf = c.frequency_response
                 csys = to_control(c)
-                Ap, Bp, Cp = _channel_ss(md, i)
+                Ap, Bp, Cp = md.channel_ss(i)
             else:
                 dc = c.discretize(fsd, delay=delay)
                 Cf = dc.frequency_response
                 csys = to_control(dc)
-                A, B, Cp = _channel_ss(md, i)
+                A, B, Cp = md.channel_ss(i)
                 Ap, Bp = zoh(A, B, 1.0 / fsd)
             margins[reg][ch] = loop_margins(lambda f, Cf=Cf, P=P: Cf(f) * P(f), f_min=f_range[0],
                                             f_max=f_range[1], n=n, fs=fsd)
@@ -447,7 +409,60 @@ def analyze_loops(
     return LoopAnalysis(margins, siso, mimo, discrete, fsd, delay)
 
 
-def bode_data(ctrl: DualStageControl, f_hz=None, *, discrete: bool = False, fs: float = FS_PAPER,
+def loop_table(stage, controller: ControllerSpec | None = None, *, discrete: bool = False, fs: float | None = None,
+               delay: bool = False) -> LoopAnalysis:
+    """The loop table of ``controller`` on the plant ``stage`` (:func:`build_control`, :func:`analyze_loops`).
+
+    ``controller``: the stage's own ``[controller]`` if None
+    (:func:`~stagelab.dualstage.control.spec.stage_controller`); a controller read
+    with :func:`~stagelab.dualstage.control.spec.read_controller` keeps its own
+    transforms and gains (no re-decoupling for ``stage``).
+    """
+    spec = stage_controller(stage) if controller is None else controller
+    return analyze_loops(build_control(stage, spec), discrete=discrete, fs=fs, delay=delay)
+
+
+def _coupled_response(md, f, fs: float | None) -> np.ndarray:
+    """The full coupled plant in the controller's coordinates at ``f`` [Hz], shape (nf, 3, 3) (ZOH with ``fs``)."""
+    if fs is None:
+        return md.plant_matrix(f)
+    A, B, C, _ = md.statespace()
+    Ad, Bd = zoh(A, B, 1.0 / fs)
+    z = np.exp(2j * np.pi * f / fs)[:, None, None]
+    return C @ np.linalg.solve(z * np.eye(A.shape[0]) - Ad, np.broadcast_to(Bd, (f.size, *Bd.shape)))
+
+
+def coupled_loop(ctrl: DualStageControl, *, discrete: bool = False, fs: float | None = None, delay: bool = False,
+                 f_range: tuple[float, float] = (0.1, 5000.0), n: int = 6000) -> dict:
+    """Margins of the coupled loop ``L = G C``: the full plant ``G`` (3 x 3, with its coupling) and the diagonal controller.
+
+    Returns
+    -------
+    dict
+        ``{regime: {"loop_at_a_time": {channel: margins}, "modulus_margin": float, "modulus_margin_hz": float}}``:
+        each channel's loop broken at its measurement with the other two closed
+        (:func:`stagelab.control.loop_margins` of the 3 x 3 loop data, the ``summary()`` keys), and the
+        MIMO modulus margin ``1 / max_f sigma_max((I + L)^-1)`` [-] with its frequency [Hz].
+    """
+    fsd = float(ctrl.fs if fs is None else fs) if discrete else None
+    f = np.geomspace(f_range[0], f_range[1] if fsd is None else min(f_range[1], 0.4999 * fsd), n)
+    if fsd is None:
+        C = np.array([c.frequency_response(f) for c in ctrl.controllers])
+    else:
+        C = np.array([c.discretize(fsd, delay=delay).frequency_response(f) for c in ctrl.controllers])
+    out = {}
+    for reg in REGIME_NAMES:
+        L = _coupled_response(ctrl.regime(reg), f, fsd) * C.T[:, None, :]  # G @ diag(C)
+        S = np.linalg.inv(np.eye(3) + L)
+        smax = np.linalg.svd(S, compute_uv=False)[:, 0]
+        i = int(np.argmax(smax))
+        margins = loop_margins((f, np.moveaxis(L, 0, -1)), fs=fsd)
+        out[reg] = {"loop_at_a_time": {ch: m.summary() for ch, m in zip(ctrl.channels, margins)},
+                    "modulus_margin": float(1.0 / smax[i]), "modulus_margin_hz": float(f[i])}
+    return out
+
+
+def bode_data(ctrl: DualStageControl, f_hz=None, *, discrete: bool = False, fs: float | None = None,
               delay: bool = False) -> dict:
     """Frequency responses for Bode plots (Fig. 8 style): plant, controller, loop.
 
@@ -458,7 +473,7 @@ def bode_data(ctrl: DualStageControl, f_hz=None, *, discrete: bool = False, fs: 
         (continuous, Eq. (27)), "C": (3, nf), "L": (3, nf) diagonal loops}}``.
     """
     f = np.geomspace(1.0, 3000.0, 1500) if f_hz is None else np.asarray(f_hz, dtype=float)
-    fsd = float(fs) if discrete else None
+    fsd = float(ctrl.fs if fs is None else fs) if discrete else None
     if fsd is not None:
         f = f[f < 0.5 * fsd]
     out: dict = {"f_hz": f, "discrete": discrete, "fs_hz": fsd, "channels": list(ctrl.channels)}
@@ -479,27 +494,45 @@ def tune_control(
     fc: float,
     phase_margin: float,
     *,
-    stage="pechgraber2025",
-    on: str = "unit-mass",
-    notches=TABLE1_NOTCHES,
+    stage,
+    spec: ControllerSpec,
+    on: str = "worst-case",
+    regimes: tuple = REGIME_NAMES,
+    plants=(),
+    notches=None,
+    tune_notches: bool = False,
     fs: float | None = None,
     delay: bool = False,
     integral_ratio: float = 10.0,
 ) -> tuple[DualStageControl, dict]:
-    """Tune the position controllers with :func:`stagelab.control.tune`.
+    """Tune the position controllers (:func:`stagelab.control.tune`, :func:`stagelab.control.tune_worst_case`).
 
     Parameters
     ----------
     fc, phase_margin : float
         Target crossover [Hz] and phase margin [deg].
-    on : {"unit-mass", "stiction", "sliding"}
+    stage : DualStage, str, Path or StageDocument
+        The design plant.
+    spec : ControllerSpec
+        The controller whose PID gains (and, with ``tune_notches``, notch depths)
+        are replaced; its transforms, fs, cross-fade and coarse stage are kept.
+    on : {"worst-case", "unit-mass", "stiction", "sliding"}
+        ``"worst-case"``: one PID per channel, the worst loop over ``regimes``
+        of ``stage`` and ``plants`` (each seen through the spec's transforms)
+        meets ``phase_margin`` with every crossover at or above ``fc``;
         ``"unit-mass"``: one controller for all channels, tuned on the mass
         line ``1/s^2`` the normalisation ``U^T M U = I`` gives every channel
         (the paper's approach, Sec. 5.3); ``"stiction"``/``"sliding"``: one
         controller per channel, tuned on that regime's diagonal channel
-        ``1/(s^2 + D'_ii s + omega_i^2)``.
-    notches : sequence of Notch
-        Notches kept in the loop (default Table 1's).
+        ``1/(s^2 + D'_ii s + omega_i^2)`` for exactly ``fc`` and ``phase_margin``.
+    regimes : tuple of str
+        Worst case: the friction regimes (``"stiction"``, ``"sliding"``).
+    plants : sequence of DualStage, str, Path or StageDocument
+        Worst case: further plants besides ``stage``.
+    notches : sequence of Notch, optional
+        Notches kept in the loop (default each channel's own in the spec).
+    tune_notches : bool
+        Worst case: also search the notch depths (see :func:`~stagelab.control.tune_worst_case`).
     fs, delay : optional
         Discrete design at ``fs`` [Hz] (ZOH plant, Tustin controller,
         optional one-sample delay).
@@ -507,33 +540,56 @@ def tune_control(
     Returns
     -------
     (DualStageControl, dict)
-        The controller and ``{channel: TuningResult}`` (one key ``"all"`` for unit-mass).
+        The controller on ``stage`` and ``{channel: TuningResult}`` (one key ``"all"`` for unit-mass),
+        ``{channel: WorstCaseTuning}`` for the worst case (``met`` says whether the target was reached).
     """
-    base = build_control(stage)
-    if on == "unit-mass":
+    base = build_control(stage, spec)
+    own = spec.channels if notches is None else (tuple(notches),) * 3
+    own = tuple(c.notches if isinstance(c, Controller) else c for c in own)
+    if on == "worst-case":
+        results = _tune_worst_case(base, spec, fc, phase_margin, regimes, plants, own, tune_notches, fs, delay,
+                                   integral_ratio)
+        controllers = tuple(results[ch].controller for ch in base.channels)
+    elif on == "unit-mass":
         plant = lambda f: 1.0 / (2j * np.pi * np.asarray(f, float)) ** 2  # noqa: E731
         if fs is not None:
             A, B, C = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])
             Ad, Bd = zoh(A, B, 1.0 / fs)
             plant = lambda f: _ss_resp(Ad, Bd, C, np.exp(2j * np.pi * np.asarray(f, float) / fs))  # noqa: E731
-        r = tune(plant, fc, phase_margin, notches, fs=fs, delay=delay, integral_ratio=integral_ratio)
+        r = tune(plant, fc, phase_margin, own[0], fs=fs, delay=delay, integral_ratio=integral_ratio)
         results = {"all": r}
         controllers = (r.controller,) * 3
-    elif on in ("stiction", "sliding"):
+    elif on in REGIME_NAMES:
         md = base.regime(on)
         results = {}
         for i, ch in enumerate(base.channels):
-            results[ch] = tune(_plant_callable(md, i, fs), fc, phase_margin, notches, fs=fs, delay=delay,
+            results[ch] = tune(_plant_callable(md, i, fs), fc, phase_margin, own[i], fs=fs, delay=delay,
                                integral_ratio=integral_ratio)
         controllers = tuple(results[ch].controller for ch in base.channels)
     else:
-        raise StageConfigError(f"expected on = 'unit-mass', 'stiction' or 'sliding', received {on!r}", key="on")
-    ctrl = DualStageControl(base.stage, base.stiction, base.sliding, controllers, base.crossfade, base.coarse)
+        raise StageConfigError(f"expected on = 'worst-case', 'unit-mass', 'stiction' or 'sliding', received {on!r}",
+                               key="on")
+    ctrl = build_control(stage, spec.with_channels(controllers))
     return ctrl, results
 
 
+def _tune_worst_case(base, spec, fc, pm, regimes, plants, notches, tune_notches, fs, delay, integral_ratio) -> dict:
+    """``{channel: WorstCaseTuning}`` over ``regimes`` of the design plant and of ``plants`` (fixed transforms)."""
+    regimes = tuple(regimes)
+    if not regimes or any(r not in REGIME_NAMES for r in regimes):
+        raise StageConfigError(f"expected regimes among {', '.join(REGIME_NAMES)}, received {regimes!r}",
+                               key="regimes")
+    seen = [base] + [build_control(p, spec) for p in plants]
+    out = {}
+    for i, ch in enumerate(base.channels):
+        loops = [_plant_callable(c.regime(reg), i, fs) for c in seen for reg in regimes]
+        out[ch] = tune_worst_case(loops, fc, pm, notches[i], tune_notches=tune_notches, fs=fs, delay=delay,
+                                  integral_ratio=integral_ratio)
+    return out
+
+
 # ------------------------------------------------------------------ export
-def export_document(ctrl: DualStageControl, fs: float = FS_PAPER, *, delay: bool = False) -> dict:
+def export_document(ctrl: DualStageControl, fs: float | None = None, *, delay: bool = False) -> dict:
     """Everything a real-time target needs, as a :func:`stagelab.control.controller_document`.
 
     Channels ``yaw``, ``pitch``, ``translation`` (discrete SOS); matrices
@@ -542,6 +598,7 @@ def export_document(ctrl: DualStageControl, fs: float = FS_PAPER, *, delay: bool
     scalars: coarse-stage gain, spindle pitch, cross-fade time; the
     cross-fade schedule in ``meta``.
     """
+    fs = ctrl.fs if fs is None else float(fs)
     disc = ctrl.discretize(fs, delay=delay)
     chk = ctrl.blend_check()
     return controller_document(
@@ -557,21 +614,23 @@ def export_document(ctrl: DualStageControl, fs: float = FS_PAPER, *, delay: bool
             "coarse_kp_rev_per_s_per_m": ctrl.coarse.kp,
             "spindle_pitch_m": ctrl.coarse.pitch,
             "crossfade_T_s": ctrl.crossfade.T,
+            "coarse_ff_gain": ctrl.coarse.ff_gain,
         },
         meta={
             "stage": ctrl.stage,
-            "source": "[Pechgraber2025] Eqs. (27)-(33), Table 1",
+            "source": "[Pechgraber2025] Eqs. (27)-(33)" + (f", {ctrl.spec.reference}" if ctrl.spec.reference else ""),
             "channels": list(ctrl.channels),
             "coordinates": ["y1 [m]", "y2 [m]", "theta [rad]"],
             "actuators": ["F_a [N]", "F_b [N]", "F_c [N]"],
             "signal_flow": "nu = U_inv(w) q_r; e = nu_ref - nu; f_dec[i] = C_i(e[i]); f = force(w) f_dec; "
                            "X(w) = (1 - w) X_stiction + w X_sliding",
             "crossfade": ctrl.crossfade.schedule(),
-            "coarse_stage": "omega [rev/s] = (y1_ref' + y2_ref') / (2 p) + kp * gap_error [m] (Eq. (30))",
+            "coarse_stage": "omega [rev/s] = ff_gain (y1_ref' + y2_ref') / (2 p) + kp * gap_error [m] (Eq. (30))",
             "delay_samples": int(delay),
             "blend_min_singular_value": {"measurement": chk.min_sv_measurement, "force": chk.min_sv_force},
-            "provenance": {"controller": "Table 1 (notch rows reconstructed from the 8 + 6 print)",
-                           "crossfade_T_s": "paper (Sec. 6.3: T = 1 s)"},
+            "controller": {"name": ctrl.spec.name, "description": ctrl.spec.description,
+                           "fixed_transforms": ctrl.fixed},
+            "provenance": dict(ctrl.spec.provenance),
         },
         crossfade_T=ctrl.crossfade.T,
     )

@@ -30,7 +30,8 @@ import numpy as np
 import scipy.linalg
 
 from stagelab.control import loop_margins, to_control
-from stagelab.dualstage.control.controller import FS_PAPER, LoopAnalysis, _stable
+from stagelab.dualstage.control.controller import LoopAnalysis, _stable
+from stagelab.dualstage.control.modal import seen_through
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.errors import StageConfigError
 from stagelab.linear.discretize import zoh
@@ -109,12 +110,7 @@ def fixed_plant(model, measure: np.ndarray, force: np.ndarray, fs: float | None 
     fs : float, optional
         ZOH-sample the plant at this rate [Hz].
     """
-    Tm, Tf = np.asarray(measure, dtype=float), np.asarray(force, dtype=float)
-    if Tm.shape != (3, 3) or Tf.shape != (3, 3):
-        raise StageConfigError(f"expected 3 x 3 transforms, received {Tm.shape} and {Tf.shape}", key="transforms")
-    left = np.linalg.inv(model.W @ Tf)
-    right = np.linalg.inv(Tm)
-    M, D, K = (left @ X @ right for X in (model.M, model.D, model.K))
+    M, D, K = seen_through(model, measure, force)
     A, B = second_order_state_space(M, D, K, np.eye(3))
     C = np.hstack([np.eye(3), np.zeros((3, 3))])
     channels = [(np.array([[0.0, 1.0], [-K[i, i] / M[i, i], -D[i, i] / M[i, i]]]), np.array([[0.0], [1.0 / M[i, i]]]))
@@ -181,8 +177,10 @@ class FixedController:
         return cached
 
     @classmethod
-    def of(cls, ctrl, *, discrete: bool = False, fs: float = FS_PAPER, delay: bool = False) -> "FixedController":
-        """Freeze a :class:`~stagelab.dualstage.control.controller.DualStageControl` (its transforms and gains)."""
+    def of(cls, ctrl, *, discrete: bool = False, fs: float | None = None, delay: bool = False) -> "FixedController":
+        """Freeze a :class:`~stagelab.dualstage.control.controller.DualStageControl` (its transforms and gains);
+        discrete at ``fs`` [Hz], the controller's own if None."""
+        fs = ctrl.fs if fs is None else fs
         transforms = {reg: (ctrl.regime(reg).U_inv, ctrl.regime(reg).force_transform) for reg in _REGIMES}
         if discrete:
             dcs = [c.discretize(float(fs), delay=delay) for c in ctrl.controllers]
@@ -249,7 +247,7 @@ class FixedController:
         return margins, stable, mimo
 
 
-def fixed_loops(ctrl, stage, *, discrete: bool = False, fs: float = FS_PAPER, delay: bool = False,
+def fixed_loops(ctrl, stage, *, discrete: bool = False, fs: float | None = None, delay: bool = False,
                 f_range: tuple[float, float] = (0.1, 5000.0), n: int = 20000,
                 cart_mass: bool = False) -> LoopAnalysis:
     """Loop table of a fixed controller on ``stage``: margins per regime and channel, SISO and MIMO stability.
@@ -261,7 +259,8 @@ def fixed_loops(ctrl, stage, *, discrete: bool = False, fs: float = FS_PAPER, de
     stage : DualStage, str or Path
         The plant it runs on.
     discrete, fs, delay :
-        Sampled-data loop (ZOH plant, Tustin controller) at ``fs`` [Hz], optional one-sample delay.
+        Sampled-data loop (ZOH plant, Tustin controller) at ``fs`` [Hz] (the controller's own if None),
+        optional one-sample delay.
     f_range, n :
         Starting frequency range [Hz] and grid points of the margin search.
     cart_mass : bool

@@ -32,6 +32,9 @@ __all__ = [
     "MODE_NAMES",
     "ModalDecoupling",
     "modal_decoupling",
+    "TransformedPlant",
+    "transformed_plant",
+    "seen_through",
     "gamma",
     "CrossFade",
     "BlendCheck",
@@ -125,6 +128,11 @@ class ModalDecoupling:
         s = 2j * np.pi * np.asarray(f_hz, dtype=float)
         return 1.0 / (s * s + self.D_prime[i, i] * s + self.omega2[i])
 
+    def channel_ss(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, C) of the diagonal channel ``1 / (s^2 + D'_ii s + omega_i^2)``, state ``[nu_i, nu_i']``."""
+        A = np.array([[0.0, 1.0], [-self.omega2[i], -self.D_prime[i, i]]])
+        return A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])
+
     def plant_matrix(self, f_hz) -> np.ndarray:
         """Full decoupled plant ``G(s) = (s^2 I + s D' + K_dec)^-1``, shape (nf, 3, 3)."""
         s = 2j * np.pi * np.atleast_1d(np.asarray(f_hz, dtype=float))
@@ -206,6 +214,114 @@ def modal_decoupling(model) -> ModalDecoupling:
         M=M,
         shape_match=match,
     )
+
+
+@dataclass(frozen=True, eq=False)
+class TransformedPlant:
+    """A plant seen through fixed transforms: a controller's decoupling applied to another plant.
+
+    With ``nu = T_meas q_r`` and ``f_r^e = T_force f_dec`` the reduced model
+    ``M q'' + D q' + K q = W f`` (Eq. (24)) reads, in the controller's
+    coordinates,
+
+        M~ nu'' + D~ nu' + K~ nu = f_dec,   X~ = (W T_force)^-1 X T_meas^-1,
+
+    which is Eq. (27) (``M~ = I``, ``D~ = D'``, ``K~ = diag(omega_i^2)``) when the
+    transforms are the plant's own modal ones. The attributes mirror
+    :class:`ModalDecoupling` where the loop analysis reads them.
+
+    Attributes
+    ----------
+    regime, names : str, tuple of str
+        Friction regime and channel names, as in :class:`ModalDecoupling`.
+    M_tilde, D_prime, K_dec : ndarray, shape (3, 3)
+        ``M~`` [-], ``D~`` [1/s], ``K~`` [1/s^2] in the controller's coordinates.
+    U_inv, force_transform : ndarray, shape (3, 3)
+        The fixed transforms ``T_meas``, ``T_force``.
+    U : ndarray, shape (3, 3)
+        ``T_meas^-1`` (the shapes the controller assumes).
+    M : ndarray, shape (3, 3)
+        The plant's reduced mass matrix.
+    """
+
+    regime: str
+    names: tuple
+    M_tilde: np.ndarray
+    D_prime: np.ndarray
+    K_dec: np.ndarray
+    U_inv: np.ndarray
+    force_transform: np.ndarray
+    U: np.ndarray
+    M: np.ndarray
+
+    @property
+    def omega2(self) -> np.ndarray:
+        """``diag(K~) / diag(M~)`` [1/s^2] (squared frequency of each diagonal channel)."""
+        return np.diag(self.K_dec) / np.diag(self.M_tilde)
+
+    @property
+    def max_residual_coupling(self) -> float:
+        """Largest off-diagonal ``|D~_ij| / sqrt(|D~_ii D~_jj|)`` [-]."""
+        d = np.abs(np.diag(self.D_prime))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.abs(self.D_prime) / np.sqrt(np.outer(d, d))
+        np.fill_diagonal(r, 0.0)
+        return float(np.nanmax(r))
+
+    def channel_response(self, i: int, f_hz) -> np.ndarray:
+        """Diagonal channel ``1 / (M~_ii s^2 + D~_ii s + K~_ii)`` at ``f_hz`` [Hz]."""
+        s = 2j * np.pi * np.asarray(f_hz, dtype=float)
+        return 1.0 / (self.M_tilde[i, i] * s * s + self.D_prime[i, i] * s + self.K_dec[i, i])
+
+    def channel_ss(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, C) of the diagonal channel, state ``[nu_i, nu_i']``."""
+        m = self.M_tilde[i, i]
+        A = np.array([[0.0, 1.0], [-self.K_dec[i, i] / m, -self.D_prime[i, i] / m]])
+        return A, np.array([[0.0], [1.0 / m]]), np.array([[1.0, 0.0]])
+
+    def plant_matrix(self, f_hz) -> np.ndarray:
+        """Full coupled plant ``(s^2 M~ + s D~ + K~)^-1``, shape (nf, 3, 3)."""
+        s = 2j * np.pi * np.atleast_1d(np.asarray(f_hz, dtype=float))[:, None, None]
+        return np.linalg.inv(s * s * self.M_tilde + s * self.D_prime + self.K_dec)
+
+    def statespace(self):
+        """(A, B, C, D) of the coupled plant in nu: x = [nu, nu'], input f_dec, output nu."""
+        n = 3
+        Mi = np.linalg.inv(self.M_tilde)
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Mi @ self.K_dec, -Mi @ self.D_prime]])
+        B = np.vstack([np.zeros((n, n)), Mi])
+        C = np.hstack([np.eye(n), np.zeros((n, n))])
+        return A, B, C, np.zeros((n, n))
+
+
+def seen_through(model, measure, force) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(M~, D~, K~)``: the reduced model ``M q'' + D q' + K q = W f`` (``.M``, ``.D``, ``.K``, ``.W``) in the
+    coordinates of fixed transforms ``nu = measure q_r``, ``f_r^e = force f_dec``, ``X~ = (W force)^-1 X measure^-1``
+    ([Pechgraber2025] Eq. (27) without re-decoupling)."""
+    measure, force = np.asarray(measure, dtype=float), np.asarray(force, dtype=float)
+    if measure.shape != (3, 3) or force.shape != (3, 3):
+        raise StageConfigError(f"expected 3 x 3 transforms, received {measure.shape} and {force.shape}",
+                               key="transforms")
+    left = np.linalg.inv(np.asarray(model.W, dtype=float) @ force)
+    right = np.linalg.inv(measure)
+    M, D, K = (left @ np.asarray(getattr(model, k), dtype=float) @ right for k in ("M", "D", "K"))
+    return M, D, K
+
+
+def transformed_plant(model, U_inv, force) -> "ModalDecoupling | TransformedPlant":
+    """``model`` (``.M``, ``.D``, ``.K``, ``.W``, ``.regime``) seen through the transforms ``U_inv``, ``force``.
+
+    Returns the plant's own :func:`modal_decoupling` when the transforms are
+    exactly its modal ones (the nominal loop table, unchanged), else a
+    :class:`TransformedPlant`.
+    """
+    own = modal_decoupling(model)
+    U_inv, force = np.asarray(U_inv, dtype=float), np.asarray(force, dtype=float)
+    if np.array_equal(U_inv, own.U_inv) and np.array_equal(force, own.force_transform):
+        return own
+    Mt, Dt, Kt = seen_through(model, U_inv, force)
+    return TransformedPlant(regime=own.regime, names=MODE_NAMES, M_tilde=Mt, D_prime=Dt, K_dec=Kt, U_inv=U_inv,
+                            force_transform=force, U=np.linalg.inv(U_inv), M=np.asarray(model.M, dtype=float))
 
 
 # ------------------------------------------------------------- cross-fade

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stagelab.dualstage.control.controller import build_control
+from stagelab.dualstage.control.spec import ControllerSpec, stage_controller
 from stagelab.errors import SimulationError
 
 __all__ = ["ControlSetup", "control_setup", "preload_sos_states"]
@@ -37,6 +38,12 @@ class ControlSetup:
         P_cp [rev/(s m)].
     info : dict
         Provenance (controller name, crossover, ...).
+    fs : float
+        Controller sample rate [Hz].
+    crossfade_T : float
+        Cross-fade time T of Eq. (28) [s].
+    ff_gain : float
+        Gain on the Eq. (30) spindle feed-forward [-].
     """
 
     sos: np.ndarray
@@ -47,31 +54,35 @@ class ControlSetup:
     K_dec_st: np.ndarray
     coarse_gain: float
     info: dict = field(default_factory=dict)
+    fs: float = 10_000.0
+    crossfade_T: float = 1.0
+    ff_gain: float = 1.0
 
 
-def control_setup(stage, fs: float = 10_000.0, *, delay: bool = False, controller=None,
+def control_setup(stage, fs: float | None = None, *, delay: bool = False, controller: ControllerSpec | None = None,
                   coarse_gain: float | None = None, controllers=None) -> ControlSetup:
-    """Table 1's controller (or ``controller``, or one per channel in ``controllers``) discretised at ``fs``,
-    with both regimes' transforms.
-
-    Uses :func:`stagelab.dualstage.control.controller.build_control`.
+    """A controller discretised at ``fs``, with both regimes' transforms
+    (:func:`stagelab.dualstage.control.controller.build_control`).
 
     Parameters
     ----------
-    stage : DualStage, str or Path
-        Stage parameters (or a stage for :func:`stagelab.dualstage.load`).
-    fs : float
-        Controller sample rate [Hz].
+    stage : DualStage, str, Path or StageDocument
+        The plant (see :func:`stagelab.dualstage.load`).
+    fs : float, optional
+        Controller sample rate [Hz]; the controller's own if None.
     delay : bool
         One-sample computation delay.
-    controller : Controller, optional
-        Same controller on every channel instead of Table 1's.
+    controller : ControllerSpec, optional
+        The controller; the stage's own ``[controller]`` table
+        (:func:`~stagelab.dualstage.control.spec.stage_controller`) if None.
     coarse_gain : float, optional
-        P_cp [rev/(s m)]; Table 1's if None.
+        P_cp [rev/(s m)] instead of the controller's.
     controllers : sequence of 3 Controller, optional
-        One controller per channel (yaw, pitch, translation) instead.
+        Channel controllers (yaw, pitch, translation) instead of the controller's.
     """
-    ctrl = build_control(stage, controller=controller, controllers=controllers, coarse_kp=coarse_gain)
+    spec = controller if controller is not None else stage_controller(stage)
+    ctrl = build_control(stage, spec, controllers=controllers)
+    fs = ctrl.fs if fs is None else float(fs)
     dcs = ctrl.discretize(fs, delay=delay)
     nsec = max(d.sos.shape[0] for d in dcs)
     sos = np.tile(_IDENTITY_SOS, (3, nsec, 1))
@@ -79,12 +90,13 @@ def control_setup(stage, fs: float = 10_000.0, *, delay: bool = False, controlle
         sos[i, : d.sos.shape[0]] = d.sos
     Tin = np.stack([ctrl.stiction.U_inv, ctrl.sliding.U_inv])
     Tout = np.stack([ctrl.stiction.force_transform, ctrl.sliding.force_transform])
+    label = spec.description or spec.name or "custom"
     return ControlSetup(
         sos=np.ascontiguousarray(sos), Tin=np.ascontiguousarray(Tin), Tout=np.ascontiguousarray(Tout),
         U_st=ctrl.stiction.U, D_dec_st=ctrl.stiction.D_prime, K_dec_st=ctrl.stiction.K_dec,
-        coarse_gain=float(ctrl.coarse.kp),
-        info={"controller": "Table 1 (PID + 14 notches)" if controller is None and controllers is None else "custom",
-              "fs": fs, "delay": delay},
+        coarse_gain=float(ctrl.coarse.kp if coarse_gain is None else coarse_gain),
+        info={"controller": label if controllers is None else "custom", "fs": fs, "delay": delay},
+        fs=fs, crossfade_T=ctrl.crossfade.T, ff_gain=ctrl.coarse.ff_gain,
     )
 
 

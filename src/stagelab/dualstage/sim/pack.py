@@ -356,7 +356,8 @@ def pack(
                         Wr=Wr, contact=ctc, modes=_mode_rows(settings.structural_modes))
     sensors = SensorArrays(beams=np.ascontiguousarray(st.interferometer_beams()),
                            Sinv=np.ascontiguousarray(np.linalg.inv(st.interferometer_matrix())))
-    omega_ff = np.ascontiguousarray((traj.qd_ref[:, 0] + traj.qd_ref[:, 1]) / (2.0 * st.pitch))  # Eq. (30), rev/s
+    omega_ff = np.ascontiguousarray(ctl.ff_gain * (traj.qd_ref[:, 0] + traj.qd_ref[:, 1])
+                                    / (2.0 * st.pitch))  # Eq. (30), rev/s
     refs = ReferenceArrays(q_ref=q_ref, F_ff=F_ff, omega_ff=omega_ff, gamma=np.ascontiguousarray(traj.gamma))
     return KernelInputs(const=const, plant=plant, sensors=sensors,
                         controller=ControllerArrays(sos=ctl.sos, Tin=ctl.Tin, Tout=ctl.Tout),

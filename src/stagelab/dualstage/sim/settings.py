@@ -228,9 +228,10 @@ class SimCase:
         return None if self.velocity is None else self.velocity * 1e3
 
     def build_trajectory(self, control) -> _traj.Trajectory:
-        """The reference of this case (steps use ``control``'s stiction modal matrices)."""
+        """The reference of this case at ``control``'s sample rate and cross-fade time (steps use its stiction
+        modal matrices)."""
         if self.trajectory == "traverse":
-            return _traj.traverse(self.velocity)
+            return _traj.traverse(self.velocity, fs=control.fs, T_blend=control.crossfade_T)
         if self.trajectory == "static":
-            return _traj.static(self.duration, t_settle=0.2)
-        return _traj.steps(control.U_st, control.D_dec_st, control.K_dec_st)
+            return _traj.static(self.duration, t_settle=0.2, fs=control.fs)
+        return _traj.steps(control.U_st, control.D_dec_st, control.K_dec_st, fs=control.fs)

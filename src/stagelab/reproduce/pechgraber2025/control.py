@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from stagelab.dualstage.control.controller import (FS_PAPER, TABLE1_NOTCHES, analyze_loops, bode_data, build_control,
-                                                   tune_control)
+from stagelab.dualstage.control.controller import analyze_loops, bode_data, build_control, tune_control
+from stagelab.dualstage.control.spec import read_controller
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.pechgraber2025.paper import CONTROL, TABLE1_CONTROLLER, TOL
@@ -24,6 +24,7 @@ from stagelab.plots.control import decoupled_plant_figure, loops_figure
 __all__ = ["tables", "figures"]
 
 FC_PAPER = CONTROL["crossover_hz"]  # [Hz], Sec. 6.1
+FS_PAPER = CONTROL["sampling_rate_hz"]  # [Hz], Sec. 6.1
 
 #: Why the statements on measured structural dynamics cannot be reached.
 STRUCTURAL = "measured structural dynamics, absent from the rigid-body linear model (the paper gives no model of them)"
@@ -76,7 +77,8 @@ def _loops_table(ac, ad, rows: list[dict]) -> Table:
 
 
 def _tuned_table(rows: list[dict]) -> Table:
-    tuned, res = tune_control(FC_PAPER, 40.0, on="unit-mass", notches=TABLE1_NOTCHES)
+    tuned, res = tune_control(FC_PAPER, 40.0, stage="pechgraber2025", spec=read_controller("pechgraber2025"),
+                              on="unit-mass")
     tc = analyze_loops(tuned)
     td = analyze_loops(tuned, discrete=True, fs=FS_PAPER, delay=True)
     trows = _loop_rows(tc, td, "tuned fc=80 Hz, PM=40 deg")
@@ -115,7 +117,7 @@ def _statements_table(ctrl, fcs: list[float]) -> Table:
         _statement("structural modes beyond 150 Hz (Sec. 5.3) / 240 Hz (Sec. 6.1)",
                    f"{CONTROL['structural_modes_fig8_hz']:g} / {CONTROL['structural_modes_hz']:g}",
                    f"not in the rigid-body model (highest modal frequency {modal_max:.1f} Hz); Table 1's lowest "
-                   f"notch {min(n.f0 for n in TABLE1_NOTCHES):g} Hz", unreachable),
+                   f"notch {min(n.f0 for n in ctrl.controllers[0].notches):g} Hz", unreachable),
         _statement("mass lines aligned by U^T M_r U = I (same controller on every channel)", "I",
                    f"max |U^T M U - I| = {unit:.1e}", Cell(unit < TOL["mass_lines"], reason="U^T M U is not I")),
         _statement("D not decoupled: D M^-1 K != K M^-1 D (Sec. 5.1)", "!=",
@@ -143,7 +145,7 @@ def _statements_table(ctrl, fcs: list[float]) -> Table:
 
 def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Table]:
     """The control tables: Table 1's loop table, tuned vs Table 1, the paper's statements."""
-    ctrl = build_control("pechgraber2025")
+    ctrl = build_control("pechgraber2025", read_controller("pechgraber2025"))
     ac = analyze_loops(ctrl)
     ad = analyze_loops(ctrl, discrete=True, fs=FS_PAPER, delay=True)
     rows = _loop_rows(ac, ad, "Table 1")
@@ -157,7 +159,7 @@ def figures(figures_dir: Path | None) -> list[Path]:
 
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
-    ctrl = build_control("pechgraber2025")
+    ctrl = build_control("pechgraber2025", read_controller("pechgraber2025"))
     data = bode_data(ctrl)
     out = []
     p = figures_dir / "pechgraber2025_fig8_decoupled_plant.png"

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from scipy import optimize
 
 from stagelab.control import Controller, DiscreteController, loop_margins, to_control, tune, tune_worst_case
 from stagelab.control.export import controller_document
@@ -446,19 +447,27 @@ def coupled_loop(ctrl: DualStageControl, *, discrete: bool = False, fs: float | 
     """
     fsd = float(ctrl.fs if fs is None else fs) if discrete else None
     f = np.geomspace(f_range[0], f_range[1] if fsd is None else min(f_range[1], 0.4999 * fsd), n)
-    if fsd is None:
-        C = np.array([c.frequency_response(f) for c in ctrl.controllers])
-    else:
-        C = np.array([c.discretize(fsd, delay=delay).frequency_response(f) for c in ctrl.controllers])
+    disc = None if fsd is None else [c.discretize(fsd, delay=delay) for c in ctrl.controllers]
+
+    def loop(md, fr):
+        Cf = np.array([c.frequency_response(fr) for c in (ctrl.controllers if disc is None else disc)])
+        return _coupled_response(md, fr, fsd) * Cf.T[:, None, :]  # G @ diag(C)
+
+    def sigma(md, fr):
+        return np.linalg.svd(np.linalg.inv(np.eye(3) + loop(md, fr)), compute_uv=False)[:, 0]
+
     out = {}
     for reg in REGIME_NAMES:
-        L = _coupled_response(ctrl.regime(reg), f, fsd) * C.T[:, None, :]  # G @ diag(C)
-        S = np.linalg.inv(np.eye(3) + L)
-        smax = np.linalg.svd(S, compute_uv=False)[:, 0]
+        md = ctrl.regime(reg)
+        smax = sigma(md, f)
         i = int(np.argmax(smax))
-        margins = loop_margins((f, np.moveaxis(L, 0, -1)), fs=fsd)
+        lo, hi = np.log(f[max(i - 1, 0)]), np.log(f[min(i + 1, f.size - 1)])
+        r = optimize.minimize_scalar(lambda x: -sigma(md, np.array([np.exp(x)]))[0], bounds=(lo, hi),
+                                     method="bounded", options={"xatol": 1e-9})
+        peak, f_peak = (-r.fun, float(np.exp(r.x))) if -r.fun > smax[i] else (smax[i], float(f[i]))
+        margins = loop_margins((f, np.moveaxis(loop(md, f), 0, -1)), fs=fsd)
         out[reg] = {"loop_at_a_time": {ch: m.summary() for ch, m in zip(ctrl.channels, margins)},
-                    "modulus_margin": float(1.0 / smax[i]), "modulus_margin_hz": float(f[i])}
+                    "modulus_margin": float(1.0 / peak), "modulus_margin_hz": f_peak}
     return out
 
 

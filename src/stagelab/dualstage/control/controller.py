@@ -623,7 +623,7 @@ def export_document(ctrl: DualStageControl, fs: float | None = None, *, delay: b
             "coarse_kp_rev_per_s_per_m": ctrl.coarse.kp,
             "spindle_pitch_m": ctrl.coarse.pitch,
             "crossfade_T_s": ctrl.crossfade.T,
-            "coarse_ff_gain": ctrl.coarse.ff_gain,
+            "coarse_ff_ratio": ctrl.coarse.ff_gain,
         },
         meta={
             "stage": ctrl.stage,

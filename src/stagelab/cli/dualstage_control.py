@@ -178,8 +178,6 @@ def _split(values: Optional[List[str]]) -> list[str]:
 
 def _tune_notches(spec, no_notches, auto_notch, notch_fmin):
     """(notches or None for each channel's own, source label, FRD data or None) from the notch options."""
-    if auto_notch is not None and no_notches:
-        raise StageConfigError("--auto-notch and --no-notches exclude each other", key="auto_notch")
     if auto_notch is None:
         return (() if no_notches else None), ("none" if no_notches else _notch_source(spec)), None
     frd = read_frd_csv(auto_notch, min_points=16)
@@ -266,6 +264,8 @@ def tune(
     _check_fs(fs)  # before any work; None is the controller's own
     if notch_mode not in ("fixed", "tune"):
         raise StageConfigError(f"expected --notches fixed or tune, received {notch_mode!r}", key="notches")
+    if auto_notch is not None and no_notches:
+        raise StageConfigError("--auto-notch and --no-notches exclude each other", key="auto_notch")
     check_outputs(json_path=json_path, plot_path=plot_path, files={"--out": out}, suffixes={"--out": (".toml",)},
                   inputs={"STAGE": stage, "--auto-notch": auto_notch, "--controller": controller})
     check_input_file(auto_notch, "--auto-notch", "FRD file")

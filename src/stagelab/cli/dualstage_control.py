@@ -21,6 +21,7 @@ from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.config import load_stage
 from stagelab.control import loop_margins, place_notches, write_c_header
+from stagelab.control.export import check_c_prefix
 from stagelab.control import write_json as write_doc
 from stagelab.dualstage import load
 from stagelab.dualstage.control.controller import (
@@ -353,6 +354,11 @@ def export(
     _check_fs(fs)  # before any work; None is the controller's own
     if fmt not in ("json", "c"):
         raise StageConfigError(f"expected --format json or c, received {fmt!r}", key="format")
+    if fmt == "c":  # before any work: the prefix names every symbol of the header
+        try:
+            check_c_prefix(prefix)
+        except StageConfigError as exc:
+            raise StageConfigError(exc.message, key="--prefix") from None
     check_outputs(json_path=json_path, files={"--out": out}, suffixes={"--out": (".json",) if fmt == "json" else (".h",)},
                   inputs={"STAGE": stage, "--controller": controller})
     doc = load_stage(stage, overrides or ())

@@ -74,6 +74,12 @@ def _experiment(stage, overrides, out, dt, step, lead, safety, json_path, html_d
     check_outputs(json_path=json_path, files={"--out": out}, suffixes={"--out": (".csv",)}, inputs={"STAGE": stage})
     doc, st = _load(stage, overrides)
     dt_s, step_s, lead_s = _quantity(dt, "s", "--dt"), _quantity(step, "s", "--step"), _quantity(lead, "s", "--lead")
+    if not dt_s > 0:
+        raise StageConfigError(f"expected a positive sample time, got {dt!r}", key="--dt")
+    if not step_s > 10 * dt_s:
+        raise StageConfigError(f"expected a step longer than 10 samples (10 x {dt}), got {step!r}", key="--step")
+    if not lead_s >= 0:
+        raise StageConfigError(f"expected a non-negative lead time, got {lead!r}", key="--lead")
     if dt_s > 0:  # 12 levels after the lead; per sample the forces, the record and its CSV line
         check_allocation((lead_s + 12 * step_s) / dt_s, 200, f"the step sequence ({dt} steps)", "--dt",
                          noun="samples")

@@ -131,8 +131,12 @@ def step_experiment(
     """
     if not 0 < safety < 1:
         raise StageConfigError(f"safety must lie in (0, 1), got {safety}", "safety")
-    if not dt > 0 or not step_duration > 10 * dt or lead < 0:
-        raise StageConfigError(f"need dt > 0, step_duration > 10 dt and lead >= 0, got {dt}, {step_duration}, {lead}")
+    if not dt > 0:
+        raise StageConfigError(f"expected a positive sample time [s], got {dt}", "dt")
+    if not step_duration > 10 * dt:
+        raise StageConfigError(f"expected a step longer than 10 samples ({10 * dt:g} s), got {step_duration} s", "step_duration")
+    if not lead >= 0:
+        raise StageConfigError(f"expected a non-negative lead time [s], got {lead}", "lead")
     st = load(stage)
     r_s = float(st.friction.r_s)
     F_max = float(st.F_max)

@@ -13,13 +13,14 @@ from pathlib import Path
 from typing import List, Optional
 
 import typer
-from rich.markup import escape
 
 from stagelab.cli.common import DualSetOption, JsonOption, PlotOption, console, handle_errors, print_table
+from stagelab.cli.dualstage_control import ControllerOption, resolve_controller
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.config import load_stage
 from stagelab.dualstage import load
 from stagelab.dualstage.closed_loop import sensitivities
+from stagelab.dualstage.control.controller import build_control
 from stagelab.dualstage.robustness import parse_uncertainty, robustness
 from stagelab.errors import StageConfigError
 from stagelab.sweep import write_netcdf
@@ -42,7 +43,7 @@ def _print_summary(summary: dict, title: str) -> None:
     if eps is not None:
         cap += (f"; eps_m rms [um] median {eps['median']:.4g}, p95 {eps['p95']:.4g}, max {eps['max']:.4g} "
                 f"({summary['failed_simulations']} failed runs)")
-    print_table(escape(title), [escape(c) for c in cols], rows, caption=escape(cap))
+    print_table(title, cols, rows, caption=cap)
 
 
 @handle_errors
@@ -64,23 +65,25 @@ def robustness_cmd(
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar."),
     discrete: bool = typer.Option(False, "--discrete", help="Sampled-data loops: ZOH plant, Tustin controller."),
     fs: float = typer.Option(10_000.0, "--fs", help="Sampling frequency [Hz] with --discrete."),
+    controller: Optional[str] = ControllerOption,
     overrides: Optional[List[str]] = DualSetOption,
 ) -> None:
-    """Margins and MIMO stability of Table 1's controller, kept fixed, on plants drawn around STAGE."""
+    """Margins and MIMO stability of a controller, kept fixed, on plants drawn around STAGE."""
     started = time.time()
     uncs = [parse_uncertainty(u) for u in uncertainty]
     velocity = None if simulate_v is None else parse_quantity(simulate_v, "m/s", key="--simulate")
     if chunk_size is not None and chunk_size < 1:
         raise StageConfigError(f"expected a chunk size >= 1, received {chunk_size}", key="--chunk-size")
     check_outputs(json_path=json_path, plot_path=plot_path, files={"--out": out}, suffixes={"--out": (".nc",)},
-                  inputs={"STAGE": stage})
+                  inputs={"STAGE": stage, "--controller": controller})
     doc = load_stage(stage, overrides or ())
     st = load(doc)
-    res = robustness(doc, uncertainty=uncs, samples=samples, seed=seed,
+    spec, label = resolve_controller(doc, controller)
+    res = robustness(doc, controller=build_control(st, spec), uncertainty=uncs, samples=samples, seed=seed,
                      distribution=distribution, simulate_velocity=velocity, scheduler=scheduler,
                      chunk_size=chunk_size, discrete=discrete, fs=fs, progress=progress)
     summary = res.summary()
-    _print_summary(summary, f"Fixed-controller robustness of {st.name}: " + ", ".join(
+    _print_summary(summary, f"Fixed-controller robustness of {st.name} ({label}): " + ", ".join(
         f"{u.name} ±{100 * u.rel:g} % ({distribution})" for u in uncs) + f", seed {seed}")
     console.print(f"{summary['samples']} plants in {summary['seconds']:.1f} s ({summary['backend']}, "
                   f"{summary['samples_per_second']:.3g} samples/s)")
@@ -96,6 +99,7 @@ def robustness_cmd(
 def sensitivity_cmd(
     stage: str = _STAGE,
     regime: str = typer.Option("stiction", "--regime", help="stiction | sliding."),
+    controller: Optional[str] = ControllerOption,
     overrides: Optional[List[str]] = DualSetOption,
     json_path: Optional[Path] = JsonOption,
     plot_path: Optional[Path] = PlotOption,
@@ -103,14 +107,16 @@ def sensitivity_cmd(
     """Sensitivity S and complementary sensitivity T per channel (one loop at a time), with their peaks."""
     if regime not in ("stiction", "sliding"):
         raise StageConfigError(f"expected --regime stiction or sliding, received {regime!r}", key="--regime")
-    check_outputs(json_path=json_path, plot_path=plot_path, inputs={"STAGE": stage})
-    st = load(stage, overrides or ())
-    sens = sensitivities(st, regime=regime)
+    check_outputs(json_path=json_path, plot_path=plot_path, inputs={"STAGE": stage, "--controller": controller})
+    doc = load_stage(stage, overrides or ())
+    st = load(doc)
+    spec, label = resolve_controller(doc, controller)
+    sens = sensitivities(st, controller=build_control(st, spec), regime=regime)
     payload = sens.to_json()
     rows = [[ch, p["Ms"], p["Ms_hz"], p["Mt"], p["Mt_hz"], p["crossover_hz"], p["phase_margin_deg"]]
             for ch, p in payload.items()]
-    print_table(escape(f"Sensitivity peaks of {st.name}, {regime} regime (Table 1 controller)"),
-                [escape(c) for c in ("channel", "Ms", "at [Hz]", "Mt", "at [Hz]", "crossover [Hz]", "PM [deg]")], rows,
+    print_table(f"Sensitivity peaks of {st.name}, {regime} regime ({label})",
+                ["channel", "Ms", "at [Hz]", "Mt", "at [Hz]", "crossover [Hz]", "PM [deg]"], rows,
                 caption="Ms = max|S| = 1 / modulus margin, Mt = max|T|")
     emit({"stage": st.name, "regime": regime, "channels": payload}, json_path=json_path, plot_path=plot_path,
          figure=sens.plot)

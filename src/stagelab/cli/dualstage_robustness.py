@@ -99,8 +99,8 @@ def robustness_cmd(
 def sensitivity_cmd(
     stage: str = _STAGE,
     regime: str = typer.Option("stiction", "--regime", help="stiction | sliding."),
-    controller: Optional[str] = ControllerOption,
     overrides: Optional[List[str]] = DualSetOption,
+    controller: Optional[str] = ControllerOption,
     json_path: Optional[Path] = JsonOption,
     plot_path: Optional[Path] = PlotOption,
 ) -> None:

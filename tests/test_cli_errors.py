@@ -92,7 +92,7 @@ def test_every_bracket_of_every_help_text_is_shown():
 
 def test_help_of_tune_keeps_units_and_yaw_keeps_the_points_table():
     tune = _flat(runner.invoke(app, ["dualstage", "tune", "--help"], env={"COLUMNS": "400"}).output)
-    assert "Target phase margin [deg]." in tune
+    assert "Target phase margin [deg]" in tune
     yaw = _flat(runner.invoke(app, ["yaw", "--help"], env={"COLUMNS": "400"}).output)
     assert "a [[platform.points]] name" in yaw
     experiment = _flat(runner.invoke(app, ["dualstage", "experiment", "--help"], env={"COLUMNS": "400"}).output)

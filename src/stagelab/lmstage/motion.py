@@ -19,7 +19,6 @@ from typing import Any
 import numpy as np
 
 from stagelab.errors import SimulationError
-from stagelab.lmstage.model import reference
 from stagelab.lmstage.pack import Packed
 
 __all__ = ["STUCK_FRACTION", "LAG_FRACTION", "Motion", "motion", "commanded_travel", "rest_friction", "require_drive"]
@@ -105,6 +104,8 @@ class Motion:
 
 def commanded_travel(inputs: Packed, t: float) -> np.ndarray:
     """Distance of each row's trapezoidal profile at time ``t`` [m], shape (n,)."""
+    from stagelab.lmstage.model import reference  # numba: the compiled profile; keeps numba off the import path
+
     return np.array([reference(row, float(t))[2] for row in inputs.params])
 
 

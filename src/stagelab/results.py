@@ -357,8 +357,17 @@ class Table:
     @classmethod
     def from_lists(cls, title: str, columns: Sequence[str], rows: Iterable[Sequence[Any]], note: str = "",
                    key: str = "", units: dict[str, str] | None = None) -> "Table":
-        """A table of positional rows (one value per column), as the commands print them."""
+        """A table of positional rows (one value per column), as the commands print them.
+
+        Raises
+        ------
+        ValueError
+            When two columns share a header (the rows are keyed by header, so one would hide the other).
+        """
         cols = [str(c) for c in columns]
+        repeated = sorted({c for c in cols if cols.count(c) > 1})
+        if repeated:
+            raise ValueError(f"table {title!r}: column header(s) {repeated} given twice; each column needs its own")
         return cls(key, title, cols, [dict(zip(cols, r)) for r in rows], None, note, units=dict(units or {}))
 
     @property

@@ -116,7 +116,7 @@ def sensitivity_cmd(
     rows = [[ch, p["Ms"], p["Ms_hz"], p["Mt"], p["Mt_hz"], p["crossover_hz"], p["phase_margin_deg"]]
             for ch, p in payload.items()]
     print_table(f"Sensitivity peaks of {st.name}, {regime} regime ({label})",
-                ["channel", "Ms", "at [Hz]", "Mt", "at [Hz]", "crossover [Hz]", "PM [deg]"], rows,
+                ["channel", "Ms", "Ms at [Hz]", "Mt", "Mt at [Hz]", "crossover [Hz]", "PM [deg]"], rows,
                 caption="Ms = max|S| = 1 / modulus margin, Mt = max|T|")
     emit({"stage": st.name, "regime": regime, "channels": payload}, json_path=json_path, plot_path=plot_path,
          figure=sens.plot)

@@ -3,8 +3,10 @@
 Fixed-step schemes, each run with one step per loop iteration inside a
 compiled loop (no Python on the hot path) over a range of designs, without the
 GIL, so that :func:`stagelab.lmstage.simulate.run_kernel` shares a batch
-between threads. Each scheme is a signature of its own of
-:func:`integrate_rows`: a run compiles only the integrator it uses.
+between threads. Each scheme and each formulation is a signature of its own
+of :func:`integrate_rows`: a run compiles only the integrator and the
+equations of motion it uses. The kernels allocate nothing (work arrays come
+from the caller) and call the right-hand side at one place per scheme.
 
 ``rk4``
     Classical Runge-Kutta of order 4; the accurate default. The step is
@@ -39,7 +41,7 @@ from numba.extending import overload
 
 from stagelab._numba_cache import compile_estimate
 
-from stagelab.lmstage.model import N_STATE, _sat, _sgn, reference, rhs
+from stagelab.lmstage.model import N_STATE, Cho2022Form, _sat, _sgn, form_rhs, reference
 from stagelab.lmstage.pack import (
     B_C, B_E, B_K, B_SIZE, B_W, B_X, B_Y, NEWTON_EULER, P_ACC, P_BLK0, P_D, P_G, P_IC, P_M, P_MU, P_PAW, P_TACC,
     P_TCRUISE, P_TDEC, P_VS, P_XC, P_YC, P_YP0,
@@ -52,22 +54,32 @@ compile_estimate(__name__, 10.0)
 
 
 @nb.njit(cache=True)
-def _rk4_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
-    rhs(p, f, t, z, a_ref, k1)
+def _rk4_step(form, p, f, t, dt, z, a_ref, k, tmp):
+    """One classical RK4 step of ``dt`` from ``z`` (in place); returns the least |x'| over its stages and the end.
+
+    -1 is returned once x' has changed sign within the step. ``k`` (shape
+    (4, 6)) holds the stage derivatives, ``tmp`` the stage state. The four
+    stages share one call of the right-hand side (one copy of it in the
+    compiled code).
+    """
+    v0 = z[1]
+    vmin = abs(v0)
     for i in range(N_STATE):
-        tmp[i] = z[i] + 0.5 * dt * k1[i]
-    rhs(p, f, t + 0.5 * dt, tmp, a_ref, k2)
+        tmp[i] = z[i]
+    h = 0.0
+    for s in range(4):
+        if s > 0:
+            h = dt if s == 3 else 0.5 * dt
+            for i in range(N_STATE):
+                tmp[i] = z[i] + h * k[s - 1, i]
+            vmin = _least_speed(vmin, tmp[1], v0)
+        form_rhs(form, p, f, t + h, tmp, a_ref, k[s])
     for i in range(N_STATE):
-        tmp[i] = z[i] + 0.5 * dt * k2[i]
-    rhs(p, f, t + 0.5 * dt, tmp, a_ref, k3)
-    for i in range(N_STATE):
-        tmp[i] = z[i] + dt * k3[i]
-    rhs(p, f, t + dt, tmp, a_ref, k4)
-    for i in range(N_STATE):
-        z[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        z[i] += dt / 6.0 * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+    return _least_speed(vmin, z[1], v0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")  # one compile unit with its caller
 def _least_speed(vmin, v, v0):
     """Running least |x'| of a step that started at ``v0``: -1 once x' has changed sign."""
     if v * v0 <= 0.0:
@@ -77,31 +89,8 @@ def _least_speed(vmin, v, v0):
     return vmin
 
 
-@nb.njit(cache=True)
-def _rk4_step_slow(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
-    """:func:`_rk4_step` (same arithmetic) returning the least |x'| over its stages and the end (-1: x' changed sign)."""
-    v0 = z[1]
-    vmin = abs(v0)
-    rhs(p, f, t, z, a_ref, k1)
-    for i in range(N_STATE):
-        tmp[i] = z[i] + 0.5 * dt * k1[i]
-    vmin = _least_speed(vmin, tmp[1], v0)
-    rhs(p, f, t + 0.5 * dt, tmp, a_ref, k2)
-    for i in range(N_STATE):
-        tmp[i] = z[i] + 0.5 * dt * k2[i]
-    vmin = _least_speed(vmin, tmp[1], v0)
-    rhs(p, f, t + 0.5 * dt, tmp, a_ref, k3)
-    for i in range(N_STATE):
-        tmp[i] = z[i] + dt * k3[i]
-    vmin = _least_speed(vmin, tmp[1], v0)
-    rhs(p, f, t + dt, tmp, a_ref, k4)
-    for i in range(N_STATE):
-        z[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    return _least_speed(vmin, z[1], v0)
-
-
-@nb.njit(cache=True)
-def _rk4_stiction_step(p, f, t, dt, z, a_ref, n_sub, v_switch, k1, k2, k3, k4, tmp, z_start):
+@nb.njit(cache=True, inline="always")  # one compile unit with its caller
+def _rk4_stiction_step(form, p, f, t, dt, z, a_ref, n_sub, v_switch, k, tmp, z_start):
     """RK4 step of ``dt`` with ``n_sub`` sub-steps where the regularised stiction is stiff.
 
     Below the regularisation velocity ``v_s`` the friction ``-mu N sat(x'/v_s)``
@@ -113,29 +102,33 @@ def _rk4_stiction_step(p, f, t, dt, z, a_ref, n_sub, v_switch, k1, k2, k3, k4, t
     velocity the step could lose, plus ``10 v_s``), or whose RK4 stages reach
     ``|x'| < 2 v_s`` or change the sign of ``x'``, is taken again from its
     start as ``n_sub`` RK4 sub-steps of ``dt / n_sub``; every other step is
-    the plain RK4 step. The time grid (records, metrics) is that of ``dt``.
+    the plain RK4 step (``n_sub = 1``: always). The time grid (records,
+    metrics) is that of ``dt``.
     """
+    if n_sub <= 1:
+        _rk4_step(form, p, f, t, dt, z, a_ref, k, tmp)
+        return
     if abs(z[1]) >= v_switch:
         for i in range(N_STATE):
             z_start[i] = z[i]
-        vmin = _rk4_step_slow(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
+        vmin = _rk4_step(form, p, f, t, dt, z, a_ref, k, tmp)
         if vmin >= 2.0 * p[P_VS]:
             return
         for i in range(N_STATE):
             z[i] = z_start[i]
     hs = dt / n_sub
     for s in range(n_sub):
-        _rk4_step(p, f, t + s * hs, hs, z, a_ref, k1, k2, k3, k4, tmp)
+        _rk4_step(form, p, f, t + s * hs, hs, z, a_ref, k, tmp)
 
 
 @nb.njit(cache=True)
-def _implicit_euler_step(p, f, t, dt, z, a_ref, f0, f1, zn, jac, res):
+def _implicit_euler_step(form, p, f, t, dt, z, a_ref, f0, f1, zn, jac, res):
     """Backward Euler with Newton iterations (finite-difference Jacobian)."""
     t1 = t + dt
     for i in range(N_STATE):
         zn[i] = z[i]
     for it in range(8):
-        rhs(p, f, t1, zn, a_ref, f0)
+        form_rhs(form, p, f, t1, zn, a_ref, f0)
         for i in range(N_STATE):
             res[i] = zn[i] - z[i] - dt * f0[i]
         if it > 0:
@@ -153,7 +146,7 @@ def _implicit_euler_step(p, f, t, dt, z, a_ref, f0, f1, zn, jac, res):
                 h = 1e-7 * max(abs(zn[j]), 1e-9)
                 old = zn[j]
                 zn[j] = old + h
-                rhs(p, f, t1, zn, a_ref, f1)
+                form_rhs(form, p, f, t1, zn, a_ref, f1)
                 zn[j] = old
                 for i in range(N_STATE):
                     jac[i, j] = -dt * (f1[i] - f0[i]) / h
@@ -193,7 +186,7 @@ def _affine(phi, gam, z, u0, u1, u2, out):
 
 
 @nb.njit(cache=True)
-def _exact_step(p, f, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k1, k2, k3, k4, tmp):
+def _exact_step(form, p, f, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k, tmp):
     """newton-euler, open-loop drive: exact discretisation of the linear part.
 
     The model is ``z' = A z + B u`` with ``u = (F, f_sum, f_mom, 1)``: drive
@@ -208,15 +201,15 @@ def _exact_step(p, f, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k1
     if abs(z[1]) < v_switch:
         hs = dt / n_sub
         for s in range(n_sub):
-            _rk4_step(p, f, t + s * hs, hs, z, a_ref, k1, k2, k3, k4, tmp)
+            _rk4_step(form, p, f, t + s * hs, hs, z, a_ref, k, tmp)
         return
     F = p[P_M] * a_ref
     fs, fm = _friction_inputs(p, f, z)
     _affine(phih, gamh, z, F, fs, fm, tmp)
     fs, fm = _friction_inputs(p, f, tmp)
-    _affine(phi, gam, z, F, fs, fm, k1)
+    _affine(phi, gam, z, F, fs, fm, k[0])
     for i in range(N_STATE):
-        z[i] = k1[i]
+        z[i] = k[0, i]
 
 
 @nb.njit(cache=True)
@@ -292,7 +285,7 @@ def _oscillator(a0, a1, a2, th, om, tau):
 
 
 @nb.njit(cache=True)
-def _cho_exact_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
+def _cho_exact_step(form, p, f, t, dt, z, a_ref, k, tmp):
     """[Cho2022] Eq. (10), small angle: the yaw oscillator solved exactly over the step.
 
     With the pole state (x_p, x_p', y_p, y_p') frozen at the predicted step
@@ -321,7 +314,7 @@ def _cho_exact_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
     if not a1 > 0.0:
         hs = dt / 16
         for s in range(16):
-            _rk4_step(p, f, t + s * hs, hs, z, a_ref, k1, k2, k3, k4, tmp)
+            _rk4_step(form, p, f, t + s * hs, hs, z, a_ref, k, tmp)
         return
     thh, omh = _oscillator(a0, a1, a2, th, om, hh)
     th1, om1 = _oscillator(a0, a1, a2, th, om, h)
@@ -338,52 +331,50 @@ def _cho_exact_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp):
     z[5] = om1
 
 
-def _advance(p, f, t, dt, z, a_ref, scheme, j, k1, k2, k3, k4, tmp, z_start, jac):
+def _advance(form, p, f, t, dt, z, a_ref, scheme, j, work):
     """One step of row ``j`` with the integrator that the type of ``scheme`` selects (:func:`_advance_impl`)."""
 
 
 @overload(_advance)
-def _advance_impl(p, f, t, dt, z, a_ref, scheme, j, k1, k2, k3, k4, tmp, z_start, jac):
+def _advance_impl(form, p, f, t, dt, z, a_ref, scheme, j, work):
     """The step of the integrator given by the inputs tuple ``scheme``, chosen when the kernel is compiled.
 
     ``scheme`` is ``()`` for ``IMPLICIT_EULER``, ``(n_sub, v_switch)`` for
     ``RK4`` and ``(phi, gam, phih, gamh, n_sub, v_switch)`` for ``EXACT``
-    (arrays over the rows, see :func:`integrate_rows`). Each integrator is a
-    signature of its own, so a run compiles only the steps it takes.
+    (arrays over the rows, see :func:`integrate_rows`); ``form`` is the
+    formulation marker (:data:`stagelab.lmstage.model.FORMS`). Each integrator
+    and formulation is a signature of its own, so a run compiles only the
+    steps and the equations of motion it takes. ``work`` (shape (WORK_ROWS, 6)): rows 0-3 stage derivatives, 4 stage
+    state, 5 state at the step start, 6-11 the implicit step's Jacobian.
     """
     if len(scheme) == 2:
-        def rk4(p, f, t, dt, z, a_ref, scheme, j, k1, k2, k3, k4, tmp, z_start, jac):
-            n_sub = scheme[0][j]
-            if n_sub > 1:
-                _rk4_stiction_step(p, f, t, dt, z, a_ref, n_sub, scheme[1][j], k1, k2, k3, k4, tmp, z_start)
-            else:
-                _rk4_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
+        def rk4(form, p, f, t, dt, z, a_ref, scheme, j, work):
+            _rk4_stiction_step(form, p, f, t, dt, z, a_ref, scheme[0][j], scheme[1][j], work[0:4], work[4], work[5])
         return rk4
+    if len(scheme) == 6 and form.instance_class is Cho2022Form:
+        def cho_exact(form, p, f, t, dt, z, a_ref, scheme, j, work):
+            _cho_exact_step(form, p, f, t, dt, z, a_ref, work[0:4], work[4])
+        return cho_exact
     if len(scheme) == 6:
-        def exact(p, f, t, dt, z, a_ref, scheme, j, k1, k2, k3, k4, tmp, z_start, jac):
-            if f.formulation == NEWTON_EULER:
-                phi, gam, phih, gamh, n_sub, v_switch = scheme
-                _exact_step(p, f, t, dt, z, a_ref, phi[j], gam[j], phih[j], gamh[j], n_sub[j], v_switch[j],
-                            k1, k2, k3, k4, tmp)
-            else:
-                _cho_exact_step(p, f, t, dt, z, a_ref, k1, k2, k3, k4, tmp)
+        def exact(form, p, f, t, dt, z, a_ref, scheme, j, work):
+            phi, gam, phih, gamh, n_sub, v_switch = scheme
+            _exact_step(form, p, f, t, dt, z, a_ref, phi[j], gam[j], phih[j], gamh[j], n_sub[j], v_switch[j],
+                        work[0:4], work[4])
         return exact
 
-    def implicit_euler(p, f, t, dt, z, a_ref, scheme, j, k1, k2, k3, k4, tmp, z_start, jac):
-        _implicit_euler_step(p, f, t, dt, z, a_ref, k1, k2, k3, jac, k4)
+    def implicit_euler(form, p, f, t, dt, z, a_ref, scheme, j, work):
+        _implicit_euler_step(form, p, f, t, dt, z, a_ref, work[0], work[1], work[2], work[6:12], work[3])
     return implicit_euler
 
 
-@nb.njit(cache=True, nogil=True)
-def _integrate_one(p, f, z0, dt, nsteps, record_every, i_conv, i_window, band, trace, final, metrics, scheme, j):
-    z = z0.copy()
-    k1 = np.empty(N_STATE)
-    k2 = np.empty(N_STATE)
-    k3 = np.empty(N_STATE)
-    k4 = np.empty(N_STATE)
-    tmp = np.empty(N_STATE)
-    jac = np.empty((N_STATE, N_STATE))
-    z_start = np.empty(N_STATE)
+#: Rows of the work array of :func:`integrate_rows` (:func:`_advance_impl`).
+WORK_ROWS = 12
+
+
+@nb.njit(cache=True, nogil=True, inline="always")  # one compile unit with integrate_rows
+def _integrate_one(form, p, f, z0, dt, nsteps, record_every, i_conv, i_window, band, trace, z, metrics, scheme, j, work):
+    for i in range(N_STATE):
+        z[i] = z0[i]
     if record_every > 0:
         for i in range(N_STATE):
             trace[0, i] = z[i]
@@ -403,7 +394,7 @@ def _integrate_one(p, f, z0, dt, nsteps, record_every, i_conv, i_window, band, t
     for step in range(nsteps):
         t = step * dt
         a_ref, _, _ = reference(p, t + 0.5 * dt)
-        _advance(p, f, t, dt, z, a_ref, scheme, j, k1, k2, k3, k4, tmp, z_start, jac)
+        _advance(form, p, f, t, dt, z, a_ref, scheme, j, work)
         k = step + 1
         th = z[4]
         if record_every > 0 and k % record_every == 0:
@@ -446,20 +437,20 @@ def _integrate_one(p, f, z0, dt, nsteps, record_every, i_conv, i_window, band, t
                 settle = np.nan
         th_prev2 = th_prev
         th_prev = th
-    for i in range(N_STATE):
-        final[i] = z[i]
     metrics[0] = theta_conv
     metrics[1] = settle
     metrics[2] = peak
 
 
 @nb.njit(cache=True, nogil=True)
-def integrate_rows(params, flags, z0, dt, nsteps, record_every, i_conv, i_window, band, traces, finals, metrics, scheme,
-                   lo, hi):
+def integrate_rows(form, params, flags, z0, dt, nsteps, record_every, i_conv, i_window, band, traces, finals, metrics, scheme,
+                   work, lo, hi):
     """Integrate the designs ``lo:hi`` of a batch on the same time grid (serial, without the GIL).
 
     Parameters
     ----------
+    form : NewtonEulerForm or Cho2022Form
+        The formulation of every row (:data:`stagelab.lmstage.model.FORMS`).
     params : ndarray, shape (n, P.SIZE)
         One parameter row per design [SI] (:func:`stagelab.lmstage.pack.pack`).
     flags : ndarray, shape (n,), dtype FLAGS
@@ -494,6 +485,8 @@ def integrate_rows(params, flags, z0, dt, nsteps, record_every, i_conv, i_window
         (zero-order-hold) discretisation of the linear part over ``dt`` and
         ``dt/2`` (see :func:`_exact_step`) and the RK4 sub-steps near a
         velocity reversal. ``IMPLICIT_EULER``: ``()``.
+    work : ndarray, shape (WORK_ROWS, 6)
+        Work array of the calling thread (allocated by the caller: the kernel allocates nothing).
     lo, hi : int
         The rows to integrate (threads share a batch by row ranges).
 
@@ -501,21 +494,23 @@ def integrate_rows(params, flags, z0, dt, nsteps, record_every, i_conv, i_window
     ``scheme``, never on the batch or the row range.
     """
     for j in range(lo, hi):
-        _integrate_one(params[j], flags[j], z0[j], dt, nsteps, record_every, i_conv, i_window, band, traces[j], finals[j],
-                       metrics[j], scheme, j)
+        _integrate_one(form, params[j], flags[j], z0[j], dt, nsteps, record_every, i_conv, i_window, band, traces[j], finals[j],
+                       metrics[j], scheme, j, work)
 
 
-@nb.njit(cache=True)
-def _row_jacobians(p, f, out, f0, f1, z):
+@nb.njit(cache=True, inline="always")  # one compile unit with jacobians
+def _row_jacobians(form, p, f, out, work):
     """Finite-difference Jacobians of one design's right-hand side into ``out``, shape (4, 6, 6).
 
     At four states: rest at the start; cruise velocity at mid-travel; cruise
-    velocity and rest at the end of the travel. ``f0``, ``f1``, ``z`` are work
-    arrays of length 6.
+    velocity and rest at the end of the travel. ``work`` (shape (8, 6)): row 0
+    the state, row 1 the derivative there, rows 2-7 those of the perturbed
+    states; the right-hand side is called at one place.
     """
     ta = p[P_TACC]
     vmax = p[P_ACC] * ta
     xend = 0.5 * vmax * ta + vmax * p[P_TCRUISE] + 0.5 * vmax * p[P_TDEC]
+    z = work[0]
     for case in range(4):
         z[:] = 0.0
         if f.formulation != NEWTON_EULER:
@@ -529,30 +524,29 @@ def _row_jacobians(p, f, out, f0, f1, z):
         elif case == 3:
             z[0] = xend
         z[4] = 1e-6
-        rhs(p, f, 0.0, z, p[P_ACC], f0)
-        for c in range(N_STATE):
-            h = 1e-7 * max(abs(z[c]), 1e-6)
-            old = z[c]
-            z[c] = old + h
-            rhs(p, f, 0.0, z, p[P_ACC], f1)
-            z[c] = old
-            for r in range(N_STATE):
-                out[case, r, c] = (f1[r] - f0[r]) / h
+        for c in range(-1, N_STATE):
+            h = 0.0
+            old = 0.0
+            if c >= 0:
+                h = abs(z[c])
+                h = 1e-7 * (h if h > 1e-6 else 1e-6)
+                old = z[c]
+                z[c] = old + h
+            form_rhs(form, p, f, 0.0, z, p[P_ACC], work[c + 2])
+            if c >= 0:
+                z[c] = old
+                for r in range(N_STATE):
+                    out[case, r, c] = (work[c + 2, r] - work[1, r]) / h
 
 
 @nb.njit(cache=True)
-def jacobians(params, flags):
-    """Finite-difference Jacobians of the right-hand side, shape (n, 4, 6, 6), serial (cheap; the thread pool stays asleep).
+def jacobians(form, params, flags, out, work):
+    """Finite-difference Jacobians of the right-hand side into ``out``, shape (n, 4, 6, 6), serial (cheap).
 
     For each design at four states: rest at the start; cruise velocity at
     mid-travel; cruise velocity and rest at the end of the travel
-    (:func:`_row_jacobians`).
+    (:func:`_row_jacobians`). ``form``: the formulation of every row
+    (:data:`stagelab.lmstage.model.FORMS`); ``work``: shape (8, 6), allocated by the caller.
     """
-    n = params.shape[0]
-    out = np.zeros((n, 4, N_STATE, N_STATE))
-    f0 = np.empty(N_STATE)
-    f1 = np.empty(N_STATE)
-    z = np.zeros(N_STATE)
-    for j in range(n):
-        _row_jacobians(params[j], flags[j], out[j], f0, f1, z)
-    return out
+    for j in range(params.shape[0]):
+        _row_jacobians(form, params[j], flags[j], out[j], work)

@@ -44,15 +44,19 @@ from __future__ import annotations
 
 import math
 
+from typing import NamedTuple
+
 import numba as nb
+from numba.core import types
+from numba.extending import overload
 
 from stagelab import _numba_cache  # noqa: F401  (stagelab's kernel cache location; before the first @njit)
 from stagelab.lmstage.pack import (
-    B_C, B_E, B_K, B_SIZE, B_W, B_X, B_Y, NEWTON_EULER, P_BLK0, P_D, P_G, P_IC, P_M, P_MINV, P_MU, P_PAW,
+    B_C, B_E, B_K, B_SIZE, B_W, B_X, B_Y, CHO2022, NEWTON_EULER, P_BLK0, P_D, P_G, P_IC, P_M, P_MINV, P_MU, P_PAW,
     P_TACC, P_TCRUISE, P_TDEC, P_VS, P_WB, P_XC, P_YC, P_ZETA, P_ACC,
 )
 
-__all__ = ["N_STATE", "rhs", "reference", "drive_force"]
+__all__ = ["N_STATE", "FORMS", "NewtonEulerForm", "Cho2022Form", "form_rhs", "rhs", "reference", "drive_force"]
 
 #: State vector: (x, x', y, y', theta, theta') [m, m/s, m, m/s, rad, rad/s].
 N_STATE = 6
@@ -92,7 +96,7 @@ def reference(p, t):
     return 0.0, 0.0, xc + 0.5 * vmax * td
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")  # compiled into each right-hand side
 def drive_force(p, f, t, a_ref, x_meas, v_meas):
     """Drive force [N]: open loop ``m a_ref`` ([Cho2022]) or a position servo.
 
@@ -108,7 +112,7 @@ def drive_force(p, f, t, a_ref, x_meas, v_meas):
     return m * (a_ref + wb * wb * (x_ref - x_meas) + 2.0 * p[P_ZETA] * wb * (v_ref - v_meas))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")  # compiled into each caller
 def _sat(u):
     if u > 1.0:
         return 1.0
@@ -117,7 +121,7 @@ def _sat(u):
     return u
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")  # compiled into each caller
 def _sgn(u):
     return 1.0 if u >= 0.0 else -1.0
 
@@ -211,9 +215,38 @@ def _rhs_cho2022(p, f, t, z, a_ref, out):
     out[5] = mom / inertia  # Eq. (10), sum M
 
 
+class NewtonEulerForm(NamedTuple):
+    """Compile-time marker of the ``newton-euler`` formulation (the ``form`` argument of :func:`form_rhs`)."""
+
+
+class Cho2022Form(NamedTuple):
+    """Compile-time marker of the ``cho2022`` formulation (the ``form`` argument of :func:`form_rhs`)."""
+
+
+#: The marker of each formulation code of :mod:`stagelab.lmstage.pack`.
+FORMS = {NEWTON_EULER: NewtonEulerForm(), CHO2022: Cho2022Form()}
+
+
+def form_rhs(form, p, f, t, z, a_ref, out):
+    """Right-hand side of the formulation that the type of ``form`` selects (:func:`_form_rhs_impl`)."""
+
+
+@overload(form_rhs)
+def _form_rhs_impl(form, p, f, t, z, a_ref, out):
+    """The right-hand side of ``form`` (an instance of :data:`FORMS`), chosen when the caller is compiled.
+
+    The kernels take the formulation as a compile-time marker, so that a batch
+    of one formulation compiles only its equations of motion; a batch of
+    designs is split by formulation before it reaches them.
+    """
+    if isinstance(form, types.BaseNamedTuple) and form.instance_class is Cho2022Form:
+        return lambda form, p, f, t, z, a_ref, out: _rhs_cho2022(p, f, t, z, a_ref, out)
+    return lambda form, p, f, t, z, a_ref, out: _rhs_newton_euler(p, f, t, z, a_ref, out)
+
+
 @nb.njit(cache=True)
 def rhs(p, f, t, z, a_ref, out):
-    """Right-hand side ``z' = f(t, z)`` of the selected formulation.
+    """Right-hand side ``z' = f(t, z)`` of the row's formulation (the entry point for Python callers).
 
     Parameters
     ----------
@@ -231,6 +264,6 @@ def rhs(p, f, t, z, a_ref, out):
         Written with the time derivative of ``z``.
     """
     if f.formulation == NEWTON_EULER:
-        _rhs_newton_euler(p, f, t, z, a_ref, out)
+        form_rhs(NewtonEulerForm(), p, f, t, z, a_ref, out)
     else:
-        _rhs_cho2022(p, f, t, z, a_ref, out)
+        form_rhs(Cho2022Form(), p, f, t, z, a_ref, out)

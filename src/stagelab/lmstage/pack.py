@@ -1,4 +1,5 @@
-"""Kernel inputs of the yaw model: stages -> named parameter rows, built by :func:`pack` only.
+"""Kernel inputs of the yaw model: stages -> named parameter rows, built by :func:`pack` (and, for a chunk of
+study points, :func:`stagelab.lmstage.study_rows.pack_study` from one packed row).
 
 The compiled kernels (:mod:`stagelab.lmstage.model`, :mod:`stagelab.lmstage.kernels`)
 take two arrays per batch of designs, together a :class:`Packed`:
@@ -41,6 +42,7 @@ __all__ = [
     "BLK",
     "Packed",
     "pack",
+    "inverse_mass",
     "initial_state",
 ]
 
@@ -167,6 +169,14 @@ class Packed(NamedTuple):
         """Rows of the ``cho2022`` formulation, shape (n,)."""
         return self.flags["formulation"] == CHO2022
 
+    def formulation_rows(self) -> list[tuple[int, "slice | np.ndarray"]]:
+        """The rows of each formulation present, ``[(code, rows), ...]``; ``rows`` is ``slice(None)`` for a uniform batch."""
+        codes = self.flags["formulation"]
+        present = np.unique(codes)
+        if present.size == 1:
+            return [(int(present[0]), slice(None))]
+        return [(int(c), np.flatnonzero(codes == c)) for c in present]
+
     def open_loop(self) -> bool:
         """Whether every row has the open-loop drive (the ``exact`` method's domain)."""
         return bool(not np.any(self.flags["servo"]))
@@ -177,6 +187,24 @@ class Packed(NamedTuple):
         if not parts:
             raise StageConfigError("no parameter rows to join")
         return Packed(np.concatenate([p.params for p in parts]), np.concatenate([p.flags for p in parts]))
+
+
+def inverse_mass(m: float, xc, yc, ic: float) -> np.ndarray:
+    """Inverse mass matrix of the newton-euler formulation on ``q = (X, Y, theta)`` ([Cho2022] Eq. (1), about O).
+
+    ``M = [[m, 0, m y_c], [0, m, -m x_c], [m y_c, -m x_c, I_c + m (x_c^2 + y_c^2)]]``;
+    ``xc``, ``yc`` [m] floats or arrays (then shape (n, 3, 3)), ``m`` [kg], ``ic`` [kg m^2].
+    """
+    xc, yc = np.broadcast_arrays(np.asarray(xc, dtype=float), np.asarray(yc, dtype=float))
+    mm = np.zeros(xc.shape + (3, 3))
+    mm[..., 0, 0] = m
+    mm[..., 0, 2] = m * yc
+    mm[..., 1, 1] = m
+    mm[..., 1, 2] = -m * xc
+    mm[..., 2, 0] = m * yc
+    mm[..., 2, 1] = -m * xc
+    mm[..., 2, 2] = ic + m * (xc * xc + yc * yc)
+    return np.linalg.inv(mm)
 
 
 def _row(stage: "LMStage", model: YawModel, scale: float, prof: Trapezoidal, out: np.ndarray, flags) -> None:
@@ -202,8 +230,7 @@ def _row(stage: "LMStage", model: YawModel, scale: float, prof: Trapezoidal, out
     out[P_YP0] = stage.centre_of_stiffness[1]
     out[P_VS] = model.friction_velocity
     out[P_PAW] = 0.0 if arm is None else float(arm)
-    mass_matrix = np.array([[m, 0.0, m * yc], [0.0, m, -m * xc], [m * yc, -m * xc, ic + m * (xc * xc + yc * yc)]])
-    out[P_MINV : P_MINV + 9] = np.linalg.inv(mass_matrix).ravel()
+    out[P_MINV : P_MINV + 9] = inverse_mass(m, xc, yc, ic).ravel()
     loads = stage.vertical_loads()
     for n, b in enumerate(stage.blocks):
         o = P_BLK0 + B_SIZE * n

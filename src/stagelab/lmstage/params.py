@@ -431,12 +431,14 @@ class LMStage:
             out.setdefault(b.rail, []).append(b)
         return out
 
-    def vertical_loads(self) -> np.ndarray:
-        """Share of the weight carried by each block [N].
+    def vertical_loads(self, centre_of_mass_y: np.ndarray | None = None) -> np.ndarray:
+        """Share of the weight carried by each block [N], shape (n_blocks,).
 
         Rigid platform on vertical springs: the plane ``u(x, y) = a + b x + c y``
         of vertical deflection that balances the weight and its moments about
         x and y; ``W_n = kv_n u(x_n, y_n)`` (least squares if the blocks are collinear).
+        Given ``centre_of_mass_y`` (shape (n,) [m]), the loads with the centre of
+        mass moved to each of those y (as ``with_study(cm=...)`` does), shape (n, n_blocks).
         """
         m = self.mass
         xc, yc = self.platform.centre_of_mass
@@ -445,9 +447,13 @@ class LMStage:
         y = np.array([b.y for b in self.blocks])
         basis = np.stack([np.ones_like(x), x, y], axis=1)
         A = (basis * kv[:, None]).T @ basis
-        rhs = m * self.gravity * np.array([1.0, xc, yc])
-        coef = np.linalg.lstsq(A, rhs, rcond=None)[0]
-        return kv * (basis @ coef)
+        if centre_of_mass_y is None:
+            rhs = m * self.gravity * np.array([1.0, xc, yc])
+            return kv * (basis @ np.linalg.lstsq(A, rhs, rcond=None)[0])
+        ys = np.asarray(centre_of_mass_y, dtype=float)
+        rhs = m * self.gravity * np.stack([np.ones_like(ys), np.full_like(ys, xc), ys])
+        coef = np.linalg.lstsq(A, rhs, rcond=None)[0]  # one column per centre of mass
+        return np.stack([kv * (basis @ coef[:, i]) for i in range(ys.size)]) if ys.size else np.zeros((0, kv.size))
 
     # -- modified copies ----------------------------------------------------
     def replace(self, **changes) -> "LMStage":
@@ -489,7 +495,7 @@ class LMStage:
         -------
         LMStage
         """
-        _check_study(fo, cm, cs, pa, mu, damping)
+        check_study(fo, cm, cs, pa, mu, damping)
         st = self
         w2 = self.platform.width / 2
         if fo is not None:
@@ -498,26 +504,18 @@ class LMStage:
             st = st.replace(platform=dataclasses.replace(st.platform, centre_of_mass_y=float(cm) * w2))
         if mu is not None:
             st = st.replace(mu=float(mu))
-        rails = st.rails()
         if cs is not None or pa is not None:
-            if len(rails) != 2:
-                raise StageConfigError(f"CS and PA need exactly two rails, the stage has {len(rails)}", "rails")
-            (na, ba), (nb_, bb) = rails.items()
-            upper, lower = (ba, bb) if np.mean([b.y for b in ba]) > np.mean([b.y for b in bb]) else (bb, ba)
+            upper, lower = st.study_rails()
             new = {b.name: b for b in st.blocks}
             if cs is not None:
-                k1 = float(np.mean([b.stiffness for b in upper]))
-                r = ratio_from_cs(float(cs))
+                k, r = cs_stiffness(upper, float(cs))
                 for b in lower:
-                    c = b.damping if b.stiffness > 0 else upper[0].damping
                     new[b.name] = dataclasses.replace(
-                        b, stiffness=r * k1, damping=c if r > 0 else 0.0, simply_supported=r == 0.0, guide=None
+                        b, stiffness=k, damping=cs_damping(b, upper) if r > 0 else 0.0, simply_supported=r == 0.0,
+                        guide=None,
                     )
             if pa is not None:
-                xs = [b.x for b in lower]
-                xmin, xmax = min(xs), max(xs)
-                for b in lower:
-                    frac = (b.x - xmin) / (xmax - xmin) if xmax > xmin else 1.0
+                for b, frac in zip(lower, pa_fractions(lower)):
                     new[b.name] = dataclasses.replace(new[b.name], rail_offset=-float(pa) * frac)
             st = st.replace(blocks=tuple(new[b.name] for b in st.blocks))
         if damping is not None:
@@ -526,12 +524,44 @@ class LMStage:
             )
         return st
 
+    def study_rails(self) -> tuple[list[Block], list[Block]]:
+        """The (upper, lower) rails of the CS and PA studies, by mean block y; the stage must have exactly two rails."""
+        rails = self.rails()
+        if len(rails) != 2:
+            raise StageConfigError(f"CS and PA need exactly two rails, the stage has {len(rails)}", "rails")
+        ba, bb = rails.values()
+        return (ba, bb) if np.mean([b.y for b in ba]) > np.mean([b.y for b in bb]) else (bb, ba)
 
-def _check_study(fo, cm, cs, pa, mu, damping) -> None:
+
+def cs_stiffness(upper: Sequence[Block], cs):
+    """Stiffness of the lower rail's blocks for the centre of stiffness ``cs`` and the ratio r (Table 6) [N/m, -].
+
+    ``k = r k_1`` with ``r = (1 - CS)/(1 + CS)`` and ``k_1`` the mean stiffness of
+    the ``upper`` rail's blocks; ``cs`` a float or an array of them.
+    """
+    k1 = float(np.mean([b.stiffness for b in upper]))
+    r = ratio_from_cs(cs)
+    return r * k1, r
+
+
+def cs_damping(block: Block, upper: Sequence[Block]) -> float:
+    """Damping a lower-rail ``block`` keeps in the CS study when r > 0 [N s/m]: its own, or the upper rail's if it had no spring."""
+    return block.damping if block.stiffness > 0 else upper[0].damping
+
+
+def pa_fractions(lower: Sequence[Block]) -> list[float]:
+    """Share of PA by which each block of the ``lower`` rail is offset: 0 at its smallest x, 1 at its largest (Fig. 15)."""
+    xs = [b.x for b in lower]
+    xmin, xmax = min(xs), max(xs)
+    return [(b.x - xmin) / (xmax - xmin) if xmax > xmin else 1.0 for b in lower]
+
+
+def check_study(fo, cm, cs, pa, mu, damping) -> None:
     """Validate the study parameters of :meth:`LMStage.with_study` before any change.
 
     Errors name the parameter (``fo``, ``cm``, ...), the value received and the
-    range expected; the CLI shows them as ``--fo`` etc.
+    range expected; the CLI shows them as ``--fo`` etc. Each argument is a
+    float or None (not given).
     """
 
     def bad(value) -> bool:

@@ -123,14 +123,27 @@ def run_kernel(
         scheme = (np.ascontiguousarray(n_subs, dtype=np.int64), np.ascontiguousarray(v_switches, dtype=float))
     else:
         scheme = ()
-    from stagelab.lmstage import kernels  # numba: loaded by the first run, so importing stagelab.lmstage stays light
-
     grid = (float(dt), int(nsteps), int(record_every), int(i_conv), int(i_window), float(band))
-    out = (traces, finals, metrics)
+    for code, rows in inputs.formulation_rows():  # one compiled signature per formulation
+        if isinstance(rows, slice):
+            _integrate(code, inputs, z0, grid, (traces, finals, metrics), scheme)
+            continue
+        out = (traces[rows], finals[rows], metrics[rows])
+        _integrate(code, inputs.take(rows), z0[rows], grid, out, tuple(a[rows] for a in scheme))
+        traces[rows], finals[rows], metrics[rows] = out
+    return KernelRun(metrics, finals, traces)
+
+
+def _integrate(code: int, inputs: Packed, z0: np.ndarray, grid: tuple, out: tuple, scheme: tuple) -> None:
+    """:func:`stagelab.lmstage.kernels.integrate_rows` on a batch of one formulation, its rows shared between threads."""
+    from stagelab.lmstage import kernels  # numba: loaded by the first run, so importing stagelab.lmstage stays light
+    from stagelab.lmstage.model import FORMS  # numba, as the line above
 
     def rows(lo: int, hi: int) -> None:
-        kernels.integrate_rows(inputs.params, inputs.flags, z0, *grid, *out, scheme, lo, hi)
+        work = np.empty((kernels.WORK_ROWS, 6))  # one per thread
+        kernels.integrate_rows(FORMS[code], inputs.params, inputs.flags, z0, *grid, *out, scheme, work, lo, hi)
 
+    n = inputs.n
     n_threads = min(kernel_threads(), max(1, n // _ROWS_PER_THREAD))
     if n_threads == 1:
         rows(0, n)
@@ -138,7 +151,6 @@ def run_kernel(
         edges = np.linspace(0, n, n_threads + 1).astype(int)
         with ThreadPoolExecutor(n_threads) as pool:
             list(pool.map(rows, edges[:-1], edges[1:]))
-    return KernelRun(metrics, finals, traces)
 
 
 def simulate_batch(

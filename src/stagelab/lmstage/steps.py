@@ -52,8 +52,15 @@ _NO_STICTION_VS = 1e30
 def _jacobians(inputs: Packed) -> np.ndarray:
     """Finite-difference Jacobians of every row, shape (n, 4, 6, 6) (:func:`stagelab.lmstage.kernels.jacobians`)."""
     from stagelab.lmstage import kernels  # numba: loaded by the first step choice, so importing stagelab.lmstage stays light
+    from stagelab.lmstage.model import FORMS  # numba, as the line above
 
-    return kernels.jacobians(inputs.params, inputs.flags)
+    out = np.zeros((inputs.n, 4, 6, 6))
+    for code, rows in inputs.formulation_rows():
+        part = inputs if isinstance(rows, slice) else inputs.take(rows)
+        jac = out if isinstance(rows, slice) else np.zeros((part.n, 4, 6, 6))
+        kernels.jacobians(FORMS[code], part.params, part.flags, jac, np.empty((8, 6)))
+        out[rows] = jac
+    return out
 
 
 def omega_max(inputs: Packed) -> float:

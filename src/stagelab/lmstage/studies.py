@@ -71,11 +71,12 @@ from stagelab.lmstage.converge import converge_batch
 from stagelab.lmstage.metrics import yaw_error
 from stagelab.lmstage.motion import motion
 from stagelab.lmstage.options import Numerics, YawModel, check_choice
-from stagelab.lmstage.pack import Packed, initial_state, pack
+from stagelab.lmstage.pack import FLAGS, P, Packed, initial_state, pack
 from stagelab.lmstage.params import Block, LMStage, PointMass
 from stagelab.lmstage.simulate import BAND, run_kernel, simulate_batch
 from stagelab.lmstage.stagefile import load
 from stagelab.lmstage.steps import EXACT_DT_MAX, default_step
+from stagelab.lmstage.study_rows import STUDY_KEYS, pack_study
 from stagelab.physics.guides import catalog, guide
 from stagelab.sweep import Grid, Parameter, RandomDesign, SweepResult, parse_grid_spec, parse_random_spec, run_sweep
 
@@ -89,6 +90,8 @@ __all__ = [
     "set_guide",
     "apply_point",
     "evaluate_stages",
+    "evaluate_rows",
+    "study_inputs",
     "StudyEvaluator",
     "make_plan",
     "run_study",
@@ -324,21 +327,24 @@ def _exact_chunk(inputs: Packed, t_end: float, t_conv: float, band: float):
     return run.metrics[:, 0].copy(), run.metrics[:, 1].copy(), run.metrics[:, 2].copy(), run.finals
 
 
-def _groups(stages: Sequence[LMStage], rows: Packed, method: str, dt_policy: str) -> dict[tuple, list[int]]:
-    """Designs that share one compiled batch: the same profile (one time grid) and, for the ``design``
+def _groups(profiles: Sequence, rows: Packed, method: str, dt_policy: str) -> list[np.ndarray]:
+    """Rows that share one compiled batch: the same profile (one time grid) and, for the ``design``
     policy, everything ``simulate_batch`` derives its step from (fastest-mode bound, friction), so that each
-    group is integrated exactly as a single ``stagelab yaw`` run of its designs."""
+    group is integrated exactly as a single ``stagelab yaw`` run of its designs. In order of first row."""
+    prof_cols = np.stack([rows.column(c) for c in ("acc", "tacc", "tcruise", "tdec", "tdwell")], axis=1)
+    if dt_policy != "design" or method == "implicit-euler":
+        _, first, label = np.unique(prof_cols, axis=0, return_index=True, return_inverse=True)
+        label = label.reshape(-1)
+        return [np.flatnonzero(label == g) for g in np.argsort(first)]
     groups: dict[tuple, list[int]] = {}
     mu, g, vs = rows.column("mu"), rows.column("g"), rows.column("vs")
-    for i, s in enumerate(stages):
-        prof = s.profile
+    for i, prof in enumerate(profiles):
         key: tuple = (prof.acceleration, prof.t_acc, prof.t_cruise, prof.t_dec, prof.t_dwell)
-        if dt_policy == "design" and method != "implicit-euler":
-            # the step simulate_batch takes for this row alone: rows with equal default steps give bit for bit
-            # the results of single runs in one rk4 batch (per-row stiction sub-steps)
-            key = key + (default_step(rows.take(slice(i, i + 1)), method), mu[i], g[i], vs[i])
+        # the step simulate_batch takes for this row alone: rows with equal default steps give bit for bit
+        # the results of single runs in one rk4 batch (per-row stiction sub-steps)
+        key = key + (default_step(rows.take(slice(i, i + 1)), method), mu[i], g[i], vs[i])
         groups.setdefault(key, []).append(i)
-    return groups
+    return [np.asarray(idx) for idx in groups.values()]
 
 
 def _refined(p: Packed, prof, band: float, numerics: Numerics):
@@ -404,19 +410,30 @@ def evaluate_stages(
         :data:`METRICS`, one value per stage (units in the names).
     """
     model, numerics = YawModel.coerce(model), Numerics.coerce(numerics)
+    if not stages:
+        return {m: np.full(0, np.nan) for m in METRICS}
+    arms = np.array([yaw_error(s, 1.0) for s in stages])
+    return evaluate_rows(pack(list(stages), model, numerics), [s.profile for s in stages], arms, numerics,
+                         dt_policy=dt_policy, band=band, decel=decel, refine=refine)
+
+
+def evaluate_rows(rows: Packed, profiles: Sequence, arms: np.ndarray, numerics: Numerics, *, dt_policy: str = "design",
+                  band: float = BAND, decel: bool = False, refine: bool | None = None) -> dict[str, np.ndarray]:
+    """:func:`evaluate_stages` on kernel inputs: ``rows``, each row's profile and yaw-error arm.
+
+    ``profiles[i]`` is the :class:`~stagelab.physics.profiles.Trapezoidal` of row
+    ``i``; ``arms[i]`` the yaw error per unit yaw [m/rad] (``yaw_error(stage, 1.0)``).
+    """
     method = numerics.integrator(DT_POLICIES[check_choice(dt_policy, tuple(DT_POLICIES), "dt_policy")])
-    n = len(stages)
+    n = rows.n
     out = {m: np.full(n, np.nan) for m in METRICS}
-    if n == 0:
-        return out
     if refine is None:
         refine = dt_policy == "design"
     refine = bool(refine) and method == "rk4"  # the step-halving check of simulate() is for numerics="accurate"
     yaw_rad = np.full(n, np.nan)
-    rows = pack(list(stages), model, numerics)
-    for idx in _groups(stages, rows, method, dt_policy).values():
-        prof = stages[idx[0]].profile
-        p = rows.take(np.asarray(idx))
+    for idx in _groups(profiles, rows, method, dt_policy):
+        prof = profiles[idx[0]]
+        p = rows.take(idx)
         t_end = prof.t_acc + prof.t_cruise + prof.t_dec if decel else prof.t_acc
         res, whole_profile, x_at_acc = None, decel, not decel
         if dt_policy == "chunk" and method == "auto" and p.open_loop():
@@ -437,8 +454,7 @@ def evaluate_stages(
         if whole_profile:
             out["yaw_dec_urad"][idx] = final[:, 4] * 1e6
         yaw_rad[idx] = yaw
-    for i, s in enumerate(stages):
-        out["yaw_error_um"][i] = float(yaw_error(s, yaw_rad[i])) * 1e6  # from the yaw in rad, as stagelab yaw
+    out["yaw_error_um"] = yaw_rad * arms * 1e6  # from the yaw in rad, as stagelab yaw ([Cho2022] Fig. 14)
     return out
 
 
@@ -506,18 +522,46 @@ class StudyEvaluator:
         )
 
     def __call__(self, points: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        n = len(next(iter(points.values()))) if points else 1
-        fixed = dict(self.fixed)
-        _check_names(self.stage, [*fixed, *points])  # once per chunk, not per design
-        columns = {k: arr.tolist() for k, arr in points.items()}  # Python floats and strings
-        stages = []
-        for i in range(n):
-            values = dict(fixed)
-            for k, col in columns.items():
-                values[k] = col[i]
-            stages.append(_apply_checked(self.stage, values))
-        return evaluate_stages(stages, self.model, self.numerics, dt_policy=self.dt_policy, decel=self.decel,
-                               refine=self.refine)
+        rows, profiles, arms = study_inputs(self.stage, points, self.fixed, self.model, self.numerics)
+        return evaluate_rows(rows, profiles, arms, self.numerics, dt_policy=self.dt_policy, decel=self.decel,
+                             refine=self.refine)
+
+
+def study_inputs(stage: LMStage, points: Mapping[str, np.ndarray], fixed: Sequence[tuple[str, Any]] = (),
+                 model: YawModel | None = None, numerics: Numerics | None = None) -> tuple[Packed, list, np.ndarray]:
+    """Kernel inputs, profiles and yaw-error arms of a chunk of sweep points (:func:`evaluate_rows`).
+
+    Equal to packing ``apply_point(stage, fixed | point)`` for every point, bit
+    for bit, without a stage per point: the points are grouped by their values
+    of the parameters other than :data:`~stagelab.lmstage.study_rows.STUDY_KEYS`
+    (geometry, guides, point masses, profile), one stage is built per group,
+    and the study parameters are mapped onto its rows a whole group at a time
+    (:func:`~stagelab.lmstage.study_rows.pack_study`).
+    """
+    n = len(next(iter(points.values()))) if points else 1
+    fixed = dict(fixed)
+    _check_names(stage, [*fixed, *points])  # once per chunk, not per design
+    columns = {k: np.full(n, v, dtype=object if isinstance(v, str) else float) for k, v in fixed.items()}
+    columns.update({k: np.asarray(v) for k, v in points.items()})
+    study = {k: v.astype(float) for k, v in columns.items() if k in STUDY_KEYS}
+    other = [k for k in columns if k not in STUDY_KEYS]
+    groups: dict[tuple, list[int]] = {(): list(range(n))}
+    if other:
+        keys = list(zip(*(columns[k].tolist() for k in other)))
+        groups = {}
+        for i, key in enumerate(keys):
+            groups.setdefault(key, []).append(i)
+    params, flags = np.zeros((n, P.SIZE)), np.zeros(n, dtype=FLAGS)
+    profiles: list = [None] * n
+    arms = np.zeros(n)
+    for key, idx in groups.items():
+        rep = _apply_checked(stage, dict(zip(other, key))) if other else stage
+        part = pack_study(rep, {k: v[idx] for k, v in study.items()}, model, numerics)
+        params[idx], flags[idx] = part.params, part.flags
+        arms[idx] = yaw_error(rep, 1.0)
+        for i in idx:
+            profiles[i] = rep.profile
+    return Packed(params, flags), profiles, arms
 
 
 def make_plan(

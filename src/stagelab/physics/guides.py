@@ -13,6 +13,8 @@ from functools import lru_cache
 from importlib import resources
 from typing import Sequence
 
+import numpy as np
+
 from stagelab.errors import StageConfigError
 
 __all__ = [
@@ -103,20 +105,20 @@ def centre_of_stiffness(x: Sequence[float], y: Sequence[float], k: Sequence[floa
     x, y : sequence of float
         Block positions [m].
     k : sequence of float
-        Block (horizontal) stiffnesses [N/m].
+        Block (horizontal) stiffnesses [N/m]; entries may be arrays over
+        designs (then so are ``x_s``, ``y_s``, summed in the same order).
 
     Returns
     -------
     (x_s, y_s) : tuple of float
         ``(sum x_i k_i / sum k_i, sum y_i k_i / sum k_i)`` [m].
     """
-    ksum = float(sum(k))
-    if not ksum > 0:
+    ksum = sum(k)
+    if not np.all(np.asarray(ksum) > 0):
         raise StageConfigError("the centre of stiffness needs at least one block with positive stiffness")
-    return (
-        float(sum(xi * ki for xi, ki in zip(x, k)) / ksum),
-        float(sum(yi * ki for yi, ki in zip(y, k)) / ksum),
-    )
+    xs = sum(xi * ki for xi, ki in zip(x, k)) / ksum
+    ys = sum(yi * ki for yi, ki in zip(y, k)) / ksum
+    return (float(xs), float(ys)) if np.ndim(ksum) == 0 else (xs, ys)
 
 
 def cs_from_ratio(r: float) -> float:
@@ -131,11 +133,11 @@ def cs_from_ratio(r: float) -> float:
     return (1.0 - r) / (1.0 + r)
 
 
-def ratio_from_cs(cs: float) -> float:
-    """Stiffness ratio r = k3/k1 giving the normalised centre of stiffness ``cs``.
+def ratio_from_cs(cs: float | np.ndarray) -> float | np.ndarray:
+    """Stiffness ratio r = k3/k1 giving the normalised centre of stiffness ``cs`` (a float or an array).
 
     Inverse of :func:`cs_from_ratio`: ``r = (1 - CS) / (1 + CS)``, for -1 < CS <= 1.
     """
-    if not (-1.0 < cs <= 1.0):
+    if not np.all((-1.0 < np.asarray(cs)) & (np.asarray(cs) <= 1.0)):
         raise StageConfigError(f"CS must lie in (-1, 1] (a fraction, 0.8 = 80 %), got {cs!r}")
     return (1.0 - cs) / (1.0 + cs)

@@ -16,17 +16,23 @@ integrator and step of ``stagelab yaw``) on a subset.
 Usage::
 
     python benchmarks/bench_sweep.py [--json PATH] [--designs N] [--no-dask] [--scheduler tcp://HOST:PORT]
+                                     [--chunk-size N] [--out PATH.nc]
 
-Writes ``{"n_designs", "in_process": {"seconds", "cpu_seconds", "kernel_seconds",
+Writes ``{"n_designs", "in_process": {"seconds", "cpu_seconds", "designs_per_cpu_s", "kernel_seconds",
 "end_to_end_vs_kernel", "designs_per_s"}, "dask": {...}, "peak_rss_mb",
 "solve_ivp_s_per_design", "per_design_vs_solve_ivp", "accuracy": {...}, ...}``.
 ``kernel_seconds`` is the wall time spent in
 :func:`stagelab.lmstage.simulate.run_kernel` (discretisation matrices and the
 compiled integration); the rest of ``seconds`` is drawing the designs, mapping
-them onto stages and kernel inputs, and the Dataset. ``peak_rss_mb`` is the
-largest resident set of the process. With ``--scheduler`` the Dask run uses that
-cluster instead of a 2-worker ``LocalCluster`` and reports the designs per
-second per worker.
+them onto kernel inputs (:func:`stagelab.lmstage.studies.study_inputs`) and the
+Dataset. ``peak_rss_mb`` is the largest resident set of the process. With
+``--scheduler`` the Dask run uses that cluster instead of a 2-worker
+``LocalCluster``. The Dask figures: designs per second per worker, the workers'
+CPU seconds (``designs_per_cpu_s``), their peak resident set, and the two
+throughput ratios against in-process, per thread (wall) and per CPU second
+(``per_cpu_vs_in_process_per_cpu``, the one a loaded machine does not skew).
+With ``--out`` the Dask run streams each finished chunk to the file's sidecar
+(:mod:`stagelab.sweep`, resumable) and writes the netCDF file at the end.
 """
 
 from __future__ import annotations
@@ -84,8 +90,22 @@ class KernelClock:
             self.seconds += time.perf_counter() - t0
 
 
-def dask_run(stage, n: int, chunk: int, address: str | None) -> dict:
-    """The same sweep on a Dask cluster: ``address``, or a 2-worker LocalCluster (1 thread each)."""
+def _worker_cpu() -> float:
+    """CPU seconds of this worker process (run on every worker through ``Client.run``)."""
+    return time.process_time()
+
+
+def _worker_rss_mb() -> float:
+    """Peak resident set of this worker process [MB]."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def dask_run(stage, n: int, chunk: int, address: str | None, out: str | None) -> dict:
+    """The same sweep on a Dask cluster: ``address``, or a 2-worker LocalCluster (1 thread each).
+
+    With ``out`` the finished chunks stream to that file's sidecar as they arrive
+    (the resumable store) and the result is written there at the end.
+    """
     from dask.distributed import Client, LocalCluster  # dask is heavy: only for the cluster run
 
     cluster = None
@@ -96,17 +116,23 @@ def dask_run(stage, n: int, chunk: int, address: str | None) -> dict:
     try:
         with Client(address, set_as_default=False) as client:
             workers = len(client.scheduler_info()["workers"])
-        run_study(stage, SPECS, random=64, seed=1, metrics=METRICS, progress=False, chunk_size=32,
-                  scheduler=address).to_dataset()  # warm the workers
-        t0 = time.perf_counter()
-        ds = run_study(stage, SPECS, random=n, seed=0, metrics=METRICS, progress=False, chunk_size=chunk,
-                       scheduler=address).to_dataset()
-        seconds = time.perf_counter() - t0
+            run_study(stage, SPECS, random=64, seed=1, metrics=METRICS, progress=False, chunk_size=32,
+                      scheduler=client).to_dataset()  # warm the workers
+            cpu0 = client.run(_worker_cpu)
+            t0 = time.perf_counter()
+            ds = run_study(stage, SPECS, random=n, seed=0, metrics=METRICS, progress=False, chunk_size=chunk,
+                           scheduler=client, out=out).to_dataset()
+            seconds = time.perf_counter() - t0
+            cpu1 = client.run(_worker_cpu)
+            rss = client.run(_worker_rss_mb)
     finally:
         if cluster is not None:
             cluster.close()
+    worker_cpu = sum(cpu1[w] - cpu0[w] for w in cpu1)
     return {"seconds": seconds, "designs_per_s": n / seconds, "workers": workers,
-            "designs_per_s_per_worker": n / seconds / workers, "chunk_size": chunk, "dataset": ds}
+            "designs_per_s_per_worker": n / seconds / workers, "worker_cpu_seconds": worker_cpu,
+            "designs_per_cpu_s": n / worker_cpu, "worker_peak_rss_mb": max(rss.values()), "chunk_size": chunk,
+            "store": out, "dataset": ds}
 
 
 def main() -> None:
@@ -116,6 +142,7 @@ def main() -> None:
     ap.add_argument("--no-dask", action="store_true", help="skip the Dask run")
     ap.add_argument("--scheduler", help="run the Dask part on this cluster (tcp://HOST:PORT) instead of a LocalCluster")
     ap.add_argument("--chunk-size", type=int, help="designs per chunk (default: n/8, at most 4096)")
+    ap.add_argument("--out", help="the Dask run streams its chunks to this netCDF file's sidecar and writes it at the end")
     args = ap.parse_args()
 
     stage = load("cho2022-no4")
@@ -138,7 +165,8 @@ def main() -> None:
         "specs": SPECS,
         "metrics": METRICS,
         "warmup_s": warmup,
-        "in_process": {"seconds": t_local, "cpu_seconds": cpu_local, "kernel_seconds": clock.seconds,
+        "in_process": {"seconds": t_local, "cpu_seconds": cpu_local, "designs_per_cpu_s": n / cpu_local,
+                       "kernel_seconds": clock.seconds,
                        "end_to_end_vs_kernel": t_local / clock.seconds, "designs_per_s": n / t_local,
                        "chunk_size": chunk, "threads": kernel_threads(),
                        "n_nan_settling": int(np.isnan(ds.settling_ms.values).sum())},
@@ -166,12 +194,14 @@ def main() -> None:
     result["per_design_vs_solve_ivp"] = t_ivp / (t_local / n)
 
     if not args.no_dask:
-        dask = dask_run(stage, n, chunk, args.scheduler)
+        dask = dask_run(stage, n, chunk, args.scheduler, args.out)
         dsd = dask.pop("dataset")
         dask["identical_to_in_process"] = all(
             bool(np.array_equal(dsd[m].values, ds[m].values, equal_nan=True)) for m in METRICS)
         dask["per_worker_vs_in_process_per_thread"] = dask["designs_per_s_per_worker"] / (
             result["in_process"]["designs_per_s"] / result["in_process"]["threads"])
+        # the same ratio in CPU time (designs per CPU second), which a loaded machine does not skew
+        dask["per_cpu_vs_in_process_per_cpu"] = dask["designs_per_cpu_s"] / result["in_process"]["designs_per_cpu_s"]
         result["dask"] = dask
 
     result["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version(),

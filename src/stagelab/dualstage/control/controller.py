@@ -50,6 +50,8 @@ __all__ = [
     "build_control",
     "LoopAnalysis",
     "analyze_loops",
+    "channel_loop",
+    "mimo_stable",
     "loop_table",
     "coupled_loop",
     "mimo_closed_loop_poles",
@@ -367,6 +369,52 @@ def _stable(poles, discrete: bool) -> bool:
     return bool(np.all(p.real < -1e-9 * np.maximum(1.0, np.abs(p))))
 
 
+def channel_loop(ctrl: DualStageControl, regime: str, channel: str, *, discrete: bool = False,
+                 fs: float | None = None, delay: bool = False, f_range: tuple[float, float] = (0.1, 5000.0),
+                 n: int = 20000):
+    """Margins and SISO closed-loop stability of one loop ``L_i = C_i G_ii`` (one row of :func:`analyze_loops`).
+
+    Parameters
+    ----------
+    ctrl : DualStageControl
+        Plant and controllers (:func:`build_control`).
+    regime : {"stiction", "sliding"}
+    channel : {"yaw", "pitch", "translation"}
+    discrete, fs, delay, f_range, n
+        As :func:`analyze_loops` (``fs`` [Hz], ``f_range`` [Hz]).
+
+    Returns
+    -------
+    (LoopMargins, bool)
+        :func:`stagelab.control.loop_margins` of the loop and whether its closed loop is stable.
+    """
+    if channel not in MODE_NAMES:
+        raise StageConfigError(f"expected a channel {', '.join(MODE_NAMES)}, received {channel!r}", key="channel")
+    fsd = float(ctrl.fs if fs is None else fs) if discrete else None
+    md, i = ctrl.regime(regime), MODE_NAMES.index(channel)
+    c = ctrl.controllers[i]
+    P = _plant_callable(md, i, fsd)
+    if fsd is None:
+        Cf = c.frequency_response
+        csys = to_control(c)
+        Ap, Bp, Cp = md.channel_ss(i)
+    else:
+        dc = c.discretize(fsd, delay=delay)
+        Cf = dc.frequency_response
+        csys = to_control(dc)
+        A, B, Cp = md.channel_ss(i)
+        Ap, Bp = zoh(A, B, 1.0 / fsd)
+    margins = loop_margins(lambda f: Cf(f) * P(f), f_min=f_range[0], f_max=f_range[1], n=n, fs=fsd)
+    return margins, _stable(_siso_closed_loop_poles(Ap, Bp, Cp, csys), fsd is not None)
+
+
+def mimo_stable(ctrl: DualStageControl, regime: str, *, discrete: bool = False, fs: float | None = None,
+                delay: bool = False) -> bool:
+    """Closed-loop stability of ``regime`` with the full coupled ``D'`` (:func:`mimo_closed_loop_poles`)."""
+    fsd = float(ctrl.fs if fs is None else fs) if discrete else None
+    return _stable(mimo_closed_loop_poles(ctrl.regime(regime), ctrl.controllers, fsd, delay), fsd is not None)
+
+
 def analyze_loops(
     ctrl: DualStageControl,
     *,
@@ -380,33 +428,20 @@ def analyze_loops(
 
     Each channel loop is ``L_i = C_i G_ii`` with the diagonal decoupled plant
     ``G_ii = 1/(s^2 + D'_ii s + omega_i^2)`` (Eq. (27)); margins from
-    frequency-response data (:func:`stagelab.control.loop_margins`). With
-    ``discrete=True`` the plant is ZOH-sampled and the controllers are the
-    Tustin discretisations at ``fs``. MIMO stability uses the full coupled
-    ``D'``. ``fs`` [Hz]: the controller's own (``ctrl.fs``) if None.
+    frequency-response data (:func:`stagelab.control.loop_margins`), one loop
+    by :func:`channel_loop`. With ``discrete=True`` the plant is ZOH-sampled
+    and the controllers are the Tustin discretisations at ``fs``. MIMO
+    stability (:func:`mimo_stable`) uses the full coupled ``D'``. ``fs`` [Hz]:
+    the controller's own (``ctrl.fs``) if None.
     """
     fsd = float(ctrl.fs if fs is None else fs) if discrete else None
+    opts = {"discrete": discrete, "fs": fs, "delay": delay}
     margins, siso, mimo = {}, {}, {}
     for reg in ("stiction", "sliding"):
-        md = ctrl.regime(reg)
         margins[reg], siso[reg] = {}, {}
-        for i, ch in enumerate(ctrl.channels):
-            c = ctrl.controllers[i]
-            P = _plant_callable(md, i, fsd)
-            if fsd is None:
-                Cf = c.frequency_response
-                csys = to_control(c)
-                Ap, Bp, Cp = md.channel_ss(i)
-            else:
-                dc = c.discretize(fsd, delay=delay)
-                Cf = dc.frequency_response
-                csys = to_control(dc)
-                A, B, Cp = md.channel_ss(i)
-                Ap, Bp = zoh(A, B, 1.0 / fsd)
-            margins[reg][ch] = loop_margins(lambda f, Cf=Cf, P=P: Cf(f) * P(f), f_min=f_range[0],
-                                            f_max=f_range[1], n=n, fs=fsd)
-            siso[reg][ch] = _stable(_siso_closed_loop_poles(Ap, Bp, Cp, csys), fsd is not None)
-        mimo[reg] = _stable(mimo_closed_loop_poles(md, ctrl.controllers, fsd, delay), fsd is not None)
+        for ch in ctrl.channels:
+            margins[reg][ch], siso[reg][ch] = channel_loop(ctrl, reg, ch, f_range=f_range, n=n, **opts)
+        mimo[reg] = mimo_stable(ctrl, reg, **opts)
     return LoopAnalysis(margins, siso, mimo, discrete, fsd, delay)
 
 

@@ -13,6 +13,7 @@ import tempfile
 import threading
 import time
 import traceback
+from html import escape
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
@@ -28,6 +29,7 @@ __all__ = [
     "ErrorBoard",
     "ErrorPane",
     "cli_text",
+    "cli_number",
     "CommandPane",
     "Job",
     "upload_to_file",
@@ -77,8 +79,6 @@ class ErrorPane(pn.pane.HTML):
 
     def show(self, line: str) -> None:
         """Show ``line`` (hide the pane if empty)."""
-        from html import escape
-
         self.text = line
         self.object = (f'<div style="color:#842029;background:#f8d7da;border:1px solid #f5c2c7;border-radius:4px;'
                        f'padding:3px 8px;font-family:monospace;font-size:12px">{escape(line)}</div>') if line else ""
@@ -149,6 +149,12 @@ def cli_text(*commands: Sequence[str], notes: Sequence[str] = ()) -> str:
     return "\n".join(lines)
 
 
+def cli_number(value: float) -> str:
+    """A number for a command line: short (``0.7``, ``4e+04``) where that reads back exactly, else in full."""
+    short = f"{float(value):g}"
+    return short if float(short) == float(value) else repr(float(value))
+
+
 class CommandPane:
     """A text pane showing the CLI command(s) that repeat what is on screen."""
 
@@ -169,7 +175,6 @@ def html_table(rows: Sequence[Sequence[Any]], header: Sequence[str], keys: Seque
     ``keys[i]`` tags the cell ``key_column`` of row ``i`` with ``data-key`` so
     that a test or a script can read it.
     """
-    from html import escape
 
     head = "".join(f"<th>{escape(h)}</th>" for h in header)
     body = []

@@ -29,7 +29,8 @@ from stagelab.lmstage import FORMULATIONS, NUMERICS, PA_MODELS, LMStage, YawMode
 from stagelab.plots.lmstage import yaw_response_figure
 from stagelab.units import parse_quantity
 
-from stagelab.app.common import CommandPane, ErrorBoard, ErrorPane, Job, cli_text, defer, error_line, fmt, html_table, stage_select, upload_to_file
+from stagelab.app.common import (CommandPane, ErrorBoard, ErrorPane, Job, cli_number, cli_text, defer, error_line, fmt,
+                                 html_table, stage_select, upload_to_file)
 
 __all__ = ["LMStagePage", "MAP_OFFSETS"]
 
@@ -171,7 +172,7 @@ class LMStagePage:
         args = ["stagelab", "yaw", self.stage_arg]
         for key in ("fo", "cm", "cs", "mu"):
             if s.get(key) is not None:
-                args += [_OPTIONS[key], f"{s[key]!r}"]
+                args += [_OPTIONS[key], cli_number(s[key])]
         if (self.pa.value or "").strip():
             args += ["--pa", self.pa.value.strip()]
         if (self.damping.value or "").strip():

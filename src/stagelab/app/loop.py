@@ -4,12 +4,16 @@ Per channel: the PID gains of Eq. (31), or an (fc, PM) target tuned by
 :func:`stagelab.dualstage.control.controller.tune_control` on a regime, and the
 notch table of Eq. (32). The page shows the Bode plot of L, S = 1/(1 + L) and
 T = L/(1 + L) (from :func:`~stagelab.dualstage.control.controller.bode_data`)
-and the margins table of ``stagelab dualstage loop``
-(:func:`~stagelab.dualstage.control.controller.analyze_loops`); runs a short
-closed-loop simulation (:func:`stagelab.dualstage.sim.simulate.simulate`);
-downloads the controller file and the C header (:func:`stagelab.control.write_json`,
-:func:`stagelab.control.write_c_header` of
-:func:`~stagelab.dualstage.control.controller.export_document`).
+and the margins table of ``stagelab dualstage loop``, one loop at a time
+(:func:`~stagelab.dualstage.control.controller.channel_loop`: a change of one
+channel recomputes that channel's two loops, then the MIMO check
+:func:`~stagelab.dualstage.control.controller.mimo_stable`); runs a short
+closed-loop simulation as ``stagelab dualstage simulate --static`` does
+(:func:`stagelab.dualstage.sim.simulate.simulate`); downloads the controller
+file (:func:`~stagelab.dualstage.control.spec.write_controller`, read back by
+``--controller``), and the export document and C header of ``stagelab dualstage
+export`` (:func:`~stagelab.dualstage.control.controller.export_document`,
+:func:`stagelab.control.write_json`, :func:`stagelab.control.write_c_header`).
 """
 
 from __future__ import annotations
@@ -29,25 +33,27 @@ from bokeh.plotting import figure as bokeh_figure
 
 from stagelab.control import PID, Controller, Notch, write_c_header, write_json
 from stagelab.dualstage.control.controller import (
-    analyze_loops,
+    LoopAnalysis,
     bode_data,
     build_control,
+    channel_loop,
     export_document,
+    mimo_stable,
     tune_control,
 )
 from stagelab.dualstage.control.modal import MODE_NAMES
-from stagelab.dualstage.control.spec import ControllerSpec, read_controller
+from stagelab.dualstage.control.spec import REGIME_NAMES, ControllerSpec, read_controller, write_controller
 from stagelab.config import load_stage
 from stagelab.dualstage import load
 from stagelab.dualstage.params import DualStage
-from stagelab.dualstage.sim import trajectories
 from stagelab.dualstage.sim.controller_setup import control_setup
-from stagelab.dualstage.sim.settings import SimSettings
-from stagelab.dualstage.sim.simulate import simulate
+from stagelab.dualstage.sim.settings import SimCase, SimSettings
+from stagelab.dualstage.sim.simulate import load_disturbances, simulate
 from stagelab.errors import StageConfigError
 from stagelab.units import parse_quantity
 
-from stagelab.app.common import CommandPane, ErrorBoard, Job, cli_text, defer, fmt, html_table, stage_select, upload_to_file
+from stagelab.app.common import (CommandPane, ErrorBoard, Job, cli_number, cli_text, defer, fmt, html_table,
+                                 stage_select, upload_to_file)
 
 __all__ = ["LoopPage", "ChannelDesign"]
 
@@ -59,6 +65,12 @@ _KEYS = {"pid": "gains", "pid.kp": "gains", "pid.ki": "gains", "pid.kd": "gains"
 DEFAULT_CONTROLLER_STAGE = "pechgraber2025"
 
 _COLORS = {"L": "#1f77b4", "S": "#d62728", "T": "#2ca02c"}
+
+#: File names of the downloads, as the command pane names them.
+CONTROLLER_FILE, EXPORT_FILE, HEADER_FILE = "controller.toml", "controller.json", "controller.h"
+
+#: Name and description of a controller designed on the page (its controller file says so).
+_APP_CONTROLLER = ("stagelab-app", "per-channel PID gains and notches as designed in stagelab app")
 
 
 @dataclass
@@ -112,24 +124,31 @@ class LoopPage:
         self.delay = pn.widgets.Checkbox(name="one-sample delay", value=False)
         self.static = pn.widgets.TextInput(name="static hold", value="0.3 s", width=100)
         self.sim_button = pn.widgets.Button(name="simulate closed loop", button_type="primary", width=200)
-        self.json_download = pn.widgets.FileDownload(callback=self._controller_json, filename="controller.json",
-                                                     label="controller file (.json)", button_type="success", width=220)
-        self.header_download = pn.widgets.FileDownload(callback=self._controller_header, filename="controller.h",
-                                                       label="C header (.h)", button_type="success", width=220)
+        self.toml_download = pn.widgets.FileDownload(callback=self._controller_toml, filename=CONTROLLER_FILE,
+                                                     label="controller file (.toml)", button_type="success", width=180)
+        self.json_download = pn.widgets.FileDownload(callback=self._controller_json, filename=EXPORT_FILE,
+                                                     label="export (.json)", button_type="success", width=150)
+        self.header_download = pn.widgets.FileDownload(callback=self._controller_header, filename=HEADER_FILE,
+                                                       label="C header (.h)", button_type="success", width=150)
         self.errors = ErrorBoard(_KEYS, ["stage", "gains", "target", "notches", "discrete", "simulation"])
         self.cli = CommandPane()
         self.margins = pn.pane.HTML("", margin=(0, 10))
         self.sim_job = Job("closed-loop simulation")
         self.margins_job = Job("margins").hide_progress()
+        self.mimo_job = Job("MIMO check").hide_progress()
+        self.loops: dict = {}  # (regime, channel) -> (controller, options, LoopMargins, SISO stable)
+        self.mimo: tuple | None = None  # (controllers, options, {regime: stable})
         self.sim_out = pn.pane.HTML("", margin=(0, 10))
         self.sources = {k: ColumnDataSource({"f": [], "mag": [], "phase": []}) for k in ("L", "S", "T")}
         self.bode = pn.pane.Bokeh(self._bode_figure(), margin=(0, 10))
         self.stage_arg = first
         self.stage: DualStage | None = None
+        self.doc = None
+        self.own_controller = True
         self.designs = self._designs()
         self.ctrl = None
         self.analysis = None
-        self.sim_cli: str = ""
+        self.sim_args: list[str] = []
         self.timings: dict[str, float] = {}
         self._loading = False
         self.load(first)
@@ -153,14 +172,15 @@ class LoopPage:
         """Load a dual stage and start from its own controller (Table 1's of the bundled stage if it has none)."""
         try:
             doc = load_stage(stage)
-            self.stage = load(doc)
+            st = load(doc)
             own = "controller" in doc.data
-            self.spec = read_controller(doc if own else DEFAULT_CONTROLLER_STAGE)
-            if not own:
-                self.spec = self.spec.with_design(self.stage)
+            spec = read_controller(doc if own else DEFAULT_CONTROLLER_STAGE)
+            self.spec = spec if own else spec.with_design(st)
         except Exception as exc:
             self.errors.show(exc, "stage")
             return
+        self.doc, self.stage, self.own_controller = doc, st, own
+        self.loops, self.mimo = {}, None
         self.stage_arg = label or str(stage)
         self.designs = self._designs()
         self.show_channel()
@@ -323,7 +343,12 @@ class LoopPage:
         self.timings["bode_cpu_s"] = time.process_time() - cpu
 
     def update_margins(self) -> None:
-        """The loop table of ``stagelab dualstage loop`` for the controllers on screen (in the background)."""
+        """The loop table of ``stagelab dualstage loop``, in the background: only the loops whose controller changed.
+
+        A change of one channel recomputes its two loops (stiction and sliding,
+        :func:`channel_loop`); the table shows them at once, then the MIMO check
+        of both regimes (:func:`mimo_stable`) follows.
+        """
         if self.ctrl is None:
             return
         try:
@@ -332,22 +357,64 @@ class LoopPage:
             self.errors.show(exc, "discrete")
             return
         ctrl, started = self.ctrl, time.perf_counter()
+        todo = [(reg, ch, c) for reg in REGIME_NAMES for ch, c in zip(MODE_NAMES, ctrl.controllers)
+                if self.loops.get((reg, ch), (None, None))[:2] != (c, opts)]
 
-        def done(analysis) -> None:
-            self.show_margins(analysis)
+        def work() -> dict:
+            return {(reg, ch): (c, opts, *channel_loop(ctrl, reg, ch, **opts)) for reg, ch, c in todo}
+
+        def done(loops: dict) -> None:
+            self.loops.update(loops)
             self.timings["margins_s"] = time.perf_counter() - started
+            self.timings["margins_loops"] = len(loops)
+            self.show_margins(self.loop_analysis())
+            self.update_mimo()
 
-        self.margins_job.request(lambda: analyze_loops(ctrl, discrete=opts["discrete"], fs=opts["fs"],
-                                                       delay=opts["delay"]), done, lambda exc: self.errors.show(exc))
+        self.margins_job.request(work, done, lambda exc: self.errors.show(exc))
 
-    def show_margins(self, analysis) -> None:
+    def update_mimo(self) -> None:
+        """The MIMO closed-loop check of both regimes (full coupled D') for the controllers on screen."""
+        ctrl, opts, started = self.ctrl, self._discrete(), time.perf_counter()
+        if self.mimo is not None and self.mimo[:2] == (ctrl.controllers, opts):
+            return
+
+        def done(stable: dict) -> None:
+            self.mimo = (ctrl.controllers, opts, stable)
+            self.timings["mimo_s"] = time.perf_counter() - started
+            self.show_margins(self.loop_analysis())
+
+        self.mimo_job.request(lambda: {reg: mimo_stable(ctrl, reg, **opts) for reg in REGIME_NAMES}, done,
+                              lambda exc: self.errors.show(exc))
+
+    def loop_analysis(self) -> LoopAnalysis | None:
+        """The loop table of the controllers on screen from the loops computed so far (None if one is missing).
+
+        The MIMO entries are those of the controllers on screen, or empty while their check runs.
+        """
+        ctrl, opts = self.ctrl, self._discrete()
+        margins: dict = {reg: {} for reg in REGIME_NAMES}
+        siso: dict = {reg: {} for reg in REGIME_NAMES}
+        for reg in REGIME_NAMES:
+            for ch, c in zip(MODE_NAMES, ctrl.controllers):
+                entry = self.loops.get((reg, ch))
+                if entry is None or entry[:2] != (c, opts):
+                    return None
+                margins[reg][ch], siso[reg][ch] = entry[2], entry[3]
+        current = self.mimo is not None and self.mimo[:2] == (ctrl.controllers, opts)
+        fsd = float(opts["fs"]) if opts["discrete"] else None
+        return LoopAnalysis(margins, siso, dict(self.mimo[2]) if current else {}, opts["discrete"], fsd,
+                            opts["delay"])
+
+    def show_margins(self, analysis: LoopAnalysis | None) -> None:
         """Render a :class:`~stagelab.dualstage.control.controller.LoopAnalysis` as the CLI's table."""
+        if analysis is None:  # a newer change is being computed
+            return
         self.analysis = analysis
         rows = [(r["regime"], r["channel"], r["crossover_hz"], r["phase_margin_deg"], r["gain_margin_db"],
                  r["modulus_margin"], "yes" if r["stable"] else "NO") for r in analysis.rows()]
         table = html_table(rows, ["regime", "channel", "crossover [Hz]", "PM [deg]", "GM [dB]", "modulus margin",
                                   "stable"], keys=[f"pm_{r[0]}_{r[1]}" for r in rows], key_column=3)
-        mimo = "stable" if analysis.all_mimo_stable else "UNSTABLE"
+        mimo = ("stable" if analysis.all_mimo_stable else "UNSTABLE") if analysis.mimo_stable else "computing ..."
         self.margins.object = table + f"<p>MIMO closed loop with the full coupled D': <b>{mimo}</b></p>"
 
     def displayed_pm(self, regime: str, channel: str) -> str:
@@ -355,90 +422,120 @@ class LoopPage:
         return fmt(self.analysis.margins[regime][channel].phase_margin_deg)
 
     # ------------------------------------------------------------------ CLI line
-    def cli_command(self) -> str:
-        """The commands that repeat the page (as close as the CLI allows)."""
-        opts = self._discrete()
-        tail = (["--discrete", "--fs", f"{opts['fs']:g}"] + (["--delay"] if opts["delay"] else [])) if opts["discrete"] else []
+    def modified(self) -> bool:
+        """The controllers on screen differ from the stage's own (gains, notches or a target)."""
+        return any(d.mode != "gains" or d.controller() != c for d, c in zip(self.designs.values(), self.spec.channels))
+
+    def controller_spec(self) -> ControllerSpec:
+        """The controller on screen as a controller file holds it (the stage's own while unchanged)."""
+        if not self.modified():
+            return self.spec
+        name, description = _APP_CONTROLLER
+        return self.spec.with_channels(self.controllers(), name=name, description=description, reference="")
+
+    def _tune_line(self, tail: list[str]) -> list[str] | None:
+        """``stagelab dualstage tune ... --out controller.toml`` when every channel follows one target, else None."""
         d = list(self.designs.values())
-        own = self.spec.channels
-        table1 = all(x.mode == "gains" and x.pid == c.pid and tuple(x.notches) == c.notches for x, c in zip(d, own))
-        same_target = all(x.mode == "targets" and (x.fc, x.pm, x.on) == (d[0].fc, d[0].pm, d[0].on) for x in d)
-        notches_same = all(tuple(x.notches) == tuple(d[0].notches) for x in d)
-        notes: list[str] = []
-        if table1:
-            cmds = [["stagelab", "dualstage", "loop", self.stage_arg, *tail]]
-            export = ["stagelab", "dualstage", "export", self.stage_arg, "--out", "controller.json"]
-        elif same_target and notches_same and tuple(d[0].notches) in (own[0].notches, ()):
-            nn = ["--no-notches"] if not d[0].notches else []
-            cmds = [["stagelab", "dualstage", "tune", self.stage_arg, "--fc", f"{d[0].fc:g}", "--pm", f"{d[0].pm:g}",
-                     "--on", d[0].on, *nn, *tail]]
-            export = ["stagelab", "dualstage", "export", self.stage_arg, "--out", "controller.json",
-                      "--fc", f"{d[0].fc:g}", "--pm", f"{d[0].pm:g}"]
-            if d[0].on != "unit-mass" or nn:
-                notes.append("export --fc tunes on the unit mass with Table 1's notches; "
-                             "the downloaded controller file holds the controller on screen")
-        else:
-            cmds = [["stagelab", "dualstage", "loop", self.stage_arg, *tail]]
-            export = ["stagelab", "dualstage", "export", self.stage_arg, "--out", "controller.json"]
-            notes.append("per-channel gains and notches as on screen: no CLI option takes them; "
-                         "the downloaded controller file (.json) holds them")
-        if opts["fs"] != self.spec.fs or opts["delay"]:
-            export += ["--fs", f"{opts['fs']:g}"] + (["--delay"] if opts["delay"] else [])
-        text = cli_text(*cmds, export, notes=notes)
-        return text + ("\n" + self.sim_cli if self.sim_cli else "")
+        one = all(x.mode == "targets" and (x.fc, x.pm, x.on) == (d[0].fc, d[0].pm, d[0].on) for x in d)
+        notches = {tuple(x.notches) for x in d}
+        own = {c.notches for c in self.spec.channels}
+        if not one or len(notches) != 1 or not (notches == own or notches == {()}):
+            return None
+        nn = ["--no-notches"] if notches == {()} else []
+        return ["stagelab", "dualstage", "tune", self.stage_arg, "--fc", cli_number(d[0].fc), "--pm",
+                cli_number(d[0].pm), "--on", d[0].on, *nn, *tail, "--out", CONTROLLER_FILE]
+
+    def cli_command(self) -> str:
+        """The commands that repeat the page: the loop table, the exports, the simulation.
+
+        A controller designed on the page is the controller file of the download
+        (``controller.toml``), given to each command with ``--controller``; where
+        one ``tune`` gives the same controller, that line writes the file.
+        """
+        opts = self._discrete()
+        delay = ["--delay"] if opts["delay"] else []
+        tail = ["--discrete", "--fs", cli_number(opts["fs"]), *delay] if opts["discrete"] else []
+        ctrl = ["--controller", CONTROLLER_FILE] if self.modified() else []
+        fs = (["--fs", cli_number(opts["fs"])] if opts["fs"] != self.spec.fs else []) + delay
+        export = ["stagelab", "dualstage", "export", self.stage_arg, *ctrl, *fs]
+        cmds, head = [], ""
+        if ctrl:
+            tune_line = self._tune_line(tail)
+            head = (f"# {CONTROLLER_FILE}: the 'controller file (.toml)' download"
+                    + (" (or written by the tune line)" if tune_line else "") + "\n")
+            if tune_line:
+                cmds.append(tune_line)
+        cmds += [["stagelab", "dualstage", "loop", self.stage_arg, *ctrl, *tail],
+                 [*export, "--out", EXPORT_FILE], [*export, "--format", "c", "--out", HEADER_FILE]]
+        if self.sim_args:
+            cmds.append(["stagelab", "dualstage", "simulate", self.stage_arg, *ctrl, *self.sim_args])
+        return head + cli_text(*cmds)
 
     # ------------------------------------------------------------------ simulation
+    def simulation_case(self) -> SimCase:
+        """The static hold of ``stagelab dualstage simulate --static`` for the duration on screen."""
+        return SimCase(trajectory="static", duration=parse_quantity(self.static.value, "s", "--static"))
+
     def run_simulation(self) -> None:
-        """A short static hold of the closed loop at 10 kHz in the background; shows eps_m."""
+        """The closed loop of ``stagelab dualstage simulate --static`` (calibrated disturbances, seed 0), off the loop."""
         try:
-            duration = parse_quantity(self.static.value, "s", "--static")
-            traj = trajectories.static(duration, t_settle=0.2)
-            setup = control_setup(self.stage, controller=self.spec, controllers=self.controllers())
+            case = self.simulation_case()
+            setup = control_setup(self.stage, controller=self.controller_spec())
+            traj = case.build_trajectory(setup)
         except Exception as exc:
             self.errors.show(exc, "simulation")
             return
-        stage = self.stage
-        self.sim_job.start(lambda: simulate(stage, traj, control=setup, settings=SimSettings()).summary(),
-                           self._sim_done, lambda exc: self.errors.show(exc, "simulation"))
+        stage, dset = self.stage, load_disturbances(self.doc)
+        args = ["--static", self.static.value.replace(" ", "")]
+        self.sim_job.start(lambda: simulate(stage, traj, disturbances=dset, seed=case.seed, control=setup,
+                                            settings=SimSettings(fs=setup.fs)).summary(),
+                           lambda summ: self._sim_done(summ, args), lambda exc: self.errors.show(exc, "simulation"))
 
-    def _sim_done(self, summ: dict) -> None:
+    def _sim_done(self, summ: dict, args: list[str]) -> None:
         rows = [("eps_m rms, Eq. (35) as printed", summ["eps_m_rms"] * 1e6, "um"),
                 ("static rms", summ["eps_m_rms"] * 1e9, "nm"),
                 ("peak max_x |Delta y_m|", summ["peak_abs"] * 1e6, "um"),
                 ("controller samples", summ["steps"], "")]
         self.sim_out.object = html_table(rows, ["closed loop (static hold)", "value", "unit"],
                                          ["eps_m_rms_um", "static_rms_nm", "peak_error_um", None])
-        self.sim_cli = cli_text(["stagelab", "dualstage", "simulate", self.stage_arg, "--static",
-                                 self.static.value.replace(" ", "")])
+        self.sim_args = args
         self.cli.set(self.cli_command())
 
     # ------------------------------------------------------------------ downloads
+    def export_label(self) -> str:
+        """How ``stagelab dualstage export`` names the controller of the command pane (its document's meta)."""
+        spec = self.controller_spec()
+        if self.modified():
+            return f"controller {spec.name!r} of {CONTROLLER_FILE}"
+        if self.own_controller:
+            return f"controller {spec.name!r}"
+        return f"controller {spec.name!r} of {DEFAULT_CONTROLLER_STAGE} (the stage file has none)"
+
     def export(self) -> dict:
-        """The controller document on screen (:func:`export_document`)."""
+        """The document of ``stagelab dualstage export`` for the controller on screen (:func:`export_document`)."""
         opts = self._discrete()
-        ctrl = build_control(self.stage, self.spec, controllers=self.controllers())
-        doc = export_document(ctrl, opts["fs"], delay=opts["delay"])
-        doc["meta"]["controller"] = "stagelab app: per-channel controllers as designed on screen"
+        spec = self.controller_spec()
+        doc = export_document(build_control(self.stage, spec), opts["fs"], delay=opts["delay"])
+        doc["meta"]["controller"] = self.export_label()
         return doc
 
     def _written(self, write, name: str) -> io.BytesIO:
-        with tempfile.TemporaryDirectory(prefix="stagelab-app-") as tmp:
-            path = write(Path(tmp) / name, self.export())
-            return io.BytesIO(Path(path).read_bytes())
+        try:
+            with tempfile.TemporaryDirectory(prefix="stagelab-app-") as tmp:
+                path = write(Path(tmp) / name)
+                return io.BytesIO(Path(path).read_bytes())
+        except Exception as exc:
+            self.errors.show(exc)
+            raise
+
+    def _controller_toml(self) -> io.BytesIO:
+        return self._written(lambda p: write_controller(p, self.controller_spec()), CONTROLLER_FILE)
 
     def _controller_json(self) -> io.BytesIO:
-        try:
-            return self._written(write_json, "controller.json")
-        except Exception as exc:
-            self.errors.show(exc)
-            raise
+        return self._written(lambda p: write_json(p, self.export()), EXPORT_FILE)
 
     def _controller_header(self) -> io.BytesIO:
-        try:
-            return self._written(lambda p, doc: write_c_header(p, doc, prefix="stagelab_ds"), "controller.h")
-        except Exception as exc:
-            self.errors.show(exc)
-            raise
+        return self._written(lambda p: write_c_header(p, self.export(), prefix="stagelab_ds"), HEADER_FILE)
 
     # ------------------------------------------------------------------ layout
     def _bode_figure(self):
@@ -472,7 +569,7 @@ class LoopPage:
             e.beside("discrete", pn.Row(self.discrete, self.fs, self.delay)),
             "### Closed loop",
             e.beside("simulation", pn.Row(self.static, self.sim_button)), self.sim_job.panel, self.sim_out,
-            pn.Row(self.json_download, self.header_download),
+            pn.Row(self.toml_download, self.json_download, self.header_download),
             width=560,
         )
         results = pn.Column(e.page, "### Bode of L, S, T", self.bode, "### Margins (stagelab dualstage loop)",

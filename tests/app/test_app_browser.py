@@ -110,7 +110,7 @@ def test_loop_page_shows_the_phase_margin_of_loop_margins_for_a_new_gain(page, b
     expected = f"{m.phase_margin_deg:.4g}"
     assert _value(page, "pm_stiction_yaw") != expected
     _set(page, "kp", "40000")
-    page.get_by_text("no CLI option takes them").wait_for(timeout=TIMEOUT_MS)
+    page.get_by_text("stagelab dualstage loop pechgraber2025 --controller controller.toml").wait_for(timeout=TIMEOUT_MS)
     sync_api.expect(page.locator('[data-key="pm_stiction_yaw"]')).to_have_text(expected, timeout=TIMEOUT_MS)
     _shot(page, "app-loop.png", tmp_path)
 

@@ -17,6 +17,7 @@ from stagelab.app.lmstage import LMStagePage  # noqa: E402
 from stagelab.app.loop import LoopPage  # noqa: E402
 from stagelab.control import loop_margins  # noqa: E402
 from stagelab.control import read_json  # noqa: E402
+from stagelab.dualstage.control.spec import read_controller  # noqa: E402
 from stagelab.errors import StageConfigError  # noqa: E402
 from stagelab.lmstage import load, simulate  # noqa: E402
 
@@ -88,7 +89,7 @@ def test_loop_pid_gain_change_shows_the_phase_margin_of_loop_margins(loop_page):
     m = loop_margins(lambda f: c.frequency_response(f) * md.channel_response(0, f), f_min=0.1, f_max=5000.0, n=20000)
     assert loop_page.displayed_pm("stiction", "yaw") == f"{m.phase_margin_deg:.4g}"
     assert f'data-key="pm_stiction_yaw">{m.phase_margin_deg:.4g}<' in loop_page.margins.object
-    assert "no CLI option takes them" in loop_page.cli.text
+    assert "stagelab dualstage loop pechgraber2025 --controller controller.toml\n" in loop_page.cli.text
     assert loop_page.sources["L"].data["f"].size > 100
     loop_page.kp.value = 5.6e4
     assert loop_page.cli.text.startswith("stagelab dualstage loop pechgraber2025\n")
@@ -122,6 +123,9 @@ def test_loop_targets_tune_the_channel_and_downloads_are_the_export_document(loo
     doc = read_json(path)
     assert set(doc["channels"]) == {"yaw", "pitch", "translation"}
     assert b"stagelab_ds" in loop_page._controller_header().getvalue()
+    toml = tmp_path / "controller.toml"
+    toml.write_bytes(loop_page._controller_toml().getvalue())
+    assert read_controller(toml).channels == loop_page.controllers()
     loop_page.mode.value = "gains"
 
 

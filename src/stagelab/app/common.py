@@ -37,6 +37,7 @@ __all__ = [
     "stage_select",
     "html_table",
     "defer",
+    "Debounced",
 ]
 
 
@@ -207,6 +208,48 @@ def defer(func: Callable[[], None]) -> None:
         pn.state.curdoc.add_next_tick_callback(func)
     else:
         func()
+
+
+class Debounced:
+    """``func`` run once the controls have been still for ``delay_ms`` (at once without a server).
+
+    For what follows the numbers (figures, maps): a burst of changes updates
+    the numbers each time and these once, after the last change.
+
+    Parameters
+    ----------
+    func : callable
+        What to run (on the page's event loop).
+    delay_ms : int
+        Quiet time after the last call [ms].
+    """
+
+    def __init__(self, func: Callable[[], None], delay_ms: int = 300) -> None:
+        self.func = func
+        self.delay_ms = int(delay_ms)
+        self._doc = None
+        self._handle = None
+
+    def __call__(self) -> None:
+        if not _in_server():
+            self.func()
+            return
+        self._doc = pn.state.curdoc
+        self.cancel()
+        self._handle = self._doc.add_timeout_callback(self._run, self.delay_ms)
+
+    def cancel(self) -> None:
+        """Drop the pending run, if any."""
+        if self._handle is not None and self._doc is not None:
+            try:
+                self._doc.remove_timeout_callback(self._handle)
+            except ValueError:  # it ran already
+                pass
+        self._handle = None
+
+    def _run(self) -> None:
+        self._handle = None
+        self.func()
 
 
 class Job:

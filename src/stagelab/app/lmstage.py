@@ -3,7 +3,7 @@
 Controls named as the options of ``stagelab yaw`` (FO, CM, CS, PA, mu,
 damping, formulation, numerics, pa-model, point); on every change the page
 calls :func:`stagelab.lmstage.simulate` as the command does and shows its
-numbers, then the yaw response (:func:`stagelab.plots.lmstage.yaw_response_figure`)
+numbers; once the controls are still for a moment, the yaw response (:func:`stagelab.plots.lmstage.yaw_response_figure`)
 and a CM x CS map of the converged yaw around the design (one batched call of
 :func:`stagelab.lmstage.yaw_metrics`). A button runs the balancing-weight
 design (:func:`stagelab.lmstage.design.optimise`).
@@ -25,17 +25,21 @@ from bokeh.plotting import figure as bokeh_figure
 from stagelab.errors import StageConfigError
 from stagelab.lmstage.design import optimise, space_from_table
 from stagelab.lmstage.metrics import abbe_error, error_blocks, point_names, point_y, yaw_error
-from stagelab.lmstage import FORMULATIONS, NUMERICS, PA_MODELS, LMStage, YawModel, YawResult, load, simulate, yaw_metrics
+from stagelab.lmstage import (FORMULATIONS, NUMERICS, PA_MODELS, LMStage, Numerics, YawModel, YawResult, load, simulate,
+                             yaw_metrics)
 from stagelab.plots.lmstage import yaw_response_figure
 from stagelab.units import parse_quantity
 
-from stagelab.app.common import (CommandPane, ErrorBoard, ErrorPane, Job, cli_number, cli_text, defer, error_line, fmt,
-                                 html_table, stage_select, upload_to_file)
+from stagelab.app.common import (CommandPane, Debounced, ErrorBoard, ErrorPane, Job, cli_number, cli_text, error_line,
+                                 fmt, html_table, stage_select, upload_to_file)
 
 __all__ = ["LMStagePage", "MAP_OFFSETS"]
 
 #: Offsets of the CM x CS map from the current design (fractions).
 MAP_OFFSETS = np.linspace(-0.3, 0.3, 7)
+
+#: Quiet time after the last change before the figure and the map are redrawn [ms].
+PLOTS_DELAY_MS = 250
 
 #: Error keys of the library / the CLI -> the control that shows them.
 _KEYS = {"fo": "FO", "--fo": "FO", "cm": "CM", "--cm": "CM", "cs": "CS", "--cs": "CS", "rails": "CS",
@@ -95,6 +99,7 @@ class LMStagePage:
         self.values: dict[str, Any] = {}
         self.timings: dict[str, float] = {}
         self._loading = False
+        self.plots_later = Debounced(self.update_plots, PLOTS_DELAY_MS)
         self.load(first)
         self.stage_select.param.watch(lambda e: self.load(e.new), "value")
         self.upload.param.watch(self._on_upload, "value")
@@ -199,7 +204,7 @@ class LMStagePage:
             raise
 
     def update(self) -> None:
-        """Recompute the numbers now, the figure and the map right after (see :func:`defer`)."""
+        """Recompute the numbers now; the figure and the map once the controls are still (:class:`Debounced`)."""
         if self.base is None:
             return
         started, cpu = time.perf_counter(), time.process_time()
@@ -221,25 +226,35 @@ class LMStagePage:
         self.cli.set(cli_text(self.cli_args()))
         self.timings["numbers_s"] = time.perf_counter() - started
         self.timings["numbers_cpu_s"] = time.process_time() - cpu
-        defer(self.update_plots)
+        self.plots_later()
 
     def rows(self, st: LMStage, res: YawResult, arm: float | None) -> list[tuple[str, Any, str, str | None]]:
         """``(quantity, value, unit, key)`` rows as ``stagelab yaw`` prints them."""
         b2, b4 = error_blocks(st)
+        drive = st.drive.mode if st.drive.mode == "open-loop" else \
+            f"servo, bandwidth {st.drive.bandwidth / (2 * math.pi):.3g} Hz"
         rows = [
-            ("FO / CM / CS", f"{st.fo:.3g} / {st.cm:.3g} / {st.cs:.3g}", "", "fo_cm_cs"),
-            ("formulation / numerics", f"{res.formulation} / {res.numerics}", "", None),
+            ("FO / CM / CS", f"{100 * st.fo:.3g} / {100 * st.cm:.3g} / {100 * st.cs:.3g}", "%", "fo_cm_cs"),
+            ("formulation / numerics", f"{self.formulation.value} / {self.numerics.value}", "", None),
             ("parallelism model", "physical (k PA on its block's lever arm)" if arm is None
              else f"paper (k PA on the moment arm w = {arm:.4g} m, Table 9's reading)", "", None),
+            ("drive", drive, "", None),
             (res.motion.yaw_label, res.yaw * 1e6, "urad", "yaw_urad"),
             ("settling time (band 0.1 urad)", res.settling_time * 1e3, "ms", "settling_ms"),
             (f"yaw error (x of block {b2} - block {b4})", float(yaw_error(st, res.yaw)) * 1e6, "um", "yaw_error_um"),
             ("Abbe error at the CM (vs drive line)", float(abbe_error(st, res.yaw, "cm")) * 1e6, "um", "abbe_cm_um"),
             ("peak |yaw|", float(np.abs(res.theta).max()) * 1e6, "urad", "peak_yaw_urad"),
         ]
+        if self.numerics.value == "cho2022":
+            scale = Numerics.coerce(self.numerics.value).damping_scale
+            rows.append(("damping as simulated (N s/mm read as N s/m)",
+                         ", ".join(f"{b.damping * scale:.3g}" for b in st.blocks), "N s/m", None))
         for name in self.points.value:
             rows.append((f"Abbe error at {name} (vs drive line)", float(abbe_error(st, res.yaw, name)) * 1e6, "um",
                          f"abbe_{name}_um"))
+        if self.base.study_tables:
+            rows.append(("stage-file tables not used by the yaw model", ", ".join(sorted(self.base.study_tables)), "",
+                         None))
         return rows
 
     def numbers_html(self, st: LMStage, res: YawResult, arm: float | None) -> str:

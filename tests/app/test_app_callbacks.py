@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+
 import pytest
 
 pn = pytest.importorskip("panel", reason="the app needs Panel (pip install stagelab[app])")
@@ -11,7 +15,7 @@ pytestmark = pytest.mark.filterwarnings("ignore:.*deprecated and will be removed
 
 from typer.testing import CliRunner  # noqa: E402
 
-from stagelab.app.common import ErrorBoard, cli_text, error_line, fmt  # noqa: E402
+from stagelab.app.common import ErrorBoard, cli_number, cli_text, error_line, fmt  # noqa: E402
 from stagelab.app.identify import IdentifyPage  # noqa: E402
 from stagelab.app.lmstage import LMStagePage  # noqa: E402
 from stagelab.app.loop import LoopPage  # noqa: E402
@@ -35,9 +39,19 @@ def loop_page() -> LoopPage:
 
 def test_error_line_reads_as_the_cli_prints_it():
     assert error_line(StageConfigError("expected a number, got 'x'", "--fo")) == "error: --fo: expected a number, got 'x'"
-    assert error_line(ValueError("bad\nvalue")) == "error: ValueError: bad value"
+    assert error_line(ValueError("bad\nvalue")) == ("error: internal error (ValueError: bad value); this is a bug in "
+                                                   "stagelab, please report it")
     assert fmt(0.55130879) == "0.5513" and fmt(float("nan")) == "-" and fmt(None) == "-"
     assert cli_text(["stagelab", "yaw", "my stage.toml"], notes=["n"]) == "stagelab yaw 'my stage.toml'\n# n"
+    assert cli_number(0.7) == "0.7" and cli_number(4.0e4) == "40000" and float(cli_number(0.1 + 0.2)) == 0.1 + 0.2
+
+
+def _shell(script: str, cwd) -> subprocess.CompletedProcess:
+    """Run the lines of a command pane in bash, stopping at the first failing one."""
+    run = subprocess.run(["bash", "-ec", script], cwd=cwd, capture_output=True, text=True, env=dict(os.environ),
+                         timeout=600)
+    assert run.returncode == 0, run.stdout + run.stderr
+    return run
 
 
 def test_error_board_puts_an_error_beside_the_control_its_key_names():
@@ -68,10 +82,15 @@ def test_lmstage_out_of_range_fo_shows_the_cli_error_beside_fo(lm_page):
     assert not lm_page.errors.panes["FO"].visible
 
 
-def test_lmstage_pa_with_the_wrong_unit_shows_the_error_beside_pa(lm_page):
-    lm_page.pa.value = "5 kg"
-    assert lm_page.errors.panes["PA"].visible and lm_page.errors.last.startswith("error: --pa: ")
-    lm_page.pa.value = ""
+@pytest.mark.parametrize("control, value, start", [
+    ("PA", "5 kg", "error: --pa: "),  # the wrong unit
+    ("damping", "1e300", "error: time step "),  # an error whose key names no control: beside the one changed
+])
+def test_lmstage_bad_pa_or_damping_shows_the_error_beside_it(lm_page, control, value, start):
+    widget = {"PA": lm_page.pa, "damping": lm_page.damping}[control]
+    widget.value = value
+    assert lm_page.errors.panes[control].visible and lm_page.errors.last.startswith(start)
+    widget.value = ""
     assert lm_page.errors.last is None
 
 
@@ -80,6 +99,30 @@ def test_lmstage_point_adds_its_abbe_error_and_the_cli_option(lm_page):
     assert 'data-key="abbe_centre_um"' in lm_page.numbers.object
     assert lm_page.cli.text.endswith("--point centre")
     lm_page.points.value = []
+
+
+def test_lmstage_command_pane_run_in_a_shell_prints_the_numbers_on_the_page(lm_page, tmp_path):
+    lm_page.fo.value, lm_page.points.value = 0.7, ["centre"]
+    _shell(lm_page.cli.text + " --json yaw.json", tmp_path)
+    doc = json.loads((tmp_path / "yaw.json").read_text())
+    for key, field in (("yaw_urad", "yaw_urad"), ("settling_ms", "settling_ms"), ("yaw_error_um", "yaw_error_um"),
+                       ("abbe_cm_um", "abbe_error_cm_um"), ("peak_yaw_urad", "peak_yaw_urad")):
+        assert lm_page.displayed(key) == fmt(doc[field]), key
+    assert lm_page.displayed("abbe_centre_um") == fmt(doc["abbe_error_um"]["centre"])
+    assert lm_page.displayed("fo_cm_cs") == "70 / 0 / 0"
+    lm_page.points.value = []
+
+
+def test_lmstage_malformed_stage_upload_shows_one_line_naming_the_file_and_the_page_goes_on(lm_page):
+    for data, start in ((b"kind = 'lmstage'\n[platform\n", "error: bad.toml is not valid TOML: "),
+                        (bytes(range(256)), "error: 'bad.toml' is a binary file")):
+        lm_page.upload.filename = "bad.toml"
+        lm_page.upload.value = data
+        line = lm_page.errors.last
+        assert lm_page.errors.panes["stage"].visible and line.startswith(start) and "\n" not in line
+        assert "stagelab-app-" not in line  # the private upload folder is not shown
+    lm_page.fo.value = 0.75
+    assert lm_page.errors.last is None and lm_page.stage_arg == "cho2022-no1"
 
 
 def test_loop_pid_gain_change_shows_the_phase_margin_of_loop_margins(loop_page):
@@ -93,6 +136,49 @@ def test_loop_pid_gain_change_shows_the_phase_margin_of_loop_margins(loop_page):
     assert loop_page.sources["L"].data["f"].size > 100
     loop_page.kp.value = 5.6e4
     assert loop_page.cli.text.startswith("stagelab dualstage loop pechgraber2025\n")
+
+
+def test_loop_gain_change_recomputes_only_that_channels_two_loops(loop_page):
+    loop_page.kp.value = 5.0e4
+    assert loop_page.timings["margins_loops"] == 2
+    loop_page.kp.value = 5.6e4
+
+
+def test_loop_command_pane_run_in_a_shell_reproduces_the_table_and_the_downloads(loop_page, tmp_path):
+    loop_page.kp.value = 4.0e4
+    (tmp_path / "controller.toml").write_bytes(loop_page._controller_toml().getvalue())
+    text = loop_page.cli.text
+    assert text.startswith("# controller.toml: the 'controller file (.toml)' download\n")
+    _shell("\n".join(line + " --json loop.json" if line.startswith("stagelab dualstage loop") else line
+                      for line in text.splitlines()), tmp_path)
+    doc = json.loads((tmp_path / "loop.json").read_text())
+    for row in loop_page.analysis.rows():
+        printed = doc[row["regime"]][row["channel"]]
+        assert loop_page.displayed_pm(row["regime"], row["channel"]) == fmt(printed["phase_margin_deg"])
+        assert fmt(row["crossover_hz"]) == fmt(printed["crossover_hz"])
+    assert doc["mimo_stable"] == loop_page.analysis.all_mimo_stable
+    assert (tmp_path / "controller.json").read_bytes() == loop_page._controller_json().getvalue()
+    assert (tmp_path / "controller.h").read_bytes() == loop_page._controller_header().getvalue()
+    loop_page.kp.value = 5.6e4
+    assert loop_page.cli.text.startswith("stagelab dualstage loop pechgraber2025\n")
+
+
+def test_loop_bad_values_show_their_error_beside_the_control(loop_page):
+    loop_page.kp.value = 1e308  # finite, valid for a PID, but no loop response left
+    assert loop_page.errors.panes["gains"].visible and loop_page.errors.last.startswith("error: loop: ")
+    loop_page.kp.value = 5.6e4
+    assert loop_page.errors.last is None
+    loop_page.mode.value = "targets"
+    loop_page.fc.value = None
+    assert loop_page.errors.panes["target"].visible
+    assert loop_page.errors.last == "error: --fc: expected a number, got an empty field"
+    loop_page.fc.value = 80.0
+    loop_page.mode.value = "gains"
+    loop_page.static.value = "1e9 s"
+    loop_page.run_simulation()
+    assert loop_page.errors.panes["simulation"].visible and loop_page.errors.last.startswith(
+        "error: --static: expected a static hold of at most 5 s on this page")
+    loop_page.static.value = "0.3 s"
 
 
 def test_loop_negative_gain_shows_the_pid_error_beside_the_gains(loop_page):
@@ -136,6 +222,19 @@ def test_identify_malformed_csv_shows_one_line_error_beside_the_upload():
     assert page.errors.panes["upload"].visible and "\n" not in line
     assert line.startswith("error: bad.csv, line 3") and "'foo'" in line
     assert page.record is None
+
+
+def test_identify_binary_and_wrong_column_uploads_show_the_readers_line():
+    page = IdentifyPage()
+    page.read_upload(bytes(range(256)) * 4, "bin.csv")
+    assert page.errors.last == "error: 'bin.csv' is a binary file (a NUL byte on line 1); expected a CSV record (text)"
+    page.read_upload(b"a,b,c\n1,2,3\n", "cols.csv")
+    assert page.errors.panes["upload"].visible
+    assert page.errors.last.startswith("error: a: cols.csv, line 1: unknown column 'a'")
+    page.seed.value = -1
+    page.run_fit()
+    assert page.errors.panes["simulated"].visible
+    assert page.errors.last == "error: --seed: expected a non-negative integer seed, received -1"
 
 
 def test_identify_fit_on_a_short_simulated_record_reports_estimates_and_the_stage():

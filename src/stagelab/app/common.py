@@ -53,8 +53,8 @@ def error_line(exc: BaseException) -> str:
     elif isinstance(exc, OSError):
         where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
         text = f"cannot read or write{where}: {exc.strerror or exc}"
-    else:
-        text = f"{type(exc).__name__}: {exc}"
+    else:  # as the command line reports a failure it did not foresee
+        text = f"internal error ({type(exc).__name__}: {exc}); this is a bug in stagelab, please report it"
     return "error: " + " ".join(text.split())  # one line, as the CLI prints it
 
 
@@ -115,17 +115,20 @@ class ErrorBoard:
                 return self.keys[head]
         return default
 
-    def show(self, exc: BaseException, control: str | None = None, folder: str | Path | None = None) -> str:
-        """Show ``exc`` beside ``control`` (or the control its key names, else on the page); return the line.
+    def show(self, exc: BaseException, control: str | None = None, folder: str | Path | None = None,
+             fallback: str | None = None) -> str:
+        """Show ``exc`` beside ``control`` (or the control its key names, else ``fallback``, else on the page).
 
         ``folder``: the private folder of an uploaded file, left out of the message
-        (which then names the file as the user gave it, as the CLI would).
+        (which then names the file as the user gave it, as the CLI would);
+        ``fallback``: the control just changed, for an error whose key names no control.
+        Returns the line shown.
         """
         line = error_line(exc)
         if folder is not None:
-            line = line.replace(f"{Path(folder)}/", "")
+            line = line.replace(f"{Path(folder)}/", "").replace(str(Path(folder)), "")
         self.clear()
-        name = control if control in self.panes else self.control_for(exc)
+        name = control if control in self.panes else self.control_for(exc, fallback)
         pane = self.panes.get(name, self.page) if name else self.page
         pane.show(line)
         self.last = line

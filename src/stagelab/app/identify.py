@@ -33,8 +33,12 @@ from stagelab.app.common import CommandPane, ErrorBoard, Job, cli_text, html_tab
 
 __all__ = ["IdentifyPage"]
 
-_KEYS = {"--step": "simulated", "--noise": "simulated", "--dt": "simulated", "free": "free", "--free": "free",
+_KEYS = {"--step": "simulated", "--noise": "simulated", "--dt": "simulated", "--seed": "simulated",
+         "step_duration": "simulated", "noise": "simulated", "seed": "simulated", "free": "free", "--free": "free",
          "stage": "stage"}
+
+#: Longest step of the simulated experiment the page runs [s] (the command line runs any).
+MAX_STEP_S = 10.0
 
 
 class IdentifyPage:
@@ -116,9 +120,24 @@ class IdentifyPage:
 
     def simulated_record(self, stage: DualStage):
         """The record the CLI's ``experiment`` + ``simulate-data`` give for the settings on screen."""
-        exp = step_experiment(stage, step_duration=parse_quantity(self.step.value, "s", "--step"))
+        exp = step_experiment(stage, step_duration=self.step_duration())
         return simulate_record(stage, exp.record, noise=parse_quantity(self.noise.value, "m", "--noise"),
-                               seed=int(self.seed.value or 0))
+                               seed=self.seed_value())
+
+    def step_duration(self) -> float:
+        """The ``step`` on screen [s], at most :data:`MAX_STEP_S`."""
+        step = parse_quantity(self.step.value, "s", "--step")
+        if not step <= MAX_STEP_S:
+            raise StageConfigError(f"expected a step of at most {MAX_STEP_S:g} s on this page, received {step:g} s; "
+                                   "run longer experiments with stagelab dualstage experiment", "--step")
+        return step
+
+    def seed_value(self) -> int:
+        """The ``seed`` on screen (0 if empty)."""
+        seed = self.seed.value
+        if seed is not None and seed < 0:
+            raise StageConfigError(f"expected a non-negative integer seed, received {seed}", "--seed")
+        return int(seed or 0)
 
     # ------------------------------------------------------------------ fit
     def run_fit(self) -> None:
@@ -132,7 +151,8 @@ class IdentifyPage:
             if self.source.value == "upload" and self.record is None:
                 raise StageConfigError("no record uploaded; upload a CSV or netCDF record, or use a simulated one",
                                        "upload")
-            parse_quantity(self.step.value, "s", "--step")
+            self.step_duration()
+            self.seed_value()
             parse_quantity(self.noise.value, "m", "--noise")
         except Exception as exc:
             self.errors.show(exc)
@@ -144,7 +164,8 @@ class IdentifyPage:
             rec = uploaded if uploaded is not None else self.simulated_record(stage)
             return doc, stage, rec, fit_time_domain(stiction_model(stage), rec, free)
 
-        self.job.start(work, self._fit_done, lambda exc: self.errors.show(exc))
+        fallback = "simulated" if uploaded is None else "upload"
+        self.job.start(work, self._fit_done, lambda exc: self.errors.show(exc, fallback=fallback))
 
     def _fit_done(self, out) -> None:
         doc, stage, rec, result = out

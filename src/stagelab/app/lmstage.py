@@ -5,7 +5,8 @@ damping, formulation, numerics, pa-model, point); on every change the page
 calls :func:`stagelab.lmstage.simulate` as the command does and shows its
 numbers; once the controls are still for a moment, the yaw response (:func:`stagelab.plots.lmstage.yaw_response_figure`)
 and a CM x CS map of the converged yaw around the design (one batched call of
-:func:`stagelab.lmstage.yaw_metrics`). A button runs the balancing-weight
+:func:`stagelab.lmstage.yaw_metrics` per CS row, dropped when the controls
+change again). A button runs the balancing-weight
 design (:func:`stagelab.lmstage.design.optimise`).
 """
 
@@ -99,6 +100,8 @@ class LMStagePage:
         self.values: dict[str, Any] = {}
         self.timings: dict[str, float] = {}
         self._loading = False
+        self.changed: str | None = None  # the control changed last (where an error without a key is shown)
+        self.generation = 0  # counts the changes
         self.plots_later = Debounced(self.update_plots, PLOTS_DELAY_MS)
         self.load(first)
         self.stage_select.param.watch(lambda e: self.load(e.new), "value")
@@ -114,7 +117,7 @@ class LMStagePage:
         try:
             base = load(stage)
         except Exception as exc:  # a bad file: shown, the previous stage stays
-            self.errors.show(exc, "stage")
+            self.errors.show(exc, "stage", folder=Path(stage).parent if label else None)
             return
         self.base = base
         self.stage_arg = label or str(stage)
@@ -133,7 +136,7 @@ class LMStagePage:
         self.update()
 
     def _on_upload(self, event) -> None:
-        if not event.new:
+        if event.new is None:
             return
         try:
             path = upload_to_file(event.new, self.upload.filename or "stage.toml")
@@ -142,8 +145,9 @@ class LMStagePage:
             return
         self.load(path, label=Path(self.upload.filename or path.name).name)
 
-    def _on_control(self, _event) -> None:
+    def _on_control(self, event) -> None:
         if not self._loading:
+            self.changed = event.obj.name
             self.update()
 
     # ------------------------------------------------------------------ inputs
@@ -208,6 +212,7 @@ class LMStagePage:
         if self.base is None:
             return
         started, cpu = time.perf_counter(), time.process_time()
+        self.generation += 1  # a map of the previous values still being computed stops
         try:
             st = self.stage()
             for name in self.points.value:
@@ -217,7 +222,7 @@ class LMStagePage:
             res = simulate(st, model, self.numerics.value)
             res.motion.check()  # as stagelab yaw: no numbers for a platform standing still
         except Exception as exc:
-            self.errors.show(exc)
+            self.errors.show(exc, fallback=self.changed)
             self.cli.set(cli_text(self.cli_args() if self.values else ["stagelab", "yaw", self.stage_arg]))
             return
         self.errors.clear()
@@ -282,13 +287,22 @@ class LMStagePage:
         except Exception as exc:
             self._map_failed(exc)
             return
-        started = time.perf_counter()
+        started, generation = time.perf_counter(), self.generation
 
-        def done(metrics) -> None:
-            self._map_done(cm, cs, np.asarray(metrics["yaw_urad"]).reshape(cs.size, cm.size))
-            self.timings["map_s"] = time.perf_counter() - started
+        def work() -> np.ndarray | None:
+            rows = []
+            for i in range(cs.size):  # one batch per CS row; a newer change drops the rest
+                if self.generation != generation:
+                    return None
+                rows.append(yaw_metrics(stages[i * cm.size:(i + 1) * cm.size], **options)["yaw_urad"])
+            return np.asarray(rows)
 
-        self.map_job.request(lambda: yaw_metrics(stages, **options), done, self._map_failed)
+        def done(yaw: np.ndarray | None) -> None:
+            if yaw is not None:
+                self._map_done(cm, cs, yaw)
+                self.timings["map_s"] = time.perf_counter() - started
+
+        self.map_job.request(work, done, self._map_failed)
 
     def map_grid(self) -> tuple[np.ndarray, np.ndarray]:
         """CM and CS values of the map: :data:`MAP_OFFSETS` around the current design, kept in range."""

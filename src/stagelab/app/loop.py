@@ -66,6 +66,9 @@ DEFAULT_CONTROLLER_STAGE = "pechgraber2025"
 
 _COLORS = {"L": "#1f77b4", "S": "#d62728", "T": "#2ca02c"}
 
+#: Longest static hold the page simulates [s].
+MAX_STATIC_S = 5.0
+
 #: File names of the downloads, as the command pane names them.
 CONTROLLER_FILE, EXPORT_FILE, HEADER_FILE = "controller.toml", "controller.json", "controller.h"
 
@@ -151,6 +154,7 @@ class LoopPage:
         self.sim_args: list[str] = []
         self.timings: dict[str, float] = {}
         self._loading = False
+        self.changed: str | None = None  # the error pane of the control changed last
         self.load(first)
         self.stage_select.param.watch(lambda e: self.load(e.new), "value")
         self.upload.param.watch(self._on_upload, "value")
@@ -161,7 +165,7 @@ class LoopPage:
         for w in (self.mode, self.fc, self.pm, self.on):
             w.param.watch(self._on_target, "value")
         for w in (self.discrete, self.fs, self.delay):
-            w.param.watch(lambda e: self._changed(), "value")
+            w.param.watch(lambda e: self._changed("discrete"), "value")
         self.notch_table.param.watch(self._on_notches, "value")
         self.add_notch.on_click(lambda e: self.edit_notches(add=True))
         self.remove_notch.on_click(lambda e: self.edit_notches(remove=self.notch_table.selection))
@@ -177,7 +181,7 @@ class LoopPage:
             spec = read_controller(doc if own else DEFAULT_CONTROLLER_STAGE)
             self.spec = spec if own else spec.with_design(st)
         except Exception as exc:
-            self.errors.show(exc, "stage")
+            self.errors.show(exc, "stage", folder=Path(stage).parent if label else None)
             return
         self.doc, self.stage, self.own_controller = doc, st, own
         self.loops, self.mimo = {}, None
@@ -187,7 +191,7 @@ class LoopPage:
         self._changed()
 
     def _on_upload(self, event) -> None:
-        if event.new:
+        if event.new is not None:
             try:
                 path = upload_to_file(event.new, self.upload.filename or "stage.toml")
             except Exception as exc:
@@ -231,26 +235,30 @@ class LoopPage:
         except Exception as exc:
             self.errors.show(exc, "gains")
             return
-        self._changed()
+        self._changed("gains")
 
     def _on_target(self, _event) -> None:
         if self._loading:
             return
+        for key, widget in (("--fc", self.fc), ("--pm", self.pm)):
+            if widget.value is None:
+                self.errors.show(StageConfigError("expected a number, got an empty field", key), "target")
+                return
         d = self.design
         d.mode, d.fc, d.pm, d.on = self.mode.value, self.fc.value, self.pm.value, self.on.value
         for w in (self.kp, self.ki, self.kd, self.tf):
             w.disabled = d.mode == "targets"
-        self._retune_and_refresh()
+        self._retune_and_refresh("target")
 
-    def _retune_and_refresh(self) -> None:
-        """Tune the channel again if it follows a target, then refresh the plot and the table."""
+    def _retune_and_refresh(self, control: str) -> None:
+        """Tune the channel again if it follows a target, then refresh the plot and the table (``control``: changed)."""
         if self.design.mode == "targets":
             try:
                 self.tune_channel()
             except Exception as exc:
                 self.errors.show(exc, "target")
                 return
-        self._changed()
+        self._changed(control)
 
     def tune_channel(self) -> None:
         """Tune the channel on screen for its (fc, PM) target with its notches (:func:`tune_control`)."""
@@ -283,7 +291,7 @@ class LoopPage:
             self.errors.show(exc, "notches")
             return
         self.design.notches = notches
-        self._retune_and_refresh()
+        self._retune_and_refresh("notches")
 
     def edit_notches(self, add: bool = False, remove=()) -> None:
         """Add a notch (at twice the highest frequency) or remove the rows ``remove``."""
@@ -308,13 +316,14 @@ class LoopPage:
             raise StageConfigError(f"expected a positive sampling frequency [Hz], received {fs!r}", key="fs")
         return {"discrete": bool(self.discrete.value), "fs": float(fs or self.spec.fs), "delay": bool(self.delay.value)}
 
-    def _changed(self) -> None:
-        """A control changed: the Bode plot now, the margins table right after."""
+    def _changed(self, control: str | None = None) -> None:
+        """A control changed (``control``: its error pane): the Bode plot now, the margins table right after."""
+        self.changed = control
         try:
             self.ctrl = build_control(self.stage, self.spec, controllers=self.controllers())
             self._discrete()
         except Exception as exc:
-            self.errors.show(exc)
+            self.errors.show(exc, fallback=control)
             return
         self.errors.clear()
         self.cli.set(self.cli_command())
@@ -330,14 +339,15 @@ class LoopPage:
             opts = self._discrete()
             data = bode_data(self.ctrl, discrete=opts["discrete"], fs=opts["fs"], delay=opts["delay"])
         except Exception as exc:
-            self.errors.show(exc, "discrete")
+            self.errors.show(exc, fallback=self.changed)
             return
         i = MODE_NAMES.index(self.channel.value)
         L = data[self.regime.value]["L"][i]
         f = data["f_hz"]
-        for name, H in (("L", L), ("S", 1.0 / (1.0 + L)), ("T", L / (1.0 + L))):
-            self.sources[name].data = {"f": f, "mag": 20 * np.log10(np.abs(H)),
-                                       "phase": np.degrees(np.unwrap(np.angle(H)))}
+        with np.errstate(all="ignore"):  # a loop that overflows shows as gaps; its margins say why
+            for name, H in (("L", L), ("S", 1.0 / (1.0 + L)), ("T", L / (1.0 + L))):
+                self.sources[name].data = {"f": f, "mag": 20 * np.log10(np.abs(H)),
+                                           "phase": np.degrees(np.unwrap(np.angle(H)))}
         self.bode_title.text = f"{self.channel.value} channel, {self.regime.value} regime"
         self.timings["bode_s"] = time.perf_counter() - started
         self.timings["bode_cpu_s"] = time.process_time() - cpu
@@ -370,7 +380,7 @@ class LoopPage:
             self.show_margins(self.loop_analysis())
             self.update_mimo()
 
-        self.margins_job.request(work, done, lambda exc: self.errors.show(exc))
+        self.margins_job.request(work, done, lambda exc: self.errors.show(exc, fallback=self.changed))
 
     def update_mimo(self) -> None:
         """The MIMO closed-loop check of both regimes (full coupled D') for the controllers on screen."""
@@ -384,7 +394,7 @@ class LoopPage:
             self.show_margins(self.loop_analysis())
 
         self.mimo_job.request(lambda: {reg: mimo_stable(ctrl, reg, **opts) for reg in REGIME_NAMES}, done,
-                              lambda exc: self.errors.show(exc))
+                              lambda exc: self.errors.show(exc, fallback=self.changed))
 
     def loop_analysis(self) -> LoopAnalysis | None:
         """The loop table of the controllers on screen from the loops computed so far (None if one is missing).
@@ -473,8 +483,13 @@ class LoopPage:
 
     # ------------------------------------------------------------------ simulation
     def simulation_case(self) -> SimCase:
-        """The static hold of ``stagelab dualstage simulate --static`` for the duration on screen."""
-        return SimCase(trajectory="static", duration=parse_quantity(self.static.value, "s", "--static"))
+        """The static hold of ``stagelab dualstage simulate --static`` for the duration on screen (at most
+        :data:`MAX_STATIC_S`: the page runs short simulations; the command line runs any)."""
+        duration = parse_quantity(self.static.value, "s", "--static")
+        if not duration <= MAX_STATIC_S:
+            raise StageConfigError(f"expected a static hold of at most {MAX_STATIC_S:g} s on this page, received "
+                                   f"{duration:g} s; run longer ones with stagelab dualstage simulate", "--static")
+        return SimCase(trajectory="static", duration=duration)
 
     def run_simulation(self) -> None:
         """The closed loop of ``stagelab dualstage simulate --static`` (calibrated disturbances, seed 0), off the loop."""

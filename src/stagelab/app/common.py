@@ -333,14 +333,20 @@ class Job:
             return
         doc = pn.state.curdoc
 
+        def post(callback: Callable[[], None]) -> None:
+            try:
+                doc.add_next_tick_callback(callback)
+            except Exception:  # the browser session has closed meanwhile: nobody to show the result to
+                pass
+
         def target() -> None:
             try:
                 result = work()
             except Exception as exc:  # shown in the page; the server keeps running
                 traceback.print_exc()
-                doc.add_next_tick_callback(lambda exc=exc: finish(exc=exc))
+                post(lambda exc=exc: finish(exc=exc))
             else:
-                doc.add_next_tick_callback(lambda: finish(result))
+                post(lambda: finish(result))
 
         self._thread = threading.Thread(target=target, name=f"stagelab-app-{self.label}", daemon=True)
         self._thread.start()

@@ -25,6 +25,20 @@ def ctrl():
     return build_control("pechgraber2025", TABLE1)
 
 
+@pytest.fixture(scope="module")
+def table1_loops(ctrl):
+    """``analyze_loops(ctrl, **options)`` of Table 1's controller, each set of options computed once."""
+    done = {}
+
+    def loops(**options):
+        key = tuple(sorted(options.items()))
+        if key not in done:
+            done[key] = analyze_loops(ctrl, **options)
+        return done[key]
+
+    return loops
+
+
 def test_table1_notch_reconstruction():
     assert len(TABLE1_NOTCHES) == 14
     assert [n.f0 for n in TABLE1_NOTCHES][:3] == [245.0, 325.0, 454.0]
@@ -40,8 +54,8 @@ def test_table1_notch_reconstruction():
         assert 2 <= k <= 10 and round(exact, printed_decimals) == nt.depth, (nt, exact)
 
 
-def test_table1_loop_table_continuous(ctrl):
-    a = analyze_loops(ctrl)
+def test_table1_loop_table_continuous(table1_loops):
+    a = table1_loops()
     j = a.to_json()
     assert set(j) == {"stiction", "sliding", "mimo_stable"}
     assert set(j["stiction"]) == set(j["sliding"]) == {"yaw", "pitch", "translation"}
@@ -55,10 +69,10 @@ def test_table1_loop_table_continuous(ctrl):
     assert j["mimo_stable"] is True
 
 
-def test_table1_loop_table_discrete_close_to_continuous(ctrl):
-    c = analyze_loops(ctrl)
-    d0 = analyze_loops(ctrl, discrete=True, fs=10_000.0)
-    d1 = analyze_loops(ctrl, discrete=True, fs=10_000.0, delay=True)
+def test_table1_loop_table_discrete_close_to_continuous(ctrl, table1_loops):
+    c = table1_loops()
+    d0 = table1_loops(discrete=True, fs=10_000.0)
+    d1 = table1_loops(discrete=True, fs=10_000.0, delay=True)
     for reg in ("stiction", "sliding"):
         for ch in ctrl.channels:
             mc, m0, m1 = c.margins[reg][ch], d0.margins[reg][ch], d1.margins[reg][ch]
@@ -82,11 +96,11 @@ def test_mimo_instability_is_detected(ctrl):
     assert np.max(p.real) < 0
 
 
-def test_tuned_controller_has_better_margins_at_same_crossover():
+def test_tuned_controller_has_better_margins_at_same_crossover(table1_loops):
     ctrl, res = tune_control(80.0, 40.0, stage="pechgraber2025", spec=TABLE1, on="unit-mass")
     assert res["all"].margins.crossover_hz == pytest.approx(80.0, rel=0.02)
     a = analyze_loops(ctrl)
-    base = analyze_loops(build_control("pechgraber2025", TABLE1))
+    base = table1_loops()
     for reg in ("stiction", "sliding"):
         for ch in ctrl.channels:
             # channels with a spring cross over a little higher than the mass line, as with Table 1's controller
@@ -183,11 +197,11 @@ def test_python_control_systems_of_each_controller(ctrl):
 
 @pytest.mark.parametrize("reg,i,discrete", [("stiction", 0, False), ("sliding", 2, False), ("stiction", 1, True),
                                              ("sliding", 2, True)])
-def test_loop_table_margins_agree_with_python_control(ctrl, reg, i, discrete):
+def test_loop_table_margins_agree_with_python_control(ctrl, table1_loops, reg, i, discrete):
     """The loop table against python-control's own evaluation of the loop and its stability_margins (FRD)."""
     import control as ct
 
-    a = analyze_loops(ctrl, discrete=discrete, fs=10_000.0, delay=True)
+    a = table1_loops(discrete=discrete, fs=10_000.0, delay=True)
     md = ctrl.regime(reg)
     G = ct.ss(ct.tf([1.0], [1.0, md.D_prime[i, i], md.omega2[i]]))
     if discrete:

@@ -93,6 +93,8 @@ def test_lmstage_page_shows_the_library_yaw_for_a_new_fo(page, base_url, tmp_pat
     page.get_by_text("stagelab yaw cho2022-no1 --fo 0.7").wait_for(timeout=TIMEOUT_MS)
     _set(page, "FO", "2")
     page.get_by_text("error: --fo: expected a force offset FO").wait_for(timeout=TIMEOUT_MS)
+    _set(page, "FO", "")
+    page.get_by_text("error: --fo: expected a number, got an empty field").wait_for(timeout=TIMEOUT_MS)
     _set(page, "FO", "0.7")
     page.get_by_text("error: --fo").wait_for(state="hidden", timeout=TIMEOUT_MS)
     page.wait_for_timeout(1500)  # the map follows in the background
@@ -112,7 +114,12 @@ def test_loop_page_shows_the_phase_margin_of_loop_margins_for_a_new_gain(page, b
     _set(page, "kp", "40000")
     page.get_by_text("stagelab dualstage loop pechgraber2025 --controller controller.toml").wait_for(timeout=TIMEOUT_MS)
     sync_api.expect(page.locator('[data-key="pm_stiction_yaw"]')).to_have_text(expected, timeout=TIMEOUT_MS)
+    page.get_by_text("coupled D': stable").wait_for(timeout=TIMEOUT_MS)
     _shot(page, "app-loop.png", tmp_path)
+    page.locator('input[type="file"]').set_input_files(
+        files=[{"name": "bad.toml", "mimeType": "application/toml", "buffer": b"kind = 'dualstage'\n[platform\n"}])
+    page.get_by_text("error: bad.toml is not valid TOML: Expected ']'").wait_for(timeout=TIMEOUT_MS)
+    assert _value(page, "pm_stiction_yaw") == expected  # the stage on screen stays
 
 
 def test_identify_page_shows_the_one_line_error_of_a_malformed_csv(page, base_url, tmp_path):

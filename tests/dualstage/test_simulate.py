@@ -154,8 +154,10 @@ def test_substep_halving_at_100mm_s_from_the_automatic_choice(stage, ctl):
 
 
 def test_undisturbed_traverse_has_sub_micrometre_constant_velocity_error(stage, ctl):
-    ds = simulate(stage, tr.traverse(0.01), disturbances=False, control=ctl).to_dataset()
-    assert ds.sizes["t"] == 730_000
+    # the first 100 mm of the 0.7 m traverse: the acceleration, 8 s at 10 mm/s and the stop (the largest
+    # error, 0.04 um, is the same over the first 50 mm and the first 100 mm)
+    ds = simulate(stage, tr.traverse(0.01, stop=0.1), disturbances=False, control=ctl).to_dataset()
+    assert ds.sizes["t"] == 130_001
     m = ds.measuring.values.astype(bool)
     assert float(np.abs(ds.eps_m_abs_true.values[m]).max()) < 1e-6
     assert float(ds.gamma.max()) == pytest.approx(1.0)

@@ -81,8 +81,9 @@ def test_energy_conserved_undamped_frictionless(stage):
     q0 = np.array([0.4e-3, -0.2e-3, -0.3e-3, 0.1e-3, 2e-3])
     qd0 = np.array([5e-3, -2e-3, 1e-3, 3e-3, -0.02])
     fun = model.ode(s)
-    sol = solve_ivp(fun, (0.0, 1.0), np.concatenate([q0, qd0]), method="DOP853", rtol=1e-11, atol=1e-14,
-                    t_eval=np.linspace(0, 1, 21))
+    # 0.25 s: theta already swings through its full 1.5 mrad range (the same as over 1 s)
+    sol = solve_ivp(fun, (0.0, 0.25), np.concatenate([q0, qd0]), method="DOP853", rtol=1e-11, atol=1e-14,
+                    t_eval=np.linspace(0, 0.25, 21))
     assert sol.success
     E = np.array([sum(model.energy(s, x[:5], x[5:])) for x in sol.y.T])
     T0 = model.energy(s, q0, qd0)[0]

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from stagelab.dualstage import load
-from stagelab.dualstage.control.controller import analyze_loops, build_control, mimo_closed_loop_poles
+from stagelab.dualstage.control.controller import (FixedController, LoopAnalysis, analyze_loops, build_control,
+                                                   closed_loop_poles, mimo_closed_loop_poles)
+from stagelab.dualstage.control.modal import TransformedPlant, transformed_plant
 from stagelab.dualstage.control.spec import stage_controller
-from stagelab.dualstage.control.fixed import FixedController, fixed_loops, fixed_plant
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.errors import StageConfigError
 
@@ -17,6 +18,14 @@ from stagelab.errors import StageConfigError
 def nominal():
     st = load()
     return st, build_control(st, stage_controller(st))
+
+
+def _seen_through(st, md, reg: str) -> TransformedPlant:
+    """The design plant seen through its own transforms the long way (``U^-1`` one ulp off, so that
+    ``transformed_plant`` does not hand back the plant's own decoupling)."""
+    p = transformed_plant(linear_model(st, reg), np.nextafter(md.U_inv, np.inf), md.force_transform)
+    assert isinstance(p, TransformedPlant)
+    return p
 
 
 def _values(analysis):
@@ -28,7 +37,9 @@ def _values(analysis):
 def test_fixed_controller_on_its_design_plant_gives_the_nominal_loop_table(nominal, discrete):
     st, ctrl = nominal
     ref = analyze_loops(ctrl, discrete=discrete)
-    got = fixed_loops(ctrl, st, discrete=discrete)
+    fixed = FixedController.of(ctrl, discrete=discrete)
+    per_regime = {reg: fixed.analyze(_seen_through(st, ctrl.regime(reg), reg)) for reg in ("stiction", "sliding")}
+    got = LoopAnalysis(*({reg: r[k] for reg, r in per_regime.items()} for k in range(3)), discrete, fixed.fs, False)
     a, b = _values(ref), _values(got)
     assert a.keys() == b.keys()
     for k in a:
@@ -41,20 +52,18 @@ def test_design_plant_seen_through_its_own_transforms_is_the_decoupled_plant(nom
     st, ctrl = nominal
     for reg in ("stiction", "sliding"):
         md = ctrl.regime(reg)
-        p = fixed_plant(linear_model(st, reg), md.U_inv, md.force_transform)
-        np.testing.assert_allclose(p.M, np.eye(3), atol=1e-12)
-        np.testing.assert_allclose(p.D, md.D_prime, rtol=1e-10, atol=1e-12 * np.abs(md.D_prime).max())
+        p = _seen_through(st, md, reg)
+        np.testing.assert_allclose(p.M_tilde, np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(p.D_prime, md.D_prime, rtol=1e-10, atol=1e-12 * np.abs(md.D_prime).max())
         f = np.array([3.0, 80.0, 700.0])
-        np.testing.assert_allclose(p.response(f), md.plant_matrix(f), rtol=1e-9)
+        np.testing.assert_allclose(p.plant_matrix(f), md.plant_matrix(f), rtol=1e-9)
 
 
 def test_mimo_poles_on_the_design_plant_equal_the_decoupled_mimo_poles(nominal):
     st, ctrl = nominal
     fc = FixedController.of(ctrl)
-    p = fc.plant(linear_model(st, "stiction"))
-    from stagelab.dualstage.control.fixed import closed_loop_poles
-
-    got = np.sort_complex(closed_loop_poles(p.A, p.B, p.C, fc.ss))
+    A, B, C, _ = _seen_through(st, ctrl.stiction, "stiction").statespace()
+    got = np.sort_complex(closed_loop_poles(A, B, C, fc.ss))
     ref = np.sort_complex(mimo_closed_loop_poles(ctrl.stiction, ctrl.controllers))
     np.testing.assert_allclose(got, ref, rtol=1e-7, atol=1e-6)
 
@@ -62,7 +71,7 @@ def test_mimo_poles_on_the_design_plant_equal_the_decoupled_mimo_poles(nominal):
 def test_heavier_platform_lowers_the_translation_crossover_without_redecoupling(nominal):
     st, ctrl = nominal
     heavy = st.replace(m_p=st.m_p * 1.44)
-    fixed = fixed_loops(FixedController.of(ctrl), heavy, n=4000).to_json()
+    fixed = analyze_loops(build_control(heavy, stage_controller(st)), n=4000).to_json()
     redone = analyze_loops(build_control(heavy, stage_controller(heavy)), n=4000).to_json()
     nom = analyze_loops(ctrl, n=4000).to_json()
     # the fixed controller sees 44 % more modal mass in translation: its crossover drops
@@ -75,7 +84,7 @@ def test_heavier_platform_lowers_the_translation_crossover_without_redecoupling(
 def test_transforms_of_the_wrong_shape_are_refused(nominal):
     st, _ = nominal
     with pytest.raises(StageConfigError, match="3 x 3"):
-        fixed_plant(linear_model(st, "stiction"), np.eye(2), np.eye(3))
+        transformed_plant(linear_model(st, "stiction"), np.eye(2), np.eye(3))
 
 
 def test_controller_response_equals_the_cascade_response(nominal):

@@ -79,12 +79,10 @@ def test_dataset_holds_margins_over_sample_regime_channel(small):
 
 
 def test_a_sample_equals_the_fixed_loop_table_of_its_plant(small):
-    from stagelab.dualstage.control.fixed import fixed_loops
-
     ds = small.to_dataset()
     st = load()
     plant = st.replace(m_p=float(ds["m_p"][1]), k1=float(ds["k1"][1]))
-    table = fixed_loops(build_control(st, stage_controller(st)), plant, n=4000).to_json()
+    table = analyze_loops(build_control(plant, stage_controller(st)), n=4000).to_json()
     for reg in ("stiction", "sliding"):
         for ch in ("yaw", "pitch", "translation"):
             for m in MARGINS:

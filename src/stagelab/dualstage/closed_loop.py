@@ -3,7 +3,7 @@
 :func:`closed_loop` interconnects the reduced plant of one regime
 ([Pechgraber2025] Eqs. (23)-(25)) with the controller of Fig. 7, applied with
 its own transforms (``nu = T_m q_r``, ``f_r^e = T_f f_dec``, Eq. (27);
-:mod:`stagelab.dualstage.control.fixed`) and the channel controllers
+:class:`~stagelab.dualstage.control.controller.FixedController`) and the channel controllers
 ``C_pos`` (Eq. (33))::
 
     e = r - (q_r + n),   F = T_f diag(C_i) T_m e,   M q_r'' + D q_r' + K q_r = W (F + d)
@@ -29,9 +29,8 @@ import numpy as np
 from scipy import optimize
 
 from stagelab.control import loop_margins
-from stagelab.dualstage.control.controller import DualStageControl, build_control
+from stagelab.dualstage.control.controller import DualStageControl, FixedController, build_control
 from stagelab.dualstage.control.spec import stage_controller
-from stagelab.dualstage.control.fixed import FixedController
 from stagelab.dualstage.loader import load
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.errors import StageConfigError
@@ -125,7 +124,8 @@ class Sensitivities:
         ``{channel: {"Ms", "Ms_hz", "Mt", "Mt_hz", "crossover_hz", "phase_margin_deg", "modulus_margin"}}``;
         ``Ms = 1 / modulus margin`` (refined by the margin search), ``Mt`` refined on the loop.
     controller : FixedController
-    plant : FixedPlant
+    plant : ModalDecoupling or TransformedPlant
+        The plant in the controller's coordinates (:meth:`FixedController.plant`).
     """
 
     stage: str
@@ -145,8 +145,8 @@ class Sensitivities:
 
         out = {}
         for i, ch in enumerate(self.channels):
-            a, b = self.plant.channels[i]
-            L = control.ss(*self.controller.ss[i]) * control.ss(a, b, np.array([[1.0, 0.0]]), np.zeros((1, 1)))
+            a, b, c = self.plant.channel_ss(i)
+            L = control.ss(*self.controller.ss[i]) * control.ss(a, b, c, np.zeros((1, 1)))
             out[ch] = {"L": L, "S": control.feedback(control.ss([], [], [], [[1.0]]), L), "T": control.feedback(L, 1)}
         return out
 

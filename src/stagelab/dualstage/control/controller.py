@@ -27,6 +27,7 @@ pitch p in m/rev): a gap error of 1 mm at P_cp = 1.35e3 commands 1.35 rev/s =
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass
 
@@ -49,6 +50,8 @@ __all__ = [
     "DualStageControl",
     "build_control",
     "LoopAnalysis",
+    "FixedController",
+    "closed_loop_poles",
     "analyze_loops",
     "channel_loop",
     "mimo_stable",
@@ -252,12 +255,29 @@ def _ss_resp(A, B, C, z):
     return (C @ x)[:, 0, 0]
 
 
-def _plant_callable(md: ModalDecoupling, i: int, fs: float | None):
+def _sampled_channel(md, i: int, fs: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, b)`` of channel ``i`` of ``md``, state ``[nu_i, nu_i']``, ZOH-sampled at ``fs`` [Hz] (continuous if None)."""
+    A, B, _ = md.channel_ss(i)
+    return (A, B) if fs is None else zoh(A, B, 1.0 / fs)
+
+
+def _channel_plant(md, i: int, fs: float | None):
+    """Channel ``i`` of ``md`` (:class:`ModalDecoupling` or :class:`TransformedPlant`) as a callable of ``f_hz``:
+    the diagonal channel of Eq. (27), ZOH-sampled at ``fs`` [Hz] if given (in the closed form of 2 states)."""
     if fs is None:
         return lambda f: md.channel_response(i, f)
-    A, B, C = md.channel_ss(i)
-    Ad, Bd = zoh(A, B, 1.0 / fs)
-    return lambda f: _ss_resp(Ad, Bd, C, np.exp(2j * np.pi * np.asarray(f, float) / fs))
+    Ad, Bd = _sampled_channel(md, i, fs)
+    (a11, a12), (a21, a22) = Ad.tolist()
+    b1, b2 = Bd[:, 0].tolist()
+
+    def response(f_hz):
+        f = np.asarray(f_hz, dtype=float)
+        one = f.size == 1
+        z = cmath.exp(2j * math.pi * float(f.flat[0]) / fs) if one else np.exp(2j * np.pi * f / fs)
+        out = ((z - a22) * b1 + a12 * b2) / ((z - a11) * (z - a22) - a12 * a21)  # [1 0] (z I - A_d)^-1 b_d
+        return np.full(f.shape, out, dtype=complex) if one else out
+
+    return response
 
 
 @dataclass(frozen=True, eq=False)
@@ -329,12 +349,27 @@ def _ss_of(sys):
     return np.asarray(sys.A), np.asarray(sys.B), np.asarray(sys.C), np.asarray(sys.D)
 
 
-def _siso_closed_loop_poles(Ap, Bp, Cp, ctrl_sys):
-    Ac, Bc, Cc, Dc = _ss_of(ctrl_sys)
-    # u = -(Cc xc + Dc y),  xc' = Ac xc + Bc (-y)... written as e = -y
-    n, m = Ap.shape[0], Ac.shape[0]
-    A = np.block([[Ap - Bp @ Dc @ Cp, Bp @ Cc], [-Bc @ Cp, Ac]])
-    return np.linalg.eigvals(A) if A.size else np.array([])
+def closed_loop_poles(A, B, C, controllers) -> np.ndarray:
+    """Poles of the plant ``(A, B, C)`` in negative feedback with block-diagonal controllers.
+
+    Parameters
+    ----------
+    A, B, C : ndarray
+        Plant state space (no feedthrough), ``p`` inputs and outputs.
+    controllers : sequence of (Ac, Bc, Cc, Dc)
+        One SISO state space per channel (same time domain as the plant).
+    """
+    Ac, Bc, Cc, Dc = (scipy.linalg.block_diag(*[m[k] for m in controllers]) for k in range(4))
+    Acl = np.block([[A - B @ Dc @ C, B @ Cc], [-Bc @ C, Ac]])  # u = -(Cc xc + Dc y), xc' = Ac xc - Bc y
+    return np.linalg.eigvals(Acl)
+
+
+def _sampled_plant(md, fs: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C)`` of the coupled plant in nu (full ``D'``), ZOH-sampled at ``fs`` [Hz] if given."""
+    A, B, C, _ = md.statespace()
+    if fs is not None:
+        A, B = zoh(A, B, 1.0 / fs)
+    return A, B, C
 
 
 def mimo_closed_loop_poles(md: ModalDecoupling, controllers, fs: float | None = None, delay: bool = False):
@@ -343,23 +378,8 @@ def mimo_closed_loop_poles(md: ModalDecoupling, controllers, fs: float | None = 
     Continuous (``fs=None``) or sampled-data (ZOH plant, discrete controllers).
     Negative feedback ``f_dec = -C(nu)`` with reference 0.
     """
-    A, B, C, _ = md.statespace()
-    if fs is not None:
-        A, B = zoh(A, B, 1.0 / fs)
-        systems = [to_control(c.discretize(fs, delay=delay)) for c in controllers]
-    else:
-        systems = [to_control(c) for c in controllers]
-    mats = [_ss_of(s) for s in systems]
-    Ac = _blkdiag([m[0] for m in mats])
-    Bc = _blkdiag([m[1] for m in mats])
-    Cc = _blkdiag([m[2] for m in mats])
-    Dc = _blkdiag([m[3] for m in mats])
-    Acl = np.block([[A - B @ Dc @ C, B @ Cc], [-Bc @ C, Ac]])
-    return np.linalg.eigvals(Acl)
-
-
-def _blkdiag(blocks):
-    return scipy.linalg.block_diag(*blocks)
+    systems = [to_control(c) if fs is None else to_control(c.discretize(fs, delay=delay)) for c in controllers]
+    return closed_loop_poles(*_sampled_plant(md, fs), [_ss_of(s) for s in systems])
 
 
 def _stable(poles, discrete: bool) -> bool:
@@ -367,6 +387,150 @@ def _stable(poles, discrete: bool) -> bool:
     if discrete:
         return bool(np.all(np.abs(p) < 1.0 - 1e-12))
     return bool(np.all(p.real < -1e-9 * np.maximum(1.0, np.abs(p))))
+
+
+@dataclass(frozen=True, eq=False)
+class FixedController:
+    """A dual-stage controller frozen for evaluation: its transforms, and its channel controllers as arrays.
+
+    What does not change between plants is computed once, so that the loop table of one
+    controller is evaluated cheaply on many plants (:func:`analyze_loops`, the robustness run).
+
+    Attributes
+    ----------
+    channels : tuple of str
+        Channel names (yaw, pitch, translation).
+    transforms : dict
+        ``{regime: (T_m, T_f)}``: ``nu = T_m q_r``, ``f_r^e = T_f f_dec`` of the controller.
+    sos : tuple of ndarray
+        Channel controllers as SOS arrays (continuous, or discrete at ``fs``).
+    ss : tuple of tuple
+        Channel controllers as state space ``(A, B, C, D)``.
+    fs : float or None
+        Sampling frequency [Hz] of a discrete evaluation; None for continuous.
+    delay : bool
+        Discrete: the one-sample computation delay is part of each channel.
+    """
+
+    channels: tuple
+    transforms: dict
+    sos: tuple
+    ss: tuple
+    fs: float | None = None
+    delay: bool = False
+
+    @property
+    def rows(self) -> tuple:
+        """The sections of each channel as Python floats (for the point-by-point evaluation)."""
+        cached = self.__dict__.get("_rows")
+        if cached is None:
+            cached = tuple(tuple(tuple(r) for r in s.tolist()) for s in self.sos)
+            object.__setattr__(self, "_rows", cached)
+        return cached
+
+    @classmethod
+    def of(cls, ctrl: DualStageControl, *, discrete: bool = False, fs: float | None = None,
+           delay: bool = False) -> "FixedController":
+        """Freeze ``ctrl`` (its transforms and gains); discrete at ``fs`` [Hz], the controller's own if None."""
+        fs = ctrl.fs if fs is None else fs
+        transforms = {reg: (ctrl.regime(reg).U_inv, ctrl.regime(reg).force_transform) for reg in REGIME_NAMES}
+        if discrete:
+            dcs = [c.discretize(float(fs), delay=delay) for c in ctrl.controllers]
+            return cls(tuple(ctrl.channels), transforms, tuple(d.sos for d in dcs),
+                       tuple(_ss_of(to_control(d)) for d in dcs), float(fs), delay)
+        return cls(tuple(ctrl.channels), transforms, tuple(c.sos() for c in ctrl.controllers),
+                   tuple(_ss_of(to_control(c)) for c in ctrl.controllers), None, False)
+
+    def channel_response(self, i: int, f_hz) -> np.ndarray:
+        """Controller ``C_i`` at ``f_hz`` [Hz]: the product of its sections.
+
+        The same numbers as :func:`stagelab.control.freqresp_continuous` (or ``freqresp_discrete``)
+        to round-off, without the per-call validation of the sections; a single frequency (the
+        margin search refines point by point) is evaluated in plain complex arithmetic.
+        """
+        f = np.asarray(f_hz, dtype=float)
+        if f.size == 1:
+            return np.full(f.shape, self._point_response(i, float(f.flat[0])), dtype=complex)
+        f = f[..., None]
+        b0, b1, b2, a0, a1, a2 = self.sos[i].T
+        if self.fs is None:
+            x = 2j * np.pi * f  # s
+            return np.prod(((b0 * x + b1) * x + b2) / ((a0 * x + a1) * x + a2), axis=-1)
+        x = np.exp(-2j * np.pi * f / self.fs)  # z^-1
+        return np.prod((b0 + (b1 + b2 * x) * x) / (a0 + (a1 + a2 * x) * x), axis=-1)
+
+    def _point_response(self, i: int, f: float) -> complex:
+        out = 1.0 + 0.0j
+        if self.fs is None:
+            x = 2j * math.pi * f
+            for b0, b1, b2, a0, a1, a2 in self.rows[i]:
+                out *= ((b0 * x + b1) * x + b2) / ((a0 * x + a1) * x + a2)
+            return out
+        x = cmath.exp(-2j * math.pi * f / self.fs)
+        for b0, b1, b2, a0, a1, a2 in self.rows[i]:
+            out *= (b0 + (b1 + b2 * x) * x) / (a0 + (a1 + a2 * x) * x)
+        return out
+
+    def plant(self, model) -> "ModalDecoupling | TransformedPlant":
+        """The plant this controller sees on ``model`` (one regime; :func:`~stagelab.dualstage.control.modal.transformed_plant`)."""
+        return transformed_plant(model, *self.transforms[model.regime])
+
+    def loop(self, md, i: int):
+        """Loop ``L_i(f) = C_i(f) P_ii(f)`` of channel ``i`` on the plant ``md`` as a callable of ``f_hz``."""
+        P = _channel_plant(md, i, self.fs)
+        return lambda f: self.channel_response(i, f) * P(f)
+
+    def analyze(self, md, *, f_range: tuple[float, float] = (0.1, 5000.0), n: int = 20000, siso: bool = True):
+        """``({channel: LoopMargins}, {channel: SISO stable}, MIMO stable)`` on one regime's plant ``md``.
+
+        Margins of each channel loop ``L_i = C_i / (M~_ii s^2 + D~_ii s + K~_ii)`` (the diagonal channel of
+        Eq. (27)); MIMO stability with the full coupled plant and the diagonal controller. With
+        ``siso=False`` the SISO closed-loop poles are skipped (the middle item is empty).
+        """
+        margins, stable = {}, {}
+        for i, ch in enumerate(self.channels):
+            margins[ch] = self.margins(md, i, f_range=f_range, n=n)
+            if siso:
+                stable[ch] = self.siso_stable(md, i)
+        return margins, stable, self.mimo_stable(md)
+
+    def margins(self, md, i: int, *, f_range: tuple[float, float] = (0.1, 5000.0), n: int = 20000):
+        """:func:`stagelab.control.loop_margins` of channel ``i``'s loop on ``md`` (``f_range`` [Hz], ``n`` points)."""
+        return loop_margins(self.loop(md, i), f_min=f_range[0], f_max=f_range[1], n=n, fs=self.fs)
+
+    def siso_stable(self, md, i: int) -> bool:
+        """Channel ``i``'s closed loop on the diagonal channel of ``md`` is stable."""
+        a, b = _sampled_channel(md, i, self.fs)
+        return _stable(closed_loop_poles(a, b, np.array([[1.0, 0.0]]), [self.ss[i]]), self.fs is not None)
+
+    def mimo_stable(self, md) -> bool:
+        """The closed loop with the full coupled plant ``md`` and the diagonal controller is stable."""
+        return _stable(closed_loop_poles(*_sampled_plant(md, self.fs), self.ss), self.fs is not None)
+
+
+def analyze_loops(
+    ctrl: DualStageControl,
+    *,
+    discrete: bool = False,
+    fs: float | None = None,
+    delay: bool = False,
+    f_range: tuple[float, float] = (0.1, 5000.0),
+    n: int = 20000,
+) -> LoopAnalysis:
+    """Margins per channel and regime, SISO and MIMO closed-loop stability.
+
+    Each channel loop is ``L_i = C_i G_ii`` with the diagonal channel ``G_ii`` of the plant in the
+    controller's coordinates (``1/(s^2 + D'_ii s + omega_i^2)`` of Eq. (27) with its own transforms,
+    ``1/(M~_ii s^2 + D~_ii s + K~_ii)`` with a fixed controller's); margins from frequency-response
+    data (:func:`stagelab.control.loop_margins`) over ``f_range`` [Hz] on ``n`` starting points. With
+    ``discrete=True`` the plant is ZOH-sampled and the controllers are the Tustin discretisations at
+    ``fs`` [Hz] (the controller's own, ``ctrl.fs``, if None). MIMO stability uses the full coupled plant.
+    """
+    fixed = FixedController.of(ctrl, discrete=discrete, fs=fs, delay=delay)
+    margins, siso, mimo = {}, {}, {}
+    for reg in REGIME_NAMES:
+        margins[reg], siso[reg], mimo[reg] = fixed.analyze(ctrl.regime(reg), f_range=f_range, n=n)
+    return LoopAnalysis(margins, siso, mimo, discrete, fixed.fs, delay)
 
 
 def channel_loop(ctrl: DualStageControl, regime: str, channel: str, *, discrete: bool = False,
@@ -390,59 +554,15 @@ def channel_loop(ctrl: DualStageControl, regime: str, channel: str, *, discrete:
     """
     if channel not in MODE_NAMES:
         raise StageConfigError(f"expected a channel {', '.join(MODE_NAMES)}, received {channel!r}", key="channel")
-    fsd = float(ctrl.fs if fs is None else fs) if discrete else None
     md, i = ctrl.regime(regime), MODE_NAMES.index(channel)
-    c = ctrl.controllers[i]
-    P = _plant_callable(md, i, fsd)
-    if fsd is None:
-        Cf = c.frequency_response
-        csys = to_control(c)
-        Ap, Bp, Cp = md.channel_ss(i)
-    else:
-        dc = c.discretize(fsd, delay=delay)
-        Cf = dc.frequency_response
-        csys = to_control(dc)
-        A, B, Cp = md.channel_ss(i)
-        Ap, Bp = zoh(A, B, 1.0 / fsd)
-    margins = loop_margins(lambda f: Cf(f) * P(f), f_min=f_range[0], f_max=f_range[1], n=n, fs=fsd)
-    return margins, _stable(_siso_closed_loop_poles(Ap, Bp, Cp, csys), fsd is not None)
+    fixed = FixedController.of(ctrl, discrete=discrete, fs=fs, delay=delay)
+    return fixed.margins(md, i, f_range=f_range, n=n), fixed.siso_stable(md, i)
 
 
 def mimo_stable(ctrl: DualStageControl, regime: str, *, discrete: bool = False, fs: float | None = None,
                 delay: bool = False) -> bool:
-    """Closed-loop stability of ``regime`` with the full coupled ``D'`` (:func:`mimo_closed_loop_poles`)."""
-    fsd = float(ctrl.fs if fs is None else fs) if discrete else None
-    return _stable(mimo_closed_loop_poles(ctrl.regime(regime), ctrl.controllers, fsd, delay), fsd is not None)
-
-
-def analyze_loops(
-    ctrl: DualStageControl,
-    *,
-    discrete: bool = False,
-    fs: float | None = None,
-    delay: bool = False,
-    f_range: tuple[float, float] = (0.1, 5000.0),
-    n: int = 20000,
-) -> LoopAnalysis:
-    """Margins per channel and regime, SISO and MIMO closed-loop stability.
-
-    Each channel loop is ``L_i = C_i G_ii`` with the diagonal decoupled plant
-    ``G_ii = 1/(s^2 + D'_ii s + omega_i^2)`` (Eq. (27)); margins from
-    frequency-response data (:func:`stagelab.control.loop_margins`), one loop
-    by :func:`channel_loop`. With ``discrete=True`` the plant is ZOH-sampled
-    and the controllers are the Tustin discretisations at ``fs``. MIMO
-    stability (:func:`mimo_stable`) uses the full coupled ``D'``. ``fs`` [Hz]:
-    the controller's own (``ctrl.fs``) if None.
-    """
-    fsd = float(ctrl.fs if fs is None else fs) if discrete else None
-    opts = {"discrete": discrete, "fs": fs, "delay": delay}
-    margins, siso, mimo = {}, {}, {}
-    for reg in ("stiction", "sliding"):
-        margins[reg], siso[reg] = {}, {}
-        for ch in ctrl.channels:
-            margins[reg][ch], siso[reg][ch] = channel_loop(ctrl, reg, ch, f_range=f_range, n=n, **opts)
-        mimo[reg] = mimo_stable(ctrl, reg, **opts)
-    return LoopAnalysis(margins, siso, mimo, discrete, fsd, delay)
+    """Closed-loop stability of ``regime`` with the full coupled plant (one entry of :func:`analyze_loops`)."""
+    return FixedController.of(ctrl, discrete=discrete, fs=fs, delay=delay).mimo_stable(ctrl.regime(regime))
 
 
 def loop_table(stage, controller: ControllerSpec | None = None, *, discrete: bool = False, fs: float | None = None,
@@ -528,7 +648,7 @@ def bode_data(ctrl: DualStageControl, f_hz=None, *, discrete: bool = False, fs: 
         L = np.empty((3, f.size), complex)
         for i, c in enumerate(ctrl.controllers):
             C[i] = c.discretize(fsd, delay=delay).frequency_response(f) if fsd else c.frequency_response(f)
-            L[i] = C[i] * _plant_callable(md, i, fsd)(f)
+            L[i] = C[i] * _channel_plant(md, i, fsd)(f)
         out[reg] = {"G": G, "C": C, "L": L}
     return out
 
@@ -607,7 +727,7 @@ def tune_control(
         md = base.regime(on)
         results = {}
         for i, ch in enumerate(base.channels):
-            results[ch] = tune(_plant_callable(md, i, fs), fc, phase_margin, own[i], fs=fs, delay=delay,
+            results[ch] = tune(_channel_plant(md, i, fs), fc, phase_margin, own[i], fs=fs, delay=delay,
                                integral_ratio=integral_ratio)
         controllers = tuple(results[ch].controller for ch in base.channels)
     else:
@@ -626,7 +746,7 @@ def _tune_worst_case(base, spec, fc, pm, regimes, plants, notches, tune_notches,
     seen = [base] + [build_control(p, spec) for p in plants]
     out = {}
     for i, ch in enumerate(base.channels):
-        loops = [_plant_callable(c.regime(reg), i, fs) for c in seen for reg in regimes]
+        loops = [_channel_plant(c.regime(reg), i, fs) for c in seen for reg in regimes]
         out[ch] = tune_worst_case(loops, fc, pm, notches[i], tune_notches=tune_notches, fs=fs, delay=delay,
                                   integral_ratio=integral_ratio)
     return out

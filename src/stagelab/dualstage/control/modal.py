@@ -34,7 +34,8 @@ __all__ = [
     "modal_decoupling",
     "TransformedPlant",
     "transformed_plant",
-    "seen_through",
+    "channel_response",
+    "channel_ss",
     "gamma",
     "CrossFade",
     "BlendCheck",
@@ -123,15 +124,17 @@ class ModalDecoupling:
         """Continuous SOS of the decoupled channel ``1 / (s^2 + D'_ii s + omega_i^2)``."""
         return np.array([[0.0, 0.0, 1.0, 1.0, self.D_prime[i, i], self.omega2[i]]])
 
+    def channel_coefficients(self, i: int) -> tuple[float, float, float]:
+        """``(1, D'_ii, omega_i^2)``: the diagonal channel ``1 / (s^2 + D'_ii s + omega_i^2)`` of Eq. (27)."""
+        return 1.0, float(self.D_prime[i, i]), float(self.omega2[i])
+
     def channel_response(self, i: int, f_hz) -> np.ndarray:
         """Diagonal channel ``1 / (s^2 + D'_ii s + omega_i^2)`` at ``f_hz`` [Hz] (Eq. (27))."""
-        s = 2j * np.pi * np.asarray(f_hz, dtype=float)
-        return 1.0 / (s * s + self.D_prime[i, i] * s + self.omega2[i])
+        return channel_response(*self.channel_coefficients(i), f_hz)
 
     def channel_ss(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C) of the diagonal channel ``1 / (s^2 + D'_ii s + omega_i^2)``, state ``[nu_i, nu_i']``."""
-        A = np.array([[0.0, 1.0], [-self.omega2[i], -self.D_prime[i, i]]])
-        return A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])
+        return channel_ss(*self.channel_coefficients(i))
 
     def plant_matrix(self, f_hz) -> np.ndarray:
         """Full decoupled plant ``G(s) = (s^2 I + s D' + K_dec)^-1``, shape (nf, 3, 3)."""
@@ -268,16 +271,17 @@ class TransformedPlant:
         np.fill_diagonal(r, 0.0)
         return float(np.nanmax(r))
 
+    def channel_coefficients(self, i: int) -> tuple[float, float, float]:
+        """``(M~_ii, D~_ii, K~_ii)``: the diagonal channel ``1 / (M~_ii s^2 + D~_ii s + K~_ii)``."""
+        return float(self.M_tilde[i, i]), float(self.D_prime[i, i]), float(self.K_dec[i, i])
+
     def channel_response(self, i: int, f_hz) -> np.ndarray:
         """Diagonal channel ``1 / (M~_ii s^2 + D~_ii s + K~_ii)`` at ``f_hz`` [Hz]."""
-        s = 2j * np.pi * np.asarray(f_hz, dtype=float)
-        return 1.0 / (self.M_tilde[i, i] * s * s + self.D_prime[i, i] * s + self.K_dec[i, i])
+        return channel_response(*self.channel_coefficients(i), f_hz)
 
     def channel_ss(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C) of the diagonal channel, state ``[nu_i, nu_i']``."""
-        m = self.M_tilde[i, i]
-        A = np.array([[0.0, 1.0], [-self.K_dec[i, i] / m, -self.D_prime[i, i] / m]])
-        return A, np.array([[0.0], [1.0 / m]]), np.array([[1.0, 0.0]])
+        return channel_ss(*self.channel_coefficients(i))
 
     def plant_matrix(self, f_hz) -> np.ndarray:
         """Full coupled plant ``(s^2 M~ + s D~ + K~)^-1``, shape (nf, 3, 3)."""
@@ -294,34 +298,51 @@ class TransformedPlant:
         return A, B, C, np.zeros((n, n))
 
 
-def seen_through(model, measure, force) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(M~, D~, K~)``: the reduced model ``M q'' + D q' + K q = W f`` (``.M``, ``.D``, ``.K``, ``.W``) in the
-    coordinates of fixed transforms ``nu = measure q_r``, ``f_r^e = force f_dec``, ``X~ = (W force)^-1 X measure^-1``
-    ([Pechgraber2025] Eq. (27) without re-decoupling)."""
-    measure, force = np.asarray(measure, dtype=float), np.asarray(force, dtype=float)
-    if measure.shape != (3, 3) or force.shape != (3, 3):
-        raise StageConfigError(f"expected 3 x 3 transforms, received {measure.shape} and {force.shape}",
-                               key="transforms")
-    left = np.linalg.inv(np.asarray(model.W, dtype=float) @ force)
-    right = np.linalg.inv(measure)
-    M, D, K = (left @ np.asarray(getattr(model, k), dtype=float) @ right for k in ("M", "D", "K"))
-    return M, D, K
-
-
 def transformed_plant(model, U_inv, force) -> "ModalDecoupling | TransformedPlant":
     """``model`` (``.M``, ``.D``, ``.K``, ``.W``, ``.regime``) seen through the transforms ``U_inv``, ``force``.
 
-    Returns the plant's own :func:`modal_decoupling` when the transforms are
-    exactly its modal ones (the nominal loop table, unchanged), else a
-    :class:`TransformedPlant`.
+    ``nu = U_inv q_r`` and ``f_r^e = force f_dec`` give ``X~ = (W force)^-1 X U_inv^-1`` for
+    ``X = M, D, K`` ([Pechgraber2025] Eq. (27) without re-decoupling). Returns the plant's own
+    :func:`modal_decoupling` when the transforms are exactly its modal ones (the nominal loop
+    table, unchanged), else a :class:`TransformedPlant`.
+
+    Raises
+    ------
+    StageConfigError
+        If a transform is not 3 x 3.
     """
-    own = modal_decoupling(model)
     U_inv, force = np.asarray(U_inv, dtype=float), np.asarray(force, dtype=float)
+    if U_inv.shape != (3, 3) or force.shape != (3, 3):
+        raise StageConfigError(f"expected 3 x 3 transforms, received {U_inv.shape} and {force.shape}",
+                               key="transforms")
+    own = modal_decoupling(model)
     if np.array_equal(U_inv, own.U_inv) and np.array_equal(force, own.force_transform):
         return own
-    Mt, Dt, Kt = seen_through(model, U_inv, force)
+    left = np.linalg.inv(np.asarray(model.W, dtype=float) @ force)
+    right = np.linalg.inv(U_inv)
+    Mt, Dt, Kt = (left @ np.asarray(getattr(model, k), dtype=float) @ right for k in ("M", "D", "K"))
     return TransformedPlant(regime=own.regime, names=MODE_NAMES, M_tilde=Mt, D_prime=Dt, K_dec=Kt, U_inv=U_inv,
-                            force_transform=force, U=np.linalg.inv(U_inv), M=np.asarray(model.M, dtype=float))
+                            force_transform=force, U=right, M=np.asarray(model.M, dtype=float))
+
+
+def channel_response(m: float, d: float, k: float, f_hz) -> np.ndarray:
+    """One decoupled channel ``1 / (m s^2 + d s + k)`` at ``s = j 2 pi f``, ``f_hz`` [Hz] (Eq. (27)).
+
+    A single frequency (the margin search refines point by point) is evaluated in plain
+    complex arithmetic; the result has the shape of ``f_hz``.
+    """
+    f = np.asarray(f_hz, dtype=float)
+    if f.size == 1:
+        s = 2j * math.pi * float(f.flat[0])
+        return np.full(f.shape, 1.0 / ((m * s + d) * s + k), dtype=complex)
+    s = 2j * np.pi * f
+    return 1.0 / ((m * s + d) * s + k)
+
+
+def channel_ss(m: float, d: float, k: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of ``1 / (m s^2 + d s + k)`` with the state ``[nu_i, nu_i']``."""
+    A = np.array([[0.0, 1.0], [-k / m, -d / m]])
+    return A, np.array([[0.0], [1.0 / m]]), np.array([[1.0, 0.0]])
 
 
 # ------------------------------------------------------------- cross-fade

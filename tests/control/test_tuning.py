@@ -229,5 +229,21 @@ def test_worst_case_tuning_says_when_the_target_is_out_of_reach():
     heavy = tuple(Notch(f0, 0.01, 0.8) for f0 in (150.0, 200.0, 260.0))  # wide notches: much phase lag at 80 Hz
     r = tune_worst_case(_mass_lines((1.0, 1.5)), 80.0, 60.0, heavy, tune_notches=True)
     assert not r.met and r.worst_phase_margin_deg < 60.0
-    assert r.depth_exponent == 0.5  # the shallowest notches allowed give the best worst case
+    assert r.depth_exponents == (0.5, 0.5, 0.5)  # the shallowest notches allowed give the best worst case
     assert min(m.crossover_hz for m in r.margins) >= 80.0 * (1 - 1e-6)
+
+
+def test_notch_depth_tuning_gives_up_depth_only_where_the_crossover_pays_for_it():
+    near, far = Notch(220.0, 0.02, 0.6), Notch(3000.0, 0.02, 0.2)  # a wide notch lagging at 80 Hz, a remote one
+    plants = _mass_lines((1.0,))
+    fixed = tune_worst_case(plants, 80.0, 53.0, (near, far))
+    assert not fixed.met and fixed.worst_phase_margin_deg < 53.0
+    r = tune_worst_case(plants, 80.0, 53.0, (near, far), tune_notches=True)
+    assert r.met and r.worst_phase_margin_deg >= 53.0
+    assert min(r.crossover_range_hz) >= 80.0 * (1 - 1e-6)
+    b_near, b_far = r.depth_exponents
+    assert 0.5 <= b_near < 1.0 and b_far == 1.0  # each notch its own depth; the remote one keeps the file's
+    tuned_near, tuned_far = r.controller.notches
+    assert tuned_far == far
+    assert (tuned_near.f0, tuned_near.width) == (near.f0, near.width)
+    assert tuned_near.depth == pytest.approx(near.depth ** b_near, rel=1e-12) and near.depth < tuned_near.depth

@@ -198,7 +198,7 @@ def _gains(results) -> tuple[dict, list]:
         g = {"kp": p.kp, "ki": p.ki, "kd": p.kd, "tf": p.tf, "alpha": r.alpha}
         if hasattr(r, "met"):
             lo, hi = r.crossover_range_hz
-            g.update(center_hz=r.center_hz, depth_exponent=r.depth_exponent, met=r.met,
+            g.update(center_hz=r.center_hz, depth_exponents=list(r.depth_exponents), met=r.met,
                      worst_phase_margin_deg=r.worst_phase_margin_deg, crossover_hz_min=lo, crossover_hz_max=hi)
             rows.append([name, p.kp, p.ki, p.kd, p.tf, lo, hi, r.worst_phase_margin_deg, "yes" if r.met else "NO"])
         else:

@@ -467,7 +467,7 @@ class WorstCaseTuning(_Tuned):
     Attributes
     ----------
     controller : Controller
-        PID (Eq. (31)) and notches (the given ones, or shallower with ``depth_exponent < 1``).
+        PID (Eq. (31)) and notches (the given ones, or shallower where a depth exponent is below 1).
     margins : tuple of LoopMargins
         :func:`~stagelab.control.margins.loop_margins` of the loop on each plant, in the order given.
     fc_target, phase_margin_target : float
@@ -478,8 +478,9 @@ class WorstCaseTuning(_Tuned):
         Lead ratio ``wp/wm = wm/wz`` of the series form [-].
     center_hz : float
         Centre ``wm / 2 pi`` of the lead [Hz].
-    depth_exponent : float
-        Notch depths used, ``D_i ** depth_exponent`` [-] (1: as given).
+    depth_exponents : tuple of float
+        Per notch, in the order given: the depth used is ``D_i ** beta_i`` [-] (1: as given;
+        frequencies and widths are never changed).
     """
 
     controller: Controller
@@ -489,7 +490,7 @@ class WorstCaseTuning(_Tuned):
     met: bool
     alpha: float
     center_hz: float
-    depth_exponent: float
+    depth_exponents: tuple
 
     @property
     def worst_phase_margin_deg(self) -> float:
@@ -513,11 +514,12 @@ class _LoopSet:
         self.P = np.array([np.asarray(P(self.f), dtype=complex) for P in plants])
         self.Pc = np.array([complex(np.asarray(P(np.array([fc])))[0]) for P in plants])
         self.notches, self.delay = tuple(notches), delay
-        self.set_depth(1.0)
+        self.set_depths((1.0,) * len(self.notches))
 
-    def set_depth(self, beta: float) -> None:
-        self.beta = float(beta)
-        chain = Controller(PID(1.0, 0.0, 0.0, 0.0), _shallower(self.notches, beta))
+    def set_depths(self, betas) -> None:
+        """Notch chain with the depths ``D_i ** beta_i``."""
+        self.betas = tuple(float(b) for b in betas)
+        chain = Controller(PID(1.0, 0.0, 0.0, 0.0), _shallower(self.notches, self.betas))
         if self.fs is None:
             self.N, self.Nc = chain.notch_response(self.f), complex(chain.notch_response([self.fc])[0])
         else:
@@ -561,9 +563,59 @@ class _LoopSet:
 _PM_IN_HAND = 0.2
 
 
-def _shallower(notches, beta: float) -> tuple[Notch, ...]:
-    """Notches with the depth ``D ** beta`` (beta < 1: less attenuation in dB, less phase lag below them)."""
-    return tuple(n if beta == 1.0 else Notch(n.f0, n.depth ** beta, n.width) for n in notches)
+#: Smallest depth exponent of ``--notches tune``: each notch keeps at least half of its attenuation in dB.
+_MIN_DEPTH_EXPONENT = 0.5
+#: Notches costing less than this share of the largest notch's phase lag at fc keep their depth.
+_LAG_SHARE = 0.05
+#: Bisection steps of the depth search.
+_DEPTH_STEPS = 6
+
+
+def _shallower(notches, betas) -> tuple[Notch, ...]:
+    """Notches with the depths ``D_i ** beta_i`` (beta < 1: less attenuation in dB, less phase lag below them)."""
+    return tuple(n if b == 1.0 else Notch(n.f0, n.depth ** b, n.width) for n, b in zip(notches, betas))
+
+
+def _depth_path(notches, fc: float):
+    """Depth exponents along one path: ``beta_i(t) = max(0.5, 1 - t w_i)`` for ``t`` in ``[0, t_max]``.
+
+    ``w_i`` is notch ``i``'s phase lag at ``fc`` relative to the largest one's (0 for a notch
+    giving lead or costing less than 5 % of the largest lag), so the notches that cost phase at
+    the crossover give up depth first and in proportion; at ``t_max`` every such notch is at the
+    bound. Returns ``(betas(t), t_max)``; ``t_max`` is 0 when no notch costs phase.
+    """
+    lag = np.array([max(0.0, -float(np.angle(n.frequency_response(np.array([fc]))[0]))) for n in notches])
+    top = float(lag.max()) if lag.size else 0.0
+    if top <= 0.0:
+        return (lambda t: (1.0,) * len(notches)), 0.0
+    w = [float(x / top) if x >= _LAG_SHARE * top else 0.0 for x in lag]
+    t_max = (1.0 - _MIN_DEPTH_EXPONENT) / min(x for x in w if x > 0)
+    return (lambda t: tuple(max(_MIN_DEPTH_EXPONENT, 1.0 - t * wi) if wi > 0 else 1.0 for wi in w)), t_max
+
+
+def _tune_depths(ls: _LoopSet, pm: float, wi: float, fc: float) -> tuple:
+    """``(betas, alpha, centre)``: the deepest notches along :func:`_depth_path` whose worst case meets ``pm``,
+    or, where none does, the best worst case found (bisection in ``t`` after both ends)."""
+    path, t_max = _depth_path(ls.notches, fc)
+    tried = []
+
+    def attempt(t):
+        ls.set_depths(path(t))
+        _, (alpha, center), worst = _search(ls, pm, wi)
+        tried.append((path(t), alpha, center, worst))
+        return worst >= pm
+
+    if attempt(0.0) or t_max == 0.0 or not attempt(t_max):
+        best = tried[0] if tried[0][3] >= pm else max(tried, key=lambda r: r[3])
+        return best[:3]
+    lo, hi, best = 0.0, t_max, tried[-1]
+    for _ in range(_DEPTH_STEPS):
+        mid = 0.5 * (lo + hi)
+        if attempt(mid):
+            hi, best = mid, tried[-1]
+        else:
+            lo = mid
+    return best[:3]
 
 
 def _search(ls: _LoopSet, pm_target: float, wi: float) -> tuple[float, tuple, float]:
@@ -625,9 +677,11 @@ def tune_worst_case(
     notches : sequence of Notch
         Notches in the loop.
     tune_notches : bool
-        Also search a common depth exponent ``beta`` in [0.5, 1] (depths
-        ``D_i ** beta``: at least half of each notch's attenuation in dB kept);
-        the deepest notches that meet the target are kept.
+        Also tune each notch's depth, keeping its frequency and width: depths
+        ``D_i ** beta_i`` with ``beta_i`` in [0.5, 1] (at least half of each
+        notch's attenuation in dB kept), the notches that cost phase at ``fc``
+        made shallower first and in proportion to their lag; the deepest
+        notches that meet the target are kept.
     integral_ratio : float
         ``fc / f_i`` [-], > 1.
     fs, delay : optional
@@ -655,20 +709,16 @@ def tune_worst_case(
         raise StageConfigError("expected at least one plant", key="plants")
     ls = _LoopSet(responses, fc, notches, None if fs is None else float(fs), delay, f_range)
     wi = 2.0 * math.pi * fc / integral_ratio
-    results = []
-    for beta in ((1.0, 0.9, 0.8, 0.7, 0.6, 0.5) if tune_notches else (1.0,)):
-        ls.set_depth(beta)
-        _, (alpha, center), worst = _search(ls, pm, wi)
-        results.append((beta, alpha, center, worst))
-        if worst >= pm:
-            break  # the deepest notches meeting the target
-    beta, alpha, center, _ = results[-1] if results[-1][3] >= pm else max(results, key=lambda r: r[3])
-    ls.set_depth(beta)
+    if tune_notches:
+        betas, alpha, center = _tune_depths(ls, pm, wi, fc)
+    else:
+        betas, (alpha, center) = (1.0,) * len(ls.notches), _search(ls, pm, wi)[1]
+    ls.set_depths(betas)
     k, wi, wz, wp = ls.series(alpha, center, wi)
-    controller = Controller(series_to_parallel(k, wi, wz, wp), _shallower(tuple(notches), beta))
+    controller = Controller(series_to_parallel(k, wi, wz, wp), _shallower(ls.notches, betas))
     C = controller.frequency_response if fs is None else controller.discretize(fs, delay=delay).frequency_response
     margins = tuple(loop_margins(lambda f, P=P: C(f) * P(f), f_min=f_range[0], f_max=f_range[1], fs=fs)
                     for P in responses)
     met = all(m.phase_margin_deg >= pm and min(m.crossovers_hz or (m.crossover_hz,)) >= fc * (1 - 1e-9)
               for m in margins)
-    return WorstCaseTuning(controller, margins, fc, pm, met, alpha, center, beta)
+    return WorstCaseTuning(controller, margins, fc, pm, met, alpha, center, tuple(betas))

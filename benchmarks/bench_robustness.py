@@ -9,15 +9,20 @@ six channel loops and the MIMO stability of both regimes are computed
 2. through a :class:`dask.distributed.LocalCluster` with 2 worker processes
    (one thread each),
 
-for Table 1's controller and, with ``--tuned``, for the controller tuned for
-fc = 80 Hz, PM = 40 deg; the two backends' numbers are compared.
+for Table 1's controller, with ``--tuned`` also for the controller tuned for
+fc = 80 Hz, PM = 40 deg, and for every ``--controller NAME=FILE``; the two
+backends' numbers are compared. Each run records its wall time, its CPU time
+(the client's, plus the workers' on the cluster) and the load average, the
+figures that mean something on a shared machine.
 
 Usage::
 
-    python benchmarks/bench_robustness.py [--json PATH] [--samples N] [--tuned] [--no-dask]
+    python benchmarks/bench_robustness.py [--json PATH] [--samples N] [--tuned] [--controller NAME=FILE ...]
+        [--no-dask]
 
-Writes ``{"samples", "uncertainty", "controllers": {name: {"in_process": {"seconds", "samples_per_s"},
-"dask": {...}, "identical": bool, "summary": {...}}}, "machine": {...}}``.
+Writes ``{"samples", "uncertainty", "controllers": {name: {"in_process": {"seconds", "cpu_seconds",
+"samples_per_s", "cpu_seconds_per_sample", "load_average"}, "dask": {...}, "identical": bool, "summary": {...}}},
+"machine": {...}}``.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import time
 
 # one BLAS thread per process: the 96-state closed-loop eigenvalues are small, and threads spinning on a
@@ -36,28 +42,43 @@ import numpy as np  # noqa: E402
 
 from stagelab.dualstage import load  # noqa: E402
 from stagelab.dualstage.control.controller import build_control, tune_control  # noqa: E402
-from stagelab.dualstage.control.spec import stage_controller  # noqa: E402
+from stagelab.dualstage.control.spec import read_controller, stage_controller  # noqa: E402
 from stagelab.dualstage.robustness import MARGINS, robustness  # noqa: E402
 
 UNCERTAINTY = ["m_p=10%", "k1=20%"]
 
 
-def controllers(tuned: bool) -> dict:
-    """The controllers to judge: Table 1's and optionally the tuned one (both on their nominal plant)."""
+def controllers(tuned: bool, files=()) -> dict:
+    """The controllers to judge: Table 1's, optionally the tuned one, and ``NAME=FILE`` controller files."""
     st = load()
     table1 = stage_controller(st)
     out = {"table1": build_control(st, table1)}
     if tuned:
         out["tuned_fc80_pm40"] = tune_control(80.0, 40.0, stage=st, spec=table1)[0]
+    for item in files:
+        name, _, path = item.partition("=")
+        out[name] = build_control(st, read_controller(path))
     return out
 
 
-def timed(ctrl, samples: int, scheduler=None) -> tuple[float, object]:
-    """Seconds and result of one robustness run."""
+def _worker_cpu(client) -> float:
+    """CPU seconds the cluster's worker processes have used so far."""
+    use = client.run(lambda: (lambda r: r.ru_utime + r.ru_stime)(resource.getrusage(resource.RUSAGE_SELF)))
+    return float(sum(use.values()))
+
+
+def timed(ctrl, samples: int, client=None, address: str | None = None) -> tuple[dict, object]:
+    """Wall and CPU seconds (client plus workers), load average, and the result of one robustness run."""
+    load0, cpu0 = os.getloadavg(), time.process_time()
+    work0 = 0.0 if client is None else _worker_cpu(client)
     t0 = time.perf_counter()
-    res = robustness("pechgraber2025", ctrl, uncertainty=UNCERTAINTY, samples=samples, seed=0, scheduler=scheduler,
-                     progress=False)
-    return time.perf_counter() - t0, res
+    res = robustness("pechgraber2025", ctrl, uncertainty=UNCERTAINTY, samples=samples, seed=0,
+                     scheduler=address, progress=False)
+    sec = time.perf_counter() - t0
+    cpu = time.process_time() - cpu0 + (0.0 if client is None else _worker_cpu(client) - work0)
+    figures = {"seconds": sec, "cpu_seconds": cpu, "samples_per_s": samples / sec,
+               "cpu_seconds_per_sample": cpu / samples, "load_average": [load0[0], os.getloadavg()[0]]}
+    return figures, res
 
 
 def identical(a, b) -> bool:
@@ -70,29 +91,33 @@ def main() -> None:
     ap.add_argument("--json", help="write the figures to this JSON file")
     ap.add_argument("--samples", type=int, default=1000, help="number of plants (default 1000)")
     ap.add_argument("--tuned", action="store_true", help="also the controller tuned for fc 80 Hz, PM 40 deg")
+    ap.add_argument("--controller", action="append", default=[], metavar="NAME=FILE",
+                    help="also this controller file (repeatable)")
     ap.add_argument("--no-dask", action="store_true", help="skip the LocalCluster run")
     args = ap.parse_args()
     result = {"samples": args.samples, "uncertainty": UNCERTAINTY, "distribution": "uniform", "seed": 0,
               "controllers": {}, "machine": {"cpus": os.cpu_count(), "python": platform.python_version()}}
-    cluster = None
+    cluster = client = None
     if not args.no_dask:
-        from dask.distributed import LocalCluster  # dask is heavy: only for the cluster run
+        from dask.distributed import Client, LocalCluster  # dask is heavy: only for the cluster run
 
         cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                dashboard_address=None,
                                env={"NUMBA_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"})
+        client = Client(cluster)
     try:
-        for name, ctrl in controllers(args.tuned).items():
-            sec, res = timed(ctrl, args.samples)
-            entry = {"in_process": {"seconds": sec, "samples_per_s": args.samples / sec}, "summary": res.summary()}
-            if cluster is not None:
-                sec_d, res_d = timed(ctrl, args.samples, cluster.scheduler_address)
-                entry["dask"] = {"seconds": sec_d, "samples_per_s": args.samples / sec_d, "workers": 2}
+        for name, ctrl in controllers(args.tuned, args.controller).items():
+            figures, res = timed(ctrl, args.samples)
+            entry = {"in_process": figures, "summary": res.summary()}
+            if client is not None:
+                figures_d, res_d = timed(ctrl, args.samples, client, cluster.scheduler_address)
+                entry["dask"] = {**figures_d, "workers": 2}
                 entry["identical"] = identical(res.to_dataset(), res_d.to_dataset())
             result["controllers"][name] = entry
             print(f"{name}: {res}", flush=True)
     finally:
-        if cluster is not None:
+        if client is not None:
+            client.close()
             cluster.close()
     text = json.dumps(result, indent=2, default=float)
     print(text)

@@ -13,6 +13,7 @@ import pytest
 import typer.main
 
 from stagelab.cli import COMMANDS, app
+from stagelab.cli import dualstage as dualstage_cli
 from stagelab.cli.lazy import LazyCommand, load_command
 
 #: Loaded only by the commands and functions that use them.
@@ -55,3 +56,31 @@ def test_command_table_names_each_command_with_its_own_help(name):
 def test_root_group_lists_exactly_the_command_table():
     group = typer.main.get_group(app)
     assert list(group.commands) == list(COMMANDS)
+
+
+def test_dualstage_simulate_command_module_loads_no_loop_shaping_signal_or_unit_library():
+    modules = HEAVY + ("scipy.signal", "scipy.optimize", "scipy.interpolate", "scipy.stats", "stagelab.plots.control",
+                       "stagelab.cli.dualstage_control")
+    loaded = _loaded_after("import stagelab.cli.dualstage_simulate", modules)
+    assert not any(loaded.values()), loaded
+
+
+def test_dualstage_help_loads_no_command_module():
+    code = ("import sys\nfrom stagelab.cli import main\nsys.argv = ['stagelab', 'dualstage', '--help']\n"
+            "try:\n    main()\nexcept SystemExit:\n    pass")
+    modules = HEAVY + ("numba", "scipy", "stagelab.control", *sorted({m for m, _ in dualstage_cli.COMMANDS.values()}))
+    loaded = _loaded_after(code, modules)
+    assert not any(loaded.values()), loaded
+
+
+@pytest.mark.parametrize("name", sorted(dualstage_cli.COMMANDS))
+def test_dualstage_command_table_names_each_command_with_its_own_help(name):
+    module, text = dualstage_cli.COMMANDS[name]
+    command = load_command(name, module)
+    assert not isinstance(command, LazyCommand)
+    assert " ".join((command.help or "").split("\n\n")[0].split()) == text
+
+
+def test_dualstage_group_lists_exactly_its_command_table():
+    group = typer.main.get_group(dualstage_cli.app)
+    assert list(group.commands) == list(dualstage_cli.COMMANDS)

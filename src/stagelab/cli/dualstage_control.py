@@ -15,6 +15,7 @@ from typing import List, Optional
 
 import typer
 
+from stagelab.cli.controller_option import ControllerOption, resolve_controller
 from stagelab.cli.common import (DualSetOption, JsonOption, PlotOption, check_input_file, console, err_console,
                                  handle_errors, print_table)
 from stagelab.cli.emit import Report, check_outputs, emit
@@ -32,36 +33,15 @@ from stagelab.dualstage.control.controller import (
     export_document,
     tune_control,
 )
-from stagelab.dualstage.control.spec import ControllerSpec, read_controller, write_controller
+from stagelab.dualstage.control.spec import ControllerSpec, write_controller
 from stagelab.errors import StageConfigError
 from stagelab.results import Table
 from stagelab.linear.frd import read_frd_csv
 from stagelab.plots.control import loops_figure
 
-__all__ = ["register", "loop", "tune", "export", "ControllerOption", "resolve_controller"]
+__all__ = ["register", "loop", "tune", "export"]
 
 _STAGE = typer.Argument("pechgraber2025", help="Bundled stage name or path to a stage TOML file.")
-
-#: The stage whose controller a stage file without a ``[controller]`` table gets.
-DEFAULT_CONTROLLER_STAGE = "pechgraber2025"
-
-ControllerOption = typer.Option(
-    None, "--controller", metavar="FILE",
-    help="Controller file (TOML with a [controller] table), or a stage (bundled name or file) with one: its own "
-         "transforms and gains are applied to STAGE without re-decoupling. Default: STAGE's own [controller] "
-         "(decoupled on STAGE), or Table 1's of the bundled pechgraber2025 stage for a stage file without one.")
-
-
-def resolve_controller(doc, controller: Optional[str]) -> tuple[ControllerSpec, str]:
-    """The controller a command applies to the stage document ``doc``, and a label saying which one it is."""
-    if controller is not None:
-        spec = read_controller(controller)
-        return spec, f"controller {spec.name or controller!r} of {controller}"
-    if "controller" in doc.data:
-        spec = read_controller(doc)
-        return spec, f"controller {spec.name!r}"
-    spec = read_controller(DEFAULT_CONTROLLER_STAGE).with_design(load(doc))
-    return spec, f"controller {spec.name!r} of {DEFAULT_CONTROLLER_STAGE} (the stage file has none)"
 
 
 def _os_errors(func):

@@ -15,7 +15,7 @@ from typing import List, Optional
 import typer
 
 from stagelab.cli.common import DualSetOption, JsonOption, PlotOption, console, handle_errors, print_table
-from stagelab.cli.dualstage_control import ControllerOption, resolve_controller
+from stagelab.cli.controller_option import ControllerOption, resolve_controller
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.config import load_stage
 from stagelab.dualstage import load

@@ -22,7 +22,7 @@ import typer
 
 from stagelab.cli.common import (JsonOption, PlotOption, DualSetOption, atomic_write_bytes, console, handle_errors,
                                  print_table)
-from stagelab.cli.dualstage_control import ControllerOption, resolve_controller
+from stagelab.cli.controller_option import ControllerOption, resolve_controller
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.config import load_stage

@@ -20,7 +20,6 @@ Exit codes: 0 success, 2 invalid input or a failure to read or write a file
 
 from __future__ import annotations
 
-import importlib
 import os
 import re
 import sys
@@ -33,7 +32,7 @@ from typer.core import TyperGroup
 from stagelab.cli.common import err_console
 from stagelab.errors import StagelabError
 
-__all__ = ["StagelabGroup", "EXIT_INPUT", "EXIT_INTERNAL", "walk_commands", "usage_message", "register_modules"]
+__all__ = ["StagelabGroup", "EXIT_INPUT", "EXIT_INTERNAL", "walk_commands", "usage_message"]
 
 #: Exit code of invalid input: a usage error, a StagelabError, an unreadable or unwritable file.
 EXIT_INPUT = 2
@@ -46,15 +45,6 @@ EXIT_INTERRUPTED = 130
 _errors = sys.modules[typer.BadParameter.__module__]
 
 _VERSION_FLAGS = {"--version", "-V"}
-
-
-def register_modules(group: typer.Typer, *names: str) -> None:
-    """Add the commands of ``stagelab.cli.<name>`` for each name to ``group`` (each module has ``register(group)``).
-
-    A missing or broken module is an error at start-up, never a silently absent command.
-    """
-    for name in names:
-        importlib.import_module(f"stagelab.cli.{name}").register(group)
 
 
 def walk_commands(command: Any, path: tuple[str, ...] = ()) -> Iterator[tuple[tuple[str, ...], Any]]:

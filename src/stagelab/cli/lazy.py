@@ -52,7 +52,9 @@ def lazy_group(commands: Mapping[str, tuple[str, str]], base: type[TyperGroup] =
     Pass it as ``typer.Typer(cls=lazy_group(...))``. Commands registered on the
     Typer app itself come first in the listing, then ``commands`` in order. A
     ``base`` with an ``adopt(command)`` method (:class:`stagelab.cli.group.StagelabGroup`)
-    adopts each placeholder and each command once it is imported.
+    adopts each placeholder and each command once it is imported; a group below
+    such a root (``stagelab dualstage``) has each command it imports adopted by
+    the root of the running command line.
     """
 
     class LazyGroup(base):
@@ -63,15 +65,16 @@ def lazy_group(commands: Mapping[str, tuple[str, str]], base: type[TyperGroup] =
                     self.commands[name] = LazyCommand(name, module, text)
                     self._adopt(self.commands[name])
 
-        def _adopt(self, command: click.Command) -> None:
-            if hasattr(self, "adopt"):
-                self.adopt(command)
+        def _adopt(self, command: click.Command, ctx: click.Context | None = None) -> None:
+            owner = self if ctx is None else ctx.find_root().command
+            if hasattr(owner, "adopt"):
+                owner.adopt(command)
 
         def resolve_command(self, ctx: click.Context, args: list[str]):
             cmd = self.commands.get(args[0]) if args else None
             if isinstance(cmd, LazyCommand):
                 self.commands[cmd.name] = load_command(cmd.name, cmd.module)
-                self._adopt(self.commands[cmd.name])
+                self._adopt(self.commands[cmd.name], ctx)
             return super().resolve_command(ctx, args)
 
     return LazyGroup

@@ -4,7 +4,7 @@ Inside stagelab every number is an SI float. This module turns the strings
 engineers write (``"250 kN/mm"``, ``"10 N*s/mm"``, ``"1 g"``, ``"80 %"``) into
 SI floats and back. It is the only module that imports pint, and only the
 config loader, the CLI and the plots call it. The plain ``"NUMBER UNIT"``
-strings of the bundled stage files (``"0.25 m"``, ``"10 N*s/mm"``) are
+strings of the bundled stage files (``"0.25 m"``, ``"10 N*s/mm"``, ``"10 kHz"``) are
 converted with pint's own factors held in :data:`_FACTORS`, so that reading a
 stage file does not import pint (about 1.5 s); every other string goes to pint.
 """
@@ -41,13 +41,14 @@ _NUMBER_UNIT = re.compile(r"^\s*([-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?)\
 #: the tests): ``parse_quantity("X UNIT", target)`` is ``float(X) * factor``, the product pint forms.
 _FACTORS = {
     **{(u, u): 1.0 for u in ("m", "s", "kg", "N", "N/m", "N*s/m", "N/A", "N*m/rad", "N*m*s/rad", "kg*m**2", "m/s",
-                             "m/s**2", "rad", "Hz")},
+                             "m/s**2", "rad", "Hz", "1/s", "1/s**2", "1/s**3", "rev/(s*m)")},
     ("m/s^2", "m/s**2"): 1.0,
     ("kg*m^2", "kg*m**2"): 1.0,
     ("mm", "m"): 0.001,
     ("um", "m"): 1e-06,
     ("nm", "m"): 1e-09,
     ("ms", "s"): 0.001,
+    ("kHz", "Hz"): 1000.0,
     ("mm/s", "m/s"): 0.001,
     ("N*s/mm", "N*s/m"): 1000.0,
     ("kN/mm", "N/m"): 1000000.0,

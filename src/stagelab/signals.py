@@ -20,7 +20,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
 
 from stagelab.errors import StageConfigError
 
@@ -263,6 +262,7 @@ def psd(x, fs: float, *, nperseg: int | None = None, window: str = "hann", detre
     Spectrum
         ``f`` [Hz], ``psd`` [unit^2/Hz], ``cas`` [unit].
     """
+    import scipy.signal  # scipy.signal takes ~1.5 s to import: loaded when used
     x = _as_1d(x, "x")
     if not (math.isfinite(fs) and fs > 0):
         raise StageConfigError(f"expected a positive sampling rate, received {fs!r}", key="fs")
@@ -351,6 +351,7 @@ def highpass(x, fs: float, fc: float, *, order: int = 2) -> np.ndarray:
     order : int
         Butterworth order of one pass.
     """
+    import scipy.signal  # scipy.signal takes ~1.5 s to import: loaded when used
     x = _as_1d(x, "x")
     if not (0 < fc < 0.5 * fs):
         raise StageConfigError(f"expected 0 < fc < fs/2 = {0.5 * fs:g} Hz, received fc = {fc!r}", key="fc")

@@ -37,7 +37,6 @@ from typing import Callable
 
 import numpy as np
 import scipy.linalg
-from scipy.interpolate import CubicSpline
 
 from stagelab.errors import StageConfigError
 from stagelab.linear.frd import FRD
@@ -118,6 +117,7 @@ def _interpolation_name(method) -> str:
 
 def _spline(x: np.ndarray, y: np.ndarray):
     """Interpolating cubic spline (not-a-knot), linear through two points."""
+    from scipy.interpolate import CubicSpline  # scipy.interpolate loads scipy.optimize (~0.5 s): loaded when used
     return CubicSpline(x, y) if x.size >= 3 else (lambda t, a=x, b=y: np.interp(t, a, b))
 
 

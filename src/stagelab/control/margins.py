@@ -32,7 +32,6 @@ import warnings
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy import optimize, signal
 
 from stagelab.errors import StageConfigError
 from stagelab.control.loopdata import UNRELIABLE, Response, frd_arrays, read_response
@@ -168,6 +167,7 @@ def _crossing_points(y: np.ndarray, pair_ok: np.ndarray, tol: float):
 
 
 def _refine(h, x0, x1, y0, y1) -> float:
+    from scipy import optimize  # scipy.optimize takes ~0.5 s to import: loaded when used
     try:
         return optimize.brentq(h, x0, x1, xtol=1e-14)
     except ValueError:  # no sign change of the refined function (noise): linear interpolation
@@ -233,6 +233,7 @@ def _end_crossings(resp: Response):
 # ------------------------------------------------------- modulus margin
 def _modulus_minima(resp, x, L):
     """Interior local minima of ``|1 + L|``, refined: ``(x, value)`` lists."""
+    from scipy import optimize, signal  # scipy.signal takes ~1.5 s to import: loaded when used
     d = np.abs(1.0 + L)
     # local minima standing out of the rounding noise of a flat |1 + L| (an all-pass loop, or a transfer
     # function whose polynomials cancel, e.g. discrete poles crowding z = 1)

@@ -34,7 +34,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize, signal
 
 from stagelab.errors import ModelError, StageConfigError
 from stagelab.control.cascade import Controller, DiscreteController
@@ -405,6 +404,7 @@ def place_notches(
     tuple of Notch
         Sorted by frequency.
     """
+    from scipy import signal  # scipy.signal takes ~1.5 s to import: loaded when used
     f = np.asarray(freq, dtype=float)
     H = np.asarray(response, dtype=complex)
     if f.ndim != 1 or f.shape != H.shape or f.size < 16 or np.any(np.diff(f) <= 0):
@@ -621,6 +621,7 @@ def _tune_depths(ls: _LoopSet, pm: float, wi: float, fc: float) -> tuple:
 def _search(ls: _LoopSet, pm_target: float, wi: float) -> tuple[float, tuple, float]:
     """Lead ratio and centre: the least high-frequency gain ``k alpha^2`` meeting the phase margin,
     or, where none does, the largest worst-case phase margin. Returns (score, (alpha, centre), worst pm)."""
+    from scipy import optimize  # scipy.optimize takes ~0.5 s to import: loaded when used
     wi_ok = lambda a, c: 2 * math.pi * c / a > 1.05 * wi  # noqa: E731  (wi < wz keeps the gains positive)
 
     def score(x):

@@ -33,7 +33,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-from scipy import optimize
 
 from stagelab.control import Controller, DiscreteController, loop_margins, to_control, tune, tune_worst_case
 from stagelab.control.export import controller_document
@@ -600,6 +599,7 @@ def coupled_loop(ctrl: DualStageControl, *, discrete: bool = False, fs: float | 
         (:func:`stagelab.control.loop_margins` of the 3 x 3 loop data, the ``summary()`` keys), and the
         MIMO modulus margin ``1 / max_f sigma_max((I + L)^-1)`` [-] with its frequency [Hz].
     """
+    from scipy import optimize  # scipy.optimize takes ~0.5 s to import: loaded when used
     fsd = float(ctrl.fs if fs is None else fs) if discrete else None
     f = np.geomspace(f_range[0], f_range[1] if fsd is None else min(f_range[1], 0.4999 * fsd), n)
     disc = None if fsd is None else [c.discretize(fsd, delay=delay) for c in ctrl.controllers]

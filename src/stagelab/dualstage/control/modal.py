@@ -23,7 +23,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize
 
 from stagelab.errors import ModelError, StageConfigError
 from stagelab.linear.modes import undamped_modes
@@ -424,6 +423,7 @@ class BlendCheck:
 
 
 def _min_sv(A0, A1, n=401):
+    from scipy import optimize  # scipy.optimize takes ~0.5 s to import: loaded when used
     g = np.linspace(0.0, 1.0, n)
     sv = np.array([np.linalg.svd((1 - x) * A0 + x * A1, compute_uv=False)[-1] for x in g])
     i = int(np.argmin(sv))

@@ -39,7 +39,6 @@ from dataclasses import dataclass, replace
 from typing import Any, NamedTuple, Sequence
 
 import numpy as np
-import scipy.signal
 
 from stagelab.errors import StageConfigError
 from stagelab.units import parse_quantity
@@ -423,6 +422,8 @@ class DisturbanceSet:
                 if d.rms > 0:
                     gate = np.minimum(1.0, spd / d.v_on)
                     if np.any(gate > 0):
+                        import scipy.signal  # scipy.signal takes ~1.5 s to import: only a moving stage vibrates
+
                         sos = scipy.signal.butter(2, d.band_hz, fs=fs, output="sos")
                         # unit-rms shaped noise: scale white noise by the filter's noise gain
                         imp = scipy.signal.sosfilt(sos, np.r_[1.0, np.zeros(int(20 * fs / d.band_hz))])

@@ -6,8 +6,8 @@ controllers are broadcast to ``runs``; every run is set up exactly as by
 :func:`~stagelab.dualstage.sim.simulate.simulate`, the inputs are stacked
 (:func:`~stagelab.dualstage.sim.pack.stack`) and
 :func:`~stagelab.dualstage.sim._kernel.run_batch` advances all of them,
-parallel over runs (one thread per core on the GIL-free kernel, each thread
-taking every n-th run), each through the single-run kernel:
+parallel over runs (one thread per core on the GIL-free kernel, the threads
+taking chunks of the least advanced runs), each through the single-run kernel:
 run ``r`` of a batch equals ``simulate(...)`` with run ``r``'s arguments bit
 for bit. With ``scheduler`` the runs go to a Dask cluster in chunks of runs,
 with the same results.
@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Mapping, Sequence
@@ -185,7 +186,7 @@ def simulate_batch(
         :class:`~stagelab.errors.SimulationError` naming the run, or mark it
         in ``status``/``messages`` and keep its samples up to the stop.
     progress : bool
-        Rich progress bar over the longest run (local runs only).
+        Rich progress bar over the samples of all runs (local runs only).
     scheduler : str or distributed.Client, optional
         Dask scheduler address (or client): run chunks of ``runs_per_task``
         runs as tasks on the cluster; results identical to the local run.
@@ -254,43 +255,82 @@ def _threads() -> int:
         return os.cpu_count() or 1
 
 
+class _Schedule:
+    """Hands out one chunk of one run at a time, the least advanced free run first (thread-safe).
+
+    No thread waits for another between chunks: a thread slowed down by the
+    machine's load advances fewer chunks and the others take over its runs.
+    """
+
+    def __init__(self, n: np.ndarray, chunk: int, status: np.ndarray) -> None:
+        self.n, self.chunk, self.status = n, chunk, status
+        self.pos = np.zeros(len(n), dtype=np.int64)
+        self.busy = np.zeros(len(n), dtype=bool)
+        self.lock = threading.Lock()
+
+    def take(self) -> tuple[int, int, int] | None:
+        """``(run, k0, k1)`` of the next chunk, or None when every run is finished or taken."""
+        with self.lock:
+            free = np.flatnonzero(~self.busy & (self.pos < self.n) & (self.status == 0))
+            if free.size == 0:
+                return None
+            r = int(free[np.argmin(self.pos[free])])
+            self.busy[r] = True
+            k0 = int(self.pos[r])
+            return r, k0, min(int(self.n[r]), k0 + self.chunk)
+
+    def release(self, r: int, k1: int) -> None:
+        with self.lock:
+            self.pos[r] = k1
+            self.busy[r] = False
+
+    def completed(self) -> int:
+        """Samples advanced so far, over all runs."""
+        return int(np.sum(np.where(self.status == 0, self.pos, self.n)))
+
+
 def run_kernels(batch: BatchInputs, rec: int, chunk: int, progress: bool = False, threads: int | None = None):
     """Advance every run of ``batch`` to its end; returns (recorded rows per run, status, stop sample).
 
-    ``threads`` (default: the usable cores) threads each advance every
-    ``threads``-th run, chunk by chunk; ``status``/``kstop`` per run as
-    returned by the kernel.
+    ``threads`` (default: the usable cores) threads share the runs chunk by
+    chunk (:class:`_Schedule`), each chunk one call of the GIL-free kernel;
+    ``status``/``kstop`` per run as returned by the kernel.
     """
     from stagelab.dualstage.sim import _kernel  # numba: the compiled loop; keeps numba off the import path
 
-    n = batch.n
+    n = batch.n.astype(np.int64)
     rows = (n + rec - 1) // rec
     out_off = np.concatenate([[0], np.cumsum(rows)]).astype(np.int64)
     out = np.empty((int(out_off[-1]), N_OUT))
     x, zi = batch.x.copy(), batch.zi.copy()
     status = np.zeros(len(n), dtype=np.int64)
-    kstop = n.astype(np.int64).copy()
-    chunk = max(chunk // rec * rec, rec)
-    n_max = int(n.max())
+    kstop = n.copy()
+    sched = _Schedule(n, max(chunk // rec * rec, rec), status)
+    groups = (x, zi, batch.const, batch.plant, batch.sensors, batch.controller, (batch.refs, batch.dist),
+              (batch.ref_off, batch.dist_off), out, out_off, rec, status, kstop)
+
+    def work() -> None:
+        while (item := sched.take()) is not None:
+            r, k0, k1 = item
+            _kernel.run_batch(np.array([r], dtype=np.int64), k0, k1, *groups)
+            sched.release(r, k1)
+
     n_threads = max(1, min(len(n), threads or _threads()))
-    shares = [np.arange(t, len(n), n_threads, dtype=np.int64) for t in range(n_threads)]
     bar = None
     if progress:
         bar = Progress(TextColumn("simulate"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                        TimeRemainingColumn(), transient=True)
         bar.start()
-        task = bar.add_task("sim", total=n_max)
+        task = bar.add_task("sim", total=int(n.sum()))
     try:
-        for k in range(0, n_max, chunk):
-            args = (k, min(n_max, k + chunk), x, zi, batch.const, batch.plant, batch.sensors, batch.controller,
-                    (batch.refs, batch.dist), (batch.ref_off, batch.dist_off), out, out_off, rec, status, kstop)
-            if n_threads == 1:
-                _kernel.run_batch(shares[0], *args)
-            else:
-                with ThreadPoolExecutor(n_threads) as pool:
-                    list(pool.map(lambda share: _kernel.run_batch(share, *args), shares))
-            if bar is not None:
-                bar.update(task, completed=min(n_max, k + chunk))
+        with ThreadPoolExecutor(n_threads) as pool:
+            pending = {pool.submit(work) for _ in range(n_threads)}
+            while pending:
+                done, pending = wait(pending, timeout=0.25)
+                for fut in done:
+                    fut.result()
+                if bar is not None:
+                    bar.update(task, completed=sched.completed())
     finally:
         if bar is not None:
             bar.stop()

@@ -109,7 +109,7 @@ def _drop_stale_cache(here=None) -> bool:
 
 _drop_stale_cache()
 #: CPU seconds a first run spends compiling the closed loop (the model pieces and run_chunk) on a 2-core machine
-compile_estimate(__name__, 25.0)
+compile_estimate(__name__, 30.0)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")

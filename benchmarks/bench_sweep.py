@@ -6,7 +6,7 @@ PA drawn uniformly) is evaluated
 1. in-process (:func:`stagelab.lmstage.studies.run_study`, chunked, compiled
    and parallel over the machine's cores), and
 2. through a :class:`dask.distributed.LocalCluster` with 2 worker processes
-   (one thread each, ``NUMBA_NUM_THREADS=1`` in the workers),
+   (one thread each, one kernel and BLAS thread in the workers, :data:`WORKER_ENV`),
 
 and compared with the cost of one scipy ``solve_ivp`` run (LSODA, rtol 1e-8,
 atol 1e-14) of the same right-hand side over the acceleration phase. The
@@ -90,6 +90,12 @@ class KernelClock:
             self.seconds += time.perf_counter() - t0
 
 
+#: Environment of the LocalCluster's workers: one thread each for the kernel and BLAS (the in-process run's
+#: threads are the kernel's), and no statistical profiler sampling the worker's threads.
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+              "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"}
+
+
 def _worker_cpu() -> float:
     """CPU seconds of this worker process (run on every worker through ``Client.run``)."""
     return time.process_time()
@@ -111,7 +117,7 @@ def dask_run(stage, n: int, chunk: int, address: str | None, out: str | None) ->
     cluster = None
     if address is None:
         cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"})
+                               dashboard_address=None, env=WORKER_ENV)
         address = cluster.scheduler_address
     try:
         with Client(address, set_as_default=False) as client:

@@ -13,6 +13,7 @@ __all__ = [
     "ModelError",
     "SimulationError",
     "FitError",
+    "StagelabWarning",
 ]
 
 
@@ -47,3 +48,11 @@ class SimulationError(StagelabError, RuntimeError):
 
 class FitError(StagelabError, RuntimeError):
     """A fit did not converge, or fits the data worse than the threshold asked; nothing is written from it."""
+
+
+class StagelabWarning(UserWarning):
+    """A value that is accepted but unusual (a mass of 20 t on a precision stage): worth a second look.
+
+    The command line shows each as one ``warning:`` line once the command has
+    run; a command that fails shows only its error line.
+    """

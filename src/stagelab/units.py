@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from functools import lru_cache
 from typing import Any
 
-from stagelab.errors import StageConfigError
+from stagelab.errors import StageConfigError, StagelabWarning
 
-__all__ = ["parse_quantity", "format_quantity", "to_unit", "engineering_unit", "as_written"]
+__all__ = ["parse_quantity", "format_quantity", "to_unit", "engineering_unit", "as_written", "PLAUSIBLE",
+           "check_plausible"]
 
 
 @lru_cache(maxsize=1)
@@ -56,6 +58,69 @@ _FACTORS = {
     ("mm/m", "1"): 0.001,
     ("g", "m/s**2"): 9.80665,
 }
+
+
+#: Plausible magnitudes per SI unit: (quantity kind, |value| above which it is unusual for a precision stage,
+#: |value| above which it can only be a mistake: a typo in the exponent, the wrong unit). Above the first
+#: limit a value is accepted with a :class:`~stagelab.errors.StagelabWarning`; above the second it is refused.
+#: ``docs/index.md`` (Stage files) lists them.
+PLAUSIBLE: dict[str, tuple[str, float, float]] = {
+    "m": ("length", 10.0, 1e3),
+    "kg": ("mass", 1e4, 1e6),
+    "s": ("time", 1e4, 1e7),
+    "N": ("force", 1e5, 1e8),
+    "N/m": ("stiffness", 1e11, 1e14),
+    "N*s/m": ("damping", 1e7, 1e10),
+    "N*m/rad": ("rotational stiffness", 1e9, 1e12),
+    "N*m*s/rad": ("rotational damping", 1e6, 1e9),
+    "kg*m**2": ("moment of inertia", 1e4, 1e7),
+    "m/s": ("velocity", 10.0, 1e3),
+    "m/s**2": ("acceleration", 200.0, 1e4),
+    "Hz": ("frequency", 1e6, 1e9),
+    "rad": ("angle", 2 * math.pi, 1e3),
+    "N/A": ("force constant", 1e3, 1e6),
+    "1": ("number", math.inf, 1e9),
+}
+
+
+def _short(x: float) -> str:
+    """``1e6`` for 1e+06, ``6.28`` for 2 pi: a limit as a person writes it."""
+    return f"{x:.3g}".replace("e+0", "e").replace("e+", "e")
+
+
+def check_plausible(value: float, unit: str, key: str = "", given: Any = None) -> float:
+    """``value`` [unit] if its magnitude is plausible (see :data:`PLAUSIBLE`); warn if unusual.
+
+    Parameters
+    ----------
+    value : float
+        The value in SI ``unit``.
+    unit : str
+        Its SI unit; units not in :data:`PLAUSIBLE` are not checked.
+    key : str
+        Dotted key path or option, for messages.
+    given : object, optional
+        The value as the user wrote it (echoed in messages); default ``value``.
+
+    Raises
+    ------
+    StageConfigError
+        Naming the key, the value as written and the range allowed, if ``|value|`` exceeds the refusal limit.
+    """
+    limits = PLAUSIBLE.get("1" if unit in ("", "dimensionless") else unit)
+    if limits is None:
+        return value
+    kind, unusual, impossible = limits
+    shown = as_written(value if given is None else given)
+    suffix = "" if kind == "number" else f" {unit}"
+    if abs(value) > impossible:
+        raise StageConfigError(f"expected a {kind} of magnitude at most {_short(impossible)}{suffix} (a larger one can "
+                               f"only be a mistake: check the exponent and the unit), got {shown}", key or None)
+    if abs(value) > unusual:
+        where = f"{key} = " if key else ""
+        warnings.warn(StagelabWarning(f"{where}{shown} is an unusually large {kind} for a stage (above "
+                                      f"{_short(unusual)}{suffix}); check the unit"), stacklevel=3)
+    return value
 
 
 def _is_acceleration(ureg, unit: str) -> bool:
@@ -106,7 +171,8 @@ def parse_quantity(value: Any, unit: str, key: str = "") -> float:
     ------
     StageConfigError
         If the value is not a number or a quantity string, has an unknown
-        unit, the wrong dimension, or is not finite.
+        unit, the wrong dimension, is not finite or is beyond any plausible
+        value of its kind (:func:`check_plausible`; an unusual one warns).
     """
     if isinstance(value, bool):
         raise StageConfigError(f"expected {expected_text(unit)}, got the boolean {as_written(value)}", key)
@@ -131,7 +197,7 @@ def parse_quantity(value: Any, unit: str, key: str = "") -> float:
         )
     if not math.isfinite(out):
         raise StageConfigError(f"expected a finite {expected_text(unit)[2:]}, got {as_written(value)}", key)
-    return out
+    return check_plausible(out, unit, key, value)
 
 
 def _parse_with_pint(text: str, unit: str, key: str) -> float:

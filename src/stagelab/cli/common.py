@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import importlib
 import json
 import math
 import os
 import re
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any, Callable, Optional
@@ -44,6 +46,10 @@ __all__ = [
     "check_output_dir",
     "option_error",
     "check_input_file",
+    "check_name_length",
+    "one_line",
+    "print_error",
+    "error_text",
 ]
 
 def _console(stderr: bool = False) -> Console:
@@ -138,6 +144,27 @@ def option_error(exc: StageConfigError, option: str, given: Optional[str] = None
     return StageConfigError(message, option)
 
 
+#: Longest file name and path the file systems stagelab runs on accept [bytes] (NAME_MAX, PATH_MAX of Linux).
+NAME_MAX, PATH_MAX = 255, 4096
+
+
+def check_name_length(path: Optional[Path], option: str) -> None:
+    """Refuse a path with a name longer than the file system takes, before it is looked at (``stat`` would fail).
+
+    Raises
+    ------
+    StageConfigError
+        Naming the option and the length of the offending name.
+    """
+    if path is None:
+        return
+    text = str(path)
+    longest = max((len(part.encode("utf-8", "surrogateescape")) for part in Path(text).parts), default=0)
+    if longest > NAME_MAX or len(text.encode("utf-8", "surrogateescape")) > PATH_MAX:
+        raise StageConfigError(f"the path is too long ({len(text)} characters, a name of {longest}); a file name "
+                               f"has at most {NAME_MAX} bytes and a path {PATH_MAX}", option)
+
+
 def check_input_file(path: Optional[Path], option: str, what: str = "file") -> None:
     """Fail before any computation if the input ``path`` cannot be read: missing, a directory, empty,
     binary, not UTF-8 (text files) or not netCDF (``.nc``).
@@ -149,6 +176,7 @@ def check_input_file(path: Optional[Path], option: str, what: str = "file") -> N
     """
     if path is None:
         return
+    check_name_length(path, option)
     p = Path(path)
     try:
         if p.suffix.lower() in (".nc", ".nc4", ".netcdf", ".h5"):
@@ -170,6 +198,7 @@ def check_output_path(path: Optional[Path], option: str) -> None:
     """
     if path is None:
         return
+    check_name_length(path, option)
     p = Path(path)
     if p.is_dir():
         raise StageConfigError(f"cannot write {str(p)!r}: it is a directory; expected the path of a file", option)
@@ -195,6 +224,7 @@ def check_output_dir(path: Optional[Path], option: str, *, holds: str = "the fil
     """
     if path is None:
         return
+    check_name_length(path, option)
     d = Path(path)
     if d.exists() and not d.is_dir():
         raise StageConfigError(f"{str(d)!r} is a file; expected a directory for {holds}", option)
@@ -226,6 +256,62 @@ def unwritable_reason(directory: Path) -> Optional[str]:
     return None
 
 
+#: Longest run of characters without a space that a message echoes whole; longer ones are cut (a pasted blob).
+_LONGEST_WORD = 80
+_LONG_WORD = re.compile(r"\S{%d,}" % (_LONGEST_WORD + 1))
+
+
+def one_line(message: str) -> str:
+    """``message`` on one line: line breaks become spaces and a value of over 80 characters is cut.
+
+    A cut value keeps its first 40 characters and says how long it was
+    (``'xxxx...' (5000 characters)``), so that a pasted blob cannot bury the
+    key and the expectation of the message.
+    """
+    flat = " ".join(str(message).split())
+    return _LONG_WORD.sub(lambda m: f"{m.group(0)[:40]}... ({len(m.group(0))} characters)", flat)
+
+
+def print_error(message: str) -> None:
+    """Print ``error: MESSAGE`` as one line on stderr (rich markup in the message shown as written)."""
+    # escape: messages quote pint dimensions ("[length]") and key paths ("blocks[3]") that rich would otherwise
+    # read as markup and drop; soft_wrap: one line, never wrapped
+    err_console.print(f"[bold red]error:[/] {escape(one_line(message))}", soft_wrap=True, highlight=False)
+
+
+#: Keys of the API's errors -> the option the command line writes them with, where the names differ.
+_CLI_KEYS = {"overrides": "--set", "phase_margin": "--pm"}
+
+
+def _option_of(key: str) -> Optional[str]:
+    """The option of the running command that sets the API parameter ``key`` (``fs`` -> ``--fs``), or None."""
+    ctx = _click_context()
+    if ctx is None or "." in key or "[" in key or key == "stage":
+        return None  # a stage-file key (dotted) or the stage: named as they are
+    wanted = _CLI_KEYS.get(key, f"--{key.replace('_', '-')}")
+    for param in ctx.command.params:
+        opts = getattr(param, "opts", ())
+        if getattr(param, "param_type_name", "") == "option" and wanted in opts:
+            return wanted
+    return None
+
+
+def _click_context() -> Any:
+    """The Click context of the command being run (of the Click Typer uses: recent releases carry their own), or None."""
+    package = sys.modules[typer.BadParameter.__module__].__name__.rsplit(".", 1)[0]
+    return importlib.import_module(f"{package}.globals").get_current_context(silent=True)
+
+
+def error_text(exc: StagelabError) -> str:
+    """The message of ``exc`` as the command line shows it: keyed to the option the user typed (``fs`` -> ``--fs``)."""
+    key = getattr(exc, "key", None)
+    if isinstance(exc, StageConfigError) and key:
+        option = _option_of(key) or (_CLI_KEYS["overrides"] if key == "overrides" else None)
+        if option is not None:
+            return f"{option}: {exc.message}"
+    return str(exc)
+
+
 def handle_errors(func: Callable) -> Callable:
     """Decorator: show stagelab errors (and failures to write outputs) as one line and exit with code 2."""
 
@@ -235,13 +321,10 @@ def handle_errors(func: Callable) -> Callable:
             return func(*args, **kwargs)
         except OSError as exc:  # writing --json / --plot / --figures: say which file, no traceback
             where = f" {exc.filename!r}" if exc.filename else ""
-            err_console.print(f"[bold red]error:[/] cannot write{escape(where)}: {escape(exc.strerror or str(exc))}",
-                              soft_wrap=True)
+            print_error(f"cannot write{where}: {exc.strerror or exc}")
             raise typer.Exit(code=2) from None
         except StagelabError as exc:
-            # escape: messages quote pint dimensions ("[length]") and key paths
-            # ("blocks[3]") that rich would otherwise read as markup and drop
-            err_console.print(f"[bold red]error:[/] {escape(str(exc))}", soft_wrap=True)  # one line, never wrapped
+            print_error(error_text(exc))
             raise typer.Exit(code=2) from None
 
     return wrapper

@@ -334,11 +334,10 @@ def export(
     _check_fs(fs)  # before any work; None is the controller's own
     if fmt not in ("json", "c"):
         raise StageConfigError(f"expected --format json or c, received {fmt!r}", key="format")
-    if fmt == "c":  # before any work: the prefix names every symbol of the header
-        try:
-            check_c_prefix(prefix)
-        except StageConfigError as exc:
-            raise StageConfigError(exc.message, key="--prefix") from None
+    try:  # before any work: the prefix names every symbol of a C header (and is refused, not ignored, with json)
+        check_c_prefix(prefix)
+    except StageConfigError as exc:
+        raise StageConfigError(exc.message, key="--prefix") from None
     check_outputs(json_path=json_path, files={"--out": out}, suffixes={"--out": (".json",) if fmt == "json" else (".h",)},
                   inputs={"STAGE": stage, "--controller": controller})
     doc = load_stage(stage, overrides or ())

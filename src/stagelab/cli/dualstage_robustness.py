@@ -52,7 +52,7 @@ def robustness_cmd(
     uncertainty: List[str] = typer.Option(..., "--uncertainty", metavar="KEY=REL",
                                           help="Relative uncertainty of a parameter, e.g. m_p=10% (repeatable)."),
     samples: int = typer.Option(..., "--samples", help="Number of drawn plants."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the draws (same seed, same numbers)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the draws (same seed, same numbers)."),
     distribution: str = typer.Option("uniform", "--distribution", help="uniform (REL = half-width) | normal (REL = sd)."),
     out: Optional[Path] = typer.Option(None, "--out", metavar="R.nc", help="Write the Dataset over sample (netCDF)."),
     json_path: Optional[Path] = JsonOption,

@@ -163,7 +163,7 @@ def simulate_cmd(
     steps: bool = typer.Option(False, "--steps", help="Fast steps of the decoupled coordinates (Fig. 10)."),
     mode: str = typer.Option("dual", "--mode", help="dual (dual stage) or spindle (spindle drive alone)."),
     no_disturbances: bool = typer.Option(False, "--no-disturbances", help="Switch every disturbance off."),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the random disturbances (default 0)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the random disturbances (default 0)."),
     seeds: Optional[str] = typer.Option(None, "--seeds", help="A batch over these seeds: A:B (A..B-1) or 0,3,5."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler",
                                             help="Dask scheduler address: run a batch's runs on the cluster."),

@@ -20,17 +20,20 @@ Exit codes: 0 success, 2 invalid input or a failure to read or write a file
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import sys
+import warnings
 from typing import Any, Iterator, Optional, Sequence
 
 import typer
 from rich.markup import escape
 from typer.core import TyperGroup
 
-from stagelab.cli.common import err_console
-from stagelab.errors import StagelabError
+from stagelab.cli.common import err_console, error_text, one_line, print_error
+from stagelab.errors import StagelabError, StagelabWarning
+from stagelab.units import check_plausible
 
 __all__ = ["StagelabGroup", "EXIT_INPUT", "EXIT_INTERNAL", "walk_commands", "usage_message"]
 
@@ -41,8 +44,9 @@ EXIT_INTERNAL = 70
 #: Exit code after Ctrl+C.
 EXIT_INTERRUPTED = 130
 
-#: Click's exceptions as Typer uses them (recent Typer releases carry their own copy of Click).
+#: Click's exceptions and core as Typer uses them (recent Typer releases carry their own copy of Click).
 _errors = sys.modules[typer.BadParameter.__module__]
+_core = sys.modules[_errors.__name__.rsplit(".", 1)[0] + ".core"]
 
 _VERSION_FLAGS = {"--version", "-V"}
 
@@ -63,15 +67,85 @@ def _is_option(param: Any) -> bool:
 
 
 def _prepare(command: Any, version: Any) -> None:
-    """Escape the help texts of ``command`` and its parameters; give it the ``version`` option."""
+    """Escape the help texts of ``command`` and its parameters; give it the ``version`` option; refuse empty values."""
     for attr in ("help", "epilog", "short_help"):
         if isinstance(getattr(command, attr, None), str):
             setattr(command, attr, escape(getattr(command, attr)))
     for param in command.params:
         if param is not version and isinstance(getattr(param, "help", None), str):
             param.help = escape(param.help)
+        _refuse_empty(param)
     if version is not None and version not in command.params:
         command.params.append(version)
+
+
+def _refuse_empty(param: Any) -> None:
+    """Make ``param`` refuse an empty (or blank) value typed on the command line, and a number that can only be wrong.
+
+    ``--html ''`` would otherwise be the current directory and ``--point ''``
+    a point named ''; no option or argument of stagelab takes an empty value.
+    A number option (``--fc``, ``--fo``) takes finite numbers of plausible
+    magnitude (:func:`stagelab.units.check_plausible`), never ``nan``, ``inf`` or ``1e300``.
+    """
+    if getattr(param, "is_flag", False) or getattr(param, "count", False) or getattr(param, "_refuses_empty", False):
+        return
+    process = param.process_value
+    number = getattr(getattr(param, "type_descriptor", None), "annotation", None) is float
+
+    def process_value(ctx: Any, value: Any) -> Any:
+        given = value if isinstance(value, (tuple, list)) else (value,)
+        typed = ctx.get_parameter_source(param.name) == _core.ParameterSource.COMMANDLINE
+        if typed and any(isinstance(v, str) and not v.strip() for v in given):
+            raise _errors.BadParameter("expected a value, got an empty string", ctx=ctx, param=param)
+        out = process(ctx, value)
+        numbers = (out if isinstance(out, (tuple, list)) else (out,)) if typed and number else ()
+        for v, raw in zip(numbers, given):
+            if isinstance(v, float) and not math.isfinite(v):
+                raise _errors.BadParameter("expected a finite number", ctx=ctx, param=param)
+            try:
+                check_plausible(v, "1", given=raw)
+            except StagelabError as exc:
+                raise _errors.BadParameter(str(exc), ctx=ctx, param=param) from None
+        return out
+
+    param.process_value = process_value
+    param._refuses_empty = True
+
+
+class _RunWarnings:
+    """The :class:`StagelabWarning` of one run, shown as ``warning:`` lines once it has run.
+
+    A run that fails on its input shows only its one error line; other
+    warnings go where Python sends them.
+    """
+
+    def __enter__(self) -> "_RunWarnings":
+        self.messages: list[str] = []
+        self._show = warnings.showwarning
+        self._filters = warnings.catch_warnings()
+        self._filters.__enter__()
+        warnings.simplefilter("always", StagelabWarning)
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, StagelabWarning):
+                text = one_line(str(message))
+                if text not in self.messages:
+                    self.messages.append(text)
+            else:
+                self._show(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        warnings.showwarning = self._show
+        self._filters.__exit__(*exc)
+
+    def flush(self) -> None:
+        """Print the warnings collected (once each)."""
+        for text in self.messages:
+            err_console.print(f"[yellow]warning:[/] {escape(text)}", soft_wrap=True, highlight=False)
+        self.messages = []
 
 
 def _param_name(param: Any) -> Optional[str]:
@@ -154,7 +228,7 @@ def usage_message(exc: Any, args: Sequence[str] = ()) -> str:
 
 
 def _fail(message: str, code: int) -> None:
-    err_console.print(f"[bold red]error:[/] {escape(message)}", soft_wrap=True, highlight=False)
+    print_error(message)
     sys.exit(code)
 
 
@@ -190,15 +264,28 @@ class StagelabGroup(TyperGroup):
              **extra: Any) -> Any:
         """Run the command line; every failure ends in one ``error:`` line and its exit code."""
         args = list(sys.argv[1:] if args is None else args)
+        with _RunWarnings() as run:
+            try:
+                return self._run(run, args, prog_name, standalone_mode, extra)
+            except SystemExit as exc:
+                if exc.code not in (EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED):
+                    run.flush()
+                raise
+
+    def _run(self, run: _RunWarnings, args: list, prog_name: Optional[str], standalone_mode: bool, extra: dict) -> Any:
+        """:meth:`main` inside its warnings collector: every failure ends in one ``error:`` line and its exit code."""
         try:
             with self.make_context(prog_name or "stagelab", list(args), **extra) as ctx:
                 rv = self.invoke(ctx)
                 if not standalone_mode:
+                    run.flush()
                     return rv
                 ctx.exit()
         except typer.Exit as exc:
             if standalone_mode:
                 sys.exit(exc.exit_code)
+            if exc.exit_code != EXIT_INPUT:
+                run.flush()
             return exc.exit_code
         except (EOFError, KeyboardInterrupt, typer.Abort):
             _fail("interrupted", EXIT_INTERRUPTED)
@@ -213,7 +300,7 @@ class StagelabGroup(TyperGroup):
                 raise
             _fail(exc.format_message(), EXIT_INPUT)
         except StagelabError as exc:
-            _fail(str(exc), EXIT_INPUT)
+            _fail(error_text(exc), EXIT_INPUT)
         except Exception as exc:  # the last resort: never a traceback
             _unexpected(exc)
         return None

@@ -19,7 +19,7 @@ from stagelab.lmstage.metrics import abbe_error, error_blocks, point_y, yaw_erro
 from stagelab.units import parse_quantity
 from stagelab.plots.lmstage import yaw_response_figure
 
-__all__ = ["yaw", "register"]
+__all__ = ["yaw", "register", "STUDY_OPTIONS"]
 
 
 def _quantity(value: str | None, unit: str, key: str) -> float | None:
@@ -60,7 +60,7 @@ def yaw_options(formulation: str, numerics: str, pa_model: str | None) -> tuple[
 
 
 #: with_study parameter -> CLI option, for error messages.
-_STUDY_OPTIONS = {"fo": "--fo", "cm": "--cm", "cs": "--cs", "pa": "--pa", "mu": "--mu", "damping": "--damping"}
+STUDY_OPTIONS = {"fo": "--fo", "cm": "--cm", "cs": "--cs", "pa": "--pa", "mu": "--mu", "damping": "--damping"}
 
 
 def _study_stage(base, fo, cm, cs, pa, mu, damping):
@@ -74,9 +74,9 @@ def _study_stage(base, fo, cm, cs, pa, mu, damping):
     try:
         return base.with_study(fo=fo, cm=cm, cs=cs, pa=pa_m, mu=mu, damping=c)
     except StageConfigError as exc:
-        if exc.key in _STUDY_OPTIONS:
+        if exc.key in STUDY_OPTIONS:
             typed = {"pa": pa, "damping": damping}.get(exc.key)  # as written, not in SI
-            raise option_error(exc, _STUDY_OPTIONS[exc.key], typed) from None
+            raise option_error(exc, STUDY_OPTIONS[exc.key], typed) from None
         raise
 
 

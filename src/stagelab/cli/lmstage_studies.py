@@ -15,9 +15,9 @@ import numpy as np
 import typer
 
 from stagelab.config import load_stage
-from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, print_table
+from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, handle_errors, option_error, print_table
 from stagelab.cli.emit import Report, check_outputs, emit
-from stagelab.cli.lmstage import yaw_options
+from stagelab.cli.lmstage import STUDY_OPTIONS, yaw_options
 from stagelab.cli.progress_option import QuietOption
 from stagelab.cli.report_option import HtmlOption
 from stagelab.errors import StageConfigError
@@ -44,7 +44,7 @@ def _fraction(value: Optional[str], key: str) -> Optional[float]:
     if value is None:
         return None
     try:
-        return float(value)
+        return parse_quantity(float(value), "1", key)  # finite and plausible, as a stage file's number
     except ValueError:
         return parse_quantity(value, "1", key)
 
@@ -59,6 +59,18 @@ def _damping(value: Optional[str], key: str) -> Optional[float]:
     if value is None:
         return None
     return parse_quantity(value, "N*s/m", key)
+
+
+def _check_fixed(stage: str, overrides, fixed: dict, written: dict) -> None:
+    """The fixed study values of a sweep, checked before any work as ``stagelab yaw`` checks them (errors name the option)."""
+    if not fixed:
+        return
+    try:
+        load(stage, tuple(overrides or ())).with_study(**fixed)
+    except StageConfigError as exc:
+        if exc.key in STUDY_OPTIONS:
+            raise option_error(exc, STUDY_OPTIONS[exc.key], written.get(exc.key)) from None
+        raise
 
 
 def _fixed(fo, cm, cs, pa, mu, damping) -> dict:
@@ -95,7 +107,7 @@ def sweep(
     numerics: str = _NUMERICS,
     pa_model: Optional[str] = typer.Option(None, "--pa-model", help="physical (default, as stagelab yaw) or paper (k4 PA with moment arm w as [Cho2022] Table 9; cho2022 formulation only)."),
     random: Optional[int] = typer.Option(None, "--random", help="Draw N seeded random designs instead of a grid (NAME=LO:HI uniform, lists choose)."),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the random designs (with --random; default 0)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the random designs (with --random; default 0)."),
     refine: Optional[bool] = typer.Option(
         None, "--refine/--no-refine",
         help="Integrate every design as stagelab yaw does, step-halving check included (default for grids: cells equal "
@@ -141,12 +153,14 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
         raise StageConfigError(f"the step-halving check is part of --numerics accurate; --numerics {numerics} "
                                "integrates with a fixed step", "--refine")
     metrics = list(metric) if metric else ["yaw_urad", "settling_ms", "yaw_error_um"]
+    fixed = _fixed(fo, cm, cs, pa, mu, damping)
+    _check_fixed(stage, set_, fixed, {"fo": fo, "cm": cm, "cs": cs, "pa": pa, "mu": mu, "damping": damping})
     study = run_study(
         stage,
         grid,
         model,
         num,
-        fixed=_fixed(fo, cm, cs, pa, mu, damping),
+        fixed=fixed,
         random=random,
         seed=seed,
         metrics=metrics,
@@ -258,9 +272,10 @@ def _range(value: Optional[str], unit: str, key: str) -> Optional[tuple[float, f
 
     def one(text: str) -> float:
         try:
-            return float(text)
+            number = float(text)
         except ValueError:
             return parse_quantity(text.strip(), unit, key)
+        return parse_quantity(number, unit, key)
 
     vals = [one(p) for p in parts]
     return (vals[0], vals[-1])
@@ -270,9 +285,10 @@ def _mass(value: Optional[str], key: str) -> Optional[float]:
     if value is None:
         return None
     try:
-        return float(value)
+        number = float(value)
     except ValueError:
         return parse_quantity(value, "kg", key)
+    return parse_quantity(number, "kg", key)
 
 
 def _guides(specs: Optional[List[str]], n_rails: int) -> Optional[tuple]:
@@ -403,7 +419,7 @@ def repeatability(
     stage: str = typer.Argument(..., help="Bundled stage name or a stage TOML file (may carry a [repeatability] table)."),
     cycles: Optional[int] = typer.Option(None, "--cycles", help="Repetitions of the track (default 25)."),
     points: Optional[int] = typer.Option(None, "--points", help="Points of the track (default 15, Fig. 27)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the random effects (same seed, same numbers)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the random effects (same seed, same numbers)."),
     no_balancing: bool = typer.Option(False, "--no-balancing", help="Remove the balancing weight (Fig. 28a)."),
     moving_mass: Optional[str] = typer.Option(None, "--moving-mass", help="Mass moved by the y rows of the track (the y-stage)."),
     formulation: str = _FORMULATION,
@@ -418,6 +434,24 @@ def repeatability(
     _repeatability(**locals())
 
 
+#: [repeatability] key -> the option that sets it.
+_REPEATABILITY_OPTIONS = {"repeatability.cycles": "--cycles", "repeatability.points": "--points",
+                          "repeatability.moving_mass": "--moving-mass"}
+
+
+def _repeatability_spec(st, cycles, points, moving_mass):
+    """The track of the stage's [repeatability] table with the options applied (an option's error names the option)."""
+    given = {"--cycles": cycles, "--points": points, "--moving-mass": moving_mass}
+    try:
+        return spec_from_table(st.study_tables.get("repeatability"), cycles=cycles, points=points,
+                               moving_mass=_mass(moving_mass, "--moving-mass"))
+    except StageConfigError as exc:
+        option = _REPEATABILITY_OPTIONS.get(exc.key or "")
+        if option is not None and given[option] is not None:
+            raise option_error(exc, option, str(given[option])) from None
+        raise
+
+
 @handle_errors
 def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formulation, numerics, plot, json_path, set_,
                    html_dir=None, quiet=False) -> None:
@@ -425,8 +459,7 @@ def _repeatability(stage, cycles, points, seed, no_balancing, moving_mass, formu
     check_outputs(json_path=json_path, plot_path=plot, inputs={"STAGE": stage})
     model, num = yaw_options(formulation, numerics, None)
     st = load(stage, tuple(set_ or ()))
-    spec = spec_from_table(st.study_tables.get("repeatability"), cycles=cycles, points=points,
-                           moving_mass=_mass(moving_mass, "--moving-mass"))
+    spec = _repeatability_spec(st, cycles, points, moving_mass)
     ib = balancing_index(st)
     weight = st.platform.point_masses[ib].mass if ib is not None else 0.0
     with task(f"repeatability ({spec.points} points x {spec.cycles} cycles)", delay=0):

@@ -53,16 +53,16 @@ def _resolve(stage: str | Path) -> Path:
     if isinstance(stage, str) and text in bundled:
         return bundled[text]
     if not text.strip():
-        raise StageConfigError(f"expected a bundled stage name or the path of a .toml file, got {text!r}")
+        raise StageConfigError(f"expected a bundled stage name or the path of a .toml file, got {text!r}", "stage")
     path = Path(stage)
     if path.suffix == ".toml" or path.exists():
         if path.is_dir():
-            raise StageConfigError(f"{str(path)!r} is a directory; expected a stage file (.toml)")
+            raise StageConfigError(f"{str(path)!r} is a directory; expected a stage file (.toml)", "stage")
         if not path.exists():
-            raise StageConfigError(f"stage file {str(path)!r} does not exist")
+            raise StageConfigError(f"stage file {str(path)!r} does not exist", "stage")
         return path
     names = ", ".join(bundled) or "(none)"
-    raise StageConfigError(f"unknown stage {text!r}; bundled: {names}; or give the path of a .toml file")
+    raise StageConfigError(f"unknown stage {text!r}; bundled: {names}; or give the path of a .toml file", "stage")
 
 
 @dataclass(frozen=True)
@@ -169,7 +169,7 @@ def apply_overrides(data: dict, overrides: Iterable[str]) -> dict:
     out = copy.deepcopy(data)
     for item in overrides:
         if "=" not in item:
-            raise StageConfigError(f"override {item!r} is not of the form dotted.key=VALUE")
+            raise StageConfigError(f"override {item!r} is not of the form dotted.key=VALUE", "overrides")
         key, _, raw = item.partition("=")
         key = key.strip()
         parts = _split_key(key)

@@ -11,6 +11,7 @@ path, the value received and what was expected.
 
 from __future__ import annotations
 
+import difflib
 from typing import Any, Iterable, Sequence
 
 from stagelab.errors import StageConfigError
@@ -199,11 +200,13 @@ class Reader:
         return [parse_quantity(v, unit, f"{self.key(key)}[{i}]") for i, v in enumerate(value)]
 
     def check_unknown(self, allowed: Iterable[str]) -> None:
-        """Raise if the table has keys other than ``allowed`` (typos are errors)."""
+        """Raise if the table has keys other than ``allowed`` (typos are errors, the nearest allowed key suggested)."""
         allowed = set(allowed)
         unknown = sorted(set(self.data) - allowed)
         if unknown:
+            close = difflib.get_close_matches(str(unknown[0]), sorted(allowed), n=1, cutoff=0.6)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise StageConfigError(
-                f"unknown key(s) {', '.join(map(repr, unknown))}; expected any of {', '.join(sorted(allowed))}",
+                f"unknown key(s) {', '.join(map(repr, unknown))}{hint}; expected any of {', '.join(sorted(allowed))}",
                 self.key(unknown[0]),
             )

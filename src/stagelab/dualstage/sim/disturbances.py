@@ -40,8 +40,8 @@ from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
+from stagelab.config import Reader
 from stagelab.errors import StageConfigError
-from stagelab.units import parse_quantity
 
 __all__ = [
     "Disturbance",
@@ -510,6 +510,18 @@ def default_disturbances(values: dict | None = None) -> DisturbanceSet:
     ), label="default")
 
 
+#: ``[disturbances]`` entry -> its fields: (key, SI unit, name in :func:`default_disturbances`).
+_ENTRIES = {
+    "spindle": (("amplitude", "N", "spindle"),),
+    "stepper": (("amplitude", "N", "stepper"),),
+    "frame": (("rms", "N", "frame"),),
+    "actuator_noise": (("rms", "N", "actuator_noise"),),
+    "interferometer_noise": (("rms", "m", "interferometer_noise"),),
+    "proximity_noise": (("rms", "m", "proximity_noise"),),
+    "lead_error": (("trend", "1", "lead_trend"), ("harmonics", "m", "lead_harmonics")),
+}
+
+
 def from_stage_document(doc) -> DisturbanceSet | None:
     """The ``[disturbances]`` table of a stage document, or None if it has none.
 
@@ -525,40 +537,23 @@ def from_stage_document(doc) -> DisturbanceSet | None:
         proximity_noise = {rms = "1 um", source = "assumed"}
         lead_error = {trend = "1.4 mm/m", harmonics = "50 um", source = "calibrated"}
     """
-    data = doc.data.get("disturbances") if hasattr(doc, "data") else None
-    if not data:
+    data = doc.data if hasattr(doc, "data") else {}
+    if data.get("disturbances", {}) == {}:
         return None
-    table_source = data.get("source", "calibrated")
-    allowed = {"source", "note", "spindle", "stepper", "frame", "actuator_noise", "interferometer_noise", "proximity_noise", "lead_error"}
-    unknown = set(data) - allowed
-    if unknown:
-        raise StageConfigError(f"unknown entries {sorted(unknown)}; expected some of {sorted(allowed)}", key="disturbances")
-
-    def q(entry: str, key: str, unit: str) -> float:
-        e = data.get(entry, {})
-        if key not in e:
-            raise StageConfigError(f"missing {key!r}", key=f"disturbances.{entry}.{key}")
-        return parse_quantity(e[key], unit, key=f"disturbances.{entry}.{key}")
-
-    vals = {}
-    if "spindle" in data:
-        vals["spindle"] = q("spindle", "amplitude", "N")
-    if "stepper" in data:
-        vals["stepper"] = q("stepper", "amplitude", "N")
-    if "frame" in data:
-        vals["frame"] = q("frame", "rms", "N")
-    if "actuator_noise" in data:
-        vals["actuator_noise"] = q("actuator_noise", "rms", "N")
-    if "interferometer_noise" in data:
-        vals["interferometer_noise"] = q("interferometer_noise", "rms", "m")
-    if "proximity_noise" in data:
-        vals["proximity_noise"] = q("proximity_noise", "rms", "m")
-    if "lead_error" in data:
-        vals["lead_trend"] = q("lead_error", "trend", "1")
-        vals["lead_harmonics"] = q("lead_error", "harmonics", "m")
+    root = Reader(data).sub("disturbances")
+    root.check_unknown(("source", "note", *_ENTRIES))
+    table_source = root.string("source", default="calibrated", choices=_SOURCES)
+    root.string("note", default="")
+    vals, sources = {}, {}
+    for entry, fields in _ENTRIES.items():
+        if not root.has(entry):
+            continue
+        e = root.sub(entry)
+        e.check_unknown(("source", "note", *(f for f, _, _ in fields)))
+        for field, unit, name in fields:
+            vals[name] = e.quantity(field, unit, nonnegative=name != "lead_trend")
+        sources[entry] = e.string("source", default=table_source, choices=_SOURCES)
+        e.string("note", default="")
     base = default_disturbances(vals)
-    items = []
-    for d in base.items:
-        src = data.get(d.name, {}).get("source", table_source if d.name in data else d.source)
-        items.append(replace(d, source=src))
+    items = [replace(d, source=sources.get(d.name, d.source)) for d in base.items]
     return DisturbanceSet(tuple(items), label=f"stage file [disturbances] ({table_source})")

@@ -9,6 +9,10 @@ from typer.testing import CliRunner
 from stagelab.cli import app
 from stagelab.cli.group import walk_commands
 from stagelab.cli.lazy import LazyCommand, load_command
+from stagelab.config import load_stage
+from stagelab.dualstage.sim.disturbances import from_stage_document
+from stagelab.errors import StageConfigError, StagelabWarning
+from stagelab.units import parse_quantity
 
 runner = CliRunner()
 
@@ -128,3 +132,97 @@ def test_the_grid_examples_of_the_sweep_help_are_valid_grids():
     assert len(examples) == 4
     for spec in examples:
         make_plan([re.sub(r"\.\s*Repeatable\.?$", "", spec)], params)
+
+
+# --- bad values of every option, found from the command table -----------------------------------------
+def _value_options():
+    """(command path, option, is a float option) of every value-taking option of every command."""
+    out = []
+    for path, command in _tree():
+        if hasattr(command, "commands"):
+            continue
+        for param in command.params:
+            opts = [o for o in getattr(param, "opts", ()) if o.startswith("--")]
+            if getattr(param, "param_type_name", "") != "option" or getattr(param, "is_flag", False) or not opts \
+                    or opts[0] in ("--version", "--help"):
+                continue
+            annotation = getattr(getattr(param, "type_descriptor", None), "annotation", None)
+            out.append((path, opts[0], annotation is float))
+    return out
+
+
+def test_an_empty_value_of_any_option_is_refused_naming_the_option():
+    options = _value_options()
+    assert len(options) > 100  # every command's options, not a sample
+    for path, option, _ in options:
+        res = runner.invoke(app, [*path, option, ""])
+        line = _one_error_line(res)
+        assert res.exit_code == 2 and line.startswith(f"error: {option}: expected a value, got an empty string"), \
+            (path, option, line)
+
+
+@pytest.mark.parametrize("value,expected", [
+    ("nan", "expected a finite number (got 'nan')"),
+    ("inf", "expected a finite number (got 'inf')"),
+    ("-inf", "expected a finite number (got '-inf')"),
+    ("1e300", "expected a number of magnitude at most 1e9 (a larger one can only be a mistake"),
+])
+def test_number_options_refuse_non_finite_and_implausible_values(value, expected):
+    floats = [(p, o) for p, o, is_float in _value_options() if is_float]
+    assert len(floats) >= 15
+    for path, option in floats:
+        res = runner.invoke(app, [*path, f"{option}={value}"])
+        assert res.exit_code == 2 and f"error: {option}: {expected}" in _one_error_line(res), (path, option)
+
+
+def test_a_pasted_blob_is_cut_in_the_message_and_the_key_stays_in_front():
+    blob = "x" * 5000
+    line = _one_error_line(runner.invoke(app, ["yaw", "cho2022-no4", "--pa", blob]))
+    assert line.startswith("error: --pa: unknown unit in 'xxxx") and "... (5000 characters)" in line
+    assert len(line) < 400
+    line = _one_error_line(runner.invoke(app, ["yaw", "cho2022-no4", "--json", blob + ".json"]))
+    assert line.startswith("error: --json: the path is too long (5005 characters")
+
+
+@pytest.mark.parametrize("args,expected", [
+    (["sweep", "cho2022-no4", "--grid", "cm=0,0.5", "--out", "s.nc", "--fo", "nan"], "--fo: expected a finite number, got 'nan'"),
+    (["sweep", "cho2022-no4", "--grid", "cm=0,0.5", "--out", "s.nc", "--cs", "-1"], "--cs: expected a centre of stiffness"),
+    (["sweep", "cho2022-no4", "--grid", "cm=0,0.5", "--out", "s.nc", "--random", "2", "--seed", "-1"], "--seed: "),
+    (["repeatability", "cho2022-no4", "--cycles", "0"], "--cycles: expected a positive integer, got 0"),
+    (["repeatability", "cho2022-no4", "--moving-mass", "1e300"], "--moving-mass: expected a mass of magnitude at most 1e6 kg"),
+    (["yaw", "cho2022-no4", "--set", "abc"], "--set: override 'abc' is not of the form dotted.key=VALUE"),
+    (["yaw", "cho2022-no4", "--set", "platform.mass=1e300 kg"],
+     "platform.mass: expected a mass of magnitude at most 1e6 kg (a larger one can only be a mistake: check the "
+     "exponent and the unit), got '1e300 kg'"),
+    (["yaw", "no-such-stage"], "stage: unknown stage 'no-such-stage'"),
+    (["dualstage", "loop", "--discrete", "--fs", "-1"], "--fs: expected a positive sampling frequency"),
+    (["dualstage", "tune", "--pm", "100"], "--pm: expected a phase margin in (0, 90) deg"),
+    (["dualstage", "tune", "--on", "abc"], "--on: expected on = 'worst-case'"),
+    (["dualstage", "export", "--out", "c.json", "--prefix", "5 kg"], "--prefix: expected a C identifier"),
+    (["dualstage", "robustness", "--uncertainty", "m_p=10%", "--samples", "0"], "--samples: expected at least 1 plant"),
+    (["dualstage", "robustness", "--uncertainty", "m_p=10%", "--samples", "1000000000000000"],
+     "--samples: the robustness study has 1,000,000,000,000,000 plants and needs about"),
+    (["dualstage", "simulate-frf", "--out", "f.csv", "--periods", "0"], "--periods: expected at least 1 multisine period"),
+    (["dualstage", "simulate-frf", "--out", "f.csv", "--periods", "100000000000"], "--periods: the multisine record"),
+    (["dualstage", "simulate-frf", "--out", "f.csv", "--dt", "1 ns"], "--dt: no excited line between"),
+])
+def test_option_values_the_probe_found_accepted_or_keyless_are_refused_naming_the_option(args, expected, tmp_path,
+                                                                                         monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2 and expected in _one_error_line(res), res.output
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_an_unusual_value_warns_after_the_run_and_a_failing_run_shows_only_its_error():
+    with pytest.warns(StagelabWarning, match=r"platform.mass = '2e4 kg' is an unusually large mass for a stage"):
+        assert parse_quantity("2e4 kg", "kg", "platform.mass") == 2e4
+    res = runner.invoke(app, ["yaw", "cho2022-no4", "--set", "platform.mass=2e4 kg", "--point", "nosuch"])
+    assert "--point: " in _one_error_line(res)  # the warning is not shown: the run failed
+
+
+def test_a_typo_of_a_stage_file_key_suggests_the_key():
+    doc = load_stage("pechgraber2025", ["disturbances.spindle.amplitud='1 N'"])
+    with pytest.raises(StageConfigError, match=r"disturbances.spindle.amplitud: unknown key\(s\) 'amplitud' "
+                                               r"\(did you mean 'amplitude'\?\)"):
+        from_stage_document(doc)

@@ -65,7 +65,7 @@ _FACTORS = {
 #: limit a value is accepted with a :class:`~stagelab.errors.StagelabWarning`; above the second it is refused.
 #: ``docs/index.md`` (Stage files) lists them.
 PLAUSIBLE: dict[str, tuple[str, float, float]] = {
-    "m": ("length", 10.0, 1e3),
+    "m": ("length", 10.0, 1e4),
     "kg": ("mass", 1e4, 1e6),
     "s": ("time", 1e4, 1e7),
     "N": ("force", 1e5, 1e8),
@@ -74,10 +74,10 @@ PLAUSIBLE: dict[str, tuple[str, float, float]] = {
     "N*m/rad": ("rotational stiffness", 1e9, 1e12),
     "N*m*s/rad": ("rotational damping", 1e6, 1e9),
     "kg*m**2": ("moment of inertia", 1e4, 1e7),
-    "m/s": ("velocity", 10.0, 1e3),
-    "m/s**2": ("acceleration", 200.0, 1e4),
+    "m/s": ("velocity", 10.0, 1e4),
+    "m/s**2": ("acceleration", 200.0, 1e5),
     "Hz": ("frequency", 1e6, 1e9),
-    "rad": ("angle", 2 * math.pi, 1e3),
+    "rad": ("angle", 2 * math.pi, 1e4),
     "N/A": ("force constant", 1e3, 1e6),
     "1": ("number", math.inf, 1e9),
 }

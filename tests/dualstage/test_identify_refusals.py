@@ -130,8 +130,10 @@ def test_resampling_says_how_many_samples_it_fills_in(record):
     assert filled.n_samples == record.n_samples
     missing = record.n_samples - gappy.n_samples
     assert filled.warnings == (f"resampling changes what the fit sees: {missing} of {record.n_samples} samples on the "
-                               f"4 ms grid have no sample in the file and are filled in (outputs interpolated, inputs "
-                               f"held); the file has {gappy.n_samples} samples with steps of 4 to 8 ms",)
+                               f"4 ms grid have no sample in the file: inputs held there, outputs left out of the fit "
+                               f"(NaN gaps, not interpolated); the file has {gappy.n_samples} samples with steps of 4 to "
+                               f"8 ms",)
+    assert int(np.isnan(filled.outputs[:, 0]).sum()) == missing  # the fit sees measured outputs only
     assert record.resampled().warnings == ()  # a uniform record is unchanged
     fit = sysid.fit_time_domain(idf.stiction_model(STAGE), filled, ["k1"])
     assert fit.warnings[0] == filled.warnings[0]
@@ -163,4 +165,4 @@ def test_cli_negative_noise_bad_prefix_and_resampling_warning(csv, tmp_path):
                               "--out", str(tmp_path / "r.csv")])
     assert res.exit_code == 0, res.output
     warnings = [ln for ln in res.output.splitlines() if ln.startswith("warning: resampling changes what the fit sees")]
-    assert len(warnings) == 1 and "have no sample in the file and are filled in" in warnings[0]
+    assert len(warnings) == 1 and "have no sample in the file: inputs held there" in warnings[0]

@@ -258,7 +258,7 @@ def unwritable_reason(directory: Path) -> Optional[str]:
 
 #: Longest run of characters without a space that a message echoes whole; longer ones are cut (a pasted blob).
 _LONGEST_WORD = 80
-_LONG_WORD = re.compile(r"\S{%d,}" % (_LONGEST_WORD + 1))
+_LONG_WORD = re.compile(r"[^\s'\"]{%d,}" % (_LONGEST_WORD + 1))
 
 
 def one_line(message: str) -> str:

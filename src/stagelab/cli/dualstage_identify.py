@@ -184,11 +184,26 @@ def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, co
         Tout, Tin = md.U_inv, md.force_transform
     else:
         raise StageConfigError(f"--coordinates must be 'q' or 'decoupled', got {coordinates!r}", "--coordinates")
-    frd, info = sysid.simulate_closed_loop_frf(
-        model, noise=idf.sensor_noise_cov(st, n) if n > 0 else None, seed=seed,
-        bandwidth_hz=_quantity(bandwidth, "Hz", "--bandwidth"), periods=periods, dt=_quantity(dt, "s", "--dt"),
-        output_transform=Tout, input_transform=Tin,
-    )
+    dt_s = _quantity(dt, "s", "--dt")
+    if not dt_s > 0:
+        raise StageConfigError(f"expected a positive sample time, got {dt!r}", "--dt")
+    if periods < 1:
+        raise StageConfigError(f"expected at least 1 multisine period, got {periods}", "--periods")
+    record = (periods + FRF_TRANSIENT_PERIODS) * FRF_PERIOD_SAMPLES
+    check_allocation(record, FRF_BYTES_PER_SAMPLE, f"the multisine record ({periods} periods of {FRF_PERIOD_SAMPLES} "
+                     "samples per input)", "--periods", noun="samples")
+    try:
+        frd, info = sysid.simulate_closed_loop_frf(
+            model, noise=idf.sensor_noise_cov(st, n) if n > 0 else None, seed=seed,
+            bandwidth_hz=_quantity(bandwidth, "Hz", "--bandwidth"), periods=periods, dt=dt_s,
+            period_samples=FRF_PERIOD_SAMPLES, transient_periods=FRF_TRANSIENT_PERIODS,
+            output_transform=Tout, input_transform=Tin,
+        )
+    except StageConfigError as exc:
+        if exc.key is None and "no excited line" in exc.message:  # the resolution 1 / (period x dt) set by --dt
+            raise StageConfigError(f"{exc.message}: a sample time of {dt} is too short or too long for the "
+                                   f"1-150 Hz band", "--dt") from None
+        raise
     if str(out).endswith(".nc"):
         write_frd_netcdf(frd, out)  # keeps the full per-line covariance
     else:
@@ -205,6 +220,11 @@ def _simulate_frf(stage, overrides, noise, seed, out, bandwidth, periods, dt, co
          report=Report(f"Simulated closed-loop FRF of {st.name} (not measured data)", stages=[doc],
                        results=[("FRF measurement", {"coordinates": coordinates, "out": str(out), **info})],
                        errata_keys=["pechgraber2025/identification"], seeds=seed, started=started))
+
+
+#: The multisine of ``simulate-frf``: samples per period, periods discarded before averaging, and the memory a
+#: sample of the record takes while one input is excited (forces, noise, closed-loop states, outputs, FFTs) [bytes].
+FRF_PERIOD_SAMPLES, FRF_TRANSIENT_PERIODS, FRF_BYTES_PER_SAMPLE = 4096, 2, 512
 
 
 def simulate_frf(

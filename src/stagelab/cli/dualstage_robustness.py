@@ -24,6 +24,7 @@ from stagelab.dualstage.control.controller import build_control
 from stagelab.dualstage.robustness import parse_uncertainty, robustness
 from stagelab.errors import StageConfigError
 from stagelab.sweep import write_netcdf
+from stagelab.memory import check_allocation
 from stagelab.units import parse_quantity
 
 __all__ = ["register", "robustness_cmd", "sensitivity_cmd"]
@@ -74,6 +75,9 @@ def robustness_cmd(
     velocity = None if simulate_v is None else parse_quantity(simulate_v, "m/s", key="--simulate")
     if chunk_size is not None and chunk_size < 1:
         raise StageConfigError(f"expected a chunk size >= 1, received {chunk_size}", key="--chunk-size")
+    if samples < 1:
+        raise StageConfigError(f"expected at least 1 plant, received {samples}", key="--samples")
+    check_allocation(samples, BYTES_PER_PLANT, "the robustness study", "--samples", noun="plants")
     check_outputs(json_path=json_path, plot_path=plot_path, files={"--out": out}, suffixes={"--out": (".nc",)},
                   inputs={"STAGE": stage, "--controller": controller})
     doc = load_stage(stage, overrides or ())
@@ -93,6 +97,11 @@ def robustness_cmd(
     emit(summary, json_path=json_path, plot_path=plot_path, figure=res.plot,
          report=Report(f"Robustness of {st.name}", stages=[stage], results=[("Summary", summary)],
                        errata_keys=["pechgraber2025"], seeds=seed, started=started))
+
+
+#: Memory a drawn plant holds until the study ends: its parameters, margins, crossovers and stability per
+#: channel and regime, and its share of the Dataset written [bytes] (generous: a chunk's work arrays included).
+BYTES_PER_PLANT = 4096
 
 
 @handle_errors

@@ -226,10 +226,12 @@ class IORecord:
         """Resample onto a uniform grid of step ``dt`` [s] (default: the median step).
 
         Inputs are held (previous sample, zero-order hold, as played by the rig);
-        outputs and carts are interpolated linearly. With the median step a
-        record with missing samples keeps the samples it has and gets the
-        missing ones filled in; :attr:`warnings` then says how many grid points
-        have no sample of the file (:func:`resample_warning`).
+        outputs and carts are interpolated linearly, except at grid points with
+        no sample of the file within 1 % of the step: there the outputs are NaN
+        (gaps a fit goes around), so that a fit sees only measured outputs,
+        never interpolated ones. With the median step a record with missing
+        samples keeps the samples it has; :attr:`warnings` then says how many
+        grid points have no sample of the file (:func:`resample_warning`).
         """
         dt = float(np.median(np.diff(self.t))) if dt is None else float(dt)
         if not dt > 0:
@@ -245,6 +247,8 @@ class IORecord:
             return np.column_stack([np.interp(t, self.t, arr[:, j]) for j in range(arr.shape[1])])
 
         out = interp(self.outputs)
+        if out is not None:
+            out[_unmatched(self.t, t)] = np.nan  # no measurement there: a gap, not an interpolated value
         meta = {**self.metadata, "resampled": f"dt = {dt:.9g} s"}
         note = resample_warning(self.t, t)
         return IORecord(t, u, out, interp(self.carts), meta, find_gaps(t, out, self.output_names),
@@ -256,22 +260,28 @@ class IORecord:
         return f"<IORecord {kind}: {self.n_samples} samples, dt = {self.dt:.6g} s, T = {self.t[-1] - self.t[0]:.6g} s{extra}>"
 
 
+def _unmatched(t_file: np.ndarray, t_grid: np.ndarray) -> np.ndarray:
+    """Which points of ``t_grid`` have no time of ``t_file`` within 1 % of the grid step."""
+    dt = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else float("nan")
+    j = np.clip(np.searchsorted(t_file, t_grid), 1, t_file.size - 1)
+    nearest = np.minimum(np.abs(t_grid - t_file[j - 1]), np.abs(t_file[j] - t_grid))
+    return nearest > 0.01 * dt
+
+
 def resample_warning(t_file: np.ndarray, t_grid: np.ndarray) -> str | None:
     """What resampling from the times ``t_file`` onto ``t_grid`` changes for a fit, in one line; None if nothing.
 
     Counts the grid points without a sample of the file within 1 % of the step
-    (filled in by interpolation) and quotes the file's steps.
+    (their outputs left out of the fit) and quotes the file's steps.
     """
     dt = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else float("nan")
-    j = np.clip(np.searchsorted(t_file, t_grid), 1, t_file.size - 1)
-    nearest = np.minimum(np.abs(t_grid - t_file[j - 1]), np.abs(t_file[j] - t_grid))
-    filled = int(np.count_nonzero(nearest > 0.01 * dt))
+    filled = int(np.count_nonzero(_unmatched(t_file, t_grid)))
     if not filled and t_file.size == t_grid.size:
         return None
     steps = np.diff(t_file)
     return (f"resampling changes what the fit sees: {filled} of {t_grid.size} samples on the {dt * 1e3:.6g} ms grid "
-            f"have no sample in the file and are filled in (outputs interpolated, inputs held); the file has "
-            f"{t_file.size} samples with steps of {steps.min() * 1e3:.6g} to {steps.max() * 1e3:.6g} ms")
+            f"have no sample in the file: inputs held there, outputs left out of the fit (NaN gaps, not interpolated); "
+            f"the file has {t_file.size} samples with steps of {steps.min() * 1e3:.6g} to {steps.max() * 1e3:.6g} ms")
 
 
 # ---------------------------------------------------------------------------

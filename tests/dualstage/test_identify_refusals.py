@@ -118,14 +118,23 @@ def test_cli_fit_below_threshold_exits_3_and_writes_nothing(csv, tmp_path):
 
 
 # --- resampling and noise levels -------------------------------------------------------------
-def _every_7th_missing(record):
+def _every_7th_missing(record, keep_steps=False):
     keep = np.arange(record.n_samples) % 7 != 6
+    if keep_steps:  # the samples around each input step stay: when the inputs change is then in the file
+        change = np.flatnonzero(np.any(np.diff(record.inputs, axis=0) != 0, axis=1))
+        keep[np.clip(np.concatenate([change - 1, change, change + 1, change + 2]), 0, record.n_samples - 1)] = True
     return IORecord(record.t[keep], record.inputs[keep], record.outputs[keep])
 
 
+def test_resampling_refuses_a_record_whose_inputs_change_in_a_missing_stretch(record):
+    with pytest.raises(StageConfigError, match=r"^resample: the inputs change inside \d+ stretch\(es\) of missing "
+                                               r"samples \(at t = .*\): when they change is not in the file"):
+        _every_7th_missing(record).resampled(gaps=True)
+
+
 def test_resampling_says_how_many_samples_it_fills_in(record):
-    gappy = _every_7th_missing(record)
-    filled = gappy.resampled()
+    gappy = _every_7th_missing(record, keep_steps=True)
+    filled = gappy.resampled(gaps=True)
     assert filled.dt == pytest.approx(record.dt, rel=1e-12)  # the median step: the samples present stay where they are
     assert filled.n_samples == record.n_samples
     missing = record.n_samples - gappy.n_samples
@@ -137,6 +146,8 @@ def test_resampling_says_how_many_samples_it_fills_in(record):
     assert record.resampled().warnings == ()  # a uniform record is unchanged
     fit = sysid.fit_time_domain(idf.stiction_model(STAGE), filled, ["k1"])
     assert fit.warnings[0] == filled.warnings[0]
+    exact = sysid.fit_time_domain(idf.stiction_model(STAGE), record, ["k1"])
+    assert fit.parameters[0].value == pytest.approx(exact.parameters[0].value, rel=1e-3)  # the gaps bias nothing
 
 
 def test_negative_noise_levels_are_refused(record):
@@ -165,4 +176,4 @@ def test_cli_negative_noise_bad_prefix_and_resampling_warning(csv, tmp_path):
                               "--out", str(tmp_path / "r.csv")])
     assert res.exit_code == 0, res.output
     warnings = [ln for ln in res.output.splitlines() if ln.startswith("warning: resampling changes what the fit sees")]
-    assert len(warnings) == 1 and "have no sample in the file: inputs held there" in warnings[0]
+    assert len(warnings) == 1 and "have no sample in the file and are filled in" in warnings[0]

@@ -149,16 +149,8 @@ NAME_MAX, PATH_MAX = 255, 4096
 
 
 def check_name_length(path: Optional[Path], option: str) -> None:
-    """Refuse a path with a name longer than the file system takes, before it is looked at (``stat`` would fail).
-
-    Raises
-    ------
-    StageConfigError
-        Naming the option and the length of the offending name.
-    """
-    if path is None:
-        return
-    text = str(path)
+    """Raise a StageConfigError naming ``option`` for a path longer than the file system takes (``stat`` would fail)."""
+    text = "" if path is None else str(path)
     longest = max((len(part.encode("utf-8", "surrogateescape")) for part in Path(text).parts), default=0)
     if longest > NAME_MAX or len(text.encode("utf-8", "surrogateescape")) > PATH_MAX:
         raise StageConfigError(f"the path is too long ({len(text)} characters, a name of {longest}); a file name "

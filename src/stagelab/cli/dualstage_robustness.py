@@ -77,6 +77,8 @@ def robustness_cmd(
         raise StageConfigError(f"expected a chunk size >= 1, received {chunk_size}", key="--chunk-size")
     if samples < 1:
         raise StageConfigError(f"expected at least 1 plant, received {samples}", key="--samples")
+    if not fs > 0:
+        raise StageConfigError(f"expected a positive sampling frequency [Hz], received {fs:g}", key="--fs")
     check_allocation(samples, BYTES_PER_PLANT, "the robustness study", "--samples", noun="plants")
     check_outputs(json_path=json_path, plot_path=plot_path, files={"--out": out}, suffixes={"--out": (".nc",)},
                   inputs={"STAGE": stage, "--controller": controller})

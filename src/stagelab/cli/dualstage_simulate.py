@@ -34,6 +34,7 @@ from stagelab.dualstage.sim.simulate import load_disturbances, simulate
 from stagelab.dualstage.sim.pack import N_OUT
 from stagelab.errors import StageConfigError
 from stagelab.memory import check_allocation
+from stagelab.sweep import check_scheduler_address
 from stagelab.units import parse_quantity
 from stagelab.plots import dualstage as pdp
 
@@ -182,6 +183,8 @@ def simulate_cmd(
     if seed is not None and no_disturbances:
         raise StageConfigError(f"{seed} has no effect with --no-disturbances (it seeds the random disturbances)", "--seed")
     seed = 0 if seed is None else seed
+    if scheduler is not None:  # before any work: a bad address fails here, not after dask's connect timeout
+        check_scheduler_address(scheduler)
     if seeds is not None or velocities is not None:
         if plot_path is not None or html_dir is not None:
             raise StageConfigError("--plot and --html show one run; a batch (--seeds, --velocities) writes "

@@ -222,14 +222,15 @@ class IORecord:
         return IORecord(self.t, self.inputs, outputs, carts, meta, find_gaps(self.t, outputs, self.output_names),
                         self.input_names, self.output_names, self.warnings)
 
-    def resampled(self, dt: float | None = None) -> "IORecord":
+    def resampled(self, dt: float | None = None, *, gaps: bool = False) -> "IORecord":
         """Resample onto a uniform grid of step ``dt`` [s] (default: the median step).
 
         Inputs are held (previous sample, zero-order hold, as played by the rig);
-        outputs and carts are interpolated linearly, except at grid points with
-        no sample of the file within 1 % of the step: there the outputs are NaN
-        (gaps a fit goes around), so that a fit sees only measured outputs,
-        never interpolated ones. With the median step a record with missing
+        outputs and carts are interpolated linearly. With ``gaps`` (a record
+        to fit), grid points with no sample of the file within 1 % of the step
+        get NaN outputs instead (gaps a fit goes around: it sees measured
+        outputs only), and a record whose inputs change inside such a stretch
+        is refused (when they change is not in the file). With the median step a record with missing
         samples keeps the samples it has; :attr:`warnings` then says how many
         grid points have no sample of the file (:func:`resample_warning`).
         """
@@ -247,10 +248,13 @@ class IORecord:
             return np.column_stack([np.interp(t, self.t, arr[:, j]) for j in range(arr.shape[1])])
 
         out = interp(self.outputs)
-        if out is not None:
-            out[_unmatched(self.t, t)] = np.nan  # no measurement there: a gap, not an interpolated value
+        gaps = gaps and out is not None
+        if gaps:
+            missing = _unmatched(self.t, t)
+            _check_inputs_known(t, missing, u, self.inputs[np.clip(idx + 1, 0, self.t.size - 1)])
+            out[missing] = np.nan  # no measurement there: a gap, not an interpolated value
         meta = {**self.metadata, "resampled": f"dt = {dt:.9g} s"}
-        note = resample_warning(self.t, t)
+        note = resample_warning(self.t, t, gaps=gaps)
         return IORecord(t, u, out, interp(self.carts), meta, find_gaps(t, out, self.output_names),
                         self.input_names, self.output_names, self.warnings + ((note,) if note else ()))
 
@@ -258,6 +262,23 @@ class IORecord:
         kind = "I/O record" if self.has_outputs else "input record"
         extra = f", {len(self.gaps)} NaN gap(s)" if self.gaps else ""
         return f"<IORecord {kind}: {self.n_samples} samples, dt = {self.dt:.6g} s, T = {self.t[-1] - self.t[0]:.6g} s{extra}>"
+
+
+def _check_inputs_known(t: np.ndarray, missing: np.ndarray, held: np.ndarray, following: np.ndarray) -> None:
+    """Refuse a fit record whose inputs change inside a stretch of missing samples (when is not in the file).
+
+    A step played one sample late is a force impulse that rings through every
+    output after it: a fit of such a record is biased, however many samples it
+    skips. Where the sample before and the sample after a missing stretch hold
+    the same inputs, holding them is exact.
+    """
+    unknown = missing & np.any(held != following, axis=1)
+    if unknown.any():
+        times = ", ".join(f"{x:.6g} s" for x in t[unknown][:3]) + (", ..." if unknown.sum() > 3 else "")
+        raise StageConfigError(
+            f"the inputs change inside {int(unknown.sum())} stretch(es) of missing samples (at t = {times}): when "
+            "they change is not in the file, and a step played one sample off biases the fit; add those samples "
+            "(the rig's input file has them) or cut the record where no step falls in a missing stretch", "resample")
 
 
 def _unmatched(t_file: np.ndarray, t_grid: np.ndarray) -> np.ndarray:
@@ -268,20 +289,22 @@ def _unmatched(t_file: np.ndarray, t_grid: np.ndarray) -> np.ndarray:
     return nearest > 0.01 * dt
 
 
-def resample_warning(t_file: np.ndarray, t_grid: np.ndarray) -> str | None:
+def resample_warning(t_file: np.ndarray, t_grid: np.ndarray, *, gaps: bool = False) -> str | None:
     """What resampling from the times ``t_file`` onto ``t_grid`` changes for a fit, in one line; None if nothing.
 
     Counts the grid points without a sample of the file within 1 % of the step
-    (their outputs left out of the fit) and quotes the file's steps.
+    (filled in; with ``gaps`` their outputs are left out of the fit) and quotes the file's steps.
     """
     dt = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else float("nan")
     filled = int(np.count_nonzero(_unmatched(t_file, t_grid)))
     if not filled and t_file.size == t_grid.size:
         return None
     steps = np.diff(t_file)
+    there = ("have no sample in the file: inputs held there, outputs left out of the fit (NaN gaps, not interpolated)"
+             if gaps else "have no sample in the file and are filled in (outputs interpolated, inputs held)")
     return (f"resampling changes what the fit sees: {filled} of {t_grid.size} samples on the {dt * 1e3:.6g} ms grid "
-            f"have no sample in the file: inputs held there, outputs left out of the fit (NaN gaps, not interpolated); "
-            f"the file has {t_file.size} samples with steps of {steps.min() * 1e3:.6g} to {steps.max() * 1e3:.6g} ms")
+            f"{there}; the file has {t_file.size} samples with steps of {steps.min() * 1e3:.6g} to "
+            f"{steps.max() * 1e3:.6g} ms")
 
 
 # ---------------------------------------------------------------------------
@@ -338,7 +361,8 @@ def _assemble(
             rec.gaps[0].channel,
         )
     if resample is not False and resample is not None:
-        rec = rec.resampled(None if resample is True else float(resample))
+        # a record to fit keeps only measured outputs (gaps where the file has none)
+        rec = rec.resampled(None if resample is True else float(resample), gaps=require_outputs)
     else:
         try:
             rec.require_uniform()

@@ -28,6 +28,10 @@ EXPECTED = {
     "lmstage-mass-negative.toml": "platform.mass: expected a positive quantity in kg, got '-5 kg'",
     "lmstage-mass-zero.toml": "platform.mass: expected a positive quantity in kg, got '0 kg'",
     "lmstage-mass-unknown-unit.toml": "platform.mass: unknown unit in '97.5 blorbs'",
+    "lmstage-mass-1e300.toml": "platform.mass: expected a mass of magnitude at most 1e6 kg (a larger one can only be a "
+                               "mistake: check the exponent and the unit), got '1e300 kg'",
+    "lmstage-length-implausible.toml": "platform.length: expected a length of magnitude at most 1e4 m",
+    "lmstage-key-typo.toml": "rails[0].parallelsim: unknown key(s) 'parallelsim' (did you mean 'parallelism'?)",
     "lmstage-length-in-kg.toml": "platform.length: '5 kg' has dimension [mass], expected a quantity in m",
     "lmstage-damping-negative.toml": "rails[0].damping: expected a non-negative quantity in N*s/m, got '-5 N*s/mm'",
     "lmstage-provenance-unknown.toml": "platform.length.source: source 'guess' is not one of paper, assumed",

@@ -55,7 +55,11 @@ def _resolve(stage: str | Path) -> Path:
     if not text.strip():
         raise StageConfigError(f"expected a bundled stage name or the path of a .toml file, got {text!r}", "stage")
     path = Path(stage)
-    if path.suffix == ".toml" or path.exists():
+    try:
+        exists = path.exists()
+    except OSError as exc:  # a name longer than the file system takes, ...
+        raise StageConfigError(f"cannot read the stage file {text!r}: {exc.strerror or exc}", "stage") from None
+    if path.suffix == ".toml" or exists:
         if path.is_dir():
             raise StageConfigError(f"{str(path)!r} is a directory; expected a stage file (.toml)", "stage")
         if not path.exists():

@@ -38,6 +38,6 @@ def run_reproduction(paper: str, figures_dir: Path | None = None, progress: bool
         Show progress messages.
     """
     if paper not in REGISTRY:
-        raise StageConfigError(f"unknown paper {paper!r}; available: {', '.join(REGISTRY)}")
+        raise StageConfigError(f"unknown paper {paper!r}; available: {', '.join(REGISTRY)}", "paper")
     module = importlib.import_module(REGISTRY[paper])  # the papers' modules are loaded on demand
     return module.run(figures_dir=figures_dir, progress=progress)

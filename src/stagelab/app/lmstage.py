@@ -25,7 +25,8 @@ from bokeh.plotting import figure as bokeh_figure
 
 from stagelab.errors import StageConfigError
 from stagelab.lmstage.design import optimise, space_from_table
-from stagelab.lmstage.metrics import abbe_error, error_blocks, point_names, point_y, yaw_error
+from stagelab.lmstage.metrics import point_names, point_y
+from stagelab.lmstage.yaw_summary import YawRow, yaw_rows
 from stagelab.lmstage import (FORMULATIONS, NUMERICS, PA_MODELS, LMStage, Numerics, YawModel, YawResult, load, simulate,
                              yaw_metrics)
 from stagelab.plots.lmstage import yaw_response_figure
@@ -218,7 +219,7 @@ class LMStagePage:
             for name in self.points.value:
                 point_y(st, name)
             model = YawModel.coerce(self.formulation.value, pa_model=self.pa_model.value)
-            arm = model.lever_arm(st)
+            model.lever_arm(st)  # a reading the formulation cannot take fails here, beside its control
             res = simulate(st, model, self.numerics.value)
             res.motion.check()  # as stagelab yaw: no numbers for a platform standing still
         except Exception as exc:
@@ -227,50 +228,26 @@ class LMStagePage:
             return
         self.errors.clear()
         self.result = res
-        self.numbers.object = self.numbers_html(st, res, arm)
+        self.numbers.object = self.numbers_html(st, res)
         self.cli.set(cli_text(self.cli_args()))
         self.timings["numbers_s"] = time.perf_counter() - started
         self.timings["numbers_cpu_s"] = time.process_time() - cpu
         self.plots_later()
 
-    def rows(self, st: LMStage, res: YawResult, arm: float | None) -> list[tuple[str, Any, str, str | None]]:
-        """``(quantity, value, unit, key)`` rows as ``stagelab yaw`` prints them."""
-        b2, b4 = error_blocks(st)
-        drive = st.drive.mode if st.drive.mode == "open-loop" else \
-            f"servo, bandwidth {st.drive.bandwidth / (2 * math.pi):.3g} Hz"
-        rows = [
-            ("FO / CM / CS", f"{100 * st.fo:.3g} / {100 * st.cm:.3g} / {100 * st.cs:.3g}", "%", "fo_cm_cs"),
-            ("formulation / numerics", f"{self.formulation.value} / {self.numerics.value}", "", None),
-            ("parallelism model", "physical (k PA on its block's lever arm)" if arm is None
-             else f"paper (k PA on the moment arm w = {arm:.4g} m, Table 9's reading)", "", None),
-            ("drive", drive, "", None),
-            (res.motion.yaw_label, res.yaw * 1e6, "urad", "yaw_urad"),
-            ("settling time (band 0.1 urad)", res.settling_time * 1e3, "ms", "settling_ms"),
-            (f"yaw error (x of block {b2} - block {b4})", float(yaw_error(st, res.yaw)) * 1e6, "um", "yaw_error_um"),
-            ("Abbe error at the CM (vs drive line)", float(abbe_error(st, res.yaw, "cm")) * 1e6, "um", "abbe_cm_um"),
-            ("peak |yaw|", float(np.abs(res.theta).max()) * 1e6, "urad", "peak_yaw_urad"),
-        ]
-        if self.numerics.value == "cho2022":
-            scale = Numerics.coerce(self.numerics.value).damping_scale
-            rows.append(("damping as simulated (N s/mm read as N s/m)",
-                         ", ".join(f"{b.damping * scale:.3g}" for b in st.blocks), "N s/m", None))
-        for name in self.points.value:
-            rows.append((f"Abbe error at {name} (vs drive line)", float(abbe_error(st, res.yaw, name)) * 1e6, "um",
-                         f"abbe_{name}_um"))
-        if self.base.study_tables:
-            rows.append(("stage-file tables not used by the yaw model", ", ".join(sorted(self.base.study_tables)), "",
-                         None))
-        return rows
+    def rows(self, st: LMStage, res: YawResult) -> list[YawRow]:
+        """The rows of the run as ``stagelab yaw`` prints them (:func:`stagelab.lmstage.yaw_summary.yaw_rows`)."""
+        model = YawModel.coerce(self.formulation.value, pa_model=self.pa_model.value)
+        return yaw_rows(st, res, model, Numerics.coerce(self.numerics.value), self.points.value,
+                        self.base.study_tables)
 
-    def numbers_html(self, st: LMStage, res: YawResult, arm: float | None) -> str:
-        rows = self.rows(st, res, arm)
+    def numbers_html(self, st: LMStage, res: YawResult) -> str:
+        rows = self.rows(st, res)
         return html_table([(q, v, u) for q, v, u, _ in rows], ["quantity", "value", "unit"], [k for *_, k in rows])
 
     def displayed(self, key: str) -> str:
         """The text of a number as shown (``key`` of :meth:`rows`); for tests and scripts."""
         st = self.stage()
-        arm = YawModel.coerce(self.formulation.value, pa_model=self.pa_model.value).lever_arm(st)
-        for _, value, _, k in self.rows(st, self.result, arm):
+        for _, value, _, k in self.rows(st, self.result):
             if k == key:
                 return fmt(value)
         raise KeyError(key)

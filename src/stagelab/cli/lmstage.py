@@ -16,6 +16,7 @@ from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.lmstage import Numerics, YawModel, load, simulate
 from stagelab.lmstage.metrics import abbe_error, error_blocks, point_y, yaw_error
+from stagelab.lmstage.yaw_summary import yaw_rows
 from stagelab.units import parse_quantity
 from stagelab.plots.lmstage import yaw_response_figure
 
@@ -161,26 +162,7 @@ def yaw(
         # [design] / [repeatability] of the stage file: read by stagelab design / repeatability, not by this model
         "study_tables_not_used": sorted(base.study_tables),
     }
-    rows = [
-        ["FO / CM / CS", f"{100 * st.fo:.3g} / {100 * st.cm:.3g} / {100 * st.cs:.3g}", "%"],
-        ["formulation / numerics", f"{formulation} / {numerics}", ""],
-        ["parallelism model", "physical (k PA on its block's lever arm)" if arm is None
-         else f"paper (k PA on the moment arm w = {arm:.4g} m, Table 9's reading)", ""],
-        ["drive", st.drive.mode if st.drive.mode == "open-loop"
-         else f"servo, bandwidth {st.drive.bandwidth / (2 * math.pi):.3g} Hz", ""],
-        [res.motion.yaw_label, payload["yaw_urad"], "urad"],
-        ["settling time (band 0.1 urad)", payload["settling_ms"], "ms"],
-        [f"yaw error (x of block {b2} - block {b4})", payload["yaw_error_um"], "um"],
-        ["Abbe error at the CM (vs drive line)", payload["abbe_error_cm_um"], "um"],
-        ["peak |yaw|", payload["peak_yaw_urad"], "urad"],
-    ]
-    if numerics == "cho2022":
-        rows.append(["damping as simulated (N s/mm read as N s/m)",
-                     ", ".join(f"{c:.3g}" for c in payload["inputs"]["damping_simulated_Nspm"]), "N s/m"])
-    for name, value in payload["abbe_error_um"].items():
-        rows.append([f"Abbe error at {name} (vs drive line)", value, "um"])
-    if base.study_tables:
-        rows.append(["stage-file tables not used by the yaw model", ", ".join(sorted(base.study_tables)), ""])
+    rows = [[r.quantity, r.value, r.unit] for r in yaw_rows(st, res, model, num, points, base.study_tables)]
     table = print_table(f"stagelab yaw {base.name}", ["quantity", "value", "unit"], rows)
     doc = load_stage(stage, tuple(overrides or ()))
     emit(payload, json_path=json_path, plot_path=plot_path, html_dir=html_dir,

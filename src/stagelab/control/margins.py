@@ -42,6 +42,9 @@ __all__ = ["LoopMargins", "loop_margins", "frequency_grid", "NyquistCount", "nyq
 _ZERO_LOG = 1e-12  # |log|L|| below this is a gain crossing sample [-]
 _ZERO_ARG = 1e-12  # |arg(-L)| below this is a phase crossing sample [rad]
 _WIDE_ARG = 1e-6  # |arg(-L)| at a refined crossing bracketed by a jump of pi or more [rad]
+_FLAT = 1e-8  # |log|L|| or |arg(-L)| [-, rad] below this over a stretch: the loop lies on the curve
+_FLAT_SAMPLES = 3  # ... over at least this many samples
+_SUBSAMPLES = np.array([1e-4, 1e-2, 0.1, 0.3, 0.5, 0.7, 0.9, 0.99, 1.0 - 1e-4])  # next to a sample on a curve [-]
 _REAL_TOL = 1e-9  # |Im L| <= tol |L| at f = 0 / Nyquist: real
 _PROMINENCE = 1e-10  # least relative depth of a local minimum of |1 + L| [-]
 _ROUNDING_MARGIN = 100.0  # ... and least depth in units of the response's rounding error [-]
@@ -83,6 +86,13 @@ class LoopMargins:
         Every local minimum of ``|1 + L|`` at ``0 < f < fs/2`` (or ``inf``) [-]
         and its frequency [Hz]; ``modulus_margin`` is also ``min`` over the
         ends, which these leave out.
+    crossover_intervals_hz, phase_crossover_intervals_hz : tuple of (float, float)
+        Stretches [Hz] over which the loop lies on ``|L| = 1`` or on the
+        negative real axis (within ``1e-8`` in ``log|L|`` / ``arg(-L)`` [rad],
+        e.g. a Tustin double integrator, real and negative up to Nyquist). Each
+        is one entry of the lists above (the point of it with the smallest
+        phase margin / the gain margin closest to 0 dB), not the sign changes
+        of its rounding noise.
     source : str
         "lti", "callable" or "data".
     interpolation : str
@@ -111,6 +121,8 @@ class LoopMargins:
     gain_margins_db: tuple
     modulus_margins: tuple = ()
     modulus_margins_hz: tuple = ()
+    crossover_intervals_hz: tuple = ()
+    phase_crossover_intervals_hz: tuple = ()
     source: str = ""
     interpolation: str = ""
     f_range_hz: tuple = ()
@@ -146,24 +158,101 @@ class LoopMargins:
 
 
 # ------------------------------------------------------------ crossings
-def _crossing_points(y: np.ndarray, pair_ok: np.ndarray, tol: float):
-    """Where ``y`` crosses zero on the grid: ``[("bracket", i) | ("exact", i)]`` in grid order.
+def _sample_signs(y: np.ndarray, tol: float) -> np.ndarray:
+    return np.where(np.abs(y) <= tol, 0.0, np.sign(y))
 
-    A sign change between samples ``i, i+1`` is a bracket. A sample within
-    ``tol`` of zero is a crossing by itself; a run of several such samples
-    only when the signs on its two sides differ (a flat stretch is none).
+
+def _runs(mask: np.ndarray) -> list:
+    """``(first, last)`` index pairs of the runs of True in ``mask``."""
+    z = np.diff(np.r_[0, mask.astype(int), 0])
+    return list(zip(np.nonzero(z == 1)[0], np.nonzero(z == -1)[0] - 1))
+
+
+def _flat_runs(resp, x, y, y_of) -> list:
+    """Runs of at least ``_FLAT_SAMPLES`` samples where ``|y| <= _FLAT``, between them too (the loop lies on the curve).
+
+    ``y`` is also read between the samples, on the loop or the interpolant: a
+    run whose samples lie on the curve but whose interpolant leaves it between
+    two of them is split there.
     """
-    s = np.where(np.abs(y) <= tol, 0.0, np.sign(y))
-    out = [("bracket", int(i)) for i in np.nonzero((s[:-1] * s[1:] < 0) & pair_ok)[0]]
-    z = np.r_[False, s == 0, False].astype(int)
-    starts = np.nonzero(np.diff(z) == 1)[0]
-    ends = np.nonzero(np.diff(z) == -1)[0] - 1
-    for a, b in zip(starts, ends):
-        if a == b:
-            out.append(("exact", int(a)))
-        elif a > 0 and b < y.size - 1 and s[a - 1] * s[b + 1] < 0:
-            out.append(("exact", int((a + b) // 2)))
-    return sorted(out, key=lambda t: t[1])
+    out = []
+    for a, b in _runs(np.abs(y) <= _FLAT):
+        if b - a + 1 < _FLAT_SAMPLES:
+            continue
+        xm = 0.5 * (x[a:b] + x[a + 1:b + 1])
+        with np.errstate(all="ignore"):
+            ym = y_of(resp(np.exp(xm)))
+        cut = np.nonzero(~(np.abs(ym) <= _FLAT))[0] + a  # interval (i, i + 1) leaves the curve
+        for lo, hi in zip(np.r_[a, cut + 1], np.r_[cut, b]):
+            if hi - lo + 1 >= _FLAT_SAMPLES:
+                out.append((int(lo), int(hi)))
+    return out
+
+
+def _with_samples_near_zeros(resp, x, L, zero):
+    """``x, L`` with the interpolant sampled inside every interval next to a sample lying on the curve.
+
+    The sign of ``y`` on either side of such a sample then tells a crossing
+    from a touch, and a second crossing close to it is bracketed.
+    """
+    iv = np.nonzero(zero[:-1] | zero[1:])[0]
+    if not iv.size:
+        return x, L
+    xs = (x[iv, None] + _SUBSAMPLES[None, :] * (x[iv + 1] - x[iv])[:, None]).ravel()
+    with np.errstate(all="ignore"):
+        Ls = resp(np.exp(xs))
+    ok = np.isfinite(Ls) & (Ls != 0)
+    xa, La = np.r_[x, xs[ok]], np.r_[L, Ls[ok]]
+    order = np.argsort(xa, kind="stable")
+    return xa[order], La[order]
+
+
+def _crossing_events(resp, x, L, y_of, tol):
+    """Where ``y = y_of(L)`` crosses or touches zero.
+
+    Returns the grid ``x, L, y`` (with interpolant samples added next to samples
+    lying on the curve) and the events on it, in grid order: ``("bracket", i)``,
+    a sign change between samples ``i, i+1``; ``("exact", i)``, a sample within
+    ``tol`` of zero with samples off the curve on both sides (a crossing, a touch,
+    or an end of the grid); ``("stretch", a, b)``, samples ``a..b`` and the curve
+    between them within ``_FLAT`` of zero, or neighbouring samples within ``tol``:
+    the loop lies on the curve there, one event however its rounding noise changes sign.
+    """
+    y = y_of(L)
+    flat = _flat_runs(resp, x, y, y_of)
+    inside = np.zeros(x.size, bool)
+    for a, b in flat:
+        inside[a:b + 1] = True
+    zero = (np.abs(y) <= tol) & ~inside
+    lo_hi = [(x[a], x[b]) for a, b in flat]
+    x, L = _with_samples_near_zeros(resp, x, L, zero)
+    y = y_of(L)
+    inside = np.zeros(x.size, bool)
+    stretches = []
+    for xa, xb in lo_hi:
+        a, b = int(np.searchsorted(x, xa)), int(np.searchsorted(x, xb))
+        inside[a:b + 1] = True
+        stretches.append((a, b))
+    s = _sample_signs(y, tol)
+    stretches = [(a, b) for a, b in stretches if _reaches_zero(s[max(a - 1, 0):b + 2])]
+    inside[:] = False
+    for a, b in stretches:
+        inside[a:b + 1] = True
+    for a, b in _runs((s == 0) & ~inside):
+        if b > a:  # neighbouring samples (or a sample and the curve next to it) on the curve
+            inside[a:b + 1] = True
+            stretches.append((int(a), int(b)))
+    s[inside] = 0.0
+    events = [("bracket", int(i)) for i in np.nonzero(s[:-1] * s[1:] < 0)[0]]
+    events += [("exact", int(i)) for i in np.nonzero((s == 0) & ~inside)[0]]
+    events += [("stretch", a, b) for a, b in stretches]
+    return x, L, y, sorted(events, key=lambda e: e[1])
+
+
+def _reaches_zero(s: np.ndarray) -> bool:
+    """A stretch (with its neighbours) holds a sample on the curve or a sign change: not a near miss or an asymptote."""
+    nz = s[s != 0]
+    return bool(nz.size < s.size or np.any(nz[:-1] * nz[1:] < 0))
 
 
 def _refine(h, x0, x1, y0, y1) -> float:
@@ -179,45 +268,90 @@ def _evalx(resp: Response, x: float) -> complex:
         return complex(resp(np.array([math.exp(x)]))[0])
 
 
+def _log_mag(L):
+    with np.errstate(divide="ignore"):
+        return np.log(np.abs(L))
+
+
+def _neg_arg(L):
+    return np.angle(-L)
+
+
 def _gain_crossings(resp, x, L):
-    g = np.log(np.abs(L))
-    pts = _crossing_points(g, np.ones(g.size - 1, bool), _ZERO_LOG)
-    xs = []
-    for kind, i in pts:
-        if kind == "exact":
-            xs.append(x[i])
-        else:
+    """Gain crossovers: ``x`` of each, whether one is on an end, and the intervals where ``|L| = 1`` throughout."""
+    x, L, g, events = _crossing_events(resp, x, L, _log_mag, _ZERO_LOG)
+    xs, intervals, edge = [], [], False
+    for e in events:
+        if e[0] == "bracket":
+            i = e[1]
             xs.append(_refine(lambda t: math.log(abs(_evalx(resp, t))), x[i], x[i + 1], g[i], g[i + 1]))
-    edge = any(kind == "exact" and i in (0, x.size - 1) for kind, i in pts)
-    return np.array(xs), edge
+            continue
+        a, b = e[1], e[-1]
+        edge |= a == 0 or b == x.size - 1
+        if e[0] == "stretch":  # |L| = 1 throughout: the phase margin is the smallest on it
+            intervals.append((a, b))
+            a += int(np.argmin(np.abs(_neg_arg(L[a:b + 1]))))
+        xs.append(x[a])
+    return np.array(xs), edge, tuple((float(math.exp(x[a])), float(math.exp(x[b]))) for a, b in intervals)
+
+
+def _axis_point(resp, x, L, a, b):
+    """Where on a stretch of the negative real axis ``|L|`` is closest to 1 (``L = -1`` where it passes it)."""
+    g = _log_mag(L[a:b + 1])
+    k = np.nonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)[0]
+    if k.size:
+        i = a + int(k[0])
+        return _refine(lambda t: math.log(abs(_evalx(resp, t))), x[i], x[i + 1], g[k[0]], g[k[0] + 1])
+    return x[a + int(np.argmin(np.abs(g)))]
 
 
 def _phase_crossings(resp, x, L):
-    a = np.angle(-L)
+    """Phase crossovers: ``x`` and ``L`` of each, whether one is on an end, and the stretches on the axis."""
+    x, L, a, events = _crossing_events(resp, x, L, _neg_arg, _ZERO_ARG)
     # a sign change of arg(-L) by less than pi with Re L < 0 on a side is a crossing of the negative real
     # axis; one by pi or more is usually the wrap on the positive axis, but on coarse data it may be either:
     # it counts when the refined point is a zero of arg(-L) (the wrap is a jump, which Brent's method stops at)
     wide = np.abs(a[:-1] - a[1:]) >= math.pi
     near = ~wide & ((L.real[:-1] < 0) | (L.real[1:] < 0))
-    pts = _crossing_points(a, near | wide, _ZERO_ARG)
-    xs, Ls, edge = [], [], False
-    for kind, i in pts:
-        if kind == "exact":
-            xi, Li = x[i], complex(L[i])
-            edge |= i in (0, x.size - 1)
-        else:
+    xs, Ls, intervals, edge = [], [], [], False
+    for e in events:
+        i = e[1]
+        if e[0] == "bracket":
+            if not (near[i] or wide[i]):
+                continue
             xi = _refine(lambda t: float(np.angle(-_evalx(resp, t))), x[i], x[i + 1], a[i], a[i + 1])
             Li = _evalx(resp, xi)
             if wide[i] and not abs(np.angle(-Li)) < _WIDE_ARG:
                 continue
+        else:
+            b = e[-1]
+            edge |= i == 0 or b == x.size - 1
+            xi = x[i]
+            if e[0] == "stretch":  # on the axis throughout: the gain margin closest to 0 dB on it
+                xi = _axis_point(resp, x, L, i, b)
+                if L.real[i] < 0:
+                    intervals.append((float(math.exp(x[i])), float(math.exp(x[b]))))
+            Li = _evalx(resp, xi) if e[0] == "stretch" else complex(L[i])
         if Li.real < 0:
             xs.append(xi)
             Ls.append(Li)
-    return np.array(xs), np.array(Ls, dtype=complex), edge
+    return np.array(xs), np.array(Ls, dtype=complex), edge, tuple(intervals)
 
 
 def _real_negative(v: complex) -> bool:
     return bool(np.isfinite(v) and v.real < 0 and abs(v.imag) <= _REAL_TOL * abs(v))
+
+
+def _join_ends(intervals: tuple, ends: list, f: np.ndarray):
+    """A stretch on the negative real axis reaching an end of the grid takes in the end crossing beyond it."""
+    out = []
+    for lo, hi in intervals:
+        for fe, Le in list(ends):
+            if (fe == 0.0 and lo == f[0]) or (fe > 0.0 and hi == f[-1]):
+                ends.remove((fe, Le))
+                lo, hi = (0.0, hi) if fe == 0.0 else (lo, fe)
+        out.append((lo, hi))
+    return tuple(out), ends
 
 
 def _end_crossings(resp: Response):
@@ -284,12 +418,13 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
         raise StageConfigError(f"expected at least 2 frequencies, received {f.size}", key="loop")
     x = np.log(f)
     edges = []
-    xc, gain_edge = _gain_crossings(resp, x, L)
+    xc, gain_edge, gain_intervals = _gain_crossings(resp, x, L)
     fc = np.exp(xc)
     Lc = np.array([_evalx(resp, t) for t in xc], dtype=complex)
     pm = np.remainder(np.angle(Lc, deg=True), 360.0) - 180.0
-    xp, Lp, phase_edge = _phase_crossings(resp, x, L)
+    xp, Lp, phase_edge, axis_intervals = _phase_crossings(resp, x, L)
     ends = _end_crossings(resp)
+    axis_intervals, ends = _join_ends(axis_intervals, ends, f)
     f180 = np.r_[[fe for fe, _ in ends if fe == 0.0], np.exp(xp), [fe for fe, _ in ends if fe > 0.0]]
     L180 = [Le for fe, Le in ends if fe == 0.0] + list(Lp) + [Le for fe, Le in ends if fe > 0.0]
     with np.errstate(divide="ignore"):
@@ -305,7 +440,7 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
     if ms_edge:
         edges.append("modulus_margin")
     edges += [f"{e}_end_unsettled" for e in grid.unsettled]
-    notes = grid.notes + _rounding_notes(resp, grid)
+    notes = grid.notes + _rounding_notes(resp, grid) + _interval_notes(gain_intervals, axis_intervals)
     if pm.size:
         k = int(np.argmin(np.abs(pm)))
         fc_pm, pm_min = float(fc[k]), float(pm[k])
@@ -329,6 +464,8 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
         gain_margins_db=tuple(float(v) for v in gm_db),
         modulus_margins=tuple(float(v) for v in vm),
         modulus_margins_hz=tuple(float(math.exp(v)) for v in xm),
+        crossover_intervals_hz=gain_intervals,
+        phase_crossover_intervals_hz=axis_intervals,
         source=resp.kind,
         interpolation=resp.interpolation,
         f_range_hz=(float(f[0]), float(f[-1])),
@@ -336,6 +473,19 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
         edge_hits=tuple(edges),
         notes=notes,
     )
+
+
+def _interval_notes(gain_intervals, axis_intervals) -> tuple:
+    """Notes on stretches where the loop lies on |L| = 1 or on the negative real axis."""
+    out = []
+    for what, intervals in (("|L| = 1 (one gain crossover, its smallest phase margin)", gain_intervals),
+                            ("the negative real axis (one phase crossover, its gain margin closest to 0 dB)",
+                             axis_intervals)):
+        out += [f"the loop lies on {what} over {lo:.6g} .. {hi:.6g} Hz (within {_FLAT:g}); every gain in the range "
+                "of |L| there puts a closed-loop pole on the stability boundary" if "axis" in what else
+                f"the loop lies on {what} over {lo:.6g} .. {hi:.6g} Hz (within {_FLAT:g})"
+                for lo, hi in intervals]
+    return tuple(out)
 
 
 def _rounding_notes(resp: Response, grid: Grid) -> tuple:

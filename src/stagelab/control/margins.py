@@ -347,7 +347,7 @@ def _join_ends(intervals: tuple, ends: list, f: np.ndarray):
     out = []
     for lo, hi in intervals:
         for fe, Le in list(ends):
-            if (fe == 0.0 and lo == f[0]) or (fe > 0.0 and hi == f[-1]):
+            if math.isclose(lo if fe == 0.0 else hi, f[0] if fe == 0.0 else f[-1], rel_tol=1e-12):
                 ends.remove((fe, Le))
                 lo, hi = (0.0, hi) if fe == 0.0 else (lo, fe)
         out.append((lo, hi))

@@ -336,3 +336,14 @@ def test_a_transfer_function_without_correct_digits_is_reported():
         m = loop_margins(G)
     assert any("rounding error" in n for n in m.notes)
     assert 0.0 not in m.phase_crossovers_hz
+
+
+def test_modulus_minima_of_a_state_space_loop_near_clustered_poles_are_not_rounding_noise():
+    """A companion-form realisation of a discrete loop with poles crowding z = 1 carries no rounding estimate."""
+    s = ct.tf("s")
+    Gc = 2e3 * (s / 5 + 1) / ((s ** 2 + 0.0648 * s + 0.1184) * (s / 0.535 + 1) * (s / 74.9 + 1) * (s / 130.1 + 1))
+    G = ct.ss(ct.c2d(Gc, 0.006967, "zoh"))
+    m = loop_margins(G)
+    _, _, sm, _, _, wms = ct.stability_margins(G, returnall=True)
+    assert m.modulus_margins == pytest.approx(tuple(sm), rel=1e-6)
+    assert m.modulus_margins_hz == pytest.approx(tuple(wms / (2 * math.pi)), rel=1e-4)

@@ -48,6 +48,7 @@ _SUBSAMPLES = np.array([1e-4, 1e-2, 0.1, 0.3, 0.5, 0.7, 0.9, 0.99, 1.0 - 1e-4]) 
 _REAL_TOL = 1e-9  # |Im L| <= tol |L| at f = 0 / Nyquist: real
 _PROMINENCE = 1e-10  # least relative depth of a local minimum of |1 + L| [-]
 _ROUNDING_MARGIN = 100.0  # ... and least depth in units of the response's rounding error [-]
+_NOISE_WINDOW = 17  # grid points over which the rounding noise of |1 + L| is estimated
 
 
 def frequency_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
@@ -367,7 +368,7 @@ def _end_crossings(resp: Response):
 # ------------------------------------------------------- modulus margin
 def _modulus_minima(resp, x, L):
     """Interior local minima of ``|1 + L|``, refined: ``(x, value)`` lists."""
-    from scipy import optimize, signal  # scipy.signal takes ~1.5 s to import: loaded when used
+    from scipy import ndimage, optimize, signal  # scipy.signal takes ~1.5 s to import: loaded when used
     d = np.abs(1.0 + L)
     # local minima standing out of the rounding noise of a flat |1 + L| (an all-pass loop, or a transfer
     # function whose polynomials cancel, e.g. discrete poles crowding z = 1)
@@ -378,6 +379,12 @@ def _modulus_minima(resp, x, L):
         if resp.rounding is not None:
             with np.errstate(all="ignore"):
                 floor = np.fmax(floor, _ROUNDING_MARGIN * np.abs(L[idx]) * resp.rounding(np.exp(x[idx])))
+        if resp.kind != "data" and d.size > 3:
+            # rounding noise with no estimate of its own (a state-space loop near clustered poles): third
+            # differences of a smooth |1 + L| are ~h^3 times its third derivative, those of noise (white, or
+            # steps of the last digits) 1-4.5 times its level
+            d3 = ndimage.maximum_filter(np.abs(np.diff(d, 3)), size=_NOISE_WINDOW, mode="nearest")
+            floor = np.fmax(floor, _ROUNDING_MARGIN / math.sqrt(20.0) * d3[np.clip(idx - 2, 0, d3.size - 1)])
         idx = idx[prom > floor]
     xs, vs = [], []
     for i in idx:

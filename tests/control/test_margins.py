@@ -347,3 +347,18 @@ def test_modulus_minima_of_a_state_space_loop_near_clustered_poles_are_not_round
     _, _, sm, _, _, wms = ct.stability_margins(G, returnall=True)
     assert m.modulus_margins == pytest.approx(tuple(sm), rel=1e-6)
     assert m.modulus_margins_hz == pytest.approx(tuple(wms / (2 * math.pi)), rel=1e-4)
+
+
+@pytest.mark.parametrize("loop, says", [
+    ((np.geomspace(1, 10, 5), np.array([1, 2, np.nan, 3, 4], complex)), "1 zero or non-finite value"),
+    ((np.array([1.0, np.nan, 3.0]), np.ones(3, complex)), "non-finite frequencies"),
+    ((["a", "b"], [1, 2]), "not numeric arrays"),
+    (lambda f: 1 / 0, "ZeroDivisionError"),
+    (lambda f: np.ones(3), "shape (3,)"),
+    (lambda f: np.full(np.shape(f), np.nan + 0j), "finite and non-zero at only 0 grid points"),
+])
+def test_bad_loops_are_refused_in_one_line_saying_what_was_received(loop, says):
+    with pytest.raises(StageConfigError) as exc:
+        loop_margins(loop)
+    msg = str(exc.value)
+    assert says in msg and "received" in msg and "expected" in msg and "\n" not in msg

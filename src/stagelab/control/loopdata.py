@@ -203,15 +203,34 @@ def _probe(func, f: float) -> complex:
 def _check_data(f, H, name: str, min_points: int):
     f = np.asarray(f, dtype=float)
     H = np.asarray(H, dtype=complex)
-    if f.ndim != 1 or f.shape != H.shape or f.size < min_points or np.any(np.diff(f) <= 0) or np.any(f < 0):
+    if f.ndim != 1 or f.shape != H.shape or f.size < min_points or not np.all(np.diff(f) > 0) or not np.all(f >= 0):
+        what = ("non-finite frequencies" if not np.all(np.isfinite(f)) else
+                "frequencies not ascending or negative" if f.ndim == 1 and f.shape == H.shape
+                and f.size >= min_points else "")
         raise StageConfigError(
             "expected frequency-response data (f_hz, H): ascending non-negative 1-D frequencies [Hz] and a "
-            f"complex response of the same shape (>= {min_points} points); received shapes {f.shape} and {H.shape}",
+            f"complex response of the same shape (>= {min_points} points); received shapes {f.shape} and {H.shape}"
+            + (f" with {what}" if what else ""),
             key=name,
         )
-    if not np.all(np.isfinite(H)) or np.any(H == 0):
-        raise StageConfigError(f"the {name} data have zero or non-finite values; expected finite non-zero", key=name)
+    bad = ~np.isfinite(H) | (H == 0)
+    if np.any(bad):
+        raise StageConfigError(f"received {int(bad.sum())} zero or non-finite value(s) in the {name} data (first at "
+                               f"{f[bad][0]:g} Hz: {complex(H[bad][0])}); expected finite non-zero values", key=name)
     return f, H
+
+
+def _call_loop(func, f, name):
+    """``func(f)`` as a complex array of the shape of ``f``; a one-line error naming what came back otherwise."""
+    try:
+        out = np.asarray(func(f), dtype=complex)
+    except (ArithmeticError, ValueError, TypeError) as exc:
+        raise StageConfigError(f"received {type(exc).__name__} ({exc}) from the {name} callable at {np.size(f)} "
+                               "frequencies; expected f_hz -> complex response", key=name) from None
+    if out.shape != np.shape(f):
+        raise StageConfigError(f"received shape {out.shape} from the {name} callable for frequencies of shape "
+                               f"{np.shape(f)}; expected one complex value per frequency", key=name)
+    return out
 
 
 def _control_module():
@@ -247,7 +266,11 @@ def frd_arrays(obj, name: str = "loop"):
         G = np.asarray(obj.G, complex)
         return np.asarray(obj.freqs_hz, float), (G[:, 0, 0] if G.shape[1:] == (1, 1) else np.moveaxis(G, 0, 2))
     if isinstance(obj, tuple) and len(obj) == 2 and not callable(obj[0]):
-        return np.asarray(obj[0], dtype=float), np.asarray(obj[1], dtype=complex)
+        try:
+            return np.asarray(obj[0], dtype=float), np.asarray(obj[1], dtype=complex)
+        except (TypeError, ValueError) as exc:
+            raise StageConfigError(f"received (f_hz, H) that are not numeric arrays ({exc}); expected frequencies "
+                                   "[Hz] and a complex response", key=name) from None
     return None
 
 
@@ -477,8 +500,8 @@ def _lti_response(obj, fs, name, channel) -> Response:
     dt = _sampling_period(obj, name)
     if dt is not None:
         if fs is not None and not math.isclose(dt, 1.0 / fs, rel_tol=1e-9):
-            raise StageConfigError(f"discrete system has dt = {dt!r} s; expected dt = 1/fs with fs = {fs!r} Hz",
-                                   key=name)
+            raise StageConfigError(f"received a discrete system with dt = {dt!r} s and fs = {fs!r} Hz; expected "
+                                   "dt = 1/fs", key=name)
         fs = 1.0 / dt
     elif fs is not None:
         raise StageConfigError(f"received fs = {fs!r} Hz with a continuous system; expected a discrete system "
@@ -607,8 +630,8 @@ def _read(obj, fs, channel, name, min_points, interpolation) -> Response:
         raise StageConfigError(f"expected a python-control StateSpace, TransferFunction or FrequencyResponseData, "
                                f"received {type(obj).__name__}; convert it with control.ss()", key=name)
     if callable(obj):
-        func = obj
-        return Response(lambda f: np.asarray(func(f), dtype=complex), "callable", fs=fs,
+        func = lambda f, g=obj: _call_loop(g, f, name)  # noqa: E731
+        return Response(func, "callable", fs=fs,
                         dc=_probe(func, 0.0), top=_probe(func, 0.5 * fs) if fs is not None else complex(math.nan,
                                                                                                         math.nan))
     raise StageConfigError(

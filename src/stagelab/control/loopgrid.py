@@ -173,8 +173,8 @@ def analysis_grid(resp: Response, f_min: float | None = None, f_max: float | Non
                      "frequency axis); those points are left out")
         f, L = f[~bad], L[~bad]
     if f.size < 16:
-        raise StageConfigError(f"the loop response is finite at only {f.size} grid points in {lo:g} .. {hi:g} Hz",
-                               key="loop")
+        raise StageConfigError(f"received a loop response finite and non-zero at only {f.size} grid points in "
+                               f"{lo:g} .. {hi:g} Hz; expected at least 16", key="loop")
     unsettled = []
     f, L, ok, k = _extend(resp, f, L, ppd, "low", None)
     if k:

@@ -205,6 +205,7 @@ def test_a_pasted_blob_is_cut_in_the_message_and_the_key_stays_in_front():
     (["dualstage", "simulate-frf", "--out", "f.csv", "--periods", "0"], "--periods: expected at least 1 multisine period"),
     (["dualstage", "simulate-frf", "--out", "f.csv", "--periods", "100000000000"], "--periods: the multisine record"),
     (["dualstage", "simulate-frf", "--out", "f.csv", "--dt", "1 ns"], "--dt: no excited line between"),
+    (["dualstage", "simulate", "--seeds", "-1"], "--seeds: expected non-negative seeds as A:B"),
 ])
 def test_option_values_the_probe_found_accepted_or_keyless_are_refused_naming_the_option(args, expected, tmp_path,
                                                                                          monkeypatch):

@@ -119,8 +119,9 @@ def parse_seeds(text: str) -> list[int]:
             seeds = [int(x) for x in text.split(",")]
     except ValueError:
         seeds = []
-    if not seeds:
-        raise StageConfigError(f"expected seeds as A:B (A < B) or a comma list, received {text!r}", key="--seeds")
+    if not seeds or min(seeds) < 0:
+        raise StageConfigError(f"expected non-negative seeds as A:B (A < B) or a comma list, received {text!r}",
+                               key="--seeds")
     return seeds
 
 

@@ -362,3 +362,13 @@ def test_bad_loops_are_refused_in_one_line_saying_what_was_received(loop, says):
         loop_margins(loop)
     msg = str(exc.value)
     assert says in msg and "received" in msg and "expected" in msg and "\n" not in msg
+
+
+def test_modulus_margin_of_a_sharp_resonance_is_never_optimistic():
+    """A lightly damped resonance has large third differences of |1 + L|; its minimum is still found."""
+    s = ct.tf("s")
+    zeta, wn, k = 0.013769011124273315, 156.1929631934497, 7.5255524293583
+    loop = -k * wn**2 / (s**2 + 2 * zeta * wn * s + wn**2) * 10 / (s + 10) / (s + 1)
+    w = 2 * np.pi * np.logspace(-3, 5, 400_000)
+    brute = np.min(np.abs(1 + loop(1j * w)))
+    assert loop_margins(loop).modulus_margin == pytest.approx(brute, rel=1e-6)

@@ -385,7 +385,11 @@ def _modulus_minima(resp, x, L):
             # steps of the last digits) 1-4.5 times its level
             d3 = ndimage.maximum_filter(np.abs(np.diff(d, 3)), size=_NOISE_WINDOW, mode="nearest")
             floor = np.fmax(floor, _ROUNDING_MARGIN / math.sqrt(20.0) * d3[np.clip(idx - 2, 0, d3.size - 1)])
-        idx = idx[prom > floor]
+        keep = prom > floor
+        # a sharp resonance also has large third differences: a minimum lower than every one kept is never
+        # dropped, so the filter cannot make the modulus margin optimistic
+        lowest = d[idx][keep].min() if keep.any() else d[idx].min()
+        idx = idx[keep | (d[idx] <= lowest)]
     xs, vs = [], []
     for i in idx:
         # in the offset t from the grid point: the bounded search's tolerance grows with |t|, not with |log f|

@@ -206,9 +206,10 @@ def test_a_pasted_blob_is_cut_in_the_message_and_the_key_stays_in_front():
     (["dualstage", "simulate-frf", "--out", "f.csv", "--periods", "100000000000"], "--periods: the multisine record"),
     (["dualstage", "simulate-frf", "--out", "f.csv", "--dt", "1 ns"], "--dt: no excited line between"),
     (["dualstage", "simulate", "--seeds", "-1"], "--seeds: expected non-negative seeds as A:B"),
+    (["dualstage", "tune", "--plants", "no-such-stage"], "--plants: unknown stage 'no-such-stage'"),
+    (["dualstage", "loop", "--controller", "."], "--controller: '.' is a directory; expected a controller file"),
 ])
-def test_option_values_the_probe_found_accepted_or_keyless_are_refused_naming_the_option(args, expected, tmp_path,
-                                                                                         monkeypatch):
+def test_option_values_once_accepted_or_keyless_are_refused_naming_the_option(args, expected, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     res = runner.invoke(app, args)
     assert res.exit_code == 2 and expected in _one_error_line(res), res.output

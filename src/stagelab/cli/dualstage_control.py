@@ -17,7 +17,7 @@ import typer
 
 from stagelab.cli.controller_option import ControllerOption, resolve_controller
 from stagelab.cli.common import (DualSetOption, JsonOption, PlotOption, check_input_file, console, err_console,
-                                 handle_errors, print_table)
+                                 handle_errors, option_error, print_table)
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.config import load_stage
@@ -204,6 +204,16 @@ def _frd_loop(ctrl, frd, discrete, fs, delay) -> dict:
     return m.summary()
 
 
+def _plant(name: str):
+    """A ``--plants`` stage; an error about the stage itself (not one of its keys) is keyed to ``--plants``."""
+    try:
+        return load(name)
+    except StageConfigError as exc:
+        if exc.key in (None, "stage"):
+            raise option_error(exc, "--plants") from None
+        raise
+
+
 @handle_errors
 @_os_errors
 def tune(
@@ -257,7 +267,7 @@ def tune(
     notches, notch_source, frd = _tune_notches(spec, no_notches, auto_notch, notch_fmin)
     extra = _split(plants)
     ctrl, results = tune_control(fc, pm, stage=st, spec=spec, on=on, regimes=tuple(_split([regimes])),
-                                 plants=[load(p) for p in extra], notches=notches, tune_notches=notch_mode == "tune",
+                                 plants=[_plant(p) for p in extra], notches=notches, tune_notches=notch_mode == "tune",
                                  fs=fs if discrete else None, delay=delay, integral_ratio=integral_ratio)
     gains, rows = _gains(results)
     gains_table = print_table(f"Tuned PID (Eq. (31)) for fc >= {fc:g} Hz, PM >= {pm:g} deg on {on}",

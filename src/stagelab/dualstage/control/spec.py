@@ -356,6 +356,8 @@ def read_controller(source: "str | Path | StageDocument") -> ControllerSpec:
     if str(source) in bundled_stages():
         return _from_document(load_stage(str(source)))
     path = Path(source)
+    if path.is_dir():
+        raise StageConfigError(f"{str(path)!r} is a directory; expected a controller file (.toml)", "controller")
     if not path.is_file():
         raise StageConfigError(f"controller file {str(path)!r} does not exist", "controller")
     try:

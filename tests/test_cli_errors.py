@@ -199,7 +199,7 @@ def test_a_pasted_blob_is_cut_in_the_message_and_the_key_stays_in_front():
     (["dualstage", "tune", "--pm", "100"], "--pm: expected a phase margin in (0, 90) deg"),
     (["dualstage", "tune", "--on", "abc"], "--on: expected on = 'worst-case'"),
     (["dualstage", "export", "--out", "c.json", "--prefix", "5 kg"], "--prefix: expected a C identifier"),
-    (["dualstage", "robustness", "--uncertainty", "m_p=10%", "--samples", "0"], "--samples: expected at least 1 plant"),
+    (["dualstage", "robustness", "--uncertainty", "m_p=10%", "--samples", "0"], "--samples: expected at least 1 sample"),
     (["dualstage", "robustness", "--uncertainty", "m_p=10%", "--samples", "1000000000000000"],
      "--samples: the robustness study has 1,000,000,000,000,000 plants and needs about"),
     (["dualstage", "simulate-frf", "--out", "f.csv", "--periods", "0"], "--periods: expected at least 1 multisine period"),

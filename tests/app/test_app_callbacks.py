@@ -174,7 +174,7 @@ def test_loop_bad_values_show_their_error_beside_the_control(loop_page):
     assert loop_page.errors.last == "error: --fc: expected a number, got an empty field"
     loop_page.fc.value = 80.0
     loop_page.mode.value = "gains"
-    loop_page.static.value = "1e9 s"
+    loop_page.static.value = "1e5 s"
     loop_page.run_simulation()
     assert loop_page.errors.panes["simulation"].visible and loop_page.errors.last.startswith(
         "error: --static: expected a static hold of at most 5 s on this page")

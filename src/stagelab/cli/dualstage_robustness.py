@@ -76,7 +76,7 @@ def robustness_cmd(
     if chunk_size is not None and chunk_size < 1:
         raise StageConfigError(f"expected a chunk size >= 1, received {chunk_size}", key="--chunk-size")
     if samples < 1:
-        raise StageConfigError(f"expected at least 1 plant, received {samples}", key="--samples")
+        raise StageConfigError(f"expected at least 1 sample, received {samples}", key="--samples")
     if not fs > 0:
         raise StageConfigError(f"expected a positive sampling frequency [Hz], received {fs:g}", key="--fs")
     check_allocation(samples, BYTES_PER_PLANT, "the robustness study", "--samples", noun="plants")

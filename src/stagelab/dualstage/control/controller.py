@@ -356,10 +356,14 @@ def closed_loop_poles(A, B, C, controllers) -> np.ndarray:
     A, B, C : ndarray
         Plant state space (no feedthrough), ``p`` inputs and outputs.
     controllers : sequence of (Ac, Bc, Cc, Dc)
-        One SISO state space per channel (same time domain as the plant).
+        One SISO state space per channel (same time domain as the plant); gains so large that the closed loop
+        is not finite are refused (key ``loop``).
     """
     Ac, Bc, Cc, Dc = (scipy.linalg.block_diag(*[m[k] for m in controllers]) for k in range(4))
     Acl = np.block([[A - B @ Dc @ C, B @ Cc], [-Bc @ C, Ac]])  # u = -(Cc xc + Dc y), xc' = Ac xc - Bc y
+    if not np.isfinite(Acl).all():
+        raise StageConfigError("expected controller gains giving a finite closed loop, received gains whose "
+                               "closed-loop state matrix overflows (inf or NaN)", key="loop")
     return np.linalg.eigvals(Acl)
 
 
@@ -372,20 +376,16 @@ def _sampled_plant(md, fs: float | None) -> tuple[np.ndarray, np.ndarray, np.nda
 
 
 def mimo_closed_loop_poles(md: ModalDecoupling, controllers, fs: float | None = None, delay: bool = False):
-    """Closed-loop poles of the coupled decoupled plant (full ``D'``) with diagonal control.
+    """Closed-loop poles of the coupled decoupled plant (full ``D'``) with diagonal control ``f_dec = -C(nu)``.
 
-    Continuous (``fs=None``) or sampled-data (ZOH plant, discrete controllers).
-    Negative feedback ``f_dec = -C(nu)`` with reference 0.
-    """
+    Continuous (``fs=None``) or sampled-data (ZOH plant, discrete controllers)."""
     systems = [to_control(c) if fs is None else to_control(c.discretize(fs, delay=delay)) for c in controllers]
     return closed_loop_poles(*_sampled_plant(md, fs), [_ss_of(s) for s in systems])
 
 
 def _stable(poles, discrete: bool) -> bool:
     p = np.asarray(poles)
-    if discrete:
-        return bool(np.all(np.abs(p) < 1.0 - 1e-12))
-    return bool(np.all(p.real < -1e-9 * np.maximum(1.0, np.abs(p))))
+    return bool(np.all(np.abs(p) < 1.0 - 1e-12) if discrete else np.all(p.real < -1e-9 * np.maximum(1.0, np.abs(p))))
 
 
 @dataclass(frozen=True, eq=False)

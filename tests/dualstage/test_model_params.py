@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import re
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -130,6 +131,26 @@ def test_import_does_not_load_sympy_or_numba():
     assert out == ["False", "False"]
 
 
+def test_generated_code_carries_the_stamp_of_the_current_generator():
+    """The committed code is as the generator wrote it, and the generator is unchanged since (SymPy not run)."""
+    derive = pytest.importorskip("stagelab.dualstage.model.derive")
+    assert derive.stamp_problems(Path(_generated.__file__).read_text(encoding="utf-8")) == []
+
+
+def test_stamp_check_fails_on_a_hand_edit_a_changed_generator_or_no_stamp():
+    derive = pytest.importorskip("stagelab.dualstage.model.derive")
+    text = Path(_generated.__file__).read_text(encoding="utf-8")
+    edited = text.replace("x0 = 1/B", "x0 = 2/B", 1)
+    assert edited != text
+    assert derive.stamp_problems(edited) == ["the code differs from what the generator wrote (edited by hand?)"]
+    assert derive.stamp_problems(text, derive.generator_source() + "# a change\n") == [
+        "the generator changed since the code was generated"]
+    unstamped = text[: text.rindex("# stamp:")]
+    assert derive.stamp_problems(unstamped)[0].startswith("no stamp line")
+    assert derive.stamp_problems(derive.stamped(unstamped)) == []
+
+
+@pytest.mark.slow  # the whole SymPy derivation (~45 s); the stamp tests above check the committed file in the default run
 def test_generated_code_is_current(tmp_path):
     """Run the SymPy generator to a temporary file and compare with the committed code."""
     pytest.importorskip("sympy")

@@ -759,3 +759,4 @@ def potential_energy(p, q):
     x3 = math.sin(theta)
     x4 = x2/B
     return k3*theta**2 - x0*z_g + x0*(x3*x_g*math.sin(x4) + x3*y_g*math.cos(x4) + z_g*math.cos(theta)) + x1*(y1 - yc1)**2 + x1*(y2 - yc2)**2 + k2*x2**2/B**2
+# stamp: generator sha256 cf5143d60fd4e82f9213d348e708fb9430c56aa445b8d000e9d833081d5fc7cb, code sha256 840b88d82d82c22f1b3b504cca0ee8c96a096a5af8f49d3dcc4821a69cedc3da

@@ -11,6 +11,12 @@ Regenerate (and check that the committed file is current) with::
     python -m stagelab.dualstage.model.derive --check    # exit 1 if it differs
     python -m stagelab.dualstage.model.derive --out /tmp/gen.py
 
+The generated file ends in a stamp line (:data:`STAMP`): the sha256 of this
+generator's source and of the code above the line. :func:`stamp_problems`
+checks both without SymPy's derivation (a hand edit of the generated file or
+a change of the generator since it was run), in a fraction of a second;
+``--check`` regenerates and compares the whole text.
+
 Derivation ([Pechgraber2025] Eqs. (1)-(21)), generalised coordinates
 q = [y1, yc1, y2, yc2, theta] (Eq. (2)):
 
@@ -34,6 +40,8 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import hashlib
+import re
 import sys
 from pathlib import Path
 
@@ -51,6 +59,52 @@ COORD_NAMES = ("y1", "yc1", "y2", "yc2", "theta")
 INPUT_NAMES = ("F_a", "F_b", "F_c", "F_r1", "F_r2")
 
 GENERATED = Path(__file__).with_name("_generated.py")
+
+#: Last line of the generated file: digests of the generator's source and of the code above the line.
+STAMP = "# stamp: generator sha256 {generator}, code sha256 {code}"
+_STAMP_RE = re.compile(r"^# stamp: generator sha256 (?P<generator>[0-9a-f]{64}), code sha256 (?P<code>[0-9a-f]{64})\n\Z",
+                       re.M)
+
+
+def _sha256(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def generator_source() -> str:
+    """The text of this module: with the SymPy version (in the header), everything the generated code depends on."""
+    return Path(__file__).read_text(encoding="utf-8")
+
+
+def stamped(code: str) -> str:
+    """``code`` (the generated text) followed by its :data:`STAMP` line."""
+    return code + STAMP.format(generator=_sha256(generator_source()), code=_sha256(code)) + "\n"
+
+
+def stamp_problems(text: str, generator: str | None = None) -> list[str]:
+    """What tells that a generated file is not the current generator's output, from its stamp alone.
+
+    Parameters
+    ----------
+    text : str
+        The generated file's text (``_generated.py``).
+    generator : str, optional
+        The generator's source; default :func:`generator_source`.
+
+    Returns
+    -------
+    list of str
+        Empty when the stamp is there, the code above it is unchanged and the
+        generator is the one that wrote it; otherwise one sentence per problem.
+    """
+    m = _STAMP_RE.search(text)
+    if m is None:
+        return ["no stamp line at the end (expected '# stamp: generator sha256 ..., code sha256 ...')"]
+    problems = []
+    if _sha256(text[: m.start()]) != m["code"]:
+        problems.append("the code differs from what the generator wrote (edited by hand?)")
+    if _sha256(generator_source() if generator is None else generator) != m["generator"]:
+        problems.append("the generator changed since the code was generated")
+    return problems
 
 
 def symbols():
@@ -299,7 +353,7 @@ def generate_source() -> str:
                        "[Pechgraber2025] Eq. (13): potential energy U [J], zero at q = 0.",
                        [("s", "", U)], p, extra_syms=qsyms, scalar=True))
     text = "\n".join(parts)
-    return text.rstrip() + "\n"
+    return stamped(text.rstrip() + "\n")
 
 
 def main(argv=None) -> int:

@@ -21,22 +21,8 @@ def table1_controller():
 
 
 @pytest.fixture(scope="module")
-def ctrl():
-    return build_control("pechgraber2025", TABLE1)
-
-
-@pytest.fixture(scope="module")
-def table1_loops(ctrl):
-    """``analyze_loops(ctrl, **options)`` of Table 1's controller, each set of options computed once."""
-    done = {}
-
-    def loops(**options):
-        key = tuple(sorted(options.items()))
-        if key not in done:
-            done[key] = analyze_loops(ctrl, **options)
-        return done[key]
-
-    return loops
+def ctrl(table1_control):
+    return table1_control
 
 
 def test_table1_notch_reconstruction():

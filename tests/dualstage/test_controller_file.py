@@ -118,8 +118,8 @@ def test_own_controller_of_a_perturbed_stage_is_decoupled_on_it(table1):
     assert fixed.fixed and np.array_equal(fixed.stiction.U_inv, table1.decoupling.transforms()["stiction"][0])
 
 
-def test_fixed_controller_on_its_nominal_plant_equals_the_nominal_loop_table(table1, tmp_path):
-    nominal = analyze_loops(build_control("pechgraber2025", table1)).to_json()
+def test_fixed_controller_on_its_nominal_plant_equals_the_nominal_loop_table(table1, table1_loops, tmp_path):
+    nominal = table1_loops().to_json()
     spec = table1.with_channels(table1.channels, decoupling=Decoupling(
         "matrices", matrices=table1.decoupling.transforms()))
     written = read_controller(write_controller(tmp_path / "m.toml", spec))
@@ -143,10 +143,10 @@ def test_transformed_plant_is_eq27_for_the_nominal_transforms():
     assert np.allclose(tp.plant_matrix(f), md.plant_matrix(f), rtol=1e-8, atol=1e-15)
 
 
-def test_fixed_controller_on_a_heavier_plant_loses_crossover(table1):
+def test_fixed_controller_on_a_heavier_plant_loses_crossover(table1, table1_loops):
     heavy = load("pechgraber2025").replace(m_p=7.9 * 1.44)
     fixed = analyze_loops(build_control(heavy, table1))
-    nominal = analyze_loops(build_control("pechgraber2025", table1))
+    nominal = table1_loops()
     # the translation channel carries m_p: 44 % more mass, about 1/sqrt(1.44) of the crossover gain
     assert fixed.margins["stiction"]["translation"].crossover_hz < 0.92 * nominal.margins["stiction"][
         "translation"].crossover_hz

@@ -34,9 +34,9 @@ def _values(analysis):
 
 
 @pytest.mark.parametrize("discrete", [False, True])
-def test_fixed_controller_on_its_design_plant_gives_the_nominal_loop_table(nominal, discrete):
+def test_fixed_controller_on_its_design_plant_gives_the_nominal_loop_table(nominal, table1_loops, discrete):
     st, ctrl = nominal
-    ref = analyze_loops(ctrl, discrete=discrete)
+    ref = table1_loops(discrete=discrete)
     fixed = FixedController.of(ctrl, discrete=discrete)
     per_regime = {reg: fixed.analyze(_seen_through(st, ctrl.regime(reg), reg)) for reg in ("stiction", "sliding")}
     got = LoopAnalysis(*({reg: r[k] for reg, r in per_regime.items()} for k in range(3)), discrete, fixed.fs, False)
@@ -68,12 +68,12 @@ def test_mimo_poles_on_the_design_plant_equal_the_decoupled_mimo_poles(nominal):
     np.testing.assert_allclose(got, ref, rtol=1e-7, atol=1e-6)
 
 
-def test_heavier_platform_lowers_the_translation_crossover_without_redecoupling(nominal):
+def test_heavier_platform_lowers_the_translation_crossover_without_redecoupling(nominal, table1_loops):
     st, ctrl = nominal
     heavy = st.replace(m_p=st.m_p * 1.44)
     fixed = analyze_loops(build_control(heavy, stage_controller(st)), n=4000).to_json()
     redone = analyze_loops(build_control(heavy, stage_controller(heavy)), n=4000).to_json()
-    nom = analyze_loops(ctrl, n=4000).to_json()
+    nom = table1_loops(n=4000).to_json()
     # the fixed controller sees 44 % more modal mass in translation: its crossover drops
     assert fixed["stiction"]["translation"]["crossover_hz"] < 0.95 * nom["stiction"]["translation"]["crossover_hz"]
     # re-decoupling normalises the mass away again (U^T M U = I)

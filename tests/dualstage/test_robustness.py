@@ -103,9 +103,9 @@ def test_summary_has_the_documented_layout(small):
     json.dumps(s)
 
 
-def test_nominal_stage_without_spread_reproduces_the_nominal_loop_table():
+def test_nominal_stage_without_spread_reproduces_the_nominal_loop_table(table1_loops):
     res = robustness(uncertainty=["m_p=1e-12"], samples=1, progress=False, n=20000)
-    table = analyze_loops(build_control(load(), stage_controller(load()))).to_json()
+    table = table1_loops().to_json()
     ds = res.to_dataset()
     for m in MARGINS:
         assert float(ds[m].sel(sample=0, regime="stiction", channel="yaw")) == pytest.approx(

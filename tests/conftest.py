@@ -21,6 +21,7 @@ parametrisations included, or ``"*"`` for a whole file).
 from __future__ import annotations
 
 import itertools
+import os
 import re
 from pathlib import Path
 
@@ -34,6 +35,13 @@ settings.register_profile("stagelab", derandomize=True, database=None)
 settings.load_profile("stagelab")
 
 ROOT = Path(__file__).resolve().parent.parent
+
+# The command line's console takes its width from COLUMNS when stagelab.cli.common is imported
+# (160 columns without it); pytest-xdist's workers start with COLUMNS=80 and LINES=24, where the
+# tables of the commands run in-process wrap. Every test sees the environment of a plain run, not
+# the width of the terminal or worker it was started from (tests that need COLUMNS pass it to the runner).
+for _var in ("COLUMNS", "LINES"):
+    os.environ.pop(_var, None)
 
 #: Test file (relative to the repository root) -> integration tests in it;
 #: ``"*"`` marks the whole file.

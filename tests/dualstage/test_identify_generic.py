@@ -72,7 +72,9 @@ def test_zoh_sensitivities_match_finite_differences():
     mats, dmats = derivatives(mod, p, idx)
     A, B, dA, dB = second_order_sensitivities(mats, dmats)
     Ad, Bd, dAd, dBd = zoh_sensitivities(A, B, dA, dB, rec.dt)
-    _, S = lsim_sens(Ad, Bd, dAd, dBd, rec.inputs, np.zeros(4), np.zeros((3, 4)))
+    # as the fit calls it (contiguous matrices, every = 1): the kernel's one compiled signature
+    _, S = lsim_sens(np.ascontiguousarray(Ad), np.ascontiguousarray(Bd), dAd, dBd, rec.inputs, np.zeros(4),
+                     np.zeros((3, 4)), 1)
     for k, j in enumerate(idx):
         h = 1e-6 * p[j]
         pp, pm = p.copy(), p.copy()

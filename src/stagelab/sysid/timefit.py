@@ -198,7 +198,8 @@ class _Problem:
             dx0[P:] = np.diag(self.x_scale)
         else:
             dx0 = np.zeros((P, n))
-        return lsim_sens(Ad, Bd, dAd, dBd, uu, x0, dx0, self.every)
+        # contiguous Ad, Bd (zoh_sensitivities returns views): one compiled signature with or without L
+        return lsim_sens(np.ascontiguousarray(Ad), np.ascontiguousarray(Bd), dAd, dBd, uu, x0, dx0, self.every)
 
 
 def _residuals(model, X, S, ym_fit, Wt, diag, use_full, use_mask, scales, P):

@@ -223,4 +223,5 @@ def simulate_states(model: GreyBoxModel, u: np.ndarray, dt: float,
     A, B, _ = model.state_space(p)
     Ad, Bd = zoh(A, B, dt)
     x0 = np.zeros(A.shape[0]) if x0 is None else np.asarray(x0, dtype=float)
-    return lsim(Ad, Bd, np.ascontiguousarray(u, dtype=float), x0)
+    # contiguous Ad, Bd (zoh returns views): lsim compiles one signature for every caller
+    return lsim(np.ascontiguousarray(Ad), np.ascontiguousarray(Bd), np.ascontiguousarray(u, dtype=float), x0)

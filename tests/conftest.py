@@ -113,6 +113,8 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
                                  "test_every_bracket_of_every_help_text_is_shown"),
     "tests/test_malformed_inputs.py": ("test_malformed_file_gives_one_error_line",),
     "tests/test_cli_properties.py": ("test_command_lines_reach_the_run_or_fail_with_one_error_line",),
+    "tests/test_cli_faults.py": ("test_output_into_a_closed_pipe_exits_quietly",
+                                 "test_a_stopped_sweep_keeps_its_finished_chunks_and_says_how_to_go_on"),
     # reproduction sections: the papers' tables
     "tests/dualstage/test_reproduce_control.py": "*",
     "tests/dualstage/test_reproduce_identify.py": "*",

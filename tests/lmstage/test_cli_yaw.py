@@ -61,7 +61,7 @@ def test_yaw_default_is_newton_euler_and_cm_fo_gives_zero(tmp_path):
         (["cho2022-no4", "--fo", "-3"], "got -3"),
         (["cho2022-no4", "--cm", "1.5"], "--cm: expected a centre of mass CM"),
         (["cho2022-no4", "--cs", "5"], "--cs: expected a centre of stiffness CS"),
-        (["cho2022-no4", "--mu", "-0.1"], "--mu: expected a non-negative friction coefficient, got -0.1"),
+        (["cho2022-no4", "--mu", "-0.1"], "--mu: expected a friction coefficient in [0, 1], got -0.1"),
         (["cho2022-no4", "--damping", "-5"], "--damping: expected a non-negative lateral damping"),
         (["cho2022-no4", "--damping", "nan"], "--damping: expected a finite quantity"),
         (["cho2022-no4", "--numerics", "fast"], "--numerics: expected one of accurate, cho2022, got 'fast'"),

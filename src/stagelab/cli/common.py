@@ -50,6 +50,8 @@ __all__ = [
     "one_line",
     "print_error",
     "error_text",
+    "broken_pipe",
+    "EXIT_BROKEN_PIPE",
 ]
 
 def _console(stderr: bool = False) -> Console:
@@ -64,6 +66,27 @@ def _console(stderr: bool = False) -> Console:
 
 console = _console()
 err_console = _console(stderr=True)
+
+#: Exit code when standard output is closed by its reader (``stagelab ... | head``): 128 + SIGPIPE, what a shell
+#: reports for a Unix tool stopped by its closed pipe.
+EXIT_BROKEN_PIPE = 141
+
+
+def broken_pipe() -> None:
+    """Exit quietly with :data:`EXIT_BROKEN_PIPE`: the reader of standard output has gone (``| head``).
+
+    Standard output is pointed at ``os.devnull`` first, so the interpreter's last flush at exit fails no more.
+    """
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # no file descriptor (an in-process runner's buffer)
+        pass
+    raise SystemExit(EXIT_BROKEN_PIPE)
+
+
+console.on_broken_pipe = broken_pipe  # Rich's own handler exits with 1
+err_console.on_broken_pipe = broken_pipe
 
 def _set_option(example: str) -> Any:
     return typer.Option(None, "--set", metavar="KEY=VALUE",
@@ -311,6 +334,8 @@ def handle_errors(func: Callable) -> Callable:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return func(*args, **kwargs)
+        except BrokenPipeError:  # standard output closed by its reader: no error line, as Unix tools
+            broken_pipe()
         except OSError as exc:  # writing --json / --plot / --figures: say which file, no traceback
             where = f" {exc.filename!r}" if exc.filename else ""
             print_error(f"cannot write{where}: {exc.strerror or exc}")

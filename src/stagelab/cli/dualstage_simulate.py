@@ -114,11 +114,14 @@ def parse_seeds(text: str) -> list[int]:
     try:
         if ":" in text:
             lo, hi = (int(x) for x in text.split(":"))
-            seeds = list(range(lo, hi))
+            seeds = range(lo, hi)
         else:
             seeds = [int(x) for x in text.split(",")]
     except ValueError:
         seeds = []
+    if len(seeds) > MAX_RUNS:
+        raise StageConfigError(f"{text!r} is {len(seeds):,} runs; a batch takes at most {MAX_RUNS:,}", "--seeds")
+    seeds = list(seeds)
     if not seeds or min(seeds) < 0:
         raise StageConfigError(f"expected non-negative seeds as A:B (A < B) or a comma list, received {text!r}",
                                key="--seeds")
@@ -136,22 +139,36 @@ def parse_cases(velocity: str | None, velocities: str | None, static: str | None
         raise StageConfigError("--velocities replaces --velocity, --static and --steps; give only one",
                                key="trajectory")
     vs = [parse_quantity(v, "m/s", key="--velocities") for v in velocities.split(",")]
+    if len(vs) * len(seed_list) > MAX_RUNS:
+        raise StageConfigError(f"{len(vs):,} velocities x {len(seed_list):,} seeds is {len(vs) * len(seed_list):,} "
+                               f"runs; a batch takes at most {MAX_RUNS:,}", key="--velocities")
     return [SimCase("traverse", velocity=v, mode=mode, disturbances=not no_disturbances, seed=s)
             for v in vs for s in seed_list]
 
 
-#: Length of the traverse [m] and the settling time added to a static hold [s] (the trajectories' own).
-_TRAVERSE_M, _SETTLE_S = 0.7, 0.2
+#: Length of the traverse [m] and the settling time added to a static hold [s] (the trajectories' own);
+#: an upper bound of the Fig. 10 steps' duration [s].
+_TRAVERSE_M, _SETTLE_S, _STEPS_S = 0.7, 0.2, 2.0
+#: Most runs of one batch (``--seeds`` x ``--velocities``).
+MAX_RUNS = 100_000
 
 
-def check_size(case: SimCase, settings: SimSettings) -> None:
-    """Refuse a run whose time series would not fit in memory, before anything is built."""
+def _seconds(case: SimCase) -> float:
+    """Simulated time of one run [s]."""
     if case.trajectory == "steps":
-        return
-    seconds = case.duration + _SETTLE_S if case.trajectory == "static" else _TRAVERSE_M / case.velocity
-    key = "--static" if case.trajectory == "static" else "--velocity"
+        return _STEPS_S
+    return case.duration + _SETTLE_S if case.trajectory == "static" else _TRAVERSE_M / case.velocity
+
+
+def check_size(cases: SimCase | list[SimCase], settings: SimSettings, key: str | None = None) -> None:
+    """Refuse a run (or a batch of runs, held at once) whose time series would not fit in memory, before anything is built."""
+    cases = [cases] if isinstance(cases, SimCase) else list(cases)
+    seconds = sum(_seconds(c) for c in cases)
+    if key is None:
+        key = {"static": "--static", "traverse": "--velocity"}.get(cases[0].trajectory, "--steps")
+    what = f"{len(cases):,} runs, {seconds:.4g} s" if len(cases) > 1 else f"{seconds:.4g} s"
     # per controller sample: the recorded channels, the reference and the disturbance series
-    check_allocation(seconds * settings.fs, 8 * (N_OUT + 32), f"the simulation ({seconds:.4g} s at {settings.fs:g} Hz)",
+    check_allocation(seconds * settings.fs, 8 * (N_OUT + 32), f"the simulation ({what} at {settings.fs:g} Hz)",
                      key, noun="samples")
 
 
@@ -191,6 +208,7 @@ def simulate_cmd(
             raise StageConfigError("--plot and --html show one run; a batch (--seeds, --velocities) writes "
                                    "--json and --out", key="--plot")
         cases = parse_cases(velocity, velocities, static, steps, mode, no_disturbances, seed, seeds)
+        check_size(cases, SimSettings(), "--seeds" if seeds is not None else "--velocities")
         _batch(load_stage(stage, overrides or ()), cases,
                calibrated=not no_disturbances and not overrides and controller is None, controller=controller,
                scheduler=scheduler, out=out, json_path=json_path, progress=progress)

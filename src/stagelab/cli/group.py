@@ -14,8 +14,12 @@ per run with every command below it, it gives all of them:
   ``STAGELAB_TRACEBACK=1`` to see the traceback).
 
 Exit codes: 0 success, 2 invalid input or a failure to read or write a file
-(:data:`EXIT_INPUT`), 70 an unexpected internal error (:data:`EXIT_INTERNAL`),
-130 interrupted.
+(:data:`EXIT_INPUT`), 3 a fit that failed (``dualstage identify``), 70 an
+unexpected internal error (:data:`EXIT_INTERNAL`), 130 interrupted by Ctrl+C
+(SIGINT), 141 standard output closed by its reader (``| head``, quietly),
+143 terminated (SIGTERM). An interrupted or terminated run leaves no
+half-written file: what was finished is kept (a sweep resumes from its
+finished chunks with ``--resume``).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import signal
 import sys
 import warnings
 from typing import Any, Iterator, Optional, Sequence
@@ -31,7 +36,7 @@ import typer
 from rich.markup import escape
 from typer.core import TyperGroup
 
-from stagelab.cli.common import err_console, error_text, one_line, print_error
+from stagelab.cli.common import EXIT_BROKEN_PIPE, broken_pipe, err_console, error_text, one_line, print_error
 from stagelab.errors import StagelabError, StagelabWarning
 from stagelab.units import check_plausible
 
@@ -43,6 +48,33 @@ EXIT_INPUT = 2
 EXIT_INTERNAL = 70
 #: Exit code after Ctrl+C.
 EXIT_INTERRUPTED = 130
+#: Exit code after SIGTERM (128 + 15).
+EXIT_TERMINATED = 143
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl+C so that the run unwinds (temporary files removed)."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise _Terminated()
+
+
+def _stdout_discarded() -> bool:
+    """Standard output now goes to ``os.devnull`` (where Rich points it when its reader has gone)."""
+    try:
+        out, null = os.fstat(sys.stdout.fileno()), os.stat(os.devnull)
+    except (OSError, ValueError, AttributeError):
+        return False
+    return (out.st_dev, out.st_ino) == (null.st_dev, null.st_ino)
+
+
+def _catch_sigterm() -> None:
+    """Turn SIGTERM into :class:`_Terminated` (main thread only; elsewhere the default stays)."""
+    try:
+        signal.signal(signal.SIGTERM, _on_sigterm)
+    except (ValueError, OSError, AttributeError):  # not the main thread, or no SIGTERM on this platform
+        pass
 
 #: Click's exceptions and core as Typer uses them (recent Typer releases carry their own copy of Click).
 _errors = sys.modules[typer.BadParameter.__module__]
@@ -214,6 +246,9 @@ def usage_message(exc: Any, args: Sequence[str] = ()) -> str:
         text = _bad_value(exc, args)
         return f"{name}: {text}{where}" if name else f"{text}{where}"
     if isinstance(exc, _errors.NoSuchOption):
+        dashed = _dashed_argument(exc.option_name, ctx, args)
+        if dashed:
+            return f"{dashed}{where}"
         hint = f"; did you mean {', '.join(exc.possibilities)}?" if exc.possibilities else ""
         return f"{exc.option_name}: no such option{hint}{where}"
     text = " ".join(exc.message.split()).rstrip(".")
@@ -225,6 +260,18 @@ def usage_message(exc: Any, args: Sequence[str] = ()) -> str:
         words = extra.group(1).split()
         text = f"unexpected extra argument{'s' if len(words) > 1 else ''} {', '.join(map(repr, words))}"
     return f"{text[:1].lower() + text[1:]}{where}"
+
+
+def _dashed_argument(option: str, ctx: Any, args: Sequence[str]) -> Optional[str]:
+    """The message for a positional value starting with '-' (``-1``) that Click read as an option, or None."""
+    word = next((a for a in args if a.startswith(option) and re.fullmatch(r"-\.?\d\S*", a)), None)
+    if ctx is None or word is None:
+        return None
+    names = [_param_name(p) for p in ctx.command.params if not _is_option(p)]
+    if not names:
+        return None
+    return (f"{'/'.join(names)}: {word!r} starts with '-' and was read as an option; to pass it as "
+            f"{names[0]}, put -- before it ({ctx.command_path} -- {word})")
 
 
 def _fail(message: str, code: int) -> None:
@@ -264,11 +311,15 @@ class StagelabGroup(TyperGroup):
              **extra: Any) -> Any:
         """Run the command line; every failure ends in one ``error:`` line and its exit code."""
         args = list(sys.argv[1:] if args is None else args)
+        if standalone_mode:
+            _catch_sigterm()
         with _RunWarnings() as run:
             try:
                 return self._run(run, args, prog_name, standalone_mode, extra)
             except SystemExit as exc:
-                if exc.code not in (EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED):
+                if exc.code == 1 and _stdout_discarded():  # Rich's own broken-pipe exit (help text into | head)
+                    raise SystemExit(EXIT_BROKEN_PIPE) from None
+                if exc.code not in (EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_BROKEN_PIPE):
                     run.flush()
                 raise
 
@@ -287,8 +338,12 @@ class StagelabGroup(TyperGroup):
             if exc.exit_code != EXIT_INPUT:
                 run.flush()
             return exc.exit_code
-        except (EOFError, KeyboardInterrupt, typer.Abort):
-            _fail("interrupted", EXIT_INTERRUPTED)
+        except (EOFError, KeyboardInterrupt, typer.Abort) as exc:
+            stopped = "terminated (SIGTERM)" if isinstance(exc, _Terminated) else "interrupted"
+            kept = getattr(exc, "note", "") or "no file is left half-written"
+            _fail(f"{stopped}; {kept}", EXIT_TERMINATED if isinstance(exc, _Terminated) else EXIT_INTERRUPTED)
+        except BrokenPipeError:  # standard output closed by its reader (| head): quietly, as Unix tools
+            broken_pipe()
         except _errors.NoArgsIsHelpError:
             sys.exit(EXIT_INPUT)  # the help was printed while the error was made
         except _errors.UsageError as exc:

@@ -155,23 +155,15 @@ def _sweep(stage, grid, out, fo, cm, cs, pa, mu, damping, metric, formulation, n
     metrics = list(metric) if metric else ["yaw_urad", "settling_ms", "yaw_error_um"]
     fixed = _fixed(fo, cm, cs, pa, mu, damping)
     _check_fixed(stage, set_, fixed, {"fo": fo, "cm": cm, "cs": cs, "pa": pa, "mu": mu, "damping": damping})
-    study = run_study(
-        stage,
-        grid,
-        model,
-        num,
-        fixed=fixed,
-        random=random,
-        seed=seed,
-        metrics=metrics,
-        refine=refine,
-        overrides=tuple(set_ or ()),
-        out=out,
-        scheduler=scheduler_address(scheduler),
-        resume=resume,
-        progress=progress,
-        chunk_size=chunk_size,
-    )
+    try:
+        study = run_study(stage, grid, model, num, fixed=fixed, random=random, seed=seed, metrics=metrics,
+                          refine=refine, overrides=tuple(set_ or ()), out=out, scheduler=scheduler_address(scheduler),
+                          resume=resume, progress=progress, chunk_size=chunk_size)
+    except KeyboardInterrupt as exc:  # Ctrl+C or SIGTERM: say where the finished chunks are
+        parts = Path(f"{out}.parts")
+        if parts.is_dir():
+            exc.note = f"the finished chunks are kept in {str(parts)!r}: the same command with --resume goes on"
+        raise
     ds, stats = study.dataset, study.stats
     _print_sweep(ds, metrics)
     _warn_not_following(ds)

@@ -626,8 +626,25 @@ def check_space(stage: LMStage, space: DesignSpace, given: Mapping[str, tuple[st
         key, text = where("moving_mass", space.moving_mass)
         raise StageConfigError(f"{text} has no effect without its travel: give --stroke LO:HI "
                                "(or design.stroke) as well", key)
+    if has_stroke and has_mass:
+        _check_stroke(stage, space, where("stroke", space.stroke))
     if space.moving is not None:
         _check_moving(stage, space, where("moving", space.moving), where("stroke", space.stroke))
+
+
+def _check_stroke(stage: LMStage, space: DesignSpace, stroke: tuple[str, str]) -> None:
+    """The travel fits on the platform (offsets and span within its width) and keeps the stage's CM on it."""
+    pf = stage.platform
+    lo, hi = space.stroke
+    if max(abs(lo), abs(hi), hi - lo) > pf.width * (1 + 1e-12):
+        raise StageConfigError(f"{stroke[1]} does not fit on the platform: a mass on it travels at most its width "
+                               f"{pf.width:g} m (offsets within -{pf.width:g} m..{pf.width:g} m)", stroke[0])
+    total = pf.total_mass
+    for end in (lo, hi):
+        cmy = (total * pf.centre_of_mass[1] + space.moving_mass * end) / total
+        if abs(cmy) > pf.width / 2:
+            raise StageConfigError(f"{stroke[1]} moves the centre of mass to y = {cmy:g} m, off the platform "
+                                   f"(|y| <= {pf.width / 2:g} m)", stroke[0])
 
 
 def _check_moving(stage: LMStage, space: DesignSpace, moving: tuple[str, str], stroke: tuple[str, str]) -> None:

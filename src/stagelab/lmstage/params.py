@@ -89,7 +89,12 @@ __all__ = [
     "Drive",
     "LMStage",
     "STUDY_TABLES",
+    "MU_MAX",
 ]
+
+#: Largest friction coefficient of a guide [-]: rolling guides have about 0.002-0.02, dry sliding pairs
+#: stay below 1; a larger value can only be a mistake (and its regularised stiction needs ever smaller steps).
+MU_MAX = 1.0
 
 #: Top-level tables of a stage file that belong to the design studies
 #: (:mod:`stagelab.lmstage.design`, :mod:`stagelab.lmstage.repeatability`):
@@ -365,8 +370,8 @@ class LMStage:
         unknown = sorted(set(self.study_tables) - set(STUDY_TABLES))
         if unknown:
             raise StageConfigError(f"unknown study table(s) {unknown}; expected any of {', '.join(STUDY_TABLES)}", unknown[0])
-        if not self.mu >= 0:
-            raise StageConfigError(f"expected a non-negative friction coefficient, got {self.mu!r}", "friction.mu")
+        if not 0 <= self.mu <= MU_MAX:
+            raise StageConfigError(f"expected a friction coefficient in [0, {MU_MAX:g}], got {self.mu!r}", "friction.mu")
         if not self.gravity > 0:
             raise StageConfigError(f"expected a positive gravity, got {self.gravity!r}", "gravity")
         if len(self.blocks) < 1:
@@ -578,7 +583,7 @@ def check_study(fo, cm, cs, pa, mu, damping) -> None:
         ("cs", cs, lambda v: -1.0 < v <= 1.0,
          "a centre of stiffness CS as a fraction in (-1, 1] (0.8 = 80 %, Eq. 18; CS = 1 is k3 = k4 = 0)"),
         ("pa", pa, lambda v: abs(v) <= 0.01, "a parallelism error PA in m with |PA| <= 10 mm"),
-        ("mu", mu, lambda v: v >= 0.0, "a non-negative friction coefficient"),
+        ("mu", mu, lambda v: 0.0 <= v <= MU_MAX, f"a friction coefficient in [0, {MU_MAX:g}]"),
         ("damping", damping, lambda v: v >= 0.0, "a non-negative lateral damping in N s/m"),
     )
     for key, value, ok, expected in checks:

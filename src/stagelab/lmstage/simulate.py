@@ -212,7 +212,9 @@ def simulate_batch(
             dt = step_for(inputs, method, omega)
     if not (dt > 0 and math.isfinite(dt)) or t_end / dt > 5e7:
         raise SimulationError(
-            f"time step {dt:g} s for {t_end:g} s of motion: the stage's fastest mode ({omega:g} rad/s) needs too many steps"
+            f"time step {dt:g} s for {t_end:g} s of motion: the stage's fastest mode ({omega:g} rad/s) needs too many "
+            "steps; check the blocks' stiffness and damping (rails[].stiffness, rails[].damping, --damping) and the platform's "
+            "mass and inertia for a wrong exponent or unit"
         )
     if method == "rk4":
         substeps = stiction_substeps(inputs, float(dt), full, moving)
@@ -225,7 +227,8 @@ def simulate_batch(
                      substeps=substeps)
     if not np.all(np.isfinite(run.finals)):
         bad = np.nonzero(~np.all(np.isfinite(run.finals), axis=1))[0]
-        raise SimulationError(f"the simulation diverged for design(s) {bad[:10].tolist()} (dt = {dt:g} s)")
+        raise SimulationError(f"the simulation diverged for design(s) {bad[:10].tolist()} (dt = {dt:g} s): the state "
+                              "is not finite; check the blocks' stiffness and damping and the friction coefficient mu")
     nrec = run.traces.shape[1]
     return BatchResult(
         yaw=run.metrics[:, 0].copy(),

@@ -21,7 +21,7 @@ from stagelab.config import Reader, StageDocument, load_stage
 from stagelab.config import toml_writer
 from stagelab.config.toml_writer import DELETE, Quantity, dumps, quantity
 from stagelab.errors import ModelError, StageConfigError
-from stagelab.lmstage.params import STUDY_TABLES, Block, Drive, LMStage, NamedPoint, Platform, PointMass
+from stagelab.lmstage.params import MU_MAX, STUDY_TABLES, Block, Drive, LMStage, NamedPoint, Platform, PointMass
 from stagelab.physics.guides import catalog
 from stagelab.physics.guides import guide as _guide
 from stagelab.physics.profiles import G_CHO2022, Trapezoidal
@@ -73,6 +73,18 @@ def _bandwidth(dr: Reader) -> float:
     return 2 * math.pi * dr.quantity("bandwidth", "Hz", positive=True)
 
 
+def _name(r: Reader, default: str | None, taken: set, what: str) -> str:
+    """The ``name`` of a rail, block, point mass or point: not blank, not one of ``taken`` (then added to it)."""
+    name = r.string("name") if default is None else r.string("name", default)
+    if not name.strip():
+        raise StageConfigError(f"expected a {what} name, got an empty string", r.key("name"))
+    if name in taken:
+        reserved = f" ({', '.join(_RESERVED_POINTS)} name points of every stage)" if name in _RESERVED_POINTS else ""
+        raise StageConfigError(f"duplicate {what} name {name!r}{reserved}", r.key("name"))
+    taken.add(name)
+    return name
+
+
 def _read_platform(root: Reader, prov: dict) -> Platform:
     """The ``[platform]`` table: plate, point masses, explicit centre of mass, named points."""
     pr = root.sub("platform")
@@ -87,9 +99,10 @@ def _read_platform(root: Reader, prov: dict) -> Platform:
         mass = pr.quantity("mass", "kg", positive=True)
     _prov(pr, ("length", "width", "mass", "areal_density", "centre_of_mass_y"), prov)
     pms = []
+    point_names = set(_RESERVED_POINTS)
     for i, r in enumerate(pr.items("point_masses", [])):
         r.check_unknown(("name", "mass", "x", "y"))
-        pm_name = r.string("name", f"mass {i}")
+        pm_name = _name(r, f"mass {i}", point_names, "point mass")
         pm = PointMass(pm_name, r.quantity("mass", "kg", nonnegative=True), r.quantity("x", "m"), r.quantity("y", "m"))
         for coord, lim, dim in (("x", length / 2, "length"), ("y", width / 2, "width")):
             if abs(getattr(pm, coord)) > lim * (1 + 1e-12):
@@ -102,13 +115,9 @@ def _read_platform(root: Reader, prov: dict) -> Platform:
     if cmy is not None and abs(cmy) > width / 2:
         raise StageConfigError(f"{cmy:g} m lies outside the platform (width {width:g} m)", pr.key("centre_of_mass_y"))
     pts = []
-    point_names = {p.name for p in pms}
     for i, r in enumerate(pr.items("points", [])):
         r.check_unknown(("name", "x", "y"))
-        pt = NamedPoint(r.string("name"), r.quantity("x", "m"), r.quantity("y", "m"))
-        if pt.name in point_names or pt.name in _RESERVED_POINTS:
-            raise StageConfigError(f"duplicate point name {pt.name!r}", r.key("name"))
-        point_names.add(pt.name)
+        pt = NamedPoint(_name(r, None, point_names, "point"), r.quantity("x", "m"), r.quantity("y", "m"))
         for coord, lim, dim in (("x", length / 2, "length"), ("y", width / 2, "width")):
             if abs(getattr(pt, coord)) > lim * (1 + 1e-12):
                 raise StageConfigError(
@@ -144,7 +153,7 @@ def _read_friction_profile(root: Reader, prov: dict) -> tuple[float, Trapezoidal
     """The ``[friction]`` and ``[profile]`` tables: mu and the trapezoidal profile ([Cho2022] Section 3.1.1)."""
     fr = root.sub("friction", {})
     fr.check_unknown(("mu",))
-    mu = fr.number("mu", 0.02, nonnegative=True)
+    mu = fr.number("mu", 0.02, nonnegative=True, maximum=MU_MAX)
     _prov(fr, ("mu",), prov)
 
     pf = root.sub("profile", {})
@@ -164,12 +173,13 @@ def _read_rails(root: Reader, length: float, width: float, prov: dict) -> list[B
     """The ``[[rails]]`` with their blocks (stiffness from the guide catalogue or given, parallelism error)."""
     blocks: list[Block] = []
     names: set[str] = set()
+    rail_names: set[str] = set()
     rails = root.items("rails")
     if not rails:
         raise StageConfigError("expected at least one [[rails]] table", "rails")
     for i, rr in enumerate(rails):
         rr.check_unknown(_RAIL_KEYS)
-        rail_name = rr.string("name", f"rail {i + 1}")
+        rail_name = _name(rr, f"rail {i + 1}", rail_names, "rail")
         y = rr.quantity("y", "m")
         if abs(y) > width / 2 * (1 + 1e-12):
             raise StageConfigError(f"y = {y:g} m lies outside the platform (width {width:g} m)", rr.key("y"))
@@ -193,10 +203,7 @@ def _read_rails(root: Reader, length: float, width: float, prov: dict) -> list[B
                 if not spec.get("simply_supported"):
                     raise StageConfigError("missing required key: give guide or stiffness (or simply_supported = true)", br.key("stiffness"))
                 spec["stiffness"] = 0.0
-            bname = br.string("name", str(len(blocks) + len(specs) + 1))
-            if bname in names:
-                raise StageConfigError(f"duplicate block name {bname!r}", br.key("name"))
-            names.add(bname)
+            bname = _name(br, str(len(blocks) + len(specs) + 1), names, "block")
             _prov(br, ("x", "stiffness", "damping"), prov)
             xs.append(x)
             specs.append((bname, x, spec, br))

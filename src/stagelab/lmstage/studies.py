@@ -72,7 +72,7 @@ from stagelab.lmstage.metrics import yaw_error
 from stagelab.lmstage.motion import motion
 from stagelab.lmstage.options import Numerics, YawModel, check_choice
 from stagelab.lmstage.pack import FLAGS, P, Packed, initial_state, pack
-from stagelab.lmstage.params import Block, LMStage, PointMass
+from stagelab.lmstage.params import MU_MAX, Block, LMStage, PointMass
 from stagelab.lmstage.simulate import BAND, run_kernel, simulate_batch
 from stagelab.lmstage.stagefile import load
 from stagelab.lmstage.steps import EXACT_DT_MAX, default_step
@@ -146,7 +146,7 @@ def sweep_parameters(stage: LMStage) -> dict[str, Parameter]:
         Parameter("cm", "1", description="centre of mass CM, fraction (Eq. 17)", minimum=-1, maximum=1),
         Parameter("cs", "1", description="centre of stiffness CS, fraction (Eq. 18)", minimum=-0.999999, maximum=1),
         Parameter("pa", "m", description="parallelism error PA of the rail under block 4 [m] (Fig. 15)"),
-        Parameter("mu", "1", description="friction coefficient", minimum=0),
+        Parameter("mu", "1", description="friction coefficient", minimum=0, maximum=MU_MAX),
         Parameter("damping", "N*s/m", description="lateral damping of every block [N s/m]", minimum=0),
         Parameter("width", "m", description="platform width w (rails, masses and drive scaled; constant areal density)", minimum=1e-6),
         Parameter("length", "m", description="platform length l (blocks and masses scaled; constant areal density)", minimum=1e-6),

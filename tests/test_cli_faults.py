@@ -1,0 +1,143 @@
+"""Faults from outside the model: implausible coefficients, bad names, oversized batches, closed pipes, signals.
+
+Each ends in one ``error:`` line naming the key or option (or, for a closed
+pipe, quietly), with its exit code, and leaves every existing file as it was.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from stagelab import lmstage
+from stagelab.cli import app
+from stagelab.errors import StageConfigError
+
+runner = CliRunner()
+USER = Path(__file__).resolve().parent / "data" / "user-1x2m-430kg.toml"
+
+
+def _line(result, code: int = 2) -> str:
+    assert result.exit_code == code, result.output
+    lines = [ln for ln in result.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in result.output, result.output
+    return lines[0]
+
+
+@pytest.mark.parametrize("args, words", [
+    (["yaw", "cho2022-no4", "--mu", "1e3"], "--mu: expected a friction coefficient in [0, 1], got 1000"),
+    (["yaw", "cho2022-no4", "--set", "friction.mu=3"], "friction.mu: expected at most 1, got 3"),
+    (["sweep", "cho2022-no4", "--grid", "mu=0.1,1.5", "--out", "s.nc"], "'1.5' is above the maximum 1 of mu"),
+])
+def test_a_friction_coefficient_above_one_is_refused_before_any_simulation(args, words, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert words in _line(runner.invoke(app, args))
+    assert not (tmp_path / "s.nc").exists()
+
+
+@pytest.mark.parametrize("old, new, words", [
+    ('name = "rail 1"', 'name = ""', "rails[0].name: expected a rail name, got an empty string"),
+    ('name = "rail 2"', 'name = "rail 1"', "rails[1].name: duplicate rail name 'rail 1'"),
+    ('name = "1"\n', 'name = " "\n', "rails[0].blocks[0].name: expected a block name"),
+    ('name = "balancing weight"', 'name = ""', "platform.point_masses[0].name: expected a point mass name"),
+    ('name = "balancing weight"', 'name = "cm"', "duplicate point mass name 'cm' (cm, centre, drive name points"),
+])
+def test_blank_and_duplicate_names_in_a_stage_file_are_refused(old, new, words, tmp_path):
+    text = USER.read_text(encoding="utf-8")
+    assert old in text
+    path = tmp_path / "named.toml"
+    path.write_text(text.replace(old, new, 1), encoding="utf-8")
+    with pytest.raises(StageConfigError) as info:
+        lmstage.load(str(path))
+    assert words in str(info.value)
+
+
+def test_two_point_masses_of_one_name_are_refused(tmp_path):
+    text = USER.read_text(encoding="utf-8")
+    extra = '\n[[platform.point_masses]]\nname = "balancing weight"\nmass = "1 kg"\nx = "0 m"\ny = "0 m"\n'
+    path = tmp_path / "twice.toml"
+    path.write_text(text.replace("\n[drive]", extra + "\n[drive]", 1), encoding="utf-8")
+    with pytest.raises(StageConfigError, match=r"point_masses\[1\]\.name: duplicate point mass name"):
+        lmstage.load(str(path))
+
+
+@pytest.mark.parametrize("stroke, mass, words", [
+    ("-1", "10 kg", "--stroke: '-1' does not fit on the platform: a mass on it travels at most its width 0.895 m"),
+    ("-3 m:3 m", "10 kg", "does not fit on the platform"),
+    ("-0.4 m:0.4 m", "1000 kg", "--stroke: '-0.4 m:0.4 m' moves the centre of mass to y = -4.56"),
+])
+def test_design_checks_the_stroke_against_the_platform_before_work(stroke, mass, words, tmp_path):
+    out = tmp_path / "d.toml"
+    res = runner.invoke(app, ["design", "cho2022-xstage", "--stroke", stroke, "--moving-mass", mass, "--quiet",
+                              "--out", str(out)])
+    assert words in _line(res)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--seeds", "0:100000", "--static", "1s"], "--seeds: the simulation (100,000 runs, 1.2e+05 s at 10000 Hz) has"),
+    (["--seeds", "0:1000000000000", "--static", "1s"], "'0:1000000000000' is 1,000,000,000,000 runs; a batch"),
+    (["--velocities", "1mm/s,2mm/s", "--seeds", "0:60000"], "--velocities: 2 velocities x 60,000 seeds is 120,000"),
+    (["--velocities", "0.01mm/s"], "--velocities: the simulation (7e+04 s at 10000 Hz) has 700,000,000 samples"),
+])
+def test_simulate_batches_are_sized_before_work(args, words, monkeypatch):
+    monkeypatch.setattr("stagelab.memory.available_memory", lambda: 8 * 10 ** 9)
+    line = _line(runner.invoke(app, ["dualstage", "simulate", *args, "--no-progress"]))
+    assert words in line
+
+
+@pytest.mark.parametrize("args, name", [
+    (["yaw", "-1"], "STAGE"), (["dualstage", "modes", "-2.5"], "STAGE"), (["reproduce", "-1"], "PAPER"),
+    (["yaw", "-.5"], "STAGE"),
+])
+def test_a_positional_value_starting_with_a_dash_names_its_argument(args, name):
+    line = _line(runner.invoke(app, args))
+    word = args[-1]
+    assert line.startswith(f"error: {name}: '{word}' starts with '-' and was read as an option")
+    assert f"-- {word})" in line
+
+
+def test_an_unknown_short_option_is_still_an_unknown_option():
+    assert "-x: no such option" in _line(runner.invoke(app, ["yaw", "-x"]))
+
+
+def _env():
+    src = str(Path(__file__).resolve().parent.parent / "src")
+    return dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""), MPLBACKEND="Agg")
+
+
+@pytest.mark.parametrize("args", [["yaw", "--help"], ["stage", "show", "pechgraber2025"], ["stage", "list"]])
+def test_output_into_a_closed_pipe_exits_quietly(args):
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        proc = subprocess.run([sys.executable, "-c", "from stagelab.cli import main; main()", *args], stdout=write,
+                              stderr=subprocess.PIPE, text=True, env=_env(), timeout=120)
+    finally:
+        os.close(write)
+    assert proc.returncode == 141 and proc.stderr == "", proc.stderr
+
+
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGTERM, 143, "terminated (SIGTERM)"),
+                                             (signal.SIGINT, 130, "interrupted")])
+def test_a_stopped_sweep_keeps_its_finished_chunks_and_says_how_to_go_on(sig, code, word, tmp_path):
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from stagelab.cli import main; main()", "sweep", "cho2022-no4", "--grid",
+         "fo=0:0.9:400", "--out", "s.nc", "--no-progress", "--chunk-size", "2", "--numerics", "cho2022"],
+        cwd=tmp_path, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    parts = tmp_path / "s.nc.parts"
+    deadline = time.time() + 240
+    while not list(parts.glob("chunk_*")) and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    proc.send_signal(sig)
+    _out, err = proc.communicate(timeout=120)
+    lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("stagelab: compiling")]
+    assert proc.returncode == code and len(lines) == 1, err
+    assert lines[0].startswith(f"error: {word}; the finished chunks are kept in 's.nc.parts'"), err
+    assert "--resume" in lines[0] and not (tmp_path / "s.nc").exists()
+    assert not [p for p in tmp_path.rglob("*") if p.name.startswith(".") and ".tmp" in p.name]

@@ -7,6 +7,7 @@ MESSAGE``), next to the control whose value caused them.
 
 from __future__ import annotations
 
+import io
 import math
 import shlex
 import tempfile
@@ -36,8 +37,8 @@ __all__ = [
     "bundled_of_kind",
     "stage_select",
     "html_table",
-    "defer",
     "Debounced",
+    "figure_png",
 ]
 
 
@@ -202,17 +203,6 @@ def _in_server() -> bool:
     return doc is not None and getattr(doc, "session_context", None) is not None
 
 
-def defer(func: Callable[[], None]) -> None:
-    """Run ``func`` after the current callback's changes reached the browser (at once without a server).
-
-    Used so that fast results (numbers) show before slow ones (figures, maps).
-    """
-    if _in_server():
-        pn.state.curdoc.add_next_tick_callback(func)
-    else:
-        func()
-
-
 class Debounced:
     """``func`` run once the controls have been still for ``delay_ms`` (at once without a server).
 
@@ -360,6 +350,17 @@ class Job:
         """Show only the status text, no bar (computations that follow the controls)."""
         self.progress.width = 60
         return self
+
+
+def figure_png(fig: Any, dpi: float) -> bytes:
+    """A :mod:`stagelab.plots` figure as PNG bytes at ``dpi`` [dots/in] (thread-safe: the figure uses no pyplot state).
+
+    The pages render figures in a :class:`Job` thread and show the bytes in a
+    :class:`panel.pane.PNG`, so that drawing a figure never holds up the event loop.
+    """
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
 
 
 def bundled_of_kind(kind: str) -> list[str]:

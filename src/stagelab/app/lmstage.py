@@ -33,12 +33,15 @@ from stagelab.plots.lmstage import yaw_response_figure
 from stagelab.units import parse_quantity
 
 from stagelab.app.common import (CommandPane, Debounced, ErrorBoard, ErrorPane, Job, cli_number, cli_text, error_line,
-                                 fmt, html_table, stage_select, upload_to_file)
+                                 figure_png, fmt, html_table, stage_select, upload_to_file)
 
 __all__ = ["LMStagePage", "MAP_OFFSETS"]
 
 #: Offsets of the CM x CS map from the current design (fractions).
 MAP_OFFSETS = np.linspace(-0.3, 0.3, 7)
+
+#: Resolution of the yaw response figure [dpi].
+FIGURE_DPI = 90
 
 #: Quiet time after the last change before the figure and the map are redrawn [ms].
 PLOTS_DELAY_MS = 250
@@ -83,14 +86,14 @@ class LMStagePage:
         self.errors = ErrorBoard(_KEYS, controls)
         self.cli = CommandPane()
         self.numbers = pn.pane.HTML("", sizing_mode="stretch_width", margin=(0, 10))
-        self.figure = pn.pane.Matplotlib(None, dpi=90, tight=True, format="png", sizing_mode="stretch_width",
-                                         max_width=720)
+        self.figure = pn.pane.PNG(None, sizing_mode="stretch_width", max_width=720)
         self.map_source = ColumnDataSource({"image": [np.zeros((2, 2))], "x": [0.0], "y": [0.0], "dw": [1.0], "dh": [1.0]})
         self.map_marker = ColumnDataSource({"x": [0.0], "y": [0.0]})
         self.map_mapper = LinearColorMapper(palette="Viridis256")
         self.map_pane = pn.pane.Bokeh(self._map_figure(), margin=(0, 10))
         self.map_error = ErrorPane()
         self.design_job = Job("balancing-weight design")
+        self.figure_job = Job("figure")
         self.map_job = Job("map").hide_progress()
         self.map_yaw: np.ndarray | None = None
         self.design_out = pn.pane.HTML("", margin=(0, 10))
@@ -253,22 +256,37 @@ class LMStagePage:
         raise KeyError(key)
 
     def update_plots(self) -> None:
-        """Yaw response figure now, the CM x CS map in the background."""
+        """The yaw response figure, then the CM x CS map, both drawn off the event loop (the next change waits for neither)."""
         if self.result is None:
             return
-        started = time.perf_counter()
-        self.figure.object = yaw_response_figure(self.result)
-        self.timings["figure_s"] = time.perf_counter() - started
+        result, generation, started = self.result, self.generation, time.perf_counter()
         try:
-            cm, cs, stages, options = self.map_inputs()
-        except Exception as exc:
+            grid = self.map_inputs()
+        except Exception as exc:  # the figure is drawn; the map's pane says why there is no map
+            grid = None
             self._map_failed(exc)
-            return
-        started, generation = time.perf_counter(), self.generation
+
+        def work() -> bytes | None:
+            return None if self.generation != generation else figure_png(yaw_response_figure(result), FIGURE_DPI)
+
+        def done(png: bytes | None) -> None:
+            if png is None:
+                return
+            self.figure.object = png
+            self.timings["figure_s"] = time.perf_counter() - started
+            if grid is not None:
+                self.update_map(generation, *grid)
+
+        self.figure_job.request(work, done, self._map_failed)
+
+    def update_map(self, generation: int, cm: np.ndarray, cs: np.ndarray, stages: list[LMStage],
+                   options: dict) -> None:
+        """The CM x CS map of :meth:`map_inputs` in the background: one batch per CS row, dropped on a newer change."""
+        started = time.perf_counter()
 
         def work() -> np.ndarray | None:
             rows = []
-            for i in range(cs.size):  # one batch per CS row; a newer change drops the rest
+            for i in range(cs.size):
                 if self.generation != generation:
                     return None
                 rows.append(yaw_metrics(stages[i * cm.size:(i + 1) * cm.size], **options)["yaw_urad"])

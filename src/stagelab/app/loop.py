@@ -33,6 +33,7 @@ from bokeh.plotting import figure as bokeh_figure
 
 from stagelab.control import PID, Controller, Notch, write_c_header, write_json
 from stagelab.dualstage.control.controller import (
+    FixedController,
     LoopAnalysis,
     bode_data,
     build_control,
@@ -52,7 +53,7 @@ from stagelab.dualstage.sim.simulate import load_disturbances, simulate
 from stagelab.errors import StageConfigError
 from stagelab.units import parse_quantity
 
-from stagelab.app.common import (CommandPane, ErrorBoard, Job, cli_number, cli_text, defer, fmt, html_table,
+from stagelab.app.common import (CommandPane, Debounced, ErrorBoard, Job, cli_number, cli_text, fmt, html_table,
                                  stage_select, upload_to_file)
 
 __all__ = ["LoopPage", "ChannelDesign"]
@@ -65,6 +66,9 @@ _KEYS = {"pid": "gains", "pid.kp": "gains", "pid.ki": "gains", "pid.kd": "gains"
 DEFAULT_CONTROLLER_STAGE = "pechgraber2025"
 
 _COLORS = {"L": "#1f77b4", "S": "#d62728", "T": "#2ca02c"}
+
+#: Quiet time after the last change before the margins are recomputed [ms] (the Bode data go first).
+MARGINS_DELAY_MS = 150
 
 #: Longest static hold the page simulates [s].
 MAX_STATIC_S = 5.0
@@ -141,8 +145,10 @@ class LoopPage:
         self.mimo_job = Job("MIMO check").hide_progress()
         self.loops: dict = {}  # (regime, channel) -> (controller, options, LoopMargins, SISO stable)
         self.mimo: tuple | None = None  # (controllers, options, {regime: stable})
+        self.fixed: tuple | None = None  # (controllers, options, FixedController): frozen once per controller change
+        self.margins_later = Debounced(self.update_margins, MARGINS_DELAY_MS)
         self.sim_out = pn.pane.HTML("", margin=(0, 10))
-        self.sources = {k: ColumnDataSource({"f": [], "mag": [], "phase": []}) for k in ("L", "S", "T")}
+        self.sources = {k: ColumnDataSource({"f": [], "mag": [], "phase": []}, name=f"bode_{k}") for k in ("L", "S", "T")}
         self.bode = pn.pane.Bokeh(self._bode_figure(), margin=(0, 10))
         self.stage_arg = first
         self.stage: DualStage | None = None
@@ -184,7 +190,7 @@ class LoopPage:
             self.errors.show(exc, "stage", folder=Path(stage).parent if label else None)
             return
         self.doc, self.stage, self.own_controller = doc, st, own
-        self.loops, self.mimo = {}, None
+        self.loops, self.mimo, self.fixed = {}, None, None
         self.stage_arg = label or str(stage)
         self.designs = self._designs()
         self.show_channel()
@@ -328,7 +334,7 @@ class LoopPage:
         self.errors.clear()
         self.cli.set(self.cli_command())
         self.update_bode()
-        defer(self.update_margins)
+        self.margins_later()
 
     def update_bode(self) -> None:
         """L, S, T of the channel and regime on screen."""
@@ -370,10 +376,13 @@ class LoopPage:
         todo = [(reg, ch, c) for reg in REGIME_NAMES for ch, c in zip(MODE_NAMES, ctrl.controllers)
                 if self.loops.get((reg, ch), (None, None))[:2] != (c, opts)]
 
-        def work() -> dict:
-            return {(reg, ch): (c, opts, *channel_loop(ctrl, reg, ch, **opts)) for reg, ch, c in todo}
+        def work() -> tuple:
+            fixed = self.fixed_controller(ctrl, opts)
+            return fixed, {(reg, ch): (c, opts, *channel_loop(ctrl, reg, ch, fixed)) for reg, ch, c in todo}
 
-        def done(loops: dict) -> None:
+        def done(out: tuple) -> None:
+            fixed, loops = out
+            self.fixed = (ctrl.controllers, opts, fixed)
             self.loops.update(loops)
             self.timings["margins_s"] = time.perf_counter() - started
             self.timings["margins_loops"] = len(loops)
@@ -393,8 +402,18 @@ class LoopPage:
             self.timings["mimo_s"] = time.perf_counter() - started
             self.show_margins(self.loop_analysis())
 
-        self.mimo_job.request(lambda: {reg: mimo_stable(ctrl, reg, **opts) for reg in REGIME_NAMES}, done,
-                              lambda exc: self.errors.show(exc, fallback=self.changed))
+        def work() -> dict:
+            fixed = self.fixed_controller(ctrl, opts)
+            return {reg: mimo_stable(ctrl, reg, fixed) for reg in REGIME_NAMES}
+
+        self.mimo_job.request(work, done, lambda exc: self.errors.show(exc, fallback=self.changed))
+
+    def fixed_controller(self, ctrl, opts: dict) -> FixedController:
+        """``ctrl``'s controllers frozen for the loops (:meth:`FixedController.of`): the last one if they are unchanged."""
+        last = self.fixed
+        if last is not None and last[:2] == (ctrl.controllers, opts):
+            return last[2]
+        return FixedController.of(ctrl, **opts)
 
     def loop_analysis(self) -> LoopAnalysis | None:
         """The loop table of the controllers on screen from the loops computed so far (None if one is missing).

@@ -532,9 +532,8 @@ def analyze_loops(
     return LoopAnalysis(margins, siso, mimo, discrete, fixed.fs, delay)
 
 
-def channel_loop(ctrl: DualStageControl, regime: str, channel: str, *, discrete: bool = False,
-                 fs: float | None = None, delay: bool = False, f_range: tuple[float, float] = (0.1, 5000.0),
-                 n: int = 20000):
+def channel_loop(ctrl: DualStageControl, regime: str, channel: str, fixed: FixedController, *,
+                 f_range: tuple[float, float] = (0.1, 5000.0), n: int = 20000):
     """Margins and SISO closed-loop stability of one loop ``L_i = C_i G_ii`` (one row of :func:`analyze_loops`).
 
     Parameters
@@ -543,8 +542,11 @@ def channel_loop(ctrl: DualStageControl, regime: str, channel: str, *, discrete:
         Plant and controllers (:func:`build_control`).
     regime : {"stiction", "sliding"}
     channel : {"yaw", "pitch", "translation"}
-    discrete, fs, delay, f_range, n
-        As :func:`analyze_loops` (``fs`` [Hz], ``f_range`` [Hz]).
+    fixed : FixedController
+        ``ctrl``'s controllers frozen once for all its loops (``FixedController.of(ctrl, discrete=..., fs=...,
+        delay=...)``, continuous or sampled as :func:`analyze_loops`).
+    f_range, n
+        As :func:`analyze_loops` (``f_range`` [Hz]).
 
     Returns
     -------
@@ -554,14 +556,15 @@ def channel_loop(ctrl: DualStageControl, regime: str, channel: str, *, discrete:
     if channel not in MODE_NAMES:
         raise StageConfigError(f"expected a channel {', '.join(MODE_NAMES)}, received {channel!r}", key="channel")
     md, i = ctrl.regime(regime), MODE_NAMES.index(channel)
-    fixed = FixedController.of(ctrl, discrete=discrete, fs=fs, delay=delay)
     return fixed.margins(md, i, f_range=f_range, n=n), fixed.siso_stable(md, i)
 
 
-def mimo_stable(ctrl: DualStageControl, regime: str, *, discrete: bool = False, fs: float | None = None,
-                delay: bool = False) -> bool:
-    """Closed-loop stability of ``regime`` with the full coupled plant (one entry of :func:`analyze_loops`)."""
-    return FixedController.of(ctrl, discrete=discrete, fs=fs, delay=delay).mimo_stable(ctrl.regime(regime))
+def mimo_stable(ctrl: DualStageControl, regime: str, fixed: FixedController) -> bool:
+    """Closed-loop stability of ``regime`` with the full coupled plant (one entry of :func:`analyze_loops`).
+
+    ``fixed``: ``ctrl``'s controllers frozen once (as for :func:`channel_loop`).
+    """
+    return fixed.mimo_stable(ctrl.regime(regime))
 
 
 def loop_table(stage, controller: ControllerSpec | None = None, *, discrete: bool = False, fs: float | None = None,

@@ -23,7 +23,8 @@ sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not 
 #: Panel 1.9 announces renames for 2.0 (``name`` -> ``label``); the app keeps the 1.4+ spelling.
 pytestmark = pytest.mark.filterwarnings("ignore:.*deprecated and will be removed in version 2.0:PendingDeprecationWarning")
 
-from stagelab.app.server import free_port, serve  # noqa: E402
+from stagelab.app.server import serve  # noqa: E402
+from stagelab.app.startup import free_port  # noqa: E402
 from stagelab.control import loop_margins  # noqa: E402
 from stagelab.control import PID, Controller  # noqa: E402
 from stagelab.dualstage.control.controller import build_control  # noqa: E402

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import shutil
 import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
 
 import pytest
 
@@ -19,11 +25,19 @@ from stagelab.app.common import ErrorBoard, cli_number, cli_text, error_line, fm
 from stagelab.app.identify import IdentifyPage  # noqa: E402
 from stagelab.app.lmstage import LMStagePage  # noqa: E402
 from stagelab.app.loop import LoopPage  # noqa: E402
+from stagelab.app.startup import free_port  # noqa: E402
+from stagelab.cli import app as root  # noqa: E402
 from stagelab.control import loop_margins  # noqa: E402
 from stagelab.control import read_json  # noqa: E402
+from stagelab.dualstage import load as load_dual  # noqa: E402
+from stagelab.dualstage.control.modal import MODE_NAMES  # noqa: E402
 from stagelab.dualstage.control.spec import read_controller  # noqa: E402
+from stagelab.dualstage.identify import simulate_record  # noqa: E402
+from stagelab.dualstage.identify_experiment import step_experiment  # noqa: E402
+from stagelab.dualstage.iodata import write_csv  # noqa: E402
 from stagelab.errors import StageConfigError  # noqa: E402
 from stagelab.lmstage import load, simulate  # noqa: E402
+from stagelab.sysid.results import format_value  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -215,6 +229,58 @@ def test_loop_targets_tune_the_channel_and_downloads_are_the_export_document(loo
     loop_page.mode.value = "gains"
 
 
+def test_loop_tune_line_of_one_target_writes_the_controller_of_the_download(tmp_path):
+    page = LoopPage("pechgraber2025")
+    for channel in MODE_NAMES:
+        page.channel.value = channel
+        page.mode.value = "targets"
+    lines = page.cli.text.splitlines()
+    assert lines[0] == "# controller.toml: the 'controller file (.toml)' download (or written by the tune line)"
+    assert lines[1] == "stagelab dualstage tune pechgraber2025 --fc 80 --pm 40 --on stiction --out controller.toml"
+    _shell(lines[1], tmp_path)
+    (tmp_path / "download.toml").write_bytes(page._controller_toml().getvalue())
+    tuned, downloaded = read_controller(tmp_path / "controller.toml"), read_controller(tmp_path / "download.toml")
+    assert tuned.channels == downloaded.channels == page.controllers()
+    assert tuned.fs == downloaded.fs
+
+
+@pytest.fixture(scope="module")
+def record_csv(tmp_path_factory) -> Path:
+    """A record as a user uploads it: the 0.5 s step sequence through the stiction model, 1 nm noise, as CSV."""
+    stage = load_dual("pechgraber2025")
+    path = tmp_path_factory.mktemp("record") / "record.csv"
+    return write_csv(simulate_record(stage, step_experiment(stage, step_duration=0.5).record, noise=1e-9, seed=0), path)
+
+
+def _estimate(html: str, name: str) -> tuple[str, str]:
+    """Value and std of ``name`` as the estimates table shows them."""
+    return re.search(rf"<tr><td>{name}</td><td>([^<]*)</td><td>([^<]*)</td>", html).groups()
+
+
+def test_identify_fit_of_an_uploaded_record_shows_the_estimates_of_dualstage_identify(record_csv, tmp_path):
+    page = IdentifyPage()
+    page.upload.filename = "record.csv"
+    page.upload.value = record_csv.read_bytes()
+    assert page.errors.last is None and page.source.value == "upload"
+    page.free.value = ["m_p", "k1"]
+    page.run_fit()
+    assert page.errors.last is None and [e.name for e in page.result.parameters] == ["m_p", "k1"]
+    line = page.cli.text.splitlines()[-1]
+    assert line == "stagelab dualstage identify record.csv --stage pechgraber2025 --free m_p,k1 --stage-out identified.toml"
+    shutil.copy(record_csv, tmp_path / "record.csv")
+    _shell(line + " --json fit.json", tmp_path)
+    printed = json.loads((tmp_path / "fit.json").read_text())["parameters"]
+    for name in ("m_p", "k1"):
+        p = printed[name]
+        assert _estimate(page.estimates.object, name) == (format_value(p["value"], p["std"]), f"{p['std']:.3g}")
+    download = tmp_path / "download.toml"
+    download.write_text(page._identified_toml().getvalue(), encoding="utf-8")
+    assert download.read_text(encoding="utf-8") == (tmp_path / "identified.toml").read_text(encoding="utf-8")
+    identified = load_dual(download)
+    for name in ("m_p", "k1"):
+        assert getattr(identified, name) == pytest.approx(page.result.value(name), rel=1e-9)
+
+
 def test_identify_malformed_csv_shows_one_line_error_beside_the_upload():
     page = IdentifyPage()
     page.read_upload(b"t [s],F_a [N]\n0,1\nfoo,bar\n", "bad.csv")
@@ -249,28 +315,17 @@ def test_identify_fit_on_a_short_simulated_record_reports_estimates_and_the_stag
 
 
 def test_cli_app_rejects_an_unknown_stage_with_one_line():
-    from stagelab.cli import app as root
-
     result = CliRunner().invoke(root, ["app", "no-such-stage", "--no-browser"])
     assert result.exit_code == 2
     assert "error:" in result.output and "no-such-stage" in result.output
 
 
 def test_cli_app_rejects_a_port_out_of_range():
-    from stagelab.cli import app as root
-
     result = CliRunner().invoke(root, ["app", "--port", "70000", "--no-browser"])
     assert result.exit_code == 2 and "error: --port: expected a TCP port in 0..65535" in result.output
 
 
 def test_cli_app_serves_the_pages_on_the_loopback_port():
-    import subprocess
-    import sys
-    import time
-    import urllib.request
-
-    from stagelab.app.server import free_port
-
     port = free_port()
     proc = subprocess.Popen([sys.executable, "-c", "from stagelab.cli import main; main()", "app", "--port", str(port),
                              "--no-browser"],

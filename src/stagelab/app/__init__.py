@@ -10,13 +10,10 @@ shows, and errors as the CLI prints them.
 - :mod:`~stagelab.app.loop`: [Pechgraber2025] PID + notch loops per channel, Bode of L, S, T,
   margins, closed-loop simulation, controller downloads;
 - :mod:`~stagelab.app.identify`: grey-box fit of a record, estimates, fit plots, identified stage;
-- :mod:`~stagelab.app.server`: the routes and :func:`~stagelab.app.server.serve`.
+- :mod:`~stagelab.app.server`: the routes and :func:`~stagelab.app.server.serve`;
+- :mod:`~stagelab.app.startup`: the checks before serving (stage, port) and the stages as the pages read them.
 
-Importing this package imports Panel and Bokeh (the ``app`` extra).
+The page modules and :mod:`~stagelab.app.server` import Panel and Bokeh (the
+``app`` extra); this package and :mod:`~stagelab.app.startup` do not, so that
+``stagelab app`` refuses a bad stage or port before Panel is imported.
 """
-
-from __future__ import annotations
-
-from stagelab.app.server import PAGES, serve
-
-__all__ = ["PAGES", "serve"]

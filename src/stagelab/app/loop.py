@@ -43,9 +43,8 @@ from stagelab.dualstage.control.controller import (
     tune_control,
 )
 from stagelab.dualstage.control.modal import MODE_NAMES
-from stagelab.dualstage.control.spec import REGIME_NAMES, ControllerSpec, read_controller, write_controller
-from stagelab.config import load_stage
-from stagelab.dualstage import load
+from stagelab.dualstage.control.spec import (DEFAULT_CONTROLLER_STAGE, REGIME_NAMES, ControllerSpec, controller_label,
+                                             read_controller, write_controller)
 from stagelab.dualstage.params import DualStage
 from stagelab.dualstage.sim.controller_setup import control_setup
 from stagelab.dualstage.sim.settings import SimCase, SimSettings
@@ -55,15 +54,13 @@ from stagelab.units import parse_quantity
 
 from stagelab.app.common import (CommandPane, Debounced, ErrorBoard, Job, cli_number, cli_text, fmt, html_table,
                                  stage_select, upload_to_file)
+from stagelab.app.startup import dual_stage_setup
 
 __all__ = ["LoopPage", "ChannelDesign"]
 
 _KEYS = {"pid": "gains", "pid.kp": "gains", "pid.ki": "gains", "pid.kd": "gains", "pid.tf": "gains",
          "notch": "notches", "notches": "notches", "fc": "target", "phase_margin": "target", "on": "target",
          "fs": "discrete", "--static": "simulation", "stage": "stage"}
-
-#: The stage whose controller a stage file without a ``[controller]`` table starts from.
-DEFAULT_CONTROLLER_STAGE = "pechgraber2025"
 
 _COLORS = {"L": "#1f77b4", "S": "#d62728", "T": "#2ca02c"}
 
@@ -109,6 +106,7 @@ class LoopPage:
 
     def __init__(self, stage: str | None = None) -> None:
         self.spec: ControllerSpec = read_controller(DEFAULT_CONTROLLER_STAGE)
+        self.spec_label = controller_label(self.spec)
         self.stage_select = stage_select("dualstage", stage)
         first = self.stage_select.value
         self.upload = pn.widgets.FileInput(name="stage file (TOML)", accept=".toml", width=220)
@@ -153,7 +151,6 @@ class LoopPage:
         self.stage_arg = first
         self.stage: DualStage | None = None
         self.doc = None
-        self.own_controller = True
         self.designs = self._designs()
         self.ctrl = None
         self.analysis = None
@@ -181,15 +178,11 @@ class LoopPage:
     def load(self, stage: str | Path, label: str | None = None) -> None:
         """Load a dual stage and start from its own controller (Table 1's of the bundled stage if it has none)."""
         try:
-            doc = load_stage(stage)
-            st = load(doc)
-            own = "controller" in doc.data
-            spec = read_controller(doc if own else DEFAULT_CONTROLLER_STAGE)
-            self.spec = spec if own else spec.with_design(st)
+            setup = dual_stage_setup(stage)
         except Exception as exc:
             self.errors.show(exc, "stage", folder=Path(stage).parent if label else None)
             return
-        self.doc, self.stage, self.own_controller = doc, st, own
+        self.doc, self.stage, self.spec, self.spec_label = setup.doc, setup.stage, setup.spec, setup.label
         self.loops, self.mimo, self.fixed = {}, None, None
         self.stage_arg = label or str(stage)
         self.designs = self._designs()
@@ -538,12 +531,7 @@ class LoopPage:
     # ------------------------------------------------------------------ downloads
     def export_label(self) -> str:
         """How ``stagelab dualstage export`` names the controller of the command pane (its document's meta)."""
-        spec = self.controller_spec()
-        if self.modified():
-            return f"controller {spec.name!r} of {CONTROLLER_FILE}"
-        if self.own_controller:
-            return f"controller {spec.name!r}"
-        return f"controller {spec.name!r} of {DEFAULT_CONTROLLER_STAGE} (the stage file has none)"
+        return controller_label(self.controller_spec(), CONTROLLER_FILE) if self.modified() else self.spec_label
 
     def export(self) -> dict:
         """The document of ``stagelab dualstage export`` for the controller on screen (:func:`export_document`)."""

@@ -6,39 +6,27 @@ is shown in the page and never stops the server.
 
 from __future__ import annotations
 
-import socket
 import webbrowser
 from typing import Callable
 
 import panel as pn
 
-from stagelab.config import load_stage
-
 from stagelab.app.identify import IdentifyPage
 from stagelab.app.lmstage import LMStagePage
 from stagelab.app.loop import LoopPage
+from stagelab.app.startup import HOST, check_port, check_stage, free_port
 
-__all__ = ["PAGES", "HOST", "page_factories", "serve", "free_port", "first_route"]
+__all__ = ["PAGES", "page_factories", "serve"]
 
 #: Route -> page class.
 PAGES = {"lmstage": LMStagePage, "loop": LoopPage, "identify": IdentifyPage}
 
-#: The app listens on the loopback interface only.
-HOST = "127.0.0.1"
 
-def _stage_for(route: str, stage: str | None) -> str | None:
-    """The stage a page starts with: ``stage`` when it is of the page's kind, else the page's default."""
+def _stage_for(route: str, stage: str | None, first: str) -> str | None:
+    """The stage a page starts with: ``stage`` on the pages of its kind (``first``: its page), else the page's default."""
     if stage is None:
         return None
-    kind = load_stage(stage).kind
-    return stage if (kind == "lmstage") == (route == "lmstage") else None
-
-
-def first_route(stage: str | None) -> str:
-    """The route to open first: the page of the stage's kind (LM stage if none)."""
-    if stage is None:
-        return "lmstage"
-    return "lmstage" if load_stage(stage).kind == "lmstage" else "loop"
+    return stage if (route == "lmstage") == (first == "lmstage") else None
 
 
 def _nav(current: str) -> pn.pane.HTML:
@@ -47,10 +35,14 @@ def _nav(current: str) -> pn.pane.HTML:
     return pn.pane.HTML(f"<h2 style='margin:4px 0'>stagelab</h2><p>{links}</p>", sizing_mode="stretch_width")
 
 
-def page_factories(stage: str | None = None) -> dict[str, Callable[[], pn.viewable.Viewable]]:
-    """``{route: function building a fresh page}`` for :func:`panel.serve`."""
+def page_factories(stage: str | None = None, first: str = "lmstage") -> dict[str, Callable[[], pn.viewable.Viewable]]:
+    """``{route: function building a fresh page}`` for :func:`panel.serve`.
+
+    ``stage`` (checked, :func:`~stagelab.app.startup.check_stage`) starts the pages of its kind,
+    ``first`` the route of its page.
+    """
     def factory(route: str, cls) -> Callable[[], pn.viewable.Viewable]:
-        start = _stage_for(route, stage)
+        start = _stage_for(route, stage, first)
 
         def build() -> pn.viewable.Viewable:
             page = cls(start)
@@ -62,13 +54,6 @@ def page_factories(stage: str | None = None) -> dict[str, Callable[[], pn.viewab
 
     pn.extension("tabulator", notifications=False)
     return {route: factory(route, cls) for route, cls in PAGES.items()}
-
-
-def free_port() -> int:
-    """A free TCP port on the loopback interface."""
-    with socket.socket() as s:
-        s.bind((HOST, 0))
-        return int(s.getsockname()[1])
 
 
 def serve(stage: str | None = None, port: int = 5006, show: bool = True, threaded: bool = False):
@@ -89,13 +74,12 @@ def serve(stage: str | None = None, port: int = 5006, show: bool = True, threade
     -------
     The Bokeh server (threaded: the thread running it).
     """
-    if stage is not None:
-        load_stage(stage)  # a bad stage fails here, as a one-line error, before the server starts
-    port = free_port() if port == 0 else int(port)
-    url = f"http://{HOST}:{port}/{first_route(stage)}"
+    first = "lmstage" if stage is None else check_stage(stage)  # a bad stage or port: one line, no server
+    port = check_port(int(port)) or free_port()
+    url = f"http://{HOST}:{port}/{first}"
     options = dict(port=port, address=HOST, websocket_origin=[f"{HOST}:{port}", f"localhost:{port}"], show=False,
                    title="stagelab")
-    routes = page_factories(stage)
+    routes = page_factories(stage, first)
     if threaded:
         server = pn.serve(routes, threaded=True, **options)
         if show:

@@ -15,7 +15,7 @@ from typing import List, Optional
 
 import typer
 
-from stagelab.cli.controller_option import ControllerOption, resolve_controller
+from stagelab.cli.controller_option import ControllerOption
 from stagelab.cli.common import (DualSetOption, JsonOption, PlotOption, check_input_file, console, err_console,
                                  handle_errors, option_error, print_table)
 from stagelab.cli.emit import Report, check_outputs, emit
@@ -33,7 +33,7 @@ from stagelab.dualstage.control.controller import (
     export_document,
     tune_control,
 )
-from stagelab.dualstage.control.spec import ControllerSpec, write_controller
+from stagelab.dualstage.control.spec import ControllerSpec, resolve_controller, write_controller
 from stagelab.errors import StageConfigError
 from stagelab.results import Table
 from stagelab.linear.frd import read_frd_csv

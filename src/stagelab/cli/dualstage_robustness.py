@@ -15,12 +15,13 @@ from typing import List, Optional
 import typer
 
 from stagelab.cli.common import DualSetOption, JsonOption, PlotOption, console, handle_errors, print_table
-from stagelab.cli.controller_option import ControllerOption, resolve_controller
+from stagelab.cli.controller_option import ControllerOption
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.config import load_stage
 from stagelab.dualstage import load
 from stagelab.dualstage.closed_loop import sensitivities
 from stagelab.dualstage.control.controller import build_control
+from stagelab.dualstage.control.spec import resolve_controller
 from stagelab.dualstage.robustness import parse_uncertainty, robustness
 from stagelab.errors import StageConfigError
 from stagelab.sweep import write_netcdf

@@ -22,11 +22,12 @@ import typer
 
 from stagelab.cli.common import (JsonOption, PlotOption, DualSetOption, atomic_write_bytes, console, handle_errors,
                                  print_table)
-from stagelab.cli.controller_option import ControllerOption, resolve_controller
+from stagelab.cli.controller_option import ControllerOption
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.config import load_stage
 from stagelab.dualstage import load
+from stagelab.dualstage.control.spec import resolve_controller
 from stagelab.dualstage.sim.batch import simulate_batch
 from stagelab.dualstage.sim.controller_setup import control_setup
 from stagelab.dualstage.sim.settings import SimCase, SimSettings

@@ -10,6 +10,7 @@ from typing import Optional
 
 import typer
 
+from stagelab.app.startup import check_port, check_stage
 from stagelab.cli.common import handle_errors
 from stagelab.errors import StageConfigError
 
@@ -23,10 +24,11 @@ def app_cmd(
     no_browser: bool = typer.Option(False, "--no-browser", help="Do not open a browser."),
 ) -> None:
     """Serve the web app (LM-stage yaw, loop tuner, identification) on 127.0.0.1 until Ctrl+C."""
-    if not 0 <= port <= 65535:
-        raise StageConfigError(f"expected a TCP port in 0..65535, received {port}", "--port")
+    check_port(port)  # a bad stage or port is refused in one line before Panel is imported
+    if stage is not None:
+        check_stage(stage)
     try:
-        from stagelab.app import serve  # keeps Panel and Bokeh (the app extra) off the import path
+        from stagelab.app.server import serve  # keeps Panel and Bokeh (the app extra) off the import path
     except ImportError as exc:
         raise StageConfigError(f"the app needs Panel ({exc}); install stagelab[app]", "app") from None
     serve(stage, port=port, show=not no_browser)

@@ -543,8 +543,7 @@ def channel_loop(ctrl: DualStageControl, regime: str, channel: str, fixed: Fixed
     regime : {"stiction", "sliding"}
     channel : {"yaw", "pitch", "translation"}
     fixed : FixedController
-        ``ctrl``'s controllers frozen once for all its loops (``FixedController.of(ctrl, discrete=..., fs=...,
-        delay=...)``, continuous or sampled as :func:`analyze_loops`).
+        ``ctrl``'s controllers frozen once for all its loops (:meth:`FixedController.of`, continuous or sampled).
     f_range, n
         As :func:`analyze_loops` (``f_range`` [Hz]).
 
@@ -560,10 +559,7 @@ def channel_loop(ctrl: DualStageControl, regime: str, channel: str, fixed: Fixed
 
 
 def mimo_stable(ctrl: DualStageControl, regime: str, fixed: FixedController) -> bool:
-    """Closed-loop stability of ``regime`` with the full coupled plant (one entry of :func:`analyze_loops`).
-
-    ``fixed``: ``ctrl``'s controllers frozen once (as for :func:`channel_loop`).
-    """
+    """Closed-loop stability of ``regime`` with the full coupled plant and ``fixed`` (as :func:`channel_loop`)."""
     return fixed.mimo_stable(ctrl.regime(regime))
 
 

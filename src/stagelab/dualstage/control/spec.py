@@ -61,11 +61,14 @@ from stagelab.dualstage.params import DualStage
 from stagelab.errors import StageConfigError
 from stagelab.fileio import atomic_write_text
 
-__all__ = ["REGIME_NAMES", "Decoupling", "ControllerSpec", "read_controller", "stage_controller",
-           "controller_table", "write_controller"]
+__all__ = ["REGIME_NAMES", "DEFAULT_CONTROLLER_STAGE", "Decoupling", "ControllerSpec", "read_controller",
+           "stage_controller", "resolve_controller", "controller_label", "controller_table", "write_controller"]
 
 #: Friction regimes a controller carries transforms for.
 REGIME_NAMES = ("stiction", "sliding")
+
+#: The stage whose controller a stage file without a ``[controller]`` table gets.
+DEFAULT_CONTROLLER_STAGE = "pechgraber2025"
 
 _ROOT_KEYS = ("name", "description", "reference", "fs", "crossfade_T", "decoupling", "coarse", "notches",
               *MODE_NAMES)
@@ -393,6 +396,37 @@ def stage_controller(stage: "str | Path | StageDocument | DualStage") -> Control
                                    "and pass it", "controller")
         return read_controller(stage.name).with_design(stage)
     return _from_document(load_stage(stage))
+
+
+def resolve_controller(doc: StageDocument, controller: "str | Path | None" = None) -> tuple[ControllerSpec, str]:
+    """The controller applied to the stage document ``doc``, and the label naming it (:func:`controller_label`).
+
+    ``controller``: a controller file (or a stage with one) whose transforms and
+    gains are applied as they are; None: the stage's own ``[controller]``
+    decoupled on it, or, for a stage file without one, the controller of
+    :data:`DEFAULT_CONTROLLER_STAGE` decoupled on it.
+    """
+    if controller is not None:
+        spec = read_controller(controller)
+        return spec, controller_label(spec, controller)
+    if "controller" in doc.data:
+        spec = read_controller(doc)
+        return spec, controller_label(spec)
+    spec = read_controller(DEFAULT_CONTROLLER_STAGE).with_design(load(doc))
+    return spec, controller_label(spec, own=False)
+
+
+def controller_label(spec: ControllerSpec, file: "str | Path | None" = None, *, own: bool = True) -> str:
+    """How the commands name a controller (their heading, the ``meta`` of an export document).
+
+    ``file``: the controller file it was read from; ``own=False``: the controller of
+    :data:`DEFAULT_CONTROLLER_STAGE` on a stage file that has none.
+    """
+    if file is not None:
+        return f"controller {spec.name or str(file)!r} of {file}"
+    if own:
+        return f"controller {spec.name!r}"
+    return f"controller {spec.name!r} of {DEFAULT_CONTROLLER_STAGE} (the stage file has none)"
 
 
 def _from_document(doc: StageDocument) -> ControllerSpec:

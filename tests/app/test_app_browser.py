@@ -28,7 +28,11 @@ from stagelab.app.startup import free_port  # noqa: E402
 from stagelab.control import loop_margins  # noqa: E402
 from stagelab.control import PID, Controller  # noqa: E402
 from stagelab.dualstage.control.controller import build_control  # noqa: E402
+from stagelab.dualstage import load as load_dual  # noqa: E402
 from stagelab.dualstage.control.spec import read_controller  # noqa: E402
+from stagelab.dualstage.identify import simulate_record  # noqa: E402
+from stagelab.dualstage.identify_experiment import step_experiment  # noqa: E402
+from stagelab.dualstage.iodata import write_csv  # noqa: E402
 from stagelab.lmstage import load, simulate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -98,7 +102,9 @@ def test_lmstage_page_shows_the_library_yaw_for_a_new_fo(page, base_url, tmp_pat
     page.get_by_text("error: --fo: expected a number, got an empty field").wait_for(timeout=TIMEOUT_MS)
     _set(page, "FO", "0.7")
     page.get_by_text("error: --fo").wait_for(state="hidden", timeout=TIMEOUT_MS)
-    page.wait_for_timeout(1500)  # the map follows in the background
+    page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('yaw_map').data.image[0].shape[0] === 7",
+                           timeout=TIMEOUT_MS)  # figure, then map, follow in the background
+    page.wait_for_timeout(1500)
     _shot(page, "app-lmstage.png", tmp_path)
 
 
@@ -123,7 +129,7 @@ def test_loop_page_shows_the_phase_margin_of_loop_margins_for_a_new_gain(page, b
     assert _value(page, "pm_stiction_yaw") == expected  # the stage on screen stays
 
 
-def test_identify_page_shows_the_one_line_error_of_a_malformed_csv(page, base_url, tmp_path):
+def test_identify_page_shows_the_error_of_a_malformed_csv_and_fits_an_uploaded_record(page, base_url, tmp_path):
     page.goto(f"{base_url}/identify")
     page.get_by_text("Equivalent command line").wait_for(timeout=TIMEOUT_MS)
     page.locator('input[type="file"]').set_input_files(
@@ -131,8 +137,13 @@ def test_identify_page_shows_the_one_line_error_of_a_malformed_csv(page, base_ur
     err = page.get_by_text("error: bad.csv, line 3 (data row 1): 'foo' in column 't [s]' is not a number")
     err.wait_for(timeout=TIMEOUT_MS)
     assert "\n" not in err.inner_text().strip()
-    page.get_by_text("simulated", exact=True).click()
-    _set(page, "step", "0.5 s")
+    stage = load_dual("pechgraber2025")
+    record = simulate_record(stage, step_experiment(stage, step_duration=0.5).record, noise=1e-9, seed=0)
+    csv = write_csv(record, tmp_path / "record.csv").read_bytes()
+    page.locator('input[type="file"]').set_input_files(files=[{"name": "record.csv", "mimeType": "text/csv",
+                                                               "buffer": csv}])
+    page.get_by_text(f"record.csv: {record.n_samples} samples").wait_for(timeout=TIMEOUT_MS)
+    err.wait_for(state="hidden", timeout=TIMEOUT_MS)
     page.get_by_role("button", name="run fit").click()
     page.locator('[data-key="nrmse_y1"]').wait_for(timeout=TIMEOUT_MS)
     page.get_by_text("fit: done").wait_for(timeout=TIMEOUT_MS)

@@ -6,6 +6,7 @@ import json
 import os
 import re
 import shutil
+import socket
 import subprocess
 import sys
 import time
@@ -21,6 +22,7 @@ pytestmark = pytest.mark.filterwarnings("ignore:.*deprecated and will be removed
 
 from typer.testing import CliRunner  # noqa: E402
 
+from stagelab.app import server  # noqa: E402
 from stagelab.app.common import ErrorBoard, cli_number, cli_text, error_line, fmt  # noqa: E402
 from stagelab.app.identify import IdentifyPage  # noqa: E402
 from stagelab.app.lmstage import LMStagePage  # noqa: E402
@@ -28,6 +30,7 @@ from stagelab.app.loop import LoopPage  # noqa: E402
 from stagelab.app.startup import free_port  # noqa: E402
 from stagelab.cli import app as root  # noqa: E402
 from stagelab.control import loop_margins  # noqa: E402
+from stagelab.config import stage_text  # noqa: E402
 from stagelab.control import read_json  # noqa: E402
 from stagelab.dualstage import load as load_dual  # noqa: E402
 from stagelab.dualstage.control.modal import MODE_NAMES  # noqa: E402
@@ -314,15 +317,43 @@ def test_identify_fit_on_a_short_simulated_record_reports_estimates_and_the_stag
     assert "--free m_p,k1" in page.cli.text and "--step '0.5 s'" in page.cli.text
 
 
-def test_cli_app_rejects_an_unknown_stage_with_one_line():
-    result = CliRunner().invoke(root, ["app", "no-such-stage", "--no-browser"])
-    assert result.exit_code == 2
-    assert "error:" in result.output and "no-such-stage" in result.output
+@pytest.fixture
+def stage_files(tmp_path) -> Path:
+    """Stage files the app refuses: malformed TOML, a required key missing, an LM stage labelled dual-stage."""
+    lm_text = stage_text("cho2022-no1")
+    (tmp_path / "bad.toml").write_text("kind = 'lmstage'\n[platform\n", encoding="utf-8")
+    (tmp_path / "partial.toml").write_text("kind = 'lmstage'\nname = 'x'\n[platform]\nmass = 1\n", encoding="utf-8")
+    (tmp_path / "lm-as-dual.toml").write_text(re.sub(r"(?m)^kind = .*$", 'kind = "dualstage"', lm_text),
+                                              encoding="utf-8")
+    return tmp_path
 
 
-def test_cli_app_rejects_a_port_out_of_range():
-    result = CliRunner().invoke(root, ["app", "--port", "70000", "--no-browser"])
-    assert result.exit_code == 2 and "error: --port: expected a TCP port in 0..65535" in result.output
+@pytest.mark.parametrize("args, line", [
+    (["BADSTAGE"], "error: stage: unknown stage 'BADSTAGE'; bundled: "),
+    (["missing.toml"], "error: stage: stage file 'missing.toml' does not exist"),
+    (["bad.toml"], "error: bad.toml is not valid TOML: Expected ']'"),
+    (["partial.toml"], "error: platform.length: missing required key"),
+    (["lm-as-dual.toml"], "error: drive: unknown key(s) 'drive'"),
+    (["--port", "70000"], "error: --port: expected a TCP port in 0..65535, received 70000"),
+    (["--port", "abc"], "error: --port: expected an integer, got 'abc'"),
+    (["--port", "IN_USE"], "error: --port: port IN_USE on 127.0.0.1 is in use (another server listens on it)"),
+], ids=["unknown-name", "missing-file", "malformed-toml", "missing-key", "wrong-kind", "port-out-of-range",
+        "port-not-a-number", "port-in-use"])
+def test_cli_app_refuses_a_bad_stage_or_port_in_one_line_before_the_server_starts(stage_files, monkeypatch, args,
+                                                                                   line):
+    def no_server(*_args, **_kwargs):
+        raise AssertionError("the server was started")
+
+    monkeypatch.setattr(server, "serve", no_server)
+    monkeypatch.chdir(stage_files)
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = str(taken.getsockname()[1])
+        result = CliRunner().invoke(root, ["app", *[port if a == "IN_USE" else a for a in args], "--no-browser"])
+    assert result.exit_code == 2, result.output
+    output = result.output.strip()
+    assert "\n" not in output and output.startswith(line.replace("IN_USE", port)), output
 
 
 def test_cli_app_serves_the_pages_on_the_loopback_port():

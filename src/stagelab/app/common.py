@@ -249,7 +249,8 @@ class Job:
     """A long computation run off the server's event loop, with a progress indicator.
 
     ``start(work, done, failed)`` runs ``work()`` in a thread and then, on the
-    event loop of the page, ``done(result)`` or ``failed(exception)``. Without
+    event loop of the page, ``done(result)`` or ``failed(exception)``; a result
+    of None says that the work was dropped for a newer change. Without
     a server (unit tests) everything runs at once in the caller's thread.
     """
 
@@ -273,12 +274,13 @@ class Job:
         self.progress.active = True
         self.status.object = f"{self.label} ..."
 
-    def _end(self, started: float, ok: bool) -> None:
+    def _end(self, started: float, ok: bool, dropped: bool = False) -> None:
         self.running = False
         self.elapsed_s = time.perf_counter() - started
         self.progress.active = False
         self.progress.visible = False
-        self.status.object = f"{self.label}: {'done' if ok else 'failed'} in {self.elapsed_s:.1f} s"
+        outcome = "dropped for a newer change" if dropped else "done" if ok else "failed"
+        self.status.object = f"{self.label}: {outcome} in {self.elapsed_s:.1f} s"
 
     def request(self, work: Callable[[], Any], done: Callable[[Any], None],
                 failed: Callable[[BaseException], None]) -> None:
@@ -308,7 +310,7 @@ class Job:
             except Exception as inner:  # the page must survive its own display code
                 failed(inner)
             finally:
-                self._end(started, exc is None)
+                self._end(started, exc is None, exc is None and result is None)
                 pending, self._pending = self._pending, None
                 if pending is not None:
                     self.start(*pending)

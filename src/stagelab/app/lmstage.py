@@ -87,7 +87,8 @@ class LMStagePage:
         self.cli = CommandPane()
         self.numbers = pn.pane.HTML("", sizing_mode="stretch_width", margin=(0, 10))
         self.figure = pn.pane.PNG(None, sizing_mode="stretch_width", max_width=720)
-        self.map_source = ColumnDataSource({"image": [np.zeros((2, 2))], "x": [0.0], "y": [0.0], "dw": [1.0], "dh": [1.0]})
+        self.map_source = ColumnDataSource({"image": [np.zeros((2, 2))], "x": [0.0], "y": [0.0], "dw": [1.0], "dh": [1.0]},
+                                           name="yaw_map")
         self.map_marker = ColumnDataSource({"x": [0.0], "y": [0.0]})
         self.map_mapper = LinearColorMapper(palette="Viridis256")
         self.map_pane = pn.pane.Bokeh(self._map_figure(), margin=(0, 10))

@@ -12,6 +12,7 @@ the rename would replace it.
 
 from __future__ import annotations
 
+import io
 import os
 import stat
 import tempfile
@@ -20,7 +21,8 @@ from typing import Any, Callable
 
 from stagelab.errors import StageConfigError
 
-__all__ = ["check_target", "atomic_write", "atomic_write_bytes", "atomic_write_text", "atomic_save_figure"]
+__all__ = ["check_target", "atomic_write", "atomic_write_bytes", "atomic_write_text", "atomic_save_figure",
+           "figure_bytes"]
 
 
 def _umask() -> int:
@@ -96,3 +98,10 @@ def atomic_save_figure(fig: Any, path: str | os.PathLike, **savefig_kwargs: Any)
     path = Path(path)
     savefig_kwargs.setdefault("format", path.suffix.lstrip(".") or "png")
     return atomic_write(path, lambda tmp: fig.savefig(tmp, **savefig_kwargs), suffix=f".tmp{path.suffix}")
+
+
+def figure_bytes(fig: Any, format: str = "png", **savefig_kwargs: Any) -> bytes:
+    """A matplotlib figure saved in memory: the bytes :func:`atomic_save_figure` would write as ``format``."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format=format, **savefig_kwargs)
+    return buf.getvalue()

@@ -7,7 +7,6 @@ MESSAGE``), next to the control whose value caused them.
 
 from __future__ import annotations
 
-import io
 import math
 import shlex
 import tempfile
@@ -38,7 +37,6 @@ __all__ = [
     "stage_select",
     "html_table",
     "Debounced",
-    "figure_png",
 ]
 
 
@@ -352,17 +350,6 @@ class Job:
         """Show only the status text, no bar (computations that follow the controls)."""
         self.progress.width = 60
         return self
-
-
-def figure_png(fig: Any, dpi: float) -> bytes:
-    """A :mod:`stagelab.plots` figure as PNG bytes at ``dpi`` [dots/in] (thread-safe: the figure uses no pyplot state).
-
-    The pages render figures in a :class:`Job` thread and show the bytes in a
-    :class:`panel.pane.PNG`, so that drawing a figure never holds up the event loop.
-    """
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    return buf.getvalue()
 
 
 def bundled_of_kind(kind: str) -> list[str]:

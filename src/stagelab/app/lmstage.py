@@ -3,11 +3,12 @@
 Controls named as the options of ``stagelab yaw`` (FO, CM, CS, PA, mu,
 damping, formulation, numerics, pa-model, point); on every change the page
 calls :func:`stagelab.lmstage.simulate` as the command does and shows its
-numbers; once the controls are still for a moment, the yaw response (:func:`stagelab.plots.lmstage.yaw_response_figure`)
-and a CM x CS map of the converged yaw around the design (one batched call of
-:func:`stagelab.lmstage.yaw_metrics` per CS row, dropped when the controls
-change again). A button runs the balancing-weight
-design (:func:`stagelab.lmstage.design.optimise`).
+numbers; once the controls are still for a moment, the yaw response
+(:func:`stagelab.plots.lmstage.yaw_response_figure`, drawn to PNG in a
+background thread) and a CM x CS map of the converged yaw around the design
+(one batched call of :func:`stagelab.lmstage.yaw_metrics` per CS row, dropped
+when the controls change again). A button runs the balancing-weight design
+(:func:`stagelab.lmstage.design.optimise`).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from bokeh.models import ColorBar, ColumnDataSource, LinearColorMapper
 from bokeh.plotting import figure as bokeh_figure
 
 from stagelab.errors import StageConfigError
+from stagelab.fileio import figure_bytes
 from stagelab.lmstage.design import optimise, space_from_table
 from stagelab.lmstage.metrics import point_names, point_y
 from stagelab.lmstage.yaw_summary import YawRow, yaw_rows
@@ -33,7 +35,7 @@ from stagelab.plots.lmstage import yaw_response_figure
 from stagelab.units import parse_quantity
 
 from stagelab.app.common import (CommandPane, Debounced, ErrorBoard, ErrorPane, Job, cli_number, cli_text, error_line,
-                                 figure_png, fmt, html_table, stage_select, upload_to_file)
+                                 fmt, html_table, stage_select, upload_to_file)
 
 __all__ = ["LMStagePage", "MAP_OFFSETS"]
 
@@ -268,7 +270,10 @@ class LMStagePage:
             self._map_failed(exc)
 
         def work() -> bytes | None:
-            return None if self.generation != generation else figure_png(yaw_response_figure(result), FIGURE_DPI)
+            if self.generation != generation:
+                return None
+            # a figure of stagelab.plots has no pyplot state: it is drawn in this thread as in any other
+            return figure_bytes(yaw_response_figure(result), "png", dpi=FIGURE_DPI)
 
         def done(png: bytes | None) -> None:
             if png is None:

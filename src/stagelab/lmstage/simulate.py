@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
@@ -54,8 +55,27 @@ _ROWS_PER_THREAD = 8
 
 
 def kernel_threads() -> int:
-    """Threads a batch is shared between: numba's thread count (``NUMBA_NUM_THREADS``, default the CPUs)."""
-    return max(1, int(os.environ.get("NUMBA_NUM_THREADS") or os.cpu_count() or 1))
+    """Threads a batch is shared between: ``NUMBA_NUM_THREADS`` if set, else one in a Dask worker's task, else the CPUs.
+
+    On a Dask worker the cluster's worker threads are a sweep's parallelism
+    (each runs a chunk), as they are for BLAS, which Dask starts with one
+    thread: a chunk taking every CPU in each of them would oversubscribe the machine.
+    """
+    if os.environ.get("NUMBA_NUM_THREADS"):
+        return max(1, int(os.environ["NUMBA_NUM_THREADS"]))
+    return 1 if _in_dask_task() else max(1, os.cpu_count() or 1)
+
+
+def _in_dask_task() -> bool:
+    """True inside a task on a Dask worker (``distributed`` already imported there; never imported here)."""
+    distributed = sys.modules.get("distributed")
+    if distributed is None:
+        return False
+    try:
+        distributed.get_worker()
+    except ValueError:
+        return False
+    return True
 
 
 def checked(inputs: Packed) -> Packed:

@@ -303,35 +303,66 @@ def run_sweep(
     return SweepResult(ds, stats)
 
 
-def _run_dask(address, evaluate, plan, slices, todo, metrics, fp, store) -> None:
-    from dask.distributed import Client, as_completed  # dask is heavy: only for a cluster run
+#: Chunks in flight per worker thread of the cluster (:func:`_run_dask`): one running, one queued behind it.
+CHUNKS_PER_WORKER_THREAD = 2
 
-    own = isinstance(address, str)
-    if own:
-        try:
-            client = Client(address, set_as_default=False, timeout="20s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise SweepError(
-                f"cannot connect to the Dask scheduler {address!r} ({exc}); check --scheduler / ${SCHEDULER_ENV}"
-            ) from None
-    else:
-        client = address
+
+def _connect(address):
+    """A :class:`dask.distributed.Client` of ``address`` (a Client is used as it is); whether it was opened here."""
+    from dask.distributed import Client  # dask is heavy: only for a cluster run
+
+    if not isinstance(address, str):
+        return address, False
+    try:
+        return Client(address, set_as_default=False, timeout="20s"), True
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SweepError(
+            f"cannot connect to the Dask scheduler {address!r} ({exc}); check --scheduler / ${SCHEDULER_ENV}"
+        ) from None
+
+
+def _run_dask(address, evaluate, plan, slices, todo, metrics, fp, store) -> None:
+    """Evaluate the chunks ``todo`` on a Dask cluster, storing each as it finishes.
+
+    At most :data:`CHUNKS_PER_WORKER_THREAD` chunks per worker thread are on
+    the cluster at a time: a chunk's points are sent when a place frees, and a
+    finished chunk is stored and released at once, so the scheduler, the
+    workers and the client hold a few chunks whatever the sweep's size, and
+    every worker thread always has its next chunk waiting.
+    """
+    from dask.distributed import as_completed  # dask is heavy: only for a cluster run
+
+    client, own = _connect(address)
     try:
         ev = client.scatter(evaluate, broadcast=True, hash=False)
-        futures = {}
-        for i in todo:
+        pending = iter(todo)
+        live: dict[str, tuple[int, Any]] = {}  # key -> (chunk index, future) of the chunks on the cluster
+
+        def submit_next():
+            i = next(pending, None)
+            if i is None:
+                return None
             a, b = slices[i]
             fut = client.submit(
                 _evaluate_chunk, ev, plan.points(a, b), metrics, b - a, key=f"stagelab-sweep-{fp[:16]}-{i}", pure=False
             )
-            futures[fut.key] = (i, fut)
-        index = {fut.key: i for i, fut in futures.values()}
+            live[fut.key] = (i, fut)
+            return fut
+
+        window = CHUNKS_PER_WORKER_THREAD * max(1, sum(client.nthreads().values()))
+        running = as_completed([f for f in (submit_next() for _ in range(window)) if f is not None], loop=client.loop)
         try:
-            for fut in as_completed([f for _, f in futures.values()], loop=client.loop):
-                store(index[fut.key], fut.result())
+            for fut in running:
+                result = fut.result()
+                i, _ = live.pop(fut.key)
+                fut.release()
+                store(i, result)
+                nxt = submit_next()
+                if nxt is not None:
+                    running.add(nxt)
         finally:
-            for _, f in futures.values():
-                f.cancel()
+            running.clear()
+            client.cancel([f for _, f in live.values()])
     finally:
         if own:
             client.close()

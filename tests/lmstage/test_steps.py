@@ -9,7 +9,7 @@ import pytest
 from stagelab.errors import SimulationError
 from stagelab.lmstage import Numerics, Packed, converge_batch, default_step, load, pack, simulate, simulate_batch, steps
 from stagelab.lmstage.options import CHO2022_DT
-from stagelab.lmstage.steps import EXACT_DT_MAX, RK4_DT_MAX, stable_dt
+from stagelab.lmstage.steps import EXACT_DT_MAX, RK4_DT_MAX, default_steps, stable_dt
 
 SIM = sys.modules["stagelab.lmstage.simulate"]
 
@@ -25,6 +25,17 @@ def test_default_step_is_the_step_simulate_batch_takes(no4, method, study):
     res = simulate_batch(p, 0.002, method=method)
     assert default_step(p, method) == res.dt
     assert default_step(pack([no4.with_study(**study)]), method) == res.dt  # the same stage as a list of one
+
+
+@pytest.mark.parametrize("method", ["auto", "rk4", "implicit-euler"])
+def test_default_steps_give_each_row_its_step_alone(no4, method):
+    rng = np.random.default_rng(5)
+    stages = [no4.with_study(fo=rng.uniform(0, 1), cm=rng.uniform(0, 1), cs=rng.uniform(0, 0.9),
+                             mu=rng.uniform(0.002, 0.2), damping=rng.choice([0.0, 2e3])) for _ in range(6)]
+    stages.append(no4.replace(drive=no4.drive.__class__(no4.drive.offset, "servo")))
+    p = pack(stages)
+    alone = [default_step(p.take(slice(i, i + 1)), method) for i in range(p.n)]
+    assert default_steps(p, method).tolist() == alone
 
 
 def test_default_step_follows_the_stage_and_the_method(no4):

@@ -15,7 +15,7 @@ from stagelab.cli.common import JsonOption, PlotOption, SetOption, console, hand
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.lmstage import Numerics, YawModel, load, simulate
-from stagelab.lmstage.metrics import abbe_error, error_blocks, point_y, yaw_error
+from stagelab.lmstage.metrics import error_blocks, point_y
 from stagelab.lmstage.yaw_summary import yaw_rows
 from stagelab.units import parse_quantity
 from stagelab.plots.lmstage import yaw_response_figure
@@ -125,6 +125,8 @@ def yaw(
     if res.motion.lags:
         console.print(f"[yellow]warning:[/] {res.motion.message()}", soft_wrap=True)
     b2, b4 = error_blocks(st)
+    rows = yaw_rows(st, res, model, num, points, base.study_tables)
+    value = {r.key: r.value for r in rows if r.key is not None}
     payload = {
         "stage": base.name,
         "formulation": formulation,
@@ -147,13 +149,13 @@ def yaw(
             "servo_bandwidth_Hz": st.drive.bandwidth / (2 * math.pi) if st.drive.mode == "servo" else None,
             "overrides": list(overrides or ()),
         },
-        "yaw_urad": res.yaw * 1e6,
-        "settling_ms": res.settling_time * 1e3,
-        "yaw_error_um": float(yaw_error(st, res.yaw)) * 1e6,
+        "yaw_urad": value["yaw_urad"],
+        "settling_ms": value["settling_ms"],
+        "yaw_error_um": value["yaw_error_um"],
         "yaw_error_blocks": [b2, b4],
-        "abbe_error_cm_um": float(abbe_error(st, res.yaw, "cm")) * 1e6,
-        "abbe_error_um": {name: float(abbe_error(st, res.yaw, name)) * 1e6 for name in points},
-        "peak_yaw_urad": float(abs(res.theta).max()) * 1e6,
+        "abbe_error_cm_um": value["abbe_cm_um"],
+        "abbe_error_um": {name: value[f"abbe_{name}_um"] for name in points},
+        "peak_yaw_urad": value["peak_yaw_urad"],
         "t_conv_s": res.t_conv,
         "band_urad": res.band * 1e6,
         "dt_s": res.dt,
@@ -162,8 +164,8 @@ def yaw(
         # [design] / [repeatability] of the stage file: read by stagelab design / repeatability, not by this model
         "study_tables_not_used": sorted(base.study_tables),
     }
-    rows = [[r.quantity, r.value, r.unit] for r in yaw_rows(st, res, model, num, points, base.study_tables)]
-    table = print_table(f"stagelab yaw {base.name}", ["quantity", "value", "unit"], rows)
+    table = print_table(f"stagelab yaw {base.name}", ["quantity", "value", "unit"],
+                        [[r.quantity, r.value, r.unit] for r in rows])
     doc = load_stage(stage, tuple(overrides or ()))
     emit(payload, json_path=json_path, plot_path=plot_path, html_dir=html_dir,
          figure=lambda: _figure(res),  # drawn for --plot and for the report

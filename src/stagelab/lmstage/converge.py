@@ -10,7 +10,7 @@ from stagelab.lmstage.options import ACCURATE_METHODS, REFINE_CHECKS, REFINE_TOL
 from stagelab.lmstage.pack import Packed, initial_state
 from stagelab.lmstage.results import ConvergedBatch
 from stagelab.lmstage.simulate import BAND, checked, simulate_batch
-from stagelab.lmstage.steps import default_step, resolve_method
+from stagelab.lmstage.steps import default_steps, resolve_method
 
 __all__ = ["converge_batch"]
 
@@ -29,7 +29,7 @@ def converge_batch(
 ) -> ConvergedBatch:
     """Simulate every design with the step-halving refinement of :func:`simulate` (``stagelab yaw``).
 
-    For each design: run at its own default step (:func:`~stagelab.lmstage.steps.default_step` of its
+    For each design: run at its own default step (:func:`~stagelab.lmstage.steps.default_steps`: that of its
     row alone, or ``dt``), rerun at half the step; if the yaw trajectory changes
     by ``tol`` or more relative to its peak (``max |dtheta| / max |theta|``
     over the whole run), continue from the halved step, at most ``checks``
@@ -77,8 +77,8 @@ def converge_batch(
     t_rows: list = [None] * n
     states: list = [None] * n
     groups: dict[float, list[int]] = {}
-    for i in range(n):
-        first = float(dt) if dt is not None else default_step(inputs.take(slice(i, i + 1)), method)
+    firsts = np.full(n, float(dt)) if dt is not None else default_steps(inputs, method)
+    for i, first in enumerate(firsts.tolist()):
         groups.setdefault(first, []).append(i)
 
     def run(rows, step, every):

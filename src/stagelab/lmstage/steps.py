@@ -38,6 +38,7 @@ __all__ = [
     "stable_dt",
     "resolve_method",
     "default_step",
+    "default_steps",
 ]
 
 #: Largest default steps [s]: RK4, and the exact discretisation (friction held over a step).
@@ -171,13 +172,33 @@ def stable_dt(
     """
     w = omega_max(inputs) if omega is None else omega
     first = [float(inputs.column(c)[0]) for c in ("tcruise", "tdec", "tdwell")]
-    unit = _grid_unit([t_acc] + first)
+    return float(_halved(np.array([_ladder_top([t_acc] + first, dt_max)]), np.array([w]), omega_dt)[0])
+
+
+def _ladder_top(durations: Sequence[float], dt_max: float) -> float:
+    """``dt_max`` shrunk so that every profile duration (acceleration first) is a multiple of it [s]."""
+    unit = _grid_unit(durations)
     if not unit > 0 or unit / dt_max > 1e7:
-        unit = t_acc
-    dt = unit / math.ceil(unit / dt_max - 1e-9)
-    while w * dt > omega_dt:
-        dt /= 2.0
+        unit = durations[0]
+    return unit / math.ceil(unit / dt_max - 1e-9)
+
+
+def _halved(dt: np.ndarray, w: np.ndarray, omega_dt: float) -> np.ndarray:
+    """Each step ``dt`` halved until ``w dt <= omega_dt`` (per row) [s]."""
+    dt = dt.copy()
+    over = w * dt > omega_dt
+    while np.any(over):
+        dt[over] /= 2.0
+        over = w * dt > omega_dt
     return dt
+
+
+def _row_ladder(inputs: Packed, w: np.ndarray, omega_dt: float, dt_max: float) -> np.ndarray:
+    """:func:`stable_dt` of each row alone on its fastest mode ``w`` [s], shape (n,)."""
+    prof = np.stack([inputs.column(c) for c in ("tacc", "tcruise", "tdec", "tdwell")], axis=1)
+    unique, inverse = np.unique(prof, axis=0, return_inverse=True)
+    top = np.array([_ladder_top(row.tolist(), dt_max) for row in unique])[inverse.reshape(-1)]
+    return _halved(top, w, omega_dt)
 
 
 def resolve_method(inputs: Packed, method: str) -> str:
@@ -199,6 +220,29 @@ def step_for(inputs: Packed, method: str, omega: float, omega_moving: float | No
     if method == "exact":
         return stable_dt(inputs, t_acc, omega_dt=0.5, omega=omega, dt_max=EXACT_DT_MAX)
     return CHO2022_DT
+
+
+def default_steps(inputs: Packed, method: str = "auto") -> np.ndarray:
+    """The step :func:`default_step` gives each row as a batch of its own [s], shape (n,), for all rows at once.
+
+    ``method`` as :func:`default_step`; ``"auto"`` is resolved per row (open
+    loop: ``exact``, servo: ``rk4``), as it is for a row alone.
+    """
+    check_choice(method, METHODS, "method")
+    if method == "auto":
+        per_row = np.where(inputs.flags["servo"], "rk4", "exact")
+    else:
+        per_row = np.full(inputs.n, resolve_method(inputs, method))
+    steps = np.full(inputs.n, CHO2022_DT)
+    rk4, exact = per_row == "rk4", per_row == "exact"
+    if np.any(rk4):
+        part = inputs.take(rk4)
+        steps[rk4] = _row_ladder(part, row_omegas(part)[1], 0.1, RK4_DT_MAX)
+    if np.any(exact):
+        part = inputs.take(exact)
+        lam = np.abs(np.linalg.eigvals(_jacobians(part))).reshape(part.n, -1)
+        steps[exact] = _row_ladder(part, np.maximum(lam.max(axis=1), 1.0), 0.5, EXACT_DT_MAX)
+    return steps
 
 
 def default_step(inputs: Packed, method: str = "auto") -> float:

@@ -75,7 +75,7 @@ from stagelab.lmstage.pack import FLAGS, P, Packed, initial_state, pack
 from stagelab.lmstage.params import MU_MAX, Block, LMStage, PointMass
 from stagelab.lmstage.simulate import BAND, run_kernel, simulate_batch
 from stagelab.lmstage.stagefile import load
-from stagelab.lmstage.steps import EXACT_DT_MAX, default_step
+from stagelab.lmstage.steps import EXACT_DT_MAX, default_steps
 from stagelab.lmstage.study_rows import STUDY_KEYS, pack_study
 from stagelab.physics.guides import catalog, guide
 from stagelab.sweep import Grid, Parameter, RandomDesign, SweepResult, parse_grid_spec, parse_random_spec, run_sweep
@@ -331,20 +331,17 @@ def _groups(profiles: Sequence, rows: Packed, method: str, dt_policy: str) -> li
     """Rows that share one compiled batch: the same profile (one time grid) and, for the ``design``
     policy, everything ``simulate_batch`` derives its step from (fastest-mode bound, friction), so that each
     group is integrated exactly as a single ``stagelab yaw`` run of its designs. In order of first row."""
-    prof_cols = np.stack([rows.column(c) for c in ("acc", "tacc", "tcruise", "tdec", "tdwell")], axis=1)
     if dt_policy != "design" or method == "implicit-euler":
-        _, first, label = np.unique(prof_cols, axis=0, return_index=True, return_inverse=True)
-        label = label.reshape(-1)
-        return [np.flatnonzero(label == g) for g in np.argsort(first)]
-    groups: dict[tuple, list[int]] = {}
-    mu, g, vs = rows.column("mu"), rows.column("g"), rows.column("vs")
-    for i, prof in enumerate(profiles):
-        key: tuple = (prof.acceleration, prof.t_acc, prof.t_cruise, prof.t_dec, prof.t_dwell)
-        # the step simulate_batch takes for this row alone: rows with equal default steps give bit for bit
+        keys = np.stack([rows.column(c) for c in ("acc", "tacc", "tcruise", "tdec", "tdwell")], axis=1)
+    else:
+        # the step simulate_batch takes for each row alone: rows with equal default steps give bit for bit
         # the results of single runs in one rk4 batch (per-row stiction sub-steps)
-        key = key + (default_step(rows.take(slice(i, i + 1)), method), mu[i], g[i], vs[i])
-        groups.setdefault(key, []).append(i)
-    return [np.asarray(idx) for idx in groups.values()]
+        prof = np.array([(p.acceleration, p.t_acc, p.t_cruise, p.t_dec, p.t_dwell) for p in profiles], dtype=float)
+        keys = np.column_stack([prof, default_steps(rows, method), rows.column("mu"), rows.column("g"), rows.column("vs")])
+    _, first, label = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(label.reshape(-1), kind="stable")  # rows by group, ascending within each
+    members = np.split(order, np.cumsum(np.bincount(label.reshape(-1)))[:-1])
+    return [members[g] for g in np.argsort(first)]
 
 
 def _refined(p: Packed, prof, band: float, numerics: Numerics):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from typer.testing import CliRunner
 from stagelab.cli import app
 from stagelab.errors import StageConfigError
 from stagelab.lmstage import Numerics, YawModel, load, simulate
+from stagelab.lmstage.simulate import kernel_threads
 from stagelab.lmstage.studies import StudyEvaluator, apply_point, evaluate_stages, run_study, sweep_parameters
 from stagelab.sweep import Grid, parse_grid_spec, read_netcdf, run_sweep
 from stagelab.lmstage.design import DesignSpace, stage_with_design
@@ -161,7 +163,10 @@ def test_yaw_model_sweep_on_local_cluster_equals_in_process(no4, tmp_path):
                                   dashboard_address=None) as cluster:
         remote = run_sweep(ev, grid, ["yaw_urad", "settling_ms"], chunk_size=2, progress=False,
                            scheduler=cluster.scheduler_address).to_dataset()
+        with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
+            in_task = client.submit(kernel_threads, pure=False).result()
     xr.testing.assert_identical(local, remote)
+    assert in_task == 1 or "NUMBA_NUM_THREADS" in os.environ  # the worker's threads are a sweep's parallelism
 
 
 def test_cli_resume_of_another_sweep_is_one_line_and_leaves_the_file(tmp_path):

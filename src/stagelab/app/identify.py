@@ -25,6 +25,7 @@ from stagelab.dualstage.iodata import read_record
 from stagelab.dualstage import load
 from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
 from stagelab.errors import StageConfigError
+from stagelab.fileio import figure_bytes
 from stagelab.plots.sysid import identification_figure
 from stagelab.sysid import fit_time_domain
 from stagelab.units import parse_quantity
@@ -36,6 +37,9 @@ __all__ = ["IdentifyPage"]
 _KEYS = {"--step": "simulated", "--noise": "simulated", "--dt": "simulated", "--seed": "simulated",
          "step_duration": "simulated", "noise": "simulated", "seed": "simulated", "free": "free", "--free": "free",
          "stage": "stage"}
+
+#: Resolution of the fit figure [dpi].
+FIGURE_DPI = 80
 
 #: Longest step of the simulated experiment the page runs [s] (the command line runs any).
 MAX_STEP_S = 10.0
@@ -70,8 +74,7 @@ class IdentifyPage:
         self.cli = CommandPane()
         self.record_info = pn.pane.HTML("", margin=(0, 10))
         self.estimates = pn.pane.HTML("", margin=(0, 10), sizing_mode="stretch_width")
-        self.figure = pn.pane.Matplotlib(None, dpi=80, tight=True, format="png", sizing_mode="stretch_width",
-                                         max_width=760)
+        self.figure = pn.pane.PNG(None, sizing_mode="stretch_width", max_width=760)
         self.job = Job("fit")
         self.stage_arg = first
         self.record = None
@@ -162,13 +165,15 @@ class IdentifyPage:
 
         def work():
             rec = uploaded if uploaded is not None else self.simulated_record(stage)
-            return doc, stage, rec, fit_time_domain(stiction_model(stage), rec, free)
+            result = fit_time_domain(stiction_model(stage), rec, free)
+            figure = identification_figure(result, rec.inputs)  # drawn off the event loop: no pyplot state
+            return doc, stage, rec, result, figure_bytes(figure, "png", dpi=FIGURE_DPI)
 
         fallback = "simulated" if uploaded is None else "upload"
         self.job.start(work, self._fit_done, lambda exc: self.errors.show(exc, fallback=fallback))
 
     def _fit_done(self, out) -> None:
-        doc, stage, rec, result = out
+        doc, stage, rec, result, png = out
         self.doc, self.result = doc, result
         if self.source.value == "simulated":
             self.record_info.object = self._record_html(rec, "simulated (not a measurement)")
@@ -179,7 +184,7 @@ class IdentifyPage:
             + html_table([(k, v, f"{100 * (1 - v):.4f}") for k, v in result.nrmse.items()],
                          ["output", "NRMSE", "fit [%]"], [f"nrmse_{k}" for k in result.nrmse])
         )
-        self.figure.object = identification_figure(result, rec.inputs)
+        self.figure.object = png
         self.download.disabled = False
         self._show_cli()
 

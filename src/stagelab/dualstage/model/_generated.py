@@ -40,10 +40,10 @@ def mass_matrix(p, q, out):
     x9 = x4*y_g
     x10 = x9*math.sin(x7)
     x11 = x9*math.sin(x3)
-    x12 = B**(-2)
-    x13 = x_g**2
+    x12 = (1/(B*B))
+    x13 = (x_g*x_g)
     x14 = m_p*x12
-    x15 = y_g**2
+    x15 = (y_g*y_g)
     x16 = J_zz*x12 + x13*x14 + x14*x15
     x17 = (1/4)*m_p + x16
     x18 = (1/4)*m_p - x16
@@ -61,11 +61,11 @@ def mass_matrix(p, q, out):
     x30 = (1/2)*x25*z_g + x27*x28 + x27*x29
     x31 = -m_p*(x22 - x24 + x30)
     x32 = -m_p*(-x22 + x24 + x30)
-    x33 = x26**2
-    x34 = m_p*z_g**2
-    x35 = x25**2
-    x36 = x20**2
-    x37 = x23**2
+    x33 = (x26*x26)
+    x34 = m_p*(z_g*z_g)
+    x35 = (x25*x25)
+    x36 = (x20*x20)
+    x37 = (x23*x23)
     x38 = x13*x37
     x39 = m_p*x33
     x40 = m_p*x35
@@ -115,7 +115,7 @@ def coriolis_vector(p, q, qd, out):
     y2d = qd[2]
     thetad = qd[4]
     x0 = 1/B
-    x1 = thetad**2
+    x1 = (thetad*thetad)
     x2 = x0*x1
     x3 = x0*(y1 - y2)
     x4 = math.cos(x3)
@@ -142,29 +142,29 @@ def coriolis_vector(p, q, qd, out):
     x25 = x11*y2d
     x26 = m_p*x5
     x27 = math.cos(theta)
-    x28 = x27**2
+    x28 = (x27*x27)
     x29 = x2*x28
     x30 = x22*x_g
-    x31 = x30*x4**2
+    x31 = x30*(x4*x4)
     x32 = x29*x31
-    x33 = x24**2
+    x33 = (x24*x24)
     x34 = x2*x33
     x35 = x31*x34
     x36 = m_p*x6
-    x37 = x36*x_g**2
+    x37 = x36*(x_g*x_g)
     x38 = x29*x37
     x39 = x34*x37
-    x40 = x30*x5**2
+    x40 = x30*(x5*x5)
     x41 = x29*x40
     x42 = x34*x40
-    x43 = x36*y_g**2
+    x43 = x36*(y_g*y_g)
     x44 = x29*x43
     x45 = x34*x43
     x46 = (1/2)*x1*x27
     x47 = m_p*x4
-    x48 = B**(-2)
-    x49 = y1d**2
-    x50 = y2d**2
+    x48 = (1/(B*B))
+    x49 = (y1d*y1d)
+    x50 = (y2d*y2d)
     x51 = (1/4)*m_p
     x52 = x49*x_g
     x53 = x51*x52
@@ -226,7 +226,7 @@ def potential_gradient(p, q, out):
     y2 = q[2]
     yc2 = q[3]
     theta = q[4]
-    x0 = B**2
+    x0 = (B*B)
     x1 = 1/x0
     x2 = k1*(y1 - yc1)
     x3 = y1 - y2
@@ -252,7 +252,7 @@ def damping_matrix(p, out):
     d1 = p[16]
     d2 = p[17]
     d3 = p[18]
-    x0 = 4*d2/B**2
+    x0 = 4*d2/(B*B)
     x1 = d1 + x0
     x2 = -d1
     x3 = -x0
@@ -357,13 +357,13 @@ def linear_full(p, M, D, K, W):
     d2 = p[17]
     d3 = p[18]
     g = p[19]
-    x0 = B**2
+    x0 = (B*B)
     x1 = 1/x0
     x2 = m_p*x_g
     x3 = B*x2
     x4 = (1/4)*m_p*x0
-    x5 = m_p*y_g**2
-    x6 = J_zz + m_p*x_g**2 + x5
+    x5 = m_p*(y_g*y_g)
+    x6 = J_zz + m_p*(x_g*x_g) + x5
     x7 = x4 + x6
     x8 = -x1*(-x4 + x6)
     x9 = 2*x_g
@@ -410,7 +410,7 @@ def linear_full(p, M, D, K, W):
     M[4, 1] = 0
     M[4, 2] = x15
     M[4, 3] = 0
-    M[4, 4] = J_xx + m_p*z_g**2 + x5
+    M[4, 4] = J_xx + m_p*(z_g*z_g) + x5
     D[0, 0] = x17
     D[0, 1] = x18
     D[0, 2] = x19
@@ -508,13 +508,13 @@ def linear_stiction(p, M, D, K, W):
     d2 = p[17]
     d3 = p[18]
     g = p[19]
-    x0 = B**2
+    x0 = (B*B)
     x1 = 1/x0
     x2 = m_p*x_g
     x3 = B*x2
     x4 = (1/4)*m_p*x0
-    x5 = m_p*y_g**2
-    x6 = J_zz + m_p*x_g**2 + x5
+    x5 = m_p*(y_g*y_g)
+    x6 = J_zz + m_p*(x_g*x_g) + x5
     x7 = x4 + x6
     x8 = -x1*(-x4 + x6)
     x9 = 2*x_g
@@ -543,7 +543,7 @@ def linear_stiction(p, M, D, K, W):
     M[1, 2] = x15
     M[2, 0] = x14
     M[2, 1] = x15
-    M[2, 2] = J_xx + m_p*z_g**2 + x5
+    M[2, 2] = J_xx + m_p*(z_g*z_g) + x5
     D[0, 0] = x17
     D[0, 1] = x18
     D[0, 2] = 0
@@ -592,13 +592,13 @@ def linear_sliding(p, r_v, cart, M, D, K, W):
     d2 = p[17]
     d3 = p[18]
     g = p[19]
-    x0 = B**2
+    x0 = (B*B)
     x1 = 1/x0
     x2 = m_p*x_g
     x3 = B*x2
     x4 = (1/4)*m_p*x0
-    x5 = m_p*y_g**2
-    x6 = J_zz + m_p*x_g**2 + x5
+    x5 = m_p*(y_g*y_g)
+    x6 = J_zz + m_p*(x_g*x_g) + x5
     x7 = cart*m_c*x0 + x4 + x6
     x8 = -x1*(-x4 + x6)
     x9 = 2*x_g
@@ -626,7 +626,7 @@ def linear_sliding(p, r_v, cart, M, D, K, W):
     M[1, 2] = x15
     M[2, 0] = x14
     M[2, 1] = x15
-    M[2, 2] = J_xx + m_p*z_g**2 + x5
+    M[2, 2] = J_xx + m_p*(z_g*z_g) + x5
     D[0, 0] = x17
     D[0, 1] = x18
     D[0, 2] = 0
@@ -679,10 +679,10 @@ def kinetic_energy(p, q, qd):
     x0 = y1d*y2d
     x1 = (1/4)*m_p
     x2 = (1/2)*m_c
-    x3 = y1d**2
+    x3 = (y1d*y1d)
     x4 = (1/8)*m_p
-    x5 = y2d**2
-    x6 = B**(-2)
+    x5 = (y2d*y2d)
+    x6 = (1/(B*B))
     x7 = J_zz*x6
     x8 = (1/2)*m_p*thetad
     x9 = x8*y1d
@@ -690,25 +690,25 @@ def kinetic_energy(p, q, qd):
     x11 = x10*z_g
     x12 = x8*y2d
     x13 = (1/2)*x7
-    x14 = x_g**2
+    x14 = (x_g*x_g)
     x15 = m_p*x6
     x16 = x0*x15
-    x17 = y_g**2
+    x17 = (y_g*y_g)
     x18 = (1/2)*x15
     x19 = x14*x18
     x20 = x17*x18
-    x21 = thetad**2
+    x21 = (thetad*thetad)
     x22 = (1/2)*x21
-    x23 = x22*z_g**2
+    x23 = x22*(z_g*z_g)
     x24 = math.sin(theta)
-    x25 = m_p*x24**2
-    x26 = m_p*x10**2
+    x25 = m_p*(x24*x24)
+    x26 = m_p*(x10*x10)
     x27 = 1/B
     x28 = x27*(y1 - y2)
     x29 = math.cos(x28)
-    x30 = x22*x29**2
+    x30 = x22*(x29*x29)
     x31 = math.sin(x28)
-    x32 = x22*x31**2
+    x32 = x22*(x31*x31)
     x33 = x24*x9
     x34 = x31*x_g
     x35 = x12*x24
@@ -734,7 +734,7 @@ def kinetic_energy(p, q, qd):
     x55 = x14*x32
     x56 = x17*x30
     x57 = x21*x34*x36
-    return J_xx*x30 + J_yy*x32 + x0*x1 - x0*x7 - x11*x12 - x11*x9 + x13*x3 + x13*x5 - x14*x16 - x16*x17 + x19*x3 + x19*x5 + x2*yc1d**2 + x2*yc2d**2 + x20*x3 + x20*x5 + x23*x25 + x23*x26 + x25*x55 + x25*x56 + x25*x57 + x26*x55 + x26*x56 + x26*x57 + x3*x4 - x33*x34 - x33*x36 - x34*x35 - x35*x36 + x38*x39 - x38*x41 - x39*x40 + x4*x5 + x40*x41 + x45*x48 - x45*x52 + x47*x53 - x47*x54 + x48*x50 - x50*x52 - x51*x53 + x51*x54
+    return J_xx*x30 + J_yy*x32 + x0*x1 - x0*x7 - x11*x12 - x11*x9 + x13*x3 + x13*x5 - x14*x16 - x16*x17 + x19*x3 + x19*x5 + x2*(yc1d*yc1d) + x2*(yc2d*yc2d) + x20*x3 + x20*x5 + x23*x25 + x23*x26 + x25*x55 + x25*x56 + x25*x57 + x26*x55 + x26*x56 + x26*x57 + x3*x4 - x33*x34 - x33*x36 - x34*x35 - x35*x36 + x38*x39 - x38*x41 - x39*x40 + x4*x5 + x40*x41 + x45*x48 - x45*x52 + x47*x53 - x47*x54 + x48*x50 - x50*x52 - x51*x53 + x51*x54
 
 
 def potential_energy(p, q):
@@ -758,5 +758,5 @@ def potential_energy(p, q):
     x2 = y1 - y2
     x3 = math.sin(theta)
     x4 = x2/B
-    return k3*theta**2 - x0*z_g + x0*(x3*x_g*math.sin(x4) + x3*y_g*math.cos(x4) + z_g*math.cos(theta)) + x1*(y1 - yc1)**2 + x1*(y2 - yc2)**2 + k2*x2**2/B**2
-# stamp: generator sha256 cf5143d60fd4e82f9213d348e708fb9430c56aa445b8d000e9d833081d5fc7cb, code sha256 840b88d82d82c22f1b3b504cca0ee8c96a096a5af8f49d3dcc4821a69cedc3da
+    return k3*(theta*theta) - x0*z_g + x0*(x3*x_g*math.sin(x4) + x3*y_g*math.cos(x4) + z_g*math.cos(theta)) + x1*((y1 - yc1)*(y1 - yc1)) + x1*((y2 - yc2)*(y2 - yc2)) + k2*(x2*x2)/(B*B)
+# stamp: generator sha256 9446fecf4495af31d77229e15ece933d9afd71bb53c19447bcc996c67aa84569, code sha256 542690ef786c4fc2b5d7e22fd54b745cf18f9b57df79737d2852bced6173fb1a

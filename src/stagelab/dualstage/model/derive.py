@@ -46,6 +46,7 @@ import sys
 from pathlib import Path
 
 import sympy as sp
+from sympy.printing.precedence import PRECEDENCE
 from sympy.printing.pycode import PythonCodePrinter
 
 #: Order of the parameter vector used by the generated code (SI units).
@@ -234,7 +235,18 @@ def linearise(model):
 
 # ---------------------------------------------------------------- code gen
 class _Printer(PythonCodePrinter):
-    """Plain ``math``-module Python (numba compiles ``x**2`` to a multiply)."""
+    """Plain ``math``-module Python; squares written as products.
+
+    ``x**2`` is printed ``(x*x)`` and ``x**(-2)`` ``(1/(x*x))``: the same
+    operations, in the same order, as numba's integer power, without numba
+    compiling its power routine for the kernels.
+    """
+
+    def _print_Pow(self, expr, rational=False):
+        if expr.exp.is_Integer and abs(int(expr.exp)) == 2:
+            base = self.parenthesize(expr.base, PRECEDENCE["Pow"])
+            return f"({base}*{base})" if expr.exp > 0 else f"(1/({base}*{base}))"
+        return super()._print_Pow(expr, rational=rational)
 
 
 def _emit(name, args, doc, outputs, p, extra_syms=(), scalar=False):

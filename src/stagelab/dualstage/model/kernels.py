@@ -22,6 +22,7 @@ float64 arrays:
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -107,7 +108,7 @@ def cholesky_factor(A):
             s -= A[j, k] * A[j, k]
         if s <= 0.0:
             return False
-        A[j, j] = np.sqrt(s)
+        A[j, j] = math.sqrt(s)
         for i in range(j + 1, n):
             s = A[i, j]
             for k in range(j):

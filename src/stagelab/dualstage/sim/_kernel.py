@@ -56,7 +56,6 @@ from stagelab.dualstage.model.kernels import (
     cholesky_factor,
     cholesky_substitute,
     coriolis_vector,
-    damping_matrix,
     input_matrix,
     mass_matrix,
     potential_gradient,
@@ -111,8 +110,10 @@ _drop_stale_cache()
 #: CPU seconds a first run spends compiling the closed loop (the model pieces and run_chunk) on a 2-core machine
 compile_estimate(__name__, 30.0)
 
+_stage = njit(nogil=True, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+
+@_stage
 def _stribeck(v, rc, rs, v0):  # pragma: no cover - compiled
     """g(v) = r_c + (r_s - r_c) exp(-(v/v0)^2) of Eq. (22); the exponential is below 4e-18 past (v/v0)^2 = 40."""
     r = v / v0
@@ -122,7 +123,7 @@ def _stribeck(v, rc, rs, v0):  # pragma: no cover - compiled
     return rc + (rs - rc) * math.exp(-r2)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@_stage
 def _lugre(v, z, c):  # pragma: no cover - compiled
     """Dynamic LuGre on a cart at velocity v, bristle state z: (force [N], z'); steady state = Eq. (22)."""
     s0 = c.sigma0
@@ -149,9 +150,9 @@ def lead_error(s, pitch, lead_poly, lead_harm, out3):  # pragma: no cover - comp
     return out3
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@_stage
 def _rhs(x, F, dgen, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm,
-         q, qd, u, rhs, acc, cvec, gvec, lp, M5, W5, D5, out):  # pragma: no cover - compiled
+         q, qd, u, rhs, acc, cvec, gvec, lp, M5, W5, out):  # pragma: no cover - compiled
     """State derivative ``out = x'`` (work arrays passed in: no allocation, no slicing)."""
     nm = c.n_modes
     for i in range(5):
@@ -185,7 +186,7 @@ def _rhs(x, F, dgen, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, 
         for i in range(5):
             s = -cvec[i] - gvec[i] + dgen[i]
             for j in range(5):
-                s += W5[i, j] * u[j] - D5[i, j] * qd[j]
+                s += W5[i, j] * u[j] - Dl[i, j] * qd[j]
             rhs[i] = s
         cholesky_substitute(M5, rhs, acc)
     else:
@@ -219,7 +220,7 @@ def _rhs(x, F, dgen, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, 
         out[X_ETA + nm + m] = a
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@_stage
 def _friction_out(x, c, j):  # pragma: no cover - compiled
     """Friction force on cart ``j`` (0 or 1) [N]; 0 without friction."""
     if not c.friction:
@@ -229,7 +230,7 @@ def _friction_out(x, c, j):  # pragma: no cover - compiled
     return _lugre(x[X_QD + 3], x[X_Z2], c)[0]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@_stage
 def _sense(x, k, c, plant, sensors, dist, rd, qm, lp):  # pragma: no cover - compiled
     """1. Sensors at sample k: beams -> ``qm = S^-1 s``, lead error ``lp``; returns (pusher position, measured gap)."""
     modes = plant.modes
@@ -268,7 +269,7 @@ def _sense(x, k, c, plant, sensors, dist, rd, qm, lp):  # pragma: no cover - com
     return y_push, gap
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@_stage
 def _control(k, c, ctrl, refs, zi, qm, e, en, ud, F):  # pragma: no cover - compiled
     """2./3. Errors ``e``, decoupled PID + notch cascades, actuator forces ``F`` (Eqs. (27), (28), (33))."""
     sos = ctrl.sos
@@ -308,7 +309,7 @@ def _control(k, c, ctrl, refs, zi, qm, e, en, ud, F):  # pragma: no cover - comp
             F[i] = F_ff[kf, i]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@_stage
 def _contact_lost(x, k, c, plant, refs, lp):  # pragma: no cover - compiled
     """Spindle drive: True when a pusher-platform contact would pull (it can only push, force >= 0)."""
     Wr = plant.Wr
@@ -324,10 +325,10 @@ def _contact_lost(x, k, c, plant, refs, lp):  # pragma: no cover - compiled
     return False
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@_stage
 def _advance(x, k, vp, Fn, c, plant, dist, work):  # pragma: no cover - compiled
     """5. The plant over one sample: ``n_sub`` RK4 substeps, inputs held; False if M(q) is not positive definite."""
-    ks, xt, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, D5, dg = work
+    ks, xt, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, dg = work
     p = plant.p
     Minv = plant.Minv
     Dl = plant.D
@@ -371,7 +372,7 @@ def _advance(x, k, vp, Fn, c, plant, dist, work):  # pragma: no cover - compiled
             src = x if s == 0 else xt
             kout = ks[s]
             _rhs(src, Fn, dg, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm, qv, qdv, uu, rr, aa, cv, gv,
-                 lq, M5, W5, D5, kout)
+                 lq, M5, W5, kout)
             if s < 3:
                 a = h if s == 2 else 0.5 * h
                 for i in range(nx):
@@ -396,11 +397,9 @@ def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every
     nx = x.shape[0]
     nact = dist.nact
     omega_ff = refs.omega_ff
-    D5 = np.empty((5, 5))
-    damping_matrix(plant.p, D5)
     work = (np.empty((4, nx)), np.empty(nx),
             np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5),
-            np.empty(3), np.empty((5, 5)), np.empty((5, 5)), D5, np.empty(5))
+            np.empty(3), np.empty((5, 5)), np.empty((5, 5)), np.empty(5))
     F = np.empty(3)
     Fn = np.empty(3)
     rd = np.empty(3)
@@ -417,7 +416,7 @@ def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every
             if abs(F[i]) > c.f_max:
                 if not c.clip:
                     status = 1
-                F[i] = min(max(F[i], -c.f_max), c.f_max)
+                F[i] = c.f_max if F[i] > 0.0 else -c.f_max
         na = k if nact.shape[0] > 1 else 0
         for i in range(3):
             Fn[i] = F[i] + nact[na, i]
@@ -456,7 +455,7 @@ def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every
     return 0, k1
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@_stage
 def _run_constants(c, r):  # pragma: no cover - compiled
     """Run ``r``'s :class:`LoopConstants` from the batched group (one array per field, fields in order)."""
     return LoopConstants(c.nonlinear[r], c.friction[r], c.r_c[r], c.r_s[r], c.r_v[r], c.v0[r], c.sigma0[r],
@@ -466,13 +465,13 @@ def _run_constants(c, r):  # pragma: no cover - compiled
                          c.feedback[r])
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@_stage
 def _run_plant(p, r):  # pragma: no cover - compiled
     """Run ``r``'s :class:`PlantArrays` from the batched group (leading run axis)."""
     return PlantArrays(p.p[r], p.Minv[r], p.D[r], p.K[r], p.W[r], p.g0[r], p.Wr[r], p.contact[r], p.modes[r])
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@_stage
 def _run_series(g, off, r):  # pragma: no cover - compiled
     """Run ``r``'s references and disturbances: rows ``off[i, r]:off[i, r + 1]`` of each field ``i``."""
     refs, dist = g

@@ -24,7 +24,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from stagelab.dualstage.model.equations import gravity_preload, input_matrix, potential_gradient
+from stagelab.dualstage.model.equations import damping_matrix, gravity_preload, input_matrix, potential_gradient
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.dualstage.params import DualStage
 from stagelab.dualstage.sim.controller_setup import ControlSetup, preload_sos_states
@@ -114,7 +114,7 @@ class PlantArrays(NamedTuple):
 
     p: np.ndarray        # parameter vector, PARAM_NAMES order
     Minv: np.ndarray     # (5, 5) inverse mass matrix
-    D: np.ndarray        # (5, 5) damping
+    D: np.ndarray        # (5, 5) damping: the linear plant's, or D_full of Eq. (20) for the nonlinear one
     K: np.ndarray        # (5, 5) stiffness
     W: np.ndarray        # (5, 5) input matrix
     g0: np.ndarray       # (5,) potential gradient at q = 0
@@ -192,10 +192,10 @@ def _mode_rows(modes: tuple[StructuralMode, ...]) -> np.ndarray:
 
 
 def _linear_plant(st: DualStage, p: np.ndarray, settings: SimSettings):
-    """(Minv, D, K, W, g0) of the linear plant; zeros for the nonlinear one."""
+    """(Minv, D, K, W, g0) of the linear plant; for the nonlinear one D_full of Eq. (20) and zeros."""
     if settings.plant != "linear":
         z = np.zeros((5, 5))
-        return z, z.copy(), z.copy(), z.copy(), np.zeros(5)
+        return z, damping_matrix(p), z.copy(), z.copy(), np.zeros(5)
     if settings.linear_regime == "stiction":
         lm = linear_model(st, "stiction")
         Minv = np.eye(5)

@@ -27,8 +27,6 @@ import re
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-import tomlkit
-
 from stagelab.errors import StageConfigError
 from stagelab.units import to_unit
 
@@ -211,13 +209,19 @@ def formatted(new: Any, old: Any) -> Any:
     return f"{number_text(shown)} {unit}"
 
 
+def _tomlkit():
+    """The tomlkit module, imported on first use: commands that edit no TOML file never load it."""
+    import tomlkit  # tomlkit takes ~0.15 s to import: loaded when a file is edited or parsed
+    return tomlkit
+
+
 def _parent(doc: Any, path: Sequence[Any]) -> Any:
     """The table (or array of tables) holding the last key of ``path``; an array appended to is created."""
     node = doc
     try:
         for i, part in enumerate(path[:-1]):
             if path[-1] == APPEND and i == len(path) - 2 and part not in node:
-                node[part] = tomlkit.aot()
+                node[part] = _tomlkit().aot()
             node = node[part]
     except (KeyError, IndexError):
         where = ".".join(map(str, path))
@@ -241,7 +245,7 @@ def _set(parent: Any, key: Any, new: Any, source: str, note: str) -> None:
 
 def _inline(mapping: Mapping[str, Any]) -> Any:
     """``{value = ..., source = ...}`` on one line, as the stage files write provenance."""
-    table = tomlkit.inline_table()
+    table = _tomlkit().inline_table()
     table.update(mapping)
     return table
 
@@ -272,30 +276,30 @@ def update(text: str, changes: Mapping[tuple, Any], *, source: str, notes: Mappi
     -------
     str
     """
-    doc = tomlkit.parse(text)
+    doc = _tomlkit().parse(text)
     notes = notes or {}
     for path, new in changes.items():
         key = path[-1]
         parent = _parent(doc, path)
         if key == APPEND:
-            parent.append(tomlkit.table())
+            parent.append(_tomlkit().table())
             for k, v in new.items():
                 parent[-1][k] = _inline(v) if isinstance(v, Mapping) else v
         elif new is DELETE:
             if key in parent:
                 del parent[key]
         elif path in plain or isinstance(new, (bool, str)):
-            item = tomlkit.item(new)
+            item = _tomlkit().item(new)
             if key not in ("name", "description"):
                 item.comment(source)  # a choice (a guide model, a flag) cannot carry a provenance table
             parent[key] = item
         else:
             _set(parent, key, new, source, notes.get(path, ""))
-    body = tomlkit.dumps(doc)
+    body = _tomlkit().dumps(doc)
     lines = [f"# {h}" if h else "#" for h in header]
     return "\n".join(lines + [body]) if lines else body
 
 
 def parse(text: str) -> dict[str, Any]:
     """The plain data of TOML ``text`` (what a stage loader reads), for checking a written file."""
-    return tomlkit.parse(text).unwrap()
+    return _tomlkit().parse(text).unwrap()

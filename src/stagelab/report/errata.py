@@ -17,8 +17,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Iterable
 
-from markdown_it import MarkdownIt
-
 from stagelab.report.model import ErrataText
 
 __all__ = ["load_errata", "errata_sections", "markdown_html"]
@@ -159,6 +157,8 @@ def _entry_title(entry: str) -> str:
 
 def markdown_html(text: str) -> str:
     """Markdown -> HTML (markdown-it-py, a dependency of rich; raw HTML escaped)."""
+    from markdown_it import MarkdownIt  # markdown-it takes ~0.2 s to import: loaded when a report is written
+
     md = MarkdownIt("commonmark", {"html": False}).enable("table")
     return md.render(text)
 

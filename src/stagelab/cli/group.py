@@ -79,6 +79,8 @@ def _catch_sigterm() -> None:
 #: Click's exceptions and core as Typer uses them (recent Typer releases carry their own copy of Click).
 _errors = sys.modules[typer.BadParameter.__module__]
 _core = sys.modules[_errors.__name__.rsplit(".", 1)[0] + ".core"]
+#: typer's coercion module (typer 0.29 and later build a pydantic adapter per parameter), None before
+_coercion = sys.modules.get(typer.__name__ + "._coercion")
 
 _VERSION_FLAGS = {"--version", "-V"}
 
@@ -99,7 +101,10 @@ def _is_option(param: Any) -> bool:
 
 
 def _prepare(command: Any, version: Any) -> None:
-    """Escape the help texts of ``command`` and its parameters; give it the ``version`` option; refuse empty values."""
+    """Escape the help texts of ``command`` and its parameters; give it the ``version`` option; refuse empty values.
+
+    Every parameter, the help option included, gets :class:`_PlainValues` as its coercion.
+    """
     for attr in ("help", "epilog", "short_help"):
         if isinstance(getattr(command, attr, None), str):
             setattr(command, attr, escape(getattr(command, attr)))
@@ -107,8 +112,18 @@ def _prepare(command: Any, version: Any) -> None:
         if param is not version and isinstance(getattr(param, "help", None), str):
             param.help = escape(param.help)
         _refuse_empty(param)
+        _defer_coercion(param)
     if version is not None and version not in command.params:
         command.params.append(version)
+    help_option = command.get_help_option
+
+    def get_help_option(ctx: Any) -> Any:
+        option = help_option(ctx)
+        if option is not None:
+            _defer_coercion(option)
+        return option
+
+    command.get_help_option = get_help_option
 
 
 def _refuse_empty(param: Any) -> None:
@@ -142,6 +157,41 @@ def _refuse_empty(param: Any) -> None:
 
     param.process_value = process_value
     param._refuses_empty = True
+
+
+class _PlainValues:
+    """Typer's coercion of one parameter, built when a value needs it.
+
+    Typer checks every value through a pydantic adapter, and importing pydantic
+    costs a command a third of a second. A value that is already of the
+    parameter's plain type (``str``, ``int``, ``float``: a typed string, a
+    default) or absent passes as it is, as the adapter would pass it; any other
+    value goes to typer's own coercion, built on first use.
+    """
+
+    _PLAIN = (str, int, float)
+
+    def __init__(self, descriptor: Any) -> None:
+        self._descriptor = descriptor
+        self._typer: Any = None
+
+    def coerce(self, value: Any, param: Any, ctx: Any) -> Any:
+        annotation = getattr(self._descriptor, "annotation", None)
+        if value is None:
+            return () if param.multiple or param.nargs == -1 else None
+        if annotation in self._PLAIN and type(value) is annotation and param.nargs == 1 and not param.multiple:
+            return value
+        if self._typer is None:
+            self._typer = _coercion.build_runtime_param(self._descriptor)
+        return self._typer.coerce(value, param=param, ctx=ctx)
+
+
+def _defer_coercion(param: Any) -> None:
+    """Give ``param`` :class:`_PlainValues` when typer builds its coercion lazily (``_runtime_param`` still None)."""
+    descriptor = getattr(param, "type_descriptor", None)
+    if _coercion is not None and descriptor is not None and getattr(param, "_runtime_param", False) is None \
+            and getattr(descriptor, "file_annotation", None) is None and not getattr(descriptor, "is_choice", False):
+        param._runtime_param = _PlainValues(descriptor)
 
 
 class _RunWarnings:

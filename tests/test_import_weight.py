@@ -60,9 +60,16 @@ def test_root_group_lists_exactly_the_command_table():
 
 def test_dualstage_simulate_command_module_loads_no_loop_shaping_signal_or_unit_library():
     modules = HEAVY + ("scipy.signal", "scipy.optimize", "scipy.interpolate", "scipy.stats", "stagelab.plots.control",
-                       "stagelab.cli.dualstage_control")
+                       "stagelab.cli.dualstage_control", "markdown_it", "tomlkit")
     loaded = _loaded_after("import stagelab.cli.dualstage_simulate", modules)
     assert not any(loaded.values()), loaded
+
+
+def test_parsing_string_options_and_defaults_loads_no_pydantic():
+    code = ("import sys\nfrom stagelab.cli import main\n"
+            "sys.argv = ['stagelab', 'dualstage', 'simulate', '--static', '1s', '--mode', 'bogus']\n"
+            "try:\n    main()\nexcept SystemExit:\n    pass")
+    assert _loaded_after(code, ("pydantic",)) == {"pydantic": False}
 
 
 def test_dualstage_help_loads_no_command_module():

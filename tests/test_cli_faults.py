@@ -141,3 +141,20 @@ def test_a_stopped_sweep_keeps_its_finished_chunks_and_says_how_to_go_on(sig, co
     assert lines[0].startswith(f"error: {word}; the finished chunks are kept in 's.nc.parts'"), err
     assert "--resume" in lines[0] and not (tmp_path / "s.nc").exists()
     assert not [p for p in tmp_path.rglob("*") if p.name.startswith(".") and ".tmp" in p.name]
+
+
+@pytest.mark.parametrize("args, words", [
+    (["yaw", "cho2022-no4", "--fo", "0.5", "--fo=0.8"], "--fo: given 2 times ('0.5', '0.8'); give it once"),
+    (["sweep", "cho2022-no4", "--grid", "fo=0.5,0.8", "--out", "a.nc", "--out", "b.nc"], "--out: given 2 times"),
+    (["yaw", "cho2022-no4", "--set", "friction.mu=0.1", "--set", "friction.mu = 0.2"],
+     "--set: friction.mu is set twice ('friction.mu=0.1', 'friction.mu = 0.2'); set it once"),
+])
+def test_an_option_of_one_value_given_twice_is_refused(args, words, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert words in _line(runner.invoke(app, args))
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_repeatable_option_and_a_value_after_the_double_dash_are_not_counted_twice():
+    res = runner.invoke(app, ["yaw", "--point", "cm", "--point", "centre", "--fo", "5", "--", "cho2022-no4"])
+    assert "--fo: expected a force offset FO" in _line(res)

@@ -142,6 +142,8 @@ def _refuse_empty(param: Any) -> None:
     def process_value(ctx: Any, value: Any) -> Any:
         given = value if isinstance(value, (tuple, list)) else (value,)
         typed = ctx.get_parameter_source(param.name) == _core.ParameterSource.COMMANDLINE
+        if typed and _is_option(param) and not param.multiple:
+            _refuse_repeated(ctx, param)
         if typed and any(isinstance(v, str) and not v.strip() for v in given):
             raise _errors.BadParameter("expected a value, got an empty string", ctx=ctx, param=param)
         out = process(ctx, value)
@@ -192,6 +194,27 @@ def _defer_coercion(param: Any) -> None:
     if _coercion is not None and descriptor is not None and getattr(param, "_runtime_param", False) is None \
             and getattr(descriptor, "file_annotation", None) is None and not getattr(descriptor, "is_choice", False):
         param._runtime_param = _PlainValues(descriptor)
+
+
+#: The command line being run (set by :meth:`StagelabGroup.main`), to find an option typed twice.
+_ARGS: list[str] = []
+
+
+def _refuse_repeated(ctx: Any, param: Any) -> None:
+    """Refuse an option that takes one value typed more than once (Click would keep the last one silently)."""
+    words = _ARGS[:_ARGS.index("--")] if "--" in _ARGS else _ARGS
+    values = [v for v in (_option_value(words, i, param.opts) for i in range(len(words))) if v is not None]
+    if len(values) > 1:
+        shown = ", ".join(repr(v) for v in values)
+        raise _errors.BadParameter(f"given {len(values)} times ({shown}); give it once", ctx=ctx, param=param)
+
+
+def _option_value(words: Sequence[str], i: int, opts: Sequence[str]) -> Optional[str]:
+    """The value typed to one of ``opts`` at ``words[i]`` (``--fc 80`` or ``--fc=80``), or None."""
+    word = words[i]
+    if word in opts and i + 1 < len(words) and (i == 0 or words[i - 1] not in opts):
+        return words[i + 1]
+    return next((word[len(o) + 1:] for o in opts if o.startswith("--") and word.startswith(o + "=")), None)
 
 
 class _RunWarnings:
@@ -361,6 +384,7 @@ class StagelabGroup(TyperGroup):
              **extra: Any) -> Any:
         """Run the command line; every failure ends in one ``error:`` line and its exit code."""
         args = list(sys.argv[1:] if args is None else args)
+        _ARGS[:] = args
         if standalone_mode:
             _catch_sigterm()
         with _RunWarnings() as run:

@@ -171,12 +171,17 @@ def apply_overrides(data: dict, overrides: Iterable[str]) -> dict:
     or ``blocks.3.k``.
     """
     out = copy.deepcopy(data)
+    seen: dict[tuple, str] = {}
     for item in overrides:
         if "=" not in item:
             raise StageConfigError(f"override {item!r} is not of the form dotted.key=VALUE", "overrides")
         key, _, raw = item.partition("=")
         key = key.strip()
         parts = _split_key(key)
+        if tuple(parts) in seen:
+            raise StageConfigError(f"{key} is set twice ({seen[tuple(parts)]!r}, {item.strip()!r}); set it once",
+                                   "overrides")
+        seen[tuple(parts)] = item.strip()
         node: Any = out
         walked = ""
         for part in parts[:-1]:

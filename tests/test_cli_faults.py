@@ -14,8 +14,10 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from stagelab import lmstage
+from stagelab import dualstage, lmstage
 from stagelab.cli import app
+from stagelab.config import load_stage
+from stagelab.dualstage.control.spec import read_controller
 from stagelab.errors import StageConfigError
 
 runner = CliRunner()
@@ -158,3 +160,17 @@ def test_an_option_of_one_value_given_twice_is_refused(args, words, tmp_path, mo
 def test_a_repeatable_option_and_a_value_after_the_double_dash_are_not_counted_twice():
     res = runner.invoke(app, ["yaw", "--point", "cm", "--point", "centre", "--fo", "5", "--", "cho2022-no4"])
     assert "--fo: expected a force offset FO" in _line(res)
+
+
+@pytest.mark.parametrize("override, words", [
+    ("controller.yaw.kp=1e300", "controller.yaw.kp: expected a gain of magnitude at most 1e13 1/s**2"),
+    ("controller.coarse.kp=1e300", "controller.coarse.kp: expected a gain of magnitude at most 1e9 rev/(s*m)"),
+    ("name=1", "name: expected a string, got 1"),
+    ("description=nan", "description: expected a string, got nan"),
+])
+def test_dual_stage_gains_and_texts_of_the_stage_file_are_checked(override, words):
+    with pytest.raises(StageConfigError) as info:
+        doc = load_stage("pechgraber2025", (override,))
+        dualstage.load(doc)
+        read_controller(doc)
+    assert words in str(info.value)

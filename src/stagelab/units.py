@@ -80,6 +80,11 @@ PLAUSIBLE: dict[str, tuple[str, float, float]] = {
     "rad": ("angle", 2 * math.pi, 1e4),
     "N/A": ("force constant", 1e3, 1e6),
     "1": ("number", math.inf, 1e9),
+    # controller gains: at most omega**n of a loop crossing over at 100 kHz (omega = 6.3e5 rad/s)
+    "1/s": ("gain", math.inf, 1e7),
+    "1/s**2": ("gain", math.inf, 1e13),
+    "1/s**3": ("gain", math.inf, 1e19),
+    "rev/(s*m)": ("gain", math.inf, 1e9),
 }
 
 

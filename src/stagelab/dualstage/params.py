@@ -205,6 +205,8 @@ class DualStage:
         root = Reader(doc.data)
         allowed = set(_TOP) | set(_FOREIGN_TABLES)
         root.check_unknown(allowed)
+        for key in ("name", "description", "reference"):  # free text, but text
+            root.string(key, "")
         values: dict[str, float] = {}
         provenance: dict[str, str] = {}
         notes: dict[str, str] = {}

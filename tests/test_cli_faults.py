@@ -162,13 +162,17 @@ def test_a_repeatable_option_and_a_value_after_the_double_dash_are_not_counted_t
     assert "--fo: expected a force offset FO" in _line(res)
 
 
-@pytest.mark.parametrize("override, words", [
-    ("controller.yaw.kp=1e300", "controller.yaw.kp: expected a gain of magnitude at most 1e13 1/s**2"),
-    ("controller.coarse.kp=1e300", "controller.coarse.kp: expected a gain of magnitude at most 1e9 rev/(s*m)"),
-    ("name=1", "name: expected a string, got 1"),
-    ("description=nan", "description: expected a string, got nan"),
-])
-def test_dual_stage_gains_and_texts_of_the_stage_file_are_checked(override, words):
+#: --set on the dual-stage file -> the start of its error
+DUAL_REFUSALS = {
+    "controller.yaw.kp=1e300": "controller.yaw.kp: expected a gain of magnitude at most 1e13 1/s**2",
+    "controller.coarse.kp=1e300": "controller.coarse.kp: expected a gain of magnitude at most 1e9 rev/(s*m)",
+    "name=1": "name: expected a string, got 1", "description=nan": "description: expected a string, got nan",
+}
+
+
+@pytest.mark.parametrize("override", sorted(DUAL_REFUSALS))
+def test_dual_stage_gains_and_texts_of_the_stage_file_are_checked(override):
+    words = DUAL_REFUSALS[override]
     with pytest.raises(StageConfigError) as info:
         doc = load_stage("pechgraber2025", (override,))
         dualstage.load(doc)

@@ -46,9 +46,13 @@ _FLAT = 1e-8  # |log|L|| or |arg(-L)| [-, rad] below this over a stretch: the lo
 _FLAT_SAMPLES = 3  # ... over at least this many samples
 _SUBSAMPLES = np.array([1e-4, 1e-2, 0.1, 0.3, 0.5, 0.7, 0.9, 0.99, 1.0 - 1e-4])  # next to a sample on a curve [-]
 _REAL_TOL = 1e-9  # |Im L| <= tol |L| at f = 0 / Nyquist: real
+_END_AGREEMENT = 0.25  # |L(grid end) / L(end) - 1| beyond this: L(end) is not where the loop tends [-]
 _PROMINENCE = 1e-10  # least relative depth of a local minimum of |1 + L| [-]
 _ROUNDING_MARGIN = 100.0  # ... and least depth in units of the response's rounding error [-]
 _NOISE_WINDOW = 17  # grid points over which the rounding noise of |1 + L| is estimated
+_XTOL = 1e-14  # bracket width in log f at which a crossing is refined [-]
+_TTOL = 1e-12  # interval width in log f at which a minimum of |1 + L| is refined [-]
+_MAX_BISECTIONS = 200
 
 
 def frequency_grid(f_min: float, f_max: float, n: int) -> np.ndarray:
@@ -256,12 +260,41 @@ def _reaches_zero(s: np.ndarray) -> bool:
     return bool(nz.size < s.size or np.any(nz[:-1] * nz[1:] < 0))
 
 
-def _refine(h, x0, x1, y0, y1) -> float:
-    from scipy import optimize  # scipy.optimize takes ~0.5 s to import: loaded when used
-    try:
-        return optimize.brentq(h, x0, x1, xtol=1e-14)
-    except ValueError:  # no sign change of the refined function (noise): linear interpolation
-        return x0 - y0 * (x1 - x0) / (y1 - y0)
+def _refine(h, x0, x1, y0, y1) -> np.ndarray:
+    """Zeros of ``h`` (``x -> y``, arrays) in the brackets ``[x0, x1]`` over which ``y0, y1`` change sign, all at once.
+
+    Bisection to ``_XTOL`` (``h`` is evaluated on every open bracket together,
+    about 40 times however many brackets there are: a loop with thousands of
+    crossings takes no longer than one with a few), then the secant through the
+    last bracket. A jump of ``h`` (the wrap of ``arg(-L)``) is converged to like a zero.
+    """
+    a, b = np.array(x0, dtype=float, ndmin=1), np.array(x1, dtype=float, ndmin=1)
+    ya, yb = np.array(y0, dtype=float, ndmin=1), np.array(y1, dtype=float, ndmin=1)
+    for _ in range(_MAX_BISECTIONS):
+        live = np.nonzero(np.abs(b - a) > _XTOL + 4.0 * np.finfo(float).eps * np.abs(a))[0]
+        if not live.size:
+            break
+        m = 0.5 * (a[live] + b[live])
+        with np.errstate(all="ignore"):
+            ym = np.asarray(h(m), dtype=float)
+        left = np.sign(ym) == np.sign(ya[live])
+        hit = ym == 0.0
+        a[live] = np.where(left | hit, m, a[live])
+        ya[live] = np.where(left, ym, np.where(hit, 0.0, ya[live]))
+        b[live] = np.where(~left | hit, m, b[live])
+        yb[live] = np.where(~left & ~hit, ym, np.where(hit, 0.0, yb[live]))
+    with np.errstate(all="ignore"):
+        t = np.where(np.isfinite(ya) & np.isfinite(yb) & (yb != ya), ya / (ya - yb), 0.5)
+    return a + np.clip(t, 0.0, 1.0) * (b - a)
+
+
+def _at(resp: Response, x: np.ndarray) -> np.ndarray:
+    """Response at ``log f = x`` (array)."""
+    x = np.asarray(x, dtype=float)
+    if not x.size:
+        return np.zeros(0, dtype=complex)
+    with np.errstate(all="ignore"):
+        return np.asarray(resp(np.exp(x)), dtype=complex).reshape(x.shape)
 
 
 def _evalx(resp: Response, x: float) -> complex:
@@ -281,11 +314,12 @@ def _neg_arg(L):
 def _gain_crossings(resp, x, L):
     """Gain crossovers: ``x`` of each, whether one is on an end, and the intervals where ``|L| = 1`` throughout."""
     x, L, g, events = _crossing_events(resp, x, L, _log_mag, _ZERO_LOG)
+    br = np.array([e[1] for e in events if e[0] == "bracket"], dtype=int)
+    refined = iter(_refine(lambda t: _log_mag(_at(resp, t)), x[br], x[br + 1], g[br], g[br + 1]))
     xs, intervals, edge = [], [], False
     for e in events:
         if e[0] == "bracket":
-            i = e[1]
-            xs.append(_refine(lambda t: math.log(abs(_evalx(resp, t))), x[i], x[i + 1], g[i], g[i + 1]))
+            xs.append(next(refined))
             continue
         a, b = e[1], e[-1]
         edge |= a == 0 or b == x.size - 1
@@ -302,7 +336,7 @@ def _axis_point(resp, x, L, a, b):
     k = np.nonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)[0]
     if k.size:
         i = a + int(k[0])
-        return _refine(lambda t: math.log(abs(_evalx(resp, t))), x[i], x[i + 1], g[k[0]], g[k[0] + 1])
+        return float(_refine(lambda t: _log_mag(_at(resp, t)), x[i], x[i + 1], g[k[0]], g[k[0] + 1])[0])
     return x[a + int(np.argmin(np.abs(g)))]
 
 
@@ -314,14 +348,16 @@ def _phase_crossings(resp, x, L):
     # it counts when the refined point is a zero of arg(-L) (the wrap is a jump, which Brent's method stops at)
     wide = np.abs(a[:-1] - a[1:]) >= math.pi
     near = ~wide & ((L.real[:-1] < 0) | (L.real[1:] < 0))
+    br = np.array([e[1] for e in events if e[0] == "bracket" and (near[e[1]] or wide[e[1]])], dtype=int)
+    xb = _refine(lambda t: _neg_arg(_at(resp, t)), x[br], x[br + 1], a[br], a[br + 1])
+    refined = dict(zip(br.tolist(), zip(xb, _at(resp, xb))))
     xs, Ls, intervals, edge = [], [], [], False
     for e in events:
         i = e[1]
         if e[0] == "bracket":
-            if not (near[i] or wide[i]):
+            if i not in refined:
                 continue
-            xi = _refine(lambda t: float(np.angle(-_evalx(resp, t))), x[i], x[i + 1], a[i], a[i + 1])
-            Li = _evalx(resp, xi)
+            xi, Li = refined[i]
             if wide[i] and not abs(np.angle(-Li)) < _WIDE_ARG:
                 continue
         else:
@@ -355,20 +391,40 @@ def _join_ends(intervals: tuple, ends: list, f: np.ndarray):
     return tuple(out), ends
 
 
-def _end_crossings(resp: Response):
+def _reached_ends(resp: Response, grid: Grid) -> tuple[complex, complex]:
+    """``L(0)`` and ``L(fs/2)`` (``L(inf)`` when continuous) where the loop on the grid tends to them, NaN elsewhere.
+
+    An exact loop evaluated at an end may return a pole or a zero there rounded
+    to a finite number (a discrete integrator's ``L(z = 1)`` as -4e13, a double
+    zero at ``z = -1`` as 1e-16 of either sign); the grid sample next to the end
+    then differs from it by more than ``_END_AGREEMENT``, and the value is not
+    taken. Data keep their samples at ``f = 0`` and Nyquist, a continuous
+    system its exact feedthrough ``D``.
+    """
+    if resp.kind == "data":
+        return resp.dc, resp.top
+    out = []
+    for end, near in ((resp.dc, grid.L[0]), (resp.top, grid.L[-1] if resp.fs is not None else None)):
+        with np.errstate(all="ignore"):
+            ok = near is None or (np.isfinite(end) and end != 0 and abs(near / end - 1.0) <= _END_AGREEMENT)
+        out.append(complex(end) if ok else complex(math.nan, math.nan))
+    return out[0], out[1]
+
+
+def _end_crossings(dc: complex, top: complex, fs: float | None):
     """Phase crossovers at the ends of the axis: ``(f_hz, L)`` pairs."""
     out = []
-    if _real_negative(resp.dc):
-        out.append((0.0, complex(resp.dc.real)))
-    if _real_negative(resp.top):
-        out.append((0.5 * resp.fs if resp.fs is not None else math.inf, complex(resp.top.real)))
+    if _real_negative(dc):
+        out.append((0.0, complex(dc.real)))
+    if _real_negative(top):
+        out.append((0.5 * fs if fs is not None else math.inf, complex(top.real)))
     return out
 
 
 # ------------------------------------------------------- modulus margin
 def _modulus_minima(resp, x, L):
     """Interior local minima of ``|1 + L|``, refined: ``(x, value)`` lists."""
-    from scipy import ndimage, optimize, signal  # scipy.signal takes ~1.5 s to import: loaded when used
+    from scipy import ndimage, signal  # scipy.signal takes ~1.5 s to import: loaded when used
     d = np.abs(1.0 + L)
     # local minima standing out of the rounding noise of a flat |1 + L| (an all-pass loop, or a transfer
     # function whose polynomials cancel, e.g. discrete poles crowding z = 1)
@@ -390,32 +446,58 @@ def _modulus_minima(resp, x, L):
         # dropped, so the filter cannot make the modulus margin optimistic
         lowest = d[idx][keep].min() if keep.any() else d[idx].min()
         idx = idx[keep | (d[idx] <= lowest)]
-    xs, vs = [], []
-    for i in idx:
-        # in the offset t from the grid point: the bounded search's tolerance grows with |t|, not with |log f|
-        # (a loop touching -1 would otherwise keep |1 + L| ~ 1e-8)
-        res = optimize.minimize_scalar(lambda t, x0=x[i]: abs(1.0 + _evalx(resp, x0 + t)),
-                                       bounds=(x[i - 1] - x[i], x[i + 1] - x[i]), method="bounded",
-                                       options={"xatol": 1e-12})
-        xm, vm = (float(x[i] + res.x), float(res.fun)) if res.fun <= d[i] else (float(x[i]), float(d[i]))
-        xs.append(xm)
-        vs.append(vm)
-    return xs, vs, d
+    # in the offset t from the grid point: the search's tolerance is then absolute in t, not relative to
+    # log f (a loop touching -1 would otherwise keep |1 + L| ~ 1e-8)
+    x0 = x[idx]
+    tm, vm = _minimise(lambda t, k: np.abs(1.0 + _at(resp, x0[k] + t)), x[idx - 1] - x0, x[idx + 1] - x0)
+    better = vm <= d[idx]
+    xs = np.where(better, x0 + tm, x0)
+    vs = np.where(better, vm, d[idx])
+    return [float(v) for v in xs], [float(v) for v in vs], d
 
 
-def _modulus_ends(resp, grid: Grid, d):
+def _minimise(fun, lo, hi):
+    """Minima of ``fun(t, k)`` over ``lo[k] <= t <= hi[k]`` for every ``k`` at once: ``(t, value)`` arrays.
+
+    Golden-section search to a width of ``_TTOL``; ``fun`` is called with the
+    points of the intervals still open and their indices ``k``, about 55 times
+    in all however many intervals there are.
+    """
+    r = 0.5 * (math.sqrt(5.0) - 1.0)
+    a, b = np.array(lo, dtype=float), np.array(hi, dtype=float)
+    k = np.arange(a.size)
+    c, e = b - r * (b - a), a + r * (b - a)
+    fc, fe = fun(c, k), fun(e, k)
+    for _ in range(_MAX_BISECTIONS):
+        k = np.nonzero(b - a > _TTOL)[0]
+        if not k.size:
+            break
+        left = fc[k] < fe[k]  # the minimum lies in [a, e]: e <- c and a new c; else c <- e and a new e
+        kl, kr = k[left], k[~left]
+        b[kl], e[kl], fe[kl] = e[kl], c[kl], fc[kl]
+        a[kr], c[kr], fc[kr] = c[kr], e[kr], fe[kr]
+        c[kl] = b[kl] - r * (b[kl] - a[kl])
+        e[kr] = a[kr] + r * (b[kr] - a[kr])
+        new = np.where(left, c[k], e[k])
+        fn = fun(new, k)
+        fc[kl], fe[kr] = fn[left], fn[~left]
+    pick = ~(fe < fc)
+    return np.where(pick, c, e), np.where(pick, fc, fe)
+
+
+def _modulus_ends(resp, grid: Grid, d, dc: complex, top: complex):
     """Candidates for ``min |1 + L|`` at the ends: ``[(f_hz, value, on_edge)]``."""
     out = []
     if d[0] <= d[1]:
-        if np.isfinite(resp.dc):
-            out.append((0.0, abs(1.0 + resp.dc), False))
+        if np.isfinite(dc):
+            out.append((0.0, abs(1.0 + dc), False))
         else:
             out.append((float(grid.f[0]), float(d[0]), True))
     if d[-1] <= d[-2]:
-        if resp.fs is not None and np.isfinite(resp.top):
-            out.append((0.5 * resp.fs, abs(1.0 + resp.top), False))
-        elif resp.kind == "lti" and np.isfinite(resp.top):
-            out.append((math.inf, abs(1.0 + resp.top), True))
+        if resp.fs is not None and np.isfinite(top):
+            out.append((0.5 * resp.fs, abs(1.0 + top), False))
+        elif resp.kind == "lti" and np.isfinite(top):
+            out.append((math.inf, abs(1.0 + top), True))
         else:
             out.append((float(grid.f[-1]), float(d[-1]), True))
     return out
@@ -431,17 +513,18 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
     edges = []
     xc, gain_edge, gain_intervals = _gain_crossings(resp, x, L)
     fc = np.exp(xc)
-    Lc = np.array([_evalx(resp, t) for t in xc], dtype=complex)
+    Lc = _at(resp, xc)
     pm = np.remainder(np.angle(Lc, deg=True), 360.0) - 180.0
     xp, Lp, phase_edge, axis_intervals = _phase_crossings(resp, x, L)
-    ends = _end_crossings(resp)
+    dc, top = _reached_ends(resp, grid)
+    ends = _end_crossings(dc, top, resp.fs)
     axis_intervals, ends = _join_ends(axis_intervals, ends, f)
     f180 = np.r_[[fe for fe, _ in ends if fe == 0.0], np.exp(xp), [fe for fe, _ in ends if fe > 0.0]]
     L180 = [Le for fe, Le in ends if fe == 0.0] + list(Lp) + [Le for fe, Le in ends if fe > 0.0]
     with np.errstate(divide="ignore"):
         gm_db = -20.0 * np.log10(np.abs(np.array(L180, dtype=complex)))
     xm, vm, d = _modulus_minima(resp, x, L)
-    cands = [(math.exp(a), b, False) for a, b in zip(xm, vm)] + _modulus_ends(resp, grid, d)
+    cands = [(math.exp(a), b, False) for a, b in zip(xm, vm)] + _modulus_ends(resp, grid, d, dc, top)
     k_ms = int(np.argmin([c[1] for c in cands]))
     f_ms, mm, ms_edge = cands[k_ms]
     if gain_edge:

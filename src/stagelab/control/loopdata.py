@@ -44,6 +44,7 @@ from stagelab.linear.frd import FRD
 __all__ = ["FrdInterpolant", "Response", "read_response", "frd_arrays", "is_lti", "lti_zpk", "root_features", "sos_features"]
 
 UNRELIABLE = 1e-3  # relative rounding error of a response beyond which its values are not trusted [-]
+_INTEGRATOR = 1e-7  # |root| [rad/s] below this times the largest (times fs when discrete): an integrator [-]
 
 INTERPOLATIONS = {
     "log-polar": "cubic splines in log f of log|L| and of the unwrapped phase",
@@ -316,8 +317,10 @@ def root_features(roots, dt: float | None = None) -> tuple[np.ndarray, np.ndarra
         r = r[np.abs(r) > 1e-300]
         r = np.log(r) / dt
     wn = np.abs(r)
-    # integrators (s = 0, z = 1, up to rounding) set no frequency of their own
-    keep = wn > (1e-9 / dt if dt is not None else 1e-12 * max(1.0, float(wn.max(initial=0.0))))
+    # integrators (s = 0, z = 1, up to rounding) set no frequency of their own; a multiple root there is
+    # rounded to a cluster of radius ~eps^(1/k) (a loop-at-a-time MIMO loop's closed integrators gave 1e-15 ..
+    # 3e-5 rad/s, and a grid 8 decades longer); a slow root dropped with them is covered by the grid's extension
+    keep = wn > _INTEGRATOR * (1.0 / dt if dt is not None else max(1.0, float(wn.max(initial=0.0))))
     wn, r = wn[keep], r[keep]
     return wn / (2.0 * math.pi), np.clip(-r.real / wn, -1.0, 1.0)
 

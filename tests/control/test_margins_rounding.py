@@ -1,0 +1,69 @@
+"""Margins where the loop's values are rounded: poles and zeros at the ends of the axis, noise crossings, clusters."""
+
+import math
+
+import control as ct
+import numpy as np
+import pytest
+
+from stagelab.control import loop_margins
+from stagelab.control.loopdata import root_features
+
+DT = 0.01
+# 40 / (s (s + 6)) sampled with a zero-order hold: a pole at z = 1, L(z = 1) is infinite
+SAMPLED_INTEGRATOR = ct.c2d(ct.tf([40.0], [1.0, 6.0, 0.0]), DT, "zoh")
+
+
+def _factored(G, dt):
+    """``f_hz -> L`` of a discrete transfer function from its roots (the integrator's pole rounded off z = 1)."""
+    num, den = np.asarray(G.num[0][0], float), np.asarray(G.den[0][0], float)
+    z, p, k = np.roots(num), np.roots(den), num[0] / den[0]
+
+    def L(f):
+        x = np.exp(2j * np.pi * np.asarray(f, float) * dt)
+        return k * np.prod([x - r for r in z], axis=0) / np.prod([x - r for r in p], axis=0)
+    return L
+
+
+@pytest.mark.parametrize("form", ["state space", "callable with fs"])
+def test_discrete_integrator_rounded_to_a_finite_dc_value_is_no_phase_crossover_at_zero(form):
+    """The state-space and factored forms return L(z = 1) as a large negative number (-3e13), not infinity:
+    the grid next to f = 0 does not tend to it, so f = 0 is no phase crossover (the transfer function agrees)."""
+    loop = ct.ss(SAMPLED_INTEGRATOR) if form == "state space" else _factored(SAMPLED_INTEGRATOR, DT)
+    m = loop_margins(loop, **({} if form == "state space" else {"fs": 1.0 / DT}))
+    want = loop_margins(SAMPLED_INTEGRATOR)
+    assert 0.0 not in m.phase_crossovers_hz
+    assert len(m.phase_crossovers_hz) == len(want.phase_crossovers_hz) == 2
+    np.testing.assert_allclose(m.phase_crossovers_hz, want.phase_crossovers_hz, rtol=1e-9)
+    np.testing.assert_allclose(m.gain_margins_db, want.gain_margins_db, atol=1e-6)
+
+
+def test_a_negative_dc_gain_the_grid_tends_to_is_still_a_phase_crossover_at_zero():
+    m = loop_margins(ct.ss(ct.c2d(ct.tf([-2.0], [1.0, 1.0]), DT, "zoh")))
+    assert m.phase_crossovers_hz[0] == 0.0 and m.gain_margins_db[0] == pytest.approx(-20 * math.log10(2.0))
+
+
+def test_crossings_and_modulus_minima_are_refined_on_all_brackets_together():
+    """0.5 exp(-j 2 pi f tau): a phase crossover and a minimum of |1 + L| every 1/tau Hz, refined on all
+    brackets at once (about 100 evaluations of the loop in all, not some 40 per crossing)."""
+    tau = 0.05
+    calls = []
+
+    def L(f):
+        calls.append(np.size(f))
+        return 0.5 * np.exp(-2j * np.pi * np.asarray(f) * tau)
+
+    m = loop_margins(L, f_min=1.0, f_max=500.0)
+    want = (2 * np.arange(25) + 1) / (2 * tau)
+    np.testing.assert_allclose(m.phase_crossovers_hz, want, rtol=1e-10)
+    np.testing.assert_allclose(m.gain_margins_db, 20 * math.log10(2.0), atol=1e-10)
+    np.testing.assert_allclose(m.modulus_margins_hz, want, rtol=1e-6)
+    np.testing.assert_allclose(m.modulus_margins, 0.5, atol=1e-12)
+    assert len(calls) < 150
+
+
+def test_a_cluster_of_roots_around_s_0_rounded_from_a_multiple_integrator_sets_no_frequency():
+    f_n, _ = root_features([2e-9, 3e-7j, -3e-7j, -20.0])
+    np.testing.assert_allclose(f_n, [20.0 / (2 * math.pi)])
+    f_n, _ = root_features([1.0 - 1e-9, 1.0 + 2e-8j, 0.5], dt=1e-3)
+    np.testing.assert_allclose(f_n, [abs(math.log(0.5)) / 1e-3 / (2 * math.pi)])

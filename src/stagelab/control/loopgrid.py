@@ -1,6 +1,8 @@
 """The frequency grid on which a loop is analysed, chosen from the loop itself.
 
-* Data: the data frequencies (the interpolant refines between them).
+* Data: the data frequencies and ``DATA_SUBSAMPLES`` points of the
+  interpolant inside every interval between them (the interpolant may cross a
+  curve twice, or dip, between two samples).
 * LTI systems: from the natural frequencies of the poles and zeros, two
   decades beyond the lowest and the highest, with a fine local grid across
   every lightly damped pole or zero (``|f/f_n - 1| <= 20 zeta``).
@@ -32,6 +34,7 @@ PPD = 2000  # default points per decade
 PHASE_SETTLED_DEG = 1.0  # [deg] over the outermost decade of the low end
 MAX_DECADES = 10  # extension limit at each end
 NYQ_GAP = 1e-9  # a discrete grid ends at fs/2 (1 - NYQ_GAP)
+DATA_SUBSAMPLES = 8  # interpolant points inside every interval of data (log-spaced)
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,4 +215,9 @@ def _data_grid(resp: Response, f_min, f_max) -> Grid:
     if f.size < 2:
         raise StageConfigError(f"expected at least 2 data points in {f_min!r} .. {f_max!r} Hz, received {f.size}",
                                key="f_min")
-    return Grid(f, resp(f), (), ())
+    # the interpolant between the samples too: two crossings, or a dip of |1 + L|, inside one interval
+    # leave no trace in the samples themselves
+    x = np.log(f)
+    t = np.arange(1, DATA_SUBSAMPLES + 1) / (DATA_SUBSAMPLES + 1)
+    fx = np.sort(np.r_[f, np.exp(x[:-1, None] + t[None, :] * np.diff(x)[:, None]).ravel()])
+    return Grid(fx, resp(fx), (), ())

@@ -456,6 +456,28 @@ def _modulus_minima(resp, x, L):
     return [float(v) for v in xs], [float(v) for v in vs], d
 
 
+def _per_sample_minimum(resp, f, xm, vm):
+    """Data: one minimum of ``|1 + L|`` per local minimum of the samples, the interpolant's lowest between its
+    neighbouring samples (python-control's list, each found where the interpolant has it)."""
+    from scipy import signal  # scipy.signal takes ~1.5 s to import: loaded when used
+    fd = resp.data_f[(resp.data_f >= f[0]) & (resp.data_f <= f[-1])]
+    d = np.abs(1.0 + resp(fd))
+    idx, _ = signal.find_peaks(-d, prominence=_PROMINENCE * (1.0 + float(d.min(initial=0.0))))
+    xm, vm, xd = np.asarray(xm, float), np.asarray(vm, float), np.log(fd)
+    out_x, out_v = [], []
+    ends = [j for j in (0, d.size - 1) if d.size > 1 and d[j] <= d[1 if j == 0 else -2]]
+    for j in sorted(set(idx.tolist()) | set(ends)):
+        inside = np.nonzero((xm >= xd[max(j - 1, 0)]) & (xm <= xd[min(j + 1, d.size - 1)]))[0]
+        k = inside[np.argmin(vm[inside])] if inside.size else None
+        if k is not None and vm[k] <= d[j]:
+            out_x.append(float(xm[k]))
+            out_v.append(float(vm[k]))
+        elif j not in ends:
+            out_x.append(float(xd[j]))
+            out_v.append(float(d[j]))
+    return out_x, out_v
+
+
 def _minimise(fun, lo, hi):
     """Minima of ``fun(t, k)`` over ``lo[k] <= t <= hi[k]`` for every ``k`` at once: ``(t, value)`` arrays.
 
@@ -524,6 +546,8 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
     with np.errstate(divide="ignore"):
         gm_db = -20.0 * np.log10(np.abs(np.array(L180, dtype=complex)))
     xm, vm, d = _modulus_minima(resp, x, L)
+    if resp.kind == "data":
+        xm, vm = _per_sample_minimum(resp, f, xm, vm)
     cands = [(math.exp(a), b, False) for a, b in zip(xm, vm)] + _modulus_ends(resp, grid, d, dc, top)
     k_ms = int(np.argmin([c[1] for c in cands]))
     f_ms, mm, ms_edge = cands[k_ms]

@@ -17,6 +17,7 @@ from numpy.testing import assert_allclose
 
 from reference_cases import CASES, TWO_PI, margin_tuple, stability_margins_tuple, stagelab_values, system
 from stagelab.control import loop_margins
+from stagelab.control.loopdata import read_response
 
 
 def _tol(case, key="atol"):
@@ -155,8 +156,6 @@ def test_python_control_margin_frd_measured_38_points():
     # the same loop as plant data times the exact controller (the way the tuner forms it)
     s = case["system"]
     P = (s["f"], 10 ** (np.asarray(s["gain_db"]) / 20) * np.exp(1j * np.radians(s["phase_deg"])))
-    from stagelab.control.loopdata import read_response
-
     L = read_response(P).series(lambda f: (1 + 1.9j * TWO_PI * np.asarray(f)) / (1j * TWO_PI * np.asarray(f)) ** 2)
     assert loop_margins(L).phase_margin_deg == pytest.approx(44.14, abs=0.01)
 
@@ -189,7 +188,6 @@ def test_log_polar_splines_beat_re_im_splines_on_the_38_point_grid():
     from scipy import optimize
     from scipy.interpolate import splev, splprep
 
-    from stagelab.control.loopdata import read_response
 
     case = CASES["frd_measured_38_points"]
     f = np.asarray(case["system"]["f"])
@@ -258,12 +256,24 @@ def test_frd_phase_crossover_across_a_resonance_between_samples_is_found():
 
 def test_frd_phase_crossover_bracketed_by_a_jump_of_more_than_180_deg_is_found():
     """8 points per decade: arg(-L) goes from -60 to +129 deg between two samples with Re L < 0 on the
-    left; on the spline that is a crossing of the negative real axis (python-control finds it too)."""
+    left; on the spline that is a crossing of the negative real axis (python-control finds it too).
+
+    The spline also crosses the axis twice between the samples at 0.0162 and 0.0217 rad/s, with the
+    same sign of arg(-L) at both: python-control 0.10.2 lists neither, stagelab both (a dense scan of
+    the spline has all four)."""
     G = ct.tf([5.37, 0.9684, 0.2835, 0.0496, 0.001685], [1, 0.6049, 0.2027, 0.02082, -0.001464, 1.082e-06, -1.573e-07])
     r = np.abs(np.r_[G.poles(), G.zeros()])
     w = np.geomspace(r.min() / 30, r.max() * 30, max(8, int(8 * math.log10(900 * r.max() / r.min()))))
     frd = ct.frd(G, w)
     want = ct.stability_margins(frd, returnall=True)
     m = loop_margins(frd, interpolation="re-im")
-    assert_allclose([TWO_PI * f for f in m.phase_crossovers_hz], want[3], rtol=1e-7)
-    assert_allclose([10 ** (g / 20) for g in m.gain_margins_db], want[0], rtol=1e-7)
+    wpc = np.array([TWO_PI * f for f in m.phase_crossovers_hz])
+    gm = np.array([10 ** (g / 20) for g in m.gain_margins_db])
+    pc = np.array([np.argmin(np.abs(wpc - v)) for v in want[3]])
+    assert_allclose(wpc[pc], want[3], rtol=1e-7)
+    assert_allclose(gm[pc], want[0], rtol=1e-7)
+    fi = np.geomspace(w[0], w[-1], 400_001) / TWO_PI
+    H = read_response(frd, interpolation="re-im")(fi)
+    a = np.angle(-H)
+    dense = TWO_PI * fi[1:][(np.sign(a[:-1]) * np.sign(a[1:]) < 0) & (np.abs(np.diff(a)) < 1) & (H.real[1:] < 0)]
+    assert_allclose(wpc, dense, rtol=1e-4)

@@ -105,7 +105,7 @@ class LoopMargins:
     f_range_hz : tuple of float
         First and last analysed frequency [Hz].
     n_points : int
-        Grid points.
+        Grid points (data: the data points used; the interpolant is also read between them).
     edge_hits : tuple of str
         What lies on an end of the grid or data, where the truth may lie
         beyond: "modulus_margin", "gain_crossover", "phase_crossover",
@@ -587,7 +587,7 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
         source=resp.kind,
         interpolation=resp.interpolation,
         f_range_hz=(float(f[0]), float(f[-1])),
-        n_points=int(f.size),
+        n_points=int(f.size) if resp.kind != "data" else int(np.sum((resp.data_f >= f[0]) & (resp.data_f <= f[-1]))),
         edge_hits=tuple(edges),
         notes=notes,
     )

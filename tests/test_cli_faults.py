@@ -178,3 +178,11 @@ def test_dual_stage_gains_and_texts_of_the_stage_file_are_checked(override):
         dualstage.load(doc)
         read_controller(doc)
     assert words in str(info.value)
+
+
+@pytest.mark.parametrize("args, name", [(["yaw"], "f.toml"), (["dualstage", "identify", "--free", "m_p"], "f.csv")])
+def test_a_fifo_given_as_an_input_file_is_refused_instead_of_waiting(args, name, tmp_path):
+    fifo = tmp_path / name
+    os.mkfifo(fifo)
+    line = _line(runner.invoke(app, [*args, str(fifo)]))
+    assert "is not a regular file (a FIFO, device or socket); expected a" in line

@@ -22,6 +22,14 @@ __all__ = ["read_text_file", "read_toml", "open_netcdf"]
 _BOMS = ((b"\xef\xbb\xbf", "utf-8"), (b"\xff\xfe", "utf-16"), (b"\xfe\xff", "utf-16"))
 
 
+def _check_regular(path: Path, what: str) -> None:
+    """Refuse a directory, and a FIFO, device or socket (reading one would wait for a writer or never end)."""
+    if path.is_dir():
+        raise StageConfigError(f"{str(path)!r} is a directory; expected a {what}")
+    if path.exists() and not path.is_file():
+        raise StageConfigError(f"{str(path)!r} is not a regular file (a FIFO, device or socket); expected a {what}")
+
+
 def read_text_file(path: str | Path, what: str = "file") -> str:
     """The text of ``path``: UTF-8, with a byte-order mark (UTF-8 or UTF-16, as Windows editors save) accepted.
 
@@ -39,8 +47,7 @@ def read_text_file(path: str | Path, what: str = "file") -> str:
         text (naming the line and byte).
     """
     path = Path(path)
-    if path.is_dir():
-        raise StageConfigError(f"{str(path)!r} is a directory; expected a {what}")
+    _check_regular(path, what)
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
@@ -109,8 +116,7 @@ def open_netcdf(path: str | Path, what: str = "netCDF file", **kwargs: Any):
     import xarray as xr  # xarray: heavy, only for netCDF files
 
     path = Path(path)
-    if path.is_dir():
-        raise StageConfigError(f"{str(path)!r} is a directory; expected a {what}")
+    _check_regular(path, what)
     if path.is_file() and path.stat().st_size == 0:
         raise StageConfigError(f"cannot read {str(path)!r} as netCDF: the file is empty")
     try:

@@ -1,5 +1,6 @@
 """Data whose interpolant crosses the negative real axis, or dips towards -1, between two samples."""
 
+import control as ct
 import numpy as np
 
 from stagelab.control import loop_margins
@@ -19,3 +20,43 @@ def test_two_phase_crossovers_of_the_interpolant_inside_one_data_interval_are_bo
     np.testing.assert_allclose(m.phase_crossovers_hz, want, rtol=1e-4)
     np.testing.assert_allclose(m.gain_margins_db, -20 * np.log10(0.9), atol=1e-9)
     np.testing.assert_allclose(m.modulus_margins, 0.1, atol=1e-9)
+
+
+# a coarse record whose rows at 0.509 and 0.599 Hz were rounded onto |L| = 1: the re-im cubic spline through
+# it dips to |1 + L| = 0.85 near 0.86 Hz, below every sample (the lowest, 1.0011, is the last one)
+F_COARSE = np.array([0.00033333333333333332, 0.00057205039848404822, 0.00098172497521727521, 0.0016847884898243562, 0.0028913517808960834, 0.0049619968152575028, 0.0085155367663338997, 0.014613948601460624, 0.025079745362672854, 0.04304063498578644, 0.073864237183876816, 0.12676219894427099, 0.21754309925635332, 0.37333684985115539, 0.50948982311615088, 0.59910394271599143, 0.64070248117839901, 1.0995423290034652, 1.8869808823695324, 3.2383444970738169, 5.5574887799391126, 9.5374910134043827, 16.367776604268048])
+L_COARSE = np.array([
+    10.831584901750221+0.020050097617051128j,
+    10.831428552797691+0.034408234972538053j,
+    10.830968110521018+0.059045872232469501j,
+    10.829612311376486+0.10131213196667516j,
+    10.825621706601465+0.17376838005308484j,
+    10.813889979240278+0.29771564961837221j,
+    10.779521646637008+0.50842666447206375j,
+    10.679865951847148+0.86012034931073211j,
+    10.399259773927907+1.4163224037612117j,
+    9.6697671819793474+2.1669158861259623j,
+    8.1026715817684547+2.7786166826468479j,
+    5.7257212726165978+2.5547818841453092j,
+    3.3414751800372882+1.4943636631650938j,
+    1.610471285205233+0.55549362695794668j,
+    0.96551080435010683+0.26036299023326959j,
+    0.97312955615064256+0.23025826140673752j,
+    0.65405985367156705+0.14768633264975739j,
+    0.23910280744289739+0.032835812795797545j,
+    0.083412521736472803+0.0067754527186104051j,
+    0.028590615443361445+0.0013602043787568096j,
+    0.009739103249061307+0.0002704603319436698j,
+    0.0033104498451692397+5.3601167611927142e-05j,
+    0.0011244464654902146+1.0611045345305035e-05j])
+
+
+def test_modulus_margin_of_data_is_the_interpolants_dip_below_every_sample():
+    frd = ct.frd(L_COARSE, 2 * np.pi * F_COARSE, smooth=True)
+    fi = np.geomspace(F_COARSE[0], F_COARSE[-1], 400_001)
+    dense = np.abs(1 + np.asarray(frd(2j * np.pi * fi))).min()
+    m = loop_margins((F_COARSE, L_COARSE), interpolation="re-im")
+    assert dense < np.abs(1 + L_COARSE).min() - 0.1
+    assert m.modulus_margin <= dense * (1 + 1e-9)
+    np.testing.assert_allclose(m.modulus_margin, dense, rtol=1e-6)
+    assert m.modulus_margin in m.modulus_margins and "modulus_margin" not in m.edge_hits

@@ -475,6 +475,13 @@ def _per_sample_minimum(resp, f, xm, vm):
         elif j not in ends:
             out_x.append(float(xd[j]))
             out_v.append(float(d[j]))
+    # a dip of the interpolant between samples lower than every sample (a spline overshooting between
+    # coarse samples) is listed too, so the modulus margin is never above what the interpolant reaches
+    low = min(out_v + [float(d.min(initial=math.inf))])
+    extra = [(float(a), float(b)) for a, b in zip(xm, vm) if b < low and float(a) not in out_x]
+    if extra:
+        pairs = sorted(list(zip(out_x, out_v)) + extra)
+        out_x, out_v = [a for a, _ in pairs], [b for _, b in pairs]
     return out_x, out_v
 
 

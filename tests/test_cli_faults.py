@@ -93,6 +93,31 @@ def test_simulate_batches_are_sized_before_work(args, words, monkeypatch):
     assert words in line
 
 
+@pytest.mark.parametrize("args, words", [
+    (["--cycles", "10000000000"], "--cycles: the repeatability test (15 points x 10,000,000,000 cycles) has"),
+    (["--points", "100000000"], "--points: the repeatability test (100,000,000 points x 25 cycles) has 2,500,000,000"),
+])
+def test_a_repeatability_track_is_sized_before_work(args, words, tmp_path, monkeypatch):
+    monkeypatch.setattr("stagelab.memory.available_memory", lambda: 8 * 10 ** 9)
+    monkeypatch.setattr("stagelab.lmstage.repeatability.simulate_batch", _never_called)
+    out = tmp_path / "r.json"
+    line = _line(runner.invoke(app, ["repeatability", "cho2022-no4", *args, "--json", str(out)]))
+    assert words in line and "more than the 8 GB available" in line and not out.exists()
+
+
+def test_the_library_sizes_a_repeatability_track_before_drawing_its_random_effects(monkeypatch):
+    monkeypatch.setattr("stagelab.memory.available_memory", lambda: 8 * 10 ** 9)
+    monkeypatch.setattr("stagelab.lmstage.repeatability.simulate_batch", _never_called)
+    stage = lmstage.stagefile.load("cho2022-no4")
+    with pytest.raises(StageConfigError) as exc:
+        lmstage.repeatability.run_repeatability(stage, lmstage.repeatability.RepeatabilitySpec(cycles=10 ** 10))
+    assert exc.value.key == "repeatability.cycles"
+
+
+def _never_called(*_, **__):
+    raise AssertionError("the track was simulated although it cannot be held")
+
+
 @pytest.mark.parametrize("args, name", [
     (["yaw", "-1"], "STAGE"), (["dualstage", "modes", "-2.5"], "STAGE"), (["reproduce", "-1"], "PAPER"),
     (["yaw", "-.5"], "STAGE"),

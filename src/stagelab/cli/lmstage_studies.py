@@ -24,7 +24,7 @@ from stagelab.errors import StageConfigError
 from stagelab.lmstage import load, pack
 from stagelab.lmstage.design import balancing_index, optimise, space_from_table, write_design
 from stagelab.lmstage.motion import STUCK_FRACTION, require_drive
-from stagelab.lmstage.repeatability import run_repeatability, spec_from_table
+from stagelab.lmstage.repeatability import check_track_size, run_repeatability, spec_from_table
 from stagelab.lmstage.studies import SIMPLY_SUPPORTED, rail_list, run_study
 from stagelab.physics.guides import catalog
 from stagelab.progress import task
@@ -435,8 +435,10 @@ def _repeatability_spec(st, cycles, points, moving_mass):
     """The track of the stage's [repeatability] table with the options applied (an option's error names the option)."""
     given = {"--cycles": cycles, "--points": points, "--moving-mass": moving_mass}
     try:
-        return spec_from_table(st.study_tables.get("repeatability"), cycles=cycles, points=points,
+        spec = spec_from_table(st.study_tables.get("repeatability"), cycles=cycles, points=points,
                                moving_mass=_mass(moving_mass, "--moving-mass"))
+        check_track_size(spec, len(st.blocks))
+        return spec
     except StageConfigError as exc:
         option = _REPEATABILITY_OPTIONS.get(exc.key or "")
         if option is not None and given[option] is not None:

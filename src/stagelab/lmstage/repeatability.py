@@ -58,9 +58,10 @@ from stagelab.lmstage.options import Numerics, YawModel
 from stagelab.lmstage.pack import Packed, pack
 from stagelab.lmstage.params import LMStage
 from stagelab.lmstage.simulate import simulate_batch
+from stagelab.memory import check_allocation
 from stagelab.physics.profiles import Trapezoidal
 
-__all__ = ["RepeatabilitySpec", "RepeatabilityResult", "run_repeatability", "spec_from_table", "PAPER"]
+__all__ = ["RepeatabilitySpec", "RepeatabilityResult", "run_repeatability", "spec_from_table", "check_track_size", "PAPER"]
 
 #: [Cho2022] Section 4: sigma levels (tolerance / sigma) without -> with balancing weight.
 PAPER = {"tolerance_um": 1.0, "sigma_level_x": (1.62, 5.51), "sigma_level_y": (3.68, 3.21)}
@@ -134,6 +135,37 @@ class RepeatabilitySpec:
         """Point positions ``(points, 2)`` relative to the first point [m]."""
         i = np.arange(self.points)
         return np.stack([(i % self.columns) * self.pitch, (i // self.columns) * self.pitch], axis=1)
+
+
+#: Memory a move of the track holds at once, beyond its blocks' friction draws: random effects, the batch
+#: kernel's input row and its results [bytes / 8].
+_WORDS_PER_MOVE = 64
+
+
+def check_track_size(spec: RepeatabilitySpec, n_blocks: int) -> float:
+    """Refuse a track of more moves (points x cycles) than the memory can hold, before any work.
+
+    Parameters
+    ----------
+    spec : RepeatabilitySpec
+        The test.
+    n_blocks : int
+        Guide blocks of the stage (one friction draw per block and move).
+
+    Returns
+    -------
+    float
+        The estimate [bytes].
+
+    Raises
+    ------
+    StageConfigError
+        Keyed to ``repeatability.points`` or ``repeatability.cycles``, whichever is the further above its default.
+    """
+    key = "repeatability.points" if spec.points / 15 >= spec.cycles / 25 else "repeatability.cycles"
+    return check_allocation(spec.points * spec.cycles, 8 * (n_blocks + _WORDS_PER_MOVE),
+                            f"the repeatability test ({spec.points:,} points x {spec.cycles:,} cycles)", key,
+                            noun="moves")
 
 
 def spec_from_table(table: Mapping[str, Any] | None, **overrides: Any) -> RepeatabilitySpec:
@@ -350,6 +382,7 @@ def run_repeatability(
     """
     model, numerics = YawModel.coerce(model), Numerics.coerce(numerics)
     spec = spec or RepeatabilitySpec()
+    check_track_size(spec, len(stage.blocks))
     rng = np.random.default_rng(seed)
     ib = balancing_index(stage, balancing_name)
     m_b = stage.platform.point_masses[ib].mass if ib is not None else 0.0

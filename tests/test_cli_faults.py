@@ -211,3 +211,16 @@ def test_a_fifo_given_as_an_input_file_is_refused_instead_of_waiting(args, name,
     os.mkfifo(fifo)
     line = _line(runner.invoke(app, [*args, str(fifo)]))
     assert "is not a regular file (a FIFO, device or socket); expected a" in line
+
+
+@pytest.mark.parametrize("args, words", [
+    (["yaw", "loop.toml"], "stage: stage file 'loop.toml' is a symbolic link in a loop"),
+    (["yaw", "dangling.toml"], "stage: stage file 'dangling.toml' is a symbolic link to 'nowhere.toml', which does not"),
+    (["dualstage", "loop", "pechgraber2025", "--controller", "loop.toml"],
+     "--controller: controller file 'loop.toml' is a symbolic link in a loop"),
+])
+def test_a_broken_symbolic_link_given_as_a_file_says_what_it_is(args, words, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    os.symlink("loop.toml", "loop.toml")
+    os.symlink("nowhere.toml", "dangling.toml")
+    assert words in _line(runner.invoke(app, args))

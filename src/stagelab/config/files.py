@@ -10,16 +10,41 @@
 
 from __future__ import annotations
 
+import errno
+import os
 import tomllib
 from pathlib import Path
 from typing import Any
 
 from stagelab.errors import StageConfigError
 
-__all__ = ["read_text_file", "read_toml", "open_netcdf"]
+__all__ = ["read_text_file", "read_toml", "open_netcdf", "missing_file"]
 
 #: Byte-order marks of the text files stagelab reads, and their encodings.
 _BOMS = ((b"\xef\xbb\xbf", "utf-8"), (b"\xff\xfe", "utf-16"), (b"\xfe\xff", "utf-16"))
+
+
+def missing_file(path: str | Path, what: str) -> str:
+    """Why a named file cannot be opened: ``"<what> 'p' does not exist"``, or the broken symbolic link it is.
+
+    Parameters
+    ----------
+    path : str or Path
+        The path given.
+    what : str
+        What the file is, for the message (``"stage file"``).
+    """
+    path = Path(path)
+    if path.is_symlink():
+        try:
+            path.resolve(strict=True)
+        except RuntimeError:  # Python 3.11-3.12 report a loop so
+            return f"{what} {str(path)!r} is a symbolic link in a loop (it leads back to itself); expected a file"
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                return f"{what} {str(path)!r} is a symbolic link in a loop (it leads back to itself); expected a file"
+            return f"{what} {str(path)!r} is a symbolic link to {os.readlink(path)!r}, which does not exist"
+    return f"{what} {str(path)!r} does not exist"
 
 
 def _check_regular(path: Path, what: str) -> None:
@@ -51,7 +76,7 @@ def read_text_file(path: str | Path, what: str = "file") -> str:
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
-        raise StageConfigError(f"cannot read {what} {str(path)!r}: it does not exist") from None
+        raise StageConfigError(missing_file(path, what)) from None
     except OSError as exc:
         raise StageConfigError(f"cannot read {what} {str(path)!r}: {exc.strerror or exc}") from None
     encoding = "utf-8"
@@ -122,7 +147,7 @@ def open_netcdf(path: str | Path, what: str = "netCDF file", **kwargs: Any):
     try:
         return xr.open_dataset(path, engine="h5netcdf", **kwargs)
     except FileNotFoundError:
-        raise StageConfigError(f"{what} {str(path)!r} does not exist") from None
+        raise StageConfigError(missing_file(path, what)) from None
     except (OSError, ValueError) as exc:
         text = str(exc)
         reason = next((why for phrase, why in _NETCDF_PROBLEMS if phrase in text), text)

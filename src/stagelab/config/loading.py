@@ -15,7 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from stagelab.config.files import read_text_file, read_toml
+from stagelab.config.files import missing_file, read_text_file, read_toml
 from stagelab.config.reader import Reader
 from stagelab.errors import StageConfigError
 
@@ -63,7 +63,7 @@ def _resolve(stage: str | Path) -> Path:
         if path.is_dir():
             raise StageConfigError(f"{str(path)!r} is a directory; expected a stage file (.toml)", "stage")
         if not path.exists():
-            raise StageConfigError(f"stage file {str(path)!r} does not exist", "stage")
+            raise StageConfigError(missing_file(path, "stage file"), "stage")
         return path
     names = ", ".join(bundled) or "(none)"
     raise StageConfigError(f"unknown stage {text!r}; bundled: {names}; or give the path of a .toml file", "stage")

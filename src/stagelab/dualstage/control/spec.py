@@ -52,6 +52,7 @@ from typing import Mapping
 import numpy as np
 
 from stagelab.config import Reader, StageDocument, bundled_stages, load_stage
+from stagelab.config.files import missing_file
 from stagelab.config.toml_writer import dumps, quantity, tagged
 from stagelab.control import PID, Controller, Notch
 from stagelab.dualstage.control.modal import MODE_NAMES, ModalDecoupling, modal_decoupling
@@ -362,7 +363,7 @@ def read_controller(source: "str | Path | StageDocument") -> ControllerSpec:
     if path.is_dir():
         raise StageConfigError(f"{str(path)!r} is a directory; expected a controller file (.toml)", "controller")
     if not path.is_file():
-        raise StageConfigError(f"controller file {str(path)!r} does not exist", "controller")
+        raise StageConfigError(missing_file(path, "controller file"), "controller")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:

@@ -152,15 +152,8 @@ def check_track_size(spec: RepeatabilitySpec, n_blocks: int) -> float:
     n_blocks : int
         Guide blocks of the stage (one friction draw per block and move).
 
-    Returns
-    -------
-    float
-        The estimate [bytes].
-
-    Raises
-    ------
-    StageConfigError
-        Keyed to ``repeatability.points`` or ``repeatability.cycles``, whichever is the further above its default.
+    Returns the estimate [bytes]; raises :class:`~stagelab.errors.StageConfigError` keyed to
+    ``repeatability.points`` or ``repeatability.cycles``, whichever is the further above its default.
     """
     key = "repeatability.points" if spec.points / 15 >= spec.cycles / 25 else "repeatability.cycles"
     return check_allocation(spec.points * spec.cycles, 8 * (n_blocks + _WORDS_PER_MOVE),

@@ -1,10 +1,12 @@
 """stagelab.fileio: atomic writes leave either the old file or the new one."""
 
+import errno
 import os
 import stat
 
 import pytest
 
+from stagelab.errors import StageConfigError
 from stagelab.fileio import atomic_save_figure, atomic_write, atomic_write_bytes, atomic_write_text
 
 
@@ -51,3 +53,21 @@ def test_save_figure_png(tmp_path):
     path = atomic_save_figure(fig, tmp_path / "f.png", dpi=50)
     plt.close(fig)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("existing", [True, False])
+def test_a_write_failing_part_way_keeps_the_old_file_and_names_the_target(tmp_path, existing):
+    target = tmp_path / "out.json"
+    if existing:
+        target.write_text("old")
+
+    def fill_the_disk(tmp):
+        with open(tmp, "w") as fh:
+            fh.write("half")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    with pytest.raises(StageConfigError, match=r"cannot write '.*out\.json': No space left on device; ") as exc:
+        atomic_write(target, fill_the_disk)
+    assert ("the file as it was is kept" if existing else "nothing was written") in str(exc.value)
+    assert (target.read_text() == "old") if existing else not target.exists()
+    assert [p.name for p in tmp_path.iterdir()] == (["out.json"] if existing else [])

@@ -53,9 +53,12 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None], suffix: 
         write(tmp)
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError):  # a full disk, a quota, an I/O error: say which file, and that none changed
+            kept = "the file as it was is kept" if path.exists() else "nothing was written"
+            raise StageConfigError(f"cannot write {str(path)!r}: {exc.strerror or exc}; {kept}") from None
         raise
     return path
 

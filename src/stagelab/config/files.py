@@ -76,7 +76,8 @@ def read_text_file(path: str | Path, what: str = "file") -> str:
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
-        raise StageConfigError(missing_file(path, what)) from None
+        text = missing_file(path, what) if path.is_symlink() else f"cannot read {what} {str(path)!r}: it does not exist"
+        raise StageConfigError(text) from None
     except OSError as exc:
         raise StageConfigError(f"cannot read {what} {str(path)!r}: {exc.strerror or exc}") from None
     encoding = "utf-8"

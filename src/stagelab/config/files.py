@@ -38,10 +38,8 @@ def missing_file(path: str | Path, what: str) -> str:
     if path.is_symlink():
         try:
             path.resolve(strict=True)
-        except RuntimeError:  # Python 3.11-3.12 report a loop so
-            return f"{what} {str(path)!r} is a symbolic link in a loop (it leads back to itself); expected a file"
-        except OSError as exc:
-            if exc.errno == errno.ELOOP:
+        except (RuntimeError, OSError) as exc:  # Python 3.11-3.12 report a loop as RuntimeError, later as ELOOP
+            if isinstance(exc, RuntimeError) or exc.errno == errno.ELOOP:
                 return f"{what} {str(path)!r} is a symbolic link in a loop (it leads back to itself); expected a file"
             return f"{what} {str(path)!r} is a symbolic link to {os.readlink(path)!r}, which does not exist"
     return f"{what} {str(path)!r} does not exist"

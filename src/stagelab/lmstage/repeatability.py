@@ -61,7 +61,8 @@ from stagelab.lmstage.simulate import simulate_batch
 from stagelab.memory import check_allocation
 from stagelab.physics.profiles import Trapezoidal
 
-__all__ = ["RepeatabilitySpec", "RepeatabilityResult", "run_repeatability", "spec_from_table", "check_track_size", "PAPER"]
+__all__ = ["RepeatabilitySpec", "RepeatabilityResult", "run_repeatability", "spec_from_table", "check_track_size",
+           "PAPER"]
 
 #: [Cho2022] Section 4: sigma levels (tolerance / sigma) without -> with balancing weight.
 PAPER = {"tolerance_um": 1.0, "sigma_level_x": (1.62, 5.51), "sigma_level_y": (3.68, 3.21)}
@@ -155,7 +156,8 @@ def check_track_size(spec: RepeatabilitySpec, n_blocks: int) -> float:
     Returns the estimate [bytes]; raises :class:`~stagelab.errors.StageConfigError` keyed to
     ``repeatability.points`` or ``repeatability.cycles``, whichever is the further above its default.
     """
-    key = "repeatability.points" if spec.points / 15 >= spec.cycles / 25 else "repeatability.cycles"
+    further = spec.points / RepeatabilitySpec.points >= spec.cycles / RepeatabilitySpec.cycles
+    key = "repeatability.points" if further else "repeatability.cycles"
     return check_allocation(spec.points * spec.cycles, 8 * (n_blocks + _WORDS_PER_MOVE),
                             f"the repeatability test ({spec.points:,} points x {spec.cycles:,} cycles)", key,
                             noun="moves")

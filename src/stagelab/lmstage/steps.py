@@ -44,6 +44,8 @@ __all__ = [
 #: Largest default steps [s]: RK4, and the exact discretisation (friction held over a step).
 RK4_DT_MAX = 2.5e-5
 EXACT_DT_MAX = 1.25e-4
+#: The step rule of each integrator: (largest ``omega dt``, largest step [s]).
+_STEP_RULE = {"rk4": (0.1, RK4_DT_MAX), "exact": (0.5, EXACT_DT_MAX)}
 #: ``omega dt`` of the RK4 sub-steps that resolve the stiction at rest (as the RK4 step, :func:`stable_dt`).
 STICTION_OMEGA_DT = 0.1
 #: Regularisation velocity standing in for "no stiction" in :func:`row_omegas` [m/s].
@@ -72,9 +74,13 @@ def omega_max(inputs: Packed) -> float:
     with the travel), at cruise velocity (friction sliding) and at rest
     (regularised stiction), then the eigenvalues of all of them at once.
     """
-    jac = _jacobians(inputs)
-    lam = np.abs(np.linalg.eigvals(jac))
-    return float(max(np.max(lam), 1.0))
+    return float(np.max(_row_omega_max(inputs)))
+
+
+def _row_omega_max(inputs: Packed) -> np.ndarray:
+    """:func:`omega_max` of each row alone [rad/s], shape (n,)."""
+    lam = np.abs(np.linalg.eigvals(_jacobians(inputs))).reshape(inputs.n, -1)
+    return np.maximum(lam.max(axis=1), 1.0)
 
 
 def row_omegas(inputs: Packed) -> tuple[np.ndarray, np.ndarray]:
@@ -214,12 +220,12 @@ def resolve_method(inputs: Packed, method: str) -> str:
 def step_for(inputs: Packed, method: str, omega: float, omega_moving: float | None = None) -> float:
     """The default step of a resolved ``method`` given the batch's fastest modes [s] (:func:`default_step`)."""
     t_acc = float(inputs.column("tacc")[0])
-    if method == "rk4":
-        # the step resolves the moving stage; the stiction at rest is resolved by sub-steps (stiction_substeps)
-        return stable_dt(inputs, t_acc, omega=omega if omega_moving is None else omega_moving)
-    if method == "exact":
-        return stable_dt(inputs, t_acc, omega_dt=0.5, omega=omega, dt_max=EXACT_DT_MAX)
-    return CHO2022_DT
+    if method not in _STEP_RULE:
+        return CHO2022_DT
+    omega_dt, dt_max = _STEP_RULE[method]
+    if method == "rk4" and omega_moving is not None:
+        omega = omega_moving  # the step resolves the moving stage; the stiction at rest by sub-steps (stiction_substeps)
+    return stable_dt(inputs, t_acc, omega_dt=omega_dt, omega=omega, dt_max=dt_max)
 
 
 def default_steps(inputs: Packed, method: str = "auto") -> np.ndarray:
@@ -234,14 +240,12 @@ def default_steps(inputs: Packed, method: str = "auto") -> np.ndarray:
     else:
         per_row = np.full(inputs.n, resolve_method(inputs, method))
     steps = np.full(inputs.n, CHO2022_DT)
-    rk4, exact = per_row == "rk4", per_row == "exact"
-    if np.any(rk4):
-        part = inputs.take(rk4)
-        steps[rk4] = _row_ladder(part, row_omegas(part)[1], 0.1, RK4_DT_MAX)
-    if np.any(exact):
-        part = inputs.take(exact)
-        lam = np.abs(np.linalg.eigvals(_jacobians(part))).reshape(part.n, -1)
-        steps[exact] = _row_ladder(part, np.maximum(lam.max(axis=1), 1.0), 0.5, EXACT_DT_MAX)
+    for name, (omega_dt, dt_max) in _STEP_RULE.items():
+        rows = per_row == name
+        if np.any(rows):
+            part = inputs.take(rows)
+            omega = row_omegas(part)[1] if name == "rk4" else _row_omega_max(part)
+            steps[rows] = _row_ladder(part, omega, omega_dt, dt_max)
     return steps
 
 

@@ -456,11 +456,16 @@ def _modulus_minima(resp, x, L):
     return [float(v) for v in xs], [float(v) for v in vs], d
 
 
+def _data_f(resp, f) -> np.ndarray:
+    """The data's frequencies inside the analysed range ``f[0] .. f[-1]`` [Hz]."""
+    return resp.data_f[(resp.data_f >= f[0]) & (resp.data_f <= f[-1])]
+
+
 def _per_sample_minimum(resp, f, xm, vm):
     """Data: one minimum of ``|1 + L|`` per local minimum of the samples, the interpolant's lowest between its
     neighbouring samples (python-control's list, each found where the interpolant has it)."""
     from scipy import signal  # scipy.signal takes ~1.5 s to import: loaded when used
-    fd = resp.data_f[(resp.data_f >= f[0]) & (resp.data_f <= f[-1])]
+    fd = _data_f(resp, f)
     d = np.abs(1.0 + resp(fd))
     idx, _ = signal.find_peaks(-d, prominence=_PROMINENCE * (1.0 + float(d.min(initial=0.0))))
     xm, vm, xd = np.asarray(xm, float), np.asarray(vm, float), np.log(fd)
@@ -594,7 +599,7 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
         source=resp.kind,
         interpolation=resp.interpolation,
         f_range_hz=(float(f[0]), float(f[-1])),
-        n_points=int(f.size) if resp.kind != "data" else int(np.sum((resp.data_f >= f[0]) & (resp.data_f <= f[-1]))),
+        n_points=int(f.size) if resp.kind != "data" else int(_data_f(resp, f).size),
         edge_hits=tuple(edges),
         notes=notes,
     )
@@ -603,13 +608,11 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
 def _interval_notes(gain_intervals, axis_intervals) -> tuple:
     """Notes on stretches where the loop lies on |L| = 1 or on the negative real axis."""
     out = []
-    for what, intervals in (("|L| = 1 (one gain crossover, its smallest phase margin)", gain_intervals),
-                            ("the negative real axis (one phase crossover, its gain margin closest to 0 dB)",
-                             axis_intervals)):
-        out += [f"the loop lies on {what} over {lo:.6g} .. {hi:.6g} Hz (within {_FLAT:g}); every gain in the range "
-                "of |L| there puts a closed-loop pole on the stability boundary" if "axis" in what else
-                f"the loop lies on {what} over {lo:.6g} .. {hi:.6g} Hz (within {_FLAT:g})"
-                for lo, hi in intervals]
+    for what, after, intervals in (
+            ("|L| = 1 (one gain crossover, its smallest phase margin)", "", gain_intervals),
+            ("the negative real axis (one phase crossover, its gain margin closest to 0 dB)",
+             "; every gain in the range of |L| there puts a closed-loop pole on the stability boundary", axis_intervals)):
+        out += [f"the loop lies on {what} over {lo:.6g} .. {hi:.6g} Hz (within {_FLAT:g}){after}" for lo, hi in intervals]
     return tuple(out)
 
 

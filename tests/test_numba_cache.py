@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import json
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -43,3 +47,23 @@ def test_compile_notice_is_one_line_for_the_first_stagelab_compile_only(capsys):
     notice.on_start(event("stagelab.fake_kernels"))
     notice.on_start(event("stagelab.fake_kernels"))
     assert capsys.readouterr().err == nc.NOTICE.format(seconds=12.0) + "\n"
+
+
+_CALL_SOS_STEP = """
+import json, sys
+import numpy as np
+from stagelab.control.sos import sos_step
+y = sos_step(np.array([[0.5, 0.25, 0.125, 1.0, -0.5, 0.25]]), np.zeros((1, 2)), 2.0)
+print(json.dumps({"y": y, "compiled": sos_step.stats.cache_misses[next(iter(sos_step.overloads))] > 0,
+                  "registries": "numba.np.linalg" in sys.modules}))
+"""
+
+
+def test_a_cached_kernel_loads_without_numbas_registry_refresh_and_computes_the_same(tmp_path):
+    env = dict(os.environ, STAGELAB_CACHE_DIR=str(tmp_path))
+    env.pop("NUMBA_CACHE_DIR", None)
+    runs = [json.loads(subprocess.run([sys.executable, "-c", _CALL_SOS_STEP], env=env, capture_output=True, text=True,
+                                      check=True).stdout.splitlines()[-1]) for _ in range(2)]
+    assert runs[0]["compiled"] and runs[0]["registries"]  # a compile loads numba's registries as it always does
+    assert not runs[1]["compiled"] and not runs[1]["registries"]  # the cached kernel: loaded, nothing refreshed
+    assert runs[1]["y"] == runs[0]["y"] == 1.0

@@ -17,6 +17,12 @@ disk. Importing this module (every kernel module does, before its first
   from the cache), one line goes to stderr, once per process:
   ``stagelab: compiling kernels, first run only (~N s)``, N from
   :func:`compile_estimate` of the module being compiled.
+* **Loading.** numba refreshes its typing and target registries before it
+  loads a cached function (importing every numba extension, numba's
+  ``numpy.linalg`` support and with it scipy.linalg: about 0.4 s of CPU);
+  a cached stagelab kernel needs none of them to run, only numba's runtime,
+  so its cache is loaded without the refresh. A compile refreshes them as
+  before (numba's compiler does so itself).
 * :func:`drop_stale_cache` deletes cached files of a module whose
   compiled-in dependencies changed (for caches in numba's own locations).
 """
@@ -32,6 +38,7 @@ from pathlib import Path
 from typing import Sequence
 
 from numba.core import caching, event
+from numba.core.runtime import rtsys
 
 __all__ = ["drop_stale_cache", "cache_root", "cache_dir", "compile_estimate", "NOTICE"]
 
@@ -129,12 +136,25 @@ class _CompileNotice(event.Listener):
         pass
 
 
+_numba_load_overload = caching.Cache.load_overload
+
+
+def _load_overload(self, sig, target_context):
+    """``Cache.load_overload`` without the registry refresh for stagelab's kernels (module docstring)."""
+    if not isinstance(self._impl.locator, _StagelabLocator):
+        return _numba_load_overload(self, sig, target_context)
+    rtsys.initialize(target_context)  # the runtime (NRT) a loaded kernel calls into; all the refresh must do
+    with self._guard_against_spurious_io_errors():
+        return self._load_overload(sig, target_context)
+
+
 def _install() -> None:
     """Put :class:`_StagelabLocator` first in numba's locators and listen for compiles (once per process)."""
     impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # renamed in numba 0.61
     if _StagelabLocator not in impl._locator_classes:
         impl._locator_classes.insert(0, _StagelabLocator)
         event.register("numba:compile", _CompileNotice())
+        caching.Cache.load_overload = _load_overload
 
 
 _install()

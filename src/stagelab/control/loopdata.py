@@ -36,7 +36,6 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-import scipy.linalg
 
 from stagelab.errors import StageConfigError
 from stagelab.linear.frd import FRD
@@ -385,6 +384,8 @@ def _lti_matrices(obj, name):
                                "expected a proper system", key=name) from None
     A, B, C, D = (np.asarray(m, dtype=float) for m in (sys_ss.A, sys_ss.B, sys_ss.C, sys_ss.D))
     if A.size:  # diagonal similarity balancing: a companion-form realisation loses up to 1e-6 of its response
+        import scipy.linalg  # scipy.linalg takes ~0.4 s to import: loaded when a system is realised
+
         _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
         A, B, C = A * scale[None, :] / scale[:, None], B / scale[:, None], C * scale[None, :]
     return A, B, C, D, dt
@@ -404,6 +405,8 @@ def _lti_zeros(A, B, C, D) -> np.ndarray:
     M = np.block([[A, B], [C, D]])
     N = np.zeros_like(M)
     N[:n, :n] = np.eye(n)
+    import scipy.linalg  # scipy.linalg takes ~0.4 s to import: loaded when zeros are computed
+
     with np.errstate(all="ignore"):
         z = scipy.linalg.eigvals(M, N)
     return z[np.isfinite(z) & (np.abs(z) < 1e12)]

@@ -22,7 +22,6 @@ import math
 from typing import Sequence
 
 import numpy as np
-from scipy import linalg
 
 from stagelab.errors import StageConfigError
 
@@ -69,7 +68,9 @@ def zoh(A, B, dt: float) -> tuple[np.ndarray, np.ndarray]:
     blk[..., :n, :n] = A
     blk[..., :n, n:] = B
     if blk.ndim == 2:
-        E = linalg.expm(blk * dt)
+        from scipy.linalg import expm  # scipy.linalg takes ~0.4 s to import: loaded when a system is discretised
+
+        E = expm(blk * dt)
         return E[:n, :n], E[:n, n:]
     from stagelab.linear._expm import expm_batch  # numba: compiled only when a stack is discretised
 
@@ -107,10 +108,12 @@ def zoh_sensitivities(
     E[:n, :n] = A
     E[n : 2 * n, n : 2 * n] = A
     E[:n, 2 * n :] = B
+    from scipy.linalg import expm  # scipy.linalg takes ~0.4 s to import: loaded when a system is discretised
+
     for j in range(P):
         E[n : 2 * n, :n] = dA[j]
         E[n : 2 * n, 2 * n :] = dB[j]
-        F = linalg.expm(E * dt)
+        F = expm(E * dt)
         dAd[j] = F[n : 2 * n, :n]
         dBd[j] = F[n : 2 * n, 2 * n :]
     Ad = F[:n, :n]

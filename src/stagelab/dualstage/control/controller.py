@@ -32,7 +32,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from stagelab.control import Controller, DiscreteController, loop_margins, to_control, tune, tune_worst_case
 from stagelab.control.export import controller_document
@@ -348,6 +347,18 @@ def _ss_of(sys):
     return np.asarray(sys.A), np.asarray(sys.B), np.asarray(sys.C), np.asarray(sys.D)
 
 
+def _block_diag(blocks) -> np.ndarray:
+    """The matrices ``blocks`` (each at least 2-D, as ``scipy.linalg.block_diag`` reads them) on a block diagonal."""
+    blocks = [np.atleast_2d(np.asarray(b)) for b in blocks]
+    out = np.zeros((sum(b.shape[0] for b in blocks), sum(b.shape[1] for b in blocks)),
+                   dtype=np.result_type(*blocks) if blocks else float)
+    r = c = 0
+    for b in blocks:
+        out[r:r + b.shape[0], c:c + b.shape[1]] = b
+        r, c = r + b.shape[0], c + b.shape[1]
+    return out
+
+
 def closed_loop_poles(A, B, C, controllers) -> np.ndarray:
     """Poles of the plant ``(A, B, C)`` in negative feedback with block-diagonal controllers.
 
@@ -359,7 +370,7 @@ def closed_loop_poles(A, B, C, controllers) -> np.ndarray:
         One SISO state space per channel (same time domain as the plant); gains so large that the closed loop
         is not finite are refused (key ``loop``).
     """
-    Ac, Bc, Cc, Dc = (scipy.linalg.block_diag(*[m[k] for m in controllers]) for k in range(4))
+    Ac, Bc, Cc, Dc = (_block_diag([m[k] for m in controllers]) for k in range(4))
     Acl = np.block([[A - B @ Dc @ C, B @ Cc], [-Bc @ C, Ac]])  # u = -(Cc xc + Dc y), xc' = Ac xc - Bc y
     if not np.isfinite(Acl).all():
         raise StageConfigError("expected controller gains giving a finite closed loop, received gains whose "

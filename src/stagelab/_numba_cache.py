@@ -70,13 +70,18 @@ def _source_digest() -> str:
     return h.hexdigest()[:16]
 
 
+@lru_cache(maxsize=1)
+def _version() -> str:
+    """The installed stagelab version (read once: each lookup scans every distribution on the path)."""
+    try:
+        return metadata.version("stagelab")
+    except metadata.PackageNotFoundError:  # a source tree: the digest alone tells the sources apart
+        return "src"
+
+
 def cache_dir() -> Path:
     """This version's and this source's kernel cache directory (``ROOT/stagelab-VERSION-DIGEST``)."""
-    try:
-        version = metadata.version("stagelab")
-    except metadata.PackageNotFoundError:  # a source tree: the digest alone tells the sources apart
-        version = "src"
-    return cache_root() / f"stagelab-{version}-{_source_digest()}"
+    return cache_root() / f"stagelab-{_version()}-{_source_digest()}"
 
 
 class _StagelabLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):

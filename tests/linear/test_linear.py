@@ -83,3 +83,22 @@ def test_frd_siso_layouts_and_errors(tmp_path):
         read_frd_csv(q, min_points=30)
     with pytest.raises(StageConfigError, match="single-channel"):
         _ = FRD(f, np.ones((20, 2, 1))).siso
+
+
+def test_modes_are_stored_and_read_back_bit_for_bit_without_solving_again(monkeypatch, tmp_path):
+    monkeypatch.setenv("STAGELAB_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    Ms = np.array([[2.0, 0.3], [0.3, 1.0]])
+    Ks = np.array([[50.0, -4.0], [-4.0, 30.0]])
+    lam, U = undamped_modes(Ms, Ks)
+    lam0, U0 = linalg.eigh(Ks, Ms)
+    assert np.array_equal(lam, lam0) and np.array_equal(U, U0)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("solved again")
+
+    monkeypatch.setattr(linalg, "eigh", refuse)
+    lam1, U1 = undamped_modes(Ms, Ks)
+    assert np.array_equal(lam1, lam) and np.array_equal(U1, U)
+    with pytest.raises(AssertionError, match="solved again"):
+        undamped_modes(Ms, 2.0 * Ks)

@@ -5,12 +5,22 @@ The undamped modes solve the generalised symmetric eigenvalue problem
 normalised (``U^T M U = I``, ``U^T K U = diag(lambda)``). The damping is not
 diagonalised in general: ``D' = U^T D U`` (Eq. (27)) keeps the modal coupling
 off its diagonal, and the modal damping ratios are ``D'_ii / (2 omega_i)``.
+
+:func:`undamped_modes` keeps each solution it computes (scipy's ``eigh``)
+beside the compiled kernels (``stagelab._numba_cache.cache_dir()/modes``),
+keyed by the bytes of M and K, so a command that decouples the same stage
+again reads the same numbers back without importing scipy.linalg (~0.3 s).
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
+from pathlib import Path
+
 import numpy as np
-import scipy.linalg
+
+from stagelab.fileio import atomic_write_bytes
 
 __all__ = ["undamped_modes", "undamped_eigenvalues", "natural_frequencies", "modal_damping"]
 
@@ -37,13 +47,47 @@ def undamped_modes(M: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray
     numpy.linalg.LinAlgError
         If M is not positive definite.
     """
+    M = np.ascontiguousarray(M, dtype=float)
+    K = np.ascontiguousarray(K, dtype=float)
+    stored = _stored_modes(M, K)
+    try:
+        lam_U = np.load(stored) if stored is not None and stored.is_file() else None
+    except (OSError, ValueError):  # unreadable or cut short: solve again
+        lam_U = None
+    if lam_U is not None and lam_U.shape == (M.shape[0] + 1, M.shape[0]):
+        return lam_U[0], lam_U[1:]
+    import scipy.linalg  # scipy.linalg takes ~0.3 s to import: loaded when a new problem is solved
+
     lam, U = scipy.linalg.eigh(K, M)
     order = np.argsort(lam)
-    return lam[order], U[:, order]
+    lam, U = lam[order], U[:, order]
+    if stored is not None:
+        buf = io.BytesIO()
+        np.save(buf, np.vstack([lam, U]))
+        try:
+            atomic_write_bytes(stored, buf.getvalue())
+        except OSError:  # a read-only cache: solve each time
+            pass
+    return lam, U
+
+
+def _stored_modes(M: np.ndarray, K: np.ndarray) -> Path | None:
+    """Where :func:`undamped_modes` keeps the solution for (M, K); None without a usable cache directory."""
+    from stagelab._numba_cache import cache_dir  # imports numba: the kernels' cache location, read when modes are solved
+
+    key = hashlib.sha256(b"%r\0%r\0" % (M.shape, K.shape) + M.tobytes() + K.tobytes()).hexdigest()[:32]
+    folder = cache_dir() / "modes"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return folder / f"{key}.npy"
 
 
 def undamped_eigenvalues(M: np.ndarray, K: np.ndarray) -> np.ndarray:
     """Eigenvalues ``omega^2`` [1/s^2] of ``K u = lambda M u`` only, ascending (no shapes computed)."""
+    import scipy.linalg  # scipy.linalg takes ~0.3 s to import: loaded when eigenvalues are solved
+
     return np.sort(scipy.linalg.eigh(K, M, eigvals_only=True))
 
 

@@ -187,7 +187,10 @@ def test_a_pasted_blob_is_cut_in_the_message_and_the_key_stays_in_front():
 @pytest.mark.parametrize("args,expected", [
     (["sweep", "cho2022-no4", "--grid", "cm=0,0.5", "--out", "s.nc", "--fo", "nan"], "--fo: expected a finite number, got 'nan'"),
     (["sweep", "cho2022-no4", "--grid", "cm=0,0.5", "--out", "s.nc", "--cs", "-1"], "--cs: expected a centre of stiffness"),
-    (["sweep", "cho2022-no4", "--grid", "cm=0,0.5", "--out", "s.nc", "--random", "2", "--seed", "-1"], "--seed: "),
+    (["sweep", "cho2022-no4", "--grid", "cm=0,0.5", "--out", "s.nc", "--random", "2", "--seed", "-1"],
+     "--seed: expected an integer >= 0, got '-1'"),
+    (["dualstage", "identify", "r.csv", "--seed", "-1"], "--seed: expected an integer >= 0, got '-1'"),
+    (["dualstage", "robustness", "--uncertainty", "m_p=10%", "--seed=-3"], "--seed: expected an integer >= 0, got '-3'"),
     (["repeatability", "cho2022-no4", "--cycles", "0"], "--cycles: expected a positive integer, got 0"),
     (["repeatability", "cho2022-no4", "--moving-mass", "1e300"], "--moving-mass: expected a mass of magnitude at most 1e6 kg"),
     (["yaw", "cho2022-no4", "--set", "abc"], "--set: override 'abc' is not of the form dotted.key=VALUE"),

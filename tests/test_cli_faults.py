@@ -4,6 +4,7 @@ Each ends in one ``error:`` line naming the key or option (or, for a closed
 pipe, quietly), with its exit code, and leaves every existing file as it was.
 """
 
+import errno
 import os
 import signal
 import subprocess
@@ -14,11 +15,12 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from stagelab import dualstage, lmstage
+from stagelab import dualstage, fileio, lmstage
 from stagelab.cli import app
 from stagelab.config import load_stage
 from stagelab.dualstage.control.spec import read_controller
 from stagelab.errors import StageConfigError
+from stagelab.sweep import store
 
 runner = CliRunner()
 USER = Path(__file__).resolve().parent / "data" / "user-1x2m-430kg.toml"
@@ -173,6 +175,12 @@ def test_a_stopped_sweep_keeps_its_finished_chunks_and_says_how_to_go_on(sig, co
 @pytest.mark.parametrize("args, words", [
     (["yaw", "cho2022-no4", "--fo", "0.5", "--fo=0.8"], "--fo: given 2 times ('0.5', '0.8'); give it once"),
     (["sweep", "cho2022-no4", "--grid", "fo=0.5,0.8", "--out", "a.nc", "--out", "b.nc"], "--out: given 2 times"),
+    (["dualstage", "simulate", "--static", "1s", "--no-progress", "--no-progress"],
+     "--progress: given 2 times ('--no-progress', '--no-progress'); give --progress or --no-progress once"),
+    (["sweep", "cho2022-no4", "--grid", "fo=0.5,0.8", "--out", "a.nc", "--progress", "--no-progress"],
+     "--progress: given 2 times ('--progress', '--no-progress'); give --progress or --no-progress once"),
+    (["sweep", "cho2022-no4", "--grid", "fo=0.5,0.8", "--out", "a.nc", "--quiet", "-q"],
+     "--quiet: given 2 times ('--quiet', '-q'); give it once"),
     (["yaw", "cho2022-no4", "--set", "friction.mu=0.1", "--set", "friction.mu = 0.2"],
      "--set: friction.mu is set twice ('friction.mu=0.1', 'friction.mu = 0.2'); set it once"),
 ])
@@ -224,3 +232,47 @@ def test_a_broken_symbolic_link_given_as_a_file_says_what_it_is(args, words, tmp
     os.symlink("loop.toml", "loop.toml")
     os.symlink("nowhere.toml", "dangling.toml")
     assert words in _line(runner.invoke(app, args))
+
+
+def _disk_full(monkeypatch, name: str, after: int = 0) -> None:
+    """The sweep's writes of files named ``name*`` fail half-way with ENOSPC once ``after`` of them succeeded."""
+    done = []
+
+    def full(path, write, suffix=".tmp"):
+        def half(tmp):
+            write(tmp)
+            with open(tmp, "r+b") as fh:
+                fh.truncate(os.path.getsize(tmp) // 2)
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+        if Path(path).name.startswith(name) and len(done) >= after:
+            return fileio.atomic_write(path, half, suffix)
+        done.append(path) if Path(path).name.startswith(name) else None
+        return fileio.atomic_write(path, write, suffix)
+
+    monkeypatch.setattr(store, "atomic_write", full)
+    monkeypatch.setattr(store, "atomic_write_bytes", lambda path, data: full(path, lambda tmp: Path(tmp).write_bytes(data)))
+
+
+SWEEP = ["sweep", "cho2022-no4", "--grid", "fo=0.1:0.8:0.1", "--out", "s.nc", "--no-progress", "--chunk-size", "2",
+         "--numerics", "cho2022"]
+
+
+@pytest.mark.parametrize("name, after, failed, done", [("chunk_", 2, "s.nc.parts/chunk_000002.npz", 2),
+                                                      ("s.nc", 0, "s.nc", 4)])
+def test_a_sweep_that_fills_the_disk_keeps_its_finished_chunks_and_resumes(name, after, failed, done, tmp_path,
+                                                                            monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with monkeypatch.context() as m:
+        _disk_full(m, name, after)
+        line = _line(runner.invoke(app, SWEEP))
+    assert line == (f"error: cannot write {failed!r}: No space left on device; nothing was written; {done} of 4 chunks "
+                    "are finished and kept in 's.nc.parts': make room, then the same command with --resume goes on "
+                    "from them")
+    parts = tmp_path / "s.nc.parts"
+    assert sorted(p.name for p in parts.glob("chunk_*")) == [f"chunk_{i:06d}.npz" for i in range(done)]
+    assert not (tmp_path / "s.nc").exists() and not [p for p in tmp_path.rglob(".*") if ".tmp" in p.name]
+    resumed = runner.invoke(app, [*SWEEP, "--resume"])
+    assert resumed.exit_code == 0, resumed.output
+    assert f"({4 - done} computed, {done} reused)" in resumed.output
+    assert (tmp_path / "s.nc").is_file() and not parts.exists()

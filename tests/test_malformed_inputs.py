@@ -1,5 +1,7 @@
 """A corpus of malformed input files (tests/data/malformed/): each gives one clear error line and exit code 2."""
 
+import errno
+import os
 from pathlib import Path
 
 import pytest
@@ -90,3 +92,51 @@ def test_malformed_file_gives_one_error_line(name, tmp_path):
     assert len(lines) == 1 and lines[0].startswith("error: "), result.output
     assert EXPECTED[name] in lines[0], lines[0]
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+def _deny_reading(monkeypatch, path: Path) -> None:
+    """Opening ``path`` fails as it does for a file without read permission (root would read it anyway)."""
+    denied, real = path.resolve(), Path.open
+
+    def open_(self, *args, **kwargs):
+        if Path(self).resolve() == denied:
+            raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(self))
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "open", open_)
+
+
+#: file -> (command reading it, what the error line starts with after ``error: ``)
+UNREADABLE = {
+    "stage.toml": (["yaw", "stage.toml"], "cannot read stage file 'stage.toml'"),
+    "record.csv": (["dualstage", "identify", "record.csv"], "DATA: cannot read record or frequency-response file 'record.csv'"),
+    "record.nc": (["dualstage", "identify", "record.nc"], "DATA: cannot read record or frequency-response file 'record.nc'"),
+    "controller.toml": (["dualstage", "loop", "--controller", "controller.toml"],
+                        "--controller: cannot read controller file 'controller.toml'"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(UNREADABLE))
+def test_an_input_file_without_read_permission_gives_one_error_line(name, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / name).write_text("kind = 'lmstage'\n")
+    (tmp_path / name).chmod(0o644)
+    _deny_reading(monkeypatch, tmp_path / name)
+    args, start = UNREADABLE[name]
+    result = CliRunner().invoke(app, args)
+    lines = [ln for ln in result.output.splitlines() if ln.strip()]
+    assert result.exit_code == 2 and len(lines) == 1, result.output
+    assert lines[0].startswith(f"error: {start}: permission denied (mode -rw-r--r--); expected a file this user may "
+                               "read (chmod u+r, or run as its owner)"), lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]  # nothing written
+
+
+def test_a_stage_file_without_read_permission_names_its_mode(tmp_path):
+    path = tmp_path / "stage.toml"
+    path.write_text("kind = 'lmstage'\n")
+    path.chmod(0o200)
+    if os.access(path, os.R_OK):
+        pytest.skip("this user reads files without read permission (root)")
+    result = CliRunner().invoke(app, ["yaw", str(path)])
+    assert result.exit_code == 2
+    assert f"cannot read stage file {str(path)!r}: permission denied (mode --w-------)" in result.output

@@ -112,6 +112,7 @@ def _prepare(command: Any, version: Any) -> None:
         if param is not version and isinstance(getattr(param, "help", None), str):
             param.help = escape(param.help)
         _refuse_empty(param)
+        _refuse_repeated_flag(param)
         _defer_coercion(param)
     if version is not None and version not in command.params:
         command.params.append(version)
@@ -209,6 +210,26 @@ def _refuse_repeated(ctx: Any, param: Any) -> None:
         raise _errors.BadParameter(f"given {len(values)} times ({shown}); give it once", ctx=ctx, param=param)
 
 
+def _refuse_repeated_flag(param: Any) -> None:
+    """Make a flag (``--quiet``, ``--progress/--no-progress``) refuse being typed more than once, in any spelling."""
+    if not (_is_option(param) and getattr(param, "is_flag", False)) or param.is_eager or getattr(param, "count", False):
+        return
+    process = param.process_value
+    spellings = (*param.opts, *param.secondary_opts)
+
+    def process_value(ctx: Any, value: Any) -> Any:
+        if ctx.get_parameter_source(param.name) == _core.ParameterSource.COMMANDLINE:
+            words = _ARGS[:_ARGS.index("--")] if "--" in _ARGS else _ARGS
+            typed = [w for w in words if w in spellings]
+            if len(typed) > 1:
+                once = " or ".join(o for o in spellings if o.startswith("--")) if param.secondary_opts else "it"
+                raise _errors.BadParameter(f"given {len(typed)} times ({', '.join(map(repr, typed))}); give {once} once",
+                                           ctx=ctx, param=param)
+        return process(ctx, value)
+
+    param.process_value = process_value
+
+
 def _option_value(words: Sequence[str], i: int, opts: Sequence[str]) -> Optional[str]:
     """The value typed to one of ``opts`` at ``words[i]`` (``--fc 80`` or ``--fc=80``), or None."""
     word = words[i]
@@ -280,6 +301,11 @@ def _bad_value(exc: Any, args: Sequence[str]) -> str:
     for words, expected in _EXPECTED.items():
         if words in low and raw is not None:
             return f"expected {expected}, got {raw!r}"
+    bound = re.fullmatch(r"input should be (greater|less) than( or equal to)? (\S+)", low)
+    if bound and raw is not None:
+        kind = "an integer" if getattr(getattr(exc.param, "type_descriptor", None), "annotation", None) is int else "a number"
+        op = {"greater": ">", "less": "<"}[bound.group(1)] + ("=" if bound.group(2) else "")
+        return f"expected {kind} {op} {bound.group(3)}, got {raw!r}"
     message = message[:1].lower() + message[1:]
     if raw is not None and repr(raw) not in message and raw not in message:
         message += f" (got {raw!r})"

@@ -2,7 +2,8 @@
 
 - :func:`read_text_file`: UTF-8 text (stage files, CSV records, FRD data),
   with a byte-order mark accepted (UTF-8, or UTF-16 as Windows editors save);
-  a directory, a binary file or another encoding is named as such;
+  a directory, a file without read permission, a binary file or another
+  encoding is named as such;
 - :func:`read_toml`: a TOML document (the line and column of a syntax error);
 - :func:`open_netcdf`: a netCDF-4 file through xarray (empty, truncated or
   not netCDF at all, said in words rather than HDF5's).
@@ -12,13 +13,14 @@ from __future__ import annotations
 
 import errno
 import os
+import stat
 import tomllib
 from pathlib import Path
 from typing import Any
 
 from stagelab.errors import StageConfigError
 
-__all__ = ["read_text_file", "read_toml", "open_netcdf", "missing_file"]
+__all__ = ["read_text_file", "read_toml", "open_netcdf", "missing_file", "unreadable"]
 
 #: Byte-order marks of the text files stagelab reads, and their encodings.
 _BOMS = ((b"\xef\xbb\xbf", "utf-8"), (b"\xff\xfe", "utf-16"), (b"\xfe\xff", "utf-16"))
@@ -43,6 +45,36 @@ def missing_file(path: str | Path, what: str) -> str:
                 return f"{what} {str(path)!r} is a symbolic link in a loop (it leads back to itself); expected a file"
             return f"{what} {str(path)!r} is a symbolic link to {os.readlink(path)!r}, which does not exist"
     return f"{what} {str(path)!r} does not exist"
+
+
+def unreadable(path: str | Path, what: str) -> str:
+    """Why a file that exists cannot be read: the permissions it has, and what it needs.
+
+    Parameters
+    ----------
+    path : str or Path
+        The path given.
+    what : str
+        What the file is, for the message (``"stage file"``).
+    """
+    path = Path(path)
+    try:
+        mode = f" (mode {stat.filemode(path.stat().st_mode)})"
+    except OSError:
+        mode = ""
+    return (f"cannot read {what} {str(path)!r}: permission denied{mode}; expected a file this user may read "
+            f"(chmod u+r, or run as its owner)")
+
+
+def _check_readable(path: Path, what: str) -> None:
+    """Refuse a file that exists but that this user may not open for reading."""
+    try:
+        with path.open("rb"):
+            pass
+    except PermissionError:
+        raise StageConfigError(unreadable(path, what)) from None
+    except OSError:
+        pass  # missing, a directory, ...: the reader says what it is
 
 
 def _check_regular(path: Path, what: str) -> None:
@@ -76,6 +108,8 @@ def read_text_file(path: str | Path, what: str = "file") -> str:
     except FileNotFoundError:
         text = missing_file(path, what) if path.is_symlink() else f"cannot read {what} {str(path)!r}: it does not exist"
         raise StageConfigError(text) from None
+    except PermissionError:
+        raise StageConfigError(unreadable(path, what)) from None
     except OSError as exc:
         raise StageConfigError(f"cannot read {what} {str(path)!r}: {exc.strerror or exc}") from None
     encoding = "utf-8"
@@ -141,6 +175,7 @@ def open_netcdf(path: str | Path, what: str = "netCDF file", **kwargs: Any):
 
     path = Path(path)
     _check_regular(path, what)
+    _check_readable(path, what)
     if path.is_file() and path.stat().st_size == 0:
         raise StageConfigError(f"cannot read {str(path)!r} as netCDF: the file is empty")
     try:

@@ -296,10 +296,12 @@ def run_sweep(
 
     stats.seconds = time.perf_counter() - t0
     ds = assemble(plan, flat, metrics, attrs or {}, metric_attrs or {}, sig, chunk_size, __version__)
-    if out_path is not None:
-        write_netcdf(ds, out_path)
-        if sidecar is not None:
-            sidecar.remove()
+    if sidecar is not None:
+        try:
+            write_netcdf(ds, out_path)
+        except StageConfigError as exc:
+            raise sidecar.write_failed(exc) from None
+        sidecar.remove()
     return SweepResult(ds, stats)
 
 

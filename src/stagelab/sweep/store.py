@@ -16,7 +16,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from stagelab.errors import StagelabError
+from stagelab.errors import StageConfigError, StagelabError
 from stagelab.fileio import atomic_write, atomic_write_bytes
 from stagelab.sweep.plan import Plan
 
@@ -82,6 +82,7 @@ class Sidecar:
 
     def __init__(self, out: Path, sig: Mapping[str, Any], n_chunks: int, resume: bool) -> None:
         self.dir = out.with_name(out.name + ".parts")
+        self.n_chunks = n_chunks
         self.fingerprint = _hash(sig)
         manifest = self.dir / "manifest.json"
         if self.dir.exists():
@@ -118,7 +119,16 @@ class Sidecar:
     def save(self, i: int, result: Mapping[str, np.ndarray]) -> None:
         buf = io.BytesIO()
         np.savez(buf, **result)
-        atomic_write_bytes(self.path(i), buf.getvalue())
+        try:
+            atomic_write_bytes(self.path(i), buf.getvalue())
+        except StageConfigError as exc:  # a full disk, a quota: the chunks written so far stay
+            raise self.write_failed(exc) from None
+
+    def write_failed(self, exc: StageConfigError) -> SweepError:
+        """The error of a write that failed part-way: what failed, what is kept, and how to go on."""
+        done = len(list(self.dir.glob("chunk_*.npz")))
+        return SweepError(f"{exc.message}; {done} of {self.n_chunks} chunks are finished and kept in {str(self.dir)!r}: "
+                          "make room, then the same command with --resume goes on from them")
 
     def remove(self) -> None:
         shutil.rmtree(self.dir, ignore_errors=True)

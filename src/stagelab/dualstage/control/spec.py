@@ -52,7 +52,7 @@ from typing import Mapping
 import numpy as np
 
 from stagelab.config import Reader, StageDocument, bundled_stages, load_stage
-from stagelab.config.files import missing_file
+from stagelab.config.files import missing_file, read_text_file
 from stagelab.config.toml_writer import dumps, quantity, tagged
 from stagelab.control import PID, Controller, Notch
 from stagelab.dualstage.control.modal import MODE_NAMES, ModalDecoupling, modal_decoupling
@@ -365,7 +365,9 @@ def read_controller(source: "str | Path | StageDocument") -> ControllerSpec:
     if not path.is_file():
         raise StageConfigError(missing_file(path, "controller file"), "controller")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(read_text_file(path, "controller file"))
+    except StageConfigError as exc:
+        raise StageConfigError(exc.message, "controller") from None
     except tomllib.TOMLDecodeError as exc:
         raise StageConfigError(f"{path} is not valid TOML: {exc}", "controller") from None
     if "kind" in data:

@@ -67,3 +67,38 @@ def test_a_cached_kernel_loads_without_numbas_registry_refresh_and_computes_the_
     assert runs[0]["compiled"] and runs[0]["registries"]  # a compile loads numba's registries as it always does
     assert not runs[1]["compiled"] and not runs[1]["registries"]  # the cached kernel: loaded, nothing refreshed
     assert runs[1]["y"] == runs[0]["y"] == 1.0
+
+
+def test_two_processes_saving_two_signatures_of_one_kernel_keep_both(monkeypatch, tmp_path):
+    """A save that starts while another is between reading and writing the index waits for it (the lock file)."""
+    import threading
+
+    from numba.core import caching
+
+    monkeypatch.setenv("STAGELAB_CACHE_DIR", str(tmp_path))
+    first, second = (caching.IndexDataCacheFile(str(tmp_path), "kernel-1", "stamp") for _ in range(2))
+    other = threading.Thread(target=second.save, args=("sig-b", b"code of b"))
+    read_index = first._load_index
+
+    def load_index_then_let_the_other_start():
+        index = read_index()
+        if not other.is_alive() and other.ident is None:
+            other.start()
+            other.join(0.5)
+            assert other.is_alive()  # waiting for the lock, not saving into the index just read
+        return index
+
+    monkeypatch.setattr(first, "_load_index", load_index_then_let_the_other_start)
+    first.save("sig-a", b"code of a")
+    other.join(10)
+    fresh = caching.IndexDataCacheFile(str(tmp_path), "kernel-1", "stamp")
+    assert fresh.load("sig-a") == b"code of a" and fresh.load("sig-b") == b"code of b"
+    assert len(set(fresh._load_index().values())) == 2  # a data file each
+
+
+def test_stale_cache_stamp_is_written_whole(monkeypatch, tmp_path):
+    (tmp_path / "dep.py").write_text("x = 1\n")
+    written = []
+    monkeypatch.setattr(nc, "atomic_write_text", lambda path, text: written.append((path, text)) or path)
+    assert nc.drop_stale_cache("mod", ["dep.py"], tmp_path)
+    assert [p for p, _ in written] == [tmp_path / "__pycache__" / "mod.deps"]

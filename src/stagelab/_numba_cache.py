@@ -23,6 +23,13 @@ disk. Importing this module (every kernel module does, before its first
   a cached stagelab kernel needs none of them to run, only numba's runtime,
   so its cache is loaded without the refresh. A compile refreshes them as
   before (numba's compiler does so itself).
+* **Concurrent saves.** Processes compiling into one cache (pytest-xdist's
+  workers, a Dask cluster's) save a kernel's index one at a time: numba reads
+  the index, picks the next free data file and writes both, and two processes
+  saving two signatures of one kernel at once could otherwise both pick the
+  same data file, leaving the index of one signature pointing to the code of
+  the other. A lock file beside the index (``flock``, POSIX) serialises that
+  read-modify-write; loading takes no lock (numba writes files whole, by rename).
 * :func:`drop_stale_cache` deletes cached files of a module whose
   compiled-in dependencies changed (for caches in numba's own locations).
 """
@@ -39,6 +46,14 @@ from typing import Sequence
 
 from numba.core import caching, event
 from numba.core.runtime import rtsys
+
+from stagelab.errors import StagelabError
+from stagelab.fileio import atomic_write_text
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: numba saves as it does on its own
+    fcntl = None
 
 __all__ = ["drop_stale_cache", "cache_root", "cache_dir", "compile_estimate", "NOTICE"]
 
@@ -153,13 +168,33 @@ def _load_overload(self, sig, target_context):
         return self._load_overload(sig, target_context)
 
 
+def _one_saver_at_a_time(save):
+    """numba's ``IndexDataCacheFile.save`` under an exclusive lock of the kernel's index (module docstring)."""
+
+    def save_locked(self, key, data) -> None:
+        try:
+            if fcntl is None or not Path(self._cache_path).is_relative_to(cache_root()):
+                raise OSError("no lock")
+            lock = open(self._index_path + ".lock", "ab")
+        except OSError:  # not stagelab's cache, no flock, or a folder it cannot write: numba's own save
+            return save(self, key, data)
+        with lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file is closed
+            return save(self, key, data)
+
+    save_locked.locked = True
+    return save_locked
+
+
 def _install() -> None:
-    """Put :class:`_StagelabLocator` first in numba's locators and listen for compiles (once per process)."""
+    """Put :class:`_StagelabLocator` first in numba's locators, lock saves and listen for compiles (once per process)."""
     impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # renamed in numba 0.61
     if _StagelabLocator not in impl._locator_classes:
         impl._locator_classes.insert(0, _StagelabLocator)
         event.register("numba:compile", _CompileNotice())
         caching.Cache.load_overload = _load_overload
+    if not getattr(caching.IndexDataCacheFile.save, "locked", False):
+        caching.IndexDataCacheFile.save = _one_saver_at_a_time(caching.IndexDataCacheFile.save)
 
 
 _install()
@@ -204,7 +239,7 @@ def drop_stale_cache(module: str, deps: Sequence[str], here: str | os.PathLike) 
         for f in stale:
             f.unlink(missing_ok=True)
         cache.mkdir(exist_ok=True)
-        stamp.write_text(digest)
+        atomic_write_text(stamp, digest)  # whole or absent: a process starting beside this one never reads half a stamp
         return True
-    except OSError:
+    except (OSError, StagelabError):  # a read-only install
         return False

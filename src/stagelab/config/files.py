@@ -20,7 +20,7 @@ from typing import Any
 
 from stagelab.errors import StageConfigError
 
-__all__ = ["read_text_file", "read_toml", "open_netcdf", "missing_file", "unreadable"]
+__all__ = ["read_text_file", "read_toml", "open_netcdf", "missing_file"]
 
 #: Byte-order marks of the text files stagelab reads, and their encodings.
 _BOMS = ((b"\xef\xbb\xbf", "utf-8"), (b"\xff\xfe", "utf-16"), (b"\xfe\xff", "utf-16"))
@@ -47,17 +47,8 @@ def missing_file(path: str | Path, what: str) -> str:
     return f"{what} {str(path)!r} does not exist"
 
 
-def unreadable(path: str | Path, what: str) -> str:
-    """Why a file that exists cannot be read: the permissions it has, and what it needs.
-
-    Parameters
-    ----------
-    path : str or Path
-        The path given.
-    what : str
-        What the file is, for the message (``"stage file"``).
-    """
-    path = Path(path)
+def _unreadable(path: Path, what: str) -> str:
+    """The message for a ``what`` file this user may not read: its mode, and what reading it needs."""
     try:
         mode = f" (mode {stat.filemode(path.stat().st_mode)})"
     except OSError:
@@ -72,7 +63,7 @@ def _check_readable(path: Path, what: str) -> None:
         with path.open("rb"):
             pass
     except PermissionError:
-        raise StageConfigError(unreadable(path, what)) from None
+        raise StageConfigError(_unreadable(path, what)) from None
     except OSError:
         pass  # missing, a directory, ...: the reader says what it is
 
@@ -109,7 +100,7 @@ def read_text_file(path: str | Path, what: str = "file") -> str:
         text = missing_file(path, what) if path.is_symlink() else f"cannot read {what} {str(path)!r}: it does not exist"
         raise StageConfigError(text) from None
     except PermissionError:
-        raise StageConfigError(unreadable(path, what)) from None
+        raise StageConfigError(_unreadable(path, what)) from None
     except OSError as exc:
         raise StageConfigError(f"cannot read {what} {str(path)!r}: {exc.strerror or exc}") from None
     encoding = "utf-8"

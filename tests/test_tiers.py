@@ -58,3 +58,13 @@ def test_whole_files_and_names_are_not_mixed():
 )
 def test_whole_integration_files_are_left_uncollected_only_when_deselected(markexpr, selects):
     assert CONFTEST._may_select_integration(markexpr) is selects
+
+
+def test_ci_runs_the_readme_test_command_and_the_test_extra_has_its_plugin():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    command = re.search(r"^pip install '\.\[test\]' && ((?:python -m )?pytest[^\n]*)$", readme, re.M).group(1)
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert command in ci, f".ci/run does not run the README's test command {command!r}"
+    pyproject = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
+    extra = re.search(r"^test = \[(.*?)\]$", pyproject, re.M | re.S).group(1)
+    assert ("-n " not in command) or "pytest-xdist" in extra  # -n is pytest-xdist's option

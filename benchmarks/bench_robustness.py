@@ -7,7 +7,8 @@ six channel loops and the MIMO stability of both regimes are computed
 
 1. in-process, and
 2. through a :class:`dask.distributed.LocalCluster` with 2 worker processes
-   (one thread each),
+   (``benchmarks/cluster.py``: one thread each, one kernel and BLAS thread,
+   no statistical profiler, slower background checks),
 
 for Table 1's controller, with ``--tuned`` also for the controller tuned for
 fc = 80 Hz, PM = 40 deg, and for every ``--controller NAME=FILE``; the two
@@ -28,10 +29,10 @@ Writes ``{"samples", "uncertainty", "controllers": {name: {"in_process": {"secon
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
-import resource
 import time
 
 # one BLAS thread per process: the 96-state closed-loop eigenvalues are small, and threads spinning on a
@@ -44,6 +45,8 @@ from stagelab.dualstage import load  # noqa: E402
 from stagelab.dualstage.control.controller import build_control, tune_control  # noqa: E402
 from stagelab.dualstage.control.spec import read_controller, stage_controller  # noqa: E402
 from stagelab.dualstage.robustness import MARGINS, robustness  # noqa: E402
+
+import cluster  # noqa: E402  benchmarks/cluster.py: the Dask cluster of the benchmarks
 
 UNCERTAINTY = ["m_p=10%", "k1=20%"]
 
@@ -61,21 +64,15 @@ def controllers(tuned: bool, files=()) -> dict:
     return out
 
 
-def _worker_cpu(client) -> float:
-    """CPU seconds the cluster's worker processes have used so far."""
-    use = client.run(lambda: (lambda r: r.ru_utime + r.ru_stime)(resource.getrusage(resource.RUSAGE_SELF)))
-    return float(sum(use.values()))
-
-
 def timed(ctrl, samples: int, client=None, address: str | None = None) -> tuple[dict, object]:
     """Wall and CPU seconds (client plus workers), load average, and the result of one robustness run."""
     load0, cpu0 = os.getloadavg(), time.process_time()
-    work0 = 0.0 if client is None else _worker_cpu(client)
+    work0 = None if client is None else cluster.cpu_seconds(client)
     t0 = time.perf_counter()
     res = robustness("pechgraber2025", ctrl, uncertainty=UNCERTAINTY, samples=samples, seed=0,
                      scheduler=address, progress=False)
     sec = time.perf_counter() - t0
-    cpu = time.process_time() - cpu0 + (0.0 if client is None else _worker_cpu(client) - work0)
+    cpu = time.process_time() - cpu0 + (0.0 if client is None else cluster.cpu_used(work0, cluster.cpu_seconds(client))[0])
     figures = {"seconds": sec, "cpu_seconds": cpu, "samples_per_s": samples / sec,
                "cpu_seconds_per_sample": cpu / samples, "load_average": [load0[0], os.getloadavg()[0]]}
     return figures, res
@@ -97,28 +94,17 @@ def main() -> None:
     args = ap.parse_args()
     result = {"samples": args.samples, "uncertainty": UNCERTAINTY, "distribution": "uniform", "seed": 0,
               "controllers": {}, "machine": {"cpus": os.cpu_count(), "python": platform.python_version()}}
-    cluster = client = None
-    if not args.no_dask:
-        from dask.distributed import Client, LocalCluster  # dask is heavy: only for the cluster run
-
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None,
-                               env={"NUMBA_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"})
-        client = Client(cluster)
-    try:
+    with contextlib.ExitStack() as stack:
+        client = None if args.no_dask else stack.enter_context(cluster.connect())
         for name, ctrl in controllers(args.tuned, args.controller).items():
             figures, res = timed(ctrl, args.samples)
             entry = {"in_process": figures, "summary": res.summary()}
             if client is not None:
-                figures_d, res_d = timed(ctrl, args.samples, client, cluster.scheduler_address)
-                entry["dask"] = {**figures_d, "workers": 2}
+                figures_d, res_d = timed(ctrl, args.samples, client, client.scheduler.address)
+                entry["dask"] = {**figures_d, "workers": len(client.scheduler_info()["workers"])}
                 entry["identical"] = identical(res.to_dataset(), res_d.to_dataset())
             result["controllers"][name] = entry
             print(f"{name}: {res}", flush=True)
-    finally:
-        if client is not None:
-            client.close()
-            cluster.close()
     text = json.dumps(result, indent=2, default=float)
     print(text)
     if args.json:

@@ -6,8 +6,8 @@ PA drawn uniformly) is evaluated
 1. in-process (:func:`stagelab.lmstage.studies.run_study`, chunked, compiled
    and parallel over the machine's cores), and
 2. through a :class:`dask.distributed.LocalCluster` with 2 worker processes
-   (one thread each, one kernel and BLAS thread in the workers, :data:`WORKER_ENV`;
-   no profiler and slower background checks, :data:`WORKER_CONFIG`),
+   (``benchmarks/cluster.py``: one thread each, one kernel and BLAS thread in
+   the workers, no profiler and slower background checks),
 
 and compared with the cost of one scipy ``solve_ivp`` run (LSODA, rtol 1e-8,
 atol 1e-14) of the same right-hand side over the acceleration phase. The
@@ -17,7 +17,7 @@ integrator and step of ``stagelab yaw``) on a subset.
 Usage::
 
     python benchmarks/bench_sweep.py [--json PATH] [--designs N] [--no-dask | --dask-only]
-                                     [--scheduler tcp://HOST:PORT] [--chunk-size N] [--out PATH.nc]
+                                     [--scheduler tcp://HOST:PORT] [--rounds N] [--chunk-size N] [--out PATH.nc]
 
 Writes ``{"n_designs", "in_process": {"seconds", "cpu_seconds", "designs_per_cpu_s", "kernel_seconds",
 "end_to_end_vs_kernel", "designs_per_s"}, "dask": {...}, "peak_rss_mb",
@@ -28,13 +28,18 @@ compiled integration); the rest of ``seconds`` is drawing the designs, mapping
 them onto kernel inputs (:func:`stagelab.lmstage.studies.study_inputs`) and the
 Dataset. ``peak_rss_mb`` is the largest resident set of the process. With
 ``--scheduler`` the Dask run uses that cluster instead of a 2-worker
-``LocalCluster``. The Dask figures: designs per second per worker, the workers'
-CPU seconds (``designs_per_cpu_s``) and those of their task threads alone
-(``designs_per_task_cpu_s``: the rest is the worker's event loop, heartbeats
-and checks, which cost CPU per second of wall time however little the worker
-computes), their peak resident set, and the throughput ratios against
-in-process, per thread (wall), per CPU second (``per_cpu_vs_in_process_per_cpu``,
-the one a loaded machine does not skew) and per task CPU second.
+``LocalCluster``; every worker first evaluates a small chunk (compiled kernels
+loaded). The Dask figures: designs per second per worker, the workers'
+CPU seconds (``designs_per_cpu_s``) and those of their tasks alone
+(``designs_per_task_cpu_s``: the rest is the worker's event loop, the heartbeat
+to the scheduler and the checks, which cost CPU per second of wall time however
+little the worker computes), their peak resident set, and the throughput
+ratios against in-process, per thread (wall), per CPU second
+(``per_cpu_vs_in_process_per_cpu``) and per task CPU second. A design's CPU
+cost moves with the machine's load, so with ``--rounds N`` the in-process and
+the Dask sweeps run in turn N times (``dask.rounds``: each round's ratios and
+load; ``dask.over_rounds``: the ratios of the CPU seconds summed over the
+rounds).
 ``--dask-only`` runs the Dask part alone (no ratios).
 With ``--out`` the Dask run streams each finished chunk to the file's sidecar
 (:mod:`stagelab.sweep`, resumable) and writes the netCDF file at the end.
@@ -57,6 +62,8 @@ from stagelab.lmstage.simulate import kernel_threads, run_kernel
 from stagelab.lmstage.model import rhs
 from stagelab.lmstage.pack import initial_state
 from stagelab.lmstage.studies import apply_point, evaluate_stages, run_study
+
+import cluster  # benchmarks/cluster.py: the Dask cluster of the benchmarks
 
 SPECS = ["fo=0:1", "cm=0:1", "cs=0:1", "mu=0.002:0.2", "pa=0:20um"]
 METRICS = ["yaw_urad", "settling_ms"]
@@ -95,80 +102,47 @@ class KernelClock:
             self.seconds += time.perf_counter() - t0
 
 
-#: Environment of the LocalCluster's workers: one thread each for the kernel and BLAS (the in-process run's
-#: threads are the kernel's).
-WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-#: Dask configuration of the LocalCluster, set in this process before the cluster starts (a worker reads its
-#: configuration from its nanny at start; ``DASK_*`` variables in the workers' environment come too late): no
-#: statistical profiler sampling the worker's threads, and the event-loop health check, the memory check and the
-#: system monitor at 1 s, 1 s and 5 s instead of 20 ms, 100 ms and 500 ms.
-WORKER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
-                 "distributed.worker.memory.monitor-interval": "1s", "distributed.admin.system-monitor.interval": "5s"}
+def warm_workers(client, stage) -> None:
+    """Load the compiled kernels on every worker: one small chunk pinned to each, through the sweep's evaluator."""
+    points = studies.make_plan(SPECS, studies.sweep_parameters(stage), 16, 1).points()
+    evaluator = studies.StudyEvaluator(stage, dt_policy="chunk")
+    client.gather([client.submit(evaluator, points, workers=[w], pure=False) for w in client.scheduler_info()["workers"]])
 
 
-def _worker_cpu() -> dict:
-    """CPU seconds of this worker process: all of it, and its task threads' (run on every worker through ``Client.run``)."""
-    import threading
-
-    import psutil  # a dependency of dask.distributed
-
-    names = {t.native_id: t.name for t in threading.enumerate()}
-    tasks = sum(t.user_time + t.system_time for t in psutil.Process().threads()
-                if "Dask-Default-Threads" in names.get(t.id, ""))
-    return {"process": time.process_time(), "tasks": tasks}
-
-
-def _worker_rss_mb() -> float:
-    """Peak resident set of this worker process [MB]."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-
-
-def _worker_profiler() -> bool:
-    """Whether this worker samples its threads (``distributed.worker.profile.enabled``)."""
-    import dask
-
-    return bool(dask.config.get("distributed.worker.profile.enabled"))
-
-
-def dask_run(stage, n: int, chunk: int, address: str | None, out: str | None) -> dict:
-    """The same sweep on a Dask cluster: ``address``, or a 2-worker LocalCluster (1 thread each).
+def dask_run(client, stage, n: int, chunk: int, out: str | None) -> dict:
+    """The sweep on the (warm) cluster of ``client``: the figures and the Dataset.
 
     With ``out`` the finished chunks stream to that file's sidecar as they arrive
     (the resumable store) and the result is written there at the end.
     """
-    import dask
-    from dask.distributed import Client, LocalCluster  # dask is heavy: only for the cluster run
-
-    cluster = None
-    if address is None:
-        with dask.config.set(WORKER_CONFIG):
-            cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None, env=WORKER_ENV)
-        address = cluster.scheduler_address
-    try:
-        with Client(address, set_as_default=False) as client:
-            workers = len(client.scheduler_info()["workers"])
-            profiler = any(client.run(_worker_profiler).values())
-            run_study(stage, SPECS, random=64, seed=1, metrics=METRICS, progress=False, chunk_size=32,
-                      scheduler=client).to_dataset()  # warm the workers
-            cpu0 = client.run(_worker_cpu)
-            t0, load0 = time.perf_counter(), os.getloadavg()[0]
-            ds = run_study(stage, SPECS, random=n, seed=0, metrics=METRICS, progress=False, chunk_size=chunk,
-                           scheduler=client, out=out).to_dataset()
-            seconds = time.perf_counter() - t0
-            cpu1 = client.run(_worker_cpu)
-            rss = client.run(_worker_rss_mb)
-    finally:
-        if cluster is not None:
-            cluster.close()
-    worker_cpu = sum(cpu1[w]["process"] - cpu0[w]["process"] for w in cpu1)
-    task_cpu = sum(cpu1[w]["tasks"] - cpu0[w]["tasks"] for w in cpu1)
+    workers = len(client.scheduler_info()["workers"])
+    cpu0 = cluster.cpu_seconds(client)
+    t0, load0 = time.perf_counter(), os.getloadavg()[0]
+    ds = run_study(stage, SPECS, random=n, seed=0, metrics=METRICS, progress=False, chunk_size=chunk,
+                   scheduler=client, out=out).to_dataset()
+    seconds = time.perf_counter() - t0
+    worker_cpu, task_cpu = cluster.cpu_used(cpu0, cluster.cpu_seconds(client))
     return {"seconds": seconds, "designs_per_s": n / seconds, "workers": workers,
             "designs_per_s_per_worker": n / seconds / workers, "worker_cpu_seconds": worker_cpu,
             "designs_per_cpu_s": n / worker_cpu, "worker_task_cpu_seconds": task_cpu,
-            "designs_per_task_cpu_s": n / task_cpu if task_cpu > 0 else None,
-            "worker_peak_rss_mb": max(rss.values()), "chunk_size": chunk, "worker_profiler": profiler,
+            "designs_per_task_cpu_s": n / task_cpu if task_cpu > 0 else None, "chunk_size": chunk,
             "load_avg_1min": [load0, os.getloadavg()[0]], "store": out, "dataset": ds}
+
+
+def in_process_sweep(stage, n: int, chunk: int) -> tuple[dict, object]:
+    """The timed in-process sweep (compiled kernels already loaded): the figures and the Dataset."""
+    clock = KernelClock()
+    studies.run_kernel = clock
+    t0, c0, load0 = time.perf_counter(), time.process_time(), os.getloadavg()[0]
+    ds = run_study(stage, SPECS, random=n, seed=0, metrics=METRICS, progress=False, chunk_size=chunk).to_dataset()
+    t_local, cpu_local = time.perf_counter() - t0, time.process_time() - c0
+    studies.run_kernel = clock._run
+    figures = {"seconds": t_local, "cpu_seconds": cpu_local, "designs_per_cpu_s": n / cpu_local,
+               "kernel_seconds": clock.seconds, "end_to_end_vs_kernel": t_local / clock.seconds,
+               "designs_per_s": n / t_local, "chunk_size": chunk, "threads": kernel_threads(),
+               "n_nan_settling": int(np.isnan(ds.settling_ms.values).sum()),
+               "load_avg_1min": [load0, os.getloadavg()[0]]}
+    return figures, ds
 
 
 def in_process_run(stage, n: int, chunk: int) -> tuple[dict, object]:
@@ -177,20 +151,10 @@ def in_process_run(stage, n: int, chunk: int) -> tuple[dict, object]:
     run_study(stage, SPECS, random=16, seed=1, metrics=METRICS, progress=False).to_dataset()  # JIT warm-up / cache load
     warmup = time.perf_counter() - t0
 
-    clock = KernelClock()
-    studies.run_kernel = clock
-    t0, c0 = time.perf_counter(), time.process_time()
-    ds = run_study(stage, SPECS, random=n, seed=0, metrics=METRICS, progress=False, chunk_size=chunk).to_dataset()
-    t_local, cpu_local = time.perf_counter() - t0, time.process_time() - c0
-    studies.run_kernel = clock._run
-
+    figures, ds = in_process_sweep(stage, n, chunk)
     result = {
         "warmup_s": warmup,
-        "in_process": {"seconds": t_local, "cpu_seconds": cpu_local, "designs_per_cpu_s": n / cpu_local,
-                       "kernel_seconds": clock.seconds,
-                       "end_to_end_vs_kernel": t_local / clock.seconds, "designs_per_s": n / t_local,
-                       "chunk_size": chunk, "threads": kernel_threads(),
-                       "n_nan_settling": int(np.isnan(ds.settling_ms.values).sum())},
+        "in_process": figures,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,  # in-process sweep, before Dask
     }
 
@@ -211,21 +175,62 @@ def in_process_run(stage, n: int, chunk: int) -> tuple[dict, object]:
     # one solve_ivp run
     t_ivp = float(np.median([solve_ivp_one(s) for s in stages[:3]]))
     result["solve_ivp_s_per_design"] = t_ivp
-    result["stagelab_s_per_design"] = t_local / n
-    result["per_design_vs_solve_ivp"] = t_ivp / (t_local / n)
+    result["stagelab_s_per_design"] = figures["seconds"] / n
+    result["per_design_vs_solve_ivp"] = t_ivp / result["stagelab_s_per_design"]
     return result, ds
 
 
-def compare(dask: dict, dsd, local: dict, ds) -> None:
-    """The Dask run against the in-process one: identical metrics, throughput per worker and per CPU second."""
-    dask["identical_to_in_process"] = all(
-        bool(np.array_equal(dsd[m].values, ds[m].values, equal_nan=True)) for m in METRICS)
-    dask["per_worker_vs_in_process_per_thread"] = dask["designs_per_s_per_worker"] / (
+def compare(dask: dict, dsd, local: dict, ds) -> dict:
+    """One round's Dask run against its in-process run: identical metrics, throughput per worker and per CPU second."""
+    out = {"identical_to_in_process": all(
+        bool(np.array_equal(dsd[m].values, ds[m].values, equal_nan=True)) for m in METRICS)}
+    out["per_worker_vs_in_process_per_thread"] = dask["designs_per_s_per_worker"] / (
         local["designs_per_s"] / local["threads"])
-    # the same ratio in CPU time (designs per CPU second), which a loaded machine does not skew
-    dask["per_cpu_vs_in_process_per_cpu"] = dask["designs_per_cpu_s"] / local["designs_per_cpu_s"]
+    # the same ratio in CPU time (designs per CPU second), which a loaded machine skews less
+    out["per_cpu_vs_in_process_per_cpu"] = dask["designs_per_cpu_s"] / local["designs_per_cpu_s"]
     if dask["designs_per_task_cpu_s"]:
-        dask["per_task_cpu_vs_in_process_per_cpu"] = dask["designs_per_task_cpu_s"] / local["designs_per_cpu_s"]
+        out["per_task_cpu_vs_in_process_per_cpu"] = dask["designs_per_task_cpu_s"] / local["designs_per_cpu_s"]
+    return out
+
+
+def over_rounds(pairs: list[tuple[dict, dict]]) -> dict:
+    """The rounds' CPU ratios taken together (CPU seconds summed over the rounds, the same designs in each)."""
+    local = sum(p[0]["cpu_seconds"] for p in pairs)
+    return {"rounds": len(pairs),
+            "per_cpu_vs_in_process_per_cpu": local / sum(p[1]["worker_cpu_seconds"] for p in pairs),
+            "per_task_cpu_vs_in_process_per_cpu": local / sum(p[1]["worker_task_cpu_seconds"] for p in pairs),
+            "per_worker_vs_in_process_per_thread": sum(p[0]["seconds"] / p[0]["threads"] for p in pairs) / sum(
+                p[1]["seconds"] / p[1]["workers"] for p in pairs)}
+
+
+def cluster_runs(stage, n: int, chunk: int, args, first: tuple[dict, object] | None) -> dict:
+    """The Dask run, and with an in-process run to compare with, ``args.rounds`` rounds of both in turn.
+
+    Each round runs the in-process sweep and then the Dask sweep, so that both
+    meet about the same load; the first round's in-process run is ``first``.
+    """
+    with cluster.connect(args.scheduler) as client:
+        warm_workers(client, stage)
+        dask = dask_run(client, stage, n, chunk, args.out)
+        dsd = dask.pop("dataset")
+        dask.update(worker_profiler=cluster.profiler_on(client))
+        if first is None:
+            dask["worker_peak_rss_mb"] = cluster.peak_rss_mb(client)
+            return dask
+        pairs = [(first[0], dask)]
+        rounds = [{**compare(dask, dsd, *first), "load_avg_1min": first[0]["load_avg_1min"] + dask["load_avg_1min"]}]
+        for _ in range(1, args.rounds):
+            local, ds = in_process_sweep(stage, n, chunk)
+            other = dask_run(client, stage, n, chunk, None)
+            pairs.append((local, other))
+            rounds.append({**compare(other, other.pop("dataset"), local, ds),
+                           "load_avg_1min": local["load_avg_1min"] + other["load_avg_1min"]})
+        dask["worker_peak_rss_mb"] = cluster.peak_rss_mb(client)
+    dask.update(rounds[0])
+    dask["identical_to_in_process"] = all(r["identical_to_in_process"] for r in rounds)
+    dask["rounds"] = rounds
+    dask["over_rounds"] = over_rounds(pairs)
+    return dask
 
 
 def main() -> None:
@@ -235,6 +240,8 @@ def main() -> None:
     ap.add_argument("--no-dask", action="store_true", help="skip the Dask run")
     ap.add_argument("--dask-only", action="store_true", help="only the Dask run (no in-process run to compare with)")
     ap.add_argument("--scheduler", help="run the Dask part on this cluster (tcp://HOST:PORT) instead of a LocalCluster")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="in-process and Dask sweeps in turn this many times (CPU ratios over all of them)")
     ap.add_argument("--chunk-size", type=int, help="designs per chunk (default: n/8, at most 4096)")
     ap.add_argument("--out", help="the Dask run streams its chunks to this netCDF file's sidecar and writes it at the end")
     args = ap.parse_args()
@@ -243,16 +250,13 @@ def main() -> None:
     n = args.designs
     chunk = args.chunk_size or max(1, min(4096, n // 8))
     result: dict = {"n_designs": n, "specs": SPECS, "metrics": METRICS}
-    ds = None
+    first = None
     if not args.dask_only:
         local, ds = in_process_run(stage, n, chunk)
         result.update(local)
+        first = (local["in_process"], ds)
     if not args.no_dask:
-        dask = dask_run(stage, n, chunk, args.scheduler, args.out)
-        dsd = dask.pop("dataset")
-        if ds is not None:
-            compare(dask, dsd, result["in_process"], ds)
-        result["dask"] = dask
+        result["dask"] = cluster_runs(stage, n, chunk, args, first)
 
     result["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version(),
                          "load_avg_1min": os.getloadavg()[0]}

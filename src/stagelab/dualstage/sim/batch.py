@@ -355,9 +355,10 @@ def _run_on_dask(setups: list[RunSetup], rec: int, chunk: int, scheduler, runs_p
             raise StageConfigError(f"expected a positive number of runs per task, received {runs_per_task!r}",
                                    key="runs_per_task")
         step = int(runs_per_task)
-        futures = [client.submit(_dask_task, [s.inputs for s in setups[a:a + step]], rec, chunk, pure=False)
-                   for a in range(0, len(setups), step)]
-        parts = client.gather(futures)
+        # the inputs (references and disturbance draws: about 100 bytes a sample) go to the workers directly,
+        # spread over them, rather than inside the task graph through the scheduler
+        data = client.scatter([[s.inputs for s in setups[a:a + step]] for a in range(0, len(setups), step)], hash=False)
+        parts = client.gather([client.submit(_dask_task, d, rec, chunk, pure=False) for d in data])
     finally:
         if client is not scheduler:
             client.close()

@@ -17,10 +17,18 @@ Batch (``--batch N``): the same traverse for N seeds in one
 ``stagelab.dualstage.simulate_batch`` call (runs in parallel over the cores),
 ``batch_wall_s`` against ``traverse_wall_s`` of one; run 0 of the batch is
 checked against the single run (``batch_max_abs_diff_vs_single``, 0 = bit for bit).
+With ``--dask`` the batch also runs on a Dask cluster (``--scheduler``, else a
+2-worker LocalCluster of ``benchmarks/cluster.py``), in turn with the in-process
+batch ``--repeat`` times: ``dask_identical`` (every run bit for bit),
+``dask_batch_wall_s``, the workers' CPU (``dask_worker_cpu_s``, of their tasks
+``dask_task_cpu_s``) and the ratios of runs per worker second (wall) and per
+worker CPU second against the in-process batch's per thread and per CPU
+second (its kernel call), summed over the rounds.
 
 Usage::
 
-    python benchmarks/bench_dualstage.py [--json PATH] [--horizon 0.5] [--batch N] [--no-peer]
+    python benchmarks/bench_dualstage.py [--json PATH] [--horizon 0.5] [--batch N [--dask [--scheduler ADDR]]]
+                                         [--no-peer]
 
 No timing assertions anywhere in the tests; the figures go to
 docs/performance.md (section ``## dualstage``).
@@ -50,6 +58,8 @@ from stagelab.dualstage.sim.simulate import load_disturbances, simulate
 from stagelab.dualstage.sim.trajectories import Trajectory
 from stagelab.fileio import atomic_write_text
 from stagelab.physics.friction import lugre_dzdt, lugre_force
+
+import cluster  # benchmarks/cluster.py: the Dask cluster of the benchmarks
 
 
 def peer_system(stage, ctl, fs):
@@ -153,6 +163,33 @@ def _batch(st, ctl, traj, dist, run, n, repeat):
             "batch_max_abs_diff_vs_single": diff}
 
 
+def _dask_batch(st, ctl, traj, dist, n, repeat, address):
+    """The batch on a Dask cluster and in-process in turn, ``repeat`` rounds: identity, times and throughput ratios."""
+    seeds = list(range(n))
+    local_wall = local_cpu = wall = worker_cpu = task_cpu = 0.0
+    identical = True
+    with cluster.connect(address) as client:
+        workers = len(client.scheduler_info()["workers"])
+        simulate_batch(st, tr.static(0.01), seeds=list(range(workers)), control=ctl, scheduler=client,
+                       runs_per_task=1)  # every worker loads the compiled kernel
+        for _ in range(max(1, repeat)):
+            local = simulate_batch(st, traj, seeds=seeds, control=ctl, disturbances=dist)
+            local_wall, local_cpu = local_wall + local.attrs["wall_s"], local_cpu + local.attrs["cpu_s"]
+            cpu0, t0 = cluster.cpu_seconds(client), time.perf_counter()
+            remote = simulate_batch(st, traj, seeds=seeds, control=ctl, disturbances=dist, scheduler=client)
+            wall += time.perf_counter() - t0
+            whole, tasks = cluster.cpu_used(cpu0, cluster.cpu_seconds(client))
+            worker_cpu, task_cpu = worker_cpu + whole, task_cpu + tasks
+            identical &= all(np.array_equal(a[k], b[k], equal_nan=True) for a, b in zip(local, remote) for k in a.names)
+    threads = len(os.sched_getaffinity(0))
+    return {"dask_workers": workers, "dask_rounds": max(1, repeat), "dask_identical": bool(identical),
+            "dask_batch_wall_s": wall / max(1, repeat), "dask_worker_cpu_s": worker_cpu / max(1, repeat),
+            "dask_task_cpu_s": task_cpu / max(1, repeat),
+            "dask_per_worker_vs_in_process_per_thread": (local_wall * threads) / (wall * workers),
+            "dask_per_cpu_vs_in_process_per_cpu": local_cpu / worker_cpu,
+            "dask_per_task_cpu_vs_in_process_per_cpu": local_cpu / task_cpu}
+
+
 def _peer(st, ctl, fs, horizon, repeat, steps, wall_traverse, cpu_traverse):
     """The linear and nonlinear loops in python-control over ``horizon`` [s] and stagelab's on the same input."""
     short = tr.traverse(0.01, t_pre=0.0)
@@ -210,6 +247,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="best of this many runs (stagelab and peer)")
     ap.add_argument("--batch", type=int, default=0, help="also time N traverses (seeds 0..N-1) in one batched call")
     ap.add_argument("--no-peer", action="store_true", help="skip python-control (stagelab figures only)")
+    ap.add_argument("--dask", action="store_true", help="with --batch: also run the batch on a Dask cluster")
+    ap.add_argument("--scheduler", help="the Dask cluster (tcp://HOST:PORT) instead of a 2-worker LocalCluster")
     args = ap.parse_args(argv)
 
     fs = 10_000.0
@@ -222,6 +261,8 @@ def main(argv=None) -> int:
         out.update(_batch(st, ctl, traj, dist, run, args.batch, args.repeat))
         out["batch_over_traverse"] = out["batch_wall_s"] / out["traverse_wall_s"]
         out["batch_over_traverse_cpu"] = out["batch_cpu_s"] / out["traverse_cpu_s"]
+        if args.dask:
+            out.update(_dask_batch(st, ctl, traj, dist, args.batch, args.repeat, args.scheduler))
     if not args.no_peer:
         out.update(_peer(st, ctl, fs, args.horizon, args.repeat, traj.n, out["traverse_wall_s"],
                          out["traverse_cpu_s"]))

@@ -39,7 +39,9 @@ ratios against in-process, per thread (wall), per CPU second
 cost moves with the machine's load, so with ``--rounds N`` the in-process and
 the Dask sweeps run in turn N times (``dask.rounds``: each round's ratios and
 load; ``dask.over_rounds``: the ratios of the CPU seconds summed over the
-rounds).
+rounds), and ``--pairs`` chunks of other designs are evaluated in-process and
+on the workers in turn, chunk by chunk (``dask.paired_chunks``: the CPU ratios
+of the evaluation alone, both sides meeting the same load).
 ``--dask-only`` runs the Dask part alone (no ratios).
 With ``--out`` the Dask run streams each finished chunk to the file's sidecar
 (:mod:`stagelab.sweep`, resumable) and writes the netCDF file at the end.
@@ -107,6 +109,32 @@ def warm_workers(client, stage) -> None:
     points = studies.make_plan(SPECS, studies.sweep_parameters(stage), 16, 1).points()
     evaluator = studies.StudyEvaluator(stage, dt_policy="chunk")
     client.gather([client.submit(evaluator, points, workers=[w], pure=False) for w in client.scheduler_info()["workers"]])
+
+
+def paired_chunks(client, stage, pairs: int, size: int) -> dict:
+    """The same chunks in-process (the kernel's threads) and on the workers (a part each, at once), in turn.
+
+    Chunk by chunk the two meet the same load, which a whole sweep's minutes do
+    not: the CPU seconds of each side summed over ``pairs`` chunks of ``size``
+    designs, and their ratios (in-process over the workers' whole and task CPU).
+    """
+    plan = studies.make_plan(SPECS, studies.sweep_parameters(stage), pairs * size, 2)
+    evaluator = studies.StudyEvaluator(stage, dt_policy="chunk")
+    workers = list(client.scheduler_info()["workers"])
+    local = whole = tasks = 0.0
+    for i in range(pairs):
+        c0 = time.process_time()
+        evaluator(plan.points(i * size, (i + 1) * size))
+        local += time.process_time() - c0
+        edges = np.linspace(i * size, (i + 1) * size, len(workers) + 1).astype(int)
+        cpu0 = cluster.cpu_seconds(client)
+        client.gather([client.submit(evaluator, plan.points(a, b), workers=[w], pure=False)
+                       for a, b, w in zip(edges[:-1], edges[1:], workers)])
+        used = cluster.cpu_used(cpu0, cluster.cpu_seconds(client))
+        whole, tasks = whole + used[0], tasks + used[1]
+    return {"pairs": pairs, "designs_per_chunk": size, "in_process_cpu_s": local, "worker_cpu_s": whole,
+            "worker_task_cpu_s": tasks, "per_cpu_vs_in_process_per_cpu": local / whole,
+            "per_task_cpu_vs_in_process_per_cpu": local / tasks, "load_avg_1min": os.getloadavg()[0]}
 
 
 def dask_run(client, stage, n: int, chunk: int, out: str | None) -> dict:
@@ -225,6 +253,8 @@ def cluster_runs(stage, n: int, chunk: int, args, first: tuple[dict, object] | N
             pairs.append((local, other))
             rounds.append({**compare(other, other.pop("dataset"), local, ds),
                            "load_avg_1min": local["load_avg_1min"] + other["load_avg_1min"]})
+        if args.pairs > 0:
+            dask["paired_chunks"] = paired_chunks(client, stage, args.pairs, min(chunk, 1000))
         dask["worker_peak_rss_mb"] = cluster.peak_rss_mb(client)
     dask.update(rounds[0])
     dask["identical_to_in_process"] = all(r["identical_to_in_process"] for r in rounds)
@@ -242,6 +272,8 @@ def main() -> None:
     ap.add_argument("--scheduler", help="run the Dask part on this cluster (tcp://HOST:PORT) instead of a LocalCluster")
     ap.add_argument("--rounds", type=int, default=1,
                     help="in-process and Dask sweeps in turn this many times (CPU ratios over all of them)")
+    ap.add_argument("--pairs", type=int, default=8,
+                    help="chunks evaluated in-process and on the workers in turn (dask.paired_chunks; 0: none)")
     ap.add_argument("--chunk-size", type=int, help="designs per chunk (default: n/8, at most 4096)")
     ap.add_argument("--out", help="the Dask run streams its chunks to this netCDF file's sidecar and writes it at the end")
     args = ap.parse_args()

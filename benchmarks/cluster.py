@@ -10,8 +10,10 @@ as ``NUMBA_NUM_THREADS``). :func:`cpu_seconds` reads every worker's CPU time,
 whole and for its task threads alone (the rest is the worker's event loop:
 the heartbeat to the scheduler twice a second, the checks).
 
-Run a ``dask worker`` of your own the same way with the variables of
-:func:`worker_shell_env` in its environment.
+A ``dask worker`` started by hand runs the same way with the variables of
+:func:`worker_shell_env` in its environment::
+
+    eval "$(python benchmarks/cluster.py)" && dask worker tcp://HOST:PORT --nthreads 1
 """
 
 from __future__ import annotations
@@ -106,3 +108,7 @@ def _worker_profiler() -> bool:
 def profiler_on(client) -> bool:
     """Whether any worker of the cluster samples its threads (the configuration reached them if not)."""
     return any(client.run(_worker_profiler).values())
+
+
+if __name__ == "__main__":
+    print("\n".join(f"export {k}={v}" for k, v in worker_shell_env().items()))

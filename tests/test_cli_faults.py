@@ -160,7 +160,7 @@ def test_a_stopped_sweep_keeps_its_finished_chunks_and_says_how_to_go_on(sig, co
          "fo=0:0.9:400", "--out", "s.nc", "--no-progress", "--chunk-size", "2", "--numerics", "cho2022"],
         cwd=tmp_path, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     parts = tmp_path / "s.nc.parts"
-    deadline = time.time() + 240
+    deadline = time.time() + 900  # a first run compiles the kernels before its first chunk (minutes on a loaded machine)
     while not list(parts.glob("chunk_*")) and time.time() < deadline and proc.poll() is None:
         time.sleep(0.2)
     proc.send_signal(sig)

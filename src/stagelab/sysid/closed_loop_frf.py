@@ -105,37 +105,13 @@ def simulate_closed_loop_frf(
     """
     rng = np.random.default_rng(seed)
     p = values if isinstance(values, np.ndarray) else model.vector(values)
-    Acl, Bcl, Cx, Ck, Dk = _stabilised_loop(model, p, dt, bandwidth_hz)
-    n, nc = Cx.shape[1], Acl.shape[0] - Cx.shape[1]
-    ny, nu = model.n_out, model.n_in
-    f0 = 1.0 / (period_samples * dt)
-    k_lo = max(1, int(math.ceil(f_min / f0)))
-    k_hi = min(period_samples // 2 - 1, int(math.floor(f_max / f0)))
-    if k_hi <= k_lo:
-        raise StageConfigError(f"no excited line between {f_min} and {f_max} Hz at resolution {f0:.3g} Hz")
-    bins = np.unique(np.round(np.geomspace(k_lo, k_hi, n_lines)).astype(int))
-    total = periods + transient_periods
-    N = total * period_samples
-    if noise is None:
-        Lnoise = np.zeros((ny, ny))
-    else:
-        Lnoise = np.linalg.inv(whitening(noise, ny))  # Cholesky factor of the covariance
-    Yf = np.empty((periods, bins.size, ny, nu), dtype=complex)
-    Uf = np.empty((periods, bins.size, nu, nu), dtype=complex)
-    for e in range(nu):
-        r1 = _multisine(period_samples, bins, amplitude, rng)
-        r = np.zeros((N, nu))
-        r[:, e] = np.tile(r1, total)
-        nz = rng.standard_normal((N, ny)) @ Lnoise.T
-        X = lsim(Acl, Bcl, np.ascontiguousarray(np.hstack([r, nz])), np.zeros(n + nc))
-        y = X[:, :n] @ Cx.T + nz
-        uu = r + X[:, n:] @ Ck.T + (X[:, :n] @ Cx.T + nz) @ Dk.T
-        ys = y[transient_periods * period_samples :].reshape(periods, period_samples, ny)
-        us = uu[transient_periods * period_samples :].reshape(periods, period_samples, nu)
-        Yf[:, :, :, e] = np.fft.fft(ys, axis=1)[:, bins, :]
-        Uf[:, :, :, e] = np.fft.fft(us, axis=1)[:, bins, :]
+    loop = _stabilised_loop(model, p, dt, bandwidth_hz)
+    f0, bins = _excited_lines(dt, period_samples, f_min, f_max, n_lines)
+    Lnoise = np.zeros((model.n_out,) * 2) if noise is None else np.linalg.inv(whitening(noise, model.n_out))
+    Yf, Uf = _record_spectra(loop, bins, period_samples, periods, transient_periods, amplitude, Lnoise, rng)
     Ybar = Yf.mean(axis=0)
     Ubar = Uf.mean(axis=0)
+    ny, nu = model.n_out, model.n_in
     Tout = np.eye(ny) if output_transform is None else np.asarray(output_transform, dtype=float)
     Tin = np.eye(nu) if input_transform is None else np.asarray(input_transform, dtype=float)
     Binv = np.linalg.inv(Ubar)
@@ -155,6 +131,47 @@ def simulate_closed_loop_frf(
     }
     return FRD(bins * f0, G, dt=dt, std=std, cov=cov,
                output_transform=output_transform, input_transform=input_transform), info
+
+
+def _excited_lines(dt: float, period_samples: int, f_min: float, f_max: float,
+                   n_lines: int) -> tuple[float, np.ndarray]:
+    """Resolution ``f0`` [Hz] of one period and the log-spaced excited DFT bins from ``f_min`` to ``f_max`` [Hz]."""
+    f0 = 1.0 / (period_samples * dt)
+    k_lo = max(1, int(math.ceil(f_min / f0)))
+    k_hi = min(period_samples // 2 - 1, int(math.floor(f_max / f0)))
+    if k_hi <= k_lo:
+        raise StageConfigError(f"no excited line between {f_min} and {f_max} Hz at resolution {f0:.3g} Hz")
+    return f0, np.unique(np.round(np.geomspace(k_lo, k_hi, n_lines)).astype(int))
+
+
+def _record_spectra(loop: tuple, bins: np.ndarray, period_samples: int, periods: int, transient_periods: int,
+                    amplitude: float, Lnoise: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """One experiment per plant input (multisine ``r`` there, sensor noise ``Lnoise n``): the spectra per period.
+
+    ``loop`` is :func:`_stabilised_loop`'s output. Returns ``Yf`` (periods, lines, n_out, n_in) and ``Uf``
+    (periods, lines, n_in, n_in) at ``bins``: column ``e`` from the experiment exciting input ``e``, the
+    transient periods left out.
+    """
+    Acl, Bcl, Cx, Ck, Dk = loop
+    n, nc = Cx.shape[1], Acl.shape[0] - Cx.shape[1]
+    ny, nu = Cx.shape[0], Ck.shape[0]
+    total = periods + transient_periods
+    N = total * period_samples
+    Yf = np.empty((periods, bins.size, ny, nu), dtype=complex)
+    Uf = np.empty((periods, bins.size, nu, nu), dtype=complex)
+    for e in range(nu):
+        r1 = _multisine(period_samples, bins, amplitude, rng)
+        r = np.zeros((N, nu))
+        r[:, e] = np.tile(r1, total)
+        nz = rng.standard_normal((N, ny)) @ Lnoise.T
+        X = lsim(Acl, Bcl, np.ascontiguousarray(np.hstack([r, nz])), np.zeros(n + nc))
+        y = X[:, :n] @ Cx.T + nz
+        uu = r + X[:, n:] @ Ck.T + (X[:, :n] @ Cx.T + nz) @ Dk.T
+        ys = y[transient_periods * period_samples :].reshape(periods, period_samples, ny)
+        us = uu[transient_periods * period_samples :].reshape(periods, period_samples, nu)
+        Yf[:, :, :, e] = np.fft.fft(ys, axis=1)[:, bins, :]
+        Uf[:, :, :, e] = np.fft.fft(us, axis=1)[:, bins, :]
+    return Yf, Uf
 
 
 def _stabilised_loop(model: GreyBoxModel, p: np.ndarray, dt: float, bandwidth_hz: float):

@@ -42,7 +42,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from stagelab.dualstage import load  # noqa: E402
-from stagelab.dualstage.control.controller import build_control, tune_control  # noqa: E402
+from stagelab.dualstage.control.controller import build_control  # noqa: E402
+from stagelab.dualstage.control.tuning import tune_control  # noqa: E402
 from stagelab.dualstage.control.spec import read_controller, stage_controller  # noqa: E402
 from stagelab.dualstage.robustness import MARGINS, robustness  # noqa: E402
 

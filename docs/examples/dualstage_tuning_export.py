@@ -15,7 +15,9 @@ from pathlib import Path
 
 from stagelab.control import write_c_header
 from stagelab.control import write_json as write_controller_json
-from stagelab.dualstage.control.controller import analyze_loops, export_document, tune_control
+from stagelab.dualstage.control.export import export_document
+from stagelab.dualstage.control.loops import analyze_loops
+from stagelab.dualstage.control.tuning import tune_control
 from stagelab.dualstage.control.spec import read_controller
 
 FC_HZ, PM_DEG, FS_HZ = 80.0, 45.0, 10_000.0

@@ -3,7 +3,8 @@
 import pytest
 
 from stagelab.dualstage import load
-from stagelab.dualstage.control.controller import analyze_loops, build_control
+from stagelab.dualstage.control.controller import build_control
+from stagelab.dualstage.control.loops import analyze_loops
 from stagelab.dualstage.control.spec import read_controller
 
 

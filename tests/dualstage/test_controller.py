@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 
 from stagelab.control import PID, Controller, freqresp_discrete, read_json, write_json
-from stagelab.dualstage.control.controller import (CoarseStageController, analyze_loops, build_control,
-                                                   export_document, mimo_closed_loop_poles, tune_control)
+from stagelab.dualstage.control.controller import CoarseStageController, build_control
+from stagelab.dualstage.control.export import export_document
+from stagelab.dualstage.control.loops import analyze_loops, mimo_closed_loop_poles
+from stagelab.dualstage.control.tuning import tune_control
 from stagelab.dualstage.control.spec import read_controller
 
 #: Table 1's controller, as the bundled stage file holds it.

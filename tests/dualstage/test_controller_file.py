@@ -11,7 +11,8 @@ from stagelab.config import load_stage
 from stagelab.config.toml_writer import dumps
 from stagelab.control import PID, Controller, Notch, to_control
 from stagelab.dualstage import load
-from stagelab.dualstage.control.controller import analyze_loops, build_control, coupled_loop
+from stagelab.dualstage.control.controller import build_control
+from stagelab.dualstage.control.loops import analyze_loops, coupled_loop
 from stagelab.dualstage.control.modal import TransformedPlant, modal_decoupling
 from stagelab.dualstage.control.spec import (Decoupling, controller_table, read_controller, stage_controller,
                                              write_controller)

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from stagelab.dualstage import load
-from stagelab.dualstage.control.controller import (FixedController, LoopAnalysis, analyze_loops, build_control,
-                                                   closed_loop_poles, mimo_closed_loop_poles)
+from stagelab.dualstage.control.controller import build_control
+from stagelab.dualstage.control.loops import (FixedController, LoopAnalysis, analyze_loops, closed_loop_poles,
+                                              mimo_closed_loop_poles)
 from stagelab.dualstage.control.modal import TransformedPlant, transformed_plant
 from stagelab.dualstage.control.spec import stage_controller
 from stagelab.dualstage.model.linear import linear_model

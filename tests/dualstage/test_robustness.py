@@ -9,7 +9,8 @@ import pytest
 
 from stagelab.config import load_stage
 from stagelab.dualstage import load
-from stagelab.dualstage.control.controller import analyze_loops, build_control
+from stagelab.dualstage.control.controller import build_control
+from stagelab.dualstage.control.loops import analyze_loops
 from stagelab.dualstage.control.spec import stage_controller
 from stagelab.dualstage.robustness import (MARGINS, Uncertainty, draw_plants, parse_uncertainty, robustness,
                                            summarize)

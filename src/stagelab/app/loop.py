@@ -1,18 +1,18 @@
 """Dual-stage loop tuner ([Pechgraber2025]): PID + notch controller per decoupled channel.
 
 Per channel: the PID gains of Eq. (31), or an (fc, PM) target tuned by
-:func:`stagelab.dualstage.control.controller.tune_control` on a regime, and the
+:func:`stagelab.dualstage.control.tuning.tune_control` on a regime, and the
 notch table of Eq. (32). The page shows the Bode plot of L, S = 1/(1 + L) and
-T = L/(1 + L) (from :func:`~stagelab.dualstage.control.controller.bode_data`)
+T = L/(1 + L) (from :func:`~stagelab.dualstage.control.loops.bode_data`)
 and the margins table of ``stagelab dualstage loop``, one loop at a time
-(:func:`~stagelab.dualstage.control.controller.channel_loop`: a change of one
+(:func:`~stagelab.dualstage.control.loops.channel_loop`: a change of one
 channel recomputes that channel's two loops, then the MIMO check
-:func:`~stagelab.dualstage.control.controller.mimo_stable`); runs a short
+:func:`~stagelab.dualstage.control.loops.mimo_stable`); runs a short
 closed-loop simulation as ``stagelab dualstage simulate --static`` does
 (:func:`stagelab.dualstage.sim.simulate.simulate`); downloads the controller
 file (:func:`~stagelab.dualstage.control.spec.write_controller`, read back by
 ``--controller``), and the export document and C header of ``stagelab dualstage
-export`` (:func:`~stagelab.dualstage.control.controller.export_document`,
+export`` (:func:`~stagelab.dualstage.control.export.export_document`,
 :func:`stagelab.control.write_json`, :func:`stagelab.control.write_c_header`).
 """
 
@@ -32,16 +32,10 @@ from bokeh.models import ColumnDataSource, Range1d
 from bokeh.plotting import figure as bokeh_figure
 
 from stagelab.control import PID, Controller, Notch, write_c_header, write_json
-from stagelab.dualstage.control.controller import (
-    FixedController,
-    LoopAnalysis,
-    bode_data,
-    build_control,
-    channel_loop,
-    export_document,
-    mimo_stable,
-    tune_control,
-)
+from stagelab.dualstage.control.controller import build_control
+from stagelab.dualstage.control.export import export_document
+from stagelab.dualstage.control.loops import FixedController, LoopAnalysis, bode_data, channel_loop, mimo_stable
+from stagelab.dualstage.control.tuning import tune_control
 from stagelab.dualstage.control.modal import MODE_NAMES
 from stagelab.dualstage.control.spec import (DEFAULT_CONTROLLER_STAGE, REGIME_NAMES, ControllerSpec, controller_label,
                                              read_controller, write_controller)
@@ -428,7 +422,7 @@ class LoopPage:
                             opts["delay"])
 
     def show_margins(self, analysis: LoopAnalysis | None) -> None:
-        """Render a :class:`~stagelab.dualstage.control.controller.LoopAnalysis` as the CLI's table."""
+        """Render a :class:`~stagelab.dualstage.control.loops.LoopAnalysis` as the CLI's table."""
         if analysis is None:  # a newer change is being computed
             return
         self.analysis = analysis

@@ -1,8 +1,8 @@
 """``stagelab dualstage loop|tune|export``: control design of [Pechgraber2025].
 
 Registered on the ``dualstage`` Typer group by ``register(group)``. The
-commands only parse arguments, call :mod:`stagelab.dualstage.control.controller` and
-print or write the results.
+commands only parse arguments, call :mod:`stagelab.dualstage.control.loops`,
+:mod:`~stagelab.dualstage.control.tuning` and :mod:`~stagelab.dualstage.control.export` and print or write the results.
 """
 
 from __future__ import annotations
@@ -25,14 +25,10 @@ from stagelab.control import loop_margins, place_notches, write_c_header
 from stagelab.control.export import check_c_prefix
 from stagelab.control import write_json as write_doc
 from stagelab.dualstage import load
-from stagelab.dualstage.control.controller import (
-    analyze_loops,
-    bode_data,
-    build_control,
-    coupled_loop,
-    export_document,
-    tune_control,
-)
+from stagelab.dualstage.control.controller import build_control
+from stagelab.dualstage.control.export import export_document
+from stagelab.dualstage.control.loops import analyze_loops, bode_data, coupled_loop
+from stagelab.dualstage.control.tuning import tune_control
 from stagelab.dualstage.control.spec import ControllerSpec, resolve_controller, write_controller
 from stagelab.errors import StageConfigError
 from stagelab.results import Table

@@ -3,7 +3,7 @@
 :func:`closed_loop` interconnects the reduced plant of one regime
 ([Pechgraber2025] Eqs. (23)-(25)) with the controller of Fig. 7, applied with
 its own transforms (``nu = T_m q_r``, ``f_r^e = T_f f_dec``, Eq. (27);
-:class:`~stagelab.dualstage.control.controller.FixedController`) and the channel controllers
+:class:`~stagelab.dualstage.control.loops.FixedController`) and the channel controllers
 ``C_pos`` (Eq. (33))::
 
     e = r - (q_r + n),   F = T_f diag(C_i) T_m e,   M q_r'' + D q_r' + K q_r = W (F + d)
@@ -29,7 +29,8 @@ import numpy as np
 from scipy import optimize
 
 from stagelab.control import loop_margins
-from stagelab.dualstage.control.controller import DualStageControl, FixedController, build_control
+from stagelab.dualstage.control.controller import DualStageControl, build_control
+from stagelab.dualstage.control.loops import FixedController
 from stagelab.dualstage.control.spec import stage_controller
 from stagelab.dualstage.loader import load
 from stagelab.dualstage.model.linear import linear_model

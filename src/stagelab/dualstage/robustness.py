@@ -3,7 +3,7 @@
 :func:`robustness` draws plants around a stage (seeded
 :class:`numpy.random.Generator`: the same seed gives the same plants), keeps
 the controller FIXED (its own decoupling transforms and gains,
-:class:`~stagelab.dualstage.control.controller.FixedController`) and evaluates for every plant
+:class:`~stagelab.dualstage.control.loops.FixedController`) and evaluates for every plant
 
 - per regime (stiction, sliding) and channel (yaw, pitch, translation) the
   margins of the channel loop (crossover, phase, gain and modulus margin);
@@ -33,7 +33,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from stagelab.config import StageDocument, load_stage
-from stagelab.dualstage.control.controller import DualStageControl, FixedController, build_control
+from stagelab.dualstage.control.controller import DualStageControl, build_control
+from stagelab.dualstage.control.loops import FixedController
 from stagelab.dualstage.control.spec import stage_controller
 from stagelab.dualstage.control.modal import MODE_NAMES
 from stagelab.dualstage.loader import load

@@ -30,7 +30,7 @@ def decoupled_plant_figure(data: dict, axes: Any = None) -> Figure:
     Parameters
     ----------
     data : dict
-        Output of :func:`stagelab.dualstage.control.controller.bode_data`.
+        Output of :func:`stagelab.dualstage.control.loops.bode_data`.
     axes : 2 x 2 array-like of matplotlib Axes, optional
         Draw into these (rows: magnitude, phase; columns: stiction, sliding)
         instead of a new figure.
@@ -85,7 +85,7 @@ def loops_figure(data: dict, analysis: Any = None, axes: Any = None) -> Figure:
     Parameters
     ----------
     data : dict
-        Output of :func:`~stagelab.dualstage.control.controller.bode_data`.
+        Output of :func:`~stagelab.dualstage.control.loops.bode_data`.
     analysis : LoopAnalysis, optional
         Marks each channel's crossover and phase margin.
     axes : 4 x 2 array-like of matplotlib Axes, optional

@@ -35,6 +35,7 @@ from stagelab.control import read_json  # noqa: E402
 from stagelab.dualstage import load as load_dual  # noqa: E402
 from stagelab.dualstage.control.modal import MODE_NAMES  # noqa: E402
 from stagelab.dualstage.control.spec import read_controller  # noqa: E402
+from stagelab.dualstage.control.tuning import tune_control  # noqa: E402
 from stagelab.dualstage.identify import simulate_record  # noqa: E402
 from stagelab.dualstage.identify_experiment import step_experiment  # noqa: E402
 from stagelab.dualstage.iodata import write_csv  # noqa: E402
@@ -230,6 +231,20 @@ def test_loop_targets_tune_the_channel_and_downloads_are_the_export_document(loo
     toml.write_bytes(loop_page._controller_toml().getvalue())
     assert read_controller(toml).channels == loop_page.controllers()
     loop_page.mode.value = "gains"
+
+
+def test_loop_target_change_retunes_its_channel_as_the_tune_command_and_keeps_the_others():
+    page = LoopPage("pechgraber2025")
+    page.discrete.value = True
+    page.channel.value = "pitch"
+    page.on.value = "sliding"
+    others = {ch: page.designs[ch].pid for ch in ("yaw", "translation")}
+    page.mode.value = "targets"
+    page.fc.value = 70.0
+    _, full = tune_control(70.0, page.pm.value, stage=page.stage, spec=page.spec, on="sliding",
+                           notches=tuple(page.design.notches), fs=page.fs.value, delay=page.delay.value)
+    assert page.design.pid == full["pitch"].pid
+    assert {ch: page.designs[ch].pid for ch in others} == others
 
 
 def test_loop_tune_line_of_one_target_writes_the_controller_of_the_download(tmp_path):

@@ -9,8 +9,9 @@ from stagelab.control import PID, Controller, freqresp_discrete, read_json, writ
 from stagelab.dualstage.control.controller import CoarseStageController, build_control
 from stagelab.dualstage.control.export import export_document
 from stagelab.dualstage.control.loops import analyze_loops, mimo_closed_loop_poles
-from stagelab.dualstage.control.tuning import tune_control
 from stagelab.dualstage.control.spec import read_controller
+from stagelab.dualstage.control.tuning import tune_channel, tune_control
+from stagelab.errors import StageConfigError
 
 #: Table 1's controller, as the bundled stage file holds it.
 TABLE1 = read_controller("pechgraber2025")
@@ -107,6 +108,23 @@ def test_per_channel_tuning_meets_targets_in_its_regime():
         assert m.crossover_hz == pytest.approx(80.0, rel=0.02)
         assert m.phase_margin_deg == pytest.approx(40.0, abs=1.0)
     assert a.all_mimo_stable
+
+
+@pytest.mark.parametrize("on, fs", [("sliding", None), ("unit-mass", 10_000.0)])
+def test_one_channel_tuned_alone_has_the_gains_of_all_channels_tuned(on, fs):
+    _, res = tune_control(80.0, 40.0, stage="pechgraber2025", spec=TABLE1, on=on, notches=TABLE1_NOTCHES, fs=fs)
+    base = build_control("pechgraber2025", TABLE1)
+    for ch in (base.channels[:1] if on == "unit-mass" else base.channels):
+        one = tune_channel(base, ch, 80.0, 40.0, on=on, notches=TABLE1_NOTCHES, fs=fs)
+        assert one.pid == res["all" if on == "unit-mass" else ch].pid
+
+
+def test_one_channel_tuning_refuses_an_unknown_channel_or_loop():
+    base = build_control("pechgraber2025", TABLE1)
+    with pytest.raises(StageConfigError, match="expected a channel yaw, pitch, translation, received 'roll'"):
+        tune_channel(base, "roll", 80.0, 40.0, on="stiction")
+    with pytest.raises(StageConfigError, match="expected on = 'unit-mass', 'stiction' or 'sliding', received 'all'"):
+        tune_channel(base, "yaw", 80.0, 40.0, on="all")
 
 
 def test_coarse_stage_eq30_in_rev_per_s():

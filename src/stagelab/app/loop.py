@@ -1,7 +1,7 @@
 """Dual-stage loop tuner ([Pechgraber2025]): PID + notch controller per decoupled channel.
 
 Per channel: the PID gains of Eq. (31), or an (fc, PM) target tuned by
-:func:`stagelab.dualstage.control.tuning.tune_control` on a regime, and the
+:func:`stagelab.dualstage.control.tuning.tune_channel` on a regime (that channel only), and the
 notch table of Eq. (32). The page shows the Bode plot of L, S = 1/(1 + L) and
 T = L/(1 + L) (from :func:`~stagelab.dualstage.control.loops.bode_data`)
 and the margins table of ``stagelab dualstage loop``, one loop at a time
@@ -35,7 +35,7 @@ from stagelab.control import PID, Controller, Notch, write_c_header, write_json
 from stagelab.dualstage.control.controller import build_control
 from stagelab.dualstage.control.export import export_document
 from stagelab.dualstage.control.loops import FixedController, LoopAnalysis, bode_data, channel_loop, mimo_stable
-from stagelab.dualstage.control.tuning import tune_control
+from stagelab.dualstage.control.tuning import tune_channel
 from stagelab.dualstage.control.modal import MODE_NAMES
 from stagelab.dualstage.control.spec import (DEFAULT_CONTROLLER_STAGE, REGIME_NAMES, ControllerSpec, controller_label,
                                              read_controller, write_controller)
@@ -254,12 +254,12 @@ class LoopPage:
         self._changed(control)
 
     def tune_channel(self) -> None:
-        """Tune the channel on screen for its (fc, PM) target with its notches (:func:`tune_control`)."""
+        """Tune the channel on screen for its (fc, PM) target with its notches (:func:`tune_channel`; the other two keep
+        their gains, as ``stagelab dualstage tune`` would give them)."""
         d, ch = self.design, self.channel.value
         fs = self.fs.value if self.discrete.value else None
-        _, results = tune_control(d.fc, d.pm, stage=self.stage, spec=self.spec, on=d.on, notches=tuple(d.notches), fs=fs,
-                                  delay=self.delay.value)
-        d.pid = (results["all"] if d.on == "unit-mass" else results[ch]).pid
+        d.pid = tune_channel(build_control(self.stage, self.spec), ch, d.fc, d.pm, on=d.on, notches=d.notches, fs=fs,
+                             delay=self.delay.value).pid
         self._loading = True
         try:
             self.kp.value, self.ki.value, self.kd.value, self.tf.value = d.pid.kp, d.pid.ki, d.pid.kd, d.pid.tf

@@ -9,14 +9,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from stagelab.control import Controller, tune, tune_worst_case
+from stagelab.control import Controller, TuningResult, tune, tune_worst_case
 from stagelab.dualstage.control.controller import DualStageControl, build_control
 from stagelab.dualstage.control.loops import channel_plant
+from stagelab.dualstage.control.modal import MODE_NAMES
 from stagelab.dualstage.control.spec import REGIME_NAMES, ControllerSpec
 from stagelab.errors import StageConfigError
 from stagelab.linear.discretize import zoh
 
-__all__ = ["tune_control"]
+__all__ = ["tune_control", "tune_channel"]
 
 
 def _ss_resp(A, B, C, z):
@@ -26,6 +27,50 @@ def _ss_resp(A, B, C, z):
     x = np.linalg.solve(M, np.broadcast_to(B, (z.size, n, 1)))
     return (C @ x)[:, 0, 0]
 
+
+def _unit_mass_line(fs: float | None):
+    """The mass line ``1/s^2`` as a callable of ``f_hz``, ZOH-sampled at ``fs`` [Hz] if given."""
+    if fs is None:
+        return lambda f: 1.0 / (2j * np.pi * np.asarray(f, float)) ** 2
+    A, B, C = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])
+    Ad, Bd = zoh(A, B, 1.0 / fs)
+    return lambda f: _ss_resp(Ad, Bd, C, np.exp(2j * np.pi * np.asarray(f, float) / fs))
+
+
+def tune_channel(base: DualStageControl, channel: str, fc: float, phase_margin: float, *, on: str, notches=(),
+                 fs: float | None = None, delay: bool = False, integral_ratio: float = 10.0) -> TuningResult:
+    """The PID of one channel for a crossover and phase margin (:func:`stagelab.control.tune`, Eq. (31)).
+
+    Parameters
+    ----------
+    base : DualStageControl
+        The plant in the controller's coordinates (:func:`~stagelab.dualstage.control.controller.build_control`).
+    channel : {"yaw", "pitch", "translation"}
+        The channel tuned; the others are left alone.
+    fc, phase_margin : float
+        Target crossover [Hz] and phase margin [deg].
+    on : {"unit-mass", "stiction", "sliding"}
+        The loop tuned: the mass line ``1/s^2`` (the same for every channel), or the
+        channel's diagonal plant ``1/(s^2 + D'_ii s + omega_i^2)`` in that regime.
+    notches : sequence of Notch
+        Notches kept in the loop.
+    fs, delay, integral_ratio : optional
+        As :func:`tune_control`.
+
+    Returns
+    -------
+    TuningResult
+        The gains of :func:`tune_control` for this channel, computed without tuning the other two.
+    """
+    if channel not in MODE_NAMES:
+        raise StageConfigError(f"expected a channel {', '.join(MODE_NAMES)}, received {channel!r}", key="channel")
+    if on == "unit-mass":
+        plant = _unit_mass_line(fs)
+    elif on in REGIME_NAMES:
+        plant = channel_plant(base.regime(on), MODE_NAMES.index(channel), fs)
+    else:
+        raise StageConfigError(f"expected on = 'unit-mass', 'stiction' or 'sliding', received {on!r}", key="on")
+    return tune(plant, fc, phase_margin, tuple(notches), fs=fs, delay=delay, integral_ratio=integral_ratio)
 
 
 def tune_control(
@@ -84,25 +129,17 @@ def tune_control(
     base = build_control(stage, spec)
     own = spec.channels if notches is None else (tuple(notches),) * 3
     own = tuple(c.notches if isinstance(c, Controller) else c for c in own)
+    opts = {"fs": fs, "delay": delay, "integral_ratio": integral_ratio}
     if on == "worst-case":
         results = _tune_worst_case(base, spec, fc, phase_margin, regimes, plants, own, tune_notches, fs, delay,
                                    integral_ratio)
         controllers = tuple(results[ch].controller for ch in base.channels)
     elif on == "unit-mass":
-        plant = lambda f: 1.0 / (2j * np.pi * np.asarray(f, float)) ** 2  # noqa: E731
-        if fs is not None:
-            A, B, C = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])
-            Ad, Bd = zoh(A, B, 1.0 / fs)
-            plant = lambda f: _ss_resp(Ad, Bd, C, np.exp(2j * np.pi * np.asarray(f, float) / fs))  # noqa: E731
-        r = tune(plant, fc, phase_margin, own[0], fs=fs, delay=delay, integral_ratio=integral_ratio)
-        results = {"all": r}
-        controllers = (r.controller,) * 3
+        r = tune_channel(base, base.channels[0], fc, phase_margin, on=on, notches=own[0], **opts)
+        results, controllers = {"all": r}, (r.controller,) * 3
     elif on in REGIME_NAMES:
-        md = base.regime(on)
-        results = {}
-        for i, ch in enumerate(base.channels):
-            results[ch] = tune(channel_plant(md, i, fs), fc, phase_margin, own[i], fs=fs, delay=delay,
-                               integral_ratio=integral_ratio)
+        results = {ch: tune_channel(base, ch, fc, phase_margin, on=on, notches=own[i], **opts)
+                   for i, ch in enumerate(base.channels)}
         controllers = tuple(results[ch].controller for ch in base.channels)
     else:
         raise StageConfigError(f"expected on = 'worst-case', 'unit-mass', 'stiction' or 'sliding', received {on!r}",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import inspect
 import subprocess
 import sys
@@ -42,6 +43,31 @@ def test_no_library_module_switches_the_backend_or_saves_past_fileio():
         if ".savefig(" in text and path.name != "fileio.py" and "report" not in path.parts:
             offenders.append(f"{path}: savefig")
     assert offenders == []
+
+
+def test_every_legend_of_the_plots_has_a_fixed_place():
+    # loc="best", matplotlib's default, searches the positions against every data point at each draw
+    offenders = []
+    for path in sorted((SRC / "plots").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "legend":
+                loc = next((k.value for k in node.keywords if k.arg == "loc"), None)
+                if loc is None or (isinstance(loc, ast.Constant) and loc.value == "best"):
+                    offenders.append(f"{path.name}:{node.lineno}")
+    assert offenders == []
+
+
+def test_family_legend_stands_beside_the_last_panel_and_lists_each_label_once():
+    x = [0.0, 1.0, 2.0]
+    curves = {"No.1": [0.0, 1.0, 2.0], "No.2": [0.0, 2.0, 4.0]}
+    fig = lmstage.family_figure(x, {}, panels={"left": curves, "right": curves}, paper={"No.2": [0.0, 2.1, 3.9]},
+                                xlabel="x [-]", ylabel="y [-]", title="t")
+    fig.draw_without_rendering()
+    first, last = fig.axes
+    legend = last.get_legend()
+    assert first.get_legend() is None
+    assert [t.get_text() for t in legend.get_texts()] == ["No.1", "No.2", "No.2 (paper)"]
+    assert legend.get_window_extent().x0 >= last.get_window_extent().x1
 
 
 def _pyplot_figures() -> list[int]:

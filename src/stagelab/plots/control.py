@@ -60,7 +60,7 @@ def decoupled_plant_figure(data: dict, axes: Any = None) -> Figure:
         ax[1, col].grid(True, which="both", **GRID)
     ax[0, 0].set_ylabel("magnitude [s^2] (unit modal mass)")
     ax[1, 0].set_ylabel("phase [deg]")
-    ax[0, 0].legend(fontsize=8)
+    ax[0, 0].legend(fontsize=8, loc="lower left")  # the magnitudes fall with frequency, as in loops_figure
     return finish(fig, axes is None, "Decoupled plant (cross-coupling faint), cf. [Pechgraber2025] Fig. 8")
 
 

@@ -186,7 +186,7 @@ def spectra_figure(datasets: Sequence[Any], key: str = "eps_m", axes: Any = None
     ax[0, 1].set_ylabel("PSD [um^2 m]")
     ax[1, 1].set_ylabel("CAS [um]")
     ax[1, 1].set_xlabel("spatial frequency [1/m] (grey: multiples of 1/pitch)")
-    ax[0, 0].legend(fontsize=8)
+    ax[0, 0].legend(fontsize=8, loc="lower left")  # the PSD falls with frequency above the disturbance lines
     return finish(fig, axes is None,
                   f"[Pechgraber2025] Fig. 12 (simulated, {_disturbance_label(datasets)}): PSD and CAS of eps_m")
 

@@ -19,7 +19,7 @@ from stagelab.errors import StageConfigError
 if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
     from matplotlib.figure import Figure
 
-__all__ = ["new_figure", "single_axes", "finish", "GRID"]
+__all__ = ["new_figure", "single_axes", "finish", "legend_beside", "GRID"]
 
 #: Grid style of every panel (light, behind the data), as in the papers' figures.
 GRID = {"alpha": 0.3}
@@ -91,6 +91,35 @@ def single_axes(ax: Any = None, *, figsize: tuple[float, float] = (6.4, 4.4)) ->
     """
     fig, axes = new_figure(ax, figsize=figsize)
     return fig, axes[0, 0]
+
+
+def legend_beside(ax: Any, axes: Any = None, **legend_kw: Any) -> Any:
+    """The legend to the right of ``ax``, top-aligned: outside the data, wherever the curves run.
+
+    Every legend of :mod:`stagelab.plots` has a fixed place: a corner the curves of the figure
+    leave free, or this one where their shape depends on the data. Matplotlib's ``loc="best"``
+    (its default) searches the positions against every data point each time the figure is
+    drawn (about 0.4 s for a yaw response of 48,001 points).
+
+    Parameters
+    ----------
+    ax : Axes
+        The panel the legend stands beside.
+    axes : iterable of Axes, optional
+        Panels whose entries it lists (default ``ax``'s); an entry is listed once per label.
+    **legend_kw
+        Passed to :meth:`matplotlib.axes.Axes.legend` (``fontsize``, ``ncol``, ...).
+
+    Returns
+    -------
+    matplotlib.legend.Legend
+    """
+    entries: dict = {}
+    for a in ([ax] if axes is None else list(np.ravel(np.asarray(axes, dtype=object)))):
+        for handle, label in zip(*a.get_legend_handles_labels()):
+            entries.setdefault(label, handle)
+    return ax.legend(list(entries.values()), list(entries), loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                     borderaxespad=0.0, **legend_kw)
 
 
 def finish(fig: Figure, own: bool, title: str | None = None, **title_kw: Any) -> Figure:

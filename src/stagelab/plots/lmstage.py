@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import numpy as np
 
 from stagelab.lmstage.results import YawResult
-from stagelab.plots.figure import GRID, finish, new_figure, single_axes
+from stagelab.plots.figure import GRID, finish, legend_beside, new_figure, single_axes
 
 if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
     from matplotlib.figure import Figure
@@ -73,7 +73,7 @@ def yaw_response_figure(
     ax.set_xlabel("time [ms]")
     ax.set_ylabel("yaw angle [urad]")
     ax.grid(True, lw=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper right")  # the yaw settles at 0 or below in the deceleration: a free corner
     ax.set_title(title or f"stagelab: yaw of {r0.stage.name} ({r0.formulation}, numerics {r0.numerics})", fontsize=9)
     return fig
 
@@ -111,7 +111,7 @@ def settling_figure(results: Mapping[str, YawResult], *, title: str, ylim_urad: 
     ax.set_ylabel("yaw angle [urad]")
     ax.set_title(title, fontsize="medium")
     ax.grid(True, **GRID)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="small", loc="upper right")  # the overshoot is on the left, the band at mid height
     return fig
 
 
@@ -166,7 +166,7 @@ def family_figure(
         ax.set_ylabel(ylabel)
         ax.set_title(ptitle if panels is not None else title, fontsize="medium")
         ax.grid(True, **GRID)
-        ax.legend(fontsize="x-small", ncol=2)
+    legend_beside(grid.flat[len(sets) - 1], grid.flat[:len(sets)], fontsize="x-small")
     return finish(fig, axes is None and panels is not None, title)
 
 
@@ -203,7 +203,7 @@ def waveforms_figure(t: np.ndarray, curves: Mapping[str, np.ndarray], *, title: 
     ax.set_ylabel(f"yaw angle [{y_unit}]")
     ax.set_title(title, fontsize="medium")
     ax.grid(True, **GRID)
-    ax.legend(fontsize="small")
+    legend_beside(ax, fontsize="small")
     return fig
 
 
@@ -282,7 +282,7 @@ def design_figure(result: Any, ax: Any = None) -> Figure:
     ax.set_xticks(np.arange(len(feasible)), names, rotation=30, ha="right", fontsize="small")
     ax.set_ylabel("worst-case yaw-induced error [um]")
     ax.grid(True, axis="y", **GRID)
-    ax.legend(fontsize="small")
+    legend_beside(ax, fontsize="small")  # the bars may stand anywhere
     ax.set_title(f"design of {result.stage.name} ({result.formulation}): best balancing weight per guide combination",
                  fontsize="medium")
     return fig

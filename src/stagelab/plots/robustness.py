@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from stagelab.plots.control import CHANNEL_COLORS
-from stagelab.plots.figure import GRID, finish, new_figure
+from stagelab.plots.figure import GRID, finish, legend_beside, new_figure
 
 if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
     from matplotlib.figure import Figure
@@ -39,7 +39,6 @@ def _hist(ax, ds, var: str, regime: str | None) -> None:
     ax.set_ylabel("samples")
     ax.set_title(regime or "both regimes", fontsize=9)
     ax.grid(True, **GRID)
-    ax.legend(fontsize=7)
 
 
 def robustness_figure(ds: Any, axes: Any = None) -> Figure:
@@ -74,7 +73,6 @@ def robustness_figure(ds: Any, axes: Any = None) -> Figure:
         a.set_xlabel(f"{name} [{unit}]" if unit else name)
         a.set_ylabel("phase margin [deg]")
         a.grid(True, **GRID)
-    ax[1, 0].legend(fontsize=6, ncol=2)
     _hist(ax[2, 0], ds, "gain_margin_db", None)
     if "eps_m_rms_um" in ds:
         eps = ds["eps_m_rms_um"].values
@@ -91,6 +89,8 @@ def robustness_figure(ds: Any, axes: Any = None) -> Figure:
         for c in range(ncols):
             if not ax[r, c].has_data():
                 ax[r, c].set_axis_off()
+    legend_beside(ax[0, 1], [*ax[0], *ax[2]], fontsize=7)  # the channels of the histograms, in every row
+    legend_beside(ax[1, ncols - 1], ax[1], fontsize=6)  # the margins may stand anywhere over the parameters
     stable = 100.0 * float(np.mean(ds["stable"].values))
     return finish(fig, axes is None, f"Fixed controller on {ds.sizes['sample']} drawn plants "
                                      f"({ds.attrs.get('uncertainty', '')}): {stable:.1f} % MIMO stable")
@@ -145,6 +145,6 @@ def sensitivity_figure(sens: Any, axes: Any = None) -> Figure:
     ax[1, 1].set_ylabel("Im L")
     ax[1, 1].set_title("Nyquist (dotted: |1 + L| = 1/Ms)", fontsize=9)
     ax[1, 1].grid(True, **GRID)
-    ax[0, 0].legend(fontsize=6)
-    ax[1, 1].legend(fontsize=7)
+    ax[0, 0].legend(fontsize=6, loc="lower center")  # |S| rises and |T| falls around the crossover
+    ax[1, 1].legend(fontsize=7, loc="center left")  # the curves close in on -1 from the right
     return finish(fig, axes is None, f"Sensitivity of the channel loops, {sens.regime} regime ({sens.stage})")

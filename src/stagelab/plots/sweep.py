@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from stagelab.plots.figure import GRID, single_axes
+from stagelab.plots.figure import GRID, legend_beside, single_axes
 
 if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
     from matplotlib.figure import Figure
@@ -111,7 +111,7 @@ def sweep_figure(ds: Any, metric: str = "yaw_urad", title: str | None = None, ax
         else:
             for j, v in enumerate(ds[dims[1]].values):
                 ax.plot(x, da.isel({dims[1]: j}).values, "o-", label=_shown(ds, dims[1], v))
-            ax.legend(fontsize="small")
+            legend_beside(ax, fontsize="small")
         if cat:
             ax.set_xticks(x, [str(v) for v in ds[dims[0]].values], rotation=30)
         ax.set_xlabel(xl)

@@ -109,7 +109,7 @@ def frequency_fit_figure(result: Any, title: str | None = None, axes: Any = None
                 a.set_ylabel(_frf_label(result.model, i, j, decoupled_axes))
             if i == n_out - 1:
                 a.set_xlabel("f [Hz]")
-    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].legend(fontsize=7, loc="lower left")  # the magnitudes fall with frequency
     return finish(fig, own, title or f"frequency-domain fit, {result.model.label}", fontsize=10)
 
 

@@ -43,8 +43,8 @@ import numpy as np  # noqa: E402
 
 from stagelab.dualstage import load  # noqa: E402
 from stagelab.dualstage.control.controller import build_control  # noqa: E402
-from stagelab.dualstage.control.tuning import tune_control  # noqa: E402
 from stagelab.dualstage.control.spec import read_controller, stage_controller  # noqa: E402
+from stagelab.dualstage.control.tuning import tune_control  # noqa: E402
 from stagelab.dualstage.robustness import MARGINS, robustness  # noqa: E402
 
 import cluster  # noqa: E402  benchmarks/cluster.py: the Dask cluster of the benchmarks

@@ -17,8 +17,8 @@ from stagelab.control import write_c_header
 from stagelab.control import write_json as write_controller_json
 from stagelab.dualstage.control.export import export_document
 from stagelab.dualstage.control.loops import analyze_loops
-from stagelab.dualstage.control.tuning import tune_control
 from stagelab.dualstage.control.spec import read_controller
+from stagelab.dualstage.control.tuning import tune_control
 
 FC_HZ, PM_DEG, FS_HZ = 80.0, 45.0, 10_000.0
 TABLE1 = read_controller("pechgraber2025")  # Table 1's controller: the notches, fs, cross-fade and coarse gain kept

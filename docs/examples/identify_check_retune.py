@@ -19,8 +19,8 @@ from pathlib import Path
 
 from stagelab.dualstage import load
 from stagelab.dualstage.control.loops import loop_table
-from stagelab.dualstage.control.tuning import tune_control
 from stagelab.dualstage.control.spec import read_controller, write_controller
+from stagelab.dualstage.control.tuning import tune_control
 from stagelab.dualstage.identify import simulate_record, stage_parameters, stiction_model
 from stagelab.dualstage.identify_experiment import step_experiment
 from stagelab.sysid import fit_time_domain

@@ -35,10 +35,10 @@ from stagelab.control import PID, Controller, Notch, write_c_header, write_json
 from stagelab.dualstage.control.controller import build_control
 from stagelab.dualstage.control.export import export_document
 from stagelab.dualstage.control.loops import FixedController, LoopAnalysis, bode_data, channel_loop, mimo_stable
-from stagelab.dualstage.control.tuning import tune_channel
 from stagelab.dualstage.control.modal import MODE_NAMES
 from stagelab.dualstage.control.spec import (DEFAULT_CONTROLLER_STAGE, REGIME_NAMES, ControllerSpec, controller_label,
                                              read_controller, write_controller)
+from stagelab.dualstage.control.tuning import tune_channel
 from stagelab.dualstage.params import DualStage
 from stagelab.dualstage.sim.controller_setup import control_setup
 from stagelab.dualstage.sim.settings import SimCase, SimSettings

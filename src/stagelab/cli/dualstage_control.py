@@ -28,8 +28,8 @@ from stagelab.dualstage import load
 from stagelab.dualstage.control.controller import build_control
 from stagelab.dualstage.control.export import export_document
 from stagelab.dualstage.control.loops import analyze_loops, bode_data, coupled_loop
-from stagelab.dualstage.control.tuning import tune_control
 from stagelab.dualstage.control.spec import ControllerSpec, resolve_controller, write_controller
+from stagelab.dualstage.control.tuning import tune_control
 from stagelab.errors import StageConfigError
 from stagelab.results import Table
 from stagelab.linear.frd import read_frd_csv

@@ -11,6 +11,7 @@ from __future__ import annotations
 import cmath
 import math
 from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
@@ -42,7 +43,7 @@ def _sampled_channel(md, i: int, fs: float | None) -> tuple[np.ndarray, np.ndarr
     return (A, B) if fs is None else zoh(A, B, 1.0 / fs)
 
 
-def channel_plant(md, i: int, fs: float | None):
+def channel_plant(md, i: int, fs: float | None) -> Callable[[Any], np.ndarray]:
     """Channel ``i`` of ``md`` (:class:`ModalDecoupling` or :class:`TransformedPlant`) as a callable of ``f_hz``:
     the diagonal channel of Eq. (27), ZOH-sampled at ``fs`` [Hz] if given (in the closed form of 2 states)."""
     if fs is None:

@@ -15,8 +15,8 @@ import numpy as np
 
 from stagelab.dualstage.control.controller import build_control
 from stagelab.dualstage.control.loops import analyze_loops, bode_data
-from stagelab.dualstage.control.tuning import tune_control
 from stagelab.dualstage.control.spec import read_controller
+from stagelab.dualstage.control.tuning import tune_control
 from stagelab.dualstage.model.linear import linear_model
 from stagelab.fileio import atomic_save_figure
 from stagelab.reproduce.pechgraber2025.paper import CONTROL, TABLE1_CONTROLLER, TOL

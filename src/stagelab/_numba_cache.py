@@ -32,6 +32,12 @@ disk. Importing this module (every kernel module does, before its first
   read-modify-write; loading takes no lock (numba writes files whole, by rename).
 * :func:`drop_stale_cache` deletes cached files of a module whose
   compiled-in dependencies changed (for caches in numba's own locations).
+
+Imported before numba itself, it also turns off the colouring of numba's
+error messages (``NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING``, unless set):
+numba builds an error message for every overload it tries and rejects while
+typing a kernel, and each coloured one re-initialises colorama, a few tenths
+of a second of a first run.
 """
 
 from __future__ import annotations
@@ -44,8 +50,10 @@ from importlib import metadata
 from pathlib import Path
 from typing import Sequence
 
-from numba.core import caching, event
-from numba.core.runtime import rtsys
+os.environ.setdefault("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", "1")  # read when numba is first imported (docstring)
+
+from numba.core import caching, event  # noqa: E402  (after the setting above)
+from numba.core.runtime import rtsys  # noqa: E402
 
 from stagelab.errors import StagelabError
 from stagelab.fileio import atomic_write_text

@@ -35,11 +35,11 @@ from __future__ import annotations
 
 import math
 
+from stagelab._numba_cache import compile_estimate  # noqa: I001  (kernel cache location, numba's settings: before numba)
+
 import numba as nb
 import numpy as np
 from numba.extending import overload
-
-from stagelab._numba_cache import compile_estimate
 
 from stagelab.lmstage.model import N_STATE, Cho2022Form, _sat, _sgn, form_rhs, reference
 from stagelab.lmstage.pack import (
@@ -89,9 +89,8 @@ def _least_speed(vmin, v, v0):
     return vmin
 
 
-@nb.njit(cache=True, inline="always")  # one compile unit with its caller
-def _rk4_stiction_step(form, p, f, t, dt, z, a_ref, n_sub, v_switch, k, tmp, z_start):
-    """RK4 step of ``dt`` with ``n_sub`` sub-steps where the regularised stiction is stiff.
+def _rk4_stiction_step(form, p, f, t, dt, z, a_ref, scheme, j, work):
+    """RK4 step of ``dt`` with ``n_sub`` sub-steps where the regularised stiction is stiff (the RK4 :func:`_advance`).
 
     Below the regularisation velocity ``v_s`` the friction ``-mu N sat(x'/v_s)``
     of the newton-euler model is a viscous term of rate ``mu N / (m v_s)``,
@@ -103,8 +102,14 @@ def _rk4_stiction_step(form, p, f, t, dt, z, a_ref, n_sub, v_switch, k, tmp, z_s
     ``|x'| < 2 v_s`` or change the sign of ``x'``, is taken again from its
     start as ``n_sub`` RK4 sub-steps of ``dt / n_sub``; every other step is
     the plain RK4 step (``n_sub = 1``: always). The time grid (records,
-    metrics) is that of ``dt``.
+    metrics) is that of ``dt``. ``n_sub, v_switch = scheme[0][j], scheme[1][j]``;
+    ``work`` as :func:`_advance_impl`.
     """
+    n_sub = scheme[0][j]
+    v_switch = scheme[1][j]
+    k = work[0:4]
+    tmp = work[4]
+    z_start = work[5]
     if n_sub <= 1:
         _rk4_step(form, p, f, t, dt, z, a_ref, k, tmp)
         return
@@ -348,9 +353,7 @@ def _advance_impl(form, p, f, t, dt, z, a_ref, scheme, j, work):
     state, 5 state at the step start, 6-11 the implicit step's Jacobian.
     """
     if len(scheme) == 2:
-        def rk4(form, p, f, t, dt, z, a_ref, scheme, j, work):
-            _rk4_stiction_step(form, p, f, t, dt, z, a_ref, scheme[0][j], scheme[1][j], work[0:4], work[4], work[5])
-        return rk4
+        return _rk4_stiction_step  # the step itself, no wrapper compiled around it
     if len(scheme) == 6 and form.instance_class is Cho2022Form:
         def cho_exact(form, p, f, t, dt, z, a_ref, scheme, j, work):
             _cho_exact_step(form, p, f, t, dt, z, a_ref, work[0:4], work[4])
@@ -371,77 +374,6 @@ def _advance_impl(form, p, f, t, dt, z, a_ref, scheme, j, work):
 WORK_ROWS = 12
 
 
-@nb.njit(cache=True, nogil=True, inline="always")  # one compile unit with integrate_rows
-def _integrate_one(form, p, f, z0, dt, nsteps, record_every, i_conv, i_window, band, trace, z, metrics, scheme, j, work):
-    for i in range(N_STATE):
-        z[i] = z0[i]
-    if record_every > 0:
-        for i in range(N_STATE):
-            trace[0, i] = z[i]
-    # online settling detector: envelope of the yaw oscillation (stagelab.signals.settling_time, method="envelope")
-    th_prev2 = z[4]
-    th_prev = z[4]
-    n_ext = 0
-    e0 = 0.0
-    e1 = 0.0
-    t1 = 0.0
-    big_amp = 0.0
-    big_t = 0.0
-    pending = False
-    settle = 0.0
-    peak = 0.0
-    theta_conv = z[4]
-    for step in range(nsteps):
-        t = step * dt
-        a_ref, _, _ = reference(p, t + 0.5 * dt)
-        _advance(form, p, f, t, dt, z, a_ref, scheme, j, work)
-        k = step + 1
-        th = z[4]
-        if record_every > 0 and k % record_every == 0:
-            r = k // record_every
-            for i in range(N_STATE):
-                trace[r, i] = z[i]
-        if k == i_conv:
-            theta_conv = th
-        if k <= i_window:
-            if abs(th) > peak:
-                peak = abs(th)
-            if k >= 2 and (th_prev - th_prev2) * (th - th_prev) < 0.0:
-                # extremum at sample k-1
-                # parabolic refinement through the three samples around it
-                den = th_prev2 - 2.0 * th_prev + th
-                if den != 0.0:
-                    off = 0.5 * (th_prev2 - th) / den
-                    e2 = th_prev - 0.25 * (th_prev2 - th) * off
-                    t2 = (k - 1 + off) * dt
-                else:
-                    e2 = th_prev
-                    t2 = (k - 1) * dt
-                if n_ext >= 2:
-                    amp = abs(e1 - 0.5 * (e0 + e2)) * 0.5  # amplitude at the middle extremum (time t1)
-                    if amp > band:
-                        big_amp = amp
-                        big_t = t1
-                        pending = True
-                    elif pending:
-                        if amp < big_amp:
-                            settle = big_t + (t1 - big_t) * math.log(big_amp / band) / math.log(big_amp / amp)
-                        else:
-                            settle = t1
-                        pending = False
-                e0 = e1
-                e1 = e2
-                t1 = t2
-                n_ext += 1
-            if k == i_window and pending:
-                settle = np.nan
-        th_prev2 = th_prev
-        th_prev = th
-    metrics[0] = theta_conv
-    metrics[1] = settle
-    metrics[2] = peak
-
-
 @nb.njit(cache=True, nogil=True)
 def integrate_rows(form, params, flags, z0, dt, nsteps, record_every, i_conv, i_window, band, traces, finals, metrics, scheme,
                    work, lo, hi):
@@ -451,30 +383,21 @@ def integrate_rows(form, params, flags, z0, dt, nsteps, record_every, i_conv, i_
     ----------
     form : NewtonEulerForm or Cho2022Form
         The formulation of every row (:data:`stagelab.lmstage.model.FORMS`).
-    params : ndarray, shape (n, P.SIZE)
-        One parameter row per design [SI] (:func:`stagelab.lmstage.pack.pack`).
-    flags : ndarray, shape (n,), dtype FLAGS
-        Integer and boolean options per design (:mod:`stagelab.lmstage.pack`).
+    params, flags : ndarray, shapes (n, P.SIZE) and (n,) of dtype FLAGS
+        Parameter row [SI] and integer and boolean options of each design (:mod:`stagelab.lmstage.pack`).
     z0 : ndarray, shape (n, 6)
         Initial states.
-    dt : float
-        Time step [s].
-    nsteps : int
-        Number of steps.
+    dt, nsteps : float, int
+        Time step [s] and number of steps.
     record_every : int
         Store the state every ``record_every`` steps (and at t = 0); 0 stores nothing.
-    i_conv : int
-        Step index at which the converged yaw is read (end of acceleration).
-    i_window : int
-        Last step index of the settling window.
+    i_conv, i_window : int
+        Step index at which the converged yaw is read (end of acceleration); last one of the settling window.
     band : float
         Settling band [rad].
-    traces : ndarray, shape (n, nsteps // record_every + 1, 6)
-        Written with the recorded states (ignored if ``record_every == 0``).
-    finals : ndarray, shape (n, 6)
-        Written with the final states.
-    metrics : ndarray, shape (n, 3)
-        Written with (yaw at ``i_conv`` [rad], settling time [s] (NaN if not
+    traces, finals, metrics : ndarray, shapes (n, nsteps // record_every + 1, 6), (n, 6), (n, 3)
+        Written with the recorded states (if ``record_every > 0``), the final
+        states and (yaw at ``i_conv`` [rad], settling time [s] (NaN if not
         settled in the window), peak |yaw| in the window [rad]).
     scheme : tuple
         The integrator and its inputs per row. ``RK4``: ``(n_sub, v_switch)``,
@@ -491,52 +414,81 @@ def integrate_rows(form, params, flags, z0, dt, nsteps, record_every, i_conv, i_
         The rows to integrate (threads share a batch by row ranges).
 
     A design's result depends only on its own row, ``dt`` and its entries of
-    ``scheme``, never on the batch or the row range.
+    ``scheme``, never on the batch or the row range. The loop over a row's
+    steps is written out here, not called: one function to type and compile.
     """
     for j in range(lo, hi):
-        _integrate_one(form, params[j], flags[j], z0[j], dt, nsteps, record_every, i_conv, i_window, band, traces[j], finals[j],
-                       metrics[j], scheme, j, work)
-
-
-@nb.njit(cache=True, inline="always")  # one compile unit with jacobians
-def _row_jacobians(form, p, f, out, work):
-    """Finite-difference Jacobians of one design's right-hand side into ``out``, shape (4, 6, 6).
-
-    At four states: rest at the start; cruise velocity at mid-travel; cruise
-    velocity and rest at the end of the travel. ``work`` (shape (8, 6)): row 0
-    the state, row 1 the derivative there, rows 2-7 those of the perturbed
-    states; the right-hand side is called at one place.
-    """
-    ta = p[P_TACC]
-    vmax = p[P_ACC] * ta
-    xend = 0.5 * vmax * ta + vmax * p[P_TCRUISE] + 0.5 * vmax * p[P_TDEC]
-    z = work[0]
-    for case in range(4):
-        z[:] = 0.0
-        if f.formulation != NEWTON_EULER:
-            z[2] = p[P_YP0]
-        if case == 1:
-            z[0] = 0.5 * xend
-            z[1] = vmax
-        elif case == 2:
-            z[0] = xend
-            z[1] = vmax
-        elif case == 3:
-            z[0] = xend
-        z[4] = 1e-6
-        for c in range(-1, N_STATE):
-            h = 0.0
-            old = 0.0
-            if c >= 0:
-                h = abs(z[c])
-                h = 1e-7 * (h if h > 1e-6 else 1e-6)
-                old = z[c]
-                z[c] = old + h
-            form_rhs(form, p, f, 0.0, z, p[P_ACC], work[c + 2])
-            if c >= 0:
-                z[c] = old
-                for r in range(N_STATE):
-                    out[case, r, c] = (work[c + 2, r] - work[1, r]) / h
+        p = params[j]
+        f = flags[j]
+        z = finals[j]
+        trace = traces[j]
+        for i in range(N_STATE):
+            z[i] = z0[j, i]
+        if record_every > 0:
+            for i in range(N_STATE):
+                trace[0, i] = z[i]
+        # online settling detector: envelope of the yaw oscillation (stagelab.signals.settling_time, method="envelope")
+        th_prev2 = z[4]
+        th_prev = z[4]
+        n_ext = 0
+        e0 = 0.0
+        e1 = 0.0
+        t1 = 0.0
+        big_amp = 0.0
+        big_t = 0.0
+        pending = False
+        settle = 0.0
+        peak = 0.0
+        theta_conv = z[4]
+        for step in range(nsteps):
+            t = step * dt
+            a_ref, _, _ = reference(p, t + 0.5 * dt)
+            _advance(form, p, f, t, dt, z, a_ref, scheme, j, work)
+            k = step + 1
+            th = z[4]
+            if record_every > 0 and k % record_every == 0:
+                r = k // record_every
+                for i in range(N_STATE):
+                    trace[r, i] = z[i]
+            if k == i_conv:
+                theta_conv = th
+            if k <= i_window:
+                if abs(th) > peak:
+                    peak = abs(th)
+                if k >= 2 and (th_prev - th_prev2) * (th - th_prev) < 0.0:
+                    # extremum at sample k-1
+                    # parabolic refinement through the three samples around it
+                    den = th_prev2 - 2.0 * th_prev + th
+                    if den != 0.0:
+                        off = 0.5 * (th_prev2 - th) / den
+                        e2 = th_prev - 0.25 * (th_prev2 - th) * off
+                        t2 = (k - 1 + off) * dt
+                    else:
+                        e2 = th_prev
+                        t2 = (k - 1) * dt
+                    if n_ext >= 2:
+                        amp = abs(e1 - 0.5 * (e0 + e2)) * 0.5  # amplitude at the middle extremum (time t1)
+                        if amp > band:
+                            big_amp = amp
+                            big_t = t1
+                            pending = True
+                        elif pending:
+                            if amp < big_amp:
+                                settle = big_t + (t1 - big_t) * math.log(big_amp / band) / math.log(big_amp / amp)
+                            else:
+                                settle = t1
+                            pending = False
+                    e0 = e1
+                    e1 = e2
+                    t1 = t2
+                    n_ext += 1
+                if k == i_window and pending:
+                    settle = np.nan
+            th_prev2 = th_prev
+            th_prev = th
+        metrics[j, 0] = theta_conv
+        metrics[j, 1] = settle
+        metrics[j, 2] = peak
 
 
 @nb.njit(cache=True)
@@ -544,9 +496,42 @@ def jacobians(form, params, flags, out, work):
     """Finite-difference Jacobians of the right-hand side into ``out``, shape (n, 4, 6, 6), serial (cheap).
 
     For each design at four states: rest at the start; cruise velocity at
-    mid-travel; cruise velocity and rest at the end of the travel
-    (:func:`_row_jacobians`). ``form``: the formulation of every row
-    (:data:`stagelab.lmstage.model.FORMS`); ``work``: shape (8, 6), allocated by the caller.
+    mid-travel; cruise velocity and rest at the end of the travel.
+    ``form``: the formulation of every row (:data:`stagelab.lmstage.model.FORMS`);
+    ``work`` (shape (8, 6), allocated by the caller): row 0 the state, row 1
+    the derivative there, rows 2-7 those of the perturbed states; the
+    right-hand side is called at one place.
     """
     for j in range(params.shape[0]):
-        _row_jacobians(form, params[j], flags[j], out[j], work)
+        p = params[j]
+        f = flags[j]
+        ta = p[P_TACC]
+        vmax = p[P_ACC] * ta
+        xend = 0.5 * vmax * ta + vmax * p[P_TCRUISE] + 0.5 * vmax * p[P_TDEC]
+        z = work[0]
+        for case in range(4):
+            z[:] = 0.0
+            if f.formulation != NEWTON_EULER:
+                z[2] = p[P_YP0]
+            if case == 1:
+                z[0] = 0.5 * xend
+                z[1] = vmax
+            elif case == 2:
+                z[0] = xend
+                z[1] = vmax
+            elif case == 3:
+                z[0] = xend
+            z[4] = 1e-6
+            for c in range(-1, N_STATE):
+                h = 0.0
+                old = 0.0
+                if c >= 0:
+                    h = abs(z[c])
+                    h = 1e-7 * (h if h > 1e-6 else 1e-6)
+                    old = z[c]
+                    z[c] = old + h
+                form_rhs(form, p, f, 0.0, z, p[P_ACC], work[c + 2])
+                if c >= 0:
+                    z[c] = old
+                    for r in range(N_STATE):
+                        out[j, case, r, c] = (work[c + 2, r] - work[1, r]) / h

@@ -46,11 +46,12 @@ import math
 
 from typing import NamedTuple
 
+from stagelab import _numba_cache  # noqa: F401,I001  (kernel cache location, numba's settings: before numba)
+
 import numba as nb
 from numba.core import types
 from numba.extending import overload
 
-from stagelab import _numba_cache  # noqa: F401  (stagelab's kernel cache location; before the first @njit)
 from stagelab.lmstage.pack import (
     B_C, B_E, B_K, B_SIZE, B_W, B_X, B_Y, CHO2022, NEWTON_EULER, P_BLK0, P_D, P_G, P_IC, P_M, P_MINV, P_MU, P_PAW,
     P_TACC, P_TCRUISE, P_TDEC, P_VS, P_WB, P_XC, P_YC, P_ZETA, P_ACC,
@@ -126,9 +127,11 @@ def _sgn(u):
     return 1.0 if u >= 0.0 else -1.0
 
 
-@nb.njit(cache=True)
-def _rhs_newton_euler(p, f, t, z, a_ref, out):
+def _rhs_newton_euler(form, p, f, t, z, a_ref, out):
     """Small-angle Newton-Euler equations, ``out = z'`` (SI; module docstring, docs/lmstage.md).
+
+    Compiled as the :func:`form_rhs` of :class:`NewtonEulerForm` (``form``)
+    into the kernel that calls it.
 
     [Cho2022] Eq. (1) with the moments taken about the centre of mass (the
     d'Alembert moment m a (y_c - y) that the paper's Eq. (10) leaves out), the
@@ -162,9 +165,8 @@ def _rhs_newton_euler(p, f, t, z, a_ref, out):
     out[5] = p[mi + 6] * Qx + p[mi + 7] * Qy + p[mi + 8] * Qt
 
 
-@nb.njit(cache=True)
-def _rhs_cho2022(p, f, t, z, a_ref, out):
-    """[Cho2022] Eq. (10) with Eqs. (2)-(8) as printed (true derivative for Eq. (7))."""
+def _rhs_cho2022(form, p, f, t, z, a_ref, out):
+    """[Cho2022] Eq. (10) with Eqs. (2)-(8) as printed (true derivative for Eq. (7)); the :func:`form_rhs` of :class:`Cho2022Form`."""
     xp, vx, yp, vy, th, om = z[0], z[1], z[2], z[3], z[4], z[5]
     m = p[P_M]
     mu = p[P_MU]
@@ -237,11 +239,12 @@ def _form_rhs_impl(form, p, f, t, z, a_ref, out):
 
     The kernels take the formulation as a compile-time marker, so that a batch
     of one formulation compiles only its equations of motion; a batch of
-    designs is split by formulation before it reaches them.
+    designs is split by formulation before it reaches them. The equations are
+    the implementation itself (no wrapper compiled between them and the kernel).
     """
     if isinstance(form, types.BaseNamedTuple) and form.instance_class is Cho2022Form:
-        return lambda form, p, f, t, z, a_ref, out: _rhs_cho2022(p, f, t, z, a_ref, out)
-    return lambda form, p, f, t, z, a_ref, out: _rhs_newton_euler(p, f, t, z, a_ref, out)
+        return _rhs_cho2022
+    return _rhs_newton_euler
 
 
 @nb.njit(cache=True)

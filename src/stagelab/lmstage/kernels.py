@@ -107,7 +107,7 @@ def _rk4_stiction_step(form, p, f, t, dt, z, a_ref, scheme, j, work):
     """
     n_sub = scheme[0][j]
     v_switch = scheme[1][j]
-    k = work[0:4]
+    k = work  # its rows 0-3 (a slice would be more code to compile)
     tmp = work[4]
     z_start = work[5]
     if n_sub <= 1:
@@ -510,7 +510,8 @@ def jacobians(form, params, flags, out, work):
         xend = 0.5 * vmax * ta + vmax * p[P_TCRUISE] + 0.5 * vmax * p[P_TDEC]
         z = work[0]
         for case in range(4):
-            z[:] = 0.0
+            for i in range(N_STATE):  # a loop: numba's slice assignment is far more code to compile
+                z[i] = 0.0
             if f.formulation != NEWTON_EULER:
                 z[2] = p[P_YP0]
             if case == 1:

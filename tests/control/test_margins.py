@@ -349,6 +349,15 @@ def test_modulus_minima_of_a_state_space_loop_near_clustered_poles_are_not_round
     assert m.modulus_margins_hz == pytest.approx(tuple(wms / (2 * math.pi)), rel=1e-4)
 
 
+def test_modulus_minima_of_a_loop_oscillating_with_a_few_grid_points_per_period_are_all_kept():
+    """A 0.1 s delay on 50 points over 1000-1100 Hz (4.6 points per period): the third differences of |1 + L|
+    are as large as its minima are deep, as for rounding noise, but a finer grid resolves every one."""
+    m = loop_margins(lambda f: 0.5 * np.exp(-0.2j * np.pi * np.asarray(f)), f_min=1000.0, f_max=1100.0, n=50)
+    f_min = np.array(m.modulus_margins_hz)
+    np.testing.assert_allclose(f_min[f_min >= 1000.0], 1005.0 + 10.0 * np.arange(10), rtol=1e-9)
+    np.testing.assert_allclose(m.modulus_margins, 0.5, rtol=1e-12)
+
+
 @pytest.mark.parametrize("loop, says", [
     ((np.geomspace(1, 10, 5), np.array([1, 2, np.nan, 3, 4], complex)), "1 zero or non-finite value"),
     ((np.array([1.0, np.nan, 3.0]), np.ones(3, complex)), "non-finite frequencies"),

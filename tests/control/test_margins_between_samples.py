@@ -60,3 +60,28 @@ def test_modulus_margin_of_data_is_the_interpolants_dip_below_every_sample():
     assert m.modulus_margin <= dense * (1 + 1e-9)
     np.testing.assert_allclose(m.modulus_margin, dense, rtol=1e-6)
     assert m.modulus_margin in m.modulus_margins and "modulus_margin" not in m.edge_hits
+
+
+# 17 rows from 3e-4 to 263 Hz: the re-im spline between the last two (113 and 263 Hz) rises to |1 + L| = 22 and
+# dips to 0.0653 just below the last row, whose own |1 + L| (1.001) is lower than its neighbour's
+F_END = np.geomspace(1 / 3000, 263.3861842483833, 17)
+L_END = np.array([
+    1.3668664946264257-12.253290809528954j, 1.360249997170463-12.254781761635119j,
+    1.3447828271131388-12.258237475512793j, 1.3086069593850402-12.26615822901713j,
+    1.2239013292303553-12.28382241878637j, 1.025148265656369-12.320466650065168j,
+    0.5578266537103568-12.380632437477123j, -0.5299019766272248-12.383090325263339j,
+    -2.825470651863324-11.724882114541936j, -5.721473807093534-8.59881618005989j,
+    -5.804122364005436-4.014751039459477j, -4.794077779139913-2.266822028090127j,
+    4.128650990166098-1.5736283448116664j, 0.2577601999121759-0.005357914004846694j,
+    0.036242887113900425-0.00010588286668260574j, 0.006034818463670656-2.935654455246268e-06j,
+    0.0010638154672880746-9.122397988942864e-08j])
+
+
+def test_a_dip_of_the_interpolant_inside_the_last_data_interval_is_the_modulus_margin():
+    frd = ct.frd(L_END, 2 * np.pi * F_END, smooth=True)
+    fi = np.linspace(262.0, 262.5, 200_001)
+    dense = np.abs(1 + np.asarray(frd(2j * np.pi * fi))).min()
+    m = loop_margins((F_END, L_END), interpolation="re-im")
+    assert dense < 0.066 and m.modulus_margin <= dense * (1 + 1e-9)
+    np.testing.assert_allclose(m.modulus_margin, dense, rtol=1e-8)
+    assert 262.0 < m.peak_sensitivity_hz < 262.5 and m.modulus_margin in m.modulus_margins

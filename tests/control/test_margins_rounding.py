@@ -67,3 +67,30 @@ def test_a_cluster_of_roots_around_s_0_rounded_from_a_multiple_integrator_sets_n
     np.testing.assert_allclose(f_n, [20.0 / (2 * math.pi)])
     f_n, _ = root_features([1.0 - 1e-9, 1.0 + 2e-8j, 0.5], dt=1e-3)
     np.testing.assert_allclose(f_n, [abs(math.log(0.5)) / 1e-3 / (2 * math.pi)])
+
+
+def test_a_tustin_double_zero_at_nyquist_rounded_to_a_tiny_negative_value_is_no_phase_crossover():
+    """Tustin's k / s^2 has k dt^2 / 4 (z + 1)^2 / (z - 1)^2: on the negative real axis up to Nyquist, where its
+    coefficients (rounded by c2d) leave L(z = -1) = -8e-17 instead of 0, no gain margin of 322 dB."""
+    dt = 0.0004217276288080512
+    m = loop_margins(ct.c2d(ct.tf([126.8421928780528], [1.0, 0.0, 0.0]), dt, "tustin"))
+    assert len(m.phase_crossovers_hz) == len(m.phase_crossover_intervals_hz) == 1
+    assert m.phase_crossovers_hz[0] == pytest.approx(m.crossover_hz, rel=1e-9)
+    assert all(abs(g) < 1e-6 for g in m.gain_margins_db)
+
+
+def test_a_zero_at_an_end_of_the_axis_rounded_to_a_negative_value_is_no_phase_crossover():
+    f = np.geomspace(0.01, 100.0, 200)
+    s = 2j * np.pi * f
+    at_dc = loop_margins((np.r_[0.0, f], np.r_[-1e-17, 8 * s**2 / (s + 1) ** 3]))  # a zero at s = 0, rounded
+    at_inf = loop_margins(ct.ss([[-1.0, 0.0], [1.0, -1.0]], [[1.0], [0.0]], [[0.0, 4.0]], [[-1e-20]]))
+    assert at_dc.phase_crossovers_hz == () and at_inf.phase_crossovers_hz == ()
+    assert at_dc.modulus_margin == pytest.approx(loop_margins((f, 8 * s**2 / (s + 1) ** 3)).modulus_margin)
+
+
+def test_a_small_loop_gain_at_nyquist_is_a_phase_crossover_however_large_the_loop_is_at_the_low_end():
+    """0.4 / (z - 1)^3 is -0.05 at z = -1 while |L| reaches 1e24 at the bottom of the grid."""
+    loop = lambda f: 0.4 / (np.exp(2j * np.pi * np.asarray(f) * 1e-3) - 1.0) ** 3  # noqa: E731
+    m = loop_margins(loop, fs=1e3, f_min=1e-6)
+    assert m.phase_crossovers_hz[-1] == pytest.approx(500.0)
+    assert m.gain_margins_db[-1] == pytest.approx(-20 * math.log10(0.05), abs=1e-9)

@@ -170,6 +170,14 @@ class Response:
     def __call__(self, f_hz) -> np.ndarray:
         return np.asarray(self.func(np.asarray(f_hz, dtype=float)), dtype=complex)
 
+    def at_log(self, x) -> np.ndarray:
+        """Response at ``log f = x`` (``f`` [Hz]; array of any shape), floating-point errors ignored."""
+        x = np.asarray(x, dtype=float)
+        if not x.size:
+            return np.zeros(x.shape, dtype=complex)
+        with np.errstate(all="ignore"):
+            return np.asarray(self(np.exp(x.ravel())), dtype=complex).reshape(x.shape)
+
     def series(self, other: Callable, *, features_hz=(), dampings=()) -> "Response":
         """This response times an exact factor ``other(f_hz)`` (e.g. a controller)."""
         f0 = _probe(other, 0.0)

@@ -36,6 +36,7 @@ import numpy as np
 from stagelab.errors import StageConfigError
 from stagelab.control.loopdata import UNRELIABLE, Response, frd_arrays, read_response
 from stagelab.control.loopgrid import Grid, analysis_grid
+from stagelab.control.modulus import data_f, modulus_ends, modulus_minima, per_sample_minimum
 
 __all__ = ["LoopMargins", "loop_margins", "frequency_grid", "NyquistCount", "nyquist_count", "margins_of"]
 
@@ -47,11 +48,9 @@ _FLAT_SAMPLES = 3  # ... over at least this many samples
 _SUBSAMPLES = np.array([1e-4, 1e-2, 0.1, 0.3, 0.5, 0.7, 0.9, 0.99, 1.0 - 1e-4])  # next to a sample on a curve [-]
 _REAL_TOL = 1e-9  # |Im L| <= tol |L| at f = 0 / Nyquist: real
 _END_AGREEMENT = 0.25  # |L(grid end) / L(end) - 1| beyond this: L(end) is not where the loop tends [-]
-_PROMINENCE = 1e-10  # least relative depth of a local minimum of |1 + L| [-]
-_ROUNDING_MARGIN = 100.0  # ... and least depth in units of the response's rounding error [-]
-_NOISE_WINDOW = 17  # grid points over which the rounding noise of |1 + L| is estimated
+_ZERO_END = 1e3  # |L(end)| within this many eps of max|L| on the grid ...
+_TENDS_TO_ZERO = 1e-6  # ... and this far below max|L| over the decade next to the end: a zero rounded [-]
 _XTOL = 1e-14  # bracket width in log f at which a crossing is refined [-]
-_TTOL = 1e-12  # interval width in log f at which a minimum of |1 + L| is refined [-]
 _MAX_BISECTIONS = 200
 
 
@@ -288,20 +287,6 @@ def _refine(h, x0, x1, y0, y1) -> np.ndarray:
     return a + np.clip(t, 0.0, 1.0) * (b - a)
 
 
-def _at(resp: Response, x: np.ndarray) -> np.ndarray:
-    """Response at ``log f = x`` (array)."""
-    x = np.asarray(x, dtype=float)
-    if not x.size:
-        return np.zeros(0, dtype=complex)
-    with np.errstate(all="ignore"):
-        return np.asarray(resp(np.exp(x)), dtype=complex).reshape(x.shape)
-
-
-def _evalx(resp: Response, x: float) -> complex:
-    with np.errstate(all="ignore"):
-        return complex(resp(np.array([math.exp(x)]))[0])
-
-
 def _log_mag(L):
     with np.errstate(divide="ignore"):
         return np.log(np.abs(L))
@@ -315,7 +300,7 @@ def _gain_crossings(resp, x, L):
     """Gain crossovers: ``x`` of each, whether one is on an end, and the intervals where ``|L| = 1`` throughout."""
     x, L, g, events = _crossing_events(resp, x, L, _log_mag, _ZERO_LOG)
     br = np.array([e[1] for e in events if e[0] == "bracket"], dtype=int)
-    refined = iter(_refine(lambda t: _log_mag(_at(resp, t)), x[br], x[br + 1], g[br], g[br + 1]))
+    refined = iter(_refine(lambda t: _log_mag(resp.at_log(t)), x[br], x[br + 1], g[br], g[br + 1]))
     xs, intervals, edge = [], [], False
     for e in events:
         if e[0] == "bracket":
@@ -336,7 +321,7 @@ def _axis_point(resp, x, L, a, b):
     k = np.nonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)[0]
     if k.size:
         i = a + int(k[0])
-        return float(_refine(lambda t: _log_mag(_at(resp, t)), x[i], x[i + 1], g[k[0]], g[k[0] + 1])[0])
+        return float(_refine(lambda t: _log_mag(resp.at_log(t)), x[i], x[i + 1], g[k[0]], g[k[0] + 1])[0])
     return x[a + int(np.argmin(np.abs(g)))]
 
 
@@ -349,8 +334,8 @@ def _phase_crossings(resp, x, L):
     wide = np.abs(a[:-1] - a[1:]) >= math.pi
     near = ~wide & ((L.real[:-1] < 0) | (L.real[1:] < 0))
     br = np.array([e[1] for e in events if e[0] == "bracket" and (near[e[1]] or wide[e[1]])], dtype=int)
-    xb = _refine(lambda t: _neg_arg(_at(resp, t)), x[br], x[br + 1], a[br], a[br + 1])
-    refined = dict(zip(br.tolist(), zip(xb, _at(resp, xb))))
+    xb = _refine(lambda t: _neg_arg(resp.at_log(t)), x[br], x[br + 1], a[br], a[br + 1])
+    refined = dict(zip(br.tolist(), zip(xb, resp.at_log(xb))))
     xs, Ls, intervals, edge = [], [], [], False
     for e in events:
         i = e[1]
@@ -368,7 +353,7 @@ def _phase_crossings(resp, x, L):
                 xi = _axis_point(resp, x, L, i, b)
                 if L.real[i] < 0:
                     intervals.append((float(math.exp(x[i])), float(math.exp(x[b]))))
-            Li = _evalx(resp, xi) if e[0] == "stretch" else complex(L[i])
+            Li = complex(resp.at_log(np.array([xi]))[0]) if e[0] == "stretch" else complex(L[i])
         if Li.real < 0:
             xs.append(xi)
             Ls.append(Li)
@@ -399,16 +384,36 @@ def _reached_ends(resp: Response, grid: Grid) -> tuple[complex, complex]:
     zero at ``z = -1`` as 1e-16 of either sign); the grid sample next to the end
     then differs from it by more than ``_END_AGREEMENT``, and the value is not
     taken. Data keep their samples at ``f = 0`` and Nyquist, a continuous
-    system its exact feedthrough ``D``.
+    system its exact feedthrough ``D``. An end value at the rounding level of
+    the loop (:func:`_rounded_zero`: a zero at ``s = 0`` / ``z = 1``,
+    ``z = -1`` or ``s -> inf``) is 0, never a phase crossover, whatever sign
+    its rounding error has.
     """
-    if resp.kind == "data":
-        return resp.dc, resp.top
     out = []
-    for end, near in ((resp.dc, grid.L[0]), (resp.top, grid.L[-1] if resp.fs is not None else None)):
+    for side, end, near in (("low", resp.dc, grid.L[0]), ("high", resp.top, grid.L[-1])):
         with np.errstate(all="ignore"):
-            ok = near is None or (np.isfinite(end) and end != 0 and abs(near / end - 1.0) <= _END_AGREEMENT)
-        out.append(complex(end) if ok else complex(math.nan, math.nan))
+            if np.isfinite(end) and _rounded_zero(grid, side, end):
+                end = complex(0.0)
+            elif resp.kind != "data" and (side == "low" or resp.fs is not None):
+                end = end if np.isfinite(end) and abs(near / end - 1.0) <= _END_AGREEMENT else math.nan
+        out.append(complex(end))
     return out[0], out[1]
+
+
+def _rounded_zero(grid: Grid, end: str, value: complex) -> bool:
+    """Whether ``value``, the loop at the ``end`` ("low" or "high") of the axis, is a zero of the loop rounded.
+
+    It is when ``|value|`` is within ``_ZERO_END`` eps of ``max|L|`` on the
+    grid (a double zero at ``z = -1`` of a Tustin loop, evaluated from
+    coefficients that carry rounding errors of their own, comes out as 1e-16 of
+    either sign) and the loop does tend to zero there: ``|value|`` is below
+    ``_TENDS_TO_ZERO`` times ``max|L|`` over the decade of the grid next to that end.
+    """
+    f, mag = grid.f, np.abs(grid.L)
+    near = f <= 10.0 * f[0] if end == "low" else f >= 0.1 * f[-1]
+    v = abs(value)
+    return bool(v <= _ZERO_END * np.finfo(float).eps * float(np.max(mag, initial=0.0))
+                and v <= _TENDS_TO_ZERO * float(np.max(mag[near], initial=0.0)))
 
 
 def _end_crossings(dc: complex, top: complex, fs: float | None):
@@ -418,122 +423,6 @@ def _end_crossings(dc: complex, top: complex, fs: float | None):
         out.append((0.0, complex(dc.real)))
     if _real_negative(top):
         out.append((0.5 * fs if fs is not None else math.inf, complex(top.real)))
-    return out
-
-
-# ------------------------------------------------------- modulus margin
-def _modulus_minima(resp, x, L):
-    """Interior local minima of ``|1 + L|``, refined: ``(x, value)`` lists."""
-    from scipy import ndimage, signal  # scipy.signal takes ~1.5 s to import: loaded when used
-    d = np.abs(1.0 + L)
-    # local minima standing out of the rounding noise of a flat |1 + L| (an all-pass loop, or a transfer
-    # function whose polynomials cancel, e.g. discrete poles crowding z = 1)
-    idx, _ = signal.find_peaks(-d)
-    if idx.size:
-        prom = signal.peak_prominences(-d, idx)[0]
-        floor = _PROMINENCE * (1.0 + d[idx])
-        if resp.rounding is not None:
-            with np.errstate(all="ignore"):
-                floor = np.fmax(floor, _ROUNDING_MARGIN * np.abs(L[idx]) * resp.rounding(np.exp(x[idx])))
-        if resp.kind != "data" and d.size > 3:
-            # rounding noise with no estimate of its own (a state-space loop near clustered poles): third
-            # differences of a smooth |1 + L| are ~h^3 times its third derivative, those of noise (white, or
-            # steps of the last digits) 1-4.5 times its level
-            d3 = ndimage.maximum_filter(np.abs(np.diff(d, 3)), size=_NOISE_WINDOW, mode="nearest")
-            floor = np.fmax(floor, _ROUNDING_MARGIN / math.sqrt(20.0) * d3[np.clip(idx - 2, 0, d3.size - 1)])
-        keep = prom > floor
-        # a sharp resonance also has large third differences: a minimum lower than every one kept is never
-        # dropped, so the filter cannot make the modulus margin optimistic
-        lowest = d[idx][keep].min() if keep.any() else d[idx].min()
-        idx = idx[keep | (d[idx] <= lowest)]
-    # in the offset t from the grid point: the search's tolerance is then absolute in t, not relative to
-    # log f (a loop touching -1 would otherwise keep |1 + L| ~ 1e-8)
-    x0 = x[idx]
-    tm, vm = _minimise(lambda t, k: np.abs(1.0 + _at(resp, x0[k] + t)), x[idx - 1] - x0, x[idx + 1] - x0)
-    better = vm <= d[idx]
-    xs = np.where(better, x0 + tm, x0)
-    vs = np.where(better, vm, d[idx])
-    return [float(v) for v in xs], [float(v) for v in vs], d
-
-
-def _data_f(resp, f) -> np.ndarray:
-    """The data's frequencies inside the analysed range ``f[0] .. f[-1]`` [Hz]."""
-    return resp.data_f[(resp.data_f >= f[0]) & (resp.data_f <= f[-1])]
-
-
-def _per_sample_minimum(resp, f, xm, vm):
-    """Data: one minimum of ``|1 + L|`` per local minimum of the samples, the interpolant's lowest between its
-    neighbouring samples (python-control's list, each found where the interpolant has it)."""
-    from scipy import signal  # scipy.signal takes ~1.5 s to import: loaded when used
-    fd = _data_f(resp, f)
-    d = np.abs(1.0 + resp(fd))
-    idx, _ = signal.find_peaks(-d, prominence=_PROMINENCE * (1.0 + float(d.min(initial=0.0))))
-    xm, vm, xd = np.asarray(xm, float), np.asarray(vm, float), np.log(fd)
-    out_x, out_v = [], []
-    ends = [j for j in (0, d.size - 1) if d.size > 1 and d[j] <= d[1 if j == 0 else -2]]
-    for j in sorted(set(idx.tolist()) | set(ends)):
-        inside = np.nonzero((xm >= xd[max(j - 1, 0)]) & (xm <= xd[min(j + 1, d.size - 1)]))[0]
-        k = inside[np.argmin(vm[inside])] if inside.size else None
-        if k is not None and vm[k] <= d[j]:
-            out_x.append(float(xm[k]))
-            out_v.append(float(vm[k]))
-        elif j not in ends:
-            out_x.append(float(xd[j]))
-            out_v.append(float(d[j]))
-    # a dip of the interpolant between samples lower than every sample (a spline overshooting between
-    # coarse samples) is listed too, so the modulus margin is never above what the interpolant reaches
-    low = min(out_v + [float(d.min(initial=math.inf))])
-    extra = [(float(a), float(b)) for a, b in zip(xm, vm) if b < low and float(a) not in out_x]
-    if extra:
-        pairs = sorted(list(zip(out_x, out_v)) + extra)
-        out_x, out_v = [a for a, _ in pairs], [b for _, b in pairs]
-    return out_x, out_v
-
-
-def _minimise(fun, lo, hi):
-    """Minima of ``fun(t, k)`` over ``lo[k] <= t <= hi[k]`` for every ``k`` at once: ``(t, value)`` arrays.
-
-    Golden-section search to a width of ``_TTOL``; ``fun`` is called with the
-    points of the intervals still open and their indices ``k``, about 55 times
-    in all however many intervals there are.
-    """
-    r = 0.5 * (math.sqrt(5.0) - 1.0)
-    a, b = np.array(lo, dtype=float), np.array(hi, dtype=float)
-    k = np.arange(a.size)
-    c, e = b - r * (b - a), a + r * (b - a)
-    fc, fe = fun(c, k), fun(e, k)
-    for _ in range(_MAX_BISECTIONS):
-        k = np.nonzero(b - a > _TTOL)[0]
-        if not k.size:
-            break
-        left = fc[k] < fe[k]  # the minimum lies in [a, e]: e <- c and a new c; else c <- e and a new e
-        kl, kr = k[left], k[~left]
-        b[kl], e[kl], fe[kl] = e[kl], c[kl], fc[kl]
-        a[kr], c[kr], fc[kr] = c[kr], e[kr], fe[kr]
-        c[kl] = b[kl] - r * (b[kl] - a[kl])
-        e[kr] = a[kr] + r * (b[kr] - a[kr])
-        new = np.where(left, c[k], e[k])
-        fn = fun(new, k)
-        fc[kl], fe[kr] = fn[left], fn[~left]
-    pick = ~(fe < fc)
-    return np.where(pick, c, e), np.where(pick, fc, fe)
-
-
-def _modulus_ends(resp, grid: Grid, d, dc: complex, top: complex):
-    """Candidates for ``min |1 + L|`` at the ends: ``[(f_hz, value, on_edge)]``."""
-    out = []
-    if d[0] <= d[1]:
-        if np.isfinite(dc):
-            out.append((0.0, abs(1.0 + dc), False))
-        else:
-            out.append((float(grid.f[0]), float(d[0]), True))
-    if d[-1] <= d[-2]:
-        if resp.fs is not None and np.isfinite(top):
-            out.append((0.5 * resp.fs, abs(1.0 + top), False))
-        elif resp.kind == "lti" and np.isfinite(top):
-            out.append((math.inf, abs(1.0 + top), True))
-        else:
-            out.append((float(grid.f[-1]), float(d[-1]), True))
     return out
 
 
@@ -547,7 +436,7 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
     edges = []
     xc, gain_edge, gain_intervals = _gain_crossings(resp, x, L)
     fc = np.exp(xc)
-    Lc = _at(resp, xc)
+    Lc = resp.at_log(xc)
     pm = np.remainder(np.angle(Lc, deg=True), 360.0) - 180.0
     xp, Lp, phase_edge, axis_intervals = _phase_crossings(resp, x, L)
     dc, top = _reached_ends(resp, grid)
@@ -557,10 +446,10 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
     L180 = [Le for fe, Le in ends if fe == 0.0] + list(Lp) + [Le for fe, Le in ends if fe > 0.0]
     with np.errstate(divide="ignore"):
         gm_db = -20.0 * np.log10(np.abs(np.array(L180, dtype=complex)))
-    xm, vm, d = _modulus_minima(resp, x, L)
+    xm, vm, d = modulus_minima(resp, x, L)
     if resp.kind == "data":
-        xm, vm = _per_sample_minimum(resp, f, xm, vm)
-    cands = [(math.exp(a), b, False) for a, b in zip(xm, vm)] + _modulus_ends(resp, grid, d, dc, top)
+        xm, vm = per_sample_minimum(resp, f, xm, vm)
+    cands = [(math.exp(a), b, False) for a, b in zip(xm, vm)] + modulus_ends(resp, grid, d, dc, top)
     k_ms = int(np.argmin([c[1] for c in cands]))
     f_ms, mm, ms_edge = cands[k_ms]
     if gain_edge:
@@ -599,7 +488,7 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
         source=resp.kind,
         interpolation=resp.interpolation,
         f_range_hz=(float(f[0]), float(f[-1])),
-        n_points=int(f.size) if resp.kind != "data" else int(_data_f(resp, f).size),
+        n_points=int(f.size) if resp.kind != "data" else int(data_f(resp, f).size),
         edge_hits=tuple(edges),
         notes=notes,
     )

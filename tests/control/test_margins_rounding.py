@@ -94,3 +94,10 @@ def test_a_small_loop_gain_at_nyquist_is_a_phase_crossover_however_large_the_loo
     m = loop_margins(loop, fs=1e3, f_min=1e-6)
     assert m.phase_crossovers_hz[-1] == pytest.approx(500.0)
     assert m.gain_margins_db[-1] == pytest.approx(-20 * math.log10(0.05), abs=1e-9)
+
+
+def test_a_multiple_zero_at_nyquist_of_a_state_space_loop_gives_no_phase_crossover_from_its_rounding_floor():
+    """Tustin's 40 / (s^2 (s + 2)) as a state-space system: its triple zero at z = -1 is evaluated to ~1e-16 of
+    any phase next to Nyquist, which read as phase crossovers of 314 dB at 4380 and 4390 Hz."""
+    m = loop_margins(ct.ss(ct.c2d(ct.tf([40.0], [1.0, 2.0, 0.0, 0.0]), 1 / 8780.0, "tustin")))
+    assert not any(f > 100.0 for f in m.phase_crossovers_hz)

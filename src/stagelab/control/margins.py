@@ -50,6 +50,7 @@ _REAL_TOL = 1e-9  # |Im L| <= tol |L| at f = 0 / Nyquist: real
 _END_AGREEMENT = 0.25  # |L(grid end) / L(end) - 1| beyond this: L(end) is not where the loop tends [-]
 _ZERO_END = 1e3  # |L(end)| within this many eps of max|L| on the grid ...
 _TENDS_TO_ZERO = 1e-6  # ... and this far below max|L| over the decade next to the end: a zero rounded [-]
+_AT_NYQUIST = 1e-3  # a root within this of fs/2 (relative) and of zeta = 0: a root at z = -1 [-]
 _XTOL = 1e-14  # bracket width in log f at which a crossing is refined [-]
 _MAX_BISECTIONS = 200
 
@@ -392,7 +393,7 @@ def _reached_ends(resp: Response, grid: Grid) -> tuple[complex, complex]:
     out = []
     for side, end, near in (("low", resp.dc, grid.L[0]), ("high", resp.top, grid.L[-1])):
         with np.errstate(all="ignore"):
-            if np.isfinite(end) and _rounded_zero(grid, side, end):
+            if np.isfinite(end) and _rounded_zero(resp, grid, side, end):
                 end = complex(0.0)
             elif resp.kind != "data" and (side == "low" or resp.fs is not None):
                 end = end if np.isfinite(end) and abs(near / end - 1.0) <= _END_AGREEMENT else math.nan
@@ -400,20 +401,36 @@ def _reached_ends(resp: Response, grid: Grid) -> tuple[complex, complex]:
     return out[0], out[1]
 
 
-def _rounded_zero(grid: Grid, end: str, value: complex) -> bool:
+def _rounded_zero(resp: Response, grid: Grid, end: str, value: complex) -> bool:
     """Whether ``value``, the loop at the ``end`` ("low" or "high") of the axis, is a zero of the loop rounded.
 
     It is when ``|value|`` is within ``_ZERO_END`` eps of ``max|L|`` on the
     grid (a double zero at ``z = -1`` of a Tustin loop, evaluated from
     coefficients that carry rounding errors of their own, comes out as 1e-16 of
     either sign) and the loop does tend to zero there: ``|value|`` is below
-    ``_TENDS_TO_ZERO`` times ``max|L|`` over the decade of the grid next to that end.
+    ``_TENDS_TO_ZERO`` times ``max|L|`` over the decade of the grid next to that
+    end, or the loop has a root at ``z = -1`` (within ``_AT_NYQUIST`` in
+    frequency and damping; a multiple zero evaluated from a state-space
+    realisation has a rounding floor far above its true values).
     """
     f, mag = grid.f, np.abs(grid.L)
     near = f <= 10.0 * f[0] if end == "low" else f >= 0.1 * f[-1]
     v = abs(value)
-    return bool(v <= _ZERO_END * np.finfo(float).eps * float(np.max(mag, initial=0.0))
-                and v <= _TENDS_TO_ZERO * float(np.max(mag[near], initial=0.0)))
+    if not v <= _ZERO_END * np.finfo(float).eps * float(np.max(mag, initial=0.0)):
+        return False
+    at_nyquist = (end == "high" and resp.fs is not None and resp.features_hz.size and bool(np.any(
+        (np.abs(resp.features_hz / (0.5 * resp.fs) - 1.0) <= _AT_NYQUIST) & (np.abs(resp.dampings) <= _AT_NYQUIST))))
+    return bool(at_nyquist or v <= _TENDS_TO_ZERO * float(np.max(mag[near], initial=0.0)))
+
+
+def _off_rounded_end_zeros(resp: Response, grid: Grid, xp: np.ndarray, Lp: np.ndarray):
+    """Phase crossovers ``x = log f, L`` without those in the decade next to an end where ``L`` is a rounded zero
+    of the loop at that end (:func:`_rounded_zero`): the phase of a multiple zero at ``z = -1`` evaluated
+    from a state-space realisation is rounding noise there."""
+    lo, hi = math.log(grid.f[0]) + math.log(10.0), math.log(grid.f[-1]) - math.log(10.0)
+    keep = np.array([not ((xi <= lo and _rounded_zero(resp, grid, "low", Li))
+                          or (xi >= hi and _rounded_zero(resp, grid, "high", Li))) for xi, Li in zip(xp, Lp)], bool)
+    return xp[keep], Lp[keep]
 
 
 def _end_crossings(dc: complex, top: complex, fs: float | None):
@@ -439,6 +456,7 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
     Lc = resp.at_log(xc)
     pm = np.remainder(np.angle(Lc, deg=True), 360.0) - 180.0
     xp, Lp, phase_edge, axis_intervals = _phase_crossings(resp, x, L)
+    xp, Lp = _off_rounded_end_zeros(resp, grid, xp, Lp)
     dc, top = _reached_ends(resp, grid)
     ends = _end_crossings(dc, top, resp.fs)
     axis_intervals, ends = _join_ends(axis_intervals, ends, f)

@@ -2,6 +2,7 @@
 
 import control as ct
 import numpy as np
+from scipy import optimize
 
 from stagelab.control import loop_margins
 from stagelab.control.loopdata import FrdInterpolant
@@ -79,8 +80,8 @@ L_END = np.array([
 
 def test_a_dip_of_the_interpolant_inside_the_last_data_interval_is_the_modulus_margin():
     frd = ct.frd(L_END, 2 * np.pi * F_END, smooth=True)
-    fi = np.linspace(262.0, 262.5, 200_001)
-    dense = np.abs(1 + np.asarray(frd(2j * np.pi * fi))).min()
+    dense = optimize.minimize_scalar(lambda f: abs(1 + complex(frd(2j * np.pi * f))), bounds=(262.0, 262.5),
+                                     method="bounded", options={"xatol": 1e-10}).fun
     m = loop_margins((F_END, L_END), interpolation="re-im")
     assert dense < 0.066 and m.modulus_margin <= dense * (1 + 1e-9)
     np.testing.assert_allclose(m.modulus_margin, dense, rtol=1e-8)

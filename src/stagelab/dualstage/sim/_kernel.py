@@ -52,8 +52,14 @@ from numba import njit
 
 from stagelab._numba_cache import compile_estimate, drop_stale_cache
 
-from stagelab.dualstage.model import _generated
-from stagelab.dualstage.model import kernels as _model
+from stagelab.dualstage.model.kernels import (
+    cholesky_factor,
+    cholesky_substitute,
+    coriolis_vector,
+    input_matrix,
+    mass_matrix,
+    potential_gradient,
+)
 from stagelab.dualstage.sim.disturbances import Realization
 from stagelab.dualstage.sim.pack import (
     MODE_B,
@@ -105,15 +111,6 @@ _drop_stale_cache()
 compile_estimate(__name__, 20.0)
 
 _stage = njit(nogil=True, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
-
-# The model pieces as stages of the loop (no Python wrapper, no cache entries of their own, always inlined):
-# the same code as the dispatchers of :mod:`stagelab.dualstage.model.kernels`, compiled into run_chunk.
-mass_matrix = _stage(_generated.mass_matrix)
-coriolis_vector = _stage(_generated.coriolis_vector)
-potential_gradient = _stage(_generated.potential_gradient)
-input_matrix = _stage(_generated.input_matrix)
-cholesky_factor = _stage(_model.cholesky_factor.py_func)
-cholesky_substitute = _stage(_model.cholesky_substitute.py_func)
 
 
 @_stage
@@ -224,11 +221,13 @@ def _rhs(x, F, dgen, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, 
 
 
 @_stage
-def _friction_out(x, c):  # pragma: no cover - compiled
-    """Friction forces on the two carts [N]; 0 without friction."""
+def _friction_out(x, c, j):  # pragma: no cover - compiled
+    """Friction force on cart ``j`` (0 or 1) [N]; 0 without friction."""
     if not c.friction:
-        return 0.0, 0.0
-    return _lugre(x[X_QD + 1], x[X_Z1], c)[0], _lugre(x[X_QD + 3], x[X_Z2], c)[0]
+        return 0.0
+    if j == 0:
+        return _lugre(x[X_QD + 1], x[X_Z1], c)[0]
+    return _lugre(x[X_QD + 3], x[X_Z2], c)[0]
 
 
 @_stage
@@ -438,7 +437,8 @@ def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every
                 out[row, OUT_F + i] = Fn[i]
             out[row, OUT_PUSHER] = y_push
             out[row, OUT_GAP] = gap
-            out[row, OUT_FRICTION], out[row, OUT_FRICTION + 1] = _friction_out(x, c)
+            out[row, OUT_FRICTION] = _friction_out(x, c, 0)
+            out[row, OUT_FRICTION + 1] = _friction_out(x, c, 1)
         if status != 0:
             return status, k
         # ---------------------------------------------------- checks

@@ -85,7 +85,7 @@ from stagelab.dualstage.sim.pack import (
     SensorArrays,
 )
 
-__all__ = ["run_chunk", "run_batch", "lead_error", "work_arrays"]
+__all__ = ["run_chunk", "run_batch", "lead_error"]
 
 
 def _drop_stale_cache(here=None) -> bool:
@@ -382,29 +382,12 @@ def _advance(x, k, vp, Fn, c, plant, dist, work):  # pragma: no cover - compiled
     return True
 
 
-def work_arrays(nx):
-    """Scratch arrays of :func:`run_chunk` for a state of ``nx`` entries: (``_advance``'s, the 3-vectors of a sample).
-
-    Plain Python, called by the caller of :func:`run_chunk` (the compiled loop
-    then allocates nothing, and loading it from the cache needs none of
-    numba's array-allocation code) and compiled as ``_work_arrays`` for the
-    runs of a batch.
-    """
-    return ((np.empty((4, nx)), np.empty(nx), np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5),
-             np.empty(5), np.empty(5), np.empty(3), np.empty((5, 5)), np.empty((5, 5)), np.empty(5)),
-            (np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)))
-
-
-_work_arrays = _stage(work_arrays)
-
-
 @njit(cache=True, nogil=True, error_model="numpy")
-def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every, work):  # pragma: no cover - compiled
+def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every):  # pragma: no cover - compiled
     """Advance the closed loop over samples ``k0 <= k < k1``.
 
     ``c``, ``plant``, ``sensors``, ``ctrl``, ``refs`` and ``dist`` are the
-    named groups of :mod:`stagelab.dualstage.sim.pack`; ``work`` is
-    :func:`work_arrays` of the state's length. ``x`` (state) and
+    named groups of :mod:`stagelab.dualstage.sim.pack`. ``x`` (state) and
     ``zi`` (controller SOS states, (3, nsec, 2)) are updated in place.
     ``out[(k - k0)//rec_every]`` receives the ``OUT_NAMES`` values at t_k for
     every ``rec_every``-th sample. Time-varying inputs with a single row are
@@ -414,7 +397,17 @@ def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every
     nx = x.shape[0]
     nact = dist.nact
     omega_ff = refs.omega_ff
-    adv_work, (F, Fn, rd, qm, e, en, ud, lp) = work
+    work = (np.empty((4, nx)), np.empty(nx),
+            np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5),
+            np.empty(3), np.empty((5, 5)), np.empty((5, 5)), np.empty(5))
+    F = np.empty(3)
+    Fn = np.empty(3)
+    rd = np.empty(3)
+    qm = np.empty(3)
+    e = np.empty(3)
+    en = np.empty(3)
+    ud = np.empty(3)
+    lp = np.empty(3)
     for k in range(k0, k1):
         y_push, gap = _sense(x, k, c, plant, sensors, dist, rd, qm, lp)
         _control(k, c, ctrl, refs, zi, qm, e, en, ud, F)
@@ -457,7 +450,7 @@ def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every
         if c.coarse and not c.spindle_mode:
             of += c.p_cp * (gap - c.gap_ref)
         vp = c.pitch * of  # [Pechgraber2025] Eq. (30): omega in rev/s, v = p omega
-        if not _advance(x, k, vp, Fn, c, plant, dist, adv_work):
+        if not _advance(x, k, vp, Fn, c, plant, dist, work):
             return 3, k
     return 0, k1
 
@@ -503,7 +496,7 @@ def _batch_run(r, k0, k1, X, ZI, c, plant, sensors, ctrl, series, offsets, out, 
     st, kk = run_chunk(k0, min(k1, n), X[r], ZI[r], _run_constants(c, r), _run_plant(plant, r),
                        SensorArrays(sensors.beams[r], sensors.Sinv[r]),
                        ControllerArrays(ctrl.sos[r], ctrl.Tin[r], ctrl.Tout[r]), refs, dist,
-                       out[out_off[r] + k0 // rec_every:out_off[r + 1]], rec_every, _work_arrays(X.shape[1]))
+                       out[out_off[r] + k0 // rec_every:out_off[r + 1]], rec_every)
     status[r] = st
     kstop[r] = kk
 

@@ -227,7 +227,6 @@ def _run(inputs: KernelInputs, rec: int, chunk: int, progress: bool) -> tuple[np
     x = inputs.x.copy()
     zi = inputs.zi.copy()
     out = np.empty(((n + rec - 1) // rec, N_OUT))
-    work = _kernel.work_arrays(x.shape[0])
     chunk = max(chunk // rec * rec, rec)
     t_start = time.perf_counter()
     c_start = time.process_time()
@@ -242,7 +241,7 @@ def _run(inputs: KernelInputs, rec: int, chunk: int, progress: bool) -> tuple[np
         while k < n:
             k1 = min(n, k + chunk)
             status, kk = _kernel.run_chunk(k, k1, x, zi, inputs.const, inputs.plant, inputs.sensors,
-                                           inputs.controller, inputs.refs, inputs.dist, out[k // rec:], rec, work)
+                                           inputs.controller, inputs.refs, inputs.dist, out[k // rec:], rec)
             if status != 0:
                 _raise(status, kk, inputs.const)
             k = k1

@@ -7,6 +7,7 @@ import pytest
 from scipy import linalg
 
 from stagelab.errors import StageConfigError
+from stagelab.linear import modes as modes_module
 from stagelab.linear import (FRD, Channels, modal_damping, natural_frequencies, read_frd_csv, second_order_state_space,
                              undamped_modes, write_frd_csv, zoh)
 
@@ -102,3 +103,16 @@ def test_modes_are_stored_and_read_back_bit_for_bit_without_solving_again(monkey
     assert np.array_equal(lam1, lam) and np.array_equal(U1, U)
     with pytest.raises(AssertionError, match="solved again"):
         undamped_modes(Ms, 2.0 * Ks)
+
+
+def test_modes_stored_on_disk_stop_at_the_limit_and_are_still_solved_past_it(monkeypatch, tmp_path):
+    monkeypatch.setenv("STAGELAB_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setattr(modes_module, "MAX_STORED_MODES", 3)
+    Ms = np.array([[2.0, 0.3], [0.3, 1.0]])
+    Ks = np.array([[50.0, -4.0], [-4.0, 30.0]])
+    for k in range(1, 6):
+        lam, U = undamped_modes(Ms, k * Ks)
+        lam0, U0 = linalg.eigh(k * Ks, Ms)
+        assert np.array_equal(lam, lam0) and np.array_equal(U, U0)
+    assert len(list(tmp_path.rglob("modes/*.npy"))) == 3

@@ -10,19 +10,25 @@ off its diagonal, and the modal damping ratios are ``D'_ii / (2 omega_i)``.
 beside the compiled kernels (``stagelab._numba_cache.cache_dir()/modes``),
 keyed by the bytes of M and K, so a command that decouples the same stage
 again reads the same numbers back without importing scipy.linalg (~0.3 s).
+The folder holds at most :data:`MAX_STORED_MODES` solutions: past that (a
+loop over many designs), new solutions are computed and not stored.
 """
 
 from __future__ import annotations
 
 import hashlib
 import io
+import os
 from pathlib import Path
 
 import numpy as np
 
 from stagelab.fileio import atomic_write_bytes
 
-__all__ = ["undamped_modes", "undamped_eigenvalues", "natural_frequencies", "modal_damping"]
+__all__ = ["undamped_modes", "undamped_eigenvalues", "natural_frequencies", "modal_damping", "MAX_STORED_MODES"]
+
+#: The most solutions :func:`undamped_modes` keeps on disk (a few kB each).
+MAX_STORED_MODES = 256
 
 
 def undamped_modes(M: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -61,7 +67,7 @@ def undamped_modes(M: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray
     lam, U = scipy.linalg.eigh(K, M)
     order = np.argsort(lam)
     lam, U = lam[order], U[:, order]
-    if stored is not None:
+    if stored is not None and _has_room(stored.parent):
         buf = io.BytesIO()
         np.save(buf, np.vstack([lam, U]))
         try:
@@ -82,6 +88,15 @@ def _stored_modes(M: np.ndarray, K: np.ndarray) -> Path | None:
     except OSError:
         return None
     return folder / f"{key}.npy"
+
+
+def _has_room(folder: Path) -> bool:
+    """Whether ``folder`` holds fewer than :data:`MAX_STORED_MODES` stored solutions."""
+    try:
+        with os.scandir(folder) as entries:
+            return sum(1 for e in entries if e.name.endswith(".npy")) < MAX_STORED_MODES
+    except OSError:
+        return False
 
 
 def undamped_eigenvalues(M: np.ndarray, K: np.ndarray) -> np.ndarray:

@@ -102,3 +102,11 @@ def test_stale_cache_stamp_is_written_whole(monkeypatch, tmp_path):
     monkeypatch.setattr(nc, "atomic_write_text", lambda path, text: written.append((path, text)) or path)
     assert nc.drop_stale_cache("mod", ["dep.py"], tmp_path)
     assert [p for p, _ in written] == [tmp_path / "__pycache__" / "mod.deps"]
+
+
+def test_numba_error_colouring_is_off_whichever_kernel_module_imports_numba_first():
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING"}
+    for module in ("stagelab.control.sos", "stagelab.dualstage.sim.simulate", "stagelab.lmstage.simulate"):
+        code = f"import {module}, numba.core.errors as e; print(hasattr(e, 'ColorShell'))"
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        assert out.stdout.strip() == "False", module

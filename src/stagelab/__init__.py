@@ -11,11 +11,20 @@ Two systems are its first citizens:
 The shared parts live beside them: :mod:`stagelab.units`, :mod:`stagelab.config`,
 :mod:`stagelab.physics.guides`, :mod:`stagelab.physics.profiles`, :mod:`stagelab.physics.friction`,
 :mod:`stagelab.signals`, :mod:`stagelab.control`, :mod:`stagelab.sweep`.
+
+Importing the package turns off the colouring of numba's error messages
+(``NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING=1`` unless already set; numba reads
+it when it is first imported): while typing a kernel numba builds an error
+message for every overload it tries and rejects, and each coloured one
+re-initialises colorama, a few tenths of a second of a first compile.
 """
 
 from __future__ import annotations
 
+import os
 from importlib.metadata import PackageNotFoundError, version
+
+os.environ.setdefault("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", "1")  # before any stagelab module imports numba
 
 from stagelab.config import Reader, StageDocument, bundled_stages, load_stage
 from stagelab.errors import ModelError, SimulationError, StageConfigError, StagelabError

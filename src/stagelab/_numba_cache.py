@@ -33,11 +33,8 @@ disk. Importing this module (every kernel module does, before its first
 * :func:`drop_stale_cache` deletes cached files of a module whose
   compiled-in dependencies changed (for caches in numba's own locations).
 
-Imported before numba itself, it also turns off the colouring of numba's
-error messages (``NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING``, unless set):
-numba builds an error message for every overload it tries and rejects while
-typing a kernel, and each coloured one re-initialises colorama, a few tenths
-of a second of a first run.
+The colouring of numba's error messages is turned off by ``import stagelab``
+itself (see :mod:`stagelab`), before any module imports numba.
 """
 
 from __future__ import annotations
@@ -50,10 +47,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Sequence
 
-os.environ.setdefault("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", "1")  # read when numba is first imported (docstring)
-
-from numba.core import caching, event  # noqa: E402  (after the setting above)
-from numba.core.runtime import rtsys  # noqa: E402
+from numba.core import caching, event
+from numba.core.runtime import rtsys
 
 from stagelab.errors import StagelabError
 from stagelab.fileio import atomic_write_text

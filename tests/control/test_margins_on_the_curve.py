@@ -163,6 +163,12 @@ def test_margins_do_not_depend_on_the_density_of_samples_taken_from_the_interpol
     _assert_same(loop_margins(_densified(f, L, 2 * k + 1)), m, rel=1e-9)
 
 
+def test_a_phase_crossing_of_data_in_the_last_decade_is_kept_however_small_the_loop_is_there():
+    f, L, (fc, fp) = _bump_data(26, 0.046875, 0.046875)  # |L| ~ 1e-40 of its peak at the second crossing
+    m = loop_margins(_densified(f, L, 2))
+    assert m.phase_crossovers_hz == pytest.approx(tuple(fp), rel=1e-9)
+
+
 @SETTINGS
 @given(**BUMPS)
 def test_margins_do_not_change_when_the_interpolant_crossings_are_inserted_as_exact_samples(n, peak, below):

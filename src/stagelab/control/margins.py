@@ -426,7 +426,10 @@ def _rounded_zero(resp: Response, grid: Grid, end: str, value: complex) -> bool:
 def _off_rounded_end_zeros(resp: Response, grid: Grid, xp: np.ndarray, Lp: np.ndarray):
     """Phase crossovers ``x = log f, L`` without those in the decade next to an end where ``L`` is a rounded zero
     of the loop at that end (:func:`_rounded_zero`): the phase of a multiple zero at ``z = -1`` evaluated
-    from a state-space realisation is rounding noise there."""
+    from a state-space realisation is rounding noise there. Data are kept whole: a sample is what was
+    measured, however small, and the crossings of its interpolant are the interpolant's."""
+    if resp.kind == "data":
+        return xp, Lp
     lo, hi = math.log(grid.f[0]) + math.log(10.0), math.log(grid.f[-1]) - math.log(10.0)
     keep = np.array([not ((xi <= lo and _rounded_zero(resp, grid, "low", Li))
                           or (xi >= hi and _rounded_zero(resp, grid, "high", Li))) for xi, Li in zip(xp, Lp)], bool)

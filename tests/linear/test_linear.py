@@ -7,6 +7,7 @@ import pytest
 from scipy import linalg
 
 from stagelab.errors import StageConfigError
+from stagelab import fileio
 from stagelab.linear import modes as modes_module
 from stagelab.linear import (FRD, Channels, modal_damping, natural_frequencies, read_frd_csv, second_order_state_space,
                              undamped_modes, write_frd_csv, zoh)
@@ -116,3 +117,18 @@ def test_modes_stored_on_disk_stop_at_the_limit_and_are_still_solved_past_it(mon
         lam0, U0 = linalg.eigh(k * Ks, Ms)
         assert np.array_equal(lam, lam0) and np.array_equal(U, U0)
     assert len(list(tmp_path.rglob("modes/*.npy"))) == 3
+
+
+def test_modes_are_solved_when_the_store_cannot_be_written(monkeypatch, tmp_path):
+    monkeypatch.setenv("STAGELAB_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+
+    def full_disk(tmp):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(modes_module, "atomic_write_bytes", lambda path, data: fileio.atomic_write(path, full_disk))
+    Ms = np.array([[2.0, 0.3], [0.3, 1.0]])
+    Ks = np.array([[50.0, -4.0], [-4.0, 30.0]])
+    lam, U = undamped_modes(Ms, 3.0 * Ks)
+    lam0, U0 = linalg.eigh(3.0 * Ks, Ms)
+    assert np.array_equal(lam, lam0) and np.array_equal(U, U0)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stagelab.errors import StageConfigError
 from stagelab.fileio import atomic_write_bytes
 
 __all__ = ["undamped_modes", "undamped_eigenvalues", "natural_frequencies", "modal_damping", "MAX_STORED_MODES"]
@@ -72,7 +73,7 @@ def undamped_modes(M: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray
         np.save(buf, np.vstack([lam, U]))
         try:
             atomic_write_bytes(stored, buf.getvalue())
-        except OSError:  # a read-only cache: solve each time
+        except (OSError, StageConfigError):  # a read-only or full cache (fileio names the file): solve each time
             pass
     return lam, U
 

@@ -201,9 +201,14 @@ def _defer_coercion(param: Any) -> None:
 _ARGS: list[str] = []
 
 
+def _option_words() -> list[str]:
+    """The words of the command line before a ``--`` (after it every word is a value)."""
+    return _ARGS[:_ARGS.index("--")] if "--" in _ARGS else _ARGS
+
+
 def _refuse_repeated(ctx: Any, param: Any) -> None:
     """Refuse an option that takes one value typed more than once (Click would keep the last one silently)."""
-    words = _ARGS[:_ARGS.index("--")] if "--" in _ARGS else _ARGS
+    words = _option_words()
     values = [v for v in (_option_value(words, i, param.opts) for i in range(len(words))) if v is not None]
     if len(values) > 1:
         shown = ", ".join(repr(v) for v in values)
@@ -219,8 +224,7 @@ def _refuse_repeated_flag(param: Any) -> None:
 
     def process_value(ctx: Any, value: Any) -> Any:
         if ctx.get_parameter_source(param.name) == _core.ParameterSource.COMMANDLINE:
-            words = _ARGS[:_ARGS.index("--")] if "--" in _ARGS else _ARGS
-            typed = [w for w in words if w in spellings]
+            typed = [w for w in _option_words() if w in spellings]
             if len(typed) > 1:
                 once = " or ".join(o for o in spellings if o.startswith("--")) if param.secondary_opts else "it"
                 raise _errors.BadParameter(f"given {len(typed)} times ({', '.join(map(repr, typed))}); give {once} once",

@@ -91,3 +91,60 @@ def test_dualstage_command_table_names_each_command_with_its_own_help(name):
 def test_dualstage_group_lists_exactly_its_command_table():
     group = typer.main.get_group(dualstage_cli.app)
     assert list(group.commands) == list(dualstage_cli.COMMANDS)
+
+
+#: Package -> modules its bare import must not load (each public name loads its own module on first use).
+LAZY_PACKAGES = {
+    "stagelab.control": ("numba", "stagelab.control.sos", "stagelab.control.cascade", "stagelab.control.margins",
+                         "stagelab.control.tuning", "stagelab.control.interop", "stagelab.control.loopdata",
+                         "stagelab.control.export"),
+    "stagelab.linear": ("numpy", "stagelab.linear.frd", "stagelab.linear.modes", "stagelab.linear.discretize",
+                        "stagelab.linear.state_space"),
+    "stagelab.sweep": ("numpy", "stagelab.sweep.run", "stagelab.sweep.plan", "stagelab.sweep.spec",
+                       "stagelab.sweep.store", "stagelab.progress"),
+    "stagelab.report": ("numpy", "stagelab.report.render", "stagelab.report.model", "stagelab.report.errata",
+                        "stagelab.report.provenance", "stagelab.results"),
+    "stagelab.dualstage": ("numpy", "stagelab.dualstage.params", "stagelab.dualstage.loader",
+                           "stagelab.dualstage.model.linear", "stagelab.dualstage.model.analysis",
+                           "stagelab.dualstage.sim.batch", "stagelab.control"),
+}
+
+
+@pytest.mark.parametrize("package", sorted(LAZY_PACKAGES))
+def test_importing_a_package_loads_none_of_its_modules(package):
+    loaded = _loaded_after(f"import {package}", LAZY_PACKAGES[package])
+    assert not any(loaded.values()), loaded
+
+
+@pytest.mark.parametrize("package", sorted(LAZY_PACKAGES))
+def test_every_public_name_of_a_lazy_package_is_its_module_object_and_listed_by_dir(package):
+    import importlib
+    import pkgutil
+
+    from stagelab._lazy import deferred_imports
+
+    pkg = importlib.import_module(package)
+    table = deferred_imports(package)
+    assert sorted(table) == sorted(pkg.__all__)
+    # a public name that is also a module's would be shadowed by that module once something imports it
+    assert not set(table) & {m.name for m in pkgutil.iter_modules(pkg.__path__)}
+    assert set(pkg.__all__) <= set(dir(pkg))
+    for name, (module, attr) in table.items():
+        assert getattr(pkg, name) is getattr(importlib.import_module(module), attr), name
+    with pytest.raises(AttributeError, match="has no attribute 'not_a_name'"):
+        pkg.not_a_name  # noqa: B018
+
+
+def test_from_import_of_one_name_loads_only_its_module_and_submodules_still_import():
+    code = ("from stagelab.control import PID\nfrom stagelab.report import errata\n"
+            "assert PID.__module__ == 'stagelab.control.pid' and errata.__name__ == 'stagelab.report.errata'")
+    loaded = _loaded_after(code, ("stagelab.control.pid", "stagelab.control.margins", "stagelab.report.render"))
+    assert loaded == {"stagelab.control.pid": True, "stagelab.control.margins": False, "stagelab.report.render": False}
+
+
+def test_dualstage_simulate_command_module_loads_no_loop_analysis_sweep_runner_report_or_batch_runner():
+    modules = ("stagelab.control.margins", "stagelab.control.tuning", "stagelab.control.interop",
+               "stagelab.linear.frd", "stagelab.sweep.run", "stagelab.report.render",
+               "stagelab.dualstage.sim.batch", "stagelab.dualstage.model.analysis")
+    loaded = _loaded_after("import stagelab.cli.dualstage_simulate", modules)
+    assert not any(loaded.values()), loaded

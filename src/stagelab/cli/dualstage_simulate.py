@@ -26,16 +26,15 @@ from stagelab.cli.controller_option import ControllerOption
 from stagelab.cli.emit import Report, check_outputs, emit
 from stagelab.cli.report_option import HtmlOption
 from stagelab.config import load_stage
+from stagelab import dualstage, sweep  # their modules load on use: the batch runner and the scheduler check
 from stagelab.dualstage import load
 from stagelab.dualstage.control.spec import resolve_controller
-from stagelab.dualstage.sim.batch import simulate_batch
 from stagelab.dualstage.sim.controller_setup import control_setup
 from stagelab.dualstage.sim.settings import SimCase, SimSettings
 from stagelab.dualstage.sim.simulate import load_disturbances, simulate
 from stagelab.dualstage.sim.pack import N_OUT
 from stagelab.errors import StageConfigError
 from stagelab.memory import check_allocation
-from stagelab.sweep import check_scheduler_address
 from stagelab.units import parse_quantity
 from stagelab.plots import dualstage as pdp
 
@@ -203,7 +202,7 @@ def simulate_cmd(
         raise StageConfigError(f"{seed} has no effect with --no-disturbances (it seeds the random disturbances)", "--seed")
     seed = 0 if seed is None else seed
     if scheduler is not None:  # before any work: a bad address fails here, not after dask's connect timeout
-        check_scheduler_address(scheduler)
+        sweep.check_scheduler_address(scheduler)
     if seeds is not None or velocities is not None:
         if plot_path is not None or html_dir is not None:
             raise StageConfigError("--plot and --html show one run; a batch (--seeds, --velocities) writes "
@@ -284,7 +283,7 @@ def _batch(doc, cases: list[SimCase], *, calibrated: bool, controller: str | Non
     st = load(doc)
     ctl = control_setup(st, controller=resolve_controller(doc, controller)[0])
     dset = load_disturbances(doc) if cases[0].disturbances else False
-    batch = simulate_batch(st, [c.build_trajectory(ctl) for c in cases], seeds=[c.seed for c in cases],
+    batch = dualstage.simulate_batch(st, [c.build_trajectory(ctl) for c in cases], seeds=[c.seed for c in cases],
                            mode=cases[0].mode, disturbances=dset, control=ctl, settings=SimSettings(fs=ctl.fs),
                            errors="mark",
                            progress=progress and scheduler is None, scheduler=scheduler)

@@ -30,7 +30,7 @@ from typing import Any, Callable, Mapping, Optional, Sequence, Union
 from stagelab.cli.common import check_output_path, console, write_json
 from stagelab.errors import StageConfigError
 from stagelab.fileio import atomic_save_figure
-from stagelab.report import write_report
+import stagelab.report  # its modules load when a report is written (stagelab.report is lazy)
 
 __all__ = ["Report", "check_outputs", "check_plot_path", "emit", "save_figure", "write_html"]
 
@@ -185,7 +185,7 @@ def write_html(html_dir: Optional[Path], report: Report, figures: Sequence[Any] 
     """
     if html_dir is None:
         return None
-    path = write_report(
+    path = stagelab.report.write_report(
         html_dir,
         title=report.title,
         reproductions=report.reproductions,

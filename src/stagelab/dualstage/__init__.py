@@ -7,34 +7,42 @@
 - :mod:`~stagelab.dualstage.model.analysis`: modes, damping, linearisation checks;
 - :mod:`~stagelab.dualstage.model.kernels`: numba-compiled model kernels (imports numba; not imported here);
 - :mod:`~stagelab.dualstage.model.derive`: the SymPy derivation (imports SymPy; not imported here);
-- :func:`simulate_batch`: many closed-loop runs in one compiled call
-  (:mod:`~stagelab.dualstage.sim.batch`, loaded on first use: it imports the controller and numba).
+- :func:`simulate_batch`: many closed-loop runs in one compiled call (:mod:`~stagelab.dualstage.sim.batch`).
+
+Each name here is imported on first use (:mod:`stagelab._lazy`): ``import stagelab.dualstage``
+loads none of the model, and ``from stagelab.dualstage import load`` not the simulation.
 """
 
 from __future__ import annotations
 
-from stagelab.dualstage.model.linear import (
-    REGIMES,
-    LinearModel,
-    linear_matrices_from_vector,
-    linear_model,
-    paper_matrices,
-    param_vector,
-    stiction_matrices,
-)
-from stagelab.dualstage.model.equations import (
-    COORD_NAMES,
-    INPUT_NAMES,
-    PARAM_NAMES,
-    energy,
-    gravity_preload,
-    input_matrix,
-    mass_matrix,
-    rhs,
-)
-from stagelab.dualstage.loader import load
-from stagelab.dualstage.model.analysis import modal_analysis, modes
-from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
+from typing import TYPE_CHECKING
+
+from stagelab._lazy import lazy_exports
+
+if TYPE_CHECKING:  # imported on first use (stagelab._lazy); listed here for type checkers and the API pages
+    from stagelab.dualstage.model.linear import (
+        REGIMES,
+        LinearModel,
+        linear_matrices_from_vector,
+        linear_model,
+        paper_matrices,
+        param_vector,
+        stiction_matrices,
+    )
+    from stagelab.dualstage.model.equations import (
+        COORD_NAMES,
+        INPUT_NAMES,
+        PARAM_NAMES,
+        energy,
+        gravity_preload,
+        input_matrix,
+        mass_matrix,
+        rhs,
+    )
+    from stagelab.dualstage.loader import load
+    from stagelab.dualstage.model.analysis import modal_analysis, modes
+    from stagelab.dualstage.params import IDENT_PARAM_NAMES, DualStage
+    from stagelab.dualstage.sim.batch import simulate_batch
 
 __all__ = [
     "COORD_NAMES",
@@ -60,13 +68,4 @@ __all__ = [
     "stiction_matrices",
 ]
 
-
-def __getattr__(name: str):
-    """``simulate_batch``, imported on first use."""
-    if name == "simulate_batch":
-        # the simulation pulls in the controller design and numba: kept off the import path of the model
-        from stagelab.dualstage.sim.batch import simulate_batch
-
-        return simulate_batch
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
+__getattr__, __dir__ = lazy_exports(__name__, __all__)

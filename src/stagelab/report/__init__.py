@@ -26,11 +26,17 @@ and :mod:`stagelab.report.errata` return plain data; :mod:`stagelab.report.rende
 fills the Jinja2 template ``report/templates/report.html.j2`` with it.
 """
 
+from __future__ import annotations
 
-from stagelab.report.errata import errata_sections, load_errata
-from stagelab.report.model import ErrataText, Figure, StageSection, quantity_table, reproduction_summary
-from stagelab.report.provenance import environment, stage_parameters
-from stagelab.report.render import render_report, write_report
+from typing import TYPE_CHECKING
+
+from stagelab._lazy import lazy_exports
+
+if TYPE_CHECKING:  # imported on first use (stagelab._lazy); listed here for type checkers and the API pages
+    from stagelab.report.errata import errata_sections, load_errata
+    from stagelab.report.model import ErrataText, Figure, StageSection, quantity_table, reproduction_summary
+    from stagelab.report.provenance import environment, stage_parameters
+    from stagelab.report.render import render_report, write_report
 
 __all__ = [
     "write_report",
@@ -45,3 +51,5 @@ __all__ = [
     "reproduction_summary",
     "quantity_table",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, __all__)

@@ -53,18 +53,23 @@ sidecar of a different sweep is an error too (it is never silently mixed in).
 
 from __future__ import annotations
 
-from stagelab.sweep.plan import Grid, Plan, RandomDesign, Samples, chunk_slices
-from stagelab.sweep.run import (
-    SCHEDULER_ENV,
-    SweepResult,
-    SweepStats,
-    SyntheticEvaluator,
-    check_scheduler_address,
-    run_sweep,
-    scheduler_address,
-)
-from stagelab.sweep.spec import Axis, Parameter, RandomRange, parse_grid_spec, parse_random_spec
-from stagelab.sweep.store import SweepError, netcdf_engine, read_netcdf, write_netcdf
+from typing import TYPE_CHECKING
+
+from stagelab._lazy import lazy_exports
+
+if TYPE_CHECKING:  # imported on first use (stagelab._lazy); listed here for type checkers and the API pages
+    from stagelab.sweep.plan import Grid, Plan, RandomDesign, Samples, chunk_slices
+    from stagelab.sweep.run import (
+        SCHEDULER_ENV,
+        SweepResult,
+        SweepStats,
+        SyntheticEvaluator,
+        check_scheduler_address,
+        run_sweep,
+        scheduler_address,
+    )
+    from stagelab.sweep.spec import Axis, Parameter, RandomRange, parse_grid_spec, parse_random_spec
+    from stagelab.sweep.store import SweepError, netcdf_engine, read_netcdf, write_netcdf
 
 __all__ = [
     "Parameter",
@@ -89,3 +94,5 @@ __all__ = [
     "SweepResult",
     "SCHEDULER_ENV",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, __all__)

@@ -36,7 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stagelab.control import Controller, DiscreteController, to_control
+import stagelab.control  # to_control (python-control interop) loads when a loop is exported
+from stagelab.control import Controller, DiscreteController
 from stagelab.dualstage.control.modal import (MODE_NAMES, BlendCheck, CrossFade, ModalDecoupling, TransformedPlant,
                                               blend_check, transformed_plant)
 from stagelab.dualstage.control.spec import ControllerSpec
@@ -174,7 +175,7 @@ class DualStageControl:
             With ``fs``: include the one-sample computation delay.
         """
         dt = None if fs is None else 1.0 / float(fs)
-        return {ch: to_control(c, dt, form, delay=delay) for ch, c in zip(self.channels, self.controllers)}
+        return {ch: stagelab.control.to_control(c, dt, form, delay=delay) for ch, c in zip(self.channels, self.controllers)}
 
     def transforms(self, w_sliding: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Blended ``(U^-1, W_r^-1 U^-T)`` at sliding weight ``w_sliding`` in [0, 1].

@@ -13,15 +13,14 @@ from __future__ import annotations
 import importlib
 from typing import Mapping
 
-import click
 import typer
 import typer.main
-from typer.core import TyperGroup
+from typer.core import TyperCommand, TyperGroup
 
 __all__ = ["LazyCommand", "lazy_group", "load_command"]
 
 
-class LazyCommand(click.Command):
+class LazyCommand(TyperCommand):
     """Placeholder of a command not imported yet: its name, module and one-line help."""
 
     def __init__(self, name: str, module: str, help: str) -> None:
@@ -29,7 +28,7 @@ class LazyCommand(click.Command):
         self.module = module
 
 
-def load_command(name: str, module: str) -> click.Command:
+def load_command(name: str, module: str) -> TyperCommand | TyperGroup:
     """The click command ``name`` as ``module.register(app)`` adds it to a Typer app.
 
     Raises
@@ -65,12 +64,12 @@ def lazy_group(commands: Mapping[str, tuple[str, str]], base: type[TyperGroup] =
                     self.commands[name] = LazyCommand(name, module, text)
                     self._adopt(self.commands[name])
 
-        def _adopt(self, command: click.Command, ctx: click.Context | None = None) -> None:
+        def _adopt(self, command: TyperCommand | TyperGroup, ctx: typer.Context | None = None) -> None:
             owner = self if ctx is None else ctx.find_root().command
             if hasattr(owner, "adopt"):
                 owner.adopt(command)
 
-        def resolve_command(self, ctx: click.Context, args: list[str]):
+        def resolve_command(self, ctx: typer.Context, args: list[str]):
             cmd = self.commands.get(args[0]) if args else None
             if isinstance(cmd, LazyCommand):
                 self.commands[cmd.name] = load_command(cmd.name, cmd.module)

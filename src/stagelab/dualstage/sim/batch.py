@@ -29,7 +29,6 @@ from types import MappingProxyType
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from stagelab.dualstage.params import DualStage
 from stagelab.dualstage.sim.controller_setup import ControlSetup, control_setup
@@ -42,6 +41,7 @@ from stagelab.dualstage.sim.trajectories import Trajectory
 from stagelab.dualstage.loader import load
 from stagelab.config import load_stage
 from stagelab.errors import SimulationError, StageConfigError
+from stagelab.progress import Bar
 
 __all__ = ["simulate_batch", "BatchResult", "run_kernels"]
 
@@ -186,7 +186,8 @@ def simulate_batch(
         :class:`~stagelab.errors.SimulationError` naming the run, or mark it
         in ``status``/``messages`` and keep its samples up to the stop.
     progress : bool
-        Rich progress bar over the samples of all runs (local runs only).
+        A progress bar over the samples of all runs on a terminal's stderr (local runs only;
+        :class:`stagelab.progress.Bar`).
     scheduler : str or distributed.Client, optional
         Dask scheduler address (or client): run chunks of ``runs_per_task``
         runs as tasks on the cluster; results identical to the local run.
@@ -316,12 +317,7 @@ def run_kernels(batch: BatchInputs, rec: int, chunk: int, progress: bool = False
             sched.release(r, k1)
 
     n_threads = max(1, min(len(n), threads or _threads()))
-    bar = None
-    if progress:
-        bar = Progress(TextColumn("simulate"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                       TimeRemainingColumn(), transient=True)
-        bar.start()
-        task = bar.add_task("sim", total=int(n.sum()))
+    bar = Bar(int(n.sum()), "simulate", enabled=progress)
     try:
         with ThreadPoolExecutor(n_threads) as pool:
             pending = {pool.submit(work) for _ in range(n_threads)}
@@ -329,11 +325,9 @@ def run_kernels(batch: BatchInputs, rec: int, chunk: int, progress: bool = False
                 done, pending = wait(pending, timeout=0.25)
                 for fut in done:
                     fut.result()
-                if bar is not None:
-                    bar.update(task, completed=sched.completed())
+                bar.advance(sched.completed() - bar.done)
     finally:
-        if bar is not None:
-            bar.stop()
+        bar.close()
     return [out[out_off[r]:out_off[r + 1]] for r in range(len(n))], status, kstop
 
 

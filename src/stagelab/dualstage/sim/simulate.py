@@ -32,7 +32,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from stagelab.config import load_stage
 from stagelab.dualstage.loader import load
@@ -46,6 +45,7 @@ from stagelab.dualstage.sim.pack import N_OUT, OUT_NAMES, KernelInputs, auto_n_s
 from stagelab.dualstage.sim.result import SimulationResult
 from stagelab.dualstage.sim.settings import SimSettings, check_mode
 from stagelab.errors import SimulationError, StageConfigError
+from stagelab.progress import Bar
 
 __all__ = ["simulate", "load_disturbances", "prepare", "assemble", "RunSetup", "STATUS", "failure_message"]
 
@@ -121,7 +121,7 @@ def simulate(
     area : InspectionArea, optional
         Inspection width/height for Eqs. (34)-(35); the paper's with the stage's B.
     progress : bool
-        Show a rich progress bar (chunks of ``settings.chunk`` samples).
+        Show a progress bar on a terminal's stderr (:class:`stagelab.progress.Bar`; ``settings.chunk`` samples a step).
     x0 : ndarray, optional
         Initial plant state override (advanced use).
     open_loop_forces : ndarray, shape (N, 3), optional
@@ -230,12 +230,7 @@ def _run(inputs: KernelInputs, rec: int, chunk: int, progress: bool) -> tuple[np
     chunk = max(chunk // rec * rec, rec)
     t_start = time.perf_counter()
     c_start = time.process_time()
-    bar = None
-    if progress:
-        bar = Progress(TextColumn("simulate"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"), TimeRemainingColumn(),
-                       transient=True)
-        bar.start()
-        task = bar.add_task("sim", total=n)
+    bar = Bar(n, "simulate", enabled=progress)
     try:
         k = 0
         while k < n:
@@ -244,12 +239,10 @@ def _run(inputs: KernelInputs, rec: int, chunk: int, progress: bool) -> tuple[np
                                            inputs.controller, inputs.refs, inputs.dist, out[k // rec:], rec)
             if status != 0:
                 _raise(status, kk, inputs.const)
+            bar.advance(k1 - k)
             k = k1
-            if bar is not None:
-                bar.update(task, completed=k)
     finally:
-        if bar is not None:
-            bar.stop()
+        bar.close()
     wall = time.perf_counter() - t_start
     cpu = time.process_time() - c_start
     if not np.all(np.isfinite(out)):

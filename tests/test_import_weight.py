@@ -31,10 +31,10 @@ def test_import_lmstage_and_load_a_stage_loads_no_heavy_dependency_nor_numba():
     assert not any(loaded.values()), loaded
 
 
-def test_help_loads_no_command_module_nor_numba_or_scipy():
+def test_help_loads_no_command_module_nor_numpy_numba_or_scipy():
     code = ("import sys\nfrom stagelab.cli import main\nsys.argv = ['stagelab', '--help']\n"
             "try:\n    main()\nexcept SystemExit:\n    pass")
-    modules = HEAVY + ("numba", "scipy", "stagelab.lmstage", "stagelab.dualstage", "stagelab.control")
+    modules = HEAVY + ("numpy", "numba", "scipy", "stagelab.lmstage", "stagelab.dualstage", "stagelab.control")
     loaded = _loaded_after(code, modules)
     assert not any(loaded.values()), loaded
 

@@ -22,17 +22,11 @@ re-initialises colorama, a few tenths of a second of a first compile.
 from __future__ import annotations
 
 import os
-from importlib.metadata import PackageNotFoundError, version
 
 os.environ.setdefault("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", "1")  # before any stagelab module imports numba
 
 from stagelab.config import Reader, StageDocument, bundled_stages, load_stage
 from stagelab.errors import ModelError, SimulationError, StageConfigError, StagelabError
-
-try:
-    __version__ = version("stagelab")
-except PackageNotFoundError:  # running from a source tree
-    __version__ = "0.0.0+src"
 
 __all__ = [
     "__version__",
@@ -45,3 +39,17 @@ __all__ = [
     "ModelError",
     "SimulationError",
 ]
+
+
+def __getattr__(name: str) -> str:
+    """``__version__``, read from the installed distribution on first use (the lookup scans every one on the path)."""
+    if name != "__version__":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from importlib import metadata  # importlib.metadata (and the email parser it imports) only when asked
+
+    try:
+        value = metadata.version("stagelab")
+    except metadata.PackageNotFoundError:  # running from a source tree
+        value = "0.0.0+src"
+    globals()["__version__"] = value
+    return value

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import typer
 
-from stagelab import __version__
+import stagelab
 from stagelab.cli.group import StagelabGroup
 from stagelab.cli.lazy import lazy_group
 
@@ -46,7 +46,7 @@ app = typer.Typer(
 
 def _version_callback(value: bool) -> None:
     if value:
-        typer.echo(f"stagelab {__version__}")
+        typer.echo(f"stagelab {stagelab.__version__}")
         raise typer.Exit()
 
 

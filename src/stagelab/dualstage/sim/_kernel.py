@@ -60,8 +60,38 @@ from stagelab.dualstage.model.kernels import (
     mass_matrix,
     potential_gradient,
 )
-from stagelab.dualstage.sim.disturbances import Realization
 from stagelab.dualstage.sim.pack import (
+    C_B,
+    C_BEAMS,
+    C_D,
+    C_D_CONTACT,
+    C_ERROR_LIMIT,
+    C_F_MAX,
+    C_FS,
+    C_GAP_LIMIT,
+    C_GAP_REF,
+    C_K_CONTACT,
+    C_P_CP,
+    C_PITCH,
+    C_R_C,
+    C_R_S,
+    C_R_V,
+    C_SIGMA0,
+    C_SIGMA1,
+    C_SINV,
+    C_SP_PART,
+    C_THETA_LIMIT,
+    C_TIN,
+    C_TOUT,
+    C_V0,
+    C_WR,
+    I_CLIP,
+    I_COARSE,
+    I_EXACT_SENSORS,
+    I_FEEDBACK,
+    I_FRICTION,
+    I_N_MODES,
+    I_N_SUB,
     MODE_B,
     MODE_C,
     MODE_F,
@@ -78,11 +108,7 @@ from stagelab.dualstage.sim.pack import (
     X_QD,
     X_Z1,
     X_Z2,
-    ControllerArrays,
-    LoopConstants,
-    PlantArrays,
-    ReferenceArrays,
-    SensorArrays,
+    Series,
 )
 
 __all__ = ["run_chunk", "run_batch", "lead_error"]
@@ -124,11 +150,11 @@ def _stribeck(v, rc, rs, v0):  # pragma: no cover - compiled
 
 
 @_stage
-def _lugre(v, z, c):  # pragma: no cover - compiled
+def _lugre(v, z, cf):  # pragma: no cover - compiled
     """Dynamic LuGre on a cart at velocity v, bristle state z: (force [N], z'); steady state = Eq. (22)."""
-    s0 = c.sigma0
-    dz = v - s0 * abs(v) * z / _stribeck(v, c.r_c, c.r_s, c.v0)
-    return s0 * z + c.sigma1 * dz + c.r_v * v, dz
+    s0 = cf[C_SIGMA0]
+    dz = v - s0 * abs(v) * z / _stribeck(v, cf[C_R_C], cf[C_R_S], cf[C_V0])
+    return s0 * z + cf[C_SIGMA1] * dz + cf[C_R_V] * v, dz
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -151,34 +177,57 @@ def lead_error(s, pitch, lead_poly, lead_harm, out3):  # pragma: no cover - comp
 
 
 @_stage
-def _rhs(x, F, dgen, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm,
-         q, qd, u, rhs, acc, cvec, gvec, lp, M5, W5, out):  # pragma: no cover - compiled
+def _contact_forces(x, vp, cf, spin, u, lp):  # pragma: no cover - compiled
+    """Spindle drive: pusher-platform contact forces added to ``u[0:3]``; ``lp`` receives the lead error."""
+    ctc, lead_poly, lead_harm = spin
+    lead_error(x[X_NUT], cf[C_PITCH], lead_poly, lead_harm, lp)
+    for j in range(3):
+        # platform attack point j along y (linear): (W_r^T q_r)_j; pusher point: s + e_y + x_j psi_p - z_j theta_p
+        pt = cf[C_WR + j] * x[0] + cf[C_WR + 3 + j] * x[2] + cf[C_WR + 6 + j] * x[4]
+        ptd = cf[C_WR + j] * x[X_QD] + cf[C_WR + 3 + j] * x[X_QD + 2] + cf[C_WR + 6 + j] * x[X_QD + 4]
+        pu = x[X_NUT] + lp[0] + ctc[j, 0] * lp[1] - ctc[j, 1] * lp[2] + ctc[j, 2]
+        u[j] += cf[C_K_CONTACT] * (pu - pt) + cf[C_D_CONTACT] * (vp - ptd)
+
+
+@_stage
+def _linear_acc(q, qd, u, dgen, cf, lin, rhs, acc):  # pragma: no cover - compiled
+    """Accelerations ``acc`` of the linear plant ``Minv (W u - D q' - K q - g0 + d)``."""
+    Minv, Kl, Wl, g0 = lin
+    for i in range(5):
+        s = -g0[i] + dgen[i]
+        for j in range(5):
+            s += Wl[i, j] * u[j] - cf[C_D + 5 * i + j] * qd[j] - Kl[i, j] * q[j]
+        rhs[i] = s
+    for i in range(5):
+        s = 0.0
+        for j in range(5):
+            s += Minv[i, j] * rhs[j]
+        acc[i] = s
+
+
+@_stage
+def _rhs(x, F, dgen, vp, cf, ci, p, modes, lin, spin, q, qd, u, rhs, acc, cvec, gvec, lp, M5, W5,
+         out):  # pragma: no cover - compiled
     """State derivative ``out = x'`` (work arrays passed in: no allocation, no slicing)."""
-    nm = c.n_modes
+    nm = ci[I_N_MODES]
     for i in range(5):
         q[i] = x[i]
         qd[i] = x[X_QD + i]
     # actuator forces (dual stage) or constant pull + contact with the pusher (spindle mode)
     for j in range(3):
         u[j] = F[j]
-    if c.spindle_mode:
-        lead_error(x[X_NUT], c.pitch, lead_poly, lead_harm, lp)
-        for j in range(3):
-            # platform attack point j along y (linear): (W_r^T q_r)_j; pusher point: s + e_y + x_j psi_p - z_j theta_p
-            pt = Wr[0, j] * q[0] + Wr[1, j] * q[2] + Wr[2, j] * q[4]
-            ptd = Wr[0, j] * qd[0] + Wr[1, j] * qd[2] + Wr[2, j] * qd[4]
-            pu = x[X_NUT] + lp[0] + ctc[j, 0] * lp[1] - ctc[j, 1] * lp[2] + ctc[j, 2]
-            u[j] += c.k_contact * (pu - pt) + c.d_contact * (vp - ptd)
+    if spin is not None:
+        _contact_forces(x, vp, cf, spin, u, lp)
     # cart friction, dynamic LuGre (steady state = [Pechgraber2025] Eq. (22))
     dz1 = 0.0
     dz2 = 0.0
-    if c.friction:
-        u[3], dz1 = _lugre(qd[1], x[X_Z1], c)
-        u[4], dz2 = _lugre(qd[3], x[X_Z2], c)
+    if ci[I_FRICTION]:
+        u[3], dz1 = _lugre(qd[1], x[X_Z1], cf)
+        u[4], dz2 = _lugre(qd[3], x[X_Z2], cf)
     else:
         u[3] = 0.0
         u[4] = 0.0
-    if c.nonlinear:
+    if lin is None:
         # M5 holds the Cholesky factor of M(q), W5 = W(q) and cvec = C(q, q') q', all evaluated at the
         # start of the controller sample (relative change of M, W over 100 us < 1e-6; the Coriolis and
         # centrifugal forces are quadratic in rates of um/s and urad/s, ~1e-10 N); dU/dq per stage.
@@ -186,20 +235,11 @@ def _rhs(x, F, dgen, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, 
         for i in range(5):
             s = -cvec[i] - gvec[i] + dgen[i]
             for j in range(5):
-                s += W5[i, j] * u[j] - Dl[i, j] * qd[j]
+                s += W5[i, j] * u[j] - cf[C_D + 5 * i + j] * qd[j]
             rhs[i] = s
         cholesky_substitute(M5, rhs, acc)
     else:
-        for i in range(5):
-            s = -g0[i] + dgen[i]
-            for j in range(5):
-                s += Wl[i, j] * u[j] - Dl[i, j] * qd[j] - Kl[i, j] * q[j]
-            rhs[i] = s
-        for i in range(5):
-            s = 0.0
-            for j in range(5):
-                s += Minv[i, j] * rhs[j]
-            acc[i] = s
+        _linear_acc(q, qd, u, dgen, cf, lin, rhs, acc)
     for i in range(5):
         out[i] = qd[i]
         out[X_QD + i] = acc[i]
@@ -221,24 +261,19 @@ def _rhs(x, F, dgen, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, 
 
 
 @_stage
-def _friction_out(x, c, j):  # pragma: no cover - compiled
-    """Friction force on cart ``j`` (0 or 1) [N]; 0 without friction."""
-    if not c.friction:
-        return 0.0
-    if j == 0:
-        return _lugre(x[X_QD + 1], x[X_Z1], c)[0]
-    return _lugre(x[X_QD + 3], x[X_Z2], c)[0]
+def _frictions(x, cf, ci):  # pragma: no cover - compiled
+    """Friction forces on carts 1 and 2 [N]; 0 without friction."""
+    if not ci[I_FRICTION]:
+        return 0.0, 0.0
+    return _lugre(x[X_QD + 1], x[X_Z1], cf)[0], _lugre(x[X_QD + 3], x[X_Z2], cf)[0]
 
 
 @_stage
-def _sense(x, k, c, plant, sensors, dist, rd, qm, lp):  # pragma: no cover - compiled
+def _sense(x, k, cf, ci, modes, nifm, nops, spin, rd, qm, lp):  # pragma: no cover - compiled
     """1. Sensors at sample k: beams -> ``qm = S^-1 s``, lead error ``lp``; returns (pusher position, measured gap)."""
-    modes = plant.modes
-    beams = sensors.beams
-    Sinv = sensors.Sinv
-    nifm = dist.nifm
-    nops = dist.nops
-    B = c.B
+    B = cf[C_B]
+    exact = ci[I_EXACT_SENSORS]
+    nm = ci[I_N_MODES]
     y1 = x[0]
     y2 = x[2]
     th = x[4]
@@ -248,20 +283,20 @@ def _sense(x, k, c, plant, sensors, dist, rd, qm, lp):  # pragma: no cover - com
     sth = math.sin(th)
     sps = math.sin(psi)
     for j in range(3):
-        bx = beams[j, 0]
-        bz = beams[j, 1]
-        if c.exact_sensors:
+        bx = cf[C_BEAMS + 2 * j]
+        bz = cf[C_BEAMS + 2 * j + 1]
+        if exact:
             # body point (bx, 0, bz) moved by R = Rx(theta) Rz(psi), d = [0, (y1+y2)/2, 0] (Eq. (5))
             r = 0.5 * (y1 + y2) + cth * sps * bx - sth * bz
         else:
             r = (0.5 + bx / B) * y1 + (0.5 - bx / B) * y2 - bz * th
-        for m in range(c.n_modes):
+        for m in range(nm):
             r += modes[m, MODE_C + j] * x[X_ETA + m]
         rd[j] = r + nifm[ifm_row, j]
     for i in range(3):
-        qm[i] = Sinv[i, 0] * rd[0] + Sinv[i, 1] * rd[1] + Sinv[i, 2] * rd[2]
-    if c.spindle_mode:
-        lead_error(x[X_NUT], c.pitch, dist.lead_poly, dist.lead_harm, lp)
+        qm[i] = cf[C_SINV + 3 * i] * rd[0] + cf[C_SINV + 3 * i + 1] * rd[1] + cf[C_SINV + 3 * i + 2] * rd[2]
+    if spin is not None:
+        lead_error(x[X_NUT], cf[C_PITCH], spin[1], spin[2], lp)
     else:
         lp[0] = 0.0
     y_push = x[X_NUT] + lp[0]
@@ -270,25 +305,19 @@ def _sense(x, k, c, plant, sensors, dist, rd, qm, lp):  # pragma: no cover - com
 
 
 @_stage
-def _control(k, c, ctrl, refs, zi, qm, e, en, ud, F):  # pragma: no cover - compiled
+def _control(k, cf, ci, sos, q_ref, F_ff, gam, zi, qm, e, en, ud, F):  # pragma: no cover - compiled
     """2./3. Errors ``e``, decoupled PID + notch cascades, actuator forces ``F`` (Eqs. (27), (28), (33))."""
-    sos = ctrl.sos
-    Tin = ctrl.Tin
-    Tout = ctrl.Tout
-    q_ref = refs.q_ref
-    F_ff = refs.F_ff
-    gam = refs.gamma
     nsec = sos.shape[1]
     g = gam[k if gam.shape[0] > 1 else 0]
     kr = k if q_ref.shape[0] > 1 else 0
     kf = k if F_ff.shape[0] > 1 else 0
     for i in range(3):
         e[i] = q_ref[kr, i] - qm[i]
-    if c.feedback:
+    if ci[I_FEEDBACK]:
         for i in range(3):
             s = 0.0
             for j in range(3):
-                s += ((1.0 - g) * Tin[0, i, j] + g * Tin[1, i, j]) * e[j]
+                s += ((1.0 - g) * cf[C_TIN + 3 * i + j] + g * cf[C_TIN + 9 + 3 * i + j]) * e[j]
             en[i] = s
         for ch in range(3):
             # [Pechgraber2025] Eq. (33): PID (Eq. (31)) and notches (Eq. (32)) as discrete SOS, TDF-II
@@ -302,7 +331,7 @@ def _control(k, c, ctrl, refs, zi, qm, e, en, ud, F):  # pragma: no cover - comp
         for i in range(3):
             s = F_ff[kf, i]
             for j in range(3):
-                s += ((1.0 - g) * Tout[0, i, j] + g * Tout[1, i, j]) * ud[j]
+                s += ((1.0 - g) * cf[C_TOUT + 3 * i + j] + g * cf[C_TOUT + 9 + 3 * i + j]) * ud[j]
             F[i] = s
     else:
         for i in range(3):
@@ -310,53 +339,37 @@ def _control(k, c, ctrl, refs, zi, qm, e, en, ud, F):  # pragma: no cover - comp
 
 
 @_stage
-def _contact_lost(x, k, c, plant, refs, lp):  # pragma: no cover - compiled
+def _contact_lost(x, k, cf, omega_ff, spin, lp):  # pragma: no cover - compiled
     """Spindle drive: True when a pusher-platform contact would pull (it can only push, force >= 0)."""
-    Wr = plant.Wr
-    ctc = plant.contact
-    omega_ff = refs.omega_ff
-    vpk = c.pitch * omega_ff[k if omega_ff.shape[0] > 1 else 0]
+    ctc = spin[0]
+    vpk = cf[C_PITCH] * omega_ff[k if omega_ff.shape[0] > 1 else 0]
     for j in range(3):
-        pt = Wr[0, j] * x[0] + Wr[1, j] * x[2] + Wr[2, j] * x[4]
-        ptd = Wr[0, j] * x[X_QD] + Wr[1, j] * x[X_QD + 2] + Wr[2, j] * x[X_QD + 4]
+        pt = cf[C_WR + j] * x[0] + cf[C_WR + 3 + j] * x[2] + cf[C_WR + 6 + j] * x[4]
+        ptd = cf[C_WR + j] * x[X_QD] + cf[C_WR + 3 + j] * x[X_QD + 2] + cf[C_WR + 6 + j] * x[X_QD + 4]
         pu = x[X_NUT] + lp[0] + ctc[j, 0] * lp[1] - ctc[j, 1] * lp[2] + ctc[j, 2]
-        if c.k_contact * (pu - pt) + c.d_contact * (vpk - ptd) < 0.0:
+        if cf[C_K_CONTACT] * (pu - pt) + cf[C_D_CONTACT] * (vpk - ptd) < 0.0:
             return True
     return False
 
 
 @_stage
-def _advance(x, k, vp, Fn, c, plant, dist, work):  # pragma: no cover - compiled
+def _advance(x, k, vp, Fn, cf, ci, p, modes, dgen, spindle, lin, spin, work):  # pragma: no cover - compiled
     """5. The plant over one sample: ``n_sub`` RK4 substeps, inputs held; False if M(q) is not positive definite."""
     ks, xt, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, dg = work
-    p = plant.p
-    Minv = plant.Minv
-    Dl = plant.D
-    Kl = plant.K
-    Wl = plant.W
-    g0 = plant.g0
-    Wr = plant.Wr
-    ctc = plant.contact
-    modes = plant.modes
-    lead_poly = dist.lead_poly
-    lead_harm = dist.lead_harm
-    dgen = dist.dgen
-    spindle = dist.spindle
-    sp_part = dist.sp_part
     nx = x.shape[0]
-    nsub = c.n_sub
-    h = 1.0 / c.fs / nsub
+    nsub = ci[I_N_SUB]
+    h = 1.0 / cf[C_FS] / nsub
     dr = k if dgen.shape[0] > 1 else 0
     # spindle/stepper forces, periodic in the spindle angle phi = s/p, held over the sample like
     # every other disturbance (harmonics <= 40 Hz at 100 mm/s against the 10 kHz hold)
     fsp = 0.0
     if spindle.shape[0] > 0:
-        phi = x[X_NUT] / c.pitch
+        phi = x[X_NUT] / cf[C_PITCH]
         for ih in range(spindle.shape[0]):
             fsp += spindle[ih, 1] * math.sin(2.0 * math.pi * spindle[ih, 0] * phi + spindle[ih, 2])
     for i in range(5):
-        dg[i] = dgen[dr, i] + fsp * sp_part[i]
-    if c.nonlinear:
+        dg[i] = dgen[dr, i] + fsp * cf[C_SP_PART + i]
+    if lin is None:
         for i in range(5):
             qv[i] = x[i]
         mass_matrix(p, qv, M5)
@@ -371,8 +384,7 @@ def _advance(x, k, vp, Fn, c, plant, dist, work):  # pragma: no cover - compiled
         for s in range(4):
             src = x if s == 0 else xt
             kout = ks[s]
-            _rhs(src, Fn, dg, vp, c, p, Minv, Dl, Kl, Wl, g0, Wr, ctc, modes, lead_poly, lead_harm, qv, qdv, uu, rr, aa, cv, gv,
-                 lq, M5, W5, kout)
+            _rhs(src, Fn, dg, vp, cf, ci, p, modes, lin, spin, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, kout)
             if s < 3:
                 a = h if s == 2 else 0.5 * h
                 for i in range(nx):
@@ -383,20 +395,23 @@ def _advance(x, k, vp, Fn, c, plant, dist, work):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every):  # pragma: no cover - compiled
+def run_chunk(k0, k1, x, zi, cf, ci, p, modes, sos, series, lin, spin, out, rec_every):  # pragma: no cover - compiled
     """Advance the closed loop over samples ``k0 <= k < k1``.
 
-    ``c``, ``plant``, ``sensors``, ``ctrl``, ``refs`` and ``dist`` are the
-    named groups of :mod:`stagelab.dualstage.sim.pack`. ``x`` (state) and
-    ``zi`` (controller SOS states, (3, nsec, 2)) are updated in place.
+    ``cf`` ... ``spin`` are the fields of :class:`stagelab.dualstage.sim.pack.LoopArgs`
+    (``lin`` and ``spin`` None or a group: a run compiles the branches it takes only).
+    ``x`` (state) and ``zi`` (controller SOS states, (3, nsec, 2)) are updated in place.
     ``out[(k - k0)//rec_every]`` receives the ``OUT_NAMES`` values at t_k for
     every ``rec_every``-th sample. Time-varying inputs with a single row are
     held constant. Returns ``(status, k)``: 0 and k1 when done, else the
     status code and the sample where it occurred.
     """
     nx = x.shape[0]
-    nact = dist.nact
-    omega_ff = refs.omega_ff
+    nact = series.nact
+    omega_ff = series.omega_ff
+    f_max = cf[C_F_MAX]
+    clip = ci[I_CLIP]
+    coarse = ci[I_COARSE]
     work = (np.empty((4, nx)), np.empty(nx),
             np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5),
             np.empty(3), np.empty((5, 5)), np.empty((5, 5)), np.empty(5))
@@ -409,14 +424,14 @@ def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every
     ud = np.empty(3)
     lp = np.empty(3)
     for k in range(k0, k1):
-        y_push, gap = _sense(x, k, c, plant, sensors, dist, rd, qm, lp)
-        _control(k, c, ctrl, refs, zi, qm, e, en, ud, F)
+        y_push, gap = _sense(x, k, cf, ci, modes, series.nifm, series.nops, spin, rd, qm, lp)
+        _control(k, cf, ci, sos, series.q_ref, series.F_ff, series.gamma, zi, qm, e, en, ud, F)
         status = 0
         for i in range(3):
-            if abs(F[i]) > c.f_max:
-                if not c.clip:
+            if abs(F[i]) > f_max:
+                if not clip:
                     status = 1
-                F[i] = c.f_max if F[i] > 0.0 else -c.f_max
+                F[i] = f_max if F[i] > 0.0 else -f_max
         na = k if nact.shape[0] > 1 else 0
         for i in range(3):
             Fn[i] = F[i] + nact[na, i]
@@ -430,96 +445,93 @@ def run_chunk(k0, k1, x, zi, c, plant, sensors, ctrl, refs, dist, out, rec_every
                 out[row, OUT_F + i] = Fn[i]
             out[row, OUT_PUSHER] = y_push
             out[row, OUT_GAP] = gap
-            out[row, OUT_FRICTION] = _friction_out(x, c, 0)
-            out[row, OUT_FRICTION + 1] = _friction_out(x, c, 1)
+            out[row, OUT_FRICTION], out[row, OUT_FRICTION + 1] = _frictions(x, cf, ci)
         if status != 0:
             return status, k
         # ---------------------------------------------------- checks
         for i in range(nx):
             if not math.isfinite(x[i]):
                 return 3, k
-        if c.spindle_mode and _contact_lost(x, k, c, plant, refs, lp):
-            return 5, k
-        if not c.spindle_mode:
-            if abs(e[0]) > c.error_limit or abs(e[1]) > c.error_limit or abs(e[2]) > c.theta_limit:
+        if spin is not None:
+            if _contact_lost(x, k, cf, omega_ff, spin, lp):
+                return 5, k
+        else:
+            if abs(e[0]) > cf[C_ERROR_LIMIT] or abs(e[1]) > cf[C_ERROR_LIMIT] or abs(e[2]) > cf[C_THETA_LIMIT]:
                 return 2, k
-            if abs(gap - c.gap_ref) > c.gap_limit:
+            if abs(gap - cf[C_GAP_REF]) > cf[C_GAP_LIMIT]:
                 return 4, k
         # ---------------------------------------------------- 4. coarse stage
         of = omega_ff[k if omega_ff.shape[0] > 1 else 0]
-        if c.coarse and not c.spindle_mode:
-            of += c.p_cp * (gap - c.gap_ref)
-        vp = c.pitch * of  # [Pechgraber2025] Eq. (30): omega in rev/s, v = p omega
-        if not _advance(x, k, vp, Fn, c, plant, dist, work):
+        if spin is None:
+            if coarse:
+                of += cf[C_P_CP] * (gap - cf[C_GAP_REF])
+        vp = cf[C_PITCH] * of  # [Pechgraber2025] Eq. (30): omega in rev/s, v = p omega
+        if not _advance(x, k, vp, Fn, cf, ci, p, modes, series.dgen, series.spindle, lin, spin, work):
             return 3, k
     return 0, k1
 
 
 @_stage
-def _run_constants(c, r):  # pragma: no cover - compiled
-    """Run ``r``'s :class:`LoopConstants` from the batched group (one array per field, fields in order)."""
-    return LoopConstants(c.nonlinear[r], c.friction[r], c.r_c[r], c.r_s[r], c.r_v[r], c.v0[r], c.sigma0[r],
-                         c.sigma1[r], c.pitch[r], c.spindle_mode[r], c.k_contact[r], c.d_contact[r], c.fs[r],
-                         c.n_sub[r], c.f_max[r], c.p_cp[r], c.gap_ref[r], c.coarse[r], c.error_limit[r],
-                         c.theta_limit[r], c.gap_limit[r], c.clip[r], c.exact_sensors[r], c.B[r], c.n_modes[r],
-                         c.feedback[r])
+def _run_series(s, off, r):  # pragma: no cover - compiled
+    """Run ``r``'s per-sample inputs: rows ``off[i, r]:off[i, r + 1]`` of each field ``i``."""
+    return Series(s.q_ref[off[0, r]:off[0, r + 1]], s.F_ff[off[1, r]:off[1, r + 1]],
+                  s.omega_ff[off[2, r]:off[2, r + 1]], s.gamma[off[3, r]:off[3, r + 1]],
+                  s.dgen[off[4, r]:off[4, r + 1]], s.nact[off[5, r]:off[5, r + 1]],
+                  s.nifm[off[6, r]:off[6, r + 1]], s.nops[off[7, r]:off[7, r + 1]],
+                  s.spindle[off[8, r]:off[8, r + 1]], s.lead_poly[off[9, r]:off[9, r + 1]],
+                  s.lead_harm[off[10, r]:off[10, r + 1]])
 
 
 @_stage
-def _run_plant(p, r):  # pragma: no cover - compiled
-    """Run ``r``'s :class:`PlantArrays` from the batched group (leading run axis)."""
-    return PlantArrays(p.p[r], p.Minv[r], p.D[r], p.K[r], p.W[r], p.g0[r], p.Wr[r], p.contact[r], p.modes[r])
+def _run_lin(lin, r):  # pragma: no cover - compiled
+    """Run ``r``'s linear plant (None for Eq. (21))."""
+    if lin is None:
+        return None
+    return lin[0][r], lin[1][r], lin[2][r], lin[3][r]
 
 
 @_stage
-def _run_series(g, off, r):  # pragma: no cover - compiled
-    """Run ``r``'s references and disturbances: rows ``off[i, r]:off[i, r + 1]`` of each field ``i``."""
-    refs, dist = g
-    ro, do = off
-    return (ReferenceArrays(refs.q_ref[ro[0, r]:ro[0, r + 1]], refs.F_ff[ro[1, r]:ro[1, r + 1]],
-                            refs.omega_ff[ro[2, r]:ro[2, r + 1]], refs.gamma[ro[3, r]:ro[3, r + 1]]),
-            Realization(dist.dgen[do[0, r]:do[0, r + 1]], dist.nact[do[1, r]:do[1, r + 1]],
-                        dist.nifm[do[2, r]:do[2, r + 1]], dist.nops[do[3, r]:do[3, r + 1]],
-                        dist.spindle[do[4, r]:do[4, r + 1]], dist.sp_part[do[5, r]:do[5, r + 1]],
-                        dist.lead_poly[do[6, r]:do[6, r + 1]], dist.lead_harm[do[7, r]:do[7, r + 1]]))
+def _run_spin(contact, series, r):  # pragma: no cover - compiled
+    """Run ``r``'s spindle-drive group (None in the dual-stage mode); ``series`` is the run's own."""
+    if contact is None:
+        return None
+    return contact[r], series.lead_poly, series.lead_harm
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _batch_run(r, k0, k1, X, ZI, c, plant, sensors, ctrl, series, offsets, out, out_off, rec_every, status,
+def _batch_run(r, k0, k1, X, ZI, CF, CI, P, MODES, SOS, series, off, lin, contact, out, out_off, rec_every, status,
                kstop):  # pragma: no cover - compiled
     """Run ``r`` of :func:`run_batch` (its own compiled function: the parallel loop stays a plain call)."""
-    ro = offsets[0]
-    n = ro[0, r + 1] - ro[0, r]
+    n = off[0, r + 1] - off[0, r]
     if status[r] != 0 or k0 >= n:
         return
-    refs, dist = _run_series(series, offsets, r)
-    st, kk = run_chunk(k0, min(k1, n), X[r], ZI[r], _run_constants(c, r), _run_plant(plant, r),
-                       SensorArrays(sensors.beams[r], sensors.Sinv[r]),
-                       ControllerArrays(ctrl.sos[r], ctrl.Tin[r], ctrl.Tout[r]), refs, dist,
+    sr = _run_series(series, off, r)
+    st, kk = run_chunk(k0, min(k1, n), X[r], ZI[r], CF[r], CI[r], P[r], MODES[r], SOS[r], sr, _run_lin(lin, r),
+                       _run_spin(contact, sr, r),
                        out[out_off[r] + k0 // rec_every:out_off[r + 1]], rec_every)
     status[r] = st
     kstop[r] = kk
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def run_batch(runs, k0, k1, X, ZI, c, plant, sensors, ctrl, series, offsets, out, out_off, rec_every, status,
+def run_batch(runs, k0, k1, X, ZI, CF, CI, P, MODES, SOS, series, off, lin, contact, out, out_off, rec_every, status,
               kstop):  # pragma: no cover - compiled
     """Advance the runs ``runs`` (indices) of a batch over samples ``k0 <= k < min(k1, n_r)``.
 
     Each run is :func:`run_chunk` on its own views, so a batch reproduces the
     single runs bit for bit. ``X`` (runs, nx) and ``ZI`` (runs, 3, nsec, 2)
-    are the states; ``c``, ``plant``, ``sensors``, ``ctrl`` the groups of
-    :mod:`stagelab.dualstage.sim.pack` with a leading run axis on every field;
-    ``series`` = (references, disturbances), their fields stacked along the
-    first axis, run ``r`` owning rows ``offsets[g][i, r]:offsets[g][i, r + 1]``
-    of field ``i`` (its row count is its length, or 1 = held). Run ``r``
-    records into ``out[out_off[r]:out_off[r + 1]]``. ``status`` and ``kstop``
-    (per run) receive run_chunk's result; runs with a nonzero status, or
-    already past their last sample, are skipped. The GIL is released
-    (``nogil``): threads calling this on disjoint ``runs`` run in parallel.
-    (numba's ``prange`` cannot capture the namedtuple groups: its parallel
-    wrapper takes scalars and arrays only.)
+    are the states; ``CF`` ... ``SOS``, ``lin`` and ``contact`` the fields of
+    :class:`stagelab.dualstage.sim.pack.BatchInputs` with a leading run axis;
+    ``series`` their per-sample inputs stacked along the first axis, run ``r``
+    owning rows ``off[i, r]:off[i, r + 1]`` of field ``i`` (its row count is
+    its length, or 1 = held). Run ``r`` records into
+    ``out[out_off[r]:out_off[r + 1]]``. ``status`` and ``kstop`` (per run)
+    receive run_chunk's result; runs with a nonzero status, or already past
+    their last sample, are skipped. The GIL is released (``nogil``): threads
+    calling this on disjoint ``runs`` run in parallel. (numba's ``prange``
+    cannot capture the namedtuple groups: its parallel wrapper takes scalars
+    and arrays only.)
     """
     for i in range(runs.shape[0]):
-        _batch_run(runs[i], k0, k1, X, ZI, c, plant, sensors, ctrl, series, offsets, out, out_off, rec_every, status,
-                   kstop)
+        _batch_run(runs[i], k0, k1, X, ZI, CF, CI, P, MODES, SOS, series, off, lin, contact, out, out_off, rec_every,
+                   status, kstop)

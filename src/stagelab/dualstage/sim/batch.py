@@ -307,8 +307,8 @@ def run_kernels(batch: BatchInputs, rec: int, chunk: int, progress: bool = False
     status = np.zeros(len(n), dtype=np.int64)
     kstop = n.copy()
     sched = _Schedule(n, max(chunk // rec * rec, rec), status)
-    groups = (x, zi, batch.const, batch.plant, batch.sensors, batch.controller, (batch.refs, batch.dist),
-              (batch.ref_off, batch.dist_off), out, out_off, rec, status, kstop)
+    groups = (x, zi, batch.cf, batch.ci, batch.p, batch.modes, batch.sos, batch.series, batch.off, batch.lin,
+              batch.contact, out, out_off, rec, status, kstop)
 
     def work() -> None:
         while (item := sched.take()) is not None:

@@ -10,9 +10,16 @@
 - :class:`ReferenceArrays`: references, feed-forward forces, spindle speed, regime blend;
 - :class:`~stagelab.dualstage.sim.disturbances.Realization`: one realisation of the disturbances.
 
-The layouts of the state vector, of the recorded output columns and of a
-structural-mode row are named here (``X_*``, ``OUT_*``, ``MODE_*``) and only
-here; the kernel imports them. Nothing here imports numba: :func:`pack` loads
+The compiled loop itself takes them flattened (:class:`LoopArgs`, built by
+:func:`loop_args`): the scalars and the small fixed-size matrices in one
+float vector ``cf`` at the offsets ``C_*``, the switches in one integer
+vector ``ci`` at ``I_*``, the variable-size arrays as they are, and the
+linear plant and the spindle-drive contact as optional groups (``None`` when
+the run has none), so that a run compiles only the branches it takes.
+
+The layouts of the state vector, of the recorded output columns, of a
+structural-mode row and of ``cf``/``ci`` are named here (``X_*``, ``OUT_*``,
+``MODE_*``, ``C_*``, ``I_*``) and only here; the kernel imports them. Nothing here imports numba: :func:`pack` loads
 the kernel's compiled lead-error function lazily (see there).
 """
 
@@ -41,6 +48,9 @@ __all__ = [
     "ReferenceArrays",
     "KernelInputs",
     "BatchInputs",
+    "Series",
+    "LoopArgs",
+    "loop_args",
     "pack",
     "stack",
     "auto_n_sub",
@@ -76,6 +86,43 @@ OUT_F = 8         # 3 applied actuator forces (with noise)
 OUT_PUSHER = 11   # pusher position
 OUT_GAP = 12      # measured gap
 OUT_FRICTION = 13  # 2 cart friction forces
+
+# ---------------------------------------------------------------- loop constants cf (float64), SI
+C_R_C = 0          # Coulomb level [N]
+C_R_S = 1          # stiction level [N]
+C_R_V = 2          # viscous coefficient [N s/m]
+C_V0 = 3           # Stribeck velocity [m/s]
+C_SIGMA0 = 4       # bristle stiffness [N/m]
+C_SIGMA1 = 5       # bristle damping [N s/m]
+C_PITCH = 6        # spindle pitch [m]
+C_K_CONTACT = 7    # contact stiffness [N/m]
+C_D_CONTACT = 8    # contact damping [N s/m]
+C_FS = 9           # controller rate [Hz]
+C_F_MAX = 10       # actuator force limit [N]
+C_P_CP = 11        # coarse-stage P gain [rev/(s m)]
+C_GAP_REF = 12     # gap reference [m]
+C_ERROR_LIMIT = 13  # tracking-error limit on y [m]
+C_THETA_LIMIT = 14  # tracking-error limit on theta [rad]
+C_GAP_LIMIT = 15   # actuator stroke [m]
+C_B = 16           # cart spacing [m]
+C_D = 17           # 25: damping matrix (5, 5), row major
+C_WR = 42          # 9: reduced input matrix W_r (3, 3), row major
+C_BEAMS = 51       # 6: beam j at body (x, z) = entries 2j, 2j + 1 [m]
+C_SINV = 57        # 9: S^-1 (3, 3), row major
+C_TIN = 66         # 18: Tin (2, 3, 3), row major
+C_TOUT = 84        # 18: Tout (2, 3, 3), row major
+C_SP_PART = 102    # 5: participation of the spindle forces
+C_SIZE = 107
+
+# ---------------------------------------------------------------- loop switches ci (int64)
+I_FRICTION = 0     # dynamic LuGre on the carts
+I_N_SUB = 1        # RK4 substeps per sample
+I_COARSE = 2       # gap control on
+I_CLIP = 3         # clip saturated forces
+I_EXACT_SENSORS = 4  # exact beam geometry
+I_N_MODES = 5      # structural modes
+I_FEEDBACK = 6     # controller on
+I_SIZE = 7
 
 
 class LoopConstants(NamedTuple):
@@ -147,6 +194,58 @@ class ReferenceArrays(NamedTuple):
     gamma: np.ndarray    # (N,) regime blend (Eq. (28))
 
 
+class Series(NamedTuple):
+    """Per-sample inputs of the compiled loop (one row: held constant) and the lead-error arrays."""
+
+    q_ref: np.ndarray      # (N, 3) reference q_r
+    F_ff: np.ndarray       # (N or 1, 3) feed-forward forces [N]
+    omega_ff: np.ndarray   # (N,) spindle speed [rev/s]
+    gamma: np.ndarray      # (N,) regime blend
+    dgen: np.ndarray       # (N or 1, 5) generalised disturbance forces
+    nact: np.ndarray       # (N or 1, 3) actuator force noise [N]
+    nifm: np.ndarray       # (N or 1, 3) interferometer noise [m]
+    nops: np.ndarray       # (N or 1,) proximity-sensor noise [m]
+    spindle: np.ndarray    # (n_h, 3) spindle-force harmonics
+    lead_poly: np.ndarray  # (3, n) lead-error trend coefficients
+    lead_harm: np.ndarray  # (n_l, 7) lead-error harmonics
+
+
+class LoopArgs(NamedTuple):
+    """The compiled loop's arguments of one run (see the module docstring).
+
+    ``lin`` is ``(Minv, K, W, g0)`` of the linear plant, None for Eq. (21);
+    ``spin`` is ``(contact, lead_poly, lead_harm)`` in the spindle-drive mode, else None.
+    """
+
+    cf: np.ndarray
+    ci: np.ndarray
+    p: np.ndarray
+    modes: np.ndarray
+    sos: np.ndarray
+    series: Series
+    lin: tuple | None
+    spin: tuple | None
+
+
+def loop_args(const: LoopConstants, plant: PlantArrays, sensors: SensorArrays, controller: ControllerArrays,
+              refs: ReferenceArrays, dist: Realization) -> LoopArgs:
+    """The named groups of one run flattened into :class:`LoopArgs`."""
+    cf = np.zeros(C_SIZE)
+    for i, name in enumerate(("r_c", "r_s", "r_v", "v0", "sigma0", "sigma1", "pitch", "k_contact", "d_contact", "fs",
+                              "f_max", "p_cp", "gap_ref", "error_limit", "theta_limit", "gap_limit", "B")):
+        cf[i] = getattr(const, name)
+    for off, a in ((C_D, plant.D), (C_WR, plant.Wr), (C_BEAMS, sensors.beams), (C_SINV, sensors.Sinv),
+                   (C_TIN, controller.Tin), (C_TOUT, controller.Tout), (C_SP_PART, dist.sp_part)):
+        cf[off:off + a.size] = a.ravel()
+    ci = np.array([const.friction, const.n_sub, const.coarse, const.clip, const.exact_sensors, const.n_modes,
+                   const.feedback], dtype=np.int64)
+    series = Series(refs.q_ref, refs.F_ff, refs.omega_ff, refs.gamma, dist.dgen, dist.nact, dist.nifm, dist.nops,
+                    dist.spindle, dist.lead_poly, dist.lead_harm)
+    lin = None if const.nonlinear else (plant.Minv, plant.K, plant.W, plant.g0)
+    spin = (plant.contact, dist.lead_poly, dist.lead_harm) if const.spindle_mode else None
+    return LoopArgs(cf, ci, plant.p, plant.modes, controller.sos, series, lin, spin)
+
+
 @dataclass(frozen=True, eq=False)
 class KernelInputs:
     """Everything :func:`~stagelab.dualstage.sim._kernel.run_chunk` takes, plus the initial state.
@@ -169,6 +268,11 @@ class KernelInputs:
     def n(self) -> int:
         """Controller samples."""
         return int(self.refs.q_ref.shape[0])
+
+    @property
+    def loop(self) -> LoopArgs:
+        """The groups flattened for the compiled loop (:func:`loop_args`)."""
+        return loop_args(self.const, self.plant, self.sensors, self.controller, self.refs, self.dist)
 
 
 def auto_n_sub(traj: Trajectory, st: DualStage, fs: float) -> int:
@@ -368,27 +472,29 @@ def pack(
 class BatchInputs:
     """The inputs of many runs for :func:`~stagelab.dualstage.sim._kernel.run_batch` (see :func:`stack`).
 
-    ``const``, ``plant``, ``sensors``, ``controller`` hold every field with a
-    leading run axis; ``refs`` and ``dist`` every field stacked along its first
-    axis, run ``r`` owning rows ``ref_off[i, r]:ref_off[i, r + 1]`` (and
-    ``dist_off``) of field ``i``; ``x`` (runs, nx) and ``zi`` the initial states.
+    ``cf``, ``ci``, ``p``, ``modes``, ``sos`` hold every run's :class:`LoopArgs`
+    field on a leading run axis, as do the arrays of ``lin`` (None: Eq. (21))
+    and ``contact`` (None: dual-stage mode); ``series`` every field stacked along
+    its first axis, run ``r`` owning rows ``off[i, r]:off[i, r + 1]`` of field
+    ``i``; ``x`` (runs, nx) and ``zi`` the initial states.
     """
 
-    const: LoopConstants
-    plant: PlantArrays
-    sensors: SensorArrays
-    controller: ControllerArrays
-    refs: ReferenceArrays
-    ref_off: np.ndarray
-    dist: Realization
-    dist_off: np.ndarray
+    cf: np.ndarray
+    ci: np.ndarray
+    p: np.ndarray
+    modes: np.ndarray
+    sos: np.ndarray
+    series: Series
+    off: np.ndarray
+    lin: tuple | None
+    contact: np.ndarray | None
     x: np.ndarray
     zi: np.ndarray
 
     @property
     def n(self) -> np.ndarray:
         """Controller samples of each run."""
-        return np.diff(self.ref_off[0])
+        return np.diff(self.off[0])
 
 
 def _same_shapes(name: str, arrays: Sequence[np.ndarray], axis0: bool) -> None:
@@ -398,18 +504,10 @@ def _same_shapes(name: str, arrays: Sequence[np.ndarray], axis0: bool) -> None:
                                key=name)
 
 
-def _stacked(groups: Sequence[tuple], cls):
-    """Fields of equal shape, stacked on a new leading run axis (scalars: one array per field)."""
-    fields = []
-    for i, name in enumerate(cls._fields):
-        values = [g[i] for g in groups]
-        if isinstance(values[0], np.ndarray):
-            _same_shapes(name, values, axis0=False)
-            fields.append(np.ascontiguousarray(np.stack(values)))
-        else:
-            kind = bool if isinstance(values[0], (bool, np.bool_)) else type(values[0])
-            fields.append(np.array(values, dtype={bool: np.bool_, int: np.int64}.get(kind, np.float64)))
-    return cls(*fields)
+def _stacked(name: str, arrays: Sequence[np.ndarray]) -> np.ndarray:
+    """Arrays of equal shape on a new leading run axis."""
+    _same_shapes(name, arrays, axis0=False)
+    return np.ascontiguousarray(np.stack(arrays))
 
 
 def _concatenated(groups: Sequence[tuple], cls):
@@ -427,9 +525,9 @@ def _concatenated(groups: Sequence[tuple], cls):
 def stack(inputs: Sequence[KernelInputs]) -> BatchInputs:
     """Stack the :func:`pack` outputs of several runs into one :class:`BatchInputs`.
 
-    The runs may differ in everything but the shapes of the fixed-size arrays
-    (same number of structural modes and controller sections); references and
-    disturbances may differ in length.
+    The runs may differ in everything but the plant kind, the mode and the
+    shapes of the fixed-size arrays (same number of structural modes and
+    controller sections); references and disturbances may differ in length.
 
     Raises
     ------
@@ -438,13 +536,17 @@ def stack(inputs: Sequence[KernelInputs]) -> BatchInputs:
     """
     if not inputs:
         raise StageConfigError("a batch needs at least one run, received none", key="runs")
-    refs, ref_off = _concatenated([k.refs for k in inputs], ReferenceArrays)
-    dist, dist_off = _concatenated([k.dist for k in inputs], Realization)
+    loops = [k.loop for k in inputs]
+    for key, kinds in (("plant", {lp.lin is None for lp in loops}), ("mode", {lp.spin is None for lp in loops})):
+        if len(kinds) > 1:
+            raise StageConfigError(f"the runs of a batch must share the {key}; received runs of both kinds", key=key)
+    series, off = _concatenated([lp.series for lp in loops], Series)
+    lin = None
+    if loops[0].lin is not None:
+        lin = tuple(_stacked(name, [lp.lin[i] for lp in loops]) for i, name in enumerate(("Minv", "K", "W", "g0")))
+    contact = None if loops[0].spin is None else _stacked("contact", [lp.spin[0] for lp in loops])
     _same_shapes("x", [k.x for k in inputs], axis0=False)
     _same_shapes("zi", [k.zi for k in inputs], axis0=False)
-    return BatchInputs(const=_stacked([k.const for k in inputs], LoopConstants),
-                       plant=_stacked([k.plant for k in inputs], PlantArrays),
-                       sensors=_stacked([k.sensors for k in inputs], SensorArrays),
-                       controller=_stacked([k.controller for k in inputs], ControllerArrays),
-                       refs=refs, ref_off=ref_off, dist=dist, dist_off=dist_off,
+    return BatchInputs(*(_stacked(name, [lp[i] for lp in loops]) for i, name in enumerate(LoopArgs._fields[:5])),
+                       series=series, off=off, lin=lin, contact=contact,
                        x=np.stack([k.x for k in inputs]), zi=np.stack([k.zi for k in inputs]))

@@ -226,6 +226,7 @@ def _run(inputs: KernelInputs, rec: int, chunk: int, progress: bool) -> tuple[np
     n = inputs.n
     x = inputs.x.copy()
     zi = inputs.zi.copy()
+    args = inputs.loop
     out = np.empty(((n + rec - 1) // rec, N_OUT))
     chunk = max(chunk // rec * rec, rec)
     t_start = time.perf_counter()
@@ -235,8 +236,7 @@ def _run(inputs: KernelInputs, rec: int, chunk: int, progress: bool) -> tuple[np
         k = 0
         while k < n:
             k1 = min(n, k + chunk)
-            status, kk = _kernel.run_chunk(k, k1, x, zi, inputs.const, inputs.plant, inputs.sensors,
-                                           inputs.controller, inputs.refs, inputs.dist, out[k // rec:], rec)
+            status, kk = _kernel.run_chunk(k, k1, x, zi, *args, out[k // rec:], rec)
             if status != 0:
                 _raise(status, kk, inputs.const)
             bar.advance(k1 - k)

@@ -136,7 +136,11 @@ _drop_stale_cache()
 #: CPU seconds a first run spends compiling the closed loop (the model pieces and run_chunk) on a 2-core machine
 compile_estimate(__name__, 20.0)
 
+#: A stage compiled on its own (typed once per signature; LLVM inlines it into its caller).
 _stage = njit(nogil=True, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
+#: A stage typed inside its caller (numba IR inlining): no compiled copy of its own, so its code is
+#: optimised once, in the caller, instead of once per level of the call chain.
+_inline = njit(nogil=True, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True, inline="always")
 
 
 @_stage
@@ -268,7 +272,7 @@ def _frictions(x, cf, ci):  # pragma: no cover - compiled
     return _lugre(x[X_QD + 1], x[X_Z1], cf)[0], _lugre(x[X_QD + 3], x[X_Z2], cf)[0]
 
 
-@_stage
+@_inline
 def _sense(x, k, cf, ci, modes, nifm, nops, spin, rd, qm, lp):  # pragma: no cover - compiled
     """1. Sensors at sample k: beams -> ``qm = S^-1 s``, lead error ``lp``; returns (pusher position, measured gap)."""
     B = cf[C_B]
@@ -304,7 +308,7 @@ def _sense(x, k, cf, ci, modes, nifm, nops, spin, rd, qm, lp):  # pragma: no cov
     return y_push, gap
 
 
-@_stage
+@_inline
 def _control(k, cf, ci, sos, q_ref, F_ff, gam, zi, qm, e, en, ud, F):  # pragma: no cover - compiled
     """2./3. Errors ``e``, decoupled PID + notch cascades, actuator forces ``F`` (Eqs. (27), (28), (33))."""
     nsec = sos.shape[1]
@@ -352,7 +356,7 @@ def _contact_lost(x, k, cf, omega_ff, spin, lp):  # pragma: no cover - compiled
     return False
 
 
-@_stage
+@_inline
 def _advance(x, k, vp, Fn, cf, ci, p, modes, dgen, spindle, lin, spin, work):  # pragma: no cover - compiled
     """5. The plant over one sample: ``n_sub`` RK4 substeps, inputs held; False if M(q) is not positive definite."""
     ks, xt, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, dg = work

@@ -479,17 +479,17 @@ class BatchInputs:
     ``i``; ``x`` (runs, nx) and ``zi`` the initial states.
     """
 
+    x: np.ndarray
+    zi: np.ndarray
+    series: Series
+    off: np.ndarray
     cf: np.ndarray
     ci: np.ndarray
     p: np.ndarray
     modes: np.ndarray
     sos: np.ndarray
-    series: Series
-    off: np.ndarray
     lin: tuple | None
     contact: np.ndarray | None
-    x: np.ndarray
-    zi: np.ndarray
 
     @property
     def n(self) -> np.ndarray:
@@ -547,6 +547,6 @@ def stack(inputs: Sequence[KernelInputs]) -> BatchInputs:
     contact = None if loops[0].spin is None else _stacked("contact", [lp.spin[0] for lp in loops])
     _same_shapes("x", [k.x for k in inputs], axis0=False)
     _same_shapes("zi", [k.zi for k in inputs], axis0=False)
-    return BatchInputs(*(_stacked(name, [lp[i] for lp in loops]) for i, name in enumerate(LoopArgs._fields[:5])),
-                       series=series, off=off, lin=lin, contact=contact,
-                       x=np.stack([k.x for k in inputs]), zi=np.stack([k.zi for k in inputs]))
+    fixed = {name: _stacked(name, [getattr(lp, name) for lp in loops]) for name in LoopArgs._fields[:5]}
+    return BatchInputs(np.stack([k.x for k in inputs]), np.stack([k.zi for k in inputs]), series, off, lin=lin,
+                       contact=contact, **fixed)

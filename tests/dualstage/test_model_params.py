@@ -16,6 +16,10 @@ from stagelab.errors import StageConfigError
 from stagelab.dualstage.params import FIELD_KEYS
 from stagelab.dualstage.model import _generated
 
+#: Outputs of the generated model as it was before its kernels were printed in pose coordinates
+#: (the model's own prior output at random states and parameters; the file's ``note`` says which commit).
+PRIOR = Path(__file__).resolve().parents[1] / "data" / "dualstage_model_prior_output.npz"
+
 
 # [Pechgraber2025] Table 1, SI (read off the paper, not the stage file)
 TABLE1 = dict(a=0.172, b=0.167, c=0.119, d=0.012, B=0.562, B_ifm=0.570, H_ifm=0.140,
@@ -207,3 +211,21 @@ def test_numeric_comparison_detects_a_difference():
     _compare_numerically(_generated, _generated)
     with pytest.raises(AssertionError):
         _compare_numerically(_generated, bad)
+
+
+def test_generated_model_reproduces_its_prior_output_at_random_states():
+    """Every generated function gives the stored prior outputs to 1e-12 relative (small to large deflections)."""
+    ref = np.load(PRIOR)
+    assert "prior output" in str(ref["note"])
+    for i, (p, q, qd) in enumerate(zip(ref["p"], ref["q"], ref["qd"])):
+        for name, args, shape in [("mass_matrix", (p, q), (5, 5)), ("coriolis_vector", (p, q, qd), (5,)),
+                                  ("potential_gradient", (p, q), (5,)), ("input_matrix", (p, q), (5, 5)),
+                                  ("damping_matrix", (p,), (5, 5))]:
+            got = getattr(_generated, name)(*args, np.full(shape, np.nan))
+            np.testing.assert_allclose(got, ref[name][i], rtol=1e-12, atol=0, err_msg=f"{name}, state {i}")
+        np.testing.assert_allclose(_generated.kinetic_energy(p, q, qd), ref["kinetic_energy"][i], rtol=1e-12)
+        np.testing.assert_allclose(_generated.potential_energy(p, q), ref["potential_energy"][i], rtol=1e-12)
+        for name, extra, n in [("linear_full", (), 5), ("linear_stiction", (), 3), ("linear_sliding", (30.0, 1.0), 3)]:
+            mats = [np.full((n, n), np.nan) for _ in range(4)]
+            getattr(_generated, name)(p, *extra, *mats)
+            np.testing.assert_allclose(np.array(mats), ref[name][i], rtol=1e-12, atol=0, err_msg=f"{name}, state {i}")

@@ -144,7 +144,7 @@ def test_generated_code_carries_the_stamp_of_the_current_generator():
 def test_stamp_check_fails_on_a_hand_edit_a_changed_generator_or_no_stamp():
     derive = pytest.importorskip("stagelab.dualstage.model.derive")
     text = Path(_generated.__file__).read_text(encoding="utf-8")
-    edited = text.replace("x0 = 1/B", "x0 = 2/B", 1)
+    edited = text.replace("x0 = 1.0/B", "x0 = 2.0/B", 1)
     assert edited != text
     assert derive.stamp_problems(edited) == ["the code differs from what the generator wrote (edited by hand?)"]
     assert derive.stamp_problems(text, derive.generator_source() + "# a change\n") == [

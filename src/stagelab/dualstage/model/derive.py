@@ -34,6 +34,17 @@ q = [y1, yc1, y2, yc2, theta] (Eq. (2)):
 
 The Euler-Lagrange equations give Eq. (21),
 M(q) q'' + C(q, q') q' + N(q, q') = W(q) f,  N = dU/dq + D_full q'.
+
+The kernels the simulator calls (M, C q', dU/dq, W) are printed from the same
+kinematics written in the platform's pose coordinates xi = (s, psi, theta),
+s = (y1 + y2)/2 (:func:`pose_forms`): q enters them only through the constant
+map xi = A q, so M = A^T M_xi A (+ the cart masses) with
+M_xi = m_p J_v^T J_v + J_w^T J J_w from the Jacobians of the centre of mass and
+of the body rates, and C q' = A^T (m_p J_v^T a_c + J_w^T (J w_c' + w x J w))
+from their velocity-product accelerations (Newton-Euler), a few dozen
+operations instead of the expanded Euler-Lagrange terms. :func:`kernel_forms`
+checks them against the Euler-Lagrange result (exact rational arithmetic at
+random points) before anything is written.
 """
 
 from __future__ import annotations
@@ -41,6 +52,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import hashlib
+import random
 import re
 import sys
 from pathlib import Path
@@ -143,6 +155,112 @@ def body_points(p):
     }
 
 
+def pose_forms(p, q, qd):
+    """[Pechgraber2025] Eqs. (5)-(17) in the pose coordinates xi = (s, psi, theta), factored by hand.
+
+    s = (y1 + y2)/2 and psi = (y1 - y2)/B (Eq. (5)), so xi = A q with the constant
+    3x5 matrix ``A``; R = Rx(theta) Rz(psi), d = [0, s, 0]. With the centre of
+    mass turned by psi, (u_g, v_g, z_g) = Rz(psi) r_g^p, the world offset
+    R r_g^p = (u_g, h_g, w_g) (h_g along y, w_g the height), the Jacobians of
+    r_g = d + R r_g^p and of the body rates R^T w = [theta' cos psi, -theta' sin psi, psi']
+    (Eqs. (7)-(9)) in xi are
+
+        J_v = [[0, -v_g, 0], [1, u_g cos theta, -w_g], [0, u_g sin theta, h_g]],
+        J_w = [[0, 0, cos psi], [0, 0, -sin psi], [0, 1, 0]],
+
+    so M_xi = m_p J_v^T J_v + J_w^T J J_w (Eqs. (10)-(12)) and the velocity-product
+    forces c_xi = m_p J_v^T a_c + J_w^T (J w_c' + w x J w) (a_c, w_c' the
+    accelerations at xi'' = 0) reduce, with u_g^2 + v_g^2 = x_g^2 + y_g^2 and
+    h_g^2 + w_g^2 = v_g^2 + z_g^2, to the few products below. The gravity term
+    of Eq. (13) is m_p g w_g; the world y of a body point (x, y, z) of Eq. (16)
+    is s + (x sin psi + y cos psi) cos theta - z sin theta.
+
+    Returns
+    -------
+    dict
+        ``defs``: the named intermediate quantities ``[(symbol, expression)]`` in
+        the order they are computed; ``M`` (3x3), ``c`` (3), ``dUg`` (3, the
+        gradient of m_p g w_g + k2 psi^2 + k3 theta^2), ``Wp`` (3x3, column j
+        the gradient of the world y of point j), all in xi and in the symbols
+        of ``defs``; ``A``.
+    """
+    y1, _, y2, _, th = q
+    B, m, x, y, z = p["B"], p["m_p"], p["x_g"], p["y_g"], p["z_g"]
+    Jxx, Jyy, Jzz = p["J_xx"], p["J_yy"], p["J_zz"]
+    thd = qd[4]
+    psi, psid, c_psi, s_psi, c_th, s_th, u, v, h, w = sp.symbols(
+        "psi psid c_psi s_psi c_th s_th u_g v_g h_g w_g", real=True)
+    defs = [
+        (psi, (y1 - y2) / B), (psid, (qd[0] - qd[2]) / B),                         # Eq. (5)
+        (c_psi, sp.cos(psi)), (s_psi, sp.sin(psi)), (c_th, sp.cos(th)), (s_th, sp.sin(th)),
+        (u, x * c_psi - y * s_psi), (v, x * s_psi + y * c_psi),                   # Rz(psi) r_g^p
+        (h, v * c_th - z * s_th), (w, v * s_th + z * c_th),                       # R r_g^p
+    ]
+    names = sp.symbols("M_sp M_st M_pp M_pt M_tt k_pt c_s c_p c_t dU_p dU_t", real=True)
+    M_sp, M_st, M_pp, M_pt, M_tt, k_pt, c_s, c_p, c_t, dU_p, dU_t = names
+    defs += list(zip(names, [
+        m * u * c_th, -m * w, Jzz + m * (x ** 2 + y ** 2), -m * z * u,             # Eqs. (10)-(12)
+        Jxx * c_psi ** 2 + Jyy * s_psi ** 2 + m * (v ** 2 + z ** 2),
+        (Jxx - Jyy) * s_psi * c_psi - m * u * v,
+        -m * (v * c_th * psid ** 2 + 2 * u * s_th * psid * thd + h * thd ** 2),  # centre of mass
+        k_pt * thd ** 2, psid * (m * z * v * psid - 2 * k_pt * thd),              # body rates
+        m * p["g"] * u * s_th + 2 * p["k2"] * psi, m * p["g"] * h + 2 * p["k3"] * th,   # Eq. (13)
+    ]))
+    M = sp.Matrix([[m, M_sp, M_st], [M_sp, M_pp, M_pt], [M_st, M_pt, M_tt]])
+    Wp = sp.zeros(3, 3)
+    for j, (key, r) in enumerate(body_points(p).items()):                       # Eqs. (15)-(17)
+        W_p, W_t = sp.symbols(f"W_p{key[-1]} W_t{key[-1]}", real=True)
+        defs += [(W_p, (r[0] * c_psi - r[1] * s_psi) * c_th), (W_t, -(r[0] * s_psi + r[1] * c_psi) * s_th - r[2] * c_th)]
+        Wp[:, j] = sp.Matrix([1, W_p, W_t])
+    half = sp.Rational(1, 2)
+    A = sp.Matrix([[half, 0, half, 0, 0], [1 / B, 0, -1 / B, 0, 0], [0, 0, 0, 0, 1]])
+    return {"defs": defs, "M": M, "c": sp.Matrix([c_s, c_p, c_t]), "dUg": sp.Matrix([0, dU_p, dU_t]),
+            "Wp": Wp, "A": A}
+
+
+def _expand_defs(e, defs):
+    """``e`` with the intermediate symbols of ``defs`` replaced by their definitions."""
+    for sym, d in reversed(defs):
+        e = e.subs(sym, d)
+    return e
+
+
+def kernel_forms(model):
+    """M, C q', dU/dq and W of Eq. (21) from :func:`pose_forms`, checked against ``model``.
+
+    M = A^T M_xi A + m_c (e_yc1 e_yc1^T + e_yc2 e_yc2^T), C q' = A^T c_xi,
+    dU/dq = A^T dUg_xi + the cart springs k1, W = [A^T W_xi, friction columns],
+    in the intermediate symbols of ``defs`` (returned with them). Each entry
+    equals the Euler-Lagrange result of :func:`derive` exactly: the difference
+    is evaluated with rational parameters and coordinates at random points
+    (trigonometric functions to 40 digits) and must vanish; otherwise RuntimeError.
+    """
+    p, q, qd = model["p"], model["q"], model["qd"]
+    pf = pose_forms(p, q, qd)
+    A, defs = pf["A"], pf["defs"]
+    M = A.T * pf["M"] * A
+    M[1, 1] = M[3, 3] = p["m_c"]
+    springs = p["k1"] * (q[0] - q[1]) ** 2 / 2 + p["k1"] * (q[2] - q[3]) ** 2 / 2
+    dU = (A.T * pf["dUg"]).applyfunc(sp.expand) + sp.Matrix([sp.diff(springs, x) for x in q])
+    W = sp.zeros(5, 5)
+    W[:, :3] = A.T * pf["Wp"]
+    W[1, 3] = W[3, 4] = -1
+    forms = {"M": M.applyfunc(sp.expand), "c": (A.T * pf["c"]).applyfunc(sp.expand),
+             "dU": dU, "W": W.applyfunc(sp.expand)}
+    rng = random.Random(21)
+    syms = list(p.values()) + list(q) + list(qd)
+    for key, F in forms.items():
+        full = F.applyfunc(lambda e: _expand_defs(e, defs))
+        for _ in range(3):
+            at = {x: sp.Rational(rng.randint(-999, 999), rng.randint(100, 999)) for x in syms}
+            at[p["B"]] = sp.Rational(rng.randint(100, 999), 997)
+            ref = model[key].subs(at).evalf(40)
+            diff = (full.subs(at).evalf(40) - ref)
+            if any(abs(d) > 1e-30 * (1 + max(abs(r) for r in ref)) for d in diff):
+                raise RuntimeError(f"{key}: the pose-coordinate form differs from the Euler-Lagrange result")
+    return {**forms, "defs": defs}
+
+
 def derive():
     """Derive the nonlinear model of [Pechgraber2025] Eq. (21).
 
@@ -235,48 +353,82 @@ def linearise(model):
 
 # ---------------------------------------------------------------- code gen
 class _Printer(PythonCodePrinter):
-    """Plain ``math``-module Python; squares written as products.
+    """Plain ``math``-module Python on floats; squares written as products.
 
-    ``x**2`` is printed ``(x*x)`` and ``x**(-2)`` ``(1/(x*x))``: the same
-    operations, in the same order, as numba's integer power, without numba
-    compiling its power routine for the kernels.
+    Every number is a float literal (``2.0*x``, ``0.5*x``, ``1.0/B``): numba
+    types float-by-float operations without converting integers, and the
+    values are the same as from the integer forms. ``x**2`` is printed
+    ``(x*x)`` and ``x**(-2)`` ``(1.0/(x*x))``: the same operations, in the same
+    order, as numba's integer power, without numba compiling its power routine.
     """
 
+    def _print_Integer(self, expr):
+        return f"{int(expr)}.0"
+
+    def _print_Rational(self, expr):
+        if expr.q & (expr.q - 1) == 0:  # a power of two: the decimal literal is exact
+            return repr(float(expr))
+        return f"({int(expr.p)}.0/{int(expr.q)}.0)"
+
     def _print_Pow(self, expr, rational=False):
-        if expr.exp.is_Integer and abs(int(expr.exp)) == 2:
-            base = self.parenthesize(expr.base, PRECEDENCE["Pow"])
-            return f"({base}*{base})" if expr.exp > 0 else f"(1/({base}*{base}))"
+        base = self.parenthesize(expr.base, PRECEDENCE["Pow"])
+        if expr.exp == 2:
+            return f"({base}*{base})"
+        if expr.exp == -2:
+            return f"(1.0/({base}*{base}))"
+        if expr.exp == -1:
+            return f"1.0/{base}"
         return super()._print_Pow(expr, rational=rational)
 
 
-def _emit(name, args, doc, outputs, p, extra_syms=(), scalar=False):
-    """Emit one function filling ``out`` arrays (or returning a scalar)."""
+#: Zero entries of a matrix output from which it is cleared by one loop instead of entry by entry.
+_ZERO_LOOP = 5
+
+
+def _emit(name, args, doc, outputs, p, extra_syms=(), scalar=False, defs=()):
+    """Emit one function filling ``out`` arrays (or returning a scalar).
+
+    ``extra_syms`` are ``(symbol, source)`` pairs (arguments' entries), ``defs``
+    ``(symbol, expression)`` pairs of named intermediate quantities in the order
+    they are computed; each is printed only when the outputs need it.
+    A matrix output with at least :data:`_ZERO_LOOP` zero entries is cleared in
+    one loop (typed once by numba) and only its other entries are stored.
+    """
     printer = _Printer({"fully_qualified_modules": True, "standard": "python3"})
     flat = [expr for _, _, expr in outputs]
-    used = set().union(*(e.free_symbols for e in flat)) if flat else set()
     repl, reduced = sp.cse(flat, symbols=sp.numbered_symbols("x"), optimizations="basic")
+    used = set().union(*(e.free_symbols for e in flat)) if flat else set()
+    needed = []
+    for sym, e in reversed(defs):
+        if sym in used:
+            needed.insert(0, (sym, e))
+            used |= e.free_symbols
+    extra = [(s[0], s[1]) for s in extra_syms if s[0] in used]
     lines = [f"def {name}({', '.join(args)}):", f'    """{doc}"""']
     pindex = {n: i for i, n in enumerate(PARAM_NAMES)}
     for n in PARAM_NAMES:
         if p[n] in used:
             lines.append(f"    {n} = p[{pindex[n]}]")
-    for s, src in extra_syms:
-        if s in used:
-            lines.append(f"    {s.name} = {src}")
+    for s, src in extra:
+        lines.append(f"    {s.name} = {src}")
+    for s, e in needed:
+        lines.append(f"    {s.name} = {printer.doprint(e)}")
     for s, e in repl:
         lines.append(f"    {s} = {printer.doprint(e)}")
+    if scalar:
+        return "\n".join(lines + [f"    return {printer.doprint(reduced[0])}"]) + "\n"
+    bases = list(dict.fromkeys(target.split("[")[0] for _, target, _ in outputs))
+    cleared = set()
+    for base in bases:
+        kinds = [(kind, e) for (kind, target, _), e in zip(outputs, reduced) if target.split("[")[0] == base]
+        if kinds[0][0] == "m" and sum(e == 0 for _, e in kinds) >= _ZERO_LOOP:
+            n = round(len(kinds) ** 0.5)
+            lines += [f"    for i in range({n}):", f"        for j in range({n}):", f"            {base}[i, j] = 0.0"]
+            cleared.add(base)
     for (_, target, _), e in zip(outputs, reduced):
-        if scalar:
-            lines.append(f"    return {printer.doprint(e)}")
-        else:
+        if not (e == 0 and target.split("[")[0] in cleared):
             lines.append(f"    {target} = {printer.doprint(e)}")
-    if not scalar:
-        outs = []
-        for _, target, _ in outputs:
-            base = target.split("[")[0]
-            if base not in outs:
-                outs.append(base)
-        lines.append(f"    return {', '.join(outs)}")
+    lines.append(f"    return {', '.join(bases)}")
     return "\n".join(lines) + "\n"
 
 
@@ -300,6 +452,7 @@ def generate_source() -> str:
     p, q, qd = model["p"], model["q"], model["qd"]
     qsyms = [(s, f"q[{i}]") for i, s in enumerate(q)]
     qdsyms = [(s, f"qd[{i}]") for i, s in enumerate(qd)]
+    kf = kernel_forms(model)
     r_v, cart = lin["r_v"], lin["cart"]
     parts = [
         '"""Numeric code of the [Pechgraber2025] dual-stage model, generated by',
@@ -322,20 +475,20 @@ def generate_source() -> str:
     funcs = [
         ("mass_matrix", ["p", "q", "out"],
          "[Pechgraber2025] Eq. (21): mass matrix M(q) (5x5) [kg, kg m, kg m^2].",
-         _matrix_outputs(model["M"], "out"), qsyms),
+         _matrix_outputs(kf["M"], "out"), qsyms),
         ("coriolis_vector", ["p", "q", "qd", "out"],
          "[Pechgraber2025] Eq. (21): Coriolis/centrifugal forces C(q, q') q' (5) [N, N m].",
-         _matrix_outputs(model["c"], "out"), qsyms + qdsyms),
+         _matrix_outputs(kf["c"], "out"), qsyms + qdsyms),
         ("potential_gradient", ["p", "q", "out"],
          "[Pechgraber2025] Eqs. (13), (21): dU/dq, gravity and flexure forces (5) [N, N m].",
-         _matrix_outputs(model["dU"], "out"), qsyms),
+         _matrix_outputs(kf["dU"], "out"), qsyms),
         ("damping_matrix", ["p", "out"],
          "[Pechgraber2025] Eq. (20): flexure damping D_full (5x5), f_d = -D_full q'.",
          _matrix_outputs(model["D"], "out"), ()),
         ("input_matrix", ["p", "q", "out"],
          "[Pechgraber2025] Eqs. (17), (21): W(q) (5x5) for f = [F_a, F_b, F_c, F_r1, F_r2]; "
          "friction acts on the carts.",
-         _matrix_outputs(model["W"], "out"), qsyms),
+         _matrix_outputs(kf["W"], "out"), qsyms),
         ("linear_full", ["p", "M", "D", "K", "W"],
          "Eq. (21) linearised at q = 0: 5-coordinate M, D, K (5x5) and W (5x5).",
          (_matrix_outputs(lin["full"]["M"], "M") + _matrix_outputs(lin["full"]["D"], "D")
@@ -354,7 +507,7 @@ def generate_source() -> str:
         if name == "linear_sliding":
             extra = ()
         parts.append("")
-        parts.append(_emit(name, args, doc, outputs, p, extra_syms=extra))
+        parts.append(_emit(name, args, doc, outputs, p, extra_syms=extra, defs=kf["defs"]))
     parts.append("")
     parts.append(_emit("kinetic_energy", ["p", "q", "qd"],
                        "[Pechgraber2025] Eqs. (10)-(12): kinetic energy T [J].",

@@ -229,3 +229,17 @@ def test_generated_model_reproduces_its_prior_output_at_random_states():
             mats = [np.full((n, n), np.nan) for _ in range(4)]
             getattr(_generated, name)(p, *extra, *mats)
             np.testing.assert_allclose(np.array(mats), ref[name][i], rtol=1e-12, atol=0, err_msg=f"{name}, state {i}")
+
+
+def test_pose_form_check_refuses_a_form_that_differs_from_the_derived_model():
+    """The generator's exact comparison of the printed kernels with the Euler-Lagrange model is not vacuous."""
+    derive = pytest.importorskip("stagelab.dualstage.model.derive")
+    p, q, qd = derive.symbols()
+    forms = derive._q_forms(p, q, qd)
+    model = {key: forms[key].applyfunc(lambda e: derive._expand_defs(e, forms["defs"])) for key in ("M", "c", "dU", "W")}
+    model.update(p=p, q=q, qd=qd)
+    derive._check_forms(forms, model, points=1)
+    model["M"] = model["M"].copy()
+    model["M"][4, 4] += p["J_yy"] / 10 ** 20  # far below the kernels' rounding, far above the check's 1e-30
+    with pytest.raises(RuntimeError, match="M: the pose-coordinate form differs"):
+        derive._check_forms(forms, model, points=1)

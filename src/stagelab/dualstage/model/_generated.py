@@ -594,4 +594,4 @@ def potential_energy(p, q):
     x3 = math.sin(theta)
     x4 = x2/B
     return k3*(theta*theta) - x0*z_g + x0*(x3*x_g*math.sin(x4) + x3*y_g*math.cos(x4) + z_g*math.cos(theta)) + x1*((y1 - yc1)*(y1 - yc1)) + x1*((y2 - yc2)*(y2 - yc2)) + k2*(x2*x2)/(B*B)
-# stamp: generator sha256 7435347e9d59acce513a58c87f8e246aad507fb9a38da51146b52d08c8ec043f, code sha256 c9e8e27e9493034c86b7fc49f9cb15f19bafa89ad4cf48cec1f3224344748ed7
+# stamp: generator sha256 6c43c7900994add4847346ae9c80693895f782f57c1894f134e08f089ff2146a, code sha256 c9e8e27e9493034c86b7fc49f9cb15f19bafa89ad4cf48cec1f3224344748ed7

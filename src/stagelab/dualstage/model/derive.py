@@ -43,8 +43,8 @@ M_xi = m_p J_v^T J_v + J_w^T J J_w from the Jacobians of the centre of mass and
 of the body rates, and C q' = A^T (m_p J_v^T a_c + J_w^T (J w_c' + w x J w))
 from their velocity-product accelerations (Newton-Euler), a few dozen
 operations instead of the expanded Euler-Lagrange terms. :func:`kernel_forms`
-checks them against the Euler-Lagrange result (exact rational arithmetic at
-random points) before anything is written.
+checks them against the Euler-Lagrange result (to 40 digits at random rational
+points) before anything is written.
 """
 
 from __future__ import annotations
@@ -225,19 +225,14 @@ def _expand_defs(e, defs):
     return e
 
 
-def kernel_forms(model):
-    """M, C q', dU/dq and W of Eq. (21) from :func:`pose_forms`, checked against ``model``.
+def _q_forms(p, q, qd):
+    """M, C q', dU/dq and W of Eq. (21) in q from :func:`pose_forms` (in its intermediate symbols).
 
     M = A^T M_xi A + m_c (e_yc1 e_yc1^T + e_yc2 e_yc2^T), C q' = A^T c_xi,
-    dU/dq = A^T dUg_xi + the cart springs k1, W = [A^T W_xi, friction columns],
-    in the intermediate symbols of ``defs`` (returned with them). Each entry
-    equals the Euler-Lagrange result of :func:`derive` exactly: the difference
-    is evaluated with rational parameters and coordinates at random points
-    (trigonometric functions to 40 digits) and must vanish; otherwise RuntimeError.
+    dU/dq = A^T dUg_xi + the cart springs k1, W = [A^T W_xi, friction columns].
     """
-    p, q, qd = model["p"], model["q"], model["qd"]
     pf = pose_forms(p, q, qd)
-    A, defs = pf["A"], pf["defs"]
+    A = pf["A"]
     M = A.T * pf["M"] * A
     M[1, 1] = M[3, 3] = p["m_c"]
     springs = p["k1"] * (q[0] - q[1]) ** 2 / 2 + p["k1"] * (q[2] - q[3]) ** 2 / 2
@@ -245,20 +240,40 @@ def kernel_forms(model):
     W = sp.zeros(5, 5)
     W[:, :3] = A.T * pf["Wp"]
     W[1, 3] = W[3, 4] = -1
-    forms = {"M": M.applyfunc(sp.expand), "c": (A.T * pf["c"]).applyfunc(sp.expand),
-             "dU": dU, "W": W.applyfunc(sp.expand)}
+    return {"M": M.applyfunc(sp.expand), "c": (A.T * pf["c"]).applyfunc(sp.expand), "dU": dU,
+            "W": W.applyfunc(sp.expand), "defs": pf["defs"]}
+
+
+def _check_forms(forms, model, points=3):
+    """RuntimeError unless every entry of ``forms`` equals that of ``model`` (M, c, dU, W).
+
+    The difference is evaluated to 40 digits with rational parameters, coordinates
+    and rates drawn at random (fixed seed) and must vanish to 1e-30 of the entries.
+    """
+    p, q, qd = model["p"], model["q"], model["qd"]
     rng = random.Random(21)
     syms = list(p.values()) + list(q) + list(qd)
-    for key, F in forms.items():
-        full = F.applyfunc(lambda e: _expand_defs(e, defs))
-        for _ in range(3):
+    for key in ("M", "c", "dU", "W"):
+        full = forms[key].applyfunc(lambda e: _expand_defs(e, forms["defs"]))
+        for _ in range(points):
             at = {x: sp.Rational(rng.randint(-999, 999), rng.randint(100, 999)) for x in syms}
             at[p["B"]] = sp.Rational(rng.randint(100, 999), 997)
             ref = model[key].subs(at).evalf(40)
-            diff = (full.subs(at).evalf(40) - ref)
+            diff = full.subs(at).evalf(40) - ref
             if any(abs(d) > 1e-30 * (1 + max(abs(r) for r in ref)) for d in diff):
                 raise RuntimeError(f"{key}: the pose-coordinate form differs from the Euler-Lagrange result")
-    return {**forms, "defs": defs}
+
+
+def kernel_forms(model):
+    """M, C q', dU/dq and W of Eq. (21) from :func:`pose_forms`, checked against ``model``.
+
+    Returns the matrices in the intermediate symbols of ``defs`` (returned with
+    them); each entry equals the Euler-Lagrange result of :func:`derive`
+    (:func:`_check_forms`, otherwise RuntimeError).
+    """
+    forms = _q_forms(model["p"], model["q"], model["qd"])
+    _check_forms(forms, model)
+    return forms
 
 
 def derive():

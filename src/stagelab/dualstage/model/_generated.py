@@ -16,25 +16,14 @@ INPUT_NAMES = ('F_a', 'F_b', 'F_c', 'F_r1', 'F_r2')
 
 def mass_matrix(p, q, out):
     """[Pechgraber2025] Eq. (21): mass matrix M(q) (5x5) [kg, kg m, kg m^2]."""
-    B = p[4]
-    m_p = p[5]
-    x_g = p[6]
-    y_g = p[7]
-    z_g = p[8]
-    J_xx = p[9]
-    J_yy = p[10]
-    J_zz = p[11]
+    B = p[4]; m_p = p[5]; x_g = p[6]; y_g = p[7]
+    z_g = p[8]; J_xx = p[9]; J_yy = p[10]; J_zz = p[11]
     m_c = p[12]
-    y1 = q[0]
-    y2 = q[2]
-    theta = q[4]
+    y1 = q[0]; y2 = q[2]; theta = q[4]
     psi = (y1 - y2)/B
-    c_psi = math.cos(psi)
-    s_psi = math.sin(psi)
-    c_th = math.cos(theta)
-    s_th = math.sin(theta)
-    u_g = c_psi*x_g - s_psi*y_g
-    v_g = c_psi*y_g + s_psi*x_g
+    c_psi = math.cos(psi); s_psi = math.sin(psi)
+    c_th = math.cos(theta); s_th = math.sin(theta)
+    u_g = c_psi*x_g - s_psi*y_g; v_g = c_psi*y_g + s_psi*x_g
     w_g = c_th*z_g + s_th*v_g
     M_sp = c_th*m_p*u_g
     M_st = -m_p*w_g
@@ -70,27 +59,15 @@ def mass_matrix(p, q, out):
 
 def coriolis_vector(p, q, qd, out):
     """[Pechgraber2025] Eq. (21): Coriolis/centrifugal forces C(q, q') q' (5) [N, N m]."""
-    B = p[4]
-    m_p = p[5]
-    x_g = p[6]
-    y_g = p[7]
-    z_g = p[8]
-    J_xx = p[9]
-    J_yy = p[10]
-    y1 = q[0]
-    y2 = q[2]
-    theta = q[4]
-    y1d = qd[0]
-    y2d = qd[2]
-    thetad = qd[4]
+    B = p[4]; m_p = p[5]; x_g = p[6]; y_g = p[7]
+    z_g = p[8]; J_xx = p[9]; J_yy = p[10]
+    y1 = q[0]; y2 = q[2]; theta = q[4]
+    y1d = qd[0]; y2d = qd[2]; thetad = qd[4]
     psi = (y1 - y2)/B
     psid = (y1d - y2d)/B
-    c_psi = math.cos(psi)
-    s_psi = math.sin(psi)
-    c_th = math.cos(theta)
-    s_th = math.sin(theta)
-    u_g = c_psi*x_g - s_psi*y_g
-    v_g = c_psi*y_g + s_psi*x_g
+    c_psi = math.cos(psi); s_psi = math.sin(psi)
+    c_th = math.cos(theta); s_th = math.sin(theta)
+    u_g = c_psi*x_g - s_psi*y_g; v_g = c_psi*y_g + s_psi*x_g
     h_g = c_th*v_g - s_th*z_g
     k_pt = c_psi*s_psi*(J_xx - J_yy) - m_p*u_g*v_g
     c_s = -m_p*(c_th*(psid*psid)*v_g + h_g*(thetad*thetad) + 2.0*psid*s_th*thetad*u_g)
@@ -108,27 +85,14 @@ def coriolis_vector(p, q, qd, out):
 
 def potential_gradient(p, q, out):
     """[Pechgraber2025] Eqs. (13), (21): dU/dq, gravity and flexure forces (5) [N, N m]."""
-    B = p[4]
-    m_p = p[5]
-    x_g = p[6]
-    y_g = p[7]
-    z_g = p[8]
-    k1 = p[13]
-    k2 = p[14]
-    k3 = p[15]
+    B = p[4]; m_p = p[5]; x_g = p[6]; y_g = p[7]
+    z_g = p[8]; k1 = p[13]; k2 = p[14]; k3 = p[15]
     g = p[19]
-    y1 = q[0]
-    yc1 = q[1]
-    y2 = q[2]
-    yc2 = q[3]
-    theta = q[4]
+    y1 = q[0]; yc1 = q[1]; y2 = q[2]; yc2 = q[3]; theta = q[4]
     psi = (y1 - y2)/B
-    c_psi = math.cos(psi)
-    s_psi = math.sin(psi)
-    c_th = math.cos(theta)
-    s_th = math.sin(theta)
-    u_g = c_psi*x_g - s_psi*y_g
-    v_g = c_psi*y_g + s_psi*x_g
+    c_psi = math.cos(psi); s_psi = math.sin(psi)
+    c_th = math.cos(theta); s_th = math.sin(theta)
+    u_g = c_psi*x_g - s_psi*y_g; v_g = c_psi*y_g + s_psi*x_g
     h_g = c_th*v_g - s_th*z_g
     dU_p = g*m_p*s_th*u_g + 2.0*k2*psi
     dU_t = g*h_g*m_p + 2.0*k3*theta
@@ -149,48 +113,49 @@ def damping_matrix(p, out):
     d1 = p[16]
     d2 = p[17]
     d3 = p[18]
-    x0 = 4.0*d2/(B*B)
+    x0 = 4*d2/(B*B)
     x1 = d1 + x0
     x2 = -d1
     x3 = -x0
-    for i in range(5):
-        for j in range(5):
-            out[i, j] = 0.0
     out[0, 0] = x1
     out[0, 1] = x2
     out[0, 2] = x3
+    out[0, 3] = 0
+    out[0, 4] = 0
     out[1, 0] = x2
     out[1, 1] = d1
+    out[1, 2] = 0
+    out[1, 3] = 0
+    out[1, 4] = 0
     out[2, 0] = x3
+    out[2, 1] = 0
     out[2, 2] = x1
     out[2, 3] = x2
+    out[2, 4] = 0
+    out[3, 0] = 0
+    out[3, 1] = 0
     out[3, 2] = x2
     out[3, 3] = d1
+    out[3, 4] = 0
+    out[4, 0] = 0
+    out[4, 1] = 0
+    out[4, 2] = 0
+    out[4, 3] = 0
     out[4, 4] = d3
     return out
 
 
 def input_matrix(p, q, out):
     """[Pechgraber2025] Eqs. (17), (21): W(q) (5x5) for f = [F_a, F_b, F_c, F_r1, F_r2]; friction acts on the carts."""
-    a = p[0]
-    b = p[1]
-    c = p[2]
-    d = p[3]
+    a = p[0]; b = p[1]; c = p[2]; d = p[3]
     B = p[4]
-    y1 = q[0]
-    y2 = q[2]
-    theta = q[4]
+    y1 = q[0]; y2 = q[2]; theta = q[4]
     psi = (y1 - y2)/B
-    c_psi = math.cos(psi)
-    s_psi = math.sin(psi)
-    c_th = math.cos(theta)
-    s_th = math.sin(theta)
-    W_pa = c_th*((0.5)*a*c_psi + d*s_psi)
-    W_ta = -c*c_th + s_th*(-0.5*a*s_psi + c_psi*d)
-    W_pb = c_th*d*s_psi
-    W_tb = c_psi*d*s_th - c_th*(b + c)
-    W_pc = c_th*(-0.5*a*c_psi + d*s_psi)
-    W_tc = -c*c_th + s_th*((0.5)*a*s_psi + c_psi*d)
+    c_psi = math.cos(psi); s_psi = math.sin(psi)
+    c_th = math.cos(theta); s_th = math.sin(theta)
+    W_pa = c_th*((0.5)*a*c_psi + d*s_psi); W_ta = -c*c_th + s_th*(-0.5*a*s_psi + c_psi*d)
+    W_pb = c_th*d*s_psi; W_tb = c_psi*d*s_th - c_th*(b + c)
+    W_pc = c_th*(-0.5*a*c_psi + d*s_psi); W_tc = -c*c_th + s_th*((0.5)*a*s_psi + c_psi*d)
     x0 = 1.0/B
     x1 = W_pa*x0
     x2 = W_pb*x0
@@ -233,26 +198,26 @@ def linear_full(p, M, D, K, W):
     d3 = p[18]
     g = p[19]
     x0 = (B*B)
-    x1 = 1.0/x0
+    x1 = 1/x0
     x2 = m_p*x_g
     x3 = B*x2
-    x4 = (0.25)*m_p*x0
+    x4 = (1/4)*m_p*x0
     x5 = m_p*(y_g*y_g)
     x6 = J_zz + m_p*(x_g*x_g) + x5
     x7 = x4 + x6
     x8 = -x1*(-x4 + x6)
-    x9 = 2.0*x_g
+    x9 = 2*x_g
     x10 = m_p*z_g
-    x11 = 1.0/B
-    x12 = (0.5)*x11
+    x11 = 1/B
+    x12 = (1/2)*x11
     x13 = x10*x12
     x14 = -x13*(B + x9)
     x15 = -x13*(B - x9)
-    x16 = 4.0*d2*x1
+    x16 = 4*d2*x1
     x17 = d1 + x16
     x18 = -d1
     x19 = -x16
-    x20 = 2.0*k2*x1
+    x20 = 2*k2*x1
     x21 = k1 + x20
     x22 = -k1
     x23 = -x20
@@ -261,66 +226,106 @@ def linear_full(p, M, D, K, W):
     x26 = x12*(B + a)
     x27 = x12*(B - a)
     x28 = -c
-    for i in range(5):
-        for j in range(5):
-            M[i, j] = 0.0
-    for i in range(5):
-        for j in range(5):
-            D[i, j] = 0.0
-    for i in range(5):
-        for j in range(5):
-            K[i, j] = 0.0
-    for i in range(5):
-        for j in range(5):
-            W[i, j] = 0.0
     M[0, 0] = x1*(x3 + x7)
+    M[0, 1] = 0
     M[0, 2] = x8
+    M[0, 3] = 0
     M[0, 4] = x14
+    M[1, 0] = 0
     M[1, 1] = m_c
+    M[1, 2] = 0
+    M[1, 3] = 0
+    M[1, 4] = 0
     M[2, 0] = x8
+    M[2, 1] = 0
     M[2, 2] = x1*(-x3 + x7)
+    M[2, 3] = 0
     M[2, 4] = x15
+    M[3, 0] = 0
+    M[3, 1] = 0
+    M[3, 2] = 0
     M[3, 3] = m_c
+    M[3, 4] = 0
     M[4, 0] = x14
+    M[4, 1] = 0
     M[4, 2] = x15
+    M[4, 3] = 0
     M[4, 4] = J_xx + m_p*(z_g*z_g) + x5
     D[0, 0] = x17
     D[0, 1] = x18
     D[0, 2] = x19
+    D[0, 3] = 0
+    D[0, 4] = 0
     D[1, 0] = x18
     D[1, 1] = d1
+    D[1, 2] = 0
+    D[1, 3] = 0
+    D[1, 4] = 0
     D[2, 0] = x19
+    D[2, 1] = 0
     D[2, 2] = x17
     D[2, 3] = x18
+    D[2, 4] = 0
+    D[3, 0] = 0
+    D[3, 1] = 0
     D[3, 2] = x18
     D[3, 3] = d1
+    D[3, 4] = 0
+    D[4, 0] = 0
+    D[4, 1] = 0
+    D[4, 2] = 0
+    D[4, 3] = 0
     D[4, 4] = d3
     K[0, 0] = x21
     K[0, 1] = x22
     K[0, 2] = x23
+    K[0, 3] = 0
     K[0, 4] = x24
     K[1, 0] = x22
     K[1, 1] = k1
+    K[1, 2] = 0
+    K[1, 3] = 0
+    K[1, 4] = 0
     K[2, 0] = x23
+    K[2, 1] = 0
     K[2, 2] = x21
     K[2, 3] = x22
     K[2, 4] = x25
+    K[3, 0] = 0
+    K[3, 1] = 0
     K[3, 2] = x22
     K[3, 3] = k1
+    K[3, 4] = 0
     K[4, 0] = x24
+    K[4, 1] = 0
     K[4, 2] = x25
-    K[4, 4] = -g*x10 + 2.0*k3
+    K[4, 3] = 0
+    K[4, 4] = -g*x10 + 2*k3
     W[0, 0] = x26
-    W[0, 1] = 0.5
+    W[0, 1] = 1/2
     W[0, 2] = x27
-    W[1, 3] = -1.0
+    W[0, 3] = 0
+    W[0, 4] = 0
+    W[1, 0] = 0
+    W[1, 1] = 0
+    W[1, 2] = 0
+    W[1, 3] = -1
+    W[1, 4] = 0
     W[2, 0] = x27
-    W[2, 1] = 0.5
+    W[2, 1] = 1/2
     W[2, 2] = x26
-    W[3, 4] = -1.0
+    W[2, 3] = 0
+    W[2, 4] = 0
+    W[3, 0] = 0
+    W[3, 1] = 0
+    W[3, 2] = 0
+    W[3, 3] = 0
+    W[3, 4] = -1
     W[4, 0] = x28
     W[4, 1] = -b - c
     W[4, 2] = x28
+    W[4, 3] = 0
+    W[4, 4] = 0
     return M, D, K, W
 
 
@@ -344,25 +349,25 @@ def linear_stiction(p, M, D, K, W):
     d3 = p[18]
     g = p[19]
     x0 = (B*B)
-    x1 = 1.0/x0
+    x1 = 1/x0
     x2 = m_p*x_g
     x3 = B*x2
-    x4 = (0.25)*m_p*x0
+    x4 = (1/4)*m_p*x0
     x5 = m_p*(y_g*y_g)
     x6 = J_zz + m_p*(x_g*x_g) + x5
     x7 = x4 + x6
     x8 = -x1*(-x4 + x6)
-    x9 = 2.0*x_g
+    x9 = 2*x_g
     x10 = m_p*z_g
-    x11 = 1.0/B
-    x12 = (0.5)*x11
+    x11 = 1/B
+    x12 = (1/2)*x11
     x13 = x10*x12
     x14 = -x13*(B + x9)
     x15 = -x13*(B - x9)
-    x16 = 4.0*d2*x1
+    x16 = 4*d2*x1
     x17 = d1 + x16
     x18 = -x16
-    x19 = 2.0*k2*x1
+    x19 = 2*k2*x1
     x20 = k1 + x19
     x21 = -x19
     x22 = g*x11*x2
@@ -381,12 +386,12 @@ def linear_stiction(p, M, D, K, W):
     M[2, 2] = J_xx + m_p*(z_g*z_g) + x5
     D[0, 0] = x17
     D[0, 1] = x18
-    D[0, 2] = 0.0
+    D[0, 2] = 0
     D[1, 0] = x18
     D[1, 1] = x17
-    D[1, 2] = 0.0
-    D[2, 0] = 0.0
-    D[2, 1] = 0.0
+    D[1, 2] = 0
+    D[2, 0] = 0
+    D[2, 1] = 0
     D[2, 2] = d3
     K[0, 0] = x20
     K[0, 1] = x21
@@ -396,12 +401,12 @@ def linear_stiction(p, M, D, K, W):
     K[1, 2] = x23
     K[2, 0] = x22
     K[2, 1] = x23
-    K[2, 2] = -g*x10 + 2.0*k3
+    K[2, 2] = -g*x10 + 2*k3
     W[0, 0] = x24
-    W[0, 1] = 0.5
+    W[0, 1] = 1/2
     W[0, 2] = x25
     W[1, 0] = x25
-    W[1, 1] = 0.5
+    W[1, 1] = 1/2
     W[1, 2] = x24
     W[2, 0] = x26
     W[2, 1] = -b - c
@@ -428,25 +433,25 @@ def linear_sliding(p, r_v, cart, M, D, K, W):
     d3 = p[18]
     g = p[19]
     x0 = (B*B)
-    x1 = 1.0/x0
+    x1 = 1/x0
     x2 = m_p*x_g
     x3 = B*x2
-    x4 = (0.25)*m_p*x0
+    x4 = (1/4)*m_p*x0
     x5 = m_p*(y_g*y_g)
     x6 = J_zz + m_p*(x_g*x_g) + x5
     x7 = cart*m_c*x0 + x4 + x6
     x8 = -x1*(-x4 + x6)
-    x9 = 2.0*x_g
+    x9 = 2*x_g
     x10 = m_p*z_g
-    x11 = 1.0/B
-    x12 = (0.5)*x11
+    x11 = 1/B
+    x12 = (1/2)*x11
     x13 = x10*x12
     x14 = -x13*(B + x9)
     x15 = -x13*(B - x9)
-    x16 = 4.0*d2*x1
+    x16 = 4*d2*x1
     x17 = r_v + x16
     x18 = -x16
-    x19 = 2.0*k2*x1
+    x19 = 2*k2*x1
     x20 = -x19
     x21 = g*x11*x2
     x22 = -x21
@@ -464,12 +469,12 @@ def linear_sliding(p, r_v, cart, M, D, K, W):
     M[2, 2] = J_xx + m_p*(z_g*z_g) + x5
     D[0, 0] = x17
     D[0, 1] = x18
-    D[0, 2] = 0.0
+    D[0, 2] = 0
     D[1, 0] = x18
     D[1, 1] = x17
-    D[1, 2] = 0.0
-    D[2, 0] = 0.0
-    D[2, 1] = 0.0
+    D[1, 2] = 0
+    D[2, 0] = 0
+    D[2, 1] = 0
     D[2, 2] = d3
     K[0, 0] = x19
     K[0, 1] = x20
@@ -479,12 +484,12 @@ def linear_sliding(p, r_v, cart, M, D, K, W):
     K[1, 2] = x22
     K[2, 0] = x21
     K[2, 1] = x22
-    K[2, 2] = -g*x10 + 2.0*k3
+    K[2, 2] = -g*x10 + 2*k3
     W[0, 0] = x23
-    W[0, 1] = 0.5
+    W[0, 1] = 1/2
     W[0, 2] = x24
     W[1, 0] = x24
-    W[1, 1] = 0.5
+    W[1, 1] = 1/2
     W[1, 2] = x23
     W[2, 0] = x25
     W[2, 1] = -b - c
@@ -512,33 +517,33 @@ def kinetic_energy(p, q, qd):
     yc2d = qd[3]
     thetad = qd[4]
     x0 = y1d*y2d
-    x1 = (0.25)*m_p
-    x2 = (0.5)*m_c
+    x1 = (1/4)*m_p
+    x2 = (1/2)*m_c
     x3 = (y1d*y1d)
-    x4 = (0.125)*m_p
+    x4 = (1/8)*m_p
     x5 = (y2d*y2d)
-    x6 = (1.0/(B*B))
+    x6 = (1/(B*B))
     x7 = J_zz*x6
-    x8 = (0.5)*m_p*thetad
+    x8 = (1/2)*m_p*thetad
     x9 = x8*y1d
     x10 = math.cos(theta)
     x11 = x10*z_g
     x12 = x8*y2d
-    x13 = (0.5)*x7
+    x13 = (1/2)*x7
     x14 = (x_g*x_g)
     x15 = m_p*x6
     x16 = x0*x15
     x17 = (y_g*y_g)
-    x18 = (0.5)*x15
+    x18 = (1/2)*x15
     x19 = x14*x18
     x20 = x17*x18
     x21 = (thetad*thetad)
-    x22 = (0.5)*x21
+    x22 = (1/2)*x21
     x23 = x22*(z_g*z_g)
     x24 = math.sin(theta)
     x25 = m_p*(x24*x24)
     x26 = m_p*(x10*x10)
-    x27 = 1.0/B
+    x27 = 1/B
     x28 = x27*(y1 - y2)
     x29 = math.cos(x28)
     x30 = x22*(x29*x29)
@@ -589,9 +594,9 @@ def potential_energy(p, q):
     yc2 = q[3]
     theta = q[4]
     x0 = g*m_p
-    x1 = (0.5)*k1
+    x1 = (1/2)*k1
     x2 = y1 - y2
     x3 = math.sin(theta)
     x4 = x2/B
     return k3*(theta*theta) - x0*z_g + x0*(x3*x_g*math.sin(x4) + x3*y_g*math.cos(x4) + z_g*math.cos(theta)) + x1*((y1 - yc1)*(y1 - yc1)) + x1*((y2 - yc2)*(y2 - yc2)) + k2*(x2*x2)/(B*B)
-# stamp: generator sha256 6c43c7900994add4847346ae9c80693895f782f57c1894f134e08f089ff2146a, code sha256 c9e8e27e9493034c86b7fc49f9cb15f19bafa89ad4cf48cec1f3224344748ed7
+# stamp: generator sha256 dcc5992466c4fc1afe6dd14a5c031568b0bb75e0912e736889f8eb4ee08bba71, code sha256 4cc74f21ae160f519a025cac77f7df9047474da42a94c36e29cd98aee674450f

@@ -178,8 +178,8 @@ def pose_forms(p, q, qd):
     Returns
     -------
     dict
-        ``defs``: the named intermediate quantities ``[(symbol, expression)]`` in
-        the order they are computed; ``M`` (3x3), ``c`` (3), ``dUg`` (3, the
+        ``defs``: the named intermediate quantities, groups of
+        ``(symbol, expression)`` pairs in the order they are computed; ``M`` (3x3), ``c`` (3), ``dUg`` (3, the
         gradient of m_p g w_g + k2 psi^2 + k3 theta^2), ``Wp`` (3x3, column j
         the gradient of the world y of point j), all in xi and in the symbols
         of ``defs``; ``A``.
@@ -191,26 +191,26 @@ def pose_forms(p, q, qd):
     psi, psid, c_psi, s_psi, c_th, s_th, u, v, h, w = sp.symbols(
         "psi psid c_psi s_psi c_th s_th u_g v_g h_g w_g", real=True)
     defs = [
-        (psi, (y1 - y2) / B), (psid, (qd[0] - qd[2]) / B),                         # Eq. (5)
-        (c_psi, sp.cos(psi)), (s_psi, sp.sin(psi)), (c_th, sp.cos(th)), (s_th, sp.sin(th)),
-        (u, x * c_psi - y * s_psi), (v, x * s_psi + y * c_psi),                   # Rz(psi) r_g^p
-        (h, v * c_th - z * s_th), (w, v * s_th + z * c_th),                       # R r_g^p
+        [(psi, (y1 - y2) / B)], [(psid, (qd[0] - qd[2]) / B)],                     # Eq. (5)
+        [(c_psi, sp.cos(psi)), (s_psi, sp.sin(psi))], [(c_th, sp.cos(th)), (s_th, sp.sin(th))],
+        [(u, x * c_psi - y * s_psi), (v, x * s_psi + y * c_psi)],                 # Rz(psi) r_g^p
+        [(h, v * c_th - z * s_th), (w, v * s_th + z * c_th)],                     # R r_g^p
     ]
     names = sp.symbols("M_sp M_st M_pp M_pt M_tt k_pt c_s c_p c_t dU_p dU_t", real=True)
     M_sp, M_st, M_pp, M_pt, M_tt, k_pt, c_s, c_p, c_t, dU_p, dU_t = names
-    defs += list(zip(names, [
+    defs += [[d] for d in zip(names, [
         m * u * c_th, -m * w, Jzz + m * (x ** 2 + y ** 2), -m * z * u,             # Eqs. (10)-(12)
         Jxx * c_psi ** 2 + Jyy * s_psi ** 2 + m * (v ** 2 + z ** 2),
         (Jxx - Jyy) * s_psi * c_psi - m * u * v,
         -m * (v * c_th * psid ** 2 + 2 * u * s_th * psid * thd + h * thd ** 2),  # centre of mass
         k_pt * thd ** 2, psid * (m * z * v * psid - 2 * k_pt * thd),              # body rates
         m * p["g"] * u * s_th + 2 * p["k2"] * psi, m * p["g"] * h + 2 * p["k3"] * th,   # Eq. (13)
-    ]))
+    ])]
     M = sp.Matrix([[m, M_sp, M_st], [M_sp, M_pp, M_pt], [M_st, M_pt, M_tt]])
     Wp = sp.zeros(3, 3)
     for j, (key, r) in enumerate(body_points(p).items()):                       # Eqs. (15)-(17)
         W_p, W_t = sp.symbols(f"W_p{key[-1]} W_t{key[-1]}", real=True)
-        defs += [(W_p, (r[0] * c_psi - r[1] * s_psi) * c_th), (W_t, -(r[0] * s_psi + r[1] * c_psi) * s_th - r[2] * c_th)]
+        defs += [[(W_p, (r[0] * c_psi - r[1] * s_psi) * c_th), (W_t, -(r[0] * s_psi + r[1] * c_psi) * s_th - r[2] * c_th)]]
         Wp[:, j] = sp.Matrix([1, W_p, W_t])
     half = sp.Rational(1, 2)
     A = sp.Matrix([[half, 0, half, 0, 0], [1 / B, 0, -1 / B, 0, 0], [0, 0, 0, 0, 1]])
@@ -220,7 +220,7 @@ def pose_forms(p, q, qd):
 
 def _expand_defs(e, defs):
     """``e`` with the intermediate symbols of ``defs`` replaced by their definitions."""
-    for sym, d in reversed(defs):
+    for sym, d in reversed([d for group in defs for d in group]):
         e = e.subs(sym, d)
     return e
 
@@ -368,13 +368,25 @@ def linearise(model):
 
 # ---------------------------------------------------------------- code gen
 class _Printer(PythonCodePrinter):
-    """Plain ``math``-module Python on floats; squares written as products.
+    """Plain ``math``-module Python; squares written as products.
 
-    Every number is a float literal (``2.0*x``, ``0.5*x``, ``1.0/B``): numba
-    types float-by-float operations without converting integers, and the
-    values are the same as from the integer forms. ``x**2`` is printed
-    ``(x*x)`` and ``x**(-2)`` ``(1.0/(x*x))``: the same operations, in the same
-    order, as numba's integer power, without numba compiling its power routine.
+    ``x**2`` is printed ``(x*x)`` and ``x**(-2)`` ``(1/(x*x))``: the same
+    operations, in the same order, as numba's integer power, without numba
+    compiling its power routine for the kernels.
+    """
+
+    def _print_Pow(self, expr, rational=False):
+        if expr.exp.is_Integer and abs(int(expr.exp)) == 2:
+            base = self.parenthesize(expr.base, PRECEDENCE["Pow"])
+            return f"({base}*{base})" if expr.exp > 0 else f"(1/({base}*{base}))"
+        return super()._print_Pow(expr, rational=rational)
+
+
+class _FloatPrinter(_Printer):
+    """:class:`_Printer` with every number a float literal (``2.0*x``, ``0.5*x``, ``1.0/B``).
+
+    numba then types float-by-float operations only, with no integer
+    conversions; the values are those of the integer forms.
     """
 
     def _print_Integer(self, expr):
@@ -386,55 +398,59 @@ class _Printer(PythonCodePrinter):
         return f"({int(expr.p)}.0/{int(expr.q)}.0)"
 
     def _print_Pow(self, expr, rational=False):
-        base = self.parenthesize(expr.base, PRECEDENCE["Pow"])
-        if expr.exp == 2:
-            return f"({base}*{base})"
-        if expr.exp == -2:
-            return f"(1.0/({base}*{base}))"
         if expr.exp == -1:
-            return f"1.0/{base}"
-        return super()._print_Pow(expr, rational=rational)
+            return f"1.0/{self.parenthesize(expr.base, PRECEDENCE['Pow'])}"
+        return super()._print_Pow(expr, rational=rational).replace("(1/(", "(1.0/(")
 
 
-#: Zero entries of a matrix output from which it is cleared by one loop instead of entry by entry.
+#: Zero entries of a kernel's matrix output from which it is cleared by one loop instead of entry by entry.
 _ZERO_LOOP = 5
+#: Parameter loads per line in a kernel.
+_LOADS_PER_LINE = 4
 
 
-def _emit(name, args, doc, outputs, p, extra_syms=(), scalar=False, defs=()):
+def _needed(outputs, defs, extra_syms):
+    """The used groups of ``defs`` (in order) and ``extra_syms``, and every symbol used."""
+    used = set().union(*(e.free_symbols for _, _, e in outputs)) if outputs else set()
+    needed = []
+    for group in reversed(defs):
+        group = [(sym, e) for sym, e in group if sym in used]
+        if group:
+            needed.insert(0, group)
+            used |= set().union(*(e.free_symbols for _, e in group))
+    return needed, [(sym, src) for sym, src in extra_syms if sym in used], used
+
+
+def _emit(name, args, doc, outputs, p, extra_syms=(), scalar=False, defs=(), kernel=False):
     """Emit one function filling ``out`` arrays (or returning a scalar).
 
     ``extra_syms`` are ``(symbol, source)`` pairs (arguments' entries), ``defs``
-    ``(symbol, expression)`` pairs of named intermediate quantities in the order
-    they are computed; each is printed only when the outputs need it.
-    A matrix output with at least :data:`_ZERO_LOOP` zero entries is cleared in
-    one loop (typed once by numba) and only its other entries are stored.
+    groups of ``(symbol, expression)`` pairs, the named intermediate quantities
+    in the order they are computed, a group to a line; each is printed only when
+    the outputs need it. A ``kernel`` (a function the simulator calls) is printed
+    for a short compile: float literals (:class:`_FloatPrinter`), loads and
+    groups a few to a line, and a matrix output with at least :data:`_ZERO_LOOP`
+    zero entries cleared in one loop (typed once by numba) before its other
+    entries are stored.
     """
-    printer = _Printer({"fully_qualified_modules": True, "standard": "python3"})
-    flat = [expr for _, _, expr in outputs]
-    repl, reduced = sp.cse(flat, symbols=sp.numbered_symbols("x"), optimizations="basic")
-    used = set().union(*(e.free_symbols for e in flat)) if flat else set()
-    needed = []
-    for sym, e in reversed(defs):
-        if sym in used:
-            needed.insert(0, (sym, e))
-            used |= e.free_symbols
-    extra = [(s[0], s[1]) for s in extra_syms if s[0] in used]
-    lines = [f"def {name}({', '.join(args)}):", f'    """{doc}"""']
+    printer = (_FloatPrinter if kernel else _Printer)({"fully_qualified_modules": True, "standard": "python3"})
+    repl, reduced = sp.cse([e for _, _, e in outputs], symbols=sp.numbered_symbols("x"), optimizations="basic")
+    needed, extra, used = _needed(outputs, defs, extra_syms)
     pindex = {n: i for i, n in enumerate(PARAM_NAMES)}
-    for n in PARAM_NAMES:
-        if p[n] in used:
-            lines.append(f"    {n} = p[{pindex[n]}]")
-    for s, src in extra:
-        lines.append(f"    {s.name} = {src}")
-    for s, e in needed:
-        lines.append(f"    {s.name} = {printer.doprint(e)}")
-    for s, e in repl:
-        lines.append(f"    {s} = {printer.doprint(e)}")
+    loads = [f"{n} = p[{pindex[n]}]" for n in PARAM_NAMES if p[n] in used]
+    per_line = _LOADS_PER_LINE if kernel else 1
+    lines = [f"def {name}({', '.join(args)}):", f'    """{doc}"""']
+    lines += ["    " + "; ".join(loads[k:k + per_line]) for k in range(0, len(loads), per_line)]
+    for arg in ("q", "qd"):
+        mine = [f"{sym.name} = {src}" for sym, src in extra if src.startswith(arg + "[")]
+        lines += ["    " + "; ".join(mine)] if kernel and mine else [f"    {m}" for m in mine]
+    lines += ["    " + "; ".join(f"{sym.name} = {printer.doprint(e)}" for sym, e in group) for group in needed]
+    lines += [f"    {sym} = {printer.doprint(e)}" for sym, e in repl]
     if scalar:
         return "\n".join(lines + [f"    return {printer.doprint(reduced[0])}"]) + "\n"
     bases = list(dict.fromkeys(target.split("[")[0] for _, target, _ in outputs))
     cleared = set()
-    for base in bases:
+    for base in bases if kernel else ():
         kinds = [(kind, e) for (kind, target, _), e in zip(outputs, reduced) if target.split("[")[0] == base]
         if kinds[0][0] == "m" and sum(e == 0 for _, e in kinds) >= _ZERO_LOOP:
             n = round(len(kinds) ** 0.5)
@@ -518,11 +534,12 @@ def generate_source() -> str:
          (_matrix_outputs(lin["sliding"]["M"], "M") + _matrix_outputs(lin["sliding"]["D"], "D")
             + _matrix_outputs(lin["sliding"]["K"], "K") + _matrix_outputs(lin["sliding"]["W"], "W")), ()),
     ]
+    kernels = ("mass_matrix", "coriolis_vector", "potential_gradient", "input_matrix")
     for name, args, doc, outputs, extra in funcs:
         if name == "linear_sliding":
             extra = ()
         parts.append("")
-        parts.append(_emit(name, args, doc, outputs, p, extra_syms=extra, defs=kf["defs"]))
+        parts.append(_emit(name, args, doc, outputs, p, extra_syms=extra, defs=kf["defs"], kernel=name in kernels))
     parts.append("")
     parts.append(_emit("kinetic_energy", ["p", "q", "qd"],
                        "[Pechgraber2025] Eqs. (10)-(12): kinetic energy T [J].",

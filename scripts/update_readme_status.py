@@ -1,8 +1,8 @@
 """Regenerate the reproduction status table of README.md from ``stagelab reproduce``.
 
 Runs ``stagelab reproduce --no-progress --json FILE`` (every paper of the
-registry), keeps each table's label and reason (the JSON's ``"status"``
-entries), and writes
+registry), keeps each labelled table's label and reason (the JSON's
+``"status"`` entries), and writes
 
 - ``docs/reproduction-status.json``: ``[{"paper", "key", "title", "status", "note"}, ...]``;
 - the Markdown table between ``<!-- status:start -->`` and ``<!-- status:end -->``
@@ -35,10 +35,16 @@ START, END = "<!-- status:start -->", "<!-- status:end -->"
 
 
 def status_rows(report: dict) -> list[dict]:
-    """Rows of the status table from the JSON of ``stagelab reproduce`` (all papers)."""
+    """Rows of the status table from the JSON of ``stagelab reproduce`` (all papers).
+
+    A table without a label (a supporting table of checks, not a paper's table
+    or figure) has no row.
+    """
     rows = []
     for paper, result in report.items():
         for key, entry in result.get("status", {}).items():
+            if not entry.get("status"):
+                continue
             rows.append(
                 {
                     "paper": paper,

@@ -48,7 +48,8 @@ def test_render_and_replace():
     text = f"intro\n{update.START}\nold\n{update.END}\nrest\n"
     new = update.replace_table(text, table)
     assert update.readme_table(new) == table and new.startswith("intro\n") and new.endswith("\nrest\n")
-    report = {"p": {"t1": [], "status": {"t1": {"status": "reproduced", "note": "n", "title": "T"}}}}
+    report = {"p": {"t1": [], "status": {"t1": {"status": "reproduced", "note": "n", "title": "T"},
+                                        "fit": {"status": "", "note": "supporting table", "title": "F"}}}}
     assert update.status_rows(report) == [{"paper": "p", "key": "t1", "title": "T", "status": "reproduced", "note": "n"}]
 
 

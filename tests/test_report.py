@@ -242,8 +242,9 @@ def test_write_html_without_option_writes_nothing(tmp_path):
 
 def test_status_colours_follow_the_label():
     c = status_class
-    # reproduced, calibrated, not reproducible, predicted, workflow check (no colour: it reproduces nothing)
-    assert [c(s) for s in Status] == ["ok", "cal", "bad", "ok", "plain"]
+    # reproduced, calibrated, not reproducible, predicted
+    assert [c(s) for s in Status] == ["ok", "cal", "bad", "ok"]
+    assert c("recovered") == "ok" and c("not recovered within 0.001 of the truth") == "bad"
     assert c("reproduced (misprint)") == "ok"
     assert c("sign erratum") == c("missing in print") == "cal"
     assert c("agrees") == "ok" and c("unstable") == "bad" and c("something else") == "plain"

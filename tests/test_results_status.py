@@ -28,8 +28,10 @@ WF = Cell(True, workflow=True)
         ([PRED, PRED], Status.PREDICTED),
         ([GONE, PRED], Status.NOT_REPRODUCIBLE),
         ([GONE], Status.NOT_REPRODUCIBLE),
-        ([WF, WF], Status.WORKFLOW_CHECK),
-        ([WF, Cell(False, workflow=True, reason="not recovered")], Status.NOT_REPRODUCIBLE),
+        ([WF, WF], None),
+        ([WF, Cell(False, workflow=True, reason="not recovered")], None),
+        ([GONE, WF], Status.NOT_REPRODUCIBLE),
+        ([OK, Cell(False, workflow=True, reason="not recovered")], Status.REPRODUCED),
     ],
 )
 def test_status_follows_the_rule(cells, status):
@@ -57,6 +59,17 @@ def test_table_status_is_derived_and_a_contradicting_label_is_refused():
     assert t.note.startswith("note; 1 of 2 cells within tolerance; 1 not reachable (input not in the paper)")
     with pytest.raises(StageConfigError, match="its cells give 'not reproducible'"):
         Table("t", "T", ["a"], [], Status.REPRODUCED, "", (MISS,))
+
+
+def test_round_trip_checks_label_nothing_and_are_counted_apart():
+    t = Table.from_cells("rt", "T", ["a"], [{"a": 1}], [GONE, WF, Cell(False, workflow=True, reason="not recovered")])
+    assert t.status is Status.NOT_REPRODUCIBLE
+    assert t.note == ("0 of 1 cells within tolerance; 1 not reachable (input not in the paper); "
+                      "round-trip checks on simulated data: 1 of 2 pass, 1 fail (not recovered)")
+    support = Table.from_cells("fit", "T", ["a"], [{"a": 1}], [WF, WF], "supporting")
+    assert support.status is None and support.status_text == "" and support.note.endswith("2 of 2 pass")
+    with pytest.raises(StageConfigError, match="no label"):
+        Table("t", "T", ["a"], [], Status.PREDICTED, "", (WF,))
 
 
 def test_status_note_names_the_calibration():

@@ -27,12 +27,14 @@ the paper (or one value the paper does not give) and carries:
 ``predicted``
     the value is computed without fitting and the paper gives no number.
 ``workflow``
-    a round trip on data simulated from the model itself.
+    a round trip on data simulated from the model itself: a check of the
+    workflow, compared with no paper value, so it decides no label.
 
 The rule, applied to the cells of a table (or to the single cell of a row):
 
-1. every cell a workflow check, all within tolerance: ``workflow check``;
-2. no cell with a paper value (all predicted): ``predicted``;
+1. every cell a round-trip check: no label (a supporting table, not a
+   paper's table or figure; the note counts the checks that pass);
+2. no other cell with a paper value (all predicted): ``predicted``;
 3. no reachable cell among those with a paper value: ``not reproducible``
    (the reasons of the unreachable cells);
 4. a reachable cell outside its tolerance: ``not reproducible``;
@@ -40,6 +42,8 @@ The rule, applied to the cells of a table (or to the single cell of a row):
    calibrated: ``calibrated`` (the note names what was chosen);
 6. every reachable cell within its tolerance: ``reproduced``.
 
+Round-trip checks beside other cells leave the label to those cells; the
+note counts them, passed and failed, with the reasons of the failed ones.
 Unreachable cells never make a table ``reproduced`` by themselves; the note
 of the table counts them with their reasons (:func:`status_note`).
 """
@@ -70,7 +74,6 @@ class Status(str, Enum):
     CALIBRATED = "calibrated"
     NOT_REPRODUCIBLE = "not reproducible"
     PREDICTED = "predicted"
-    WORKFLOW_CHECK = "workflow check"
 
 
 @dataclass(frozen=True)
@@ -89,7 +92,7 @@ class Cell:
     predicted : bool
         Computed without fitting; the paper gives no number to compare with.
     workflow : bool
-        A round trip on data simulated from the model itself.
+        A round-trip check on data simulated from the model itself (decides no label).
     reason : str
         Why the cell is unreachable or outside its tolerance (required then).
     """
@@ -115,12 +118,12 @@ class Cell:
 
     @property
     def compared(self) -> bool:
-        """The cell has a paper value (it is not a prediction)."""
-        return not self.predicted
+        """The cell has a paper value (it is neither a prediction nor a round-trip check)."""
+        return not (self.predicted or self.workflow)
 
     @property
-    def status(self) -> Status:
-        """The status of this cell alone (:func:`derive_status` of one cell)."""
+    def status(self) -> Status | None:
+        """The status of this cell alone (:func:`derive_status` of one cell; ``None`` for a round-trip check)."""
         return derive_status([self])
 
 
@@ -131,7 +134,7 @@ def within(value: float | None, reference: float | None, rel: float = 0.0, abs_:
     return abs(value - reference) <= max(rel * abs(reference), abs_)
 
 
-def derive_status(cells: Iterable[Cell]) -> Status:
+def derive_status(cells: Iterable[Cell]) -> Status | None:
     """The status of a table, figure or row from its cells, by the rule of the module docstring.
 
     Parameters
@@ -141,13 +144,14 @@ def derive_status(cells: Iterable[Cell]) -> Status:
 
     Returns
     -------
-    Status
+    Status or None
+        ``None`` when every cell is a round-trip check (nothing is compared with a paper).
     """
     cells = list(cells)
     if not cells:
         raise StageConfigError("a status needs at least one cell; got none", key="cells")
     if all(c.workflow for c in cells):
-        return Status.WORKFLOW_CHECK if all(c.within for c in cells) else Status.NOT_REPRODUCIBLE
+        return None
     compared = [c for c in cells if c.compared]
     if not compared:
         return Status.PREDICTED
@@ -162,26 +166,33 @@ def derive_status(cells: Iterable[Cell]) -> Status:
 def status_note(cells: Sequence[Cell]) -> str:
     """Counts behind :func:`derive_status`: cells within tolerance, outside, unreachable, calibrated by what.
 
-    Reasons are listed once each, in order of first appearance.
+    Round-trip checks are counted apart (passed of all, the failed ones with
+    their reasons); reasons are listed once each, in order of first appearance.
     """
-    compared = [c for c in cells if c.compared and not c.workflow]
-    if not compared:
-        return ""
+    compared = [c for c in cells if c.compared]
     reach = [c for c in compared if c.reachable]
-    n_in = sum(bool(c.within) for c in reach)
-    parts = [f"{n_in} of {len(compared)} cells within tolerance"]
+    parts = [f"{sum(bool(c.within) for c in reach)} of {len(compared)} cells within tolerance"] if compared else []
     groups = (
         ("outside tolerance", [c for c in reach if not c.within]),
         ("not reachable", [c for c in compared if not c.reachable]),
     )
     for label, group in groups:
         if group:
-            reasons = list(dict.fromkeys(c.reason for c in group))
-            parts.append(f"{len(group)} {label} ({'; '.join(reasons)})")
+            parts.append(f"{len(group)} {label} ({_reasons(group)})")
     calibrated = list(dict.fromkeys(c.calibrated_by for c in reach if c.calibrated_by))
     if calibrated:
         parts.append(f"calibrated: {'; '.join(calibrated)}")
+    checks = [c for c in cells if c.workflow]
+    if checks:
+        failed = [c for c in checks if not c.within]
+        parts.append(f"round-trip checks on simulated data: {len(checks) - len(failed)} of {len(checks)} pass"
+                     + (f", {len(failed)} fail ({_reasons(failed)})" if failed else ""))
     return "; ".join(parts)
+
+
+def _reasons(cells: Sequence[Cell]) -> str:
+    """The distinct reasons of ``cells``, in order of first appearance."""
+    return "; ".join(dict.fromkeys(c.reason for c in cells))
 
 
 def relative_error(value: float | None, reference: float | None) -> float | None:
@@ -216,9 +227,9 @@ _STATUS_CLASS = {"reproduced": "ok", "predicted": "ok", "calibrated": "cal", "no
 
 #: Words of row labels and their CSS class (checked in this order).
 _ROW_STATUS_WORDS = (
-    (("not reproduc", "fail", "refuted", "unstable", "violat"), "bad"),
+    (("not reproduc", "not recovered", "fail", "refuted", "unstable", "violat"), "bad"),
     (("erratum", "errata", "misprint", "missing", "refined", "differs"), "cal"),
-    (("agree", "confirm", "reproduc", "match", "pass", "ok", "stable", "true"), "ok"),
+    (("agree", "confirm", "reproduc", "recovered", "match", "pass", "ok", "stable", "true"), "ok"),
 )
 
 
@@ -339,7 +350,8 @@ class Table:
             derived = derive_status(self.cells)
             if self.status is not None and Status(self.status) is not derived:
                 raise StageConfigError(
-                    f"table {self.key!r}: status {Status(self.status).value!r} given, its cells give {derived.value!r}",
+                    f"table {self.key!r}: status {Status(self.status).value!r} given, its cells give "
+                    f"{'no label (round-trip checks only)' if derived is None else repr(derived.value)}",
                     key="status",
                 )
             self.status = derived

@@ -23,9 +23,10 @@ def test_round_trip_fast():
 @pytest.mark.slow
 def test_round_trip_section(tmp_path):
     t, fit, nl = sec.tables(progress=False)
-    # a round trip on data simulated from the model itself checks the workflow, it reproduces nothing
-    assert t.status is Status.WORKFLOW_CHECK and "not available" in t.note
-    assert fit.status is Status.WORKFLOW_CHECK
+    # the paper's data are not published: Table 1 is not re-identified; the round trip beneath checks the workflow
+    assert t.status is Status.NOT_REPRODUCIBLE and sec.UNPUBLISHED in t.note
+    assert t.note.endswith("round-trip checks on simulated data: 11 of 11 pass")
+    assert fit.status is None and fit.note.endswith("2 of 2 pass")
     rows = {r["parameter"]: r for r in t.rows}
     assert rows["y_g"]["status"].startswith("unidentifiable")
     for name in ("m_p", "x_g", "z_g", "k1", "k2", "k3", "d1", "d2", "d3", "J_xx + m_p y_g^2", "J_zz + m_p y_g^2"):
@@ -39,6 +40,24 @@ def test_round_trip_section(tmp_path):
     assert nl_rows["nrmse theta"]["estimate"] < 0.05
     paths = sec.figures(tmp_path)
     assert all(p.stat().st_size > 10_000 for p in paths)
+
+
+def test_round_trip_rows_are_checks_beneath_a_not_reproducible_figure():
+    """Table 1 cannot be re-identified (label); each recovered parameter is a check that fails off the truth."""
+    rt = sec.round_trip(dt=2e-3)
+    t = sec._round_trip_table(rt)
+    assert t.status is Status.NOT_REPRODUCIBLE
+    assert f"0 of 12 cells within tolerance; 12 not reachable ({sec.UNPUBLISHED})" in t.note
+    checked = {r["parameter"] for r in t.rows if r["status"] != "unidentifiable (held)" and "absorbs" not in r["status"]}
+    assert len(checked) == 11 and all(r["status"] == "recovered" for r in t.rows if r["parameter"] in checked)
+    assert t.note.endswith("round-trip checks on simulated data: 11 of 11 pass")
+    off = sec._round_trip_table({**rt, "truth": {k: 1.01 * v for k, v in rt["truth"].items()}})
+    assert off.status is Status.NOT_REPRODUCIBLE
+    missed = "not recovered within 0.001 of the truth"
+    assert all(r["status"] == missed for r in off.rows if r["parameter"] in checked)
+    assert off.note.endswith(f"0 of 11 pass, 11 fail ({missed})")
+    fit = sec._fit_table(rt["time"], rt["freq"])
+    assert fit.status is None and fit.note.endswith("round-trip checks on simulated data: 2 of 2 pass")
 
 
 def test_section_is_listed():

@@ -4,8 +4,8 @@ Each module in :data:`REGISTRY` has ``run(figures_dir=None, progress=True)``
 returning a :class:`~stagelab.results.Reproduction`: for every table, the
 paper's value, stagelab's value(s), the relative error and a status derived
 from the cells by :func:`stagelab.results.derive_status` (``reproduced`` /
-``calibrated`` / ``predicted`` / ``not reproducible`` / ``workflow check``)
-with the reason.
+``calibrated`` / ``predicted`` / ``not reproducible``) with the reason;
+supporting tables of checks carry no label.
 """
 
 from __future__ import annotations

@@ -3,7 +3,8 @@
 Sections, in report order (:data:`SECTIONS`): the plant model (matrices
 printed vs derived, modal table, claims), control (loop table, Fig. 8, the
 paper's statements), simulation (calibrated vs predicted figures, velocity
-sweep, error budget) and identification (workflow check on simulated data).
+sweep, error budget) and identification (not reproducible without the measured
+data; a round-trip check on simulated data beneath).
 Each provides ``tables(progress=True, figures_dir=None) -> list[Table]`` and
 ``figures(figures_dir) -> list[Path]``. The paper's values are in
 :mod:`~stagelab.reproduce.pechgraber2025.paper`.

@@ -1,9 +1,11 @@
-"""[Pechgraber2025] identification section (Section 4, Fig. 6; Section 5.3, Fig. 8): a workflow check.
+"""[Pechgraber2025] identification section (Section 4, Fig. 6; Section 5.3, Fig. 8).
 
 The paper identifies the stiction-model parameters (Table 1) with MATLAB's
 ``greyest`` from step-response measurements of the rig. Those measurements
-are not published, so Table 1 cannot be re-identified here. What this section
-reproduces is the *workflow*, as a round trip:
+are not published, so Table 1 cannot be re-identified here: the section's
+table is ``not reproducible``, one unreachable cell per identified parameter.
+Beneath that label the table reports a check of the *workflow*, as a round
+trip:
 
 1. the Fig. 6 step experiment for the bundled stage (cart forces below the
    stiction force, :mod:`stagelab.dualstage.identify_experiment`);
@@ -12,11 +14,12 @@ reproduces is the *workflow*, as a round trip:
 3. the grey-box fit from initial values 30 % off (random signs, seeded), in
    the time domain (output error, Fig. 6) and in the frequency domain (the
    closed-loop FRF measurement of Section 5.3 simulated, Fig. 8);
-4. the estimates against the truth, with their standard errors.
+4. the estimates against the truth, with their standard errors; each
+   recovered parameter is a round-trip check (within ``TOL["round_trip"]``
+   of the truth), counted in the note.
 
-Status: ``workflow check`` (the round trip recovers the truth it was
-simulated from); the note says that the paper's measured data is not
-available. The fit to the nonlinear stand-in rig is a prediction.
+The fit summary is a supporting table (round-trip checks only, no label);
+the fit to the nonlinear stand-in rig is a prediction.
 """
 
 from __future__ import annotations
@@ -116,11 +119,20 @@ def _nonlinear_table() -> Table:
                             [Cell(predicted=True)] * len(rows), note, row_units=[r.get("unit", "-") for r in rows])
 
 
+#: Why Table 1 cannot be identified again as the paper did (the reason of every paper cell).
+UNPUBLISHED = "the measured step responses (Fig. 6) and FRFs (Fig. 8) are not published, so Table 1 cannot be re-identified"
+
+
 def _workflow_cell(*rel_errors: float | None) -> Cell:
     """A recovered parameter: both domains within the round-trip tolerance of the truth."""
     tol = TOL["round_trip"]
     ok = all(r is not None and abs(r) < tol for r in rel_errors)
     return Cell(ok, workflow=True, reason=f"not recovered within {tol:g} of the truth")
+
+
+def _check_text(cell: Cell) -> str:
+    """The status column of a round-trip row."""
+    return "recovered" if cell.within else cell.reason
 
 
 def _parameter_row(name: str, truth: dict, initial: dict, tr, fr) -> tuple[dict, Cell | None]:
@@ -138,13 +150,13 @@ def _parameter_row(name: str, truth: dict, initial: dict, tr, fr) -> tuple[dict,
         row["status"] = f"{tr.status(name)}: absorbs its error (see the combination below)"
         return row, None
     cell = _workflow_cell(*(row[f"{tag}_rel_error"] for tag, res in (("time", tr), ("freq", fr)) if name in res.free))
-    row["status"] = cell.status.value
+    row["status"] = _check_text(cell)
     return row, cell
 
 
 def _round_trip_table(rt: dict) -> Table:
     truth, initial, tr, fr = rt["truth"], rt["initial"], rt["time"], rt["freq"]
-    rows, cells = [], []
+    rows, cells = [], [Cell(None, reachable=False, reason=UNPUBLISHED) for _ in IDENT_PARAM_NAMES]
     for name in tr.free + tuple(n for n in fr.free if n not in tr.free) + tr.unidentifiable:
         row, cell = _parameter_row(name, truth, initial, tr, fr)
         rows.append(row)
@@ -161,23 +173,24 @@ def _round_trip_table(rt: dict) -> Table:
         rows.append({"parameter": f"{J} + m_p y_g^2", "unit": "kg*m**2", "truth": true_c, "initial": None,
                      "time_value": t_c, "time_rel_error": relative_error(t_c, true_c),
                      "freq_value": f_c, "freq_rel_error": relative_error(f_c, true_c),
-                     "status": cell.status.value})
+                     "status": _check_text(cell)})
     worst_t = max(abs(r["time_rel_error"]) for r in rows if r.get("time_rel_error") is not None and r["parameter"] not in tr.conditional)
     worst_f = max(abs(r["freq_rel_error"]) for r in rows if r.get("freq_rel_error") is not None and r["parameter"] not in fr.conditional)
     note = (
-        "Workflow check on SIMULATED data: the paper's measured step responses (Fig. 6) and FRFs (Fig. 8) are not "
-        "available, so Table 1 is not re-identified; the workflow is. Truth = bundled stage (Table 1); data = Fig. 6-style "
+        "The paper identifies Table 1 from its measured step responses (Fig. 6) and FRFs (Fig. 8). The rows are a "
+        "round-trip check of the workflow on SIMULATED data: truth = bundled stage (Table 1); data = Fig. 6-style "
         f"steps (cart forces <= 0.5 r_s, r_s assumed) with {_NOISE * 1e9:g} nm noise per interferometer beam, seed {_SEED}; "
         f"initial values {100 * _PERTURB:g} % off. Time domain: {tr.nfev} evaluations, worst relative "
         f"error {worst_t:.2g}; frequency domain (closed-loop FRF of Sec. 5.3 simulated): {fr.nfev} evaluations, "
         f"worst {worst_f:.2g} (fit times in identification_fit). y_g is unidentifiable from the stiction model (it enters only as "
         "m_p y_g^2 added to J_xx and J_zz): held at its initial value, so J_xx and J_zz absorb the offset; their "
-        "identifiable combinations are listed. J_yy does not enter the linear model."
+        "identifiable combinations are listed. J_yy does not enter the linear model"
     )
     cols = ["parameter", "unit", "truth", "initial", "time_value", "time_std", "time_rel_error", "time_error_over_std",
             "freq_value", "freq_std", "freq_rel_error", "freq_error_over_std", "status"]
     return Table.from_cells("identification_round_trip",
-                            "Section 4 / Fig. 6 and Sec. 5.3 / Fig. 8: grey-box identification round trip (simulated data)",
+                            "Section 4 / Fig. 6 and Sec. 5.3 / Fig. 8: grey-box identification of Table 1; "
+                            "rows: the round trip on simulated data",
                             cols, rows, cells, note)
 
 
@@ -192,7 +205,8 @@ def _fit_table(tr, fr) -> Table:
     return Table.from_cells("identification_fit", "Identification fit summary (both domains)",
                             ["domain", "n_free", "evaluations", "fit_time_s", "nrmse_y1", "nrmse_y2", "nrmse_theta",
                              "nrmse_worst_channel", "converged"],
-                            rows, cells, "wall-clock times on the machine that ran the reproduction")
+                            rows, cells, "supporting table of the round trip, no paper figure: wall-clock times on "
+                            "the machine that ran the reproduction")
 
 
 def tables(progress: bool = True, figures_dir: Path | None = None) -> list[Table]:

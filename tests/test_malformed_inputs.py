@@ -95,15 +95,27 @@ def test_malformed_file_gives_one_error_line(name, tmp_path):
 
 
 def _deny_reading(monkeypatch, path: Path) -> None:
-    """Opening ``path`` fails as it does for a file without read permission (root would read it anyway)."""
-    denied, real = path.resolve(), Path.open
+    """Opening ``path`` fails as it does for a file without read permission (root would read it anyway).
+
+    Python's opens and HDF5's (netCDF files, which h5py reports as the OSError of the errno) are both refused.
+    """
+    import h5py  # h5py: heavy, only for the netCDF case
+
+    denied, real, real_h5 = path.resolve(), Path.open, h5py.File.__init__
 
     def open_(self, *args, **kwargs):
         if Path(self).resolve() == denied:
             raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(self))
         return real(self, *args, **kwargs)
 
+    def h5_open(self, name, *args, **kwargs):
+        if isinstance(name, (str, os.PathLike)) and Path(name).resolve() == denied:
+            raise PermissionError(errno.EACCES, f"Unable to synchronously open file (unable to open file: name = "
+                                  f"'{name}', errno = 13, error message = 'Permission denied')")
+        return real_h5(self, name, *args, **kwargs)
+
     monkeypatch.setattr(Path, "open", open_)
+    monkeypatch.setattr(h5py.File, "__init__", h5_open)
 
 
 #: file -> (command reading it, what the error line starts with after ``error: ``)

@@ -1,11 +1,12 @@
 """Dual-stage controller: Table 1, loop analysis, coarse stage, export."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
 
-from stagelab.control import PID, Controller, freqresp_discrete, read_json, write_json
+from stagelab.control import PID, Controller, freqresp_discrete, read_json, to_control, write_json
 from stagelab.dualstage.control.controller import CoarseStageController, build_control
 from stagelab.dualstage.control.export import export_document
 from stagelab.dualstage.control.loops import analyze_loops, mimo_closed_loop_poles
@@ -158,8 +159,6 @@ def test_export_document_reproduces_controller_and_transforms(ctrl, tmp_path):
 def test_mimo_closed_loop_poles_match_python_control_feedback(ctrl):
     import control as ct
 
-    from stagelab.control import to_control
-
     md = ctrl.sliding
     A, B, C, D = md.statespace()
     G = ct.ss(A, B, C, D)
@@ -173,8 +172,6 @@ def test_mimo_closed_loop_poles_match_python_control_feedback(ctrl):
 
 
 def test_python_control_systems_of_each_controller(ctrl):
-    import warnings
-
     import control as ct
 
     f = np.geomspace(1, 4000, 200)

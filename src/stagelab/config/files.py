@@ -57,17 +57,6 @@ def _unreadable(path: Path, what: str) -> str:
             f"(chmod u+r, or run as its owner)")
 
 
-def _check_readable(path: Path, what: str) -> None:
-    """Refuse a file that exists but that this user may not open for reading."""
-    try:
-        with path.open("rb"):
-            pass
-    except PermissionError:
-        raise StageConfigError(_unreadable(path, what)) from None
-    except OSError:
-        pass  # missing, a directory, ...: the reader says what it is
-
-
 def _check_regular(path: Path, what: str) -> None:
     """Refuse a directory, and a FIFO, device or socket (reading one would wait for a writer or never end)."""
     if path.is_dir():
@@ -160,19 +149,21 @@ def open_netcdf(path: str | Path, what: str = "netCDF file", **kwargs: Any):
     Raises
     ------
     StageConfigError
-        The path is missing, a directory, empty, truncated or not netCDF.
+        The path is missing, a directory, not readable by this user, empty,
+        truncated or not netCDF.
     """
     import xarray as xr  # xarray: heavy, only for netCDF files
 
     path = Path(path)
     _check_regular(path, what)
-    _check_readable(path, what)
     if path.is_file() and path.stat().st_size == 0:
         raise StageConfigError(f"cannot read {str(path)!r} as netCDF: the file is empty")
     try:
         return xr.open_dataset(path, engine="h5netcdf", **kwargs)
     except FileNotFoundError:
         raise StageConfigError(missing_file(path, what)) from None
+    except PermissionError:  # HDF5 reports the errno of its open as the matching OSError
+        raise StageConfigError(_unreadable(path, what)) from None
     except (OSError, ValueError) as exc:
         text = str(exc)
         reason = next((why for phrase, why in _NETCDF_PROBLEMS if phrase in text), text)

@@ -377,7 +377,7 @@ def _join_ends(intervals: tuple, ends: list, f: np.ndarray):
     return tuple(out), ends
 
 
-def _reached_ends(resp: Response, grid: Grid) -> tuple[complex, complex]:
+def _reached_ends(resp: Response, grid: Grid, bounds: dict) -> tuple[complex, complex]:
     """``L(0)`` and ``L(fs/2)`` (``L(inf)`` when continuous) where the loop on the grid tends to them, NaN elsewhere.
 
     An exact loop evaluated at an end may return a pole or a zero there rounded
@@ -386,14 +386,14 @@ def _reached_ends(resp: Response, grid: Grid) -> tuple[complex, complex]:
     then differs from it by more than ``_END_AGREEMENT``, and the value is not
     taken. Data keep their samples at ``f = 0`` and Nyquist, a continuous
     system its exact feedthrough ``D``. An end value at the rounding level of
-    the loop (:func:`_rounded_zero`: a zero at ``s = 0`` / ``z = 1``,
-    ``z = -1`` or ``s -> inf``) is 0, never a phase crossover, whatever sign
-    its rounding error has.
+    the loop (:func:`_rounded_zero` under ``bounds``: a zero at ``s = 0`` /
+    ``z = 1``, ``z = -1`` or ``s -> inf``) is 0, never a phase crossover,
+    whatever sign its rounding error has.
     """
     out = []
     for side, end, near in (("low", resp.dc, grid.L[0]), ("high", resp.top, grid.L[-1])):
         with np.errstate(all="ignore"):
-            if np.isfinite(end) and _rounded_zero(resp, grid, side, end):
+            if np.isfinite(end) and _rounded_zero(bounds, side, end):
                 end = complex(0.0)
             elif resp.kind != "data" and (side == "low" or resp.fs is not None):
                 end = end if np.isfinite(end) and abs(near / end - 1.0) <= _END_AGREEMENT else math.nan
@@ -401,38 +401,47 @@ def _reached_ends(resp: Response, grid: Grid) -> tuple[complex, complex]:
     return out[0], out[1]
 
 
-def _rounded_zero(resp: Response, grid: Grid, end: str, value: complex) -> bool:
-    """Whether ``value``, the loop at the ``end`` ("low" or "high") of the axis, is a zero of the loop rounded.
+def _zero_bounds(resp: Response, grid: Grid) -> dict[str, tuple[float, float]]:
+    """The bounds under which the loop at an end ("low" or "high") of the axis is a zero of the loop rounded.
 
-    It is when ``|value|`` is within ``_ZERO_END`` eps of ``max|L|`` on the
-    grid (a double zero at ``z = -1`` of a Tustin loop, evaluated from
-    coefficients that carry rounding errors of their own, comes out as 1e-16 of
-    either sign) and the loop does tend to zero there: ``|value|`` is below
-    ``_TENDS_TO_ZERO`` times ``max|L|`` over the decade of the grid next to that
-    end, or the loop has a root at ``z = -1`` (within ``_AT_NYQUIST`` in
-    frequency and damping; a multiple zero evaluated from a state-space
+    ``{end: (floor, tends)}``, from the grid once per analysis: a value ``v``
+    is a rounded zero (:func:`_rounded_zero`) when ``|v|`` is within
+    ``_ZERO_END`` eps of ``max|L|`` on the grid (``floor``: a double zero at
+    ``z = -1`` of a Tustin loop, evaluated from coefficients that carry
+    rounding errors of their own, comes out as 1e-16 of either sign) and the
+    loop does tend to zero there: ``|v|`` is below ``tends``, ``_TENDS_TO_ZERO``
+    times ``max|L|`` over the decade of the grid next to that end, or no bound
+    (infinite) when the loop has a root at ``z = -1`` (within ``_AT_NYQUIST``
+    in frequency and damping; a multiple zero evaluated from a state-space
     realisation has a rounding floor far above its true values).
     """
     f, mag = grid.f, np.abs(grid.L)
-    near = f <= 10.0 * f[0] if end == "low" else f >= 0.1 * f[-1]
+    floor = _ZERO_END * np.finfo(float).eps * float(np.max(mag, initial=0.0))
+    at_nyquist = resp.fs is not None and resp.features_hz.size and bool(np.any(
+        (np.abs(resp.features_hz / (0.5 * resp.fs) - 1.0) <= _AT_NYQUIST) & (np.abs(resp.dampings) <= _AT_NYQUIST)))
+    low = _TENDS_TO_ZERO * float(np.max(mag[f <= 10.0 * f[0]], initial=0.0))
+    high = math.inf if at_nyquist else _TENDS_TO_ZERO * float(np.max(mag[f >= 0.1 * f[-1]], initial=0.0))
+    return {"low": (floor, low), "high": (floor, high)}
+
+
+def _rounded_zero(bounds: dict[str, tuple[float, float]], end: str, value: complex) -> bool:
+    """Whether ``value``, the loop at the ``end`` ("low" or "high") of the axis, is a zero of the loop rounded
+    (under both ``bounds[end]`` of :func:`_zero_bounds`)."""
+    floor, tends = bounds[end]
     v = abs(value)
-    if not v <= _ZERO_END * np.finfo(float).eps * float(np.max(mag, initial=0.0)):
-        return False
-    at_nyquist = (end == "high" and resp.fs is not None and resp.features_hz.size and bool(np.any(
-        (np.abs(resp.features_hz / (0.5 * resp.fs) - 1.0) <= _AT_NYQUIST) & (np.abs(resp.dampings) <= _AT_NYQUIST))))
-    return bool(at_nyquist or v <= _TENDS_TO_ZERO * float(np.max(mag[near], initial=0.0)))
+    return bool(v <= floor and v <= tends)
 
 
-def _off_rounded_end_zeros(resp: Response, grid: Grid, xp: np.ndarray, Lp: np.ndarray):
+def _off_rounded_end_zeros(resp: Response, grid: Grid, bounds: dict, xp: np.ndarray, Lp: np.ndarray):
     """Phase crossovers ``x = log f, L`` without those in the decade next to an end where ``L`` is a rounded zero
-    of the loop at that end (:func:`_rounded_zero`): the phase of a multiple zero at ``z = -1`` evaluated
-    from a state-space realisation is rounding noise there. Data are kept whole: a sample is what was
+    of the loop at that end (:func:`_rounded_zero` under ``bounds``): the phase of a multiple zero at ``z = -1``
+    evaluated from a state-space realisation is rounding noise there. Data are kept whole: a sample is what was
     measured, however small, and the crossings of its interpolant are the interpolant's."""
     if resp.kind == "data":
         return xp, Lp
     lo, hi = math.log(grid.f[0]) + math.log(10.0), math.log(grid.f[-1]) - math.log(10.0)
-    keep = np.array([not ((xi <= lo and _rounded_zero(resp, grid, "low", Li))
-                          or (xi >= hi and _rounded_zero(resp, grid, "high", Li))) for xi, Li in zip(xp, Lp)], bool)
+    keep = np.array([not ((xi <= lo and _rounded_zero(bounds, "low", Li))
+                          or (xi >= hi and _rounded_zero(bounds, "high", Li))) for xi, Li in zip(xp, Lp)], bool)
     return xp[keep], Lp[keep]
 
 
@@ -459,8 +468,9 @@ def margins_of(resp: Response, grid: Grid) -> LoopMargins:
     Lc = resp.at_log(xc)
     pm = np.remainder(np.angle(Lc, deg=True), 360.0) - 180.0
     xp, Lp, phase_edge, axis_intervals = _phase_crossings(resp, x, L)
-    xp, Lp = _off_rounded_end_zeros(resp, grid, xp, Lp)
-    dc, top = _reached_ends(resp, grid)
+    bounds = _zero_bounds(resp, grid)
+    xp, Lp = _off_rounded_end_zeros(resp, grid, bounds, xp, Lp)
+    dc, top = _reached_ends(resp, grid, bounds)
     ends = _end_crossings(dc, top, resp.fs)
     axis_intervals, ends = _join_ends(axis_intervals, ends, f)
     f180 = np.r_[[fe for fe, _ in ends if fe == 0.0], np.exp(xp), [fe for fe, _ in ends if fe > 0.0]]

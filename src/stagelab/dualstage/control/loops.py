@@ -34,6 +34,7 @@ __all__ = [
     "coupled_loop",
     "bode_data",
     "channel_plant",
+    "sampled_response",
 ]
 
 
@@ -376,9 +377,23 @@ def _coupled_response(md, f, fs: float | None) -> np.ndarray:
     if fs is None:
         return md.plant_matrix(f)
     A, B, C, _ = md.statespace()
-    Ad, Bd = zoh(A, B, 1.0 / fs)
-    z = np.exp(2j * np.pi * f / fs)[:, None, None]
-    return C @ np.linalg.solve(z * np.eye(A.shape[0]) - Ad, np.broadcast_to(Bd, (f.size, *Bd.shape)))
+    return sampled_response(*zoh(A, B, 1.0 / fs), C, f, fs)
+
+
+def sampled_response(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, f_hz, fs: float) -> np.ndarray:
+    """``C (z I - A_d)^-1 B_d`` at ``z = exp(2 pi j f / fs)`` of a sampled state-space model, shape (nf, ny, nu).
+
+    Parameters
+    ----------
+    Ad, Bd, C : ndarray
+        The sampled model (``x[k+1] = A_d x[k] + B_d u[k]``, ``y = C x``).
+    f_hz : array_like
+        Frequencies [Hz].
+    fs : float
+        Sampling frequency [Hz].
+    """
+    z = np.exp(2j * np.pi * np.asarray(f_hz, float) / fs)[:, None, None]
+    return C @ np.linalg.solve(z * np.eye(Ad.shape[0]) - Ad, np.broadcast_to(Bd, (z.shape[0], *Bd.shape)))
 
 
 def coupled_loop(ctrl: DualStageControl, *, discrete: bool = False, fs: float | None = None, delay: bool = False,

@@ -11,7 +11,7 @@ import numpy as np
 
 from stagelab.control import Controller, TuningResult, tune, tune_worst_case
 from stagelab.dualstage.control.controller import DualStageControl, build_control
-from stagelab.dualstage.control.loops import channel_plant
+from stagelab.dualstage.control.loops import channel_plant, sampled_response
 from stagelab.dualstage.control.modal import MODE_NAMES
 from stagelab.dualstage.control.spec import REGIME_NAMES, ControllerSpec
 from stagelab.errors import StageConfigError
@@ -20,21 +20,13 @@ from stagelab.linear.discretize import zoh
 __all__ = ["tune_control", "tune_channel"]
 
 
-def _ss_resp(A, B, C, z):
-    """C (z I - A)^-1 B for SISO, vectorised over z."""
-    n = A.shape[0]
-    M = z[:, None, None] * np.eye(n) - A
-    x = np.linalg.solve(M, np.broadcast_to(B, (z.size, n, 1)))
-    return (C @ x)[:, 0, 0]
-
-
 def _unit_mass_line(fs: float | None):
     """The mass line ``1/s^2`` as a callable of ``f_hz``, ZOH-sampled at ``fs`` [Hz] if given."""
     if fs is None:
         return lambda f: 1.0 / (2j * np.pi * np.asarray(f, float)) ** 2
     A, B, C = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])
     Ad, Bd = zoh(A, B, 1.0 / fs)
-    return lambda f: _ss_resp(Ad, Bd, C, np.exp(2j * np.pi * np.asarray(f, float) / fs))
+    return lambda f: sampled_response(Ad, Bd, C, f, fs)[:, 0, 0]
 
 
 def tune_channel(base: DualStageControl, channel: str, fc: float, phase_margin: float, *, on: str, notches=(),

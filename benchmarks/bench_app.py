@@ -5,9 +5,13 @@ person would:
 
 - LM stage: type a new FO and press Enter; the time from the keydown to the first
   animation frame in which the converged yaw cell of the numbers shows a new value;
-- loop tuner: type a new kp and press Enter; the time from the keydown to the
-  first frame in which the Bode data of L (the ``ColumnDataSource`` named
-  ``bode_L``) have changed in the browser.
+- loop tuner, gains: type a new kp and press Enter; the time from the keydown to
+  the first frame in which the Bode data of L (the ``ColumnDataSource`` named
+  ``bode_L``) have changed in the browser;
+- loop tuner, target: with the channel's design switched to ``targets``, type a
+  new crossover ``fc [Hz]`` and press Enter; the time from the keydown to the
+  first frame in which the Bode data of L changed (the channel tuned again for
+  the new target, ``tune_channel``, then its Bode data).
 
 Both times are read on the browser's clock (``performance.now()``). Per control:
 ``--warm`` changes first (kernels loaded, figures drawn once), then ``--n``
@@ -154,12 +158,15 @@ def main(argv=None) -> dict:
             browser = p.chromium.launch(executable_path=args.chromium, headless=True)
             page = browser.new_page(viewport={"width": 1400, "height": 1000})
             page.set_default_timeout(300_000)
-            for route, ready, label, values, sel in (
-                    ("lmstage", "yaw_urad", "FO", [round(0.60 + 0.02 * i, 2) for i in range(count)],
+            for route, ready, design, label, values, sel in (
+                    ("lmstage", "yaw_urad", None, "FO", [round(0.60 + 0.02 * i, 2) for i in range(count)],
                      '[data-key="yaw_urad"]'),
-                    ("loop", "pm_stiction_yaw", "kp", [50000 + 1000 * i for i in range(count)], None)):
+                    ("loop", "pm_stiction_yaw", None, "kp", [50000 + 1000 * i for i in range(count)], None),
+                    ("loop", "pm_stiction_yaw", "targets", "fc [Hz]", [70.0 + 2.0 * i for i in range(count)], None)):
                 page.goto(f"{base}/{route}")
                 page.locator(f'[data-key="{ready}"]').wait_for()
+                if design is not None:  # the channel follows a target from here on
+                    page.get_by_role("button", name=design, exact=True).click()
                 wait_idle(server.pid)
                 page.evaluate(KEY_CLOCK)
                 out[label] = series(page, server.pid, label, values, sel, args)

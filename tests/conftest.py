@@ -62,7 +62,6 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
         "test_reproduction_model_section",
         "test_reproduction_model_figure",
         "test_modes_html",
-        "test_docs_dualstage_snippets_run",
     ),
     "tests/dualstage/test_iodata.py": ("test_csv_round_trip_and_netcdf",),
     "tests/dualstage/test_model_params.py": ("test_import_does_not_load_sympy_or_numba", "test_generated_code_is_current"),

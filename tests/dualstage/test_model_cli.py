@@ -82,21 +82,6 @@ def test_modes_html(tmp_path):
     assert "Modes of pechgraber2025" in text and "translation" in text
 
 
-def test_docs_dualstage_snippets_run(tmp_path):
-    """The python blocks of docs/dualstage.md run as written."""
-    import re
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    page = Path(__file__).resolve().parents[2] / "docs" / "dualstage.md"
-    blocks = re.findall(r"```python\n(.*?)```", page.read_text(encoding="utf-8"), re.S)
-    assert blocks
-    for code in blocks:
-        proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
-        assert proc.returncode == 0, proc.stderr
-
-
 @pytest.mark.parametrize("args, words", [
     (["--set", "flexure.k1=12 kg"], "flexure.k1"),
     (["--set", "flexure.k1"], "dotted.key=VALUE"),

@@ -164,12 +164,9 @@ def simulate_record_nonlinear(stage, inputs, *, noise: float = 0.0, seed: int = 
 
     Parameters
     ----------
-    stage : str, Path, StageDocument or DualStage
-    inputs : IORecord
-        Uniformly sampled actuator forces.
-    noise : float
-        White noise per interferometer beam [m].
-    seed : int
+    stage, inputs, noise, seed
+        As :func:`stagelab.dualstage.identify.simulate_record`: the stage, its uniformly
+        sampled actuator forces (IORecord), white noise per interferometer beam [m] and its seed.
 
     Returns
     -------

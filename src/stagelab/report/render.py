@@ -54,7 +54,48 @@ def render_report(
     started: Any = None,
     errata: ErrataText | None | bool = True,
 ) -> str:
-    """Render the report and return the HTML text (see :func:`write_report`)."""
+    """The HTML text of a self-contained report (:func:`write_report` writes it to a file).
+
+    Parameters
+    ----------
+    title : str
+        Title of the page.
+    reproductions : sequence of Reproduction
+        Each table becomes a section (paper value, stagelab value, relative error,
+        label and reason), its figures are embedded and the errata of its paper
+        are included.
+    results : sequence
+        Further tables. Each entry is a :class:`stagelab.results.Table` (a
+        command hands over the table it printed), a mapping of quantities
+        (flattened to a quantity/value/unit table, units from the key
+        suffixes), a ``{"title", "columns", "rows"}`` mapping, a list of row
+        mappings, a ``Reproduction``, an xarray Dataset (all cells up to 200,
+        per-variable statistics beyond), or a ``(title, entry)`` pair.
+    stages : sequence
+        Bundled stage names, TOML paths or ``StageDocument`` objects; each is shown
+        with every parameter's provenance and its raw text. A validated parameter
+        object (``LMStage``, ``DualStage``) is shown by its scalar SI fields with
+        the provenance it carries; pass the document to show the file.
+    figures : sequence
+        PNG paths, PNG bytes, matplotlib Figures or ``(caption, figure)`` pairs.
+    errata_keys : sequence of str
+        Which errata apply (see :func:`errata_sections`); the papers of
+        ``reproductions`` are added.
+    command : str or sequence of str, optional
+        The command line shown in the footer (default: ``sys.argv``).
+    seeds : int or mapping, optional
+        Random seeds used.
+    started : datetime or float, optional
+        Start of the run (``time.time()``); the footer gives the run time from it.
+    errata : ErrataText, bool or None
+        The errata text to quote (default ``True``: the repository's
+        ``docs/errata.md``, else the packaged snapshot); ``False`` or ``None``: none.
+
+    Returns
+    -------
+    str
+        The page.
+    """
     tables: list[Table] = []
     all_figures: list[Figure] = []
     keys = list(errata_keys)
@@ -134,71 +175,24 @@ def without_machine_paths(text: str) -> str:
     return "".join(parts)
 
 
-def write_report(
-    directory: str | Path,
-    *,
-    title: str,
-    reproductions: Sequence[Any] = (),
-    results: Sequence[Any] = (),
-    stages: Sequence[Any] = (),
-    figures: Sequence[Any] = (),
-    errata_keys: Sequence[str] = (),
-    command: str | Sequence[str] | None = None,
-    seeds: Any = None,
-    started: Any = None,
-) -> Path:
+def write_report(directory: str | Path, **content: Any) -> Path:
     """Write a self-contained HTML report to ``directory/index.html``.
 
     Parameters
     ----------
     directory : str or Path
         Created if needed; ``index.html`` inside it is written atomically.
-    title : str
-        Title of the page.
-    reproductions : sequence of Reproduction
-        Each table becomes a section (paper value, stagelab value, relative error,
-        label and reason), its figures are embedded and the errata of its paper
-        are included.
-    results : sequence
-        Further tables. Each entry is a :class:`stagelab.results.Table` (a
-        command hands over the table it printed), a mapping of quantities
-        (flattened to a quantity/value/unit table, units from the key
-        suffixes), a ``{"title", "columns", "rows"}`` mapping, a list of row
-        mappings, a ``Reproduction``, an xarray Dataset (all cells up to 200,
-        per-variable statistics beyond), or a ``(title, entry)`` pair.
-    stages : sequence
-        Bundled stage names, TOML paths or ``StageDocument`` objects; each is shown
-        with every parameter's provenance and its raw text. A validated parameter
-        object (``LMStage``, ``DualStage``) is shown by its scalar SI fields with
-        the provenance it carries; pass the document to show the file.
-    figures : sequence
-        PNG paths, PNG bytes, matplotlib Figures or ``(caption, figure)`` pairs.
-    errata_keys : sequence of str
-        Which errata apply (see :func:`errata_sections`); the papers of
-        ``reproductions`` are added.
-    command : str or sequence of str, optional
-        The command line shown in the footer (default: ``sys.argv``).
-    seeds : int or mapping, optional
-        Random seeds used.
-    started : datetime or float, optional
-        Start of the run (``time.time()``); the footer gives the run time from it.
+    **content
+        What the page shows: the keyword arguments of :func:`render_report`
+        (``title``, ``reproductions``, ``results``, ``stages``, ``figures``,
+        ``errata_keys``, ``command``, ``seeds``, ``started``).
 
     Returns
     -------
     Path
         The written ``index.html``.
     """
-    text = render_report(
-        title=title,
-        reproductions=reproductions,
-        results=results,
-        stages=stages,
-        figures=figures,
-        errata_keys=errata_keys,
-        command=command,
-        seeds=seeds,
-        started=started,
-    )
+    text = render_report(**content)
     return atomic_write_bytes(Path(directory) / "index.html", text.encode("utf-8"))
 
 

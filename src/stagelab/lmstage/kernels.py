@@ -43,17 +43,16 @@ from numba.extending import overload
 
 from stagelab.lmstage.model import N_STATE, Cho2022Form, _sat, _sgn, form_rhs, reference
 from stagelab.lmstage.pack import (
-    B_C, B_E, B_K, B_SIZE, B_W, B_X, B_Y, NEWTON_EULER, P_ACC, P_BLK0, P_D, P_G, P_IC, P_M, P_MU, P_PAW, P_TACC,
-    P_TCRUISE, P_TDEC, P_VS, P_XC, P_YC, P_YP0,
+    B_C, B_E, B_K, B_SIZE, B_W, B_X, B_Y, P_ACC, P_BLK0, P_D, P_G, P_IC, P_M, P_MU, P_PAW, P_VS, P_XC, P_YC,
 )
 
-__all__ = ["integrate_rows", "jacobians"]
+__all__ = ["integrate_rows", "rhs_rows"]
 
 #: CPU seconds a first ``stagelab yaw`` spends compiling the kernels of this module and the model (2 cores).
 compile_estimate(__name__, 6.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def _rk4_step(form, p, f, t, dt, z, a_ref, k, tmp):
     """One classical RK4 step of ``dt`` from ``z`` (in place); returns the least |x'| over its stages and the end.
 
@@ -126,7 +125,7 @@ def _rk4_stiction_step(form, p, f, t, dt, z, a_ref, scheme, j, work):
         _rk4_step(form, p, f, t + s * hs, hs, z, a_ref, k, tmp)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def _implicit_euler_step(form, p, f, t, dt, z, a_ref, f0, f1, zn, jac, res):
     """Backward Euler with Newton iterations (finite-difference Jacobian)."""
     t1 = t + dt
@@ -163,7 +162,7 @@ def _implicit_euler_step(form, p, f, t, dt, z, a_ref, f0, f1, zn, jac, res):
         z[i] = zn[i]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def _friction_inputs(p, f, z):
     """Friction of the newton-euler model: total force [N] and moment about O [N m] ([Cho2022] Eq. (10) normal loads)."""
     mu = p[P_MU]
@@ -181,7 +180,7 @@ def _friction_inputs(p, f, z):
     return fsum, fmom
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def _affine(phi, gam, z, u0, u1, u2, out):
     for i in range(N_STATE):
         acc = gam[i, 0] * u0 + gam[i, 1] * u1 + gam[i, 2] * u2 + gam[i, 3]
@@ -190,7 +189,7 @@ def _affine(phi, gam, z, u0, u1, u2, out):
         out[i] = acc
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def _exact_step(form, p, f, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_switch, k, tmp):
     """newton-euler, open-loop drive: exact discretisation of the linear part.
 
@@ -217,7 +216,7 @@ def _exact_step(form, p, f, t, dt, z, a_ref, phi, gam, phih, gamh, n_sub, v_swit
         z[i] = k[0, i]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def _cho_slow_acc(p, f, x, vx, y, th, om, F):
     """[Cho2022] Eq. (10) sum F_x and sum F_y per mass (small-angle lever arms) at a given pole state."""
     m = p[P_M]
@@ -237,7 +236,7 @@ def _cho_slow_acc(p, f, x, vx, y, th, om, F):
     return (F - mu * m * g - mu * sumR) / m, (fy - lat * mu * m * g) / m
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def _cho_yaw_coeffs(p, f, x, vx, y, F):
     """theta'' = a0 - a1 theta - a2 theta' of [Cho2022] Eq. (10) with the pole state frozen (small angle)."""
     m = p[P_M]
@@ -263,7 +262,7 @@ def _cho_yaw_coeffs(p, f, x, vx, y, F):
     return mom / inertia, kk / inertia, cc / inertia
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def _oscillator(a0, a1, a2, th, om, tau):
     """Exact solution of theta'' + a2 theta' + a1 theta = a0 after time tau (a1 > 0)."""
     eq = a0 / a1
@@ -289,7 +288,7 @@ def _oscillator(a0, a1, a2, th, om, tau):
     return eq + u, v
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def _cho_exact_step(form, p, f, t, dt, z, a_ref, k, tmp):
     """[Cho2022] Eq. (10), small angle: the yaw oscillator solved exactly over the step.
 
@@ -374,7 +373,7 @@ def _advance_impl(form, p, f, t, dt, z, a_ref, scheme, j, work):
 WORK_ROWS = 12
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cfunc_wrapper=True)
 def integrate_rows(form, params, flags, z0, dt, nsteps, record_every, i_conv, i_window, band, traces, finals, metrics, scheme,
                    work, lo, hi):
     """Integrate the designs ``lo:hi`` of a batch on the same time grid (serial, without the GIL).
@@ -491,48 +490,17 @@ def integrate_rows(form, params, flags, z0, dt, nsteps, record_every, i_conv, i_
         metrics[j, 2] = peak
 
 
-@nb.njit(cache=True)
-def jacobians(form, params, flags, out, work):
-    """Finite-difference Jacobians of the right-hand side into ``out``, shape (n, 4, 6, 6), serial (cheap).
+@nb.njit(cache=True, no_cfunc_wrapper=True)
+def rhs_rows(form, params, flags, states, out):
+    """The right-hand side of each row at its states: ``out[j, s] = f(0, states[j, s])``, shapes (n, m, 6) (serial).
 
-    For each design at four states: rest at the start; cruise velocity at
-    mid-travel; cruise velocity and rest at the end of the travel.
     ``form``: the formulation of every row (:data:`stagelab.lmstage.model.FORMS`);
-    ``work`` (shape (8, 6), allocated by the caller): row 0 the state, row 1
-    the derivative there, rows 2-7 those of the perturbed states; the
-    right-hand side is called at one place.
+    ``a_ref`` is the row's profile acceleration (``P_ACC``). The finite-difference
+    Jacobians of the step choice (:mod:`stagelab.lmstage.steps`) are built
+    around it in NumPy: one call of the right-hand side to compile.
     """
-    for j in range(params.shape[0]):
+    for j in range(states.shape[0]):
         p = params[j]
         f = flags[j]
-        ta = p[P_TACC]
-        vmax = p[P_ACC] * ta
-        xend = 0.5 * vmax * ta + vmax * p[P_TCRUISE] + 0.5 * vmax * p[P_TDEC]
-        z = work[0]
-        for case in range(4):
-            for i in range(N_STATE):  # a loop: numba's slice assignment is far more code to compile
-                z[i] = 0.0
-            if f.formulation != NEWTON_EULER:
-                z[2] = p[P_YP0]
-            if case == 1:
-                z[0] = 0.5 * xend
-                z[1] = vmax
-            elif case == 2:
-                z[0] = xend
-                z[1] = vmax
-            elif case == 3:
-                z[0] = xend
-            z[4] = 1e-6
-            for c in range(-1, N_STATE):
-                h = 0.0
-                old = 0.0
-                if c >= 0:
-                    h = abs(z[c])
-                    h = 1e-7 * (h if h > 1e-6 else 1e-6)
-                    old = z[c]
-                    z[c] = old + h
-                form_rhs(form, p, f, 0.0, z, p[P_ACC], work[c + 2])
-                if c >= 0:
-                    z[c] = old
-                    for r in range(N_STATE):
-                        out[j, case, r, c] = (work[c + 2, r] - work[1, r]) / h
+        for s in range(states.shape[1]):
+            form_rhs(form, p, f, 0.0, states[j, s], p[P_ACC], out[j, s])

@@ -63,7 +63,7 @@ __all__ = ["N_STATE", "FORMS", "NewtonEulerForm", "Cho2022Form", "form_rhs", "rh
 N_STATE = 6
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def reference(p, t):
     """Trapezoidal reference (acceleration, velocity, position) at time ``t`` [s].
 
@@ -247,7 +247,7 @@ def _form_rhs_impl(form, p, f, t, z, a_ref, out):
     return _rhs_newton_euler
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def rhs(p, f, t, z, a_ref, out):
     """Right-hand side ``z' = f(t, z)`` of the row's formulation (the entry point for Python callers).
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from stagelab.errors import StageConfigError
 from stagelab.lmstage.options import CHO2022_DT, METHODS, check_choice
-from stagelab.lmstage.pack import Packed
+from stagelab.lmstage.pack import Packed, initial_state
 
 __all__ = [
     "RK4_DT_MAX",
@@ -53,17 +53,37 @@ _NO_STICTION_VS = 1e30
 
 
 def _jacobians(inputs: Packed) -> np.ndarray:
-    """Finite-difference Jacobians of every row, shape (n, 4, 6, 6) (:func:`stagelab.lmstage.kernels.jacobians`)."""
+    """Finite-difference Jacobians of the right-hand side of every row, shape (n, 4, 6, 6) [1/s, ...].
+
+    At four states per row: rest at the start; cruise velocity at
+    mid-travel; cruise velocity and rest at the end of the travel (yaw
+    1e-6 rad in each, the ``cho2022`` pole at ``y_p(0)``). Forward
+    differences with the step ``1e-7 max(|z_c|, 1e-6)`` in state ``c``; the
+    right-hand side of all the states at once
+    (:func:`stagelab.lmstage.kernels.rhs_rows`).
+    """
     from stagelab.lmstage import kernels  # numba: loaded by the first step choice, so importing stagelab.lmstage stays light
     from stagelab.lmstage.model import FORMS  # numba, as the line above
 
-    out = np.zeros((inputs.n, 4, 6, 6))
+    vmax = inputs.column("acc") * inputs.column("tacc")
+    xend = 0.5 * vmax * inputs.column("tacc") + vmax * inputs.column("tcruise") + 0.5 * vmax * inputs.column("tdec")
+    base = np.repeat(initial_state(inputs)[:, None, :], 4, axis=1)  # (n, case, state)
+    nz = base.shape[2]
+    base[:, 1, 0] = 0.5 * xend
+    base[:, 2, 0] = base[:, 3, 0] = xend
+    base[:, 1, 1] = base[:, 2, 1] = vmax
+    base[:, :, 4] = 1e-6
+    h = 1e-7 * np.where(np.abs(base) > 1e-6, np.abs(base), 1e-6)
+    states = np.repeat(base[:, :, None, :], 1 + nz, axis=2)  # (n, case, 0: the state, 1 + c: state c moved by h_c, nz)
+    cols = np.arange(nz)
+    states[:, :, 1 + cols, cols] += h
+    derivs = np.empty_like(states)
     for code, rows in inputs.formulation_rows():
         part = inputs if isinstance(rows, slice) else inputs.take(rows)
-        jac = out if isinstance(rows, slice) else np.zeros((part.n, 4, 6, 6))
-        kernels.jacobians(FORMS[code], part.params, part.flags, jac, np.empty((8, 6)))
-        out[rows] = jac
-    return out
+        flat = np.empty((part.n, 4 * (1 + nz), nz))
+        kernels.rhs_rows(FORMS[code], part.params, part.flags, states[rows].reshape(part.n, -1, nz), flat)
+        derivs[rows] = flat.reshape(part.n, 4, 1 + nz, nz)
+    return np.ascontiguousarray(((derivs[:, :, 1:, :] - derivs[:, :, :1, :]) / h[:, :, :, None]).swapaxes(2, 3))
 
 
 def omega_max(inputs: Packed) -> float:

@@ -67,24 +67,20 @@ def _rk4_step(form, p, f, t, dt, z, a_ref, k, tmp):
         tmp[i] = z[i]
     h = 0.0
     for s in range(4):
-        if s > 0:
-            h = dt if s == 3 else 0.5 * dt
-            for i in range(N_STATE):
-                tmp[i] = z[i] + h * k[s - 1, i]
-            vmin = _least_speed(vmin, tmp[1], v0)
         form_rhs(form, p, f, t + h, tmp, a_ref, k[s])
-    for i in range(N_STATE):
-        z[i] += dt / 6.0 * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
-    return _least_speed(vmin, z[1], v0)
-
-
-@nb.njit(cache=True, inline="always")  # one compile unit with its caller
-def _least_speed(vmin, v, v0):
-    """Running least |x'| of a step that started at ``v0``: -1 once x' has changed sign."""
-    if v * v0 <= 0.0:
-        return -1.0
-    if vmin >= 0.0 and abs(v) < vmin:
-        return abs(v)
+        if s < 3:  # the next stage's state
+            h = dt if s == 2 else 0.5 * dt
+            for i in range(N_STATE):
+                tmp[i] = z[i] + h * k[s, i]
+            v = tmp[1]
+        else:
+            for i in range(N_STATE):
+                z[i] += dt / 6.0 * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+            v = z[1]
+        if v * v0 <= 0.0:  # x' has changed sign
+            vmin = -1.0
+        elif vmin >= 0.0 and abs(v) < vmin:
+            vmin = abs(v)
     return vmin
 
 

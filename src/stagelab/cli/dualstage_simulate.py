@@ -284,9 +284,9 @@ def _batch(doc, cases: list[SimCase], *, calibrated: bool, controller: str | Non
     ctl = control_setup(st, controller=resolve_controller(doc, controller)[0])
     dset = load_disturbances(doc) if cases[0].disturbances else False
     batch = dualstage.simulate_batch(st, [c.build_trajectory(ctl) for c in cases], seeds=[c.seed for c in cases],
-                           mode=cases[0].mode, disturbances=dset, control=ctl, settings=SimSettings(fs=ctl.fs),
-                           errors="mark",
-                           progress=progress and scheduler is None, scheduler=scheduler)
+                                     mode=cases[0].mode, disturbances=dset, control=ctl,
+                                     settings=SimSettings(fs=ctl.fs), errors="mark",
+                                     progress=progress and scheduler is None, scheduler=scheduler)
     runs, rows = [], []
     for c, run, code, msg in zip(cases, batch, batch.status, batch.messages):
         pay = payload(run.summary(), c.trajectory) if code == 0 else {"seed": c.seed, "trajectory": c.trajectory}

@@ -100,20 +100,23 @@ lugre_z_step = _jit(_friction.lugre_z_step)
 
 @_jit
 def cholesky_factor(A):
-    """In-place lower Cholesky factor of a small SPD matrix; False if it is not positive definite."""
+    """In-place lower Cholesky factor of a small SPD matrix; False if it is not positive definite.
+
+    Column by column, the diagonal entry first (one loop nest for both kinds of
+    entry: numba types its body once).
+    """
     n = A.shape[0]
     for j in range(n):
-        s = A[j, j]
-        for k in range(j):
-            s -= A[j, k] * A[j, k]
-        if s <= 0.0:
-            return False
-        A[j, j] = math.sqrt(s)
-        for i in range(j + 1, n):
+        for i in range(j, n):
             s = A[i, j]
             for k in range(j):
                 s -= A[i, k] * A[j, k]
-            A[i, j] = s / A[j, j]
+            if i > j:
+                A[i, j] = s / A[j, j]
+            elif s <= 0.0:
+                return False
+            else:
+                A[j, j] = math.sqrt(s)
     return True
 
 

@@ -153,27 +153,21 @@ def input_matrix(p, q, out):
     psi = (y1 - y2)/B
     c_psi = math.cos(psi); s_psi = math.sin(psi)
     c_th = math.cos(theta); s_th = math.sin(theta)
-    W_pa = c_th*((0.5)*a*c_psi + d*s_psi); W_ta = -c*c_th + s_th*(-0.5*a*s_psi + c_psi*d)
-    W_pb = c_th*d*s_psi; W_tb = c_psi*d*s_th - c_th*(b + c)
-    W_pc = c_th*(-0.5*a*c_psi + d*s_psi); W_tc = -c*c_th + s_th*((0.5)*a*s_psi + c_psi*d)
-    x0 = 1.0/B
-    x1 = W_pa*x0
-    x2 = W_pb*x0
-    x3 = W_pc*x0
     for i in range(5):
         for j in range(5):
             out[i, j] = 0.0
-    out[0, 0] = x1 + 0.5
-    out[0, 1] = x2 + 0.5
-    out[0, 2] = x3 + 0.5
+    py = -d
+    for j in range(3):
+        px = ((0.5)*a, 0.0, -0.5*a)[j]
+        pz = (c, b + c, c)[j]
+        t0 = c_th/B
+        t1 = c_psi*px*t0
+        t2 = py*s_psi*t0
+        out[0, j] = t1 - t2 + 0.5
+        out[2, j] = -t1 + t2 + 0.5
+        out[4, j] = -c_psi*py*s_th - c_th*pz - px*s_psi*s_th
     out[1, 3] = -1.0
-    out[2, 0] = 0.5 - x1
-    out[2, 1] = 0.5 - x2
-    out[2, 2] = 0.5 - x3
     out[3, 4] = -1.0
-    out[4, 0] = W_ta
-    out[4, 1] = W_tb
-    out[4, 2] = W_tc
     return out
 
 
@@ -599,4 +593,4 @@ def potential_energy(p, q):
     x3 = math.sin(theta)
     x4 = x2/B
     return k3*(theta*theta) - x0*z_g + x0*(x3*x_g*math.sin(x4) + x3*y_g*math.cos(x4) + z_g*math.cos(theta)) + x1*((y1 - yc1)*(y1 - yc1)) + x1*((y2 - yc2)*(y2 - yc2)) + k2*(x2*x2)/(B*B)
-# stamp: generator sha256 dcc5992466c4fc1afe6dd14a5c031568b0bb75e0912e736889f8eb4ee08bba71, code sha256 4cc74f21ae160f519a025cac77f7df9047474da42a94c36e29cd98aee674450f
+# stamp: generator sha256 4f3520dff0a2dc3ef134ae6ee47eecea6300e1685386edc42ae4b00a7605daee, code sha256 6759a68e36194ca67967318c16e02e974fa4221358a4022b93c0409aa9d86f9a

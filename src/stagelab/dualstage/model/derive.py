@@ -180,9 +180,9 @@ def pose_forms(p, q, qd):
     dict
         ``defs``: the named intermediate quantities, groups of
         ``(symbol, expression)`` pairs in the order they are computed; ``M`` (3x3), ``c`` (3), ``dUg`` (3, the
-        gradient of m_p g w_g + k2 psi^2 + k3 theta^2), ``Wp`` (3x3, column j
-        the gradient of the world y of point j), all in xi and in the symbols
-        of ``defs``; ``A``.
+        gradient of m_p g w_g + k2 psi^2 + k3 theta^2), ``Wcol`` (3, the gradient
+        of the world y of the body point ``point`` = (px, py, pz)), all in xi and
+        in the symbols of ``defs``; ``A``.
     """
     y1, _, y2, _, th = q
     B, m, x, y, z = p["B"], p["m_p"], p["x_g"], p["y_g"], p["z_g"]
@@ -207,15 +207,12 @@ def pose_forms(p, q, qd):
         m * p["g"] * u * s_th + 2 * p["k2"] * psi, m * p["g"] * h + 2 * p["k3"] * th,   # Eq. (13)
     ])]
     M = sp.Matrix([[m, M_sp, M_st], [M_sp, M_pp, M_pt], [M_st, M_pt, M_tt]])
-    Wp = sp.zeros(3, 3)
-    for j, (key, r) in enumerate(body_points(p).items()):                       # Eqs. (15)-(17)
-        W_p, W_t = sp.symbols(f"W_p{key[-1]} W_t{key[-1]}", real=True)
-        defs += [[(W_p, (r[0] * c_psi - r[1] * s_psi) * c_th), (W_t, -(r[0] * s_psi + r[1] * c_psi) * s_th - r[2] * c_th)]]
-        Wp[:, j] = sp.Matrix([1, W_p, W_t])
+    px, py, pz = sp.symbols("px py pz", real=True)                              # a body point of Eq. (16)
+    Wcol = sp.Matrix([1, (px * c_psi - py * s_psi) * c_th, -(px * s_psi + py * c_psi) * s_th - pz * c_th])
     half = sp.Rational(1, 2)
     A = sp.Matrix([[half, 0, half, 0, 0], [1 / B, 0, -1 / B, 0, 0], [0, 0, 0, 0, 1]])
     return {"defs": defs, "M": M, "c": sp.Matrix([c_s, c_p, c_t]), "dUg": sp.Matrix([0, dU_p, dU_t]),
-            "Wp": Wp, "A": A}
+            "Wcol": Wcol, "point": (px, py, pz), "A": A}
 
 
 def _expand_defs(e, defs):
@@ -229,7 +226,9 @@ def _q_forms(p, q, qd):
     """M, C q', dU/dq and W of Eq. (21) in q from :func:`pose_forms` (in its intermediate symbols).
 
     M = A^T M_xi A + m_c (e_yc1 e_yc1^T + e_yc2 e_yc2^T), C q' = A^T c_xi,
-    dU/dq = A^T dUg_xi + the cart springs k1, W = [A^T W_xi, friction columns].
+    dU/dq = A^T dUg_xi + the cart springs k1, W = [A^T W_xi, friction columns];
+    ``W_loop``: the actuator columns of W as one column form over the body points
+    (printed as a loop).
     """
     pf = pose_forms(p, q, qd)
     A = pf["A"]
@@ -237,11 +236,16 @@ def _q_forms(p, q, qd):
     M[1, 1] = M[3, 3] = p["m_c"]
     springs = p["k1"] * (q[0] - q[1]) ** 2 / 2 + p["k1"] * (q[2] - q[3]) ** 2 / 2
     dU = (A.T * pf["dUg"]).applyfunc(sp.expand) + sp.Matrix([sp.diff(springs, x) for x in q])
+    col = (A.T * pf["Wcol"]).applyfunc(sp.expand)
+    points = list(body_points(p).values())                                     # Eqs. (15)-(17)
     W = sp.zeros(5, 5)
-    W[:, :3] = A.T * pf["Wp"]
+    for j, r in enumerate(points):
+        W[:, j] = col.subs(dict(zip(pf["point"], r)))
     W[1, 3] = W[3, 4] = -1
+    W_loop = {"index": "j", "coords": {x: [r[k] for r in points] for k, x in enumerate(pf["point"])},
+              "rows": [(i, col[i]) for i in range(5) if col[i] != 0]}
     return {"M": M.applyfunc(sp.expand), "c": (A.T * pf["c"]).applyfunc(sp.expand), "dU": dU,
-            "W": W.applyfunc(sp.expand), "defs": pf["defs"]}
+            "W": W, "W_loop": W_loop, "defs": pf["defs"]}
 
 
 def _check_forms(forms, model, points=3):
@@ -409,9 +413,11 @@ _ZERO_LOOP = 5
 _LOADS_PER_LINE = 4
 
 
-def _needed(outputs, defs, extra_syms):
+def _needed(outputs, defs, extra_syms, loop=None):
     """The used groups of ``defs`` (in order) and ``extra_syms``, and every symbol used."""
-    used = set().union(*(e.free_symbols for _, _, e in outputs)) if outputs else set()
+    exprs = [e for _, _, e in outputs] + ([e for _, e in loop["rows"]] + [v for vs in loop["coords"].values() for v in vs]
+                                          if loop else [])
+    used = set().union(*(e.free_symbols for e in exprs)) if exprs else set()
     needed = []
     for group in reversed(defs):
         group = [(sym, e) for sym, e in group if sym in used]
@@ -421,7 +427,26 @@ def _needed(outputs, defs, extra_syms):
     return needed, [(sym, src) for sym, src in extra_syms if sym in used], used
 
 
-def _emit(name, args, doc, outputs, p, extra_syms=(), scalar=False, defs=(), kernel=False):
+def _column_loop(loop, base, printer):
+    """Lines of a loop over the columns ``j`` of ``base`` filling ``loop["rows"]`` from per-column coordinates.
+
+    A coordinate equal in every column is set once before the loop; numba types the body once.
+    """
+    j = loop["index"]
+    n = len(next(iter(loop["coords"].values())))
+    before, inside = [], []
+    for sym, values in loop["coords"].items():
+        if all(v == values[0] for v in values):
+            before.append(f"    {sym} = {printer.doprint(values[0])}")
+        else:
+            inside.append(f"        {sym} = ({', '.join(printer.doprint(v) for v in values)})[{j}]")
+    repl, reduced = sp.cse([e for _, e in loop["rows"]], symbols=sp.numbered_symbols("t"), optimizations="basic")
+    inside += [f"        {sym} = {printer.doprint(e)}" for sym, e in repl]
+    inside += [f"        {base}[{i}, {j}] = {printer.doprint(e)}" for (i, _), e in zip(loop["rows"], reduced)]
+    return before + [f"    for {j} in range({n}):"] + inside
+
+
+def _emit(name, args, doc, outputs, p, extra_syms=(), scalar=False, defs=(), kernel=False, loop=None):
     """Emit one function filling ``out`` arrays (or returning a scalar).
 
     ``extra_syms`` are ``(symbol, source)`` pairs (arguments' entries), ``defs``
@@ -431,11 +456,19 @@ def _emit(name, args, doc, outputs, p, extra_syms=(), scalar=False, defs=(), ker
     for a short compile: float literals (:class:`_FloatPrinter`), loads and
     groups a few to a line, and a matrix output with at least :data:`_ZERO_LOOP`
     zero entries cleared in one loop (typed once by numba) before its other
-    entries are stored.
+    entries are stored; ``loop`` (:func:`_column_loop`) fills columns of the
+    first output in a loop, in place of their entries in ``outputs``.
     """
     printer = (_FloatPrinter if kernel else _Printer)({"fully_qualified_modules": True, "standard": "python3"})
+    bases = list(dict.fromkeys(target.split("[")[0] for _, target, _ in outputs))
+    looped = set()
+    if loop:
+        n = len(next(iter(loop["coords"].values())))
+        looped = {f"{bases[0]}[{i}, {j}]" for i, _ in loop["rows"] for j in range(n)}
+    zeros = {b: [e == 0 for kind, t, e in outputs if t.split("[")[0] == b and kind == "m"] for b in bases}
+    outputs = [o for o in outputs if o[1] not in looped]
     repl, reduced = sp.cse([e for _, _, e in outputs], symbols=sp.numbered_symbols("x"), optimizations="basic")
-    needed, extra, used = _needed(outputs, defs, extra_syms)
+    needed, extra, used = _needed(outputs, defs, extra_syms, loop)
     pindex = {n: i for i, n in enumerate(PARAM_NAMES)}
     loads = [f"{n} = p[{pindex[n]}]" for n in PARAM_NAMES if p[n] in used]
     per_line = _LOADS_PER_LINE if kernel else 1
@@ -448,14 +481,14 @@ def _emit(name, args, doc, outputs, p, extra_syms=(), scalar=False, defs=(), ker
     lines += [f"    {sym} = {printer.doprint(e)}" for sym, e in repl]
     if scalar:
         return "\n".join(lines + [f"    return {printer.doprint(reduced[0])}"]) + "\n"
-    bases = list(dict.fromkeys(target.split("[")[0] for _, target, _ in outputs))
     cleared = set()
     for base in bases if kernel else ():
-        kinds = [(kind, e) for (kind, target, _), e in zip(outputs, reduced) if target.split("[")[0] == base]
-        if kinds[0][0] == "m" and sum(e == 0 for _, e in kinds) >= _ZERO_LOOP:
-            n = round(len(kinds) ** 0.5)
+        if sum(zeros[base]) >= _ZERO_LOOP:
+            n = round(len(zeros[base]) ** 0.5)
             lines += [f"    for i in range({n}):", f"        for j in range({n}):", f"            {base}[i, j] = 0.0"]
             cleared.add(base)
+    if loop:
+        lines += _column_loop(loop, bases[0], printer)
     for (_, target, _), e in zip(outputs, reduced):
         if not (e == 0 and target.split("[")[0] in cleared):
             lines.append(f"    {target} = {printer.doprint(e)}")
@@ -539,7 +572,8 @@ def generate_source() -> str:
         if name == "linear_sliding":
             extra = ()
         parts.append("")
-        parts.append(_emit(name, args, doc, outputs, p, extra_syms=extra, defs=kf["defs"], kernel=name in kernels))
+        parts.append(_emit(name, args, doc, outputs, p, extra_syms=extra, defs=kf["defs"], kernel=name in kernels,
+                           loop=kf["W_loop"] if name == "input_matrix" else None))
     parts.append("")
     parts.append(_emit("kinetic_energy", ["p", "q", "qd"],
                        "[Pechgraber2025] Eqs. (10)-(12): kinetic energy T [J].",

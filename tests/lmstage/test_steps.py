@@ -8,6 +8,7 @@ import pytest
 
 from stagelab.errors import SimulationError
 from stagelab.lmstage import Numerics, Packed, converge_batch, default_step, load, pack, simulate, simulate_batch, steps
+from stagelab.lmstage.model import rhs
 from stagelab.lmstage.options import CHO2022_DT
 from stagelab.lmstage.steps import EXACT_DT_MAX, RK4_DT_MAX, default_steps, stable_dt
 
@@ -166,3 +167,27 @@ def test_converge_batch_reports_what_did_not_converge(no4):
     assert cb.dt[0] == default_step(p, "rk4") / 2 and cb.dt_half[0] == cb.dt[0] / 2  # two checks, the finest pair
     with pytest.raises(SimulationError, match="when the step is halved"):
         simulate(no4, numerics=Numerics(tol=1e-16), t_end=0.02)
+
+
+@pytest.mark.parametrize("formulation", ["newton-euler", "cho2022"])
+def test_step_choice_jacobians_are_forward_differences_of_the_right_hand_side(no4, formulation):
+    p = pack([no4.with_study(fo=0.8, cs=0.4), no4.with_study(fo=0.3, mu=0.05)], formulation)
+    jac = steps._jacobians(p)
+    assert jac.shape == (2, 4, 6, 6)
+    for j in range(p.n):
+        row, flags = p.params[j], p.flags[j]
+        acc, tacc = p.column("acc")[j], p.column("tacc")[j]
+        vmax = acc * tacc
+        xend = 0.5 * vmax * tacc + vmax * p.column("tcruise")[j] + 0.5 * vmax * p.column("tdec")[j]
+        z = np.zeros(6)
+        z[2] = p.column("yp0")[j] if formulation == "cho2022" else 0.0
+        z[:2] = (0.5 * xend, vmax)  # case 1: cruise at mid-travel
+        z[4] = 1e-6
+        f0, f1 = np.empty(6), np.empty(6)
+        rhs(row, flags, 0.0, z, acc, f0)
+        for c in range(6):
+            h = 1e-7 * max(abs(z[c]), 1e-6)
+            moved = z.copy()
+            moved[c] += h
+            rhs(row, flags, 0.0, moved, acc, f1)
+            assert jac[j, 1, :, c].tolist() == ((f1 - f0) / h).tolist()

@@ -134,7 +134,7 @@ def _drop_stale_cache(here=None) -> bool:
 
 _drop_stale_cache()
 #: CPU seconds a first run spends compiling the closed loop (the model pieces and run_chunk) on a 2-core machine
-compile_estimate(__name__, 20.0)
+compile_estimate(__name__, 12.0)
 
 #: A stage compiled on its own (typed once per signature; LLVM inlines it into its caller).
 _stage = njit(nogil=True, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)

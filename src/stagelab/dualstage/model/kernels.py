@@ -77,7 +77,7 @@ def _drop_stale_cache(here=None) -> bool:
 
 _drop_stale_cache()
 
-_jit = njit(cache=True, nogil=True)
+_jit = njit(cache=True, nogil=True, no_cfunc_wrapper=True)  # no C-callable wrapper: nothing takes these as first-class functions
 
 mass_matrix = _jit(_g.mass_matrix)
 coriolis_vector = _jit(_g.coriolis_vector)

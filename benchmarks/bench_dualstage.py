@@ -56,6 +56,7 @@ from stagelab.dualstage.sim.linear_loop import sos_statespace
 from stagelab.dualstage.sim.settings import SimSettings
 from stagelab.dualstage.sim.simulate import load_disturbances, simulate
 from stagelab.dualstage.sim.trajectories import Trajectory
+from stagelab.errors import SimulationError
 from stagelab.fileio import atomic_write_text
 from stagelab.physics.friction import lugre_dzdt, lugre_force
 
@@ -199,7 +200,12 @@ def _peer(st, ctl, fs, horizon, repeat, steps, wall_traverse, cpu_traverse):
                       friction=False, coarse=False)
     sub = Trajectory("traverse", fs, short.t[:n_h], r, short.qd_ref[:n_h], short.qdd_ref[:n_h],
                      np.zeros(n_h), np.ones(n_h, dtype=bool))
-    simulate(st, sub, control=ctl, disturbances=False, settings=lin)
+    try:
+        simulate(st, sub, control=ctl, disturbances=False, settings=lin)
+    except SimulationError as err:
+        # the peer's linear loop holds the carts (stiction model): the flexures alone carry the stage
+        sys.exit(f"--horizon {horizon:g} s is longer than the linear stiction loop can follow the traverse "
+                 f"with the carts held ({err}); use a shorter horizon (default 0.5 s)")
     t0 = time.perf_counter()
     ds_lin = simulate(st, sub, control=ctl, disturbances=False, settings=lin)
     wall_lin = time.perf_counter() - t0

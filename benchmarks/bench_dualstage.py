@@ -191,8 +191,12 @@ def _dask_batch(st, ctl, traj, dist, n, repeat, address):
             "dask_per_task_cpu_vs_in_process_per_cpu": local_cpu / task_cpu}
 
 
-def _peer(st, ctl, fs, horizon, repeat, steps, wall_traverse, cpu_traverse):
-    """The linear and nonlinear loops in python-control over ``horizon`` [s] and stagelab's on the same input."""
+def _linear_horizon(st, ctl, fs, horizon):
+    """The peer's input over ``horizon`` [s] and the linear loop's settings, checked by a first (warm-up) run.
+
+    The linear loop holds the carts (stiction model), so the flexures alone carry the stage: a horizon
+    longer than they can follow the traverse ends here, before any timed work, with what happened.
+    """
     short = tr.traverse(0.01, t_pre=0.0)
     n_h = int(round(horizon * fs))
     r = short.q_ref[:n_h]
@@ -203,9 +207,14 @@ def _peer(st, ctl, fs, horizon, repeat, steps, wall_traverse, cpu_traverse):
     try:
         simulate(st, sub, control=ctl, disturbances=False, settings=lin)
     except SimulationError as err:
-        # the peer's linear loop holds the carts (stiction model): the flexures alone carry the stage
         sys.exit(f"--horizon {horizon:g} s is longer than the linear stiction loop can follow the traverse "
                  f"with the carts held ({err}); use a shorter horizon (default 0.5 s)")
+    return sub, lin, r, n_h
+
+
+def _peer(st, ctl, fs, horizon_input, horizon, repeat, steps, wall_traverse, cpu_traverse):
+    """The linear and nonlinear loops in python-control over ``horizon`` [s] and stagelab's on the same input."""
+    sub, lin, r, n_h = horizon_input
     t0 = time.perf_counter()
     ds_lin = simulate(st, sub, control=ctl, disturbances=False, settings=lin)
     wall_lin = time.perf_counter() - t0
@@ -257,9 +266,14 @@ def main(argv=None) -> int:
     ap.add_argument("--scheduler", help="the Dask cluster (tcp://HOST:PORT) instead of a 2-worker LocalCluster")
     args = ap.parse_args(argv)
 
+    if not args.horizon > 0.0:
+        ap.error(f"--horizon must be a positive time in seconds; got {args.horizon:g}")
+    if args.repeat < 1 or args.batch < 0:
+        ap.error(f"--repeat must be at least 1 and --batch at least 0; got {args.repeat} and {args.batch}")
     fs = 10_000.0
     st = load("pechgraber2025")
     ctl = control_setup(st, fs)
+    horizon_input = None if args.no_peer else _linear_horizon(st, ctl, fs, args.horizon)
     traj, dist, run, out = _traverse(st, ctl, args.repeat)
     out["repeat"] = args.repeat
     out["load_average_1min"] = _load()
@@ -270,7 +284,7 @@ def main(argv=None) -> int:
         if args.dask:
             out.update(_dask_batch(st, ctl, traj, dist, args.batch, args.repeat, args.scheduler))
     if not args.no_peer:
-        out.update(_peer(st, ctl, fs, args.horizon, args.repeat, traj.n, out["traverse_wall_s"],
+        out.update(_peer(st, ctl, fs, horizon_input, args.horizon, args.repeat, traj.n, out["traverse_wall_s"],
                          out["traverse_cpu_s"]))
     out.update({
         "python": platform.python_version(),

@@ -166,7 +166,7 @@ def _record_spectra(loop: tuple, bins: np.ndarray, period_samples: int, periods:
         nz = rng.standard_normal((N, ny)) @ Lnoise.T
         X = lsim(Acl, Bcl, np.ascontiguousarray(np.hstack([r, nz])), np.zeros(n + nc))
         y = X[:, :n] @ Cx.T + nz
-        uu = r + X[:, n:] @ Ck.T + (X[:, :n] @ Cx.T + nz) @ Dk.T
+        uu = r + X[:, n:] @ Ck.T + y @ Dk.T
         ys = y[transient_periods * period_samples :].reshape(periods, period_samples, ny)
         us = uu[transient_periods * period_samples :].reshape(periods, period_samples, nu)
         Yf[:, :, :, e] = np.fft.fft(ys, axis=1)[:, bins, :]

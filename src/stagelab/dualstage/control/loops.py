@@ -376,8 +376,7 @@ def _coupled_response(md, f, fs: float | None) -> np.ndarray:
     """The full coupled plant in the controller's coordinates at ``f`` [Hz], shape (nf, 3, 3) (ZOH with ``fs``)."""
     if fs is None:
         return md.plant_matrix(f)
-    A, B, C, _ = md.statespace()
-    return sampled_response(*zoh(A, B, 1.0 / fs), C, f, fs)
+    return sampled_response(*_sampled_plant(md, fs), f, fs)
 
 
 def sampled_response(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, f_hz, fs: float) -> np.ndarray:

@@ -386,14 +386,14 @@ def _reached_ends(resp: Response, grid: Grid, bounds: dict) -> tuple[complex, co
     then differs from it by more than ``_END_AGREEMENT``, and the value is not
     taken. Data keep their samples at ``f = 0`` and Nyquist, a continuous
     system its exact feedthrough ``D``. An end value at the rounding level of
-    the loop (:func:`_rounded_zero` under ``bounds``: a zero at ``s = 0`` /
+    the loop (``|L|`` under ``bounds`` of :func:`_zero_bounds`: a zero at ``s = 0`` /
     ``z = 1``, ``z = -1`` or ``s -> inf``) is 0, never a phase crossover,
     whatever sign its rounding error has.
     """
     out = []
     for side, end, near in (("low", resp.dc, grid.L[0]), ("high", resp.top, grid.L[-1])):
         with np.errstate(all="ignore"):
-            if np.isfinite(end) and _rounded_zero(bounds, side, end):
+            if np.isfinite(end) and abs(end) <= bounds[side]:
                 end = complex(0.0)
             elif resp.kind != "data" and (side == "low" or resp.fs is not None):
                 end = end if np.isfinite(end) and abs(near / end - 1.0) <= _END_AGREEMENT else math.nan
@@ -401,11 +401,11 @@ def _reached_ends(resp: Response, grid: Grid, bounds: dict) -> tuple[complex, co
     return out[0], out[1]
 
 
-def _zero_bounds(resp: Response, grid: Grid) -> dict[str, tuple[float, float]]:
-    """The bounds under which the loop at an end ("low" or "high") of the axis is a zero of the loop rounded.
+def _zero_bounds(resp: Response, grid: Grid) -> dict[str, float]:
+    """The bound under which the loop at an end ("low" or "high") of the axis is a zero of the loop rounded.
 
-    ``{end: (floor, tends)}``, from the grid once per analysis: a value ``v``
-    is a rounded zero (:func:`_rounded_zero`) when ``|v|`` is within
+    ``{end: min(floor, tends)}``, from the grid once per analysis: a value ``v``
+    is a rounded zero when ``|v|`` is within
     ``_ZERO_END`` eps of ``max|L|`` on the grid (``floor``: a double zero at
     ``z = -1`` of a Tustin loop, evaluated from coefficients that carry
     rounding errors of their own, comes out as 1e-16 of either sign) and the
@@ -421,27 +421,19 @@ def _zero_bounds(resp: Response, grid: Grid) -> dict[str, tuple[float, float]]:
         (np.abs(resp.features_hz / (0.5 * resp.fs) - 1.0) <= _AT_NYQUIST) & (np.abs(resp.dampings) <= _AT_NYQUIST)))
     low = _TENDS_TO_ZERO * float(np.max(mag[f <= 10.0 * f[0]], initial=0.0))
     high = math.inf if at_nyquist else _TENDS_TO_ZERO * float(np.max(mag[f >= 0.1 * f[-1]], initial=0.0))
-    return {"low": (floor, low), "high": (floor, high)}
-
-
-def _rounded_zero(bounds: dict[str, tuple[float, float]], end: str, value: complex) -> bool:
-    """Whether ``value``, the loop at the ``end`` ("low" or "high") of the axis, is a zero of the loop rounded
-    (under both ``bounds[end]`` of :func:`_zero_bounds`)."""
-    floor, tends = bounds[end]
-    v = abs(value)
-    return bool(v <= floor and v <= tends)
+    return {"low": min(floor, low), "high": min(floor, high)}
 
 
 def _off_rounded_end_zeros(resp: Response, grid: Grid, bounds: dict, xp: np.ndarray, Lp: np.ndarray):
     """Phase crossovers ``x = log f, L`` without those in the decade next to an end where ``L`` is a rounded zero
-    of the loop at that end (:func:`_rounded_zero` under ``bounds``): the phase of a multiple zero at ``z = -1``
-    evaluated from a state-space realisation is rounding noise there. Data are kept whole: a sample is what was
+    of the loop at that end (``|L|`` under ``bounds`` of :func:`_zero_bounds`): the phase of a multiple zero at
+    ``z = -1`` evaluated from a state-space realisation is rounding noise there. Data are kept whole: a sample is what was
     measured, however small, and the crossings of its interpolant are the interpolant's."""
     if resp.kind == "data":
         return xp, Lp
     lo, hi = math.log(grid.f[0]) + math.log(10.0), math.log(grid.f[-1]) - math.log(10.0)
-    keep = np.array([not ((xi <= lo and _rounded_zero(bounds, "low", Li))
-                          or (xi >= hi and _rounded_zero(bounds, "high", Li))) for xi, Li in zip(xp, Lp)], bool)
+    mag = np.abs(Lp)
+    keep = ~(((xp <= lo) & (mag <= bounds["low"])) | ((xp >= hi) & (mag <= bounds["high"])))
     return xp[keep], Lp[keep]
 
 

@@ -175,17 +175,16 @@ def _one_saver_at_a_time(save):
     """numba's ``IndexDataCacheFile.save`` under an exclusive lock of the kernel's index (module docstring)."""
 
     def save_locked(self, key, data) -> None:
+        if fcntl is None or not Path(self._cache_path).is_relative_to(cache_root()):  # no flock; not stagelab's
+            return save(self, key, data)
         try:
-            if fcntl is None or not Path(self._cache_path).is_relative_to(cache_root()):
-                raise OSError("no lock")
             lock = open(self._index_path + ".lock", "ab")
-        except OSError:  # not stagelab's cache, no flock, or a folder it cannot write: numba's own save
+        except OSError:  # a folder it cannot write: numba's own save
             return save(self, key, data)
         with lock:
             fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file is closed
             return save(self, key, data)
 
-    save_locked.locked = True
     return save_locked
 
 
@@ -196,7 +195,6 @@ def _install() -> None:
         impl._locator_classes.insert(0, _StagelabLocator)
         event.register("numba:compile", _CompileNotice())
         caching.Cache.load_overload = _load_overload
-    if not getattr(caching.IndexDataCacheFile.save, "locked", False):
         caching.IndexDataCacheFile.save = _one_saver_at_a_time(caching.IndexDataCacheFile.save)
 
 

@@ -65,7 +65,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from stagelab import __version__
+import stagelab  # stagelab.__version__ read when a study is written, not on import
 from stagelab.errors import StageConfigError
 from stagelab.lmstage.converge import converge_batch
 from stagelab.lmstage.metrics import yaw_error
@@ -585,7 +585,7 @@ def _study_attrs(st: LMStage, model: YawModel, numerics: Numerics, policy: str, 
         "fixed": json.dumps(fixed, default=str),
         "overrides": json.dumps(list(overrides)),
         "source": "[Cho2022] yaw model, stagelab.lmstage",
-        "stagelab_version": __version__,
+        "stagelab_version": stagelab.__version__,
     }
 
 

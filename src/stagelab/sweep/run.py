@@ -15,7 +15,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from stagelab import __version__
+import stagelab  # stagelab.__version__ read when a sweep is assembled, not on import
 from stagelab.errors import StageConfigError
 from stagelab.memory import check_allocation
 from stagelab.progress import Bar
@@ -295,7 +295,7 @@ def run_sweep(
         bar.close()
 
     stats.seconds = time.perf_counter() - t0
-    ds = assemble(plan, flat, metrics, attrs or {}, metric_attrs or {}, sig, chunk_size, __version__)
+    ds = assemble(plan, flat, metrics, attrs or {}, metric_attrs or {}, sig, chunk_size, stagelab.__version__)
     if sidecar is not None:
         try:
             write_netcdf(ds, out_path)

@@ -227,8 +227,9 @@ def over_rounds(pairs: list[tuple[dict, dict]]) -> dict:
     return {"rounds": len(pairs),
             "per_cpu_vs_in_process_per_cpu": local / sum(p[1]["worker_cpu_seconds"] for p in pairs),
             "per_task_cpu_vs_in_process_per_cpu": local / sum(p[1]["worker_task_cpu_seconds"] for p in pairs),
-            "per_worker_vs_in_process_per_thread": sum(p[0]["seconds"] / p[0]["threads"] for p in pairs) / sum(
-                p[1]["seconds"] / p[1]["workers"] for p in pairs)}
+            # designs per worker second over designs per thread second: (s_local * threads) / (s_dask * workers)
+            "per_worker_vs_in_process_per_thread": sum(p[0]["seconds"] * p[0]["threads"] for p in pairs) / sum(
+                p[1]["seconds"] * p[1]["workers"] for p in pairs)}
 
 
 def cluster_runs(stage, n: int, chunk: int, args, first: tuple[dict, object] | None) -> dict:

@@ -140,7 +140,7 @@ def _traverse(st, ctl, repeat):
     traj = tr.traverse(0.01)
     dist = load_disturbances(None)
     wall = cpu = kernel_cpu = float("inf")
-    for _ in range(max(1, repeat)):
+    for _ in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
         run = simulate(st, traj, control=ctl, disturbances=dist)
         wall = min(wall, time.perf_counter() - t0)
@@ -154,7 +154,7 @@ def _batch(st, ctl, traj, dist, run, n, repeat):
     """The traverse for seeds 0..n-1 in one simulate_batch call, best of ``repeat``; run 0 against the single run."""
     simulate_batch(st, tr.static(0.01), seeds=[0, 1], control=ctl)  # compiles / loads the batch kernel
     wall = cpu = float("inf")
-    for _ in range(max(1, repeat)):
+    for _ in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
         batch = simulate_batch(st, traj, seeds=list(range(n)), control=ctl, disturbances=dist)
         wall = min(wall, time.perf_counter() - t0)
@@ -173,7 +173,7 @@ def _dask_batch(st, ctl, traj, dist, n, repeat, address):
         workers = len(client.scheduler_info()["workers"])
         simulate_batch(st, tr.static(0.01), seeds=list(range(workers)), control=ctl, scheduler=client,
                        runs_per_task=1)  # every worker loads the compiled kernel
-        for _ in range(max(1, repeat)):
+        for _ in range(repeat):
             local = simulate_batch(st, traj, seeds=seeds, control=ctl, disturbances=dist)
             local_wall, local_cpu = local_wall + local.attrs["wall_s"], local_cpu + local.attrs["cpu_s"]
             cpu0, t0 = cluster.cpu_seconds(client), time.perf_counter()
@@ -183,9 +183,9 @@ def _dask_batch(st, ctl, traj, dist, n, repeat, address):
             worker_cpu, task_cpu = worker_cpu + whole, task_cpu + tasks
             identical &= all(np.array_equal(a[k], b[k], equal_nan=True) for a, b in zip(local, remote) for k in a.names)
     threads = len(os.sched_getaffinity(0))
-    return {"dask_workers": workers, "dask_rounds": max(1, repeat), "dask_identical": bool(identical),
-            "dask_batch_wall_s": wall / max(1, repeat), "dask_worker_cpu_s": worker_cpu / max(1, repeat),
-            "dask_task_cpu_s": task_cpu / max(1, repeat),
+    return {"dask_workers": workers, "dask_rounds": repeat, "dask_identical": bool(identical),
+            "dask_batch_wall_s": wall / repeat, "dask_worker_cpu_s": worker_cpu / repeat,
+            "dask_task_cpu_s": task_cpu / repeat,
             "dask_per_worker_vs_in_process_per_thread": (local_wall * threads) / (wall * workers),
             "dask_per_cpu_vs_in_process_per_cpu": local_cpu / worker_cpu,
             "dask_per_task_cpu_vs_in_process_per_cpu": local_cpu / task_cpu}
@@ -231,7 +231,7 @@ def _peer(st, ctl, fs, horizon_input, horizon, repeat, steps, wall_traverse, cpu
     ds_nl = simulate(st, sub, control=ctl, disturbances=False, settings=nl)
     sys_peer = peer_nonlinear_system(st, ctl, fs, n_sub=1)
     wall_peer = cpu_peer = float("inf")
-    for _ in range(max(1, min(repeat, 2))):
+    for _ in range(min(repeat, 2)):
         t0, c0 = time.perf_counter(), time.process_time()
         resp = ct.input_output_response(sys_peer, T, r.T)
         wall_peer = min(wall_peer, time.perf_counter() - t0)

@@ -156,13 +156,15 @@ def test_output_into_a_closed_pipe_exits_quietly(args):
                                              (signal.SIGINT, 130, "interrupted")])
 def test_a_stopped_sweep_keeps_its_finished_chunks_and_says_how_to_go_on(sig, code, word, tmp_path):
     proc = subprocess.Popen(
+        # 4,000 designs in chunks of 2: long enough that the sweep is still running when its first chunk is seen
         [sys.executable, "-c", "from stagelab.cli import main; main()", "sweep", "cho2022-no4", "--grid",
-         "fo=0:0.9:400", "--out", "s.nc", "--no-progress", "--chunk-size", "2", "--numerics", "cho2022"],
+         "fo=0:0.9:4000", "--out", "s.nc", "--no-progress", "--chunk-size", "2", "--numerics", "cho2022"],
         cwd=tmp_path, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     parts = tmp_path / "s.nc.parts"
     deadline = time.time() + 900  # a first run compiles the kernels before its first chunk (minutes on a loaded machine)
     while not list(parts.glob("chunk_*")) and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.2)
+        time.sleep(0.05)
+    assert proc.poll() is None, "the sweep ended before it could be stopped"
     proc.send_signal(sig)
     _out, err = proc.communicate(timeout=120)
     lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("stagelab: compiling")]

@@ -26,6 +26,7 @@ from stagelab.app import server  # noqa: E402
 from stagelab.app.common import ErrorBoard, cli_number, cli_text, error_line, fmt  # noqa: E402
 from stagelab.app.identify import IdentifyPage  # noqa: E402
 from stagelab.app.lmstage import LMStagePage  # noqa: E402
+from stagelab.app import loop as loop_module  # noqa: E402
 from stagelab.app.loop import LoopPage  # noqa: E402
 from stagelab.app.startup import free_port  # noqa: E402
 from stagelab.cli import app as root  # noqa: E402
@@ -159,6 +160,19 @@ def test_loop_pid_gain_change_shows_the_phase_margin_of_loop_margins(loop_page):
 def test_loop_gain_change_recomputes_only_that_channels_two_loops(loop_page):
     loop_page.kp.value = 5.0e4
     assert loop_page.timings["margins_loops"] == 2
+    loop_page.kp.value = 5.6e4
+
+
+def test_loop_controller_change_reuses_the_plant_built_for_the_stage(loop_page, monkeypatch):
+    loop_page.kp.value = 5.0e4
+    stiction, sliding = loop_page.ctrl.stiction, loop_page.ctrl.sliding
+    built = []
+    monkeypatch.setattr(loop_module, "build_control", lambda *args, **kw: built.append(args))
+    loop_page.kp.value = 5.2e4
+    loop_page.edit_notches(add=True)
+    assert built == [] and loop_page.ctrl.stiction is stiction and loop_page.ctrl.sliding is sliding
+    assert loop_page.ctrl.controllers[0].pid.kp == 5.2e4
+    loop_page.edit_notches(remove=[len(loop_page.design.notches) - 1])
     loop_page.kp.value = 5.6e4
 
 

@@ -137,6 +137,21 @@ def test_coarse_stage_eq30_in_rev_per_s():
     assert CoarseStageController.for_crossover(2.0, 0.01).crossover_hz == pytest.approx(2.0)
 
 
+def test_with_controller_keeps_the_plant_and_takes_the_new_channels_and_spec(ctrl):
+    tuned = Controller(PID(kp=4.0e4, ki=TABLE1_PID.ki, kd=TABLE1_PID.kd, tf=TABLE1_PID.tf), TABLE1_NOTCHES)
+    other = ctrl.with_controller(controllers=(tuned, *ctrl.controllers[1:]))
+    assert other.stiction is ctrl.stiction and other.sliding is ctrl.sliding
+    assert other.controllers == (tuned, *ctrl.controllers[1:]) and other.spec is ctrl.spec
+    renamed = ctrl.spec.with_channels(other.controllers, name="tuned", fs=5000.0)
+    moved = ctrl.with_controller(renamed)
+    assert moved.controllers == other.controllers and moved.fs == 5000.0 and moved.spec.name == "tuned"
+    assert moved.stiction is ctrl.stiction and moved.coarse == ctrl.coarse
+    with pytest.raises(StageConfigError, match="expected a controller with this plant's decoupling"):
+        ctrl.with_controller(read_controller("pechgraber2025"))
+    with pytest.raises(StageConfigError, match="expected 3 Controller objects"):
+        ctrl.with_controller(controllers=ctrl.controllers[:2])
+
+
 def test_export_document_reproduces_controller_and_transforms(ctrl, tmp_path):
     doc = export_document(ctrl, 10_000.0, delay=True)
     back = read_json(write_json(tmp_path / "ds.json", doc))

@@ -32,7 +32,7 @@ from bokeh.models import ColumnDataSource, Range1d
 from bokeh.plotting import figure as bokeh_figure
 
 from stagelab.control import PID, Controller, Notch, write_c_header, write_json
-from stagelab.dualstage.control.controller import build_control
+from stagelab.dualstage.control.controller import DualStageControl, build_control
 from stagelab.dualstage.control.export import export_document
 from stagelab.dualstage.control.loops import FixedController, LoopAnalysis, bode_data, channel_loop, mimo_stable
 from stagelab.dualstage.control.modal import MODE_NAMES
@@ -138,6 +138,7 @@ class LoopPage:
         self.loops: dict = {}  # (regime, channel) -> (controller, options, LoopMargins, SISO stable)
         self.mimo: tuple | None = None  # (controllers, options, {regime: stable})
         self.fixed: tuple | None = None  # (controllers, options, FixedController): frozen once per controller change
+        self.plant: tuple | None = None  # (stage, spec, DualStageControl): the plant built once per stage and spec
         self.margins_later = Debounced(self.update_margins, MARGINS_DELAY_MS)
         self.sim_out = pn.pane.HTML("", margin=(0, 10))
         self.sources = {k: ColumnDataSource({"f": [], "mag": [], "phase": []}, name=f"bode_{k}") for k in ("L", "S", "T")}
@@ -258,7 +259,7 @@ class LoopPage:
         their gains, as ``stagelab dualstage tune`` would give them)."""
         d, ch = self.design, self.channel.value
         fs = self.fs.value if self.discrete.value else None
-        d.pid = tune_channel(build_control(self.stage, self.spec), ch, d.fc, d.pm, on=d.on, notches=d.notches, fs=fs,
+        d.pid = tune_channel(self.plant_control(), ch, d.fc, d.pm, on=d.on, notches=d.notches, fs=fs,
                              delay=self.delay.value).pid
         self._loading = True
         try:
@@ -299,6 +300,15 @@ class LoopPage:
         self.notch_table.value = frame  # the watcher takes it
 
     # ------------------------------------------------------------------ computing
+    def plant_control(self) -> DualStageControl:
+        """The stage under its own controller (:func:`build_control`), built again only when the stage or spec changes.
+
+        A change of gains, notches or targets reuses its plant (:meth:`DualStageControl.with_controller`).
+        """
+        if self.plant is None or self.plant[0] is not self.stage or self.plant[1] is not self.spec:
+            self.plant = (self.stage, self.spec, build_control(self.stage, self.spec))
+        return self.plant[2]
+
     def controllers(self) -> tuple[Controller, ...]:
         """The three channel controllers on screen."""
         return tuple(self.designs[ch].controller() for ch in MODE_NAMES)
@@ -313,7 +323,7 @@ class LoopPage:
         """A control changed (``control``: its error pane): the Bode plot now, the margins table right after."""
         self.changed = control
         try:
-            self.ctrl = build_control(self.stage, self.spec, controllers=self.controllers())
+            self.ctrl = self.plant_control().with_controller(controllers=self.controllers())
             self._discrete()
         except Exception as exc:
             self.errors.show(exc, fallback=control)
@@ -531,7 +541,7 @@ class LoopPage:
         """The document of ``stagelab dualstage export`` for the controller on screen (:func:`export_document`)."""
         opts = self._discrete()
         spec = self.controller_spec()
-        doc = export_document(build_control(self.stage, spec), opts["fs"], delay=opts["delay"])
+        doc = export_document(self.plant_control().with_controller(spec), opts["fs"], delay=opts["delay"])
         doc["meta"]["controller"] = self.export_label()
         return doc
 

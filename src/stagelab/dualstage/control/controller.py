@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-import stagelab.control  # to_control (python-control interop) loads when a loop is exported
+import stagelab.control  # to_control: looked up when called (control_systems)
 from stagelab.control import Controller, DiscreteController
 from stagelab.dualstage.control.modal import (MODE_NAMES, BlendCheck, CrossFade, ModalDecoupling, TransformedPlant,
                                               blend_check, transformed_plant)
@@ -175,6 +175,8 @@ class DualStageControl:
             With ``fs``: include the one-sample computation delay.
         """
         dt = None if fs is None else 1.0 / float(fs)
+        # to_control looked up on the lazy package when called: importing stagelab.control.interop (with loopdata and
+        # linear.frd) at the top would put it on the import path of dualstage simulate, which never exports a loop
         return {ch: stagelab.control.to_control(c, dt, form, delay=delay) for ch, c in zip(self.channels, self.controllers)}
 
     def transforms(self, w_sliding: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -192,6 +194,24 @@ class DualStageControl:
     def blend_check(self) -> BlendCheck:
         """Smallest singular values over the blend (see :func:`~stagelab.dualstage.control.modal.blend_check`)."""
         return blend_check(self.stiction, self.sliding)
+
+    def with_controller(self, spec: ControllerSpec | None = None, *, controllers=None) -> "DualStageControl":
+        """This plant under another controller, without building the plant again.
+
+        Parameters
+        ----------
+        spec : ControllerSpec, optional
+            The controller file's settings (this one's if omitted); its
+            decoupling must be this one's (the plant depends on it).
+        controllers : sequence of 3 Controller, optional
+            Channel controllers (yaw, pitch, translation) instead of the spec's.
+        """
+        spec = self.spec if spec is None else spec
+        _check_spec(spec)
+        if spec.decoupling is not self.spec.decoupling:
+            raise StageConfigError(f"expected a controller with this plant's decoupling, received another one (rule "
+                                   f"{spec.decoupling.rule!r}); build its plant with build_control", key="controller")
+        return _assemble(self.stage, self.coarse.pitch, self.stiction, self.sliding, spec, controllers)
 
 
 def build_control(stage, spec: ControllerSpec, *, controllers=None) -> DualStageControl:
@@ -214,18 +234,25 @@ def build_control(stage, spec: ControllerSpec, *, controllers=None) -> DualStage
         its modal ones (a controller designed on this plant), else the plant seen through the
         controller's transforms (:func:`~stagelab.dualstage.control.modal.transformed_plant`).
     """
-    if not isinstance(spec, ControllerSpec):
-        raise StageConfigError(f"expected a ControllerSpec (read_controller), received {spec!r}", key="controller")
+    _check_spec(spec)
     st = load(stage)
     trans = spec.decoupling.transforms()
     models = {"stiction": linear_model(st, "stiction"),
               "sliding": linear_model(st, "sliding", cart_mass=spec.decoupling.cart_mass)}
     plant = {reg: transformed_plant(models[reg], *trans[reg]) for reg in ("stiction", "sliding")}
+    return _assemble(st.name, st.pitch, plant["stiction"], plant["sliding"], spec, controllers)
+
+
+def _check_spec(spec) -> None:
+    if not isinstance(spec, ControllerSpec):
+        raise StageConfigError(f"expected a ControllerSpec (read_controller), received {spec!r}", key="controller")
+
+
+def _assemble(stage: str, pitch: float, stiction, sliding, spec: ControllerSpec, controllers) -> DualStageControl:
+    """The controller of Fig. 7 on the regimes' plants ``stiction``, ``sliding``; spindle pitch ``pitch`` [m/rev]."""
     controllers = spec.channels if controllers is None else tuple(controllers)
     if len(controllers) != 3 or not all(isinstance(c, Controller) for c in controllers):
         raise StageConfigError(f"expected 3 Controller objects (yaw, pitch, translation), received {controllers!r}",
                                key="controllers")
-    coarse = CoarseStageController(kp=spec.coarse_kp, pitch=st.pitch, ff_gain=spec.feedforward)
-    return DualStageControl(st.name, plant["stiction"], plant["sliding"], controllers, CrossFade(spec.crossfade_T),
-                            coarse, spec.fs, spec)
-
+    coarse = CoarseStageController(kp=spec.coarse_kp, pitch=pitch, ff_gain=spec.feedforward)
+    return DualStageControl(stage, stiction, sliding, controllers, CrossFade(spec.crossfade_T), coarse, spec.fs, spec)

@@ -26,11 +26,9 @@ import platform
 import time
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from stagelab.lmstage import Packed, load, pack, simulate_batch
-from stagelab.lmstage.model import reference, rhs
-from stagelab.lmstage.pack import initial_state
+from stagelab.lmstage.lsoda import solve_ivp_reference
 
 VALUES = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 T_END = 0.3
@@ -42,39 +40,14 @@ def grid(formulation: str) -> Packed:
     return pack([base.with_study(cm=cm, cs=cs) for cm in VALUES for cs in VALUES], formulation)
 
 
-def run_solve_ivp(design: Packed, z0: np.ndarray, t_eval: np.ndarray, rtol: float = 1e-8) -> np.ndarray:
-    """LSODA on one design (a batch of one), piecewise over the profile segments (the drive force jumps at the breakpoints)."""
-    out = np.empty(6)
-    p, flags = design.params[0], design.flags[0]
-
-    def f(t, z, a_ref):
-        rhs(p, flags, t, z, a_ref, out)
-        return out.copy()
-
-    edges = [0.0]
-    for tb in np.cumsum([design.column(c)[0] for c in ("tacc", "tcruise", "tdec")]):
-        if edges[-1] < tb < T_END - 1e-12:
-            edges.append(float(tb))
-    edges.append(T_END)
+def run_solve_ivp(design: Packed, j: int, t_eval: np.ndarray, rtol: float = 1e-8) -> np.ndarray:
+    """Yaw of design ``j`` by LSODA, piecewise over the profile segments (the drive force jumps at the breakpoints)."""
     atol = np.array([1e-12, 1e-12, 1e-12, 1e-12, 1e-15, 1e-13])
-    z = z0.copy()
-    ys = []
-    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
-        a_ref = reference(p, 0.5 * (a + b))[0]
-        last = i == len(edges) - 2
-        sel = t_eval[(t_eval >= a - 1e-12) & ((t_eval < b - 1e-12) | last)]
-        sel = sel[sel < b - 1e-12] if not last else sel
-        sel = np.clip(sel, a, b)
-        tev = np.concatenate([sel, [b]]) if len(sel) == 0 or sel[-1] < b - 1e-12 else sel
-        sol = solve_ivp(f, (a, b), z, method="LSODA", rtol=rtol, atol=atol, args=(a_ref,), t_eval=tev)
-        ys.append(sol.y[4, : len(sel)])
-        z = sol.y[:, -1]
-    return np.concatenate(ys)
+    return solve_ivp_reference(design, T_END, t_eval, rtol=rtol, atol=atol, design=j)[4]
 
 
 def bench(formulation: str, repeat: int) -> dict:
     params = grid(formulation)
-    z0 = initial_state(params)
     t0 = time.perf_counter()
     res = simulate_batch(params, T_END, record_every=1)  # includes loading / compiling the kernels
     warmup = time.perf_counter() - t0
@@ -85,7 +58,7 @@ def bench(formulation: str, repeat: int) -> dict:
         res = simulate_batch(params, T_END, record_every=rec)  # end to end: step choice, matrices, kernel
         best = min(best, time.perf_counter() - t0)
     t0 = time.perf_counter()
-    ref = np.stack([run_solve_ivp(params.take(slice(j, j + 1)), z0[j], res.t) for j in range(params.n)])
+    ref = np.stack([run_solve_ivp(params, j, res.t) for j in range(params.n)])
     t_ivp = time.perf_counter() - t0
     return {
         "formulation": formulation,

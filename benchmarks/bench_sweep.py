@@ -60,9 +60,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from stagelab.lmstage import load, pack, studies
-from stagelab.lmstage.simulate import kernel_threads, run_kernel
-from stagelab.lmstage.model import rhs
+from stagelab.lmstage.lsoda import rhs_function
 from stagelab.lmstage.pack import initial_state
+from stagelab.lmstage.simulate import kernel_threads, run_kernel
 from stagelab.lmstage.studies import apply_point, evaluate_stages, run_study
 
 import cluster  # benchmarks/cluster.py: the Dask cluster of the benchmarks
@@ -74,18 +74,12 @@ METRICS = ["yaw_urad", "settling_ms"]
 def solve_ivp_one(stage) -> float:
     """Seconds for one LSODA run of the acceleration phase of ``stage`` (newton-euler)."""
     design = pack(stage)
-    p, flags = design.params[0], design.flags[0]
     z0 = initial_state(design)[0]
-    out = np.empty(6)
     a_ref = float(stage.profile.acceleration)
-
-    def f(t, z):
-        rhs(p, flags, t, z, a_ref, out)
-        return out.copy()
-
-    f(0.0, z0)  # compile
+    f = rhs_function(design)
+    f(0.0, z0, a_ref)  # compile
     t0 = time.perf_counter()
-    solve_ivp(f, (0.0, stage.profile.t_acc), z0, method="LSODA", rtol=1e-8, atol=1e-14)
+    solve_ivp(f, (0.0, stage.profile.t_acc), z0, method="LSODA", rtol=1e-8, atol=1e-14, args=(a_ref,))
     return time.perf_counter() - t0
 
 

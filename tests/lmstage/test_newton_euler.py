@@ -4,12 +4,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
 from stagelab.errors import StageConfigError
 from stagelab.lmstage import Numerics, load, pack, simulate, simulate_batch, yaw_metrics
+from stagelab.lmstage.lsoda import solve_ivp_reference
 from stagelab.lmstage.metrics import yaw_error
-from stagelab.lmstage.model import reference, rhs
 from stagelab.lmstage.pack import initial_state
 from stagelab.physics.profiles import Trapezoidal
 
@@ -58,32 +57,6 @@ def test_antisymmetry_fo(no4, formulation):
     assert np.allclose(a.theta, -b.theta, rtol=0, atol=1e-9 * np.max(np.abs(a.theta)))
 
 
-def _solve_ivp(p, z0, t_end, t_eval):
-    """Reference: scipy LSODA on the same right-hand side, piecewise over the profile segments."""
-    out = np.empty(6)
-
-    row, flags = p.params[0], p.flags[0]
-
-    def f(t, z, a_ref):
-        rhs(row, flags, t, z, a_ref, out)
-        return out.copy()
-
-    edges = [0.0]
-    for tb in np.cumsum([p.column("tacc")[0], p.column("tcruise")[0], p.column("tdec")[0]]):
-        if edges[-1] < tb < t_end:
-            edges.append(float(tb))
-    edges.append(t_end)
-    z = z0.copy()
-    ys = []
-    for a, b in zip(edges[:-1], edges[1:]):
-        a_ref = reference(row, 0.5 * (a + b))[0]
-        sel = t_eval[(t_eval >= a) & ((t_eval < b) | (b == t_end))]
-        sol = solve_ivp(f, (a, b), z, method="LSODA", rtol=1e-10, atol=1e-14, t_eval=sel, args=(a_ref,))
-        ys.append(sol.y)
-        z = solve_ivp(f, (a, b), z, method="LSODA", rtol=1e-10, atol=1e-14, args=(a_ref,)).y[:, -1]
-    return np.concatenate(ys, axis=1)
-
-
 @pytest.mark.parametrize("method", ["exact", "rk4"])
 @pytest.mark.parametrize("formulation", ["newton-euler", "cho2022"])
 def test_agrees_with_solve_ivp(no4, formulation, method):
@@ -94,7 +67,7 @@ def test_agrees_with_solve_ivp(no4, formulation, method):
     res = simulate_batch(p, 0.1, method=method, record_every=1)
     every = max(1, int(round(0.5e-3 / res.dt)))
     t = res.t
-    ref = _solve_ivp(p, initial_state(p)[0], 0.1, t[::every])
+    ref = solve_ivp_reference(p, 0.1, t[::every], rtol=1e-10, atol=1e-14)
     th = res.states[0, ::every, 4]
     scale = np.max(np.abs(ref[4]))
     assert np.max(np.abs(th - ref[4])) / scale < 1e-3

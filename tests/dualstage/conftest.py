@@ -32,3 +32,23 @@ def table1_loops(table1_control):
         return done[key]
 
     return loops
+
+
+@pytest.fixture
+def kernel_cache_kept_while_unchanged():
+    """``check(drop, folder, cached, other)``: ``drop(folder)`` (a kernel's stale-cache check) deletes the kernel's
+    cache file ``cached`` in ``folder/__pycache__`` while no stamp is there, never another module's ``other``,
+    and keeps the file written again while its inputs are unchanged; returns the cache file's path."""
+
+    def check(drop, folder, cached: str, other: str):
+        cache = folder / "__pycache__"
+        cache.mkdir()
+        cached, other = cache / cached, cache / other
+        cached.write_text("x")
+        other.write_text("x")
+        assert drop(folder) and not cached.exists() and other.exists()  # no stamp yet
+        cached.write_text("x")
+        assert not drop(folder) and cached.exists()  # unchanged model: cache kept
+        return cached
+
+    return check

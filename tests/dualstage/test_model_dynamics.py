@@ -285,21 +285,15 @@ def test_negative_stiffness_mode_is_not_reported_as_rigid_body(stage):
     assert modes(stage)["stiction"].negative_stiffness == ()
 
 
-def test_kernels_numba_cache_dropped_when_the_generated_model_changes(tmp_path, monkeypatch):
+def test_kernels_numba_cache_dropped_when_the_generated_model_changes(tmp_path, monkeypatch,
+                                                                      kernel_cache_kept_while_unchanged):
     """accelerations/rk4_step (cached by numba on kernels.py only) lose their cache when _generated.py changes."""
     kernels = pytest.importorskip("stagelab.dualstage.model.kernels")
 
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
     (tmp_path / "_generated.py").write_text("v1")
-    cache = tmp_path / "__pycache__"
-    cache.mkdir()
-    cached = cache / "kernels.accelerations-150.py311.nbi"
-    other = cache / "_generated.mass_matrix-20.py311.nbi"
-    cached.write_text("x")
-    other.write_text("x")
-    assert kernels._drop_stale_cache(tmp_path) and not cached.exists() and other.exists()  # no stamp yet
-    cached.write_text("x")
-    assert not kernels._drop_stale_cache(tmp_path) and cached.exists()  # unchanged model: cache kept
+    cached = kernel_cache_kept_while_unchanged(kernels._drop_stale_cache, tmp_path, "kernels.accelerations-150.py311.nbi",
+                                               "_generated.mass_matrix-20.py311.nbi")
     (tmp_path / "_generated.py").write_text("v2")  # regenerated model
     assert kernels._drop_stale_cache(tmp_path) and not cached.exists()
     alt = tmp_path / "numba_cache" / "stagelab_dualstage"

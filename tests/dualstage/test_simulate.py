@@ -307,7 +307,7 @@ def test_fig10_large_step_error_is_cart_breakaway(stage, ctl):
     assert float(np.abs(ds2.yc1).max()) < 6e-6
 
 
-def test_numba_cache_dropped_when_the_compiled_model_changes(tmp_path, monkeypatch):
+def test_numba_cache_dropped_when_the_compiled_model_changes(tmp_path, monkeypatch, kernel_cache_kept_while_unchanged):
     """The kernel's cache (keyed by numba on _kernel.py only) is deleted when _generated.py, kernels.py or pack.py change."""
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
     here = tmp_path / "sim"
@@ -316,15 +316,8 @@ def test_numba_cache_dropped_when_the_compiled_model_changes(tmp_path, monkeypat
     (tmp_path / "model").mkdir()
     (tmp_path / "model" / "_generated.py").write_text("v1")
     (tmp_path / "model" / "kernels.py").write_text("k")
-    cache = here / "__pycache__"
-    cache.mkdir()
-    cached = cache / "_kernel.run_chunk-300.py311.nbi"
-    other = cache / "model.cpython-311.pyc"
-    cached.write_text("x")
-    other.write_text("x")
-    assert _drop_stale_cache(here) and not cached.exists() and other.exists()  # no stamp yet
-    cached.write_text("x")
-    assert not _drop_stale_cache(here) and cached.exists()  # unchanged model: cache kept
+    cached = kernel_cache_kept_while_unchanged(_drop_stale_cache, here, "_kernel.run_chunk-300.py311.nbi",
+                                               "model.cpython-311.pyc")
     (tmp_path / "model" / "_generated.py").write_text("v2")  # regenerated model
     assert _drop_stale_cache(here) and not cached.exists()
     cached.write_text("x")

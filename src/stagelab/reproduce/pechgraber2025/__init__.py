@@ -30,9 +30,9 @@ def run(figures_dir: Path | None = None, progress: bool = True) -> Reproduction:
     Parameters
     ----------
     figures_dir : Path, optional
-        Folder for the PNG figures; none are drawn without it.
+        Where each section writes its PNG figures (none without it).
     progress : bool
-        Show a progress bar (one step per section) and the messages of the simulation section.
+        A progress bar of the sections, and the simulation section's messages, on a terminal.
     """
     rep = Reproduction(paper="Pechgraber2025")
     with task("reproduce pechgraber2025", total=len(SECTIONS), enabled=progress):

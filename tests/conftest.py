@@ -3,7 +3,7 @@
 Three tiers, selected with markers (``pyproject.toml``, ``[tool.pytest.ini_options]``):
 
 - ``pytest -m "not slow and not integration"``: the fast tier, the model,
-  numerics and validation tests (about 800, the set to run while working);
+  numerics and validation tests (about 990, the set to run while working);
 - ``pytest``: the default, everything but ``slow`` (adds ``integration``);
 - ``pytest -m slow``: whole reproductions and large Monte Carlo runs.
 

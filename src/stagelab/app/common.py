@@ -31,6 +31,7 @@ __all__ = [
     "cli_text",
     "cli_number",
     "CommandPane",
+    "page_layout",
     "Job",
     "upload_to_file",
     "bundled_of_kind",
@@ -169,6 +170,12 @@ class CommandPane:
         """Show ``text`` (shell lines) as a code block."""
         self.text = text
         self.pane.object = f"**Equivalent command line**\n\n```bash\n{text}\n```"
+
+
+def page_layout(controls: pn.Column, results: pn.Column, cli: CommandPane, title: str) -> pn.Column:
+    """A page as every page lays it out: ``controls`` beside ``results``, the command pane beneath."""
+    return pn.Column(pn.Row(controls, results, sizing_mode="stretch_width"), cli.pane, sizing_mode="stretch_width",
+                     name=title)
 
 
 def html_table(rows: Sequence[Sequence[Any]], header: Sequence[str], keys: Sequence[str | None] | None = None,

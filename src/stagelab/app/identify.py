@@ -30,7 +30,8 @@ from stagelab.plots.sysid import identification_figure
 from stagelab.sysid import fit_time_domain
 from stagelab.units import parse_quantity
 
-from stagelab.app.common import CommandPane, ErrorBoard, Job, cli_text, html_table, stage_select, upload_to_file
+from stagelab.app.common import (CommandPane, ErrorBoard, Job, cli_text, html_table, page_layout, stage_select,
+                                 upload_to_file)
 
 __all__ = ["IdentifyPage"]
 
@@ -232,5 +233,4 @@ class IdentifyPage:
         )
         results = pn.Column(e.page, self.record_info, "### Estimates", self.estimates, "### Fit", self.figure,
                             sizing_mode="stretch_width")
-        return pn.Column(pn.Row(controls, results, sizing_mode="stretch_width"), self.cli.pane,
-                         sizing_mode="stretch_width", name=self.title)
+        return page_layout(controls, results, self.cli, self.title)

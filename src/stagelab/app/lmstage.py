@@ -35,7 +35,7 @@ from stagelab.plots.lmstage import yaw_response_figure
 from stagelab.units import parse_quantity
 
 from stagelab.app.common import (CommandPane, Debounced, ErrorBoard, ErrorPane, Job, cli_number, cli_text, error_line,
-                                 fmt, html_table, stage_select, upload_to_file)
+                                 fmt, html_table, page_layout, stage_select, upload_to_file)
 
 __all__ = ["LMStagePage", "MAP_OFFSETS"]
 
@@ -399,5 +399,4 @@ class LMStagePage:
             "### CM x CS map", self.map_job.panel, self.map_error, self.map_pane,
             sizing_mode="stretch_width",
         )
-        return pn.Column(pn.Row(controls, results, sizing_mode="stretch_width"), self.cli.pane,
-                         sizing_mode="stretch_width", name=self.title)
+        return page_layout(controls, results, self.cli, self.title)

@@ -47,7 +47,7 @@ from stagelab.errors import StageConfigError
 from stagelab.units import parse_quantity
 
 from stagelab.app.common import (CommandPane, Debounced, ErrorBoard, Job, cli_number, cli_text, fmt, html_table,
-                                 stage_select, upload_to_file)
+                                 page_layout, stage_select, upload_to_file)
 from stagelab.app.startup import dual_stage_setup
 
 __all__ = ["LoopPage", "ChannelDesign"]
@@ -600,5 +600,4 @@ class LoopPage:
         )
         results = pn.Column(e.page, "### Bode of L, S, T", self.bode, "### Margins (stagelab dualstage loop)",
                             self.margins_job.panel, self.margins, sizing_mode="stretch_width")
-        return pn.Column(pn.Row(controls, results, sizing_mode="stretch_width"), self.cli.pane,
-                         sizing_mode="stretch_width", name=self.title)
+        return page_layout(controls, results, self.cli, self.title)

@@ -108,6 +108,7 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
     "tests/test_table_units.py": ("test_every_numeric_column_of_a_command_has_a_unit",
                                   "test_identification_tables_have_units"),
     # every command's help and version, every malformed file, generated command lines
+    "tests/test_cli_foundation.py": ("test_python_dash_m_stagelab_runs_the_command_line_as_the_stagelab_script",),
     "tests/test_cli_errors.py": ("test_every_command_and_group_prints_the_version",
                                  "test_every_bracket_of_every_help_text_is_shown"),
     "tests/test_malformed_inputs.py": ("test_malformed_file_gives_one_error_line",),

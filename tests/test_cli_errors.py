@@ -7,7 +7,7 @@ import typer
 from typer.testing import CliRunner
 
 from stagelab.cli import app
-from stagelab.cli.group import walk_commands
+from stagelab.cli.group import _refuse_repeated_flag, walk_commands
 from stagelab.cli.lazy import LazyCommand, load_command
 from stagelab.config import load_stage
 from stagelab.dualstage.sim.disturbances import from_stage_document
@@ -101,6 +101,29 @@ def test_help_of_tune_keeps_units_and_yaw_keeps_the_points_table():
     assert "a [[platform.points]] name" in yaw
     experiment = _flat(runner.invoke(app, ["dualstage", "experiment", "--help"], env={"COLUMNS": "400"}).output)
     assert "(t [s], F_a, F_b, F_c [N])" in experiment
+
+
+def test_flags_are_listed_in_the_help_without_a_type_and_options_with_theirs():
+    shown = {}
+    for args in ([], ["stage"], ["sweep"]):
+        shown[args[0] if args else ""] = text = _flat(runner.invoke(app, [*args, "--help"], env={"COLUMNS": "400"}).output)
+        assert "<bool>" not in text, args
+        assert "--version -V Print the version and exit." in text and "--help Show this message and exit." in text, args
+    assert "--progress --no-progress Progress bar" in shown["sweep"] and "--quiet -q No progress bars" in shown["sweep"]
+    assert "--random <int>" in shown["sweep"]
+
+
+def test_a_command_adopted_twice_keeps_its_help_escaped_once_and_each_check_wrapped_once():
+    root = typer.main.get_command(app)
+    command = load_command("sweep", "stagelab.cli.lmstage_studies")
+    root.adopt(command)
+    before = (command.help, [(p.help, p.process_value) for p in command.params])
+    root.adopt(command)
+    assert (command.help, [(p.help, p.process_value) for p in command.params]) == before
+    flag = next(p for p in command.params if "--progress" in p.opts)
+    checked = flag.process_value
+    _refuse_repeated_flag(flag)
+    assert flag.process_value is checked
 
 
 def _examples(command, pattern: str) -> list[str]:

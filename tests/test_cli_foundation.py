@@ -102,3 +102,22 @@ def test_yaw_with_a_bad_plot_suffix_fails_before_the_run(tmp_path):
     result = runner.invoke(app, ["yaw", "cho2022-no4", "--plot", str(tmp_path / "yaw.dat")])
     assert result.exit_code == 2
     assert "--plot: cannot write a figure" in result.output and "converged yaw" not in result.output
+
+
+def test_python_dash_m_stagelab_runs_the_command_line_as_the_stagelab_script():
+    import subprocess
+    import sys
+
+    from stagelab import __version__
+
+    def run(*args, module=True):
+        how = ["-m", "stagelab"] if module else ["-c", "import sys; from stagelab.cli import main; sys.exit(main())"]
+        return subprocess.run([sys.executable, *how, *args], capture_output=True, text=True)
+
+    version = run("--version")
+    assert (version.returncode, version.stdout.strip()) == (0, f"stagelab {__version__}")
+    for args in (["stage", "list"], ["nosuch"]):
+        by_module, by_script = run(*args), run(*args, module=False)  # the console script calls main()
+        assert (by_module.returncode, by_module.stdout, by_module.stderr) == \
+            (by_script.returncode, by_script.stdout, by_script.stderr), args
+    assert by_module.returncode == 2 and by_module.stderr.startswith("error: no such command 'nosuch'")

@@ -103,8 +103,12 @@ def _is_option(param: Any) -> bool:
 def _prepare(command: Any, version: Any) -> None:
     """Escape the help texts of ``command`` and its parameters; give it the ``version`` option; refuse empty values.
 
-    Every parameter, the help option included, gets :class:`_PlainValues` as its coercion.
+    Every parameter, the help option included, gets :class:`_PlainValues` as its coercion. A command
+    is prepared once: adopted again, it keeps its help escaped once and each check wrapped once.
     """
+    if getattr(command, "_stagelab_prepared", False):
+        return
+    command._stagelab_prepared = True
     for attr in ("help", "epilog", "short_help"):
         if isinstance(getattr(command, attr, None), str):
             setattr(command, attr, escape(getattr(command, attr)))
@@ -114,6 +118,7 @@ def _prepare(command: Any, version: Any) -> None:
         _refuse_empty(param)
         _refuse_repeated_flag(param)
         _defer_coercion(param)
+        _flag_without_metavar(param)
     if version is not None and version not in command.params:
         command.params.append(version)
     help_option = command.get_help_option
@@ -122,6 +127,7 @@ def _prepare(command: Any, version: Any) -> None:
         option = help_option(ctx)
         if option is not None:
             _defer_coercion(option)
+            _flag_without_metavar(option)
         return option
 
     command.get_help_option = get_help_option
@@ -217,7 +223,8 @@ def _refuse_repeated(ctx: Any, param: Any) -> None:
 
 def _refuse_repeated_flag(param: Any) -> None:
     """Make a flag (``--quiet``, ``--progress/--no-progress``) refuse being typed more than once, in any spelling."""
-    if not (_is_option(param) and getattr(param, "is_flag", False)) or param.is_eager or getattr(param, "count", False):
+    if not (_is_option(param) and getattr(param, "is_flag", False)) or param.is_eager or getattr(param, "count", False) \
+            or getattr(param, "_refuses_repeats", False):
         return
     process = param.process_value
     spellings = (*param.opts, *param.secondary_opts)
@@ -232,6 +239,21 @@ def _refuse_repeated_flag(param: Any) -> None:
         return process(ctx, value)
 
     param.process_value = process_value
+    param._refuses_repeats = True
+
+
+def _no_type_shown(ctx: Any) -> None:
+    return None
+
+
+def _flag_without_metavar(param: Any) -> None:
+    """Show a flag (``--version``, ``--help``, ``--progress/--no-progress``) in the help with no type column.
+
+    Typer 0.29 prints the type of every option there, ``<bool>`` for a flag,
+    which takes no value; earlier releases, and Click, print none.
+    """
+    if _is_option(param) and getattr(param, "is_flag", False) and param.metavar is None:
+        param.display_type_rich = _no_type_shown
 
 
 def _option_value(words: Sequence[str], i: int, opts: Sequence[str]) -> Optional[str]:

@@ -121,3 +121,23 @@ def test_python_dash_m_stagelab_runs_the_command_line_as_the_stagelab_script():
         assert (by_module.returncode, by_module.stdout, by_module.stderr) == \
             (by_script.returncode, by_script.stdout, by_script.stderr), args
     assert by_module.returncode == 2 and by_module.stderr.startswith("error: no such command 'nosuch'")
+
+
+def test_collection_pauses_while_the_command_line_starts_and_resumes_as_a_command_runs():
+    import gc
+
+    from stagelab.cli import collection
+
+    try:
+        collection.pause()
+        assert not gc.isenabled()
+        assert runner.invoke(app, ["stage", "--help"]).exit_code == 0  # help: no command's work, still paused
+        assert not gc.isenabled()
+        assert runner.invoke(app, ["stage", "list"]).exit_code == 0
+        assert gc.isenabled() and gc.get_freeze_count() > 0  # the start-up objects frozen, collection on
+        collection.finish()
+        assert gc.isenabled()
+    finally:
+        collection.resume()
+        gc.unfreeze()
+        gc.enable()

@@ -13,6 +13,7 @@ from __future__ import annotations
 import typer
 
 import stagelab
+from stagelab.cli import collection
 from stagelab.cli.group import StagelabGroup
 from stagelab.cli.lazy import lazy_group
 
@@ -59,5 +60,13 @@ def _root(
 
 
 def main() -> None:
-    """Entry point of the ``stagelab`` console script."""
-    app()
+    """Entry point of the ``stagelab`` console script and of ``python -m stagelab``.
+
+    The garbage collector pauses while the command line starts and skips the
+    start-up objects afterwards (:mod:`stagelab.cli.collection`).
+    """
+    collection.pause()
+    try:
+        app()
+    finally:
+        collection.finish()

@@ -36,6 +36,7 @@ import typer
 from rich.markup import escape
 from typer.core import TyperGroup
 
+from stagelab.cli import collection
 from stagelab.cli.common import EXIT_BROKEN_PIPE, broken_pipe, err_console, error_text, one_line, print_error
 from stagelab.errors import StagelabError, StagelabWarning
 from stagelab.units import check_plausible
@@ -121,6 +122,8 @@ def _prepare(command: Any, version: Any) -> None:
         _flag_without_metavar(param)
     if version is not None and version not in command.params:
         command.params.append(version)
+    if not hasattr(command, "commands"):  # a command, not a group: its callback is the command's own work
+        _collect_from_its_start(command)
     help_option = command.get_help_option
 
     def get_help_option(ctx: Any) -> Any:
@@ -131,6 +134,17 @@ def _prepare(command: Any, version: Any) -> None:
         return option
 
     command.get_help_option = get_help_option
+
+
+def _collect_from_its_start(command: Any) -> None:
+    """Resume garbage collection as ``command`` starts its work (:func:`stagelab.cli.collection.resume`)."""
+    invoke = command.invoke
+
+    def invoke_collecting(ctx: Any) -> Any:
+        collection.resume()
+        return invoke(ctx)
+
+    command.invoke = invoke_collecting
 
 
 def _refuse_empty(param: Any) -> None:

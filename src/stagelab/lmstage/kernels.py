@@ -370,8 +370,8 @@ WORK_ROWS = 12
 
 
 @nb.njit(cache=True, nogil=True, no_cfunc_wrapper=True)
-def integrate_rows(form, params, flags, z0, dt, nsteps, record_every, i_conv, i_window, band, traces, finals, metrics, scheme,
-                   work, lo, hi):
+def integrate_rows(form, params, flags, z0, dt, nsteps, record_every, i_conv, i_window, traces, finals, metrics, window,
+                   scheme, work, lo, hi):
     """Integrate the designs ``lo:hi`` of a batch on the same time grid (serial, without the GIL).
 
     Parameters
@@ -387,13 +387,13 @@ def integrate_rows(form, params, flags, z0, dt, nsteps, record_every, i_conv, i_
     record_every : int
         Store the state every ``record_every`` steps (and at t = 0); 0 stores nothing.
     i_conv, i_window : int
-        Step index at which the converged yaw is read (end of acceleration); last one of the settling window.
-    band : float
-        Settling band [rad].
-    traces, finals, metrics : ndarray, shapes (n, nsteps // record_every + 1, 6), (n, 6), (n, 3)
+        Step index at which the converged yaw is read (end of acceleration); last one of the settling window
+        (at most ``nsteps``).
+    traces, finals, metrics, window : ndarray, shapes (n, nsteps // record_every + 1, 6), (n, 6), (n, 3), (n, i_window + 1)
         Written with the recorded states (if ``record_every > 0``), the final
-        states and (yaw at ``i_conv`` [rad], settling time [s] (NaN if not
-        settled in the window), peak |yaw| in the window [rad]).
+        states, (yaw at ``i_conv`` [rad], -, peak |yaw| in the window [rad])
+        and the yaw at the steps 0..i_window [rad] (the settling time is taken
+        from it: :func:`stagelab.lmstage.metrics.window_settling`).
     scheme : tuple
         The integrator and its inputs per row. ``RK4``: ``(n_sub, v_switch)``,
         RK4 sub-steps per step where the stiction is stiff
@@ -417,22 +417,13 @@ def integrate_rows(form, params, flags, z0, dt, nsteps, record_every, i_conv, i_
         f = flags[j]
         z = finals[j]
         trace = traces[j]
+        yaw = window[j]
         for i in range(N_STATE):
             z[i] = z0[j, i]
         if record_every > 0:
             for i in range(N_STATE):
                 trace[0, i] = z[i]
-        # online settling detector: envelope of the yaw oscillation (stagelab.signals.settling_time, method="envelope")
-        th_prev2 = z[4]
-        th_prev = z[4]
-        n_ext = 0
-        e0 = 0.0
-        e1 = 0.0
-        t1 = 0.0
-        big_amp = 0.0
-        big_t = 0.0
-        pending = False
-        settle = 0.0
+        yaw[0] = z[4]
         peak = 0.0
         theta_conv = z[4]
         for step in range(nsteps):
@@ -448,41 +439,10 @@ def integrate_rows(form, params, flags, z0, dt, nsteps, record_every, i_conv, i_
             if k == i_conv:
                 theta_conv = th
             if k <= i_window:
+                yaw[k] = th
                 if abs(th) > peak:
                     peak = abs(th)
-                if k >= 2 and (th_prev - th_prev2) * (th - th_prev) < 0.0:
-                    # extremum at sample k-1
-                    # parabolic refinement through the three samples around it
-                    den = th_prev2 - 2.0 * th_prev + th
-                    if den != 0.0:
-                        off = 0.5 * (th_prev2 - th) / den
-                        e2 = th_prev - 0.25 * (th_prev2 - th) * off
-                        t2 = (k - 1 + off) * dt
-                    else:
-                        e2 = th_prev
-                        t2 = (k - 1) * dt
-                    if n_ext >= 2:
-                        amp = abs(e1 - 0.5 * (e0 + e2)) * 0.5  # amplitude at the middle extremum (time t1)
-                        if amp > band:
-                            big_amp = amp
-                            big_t = t1
-                            pending = True
-                        elif pending:
-                            if amp < big_amp:
-                                settle = big_t + (t1 - big_t) * math.log(big_amp / band) / math.log(big_amp / amp)
-                            else:
-                                settle = t1
-                            pending = False
-                    e0 = e1
-                    e1 = e2
-                    t1 = t2
-                    n_ext += 1
-                if k == i_window and pending:
-                    settle = np.nan
-            th_prev2 = th_prev
-            th_prev = th
         metrics[j, 0] = theta_conv
-        metrics[j, 1] = settle
         metrics[j, 2] = peak
 
 

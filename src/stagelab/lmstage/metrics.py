@@ -3,8 +3,10 @@
 - converged yaw: the yaw at the end of the acceleration phase (``t = 0.1 s``);
 - settling time: from the acceleration step until the yaw *vibration* stays
   inside the band (0.1 urad, Fig. 12), measured by its envelope:
-  :func:`stagelab.signals.settling_time` with ``method="envelope"`` (the
-  compiled integrator applies the same definition online);
+  :func:`stagelab.signals.settling_time` with ``method="envelope"``;
+  :func:`window_settling` applies the same definition to the yaw the
+  integrators record over the settling window, each extremum refined by the
+  parabola through its three samples;
 - yaw-induced position error: x-displacement of block 2 minus block 4
   (Fig. 14), ``e = theta (y_2 - y_4)``;
 - Abbe error at a named point: x-displacement of the point relative to the
@@ -16,12 +18,14 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from stagelab.errors import StageConfigError
 from stagelab.lmstage.params import LMStage
 
-__all__ = ["yaw_error", "abbe_error", "point_y", "point_names", "error_blocks"]
+__all__ = ["yaw_error", "abbe_error", "point_y", "point_names", "error_blocks", "window_settling"]
 
 
 def error_blocks(stage: LMStage) -> tuple[str, str]:
@@ -107,3 +111,64 @@ def abbe_error(stage: LMStage, theta: float | np.ndarray, point, measured_at="dr
         [m]
     """
     return theta * (point_y(stage, point) - point_y(stage, measured_at))
+
+
+def _refined_extrema(yaw: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Row, value [rad] and time [s] of every extremum of the rows of ``yaw``, in order (row by row).
+
+    An extremum is a sample where the first difference changes sign; its value
+    and time are those of the parabola through it and its two neighbours (the
+    sample itself where the three lie on a line).
+    """
+    y0, y1, y2 = yaw[:, :-2], yaw[:, 1:-1], yaw[:, 2:]
+    rows, i = np.nonzero((y1 - y0) * (y2 - y1) < 0.0)  # the extremum is sample i + 1
+    a, b, c = y0[rows, i], y1[rows, i], y2[rows, i]
+    den = a - 2.0 * b + c
+    flat = den == 0.0
+    off = 0.5 * (a - c) / np.where(flat, 1.0, den)
+    value = np.where(flat, b, b - 0.25 * (a - c) * off)
+    time = np.where(flat, (i + 1) * dt, (i + 1 + off) * dt)
+    return rows, value, time
+
+
+def window_settling(yaw: np.ndarray, dt: float, band: float, *, unsettled_nan: bool = True) -> np.ndarray:
+    """Settling time of the yaw vibration of each row by its envelope [s], shape (n,) ([Cho2022] Fig. 12).
+
+    At every extremum after the first the amplitude is half the distance to
+    the mean of its two neighbouring extrema (a slow drift of the mean is not
+    counted); the vibration has settled at the crossing of the band,
+    interpolated on the exponential envelope between the last amplitude above
+    the band and the next one (at the next one where it is not smaller).
+
+    Parameters
+    ----------
+    yaw : ndarray, shape (n, W + 1)
+        Yaw of each row at the steps 0..W of the settling window [rad].
+    dt : float
+        Time step [s]; times are counted from step 0.
+    band : float
+        Settling band [rad].
+    unsettled_nan : bool
+        NaN where the last amplitude in the window is above the band (the window
+        ends inside the run); else such a row keeps its last settling before it.
+
+    Returns
+    -------
+    ndarray
+        0 where the vibration never leaves the band.
+    """
+    settle = np.zeros(yaw.shape[0])
+    rows, value, time = _refined_extrema(yaw, dt)
+    same = rows[:-2] == rows[2:]  # amplitudes at extrema with a neighbour on each side in the same row
+    amp = (np.abs(value[1:-1] - 0.5 * (value[:-2] + value[2:])) * 0.5)[same]
+    t_amp, r_amp = time[1:-1][same], rows[1:-1][same]
+    big = amp > band
+    settled = np.nonzero(big[:-1] & ~big[1:] & (r_amp[:-1] == r_amp[1:]))[0]  # settles at the amplitude after each
+    last = settled[np.append(r_amp[settled][1:] != r_amp[settled][:-1], True)] if settled.size else settled
+    for q in last.tolist():
+        a0, a1, t0, t1 = float(amp[q]), float(amp[q + 1]), float(t_amp[q]), float(t_amp[q + 1])
+        settle[r_amp[q]] = t0 + (t1 - t0) * math.log(a0 / band) / math.log(a0 / a1) if a1 < a0 else t1
+    if unsettled_nan and amp.size:
+        ends = np.nonzero(np.append(r_amp[1:] != r_amp[:-1], True))[0]  # each row's last amplitude
+        settle[r_amp[ends[big[ends]]]] = math.nan
+    return settle

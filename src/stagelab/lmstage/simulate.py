@@ -41,6 +41,7 @@ import numpy as np
 from stagelab.errors import SimulationError, StageConfigError
 from stagelab.linear.discretize import zoh
 from stagelab.linear.state_space import second_order_state_space
+from stagelab.lmstage.metrics import window_settling
 from stagelab.lmstage.pack import BLK, MAX_BLOCKS, FLAGS, P, Packed, initial_state
 from stagelab.lmstage.results import BatchResult
 from stagelab.lmstage.steps import exact_substeps, omega_max, resolve_method, row_omegas, step_for, stiction_substeps
@@ -130,6 +131,7 @@ def run_kernel(
     traces = np.zeros((n, nrec, 6))
     finals = np.zeros((n, 6))
     metrics = np.zeros((n, 3))
+    window = np.zeros((n, max(0, min(i_window, nsteps)) + 1))  # the yaw over the settling window
     if method == "exact" and not np.all(inputs.is_cho2022()):
         phi, gam = exact_matrices(inputs, dt)
         phih, gamh = exact_matrices(inputs, dt / 2)
@@ -143,14 +145,15 @@ def run_kernel(
         scheme = (np.ascontiguousarray(n_subs, dtype=np.int64), np.ascontiguousarray(v_switches, dtype=float))
     else:
         scheme = ()
-    grid = (float(dt), int(nsteps), int(record_every), int(i_conv), int(i_window), float(band))
+    grid = (float(dt), int(nsteps), int(record_every), int(i_conv), window.shape[1] - 1)
     for code, rows in inputs.formulation_rows():  # one compiled signature per formulation
         if isinstance(rows, slice):
-            _integrate(code, inputs, z0, grid, (traces, finals, metrics), scheme)
+            _integrate(code, inputs, z0, grid, (traces, finals, metrics, window), scheme)
             continue
-        out = (traces[rows], finals[rows], metrics[rows])
+        out = (traces[rows], finals[rows], metrics[rows], window[rows])
         _integrate(code, inputs.take(rows), z0[rows], grid, out, tuple(a[rows] for a in scheme))
-        traces[rows], finals[rows], metrics[rows] = out
+        traces[rows], finals[rows], metrics[rows], window[rows] = out
+    metrics[:, 1] = window_settling(window, float(dt), float(band), unsettled_nan=i_window <= nsteps)
     return KernelRun(metrics, finals, traces)
 
 

@@ -129,9 +129,10 @@ def settling_time(
         quasi-static yaw of the ``cho2022`` lever arms) is not counted; the
         crossing of the band is interpolated on the exponential envelope
         between the last amplitude above the band and the next. NaN if the
-        vibration has not settled by the end of the window. The compiled
-        yaw integrator applies the same definition online
-        (:mod:`stagelab.lmstage.kernels`).
+        vibration has not settled by the end of the window. The yaw
+        integrators apply the same definition, with each extremum refined by
+        a parabola, to the yaw they record over the window
+        (:func:`stagelab.lmstage.metrics.window_settling`).
 
     Parameters
     ----------

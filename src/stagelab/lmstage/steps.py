@@ -52,10 +52,16 @@ STICTION_OMEGA_DT = 0.1
 _NO_STICTION_VS = 1e30
 
 
-def _jacobians(inputs: Packed) -> np.ndarray:
-    """Finite-difference Jacobians of the right-hand side of every row, shape (n, 4, 6, 6) [1/s, ...].
+#: The states of :func:`_jacobians`: rest at the start, cruise at mid-travel, cruise and rest at the end.
+_ALL_CASES = (0, 1, 2, 3)
+#: The two at rest.
+_REST_CASES = (0, 3)
 
-    At four states per row: rest at the start; cruise velocity at
+
+def _jacobians(inputs: Packed, cases: Sequence[int] = _ALL_CASES) -> np.ndarray:
+    """Finite-difference Jacobians of the right-hand side of every row, shape (n, len(cases), 6, 6) [1/s, ...].
+
+    At up to four states per row (``cases``, indices into): rest at the start; cruise velocity at
     mid-travel; cruise velocity and rest at the end of the travel (yaw
     1e-6 rad in each, the ``cho2022`` pole at ``y_p(0)``). Forward
     differences with the step ``1e-7 max(|z_c|, 1e-6)`` in state ``c``; the
@@ -73,6 +79,8 @@ def _jacobians(inputs: Packed) -> np.ndarray:
     base[:, 2, 0] = base[:, 3, 0] = xend
     base[:, 1, 1] = base[:, 2, 1] = vmax
     base[:, :, 4] = 1e-6
+    base = base[:, list(cases)]
+    nc = base.shape[1]
     h = 1e-7 * np.where(np.abs(base) > 1e-6, np.abs(base), 1e-6)
     states = np.repeat(base[:, :, None, :], 1 + nz, axis=2)  # (n, case, 0: the state, 1 + c: state c moved by h_c, nz)
     cols = np.arange(nz)
@@ -80,9 +88,9 @@ def _jacobians(inputs: Packed) -> np.ndarray:
     derivs = np.empty_like(states)
     for code, rows in inputs.formulation_rows():
         part = inputs if isinstance(rows, slice) else inputs.take(rows)
-        flat = np.empty((part.n, 4 * (1 + nz), nz))
+        flat = np.empty((part.n, nc * (1 + nz), nz))
         kernels.rhs_rows(FORMS[code], part.params, part.flags, states[rows].reshape(part.n, -1, nz), flat)
-        derivs[rows] = flat.reshape(part.n, 4, 1 + nz, nz)
+        derivs[rows] = flat.reshape(part.n, nc, 1 + nz, nz)
     return np.ascontiguousarray(((derivs[:, :, 1:, :] - derivs[:, :, :1, :]) / h[:, :, :, None]).swapaxes(2, 3))
 
 
@@ -115,9 +123,9 @@ def row_omegas(inputs: Packed) -> tuple[np.ndarray, np.ndarray]:
     lam = np.abs(np.linalg.eigvals(_jacobians(inputs))).max(axis=-1)  # (n, 4)
     smooth = inputs.copy()
     smooth.column("vs")[:] = _NO_STICTION_VS
-    lam_rest = np.abs(np.linalg.eigvals(_jacobians(smooth))).max(axis=-1)
+    lam_rest = np.abs(np.linalg.eigvals(_jacobians(smooth, _REST_CASES))).max(axis=-1)  # (n, 2): at rest only
     full = np.maximum(lam.max(axis=1), 1.0)
-    moving = np.maximum(np.maximum(lam[:, 1], lam[:, 2]), np.maximum(lam_rest[:, 0], lam_rest[:, 3]))
+    moving = np.maximum(np.maximum(lam[:, 1], lam[:, 2]), np.maximum(lam_rest[:, 0], lam_rest[:, 1]))
     return full, np.maximum(np.minimum(moving, full), 1.0)
 
 

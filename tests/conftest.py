@@ -98,6 +98,7 @@ INTEGRATION: dict[str, tuple[str, ...] | str] = {
         "test_import_lmstage_and_load_a_stage_loads_no_heavy_dependency_nor_numba",
         "test_help_loads_no_command_module_nor_numpy_numba_or_scipy",
         "test_yaw_command_module_loads_neither_scipy_signal_nor_the_dual_stage_side",
+        "test_parsing_typed_numbers_and_flags_loads_no_pydantic",
     ),
     "tests/test_report.py": ("test_cli_reproduce_html",),
     "tests/test_report_browser.py": "*",

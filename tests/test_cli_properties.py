@@ -9,6 +9,7 @@ simulation.
 """
 
 import copy
+import functools
 import tomllib
 
 import pytest
@@ -197,3 +198,36 @@ def test_command_lines_reach_the_run_or_fail_with_one_error_line(stubbed, tmp_pa
 
 def test_the_stub_is_reached_by_a_valid_command_line(stubbed):
     assert CliRunner().invoke(app, ["yaw", "cho2022-no4", "--pa", "10 um"]).exit_code == REACHED
+
+
+@functools.lru_cache(maxsize=1)
+def _number_params():
+    """(parameter, the Click context of its command) of an unbounded float option and an unbounded int option."""
+    import sys
+
+    from stagelab.cli.lazy import load_command
+
+    yaw = load_command("yaw", "stagelab.cli.lmstage")
+    repeatability = load_command("repeatability", "stagelab.cli.lmstage_studies")
+    context = sys.modules[typer.BadParameter.__module__.rsplit(".", 1)[0] + ".core"].Context
+    fo = next(p for p in yaw.params if p.name == "fo")
+    cycles = next(p for p in repeatability.params if p.name == "cycles")
+    return {float: (fo, context(yaw)), int: (cycles, context(repeatability))}
+
+
+@settings(max_examples=120, deadline=None)
+@given(kind=st.sampled_from([float, int]), text=st.one_of(
+    st.from_regex(r"[+-]?[0-9]{1,20}(\.[0-9]{1,20})?([eE][+-]?[0-9]{1,4})?", fullmatch=True),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr), st.integers().map(str),
+    st.text(alphabet="0123456789+-.eE_ xinfa", max_size=12)))
+def test_a_typed_number_is_read_as_typers_own_coercion_reads_it(kind, text):
+    from stagelab.cli.group import _coercion, _PlainValues
+
+    param, ctx = _number_params()[kind]
+    plain = _PlainValues(param.type_descriptor)
+    assert plain._typed_number("12", kind) == kind(12)
+    quick = plain._typed_number(text, kind)
+    if quick is None:
+        return  # not plainly spelt: typer's own coercion reads it, as it would without stagelab
+    own = _coercion.build_runtime_param(param.type_descriptor).coerce(text, param=param, ctx=ctx)
+    assert type(quick) is type(own) is kind and quick == own, (text, quick, own)

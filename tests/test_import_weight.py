@@ -72,6 +72,14 @@ def test_parsing_string_options_and_defaults_loads_no_pydantic():
     assert _loaded_after(code, ("pydantic",)) == {"pydantic": False}
 
 
+def test_parsing_typed_numbers_and_flags_loads_no_pydantic():
+    code = ("import sys\nfrom stagelab.cli import main\n"
+            "sys.argv = ['stagelab', 'repeatability', 'cho2022-no4', '--cycles', '3', '--points', '4', '--no-balancing',"
+            " '--quiet', '--formulation', 'bogus']\n"
+            "try:\n    main()\nexcept SystemExit:\n    pass")
+    assert _loaded_after(code, ("pydantic",)) == {"pydantic": False}
+
+
 def test_dualstage_help_loads_no_command_module():
     code = ("import sys\nfrom stagelab.cli import main\nsys.argv = ['stagelab', 'dualstage', '--help']\n"
             "try:\n    main()\nexcept SystemExit:\n    pass")

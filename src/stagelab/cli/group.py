@@ -187,12 +187,16 @@ class _PlainValues:
 
     Typer checks every value through a pydantic adapter, and importing pydantic
     costs a command a third of a second. A value that is already of the
-    parameter's plain type (``str``, ``int``, ``float``: a typed string, a
-    default) or absent passes as it is, as the adapter would pass it; any other
-    value goes to typer's own coercion, built on first use.
+    parameter's plain type (``str``, ``int``, ``float``, ``bool``: a typed string,
+    a default, a flag) or absent passes as it is, as the adapter would pass it.
+    A number typed in the plainest spelling (:data:`_TYPED_NUMBER`: digits, a
+    point with digits after it, an exponent) to an ``int`` or ``float``
+    parameter without bounds is read as the adapter reads it (``int(text)``,
+    ``float(text)``). Any other value goes to typer's own coercion, built on
+    first use, with its own messages.
     """
 
-    _PLAIN = (str, int, float)
+    _PLAIN = (str, int, float, bool)
 
     def __init__(self, descriptor: Any) -> None:
         self._descriptor = descriptor
@@ -202,11 +206,30 @@ class _PlainValues:
         annotation = getattr(self._descriptor, "annotation", None)
         if value is None:
             return () if param.multiple or param.nargs == -1 else None
-        if annotation in self._PLAIN and type(value) is annotation and param.nargs == 1 and not param.multiple:
-            return value
+        if annotation in self._PLAIN and param.nargs == 1 and not param.multiple:
+            if type(value) is annotation:
+                return value
+            number = self._typed_number(value, annotation)
+            if number is not None:
+                return number
         if self._typer is None:
             self._typer = _coercion.build_runtime_param(self._descriptor)
         return self._typer.coerce(value, param=param, ctx=ctx)
+
+    def _typed_number(self, value: Any, annotation: Any) -> int | float | None:
+        """``value`` read as ``annotation`` if it is a plainly spelt finite number and the parameter has no bounds."""
+        pattern = _TYPED_NUMBER.get(annotation)
+        info = getattr(self._descriptor, "parameter_info", None)
+        bounded = getattr(info, "min", None) is not None or getattr(info, "max", None) is not None \
+            or bool(getattr(info, "clamp", False)) or getattr(info, "parser", None) is not None
+        if pattern is None or bounded or type(value) is not str or not pattern.fullmatch(value):
+            return None
+        number = annotation(value)
+        return number if math.isfinite(number) else None
+
+
+#: Numbers as typed, in the spelling that Python and typer's pydantic adapter read alike, per parameter type.
+_TYPED_NUMBER = {int: re.compile(r"[+-]?[1-9][0-9]{0,17}|0"), float: re.compile(r"[+-]?[0-9]+(\.[0-9]+)?([eE][+-]?[0-9]{1,3})?")}
 
 
 def _defer_coercion(param: Any) -> None:

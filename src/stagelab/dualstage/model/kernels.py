@@ -7,8 +7,12 @@ disk (``cache=True``). All take the parameter vector ``p`` of
 float64 arrays:
 
 - ``mass_matrix(p, q, out5x5)``, ``coriolis_vector(p, q, qd, out5)``,
-  ``potential_gradient(p, q, out5)``, ``damping_matrix(p, out5x5)``,
-  ``input_matrix(p, q, out5x5)``: the generated code, compiled as it is;
+  ``potential_gradient(p, q, out5)``, ``input_matrix(p, q, out5x5)``,
+  ``cholesky_factor(A)``, ``cholesky_substitute(L, b, out)``: the pieces the
+  closed loop links in, callable from compiled code only (no CPython wrapper;
+  from Python, :mod:`stagelab.dualstage.model.equations` evaluates the same
+  generated code);
+- ``damping_matrix(p, out5x5)``: the generated code, compiled as it is;
 - ``kinetic_energy(p, q, qd)``, ``potential_energy(p, q)``; ``linear_stiction(p, M, D, K, W)``,
   ``linear_sliding(p, r_v, cart, M, D, K, W)``, ``linear_full(p, M, D, K, W)`` (Eqs. (23)-(25));
 - ``accelerations(p, q, qd, u, out5)``: q'' of Eq. (21) for
@@ -78,12 +82,14 @@ def _drop_stale_cache(here=None) -> bool:
 _drop_stale_cache()
 
 _jit = njit(cache=True, nogil=True, no_cfunc_wrapper=True)  # no C-callable wrapper: nothing takes these as first-class functions
+#: The pieces called from compiled code only: no CPython wrapper to compile either.
+_piece = njit(cache=True, nogil=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 
-mass_matrix = _jit(_g.mass_matrix)
-coriolis_vector = _jit(_g.coriolis_vector)
-potential_gradient = _jit(_g.potential_gradient)
+mass_matrix = _piece(_g.mass_matrix)
+coriolis_vector = _piece(_g.coriolis_vector)
+potential_gradient = _piece(_g.potential_gradient)
 damping_matrix = _jit(_g.damping_matrix)
-input_matrix = _jit(_g.input_matrix)
+input_matrix = _piece(_g.input_matrix)
 kinetic_energy = _jit(_g.kinetic_energy)
 potential_energy = _jit(_g.potential_energy)
 linear_stiction = _jit(_g.linear_stiction)
@@ -98,7 +104,7 @@ lugre_force = _jit(_friction.lugre_force)
 lugre_z_step = _jit(_friction.lugre_z_step)
 
 
-@_jit
+@_piece
 def cholesky_factor(A):
     """In-place lower Cholesky factor of a small SPD matrix; False if it is not positive definite.
 
@@ -120,7 +126,7 @@ def cholesky_factor(A):
     return True
 
 
-@_jit
+@_piece
 def cholesky_substitute(L, b, out):
     """Solve L L^T x = b into ``out`` given the factor of :func:`cholesky_factor`."""
     n = L.shape[0]

@@ -47,7 +47,6 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
 from numba import njit
 
 from stagelab._numba_cache import compile_estimate, drop_stale_cache
@@ -181,16 +180,21 @@ def lead_error(s, pitch, lead_poly, lead_harm, out3):  # pragma: no cover - comp
 
 
 @_stage
-def _contact_forces(x, vp, cf, spin, u, lp):  # pragma: no cover - compiled
+def _contact_force(x, j, vp, cf, contact, lp):  # pragma: no cover - compiled
+    """Spindle drive: force of the pusher on the platform at actuator point j [N] (pushing > 0), lead error ``lp``."""
+    # platform attack point j along y (linear): (W_r^T q_r)_j; pusher point: s + e_y + x_j psi_p - z_j theta_p
+    pt = cf[C_WR + j] * x[0] + cf[C_WR + 3 + j] * x[2] + cf[C_WR + 6 + j] * x[4]
+    ptd = cf[C_WR + j] * x[X_QD] + cf[C_WR + 3 + j] * x[X_QD + 2] + cf[C_WR + 6 + j] * x[X_QD + 4]
+    pu = x[X_NUT] + lp[0] + contact[j, 0] * lp[1] - contact[j, 1] * lp[2] + contact[j, 2]
+    return cf[C_K_CONTACT] * (pu - pt) + cf[C_D_CONTACT] * (vp - ptd)
+
+
+@_stage
+def _contact_forces(x, vp, cf, contact, lead_poly, lead_harm, u, lp):  # pragma: no cover - compiled
     """Spindle drive: pusher-platform contact forces added to ``u[0:3]``; ``lp`` receives the lead error."""
-    ctc, lead_poly, lead_harm = spin
     lead_error(x[X_NUT], cf[C_PITCH], lead_poly, lead_harm, lp)
     for j in range(3):
-        # platform attack point j along y (linear): (W_r^T q_r)_j; pusher point: s + e_y + x_j psi_p - z_j theta_p
-        pt = cf[C_WR + j] * x[0] + cf[C_WR + 3 + j] * x[2] + cf[C_WR + 6 + j] * x[4]
-        ptd = cf[C_WR + j] * x[X_QD] + cf[C_WR + 3 + j] * x[X_QD + 2] + cf[C_WR + 6 + j] * x[X_QD + 4]
-        pu = x[X_NUT] + lp[0] + ctc[j, 0] * lp[1] - ctc[j, 1] * lp[2] + ctc[j, 2]
-        u[j] += cf[C_K_CONTACT] * (pu - pt) + cf[C_D_CONTACT] * (vp - ptd)
+        u[j] += _contact_force(x, j, vp, cf, contact, lp)
 
 
 @_stage
@@ -210,8 +214,8 @@ def _linear_acc(q, qd, u, dgen, cf, lin, rhs, acc):  # pragma: no cover - compil
 
 
 @_stage
-def _rhs(x, F, dgen, vp, cf, ci, p, modes, lin, spin, q, qd, u, rhs, acc, cvec, gvec, lp, M5, W5,
-         out):  # pragma: no cover - compiled
+def _rhs(x, F, dgen, vp, cf, ci, p, modes, lin, contact, lead_poly, lead_harm, q, qd, u, rhs, acc, cvec, gvec,
+         lp, M5, W5, out):  # pragma: no cover - compiled
     """State derivative ``out = x'`` (work arrays passed in: no allocation, no slicing)."""
     nm = ci[I_N_MODES]
     for i in range(5):
@@ -220,8 +224,8 @@ def _rhs(x, F, dgen, vp, cf, ci, p, modes, lin, spin, q, qd, u, rhs, acc, cvec, 
     # actuator forces (dual stage) or constant pull + contact with the pusher (spindle mode)
     for j in range(3):
         u[j] = F[j]
-    if spin is not None:
-        _contact_forces(x, vp, cf, spin, u, lp)
+    if contact is not None:
+        _contact_forces(x, vp, cf, contact, lead_poly, lead_harm, u, lp)
     # cart friction, dynamic LuGre (steady state = [Pechgraber2025] Eq. (22))
     dz1 = 0.0
     dz2 = 0.0
@@ -273,7 +277,7 @@ def _frictions(x, cf, ci):  # pragma: no cover - compiled
 
 
 @_inline
-def _sense(x, k, cf, ci, modes, nifm, nops, spin, rd, qm, lp):  # pragma: no cover - compiled
+def _sense(x, k, cf, ci, modes, series, contact, rd, qm, lp):  # pragma: no cover - compiled
     """1. Sensors at sample k: beams -> ``qm = S^-1 s``, lead error ``lp``; returns (pusher position, measured gap)."""
     B = cf[C_B]
     exact = ci[I_EXACT_SENSORS]
@@ -282,6 +286,8 @@ def _sense(x, k, cf, ci, modes, nifm, nops, spin, rd, qm, lp):  # pragma: no cov
     y2 = x[2]
     th = x[4]
     psi = (y1 - y2) / B
+    nifm = series.nifm
+    nops = series.nops
     ifm_row = k if nifm.shape[0] > 1 else 0
     cth = math.cos(th)
     sth = math.sin(th)
@@ -299,8 +305,8 @@ def _sense(x, k, cf, ci, modes, nifm, nops, spin, rd, qm, lp):  # pragma: no cov
         rd[j] = r + nifm[ifm_row, j]
     for i in range(3):
         qm[i] = cf[C_SINV + 3 * i] * rd[0] + cf[C_SINV + 3 * i + 1] * rd[1] + cf[C_SINV + 3 * i + 2] * rd[2]
-    if spin is not None:
-        lead_error(x[X_NUT], cf[C_PITCH], spin[1], spin[2], lp)
+    if contact is not None:
+        lead_error(x[X_NUT], cf[C_PITCH], series.lead_poly, series.lead_harm, lp)
     else:
         lp[0] = 0.0
     y_push = x[X_NUT] + lp[0]
@@ -343,26 +349,24 @@ def _control(k, cf, ci, sos, q_ref, F_ff, gam, zi, qm, e, en, ud, F):  # pragma:
 
 
 @_stage
-def _contact_lost(x, k, cf, omega_ff, spin, lp):  # pragma: no cover - compiled
+def _contact_lost(x, k, cf, omega_ff, contact, lp):  # pragma: no cover - compiled
     """Spindle drive: True when a pusher-platform contact would pull (it can only push, force >= 0)."""
-    ctc = spin[0]
     vpk = cf[C_PITCH] * omega_ff[k if omega_ff.shape[0] > 1 else 0]
     for j in range(3):
-        pt = cf[C_WR + j] * x[0] + cf[C_WR + 3 + j] * x[2] + cf[C_WR + 6 + j] * x[4]
-        ptd = cf[C_WR + j] * x[X_QD] + cf[C_WR + 3 + j] * x[X_QD + 2] + cf[C_WR + 6 + j] * x[X_QD + 4]
-        pu = x[X_NUT] + lp[0] + ctc[j, 0] * lp[1] - ctc[j, 1] * lp[2] + ctc[j, 2]
-        if cf[C_K_CONTACT] * (pu - pt) + cf[C_D_CONTACT] * (vpk - ptd) < 0.0:
+        if _contact_force(x, j, vpk, cf, contact, lp) < 0.0:
             return True
     return False
 
 
 @_inline
-def _advance(x, k, vp, Fn, cf, ci, p, modes, dgen, spindle, lin, spin, work):  # pragma: no cover - compiled
+def _advance(x, k, vp, Fn, cf, ci, p, modes, series, lin, contact, work):  # pragma: no cover - compiled
     """5. The plant over one sample: ``n_sub`` RK4 substeps, inputs held; False if M(q) is not positive definite."""
     ks, xt, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, dg = work
     nx = x.shape[0]
     nsub = ci[I_N_SUB]
     h = 1.0 / cf[C_FS] / nsub
+    dgen = series.dgen
+    spindle = series.spindle
     dr = k if dgen.shape[0] > 1 else 0
     # spindle/stepper forces, periodic in the spindle angle phi = s/p, held over the sample like
     # every other disturbance (harmonics <= 40 Hz at 100 mm/s against the 10 kHz hold)
@@ -388,7 +392,8 @@ def _advance(x, k, vp, Fn, cf, ci, p, modes, dgen, spindle, lin, spin, work):  #
         for s in range(4):
             src = x if s == 0 else xt
             kout = ks[s]
-            _rhs(src, Fn, dg, vp, cf, ci, p, modes, lin, spin, qv, qdv, uu, rr, aa, cv, gv, lq, M5, W5, kout)
+            _rhs(src, Fn, dg, vp, cf, ci, p, modes, lin, contact, series.lead_poly, series.lead_harm, qv, qdv, uu, rr,
+                 aa, cv, gv, lq, M5, W5, kout)
             if s < 3:
                 a = h if s == 2 else 0.5 * h
                 for i in range(nx):
@@ -399,11 +404,13 @@ def _advance(x, k, vp, Fn, cf, ci, p, modes, dgen, spindle, lin, spin, work):  #
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def run_chunk(k0, k1, x, zi, cf, ci, p, modes, sos, series, lin, spin, out, rec_every):  # pragma: no cover - compiled
+def run_chunk(k0, k1, x, zi, cf, ci, p, modes, sos, series, lin, contact, out, rec_every, work,
+              vec3):  # pragma: no cover - compiled
     """Advance the closed loop over samples ``k0 <= k < k1``.
 
-    ``cf`` ... ``spin`` are the fields of :class:`stagelab.dualstage.sim.pack.LoopArgs`
-    (``lin`` and ``spin`` None or a group: a run compiles the branches it takes only).
+    ``cf`` ... ``contact`` are the fields of :class:`stagelab.dualstage.sim.pack.LoopArgs`
+    (``lin`` and ``contact`` None or a group: a run compiles the branches it takes only);
+    ``work`` and ``vec3`` the work arrays of :func:`stagelab.dualstage.sim.pack.scratch`.
     ``x`` (state) and ``zi`` (controller SOS states, (3, nsec, 2)) are updated in place.
     ``out[(k - k0)//rec_every]`` receives the ``OUT_NAMES`` values at t_k for
     every ``rec_every``-th sample. Time-varying inputs with a single row are
@@ -416,19 +423,9 @@ def run_chunk(k0, k1, x, zi, cf, ci, p, modes, sos, series, lin, spin, out, rec_
     f_max = cf[C_F_MAX]
     clip = ci[I_CLIP]
     coarse = ci[I_COARSE]
-    work = (np.empty((4, nx)), np.empty(nx),
-            np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5),
-            np.empty(3), np.empty((5, 5)), np.empty((5, 5)), np.empty(5))
-    F = np.empty(3)
-    Fn = np.empty(3)
-    rd = np.empty(3)
-    qm = np.empty(3)
-    e = np.empty(3)
-    en = np.empty(3)
-    ud = np.empty(3)
-    lp = np.empty(3)
+    F, Fn, rd, qm, e, en, ud, lp = vec3
     for k in range(k0, k1):
-        y_push, gap = _sense(x, k, cf, ci, modes, series.nifm, series.nops, spin, rd, qm, lp)
+        y_push, gap = _sense(x, k, cf, ci, modes, series, contact, rd, qm, lp)
         _control(k, cf, ci, sos, series.q_ref, series.F_ff, series.gamma, zi, qm, e, en, ud, F)
         status = 0
         for i in range(3):
@@ -456,8 +453,8 @@ def run_chunk(k0, k1, x, zi, cf, ci, p, modes, sos, series, lin, spin, out, rec_
         for i in range(nx):
             if not math.isfinite(x[i]):
                 return 3, k
-        if spin is not None:
-            if _contact_lost(x, k, cf, omega_ff, spin, lp):
+        if contact is not None:
+            if _contact_lost(x, k, cf, omega_ff, contact, lp):
                 return 5, k
         else:
             if abs(e[0]) > cf[C_ERROR_LIMIT] or abs(e[1]) > cf[C_ERROR_LIMIT] or abs(e[2]) > cf[C_THETA_LIMIT]:
@@ -466,11 +463,11 @@ def run_chunk(k0, k1, x, zi, cf, ci, p, modes, sos, series, lin, spin, out, rec_
                 return 4, k
         # ---------------------------------------------------- 4. coarse stage
         of = omega_ff[k if omega_ff.shape[0] > 1 else 0]
-        if spin is None:
+        if contact is None:
             if coarse:
                 of += cf[C_P_CP] * (gap - cf[C_GAP_REF])
         vp = cf[C_PITCH] * of  # [Pechgraber2025] Eq. (30): omega in rev/s, v = p omega
-        if not _advance(x, k, vp, Fn, cf, ci, p, modes, series.dgen, series.spindle, lin, spin, work):
+        if not _advance(x, k, vp, Fn, cf, ci, p, modes, series, lin, contact, work):
             return 3, k
     return 0, k1
 
@@ -495,31 +492,31 @@ def _run_lin(lin, r):  # pragma: no cover - compiled
 
 
 @_stage
-def _run_spin(contact, series, r):  # pragma: no cover - compiled
-    """Run ``r``'s spindle-drive group (None in the dual-stage mode); ``series`` is the run's own."""
+def _run_contact(contact, r):  # pragma: no cover - compiled
+    """Run ``r``'s pusher-platform contact geometry (None in the dual-stage mode)."""
     if contact is None:
         return None
-    return contact[r], series.lead_poly, series.lead_harm
+    return contact[r]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _batch_run(r, k0, k1, X, ZI, CF, CI, P, MODES, SOS, series, off, lin, contact, out, out_off, rec_every, status,
-               kstop):  # pragma: no cover - compiled
+               kstop, work, vec3):  # pragma: no cover - compiled
     """Run ``r`` of :func:`run_batch` (its own compiled function: the parallel loop stays a plain call)."""
     n = off[0, r + 1] - off[0, r]
     if status[r] != 0 or k0 >= n:
         return
     sr = _run_series(series, off, r)
     st, kk = run_chunk(k0, min(k1, n), X[r], ZI[r], CF[r], CI[r], P[r], MODES[r], SOS[r], sr, _run_lin(lin, r),
-                       _run_spin(contact, sr, r),
-                       out[out_off[r] + k0 // rec_every:out_off[r + 1]], rec_every)
+                       _run_contact(contact, r), out[out_off[r] + k0 // rec_every:out_off[r + 1]], rec_every, work,
+                       vec3)
     status[r] = st
     kstop[r] = kk
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def run_batch(runs, k0, k1, X, ZI, CF, CI, P, MODES, SOS, series, off, lin, contact, out, out_off, rec_every, status,
-              kstop):  # pragma: no cover - compiled
+              kstop, work, vec3):  # pragma: no cover - compiled
     """Advance the runs ``runs`` (indices) of a batch over samples ``k0 <= k < min(k1, n_r)``.
 
     Each run is :func:`run_chunk` on its own views, so a batch reproduces the
@@ -531,11 +528,12 @@ def run_batch(runs, k0, k1, X, ZI, CF, CI, P, MODES, SOS, series, off, lin, cont
     its length, or 1 = held). Run ``r`` records into
     ``out[out_off[r]:out_off[r + 1]]``. ``status`` and ``kstop`` (per run)
     receive run_chunk's result; runs with a nonzero status, or already past
-    their last sample, are skipped. The GIL is released (``nogil``): threads
+    their last sample, are skipped. ``work`` and ``vec3`` are the calling
+    thread's work arrays (:func:`stagelab.dualstage.sim.pack.scratch`). The GIL is released (``nogil``): threads
     calling this on disjoint ``runs`` run in parallel. (numba's ``prange``
     cannot capture the namedtuple groups: its parallel wrapper takes scalars
     and arrays only.)
     """
     for i in range(runs.shape[0]):
         _batch_run(runs[i], k0, k1, X, ZI, CF, CI, P, MODES, SOS, series, off, lin, contact, out, out_off, rec_every,
-                   status, kstop)
+                   status, kstop, work, vec3)

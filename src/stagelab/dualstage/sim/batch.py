@@ -33,7 +33,7 @@ import numpy as np
 from stagelab.dualstage.params import DualStage
 from stagelab.dualstage.sim.controller_setup import ControlSetup, control_setup
 from stagelab.dualstage.sim.metrics import InspectionArea
-from stagelab.dualstage.sim.pack import N_OUT, BatchInputs, stack
+from stagelab.dualstage.sim.pack import N_OUT, BatchInputs, scratch, stack
 from stagelab.dualstage.sim.result import SimulationResult
 from stagelab.dualstage.sim.settings import SimSettings
 from stagelab.dualstage.sim.simulate import RunSetup, assemble, failure_message, prepare
@@ -311,9 +311,10 @@ def run_kernels(batch: BatchInputs, rec: int, chunk: int, progress: bool = False
               batch.contact, out, out_off, rec, status, kstop)
 
     def work() -> None:
+        arrays = scratch(x.shape[1])
         while (item := sched.take()) is not None:
             r, k0, k1 = item
-            _kernel.run_batch(np.array([r], dtype=np.int64), k0, k1, *groups)
+            _kernel.run_batch(np.array([r], dtype=np.int64), k0, k1, *groups, *arrays)
             sched.release(r, k1)
 
     n_threads = max(1, min(len(n), threads or _threads()))

@@ -15,7 +15,9 @@ The compiled loop itself takes them flattened (:class:`LoopArgs`, built by
 float vector ``cf`` at the offsets ``C_*``, the switches in one integer
 vector ``ci`` at ``I_*``, the variable-size arrays as they are, and the
 linear plant and the spindle-drive contact as optional groups (``None`` when
-the run has none), so that a run compiles only the branches it takes.
+the run has none), so that a run compiles only the branches it takes. Its
+work arrays come from the caller (:func:`scratch`): the compiled loop
+allocates nothing.
 
 The layouts of the state vector, of the recorded output columns, of a
 structural-mode row and of ``cf``/``ci`` are named here (``X_*``, ``OUT_*``,
@@ -51,6 +53,7 @@ __all__ = [
     "Series",
     "LoopArgs",
     "loop_args",
+    "scratch",
     "pack",
     "stack",
     "auto_n_sub",
@@ -214,7 +217,8 @@ class LoopArgs(NamedTuple):
     """The compiled loop's arguments of one run (see the module docstring).
 
     ``lin`` is ``(Minv, K, W, g0)`` of the linear plant, None for Eq. (21);
-    ``spin`` is ``(contact, lead_poly, lead_harm)`` in the spindle-drive mode, else None.
+    ``contact`` is the contact geometry ``PlantArrays.contact`` in the spindle-drive mode, else None
+    (the lead error's arrays are ``series.lead_poly`` and ``series.lead_harm`` in either mode).
     """
 
     cf: np.ndarray
@@ -224,26 +228,51 @@ class LoopArgs(NamedTuple):
     sos: np.ndarray
     series: Series
     lin: tuple | None
-    spin: tuple | None
+    contact: np.ndarray | None
+
+
+#: The scalars of :class:`LoopConstants` in ``cf``: (offset, field).
+_CF_SCALARS = ((C_R_C, "r_c"), (C_R_S, "r_s"), (C_R_V, "r_v"), (C_V0, "v0"), (C_SIGMA0, "sigma0"),
+               (C_SIGMA1, "sigma1"), (C_PITCH, "pitch"), (C_K_CONTACT, "k_contact"), (C_D_CONTACT, "d_contact"),
+               (C_FS, "fs"), (C_F_MAX, "f_max"), (C_P_CP, "p_cp"), (C_GAP_REF, "gap_ref"),
+               (C_ERROR_LIMIT, "error_limit"), (C_THETA_LIMIT, "theta_limit"), (C_GAP_LIMIT, "gap_limit"), (C_B, "B"))
+#: The switches of :class:`LoopConstants` in ``ci``: (offset, field).
+_CI_SWITCHES = ((I_FRICTION, "friction"), (I_N_SUB, "n_sub"), (I_COARSE, "coarse"), (I_CLIP, "clip"),
+                (I_EXACT_SENSORS, "exact_sensors"), (I_N_MODES, "n_modes"), (I_FEEDBACK, "feedback"))
 
 
 def loop_args(const: LoopConstants, plant: PlantArrays, sensors: SensorArrays, controller: ControllerArrays,
               refs: ReferenceArrays, dist: Realization) -> LoopArgs:
     """The named groups of one run flattened into :class:`LoopArgs`."""
     cf = np.zeros(C_SIZE)
-    for i, name in enumerate(("r_c", "r_s", "r_v", "v0", "sigma0", "sigma1", "pitch", "k_contact", "d_contact", "fs",
-                              "f_max", "p_cp", "gap_ref", "error_limit", "theta_limit", "gap_limit", "B")):
-        cf[i] = getattr(const, name)
+    for off, name in _CF_SCALARS:
+        cf[off] = getattr(const, name)
     for off, a in ((C_D, plant.D), (C_WR, plant.Wr), (C_BEAMS, sensors.beams), (C_SINV, sensors.Sinv),
                    (C_TIN, controller.Tin), (C_TOUT, controller.Tout), (C_SP_PART, dist.sp_part)):
         cf[off:off + a.size] = a.ravel()
-    ci = np.array([const.friction, const.n_sub, const.coarse, const.clip, const.exact_sensors, const.n_modes,
-                   const.feedback], dtype=np.int64)
+    ci = np.zeros(I_SIZE, dtype=np.int64)
+    for off, name in _CI_SWITCHES:
+        ci[off] = getattr(const, name)
     series = Series(refs.q_ref, refs.F_ff, refs.omega_ff, refs.gamma, dist.dgen, dist.nact, dist.nifm, dist.nops,
                     dist.spindle, dist.lead_poly, dist.lead_harm)
     lin = None if const.nonlinear else (plant.Minv, plant.K, plant.W, plant.g0)
-    spin = (plant.contact, dist.lead_poly, dist.lead_harm) if const.spindle_mode else None
-    return LoopArgs(cf, ci, plant.p, plant.modes, controller.sos, series, lin, spin)
+    contact = plant.contact if const.spindle_mode else None
+    return LoopArgs(cf, ci, plant.p, plant.modes, controller.sos, series, lin, contact)
+
+
+def scratch(nx: int) -> tuple[tuple, tuple]:
+    """Work arrays of the compiled loop for a state of ``nx`` entries: ``(work, vec3)``.
+
+    ``work``: the RK4 stages (4, nx), the stage state (nx), seven 5-vectors of the
+    right-hand side (q, q', inputs, right side, accelerations, Coriolis and potential
+    forces), the lead error (3), the factor of M(q) and W(q) (5, 5) and the held
+    disturbance forces (5); ``vec3``: the eight 3-vectors of a controller sample
+    (forces, noisy forces, beam readings, measured pose, errors, decoupled errors,
+    controller outputs, lead error). Nothing is carried from one call to the next.
+    """
+    work = (np.zeros((4, nx)), np.zeros(nx), *(np.zeros(5) for _ in range(7)), np.zeros(3), np.zeros((5, 5)),
+            np.zeros((5, 5)), np.zeros(5))
+    return work, tuple(np.zeros(3) for _ in range(8))
 
 
 @dataclass(frozen=True, eq=False)
@@ -537,14 +566,14 @@ def stack(inputs: Sequence[KernelInputs]) -> BatchInputs:
     if not inputs:
         raise StageConfigError("a batch needs at least one run, received none", key="runs")
     loops = [k.loop for k in inputs]
-    for key, kinds in (("plant", {lp.lin is None for lp in loops}), ("mode", {lp.spin is None for lp in loops})):
+    for key, kinds in (("plant", {lp.lin is None for lp in loops}), ("mode", {lp.contact is None for lp in loops})):
         if len(kinds) > 1:
             raise StageConfigError(f"the runs of a batch must share the {key}; received runs of both kinds", key=key)
     series, off = _concatenated([lp.series for lp in loops], Series)
     lin = None
     if loops[0].lin is not None:
         lin = tuple(_stacked(name, [lp.lin[i] for lp in loops]) for i, name in enumerate(("Minv", "K", "W", "g0")))
-    contact = None if loops[0].spin is None else _stacked("contact", [lp.spin[0] for lp in loops])
+    contact = None if loops[0].contact is None else _stacked("contact", [lp.contact for lp in loops])
     _same_shapes("x", [k.x for k in inputs], axis0=False)
     _same_shapes("zi", [k.zi for k in inputs], axis0=False)
     fixed = {name: _stacked(name, [getattr(lp, name) for lp in loops]) for name in LoopArgs._fields[:5]}

@@ -41,7 +41,7 @@ from stagelab.dualstage.sim._calibration import CALIBRATED
 from stagelab.dualstage.sim.controller_setup import ControlSetup, control_setup
 from stagelab.dualstage.sim.disturbances import DisturbanceSet, default_disturbances, from_stage_document
 from stagelab.dualstage.sim.metrics import InspectionArea, eps_m_pair
-from stagelab.dualstage.sim.pack import N_OUT, OUT_NAMES, KernelInputs, auto_n_sub, pack
+from stagelab.dualstage.sim.pack import N_OUT, OUT_NAMES, KernelInputs, auto_n_sub, pack, scratch
 from stagelab.dualstage.sim.result import SimulationResult
 from stagelab.dualstage.sim.settings import SimSettings, check_mode
 from stagelab.errors import SimulationError, StageConfigError
@@ -227,6 +227,7 @@ def _run(inputs: KernelInputs, rec: int, chunk: int, progress: bool) -> tuple[np
     x = inputs.x.copy()
     zi = inputs.zi.copy()
     args = inputs.loop
+    work = scratch(x.shape[0])
     out = np.empty(((n + rec - 1) // rec, N_OUT))
     chunk = max(chunk // rec * rec, rec)
     t_start = time.perf_counter()
@@ -236,7 +237,7 @@ def _run(inputs: KernelInputs, rec: int, chunk: int, progress: bool) -> tuple[np
         k = 0
         while k < n:
             k1 = min(n, k + chunk)
-            status, kk = _kernel.run_chunk(k, k1, x, zi, *args, out[k // rec:], rec)
+            status, kk = _kernel.run_chunk(k, k1, x, zi, *args, out[k // rec:], rec, *work)
             if status != 0:
                 _raise(status, kk, inputs.const)
             bar.advance(k1 - k)

@@ -82,8 +82,10 @@ def _drop_stale_cache(here=None) -> bool:
 _drop_stale_cache()
 
 _jit = njit(cache=True, nogil=True, no_cfunc_wrapper=True)  # no C-callable wrapper: nothing takes these as first-class functions
-#: The pieces called from compiled code only: no CPython wrapper to compile either.
-_piece = njit(cache=True, nogil=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
+#: The pieces called from compiled code only: no CPython wrapper to compile either. Reference counting
+#: stays on whoever calls them first (``_nrt=True``: numba would otherwise compile them with the
+#: closed loop's ``_nrt=False``, and the cached copy would then be linked into ``accelerations``, which counts).
+_piece = njit(cache=True, nogil=True, no_cfunc_wrapper=True, no_cpython_wrapper=True, _nrt=True)
 
 mass_matrix = _piece(_g.mass_matrix)
 coriolis_vector = _piece(_g.coriolis_vector)

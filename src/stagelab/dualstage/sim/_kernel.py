@@ -135,11 +135,18 @@ _drop_stale_cache()
 #: CPU seconds a first run spends compiling the closed loop (the model pieces and run_chunk) on a 2-core machine
 compile_estimate(__name__, 12.0)
 
+# Every function of this module is compiled without numba's reference counting (``_nrt=False``): nothing
+# here allocates (the work arrays come from the caller), so counting array references would be about 700
+# calls emitted, optimised and pruned for nothing (half the loop's code before optimisation). Their arrays
+# carry no reference count, so the model pieces they call (which count) find nothing to count. None of
+# them returns an array to a function that counts references.
 #: A stage compiled on its own (typed once per signature; LLVM inlines it into its caller).
-_stage = njit(nogil=True, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
+_stage = njit(nogil=True, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True,
+              _nrt=False)
 #: A stage typed inside its caller (numba IR inlining): no compiled copy of its own, so its code is
 #: optimised once, in the caller, instead of once per level of the call chain.
-_inline = njit(nogil=True, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True, inline="always")
+_inline = njit(nogil=True, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True, inline="always",
+               _nrt=False)
 
 
 @_stage
@@ -160,7 +167,7 @@ def _lugre(v, z, cf):  # pragma: no cover - compiled
     return s0 * z + cf[C_SIGMA1] * dz + cf[C_R_V] * v, dz
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def lead_error(s, pitch, lead_poly, lead_harm, out3):  # pragma: no cover - compiled
     """Pusher pose error (y, psi, theta) at nut travel s: polynomial trend + harmonics of the spindle angle."""
     for c in range(3):
@@ -403,7 +410,7 @@ def _advance(x, k, vp, Fn, cf, ci, p, modes, series, lin, contact, work):  # pra
     return True
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def run_chunk(k0, k1, x, zi, cf, ci, p, modes, sos, series, lin, contact, out, rec_every, work,
               vec3):  # pragma: no cover - compiled
     """Advance the closed loop over samples ``k0 <= k < k1``.
@@ -499,7 +506,7 @@ def _run_contact(contact, r):  # pragma: no cover - compiled
     return contact[r]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def _batch_run(r, k0, k1, X, ZI, CF, CI, P, MODES, SOS, series, off, lin, contact, out, out_off, rec_every, status,
                kstop, work, vec3):  # pragma: no cover - compiled
     """Run ``r`` of :func:`run_batch` (its own compiled function: the parallel loop stays a plain call)."""
@@ -514,7 +521,7 @@ def _batch_run(r, k0, k1, X, ZI, CF, CI, P, MODES, SOS, series, off, lin, contac
     kstop[r] = kk
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def run_batch(runs, k0, k1, X, ZI, CF, CI, P, MODES, SOS, series, off, lin, contact, out, out_off, rec_every, status,
               kstop, work, vec3):  # pragma: no cover - compiled
     """Advance the runs ``runs`` (indices) of a batch over samples ``k0 <= k < min(k1, n_r)``.

@@ -41,7 +41,7 @@ import numba as nb
 import numpy as np
 from numba.extending import overload
 
-from stagelab.lmstage.model import N_STATE, Cho2022Form, _sat, _sgn, form_rhs, reference
+from stagelab.lmstage.model import _CALLEE_JIT, N_STATE, Cho2022Form, _sat, _sgn, form_rhs, reference
 from stagelab.lmstage.pack import (
     B_C, B_E, B_K, B_SIZE, B_W, B_X, B_Y, P_ACC, P_BLK0, P_D, P_G, P_IC, P_M, P_MU, P_PAW, P_VS, P_XC, P_YC,
 )
@@ -335,7 +335,7 @@ def _advance(form, p, f, t, dt, z, a_ref, scheme, j, work):
     """One step of row ``j`` with the integrator that the type of ``scheme`` selects (:func:`_advance_impl`)."""
 
 
-@overload(_advance)
+@overload(_advance, jit_options=_CALLEE_JIT)
 def _advance_impl(form, p, f, t, dt, z, a_ref, scheme, j, work):
     """The step of the integrator given by the inputs tuple ``scheme``, chosen when the kernel is compiled.
 

@@ -61,6 +61,9 @@ __all__ = ["N_STATE", "FORMS", "NewtonEulerForm", "Cho2022Form", "form_rhs", "rh
 
 #: State vector: (x, x', y, y', theta, theta') [m, m/s, m, m/s, rad, rad/s].
 N_STATE = 6
+#: numba options of the overloads' implementations: called by compiled code only, so neither the
+#: Python nor the C-callable wrapper is compiled for them.
+_CALLEE_JIT = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True)
@@ -233,7 +236,7 @@ def form_rhs(form, p, f, t, z, a_ref, out):
     """Right-hand side of the formulation that the type of ``form`` selects (:func:`_form_rhs_impl`)."""
 
 
-@overload(form_rhs)
+@overload(form_rhs, jit_options=_CALLEE_JIT)
 def _form_rhs_impl(form, p, f, t, z, a_ref, out):
     """The right-hand side of ``form`` (an instance of :data:`FORMS`), chosen when the caller is compiled.
 

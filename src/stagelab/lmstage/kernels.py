@@ -49,7 +49,7 @@ from stagelab.lmstage.pack import (
 __all__ = ["integrate_rows", "rhs_rows"]
 
 #: CPU seconds a first ``stagelab yaw`` spends compiling the kernels of this module and the model (2 cores).
-compile_estimate(__name__, 5.0)
+compile_estimate(__name__, 4.0)
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True)

@@ -133,7 +133,7 @@ def _drop_stale_cache(here=None) -> bool:
 
 _drop_stale_cache()
 #: CPU seconds a first run spends compiling the closed loop (the model pieces and run_chunk) on a 2-core machine
-compile_estimate(__name__, 12.0)
+compile_estimate(__name__, 9.0)
 
 # Every function of this module is compiled without numba's reference counting (``_nrt=False``): nothing
 # here allocates (the work arrays come from the caller), so counting array references would be about 700

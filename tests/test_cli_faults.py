@@ -156,9 +156,10 @@ def test_output_into_a_closed_pipe_exits_quietly(args):
                                              (signal.SIGINT, 130, "interrupted")])
 def test_a_stopped_sweep_keeps_its_finished_chunks_and_says_how_to_go_on(sig, code, word, tmp_path):
     proc = subprocess.Popen(
-        # 4,000 designs in chunks of 2: long enough that the sweep is still running when its first chunk is seen
+        # 40,000 designs in chunks of 2: still running when its first chunk is seen, even if this process is kept
+        # off the CPU for seconds (a signal that reaches a process already exiting is not acted on)
         [sys.executable, "-c", "from stagelab.cli import main; main()", "sweep", "cho2022-no4", "--grid",
-         "fo=0:0.9:4000", "--out", "s.nc", "--no-progress", "--chunk-size", "2", "--numerics", "cho2022"],
+         "fo=0:0.9:40000", "--out", "s.nc", "--no-progress", "--chunk-size", "2", "--numerics", "cho2022"],
         cwd=tmp_path, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     parts = tmp_path / "s.nc.parts"
     deadline = time.time() + 900  # a first run compiles the kernels before its first chunk (minutes on a loaded machine)

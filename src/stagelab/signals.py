@@ -26,6 +26,7 @@ from stagelab.errors import StageConfigError
 __all__ = [
     "rms",
     "settling_time",
+    "settling_from_extrema",
     "SETTLING_METHODS",
     "Spectrum",
     "psd",
@@ -68,6 +69,57 @@ def rms(x, *, remove_mean: bool = False, axis: int = -1) -> float | np.ndarray:
 SETTLING_METHODS = ("band", "envelope")
 
 
+def settling_from_extrema(rows: np.ndarray, value: np.ndarray, time: np.ndarray, n: int, band: float, *,
+                          unsettled_nan: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Envelope settling of ``n`` vibrations from their extrema ([Cho2022] Fig. 12; ``method="envelope"``).
+
+    At every extremum after the first the amplitude is half the distance to
+    the mean of its two neighbouring extrema (a slow drift of the mean is not
+    counted); the vibration has settled at the crossing of the band,
+    interpolated on the exponential envelope between the last amplitude above
+    the band and the next one (at the next one where it is not smaller).
+
+    Parameters
+    ----------
+    rows : ndarray of int
+        Vibration (``0 <= row < n``) of each extremum; extrema in time order within a row, rows in order.
+    value : ndarray
+        Value of each extremum [unit of the signal].
+    time : ndarray
+        Time of each extremum [s].
+    n : int
+        Number of vibrations.
+    band : float
+        Half-width of the band [unit of the signal].
+    unsettled_nan : bool
+        NaN where the last amplitude of a vibration is above the band; else
+        such a vibration keeps its last settling before it.
+
+    Returns
+    -------
+    settle : ndarray, shape (n,)
+        Settling time [s, on the clock of ``time``]; 0 where the vibration never leaves the band.
+    left : ndarray of bool, shape (n,)
+        The vibration has an amplitude above the band.
+    """
+    settle = np.zeros(n)
+    left = np.zeros(n, dtype=bool)
+    same = rows[:-2] == rows[2:]  # amplitudes at extrema with a neighbour on each side in the same row
+    amp = (np.abs(value[1:-1] - 0.5 * (value[:-2] + value[2:])) * 0.5)[same]
+    t_amp, r_amp = time[1:-1][same], rows[1:-1][same]
+    big = amp > band
+    left[r_amp[big]] = True
+    settled = np.nonzero(big[:-1] & ~big[1:] & (r_amp[:-1] == r_amp[1:]))[0]  # settles at the amplitude after each
+    last = settled[np.append(r_amp[settled][1:] != r_amp[settled][:-1], True)] if settled.size else settled
+    for q in last.tolist():
+        a0, a1, t0, t1 = float(amp[q]), float(amp[q + 1]), float(t_amp[q]), float(t_amp[q + 1])
+        settle[r_amp[q]] = t0 + (t1 - t0) * math.log(a0 / band) / math.log(a0 / a1) if a1 < a0 else t1
+    if unsettled_nan and amp.size:
+        ends = np.nonzero(np.append(r_amp[1:] != r_amp[:-1], True))[0]  # each row's last amplitude
+        settle[r_amp[ends[big[ends]]]] = math.nan
+    return settle, left
+
+
 def _envelope_settling(t: np.ndarray, x: np.ndarray, band: float) -> float | None:
     """Settling of a vibration by its envelope (``method="envelope"`` of :func:`settling_time`), absolute time [s].
 
@@ -75,21 +127,8 @@ def _envelope_settling(t: np.ndarray, x: np.ndarray, band: float) -> float | Non
     """
     d = np.diff(x)
     ext = np.nonzero(d[1:] * d[:-1] < 0)[0] + 1
-    if len(ext) < 3:
-        return None
-    e = x[ext]
-    amp = np.abs(e[1:-1] - 0.5 * (e[:-2] + e[2:])) * 0.5
-    te = t[ext[1:-1]]
-    big = np.nonzero(amp > band)[0]
-    if len(big) == 0:
-        return None
-    i = big[-1]
-    if i + 1 >= len(amp):
-        return math.nan
-    a0, a1 = amp[i], amp[i + 1]
-    if a1 < a0:
-        return float(te[i] + (te[i + 1] - te[i]) * math.log(a0 / band) / math.log(a0 / a1))
-    return float(te[i + 1])
+    settle, left = settling_from_extrema(np.zeros(ext.size, dtype=np.int64), x[ext], t[ext], 1, band)
+    return float(settle[0]) if left[0] else None
 
 
 def _band_settling(t: np.ndarray, x: np.ndarray, band: float, reference: float | None) -> float | None:

@@ -18,12 +18,11 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from stagelab.errors import StageConfigError
 from stagelab.lmstage.params import LMStage
+from stagelab.signals import settling_from_extrema
 
 __all__ = ["yaw_error", "abbe_error", "point_y", "point_names", "error_blocks", "window_settling"]
 
@@ -134,11 +133,8 @@ def _refined_extrema(yaw: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
 def window_settling(yaw: np.ndarray, dt: float, band: float, *, unsettled_nan: bool = True) -> np.ndarray:
     """Settling time of the yaw vibration of each row by its envelope [s], shape (n,) ([Cho2022] Fig. 12).
 
-    At every extremum after the first the amplitude is half the distance to
-    the mean of its two neighbouring extrema (a slow drift of the mean is not
-    counted); the vibration has settled at the crossing of the band,
-    interpolated on the exponential envelope between the last amplitude above
-    the band and the next one (at the next one where it is not smaller).
+    The envelope definition of :func:`stagelab.signals.settling_from_extrema`, on
+    the extrema of each row refined by the parabola through their three samples.
 
     Parameters
     ----------
@@ -157,18 +153,5 @@ def window_settling(yaw: np.ndarray, dt: float, band: float, *, unsettled_nan: b
     ndarray
         0 where the vibration never leaves the band.
     """
-    settle = np.zeros(yaw.shape[0])
     rows, value, time = _refined_extrema(yaw, dt)
-    same = rows[:-2] == rows[2:]  # amplitudes at extrema with a neighbour on each side in the same row
-    amp = (np.abs(value[1:-1] - 0.5 * (value[:-2] + value[2:])) * 0.5)[same]
-    t_amp, r_amp = time[1:-1][same], rows[1:-1][same]
-    big = amp > band
-    settled = np.nonzero(big[:-1] & ~big[1:] & (r_amp[:-1] == r_amp[1:]))[0]  # settles at the amplitude after each
-    last = settled[np.append(r_amp[settled][1:] != r_amp[settled][:-1], True)] if settled.size else settled
-    for q in last.tolist():
-        a0, a1, t0, t1 = float(amp[q]), float(amp[q + 1]), float(t_amp[q]), float(t_amp[q + 1])
-        settle[r_amp[q]] = t0 + (t1 - t0) * math.log(a0 / band) / math.log(a0 / a1) if a1 < a0 else t1
-    if unsettled_nan and amp.size:
-        ends = np.nonzero(np.append(r_amp[1:] != r_amp[:-1], True))[0]  # each row's last amplitude
-        settle[r_amp[ends[big[ends]]]] = math.nan
-    return settle
+    return settling_from_extrema(rows, value, time, yaw.shape[0], band, unsettled_nan=unsettled_nan)[0]

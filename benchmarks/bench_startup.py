@@ -13,7 +13,7 @@ environment as it is, PYTHONPATH included) and whether that copy is installed
 a PYTHONPATH).
 
 Each round runs, in one sequence and as separate processes: a command into
-its own empty ``STAGELAB_CACHE_DIR`` (it compiles the kernels it uses), the
+its own empty cache (``STAGELAB_CACHE_DIR`` and ``NUMBA_CACHE_DIR``; it compiles the kernels it uses), the
 same command again (warm: it loads them from that cache), and the reference
 ``python -c "import numpy, scipy.linalg"`` with the script's Python. For every
 process the CPU time (user + system, from ``resource.getrusage(RUSAGE_CHILDREN)``)
@@ -121,7 +121,7 @@ def _round(names: list[str], measured: dict[str, str]) -> dict[str, dict[str, fl
     out = {}
     cache = tempfile.mkdtemp(prefix="stagelab-startup-")
     try:
-        env = dict(os.environ, STAGELAB_CACHE_DIR=cache)
+        env = dict(os.environ, STAGELAB_CACHE_DIR=cache, NUMBA_CACHE_DIR=cache)  # NUMBA_CACHE_DIR, if set, would win
         for name in names:
             argv = [measured["script"], *COMMANDS[name]]
             out[name] = {"first": _timed(argv, env), "warm": _timed(argv, env)}
@@ -172,7 +172,7 @@ def main(argv=None) -> int:
            "load_average_1min": [load0, os.getloadavg()[0]],
            "bytecode": not sys.dont_write_bytecode, "python": platform.python_version(),
            "machine": platform.machine(),
-           "note": "CPU = user + system of each process; ratios within each round; first = empty STAGELAB_CACHE_DIR"}
+           "note": "CPU = user + system of each process; ratios within each round; first = empty STAGELAB_CACHE_DIR and NUMBA_CACHE_DIR"}
     print(json.dumps(out["summary"], indent=2))
     if args.json:
         atomic_write_text(args.json, json.dumps(out, indent=2) + "\n")
